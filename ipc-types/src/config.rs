@@ -1,0 +1,363 @@
+//! The run configuration: one serde type carrying every parameter of a run, validated in
+//! one place ([`RunConfig::validate`]).
+//!
+//! The supervisor builds it (from flags today, from a TOML file later), validates it and
+//! hands the same value to every process it launches, so no process re-derives a
+//! parameter on its own.
+
+use crate::params::{Gains, LinkParams, MotorParams};
+use crate::{presets, MAX_JOINTS};
+use serde::{Deserialize, Serialize};
+
+/// Which reference the joints follow (paper, Sections C and D).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Scenario {
+    /// q_d = 1 − e^(−2t): settle at 1 rad (Table 3 gains, Table 4 results).
+    Regulation,
+    /// q_d = 1 − cos(πt/10) (Table 5 gains, Table 6 results).
+    Tracking,
+}
+
+/// Which control law drives the arm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LawKind {
+    /// First-order PBVC, laws (24)/(25): one voltage controller per joint.
+    Pbvc1,
+    /// Second-order PBVC, laws (33)/(34): one voltage controller per joint.
+    Pbvc2,
+    /// Passivity-based torque controller (45)–(47): one centralised controller, the
+    /// plant driven by joint torques (ideal actuators).
+    Torque,
+}
+
+impl LawKind {
+    /// True for the voltage laws, whose plant input is the motor voltage.
+    pub fn is_voltage_law(self) -> bool {
+        !matches!(self, LawKind::Torque)
+    }
+
+    /// The flag spelling (`pbvc1`, `pbvc2`, `torque`).
+    pub fn name(self) -> &'static str {
+        match self {
+            LawKind::Pbvc1 => "pbvc1",
+            LawKind::Pbvc2 => "pbvc2",
+            LawKind::Torque => "torque",
+        }
+    }
+}
+
+/// The external disturbance φ(t) injected at the motor input (at the joint torque in
+/// torque mode), the same signal on every joint (Assumption 2, Fig. 4).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum Disturbance {
+    /// φ ≡ 0.
+    None,
+    /// Linear chirp φ(t) = A sin(2π (f0 t + (f1 − f0) t² / (2 T))), T the run's duration.
+    Chirp {
+        /// Amplitude A [V] (voltage laws) or [N·m] (torque law)
+        amplitude: f64,
+        /// Frequency at t = 0 [Hz]
+        f0_hz: f64,
+        /// Frequency at t = T [Hz]
+        f1_hz: f64,
+    },
+}
+
+/// How the plant's clock runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ClockMode {
+    /// Publish state k, wait for the command answering k, integrate one period: as fast
+    /// as the loop allows, deterministic.
+    Lockstep,
+    /// Wake at absolute deadlines every period and apply the newest valid command.
+    Realtime,
+}
+
+/// Every parameter of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// Names this run's IPC services, so that two stacks on one machine never meet.
+    /// ASCII letters, digits, `-` and `_`, at most 32 characters.
+    pub run_id: String,
+    /// Reference trajectory.
+    pub scenario: Scenario,
+    /// Control law.
+    pub law: LawKind,
+    /// Plant clock.
+    pub mode: ClockMode,
+    /// Control rate [Hz]; the period 1e9 / rate_hz must be a whole number of ns.
+    pub rate_hz: u32,
+    /// Run length [s].
+    pub duration_s: f64,
+    /// RK4 sub-steps per control period. 10 at 1 kHz (100 µs sub-steps, 0.16 L/R) is
+    /// the default: doubling it changes the RMS figures by less than 1e-6 relative.
+    pub substeps: u32,
+    /// Voltage limit: the applied voltage is clamped to ±v_max_v [V] (voltage laws).
+    pub v_max_v: f64,
+    /// External disturbance at the plant input.
+    pub disturbance: Disturbance,
+    /// Initial position of every joint [rad]; velocities and currents start at 0.
+    pub initial_q_rad: f64,
+    /// Window [from, to] of the RMS criterion (44) [s], clipped to the run's length.
+    pub rms_window_s: [f64; 2],
+    /// Consecutive realtime deadline misses after which the plant applies 0 V and
+    /// reports a fault.
+    pub miss_limit: u32,
+    /// The arm's links, base first; the joint count is their number.
+    pub arm: Vec<LinkParams>,
+    /// The motor driving every joint.
+    pub motor: MotorParams,
+    /// Gains of every law.
+    pub gains: Gains,
+}
+
+/// A configuration a run cannot start with; the message says what to change.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ConfigError {
+    /// A number is out of its range.
+    #[error("{field} = {value} is invalid: {advice}")]
+    OutOfRange {
+        /// The offending field, as the flag or config key names it
+        field: String,
+        /// Its value, printed
+        value: String,
+        /// What to do instead
+        advice: String,
+    },
+}
+
+fn out_of_range(field: impl Into<String>, value: impl ToString, advice: impl Into<String>) -> ConfigError {
+    ConfigError::OutOfRange {
+        field: field.into(),
+        value: value.to_string(),
+        advice: advice.into(),
+    }
+}
+
+fn positive(field: &str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(out_of_range(field, v, "it must be a finite number greater than 0"))
+    }
+}
+
+impl RunConfig {
+    /// The paper's experiment for a scenario and law: Tables 1–3/5, 1 kHz, 15 s, no
+    /// disturbance, ±40 V, lockstep clock.
+    pub fn paper(scenario: Scenario, law: LawKind) -> Self {
+        RunConfig {
+            run_id: "edrm".to_string(),
+            scenario,
+            law,
+            mode: ClockMode::Lockstep,
+            rate_hz: 1000,
+            duration_s: presets::DURATION_S,
+            substeps: 10,
+            v_max_v: presets::V_MAX_V,
+            disturbance: Disturbance::None,
+            initial_q_rad: presets::INITIAL_Q_RAD,
+            rms_window_s: presets::RMS_WINDOW_S,
+            miss_limit: 20,
+            arm: presets::links(2),
+            motor: presets::MOTOR,
+            gains: presets::gains(scenario, 2),
+        }
+    }
+
+    /// Number of joints.
+    pub fn joints(&self) -> usize {
+        self.arm.len()
+    }
+
+    /// Control period [s].
+    pub fn period_s(&self) -> f64 {
+        1.0 / self.rate_hz as f64
+    }
+
+    /// Control period [ns].
+    pub fn period_ns(&self) -> u64 {
+        1_000_000_000 / self.rate_hz as u64
+    }
+
+    /// Number of control periods in the run.
+    pub fn periods(&self) -> u64 {
+        (self.duration_s * self.rate_hz as f64).round() as u64
+    }
+
+    /// Time of period k [s], computed from k (not accumulated) so it is exact and the
+    /// same in every process.
+    pub fn time_of(&self, k: u64) -> f64 {
+        k as f64 / self.rate_hz as f64
+    }
+
+    /// Checks every field; the one place a configuration is judged. Law-specific
+    /// conditions that need the law's own numerics (Remark 2 for law (33)) are checked
+    /// when the law is built, from this configuration, before any process starts.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let id_ok = !self.run_id.is_empty()
+            && self.run_id.len() <= 32
+            && self
+                .run_id
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+        if !id_ok {
+            return Err(out_of_range(
+                "run-id",
+                format!("{:?}", self.run_id),
+                "use 1 to 32 ASCII letters, digits, '-' or '_'",
+            ));
+        }
+        if self.rate_hz == 0 || 1_000_000_000 % self.rate_hz != 0 {
+            return Err(out_of_range(
+                "rate-hz",
+                self.rate_hz,
+                "the period must be a whole number of nanoseconds: pick a rate that divides 1e9 (e.g. 500, 1000, 2000, 5000, 10000)",
+            ));
+        }
+        if self.rate_hz > 100_000 {
+            return Err(out_of_range("rate-hz", self.rate_hz, "at most 100000 Hz is supported"));
+        }
+        positive("duration", self.duration_s)?;
+        if self.periods() == 0 {
+            return Err(out_of_range(
+                "duration",
+                self.duration_s,
+                "the run is shorter than one control period: lengthen it or raise --rate-hz",
+            ));
+        }
+        if self.substeps == 0 || self.substeps > 1000 {
+            return Err(out_of_range("substeps", self.substeps, "use 1 to 1000 RK4 sub-steps per period"));
+        }
+        positive("v-max", self.v_max_v)?;
+        if let Disturbance::Chirp { amplitude, f0_hz, f1_hz } = self.disturbance {
+            if !amplitude.is_finite() {
+                return Err(out_of_range("chirp-amplitude", amplitude, "it must be finite"));
+            }
+            for (name, f) in [("chirp-f0", f0_hz), ("chirp-f1", f1_hz)] {
+                if !(f.is_finite() && f >= 0.0) {
+                    return Err(out_of_range(name, f, "a frequency must be finite and ≥ 0 Hz"));
+                }
+            }
+        }
+        if !self.initial_q_rad.is_finite() {
+            return Err(out_of_range("initial-q", self.initial_q_rad, "it must be finite"));
+        }
+        let [from, to] = self.rms_window_s;
+        if !(from.is_finite() && to.is_finite() && from >= 0.0 && from < to) {
+            return Err(out_of_range(
+                "rms-window",
+                format!("[{from}, {to}]"),
+                "it must satisfy 0 ≤ from < to",
+            ));
+        }
+        if from >= self.duration_s {
+            return Err(out_of_range(
+                "rms-window",
+                format!("[{from}, {to}]"),
+                format!(
+                    "it starts at or after the end of the run ({} s): lengthen the run or start the window earlier",
+                    self.duration_s
+                ),
+            ));
+        }
+        if self.miss_limit == 0 {
+            return Err(out_of_range("miss-limit", 0, "at least 1 missed period must be allowed before the plant faults"));
+        }
+        let n = self.joints();
+        if n == 0 || n > MAX_JOINTS {
+            return Err(out_of_range("joints", n, format!("use 1 to {MAX_JOINTS} joints")));
+        }
+        for (j, link) in self.arm.iter().enumerate() {
+            positive(&format!("arm[{j}].length_m"), link.length_m)?;
+            positive(&format!("arm[{j}].mass_kg"), link.mass_kg)?;
+            positive(&format!("arm[{j}].inertia_kgm2"), link.inertia_kgm2)?;
+            if !(link.com_m.is_finite() && link.com_m >= 0.0) {
+                return Err(out_of_range(format!("arm[{j}].com_m"), link.com_m, "it must be finite and ≥ 0"));
+            }
+        }
+        let m = &self.motor;
+        positive("motor.resistance_ohm", m.resistance_ohm)?;
+        positive("motor.inductance_h", m.inductance_h)?;
+        positive("motor.rotor_inertia", m.rotor_inertia)?;
+        positive("motor.back_emf_vs", m.back_emf_vs)?;
+        positive("motor.gear_ratio", m.gear_ratio)?;
+        if !(m.rotor_damping.is_finite() && m.rotor_damping >= 0.0) {
+            return Err(out_of_range("motor.rotor_damping", m.rotor_damping, "it must be finite and ≥ 0"));
+        }
+        let g = &self.gains;
+        positive("gains.pbvc1.k", g.pbvc1.k)?;
+        positive("gains.pbvc1.gamma", g.pbvc1.gamma)?;
+        positive("gains.pbvc2.k1", g.pbvc2.k1)?;
+        positive("gains.pbvc2.k2", g.pbvc2.k2)?;
+        positive("gains.pbvc2.k3", g.pbvc2.k3)?;
+        positive("gains.pbvc2.k", g.pbvc2.k)?;
+        positive("gains.pbvc2.psi", g.pbvc2.psi)?;
+        let t = &g.torque;
+        for (name, v) in [("kp", &t.kp), ("kd", &t.kd), ("tau_max_nm", &t.tau_max_nm)] {
+            if v.len() != n {
+                return Err(out_of_range(
+                    format!("gains.torque.{name}"),
+                    format!("{v:?}"),
+                    format!("give one value per joint ({n})"),
+                ));
+            }
+            for (j, x) in v.iter().enumerate() {
+                positive(&format!("gains.torque.{name}[{j}]"), *x)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_config_is_valid() {
+        for s in [Scenario::Regulation, Scenario::Tracking] {
+            for l in [LawKind::Pbvc1, LawKind::Pbvc2, LawKind::Torque] {
+                RunConfig::paper(s, l).validate().unwrap();
+            }
+        }
+    }
+
+    #[test]
+    fn rejects_rate_whose_period_is_not_whole_ns() {
+        let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        c.rate_hz = 3000;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("rate-hz = 3000"), "{e}");
+        c.rate_hz = 10_000;
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn rejects_bad_run_id_and_nonfinite_numbers() {
+        let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        c.run_id = "a/b".into();
+        assert!(c.validate().is_err());
+        let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        c.v_max_v = f64::NAN;
+        assert!(c.validate().unwrap_err().to_string().starts_with("v-max = NaN"));
+        let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Torque);
+        c.gains.torque.kp.pop();
+        assert!(c.validate().unwrap_err().to_string().contains("one value per joint"));
+    }
+
+    #[test]
+    fn round_trips_through_json() {
+        let mut c = RunConfig::paper(Scenario::Regulation, LawKind::Pbvc2);
+        c.disturbance = Disturbance::Chirp { amplitude: 2.0, f0_hz: 0.1, f1_hz: 3.0 };
+        let s = serde_json::to_string(&c).unwrap();
+        let back: RunConfig = serde_json::from_str(&s).unwrap();
+        assert_eq!(c, back);
+    }
+}

@@ -1,0 +1,18 @@
+//! The shared contract of the edrm stack.
+//!
+//! Every process of the stack (plant, per-joint controllers, supervisor) and every
+//! in-process run agree on what lives here, and only here:
+//!
+//! - [`config`]: the one run configuration ([`config::RunConfig`]), validated in one place.
+//! - [`presets`]: the paper's parameters (Tables 1, 2, 3, 5), each with its unit and table.
+//! - [`params`]: the parameter types those presets fill (arm links, motors, gains).
+//!
+//! Nothing here does numerics or IPC work; the crates above it do.
+
+pub mod config;
+pub mod params;
+pub mod presets;
+
+/// The largest number of joints any part of the stack handles. Message layouts and the
+/// allocation-free numerical cores size their arrays with it.
+pub const MAX_JOINTS: usize = 8;

@@ -1,0 +1,219 @@
+//! The n-link planar serial arm moving in a vertical plane: `M(q) q̈ + C(q, q̇) q̇ + G(q) = τ`
+//! (paper, equation (5)).
+//!
+//! Everything is computed from one recursive Newton–Euler pass ([`Arm::inverse_dynamics`]),
+//! so the same code serves any number of links up to [`MAX_JOINTS`]. Joint angles are
+//! relative (joint i turns link i against link i−1); the absolute angle of link i is
+//! φᵢ = q₀ + … + qᵢ, measured from the horizontal; gravity points along −y.
+//!
+//! Vectors and matrices are fixed-size ([`JVec`], [`JMat`]) so nothing allocates; entries
+//! beyond the arm's joint count are zero (and the mass matrix is padded with the
+//! identity there, which keeps it positive definite).
+
+use ipc_types::params::LinkParams;
+use ipc_types::MAX_JOINTS;
+use nalgebra::{SMatrix, SVector};
+
+/// A joint-space vector, entries beyond the joint count zero.
+pub type JVec = SVector<f64, MAX_JOINTS>;
+/// A joint-space matrix.
+pub type JMat = SMatrix<f64, MAX_JOINTS, MAX_JOINTS>;
+
+/// The arm's rigid-body model.
+#[derive(Debug, Clone, Copy)]
+pub struct Arm {
+    // Configuration
+    n: usize,
+    links: [LinkParams; MAX_JOINTS],
+    /// Gravitational acceleration [m/s²]
+    gravity_m_s2: f64,
+}
+
+fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[1] - a[1] * b[0]
+}
+
+impl Arm {
+    /// An arm of `links.len()` links (1 ..= MAX_JOINTS), base first.
+    ///
+    /// # Panics
+    /// If the link count is outside 1 ..= MAX_JOINTS (configurations are validated
+    /// before they get here).
+    pub fn new(links: &[LinkParams], gravity_m_s2: f64) -> Self {
+        assert!(
+            (1..=MAX_JOINTS).contains(&links.len()),
+            "an arm needs 1 to {MAX_JOINTS} links"
+        );
+        let mut all = [LinkParams {
+            length_m: 0.0,
+            com_m: 0.0,
+            mass_kg: 0.0,
+            inertia_kgm2: 0.0,
+        }; MAX_JOINTS];
+        all[..links.len()].copy_from_slice(links);
+        Arm {
+            n: links.len(),
+            links: all,
+            gravity_m_s2,
+        }
+    }
+
+    /// Number of joints.
+    pub fn joints(&self) -> usize {
+        self.n
+    }
+
+    /// Recursive Newton–Euler: the joint torques τ = M(q) q̈ + C(q, q̇) q̇ + γ G(q), with
+    /// γ = 1 when `with_gravity`, else 0.
+    ///
+    /// Forward pass: link i's angular velocity ωᵢ = Σ q̇ⱼ and acceleration αᵢ = Σ q̈ⱼ
+    /// (planar, j ≤ i); the acceleration of a point at distance d along the link from its
+    /// joint is a_joint + d (αᵢ n̂ᵢ − ωᵢ² ûᵢ), with ûᵢ the link direction and n̂ᵢ its
+    /// normal. Gravity enters as an upward acceleration of the base. Backward pass: the
+    /// moment about joint i balances link i's rate of angular momentum,
+    /// τᵢ = τᵢ₊₁ + (lᵢ ûᵢ) × fᵢ₊₁ + (l_cᵢ ûᵢ) × (mᵢ a_cᵢ) + Iᵢ αᵢ, with fᵢ = mᵢ a_cᵢ + fᵢ₊₁.
+    pub fn inverse_dynamics(&self, q: &JVec, qd: &JVec, qdd: &JVec, with_gravity: bool) -> JVec {
+        let n = self.n;
+        let mut u = [[0.0; 2]; MAX_JOINTS];
+        let mut alpha = [0.0; MAX_JOINTS];
+        let mut acc_com = [[0.0; 2]; MAX_JOINTS];
+        let mut a = [0.0, if with_gravity { self.gravity_m_s2 } else { 0.0 }];
+        let (mut phi, mut w, mut al) = (0.0, 0.0, 0.0);
+        for i in 0..n {
+            phi += q[i];
+            w += qd[i];
+            al += qdd[i];
+            let (s, c) = f64::sin_cos(phi);
+            u[i] = [c, s];
+            alpha[i] = al;
+            // d (α n̂ − ω² û), with n̂ = (−s, c), per unit distance d:
+            let per_m = [-al * s - w * w * c, al * c - w * w * s];
+            let link = &self.links[i];
+            acc_com[i] = [a[0] + link.com_m * per_m[0], a[1] + link.com_m * per_m[1]];
+            a = [a[0] + link.length_m * per_m[0], a[1] + link.length_m * per_m[1]];
+        }
+        let mut tau = JVec::zeros();
+        let mut f_next = [0.0; 2];
+        let mut n_next = 0.0;
+        for i in (0..n).rev() {
+            let link = &self.links[i];
+            let inertial = [link.mass_kg * acc_com[i][0], link.mass_kg * acc_com[i][1]];
+            let r = [link.length_m * u[i][0], link.length_m * u[i][1]];
+            let rc = [link.com_m * u[i][0], link.com_m * u[i][1]];
+            let moment = n_next + cross(r, f_next) + cross(rc, inertial) + link.inertia_kgm2 * alpha[i];
+            tau[i] = moment;
+            f_next = [inertial[0] + f_next[0], inertial[1] + f_next[1]];
+            n_next = moment;
+        }
+        tau
+    }
+
+    /// The inertia matrix M(q), column k being the torques for q̈ = e_k with no velocity
+    /// and no gravity; padded with the identity beyond the joint count.
+    pub fn mass_matrix(&self, q: &JVec) -> JMat {
+        let mut m = JMat::identity();
+        let zero = JVec::zeros();
+        for k in 0..self.n {
+            let mut e = JVec::zeros();
+            e[k] = 1.0;
+            let col = self.inverse_dynamics(q, &zero, &e, false);
+            for i in 0..self.n {
+                m[(i, k)] = col[i];
+            }
+        }
+        m
+    }
+
+    /// The Coriolis and centrifugal torques C(q, q̇) q̇ [N·m].
+    pub fn coriolis(&self, q: &JVec, qd: &JVec) -> JVec {
+        self.inverse_dynamics(q, qd, &JVec::zeros(), false)
+    }
+
+    /// The gravity torques G(q) [N·m].
+    pub fn gravity(&self, q: &JVec) -> JVec {
+        let zero = JVec::zeros();
+        self.inverse_dynamics(q, &zero, &zero, true)
+    }
+
+    /// Kinetic energy of the links ½ q̇ᵀ M(q) q̇ [J].
+    pub fn kinetic_energy(&self, q: &JVec, qd: &JVec) -> f64 {
+        0.5 * qd.dot(&(self.mass_matrix(q) * qd))
+    }
+
+    /// Potential energy Σ mᵢ g y_cᵢ, zero with every link horizontal [J].
+    pub fn potential_energy(&self, q: &JVec) -> f64 {
+        let (mut phi, mut y_joint, mut energy) = (0.0, 0.0, 0.0);
+        for i in 0..self.n {
+            let link = &self.links[i];
+            phi += q[i];
+            let s = phi.sin();
+            energy += link.mass_kg * self.gravity_m_s2 * (y_joint + link.com_m * s);
+            y_joint += link.length_m * s;
+        }
+        energy
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ipc_types::presets::{GRAVITY_M_S2, LINK_1, LINK_2};
+
+    fn jv(v: &[f64]) -> JVec {
+        let mut x = JVec::zeros();
+        x.as_mut_slice()[..v.len()].copy_from_slice(v);
+        x
+    }
+
+    /// The textbook closed form of the two-link planar arm (Spong, Hutchinson and
+    /// Vidyasagar), with link inertias about the centres of mass.
+    fn closed_form(q: [f64; 2], qd: [f64; 2]) -> ([[f64; 2]; 2], [f64; 2], [f64; 2]) {
+        let (l1, lc1, m1, i1) = (LINK_1.length_m, LINK_1.com_m, LINK_1.mass_kg, LINK_1.inertia_kgm2);
+        let (lc2, m2, i2) = (LINK_2.com_m, LINK_2.mass_kg, LINK_2.inertia_kgm2);
+        let g = GRAVITY_M_S2;
+        let c2 = q[1].cos();
+        let m11 = m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * c2) + i1 + i2;
+        let m12 = m2 * (lc2 * lc2 + l1 * lc2 * c2) + i2;
+        let m22 = m2 * lc2 * lc2 + i2;
+        let h = m2 * l1 * lc2 * q[1].sin();
+        let cqd = [-h * (2.0 * qd[0] * qd[1] + qd[1] * qd[1]), h * qd[0] * qd[0]];
+        let g12 = m2 * lc2 * g * (q[0] + q[1]).cos();
+        let grav = [(m1 * lc1 + m2 * l1) * g * q[0].cos() + g12, g12];
+        ([[m11, m12], [m12, m22]], cqd, grav)
+    }
+
+    #[test]
+    fn generic_dynamics_equal_two_link_closed_form() {
+        let arm = Arm::new(&[LINK_1, LINK_2], GRAVITY_M_S2);
+        let cases = [
+            ([0.2, 0.2], [0.0, 0.0]),
+            ([0.7, -1.3], [1.5, -2.0]),
+            ([-2.5, 3.0], [-0.3, 4.0]),
+            ([1.0, 0.0], [10.0, 10.0]),
+        ];
+        for (q, qd) in cases {
+            let (m, cqd, grav) = closed_form(q, qd);
+            let (qv, qdv) = (jv(&q), jv(&qd));
+            let mm = arm.mass_matrix(&qv);
+            let c = arm.coriolis(&qv, &qdv);
+            let g = arm.gravity(&qv);
+            for i in 0..2 {
+                for k in 0..2 {
+                    assert!((mm[(i, k)] - m[i][k]).abs() < 1e-12, "M[{i}{k}] at {q:?}");
+                }
+                assert!((c[i] - cqd[i]).abs() < 1e-12, "Cq̇[{i}] at {q:?} {qd:?}: {} vs {}", c[i], cqd[i]);
+                assert!((g[i] - grav[i]).abs() < 1e-12, "G[{i}] at {q:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn mass_matrix_is_symmetric_positive_definite_for_eight_links() {
+        let links = ipc_types::presets::links(8);
+        let arm = Arm::new(&links, GRAVITY_M_S2);
+        let q = jv(&[0.3, -0.2, 1.1, 0.5, -0.9, 2.0, 0.1, -1.5]);
+        let m = arm.mass_matrix(&q);
+        assert!((m - m.transpose()).amax() < 1e-12);
+        assert!(m.cholesky().is_some());
+    }
+}

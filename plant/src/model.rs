@@ -1,0 +1,278 @@
+//! The arm coupled with its DC motors, and its integration over one control period.
+//!
+//! Voltage mode (the PBVC laws). Per joint, with θ_m = q / r (9) and K_m = K_b (8),
+//! the motor mechanics (6) become, after dividing by r,
+//! `(M(q) + J_m/r²) q̈ = (K_m/r) I_a − (B_m/r²) q̇ − C(q, q̇) q̇ − G(q)`,
+//! i.e. the coupled model of `NOTES.md` written with a symmetric positive-definite matrix;
+//! the electrics (7) with the corrected back-EMF term are
+//! `L İ_a = V + φ(t) − R I_a − (K_b/r) q̇`.
+//!
+//! Torque mode (law (45), ideal actuators): `M(q) q̈ = τ + φ(t) − C q̇ − G`; the current
+//! stays zero.
+//!
+//! The input is held constant over the period (zero-order hold), as a sampled loop does;
+//! the disturbance, being physical, is evaluated at every RK4 stage.
+
+use crate::arm::{Arm, JVec};
+use crate::disturbance;
+use ipc_types::config::{Disturbance, RunConfig};
+use ipc_types::params::MotorParams;
+use ipc_types::presets::GRAVITY_M_S2;
+
+/// What the plant's input drives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InputKind {
+    /// Motor voltages [V].
+    Voltage,
+    /// Joint torques [N·m], ideal actuators.
+    Torque,
+}
+
+/// The plant's state; entries beyond the joint count stay zero.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantState {
+    /// Joint positions q [rad]
+    pub q: JVec,
+    /// Joint velocities q̇ [rad/s]
+    pub qd: JVec,
+    /// Armature currents I_a [A]
+    pub ia: JVec,
+}
+
+/// The plant model and its integrator settings.
+#[derive(Debug, Clone, Copy)]
+pub struct Plant {
+    // Configuration
+    arm: Arm,
+    motor: MotorParams,
+    input: InputKind,
+    disturbance: Disturbance,
+    duration_s: f64,
+}
+
+#[derive(Clone, Copy)]
+struct Deriv {
+    q: JVec,
+    qd: JVec,
+    ia: JVec,
+}
+
+impl Plant {
+    /// The plant of a run: its arm, motors and disturbance; voltage input for the PBVC
+    /// laws, torque input for law (45).
+    pub fn from_config(cfg: &RunConfig) -> Self {
+        let input = if cfg.law.is_voltage_law() {
+            InputKind::Voltage
+        } else {
+            InputKind::Torque
+        };
+        Plant::new(Arm::new(&cfg.arm, GRAVITY_M_S2), cfg.motor, input, cfg.disturbance, cfg.duration_s)
+    }
+
+    /// A plant from its parts; `duration_s` is the chirp's sweep time T.
+    pub fn new(arm: Arm, motor: MotorParams, input: InputKind, disturbance: Disturbance, duration_s: f64) -> Self {
+        Plant {
+            arm,
+            motor,
+            input,
+            disturbance,
+            duration_s,
+        }
+    }
+
+    /// The arm's rigid-body model.
+    pub fn arm(&self) -> &Arm {
+        &self.arm
+    }
+
+    /// What the input drives.
+    pub fn input_kind(&self) -> InputKind {
+        self.input
+    }
+
+    /// Number of joints.
+    pub fn joints(&self) -> usize {
+        self.arm.joints()
+    }
+
+    /// The state at rest at `q0_rad` on every joint.
+    pub fn initial_state(&self, q0_rad: f64) -> PlantState {
+        let mut q = JVec::zeros();
+        for j in 0..self.joints() {
+            q[j] = q0_rad;
+        }
+        PlantState {
+            q,
+            qd: JVec::zeros(),
+            ia: JVec::zeros(),
+        }
+    }
+
+    /// φ(t) [V] or [N·m], the same on every joint.
+    pub fn disturbance_at(&self, t_s: f64) -> f64 {
+        disturbance::phi(&self.disturbance, t_s, self.duration_s)
+    }
+
+    fn derivative(&self, t_s: f64, x: &PlantState, u: &JVec) -> Deriv {
+        let n = self.joints();
+        let phi = self.disturbance_at(t_s);
+        let mut m = self.arm.mass_matrix(&x.q);
+        let mut rhs = -(self.arm.coriolis(&x.q, &x.qd) + self.arm.gravity(&x.q));
+        let mut dia = JVec::zeros();
+        match self.input {
+            InputKind::Voltage => {
+                let mp = &self.motor;
+                let r = mp.gear_ratio;
+                for j in 0..n {
+                    m[(j, j)] += mp.rotor_inertia / (r * r);
+                    rhs[j] += mp.back_emf_vs / r * x.ia[j] - mp.rotor_damping / (r * r) * x.qd[j];
+                    // (7) with the back-EMF K_b θ̇_m = (K_b / r) q̇.
+                    dia[j] = (u[j] + phi - mp.resistance_ohm * x.ia[j] - mp.back_emf_vs / r * x.qd[j])
+                        / mp.inductance_h;
+                }
+            }
+            InputKind::Torque => {
+                for j in 0..n {
+                    rhs[j] += u[j] + phi;
+                }
+            }
+        }
+        // M is symmetric positive definite (padded with the identity), so Cholesky
+        // always succeeds; it runs on the stack.
+        let qdd = m
+            .cholesky()
+            .expect("the inertia matrix is positive definite")
+            .solve(&rhs);
+        Deriv { q: x.qd, qd: qdd, ia: dia }
+    }
+
+    /// Integrates one control period [t0_s, t0_s + dt_s] with `substeps` classical RK4
+    /// steps, the input `u` held constant. Allocation-free.
+    pub fn step(&self, x: &mut PlantState, t0_s: f64, dt_s: f64, substeps: u32, u: &JVec) {
+        let h = dt_s / substeps as f64;
+        for s in 0..substeps {
+            let t = t0_s + s as f64 * h;
+            let add = |x: &PlantState, d: &Deriv, c: f64| PlantState {
+                q: x.q + d.q * c,
+                qd: x.qd + d.qd * c,
+                ia: x.ia + d.ia * c,
+            };
+            let k1 = self.derivative(t, x, u);
+            let k2 = self.derivative(t + 0.5 * h, &add(x, &k1, 0.5 * h), u);
+            let k3 = self.derivative(t + 0.5 * h, &add(x, &k2, 0.5 * h), u);
+            let k4 = self.derivative(t + h, &add(x, &k3, h), u);
+            let w = h / 6.0;
+            x.q += (k1.q + (k2.q + k3.q) * 2.0 + k4.q) * w;
+            x.qd += (k1.qd + (k2.qd + k3.qd) * 2.0 + k4.qd) * w;
+            x.ia += (k1.ia + (k2.ia + k3.ia) * 2.0 + k4.ia) * w;
+        }
+    }
+
+    /// Energy stored in the plant [J]: link kinetic and potential energy, plus, in voltage
+    /// mode, the rotors' kinetic energy ½ (J_m/r²) q̇² and the inductors' ½ L I_a².
+    pub fn stored_energy(&self, x: &PlantState) -> f64 {
+        let mut e = self.arm.kinetic_energy(&x.q, &x.qd) + self.arm.potential_energy(&x.q);
+        if self.input == InputKind::Voltage {
+            let mp = &self.motor;
+            let r = mp.gear_ratio;
+            for j in 0..self.joints() {
+                e += 0.5 * mp.rotor_inertia / (r * r) * x.qd[j] * x.qd[j]
+                    + 0.5 * mp.inductance_h * x.ia[j] * x.ia[j];
+            }
+        }
+        e
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ipc_types::presets::{self, MOTOR};
+
+    fn two_link(input: InputKind, motor: MotorParams) -> Plant {
+        Plant::new(
+            Arm::new(&presets::links(2), GRAVITY_M_S2),
+            motor,
+            input,
+            Disturbance::None,
+            15.0,
+        )
+    }
+
+    #[test]
+    fn unforced_frictionless_arm_conserves_energy_over_10_s() {
+        // Torque mode with τ = 0 is the bare arm (5): no friction, no input.
+        let plant = two_link(InputKind::Torque, MOTOR);
+        let mut x = plant.initial_state(0.2);
+        x.qd[0] = 1.0;
+        x.qd[1] = -2.0;
+        let e0 = plant.stored_energy(&x);
+        let mut worst: f64 = 0.0;
+        for k in 0..10_000 {
+            plant.step(&mut x, k as f64 * 1e-3, 1e-3, 10, &JVec::zeros());
+            worst = worst.max((plant.stored_energy(&x) - e0).abs());
+        }
+        // The arm swings through ~±30 J of potential energy; RK4 at 100 µs keeps the
+        // total to within 1e-6 J.
+        assert!(worst < 1e-6, "energy drift {worst} J");
+    }
+
+    #[test]
+    fn shorted_motors_with_damping_never_gain_energy() {
+        // Voltage mode with V = 0: the rotor damping B_m and the armature resistance R
+        // dissipate, so dE/dt = −(B_m/r²) q̇² − R I_a² ≤ 0.
+        let plant = two_link(InputKind::Voltage, MOTOR);
+        let mut x = plant.initial_state(0.2);
+        let mut prev = plant.stored_energy(&x);
+        let start = prev;
+        for k in 0..10_000 {
+            plant.step(&mut x, k as f64 * 1e-3, 1e-3, 10, &JVec::zeros());
+            let e = plant.stored_energy(&x);
+            assert!(e <= prev + 1e-9, "energy rose from {prev} to {e} at period {k}");
+            prev = e;
+        }
+        assert!(prev < start - 1.0, "the arm fell and dissipated: {start} -> {prev}");
+    }
+
+    #[test]
+    fn current_step_response_shows_electrical_time_constant() {
+        // With links a million times heavier the rotor is effectively locked (no
+        // back-EMF builds up), and the armature is a pure RL circuit:
+        // I(t) = V/R (1 − e^(−tR/L)), τ_e = L/R = 0.625 ms. The arm points straight up
+        // (φ = π/2) so gravity exerts no torque.
+        let heavy: Vec<_> = presets::links(2)
+            .into_iter()
+            .map(|mut l| {
+                l.mass_kg *= 1e6;
+                l.inertia_kgm2 *= 1e6;
+                l
+            })
+            .collect();
+        let plant = Plant::new(
+            Arm::new(&heavy, GRAVITY_M_S2),
+            MOTOR,
+            InputKind::Voltage,
+            Disturbance::None,
+            15.0,
+        );
+        let mut x = plant.initial_state(0.0);
+        x.q[0] = std::f64::consts::FRAC_PI_2;
+        let v = 10.0;
+        let mut u = JVec::zeros();
+        u[0] = v;
+        let tau = MOTOR.inductance_h / MOTOR.resistance_ohm;
+        let i_ss = v / MOTOR.resistance_ohm;
+        let dt = tau / 100.0;
+        let mut t = 0.0;
+        for (periods, expected) in [(100, 1.0 - (-1.0f64).exp()), (200, 1.0 - (-3.0f64).exp())] {
+            for _ in 0..periods {
+                plant.step(&mut x, t, dt, 1, &u);
+                t += dt;
+            }
+            let ratio = x.ia[0] / i_ss;
+            assert!((ratio - expected).abs() < 1e-4, "I/I_ss = {ratio} at t = {t}, expected {expected}");
+        }
+        // Joint 2 has no voltage; only the (tiny) back-EMF of its coupled motion drives it.
+        assert!(x.ia[1].abs() < 1e-4 * i_ss, "joint 2 had no voltage: {}", x.ia[1]);
+    }
+}

@@ -1,0 +1,92 @@
+//! The per-joint control-law trait and the registry that builds a law from the run
+//! configuration. Adding a law means one file implementing [`JointLaw`] and one arm in
+//! [`build_joint_law`].
+
+use crate::{pbvc1::Pbvc1, pbvc2::Pbvc2};
+use ipc_types::config::{LawKind, RunConfig};
+
+/// What a per-joint law sees each period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointInput {
+    /// Time of the sample [s]
+    pub t_s: f64,
+    /// Joint position q [rad]
+    pub q_rad: f64,
+    /// Joint velocity q̇ [rad/s]
+    pub qd_rad_s: f64,
+    /// The voltage the plant applied over the previous period, after the supervisor's
+    /// limits [V]
+    pub applied_v: f64,
+}
+
+/// A law's internal state, fixed-size so it can cross process boundaries for a
+/// bumpless hand-over.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LawState {
+    /// The law that exported it
+    pub law: LawKind,
+    /// Law-specific values (see each law's `export_state`)
+    pub values: [f64; 4],
+}
+
+/// A law that cannot be built or cannot take a state; the message says what to change.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum LawError {
+    /// The gains violate a stability condition of the paper.
+    #[error("{0}")]
+    Unstable(String),
+    /// The law is not a per-joint law.
+    #[error("law {0} is not a per-joint voltage law (law (45) runs centralised)")]
+    NotPerJoint(&'static str),
+    /// A state exported by another law was offered.
+    #[error("cannot import a {from} state into a {into} law")]
+    WrongState {
+        /// The state's law
+        from: &'static str,
+        /// This law
+        into: &'static str,
+    },
+}
+
+/// One joint's control law: configured at construction, then stepped once per period.
+pub trait JointLaw: Send {
+    /// Which law this is.
+    fn kind(&self) -> LawKind;
+    /// The voltage to apply over the coming period [V]. Allocation-free.
+    fn step(&mut self, input: &JointInput) -> f64;
+    /// The internal state, for a hand-over to another instance.
+    fn export_state(&self) -> LawState;
+    /// Takes over the state exported by another instance of the same law.
+    fn import_state(&mut self, state: &LawState) -> Result<(), LawError>;
+}
+
+/// Builds joint `joint`'s law from the run configuration: the one place a law is chosen.
+pub fn build_joint_law(cfg: &RunConfig, law: LawKind) -> Result<Box<dyn JointLaw>, LawError> {
+    let dt = cfg.period_s();
+    match law {
+        LawKind::Pbvc1 => Ok(Box::new(Pbvc1::new(cfg.gains.pbvc1, cfg.scenario, dt))),
+        LawKind::Pbvc2 => Ok(Box::new(Pbvc2::new(cfg.gains.pbvc2, cfg.scenario, dt)?)),
+        LawKind::Torque => Err(LawError::NotPerJoint("torque")),
+    }
+}
+
+/// Checks that the configuration's law can be built (Remark 2 for law (33), and the
+/// torque law's arm model); called by the supervisor before any process starts.
+pub fn check(cfg: &RunConfig) -> Result<(), LawError> {
+    match cfg.law {
+        LawKind::Torque => Ok(()),
+        law => build_joint_law(cfg, law).map(|_| ()),
+    }
+}
+
+pub(crate) fn expect_state(state: &LawState, into: LawKind) -> Result<(), LawError> {
+    if state.law == into {
+        Ok(())
+    } else {
+        Err(LawError::WrongState {
+            from: state.law.name(),
+            into: into.name(),
+        })
+    }
+}

@@ -1,0 +1,122 @@
+//! The passivity-based torque controller (45)–(47) used for comparison (Section E).
+//!
+//! It needs the whole arm state and the arm's model, so it is centralised: one instance
+//! computes every joint's torque. It drives the arm with joint torques directly (ideal
+//! actuators), as in the paper's comparison.
+
+use crate::trajectory::reference;
+use ipc_types::config::{RunConfig, Scenario};
+use ipc_types::presets::GRAVITY_M_S2;
+use ipc_types::MAX_JOINTS;
+use plant::{Arm, JVec};
+
+/// The limiter (46)–(47): τ = u + ψ with ψ = (τ̄ − |u|) f(u), f = 0 inside the bound and
+/// ±1 outside, which is the saturation of u at ±τ̄.
+pub fn limit(u: f64, tau_max: f64) -> f64 {
+    let f = if u.abs() <= tau_max { 0.0 } else { u.signum() };
+    u + (tau_max - u.abs()) * f
+}
+
+/// Law (45)–(47) for all joints.
+#[derive(Debug, Clone)]
+pub struct TorqueLaw {
+    // Configuration
+    arm: Arm,
+    scenario: Scenario,
+    /// k_p per joint [1/s²]
+    kp: JVec,
+    /// k_d per joint [1/s]
+    kd: JVec,
+    /// τ̄ per joint [N·m]
+    tau_max_nm: JVec,
+    // Internal state
+    /// Samples in which the limiter (46) was active, per joint
+    limited: [u64; MAX_JOINTS],
+}
+
+impl TorqueLaw {
+    /// The law of a run, its arm model equal to the plant's (the paper's assumption).
+    pub fn from_config(cfg: &RunConfig) -> Self {
+        let n = cfg.joints();
+        let vec = |v: &[f64]| {
+            let mut x = JVec::zeros();
+            x.as_mut_slice()[..n].copy_from_slice(v);
+            x
+        };
+        let g = &cfg.gains.torque;
+        TorqueLaw {
+            arm: Arm::new(&cfg.arm, GRAVITY_M_S2),
+            scenario: cfg.scenario,
+            kp: vec(&g.kp),
+            kd: vec(&g.kd),
+            tau_max_nm: vec(&g.tau_max_nm),
+            limited: [0; MAX_JOINTS],
+        }
+    }
+
+    /// The joint torques for the coming period [N·m]. Allocation-free.
+    pub fn step(&mut self, t_s: f64, q: &JVec, qd: &JVec) -> JVec {
+        let n = self.arm.joints();
+        let r = reference(self.scenario, t_s);
+        let mut a = JVec::zeros();
+        for j in 0..n {
+            let e = q[j] - r.q_rad;
+            let ed = qd[j] - r.qd_rad_s;
+            a[j] = r.qdd_rad_s2 - self.kd[j] * ed - self.kp[j] * e;
+        }
+        // (45): u = M(q)[q̈_d − k_d ė − k_p e] + C(q, q̇) q̇ + G(q), one Newton–Euler pass.
+        let u = self.arm.inverse_dynamics(q, qd, &a, true);
+        let mut tau = JVec::zeros();
+        for j in 0..n {
+            tau[j] = limit(u[j], self.tau_max_nm[j]);
+            if tau[j] != u[j] {
+                self.limited[j] += 1;
+            }
+        }
+        tau
+    }
+
+    /// Samples in which the limiter was active, per joint.
+    pub fn limited_samples(&self) -> &[u64] {
+        &self.limited[..self.arm.joints()]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ipc_types::config::LawKind;
+
+    #[test]
+    fn limiter_saturates_at_the_bound_and_passes_inside() {
+        assert_eq!(limit(10.0, 45.0), 10.0);
+        assert_eq!(limit(-45.0, 45.0), -45.0);
+        assert_eq!(limit(50.0, 45.0), 45.0);
+        assert_eq!(limit(-13.0, 12.0), -12.0);
+    }
+
+    #[test]
+    fn torque_equals_computed_torque_inside_the_limits() {
+        let cfg = RunConfig::paper(Scenario::Tracking, LawKind::Torque);
+        let mut law = TorqueLaw::from_config(&cfg);
+        let arm = Arm::new(&cfg.arm, GRAVITY_M_S2);
+        let mut q = JVec::zeros();
+        let mut qd = JVec::zeros();
+        q[0] = 1.2;
+        q[1] = -0.4;
+        qd[0] = 0.1;
+        qd[1] = 0.3;
+        let t = 3.0;
+        let tau = law.step(t, &q, &qd);
+        let r = reference(Scenario::Tracking, t);
+        let mut a = JVec::zeros();
+        for j in 0..2 {
+            a[j] = r.qdd_rad_s2 - cfg.gains.torque.kd[j] * (qd[j] - r.qd_rad_s) - cfg.gains.torque.kp[j] * (q[j] - r.q_rad);
+        }
+        let u = arm.mass_matrix(&q) * a + arm.coriolis(&q, &qd) + arm.gravity(&q);
+        for j in 0..2 {
+            let expect = u[j].clamp(-cfg.gains.torque.tau_max_nm[j], cfg.gains.torque.tau_max_nm[j]);
+            assert!((tau[j] - expect).abs() < 1e-12, "joint {j}: {} vs {expect}", tau[j]);
+        }
+    }
+}

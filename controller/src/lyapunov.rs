@@ -53,17 +53,30 @@ mod tests {
             let g = pbvc2_gains(s);
             let a = companion(g.k1, g.k2, g.k3);
             let p = solve(&a).unwrap();
-            assert!(residual(&a, &p) < 1e-9, "{s:?}: residual {}", residual(&a, &p));
+            assert!(
+                residual(&a, &p) < 1e-9,
+                "{s:?}: residual {}",
+                residual(&a, &p)
+            );
             assert!(p.cholesky().is_some(), "{s:?}: P is not positive definite");
         }
     }
 
     #[test]
     fn hurwitz_test_agrees_with_eigenvalues() {
-        for &(k1, k2, k3) in &[(250.0, 40.0, 300.0), (1.0, 1.0, 2.0), (1.0, 1.0, 0.5), (180.0, 40.0, 550.0)] {
+        for &(k1, k2, k3) in &[
+            (250.0, 40.0, 300.0),
+            (1.0, 1.0, 2.0),
+            (1.0, 1.0, 0.5),
+            (180.0, 40.0, 550.0),
+        ] {
             let eig = companion(k1, k2, k3).complex_eigenvalues();
             let stable = eig.iter().all(|z| z.re < 0.0);
-            assert_eq!(stable, companion_is_hurwitz(k1, k2, k3), "({k1}, {k2}, {k3})");
+            assert_eq!(
+                stable,
+                companion_is_hurwitz(k1, k2, k3),
+                "({k1}, {k2}, {k3})"
+            );
         }
     }
 }

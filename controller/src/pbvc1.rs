@@ -81,19 +81,28 @@ mod tests {
 
     #[test]
     fn first_voltage_is_feedforward_minus_error_feedback() {
-        let g = Pbvc1Gains { k: 150.0, gamma: 0.0013 };
+        let g = Pbvc1Gains {
+            k: 150.0,
+            gamma: 0.0013,
+        };
         let mut law = Pbvc1::new(g, Scenario::Tracking, 1e-3);
         // t = 5 s: q̇_d = (π/10) sin(π/2) = π/10; q = q_d + 0.01 ⇒ e = 0.01.
         let qd = 1.0 - (std::f64::consts::PI / 2.0).cos();
         let v = law.step(&input(5.0, qd + 0.01));
-        assert!((v - (std::f64::consts::PI / 10.0 - 1.5)).abs() < 1e-12, "{v}");
+        assert!(
+            (v - (std::f64::consts::PI / 10.0 - 1.5)).abs() < 1e-12,
+            "{v}"
+        );
         // δ̂₁ moved by −dt e / Γ.
         assert!((law.delta_hat_v() + 1e-3 * 0.01 / 0.0013).abs() < 1e-12);
     }
 
     #[test]
     fn estimate_integrates_error_with_rate_one_over_gamma() {
-        let g = Pbvc1Gains { k: 100.0, gamma: 0.005 };
+        let g = Pbvc1Gains {
+            k: 100.0,
+            gamma: 0.005,
+        };
         let mut law = Pbvc1::new(g, Scenario::Regulation, 1e-3);
         // Hold a constant error of −0.1 rad for 1 s at q_d ≈ 1 (t ≥ 20 s).
         for k in 0..1000 {
@@ -101,12 +110,19 @@ mod tests {
             law.step(&input(t, reference(Scenario::Regulation, t).q_rad - 0.1));
         }
         // δ̂₁ = ∫ Γ⁻¹ 0.1 dt = 0.1 / 0.005 = 20 V.
-        assert!((law.delta_hat_v() - 20.0).abs() < 1e-9, "{}", law.delta_hat_v());
+        assert!(
+            (law.delta_hat_v() - 20.0).abs() < 1e-9,
+            "{}",
+            law.delta_hat_v()
+        );
     }
 
     #[test]
     fn exported_state_continues_in_a_new_instance() {
-        let g = Pbvc1Gains { k: 100.0, gamma: 0.005 };
+        let g = Pbvc1Gains {
+            k: 100.0,
+            gamma: 0.005,
+        };
         let mut a = Pbvc1::new(g, Scenario::Tracking, 1e-3);
         for k in 0..100 {
             a.step(&input(k as f64 * 1e-3, 0.2));
@@ -115,7 +131,10 @@ mod tests {
         b.import_state(&a.export_state()).unwrap();
         let x = input(0.1, 0.21);
         assert_eq!(a.step(&x), b.step(&x));
-        let wrong = LawState { law: LawKind::Pbvc2, values: [0.0; 4] };
+        let wrong = LawState {
+            law: LawKind::Pbvc2,
+            values: [0.0; 4],
+        };
         assert!(b.import_state(&wrong).is_err());
     }
 }

@@ -36,8 +36,9 @@ impl Pbvc2Design {
                 g.k3
             )));
         }
-        let p = lyapunov::solve(&lyapunov::companion(g.k1, g.k2, g.k3))
-            .ok_or_else(|| LawError::Unstable("law (33): the Lyapunov equation for P is singular".into()))?;
+        let p = lyapunov::solve(&lyapunov::companion(g.k1, g.k2, g.k3)).ok_or_else(|| {
+            LawError::Unstable("law (33): the Lyapunov equation for P is singular".into())
+        })?;
         let (p3, p5, p6) = (p[(0, 2)], p[(1, 2)], p[(2, 2)]);
         let k1p = g.k1 + g.k * p5;
         let k2p = g.k2 + g.k * p6;
@@ -60,8 +61,9 @@ impl Pbvc2Design {
                 k2p * k1p
             )));
         }
-        let p_star = lyapunov::solve(&lyapunov::companion(k1p, k2p, k3p))
-            .ok_or_else(|| LawError::Unstable("law (33): the Lyapunov equation for P* is singular".into()))?;
+        let p_star = lyapunov::solve(&lyapunov::companion(k1p, k2p, k3p)).ok_or_else(|| {
+            LawError::Unstable("law (33): the Lyapunov equation for P* is singular".into())
+        })?;
         Ok(Pbvc2Design {
             p,
             p_star,
@@ -178,8 +180,18 @@ mod tests {
             let g = pbvc2_gains(s);
             let d = Pbvc2Design::new(&g).unwrap();
             for (p, k3) in [(d.p, g.k3), (d.p_star, d.k_prime[2])] {
-                let (p1, p2, p3, p4, p5, p6) = (p[(0, 0)], p[(0, 1)], p[(0, 2)], p[(1, 1)], p[(1, 2)], p[(2, 2)]);
-                assert!(p1 > 0.0 && p4 > 0.0 && p6 > 0.0, "{s:?}: diagonal {p1} {p4} {p6}");
+                let (p1, p2, p3, p4, p5, p6) = (
+                    p[(0, 0)],
+                    p[(0, 1)],
+                    p[(0, 2)],
+                    p[(1, 1)],
+                    p[(1, 2)],
+                    p[(2, 2)],
+                );
+                assert!(
+                    p1 > 0.0 && p4 > 0.0 && p6 > 0.0,
+                    "{s:?}: diagonal {p1} {p4} {p6}"
+                );
                 assert!((p3 - 1.0 / (2.0 * k3)).abs() < 1e-12, "{s:?}: P3 = {p3}");
                 assert!(p2 > 0.0 && p5 > 0.0, "{s:?}: P2 = {p2}, P5 = {p5}");
             }
@@ -190,9 +202,20 @@ mod tests {
     #[test]
     fn rejects_gains_whose_error_dynamics_are_unstable() {
         // s³ + K₂s² + K₁s + K₃ with K₂K₁ = 1 < K₃ = 2 has roots in the right half-plane.
-        let g = Pbvc2Gains { k1: 1.0, k2: 1.0, k3: 2.0, k: 1.0, psi: 1.0 };
-        let err = Pbvc2::new(g, Scenario::Tracking, 1e-3).unwrap_err().to_string();
-        assert!(err.contains("unstable") && err.contains("lower k3"), "{err}");
+        let g = Pbvc2Gains {
+            k1: 1.0,
+            k2: 1.0,
+            k3: 2.0,
+            k: 1.0,
+            psi: 1.0,
+        };
+        let err = Pbvc2::new(g, Scenario::Tracking, 1e-3)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("unstable") && err.contains("lower k3"),
+            "{err}"
+        );
     }
 
     #[test]
@@ -203,14 +226,23 @@ mod tests {
         let t = 2.0;
         let r = reference(Scenario::Tracking, t);
         let (e, ed) = (0.01, -0.02);
-        let inp = JointInput { t_s: t, q_rad: r.q_rad + e, qd_rad_s: r.qd_rad_s + ed, applied_v: 0.0 };
+        let inp = JointInput {
+            t_s: t,
+            q_rad: r.q_rad + e,
+            qd_rad_s: r.qd_rad_s + ed,
+            applied_v: 0.0,
+        };
         let v = law.step(&inp);
         // ∫e = 0 at the first sample.
-        let expected = r.qdd_rad_s2 - g.k1 * e - g.k2 * ed - g.k * (d.p[(1, 2)] * e + d.p[(2, 2)] * ed);
+        let expected =
+            r.qdd_rad_s2 - g.k1 * e - g.k2 * ed - g.k * (d.p[(1, 2)] * e + d.p[(2, 2)] * ed);
         assert!((v - expected).abs() < 1e-12, "{v} vs {expected}");
         let dhat = -1e-3 * (d.p_star[(1, 2)] * e + d.p_star[(2, 2)] * ed) / g.psi;
         assert!((law.delta_hat_v() - dhat).abs() < 1e-12);
         let st = law.export_state();
-        assert!((st.values[1] - 1e-3 * e).abs() < 1e-15, "∫e after one period");
+        assert!(
+            (st.values[1] - 1e-3 * e).abs() < 1e-15,
+            "∫e after one period"
+        );
     }
 }

@@ -111,12 +111,21 @@ mod tests {
         let r = reference(Scenario::Tracking, t);
         let mut a = JVec::zeros();
         for j in 0..2 {
-            a[j] = r.qdd_rad_s2 - cfg.gains.torque.kd[j] * (qd[j] - r.qd_rad_s) - cfg.gains.torque.kp[j] * (q[j] - r.q_rad);
+            a[j] = r.qdd_rad_s2
+                - cfg.gains.torque.kd[j] * (qd[j] - r.qd_rad_s)
+                - cfg.gains.torque.kp[j] * (q[j] - r.q_rad);
         }
         let u = arm.mass_matrix(&q) * a + arm.coriolis(&q, &qd) + arm.gravity(&q);
         for j in 0..2 {
-            let expect = u[j].clamp(-cfg.gains.torque.tau_max_nm[j], cfg.gains.torque.tau_max_nm[j]);
-            assert!((tau[j] - expect).abs() < 1e-12, "joint {j}: {} vs {expect}", tau[j]);
+            let expect = u[j].clamp(
+                -cfg.gains.torque.tau_max_nm[j],
+                cfg.gains.torque.tau_max_nm[j],
+            );
+            assert!(
+                (tau[j] - expect).abs() < 1e-12,
+                "joint {j}: {} vs {expect}",
+                tau[j]
+            );
         }
     }
 }

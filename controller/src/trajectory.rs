@@ -50,7 +50,11 @@ mod tests {
         for scenario in [Scenario::Regulation, Scenario::Tracking] {
             for k in 0..50 {
                 let t = 0.3 * k as f64 + 0.01;
-                let (a, b, c) = (reference(scenario, t - h), reference(scenario, t), reference(scenario, t + h));
+                let (a, b, c) = (
+                    reference(scenario, t - h),
+                    reference(scenario, t),
+                    reference(scenario, t + h),
+                );
                 let d1 = (c.q_rad - a.q_rad) / (2.0 * h);
                 let d2 = (c.qd_rad_s - a.qd_rad_s) / (2.0 * h);
                 assert!((d1 - b.qd_rad_s).abs() < 1e-7, "{scenario:?} q̇ at {t}");

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 /// Which reference the joints follow (paper, Sections C and D).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Scenario {
     /// q_d = 1 − e^(−2t): settle at 1 rad (Table 3 gains, Table 4 results).
@@ -21,6 +22,7 @@ pub enum Scenario {
 
 /// Which control law drives the arm.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum LawKind {
     /// First-order PBVC, laws (24)/(25): one voltage controller per joint.
@@ -30,6 +32,16 @@ pub enum LawKind {
     /// Passivity-based torque controller (45)–(47): one centralised controller, the
     /// plant driven by joint torques (ideal actuators).
     Torque,
+}
+
+impl Scenario {
+    /// The flag spelling (`regulation`, `tracking`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Scenario::Regulation => "regulation",
+            Scenario::Tracking => "tracking",
+        }
+    }
 }
 
 impl LawKind {
@@ -68,6 +80,7 @@ pub enum Disturbance {
 
 /// How the plant's clock runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum ClockMode {
     /// Publish state k, wait for the command answering k, integrate one period: as fast
@@ -132,7 +145,11 @@ pub enum ConfigError {
     },
 }
 
-fn out_of_range(field: impl Into<String>, value: impl ToString, advice: impl Into<String>) -> ConfigError {
+fn out_of_range(
+    field: impl Into<String>,
+    value: impl ToString,
+    advice: impl Into<String>,
+) -> ConfigError {
     ConfigError::OutOfRange {
         field: field.into(),
         value: value.to_string(),
@@ -144,7 +161,11 @@ fn positive(field: &str, v: f64) -> Result<(), ConfigError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        Err(out_of_range(field, v, "it must be a finite number greater than 0"))
+        Err(out_of_range(
+            field,
+            v,
+            "it must be a finite number greater than 0",
+        ))
     }
 }
 
@@ -222,7 +243,11 @@ impl RunConfig {
             ));
         }
         if self.rate_hz > 100_000 {
-            return Err(out_of_range("rate-hz", self.rate_hz, "at most 100000 Hz is supported"));
+            return Err(out_of_range(
+                "rate-hz",
+                self.rate_hz,
+                "at most 100000 Hz is supported",
+            ));
         }
         positive("duration", self.duration_s)?;
         if self.periods() == 0 {
@@ -233,21 +258,42 @@ impl RunConfig {
             ));
         }
         if self.substeps == 0 || self.substeps > 1000 {
-            return Err(out_of_range("substeps", self.substeps, "use 1 to 1000 RK4 sub-steps per period"));
+            return Err(out_of_range(
+                "substeps",
+                self.substeps,
+                "use 1 to 1000 RK4 sub-steps per period",
+            ));
         }
         positive("v-max", self.v_max_v)?;
-        if let Disturbance::Chirp { amplitude, f0_hz, f1_hz } = self.disturbance {
+        if let Disturbance::Chirp {
+            amplitude,
+            f0_hz,
+            f1_hz,
+        } = self.disturbance
+        {
             if !amplitude.is_finite() {
-                return Err(out_of_range("chirp-amplitude", amplitude, "it must be finite"));
+                return Err(out_of_range(
+                    "chirp-amplitude",
+                    amplitude,
+                    "it must be finite",
+                ));
             }
             for (name, f) in [("chirp-f0", f0_hz), ("chirp-f1", f1_hz)] {
                 if !(f.is_finite() && f >= 0.0) {
-                    return Err(out_of_range(name, f, "a frequency must be finite and ≥ 0 Hz"));
+                    return Err(out_of_range(
+                        name,
+                        f,
+                        "a frequency must be finite and ≥ 0 Hz",
+                    ));
                 }
             }
         }
         if !self.initial_q_rad.is_finite() {
-            return Err(out_of_range("initial-q", self.initial_q_rad, "it must be finite"));
+            return Err(out_of_range(
+                "initial-q",
+                self.initial_q_rad,
+                "it must be finite",
+            ));
         }
         let [from, to] = self.rms_window_s;
         if !(from.is_finite() && to.is_finite() && from >= 0.0 && from < to) {
@@ -268,18 +314,30 @@ impl RunConfig {
             ));
         }
         if self.miss_limit == 0 {
-            return Err(out_of_range("miss-limit", 0, "at least 1 missed period must be allowed before the plant faults"));
+            return Err(out_of_range(
+                "miss-limit",
+                0,
+                "at least 1 missed period must be allowed before the plant faults",
+            ));
         }
         let n = self.joints();
         if n == 0 || n > MAX_JOINTS {
-            return Err(out_of_range("joints", n, format!("use 1 to {MAX_JOINTS} joints")));
+            return Err(out_of_range(
+                "joints",
+                n,
+                format!("use 1 to {MAX_JOINTS} joints"),
+            ));
         }
         for (j, link) in self.arm.iter().enumerate() {
             positive(&format!("arm[{j}].length_m"), link.length_m)?;
             positive(&format!("arm[{j}].mass_kg"), link.mass_kg)?;
             positive(&format!("arm[{j}].inertia_kgm2"), link.inertia_kgm2)?;
             if !(link.com_m.is_finite() && link.com_m >= 0.0) {
-                return Err(out_of_range(format!("arm[{j}].com_m"), link.com_m, "it must be finite and ≥ 0"));
+                return Err(out_of_range(
+                    format!("arm[{j}].com_m"),
+                    link.com_m,
+                    "it must be finite and ≥ 0",
+                ));
             }
         }
         let m = &self.motor;
@@ -289,7 +347,11 @@ impl RunConfig {
         positive("motor.back_emf_vs", m.back_emf_vs)?;
         positive("motor.gear_ratio", m.gear_ratio)?;
         if !(m.rotor_damping.is_finite() && m.rotor_damping >= 0.0) {
-            return Err(out_of_range("motor.rotor_damping", m.rotor_damping, "it must be finite and ≥ 0"));
+            return Err(out_of_range(
+                "motor.rotor_damping",
+                m.rotor_damping,
+                "it must be finite and ≥ 0",
+            ));
         }
         let g = &self.gains;
         positive("gains.pbvc1.k", g.pbvc1.k)?;
@@ -346,16 +408,28 @@ mod tests {
         assert!(c.validate().is_err());
         let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
         c.v_max_v = f64::NAN;
-        assert!(c.validate().unwrap_err().to_string().starts_with("v-max = NaN"));
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .starts_with("v-max = NaN"));
         let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Torque);
         c.gains.torque.kp.pop();
-        assert!(c.validate().unwrap_err().to_string().contains("one value per joint"));
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("one value per joint"));
     }
 
     #[test]
     fn round_trips_through_json() {
         let mut c = RunConfig::paper(Scenario::Regulation, LawKind::Pbvc2);
-        c.disturbance = Disturbance::Chirp { amplitude: 2.0, f0_hz: 0.1, f1_hz: 3.0 };
+        c.disturbance = Disturbance::Chirp {
+            amplitude: 2.0,
+            f0_hz: 0.1,
+            f1_hz: 3.0,
+        };
         let s = serde_json::to_string(&c).unwrap();
         let back: RunConfig = serde_json::from_str(&s).unwrap();
         assert_eq!(c, back);

@@ -60,8 +60,14 @@ pub fn links(joints: usize) -> Vec<LinkParams> {
 /// Table 5 (tracking): K = 150, Γ = 0.0013.
 pub fn pbvc1_gains(scenario: Scenario) -> Pbvc1Gains {
     match scenario {
-        Scenario::Regulation => Pbvc1Gains { k: 100.0, gamma: 0.005 },
-        Scenario::Tracking => Pbvc1Gains { k: 150.0, gamma: 0.0013 },
+        Scenario::Regulation => Pbvc1Gains {
+            k: 100.0,
+            gamma: 0.005,
+        },
+        Scenario::Tracking => Pbvc1Gains {
+            k: 150.0,
+            gamma: 0.0013,
+        },
     }
 }
 
@@ -112,7 +118,7 @@ pub const CHIRP_AMPLITUDE: f64 = 3.0;
 /// Default chirp start frequency [Hz] (our choice).
 pub const CHIRP_F0_HZ: f64 = 0.1;
 /// Default chirp end frequency [Hz] (our choice).
-pub const CHIRP_F1_HZ: f64 = 2.0;
+pub const CHIRP_F1_HZ: f64 = 0.5;
 
 /// The paper's published figures (Tables 4 and 6), for side-by-side comparison.
 pub mod published {

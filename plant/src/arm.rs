@@ -90,7 +90,10 @@ impl Arm {
             let per_m = [-al * s - w * w * c, al * c - w * w * s];
             let link = &self.links[i];
             acc_com[i] = [a[0] + link.com_m * per_m[0], a[1] + link.com_m * per_m[1]];
-            a = [a[0] + link.length_m * per_m[0], a[1] + link.length_m * per_m[1]];
+            a = [
+                a[0] + link.length_m * per_m[0],
+                a[1] + link.length_m * per_m[1],
+            ];
         }
         let mut tau = JVec::zeros();
         let mut f_next = [0.0; 2];
@@ -100,7 +103,8 @@ impl Arm {
             let inertial = [link.mass_kg * acc_com[i][0], link.mass_kg * acc_com[i][1]];
             let r = [link.length_m * u[i][0], link.length_m * u[i][1]];
             let rc = [link.com_m * u[i][0], link.com_m * u[i][1]];
-            let moment = n_next + cross(r, f_next) + cross(rc, inertial) + link.inertia_kgm2 * alpha[i];
+            let moment =
+                n_next + cross(r, f_next) + cross(rc, inertial) + link.inertia_kgm2 * alpha[i];
             tau[i] = moment;
             f_next = [inertial[0] + f_next[0], inertial[1] + f_next[1]];
             n_next = moment;
@@ -168,7 +172,12 @@ mod tests {
     /// The textbook closed form of the two-link planar arm (Spong, Hutchinson and
     /// Vidyasagar), with link inertias about the centres of mass.
     fn closed_form(q: [f64; 2], qd: [f64; 2]) -> ([[f64; 2]; 2], [f64; 2], [f64; 2]) {
-        let (l1, lc1, m1, i1) = (LINK_1.length_m, LINK_1.com_m, LINK_1.mass_kg, LINK_1.inertia_kgm2);
+        let (l1, lc1, m1, i1) = (
+            LINK_1.length_m,
+            LINK_1.com_m,
+            LINK_1.mass_kg,
+            LINK_1.inertia_kgm2,
+        );
         let (lc2, m2, i2) = (LINK_2.com_m, LINK_2.mass_kg, LINK_2.inertia_kgm2);
         let g = GRAVITY_M_S2;
         let c2 = q[1].cos();
@@ -176,7 +185,10 @@ mod tests {
         let m12 = m2 * (lc2 * lc2 + l1 * lc2 * c2) + i2;
         let m22 = m2 * lc2 * lc2 + i2;
         let h = m2 * l1 * lc2 * q[1].sin();
-        let cqd = [-h * (2.0 * qd[0] * qd[1] + qd[1] * qd[1]), h * qd[0] * qd[0]];
+        let cqd = [
+            -h * (2.0 * qd[0] * qd[1] + qd[1] * qd[1]),
+            h * qd[0] * qd[0],
+        ];
         let g12 = m2 * lc2 * g * (q[0] + q[1]).cos();
         let grav = [(m1 * lc1 + m2 * l1) * g * q[0].cos() + g12, g12];
         ([[m11, m12], [m12, m22]], cqd, grav)
@@ -201,7 +213,12 @@ mod tests {
                 for k in 0..2 {
                     assert!((mm[(i, k)] - m[i][k]).abs() < 1e-12, "M[{i}{k}] at {q:?}");
                 }
-                assert!((c[i] - cqd[i]).abs() < 1e-12, "Cq̇[{i}] at {q:?} {qd:?}: {} vs {}", c[i], cqd[i]);
+                assert!(
+                    (c[i] - cqd[i]).abs() < 1e-12,
+                    "Cq̇[{i}] at {q:?} {qd:?}: {} vs {}",
+                    c[i],
+                    cqd[i]
+                );
                 assert!((g[i] - grav[i]).abs() < 1e-12, "G[{i}] at {q:?}");
             }
         }

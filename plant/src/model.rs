@@ -66,11 +66,23 @@ impl Plant {
         } else {
             InputKind::Torque
         };
-        Plant::new(Arm::new(&cfg.arm, GRAVITY_M_S2), cfg.motor, input, cfg.disturbance, cfg.duration_s)
+        Plant::new(
+            Arm::new(&cfg.arm, GRAVITY_M_S2),
+            cfg.motor,
+            input,
+            cfg.disturbance,
+            cfg.duration_s,
+        )
     }
 
     /// A plant from its parts; `duration_s` is the chirp's sweep time T.
-    pub fn new(arm: Arm, motor: MotorParams, input: InputKind, disturbance: Disturbance, duration_s: f64) -> Self {
+    pub fn new(
+        arm: Arm,
+        motor: MotorParams,
+        input: InputKind,
+        disturbance: Disturbance,
+        duration_s: f64,
+    ) -> Self {
         Plant {
             arm,
             motor,
@@ -127,8 +139,9 @@ impl Plant {
                     m[(j, j)] += mp.rotor_inertia / (r * r);
                     rhs[j] += mp.back_emf_vs / r * x.ia[j] - mp.rotor_damping / (r * r) * x.qd[j];
                     // (7) with the back-EMF K_b θ̇_m = (K_b / r) q̇.
-                    dia[j] = (u[j] + phi - mp.resistance_ohm * x.ia[j] - mp.back_emf_vs / r * x.qd[j])
-                        / mp.inductance_h;
+                    dia[j] =
+                        (u[j] + phi - mp.resistance_ohm * x.ia[j] - mp.back_emf_vs / r * x.qd[j])
+                            / mp.inductance_h;
                 }
             }
             InputKind::Torque => {
@@ -143,7 +156,11 @@ impl Plant {
             .cholesky()
             .expect("the inertia matrix is positive definite")
             .solve(&rhs);
-        Deriv { q: x.qd, qd: qdd, ia: dia }
+        Deriv {
+            q: x.qd,
+            qd: qdd,
+            ia: dia,
+        }
     }
 
     /// Integrates one control period [t0_s, t0_s + dt_s] with `substeps` classical RK4
@@ -228,10 +245,16 @@ mod tests {
         for k in 0..10_000 {
             plant.step(&mut x, k as f64 * 1e-3, 1e-3, 10, &JVec::zeros());
             let e = plant.stored_energy(&x);
-            assert!(e <= prev + 1e-9, "energy rose from {prev} to {e} at period {k}");
+            assert!(
+                e <= prev + 1e-9,
+                "energy rose from {prev} to {e} at period {k}"
+            );
             prev = e;
         }
-        assert!(prev < start - 1.0, "the arm fell and dissipated: {start} -> {prev}");
+        assert!(
+            prev < start - 1.0,
+            "the arm fell and dissipated: {start} -> {prev}"
+        );
     }
 
     #[test]
@@ -270,9 +293,16 @@ mod tests {
                 t += dt;
             }
             let ratio = x.ia[0] / i_ss;
-            assert!((ratio - expected).abs() < 1e-4, "I/I_ss = {ratio} at t = {t}, expected {expected}");
+            assert!(
+                (ratio - expected).abs() < 1e-4,
+                "I/I_ss = {ratio} at t = {t}, expected {expected}"
+            );
         }
         // Joint 2 has no voltage; only the (tiny) back-EMF of its coupled motion drives it.
-        assert!(x.ia[1].abs() < 1e-4 * i_ss, "joint 2 had no voltage: {}", x.ia[1]);
+        assert!(
+            x.ia[1].abs() < 1e-4 * i_ss,
+            "joint 2 had no voltage: {}",
+            x.ia[1]
+        );
     }
 }

@@ -1,1 +1,16 @@
-//! placeholder
+//! The supervisor: the in-process simulation, the command limits, the run records, and
+//! the command-line front end of the stack.
+//!
+//! - [`cli`]: the flags shared by every run command, turned into one
+//!   [`ipc_types::config::RunConfig`] and validated.
+//! - [`simulate`]: plant and laws in one process, deterministic.
+//! - [`limits`]: clamping with counters.
+//! - [`record`]: trace, metrics (44) and their files.
+//! - [`paper`]: the reproduction of Tables 4 and 6.
+
+pub mod cli;
+pub mod commands;
+pub mod limits;
+pub mod paper;
+pub mod record;
+pub mod simulate;

@@ -1,0 +1,132 @@
+//! The flags every run command shares, and the one function that turns them into a
+//! validated [`RunConfig`].
+
+use anyhow::{bail, Context};
+use clap::Args;
+use ipc_types::config::{Disturbance, LawKind, RunConfig, Scenario};
+use ipc_types::presets;
+use std::path::PathBuf;
+
+/// Which disturbance to inject.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum DisturbanceArg {
+    /// φ ≡ 0 (the paper's Tables 4 and 6 are compared without it: Fig. 4 is missing).
+    None,
+    /// Linear chirp A sin(2π (f0 t + (f1 − f0) t² / (2 T))) on every motor input.
+    Chirp,
+}
+
+/// Parameters of one run of the paper's experiment.
+#[derive(Debug, Clone, Args)]
+pub struct RunArgs {
+    /// Reference: `regulation` (q_d = 1 − e^(−2t), gains of Table 3) or `tracking`
+    /// (q_d = 1 − cos(πt/10), gains of Table 5).
+    #[arg(long, value_enum, default_value_t = Scenario::Tracking)]
+    pub scenario: Scenario,
+    /// Control law: `pbvc1` = law (24)/(25), `pbvc2` = law (33)/(34), one controller per
+    /// joint; `torque` = law (45)–(47), centralised, on ideal torque actuators.
+    #[arg(long, value_enum, default_value_t = LawKind::Pbvc1)]
+    pub law: LawKind,
+    /// Control rate [Hz]; 1e9 / rate must be a whole number of nanoseconds.
+    #[arg(long, default_value_t = 1000)]
+    pub rate_hz: u32,
+    /// Run length [s]. The RMS figures (44) cover 5 s ≤ t ≤ 15 s of it.
+    #[arg(long, default_value_t = presets::DURATION_S)]
+    pub duration: f64,
+    /// External disturbance φ(t) at every motor input (joint torque for `--law torque`).
+    #[arg(long, value_enum, default_value_t = DisturbanceArg::None)]
+    pub disturbance: DisturbanceArg,
+    /// Chirp amplitude A [V] (or [N·m] for `--law torque`); needs `--disturbance chirp`.
+    /// Default 3.
+    #[arg(long)]
+    pub chirp_amplitude: Option<f64>,
+    /// Chirp start frequency f0 [Hz]; needs `--disturbance chirp`. Default 0.1.
+    #[arg(long)]
+    pub chirp_f0: Option<f64>,
+    /// Chirp end frequency f1 [Hz], reached at the end of the run; needs
+    /// `--disturbance chirp`. Default 0.5.
+    #[arg(long)]
+    pub chirp_f1: Option<f64>,
+    /// Motor voltage limit [V]: the applied voltage is clamped to ±v-max and every
+    /// clamped sample is counted (the paper gives no rating; ±40 V is the authors'
+    /// related work).
+    #[arg(long, default_value_t = presets::V_MAX_V)]
+    pub v_max: f64,
+    /// RK4 sub-steps per control period (10 at 1 kHz: doubling it changes nothing
+    /// measurable).
+    #[arg(long, default_value_t = 10)]
+    pub substeps: u32,
+    /// Number of joints of the planar arm (2 = the paper's arm; more repeat link 2).
+    #[arg(long, default_value_t = 2)]
+    pub joints: usize,
+    /// Directory the run's files go to (created if missing).
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Run id naming the run's IPC services (default: derived from the process id).
+    #[arg(long)]
+    pub run_id: Option<String>,
+}
+
+impl RunArgs {
+    /// The run configuration these flags describe, validated (including the law's own
+    /// stability conditions). Flags that would have no effect are errors, not ignored.
+    pub fn to_config(&self) -> anyhow::Result<RunConfig> {
+        let mut cfg = RunConfig::paper(self.scenario, self.law);
+        cfg.run_id = self
+            .run_id
+            .clone()
+            .unwrap_or_else(|| format!("edrm-{}", std::process::id()));
+        cfg.rate_hz = self.rate_hz;
+        cfg.duration_s = self.duration;
+        cfg.v_max_v = self.v_max;
+        cfg.substeps = self.substeps;
+        if self.joints == 0 || self.joints > ipc_types::MAX_JOINTS {
+            bail!(
+                "--joints {} is invalid: use 1 to {} joints",
+                self.joints,
+                ipc_types::MAX_JOINTS
+            );
+        }
+        cfg.arm = presets::links(self.joints);
+        cfg.gains = presets::gains(self.scenario, self.joints);
+        cfg.disturbance = match self.disturbance {
+            DisturbanceArg::None => {
+                let given: Vec<&str> = [
+                    ("--chirp-amplitude", self.chirp_amplitude),
+                    ("--chirp-f0", self.chirp_f0),
+                    ("--chirp-f1", self.chirp_f1),
+                ]
+                .iter()
+                .filter(|(_, v)| v.is_some())
+                .map(|(n, _)| *n)
+                .collect();
+                if !given.is_empty() {
+                    bail!(
+                        "{} only apply to a chirp: add --disturbance chirp, or drop them",
+                        given.join(", ")
+                    );
+                }
+                Disturbance::None
+            }
+            DisturbanceArg::Chirp => self.chirp(),
+        };
+        validate(&cfg)?;
+        Ok(cfg)
+    }
+
+    /// The chirp these flags describe (defaults for those not given).
+    pub fn chirp(&self) -> Disturbance {
+        Disturbance::Chirp {
+            amplitude: self.chirp_amplitude.unwrap_or(presets::CHIRP_AMPLITUDE),
+            f0_hz: self.chirp_f0.unwrap_or(presets::CHIRP_F0_HZ),
+            f1_hz: self.chirp_f1.unwrap_or(presets::CHIRP_F1_HZ),
+        }
+    }
+}
+
+/// The one validation of a configuration: its fields, then the law's own conditions.
+pub fn validate(cfg: &RunConfig) -> anyhow::Result<()> {
+    cfg.validate().context("invalid run configuration")?;
+    controller::law::check(cfg).context("invalid gains")?;
+    Ok(())
+}

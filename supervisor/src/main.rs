@@ -1,0 +1,46 @@
+//! `supervisor`: runs the edrm stack. See `supervisor --help`.
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+use supervisor::cli::RunArgs;
+
+/// The edrm stack: passivity-based voltage control of an electrically driven two-link
+/// arm (Chenarani & Fateh), run in process or as a real multi-process loop.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run plant and laws in this one process, deterministically, faster than real time.
+    /// Writes OUT/trace.csv, OUT/metrics.json and OUT/config.json.
+    Simulate {
+        #[command(flatten)]
+        run: RunArgs,
+        /// Run the paper's cases (Tables 4 and 6, and law (45) vs the PBVC laws under a
+        /// chirp) and print them beside the paper's figures; writes OUT/<case>/ and
+        /// OUT/paper.json. The scenario, law and disturbance flags are then set per case.
+        #[arg(long)]
+        paper: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("supervisor: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Simulate { run, paper } => supervisor::commands::simulate(&run, paper),
+    }
+}

@@ -1,0 +1,173 @@
+//! What a run leaves behind: the per-period trace, the metrics of equation (44), and the
+//! files they are written to. Rows are stored in a buffer reserved before the loop starts,
+//! so recording allocates nothing while the loop runs.
+
+use ipc_types::config::RunConfig;
+use ipc_types::MAX_JOINTS;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// One control period as the plant saw it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Row {
+    /// Sample time [s]
+    pub t_s: f64,
+    /// Desired position per joint [rad]
+    pub qd_rad: [f64; MAX_JOINTS],
+    /// Position per joint [rad]
+    pub q_rad: [f64; MAX_JOINTS],
+    /// Command per joint as the controller sent it [V] or [N·m]
+    pub cmd: [f64; MAX_JOINTS],
+    /// Command per joint as applied over the period, after limits [V] or [N·m]
+    pub applied: [f64; MAX_JOINTS],
+    /// Armature current per joint at the sample [A]
+    pub ia_a: [f64; MAX_JOINTS],
+}
+
+/// The trace of a run.
+#[derive(Debug, Clone)]
+pub struct Trace {
+    /// Number of joints
+    pub joints: usize,
+    /// True when the plant input is voltage (false: torque)
+    pub voltage: bool,
+    /// One row per period, in order
+    pub rows: Vec<Row>,
+}
+
+/// The figures of a run (equation (44) and the counters).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Metrics {
+    /// Plant input unit: "V" (voltage laws) or "N·m" (torque law)
+    pub input_unit: &'static str,
+    /// Window of the RMS figures [s] (the configured window clipped to the run)
+    pub rms_window_s: [f64; 2],
+    /// RMS of e per joint over the window, equation (44) [rad]
+    pub rms_error_rad: Vec<f64>,
+    /// RMS of the applied input per joint over the window, without the disturbance,
+    /// equation (44) [V] (torque law: [N·m])
+    pub rms_voltage_v: Vec<f64>,
+    /// Largest |e| per joint over the whole run [rad]
+    pub max_abs_error_rad: Vec<f64>,
+    /// Largest |applied input| per joint over the whole run [V] (torque law: [N·m])
+    pub max_abs_voltage_v: Vec<f64>,
+    /// Samples clamped by the supervisor's limit, per joint
+    pub clamped_samples: Vec<u64>,
+    /// Number of periods recorded
+    pub periods: u64,
+}
+
+impl Trace {
+    /// An empty trace with room for every period of the run.
+    pub fn for_run(cfg: &RunConfig) -> Self {
+        Trace {
+            joints: cfg.joints(),
+            voltage: cfg.law.is_voltage_law(),
+            rows: Vec::with_capacity(cfg.periods() as usize),
+        }
+    }
+
+    /// Appends a row; never reallocates within the reserved capacity.
+    pub fn push(&mut self, row: Row) {
+        debug_assert!(
+            self.rows.len() < self.rows.capacity(),
+            "trace capacity exceeded"
+        );
+        self.rows.push(row);
+    }
+
+    /// The CSV text: a header, then one line per period. Numbers use Rust's shortest
+    /// round-trip formatting, so equal runs give byte-identical files.
+    pub fn to_csv(&self) -> String {
+        let (cmd, app) = if self.voltage {
+            ("v_cmd", "v_applied")
+        } else {
+            ("tau_cmd", "tau_applied")
+        };
+        let unit = if self.voltage { "v" } else { "nm" };
+        let mut s = String::with_capacity(self.rows.len() * 40 * (self.joints + 1));
+        s.push_str("t_s");
+        for j in 0..self.joints {
+            let _ = write!(
+                s,
+                ",qd{j}_rad,q{j}_rad,e{j}_rad,{cmd}{j}_{unit},{app}{j}_{unit},ia{j}_a"
+            );
+        }
+        s.push('\n');
+        for r in &self.rows {
+            let _ = write!(s, "{}", r.t_s);
+            for j in 0..self.joints {
+                let e = r.q_rad[j] - r.qd_rad[j];
+                let _ = write!(
+                    s,
+                    ",{},{},{},{},{},{}",
+                    r.qd_rad[j], r.q_rad[j], e, r.cmd[j], r.applied[j], r.ia_a[j]
+                );
+            }
+            s.push('\n');
+        }
+        s
+    }
+
+    /// Equation (44) per joint over the window, plus maxima and the clamp counts.
+    pub fn metrics(&self, cfg: &RunConfig, clamped: &[u64]) -> Metrics {
+        let n = self.joints;
+        let [from, to] = cfg.rms_window_s;
+        let to = to.min(cfg.duration_s);
+        let mut sum_e2 = vec![0.0; n];
+        let mut sum_v2 = vec![0.0; n];
+        let mut max_e = vec![0.0f64; n];
+        let mut max_v = vec![0.0f64; n];
+        let mut count = 0u64;
+        for r in &self.rows {
+            let inside = r.t_s >= from && r.t_s < to;
+            count += inside as u64;
+            for j in 0..n {
+                let e = r.q_rad[j] - r.qd_rad[j];
+                max_e[j] = max_e[j].max(e.abs());
+                max_v[j] = max_v[j].max(r.applied[j].abs());
+                if inside {
+                    sum_e2[j] += e * e;
+                    sum_v2[j] += r.applied[j] * r.applied[j];
+                }
+            }
+        }
+        // Rectangle rule: (1/T) ∫ x² dt ≈ mean of the held samples.
+        let rms = |s: &[f64]| s.iter().map(|x| (x / count.max(1) as f64).sqrt()).collect();
+        Metrics {
+            input_unit: if self.voltage { "V" } else { "N·m" },
+            rms_window_s: [from, to],
+            rms_error_rad: rms(&sum_e2),
+            rms_voltage_v: rms(&sum_v2),
+            max_abs_error_rad: max_e,
+            max_abs_voltage_v: max_v,
+            clamped_samples: clamped.to_vec(),
+            periods: self.rows.len() as u64,
+        }
+    }
+}
+
+/// Pretty JSON of plain data, newline-terminated.
+pub fn to_json<T: Serialize>(v: &T) -> String {
+    serde_json::to_string_pretty(v).expect("plain data serialises") + "\n"
+}
+
+/// Writes `trace.csv`, `metrics.json` and `config.json` into `dir` (created if needed),
+/// plus each `extra` (file name, JSON value).
+pub fn write_run(
+    dir: &Path,
+    cfg: &RunConfig,
+    trace: &Trace,
+    metrics: &Metrics,
+    extra: &[(&str, serde_json::Value)],
+) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    std::fs::write(dir.join("trace.csv"), trace.to_csv())?;
+    std::fs::write(dir.join("metrics.json"), to_json(metrics))?;
+    std::fs::write(dir.join("config.json"), to_json(cfg))?;
+    for (name, v) in extra {
+        std::fs::write(dir.join(name), to_json(v))?;
+    }
+    Ok(())
+}

@@ -16,3 +16,4 @@ pub mod torque;
 pub mod trajectory;
 
 pub use law::{build_joint_law, JointInput, JointLaw, LawError, LawState};
+pub mod process;

@@ -143,6 +143,14 @@ pub enum ConfigError {
         /// What to do instead
         advice: String,
     },
+    /// A configuration file could not be read or parsed.
+    #[error("cannot load the run configuration {path}: {detail}")]
+    File {
+        /// The file
+        path: String,
+        /// Why
+        detail: String,
+    },
 }
 
 fn out_of_range(
@@ -216,6 +224,18 @@ impl RunConfig {
     /// same in every process.
     pub fn time_of(&self, k: u64) -> f64 {
         k as f64 / self.rate_hz as f64
+    }
+
+    /// Reads a configuration the supervisor wrote (JSON) and validates it.
+    pub fn load(path: &std::path::Path) -> Result<Self, ConfigError> {
+        let err = |detail: String| ConfigError::File {
+            path: path.display().to_string(),
+            detail,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
+        let cfg: RunConfig = serde_json::from_str(&text).map_err(|e| err(e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
     }
 
     /// Checks every field; the one place a configuration is judged. Law-specific
@@ -308,7 +328,7 @@ impl RunConfig {
                 "rms-window",
                 format!("[{from}, {to}]"),
                 format!(
-                    "it starts at or after the end of the run ({} s): lengthen the run or start the window earlier",
+                    "it starts at or after the end of the run ({} s): lengthen the run or start the window earlier (--rms-from)",
                     self.duration_s
                 ),
             ));

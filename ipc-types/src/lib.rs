@@ -6,8 +6,10 @@
 //! - [`config`]: the one run configuration ([`config::RunConfig`]), validated in one place.
 //! - [`presets`]: the paper's parameters (Tables 1, 2, 3, 5), each with its unit and table.
 //! - [`params`]: the parameter types those presets fill (arm links, motors, gains).
+//! - [`messages`], [`services`]: the message layouts and every IPC service of a run.
+//! - [`clock`], [`signals`]: monotonic time, absolute sleeps, termination requests.
 //!
-//! Nothing here does numerics or IPC work; the crates above it do.
+//! Nothing here does numerics; the crates above it do.
 
 pub mod config;
 pub mod params;
@@ -16,3 +18,7 @@ pub mod presets;
 /// The largest number of joints any part of the stack handles. Message layouts and the
 /// allocation-free numerical cores size their arrays with it.
 pub const MAX_JOINTS: usize = 8;
+pub mod clock;
+pub mod messages;
+pub mod services;
+pub mod signals;

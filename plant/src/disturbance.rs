@@ -51,11 +51,7 @@ mod tests {
         };
         // Mean frequency over [0, 1] is 1.2 Hz, over [9, 10] 4.8 Hz.
         assert!((crossings(0.0) - 2i32).abs() <= 1, "{}", crossings(0.0));
-        assert!(
-            (crossings(9.0) - 10i32).abs() <= 1,
-            "{}",
-            crossings(9.0)
-        );
+        assert!((crossings(9.0) - 10i32).abs() <= 1, "{}", crossings(9.0));
         let peak = (0..100_000)
             .map(|k| phi(&d, k as f64 * 1e-4, t_end).abs())
             .fold(0.0, f64::max);

@@ -13,3 +13,4 @@ pub mod model;
 
 pub use arm::{Arm, JMat, JVec};
 pub use model::{InputKind, Plant, PlantState};
+pub mod process;

@@ -3,7 +3,7 @@
 
 use anyhow::{bail, Context};
 use clap::Args;
-use ipc_types::config::{Disturbance, LawKind, RunConfig, Scenario};
+use ipc_types::config::{ClockMode, Disturbance, LawKind, RunConfig, Scenario};
 use ipc_types::presets;
 use std::path::PathBuf;
 
@@ -59,6 +59,12 @@ pub struct RunArgs {
     /// Number of joints of the planar arm (2 = the paper's arm; more repeat link 2).
     #[arg(long, default_value_t = 2)]
     pub joints: usize,
+    /// Start of the RMS window of equation (44) [s] (the paper: 5 s).
+    #[arg(long, default_value_t = presets::RMS_WINDOW_S[0])]
+    pub rms_from: f64,
+    /// End of the RMS window of equation (44) [s], clipped to the run (the paper: 15 s).
+    #[arg(long, default_value_t = presets::RMS_WINDOW_S[1])]
+    pub rms_to: f64,
     /// Directory the run's files go to (created if missing).
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
@@ -80,6 +86,7 @@ impl RunArgs {
         cfg.duration_s = self.duration;
         cfg.v_max_v = self.v_max;
         cfg.substeps = self.substeps;
+        cfg.rms_window_s = [self.rms_from, self.rms_to];
         if self.joints == 0 || self.joints > ipc_types::MAX_JOINTS {
             bail!(
                 "--joints {} is invalid: use 1 to {} joints",
@@ -129,4 +136,29 @@ pub fn validate(cfg: &RunConfig) -> anyhow::Result<()> {
     cfg.validate().context("invalid run configuration")?;
     controller::law::check(cfg).context("invalid gains")?;
     Ok(())
+}
+
+/// Flags of the multi-process stack only.
+#[derive(Debug, Clone, Args)]
+pub struct StackArgs {
+    /// Plant clock: `realtime` wakes at absolute deadlines every period and holds the last
+    /// command when one is late (a deadline miss); `lockstep` waits for every command and
+    /// runs as fast as the loop allows, deterministically (its trace equals `simulate`'s).
+    #[arg(long, value_enum, default_value_t = ClockMode::Realtime)]
+    pub mode: ClockMode,
+    /// Consecutive deadline misses after which the plant applies 0 V and reports a fault.
+    #[arg(long, default_value_t = 20)]
+    pub miss_limit: u32,
+    /// Testing only: make joint 0's controller send a bad command before each good one.
+    #[arg(long, hide = true, value_parser = ["nan", "inf", "wrong-joint", "stale", "impostor"])]
+    pub inject: Option<String>,
+}
+
+impl StackArgs {
+    /// Applies these flags to a configuration and validates it again.
+    pub fn apply(&self, cfg: &mut RunConfig) -> anyhow::Result<()> {
+        cfg.mode = self.mode;
+        cfg.miss_limit = self.miss_limit;
+        validate(cfg)
+    }
 }

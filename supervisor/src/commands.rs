@@ -1,7 +1,7 @@
 //! The subcommands' bodies, kept out of `main.rs` so that `main` only parses and maps
 //! errors to exit codes.
 
-use crate::cli::RunArgs;
+use crate::cli::{RunArgs, StackArgs};
 use crate::{paper, record, simulate};
 use anyhow::Context;
 
@@ -50,4 +50,35 @@ fn fmt_list(v: &[f64]) -> String {
         .map(|x| format!("{x:.4e}"))
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+/// `supervisor run`.
+pub fn run(args: &RunArgs, stack: &StackArgs) -> anyhow::Result<()> {
+    let mut cfg = args.to_config()?;
+    stack.apply(&mut cfg)?;
+    ipc_types::signals::install();
+    let opts = crate::stack::run::StackOptions {
+        inject: stack.inject.clone(),
+    };
+    let o = crate::stack::run::run_stack(&cfg, &args.out, &opts)?;
+    let c = &o.counters;
+    let m = &o.metrics;
+    println!(
+        "{} {} {:?} run {}: {} periods; deadline misses {} ({:.4}%); rejected commands {}; lost states {}; RMS e [rad] = {}; RMS input [{}] = {}; clamped samples = {:?}; wrote {}",
+        cfg.law.name(),
+        cfg.scenario.name(),
+        cfg.mode,
+        cfg.run_id,
+        c.periods_recorded,
+        c.deadline_misses,
+        100.0 * c.deadline_miss_fraction,
+        c.rejected_commands,
+        c.lost_states,
+        fmt_list(&m.rms_error_rad),
+        m.input_unit,
+        fmt_list(&m.rms_voltage_v),
+        m.clamped_samples,
+        args.out.display()
+    );
+    Ok(())
 }

@@ -14,3 +14,4 @@ pub mod limits;
 pub mod paper;
 pub mod record;
 pub mod simulate;
+pub mod stack;

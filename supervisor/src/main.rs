@@ -26,6 +26,16 @@ enum Command {
         #[arg(long)]
         paper: bool,
     },
+    /// Run the full multi-process stack: the plant, one controller process per joint (one
+    /// for law (45)), and this supervisor in the command path, over iceoryx2. Writes
+    /// OUT/trace.csv, metrics.json, config.json, counters.json, processes.json and one
+    /// log per child.
+    Run {
+        #[command(flatten)]
+        run: RunArgs,
+        #[command(flatten)]
+        stack: supervisor::cli::StackArgs,
+    },
 }
 
 fn main() -> ExitCode {
@@ -42,5 +52,6 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Simulate { run, paper } => supervisor::commands::simulate(&run, paper),
+        Command::Run { run, stack } => supervisor::commands::run(&run, &stack),
     }
 }

@@ -1,0 +1,75 @@
+//! `controller`: a controller process of the edrm stack. Started by `supervisor run`.
+
+use clap::Parser;
+use controller::process::{self, Inject, Role};
+use ipc_types::config::{LawKind, RunConfig};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// A controller process: runs one joint's voltage law (24) or (33), or the centralised
+/// torque law (45) for all joints, against the plant's published state. `supervisor run`
+/// starts one per joint.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Args {
+    /// The run configuration the supervisor wrote (JSON).
+    #[arg(long)]
+    config: PathBuf,
+    /// The joint this process controls (ignored by `--law torque`, which controls all).
+    #[arg(long, default_value_t = 0)]
+    joint: usize,
+    /// The law; defaults to the configuration's.
+    #[arg(long, value_enum)]
+    law: Option<LawKind>,
+    /// Instance id assigned by the supervisor; commands carry it.
+    #[arg(long)]
+    instance_id: u64,
+    /// Testing only: send one deliberately bad command before each good one.
+    #[arg(long, value_enum, hide = true)]
+    inject: Option<Inject>,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    ipc_types::signals::install();
+    ipc_types::signals::terminate_with_parent();
+    ipc_types::clock::set_timer_slack_ns(1);
+    let result = RunConfig::load(&args.config)
+        .map_err(anyhow::Error::from)
+        .and_then(|cfg| {
+            let law = args.law.unwrap_or(cfg.law);
+            if law != LawKind::Torque && args.joint >= cfg.joints() {
+                anyhow::bail!(
+                    "--joint {} is out of range: the arm has {} joints",
+                    args.joint,
+                    cfg.joints()
+                );
+            }
+            process::run(
+                &cfg,
+                Role {
+                    joint: args.joint,
+                    law,
+                    instance_id: args.instance_id,
+                    inject: args.inject,
+                },
+            )
+        });
+    let who = format!(
+        "controller (joint {}, instance {})",
+        args.joint, args.instance_id
+    );
+    match result {
+        Ok(c) => {
+            eprintln!(
+                "{who}: answered {} states, skipped {} superseded",
+                c.answered, c.skipped
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("{who}: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,192 @@
+//! The controller process: one per joint for laws (24) and (33), one for all joints for
+//! law (45). It wakes on the plant's state event, runs its law on the newest state and
+//! publishes the command with the answered sequence, its instance id and timestamps.
+//!
+//! For tests of the supervisor's validation, `Inject` makes it send one deliberately bad
+//! command before each good one.
+
+use crate::law::{build_joint_law, JointInput, JointLaw};
+use crate::torque::TorqueLaw;
+use anyhow::Context;
+use ipc_types::clock::now_ns;
+use ipc_types::config::{LawKind, RunConfig};
+use ipc_types::messages::*;
+use ipc_types::services::{self, IpcError, Wake};
+use ipc_types::signals;
+use plant::JVec;
+use std::time::Duration;
+
+/// A deliberately bad command sent before every good one (fault injection for tests).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Inject {
+    /// value = NaN
+    Nan,
+    /// value = +∞
+    Inf,
+    /// the joint field names another joint
+    WrongJoint,
+    /// answers the previous state's sequence
+    Stale,
+    /// carries an instance id the supervisor never registered
+    Impostor,
+}
+
+/// Which joints this process controls and with what.
+#[derive(Debug, Clone, Copy)]
+pub struct Role {
+    /// Joint index (ignored for the torque law, which controls all joints)
+    pub joint: usize,
+    /// The law
+    pub law: LawKind,
+    /// Instance id assigned by the supervisor
+    pub instance_id: u64,
+    /// Optional fault injection
+    pub inject: Option<Inject>,
+}
+
+enum Laws {
+    Joint(Box<dyn JointLaw>),
+    Torque(Box<TorqueLaw>),
+}
+
+/// Commands this process sent.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ControllerCounters {
+    /// States answered
+    pub answered: u64,
+    /// States skipped because a newer one was already there
+    pub skipped: u64,
+}
+
+/// Runs the controller until the plant's final state or a termination request.
+pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
+    let run = cfg.run_id.as_str();
+    let tag = if role.law == LawKind::Torque {
+        "controller-all".to_string()
+    } else {
+        format!("controller-{}-{}", role.joint, role.instance_id)
+    };
+    let node = services::node(run, &tag)?;
+    let states = services::state(&node, run)?
+        .subscriber_builder()
+        .buffer_size(services::STATE_BUFFER)
+        .create()
+        .map_err(|e| IpcError::new("creating the state subscriber", e))?;
+    let publisher = services::commands(&node, run)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| IpcError::new("creating the command publisher", e))?;
+    let wake_supervisor = services::wake(&node, run, Wake::Supervisor)?
+        .notifier_builder()
+        .create()
+        .map_err(|e| IpcError::new("creating the supervisor notifier", e))?;
+    let listener = services::wake(&node, run, Wake::Controllers)?
+        .listener_builder()
+        .create()
+        .map_err(|e| IpcError::new("creating the controller listener", e))?;
+
+    let mut laws = if role.law == LawKind::Torque {
+        Laws::Torque(Box::new(TorqueLaw::from_config(cfg)))
+    } else {
+        Laws::Joint(build_joint_law(cfg, role.law)?)
+    };
+    let n = cfg.joints();
+    let code = law_code(role.law);
+    let mut counters = ControllerCounters::default();
+    let mut last_seq: Option<u64> = None;
+    let send = |c: VoltageCommand| -> anyhow::Result<()> {
+        let s = publisher
+            .loan_uninit()
+            .context("loaning a command sample")?;
+        s.write_payload(c).send().context("publishing a command")?;
+        Ok(())
+    };
+
+    loop {
+        // Take the newest state; older ones still queued are superseded.
+        let mut newest: Option<JointState> = None;
+        while let Some(s) = states.receive().context("receiving states")? {
+            if newest.is_some() {
+                counters.skipped += 1;
+            }
+            newest = Some(*s);
+        }
+        let Some(state) = newest else {
+            if signals::termination_requested() {
+                break;
+            }
+            let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
+            continue;
+        };
+        let recv_ns = now_ns();
+        if state.flags & STATE_FINAL != 0 {
+            break;
+        }
+        if last_seq.is_some_and(|s| state.seq <= s) {
+            continue;
+        }
+        last_seq = Some(state.seq);
+        let base = VoltageCommand {
+            seq: state.seq,
+            instance_id: role.instance_id,
+            joint: role.joint as u32,
+            law: code,
+            value: 0.0,
+            law_state: [0.0; 4],
+            state_publish_ns: state.publish_ns,
+            recv_ns,
+            compute_ns: 0,
+            publish_ns: 0,
+        };
+        let t0 = now_ns();
+        let mut out = [base; ipc_types::MAX_JOINTS];
+        let count = match &mut laws {
+            Laws::Joint(law) => {
+                let j = role.joint;
+                out[0].value = law.step(&JointInput {
+                    t_s: state.t_s,
+                    q_rad: state.q_rad[j],
+                    qd_rad_s: state.qd_rad_s[j],
+                    applied_v: state.applied[j],
+                });
+                out[0].law_state = law.export_state().values;
+                1
+            }
+            Laws::Torque(law) => {
+                let mut q = JVec::zeros();
+                let mut qd = JVec::zeros();
+                for j in 0..n {
+                    q[j] = state.q_rad[j];
+                    qd[j] = state.qd_rad_s[j];
+                }
+                let tau = law.step(state.t_s, &q, &qd);
+                for j in 0..n {
+                    out[j].joint = j as u32;
+                    out[j].value = tau[j];
+                }
+                n
+            }
+        };
+        let compute_ns = now_ns() - t0;
+        if let Some(bad) = role.inject {
+            let mut b = out[0];
+            match bad {
+                Inject::Nan => b.value = f64::NAN,
+                Inject::Inf => b.value = f64::INFINITY,
+                Inject::WrongJoint => b.joint = ((b.joint as usize + 1) % n) as u32,
+                Inject::Stale => b.seq = b.seq.wrapping_sub(1),
+                Inject::Impostor => b.instance_id = u64::MAX,
+            }
+            b.publish_ns = now_ns();
+            send(b)?;
+        }
+        for c in out.iter_mut().take(count) {
+            c.compute_ns = compute_ns;
+            c.publish_ns = now_ns();
+            send(*c)?;
+        }
+        let _ = wake_supervisor.notify();
+        counters.answered += 1;
+    }
+    Ok(counters)
+}

@@ -1,0 +1,38 @@
+//! `CLOCK_MONOTONIC` time in nanoseconds, absolute sleeps and timer slack: the few
+//! syscalls a periodic loop needs.
+
+/// Now on `CLOCK_MONOTONIC` [ns]. A vDSO call: no kernel entry.
+pub fn now_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// Sleeps until the absolute `CLOCK_MONOTONIC` time `t_ns` (no drift accumulates, unlike
+/// relative sleeps). Returns early only on a signal, leaving the caller to check why.
+pub fn sleep_until_ns(t_ns: u64) {
+    let ts = libc::timespec {
+        tv_sec: (t_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (t_ns % 1_000_000_000) as libc::c_long,
+    };
+    // SAFETY: valid timespec; a null remainder is allowed with TIMER_ABSTIME.
+    unsafe {
+        libc::clock_nanosleep(
+            libc::CLOCK_MONOTONIC,
+            libc::TIMER_ABSTIME,
+            &ts,
+            std::ptr::null_mut(),
+        );
+    }
+}
+
+/// Sets this thread's timer slack [ns]. The default 50 µs of SCHED_OTHER threads delays
+/// every wake-up by that much (see `shared/NOTES-iceoryx2.md`); 1 ns removes it.
+pub fn set_timer_slack_ns(slack_ns: u64) -> bool {
+    // SAFETY: PR_SET_TIMERSLACK takes an unsigned long and touches no memory.
+    unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, slack_ns as libc::c_ulong, 0, 0, 0) == 0 }
+}

@@ -1,0 +1,151 @@
+//! Message layouts exchanged over iceoryx2.
+//!
+//! Fixed-size `#[repr(C)]` structs of primitives and arrays, with pinned type names so two
+//! processes agree on the layout whatever the module path; a layout change renames the
+//! type (the `.vN` suffix). Timestamps are `CLOCK_MONOTONIC` nanoseconds
+//! ([`crate::clock::now_ns`]), 0 where not (yet) stamped.
+
+use crate::MAX_JOINTS;
+use iceoryx2::prelude::ZeroCopySend;
+
+/// [`JointState::flags`]: the last state of the run; nobody answers it.
+pub const STATE_FINAL: u32 = 1;
+/// [`JointState::flags`]: the plant's watchdog tripped; it applies 0 V.
+pub const STATE_FAULT: u32 = 2;
+/// [`JointState::flags`]: the command for the previous period missed its deadline and
+/// the plant held the one before.
+pub const STATE_MISSED: u32 = 4;
+
+/// The plant's state at the start of period `seq`, published once per period.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("edrm::JointState.v1")]
+#[repr(C)]
+pub struct JointState {
+    /// Period index k; the state is sampled at t = k / rate
+    pub seq: u64,
+    /// Simulated time t_k [s], computed as k / rate so every process has the same bits
+    pub t_s: f64,
+    /// Number of joints in use (entries beyond are 0)
+    pub joints: u32,
+    /// `STATE_*` bits
+    pub flags: u32,
+    /// Joint positions q [rad]
+    pub q_rad: [f64; MAX_JOINTS],
+    /// Joint velocities q̇ [rad/s]
+    pub qd_rad_s: [f64; MAX_JOINTS],
+    /// Armature currents I_a [A]
+    pub ia_a: [f64; MAX_JOINTS],
+    /// Input the plant actually applied over period k − 1 [V] (torque mode: [N·m])
+    pub applied: [f64; MAX_JOINTS],
+    /// Sequence of the command applied over period k − 1 (differs from k − 1 when held)
+    pub applied_seq: u64,
+    /// Deadline misses so far (commands that had not arrived by their deadline)
+    pub deadline_misses: u64,
+    /// Realtime: the absolute deadline the plant woke for; lockstep: 0 [ns]
+    pub deadline_ns: u64,
+    /// When the plant woke for this period [ns]
+    pub wake_ns: u64,
+    /// When the plant received the command for period k − 1 [ns]
+    pub cmd_recv_ns: u64,
+    /// Just before the plant published this state [ns]
+    pub publish_ns: u64,
+}
+
+/// One joint's command, from the controller that owns the joint to the supervisor.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("edrm::VoltageCommand.v1")]
+#[repr(C)]
+pub struct VoltageCommand {
+    /// The state sequence this command answers
+    pub seq: u64,
+    /// The controller instance that computed it (assigned by the supervisor)
+    pub instance_id: u64,
+    /// Joint index
+    pub joint: u32,
+    /// Law code ([`crate::config::LawKind`] as [`law_code`])
+    pub law: u32,
+    /// Motor voltage [V] (torque law: joint torque [N·m])
+    pub value: f64,
+    /// The law's exported internal state after this step, for a bumpless hand-over
+    pub law_state: [f64; 4],
+    /// Echo of the answered state's `publish_ns` [ns]
+    pub state_publish_ns: u64,
+    /// When the controller received the state [ns]
+    pub recv_ns: u64,
+    /// Time the law's step took [ns]
+    pub compute_ns: u64,
+    /// Just before the controller published [ns]
+    pub publish_ns: u64,
+}
+
+/// [`PlantCommand::kind`]: start the run; `start_ns` is period 0's deadline.
+pub const PLANT_START: u32 = 1;
+/// [`PlantCommand::kind`]: apply `values` over period `seq`.
+pub const PLANT_APPLY: u32 = 2;
+/// [`PlantCommand::kind`]: the run is over; exit.
+pub const PLANT_STOP: u32 = 3;
+
+/// The supervisor's command to the plant: the only input the plant accepts.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("edrm::PlantCommand.v1")]
+#[repr(C)]
+pub struct PlantCommand {
+    /// `PLANT_*`
+    pub kind: u32,
+    /// Bit j set: joint j's controller answered in time (else its last value is held)
+    pub answered_mask: u32,
+    /// The period this command is for
+    pub seq: u64,
+    /// Input per joint, after validation and limits [V] (torque mode: [N·m])
+    pub values: [f64; MAX_JOINTS],
+    /// `PLANT_START` in realtime mode: the absolute time of period 0 [ns]
+    pub start_ns: u64,
+    /// When the supervisor received the last joint's command [ns]
+    pub last_cmd_recv_ns: u64,
+    /// Just before the supervisor published [ns]
+    pub publish_ns: u64,
+}
+
+/// The code of a law on the wire.
+pub fn law_code(law: crate::config::LawKind) -> u32 {
+    match law {
+        crate::config::LawKind::Pbvc1 => 1,
+        crate::config::LawKind::Pbvc2 => 2,
+        crate::config::LawKind::Torque => 3,
+    }
+}
+
+impl JointState {
+    /// An all-zero state.
+    pub const ZERO: JointState = JointState {
+        seq: 0,
+        t_s: 0.0,
+        joints: 0,
+        flags: 0,
+        q_rad: [0.0; MAX_JOINTS],
+        qd_rad_s: [0.0; MAX_JOINTS],
+        ia_a: [0.0; MAX_JOINTS],
+        applied: [0.0; MAX_JOINTS],
+        applied_seq: 0,
+        deadline_misses: 0,
+        deadline_ns: 0,
+        wake_ns: 0,
+        cmd_recv_ns: 0,
+        publish_ns: 0,
+    };
+}
+
+impl PlantCommand {
+    /// A command of `kind` with nothing else set.
+    pub const fn new(kind: u32) -> Self {
+        PlantCommand {
+            kind,
+            answered_mask: 0,
+            seq: 0,
+            values: [0.0; MAX_JOINTS],
+            start_ns: 0,
+            last_cmd_recv_ns: 0,
+            publish_ns: 0,
+        }
+    }
+}

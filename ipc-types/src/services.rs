@@ -1,0 +1,219 @@
+//! Every iceoryx2 service of a run: its name (carrying the run id, so two stacks on one
+//! machine never meet) and its quality-of-service settings, chosen here once.
+//!
+//! Every process opens services through these functions (`open_or_create` with the same
+//! settings), so start-up order does not matter and no process can get a setting wrong.
+//!
+//! | service | pattern | writers | readers |
+//! |---|---|---|---|
+//! | `edrm/<run>/state` | pub-sub [`JointState`] | plant only (max 1) | controllers, supervisor |
+//! | `edrm/<run>/commands` | pub-sub [`VoltageCommand`] | controllers | supervisor |
+//! | `edrm/<run>/plant_command` | pub-sub [`PlantCommand`] | supervisor only (max 1) | plant |
+//! | `edrm/<run>/wake/{controllers,supervisor,plant}` | event | the writer of the data above | its reader |
+//!
+//! Settings, against iceoryx2's defaults (buffer 2, safe overflow, no history): safe
+//! overflow stays on everywhere, so a slow reader can never block a writer in the loop;
+//! buffers are sized so a reader that stalls for a while loses nothing (the supervisor
+//! counts any gap in sequence numbers as lost, so a loss is never silent); history is 0
+//! because a late joiner must not act on an old state.
+
+use crate::messages::{JointState, PlantCommand, VoltageCommand};
+use crate::MAX_JOINTS;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+
+/// The iceoryx2 service flavour of the stack: inter-process, shared memory.
+pub type Svc = ipc::Service;
+/// A node of the stack.
+pub type StackNode = Node<Svc>;
+/// Pub-sub service of `T`.
+pub type PubSub<T> = publish_subscribe::PortFactory<Svc, T, ()>;
+/// Event service.
+pub type Event = event::PortFactory<Svc>;
+
+/// States buffered per subscriber: 256 periods (256 ms at 1 kHz) of stall before a
+/// reader loses one.
+pub const STATE_BUFFER: usize = 256;
+/// Commands buffered at the supervisor: 64 per joint slot.
+pub const COMMAND_BUFFER: usize = 64 * MAX_JOINTS;
+/// Plant commands buffered at the plant.
+pub const PLANT_COMMAND_BUFFER: usize = 64;
+/// Controller processes that may publish commands at once: an active and a spare
+/// (shadow, standby or replacement) per joint.
+pub const MAX_COMMAND_PUBLISHERS: usize = 2 * MAX_JOINTS;
+
+/// A failed IPC set-up step; says which step and why.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("{what}: {detail}")]
+pub struct IpcError {
+    /// The step that failed
+    pub what: String,
+    /// iceoryx2's reason
+    pub detail: String,
+}
+
+impl IpcError {
+    /// An error for step `what` caused by `detail`.
+    pub fn new(what: impl Into<String>, detail: impl std::fmt::Debug) -> Self {
+        IpcError {
+            what: what.into(),
+            detail: format!("{detail:?}"),
+        }
+    }
+}
+
+/// The full name of service `leaf` of run `run_id`.
+pub fn service_name(run_id: &str, leaf: &str) -> String {
+    format!("edrm/{run_id}/{leaf}")
+}
+
+fn name(run_id: &str, leaf: &str) -> Result<ServiceName, IpcError> {
+    let s = service_name(run_id, leaf);
+    ServiceName::new(&s).map_err(|e| IpcError::new(format!("service name {s:?}"), e))
+}
+
+/// The node of `role` (e.g. `plant`, `controller-0`) in run `run_id`, with iceoryx2's
+/// signal handler disabled (see [`crate::signals`]). Creating it also removes what dead
+/// nodes of crashed earlier runs left behind.
+pub fn node(run_id: &str, role: &str) -> Result<StackNode, IpcError> {
+    // iceoryx2 warns that it runs without a config file (it uses its defaults, as we
+    // intend); keep its log to errors so the processes' logs stay ours.
+    set_log_level(LogLevel::Error);
+    let full = node_name(run_id, role);
+    let node_name =
+        NodeName::new(&full).map_err(|e| IpcError::new(format!("node name {full:?}"), e))?;
+    let node = NodeBuilder::new()
+        .name(&node_name)
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<Svc>()
+        .map_err(|e| IpcError::new("creating the iceoryx2 node", e))?;
+    node.try_cleanup_dead_nodes();
+    Ok(node)
+}
+
+/// The plant's state, one sample per period.
+pub fn state(node: &StackNode, run_id: &str) -> Result<PubSub<JointState>, IpcError> {
+    node.service_builder(&name(run_id, "state")?)
+        .publish_subscribe::<JointState>()
+        .max_publishers(1)
+        .max_subscribers(2 * MAX_JOINTS + 4)
+        .subscriber_max_buffer_size(STATE_BUFFER)
+        .history_size(0)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, "state")), e))
+}
+
+/// The controllers' commands to the supervisor.
+pub fn commands(node: &StackNode, run_id: &str) -> Result<PubSub<VoltageCommand>, IpcError> {
+    node.service_builder(&name(run_id, "commands")?)
+        .publish_subscribe::<VoltageCommand>()
+        .max_publishers(MAX_COMMAND_PUBLISHERS)
+        .max_subscribers(2)
+        .subscriber_max_buffer_size(COMMAND_BUFFER)
+        .history_size(0)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, "commands")), e))
+}
+
+/// The supervisor's command to the plant; one publisher only, so nothing but the
+/// supervisor can drive the plant.
+pub fn plant_command(node: &StackNode, run_id: &str) -> Result<PubSub<PlantCommand>, IpcError> {
+    node.service_builder(&name(run_id, "plant_command")?)
+        .publish_subscribe::<PlantCommand>()
+        .max_publishers(1)
+        .max_subscribers(2)
+        .subscriber_max_buffer_size(PLANT_COMMAND_BUFFER)
+        .history_size(0)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| {
+            IpcError::new(
+                format!("opening {}", service_name(run_id, "plant_command")),
+                e,
+            )
+        })
+}
+
+/// Which process a wake-up event service wakes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// The controllers, when a state was published.
+    Controllers,
+    /// The supervisor, when a state or a command was published.
+    Supervisor,
+    /// The plant, when a plant command was published.
+    Plant,
+}
+
+/// The event service that wakes `who`.
+pub fn wake(node: &StackNode, run_id: &str, who: Wake) -> Result<Event, IpcError> {
+    let leaf = match who {
+        Wake::Controllers => "wake/controllers",
+        Wake::Supervisor => "wake/supervisor",
+        Wake::Plant => "wake/plant",
+    };
+    node.service_builder(&name(run_id, leaf)?)
+        .event()
+        .max_notifiers(MAX_COMMAND_PUBLISHERS + 2)
+        .max_listeners(2 * MAX_JOINTS + 4)
+        .open_or_create()
+        .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, leaf)), e))
+}
+
+/// The node name of `role` in run `run_id` (e.g. `edrm/r1/plant`), so that a run's
+/// nodes can be told from another run's.
+pub fn node_name(run_id: &str, role: &str) -> String {
+    format!("edrm/{run_id}/{role}")
+}
+
+/// What of run `run_id` is still registered with iceoryx2: service names, and node
+/// names with their state (`alive` or `dead`).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Leftovers {
+    /// Services of the run that still exist
+    pub services: Vec<String>,
+    /// Nodes of the run that still exist, as `name (alive|dead|...)`
+    pub nodes: Vec<String>,
+}
+
+impl Leftovers {
+    /// True when nothing of the run remains.
+    pub fn is_empty(&self) -> bool {
+        self.services.is_empty() && self.nodes.is_empty()
+    }
+}
+
+/// Lists what run `run_id` left registered with iceoryx2 (services and nodes).
+pub fn leftovers(run_id: &str) -> Result<Leftovers, IpcError> {
+    use iceoryx2::config::Config;
+    use iceoryx2::node::NodeView;
+    use iceoryx2::service::Service as _;
+    let prefix = format!("edrm/{run_id}/");
+    let mut out = Leftovers::default();
+    Svc::list(Config::global_config(), |s| {
+        let n = s.static_details.name().as_str();
+        if n.starts_with(&prefix) {
+            out.services.push(n.to_string());
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| IpcError::new("listing iceoryx2 services", e))?;
+    Node::<Svc>::list(Config::global_config(), |state| {
+        let (name, what) = match &state {
+            NodeState::Alive(v) => (v.details().as_ref().map(|d| d.name().to_string()), "alive"),
+            NodeState::Dead(v) => (v.details().as_ref().map(|d| d.name().to_string()), "dead"),
+            NodeState::Inaccessible(_) => (None, "inaccessible"),
+            NodeState::Undefined(_) => (None, "undefined"),
+        };
+        if let Some(name) = name {
+            if name.starts_with(&prefix) {
+                out.nodes.push(format!("{name} ({what})"));
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| IpcError::new("listing iceoryx2 nodes", e))?;
+    Ok(out)
+}

@@ -1,0 +1,53 @@
+//! Termination requests (SIGINT, SIGTERM) as a flag the loops poll, so every process
+//! leaves through its normal path: ports and nodes dropped, shared memory removed, logs
+//! flushed. iceoryx2's own handler is disabled on our nodes so there is one handler.
+
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+
+static REQUESTED: AtomicBool = AtomicBool::new(false);
+static SIGNAL: AtomicI32 = AtomicI32::new(0);
+
+extern "C" fn on_signal(sig: libc::c_int) {
+    // Only async-signal-safe work: two atomic stores.
+    SIGNAL.store(sig, Ordering::SeqCst);
+    REQUESTED.store(true, Ordering::SeqCst);
+}
+
+/// Installs the handler for SIGINT and SIGTERM (without SA_RESTART, so blocking calls
+/// return and the loop sees the flag).
+pub fn install() {
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: a zeroed sigaction with a plain handler and an empty mask is valid.
+        unsafe {
+            let mut sa: libc::sigaction = std::mem::zeroed();
+            sa.sa_sigaction = on_signal as *const () as usize;
+            libc::sigemptyset(&mut sa.sa_mask);
+            libc::sigaction(sig, &sa, std::ptr::null_mut());
+        }
+    }
+}
+
+/// True once SIGINT or SIGTERM arrived.
+pub fn termination_requested() -> bool {
+    REQUESTED.load(Ordering::Relaxed)
+}
+
+/// The signal that requested termination (0 if none).
+pub fn signal() -> i32 {
+    SIGNAL.load(Ordering::Relaxed)
+}
+
+/// Asks the kernel to send `SIGTERM` to this process when its parent dies, so no child
+/// of a killed supervisor keeps running.
+pub fn terminate_with_parent() {
+    // SAFETY: PR_SET_PDEATHSIG takes a signal number and touches no memory.
+    unsafe {
+        libc::prctl(
+            libc::PR_SET_PDEATHSIG,
+            libc::SIGTERM as libc::c_ulong,
+            0,
+            0,
+            0,
+        );
+    }
+}

@@ -1,0 +1,225 @@
+//! The plant process: owns the model, publishes the state every period and applies the
+//! supervisor's commands (and only the supervisor's: the plant-command service admits
+//! one publisher).
+//!
+//! Per period k, in both clock modes:
+//! 1. (realtime) sleep until the absolute deadline t₀ + k·T;
+//! 2. publish state k (with the input applied over period k − 1) and wake the
+//!    controllers and the supervisor;
+//! 3. wait for the command answering k: in lockstep for as long as it takes (up to a
+//!    watchdog), in realtime until the next deadline t₀ + (k+1)·T. A command that has not
+//!    arrived by then is a deadline miss: counted, the previous input held; after
+//!    `miss_limit` consecutive misses the plant applies 0 and flags a fault until the
+//!    loop answers again;
+//! 4. integrate x_k → x_{k+1} with that input held (the same call as the in-process run,
+//!    so lockstep numbers are identical).
+//!
+//! State N (the end of the run) is published with `STATE_FINAL`; the plant then waits for
+//! the supervisor's stop and exits, dropping its ports.
+
+use crate::{JVec, Plant};
+use anyhow::{bail, Context};
+use ipc_types::clock::{now_ns, sleep_until_ns};
+use ipc_types::config::{ClockMode, RunConfig};
+use ipc_types::messages::*;
+use ipc_types::services::{self, Wake};
+use ipc_types::signals;
+use std::time::Duration;
+
+/// How long a lockstep plant waits for a command before it gives up on the loop.
+pub const LOCKSTEP_WATCHDOG: Duration = Duration::from_secs(10);
+/// How long the plant waits for the supervisor's start and stop.
+pub const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// What the plant counted over a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PlantCounters {
+    /// Periods integrated
+    pub periods: u64,
+    /// Commands that missed their deadline (realtime)
+    pub deadline_misses: u64,
+    /// Periods in which the watchdog applied 0
+    pub fault_periods: u64,
+    /// Commands that arrived for an earlier period and were dropped
+    pub stale_commands: u64,
+}
+
+/// Runs the plant of `cfg` until the run ends or a termination request arrives.
+pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
+    let run = cfg.run_id.as_str();
+    let node = services::node(run, "plant")?;
+    let publisher = services::state(&node, run)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| {
+            services::IpcError::new(
+                "creating the state publisher (is another plant running for this run id?)",
+                e,
+            )
+        })?;
+    let commands = services::plant_command(&node, run)?
+        .subscriber_builder()
+        .buffer_size(services::PLANT_COMMAND_BUFFER)
+        .create()
+        .map_err(|e| services::IpcError::new("creating the plant-command subscriber", e))?;
+    let wake_controllers = services::wake(&node, run, Wake::Controllers)?
+        .notifier_builder()
+        .create()
+        .map_err(|e| services::IpcError::new("creating the controller notifier", e))?;
+    let wake_supervisor = services::wake(&node, run, Wake::Supervisor)?
+        .notifier_builder()
+        .create()
+        .map_err(|e| services::IpcError::new("creating the supervisor notifier", e))?;
+    let listener = services::wake(&node, run, Wake::Plant)?
+        .listener_builder()
+        .create()
+        .map_err(|e| services::IpcError::new("creating the plant listener", e))?;
+
+    // Wait until `until` (absolute ns) for a command accepted by `want`; drains
+    // everything received, counting commands for earlier periods as stale.
+    let mut stale = 0u64;
+    let mut wait_for = |want: &dyn Fn(&PlantCommand) -> bool,
+                        until_ns: u64|
+     -> anyhow::Result<Option<PlantCommand>> {
+        loop {
+            let mut got = None;
+            while let Some(sample) = commands.receive().context("receiving plant commands")? {
+                let c = *sample;
+                if want(&c) {
+                    got = Some(c);
+                } else if c.kind == PLANT_APPLY {
+                    stale += 1;
+                }
+            }
+            if got.is_some() {
+                return Ok(got);
+            }
+            let now = now_ns();
+            if now >= until_ns || signals::termination_requested() {
+                return Ok(None);
+            }
+            // Wake on the supervisor's event; time out at the deadline (or every 100 ms
+            // in the long waits, to notice termination requests).
+            let left = Duration::from_nanos(until_ns - now).min(Duration::from_millis(100));
+            let _ = listener.timed_wait(|_| {}, left);
+        }
+    };
+
+    let start = wait_for(
+        &|c| c.kind == PLANT_START,
+        now_ns() + HANDSHAKE_TIMEOUT.as_nanos() as u64,
+    )?;
+    let Some(start) = start else {
+        if signals::termination_requested() {
+            return Ok(PlantCounters::default());
+        }
+        bail!("no start command from the supervisor within {HANDSHAKE_TIMEOUT:?}");
+    };
+
+    let model = Plant::from_config(cfg);
+    let n = cfg.joints();
+    let periods = cfg.periods();
+    let period_ns = cfg.period_ns();
+    let realtime = cfg.mode == ClockMode::Realtime;
+    let mut x = model.initial_state(cfg.initial_q_rad);
+    let mut applied = JVec::zeros();
+    let mut applied_seq = 0u64;
+    let mut cmd_recv_ns = 0u64;
+    let mut counters = PlantCounters::default();
+    let mut consecutive_misses = 0u32;
+    let mut last_flags = 0u32;
+
+    for k in 0..=periods {
+        let deadline_ns = if realtime {
+            start.start_ns + k * period_ns
+        } else {
+            0
+        };
+        if realtime {
+            sleep_until_ns(deadline_ns);
+        }
+        let wake_ns = now_ns();
+        if signals::termination_requested() {
+            break;
+        }
+        let mut state = JointState::ZERO;
+        state.seq = k;
+        state.t_s = cfg.time_of(k);
+        state.joints = n as u32;
+        state.flags = last_flags | if k == periods { STATE_FINAL } else { 0 };
+        for j in 0..n {
+            state.q_rad[j] = x.q[j];
+            state.qd_rad_s[j] = x.qd[j];
+            state.ia_a[j] = x.ia[j];
+            state.applied[j] = applied[j];
+        }
+        state.applied_seq = applied_seq;
+        state.deadline_misses = counters.deadline_misses;
+        state.deadline_ns = deadline_ns;
+        state.wake_ns = wake_ns;
+        state.cmd_recv_ns = cmd_recv_ns;
+        state.publish_ns = now_ns();
+        let sample = publisher.loan_uninit().context("loaning a state sample")?;
+        sample
+            .write_payload(state)
+            .send()
+            .context("publishing the state")?;
+        let _ = wake_controllers.notify();
+        let _ = wake_supervisor.notify();
+        if k == periods {
+            break;
+        }
+
+        let until = if realtime {
+            start.start_ns + (k + 1) * period_ns
+        } else {
+            now_ns() + LOCKSTEP_WATCHDOG.as_nanos() as u64
+        };
+        let got = wait_for(&|c| c.kind == PLANT_APPLY && c.seq == k, until)?;
+        last_flags = 0;
+        match got {
+            Some(c) => {
+                cmd_recv_ns = now_ns();
+                consecutive_misses = 0;
+                for j in 0..n {
+                    applied[j] = c.values[j];
+                }
+                applied_seq = k;
+            }
+            None if signals::termination_requested() => break,
+            None if !realtime => bail!(
+                "lockstep: no command for period {k} within {LOCKSTEP_WATCHDOG:?}; the supervisor or a controller stopped answering"
+            ),
+            None => {
+                counters.deadline_misses += 1;
+                consecutive_misses += 1;
+                last_flags |= STATE_MISSED;
+                if consecutive_misses >= cfg.miss_limit {
+                    if consecutive_misses == cfg.miss_limit {
+                        eprintln!(
+                            "plant: watchdog: {consecutive_misses} consecutive deadline misses at period {k}; applying 0 until commands return"
+                        );
+                    }
+                    applied = JVec::zeros();
+                    counters.fault_periods += 1;
+                    last_flags |= STATE_FAULT;
+                }
+            }
+        }
+        model.step(
+            &mut x,
+            cfg.time_of(k),
+            cfg.period_s(),
+            cfg.substeps,
+            &applied,
+        );
+        counters.periods += 1;
+    }
+    // The supervisor must read the final state before this publisher goes away.
+    let _ = wait_for(
+        &|c| c.kind == PLANT_STOP,
+        now_ns() + HANDSHAKE_TIMEOUT.as_nanos() as u64,
+    )?;
+    counters.stale_commands = stale;
+    Ok(counters)
+}

@@ -1,0 +1,186 @@
+//! The stack's child processes: started by name, watched for unexpected exits, and
+//! always stopped — SIGTERM, then SIGKILL after a grace period — when the supervisor
+//! leaves, on every path (the `Drop` impl), so no child outlives a run.
+
+use anyhow::Context;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// How long a child gets to exit after SIGTERM before it is killed.
+pub const GRACE: Duration = Duration::from_secs(3);
+
+/// One child as reported in `processes.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct ChildInfo {
+    /// Role: `plant`, `controller-J`, `controller-all`
+    pub name: String,
+    /// Process id
+    pub pid: u32,
+    /// Executable
+    pub exe: PathBuf,
+    /// Arguments
+    pub args: Vec<String>,
+}
+
+/// The running children.
+#[derive(Debug, Default)]
+pub struct Children {
+    procs: Vec<(ChildInfo, Child)>,
+}
+
+/// A child that ended: its name and how.
+#[derive(Debug, Clone)]
+pub struct Exit {
+    /// The child's role
+    pub name: String,
+    /// Its pid
+    pub pid: u32,
+    /// Its exit status
+    pub status: ExitStatus,
+}
+
+impl std::fmt::Display for Exit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} (pid {}) exited with {}",
+            self.name, self.pid, self.status
+        )
+    }
+}
+
+/// Finds a sibling executable of the running supervisor (`plant`, `controller`).
+pub fn sibling(name: &str) -> anyhow::Result<PathBuf> {
+    let me = std::env::current_exe().context("locating the supervisor executable")?;
+    let dir = me.parent().map(Path::to_path_buf).unwrap_or_default();
+    let path = dir.join(name);
+    if path.is_file() {
+        Ok(path)
+    } else {
+        anyhow::bail!(
+            "the {name} executable is missing next to the supervisor ({}): build every binary of the workspace with `cargo build --release` (or `cargo build`) first",
+            path.display()
+        )
+    }
+}
+
+impl Children {
+    /// Starts `exe args…` as child `name`; its stdout and stderr go to `log`.
+    pub fn spawn(
+        &mut self,
+        name: &str,
+        exe: &Path,
+        args: &[String],
+        log: &Path,
+    ) -> anyhow::Result<u32> {
+        let out =
+            std::fs::File::create(log).with_context(|| format!("creating {}", log.display()))?;
+        let err = out.try_clone()?;
+        let child = Command::new(exe)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(out)
+            .stderr(err)
+            .spawn()
+            .with_context(|| format!("starting {name} ({})", exe.display()))?;
+        let pid = child.id();
+        self.procs.push((
+            ChildInfo {
+                name: name.to_string(),
+                pid,
+                exe: exe.to_path_buf(),
+                args: args.to_vec(),
+            },
+            child,
+        ));
+        Ok(pid)
+    }
+
+    /// What is running.
+    pub fn infos(&self) -> Vec<ChildInfo> {
+        self.procs.iter().map(|(i, _)| i.clone()).collect()
+    }
+
+    /// The first child that has exited, if any (non-blocking).
+    pub fn exited(&mut self) -> Option<Exit> {
+        for (info, child) in &mut self.procs {
+            if let Ok(Some(status)) = child.try_wait() {
+                return Some(Exit {
+                    name: info.name.clone(),
+                    pid: info.pid,
+                    status,
+                });
+            }
+        }
+        None
+    }
+
+    /// Waits up to `timeout` for every child to exit by itself; returns those that
+    /// exited unsuccessfully, then stops (SIGTERM, SIGKILL) whatever is still running.
+    pub fn finish(&mut self, timeout: Duration) -> Vec<Exit> {
+        let until = Instant::now() + timeout;
+        let mut failed = Vec::new();
+        for (info, child) in &mut self.procs {
+            loop {
+                match child.try_wait() {
+                    Ok(Some(status)) => {
+                        if !status.success() {
+                            failed.push(Exit {
+                                name: info.name.clone(),
+                                pid: info.pid,
+                                status,
+                            });
+                        }
+                        break;
+                    }
+                    Ok(None) if Instant::now() < until => {
+                        std::thread::sleep(Duration::from_millis(5))
+                    }
+                    _ => break,
+                }
+            }
+        }
+        self.stop_all();
+        failed
+    }
+
+    /// SIGTERM to every child still running, SIGKILL to those that outlive the grace
+    /// period; reaps them all.
+    pub fn stop_all(&mut self) {
+        for (_, child) in &mut self.procs {
+            if let Ok(None) = child.try_wait() {
+                // SAFETY: kill(2) on our own child's pid.
+                unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+            }
+        }
+        let until = Instant::now() + GRACE;
+        for (info, child) in &mut self.procs {
+            loop {
+                match child.try_wait() {
+                    Ok(Some(_)) | Err(_) => break,
+                    Ok(None) if Instant::now() < until => {
+                        std::thread::sleep(Duration::from_millis(5))
+                    }
+                    Ok(None) => {
+                        eprintln!(
+                            "supervisor: {} (pid {}) ignored SIGTERM for {GRACE:?}; killing it",
+                            info.name, info.pid
+                        );
+                        let _ = child.kill();
+                        let _ = child.wait();
+                        break;
+                    }
+                }
+            }
+        }
+        self.procs.clear();
+    }
+}
+
+impl Drop for Children {
+    fn drop(&mut self) {
+        self.stop_all();
+    }
+}

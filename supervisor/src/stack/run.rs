@@ -1,0 +1,507 @@
+//! The supervisor's loop over iceoryx2.
+//!
+//! Every wake-up (an event from the plant or a controller, or a timeout) it drains the
+//! state subscriber, then the command subscriber, and forwards the plant command as
+//! soon as every joint answered — or, in realtime, when the supervisor's own deadline
+//! (80 % into the period) passes, holding the joints that did not answer. A command that
+//! answers a state not seen yet makes it drain the states first, so a fast controller
+//! can never overtake the state it answers.
+//!
+//! Nothing in the loop allocates: rows are preallocated, messages are fixed-size.
+
+use super::children::{self, Children};
+use super::gate::{Gate, GateCounters, Verdict};
+use crate::record::{self, Metrics, Row, Trace};
+use crate::simulate::limiter_for;
+use anyhow::{bail, Context};
+use controller::trajectory::reference;
+use iceoryx2::prelude::*;
+use ipc_types::clock::now_ns;
+use ipc_types::config::{ClockMode, LawKind, RunConfig};
+use ipc_types::messages::*;
+use ipc_types::services::{self, IpcError, Wake};
+use ipc_types::signals;
+use serde::Serialize;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// How long the stack may take to connect before the run is abandoned.
+pub const STARTUP_TIMEOUT: Duration = Duration::from_secs(20);
+/// Lockstep: how long without any state before the loop is declared stuck.
+pub const LOCKSTEP_STALL: Duration = Duration::from_secs(10);
+/// Realtime: how far in the future period 0 is placed when the run starts.
+pub const START_DELAY: Duration = Duration::from_millis(20);
+
+/// The counters of a multi-process run (`counters.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct RunCounters {
+    /// Clock mode
+    pub mode: ClockMode,
+    /// Periods the run was configured for
+    pub periods_planned: u64,
+    /// Periods recorded in the trace
+    pub periods_recorded: u64,
+    /// Commands that missed the plant's deadline (the plant held the previous input)
+    pub deadline_misses: u64,
+    /// deadline_misses / periods_recorded
+    pub deadline_miss_fraction: f64,
+    /// States published while the plant's watchdog applied 0
+    pub watchdog_fault_states: u64,
+    /// States the supervisor never received (gaps in the sequence)
+    pub lost_states: u64,
+    /// Samples clamped by the voltage (or torque) limit, per joint
+    pub clamped_samples: Vec<u64>,
+    /// Commands rejected, all reasons and joints together
+    pub rejected_commands: u64,
+    /// The gate's counters by reason and joint
+    pub gate: GateCounters,
+    /// How the run ended: `completed`, `interrupted`, or the failure
+    pub ending: String,
+}
+
+/// What `run_stack` produced.
+pub struct StackOutcome {
+    /// The recorded periods
+    pub trace: Trace,
+    /// Equation (44) and the limiter's counts
+    pub metrics: Metrics,
+    /// Everything counted
+    pub counters: RunCounters,
+}
+
+/// The supervisor's ports; the node is the last field so it outlives them on drop.
+struct Ports {
+    state_svc: services::PubSub<JointState>,
+    cmd_svc: services::PubSub<VoltageCommand>,
+    plant_svc: services::PubSub<PlantCommand>,
+    wake_ctrl_svc: services::Event,
+    wake_plant_svc: services::Event,
+    states: iceoryx2::port::subscriber::Subscriber<services::Svc, JointState, ()>,
+    commands: iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>,
+    to_plant: iceoryx2::port::publisher::Publisher<services::Svc, PlantCommand, ()>,
+    wake_plant: iceoryx2::port::notifier::Notifier<services::Svc>,
+    listener: iceoryx2::port::listener::Listener<services::Svc>,
+    _node: services::StackNode,
+}
+
+fn open_ports(run: &str) -> anyhow::Result<Ports> {
+    let node = services::node(run, "supervisor")?;
+    let state_svc = services::state(&node, run)?;
+    let cmd_svc = services::commands(&node, run)?;
+    let plant_svc = services::plant_command(&node, run)?;
+    let wake_ctrl_svc = services::wake(&node, run, Wake::Controllers)?;
+    let wake_plant_svc = services::wake(&node, run, Wake::Plant)?;
+    let wake_sup_svc = services::wake(&node, run, Wake::Supervisor)?;
+    // The plant-command service admits one publisher; taking it first makes the
+    // supervisor the only process that can ever drive the plant.
+    let to_plant = plant_svc.publisher_builder().create().map_err(|e| {
+        IpcError::new(
+            "creating the plant-command publisher (another supervisor holds this run id? pick another --run-id)",
+            e,
+        )
+    })?;
+    let states = state_svc
+        .subscriber_builder()
+        .buffer_size(services::STATE_BUFFER)
+        .create()
+        .map_err(|e| IpcError::new("creating the state subscriber", e))?;
+    let commands = cmd_svc
+        .subscriber_builder()
+        .buffer_size(services::COMMAND_BUFFER)
+        .create()
+        .map_err(|e| IpcError::new("creating the command subscriber", e))?;
+    let wake_plant = wake_plant_svc
+        .notifier_builder()
+        .create()
+        .map_err(|e| IpcError::new("creating the plant notifier", e))?;
+    let listener = wake_sup_svc
+        .listener_builder()
+        .create()
+        .map_err(|e| IpcError::new("creating the supervisor listener", e))?;
+    Ok(Ports {
+        state_svc,
+        cmd_svc,
+        plant_svc,
+        wake_ctrl_svc,
+        wake_plant_svc,
+        states,
+        commands,
+        to_plant,
+        wake_plant,
+        listener,
+        _node: node,
+    })
+}
+
+/// The loop's state between wake-ups.
+struct Loop<'a> {
+    cfg: &'a RunConfig,
+    ports: &'a Ports,
+    gate: Gate,
+    limiter: crate::limits::Limiter,
+    rows: Vec<Row>,
+    /// Rows whose applied input is known (= periods completed)
+    recorded: u64,
+    /// The next state sequence expected
+    expected: u64,
+    /// Realtime: when the open state must be forwarded at the latest [ns]
+    forward_by_ns: Option<u64>,
+    finished: bool,
+    deadline_misses: u64,
+    fault_states: u64,
+    lost_states: u64,
+    last_state_at: Instant,
+}
+
+impl Loop<'_> {
+    fn drain_states(&mut self) -> anyhow::Result<()> {
+        let n = self.cfg.joints();
+        let periods = self.cfg.periods();
+        while let Some(sample) = self.ports.states.receive().context("receiving states")? {
+            let s = *sample;
+            drop(sample);
+            self.last_state_at = Instant::now();
+            if s.seq > self.expected {
+                self.lost_states += s.seq - self.expected;
+            }
+            self.expected = s.seq + 1;
+            self.deadline_misses = s.deadline_misses;
+            if s.flags & STATE_FAULT != 0 {
+                self.fault_states += 1;
+            }
+            // State k carries the input applied over period k − 1: that row is complete.
+            if s.seq >= 1 && s.seq - 1 < periods {
+                let row = &mut self.rows[(s.seq - 1) as usize];
+                row.applied[..n].copy_from_slice(&s.applied[..n]);
+                self.recorded = self.recorded.max(s.seq);
+            }
+            if s.flags & STATE_FINAL != 0 || s.seq >= periods {
+                self.finished = true;
+                continue;
+            }
+            let row = &mut self.rows[s.seq as usize];
+            row.t_s = s.t_s;
+            let qd = reference(self.cfg.scenario, s.t_s).q_rad;
+            for j in 0..n {
+                row.qd_rad[j] = qd;
+                row.q_rad[j] = s.q_rad[j];
+                row.ia_a[j] = s.ia_a[j];
+            }
+            self.gate.open(s.seq);
+            self.forward_by_ns = (self.cfg.mode == ClockMode::Realtime)
+                .then(|| s.deadline_ns + self.cfg.period_ns() - self.cfg.period_ns() / 5);
+        }
+        Ok(())
+    }
+
+    fn drain_commands(&mut self) -> anyhow::Result<()> {
+        while let Some(sample) = self
+            .ports
+            .commands
+            .receive()
+            .context("receiving commands")?
+        {
+            let c = *sample;
+            drop(sample);
+            if c.seq >= self.expected {
+                // Answers a state this loop has not read yet: read it first.
+                self.drain_states()?;
+            }
+            let _: Verdict = self.gate.offer(&c);
+            if self.gate.complete() {
+                self.forward()?;
+            }
+        }
+        Ok(())
+    }
+
+    fn forward(&mut self) -> anyhow::Result<()> {
+        let mut pc = self.gate.assemble(&mut self.limiter);
+        let n = self.cfg.joints();
+        let row = &mut self.rows[pc.seq as usize];
+        row.cmd[..n].copy_from_slice(self.gate.commands());
+        pc.last_cmd_recv_ns = now_ns();
+        pc.publish_ns = now_ns();
+        let s = self
+            .ports
+            .to_plant
+            .loan_uninit()
+            .context("loaning a plant command")?;
+        s.write_payload(pc)
+            .send()
+            .context("publishing the plant command")?;
+        let _ = self.ports.wake_plant.notify();
+        Ok(())
+    }
+
+    fn step(&mut self) -> anyhow::Result<()> {
+        self.drain_states()?;
+        self.drain_commands()?;
+        if self.gate.pending() && self.forward_by_ns.is_some_and(|t| now_ns() >= t) {
+            self.forward()?;
+        }
+        Ok(())
+    }
+
+    fn wait(&self) {
+        let mut timeout = Duration::from_millis(50);
+        if self.gate.pending() {
+            if let Some(t) = self.forward_by_ns {
+                timeout = timeout.min(Duration::from_nanos(t.saturating_sub(now_ns())));
+            }
+        }
+        if !timeout.is_zero() {
+            let _ = self.ports.listener.timed_wait(|_| {}, timeout);
+        }
+    }
+}
+
+fn controller_args(cfg_path: &Path, joint: usize, law: LawKind, instance: u64) -> Vec<String> {
+    vec![
+        "--config".into(),
+        cfg_path.display().to_string(),
+        "--joint".into(),
+        joint.to_string(),
+        "--law".into(),
+        law.name().into(),
+        "--instance-id".into(),
+        instance.to_string(),
+    ]
+}
+
+/// Options of `run_stack` beyond the configuration.
+#[derive(Debug, Clone, Default)]
+pub struct StackOptions {
+    /// Testing only: passed to joint 0's controller as `--inject KIND`.
+    pub inject: Option<String>,
+}
+
+/// Runs the configuration as a multi-process stack, writing everything into `out`.
+pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Result<StackOutcome> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let cfg_path = out.join("config.json");
+    std::fs::write(&cfg_path, record::to_json(cfg)).context("writing config.json")?;
+    let plant_exe = children::sibling("plant")?;
+    let controller_exe = children::sibling("controller")?;
+
+    let run = cfg.run_id.as_str();
+    let ports = open_ports(run)?;
+    let n = cfg.joints();
+    let mut gate = Gate::new(n);
+    let mut kids = Children::default();
+    kids.spawn(
+        "plant",
+        &plant_exe,
+        &["--config".into(), cfg_path.display().to_string()],
+        &out.join("plant.log"),
+    )?;
+    // Instance ids: 1 for the centralised law, 1 + j for joint j's first controller.
+    let controllers = if cfg.law == LawKind::Torque {
+        let id = 1;
+        for j in 0..n {
+            gate.register(j, id);
+        }
+        kids.spawn(
+            "controller-all",
+            &controller_exe,
+            &controller_args(&cfg_path, 0, cfg.law, id),
+            &out.join("controller-all.log"),
+        )?;
+        1
+    } else {
+        for j in 0..n {
+            let id = 1 + j as u64;
+            gate.register(j, id);
+            let mut args = controller_args(&cfg_path, j, cfg.law, id);
+            if j == 0 {
+                if let Some(kind) = &opts.inject {
+                    args.push("--inject".into());
+                    args.push(kind.clone());
+                }
+            }
+            kids.spawn(
+                &format!("controller-{j}"),
+                &controller_exe,
+                &args,
+                &out.join(format!("controller-{j}.log")),
+            )?;
+        }
+        n
+    };
+    let processes = serde_json::json!({
+        "run_id": run,
+        "supervisor": { "pid": std::process::id() },
+        "children": kids.infos(),
+    });
+    std::fs::write(out.join("processes.json"), record::to_json(&processes))?;
+
+    // Wait until every process is connected, so no state or event is lost at the start.
+    let t0 = Instant::now();
+    loop {
+        let ready = ports.state_svc.dynamic_config().number_of_publishers() == 1
+            && ports.state_svc.dynamic_config().number_of_subscribers() > controllers // the controllers and this supervisor
+            && ports.cmd_svc.dynamic_config().number_of_publishers() >= controllers
+            && ports.plant_svc.dynamic_config().number_of_subscribers() >= 1
+            && ports.wake_ctrl_svc.dynamic_config().number_of_listeners() >= controllers
+            && ports.wake_plant_svc.dynamic_config().number_of_listeners() >= 1;
+        if ready {
+            break;
+        }
+        if let Some(exit) = kids.exited() {
+            bail!(
+                "{exit} during start-up; see {}/{}.log",
+                out.display(),
+                exit.name
+            );
+        }
+        if signals::termination_requested() {
+            bail!("interrupted during start-up");
+        }
+        if t0.elapsed() > STARTUP_TIMEOUT {
+            bail!(
+                "the stack did not connect within {STARTUP_TIMEOUT:?}; see the logs in {}",
+                out.display()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+
+    let mut start = PlantCommand::new(PLANT_START);
+    if cfg.mode == ClockMode::Realtime {
+        start.start_ns = now_ns() + START_DELAY.as_nanos() as u64;
+    }
+    start.publish_ns = now_ns();
+    ports
+        .to_plant
+        .loan_uninit()
+        .context("loaning the start command")?
+        .write_payload(start)
+        .send()
+        .context("sending the start command")?;
+    let _ = ports.wake_plant.notify();
+
+    let periods = cfg.periods();
+    let mut lp = Loop {
+        cfg,
+        ports: &ports,
+        gate,
+        limiter: limiter_for(cfg),
+        rows: vec![Row::default(); periods as usize],
+        recorded: 0,
+        expected: 0,
+        forward_by_ns: None,
+        finished: false,
+        deadline_misses: 0,
+        fault_states: 0,
+        lost_states: 0,
+        last_state_at: Instant::now(),
+    };
+    let mut ending = String::from("completed");
+    let mut failure: Option<anyhow::Error> = None;
+    let mut last_check = Instant::now();
+    while !lp.finished {
+        if let Err(e) = lp.step() {
+            failure = Some(e);
+            break;
+        }
+        if lp.finished {
+            break;
+        }
+        lp.wait();
+        // Housekeeping at most every 20 ms: children, signals, a stuck lockstep loop.
+        if last_check.elapsed() >= Duration::from_millis(20) {
+            last_check = Instant::now();
+            if signals::termination_requested() {
+                ending = format!("interrupted by signal {}", signals::signal());
+                break;
+            }
+            if let Some(exit) = kids.exited() {
+                let msg = format!(
+                    "{exit} while the run was going (period {}); stopping the stack safely; see {}/{}.log",
+                    lp.expected,
+                    out.display(),
+                    exit.name
+                );
+                failure = Some(anyhow::anyhow!(msg));
+                break;
+            }
+            if cfg.mode == ClockMode::Lockstep && lp.last_state_at.elapsed() > LOCKSTEP_STALL {
+                failure = Some(anyhow::anyhow!(
+                    "lockstep loop stalled: no state for {LOCKSTEP_STALL:?}"
+                ));
+                break;
+            }
+        }
+    }
+    if let Some(e) = &failure {
+        ending = format!("failed: {e:#}");
+    }
+
+    // Stop the plant, let everybody exit, stop whoever does not.
+    let mut stop = PlantCommand::new(PLANT_STOP);
+    stop.publish_ns = now_ns();
+    if let Ok(s) = ports.to_plant.loan_uninit() {
+        let _ = s.write_payload(stop).send();
+    }
+    let _ = ports.wake_plant.notify();
+    let failed_children = kids.finish(if failure.is_none() {
+        Duration::from_secs(10)
+    } else {
+        Duration::from_millis(500)
+    });
+    if failure.is_none() && ending == "completed" {
+        if let Some(exit) = failed_children.first() {
+            ending = format!("failed: {exit}");
+            failure = Some(anyhow::anyhow!(
+                "{exit}; see {}/{}.log",
+                out.display(),
+                exit.name
+            ));
+        }
+    }
+
+    let recorded = lp.recorded.min(periods);
+    let mut trace = Trace::for_run(cfg);
+    trace.rows.extend_from_slice(&lp.rows[..recorded as usize]);
+    let clamped = lp.limiter.clamped(n).to_vec();
+    let metrics = trace.metrics(cfg, &clamped);
+    let gate_counters = lp.gate.counters().clone();
+    let counters = RunCounters {
+        mode: cfg.mode,
+        periods_planned: periods,
+        periods_recorded: recorded,
+        deadline_misses: lp.deadline_misses,
+        deadline_miss_fraction: lp.deadline_misses as f64 / recorded.max(1) as f64,
+        watchdog_fault_states: lp.fault_states,
+        lost_states: lp.lost_states,
+        clamped_samples: clamped,
+        rejected_commands: gate_counters.rejected_total(),
+        gate: gate_counters,
+        ending,
+    };
+    drop(lp);
+    drop(ports);
+    record::write_run(
+        out,
+        cfg,
+        &trace,
+        &metrics,
+        &[("counters.json", serde_json::to_value(&counters)?)],
+    )
+    .with_context(|| format!("writing the run's files to {}", out.display()))?;
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    if counters.ending != "completed" {
+        bail!(
+            "{}; partial results written to {}",
+            counters.ending,
+            out.display()
+        );
+    }
+    Ok(StackOutcome {
+        trace,
+        metrics,
+        counters,
+    })
+}

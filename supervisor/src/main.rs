@@ -42,6 +42,13 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e)
+            if e.downcast_ref::<supervisor::stack::run::Interrupted>()
+                .is_some() =>
+        {
+            eprintln!("supervisor: {e:#}");
+            ExitCode::from(130)
+        }
         Err(e) => {
             eprintln!("supervisor: error: {e:#}");
             ExitCode::from(2)

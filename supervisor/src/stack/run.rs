@@ -32,6 +32,11 @@ pub const LOCKSTEP_STALL: Duration = Duration::from_secs(10);
 /// Realtime: how far in the future period 0 is placed when the run starts.
 pub const START_DELAY: Duration = Duration::from_millis(20);
 
+/// The run was stopped by SIGINT or SIGTERM (exit code 130).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct Interrupted(pub String);
+
 /// The counters of a multi-process run (`counters.json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct RunCounters {
@@ -355,7 +360,9 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
             );
         }
         if signals::termination_requested() {
-            bail!("interrupted during start-up");
+            return Err(anyhow::Error::new(Interrupted(
+                "interrupted during start-up".into(),
+            )));
         }
         if t0.elapsed() > STARTUP_TIMEOUT {
             bail!(
@@ -480,6 +487,9 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         ending,
     };
     drop(lp);
+    // Children that died hard (SIGKILL) leave their nodes behind: remove them now that
+    // every child is gone, so the run leaves nothing in shared memory.
+    ports._node.try_cleanup_dead_nodes();
     drop(ports);
     record::write_run(
         out,
@@ -493,11 +503,11 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         return Err(e);
     }
     if counters.ending != "completed" {
-        bail!(
+        return Err(anyhow::Error::new(Interrupted(format!(
             "{}; partial results written to {}",
             counters.ending,
             out.display()
-        );
+        ))));
     }
     Ok(StackOutcome {
         trace,

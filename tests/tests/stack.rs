@@ -1,0 +1,399 @@
+//! The multi-process stack, driven through the real binaries: numbers, protocol,
+//! validation, limits, process structure, shutdown and clean-up.
+
+use ipc_types::services;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+use tests::*;
+
+fn run_args<'a>(out: &'a str, id: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut v = vec!["run", "--out", out, "--run-id", id];
+    v.extend_from_slice(extra);
+    v
+}
+
+fn leftovers(id: &str) -> services::Leftovers {
+    services::leftovers(id).expect("listing iceoryx2 resources")
+}
+
+#[test]
+fn lockstep_trace_is_byte_identical_to_simulate_for_each_law() {
+    for (law, dist) in [
+        ("pbvc1", "none"),
+        ("pbvc2", "none"),
+        ("torque", "chirp"),
+        ("pbvc2", "chirp"),
+    ] {
+        let dir = scratch(&format!("ls-{law}-{dist}"));
+        let (sim, stack) = (dir.join("sim"), dir.join("stack"));
+        let common = [
+            "--law",
+            law,
+            "--disturbance",
+            dist,
+            "--duration",
+            "3",
+            "--rms-from",
+            "1",
+        ];
+        let mut a = vec!["simulate", "--out", sim.to_str().unwrap()];
+        a.extend_from_slice(&common);
+        assert_ok(&supervisor(&a));
+        let id = run_id(law);
+        let stack_s = stack.to_str().unwrap();
+        let mut b = run_args(stack_s, &id, &["--mode", "lockstep"]);
+        b.extend_from_slice(&common);
+        assert_ok(&supervisor(&b));
+        let x = std::fs::read(sim.join("trace.csv")).unwrap();
+        let y = std::fs::read(stack.join("trace.csv")).unwrap();
+        assert_eq!(
+            x.iter().filter(|&&c| c == b'\n').count(),
+            3001,
+            "{law}: header + 3000 periods"
+        );
+        assert!(
+            x == y,
+            "{law}/{dist}: the stack's lockstep trace differs from simulate's"
+        );
+        assert_eq!(
+            json(&sim.join("metrics.json")),
+            json(&stack.join("metrics.json"))
+        );
+        assert!(leftovers(&id).is_empty(), "{law}: {:?}", leftovers(&id));
+    }
+}
+
+#[test]
+fn stack_runs_as_separate_processes_and_only_the_supervisor_drives_the_plant() {
+    let dir = scratch("procs");
+    let id = run_id("procs");
+    let out = dir.to_str().unwrap();
+    let mut child = Command::new(bin("supervisor"))
+        .args(run_args(out, &id, &["--duration", "4", "--rms-from", "1"]))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let procs = dir.join("processes.json");
+    assert!(
+        wait_for(Duration::from_secs(20), || procs.is_file()),
+        "no processes.json"
+    );
+    // Wait until the loop runs (the services exist and the plant publishes).
+    assert!(wait_for(Duration::from_secs(20), || leftovers(&id)
+        .services
+        .len()
+        >= 6));
+    let p = json(&procs);
+    let sup = p["supervisor"]["pid"].as_u64().unwrap() as u32;
+    assert_eq!(sup, child.id());
+    let kids = p["children"].as_array().unwrap();
+    let mut pids = vec![sup];
+    let mut roles = Vec::new();
+    for k in kids {
+        let pid = k["pid"].as_u64().unwrap() as u32;
+        let name = k["name"].as_str().unwrap().to_string();
+        assert!(alive(pid), "{name} (pid {pid}) is not running");
+        let exe = std::fs::read_link(format!("/proc/{pid}/exe")).unwrap();
+        let exe_name = exe.file_name().unwrap().to_str().unwrap().to_string();
+        let cmdline = std::fs::read_to_string(format!("/proc/{pid}/cmdline"))
+            .unwrap()
+            .replace('\0', " ");
+        if name == "plant" {
+            assert_eq!(exe_name, "plant");
+        } else {
+            assert_eq!(exe_name, "controller");
+            let j = name.trim_start_matches("controller-");
+            assert!(
+                cmdline.contains(&format!("--joint {j}")),
+                "{name}: {cmdline}"
+            );
+        }
+        pids.push(pid);
+        roles.push(name);
+    }
+    roles.sort();
+    assert_eq!(roles, ["controller-0", "controller-1", "plant"]);
+    let mut unique = pids.clone();
+    unique.sort();
+    unique.dedup();
+    assert_eq!(unique.len(), 4, "four distinct processes: {pids:?}");
+
+    // A second publisher on the plant's command service is refused.
+    {
+        let node = services::node(&id, "intruder").unwrap();
+        let svc = services::plant_command(&node, &id).unwrap();
+        let second = svc.publisher_builder().create();
+        assert!(
+            second.is_err(),
+            "a second plant-command publisher was admitted"
+        );
+    }
+    let out = child.wait_with_output().unwrap();
+    assert_ok(&out);
+    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+}
+
+#[test]
+fn realtime_run_counts_and_reports_deadline_misses() {
+    let dir = scratch("rt");
+    let id = run_id("rt");
+    let o = supervisor(&run_args(
+        dir.to_str().unwrap(),
+        &id,
+        &["--duration", "2", "--rms-from", "1"],
+    ));
+    assert_ok(&o);
+    let c = json(&dir.join("counters.json"));
+    assert_eq!(c["periods_recorded"], 2000);
+    assert_eq!(c["ending"], "completed");
+    let misses = c["deadline_misses"].as_u64().unwrap();
+    let frac = c["deadline_miss_fraction"].as_f64().unwrap();
+    assert!((frac - misses as f64 / 2000.0).abs() < 1e-12);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains(&format!("deadline misses {misses} (")),
+        "{stdout}"
+    );
+    // The plant's own count agrees with the supervisor's.
+    let plant_log = std::fs::read_to_string(dir.join("plant.log")).unwrap();
+    assert!(
+        plant_log.contains(&format!("{misses} deadline misses")),
+        "{plant_log}"
+    );
+    // Every period is in the trace: nothing lost, even with misses.
+    let trace = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
+    assert_eq!(trace.lines().count(), 2001);
+    assert_eq!(c["lost_states"], 0);
+    assert!(leftovers(&id).is_empty());
+}
+
+#[test]
+fn v_max_10_bounds_every_applied_voltage_and_clamp_counts_match_the_trace() {
+    let dir = scratch("vmax");
+    let id = run_id("vmax");
+    let o = supervisor(&run_args(
+        dir.to_str().unwrap(),
+        &id,
+        &[
+            "--mode",
+            "lockstep",
+            "--v-max",
+            "10",
+            "--duration",
+            "3",
+            "--rms-from",
+            "1",
+        ],
+    ));
+    assert_ok(&o);
+    let trace = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
+    let mut lines = trace.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (cmd, app) = (
+        [col("v_cmd0_v"), col("v_cmd1_v")],
+        [col("v_applied0_v"), col("v_applied1_v")],
+    );
+    let mut clamped = [0u64; 2];
+    for line in lines {
+        let f: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        for j in 0..2 {
+            assert!(f[app[j]].abs() <= 10.0, "{line}");
+            if f[app[j]] != f[cmd[j]] {
+                clamped[j] += 1;
+            }
+        }
+    }
+    assert!(clamped[0] > 0, "the start-up transient exceeds 10 V");
+    let c = json(&dir.join("counters.json"));
+    let m = json(&dir.join("metrics.json"));
+    assert_eq!(
+        numbers(&c["clamped_samples"]),
+        clamped.map(|x| x as f64).to_vec()
+    );
+    assert_eq!(
+        numbers(&m["clamped_samples"]),
+        clamped.map(|x| x as f64).to_vec()
+    );
+}
+
+#[test]
+fn bad_commands_are_rejected_counted_and_never_reach_the_plant() {
+    let clean = scratch("bad-clean");
+    let common = ["--duration", "1", "--rms-from", "0.5"];
+    let mut a = vec!["simulate", "--out", clean.to_str().unwrap()];
+    a.extend_from_slice(&common);
+    assert_ok(&supervisor(&a));
+    let reference = std::fs::read(clean.join("trace.csv")).unwrap();
+    for (kind, counter) in [
+        ("nan", "rejected_non_finite"),
+        ("inf", "rejected_non_finite"),
+        ("wrong-joint", "rejected_wrong_joint"),
+        ("stale", "rejected_stale"),
+        ("impostor", "rejected_unknown_instance"),
+    ] {
+        let dir = scratch(&format!("bad-{kind}"));
+        let id = run_id(kind);
+        let mut b = run_args(
+            dir.to_str().unwrap(),
+            &id,
+            &["--mode", "lockstep", "--inject", kind],
+        );
+        b.extend_from_slice(&common);
+        assert_ok(&supervisor(&b));
+        let c = json(&dir.join("counters.json"));
+        let per_joint = numbers(&c["gate"][counter]);
+        // Joint 0's controller sent one bad command per period. A stale command for the
+        // very first state (sequence −1) is counted too, so every period counts once.
+        assert_eq!(per_joint, vec![1000.0, 0.0], "{kind}: {c}");
+        assert_eq!(c["rejected_commands"], 1000, "{kind}");
+        assert_eq!(
+            numbers(&c["gate"]["accepted"]),
+            vec![1000.0, 1000.0],
+            "{kind}"
+        );
+        let trace = std::fs::read(dir.join("trace.csv")).unwrap();
+        assert!(
+            trace == reference,
+            "{kind}: a bad command changed the trace"
+        );
+        assert!(leftovers(&id).is_empty(), "{kind}");
+    }
+}
+
+fn start_realtime(dir: &Path, id: &str, seconds: &str) -> std::process::Child {
+    Command::new(bin("supervisor"))
+        .args(run_args(
+            dir.to_str().unwrap(),
+            id,
+            &["--duration", seconds, "--rms-from", "0"],
+        ))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn child_pids(dir: &Path) -> Vec<u32> {
+    let procs = dir.join("processes.json");
+    assert!(wait_for(Duration::from_secs(20), || procs.is_file()));
+    json(&procs)["children"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|k| k["pid"].as_u64().unwrap() as u32)
+        .collect()
+}
+
+#[test]
+fn ctrl_c_stops_every_child_and_leaves_no_shared_memory() {
+    let dir = scratch("sigint");
+    let id = run_id("sigint");
+    let child = start_realtime(&dir, &id, "30");
+    let kids = child_pids(&dir);
+    assert!(wait_for(Duration::from_secs(20), || leftovers(&id)
+        .services
+        .len()
+        >= 6));
+    std::thread::sleep(Duration::from_millis(300));
+    signal(child.id(), libc::SIGINT);
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for pid in kids {
+        assert!(!alive(pid), "child {pid} outlived the supervisor");
+    }
+    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+    let c = json(&dir.join("counters.json"));
+    assert!(
+        c["ending"].as_str().unwrap().starts_with("interrupted"),
+        "{c}"
+    );
+    // The logs were flushed: the trace holds every period recorded before the stop.
+    let rows = std::fs::read_to_string(dir.join("trace.csv"))
+        .unwrap()
+        .lines()
+        .count() as u64
+        - 1;
+    assert_eq!(rows, c["periods_recorded"].as_u64().unwrap());
+    assert!(rows > 0);
+}
+
+#[test]
+fn a_child_that_dies_is_reported_by_name_and_the_stack_stops_safely() {
+    let dir = scratch("childdeath");
+    let id = run_id("childdeath");
+    let child = start_realtime(&dir, &id, "30");
+    let p = {
+        child_pids(&dir);
+        json(&dir.join("processes.json"))
+    };
+    assert!(wait_for(Duration::from_secs(20), || leftovers(&id)
+        .services
+        .len()
+        >= 6));
+    let victim = p["children"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|k| k["name"] == "controller-1")
+        .unwrap()["pid"]
+        .as_u64()
+        .unwrap() as u32;
+    signal(victim, libc::SIGKILL);
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("controller-1") && stderr.contains("signal: 9"),
+        "{stderr}"
+    );
+    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+}
+
+#[test]
+fn a_crashed_predecessor_is_cleaned_up_by_the_next_run() {
+    let dir = scratch("crash");
+    let id = run_id("crash");
+    let child = start_realtime(&dir.join("first"), &id, "30");
+    let kids = child_pids(&dir.join("first"));
+    assert!(wait_for(Duration::from_secs(20), || leftovers(&id)
+        .services
+        .len()
+        >= 6));
+    // Crash the whole stack at once: freeze the children (so they cannot clean up when
+    // their parent dies), kill the supervisor, then kill the children.
+    for &pid in &kids {
+        signal(pid, libc::SIGSTOP);
+    }
+    signal(child.id(), libc::SIGKILL);
+    let _ = child.wait_with_output();
+    for &pid in &kids {
+        signal(pid, libc::SIGKILL);
+    }
+    assert!(wait_for(Duration::from_secs(10), || kids
+        .iter()
+        .all(|&p| !alive(p))));
+    let left = leftovers(&id);
+    let dead = left.nodes.iter().filter(|n| n.ends_with("(dead)")).count();
+    assert_eq!(
+        dead, 4,
+        "the crashed stack leaves four dead nodes: {left:?}"
+    );
+    assert!(!left.services.is_empty(), "and its services: {left:?}");
+    // The same run id starts again: the dead node and its services are removed.
+    let second = dir.join("second");
+    let o = supervisor(&run_args(
+        second.to_str().unwrap(),
+        &id,
+        &["--mode", "lockstep", "--duration", "1", "--rms-from", "0"],
+    ));
+    assert_ok(&o);
+    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+}

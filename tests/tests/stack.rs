@@ -69,7 +69,7 @@ fn stack_runs_as_separate_processes_and_only_the_supervisor_drives_the_plant() {
     let dir = scratch("procs");
     let id = run_id("procs");
     let out = dir.to_str().unwrap();
-    let mut child = Command::new(bin("supervisor"))
+    let child = Command::new(bin("supervisor"))
         .args(run_args(out, &id, &["--duration", "4", "--rms-from", "1"]))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())

@@ -87,7 +87,13 @@ pub fn node(run_id: &str, role: &str) -> Result<StackNode, IpcError> {
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Svc>()
         .map_err(|e| IpcError::new("creating the iceoryx2 node", e))?;
-    node.try_cleanup_dead_nodes();
+    let cleaned = node.try_cleanup_dead_nodes();
+    if cleaned.cleanups > 0 || cleaned.failed_cleanups > 0 {
+        eprintln!(
+            "{full}: removed the resources of {} dead node(s) left by crashed processes ({} could not be removed)",
+            cleaned.cleanups, cleaned.failed_cleanups
+        );
+    }
     Ok(node)
 }
 

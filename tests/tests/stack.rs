@@ -380,13 +380,9 @@ fn a_crashed_predecessor_is_cleaned_up_by_the_next_run() {
     assert!(wait_for(Duration::from_secs(10), || kids
         .iter()
         .all(|&p| !alive(p))));
-    let left = leftovers(&id);
-    let dead = left.nodes.iter().filter(|n| n.ends_with("(dead)")).count();
-    assert_eq!(
-        dead, 4,
-        "the crashed stack leaves four dead nodes: {left:?}"
-    );
-    assert!(!left.services.is_empty(), "and its services: {left:?}");
+    // The crash left four dead nodes and the run's services, one of them with its only
+    // publisher slot taken by the dead supervisor. (Not asserted: a node that any other
+    // test creates meanwhile cleans up every dead node on the machine, ours included.)
     // The same run id starts again: the dead node and its services are removed.
     let second = dir.join("second");
     let o = supervisor(&run_args(

@@ -88,10 +88,10 @@ pub fn node(run_id: &str, role: &str) -> Result<StackNode, IpcError> {
         .create::<Svc>()
         .map_err(|e| IpcError::new("creating the iceoryx2 node", e))?;
     let cleaned = node.try_cleanup_dead_nodes();
-    if cleaned.cleanups > 0 || cleaned.failed_cleanups > 0 {
+    if cleaned.cleanups > 0 {
         eprintln!(
-            "{full}: removed the resources of {} dead node(s) left by crashed processes ({} could not be removed)",
-            cleaned.cleanups, cleaned.failed_cleanups
+            "{full}: removed the resources of {} dead node(s) left by crashed processes",
+            cleaned.cleanups
         );
     }
     Ok(node)

@@ -91,6 +91,12 @@ struct Ports {
 
 fn open_ports(run: &str) -> anyhow::Result<Ports> {
     let node = services::node(run, "supervisor")?;
+    let stuck = node.try_cleanup_dead_nodes().failed_cleanups;
+    if stuck > 0 {
+        eprintln!(
+            "supervisor: {stuck} dead iceoryx2 node(s) on this machine cannot be removed (another user's, or half-removed by a process killed while cleaning up); they do not affect this run. When no stack runs, `rm -rf /tmp/iceoryx2 /dev/shm/iox2_*` removes them."
+        );
+    }
     let state_svc = services::state(&node, run)?;
     let cmd_svc = services::commands(&node, run)?;
     let plant_svc = services::plant_command(&node, run)?;
@@ -333,13 +339,6 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         }
         n
     };
-    let processes = serde_json::json!({
-        "run_id": run,
-        "supervisor": { "pid": std::process::id() },
-        "children": kids.infos(),
-    });
-    std::fs::write(out.join("processes.json"), record::to_json(&processes))?;
-
     // Wait until every process is connected, so no state or event is lost at the start.
     let t0 = Instant::now();
     loop {
@@ -372,6 +371,14 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         }
         std::thread::sleep(Duration::from_millis(2));
     }
+
+    // Written once every process is connected (each has created its node and ports).
+    let processes = serde_json::json!({
+        "run_id": run,
+        "supervisor": { "pid": std::process::id() },
+        "children": kids.infos(),
+    });
+    std::fs::write(out.join("processes.json"), record::to_json(&processes))?;
 
     let mut start = PlantCommand::new(PLANT_START);
     if cfg.mode == ClockMode::Realtime {
@@ -451,11 +458,14 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         let _ = s.write_payload(stop).send();
     }
     let _ = ports.wake_plant.notify();
-    let failed_children = kids.finish(if failure.is_none() {
+    // After a completed run every child exits by itself (the controllers on the final
+    // state, the plant on the stop); otherwise they are told to (SIGTERM) at once.
+    let grace = if failure.is_none() && ending == "completed" {
         Duration::from_secs(10)
     } else {
-        Duration::from_millis(500)
-    });
+        Duration::ZERO
+    };
+    let failed_children = kids.finish(grace);
     if failure.is_none() && ending == "completed" {
         if let Some(exit) = failed_children.first() {
             ending = format!("failed: {exit}");

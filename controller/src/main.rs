@@ -6,6 +6,9 @@ use ipc_types::config::{LawKind, RunConfig};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+#[global_allocator]
+static ALLOC: ipc_types::alloc::CountingAlloc = ipc_types::alloc::CountingAlloc;
+
 /// A controller process: runs one joint's voltage law (24) or (33), or the centralised
 /// torque law (45) for all joints, against the plant's published state. `supervisor run`
 /// starts one per joint.
@@ -33,7 +36,6 @@ fn main() -> ExitCode {
     let args = Args::parse();
     ipc_types::signals::install();
     ipc_types::signals::terminate_with_parent();
-    ipc_types::clock::set_timer_slack_ns(1);
     let result = RunConfig::load(&args.config)
         .map_err(anyhow::Error::from)
         .and_then(|cfg| {
@@ -62,8 +64,8 @@ fn main() -> ExitCode {
     match result {
         Ok(c) => {
             eprintln!(
-                "{who}: answered {} states, skipped {} superseded",
-                c.answered, c.skipped
+                "{who}: answered {} states, skipped {} superseded, {} allocations in the loop ({} more inside iceoryx2's loans)",
+                c.answered, c.skipped, c.loop_allocations, c.iceoryx2_loan_allocations
             );
             ExitCode::SUCCESS
         }

@@ -13,8 +13,8 @@ use ipc_types::config::{LawKind, RunConfig};
 use ipc_types::messages::*;
 use ipc_types::services::{self, IpcError, Wake};
 use ipc_types::signals;
+use ipc_types::wait::Waiter;
 use plant::JVec;
-use std::time::Duration;
 
 /// A deliberately bad command sent before every good one (fault injection for tests).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -56,10 +56,19 @@ pub struct ControllerCounters {
     pub answered: u64,
     /// States skipped because a newer one was already there
     pub skipped: u64,
+    /// Heap allocations of the loop's own code from the second answered state on (must be 0)
+    pub loop_allocations: u64,
+    /// Heap allocations inside iceoryx2's `loan_uninit` over the same span (one per
+    /// command sent, see `services::send`)
+    pub iceoryx2_loan_allocations: u64,
 }
 
 /// Runs the controller until the plant's final state or a termination request.
 pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
+    for w in ipc_types::rt::apply(&cfg.rt, ipc_types::rt::Role::Controller(role.joint)) {
+        eprintln!("controller {}: warning: {w}", role.joint);
+    }
+    let waiter = Waiter::from_config(cfg);
     let run = cfg.run_id.as_str();
     let tag = if role.law == LawKind::Torque {
         "controller-all".to_string()
@@ -94,13 +103,8 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
     let code = law_code(role.law);
     let mut counters = ControllerCounters::default();
     let mut last_seq: Option<u64> = None;
-    let send = |c: VoltageCommand| -> anyhow::Result<()> {
-        let s = publisher
-            .loan_uninit()
-            .context("loaning a command sample")?;
-        s.write_payload(c).send().context("publishing a command")?;
-        Ok(())
-    };
+    let mut allocations_at_start = 0u64;
+    let mut loan_allocations = 0u64;
 
     loop {
         // Take the newest state; older ones still queued are superseded.
@@ -115,7 +119,7 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
             if signals::termination_requested() {
                 break;
             }
-            let _ = listener.timed_wait(|_| {}, Duration::from_millis(100));
+            waiter.wait(&listener, || states.has_samples().unwrap_or(true), u64::MAX);
             continue;
         };
         let recv_ns = now_ns();
@@ -178,15 +182,25 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
                 Inject::Impostor => b.instance_id = u64::MAX,
             }
             b.publish_ns = now_ns();
-            send(b)?;
+            services::send(&publisher, b, &mut loan_allocations).context("publishing a command")?;
         }
         for c in out.iter_mut().take(count) {
             c.compute_ns = compute_ns;
             c.publish_ns = now_ns();
-            send(*c)?;
+            services::send(&publisher, *c, &mut loan_allocations)
+                .context("publishing a command")?;
         }
-        let _ = wake_supervisor.notify();
+        if waiter.notifies() {
+            let _ = wake_supervisor.notify();
+        }
         counters.answered += 1;
+        if counters.answered == 1 {
+            allocations_at_start = ipc_types::alloc::allocations();
+            loan_allocations = 0;
+        }
     }
+    let total = ipc_types::alloc::allocations().saturating_sub(allocations_at_start);
+    counters.loop_allocations = total - loan_allocations.min(total);
+    counters.iceoryx2_loan_allocations = loan_allocations;
     Ok(counters)
 }

@@ -90,6 +90,53 @@ pub enum ClockMode {
     Realtime,
 }
 
+/// How a process waits for the next message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum WakeMode {
+    /// Sleep on an iceoryx2 event until the writer notifies (no CPU while idle; one
+    /// wake-up costs 5–25 µs here).
+    Blocking,
+    /// Spin for `spin_budget_us` first, then block; the realtime plant also sleeps only
+    /// until `spin_budget_us` before its deadline and spins the rest.
+    Spin,
+    /// Busy-poll, never sleep (one core per process while the run lasts; writers skip
+    /// the event notification). The realtime plant spins on the clock to its deadlines.
+    Poll,
+}
+
+/// Real-time set-up of the processes; what the OS refuses is reported, not fatal.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RtConfig {
+    /// Core the plant is pinned to
+    pub plant_cpu: Option<usize>,
+    /// Core the supervisor is pinned to
+    pub supervisor_cpu: Option<usize>,
+    /// Cores of the controllers: controller j is pinned to `controller_cpus[j % len]`
+    pub controller_cpus: Vec<usize>,
+    /// SCHED_FIFO priority (1–99) of every process; none = the default scheduler
+    pub fifo_priority: Option<u8>,
+    /// Lock every process's memory (`mlockall`) so no page fault hits the loop
+    pub mlockall: bool,
+    /// Timer slack of every process [ns] (the kernel default is 50 000)
+    pub timer_slack_ns: u64,
+}
+
+impl Default for RtConfig {
+    fn default() -> Self {
+        RtConfig {
+            plant_cpu: None,
+            supervisor_cpu: None,
+            controller_cpus: Vec::new(),
+            fifo_priority: None,
+            mlockall: false,
+            timer_slack_ns: 1,
+        }
+    }
+}
+
 /// Every parameter of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -121,6 +168,12 @@ pub struct RunConfig {
     /// Consecutive realtime deadline misses after which the plant applies 0 V and
     /// reports a fault.
     pub miss_limit: u32,
+    /// How every process waits for messages.
+    pub wake: WakeMode,
+    /// Spin budget of `WakeMode::Spin` [µs].
+    pub spin_budget_us: u32,
+    /// CPU pinning, scheduling, memory locking and timer slack.
+    pub rt: RtConfig,
     /// The arm's links, base first; the joint count is their number.
     pub arm: Vec<LinkParams>,
     /// The motor driving every joint.
@@ -194,6 +247,9 @@ impl RunConfig {
             initial_q_rad: presets::INITIAL_Q_RAD,
             rms_window_s: presets::RMS_WINDOW_S,
             miss_limit: 20,
+            wake: WakeMode::Blocking,
+            spin_budget_us: 50,
+            rt: RtConfig::default(),
             arm: presets::links(2),
             motor: presets::MOTOR,
             gains: presets::gains(scenario, 2),
@@ -339,6 +395,50 @@ impl RunConfig {
                 0,
                 "at least 1 missed period must be allowed before the plant faults",
             ));
+        }
+        if self.wake == WakeMode::Spin
+            && (self.spin_budget_us == 0 || self.spin_budget_us as u64 * 1000 >= self.period_ns())
+        {
+            return Err(out_of_range(
+                "spin-budget-us",
+                self.spin_budget_us,
+                format!(
+                    "with --wake spin it must be at least 1 µs and shorter than the period ({} µs)",
+                    self.period_ns() / 1000
+                ),
+            ));
+        }
+        if let Some(p) = self.rt.fifo_priority {
+            if !(1..=99).contains(&p) {
+                return Err(out_of_range(
+                    "rt-priority",
+                    p,
+                    "SCHED_FIFO priorities run from 1 to 99",
+                ));
+            }
+            if self.wake == WakeMode::Poll {
+                return Err(out_of_range(
+                    "rt-priority",
+                    p,
+                    "busy polling under SCHED_FIFO trips the kernel's RT throttling and stalls the loop for tens of ms: use --wake blocking or spin with --rt-priority, or drop --rt-priority",
+                ));
+            }
+        }
+        let cores = crate::rt::configured_cores();
+        let cpus = self
+            .rt
+            .plant_cpu
+            .iter()
+            .chain(self.rt.supervisor_cpu.iter())
+            .chain(self.rt.controller_cpus.iter());
+        for &c in cpus {
+            if c >= cores {
+                return Err(out_of_range(
+                    "cpu",
+                    c,
+                    format!("core ids run from 0 to {}", cores - 1),
+                ));
+            }
         }
         let n = self.joints();
         if n == 0 || n > MAX_JOINTS {

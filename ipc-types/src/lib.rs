@@ -18,7 +18,10 @@ pub mod presets;
 /// The largest number of joints any part of the stack handles. Message layouts and the
 /// allocation-free numerical cores size their arrays with it.
 pub const MAX_JOINTS: usize = 8;
+pub mod alloc;
 pub mod clock;
 pub mod messages;
+pub mod rt;
 pub mod services;
 pub mod signals;
+pub mod wait;

@@ -223,3 +223,25 @@ pub fn leftovers(run_id: &str) -> Result<Leftovers, IpcError> {
     .map_err(|e| IpcError::new("listing iceoryx2 nodes", e))?;
     Ok(out)
 }
+
+/// Sends `value` on `publisher` (loan, write, send) and adds to `loan_allocations` the
+/// heap allocations the loan made: iceoryx2 0.10 allocates one `Rc` per loaned sample
+/// (`ChunkMutSharedState::new`), the only allocation left in the stack's loops. Counting
+/// it here lets every process report its own loop code's allocations (zero) apart from
+/// iceoryx2's (one per message sent).
+pub fn send<T: std::fmt::Debug + ZeroCopySend + Copy>(
+    publisher: &iceoryx2::port::publisher::Publisher<Svc, T, ()>,
+    value: T,
+    loan_allocations: &mut u64,
+) -> Result<(), IpcError> {
+    let before = crate::alloc::allocations();
+    let sample = publisher
+        .loan_uninit()
+        .map_err(|e| IpcError::new("loaning a sample", e))?;
+    *loan_allocations += crate::alloc::allocations() - before;
+    sample
+        .write_payload(value)
+        .send()
+        .map_err(|e| IpcError::new("sending a sample", e))?;
+    Ok(())
+}

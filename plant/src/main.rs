@@ -5,6 +5,9 @@ use ipc_types::config::RunConfig;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+#[global_allocator]
+static ALLOC: ipc_types::alloc::CountingAlloc = ipc_types::alloc::CountingAlloc;
+
 /// The plant process: simulates the arm and its motors, publishes the joint state every
 /// period and applies the supervisor's commands. `supervisor run` starts it.
 #[derive(Debug, Parser)]
@@ -19,15 +22,14 @@ fn main() -> ExitCode {
     let args = Args::parse();
     ipc_types::signals::install();
     ipc_types::signals::terminate_with_parent();
-    ipc_types::clock::set_timer_slack_ns(1);
     let result = RunConfig::load(&args.config)
         .map_err(anyhow::Error::from)
         .and_then(|cfg| plant::process::run(&cfg));
     match result {
         Ok(c) => {
             eprintln!(
-                "plant: {} periods, {} deadline misses, {} watchdog periods at 0, {} stale commands dropped",
-                c.periods, c.deadline_misses, c.fault_periods, c.stale_commands
+                "plant: {} periods, {} deadline misses, {} watchdog periods at 0, {} stale commands dropped, {} allocations in the loop ({} more inside iceoryx2's loans)",
+                c.periods, c.deadline_misses, c.fault_periods, c.stale_commands, c.loop_allocations, c.iceoryx2_loan_allocations
             );
             ExitCode::SUCCESS
         }

@@ -19,11 +19,12 @@
 
 use crate::{JVec, Plant};
 use anyhow::{bail, Context};
-use ipc_types::clock::{now_ns, sleep_until_ns};
+use ipc_types::clock::now_ns;
 use ipc_types::config::{ClockMode, RunConfig};
 use ipc_types::messages::*;
 use ipc_types::services::{self, Wake};
 use ipc_types::signals;
+use ipc_types::wait::Waiter;
 use std::time::Duration;
 
 /// How long a lockstep plant waits for a command before it gives up on the loop.
@@ -42,10 +43,19 @@ pub struct PlantCounters {
     pub fault_periods: u64,
     /// Commands that arrived for an earlier period and were dropped
     pub stale_commands: u64,
+    /// Heap allocations of the loop's own code from the second period on (must be 0)
+    pub loop_allocations: u64,
+    /// Heap allocations inside iceoryx2's `loan_uninit` over the same span (one per
+    /// state sent, see `services::send`)
+    pub iceoryx2_loan_allocations: u64,
 }
 
 /// Runs the plant of `cfg` until the run ends or a termination request arrives.
 pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
+    for w in ipc_types::rt::apply(&cfg.rt, ipc_types::rt::Role::Plant) {
+        eprintln!("plant: warning: {w}");
+    }
+    let waiter = Waiter::from_config(cfg);
     let run = cfg.run_id.as_str();
     let node = services::node(run, "plant")?;
     let publisher = services::state(&node, run)?
@@ -98,10 +108,13 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
             if now >= until_ns || signals::termination_requested() {
                 return Ok(None);
             }
-            // Wake on the supervisor's event; time out at the deadline (or every 100 ms
-            // in the long waits, to notice termination requests).
-            let left = Duration::from_nanos(until_ns - now).min(Duration::from_millis(100));
-            let _ = listener.timed_wait(|_| {}, left);
+            // Wake on the supervisor's event (or spin, or poll); the waiter also returns
+            // at the deadline and every 100 ms, to notice termination requests.
+            waiter.wait(
+                &listener,
+                || commands.has_samples().unwrap_or(true),
+                until_ns,
+            );
         }
     };
 
@@ -128,6 +141,8 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
     let mut counters = PlantCounters::default();
     let mut consecutive_misses = 0u32;
     let mut last_flags = 0u32;
+    let mut allocations_at_start = 0u64;
+    let mut loan_allocations = 0u64;
 
     for k in 0..=periods {
         let deadline_ns = if realtime {
@@ -135,8 +150,14 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
         } else {
             0
         };
+        if k == 1 {
+            // Period 0 may still set things up (iceoryx2 connects lazily); from here on
+            // nothing may allocate.
+            allocations_at_start = ipc_types::alloc::allocations();
+            loan_allocations = 0;
+        }
         if realtime {
-            sleep_until_ns(deadline_ns);
+            waiter.sleep_until(deadline_ns);
         }
         let wake_ns = now_ns();
         if signals::termination_requested() {
@@ -159,13 +180,11 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
         state.wake_ns = wake_ns;
         state.cmd_recv_ns = cmd_recv_ns;
         state.publish_ns = now_ns();
-        let sample = publisher.loan_uninit().context("loaning a state sample")?;
-        sample
-            .write_payload(state)
-            .send()
-            .context("publishing the state")?;
-        let _ = wake_controllers.notify();
-        let _ = wake_supervisor.notify();
+        services::send(&publisher, state, &mut loan_allocations).context("publishing the state")?;
+        if waiter.notifies() {
+            let _ = wake_controllers.notify();
+            let _ = wake_supervisor.notify();
+        }
         if k == periods {
             break;
         }
@@ -215,6 +234,9 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
         );
         counters.periods += 1;
     }
+    let total = ipc_types::alloc::allocations().saturating_sub(allocations_at_start);
+    counters.loop_allocations = total - loan_allocations.min(total);
+    counters.iceoryx2_loan_allocations = loan_allocations;
     // The supervisor must read the final state before this publisher goes away.
     let _ = wait_for(
         &|c| c.kind == PLANT_STOP,

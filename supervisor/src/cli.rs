@@ -3,7 +3,7 @@
 
 use anyhow::{bail, Context};
 use clap::Args;
-use ipc_types::config::{ClockMode, Disturbance, LawKind, RunConfig, Scenario};
+use ipc_types::config::{ClockMode, Disturbance, LawKind, RunConfig, Scenario, WakeMode};
 use ipc_types::presets;
 use std::path::PathBuf;
 
@@ -149,6 +149,33 @@ pub struct StackArgs {
     /// Consecutive deadline misses after which the plant applies 0 V and reports a fault.
     #[arg(long, default_value_t = 20)]
     pub miss_limit: u32,
+    /// How every process waits for messages: `blocking` (iceoryx2 events), `spin` (spin
+    /// for --spin-budget-us, then block) or `poll` (busy polling: a core per process).
+    #[arg(long, value_enum, default_value_t = WakeMode::Blocking)]
+    pub wake: WakeMode,
+    /// Spin budget of `--wake spin` [µs].
+    #[arg(long, default_value_t = 50)]
+    pub spin_budget_us: u32,
+    /// Pin the plant to this core.
+    #[arg(long)]
+    pub cpu_plant: Option<usize>,
+    /// Pin the supervisor to this core.
+    #[arg(long)]
+    pub cpu_supervisor: Option<usize>,
+    /// Pin the controllers to these cores (comma-separated; joint j takes entry j mod len).
+    #[arg(long, value_delimiter = ',')]
+    pub cpu_controllers: Vec<usize>,
+    /// Run every process under SCHED_FIFO at this priority (1–99; needs root or
+    /// CAP_SYS_NICE, else a warning and the default scheduler).
+    #[arg(long)]
+    pub rt_priority: Option<u8>,
+    /// Lock every process's memory with mlockall (needs root or a memlock limit).
+    #[arg(long)]
+    pub mlockall: bool,
+    /// Timer slack of every process [ns] (the kernel's default 50 000 delays every timer
+    /// wake-up by up to that much).
+    #[arg(long, default_value_t = 1)]
+    pub timer_slack_ns: u64,
     /// Testing only: make joint 0's controller send a bad command before each good one.
     #[arg(long, hide = true, value_parser = ["nan", "inf", "wrong-joint", "stale", "impostor"])]
     pub inject: Option<String>,
@@ -159,6 +186,16 @@ impl StackArgs {
     pub fn apply(&self, cfg: &mut RunConfig) -> anyhow::Result<()> {
         cfg.mode = self.mode;
         cfg.miss_limit = self.miss_limit;
+        cfg.wake = self.wake;
+        cfg.spin_budget_us = self.spin_budget_us;
+        cfg.rt = ipc_types::config::RtConfig {
+            plant_cpu: self.cpu_plant,
+            supervisor_cpu: self.cpu_supervisor,
+            controller_cpus: self.cpu_controllers.clone(),
+            fifo_priority: self.rt_priority,
+            mlockall: self.mlockall,
+            timer_slack_ns: self.timer_slack_ns,
+        };
         validate(cfg)
     }
 }

@@ -63,6 +63,9 @@ pub fn run(args: &RunArgs, stack: &StackArgs) -> anyhow::Result<()> {
     let o = crate::stack::run::run_stack(&cfg, &args.out, &opts)?;
     let c = &o.counters;
     let m = &o.metrics;
+    if cfg.mode == ipc_types::config::ClockMode::Realtime {
+        print!("{}", crate::latency::table(&o.latency.summaries()));
+    }
     println!(
         "{} {} {:?} run {}: {} periods; deadline misses {} ({:.4}%); rejected commands {}; lost states {}; RMS e [rad] = {}; RMS input [{}] = {}; clamped samples = {:?}; wrote {}",
         cfg.law.name(),

@@ -10,6 +10,7 @@
 
 pub mod cli;
 pub mod commands;
+pub mod latency;
 pub mod limits;
 pub mod paper;
 pub mod record;

@@ -4,6 +4,9 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 use supervisor::cli::RunArgs;
 
+#[global_allocator]
+static ALLOC: ipc_types::alloc::CountingAlloc = ipc_types::alloc::CountingAlloc;
+
 /// The edrm stack: passivity-based voltage control of an electrically driven two-link
 /// arm (Chenarani & Fateh), run in process or as a real multi-process loop.
 #[derive(Debug, Parser)]

@@ -393,3 +393,128 @@ fn a_crashed_predecessor_is_cleaned_up_by_the_next_run() {
     assert_ok(&o);
     assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
 }
+
+fn log_number(log: &str, after: &str) -> u64 {
+    // "… N <after>" → N
+    let i = log
+        .find(after)
+        .unwrap_or_else(|| panic!("{after:?} not in {log}"));
+    log[..i]
+        .split_whitespace()
+        .last()
+        .unwrap()
+        .trim_start_matches('(')
+        .parse()
+        .unwrap()
+}
+
+#[test]
+fn steady_state_loops_allocate_nothing_of_their_own() {
+    let dir = scratch("alloc");
+    let id = run_id("alloc");
+    let o = supervisor(&run_args(
+        dir.to_str().unwrap(),
+        &id,
+        &["--mode", "lockstep", "--duration", "2", "--rms-from", "0"],
+    ));
+    assert_ok(&o);
+    for (log, sent) in [
+        ("plant.log", 2000),
+        ("controller-0.log", 1999),
+        ("controller-1.log", 1999),
+    ] {
+        let text = std::fs::read_to_string(dir.join(log)).unwrap();
+        assert_eq!(
+            log_number(&text, "allocations in the loop"),
+            0,
+            "{log}: {text}"
+        );
+        // iceoryx2 0.10 allocates one Rc per loaned sample; nothing else allocates.
+        assert_eq!(
+            log_number(&text, "more inside iceoryx2"),
+            sent,
+            "{log}: {text}"
+        );
+    }
+    let c = json(&dir.join("counters.json"));
+    assert_eq!(c["supervisor_loop_allocations"], 0, "{c}");
+    assert!(c["supervisor_iceoryx2_loan_allocations"].as_u64().unwrap() <= 2000);
+}
+
+#[test]
+fn every_wake_mode_gives_the_same_lockstep_trace() {
+    let common = ["--mode", "lockstep", "--duration", "1", "--rms-from", "0"];
+    let mut traces = Vec::new();
+    for wake in ["blocking", "spin", "poll"] {
+        let dir = scratch(&format!("wake-{wake}"));
+        let id = run_id(wake);
+        let mut a = run_args(dir.to_str().unwrap(), &id, &["--wake", wake]);
+        a.extend_from_slice(&common);
+        assert_ok(&supervisor(&a));
+        traces.push(std::fs::read(dir.join("trace.csv")).unwrap());
+        assert!(leftovers(&id).is_empty(), "{wake}");
+    }
+    assert!(
+        traces[0] == traces[1] && traces[1] == traces[2],
+        "the wake mode changed the numbers"
+    );
+}
+
+#[test]
+fn realtime_run_writes_every_hop_histogram() {
+    let dir = scratch("hist");
+    let id = run_id("hist");
+    let o = supervisor(&run_args(
+        dir.to_str().unwrap(),
+        &id,
+        &["--duration", "1", "--rms-from", "0"],
+    ));
+    assert_ok(&o);
+    let rows = json(&dir.join("latency.json"));
+    let names: Vec<&str> = rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["hop"].as_str().unwrap())
+        .collect();
+    for hop in [
+        "plant_wake_late",
+        "plant_period",
+        "state_to_controller[0]",
+        "state_to_controller[1]",
+        "controller_compute[1]",
+        "controller_to_supervisor[0]",
+        "supervisor_to_plant",
+        "loop",
+    ] {
+        assert!(names.contains(&hop), "{hop} missing from {names:?}");
+    }
+    let wake = rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["hop"] == "plant_wake_late")
+        .unwrap();
+    assert_eq!(
+        wake["count"], 1001,
+        "one wake-up per state, the final one included"
+    );
+    for r in rows.as_array().unwrap() {
+        let (p50, p99, max) = (
+            r["p50_us"].as_f64().unwrap(),
+            r["p99_us"].as_f64().unwrap(),
+            r["max_us"].as_f64().unwrap(),
+        );
+        assert!(p50 <= p99 && p99 <= max * 1.001, "{r}");
+    }
+    let hlog = std::fs::read_to_string(dir.join("latency.hlog")).unwrap();
+    assert!(
+        hlog.contains("Tag=loop,"),
+        "interval log lacks the loop histogram"
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("p99.9") && stdout.contains("loop"),
+        "{stdout}"
+    );
+}

@@ -11,6 +11,7 @@
 
 use super::children::{self, Children};
 use super::gate::{Gate, GateCounters, Verdict};
+use crate::latency::Latency;
 use crate::record::{self, Metrics, Row, Trace};
 use crate::simulate::limiter_for;
 use anyhow::{bail, Context};
@@ -21,6 +22,7 @@ use ipc_types::config::{ClockMode, LawKind, RunConfig};
 use ipc_types::messages::*;
 use ipc_types::services::{self, IpcError, Wake};
 use ipc_types::signals;
+use ipc_types::wait::Waiter;
 use serde::Serialize;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -60,6 +62,11 @@ pub struct RunCounters {
     pub rejected_commands: u64,
     /// The gate's counters by reason and joint
     pub gate: GateCounters,
+    /// Heap allocations of the supervisor's loop code from the second period on (must be 0)
+    pub supervisor_loop_allocations: u64,
+    /// Heap allocations inside iceoryx2's `loan_uninit` over the same span (one per
+    /// plant command sent, see `services::send`)
+    pub supervisor_iceoryx2_loan_allocations: u64,
     /// How the run ended: `completed`, `interrupted`, or the failure
     pub ending: String,
 }
@@ -72,6 +79,8 @@ pub struct StackOutcome {
     pub metrics: Metrics,
     /// Everything counted
     pub counters: RunCounters,
+    /// Every hop's distribution
+    pub latency: Latency,
 }
 
 /// The supervisor's ports; the node is the last field so it outlives them on drop.
@@ -162,6 +171,16 @@ struct Loop<'a> {
     fault_states: u64,
     lost_states: u64,
     last_state_at: Instant,
+    waiter: Waiter,
+    latency: Latency,
+    /// Publish time of the previous state [ns] (for the loop hop)
+    prev_state_publish_ns: u64,
+    /// Plant wake-up of the previous state [ns] (for the period)
+    prev_wake_ns: u64,
+    /// Sequence and publish time of the last plant command forwarded
+    last_forward: (u64, u64),
+    /// Allocations inside iceoryx2's loans (see `services::send`)
+    loan_allocations: u64,
 }
 
 impl Loop<'_> {
@@ -180,6 +199,7 @@ impl Loop<'_> {
             if s.flags & STATE_FAULT != 0 {
                 self.fault_states += 1;
             }
+            self.record_latency(&s);
             // State k carries the input applied over period k − 1: that row is complete.
             if s.seq >= 1 && s.seq - 1 < periods {
                 let row = &mut self.rows[(s.seq - 1) as usize];
@@ -205,6 +225,36 @@ impl Loop<'_> {
         Ok(())
     }
 
+    /// The hops a state closes: the plant's wake-up, and the command of the previous
+    /// period (sent by us, received by the plant when it stamped `cmd_recv_ns`).
+    fn record_latency(&mut self, s: &JointState) {
+        if s.deadline_ns != 0 {
+            self.latency
+                .wake_late
+                .record(s.wake_ns.saturating_sub(s.deadline_ns));
+            if s.seq > 0 && self.prev_wake_ns != 0 {
+                self.latency
+                    .period
+                    .record(s.wake_ns.saturating_sub(self.prev_wake_ns));
+            }
+        }
+        let answered = s.seq > 0 && s.applied_seq == s.seq - 1 && s.flags & STATE_MISSED == 0;
+        if answered && s.cmd_recv_ns != 0 {
+            if self.last_forward.0 == s.seq - 1 && self.last_forward.1 != 0 {
+                self.latency
+                    .supervisor_to_plant
+                    .record(s.cmd_recv_ns.saturating_sub(self.last_forward.1));
+            }
+            if self.prev_state_publish_ns != 0 {
+                self.latency
+                    .loop_
+                    .record(s.cmd_recv_ns.saturating_sub(self.prev_state_publish_ns));
+            }
+        }
+        self.prev_state_publish_ns = s.publish_ns;
+        self.prev_wake_ns = s.wake_ns;
+    }
+
     fn drain_commands(&mut self) -> anyhow::Result<()> {
         while let Some(sample) = self
             .ports
@@ -212,8 +262,17 @@ impl Loop<'_> {
             .receive()
             .context("receiving commands")?
         {
+            let recv_ns = now_ns();
             let c = *sample;
             drop(sample);
+            let j = c.joint as usize;
+            if j < self.latency.compute.len() {
+                self.latency.state_to_controller[j]
+                    .record(c.recv_ns.saturating_sub(c.state_publish_ns));
+                self.latency.compute[j].record(c.compute_ns);
+                self.latency.controller_to_supervisor[j]
+                    .record(recv_ns.saturating_sub(c.publish_ns));
+            }
             if c.seq >= self.expected {
                 // Answers a state this loop has not read yet: read it first.
                 self.drain_states()?;
@@ -233,15 +292,12 @@ impl Loop<'_> {
         row.cmd[..n].copy_from_slice(self.gate.commands());
         pc.last_cmd_recv_ns = now_ns();
         pc.publish_ns = now_ns();
-        let s = self
-            .ports
-            .to_plant
-            .loan_uninit()
-            .context("loaning a plant command")?;
-        s.write_payload(pc)
-            .send()
+        self.last_forward = (pc.seq, pc.publish_ns);
+        services::send(&self.ports.to_plant, pc, &mut self.loan_allocations)
             .context("publishing the plant command")?;
-        let _ = self.ports.wake_plant.notify();
+        if self.waiter.notifies() {
+            let _ = self.ports.wake_plant.notify();
+        }
         Ok(())
     }
 
@@ -255,15 +311,18 @@ impl Loop<'_> {
     }
 
     fn wait(&self) {
-        let mut timeout = Duration::from_millis(50);
+        let mut until = now_ns() + 50_000_000;
         if self.gate.pending() {
             if let Some(t) = self.forward_by_ns {
-                timeout = timeout.min(Duration::from_nanos(t.saturating_sub(now_ns())));
+                until = until.min(t);
             }
         }
-        if !timeout.is_zero() {
-            let _ = self.ports.listener.timed_wait(|_| {}, timeout);
-        }
+        let p = self.ports;
+        self.waiter.wait(
+            &p.listener,
+            || p.states.has_samples().unwrap_or(true) || p.commands.has_samples().unwrap_or(true),
+            until,
+        );
     }
 }
 
@@ -395,6 +454,9 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
     let _ = ports.wake_plant.notify();
 
     let periods = cfg.periods();
+    for w in ipc_types::rt::apply(&cfg.rt, ipc_types::rt::Role::Supervisor) {
+        eprintln!("supervisor: warning: {w}");
+    }
     let mut lp = Loop {
         cfg,
         ports: &ports,
@@ -409,11 +471,23 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         fault_states: 0,
         lost_states: 0,
         last_state_at: Instant::now(),
+        waiter: Waiter::from_config(cfg),
+        latency: Latency::new(n),
+        prev_state_publish_ns: 0,
+        prev_wake_ns: 0,
+        last_forward: (u64::MAX, 0),
+        loan_allocations: 0,
     };
+    let mut allocations_at_start = None;
     let mut ending = String::from("completed");
     let mut failure: Option<anyhow::Error> = None;
     let mut last_check = Instant::now();
     while !lp.finished {
+        if allocations_at_start.is_none() && lp.expected >= 2 {
+            // From the second period on, the loop must not allocate.
+            allocations_at_start = Some(ipc_types::alloc::allocations());
+            lp.loan_allocations = 0;
+        }
         if let Err(e) = lp.step() {
             failure = Some(e);
             break;
@@ -447,6 +521,10 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
             }
         }
     }
+    let total = allocations_at_start
+        .map(|a| ipc_types::alloc::allocations() - a)
+        .unwrap_or(0);
+    let loop_allocations = total - lp.loan_allocations.min(total);
     if let Some(e) = &failure {
         ending = format!("failed: {e:#}");
     }
@@ -494,21 +572,31 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         clamped_samples: clamped,
         rejected_commands: gate_counters.rejected_total(),
         gate: gate_counters,
+        supervisor_loop_allocations: loop_allocations,
+        supervisor_iceoryx2_loan_allocations: lp.loan_allocations,
         ending,
     };
+    let latency = lp.latency.clone();
     drop(lp);
     // Children that died hard (SIGKILL) leave their nodes behind: remove them now that
     // every child is gone, so the run leaves nothing in shared memory.
     ports._node.try_cleanup_dead_nodes();
     drop(ports);
+    let summaries = latency.summaries();
     record::write_run(
         out,
         cfg,
         &trace,
         &metrics,
-        &[("counters.json", serde_json::to_value(&counters)?)],
+        &[
+            ("counters.json", serde_json::to_value(&counters)?),
+            ("latency.json", serde_json::to_value(&summaries)?),
+        ],
     )
     .with_context(|| format!("writing the run's files to {}", out.display()))?;
+    latency
+        .write_log(&out.join("latency.hlog"), recorded as f64 * cfg.period_s())
+        .context("writing latency.hlog")?;
     if let Some(e) = failure {
         return Err(e);
     }
@@ -523,5 +611,6 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         trace,
         metrics,
         counters,
+        latency,
     })
 }

@@ -245,3 +245,42 @@ pub fn send<T: std::fmt::Debug + ZeroCopySend + Copy>(
         .map_err(|e| IpcError::new("sending a sample", e))?;
     Ok(())
 }
+
+/// Direction of the benchmark's raw ping-pong.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PingPong {
+    /// bench → pong process
+    Ping,
+    /// pong process → bench
+    Pong,
+}
+
+/// The benchmark's raw iceoryx2 ping-pong channel: the stack's own state layout and QoS,
+/// so the floor it measures is the floor of one stack hop.
+pub fn ping_pong(
+    node: &StackNode,
+    run_id: &str,
+    dir: PingPong,
+) -> Result<(PubSub<JointState>, Event), IpcError> {
+    let leaf = match dir {
+        PingPong::Ping => "bench/ping",
+        PingPong::Pong => "bench/pong",
+    };
+    let data = node
+        .service_builder(&name(run_id, leaf)?)
+        .publish_subscribe::<JointState>()
+        .max_publishers(1)
+        .max_subscribers(1)
+        .subscriber_max_buffer_size(STATE_BUFFER)
+        .history_size(0)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, leaf)), e))?;
+    let ev_leaf = format!("{leaf}/wake");
+    let event = node
+        .service_builder(&name(run_id, &ev_leaf)?)
+        .event()
+        .open_or_create()
+        .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, &ev_leaf)), e))?;
+    Ok((data, event))
+}

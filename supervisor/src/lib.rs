@@ -8,6 +8,7 @@
 //! - [`record`]: trace, metrics (44) and their files.
 //! - [`paper`]: the reproduction of Tables 4 and 6.
 
+pub mod bench;
 pub mod cli;
 pub mod commands;
 pub mod latency;

@@ -39,6 +39,20 @@ enum Command {
         #[command(flatten)]
         stack: supervisor::cli::StackArgs,
     },
+    /// Measure the stack's latency beside this machine's floors (raw iceoryx2 ping-pong,
+    /// timer wake-up), for several rates, joint counts and wake modes; prints a table and
+    /// writes OUT/bench.json and OUT/bench.svg.
+    Bench(supervisor::bench::BenchArgs),
+    /// (internal) The echo side of the benchmark's IPC floor.
+    #[command(hide = true)]
+    BenchPong {
+        #[arg(long)]
+        run_id: String,
+        #[arg(long, value_enum)]
+        wake: ipc_types::config::WakeMode,
+        #[arg(long, default_value_t = 50)]
+        spin_budget_us: u32,
+    },
 }
 
 fn main() -> ExitCode {
@@ -63,5 +77,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Simulate { run, paper } => supervisor::commands::simulate(&run, paper),
         Command::Run { run, stack } => supervisor::commands::run(&run, &stack),
+        Command::Bench(args) => {
+            ipc_types::signals::install();
+            supervisor::bench::run(&args).map(|_| ())
+        }
+        Command::BenchPong {
+            run_id,
+            wake,
+            spin_budget_us,
+        } => {
+            ipc_types::signals::install();
+            ipc_types::signals::terminate_with_parent();
+            supervisor::bench::pong(&run_id, wake, spin_budget_us)
+        }
     }
 }

@@ -518,3 +518,51 @@ fn realtime_run_writes_every_hop_histogram() {
         "{stdout}"
     );
 }
+
+#[test]
+fn bench_measures_floors_and_stack_and_writes_its_report() {
+    let dir = scratch("bench");
+    let o = supervisor(&[
+        "bench",
+        "--rates",
+        "1000",
+        "--joints",
+        "2",
+        "--wakes",
+        "blocking",
+        "--duration",
+        "1",
+        "--ipc-samples",
+        "200",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_ok(&o);
+    let r = json(&dir.join("bench.json"));
+    let floors: Vec<&str> = r["floors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["name"].as_str().unwrap())
+        .collect();
+    assert!(floors.contains(&"ipc one-way (blocking)"), "{floors:?}");
+    assert!(
+        floors
+            .iter()
+            .any(|f| f.starts_with("timer wake-up lateness (")),
+        "{floors:?}"
+    );
+    let ipc = &r["floors"][0]["summary"];
+    assert_eq!(ipc["count"], 200, "one one-way sample per round trip");
+    let cases = r["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 1);
+    assert_eq!(cases[0]["periods"], 1000);
+    assert!(r["throughput"]["stack_periods_per_s"].as_f64().unwrap() > 0.0);
+    let svg = std::fs::read_to_string(dir.join("bench.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("ipc one-way (blocking)"));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("Floors of this machine") && stdout.contains("Lockstep, 2 joints"),
+        "{stdout}"
+    );
+}

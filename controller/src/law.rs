@@ -59,6 +59,12 @@ pub trait JointLaw: Send {
     fn export_state(&self) -> LawState;
     /// Takes over the state exported by another instance of the same law.
     fn import_state(&mut self, state: &LawState) -> Result<(), LawError>;
+    /// Back-calculation for a hand-over between different laws: moves the adaptive
+    /// estimate δ̂ by `dv_v`, which moves the law's output at any input by exactly
+    /// `dv_v` (δ̂ enters (24) and (33) with coefficient 1). A shadow controller applies
+    /// `applied − own output` every period, so its first command after taking over
+    /// continues the applied voltage.
+    fn shift_estimate(&mut self, dv_v: f64);
 }
 
 /// Builds joint `joint`'s law from the run configuration: the one place a law is chosen.

@@ -27,6 +27,10 @@ struct Args {
     /// Instance id assigned by the supervisor; commands carry it.
     #[arg(long)]
     instance_id: u64,
+    /// Start as a shadow (replacement or hot standby): follow the active controller and
+    /// take over when the supervisor's roster names this instance.
+    #[arg(long)]
+    shadow: bool,
     /// Testing only: send one deliberately bad command before each good one.
     #[arg(long, value_enum, hide = true)]
     inject: Option<Inject>,
@@ -54,6 +58,7 @@ fn main() -> ExitCode {
                     law,
                     instance_id: args.instance_id,
                     inject: args.inject,
+                    shadow: args.shadow,
                 },
             )
         });
@@ -64,8 +69,13 @@ fn main() -> ExitCode {
     match result {
         Ok(c) => {
             eprintln!(
-                "{who}: answered {} states, skipped {} superseded, {} allocations in the loop ({} more inside iceoryx2's loans)",
-                c.answered, c.skipped, c.loop_allocations, c.iceoryx2_loan_allocations
+                "{who}: answered {} states, skipped {} superseded, {} allocations in the loop ({} more inside iceoryx2's loans); shadow periods: {} imported, {} back-calculated; {}",
+                c.answered, c.skipped, c.loop_allocations, c.iceoryx2_loan_allocations, c.imported, c.back_calculated,
+                match (args.shadow, c.took_over) {
+                    (false, _) => "in charge from the start".to_string(),
+                    (true, true) => format!("took over at state {}", c.took_over_at_seq),
+                    (true, false) => "never took over".to_string(),
+                }
             );
             ExitCode::SUCCESS
         }

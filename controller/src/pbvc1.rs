@@ -59,6 +59,10 @@ impl JointLaw for Pbvc1 {
         }
     }
 
+    fn shift_estimate(&mut self, dv_v: f64) {
+        self.delta_hat_v += dv_v;
+    }
+
     fn import_state(&mut self, state: &LawState) -> Result<(), LawError> {
         expect_state(state, LawKind::Pbvc1)?;
         self.delta_hat_v = state.values[0];

@@ -142,6 +142,10 @@ impl JointLaw for Pbvc2 {
         }
     }
 
+    fn shift_estimate(&mut self, dv_v: f64) {
+        self.delta_hat_v += dv_v;
+    }
+
     fn import_state(&mut self, state: &LawState) -> Result<(), LawError> {
         expect_state(state, LawKind::Pbvc2)?;
         self.delta_hat_v = state.values[0];
@@ -244,5 +248,21 @@ mod tests {
             (st.values[1] - 1e-3 * e).abs() < 1e-15,
             "∫e after one period"
         );
+    }
+
+    #[test]
+    fn shifting_the_estimate_shifts_the_output_by_the_same_amount() {
+        let g = pbvc2_gains(Scenario::Tracking);
+        let mut a = Pbvc2::new(g, Scenario::Tracking, 1e-3).unwrap();
+        let mut b = a.clone();
+        let inp = JointInput {
+            t_s: 1.0,
+            q_rad: 0.1,
+            qd_rad_s: 0.2,
+            applied_v: 0.0,
+        };
+        b.shift_estimate(2.5);
+        let (va, vb) = (a.step(&inp), b.step(&inp));
+        assert!((vb - va - 2.5).abs() < 1e-12, "{va} {vb}");
     }
 }

@@ -5,7 +5,7 @@
 //! For tests of the supervisor's validation, `Inject` makes it send one deliberately bad
 //! command before each good one.
 
-use crate::law::{build_joint_law, JointInput, JointLaw};
+use crate::law::{build_joint_law, JointInput, JointLaw, LawState};
 use crate::torque::TorqueLaw;
 use anyhow::Context;
 use ipc_types::clock::now_ns;
@@ -42,6 +42,10 @@ pub struct Role {
     pub instance_id: u64,
     /// Optional fault injection
     pub inject: Option<Inject>,
+    /// Start as a shadow (a swap's replacement or a hot standby): compute every period,
+    /// follow the active controller's state, take over when the roster names this
+    /// instance
+    pub shadow: bool,
 }
 
 enum Laws {
@@ -56,11 +60,66 @@ pub struct ControllerCounters {
     pub answered: u64,
     /// States skipped because a newer one was already there
     pub skipped: u64,
+    /// Shadow periods that imported the active controller's exported state
+    pub imported: u64,
+    /// Shadow periods that back-calculated the estimate from the applied voltage
+    pub back_calculated: u64,
+    /// Whether this shadow became the active controller
+    pub took_over: bool,
+    /// The first state it answered as the active controller
+    pub took_over_at_seq: u64,
     /// Heap allocations of the loop's own code from the second answered state on (must be 0)
     pub loop_allocations: u64,
     /// Heap allocations inside iceoryx2's `loan_uninit` over the same span (one per
     /// command sent, see `services::send`)
     pub iceoryx2_loan_allocations: u64,
+}
+
+/// A shadow's per-period alignment with the controller in charge, so that its first
+/// command after taking over continues the applied voltage: with the same law it
+/// imports the state the active controller exported after answering the previous state
+/// (bit-identical continuation); otherwise, or if that command is missing, it shifts its
+/// estimate by (applied − own output) of the previous period (back-calculation).
+fn follow(
+    law: &mut dyn JointLaw,
+    leader_sub: Option<&iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>>,
+    roster: Option<&Roster>,
+    state: &JointState,
+    role: &Role,
+    prev_output: Option<f64>,
+    counters: &mut ControllerCounters,
+) -> anyhow::Result<()> {
+    let (j, me) = (role.joint, role.instance_id);
+    // The controller in charge of the previous state; before the roster arrives, any
+    // other instance commanding this joint.
+    let leader = roster.map(|r| r.active_for(state.seq.saturating_sub(1), j));
+    let mut latest: Option<VoltageCommand> = None;
+    if let Some(sub) = leader_sub {
+        while let Some(c) = sub
+            .receive()
+            .context("receiving the active controller's commands")?
+        {
+            let from_leader = match leader {
+                Some(id) => c.instance_id == id,
+                None => c.instance_id != me,
+            };
+            if from_leader && c.joint as usize == j {
+                latest = Some(*c);
+            }
+        }
+    }
+    let code = law_code(law.kind());
+    if let Some(c) = latest.filter(|c| c.seq + 1 == state.seq && c.law == code) {
+        law.import_state(&LawState {
+            law: law.kind(),
+            values: c.law_state,
+        })?;
+        counters.imported += 1;
+    } else if let Some(v) = prev_output {
+        law.shift_estimate(state.applied[j] - v);
+        counters.back_calculated += 1;
+    }
+    Ok(())
 }
 
 /// Runs the controller until the plant's final state or a termination request.
@@ -93,6 +152,24 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
         .listener_builder()
         .create()
         .map_err(|e| IpcError::new("creating the controller listener", e))?;
+    let roster_sub = services::roster(&node, run)?
+        .subscriber_builder()
+        .create()
+        .map_err(|e| IpcError::new("creating the roster subscriber", e))?;
+    // A shadow reads the active controller's commands to import its exported state.
+    let leader_sub = if role.shadow {
+        Some(
+            services::commands(&node, run)?
+                .subscriber_builder()
+                .buffer_size(services::COMMAND_BUFFER)
+                .create()
+                .map_err(|e| IpcError::new("creating the shadow's command subscriber", e))?,
+        )
+    } else {
+        None
+    };
+    let mut roster: Option<Roster> = None;
+    let mut prev_output: Option<f64> = None;
 
     let mut laws = if role.law == LawKind::Torque {
         Laws::Torque(Box::new(TorqueLaw::from_config(cfg)))
@@ -142,11 +219,33 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
             compute_ns: 0,
             publish_ns: 0,
         };
+        while let Some(r) = roster_sub.receive().context("receiving the roster")? {
+            roster = Some(*r);
+        }
+        let j = role.joint;
+        let in_charge = match &roster {
+            Some(r) => r.active_for(state.seq, j) == role.instance_id,
+            None => !role.shadow,
+        };
+        if in_charge && !counters.took_over && role.shadow {
+            counters.took_over = true;
+            counters.took_over_at_seq = state.seq;
+        }
         let t0 = now_ns();
         let mut out = [base; ipc_types::MAX_JOINTS];
         let count = match &mut laws {
             Laws::Joint(law) => {
-                let j = role.joint;
+                if !in_charge {
+                    follow(
+                        law.as_mut(),
+                        leader_sub.as_ref(),
+                        roster.as_ref(),
+                        &state,
+                        &role,
+                        prev_output,
+                        &mut counters,
+                    )?;
+                }
                 out[0].value = law.step(&JointInput {
                     t_s: state.t_s,
                     q_rad: state.q_rad[j],
@@ -154,6 +253,7 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
                     applied_v: state.applied[j],
                 });
                 out[0].law_state = law.export_state().values;
+                prev_output = Some(out[0].value);
                 1
             }
             Laws::Torque(law) => {

@@ -137,6 +137,58 @@ impl Default for RtConfig {
     }
 }
 
+/// A controller swap scripted into a run: at `at_s`, joint `joint` gets a new
+/// controller process running `law` (started in shadow, switched bumplessly).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScriptedSwap {
+    /// When the swap is requested [s of simulated time]
+    pub at_s: f64,
+    /// The joint
+    pub joint: usize,
+    /// The new controller's law (`pbvc1` or `pbvc2`)
+    pub law: LawKind,
+}
+
+/// What a joint gets once its controller is gone and no standby can take over.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum Fallback {
+    /// 0 V: the motor is shorted through its driver and the back-EMF brakes it.
+    Zero,
+    /// V = −b q̇ with b = `damping_v_s_per_rad`: active damping, no position control.
+    Damping,
+}
+
+/// Failover policy for controller processes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FailoverConfig {
+    /// Run a hot standby controller per joint, ready to take over within the period
+    pub standby: bool,
+    /// Without a standby: periods the last voltage is held before the fallback applies
+    pub hold_periods: u32,
+    /// The fallback after the hold
+    pub fallback: Fallback,
+    /// Damping gain b of `Fallback::Damping` [V·s/rad]
+    pub damping_v_s_per_rad: f64,
+    /// Respawn a dead controller (as a shadow) and hand it the joint back bumplessly
+    pub restart: bool,
+}
+
+impl Default for FailoverConfig {
+    fn default() -> Self {
+        FailoverConfig {
+            standby: false,
+            hold_periods: 20,
+            fallback: Fallback::Zero,
+            damping_v_s_per_rad: 10.0,
+            restart: false,
+        }
+    }
+}
+
 /// Every parameter of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -174,6 +226,10 @@ pub struct RunConfig {
     pub spin_budget_us: u32,
     /// CPU pinning, scheduling, memory locking and timer slack.
     pub rt: RtConfig,
+    /// Controller swaps scripted into the run, in any order.
+    pub swaps: Vec<ScriptedSwap>,
+    /// What happens when a controller process dies or stops answering.
+    pub failover: FailoverConfig,
     /// The arm's links, base first; the joint count is their number.
     pub arm: Vec<LinkParams>,
     /// The motor driving every joint.
@@ -250,6 +306,8 @@ impl RunConfig {
             wake: WakeMode::Blocking,
             spin_budget_us: 50,
             rt: RtConfig::default(),
+            swaps: Vec::new(),
+            failover: FailoverConfig::default(),
             arm: presets::links(2),
             motor: presets::MOTOR,
             gains: presets::gains(scenario, 2),

@@ -149,3 +149,32 @@ impl PlantCommand {
         }
     }
 }
+
+/// Who controls each joint, published by the supervisor whenever it changes (history
+/// 1, so a controller that starts later still gets the current one). A controller whose
+/// instance id is `active[j]` for states `seq ≥ from_seq` is in charge of joint j; any
+/// other instance running for j is a shadow: it computes, is recorded, and is ignored.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("edrm::Roster.v1")]
+#[repr(C)]
+pub struct Roster {
+    /// Increments with every change
+    pub version: u64,
+    /// The assignment holds from this state sequence on
+    pub from_seq: u64,
+    /// Active instance id per joint from `from_seq` on (0 = none)
+    pub active: [u64; MAX_JOINTS],
+    /// Active instance id per joint before `from_seq`
+    pub prev_active: [u64; MAX_JOINTS],
+}
+
+impl Roster {
+    /// The instance in charge of `joint` for state `seq`.
+    pub fn active_for(&self, seq: u64, joint: usize) -> u64 {
+        if seq >= self.from_seq {
+            self.active[joint]
+        } else {
+            self.prev_active[joint]
+        }
+    }
+}

@@ -9,6 +9,7 @@
 //! | `edrm/<run>/state` | pub-sub [`JointState`] | plant only (max 1) | controllers, supervisor |
 //! | `edrm/<run>/commands` | pub-sub [`VoltageCommand`] | controllers | supervisor |
 //! | `edrm/<run>/plant_command` | pub-sub [`PlantCommand`] | supervisor only (max 1) | plant |
+//! | `edrm/<run>/roster` | pub-sub [`Roster`] (history 1) | supervisor only (max 1) | controllers |
 //! | `edrm/<run>/wake/{controllers,supervisor,plant}` | event | the writer of the data above | its reader |
 //!
 //! Settings, against iceoryx2's defaults (buffer 2, safe overflow, no history): safe
@@ -17,7 +18,7 @@
 //! counts any gap in sequence numbers as lost, so a loss is never silent); history is 0
 //! because a late joiner must not act on an old state.
 
-use crate::messages::{JointState, PlantCommand, VoltageCommand};
+use crate::messages::{JointState, PlantCommand, Roster, VoltageCommand};
 use crate::MAX_JOINTS;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
@@ -115,7 +116,9 @@ pub fn commands(node: &StackNode, run_id: &str) -> Result<PubSub<VoltageCommand>
     node.service_builder(&name(run_id, "commands")?)
         .publish_subscribe::<VoltageCommand>()
         .max_publishers(MAX_COMMAND_PUBLISHERS)
-        .max_subscribers(2)
+        // The supervisor, and every shadow controller (it follows the active one's
+        // exported state for a bumpless hand-over).
+        .max_subscribers(MAX_COMMAND_PUBLISHERS + 2)
         .subscriber_max_buffer_size(COMMAND_BUFFER)
         .history_size(0)
         .enable_safe_overflow(true)
@@ -140,6 +143,19 @@ pub fn plant_command(node: &StackNode, run_id: &str) -> Result<PubSub<PlantComma
                 e,
             )
         })
+}
+
+/// Who controls each joint (see [`Roster`]); only the supervisor publishes it.
+pub fn roster(node: &StackNode, run_id: &str) -> Result<PubSub<Roster>, IpcError> {
+    node.service_builder(&name(run_id, "roster")?)
+        .publish_subscribe::<Roster>()
+        .max_publishers(1)
+        .max_subscribers(MAX_COMMAND_PUBLISHERS + 2)
+        .subscriber_max_buffer_size(16)
+        .history_size(1)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, "roster")), e))
 }
 
 /// Which process a wake-up event service wakes.

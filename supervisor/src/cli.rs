@@ -176,6 +176,28 @@ pub struct StackArgs {
     /// wake-up by up to that much).
     #[arg(long, default_value_t = 1)]
     pub timer_slack_ns: u64,
+    /// Swap a controller during the run: `TIME:JOINT:LAW`, e.g. `8s:0:pbvc2` (repeatable).
+    /// The new process starts in shadow, takes the joint bumplessly once warm, and the
+    /// old one is retired.
+    #[arg(long = "swap", value_parser = parse_swap)]
+    pub swaps: Vec<ipc_types::config::ScriptedSwap>,
+    /// Run a hot standby controller per joint that takes over within the period if the
+    /// controller in charge misses a state or dies.
+    #[arg(long)]
+    pub standby: bool,
+    /// Without a standby, periods a dead controller's last voltage is held before the
+    /// fallback applies.
+    #[arg(long, default_value_t = 20)]
+    pub hold_periods: u32,
+    /// What a joint gets after the hold: `zero` (0 V) or `damping` (V = −b q̇).
+    #[arg(long, value_enum, default_value_t = ipc_types::config::Fallback::Zero)]
+    pub fallback: ipc_types::config::Fallback,
+    /// Damping gain b of `--fallback damping` [V·s/rad].
+    #[arg(long, default_value_t = 10.0)]
+    pub damping: f64,
+    /// Respawn a controller that died and hand it the joint back bumplessly.
+    #[arg(long)]
+    pub restart: bool,
     /// Testing only: make joint 0's controller send a bad command before each good one.
     #[arg(long, hide = true, value_parser = ["nan", "inf", "wrong-joint", "stale", "impostor"])]
     pub inject: Option<String>,
@@ -196,6 +218,57 @@ impl StackArgs {
             mlockall: self.mlockall,
             timer_slack_ns: self.timer_slack_ns,
         };
+        cfg.swaps = self.swaps.clone();
+        cfg.failover = ipc_types::config::FailoverConfig {
+            standby: self.standby,
+            hold_periods: self.hold_periods,
+            fallback: self.fallback,
+            damping_v_s_per_rad: self.damping,
+            restart: self.restart,
+        };
         validate(cfg)
+    }
+}
+
+/// Parses `TIME:JOINT:LAW` (`8s:0:pbvc2`, `8:0:pbvc2`, `250ms:1:pbvc1`).
+pub fn parse_swap(s: &str) -> Result<ipc_types::config::ScriptedSwap, String> {
+    let parts: Vec<&str> = s.split(':').collect();
+    let [t, j, l] = parts.as_slice() else {
+        return Err(format!("{s:?}: expected TIME:JOINT:LAW, e.g. 8s:0:pbvc2"));
+    };
+    let at_s = if let Some(ms) = t.strip_suffix("ms") {
+        ms.parse::<f64>().map(|v| v / 1000.0)
+    } else {
+        t.trim_end_matches('s').parse::<f64>()
+    }
+    .map_err(|_| format!("{s:?}: {t:?} is not a time (e.g. 8s, 8, 250ms)"))?;
+    let joint = j
+        .parse::<usize>()
+        .map_err(|_| format!("{s:?}: {j:?} is not a joint index"))?;
+    let law = match *l {
+        "pbvc1" => LawKind::Pbvc1,
+        "pbvc2" => LawKind::Pbvc2,
+        other => {
+            return Err(format!(
+                "{s:?}: {other:?} is not a per-joint law (pbvc1 or pbvc2)"
+            ))
+        }
+    };
+    Ok(ipc_types::config::ScriptedSwap { at_s, joint, law })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn swap_specs_parse_with_units_and_refuse_nonsense() {
+        let s = parse_swap("8s:0:pbvc2").unwrap();
+        assert_eq!((s.at_s, s.joint, s.law), (8.0, 0, LawKind::Pbvc2));
+        assert_eq!(parse_swap("250ms:1:pbvc1").unwrap().at_s, 0.25);
+        assert_eq!(parse_swap("3:1:pbvc1").unwrap().at_s, 3.0);
+        assert!(parse_swap("3:1:torque").unwrap_err().contains("per-joint"));
+        assert!(parse_swap("3:x:pbvc1").is_err());
+        assert!(parse_swap("3:1").is_err());
     }
 }

@@ -103,6 +103,47 @@ impl Children {
         self.procs.iter().map(|(i, _)| i.clone()).collect()
     }
 
+    /// Sends SIGTERM to child `name` (if it runs); it is reaped later by [`Self::reap`].
+    pub fn terminate(&mut self, name: &str) {
+        for (info, child) in &mut self.procs {
+            if info.name == name {
+                if let Ok(None) = child.try_wait() {
+                    // SAFETY: kill(2) on our own child's pid.
+                    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+                }
+            }
+        }
+    }
+
+    /// Every child that has exited since the last call, removed from the list
+    /// (non-blocking).
+    pub fn reap(&mut self) -> Vec<Exit> {
+        let mut gone = Vec::new();
+        self.procs
+            .retain_mut(|(info, child)| match child.try_wait() {
+                Ok(Some(status)) => {
+                    gone.push(Exit {
+                        name: info.name.clone(),
+                        pid: info.pid,
+                        status,
+                    });
+                    false
+                }
+                _ => true,
+            });
+        gone
+    }
+
+    /// Number of children running.
+    pub fn len(&self) -> usize {
+        self.procs.len()
+    }
+
+    /// True when no child runs.
+    pub fn is_empty(&self) -> bool {
+        self.procs.is_empty()
+    }
+
     /// The first child that has exited, if any (non-blocking).
     pub fn exited(&mut self) -> Option<Exit> {
         for (info, child) in &mut self.procs {

@@ -32,6 +32,10 @@ pub enum Rejection {
 pub enum Verdict {
     /// Stored for the open state.
     Accepted,
+    /// Recorded as a shadow's answer (not forwarded unless the shadow is promoted).
+    Shadow,
+    /// From a retired controller that has not exited yet; ignored.
+    Retired,
     /// Turned away.
     Rejected(Rejection),
 }
@@ -54,6 +58,10 @@ pub struct GateCounters {
     /// Periods forwarded with this joint's value held because it had not answered by
     /// the supervisor's deadline, per joint
     pub held_late: Vec<u64>,
+    /// Answers of shadow controllers (replacements warming up, standbys), per joint
+    pub shadow_answers: Vec<u64>,
+    /// Answers of retired controllers that had not exited yet (ignored)
+    pub retired_answers: u64,
 }
 
 impl GateCounters {
@@ -66,6 +74,8 @@ impl GateCounters {
             rejected_unknown_instance: vec![0; n],
             rejected_duplicate: vec![0; n],
             held_late: vec![0; n],
+            shadow_answers: vec![0; n],
+            retired_answers: 0,
         }
     }
 
@@ -98,6 +108,17 @@ pub struct Gate {
     forwarded: bool,
     /// Bit j: joint j answered the open state
     answered: u32,
+    /// Shadow instance per joint (0 = none)
+    shadow: [u64; MAX_JOINTS],
+    /// Bit j: joint j's shadow answered the open state
+    shadow_answered: u32,
+    /// The shadows' answers to the open state
+    shadow_cmd: [f64; MAX_JOINTS],
+    /// Consecutive states each shadow answered
+    shadow_streak: [u64; MAX_JOINTS],
+    /// Instances retired but maybe still sending (a ring of the latest)
+    retired: [u64; 4 * MAX_JOINTS],
+    retired_next: usize,
     /// Commands of the open state, as sent (before limits)
     cmd: [f64; MAX_JOINTS],
     /// Last values forwarded, held for joints that do not answer in time
@@ -114,6 +135,12 @@ impl Gate {
             open: None,
             forwarded: false,
             answered: 0,
+            shadow: [0; MAX_JOINTS],
+            shadow_answered: 0,
+            shadow_cmd: [0.0; MAX_JOINTS],
+            shadow_streak: [0; MAX_JOINTS],
+            retired: [0; 4 * MAX_JOINTS],
+            retired_next: 0,
             cmd: [0.0; MAX_JOINTS],
             last_sent: [0.0; MAX_JOINTS],
             counters: GateCounters::new(n),
@@ -130,11 +157,87 @@ impl Gate {
         self.registered[joint]
     }
 
+    /// Makes `instance_id` the shadow of `joint` (0 removes it).
+    pub fn set_shadow(&mut self, joint: usize, instance_id: u64) {
+        self.shadow[joint] = instance_id;
+        self.shadow_streak[joint] = 0;
+        self.shadow_answered &= !(1 << joint);
+    }
+
+    /// The shadow of `joint` (0 = none).
+    pub fn shadow(&self, joint: usize) -> u64 {
+        self.shadow[joint]
+    }
+
+    /// Consecutive states the shadow of `joint` answered (its warm-up).
+    pub fn shadow_streak(&self, joint: usize) -> u64 {
+        self.shadow_streak[joint]
+    }
+
+    /// Marks `instance_id` as retired: its commands are ignored from now on.
+    pub fn retire(&mut self, instance_id: u64) {
+        self.retired[self.retired_next % self.retired.len()] = instance_id;
+        self.retired_next += 1;
+    }
+
+    /// Uses the shadow's answer for `joint` in this period only (its controller did
+    /// not answer in time). Returns false if there is none to use.
+    pub fn substitute(&mut self, joint: usize) -> bool {
+        let bit = 1 << joint;
+        if self.forwarded || self.answered & bit != 0 || self.shadow_answered & bit == 0 {
+            return false;
+        }
+        self.answered |= bit;
+        self.cmd[joint] = self.shadow_cmd[joint];
+        true
+    }
+
+    /// Answers `joint` for the open state with its last forwarded value (no controller).
+    pub fn hold(&mut self, joint: usize) {
+        self.answered |= 1 << joint;
+        self.cmd[joint] = self.last_sent[joint];
+    }
+
+    /// Answers `joint` for the open state with `value` (the fallback).
+    pub fn fill(&mut self, joint: usize, value: f64) {
+        self.answered |= 1 << joint;
+        self.cmd[joint] = value;
+    }
+
+    /// Whether `joint`'s active controller answered the open state.
+    pub fn answered(&self, joint: usize) -> bool {
+        self.answered & (1 << joint) != 0
+    }
+
+    /// Failover: the shadow of `joint` becomes its controller at once; if it answered
+    /// the open state and the old controller did not, its answer is used for this very
+    /// period. Returns the promoted instance (0 if there was no shadow).
+    pub fn promote(&mut self, joint: usize) -> u64 {
+        let id = self.shadow[joint];
+        if id == 0 {
+            return 0;
+        }
+        self.registered[joint] = id;
+        let bit = 1 << joint;
+        if self.shadow_answered & bit != 0 && self.answered & bit == 0 && !self.forwarded {
+            self.answered |= bit;
+            self.cmd[joint] = self.shadow_cmd[joint];
+        }
+        self.set_shadow(joint, 0);
+        id
+    }
+
     /// Opens state `seq`: commands now must answer it.
     pub fn open(&mut self, seq: u64) {
+        for j in 0..self.n {
+            if self.shadow[j] != 0 && self.shadow_answered & (1 << j) == 0 {
+                self.shadow_streak[j] = 0;
+            }
+        }
         self.open = Some(seq);
         self.forwarded = false;
         self.answered = 0;
+        self.shadow_answered = 0;
         self.cmd = self.last_sent;
     }
 
@@ -148,6 +251,19 @@ impl Gate {
         };
         if !c.value.is_finite() {
             return reject(&mut self.counters.rejected_non_finite, Rejection::NonFinite);
+        }
+        if c.instance_id != 0 && self.retired.contains(&c.instance_id) {
+            self.counters.retired_answers += 1;
+            return Verdict::Retired;
+        }
+        if j < self.n && c.instance_id != 0 && self.shadow[j] == c.instance_id {
+            if self.open == Some(c.seq) && self.shadow_answered & (1 << j) == 0 {
+                self.shadow_answered |= 1 << j;
+                self.shadow_cmd[j] = c.value;
+                self.shadow_streak[j] += 1;
+                self.counters.shadow_answers[j] += 1;
+            }
+            return Verdict::Shadow;
         }
         // The sender's registered joint, if it is registered at all.
         let owner =
@@ -304,6 +420,43 @@ mod tests {
             g.offer(&cmd(6, 1, 12, 4.5)),
             Verdict::Rejected(Rejection::Stale)
         );
+    }
+
+    #[test]
+    fn shadow_answers_are_recorded_not_forwarded_and_promotion_uses_them_at_once() {
+        let mut g = gate();
+        g.set_shadow(1, 21);
+        assert_eq!(g.offer(&cmd(5, 1, 21, 9.0)), Verdict::Shadow);
+        assert_eq!(g.offer(&cmd(5, 0, 11, 1.0)), Verdict::Accepted);
+        assert!(!g.complete(), "the shadow does not answer for joint 1");
+        assert_eq!(g.shadow_streak(1), 1);
+        // Joint 1's controller died: its standby takes over within this period.
+        assert_eq!(g.promote(1), 21);
+        assert!(g.complete());
+        let mut lim = Limiter::new(&[40.0, 40.0]);
+        let pc = g.assemble(&mut lim);
+        assert_eq!(&pc.values[..2], &[1.0, 9.0]);
+        g.open(6);
+        assert_eq!(
+            g.offer(&cmd(6, 1, 12, 1.0)),
+            Verdict::Rejected(Rejection::UnknownInstance)
+        );
+        assert_eq!(g.offer(&cmd(6, 1, 21, 2.0)), Verdict::Accepted);
+        assert_eq!(g.counters().shadow_answers, vec![0, 1]);
+        assert_eq!(g.counters().rejected_total(), 1);
+    }
+
+    #[test]
+    fn a_missed_answer_restarts_the_shadow_warm_up() {
+        let mut g = gate();
+        g.set_shadow(0, 31);
+        g.offer(&cmd(5, 0, 31, 1.0));
+        g.open(6);
+        g.offer(&cmd(6, 0, 31, 1.0));
+        assert_eq!(g.shadow_streak(0), 2);
+        g.open(7);
+        g.open(8);
+        assert_eq!(g.shadow_streak(0), 0);
     }
 
     #[test]

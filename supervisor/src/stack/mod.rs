@@ -11,4 +11,5 @@
 
 pub mod children;
 pub mod gate;
+pub mod roles;
 pub mod run;

@@ -11,11 +11,13 @@
 
 use super::children::{self, Children};
 use super::gate::{Gate, GateCounters, Verdict};
+use super::roles::{RoleCounters, Roles};
 use crate::latency::Latency;
 use crate::record::{self, Metrics, Row, Trace};
 use crate::simulate::limiter_for;
 use anyhow::{bail, Context};
 use controller::trajectory::reference;
+use iceoryx2::port::update_connections::UpdateConnections as _;
 use iceoryx2::prelude::*;
 use ipc_types::clock::now_ns;
 use ipc_types::config::{ClockMode, LawKind, RunConfig};
@@ -62,6 +64,8 @@ pub struct RunCounters {
     pub rejected_commands: u64,
     /// The gate's counters by reason and joint
     pub gate: GateCounters,
+    /// Swaps, standby substitutions, failovers, holds and fallbacks, and every decision
+    pub roles: RoleCounters,
     /// Heap allocations of the supervisor's loop code from the second period on (must be 0)
     pub supervisor_loop_allocations: u64,
     /// Heap allocations inside iceoryx2's `loan_uninit` over the same span (one per
@@ -93,6 +97,7 @@ struct Ports {
     states: iceoryx2::port::subscriber::Subscriber<services::Svc, JointState, ()>,
     commands: iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>,
     to_plant: iceoryx2::port::publisher::Publisher<services::Svc, PlantCommand, ()>,
+    roster: iceoryx2::port::publisher::Publisher<services::Svc, Roster, ()>,
     wake_plant: iceoryx2::port::notifier::Notifier<services::Svc>,
     listener: iceoryx2::port::listener::Listener<services::Svc>,
     _node: services::StackNode,
@@ -120,6 +125,15 @@ fn open_ports(run: &str) -> anyhow::Result<Ports> {
             e,
         )
     })?;
+    let roster = services::roster(&node, run)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| {
+            IpcError::new(
+                "creating the roster publisher (another supervisor holds this run id?)",
+                e,
+            )
+        })?;
     let states = state_svc
         .subscriber_builder()
         .buffer_size(services::STATE_BUFFER)
@@ -147,6 +161,7 @@ fn open_ports(run: &str) -> anyhow::Result<Ports> {
         states,
         commands,
         to_plant,
+        roster,
         wake_plant,
         listener,
         _node: node,
@@ -181,6 +196,13 @@ struct Loop<'a> {
     last_forward: (u64, u64),
     /// Allocations inside iceoryx2's loans (see `services::send`)
     loan_allocations: u64,
+    roles: Roles,
+    kids: Children,
+    out: std::path::PathBuf,
+    /// q̇ of the open state (for the damping fallback)
+    open_qd: [f64; ipc_types::MAX_JOINTS],
+    /// The state whose dead joints were filled
+    filled_for: Option<u64>,
 }
 
 impl Loop<'_> {
@@ -221,6 +243,11 @@ impl Loop<'_> {
             self.gate.open(s.seq);
             self.forward_by_ns = (self.cfg.mode == ClockMode::Realtime)
                 .then(|| s.deadline_ns + self.cfg.period_ns() - self.cfg.period_ns() / 5);
+            if self.roles.on_open(&mut self.kids, &mut self.gate, s.seq)? {
+                self.publish_roster()?;
+            }
+            self.open_qd = s.qd_rad_s;
+            self.fill_dead()?;
         }
         Ok(())
     }
@@ -301,11 +328,66 @@ impl Loop<'_> {
         Ok(())
     }
 
+    fn publish_roster(&mut self) -> anyhow::Result<()> {
+        services::send(
+            &self.ports.roster,
+            self.roles.roster(),
+            &mut self.loan_allocations,
+        )
+        .context("publishing the roster")?;
+        Ok(())
+    }
+
+    /// Joints without a controller in charge answer with the hold or the fallback, once
+    /// per state, so the loop never waits for a controller that is gone.
+    fn fill_dead(&mut self) -> anyhow::Result<()> {
+        if self.gate.pending() && self.roles.any_dead() && self.filled_for != Some(self.expected) {
+            self.filled_for = Some(self.expected);
+            self.roles.fill_dead(&mut self.gate, &self.open_qd);
+            if self.gate.complete() {
+                self.forward()?;
+            }
+        }
+        Ok(())
+    }
+
     fn step(&mut self) -> anyhow::Result<()> {
         self.drain_states()?;
         self.drain_commands()?;
         if self.gate.pending() && self.forward_by_ns.is_some_and(|t| now_ns() >= t) {
+            let seq = self.expected.saturating_sub(1);
+            for j in 0..self.cfg.joints() {
+                if !self.gate.answered(j) {
+                    self.roles.on_missing(&mut self.gate, j, seq);
+                }
+            }
             self.forward()?;
+        }
+        Ok(())
+    }
+
+    /// Children that exited: the plant ends the run; controllers go to the failover
+    /// policy.
+    fn reap(&mut self) -> anyhow::Result<()> {
+        // iceoryx2 hands the roster's history to subscribers that joined since the last
+        // send only when the publisher updates its connections.
+        let _ = self.ports.roster.update_connections();
+        for exit in self.kids.reap() {
+            if exit.name == "plant" {
+                bail!("{exit} while the run was going (period {}); stopping the stack safely; see {}/plant.log", self.expected, self.out.display());
+            }
+            let status = exit.status.to_string();
+            let seq = self.expected.saturating_sub(1);
+            if self
+                .roles
+                .on_exit(&mut self.kids, &mut self.gate, &exit.name, &status, seq)?
+            {
+                self.publish_roster()?;
+            }
+            if self.gate.complete() {
+                self.forward()?;
+            }
+            self.fill_dead()?;
         }
         Ok(())
     }
@@ -398,6 +480,20 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         }
         n
     };
+    let mut roles = Roles::new(
+        cfg,
+        controller_exe.clone(),
+        cfg_path.clone(),
+        out.to_path_buf(),
+    );
+    let controllers = if cfg.failover.standby {
+        roles.start_standbys(&mut kids, &mut gate)?;
+        2 * controllers
+    } else {
+        controllers
+    };
+    // Every controller reads who is in charge from the roster (history 1).
+    services::send(&ports.roster, roles.roster(), &mut 0).context("publishing the roster")?;
     // Wait until every process is connected, so no state or event is lost at the start.
     let t0 = Instant::now();
     loop {
@@ -477,6 +573,11 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         prev_wake_ns: 0,
         last_forward: (u64::MAX, 0),
         loan_allocations: 0,
+        roles,
+        kids,
+        out: out.to_path_buf(),
+        open_qd: [0.0; ipc_types::MAX_JOINTS],
+        filled_for: None,
     };
     let mut allocations_at_start = None;
     let mut ending = String::from("completed");
@@ -503,14 +604,8 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
                 ending = format!("interrupted by signal {}", signals::signal());
                 break;
             }
-            if let Some(exit) = kids.exited() {
-                let msg = format!(
-                    "{exit} while the run was going (period {}); stopping the stack safely; see {}/{}.log",
-                    lp.expected,
-                    out.display(),
-                    exit.name
-                );
-                failure = Some(anyhow::anyhow!(msg));
+            if let Err(e) = lp.reap() {
+                failure = Some(e);
                 break;
             }
             if cfg.mode == ClockMode::Lockstep && lp.last_state_at.elapsed() > LOCKSTEP_STALL {
@@ -543,6 +638,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
     } else {
         Duration::ZERO
     };
+    let mut kids = std::mem::take(&mut lp.kids);
     let failed_children = kids.finish(grace);
     if failure.is_none() && ending == "completed" {
         if let Some(exit) = failed_children.first() {
@@ -572,6 +668,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         clamped_samples: clamped,
         rejected_commands: gate_counters.rejected_total(),
         gate: gate_counters,
+        roles: lp.roles.counters.clone(),
         supervisor_loop_allocations: loop_allocations,
         supervisor_iceoryx2_loan_allocations: lp.loan_allocations,
         ending,

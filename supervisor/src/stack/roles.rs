@@ -1,0 +1,516 @@
+//! Who controls each joint, and how that changes while the loop runs: scripted or
+//! requested swaps, hot standbys, failover and restarts.
+//!
+//! Every change goes through the shadow mechanism. A new controller process starts as a
+//! *shadow*: it computes every period from the same states, its commands are recorded by
+//! the gate but not forwarded, and it aligns itself with the controller in charge (same
+//! law: it imports the exported state; other law: back-calculation from the applied
+//! voltage). Once it has answered `WARM_PERIODS` states in a row, the supervisor
+//! publishes a roster naming it for state `s + 2` and switches the gate at that period
+//! boundary; the old process is retired (SIGTERM) and its late answers are ignored. A
+//! *standby* is a shadow that is never switched in on purpose: if the controller in
+//! charge misses a state its answer is used for that period, and if the process is gone
+//! the standby is promoted for good. Without a standby a dead joint holds its last
+//! voltage for `hold_periods`, then gets the fallback; with `restart`, a replacement is
+//! spawned and handed the joint back once warm.
+//!
+//! Spawning a process allocates and makes syscalls; it happens only on these events,
+//! never in the per-period path.
+
+use super::children::Children;
+use super::gate::Gate;
+use ipc_types::config::{Fallback, LawKind, RunConfig};
+use ipc_types::messages::Roster;
+use ipc_types::MAX_JOINTS;
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// States a shadow must answer in a row before it may take over.
+pub const WARM_PERIODS: u64 = 10;
+/// How many periods after the roster is published the switch takes effect.
+pub const SWITCH_LEAD: u64 = 2;
+
+/// One controller process.
+#[derive(Debug, Clone)]
+pub struct Instance {
+    /// Instance id (unique in the run)
+    pub id: u64,
+    /// Its law
+    pub law: LawKind,
+    /// Child name (log file stem)
+    pub name: String,
+}
+
+#[derive(Debug, Clone)]
+enum ShadowKind {
+    Replacement {
+        requested_seq: u64,
+        requested_at: Instant,
+        reason: String,
+    },
+    Standby,
+}
+
+#[derive(Debug, Clone)]
+struct JointRoles {
+    active: Option<Instance>,
+    shadow: Option<(Instance, ShadowKind)>,
+    /// A switch to the shadow scheduled for this state
+    switch_at: Option<u64>,
+    /// Consecutive periods without a controller in charge
+    held: u64,
+}
+
+/// A completed hand-over, for `counters.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct SwapRecord {
+    /// Joint
+    pub joint: usize,
+    /// Why (scripted swap, restart, …)
+    pub reason: String,
+    /// Old and new law
+    pub from_law: Option<LawKind>,
+    /// New law
+    pub to_law: LawKind,
+    /// Old and new instance ids
+    pub from_instance: Option<u64>,
+    /// New instance id
+    pub to_instance: u64,
+    /// State at which the swap was requested
+    pub requested_seq: u64,
+    /// First state answered by the new controller
+    pub active_from_seq: u64,
+    /// Wall time from request to the new controller being in charge [ms]
+    pub request_to_active_ms: f64,
+}
+
+/// Per-joint counters of roles and failover.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct RoleCounters {
+    /// Completed swaps (scripted, requested, restarts)
+    pub swaps: Vec<SwapRecord>,
+    /// Periods in which a standby's answer replaced a missing one, per joint
+    pub standby_substitutions: Vec<u64>,
+    /// Standbys promoted after their controller died, per joint
+    pub failovers: Vec<u64>,
+    /// Periods a dead joint's last voltage was held, per joint
+    pub held_periods: Vec<u64>,
+    /// Periods a dead joint got the fallback, per joint
+    pub fallback_periods: Vec<u64>,
+    /// Controller processes that died while in charge, per joint
+    pub controller_deaths: Vec<u64>,
+    /// Every decision, in order, as logged
+    pub events: Vec<String>,
+}
+
+/// The roles of a run.
+pub struct Roles {
+    joints: Vec<JointRoles>,
+    next_id: u64,
+    roster: Roster,
+    retiring: Vec<Instance>,
+    swaps_due: Vec<(u64, usize, LawKind)>,
+    exe: PathBuf,
+    cfg_path: PathBuf,
+    out: PathBuf,
+    fallback: Fallback,
+    damping: f64,
+    hold_periods: u64,
+    restart: bool,
+    /// The counters
+    pub counters: RoleCounters,
+}
+
+impl Roles {
+    /// Roles with instance `1 + j` in charge of joint j (as started by `run_stack`).
+    pub fn new(cfg: &RunConfig, exe: PathBuf, cfg_path: PathBuf, out: PathBuf) -> Self {
+        let n = cfg.joints();
+        let mut roster = Roster {
+            version: 1,
+            from_seq: 0,
+            active: [0; MAX_JOINTS],
+            prev_active: [0; MAX_JOINTS],
+        };
+        // Instance 1 + j on joint j; the centralised law (45) is instance 1 on every joint.
+        let central = !cfg.law.is_voltage_law();
+        let joints = (0..n)
+            .map(|j| {
+                let id = if central { 1 } else { 1 + j as u64 };
+                roster.active[j] = id;
+                roster.prev_active[j] = id;
+                JointRoles {
+                    active: Some(Instance {
+                        id,
+                        law: cfg.law,
+                        name: if central {
+                            "controller-all".into()
+                        } else {
+                            format!("controller-{j}")
+                        },
+                    }),
+                    shadow: None,
+                    switch_at: None,
+                    held: 0,
+                }
+            })
+            .collect();
+        let mut swaps_due: Vec<(u64, usize, LawKind)> = cfg
+            .swaps
+            .iter()
+            .map(|s| ((s.at_s * cfg.rate_hz as f64).round() as u64, s.joint, s.law))
+            .collect();
+        swaps_due.sort_by_key(|s| std::cmp::Reverse(s.0));
+        Roles {
+            joints,
+            next_id: 1 + n as u64,
+            roster,
+            retiring: Vec::new(),
+            swaps_due,
+            exe,
+            cfg_path,
+            out,
+            fallback: cfg.failover.fallback,
+            damping: cfg.failover.damping_v_s_per_rad,
+            hold_periods: cfg.failover.hold_periods as u64,
+            restart: cfg.failover.restart,
+            counters: RoleCounters {
+                standby_substitutions: vec![0; n],
+                failovers: vec![0; n],
+                held_periods: vec![0; n],
+                fallback_periods: vec![0; n],
+                controller_deaths: vec![0; n],
+                ..RoleCounters::default()
+            },
+        }
+    }
+
+    /// The roster to publish.
+    pub fn roster(&self) -> Roster {
+        self.roster
+    }
+
+    fn log(&mut self, msg: String) {
+        eprintln!("supervisor: {msg}");
+        self.counters.events.push(msg);
+    }
+
+    fn spawn(
+        &mut self,
+        kids: &mut Children,
+        joint: usize,
+        law: LawKind,
+        tag: &str,
+    ) -> anyhow::Result<Instance> {
+        let id = self.next_id;
+        self.next_id += 1;
+        let name = format!("controller-{joint}.{tag}{id}");
+        let args = vec![
+            "--config".to_string(),
+            self.cfg_path.display().to_string(),
+            "--joint".into(),
+            joint.to_string(),
+            "--law".into(),
+            law.name().into(),
+            "--instance-id".into(),
+            id.to_string(),
+            "--shadow".into(),
+        ];
+        kids.spawn(
+            &name,
+            &self.exe,
+            &args,
+            &self.out.join(format!("{name}.log")),
+        )?;
+        Ok(Instance { id, law, name })
+    }
+
+    /// Starts a hot standby for every joint (same law as the controller in charge).
+    pub fn start_standbys(&mut self, kids: &mut Children, gate: &mut Gate) -> anyhow::Result<()> {
+        for j in 0..self.joints.len() {
+            let law = self.joints[j]
+                .active
+                .as_ref()
+                .map(|a| a.law)
+                .unwrap_or(LawKind::Pbvc1);
+            let inst = self.spawn(kids, j, law, "standby")?;
+            gate.set_shadow(j, inst.id);
+            self.joints[j].shadow = Some((inst, ShadowKind::Standby));
+        }
+        Ok(())
+    }
+
+    /// Asks for a new controller on `joint` running `law`; it starts as a shadow.
+    pub fn request_swap(
+        &mut self,
+        kids: &mut Children,
+        gate: &mut Gate,
+        joint: usize,
+        law: LawKind,
+        seq: u64,
+        reason: String,
+    ) -> anyhow::Result<()> {
+        if let Some((old, kind)) = self.joints[joint].shadow.take() {
+            // A replacement supersedes a standby or an earlier replacement.
+            self.log(format!(
+                "joint {joint}: shadow {} ({kind:?}) retired for the new request",
+                old.name
+            ));
+            kids.terminate(&old.name);
+            gate.retire(old.id);
+            self.retiring.push(old);
+            self.joints[joint].switch_at = None;
+        }
+        let inst = self.spawn(kids, joint, law, "r")?;
+        self.log(format!(
+            "joint {joint}: {reason}: started {} ({}) as a shadow at state {seq}",
+            inst.name,
+            law.name()
+        ));
+        gate.set_shadow(joint, inst.id);
+        self.joints[joint].shadow = Some((
+            inst,
+            ShadowKind::Replacement {
+                requested_seq: seq,
+                requested_at: Instant::now(),
+                reason,
+            },
+        ));
+        Ok(())
+    }
+
+    /// Called when state `seq` opens: due swaps start, warm shadows are scheduled, and
+    /// scheduled switches happen. Returns true when the roster changed (publish it).
+    pub fn on_open(
+        &mut self,
+        kids: &mut Children,
+        gate: &mut Gate,
+        seq: u64,
+    ) -> anyhow::Result<bool> {
+        while self.swaps_due.last().is_some_and(|s| s.0 <= seq) {
+            let (at, j, law) = self.swaps_due.pop().expect("checked");
+            self.request_swap(
+                kids,
+                gate,
+                j,
+                law,
+                seq,
+                format!("scripted swap at state {at}"),
+            )?;
+        }
+        let mut changed = false;
+        for j in 0..self.joints.len() {
+            let jr = &self.joints[j];
+            let warm = matches!(jr.shadow, Some((_, ShadowKind::Replacement { .. })))
+                && gate.shadow_streak(j) >= WARM_PERIODS;
+            if jr.switch_at.is_none() && warm {
+                let from = seq + SWITCH_LEAD;
+                self.joints[j].switch_at = Some(from);
+                let new = self.joints[j].shadow.as_ref().map(|s| s.0.id).unwrap_or(0);
+                self.set_roster(j, new, from);
+                changed = true;
+            }
+            if self.joints[j].switch_at == Some(seq) {
+                self.switch(kids, gate, j, seq);
+            }
+        }
+        Ok(changed)
+    }
+
+    fn set_roster(&mut self, joint: usize, id: u64, from_seq: u64) {
+        // Entries before `from_seq` keep the assignment in force until then.
+        for k in 0..MAX_JOINTS {
+            self.roster.prev_active[k] = self.roster.active_for(from_seq.saturating_sub(1), k);
+        }
+        self.roster.active[joint] = id;
+        self.roster.from_seq = from_seq;
+        self.roster.version += 1;
+    }
+
+    fn switch(&mut self, kids: &mut Children, gate: &mut Gate, j: usize, seq: u64) {
+        let Some((new, kind)) = self.joints[j].shadow.take() else {
+            return;
+        };
+        self.joints[j].switch_at = None;
+        gate.set_shadow(j, 0);
+        gate.register(j, new.id);
+        let old = self.joints[j].active.replace(new.clone());
+        if let Some(old) = &old {
+            kids.terminate(&old.name);
+            gate.retire(old.id);
+            self.retiring.push(old.clone());
+        }
+        self.joints[j].held = 0;
+        if let ShadowKind::Replacement {
+            requested_seq,
+            requested_at,
+            reason,
+        } = kind
+        {
+            let ms = requested_at.elapsed().as_secs_f64() * 1e3;
+            self.log(format!(
+                "joint {j}: {} ({}) in charge from state {seq}, {ms:.1} ms after the request ({reason}); {} retired",
+                new.name,
+                new.law.name(),
+                old.as_ref().map(|o| o.name.as_str()).unwrap_or("no controller")
+            ));
+            self.counters.swaps.push(SwapRecord {
+                joint: j,
+                reason,
+                from_law: old.as_ref().map(|o| o.law),
+                to_law: new.law,
+                from_instance: old.as_ref().map(|o| o.id),
+                to_instance: new.id,
+                requested_seq,
+                active_from_seq: seq,
+                request_to_active_ms: ms,
+            });
+        }
+    }
+
+    /// The supervisor's deadline passed and joint j's controller has not answered: a
+    /// standby's answer stands in for this period (no missed tick).
+    pub fn on_missing(&mut self, gate: &mut Gate, j: usize, seq: u64) {
+        if matches!(self.joints[j].shadow, Some((_, ShadowKind::Standby))) && gate.substitute(j) {
+            self.counters.standby_substitutions[j] += 1;
+            if self.counters.standby_substitutions[j] == 1 {
+                let who = self.joints[j]
+                    .active
+                    .as_ref()
+                    .map(|a| a.name.clone())
+                    .unwrap_or_default();
+                self.log(format!("joint {j}: {who} did not answer state {seq} in time; the standby's answer was used"));
+            }
+        }
+    }
+
+    /// A child exited. Returns true when the roster changed.
+    pub fn on_exit(
+        &mut self,
+        kids: &mut Children,
+        gate: &mut Gate,
+        name: &str,
+        status: &str,
+        seq: u64,
+    ) -> anyhow::Result<bool> {
+        if let Some(i) = self.retiring.iter().position(|r| r.name == name) {
+            self.retiring.remove(i);
+            return Ok(false);
+        }
+        for j in 0..self.joints.len() {
+            if self.joints[j]
+                .active
+                .as_ref()
+                .is_some_and(|a| a.name == name)
+            {
+                let dead = self.joints[j].active.take().expect("checked");
+                self.counters.controller_deaths[j] += 1;
+                gate.retire(dead.id);
+                if let Some((sb, ShadowKind::Standby)) = self.joints[j].shadow.clone() {
+                    gate.promote(j);
+                    self.joints[j].shadow = None;
+                    self.joints[j].active = Some(sb.clone());
+                    self.counters.failovers[j] += 1;
+                    self.log(format!(
+                        "joint {j}: {} exited ({status}) at state {seq}; standby {} is in charge",
+                        dead.name, sb.name
+                    ));
+                    self.set_roster(j, sb.id, seq);
+                    if self.restart {
+                        let law = sb.law;
+                        let inst = self.spawn(kids, j, law, "standby")?;
+                        gate.set_shadow(j, inst.id);
+                        self.joints[j].shadow = Some((inst, ShadowKind::Standby));
+                    }
+                    return Ok(true);
+                }
+                self.log(format!(
+                    "joint {j}: FAULT: {} exited ({status}) at state {seq} with no standby; holding its last voltage for {} periods, then {:?}",
+                    dead.name, self.hold_periods, self.fallback
+                ));
+                self.set_roster(j, 0, seq);
+                if self.restart && self.joints[j].shadow.is_none() {
+                    self.request_swap(
+                        kids,
+                        gate,
+                        j,
+                        dead.law,
+                        seq,
+                        format!("restart after {} exited", dead.name),
+                    )?;
+                }
+                return Ok(true);
+            }
+            if self.joints[j]
+                .shadow
+                .as_ref()
+                .is_some_and(|(s, _)| s.name == name)
+            {
+                let (dead, _) = self.joints[j].shadow.take().expect("checked");
+                self.joints[j].switch_at = None;
+                gate.set_shadow(j, 0);
+                self.log(format!("joint {j}: shadow {} exited ({status}) at state {seq}; the joint stays with its controller", dead.name));
+                return Ok(false);
+            }
+        }
+        Ok(false)
+    }
+
+    /// Whether any joint has no controller in charge.
+    pub fn any_dead(&self) -> bool {
+        self.joints.iter().any(|j| j.active.is_none())
+    }
+
+    /// For every joint without a controller in charge, fills the open state's answer:
+    /// the last voltage for `hold_periods`, then the fallback (0 V, or −b q̇).
+    pub fn fill_dead(&mut self, gate: &mut Gate, qd_rad_s: &[f64]) {
+        for j in 0..self.joints.len() {
+            if self.joints[j].active.is_some() {
+                continue;
+            }
+            self.joints[j].held += 1;
+            if self.joints[j].held <= self.hold_periods {
+                gate.hold(j);
+                self.counters.held_periods[j] += 1;
+            } else {
+                let v = match self.fallback {
+                    Fallback::Zero => 0.0,
+                    Fallback::Damping => -self.damping * qd_rad_s[j],
+                };
+                gate.fill(j, v);
+                self.counters.fallback_periods[j] += 1;
+            }
+        }
+    }
+
+    /// A short description of who does what, for `status`.
+    pub fn describe(&self) -> Vec<String> {
+        self.joints
+            .iter()
+            .enumerate()
+            .map(|(j, r)| {
+                let a = r
+                    .active
+                    .as_ref()
+                    .map(|a| format!("{} ({}) active", a.name, a.law.name()))
+                    .unwrap_or("no controller (fallback)".into());
+                let s = r
+                    .shadow
+                    .as_ref()
+                    .map(|(s, k)| {
+                        format!(
+                            ", {} ({}) {}",
+                            s.name,
+                            s.law.name(),
+                            match k {
+                                ShadowKind::Standby => "standby",
+                                ShadowKind::Replacement { .. } => "shadow",
+                            }
+                        )
+                    })
+                    .unwrap_or_default();
+                format!("joint {j}: {a}{s}")
+            })
+            .collect()
+    }
+}

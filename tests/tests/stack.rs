@@ -326,18 +326,12 @@ fn ctrl_c_stops_every_child_and_leaves_no_shared_memory() {
 }
 
 #[test]
-fn a_child_that_dies_is_reported_by_name_and_the_stack_stops_safely() {
+fn a_dead_controller_without_standby_is_reported_then_held_then_zeroed() {
     let dir = scratch("childdeath");
     let id = run_id("childdeath");
-    let child = start_realtime(&dir, &id, "30");
-    let p = {
-        child_pids(&dir);
-        json(&dir.join("processes.json"))
-    };
-    assert!(wait_for(Duration::from_secs(20), || leftovers(&id)
-        .services
-        .len()
-        >= 6));
+    let child = start_realtime(&dir, &id, "3");
+    child_pids(&dir);
+    let p = json(&dir.join("processes.json"));
     let victim = p["children"]
         .as_array()
         .unwrap()
@@ -346,13 +340,40 @@ fn a_child_that_dies_is_reported_by_name_and_the_stack_stops_safely() {
         .unwrap()["pid"]
         .as_u64()
         .unwrap() as u32;
+    std::thread::sleep(Duration::from_millis(500));
     signal(victim, libc::SIGKILL);
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(out.status.success(), "{stderr}");
     assert!(
-        stderr.contains("controller-1") && stderr.contains("signal: 9"),
+        stderr.contains("FAULT") && stderr.contains("controller-1") && stderr.contains("signal: 9"),
         "{stderr}"
+    );
+    let c = json(&dir.join("counters.json"));
+    let r = &c["roles"];
+    assert_eq!(numbers(&r["controller_deaths"]), vec![0.0, 1.0], "{r}");
+    assert_eq!(
+        numbers(&r["held_periods"]),
+        vec![0.0, 20.0],
+        "the hold lasts --hold-periods: {r}"
+    );
+    let fallback = numbers(&r["fallback_periods"])[1] as usize;
+    assert!(
+        fallback > 1000,
+        "the rest of the run gets the fallback: {r}"
+    );
+    // Nothing lost, and the fallback really is 0 V on joint 1 (the plant never keeps
+    // driving a motor whose controller is gone).
+    assert_eq!(c["periods_recorded"], 3000);
+    let trace = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
+    let v1 = column(&trace, "v_applied1_v");
+    let zeros = v1[v1.len() - fallback..]
+        .iter()
+        .filter(|&&v| v == 0.0)
+        .count();
+    assert!(
+        zeros + 2 >= fallback,
+        "{zeros} of the last {fallback} rows at 0 V"
     );
     assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
 }
@@ -565,4 +586,250 @@ fn bench_measures_floors_and_stack_and_writes_its_report() {
         stdout.contains("Floors of this machine") && stdout.contains("Lockstep, 2 joints"),
         "{stdout}"
     );
+}
+
+fn simulate_trace(dir: &Path, extra: &[&str]) -> Vec<u8> {
+    let mut a = vec!["simulate", "--out", dir.to_str().unwrap()];
+    a.extend_from_slice(extra);
+    assert_ok(&supervisor(&a));
+    std::fs::read(dir.join("trace.csv")).unwrap()
+}
+
+fn column(trace: &str, name: &str) -> Vec<f64> {
+    let mut lines = trace.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let i = header.iter().position(|h| *h == name).unwrap();
+    lines
+        .map(|l| l.split(',').nth(i).unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn same_law_swaps_leave_the_lockstep_trace_bit_identical() {
+    let dir = scratch("swap-same");
+    let common = ["--duration", "6", "--rms-from", "1"];
+    let reference = simulate_trace(&dir.join("sim"), &common);
+    let id = run_id("swapsame");
+    let stack = dir.join("stack");
+    let mut a = run_args(stack.to_str().unwrap(), &id, &["--mode", "lockstep"]);
+    a.extend_from_slice(&common);
+    a.extend_from_slice(&[
+        "--swap",
+        "2s:0:pbvc1",
+        "--swap",
+        "3s:1:pbvc1",
+        "--swap",
+        "4s:0:pbvc1",
+    ]);
+    assert_ok(&supervisor(&a));
+    let c = json(&stack.join("counters.json"));
+    assert_eq!(c["roles"]["swaps"].as_array().unwrap().len(), 3, "{c}");
+    assert_eq!(c["rejected_commands"], 0);
+    let trace = std::fs::read(stack.join("trace.csv")).unwrap();
+    assert!(
+        trace == reference,
+        "a same-law swap changed the applied voltages"
+    );
+    assert!(leftovers(&id).is_empty());
+}
+
+#[test]
+fn swap_between_laws_is_bumpless_and_keeps_tracking() {
+    let dir = scratch("swap-cross");
+    let plain = String::from_utf8(simulate_trace(&dir.join("sim"), &[])).unwrap();
+    let pbvc2 = json(&{
+        simulate_trace(&dir.join("sim2"), &["--law", "pbvc2"]);
+        dir.join("sim2/metrics.json")
+    });
+    let id = run_id("swapcross");
+    let stack = dir.join("stack");
+    let a = run_args(
+        stack.to_str().unwrap(),
+        &id,
+        &[
+            "--mode",
+            "lockstep",
+            "--swap",
+            "8s:0:pbvc2",
+            "--swap",
+            "10s:1:pbvc2",
+        ],
+    );
+    assert_ok(&supervisor(&a));
+    let c = json(&stack.join("counters.json"));
+    let swaps = c["roles"]["swaps"].as_array().unwrap().clone();
+    assert_eq!(swaps.len(), 2, "{c}");
+    let trace = std::fs::read_to_string(stack.join("trace.csv")).unwrap();
+    for s in &swaps {
+        let j = s["joint"].as_u64().unwrap() as usize;
+        let k = s["active_from_seq"].as_u64().unwrap() as usize;
+        let v = column(&trace, &format!("v_applied{j}_v"));
+        let jump = (v[k] - v[k - 1]).abs();
+        // The largest period-to-period change of the same run without a swap, after the
+        // start-up transient.
+        let w = column(&plain, &format!("v_applied{j}_v"));
+        let largest = w[1000..]
+            .windows(2)
+            .map(|p| (p[1] - p[0]).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            jump <= largest,
+            "joint {j}: jump {jump} V at the swap > {largest} V"
+        );
+        // After the swap, joint j tracks within 1.25 × law (33)'s own tracking RMS.
+        let e = column(&trace, &format!("e{j}_rad"));
+        let after = &e[k + 500..];
+        let rms = (after.iter().map(|x| x * x).sum::<f64>() / after.len() as f64).sqrt();
+        let law = numbers(&pbvc2["rms_error_rad"])[j];
+        assert!(
+            rms <= 1.25 * law,
+            "joint {j}: RMS e {rms} after the swap vs {law}"
+        );
+    }
+    assert!(leftovers(&id).is_empty());
+}
+
+fn kill_controller_when_running(dir: &Path, id: &str, name: &str, after: Duration) {
+    let procs = dir.join("processes.json");
+    assert!(wait_for(Duration::from_secs(20), || procs.is_file()));
+    assert!(wait_for(Duration::from_secs(20), || leftovers(id)
+        .services
+        .len()
+        >= 6));
+    std::thread::sleep(after);
+    let p = json(&procs);
+    let pid = p["children"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|k| k["name"] == name)
+        .unwrap()["pid"]
+        .as_u64()
+        .unwrap();
+    signal(pid as u32, libc::SIGKILL);
+}
+
+#[test]
+fn kill_9_with_a_standby_in_lockstep_changes_nothing() {
+    let dir = scratch("sb-ls");
+    let reference = simulate_trace(&dir.join("sim"), &[]);
+    let id = run_id("sbls");
+    let stack = dir.join("stack");
+    let child = Command::new(bin("supervisor"))
+        .args(run_args(
+            stack.to_str().unwrap(),
+            &id,
+            &["--mode", "lockstep", "--standby"],
+        ))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    kill_controller_when_running(&stack, &id, "controller-0", Duration::from_millis(200));
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let c = json(&stack.join("counters.json"));
+    assert_eq!(numbers(&c["roles"]["failovers"]), vec![1.0, 0.0], "{c}");
+    assert!(
+        stderr.contains("standby") && stderr.contains("signal: 9"),
+        "{stderr}"
+    );
+    let trace = std::fs::read(stack.join("trace.csv")).unwrap();
+    assert!(
+        trace == reference,
+        "the standby's take-over changed the applied voltages"
+    );
+    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+}
+
+#[test]
+fn kill_9_with_a_standby_in_realtime_is_reported_and_loses_no_row() {
+    let dir = scratch("sb-rt");
+    let id = run_id("sbrt");
+    let child = Command::new(bin("supervisor"))
+        .args(run_args(
+            dir.to_str().unwrap(),
+            &id,
+            &["--duration", "3", "--rms-from", "0", "--standby"],
+        ))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    kill_controller_when_running(&dir, &id, "controller-1", Duration::from_millis(800));
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let c = json(&dir.join("counters.json"));
+    assert_eq!(numbers(&c["roles"]["failovers"]), vec![0.0, 1.0], "{c}");
+    assert_eq!(
+        numbers(&c["roles"]["fallback_periods"]),
+        vec![0.0, 0.0],
+        "no fallback with a standby"
+    );
+    assert_eq!(c["periods_recorded"], 3000);
+    assert_eq!(c["lost_states"], 0);
+    let rows = std::fs::read_to_string(dir.join("trace.csv"))
+        .unwrap()
+        .lines()
+        .count();
+    assert_eq!(rows, 3001);
+    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+}
+
+#[test]
+fn a_hundred_swaps_in_one_realtime_run_leave_no_process_or_shared_memory_behind() {
+    let dir = scratch("swap100");
+    let id = run_id("swap100");
+    let swaps: Vec<String> = (0..100)
+        .map(|i| format!("{}ms:{}:pbvc1", 200 + 150 * i, i % 2))
+        .collect();
+    let mut args = run_args(
+        dir.to_str().unwrap(),
+        &id,
+        &["--duration", "15.5", "--rms-from", "0"],
+    );
+    for s in &swaps {
+        args.push("--swap");
+        args.push(s);
+    }
+    let o = supervisor(&args);
+    assert_ok(&o);
+    let c = json(&dir.join("counters.json"));
+    let done = c["roles"]["swaps"].as_array().unwrap();
+    assert_eq!(done.len(), 100, "{} swaps completed", done.len());
+    // The hand-overs themselves cause no rejection: retired controllers' late answers
+    // are filed as retired, the new ones' as accepted. (Stale answers that missed the
+    // supervisor's deadline are timing, counted elsewhere, and not asserted here.)
+    for reason in [
+        "rejected_unknown_instance",
+        "rejected_wrong_joint",
+        "rejected_duplicate",
+    ] {
+        assert_eq!(numbers(&c["gate"][reason]), vec![0.0, 0.0], "{reason}");
+    }
+    assert_eq!(c["periods_recorded"], 15500);
+    // No controller process survives the run: none has this run's config on its
+    // command line any more.
+    let needle = dir.join("config.json").display().to_string();
+    let alive_with_cfg = std::fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .chars()
+                .all(|c| c.is_ascii_digit())
+        })
+        .filter(|e| {
+            let pid: u32 = e.file_name().to_string_lossy().parse().unwrap();
+            alive(pid)
+                && std::fs::read_to_string(e.path().join("cmdline"))
+                    .map(|c| c.contains(&needle))
+                    .unwrap_or(false)
+        })
+        .count();
+    assert_eq!(alive_with_cfg, 0, "controller processes leaked");
+    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
 }

@@ -252,8 +252,12 @@ impl Roles {
     ) -> anyhow::Result<()> {
         if let Some((old, kind)) = self.joints[joint].shadow.take() {
             // A replacement supersedes a standby or an earlier replacement.
+            let what = match kind {
+                ShadowKind::Standby => "standby",
+                ShadowKind::Replacement { .. } => "replacement",
+            };
             self.log(format!(
-                "joint {joint}: shadow {} ({kind:?}) retired for the new request",
+                "joint {joint}: {what} {} retired for the new request",
                 old.name
             ));
             kids.terminate(&old.name);
@@ -287,16 +291,30 @@ impl Roles {
         gate: &mut Gate,
         seq: u64,
     ) -> anyhow::Result<bool> {
-        while self.swaps_due.last().is_some_and(|s| s.0 <= seq) {
-            let (at, j, law) = self.swaps_due.pop().expect("checked");
-            self.request_swap(
-                kids,
-                gate,
-                j,
-                law,
-                seq,
-                format!("scripted swap at state {at}"),
-            )?;
+        // Due swaps start in order; one for a joint whose previous replacement is still
+        // warming up waits for it (a scripted swap is never dropped).
+        let mut k = self.swaps_due.len();
+        while k > 0 {
+            k -= 1;
+            let (at, j, law) = self.swaps_due[k];
+            if at > seq {
+                break;
+            }
+            let busy = matches!(
+                self.joints[j].shadow,
+                Some((_, ShadowKind::Replacement { .. }))
+            );
+            if !busy {
+                self.swaps_due.remove(k);
+                self.request_swap(
+                    kids,
+                    gate,
+                    j,
+                    law,
+                    seq,
+                    format!("scripted swap at state {at}"),
+                )?;
+            }
         }
         let mut changed = false;
         for j in 0..self.joints.len() {
@@ -454,6 +472,11 @@ impl Roles {
             }
         }
         Ok(false)
+    }
+
+    /// Whether any joint has a shadow (a replacement warming up, or a standby).
+    pub fn has_shadow(&self) -> bool {
+        self.joints.iter().any(|j| j.shadow.is_some())
     }
 
     /// Whether any joint has no controller in charge.

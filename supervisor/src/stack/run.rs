@@ -371,7 +371,9 @@ impl Loop<'_> {
     fn reap(&mut self) -> anyhow::Result<()> {
         // iceoryx2 hands the roster's history to subscribers that joined since the last
         // send only when the publisher updates its connections.
-        let _ = self.ports.roster.update_connections();
+        if self.roles.has_shadow() {
+            let _ = self.ports.roster.update_connections();
+        }
         for exit in self.kids.reap() {
             if exit.name == "plant" {
                 bail!("{exit} while the run was going (period {}); stopping the stack safely; see {}/plant.log", self.expected, self.out.display());

@@ -86,6 +86,40 @@ pub fn check(cfg: &RunConfig) -> Result<(), LawError> {
     }
 }
 
+/// Overrides gains of `law` from `name=value,…` (pbvc1: `k`, `gamma`; pbvc2: `k1`, `k2`,
+/// `k3`, `k`, `psi`), the one place a gain is set by name. The caller validates the
+/// result (field ranges, then Remark 2 when the law is built).
+pub fn override_gains(
+    gains: &mut ipc_types::params::Gains,
+    law: LawKind,
+    spec: &str,
+) -> Result<(), String> {
+    for item in spec.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let (name, value) = item
+            .split_once('=')
+            .ok_or_else(|| format!("gain {item:?}: expected NAME=VALUE"))?;
+        let v: f64 = value
+            .trim()
+            .parse()
+            .map_err(|_| format!("gain {item:?}: {value:?} is not a number"))?;
+        let slot = match (law, name.trim()) {
+            (LawKind::Pbvc1, "k") => &mut gains.pbvc1.k,
+            (LawKind::Pbvc1, "gamma") => &mut gains.pbvc1.gamma,
+            (LawKind::Pbvc2, "k1") => &mut gains.pbvc2.k1,
+            (LawKind::Pbvc2, "k2") => &mut gains.pbvc2.k2,
+            (LawKind::Pbvc2, "k3") => &mut gains.pbvc2.k3,
+            (LawKind::Pbvc2, "k") => &mut gains.pbvc2.k,
+            (LawKind::Pbvc2, "psi") => &mut gains.pbvc2.psi,
+            (l, n) => return Err(format!(
+                "gain {n:?} does not exist for law {} (pbvc1: k, gamma; pbvc2: k1, k2, k3, k, psi)",
+                l.name()
+            )),
+        };
+        *slot = v;
+    }
+    Ok(())
+}
+
 pub(crate) fn expect_state(state: &LawState, into: LawKind) -> Result<(), LawError> {
     if state.law == into {
         Ok(())

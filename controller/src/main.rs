@@ -31,6 +31,10 @@ struct Args {
     /// take over when the supervisor's roster names this instance.
     #[arg(long)]
     shadow: bool,
+    /// Gain overrides for this controller's law, `NAME=VALUE,…` (pbvc1: k, gamma; pbvc2:
+    /// k1, k2, k3, k, psi); checked like the configuration's own.
+    #[arg(long)]
+    gains: Option<String>,
     /// Testing only: send one deliberately bad command before each good one.
     #[arg(long, value_enum, hide = true)]
     inject: Option<Inject>,
@@ -42,8 +46,13 @@ fn main() -> ExitCode {
     ipc_types::signals::terminate_with_parent();
     let result = RunConfig::load(&args.config)
         .map_err(anyhow::Error::from)
-        .and_then(|cfg| {
+        .and_then(|mut cfg| {
             let law = args.law.unwrap_or(cfg.law);
+            if let Some(spec) = &args.gains {
+                controller::law::override_gains(&mut cfg.gains, law, spec)
+                    .map_err(anyhow::Error::msg)?;
+                cfg.validate()?;
+            }
             if law != LawKind::Torque && args.joint >= cfg.joints() {
                 anyhow::bail!(
                     "--joint {} is out of range: the arm has {} joints",

@@ -178,3 +178,60 @@ impl Roster {
         }
     }
 }
+
+/// [`ControlRequest::kind`]: replace a joint's controller.
+pub const CONTROL_SWAP: u32 = 1;
+/// [`ControlRequest::kind`]: report the running stack.
+pub const CONTROL_STATUS: u32 = 2;
+
+/// A request to a running supervisor (`supervisor swap`, `supervisor status`).
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("edrm::ControlRequest.v1")]
+#[repr(C)]
+pub struct ControlRequest {
+    /// `CONTROL_*`
+    pub kind: u32,
+    /// Joint (swap)
+    pub joint: u32,
+    /// Law code (swap), see [`law_code`]
+    pub law: u32,
+    /// Bytes used in `exec`
+    pub exec_len: u32,
+    /// Executable of the new controller, UTF-8 (empty: the supervisor's sibling)
+    pub exec: [u8; 256],
+    /// Bytes used in `gains`
+    pub gains_len: u32,
+    /// Gain overrides `name=value,…` for the new controller, UTF-8
+    pub gains: [u8; 256],
+}
+
+/// The supervisor's answer.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("edrm::ControlResponse.v1")]
+#[repr(C)]
+pub struct ControlResponse {
+    /// 1 when the request succeeded
+    pub ok: u32,
+    /// Bytes used in `text`
+    pub len: u32,
+    /// How long the request took [µs]
+    pub elapsed_us: u64,
+    /// What happened, UTF-8 (JSON for status)
+    pub text: [u8; 3840],
+}
+
+/// Copies `s` into a fixed byte field, returning the length used (truncated at a
+/// character boundary if it does not fit).
+pub fn write_text(field: &mut [u8], s: &str) -> u32 {
+    let mut n = s.len().min(field.len());
+    while !s.is_char_boundary(n) {
+        n -= 1;
+    }
+    field[..n].copy_from_slice(&s.as_bytes()[..n]);
+    n as u32
+}
+
+/// The text of a fixed byte field of length `len`.
+pub fn read_text(field: &[u8], len: u32) -> String {
+    String::from_utf8_lossy(&field[..(len as usize).min(field.len())]).into_owned()
+}

@@ -10,6 +10,7 @@
 //! | `edrm/<run>/commands` | pub-sub [`VoltageCommand`] | controllers | supervisor |
 //! | `edrm/<run>/plant_command` | pub-sub [`PlantCommand`] | supervisor only (max 1) | plant |
 //! | `edrm/<run>/roster` | pub-sub [`Roster`] (history 1) | supervisor only (max 1) | controllers |
+//! | `edrm/<run>/control` | request-response | `supervisor swap`/`status` | supervisor (one server) |
 //! | `edrm/<run>/wake/{controllers,supervisor,plant}` | event | the writer of the data above | its reader |
 //!
 //! Settings, against iceoryx2's defaults (buffer 2, safe overflow, no history): safe
@@ -18,7 +19,9 @@
 //! counts any gap in sequence numbers as lost, so a loss is never silent); history is 0
 //! because a late joiner must not act on an old state.
 
-use crate::messages::{JointState, PlantCommand, Roster, VoltageCommand};
+use crate::messages::{
+    ControlRequest, ControlResponse, JointState, PlantCommand, Roster, VoltageCommand,
+};
 use crate::MAX_JOINTS;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
@@ -63,6 +66,12 @@ impl IpcError {
     }
 }
 
+/// iceoryx2 warns that it runs without a config file (it uses its defaults, as we
+/// intend); keep its log to errors so the processes' logs stay ours.
+fn quiet() {
+    set_log_level(LogLevel::Error);
+}
+
 /// The full name of service `leaf` of run `run_id`.
 pub fn service_name(run_id: &str, leaf: &str) -> String {
     format!("edrm/{run_id}/{leaf}")
@@ -77,9 +86,7 @@ fn name(run_id: &str, leaf: &str) -> Result<ServiceName, IpcError> {
 /// signal handler disabled (see [`crate::signals`]). Creating it also removes what dead
 /// nodes of crashed earlier runs left behind.
 pub fn node(run_id: &str, role: &str) -> Result<StackNode, IpcError> {
-    // iceoryx2 warns that it runs without a config file (it uses its defaults, as we
-    // intend); keep its log to errors so the processes' logs stay ours.
-    set_log_level(LogLevel::Error);
+    quiet();
     let full = node_name(run_id, role);
     let node_name =
         NodeName::new(&full).map_err(|e| IpcError::new(format!("node name {full:?}"), e))?;
@@ -158,6 +165,51 @@ pub fn roster(node: &StackNode, run_id: &str) -> Result<PubSub<Roster>, IpcError
         .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, "roster")), e))
 }
 
+/// Request-response service of `edrm/<run>/control`.
+pub type Control = iceoryx2::service::port_factory::request_response::PortFactory<
+    Svc,
+    ControlRequest,
+    (),
+    ControlResponse,
+    (),
+>;
+
+/// The running supervisor's control service (`supervisor swap`, `status`). The
+/// supervisor creates it; clients only open it, so a missing stack is reported as such.
+pub fn control(node: &StackNode, run_id: &str, create: bool) -> Result<Control, IpcError> {
+    let b = node
+        .service_builder(&name(run_id, "control")?)
+        .request_response::<ControlRequest, ControlResponse>()
+        .max_servers(1)
+        .max_clients(8);
+    let what = format!("opening {}", service_name(run_id, "control"));
+    if create {
+        b.open_or_create().map_err(|e| IpcError::new(what, e))
+    } else {
+        b.open().map_err(|e| IpcError::new(what, e))
+    }
+}
+
+/// Run ids of the stacks whose supervisor serves a control service on this machine.
+pub fn running_stacks() -> Result<Vec<String>, IpcError> {
+    use iceoryx2::config::Config;
+    use iceoryx2::service::Service as _;
+    quiet();
+    let mut ids = Vec::new();
+    Svc::list(Config::global_config(), |s| {
+        let n = s.static_details.name().as_str();
+        if let Some(rest) = n.strip_prefix("edrm/") {
+            if let Some(id) = rest.strip_suffix("/control") {
+                ids.push(id.to_string());
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| IpcError::new("listing iceoryx2 services", e))?;
+    ids.sort();
+    Ok(ids)
+}
+
 /// Which process a wake-up event service wakes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Wake {
@@ -212,6 +264,7 @@ pub fn leftovers(run_id: &str) -> Result<Leftovers, IpcError> {
     use iceoryx2::config::Config;
     use iceoryx2::node::NodeView;
     use iceoryx2::service::Service as _;
+    quiet();
     let prefix = format!("edrm/{run_id}/");
     let mut out = Leftovers::default();
     Svc::list(Config::global_config(), |s| {

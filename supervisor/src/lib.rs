@@ -11,6 +11,7 @@
 pub mod bench;
 pub mod cli;
 pub mod commands;
+pub mod control;
 pub mod latency;
 pub mod limits;
 pub mod paper;

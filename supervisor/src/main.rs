@@ -43,6 +43,18 @@ enum Command {
     /// timer wake-up), for several rates, joint counts and wake modes; prints a table and
     /// writes OUT/bench.json and OUT/bench.svg.
     Bench(supervisor::bench::BenchArgs),
+    /// Replace a joint's controller in a running stack: the new process starts in shadow,
+    /// takes over bumplessly at a period boundary once warm, and the old one is retired.
+    /// Returns when done, or fails leaving the old controller in charge.
+    Swap(supervisor::control::SwapArgs),
+    /// Show a running stack: processes, who controls each joint, live counters.
+    Status {
+        /// The running stack (see `supervisor list`)
+        #[arg(long)]
+        run_id: String,
+    },
+    /// List the run ids of the stacks running on this machine.
+    List,
     /// (internal) The echo side of the benchmark's IPC floor.
     #[command(hide = true)]
     BenchPong {
@@ -77,6 +89,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Simulate { run, paper } => supervisor::commands::simulate(&run, paper),
         Command::Run { run, stack } => supervisor::commands::run(&run, &stack),
+        Command::Swap(args) => supervisor::control::swap(&args),
+        Command::Status { run_id } => supervisor::control::status(&run_id),
+        Command::List => supervisor::control::list(),
         Command::Bench(args) => {
             ipc_types::signals::install();
             supervisor::bench::run(&args).map(|_| ())

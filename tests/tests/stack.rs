@@ -833,3 +833,70 @@ fn a_hundred_swaps_in_one_realtime_run_leave_no_process_or_shared_memory_behind(
     assert_eq!(alive_with_cfg, 0, "controller processes leaked");
     assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
 }
+
+#[test]
+fn live_swap_status_and_list_talk_to_the_running_supervisor() {
+    let dir = scratch("live");
+    let id = run_id("live");
+    let child = start_realtime(&dir, &id, "6");
+    child_pids(&dir);
+    let list = supervisor(&["list"]);
+    assert_ok(&list);
+    assert!(
+        String::from_utf8_lossy(&list.stdout)
+            .lines()
+            .any(|l| l == id),
+        "list lacks {id}"
+    );
+    let ok = supervisor(&["swap", "--run-id", &id, "--joint", "0", "--law", "pbvc2"]);
+    assert_ok(&ok);
+    let said = String::from_utf8_lossy(&ok.stdout);
+    assert!(
+        said.contains("joint 0: instance 3 (pbvc2) in charge from state"),
+        "{said}"
+    );
+    // Gains that violate the stability test: the new controller refuses to start, the
+    // command fails and says why, and the old controller keeps the joint.
+    let bad = supervisor(&[
+        "swap",
+        "--run-id",
+        &id,
+        "--joint",
+        "1",
+        "--law",
+        "pbvc2",
+        "--gains",
+        "k1=1,k2=1,k3=2",
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        err.contains("exited before it was ready") && err.contains("unstable"),
+        "{err}"
+    );
+    let st = supervisor(&["status", "--run-id", &id]);
+    assert_ok(&st);
+    let status: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    let joints: Vec<&str> = status["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| j.as_str().unwrap())
+        .collect();
+    assert!(
+        joints[0].contains("(pbvc2) active")
+            && joints[1].starts_with("joint 1: controller-1 (pbvc1) active"),
+        "{joints:?}"
+    );
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let c = json(&dir.join("counters.json"));
+    assert_eq!(c["roles"]["swaps"].as_array().unwrap().len(), 1);
+    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+    let none = supervisor(&["status", "--run-id", &id]);
+    assert!(String::from_utf8_lossy(&none.stderr).contains("supervisor list"));
+}

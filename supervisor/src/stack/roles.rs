@@ -201,11 +201,13 @@ impl Roles {
         joint: usize,
         law: LawKind,
         tag: &str,
+        exe: Option<&std::path::Path>,
+        gains: Option<&str>,
     ) -> anyhow::Result<Instance> {
         let id = self.next_id;
         self.next_id += 1;
         let name = format!("controller-{joint}.{tag}{id}");
-        let args = vec![
+        let mut args = vec![
             "--config".to_string(),
             self.cfg_path.display().to_string(),
             "--joint".into(),
@@ -216,12 +218,14 @@ impl Roles {
             id.to_string(),
             "--shadow".into(),
         ];
-        kids.spawn(
-            &name,
-            &self.exe,
-            &args,
-            &self.out.join(format!("{name}.log")),
-        )?;
+        if let Some(g) = gains {
+            args.push("--gains".into());
+            args.push(g.to_string());
+        }
+        let exe = exe
+            .map(|p| p.to_path_buf())
+            .unwrap_or_else(|| self.exe.clone());
+        kids.spawn(&name, &exe, &args, &self.out.join(format!("{name}.log")))?;
         Ok(Instance { id, law, name })
     }
 
@@ -233,7 +237,7 @@ impl Roles {
                 .as_ref()
                 .map(|a| a.law)
                 .unwrap_or(LawKind::Pbvc1);
-            let inst = self.spawn(kids, j, law, "standby")?;
+            let inst = self.spawn(kids, j, law, "standby", None, None)?;
             gate.set_shadow(j, inst.id);
             self.joints[j].shadow = Some((inst, ShadowKind::Standby));
         }
@@ -241,6 +245,7 @@ impl Roles {
     }
 
     /// Asks for a new controller on `joint` running `law`; it starts as a shadow.
+    #[allow(clippy::too_many_arguments)]
     pub fn request_swap(
         &mut self,
         kids: &mut Children,
@@ -249,7 +254,9 @@ impl Roles {
         law: LawKind,
         seq: u64,
         reason: String,
-    ) -> anyhow::Result<()> {
+        exe: Option<&std::path::Path>,
+        gains: Option<&str>,
+    ) -> anyhow::Result<u64> {
         if let Some((old, kind)) = self.joints[joint].shadow.take() {
             // A replacement supersedes a standby or an earlier replacement.
             let what = match kind {
@@ -265,7 +272,8 @@ impl Roles {
             self.retiring.push(old);
             self.joints[joint].switch_at = None;
         }
-        let inst = self.spawn(kids, joint, law, "r")?;
+        let inst = self.spawn(kids, joint, law, "r", exe, gains)?;
+        let id = inst.id;
         self.log(format!(
             "joint {joint}: {reason}: started {} ({}) as a shadow at state {seq}",
             inst.name,
@@ -280,7 +288,7 @@ impl Roles {
                 reason,
             },
         ));
-        Ok(())
+        Ok(id)
     }
 
     /// Called when state `seq` opens: due swaps start, warm shadows are scheduled, and
@@ -313,6 +321,8 @@ impl Roles {
                     law,
                     seq,
                     format!("scripted swap at state {at}"),
+                    None,
+                    None,
                 )?;
             }
         }
@@ -436,7 +446,7 @@ impl Roles {
                     self.set_roster(j, sb.id, seq);
                     if self.restart {
                         let law = sb.law;
-                        let inst = self.spawn(kids, j, law, "standby")?;
+                        let inst = self.spawn(kids, j, law, "standby", None, None)?;
                         gate.set_shadow(j, inst.id);
                         self.joints[j].shadow = Some((inst, ShadowKind::Standby));
                     }
@@ -455,6 +465,8 @@ impl Roles {
                         dead.law,
                         seq,
                         format!("restart after {} exited", dead.name),
+                        None,
+                        None,
                     )?;
                 }
                 return Ok(true);
@@ -472,6 +484,45 @@ impl Roles {
             }
         }
         Ok(false)
+    }
+
+    /// The instance in charge of `joint` (0 = none).
+    pub fn active_id(&self, joint: usize) -> u64 {
+        self.joints[joint]
+            .active
+            .as_ref()
+            .map(|a| a.id)
+            .unwrap_or(0)
+    }
+
+    /// The shadow of `joint` (0 = none).
+    pub fn shadow_id(&self, joint: usize) -> u64 {
+        self.joints[joint]
+            .shadow
+            .as_ref()
+            .map(|s| s.0.id)
+            .unwrap_or(0)
+    }
+
+    /// Number of joints.
+    pub fn joints(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// Gives up a replacement that did not become ready: it is retired and the joint
+    /// stays with its controller.
+    pub fn abandon(&mut self, kids: &mut Children, gate: &mut Gate, joint: usize, why: &str) {
+        if let Some((s, _)) = self.joints[joint].shadow.take() {
+            kids.terminate(&s.name);
+            gate.set_shadow(joint, 0);
+            gate.retire(s.id);
+            self.joints[joint].switch_at = None;
+            self.log(format!(
+                "joint {joint}: {} abandoned ({why}); the joint stays with its controller",
+                s.name
+            ));
+            self.retiring.push(s);
+        }
     }
 
     /// Whether any joint has a shadow (a replacement warming up, or a standby).

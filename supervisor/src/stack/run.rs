@@ -98,6 +98,7 @@ struct Ports {
     commands: iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>,
     to_plant: iceoryx2::port::publisher::Publisher<services::Svc, PlantCommand, ()>,
     roster: iceoryx2::port::publisher::Publisher<services::Svc, Roster, ()>,
+    control: iceoryx2::port::server::Server<services::Svc, ControlRequest, (), ControlResponse, ()>,
     wake_plant: iceoryx2::port::notifier::Notifier<services::Svc>,
     listener: iceoryx2::port::listener::Listener<services::Svc>,
     _node: services::StackNode,
@@ -134,6 +135,15 @@ fn open_ports(run: &str) -> anyhow::Result<Ports> {
                 e,
             )
         })?;
+    let control = services::control(&node, run, true)?
+        .server_builder()
+        .create()
+        .map_err(|e| {
+            IpcError::new(
+                "creating the control server (another supervisor holds this run id?)",
+                e,
+            )
+        })?;
     let states = state_svc
         .subscriber_builder()
         .buffer_size(services::STATE_BUFFER)
@@ -162,6 +172,7 @@ fn open_ports(run: &str) -> anyhow::Result<Ports> {
         commands,
         to_plant,
         roster,
+        control,
         wake_plant,
         listener,
         _node: node,
@@ -203,6 +214,49 @@ struct Loop<'a> {
     open_qd: [f64; ipc_types::MAX_JOINTS],
     /// The state whose dead joints were filled
     filled_for: Option<u64>,
+    /// Live swap requests waiting for their new controller to take over
+    pending_control: Vec<PendingSwap>,
+}
+
+/// A `supervisor swap` request in progress.
+struct PendingSwap {
+    joint: usize,
+    instance: u64,
+    started: Instant,
+    request: iceoryx2::active_request::ActiveRequest<
+        services::Svc,
+        ControlRequest,
+        (),
+        ControlResponse,
+        (),
+    >,
+}
+
+/// How long a live swap may take before it is abandoned.
+pub const SWAP_TIMEOUT: Duration = Duration::from_secs(15);
+
+fn respond(
+    req: &iceoryx2::active_request::ActiveRequest<
+        services::Svc,
+        ControlRequest,
+        (),
+        ControlResponse,
+        (),
+    >,
+    ok: bool,
+    started: Instant,
+    text: &str,
+) {
+    let mut r = ControlResponse {
+        ok: ok as u32,
+        len: 0,
+        elapsed_us: started.elapsed().as_micros() as u64,
+        text: [0; 3840],
+    };
+    r.len = write_text(&mut r.text, text);
+    if let Ok(s) = req.loan_uninit() {
+        let _ = s.write_payload(r).send();
+    }
 }
 
 impl Loop<'_> {
@@ -368,6 +422,144 @@ impl Loop<'_> {
 
     /// Children that exited: the plant ends the run; controllers go to the failover
     /// policy.
+    /// Requests from `supervisor swap` / `status`, and the swaps they started.
+    fn control(&mut self) -> anyhow::Result<()> {
+        while let Some(req) = self
+            .ports
+            .control
+            .receive()
+            .context("receiving control requests")?
+        {
+            let started = Instant::now();
+            let c = *req;
+            match c.kind {
+                CONTROL_STATUS => {
+                    let status = serde_json::json!({
+                        "run_id": self.cfg.run_id,
+                        "mode": self.cfg.mode,
+                        "rate_hz": self.cfg.rate_hz,
+                        "state": self.expected.saturating_sub(1),
+                        "periods": self.cfg.periods(),
+                        "deadline_misses": self.deadline_misses,
+                        "lost_states": self.lost_states,
+                        "rejected_commands": self.gate.counters().rejected_total(),
+                        "clamped_samples": self.limiter.clamped(self.cfg.joints()),
+                        "joints": self.roles.describe(),
+                        "processes": self.kids.infos().iter().map(|i| format!("{} (pid {})", i.name, i.pid)).collect::<Vec<_>>(),
+                        "swaps": self.roles.counters.swaps.len(),
+                        "failovers": self.roles.counters.failovers,
+                    });
+                    respond(&req, true, started, &serde_json::to_string_pretty(&status)?);
+                }
+                CONTROL_SWAP => {
+                    let j = c.joint as usize;
+                    let law = match c.law {
+                        1 => Some(LawKind::Pbvc1),
+                        2 => Some(LawKind::Pbvc2),
+                        _ => None,
+                    };
+                    let exe = read_text(&c.exec, c.exec_len);
+                    let gains = read_text(&c.gains, c.gains_len);
+                    let refusal = if j >= self.cfg.joints() {
+                        Some(format!(
+                            "joint {j} does not exist: the arm has joints 0 to {}",
+                            self.cfg.joints() - 1
+                        ))
+                    } else if law.is_none() || !self.cfg.law.is_voltage_law() {
+                        Some(
+                            "only per-joint voltage controllers (pbvc1, pbvc2) can be swapped"
+                                .to_string(),
+                        )
+                    } else if !exe.is_empty() && !Path::new(&exe).is_file() {
+                        Some(format!("--exec {exe}: no such file"))
+                    } else if self.pending_control.iter().any(|p| p.joint == j) {
+                        Some(format!("joint {j} already has a swap in progress"))
+                    } else {
+                        None
+                    };
+                    if let Some(why) = refusal {
+                        respond(
+                            &req,
+                            false,
+                            started,
+                            &format!("refused: {why}; the current controller stays in charge"),
+                        );
+                        continue;
+                    }
+                    let law = law.expect("checked");
+                    let seq = self.expected.saturating_sub(1);
+                    let exe_path = (!exe.is_empty()).then(|| std::path::PathBuf::from(&exe));
+                    let id = self.roles.request_swap(
+                        &mut self.kids,
+                        &mut self.gate,
+                        j,
+                        law,
+                        seq,
+                        "requested by `supervisor swap`".into(),
+                        exe_path.as_deref(),
+                        (!gains.is_empty()).then_some(gains.as_str()),
+                    )?;
+                    self.pending_control.push(PendingSwap {
+                        joint: j,
+                        instance: id,
+                        started,
+                        request: req,
+                    });
+                }
+                other => respond(
+                    &req,
+                    false,
+                    started,
+                    &format!("unknown request kind {other}"),
+                ),
+            }
+        }
+        // Answer the swaps that finished, failed or took too long.
+        let mut k = 0;
+        while k < self.pending_control.len() {
+            let p = &self.pending_control[k];
+            let done = self
+                .roles
+                .counters
+                .swaps
+                .iter()
+                .find(|s| s.to_instance == p.instance);
+            let text = if let Some(rec) = done {
+                Some((true, format!(
+                    "joint {}: instance {} ({}) in charge from state {}, {:.1} ms after the request; the old controller was retired",
+                    p.joint, p.instance, rec.to_law.name(), rec.active_from_seq, rec.request_to_active_ms
+                )))
+            } else if self.roles.shadow_id(p.joint) != p.instance {
+                let log = self
+                    .out
+                    .join(format!("controller-{}.r{}.log", p.joint, p.instance));
+                let last = std::fs::read_to_string(&log)
+                    .ok()
+                    .and_then(|t| t.lines().last().map(str::to_string))
+                    .unwrap_or_default();
+                Some((false, format!(
+                    "joint {}: the new controller (instance {}) exited before it was ready: {last} ({}); the old controller stays in charge",
+                    p.joint, p.instance, log.display()
+                )))
+            } else if p.started.elapsed() > SWAP_TIMEOUT {
+                let (j, id) = (p.joint, p.instance);
+                self.roles
+                    .abandon(&mut self.kids, &mut self.gate, j, "not ready in time");
+                Some((false, format!("joint {j}: the new controller (instance {id}) was not ready within {SWAP_TIMEOUT:?}; the old controller stays in charge")))
+            } else {
+                None
+            };
+            match text {
+                Some((ok, t)) => {
+                    let p = self.pending_control.remove(k);
+                    respond(&p.request, ok, p.started, &t);
+                }
+                None => k += 1,
+            }
+        }
+        Ok(())
+    }
+
     fn reap(&mut self) -> anyhow::Result<()> {
         // iceoryx2 hands the roster's history to subscribers that joined since the last
         // send only when the publisher updates its connections.
@@ -580,6 +772,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         out: out.to_path_buf(),
         open_qd: [0.0; ipc_types::MAX_JOINTS],
         filled_for: None,
+        pending_control: Vec::new(),
     };
     let mut allocations_at_start = None;
     let mut ending = String::from("completed");
@@ -606,7 +799,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
                 ending = format!("interrupted by signal {}", signals::signal());
                 break;
             }
-            if let Err(e) = lp.reap() {
+            if let Err(e) = lp.reap().and_then(|_| lp.control()) {
                 failure = Some(e);
                 break;
             }
@@ -640,6 +833,14 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
     } else {
         Duration::ZERO
     };
+    for p in lp.pending_control.drain(..) {
+        respond(
+            &p.request,
+            false,
+            p.started,
+            "the run ended before the swap completed",
+        );
+    }
     let mut kids = std::mem::take(&mut lp.kids);
     let failed_children = kids.finish(grace);
     if failure.is_none() && ending == "completed" {

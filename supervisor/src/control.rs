@@ -1,0 +1,117 @@
+//! Clients of a running supervisor's control service: `supervisor swap`, `status`,
+//! `list`.
+
+use anyhow::{bail, Context};
+use ipc_types::config::LawKind;
+use ipc_types::messages::*;
+use ipc_types::services;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Flags of `supervisor swap`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SwapArgs {
+    /// The running stack (see `supervisor list`).
+    #[arg(long)]
+    pub run_id: String,
+    /// The joint whose controller is replaced.
+    #[arg(long)]
+    pub joint: usize,
+    /// The new controller's law.
+    #[arg(long, value_enum)]
+    pub law: LawKind,
+    /// Gain overrides for the new controller, `NAME=VALUE,…` (pbvc1: k, gamma; pbvc2: k1,
+    /// k2, k3, k, psi).
+    #[arg(long)]
+    pub gains: Option<String>,
+    /// Start the new controller from this executable (e.g. a rebuilt `controller`).
+    #[arg(long)]
+    pub exec: Option<PathBuf>,
+    /// How long to wait for the answer [s].
+    #[arg(long, default_value_t = 20.0)]
+    pub timeout: f64,
+}
+
+fn ask(run_id: &str, req: ControlRequest, timeout: Duration) -> anyhow::Result<ControlResponse> {
+    let node = services::node(run_id, &format!("client-{}", std::process::id()))?;
+    let svc = services::control(&node, run_id, false).map_err(|e| {
+        anyhow::anyhow!("no stack with run id {run_id:?} is running on this machine ({e}); `supervisor list` shows the running ones")
+    })?;
+    let client = svc
+        .client_builder()
+        .create()
+        .map_err(|e| services::IpcError::new("creating the control client", e))?;
+    let pending = client
+        .send_copy(req)
+        .map_err(|e| services::IpcError::new("sending the request", e))?;
+    let until = Instant::now() + timeout;
+    loop {
+        if let Some(r) = pending
+            .receive()
+            .map_err(|e| services::IpcError::new("receiving the answer", e))?
+        {
+            return Ok(*r);
+        }
+        if Instant::now() > until {
+            bail!("no answer from the supervisor of {run_id:?} within {timeout:?}");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+fn empty(kind: u32) -> ControlRequest {
+    ControlRequest {
+        kind,
+        joint: 0,
+        law: 0,
+        exec_len: 0,
+        exec: [0; 256],
+        gains_len: 0,
+        gains: [0; 256],
+    }
+}
+
+/// `supervisor swap`: returns when the swap is done (or failed), printing what happened.
+pub fn swap(a: &SwapArgs) -> anyhow::Result<()> {
+    let mut req = empty(CONTROL_SWAP);
+    req.joint = a.joint as u32;
+    req.law = law_code(a.law);
+    if let Some(exe) = &a.exec {
+        let abs = std::fs::canonicalize(exe)
+            .with_context(|| format!("--exec {}: no such file", exe.display()))?;
+        req.exec_len = write_text(&mut req.exec, &abs.display().to_string());
+    }
+    if let Some(g) = &a.gains {
+        req.gains_len = write_text(&mut req.gains, g);
+    }
+    let r = ask(&a.run_id, req, Duration::from_secs_f64(a.timeout))?;
+    let text = read_text(&r.text, r.len);
+    if r.ok == 1 {
+        println!(
+            "{text} (request answered in {:.1} ms)",
+            r.elapsed_us as f64 / 1000.0
+        );
+        Ok(())
+    } else {
+        bail!("swap failed: {text}")
+    }
+}
+
+/// `supervisor status`.
+pub fn status(run_id: &str) -> anyhow::Result<()> {
+    let r = ask(run_id, empty(CONTROL_STATUS), Duration::from_secs(5))?;
+    println!("{}", read_text(&r.text, r.len));
+    Ok(())
+}
+
+/// `supervisor list`.
+pub fn list() -> anyhow::Result<()> {
+    let ids = services::running_stacks()?;
+    if ids.is_empty() {
+        println!("no stack is running");
+    }
+    for id in ids {
+        println!("{id}");
+    }
+    Ok(())
+}

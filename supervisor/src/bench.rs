@@ -107,6 +107,23 @@ pub struct Throughput {
     pub three_hop_floor_periods_per_s: f64,
 }
 
+/// Hot swaps under load: the same realtime run with and without swaps.
+#[derive(Debug, Clone, Serialize)]
+pub struct SwapBench {
+    /// Swaps completed
+    pub swaps: usize,
+    /// Swap request → new controller in charge [ms]: min, p50, max
+    pub request_to_active_ms: [f64; 3],
+    /// Loop latency without swaps
+    pub loop_without: Summary,
+    /// Loop latency with swaps every 250 ms
+    pub loop_with: Summary,
+    /// Deadline-miss fraction without swaps
+    pub miss_fraction_without: f64,
+    /// Deadline-miss fraction with swaps
+    pub miss_fraction_with: f64,
+}
+
 /// Everything `bench` measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchReport {
@@ -118,6 +135,8 @@ pub struct BenchReport {
     pub cases: Vec<StackCase>,
     /// Lockstep throughput
     pub throughput: Throughput,
+    /// Hot swaps
+    pub swap: Option<SwapBench>,
 }
 
 fn stack_config(
@@ -472,11 +491,14 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     eprintln!("bench: lockstep throughput, 2 joints");
     let throughput =
         lockstep_throughput(&id, &args.out, &floors, if args.quick { 5.0 } else { 15.0 })?;
+    eprintln!("bench: hot swaps every 250 ms vs none, 1 kHz, {duration} s each");
+    let swap = Some(swap_bench(&id, &args.out, duration.max(3.0), args)?);
     let report = BenchReport {
         timer_floor_source: source,
         floors,
         cases: results,
         throughput,
+        swap,
     };
     std::fs::write(args.out.join("bench.json"), to_json(&report))?;
     plot(&report, &args.out.join("bench.svg"))?;
@@ -516,6 +538,33 @@ fn lockstep_throughput(
         stack_periods_per_s: periods as f64 / stack_s,
         simulate_periods_per_s: periods as f64 / sim_s,
         three_hop_floor_periods_per_s: 1e6 / (3.0 * one_way_p50_us),
+    })
+}
+
+fn swap_bench(id: &str, out: &Path, seconds: f64, args: &BenchArgs) -> anyhow::Result<SwapBench> {
+    let plain = stack_config(&format!("{id}-sw0"), 1000, 2, WakeMode::Blocking, seconds, args);
+    let a = run_stack(&plain, &out.join("swap-none"), &StackOptions::default())?;
+    let mut with = stack_config(&format!("{id}-sw1"), 1000, 2, WakeMode::Blocking, seconds, args);
+    let n = ((seconds - 0.5) / 0.25) as usize;
+    with.swaps = (0..n)
+        .map(|i| ipc_types::config::ScriptedSwap {
+            at_s: 0.25 + 0.25 * i as f64,
+            joint: i % 2,
+            law: LawKind::Pbvc1,
+        })
+        .collect();
+    crate::cli::validate(&with)?;
+    let b = run_stack(&with, &out.join("swap-every-250ms"), &StackOptions::default())?;
+    let mut ms: Vec<f64> = b.counters.roles.swaps.iter().map(|s| s.request_to_active_ms).collect();
+    ms.sort_by(f64::total_cmp);
+    let pick = |q: f64| ms.get(((ms.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(f64::NAN);
+    Ok(SwapBench {
+        swaps: ms.len(),
+        request_to_active_ms: [pick(0.0), pick(0.5), pick(1.0)],
+        loop_without: a.latency.loop_.summary(),
+        loop_with: b.latency.loop_.summary(),
+        miss_fraction_without: a.counters.deadline_miss_fraction,
+        miss_fraction_with: b.counters.deadline_miss_fraction,
     })
 }
 
@@ -602,6 +651,25 @@ pub fn table(r: &BenchReport) -> String {
         "\nLockstep, 2 joints, {} periods: stack {:.0} periods/s, in process {:.0} periods/s, three-hop IPC floor {:.0} periods/s",
         t.periods, t.stack_periods_per_s, t.simulate_periods_per_s, t.three_hop_floor_periods_per_s
     );
+    if let Some(w) = &r.swap {
+        let _ = writeln!(
+            s,
+            "\nHot swaps (1 kHz, 2 joints, blocking): {} swaps, request → new controller in charge min {:.1} / p50 {:.1} / max {:.1} ms",
+            w.swaps, w.request_to_active_ms[0], w.request_to_active_ms[1], w.request_to_active_ms[2]
+        );
+        let _ = writeln!(
+            s,
+            "  loop p50 / p99 / p99.9 [µs]: without swaps {:.1} / {:.1} / {:.1}, with swaps {:.1} / {:.1} / {:.1}; misses {:.3} % vs {:.3} %",
+            w.loop_without.p50_us,
+            w.loop_without.p99_us,
+            w.loop_without.p999_us,
+            w.loop_with.p50_us,
+            w.loop_with.p99_us,
+            w.loop_with.p999_us,
+            100.0 * w.miss_fraction_without,
+            100.0 * w.miss_fraction_with
+        );
+    }
     s
 }
 

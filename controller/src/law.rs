@@ -110,10 +110,12 @@ pub fn override_gains(
             (LawKind::Pbvc2, "k3") => &mut gains.pbvc2.k3,
             (LawKind::Pbvc2, "k") => &mut gains.pbvc2.k,
             (LawKind::Pbvc2, "psi") => &mut gains.pbvc2.psi,
-            (l, n) => return Err(format!(
+            (l, n) => {
+                return Err(format!(
                 "gain {n:?} does not exist for law {} (pbvc1: k, gamma; pbvc2: k1, k2, k3, k, psi)",
                 l.name()
-            )),
+            ))
+            }
         };
         *slot = v;
     }

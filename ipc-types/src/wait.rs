@@ -20,9 +20,14 @@ pub struct Waiter {
 impl Waiter {
     /// The waiter the configuration asks for.
     pub fn from_config(cfg: &RunConfig) -> Self {
+        Waiter::new(cfg.wake, cfg.spin_budget_us)
+    }
+
+    /// A waiter of `mode` with a spin budget of `spin_budget_us` [µs].
+    pub fn new(mode: WakeMode, spin_budget_us: u32) -> Self {
         Waiter {
-            mode: cfg.wake,
-            spin_ns: cfg.spin_budget_us as u64 * 1000,
+            mode,
+            spin_ns: spin_budget_us as u64 * 1000,
         }
     }
 

@@ -164,31 +164,51 @@ fn stack_config(
     cfg
 }
 
+/// One side of the ping-pong: receives on `rx`, sends on `tx`.
+struct Endpoint {
+    tx: services::PubSub<JointState>,
+    tx_event: services::Event,
+    sub: iceoryx2::port::subscriber::Subscriber<services::Svc, JointState, ()>,
+    publisher: iceoryx2::port::publisher::Publisher<services::Svc, JointState, ()>,
+    listener: iceoryx2::port::listener::Listener<services::Svc>,
+    notifier: iceoryx2::port::notifier::Notifier<services::Svc>,
+    _node: services::StackNode,
+}
+
+impl Endpoint {
+    fn open(run_id: &str, role: &str, rx: PingPong, tx: PingPong) -> anyhow::Result<Self> {
+        let node = services::node(run_id, role)?;
+        let (rx_svc, rx_event) = services::ping_pong(&node, run_id, rx)?;
+        let (tx_svc, tx_event) = services::ping_pong(&node, run_id, tx)?;
+        Ok(Endpoint {
+            sub: rx_svc
+                .subscriber_builder()
+                .create()
+                .map_err(|e| IpcError::new("bench subscriber", e))?,
+            publisher: tx_svc
+                .publisher_builder()
+                .create()
+                .map_err(|e| IpcError::new("bench publisher", e))?,
+            listener: rx_event
+                .listener_builder()
+                .create()
+                .map_err(|e| IpcError::new("bench listener", e))?,
+            notifier: tx_event
+                .notifier_builder()
+                .create()
+                .map_err(|e| IpcError::new("bench notifier", e))?,
+            tx: tx_svc,
+            tx_event,
+            _node: node,
+        })
+    }
+}
+
 /// The body of the hidden `supervisor bench-pong`: echo every ping until the stop ping.
 pub fn pong(run_id: &str, wake: WakeMode, spin_budget_us: u32) -> anyhow::Result<()> {
-    let node = services::node(run_id, "bench-pong")?;
-    let (ping, ping_ev) = services::ping_pong(&node, run_id, PingPong::Ping)?;
-    let (pong, pong_ev) = services::ping_pong(&node, run_id, PingPong::Pong)?;
-    let sub = ping
-        .subscriber_builder()
-        .create()
-        .map_err(|e| IpcError::new("ping subscriber", e))?;
-    let publisher = pong
-        .publisher_builder()
-        .create()
-        .map_err(|e| IpcError::new("pong publisher", e))?;
-    let listener = ping_ev
-        .listener_builder()
-        .create()
-        .map_err(|e| IpcError::new("ping listener", e))?;
-    let notifier = pong_ev
-        .notifier_builder()
-        .create()
-        .map_err(|e| IpcError::new("pong notifier", e))?;
-    let mut cfg = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
-    cfg.wake = wake;
-    cfg.spin_budget_us = spin_budget_us;
-    let waiter = Waiter::from_config(&cfg);
+    let e = Endpoint::open(run_id, "bench-pong", PingPong::Ping, PingPong::Pong)?;
+    let (sub, publisher, listener, notifier) = (&e.sub, &e.publisher, &e.listener, &e.notifier);
+    let waiter = Waiter::new(wake, spin_budget_us);
     let mut loans = 0;
     let started = Instant::now();
     loop {
@@ -198,7 +218,7 @@ pub fn pong(run_id: &str, wake: WakeMode, spin_budget_us: u32) -> anyhow::Result
             if msg.seq == u64::MAX {
                 return Ok(());
             }
-            services::send(&publisher, msg, &mut loans)?;
+            services::send(publisher, msg, &mut loans)?;
             if waiter.notifies() {
                 let _ = notifier.notify();
             }
@@ -209,7 +229,7 @@ pub fn pong(run_id: &str, wake: WakeMode, spin_budget_us: u32) -> anyhow::Result
         {
             return Ok(());
         }
-        waiter.wait(&listener, || sub.has_samples().unwrap_or(true), u64::MAX);
+        waiter.wait(listener, || sub.has_samples().unwrap_or(true), u64::MAX);
     }
 }
 
@@ -221,25 +241,8 @@ fn ipc_floor(
     samples: u64,
     period_ns: u64,
 ) -> anyhow::Result<Hop> {
-    let node = services::node(run_id, "bench-ping")?;
-    let (ping, ping_ev) = services::ping_pong(&node, run_id, PingPong::Ping)?;
-    let (pong, pong_ev) = services::ping_pong(&node, run_id, PingPong::Pong)?;
-    let publisher = ping
-        .publisher_builder()
-        .create()
-        .map_err(|e| IpcError::new("ping publisher", e))?;
-    let sub = pong
-        .subscriber_builder()
-        .create()
-        .map_err(|e| IpcError::new("pong subscriber", e))?;
-    let notifier = ping_ev
-        .notifier_builder()
-        .create()
-        .map_err(|e| IpcError::new("ping notifier", e))?;
-    let listener = pong_ev
-        .listener_builder()
-        .create()
-        .map_err(|e| IpcError::new("pong listener", e))?;
+    let e = Endpoint::open(run_id, "bench-ping", PingPong::Pong, PingPong::Ping)?;
+    let (sub, publisher, listener, notifier) = (&e.sub, &e.publisher, &e.listener, &e.notifier);
     let me = std::env::current_exe()?;
     let mut child = Command::new(me)
         .args(["bench-pong", "--run-id", run_id, "--wake", wake_name(wake)])
@@ -249,8 +252,8 @@ fn ipc_floor(
         .context("starting the pong process")?;
     let t0 = Instant::now();
     // Connected when the pong process subscribes to pings and listens for their events.
-    while ping.dynamic_config().number_of_subscribers() == 0
-        || ping_ev.dynamic_config().number_of_listeners() == 0
+    while e.tx.dynamic_config().number_of_subscribers() == 0
+        || e.tx_event.dynamic_config().number_of_listeners() == 0
     {
         if t0.elapsed() > Duration::from_secs(10) {
             let _ = child.kill();
@@ -258,10 +261,7 @@ fn ipc_floor(
         }
         std::thread::sleep(Duration::from_millis(2));
     }
-    let mut cfg = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
-    cfg.wake = wake;
-    cfg.spin_budget_us = args.spin_budget_us;
-    let waiter = Waiter::from_config(&cfg);
+    let waiter = Waiter::new(wake, args.spin_budget_us);
     let mut hop = Hop::new(format!("ipc one-way ({})", wake_name(wake)));
     let mut loans = 0;
     let mut next = now_ns() + 10_000_000;
@@ -272,7 +272,7 @@ fn ipc_floor(
         msg.seq = i;
         let sent = now_ns();
         msg.publish_ns = sent;
-        services::send(&publisher, msg, &mut loans)?;
+        services::send(publisher, msg, &mut loans)?;
         if waiter.notifies() {
             let _ = notifier.notify();
         }
@@ -289,12 +289,12 @@ fn ipc_floor(
                 let _ = child.kill();
                 bail!("no pong for ping {i} within 1 s");
             }
-            waiter.wait(&listener, || sub.has_samples().unwrap_or(true), deadline);
+            waiter.wait(listener, || sub.has_samples().unwrap_or(true), deadline);
         }
     }
     let mut stop = JointState::ZERO;
     stop.seq = u64::MAX;
-    services::send(&publisher, stop, &mut loans)?;
+    services::send(publisher, stop, &mut loans)?;
     let _ = notifier.notify();
     let until = Instant::now() + Duration::from_secs(5);
     while Instant::now() < until {
@@ -542,9 +542,23 @@ fn lockstep_throughput(
 }
 
 fn swap_bench(id: &str, out: &Path, seconds: f64, args: &BenchArgs) -> anyhow::Result<SwapBench> {
-    let plain = stack_config(&format!("{id}-sw0"), 1000, 2, WakeMode::Blocking, seconds, args);
+    let plain = stack_config(
+        &format!("{id}-sw0"),
+        1000,
+        2,
+        WakeMode::Blocking,
+        seconds,
+        args,
+    );
     let a = run_stack(&plain, &out.join("swap-none"), &StackOptions::default())?;
-    let mut with = stack_config(&format!("{id}-sw1"), 1000, 2, WakeMode::Blocking, seconds, args);
+    let mut with = stack_config(
+        &format!("{id}-sw1"),
+        1000,
+        2,
+        WakeMode::Blocking,
+        seconds,
+        args,
+    );
     let n = ((seconds - 0.5) / 0.25) as usize;
     with.swaps = (0..n)
         .map(|i| ipc_types::config::ScriptedSwap {
@@ -554,10 +568,24 @@ fn swap_bench(id: &str, out: &Path, seconds: f64, args: &BenchArgs) -> anyhow::R
         })
         .collect();
     crate::cli::validate(&with)?;
-    let b = run_stack(&with, &out.join("swap-every-250ms"), &StackOptions::default())?;
-    let mut ms: Vec<f64> = b.counters.roles.swaps.iter().map(|s| s.request_to_active_ms).collect();
+    let b = run_stack(
+        &with,
+        &out.join("swap-every-250ms"),
+        &StackOptions::default(),
+    )?;
+    let mut ms: Vec<f64> = b
+        .counters
+        .roles
+        .swaps
+        .iter()
+        .map(|s| s.request_to_active_ms)
+        .collect();
     ms.sort_by(f64::total_cmp);
-    let pick = |q: f64| ms.get(((ms.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(f64::NAN);
+    let pick = |q: f64| {
+        ms.get(((ms.len() as f64 - 1.0) * q).round() as usize)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
     Ok(SwapBench {
         swaps: ms.len(),
         request_to_active_ms: [pick(0.0), pick(0.5), pick(1.0)],

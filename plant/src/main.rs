@@ -21,7 +21,8 @@ struct Args {
 fn main() -> ExitCode {
     let args = Args::parse();
     ipc_types::signals::install();
-    ipc_types::signals::terminate_with_parent();
+    // No PR_SET_PDEATHSIG here: if the supervisor dies, the plant's watchdog must still
+    // bring the motors to 0 V and say so (see `process::run`), then the plant leaves.
     let result = RunConfig::load(&args.config)
         .map_err(anyhow::Error::from)
         .and_then(|cfg| plant::process::run(&cfg));

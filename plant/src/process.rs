@@ -43,6 +43,8 @@ pub struct PlantCounters {
     pub fault_periods: u64,
     /// Commands that arrived for an earlier period and were dropped
     pub stale_commands: u64,
+    /// The watchdog found the supervisor gone and the plant left with the motors at 0 V
+    pub supervisor_lost: bool,
     /// Heap allocations of the loop's own code from the second period on (must be 0)
     pub loop_allocations: u64,
     /// Heap allocations inside iceoryx2's `loan_uninit` over the same span (one per
@@ -140,6 +142,8 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
     let mut cmd_recv_ns = 0u64;
     let mut counters = PlantCounters::default();
     let mut consecutive_misses = 0u32;
+    // SAFETY: getppid has no memory effects.
+    let parent = unsafe { libc::getppid() };
     let mut last_flags = 0u32;
     let mut allocations_at_start = 0u64;
     let mut loan_allocations = 0u64;
@@ -222,6 +226,14 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
                     applied = JVec::zeros();
                     counters.fault_periods += 1;
                     last_flags |= STATE_FAULT;
+                    // With the motors at 0 V, check (one syscall, fault path only)
+                    // whether the supervisor is gone; if so there is no one to answer.
+                    // SAFETY: getppid has no memory effects.
+                    if unsafe { libc::getppid() } != parent {
+                        eprintln!("plant: the supervisor is gone (period {k}); the motors are at 0 V; exiting");
+                        counters.supervisor_lost = true;
+                        break;
+                    }
                 }
             }
         }
@@ -238,6 +250,10 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
     counters.loop_allocations = total - loan_allocations.min(total);
     counters.iceoryx2_loan_allocations = loan_allocations;
     // The supervisor must read the final state before this publisher goes away.
+    if counters.supervisor_lost {
+        counters.stale_commands = stale;
+        return Ok(counters);
+    }
     let _ = wait_for(
         &|c| c.kind == PLANT_STOP,
         now_ns() + HANDSHAKE_TIMEOUT.as_nanos() as u64,

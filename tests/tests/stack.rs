@@ -900,3 +900,31 @@ fn live_swap_status_and_list_talk_to_the_running_supervisor() {
     let none = supervisor(&["status", "--run-id", &id]);
     assert!(String::from_utf8_lossy(&none.stderr).contains("supervisor list"));
 }
+
+#[test]
+fn when_the_supervisor_dies_the_plant_watchdog_applies_0_v_and_says_so() {
+    let dir = scratch("supdeath");
+    let id = run_id("supdeath");
+    let child = start_realtime(&dir, &id, "30");
+    let kids = child_pids(&dir);
+    assert!(wait_for(Duration::from_secs(20), || leftovers(&id)
+        .services
+        .len()
+        >= 6));
+    std::thread::sleep(Duration::from_millis(300));
+    signal(child.id(), libc::SIGKILL);
+    let _ = child.wait_with_output();
+    assert!(
+        wait_for(Duration::from_secs(10), || kids.iter().all(|&p| !alive(p))),
+        "the plant and the controllers outlived the supervisor"
+    );
+    let log = std::fs::read_to_string(dir.join("plant.log")).unwrap();
+    assert!(
+        log.contains("plant: watchdog: 20 consecutive deadline misses"),
+        "{log}"
+    );
+    assert!(
+        log.contains("the supervisor is gone") && log.contains("0 V"),
+        "{log}"
+    );
+}

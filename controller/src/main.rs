@@ -86,7 +86,13 @@ fn main() -> ExitCode {
                     (true, false) => "never took over".to_string(),
                 }
             );
-            ExitCode::SUCCESS
+            // 0 only when the run ended; a controller stopped before that (SIGTERM)
+            // exits with 3, so the supervisor can tell a retirement from the end.
+            if c.saw_final {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(3)
+            }
         }
         Err(e) => {
             eprintln!("{who}: error: {e:#}");

@@ -64,6 +64,8 @@ pub struct ControllerCounters {
     pub imported: u64,
     /// Shadow periods that back-calculated the estimate from the applied voltage
     pub back_calculated: u64,
+    /// The run ended normally (the plant's final state arrived)
+    pub saw_final: bool,
     /// Whether this shadow became the active controller
     pub took_over: bool,
     /// The first state it answered as the active controller
@@ -201,6 +203,7 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
         };
         let recv_ns = now_ns();
         if state.flags & STATE_FINAL != 0 {
+            counters.saw_final = true;
             break;
         }
         if last_seq.is_some_and(|s| state.seq <= s) {

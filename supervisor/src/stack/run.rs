@@ -570,6 +570,11 @@ impl Loop<'_> {
             if exit.name == "plant" {
                 bail!("{exit} while the run was going (period {}); stopping the stack safely; see {}/plant.log", self.expected, self.out.display());
             }
+            if exit.status.success() {
+                // Controllers exit 0 only after the plant's final state, which this loop
+                // may not have read yet: the end of the run, not a fault.
+                continue;
+            }
             let status = exit.status.to_string();
             let seq = self.expected.saturating_sub(1);
             if self
@@ -844,7 +849,8 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
     let mut kids = std::mem::take(&mut lp.kids);
     let failed_children = kids.finish(grace);
     if failure.is_none() && ending == "completed" {
-        if let Some(exit) = failed_children.first() {
+        // Exit code 3: a controller stopped on request (a retired one) before the end.
+        if let Some(exit) = failed_children.iter().find(|e| e.status.code() != Some(3)) {
             ending = format!("failed: {exit}");
             failure = Some(anyhow::anyhow!(
                 "{exit}; see {}/{}.log",

@@ -13,6 +13,15 @@ fn run_args<'a>(out: &'a str, id: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
     v
 }
 
+/// Waits until the run's services exist (the stack is up).
+fn wait_running(id: &str) {
+    assert!(
+        wait_for(Duration::from_secs(20), || leftovers(id).services.len()
+            >= 6),
+        "the stack {id} did not come up"
+    );
+}
+
 fn leftovers(id: &str) -> services::Leftovers {
     services::leftovers(id).expect("listing iceoryx2 resources")
 }
@@ -81,10 +90,7 @@ fn stack_runs_as_separate_processes_and_only_the_supervisor_drives_the_plant() {
         "no processes.json"
     );
     // Wait until the loop runs (the services exist and the plant publishes).
-    assert!(wait_for(Duration::from_secs(20), || leftovers(&id)
-        .services
-        .len()
-        >= 6));
+    wait_running(&id);
     let p = json(&procs);
     let sup = p["supervisor"]["pid"].as_u64().unwrap() as u32;
     assert_eq!(sup, child.id());
@@ -293,10 +299,7 @@ fn ctrl_c_stops_every_child_and_leaves_no_shared_memory() {
     let id = run_id("sigint");
     let child = start_realtime(&dir, &id, "30");
     let kids = child_pids(&dir);
-    assert!(wait_for(Duration::from_secs(20), || leftovers(&id)
-        .services
-        .len()
-        >= 6));
+    wait_running(&id);
     std::thread::sleep(Duration::from_millis(300));
     signal(child.id(), libc::SIGINT);
     let out = child.wait_with_output().unwrap();
@@ -384,10 +387,7 @@ fn a_crashed_predecessor_is_cleaned_up_by_the_next_run() {
     let id = run_id("crash");
     let child = start_realtime(&dir.join("first"), &id, "30");
     let kids = child_pids(&dir.join("first"));
-    assert!(wait_for(Duration::from_secs(20), || leftovers(&id)
-        .services
-        .len()
-        >= 6));
+    wait_running(&id);
     // Crash the whole stack at once: freeze the children (so they cannot clean up when
     // their parent dies), kill the supervisor, then kill the children.
     for &pid in &kids {
@@ -692,10 +692,7 @@ fn swap_between_laws_is_bumpless_and_keeps_tracking() {
 fn kill_controller_when_running(dir: &Path, id: &str, name: &str, after: Duration) {
     let procs = dir.join("processes.json");
     assert!(wait_for(Duration::from_secs(20), || procs.is_file()));
-    assert!(wait_for(Duration::from_secs(20), || leftovers(id)
-        .services
-        .len()
-        >= 6));
+    wait_running(id);
     std::thread::sleep(after);
     let p = json(&procs);
     let pid = p["children"]
@@ -907,10 +904,7 @@ fn when_the_supervisor_dies_the_plant_watchdog_applies_0_v_and_says_so() {
     let id = run_id("supdeath");
     let child = start_realtime(&dir, &id, "30");
     let kids = child_pids(&dir);
-    assert!(wait_for(Duration::from_secs(20), || leftovers(&id)
-        .services
-        .len()
-        >= 6));
+    wait_running(&id);
     std::thread::sleep(Duration::from_millis(300));
     signal(child.id(), libc::SIGKILL);
     let _ = child.wait_with_output();

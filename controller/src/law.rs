@@ -122,6 +122,16 @@ pub fn override_gains(
     Ok(())
 }
 
+/// Anti-windup by conditional integration: true when the limiter cut the previous
+/// output (`applied_v` differs from `last_output_v`) and this step's integrator update
+/// would move the output by `increment_v` further into the limit; the update is then
+/// skipped. Without a previous output (`NaN`) nothing is blocked. Unclamped outputs pass
+/// the limiter bit for bit, so the comparison is exact.
+pub(crate) fn windup_blocks(last_output_v: f64, applied_v: f64, increment_v: f64) -> bool {
+    (applied_v < last_output_v && increment_v > 0.0)
+        || (applied_v > last_output_v && increment_v < 0.0)
+}
+
 pub(crate) fn expect_state(state: &LawState, into: LawKind) -> Result<(), LawError> {
     if state.law == into {
         Ok(())

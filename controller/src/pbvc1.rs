@@ -1,7 +1,7 @@
 //! First-order robust PBVC, Theorem 1: law (24) with adaptation (25), for the electrical
 //! model (10) `V = q̇ + δ₁`.
 
-use crate::law::{expect_state, JointInput, JointLaw, LawError, LawState};
+use crate::law::{expect_state, windup_blocks, JointInput, JointLaw, LawError, LawState};
 use crate::trajectory::reference;
 use ipc_types::config::{LawKind, Scenario};
 use ipc_types::params::Pbvc1Gains;
@@ -17,6 +17,8 @@ pub struct Pbvc1 {
     // Internal state
     /// Estimate δ̂₁ of the lumped uncertainty [V]
     delta_hat_v: f64,
+    /// The previous output, NaN before the first [V]
+    last_v: f64,
 }
 
 impl Pbvc1 {
@@ -27,6 +29,7 @@ impl Pbvc1 {
             scenario,
             dt_s,
             delta_hat_v: 0.0,
+            last_v: f64::NAN,
         }
     }
 
@@ -46,26 +49,33 @@ impl JointLaw for Pbvc1 {
         let e = input.q_rad - r.q_rad;
         // (24): V = q̇_d + δ̂₁ − K e
         let v = r.qd_rad_s + self.delta_hat_v - self.gains.k * e;
-        // (25): dδ̂₁/dt = −Γ⁻¹ e, forward Euler over the period the voltage is held.
-        self.delta_hat_v -= self.dt_s * e / self.gains.gamma;
+        // (25): dδ̂₁/dt = −Γ⁻¹ e, forward Euler over the period the voltage is held —
+        // unless the supervisor clamped the last output and this would wind up further.
+        let d = -self.dt_s * e / self.gains.gamma;
+        if !windup_blocks(self.last_v, input.applied_v, d) {
+            self.delta_hat_v += d;
+        }
+        self.last_v = v;
         v
     }
 
-    /// `values[0]` = δ̂₁ [V].
+    /// `values[0]` = δ̂₁ [V], `values[1]` = the last output [V] (NaN before the first).
     fn export_state(&self) -> LawState {
         LawState {
             law: LawKind::Pbvc1,
-            values: [self.delta_hat_v, 0.0, 0.0, 0.0],
+            values: [self.delta_hat_v, self.last_v, 0.0, 0.0],
         }
     }
 
     fn shift_estimate(&mut self, dv_v: f64) {
         self.delta_hat_v += dv_v;
+        self.last_v += dv_v;
     }
 
     fn import_state(&mut self, state: &LawState) -> Result<(), LawError> {
         expect_state(state, LawKind::Pbvc1)?;
         self.delta_hat_v = state.values[0];
+        self.last_v = state.values[1];
         Ok(())
     }
 }
@@ -108,10 +118,14 @@ mod tests {
             gamma: 0.005,
         };
         let mut law = Pbvc1::new(g, Scenario::Regulation, 1e-3);
-        // Hold a constant error of −0.1 rad for 1 s at q_d ≈ 1 (t ≥ 20 s).
+        // Hold a constant error of −0.1 rad for 1 s at q_d ≈ 1 (t ≥ 20 s), every output
+        // applied as commanded (no clamping, so no anti-windup hold).
+        let mut applied = 0.0;
         for k in 0..1000 {
             let t = 20.0 + k as f64 * 1e-3;
-            law.step(&input(t, reference(Scenario::Regulation, t).q_rad - 0.1));
+            let mut x = input(t, reference(Scenario::Regulation, t).q_rad - 0.1);
+            x.applied_v = applied;
+            applied = law.step(&x);
         }
         // δ̂₁ = ∫ Γ⁻¹ 0.1 dt = 0.1 / 0.005 = 20 V.
         assert!(
@@ -140,5 +154,42 @@ mod tests {
             values: [0.0; 4],
         };
         assert!(b.import_state(&wrong).is_err());
+    }
+
+    #[test]
+    fn estimate_does_not_wind_up_while_the_output_is_clamped() {
+        let g = Pbvc1Gains {
+            k: 100.0,
+            gamma: 0.005,
+        };
+        let mut law = Pbvc1::new(g, Scenario::Regulation, 1e-3);
+        // t = 20 s, q below q_d: e < 0 drives δ̂ (and the output) up.
+        let t = 20.0;
+        let q = reference(Scenario::Regulation, t).q_rad - 0.5;
+        let first = law.step(&JointInput {
+            t_s: t,
+            q_rad: q,
+            qd_rad_s: 0.0,
+            applied_v: 0.0,
+        });
+        let after_first = law.delta_hat_v();
+        // The supervisor clamped that output to 10 V: no further integration upward.
+        law.step(&JointInput {
+            t_s: t,
+            q_rad: q,
+            qd_rad_s: 0.0,
+            applied_v: first.min(10.0),
+        });
+        assert!(first > 10.0);
+        assert_eq!(law.delta_hat_v(), after_first, "δ̂ wound up while clamped");
+        // Applied as commanded: integration resumes.
+        let last = law.export_state().values[1];
+        law.step(&JointInput {
+            t_s: t,
+            q_rad: q,
+            qd_rad_s: 0.0,
+            applied_v: last,
+        });
+        assert!((law.delta_hat_v() - after_first - 1e-3 * 0.5 / 0.005).abs() < 1e-9);
     }
 }

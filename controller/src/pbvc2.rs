@@ -7,7 +7,7 @@
 //! same equation for Ā of (K₁', K₂', K₃') = (K₁ + K P₅, K₂ + K P₆, K₃ + K P₃), the
 //! closed loop (35). Bᵀ P X is P's last row times X: P₃ ∫e + P₅ e + P₆ ė.
 
-use crate::law::{expect_state, JointInput, JointLaw, LawError, LawState};
+use crate::law::{expect_state, windup_blocks, JointInput, JointLaw, LawError, LawState};
 use crate::lyapunov;
 use crate::trajectory::reference;
 use ipc_types::config::{LawKind, Scenario};
@@ -89,6 +89,8 @@ pub struct Pbvc2 {
     delta_hat_v: f64,
     /// ∫e up to the current sample [rad·s]
     int_e: f64,
+    /// The previous output, NaN before the first [V]
+    last_v: f64,
 }
 
 impl Pbvc2 {
@@ -104,6 +106,7 @@ impl Pbvc2 {
             p_star_row: row(&d.p_star),
             delta_hat_v: 0.0,
             int_e: 0.0,
+            last_v: f64::NAN,
         })
     }
 
@@ -128,28 +131,42 @@ impl JointLaw for Pbvc2 {
         // (33): V = q̈_d − K₁e − K₂ė − K₃∫e + δ̂₂ − K BᵀPX
         let v = r.qdd_rad_s2 - g.k1 * e - g.k2 * ed - g.k3 * self.int_e + self.delta_hat_v
             - g.k * dot(&self.p_row);
-        // (34): dδ̂₂/dt = −Ψ⁻¹ BᵀP*X, and ∫e, both forward Euler over the period.
-        self.delta_hat_v -= self.dt_s * dot(&self.p_star_row) / g.psi;
-        self.int_e += self.dt_s * e;
+        // (34): dδ̂₂/dt = −Ψ⁻¹ BᵀP*X, and ∫e, both forward Euler over the period —
+        // unless the supervisor clamped the last output and together they would move the
+        // output further into the limit (∫e enters it with −(K₃ + K P₃)).
+        let d_delta = -self.dt_s * dot(&self.p_star_row) / g.psi;
+        let d_int = self.dt_s * e;
+        if !windup_blocks(
+            self.last_v,
+            input.applied_v,
+            d_delta - (g.k3 + g.k * self.p_row[0]) * d_int,
+        ) {
+            self.delta_hat_v += d_delta;
+            self.int_e += d_int;
+        }
+        self.last_v = v;
         v
     }
 
-    /// `values[0]` = δ̂₂ [V], `values[1]` = ∫e [rad·s].
+    /// `values[0]` = δ̂₂ [V], `values[1]` = ∫e [rad·s], `values[2]` = the last output [V]
+    /// (NaN before the first).
     fn export_state(&self) -> LawState {
         LawState {
             law: LawKind::Pbvc2,
-            values: [self.delta_hat_v, self.int_e, 0.0, 0.0],
+            values: [self.delta_hat_v, self.int_e, self.last_v, 0.0],
         }
     }
 
     fn shift_estimate(&mut self, dv_v: f64) {
         self.delta_hat_v += dv_v;
+        self.last_v += dv_v;
     }
 
     fn import_state(&mut self, state: &LawState) -> Result<(), LawError> {
         expect_state(state, LawKind::Pbvc2)?;
         self.delta_hat_v = state.values[0];
         self.int_e = state.values[1];
+        self.last_v = state.values[2];
         Ok(())
     }
 }

@@ -31,25 +31,15 @@ pub fn simulate(args: &RunArgs, paper_cases: bool) -> anyhow::Result<()> {
         .with_context(|| format!("writing the run's files to {}", args.out.display()))?;
     let m = &o.metrics;
     println!(
-        "{} {} ({:?}): {} periods; RMS e [rad] = {}; RMS input [{}] = {}; clamped samples = {:?}; wrote {}",
+        "{} {} ({:?}): {} periods; {}; wrote {}",
         cfg.law.name(),
         cfg.scenario.name(),
         cfg.disturbance,
         m.periods,
-        fmt_list(&m.rms_error_rad),
-        m.input_unit,
-        fmt_list(&m.rms_voltage_v),
-        m.clamped_samples,
+        m.summary(),
         args.out.display()
     );
     Ok(())
-}
-
-fn fmt_list(v: &[f64]) -> String {
-    v.iter()
-        .map(|x| format!("{x:.4e}"))
-        .collect::<Vec<_>>()
-        .join(", ")
 }
 
 /// `supervisor run`.
@@ -67,7 +57,7 @@ pub fn run(args: &RunArgs, stack: &StackArgs) -> anyhow::Result<()> {
         print!("{}", crate::latency::table(&o.latency.summaries()));
     }
     println!(
-        "{} {} {:?} run {}: {} periods; deadline misses {} ({:.4}%); rejected commands {}; lost states {}; RMS e [rad] = {}; RMS input [{}] = {}; clamped samples = {:?}; wrote {}",
+        "{} {} {:?} run {}: {} periods; deadline misses {} ({:.4}%); rejected commands {}; lost states {}; {}; wrote {}",
         cfg.law.name(),
         cfg.scenario.name(),
         cfg.mode,
@@ -77,10 +67,7 @@ pub fn run(args: &RunArgs, stack: &StackArgs) -> anyhow::Result<()> {
         100.0 * c.deadline_miss_fraction,
         c.rejected_commands,
         c.lost_states,
-        fmt_list(&m.rms_error_rad),
-        m.input_unit,
-        fmt_list(&m.rms_voltage_v),
-        m.clamped_samples,
+        m.summary(),
         args.out.display()
     );
     Ok(())

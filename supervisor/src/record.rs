@@ -148,6 +148,25 @@ impl Trace {
     }
 }
 
+impl Metrics {
+    /// The one-line summary every run command prints: RMS (44) per joint and clamps.
+    pub fn summary(&self) -> String {
+        let list = |v: &[f64]| {
+            v.iter()
+                .map(|x| format!("{x:.4e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        format!(
+            "RMS e [rad] = {}; RMS input [{}] = {}; clamped samples = {:?}",
+            list(&self.rms_error_rad),
+            self.input_unit,
+            list(&self.rms_voltage_v),
+            self.clamped_samples
+        )
+    }
+}
+
 /// Pretty JSON of plain data, newline-terminated.
 pub fn to_json<T: Serialize>(v: &T) -> String {
     serde_json::to_string_pretty(v).expect("plain data serialises") + "\n"

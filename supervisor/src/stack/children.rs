@@ -134,16 +134,6 @@ impl Children {
         gone
     }
 
-    /// Number of children running.
-    pub fn len(&self) -> usize {
-        self.procs.len()
-    }
-
-    /// True when no child runs.
-    pub fn is_empty(&self) -> bool {
-        self.procs.is_empty()
-    }
-
     /// The first child that has exited, if any (non-blocking).
     pub fn exited(&mut self) -> Option<Exit> {
         for (info, child) in &mut self.procs {

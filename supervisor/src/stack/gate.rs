@@ -152,11 +152,6 @@ impl Gate {
         self.registered[joint] = instance_id;
     }
 
-    /// The instance registered for `joint`.
-    pub fn registered(&self, joint: usize) -> u64 {
-        self.registered[joint]
-    }
-
     /// Makes `instance_id` the shadow of `joint` (0 removes it).
     pub fn set_shadow(&mut self, joint: usize, instance_id: u64) {
         self.shadow[joint] = instance_id;

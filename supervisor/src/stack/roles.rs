@@ -486,15 +486,6 @@ impl Roles {
         Ok(false)
     }
 
-    /// The instance in charge of `joint` (0 = none).
-    pub fn active_id(&self, joint: usize) -> u64 {
-        self.joints[joint]
-            .active
-            .as_ref()
-            .map(|a| a.id)
-            .unwrap_or(0)
-    }
-
     /// The shadow of `joint` (0 = none).
     pub fn shadow_id(&self, joint: usize) -> u64 {
         self.joints[joint]
@@ -502,11 +493,6 @@ impl Roles {
             .as_ref()
             .map(|s| s.0.id)
             .unwrap_or(0)
-    }
-
-    /// Number of joints.
-    pub fn joints(&self) -> usize {
-        self.joints.len()
     }
 
     /// Gives up a replacement that did not become ready: it is retired and the joint

@@ -207,6 +207,8 @@ struct Loop<'a> {
     last_forward: (u64, u64),
     /// Allocations inside iceoryx2's loans (see `services::send`)
     loan_allocations: u64,
+    /// When the last accepted command arrived [ns] (sent on as `last_cmd_recv_ns`)
+    last_accept_ns: u64,
     roles: Roles,
     kids: Children,
     out: std::path::PathBuf,
@@ -358,7 +360,9 @@ impl Loop<'_> {
                 // Answers a state this loop has not read yet: read it first.
                 self.drain_states()?;
             }
-            let _: Verdict = self.gate.offer(&c);
+            if self.gate.offer(&c) == Verdict::Accepted {
+                self.last_accept_ns = recv_ns;
+            }
             if self.gate.complete() {
                 self.forward()?;
             }
@@ -371,7 +375,7 @@ impl Loop<'_> {
         let n = self.cfg.joints();
         let row = &mut self.rows[pc.seq as usize];
         row.cmd[..n].copy_from_slice(self.gate.commands());
-        pc.last_cmd_recv_ns = now_ns();
+        pc.last_cmd_recv_ns = self.last_accept_ns;
         pc.publish_ns = now_ns();
         self.last_forward = (pc.seq, pc.publish_ns);
         services::send(&self.ports.to_plant, pc, &mut self.loan_allocations)
@@ -772,6 +776,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         prev_wake_ns: 0,
         last_forward: (u64::MAX, 0),
         loan_allocations: 0,
+        last_accept_ns: 0,
         roles,
         kids,
         out: out.to_path_buf(),

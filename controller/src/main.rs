@@ -44,10 +44,14 @@ fn main() -> ExitCode {
     let args = Args::parse();
     ipc_types::signals::install();
     ipc_types::signals::terminate_with_parent();
+    let mut law_is_torque = false;
+    let mut joints = 0;
     let result = RunConfig::load(&args.config)
         .map_err(anyhow::Error::from)
         .and_then(|mut cfg| {
             let law = args.law.unwrap_or(cfg.law);
+            law_is_torque = law == LawKind::Torque;
+            joints = cfg.joints();
             if let Some(spec) = &args.gains {
                 controller::law::override_gains(&mut cfg.gains, law, spec)
                     .map_err(anyhow::Error::msg)?;
@@ -77,6 +81,12 @@ fn main() -> ExitCode {
     );
     match result {
         Ok(c) => {
+            if law_is_torque {
+                eprintln!(
+                    "{who}: torque limiter (46) active in {:?} samples per joint",
+                    &c.torque_limited[..joints]
+                );
+            }
             eprintln!(
                 "{who}: answered {} states, skipped {} superseded, {} allocations in the loop ({} more inside iceoryx2's loans); shadow periods: {} imported, {} back-calculated; {}",
                 c.answered, c.skipped, c.loop_allocations, c.iceoryx2_loan_allocations, c.imported, c.back_calculated,

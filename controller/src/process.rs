@@ -66,6 +66,8 @@ pub struct ControllerCounters {
     pub back_calculated: u64,
     /// The run ended normally (the plant's final state arrived)
     pub saw_final: bool,
+    /// Law (45): samples in which its torque limiter (46) was active, per joint
+    pub torque_limited: [u64; ipc_types::MAX_JOINTS],
     /// Whether this shadow became the active controller
     pub took_over: bool,
     /// The first state it answered as the active controller
@@ -304,6 +306,9 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
     }
     let total = ipc_types::alloc::allocations().saturating_sub(allocations_at_start);
     counters.loop_allocations = total - loan_allocations.min(total);
+    if let Laws::Torque(law) = &laws {
+        counters.torque_limited[..n].copy_from_slice(law.limited_samples());
+    }
     counters.iceoryx2_loan_allocations = loan_allocations;
     Ok(counters)
 }

@@ -128,9 +128,7 @@ fn follow(
 
 /// Runs the controller until the plant's final state or a termination request.
 pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
-    for w in ipc_types::rt::apply(&cfg.rt, ipc_types::rt::Role::Controller(role.joint)) {
-        eprintln!("controller {}: warning: {w}", role.joint);
-    }
+    ipc_types::rt::start_unpinned(cfg, ipc_types::rt::Role::Controller(role.joint));
     let waiter = Waiter::from_config(cfg);
     let run = cfg.run_id.as_str();
     let tag = if role.law == LawKind::Torque {
@@ -180,6 +178,11 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
     } else {
         Laws::Joint(build_joint_law(cfg, role.law)?)
     };
+    // Real-time set-up (pinning to the loop's core among it) once the start-up work is
+    // done, so that work never ran on the loop's core.
+    for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Controller(role.joint)) {
+        eprintln!("controller {}: warning: {w}", role.joint);
+    }
     let n = cfg.joints();
     let code = law_code(role.law);
     let mut counters = ControllerCounters::default();

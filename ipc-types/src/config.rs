@@ -106,6 +106,24 @@ pub enum WakeMode {
     Poll,
 }
 
+/// Where the stack's processes run when no core is given for them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+pub enum Placement {
+    /// `one-core` for the blocking and spin wake modes, `os` for busy polling (spinning
+    /// processes on one core would take it from each other).
+    #[default]
+    Auto,
+    /// Every process on one core (the machine's last): a period is a chain of wake-ups
+    /// (plant → controllers → supervisor → plant), and on one core each is a local
+    /// wake-up instead of an inter-processor interrupt to a vCPU that may be halted.
+    /// Measured on this VM: loop p50 ≈ 70 µs against ≈ 90–120 µs spread (BENCHMARKS.md).
+    OneCore,
+    /// Let the OS scheduler place and move the processes.
+    Os,
+}
+
 /// Real-time set-up of the processes; what the OS refuses is reported, not fatal.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -116,6 +134,9 @@ pub struct RtConfig {
     pub supervisor_cpu: Option<usize>,
     /// Cores of the controllers: controller j is pinned to `controller_cpus[j % len]`
     pub controller_cpus: Vec<usize>,
+    /// Where processes without an explicit core run
+    #[serde(default)]
+    pub placement: Placement,
     /// SCHED_FIFO priority (1–99) of every process; none = the default scheduler
     pub fifo_priority: Option<u8>,
     /// Lock every process's memory (`mlockall`) so no page fault hits the loop
@@ -130,6 +151,7 @@ impl Default for RtConfig {
             plant_cpu: None,
             supervisor_cpu: None,
             controller_cpus: Vec::new(),
+            placement: Placement::Auto,
             fifo_priority: None,
             mlockall: false,
             timer_slack_ns: 1,
@@ -329,6 +351,23 @@ impl RunConfig {
         1_000_000_000 / self.rate_hz as u64
     }
 
+    /// Realtime: the absolute time [ns] by which the supervisor forwards the command
+    /// answering the state of period k whose deadline is `deadline_ns`, holding the
+    /// joints that did not answer: 80 % into the period, leaving a fifth of it for the
+    /// hop to the plant, whose own deadline for that command is `deadline_ns + period`.
+    pub fn forward_by_ns(&self, deadline_ns: u64) -> u64 {
+        deadline_ns + self.period_ns() - self.period_ns() / 5
+    }
+
+    /// The placement in effect: [`Placement::Auto`] resolved for the wake mode.
+    pub fn placement(&self) -> Placement {
+        match (self.rt.placement, self.wake) {
+            (Placement::Auto, WakeMode::Poll) => Placement::Os,
+            (Placement::Auto, _) => Placement::OneCore,
+            (p, _) => p,
+        }
+    }
+
     /// Number of control periods in the run.
     pub fn periods(&self) -> u64 {
         (self.duration_s * self.rate_hz as f64).round() as u64
@@ -481,6 +520,13 @@ impl RunConfig {
                     "busy polling under SCHED_FIFO trips the kernel's RT throttling and stalls the loop for tens of ms: use --wake blocking or spin with --rt-priority, or drop --rt-priority",
                 ));
             }
+        }
+        if self.rt.placement == Placement::OneCore && self.wake == WakeMode::Poll {
+            return Err(out_of_range(
+                "placement",
+                "one-core",
+                "busy-polling processes on one core take it from each other and every period misses: use --placement os (or auto) with --wake poll",
+            ));
         }
         let cores = crate::rt::configured_cores();
         let cpus = self

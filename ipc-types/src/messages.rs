@@ -18,7 +18,7 @@ pub const STATE_MISSED: u32 = 4;
 
 /// The plant's state at the start of period `seq`, published once per period.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("edrm::JointState.v1")]
+#[type_name("edrm::JointState.v2")]
 #[repr(C)]
 pub struct JointState {
     /// Period index k; the state is sampled at t = k / rate
@@ -39,8 +39,10 @@ pub struct JointState {
     pub applied: [f64; MAX_JOINTS],
     /// Sequence of the command applied over period k − 1 (differs from k − 1 when held)
     pub applied_seq: u64,
-    /// Deadline misses so far (commands that had not arrived by their deadline)
+    /// Deadline misses so far (commands that had not been read by their deadline)
     pub deadline_misses: u64,
+    /// Of those, commands that did arrive but were read after their deadline
+    pub late_commands: u64,
     /// Realtime: the absolute deadline the plant woke for; lockstep: 0 [ns]
     pub deadline_ns: u64,
     /// When the plant woke for this period [ns]
@@ -128,6 +130,7 @@ impl JointState {
         applied: [0.0; MAX_JOINTS],
         applied_seq: 0,
         deadline_misses: 0,
+        late_commands: 0,
         deadline_ns: 0,
         wake_ns: 0,
         cmd_recv_ns: 0,

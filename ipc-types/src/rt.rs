@@ -6,7 +6,7 @@
 //! `core_affinity::get_core_ids()`: that lists only the cores in the caller's current
 //! mask, which children inherit, so a pinned launcher would make every child see one core.
 
-use crate::config::RtConfig;
+use crate::config::{Placement, RunConfig};
 
 /// Which process is being set up.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -30,20 +30,63 @@ pub fn configured_cores() -> usize {
     }
 }
 
-/// The core `role` is pinned to, if any.
-pub fn core_of(rt: &RtConfig, role: Role) -> Option<usize> {
-    match role {
+/// The core every process without an explicit one runs on under
+/// [`Placement::OneCore`]: the machine's last.
+pub fn chain_core() -> usize {
+    configured_cores() - 1
+}
+
+/// The core `role` is pinned to, if any: its explicit core, else the chain core under
+/// [`Placement::OneCore`].
+pub fn core_of(cfg: &RunConfig, role: Role) -> Option<usize> {
+    let rt = &cfg.rt;
+    let explicit = match role {
         Role::Plant => rt.plant_cpu,
         Role::Supervisor => rt.supervisor_cpu,
         Role::Controller(j) => (!rt.controller_cpus.is_empty())
             .then(|| rt.controller_cpus[j % rt.controller_cpus.len()]),
+    };
+    explicit.or_else(|| (cfg.placement() == Placement::OneCore).then(chain_core))
+}
+
+/// The set of every core of the machine, to undo an inherited pinning with
+/// [`set_affinity`].
+pub fn all_cores() -> libc::cpu_set_t {
+    let n = configured_cores().min(libc::CPU_SETSIZE as usize);
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes inside it.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for c in 0..n {
+            libc::CPU_SET(c, &mut set);
+        }
+        set
     }
 }
 
-/// Applies the set-up to the calling process (thread); returns one warning per refusal.
-pub fn apply(rt: &RtConfig, role: Role) -> Vec<String> {
+/// Sets the calling thread's CPU mask to `set`; false if the kernel refused.
+pub fn set_affinity(set: &libc::cpu_set_t) -> bool {
+    // SAFETY: a valid cpu_set_t of the size passed.
+    unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), set) == 0 }
+}
+
+/// For a process that [`apply`] will pin once its loop starts: lets it run on every core
+/// until then. A child inherits the supervisor's mask, and the supervisor may be pinned
+/// to the loop's core; the child's start-up (creating its node, cleaning up dead ones,
+/// connecting) would then take that core from the running loop (measured: hot swaps
+/// every 250 ms raised the miss fraction from 0.1 % to 1.3–1.6 %). A process that will
+/// not be pinned keeps the mask it was given (a user's `taskset`, say).
+pub fn start_unpinned(cfg: &RunConfig, role: Role) {
+    if core_of(cfg, role).is_some() {
+        set_affinity(&all_cores());
+    }
+}
+
+/// Applies the set-up of `cfg.rt` to the calling process (thread); returns one warning
+/// per refusal.
+pub fn apply(cfg: &RunConfig, role: Role) -> Vec<String> {
+    let rt = &cfg.rt;
     let mut warnings = Vec::new();
-    if let Some(id) = core_of(rt, role) {
+    if let Some(id) = core_of(cfg, role) {
         if !core_affinity::set_for_current(core_affinity::CoreId { id }) {
             warnings.push(format!(
                 "could not pin to core {id} (sched_setaffinity refused): check that the core exists and is in this container's cpuset"

@@ -43,6 +43,9 @@ pub struct PlantCounters {
     pub fault_periods: u64,
     /// Commands that arrived for an earlier period and were dropped
     pub stale_commands: u64,
+    /// Commands for the current period read after its deadline: counted as misses (and
+    /// in `deadline_misses`), not applied
+    pub late_commands: u64,
     /// The watchdog found the supervisor gone and the plant left with the motors at 0 V
     pub supervisor_lost: bool,
     /// Heap allocations of the loop's own code from the second period on (must be 0)
@@ -54,9 +57,7 @@ pub struct PlantCounters {
 
 /// Runs the plant of `cfg` until the run ends or a termination request arrives.
 pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
-    for w in ipc_types::rt::apply(&cfg.rt, ipc_types::rt::Role::Plant) {
-        eprintln!("plant: warning: {w}");
-    }
+    ipc_types::rt::start_unpinned(cfg, ipc_types::rt::Role::Plant);
     let waiter = Waiter::from_config(cfg);
     let run = cfg.run_id.as_str();
     let node = services::node(run, "plant")?;
@@ -87,18 +88,27 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
         .create()
         .map_err(|e| services::IpcError::new("creating the plant listener", e))?;
 
+    // Real-time set-up (pinning to the loop's core among it) once the start-up work is
+    // done, so that work never ran on the loop's core.
+    for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Plant) {
+        eprintln!("plant: warning: {w}");
+    }
+
     // Wait until `until` (absolute ns) for a command accepted by `want`; drains
-    // everything received, counting commands for earlier periods as stale.
+    // everything received, counting commands for earlier periods as stale. The command
+    // comes back with the time this process received it [ns]: a command read after its
+    // deadline (because the wait overslept, or the process was not running) is late,
+    // whatever the queue holds.
     let mut stale = 0u64;
     let mut wait_for = |want: &dyn Fn(&PlantCommand) -> bool,
                         until_ns: u64|
-     -> anyhow::Result<Option<PlantCommand>> {
+     -> anyhow::Result<Option<(PlantCommand, u64)>> {
         loop {
             let mut got = None;
             while let Some(sample) = commands.receive().context("receiving plant commands")? {
                 let c = *sample;
                 if want(&c) {
-                    got = Some(c);
+                    got = Some((c, now_ns()));
                 } else if c.kind == PLANT_APPLY {
                     stale += 1;
                 }
@@ -124,7 +134,7 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
         &|c| c.kind == PLANT_START,
         now_ns() + HANDSHAKE_TIMEOUT.as_nanos() as u64,
     )?;
-    let Some(start) = start else {
+    let Some((start, _)) = start else {
         if signals::termination_requested() {
             return Ok(PlantCounters::default());
         }
@@ -180,14 +190,29 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
         }
         state.applied_seq = applied_seq;
         state.deadline_misses = counters.deadline_misses;
+        state.late_commands = counters.late_commands;
         state.deadline_ns = deadline_ns;
         state.wake_ns = wake_ns;
         state.cmd_recv_ns = cmd_recv_ns;
         state.publish_ns = now_ns();
         services::send(&publisher, state, &mut loan_allocations).context("publishing the state")?;
-        if waiter.notifies() {
+        // Behind schedule by more than a period (after a stall of this process or its
+        // CPU), the command for this state is already overdue: it is a miss whoever
+        // answers. Publish it (the trace stays complete) but wake nobody, so catching
+        // up costs an integration per period, not a round of the whole chain — on one
+        // core the woken controllers and supervisor would take the CPU from the plant
+        // and stretch one stall into a longer burst.
+        let overdue = realtime && state.publish_ns >= deadline_ns + period_ns;
+        if waiter.notifies() && (!overdue || k == periods) {
             let _ = wake_controllers.notify();
-            let _ = wake_supervisor.notify();
+            // The supervisor is woken by the controllers' commands (it reads the state
+            // they answer first) and by its own forward deadline; waking it for the
+            // state too would add a wake-up to every period. Only in lockstep (no
+            // deadlines) and for a state published after the supervisor's forward
+            // deadline (it must hold and forward at once) is it woken here.
+            if !realtime || state.publish_ns >= cfg.forward_by_ns(deadline_ns) {
+                let _ = wake_supervisor.notify();
+            }
         }
         if k == periods {
             break;
@@ -200,9 +225,18 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
         };
         let got = wait_for(&|c| c.kind == PLANT_APPLY && c.seq == k, until)?;
         last_flags = 0;
+        // On time only if read before the deadline (realtime); a late one is a miss and
+        // is not applied: the input of the period it answered has already been held.
+        let got = match got {
+            Some((_, recv_ns)) if realtime && recv_ns > until => {
+                counters.late_commands += 1;
+                None
+            }
+            other => other,
+        };
         match got {
-            Some(c) => {
-                cmd_recv_ns = now_ns();
+            Some((c, recv_ns)) => {
+                cmd_recv_ns = recv_ns;
                 consecutive_misses = 0;
                 for j in 0..n {
                     applied[j] = c.values[j];

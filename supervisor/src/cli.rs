@@ -165,6 +165,12 @@ pub struct StackArgs {
     /// Pin the controllers to these cores (comma-separated; joint j takes entry j mod len).
     #[arg(long, value_delimiter = ',')]
     pub cpu_controllers: Vec<usize>,
+    /// Where processes without a --cpu-* flag run: `one-core` (all on the machine's last
+    /// core: each wake-up of the period's chain stays local, which measured best on a
+    /// small VM, see BENCHMARKS.md), `os` (the scheduler places them), or `auto`
+    /// (`one-core`, but `os` with --wake poll).
+    #[arg(long, value_enum, default_value_t = ipc_types::config::Placement::Auto)]
+    pub placement: ipc_types::config::Placement,
     /// Run every process under SCHED_FIFO at this priority (1–99; needs root or
     /// CAP_SYS_NICE, else a warning and the default scheduler).
     #[arg(long)]
@@ -214,6 +220,7 @@ impl StackArgs {
             plant_cpu: self.cpu_plant,
             supervisor_cpu: self.cpu_supervisor,
             controller_cpus: self.cpu_controllers.clone(),
+            placement: self.placement,
             fifo_priority: self.rt_priority,
             mlockall: self.mlockall,
             timer_slack_ns: self.timer_slack_ns,

@@ -14,6 +14,7 @@ pub mod commands;
 pub mod control;
 pub mod latency;
 pub mod limits;
+pub mod misses;
 pub mod paper;
 pub mod record;
 pub mod simulate;

@@ -65,6 +65,16 @@ enum Command {
         #[arg(long, default_value_t = 50)]
         spin_budget_us: u32,
     },
+    /// (internal) A process of the benchmark's topology floor.
+    #[command(hide = true)]
+    BenchTopo {
+        #[arg(long)]
+        config: std::path::PathBuf,
+        #[arg(long, value_enum)]
+        role: supervisor::bench::topology::TopoRole,
+        #[arg(long, default_value_t = 0)]
+        joint: usize,
+    },
 }
 
 fn main() -> ExitCode {
@@ -104,6 +114,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             ipc_types::signals::install();
             ipc_types::signals::terminate_with_parent();
             supervisor::bench::pong(&run_id, wake, spin_budget_us)
+        }
+        Command::BenchTopo {
+            config,
+            role,
+            joint,
+        } => {
+            ipc_types::signals::install();
+            ipc_types::signals::terminate_with_parent();
+            let cfg = ipc_types::config::RunConfig::load(&config)?;
+            supervisor::bench::topology::child(&cfg, role, joint)
         }
     }
 }

@@ -78,7 +78,8 @@ impl Children {
         let out =
             std::fs::File::create(log).with_context(|| format!("creating {}", log.display()))?;
         let err = out.try_clone()?;
-        let child = Command::new(exe)
+        let mut cmd = Command::new(exe);
+        let child = cmd
             .args(args)
             .stdin(Stdio::null())
             .stdout(out)

@@ -10,9 +10,10 @@
 //! Nothing in the loop allocates: rows are preallocated, messages are fixed-size.
 
 use super::children::{self, Children};
-use super::gate::{Gate, GateCounters, Verdict};
+use super::gate::{Gate, GateCounters, Rejection, Verdict};
 use super::roles::{RoleCounters, Roles};
 use crate::latency::Latency;
+use crate::misses::{self, MissBursts, MissCause, PeriodStamps};
 use crate::record::{self, Metrics, Row, Trace};
 use crate::simulate::limiter_for;
 use anyhow::{bail, Context};
@@ -60,6 +61,12 @@ pub struct RunCounters {
     pub lost_states: u64,
     /// Samples clamped by the voltage (or torque) limit, per joint
     pub clamped_samples: Vec<u64>,
+    /// Commands read by the plant after their deadline (included in `deadline_misses`)
+    pub late_commands: u64,
+    /// Bursts of consecutive missed periods, by length
+    pub miss_bursts: MissBursts,
+    /// Missed periods by the hop that made them late (realtime; see `misses::classify`)
+    pub miss_causes: std::collections::BTreeMap<&'static str, u64>,
     /// Commands rejected, all reasons and joints together
     pub rejected_commands: u64,
     /// The gate's counters by reason and joint
@@ -192,8 +199,14 @@ struct Loop<'a> {
     expected: u64,
     /// Realtime: when the open state must be forwarded at the latest [ns]
     forward_by_ns: Option<u64>,
+    /// Realtime: the absolute time of period 0 [ns] (the schedule every deadline is on)
+    start_ns: Option<u64>,
     finished: bool,
     deadline_misses: u64,
+    late_commands: u64,
+    /// Per-period stamps along the chain (preallocated), to classify misses
+    stamps: Vec<PeriodStamps>,
+    bursts: MissBursts,
     fault_states: u64,
     lost_states: u64,
     last_state_at: Instant,
@@ -271,9 +284,24 @@ impl Loop<'_> {
             self.last_state_at = Instant::now();
             if s.seq > self.expected {
                 self.lost_states += s.seq - self.expected;
+                // The outcome of the lost periods is unknown: a burst ends here.
+                self.bursts.close();
             }
             self.expected = s.seq + 1;
             self.deadline_misses = s.deadline_misses;
+            self.late_commands = s.late_commands;
+            if s.seq >= 1 {
+                let missed = s.flags & STATE_MISSED != 0;
+                self.bursts.record(s.seq - 1, missed);
+                if let Some(p) = self.stamps.get_mut(s.seq as usize - 1) {
+                    p.missed = missed;
+                }
+            }
+            if let Some(p) = self.stamps.get_mut(s.seq as usize) {
+                p.deadline_ns = s.deadline_ns;
+                p.wake_ns = s.wake_ns;
+                p.publish_ns = s.publish_ns;
+            }
             if s.flags & STATE_FAULT != 0 {
                 self.fault_states += 1;
             }
@@ -298,7 +326,7 @@ impl Loop<'_> {
             }
             self.gate.open(s.seq);
             self.forward_by_ns = (self.cfg.mode == ClockMode::Realtime)
-                .then(|| s.deadline_ns + self.cfg.period_ns() - self.cfg.period_ns() / 5);
+                .then(|| self.cfg.forward_by_ns(s.deadline_ns));
             if self.roles.on_open(&mut self.kids, &mut self.gate, s.seq)? {
                 self.publish_roster()?;
             }
@@ -360,8 +388,21 @@ impl Loop<'_> {
                 // Answers a state this loop has not read yet: read it first.
                 self.drain_states()?;
             }
-            if self.gate.offer(&c) == Verdict::Accepted {
+            let verdict = self.gate.offer(&c);
+            if verdict == Verdict::Accepted {
                 self.last_accept_ns = recv_ns;
+            }
+            // The chain's stamps of the period this command answers, also when it came
+            // too late for the gate (stale), so a miss can be traced to its hop.
+            if matches!(
+                verdict,
+                Verdict::Accepted | Verdict::Rejected(Rejection::Stale)
+            ) {
+                if let Some(p) = self.stamps.get_mut(c.seq as usize) {
+                    p.ctrl_recv_ns = p.ctrl_recv_ns.max(c.recv_ns);
+                    p.ctrl_publish_ns = p.ctrl_publish_ns.max(c.publish_ns);
+                    p.sup_recv_ns = p.sup_recv_ns.max(recv_ns);
+                }
             }
             if self.gate.complete() {
                 self.forward()?;
@@ -378,6 +419,9 @@ impl Loop<'_> {
         pc.last_cmd_recv_ns = self.last_accept_ns;
         pc.publish_ns = now_ns();
         self.last_forward = (pc.seq, pc.publish_ns);
+        if let Some(p) = self.stamps.get_mut(pc.seq as usize) {
+            p.forward_ns = pc.publish_ns;
+        }
         services::send(&self.ports.to_plant, pc, &mut self.loan_allocations)
             .context("publishing the plant command")?;
         if self.waiter.notifies() {
@@ -418,6 +462,9 @@ impl Loop<'_> {
                 if !self.gate.answered(j) {
                     self.roles.on_missing(&mut self.gate, j, seq);
                 }
+            }
+            if let Some(p) = self.stamps.get_mut(seq as usize) {
+                p.forwarded_with_hold = true;
             }
             self.forward()?;
         }
@@ -595,11 +642,24 @@ impl Loop<'_> {
         Ok(())
     }
 
+    /// Waits for a command (the controllers wake this process), for the forward
+    /// deadline of the open state, or — realtime, no state open — for the forward
+    /// deadline of the next state: the plant does not wake this process for a state
+    /// published on time, so the deadline is computed from the schedule. A state
+    /// published after its forward deadline wakes it (the plant notifies then).
     fn wait(&self) {
-        let mut until = now_ns() + 50_000_000;
+        let now = now_ns();
+        let mut until = now + 50_000_000;
         if self.gate.pending() {
             if let Some(t) = self.forward_by_ns {
                 until = until.min(t);
+            }
+        } else if let Some(start_ns) = self.start_ns {
+            let next = self
+                .cfg
+                .forward_by_ns(start_ns + self.expected * self.cfg.period_ns());
+            if next > now {
+                until = until.min(next);
             }
         }
         let p = self.ports;
@@ -609,6 +669,52 @@ impl Loop<'_> {
             until,
         );
     }
+}
+
+/// Every missed period of the run with its cause: period k missed when state k + 1
+/// carries `STATE_MISSED` (the plant held its input). Hops are judged against this
+/// run's medians.
+fn classify_misses(
+    lp: &Loop<'_>,
+    cfg: &RunConfig,
+    recorded: u64,
+) -> Vec<(u64, PeriodStamps, MissCause)> {
+    if lp.stamps.is_empty() {
+        return Vec::new();
+    }
+    let l = &lp.latency;
+    let worst = |hops: &[crate::latency::Hop]| {
+        hops.iter()
+            .map(|h| h.hist.value_at_quantile(0.5))
+            .max()
+            .unwrap_or(0)
+    };
+    let typical = [
+        worst(&l.state_to_controller),
+        worst(&l.compute),
+        worst(&l.controller_to_supervisor),
+        0,
+        l.supervisor_to_plant.hist.value_at_quantile(0.5),
+    ];
+    (0..recorded as usize)
+        .filter(|&k| lp.stamps[k].missed)
+        .map(|k| {
+            let p = lp.stamps[k];
+            (k as u64, p, misses::classify(&p, cfg.period_ns(), typical))
+        })
+        .collect()
+}
+
+/// Missed periods by cause, every cause listed.
+fn count_causes(
+    missed: &[(u64, PeriodStamps, MissCause)],
+) -> std::collections::BTreeMap<&'static str, u64> {
+    let mut out: std::collections::BTreeMap<&'static str, u64> =
+        MissCause::ALL.iter().map(|c| (c.name(), 0)).collect();
+    for (_, _, c) in missed {
+        *out.entry(c.name()).or_default() += 1;
+    }
+    out
 }
 
 fn controller_args(cfg_path: &Path, joint: usize, law: LawKind, instance: u64) -> Vec<String> {
@@ -753,7 +859,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
     let _ = ports.wake_plant.notify();
 
     let periods = cfg.periods();
-    for w in ipc_types::rt::apply(&cfg.rt, ipc_types::rt::Role::Supervisor) {
+    for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Supervisor) {
         eprintln!("supervisor: warning: {w}");
     }
     let mut lp = Loop {
@@ -765,8 +871,16 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         recorded: 0,
         expected: 0,
         forward_by_ns: None,
+        start_ns: (cfg.mode == ClockMode::Realtime).then_some(start.start_ns),
         finished: false,
         deadline_misses: 0,
+        late_commands: 0,
+        stamps: if cfg.mode == ClockMode::Realtime {
+            vec![PeriodStamps::default(); periods as usize + 1]
+        } else {
+            Vec::new()
+        },
+        bursts: MissBursts::default(),
         fault_states: 0,
         lost_states: 0,
         last_state_at: Instant::now(),
@@ -871,12 +985,18 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
     let clamped = lp.limiter.clamped(n).to_vec();
     let metrics = trace.metrics(cfg, &clamped);
     let gate_counters = lp.gate.counters().clone();
+    lp.bursts.close();
+    let missed = classify_misses(&lp, cfg, recorded);
+    let miss_causes = count_causes(&missed);
     let counters = RunCounters {
         mode: cfg.mode,
         periods_planned: periods,
         periods_recorded: recorded,
         deadline_misses: lp.deadline_misses,
         deadline_miss_fraction: lp.deadline_misses as f64 / recorded.max(1) as f64,
+        late_commands: lp.late_commands,
+        miss_bursts: lp.bursts.clone(),
+        miss_causes,
         watchdog_fault_states: lp.fault_states,
         lost_states: lp.lost_states,
         clamped_samples: clamped,
@@ -908,6 +1028,10 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
     latency
         .write_log(&out.join("latency.hlog"), recorded as f64 * cfg.period_s())
         .context("writing latency.hlog")?;
+    if cfg.mode == ClockMode::Realtime {
+        std::fs::write(out.join("misses.csv"), misses::misses_csv(&missed))
+            .context("writing misses.csv")?;
+    }
     if let Some(e) = failure {
         return Err(e);
     }

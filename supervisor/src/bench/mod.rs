@@ -11,8 +11,20 @@
 //!    hop's histogram and the deadline-miss fraction; and lockstep throughput beside the
 //!    in-process run and beside the floor of a three-hop loop.
 //!
+//! 4. **Misses against their floors**, per rate with 2 joints and blocking wake-ups, in
+//!    interleaved rounds (timer floor, topology floor, stack; repeated) so a drift of the
+//!    host hits all three: the *miss floor* (the timer floor's wake-ups later than the
+//!    period minus the stack's loop median: what the machine forces on a perfect loop),
+//!    the [`topology`] floor's misses, the stack's misses, bursts and the miss causes,
+//!    and the stack's RMS e beside a lockstep run of the same configuration.
+//! 5. **Timeout overshoot** of each wait primitive ([`timeouts`]) as floor rows.
+//!
 //! It prints one table, writes `bench.json` and draws `bench.svg` (latency against
 //! percentile, log scale, one curve per hop and floor).
+
+pub mod compare;
+pub mod timeouts;
+pub mod topology;
 
 use crate::latency::{Hop, Summary};
 use crate::record::to_json;
@@ -20,11 +32,12 @@ use crate::stack::run::{run_stack, StackOptions};
 use anyhow::{bail, Context};
 use iceoryx2::prelude::PortFactory as _;
 use ipc_types::clock::{now_ns, sleep_until_ns};
-use ipc_types::config::{ClockMode, LawKind, RunConfig, Scenario, WakeMode};
+use ipc_types::config::{ClockMode, LawKind, Placement, RunConfig, Scenario, WakeMode};
 use ipc_types::messages::JointState;
 use ipc_types::services::{self, IpcError, PingPong};
 use ipc_types::wait::Waiter;
 use serde::Serialize;
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -33,10 +46,19 @@ use std::time::{Duration, Instant};
 /// Flags of `supervisor bench`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct BenchArgs {
-    /// A short preset that finishes in about a minute: 1, 2, 5, 10 kHz with 2 joints
-    /// blocking; 4 and 8 joints at 1 kHz; spin and poll at 1 kHz; 3 s each.
+    /// A short preset (about 3 minutes): 1 and 10 kHz with 2 joints blocking against
+    /// the floors in interleaved rounds (5 rounds of 4 s at 1 kHz, 1 round of 3 s at
+    /// 10 kHz); 4 and 8 joints, spin and poll at 1 kHz once, 3 s each.
     #[arg(long)]
     pub quick: bool,
+    /// Interleaved rounds (timer floor, topology floor, stack) per rate (default 5; with
+    /// `--quick` 5 at 1 kHz and 1 at the other rates).
+    #[arg(long)]
+    pub rounds: Option<usize>,
+    /// Where the stack's (and the floors') processes run: `one-core` or `os` (see
+    /// `supervisor run --help`).
+    #[arg(long, value_enum, default_value_t = Placement::Auto)]
+    pub placement: Placement,
     /// Length of each realtime stack run [s] (default 10, `--quick` 3).
     #[arg(long)]
     pub duration: Option<f64>,
@@ -94,6 +116,20 @@ pub struct StackCase {
     latency: Option<crate::latency::Latency>,
 }
 
+impl StackCase {
+    fn from_outcome(cfg: &RunConfig, o: crate::stack::run::StackOutcome) -> Self {
+        StackCase {
+            rate_hz: cfg.rate_hz,
+            joints: cfg.joints(),
+            wake: cfg.wake,
+            periods: o.counters.periods_recorded,
+            deadline_miss_fraction: o.counters.deadline_miss_fraction,
+            hops: o.latency.summaries(),
+            latency: Some(o.latency),
+        }
+    }
+}
+
 /// Lockstep throughput for 2 joints.
 #[derive(Debug, Clone, Serialize)]
 pub struct Throughput {
@@ -131,6 +167,8 @@ pub struct BenchReport {
     pub timer_floor_source: String,
     /// The floors
     pub floors: Vec<Floor>,
+    /// Misses against the floors, per rate (2 joints, blocking), in interleaved rounds
+    pub comparisons: Vec<compare::Comparison>,
     /// The stack runs
     pub cases: Vec<StackCase>,
     /// Lockstep throughput
@@ -161,7 +199,19 @@ fn stack_config(
     cfg.wake = wake;
     cfg.spin_budget_us = args.spin_budget_us.min(1_000_000 / rate_hz / 2).max(1);
     cfg.rt.fifo_priority = args.rt_priority;
+    cfg.rt.placement = args.placement;
     cfg
+}
+
+/// Runs `f` on a thread of its own: the real-time set-up a stack run applies to its
+/// calling thread (CPU pinning, SCHED_FIFO) ends with it, so it never leaks into the
+/// next measurement or into the children spawned after it.
+fn isolated<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+    std::thread::scope(|s| {
+        s.spawn(f)
+            .join()
+            .expect("bench measurement thread panicked")
+    })
 }
 
 /// One side of the ping-pong: receives on `rx`, sends on `tx`.
@@ -313,6 +363,7 @@ fn timer_floor(
     period_ns: u64,
     seconds: f64,
     rt_priority: Option<u8>,
+    core: Option<usize>,
 ) -> anyhow::Result<(String, Hop)> {
     let loops = ((seconds * 1e9) / period_ns as f64) as u64;
     let mut hop = Hop::new("timer wake-up lateness");
@@ -330,6 +381,10 @@ fn timer_floor(
     ]);
     if let Some(p) = rt_priority {
         cmd.args(["-p", &p.to_string()]);
+    }
+    if let Some(c) = core {
+        // On the core the plant's timer runs on: the floor of that very wake-up.
+        cmd.args(["-a", &c.to_string()]);
     }
     if let Ok(out) = cmd.output() {
         if out.status.success() {
@@ -363,15 +418,48 @@ fn timer_floor(
             }
         }
     }
-    // Built-in: the same measurement in a thread with the stack's timer slack.
-    ipc_types::clock::set_timer_slack_ns(1);
-    let mut next = now_ns() + period_ns;
-    for _ in 0..loops {
-        sleep_until_ns(next);
-        hop.record(now_ns().saturating_sub(next));
-        next += period_ns;
-    }
-    Ok(("built-in".into(), hop))
+    Ok((
+        "built-in".into(),
+        builtin_timer(period_ns, seconds, rt_priority, core),
+    ))
+}
+
+/// The timer floor the stack's misses are judged against: a thread that sleeps to
+/// absolute deadlines exactly as the plant does (`clock_nanosleep`, the stack's timer
+/// slack, the plant's core and priority) and, like the plant, never skips a period:
+/// after a stall it wakes at once for every deadline that passed. Each period's
+/// lateness is recorded, so a 30 ms stall counts 30 late periods, as it costs the
+/// stack 30 misses. (`cyclictest` skips the periods a stall covered and records one
+/// late wake-up: measured here, a 31 ms SIGSTOP left a single 31 310 µs sample. Its
+/// tail is comparable, its count of late periods is not.)
+pub(crate) fn builtin_timer(
+    period_ns: u64,
+    seconds: f64,
+    rt_priority: Option<u8>,
+    core: Option<usize>,
+) -> Hop {
+    let loops = ((seconds * 1e9) / period_ns as f64) as u64;
+    isolated(move || {
+        let mut hop = Hop::new("timer wake-up lateness (built-in, no skipped periods)");
+        if let Some(id) = core {
+            core_affinity::set_for_current(core_affinity::CoreId { id });
+        }
+        if let Some(p) = rt_priority {
+            let param = libc::sched_param {
+                sched_priority: p as libc::c_int,
+            };
+            // SAFETY: a valid sched_param for this thread.
+            unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+        }
+        ipc_types::clock::set_timer_slack_ns(1);
+        let mut next = now_ns() + period_ns;
+        for _ in 0..loops {
+            sleep_until_ns(next);
+            hop.record(now_ns().saturating_sub(next));
+            next += period_ns;
+        }
+        hop
+    })
 }
 
 fn wake_name(w: WakeMode) -> &'static str {
@@ -382,11 +470,11 @@ fn wake_name(w: WakeMode) -> &'static str {
     }
 }
 
-/// The cases a bench invocation runs.
+/// The cases a bench invocation runs (2-joint blocking ones go against the floors).
 fn cases(args: &BenchArgs) -> Vec<(u32, usize, WakeMode)> {
     let mut v = Vec::new();
     if args.quick {
-        for r in [1000, 2000, 5000, 10000] {
+        for r in [1000, 10000] {
             v.push((r, 2, WakeMode::Blocking));
         }
         v.push((1000, 4, WakeMode::Blocking));
@@ -441,16 +529,64 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
             hop,
         });
     }
+    let placement_cfg = stack_config("placement", 1000, 2, WakeMode::Blocking, 1.0, args);
+    let chain_core = ipc_types::rt::core_of(&placement_cfg, ipc_types::rt::Role::Plant);
     eprintln!("bench: timer floor at 1 kHz for {duration} s");
-    let (source, hop) = timer_floor(1_000_000, duration, args.rt_priority)?;
+    let (source, hop) = timer_floor(1_000_000, duration, args.rt_priority, chain_core)?;
     floors.push(Floor {
         name: format!("timer wake-up lateness ({source})"),
         summary: hop.summary(),
         hop,
     });
+    if source == "cyclictest" {
+        let hop = builtin_timer(1_000_000, duration, args.rt_priority, chain_core);
+        floors.push(Floor {
+            name: hop.name.clone(),
+            summary: hop.summary(),
+            hop,
+        });
+    }
+    eprintln!(
+        "bench: timeout overshoot of each wait primitive ({} µs timeouts)",
+        timeouts::TIMEOUT_NS / 1000
+    );
+    let waits = if args.quick { 100 } else { 300 };
+    for hop in isolated(|| {
+        if let Some(id) = chain_core {
+            core_affinity::set_for_current(core_affinity::CoreId { id });
+        }
+        ipc_types::clock::set_timer_slack_ns(1);
+        timeouts::measure(&format!("{id}-to"), waits)
+    })? {
+        floors.push(Floor {
+            name: hop.name.clone(),
+            summary: hop.summary(),
+            hop,
+        });
+    }
 
     let mut results = Vec::new();
+    let mut comparisons = Vec::new();
     for (k, &(rate, joints, wake)) in cases.iter().enumerate() {
+        if joints == 2 && wake == WakeMode::Blocking {
+            let rounds = args
+                .rounds
+                .unwrap_or(if args.quick && rate != 1000 { 1 } else { 5 });
+            let d = if args.quick && rate == 1000 {
+                args.duration.unwrap_or(4.0)
+            } else {
+                duration
+            };
+            let cfg = stack_config(&format!("{id}-c{k}"), rate, joints, wake, d, args);
+            crate::cli::validate(&cfg)?;
+            let dir = args.out.join(format!("floors-{rate}hz"));
+            let c = compare::run(&cfg, rounds, args.rt_priority, &dir)?;
+            if let Some(sc) = c.last_stack.clone() {
+                results.push(sc);
+            }
+            comparisons.push(c);
+            continue;
+        }
         eprintln!(
             "bench: stack at {rate} Hz, {joints} joints, {} wake-ups, {duration} s",
             wake_name(wake)
@@ -460,16 +596,8 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         let dir = args
             .out
             .join(format!("stack-{rate}hz-{joints}j-{}", wake_name(wake)));
-        match run_stack(&cfg, &dir, &StackOptions::default()) {
-            Ok(o) => results.push(StackCase {
-                rate_hz: rate,
-                joints,
-                wake,
-                periods: o.counters.periods_recorded,
-                deadline_miss_fraction: o.counters.deadline_miss_fraction,
-                hops: o.latency.summaries(),
-                latency: Some(o.latency),
-            }),
+        match isolated(|| run_stack(&cfg, &dir, &StackOptions::default())) {
+            Ok(o) => results.push(StackCase::from_outcome(&cfg, o)),
             Err(e) => {
                 if ipc_types::signals::termination_requested() {
                     return Err(e);
@@ -489,13 +617,17 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     }
 
     eprintln!("bench: lockstep throughput, 2 joints");
-    let throughput =
-        lockstep_throughput(&id, &args.out, &floors, if args.quick { 5.0 } else { 15.0 })?;
+    let throughput = isolated(|| {
+        lockstep_throughput(&id, &args.out, &floors, if args.quick { 5.0 } else { 15.0 })
+    })?;
     eprintln!("bench: hot swaps every 250 ms vs none, 1 kHz, {duration} s each");
-    let swap = Some(swap_bench(&id, &args.out, duration.max(3.0), args)?);
+    let swap = Some(isolated(|| {
+        swap_bench(&id, &args.out, duration.max(3.0), args)
+    })?);
     let report = BenchReport {
         timer_floor_source: source,
         floors,
+        comparisons,
         cases: results,
         throughput,
         swap,
@@ -671,6 +803,108 @@ pub fn table(r: &BenchReport) -> String {
             v(&cs, |h| h.p50_us) / f50,
             v(&sp, |h| h.p50_us) / f50,
             v(&wk, |h| h.p99_us) / t99,
+        );
+    }
+    for c in &r.comparisons {
+        let _ = writeln!(
+            s,
+            "\nMisses vs floors at {} Hz, {} joints, blocking, {} interleaved rounds (miss floor = timer wake-ups later than period − the stack's loop p50 of the round)",
+            c.rate_hz,
+            c.joints,
+            c.rounds.len()
+        );
+        let _ = writeln!(
+            s,
+            "{:>5} | {:>9} {:>9} {:>9} | {:>9} {:>7} | {:>9} {:>7} {:>6} {:>8} {:>8} | {:>10}",
+            "round",
+            "floor %",
+            "timer p99",
+            "timer max",
+            "topo %",
+            "topo ×",
+            "stack %",
+            "stack ×",
+            "burst",
+            "loop p50",
+            "loop p99",
+            "RMS e Δ %"
+        );
+        for (i, rd) in c.rounds.iter().enumerate() {
+            let f = rd.timer.miss_floor_fraction;
+            let (tm, tx) = rd
+                .topology
+                .as_ref()
+                .map(|t| (100.0 * t.miss_fraction, c.verdict.topology_over_floor[i]))
+                .unwrap_or((f64::NAN, f64::NAN));
+            let (sm, sx, b, l50, l99, de) = rd
+                .stack
+                .as_ref()
+                .map(|st| {
+                    let de = st
+                        .rms_error_rad
+                        .iter()
+                        .zip(&c.lockstep_rms_error_rad)
+                        .map(|(a, b)| 100.0 * (a - b) / b)
+                        .fold(0.0f64, |m, v| if v.abs() > m.abs() { v } else { m });
+                    (
+                        100.0 * st.miss_fraction,
+                        c.verdict.stack_over_floor[i],
+                        st.longest_burst,
+                        st.loop_p50_us,
+                        st.loop_p99_us,
+                        de,
+                    )
+                })
+                .unwrap_or((f64::NAN, f64::NAN, 0, f64::NAN, f64::NAN, f64::NAN));
+            let _ = writeln!(
+                s,
+                "{:>5} | {:>9.3} {:>9.1} {:>9.1} | {:>9.3} {:>7.2} | {:>9.3} {:>7.2} {:>6} {:>8.1} {:>8.1} | {:>+10.2}",
+                i + 1,
+                100.0 * f,
+                rd.timer.p99_us,
+                rd.timer.max_us,
+                tm,
+                tx,
+                sm,
+                sx,
+                b,
+                l50,
+                l99,
+                de
+            );
+        }
+        let v = &c.verdict;
+        let _ = writeln!(
+            s,
+            "  medians: miss floor {:.3} %, topology {:.3} %, stack {:.3} %; rounds with stack ≤ 2 × floor (or ≤ floor + 0.3 pt): {}/{}; longest burst in rounds whose timer stayed under 2 periods: {} ({} such rounds); worst RMS e vs lockstep {:+.2} %",
+            100.0 * v.miss_floor,
+            100.0 * v.topology_miss,
+            100.0 * v.stack_miss,
+            v.rounds_within_bound,
+            c.rounds.len(),
+            v.longest_burst_calm,
+            v.calm_rounds,
+            100.0 * v.worst_rms_vs_lockstep
+        );
+        let mut causes: BTreeMap<&str, u64> = BTreeMap::new();
+        for st in c.rounds.iter().filter_map(|r| r.stack.as_ref()) {
+            for (k, n) in &st.miss_causes {
+                *causes.entry(k).or_default() += n;
+            }
+        }
+        let list: Vec<String> = causes
+            .iter()
+            .filter(|(_, n)| **n > 0)
+            .map(|(k, n)| format!("{k} {n}"))
+            .collect();
+        let _ = writeln!(
+            s,
+            "  the stack's missed periods by cause (all rounds): {}",
+            if list.is_empty() {
+                "none".into()
+            } else {
+                list.join(", ")
+            }
         );
     }
     let t = &r.throughput;

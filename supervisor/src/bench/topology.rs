@@ -1,0 +1,483 @@
+//! The topology floor: the stack's processes and wake-ups with nothing else.
+//!
+//! A timer process (the plant's place) wakes at absolute deadlines and publishes a
+//! state; one relay per joint (the controllers' place) answers it at once; a gate (the
+//! supervisor's place, this process) forwards one command when every relay answered, or
+//! at the forward deadline holding the rest; the timer process reads it and counts a
+//! miss when it was not read by the next deadline. The services, QoS, wake mode, wait
+//! primitive, CPU placement and notification pattern are the stack's own
+//! ([`ipc_types::services`], [`Waiter`], [`ipc_types::rt`]); there is no model, law,
+//! validation or recording. Its misses are what the process topology costs on this
+//! machine; the stack's misses beyond them are what the stack adds.
+
+use crate::misses::MissBursts;
+use anyhow::{bail, Context};
+use ipc_types::clock::now_ns;
+use ipc_types::config::RunConfig;
+use ipc_types::messages::*;
+use ipc_types::services::{self, IpcError, Wake};
+use ipc_types::signals;
+use ipc_types::wait::Waiter;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// What the timer process measured (printed by it as one JSON line).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct TopologyResult {
+    /// Periods run
+    pub periods: u64,
+    /// Commands not read by their deadline
+    pub misses: u64,
+    /// misses / periods
+    pub miss_fraction: f64,
+    /// Longest run of consecutive misses [periods]
+    pub longest_burst: u64,
+    /// Timer wake-up lateness p99 [µs]
+    pub wake_late_p99_us: f64,
+    /// State published → command read, median over answered periods [µs]
+    pub loop_p50_us: f64,
+}
+
+/// A role of the topology floor's child processes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TopoRole {
+    /// Wakes at deadlines, publishes, reads the forwarded command
+    Timer,
+    /// Answers every state for one joint
+    Relay,
+}
+
+/// The body of the hidden `supervisor bench-topo`.
+pub fn child(cfg: &RunConfig, role: TopoRole, joint: usize) -> anyhow::Result<()> {
+    match role {
+        TopoRole::Timer => {
+            let r = timer(cfg)?;
+            println!("{}", serde_json::to_string(&r)?);
+            Ok(())
+        }
+        TopoRole::Relay => relay(cfg, joint),
+    }
+}
+
+fn timer(cfg: &RunConfig) -> anyhow::Result<TopologyResult> {
+    for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Plant) {
+        eprintln!("bench-topo timer: warning: {w}");
+    }
+    let run = cfg.run_id.as_str();
+    let node = services::node(run, "topo-timer")?;
+    let publisher = services::state(&node, run)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| IpcError::new("topology timer publisher", e))?;
+    let commands = services::plant_command(&node, run)?
+        .subscriber_builder()
+        .buffer_size(services::PLANT_COMMAND_BUFFER)
+        .create()
+        .map_err(|e| IpcError::new("topology timer subscriber", e))?;
+    let wake_relays = services::wake(&node, run, Wake::Controllers)?
+        .notifier_builder()
+        .create()
+        .map_err(|e| IpcError::new("topology relay notifier", e))?;
+    let wake_gate = services::wake(&node, run, Wake::Supervisor)?
+        .notifier_builder()
+        .create()
+        .map_err(|e| IpcError::new("topology gate notifier", e))?;
+    let listener = services::wake(&node, run, Wake::Plant)?
+        .listener_builder()
+        .create()
+        .map_err(|e| IpcError::new("topology timer listener", e))?;
+    let waiter = Waiter::from_config(cfg);
+    // The start: the gate's PLANT_START with the time of period 0.
+    let t0 = Instant::now();
+    let start_ns = loop {
+        if let Some(s) = commands.receive().context("receiving the start")? {
+            if s.kind == PLANT_START {
+                break s.start_ns;
+            }
+        }
+        if t0.elapsed() > Duration::from_secs(20) || signals::termination_requested() {
+            bail!("no start from the topology gate within 20 s");
+        }
+        waiter.wait(
+            &listener,
+            || commands.has_samples().unwrap_or(true),
+            now_ns() + 10_000_000,
+        );
+    };
+    let period = cfg.period_ns();
+    let periods = cfg.periods();
+    let mut wake_late = hdrhistogram::Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3)?;
+    let mut loop_ns = wake_late.clone();
+    let mut bursts = MissBursts::default();
+    let mut misses = 0;
+    let mut flags = 0;
+    for k in 0..=periods {
+        let deadline = start_ns + k * period;
+        waiter.sleep_until(deadline);
+        let wake = now_ns();
+        if signals::termination_requested() {
+            break;
+        }
+        wake_late.saturating_record(wake.saturating_sub(deadline).max(1));
+        let mut s = JointState::ZERO;
+        s.seq = k;
+        s.flags = flags | if k == periods { STATE_FINAL } else { 0 };
+        s.deadline_ns = deadline;
+        s.wake_ns = wake;
+        s.publish_ns = now_ns();
+        services::send(&publisher, s, &mut 0)?;
+        // As the plant: an overdue state (behind by a period) wakes nobody.
+        if waiter.notifies() && s.publish_ns < deadline + period {
+            let _ = wake_relays.notify();
+            if s.publish_ns >= cfg.forward_by_ns(deadline) {
+                let _ = wake_gate.notify();
+            }
+        }
+        if k == periods {
+            break;
+        }
+        let until = deadline + period;
+        let mut got = None;
+        loop {
+            while let Some(c) = commands.receive().context("receiving a command")? {
+                if c.kind == PLANT_APPLY && c.seq == k {
+                    got = Some(now_ns());
+                }
+            }
+            if got.is_some() || now_ns() >= until {
+                break;
+            }
+            waiter.wait(&listener, || commands.has_samples().unwrap_or(true), until);
+        }
+        let on_time = got.filter(|&t| t <= until);
+        if let Some(t) = on_time {
+            loop_ns.saturating_record(t.saturating_sub(s.publish_ns).max(1));
+        }
+        bursts.record(k, on_time.is_none());
+        flags = if on_time.is_none() {
+            misses += 1;
+            STATE_MISSED
+        } else {
+            0
+        };
+    }
+    bursts.close();
+    // The gate must read the final state before this publisher goes away.
+    let until = now_ns() + 5_000_000_000;
+    'stop: while now_ns() < until && !signals::termination_requested() {
+        while let Some(c) = commands.receive()? {
+            if c.kind == PLANT_STOP {
+                break 'stop;
+            }
+        }
+        waiter.wait(&listener, || commands.has_samples().unwrap_or(true), until);
+    }
+    Ok(TopologyResult {
+        periods,
+        misses,
+        miss_fraction: misses as f64 / periods.max(1) as f64,
+        longest_burst: bursts.longest,
+        wake_late_p99_us: wake_late.value_at_quantile(0.99) as f64 / 1000.0,
+        loop_p50_us: loop_ns.value_at_quantile(0.5) as f64 / 1000.0,
+    })
+}
+
+fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
+    for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Controller(joint)) {
+        eprintln!("bench-topo relay {joint}: warning: {w}");
+    }
+    let run = cfg.run_id.as_str();
+    let node = services::node(run, &format!("topo-relay-{joint}"))?;
+    let states = services::state(&node, run)?
+        .subscriber_builder()
+        .buffer_size(services::STATE_BUFFER)
+        .create()
+        .map_err(|e| IpcError::new("topology relay subscriber", e))?;
+    let publisher = services::commands(&node, run)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| IpcError::new("topology relay publisher", e))?;
+    let wake_gate = services::wake(&node, run, Wake::Supervisor)?
+        .notifier_builder()
+        .create()
+        .map_err(|e| IpcError::new("topology relay notifier", e))?;
+    let listener = services::wake(&node, run, Wake::Controllers)?
+        .listener_builder()
+        .create()
+        .map_err(|e| IpcError::new("topology relay listener", e))?;
+    let waiter = Waiter::from_config(cfg);
+    let started = Instant::now();
+    loop {
+        let mut newest = None;
+        while let Some(s) = states.receive().context("receiving states")? {
+            newest = Some(*s);
+        }
+        let Some(s) = newest else {
+            if signals::termination_requested() || started.elapsed() > Duration::from_secs(600) {
+                return Ok(());
+            }
+            waiter.wait(&listener, || states.has_samples().unwrap_or(true), u64::MAX);
+            continue;
+        };
+        if s.flags & STATE_FINAL != 0 {
+            return Ok(());
+        }
+        let c = VoltageCommand {
+            seq: s.seq,
+            instance_id: 1 + joint as u64,
+            joint: joint as u32,
+            law: 0,
+            value: 0.0,
+            law_state: [0.0; 4],
+            state_publish_ns: s.publish_ns,
+            recv_ns: now_ns(),
+            compute_ns: 0,
+            publish_ns: now_ns(),
+        };
+        services::send(&publisher, c, &mut 0)?;
+        if waiter.notifies() {
+            let _ = wake_gate.notify();
+        }
+    }
+}
+
+/// Runs the topology floor of `cfg` (its rate, joints, wake mode, placement, duration):
+/// this process is the gate; the timer and the relays are children.
+pub fn run(cfg: &RunConfig, dir: &Path) -> anyhow::Result<TopologyResult> {
+    std::fs::create_dir_all(dir)?;
+    let cfg_path = dir.join("config.json");
+    std::fs::write(&cfg_path, crate::record::to_json(cfg))?;
+    let run = cfg.run_id.as_str();
+    let n = cfg.joints();
+    let node = services::node(run, "topo-gate")?;
+    let state_svc = services::state(&node, run)?;
+    let cmd_svc = services::commands(&node, run)?;
+    let plant_svc = services::plant_command(&node, run)?;
+    let wake_relays = services::wake(&node, run, Wake::Controllers)?;
+    let wake_timer = services::wake(&node, run, Wake::Plant)?;
+    let to_timer = plant_svc
+        .publisher_builder()
+        .create()
+        .map_err(|e| IpcError::new("topology gate publisher", e))?;
+    let states = state_svc
+        .subscriber_builder()
+        .buffer_size(services::STATE_BUFFER)
+        .create()
+        .map_err(|e| IpcError::new("topology gate state subscriber", e))?;
+    let commands = cmd_svc
+        .subscriber_builder()
+        .buffer_size(services::COMMAND_BUFFER)
+        .create()
+        .map_err(|e| IpcError::new("topology gate command subscriber", e))?;
+    let notify_timer = wake_timer
+        .notifier_builder()
+        .create()
+        .map_err(|e| IpcError::new("topology gate notifier", e))?;
+    let listener = services::wake(&node, run, Wake::Supervisor)?
+        .listener_builder()
+        .create()
+        .map_err(|e| IpcError::new("topology gate listener", e))?;
+
+    let me = std::env::current_exe()?;
+    let spawn = |role: &str, joint: usize, stdout: Stdio| {
+        Command::new(&me)
+            .args(["bench-topo", "--config"])
+            .arg(&cfg_path)
+            .args(["--role", role, "--joint", &joint.to_string()])
+            .stdin(Stdio::null())
+            .stdout(stdout)
+            .spawn()
+            .with_context(|| format!("starting the topology {role}"))
+    };
+    let mut kids = vec![spawn("timer", 0, Stdio::piped())?];
+    for j in 0..n {
+        match spawn("relay", j, Stdio::null()) {
+            Ok(c) => kids.push(c),
+            Err(e) => {
+                stop(&mut kids);
+                return Err(e);
+            }
+        }
+    }
+    let result = gate(
+        cfg,
+        &mut kids,
+        (&state_svc, &cmd_svc, &plant_svc, &wake_relays, &wake_timer),
+        (&states, &commands, &to_timer, &notify_timer, &listener),
+    );
+    if let Err(e) = result {
+        stop(&mut kids);
+        return Err(e);
+    }
+    let timer = kids.remove(0);
+    let out = timer
+        .wait_with_output()
+        .context("reading the topology timer's result")?;
+    stop(&mut kids);
+    node.try_cleanup_dead_nodes();
+    let text = String::from_utf8_lossy(&out.stdout);
+    serde_json::from_str(text.trim()).with_context(|| {
+        format!(
+            "the topology timer printed no result ({}): {text}",
+            out.status
+        )
+    })
+}
+
+fn stop(kids: &mut Vec<std::process::Child>) {
+    for k in kids.iter_mut() {
+        // SAFETY: signalling our own child by pid.
+        unsafe { libc::kill(k.id() as i32, libc::SIGTERM) };
+    }
+    let until = Instant::now() + Duration::from_secs(3);
+    for k in kids.iter_mut() {
+        while Instant::now() < until && matches!(k.try_wait(), Ok(None)) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let _ = k.kill();
+        let _ = k.wait();
+    }
+    kids.clear();
+}
+
+type Sub<T> = iceoryx2::port::subscriber::Subscriber<services::Svc, T, ()>;
+
+#[allow(clippy::type_complexity)]
+fn gate(
+    cfg: &RunConfig,
+    kids: &mut [std::process::Child],
+    svcs: (
+        &services::PubSub<JointState>,
+        &services::PubSub<VoltageCommand>,
+        &services::PubSub<PlantCommand>,
+        &services::Event,
+        &services::Event,
+    ),
+    ports: (
+        &Sub<JointState>,
+        &Sub<VoltageCommand>,
+        &iceoryx2::port::publisher::Publisher<services::Svc, PlantCommand, ()>,
+        &iceoryx2::port::notifier::Notifier<services::Svc>,
+        &iceoryx2::port::listener::Listener<services::Svc>,
+    ),
+) -> anyhow::Result<()> {
+    use iceoryx2::prelude::PortFactory as _;
+    let (state_svc, cmd_svc, plant_svc, wake_relays, wake_timer) = svcs;
+    let (states, commands, to_timer, notify_timer, listener) = ports;
+    let n = cfg.joints();
+    let t0 = Instant::now();
+    while !(state_svc.dynamic_config().number_of_publishers() == 1
+        && state_svc.dynamic_config().number_of_subscribers() > n
+        && cmd_svc.dynamic_config().number_of_publishers() >= n
+        && plant_svc.dynamic_config().number_of_subscribers() >= 1
+        && wake_relays.dynamic_config().number_of_listeners() >= n
+        && wake_timer.dynamic_config().number_of_listeners() >= 1)
+    {
+        for k in kids.iter_mut() {
+            if let Some(st) = k.try_wait()? {
+                bail!("a topology process exited during start-up ({st})");
+            }
+        }
+        if t0.elapsed() > Duration::from_secs(20) {
+            bail!("the topology floor did not connect within 20 s");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let start_ns = now_ns() + 20_000_000;
+    let mut start = PlantCommand::new(PLANT_START);
+    start.start_ns = start_ns;
+    services::send(to_timer, start, &mut 0)?;
+    let _ = notify_timer.notify();
+    for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Supervisor) {
+        eprintln!("bench-topo gate: warning: {w}");
+    }
+    let waiter = Waiter::from_config(cfg);
+    let period = cfg.period_ns();
+    let mut open: Option<(u64, u64)> = None; // (seq, forward_by)
+    let mut answered = [false; ipc_types::MAX_JOINTS];
+    let mut expected = 0u64;
+    let mut last_check = Instant::now();
+    let forward = |seq: u64| -> anyhow::Result<()> {
+        let mut pc = PlantCommand::new(PLANT_APPLY);
+        pc.seq = seq;
+        pc.publish_ns = now_ns();
+        services::send(to_timer, pc, &mut 0)?;
+        if waiter.notifies() {
+            let _ = notify_timer.notify();
+        }
+        Ok(())
+    };
+    loop {
+        let drain_states = |open: &mut Option<(u64, u64)>,
+                            answered: &mut [bool; ipc_types::MAX_JOINTS],
+                            expected: &mut u64|
+         -> anyhow::Result<bool> {
+            while let Some(s) = states.receive()? {
+                *expected = s.seq + 1;
+                if s.flags & STATE_FINAL != 0 {
+                    return Ok(true);
+                }
+                *open = Some((s.seq, cfg.forward_by_ns(s.deadline_ns)));
+                *answered = [false; ipc_types::MAX_JOINTS];
+            }
+            Ok(false)
+        };
+        let mut finished = drain_states(&mut open, &mut answered, &mut expected)?;
+        while let Some(c) = commands.receive()? {
+            if c.seq >= expected {
+                finished |= drain_states(&mut open, &mut answered, &mut expected)?;
+            }
+            if let Some((seq, _)) = open {
+                if c.seq == seq && (c.joint as usize) < n {
+                    answered[c.joint as usize] = true;
+                    if answered[..n].iter().all(|a| *a) {
+                        forward(seq)?;
+                        open = None;
+                    }
+                }
+            }
+        }
+        if finished {
+            // The timer waits for this before it drops its publisher.
+            services::send(to_timer, PlantCommand::new(PLANT_STOP), &mut 0)?;
+            let _ = notify_timer.notify();
+            return Ok(());
+        }
+        if let Some((seq, by)) = open {
+            if now_ns() >= by {
+                forward(seq)?;
+                open = None;
+            }
+        }
+        let now = now_ns();
+        let until = match open {
+            Some((_, by)) => by,
+            None => {
+                let next = cfg.forward_by_ns(start_ns + expected * period);
+                if next > now {
+                    next
+                } else {
+                    now + 50_000_000
+                }
+            }
+        };
+        waiter.wait(
+            listener,
+            || states.has_samples().unwrap_or(true) || commands.has_samples().unwrap_or(true),
+            until.min(now + 50_000_000),
+        );
+        if last_check.elapsed() > Duration::from_millis(20) {
+            last_check = Instant::now();
+            if signals::termination_requested() {
+                bail!("interrupted");
+            }
+            for k in kids.iter_mut() {
+                if let Some(st) = k.try_wait()? {
+                    bail!("a topology process exited during the run ({st})");
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,294 @@
+//! Deadline misses of a realtime run: how they group into bursts of consecutive missed
+//! periods, and which hop of the period made each one late.
+//!
+//! A real-time loop is judged by its worst stretch, not its average: one late period is
+//! a glitch, a burst of them is the arm running open-loop on a held voltage. So the
+//! run counts every burst by its length, and classifies every missed period from the
+//! stamps the messages carry (see [`classify`]).
+
+use serde::Serialize;
+
+/// Bursts longer than this are counted together in the last bin.
+pub const BURST_BINS: usize = 16;
+
+/// Bursts of consecutive missed periods.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct MissBursts {
+    /// Bursts (runs of ≥ 1 consecutive missed periods)
+    pub bursts: u64,
+    /// The longest burst [periods]
+    pub longest: u64,
+    /// The first period of the longest burst
+    pub longest_from_period: u64,
+    /// `by_length[i]`: bursts of i + 1 periods; the last bin counts every burst of
+    /// `BURST_BINS` periods or more
+    pub by_length: [u64; BURST_BINS],
+    /// The missed periods of the burst still open
+    #[serde(skip)]
+    open: u64,
+}
+
+impl MissBursts {
+    /// Records the outcome of period `period`, in period order.
+    pub fn record(&mut self, period: u64, missed: bool) {
+        if missed {
+            self.open += 1;
+            if self.open > self.longest {
+                self.longest = self.open;
+                self.longest_from_period = period + 1 - self.open;
+            }
+        } else {
+            self.close();
+        }
+    }
+
+    /// Ends the burst in progress (at the end of the run, or at a gap of lost states
+    /// whose outcome is unknown).
+    pub fn close(&mut self) {
+        if self.open > 0 {
+            self.bursts += 1;
+            self.by_length[(self.open as usize).min(BURST_BINS) - 1] += 1;
+            self.open = 0;
+        }
+    }
+
+    /// Missed periods in closed bursts (bins below the last are exact; the last counts
+    /// `BURST_BINS` per burst at least).
+    pub fn missed_at_least(&self) -> u64 {
+        self.by_length
+            .iter()
+            .enumerate()
+            .map(|(i, n)| (i as u64 + 1) * n)
+            .sum()
+    }
+}
+
+/// The stamps of one period k on the schedule [ns, CLOCK_MONOTONIC]; 0 = not seen.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PeriodStamps {
+    /// The plant's deadline of period k
+    pub deadline_ns: u64,
+    /// When the plant woke for it
+    pub wake_ns: u64,
+    /// When the plant published state k
+    pub publish_ns: u64,
+    /// The latest controller's receipt of state k (the slowest joint)
+    pub ctrl_recv_ns: u64,
+    /// The latest controller's publication of its command
+    pub ctrl_publish_ns: u64,
+    /// The supervisor's receipt of the last command it accepted for k
+    pub sup_recv_ns: u64,
+    /// The supervisor's publication of the plant command for k
+    pub forward_ns: u64,
+    /// The supervisor forwarded at its forward deadline, holding a joint that had not
+    /// answered
+    pub forwarded_with_hold: bool,
+    /// The plant held its input over period k (state k + 1 carried `STATE_MISSED`)
+    pub missed: bool,
+}
+
+/// Which part of the period made a missed period late (the first hop, in the order of
+/// the chain, that took the period past what it could afford).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MissCause {
+    /// The plant's own timer woke it later than the period minus the loop's median:
+    /// not even a perfect loop could answer in time (the timer floor's share).
+    PlantWake,
+    /// A controller received the state late (it was not running or not woken).
+    StateToController,
+    /// A controller took long between receiving the state and publishing its answer.
+    Controller,
+    /// The command reached the supervisor late.
+    ControllerToSupervisor,
+    /// The supervisor took long between the last command and its forward.
+    Supervisor,
+    /// The supervisor waited for a joint until its forward deadline and forwarded a hold.
+    HeldAtForwardDeadline,
+    /// The plant command was sent in time but the plant read it after its deadline.
+    SupervisorToPlant,
+    /// Stamps missing (a lost state, or the supervisor never saw the period's commands).
+    Unknown,
+}
+
+impl MissCause {
+    /// Every cause, in chain order.
+    pub const ALL: [MissCause; 8] = [
+        MissCause::PlantWake,
+        MissCause::StateToController,
+        MissCause::Controller,
+        MissCause::ControllerToSupervisor,
+        MissCause::Supervisor,
+        MissCause::HeldAtForwardDeadline,
+        MissCause::SupervisorToPlant,
+        MissCause::Unknown,
+    ];
+
+    /// The snake-case name used in `counters.json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            MissCause::PlantWake => "plant_wake",
+            MissCause::StateToController => "state_to_controller",
+            MissCause::Controller => "controller",
+            MissCause::ControllerToSupervisor => "controller_to_supervisor",
+            MissCause::Supervisor => "supervisor",
+            MissCause::HeldAtForwardDeadline => "held_at_forward_deadline",
+            MissCause::SupervisorToPlant => "supervisor_to_plant",
+            MissCause::Unknown => "unknown",
+        }
+    }
+}
+
+/// The cause of a miss of period `p` with period `period_ns`, given the typical (median)
+/// duration of each hop in this run, `typical_ns` = [state→controller, controller,
+/// controller→supervisor, supervisor, supervisor→plant].
+///
+/// The period has `period_ns` from the deadline to answer. Walking the chain, each hop
+/// spends its own time; the hop blamed is the first whose excess over its typical
+/// duration, added to what came before, left less than the typical remainder of the
+/// chain: from there on even a typical rest could not have made it.
+pub fn classify(p: &PeriodStamps, period_ns: u64, typical_ns: [u64; 5]) -> MissCause {
+    if p.deadline_ns == 0 || p.wake_ns == 0 {
+        return MissCause::Unknown;
+    }
+    let due = p.deadline_ns + period_ns;
+    let typical_rest = |from: usize| -> u64 { typical_ns[from..].iter().sum() };
+    // Stamps along the chain, each with the hop that ends there.
+    let chain = [
+        (p.publish_ns.max(p.wake_ns), None),
+        (p.ctrl_recv_ns, Some(MissCause::StateToController)),
+        (p.ctrl_publish_ns, Some(MissCause::Controller)),
+        (p.sup_recv_ns, Some(MissCause::ControllerToSupervisor)),
+        (p.forward_ns, Some(MissCause::Supervisor)),
+    ];
+    if p.wake_ns + typical_rest(0) > due {
+        return MissCause::PlantWake;
+    }
+    for (i, &(t, cause)) in chain.iter().enumerate() {
+        if t == 0 {
+            // The supervisor never saw this hop's stamp: if it forwarded a hold at its
+            // deadline, that is the cause; otherwise unknown.
+            return if p.forwarded_with_hold && p.forward_ns != 0 {
+                MissCause::HeldAtForwardDeadline
+            } else {
+                MissCause::Unknown
+            };
+        }
+        if let Some(c) = cause {
+            if t + typical_rest(i) > due {
+                if c == MissCause::Supervisor && p.forwarded_with_hold {
+                    return MissCause::HeldAtForwardDeadline;
+                }
+                return c;
+            }
+        }
+    }
+    MissCause::SupervisorToPlant
+}
+
+/// `misses.csv`: one row per missed period with its stamps [ns, CLOCK_MONOTONIC] and
+/// cause, so a scheduler trace of the same run (`perf sched record -k CLOCK_MONOTONIC`)
+/// can be lined up with each miss (see `tools/miss_breakdown.py`).
+pub fn misses_csv(rows: &[(u64, PeriodStamps, MissCause)]) -> String {
+    let mut s = String::from(
+        "period,deadline_ns,wake_ns,publish_ns,ctrl_recv_ns,ctrl_publish_ns,sup_recv_ns,forward_ns,held,cause\n",
+    );
+    for (k, p, c) in rows {
+        s.push_str(&format!(
+            "{k},{},{},{},{},{},{},{},{},{}\n",
+            p.deadline_ns,
+            p.wake_ns,
+            p.publish_ns,
+            p.ctrl_recv_ns,
+            p.ctrl_publish_ns,
+            p.sup_recv_ns,
+            p.forward_ns,
+            p.forwarded_with_hold as u8,
+            c.name()
+        ));
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bursts_are_counted_by_length() {
+        let mut b = MissBursts::default();
+        for (k, m) in [false, true, false, true, true, true, false, true, true]
+            .into_iter()
+            .enumerate()
+        {
+            b.record(k as u64, m);
+        }
+        b.close();
+        assert_eq!(b.bursts, 3);
+        assert_eq!(b.longest, 3);
+        assert_eq!(b.longest_from_period, 3);
+        assert_eq!(&b.by_length[..3], &[1, 1, 1]);
+        assert_eq!(b.missed_at_least(), 6);
+        // Very long bursts share the last bin; `longest` keeps the real length.
+        let mut b = MissBursts::default();
+        for k in 0..40 {
+            b.record(k, true);
+        }
+        b.record(40, false);
+        assert_eq!(b.by_length[BURST_BINS - 1], 1);
+        assert_eq!(b.longest, 40);
+    }
+
+    const T: u64 = 1_000_000;
+    // Typical: 30 µs to the controller, 1 µs compute, 20 µs to the supervisor, 2 µs in
+    // it, 20 µs to the plant.
+    const TYP: [u64; 5] = [30_000, 1_000, 20_000, 2_000, 20_000];
+
+    fn on_time(d: u64) -> PeriodStamps {
+        PeriodStamps {
+            deadline_ns: d,
+            wake_ns: d + 50_000,
+            publish_ns: d + 60_000,
+            ctrl_recv_ns: d + 90_000,
+            ctrl_publish_ns: d + 91_000,
+            sup_recv_ns: d + 111_000,
+            forward_ns: d + 113_000,
+            forwarded_with_hold: false,
+            missed: true,
+        }
+    }
+
+    #[test]
+    fn each_hop_is_blamed_when_it_alone_is_late() {
+        let d = 10 * T;
+        let mut p = on_time(d);
+        p.wake_ns = d + 990_000;
+        assert_eq!(classify(&p, T, TYP), MissCause::PlantWake);
+
+        let mut p = on_time(d);
+        p.ctrl_recv_ns = d + 980_000;
+        p.ctrl_publish_ns = d + 981_000;
+        p.sup_recv_ns = d + 995_000;
+        p.forward_ns = d + 996_000;
+        assert_eq!(classify(&p, T, TYP), MissCause::StateToController);
+
+        let mut p = on_time(d);
+        p.sup_recv_ns = d + 990_000;
+        p.forward_ns = d + 991_000;
+        assert_eq!(classify(&p, T, TYP), MissCause::ControllerToSupervisor);
+
+        let mut p = on_time(d);
+        p.forward_ns = d + 1_100_000;
+        assert_eq!(classify(&p, T, TYP), MissCause::Supervisor);
+        p.forwarded_with_hold = true;
+        assert_eq!(classify(&p, T, TYP), MissCause::HeldAtForwardDeadline);
+
+        // Everything on time at the supervisor: the last hop.
+        assert_eq!(classify(&on_time(d), T, TYP), MissCause::SupervisorToPlant);
+
+        assert_eq!(
+            classify(&PeriodStamps::default(), T, TYP),
+            MissCause::Unknown
+        );
+    }
+}

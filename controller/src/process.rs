@@ -128,7 +128,7 @@ fn follow(
 
 /// Runs the controller until the plant's final state or a termination request.
 pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
-    ipc_types::rt::start_unpinned(cfg, ipc_types::rt::Role::Controller(role.joint));
+    ipc_types::rt::off_loop_core(cfg, ipc_types::rt::Role::Controller(role.joint));
     let waiter = Waiter::from_config(cfg);
     let run = cfg.run_id.as_str();
     let tag = if role.law == LawKind::Torque {
@@ -307,6 +307,9 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
             loan_allocations = 0;
         }
     }
+    // Tear down (ports, node) off the loop's core: a retired controller exits while the
+    // loop runs.
+    ipc_types::rt::off_loop_core(cfg, ipc_types::rt::Role::Controller(role.joint));
     let total = ipc_types::alloc::allocations().saturating_sub(allocations_at_start);
     counters.loop_allocations = total - loan_allocations.min(total);
     if let Laws::Torque(law) = &laws {

@@ -506,11 +506,11 @@ impl RunConfig {
             ));
         }
         if let Some(p) = self.rt.fifo_priority {
-            if !(1..=99).contains(&p) {
+            if !(1..=98).contains(&p) {
                 return Err(out_of_range(
                     "rt-priority",
                     p,
-                    "SCHED_FIFO priorities run from 1 to 99",
+                    "SCHED_FIFO priorities run from 1 to 99 and the plant runs one above the rest: use 1 to 98",
                 ));
             }
             if self.wake == WakeMode::Poll {

@@ -49,35 +49,108 @@ pub fn core_of(cfg: &RunConfig, role: Role) -> Option<usize> {
     explicit.or_else(|| (cfg.placement() == Placement::OneCore).then(chain_core))
 }
 
-/// The set of every core of the machine, to undo an inherited pinning with
-/// [`set_affinity`].
-pub fn all_cores() -> libc::cpu_set_t {
-    let n = configured_cores().min(libc::CPU_SETSIZE as usize);
-    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes inside it.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        for c in 0..n {
-            libc::CPU_SET(c, &mut set);
-        }
-        set
-    }
-}
-
 /// Sets the calling thread's CPU mask to `set`; false if the kernel refused.
 pub fn set_affinity(set: &libc::cpu_set_t) -> bool {
     // SAFETY: a valid cpu_set_t of the size passed.
     unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), set) == 0 }
 }
 
-/// For a process that [`apply`] will pin once its loop starts: lets it run on every core
-/// until then. A child inherits the supervisor's mask, and the supervisor may be pinned
-/// to the loop's core; the child's start-up (creating its node, cleaning up dead ones,
-/// connecting) would then take that core from the running loop (measured: hot swaps
-/// every 250 ms raised the miss fraction from 0.1 % to 1.3–1.6 %). A process that will
-/// not be pinned keeps the mask it was given (a user's `taskset`, say).
-pub fn start_unpinned(cfg: &RunConfig, role: Role) {
-    if core_of(cfg, role).is_some() {
-        set_affinity(&all_cores());
+/// For a process that [`apply`] pins to the loop's core: moves it off that core, for its
+/// start-up (before [`apply`]) and its tear-down (after its loop). A child inherits the supervisor's mask, and the supervisor may be pinned to
+/// the loop's core; the child's start-up (creating its node, cleaning up dead ones,
+/// connecting: milliseconds of CPU without a sleep) would then take that core from the
+/// running loop. Measured: with swaps every 250 ms the miss fraction rose from 0.13 % to
+/// 2.6 %, the plant running 1–2 ms late for a dozen periods at each swap. Widening the
+/// mask is not enough (the kernel keeps a running task where it is); the mask excludes
+/// the loop's core so the task moves at once. The same holds for a retired controller's
+/// exit (dropping its ports and node). On a one-core machine nothing changes. A process
+/// that will not be pinned keeps the mask it was given (a user's `taskset`).
+pub fn off_loop_core(cfg: &RunConfig, role: Role) {
+    let Some(core) = core_of(cfg, role) else {
+        return;
+    };
+    let n = configured_cores().min(libc::CPU_SETSIZE as usize);
+    if n < 2 {
+        return;
+    }
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes inside it.
+    let set = unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for c in (0..n).filter(|&c| c != core) {
+            libc::CPU_SET(c, &mut set);
+        }
+        set
+    };
+    set_affinity(&set);
+}
+
+/// While alive, moves the calling thread off the one core it is pinned to (if it is
+/// pinned to exactly one core and the machine has others), and puts it back on drop.
+/// The supervisor spawns processes under it: a child inherits the mask at `fork`/`exec`,
+/// and its exec and start-up would otherwise run on the loop's core, delaying the plant
+/// right after a swap request (measured: a miss at nearly every request).
+pub struct OffCoreGuard {
+    saved: Option<libc::cpu_set_t>,
+}
+
+impl OffCoreGuard {
+    /// Moves off the pinned core (no-op when not pinned to a single core).
+    pub fn new() -> Self {
+        // SAFETY: a zeroed cpu_set_t is valid; sched_getaffinity fills it.
+        let mut cur: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+        // SAFETY: a valid cpu_set_t of the size passed, for this thread.
+        if unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut cur) }
+            != 0
+        {
+            return OffCoreGuard { saved: None };
+        }
+        let n = configured_cores().min(libc::CPU_SETSIZE as usize);
+        // SAFETY: CPU_ISSET reads inside a valid set.
+        let pinned: Vec<usize> = (0..n)
+            .filter(|&c| unsafe { libc::CPU_ISSET(c, &cur) })
+            .collect();
+        if pinned.len() != 1 || n < 2 {
+            return OffCoreGuard { saved: None };
+        }
+        // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes inside it.
+        let away = unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            for c in (0..n).filter(|&c| c != pinned[0]) {
+                libc::CPU_SET(c, &mut set);
+            }
+            set
+        };
+        set_affinity(&away);
+        OffCoreGuard { saved: Some(cur) }
+    }
+}
+
+impl Default for OffCoreGuard {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Drop for OffCoreGuard {
+    fn drop(&mut self) {
+        if let Some(s) = &self.saved {
+            set_affinity(s);
+        }
+    }
+}
+
+/// The SCHED_FIFO priority of `role` when the run asks for `base`: the plant one above
+/// the rest. The plant is the clock: at its deadline it must preempt whatever of the
+/// chain still runs. Everything else shares `base`, so on one core a woken controller or
+/// supervisor waits until the running process blocks (it is about to) instead of
+/// preempting it, and the supervisor, queued behind both controllers, reads both
+/// commands in one wake-up. Measured (BENCHMARKS.md, 4 alternated rounds of 10 s):
+/// loop p50 / p99 median 48 / 166 µs plant-first, 51 / 179 µs all equal, 70 / 231 µs in
+/// chain order (controllers > supervisor > plant), 72 / 199 µs without SCHED_FIFO.
+pub fn priority_of(base: u8, role: Role) -> u8 {
+    match role {
+        Role::Plant => base.saturating_add(1).min(99),
+        _ => base,
     }
 }
 
@@ -108,7 +181,8 @@ pub fn apply(cfg: &RunConfig, role: Role) -> Vec<String> {
             ));
         }
     }
-    if let Some(p) = rt.fifo_priority {
+    if let Some(base) = rt.fifo_priority {
+        let p = priority_of(base, role);
         let param = libc::sched_param {
             sched_priority: p as libc::c_int,
         };

@@ -55,9 +55,18 @@ pub struct PlantCounters {
     pub iceoryx2_loan_allocations: u64,
 }
 
+/// Realtime: whether a command this process read at `recv_ns` counts for the period
+/// whose input is due at `due_ns`. What the queue held when the deadline passed does not
+/// matter: a wait that overslept, or a plant that was not running, reads it late, and a
+/// late command is a miss (the previous input is held; the supervisor sees
+/// `STATE_MISSED`), never applied as if on time.
+pub fn on_time(recv_ns: u64, due_ns: u64) -> bool {
+    recv_ns <= due_ns
+}
+
 /// Runs the plant of `cfg` until the run ends or a termination request arrives.
 pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
-    ipc_types::rt::start_unpinned(cfg, ipc_types::rt::Role::Plant);
+    ipc_types::rt::off_loop_core(cfg, ipc_types::rt::Role::Plant);
     let waiter = Waiter::from_config(cfg);
     let run = cfg.run_id.as_str();
     let node = services::node(run, "plant")?;
@@ -228,7 +237,7 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
         // On time only if read before the deadline (realtime); a late one is a miss and
         // is not applied: the input of the period it answered has already been held.
         let got = match got {
-            Some((_, recv_ns)) if realtime && recv_ns > until => {
+            Some((_, recv_ns)) if realtime && !on_time(recv_ns, until) => {
                 counters.late_commands += 1;
                 None
             }
@@ -294,4 +303,17 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
     )?;
     counters.stale_commands = stale;
     Ok(counters)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::on_time;
+
+    #[test]
+    fn a_command_read_after_its_deadline_is_late_whatever_the_queue_held() {
+        let due = 5_000_000;
+        assert!(on_time(due - 1, due));
+        assert!(on_time(due, due));
+        assert!(!on_time(due + 1, due));
+    }
 }

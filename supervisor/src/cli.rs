@@ -171,8 +171,8 @@ pub struct StackArgs {
     /// (`one-core`, but `os` with --wake poll).
     #[arg(long, value_enum, default_value_t = ipc_types::config::Placement::Auto)]
     pub placement: ipc_types::config::Placement,
-    /// Run every process under SCHED_FIFO at this priority (1–99; needs root or
-    /// CAP_SYS_NICE, else a warning and the default scheduler).
+    /// Run every process under SCHED_FIFO at this priority, the plant one above (1–98;
+    /// needs root or CAP_SYS_NICE, else a warning and the default scheduler).
     #[arg(long)]
     pub rt_priority: Option<u8>,
     /// Lock every process's memory with mlockall (needs root or a memlock limit).

@@ -65,6 +65,22 @@ enum Command {
         #[arg(long, default_value_t = 50)]
         spin_budget_us: u32,
     },
+    /// (internal) The bench's timer floor alone, for scripted A/B runs: sleeps to
+    /// absolute deadlines like the plant (no skipped periods) and prints one JSON line.
+    #[command(hide = true)]
+    BenchTimer {
+        #[arg(long, default_value_t = 1000)]
+        rate_hz: u32,
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+        /// Core to run on (default: the stack's chain core)
+        #[arg(long)]
+        cpu: Option<usize>,
+        /// Count wake-ups later than this [µs] (a perfect loop of median
+        /// `period − threshold` would miss them)
+        #[arg(long, default_value_t = 900.0)]
+        threshold_us: f64,
+    },
     /// (internal) A process of the benchmark's topology floor.
     #[command(hide = true)]
     BenchTopo {
@@ -114,6 +130,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             ipc_types::signals::install();
             ipc_types::signals::terminate_with_parent();
             supervisor::bench::pong(&run_id, wake, spin_budget_us)
+        }
+        Command::BenchTimer {
+            rate_hz,
+            seconds,
+            cpu,
+            threshold_us,
+        } => {
+            let period = 1_000_000_000 / rate_hz.max(1) as u64;
+            let core = cpu.or(Some(ipc_types::rt::chain_core()));
+            let hop = supervisor::bench::builtin_timer(period, seconds, None, core);
+            let s = hop.summary();
+            let late =
+                supervisor::bench::compare::fraction_above(&hop, (threshold_us * 1000.0) as u64);
+            println!(
+                "{}",
+                serde_json::json!({"late_fraction": late, "threshold_us": threshold_us, "p50_us": s.p50_us, "p99_us": s.p99_us, "max_us": s.max_us, "count": s.count})
+            );
+            Ok(())
         }
         Command::BenchTopo {
             config,

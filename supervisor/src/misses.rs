@@ -186,6 +186,28 @@ pub fn classify(p: &PeriodStamps, period_ns: u64, typical_ns: [u64; 5]) -> MissC
     MissCause::SupervisorToPlant
 }
 
+/// The longest run of consecutive missed periods none of which the plant's own timer
+/// explains (cause other than [`MissCause::PlantWake`]): the bursts the stack itself
+/// made, as opposed to a stall of the plant's timer or CPU and its backlog.
+pub fn longest_burst_not_timer(missed: &[(u64, PeriodStamps, MissCause)]) -> u64 {
+    let (mut longest, mut run, mut prev) = (0u64, 0u64, None::<u64>);
+    for (k, _, c) in missed {
+        if *c == MissCause::PlantWake {
+            run = 0;
+            prev = None;
+            continue;
+        }
+        run = if prev.is_some_and(|p| p + 1 == *k) {
+            run + 1
+        } else {
+            1
+        };
+        prev = Some(*k);
+        longest = longest.max(run);
+    }
+    longest
+}
+
 /// `misses.csv`: one row per missed period with its stamps [ns, CLOCK_MONOTONIC] and
 /// cause, so a scheduler trace of the same run (`perf sched record -k CLOCK_MONOTONIC`)
 /// can be lined up with each miss (see `tools/miss_breakdown.py`).
@@ -237,6 +259,24 @@ mod tests {
         b.record(40, false);
         assert_eq!(b.by_length[BURST_BINS - 1], 1);
         assert_eq!(b.longest, 40);
+    }
+
+    #[test]
+    fn bursts_the_timer_explains_are_left_out() {
+        let p = PeriodStamps::default();
+        let m = |k, c| (k, p, c);
+        use MissCause::*;
+        let missed = [
+            m(3, PlantWake),
+            m(4, PlantWake),
+            m(5, StateToController),
+            m(6, StateToController),
+            m(9, Supervisor),
+            m(10, PlantWake),
+            m(11, Supervisor),
+        ];
+        assert_eq!(longest_burst_not_timer(&missed), 2);
+        assert_eq!(longest_burst_not_timer(&[]), 0);
     }
 
     const T: u64 = 1_000_000;

@@ -37,6 +37,8 @@ pub struct StackRound {
     pub longest_burst: u64,
     /// Bursts of consecutive misses
     pub bursts: u64,
+    /// Longest burst the plant's own timer does not explain [periods]
+    pub longest_burst_not_timer: u64,
     /// State published → command read by the plant [µs]
     pub loop_p50_us: f64,
     /// The same, p99 [µs]
@@ -75,12 +77,20 @@ pub struct Verdict {
     pub topology_over_floor: Vec<f64>,
     /// Rounds meeting "stack ≤ 2 × miss floor, or within 0.3 percentage points of it"
     pub rounds_within_bound: usize,
+    /// The invocation's verdict: the median stack miss fraction meets that bound against
+    /// the median miss floor
+    pub meets_bound: bool,
+    /// Median over rounds of the relative RMS e difference against lockstep (max over
+    /// joints)
+    pub median_rms_vs_lockstep: f64,
     /// Worst (over rounds) relative RMS e difference against lockstep, max over joints
     pub worst_rms_vs_lockstep: f64,
     /// Rounds whose timer floor had no wake-up later than 2 periods
     pub calm_rounds: usize,
     /// Longest burst over those calm rounds [periods]
     pub longest_burst_calm: u64,
+    /// Longest burst over all rounds that the plant's own timer does not explain
+    pub longest_burst_not_timer: u64,
 }
 
 /// The comparison at one rate.
@@ -178,6 +188,7 @@ pub fn run(
                     late_commands: c.late_commands,
                     longest_burst: c.miss_bursts.longest,
                     bursts: c.miss_bursts.bursts,
+                    longest_burst_not_timer: c.longest_burst_not_timer,
                     loop_p50_us: loop_p50 as f64 / 1000.0,
                     loop_p99_us: l.loop_.hist.value_at_quantile(0.99) as f64 / 1000.0,
                     wake_p99_us: l.wake_late.hist.value_at_quantile(0.99) as f64 / 1000.0,
@@ -243,19 +254,25 @@ fn verdict(rounds: &[Round], lockstep_rms: &[f64], period_ns: u64) -> Verdict {
         .iter()
         .filter(|r| r.timer.max_us * 1000.0 <= 2.0 * period_ns as f64)
         .collect();
-    let worst_rms = rounds
+    let rms_delta: Vec<f64> = rounds
         .iter()
         .filter_map(|r| r.stack.as_ref())
-        .flat_map(|s| {
+        .map(|s| {
             s.rms_error_rad
                 .iter()
                 .zip(lockstep_rms)
                 .map(|(a, b)| (a - b).abs() / b)
+                .fold(0.0, f64::max)
         })
-        .fold(0.0, f64::max);
+        .collect();
+    let worst_rms = rms_delta.iter().copied().fold(0.0, f64::max);
+    let stack_miss = median(rounds.iter().map(stack).collect());
+    let miss_floor = median(rounds.iter().map(floor).collect());
     Verdict {
-        stack_miss: median(rounds.iter().map(stack).collect()),
-        miss_floor: median(rounds.iter().map(floor).collect()),
+        stack_miss,
+        miss_floor,
+        meets_bound: within_bound(stack_miss, miss_floor),
+        median_rms_vs_lockstep: median(rms_delta),
         topology_miss: median(rounds.iter().map(topo).collect()),
         stack_over_floor: rounds.iter().map(|r| ratio(stack(r), floor(r))).collect(),
         topology_over_floor: rounds.iter().map(|r| ratio(topo(r), floor(r))).collect(),
@@ -265,6 +282,12 @@ fn verdict(rounds: &[Round], lockstep_rms: &[f64], period_ns: u64) -> Verdict {
             .count(),
         worst_rms_vs_lockstep: worst_rms,
         calm_rounds: calm.len(),
+        longest_burst_not_timer: rounds
+            .iter()
+            .filter_map(|r| r.stack.as_ref())
+            .map(|s| s.longest_burst_not_timer)
+            .max()
+            .unwrap_or(0),
         longest_burst_calm: calm
             .iter()
             .filter_map(|r| r.stack.as_ref())

@@ -432,7 +432,7 @@ fn timer_floor(
 /// stack 30 misses. (`cyclictest` skips the periods a stall covered and records one
 /// late wake-up: measured here, a 31 ms SIGSTOP left a single 31 310 µs sample. Its
 /// tail is comparable, its count of late periods is not.)
-pub(crate) fn builtin_timer(
+pub fn builtin_timer(
     period_ns: u64,
     seconds: f64,
     rt_priority: Option<u8>,
@@ -876,14 +876,17 @@ pub fn table(r: &BenchReport) -> String {
         let v = &c.verdict;
         let _ = writeln!(
             s,
-            "  medians: miss floor {:.3} %, topology {:.3} %, stack {:.3} %; rounds with stack ≤ 2 × floor (or ≤ floor + 0.3 pt): {}/{}; longest burst in rounds whose timer stayed under 2 periods: {} ({} such rounds); worst RMS e vs lockstep {:+.2} %",
+            "  medians: miss floor {:.3} %, topology {:.3} %, stack {:.3} % → {} (stack ≤ 2 × floor, or ≤ floor + 0.3 pt); rounds meeting it: {}/{}\n  longest burst in rounds whose timer stayed under 2 periods: {} ({} such rounds); longest burst the plant's own timer does not explain: {}; RMS e vs lockstep: median {:.2} %, worst {:.2} %",
             100.0 * v.miss_floor,
             100.0 * v.topology_miss,
             100.0 * v.stack_miss,
+            if v.meets_bound { "meets the bound" } else { "MISSES the bound" },
             v.rounds_within_bound,
             c.rounds.len(),
             v.longest_burst_calm,
             v.calm_rounds,
+            v.longest_burst_not_timer,
+            100.0 * v.median_rms_vs_lockstep,
             100.0 * v.worst_rms_vs_lockstep
         );
         let mut causes: BTreeMap<&str, u64> = BTreeMap::new();

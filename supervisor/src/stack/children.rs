@@ -79,6 +79,8 @@ impl Children {
             std::fs::File::create(log).with_context(|| format!("creating {}", log.display()))?;
         let err = out.try_clone()?;
         let mut cmd = Command::new(exe);
+        // Spawn from off the loop's core, so the child's exec and start-up never run there.
+        let _away = ipc_types::rt::OffCoreGuard::new();
         let child = cmd
             .args(args)
             .stdin(Stdio::null())

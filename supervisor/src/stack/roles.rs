@@ -291,16 +291,17 @@ impl Roles {
         Ok(id)
     }
 
-    /// Called when state `seq` opens: due swaps start, warm shadows are scheduled, and
-    /// scheduled switches happen. Returns true when the roster changed (publish it).
-    pub fn on_open(
+    /// Starts the scripted swaps due by state `seq`, in order; one for a joint whose
+    /// previous replacement is still warming up waits for it (a scripted swap is never
+    /// dropped). The loop calls this once the period's command is out: starting a
+    /// process costs the calling thread (spawn, log file) up to a millisecond, which
+    /// must not delay the commands of the open period.
+    pub fn start_due_swaps(
         &mut self,
         kids: &mut Children,
         gate: &mut Gate,
         seq: u64,
-    ) -> anyhow::Result<bool> {
-        // Due swaps start in order; one for a joint whose previous replacement is still
-        // warming up waits for it (a scripted swap is never dropped).
+    ) -> anyhow::Result<()> {
         let mut k = self.swaps_due.len();
         while k > 0 {
             k -= 1;
@@ -326,6 +327,17 @@ impl Roles {
                 )?;
             }
         }
+        Ok(())
+    }
+
+    /// Called when state `seq` opens: warm shadows are scheduled, and scheduled switches
+    /// happen. Returns true when the roster changed (publish it).
+    pub fn on_open(
+        &mut self,
+        kids: &mut Children,
+        gate: &mut Gate,
+        seq: u64,
+    ) -> anyhow::Result<bool> {
         let mut changed = false;
         for j in 0..self.joints.len() {
             let jr = &self.joints[j];

@@ -65,6 +65,9 @@ pub struct RunCounters {
     pub late_commands: u64,
     /// Bursts of consecutive missed periods, by length
     pub miss_bursts: MissBursts,
+    /// The longest burst of misses the plant's own timer does not explain (see
+    /// `misses::longest_burst_not_timer`)
+    pub longest_burst_not_timer: u64,
     /// Missed periods by the hop that made them late (realtime; see `misses::classify`)
     pub miss_causes: std::collections::BTreeMap<&'static str, u64>,
     /// Commands rejected, all reasons and joints together
@@ -467,6 +470,11 @@ impl Loop<'_> {
                 p.forwarded_with_hold = true;
             }
             self.forward()?;
+        }
+        if !self.gate.pending() && self.expected > 0 {
+            // The period's command is out: now there is time to start processes.
+            self.roles
+                .start_due_swaps(&mut self.kids, &mut self.gate, self.expected - 1)?;
         }
         Ok(())
     }
@@ -916,8 +924,11 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
             break;
         }
         lp.wait();
-        // Housekeeping at most every 20 ms: children, signals, a stuck lockstep loop.
-        if last_check.elapsed() >= Duration::from_millis(20) {
+        // Housekeeping at most every 20 ms: children, signals, a stuck lockstep loop. In
+        // realtime never while a period's commands are being gathered (it may start a
+        // process for a live swap, or reap one): once the command is out.
+        let quiet = cfg.mode == ClockMode::Lockstep || !lp.gate.pending();
+        if quiet && last_check.elapsed() >= Duration::from_millis(20) {
             last_check = Instant::now();
             if signals::termination_requested() {
                 ending = format!("interrupted by signal {}", signals::signal());
@@ -996,6 +1007,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         deadline_miss_fraction: lp.deadline_misses as f64 / recorded.max(1) as f64,
         late_commands: lp.late_commands,
         miss_bursts: lp.bursts.clone(),
+        longest_burst_not_timer: misses::longest_burst_not_timer(&missed),
         miss_causes,
         watchdog_fault_states: lp.fault_states,
         lost_states: lp.lost_states,

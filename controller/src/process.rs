@@ -29,7 +29,13 @@ pub enum Inject {
     Stale,
     /// carries an instance id the supervisor never registered
     Impostor,
+    /// no bad command: the process exits with status 0 after answering
+    /// [`EXIT_EARLY_AFTER`] states, as a buggy controller that "finished" would
+    ExitEarly,
 }
+
+/// States answered before `Inject::ExitEarly` exits.
+pub const EXIT_EARLY_AFTER: u64 = 1000;
 
 /// Which joints this process controls and with what.
 #[derive(Debug, Clone, Copy)]
@@ -280,7 +286,7 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
             }
         };
         let compute_ns = now_ns() - t0;
-        if let Some(bad) = role.inject {
+        if let Some(bad) = role.inject.filter(|i| *i != Inject::ExitEarly) {
             let mut b = out[0];
             match bad {
                 Inject::Nan => b.value = f64::NAN,
@@ -288,6 +294,7 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
                 Inject::WrongJoint => b.joint = ((b.joint as usize + 1) % n) as u32,
                 Inject::Stale => b.seq = b.seq.wrapping_sub(1),
                 Inject::Impostor => b.instance_id = u64::MAX,
+                Inject::ExitEarly => {}
             }
             b.publish_ns = now_ns();
             services::send(&publisher, b, &mut loan_allocations).context("publishing a command")?;
@@ -302,6 +309,11 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
             let _ = wake_supervisor.notify();
         }
         counters.answered += 1;
+        if role.inject == Some(Inject::ExitEarly) && counters.answered == EXIT_EARLY_AFTER {
+            // Leaves as if the run had ended (exit status 0).
+            counters.saw_final = true;
+            break;
+        }
         if counters.answered == 1 {
             allocations_at_start = ipc_types::alloc::allocations();
             loan_allocations = 0;

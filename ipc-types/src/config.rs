@@ -111,8 +111,9 @@ pub enum WakeMode {
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Placement {
-    /// `one-core` for the blocking and spin wake modes, `os` for busy polling (spinning
-    /// processes on one core would take it from each other).
+    /// `one-core` for realtime runs that block or spin; `os` for busy polling (spinning
+    /// processes on one core would take it from each other) and for lockstep (a loop
+    /// that runs flat out wants every core).
     #[default]
     Auto,
     /// Every process on one core (the machine's last): a period is a chain of wake-ups
@@ -242,6 +243,10 @@ pub struct RunConfig {
     /// Consecutive realtime deadline misses after which the plant applies 0 V and
     /// reports a fault.
     pub miss_limit: u32,
+    /// Realtime: a run whose deadline-miss fraction exceeds this ends "completed with
+    /// faults" (none: misses alone never fault a run)
+    #[serde(default)]
+    pub max_miss_fraction: Option<f64>,
     /// How every process waits for messages.
     pub wake: WakeMode,
     /// Spin budget of `WakeMode::Spin` [µs].
@@ -284,6 +289,9 @@ pub enum ConfigError {
     },
 }
 
+/// The largest `--hold-periods` and `--miss-limit` accepted [periods].
+pub const MAX_WATCHDOG_PERIODS: u32 = 100_000;
+
 fn out_of_range(
     field: impl Into<String>,
     value: impl ToString,
@@ -325,6 +333,7 @@ impl RunConfig {
             initial_q_rad: presets::INITIAL_Q_RAD,
             rms_window_s: presets::RMS_WINDOW_S,
             miss_limit: 20,
+            max_miss_fraction: None,
             wake: WakeMode::Blocking,
             spin_budget_us: 50,
             rt: RtConfig::default(),
@@ -361,10 +370,24 @@ impl RunConfig {
 
     /// The placement in effect: [`Placement::Auto`] resolved for the wake mode.
     pub fn placement(&self) -> Placement {
-        match (self.rt.placement, self.wake) {
-            (Placement::Auto, WakeMode::Poll) => Placement::Os,
-            (Placement::Auto, _) => Placement::OneCore,
-            (p, _) => p,
+        match (self.rt.placement, self.mode, self.wake) {
+            // Lockstep is about throughput and exact numbers, not latency: the loop runs
+            // flat out, and on one core a shadow controller could not keep pace with it.
+            (Placement::Auto, ClockMode::Lockstep, _) => Placement::Os,
+            (Placement::Auto, _, WakeMode::Poll) => Placement::Os,
+            (Placement::Auto, _, _) => Placement::OneCore,
+            (p, _, _) => p,
+        }
+    }
+
+    /// The bound on joint j's plant input: ±`v_max_v` [V] for the voltage laws, the
+    /// torque law's τ̄_j [N·m] in torque mode. The supervisor clamps to it, and the plant
+    /// clamps again (defence in depth).
+    pub fn input_limit(&self, j: usize) -> f64 {
+        if self.law.is_voltage_law() {
+            self.v_max_v
+        } else {
+            self.gains.torque.tau_max_nm.get(j).copied().unwrap_or(0.0)
         }
     }
 
@@ -551,6 +574,61 @@ impl RunConfig {
                 n,
                 format!("use 1 to {MAX_JOINTS} joints"),
             ));
+        }
+        if let Some(f) = self.max_miss_fraction {
+            if !(f.is_finite() && (0.0..=1.0).contains(&f)) {
+                return Err(out_of_range(
+                    "max-miss-fraction",
+                    f,
+                    "a fraction of the periods, from 0 to 1 (e.g. 0.01 for 1 %)",
+                ));
+            }
+        }
+        // Failover and the watchdogs: every limit is finite and actually trips.
+        let f = &self.failover;
+        if !(f.damping_v_s_per_rad.is_finite() && f.damping_v_s_per_rad > 0.0) {
+            return Err(out_of_range(
+                "damping",
+                f.damping_v_s_per_rad,
+                "the damping fallback applies V = −b·q̇ and needs b > 0 (a negative b pushes the arm away; 10 V·s/rad is the default)",
+            ));
+        }
+        if f.hold_periods > MAX_WATCHDOG_PERIODS {
+            return Err(out_of_range(
+                "hold-periods",
+                f.hold_periods,
+                format!("at most {MAX_WATCHDOG_PERIODS} periods; the default is 20"),
+            ));
+        }
+        if self.miss_limit > MAX_WATCHDOG_PERIODS {
+            return Err(out_of_range(
+                "miss-limit",
+                self.miss_limit,
+                format!("a watchdog that never trips protects nothing: use 1 to {MAX_WATCHDOG_PERIODS} periods (default 20)"),
+            ));
+        }
+        for s in &self.swaps {
+            if s.joint >= n {
+                return Err(out_of_range(
+                    "swap",
+                    format!("{}s:{}:{}", s.at_s, s.joint, s.law.name()),
+                    format!(
+                        "joint {} does not exist: the arm has joints 0 to {}",
+                        s.joint,
+                        n - 1
+                    ),
+                ));
+            }
+            if !(s.at_s.is_finite() && s.at_s >= 0.0 && s.at_s < self.duration_s) {
+                return Err(out_of_range(
+                    "swap",
+                    format!("{}s:{}:{}", s.at_s, s.joint, s.law.name()),
+                    format!(
+                        "the time must lie within the run (0 to {} s)",
+                        self.duration_s
+                    ),
+                ));
+            }
         }
         for (j, link) in self.arm.iter().enumerate() {
             positive(&format!("arm[{j}].length_m"), link.length_m)?;

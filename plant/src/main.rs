@@ -29,8 +29,8 @@ fn main() -> ExitCode {
     match result {
         Ok(c) => {
             eprintln!(
-                "plant: {} periods, {} deadline misses ({} of them commands read after the deadline), {} watchdog periods at 0, {} stale commands dropped, {} allocations in the loop ({} more inside iceoryx2's loans)",
-                c.periods, c.deadline_misses, c.late_commands, c.fault_periods, c.stale_commands, c.loop_allocations, c.iceoryx2_loan_allocations
+                "plant: {} periods, {} deadline misses ({} of them commands read after the deadline), {} watchdog periods at 0, {} stale commands dropped, {} inputs clamped and {} refused by the plant's own guard, {} allocations in the loop ({} more inside iceoryx2's loans)",
+                c.periods, c.deadline_misses, c.late_commands, c.fault_periods, c.stale_commands, c.clamped_inputs, c.refused_inputs, c.loop_allocations, c.iceoryx2_loan_allocations
             );
             ExitCode::SUCCESS
         }

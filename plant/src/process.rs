@@ -46,6 +46,11 @@ pub struct PlantCounters {
     /// Commands for the current period read after its deadline: counted as misses (and
     /// in `deadline_misses`), not applied
     pub late_commands: u64,
+    /// Inputs beyond the run's limit that the plant clamped itself (the supervisor
+    /// should have: any count here is a fault upstream)
+    pub clamped_inputs: u64,
+    /// Non-finite inputs the plant refused (it kept the previous value)
+    pub refused_inputs: u64,
     /// The watchdog found the supervisor gone and the plant left with the motors at 0 V
     pub supervisor_lost: bool,
     /// Heap allocations of the loop's own code from the second period on (must be 0)
@@ -53,6 +58,30 @@ pub struct PlantCounters {
     /// Heap allocations inside iceoryx2's `loan_uninit` over the same span (one per
     /// state sent, see `services::send`)
     pub iceoryx2_loan_allocations: u64,
+}
+
+/// What the plant's last-stage guard did with one input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Guard {
+    /// Within the limit: applied as is
+    Passed,
+    /// Beyond ±limit: clamped to it
+    Clamped,
+    /// NaN or ±∞: refused, the previous input kept
+    Refused,
+}
+
+/// The plant's own last check of an input `v` against ±`limit`, whatever the supervisor
+/// did: no path (a bug in the gate, a rogue writer of the command segment) can put a
+/// non-finite value or more than the limit on a motor. Returns the value to apply.
+pub fn guard_input(v: f64, previous: f64, limit: f64) -> (f64, Guard) {
+    if !v.is_finite() {
+        (previous, Guard::Refused)
+    } else if v.abs() > limit {
+        (v.clamp(-limit, limit), Guard::Clamped)
+    } else {
+        (v, Guard::Passed)
+    }
 }
 
 /// Realtime: whether a command this process read at `recv_ns` counts for the period
@@ -152,6 +181,10 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
 
     let model = Plant::from_config(cfg);
     let n = cfg.joints();
+    let mut limits = [0.0; ipc_types::MAX_JOINTS];
+    for (j, l) in limits.iter_mut().enumerate().take(n) {
+        *l = cfg.input_limit(j);
+    }
     let periods = cfg.periods();
     let period_ns = cfg.period_ns();
     let realtime = cfg.mode == ClockMode::Realtime;
@@ -248,7 +281,13 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
                 cmd_recv_ns = recv_ns;
                 consecutive_misses = 0;
                 for j in 0..n {
-                    applied[j] = c.values[j];
+                    let (v, g) = guard_input(c.values[j], applied[j], limits[j]);
+                    applied[j] = v;
+                    match g {
+                        Guard::Passed => {}
+                        Guard::Clamped => counters.clamped_inputs += 1,
+                        Guard::Refused => counters.refused_inputs += 1,
+                    }
                 }
                 applied_seq = k;
             }
@@ -308,6 +347,20 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
 #[cfg(test)]
 mod tests {
     use super::on_time;
+
+    #[test]
+    fn the_last_stage_clamps_and_refuses_what_the_gate_should_have() {
+        use super::{guard_input, Guard};
+        assert_eq!(guard_input(3.0, 1.0, 40.0), (3.0, Guard::Passed));
+        assert_eq!(guard_input(-40.0, 1.0, 40.0), (-40.0, Guard::Passed));
+        assert_eq!(guard_input(1e300, 1.0, 40.0), (40.0, Guard::Clamped));
+        assert_eq!(guard_input(-41.0, 1.0, 40.0), (-40.0, Guard::Clamped));
+        assert_eq!(guard_input(f64::NAN, 1.5, 40.0), (1.5, Guard::Refused));
+        assert_eq!(
+            guard_input(f64::INFINITY, -2.0, 40.0),
+            (-2.0, Guard::Refused)
+        );
+    }
 
     #[test]
     fn a_command_read_after_its_deadline_is_late_whatever_the_queue_held() {

@@ -149,6 +149,11 @@ pub struct StackArgs {
     /// Consecutive deadline misses after which the plant applies 0 V and reports a fault.
     #[arg(long, default_value_t = 20)]
     pub miss_limit: u32,
+    /// End the run "completed with faults" (exit status 3) if more than this fraction of
+    /// its periods missed their deadline (e.g. 0.01); without it misses alone never
+    /// fault a run (they are always counted and reported).
+    #[arg(long)]
+    pub max_miss_fraction: Option<f64>,
     /// How every process waits for messages: `blocking` (iceoryx2 events), `spin` (spin
     /// for --spin-budget-us, then block) or `poll` (busy polling: a core per process).
     #[arg(long, value_enum, default_value_t = WakeMode::Blocking)]
@@ -168,7 +173,7 @@ pub struct StackArgs {
     /// Where processes without a --cpu-* flag run: `one-core` (all on the machine's last
     /// core: each wake-up of the period's chain stays local, which measured best on a
     /// small VM, see BENCHMARKS.md), `os` (the scheduler places them), or `auto`
-    /// (`one-core`, but `os` with --wake poll).
+    /// (`one-core`, but `os` in lockstep and with --wake poll).
     #[arg(long, value_enum, default_value_t = ipc_types::config::Placement::Auto)]
     pub placement: ipc_types::config::Placement,
     /// Run every process under SCHED_FIFO at this priority, the plant one above (1–98;
@@ -205,7 +210,7 @@ pub struct StackArgs {
     #[arg(long)]
     pub restart: bool,
     /// Testing only: make joint 0's controller send a bad command before each good one.
-    #[arg(long, hide = true, value_parser = ["nan", "inf", "wrong-joint", "stale", "impostor"])]
+    #[arg(long, hide = true, value_parser = ["nan", "inf", "wrong-joint", "stale", "impostor", "exit-early"])]
     pub inject: Option<String>,
 }
 
@@ -214,6 +219,7 @@ impl StackArgs {
     pub fn apply(&self, cfg: &mut RunConfig) -> anyhow::Result<()> {
         cfg.mode = self.mode;
         cfg.miss_limit = self.miss_limit;
+        cfg.max_miss_fraction = self.max_miss_fraction;
         cfg.wake = self.wake;
         cfg.spin_budget_us = self.spin_budget_us;
         cfg.rt = ipc_types::config::RtConfig {

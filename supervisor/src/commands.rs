@@ -56,8 +56,13 @@ pub fn run(args: &RunArgs, stack: &StackArgs) -> anyhow::Result<()> {
     if cfg.mode == ipc_types::config::ClockMode::Realtime {
         print!("{}", crate::latency::table(&o.latency.summaries()));
     }
+    let v = &c.verdict;
+    let word = match v.ending {
+        crate::verdict::Ending::Completed => "completed".to_string(),
+        _ => format!("COMPLETED WITH FAULTS ({})", v.faults.join("; ")),
+    };
     println!(
-        "{} {} {:?} run {}: {} periods; deadline misses {} ({:.4}%); rejected commands {}; lost states {}; {}; wrote {}",
+        "{word}: {} {} {:?} run {}: {} periods; deadline misses {} ({:.4}%); rejected commands {}; lost states {}; {}; wrote {}",
         cfg.law.name(),
         cfg.scenario.name(),
         cfg.mode,
@@ -70,5 +75,14 @@ pub fn run(args: &RunArgs, stack: &StackArgs) -> anyhow::Result<()> {
         m.summary(),
         args.out.display()
     );
+    if v.ending != crate::verdict::Ending::Completed {
+        return Err(anyhow::Error::new(Faulted(v.faults.join("; "))));
+    }
     Ok(())
 }
+
+/// A run that ran every period but with faults (exit status 3); the closing line has
+/// been printed.
+#[derive(Debug, thiserror::Error)]
+#[error("the run completed with faults: {0}")]
+pub struct Faulted(pub String);

@@ -19,3 +19,4 @@ pub mod paper;
 pub mod record;
 pub mod simulate;
 pub mod stack;
+pub mod verdict;

@@ -97,6 +97,10 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<supervisor::commands::Faulted>().is_some() => {
+            eprintln!("supervisor: {e:#}");
+            ExitCode::from(supervisor::verdict::Ending::CompletedWithFaults.exit_code())
+        }
         Err(e)
             if e.downcast_ref::<supervisor::stack::run::Interrupted>()
                 .is_some() =>

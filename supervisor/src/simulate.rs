@@ -44,11 +44,11 @@ impl Laws {
 /// The supervisor's limits of a run: ±v_max on every motor voltage, or the torque law's
 /// own bounds τ̄ in torque mode.
 pub fn limiter_for(cfg: &RunConfig) -> Limiter {
-    if cfg.law.is_voltage_law() {
-        Limiter::new(&vec![cfg.v_max_v; cfg.joints()])
-    } else {
-        Limiter::new(&cfg.gains.torque.tau_max_nm)
-    }
+    Limiter::new(
+        &(0..cfg.joints())
+            .map(|j| cfg.input_limit(j))
+            .collect::<Vec<_>>(),
+    )
 }
 
 /// Runs the configuration in process. The configuration must be valid.

@@ -77,6 +77,26 @@ pub fn assert_ok(out: &Output) {
     );
 }
 
+/// Asserts a run ran every period but ended "completed with faults": exit status 3, the
+/// closing line says so, and `counters.json` carries the verdict with its faults.
+pub fn assert_completed_with_faults(out: &Output, dir: &std::path::Path) {
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "exit {:?}\nstdout:\n{stdout}\nstderr:\n{stderr}",
+        out.status
+    );
+    assert!(stdout.contains("COMPLETED WITH FAULTS"), "{stdout}");
+    let c = json(&dir.join("counters.json"));
+    assert_eq!(c["verdict"]["ending"], "completed_with_faults", "{c}");
+    assert!(
+        !c["verdict"]["faults"].as_array().unwrap().is_empty(),
+        "{c}"
+    );
+}
+
 /// Reads a JSON file of a run.
 pub fn json(path: &Path) -> serde_json::Value {
     let text =

@@ -7,8 +7,13 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 use tests::*;
 
+/// `supervisor run` arguments for a test. Tests run in parallel, so their stacks are
+/// placed by the OS (`--placement os`): with the default one-core placement every
+/// concurrent stack would share the machine's last core and starve each other's
+/// controllers past the liveness limit — a test-harness artefact, not what one stack
+/// on a machine does. The default placement is measured by `supervisor bench`.
 fn run_args<'a>(out: &'a str, id: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
-    let mut v = vec!["run", "--out", out, "--run-id", id];
+    let mut v = vec!["run", "--out", out, "--run-id", id, "--placement", "os"];
     v.extend_from_slice(extra);
     v
 }
@@ -347,7 +352,7 @@ fn a_dead_controller_without_standby_is_reported_then_held_then_zeroed() {
     signal(victim, libc::SIGKILL);
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
+    assert_completed_with_faults(&out, &dir);
     assert!(
         stderr.contains("FAULT") && stderr.contains("controller-1") && stderr.contains("signal: 9"),
         "{stderr}"
@@ -725,7 +730,7 @@ fn kill_9_with_a_standby_in_lockstep_changes_nothing() {
     kill_controller_when_running(&stack, &id, "controller-0", Duration::from_millis(200));
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
+    assert_completed_with_faults(&out, &stack);
     let c = json(&stack.join("counters.json"));
     assert_eq!(numbers(&c["roles"]["failovers"]), vec![1.0, 0.0], "{c}");
     assert!(
@@ -756,8 +761,7 @@ fn kill_9_with_a_standby_in_realtime_is_reported_and_loses_no_row() {
         .unwrap();
     kill_controller_when_running(&dir, &id, "controller-1", Duration::from_millis(800));
     let out = child.wait_with_output().unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
+    assert_completed_with_faults(&out, &dir);
     let c = json(&dir.join("counters.json"));
     assert_eq!(numbers(&c["roles"]["failovers"]), vec![0.0, 1.0], "{c}");
     assert_eq!(

@@ -4,6 +4,7 @@
 
 use anyhow::Context;
 use serde::Serialize;
+use std::os::unix::process::CommandExt as _;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -81,6 +82,8 @@ impl Children {
         let mut cmd = Command::new(exe);
         // Spawn from off the loop's core, so the child's exec and start-up never run there.
         let _away = ipc_types::rt::OffCoreGuard::new();
+        // Its own process group: whatever it starts is ended with it (see `kill`, `reap`).
+        cmd.process_group(0);
         let child = cmd
             .args(args)
             .stdin(Stdio::null())
@@ -111,8 +114,21 @@ impl Children {
         for (info, child) in &mut self.procs {
             if info.name == name {
                 if let Ok(None) = child.try_wait() {
-                    // SAFETY: kill(2) on our own child's pid.
-                    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+                    // SAFETY: kill(2) on our own child's process group.
+                    unsafe { libc::kill(-(child.id() as libc::pid_t), libc::SIGTERM) };
+                }
+            }
+        }
+    }
+
+    /// Sends SIGKILL to child `name`'s whole process group (a process that hangs or was
+    /// stopped cannot ignore it); it is reaped later by [`Self::reap`].
+    pub fn kill(&mut self, name: &str) {
+        for (info, child) in &mut self.procs {
+            if info.name == name {
+                if let Ok(None) = child.try_wait() {
+                    // SAFETY: kill(2) on our own child's process group.
+                    unsafe { libc::kill(-(child.id() as libc::pid_t), libc::SIGKILL) };
                 }
             }
         }
@@ -125,6 +141,9 @@ impl Children {
         self.procs
             .retain_mut(|(info, child)| match child.try_wait() {
                 Ok(Some(status)) => {
+                    // End what it left running in its group (forked helpers, hogs).
+                    // SAFETY: kill(2) on the process group our child led.
+                    unsafe { libc::kill(-(info.pid as libc::pid_t), libc::SIGKILL) };
                     gone.push(Exit {
                         name: info.name.clone(),
                         pid: info.pid,
@@ -185,8 +204,8 @@ impl Children {
     pub fn stop_all(&mut self) {
         for (_, child) in &mut self.procs {
             if let Ok(None) = child.try_wait() {
-                // SAFETY: kill(2) on our own child's pid.
-                unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+                // SAFETY: kill(2) on our own child's process group.
+                unsafe { libc::kill(-(child.id() as libc::pid_t), libc::SIGTERM) };
             }
         }
         let until = Instant::now() + GRACE;
@@ -208,6 +227,11 @@ impl Children {
                     }
                 }
             }
+        }
+        for (info, _) in &self.procs {
+            // Whatever is left in their groups.
+            // SAFETY: kill(2) on the process groups our children led.
+            unsafe { libc::kill(-(info.pid as libc::pid_t), libc::SIGKILL) };
         }
         self.procs.clear();
     }

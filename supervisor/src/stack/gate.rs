@@ -108,6 +108,9 @@ pub struct Gate {
     forwarded: bool,
     /// Bit j: joint j answered the open state
     answered: u32,
+    /// Bit j: joint j's registered controller itself answered the open state (not a
+    /// standby's substitute, a hold or a fallback)
+    own: u32,
     /// Shadow instance per joint (0 = none)
     shadow: [u64; MAX_JOINTS],
     /// Bit j: joint j's shadow answered the open state
@@ -135,6 +138,7 @@ impl Gate {
             open: None,
             forwarded: false,
             answered: 0,
+            own: 0,
             shadow: [0; MAX_JOINTS],
             shadow_answered: 0,
             shadow_cmd: [0.0; MAX_JOINTS],
@@ -204,6 +208,13 @@ impl Gate {
         self.answered & (1 << joint) != 0
     }
 
+    /// Whether `joint`'s registered controller itself answered the open state with a
+    /// command the gate accepted (the liveness test: a substitute, hold or fallback, or
+    /// a rejected command, does not count).
+    pub fn own_answer(&self, joint: usize) -> bool {
+        self.own & (1 << joint) != 0
+    }
+
     /// Failover: the shadow of `joint` becomes its controller at once; if it answered
     /// the open state and the old controller did not, its answer is used for this very
     /// period. Returns the promoted instance (0 if there was no shadow).
@@ -232,6 +243,7 @@ impl Gate {
         self.open = Some(seq);
         self.forwarded = false;
         self.answered = 0;
+        self.own = 0;
         self.shadow_answered = 0;
         self.cmd = self.last_sent;
     }
@@ -281,6 +293,7 @@ impl Gate {
             return reject(&mut self.counters.rejected_duplicate, Rejection::Duplicate);
         }
         self.answered |= 1 << j;
+        self.own |= 1 << j;
         self.cmd[j] = c.value;
         self.counters.accepted[j] += 1;
         Verdict::Accepted

@@ -60,6 +60,11 @@ struct JointRoles {
     switch_at: Option<u64>,
     /// Consecutive periods without a controller in charge
     held: u64,
+    /// Consecutive periods the controller in charge (instance `silent_of`) did not
+    /// answer itself with an accepted command
+    silent: u64,
+    /// The instance `silent` counts for
+    silent_of: u64,
 }
 
 /// A completed hand-over, for `counters.json`.
@@ -100,6 +105,10 @@ pub struct RoleCounters {
     pub fallback_periods: Vec<u64>,
     /// Controller processes that died while in charge, per joint
     pub controller_deaths: Vec<u64>,
+    /// Controllers declared failed while their process still ran (no accepted answer for
+    /// `hold_periods` periods in a row: hung, stopped, or answering only with commands
+    /// the gate rejects), per joint; their process is killed
+    pub liveness_failures: Vec<u64>,
     /// Every decision, in order, as logged
     pub events: Vec<String>,
 }
@@ -152,6 +161,8 @@ impl Roles {
                     shadow: None,
                     switch_at: None,
                     held: 0,
+                    silent: 0,
+                    silent_of: id,
                 }
             })
             .collect();
@@ -180,6 +191,7 @@ impl Roles {
                 held_periods: vec![0; n],
                 fallback_periods: vec![0; n],
                 controller_deaths: vec![0; n],
+                liveness_failures: vec![0; n],
                 ..RoleCounters::default()
             },
         }
@@ -424,6 +436,58 @@ impl Roles {
         }
     }
 
+    /// Judges, once per period as its command goes out, whether each controller in
+    /// charge is alive: one that has not itself answered for `hold_periods` periods in
+    /// a row (at least 1) is declared failed and its process (group) is killed, so a
+    /// stopped process cannot come back and fight its replacement; the exit that
+    /// follows goes through [`Self::on_exit`] (standby, or fallback at once: the hold
+    /// has already run). Only *fair* periods count against a controller: its state was
+    /// published in time for it to answer (not a stall of the plant or the whole machine,
+    /// which would otherwise condemn every controller at once); an answer always clears
+    /// the count. Nothing is allocated unless a controller fails.
+    pub fn judge_liveness(&mut self, kids: &mut Children, gate: &Gate, seq: u64, fair: bool) {
+        let limit = self.hold_periods.max(1);
+        for j in 0..self.joints.len() {
+            let Some(id) = self.joints[j].active.as_ref().map(|a| a.id) else {
+                continue;
+            };
+            let jr = &mut self.joints[j];
+            if jr.silent_of != id {
+                jr.silent_of = id;
+                jr.silent = 0;
+            }
+            if gate.own_answer(j) {
+                jr.silent = 0;
+                continue;
+            }
+            if !fair {
+                continue;
+            }
+            jr.silent += 1;
+            if jr.silent != limit {
+                continue;
+            }
+            let name = jr
+                .active
+                .as_ref()
+                .map(|a| a.name.clone())
+                .unwrap_or_default();
+            self.counters.liveness_failures[j] += 1;
+            // A centralised controller is in charge of every joint: kill it once.
+            let first = !(0..j).any(|k| {
+                self.joints[k].active.as_ref().is_some_and(|a| a.id == id)
+                    && self.joints[k].silent >= limit
+            });
+            self.log(format!(
+                "joint {j}: FAULT: {name} has not answered for {limit} periods (state {seq}): declared failed{}",
+                if first { "; killing its process group" } else { "" }
+            ));
+            if first {
+                kids.kill(&name);
+            }
+        }
+    }
+
     /// A child exited. Returns true when the roster changed.
     pub fn on_exit(
         &mut self,
@@ -464,10 +528,19 @@ impl Roles {
                     }
                     return Ok(true);
                 }
-                self.log(format!(
-                    "joint {j}: FAULT: {} exited ({status}) at state {seq} with no standby; holding its last voltage for {} periods, then {:?}",
-                    dead.name, self.hold_periods, self.fallback
-                ));
+                if self.joints[j].silent >= self.hold_periods.max(1) {
+                    // Declared failed after the hold: the fallback applies at once.
+                    self.joints[j].held = self.hold_periods;
+                    self.log(format!(
+                        "joint {j}: {} ended ({status}) at state {seq} with no standby; {:?} from now on",
+                        dead.name, self.fallback
+                    ));
+                } else {
+                    self.log(format!(
+                        "joint {j}: FAULT: {} exited ({status}) at state {seq} with no standby; holding its last voltage for {} periods, then {:?}",
+                        dead.name, self.hold_periods, self.fallback
+                    ));
+                }
                 self.set_roster(j, 0, seq);
                 if self.restart && self.joints[j].shadow.is_none() {
                     self.request_swap(

@@ -83,6 +83,8 @@ pub struct RunCounters {
     pub supervisor_iceoryx2_loan_allocations: u64,
     /// How the run ended: `completed`, `interrupted`, or the failure
     pub ending: String,
+    /// The verdict: completed, completed with faults (which), aborted, interrupted
+    pub verdict: crate::verdict::Verdict,
 }
 
 /// What `run_stack` produced.
@@ -416,6 +418,14 @@ impl Loop<'_> {
 
     fn forward(&mut self) -> anyhow::Result<()> {
         let mut pc = self.gate.assemble(&mut self.limiter);
+        // A period is fair to the controllers when its state came out before the forward
+        // deadline (lockstep: always); see `Roles::judge_liveness`.
+        let fair = match self.stamps.get(pc.seq as usize) {
+            Some(p) if p.deadline_ns != 0 => p.publish_ns < self.cfg.forward_by_ns(p.deadline_ns),
+            _ => true,
+        };
+        self.roles
+            .judge_liveness(&mut self.kids, &self.gate, pc.seq, fair);
         let n = self.cfg.joints();
         let row = &mut self.rows[pc.seq as usize];
         row.cmd[..n].copy_from_slice(self.gate.commands());
@@ -629,12 +639,17 @@ impl Loop<'_> {
             if exit.name == "plant" {
                 bail!("{exit} while the run was going (period {}); stopping the stack safely; see {}/plant.log", self.expected, self.out.display());
             }
+            let mut status = exit.status.to_string();
             if exit.status.success() {
                 // Controllers exit 0 only after the plant's final state, which this loop
-                // may not have read yet: the end of the run, not a fault.
-                continue;
+                // may not have read yet: read it first. Before the end of the run an
+                // exit is a death, whatever its status.
+                self.drain_states()?;
+                if self.finished {
+                    continue;
+                }
+                status = format!("{status} before the end of the run");
             }
-            let status = exit.status.to_string();
             let seq = self.expected.saturating_sub(1);
             if self
                 .roles
@@ -657,7 +672,14 @@ impl Loop<'_> {
     /// published after its forward deadline wakes it (the plant notifies then).
     fn wait(&self) {
         let now = now_ns();
-        let mut until = now + 50_000_000;
+        // Nothing due: wake now and then for housekeeping (realtime every 10 ms, so a
+        // silent plant is noticed within a few checks).
+        let idle_ns = if self.start_ns.is_some() {
+            10_000_000
+        } else {
+            50_000_000
+        };
+        let mut until = now + idle_ns;
         if self.gate.pending() {
             if let Some(t) = self.forward_by_ns {
                 until = until.min(t);
@@ -910,6 +932,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
     let mut ending = String::from("completed");
     let mut failure: Option<anyhow::Error> = None;
     let mut last_check = Instant::now();
+    let mut plant_silent_at: Option<u64> = None;
     while !lp.finished {
         if allocations_at_start.is_none() && lp.expected >= 2 {
             // From the second period on, the loop must not allocate.
@@ -943,6 +966,29 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
                     "lockstep loop stalled: no state for {LOCKSTEP_STALL:?}"
                 ));
                 break;
+            }
+            // Realtime: the plant is watched too. Silent for `miss_limit` periods, and
+            // still silent at the next check (so a stall of the whole machine, after
+            // which the plant catches up at once, is not mistaken for it): the run ends
+            // with a fault, which stops the controllers.
+            let silence = lp.last_state_at.elapsed();
+            let limit = Duration::from_nanos(cfg.miss_limit as u64 * cfg.period_ns())
+                .max(Duration::from_millis(20));
+            if cfg.mode == ClockMode::Realtime && silence > limit {
+                if plant_silent_at == Some(lp.expected) {
+                    failure = Some(anyhow::anyhow!(
+                        "the plant published no state for {:.0} ms ({} periods; --miss-limit {}) after state {}: it is stopped or hung; stopping the controllers; see {}/plant.log",
+                        silence.as_secs_f64() * 1e3,
+                        silence.as_nanos() as u64 / cfg.period_ns(),
+                        cfg.miss_limit,
+                        lp.expected.saturating_sub(1),
+                        out.display()
+                    ));
+                    break;
+                }
+                plant_silent_at = Some(lp.expected);
+            } else {
+                plant_silent_at = None;
             }
         }
     }
@@ -999,6 +1045,30 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
     lp.bursts.close();
     let missed = classify_misses(&lp, cfg, recorded);
     let miss_causes = count_causes(&missed);
+    let rc = &lp.roles.counters;
+    let verdict = if failure.is_some() {
+        crate::verdict::Verdict {
+            ending: crate::verdict::Ending::Aborted,
+            faults: vec![ending.clone()],
+        }
+    } else if ending != "completed" {
+        crate::verdict::Verdict {
+            ending: crate::verdict::Ending::Interrupted,
+            faults: vec![ending.clone()],
+        }
+    } else {
+        crate::verdict::judge(&crate::verdict::Facts {
+            watchdog_fault_states: lp.fault_states,
+            lost_states: lp.lost_states,
+            miss_fraction: lp.deadline_misses as f64 / recorded.max(1) as f64,
+            max_miss_fraction: cfg.max_miss_fraction,
+            controller_deaths: &rc.controller_deaths,
+            liveness_failures: &rc.liveness_failures,
+            failovers: &rc.failovers,
+            held_periods: &rc.held_periods,
+            fallback_periods: &rc.fallback_periods,
+        })
+    };
     let counters = RunCounters {
         mode: cfg.mode,
         periods_planned: periods,
@@ -1018,6 +1088,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         supervisor_loop_allocations: loop_allocations,
         supervisor_iceoryx2_loan_allocations: lp.loan_allocations,
         ending,
+        verdict,
     };
     let latency = lp.latency.clone();
     drop(lp);

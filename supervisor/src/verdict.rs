@@ -1,0 +1,176 @@
+//! How a run ended, in one word and a list of what went wrong: the closing line, the
+//! exit status and `counters.json` all say the same.
+//!
+//! | verdict | exit status |
+//! |---|---|
+//! | `completed`: every period ran, no fault | 0 |
+//! | `completed_with_faults`: every period ran, but the plant's watchdog tripped, a controller died or was declared failed, a joint ran on a standby or the fallback, states were lost, or the miss fraction exceeded `--max-miss-fraction` | 3 |
+//! | `aborted`: the run stopped early on a fault (the plant died or went silent, the stack could not start, …) | 2 |
+//! | `interrupted`: SIGINT / SIGTERM | 130 |
+
+use serde::Serialize;
+
+/// The kind of ending.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ending {
+    /// Every period ran, no fault
+    Completed,
+    /// Every period ran, with the faults listed
+    CompletedWithFaults,
+    /// Stopped early on a fault
+    Aborted,
+    /// Stopped on request
+    Interrupted,
+}
+
+impl Ending {
+    /// The process exit status for this ending.
+    pub fn exit_code(self) -> u8 {
+        match self {
+            Ending::Completed => 0,
+            Ending::CompletedWithFaults => 3,
+            Ending::Aborted => 2,
+            Ending::Interrupted => 130,
+        }
+    }
+}
+
+/// A run's verdict.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Verdict {
+    /// How it ended
+    pub ending: Ending,
+    /// What went wrong, one line each (empty when completed)
+    pub faults: Vec<String>,
+}
+
+/// What the verdict of a completed run is judged from.
+#[derive(Debug, Clone, Default)]
+pub struct Facts<'a> {
+    /// States published while the plant's watchdog applied 0 V
+    pub watchdog_fault_states: u64,
+    /// States the supervisor never received
+    pub lost_states: u64,
+    /// Deadline misses / periods, and the limit asked for
+    pub miss_fraction: f64,
+    /// `--max-miss-fraction`
+    pub max_miss_fraction: Option<f64>,
+    /// Per joint: controller deaths in charge
+    pub controller_deaths: &'a [u64],
+    /// Per joint: controllers declared failed while running
+    pub liveness_failures: &'a [u64],
+    /// Per joint: standby promotions
+    pub failovers: &'a [u64],
+    /// Per joint: periods held without a controller
+    pub held_periods: &'a [u64],
+    /// Per joint: periods on the fallback
+    pub fallback_periods: &'a [u64],
+}
+
+/// The verdict of a run that ran every period.
+pub fn judge(f: &Facts) -> Verdict {
+    let mut faults = Vec::new();
+    if f.watchdog_fault_states > 0 {
+        faults.push(format!(
+            "the plant's watchdog applied 0 V in {} periods",
+            f.watchdog_fault_states
+        ));
+    }
+    if f.lost_states > 0 {
+        faults.push(format!("{} states were lost", f.lost_states));
+    }
+    if let Some(max) = f.max_miss_fraction {
+        if f.miss_fraction > max {
+            faults.push(format!(
+                "{:.3} % of the periods missed their deadline (limit {:.3} %)",
+                100.0 * f.miss_fraction,
+                100.0 * max
+            ));
+        }
+    }
+    for j in 0..f.controller_deaths.len() {
+        let at = |v: &[u64]| v.get(j).copied().unwrap_or(0);
+        let (died, hung) = (at(f.controller_deaths), at(f.liveness_failures));
+        if died > 0 || hung > 0 {
+            faults.push(format!(
+                "joint {j}: {died} controller death(s) in charge, {hung} of them declared failed while running"
+            ));
+        }
+        if at(f.failovers) > 0 {
+            faults.push(format!(
+                "joint {j}: a standby took over {} time(s)",
+                at(f.failovers)
+            ));
+        }
+        if at(f.held_periods) > 0 || at(f.fallback_periods) > 0 {
+            faults.push(format!(
+                "joint {j}: {} periods held without a controller, {} on the fallback",
+                at(f.held_periods),
+                at(f.fallback_periods)
+            ));
+        }
+    }
+    Verdict {
+        ending: if faults.is_empty() {
+            Ending::Completed
+        } else {
+            Ending::CompletedWithFaults
+        },
+        faults,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_clean_run_is_completed_and_any_fault_is_named() {
+        let zeros = [0u64, 0];
+        let clean = Facts {
+            controller_deaths: &zeros,
+            liveness_failures: &zeros,
+            failovers: &zeros,
+            held_periods: &zeros,
+            fallback_periods: &zeros,
+            miss_fraction: 0.2,
+            ..Facts::default()
+        };
+        let v = judge(&clean);
+        assert_eq!(v.ending, Ending::Completed);
+        assert_eq!(v.ending.exit_code(), 0);
+        // Misses alone fault a run only above the limit asked for.
+        let over = Facts {
+            max_miss_fraction: Some(0.1),
+            ..clean.clone()
+        };
+        assert_eq!(judge(&over).ending, Ending::CompletedWithFaults);
+        let under = Facts {
+            max_miss_fraction: Some(0.5),
+            ..clean.clone()
+        };
+        assert_eq!(judge(&under).ending, Ending::Completed);
+        let hung = [1u64, 0];
+        let fell = [0u64, 300];
+        let v = judge(&Facts {
+            controller_deaths: &hung,
+            liveness_failures: &hung,
+            fallback_periods: &fell,
+            watchdog_fault_states: 4,
+            ..clean.clone()
+        });
+        assert_eq!(v.ending, Ending::CompletedWithFaults);
+        assert_eq!(v.ending.exit_code(), 3);
+        assert_eq!(v.faults.len(), 3, "{:?}", v.faults);
+        assert!(v
+            .faults
+            .iter()
+            .any(|f| f.starts_with("joint 0: 1 controller death")));
+        assert!(v
+            .faults
+            .iter()
+            .any(|f| f.starts_with("joint 1: 0 periods held")));
+        assert!(v.faults.iter().any(|f| f.contains("watchdog")));
+    }
+}

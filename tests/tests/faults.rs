@@ -1,0 +1,183 @@
+//! Faults a real controller or plant has (issue 9): a controller that hangs, one that
+//! exits "successfully" before the end, a plant that goes silent, and configurations
+//! that would make a fault worse. Lockstep where the fault is not about time.
+
+use ipc_types::services;
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::Duration;
+use tests::*;
+
+fn pid_of(dir: &Path, name: &str) -> u32 {
+    let procs = dir.join("processes.json");
+    assert!(wait_for(Duration::from_secs(20), || procs.is_file()));
+    json(&procs)["children"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|k| k["name"] == name)
+        .unwrap_or_else(|| panic!("no child {name}"))["pid"]
+        .as_u64()
+        .unwrap() as u32
+}
+
+fn nothing_left(id: &str, pids: &[u32]) {
+    let left = services::leftovers(id).expect("listing iceoryx2 resources");
+    assert!(left.is_empty(), "{left:?}");
+    for &p in pids {
+        assert!(
+            wait_for(Duration::from_secs(5), || !alive(p)),
+            "pid {p} still runs"
+        );
+    }
+}
+
+fn spawn_run(dir: &Path, id: &str, extra: &[&str]) -> std::process::Child {
+    Command::new(bin("supervisor"))
+        .args(["run", "--out", dir.to_str().unwrap(), "--run-id", id])
+        // Tests run in parallel: let the OS spread their stacks (see stack.rs).
+        .args(["--placement", "os"])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn a_stopped_controller_is_declared_failed_and_only_its_joint_falls_back() {
+    // The fault is about time (a process that stops answering), so realtime.
+    let dir = scratch("hung");
+    let id = run_id("hung");
+    let child = spawn_run(&dir, &id, &["--duration", "3", "--rms-from", "0"]);
+    let victim = pid_of(&dir, "controller-0");
+    let others: Vec<u32> = ["plant", "controller-1"]
+        .iter()
+        .map(|n| pid_of(&dir, n))
+        .collect();
+    std::thread::sleep(Duration::from_millis(700));
+    signal(victim, libc::SIGSTOP);
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert_completed_with_faults(&out, &dir);
+    assert!(
+        err.contains("joint 0: FAULT: controller-0 has not answered for 20 periods"),
+        "{err}"
+    );
+    let c = json(&dir.join("counters.json"));
+    let r = &c["roles"];
+    assert_eq!(numbers(&r["liveness_failures"]), vec![1.0, 0.0], "{r}");
+    assert_eq!(numbers(&r["controller_deaths"]), vec![1.0, 0.0], "{r}");
+    // The hold ran while it was silent; from its death on joint 0 gets the fallback,
+    // joint 1 is never touched.
+    let fallback = numbers(&r["fallback_periods"]);
+    assert!(fallback[0] > 1000.0, "{r}");
+    assert_eq!(fallback[1], 0.0, "{r}");
+    assert_eq!(numbers(&r["held_periods"])[1], 0.0, "{r}");
+    assert_eq!(c["periods_recorded"], 3000);
+    // The stopped process was killed (SIGKILL reaches a stopped process), not left.
+    let mut all = others;
+    all.push(victim);
+    nothing_left(&id, &all);
+}
+
+#[test]
+fn an_exit_with_status_0_before_the_end_is_a_death() {
+    // Not about time: lockstep, so the periods are exact.
+    let dir = scratch("early");
+    let id = run_id("early");
+    let child = spawn_run(
+        &dir,
+        &id,
+        &[
+            "--mode",
+            "lockstep",
+            "--duration",
+            "3",
+            "--rms-from",
+            "0",
+            "--inject",
+            "exit-early",
+        ],
+    );
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert_completed_with_faults(&out, &dir);
+    assert!(
+        err.contains("controller-0 exited (exit status: 0 before the end of the run)"),
+        "{err}"
+    );
+    let c = json(&dir.join("counters.json"));
+    let r = &c["roles"];
+    assert_eq!(numbers(&r["controller_deaths"]), vec![1.0, 0.0], "{r}");
+    // It answered 1000 states (0..999); 20 held; the rest on the fallback.
+    assert_eq!(numbers(&r["held_periods"]), vec![20.0, 0.0], "{r}");
+    assert_eq!(numbers(&r["fallback_periods"]), vec![1980.0, 0.0], "{r}");
+    let faults = c["verdict"]["faults"].as_array().unwrap();
+    assert!(
+        faults.iter().any(|f| f
+            .as_str()
+            .unwrap()
+            .starts_with("joint 0: 1 controller death")),
+        "{faults:?}"
+    );
+    nothing_left(&id, &[]);
+}
+
+#[test]
+fn a_silent_plant_ends_the_run_with_a_fault_and_stops_everything() {
+    let dir = scratch("plantstop");
+    let id = run_id("plantstop");
+    let child = spawn_run(&dir, &id, &["--duration", "5", "--rms-from", "0"]);
+    let plant = pid_of(&dir, "plant");
+    let ctrls: Vec<u32> = ["controller-0", "controller-1"]
+        .iter()
+        .map(|n| pid_of(&dir, n))
+        .collect();
+    std::thread::sleep(Duration::from_millis(700));
+    signal(plant, libc::SIGSTOP);
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("the plant published no state for"), "{err}");
+    let c = json(&dir.join("counters.json"));
+    assert_eq!(c["verdict"]["ending"], "aborted", "{c}");
+    // The stopped plant was stopped for good (SIGKILL after the SIGTERM grace).
+    let mut all = ctrls;
+    all.push(plant);
+    nothing_left(&id, &all);
+}
+
+#[test]
+fn settings_that_would_make_a_fault_worse_are_refused_before_anything_starts() {
+    for (args, says) in [
+        (
+            vec!["--fallback", "damping", "--damping=-200"],
+            "damping = -200 is invalid",
+        ),
+        (vec!["--swap", "1s:5:pbvc2"], "joint 5 does not exist"),
+        (vec!["--swap", "99s:0:pbvc2"], "within the run"),
+        (
+            vec!["--miss-limit", "4294967295"],
+            "a watchdog that never trips",
+        ),
+        (vec!["--hold-periods", "1000000"], "hold-periods"),
+        (vec!["--max-miss-fraction", "2"], "max-miss-fraction"),
+    ] {
+        let dir = scratch("refuse");
+        let mut a = vec!["run", "--out", dir.to_str().unwrap()];
+        a.extend_from_slice(&args);
+        let out = supervisor(&a);
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert!(
+            !dir.join("processes.json").exists(),
+            "{args:?}: processes were started"
+        );
+    }
+}

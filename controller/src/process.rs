@@ -90,6 +90,7 @@ pub struct ControllerCounters {
 /// imports the state the active controller exported after answering the previous state
 /// (bit-identical continuation); otherwise, or if that command is missing, it shifts its
 /// estimate by (applied − own output) of the previous period (back-calculation).
+#[allow(clippy::too_many_arguments)]
 fn follow(
     law: &mut dyn JointLaw,
     leader_sub: Option<&iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>>,
@@ -97,29 +98,32 @@ fn follow(
     state: &JointState,
     role: &Role,
     prev_output: Option<f64>,
+    recent: &mut [Option<VoltageCommand>; RECENT],
     counters: &mut ControllerCounters,
 ) -> anyhow::Result<()> {
     let (j, me) = (role.joint, role.instance_id);
-    // The controller in charge of the previous state; before the roster arrives, any
-    // other instance commanding this joint.
-    let leader = roster.map(|r| r.active_for(state.seq.saturating_sub(1), j));
-    let mut latest: Option<VoltageCommand> = None;
+    // Other instances' recent commands for this joint, by sequence: the one answering
+    // the previous state is needed, and it may have been drained already (a shadow
+    // that lags sees the leader's answers to later states in the same batch).
     if let Some(sub) = leader_sub {
         while let Some(c) = sub
             .receive()
             .context("receiving the active controller's commands")?
         {
-            let from_leader = match leader {
-                Some(id) => c.instance_id == id,
-                None => c.instance_id != me,
-            };
-            if from_leader && c.joint as usize == j {
-                latest = Some(*c);
+            if c.joint as usize == j && c.instance_id != me {
+                recent[(c.seq % RECENT as u64) as usize] = Some(*c);
             }
         }
     }
+    // The controller in charge of the previous state; before the roster arrives, any
+    // other instance commanding this joint.
+    let prev = state.seq.saturating_sub(1);
+    let leader = roster.map(|r| r.active_for(prev, j));
     let code = law_code(law.kind());
-    if let Some(c) = latest.filter(|c| c.seq + 1 == state.seq && c.law == code) {
+    let answer = recent[(prev % RECENT as u64) as usize].filter(|c| {
+        c.seq + 1 == state.seq && c.law == code && leader.is_none_or(|id| c.instance_id == id)
+    });
+    if let Some(c) = answer {
         law.import_state(&LawState {
             law: law.kind(),
             values: c.law_state,
@@ -131,6 +135,9 @@ fn follow(
     }
     Ok(())
 }
+
+/// Commands of other instances a shadow remembers, by sequence.
+const RECENT: usize = 16;
 
 /// Runs the controller until the plant's final state or a termination request.
 pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
@@ -178,6 +185,7 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
     };
     let mut roster: Option<Roster> = None;
     let mut prev_output: Option<f64> = None;
+    let mut recent: [Option<VoltageCommand>; RECENT] = [None; RECENT];
 
     let mut laws = if role.law == LawKind::Torque {
         Laws::Torque(Box::new(TorqueLaw::from_config(cfg)))
@@ -187,7 +195,7 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
     // Real-time set-up (pinning to the loop's core among it) once the start-up work is
     // done, so that work never ran on the loop's core.
     for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Controller(role.joint)) {
-        eprintln!("controller {}: warning: {w}", role.joint);
+        ipc_types::say!("controller {}: warning: {w}", role.joint);
     }
     let n = cfg.joints();
     let code = law_code(role.law);
@@ -249,7 +257,12 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
         let mut out = [base; ipc_types::MAX_JOINTS];
         let count = match &mut laws {
             Laws::Joint(law) => {
-                if !in_charge {
+                // A shadow follows the controller in charge every period, and once more
+                // in its first period in charge: if it skipped the previous state (it
+                // lagged), the leader's answer to it still carries the state to continue.
+                let first_in_charge =
+                    role.shadow && counters.took_over && counters.took_over_at_seq == state.seq;
+                if !in_charge || first_in_charge {
                     follow(
                         law.as_mut(),
                         leader_sub.as_ref(),
@@ -257,6 +270,7 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
                         &state,
                         &role,
                         prev_output,
+                        &mut recent,
                         &mut counters,
                     )?;
                 }

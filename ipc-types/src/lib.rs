@@ -8,6 +8,9 @@
 //! - [`params`]: the parameter types those presets fill (arm links, motors, gains).
 //! - [`messages`], [`services`]: the message layouts and every IPC service of a run.
 //! - [`clock`], [`signals`]: monotonic time, absolute sleeps, termination requests.
+//! - [`log`]: stderr diagnostics that never panic ([`say!`]).
+//! - [`wait`], [`rt`], [`alloc`]: the one wait primitive, real-time set-up, the
+//!   allocation counter.
 //!
 //! Nothing here does numerics; the crates above it do.
 
@@ -20,6 +23,7 @@ pub mod presets;
 pub const MAX_JOINTS: usize = 8;
 pub mod alloc;
 pub mod clock;
+pub mod log;
 pub mod messages;
 pub mod rt;
 pub mod services;

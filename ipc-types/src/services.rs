@@ -97,7 +97,7 @@ pub fn node(run_id: &str, role: &str) -> Result<StackNode, IpcError> {
         .map_err(|e| IpcError::new("creating the iceoryx2 node", e))?;
     let cleaned = node.try_cleanup_dead_nodes();
     if cleaned.cleanups > 0 {
-        eprintln!(
+        crate::say!(
             "{full}: removed the resources of {} dead node(s) left by crashed processes",
             cleaned.cleanups
         );

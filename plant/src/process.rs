@@ -129,7 +129,7 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
     // Real-time set-up (pinning to the loop's core among it) once the start-up work is
     // done, so that work never ran on the loop's core.
     for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Plant) {
-        eprintln!("plant: warning: {w}");
+        ipc_types::say!("plant: warning: {w}");
     }
 
     // Wait until `until` (absolute ns) for a command accepted by `want`; drains
@@ -301,7 +301,7 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
                 last_flags |= STATE_MISSED;
                 if consecutive_misses >= cfg.miss_limit {
                     if consecutive_misses == cfg.miss_limit {
-                        eprintln!(
+                        ipc_types::say!(
                             "plant: watchdog: {consecutive_misses} consecutive deadline misses at period {k}; applying 0 until commands return"
                         );
                     }
@@ -312,7 +312,7 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
                     // whether the supervisor is gone; if so there is no one to answer.
                     // SAFETY: getppid has no memory effects.
                     if unsafe { libc::getppid() } != parent {
-                        eprintln!("plant: the supervisor is gone (period {k}); the motors are at 0 V; exiting");
+                        ipc_types::say!("plant: the supervisor is gone (period {k}); the motors are at 0 V; exiting");
                         counters.supervisor_lost = true;
                         break;
                     }

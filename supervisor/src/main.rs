@@ -98,18 +98,18 @@ fn main() -> ExitCode {
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) if e.downcast_ref::<supervisor::commands::Faulted>().is_some() => {
-            eprintln!("supervisor: {e:#}");
+            ipc_types::say!("supervisor: {e:#}");
             ExitCode::from(supervisor::verdict::Ending::CompletedWithFaults.exit_code())
         }
         Err(e)
             if e.downcast_ref::<supervisor::stack::run::Interrupted>()
                 .is_some() =>
         {
-            eprintln!("supervisor: {e:#}");
+            ipc_types::say!("supervisor: {e:#}");
             ExitCode::from(130)
         }
         Err(e) => {
-            eprintln!("supervisor: error: {e:#}");
+            ipc_types::say!("supervisor: error: {e:#}");
             ExitCode::from(2)
         }
     }

@@ -37,6 +37,13 @@ fn spawn_run(dir: &Path, id: &str, extra: &[&str]) -> std::process::Child {
         .args(["run", "--out", dir.to_str().unwrap(), "--run-id", id])
         // Tests run in parallel: let the OS spread their stacks (see stack.rs).
         .args(["--placement", "os"])
+        // As in stack.rs: host stalls under the suite's load must not trip the plant's
+        // watchdog in tests about something else; tests of the watchdog set it.
+        .args(if extra.contains(&"--miss-limit") {
+            &[][..]
+        } else {
+            &["--miss-limit", "1000"][..]
+        })
         .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -132,7 +139,11 @@ fn an_exit_with_status_0_before_the_end_is_a_death() {
 fn a_silent_plant_ends_the_run_with_a_fault_and_stops_everything() {
     let dir = scratch("plantstop");
     let id = run_id("plantstop");
-    let child = spawn_run(&dir, &id, &["--duration", "5", "--rms-from", "0"]);
+    let child = spawn_run(
+        &dir,
+        &id,
+        &["--duration", "5", "--rms-from", "0", "--miss-limit", "20"],
+    );
     let plant = pid_of(&dir, "plant");
     let ctrls: Vec<u32> = ["controller-0", "controller-1"]
         .iter()
@@ -180,4 +191,110 @@ fn settings_that_would_make_a_fault_worse_are_refused_before_anything_starts() {
             "{args:?}: processes were started"
         );
     }
+}
+
+#[test]
+fn a_standby_answers_for_a_stopped_controller_from_the_first_missed_period() {
+    let dir = scratch("sbstop");
+    let id = run_id("sbstop");
+    let child = spawn_run(
+        &dir,
+        &id,
+        &["--duration", "4", "--rms-from", "0", "--standby"],
+    );
+    let victim = pid_of(&dir, "controller-0");
+    std::thread::sleep(Duration::from_millis(700));
+    signal(victim, libc::SIGSTOP);
+    std::thread::sleep(Duration::from_secs(2));
+    signal(victim, libc::SIGCONT);
+    let out = child.wait_with_output().unwrap();
+    assert_completed_with_faults(&out, &dir);
+    let c = json(&dir.join("counters.json"));
+    let r = &c["roles"];
+    // The joint was never left without an answer for longer than the hold limit, the
+    // standby took over for good, and no run of misses that the plant's own timer does
+    // not explain came near the plant's watchdog (20): the stopped controller never
+    // cost the plant its input. (The watchdog itself may trip on a stall of the
+    // plant's CPU under the parallel test load; that is the host, counted apart.)
+    assert!(c["longest_burst_not_timer"].as_u64().unwrap() < 20, "{c}");
+    assert!(numbers(&r["held_periods"])[0] <= 20.0, "{r}");
+    assert!(numbers(&r["standby_substitutions"])[0] >= 1.0, "{r}");
+    assert_eq!(numbers(&r["failovers"]), vec![1.0, 0.0], "{r}");
+    assert_eq!(numbers(&r["liveness_failures"]), vec![1.0, 0.0], "{r}");
+    assert_eq!(numbers(&r["fallback_periods"]), vec![0.0, 0.0], "{r}");
+    nothing_left(&id, &[victim]);
+}
+
+#[test]
+fn a_supervisor_whose_stderr_cannot_be_written_still_runs_fails_over_and_records() {
+    let dir = scratch("devfull");
+    let id = run_id("devfull");
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .expect("/dev/full");
+    let child = Command::new(bin("supervisor"))
+        .args(["run", "--out", dir.to_str().unwrap(), "--run-id", &id])
+        .args(["--placement", "os", "--duration", "3", "--rms-from", "0"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::from(full))
+        .spawn()
+        .unwrap();
+    let victim = pid_of(&dir, "controller-1");
+    std::thread::sleep(Duration::from_millis(600));
+    signal(victim, libc::SIGKILL);
+    let out = child.wait_with_output().unwrap();
+    // No panic (exit 101): the fault is handled and the verdict says so.
+    assert_eq!(out.status.code(), Some(3), "{out:?}");
+    let c = json(&dir.join("counters.json"));
+    assert_eq!(
+        numbers(&c["roles"]["controller_deaths"]),
+        vec![0.0, 1.0],
+        "{c}"
+    );
+    assert!(!c["roles"]["events"].as_array().unwrap().is_empty());
+    nothing_left(&id, &[victim]);
+}
+
+#[test]
+fn states_lost_while_the_supervisor_was_stopped_are_left_out_never_zeros() {
+    let dir = scratch("supstop");
+    let id = run_id("supstop");
+    let child = spawn_run(
+        &dir,
+        &id,
+        &["--duration", "4", "--rms-from", "0", "--miss-limit", "20"],
+    );
+    let _ = pid_of(&dir, "plant");
+    std::thread::sleep(Duration::from_millis(700));
+    signal(child.id(), libc::SIGSTOP);
+    std::thread::sleep(Duration::from_secs(1));
+    signal(child.id(), libc::SIGCONT);
+    let out = child.wait_with_output().unwrap();
+    assert_completed_with_faults(&out, &dir);
+    let c = json(&dir.join("counters.json"));
+    let lost = c["lost_states"].as_u64().unwrap();
+    let left_out = c["rows_left_out"].as_u64().unwrap();
+    // A 1-s stop overflows the 256-state buffer; the plant's watchdog cut the motors.
+    assert!(lost > 0, "{c}");
+    assert!(c["watchdog_fault_states"].as_u64().unwrap() > 0, "{c}");
+    assert!(left_out >= lost && left_out <= lost + 2, "{c}");
+    let trace = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
+    let t: Vec<f64> = trace
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(
+        t.len() as u64,
+        c["periods_recorded"].as_u64().unwrap() - left_out
+    );
+    // Strictly increasing sample times: no all-zero row stands in for a lost state.
+    assert!(
+        t.windows(2).all(|w| w[1] > w[0]),
+        "a row out of order or zeroed"
+    );
+    let m = json(&dir.join("metrics.json"));
+    assert!(numbers(&m["rms_error_rad"]).iter().all(|v| v.is_finite()));
+    nothing_left(&id, &[]);
 }

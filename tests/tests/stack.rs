@@ -12,8 +12,17 @@ use tests::*;
 /// concurrent stack would share the machine's last core and starve each other's
 /// controllers past the liveness limit — a test-harness artefact, not what one stack
 /// on a machine does. The default placement is measured by `supervisor bench`.
+///
+/// Unless a test sets it, the plant's watchdog gets a limit of 1 000 periods: under
+/// the parallel load of the suite this VM stalls a CPU for tens of ms now and then,
+/// which at the default 20 would trip the watchdog and turn the verdict into
+/// "completed with faults" in tests about something else. The watchdog's own tests set
+/// their limit.
 fn run_args<'a>(out: &'a str, id: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
     let mut v = vec!["run", "--out", out, "--run-id", id, "--placement", "os"];
+    if !extra.contains(&"--miss-limit") {
+        v.extend_from_slice(&["--miss-limit", "1000"]);
+    }
     v.extend_from_slice(extra);
     v
 }
@@ -906,7 +915,16 @@ fn live_swap_status_and_list_talk_to_the_running_supervisor() {
 fn when_the_supervisor_dies_the_plant_watchdog_applies_0_v_and_says_so() {
     let dir = scratch("supdeath");
     let id = run_id("supdeath");
-    let child = start_realtime(&dir, &id, "30");
+    let child = Command::new(bin("supervisor"))
+        .args(run_args(
+            dir.to_str().unwrap(),
+            &id,
+            &["--duration", "30", "--rms-from", "0", "--miss-limit", "20"],
+        ))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
     let kids = child_pids(&dir);
     wait_running(&id);
     std::thread::sleep(Duration::from_millis(300));

@@ -217,9 +217,10 @@ impl Children {
                         std::thread::sleep(Duration::from_millis(5))
                     }
                     Ok(None) => {
-                        eprintln!(
+                        ipc_types::say!(
                             "supervisor: {} (pid {}) ignored SIGTERM for {GRACE:?}; killing it",
-                            info.name, info.pid
+                            info.name,
+                            info.pid
                         );
                         let _ = child.kill();
                         let _ = child.wait();

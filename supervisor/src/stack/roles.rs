@@ -203,7 +203,7 @@ impl Roles {
     }
 
     fn log(&mut self, msg: String) {
-        eprintln!("supervisor: {msg}");
+        ipc_types::say!("supervisor: {msg}");
         self.counters.events.push(msg);
     }
 

@@ -30,6 +30,11 @@ use serde::Serialize;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+/// [`Loop::row_parts`]: the sample half of the row (from state k) arrived.
+const ROW_SAMPLED: u8 = 1;
+/// [`Loop::row_parts`]: the applied-input half (from state k + 1) arrived.
+const ROW_APPLIED: u8 = 2;
+
 /// How long the stack may take to connect before the run is abandoned.
 pub const STARTUP_TIMEOUT: Duration = Duration::from_secs(20);
 /// Lockstep: how long without any state before the loop is declared stuck.
@@ -59,6 +64,9 @@ pub struct RunCounters {
     pub watchdog_fault_states: u64,
     /// States the supervisor never received (gaps in the sequence)
     pub lost_states: u64,
+    /// Periods left out of trace.csv and the RMS figures because a state they need was
+    /// lost (their sample or their applied input is unknown)
+    pub rows_left_out: u64,
     /// Samples clamped by the voltage (or torque) limit, per joint
     pub clamped_samples: Vec<u64>,
     /// Commands read by the plant after their deadline (included in `deadline_misses`)
@@ -120,7 +128,7 @@ fn open_ports(run: &str) -> anyhow::Result<Ports> {
     let node = services::node(run, "supervisor")?;
     let stuck = node.try_cleanup_dead_nodes().failed_cleanups;
     if stuck > 0 {
-        eprintln!(
+        ipc_types::say!(
             "supervisor: {stuck} dead iceoryx2 node(s) on this machine cannot be removed (another user's, or half-removed by a process killed while cleaning up); they do not affect this run. When no stack runs, `rm -rf /tmp/iceoryx2 /dev/shm/iox2_*` removes them."
         );
     }
@@ -198,6 +206,10 @@ struct Loop<'a> {
     gate: Gate,
     limiter: crate::limits::Limiter,
     rows: Vec<Row>,
+    /// Per row: which halves arrived (`ROW_SAMPLED` from state k, `ROW_APPLIED` from
+    /// state k + 1); a row missing either (a lost state) is left out of the trace and
+    /// the RMS figures, never written as zeros
+    row_parts: Vec<u8>,
     /// Rows whose applied input is known (= periods completed)
     recorded: u64,
     /// The next state sequence expected
@@ -315,12 +327,14 @@ impl Loop<'_> {
             if s.seq >= 1 && s.seq - 1 < periods {
                 let row = &mut self.rows[(s.seq - 1) as usize];
                 row.applied[..n].copy_from_slice(&s.applied[..n]);
+                self.row_parts[(s.seq - 1) as usize] |= ROW_APPLIED;
                 self.recorded = self.recorded.max(s.seq);
             }
             if s.flags & STATE_FINAL != 0 || s.seq >= periods {
                 self.finished = true;
                 continue;
             }
+            self.row_parts[s.seq as usize] |= ROW_SAMPLED;
             let row = &mut self.rows[s.seq as usize];
             row.t_s = s.t_s;
             let qd = reference(self.cfg.scenario, s.t_s).q_rad;
@@ -890,7 +904,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
 
     let periods = cfg.periods();
     for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Supervisor) {
-        eprintln!("supervisor: warning: {w}");
+        ipc_types::say!("supervisor: warning: {w}");
     }
     let mut lp = Loop {
         cfg,
@@ -898,6 +912,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         gate,
         limiter: limiter_for(cfg),
         rows: vec![Row::default(); periods as usize],
+        row_parts: vec![0; periods as usize],
         recorded: 0,
         expected: 0,
         forward_by_ns: None,
@@ -1038,7 +1053,14 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
 
     let recorded = lp.recorded.min(periods);
     let mut trace = Trace::for_run(cfg);
-    trace.rows.extend_from_slice(&lp.rows[..recorded as usize]);
+    let mut rows_left_out = 0u64;
+    for k in 0..recorded as usize {
+        if lp.row_parts[k] == ROW_SAMPLED | ROW_APPLIED {
+            trace.rows.push(lp.rows[k]);
+        } else {
+            rows_left_out += 1;
+        }
+    }
     let clamped = lp.limiter.clamped(n).to_vec();
     let metrics = trace.metrics(cfg, &clamped);
     let gate_counters = lp.gate.counters().clone();
@@ -1081,6 +1103,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         miss_causes,
         watchdog_fault_states: lp.fault_states,
         lost_states: lp.lost_states,
+        rows_left_out,
         clamped_samples: clamped,
         rejected_commands: gate_counters.rejected_total(),
         gate: gate_counters,

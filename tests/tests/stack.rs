@@ -638,7 +638,22 @@ fn same_law_swaps_leave_the_lockstep_trace_bit_identical() {
     assert_ok(&supervisor(&a));
     let c = json(&stack.join("counters.json"));
     assert_eq!(c["roles"]["swaps"].as_array().unwrap().len(), 3, "{c}");
-    assert_eq!(c["rejected_commands"], 0);
+    // Nothing bad was sent. A new controller that lagged as a shadow may still answer a
+    // state from before its take-over once it is in charge: that late answer is turned
+    // away as stale (at most one per swap) and changes nothing, as the trace shows.
+    let g = &c["gate"];
+    for k in [
+        "rejected_non_finite",
+        "rejected_wrong_joint",
+        "rejected_unknown_instance",
+        "rejected_duplicate",
+    ] {
+        assert_eq!(numbers(&g[k]), vec![0.0, 0.0], "{k}: {g}");
+    }
+    assert!(
+        numbers(&g["rejected_stale"]).iter().sum::<f64>() <= 3.0,
+        "{g}"
+    );
     let trace = std::fs::read(stack.join("trace.csv")).unwrap();
     assert!(
         trace == reference,

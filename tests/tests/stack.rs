@@ -384,13 +384,14 @@ fn a_dead_controller_without_standby_is_reported_then_held_then_zeroed() {
     assert_eq!(c["periods_recorded"], 3000);
     let trace = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
     let v1 = column(&trace, "v_applied1_v");
-    let zeros = v1[v1.len() - fallback..]
-        .iter()
-        .filter(|&&v| v == 0.0)
-        .count();
+    // Once at 0 V the motor stays at 0 V to the end; the fallback starts at most a
+    // couple of periods, plus the periods the plant missed (it holds its input then),
+    // later than the supervisor counted it.
+    let tail = v1.len() - v1.iter().rposition(|&v| v != 0.0).map_or(0, |i| i + 1);
+    let misses = c["deadline_misses"].as_u64().unwrap() as usize;
     assert!(
-        zeros + 2 >= fallback,
-        "{zeros} of the last {fallback} rows at 0 V"
+        tail + misses + 2 >= fallback,
+        "only the last {tail} rows are at 0 V; {fallback} fallback periods, {misses} misses"
     );
     assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
 }

@@ -97,6 +97,21 @@ pub fn assert_completed_with_faults(out: &Output, dir: &std::path::Path) {
     );
 }
 
+/// The pid of child `name` of the run writing into `dir` (waits for its
+/// `processes.json`, written once every process is connected).
+pub fn pid_of(dir: &Path, name: &str) -> u32 {
+    let procs = dir.join("processes.json");
+    assert!(wait_for(Duration::from_secs(20), || procs.is_file()));
+    json(&procs)["children"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|k| k["name"] == name)
+        .unwrap_or_else(|| panic!("no child {name}"))["pid"]
+        .as_u64()
+        .unwrap() as u32
+}
+
 /// Reads a JSON file of a run.
 pub fn json(path: &Path) -> serde_json::Value {
     let text =

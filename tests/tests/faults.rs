@@ -8,19 +8,6 @@ use std::process::{Command, Output, Stdio};
 use std::time::Duration;
 use tests::*;
 
-fn pid_of(dir: &Path, name: &str) -> u32 {
-    let procs = dir.join("processes.json");
-    assert!(wait_for(Duration::from_secs(20), || procs.is_file()));
-    json(&procs)["children"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|k| k["name"] == name)
-        .unwrap_or_else(|| panic!("no child {name}"))["pid"]
-        .as_u64()
-        .unwrap() as u32
-}
-
 fn nothing_left(id: &str, pids: &[u32]) {
     let left = services::leftovers(id).expect("listing iceoryx2 resources");
     assert!(left.is_empty(), "{left:?}");

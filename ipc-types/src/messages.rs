@@ -43,6 +43,11 @@ pub struct JointState {
     pub deadline_misses: u64,
     /// Of those, commands that did arrive but were read after their deadline
     pub late_commands: u64,
+    /// Inputs the plant's own guard clamped to the run's limit so far (the supervisor
+    /// should have: any count is a fault upstream)
+    pub guard_clamped: u64,
+    /// Non-finite inputs the plant's own guard refused so far
+    pub guard_refused: u64,
     /// Realtime: the absolute deadline the plant woke for; lockstep: 0 [ns]
     pub deadline_ns: u64,
     /// When the plant woke for this period [ns]
@@ -131,6 +136,8 @@ impl JointState {
         applied_seq: 0,
         deadline_misses: 0,
         late_commands: 0,
+        guard_clamped: 0,
+        guard_refused: 0,
         deadline_ns: 0,
         wake_ns: 0,
         cmd_recv_ns: 0,

@@ -233,6 +233,8 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
         state.applied_seq = applied_seq;
         state.deadline_misses = counters.deadline_misses;
         state.late_commands = counters.late_commands;
+        state.guard_clamped = counters.clamped_inputs;
+        state.guard_refused = counters.refused_inputs;
         state.deadline_ns = deadline_ns;
         state.wake_ns = wake_ns;
         state.cmd_recv_ns = cmd_recv_ns;

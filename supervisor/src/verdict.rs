@@ -52,6 +52,8 @@ pub struct Facts<'a> {
     pub watchdog_fault_states: u64,
     /// States the supervisor never received
     pub lost_states: u64,
+    /// Inputs the plant's own guard clamped and refused
+    pub plant_guard: (u64, u64),
     /// Deadline misses / periods, and the limit asked for
     pub miss_fraction: f64,
     /// `--max-miss-fraction`
@@ -75,6 +77,12 @@ pub fn judge(f: &Facts) -> Verdict {
         faults.push(format!(
             "the plant's watchdog applied 0 V in {} periods",
             f.watchdog_fault_states
+        ));
+    }
+    if f.plant_guard != (0, 0) {
+        faults.push(format!(
+            "the plant's own guard clamped {} and refused {} inputs that reached it",
+            f.plant_guard.0, f.plant_guard.1
         ));
     }
     if f.lost_states > 0 {
@@ -158,11 +166,13 @@ mod tests {
             liveness_failures: &hung,
             fallback_periods: &fell,
             watchdog_fault_states: 4,
+            plant_guard: (0, 1),
             ..clean.clone()
         });
         assert_eq!(v.ending, Ending::CompletedWithFaults);
         assert_eq!(v.ending.exit_code(), 3);
-        assert_eq!(v.faults.len(), 3, "{:?}", v.faults);
+        assert_eq!(v.faults.len(), 4, "{:?}", v.faults);
+        assert!(v.faults.iter().any(|f| f.contains("refused 1")));
         assert!(v
             .faults
             .iter()

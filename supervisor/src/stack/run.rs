@@ -71,6 +71,11 @@ pub struct RunCounters {
     pub clamped_samples: Vec<u64>,
     /// Commands read by the plant after their deadline (included in `deadline_misses`)
     pub late_commands: u64,
+    /// Inputs the plant's own last-stage guard clamped to the limit (0 unless something
+    /// upstream let an out-of-range value through)
+    pub plant_guard_clamped: u64,
+    /// Non-finite inputs the plant's own guard refused
+    pub plant_guard_refused: u64,
     /// Bursts of consecutive missed periods, by length
     pub miss_bursts: MissBursts,
     /// The longest burst of misses the plant's own timer does not explain (see
@@ -221,6 +226,8 @@ struct Loop<'a> {
     finished: bool,
     deadline_misses: u64,
     late_commands: u64,
+    /// The plant's own guard: inputs it clamped, inputs it refused (from its states)
+    plant_guard: (u64, u64),
     /// Per-period stamps along the chain (preallocated), to classify misses
     stamps: Vec<PeriodStamps>,
     bursts: MissBursts,
@@ -307,6 +314,7 @@ impl Loop<'_> {
             self.expected = s.seq + 1;
             self.deadline_misses = s.deadline_misses;
             self.late_commands = s.late_commands;
+            self.plant_guard = (s.guard_clamped, s.guard_refused);
             if s.seq >= 1 {
                 let missed = s.flags & STATE_MISSED != 0;
                 self.bursts.record(s.seq - 1, missed);
@@ -920,6 +928,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         finished: false,
         deadline_misses: 0,
         late_commands: 0,
+        plant_guard: (0, 0),
         stamps: if cfg.mode == ClockMode::Realtime {
             vec![PeriodStamps::default(); periods as usize + 1]
         } else {
@@ -1082,6 +1091,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         crate::verdict::judge(&crate::verdict::Facts {
             watchdog_fault_states: lp.fault_states,
             lost_states: lp.lost_states,
+            plant_guard: lp.plant_guard,
             miss_fraction: lp.deadline_misses as f64 / recorded.max(1) as f64,
             max_miss_fraction: cfg.max_miss_fraction,
             controller_deaths: &rc.controller_deaths,
@@ -1098,6 +1108,8 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         deadline_misses: lp.deadline_misses,
         deadline_miss_fraction: lp.deadline_misses as f64 / recorded.max(1) as f64,
         late_commands: lp.late_commands,
+        plant_guard_clamped: lp.plant_guard.0,
+        plant_guard_refused: lp.plant_guard.1,
         miss_bursts: lp.bursts.clone(),
         longest_burst_not_timer: misses::longest_burst_not_timer(&missed),
         miss_causes,

@@ -289,6 +289,15 @@ pub enum ConfigError {
     },
 }
 
+/// Whom a published state wakes ([`RunConfig::state_wakes`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StateWakes {
+    /// The controllers' event
+    pub controllers: bool,
+    /// The supervisor's event
+    pub supervisor: bool,
+}
+
 /// The largest `--hold-periods` and `--miss-limit` accepted [periods].
 pub const MAX_WATCHDOG_PERIODS: u32 = 100_000;
 
@@ -368,7 +377,35 @@ impl RunConfig {
         deadline_ns + self.period_ns() - self.period_ns() / 5
     }
 
-    /// The placement in effect: [`Placement::Auto`] resolved for the wake mode.
+    /// Whom the plant wakes for the state of the period whose deadline is `deadline_ns`,
+    /// published at `publish_ns` (`last`: the run's final state), in realtime:
+    /// - nobody for an *overdue* state, published a period or more after its deadline
+    ///   (after a stall of the plant or its CPU): its command is a miss whoever answers,
+    ///   and waking the chain for each state of the backlog would take the CPU from the
+    ///   plant and stretch one stall into a longer burst (the final state still wakes
+    ///   them, so they see the end);
+    /// - the controllers otherwise; the supervisor only if the state came out after its
+    ///   forward deadline (it must hold and forward at once): it is woken by the
+    ///   controllers' commands and its own deadline, and waking it for every state would
+    ///   add a wake-up to every period.
+    ///
+    /// In lockstep (no deadlines) both are woken for every state.
+    pub fn state_wakes(&self, deadline_ns: u64, publish_ns: u64, last: bool) -> StateWakes {
+        if self.mode == ClockMode::Lockstep {
+            return StateWakes {
+                controllers: true,
+                supervisor: true,
+            };
+        }
+        let overdue = publish_ns >= deadline_ns + self.period_ns();
+        let controllers = !overdue || last;
+        StateWakes {
+            controllers,
+            supervisor: controllers && publish_ns >= self.forward_by_ns(deadline_ns),
+        }
+    }
+
+    /// The placement in effect: [`Placement::Auto`] resolved for the clock and wake modes.
     pub fn placement(&self) -> Placement {
         match (self.rt.placement, self.mode, self.wake) {
             // Lockstep is about throughput and exact numbers, not latency: the loop runs
@@ -683,6 +720,32 @@ impl RunConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_state_wakes_the_controllers_and_the_supervisor_only_when_it_must() {
+        let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        c.mode = ClockMode::Realtime;
+        let (d, t) = (1_000_000_000u64, c.period_ns());
+        let w = |publish, last| c.state_wakes(d, publish, last);
+        let both = StateWakes {
+            controllers: true,
+            supervisor: true,
+        };
+        let controllers = StateWakes {
+            controllers: true,
+            supervisor: false,
+        };
+        let nobody = StateWakes {
+            controllers: false,
+            supervisor: false,
+        };
+        assert_eq!(w(d + 50_000, false), controllers);
+        assert_eq!(w(c.forward_by_ns(d), false), both);
+        assert_eq!(w(d + t, false), nobody);
+        assert_eq!(w(d + 5 * t, true), both);
+        c.mode = ClockMode::Lockstep;
+        assert_eq!(c.state_wakes(0, 123, false), both);
+    }
 
     #[test]
     fn paper_config_is_valid() {

@@ -49,6 +49,22 @@ pub fn core_of(cfg: &RunConfig, role: Role) -> Option<usize> {
     explicit.or_else(|| (cfg.placement() == Placement::OneCore).then(chain_core))
 }
 
+/// Every core of the machine but `core`; none on a one-core machine.
+fn cores_except(core: usize) -> Option<libc::cpu_set_t> {
+    let n = configured_cores().min(libc::CPU_SETSIZE as usize);
+    if n < 2 {
+        return None;
+    }
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes inside it.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for c in (0..n).filter(|&c| c != core) {
+            libc::CPU_SET(c, &mut set);
+        }
+        Some(set)
+    }
+}
+
 /// Sets the calling thread's CPU mask to `set`; false if the kernel refused.
 pub fn set_affinity(set: &libc::cpu_set_t) -> bool {
     // SAFETY: a valid cpu_set_t of the size passed.
@@ -56,8 +72,9 @@ pub fn set_affinity(set: &libc::cpu_set_t) -> bool {
 }
 
 /// For a process that [`apply`] pins to the loop's core: moves it off that core, for its
-/// start-up (before [`apply`]) and its tear-down (after its loop). A child inherits the supervisor's mask, and the supervisor may be pinned to
-/// the loop's core; the child's start-up (creating its node, cleaning up dead ones,
+/// start-up (before [`apply`]) and its tear-down (after its loop). A child inherits the
+/// supervisor's mask, and the supervisor may be pinned to the loop's core; the child's
+/// start-up (creating its node, cleaning up dead ones,
 /// connecting: milliseconds of CPU without a sleep) would then take that core from the
 /// running loop. Measured: with swaps every 250 ms the miss fraction rose from 0.13 % to
 /// 2.6 %, the plant running 1–2 ms late for a dozen periods at each swap. Widening the
@@ -66,22 +83,9 @@ pub fn set_affinity(set: &libc::cpu_set_t) -> bool {
 /// exit (dropping its ports and node). On a one-core machine nothing changes. A process
 /// that will not be pinned keeps the mask it was given (a user's `taskset`).
 pub fn off_loop_core(cfg: &RunConfig, role: Role) {
-    let Some(core) = core_of(cfg, role) else {
-        return;
-    };
-    let n = configured_cores().min(libc::CPU_SETSIZE as usize);
-    if n < 2 {
-        return;
+    if let Some(set) = core_of(cfg, role).and_then(cores_except) {
+        set_affinity(&set);
     }
-    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes inside it.
-    let set = unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        for c in (0..n).filter(|&c| c != core) {
-            libc::CPU_SET(c, &mut set);
-        }
-        set
-    };
-    set_affinity(&set);
 }
 
 /// While alive, moves the calling thread off the one core it is pinned to (if it is
@@ -104,24 +108,20 @@ impl OffCoreGuard {
         {
             return OffCoreGuard { saved: None };
         }
-        let n = configured_cores().min(libc::CPU_SETSIZE as usize);
-        // SAFETY: CPU_ISSET reads inside a valid set.
-        let pinned: Vec<usize> = (0..n)
-            .filter(|&c| unsafe { libc::CPU_ISSET(c, &cur) })
-            .collect();
-        if pinned.len() != 1 || n < 2 {
+        // SAFETY: CPU_COUNT reads a valid set.
+        if unsafe { libc::CPU_COUNT(&cur) } != 1 {
             return OffCoreGuard { saved: None };
         }
-        // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes inside it.
-        let away = unsafe {
-            let mut set: libc::cpu_set_t = std::mem::zeroed();
-            for c in (0..n).filter(|&c| c != pinned[0]) {
-                libc::CPU_SET(c, &mut set);
+        let n = configured_cores().min(libc::CPU_SETSIZE as usize);
+        // SAFETY: CPU_ISSET reads inside a valid set.
+        let pinned = (0..n).find(|&c| unsafe { libc::CPU_ISSET(c, &cur) });
+        match pinned.and_then(cores_except) {
+            Some(away) => {
+                set_affinity(&away);
+                OffCoreGuard { saved: Some(cur) }
             }
-            set
-        };
-        set_affinity(&away);
-        OffCoreGuard { saved: Some(cur) }
+            None => OffCoreGuard { saved: None },
+        }
     }
 }
 

@@ -155,21 +155,32 @@ impl Waiter {
     }
 }
 
+/// Median lateness [µs] of 200 waits of 300 µs that nothing ends early, each done by
+/// `wait(until_ns)`: the test of "a timed wait ends near its deadline", judged over many
+/// waits so one late wake-up on a loaded machine cannot fail it.
+#[cfg(test)]
+fn median_lateness_us(mut wait: impl FnMut(u64)) -> f64 {
+    let mut late = Vec::new();
+    for _ in 0..200 {
+        let until = now_ns() + 300_000;
+        wait(until);
+        late.push(now_ns().saturating_sub(until));
+    }
+    late.sort_unstable();
+    late[late.len() / 2] as f64 / 1000.0
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A pipe nobody writes to: a descriptor that never becomes readable.
-    fn silent_pipe() -> (i32, i32) {
-        let mut fds = [0i32; 2];
-        // SAFETY: a valid two-element array.
-        assert_eq!(unsafe { libc::pipe(fds.as_mut_ptr()) }, 0);
-        (fds[0], fds[1])
-    }
+    use std::io::Write as _;
+    use std::os::fd::AsRawFd as _;
 
     #[test]
     fn a_passed_or_sub_microsecond_deadline_never_blocks() {
-        let (r, w) = silent_pipe();
+        // A pipe nobody writes to: a descriptor that never becomes readable.
+        let (r, _w) = std::io::pipe().expect("pipe");
+        let r = r.as_raw_fd();
         let t = now_ns();
         // Passed deadlines, and deadlines under 1 µs away (the SO_RCVTIMEO trap).
         assert_eq!(wait_fd_until(r, 0), FdWait::TimedOut);
@@ -180,53 +191,30 @@ mod tests {
         // 1001 waits that each should end within µs; a single unbounded one would hang
         // the test. 2 s is a bound on "did not block", not a timing claim.
         assert!(now_ns() - t < 2_000_000_000);
-        // SAFETY: closing our own pipe.
-        unsafe {
-            libc::close(r);
-            libc::close(w);
-        }
     }
 
     #[test]
     fn a_timed_wait_without_notification_ends_near_its_deadline() {
         // The property that matters: the wait ends by its timeout, not by scheduler ticks
-        // (iceoryx2's timed_wait: ~7.7 ms late). The median over many waits is compared
-        // with a fraction of a 1 kHz period; one late wait on a loaded machine must not
-        // fail the test, so no single wait is judged.
-        let (r, w) = silent_pipe();
-        let mut late = Vec::new();
-        for _ in 0..200 {
-            let until = now_ns() + 300_000;
-            assert_eq!(wait_fd_until(r, until), FdWait::TimedOut);
-            late.push(now_ns().saturating_sub(until));
-        }
-        late.sort_unstable();
-        let median_us = late[late.len() / 2] as f64 / 1000.0;
+        // (iceoryx2's timed_wait: ~7.7 ms late), against a fraction of a 1 kHz period.
+        let (r, _w) = std::io::pipe().expect("pipe");
+        let median_us = median_lateness_us(|until| {
+            assert_eq!(wait_fd_until(r.as_raw_fd(), until), FdWait::TimedOut);
+        });
         assert!(
             median_us < 500.0,
             "median lateness {median_us:.0} µs: the wait does not end at its deadline"
         );
-        // SAFETY: closing our own pipe.
-        unsafe {
-            libc::close(r);
-            libc::close(w);
-        }
     }
 
     #[test]
     fn a_readable_descriptor_ends_the_wait() {
-        let (r, w) = silent_pipe();
-        // SAFETY: writing one byte from a valid buffer to our own pipe.
-        assert_eq!(unsafe { libc::write(w, [1u8].as_ptr().cast(), 1) }, 1);
+        let (r, mut w) = std::io::pipe().expect("pipe");
+        w.write_all(&[1]).expect("writing to the pipe");
         assert_eq!(
-            wait_fd_until(r, now_ns() + 10_000_000_000),
+            wait_fd_until(r.as_raw_fd(), now_ns() + 10_000_000_000),
             FdWait::Readable
         );
-        // SAFETY: closing our own pipe.
-        unsafe {
-            libc::close(r);
-            libc::close(w);
-        }
     }
 }
 
@@ -245,14 +233,7 @@ mod listener_tests {
         let waiter = Waiter::new(WakeMode::Blocking, 0);
         // Median lateness over many unnotified 300 µs waits, against a fraction of a
         // 1 kHz period (iceoryx2's own timed_wait: ~7 700 µs here).
-        let mut late = Vec::new();
-        for _ in 0..200 {
-            let until = now_ns() + 300_000;
-            waiter.wait(&listener, || false, until);
-            late.push(now_ns().saturating_sub(until));
-        }
-        late.sort_unstable();
-        let median_us = late[late.len() / 2] as f64 / 1000.0;
+        let median_us = median_lateness_us(|until| waiter.wait(&listener, || false, until));
         assert!(median_us < 500.0, "median lateness {median_us:.0} µs");
         // A notification sent while nobody waits is consumed by the next wait (its
         // data would be visible to `ready`), so that wait sleeps to its deadline...

@@ -240,21 +240,14 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
         state.cmd_recv_ns = cmd_recv_ns;
         state.publish_ns = now_ns();
         services::send(&publisher, state, &mut loan_allocations).context("publishing the state")?;
-        // Behind schedule by more than a period (after a stall of this process or its
-        // CPU), the command for this state is already overdue: it is a miss whoever
-        // answers. Publish it (the trace stays complete) but wake nobody, so catching
-        // up costs an integration per period, not a round of the whole chain — on one
-        // core the woken controllers and supervisor would take the CPU from the plant
-        // and stretch one stall into a longer burst.
-        let overdue = realtime && state.publish_ns >= deadline_ns + period_ns;
-        if waiter.notifies() && (!overdue || k == periods) {
-            let _ = wake_controllers.notify();
-            // The supervisor is woken by the controllers' commands (it reads the state
-            // they answer first) and by its own forward deadline; waking it for the
-            // state too would add a wake-up to every period. Only in lockstep (no
-            // deadlines) and for a state published after the supervisor's forward
-            // deadline (it must hold and forward at once) is it woken here.
-            if !realtime || state.publish_ns >= cfg.forward_by_ns(deadline_ns) {
+        // Whom this state wakes: see `RunConfig::state_wakes` (an overdue state after a
+        // stall wakes nobody; the supervisor only when the state is late).
+        if waiter.notifies() {
+            let w = cfg.state_wakes(deadline_ns, state.publish_ns, k == periods);
+            if w.controllers {
+                let _ = wake_controllers.notify();
+            }
+            if w.supervisor {
                 let _ = wake_supervisor.notify();
             }
         }

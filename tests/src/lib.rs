@@ -97,19 +97,31 @@ pub fn assert_completed_with_faults(out: &Output, dir: &std::path::Path) {
     );
 }
 
-/// The pid of child `name` of the run writing into `dir` (waits for its
-/// `processes.json`, written once every process is connected).
-pub fn pid_of(dir: &Path, name: &str) -> u32 {
+/// The children (name, pid) of the run writing into `dir`, from its `processes.json`
+/// (waited for: it is written once every process is connected).
+pub fn children(dir: &Path) -> Vec<(String, u32)> {
     let procs = dir.join("processes.json");
     assert!(wait_for(Duration::from_secs(20), || procs.is_file()));
     json(&procs)["children"]
         .as_array()
         .unwrap()
         .iter()
-        .find(|k| k["name"] == name)
-        .unwrap_or_else(|| panic!("no child {name}"))["pid"]
-        .as_u64()
-        .unwrap() as u32
+        .map(|k| {
+            (
+                k["name"].as_str().unwrap().to_string(),
+                k["pid"].as_u64().unwrap() as u32,
+            )
+        })
+        .collect()
+}
+
+/// The pid of child `name` of the run writing into `dir` (see [`children`]).
+pub fn pid_of(dir: &Path, name: &str) -> u32 {
+    children(dir)
+        .into_iter()
+        .find(|(n, _)| n == name)
+        .unwrap_or_else(|| panic!("no child {name}"))
+        .1
 }
 
 /// Reads a JSON file of a run.

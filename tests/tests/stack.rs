@@ -297,14 +297,7 @@ fn start_realtime(dir: &Path, id: &str, seconds: &str) -> std::process::Child {
 }
 
 fn child_pids(dir: &Path) -> Vec<u32> {
-    let procs = dir.join("processes.json");
-    assert!(wait_for(Duration::from_secs(20), || procs.is_file()));
-    json(&procs)["children"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|k| k["pid"].as_u64().unwrap() as u32)
-        .collect()
+    children(dir).into_iter().map(|(_, pid)| pid).collect()
 }
 
 #[test]
@@ -347,16 +340,7 @@ fn a_dead_controller_without_standby_is_reported_then_held_then_zeroed() {
     let dir = scratch("childdeath");
     let id = run_id("childdeath");
     let child = start_realtime(&dir, &id, "3");
-    child_pids(&dir);
-    let p = json(&dir.join("processes.json"));
-    let victim = p["children"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|k| k["name"] == "controller-1")
-        .unwrap()["pid"]
-        .as_u64()
-        .unwrap() as u32;
+    let victim = pid_of(&dir, "controller-1");
     std::thread::sleep(Duration::from_millis(500));
     signal(victim, libc::SIGKILL);
     let out = child.wait_with_output().unwrap();
@@ -720,20 +704,10 @@ fn swap_between_laws_is_bumpless_and_keeps_tracking() {
 }
 
 fn kill_controller_when_running(dir: &Path, id: &str, name: &str, after: Duration) {
-    let procs = dir.join("processes.json");
-    assert!(wait_for(Duration::from_secs(20), || procs.is_file()));
+    let pid = pid_of(dir, name);
     wait_running(id);
     std::thread::sleep(after);
-    let p = json(&procs);
-    let pid = p["children"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|k| k["name"] == name)
-        .unwrap()["pid"]
-        .as_u64()
-        .unwrap();
-    signal(pid as u32, libc::SIGKILL);
+    signal(pid, libc::SIGKILL);
 }
 
 #[test]

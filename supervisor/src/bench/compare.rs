@@ -49,6 +49,18 @@ pub struct StackRound {
     pub miss_causes: BTreeMap<&'static str, u64>,
     /// RMS e per joint over the whole run [rad]
     pub rms_error_rad: Vec<f64>,
+    /// (RMS e − lockstep RMS e) / lockstep RMS e of the joint where it is largest in
+    /// magnitude (signed)
+    pub rms_vs_lockstep: f64,
+}
+
+/// The relative difference of `rms` from `lockstep`, joint by joint, with the largest
+/// magnitude (signed).
+fn worst_relative(rms: &[f64], lockstep: &[f64]) -> f64 {
+    rms.iter()
+        .zip(lockstep)
+        .map(|(a, b)| (a - b) / b)
+        .fold(0.0, |m: f64, v| if v.abs() > m.abs() { v } else { m })
 }
 
 /// One interleaved round.
@@ -193,6 +205,7 @@ pub fn run(
                     loop_p99_us: l.loop_.hist.value_at_quantile(0.99) as f64 / 1000.0,
                     wake_p99_us: l.wake_late.hist.value_at_quantile(0.99) as f64 / 1000.0,
                     miss_causes: c.miss_causes.clone(),
+                    rms_vs_lockstep: worst_relative(&o.metrics.rms_error_rad, &lockstep_rms),
                     rms_error_rad: o.metrics.rms_error_rad.clone(),
                 };
                 last_stack = Some(super::StackCase::from_outcome(cfg, o));
@@ -225,7 +238,7 @@ pub fn run(
             stack,
         });
     }
-    let verdict = verdict(&out_rounds, &lockstep_rms, period);
+    let verdict = verdict(&out_rounds, period);
     Ok(Comparison {
         rate_hz: cfg.rate_hz,
         joints: cfg.joints(),
@@ -246,7 +259,7 @@ fn ratio(a: f64, b: f64) -> f64 {
     }
 }
 
-fn verdict(rounds: &[Round], lockstep_rms: &[f64], period_ns: u64) -> Verdict {
+fn verdict(rounds: &[Round], period_ns: u64) -> Verdict {
     let floor = |r: &Round| r.timer.miss_floor_fraction;
     let stack = |r: &Round| r.stack.as_ref().map(|s| s.miss_fraction).unwrap_or(1.0);
     let topo = |r: &Round| r.topology.as_ref().map(|t| t.miss_fraction).unwrap_or(1.0);
@@ -257,13 +270,7 @@ fn verdict(rounds: &[Round], lockstep_rms: &[f64], period_ns: u64) -> Verdict {
     let rms_delta: Vec<f64> = rounds
         .iter()
         .filter_map(|r| r.stack.as_ref())
-        .map(|s| {
-            s.rms_error_rad
-                .iter()
-                .zip(lockstep_rms)
-                .map(|(a, b)| (a - b).abs() / b)
-                .fold(0.0, f64::max)
-        })
+        .map(|s| s.rms_vs_lockstep.abs())
         .collect();
     let worst_rms = rms_delta.iter().copied().fold(0.0, f64::max);
     let stack_miss = median(rounds.iter().map(stack).collect());

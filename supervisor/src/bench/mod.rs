@@ -424,6 +424,15 @@ fn timer_floor(
     ))
 }
 
+/// Sets the calling measurement thread up as the plant's timer runs: on the plant's
+/// `core` (if pinned) with the stack's timer slack of 1 ns.
+fn like_the_plant(core: Option<usize>) {
+    if let Some(id) = core {
+        core_affinity::set_for_current(core_affinity::CoreId { id });
+    }
+    ipc_types::clock::set_timer_slack_ns(1);
+}
+
 /// The timer floor the stack's misses are judged against: a thread that sleeps to
 /// absolute deadlines exactly as the plant does (`clock_nanosleep`, the stack's timer
 /// slack, the plant's core and priority) and, like the plant, never skips a period:
@@ -441,9 +450,7 @@ pub fn builtin_timer(
     let loops = ((seconds * 1e9) / period_ns as f64) as u64;
     isolated(move || {
         let mut hop = Hop::new("timer wake-up lateness (built-in, no skipped periods)");
-        if let Some(id) = core {
-            core_affinity::set_for_current(core_affinity::CoreId { id });
-        }
+        like_the_plant(core);
         if let Some(p) = rt_priority {
             let param = libc::sched_param {
                 sched_priority: p as libc::c_int,
@@ -451,7 +458,6 @@ pub fn builtin_timer(
             // SAFETY: a valid sched_param for this thread.
             unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
         }
-        ipc_types::clock::set_timer_slack_ns(1);
         let mut next = now_ns() + period_ns;
         for _ in 0..loops {
             sleep_until_ns(next);
@@ -552,10 +558,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     );
     let waits = if args.quick { 100 } else { 300 };
     for hop in isolated(|| {
-        if let Some(id) = chain_core {
-            core_affinity::set_for_current(core_affinity::CoreId { id });
-        }
-        ipc_types::clock::set_timer_slack_ns(1);
+        like_the_plant(chain_core);
         timeouts::measure(&format!("{id}-to"), waits)
     })? {
         floors.push(Floor {
@@ -840,19 +843,13 @@ pub fn table(r: &BenchReport) -> String {
                 .stack
                 .as_ref()
                 .map(|st| {
-                    let de = st
-                        .rms_error_rad
-                        .iter()
-                        .zip(&c.lockstep_rms_error_rad)
-                        .map(|(a, b)| 100.0 * (a - b) / b)
-                        .fold(0.0f64, |m, v| if v.abs() > m.abs() { v } else { m });
                     (
                         100.0 * st.miss_fraction,
                         c.verdict.stack_over_floor[i],
                         st.longest_burst,
                         st.loop_p50_us,
                         st.loop_p99_us,
-                        de,
+                        100.0 * st.rms_vs_lockstep,
                     )
                 })
                 .unwrap_or((f64::NAN, f64::NAN, 0, f64::NAN, f64::NAN, f64::NAN));

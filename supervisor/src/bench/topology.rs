@@ -128,10 +128,13 @@ fn timer(cfg: &RunConfig) -> anyhow::Result<TopologyResult> {
         s.wake_ns = wake;
         s.publish_ns = now_ns();
         services::send(&publisher, s, &mut 0)?;
-        // As the plant: an overdue state (behind by a period) wakes nobody.
-        if waiter.notifies() && s.publish_ns < deadline + period {
-            let _ = wake_relays.notify();
-            if s.publish_ns >= cfg.forward_by_ns(deadline) {
+        // The plant's wake-ups, from the same rule.
+        if waiter.notifies() {
+            let w = cfg.state_wakes(deadline, s.publish_ns, k == periods);
+            if w.controllers {
+                let _ = wake_relays.notify();
+            }
+            if w.supervisor {
                 let _ = wake_gate.notify();
             }
         }

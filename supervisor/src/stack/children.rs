@@ -109,26 +109,23 @@ impl Children {
         self.procs.iter().map(|(i, _)| i.clone()).collect()
     }
 
-    /// Sends SIGTERM to child `name` (if it runs); it is reaped later by [`Self::reap`].
+    /// Sends SIGTERM to child `name`'s process group (if it runs); it is reaped later by
+    /// [`Self::reap`].
     pub fn terminate(&mut self, name: &str) {
-        for (info, child) in &mut self.procs {
-            if info.name == name {
-                if let Ok(None) = child.try_wait() {
-                    // SAFETY: kill(2) on our own child's process group.
-                    unsafe { libc::kill(-(child.id() as libc::pid_t), libc::SIGTERM) };
-                }
-            }
-        }
+        self.signal_running(name, libc::SIGTERM);
     }
 
     /// Sends SIGKILL to child `name`'s whole process group (a process that hangs or was
     /// stopped cannot ignore it); it is reaped later by [`Self::reap`].
     pub fn kill(&mut self, name: &str) {
+        self.signal_running(name, libc::SIGKILL);
+    }
+
+    fn signal_running(&mut self, name: &str, sig: libc::c_int) {
         for (info, child) in &mut self.procs {
             if info.name == name {
                 if let Ok(None) = child.try_wait() {
-                    // SAFETY: kill(2) on our own child's process group.
-                    unsafe { libc::kill(-(child.id() as libc::pid_t), libc::SIGKILL) };
+                    signal_group(info.pid, sig);
                 }
             }
         }
@@ -142,8 +139,7 @@ impl Children {
             .retain_mut(|(info, child)| match child.try_wait() {
                 Ok(Some(status)) => {
                     // End what it left running in its group (forked helpers, hogs).
-                    // SAFETY: kill(2) on the process group our child led.
-                    unsafe { libc::kill(-(info.pid as libc::pid_t), libc::SIGKILL) };
+                    signal_group(info.pid, libc::SIGKILL);
                     gone.push(Exit {
                         name: info.name.clone(),
                         pid: info.pid,
@@ -204,8 +200,7 @@ impl Children {
     pub fn stop_all(&mut self) {
         for (_, child) in &mut self.procs {
             if let Ok(None) = child.try_wait() {
-                // SAFETY: kill(2) on our own child's process group.
-                unsafe { libc::kill(-(child.id() as libc::pid_t), libc::SIGTERM) };
+                signal_group(child.id(), libc::SIGTERM);
             }
         }
         let until = Instant::now() + GRACE;
@@ -231,11 +226,17 @@ impl Children {
         }
         for (info, _) in &self.procs {
             // Whatever is left in their groups.
-            // SAFETY: kill(2) on the process groups our children led.
-            unsafe { libc::kill(-(info.pid as libc::pid_t), libc::SIGKILL) };
+            signal_group(info.pid, libc::SIGKILL);
         }
         self.procs.clear();
     }
+}
+
+/// Sends `sig` to the process group led by our child `pid` (each child is spawned as
+/// the leader of its own group).
+fn signal_group(pid: u32, sig: libc::c_int) {
+    // SAFETY: kill(2) on the process group our child led.
+    unsafe { libc::kill(-(pid as libc::pid_t), sig) };
 }
 
 impl Drop for Children {

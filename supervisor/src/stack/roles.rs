@@ -446,7 +446,7 @@ impl Roles {
     /// which would otherwise condemn every controller at once); an answer always clears
     /// the count. Nothing is allocated unless a controller fails.
     pub fn judge_liveness(&mut self, kids: &mut Children, gate: &Gate, seq: u64, fair: bool) {
-        let limit = self.hold_periods.max(1);
+        let limit = self.liveness_limit();
         for j in 0..self.joints.len() {
             let Some(id) = self.joints[j].active.as_ref().map(|a| a.id) else {
                 continue;
@@ -486,6 +486,11 @@ impl Roles {
                 kids.kill(&name);
             }
         }
+    }
+
+    /// Periods without an answer of its own after which a controller in charge is failed.
+    fn liveness_limit(&self) -> u64 {
+        self.hold_periods.max(1)
     }
 
     /// A child exited. Returns true when the roster changed.
@@ -528,7 +533,7 @@ impl Roles {
                     }
                     return Ok(true);
                 }
-                if self.joints[j].silent >= self.hold_periods.max(1) {
+                if self.joints[j].silent >= self.liveness_limit() {
                     // Declared failed after the hold: the fallback applies at once.
                     self.joints[j].held = self.hold_periods;
                     self.log(format!(

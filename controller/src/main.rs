@@ -82,12 +82,12 @@ fn main() -> ExitCode {
     match result {
         Ok(c) => {
             if law_is_torque {
-                eprintln!(
+                ipc_types::say!(
                     "{who}: torque limiter (46) active in {:?} samples per joint",
                     &c.torque_limited[..joints]
                 );
             }
-            eprintln!(
+            ipc_types::say!(
                 "{who}: answered {} states, skipped {} superseded, {} allocations in the loop ({} more inside iceoryx2's loans); shadow periods: {} imported, {} back-calculated; {}",
                 c.answered, c.skipped, c.loop_allocations, c.iceoryx2_loan_allocations, c.imported, c.back_calculated,
                 match (args.shadow, c.took_over) {
@@ -105,7 +105,7 @@ fn main() -> ExitCode {
             }
         }
         Err(e) => {
-            eprintln!("{who}: error: {e:#}");
+            ipc_types::say!("{who}: error: {e:#}");
             ExitCode::from(2)
         }
     }

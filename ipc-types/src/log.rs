@@ -18,3 +18,31 @@ macro_rules! say {
         $crate::log::line(format_args!($($arg)*))
     };
 }
+
+/// Writes text to stdout (no newline added); a failure to write (a closed pipe: `| head`)
+/// is ignored, so a run that is over never dies printing its result.
+pub fn out(args: std::fmt::Arguments<'_>) {
+    use std::io::Write as _;
+    let mut o = std::io::stdout().lock();
+    let _ = o.write_fmt(args);
+    let _ = o.flush();
+}
+
+/// `println!` that never panics: see [`out`].
+#[macro_export]
+macro_rules! tell {
+    () => {
+        $crate::log::out(format_args!("\n"))
+    };
+    ($($arg:tt)*) => {
+        $crate::log::out(format_args!("{}\n", format_args!($($arg)*)))
+    };
+}
+
+/// `print!` that never panics: see [`out`].
+#[macro_export]
+macro_rules! tell_raw {
+    ($($arg:tt)*) => {
+        $crate::log::out(format_args!($($arg)*))
+    };
+}

@@ -14,8 +14,14 @@ extern "C" fn on_signal(sig: libc::c_int) {
 }
 
 /// Installs the handler for SIGINT and SIGTERM (without SA_RESTART, so blocking calls
-/// return and the loop sees the flag).
+/// return and the loop sees the flag), and ignores SIGXFSZ: a file that reaches the size
+/// limit (`ulimit -f`) is then a write error (EFBIG) that the process reports and
+/// survives, not a signal that kills it mid-run.
 pub fn install() {
+    // SAFETY: SIG_IGN for a signal whose default action is to terminate.
+    unsafe {
+        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
+    }
     for sig in [libc::SIGINT, libc::SIGTERM] {
         // SAFETY: a zeroed sigaction with a plain handler and an empty mask is valid.
         unsafe {

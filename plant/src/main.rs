@@ -28,14 +28,14 @@ fn main() -> ExitCode {
         .and_then(|cfg| plant::process::run(&cfg));
     match result {
         Ok(c) => {
-            eprintln!(
+            ipc_types::say!(
                 "plant: {} periods, {} deadline misses ({} of them commands read after the deadline), {} watchdog periods at 0, {} stale commands dropped, {} inputs clamped and {} refused by the plant's own guard, {} allocations in the loop ({} more inside iceoryx2's loans)",
                 c.periods, c.deadline_misses, c.late_commands, c.fault_periods, c.stale_commands, c.clamped_inputs, c.refused_inputs, c.loop_allocations, c.iceoryx2_loan_allocations
             );
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("plant: error: {e:#}");
+            ipc_types::say!("plant: error: {e:#}");
             ExitCode::from(2)
         }
     }

@@ -17,8 +17,8 @@ pub fn simulate(args: &RunArgs, paper_cases: bool) -> anyhow::Result<()> {
         }
         .to_config()?;
         let (table, _) = paper::run(&base, args.chirp(), &args.out)?;
-        print!("{table}");
-        println!(
+        ipc_types::tell_raw!("{table}");
+        ipc_types::tell!(
             "\nwrote {}/<case>/ and {}/paper.json",
             args.out.display(),
             args.out.display()
@@ -30,7 +30,7 @@ pub fn simulate(args: &RunArgs, paper_cases: bool) -> anyhow::Result<()> {
     record::write_run(&args.out, &cfg, &o.trace, &o.metrics, &[])
         .with_context(|| format!("writing the run's files to {}", args.out.display()))?;
     let m = &o.metrics;
-    println!(
+    ipc_types::tell!(
         "{} {} ({:?}): {} periods; {}; wrote {}",
         cfg.law.name(),
         cfg.scenario.name(),
@@ -54,14 +54,14 @@ pub fn run(args: &RunArgs, stack: &StackArgs) -> anyhow::Result<()> {
     let c = &o.counters;
     let m = &o.metrics;
     if cfg.mode == ipc_types::config::ClockMode::Realtime {
-        print!("{}", crate::latency::table(&o.latency.summaries()));
+        ipc_types::tell_raw!("{}", crate::latency::table(&o.latency.summaries()));
     }
     let v = &c.verdict;
     let word = match v.ending {
         crate::verdict::Ending::Completed => "completed".to_string(),
         _ => format!("COMPLETED WITH FAULTS ({})", v.faults.join("; ")),
     };
-    println!(
+    ipc_types::tell!(
         "{word}: {} {} {:?} run {}: {} periods; deadline misses {} ({:.4}%); rejected commands {}; lost states {}; {}; wrote {}",
         cfg.law.name(),
         cfg.scenario.name(),

@@ -87,7 +87,7 @@ pub fn swap(a: &SwapArgs) -> anyhow::Result<()> {
     let r = ask(&a.run_id, req, Duration::from_secs_f64(a.timeout))?;
     let text = read_text(&r.text, r.len);
     if r.ok == 1 {
-        println!(
+        ipc_types::tell!(
             "{text} (request answered in {:.1} ms)",
             r.elapsed_us as f64 / 1000.0
         );
@@ -100,7 +100,7 @@ pub fn swap(a: &SwapArgs) -> anyhow::Result<()> {
 /// `supervisor status`.
 pub fn status(run_id: &str) -> anyhow::Result<()> {
     let r = ask(run_id, empty(CONTROL_STATUS), Duration::from_secs(5))?;
-    println!("{}", read_text(&r.text, r.len));
+    ipc_types::tell!("{}", read_text(&r.text, r.len));
     Ok(())
 }
 
@@ -108,10 +108,10 @@ pub fn status(run_id: &str) -> anyhow::Result<()> {
 pub fn list() -> anyhow::Result<()> {
     let ids = services::running_stacks()?;
     if ids.is_empty() {
-        println!("no stack is running");
+        ipc_types::tell!("no stack is running");
     }
     for id in ids {
-        println!("{id}");
+        ipc_types::tell!("{id}");
     }
     Ok(())
 }

@@ -6,6 +6,7 @@
 //! - [`simulate`]: plant and laws in one process, deterministic.
 //! - [`limits`]: clamping with counters.
 //! - [`record`]: trace, metrics (44) and their files.
+//! - [`stream`]: the records a run streams to disk while it lasts.
 //! - [`paper`]: the reproduction of Tables 4 and 6.
 
 pub mod bench;
@@ -19,4 +20,5 @@ pub mod paper;
 pub mod record;
 pub mod simulate;
 pub mod stack;
+pub mod stream;
 pub mod verdict;

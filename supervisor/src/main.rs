@@ -147,7 +147,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let s = hop.summary();
             let late =
                 supervisor::bench::compare::fraction_above(&hop, (threshold_us * 1000.0) as u64);
-            println!(
+            ipc_types::tell!(
                 "{}",
                 serde_json::json!({"late_fraction": late, "threshold_us": threshold_us, "p50_us": s.p50_us, "p99_us": s.p99_us, "max_us": s.max_us, "count": s.count})
             );

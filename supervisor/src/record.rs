@@ -80,32 +80,10 @@ impl Trace {
     /// The CSV text: a header, then one line per period. Numbers use Rust's shortest
     /// round-trip formatting, so equal runs give byte-identical files.
     pub fn to_csv(&self) -> String {
-        let (cmd, app) = if self.voltage {
-            ("v_cmd", "v_applied")
-        } else {
-            ("tau_cmd", "tau_applied")
-        };
-        let unit = if self.voltage { "v" } else { "nm" };
         let mut s = String::with_capacity(self.rows.len() * 40 * (self.joints + 1));
-        s.push_str("t_s");
-        for j in 0..self.joints {
-            let _ = write!(
-                s,
-                ",qd{j}_rad,q{j}_rad,e{j}_rad,{cmd}{j}_{unit},{app}{j}_{unit},ia{j}_a"
-            );
-        }
-        s.push('\n');
+        s.push_str(&csv_header(self.joints, self.voltage));
         for r in &self.rows {
-            let _ = write!(s, "{}", r.t_s);
-            for j in 0..self.joints {
-                let e = r.q_rad[j] - r.qd_rad[j];
-                let _ = write!(
-                    s,
-                    ",{},{},{},{},{},{}",
-                    r.qd_rad[j], r.q_rad[j], e, r.cmd[j], r.applied[j], r.ia_a[j]
-                );
-            }
-            s.push('\n');
+            push_csv_row(&mut s, r, self.joints);
         }
         s
     }
@@ -146,6 +124,42 @@ impl Trace {
             periods: self.rows.len() as u64,
         }
     }
+}
+
+/// The header line of `trace.csv` (with its newline) for `joints` joints; `voltage`:
+/// the plant input is a voltage (else a torque).
+pub fn csv_header(joints: usize, voltage: bool) -> String {
+    let (cmd, app) = if voltage {
+        ("v_cmd", "v_applied")
+    } else {
+        ("tau_cmd", "tau_applied")
+    };
+    let unit = if voltage { "v" } else { "nm" };
+    let mut s = String::from("t_s");
+    for j in 0..joints {
+        let _ = write!(
+            s,
+            ",qd{j}_rad,q{j}_rad,e{j}_rad,{cmd}{j}_{unit},{app}{j}_{unit},ia{j}_a"
+        );
+    }
+    s.push('\n');
+    s
+}
+
+/// Appends one `trace.csv` line (with its newline) for `row`: the one formatting of a
+/// row, used by the file written at the end and by the one streamed during a run, so
+/// both are byte-identical.
+pub fn push_csv_row(s: &mut String, r: &Row, joints: usize) {
+    let _ = write!(s, "{}", r.t_s);
+    for j in 0..joints {
+        let e = r.q_rad[j] - r.qd_rad[j];
+        let _ = write!(
+            s,
+            ",{},{},{},{},{},{}",
+            r.qd_rad[j], r.q_rad[j], e, r.cmd[j], r.applied[j], r.ia_a[j]
+        );
+    }
+    s.push('\n');
 }
 
 impl Metrics {

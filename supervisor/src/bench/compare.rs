@@ -163,7 +163,7 @@ pub fn run(
     let mut out_rounds = Vec::new();
     let mut last_stack = None;
     for r in 0..rounds {
-        eprintln!(
+        ipc_types::say!(
             "bench: {} Hz round {}/{rounds}: timer floor, topology floor, stack ({} s each)",
             cfg.rate_hz,
             r + 1,
@@ -177,7 +177,7 @@ pub fn run(
         let topo = match topo {
             Ok(t) => Some(t),
             Err(e) => {
-                eprintln!("bench: topology floor failed ({e:#})");
+                ipc_types::say!("bench: topology floor failed ({e:#})");
                 None
             }
         };
@@ -215,7 +215,7 @@ pub fn run(
                 if ipc_types::signals::termination_requested() {
                     return Err(e);
                 }
-                eprintln!("bench: stack run failed ({e:#})");
+                ipc_types::say!("bench: stack run failed ({e:#})");
                 (
                     None,
                     topo.as_ref()

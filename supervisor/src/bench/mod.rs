@@ -524,7 +524,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let id = base_id();
     let mut floors = Vec::new();
     for (k, &w) in wakes.iter().enumerate() {
-        eprintln!(
+        ipc_types::say!(
             "bench: IPC floor, {} ({samples} round trips at 1 kHz)",
             wake_name(w)
         );
@@ -537,7 +537,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     }
     let placement_cfg = stack_config("placement", 1000, 2, WakeMode::Blocking, 1.0, args);
     let chain_core = ipc_types::rt::core_of(&placement_cfg, ipc_types::rt::Role::Plant);
-    eprintln!("bench: timer floor at 1 kHz for {duration} s");
+    ipc_types::say!("bench: timer floor at 1 kHz for {duration} s");
     let (source, hop) = timer_floor(1_000_000, duration, args.rt_priority, chain_core)?;
     floors.push(Floor {
         name: format!("timer wake-up lateness ({source})"),
@@ -552,7 +552,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
             hop,
         });
     }
-    eprintln!(
+    ipc_types::say!(
         "bench: timeout overshoot of each wait primitive ({} µs timeouts)",
         timeouts::TIMEOUT_NS / 1000
     );
@@ -590,7 +590,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
             comparisons.push(c);
             continue;
         }
-        eprintln!(
+        ipc_types::say!(
             "bench: stack at {rate} Hz, {joints} joints, {} wake-ups, {duration} s",
             wake_name(wake)
         );
@@ -605,7 +605,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
                 if ipc_types::signals::termination_requested() {
                     return Err(e);
                 }
-                eprintln!("bench: that run failed ({e:#}); recorded as 100 % misses");
+                ipc_types::say!("bench: that run failed ({e:#}); recorded as 100 % misses");
                 results.push(StackCase {
                     rate_hz: rate,
                     joints,
@@ -619,11 +619,11 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         }
     }
 
-    eprintln!("bench: lockstep throughput, 2 joints");
+    ipc_types::say!("bench: lockstep throughput, 2 joints");
     let throughput = isolated(|| {
         lockstep_throughput(&id, &args.out, &floors, if args.quick { 5.0 } else { 15.0 })
     })?;
-    eprintln!("bench: hot swaps every 250 ms vs none, 1 kHz, {duration} s each");
+    ipc_types::say!("bench: hot swaps every 250 ms vs none, 1 kHz, {duration} s each");
     let swap = Some(isolated(|| {
         swap_bench(&id, &args.out, duration.max(3.0), args)
     })?);
@@ -637,8 +637,8 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     };
     std::fs::write(args.out.join("bench.json"), to_json(&report))?;
     plot(&report, &args.out.join("bench.svg"))?;
-    print!("{}", table(&report));
-    println!(
+    ipc_types::tell_raw!("{}", table(&report));
+    ipc_types::tell!(
         "wrote {}/bench.json and {}/bench.svg",
         args.out.display(),
         args.out.display()

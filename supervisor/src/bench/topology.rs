@@ -54,7 +54,7 @@ pub fn child(cfg: &RunConfig, role: TopoRole, joint: usize) -> anyhow::Result<()
     match role {
         TopoRole::Timer => {
             let r = timer(cfg)?;
-            println!("{}", serde_json::to_string(&r)?);
+            ipc_types::tell!("{}", serde_json::to_string(&r)?);
             Ok(())
         }
         TopoRole::Relay => relay(cfg, joint),
@@ -63,7 +63,7 @@ pub fn child(cfg: &RunConfig, role: TopoRole, joint: usize) -> anyhow::Result<()
 
 fn timer(cfg: &RunConfig) -> anyhow::Result<TopologyResult> {
     for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Plant) {
-        eprintln!("bench-topo timer: warning: {w}");
+        ipc_types::say!("bench-topo timer: warning: {w}");
     }
     let run = cfg.run_id.as_str();
     let node = services::node(run, "topo-timer")?;
@@ -189,7 +189,7 @@ fn timer(cfg: &RunConfig) -> anyhow::Result<TopologyResult> {
 
 fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
     for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Controller(joint)) {
-        eprintln!("bench-topo relay {joint}: warning: {w}");
+        ipc_types::say!("bench-topo relay {joint}: warning: {w}");
     }
     let run = cfg.run_id.as_str();
     let node = services::node(run, &format!("topo-relay-{joint}"))?;
@@ -394,7 +394,7 @@ fn gate(
     services::send(to_timer, start, &mut 0)?;
     let _ = notify_timer.notify();
     for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Supervisor) {
-        eprintln!("bench-topo gate: warning: {w}");
+        ipc_types::say!("bench-topo gate: warning: {w}");
     }
     let waiter = Waiter::from_config(cfg);
     let period = cfg.period_ns();

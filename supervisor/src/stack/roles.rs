@@ -127,6 +127,8 @@ pub struct Roles {
     damping: f64,
     hold_periods: u64,
     restart: bool,
+    /// Where events are streamed to disk while the run lasts
+    events: Option<crate::stream::EventSink>,
     /// The counters
     pub counters: RoleCounters,
 }
@@ -185,6 +187,7 @@ impl Roles {
             damping: cfg.failover.damping_v_s_per_rad,
             hold_periods: cfg.failover.hold_periods as u64,
             restart: cfg.failover.restart,
+            events: None,
             counters: RoleCounters {
                 standby_substitutions: vec![0; n],
                 failovers: vec![0; n],
@@ -204,7 +207,20 @@ impl Roles {
 
     fn log(&mut self, msg: String) {
         ipc_types::say!("supervisor: {msg}");
+        if let Some(sink) = &mut self.events {
+            sink.push(&msg);
+        }
         self.counters.events.push(msg);
+    }
+
+    /// Streams every later event to `sink` as well (`events.log`).
+    pub fn stream_events(&mut self, sink: crate::stream::EventSink) {
+        self.events = Some(sink);
+    }
+
+    /// Events that did not fit in the stream's ring.
+    pub fn events_not_streamed(&self) -> u64 {
+        self.events.as_ref().map_or(0, |s| s.not_streamed)
     }
 
     fn spawn(

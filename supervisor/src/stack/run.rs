@@ -16,6 +16,7 @@ use crate::latency::Latency;
 use crate::misses::{self, MissBursts, MissCause, PeriodStamps};
 use crate::record::{self, Metrics, Row, Trace};
 use crate::simulate::limiter_for;
+use crate::stream::{Progress, Stream, StreamReport};
 use anyhow::{bail, Context};
 use controller::trajectory::reference;
 use iceoryx2::port::update_connections::UpdateConnections as _;
@@ -94,6 +95,8 @@ pub struct RunCounters {
     /// Heap allocations inside iceoryx2's `loan_uninit` over the same span (one per
     /// plant command sent, see `services::send`)
     pub supervisor_iceoryx2_loan_allocations: u64,
+    /// What reached the disk while the run lasted (`trace.csv`, `events.log`)
+    pub records: StreamReport,
     /// How the run ended: `completed`, `interrupted`, or the failure
     pub ending: String,
     /// The verdict: completed, completed with faults (which), aborted, interrupted
@@ -255,6 +258,8 @@ struct Loop<'a> {
     filled_for: Option<u64>,
     /// Live swap requests waiting for their new controller to take over
     pending_control: Vec<PendingSwap>,
+    /// Rows, events and counter snapshots on their way to disk while the run lasts
+    stream: Stream,
 }
 
 /// A `supervisor swap` request in progress.
@@ -337,6 +342,12 @@ impl Loop<'_> {
                 row.applied[..n].copy_from_slice(&s.applied[..n]);
                 self.row_parts[(s.seq - 1) as usize] |= ROW_APPLIED;
                 self.recorded = self.recorded.max(s.seq);
+                // Nothing writes the row after this: it goes to disk as it will be in
+                // the trace written at the end (a row missing its sample half is left
+                // out of both).
+                if self.row_parts[(s.seq - 1) as usize] == ROW_SAMPLED | ROW_APPLIED {
+                    self.stream.push_row(&self.rows[(s.seq - 1) as usize]);
+                }
             }
             if s.flags & STATE_FINAL != 0 || s.seq >= periods {
                 self.finished = true;
@@ -436,6 +447,40 @@ impl Loop<'_> {
             }
         }
         Ok(())
+    }
+
+    /// A snapshot of the counters for `progress.json` (copies into fixed arrays).
+    fn send_progress(&mut self) {
+        if !self.stream.progress_due() {
+            return;
+        }
+        let n = self.cfg.joints().min(ipc_types::MAX_JOINTS);
+        let copy = |v: &[u64]| {
+            let mut a = [0u64; ipc_types::MAX_JOINTS];
+            let m = v.len().min(n);
+            a[..m].copy_from_slice(&v[..m]);
+            a
+        };
+        let rc = &self.roles.counters;
+        let p = Progress {
+            joints: n,
+            periods_planned: self.cfg.periods(),
+            periods_recorded: self.recorded,
+            deadline_misses: self.deadline_misses,
+            late_commands: self.late_commands,
+            lost_states: self.lost_states,
+            watchdog_fault_states: self.fault_states,
+            rejected_commands: self.gate.counters().rejected_total(),
+            plant_guard: self.plant_guard,
+            clamped_samples: copy(self.limiter.clamped(n)),
+            controller_deaths: copy(&rc.controller_deaths),
+            liveness_failures: copy(&rc.liveness_failures),
+            failovers: copy(&rc.failovers),
+            held_periods: copy(&rc.held_periods),
+            fallback_periods: copy(&rc.fallback_periods),
+            swaps: rc.swaps.len() as u64,
+        };
+        self.stream.push_progress(p);
     }
 
     fn forward(&mut self) -> anyhow::Result<()> {
@@ -757,6 +802,17 @@ fn classify_misses(
         .collect()
 }
 
+/// Writes one of the run's files; a failure is reported and added to `faults`.
+fn try_write(out: &Path, name: &str, bytes: &[u8], faults: &mut Vec<String>) {
+    if let Err(e) = std::fs::write(out.join(name), bytes) {
+        // No file rather than a truncated one that parses as something else.
+        let _ = std::fs::remove_file(out.join(name));
+        let msg = format!("{name} not written: {e}");
+        ipc_types::say!("supervisor: recording degraded: {msg}");
+        faults.push(msg);
+    }
+}
+
 /// Missed periods by cause, every cause listed.
 fn count_causes(
     missed: &[(u64, PeriodStamps, MissCause)],
@@ -894,7 +950,33 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         "supervisor": { "pid": std::process::id() },
         "children": kids.infos(),
     });
-    std::fs::write(out.join("processes.json"), record::to_json(&processes))?;
+    let mut record_faults: Vec<String> = Vec::new();
+    if let Err(e) = std::fs::write(out.join("processes.json"), record::to_json(&processes)) {
+        let msg = format!("processes.json not written: {e}");
+        ipc_types::say!("supervisor: recording degraded: {msg}");
+        record_faults.push(msg);
+    }
+    let (mut reserve, no_reserve) =
+        crate::stream::Reserve::take(out, crate::stream::END_RESERVE_BYTES);
+    if let Some(msg) = no_reserve {
+        ipc_types::say!("supervisor: recording degraded: {msg}");
+        record_faults.push(msg);
+    }
+    // The records stream to disk from here on (off the loop's core: the writer starts
+    // before this thread is pinned and moves itself off the core the loop will use).
+    let off_core = {
+        let cfg = cfg.clone();
+        move || ipc_types::rt::off_loop_core(&cfg, ipc_types::rt::Role::Supervisor)
+    };
+    let (stream, events) = Stream::start(
+        out,
+        n,
+        cfg.law.is_voltage_law(),
+        cfg.rate_hz as f64,
+        off_core,
+    )
+    .with_context(|| format!("creating the run's records in {}", out.display()))?;
+    roles.stream_events(events);
 
     let mut start = PlantCommand::new(PLANT_START);
     if cfg.mode == ClockMode::Realtime {
@@ -951,6 +1033,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         open_qd: [0.0; ipc_types::MAX_JOINTS],
         filled_for: None,
         pending_control: Vec::new(),
+        stream,
     };
     let mut allocations_at_start = None;
     let mut ending = String::from("completed");
@@ -977,6 +1060,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         let quiet = cfg.mode == ClockMode::Lockstep || !lp.gate.pending();
         if quiet && last_check.elapsed() >= Duration::from_millis(20) {
             last_check = Instant::now();
+            lp.send_progress();
             if signals::termination_requested() {
                 ending = format!("interrupted by signal {}", signals::signal());
                 break;
@@ -1060,6 +1144,8 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         }
     }
 
+    // Everything the loop handed over reaches the disk (or is counted as lost).
+    let stream_report = lp.stream.finish(Duration::from_secs(5));
     let recorded = lp.recorded.min(periods);
     let mut trace = Trace::for_run(cfg);
     let mut rows_left_out = 0u64;
@@ -1101,7 +1187,8 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
             fallback_periods: &rc.fallback_periods,
         })
     };
-    let counters = RunCounters {
+    let events_not_streamed = lp.roles.events_not_streamed();
+    let mut counters = RunCounters {
         mode: cfg.mode,
         periods_planned: periods,
         periods_recorded: recorded,
@@ -1122,33 +1209,110 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         roles: lp.roles.counters.clone(),
         supervisor_loop_allocations: loop_allocations,
         supervisor_iceoryx2_loan_allocations: lp.loan_allocations,
+        records: stream_report.clone(),
         ending,
-        verdict,
+        verdict: crate::verdict::Verdict {
+            ending: crate::verdict::Ending::Completed,
+            faults: Vec::new(),
+        },
     };
+    counters.records.events_lost += events_not_streamed;
     let latency = lp.latency.clone();
     drop(lp);
     // Children that died hard (SIGKILL) leave their nodes behind: remove them now that
     // every child is gone, so the run leaves nothing in shared memory.
     ports._node.try_cleanup_dead_nodes();
     drop(ports);
-    let summaries = latency.summaries();
-    record::write_run(
+
+    // The files of the end. Each is tried on its own; one that cannot be written is a
+    // fault of the run's records (the verdict says so), never a reason to lose the others.
+    reserve.release();
+    record_faults.extend(stream_report.errors.iter().cloned());
+    if stream_report.rows_not_streamed > 0 {
+        record_faults.push(format!(
+            "{} rows did not reach the stream in time (gaps in the trace until the end)",
+            stream_report.rows_not_streamed
+        ));
+    }
+    // counters.json first (the space reserved at the start takes it), then the rest;
+    // if one of those fails, counters.json is written again with that fault in its
+    // verdict.
+    let base_verdict = verdict;
+    let write_counters = |counters: &mut RunCounters, faults: &[String]| {
+        let mut v = base_verdict.clone();
+        if !faults.is_empty() {
+            if v.ending == crate::verdict::Ending::Completed {
+                v.ending = crate::verdict::Ending::CompletedWithFaults;
+            }
+            v.faults.push(format!(
+                "the run's records are incomplete: {}",
+                faults.join("; ")
+            ));
+        }
+        counters.verdict = v;
+        let path = out.join("counters.json");
+        std::fs::write(&path, record::to_json(counters)).inspect_err(|_| {
+            let _ = std::fs::remove_file(&path);
+        })
+    };
+    let mut counters_written = write_counters(&mut counters, &record_faults);
+    let before = record_faults.len();
+    try_write(
         out,
-        cfg,
-        &trace,
-        &metrics,
-        &[
-            ("counters.json", serde_json::to_value(&counters)?),
-            ("latency.json", serde_json::to_value(&summaries)?),
-        ],
-    )
-    .with_context(|| format!("writing the run's files to {}", out.display()))?;
-    latency
-        .write_log(&out.join("latency.hlog"), recorded as f64 * cfg.period_s())
-        .context("writing latency.hlog")?;
+        "metrics.json",
+        record::to_json(&metrics).as_bytes(),
+        &mut record_faults,
+    );
+    let summaries = latency.summaries();
+    try_write(
+        out,
+        "latency.json",
+        record::to_json(&summaries).as_bytes(),
+        &mut record_faults,
+    );
+    if let Err(e) = latency.write_log(&out.join("latency.hlog"), recorded as f64 * cfg.period_s()) {
+        let _ = std::fs::remove_file(out.join("latency.hlog"));
+        let msg = format!("latency.hlog not written: {e:#}");
+        ipc_types::say!("supervisor: recording degraded: {msg}");
+        record_faults.push(msg);
+    }
     if cfg.mode == ClockMode::Realtime {
-        std::fs::write(out.join("misses.csv"), misses::misses_csv(&missed))
-            .context("writing misses.csv")?;
+        try_write(
+            out,
+            "misses.csv",
+            misses::misses_csv(&missed).as_bytes(),
+            &mut record_faults,
+        );
+    }
+    // The streamed trace is the trace, unless rows could not be streamed (rewritten from
+    // memory) or the disk refused them (what fitted stays: writing again would not fit).
+    if stream_report.finished
+        && !stream_report.trace_failed
+        && stream_report.rows_written != trace.rows.len() as u64
+    {
+        try_write(
+            out,
+            "trace.csv",
+            trace.to_csv().as_bytes(),
+            &mut record_faults,
+        );
+    }
+    if record_faults.len() > before || counters_written.is_err() {
+        counters_written = write_counters(&mut counters, &record_faults);
+    }
+    match counters_written {
+        // The final counters supersede the snapshots of the run.
+        Ok(()) => {
+            let _ = std::fs::remove_file(out.join("progress.json"));
+        }
+        Err(e) => {
+            let msg =
+                format!("counters.json not written: {e} (progress.json keeps the last snapshot)");
+            ipc_types::say!("supervisor: recording degraded: {msg}");
+            record_faults.push(msg);
+            // The verdict returned (closing line, exit status) names every fault.
+            let _ = write_counters(&mut counters, &record_faults);
+        }
     }
     if let Some(e) = failure {
         return Err(e);

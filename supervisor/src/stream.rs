@@ -1,0 +1,655 @@
+//! Records that survive a crash. During a run the loop hands every completed trace row,
+//! every event and, every [`PROGRESS_INTERVAL`], a snapshot of its counters to a writer
+//! thread over wait-free single-producer rings (`rtrb`): a push is a copy into memory
+//! reserved before the loop starts — no allocation, no lock, no syscall on the loop's
+//! side. The writer thread (off the loop's core, nice 10) formats and appends them to
+//! `trace.csv` and `events.log` and rewrites `progress.json` in place, handing what it
+//! has to the kernel at least every [`FLUSH_INTERVAL`]. A supervisor killed with
+//! SIGKILL therefore leaves the trace up to a few tens of ms before its death (what was
+//! handed to the kernel survives the process), its events, and its counters as of the
+//! last snapshot; `progress.json` is removed when `counters.json` is written at the end,
+//! so its presence says the supervisor did not finish.
+//!
+//! A write that fails (disk full, file size limit, I/O error) degrades recording: it is
+//! reported once per file, the file keeps every whole line that fitted (a partly written
+//! line is cut off), later lines of that file are counted as lost, and the loop never
+//! notices. A ring that overflows (the writer starved of CPU for longer than the ring
+//! holds) leaves a gap in the streamed trace, counted; the trace is then written again
+//! from memory at the end.
+
+use crate::record::{self, Row};
+use ipc_types::MAX_JOINTS;
+use serde::Serialize;
+use std::fs::File;
+use std::io::Write as _;
+use std::os::unix::fs::FileExt as _;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The longest the writer keeps formatted lines before handing them to the kernel: what
+/// a crash of the supervisor can lose, beyond what is still in the rings.
+pub const FLUSH_INTERVAL: Duration = Duration::from_millis(50);
+/// How often the loop sends a counter snapshot for `progress.json`.
+pub const PROGRESS_INTERVAL: Duration = Duration::from_millis(100);
+/// How long the writer sleeps when the rings are empty.
+const POLL: Duration = Duration::from_millis(10);
+/// A chunk this large is written at once, whatever the time.
+const CHUNK_BYTES: usize = 256 * 1024;
+/// `progress.json` is padded to this size, so each rewrite is one `pwrite` over the same
+/// bytes: it needs no new disk space (it still works when the disk is full) and a crash
+/// between two rewrites leaves one whole snapshot.
+const PROGRESS_BYTES: usize = 4096;
+/// Events the ring holds.
+const EVENT_RING: usize = 1024;
+
+/// Disk space kept free for the files written at the end (`counters.json`,
+/// `metrics.json`, the latency files): a file of this size made at the start and removed
+/// just before they are written, so a disk that the trace fills still takes them.
+pub const END_RESERVE_BYTES: u64 = 256 * 1024;
+
+/// Space held for the end of the run (see [`END_RESERVE_BYTES`]).
+pub struct Reserve {
+    path: Option<std::path::PathBuf>,
+}
+
+impl Reserve {
+    /// Takes `bytes` of `dir`'s disk in `.end-reserve` (allocated, not sparse), or a
+    /// quarter, or a sixteenth of it when the disk has not that much; when not even that
+    /// is free the message says so and the run goes on without it.
+    pub fn take(dir: &Path, bytes: u64) -> (Reserve, Option<String>) {
+        use std::os::fd::AsRawFd as _;
+        let path = dir.join(".end-reserve");
+        let mut last = None;
+        for size in [bytes, bytes / 4, bytes / 16] {
+            let made = File::create(&path).and_then(|f| {
+                // SAFETY: posix_fallocate on an open descriptor; no memory is passed.
+                match unsafe { libc::posix_fallocate(f.as_raw_fd(), 0, size as libc::off_t) } {
+                    0 => Ok(()),
+                    e => Err(std::io::Error::from_raw_os_error(e)),
+                }
+            });
+            match made {
+                Ok(()) if size == bytes => return (Reserve { path: Some(path) }, None),
+                Ok(()) => {
+                    return (
+                        Reserve { path: Some(path) },
+                        Some(format!(
+                            "only {} of {} KiB could be kept free for the files of the end",
+                            size / 1024,
+                            bytes / 1024
+                        )),
+                    )
+                }
+                Err(e) => last = Some(e),
+            }
+        }
+        let _ = std::fs::remove_file(&path);
+        let e = last.map(|e| e.to_string()).unwrap_or_default();
+        (
+            Reserve { path: None },
+            Some(format!(
+                "no {} KiB could be kept free for the files of the end: {e}",
+                bytes / 16 / 1024
+            )),
+        )
+    }
+
+    /// Gives the space back (before the files of the end are written).
+    pub fn release(&mut self) {
+        if let Some(p) = self.path.take() {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+}
+
+impl Drop for Reserve {
+    fn drop(&mut self) {
+        self.release();
+    }
+}
+
+/// The loop's counters at one moment (fixed size: copied through a ring).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Progress {
+    /// Joints of the run (the per-joint arrays are meaningful up to it)
+    pub joints: usize,
+    /// Periods the run is configured for
+    pub periods_planned: u64,
+    /// Periods completed (the applied input known)
+    pub periods_recorded: u64,
+    /// Periods in which the plant held its input
+    pub deadline_misses: u64,
+    /// Commands the plant read after their deadline
+    pub late_commands: u64,
+    /// States the supervisor never received
+    pub lost_states: u64,
+    /// States published while the plant's watchdog applied 0 V
+    pub watchdog_fault_states: u64,
+    /// Commands the gate rejected, all reasons
+    pub rejected_commands: u64,
+    /// Inputs the plant's own guard clamped, refused
+    pub plant_guard: (u64, u64),
+    /// Per joint: samples clamped to `v_max`
+    pub clamped_samples: [u64; MAX_JOINTS],
+    /// Per joint: controller deaths in charge
+    pub controller_deaths: [u64; MAX_JOINTS],
+    /// Per joint: controllers declared failed while running
+    pub liveness_failures: [u64; MAX_JOINTS],
+    /// Per joint: standby promotions
+    pub failovers: [u64; MAX_JOINTS],
+    /// Per joint: periods held without a controller
+    pub held_periods: [u64; MAX_JOINTS],
+    /// Per joint: periods on the fallback
+    pub fallback_periods: [u64; MAX_JOINTS],
+    /// Swaps completed
+    pub swaps: u64,
+}
+
+/// What the stream achieved, for the run's verdict and `counters.json`.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct StreamReport {
+    /// Rows on disk in `trace.csv`
+    pub rows_written: u64,
+    /// Rows the loop could not hand over (ring full): gaps in the streamed trace
+    pub rows_not_streamed: u64,
+    /// Rows that did not reach the disk (after a write error)
+    pub rows_lost: u64,
+    /// Events on disk in `events.log`
+    pub events_written: u64,
+    /// Events not on disk (ring full, or after a write error)
+    pub events_lost: u64,
+    /// The first error of each file, and a writer that did not finish in time
+    pub errors: Vec<String>,
+    /// The writer thread ended within the bound given to [`Stream::finish`]
+    pub finished: bool,
+    /// `trace.csv` failed: what is on disk is all there will be
+    #[serde(skip)]
+    pub trace_failed: bool,
+}
+
+/// The loop's end of the stream.
+pub struct Stream {
+    rows: rtrb::Producer<Row>,
+    progress: rtrb::Producer<Progress>,
+    rows_not_streamed: u64,
+    last_progress: Option<Instant>,
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<StreamReport>>,
+}
+
+/// Where events go while the run lasts (owned by whoever logs them).
+pub struct EventSink {
+    tx: rtrb::Producer<(Instant, String)>,
+    /// Events not handed over (ring full)
+    pub not_streamed: u64,
+}
+
+impl EventSink {
+    /// Hands an event to the writer (a move into a reserved slot); counts it if full.
+    pub fn push(&mut self, msg: &str) {
+        if self.tx.push((Instant::now(), msg.to_owned())).is_err() {
+            self.not_streamed += 1;
+        }
+    }
+}
+
+/// Ring capacity for rows at `rate_hz`: two seconds of rows, at least 4 096 and at most
+/// 65 536 (21 MiB).
+fn row_capacity(rate_hz: f64) -> usize {
+    ((2.0 * rate_hz) as usize).clamp(4096, 65_536)
+}
+
+impl Stream {
+    /// Creates `trace.csv` (with its header), `events.log` and `progress.json` in `dir`
+    /// and starts the writer. `off_core` runs first on the writer thread (it moves the
+    /// thread off the loop's core).
+    pub fn start(
+        dir: &Path,
+        joints: usize,
+        voltage: bool,
+        rate_hz: f64,
+        off_core: impl FnOnce() + Send + 'static,
+    ) -> std::io::Result<(Stream, EventSink)> {
+        let mut trace = Sink::create(dir, "trace.csv")?;
+        let events = Sink::create(dir, "events.log")?;
+        let progress = File::create(dir.join("progress.json"))?;
+        trace.buf.push_str(&record::csv_header(joints, voltage));
+        trace.flush();
+        let (rows_tx, rows_rx) = rtrb::RingBuffer::new(row_capacity(rate_hz));
+        let (progress_tx, progress_rx) = rtrb::RingBuffer::new(4);
+        let (events_tx, events_rx) = rtrb::RingBuffer::new(EVENT_RING);
+        let stop = Arc::new(AtomicBool::new(false));
+        let writer = Writer {
+            joints,
+            trace,
+            events,
+            progress,
+            rows: rows_rx,
+            snapshots: progress_rx,
+            event_rx: events_rx,
+            stop: stop.clone(),
+            started: Instant::now(),
+        };
+        let thread = std::thread::Builder::new()
+            .name("record-writer".into())
+            .spawn(move || {
+                ipc_types::alloc::uncounted_thread();
+                off_core();
+                // SAFETY: setpriority on the calling thread (who = 0) has no memory effects.
+                unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 10) };
+                writer.run()
+            })?;
+        Ok((
+            Stream {
+                rows: rows_tx,
+                progress: progress_tx,
+                rows_not_streamed: 0,
+                last_progress: None,
+                stop,
+                thread: Some(thread),
+            },
+            EventSink {
+                tx: events_tx,
+                not_streamed: 0,
+            },
+        ))
+    }
+
+    /// Hands a completed row to the writer (a copy into a reserved slot).
+    pub fn push_row(&mut self, row: &Row) {
+        if self.rows.push(*row).is_err() {
+            self.rows_not_streamed += 1;
+        }
+    }
+
+    /// True when a new snapshot is due (every [`PROGRESS_INTERVAL`]).
+    pub fn progress_due(&self) -> bool {
+        self.last_progress
+            .is_none_or(|t| t.elapsed() >= PROGRESS_INTERVAL)
+    }
+
+    /// Hands a counter snapshot to the writer (dropped when the writer is behind: the
+    /// next one supersedes it).
+    pub fn push_progress(&mut self, p: Progress) {
+        self.last_progress = Some(Instant::now());
+        let _ = self.progress.push(p);
+    }
+
+    /// Stops the writer once it has written everything handed over, waiting at most
+    /// `bound`; then what it achieved.
+    pub fn finish(&mut self, bound: Duration) -> StreamReport {
+        self.stop.store(true, Ordering::Release);
+        let Some(thread) = self.thread.take() else {
+            return StreamReport::default();
+        };
+        let t0 = Instant::now();
+        while !thread.is_finished() && t0.elapsed() < bound {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        let mut report = if thread.is_finished() {
+            thread.join().unwrap_or_else(|_| StreamReport {
+                errors: vec!["the record writer panicked".into()],
+                ..StreamReport::default()
+            })
+        } else {
+            // Left running (a write blocked in the kernel); the process ends soon.
+            StreamReport {
+                errors: vec![format!(
+                    "the record writer did not finish within {bound:?} (a write is blocked?)"
+                )],
+                trace_failed: true,
+                ..StreamReport::default()
+            }
+        };
+        report.rows_not_streamed = self.rows_not_streamed;
+        report
+    }
+}
+
+impl Drop for Stream {
+    fn drop(&mut self) {
+        // An early return of the run: the writer writes what it has and ends by itself.
+        self.stop.store(true, Ordering::Release);
+    }
+}
+
+/// One appended file: formatted lines wait in `buf` until written.
+struct Sink {
+    name: &'static str,
+    file: File,
+    buf: String,
+    lines_in_buf: u64,
+    /// Bytes of whole lines on disk
+    on_disk: u64,
+    lines_written: u64,
+    lines_lost: u64,
+    failed: Option<String>,
+    last_write: Instant,
+}
+
+impl Sink {
+    fn create(dir: &Path, name: &'static str) -> std::io::Result<Sink> {
+        Ok(Sink {
+            name,
+            file: File::create(dir.join(name))?,
+            buf: String::with_capacity(CHUNK_BYTES + 4096),
+            lines_in_buf: 0,
+            on_disk: 0,
+            lines_written: 0,
+            lines_lost: 0,
+            failed: None,
+            last_write: Instant::now(),
+        })
+    }
+
+    fn due(&self) -> bool {
+        !self.buf.is_empty()
+            && (self.buf.len() >= CHUNK_BYTES || self.last_write.elapsed() >= FLUSH_INTERVAL)
+    }
+
+    /// Writes the buffer; on an error keeps the whole lines that made it, reports once.
+    fn flush(&mut self) {
+        self.last_write = Instant::now();
+        if self.buf.is_empty() {
+            return;
+        }
+        if self.failed.is_some() {
+            self.lines_lost += self.lines_in_buf;
+            self.buf.clear();
+            self.lines_in_buf = 0;
+            return;
+        }
+        let bytes = self.buf.as_bytes();
+        let mut off = 0;
+        let mut error = None;
+        while off < bytes.len() {
+            match self.file.write(&bytes[off..]) {
+                Ok(0) => {
+                    error = Some("the file accepts no more bytes".to_string());
+                    break;
+                }
+                Ok(n) => off += n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => {
+                    error = Some(e.to_string());
+                    break;
+                }
+            }
+        }
+        match error {
+            None => {
+                self.on_disk += bytes.len() as u64;
+                self.lines_written += self.lines_in_buf;
+            }
+            Some(e) => {
+                // Keep whole lines only: cut a partly written one off.
+                let keep = bytes[..off]
+                    .iter()
+                    .rposition(|&b| b == b'\n')
+                    .map_or(0, |i| i + 1);
+                let kept = bytes[..keep].iter().filter(|&&b| b == b'\n').count() as u64;
+                let _ = self.file.set_len(self.on_disk + keep as u64);
+                self.on_disk += keep as u64;
+                self.lines_written += kept;
+                self.lines_lost += self.lines_in_buf - kept;
+                let msg = format!(
+                    "{} stopped after {} lines ({} bytes): {e}",
+                    self.name, self.lines_written, self.on_disk
+                );
+                ipc_types::say!(
+                    "supervisor: recording degraded: {msg}; the run goes on, later lines of {} are not recorded",
+                    self.name
+                );
+                self.failed = Some(msg);
+            }
+        }
+        self.buf.clear();
+        self.lines_in_buf = 0;
+    }
+}
+
+/// The writer thread's state.
+struct Writer {
+    joints: usize,
+    trace: Sink,
+    events: Sink,
+    progress: File,
+    rows: rtrb::Consumer<Row>,
+    snapshots: rtrb::Consumer<Progress>,
+    event_rx: rtrb::Consumer<(Instant, String)>,
+    stop: Arc<AtomicBool>,
+    started: Instant,
+}
+
+impl Writer {
+    fn run(mut self) -> StreamReport {
+        let mut progress_error: Option<String> = None;
+        loop {
+            // Read the flag first: what was pushed before it was set is drained below.
+            let stopping = self.stop.load(Ordering::Acquire);
+            let mut busy = false;
+            while let Ok(row) = self.rows.pop() {
+                record::push_csv_row(&mut self.trace.buf, &row, self.joints);
+                self.trace.lines_in_buf += 1;
+                busy = true;
+                if self.trace.buf.len() >= CHUNK_BYTES {
+                    self.trace.flush();
+                }
+            }
+            while let Ok((at, msg)) = self.event_rx.pop() {
+                let t = at.saturating_duration_since(self.started).as_secs_f64();
+                use std::fmt::Write as _;
+                let _ = writeln!(self.events.buf, "{t:.6} {msg}");
+                self.events.lines_in_buf += 1;
+            }
+            let mut latest = None;
+            while let Ok(p) = self.snapshots.pop() {
+                latest = Some(p);
+            }
+            if let Some(p) = latest {
+                if let Err(e) = self.write_progress(&p) {
+                    if progress_error.is_none() {
+                        ipc_types::say!(
+                            "supervisor: recording degraded: progress.json not written: {e}; the run goes on"
+                        );
+                        progress_error = Some(format!("progress.json not written: {e}"));
+                    }
+                }
+            }
+            for sink in [&mut self.trace, &mut self.events] {
+                if stopping || sink.due() {
+                    sink.flush();
+                }
+            }
+            if stopping {
+                break;
+            }
+            if !busy {
+                std::thread::sleep(POLL);
+            }
+        }
+        let trace_failed = self.trace.failed.is_some();
+        let errors = [
+            self.trace.failed.take(),
+            self.events.failed.take(),
+            progress_error,
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        StreamReport {
+            rows_written: self.trace.lines_written,
+            rows_not_streamed: 0,
+            rows_lost: self.trace.lines_lost,
+            events_written: self.events.lines_written,
+            events_lost: self.events.lines_lost,
+            errors,
+            finished: true,
+            trace_failed,
+        }
+    }
+
+    fn write_progress(&self, p: &Progress) -> std::io::Result<()> {
+        let n = p.joints.min(MAX_JOINTS);
+        let v = serde_json::json!({
+            "note": "written while the run lasts; removed when counters.json is written at its end",
+            "elapsed_s": self.started.elapsed().as_secs_f64(),
+            "periods_planned": p.periods_planned,
+            "periods_recorded": p.periods_recorded,
+            "deadline_misses": p.deadline_misses,
+            "late_commands": p.late_commands,
+            "lost_states": p.lost_states,
+            "watchdog_fault_states": p.watchdog_fault_states,
+            "rejected_commands": p.rejected_commands,
+            "plant_guard_clamped": p.plant_guard.0,
+            "plant_guard_refused": p.plant_guard.1,
+            "clamped_samples": &p.clamped_samples[..n],
+            "controller_deaths": &p.controller_deaths[..n],
+            "liveness_failures": &p.liveness_failures[..n],
+            "failovers": &p.failovers[..n],
+            "held_periods": &p.held_periods[..n],
+            "fallback_periods": &p.fallback_periods[..n],
+            "swaps": p.swaps,
+        });
+        let mut text = record::to_json(&v).into_bytes();
+        if text.len() < PROGRESS_BYTES {
+            // Pad with spaces before the final newline: same size every time.
+            text.pop();
+            text.resize(PROGRESS_BYTES - 1, b' ');
+            text.push(b'\n');
+        }
+        self.progress.write_all_at(&text, 0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(k: usize) -> Row {
+        let mut r = Row {
+            t_s: k as f64 * 1e-3,
+            ..Row::default()
+        };
+        r.q_rad[0] = k as f64;
+        r.applied[1] = -(k as f64) / 3.0;
+        r
+    }
+
+    fn scratch(tag: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!(
+            "edrm-stream-{tag}-{}-{:?}",
+            std::process::id(),
+            std::thread::current().id()
+        ));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn streamed_trace_is_byte_identical_to_the_one_written_at_the_end() {
+        let dir = scratch("same");
+        let (mut s, mut ev) = Stream::start(&dir, 2, true, 1000.0, || {}).unwrap();
+        let mut trace = record::Trace {
+            joints: 2,
+            voltage: true,
+            rows: Vec::new(),
+        };
+        let t0 = Instant::now();
+        for k in 0..10_000 {
+            // Wait for room (the loop does not; this test is about the bytes).
+            while s.rows.slots() == 0 && t0.elapsed() < Duration::from_secs(20) {
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            s.push_row(&row(k));
+            trace.rows.push(row(k));
+            if k % 3000 == 0 {
+                ev.push(&format!("event at {k}"));
+                s.push_progress(Progress {
+                    joints: 2,
+                    periods_recorded: k as u64,
+                    ..Progress::default()
+                });
+            }
+            if k % 2000 == 0 {
+                // Let the writer run while rows keep coming.
+                std::thread::sleep(Duration::from_millis(3));
+            }
+        }
+        let r = s.finish(Duration::from_secs(10));
+        assert!(r.finished && r.errors.is_empty(), "{r:?}");
+        assert_eq!(
+            (r.rows_written, r.rows_not_streamed, r.rows_lost),
+            (10_000, 0, 0)
+        );
+        assert_eq!(
+            std::fs::read_to_string(dir.join("trace.csv")).unwrap(),
+            trace.to_csv()
+        );
+        let events = std::fs::read_to_string(dir.join("events.log")).unwrap();
+        assert_eq!(events.lines().count(), 4, "{events}");
+        assert!(events.lines().all(|l| l.contains(" event at ")), "{events}");
+        let p: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("progress.json")).unwrap())
+                .unwrap();
+        assert_eq!(p["periods_recorded"], 9000);
+        assert_eq!(p["clamped_samples"].as_array().unwrap().len(), 2);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_failing_write_keeps_whole_lines_reports_once_and_counts_the_rest() {
+        let dir = scratch("fail");
+        let mut sink = Sink::create(&dir, "t.csv").unwrap();
+        sink.buf.push_str("a,1\nb,2\n");
+        sink.lines_in_buf = 2;
+        sink.flush();
+        assert_eq!((sink.lines_written, sink.on_disk), (2, 8));
+        // A file that accepts nothing more: /dev/full fails every write with ENOSPC.
+        sink.file = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/full")
+            .unwrap();
+        sink.buf.push_str("c,3\nd,4\n");
+        sink.lines_in_buf = 2;
+        sink.flush();
+        let failed = sink.failed.clone().expect("the error is kept");
+        assert!(failed.contains("after 2 lines"), "{failed}");
+        assert_eq!((sink.lines_written, sink.lines_lost), (2, 2));
+        sink.buf.push_str("e,5\n");
+        sink.lines_in_buf = 1;
+        sink.flush();
+        assert_eq!(sink.lines_lost, 3, "later lines are counted, not written");
+        assert_eq!(
+            sink.failed.as_deref(),
+            Some(failed.as_str()),
+            "reported once"
+        );
+        assert_eq!(
+            std::fs::read_to_string(dir.join("t.csv")).unwrap(),
+            "a,1\nb,2\n"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_full_ring_counts_the_rows_it_could_not_take() {
+        let dir = scratch("ring");
+        // A writer that is not running: stop it, then fill the ring.
+        let (mut s, _ev) = Stream::start(&dir, 1, true, 1000.0, || {
+            std::thread::sleep(Duration::from_millis(300))
+        })
+        .unwrap();
+        let cap = row_capacity(1000.0);
+        for k in 0..cap + 5 {
+            s.push_row(&row(k));
+        }
+        let r = s.finish(Duration::from_secs(10));
+        assert_eq!(r.rows_not_streamed, 5, "{r:?}");
+        assert_eq!(r.rows_written, cap as u64);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,258 @@
+//! Records that survive (issue 9): what a run recorded is on disk when its supervisor is
+//! killed, and a disk that refuses writes degrades recording without stopping the loop.
+
+use ipc_types::services;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use tests::*;
+
+/// Every line of a trace has the header's number of fields and parses; the sample times
+/// increase strictly. Returns the sample times.
+fn whole_rows(trace: &str) -> Vec<f64> {
+    assert!(trace.ends_with('\n'), "a partly written last line");
+    let mut lines = trace.lines();
+    let fields = lines.next().expect("a header").split(',').count();
+    let t: Vec<f64> = lines
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().expect(l)).collect();
+            assert_eq!(v.len(), fields, "{l}");
+            v[0]
+        })
+        .collect();
+    assert!(t.windows(2).all(|w| w[1] > w[0]), "rows out of order");
+    t
+}
+
+/// The number after `after` in `log` (up to the next non-digit).
+fn number_after(log: &str, after: &str) -> u64 {
+    let i = log
+        .find(after)
+        .unwrap_or_else(|| panic!("{after:?} in {log}"))
+        + after.len();
+    log[i..]
+        .chars()
+        .take_while(char::is_ascii_digit)
+        .collect::<String>()
+        .parse()
+        .unwrap_or_else(|_| panic!("a number after {after:?} in {log}"))
+}
+
+#[test]
+fn a_supervisor_killed_at_any_period_leaves_0_v_nothing_running_and_its_records() {
+    // Kill moments from a seeded generator (printed on failure), 150–900 ms into the run.
+    let seed = std::process::id() as u64 ^ 0x9e37_79b9_7f4a_7c15;
+    let mut x = seed;
+    let mut next = move || {
+        x = x
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        150 + (x >> 33) % 750
+    };
+    for round in 0..20 {
+        let delay_ms = next();
+        let ctx = format!("round {round}, seed {seed:#x}, kill after {delay_ms} ms");
+        let dir = scratch("supkill");
+        let id = run_id("supkill");
+        let mut sup = Command::new(bin("supervisor"))
+            .args(["run", "--out", dir.to_str().unwrap(), "--run-id", &id])
+            .args(["--placement", "os", "--duration", "30", "--rms-from", "0"])
+            .args(["--miss-limit", "20"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let kids: Vec<u32> = children(&dir).into_iter().map(|(_, p)| p).collect();
+        // The loop runs once a row is on disk.
+        let trace_path = dir.join("trace.csv");
+        assert!(
+            wait_for(Duration::from_secs(20), || std::fs::read_to_string(
+                &trace_path
+            )
+            .is_ok_and(|t| t.lines().count() >= 2)),
+            "{ctx}: the run did not start"
+        );
+        std::thread::sleep(Duration::from_millis(delay_ms));
+        signal(sup.id(), libc::SIGKILL);
+        let _ = sup.wait();
+        let killed_at = Instant::now();
+        assert!(
+            wait_for(Duration::from_secs(10), || kids.iter().all(|&p| !alive(p))),
+            "{ctx}: a child outlived the supervisor"
+        );
+        // The plant cut the motors to 0 V after exactly --miss-limit periods without a
+        // command, found the supervisor gone, and left.
+        let log = std::fs::read_to_string(dir.join("plant.log")).unwrap();
+        let gone = number_after(&log, "the supervisor is gone (period ");
+        assert!(
+            log.contains(&format!(
+                "watchdog: 20 consecutive deadline misses at period {gone};"
+            )) && log.contains("the motors are at 0 V"),
+            "{ctx}: {log}"
+        );
+        // The trace on disk: whole rows only, in order, up to shortly before the death
+        // (the supervisor's last command answered period gone − 21; the writer hands its
+        // rows to the kernel every 50 ms; 500 periods = 0.5 s of margin for a loaded host).
+        let t = whole_rows(&std::fs::read_to_string(&trace_path).unwrap());
+        let last_k = (t.last().copied().unwrap_or(0.0) * 1e3).round() as u64;
+        assert!(
+            last_k + 21 + 500 >= gone && last_k < gone,
+            "{ctx}: trace ends at period {last_k}, the supervisor died near {}",
+            gone - 21
+        );
+        // The counters as of the last snapshot, and the mark of an unfinished run.
+        let p = json(&dir.join("progress.json"));
+        assert!(
+            p["periods_recorded"].as_u64().unwrap() <= gone,
+            "{ctx}: {p}"
+        );
+        assert!(!dir.join("counters.json").exists(), "{ctx}");
+        let left = services::leftovers(&id).expect("listing iceoryx2 resources");
+        assert!(left.is_empty(), "{ctx}: {left:?}");
+        assert!(killed_at.elapsed() < Duration::from_secs(10));
+    }
+}
+
+/// Runs the supervisor with `args`, its `--out` directory `disk` on a tmpfs of `size`
+/// (e.g. "512k") mounted for it alone (a private mount namespace: as root, else in a user
+/// namespace), and copies what it wrote to `copy` before the namespace goes away.
+fn supervisor_on_small_disk(
+    args: &[&str],
+    disk: &std::path::Path,
+    copy: &std::path::Path,
+    size: &str,
+) -> std::process::Output {
+    use std::ffi::CString;
+    use std::os::unix::process::CommandExt as _;
+    std::fs::create_dir_all(disk).unwrap();
+    std::fs::create_dir_all(copy).unwrap();
+    let quoted: Vec<String> = std::iter::once(bin("supervisor").display().to_string())
+        .chain(args.iter().map(|a| a.to_string()))
+        .map(|a| format!("'{a}'"))
+        .collect();
+    let script = format!(
+        "{}; rc=$?; cp -a '{}'/. '{}'/; exit $rc",
+        quoted.join(" "),
+        disk.display(),
+        copy.display()
+    );
+    let target = CString::new(disk.as_os_str().as_encoded_bytes()).unwrap();
+    let opts = CString::new(format!("size={size},mode=0755")).unwrap();
+    let (uid, gid) = unsafe { (libc::getuid(), libc::getgid()) };
+    let uid_map = format!("0 {uid} 1");
+    let gid_map = format!("0 {gid} 1");
+    let mut cmd = Command::new("/bin/sh");
+    cmd.args(["-c", &script]);
+    // SAFETY: between fork and exec only syscalls on data prepared before the fork.
+    unsafe {
+        cmd.pre_exec(move || {
+            let write = |path: &[u8], text: &[u8]| {
+                let fd = libc::open(path.as_ptr().cast(), libc::O_WRONLY);
+                if fd >= 0 {
+                    libc::write(fd, text.as_ptr().cast(), text.len());
+                    libc::close(fd);
+                }
+            };
+            if libc::unshare(libc::CLONE_NEWNS) != 0 {
+                // Not root: map ourselves to root in a new user namespace.
+                if libc::unshare(libc::CLONE_NEWUSER | libc::CLONE_NEWNS) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                write(b"/proc/self/setgroups\0", b"deny");
+                write(b"/proc/self/uid_map\0", uid_map.as_bytes());
+                write(b"/proc/self/gid_map\0", gid_map.as_bytes());
+            }
+            let none = std::ptr::null();
+            if libc::mount(
+                c"none".as_ptr(),
+                c"/".as_ptr(),
+                none,
+                libc::MS_REC | libc::MS_PRIVATE,
+                std::ptr::null(),
+            ) != 0
+                || libc::mount(
+                    c"tmpfs".as_ptr(),
+                    target.as_ptr(),
+                    c"tmpfs".as_ptr(),
+                    0,
+                    opts.as_ptr().cast(),
+                ) != 0
+            {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    cmd.output().unwrap_or_else(|e| {
+        panic!("a private tmpfs needs root or unprivileged user namespaces: {e}")
+    })
+}
+
+#[test]
+fn a_full_disk_degrades_recording_reports_once_and_keeps_what_fitted() {
+    let dir = scratch("fulldisk");
+    let id = run_id("fulldisk");
+    let (disk, copy) = (dir.join("disk"), dir.join("copy"));
+    let out = supervisor_on_small_disk(
+        &[
+            "run",
+            "--out",
+            disk.to_str().unwrap(),
+            "--run-id",
+            &id,
+            "--mode",
+            "lockstep",
+            "--duration",
+            "6",
+            "--rms-from",
+            "0",
+        ],
+        &disk,
+        &copy,
+        "512k",
+    );
+    // The loop ran every period; the verdict names the incomplete records.
+    assert_completed_with_faults(&out, &copy);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        stderr.matches("recording degraded: trace.csv").count(),
+        1,
+        "{stderr}"
+    );
+    let c = json(&copy.join("counters.json"));
+    assert_eq!(c["periods_recorded"], 6000, "{c}");
+    let faults = c["verdict"]["faults"].to_string();
+    assert!(
+        faults.contains("records are incomplete") && faults.contains("No space left"),
+        "{faults}"
+    );
+    let r = &c["records"];
+    let written = r["rows_written"].as_u64().unwrap();
+    assert_eq!(written + r["rows_lost"].as_u64().unwrap(), 6000, "{r}");
+    assert!(written > 100, "{r}");
+    // What fitted is kept: whole rows, the start of the very trace an unlimited run
+    // writes (lockstep is deterministic).
+    let trace = std::fs::read(copy.join("trace.csv")).unwrap();
+    let full_dir = scratch("fulldisk-full");
+    assert_ok(&supervisor(&[
+        "simulate",
+        "--out",
+        full_dir.to_str().unwrap(),
+        "--duration",
+        "6",
+        "--rms-from",
+        "0",
+    ]));
+    let full = std::fs::read(full_dir.join("trace.csv")).unwrap();
+    assert!(full.starts_with(&trace), "not a prefix of the full trace");
+    let rows = whole_rows(&String::from_utf8(trace).unwrap()).len() as u64;
+    assert_eq!(rows, written);
+    // The files of the end fitted in the space kept for them, and what is computed from
+    // memory is complete: the metrics equal the full run's.
+    assert_eq!(
+        json(&copy.join("metrics.json")),
+        json(&full_dir.join("metrics.json"))
+    );
+    assert!(copy.join("latency.json").is_file());
+    assert!(!copy.join("progress.json").exists());
+    assert!(services::leftovers(&id).unwrap().is_empty());
+}

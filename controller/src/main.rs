@@ -1,5 +1,6 @@
 //! `controller`: a controller process of the edrm stack. Started by `supervisor run`.
 
+use anyhow::Context as _;
 use clap::Parser;
 use controller::process::{self, Inject, Role};
 use ipc_types::config::{LawKind, RunConfig};
@@ -63,6 +64,9 @@ fn main() -> ExitCode {
                     args.joint,
                     cfg.joints()
                 );
+            }
+            if let Some(kind @ (Inject::ForkHog | Inject::EscapeHog)) = args.inject {
+                process::start_hog(kind == Inject::EscapeHog).context("starting the hog")?;
             }
             process::run(
                 &cfg,

@@ -32,6 +32,46 @@ pub enum Inject {
     /// no bad command: the process exits with status 0 after answering
     /// [`EXIT_EARLY_AFTER`] states, as a buggy controller that "finished" would
     ExitEarly,
+    /// no bad command: the process starts a CPU hog (a busy `sh` loop) that stays in
+    /// its process group, as a controller that forks a helper gone wrong would
+    ForkHog,
+    /// as `ForkHog`, but the hog leaves the process group (`setsid`): only a cgroup
+    /// catches it
+    EscapeHog,
+}
+
+impl Inject {
+    /// True for the kinds that alter commands (sent before each good one).
+    fn bad_command(self) -> bool {
+        !matches!(
+            self,
+            Inject::ExitEarly | Inject::ForkHog | Inject::EscapeHog
+        )
+    }
+}
+
+/// Starts the CPU hog of [`Inject::ForkHog`] / [`Inject::EscapeHog`]; says its pid.
+pub fn start_hog(escape: bool) -> std::io::Result<u32> {
+    use std::os::unix::process::CommandExt as _;
+    let mut cmd = std::process::Command::new("/bin/sh");
+    cmd.args(["-c", "while :; do :; done"])
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null());
+    if escape {
+        // SAFETY: setsid is async-signal-safe.
+        unsafe {
+            cmd.pre_exec(|| {
+                libc::setsid();
+                Ok(())
+            });
+        }
+    }
+    let pid = cmd.spawn()?.id();
+    ipc_types::say!(
+        "controller: inject: started a CPU hog (pid {pid}{})",
+        if escape { ", its own session" } else { "" }
+    );
+    Ok(pid)
 }
 
 /// States answered before `Inject::ExitEarly` exits.
@@ -300,7 +340,7 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
             }
         };
         let compute_ns = now_ns() - t0;
-        if let Some(bad) = role.inject.filter(|i| *i != Inject::ExitEarly) {
+        if let Some(bad) = role.inject.filter(|i| i.bad_command()) {
             let mut b = out[0];
             match bad {
                 Inject::Nan => b.value = f64::NAN,
@@ -308,7 +348,7 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
                 Inject::WrongJoint => b.joint = ((b.joint as usize + 1) % n) as u32,
                 Inject::Stale => b.seq = b.seq.wrapping_sub(1),
                 Inject::Impostor => b.instance_id = u64::MAX,
-                Inject::ExitEarly => {}
+                Inject::ExitEarly | Inject::ForkHog | Inject::EscapeHog => {}
             }
             b.publish_ns = now_ns();
             services::send(&publisher, b, &mut loan_allocations).context("publishing a command")?;

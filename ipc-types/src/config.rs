@@ -144,6 +144,10 @@ pub struct RtConfig {
     pub mlockall: bool,
     /// Timer slack of every process [ns] (the kernel default is 50 000)
     pub timer_slack_ns: u64,
+    /// CPU quota of each controller process and everything it starts, in a cgroup of its
+    /// own [CPUs, 0.01–1]; none = not contained by a cgroup (still by a process group)
+    #[serde(default)]
+    pub controller_cpu_quota: Option<f64>,
 }
 
 impl Default for RtConfig {
@@ -156,6 +160,7 @@ impl Default for RtConfig {
             fifo_priority: None,
             mlockall: false,
             timer_slack_ns: 1,
+            controller_cpu_quota: None,
         }
     }
 }
@@ -578,6 +583,15 @@ impl RunConfig {
                     "rt-priority",
                     p,
                     "busy polling under SCHED_FIFO trips the kernel's RT throttling and stalls the loop for tens of ms: use --wake blocking or spin with --rt-priority, or drop --rt-priority",
+                ));
+            }
+        }
+        if let Some(q) = self.rt.controller_cpu_quota {
+            if !(0.01..=1.0).contains(&q) {
+                return Err(out_of_range(
+                    "controller-cpu-quota",
+                    q,
+                    "a controller's CPU share per scheduler period: from 0.01 to 1 (a controller is one thread; 1 CPU does not limit it), e.g. 0.3",
                 ));
             }
         }

@@ -187,6 +187,12 @@ pub struct StackArgs {
     /// wake-up by up to that much).
     #[arg(long, default_value_t = 1)]
     pub timer_slack_ns: u64,
+    /// Contain each controller (and everything it starts) in a cgroup of its own with
+    /// this CPU quota [CPUs, 0.01–1], so a runaway controller cannot starve the plant
+    /// and the supervisor, and all it started is killed with it. Needs a writable cgroup
+    /// cpu controller (root, or a delegated cgroup); refused at the start otherwise.
+    #[arg(long)]
+    pub controller_cpu_quota: Option<f64>,
     /// Swap a controller during the run: `TIME:JOINT:LAW`, e.g. `8s:0:pbvc2` (repeatable).
     /// The new process starts in shadow, takes the joint bumplessly once warm, and the
     /// old one is retired.
@@ -210,7 +216,7 @@ pub struct StackArgs {
     #[arg(long)]
     pub restart: bool,
     /// Testing only: make joint 0's controller send a bad command before each good one.
-    #[arg(long, hide = true, value_parser = ["nan", "inf", "wrong-joint", "stale", "impostor", "exit-early"])]
+    #[arg(long, hide = true, value_parser = ["nan", "inf", "wrong-joint", "stale", "impostor", "exit-early", "fork-hog", "escape-hog"])]
     pub inject: Option<String>,
 }
 
@@ -230,6 +236,7 @@ impl StackArgs {
             fifo_priority: self.rt_priority,
             mlockall: self.mlockall,
             timer_slack_ns: self.timer_slack_ns,
+            controller_cpu_quota: self.controller_cpu_quota,
         };
         cfg.swaps = self.swaps.clone();
         cfg.failover = ipc_types::config::FailoverConfig {

@@ -285,3 +285,120 @@ fn states_lost_while_the_supervisor_was_stopped_are_left_out_never_zeros() {
     assert!(numbers(&m["rms_error_rad"]).iter().all(|v| v.is_finite()));
     nothing_left(&id, &[]);
 }
+
+/// The pid of the CPU hog a controller started with `--inject fork-hog|escape-hog`.
+fn hog_pid(log: &Path) -> u32 {
+    let text = std::fs::read_to_string(log).unwrap();
+    let i = text
+        .find("started a CPU hog (pid ")
+        .unwrap_or_else(|| panic!("no hog in {text}"))
+        + "started a CPU hog (pid ".len();
+    text[i..]
+        .chars()
+        .take_while(char::is_ascii_digit)
+        .collect::<String>()
+        .parse()
+        .unwrap()
+}
+
+#[test]
+fn what_a_controller_started_ends_with_it_even_out_of_its_process_group() {
+    let dir = scratch("escape");
+    let id = run_id("escape");
+    // The hog calls setsid: a process-group kill misses it; the supervisor, as the
+    // subreaper of its children's descendants, does not.
+    let out = spawn_run(
+        &dir,
+        &id,
+        &[
+            "--mode",
+            "lockstep",
+            "--duration",
+            "3",
+            "--rms-from",
+            "0",
+            "--inject",
+            "escape-hog",
+        ],
+    )
+    .wait_with_output()
+    .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let hog = hog_pid(&dir.join("controller-0.log"));
+    assert!(!alive(hog), "the hog (pid {hog}) outlived the run");
+    let c = json(&dir.join("counters.json"));
+    assert_eq!(c["orphans_killed"], 1, "{c}");
+    nothing_left(&id, &[hog]);
+}
+
+#[test]
+fn a_cpu_quota_throttles_a_runaway_controller_and_its_cgroup_ends_with_it() {
+    let dir = scratch("quota");
+    let id = run_id("quota");
+    let out = spawn_run(
+        &dir,
+        &id,
+        &[
+            "--mode",
+            "lockstep",
+            "--duration",
+            "3",
+            "--rms-from",
+            "0",
+            "--inject",
+            "fork-hog",
+            "--controller-cpu-quota",
+            "0.2",
+        ],
+    )
+    .wait_with_output()
+    .unwrap();
+    let err = stderr(&out);
+    if err.contains("--controller-cpu-quota needs cgroups") {
+        // A machine without a writable cgroup cpu controller: refused before anything
+        // started, saying what to do.
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains("Run as root, or delegate a cgroup"), "{err}");
+        assert!(!dir.join("processes.json").exists());
+        return;
+    }
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let c = json(&dir.join("counters.json"));
+    let groups = c["controller_cgroups"].as_array().unwrap();
+    assert_eq!(groups.len(), 2, "{c}");
+    let g0 = groups.iter().find(|g| g["name"] == "controller-0").unwrap();
+    // The hog shares controller 0's quota: it ran into it, and was still in the cgroup
+    // when the controller ended (killed there, not left to the subreaper).
+    assert!(g0["throttled_periods"].as_u64().unwrap() >= 1, "{g0}");
+    assert_eq!(g0["killed_leftovers"], 1, "{g0}");
+    assert_eq!(c["orphans_killed"], 0, "{c}");
+    let hog = hog_pid(&dir.join("controller-0.log"));
+    assert!(!alive(hog));
+    // No cgroup of this run is left.
+    let sup_pid = json(&dir.join("processes.json"))["supervisor"]["pid"]
+        .as_u64()
+        .unwrap();
+    for root in ["/sys/fs/cgroup", "/sys/fs/cgroup/cpu"] {
+        let left = Path::new(root).join(format!("edrm-{sup_pid}"));
+        assert!(!left.exists(), "{} is left", left.display());
+    }
+    nothing_left(&id, &[hog]);
+}
+
+#[test]
+fn a_cpu_quota_out_of_range_is_refused_naming_the_flag() {
+    let dir = scratch("quotabad");
+    for q in ["0", "1.5", "nan"] {
+        let out = supervisor(&[
+            "run",
+            "--out",
+            dir.to_str().unwrap(),
+            "--controller-cpu-quota",
+            q,
+        ]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{q}: {err}");
+        assert!(err.contains("controller-cpu-quota"), "{q}: {err}");
+        assert!(!dir.join("processes.json").exists());
+    }
+}

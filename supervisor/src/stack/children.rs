@@ -29,6 +29,19 @@ pub struct ChildInfo {
 #[derive(Debug, Default)]
 pub struct Children {
     procs: Vec<(ChildInfo, Child)>,
+    /// The controllers' cgroups, when they are contained (`--controller-cpu-quota`)
+    cgroups: Option<super::cgroup::Cgroups>,
+    /// CPU accounting of every contained controller that ended
+    pub cgroup_usage: Vec<super::cgroup::CgroupUsage>,
+    /// Processes our children left behind (reparented to us, see [`become_subreaper`])
+    /// that were killed
+    pub orphans_killed: u64,
+}
+
+/// Children contained in a cgroup of their own when cgroups are on: the controllers
+/// (never the plant, which must outlive a supervisor's death to cut its motors).
+fn contained(name: &str) -> bool {
+    name.starts_with("controller")
 }
 
 /// A child that ended: its name and how.
@@ -68,6 +81,21 @@ pub fn sibling(name: &str) -> anyhow::Result<PathBuf> {
 }
 
 impl Children {
+    /// Puts every controller started from now on into a cgroup of its own (see
+    /// [`super::cgroup`]).
+    pub fn contain_controllers(&mut self, cgroups: super::cgroup::Cgroups) {
+        self.cgroups = Some(cgroups);
+    }
+
+    /// Ends child `name`'s cgroup (killing what is left in it) and keeps its accounting.
+    fn uncontain(&mut self, name: &str) {
+        if let Some(cg) = &self.cgroups {
+            if contained(name) {
+                self.cgroup_usage.push(cg.remove(name));
+            }
+        }
+    }
+
     /// Starts `exe args…` as child `name`; its stdout and stderr go to `log`.
     pub fn spawn(
         &mut self,
@@ -84,13 +112,43 @@ impl Children {
         let _away = ipc_types::rt::OffCoreGuard::new();
         // Its own process group: whatever it starts is ended with it (see `kill`, `reap`).
         cmd.process_group(0);
-        let child = cmd
+        if let Some(cg) = self.cgroups.as_ref().filter(|_| contained(name)) {
+            let procs = cg
+                .create(name)
+                .map_err(|e| anyhow::anyhow!("containing {name}: {e}"))?;
+            let procs = std::ffi::CString::new(procs.as_os_str().as_encoded_bytes())?;
+            // SAFETY: between fork and exec only open/write/close on a path made before.
+            unsafe {
+                cmd.pre_exec(move || {
+                    // Writing "0" moves the writer: the child joins before it runs.
+                    let fd = libc::open(procs.as_ptr(), libc::O_WRONLY | libc::O_CLOEXEC);
+                    if fd < 0 {
+                        return Err(std::io::Error::last_os_error());
+                    }
+                    let ok = libc::write(fd, b"0".as_ptr().cast(), 1) == 1;
+                    let err = std::io::Error::last_os_error();
+                    libc::close(fd);
+                    if ok {
+                        Ok(())
+                    } else {
+                        Err(err)
+                    }
+                });
+            }
+        }
+        let child = match cmd
             .args(args)
             .stdin(Stdio::null())
             .stdout(out)
             .stderr(err)
             .spawn()
-            .with_context(|| format!("starting {name} ({})", exe.display()))?;
+        {
+            Ok(c) => c,
+            Err(e) => {
+                self.uncontain(name);
+                return Err(e).with_context(|| format!("starting {name} ({})", exe.display()));
+            }
+        };
         let pid = child.id();
         self.procs.push((
             ChildInfo {
@@ -102,6 +160,10 @@ impl Children {
             child,
         ));
         Ok(pid)
+    }
+
+    fn pids(&self) -> Vec<u32> {
+        self.procs.iter().map(|(i, _)| i.pid).collect()
     }
 
     /// What is running.
@@ -149,6 +211,13 @@ impl Children {
                 }
                 _ => true,
             });
+        for e in &gone {
+            // And in its cgroup: also what left the group (setsid).
+            self.uncontain(&e.name);
+        }
+        if !gone.is_empty() {
+            self.orphans_killed += kill_orphans(&self.pids());
+        }
         gone
     }
 
@@ -228,8 +297,56 @@ impl Children {
             // Whatever is left in their groups.
             signal_group(info.pid, libc::SIGKILL);
         }
-        self.procs.clear();
+        let names: Vec<String> = self.procs.drain(..).map(|(i, _)| i.name).collect();
+        for name in names {
+            self.uncontain(&name);
+        }
+        self.orphans_killed += kill_orphans(&[]);
     }
+}
+
+/// Makes this process the "subreaper" of everything its children start: a process
+/// whose parent dies is reparented here instead of to init, so what a controller started
+/// and left behind — even in a session of its own (`setsid`), out of its process group —
+/// is found by [`kill_orphans`] and ended.
+pub fn become_subreaper() {
+    // SAFETY: PR_SET_CHILD_SUBREAPER takes a flag and touches no memory.
+    unsafe { libc::prctl(libc::PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) };
+}
+
+/// Kills and reaps every child of this process that is not one of `known` (orphans of
+/// our children, reparented here by [`become_subreaper`]); returns how many.
+fn kill_orphans(known: &[u32]) -> u64 {
+    let me = std::process::id();
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return 0;
+    };
+    let mut n = 0;
+    for e in dir.flatten() {
+        let Some(pid) = e.file_name().to_str().and_then(|p| p.parse::<u32>().ok()) else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+            continue;
+        };
+        // "pid (comm) state ppid …": the fields after the last ')'.
+        let mut rest = stat.rsplit(')').next().unwrap_or("").split_whitespace();
+        let state = rest.next();
+        let ppid = rest.next().and_then(|p| p.parse::<u32>().ok());
+        if ppid == Some(me) && !known.contains(&pid) {
+            // SAFETY: kill(2) and waitpid(2) on a child of ours that std does not track.
+            unsafe {
+                libc::kill(pid as libc::pid_t, libc::SIGKILL);
+                libc::waitpid(pid as libc::pid_t, std::ptr::null_mut(), 0);
+            }
+            // A zombie was killed already (its cgroup's end); it is only reaped here.
+            n += (state != Some("Z")) as u64;
+        }
+    }
+    if n > 0 {
+        ipc_types::say!("supervisor: killed {n} processes the children left behind");
+    }
+    n
 }
 
 /// Sends `sig` to the process group led by our child `pid` (each child is spawned as

@@ -7,8 +7,10 @@
 //!
 //! - [`gate`]: validation and assembly of commands (pure).
 //! - [`children`]: child processes, always stopped on exit.
+//! - [`cgroup`]: CPU containment of the controllers (`--controller-cpu-quota`).
 //! - [`run`]: the loop.
 
+pub mod cgroup;
 pub mod children;
 pub mod gate;
 pub mod roles;

@@ -97,6 +97,10 @@ pub struct RunCounters {
     pub supervisor_iceoryx2_loan_allocations: u64,
     /// What reached the disk while the run lasted (`trace.csv`, `events.log`)
     pub records: StreamReport,
+    /// `--controller-cpu-quota`: each contained controller's CPU accounting at its end
+    pub controller_cgroups: Vec<super::cgroup::CgroupUsage>,
+    /// Processes the children left behind (reparented to the supervisor) and it killed
+    pub orphans_killed: u64,
     /// How the run ended: `completed`, `interrupted`, or the failure
     pub ending: String,
     /// The verdict: completed, completed with faults (which), aborted, interrupted
@@ -858,6 +862,16 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
     let n = cfg.joints();
     let mut gate = Gate::new(n);
     let mut kids = Children::default();
+    children::become_subreaper();
+    super::cgroup::clean_after_dead_supervisors();
+    if let Some(quota) = cfg.rt.controller_cpu_quota {
+        // At most: the active and a standby or shadow per joint, and one retiring.
+        let per_joint = if cfg.law == LawKind::Torque { 1 } else { n };
+        let most = 2 * per_joint + 1;
+        let cgroups = super::cgroup::Cgroups::new(quota, cfg.rt.fifo_priority.is_some(), most)
+            .map_err(anyhow::Error::msg)?;
+        kids.contain_controllers(cgroups);
+    }
     kids.spawn(
         "plant",
         &plant_exe,
@@ -1132,6 +1146,8 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
     }
     let mut kids = std::mem::take(&mut lp.kids);
     let failed_children = kids.finish(grace);
+    let controller_cgroups = std::mem::take(&mut kids.cgroup_usage);
+    let orphans_killed = kids.orphans_killed;
     if failure.is_none() && ending == "completed" {
         // Exit code 3: a controller stopped on request (a retired one) before the end.
         if let Some(exit) = failed_children.iter().find(|e| e.status.code() != Some(3)) {
@@ -1210,6 +1226,8 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         supervisor_loop_allocations: loop_allocations,
         supervisor_iceoryx2_loan_allocations: lp.loan_allocations,
         records: stream_report.clone(),
+        controller_cgroups,
+        orphans_killed,
         ending,
         verdict: crate::verdict::Verdict {
             ending: crate::verdict::Ending::Completed,

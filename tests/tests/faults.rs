@@ -204,6 +204,7 @@ fn a_standby_answers_for_a_stopped_controller_from_the_first_missed_period() {
     // cost the plant its input. (The watchdog itself may trip on a stall of the
     // plant's CPU under the parallel test load; that is the host, counted apart.)
     assert!(c["longest_burst_not_timer"].as_u64().unwrap() < 20, "{c}");
+    assert_eq!(c["watchdog_fault_states"], 0, "{c}");
     assert!(numbers(&r["held_periods"])[0] <= 20.0, "{r}");
     assert!(numbers(&r["standby_substitutions"])[0] >= 1.0, "{r}");
     assert_eq!(numbers(&r["failovers"]), vec![1.0, 0.0], "{r}");
@@ -401,4 +402,39 @@ fn a_cpu_quota_out_of_range_is_refused_naming_the_flag() {
         assert!(err.contains("controller-cpu-quota"), "{q}: {err}");
         assert!(!dir.join("processes.json").exists());
     }
+}
+
+#[test]
+fn a_run_that_misses_more_than_max_miss_fraction_completes_with_that_fault() {
+    let dir = scratch("missfrac");
+    let id = run_id("missfrac");
+    let child = spawn_run(
+        &dir,
+        &id,
+        &[
+            "--duration",
+            "3",
+            "--rms-from",
+            "0",
+            "--max-miss-fraction",
+            "0.05",
+        ],
+    );
+    let plant = pid_of(&dir, "plant");
+    std::thread::sleep(Duration::from_millis(1000));
+    // 300 ms stopped: every one of those periods is missed (10 % of the run, whatever
+    // else the host does), less than the watchdog's 1 000 periods.
+    signal(plant, libc::SIGSTOP);
+    std::thread::sleep(Duration::from_millis(300));
+    signal(plant, libc::SIGCONT);
+    let out = child.wait_with_output().unwrap();
+    assert_completed_with_faults(&out, &dir);
+    let c = json(&dir.join("counters.json"));
+    assert!(c["deadline_miss_fraction"].as_f64().unwrap() > 0.05, "{c}");
+    let faults = c["verdict"]["faults"].to_string();
+    assert!(
+        faults.contains("missed their deadline (limit 5.000 %)"),
+        "{faults}"
+    );
+    nothing_left(&id, &[plant]);
 }

@@ -34,7 +34,7 @@ pub const FLUSH_INTERVAL: Duration = Duration::from_millis(50);
 /// How often the loop sends a counter snapshot for `progress.json`.
 pub const PROGRESS_INTERVAL: Duration = Duration::from_millis(100);
 /// How long the writer sleeps when the rings are empty.
-const POLL: Duration = Duration::from_millis(10);
+const POLL: Duration = Duration::from_millis(25);
 /// A chunk this large is written at once, whatever the time.
 const CHUNK_BYTES: usize = 256 * 1024;
 /// `progress.json` is padded to this size, so each rewrite is one `pwrite` over the same

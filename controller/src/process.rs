@@ -14,7 +14,7 @@ use ipc_types::messages::*;
 use ipc_types::services::{self, IpcError, Wake};
 use ipc_types::signals;
 use ipc_types::wait::Waiter;
-use plant::JVec;
+use model::JVec;
 
 /// A deliberately bad command sent before every good one (fault injection for tests).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]

@@ -8,7 +8,7 @@ use crate::trajectory::reference;
 use ipc_types::config::{RunConfig, Scenario};
 use ipc_types::presets::GRAVITY_M_S2;
 use ipc_types::MAX_JOINTS;
-use plant::{Arm, JVec};
+use model::{Arm, JVec};
 
 /// The limiter (46)–(47): τ = u + ψ with ψ = (τ̄ − |u|) f(u), f = 0 inside the bound and
 /// ±1 outside, which is the saturation of u at ±τ̄.

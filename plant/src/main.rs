@@ -1,5 +1,7 @@
 //! `plant`: the plant process of the edrm stack. Started by `supervisor run`, not by hand.
 
+mod process;
+
 use clap::Parser;
 use ipc_types::config::RunConfig;
 use std::path::PathBuf;
@@ -25,7 +27,7 @@ fn main() -> ExitCode {
     // bring the motors to 0 V and say so (see `process::run`), then the plant leaves.
     let result = RunConfig::load(&args.config)
         .map_err(anyhow::Error::from)
-        .and_then(|cfg| plant::process::run(&cfg));
+        .and_then(|cfg| process::run(&cfg));
     match result {
         Ok(c) => {
             ipc_types::say!(

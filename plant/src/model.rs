@@ -13,7 +13,7 @@
 //! The input is held constant over the period (zero-order hold), as a sampled loop does;
 //! the disturbance, being physical, is evaluated at every RK4 stage.
 
-use crate::arm::{Arm, JVec};
+use ::model::{Arm, JVec};
 use crate::disturbance;
 use ipc_types::config::{Disturbance, RunConfig};
 use ipc_types::params::MotorParams;

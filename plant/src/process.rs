@@ -17,7 +17,7 @@
 //! State N (the end of the run) is published with `STATE_FINAL`; the plant then waits for
 //! the supervisor's stop and exits, dropping its ports.
 
-use crate::{JVec, Plant};
+use plant::{JVec, Plant};
 use anyhow::{bail, Context};
 use ipc_types::clock::now_ns;
 use ipc_types::config::{ClockMode, RunConfig};

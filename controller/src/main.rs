@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[global_allocator]
-static ALLOC: ipc_types::alloc::CountingAlloc = ipc_types::alloc::CountingAlloc;
+static ALLOC: ipc_types::os::alloc::CountingAlloc = ipc_types::os::alloc::CountingAlloc;
 
 /// A controller process: runs one joint's voltage law (24) or (33), or the centralised
 /// torque law (45) for all joints, against the plant's published state. `supervisor run`
@@ -43,8 +43,8 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    ipc_types::signals::install();
-    ipc_types::signals::terminate_with_parent();
+    ipc_types::os::signals::install();
+    ipc_types::os::signals::terminate_with_parent();
     let mut law_is_torque = false;
     let mut joints = 0;
     let result = RunConfig::load(&args.config)

@@ -8,11 +8,11 @@
 use crate::law::{build_joint_law, JointInput, JointLaw, LawState};
 use crate::torque::TorqueLaw;
 use anyhow::Context;
-use ipc_types::clock::now_ns;
+use ipc_types::os::clock::now_ns;
 use ipc_types::config::{LawKind, RunConfig};
 use ipc_types::messages::*;
 use ipc_types::services::{self, IpcError, Wake};
-use ipc_types::signals;
+use ipc_types::os::signals;
 use ipc_types::wait::Waiter;
 use model::JVec;
 
@@ -181,7 +181,7 @@ const RECENT: usize = 16;
 
 /// Runs the controller until the plant's final state or a termination request.
 pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
-    ipc_types::rt::off_loop_core(cfg, ipc_types::rt::Role::Controller(role.joint));
+    ipc_types::os::rt::off_loop_core(cfg, ipc_types::os::rt::Role::Controller(role.joint));
     let waiter = Waiter::from_config(cfg);
     let run = cfg.run_id.as_str();
     let tag = if role.law == LawKind::Torque {
@@ -234,7 +234,7 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
     };
     // Real-time set-up (pinning to the loop's core among it) once the start-up work is
     // done, so that work never ran on the loop's core.
-    for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Controller(role.joint)) {
+    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Controller(role.joint)) {
         ipc_types::say!("controller {}: warning: {w}", role.joint);
     }
     let n = cfg.joints();
@@ -369,14 +369,14 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
             break;
         }
         if counters.answered == 1 {
-            allocations_at_start = ipc_types::alloc::allocations();
+            allocations_at_start = ipc_types::os::alloc::allocations();
             loan_allocations = 0;
         }
     }
     // Tear down (ports, node) off the loop's core: a retired controller exits while the
     // loop runs.
-    ipc_types::rt::off_loop_core(cfg, ipc_types::rt::Role::Controller(role.joint));
-    let total = ipc_types::alloc::allocations().saturating_sub(allocations_at_start);
+    ipc_types::os::rt::off_loop_core(cfg, ipc_types::os::rt::Role::Controller(role.joint));
+    let total = ipc_types::os::alloc::allocations().saturating_sub(allocations_at_start);
     counters.loop_allocations = total - loan_allocations.min(total);
     if let Laws::Torque(law) = &laws {
         counters.torque_limited[..n].copy_from_slice(law.limited_samples());

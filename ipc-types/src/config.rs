@@ -602,7 +602,7 @@ impl RunConfig {
                 "busy-polling processes on one core take it from each other and every period misses: use --placement os (or auto) with --wake poll",
             ));
         }
-        let cores = crate::rt::configured_cores();
+        let cores = crate::os::rt::configured_cores();
         let cpus = self
             .rt
             .plant_cpu

@@ -7,10 +7,10 @@
 //! - [`presets`]: the paper's parameters (Tables 1, 2, 3, 5), each with its unit and table.
 //! - [`params`]: the parameter types those presets fill (arm links, motors, gains).
 //! - [`messages`], [`services`]: the message layouts and every IPC service of a run.
-//! - [`clock`], [`signals`]: monotonic time, absolute sleeps, termination requests.
-//! - [`log`]: stderr diagnostics that never panic ([`say!`]).
-//! - [`wait`], [`rt`], [`alloc`]: the one wait primitive, real-time set-up, the
-//!   allocation counter.
+//! - [`wait`]: the one wait primitive of every process (a listener with a deadline).
+//! - [`os`]: what each process needs from the OS — monotonic time, termination
+//!   signals, real-time set-up, the allocation counter, and output that never panics
+//!   ([`say!`], [`tell!`]).
 //!
 //! Nothing here does numerics; the crates above it do.
 
@@ -21,11 +21,7 @@ pub mod presets;
 /// The largest number of joints any part of the stack handles. Message layouts and the
 /// allocation-free numerical cores size their arrays with it.
 pub const MAX_JOINTS: usize = 8;
-pub mod alloc;
-pub mod clock;
-pub mod log;
 pub mod messages;
-pub mod rt;
+pub mod os;
 pub mod services;
-pub mod signals;
 pub mod wait;

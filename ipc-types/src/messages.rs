@@ -3,7 +3,7 @@
 //! Fixed-size `#[repr(C)]` structs of primitives and arrays, with pinned type names so two
 //! processes agree on the layout whatever the module path; a layout change renames the
 //! type (the `.vN` suffix). Timestamps are `CLOCK_MONOTONIC` nanoseconds
-//! ([`crate::clock::now_ns`]), 0 where not (yet) stamped.
+//! ([`crate::os::clock::now_ns`]), 0 where not (yet) stamped.
 
 use crate::MAX_JOINTS;
 use iceoryx2::prelude::ZeroCopySend;

@@ -83,7 +83,7 @@ fn name(run_id: &str, leaf: &str) -> Result<ServiceName, IpcError> {
 }
 
 /// The node of `role` (e.g. `plant`, `controller-0`) in run `run_id`, with iceoryx2's
-/// signal handler disabled (see [`crate::signals`]). Creating it also removes what dead
+/// signal handler disabled (see [`crate::os::signals`]). Creating it also removes what dead
 /// nodes of crashed earlier runs left behind.
 pub fn node(run_id: &str, role: &str) -> Result<StackNode, IpcError> {
     quiet();
@@ -303,11 +303,11 @@ pub fn send<T: std::fmt::Debug + ZeroCopySend + Copy>(
     value: T,
     loan_allocations: &mut u64,
 ) -> Result<(), IpcError> {
-    let before = crate::alloc::allocations();
+    let before = crate::os::alloc::allocations();
     let sample = publisher
         .loan_uninit()
         .map_err(|e| IpcError::new("loaning a sample", e))?;
-    *loan_allocations += crate::alloc::allocations() - before;
+    *loan_allocations += crate::os::alloc::allocations() - before;
     sample
         .write_payload(value)
         .send()

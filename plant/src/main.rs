@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[global_allocator]
-static ALLOC: ipc_types::alloc::CountingAlloc = ipc_types::alloc::CountingAlloc;
+static ALLOC: ipc_types::os::alloc::CountingAlloc = ipc_types::os::alloc::CountingAlloc;
 
 /// The plant process: simulates the arm and its motors, publishes the joint state every
 /// period and applies the supervisor's commands. `supervisor run` starts it.
@@ -22,7 +22,7 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    ipc_types::signals::install();
+    ipc_types::os::signals::install();
     // No PR_SET_PDEATHSIG here: if the supervisor dies, the plant's watchdog must still
     // bring the motors to 0 V and say so (see `process::run`), then the plant leaves.
     let result = RunConfig::load(&args.config)

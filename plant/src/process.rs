@@ -19,11 +19,11 @@
 
 use plant::{JVec, Plant};
 use anyhow::{bail, Context};
-use ipc_types::clock::now_ns;
+use ipc_types::os::clock::now_ns;
 use ipc_types::config::{ClockMode, RunConfig};
 use ipc_types::messages::*;
 use ipc_types::services::{self, Wake};
-use ipc_types::signals;
+use ipc_types::os::signals;
 use ipc_types::wait::Waiter;
 use std::time::Duration;
 
@@ -95,7 +95,7 @@ pub fn on_time(recv_ns: u64, due_ns: u64) -> bool {
 
 /// Runs the plant of `cfg` until the run ends or a termination request arrives.
 pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
-    ipc_types::rt::off_loop_core(cfg, ipc_types::rt::Role::Plant);
+    ipc_types::os::rt::off_loop_core(cfg, ipc_types::os::rt::Role::Plant);
     let waiter = Waiter::from_config(cfg);
     let run = cfg.run_id.as_str();
     let node = services::node(run, "plant")?;
@@ -128,7 +128,7 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
 
     // Real-time set-up (pinning to the loop's core among it) once the start-up work is
     // done, so that work never ran on the loop's core.
-    for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Plant) {
+    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Plant) {
         ipc_types::say!("plant: warning: {w}");
     }
 
@@ -209,7 +209,7 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
         if k == 1 {
             // Period 0 may still set things up (iceoryx2 connects lazily); from here on
             // nothing may allocate.
-            allocations_at_start = ipc_types::alloc::allocations();
+            allocations_at_start = ipc_types::os::alloc::allocations();
             loan_allocations = 0;
         }
         if realtime {
@@ -323,7 +323,7 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
         );
         counters.periods += 1;
     }
-    let total = ipc_types::alloc::allocations().saturating_sub(allocations_at_start);
+    let total = ipc_types::os::alloc::allocations().saturating_sub(allocations_at_start);
     counters.loop_allocations = total - loan_allocations.min(total);
     counters.iceoryx2_loan_allocations = loan_allocations;
     // The supervisor must read the final state before this publisher goes away.

@@ -46,7 +46,7 @@ pub fn simulate(args: &RunArgs, paper_cases: bool) -> anyhow::Result<()> {
 pub fn run(args: &RunArgs, stack: &StackArgs) -> anyhow::Result<()> {
     let mut cfg = args.to_config()?;
     stack.apply(&mut cfg)?;
-    ipc_types::signals::install();
+    ipc_types::os::signals::install();
     let opts = crate::stack::run::StackOptions {
         inject: stack.inject.clone(),
     };

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 use supervisor::cli::RunArgs;
 
 #[global_allocator]
-static ALLOC: ipc_types::alloc::CountingAlloc = ipc_types::alloc::CountingAlloc;
+static ALLOC: ipc_types::os::alloc::CountingAlloc = ipc_types::os::alloc::CountingAlloc;
 
 /// The edrm stack: passivity-based voltage control of an electrically driven two-link
 /// arm (Chenarani & Fateh), run in process or as a real multi-process loop.
@@ -123,7 +123,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Status { run_id } => supervisor::control::status(&run_id),
         Command::List => supervisor::control::list(),
         Command::Bench(args) => {
-            ipc_types::signals::install();
+            ipc_types::os::signals::install();
             supervisor::bench::run(&args).map(|_| ())
         }
         Command::BenchPong {
@@ -131,8 +131,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             wake,
             spin_budget_us,
         } => {
-            ipc_types::signals::install();
-            ipc_types::signals::terminate_with_parent();
+            ipc_types::os::signals::install();
+            ipc_types::os::signals::terminate_with_parent();
             supervisor::bench::pong(&run_id, wake, spin_budget_us)
         }
         Command::BenchTimer {
@@ -142,7 +142,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             threshold_us,
         } => {
             let period = 1_000_000_000 / rate_hz.max(1) as u64;
-            let core = cpu.or(Some(ipc_types::rt::chain_core()));
+            let core = cpu.or(Some(ipc_types::os::rt::chain_core()));
             let hop = supervisor::bench::builtin_timer(period, seconds, None, core);
             let s = hop.summary();
             let late =
@@ -158,8 +158,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             role,
             joint,
         } => {
-            ipc_types::signals::install();
-            ipc_types::signals::terminate_with_parent();
+            ipc_types::os::signals::install();
+            ipc_types::os::signals::terminate_with_parent();
             let cfg = ipc_types::config::RunConfig::load(&config)?;
             supervisor::bench::topology::child(&cfg, role, joint)
         }

@@ -235,7 +235,7 @@ impl Stream {
         let thread = std::thread::Builder::new()
             .name("record-writer".into())
             .spawn(move || {
-                ipc_types::alloc::uncounted_thread();
+                ipc_types::os::alloc::uncounted_thread();
                 off_core();
                 // SAFETY: setpriority on the calling thread (who = 0) has no memory effects.
                 unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 10) };

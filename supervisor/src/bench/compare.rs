@@ -153,7 +153,7 @@ pub fn run(
     out: &Path,
 ) -> anyhow::Result<Comparison> {
     let period = cfg.period_ns();
-    let core = ipc_types::rt::core_of(cfg, ipc_types::rt::Role::Plant);
+    let core = ipc_types::os::rt::core_of(cfg, ipc_types::os::rt::Role::Plant);
     let mut ls = cfg.clone();
     ls.mode = ClockMode::Lockstep;
     ls.run_id = format!("{}-ls", cfg.run_id);
@@ -212,7 +212,7 @@ pub fn run(
                 (Some(round), loop_p50)
             }
             Err(e) => {
-                if ipc_types::signals::termination_requested() {
+                if ipc_types::os::signals::termination_requested() {
                     return Err(e);
                 }
                 ipc_types::say!("bench: stack run failed ({e:#})");

@@ -31,7 +31,7 @@ use crate::record::to_json;
 use crate::stack::run::{run_stack, StackOptions};
 use anyhow::{bail, Context};
 use iceoryx2::prelude::PortFactory as _;
-use ipc_types::clock::{now_ns, sleep_until_ns};
+use ipc_types::os::clock::{now_ns, sleep_until_ns};
 use ipc_types::config::{ClockMode, LawKind, Placement, RunConfig, Scenario, WakeMode};
 use ipc_types::messages::JointState;
 use ipc_types::services::{self, IpcError, PingPong};
@@ -274,7 +274,7 @@ pub fn pong(run_id: &str, wake: WakeMode, spin_budget_us: u32) -> anyhow::Result
             }
             continue;
         }
-        if ipc_types::signals::termination_requested()
+        if ipc_types::os::signals::termination_requested()
             || started.elapsed() > Duration::from_secs(600)
         {
             return Ok(());
@@ -430,7 +430,7 @@ fn like_the_plant(core: Option<usize>) {
     if let Some(id) = core {
         core_affinity::set_for_current(core_affinity::CoreId { id });
     }
-    ipc_types::clock::set_timer_slack_ns(1);
+    ipc_types::os::clock::set_timer_slack_ns(1);
 }
 
 /// The timer floor the stack's misses are judged against: a thread that sleeps to
@@ -536,7 +536,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         });
     }
     let placement_cfg = stack_config("placement", 1000, 2, WakeMode::Blocking, 1.0, args);
-    let chain_core = ipc_types::rt::core_of(&placement_cfg, ipc_types::rt::Role::Plant);
+    let chain_core = ipc_types::os::rt::core_of(&placement_cfg, ipc_types::os::rt::Role::Plant);
     ipc_types::say!("bench: timer floor at 1 kHz for {duration} s");
     let (source, hop) = timer_floor(1_000_000, duration, args.rt_priority, chain_core)?;
     floors.push(Floor {
@@ -602,7 +602,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         match isolated(|| run_stack(&cfg, &dir, &StackOptions::default())) {
             Ok(o) => results.push(StackCase::from_outcome(&cfg, o)),
             Err(e) => {
-                if ipc_types::signals::termination_requested() {
+                if ipc_types::os::signals::termination_requested() {
                     return Err(e);
                 }
                 ipc_types::say!("bench: that run failed ({e:#}); recorded as 100 % misses");

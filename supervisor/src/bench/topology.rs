@@ -6,17 +6,17 @@
 //! at the forward deadline holding the rest; the timer process reads it and counts a
 //! miss when it was not read by the next deadline. The services, QoS, wake mode, wait
 //! primitive, CPU placement and notification pattern are the stack's own
-//! ([`ipc_types::services`], [`Waiter`], [`ipc_types::rt`]); there is no model, law,
+//! ([`ipc_types::services`], [`Waiter`], [`ipc_types::os::rt`]); there is no model, law,
 //! validation or recording. Its misses are what the process topology costs on this
 //! machine; the stack's misses beyond them are what the stack adds.
 
 use crate::misses::MissBursts;
 use anyhow::{bail, Context};
-use ipc_types::clock::now_ns;
+use ipc_types::os::clock::now_ns;
 use ipc_types::config::RunConfig;
 use ipc_types::messages::*;
 use ipc_types::services::{self, IpcError, Wake};
-use ipc_types::signals;
+use ipc_types::os::signals;
 use ipc_types::wait::Waiter;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -62,7 +62,7 @@ pub fn child(cfg: &RunConfig, role: TopoRole, joint: usize) -> anyhow::Result<()
 }
 
 fn timer(cfg: &RunConfig) -> anyhow::Result<TopologyResult> {
-    for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Plant) {
+    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Plant) {
         ipc_types::say!("bench-topo timer: warning: {w}");
     }
     let run = cfg.run_id.as_str();
@@ -188,7 +188,7 @@ fn timer(cfg: &RunConfig) -> anyhow::Result<TopologyResult> {
 }
 
 fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
-    for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Controller(joint)) {
+    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Controller(joint)) {
         ipc_types::say!("bench-topo relay {joint}: warning: {w}");
     }
     let run = cfg.run_id.as_str();
@@ -393,7 +393,7 @@ fn gate(
     start.start_ns = start_ns;
     services::send(to_timer, start, &mut 0)?;
     let _ = notify_timer.notify();
-    for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Supervisor) {
+    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Supervisor) {
         ipc_types::say!("bench-topo gate: warning: {w}");
     }
     let waiter = Waiter::from_config(cfg);

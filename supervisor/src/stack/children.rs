@@ -109,7 +109,7 @@ impl Children {
         let err = out.try_clone()?;
         let mut cmd = Command::new(exe);
         // Spawn from off the loop's core, so the child's exec and start-up never run there.
-        let _away = ipc_types::rt::OffCoreGuard::new();
+        let _away = ipc_types::os::rt::OffCoreGuard::new();
         // Its own process group: whatever it starts is ended with it (see `kill`, `reap`).
         cmd.process_group(0);
         if let Some(cg) = self.cgroups.as_ref().filter(|_| contained(name)) {

@@ -21,11 +21,11 @@ use anyhow::{bail, Context};
 use controller::trajectory::reference;
 use iceoryx2::port::update_connections::UpdateConnections as _;
 use iceoryx2::prelude::*;
-use ipc_types::clock::now_ns;
+use ipc_types::os::clock::now_ns;
 use ipc_types::config::{ClockMode, LawKind, RunConfig};
 use ipc_types::messages::*;
 use ipc_types::services::{self, IpcError, Wake};
-use ipc_types::signals;
+use ipc_types::os::signals;
 use ipc_types::wait::Waiter;
 use serde::Serialize;
 use std::path::Path;
@@ -980,7 +980,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
     // before this thread is pinned and moves itself off the core the loop will use).
     let off_core = {
         let cfg = cfg.clone();
-        move || ipc_types::rt::off_loop_core(&cfg, ipc_types::rt::Role::Supervisor)
+        move || ipc_types::os::rt::off_loop_core(&cfg, ipc_types::os::rt::Role::Supervisor)
     };
     let (stream, events) = Stream::start(
         out,
@@ -1007,7 +1007,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
     let _ = ports.wake_plant.notify();
 
     let periods = cfg.periods();
-    for w in ipc_types::rt::apply(cfg, ipc_types::rt::Role::Supervisor) {
+    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Supervisor) {
         ipc_types::say!("supervisor: warning: {w}");
     }
     let mut lp = Loop {
@@ -1057,7 +1057,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
     while !lp.finished {
         if allocations_at_start.is_none() && lp.expected >= 2 {
             // From the second period on, the loop must not allocate.
-            allocations_at_start = Some(ipc_types::alloc::allocations());
+            allocations_at_start = Some(ipc_types::os::alloc::allocations());
             lp.loan_allocations = 0;
         }
         if let Err(e) = lp.step() {
@@ -1115,7 +1115,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
         }
     }
     let total = allocations_at_start
-        .map(|a| ipc_types::alloc::allocations() - a)
+        .map(|a| ipc_types::os::alloc::allocations() - a)
         .unwrap_or(0);
     let loop_allocations = total - lp.loan_allocations.min(total);
     if let Some(e) = &failure {

@@ -166,7 +166,7 @@ pub fn apply(cfg: &RunConfig, role: Role) -> Vec<String> {
             ));
         }
     }
-    if rt.timer_slack_ns > 0 && !crate::clock::set_timer_slack_ns(rt.timer_slack_ns) {
+    if rt.timer_slack_ns > 0 && !crate::os::clock::set_timer_slack_ns(rt.timer_slack_ns) {
         warnings.push(format!(
             "could not set the timer slack to {} ns (prctl refused)",
             rt.timer_slack_ns

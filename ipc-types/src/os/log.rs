@@ -15,7 +15,7 @@ pub fn line(args: std::fmt::Arguments<'_>) {
 #[macro_export]
 macro_rules! say {
     ($($arg:tt)*) => {
-        $crate::log::line(format_args!($($arg)*))
+        $crate::os::log::line(format_args!($($arg)*))
     };
 }
 
@@ -32,10 +32,10 @@ pub fn out(args: std::fmt::Arguments<'_>) {
 #[macro_export]
 macro_rules! tell {
     () => {
-        $crate::log::out(format_args!("\n"))
+        $crate::os::log::out(format_args!("\n"))
     };
     ($($arg:tt)*) => {
-        $crate::log::out(format_args!("{}\n", format_args!($($arg)*)))
+        $crate::os::log::out(format_args!("{}\n", format_args!($($arg)*)))
     };
 }
 
@@ -43,6 +43,6 @@ macro_rules! tell {
 #[macro_export]
 macro_rules! tell_raw {
     ($($arg:tt)*) => {
-        $crate::log::out(format_args!($($arg)*))
+        $crate::os::log::out(format_args!($($arg)*))
     };
 }

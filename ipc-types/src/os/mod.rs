@@ -1,0 +1,13 @@
+//! What each process of the stack needs from the operating system, in one place:
+//!
+//! - [`clock`]: monotonic time [ns] and absolute sleeps.
+//! - [`signals`]: termination requests as a flag the loops poll.
+//! - [`rt`]: real-time set-up (pinning, SCHED_FIFO, mlockall, timer slack) and placement.
+//! - [`alloc`]: the counting allocator behind "the loop allocates nothing".
+//! - [`log`]: stderr and stdout lines that never panic ([`crate::say!`], [`crate::tell!`]).
+
+pub mod alloc;
+pub mod clock;
+pub mod log;
+pub mod rt;
+pub mod signals;

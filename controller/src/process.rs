@@ -8,11 +8,11 @@
 use crate::law::{build_joint_law, JointInput, JointLaw, LawState};
 use crate::torque::TorqueLaw;
 use anyhow::Context;
-use ipc_types::os::clock::now_ns;
 use ipc_types::config::{LawKind, RunConfig};
 use ipc_types::messages::*;
-use ipc_types::services::{self, IpcError, Wake};
+use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
+use ipc_types::services::{self, IpcError, Wake};
 use ipc_types::wait::Waiter;
 use model::JVec;
 
@@ -261,7 +261,7 @@ pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
             continue;
         };
         let recv_ns = now_ns();
-        if state.flags & STATE_FINAL != 0 {
+        if state.is_final() {
             counters.saw_final = true;
             break;
         }

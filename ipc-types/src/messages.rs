@@ -85,19 +85,44 @@ pub struct VoltageCommand {
     pub publish_ns: u64,
 }
 
-/// [`PlantCommand::kind`]: start the run; `start_ns` is period 0's deadline.
-pub const PLANT_START: u32 = 1;
-/// [`PlantCommand::kind`]: apply `values` over period `seq`.
-pub const PLANT_APPLY: u32 = 2;
-/// [`PlantCommand::kind`]: the run is over; exit.
-pub const PLANT_STOP: u32 = 3;
+/// What a [`PlantCommand`] asks; on the wire its `kind` field (see [`PlantKind::code`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlantKind {
+    /// Start the run; `start_ns` is period 0's deadline
+    Start,
+    /// Apply `values` over period `seq`
+    Apply,
+    /// The run is over; exit
+    Stop,
+}
+
+impl PlantKind {
+    /// The code on the wire.
+    pub const fn code(self) -> u32 {
+        match self {
+            PlantKind::Start => 1,
+            PlantKind::Apply => 2,
+            PlantKind::Stop => 3,
+        }
+    }
+
+    /// The kind a code stands for (none for an unknown code).
+    pub const fn from_code(code: u32) -> Option<PlantKind> {
+        match code {
+            1 => Some(PlantKind::Start),
+            2 => Some(PlantKind::Apply),
+            3 => Some(PlantKind::Stop),
+            _ => None,
+        }
+    }
+}
 
 /// The supervisor's command to the plant: the only input the plant accepts.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[type_name("edrm::PlantCommand.v1")]
 #[repr(C)]
 pub struct PlantCommand {
-    /// `PLANT_*`
+    /// [`PlantKind::code`]
     pub kind: u32,
     /// Bit j set: joint j's controller answered in time (else its last value is held)
     pub answered_mask: u32,
@@ -105,7 +130,7 @@ pub struct PlantCommand {
     pub seq: u64,
     /// Input per joint, after validation and limits [V] (torque mode: [N·m])
     pub values: [f64; MAX_JOINTS],
-    /// `PLANT_START` in realtime mode: the absolute time of period 0 [ns]
+    /// [`PlantKind::Start`] in realtime mode: the absolute time of period 0 [ns]
     pub start_ns: u64,
     /// When the supervisor received the last joint's command [ns]
     pub last_cmd_recv_ns: u64,
@@ -114,7 +139,7 @@ pub struct PlantCommand {
 }
 
 /// The code of a law on the wire.
-pub fn law_code(law: crate::config::LawKind) -> u32 {
+pub const fn law_code(law: crate::config::LawKind) -> u32 {
     match law {
         crate::config::LawKind::Pbvc1 => 1,
         crate::config::LawKind::Pbvc2 => 2,
@@ -122,7 +147,32 @@ pub fn law_code(law: crate::config::LawKind) -> u32 {
     }
 }
 
+/// The law a code stands for (none for an unknown code): the inverse of [`law_code`].
+pub const fn law_from_code(code: u32) -> Option<crate::config::LawKind> {
+    match code {
+        1 => Some(crate::config::LawKind::Pbvc1),
+        2 => Some(crate::config::LawKind::Pbvc2),
+        3 => Some(crate::config::LawKind::Torque),
+        _ => None,
+    }
+}
+
 impl JointState {
+    /// The last state of the run ([`STATE_FINAL`]): nobody answers it.
+    pub const fn is_final(&self) -> bool {
+        self.flags & STATE_FINAL != 0
+    }
+
+    /// Published while the plant's watchdog applied 0 V ([`STATE_FAULT`]).
+    pub const fn is_fault(&self) -> bool {
+        self.flags & STATE_FAULT != 0
+    }
+
+    /// The previous period's command missed its deadline ([`STATE_MISSED`]).
+    pub const fn missed_previous(&self) -> bool {
+        self.flags & STATE_MISSED != 0
+    }
+
     /// An all-zero state.
     pub const ZERO: JointState = JointState {
         seq: 0,
@@ -147,9 +197,9 @@ impl JointState {
 
 impl PlantCommand {
     /// A command of `kind` with nothing else set.
-    pub const fn new(kind: u32) -> Self {
+    pub const fn new(kind: PlantKind) -> Self {
         PlantCommand {
-            kind,
+            kind: kind.code(),
             answered_mask: 0,
             seq: 0,
             values: [0.0; MAX_JOINTS],
@@ -157,6 +207,11 @@ impl PlantCommand {
             last_cmd_recv_ns: 0,
             publish_ns: 0,
         }
+    }
+
+    /// What it asks (none for an unknown code).
+    pub const fn kind(&self) -> Option<PlantKind> {
+        PlantKind::from_code(self.kind)
     }
 }
 
@@ -189,17 +244,40 @@ impl Roster {
     }
 }
 
-/// [`ControlRequest::kind`]: replace a joint's controller.
-pub const CONTROL_SWAP: u32 = 1;
-/// [`ControlRequest::kind`]: report the running stack.
-pub const CONTROL_STATUS: u32 = 2;
+/// What a [`ControlRequest`] asks; on the wire its `kind` field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ControlKind {
+    /// Replace a joint's controller
+    Swap,
+    /// Report the running stack
+    Status,
+}
+
+impl ControlKind {
+    /// The code on the wire.
+    pub const fn code(self) -> u32 {
+        match self {
+            ControlKind::Swap => 1,
+            ControlKind::Status => 2,
+        }
+    }
+
+    /// The kind a code stands for (none for an unknown code).
+    pub const fn from_code(code: u32) -> Option<ControlKind> {
+        match code {
+            1 => Some(ControlKind::Swap),
+            2 => Some(ControlKind::Status),
+            _ => None,
+        }
+    }
+}
 
 /// A request to a running supervisor (`supervisor swap`, `supervisor status`).
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[type_name("edrm::ControlRequest.v1")]
 #[repr(C)]
 pub struct ControlRequest {
-    /// `CONTROL_*`
+    /// [`ControlKind::code`]
     pub kind: u32,
     /// Joint (swap)
     pub joint: u32,

@@ -11,8 +11,8 @@
 //! the notifications it finds are drained with the non-blocking `try_wait`. A deadline
 //! that has passed never waits at all, so no wait here can block without bound.
 
-use crate::os::clock::{now_ns, sleep_until_ns};
 use crate::config::{RunConfig, WakeMode};
+use crate::os::clock::{now_ns, sleep_until_ns};
 use crate::services::Svc;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::FileDescriptorBased;

@@ -13,8 +13,8 @@
 //! The input is held constant over the period (zero-order hold), as a sampled loop does;
 //! the disturbance, being physical, is evaluated at every RK4 stage.
 
-use ::model::{Arm, JVec};
 use crate::disturbance;
+use ::model::{Arm, JVec};
 use ipc_types::config::{Disturbance, RunConfig};
 use ipc_types::params::MotorParams;
 use ipc_types::presets::GRAVITY_M_S2;

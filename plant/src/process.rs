@@ -17,14 +17,14 @@
 //! State N (the end of the run) is published with `STATE_FINAL`; the plant then waits for
 //! the supervisor's stop and exits, dropping its ports.
 
-use plant::{JVec, Plant};
 use anyhow::{bail, Context};
-use ipc_types::os::clock::now_ns;
 use ipc_types::config::{ClockMode, RunConfig};
 use ipc_types::messages::*;
-use ipc_types::services::{self, Wake};
+use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
+use ipc_types::services::{self, Wake};
 use ipc_types::wait::Waiter;
+use plant::{JVec, Plant};
 use std::time::Duration;
 
 /// How long a lockstep plant waits for a command before it gives up on the loop.
@@ -147,7 +147,7 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
                 let c = *sample;
                 if want(&c) {
                     got = Some((c, now_ns()));
-                } else if c.kind == PLANT_APPLY {
+                } else if c.kind() == Some(PlantKind::Apply) {
                     stale += 1;
                 }
             }
@@ -169,7 +169,7 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
     };
 
     let start = wait_for(
-        &|c| c.kind == PLANT_START,
+        &|c| c.kind() == Some(PlantKind::Start),
         now_ns() + HANDSHAKE_TIMEOUT.as_nanos() as u64,
     )?;
     let Some((start, _)) = start else {
@@ -260,7 +260,7 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
         } else {
             now_ns() + LOCKSTEP_WATCHDOG.as_nanos() as u64
         };
-        let got = wait_for(&|c| c.kind == PLANT_APPLY && c.seq == k, until)?;
+        let got = wait_for(&|c| c.kind() == Some(PlantKind::Apply) && c.seq == k, until)?;
         last_flags = 0;
         // On time only if read before the deadline (realtime); a late one is a miss and
         // is not applied: the input of the period it answered has already been held.
@@ -332,7 +332,7 @@ pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
         return Ok(counters);
     }
     let _ = wait_for(
-        &|c| c.kind == PLANT_STOP,
+        &|c| c.kind() == Some(PlantKind::Stop),
         now_ns() + HANDSHAKE_TIMEOUT.as_nanos() as u64,
     )?;
     counters.stale_commands = stale;

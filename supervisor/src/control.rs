@@ -59,9 +59,9 @@ fn ask(run_id: &str, req: ControlRequest, timeout: Duration) -> anyhow::Result<C
     }
 }
 
-fn empty(kind: u32) -> ControlRequest {
+fn empty(kind: ControlKind) -> ControlRequest {
     ControlRequest {
-        kind,
+        kind: kind.code(),
         joint: 0,
         law: 0,
         exec_len: 0,
@@ -73,7 +73,7 @@ fn empty(kind: u32) -> ControlRequest {
 
 /// `supervisor swap`: returns when the swap is done (or failed), printing what happened.
 pub fn swap(a: &SwapArgs) -> anyhow::Result<()> {
-    let mut req = empty(CONTROL_SWAP);
+    let mut req = empty(ControlKind::Swap);
     req.joint = a.joint as u32;
     req.law = law_code(a.law);
     if let Some(exe) = &a.exec {
@@ -99,7 +99,7 @@ pub fn swap(a: &SwapArgs) -> anyhow::Result<()> {
 
 /// `supervisor status`.
 pub fn status(run_id: &str) -> anyhow::Result<()> {
-    let r = ask(run_id, empty(CONTROL_STATUS), Duration::from_secs(5))?;
+    let r = ask(run_id, empty(ControlKind::Status), Duration::from_secs(5))?;
     ipc_types::tell!("{}", read_text(&r.text, r.len));
     Ok(())
 }

@@ -3,8 +3,8 @@
 //! the deadline" oversleeps by this much every time the message is late.
 
 use crate::latency::Hop;
-use ipc_types::os::clock::{now_ns, sleep_until_ns};
 use ipc_types::config::WakeMode;
+use ipc_types::os::clock::{now_ns, sleep_until_ns};
 use ipc_types::services::{self, IpcError, Wake};
 use ipc_types::wait::Waiter;
 use std::time::Duration;

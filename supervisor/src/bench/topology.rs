@@ -12,11 +12,11 @@
 
 use crate::misses::MissBursts;
 use anyhow::{bail, Context};
-use ipc_types::os::clock::now_ns;
 use ipc_types::config::RunConfig;
 use ipc_types::messages::*;
-use ipc_types::services::{self, IpcError, Wake};
+use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
+use ipc_types::services::{self, IpcError, Wake};
 use ipc_types::wait::Waiter;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -89,11 +89,11 @@ fn timer(cfg: &RunConfig) -> anyhow::Result<TopologyResult> {
         .create()
         .map_err(|e| IpcError::new("topology timer listener", e))?;
     let waiter = Waiter::from_config(cfg);
-    // The start: the gate's PLANT_START with the time of period 0.
+    // The start: the gate's start command with the time of period 0.
     let t0 = Instant::now();
     let start_ns = loop {
         if let Some(s) = commands.receive().context("receiving the start")? {
-            if s.kind == PLANT_START {
+            if s.kind() == Some(PlantKind::Start) {
                 break s.start_ns;
             }
         }
@@ -145,7 +145,7 @@ fn timer(cfg: &RunConfig) -> anyhow::Result<TopologyResult> {
         let mut got = None;
         loop {
             while let Some(c) = commands.receive().context("receiving a command")? {
-                if c.kind == PLANT_APPLY && c.seq == k {
+                if c.kind() == Some(PlantKind::Apply) && c.seq == k {
                     got = Some(now_ns());
                 }
             }
@@ -171,7 +171,7 @@ fn timer(cfg: &RunConfig) -> anyhow::Result<TopologyResult> {
     let until = now_ns() + 5_000_000_000;
     'stop: while now_ns() < until && !signals::termination_requested() {
         while let Some(c) = commands.receive()? {
-            if c.kind == PLANT_STOP {
+            if c.kind() == Some(PlantKind::Stop) {
                 break 'stop;
             }
         }
@@ -224,7 +224,7 @@ fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
             waiter.wait(&listener, || states.has_samples().unwrap_or(true), u64::MAX);
             continue;
         };
-        if s.flags & STATE_FINAL != 0 {
+        if s.is_final() {
             return Ok(());
         }
         let c = VoltageCommand {
@@ -389,7 +389,7 @@ fn gate(
         std::thread::sleep(Duration::from_millis(2));
     }
     let start_ns = now_ns() + 20_000_000;
-    let mut start = PlantCommand::new(PLANT_START);
+    let mut start = PlantCommand::new(PlantKind::Start);
     start.start_ns = start_ns;
     services::send(to_timer, start, &mut 0)?;
     let _ = notify_timer.notify();
@@ -403,7 +403,7 @@ fn gate(
     let mut expected = 0u64;
     let mut last_check = Instant::now();
     let forward = |seq: u64| -> anyhow::Result<()> {
-        let mut pc = PlantCommand::new(PLANT_APPLY);
+        let mut pc = PlantCommand::new(PlantKind::Apply);
         pc.seq = seq;
         pc.publish_ns = now_ns();
         services::send(to_timer, pc, &mut 0)?;
@@ -419,7 +419,7 @@ fn gate(
          -> anyhow::Result<bool> {
             while let Some(s) = states.receive()? {
                 *expected = s.seq + 1;
-                if s.flags & STATE_FINAL != 0 {
+                if s.is_final() {
                     return Ok(true);
                 }
                 *open = Some((s.seq, cfg.forward_by_ns(s.deadline_ns)));
@@ -444,7 +444,7 @@ fn gate(
         }
         if finished {
             // The timer waits for this before it drops its publisher.
-            services::send(to_timer, PlantCommand::new(PLANT_STOP), &mut 0)?;
+            services::send(to_timer, PlantCommand::new(PlantKind::Stop), &mut 0)?;
             let _ = notify_timer.notify();
             return Ok(());
         }

@@ -8,7 +8,7 @@
 //! assembles the plant command, clamping each value and counting the clamp.
 
 use crate::limits::Limiter;
-use ipc_types::messages::{PlantCommand, VoltageCommand, PLANT_APPLY};
+use ipc_types::messages::{PlantCommand, PlantKind, VoltageCommand};
 use ipc_types::MAX_JOINTS;
 use serde::Serialize;
 
@@ -318,7 +318,7 @@ impl Gate {
     /// counted by `limiter`); joints that did not answer keep their last value, counted
     /// as held.
     pub fn assemble(&mut self, limiter: &mut Limiter) -> PlantCommand {
-        let mut pc = PlantCommand::new(PLANT_APPLY);
+        let mut pc = PlantCommand::new(PlantKind::Apply);
         pc.seq = self.open.unwrap_or(0);
         pc.answered_mask = self.answered;
         for j in 0..self.n {

@@ -21,11 +21,11 @@ use anyhow::{bail, Context};
 use controller::trajectory::reference;
 use iceoryx2::port::update_connections::UpdateConnections as _;
 use iceoryx2::prelude::*;
-use ipc_types::os::clock::now_ns;
 use ipc_types::config::{ClockMode, LawKind, RunConfig};
 use ipc_types::messages::*;
-use ipc_types::services::{self, IpcError, Wake};
+use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
+use ipc_types::services::{self, IpcError, Wake};
 use ipc_types::wait::Waiter;
 use serde::Serialize;
 use std::path::Path;
@@ -325,7 +325,7 @@ impl Loop<'_> {
             self.late_commands = s.late_commands;
             self.plant_guard = (s.guard_clamped, s.guard_refused);
             if s.seq >= 1 {
-                let missed = s.flags & STATE_MISSED != 0;
+                let missed = s.missed_previous();
                 self.bursts.record(s.seq - 1, missed);
                 if let Some(p) = self.stamps.get_mut(s.seq as usize - 1) {
                     p.missed = missed;
@@ -336,7 +336,7 @@ impl Loop<'_> {
                 p.wake_ns = s.wake_ns;
                 p.publish_ns = s.publish_ns;
             }
-            if s.flags & STATE_FAULT != 0 {
+            if s.is_fault() {
                 self.fault_states += 1;
             }
             self.record_latency(&s);
@@ -353,7 +353,7 @@ impl Loop<'_> {
                     self.stream.push_row(&self.rows[(s.seq - 1) as usize]);
                 }
             }
-            if s.flags & STATE_FINAL != 0 || s.seq >= periods {
+            if s.is_final() || s.seq >= periods {
                 self.finished = true;
                 continue;
             }
@@ -391,7 +391,7 @@ impl Loop<'_> {
                     .record(s.wake_ns.saturating_sub(self.prev_wake_ns));
             }
         }
-        let answered = s.seq > 0 && s.applied_seq == s.seq - 1 && s.flags & STATE_MISSED == 0;
+        let answered = s.seq > 0 && s.applied_seq == s.seq - 1 && !s.missed_previous();
         if answered && s.cmd_recv_ns != 0 {
             if self.last_forward.0 == s.seq - 1 && self.last_forward.1 != 0 {
                 self.latency
@@ -572,8 +572,8 @@ impl Loop<'_> {
         {
             let started = Instant::now();
             let c = *req;
-            match c.kind {
-                CONTROL_STATUS => {
+            match ControlKind::from_code(c.kind) {
+                Some(ControlKind::Status) => {
                     let status = serde_json::json!({
                         "run_id": self.cfg.run_id,
                         "mode": self.cfg.mode,
@@ -591,13 +591,9 @@ impl Loop<'_> {
                     });
                     respond(&req, true, started, &serde_json::to_string_pretty(&status)?);
                 }
-                CONTROL_SWAP => {
+                Some(ControlKind::Swap) => {
                     let j = c.joint as usize;
-                    let law = match c.law {
-                        1 => Some(LawKind::Pbvc1),
-                        2 => Some(LawKind::Pbvc2),
-                        _ => None,
-                    };
+                    let law = law_from_code(c.law).filter(|l| l.is_voltage_law());
                     let exe = read_text(&c.exec, c.exec_len);
                     let gains = read_text(&c.gains, c.gains_len);
                     let refusal = if j >= self.cfg.joints() {
@@ -646,11 +642,11 @@ impl Loop<'_> {
                         request: req,
                     });
                 }
-                other => respond(
+                None => respond(
                     &req,
                     false,
                     started,
-                    &format!("unknown request kind {other}"),
+                    &format!("unknown request kind {}", c.kind),
                 ),
             }
         }
@@ -992,7 +988,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
     .with_context(|| format!("creating the run's records in {}", out.display()))?;
     roles.stream_events(events);
 
-    let mut start = PlantCommand::new(PLANT_START);
+    let mut start = PlantCommand::new(PlantKind::Start);
     if cfg.mode == ClockMode::Realtime {
         start.start_ns = now_ns() + START_DELAY.as_nanos() as u64;
     }
@@ -1123,7 +1119,7 @@ pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Re
     }
 
     // Stop the plant, let everybody exit, stop whoever does not.
-    let mut stop = PlantCommand::new(PLANT_STOP);
+    let mut stop = PlantCommand::new(PlantKind::Stop);
     stop.publish_ns = now_ns();
     if let Ok(s) = ports.to_plant.loan_uninit() {
         let _ = s.write_payload(stop).send();

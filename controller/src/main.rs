@@ -49,15 +49,19 @@ fn main() -> ExitCode {
     let mut joints = 0;
     let result = RunConfig::load(&args.config)
         .map_err(anyhow::Error::from)
-        .and_then(|mut cfg| {
+        .and_then(|cfg| {
             let law = args.law.unwrap_or(cfg.law);
             law_is_torque = law == LawKind::Torque;
             joints = cfg.joints();
-            if let Some(spec) = &args.gains {
-                controller::law::override_gains(&mut cfg.gains, law, spec)
-                    .map_err(anyhow::Error::msg)?;
-                cfg.validate()?;
-            }
+            let cfg = match &args.gains {
+                Some(spec) => {
+                    let mut raw = cfg.into_inner();
+                    controller::law::override_gains(&mut raw.gains, law, spec)
+                        .map_err(anyhow::Error::msg)?;
+                    raw.into_valid()?
+                }
+                None => cfg,
+            };
             if law != LawKind::Torque && args.joint >= cfg.joints() {
                 anyhow::bail!(
                     "--joint {} is out of range: the arm has {} joints",

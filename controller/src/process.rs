@@ -8,7 +8,7 @@
 use crate::law::{build_joint_law, JointInput, JointLaw, LawState};
 use crate::torque::TorqueLaw;
 use anyhow::Context;
-use ipc_types::config::{LawKind, RunConfig};
+use ipc_types::config::{LawKind, ValidConfig};
 use ipc_types::messages::*;
 use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
@@ -180,7 +180,7 @@ fn follow(
 const RECENT: usize = 16;
 
 /// Runs the controller until the plant's final state or a termination request.
-pub fn run(cfg: &RunConfig, role: Role) -> anyhow::Result<ControllerCounters> {
+pub fn run(cfg: &ValidConfig, role: Role) -> anyhow::Result<ControllerCounters> {
     ipc_types::os::rt::off_loop_core(cfg, ipc_types::os::rt::Role::Controller(role.joint));
     let waiter = Waiter::from_config(cfg);
     let run = cfg.run_id.as_str();

@@ -9,6 +9,31 @@ use crate::params::{Gains, LinkParams, MotorParams};
 use crate::{presets, MAX_JOINTS};
 use serde::{Deserialize, Serialize};
 
+mod checks;
+pub use checks::CHECKS;
+
+/// The defaults of a run that are not the paper's (those are in [`presets`]): the one
+/// place they are written; `RunConfig::paper`, the `Default` impls and the command-line
+/// flags all read them.
+pub mod defaults {
+    /// Control rate [Hz]
+    pub const RATE_HZ: u32 = 1000;
+    /// RK4 sub-steps per period
+    pub const SUBSTEPS: u32 = 10;
+    /// Joints of the arm (the paper's two links)
+    pub const JOINTS: usize = 2;
+    /// Consecutive deadline misses before the plant's watchdog applies 0 V [periods]
+    pub const MISS_LIMIT: u32 = 20;
+    /// Spin budget of `--wake spin` [µs]
+    pub const SPIN_BUDGET_US: u32 = 50;
+    /// Timer slack of every process [ns]
+    pub const TIMER_SLACK_NS: u64 = 1;
+    /// Periods a dead controller's last voltage is held before the fallback
+    pub const HOLD_PERIODS: u32 = 20;
+    /// Damping gain of the damping fallback [V·s/rad]
+    pub const DAMPING_V_S_PER_RAD: f64 = 10.0;
+}
+
 /// Which reference the joints follow (paper, Sections C and D).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
@@ -159,7 +184,7 @@ impl Default for RtConfig {
             placement: Placement::Auto,
             fifo_priority: None,
             mlockall: false,
-            timer_slack_ns: 1,
+            timer_slack_ns: defaults::TIMER_SLACK_NS,
             controller_cpu_quota: None,
         }
     }
@@ -209,9 +234,9 @@ impl Default for FailoverConfig {
     fn default() -> Self {
         FailoverConfig {
             standby: false,
-            hold_periods: 20,
+            hold_periods: defaults::HOLD_PERIODS,
             fallback: Fallback::Zero,
-            damping_v_s_per_rad: 10.0,
+            damping_v_s_per_rad: defaults::DAMPING_V_S_PER_RAD,
             restart: false,
         }
     }
@@ -270,6 +295,28 @@ pub struct RunConfig {
     pub gains: Gains,
 }
 
+/// A configuration that passed [`RunConfig::validate`] — the only way to make one
+/// ([`RunConfig::into_valid`], [`RunConfig::load`]) — and what every run, process and
+/// bench takes. It reads as the configuration it holds; to change it, take that out
+/// ([`ValidConfig::into_inner`]) and validate again.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(transparent)]
+pub struct ValidConfig(RunConfig);
+
+impl std::ops::Deref for ValidConfig {
+    type Target = RunConfig;
+    fn deref(&self) -> &RunConfig {
+        &self.0
+    }
+}
+
+impl ValidConfig {
+    /// The configuration, to change and validate again.
+    pub fn into_inner(self) -> RunConfig {
+        self.0
+    }
+}
+
 /// A configuration a run cannot start with; the message says what to change.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
@@ -306,7 +353,7 @@ pub struct StateWakes {
 /// The largest `--hold-periods` and `--miss-limit` accepted [periods].
 pub const MAX_WATCHDOG_PERIODS: u32 = 100_000;
 
-fn out_of_range(
+pub(crate) fn out_of_range(
     field: impl Into<String>,
     value: impl ToString,
     advice: impl Into<String>,
@@ -339,23 +386,23 @@ impl RunConfig {
             scenario,
             law,
             mode: ClockMode::Lockstep,
-            rate_hz: 1000,
+            rate_hz: defaults::RATE_HZ,
             duration_s: presets::DURATION_S,
-            substeps: 10,
+            substeps: defaults::SUBSTEPS,
             v_max_v: presets::V_MAX_V,
             disturbance: Disturbance::None,
             initial_q_rad: presets::INITIAL_Q_RAD,
             rms_window_s: presets::RMS_WINDOW_S,
-            miss_limit: 20,
+            miss_limit: defaults::MISS_LIMIT,
             max_miss_fraction: None,
             wake: WakeMode::Blocking,
-            spin_budget_us: 50,
+            spin_budget_us: defaults::SPIN_BUDGET_US,
             rt: RtConfig::default(),
             swaps: Vec::new(),
             failover: FailoverConfig::default(),
-            arm: presets::links(2),
+            arm: presets::links(defaults::JOINTS),
             motor: presets::MOTOR,
-            gains: presets::gains(scenario, 2),
+            gains: presets::gains(scenario, defaults::JOINTS),
         }
     }
 
@@ -444,288 +491,30 @@ impl RunConfig {
         k as f64 / self.rate_hz as f64
     }
 
+    /// This configuration, validated.
+    pub fn into_valid(self) -> Result<ValidConfig, ConfigError> {
+        self.validate()?;
+        Ok(ValidConfig(self))
+    }
+
     /// Reads a configuration the supervisor wrote (JSON) and validates it.
-    pub fn load(path: &std::path::Path) -> Result<Self, ConfigError> {
+    pub fn load(path: &std::path::Path) -> Result<ValidConfig, ConfigError> {
         let err = |detail: String| ConfigError::File {
             path: path.display().to_string(),
             detail,
         };
         let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
         let cfg: RunConfig = serde_json::from_str(&text).map_err(|e| err(e.to_string()))?;
-        cfg.validate()?;
-        Ok(cfg)
+        cfg.into_valid()
     }
 
-    /// Checks every field; the one place a configuration is judged. Law-specific
-    /// conditions that need the law's own numerics (Remark 2 for law (33)) are checked
-    /// when the law is built, from this configuration, before any process starts.
+    /// Checks every field: the checks of [`checks::CHECKS`], in order, the first failure
+    /// returned. Law-specific conditions that need the law's own numerics (Remark 2 for
+    /// law (33)) are checked when the law is built, from this configuration, before any
+    /// process starts; the host's core ids by [`crate::os::rt::check_host`].
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let id_ok = !self.run_id.is_empty()
-            && self.run_id.len() <= 32
-            && self
-                .run_id
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
-        if !id_ok {
-            return Err(out_of_range(
-                "run-id",
-                format!("{:?}", self.run_id),
-                "use 1 to 32 ASCII letters, digits, '-' or '_'",
-            ));
-        }
-        if self.rate_hz == 0 || 1_000_000_000 % self.rate_hz != 0 {
-            return Err(out_of_range(
-                "rate-hz",
-                self.rate_hz,
-                "the period must be a whole number of nanoseconds: pick a rate that divides 1e9 (e.g. 500, 1000, 2000, 5000, 10000)",
-            ));
-        }
-        if self.rate_hz > 100_000 {
-            return Err(out_of_range(
-                "rate-hz",
-                self.rate_hz,
-                "at most 100000 Hz is supported",
-            ));
-        }
-        positive("duration", self.duration_s)?;
-        if self.periods() == 0 {
-            return Err(out_of_range(
-                "duration",
-                self.duration_s,
-                "the run is shorter than one control period: lengthen it or raise --rate-hz",
-            ));
-        }
-        if self.substeps == 0 || self.substeps > 1000 {
-            return Err(out_of_range(
-                "substeps",
-                self.substeps,
-                "use 1 to 1000 RK4 sub-steps per period",
-            ));
-        }
-        positive("v-max", self.v_max_v)?;
-        if let Disturbance::Chirp {
-            amplitude,
-            f0_hz,
-            f1_hz,
-        } = self.disturbance
-        {
-            if !amplitude.is_finite() {
-                return Err(out_of_range(
-                    "chirp-amplitude",
-                    amplitude,
-                    "it must be finite",
-                ));
-            }
-            for (name, f) in [("chirp-f0", f0_hz), ("chirp-f1", f1_hz)] {
-                if !(f.is_finite() && f >= 0.0) {
-                    return Err(out_of_range(
-                        name,
-                        f,
-                        "a frequency must be finite and ≥ 0 Hz",
-                    ));
-                }
-            }
-        }
-        if !self.initial_q_rad.is_finite() {
-            return Err(out_of_range(
-                "initial-q",
-                self.initial_q_rad,
-                "it must be finite",
-            ));
-        }
-        let [from, to] = self.rms_window_s;
-        if !(from.is_finite() && to.is_finite() && from >= 0.0 && from < to) {
-            return Err(out_of_range(
-                "rms-window",
-                format!("[{from}, {to}]"),
-                "it must satisfy 0 ≤ from < to",
-            ));
-        }
-        if from >= self.duration_s {
-            return Err(out_of_range(
-                "rms-window",
-                format!("[{from}, {to}]"),
-                format!(
-                    "it starts at or after the end of the run ({} s): lengthen the run or start the window earlier (--rms-from)",
-                    self.duration_s
-                ),
-            ));
-        }
-        if self.miss_limit == 0 {
-            return Err(out_of_range(
-                "miss-limit",
-                0,
-                "at least 1 missed period must be allowed before the plant faults",
-            ));
-        }
-        if self.wake == WakeMode::Spin
-            && (self.spin_budget_us == 0 || self.spin_budget_us as u64 * 1000 >= self.period_ns())
-        {
-            return Err(out_of_range(
-                "spin-budget-us",
-                self.spin_budget_us,
-                format!(
-                    "with --wake spin it must be at least 1 µs and shorter than the period ({} µs)",
-                    self.period_ns() / 1000
-                ),
-            ));
-        }
-        if let Some(p) = self.rt.fifo_priority {
-            if !(1..=98).contains(&p) {
-                return Err(out_of_range(
-                    "rt-priority",
-                    p,
-                    "SCHED_FIFO priorities run from 1 to 99 and the plant runs one above the rest: use 1 to 98",
-                ));
-            }
-            if self.wake == WakeMode::Poll {
-                return Err(out_of_range(
-                    "rt-priority",
-                    p,
-                    "busy polling under SCHED_FIFO trips the kernel's RT throttling and stalls the loop for tens of ms: use --wake blocking or spin with --rt-priority, or drop --rt-priority",
-                ));
-            }
-        }
-        if let Some(q) = self.rt.controller_cpu_quota {
-            if !(0.01..=1.0).contains(&q) {
-                return Err(out_of_range(
-                    "controller-cpu-quota",
-                    q,
-                    "a controller's CPU share per scheduler period: from 0.01 to 1 (a controller is one thread; 1 CPU does not limit it), e.g. 0.3",
-                ));
-            }
-        }
-        if self.rt.placement == Placement::OneCore && self.wake == WakeMode::Poll {
-            return Err(out_of_range(
-                "placement",
-                "one-core",
-                "busy-polling processes on one core take it from each other and every period misses: use --placement os (or auto) with --wake poll",
-            ));
-        }
-        let cores = crate::os::rt::configured_cores();
-        let cpus = self
-            .rt
-            .plant_cpu
-            .iter()
-            .chain(self.rt.supervisor_cpu.iter())
-            .chain(self.rt.controller_cpus.iter());
-        for &c in cpus {
-            if c >= cores {
-                return Err(out_of_range(
-                    "cpu",
-                    c,
-                    format!("core ids run from 0 to {}", cores - 1),
-                ));
-            }
-        }
-        let n = self.joints();
-        if n == 0 || n > MAX_JOINTS {
-            return Err(out_of_range(
-                "joints",
-                n,
-                format!("use 1 to {MAX_JOINTS} joints"),
-            ));
-        }
-        if let Some(f) = self.max_miss_fraction {
-            if !(f.is_finite() && (0.0..=1.0).contains(&f)) {
-                return Err(out_of_range(
-                    "max-miss-fraction",
-                    f,
-                    "a fraction of the periods, from 0 to 1 (e.g. 0.01 for 1 %)",
-                ));
-            }
-        }
-        // Failover and the watchdogs: every limit is finite and actually trips.
-        let f = &self.failover;
-        if !(f.damping_v_s_per_rad.is_finite() && f.damping_v_s_per_rad > 0.0) {
-            return Err(out_of_range(
-                "damping",
-                f.damping_v_s_per_rad,
-                "the damping fallback applies V = −b·q̇ and needs b > 0 (a negative b pushes the arm away; 10 V·s/rad is the default)",
-            ));
-        }
-        if f.hold_periods > MAX_WATCHDOG_PERIODS {
-            return Err(out_of_range(
-                "hold-periods",
-                f.hold_periods,
-                format!("at most {MAX_WATCHDOG_PERIODS} periods; the default is 20"),
-            ));
-        }
-        if self.miss_limit > MAX_WATCHDOG_PERIODS {
-            return Err(out_of_range(
-                "miss-limit",
-                self.miss_limit,
-                format!("a watchdog that never trips protects nothing: use 1 to {MAX_WATCHDOG_PERIODS} periods (default 20)"),
-            ));
-        }
-        for s in &self.swaps {
-            if s.joint >= n {
-                return Err(out_of_range(
-                    "swap",
-                    format!("{}s:{}:{}", s.at_s, s.joint, s.law.name()),
-                    format!(
-                        "joint {} does not exist: the arm has joints 0 to {}",
-                        s.joint,
-                        n - 1
-                    ),
-                ));
-            }
-            if !(s.at_s.is_finite() && s.at_s >= 0.0 && s.at_s < self.duration_s) {
-                return Err(out_of_range(
-                    "swap",
-                    format!("{}s:{}:{}", s.at_s, s.joint, s.law.name()),
-                    format!(
-                        "the time must lie within the run (0 to {} s)",
-                        self.duration_s
-                    ),
-                ));
-            }
-        }
-        for (j, link) in self.arm.iter().enumerate() {
-            positive(&format!("arm[{j}].length_m"), link.length_m)?;
-            positive(&format!("arm[{j}].mass_kg"), link.mass_kg)?;
-            positive(&format!("arm[{j}].inertia_kgm2"), link.inertia_kgm2)?;
-            if !(link.com_m.is_finite() && link.com_m >= 0.0) {
-                return Err(out_of_range(
-                    format!("arm[{j}].com_m"),
-                    link.com_m,
-                    "it must be finite and ≥ 0",
-                ));
-            }
-        }
-        let m = &self.motor;
-        positive("motor.resistance_ohm", m.resistance_ohm)?;
-        positive("motor.inductance_h", m.inductance_h)?;
-        positive("motor.rotor_inertia", m.rotor_inertia)?;
-        positive("motor.back_emf_vs", m.back_emf_vs)?;
-        positive("motor.gear_ratio", m.gear_ratio)?;
-        if !(m.rotor_damping.is_finite() && m.rotor_damping >= 0.0) {
-            return Err(out_of_range(
-                "motor.rotor_damping",
-                m.rotor_damping,
-                "it must be finite and ≥ 0",
-            ));
-        }
-        let g = &self.gains;
-        positive("gains.pbvc1.k", g.pbvc1.k)?;
-        positive("gains.pbvc1.gamma", g.pbvc1.gamma)?;
-        positive("gains.pbvc2.k1", g.pbvc2.k1)?;
-        positive("gains.pbvc2.k2", g.pbvc2.k2)?;
-        positive("gains.pbvc2.k3", g.pbvc2.k3)?;
-        positive("gains.pbvc2.k", g.pbvc2.k)?;
-        positive("gains.pbvc2.psi", g.pbvc2.psi)?;
-        let t = &g.torque;
-        for (name, v) in [("kp", &t.kp), ("kd", &t.kd), ("tau_max_nm", &t.tau_max_nm)] {
-            if v.len() != n {
-                return Err(out_of_range(
-                    format!("gains.torque.{name}"),
-                    format!("{v:?}"),
-                    format!("give one value per joint ({n})"),
-                ));
-            }
-            for (j, x) in v.iter().enumerate() {
-                positive(&format!("gains.torque.{name}[{j}]"), *x)?;
-            }
+        for (_, check) in checks::CHECKS {
+            check(self)?;
         }
         Ok(())
     }

@@ -18,7 +18,7 @@
 //! the supervisor's stop and exits, dropping its ports.
 
 use anyhow::{bail, Context};
-use ipc_types::config::{ClockMode, RunConfig};
+use ipc_types::config::{ClockMode, ValidConfig};
 use ipc_types::messages::*;
 use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
@@ -94,7 +94,7 @@ pub fn on_time(recv_ns: u64, due_ns: u64) -> bool {
 }
 
 /// Runs the plant of `cfg` until the run ends or a termination request arrives.
-pub fn run(cfg: &RunConfig) -> anyhow::Result<PlantCounters> {
+pub fn run(cfg: &ValidConfig) -> anyhow::Result<PlantCounters> {
     ipc_types::os::rt::off_loop_core(cfg, ipc_types::os::rt::Role::Plant);
     let waiter = Waiter::from_config(cfg);
     let run = cfg.run_id.as_str();

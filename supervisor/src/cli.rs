@@ -3,7 +3,9 @@
 
 use anyhow::{bail, Context};
 use clap::Args;
-use ipc_types::config::{ClockMode, Disturbance, LawKind, RunConfig, Scenario, WakeMode};
+use ipc_types::config::{
+    defaults, ClockMode, Disturbance, LawKind, RunConfig, Scenario, ValidConfig, WakeMode,
+};
 use ipc_types::presets;
 use std::path::PathBuf;
 
@@ -28,7 +30,7 @@ pub struct RunArgs {
     #[arg(long, value_enum, default_value_t = LawKind::Pbvc1)]
     pub law: LawKind,
     /// Control rate [Hz]; 1e9 / rate must be a whole number of nanoseconds.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = defaults::RATE_HZ)]
     pub rate_hz: u32,
     /// Run length [s]. The RMS figures (44) cover 5 s ≤ t ≤ 15 s of it.
     #[arg(long, default_value_t = presets::DURATION_S)]
@@ -54,10 +56,10 @@ pub struct RunArgs {
     pub v_max: f64,
     /// RK4 sub-steps per control period (10 at 1 kHz: doubling it changes nothing
     /// measurable).
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = defaults::SUBSTEPS)]
     pub substeps: u32,
     /// Number of joints of the planar arm (2 = the paper's arm; more repeat link 2).
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = defaults::JOINTS)]
     pub joints: usize,
     /// Start of the RMS window of equation (44) [s] (the paper: 5 s).
     #[arg(long, default_value_t = presets::RMS_WINDOW_S[0])]
@@ -74,8 +76,9 @@ pub struct RunArgs {
 }
 
 impl RunArgs {
-    /// The run configuration these flags describe, validated (including the law's own
-    /// stability conditions). Flags that would have no effect are errors, not ignored.
+    /// The run configuration these flags describe, not yet validated (see [`validate`];
+    /// [`StackArgs::apply`] may add to it first). Flags that would have no effect are
+    /// errors, not ignored.
     pub fn to_config(&self) -> anyhow::Result<RunConfig> {
         let mut cfg = RunConfig::paper(self.scenario, self.law);
         cfg.run_id = self
@@ -117,7 +120,6 @@ impl RunArgs {
             }
             DisturbanceArg::Chirp => self.chirp(),
         };
-        validate(&cfg)?;
         Ok(cfg)
     }
 
@@ -131,11 +133,13 @@ impl RunArgs {
     }
 }
 
-/// The one validation of a configuration: its fields, then the law's own conditions.
-pub fn validate(cfg: &RunConfig) -> anyhow::Result<()> {
-    cfg.validate().context("invalid run configuration")?;
-    controller::law::check(cfg).context("invalid gains")?;
-    Ok(())
+/// The one validation of a configuration, and the only way the supervisor makes a
+/// [`ValidConfig`]: its fields ([`ipc_types::config::CHECKS`]), this machine
+/// ([`ipc_types::os::rt::check_host`]), then the law's own conditions.
+pub fn validate(cfg: RunConfig) -> anyhow::Result<ValidConfig> {
+    ipc_types::os::rt::check_host(&cfg).context("invalid run configuration")?;
+    controller::law::check(&cfg).context("invalid gains")?;
+    cfg.into_valid().context("invalid run configuration")
 }
 
 /// Flags of the multi-process stack only.
@@ -147,7 +151,7 @@ pub struct StackArgs {
     #[arg(long, value_enum, default_value_t = ClockMode::Realtime)]
     pub mode: ClockMode,
     /// Consecutive deadline misses after which the plant applies 0 V and reports a fault.
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = defaults::MISS_LIMIT)]
     pub miss_limit: u32,
     /// End the run "completed with faults" (exit status 3) if more than this fraction of
     /// its periods missed their deadline (e.g. 0.01); without it misses alone never
@@ -159,7 +163,7 @@ pub struct StackArgs {
     #[arg(long, value_enum, default_value_t = WakeMode::Blocking)]
     pub wake: WakeMode,
     /// Spin budget of `--wake spin` [µs].
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = defaults::SPIN_BUDGET_US)]
     pub spin_budget_us: u32,
     /// Pin the plant to this core.
     #[arg(long)]
@@ -185,7 +189,7 @@ pub struct StackArgs {
     pub mlockall: bool,
     /// Timer slack of every process [ns] (the kernel's default 50 000 delays every timer
     /// wake-up by up to that much).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = defaults::TIMER_SLACK_NS)]
     pub timer_slack_ns: u64,
     /// Contain each controller (and everything it starts) in a cgroup of its own with
     /// this CPU quota [CPUs, 0.01–1], so a runaway controller cannot starve the plant
@@ -204,13 +208,13 @@ pub struct StackArgs {
     pub standby: bool,
     /// Without a standby, periods a dead controller's last voltage is held before the
     /// fallback applies.
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = defaults::HOLD_PERIODS)]
     pub hold_periods: u32,
     /// What a joint gets after the hold: `zero` (0 V) or `damping` (V = −b q̇).
     #[arg(long, value_enum, default_value_t = ipc_types::config::Fallback::Zero)]
     pub fallback: ipc_types::config::Fallback,
     /// Damping gain b of `--fallback damping` [V·s/rad].
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = defaults::DAMPING_V_S_PER_RAD)]
     pub damping: f64,
     /// Respawn a controller that died and hand it the joint back bumplessly.
     #[arg(long)]
@@ -221,8 +225,8 @@ pub struct StackArgs {
 }
 
 impl StackArgs {
-    /// Applies these flags to a configuration and validates it again.
-    pub fn apply(&self, cfg: &mut RunConfig) -> anyhow::Result<()> {
+    /// Applies these flags to a configuration (validated after, by [`validate`]).
+    pub fn apply(&self, cfg: &mut RunConfig) {
         cfg.mode = self.mode;
         cfg.miss_limit = self.miss_limit;
         cfg.max_miss_fraction = self.max_miss_fraction;
@@ -246,7 +250,6 @@ impl StackArgs {
             damping_v_s_per_rad: self.damping,
             restart: self.restart,
         };
-        validate(cfg)
     }
 }
 

@@ -25,7 +25,7 @@ pub fn simulate(args: &RunArgs, paper_cases: bool) -> anyhow::Result<()> {
         );
         return Ok(());
     }
-    let cfg = args.to_config()?;
+    let cfg = crate::cli::validate(args.to_config()?)?;
     let o = simulate::simulate(&cfg)?;
     record::write_run(&args.out, &cfg, &o.trace, &o.metrics, &[])
         .with_context(|| format!("writing the run's files to {}", args.out.display()))?;
@@ -45,7 +45,8 @@ pub fn simulate(args: &RunArgs, paper_cases: bool) -> anyhow::Result<()> {
 /// `supervisor run`.
 pub fn run(args: &RunArgs, stack: &StackArgs) -> anyhow::Result<()> {
     let mut cfg = args.to_config()?;
-    stack.apply(&mut cfg)?;
+    stack.apply(&mut cfg);
+    let cfg = crate::cli::validate(cfg)?;
     ipc_types::os::signals::install();
     let opts = crate::stack::run::StackOptions {
         inject: stack.inject.clone(),

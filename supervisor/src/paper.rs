@@ -75,7 +75,7 @@ pub fn run(
         cfg.law = law;
         cfg.disturbance = disturbance;
         cfg.gains = presets::gains(scenario, cfg.joints());
-        crate::cli::validate(&cfg)?;
+        let cfg = crate::cli::validate(cfg)?;
         let dist = if matches!(disturbance, Disturbance::None) {
             "none"
         } else {

@@ -7,7 +7,7 @@ use crate::record::{Metrics, Row, Trace};
 use controller::law::{self, build_joint_law, JointInput, JointLaw};
 use controller::torque::TorqueLaw;
 use controller::trajectory::reference;
-use ipc_types::config::RunConfig;
+use ipc_types::config::{RunConfig, ValidConfig};
 use plant::{JVec, Plant};
 
 /// What a finished run produced.
@@ -52,7 +52,7 @@ pub fn limiter_for(cfg: &RunConfig) -> Limiter {
 }
 
 /// Runs the configuration in process. The configuration must be valid.
-pub fn simulate(cfg: &RunConfig) -> Result<Outcome, law::LawError> {
+pub fn simulate(cfg: &ValidConfig) -> Result<Outcome, law::LawError> {
     let n = cfg.joints();
     let plant = Plant::from_config(cfg);
     let mut laws = Laws::from_config(cfg)?;

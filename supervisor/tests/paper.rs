@@ -5,10 +5,13 @@ use ipc_types::config::{Disturbance, LawKind, RunConfig, Scenario};
 use ipc_types::presets::published;
 use supervisor::simulate::simulate;
 
+/// Validates `cfg` the way the supervisor does, then simulates it.
+fn sim(cfg: &RunConfig) -> supervisor::simulate::Outcome {
+    simulate(&supervisor::cli::validate(cfg.clone()).unwrap()).unwrap()
+}
+
 fn run(scenario: Scenario, law: LawKind) -> supervisor::simulate::Outcome {
-    let cfg = RunConfig::paper(scenario, law);
-    supervisor::cli::validate(&cfg).unwrap();
-    simulate(&cfg).unwrap()
+    sim(&RunConfig::paper(scenario, law))
 }
 
 fn rel(a: f64, b: f64) -> f64 {
@@ -67,7 +70,7 @@ fn torque_law_tracks_worse_than_both_pbvc_laws_under_a_chirp() {
     let rms = |law| {
         let mut cfg = RunConfig::paper(Scenario::Tracking, law);
         cfg.disturbance = chirp;
-        simulate(&cfg).unwrap().metrics.rms_error_rad
+        sim(&cfg).metrics.rms_error_rad
     };
     let torque = rms(LawKind::Torque);
     for law in [LawKind::Pbvc1, LawKind::Pbvc2] {
@@ -95,8 +98,8 @@ fn two_runs_with_the_same_arguments_give_byte_identical_traces() {
         };
         cfg.duration_s = 3.0;
         cfg.rms_window_s = [1.0, 3.0];
-        let a = simulate(&cfg).unwrap().trace.to_csv();
-        let b = simulate(&cfg).unwrap().trace.to_csv();
+        let a = sim(&cfg).trace.to_csv();
+        let b = sim(&cfg).trace.to_csv();
         assert_eq!(a.len(), b.len());
         assert!(a == b, "{law:?}: traces differ");
         assert_eq!(a.lines().count(), 3001, "header + one row per period");
@@ -107,9 +110,9 @@ fn two_runs_with_the_same_arguments_give_byte_identical_traces() {
 fn doubling_the_substeps_changes_the_rms_figures_by_less_than_1e_6_relative() {
     for law in [LawKind::Pbvc1, LawKind::Pbvc2, LawKind::Torque] {
         let mut cfg = RunConfig::paper(Scenario::Tracking, law);
-        let base = simulate(&cfg).unwrap().metrics;
+        let base = sim(&cfg).metrics;
         cfg.substeps *= 2;
-        let fine = simulate(&cfg).unwrap().metrics;
+        let fine = sim(&cfg).metrics;
         for j in 0..2 {
             let d = rel(base.rms_error_rad[j], fine.rms_error_rad[j]);
             assert!(d < 1e-6, "{law:?} joint {j}: RMS e moved by {d:e}");
@@ -124,7 +127,8 @@ fn v_max_bounds_every_applied_voltage_and_clamp_counts_match_the_trace() {
     let mut cfg = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
     cfg.v_max_v = 10.0;
     cfg.duration_s = 5.0;
-    let o = simulate(&cfg).unwrap();
+    cfg.rms_window_s = [0.0, 5.0];
+    let o = sim(&cfg);
     let mut clamped = [0u64; 2];
     for r in &o.trace.rows {
         for j in 0..2 {

@@ -6,7 +6,7 @@
 //! `core_affinity::get_core_ids()`: that lists only the cores in the caller's current
 //! mask, which children inherit, so a pinned launcher would make every child see one core.
 
-use crate::config::{Placement, RunConfig};
+use crate::config::{ConfigError, Placement, RunConfig};
 
 /// Which process is being set up.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -47,6 +47,28 @@ pub fn core_of(cfg: &RunConfig, role: Role) -> Option<usize> {
             .then(|| rt.controller_cpus[j % rt.controller_cpus.len()]),
     };
     explicit.or_else(|| (cfg.placement() == Placement::OneCore).then(chain_core))
+}
+
+/// The checks of a configuration that ask this machine (the pure ones are
+/// [`crate::config::CHECKS`]): every explicit core id exists here.
+pub fn check_host(cfg: &RunConfig) -> Result<(), ConfigError> {
+    let cores = configured_cores();
+    let cpus = cfg
+        .rt
+        .plant_cpu
+        .iter()
+        .chain(cfg.rt.supervisor_cpu.iter())
+        .chain(cfg.rt.controller_cpus.iter());
+    for &c in cpus {
+        if c >= cores {
+            return Err(crate::config::out_of_range(
+                "cpu",
+                c,
+                format!("core ids run from 0 to {} on this machine", cores - 1),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Every core of the machine but `core`; none on a one-core machine.

@@ -5,7 +5,7 @@
 use super::topology::{self, TopologyResult};
 use crate::latency::Hop;
 use crate::stack::run::{run_stack, StackOptions};
-use ipc_types::config::{ClockMode, RunConfig};
+use ipc_types::config::{ClockMode, ValidConfig};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -147,16 +147,17 @@ pub fn within_bound(stack: f64, floor: f64) -> bool {
 
 /// Runs `rounds` interleaved rounds of `cfg` (realtime) and one lockstep run of it.
 pub fn run(
-    cfg: &RunConfig,
+    cfg: &ValidConfig,
     rounds: usize,
     rt_priority: Option<u8>,
     out: &Path,
 ) -> anyhow::Result<Comparison> {
     let period = cfg.period_ns();
     let core = ipc_types::os::rt::core_of(cfg, ipc_types::os::rt::Role::Plant);
-    let mut ls = cfg.clone();
+    let mut ls = cfg.clone().into_inner();
     ls.mode = ClockMode::Lockstep;
     ls.run_id = format!("{}-ls", cfg.run_id);
+    let ls = crate::cli::validate(ls)?;
     let lockstep =
         super::isolated(|| run_stack(&ls, &out.join("lockstep"), &StackOptions::default()))?;
     let lockstep_rms = lockstep.metrics.rms_error_rad.clone();
@@ -171,8 +172,9 @@ pub fn run(
         );
         let timer_hop = super::builtin_timer(period, cfg.duration_s, rt_priority, core);
         let source = "built-in, no skipped periods".to_string();
-        let mut tcfg = cfg.clone();
+        let mut tcfg = cfg.clone().into_inner();
         tcfg.run_id = format!("{}-topo{r}", cfg.run_id);
+        let tcfg = crate::cli::validate(tcfg)?;
         let topo = super::isolated(|| topology::run(&tcfg, &out.join(format!("topology-{r}"))));
         let topo = match topo {
             Ok(t) => Some(t),
@@ -181,8 +183,9 @@ pub fn run(
                 None
             }
         };
-        let mut scfg = cfg.clone();
+        let mut scfg = cfg.clone().into_inner();
         scfg.run_id = format!("{}-r{r}", cfg.run_id);
+        let scfg = crate::cli::validate(scfg)?;
         let stack = super::isolated(|| {
             run_stack(
                 &scfg,

@@ -580,8 +580,14 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
             } else {
                 duration
             };
-            let cfg = stack_config(&format!("{id}-c{k}"), rate, joints, wake, d, args);
-            crate::cli::validate(&cfg)?;
+            let cfg = crate::cli::validate(stack_config(
+                &format!("{id}-c{k}"),
+                rate,
+                joints,
+                wake,
+                d,
+                args,
+            ))?;
             let dir = args.out.join(format!("floors-{rate}hz"));
             let c = compare::run(&cfg, rounds, args.rt_priority, &dir)?;
             if let Some(sc) = c.last_stack.clone() {
@@ -594,8 +600,14 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
             "bench: stack at {rate} Hz, {joints} joints, {} wake-ups, {duration} s",
             wake_name(wake)
         );
-        let cfg = stack_config(&format!("{id}-s{k}"), rate, joints, wake, duration, args);
-        crate::cli::validate(&cfg)?;
+        let cfg = crate::cli::validate(stack_config(
+            &format!("{id}-s{k}"),
+            rate,
+            joints,
+            wake,
+            duration,
+            args,
+        ))?;
         let dir = args
             .out
             .join(format!("stack-{rate}hz-{joints}j-{}", wake_name(wake)));
@@ -656,6 +668,7 @@ fn lockstep_throughput(
     cfg.run_id = format!("{id}-ls");
     cfg.duration_s = seconds;
     cfg.rms_window_s = [0.0, seconds];
+    let cfg = crate::cli::validate(cfg)?;
     let periods = cfg.periods();
     let t = Instant::now();
     run_stack(&cfg, &out.join("lockstep"), &StackOptions::default())?;
@@ -677,14 +690,14 @@ fn lockstep_throughput(
 }
 
 fn swap_bench(id: &str, out: &Path, seconds: f64, args: &BenchArgs) -> anyhow::Result<SwapBench> {
-    let plain = stack_config(
+    let plain = crate::cli::validate(stack_config(
         &format!("{id}-sw0"),
         1000,
         2,
         WakeMode::Blocking,
         seconds,
         args,
-    );
+    ))?;
     let a = run_stack(&plain, &out.join("swap-none"), &StackOptions::default())?;
     let mut with = stack_config(
         &format!("{id}-sw1"),
@@ -702,7 +715,7 @@ fn swap_bench(id: &str, out: &Path, seconds: f64, args: &BenchArgs) -> anyhow::R
             law: LawKind::Pbvc1,
         })
         .collect();
-    crate::cli::validate(&with)?;
+    let with = crate::cli::validate(with)?;
     let b = run_stack(
         &with,
         &out.join("swap-every-250ms"),

@@ -12,7 +12,7 @@
 
 use crate::misses::MissBursts;
 use anyhow::{bail, Context};
-use ipc_types::config::RunConfig;
+use ipc_types::config::{RunConfig, ValidConfig};
 use ipc_types::messages::*;
 use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
@@ -248,7 +248,7 @@ fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
 
 /// Runs the topology floor of `cfg` (its rate, joints, wake mode, placement, duration):
 /// this process is the gate; the timer and the relays are children.
-pub fn run(cfg: &RunConfig, dir: &Path) -> anyhow::Result<TopologyResult> {
+pub fn run(cfg: &ValidConfig, dir: &Path) -> anyhow::Result<TopologyResult> {
     std::fs::create_dir_all(dir)?;
     let cfg_path = dir.join("config.json");
     std::fs::write(&cfg_path, crate::record::to_json(cfg))?;

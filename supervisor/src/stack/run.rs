@@ -21,7 +21,7 @@ use anyhow::{bail, Context};
 use controller::trajectory::reference;
 use iceoryx2::port::update_connections::UpdateConnections as _;
 use iceoryx2::prelude::*;
-use ipc_types::config::{ClockMode, LawKind, RunConfig};
+use ipc_types::config::{ClockMode, LawKind, RunConfig, ValidConfig};
 use ipc_types::messages::*;
 use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
@@ -846,7 +846,11 @@ pub struct StackOptions {
 }
 
 /// Runs the configuration as a multi-process stack, writing everything into `out`.
-pub fn run_stack(cfg: &RunConfig, out: &Path, opts: &StackOptions) -> anyhow::Result<StackOutcome> {
+pub fn run_stack(
+    cfg: &ValidConfig,
+    out: &Path,
+    opts: &StackOptions,
+) -> anyhow::Result<StackOutcome> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let cfg_path = out.join("config.json");
     std::fs::write(&cfg_path, record::to_json(cfg)).context("writing config.json")?;

@@ -1,0 +1,328 @@
+//! The checks a configuration must pass, each a named function: [`CHECKS`] lists them in
+//! the order they run, and [`RunConfig::validate`] is nothing but that list. The one
+//! check that asks the machine (core ids) is not here: it is
+//! [`crate::os::rt::check_host`], called by the process that launches a run.
+
+use super::*;
+
+/// One named check of a configuration.
+pub type Check = fn(&RunConfig) -> Result<(), ConfigError>;
+
+/// Every check, by name, in order.
+pub const CHECKS: &[(&str, Check)] = &[
+    ("run_id", run_id),
+    ("timing", timing),
+    ("plant_input", plant_input),
+    ("rms_window", rms_window),
+    ("waiting", waiting),
+    ("real_time", real_time),
+    ("joints", joints),
+    ("failover", failover),
+    ("swaps", swaps),
+    ("arm_and_motor", arm_and_motor),
+    ("gains", gains),
+];
+
+/// The run id names the IPC services.
+fn run_id(c: &RunConfig) -> Result<(), ConfigError> {
+    let id_ok = !c.run_id.is_empty()
+        && c.run_id.len() <= 32
+        && c.run_id
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+    if !id_ok {
+        return Err(out_of_range(
+            "run-id",
+            format!("{:?}", c.run_id),
+            "use 1 to 32 ASCII letters, digits, '-' or '_'",
+        ));
+    }
+    Ok(())
+}
+
+/// Rate, length and sub-steps give whole periods.
+fn timing(c: &RunConfig) -> Result<(), ConfigError> {
+    if c.rate_hz == 0 || 1_000_000_000 % c.rate_hz != 0 {
+        return Err(out_of_range(
+            "rate-hz",
+            c.rate_hz,
+            "the period must be a whole number of nanoseconds: pick a rate that divides 1e9 (e.g. 500, 1000, 2000, 5000, 10000)",
+        ));
+    }
+    if c.rate_hz > 100_000 {
+        return Err(out_of_range(
+            "rate-hz",
+            c.rate_hz,
+            "at most 100000 Hz is supported",
+        ));
+    }
+    positive("duration", c.duration_s)?;
+    if c.periods() == 0 {
+        return Err(out_of_range(
+            "duration",
+            c.duration_s,
+            "the run is shorter than one control period: lengthen it or raise --rate-hz",
+        ));
+    }
+    if c.substeps == 0 || c.substeps > 1000 {
+        return Err(out_of_range(
+            "substeps",
+            c.substeps,
+            "use 1 to 1000 RK4 sub-steps per period",
+        ));
+    }
+    Ok(())
+}
+
+/// The input limit, disturbance and initial state are finite.
+fn plant_input(c: &RunConfig) -> Result<(), ConfigError> {
+    positive("v-max", c.v_max_v)?;
+    if let Disturbance::Chirp {
+        amplitude,
+        f0_hz,
+        f1_hz,
+    } = c.disturbance
+    {
+        if !amplitude.is_finite() {
+            return Err(out_of_range(
+                "chirp-amplitude",
+                amplitude,
+                "it must be finite",
+            ));
+        }
+        for (name, f) in [("chirp-f0", f0_hz), ("chirp-f1", f1_hz)] {
+            if !(f.is_finite() && f >= 0.0) {
+                return Err(out_of_range(
+                    name,
+                    f,
+                    "a frequency must be finite and ≥ 0 Hz",
+                ));
+            }
+        }
+    }
+    if !c.initial_q_rad.is_finite() {
+        return Err(out_of_range(
+            "initial-q",
+            c.initial_q_rad,
+            "it must be finite",
+        ));
+    }
+    Ok(())
+}
+
+/// The RMS window (44) lies in the run.
+fn rms_window(c: &RunConfig) -> Result<(), ConfigError> {
+    let [from, to] = c.rms_window_s;
+    if !(from.is_finite() && to.is_finite() && from >= 0.0 && from < to) {
+        return Err(out_of_range(
+            "rms-window",
+            format!("[{from}, {to}]"),
+            "it must satisfy 0 ≤ from < to",
+        ));
+    }
+    if from >= c.duration_s {
+        return Err(out_of_range(
+            "rms-window",
+            format!("[{from}, {to}]"),
+            format!(
+                "it starts at or after the end of the run ({} s): lengthen the run or start the window earlier (--rms-from)",
+                c.duration_s
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The miss limit trips and the spin budget fits the period.
+fn waiting(c: &RunConfig) -> Result<(), ConfigError> {
+    if c.miss_limit == 0 {
+        return Err(out_of_range(
+            "miss-limit",
+            0,
+            "at least 1 missed period must be allowed before the plant faults",
+        ));
+    }
+    if c.wake == WakeMode::Spin
+        && (c.spin_budget_us == 0 || c.spin_budget_us as u64 * 1000 >= c.period_ns())
+    {
+        return Err(out_of_range(
+            "spin-budget-us",
+            c.spin_budget_us,
+            format!(
+                "with --wake spin it must be at least 1 µs and shorter than the period ({} µs)",
+                c.period_ns() / 1000
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Real-time settings are consistent with each other.
+fn real_time(c: &RunConfig) -> Result<(), ConfigError> {
+    if let Some(p) = c.rt.fifo_priority {
+        if !(1..=98).contains(&p) {
+            return Err(out_of_range(
+                "rt-priority",
+                p,
+                "SCHED_FIFO priorities run from 1 to 99 and the plant runs one above the rest: use 1 to 98",
+            ));
+        }
+        if c.wake == WakeMode::Poll {
+            return Err(out_of_range(
+                "rt-priority",
+                p,
+                "busy polling under SCHED_FIFO trips the kernel's RT throttling and stalls the loop for tens of ms: use --wake blocking or spin with --rt-priority, or drop --rt-priority",
+            ));
+        }
+    }
+    if let Some(q) = c.rt.controller_cpu_quota {
+        if !(0.01..=1.0).contains(&q) {
+            return Err(out_of_range(
+                "controller-cpu-quota",
+                q,
+                "a controller's CPU share per scheduler period: from 0.01 to 1 (a controller is one thread; 1 CPU does not limit it), e.g. 0.3",
+            ));
+        }
+    }
+    if c.rt.placement == Placement::OneCore && c.wake == WakeMode::Poll {
+        return Err(out_of_range(
+            "placement",
+            "one-core",
+            "busy-polling processes on one core take it from each other and every period misses: use --placement os (or auto) with --wake poll",
+        ));
+    }
+    Ok(())
+}
+
+/// The joint count and the miss-fraction limit.
+fn joints(c: &RunConfig) -> Result<(), ConfigError> {
+    let n = c.joints();
+    if n == 0 || n > MAX_JOINTS {
+        return Err(out_of_range(
+            "joints",
+            n,
+            format!("use 1 to {MAX_JOINTS} joints"),
+        ));
+    }
+    if let Some(f) = c.max_miss_fraction {
+        if !(f.is_finite() && (0.0..=1.0).contains(&f)) {
+            return Err(out_of_range(
+                "max-miss-fraction",
+                f,
+                "a fraction of the periods, from 0 to 1 (e.g. 0.01 for 1 %)",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Failover and the watchdogs: every limit is finite and actually trips.
+fn failover(c: &RunConfig) -> Result<(), ConfigError> {
+    // Failover and the watchdogs: every limit is finite and actually trips.
+    let f = &c.failover;
+    if !(f.damping_v_s_per_rad.is_finite() && f.damping_v_s_per_rad > 0.0) {
+        return Err(out_of_range(
+            "damping",
+            f.damping_v_s_per_rad,
+            "the damping fallback applies V = −b·q̇ and needs b > 0 (a negative b pushes the arm away; 10 V·s/rad is the default)",
+        ));
+    }
+    if f.hold_periods > MAX_WATCHDOG_PERIODS {
+        return Err(out_of_range(
+            "hold-periods",
+            f.hold_periods,
+            format!("at most {MAX_WATCHDOG_PERIODS} periods; the default is 20"),
+        ));
+    }
+    if c.miss_limit > MAX_WATCHDOG_PERIODS {
+        return Err(out_of_range(
+            "miss-limit",
+            c.miss_limit,
+            format!("a watchdog that never trips protects nothing: use 1 to {MAX_WATCHDOG_PERIODS} periods (default 20)"),
+        ));
+    }
+    Ok(())
+}
+
+/// Scripted swaps name a joint of the arm and a time within the run.
+fn swaps(c: &RunConfig) -> Result<(), ConfigError> {
+    let n = c.joints();
+    for s in &c.swaps {
+        if s.joint >= n {
+            return Err(out_of_range(
+                "swap",
+                format!("{}s:{}:{}", s.at_s, s.joint, s.law.name()),
+                format!(
+                    "joint {} does not exist: the arm has joints 0 to {}",
+                    s.joint,
+                    n - 1
+                ),
+            ));
+        }
+        if !(s.at_s.is_finite() && s.at_s >= 0.0 && s.at_s < c.duration_s) {
+            return Err(out_of_range(
+                "swap",
+                format!("{}s:{}:{}", s.at_s, s.joint, s.law.name()),
+                format!("the time must lie within the run (0 to {} s)", c.duration_s),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The arm and the motor are physical.
+fn arm_and_motor(c: &RunConfig) -> Result<(), ConfigError> {
+    for (j, link) in c.arm.iter().enumerate() {
+        positive(&format!("arm[{j}].length_m"), link.length_m)?;
+        positive(&format!("arm[{j}].mass_kg"), link.mass_kg)?;
+        positive(&format!("arm[{j}].inertia_kgm2"), link.inertia_kgm2)?;
+        if !(link.com_m.is_finite() && link.com_m >= 0.0) {
+            return Err(out_of_range(
+                format!("arm[{j}].com_m"),
+                link.com_m,
+                "it must be finite and ≥ 0",
+            ));
+        }
+    }
+    let m = &c.motor;
+    positive("motor.resistance_ohm", m.resistance_ohm)?;
+    positive("motor.inductance_h", m.inductance_h)?;
+    positive("motor.rotor_inertia", m.rotor_inertia)?;
+    positive("motor.back_emf_vs", m.back_emf_vs)?;
+    positive("motor.gear_ratio", m.gear_ratio)?;
+    if !(m.rotor_damping.is_finite() && m.rotor_damping >= 0.0) {
+        return Err(out_of_range(
+            "motor.rotor_damping",
+            m.rotor_damping,
+            "it must be finite and ≥ 0",
+        ));
+    }
+    Ok(())
+}
+
+/// Every law's gains are positive, one torque gain per joint.
+fn gains(c: &RunConfig) -> Result<(), ConfigError> {
+    let n = c.joints();
+    let g = &c.gains;
+    positive("gains.pbvc1.k", g.pbvc1.k)?;
+    positive("gains.pbvc1.gamma", g.pbvc1.gamma)?;
+    positive("gains.pbvc2.k1", g.pbvc2.k1)?;
+    positive("gains.pbvc2.k2", g.pbvc2.k2)?;
+    positive("gains.pbvc2.k3", g.pbvc2.k3)?;
+    positive("gains.pbvc2.k", g.pbvc2.k)?;
+    positive("gains.pbvc2.psi", g.pbvc2.psi)?;
+    let t = &g.torque;
+    for (name, v) in [("kp", &t.kp), ("kd", &t.kd), ("tau_max_nm", &t.tau_max_nm)] {
+        if v.len() != n {
+            return Err(out_of_range(
+                format!("gains.torque.{name}"),
+                format!("{v:?}"),
+                format!("give one value per joint ({n})"),
+            ));
+        }
+        for (j, x) in v.iter().enumerate() {
+            positive(&format!("gains.torque.{name}[{j}]"), *x)?;
+        }
+    }
+    Ok(())
+}

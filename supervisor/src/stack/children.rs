@@ -25,10 +25,24 @@ pub struct ChildInfo {
     pub args: Vec<String>,
 }
 
+/// Where controllers are started from: the default executable, the configuration file
+/// they read, and the run's directory (their logs).
+#[derive(Debug, Clone)]
+pub struct ControllerLaunch {
+    /// The sibling `controller` executable
+    pub exe: PathBuf,
+    /// The run's `config.json`
+    pub cfg_path: PathBuf,
+    /// The run's directory
+    pub out: PathBuf,
+}
+
 /// The running children.
 #[derive(Debug, Default)]
 pub struct Children {
     procs: Vec<(ChildInfo, Child)>,
+    /// How controllers are started ([`super::roles::Procs::start_controller`])
+    pub controllers: Option<ControllerLaunch>,
     /// The controllers' cgroups, when they are contained (`--controller-cpu-quota`)
     cgroups: Option<super::cgroup::Cgroups>,
     /// CPU accounting of every contained controller that ended
@@ -354,6 +368,24 @@ fn kill_orphans(known: &[u32]) -> u64 {
 fn signal_group(pid: u32, sig: libc::c_int) {
     // SAFETY: kill(2) on the process group our child led.
     unsafe { libc::kill(-(pid as libc::pid_t), sig) };
+}
+
+impl super::roles::Procs for Children {
+    fn start_controller(&mut self, spec: &super::spec::ControllerSpec) -> anyhow::Result<()> {
+        let l = self
+            .controllers
+            .clone()
+            .context("no controller executable set for this run")?;
+        let exe = spec.exe.clone().unwrap_or(l.exe);
+        self.spawn(&spec.name, &exe, &spec.args(&l.cfg_path), &spec.log(&l.out))
+            .map(|_| ())
+    }
+    fn terminate(&mut self, name: &str) {
+        Children::terminate(self, name);
+    }
+    fn kill(&mut self, name: &str) {
+        Children::kill(self, name);
+    }
 }
 
 impl Drop for Children {

@@ -3,15 +3,34 @@
 //! The supervisor creates the run's services, starts the plant and the controllers as
 //! child processes, and then sits in the command path: it records every state, judges
 //! every command ([`gate`]), limits and forwards one plant command per period, and
-//! writes the run's files when the plant reports the end of the run.
+//! writes the run's files when the plant reports the end of the run. A run is four
+//! phases, in [`run::run_stack`]:
+//!
+//! 1. [`launch`]: directory, ports ([`ports`]), children, connection, start.
+//! 2. [`run`]: the loop, period by period; between periods the control service
+//!    ([`service`]: `status`, `swap`) and the children's fate ([`roles`]).
+//! 3. [`finish::stop`]: the plant stopped, every child ended.
+//! 4. [`finish::record`]: trace, metrics, counters with the verdict, latencies.
 //!
 //! - [`gate`]: validation and assembly of commands (pure).
-//! - [`children`]: child processes, always stopped on exit.
+//! - [`roles`]: who controls each joint — swaps, standbys, failover, liveness — a state
+//!   machine that asks for processes through [`roles::Procs`].
+//! - [`spec`]: a controller process's id, name, log and arguments.
+//! - [`children`]: child processes in process groups, always stopped on exit.
 //! - [`cgroup`]: CPU containment of the controllers (`--controller-cpu-quota`).
-//! - [`run`]: the loop.
 
 pub mod cgroup;
 pub mod children;
+pub mod finish;
 pub mod gate;
+pub mod launch;
+pub mod ports;
 pub mod roles;
 pub mod run;
+pub mod service;
+pub mod spec;
+
+/// The run was stopped by SIGINT or SIGTERM (exit code 130).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct Interrupted(pub String);

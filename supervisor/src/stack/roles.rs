@@ -17,19 +17,32 @@
 //! Spawning a process allocates and makes syscalls; it happens only on these events,
 //! never in the per-period path.
 
-use super::children::Children;
 use super::gate::Gate;
+use super::spec::ControllerSpec;
 use ipc_types::config::{Fallback, LawKind, RunConfig};
 use ipc_types::messages::Roster;
 use ipc_types::MAX_JOINTS;
 use serde::Serialize;
-use std::path::PathBuf;
 use std::time::Instant;
+
+/// The name tag of a requested or scripted replacement (`controller-J.rID`).
+pub const REPLACEMENT_TAG: &str = "r";
 
 /// States a shadow must answer in a row before it may take over.
 pub const WARM_PERIODS: u64 = 10;
 /// How many periods after the roster is published the switch takes effect.
 pub const SWITCH_LEAD: u64 = 2;
+
+/// What roles ask of the processes: carried out by the stack's `Children`, and by a
+/// recording fake in the unit tests, so every transition is tested without a process.
+pub trait Procs {
+    /// Starts the controller `spec` describes.
+    fn start_controller(&mut self, spec: &ControllerSpec) -> anyhow::Result<()>;
+    /// Asks child `name` to stop (SIGTERM to its process group).
+    fn terminate(&mut self, name: &str);
+    /// Ends child `name` at once (SIGKILL to its process group).
+    fn kill(&mut self, name: &str);
+}
 
 /// One controller process.
 #[derive(Debug, Clone)]
@@ -120,9 +133,6 @@ pub struct Roles {
     roster: Roster,
     retiring: Vec<Instance>,
     swaps_due: Vec<(u64, usize, LawKind)>,
-    exe: PathBuf,
-    cfg_path: PathBuf,
-    out: PathBuf,
     fallback: Fallback,
     damping: f64,
     hold_periods: u64,
@@ -134,8 +144,9 @@ pub struct Roles {
 }
 
 impl Roles {
-    /// Roles with instance `1 + j` in charge of joint j (as started by `run_stack`).
-    pub fn new(cfg: &RunConfig, exe: PathBuf, cfg_path: PathBuf, out: PathBuf) -> Self {
+    /// Roles with each joint's first controller in charge ([`ControllerSpec::first`], as
+    /// the launch starts them).
+    pub fn new(cfg: &RunConfig) -> Self {
         let n = cfg.joints();
         let mut roster = Roster {
             version: 1,
@@ -143,22 +154,17 @@ impl Roles {
             active: [0; MAX_JOINTS],
             prev_active: [0; MAX_JOINTS],
         };
-        // Instance 1 + j on joint j; the centralised law (45) is instance 1 on every joint.
-        let central = !cfg.law.is_voltage_law();
         let joints = (0..n)
             .map(|j| {
-                let id = if central { 1 } else { 1 + j as u64 };
+                let first = ControllerSpec::first(cfg.law, j);
+                let id = first.id;
                 roster.active[j] = id;
                 roster.prev_active[j] = id;
                 JointRoles {
                     active: Some(Instance {
                         id,
                         law: cfg.law,
-                        name: if central {
-                            "controller-all".into()
-                        } else {
-                            format!("controller-{j}")
-                        },
+                        name: first.name,
                     }),
                     shadow: None,
                     switch_at: None,
@@ -176,13 +182,10 @@ impl Roles {
         swaps_due.sort_by_key(|s| std::cmp::Reverse(s.0));
         Roles {
             joints,
-            next_id: 1 + n as u64,
+            next_id: ControllerSpec::first_free_id(n),
             roster,
             retiring: Vec::new(),
             swaps_due,
-            exe,
-            cfg_path,
-            out,
             fallback: cfg.failover.fallback,
             damping: cfg.failover.damping_v_s_per_rad,
             hold_periods: cfg.failover.hold_periods as u64,
@@ -225,7 +228,7 @@ impl Roles {
 
     fn spawn(
         &mut self,
-        kids: &mut Children,
+        procs: &mut dyn Procs,
         joint: usize,
         law: LawKind,
         tag: &str,
@@ -234,38 +237,26 @@ impl Roles {
     ) -> anyhow::Result<Instance> {
         let id = self.next_id;
         self.next_id += 1;
-        let name = format!("controller-{joint}.{tag}{id}");
-        let mut args = vec![
-            "--config".to_string(),
-            self.cfg_path.display().to_string(),
-            "--joint".into(),
-            joint.to_string(),
-            "--law".into(),
-            law.name().into(),
-            "--instance-id".into(),
-            id.to_string(),
-            "--shadow".into(),
-        ];
-        if let Some(g) = gains {
-            args.push("--gains".into());
-            args.push(g.to_string());
-        }
-        let exe = exe
-            .map(|p| p.to_path_buf())
-            .unwrap_or_else(|| self.exe.clone());
-        kids.spawn(&name, &exe, &args, &self.out.join(format!("{name}.log")))?;
-        Ok(Instance { id, law, name })
+        let mut spec = ControllerSpec::shadow(id, joint, law, tag);
+        spec.exe = exe.map(|p| p.to_path_buf());
+        spec.gains = gains.map(str::to_string);
+        procs.start_controller(&spec)?;
+        Ok(Instance {
+            id,
+            law,
+            name: spec.name,
+        })
     }
 
     /// Starts a hot standby for every joint (same law as the controller in charge).
-    pub fn start_standbys(&mut self, kids: &mut Children, gate: &mut Gate) -> anyhow::Result<()> {
+    pub fn start_standbys(&mut self, procs: &mut dyn Procs, gate: &mut Gate) -> anyhow::Result<()> {
         for j in 0..self.joints.len() {
             let law = self.joints[j]
                 .active
                 .as_ref()
                 .map(|a| a.law)
                 .unwrap_or(LawKind::Pbvc1);
-            let inst = self.spawn(kids, j, law, "standby", None, None)?;
+            let inst = self.spawn(procs, j, law, "standby", None, None)?;
             gate.set_shadow(j, inst.id);
             self.joints[j].shadow = Some((inst, ShadowKind::Standby));
         }
@@ -276,7 +267,7 @@ impl Roles {
     #[allow(clippy::too_many_arguments)]
     pub fn request_swap(
         &mut self,
-        kids: &mut Children,
+        procs: &mut dyn Procs,
         gate: &mut Gate,
         joint: usize,
         law: LawKind,
@@ -295,12 +286,12 @@ impl Roles {
                 "joint {joint}: {what} {} retired for the new request",
                 old.name
             ));
-            kids.terminate(&old.name);
+            procs.terminate(&old.name);
             gate.retire(old.id);
             self.retiring.push(old);
             self.joints[joint].switch_at = None;
         }
-        let inst = self.spawn(kids, joint, law, "r", exe, gains)?;
+        let inst = self.spawn(procs, joint, law, REPLACEMENT_TAG, exe, gains)?;
         let id = inst.id;
         self.log(format!(
             "joint {joint}: {reason}: started {} ({}) as a shadow at state {seq}",
@@ -326,7 +317,7 @@ impl Roles {
     /// must not delay the commands of the open period.
     pub fn start_due_swaps(
         &mut self,
-        kids: &mut Children,
+        procs: &mut dyn Procs,
         gate: &mut Gate,
         seq: u64,
     ) -> anyhow::Result<()> {
@@ -344,7 +335,7 @@ impl Roles {
             if !busy {
                 self.swaps_due.remove(k);
                 self.request_swap(
-                    kids,
+                    procs,
                     gate,
                     j,
                     law,
@@ -362,7 +353,7 @@ impl Roles {
     /// happen. Returns true when the roster changed (publish it).
     pub fn on_open(
         &mut self,
-        kids: &mut Children,
+        procs: &mut dyn Procs,
         gate: &mut Gate,
         seq: u64,
     ) -> anyhow::Result<bool> {
@@ -379,7 +370,7 @@ impl Roles {
                 changed = true;
             }
             if self.joints[j].switch_at == Some(seq) {
-                self.switch(kids, gate, j, seq);
+                self.switch(procs, gate, j, seq);
             }
         }
         Ok(changed)
@@ -395,7 +386,7 @@ impl Roles {
         self.roster.version += 1;
     }
 
-    fn switch(&mut self, kids: &mut Children, gate: &mut Gate, j: usize, seq: u64) {
+    fn switch(&mut self, procs: &mut dyn Procs, gate: &mut Gate, j: usize, seq: u64) {
         let Some((new, kind)) = self.joints[j].shadow.take() else {
             return;
         };
@@ -404,7 +395,7 @@ impl Roles {
         gate.register(j, new.id);
         let old = self.joints[j].active.replace(new.clone());
         if let Some(old) = &old {
-            kids.terminate(&old.name);
+            procs.terminate(&old.name);
             gate.retire(old.id);
             self.retiring.push(old.clone());
         }
@@ -461,7 +452,7 @@ impl Roles {
     /// published in time for it to answer (not a stall of the plant or the whole machine,
     /// which would otherwise condemn every controller at once); an answer always clears
     /// the count. Nothing is allocated unless a controller fails.
-    pub fn judge_liveness(&mut self, kids: &mut Children, gate: &Gate, seq: u64, fair: bool) {
+    pub fn judge_liveness(&mut self, procs: &mut dyn Procs, gate: &Gate, seq: u64, fair: bool) {
         let limit = self.liveness_limit();
         for j in 0..self.joints.len() {
             let Some(id) = self.joints[j].active.as_ref().map(|a| a.id) else {
@@ -499,7 +490,7 @@ impl Roles {
                 if first { "; killing its process group" } else { "" }
             ));
             if first {
-                kids.kill(&name);
+                procs.kill(&name);
             }
         }
     }
@@ -512,7 +503,7 @@ impl Roles {
     /// A child exited. Returns true when the roster changed.
     pub fn on_exit(
         &mut self,
-        kids: &mut Children,
+        procs: &mut dyn Procs,
         gate: &mut Gate,
         name: &str,
         status: &str,
@@ -543,7 +534,7 @@ impl Roles {
                     self.set_roster(j, sb.id, seq);
                     if self.restart {
                         let law = sb.law;
-                        let inst = self.spawn(kids, j, law, "standby", None, None)?;
+                        let inst = self.spawn(procs, j, law, "standby", None, None)?;
                         gate.set_shadow(j, inst.id);
                         self.joints[j].shadow = Some((inst, ShadowKind::Standby));
                     }
@@ -565,7 +556,7 @@ impl Roles {
                 self.set_roster(j, 0, seq);
                 if self.restart && self.joints[j].shadow.is_none() {
                     self.request_swap(
-                        kids,
+                        procs,
                         gate,
                         j,
                         dead.law,
@@ -603,9 +594,9 @@ impl Roles {
 
     /// Gives up a replacement that did not become ready: it is retired and the joint
     /// stays with its controller.
-    pub fn abandon(&mut self, kids: &mut Children, gate: &mut Gate, joint: usize, why: &str) {
+    pub fn abandon(&mut self, procs: &mut dyn Procs, gate: &mut Gate, joint: usize, why: &str) {
         if let Some((s, _)) = self.joints[joint].shadow.take() {
-            kids.terminate(&s.name);
+            procs.terminate(&s.name);
             gate.set_shadow(joint, 0);
             gate.retire(s.id);
             self.joints[joint].switch_at = None;

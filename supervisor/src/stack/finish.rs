@@ -1,0 +1,505 @@
+//! The last phases of a run: shutdown (the plant stopped, every child ended, what they
+//! left behind killed) and the run's records (trace, metrics (44), counters with the
+//! verdict, latencies, misses), each file tried on its own so that one that cannot be
+//! written never costs the others.
+
+use super::cgroup::CgroupUsage;
+use super::gate::GateCounters;
+use super::launch::degraded;
+use super::roles::RoleCounters;
+use super::run::{Loop, ROW_APPLIED, ROW_SAMPLED};
+use super::Interrupted;
+use crate::latency::Latency;
+use crate::misses::{self, MissBursts, MissCause, PeriodStamps};
+use crate::record::{self, Metrics, Trace};
+use crate::stream::{Reserve, StreamReport};
+use crate::verdict::{self, Verdict};
+use ipc_types::config::{ClockMode, ValidConfig};
+use ipc_types::messages::{PlantCommand, PlantKind};
+use ipc_types::os::clock::now_ns;
+use serde::Serialize;
+use std::path::Path;
+use std::time::Duration;
+
+/// How a run ended.
+#[derive(Debug)]
+pub(super) enum Ending {
+    /// Every period ran
+    Completed,
+    /// SIGINT or SIGTERM (the signal number)
+    Interrupted(i32),
+    /// A fault stopped it early
+    Failed(anyhow::Error),
+}
+
+impl Ending {
+    /// The word for `counters.json`'s `ending`.
+    fn word(&self) -> String {
+        match self {
+            Ending::Completed => "completed".into(),
+            Ending::Interrupted(sig) => format!("interrupted by signal {sig}"),
+            Ending::Failed(e) => format!("failed: {e:#}"),
+        }
+    }
+}
+
+/// The counters of a multi-process run (`counters.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct RunCounters {
+    /// Clock mode
+    pub mode: ClockMode,
+    /// Periods the run was configured for
+    pub periods_planned: u64,
+    /// Periods recorded in the trace
+    pub periods_recorded: u64,
+    /// Commands that missed the plant's deadline (the plant held the previous input)
+    pub deadline_misses: u64,
+    /// deadline_misses / periods_recorded
+    pub deadline_miss_fraction: f64,
+    /// States published while the plant's watchdog applied 0
+    pub watchdog_fault_states: u64,
+    /// States the supervisor never received (gaps in the sequence)
+    pub lost_states: u64,
+    /// Periods left out of trace.csv and the RMS figures because a state they need was
+    /// lost (their sample or their applied input is unknown)
+    pub rows_left_out: u64,
+    /// Samples clamped by the voltage (or torque) limit, per joint
+    pub clamped_samples: Vec<u64>,
+    /// Commands read by the plant after their deadline (included in `deadline_misses`)
+    pub late_commands: u64,
+    /// Inputs the plant's own last-stage guard clamped to the limit (0 unless something
+    /// upstream let an out-of-range value through)
+    pub plant_guard_clamped: u64,
+    /// Non-finite inputs the plant's own guard refused
+    pub plant_guard_refused: u64,
+    /// Bursts of consecutive missed periods, by length
+    pub miss_bursts: MissBursts,
+    /// The longest burst of misses the plant's own timer does not explain (see
+    /// `misses::longest_burst_not_timer`)
+    pub longest_burst_not_timer: u64,
+    /// Missed periods by the hop that made them late (realtime; see `misses::classify`)
+    pub miss_causes: std::collections::BTreeMap<&'static str, u64>,
+    /// Commands rejected, all reasons and joints together
+    pub rejected_commands: u64,
+    /// The gate's counters by reason and joint
+    pub gate: GateCounters,
+    /// Swaps, standby substitutions, failovers, holds and fallbacks, and every decision
+    pub roles: RoleCounters,
+    /// Heap allocations of the supervisor's loop code from the second period on (must be 0)
+    pub supervisor_loop_allocations: u64,
+    /// Heap allocations inside iceoryx2's `loan_uninit` over the same span (one per
+    /// plant command sent, see `services::send`)
+    pub supervisor_iceoryx2_loan_allocations: u64,
+    /// What reached the disk while the run lasted (`trace.csv`, `events.log`)
+    pub records: StreamReport,
+    /// `--controller-cpu-quota`: each contained controller's CPU accounting at its end
+    pub controller_cgroups: Vec<super::cgroup::CgroupUsage>,
+    /// Processes the children left behind (reparented to the supervisor) and it killed
+    pub orphans_killed: u64,
+    /// How the run ended: `completed`, `interrupted`, or the failure
+    pub ending: String,
+    /// The verdict: completed, completed with faults (which), aborted, interrupted
+    pub verdict: crate::verdict::Verdict,
+}
+
+/// What `run_stack` produced.
+pub struct StackOutcome {
+    /// The recorded periods
+    pub trace: Trace,
+    /// Equation (44) and the limiter's counts
+    pub metrics: Metrics,
+    /// Everything counted
+    pub counters: RunCounters,
+    /// Every hop's distribution
+    pub latency: Latency,
+}
+
+/// What the children left when they were ended.
+pub(super) struct ChildrenEnd {
+    cgroups: Vec<CgroupUsage>,
+    orphans_killed: u64,
+}
+
+/// Stops the plant, answers pending swaps, lets every child exit (after a completed run
+/// they do by themselves; otherwise they are told to at once) and ends the rest. A
+/// child that failed at the end turns a completed run into a failed one.
+pub(super) fn stop(lp: &mut Loop<'_>, ending: &mut Ending) -> ChildrenEnd {
+    let mut stop = PlantCommand::new(PlantKind::Stop);
+    stop.publish_ns = now_ns();
+    if let Ok(s) = lp.ports.to_plant.loan_uninit() {
+        let _ = s.write_payload(stop).send();
+    }
+    let _ = lp.ports.wake_plant.notify();
+    let completed = matches!(ending, Ending::Completed);
+    let grace = if completed {
+        Duration::from_secs(10)
+    } else {
+        Duration::ZERO
+    };
+    for p in lp.pending_control.drain(..) {
+        p.run_ended();
+    }
+    let mut kids = std::mem::take(&mut lp.kids);
+    let failed = kids.finish(grace);
+    if completed {
+        // Exit code 3: a controller stopped on request (a retired one) before the end.
+        if let Some(exit) = failed.iter().find(|e| e.status.code() != Some(3)) {
+            *ending = Ending::Failed(anyhow::anyhow!(
+                "{exit}; see {}/{}.log",
+                lp.out.display(),
+                exit.name
+            ));
+        }
+    }
+    ChildrenEnd {
+        cgroups: std::mem::take(&mut kids.cgroup_usage),
+        orphans_killed: kids.orphans_killed,
+    }
+}
+
+/// The rows with both halves, and how many were left out (a lost state).
+fn trace_of(lp: &Loop<'_>, cfg: &ValidConfig, recorded: u64) -> (Trace, u64) {
+    let mut trace = Trace::for_run(cfg);
+    let mut left_out = 0u64;
+    for k in 0..recorded as usize {
+        if lp.row_parts[k] == ROW_SAMPLED | ROW_APPLIED {
+            trace.rows.push(lp.rows[k]);
+        } else {
+            left_out += 1;
+        }
+    }
+    (trace, left_out)
+}
+
+/// The verdict from how the run ended and what it counted.
+fn verdict_of(lp: &Loop<'_>, cfg: &ValidConfig, ending: &Ending, recorded: u64) -> Verdict {
+    let rc = &lp.roles.counters;
+    match ending {
+        Ending::Failed(_) => Verdict {
+            ending: verdict::Ending::Aborted,
+            faults: vec![ending.word()],
+        },
+        Ending::Interrupted(_) => Verdict {
+            ending: verdict::Ending::Interrupted,
+            faults: vec![ending.word()],
+        },
+        Ending::Completed => verdict::judge(&verdict::Facts {
+            watchdog_fault_states: lp.fault_states,
+            lost_states: lp.lost_states,
+            plant_guard: lp.plant_guard,
+            miss_fraction: lp.deadline_misses as f64 / recorded.max(1) as f64,
+            max_miss_fraction: cfg.max_miss_fraction,
+            controller_deaths: &rc.controller_deaths,
+            liveness_failures: &rc.liveness_failures,
+            failovers: &rc.failovers,
+            held_periods: &rc.held_periods,
+            fallback_periods: &rc.fallback_periods,
+        }),
+    }
+}
+
+/// Everything counted, with an empty verdict (filled when the files are written).
+#[allow(clippy::too_many_arguments)]
+fn counters_of(
+    lp: &Loop<'_>,
+    cfg: &ValidConfig,
+    recorded: u64,
+    rows_left_out: u64,
+    missed: &[(u64, PeriodStamps, MissCause)],
+    records: StreamReport,
+    children: ChildrenEnd,
+    ending: &Ending,
+    loop_allocations: u64,
+) -> RunCounters {
+    let n = cfg.joints();
+    let gate = lp.gate.counters().clone();
+    let mut records = records;
+    records.events_lost += lp.roles.events_not_streamed();
+    RunCounters {
+        mode: cfg.mode,
+        periods_planned: cfg.periods(),
+        periods_recorded: recorded,
+        deadline_misses: lp.deadline_misses,
+        deadline_miss_fraction: lp.deadline_misses as f64 / recorded.max(1) as f64,
+        late_commands: lp.late_commands,
+        plant_guard_clamped: lp.plant_guard.0,
+        plant_guard_refused: lp.plant_guard.1,
+        miss_bursts: lp.bursts.clone(),
+        longest_burst_not_timer: misses::longest_burst_not_timer(missed),
+        miss_causes: count_causes(missed),
+        watchdog_fault_states: lp.fault_states,
+        lost_states: lp.lost_states,
+        rows_left_out,
+        clamped_samples: lp.limiter.clamped(n).to_vec(),
+        rejected_commands: gate.rejected_total(),
+        gate,
+        roles: lp.roles.counters.clone(),
+        supervisor_loop_allocations: loop_allocations,
+        supervisor_iceoryx2_loan_allocations: lp.loan_allocations,
+        records,
+        controller_cgroups: children.cgroups,
+        orphans_killed: children.orphans_killed,
+        ending: ending.word(),
+        verdict: Verdict {
+            ending: verdict::Ending::Completed,
+            faults: Vec::new(),
+        },
+    }
+}
+
+/// The records of a run, before they are written.
+struct Records<'a> {
+    cfg: &'a ValidConfig,
+    out: &'a Path,
+    trace: &'a Trace,
+    metrics: &'a Metrics,
+    latency: &'a Latency,
+    missed: &'a [(u64, PeriodStamps, MissCause)],
+    stream: &'a StreamReport,
+}
+
+/// Writes one of the run's files; a failure is reported and added to `faults` (and the
+/// file removed rather than left truncated).
+fn try_write(out: &Path, name: &str, bytes: &[u8], faults: &mut Vec<String>) {
+    if let Err(e) = std::fs::write(out.join(name), bytes) {
+        let _ = std::fs::remove_file(out.join(name));
+        degraded(faults, format!("{name} not written: {e}"));
+    }
+}
+
+/// `counters.json` with `base` and the record faults in its verdict.
+fn write_counters(
+    out: &Path,
+    counters: &mut RunCounters,
+    base: &Verdict,
+    faults: &[String],
+) -> std::io::Result<()> {
+    let mut v = base.clone();
+    if !faults.is_empty() {
+        if v.ending == verdict::Ending::Completed {
+            v.ending = verdict::Ending::CompletedWithFaults;
+        }
+        v.faults.push(format!(
+            "the run's records are incomplete: {}",
+            faults.join("; ")
+        ));
+    }
+    counters.verdict = v;
+    let path = out.join("counters.json");
+    std::fs::write(&path, record::to_json(counters)).inspect_err(|_| {
+        let _ = std::fs::remove_file(&path);
+    })
+}
+
+/// The files of the end, `counters.json` first (the space reserved at the start takes
+/// it), then the rest; if one of those fails, `counters.json` is written again with that
+/// fault in its verdict. The streamed trace is the trace, unless rows could not be
+/// streamed (rewritten from memory) or the disk refused them (what fitted stays).
+fn write_files(
+    r: &Records<'_>,
+    counters: &mut RunCounters,
+    base: &Verdict,
+    faults: &mut Vec<String>,
+) {
+    let out = r.out;
+    let mut written = write_counters(out, counters, base, faults);
+    let before = faults.len();
+    try_write(
+        out,
+        "metrics.json",
+        record::to_json(r.metrics).as_bytes(),
+        faults,
+    );
+    let summaries = r.latency.summaries();
+    try_write(
+        out,
+        "latency.json",
+        record::to_json(&summaries).as_bytes(),
+        faults,
+    );
+    let seconds = counters.periods_recorded as f64 * r.cfg.period_s();
+    if let Err(e) = r.latency.write_log(&out.join("latency.hlog"), seconds) {
+        let _ = std::fs::remove_file(out.join("latency.hlog"));
+        degraded(faults, format!("latency.hlog not written: {e:#}"));
+    }
+    if r.cfg.mode == ClockMode::Realtime {
+        try_write(
+            out,
+            "misses.csv",
+            misses::misses_csv(r.missed).as_bytes(),
+            faults,
+        );
+    }
+    let s = r.stream;
+    if s.finished && !s.trace_failed && s.rows_written != r.trace.rows.len() as u64 {
+        try_write(out, "trace.csv", r.trace.to_csv().as_bytes(), faults);
+    }
+    if faults.len() > before || written.is_err() {
+        written = write_counters(out, counters, base, faults);
+    }
+    match written {
+        // The final counters supersede the snapshots of the run.
+        Ok(()) => {
+            let _ = std::fs::remove_file(out.join("progress.json"));
+        }
+        Err(e) => {
+            degraded(
+                faults,
+                format!("counters.json not written: {e} (progress.json keeps the last snapshot)"),
+            );
+            // The verdict returned (closing line, exit status) names every fault.
+            let _ = write_counters(out, counters, base, faults);
+        }
+    }
+}
+
+/// What a finished loop leaves for its records.
+pub(super) struct Collected {
+    trace: Trace,
+    metrics: Metrics,
+    counters: RunCounters,
+    latency: Latency,
+    missed: Vec<(u64, PeriodStamps, MissCause)>,
+    stream: StreamReport,
+    base: Verdict,
+    ending: Ending,
+}
+
+/// Takes the run's records from the loop (waiting for the stream to reach the disk):
+/// trace, metrics (44), counters, the verdict before the records' own faults.
+pub(super) fn collect(
+    cfg: &ValidConfig,
+    mut lp: Loop<'_>,
+    ending: Ending,
+    children: ChildrenEnd,
+    loop_allocations: u64,
+) -> Collected {
+    // Everything the loop handed over reaches the disk (or is counted as lost).
+    let stream = lp.stream.finish(Duration::from_secs(5));
+    let recorded = lp.recorded.min(cfg.periods());
+    let (trace, rows_left_out) = trace_of(&lp, cfg, recorded);
+    let metrics = trace.metrics(cfg, lp.limiter.clamped(cfg.joints()));
+    lp.bursts.close();
+    let missed = classify_misses(&lp, cfg, recorded);
+    let base = verdict_of(&lp, cfg, &ending, recorded);
+    let counters = counters_of(
+        &lp,
+        cfg,
+        recorded,
+        rows_left_out,
+        &missed,
+        stream.clone(),
+        children,
+        &ending,
+        loop_allocations,
+    );
+    Collected {
+        trace,
+        metrics,
+        counters,
+        latency: lp.latency.clone(),
+        missed,
+        stream,
+        base,
+        ending,
+    }
+}
+
+/// Writes the run's records (after the space reserved for them is released) and
+/// returns the outcome: the records, or how the run failed.
+pub(super) fn write(
+    cfg: &ValidConfig,
+    out: &Path,
+    c: Collected,
+    mut reserve: Reserve,
+    mut faults: Vec<String>,
+) -> anyhow::Result<StackOutcome> {
+    reserve.release();
+    let Collected {
+        trace,
+        metrics,
+        mut counters,
+        latency,
+        missed,
+        stream,
+        base,
+        ending,
+    } = c;
+    faults.extend(stream.errors.iter().cloned());
+    if stream.rows_not_streamed > 0 {
+        faults.push(format!(
+            "{} rows did not reach the stream in time (gaps in the trace until the end)",
+            stream.rows_not_streamed
+        ));
+    }
+    let r = Records {
+        cfg,
+        out,
+        trace: &trace,
+        metrics: &metrics,
+        latency: &latency,
+        missed: &missed,
+        stream: &stream,
+    };
+    write_files(&r, &mut counters, &base, &mut faults);
+    match ending {
+        Ending::Failed(e) => Err(e),
+        Ending::Interrupted(_) => Err(anyhow::Error::new(Interrupted(format!(
+            "{}; partial results written to {}",
+            counters.ending,
+            out.display()
+        )))),
+        Ending::Completed => Ok(StackOutcome {
+            trace,
+            metrics,
+            counters,
+            latency,
+        }),
+    }
+}
+
+/// Every missed period of the run with its cause: period k missed when state k + 1
+/// carries `STATE_MISSED` (the plant held its input). Hops are judged against this
+/// run's medians.
+fn classify_misses(
+    lp: &Loop<'_>,
+    cfg: &ValidConfig,
+    recorded: u64,
+) -> Vec<(u64, PeriodStamps, MissCause)> {
+    if lp.stamps.is_empty() {
+        return Vec::new();
+    }
+    let l = &lp.latency;
+    let worst = |hops: &[crate::latency::Hop]| {
+        hops.iter()
+            .map(|h| h.hist.value_at_quantile(0.5))
+            .max()
+            .unwrap_or(0)
+    };
+    let typical = [
+        worst(&l.state_to_controller),
+        worst(&l.compute),
+        worst(&l.controller_to_supervisor),
+        0,
+        l.supervisor_to_plant.hist.value_at_quantile(0.5),
+    ];
+    (0..recorded as usize)
+        .filter(|&k| lp.stamps[k].missed)
+        .map(|k| {
+            let p = lp.stamps[k];
+            (k as u64, p, misses::classify(&p, cfg.period_ns(), typical))
+        })
+        .collect()
+}
+
+/// Missed periods by cause, every cause listed.
+fn count_causes(
+    missed: &[(u64, PeriodStamps, MissCause)],
+) -> std::collections::BTreeMap<&'static str, u64> {
+    let mut out: std::collections::BTreeMap<&'static str, u64> =
+        MissCause::ALL.iter().map(|c| (c.name(), 0)).collect();
+    for (_, _, c) in missed {
+        *out.entry(c.name()).or_default() += 1;
+    }
+    out
+}

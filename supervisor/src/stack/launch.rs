@@ -1,0 +1,239 @@
+//! Phase 1 of a run, the launch: the run's directory and configuration file, the
+//! supervisor's ports, the children (plant, first controllers, standbys) in process
+//! groups and, with `--controller-cpu-quota`, cgroups; waiting until every process is
+//! connected; the streamed records; the start command. What it returns, the loop runs.
+
+use super::children::{self, Children, ControllerLaunch};
+use super::gate::Gate;
+use super::ports::{open_ports, Ports};
+use super::roles::{Procs as _, Roles};
+use super::spec::ControllerSpec;
+use super::Interrupted;
+use crate::record;
+use crate::stream::{Reserve, Stream, END_RESERVE_BYTES};
+use anyhow::{bail, Context};
+use iceoryx2::prelude::*;
+use ipc_types::config::{ClockMode, LawKind, ValidConfig};
+use ipc_types::messages::{PlantCommand, PlantKind};
+use ipc_types::os::clock::now_ns;
+use ipc_types::services;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+/// How long the stack may take to connect before the run is abandoned.
+pub const STARTUP_TIMEOUT: Duration = Duration::from_secs(20);
+/// Realtime: how far in the future period 0 is placed when the run starts.
+pub const START_DELAY: Duration = Duration::from_millis(20);
+
+/// Options of a run beyond the configuration.
+#[derive(Debug, Clone, Default)]
+pub struct StackOptions {
+    /// Testing only: passed to joint 0's controller as `--inject KIND`.
+    pub inject: Option<String>,
+}
+
+/// A launched stack: everything the loop needs.
+pub(super) struct Launched {
+    pub(super) ports: Ports,
+    pub(super) kids: Children,
+    pub(super) gate: Gate,
+    pub(super) roles: Roles,
+    pub(super) stream: Stream,
+    /// Realtime: the absolute time of period 0 [ns]
+    pub(super) start_ns: Option<u64>,
+    /// Space held for the files of the end
+    pub(super) reserve: Reserve,
+    /// What could not be recorded during the launch
+    pub(super) record_faults: Vec<String>,
+}
+
+/// Launches the stack of `cfg` into `out`.
+pub(super) fn launch(
+    cfg: &ValidConfig,
+    out: &Path,
+    opts: &StackOptions,
+) -> anyhow::Result<Launched> {
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let cfg_path = out.join("config.json");
+    std::fs::write(&cfg_path, record::to_json(cfg)).context("writing config.json")?;
+    let ports = open_ports(&cfg.run_id)?;
+    let mut kids = children_for(cfg, out, &cfg_path)?;
+    let mut gate = Gate::new(cfg.joints());
+    let mut roles = Roles::new(cfg);
+    let controllers = start_children(cfg, out, &cfg_path, opts, &mut kids, &mut gate, &mut roles)?;
+    // Every controller reads who is in charge from the roster (history 1).
+    services::send(&ports.roster, roles.roster(), &mut 0).context("publishing the roster")?;
+    wait_connected(&ports, &mut kids, controllers, out)?;
+
+    let mut record_faults = Vec::new();
+    let processes = serde_json::json!({
+        "run_id": cfg.run_id,
+        "supervisor": { "pid": std::process::id() },
+        "children": kids.infos(),
+    });
+    if let Err(e) = std::fs::write(out.join("processes.json"), record::to_json(&processes)) {
+        degraded(
+            &mut record_faults,
+            format!("processes.json not written: {e}"),
+        );
+    }
+    let (reserve, no_reserve) = Reserve::take(out, END_RESERVE_BYTES);
+    if let Some(msg) = no_reserve {
+        degraded(&mut record_faults, msg);
+    }
+    // The records stream to disk from here on (off the loop's core: the writer starts
+    // before this thread is pinned and moves itself off the core the loop will use).
+    let off_core = {
+        let cfg = (**cfg).clone();
+        move || ipc_types::os::rt::off_loop_core(&cfg, ipc_types::os::rt::Role::Supervisor)
+    };
+    let (stream, events) = Stream::start(
+        out,
+        cfg.joints(),
+        cfg.law.is_voltage_law(),
+        cfg.rate_hz as f64,
+        off_core,
+    )
+    .with_context(|| format!("creating the run's records in {}", out.display()))?;
+    roles.stream_events(events);
+    let start_ns = send_start(cfg, &ports)?;
+    Ok(Launched {
+        ports,
+        kids,
+        gate,
+        roles,
+        stream,
+        start_ns,
+        reserve,
+        record_faults,
+    })
+}
+
+/// Reports a recording fault and keeps it for the verdict.
+pub(super) fn degraded(faults: &mut Vec<String>, msg: String) {
+    ipc_types::say!("supervisor: recording degraded: {msg}");
+    faults.push(msg);
+}
+
+/// The run's children, before any is started: the supervisor as their subreaper, and
+/// the controllers' cgroups when asked for.
+fn children_for(cfg: &ValidConfig, out: &Path, cfg_path: &Path) -> anyhow::Result<Children> {
+    let mut kids = Children::default();
+    kids.controllers = Some(ControllerLaunch {
+        exe: children::sibling("controller")?,
+        cfg_path: cfg_path.to_path_buf(),
+        out: out.to_path_buf(),
+    });
+    children::become_subreaper();
+    super::cgroup::clean_after_dead_supervisors();
+    if let Some(quota) = cfg.rt.controller_cpu_quota {
+        // At most: the active and a standby or shadow per joint, and one retiring.
+        let per_joint = if cfg.law == LawKind::Torque {
+            1
+        } else {
+            cfg.joints()
+        };
+        let cgroups =
+            super::cgroup::Cgroups::new(quota, cfg.rt.fifo_priority.is_some(), 2 * per_joint + 1)
+                .map_err(anyhow::Error::msg)?;
+        kids.contain_controllers(cgroups);
+    }
+    Ok(kids)
+}
+
+/// Starts the plant, the first controllers (registered with the gate) and the standbys;
+/// returns how many controllers run.
+fn start_children(
+    cfg: &ValidConfig,
+    out: &Path,
+    cfg_path: &Path,
+    opts: &StackOptions,
+    kids: &mut Children,
+    gate: &mut Gate,
+    roles: &mut Roles,
+) -> anyhow::Result<usize> {
+    kids.spawn(
+        "plant",
+        &children::sibling("plant")?,
+        &["--config".into(), cfg_path.display().to_string()],
+        &out.join("plant.log"),
+    )?;
+    let processes = if cfg.law.is_voltage_law() {
+        cfg.joints()
+    } else {
+        1
+    };
+    for j in 0..cfg.joints() {
+        gate.register(j, ControllerSpec::first_id(cfg.law, j));
+    }
+    for j in 0..processes {
+        let mut spec = ControllerSpec::first(cfg.law, j);
+        if j == 0 {
+            spec.inject = opts.inject.clone();
+        }
+        kids.start_controller(&spec)?;
+    }
+    if cfg.failover.standby {
+        roles.start_standbys(kids, gate)?;
+        return Ok(2 * processes);
+    }
+    Ok(processes)
+}
+
+/// Waits until every process is connected, so no state or event is lost at the start.
+fn wait_connected(
+    ports: &Ports,
+    kids: &mut Children,
+    controllers: usize,
+    out: &Path,
+) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    loop {
+        let ready = ports.state_svc.dynamic_config().number_of_publishers() == 1
+            && ports.state_svc.dynamic_config().number_of_subscribers() > controllers // the controllers and this supervisor
+            && ports.cmd_svc.dynamic_config().number_of_publishers() >= controllers
+            && ports.plant_svc.dynamic_config().number_of_subscribers() >= 1
+            && ports.wake_ctrl_svc.dynamic_config().number_of_listeners() >= controllers
+            && ports.wake_plant_svc.dynamic_config().number_of_listeners() >= 1;
+        if ready {
+            return Ok(());
+        }
+        if let Some(exit) = kids.exited() {
+            bail!(
+                "{exit} during start-up; see {}/{}.log",
+                out.display(),
+                exit.name
+            );
+        }
+        if ipc_types::os::signals::termination_requested() {
+            return Err(anyhow::Error::new(Interrupted(
+                "interrupted during start-up".into(),
+            )));
+        }
+        if t0.elapsed() > STARTUP_TIMEOUT {
+            bail!(
+                "the stack did not connect within {STARTUP_TIMEOUT:?}; see the logs in {}",
+                out.display()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+/// Tells the plant to start; realtime: period 0 a little in the future, returned.
+fn send_start(cfg: &ValidConfig, ports: &Ports) -> anyhow::Result<Option<u64>> {
+    let mut start = PlantCommand::new(PlantKind::Start);
+    if cfg.mode == ClockMode::Realtime {
+        start.start_ns = now_ns() + START_DELAY.as_nanos() as u64;
+    }
+    start.publish_ns = now_ns();
+    ports
+        .to_plant
+        .loan_uninit()
+        .context("loaning the start command")?
+        .write_payload(start)
+        .send()
+        .context("sending the start command")?;
+    let _ = ports.wake_plant.notify();
+    Ok((cfg.mode == ClockMode::Realtime).then_some(start.start_ns))
+}

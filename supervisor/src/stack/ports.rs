@@ -1,0 +1,98 @@
+//! The supervisor's ports on the run's services: created once at launch, borrowed by
+//! the loop, dropped (the node last) when the run's records are written.
+
+use ipc_types::messages::*;
+use ipc_types::services::{self, IpcError, Wake};
+
+/// The supervisor's ports; the node is the last field so it outlives them on drop.
+pub(super) struct Ports {
+    pub(super) state_svc: services::PubSub<JointState>,
+    pub(super) cmd_svc: services::PubSub<VoltageCommand>,
+    pub(super) plant_svc: services::PubSub<PlantCommand>,
+    pub(super) wake_ctrl_svc: services::Event,
+    pub(super) wake_plant_svc: services::Event,
+    pub(super) states: iceoryx2::port::subscriber::Subscriber<services::Svc, JointState, ()>,
+    pub(super) commands: iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>,
+    pub(super) to_plant: iceoryx2::port::publisher::Publisher<services::Svc, PlantCommand, ()>,
+    pub(super) roster: iceoryx2::port::publisher::Publisher<services::Svc, Roster, ()>,
+    pub(super) control:
+        iceoryx2::port::server::Server<services::Svc, ControlRequest, (), ControlResponse, ()>,
+    pub(super) wake_plant: iceoryx2::port::notifier::Notifier<services::Svc>,
+    pub(super) listener: iceoryx2::port::listener::Listener<services::Svc>,
+    pub(super) node: services::StackNode,
+}
+
+pub(super) fn open_ports(run: &str) -> anyhow::Result<Ports> {
+    let node = services::node(run, "supervisor")?;
+    let stuck = node.try_cleanup_dead_nodes().failed_cleanups;
+    if stuck > 0 {
+        ipc_types::say!(
+            "supervisor: {stuck} dead iceoryx2 node(s) on this machine cannot be removed (another user's, or half-removed by a process killed while cleaning up); they do not affect this run. When no stack runs, `rm -rf /tmp/iceoryx2 /dev/shm/iox2_*` removes them."
+        );
+    }
+    let state_svc = services::state(&node, run)?;
+    let cmd_svc = services::commands(&node, run)?;
+    let plant_svc = services::plant_command(&node, run)?;
+    let wake_ctrl_svc = services::wake(&node, run, Wake::Controllers)?;
+    let wake_plant_svc = services::wake(&node, run, Wake::Plant)?;
+    let wake_sup_svc = services::wake(&node, run, Wake::Supervisor)?;
+    // The plant-command service admits one publisher; taking it first makes the
+    // supervisor the only process that can ever drive the plant.
+    let to_plant = plant_svc.publisher_builder().create().map_err(|e| {
+        IpcError::new(
+            "creating the plant-command publisher (another supervisor holds this run id? pick another --run-id)",
+            e,
+        )
+    })?;
+    let roster = services::roster(&node, run)?
+        .publisher_builder()
+        .create()
+        .map_err(|e| {
+            IpcError::new(
+                "creating the roster publisher (another supervisor holds this run id?)",
+                e,
+            )
+        })?;
+    let control = services::control(&node, run, true)?
+        .server_builder()
+        .create()
+        .map_err(|e| {
+            IpcError::new(
+                "creating the control server (another supervisor holds this run id?)",
+                e,
+            )
+        })?;
+    let states = state_svc
+        .subscriber_builder()
+        .buffer_size(services::STATE_BUFFER)
+        .create()
+        .map_err(|e| IpcError::new("creating the state subscriber", e))?;
+    let commands = cmd_svc
+        .subscriber_builder()
+        .buffer_size(services::COMMAND_BUFFER)
+        .create()
+        .map_err(|e| IpcError::new("creating the command subscriber", e))?;
+    let wake_plant = wake_plant_svc
+        .notifier_builder()
+        .create()
+        .map_err(|e| IpcError::new("creating the plant notifier", e))?;
+    let listener = wake_sup_svc
+        .listener_builder()
+        .create()
+        .map_err(|e| IpcError::new("creating the supervisor listener", e))?;
+    Ok(Ports {
+        state_svc,
+        cmd_svc,
+        plant_svc,
+        wake_ctrl_svc,
+        wake_plant_svc,
+        states,
+        commands,
+        to_plant,
+        roster,
+        control,
+        wake_plant,
+        listener,
+        node,
+    })
+}

@@ -1,0 +1,162 @@
+//! What a controller process is, in one place: its instance id, child name, log file and
+//! argument list. The first controllers of a run take instance `1 + j` on joint j (the
+//! centralised law (45): instance 1 on every joint, `controller-all`); every later one
+//! (a standby, a replacement, a restart) takes the next free id and starts as a shadow
+//! under the name `controller-J.TAGID`.
+
+use ipc_types::config::LawKind;
+use std::path::{Path, PathBuf};
+
+/// The child name of the centralised controller of law (45).
+pub const CENTRAL_NAME: &str = "controller-all";
+
+/// One controller process to start.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerSpec {
+    /// Instance id, carried by every command it sends
+    pub id: u64,
+    /// Its joint (0 for the centralised law)
+    pub joint: usize,
+    /// Its law
+    pub law: LawKind,
+    /// Child name (process list, log file, events)
+    pub name: String,
+    /// Starts as a shadow (answers recorded, not forwarded, until it takes over)
+    pub shadow: bool,
+    /// Executable; none = the supervisor's sibling `controller`
+    pub exe: Option<PathBuf>,
+    /// Gain overrides `name=value,…`
+    pub gains: Option<String>,
+    /// Testing only: `--inject KIND`
+    pub inject: Option<String>,
+}
+
+impl ControllerSpec {
+    /// The instance id of joint `joint`'s first controller.
+    pub fn first_id(law: LawKind, joint: usize) -> u64 {
+        if law.is_voltage_law() {
+            1 + joint as u64
+        } else {
+            1
+        }
+    }
+
+    /// The child name of joint `joint`'s first controller.
+    pub fn first_name(law: LawKind, joint: usize) -> String {
+        if law.is_voltage_law() {
+            format!("controller-{joint}")
+        } else {
+            CENTRAL_NAME.to_string()
+        }
+    }
+
+    /// The first controller of joint `joint` (of every joint for law (45)).
+    pub fn first(law: LawKind, joint: usize) -> Self {
+        ControllerSpec {
+            id: Self::first_id(law, joint),
+            joint,
+            law,
+            name: Self::first_name(law, joint),
+            shadow: false,
+            exe: None,
+            gains: None,
+            inject: None,
+        }
+    }
+
+    /// A later controller of `joint`, instance `id`, started as a shadow; `tag` says why
+    /// (`standby`, `r` for a requested or scripted replacement, `restart`).
+    pub fn shadow(id: u64, joint: usize, law: LawKind, tag: &str) -> Self {
+        ControllerSpec {
+            id,
+            joint,
+            law,
+            name: Self::shadow_name(id, joint, tag),
+            shadow: true,
+            exe: None,
+            gains: None,
+            inject: None,
+        }
+    }
+
+    /// The child name of a later controller (see [`ControllerSpec::shadow`]).
+    pub fn shadow_name(id: u64, joint: usize, tag: &str) -> String {
+        format!("controller-{joint}.{tag}{id}")
+    }
+
+    /// The log file of child `name` in the run's directory `out`.
+    pub fn log_of(out: &Path, name: &str) -> PathBuf {
+        out.join(format!("{name}.log"))
+    }
+
+    /// The first id free after the first controllers of an arm of `joints` joints.
+    pub fn first_free_id(joints: usize) -> u64 {
+        1 + joints as u64
+    }
+
+    /// Its command line, reading the run's configuration from `cfg_path`.
+    pub fn args(&self, cfg_path: &Path) -> Vec<String> {
+        let mut a = vec![
+            "--config".into(),
+            cfg_path.display().to_string(),
+            "--joint".into(),
+            self.joint.to_string(),
+            "--law".into(),
+            self.law.name().into(),
+            "--instance-id".into(),
+            self.id.to_string(),
+        ];
+        if self.shadow {
+            a.push("--shadow".into());
+        }
+        if let Some(g) = &self.gains {
+            a.push("--gains".into());
+            a.push(g.clone());
+        }
+        if let Some(k) = &self.inject {
+            a.push("--inject".into());
+            a.push(k.clone());
+        }
+        a
+    }
+
+    /// Its log file in the run's directory `out`.
+    pub fn log(&self, out: &Path) -> PathBuf {
+        Self::log_of(out, &self.name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_names_and_arguments_follow_one_rule() {
+        let a = ControllerSpec::first(LawKind::Pbvc1, 1);
+        assert_eq!((a.id, a.name.as_str()), (2, "controller-1"));
+        let t = ControllerSpec::first(LawKind::Torque, 0);
+        assert_eq!((t.id, t.name.as_str()), (1, CENTRAL_NAME));
+        let mut s = ControllerSpec::shadow(7, 0, LawKind::Pbvc2, "r");
+        s.gains = Some("k=3".into());
+        assert_eq!(s.name, "controller-0.r7");
+        let args = s.args(Path::new("/o/config.json"));
+        assert_eq!(
+            args,
+            [
+                "--config",
+                "/o/config.json",
+                "--joint",
+                "0",
+                "--law",
+                "pbvc2",
+                "--instance-id",
+                "7",
+                "--shadow",
+                "--gains",
+                "k=3"
+            ]
+        );
+        assert_eq!(s.log(Path::new("/o")), Path::new("/o/controller-0.r7.log"));
+        assert_eq!(ControllerSpec::first_free_id(2), 3);
+    }
+}

@@ -27,6 +27,8 @@ use std::time::Instant;
 
 /// The name tag of a requested or scripted replacement (`controller-J.rID`).
 pub const REPLACEMENT_TAG: &str = "r";
+/// The name tag of a standby (`controller-J.standbyID`).
+pub const STANDBY_TAG: &str = "standby";
 
 /// States a shadow must answer in a row before it may take over.
 pub const WARM_PERIODS: u64 = 10;
@@ -256,7 +258,7 @@ impl Roles {
                 .as_ref()
                 .map(|a| a.law)
                 .unwrap_or(LawKind::Pbvc1);
-            let inst = self.spawn(procs, j, law, "standby", None, None)?;
+            let inst = self.spawn(procs, j, law, STANDBY_TAG, None, None)?;
             gate.set_shadow(j, inst.id);
             self.joints[j].shadow = Some((inst, ShadowKind::Standby));
         }
@@ -519,54 +521,7 @@ impl Roles {
                 .as_ref()
                 .is_some_and(|a| a.name == name)
             {
-                let dead = self.joints[j].active.take().expect("checked");
-                self.counters.controller_deaths[j] += 1;
-                gate.retire(dead.id);
-                if let Some((sb, ShadowKind::Standby)) = self.joints[j].shadow.clone() {
-                    gate.promote(j);
-                    self.joints[j].shadow = None;
-                    self.joints[j].active = Some(sb.clone());
-                    self.counters.failovers[j] += 1;
-                    self.log(format!(
-                        "joint {j}: {} exited ({status}) at state {seq}; standby {} is in charge",
-                        dead.name, sb.name
-                    ));
-                    self.set_roster(j, sb.id, seq);
-                    if self.restart {
-                        let law = sb.law;
-                        let inst = self.spawn(procs, j, law, "standby", None, None)?;
-                        gate.set_shadow(j, inst.id);
-                        self.joints[j].shadow = Some((inst, ShadowKind::Standby));
-                    }
-                    return Ok(true);
-                }
-                if self.joints[j].silent >= self.liveness_limit() {
-                    // Declared failed after the hold: the fallback applies at once.
-                    self.joints[j].held = self.hold_periods;
-                    self.log(format!(
-                        "joint {j}: {} ended ({status}) at state {seq} with no standby; {:?} from now on",
-                        dead.name, self.fallback
-                    ));
-                } else {
-                    self.log(format!(
-                        "joint {j}: FAULT: {} exited ({status}) at state {seq} with no standby; holding its last voltage for {} periods, then {:?}",
-                        dead.name, self.hold_periods, self.fallback
-                    ));
-                }
-                self.set_roster(j, 0, seq);
-                if self.restart && self.joints[j].shadow.is_none() {
-                    self.request_swap(
-                        procs,
-                        gate,
-                        j,
-                        dead.law,
-                        seq,
-                        format!("restart after {} exited", dead.name),
-                        None,
-                        None,
-                    )?;
-                }
-                return Ok(true);
+                return self.active_died(procs, gate, j, status, seq);
             }
             if self.joints[j]
                 .shadow
@@ -581,6 +536,66 @@ impl Roles {
             }
         }
         Ok(false)
+    }
+
+    /// Joint j's controller in charge is gone: its standby takes over, or the joint
+    /// holds (or, declared failed after the hold, gets the fallback at once) and, with
+    /// `restart`, a replacement starts. The roster always changes.
+    fn active_died(
+        &mut self,
+        procs: &mut dyn Procs,
+        gate: &mut Gate,
+        j: usize,
+        status: &str,
+        seq: u64,
+    ) -> anyhow::Result<bool> {
+        let dead = self.joints[j].active.take().expect("checked by on_exit");
+        self.counters.controller_deaths[j] += 1;
+        gate.retire(dead.id);
+        if let Some((sb, ShadowKind::Standby)) = self.joints[j].shadow.clone() {
+            gate.promote(j);
+            self.joints[j].shadow = None;
+            self.joints[j].active = Some(sb.clone());
+            self.counters.failovers[j] += 1;
+            self.log(format!(
+                "joint {j}: {} exited ({status}) at state {seq}; standby {} is in charge",
+                dead.name, sb.name
+            ));
+            self.set_roster(j, sb.id, seq);
+            if self.restart {
+                let inst = self.spawn(procs, j, sb.law, STANDBY_TAG, None, None)?;
+                gate.set_shadow(j, inst.id);
+                self.joints[j].shadow = Some((inst, ShadowKind::Standby));
+            }
+            return Ok(true);
+        }
+        if self.joints[j].silent >= self.liveness_limit() {
+            // Declared failed after the hold: the fallback applies at once.
+            self.joints[j].held = self.hold_periods;
+            self.log(format!(
+                "joint {j}: {} ended ({status}) at state {seq} with no standby; {:?} from now on",
+                dead.name, self.fallback
+            ));
+        } else {
+            self.log(format!(
+                "joint {j}: FAULT: {} exited ({status}) at state {seq} with no standby; holding its last voltage for {} periods, then {:?}",
+                dead.name, self.hold_periods, self.fallback
+            ));
+        }
+        self.set_roster(j, 0, seq);
+        if self.restart && self.joints[j].shadow.is_none() {
+            self.request_swap(
+                procs,
+                gate,
+                j,
+                dead.law,
+                seq,
+                format!("restart after {} exited", dead.name),
+                None,
+                None,
+            )?;
+        }
+        Ok(true)
     }
 
     /// The shadow of `joint` (0 = none).
@@ -669,5 +684,249 @@ impl Roles {
                 format!("joint {j}: {a}{s}")
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! Every transition of the roles, without a process: a fake [`Procs`] records what
+    //! the roles asked for; the gate is the real (pure) one.
+    use super::*;
+    use crate::limits::Limiter;
+    use ipc_types::config::Scenario;
+    use ipc_types::messages::VoltageCommand;
+
+    #[derive(Default)]
+    struct FakeProcs {
+        started: Vec<ControllerSpec>,
+        terminated: Vec<String>,
+        killed: Vec<String>,
+    }
+
+    impl Procs for FakeProcs {
+        fn start_controller(&mut self, spec: &ControllerSpec) -> anyhow::Result<()> {
+            self.started.push(spec.clone());
+            Ok(())
+        }
+        fn terminate(&mut self, name: &str) {
+            self.terminated.push(name.to_string());
+        }
+        fn kill(&mut self, name: &str) {
+            self.killed.push(name.to_string());
+        }
+    }
+
+    /// A two-joint arm (law (24)), its gate with the first controllers registered.
+    fn setup(f: impl FnOnce(&mut RunConfig)) -> (Roles, Gate, FakeProcs) {
+        let mut cfg = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        f(&mut cfg);
+        let mut gate = Gate::new(2);
+        for j in 0..2 {
+            gate.register(j, ControllerSpec::first_id(cfg.law, j));
+        }
+        (Roles::new(&cfg), gate, FakeProcs::default())
+    }
+
+    fn answer(gate: &mut Gate, seq: u64, joint: u32, instance_id: u64, value: f64) {
+        let _ = gate.offer(&VoltageCommand {
+            seq,
+            instance_id,
+            joint,
+            law: 1,
+            value,
+            law_state: [0.0; 4],
+            state_publish_ns: 0,
+            recv_ns: 0,
+            compute_ns: 0,
+            publish_ns: 0,
+        });
+    }
+
+    fn forward(gate: &mut Gate) {
+        let _ = gate.assemble(&mut Limiter::new(&[40.0, 40.0]));
+    }
+
+    #[test]
+    fn a_swap_starts_a_shadow_that_takes_over_once_warm_and_retires_the_old() {
+        let (mut r, mut gate, mut p) = setup(|_| {});
+        let id = r
+            .request_swap(
+                &mut p,
+                &mut gate,
+                0,
+                LawKind::Pbvc2,
+                0,
+                "test".into(),
+                None,
+                None,
+            )
+            .unwrap();
+        assert_eq!(id, 3, "the first free id after instances 1 and 2");
+        assert_eq!(p.started.len(), 1);
+        assert!(p.started[0].shadow && p.started[0].name == "controller-0.r3");
+        assert_eq!(r.shadow_id(0), 3);
+        let mut switched_at = None;
+        for seq in 0..30 {
+            gate.open(seq);
+            let changed = r.on_open(&mut p, &mut gate, seq).unwrap();
+            if changed {
+                // Scheduled SWITCH_LEAD states ahead, on the roster.
+                assert_eq!(seq, WARM_PERIODS);
+                assert_eq!(r.roster().active[0], 3);
+                assert_eq!(r.roster().from_seq, seq + SWITCH_LEAD);
+                assert_eq!(r.roster().active_for(seq + 1, 0), 1, "old one until then");
+            }
+            if r.shadow_id(0) == 0 && switched_at.is_none() {
+                switched_at = Some(seq);
+            }
+            let active0 = r.roster().active_for(seq, 0);
+            answer(&mut gate, seq, 0, active0, 1.0);
+            answer(&mut gate, seq, 0, 3, 1.0); // the shadow (or, switched, a duplicate)
+            answer(&mut gate, seq, 1, 2, 2.0);
+            forward(&mut gate);
+        }
+        assert_eq!(switched_at, Some(WARM_PERIODS + SWITCH_LEAD));
+        assert_eq!(p.terminated, vec!["controller-0".to_string()]);
+        let rec = &r.counters.swaps[0];
+        assert_eq!((rec.from_instance, rec.to_instance), (Some(1), 3));
+        assert_eq!(rec.active_from_seq, WARM_PERIODS + SWITCH_LEAD);
+        // The old one's exit is a retirement, not a death.
+        assert!(!r
+            .on_exit(&mut p, &mut gate, "controller-0", "exit status: 3", 40)
+            .unwrap());
+        assert_eq!(r.counters.controller_deaths, vec![0, 0]);
+    }
+
+    #[test]
+    fn a_standby_answers_a_missed_period_and_is_promoted_when_its_controller_dies() {
+        let (mut r, mut gate, mut p) = setup(|c| c.failover.standby = true);
+        r.start_standbys(&mut p, &mut gate).unwrap();
+        let names: Vec<&str> = p.started.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(names, ["controller-0.standby3", "controller-1.standby4"]);
+        gate.open(5);
+        answer(&mut gate, 5, 0, 3, 7.0); // only the standby answered joint 0
+        answer(&mut gate, 5, 1, 2, 2.0);
+        r.on_missing(&mut gate, 0, 5);
+        assert!(gate.answered(0) && gate.complete());
+        assert_eq!(gate.commands()[0], 7.0);
+        assert_eq!(r.counters.standby_substitutions, vec![1, 0]);
+        forward(&mut gate);
+        // Its controller dies: the standby is in charge at once, on the roster too.
+        gate.open(6);
+        answer(&mut gate, 6, 0, 3, 8.0);
+        assert!(r
+            .on_exit(&mut p, &mut gate, "controller-0", "signal: 9", 6)
+            .unwrap());
+        assert_eq!(r.counters.failovers, vec![1, 0]);
+        assert_eq!(r.counters.controller_deaths, vec![1, 0]);
+        assert_eq!(r.roster().active_for(6, 0), 3);
+        assert!(
+            gate.answered(0),
+            "the promoted standby's answer is used this period"
+        );
+        assert!(!r.any_dead());
+    }
+
+    #[test]
+    fn a_dead_joint_holds_its_last_voltage_then_gets_the_fallback() {
+        let (mut r, mut gate, mut p) = setup(|c| {
+            c.failover.hold_periods = 3;
+            c.failover.fallback = Fallback::Damping;
+            c.failover.damping_v_s_per_rad = 10.0;
+        });
+        gate.open(0);
+        answer(&mut gate, 0, 0, 1, 5.0);
+        answer(&mut gate, 0, 1, 2, 2.0);
+        forward(&mut gate);
+        assert!(r
+            .on_exit(&mut p, &mut gate, "controller-0", "signal: 9", 1)
+            .unwrap());
+        assert!(r.any_dead());
+        assert_eq!(r.roster().active_for(1, 0), 0);
+        let mut sent = Vec::new();
+        for seq in 1..=5 {
+            gate.open(seq);
+            answer(&mut gate, seq, 1, 2, 2.0);
+            r.fill_dead(&mut gate, &[0.5, 0.0]);
+            assert!(gate.complete());
+            sent.push(gate.commands()[0]);
+            forward(&mut gate);
+        }
+        // Three periods held at 5 V, then V = −b q̇ = −10 · 0.5.
+        assert_eq!(sent, vec![5.0, 5.0, 5.0, -5.0, -5.0]);
+        assert_eq!(r.counters.held_periods, vec![3, 0]);
+        assert_eq!(r.counters.fallback_periods, vec![2, 0]);
+        assert!(p.started.is_empty(), "no restart unless asked");
+    }
+
+    #[test]
+    fn with_restart_a_dead_controller_gets_a_replacement_and_a_promoted_standby_a_new_standby() {
+        let (mut r, mut gate, mut p) = setup(|c| c.failover.restart = true);
+        assert!(r
+            .on_exit(&mut p, &mut gate, "controller-1", "signal: 9", 4)
+            .unwrap());
+        assert_eq!(p.started.len(), 1);
+        assert_eq!(p.started[0].name, "controller-1.r3");
+        assert_eq!(r.shadow_id(1), 3);
+        let (mut r, mut gate, mut p) = setup(|c| {
+            c.failover.restart = true;
+            c.failover.standby = true;
+        });
+        r.start_standbys(&mut p, &mut gate).unwrap();
+        assert!(r
+            .on_exit(&mut p, &mut gate, "controller-0", "signal: 9", 4)
+            .unwrap());
+        assert_eq!(p.started.last().unwrap().name, "controller-0.standby5");
+        assert_eq!(r.shadow_id(0), 5);
+    }
+
+    #[test]
+    fn a_controller_silent_for_the_hold_in_fair_periods_is_declared_failed_and_killed() {
+        let (mut r, mut gate, mut p) = setup(|c| c.failover.hold_periods = 4);
+        for seq in 0..10 {
+            gate.open(seq);
+            answer(&mut gate, seq, 1, 2, 2.0); // joint 0 never answers
+                                               // Periods 2 and 3 were not fair (the state came late): they do not count.
+            let fair = !(2..=3).contains(&seq);
+            r.judge_liveness(&mut p, &gate, seq, fair);
+            if seq < 5 {
+                assert!(p.killed.is_empty(), "killed at {seq}");
+            }
+            forward(&mut gate);
+        }
+        assert_eq!(p.killed, vec!["controller-0".to_string()]);
+        assert_eq!(r.counters.liveness_failures, vec![1, 0]);
+        // Its exit then goes straight to the fallback: the hold has run.
+        assert!(r
+            .on_exit(&mut p, &mut gate, "controller-0", "signal: 9", 10)
+            .unwrap());
+        gate.open(11);
+        r.fill_dead(&mut gate, &[0.0, 0.0]);
+        assert_eq!(r.counters.fallback_periods, vec![1, 0]);
+        assert_eq!(r.counters.held_periods, vec![0, 0]);
+    }
+
+    #[test]
+    fn an_abandoned_replacement_is_retired_and_a_scripted_swap_waits_for_its_time() {
+        let (mut r, mut gate, mut p) = setup(|c| {
+            c.swaps = vec![ipc_types::config::ScriptedSwap {
+                at_s: 0.5,
+                joint: 1,
+                law: LawKind::Pbvc2,
+            }];
+        });
+        r.start_due_swaps(&mut p, &mut gate, 499).unwrap();
+        assert!(p.started.is_empty());
+        r.start_due_swaps(&mut p, &mut gate, 500).unwrap();
+        assert_eq!(p.started.len(), 1);
+        assert_eq!(p.started[0].law, LawKind::Pbvc2);
+        r.abandon(&mut p, &mut gate, 1, "not ready in time");
+        assert_eq!(p.terminated, vec!["controller-1.r3".to_string()]);
+        assert_eq!(r.shadow_id(1), 0);
+        // Its exit is a retirement.
+        assert!(!r
+            .on_exit(&mut p, &mut gate, "controller-1.r3", "exit status: 3", 510)
+            .unwrap());
+        assert_eq!(r.counters.controller_deaths, vec![0, 0]);
     }
 }

@@ -11,6 +11,7 @@
 //! machine; the stack's misses beyond them are what the stack adds.
 
 use crate::misses::MissBursts;
+use crate::stack::children::Children;
 use anyhow::{bail, Context};
 use ipc_types::config::{RunConfig, ValidConfig};
 use ipc_types::messages::*;
@@ -20,7 +21,6 @@ use ipc_types::services::{self, IpcError, Wake};
 use ipc_types::wait::Waiter;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// What the timer process measured (printed by it as one JSON line).
@@ -283,66 +283,52 @@ pub fn run(cfg: &ValidConfig, dir: &Path) -> anyhow::Result<TopologyResult> {
         .create()
         .map_err(|e| IpcError::new("topology gate listener", e))?;
 
+    // The stack's own child handle: every child is stopped on every path out of here.
     let me = std::env::current_exe()?;
-    let spawn = |role: &str, joint: usize, stdout: Stdio| {
-        Command::new(&me)
-            .args(["bench-topo", "--config"])
-            .arg(&cfg_path)
-            .args(["--role", role, "--joint", &joint.to_string()])
-            .stdin(Stdio::null())
-            .stdout(stdout)
-            .spawn()
-            .with_context(|| format!("starting the topology {role}"))
-    };
-    let mut kids = vec![spawn("timer", 0, Stdio::piped())?];
-    for j in 0..n {
-        match spawn("relay", j, Stdio::null()) {
-            Ok(c) => kids.push(c),
-            Err(e) => {
-                stop(&mut kids);
-                return Err(e);
-            }
-        }
+    let mut kids = Children::default();
+    let timer_log = dir.join("topology-timer.log");
+    for (role, joint) in std::iter::once(("timer", 0)).chain((0..n).map(|j| ("relay", j))) {
+        let name = format!("topology-{role}-{joint}");
+        let args: Vec<String> = ["bench-topo", "--config", &cfg_path.display().to_string()]
+            .into_iter()
+            .map(String::from)
+            .chain([
+                "--role".into(),
+                role.into(),
+                "--joint".into(),
+                joint.to_string(),
+            ])
+            .collect();
+        let log = if role == "timer" {
+            timer_log.clone()
+        } else {
+            dir.join(format!("{name}.log"))
+        };
+        kids.spawn(&name, &me, &args, &log)?;
     }
-    let result = gate(
+    gate(
         cfg,
         &mut kids,
         (&state_svc, &cmd_svc, &plant_svc, &wake_relays, &wake_timer),
         (&states, &commands, &to_timer, &notify_timer, &listener),
-    );
-    if let Err(e) = result {
-        stop(&mut kids);
-        return Err(e);
-    }
-    let timer = kids.remove(0);
-    let out = timer
-        .wait_with_output()
-        .context("reading the topology timer's result")?;
-    stop(&mut kids);
+    )?;
+    // The timer prints its result and exits; the relays are stopped.
+    let timer = kids.wait_for("topology-timer-0", Duration::from_secs(10));
+    kids.stop_all();
     node.try_cleanup_dead_nodes();
-    let text = String::from_utf8_lossy(&out.stdout);
-    serde_json::from_str(text.trim()).with_context(|| {
+    let text = std::fs::read_to_string(&timer_log).unwrap_or_default();
+    let result = text
+        .lines()
+        .rev()
+        .find(|l| l.starts_with('{'))
+        .unwrap_or("");
+    serde_json::from_str(result).with_context(|| {
         format!(
-            "the topology timer printed no result ({}): {text}",
-            out.status
+            "the topology timer printed no result ({}); see {}",
+            timer.map_or("still running after 10 s".to_string(), |e| e.to_string()),
+            timer_log.display()
         )
     })
-}
-
-fn stop(kids: &mut Vec<std::process::Child>) {
-    for k in kids.iter_mut() {
-        // SAFETY: signalling our own child by pid.
-        unsafe { libc::kill(k.id() as i32, libc::SIGTERM) };
-    }
-    let until = Instant::now() + Duration::from_secs(3);
-    for k in kids.iter_mut() {
-        while Instant::now() < until && matches!(k.try_wait(), Ok(None)) {
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        let _ = k.kill();
-        let _ = k.wait();
-    }
-    kids.clear();
 }
 
 type Sub<T> = iceoryx2::port::subscriber::Subscriber<services::Svc, T, ()>;
@@ -350,7 +336,7 @@ type Sub<T> = iceoryx2::port::subscriber::Subscriber<services::Svc, T, ()>;
 #[allow(clippy::type_complexity)]
 fn gate(
     cfg: &RunConfig,
-    kids: &mut [std::process::Child],
+    kids: &mut Children,
     svcs: (
         &services::PubSub<JointState>,
         &services::PubSub<VoltageCommand>,
@@ -378,10 +364,8 @@ fn gate(
         && wake_relays.dynamic_config().number_of_listeners() >= n
         && wake_timer.dynamic_config().number_of_listeners() >= 1)
     {
-        for k in kids.iter_mut() {
-            if let Some(st) = k.try_wait()? {
-                bail!("a topology process exited during start-up ({st})");
-            }
+        if let Some(exit) = kids.exited() {
+            bail!("a topology process exited during start-up: {exit}");
         }
         if t0.elapsed() > Duration::from_secs(20) {
             bail!("the topology floor did not connect within 20 s");
@@ -476,10 +460,8 @@ fn gate(
             if signals::termination_requested() {
                 bail!("interrupted");
             }
-            for k in kids.iter_mut() {
-                if let Some(st) = k.try_wait()? {
-                    bail!("a topology process exited during the run ({st})");
-                }
+            if let Some(exit) = kids.exited() {
+                bail!("a topology process exited during the run: {exit}");
             }
         }
     }

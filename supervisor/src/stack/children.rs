@@ -249,6 +249,28 @@ impl Children {
         None
     }
 
+    /// Waits up to `timeout` for child `name` to exit by itself (removing it from the
+    /// list); none if it still runs (or never did).
+    pub fn wait_for(&mut self, name: &str, timeout: Duration) -> Option<Exit> {
+        let until = Instant::now() + timeout;
+        let i = self.procs.iter().position(|(info, _)| info.name == name)?;
+        loop {
+            if let Ok(Some(status)) = self.procs[i].1.try_wait() {
+                let (info, _) = self.procs.remove(i);
+                signal_group(info.pid, libc::SIGKILL);
+                return Some(Exit {
+                    name: info.name,
+                    pid: info.pid,
+                    status,
+                });
+            }
+            if Instant::now() >= until {
+                return None;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
     /// Waits up to `timeout` for every child to exit by itself; returns those that
     /// exited unsuccessfully, then stops (SIGTERM, SIGKILL) whatever is still running.
     pub fn finish(&mut self, timeout: Duration) -> Vec<Exit> {

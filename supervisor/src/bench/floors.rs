@@ -1,0 +1,258 @@
+//! The machine's floors the stack is judged against: the raw iceoryx2 one-way latency
+//! (a ping-pong with a `bench-pong` child), and the timer (cyclictest, or the built-in
+//! one that, like the plant, never skips a period).
+
+use super::*;
+
+/// One side of the ping-pong: receives on `rx`, sends on `tx`.
+pub(super) struct Endpoint {
+    tx: services::PubSub<JointState>,
+    tx_event: services::Event,
+    sub: iceoryx2::port::subscriber::Subscriber<services::Svc, JointState, ()>,
+    publisher: iceoryx2::port::publisher::Publisher<services::Svc, JointState, ()>,
+    listener: iceoryx2::port::listener::Listener<services::Svc>,
+    notifier: iceoryx2::port::notifier::Notifier<services::Svc>,
+    _node: services::StackNode,
+}
+
+impl Endpoint {
+    fn open(run_id: &str, role: &str, rx: PingPong, tx: PingPong) -> anyhow::Result<Self> {
+        let node = services::node(run_id, role)?;
+        let (rx_svc, rx_event) = services::ping_pong(&node, run_id, rx)?;
+        let (tx_svc, tx_event) = services::ping_pong(&node, run_id, tx)?;
+        Ok(Endpoint {
+            sub: rx_svc
+                .subscriber_builder()
+                .create()
+                .map_err(|e| IpcError::new("bench subscriber", e))?,
+            publisher: tx_svc
+                .publisher_builder()
+                .create()
+                .map_err(|e| IpcError::new("bench publisher", e))?,
+            listener: rx_event
+                .listener_builder()
+                .create()
+                .map_err(|e| IpcError::new("bench listener", e))?,
+            notifier: tx_event
+                .notifier_builder()
+                .create()
+                .map_err(|e| IpcError::new("bench notifier", e))?,
+            tx: tx_svc,
+            tx_event,
+            _node: node,
+        })
+    }
+}
+
+/// The body of the hidden `supervisor bench-pong`: echo every ping until the stop ping.
+pub fn pong(run_id: &str, wake: WakeMode, spin_budget_us: u32) -> anyhow::Result<()> {
+    let e = Endpoint::open(run_id, "bench-pong", PingPong::Ping, PingPong::Pong)?;
+    let (sub, publisher, listener, notifier) = (&e.sub, &e.publisher, &e.listener, &e.notifier);
+    let waiter = Waiter::new(wake, spin_budget_us);
+    let mut loans = 0;
+    let started = Instant::now();
+    loop {
+        if let Some(s) = sub.receive().context("receiving a ping")? {
+            let msg = *s;
+            drop(s);
+            if msg.seq == u64::MAX {
+                return Ok(());
+            }
+            services::send(publisher, msg, &mut loans)?;
+            if waiter.notifies() {
+                let _ = notifier.notify();
+            }
+            continue;
+        }
+        if ipc_types::os::signals::termination_requested()
+            || started.elapsed() > Duration::from_secs(600)
+        {
+            return Ok(());
+        }
+        waiter.wait(listener, || sub.has_samples().unwrap_or(true), u64::MAX);
+    }
+}
+
+/// IPC floor: one-way latency (round trip / 2) of `samples` pings paced at `period_ns`.
+pub(super) fn ipc_floor(
+    run_id: &str,
+    wake: WakeMode,
+    args: &BenchArgs,
+    samples: u64,
+    period_ns: u64,
+) -> anyhow::Result<Hop> {
+    let e = Endpoint::open(run_id, "bench-ping", PingPong::Pong, PingPong::Ping)?;
+    let (sub, publisher, listener, notifier) = (&e.sub, &e.publisher, &e.listener, &e.notifier);
+    let me = std::env::current_exe()?;
+    // The stack's own child handle: the pong process is stopped on every path out.
+    let mut kids = crate::stack::children::Children::default();
+    let pong_args: Vec<String> = [
+        "bench-pong",
+        "--run-id",
+        run_id,
+        "--wake",
+        wake_name(wake),
+        "--spin-budget-us",
+        &args.spin_budget_us.to_string(),
+    ]
+    .into_iter()
+    .map(String::from)
+    .collect();
+    kids.spawn("bench-pong", &me, &pong_args, Path::new("/dev/null"))?;
+    let t0 = Instant::now();
+    // Connected when the pong process subscribes to pings and listens for their events.
+    while e.tx.dynamic_config().number_of_subscribers() == 0
+        || e.tx_event.dynamic_config().number_of_listeners() == 0
+    {
+        if t0.elapsed() > Duration::from_secs(10) {
+            bail!("the pong process did not connect within 10 s");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let waiter = Waiter::new(wake, args.spin_budget_us);
+    let mut hop = Hop::new(format!("ipc one-way ({})", wake_name(wake)));
+    let mut loans = 0;
+    let mut next = now_ns() + 10_000_000;
+    for i in 0..samples {
+        sleep_until_ns(next);
+        next += period_ns;
+        let mut msg = JointState::ZERO;
+        msg.seq = i;
+        let sent = now_ns();
+        msg.publish_ns = sent;
+        services::send(publisher, msg, &mut loans)?;
+        if waiter.notifies() {
+            let _ = notifier.notify();
+        }
+        let deadline = sent + 1_000_000_000;
+        loop {
+            if let Some(s) = sub.receive().context("receiving a pong")? {
+                if s.seq == i {
+                    hop.record((now_ns() - sent) / 2);
+                    break;
+                }
+                continue;
+            }
+            if now_ns() > deadline {
+                bail!("no pong for ping {i} within 1 s");
+            }
+            waiter.wait(listener, || sub.has_samples().unwrap_or(true), deadline);
+        }
+    }
+    let mut stop = JointState::ZERO;
+    stop.seq = u64::MAX;
+    services::send(publisher, stop, &mut loans)?;
+    let _ = notifier.notify();
+    kids.finish(Duration::from_secs(5));
+    Ok(hop)
+}
+
+/// Timer floor: cyclictest if installed, else a thread sleeping to absolute deadlines.
+pub(super) fn timer_floor(
+    period_ns: u64,
+    seconds: f64,
+    rt_priority: Option<u8>,
+    core: Option<usize>,
+) -> anyhow::Result<(String, Hop)> {
+    let loops = ((seconds * 1e9) / period_ns as f64) as u64;
+    let mut hop = Hop::new("timer wake-up lateness");
+    let interval_us = (period_ns / 1000).max(1).to_string();
+    let mut cmd = Command::new("cyclictest");
+    cmd.args([
+        "-m",
+        "-q",
+        "-i",
+        &interval_us,
+        "-l",
+        &loops.to_string(),
+        "-h",
+        "20000",
+    ]);
+    if let Some(p) = rt_priority {
+        cmd.args(["-p", &p.to_string()]);
+    }
+    if let Some(c) = core {
+        // On the core the plant's timer runs on: the floor of that very wake-up.
+        cmd.args(["-a", &c.to_string()]);
+    }
+    if let Ok(out) = cmd.output() {
+        if out.status.success() {
+            let text = String::from_utf8_lossy(&out.stdout);
+            let mut overflow = 0u64;
+            for line in text.lines() {
+                if let Some(rest) = line.strip_prefix("# Histogram Overflows:") {
+                    overflow = rest
+                        .split_whitespace()
+                        .next()
+                        .and_then(|v| v.parse().ok())
+                        .unwrap_or(0);
+                }
+                if line.starts_with('#') {
+                    continue;
+                }
+                let mut f = line.split_whitespace();
+                if let (Some(us), Some(n)) = (f.next(), f.next()) {
+                    if let (Ok(us), Ok(n)) = (us.parse::<u64>(), n.parse::<u64>()) {
+                        for _ in 0..n {
+                            hop.record(us * 1000);
+                        }
+                    }
+                }
+            }
+            for _ in 0..overflow {
+                hop.record(20_000_000);
+            }
+            if !hop.hist.is_empty() {
+                return Ok(("cyclictest".into(), hop));
+            }
+        }
+    }
+    Ok((
+        "built-in".into(),
+        builtin_timer(period_ns, seconds, rt_priority, core),
+    ))
+}
+
+/// Sets the calling measurement thread up as the plant's timer runs: on the plant's
+/// `core` (if pinned) with the stack's timer slack of 1 ns.
+pub(super) fn like_the_plant(core: Option<usize>) {
+    if let Some(id) = core {
+        core_affinity::set_for_current(core_affinity::CoreId { id });
+    }
+    ipc_types::os::clock::set_timer_slack_ns(1);
+}
+
+/// The timer floor the stack's misses are judged against: a thread that sleeps to
+/// absolute deadlines exactly as the plant does (`clock_nanosleep`, the stack's timer
+/// slack, the plant's core and priority) and, like the plant, never skips a period:
+/// after a stall it wakes at once for every deadline that passed. Each period's
+/// lateness is recorded, so a 30 ms stall counts 30 late periods, as it costs the
+/// stack 30 misses. (`cyclictest` skips the periods a stall covered and records one
+/// late wake-up: measured here, a 31 ms SIGSTOP left a single 31 310 µs sample. Its
+/// tail is comparable, its count of late periods is not.)
+pub fn builtin_timer(
+    period_ns: u64,
+    seconds: f64,
+    rt_priority: Option<u8>,
+    core: Option<usize>,
+) -> Hop {
+    let loops = ((seconds * 1e9) / period_ns as f64) as u64;
+    isolated(move || {
+        let mut hop = Hop::new("timer wake-up lateness (built-in, no skipped periods)");
+        like_the_plant(core);
+        if let Some(p) = rt_priority {
+            let param = libc::sched_param {
+                sched_priority: p as libc::c_int,
+            };
+            // SAFETY: a valid sched_param for this thread.
+            unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+        }
+        let mut next = now_ns() + period_ns;
+        for _ in 0..loops {
+            sleep_until_ns(next);
+            hop.record(now_ns().saturating_sub(next));
+            next += period_ns;
+        }
+        hop
+    })
+}

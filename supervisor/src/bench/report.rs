@@ -1,0 +1,298 @@
+//! The bench's report: what was measured (`bench.json`) and the table printed.
+
+use super::*;
+
+/// One floor measurement.
+#[derive(Debug, Clone, Serialize)]
+pub struct Floor {
+    /// What was measured (e.g. `ipc one-way (blocking)`, `timer (cyclictest)`)
+    pub name: String,
+    /// Its distribution [µs]
+    pub summary: Summary,
+    #[serde(skip)]
+    pub(super) hop: Hop,
+}
+
+/// One realtime stack run.
+#[derive(Debug, Clone, Serialize)]
+pub struct StackCase {
+    /// Control rate [Hz]
+    pub rate_hz: u32,
+    /// Joints
+    pub joints: usize,
+    /// Wake mode
+    pub wake: WakeMode,
+    /// Periods recorded
+    pub periods: u64,
+    /// Deadline misses / periods
+    pub deadline_miss_fraction: f64,
+    /// Every hop
+    pub hops: Vec<Summary>,
+    #[serde(skip)]
+    pub(super) latency: Option<crate::latency::Latency>,
+}
+
+impl StackCase {
+    pub(super) fn from_outcome(cfg: &RunConfig, o: crate::stack::run::StackOutcome) -> Self {
+        StackCase {
+            rate_hz: cfg.rate_hz,
+            joints: cfg.joints(),
+            wake: cfg.wake,
+            periods: o.counters.periods_recorded,
+            deadline_miss_fraction: o.counters.deadline_miss_fraction,
+            hops: o.latency.summaries(),
+            latency: Some(o.latency),
+        }
+    }
+}
+
+/// Lockstep throughput for 2 joints.
+#[derive(Debug, Clone, Serialize)]
+pub struct Throughput {
+    /// Periods run
+    pub periods: u64,
+    /// The multi-process stack in lockstep [periods/s]
+    pub stack_periods_per_s: f64,
+    /// The same run in process (`simulate`) [periods/s]
+    pub simulate_periods_per_s: f64,
+    /// 1 / (3 × the blocking IPC one-way p50): the floor of a three-hop loop [periods/s]
+    pub three_hop_floor_periods_per_s: f64,
+}
+
+/// Hot swaps under load: the same realtime run with and without swaps.
+#[derive(Debug, Clone, Serialize)]
+pub struct SwapBench {
+    /// Swaps completed
+    pub swaps: usize,
+    /// Swap request → new controller in charge [ms]: min, p50, max
+    pub request_to_active_ms: [f64; 3],
+    /// Loop latency without swaps
+    pub loop_without: Summary,
+    /// Loop latency with swaps every 250 ms
+    pub loop_with: Summary,
+    /// Deadline-miss fraction without swaps
+    pub miss_fraction_without: f64,
+    /// Deadline-miss fraction with swaps
+    pub miss_fraction_with: f64,
+}
+
+/// Everything `bench` measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    /// `cyclictest` or `built-in`
+    pub timer_floor_source: String,
+    /// The floors
+    pub floors: Vec<Floor>,
+    /// Misses against the floors, per rate (2 joints, blocking), in interleaved rounds
+    pub comparisons: Vec<compare::Comparison>,
+    /// The stack runs
+    pub cases: Vec<StackCase>,
+    /// Lockstep throughput
+    pub throughput: Throughput,
+    /// Hot swaps
+    pub swap: Option<SwapBench>,
+}
+
+pub(super) fn hop<'a>(c: &'a StackCase, prefix: &str) -> Option<&'a Summary> {
+    // The worst joint of per-joint hops, by p50.
+    c.hops
+        .iter()
+        .filter(|h| h.hop == prefix || h.hop.starts_with(&format!("{prefix}[")))
+        .max_by(|a, b| a.p50_us.total_cmp(&b.p50_us))
+}
+
+/// The printed table.
+pub fn table(r: &BenchReport) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "\nFloors of this machine, measured in this run [µs]");
+    s.push_str(&crate::latency::table(
+        &r.floors
+            .iter()
+            .map(|f| f.summary.clone())
+            .collect::<Vec<_>>(),
+    ));
+    let floor = |w: WakeMode| {
+        r.floors
+            .iter()
+            .find(|f| f.name == format!("ipc one-way ({})", wake_name(w)))
+    };
+    let timer = r.floors.iter().find(|f| f.name.starts_with("timer"));
+    let _ = writeln!(
+        s,
+        "\nStack (realtime) vs floors: hop p50 / IPC one-way p50 of the same wake mode; wake-up p99 / timer p99"
+    );
+    let _ = writeln!(
+        s,
+        "{:>6} {:>3} {:>8} {:>8} | {:>9} {:>9} {:>9} {:>9} | {:>8} {:>8} | {:>7} {:>7} {:>7} {:>7}",
+        "Hz",
+        "j",
+        "wake",
+        "miss %",
+        "s→c p50",
+        "c→s p50",
+        "s→p p50",
+        "loop p50",
+        "loop p99",
+        "wake p99",
+        "s→c ×",
+        "c→s ×",
+        "s→p ×",
+        "wake ×"
+    );
+    for c in &r.cases {
+        let g = |p: &str| hop(c, p).cloned();
+        let (sc, cs, sp, lp, wk) = (
+            g("state_to_controller"),
+            g("controller_to_supervisor"),
+            g("supervisor_to_plant"),
+            g("loop"),
+            g("plant_wake_late"),
+        );
+        let f50 = floor(c.wake).map(|f| f.summary.p50_us).unwrap_or(f64::NAN);
+        let t99 = timer.map(|f| f.summary.p99_us).unwrap_or(f64::NAN);
+        let v = |h: &Option<Summary>, f: fn(&Summary) -> f64| h.as_ref().map(f).unwrap_or(f64::NAN);
+        let _ = writeln!(
+            s,
+            "{:>6} {:>3} {:>8} {:>8.3} | {:>9.1} {:>9.1} {:>9.1} {:>9.1} | {:>8.1} {:>8.1} | {:>7.2} {:>7.2} {:>7.2} {:>7.2}",
+            c.rate_hz,
+            c.joints,
+            wake_name(c.wake),
+            100.0 * c.deadline_miss_fraction,
+            v(&sc, |h| h.p50_us),
+            v(&cs, |h| h.p50_us),
+            v(&sp, |h| h.p50_us),
+            v(&lp, |h| h.p50_us),
+            v(&lp, |h| h.p99_us),
+            v(&wk, |h| h.p99_us),
+            v(&sc, |h| h.p50_us) / f50,
+            v(&cs, |h| h.p50_us) / f50,
+            v(&sp, |h| h.p50_us) / f50,
+            v(&wk, |h| h.p99_us) / t99,
+        );
+    }
+    for c in &r.comparisons {
+        let _ = writeln!(
+            s,
+            "\nMisses vs floors at {} Hz, {} joints, blocking, {} interleaved rounds (miss floor = timer wake-ups later than period − the stack's loop p50 of the round)",
+            c.rate_hz,
+            c.joints,
+            c.rounds.len()
+        );
+        let _ = writeln!(
+            s,
+            "{:>5} | {:>9} {:>9} {:>9} | {:>9} {:>7} | {:>9} {:>7} {:>6} {:>8} {:>8} | {:>10}",
+            "round",
+            "floor %",
+            "timer p99",
+            "timer max",
+            "topo %",
+            "topo ×",
+            "stack %",
+            "stack ×",
+            "burst",
+            "loop p50",
+            "loop p99",
+            "RMS e Δ %"
+        );
+        for (i, rd) in c.rounds.iter().enumerate() {
+            let f = rd.timer.miss_floor_fraction;
+            let (tm, tx) = rd
+                .topology
+                .as_ref()
+                .map(|t| (100.0 * t.miss_fraction, c.verdict.topology_over_floor[i]))
+                .unwrap_or((f64::NAN, f64::NAN));
+            let (sm, sx, b, l50, l99, de) = rd
+                .stack
+                .as_ref()
+                .map(|st| {
+                    (
+                        100.0 * st.miss_fraction,
+                        c.verdict.stack_over_floor[i],
+                        st.longest_burst,
+                        st.loop_p50_us,
+                        st.loop_p99_us,
+                        100.0 * st.rms_vs_lockstep,
+                    )
+                })
+                .unwrap_or((f64::NAN, f64::NAN, 0, f64::NAN, f64::NAN, f64::NAN));
+            let _ = writeln!(
+                s,
+                "{:>5} | {:>9.3} {:>9.1} {:>9.1} | {:>9.3} {:>7.2} | {:>9.3} {:>7.2} {:>6} {:>8.1} {:>8.1} | {:>+10.2}",
+                i + 1,
+                100.0 * f,
+                rd.timer.p99_us,
+                rd.timer.max_us,
+                tm,
+                tx,
+                sm,
+                sx,
+                b,
+                l50,
+                l99,
+                de
+            );
+        }
+        let v = &c.verdict;
+        let _ = writeln!(
+            s,
+            "  medians: miss floor {:.3} %, topology {:.3} %, stack {:.3} % → {} (stack ≤ 2 × floor, or ≤ floor + 0.3 pt); rounds meeting it: {}/{}\n  longest burst in rounds whose timer stayed under 2 periods: {} ({} such rounds); longest burst the plant's own timer does not explain: {}; RMS e vs lockstep: median {:.2} %, worst {:.2} %",
+            100.0 * v.miss_floor,
+            100.0 * v.topology_miss,
+            100.0 * v.stack_miss,
+            if v.meets_bound { "meets the bound" } else { "MISSES the bound" },
+            v.rounds_within_bound,
+            c.rounds.len(),
+            v.longest_burst_calm,
+            v.calm_rounds,
+            v.longest_burst_not_timer,
+            100.0 * v.median_rms_vs_lockstep,
+            100.0 * v.worst_rms_vs_lockstep
+        );
+        let mut causes: BTreeMap<&str, u64> = BTreeMap::new();
+        for st in c.rounds.iter().filter_map(|r| r.stack.as_ref()) {
+            for (k, n) in &st.miss_causes {
+                *causes.entry(k).or_default() += n;
+            }
+        }
+        let list: Vec<String> = causes
+            .iter()
+            .filter(|(_, n)| **n > 0)
+            .map(|(k, n)| format!("{k} {n}"))
+            .collect();
+        let _ = writeln!(
+            s,
+            "  the stack's missed periods by cause (all rounds): {}",
+            if list.is_empty() {
+                "none".into()
+            } else {
+                list.join(", ")
+            }
+        );
+    }
+    let t = &r.throughput;
+    let _ = writeln!(
+        s,
+        "\nLockstep, 2 joints, {} periods: stack {:.0} periods/s, in process {:.0} periods/s, three-hop IPC floor {:.0} periods/s",
+        t.periods, t.stack_periods_per_s, t.simulate_periods_per_s, t.three_hop_floor_periods_per_s
+    );
+    if let Some(w) = &r.swap {
+        let _ = writeln!(
+            s,
+            "\nHot swaps (1 kHz, 2 joints, blocking): {} swaps, request → new controller in charge min {:.1} / p50 {:.1} / max {:.1} ms",
+            w.swaps, w.request_to_active_ms[0], w.request_to_active_ms[1], w.request_to_active_ms[2]
+        );
+        let _ = writeln!(
+            s,
+            "  loop p50 / p99 / p99.9 [µs]: without swaps {:.1} / {:.1} / {:.1}, with swaps {:.1} / {:.1} / {:.1}; misses {:.3} % vs {:.3} %",
+            w.loop_without.p50_us,
+            w.loop_without.p99_us,
+            w.loop_without.p999_us,
+            w.loop_with.p50_us,
+            w.loop_with.p99_us,
+            w.loop_with.p999_us,
+            100.0 * w.miss_fraction_without,
+            100.0 * w.miss_fraction_with
+        );
+    }
+    s
+}

@@ -89,6 +89,15 @@ fn main() -> ExitCode {
     );
     match result {
         Ok(c) => {
+            // The counters for whoever reads the run: next to the configuration, one
+            // file per instance.
+            let path = args
+                .config
+                .with_file_name(format!("controller.{}.json", args.instance_id));
+            let json = serde_json::to_string_pretty(&c).unwrap_or_default() + "\n";
+            if let Err(e) = std::fs::write(&path, json) {
+                ipc_types::say!("{who}: warning: {} not written: {e}", path.display());
+            }
             if law_is_torque {
                 ipc_types::say!(
                     "{who}: torque limiter (46) active in {:?} samples per joint",

@@ -100,7 +100,7 @@ enum Laws {
 }
 
 /// Commands this process sent.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
 pub struct ControllerCounters {
     /// States answered
     pub answered: u64,

@@ -30,6 +30,12 @@ fn main() -> ExitCode {
         .and_then(|cfg| process::run(&cfg));
     match result {
         Ok(c) => {
+            // The counters for whoever reads the run: next to the configuration.
+            let path = args.config.with_file_name("plant.json");
+            let json = serde_json::to_string_pretty(&c).unwrap_or_default() + "\n";
+            if let Err(e) = std::fs::write(&path, json) {
+                ipc_types::say!("plant: warning: {} not written: {e}", path.display());
+            }
             ipc_types::say!(
                 "plant: {} periods, {} deadline misses ({} of them commands read after the deadline), {} watchdog periods at 0, {} stale commands dropped, {} inputs clamped and {} refused by the plant's own guard, {} allocations in the loop ({} more inside iceoryx2's loans)",
                 c.periods, c.deadline_misses, c.late_commands, c.fault_periods, c.stale_commands, c.clamped_inputs, c.refused_inputs, c.loop_allocations, c.iceoryx2_loan_allocations

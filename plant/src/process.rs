@@ -33,7 +33,7 @@ pub const LOCKSTEP_WATCHDOG: Duration = Duration::from_secs(10);
 pub const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(30);
 
 /// What the plant counted over a run.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct PlantCounters {
     /// Periods integrated
     pub periods: u64,
@@ -53,6 +53,12 @@ pub struct PlantCounters {
     pub refused_inputs: u64,
     /// The watchdog found the supervisor gone and the plant left with the motors at 0 V
     pub supervisor_lost: bool,
+    /// The period at which it found the supervisor gone
+    pub supervisor_lost_at_period: Option<u64>,
+    /// Times the watchdog tripped (`miss_limit` consecutive misses)
+    pub watchdog_trips: u64,
+    /// The period of its last trip
+    pub last_watchdog_trip_period: Option<u64>,
     /// Heap allocations of the loop's own code from the second period on (must be 0)
     pub loop_allocations: u64,
     /// Heap allocations inside iceoryx2's `loan_uninit` over the same span (one per
@@ -296,6 +302,8 @@ pub fn run(cfg: &ValidConfig) -> anyhow::Result<PlantCounters> {
                 last_flags |= STATE_MISSED;
                 if consecutive_misses >= cfg.miss_limit {
                     if consecutive_misses == cfg.miss_limit {
+                        counters.watchdog_trips += 1;
+                        counters.last_watchdog_trip_period = Some(k);
                         ipc_types::say!(
                             "plant: watchdog: {consecutive_misses} consecutive deadline misses at period {k}; applying 0 until commands return"
                         );
@@ -309,6 +317,7 @@ pub fn run(cfg: &ValidConfig) -> anyhow::Result<PlantCounters> {
                     if unsafe { libc::getppid() } != parent {
                         ipc_types::say!("plant: the supervisor is gone (period {k}); the motors are at 0 V; exiting");
                         counters.supervisor_lost = true;
+                        counters.supervisor_lost_at_period = Some(k);
                         break;
                     }
                 }

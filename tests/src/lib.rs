@@ -59,7 +59,7 @@ pub fn scratch(tag: &str) -> PathBuf {
 }
 
 /// Runs the supervisor with `args` to completion.
-pub fn supervisor(args: &[&str]) -> Output {
+pub fn supervisor<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Output {
     Command::new(bin("supervisor"))
         .args(args)
         .output()
@@ -174,4 +174,219 @@ pub fn alive(pid: u32) -> bool {
 pub fn signal(pid: u32, sig: i32) {
     // SAFETY: kill(2) with a pid and a signal number.
     unsafe { libc::kill(pid as libc::pid_t, sig) };
+}
+
+/// A JSON file of a run, read by dotted path (`"roles.failovers"`): a missing key or a
+/// wrong type fails the test with the path and the file's content.
+#[derive(Debug, Clone)]
+pub struct Json(pub serde_json::Value);
+
+impl Json {
+    /// Reads `path`.
+    pub fn read(path: &Path) -> Json {
+        Json(json(path))
+    }
+
+    /// The value at `path` (dot-separated keys).
+    pub fn get(&self, path: &str) -> &serde_json::Value {
+        path.split('.').fold(&self.0, |v, k| {
+            v.get(k)
+                .unwrap_or_else(|| panic!("no {path:?} (at {k:?}) in {}", self.0))
+        })
+    }
+
+    /// An unsigned integer at `path`.
+    pub fn u64(&self, path: &str) -> u64 {
+        self.get(path)
+            .as_u64()
+            .unwrap_or_else(|| panic!("{path:?} is not an unsigned integer in {}", self.0))
+    }
+
+    /// A number at `path`.
+    pub fn f64(&self, path: &str) -> f64 {
+        self.get(path)
+            .as_f64()
+            .unwrap_or_else(|| panic!("{path:?} is not a number in {}", self.0))
+    }
+
+    /// A string at `path`.
+    pub fn str(&self, path: &str) -> String {
+        self.get(path)
+            .as_str()
+            .unwrap_or_else(|| panic!("{path:?} is not a string in {}", self.0))
+            .to_string()
+    }
+
+    /// A per-joint array of counts at `path`.
+    pub fn per_joint(&self, path: &str) -> Vec<u64> {
+        numbers(self.get(path)).iter().map(|&x| x as u64).collect()
+    }
+}
+
+impl std::fmt::Display for Json {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)
+    }
+}
+
+/// `supervisor run` arguments for a test writing into `dir` with run id `id`, with the
+/// suite's defaults (see [`StackRun`]) and `extra` after them.
+pub fn run_line(dir: &Path, id: &str, extra: &[&str]) -> Vec<String> {
+    let mut v: Vec<String> = ["run", "--out"]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([dir.display().to_string(), "--run-id".into(), id.to_string()])
+        .chain(["--placement".into(), "os".into()])
+        .collect();
+    if !extra.contains(&"--miss-limit") {
+        v.extend(["--miss-limit".into(), "1000".into()]);
+    }
+    v.extend(extra.iter().map(|a| a.to_string()));
+    v
+}
+
+/// One `supervisor run` of a test: its own scratch directory and run id, the suite's
+/// defaults, and typed access to what the run wrote.
+///
+/// Defaults: `--placement os` — tests run in parallel, and with the default one-core
+/// placement every concurrent stack would share the machine's last core and starve each
+/// other's controllers past the liveness limit (a harness artefact; the default placement
+/// is measured by `supervisor bench`); and, unless the test sets it, `--miss-limit 1000`
+/// — under the suite's parallel load this VM stalls a CPU for tens of ms now and then,
+/// which at the default 20 would trip the plant's watchdog and turn the verdict into
+/// "completed with faults" in tests about something else (the watchdog's own tests set
+/// their limit).
+#[derive(Debug, Clone)]
+pub struct StackRun {
+    /// The run's `--out` directory
+    pub dir: PathBuf,
+    /// Its `--run-id`
+    pub id: String,
+    args: Vec<String>,
+}
+
+impl StackRun {
+    /// A run for test `tag` with the defaults above.
+    pub fn new(tag: &str) -> StackRun {
+        StackRun {
+            dir: scratch(tag),
+            id: run_id(tag),
+            args: Vec::new(),
+        }
+    }
+
+    /// Adds flags.
+    pub fn args(mut self, a: &[&str]) -> StackRun {
+        self.args.extend(a.iter().map(|s| s.to_string()));
+        self
+    }
+
+    /// `--mode lockstep`.
+    pub fn lockstep(self) -> StackRun {
+        self.args(&["--mode", "lockstep"])
+    }
+
+    /// `--duration S --rms-from 0` (the RMS window starts with the run, so a short run
+    /// is valid).
+    pub fn duration(self, seconds: f64) -> StackRun {
+        let s = seconds.to_string();
+        self.args(&["--duration", &s, "--rms-from", "0"])
+    }
+
+    /// The whole command line after `supervisor`.
+    pub fn command_line(&self) -> Vec<String> {
+        let extra: Vec<&str> = self.args.iter().map(String::as_str).collect();
+        run_line(&self.dir, &self.id, &extra)
+    }
+
+    /// The supervisor command, not started.
+    pub fn command(&self) -> Command {
+        let mut c = Command::new(bin("supervisor"));
+        c.args(self.command_line());
+        c
+    }
+
+    /// Starts it (stdout and stderr captured).
+    pub fn spawn(&self) -> std::process::Child {
+        self.command()
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("starting the supervisor")
+    }
+
+    /// Runs it to its end.
+    pub fn output(&self) -> Output {
+        self.command().output().expect("running the supervisor")
+    }
+
+    /// A file of the run.
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.dir.join(name)
+    }
+
+    /// `counters.json`.
+    pub fn counters(&self) -> Json {
+        Json::read(&self.path("counters.json"))
+    }
+
+    /// `metrics.json`.
+    pub fn metrics(&self) -> Json {
+        Json::read(&self.path("metrics.json"))
+    }
+
+    /// The plant's counters (`plant.json`).
+    pub fn plant(&self) -> Json {
+        Json::read(&self.path("plant.json"))
+    }
+
+    /// Controller instance `id`'s counters (`controller.ID.json`).
+    pub fn controller(&self, id: u64) -> Json {
+        Json::read(&self.path(&format!("controller.{id}.json")))
+    }
+
+    /// `trace.csv`.
+    pub fn trace(&self) -> String {
+        std::fs::read_to_string(self.path("trace.csv")).expect("trace.csv")
+    }
+
+    /// Column `name` of the trace.
+    pub fn column(&self, name: &str) -> Vec<f64> {
+        column(&self.trace(), name)
+    }
+
+    /// The pid of child `name` (waits for `processes.json`).
+    pub fn pid_of(&self, name: &str) -> u32 {
+        pid_of(&self.dir, name)
+    }
+
+    /// Every child's pid (waits for `processes.json`).
+    pub fn child_pids(&self) -> Vec<u32> {
+        children(&self.dir).into_iter().map(|(_, p)| p).collect()
+    }
+
+    /// Asserts the run left nothing in shared memory and `pids` are gone.
+    pub fn assert_clean(&self, pids: &[u32]) {
+        let left = ipc_types::services::leftovers(&self.id).expect("listing iceoryx2 resources");
+        assert!(left.is_empty(), "{left:?}");
+        for &p in pids {
+            assert!(
+                wait_for(Duration::from_secs(5), || !alive(p)),
+                "pid {p} still runs"
+            );
+        }
+    }
+}
+
+/// Column `name` of a trace's CSV text.
+pub fn column(trace: &str, name: &str) -> Vec<f64> {
+    let mut lines = trace.lines();
+    let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
+    let i = header
+        .iter()
+        .position(|h| *h == name)
+        .unwrap_or_else(|| panic!("no column {name} in {header:?}"));
+    lines
+        .map(|l| l.split(',').nth(i).unwrap().parse().unwrap())
+        .collect()
 }

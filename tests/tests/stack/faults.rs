@@ -2,11 +2,7 @@
 //! exits "successfully" before the end, a plant that goes silent, and configurations
 //! that would make a fault worse. Lockstep where the fault is not about time.
 
-use ipc_types::services;
-use std::path::Path;
-use std::process::{Command, Output, Stdio};
-use std::time::Duration;
-use tests::*;
+use super::*;
 
 fn nothing_left(id: &str, pids: &[u32]) {
     let left = services::leftovers(id).expect("listing iceoryx2 resources");
@@ -21,17 +17,7 @@ fn nothing_left(id: &str, pids: &[u32]) {
 
 fn spawn_run(dir: &Path, id: &str, extra: &[&str]) -> std::process::Child {
     Command::new(bin("supervisor"))
-        .args(["run", "--out", dir.to_str().unwrap(), "--run-id", id])
-        // Tests run in parallel: let the OS spread their stacks (see stack.rs).
-        .args(["--placement", "os"])
-        // As in stack.rs: host stalls under the suite's load must not trip the plant's
-        // watchdog in tests about something else; tests of the watchdog set it.
-        .args(if extra.contains(&"--miss-limit") {
-            &[][..]
-        } else {
-            &["--miss-limit", "1000"][..]
-        })
-        .args(extra)
+        .args(run_line(dir, id, extra))
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()

@@ -1,10 +1,7 @@
 //! Records that survive (issue 9): what a run recorded is on disk when its supervisor is
 //! killed, and a disk that refuses writes degrades recording without stopping the loop.
 
-use ipc_types::services;
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
-use tests::*;
+use super::*;
 
 /// Every line of a trace has the header's number of fields and parses; the sample times
 /// increase strictly. Returns the sample times.
@@ -23,20 +20,6 @@ fn whole_rows(trace: &str) -> Vec<f64> {
     t
 }
 
-/// The number after `after` in `log` (up to the next non-digit).
-fn number_after(log: &str, after: &str) -> u64 {
-    let i = log
-        .find(after)
-        .unwrap_or_else(|| panic!("{after:?} in {log}"))
-        + after.len();
-    log[i..]
-        .chars()
-        .take_while(char::is_ascii_digit)
-        .collect::<String>()
-        .parse()
-        .unwrap_or_else(|_| panic!("a number after {after:?} in {log}"))
-}
-
 #[test]
 fn a_supervisor_killed_at_any_period_leaves_0_v_nothing_running_and_its_records() {
     // Kill moments from a seeded generator (printed on failure), 150–900 ms into the run.
@@ -51,17 +34,17 @@ fn a_supervisor_killed_at_any_period_leaves_0_v_nothing_running_and_its_records(
     for round in 0..20 {
         let delay_ms = next();
         let ctx = format!("round {round}, seed {seed:#x}, kill after {delay_ms} ms");
-        let dir = scratch("supkill");
-        let id = run_id("supkill");
-        let mut sup = Command::new(bin("supervisor"))
-            .args(["run", "--out", dir.to_str().unwrap(), "--run-id", &id])
-            .args(["--placement", "os", "--duration", "30", "--rms-from", "0"])
-            .args(["--miss-limit", "20"])
+        let run = StackRun::new("supkill")
+            .duration(30.0)
+            .args(&["--miss-limit", "20"]);
+        let mut sup = run
+            .command()
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
             .unwrap();
-        let kids: Vec<u32> = children(&dir).into_iter().map(|(_, p)| p).collect();
+        let (dir, id) = (&run.dir, &run.id);
+        let kids = run.child_pids();
         // The loop runs once a row is on disk.
         let trace_path = dir.join("trace.csv");
         assert!(
@@ -80,14 +63,17 @@ fn a_supervisor_killed_at_any_period_leaves_0_v_nothing_running_and_its_records(
             "{ctx}: a child outlived the supervisor"
         );
         // The plant cut the motors to 0 V after exactly --miss-limit periods without a
-        // command, found the supervisor gone, and left.
-        let log = std::fs::read_to_string(dir.join("plant.log")).unwrap();
-        let gone = number_after(&log, "the supervisor is gone (period ");
+        // command, found the supervisor gone at that very period, and left.
+        let plant = run.plant();
         assert!(
-            log.contains(&format!(
-                "watchdog: 20 consecutive deadline misses at period {gone};"
-            )) && log.contains("the motors are at 0 V"),
-            "{ctx}: {log}"
+            plant.get("supervisor_lost").as_bool().unwrap(),
+            "{ctx}: {plant}"
+        );
+        let gone = plant.u64("supervisor_lost_at_period");
+        assert_eq!(
+            plant.u64("last_watchdog_trip_period"),
+            gone,
+            "{ctx}: {plant}"
         );
         // The trace on disk: whole rows only, in order, up to shortly before the death
         // (the supervisor's last command answered period gone − 21; the writer hands its
@@ -106,7 +92,7 @@ fn a_supervisor_killed_at_any_period_leaves_0_v_nothing_running_and_its_records(
             "{ctx}: {p}"
         );
         assert!(!dir.join("counters.json").exists(), "{ctx}");
-        let left = services::leftovers(&id).expect("listing iceoryx2 resources");
+        let left = services::leftovers(id).expect("listing iceoryx2 resources");
         assert!(left.is_empty(), "{ctx}: {left:?}");
         assert!(killed_at.elapsed() < Duration::from_secs(10));
     }

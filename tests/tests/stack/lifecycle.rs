@@ -1,0 +1,140 @@
+//! A run's life: Ctrl-C, a crashed predecessor, the control service (`swap`, `status`,
+//! `list`). The supervisor's death is in `records`.
+
+use super::*;
+
+#[test]
+fn ctrl_c_stops_every_child_and_leaves_no_shared_memory() {
+    let dir = scratch("sigint");
+    let id = run_id("sigint");
+    let child = start_realtime(&dir, &id, "30");
+    let kids = child_pids(&dir);
+    wait_running(&id);
+    std::thread::sleep(Duration::from_millis(300));
+    signal(child.id(), libc::SIGINT);
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for pid in kids {
+        assert!(!alive(pid), "child {pid} outlived the supervisor");
+    }
+    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+    let c = json(&dir.join("counters.json"));
+    assert!(
+        c["ending"].as_str().unwrap().starts_with("interrupted"),
+        "{c}"
+    );
+    // The logs were flushed: the trace holds every period recorded before the stop.
+    let rows = std::fs::read_to_string(dir.join("trace.csv"))
+        .unwrap()
+        .lines()
+        .count() as u64
+        - 1;
+    assert_eq!(rows, c["periods_recorded"].as_u64().unwrap());
+    assert!(rows > 0);
+}
+
+#[test]
+fn a_crashed_predecessor_is_cleaned_up_by_the_next_run() {
+    let dir = scratch("crash");
+    let id = run_id("crash");
+    let child = start_realtime(&dir.join("first"), &id, "30");
+    let kids = child_pids(&dir.join("first"));
+    wait_running(&id);
+    // Crash the whole stack at once: freeze the children (so they cannot clean up when
+    // their parent dies), kill the supervisor, then kill the children.
+    for &pid in &kids {
+        signal(pid, libc::SIGSTOP);
+    }
+    signal(child.id(), libc::SIGKILL);
+    let _ = child.wait_with_output();
+    for &pid in &kids {
+        signal(pid, libc::SIGKILL);
+    }
+    assert!(wait_for(Duration::from_secs(10), || kids
+        .iter()
+        .all(|&p| !alive(p))));
+    // The crash left four dead nodes and the run's services, one of them with its only
+    // publisher slot taken by the dead supervisor. (Not asserted: a node that any other
+    // test creates meanwhile cleans up every dead node on the machine, ours included.)
+    // The same run id starts again: the dead node and its services are removed.
+    let second = dir.join("second");
+    let o = supervisor(&run_args(
+        second.to_str().unwrap(),
+        &id,
+        &["--mode", "lockstep", "--duration", "1", "--rms-from", "0"],
+    ));
+    assert_ok(&o);
+    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+}
+
+#[test]
+fn live_swap_status_and_list_talk_to_the_running_supervisor() {
+    let dir = scratch("live");
+    let id = run_id("live");
+    let child = start_realtime(&dir, &id, "6");
+    child_pids(&dir);
+    let list = supervisor(&["list"]);
+    assert_ok(&list);
+    assert!(
+        String::from_utf8_lossy(&list.stdout)
+            .lines()
+            .any(|l| l == id),
+        "list lacks {id}"
+    );
+    let ok = supervisor(&["swap", "--run-id", &id, "--joint", "0", "--law", "pbvc2"]);
+    assert_ok(&ok);
+    let said = String::from_utf8_lossy(&ok.stdout);
+    assert!(
+        said.contains("joint 0: instance 3 (pbvc2) in charge from state"),
+        "{said}"
+    );
+    // Gains that violate the stability test: the new controller refuses to start, the
+    // command fails and says why, and the old controller keeps the joint.
+    let bad = supervisor(&[
+        "swap",
+        "--run-id",
+        &id,
+        "--joint",
+        "1",
+        "--law",
+        "pbvc2",
+        "--gains",
+        "k1=1,k2=1,k3=2",
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        err.contains("exited before it was ready") && err.contains("unstable"),
+        "{err}"
+    );
+    let st = supervisor(&["status", "--run-id", &id]);
+    assert_ok(&st);
+    let status: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    let joints: Vec<&str> = status["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| j.as_str().unwrap())
+        .collect();
+    assert!(
+        joints[0].contains("(pbvc2) active")
+            && joints[1].starts_with("joint 1: controller-1 (pbvc1) active"),
+        "{joints:?}"
+    );
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let c = json(&dir.join("counters.json"));
+    assert_eq!(c["roles"]["swaps"].as_array().unwrap().len(), 1);
+    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+    let none = supervisor(&["status", "--run-id", &id]);
+    assert!(String::from_utf8_lossy(&none.stderr).contains("supervisor list"));
+}

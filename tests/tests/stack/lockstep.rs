@@ -1,0 +1,93 @@
+//! Lockstep: the stack's trace equals the in-process run's, bit for bit, in every wake
+//! mode, and the loops allocate nothing.
+
+use super::*;
+
+#[test]
+fn lockstep_trace_is_byte_identical_to_simulate_for_each_law() {
+    for (law, dist) in [
+        ("pbvc1", "none"),
+        ("pbvc2", "none"),
+        ("torque", "chirp"),
+        ("pbvc2", "chirp"),
+    ] {
+        let dir = scratch(&format!("ls-{law}-{dist}"));
+        let (sim, stack) = (dir.join("sim"), dir.join("stack"));
+        let common = [
+            "--law",
+            law,
+            "--disturbance",
+            dist,
+            "--duration",
+            "3",
+            "--rms-from",
+            "1",
+        ];
+        let mut a = vec!["simulate", "--out", sim.to_str().unwrap()];
+        a.extend_from_slice(&common);
+        assert_ok(&supervisor(&a));
+        let id = run_id(law);
+        let stack_s = stack.to_str().unwrap();
+        let mut b = run_args(stack_s, &id, &["--mode", "lockstep"]);
+        b.extend(common.map(String::from));
+        assert_ok(&supervisor(&b));
+        let x = std::fs::read(sim.join("trace.csv")).unwrap();
+        let y = std::fs::read(stack.join("trace.csv")).unwrap();
+        assert_eq!(
+            x.iter().filter(|&&c| c == b'\n').count(),
+            3001,
+            "{law}: header + 3000 periods"
+        );
+        assert!(
+            x == y,
+            "{law}/{dist}: the stack's lockstep trace differs from simulate's"
+        );
+        assert_eq!(
+            json(&sim.join("metrics.json")),
+            json(&stack.join("metrics.json"))
+        );
+        assert!(leftovers(&id).is_empty(), "{law}: {:?}", leftovers(&id));
+    }
+}
+
+#[test]
+fn every_wake_mode_gives_the_same_lockstep_trace() {
+    let common = ["--mode", "lockstep", "--duration", "1", "--rms-from", "0"];
+    let mut traces = Vec::new();
+    for wake in ["blocking", "spin", "poll"] {
+        let dir = scratch(&format!("wake-{wake}"));
+        let id = run_id(wake);
+        let mut a = run_args(dir.to_str().unwrap(), &id, &["--wake", wake]);
+        a.extend(common.map(String::from));
+        assert_ok(&supervisor(&a));
+        traces.push(std::fs::read(dir.join("trace.csv")).unwrap());
+        assert!(leftovers(&id).is_empty(), "{wake}");
+    }
+    assert!(
+        traces[0] == traces[1] && traces[1] == traces[2],
+        "the wake mode changed the numbers"
+    );
+}
+
+#[test]
+fn steady_state_loops_allocate_nothing_of_their_own() {
+    let run = StackRun::new("alloc").lockstep().duration(2.0);
+    assert_ok(&run.output());
+    // Each process's own count: 0 in the loop; iceoryx2 0.10 allocates one Rc per
+    // loaned sample (2 000 states; 1 999 commands, the final state is not answered).
+    for (who, counters, sent) in [
+        ("plant", run.plant(), 2000),
+        ("controller 1", run.controller(1), 1999),
+        ("controller 2", run.controller(2), 1999),
+    ] {
+        assert_eq!(counters.u64("loop_allocations"), 0, "{who}: {counters}");
+        assert_eq!(
+            counters.u64("iceoryx2_loan_allocations"),
+            sent,
+            "{who}: {counters}"
+        );
+    }
+    let c = run.counters();
+    assert_eq!(c.u64("supervisor_loop_allocations"), 0, "{c}");
+    assert!(c.u64("supervisor_iceoryx2_loan_allocations") <= 2000);
+}

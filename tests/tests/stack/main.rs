@@ -1,0 +1,69 @@
+//! The multi-process stack, driven through the real binaries, as one test binary of
+//! topical modules: numbers in lockstep, protocol, validation, limits, process
+//! structure, swaps and failover, faults, records, shutdown and clean-up. Each test has
+//! its own run id and scratch directory (see [`tests::StackRun`]), so they run in
+//! parallel.
+
+mod failover;
+mod faults;
+mod lifecycle;
+mod lockstep;
+mod realtime;
+mod records;
+mod structure;
+mod swaps;
+
+pub(crate) use ipc_types::services;
+pub(crate) use std::path::Path;
+pub(crate) use std::process::{Command, Output, Stdio};
+pub(crate) use std::time::{Duration, Instant};
+pub(crate) use tests::*;
+
+/// `supervisor run` arguments for a test (the suite's defaults: [`tests::run_line`]).
+pub(crate) fn run_args(out: &str, id: &str, extra: &[&str]) -> Vec<String> {
+    run_line(Path::new(out), id, extra)
+}
+
+/// Waits until the run's services exist (the stack is up).
+pub(crate) fn wait_running(id: &str) {
+    assert!(
+        wait_for(Duration::from_secs(20), || leftovers(id).services.len()
+            >= 6),
+        "the stack {id} did not come up"
+    );
+}
+
+pub(crate) fn leftovers(id: &str) -> services::Leftovers {
+    services::leftovers(id).expect("listing iceoryx2 resources")
+}
+
+pub(crate) fn start_realtime(dir: &Path, id: &str, seconds: &str) -> std::process::Child {
+    Command::new(bin("supervisor"))
+        .args(run_args(
+            dir.to_str().unwrap(),
+            id,
+            &["--duration", seconds, "--rms-from", "0"],
+        ))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+pub(crate) fn child_pids(dir: &Path) -> Vec<u32> {
+    children(dir).into_iter().map(|(_, pid)| pid).collect()
+}
+
+pub(crate) fn simulate_trace(dir: &Path, extra: &[&str]) -> Vec<u8> {
+    let mut a = vec!["simulate", "--out", dir.to_str().unwrap()];
+    a.extend_from_slice(extra);
+    assert_ok(&supervisor(&a));
+    std::fs::read(dir.join("trace.csv")).unwrap()
+}
+
+pub(crate) fn kill_controller_when_running(dir: &Path, id: &str, name: &str, after: Duration) {
+    let pid = pid_of(dir, name);
+    wait_running(id);
+    std::thread::sleep(after);
+    signal(pid, libc::SIGKILL);
+}

@@ -1,0 +1,134 @@
+//! Realtime runs: misses counted and reported, every hop's histogram, the bench.
+
+use super::*;
+
+#[test]
+fn realtime_run_counts_and_reports_deadline_misses() {
+    let run = StackRun::new("rt").args(&["--duration", "2", "--rms-from", "1"]);
+    let o = run.output();
+    assert_ok(&o);
+    let c = run.counters();
+    assert_eq!(c.u64("periods_recorded"), 2000);
+    assert_eq!(c.str("ending"), "completed");
+    let misses = c.u64("deadline_misses");
+    let frac = c.f64("deadline_miss_fraction");
+    assert!((frac - misses as f64 / 2000.0).abs() < 1e-12);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains(&format!("deadline misses {misses} (")),
+        "{stdout}"
+    );
+    // The plant's own count agrees with the supervisor's.
+    assert_eq!(run.plant().u64("deadline_misses"), misses);
+    // Every period is in the trace: nothing lost, even with misses.
+    assert_eq!(run.trace().lines().count(), 2001);
+    assert_eq!(c.u64("lost_states"), 0);
+    run.assert_clean(&[]);
+}
+
+#[test]
+fn realtime_run_writes_every_hop_histogram() {
+    let dir = scratch("hist");
+    let id = run_id("hist");
+    let o = supervisor(&run_args(
+        dir.to_str().unwrap(),
+        &id,
+        &["--duration", "1", "--rms-from", "0"],
+    ));
+    assert_ok(&o);
+    let rows = json(&dir.join("latency.json"));
+    let names: Vec<&str> = rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["hop"].as_str().unwrap())
+        .collect();
+    for hop in [
+        "plant_wake_late",
+        "plant_period",
+        "state_to_controller[0]",
+        "state_to_controller[1]",
+        "controller_compute[1]",
+        "controller_to_supervisor[0]",
+        "supervisor_to_plant",
+        "loop",
+    ] {
+        assert!(names.contains(&hop), "{hop} missing from {names:?}");
+    }
+    let wake = rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["hop"] == "plant_wake_late")
+        .unwrap();
+    assert_eq!(
+        wake["count"], 1001,
+        "one wake-up per state, the final one included"
+    );
+    for r in rows.as_array().unwrap() {
+        let (p50, p99, max) = (
+            r["p50_us"].as_f64().unwrap(),
+            r["p99_us"].as_f64().unwrap(),
+            r["max_us"].as_f64().unwrap(),
+        );
+        assert!(p50 <= p99 && p99 <= max * 1.001, "{r}");
+    }
+    let hlog = std::fs::read_to_string(dir.join("latency.hlog")).unwrap();
+    assert!(
+        hlog.contains("Tag=loop,"),
+        "interval log lacks the loop histogram"
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("p99.9") && stdout.contains("loop"),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn bench_measures_floors_and_stack_and_writes_its_report() {
+    let dir = scratch("bench");
+    let o = supervisor(&[
+        "bench",
+        "--rates",
+        "1000",
+        "--joints",
+        "2",
+        "--wakes",
+        "blocking",
+        "--duration",
+        "1",
+        "--ipc-samples",
+        "200",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_ok(&o);
+    let r = json(&dir.join("bench.json"));
+    let floors: Vec<&str> = r["floors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["name"].as_str().unwrap())
+        .collect();
+    assert!(floors.contains(&"ipc one-way (blocking)"), "{floors:?}");
+    assert!(
+        floors
+            .iter()
+            .any(|f| f.starts_with("timer wake-up lateness (")),
+        "{floors:?}"
+    );
+    let ipc = &r["floors"][0]["summary"];
+    assert_eq!(ipc["count"], 200, "one one-way sample per round trip");
+    let cases = r["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 1);
+    assert_eq!(cases[0]["periods"], 1000);
+    assert!(r["throughput"]["stack_periods_per_s"].as_f64().unwrap() > 0.0);
+    let svg = std::fs::read_to_string(dir.join("bench.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.contains("ipc one-way (blocking)"));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("Floors of this machine") && stdout.contains("Lockstep, 2 joints"),
+        "{stdout}"
+    );
+}

@@ -1,0 +1,163 @@
+//! Hot swaps: bit-identical same-law swaps, bumpless swaps between laws, a hundred
+//! swaps in one run.
+
+use super::*;
+
+#[test]
+fn same_law_swaps_leave_the_lockstep_trace_bit_identical() {
+    let dir = scratch("swap-same");
+    let common = ["--duration", "6", "--rms-from", "1"];
+    let reference = simulate_trace(&dir.join("sim"), &common);
+    let id = run_id("swapsame");
+    let stack = dir.join("stack");
+    let mut a = run_args(stack.to_str().unwrap(), &id, &["--mode", "lockstep"]);
+    a.extend(common.map(String::from));
+    a.extend(
+        [
+            "--swap",
+            "2s:0:pbvc1",
+            "--swap",
+            "3s:1:pbvc1",
+            "--swap",
+            "4s:0:pbvc1",
+        ]
+        .map(String::from),
+    );
+    assert_ok(&supervisor(&a));
+    let c = json(&stack.join("counters.json"));
+    assert_eq!(c["roles"]["swaps"].as_array().unwrap().len(), 3, "{c}");
+    // Nothing bad was sent. A new controller that lagged as a shadow may still answer a
+    // state from before its take-over once it is in charge: that late answer is turned
+    // away as stale (at most one per swap) and changes nothing, as the trace shows.
+    let g = &c["gate"];
+    for k in [
+        "rejected_non_finite",
+        "rejected_wrong_joint",
+        "rejected_unknown_instance",
+        "rejected_duplicate",
+    ] {
+        assert_eq!(numbers(&g[k]), vec![0.0, 0.0], "{k}: {g}");
+    }
+    assert!(
+        numbers(&g["rejected_stale"]).iter().sum::<f64>() <= 3.0,
+        "{g}"
+    );
+    let trace = std::fs::read(stack.join("trace.csv")).unwrap();
+    assert!(
+        trace == reference,
+        "a same-law swap changed the applied voltages"
+    );
+    assert!(leftovers(&id).is_empty());
+}
+
+#[test]
+fn swap_between_laws_is_bumpless_and_keeps_tracking() {
+    let dir = scratch("swap-cross");
+    let plain = String::from_utf8(simulate_trace(&dir.join("sim"), &[])).unwrap();
+    let pbvc2 = json(&{
+        simulate_trace(&dir.join("sim2"), &["--law", "pbvc2"]);
+        dir.join("sim2/metrics.json")
+    });
+    let id = run_id("swapcross");
+    let stack = dir.join("stack");
+    let a = run_args(
+        stack.to_str().unwrap(),
+        &id,
+        &[
+            "--mode",
+            "lockstep",
+            "--swap",
+            "8s:0:pbvc2",
+            "--swap",
+            "10s:1:pbvc2",
+        ],
+    );
+    assert_ok(&supervisor(&a));
+    let c = json(&stack.join("counters.json"));
+    let swaps = c["roles"]["swaps"].as_array().unwrap().clone();
+    assert_eq!(swaps.len(), 2, "{c}");
+    let trace = std::fs::read_to_string(stack.join("trace.csv")).unwrap();
+    for s in &swaps {
+        let j = s["joint"].as_u64().unwrap() as usize;
+        let k = s["active_from_seq"].as_u64().unwrap() as usize;
+        let v = column(&trace, &format!("v_applied{j}_v"));
+        let jump = (v[k] - v[k - 1]).abs();
+        // The largest period-to-period change of the same run without a swap, after the
+        // start-up transient.
+        let w = column(&plain, &format!("v_applied{j}_v"));
+        let largest = w[1000..]
+            .windows(2)
+            .map(|p| (p[1] - p[0]).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            jump <= largest,
+            "joint {j}: jump {jump} V at the swap > {largest} V"
+        );
+        // After the swap, joint j tracks within 1.25 × law (33)'s own tracking RMS.
+        let e = column(&trace, &format!("e{j}_rad"));
+        let after = &e[k + 500..];
+        let rms = (after.iter().map(|x| x * x).sum::<f64>() / after.len() as f64).sqrt();
+        let law = numbers(&pbvc2["rms_error_rad"])[j];
+        assert!(
+            rms <= 1.25 * law,
+            "joint {j}: RMS e {rms} after the swap vs {law}"
+        );
+    }
+    assert!(leftovers(&id).is_empty());
+}
+
+#[test]
+fn a_hundred_swaps_in_one_realtime_run_leave_no_process_or_shared_memory_behind() {
+    let dir = scratch("swap100");
+    let id = run_id("swap100");
+    let swaps: Vec<String> = (0..100)
+        .map(|i| format!("{}ms:{}:pbvc1", 200 + 150 * i, i % 2))
+        .collect();
+    let mut args = run_args(
+        dir.to_str().unwrap(),
+        &id,
+        &["--duration", "15.5", "--rms-from", "0"],
+    );
+    for s in &swaps {
+        args.push("--swap".into());
+        args.push(s.clone());
+    }
+    let o = supervisor(&args);
+    assert_ok(&o);
+    let c = json(&dir.join("counters.json"));
+    let done = c["roles"]["swaps"].as_array().unwrap();
+    assert_eq!(done.len(), 100, "{} swaps completed", done.len());
+    // The hand-overs themselves cause no rejection: retired controllers' late answers
+    // are filed as retired, the new ones' as accepted. (Stale answers that missed the
+    // supervisor's deadline are timing, counted elsewhere, and not asserted here.)
+    for reason in [
+        "rejected_unknown_instance",
+        "rejected_wrong_joint",
+        "rejected_duplicate",
+    ] {
+        assert_eq!(numbers(&c["gate"][reason]), vec![0.0, 0.0], "{reason}");
+    }
+    assert_eq!(c["periods_recorded"], 15500);
+    // No controller process survives the run: none has this run's config on its
+    // command line any more.
+    let needle = dir.join("config.json").display().to_string();
+    let alive_with_cfg = std::fs::read_dir("/proc")
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .chars()
+                .all(|c| c.is_ascii_digit())
+        })
+        .filter(|e| {
+            let pid: u32 = e.file_name().to_string_lossy().parse().unwrap();
+            alive(pid)
+                && std::fs::read_to_string(e.path().join("cmdline"))
+                    .map(|c| c.contains(&needle))
+                    .unwrap_or(false)
+        })
+        .count();
+    assert_eq!(alive_with_cfg, 0, "controller processes leaked");
+    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+}

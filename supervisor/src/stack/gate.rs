@@ -340,24 +340,26 @@ impl Gate {
     }
 }
 
+/// A command with nothing but its routing and value (unit tests of the gate and roles).
+#[cfg(test)]
+pub(crate) fn cmd(seq: u64, joint: u32, instance_id: u64, value: f64) -> VoltageCommand {
+    VoltageCommand {
+        seq,
+        instance_id,
+        joint,
+        law: 1,
+        value,
+        law_state: [0.0; 4],
+        state_publish_ns: 0,
+        recv_ns: 0,
+        compute_ns: 0,
+        publish_ns: 0,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn cmd(seq: u64, joint: u32, instance_id: u64, value: f64) -> VoltageCommand {
-        VoltageCommand {
-            seq,
-            instance_id,
-            joint,
-            law: 1,
-            value,
-            law_state: [0.0; 4],
-            state_publish_ns: 0,
-            recv_ns: 0,
-            compute_ns: 0,
-            publish_ns: 0,
-        }
-    }
 
     fn gate() -> Gate {
         let mut g = Gate::new(2);

@@ -694,7 +694,6 @@ mod tests {
     use super::*;
     use crate::limits::Limiter;
     use ipc_types::config::Scenario;
-    use ipc_types::messages::VoltageCommand;
 
     #[derive(Default)]
     struct FakeProcs {
@@ -728,18 +727,7 @@ mod tests {
     }
 
     fn answer(gate: &mut Gate, seq: u64, joint: u32, instance_id: u64, value: f64) {
-        let _ = gate.offer(&VoltageCommand {
-            seq,
-            instance_id,
-            joint,
-            law: 1,
-            value,
-            law_state: [0.0; 4],
-            state_publish_ns: 0,
-            recv_ns: 0,
-            compute_ns: 0,
-            publish_ns: 0,
-        });
+        let _ = gate.offer(&super::super::gate::cmd(seq, joint, instance_id, value));
     }
 
     fn forward(gate: &mut Gate) {

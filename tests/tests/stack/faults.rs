@@ -290,86 +290,63 @@ fn hog_pid(log: &Path) -> u32 {
 
 #[test]
 fn what_a_controller_started_ends_with_it_even_out_of_its_process_group() {
-    let dir = scratch("escape");
-    let id = run_id("escape");
     // The hog calls setsid: a process-group kill misses it; the supervisor, as the
     // subreaper of its children's descendants, does not.
-    let out = spawn_run(
-        &dir,
-        &id,
-        &[
-            "--mode",
-            "lockstep",
-            "--duration",
-            "3",
-            "--rms-from",
-            "0",
-            "--inject",
-            "escape-hog",
-        ],
-    )
-    .wait_with_output()
-    .unwrap();
+    let run = StackRun::new("escape")
+        .lockstep()
+        .duration(3.0)
+        .args(&["--inject", "escape-hog"]);
+    let out = run.output();
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
-    let hog = hog_pid(&dir.join("controller-0.log"));
+    let hog = hog_pid(&run.path("controller-0.log"));
     assert!(!alive(hog), "the hog (pid {hog}) outlived the run");
-    let c = json(&dir.join("counters.json"));
-    assert_eq!(c["orphans_killed"], 1, "{c}");
-    nothing_left(&id, &[hog]);
+    assert_eq!(run.counters().u64("orphans_killed"), 1);
+    run.assert_clean(&[hog]);
 }
 
 #[test]
 fn a_cpu_quota_throttles_a_runaway_controller_and_its_cgroup_ends_with_it() {
-    let dir = scratch("quota");
-    let id = run_id("quota");
-    let out = spawn_run(
-        &dir,
-        &id,
-        &[
-            "--mode",
-            "lockstep",
-            "--duration",
-            "3",
-            "--rms-from",
-            "0",
-            "--inject",
-            "fork-hog",
-            "--controller-cpu-quota",
-            "0.2",
-        ],
-    )
-    .wait_with_output()
-    .unwrap();
+    let run = StackRun::new("quota").lockstep().duration(3.0).args(&[
+        "--inject",
+        "fork-hog",
+        "--controller-cpu-quota",
+        "0.2",
+    ]);
+    let out = run.output();
     let err = stderr(&out);
     if err.contains("--controller-cpu-quota needs cgroups") {
         // A machine without a writable cgroup cpu controller: refused before anything
         // started, saying what to do.
         assert_eq!(out.status.code(), Some(2), "{err}");
         assert!(err.contains("Run as root, or delegate a cgroup"), "{err}");
-        assert!(!dir.join("processes.json").exists());
+        assert!(!run.path("processes.json").exists());
         return;
     }
     assert_eq!(out.status.code(), Some(0), "{err}");
-    let c = json(&dir.join("counters.json"));
-    let groups = c["controller_cgroups"].as_array().unwrap();
+    let c = run.counters();
+    let groups = c.get("controller_cgroups").as_array().unwrap();
     assert_eq!(groups.len(), 2, "{c}");
-    let g0 = groups.iter().find(|g| g["name"] == "controller-0").unwrap();
+    let g0 = Json(
+        groups
+            .iter()
+            .find(|g| g["name"] == "controller-0")
+            .unwrap()
+            .clone(),
+    );
     // The hog shares controller 0's quota: it ran into it, and was still in the cgroup
     // when the controller ended (killed there, not left to the subreaper).
-    assert!(g0["throttled_periods"].as_u64().unwrap() >= 1, "{g0}");
-    assert_eq!(g0["killed_leftovers"], 1, "{g0}");
-    assert_eq!(c["orphans_killed"], 0, "{c}");
-    let hog = hog_pid(&dir.join("controller-0.log"));
+    assert!(g0.u64("throttled_periods") >= 1, "{g0}");
+    assert_eq!(g0.u64("killed_leftovers"), 1, "{g0}");
+    assert_eq!(c.u64("orphans_killed"), 0, "{c}");
+    let hog = hog_pid(&run.path("controller-0.log"));
     assert!(!alive(hog));
     // No cgroup of this run is left.
-    let sup_pid = json(&dir.join("processes.json"))["supervisor"]["pid"]
-        .as_u64()
-        .unwrap();
+    let sup_pid = Json::read(&run.path("processes.json")).u64("supervisor.pid");
     for root in ["/sys/fs/cgroup", "/sys/fs/cgroup/cpu"] {
         let left = Path::new(root).join(format!("edrm-{sup_pid}"));
         assert!(!left.exists(), "{} is left", left.display());
     }
-    nothing_left(&id, &[hog]);
+    run.assert_clean(&[hog]);
 }
 
 #[test]

@@ -88,7 +88,8 @@ fn main() -> ExitCode {
         args.joint, args.instance_id
     );
     match result {
-        Ok(c) => {
+        Ok(mut c) => {
+            c.cpu_mask = ipc_types::os::rt::current_cpu_mask();
             // The counters for whoever reads the run: next to the configuration, one
             // file per instance.
             let path = args

@@ -123,6 +123,8 @@ pub struct ControllerCounters {
     /// Heap allocations inside iceoryx2's `loan_uninit` over the same span (one per
     /// command sent, see `services::send`)
     pub iceoryx2_loan_allocations: u64,
+    /// The cores it ran on at its end (bit c: core c)
+    pub cpu_mask: u64,
 }
 
 /// A shadow's per-period alignment with the controller in charge, so that its first

@@ -71,6 +71,58 @@ pub fn check_host(cfg: &RunConfig) -> Result<(), ConfigError> {
     Ok(())
 }
 
+/// The environment variable through which the supervisor hands its children the cores
+/// it was given at launch (comma-separated ids).
+pub const LAUNCH_CPUS_ENV: &str = "EDRM_LAUNCH_CPUS";
+
+/// The calling thread's cores, as [`LAUNCH_CPUS_ENV`] carries them.
+pub fn current_cpus() -> Option<String> {
+    // SAFETY: a zeroed cpu_set_t is valid; sched_getaffinity fills it.
+    let mut cur: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    // SAFETY: a valid cpu_set_t of the size passed, for this thread.
+    if unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut cur) } != 0
+    {
+        return None;
+    }
+    let n = configured_cores().min(libc::CPU_SETSIZE as usize);
+    // SAFETY: CPU_ISSET reads inside a valid set.
+    let ids: Vec<String> = (0..n)
+        .filter(|&c| unsafe { libc::CPU_ISSET(c, &cur) })
+        .map(|c| c.to_string())
+        .collect();
+    (!ids.is_empty()).then(|| ids.join(","))
+}
+
+/// The calling thread's cores as a bit mask (bit c: core c; cores below 64).
+pub fn current_cpu_mask() -> u64 {
+    current_cpus()
+        .unwrap_or_default()
+        .split(',')
+        .filter_map(|c| c.parse::<u32>().ok())
+        .filter(|&c| c < 64)
+        .fold(0, |m, c| m | (1u64 << c))
+}
+
+/// The launch cores handed down in [`LAUNCH_CPUS_ENV`], if any (and valid).
+fn launch_cpus() -> Option<libc::cpu_set_t> {
+    let text = std::env::var(LAUNCH_CPUS_ENV).ok()?;
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes inside it.
+    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+    let n = configured_cores().min(libc::CPU_SETSIZE as usize);
+    let mut any = false;
+    for id in text
+        .split(',')
+        .filter_map(|c| c.trim().parse::<usize>().ok())
+    {
+        if id < n {
+            // SAFETY: within the set's size.
+            unsafe { libc::CPU_SET(id, &mut set) };
+            any = true;
+        }
+    }
+    any.then_some(set)
+}
+
 /// Every core of the machine but `core`; none on a one-core machine.
 fn cores_except(core: usize) -> Option<libc::cpu_set_t> {
     let n = configured_cores().min(libc::CPU_SETSIZE as usize);
@@ -187,6 +239,11 @@ pub fn apply(cfg: &RunConfig, role: Role) -> Vec<String> {
                 "could not pin to core {id} (sched_setaffinity refused): check that the core exists and is in this container's cpuset"
             ));
         }
+    } else if let Some(set) = launch_cpus() {
+        // Not pinned: the cores the supervisor was given at launch (a user's taskset),
+        // not whatever mask the supervisor had when it spawned this process later (a
+        // pinned supervisor spawns from off its own core).
+        set_affinity(&set);
     }
     if rt.timer_slack_ns > 0 && !crate::os::clock::set_timer_slack_ns(rt.timer_slack_ns) {
         warnings.push(format!(

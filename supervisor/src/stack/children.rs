@@ -50,6 +50,9 @@ pub struct Children {
     /// Processes our children left behind (reparented to us, see [`become_subreaper`])
     /// that were killed
     pub orphans_killed: u64,
+    /// The cores this process had at launch, handed to every child (see
+    /// [`Children::keep_launch_cpus`])
+    launch_cpus: Option<String>,
 }
 
 /// Children contained in a cgroup of their own when cgroups are on: the controllers
@@ -95,6 +98,14 @@ pub fn sibling(name: &str) -> anyhow::Result<PathBuf> {
 }
 
 impl Children {
+    /// Records the calling thread's cores as those every child gets once it runs
+    /// unpinned (`EDRM_LAUNCH_CPUS`): called at launch, before the supervisor pins
+    /// itself, so a controller spawned later (a swap, a restart) runs where the first ones
+    /// do, not on the cores the pinned supervisor spawns from.
+    pub fn keep_launch_cpus(&mut self) {
+        self.launch_cpus = ipc_types::os::rt::current_cpus();
+    }
+
     /// Puts every controller started from now on into a cgroup of its own (see
     /// [`super::cgroup`]).
     pub fn contain_controllers(&mut self, cgroups: super::cgroup::Cgroups) {
@@ -126,6 +137,9 @@ impl Children {
         let _away = ipc_types::os::rt::OffCoreGuard::new();
         // Its own process group: whatever it starts is ended with it (see `kill`, `reap`).
         cmd.process_group(0);
+        if let Some(cpus) = &self.launch_cpus {
+            cmd.env(ipc_types::os::rt::LAUNCH_CPUS_ENV, cpus);
+        }
         if let Some(cg) = self.cgroups.as_ref().filter(|_| contained(name)) {
             let procs = cg
                 .create(name)

@@ -119,6 +119,7 @@ pub(super) fn degraded(faults: &mut Vec<String>, msg: String) {
 /// the controllers' cgroups when asked for.
 fn children_for(cfg: &ValidConfig, out: &Path, cfg_path: &Path) -> anyhow::Result<Children> {
     let mut kids = Children::default();
+    kids.keep_launch_cpus();
     kids.controllers = Some(ControllerLaunch {
         exe: children::sibling("controller")?,
         cfg_path: cfg_path.to_path_buf(),

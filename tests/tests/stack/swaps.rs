@@ -161,3 +161,26 @@ fn a_hundred_swaps_in_one_realtime_run_leave_no_process_or_shared_memory_behind(
     assert_eq!(alive_with_cfg, 0, "controller processes leaked");
     assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
 }
+
+#[test]
+fn a_swapped_in_controller_runs_on_the_cores_the_first_ones_got() {
+    // A supervisor pinned to a core spawns from off that core; a controller it starts
+    // later must still get the launch cores (not the pinned supervisor's complement).
+    let last = std::thread::available_parallelism().map_or(1, |n| n.get()) - 1;
+    let run = StackRun::new("swapcpus").lockstep().duration(2.0).args(&[
+        "--cpu-supervisor",
+        &last.to_string(),
+        "--swap",
+        "0.5s:0:pbvc2",
+    ]);
+    assert_ok(&run.output());
+    assert_eq!(
+        run.counters().get("roles.swaps").as_array().unwrap().len(),
+        1
+    );
+    let first = run.controller(2).u64("cpu_mask");
+    let swapped_in = run.controller(3).u64("cpu_mask");
+    assert!(first != 0);
+    assert_eq!(swapped_in, first, "masks {swapped_in:#b} vs {first:#b}");
+    run.assert_clean(&[]);
+}

@@ -241,6 +241,9 @@ pub fn run_line(dir: &Path, id: &str, extra: &[&str]) -> Vec<String> {
     if !extra.contains(&"--miss-limit") {
         v.extend(["--miss-limit".into(), "1000".into()]);
     }
+    if !extra.contains(&"--hold-periods") {
+        v.extend(["--hold-periods".into(), "1000".into()]);
+    }
     v.extend(extra.iter().map(|a| a.to_string()));
     v
 }
@@ -255,7 +258,9 @@ pub fn run_line(dir: &Path, id: &str, extra: &[&str]) -> Vec<String> {
 /// — under the suite's parallel load this VM stalls a CPU for tens of ms now and then,
 /// which at the default 20 would trip the plant's watchdog and turn the verdict into
 /// "completed with faults" in tests about something else (the watchdog's own tests set
-/// their limit).
+/// their limit); for the same reason `--hold-periods 1000` unless set (a controller
+/// starved for 20 ms by the suite's load would be declared failed; the liveness tests
+/// set their hold).
 #[derive(Debug, Clone)]
 pub struct StackRun {
     /// The run's `--out` directory

@@ -7,7 +7,23 @@ use super::*;
 fn a_dead_controller_without_standby_is_reported_then_held_then_zeroed() {
     let dir = scratch("childdeath");
     let id = run_id("childdeath");
-    let child = start_realtime(&dir, &id, "3");
+    let child = Command::new(bin("supervisor"))
+        .args(run_args(
+            dir.to_str().unwrap(),
+            &id,
+            &[
+                "--duration",
+                "3",
+                "--rms-from",
+                "0",
+                "--hold-periods",
+                "200",
+            ],
+        ))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
     let victim = pid_of(&dir, "controller-1");
     std::thread::sleep(Duration::from_millis(500));
     signal(victim, libc::SIGKILL);
@@ -23,7 +39,7 @@ fn a_dead_controller_without_standby_is_reported_then_held_then_zeroed() {
     assert_eq!(numbers(&r["controller_deaths"]), vec![0.0, 1.0], "{r}");
     assert_eq!(
         numbers(&r["held_periods"]),
-        vec![0.0, 20.0],
+        vec![0.0, 200.0],
         "the hold lasts --hold-periods: {r}"
     );
     let fallback = numbers(&r["fallback_periods"])[1] as usize;

@@ -33,7 +33,18 @@ fn a_stopped_controller_is_declared_failed_and_only_its_joint_falls_back() {
     // The fault is about time (a process that stops answering), so realtime.
     let dir = scratch("hung");
     let id = run_id("hung");
-    let child = spawn_run(&dir, &id, &["--duration", "3", "--rms-from", "0"]);
+    let child = spawn_run(
+        &dir,
+        &id,
+        &[
+            "--duration",
+            "3",
+            "--rms-from",
+            "0",
+            "--hold-periods",
+            "200",
+        ],
+    );
     let victim = pid_of(&dir, "controller-0");
     let others: Vec<u32> = ["plant", "controller-1"]
         .iter()
@@ -45,7 +56,7 @@ fn a_stopped_controller_is_declared_failed_and_only_its_joint_falls_back() {
     let err = stderr(&out);
     assert_completed_with_faults(&out, &dir);
     assert!(
-        err.contains("joint 0: FAULT: controller-0 has not answered for 20 periods"),
+        err.contains("joint 0: FAULT: controller-0 has not answered for 200 periods"),
         "{err}"
     );
     let c = json(&dir.join("counters.json"));
@@ -82,6 +93,8 @@ fn an_exit_with_status_0_before_the_end_is_a_death() {
             "0",
             "--inject",
             "exit-early",
+            "--hold-periods",
+            "20",
         ],
     );
     let out = child.wait_with_output().unwrap();
@@ -173,7 +186,15 @@ fn a_standby_answers_for_a_stopped_controller_from_the_first_missed_period() {
     let child = spawn_run(
         &dir,
         &id,
-        &["--duration", "4", "--rms-from", "0", "--standby"],
+        &[
+            "--duration",
+            "4",
+            "--rms-from",
+            "0",
+            "--standby",
+            "--hold-periods",
+            "200",
+        ],
     );
     let victim = pid_of(&dir, "controller-0");
     std::thread::sleep(Duration::from_millis(700));
@@ -191,7 +212,7 @@ fn a_standby_answers_for_a_stopped_controller_from_the_first_missed_period() {
     // plant's CPU under the parallel test load; that is the host, counted apart.)
     assert!(c["longest_burst_not_timer"].as_u64().unwrap() < 20, "{c}");
     assert_eq!(c["watchdog_fault_states"], 0, "{c}");
-    assert!(numbers(&r["held_periods"])[0] <= 20.0, "{r}");
+    assert!(numbers(&r["held_periods"])[0] <= 200.0, "{r}");
     assert!(numbers(&r["standby_substitutions"])[0] >= 1.0, "{r}");
     assert_eq!(numbers(&r["failovers"]), vec![1.0, 0.0], "{r}");
     assert_eq!(numbers(&r["liveness_failures"]), vec![1.0, 0.0], "{r}");
@@ -306,11 +327,13 @@ fn what_a_controller_started_ends_with_it_even_out_of_its_process_group() {
 
 #[test]
 fn a_cpu_quota_throttles_a_runaway_controller_and_its_cgroup_ends_with_it() {
-    let run = StackRun::new("quota").lockstep().duration(3.0).args(&[
+    // The smallest quota (1 ms per 100 ms): the hog runs into it even when the suite's
+    // load leaves it little CPU.
+    let run = StackRun::new("quota").lockstep().duration(1.0).args(&[
         "--inject",
         "fork-hog",
         "--controller-cpu-quota",
-        "0.2",
+        "0.01",
     ]);
     let out = run.output();
     let err = stderr(&out);

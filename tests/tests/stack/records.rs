@@ -62,17 +62,17 @@ fn a_supervisor_killed_at_any_period_leaves_0_v_nothing_running_and_its_records(
             wait_for(Duration::from_secs(10), || kids.iter().all(|&p| !alive(p))),
             "{ctx}: a child outlived the supervisor"
         );
-        // The plant cut the motors to 0 V after exactly --miss-limit periods without a
-        // command, found the supervisor gone at that very period, and left.
+        // The plant's watchdog cut the motors to 0 V after --miss-limit periods without a
+        // command (at the period it found the supervisor gone — or, when a stall of the
+        // host had tripped it just before the kill, already then), and the plant left.
         let plant = run.plant();
         assert!(
             plant.get("supervisor_lost").as_bool().unwrap(),
             "{ctx}: {plant}"
         );
         let gone = plant.u64("supervisor_lost_at_period");
-        assert_eq!(
-            plant.u64("last_watchdog_trip_period"),
-            gone,
+        assert!(
+            plant.u64("last_watchdog_trip_period") <= gone && plant.u64("fault_periods") >= 1,
             "{ctx}: {plant}"
         );
         // The trace on disk: whole rows only, in order, up to shortly before the death

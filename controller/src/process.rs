@@ -192,36 +192,29 @@ pub fn run(cfg: &ValidConfig, role: Role) -> anyhow::Result<ControllerCounters> 
         format!("controller-{}-{}", role.joint, role.instance_id)
     };
     let node = services::node(run, &tag)?;
-    let states = services::state(&node, run)?
-        .subscriber_builder()
-        .buffer_size(services::STATE_BUFFER)
-        .create()
-        .map_err(|e| IpcError::new("creating the state subscriber", e))?;
-    let publisher = services::commands(&node, run)?
-        .publisher_builder()
-        .create()
-        .map_err(|e| IpcError::new("creating the command publisher", e))?;
-    let wake_supervisor = services::wake(&node, run, Wake::Supervisor)?
-        .notifier_builder()
-        .create()
-        .map_err(|e| IpcError::new("creating the supervisor notifier", e))?;
-    let listener = services::wake(&node, run, Wake::Controllers)?
-        .listener_builder()
-        .create()
-        .map_err(|e| IpcError::new("creating the controller listener", e))?;
+    let states = services::subscriber(
+        &services::state(&node, run)?,
+        services::STATE_BUFFER,
+        "state",
+    )?;
+    let publisher = services::publisher(&services::commands(&node, run)?, "command")?;
+    let wake_supervisor =
+        services::notifier(&services::wake(&node, run, Wake::Supervisor)?, "supervisor")?;
+    let listener = services::listener(
+        &services::wake(&node, run, Wake::Controllers)?,
+        "controller",
+    )?;
     let roster_sub = services::roster(&node, run)?
         .subscriber_builder()
         .create()
         .map_err(|e| IpcError::new("creating the roster subscriber", e))?;
     // A shadow reads the active controller's commands to import its exported state.
     let leader_sub = if role.shadow {
-        Some(
-            services::commands(&node, run)?
-                .subscriber_builder()
-                .buffer_size(services::COMMAND_BUFFER)
-                .create()
-                .map_err(|e| IpcError::new("creating the shadow's command subscriber", e))?,
-        )
+        Some(services::subscriber(
+            &services::commands(&node, run)?,
+            services::COMMAND_BUFFER,
+            "shadow's command",
+        )?)
     } else {
         None
     };

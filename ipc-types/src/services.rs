@@ -293,6 +293,48 @@ pub fn leftovers(run_id: &str) -> Result<Leftovers, IpcError> {
     Ok(out)
 }
 
+/// A subscriber on `svc` holding `buffer` samples; an error names `what` it is for.
+pub fn subscriber<T: std::fmt::Debug + ZeroCopySend>(
+    svc: &PubSub<T>,
+    buffer: usize,
+    what: &str,
+) -> Result<iceoryx2::port::subscriber::Subscriber<Svc, T, ()>, IpcError> {
+    svc.subscriber_builder()
+        .buffer_size(buffer)
+        .create()
+        .map_err(|e| IpcError::new(format!("creating the {what} subscriber"), e))
+}
+
+/// A publisher on `svc`; an error names `what` it is for.
+pub fn publisher<T: std::fmt::Debug + ZeroCopySend>(
+    svc: &PubSub<T>,
+    what: &str,
+) -> Result<iceoryx2::port::publisher::Publisher<Svc, T, ()>, IpcError> {
+    svc.publisher_builder()
+        .create()
+        .map_err(|e| IpcError::new(format!("creating the {what} publisher"), e))
+}
+
+/// A notifier on `svc`; an error names `what` it is for.
+pub fn notifier(
+    svc: &Event,
+    what: &str,
+) -> Result<iceoryx2::port::notifier::Notifier<Svc>, IpcError> {
+    svc.notifier_builder()
+        .create()
+        .map_err(|e| IpcError::new(format!("creating the {what} notifier"), e))
+}
+
+/// A listener on `svc`; an error names `what` it is for.
+pub fn listener(
+    svc: &Event,
+    what: &str,
+) -> Result<iceoryx2::port::listener::Listener<Svc>, IpcError> {
+    svc.listener_builder()
+        .create()
+        .map_err(|e| IpcError::new(format!("creating the {what} listener"), e))
+}
+
 /// Sends `value` on `publisher` (loan, write, send) and adds to `loan_allocations` the
 /// heap allocations the loan made: iceoryx2 0.10 allocates one `Rc` per loaned sample
 /// (`ChunkMutSharedState::new`), the only allocation left in the stack's loops. Counting

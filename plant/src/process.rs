@@ -114,23 +114,18 @@ pub fn run(cfg: &ValidConfig) -> anyhow::Result<PlantCounters> {
                 e,
             )
         })?;
-    let commands = services::plant_command(&node, run)?
-        .subscriber_builder()
-        .buffer_size(services::PLANT_COMMAND_BUFFER)
-        .create()
-        .map_err(|e| services::IpcError::new("creating the plant-command subscriber", e))?;
-    let wake_controllers = services::wake(&node, run, Wake::Controllers)?
-        .notifier_builder()
-        .create()
-        .map_err(|e| services::IpcError::new("creating the controller notifier", e))?;
-    let wake_supervisor = services::wake(&node, run, Wake::Supervisor)?
-        .notifier_builder()
-        .create()
-        .map_err(|e| services::IpcError::new("creating the supervisor notifier", e))?;
-    let listener = services::wake(&node, run, Wake::Plant)?
-        .listener_builder()
-        .create()
-        .map_err(|e| services::IpcError::new("creating the plant listener", e))?;
+    let commands = services::subscriber(
+        &services::plant_command(&node, run)?,
+        services::PLANT_COMMAND_BUFFER,
+        "plant-command",
+    )?;
+    let wake_controllers = services::notifier(
+        &services::wake(&node, run, Wake::Controllers)?,
+        "controller",
+    )?;
+    let wake_supervisor =
+        services::notifier(&services::wake(&node, run, Wake::Supervisor)?, "supervisor")?;
+    let listener = services::listener(&services::wake(&node, run, Wake::Plant)?, "plant")?;
 
     // Real-time set-up (pinning to the loop's core among it) once the start-up work is
     // done, so that work never ran on the loop's core.

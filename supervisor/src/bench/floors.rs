@@ -25,18 +25,9 @@ impl Endpoint {
                 .subscriber_builder()
                 .create()
                 .map_err(|e| IpcError::new("bench subscriber", e))?,
-            publisher: tx_svc
-                .publisher_builder()
-                .create()
-                .map_err(|e| IpcError::new("bench publisher", e))?,
-            listener: rx_event
-                .listener_builder()
-                .create()
-                .map_err(|e| IpcError::new("bench listener", e))?,
-            notifier: tx_event
-                .notifier_builder()
-                .create()
-                .map_err(|e| IpcError::new("bench notifier", e))?,
+            publisher: services::publisher(&tx_svc, "bench")?,
+            listener: services::listener(&rx_event, "bench")?,
+            notifier: services::notifier(&tx_event, "bench")?,
             tx: tx_svc,
             tx_event,
             _node: node,

@@ -17,7 +17,7 @@ use ipc_types::config::{RunConfig, ValidConfig};
 use ipc_types::messages::*;
 use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
-use ipc_types::services::{self, IpcError, Wake};
+use ipc_types::services::{self, Wake};
 use ipc_types::wait::Waiter;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -67,27 +67,21 @@ fn timer(cfg: &RunConfig) -> anyhow::Result<TopologyResult> {
     }
     let run = cfg.run_id.as_str();
     let node = services::node(run, "topo-timer")?;
-    let publisher = services::state(&node, run)?
-        .publisher_builder()
-        .create()
-        .map_err(|e| IpcError::new("topology timer publisher", e))?;
-    let commands = services::plant_command(&node, run)?
-        .subscriber_builder()
-        .buffer_size(services::PLANT_COMMAND_BUFFER)
-        .create()
-        .map_err(|e| IpcError::new("topology timer subscriber", e))?;
-    let wake_relays = services::wake(&node, run, Wake::Controllers)?
-        .notifier_builder()
-        .create()
-        .map_err(|e| IpcError::new("topology relay notifier", e))?;
-    let wake_gate = services::wake(&node, run, Wake::Supervisor)?
-        .notifier_builder()
-        .create()
-        .map_err(|e| IpcError::new("topology gate notifier", e))?;
-    let listener = services::wake(&node, run, Wake::Plant)?
-        .listener_builder()
-        .create()
-        .map_err(|e| IpcError::new("topology timer listener", e))?;
+    let publisher = services::publisher(&services::state(&node, run)?, "topology timer")?;
+    let commands = services::subscriber(
+        &services::plant_command(&node, run)?,
+        services::PLANT_COMMAND_BUFFER,
+        "topology timer",
+    )?;
+    let wake_relays = services::notifier(
+        &services::wake(&node, run, Wake::Controllers)?,
+        "topology relay",
+    )?;
+    let wake_gate = services::notifier(
+        &services::wake(&node, run, Wake::Supervisor)?,
+        "topology gate",
+    )?;
+    let listener = services::listener(&services::wake(&node, run, Wake::Plant)?, "topology timer")?;
     let waiter = Waiter::from_config(cfg);
     // The start: the gate's start command with the time of period 0.
     let t0 = Instant::now();
@@ -193,23 +187,20 @@ fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
     }
     let run = cfg.run_id.as_str();
     let node = services::node(run, &format!("topo-relay-{joint}"))?;
-    let states = services::state(&node, run)?
-        .subscriber_builder()
-        .buffer_size(services::STATE_BUFFER)
-        .create()
-        .map_err(|e| IpcError::new("topology relay subscriber", e))?;
-    let publisher = services::commands(&node, run)?
-        .publisher_builder()
-        .create()
-        .map_err(|e| IpcError::new("topology relay publisher", e))?;
-    let wake_gate = services::wake(&node, run, Wake::Supervisor)?
-        .notifier_builder()
-        .create()
-        .map_err(|e| IpcError::new("topology relay notifier", e))?;
-    let listener = services::wake(&node, run, Wake::Controllers)?
-        .listener_builder()
-        .create()
-        .map_err(|e| IpcError::new("topology relay listener", e))?;
+    let states = services::subscriber(
+        &services::state(&node, run)?,
+        services::STATE_BUFFER,
+        "topology relay",
+    )?;
+    let publisher = services::publisher(&services::commands(&node, run)?, "topology relay")?;
+    let wake_gate = services::notifier(
+        &services::wake(&node, run, Wake::Supervisor)?,
+        "topology relay",
+    )?;
+    let listener = services::listener(
+        &services::wake(&node, run, Wake::Controllers)?,
+        "topology relay",
+    )?;
     let waiter = Waiter::from_config(cfg);
     let started = Instant::now();
     loop {
@@ -260,28 +251,15 @@ pub fn run(cfg: &ValidConfig, dir: &Path) -> anyhow::Result<TopologyResult> {
     let plant_svc = services::plant_command(&node, run)?;
     let wake_relays = services::wake(&node, run, Wake::Controllers)?;
     let wake_timer = services::wake(&node, run, Wake::Plant)?;
-    let to_timer = plant_svc
-        .publisher_builder()
-        .create()
-        .map_err(|e| IpcError::new("topology gate publisher", e))?;
-    let states = state_svc
-        .subscriber_builder()
-        .buffer_size(services::STATE_BUFFER)
-        .create()
-        .map_err(|e| IpcError::new("topology gate state subscriber", e))?;
-    let commands = cmd_svc
-        .subscriber_builder()
-        .buffer_size(services::COMMAND_BUFFER)
-        .create()
-        .map_err(|e| IpcError::new("topology gate command subscriber", e))?;
-    let notify_timer = wake_timer
-        .notifier_builder()
-        .create()
-        .map_err(|e| IpcError::new("topology gate notifier", e))?;
-    let listener = services::wake(&node, run, Wake::Supervisor)?
-        .listener_builder()
-        .create()
-        .map_err(|e| IpcError::new("topology gate listener", e))?;
+    let to_timer = services::publisher(&plant_svc, "topology gate")?;
+    let states = services::subscriber(&state_svc, services::STATE_BUFFER, "topology gate state")?;
+    let commands =
+        services::subscriber(&cmd_svc, services::COMMAND_BUFFER, "topology gate command")?;
+    let notify_timer = services::notifier(&wake_timer, "topology gate")?;
+    let listener = services::listener(
+        &services::wake(&node, run, Wake::Supervisor)?,
+        "topology gate",
+    )?;
 
     // The stack's own child handle: every child is stopped on every path out of here.
     let me = std::env::current_exe()?;

@@ -62,24 +62,10 @@ pub(super) fn open_ports(run: &str) -> anyhow::Result<Ports> {
                 e,
             )
         })?;
-    let states = state_svc
-        .subscriber_builder()
-        .buffer_size(services::STATE_BUFFER)
-        .create()
-        .map_err(|e| IpcError::new("creating the state subscriber", e))?;
-    let commands = cmd_svc
-        .subscriber_builder()
-        .buffer_size(services::COMMAND_BUFFER)
-        .create()
-        .map_err(|e| IpcError::new("creating the command subscriber", e))?;
-    let wake_plant = wake_plant_svc
-        .notifier_builder()
-        .create()
-        .map_err(|e| IpcError::new("creating the plant notifier", e))?;
-    let listener = wake_sup_svc
-        .listener_builder()
-        .create()
-        .map_err(|e| IpcError::new("creating the supervisor listener", e))?;
+    let states = services::subscriber(&state_svc, services::STATE_BUFFER, "state")?;
+    let commands = services::subscriber(&cmd_svc, services::COMMAND_BUFFER, "command")?;
+    let wake_plant = services::notifier(&wake_plant_svc, "plant")?;
+    let listener = services::listener(&wake_sup_svc, "supervisor")?;
     Ok(Ports {
         state_svc,
         cmd_svc,

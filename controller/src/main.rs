@@ -72,6 +72,7 @@ fn main() -> ExitCode {
             if let Some(kind @ (Inject::ForkHog | Inject::EscapeHog)) = args.inject {
                 process::start_hog(kind == Inject::EscapeHog).context("starting the hog")?;
             }
+            let key = ipc_types::auth::inherited_key().map_err(anyhow::Error::msg)?;
             process::run(
                 &cfg,
                 Role {
@@ -80,6 +81,7 @@ fn main() -> ExitCode {
                     instance_id: args.instance_id,
                     inject: args.inject,
                     shadow: args.shadow,
+                    key,
                 },
             )
         });

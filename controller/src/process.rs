@@ -92,6 +92,8 @@ pub struct Role {
     /// follow the active controller's state, take over when the roster names this
     /// instance
     pub shadow: bool,
+    /// Its key: every command it sends carries the tag under it ([`ipc_types::auth`])
+    pub key: ipc_types::auth::Key,
 }
 
 enum Laws {
@@ -275,6 +277,7 @@ pub fn run(cfg: &ValidConfig, role: Role) -> anyhow::Result<ControllerCounters> 
             recv_ns,
             compute_ns: 0,
             publish_ns: 0,
+            tag: 0,
         };
         while let Some(r) = roster_sub.receive().context("receiving the roster")? {
             roster = Some(*r);
@@ -346,11 +349,13 @@ pub fn run(cfg: &ValidConfig, role: Role) -> anyhow::Result<ControllerCounters> 
                 Inject::ExitEarly | Inject::ForkHog | Inject::EscapeHog => {}
             }
             b.publish_ns = now_ns();
+            b.tag = ipc_types::auth::tag_command(&role.key, &b);
             services::send(&publisher, b, &mut loan_allocations).context("publishing a command")?;
         }
         for c in out.iter_mut().take(count) {
             c.compute_ns = compute_ns;
             c.publish_ns = now_ns();
+            c.tag = ipc_types::auth::tag_command(&role.key, c);
             services::send(&publisher, *c, &mut loan_allocations)
                 .context("publishing a command")?;
         }

@@ -60,7 +60,7 @@ pub struct JointState {
 
 /// One joint's command, from the controller that owns the joint to the supervisor.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("edrm::VoltageCommand.v1")]
+#[type_name("edrm::VoltageCommand.v2")]
 #[repr(C)]
 pub struct VoltageCommand {
     /// The state sequence this command answers
@@ -83,6 +83,8 @@ pub struct VoltageCommand {
     pub compute_ns: u64,
     /// Just before the controller published [ns]
     pub publish_ns: u64,
+    /// The sender's authentication tag over every other field ([`crate::auth`])
+    pub tag: u64,
 }
 
 /// What a [`PlantCommand`] asks; on the wire its `kind` field (see [`PlantKind::code`]).
@@ -119,7 +121,7 @@ impl PlantKind {
 
 /// The supervisor's command to the plant: the only input the plant accepts.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("edrm::PlantCommand.v1")]
+#[type_name("edrm::PlantCommand.v2")]
 #[repr(C)]
 pub struct PlantCommand {
     /// [`PlantKind::code`]
@@ -136,6 +138,8 @@ pub struct PlantCommand {
     pub last_cmd_recv_ns: u64,
     /// Just before the supervisor published [ns]
     pub publish_ns: u64,
+    /// The supervisor's authentication tag over every other field ([`crate::auth`])
+    pub tag: u64,
 }
 
 /// The code of a law on the wire.
@@ -206,6 +210,7 @@ impl PlantCommand {
             start_ns: 0,
             last_cmd_recv_ns: 0,
             publish_ns: 0,
+            tag: 0,
         }
     }
 

@@ -27,7 +27,10 @@ fn main() -> ExitCode {
     // bring the motors to 0 V and say so (see `process::run`), then the plant leaves.
     let result = RunConfig::load(&args.config)
         .map_err(anyhow::Error::from)
-        .and_then(|cfg| process::run(&cfg));
+        .and_then(|cfg| {
+            let key = ipc_types::auth::inherited_key().map_err(anyhow::Error::msg)?;
+            process::run(&cfg, &key)
+        });
     match result {
         Ok(c) => {
             // The counters for whoever reads the run: next to the configuration.

@@ -43,6 +43,8 @@ pub struct PlantCounters {
     pub fault_periods: u64,
     /// Commands that arrived for an earlier period and were dropped
     pub stale_commands: u64,
+    /// Commands whose tag did not verify (not the supervisor's, or altered): refused
+    pub forged_commands: u64,
     /// Commands for the current period read after its deadline: counted as misses (and
     /// in `deadline_misses`), not applied
     pub late_commands: u64,
@@ -99,8 +101,9 @@ pub fn on_time(recv_ns: u64, due_ns: u64) -> bool {
     recv_ns <= due_ns
 }
 
-/// Runs the plant of `cfg` until the run ends or a termination request arrives.
-pub fn run(cfg: &ValidConfig) -> anyhow::Result<PlantCounters> {
+/// Runs the plant of `cfg` until the run ends or a termination request arrives; only
+/// commands tagged under `key` (the supervisor's, see `ipc_types::auth`) are read.
+pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<PlantCounters> {
     ipc_types::os::rt::off_loop_core(cfg, ipc_types::os::rt::Role::Plant);
     let waiter = Waiter::from_config(cfg);
     let run = cfg.run_id.as_str();
@@ -139,6 +142,7 @@ pub fn run(cfg: &ValidConfig) -> anyhow::Result<PlantCounters> {
     // deadline (because the wait overslept, or the process was not running) is late,
     // whatever the queue holds.
     let mut stale = 0u64;
+    let mut forged = 0u64;
     let mut wait_for = |want: &dyn Fn(&PlantCommand) -> bool,
                         until_ns: u64|
      -> anyhow::Result<Option<(PlantCommand, u64)>> {
@@ -146,6 +150,11 @@ pub fn run(cfg: &ValidConfig) -> anyhow::Result<PlantCounters> {
             let mut got = None;
             while let Some(sample) = commands.receive().context("receiving plant commands")? {
                 let c = *sample;
+                if ipc_types::auth::tag_plant(key, &c) != c.tag {
+                    // Not the supervisor's (or altered in the shared segment): refused.
+                    forged += 1;
+                    continue;
+                }
                 if want(&c) {
                     got = Some((c, now_ns()));
                 } else if c.kind() == Some(PlantKind::Apply) {
@@ -333,6 +342,7 @@ pub fn run(cfg: &ValidConfig) -> anyhow::Result<PlantCounters> {
     // The supervisor must read the final state before this publisher goes away.
     if counters.supervisor_lost {
         counters.stale_commands = stale;
+        counters.forged_commands = forged;
         return Ok(counters);
     }
     let _ = wait_for(

@@ -54,6 +54,8 @@ pub struct Facts<'a> {
     pub lost_states: u64,
     /// Inputs the plant's own guard clamped and refused
     pub plant_guard: (u64, u64),
+    /// Per joint: commands that claimed its instance without its key (refused)
+    pub forged_commands: &'a [u64],
     /// Deadline misses / periods, and the limit asked for
     pub miss_fraction: f64,
     /// `--max-miss-fraction`
@@ -78,6 +80,13 @@ pub fn judge(f: &Facts) -> Verdict {
             "the plant's watchdog applied 0 V in {} periods",
             f.watchdog_fault_states
         ));
+    }
+    for (j, &n) in f.forged_commands.iter().enumerate() {
+        if n > 0 {
+            faults.push(format!(
+                "joint {j}: {n} forged commands (another process claimed its controller) were refused"
+            ));
+        }
     }
     if f.plant_guard != (0, 0) {
         faults.push(format!(

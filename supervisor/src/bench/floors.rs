@@ -89,7 +89,7 @@ pub(super) fn ipc_floor(
     .into_iter()
     .map(String::from)
     .collect();
-    kids.spawn("bench-pong", &me, &pong_args, Path::new("/dev/null"))?;
+    kids.spawn("bench-pong", &me, &pong_args, Path::new("/dev/null"), None)?;
     let t0 = Instant::now();
     // Connected when the pong process subscribes to pings and listens for their events.
     while e.tx.dynamic_config().number_of_subscribers() == 0

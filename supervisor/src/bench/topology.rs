@@ -229,6 +229,8 @@ fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
             recv_ns: now_ns(),
             compute_ns: 0,
             publish_ns: now_ns(),
+            // The floor of the raw hop: no tag computed, none checked.
+            tag: 0,
         };
         services::send(&publisher, c, &mut 0)?;
         if waiter.notifies() {
@@ -282,7 +284,7 @@ pub fn run(cfg: &ValidConfig, dir: &Path) -> anyhow::Result<TopologyResult> {
         } else {
             dir.join(format!("{name}.log"))
         };
-        kids.spawn(&name, &me, &args, &log)?;
+        kids.spawn(&name, &me, &args, &log, None)?;
     }
     gate(
         cfg,

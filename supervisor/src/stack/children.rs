@@ -121,13 +121,15 @@ impl Children {
         }
     }
 
-    /// Starts `exe args…` as child `name`; its stdout and stderr go to `log`.
+    /// Starts `exe args…` as child `name`; its stdout and stderr go to `log`; `key`, if
+    /// any, is handed to it through an inherited pipe (see `ipc_types::auth`).
     pub fn spawn(
         &mut self,
         name: &str,
         exe: &Path,
         args: &[String],
         log: &Path,
+        key: Option<&ipc_types::auth::Key>,
     ) -> anyhow::Result<u32> {
         let out =
             std::fs::File::create(log).with_context(|| format!("creating {}", log.display()))?;
@@ -139,6 +141,24 @@ impl Children {
         cmd.process_group(0);
         if let Some(cpus) = &self.launch_cpus {
             cmd.env(ipc_types::os::rt::LAUNCH_CPUS_ENV, cpus);
+        }
+        let key_fd = match key {
+            Some(k) => Some(KeyPipe::new(k).context("making the key pipe")?),
+            None => None,
+        };
+        if let Some(kp) = &key_fd {
+            let fd = kp.read_fd;
+            cmd.env(ipc_types::auth::KEY_FD_ENV, fd.to_string());
+            // SAFETY: between fork and exec only fcntl on a descriptor made before.
+            unsafe {
+                cmd.pre_exec(move || {
+                    // Let the child inherit the read end (made close-on-exec).
+                    if libc::fcntl(fd, libc::F_SETFD, 0) != 0 {
+                        return Err(std::io::Error::last_os_error());
+                    }
+                    Ok(())
+                });
+            }
         }
         if let Some(cg) = self.cgroups.as_ref().filter(|_| contained(name)) {
             let procs = cg
@@ -355,6 +375,40 @@ impl Children {
     }
 }
 
+/// A pipe holding a key for a child: the write end is closed once the key is in it, the
+/// read end is inherited by the child and closed here when dropped.
+struct KeyPipe {
+    read_fd: libc::c_int,
+}
+
+impl KeyPipe {
+    fn new(key: &ipc_types::auth::Key) -> std::io::Result<KeyPipe> {
+        let mut fds = [0 as libc::c_int; 2];
+        // SAFETY: pipe2 fills two descriptors.
+        if unsafe { libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC) } != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        // SAFETY: writing 16 bytes (less than a pipe's buffer) into the fresh write end.
+        let n = unsafe { libc::write(fds[1], key.as_ptr().cast(), key.len()) };
+        let err = std::io::Error::last_os_error();
+        // SAFETY: closing the write end we made.
+        unsafe { libc::close(fds[1]) };
+        if n != key.len() as isize {
+            // SAFETY: closing the read end we made.
+            unsafe { libc::close(fds[0]) };
+            return Err(err);
+        }
+        Ok(KeyPipe { read_fd: fds[0] })
+    }
+}
+
+impl Drop for KeyPipe {
+    fn drop(&mut self) {
+        // SAFETY: closing the read end we made (the child has its own copy).
+        unsafe { libc::close(self.read_fd) };
+    }
+}
+
 /// Makes this process the "subreaper" of everything its children start: a process
 /// whose parent dies is reparented here instead of to init, so what a controller started
 /// and left behind — even in a session of its own (`setsid`), out of its process group —
@@ -413,8 +467,14 @@ impl super::roles::Procs for Children {
             .clone()
             .context("no controller executable set for this run")?;
         let exe = spec.exe.clone().unwrap_or(l.exe);
-        self.spawn(&spec.name, &exe, &spec.args(&l.cfg_path), &spec.log(&l.out))
-            .map(|_| ())
+        self.spawn(
+            &spec.name,
+            &exe,
+            &spec.args(&l.cfg_path),
+            &spec.log(&l.out),
+            Some(&spec.key),
+        )
+        .map(|_| ())
     }
     fn terminate(&mut self, name: &str) {
         Children::terminate(self, name);

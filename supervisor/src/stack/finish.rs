@@ -126,6 +126,7 @@ pub(super) struct ChildrenEnd {
 pub(super) fn stop(lp: &mut Loop<'_>, ending: &mut Ending) -> ChildrenEnd {
     let mut stop = PlantCommand::new(PlantKind::Stop);
     stop.publish_ns = now_ns();
+    stop.tag = ipc_types::auth::tag_plant(&lp.plant_key, &stop);
     if let Ok(s) = lp.ports.to_plant.loan_uninit() {
         let _ = s.write_payload(stop).send();
     }
@@ -189,6 +190,7 @@ fn verdict_of(lp: &Loop<'_>, cfg: &ValidConfig, ending: &Ending, recorded: u64) 
             plant_guard: lp.plant_guard,
             miss_fraction: lp.deadline_misses as f64 / recorded.max(1) as f64,
             max_miss_fraction: cfg.max_miss_fraction,
+            forged_commands: &lp.gate.counters().rejected_forged,
             controller_deaths: &rc.controller_deaths,
             liveness_failures: &rc.liveness_failures,
             failovers: &rc.failovers,

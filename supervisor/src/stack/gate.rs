@@ -2,12 +2,14 @@
 //! machine with no IPC, so each rule is unit-tested.
 //!
 //! A command reaches the plant only if it is finite, names a joint of the arm, comes
-//! from the controller instance registered for that joint, and answers the state
-//! currently open. Everything else is rejected and counted by reason; nothing is
+//! from the controller instance registered for that joint — proven by its tag under that
+//! instance's key ([`ipc_types::auth`]), not just claimed by its instance field — and
+//! answers the state currently open. Everything else is rejected and counted by reason; nothing is
 //! dropped silently. When every joint has answered (or the deadline passes) the gate
 //! assembles the plant command, clamping each value and counting the clamp.
 
 use crate::limits::Limiter;
+use ipc_types::auth::{tag_command, Key};
 use ipc_types::messages::{PlantCommand, PlantKind, VoltageCommand};
 use ipc_types::MAX_JOINTS;
 use serde::Serialize;
@@ -25,6 +27,9 @@ pub enum Rejection {
     UnknownInstance,
     /// The joint had already answered this state.
     Duplicate,
+    /// Claims a registered (or shadow) instance but its tag does not verify under that
+    /// instance's key: another process's command, or one altered in shared memory.
+    Forged,
 }
 
 /// What the gate did with a command.
@@ -55,6 +60,8 @@ pub struct GateCounters {
     pub rejected_unknown_instance: Vec<u64>,
     /// Rejected as a second answer to the same state, per joint
     pub rejected_duplicate: Vec<u64>,
+    /// Rejected as forged: claims the joint's instance without its tag, per joint
+    pub rejected_forged: Vec<u64>,
     /// Periods forwarded with this joint's value held because it had not answered by
     /// the supervisor's deadline, per joint
     pub held_late: Vec<u64>,
@@ -73,6 +80,7 @@ impl GateCounters {
             rejected_stale: vec![0; n],
             rejected_unknown_instance: vec![0; n],
             rejected_duplicate: vec![0; n],
+            rejected_forged: vec![0; n],
             held_late: vec![0; n],
             shadow_answers: vec![0; n],
             retired_answers: 0,
@@ -87,6 +95,7 @@ impl GateCounters {
             &self.rejected_stale,
             &self.rejected_unknown_instance,
             &self.rejected_duplicate,
+            &self.rejected_forged,
         ]
         .iter()
         .map(|v| v.iter().sum::<u64>())
@@ -102,6 +111,8 @@ pub struct Gate {
     // Internal state
     /// Registered instance id per joint (0 = none)
     registered: [u64; MAX_JOINTS],
+    /// The registered instance's key per joint
+    registered_key: [Key; MAX_JOINTS],
     /// The open state's sequence, if any
     open: Option<u64>,
     /// Whether the open state was already forwarded
@@ -113,6 +124,8 @@ pub struct Gate {
     own: u32,
     /// Shadow instance per joint (0 = none)
     shadow: [u64; MAX_JOINTS],
+    /// The shadow's key per joint
+    shadow_key: [Key; MAX_JOINTS],
     /// Bit j: joint j's shadow answered the open state
     shadow_answered: u32,
     /// The shadows' answers to the open state
@@ -135,11 +148,13 @@ impl Gate {
         Gate {
             n,
             registered: [0; MAX_JOINTS],
+            registered_key: [[0; 16]; MAX_JOINTS],
             open: None,
             forwarded: false,
             answered: 0,
             own: 0,
             shadow: [0; MAX_JOINTS],
+            shadow_key: [[0; 16]; MAX_JOINTS],
             shadow_answered: 0,
             shadow_cmd: [0.0; MAX_JOINTS],
             shadow_streak: [0; MAX_JOINTS],
@@ -151,14 +166,21 @@ impl Gate {
         }
     }
 
-    /// Makes `instance_id` the controller of `joint`.
-    pub fn register(&mut self, joint: usize, instance_id: u64) {
+    /// Makes `instance_id` (with its `key`) the controller of `joint`.
+    pub fn register(&mut self, joint: usize, instance_id: u64, key: Key) {
         self.registered[joint] = instance_id;
+        self.registered_key[joint] = key;
     }
 
-    /// Makes `instance_id` the shadow of `joint` (0 removes it).
-    pub fn set_shadow(&mut self, joint: usize, instance_id: u64) {
+    /// Removes the shadow of `joint`.
+    pub fn clear_shadow(&mut self, joint: usize) {
+        self.set_shadow(joint, 0, [0; 16]);
+    }
+
+    /// Makes `instance_id` (with its `key`) the shadow of `joint` (0 removes it).
+    pub fn set_shadow(&mut self, joint: usize, instance_id: u64, key: Key) {
         self.shadow[joint] = instance_id;
+        self.shadow_key[joint] = key;
         self.shadow_streak[joint] = 0;
         self.shadow_answered &= !(1 << joint);
     }
@@ -224,12 +246,13 @@ impl Gate {
             return 0;
         }
         self.registered[joint] = id;
+        self.registered_key[joint] = self.shadow_key[joint];
         let bit = 1 << joint;
         if self.shadow_answered & bit != 0 && self.answered & bit == 0 && !self.forwarded {
             self.answered |= bit;
             self.cmd[joint] = self.shadow_cmd[joint];
         }
-        self.set_shadow(joint, 0);
+        self.clear_shadow(joint);
         id
     }
 
@@ -264,6 +287,9 @@ impl Gate {
             return Verdict::Retired;
         }
         if j < self.n && c.instance_id != 0 && self.shadow[j] == c.instance_id {
+            if tag_command(&self.shadow_key[j], c) != c.tag {
+                return reject(&mut self.counters.rejected_forged, Rejection::Forged);
+            }
             if self.open == Some(c.seq) && self.shadow_answered & (1 << j) == 0 {
                 self.shadow_answered |= 1 << j;
                 self.shadow_cmd[j] = c.value;
@@ -281,6 +307,10 @@ impl Gate {
                 Rejection::UnknownInstance,
             );
         };
+        if tag_command(&self.registered_key[owner], c) != c.tag {
+            self.counters.rejected_forged[owner] += 1;
+            return Verdict::Rejected(Rejection::Forged);
+        }
         // A centralised controller is registered for every joint: accept any of them.
         if j >= self.n || self.registered[j] != c.instance_id {
             self.counters.rejected_wrong_joint[owner] += 1;
@@ -340,10 +370,15 @@ impl Gate {
     }
 }
 
-/// A command with nothing but its routing and value (unit tests of the gate and roles).
+/// The key of every instance in the unit tests.
+#[cfg(test)]
+pub(crate) const TEST_KEY: Key = [7; 16];
+
+/// A command with nothing but its routing and value, tagged under [`TEST_KEY`] (unit
+/// tests of the gate and roles).
 #[cfg(test)]
 pub(crate) fn cmd(seq: u64, joint: u32, instance_id: u64, value: f64) -> VoltageCommand {
-    VoltageCommand {
+    let mut c = VoltageCommand {
         seq,
         instance_id,
         joint,
@@ -354,7 +389,10 @@ pub(crate) fn cmd(seq: u64, joint: u32, instance_id: u64, value: f64) -> Voltage
         recv_ns: 0,
         compute_ns: 0,
         publish_ns: 0,
-    }
+        tag: 0,
+    };
+    c.tag = tag_command(&TEST_KEY, &c);
+    c
 }
 
 #[cfg(test)]
@@ -363,8 +401,8 @@ mod tests {
 
     fn gate() -> Gate {
         let mut g = Gate::new(2);
-        g.register(0, 11);
-        g.register(1, 12);
+        g.register(0, 11, TEST_KEY);
+        g.register(1, 12, TEST_KEY);
         g.open(5);
         g
     }
@@ -435,7 +473,7 @@ mod tests {
     #[test]
     fn shadow_answers_are_recorded_not_forwarded_and_promotion_uses_them_at_once() {
         let mut g = gate();
-        g.set_shadow(1, 21);
+        g.set_shadow(1, 21, TEST_KEY);
         assert_eq!(g.offer(&cmd(5, 1, 21, 9.0)), Verdict::Shadow);
         assert_eq!(g.offer(&cmd(5, 0, 11, 1.0)), Verdict::Accepted);
         assert!(!g.complete(), "the shadow does not answer for joint 1");
@@ -459,7 +497,7 @@ mod tests {
     #[test]
     fn a_missed_answer_restarts_the_shadow_warm_up() {
         let mut g = gate();
-        g.set_shadow(0, 31);
+        g.set_shadow(0, 31, TEST_KEY);
         g.offer(&cmd(5, 0, 31, 1.0));
         g.open(6);
         g.offer(&cmd(6, 0, 31, 1.0));
@@ -472,11 +510,34 @@ mod tests {
     #[test]
     fn centralised_instance_may_answer_every_joint() {
         let mut g = Gate::new(2);
-        g.register(0, 7);
-        g.register(1, 7);
+        g.register(0, 7, TEST_KEY);
+        g.register(1, 7, TEST_KEY);
         g.open(0);
         assert_eq!(g.offer(&cmd(0, 0, 7, 1.0)), Verdict::Accepted);
         assert_eq!(g.offer(&cmd(0, 1, 7, 1.0)), Verdict::Accepted);
         assert!(g.complete());
+    }
+
+    #[test]
+    fn a_command_claiming_an_instance_without_its_tag_is_forged_and_never_stored() {
+        let mut g = gate();
+        g.set_shadow(1, 21, TEST_KEY);
+        g.open(5);
+        // The registered id and the right period, but another key: a rogue's command.
+        let mut rogue = cmd(5, 0, 11, 40.0);
+        rogue.tag = tag_command(&[9; 16], &rogue);
+        assert_eq!(g.offer(&rogue), Verdict::Rejected(Rejection::Forged));
+        // A legitimate command altered in shared memory after it was tagged.
+        let mut altered = cmd(5, 0, 11, 1.0);
+        altered.value = 40.0;
+        assert_eq!(g.offer(&altered), Verdict::Rejected(Rejection::Forged));
+        let mut shadow = cmd(5, 1, 21, 40.0);
+        shadow.tag ^= 1;
+        assert_eq!(g.offer(&shadow), Verdict::Rejected(Rejection::Forged));
+        assert!(!g.answered(0), "nothing stored for joint 0");
+        assert_eq!(g.counters().rejected_forged, vec![2, 1]);
+        // The real one still gets through.
+        assert_eq!(g.offer(&cmd(5, 0, 11, 1.0)), Verdict::Accepted);
+        assert_eq!(g.commands()[0], 1.0);
     }
 }

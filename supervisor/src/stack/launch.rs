@@ -7,12 +7,12 @@ use super::children::{self, Children, ControllerLaunch};
 use super::gate::Gate;
 use super::ports::{open_ports, Ports};
 use super::roles::{Procs as _, Roles};
-use super::spec::ControllerSpec;
 use super::Interrupted;
 use crate::record;
 use crate::stream::{Reserve, Stream, END_RESERVE_BYTES};
 use anyhow::{bail, Context};
 use iceoryx2::prelude::*;
+use ipc_types::auth::Key;
 use ipc_types::config::{ClockMode, LawKind, ValidConfig};
 use ipc_types::messages::{PlantCommand, PlantKind};
 use ipc_types::os::clock::now_ns;
@@ -41,6 +41,8 @@ pub(super) struct Launched {
     pub(super) stream: Stream,
     /// Realtime: the absolute time of period 0 [ns]
     pub(super) start_ns: Option<u64>,
+    /// The plant's key: every plant command is tagged with it
+    pub(super) plant_key: Key,
     /// Space held for the files of the end
     pub(super) reserve: Reserve,
     /// What could not be recorded during the launch
@@ -60,7 +62,8 @@ pub(super) fn launch(
     let mut kids = children_for(cfg, out, &cfg_path)?;
     let mut gate = Gate::new(cfg.joints());
     let mut roles = Roles::new(cfg);
-    let controllers = start_children(cfg, out, &cfg_path, opts, &mut kids, &mut gate, &mut roles)?;
+    let plant_key = ipc_types::auth::new_key().context("drawing the plant's key")?;
+    let controllers = start_children(cfg, out, opts, &mut kids, &mut gate, &mut roles, &plant_key)?;
     // Every controller reads who is in charge from the roster (history 1).
     services::send(&ports.roster, roles.roster(), &mut 0).context("publishing the roster")?;
     wait_connected(&ports, &mut kids, controllers, out)?;
@@ -96,8 +99,9 @@ pub(super) fn launch(
     )
     .with_context(|| format!("creating the run's records in {}", out.display()))?;
     roles.stream_events(events);
-    let start_ns = send_start(cfg, &ports)?;
+    let start_ns = send_start(cfg, &ports, &plant_key)?;
     Ok(Launched {
+        plant_key,
         ports,
         kids,
         gate,
@@ -147,29 +151,29 @@ fn children_for(cfg: &ValidConfig, out: &Path, cfg_path: &Path) -> anyhow::Resul
 fn start_children(
     cfg: &ValidConfig,
     out: &Path,
-    cfg_path: &Path,
     opts: &StackOptions,
     kids: &mut Children,
     gate: &mut Gate,
     roles: &mut Roles,
+    plant_key: &Key,
 ) -> anyhow::Result<usize> {
+    let cfg_path = out.join("config.json");
     kids.spawn(
         "plant",
         &children::sibling("plant")?,
         &["--config".into(), cfg_path.display().to_string()],
         &out.join("plant.log"),
+        Some(plant_key),
     )?;
-    let processes = if cfg.law.is_voltage_law() {
-        cfg.joints()
-    } else {
-        1
-    };
     for j in 0..cfg.joints() {
-        gate.register(j, ControllerSpec::first_id(cfg.law, j));
+        if let Some((id, key)) = roles.key_of_active(j) {
+            gate.register(j, id, key);
+        }
     }
-    for j in 0..processes {
-        let mut spec = ControllerSpec::first(cfg.law, j);
-        if j == 0 {
+    let specs = roles.first_specs();
+    let processes = specs.len();
+    for (k, mut spec) in specs.into_iter().enumerate() {
+        if k == 0 {
             spec.inject = opts.inject.clone();
         }
         kids.start_controller(&spec)?;
@@ -222,12 +226,13 @@ fn wait_connected(
 }
 
 /// Tells the plant to start; realtime: period 0 a little in the future, returned.
-fn send_start(cfg: &ValidConfig, ports: &Ports) -> anyhow::Result<Option<u64>> {
+fn send_start(cfg: &ValidConfig, ports: &Ports, key: &Key) -> anyhow::Result<Option<u64>> {
     let mut start = PlantCommand::new(PlantKind::Start);
     if cfg.mode == ClockMode::Realtime {
         start.start_ns = now_ns() + START_DELAY.as_nanos() as u64;
     }
     start.publish_ns = now_ns();
+    start.tag = ipc_types::auth::tag_plant(key, &start);
     ports
         .to_plant
         .loan_uninit()

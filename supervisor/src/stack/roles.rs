@@ -55,6 +55,8 @@ pub struct Instance {
     pub law: LawKind,
     /// Child name (log file stem)
     pub name: String,
+    /// Its key (its commands' tags verify under it)
+    pub key: ipc_types::auth::Key,
 }
 
 #[derive(Debug, Clone)]
@@ -156,9 +158,13 @@ impl Roles {
             active: [0; MAX_JOINTS],
             prev_active: [0; MAX_JOINTS],
         };
+        // The centralised law (45) is one process (one key) for every joint.
+        let central = (!cfg.law.is_voltage_law()).then(|| ControllerSpec::first(cfg.law, 0));
         let joints = (0..n)
             .map(|j| {
-                let first = ControllerSpec::first(cfg.law, j);
+                let first = central
+                    .clone()
+                    .unwrap_or_else(|| ControllerSpec::first(cfg.law, j));
                 let id = first.id;
                 roster.active[j] = id;
                 roster.prev_active[j] = id;
@@ -167,6 +173,7 @@ impl Roles {
                         id,
                         law: cfg.law,
                         name: first.name,
+                        key: first.key,
                     }),
                     shadow: None,
                     switch_at: None,
@@ -218,6 +225,32 @@ impl Roles {
         self.counters.events.push(msg);
     }
 
+    /// The first controllers as the launch starts them (one per joint; one for law
+    /// (45)), with the keys the gate must know them by.
+    pub fn first_specs(&self) -> Vec<ControllerSpec> {
+        let mut specs: Vec<ControllerSpec> = Vec::new();
+        for (j, jr) in self.joints.iter().enumerate() {
+            if let Some(a) = &jr.active {
+                if specs.iter().all(|s| s.id != a.id) {
+                    let mut spec = ControllerSpec::first(a.law, j);
+                    spec.key = a.key;
+                    specs.push(spec);
+                }
+            }
+        }
+        specs
+    }
+
+    /// The key of instance `id` among the controllers in charge, if it is one.
+    pub fn key_of_active(&self, joint: usize) -> Option<(u64, ipc_types::auth::Key)> {
+        self.joints[joint].active.as_ref().map(|a| (a.id, a.key))
+    }
+
+    /// Records an event the loop noticed (stderr, `events.log`, `counters.json`).
+    pub fn note(&mut self, msg: String) {
+        self.log(msg);
+    }
+
     /// Streams every later event to `sink` as well (`events.log`).
     pub fn stream_events(&mut self, sink: crate::stream::EventSink) {
         self.events = Some(sink);
@@ -247,6 +280,7 @@ impl Roles {
             id,
             law,
             name: spec.name,
+            key: spec.key,
         })
     }
 
@@ -259,7 +293,7 @@ impl Roles {
                 .map(|a| a.law)
                 .unwrap_or(LawKind::Pbvc1);
             let inst = self.spawn(procs, j, law, STANDBY_TAG, None, None)?;
-            gate.set_shadow(j, inst.id);
+            gate.set_shadow(j, inst.id, inst.key);
             self.joints[j].shadow = Some((inst, ShadowKind::Standby));
         }
         Ok(())
@@ -300,7 +334,7 @@ impl Roles {
             inst.name,
             law.name()
         ));
-        gate.set_shadow(joint, inst.id);
+        gate.set_shadow(joint, inst.id, inst.key);
         self.joints[joint].shadow = Some((
             inst,
             ShadowKind::Replacement {
@@ -393,8 +427,8 @@ impl Roles {
             return;
         };
         self.joints[j].switch_at = None;
-        gate.set_shadow(j, 0);
-        gate.register(j, new.id);
+        gate.clear_shadow(j);
+        gate.register(j, new.id, new.key);
         let old = self.joints[j].active.replace(new.clone());
         if let Some(old) = &old {
             procs.terminate(&old.name);
@@ -530,7 +564,7 @@ impl Roles {
             {
                 let (dead, _) = self.joints[j].shadow.take().expect("checked");
                 self.joints[j].switch_at = None;
-                gate.set_shadow(j, 0);
+                gate.clear_shadow(j);
                 self.log(format!("joint {j}: shadow {} exited ({status}) at state {seq}; the joint stays with its controller", dead.name));
                 return Ok(false);
             }
@@ -564,7 +598,7 @@ impl Roles {
             self.set_roster(j, sb.id, seq);
             if self.restart {
                 let inst = self.spawn(procs, j, sb.law, STANDBY_TAG, None, None)?;
-                gate.set_shadow(j, inst.id);
+                gate.set_shadow(j, inst.id, inst.key);
                 self.joints[j].shadow = Some((inst, ShadowKind::Standby));
             }
             return Ok(true);
@@ -612,7 +646,7 @@ impl Roles {
     pub fn abandon(&mut self, procs: &mut dyn Procs, gate: &mut Gate, joint: usize, why: &str) {
         if let Some((s, _)) = self.joints[joint].shadow.take() {
             procs.terminate(&s.name);
-            gate.set_shadow(joint, 0);
+            gate.clear_shadow(joint);
             gate.retire(s.id);
             self.joints[joint].switch_at = None;
             self.log(format!(
@@ -720,14 +754,37 @@ mod tests {
         let mut cfg = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
         f(&mut cfg);
         let mut gate = Gate::new(2);
+        let roles = Roles::new(&cfg);
         for j in 0..2 {
-            gate.register(j, ControllerSpec::first_id(cfg.law, j));
+            let (id, key) = roles.key_of_active(j).unwrap();
+            gate.register(j, id, key);
         }
-        (Roles::new(&cfg), gate, FakeProcs::default())
+        (roles, gate, FakeProcs::default())
     }
 
-    fn answer(gate: &mut Gate, seq: u64, joint: u32, instance_id: u64, value: f64) {
-        let _ = gate.offer(&super::super::gate::cmd(seq, joint, instance_id, value));
+    /// The key of instance `id`: a first controller's, or one the roles started.
+    fn key(r: &Roles, p: &FakeProcs, id: u64) -> ipc_types::auth::Key {
+        r.first_specs()
+            .iter()
+            .chain(p.started.iter())
+            .find(|s| s.id == id)
+            .map_or([0; 16], |s| s.key)
+    }
+
+    /// Instance `id`'s answer to state `seq`, tagged with its own key.
+    #[allow(clippy::too_many_arguments)]
+    fn answer(
+        gate: &mut Gate,
+        r: &Roles,
+        p: &FakeProcs,
+        seq: u64,
+        joint: u32,
+        id: u64,
+        value: f64,
+    ) {
+        let mut c = super::super::gate::cmd(seq, joint, id, value);
+        c.tag = ipc_types::auth::tag_command(&key(r, p, id), &c);
+        let _ = gate.offer(&c);
     }
 
     fn forward(gate: &mut Gate) {
@@ -768,9 +825,9 @@ mod tests {
                 switched_at = Some(seq);
             }
             let active0 = r.roster().active_for(seq, 0);
-            answer(&mut gate, seq, 0, active0, 1.0);
-            answer(&mut gate, seq, 0, 3, 1.0); // the shadow (or, switched, a duplicate)
-            answer(&mut gate, seq, 1, 2, 2.0);
+            answer(&mut gate, &r, &p, seq, 0, active0, 1.0);
+            answer(&mut gate, &r, &p, seq, 0, 3, 1.0); // the shadow (or, switched, a duplicate)
+            answer(&mut gate, &r, &p, seq, 1, 2, 2.0);
             forward(&mut gate);
         }
         assert_eq!(switched_at, Some(WARM_PERIODS + SWITCH_LEAD));
@@ -792,8 +849,8 @@ mod tests {
         let names: Vec<&str> = p.started.iter().map(|s| s.name.as_str()).collect();
         assert_eq!(names, ["controller-0.standby3", "controller-1.standby4"]);
         gate.open(5);
-        answer(&mut gate, 5, 0, 3, 7.0); // only the standby answered joint 0
-        answer(&mut gate, 5, 1, 2, 2.0);
+        answer(&mut gate, &r, &p, 5, 0, 3, 7.0); // only the standby answered joint 0
+        answer(&mut gate, &r, &p, 5, 1, 2, 2.0);
         r.on_missing(&mut gate, 0, 5);
         assert!(gate.answered(0) && gate.complete());
         assert_eq!(gate.commands()[0], 7.0);
@@ -801,7 +858,7 @@ mod tests {
         forward(&mut gate);
         // Its controller dies: the standby is in charge at once, on the roster too.
         gate.open(6);
-        answer(&mut gate, 6, 0, 3, 8.0);
+        answer(&mut gate, &r, &p, 6, 0, 3, 8.0);
         assert!(r
             .on_exit(&mut p, &mut gate, "controller-0", "signal: 9", 6)
             .unwrap());
@@ -823,8 +880,8 @@ mod tests {
             c.failover.damping_v_s_per_rad = 10.0;
         });
         gate.open(0);
-        answer(&mut gate, 0, 0, 1, 5.0);
-        answer(&mut gate, 0, 1, 2, 2.0);
+        answer(&mut gate, &r, &p, 0, 0, 1, 5.0);
+        answer(&mut gate, &r, &p, 0, 1, 2, 2.0);
         forward(&mut gate);
         assert!(r
             .on_exit(&mut p, &mut gate, "controller-0", "signal: 9", 1)
@@ -834,7 +891,7 @@ mod tests {
         let mut sent = Vec::new();
         for seq in 1..=5 {
             gate.open(seq);
-            answer(&mut gate, seq, 1, 2, 2.0);
+            answer(&mut gate, &r, &p, seq, 1, 2, 2.0);
             r.fill_dead(&mut gate, &[0.5, 0.0]);
             assert!(gate.complete());
             sent.push(gate.commands()[0]);
@@ -873,8 +930,8 @@ mod tests {
         let (mut r, mut gate, mut p) = setup(|c| c.failover.hold_periods = 4);
         for seq in 0..10 {
             gate.open(seq);
-            answer(&mut gate, seq, 1, 2, 2.0); // joint 0 never answers
-                                               // Periods 2 and 3 were not fair (the state came late): they do not count.
+            answer(&mut gate, &r, &p, seq, 1, 2, 2.0); // joint 0 never answers
+                                                       // Periods 2 and 3 were not fair (the state came late): they do not count.
             let fair = !(2..=3).contains(&seq);
             r.judge_liveness(&mut p, &gate, seq, fair);
             if seq < 5 {

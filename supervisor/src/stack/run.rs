@@ -62,13 +62,16 @@ pub fn run_stack(
         roles,
         stream,
         start_ns,
+        plant_key,
         reserve,
         record_faults,
     } = launch::launch(cfg, out, opts)?;
     for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Supervisor) {
         ipc_types::say!("supervisor: warning: {w}");
     }
-    let mut lp = Loop::new(cfg, &ports, gate, roles, kids, stream, start_ns, out);
+    let mut lp = Loop::new(
+        cfg, &ports, gate, roles, kids, stream, start_ns, plant_key, out,
+    );
     let (mut ending, loop_allocations) = lp.drive();
     let children = finish::stop(&mut lp, &mut ending);
     let collected = finish::collect(cfg, lp, ending, children, loop_allocations);
@@ -134,6 +137,8 @@ pub(super) struct Loop<'a> {
     pub(super) stream: Stream,
     /// Realtime: the state count when the plant was first found silent
     pub(super) plant_silent_at: Option<u64>,
+    /// The plant's key: every plant command is tagged with it
+    pub(super) plant_key: ipc_types::auth::Key,
 }
 
 impl<'a> Loop<'a> {
@@ -147,6 +152,7 @@ impl<'a> Loop<'a> {
         kids: Children,
         stream: Stream,
         start_ns: Option<u64>,
+        plant_key: ipc_types::auth::Key,
         out: &Path,
     ) -> Self {
         let periods = cfg.periods() as usize;
@@ -189,6 +195,7 @@ impl<'a> Loop<'a> {
             pending_control: Vec::new(),
             stream,
             plant_silent_at: None,
+            plant_key,
         }
     }
 
@@ -380,6 +387,7 @@ impl Loop<'_> {
         {
             let recv_ns = now_ns();
             let c = *sample;
+            let publisher = sample.header().publisher_id();
             drop(sample);
             let j = c.joint as usize;
             if j < self.latency.compute.len() {
@@ -396,6 +404,9 @@ impl Loop<'_> {
             let verdict = self.gate.offer(&c);
             if verdict == Verdict::Accepted {
                 self.last_accept_ns = recv_ns;
+            }
+            if verdict == Verdict::Rejected(Rejection::Forged) {
+                self.report_forged(&c, publisher);
             }
             // The chain's stamps of the period this command answers, also when it came
             // too late for the gate (stale), so a miss can be traced to its hop.
@@ -414,6 +425,19 @@ impl Loop<'_> {
             }
         }
         Ok(())
+    }
+
+    /// The first forged command of each joint is an event naming the claimed instance
+    /// and the publishing port (a rogue writer, or a command altered in shared memory);
+    /// every one is counted by the gate.
+    fn report_forged(&mut self, c: &VoltageCommand, publisher: impl std::fmt::Debug) {
+        let j = (c.joint as usize).min(self.cfg.joints() - 1);
+        if self.gate.counters().rejected_forged[j] == 1 {
+            self.roles.note(format!(
+                "joint {j}: FAULT: a command claiming instance {} for state {} failed authentication (not its key: another process, or altered in shared memory); publisher {publisher:?}; refused, as every such command is (counted in gate.rejected_forged)",
+                c.instance_id, c.seq
+            ));
+        }
     }
 
     /// A snapshot of the counters for `progress.json` (copies into fixed arrays).
@@ -465,6 +489,7 @@ impl Loop<'_> {
         row.cmd[..n].copy_from_slice(self.gate.commands());
         pc.last_cmd_recv_ns = self.last_accept_ns;
         pc.publish_ns = now_ns();
+        pc.tag = ipc_types::auth::tag_plant(&self.plant_key, &pc);
         self.last_forward = (pc.seq, pc.publish_ns);
         if let Some(p) = self.stamps.get_mut(pc.seq as usize) {
             p.forward_ns = pc.publish_ns;

@@ -7,6 +7,18 @@
 use ipc_types::config::LawKind;
 use std::path::{Path, PathBuf};
 
+/// A fresh key; if the kernel cannot give random bytes (never seen), the time and the
+/// process id, so that a key is never all zeros.
+fn fresh_key() -> ipc_types::auth::Key {
+    ipc_types::auth::new_key().unwrap_or_else(|_| {
+        let t = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos())
+            .unwrap_or(1);
+        ((t << 32) ^ std::process::id() as u128).to_le_bytes()
+    })
+}
+
 /// The child name of the centralised controller of law (45).
 pub const CENTRAL_NAME: &str = "controller-all";
 
@@ -29,6 +41,9 @@ pub struct ControllerSpec {
     pub gains: Option<String>,
     /// Testing only: `--inject KIND`
     pub inject: Option<String>,
+    /// Its key: it tags every command with it ([`ipc_types::auth`]); handed to it
+    /// through an inherited pipe, never in its arguments
+    pub key: ipc_types::auth::Key,
 }
 
 impl ControllerSpec {
@@ -61,6 +76,7 @@ impl ControllerSpec {
             exe: None,
             gains: None,
             inject: None,
+            key: fresh_key(),
         }
     }
 
@@ -76,6 +92,7 @@ impl ControllerSpec {
             exe: None,
             gains: None,
             inject: None,
+            key: fresh_key(),
         }
     }
 
@@ -129,6 +146,16 @@ impl ControllerSpec {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_controller_gets_its_own_key_and_never_in_its_arguments() {
+        let a = ControllerSpec::first(LawKind::Pbvc1, 0);
+        let b = ControllerSpec::shadow(3, 0, LawKind::Pbvc1, "r");
+        assert_ne!(a.key, b.key);
+        assert_ne!(a.key, [0; 16]);
+        let hex: String = a.key.iter().map(|x| format!("{x:02x}")).collect();
+        assert!(!a.args(Path::new("/c.json")).concat().contains(&hex));
+    }
 
     #[test]
     fn ids_names_and_arguments_follow_one_rule() {

@@ -12,6 +12,7 @@ mod realtime;
 mod records;
 mod structure;
 mod swaps;
+mod trust;
 
 pub(crate) use ipc_types::services;
 pub(crate) use std::path::Path;

@@ -1,0 +1,157 @@
+//! Authenticated commands. iceoryx2 0.10 has no access control beyond file modes, and
+//! any process of the same user can open a run's services (and, iceoryx2 issue #906,
+//! write into segments it subscribes to). So a command counts only if it carries a tag
+//! that only its sender can compute: SipHash-2-4 under a 128-bit key the supervisor draws
+//! for each child (`getrandom`) and hands it through an inherited pipe — never argv, the
+//! environment or a file, so a process that merely shares the user cannot read it from
+//! `/proc/PID/cmdline`, `environ` or the disk. The tag covers every other field of the
+//! message, the sequence number among them: a command read off the shared memory cannot
+//! be replayed for another period, and one altered in place no longer verifies.
+//!
+//! Controllers tag their [`VoltageCommand`]s with their own key (the supervisor's gate
+//! knows every instance's); the supervisor tags its [`PlantCommand`]s with the plant's
+//! key. A message whose tag does not verify is refused and counted.
+
+use crate::messages::{PlantCommand, VoltageCommand};
+use siphasher::sip::SipHasher24;
+use std::hash::Hasher as _;
+
+/// A per-process key.
+pub type Key = [u8; 16];
+
+/// The environment variable naming the descriptor a child reads its key from (the
+/// number only; the key itself is in the pipe).
+pub const KEY_FD_ENV: &str = "EDRM_KEY_FD";
+
+/// A fresh random key (the kernel's `getrandom`).
+pub fn new_key() -> std::io::Result<Key> {
+    let mut k = [0u8; 16];
+    let mut got = 0;
+    while got < k.len() {
+        // SAFETY: getrandom writes at most `len` bytes into the buffer given.
+        let n = unsafe { libc::getrandom(k[got..].as_mut_ptr().cast(), k.len() - got, 0) };
+        if n < 0 {
+            let e = std::io::Error::last_os_error();
+            if e.kind() != std::io::ErrorKind::Interrupted {
+                return Err(e);
+            }
+        } else {
+            got += n as usize;
+        }
+    }
+    Ok(k)
+}
+
+fn hasher(key: &Key) -> SipHasher24 {
+    SipHasher24::new_with_key(key)
+}
+
+/// The tag of a controller's command (every field but `tag`).
+pub fn tag_command(key: &Key, c: &VoltageCommand) -> u64 {
+    let mut h = hasher(key);
+    h.write_u64(c.seq);
+    h.write_u64(c.instance_id);
+    h.write_u32(c.joint);
+    h.write_u32(c.law);
+    h.write_u64(c.value.to_bits());
+    for x in c.law_state {
+        h.write_u64(x.to_bits());
+    }
+    h.write_u64(c.state_publish_ns);
+    h.write_u64(c.recv_ns);
+    h.write_u64(c.compute_ns);
+    h.write_u64(c.publish_ns);
+    h.finish()
+}
+
+/// The tag of a plant command (every field but `tag`).
+pub fn tag_plant(key: &Key, c: &PlantCommand) -> u64 {
+    let mut h = hasher(key);
+    h.write_u32(c.kind);
+    h.write_u32(c.answered_mask);
+    h.write_u64(c.seq);
+    for x in c.values {
+        h.write_u64(x.to_bits());
+    }
+    h.write_u64(c.start_ns);
+    h.write_u64(c.last_cmd_recv_ns);
+    h.write_u64(c.publish_ns);
+    h.finish()
+}
+
+/// Reads the key the supervisor handed this process (see [`KEY_FD_ENV`]) and closes the
+/// descriptor. An error says what is missing: a stack process started by hand has none.
+pub fn inherited_key() -> Result<Key, String> {
+    let fd: i32 = std::env::var(KEY_FD_ENV)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .ok_or_else(|| {
+            format!("no {KEY_FD_ENV}: this process takes its key from the supervisor that starts it (`supervisor run`), not from the command line")
+        })?;
+    let mut k = [0u8; 16];
+    let mut got = 0;
+    while got < k.len() {
+        // SAFETY: read(2) into the key's remaining bytes from the inherited descriptor.
+        let n = unsafe { libc::read(fd, k[got..].as_mut_ptr().cast(), k.len() - got) };
+        if n <= 0 {
+            let e = std::io::Error::last_os_error();
+            if n < 0 && e.kind() == std::io::ErrorKind::Interrupted {
+                continue;
+            }
+            // SAFETY: closing the descriptor we were handed.
+            unsafe { libc::close(fd) };
+            return Err(format!(
+                "reading the key from descriptor {fd} failed after {got} of 16 bytes ({e})"
+            ));
+        }
+        got += n as usize;
+    }
+    // SAFETY: closing the descriptor we were handed; the key is read.
+    unsafe { libc::close(fd) };
+    Ok(k)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_tag_verifies_only_under_its_key_and_covers_every_field() {
+        let (k1, k2) = (new_key().unwrap(), new_key().unwrap());
+        assert_ne!(k1, k2);
+        let mut c = VoltageCommand {
+            seq: 7,
+            instance_id: 3,
+            joint: 1,
+            law: 1,
+            value: 2.5,
+            law_state: [0.1, 0.2, 0.3, 0.4],
+            state_publish_ns: 1,
+            recv_ns: 2,
+            compute_ns: 3,
+            publish_ns: 4,
+            tag: 0,
+        };
+        let t = tag_command(&k1, &c);
+        assert_ne!(t, tag_command(&k2, &c));
+        let changes: [fn(&mut VoltageCommand); 6] = [
+            |c| c.seq += 1,
+            |c| c.instance_id += 1,
+            |c| c.joint ^= 1,
+            |c| c.value = f64::from_bits(c.value.to_bits() ^ 1),
+            |c| c.law_state[3] = -c.law_state[3],
+            |c| c.publish_ns += 1,
+        ];
+        for change in changes {
+            let mut d = c;
+            change(&mut d);
+            assert_ne!(tag_command(&k1, &d), t);
+        }
+        c.tag = 12345; // the tag field itself is not covered
+        assert_eq!(tag_command(&k1, &c), t);
+        let mut p = PlantCommand::new(crate::messages::PlantKind::Apply);
+        let tp = tag_plant(&k1, &p);
+        p.values[0] = 40.0;
+        assert_ne!(tag_plant(&k1, &p), tp);
+    }
+}

@@ -350,6 +350,9 @@ pub struct StateWakes {
     pub supervisor: bool,
 }
 
+/// The most periods a run may have (duration × rate): 83 min at 1 kHz.
+pub const MAX_PERIODS: u64 = 5_000_000;
+
 /// The largest `--hold-periods` and `--miss-limit` accepted [periods].
 pub const MAX_WATCHDOG_PERIODS: u32 = 100_000;
 

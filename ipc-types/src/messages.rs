@@ -324,6 +324,33 @@ pub fn write_text(field: &mut [u8], s: &str) -> u32 {
     n as u32
 }
 
+/// Copies `s` into a fixed byte field whole, returning the length used; an error (never a
+/// truncation) when it does not fit, naming `what` and the limit.
+pub fn write_text_exact(field: &mut [u8], s: &str, what: &str) -> Result<u32, String> {
+    if s.len() > field.len() {
+        return Err(format!(
+            "{what} is {} bytes long; at most {} fit in a control request",
+            s.len(),
+            field.len()
+        ));
+    }
+    field[..s.len()].copy_from_slice(s.as_bytes());
+    Ok(s.len() as u32)
+}
+
+/// The text of a fixed byte field of length `len`, if the length fits the field and the
+/// bytes are UTF-8 (a request that does not is refused, not guessed at).
+pub fn read_text_exact(field: &[u8], len: u32) -> Option<String> {
+    let bytes = field.get(..len as usize)?;
+    String::from_utf8(bytes.to_vec()).ok()
+}
+
+/// Whether `path` is a regular file some execute bit is set on.
+pub fn is_executable(path: &std::path::Path) -> bool {
+    use std::os::unix::fs::PermissionsExt as _;
+    std::fs::metadata(path).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
+}
+
 /// The text of a fixed byte field of length `len`.
 pub fn read_text(field: &[u8], len: u32) -> String {
     String::from_utf8_lossy(&field[..(len as usize).min(field.len())]).into_owned()

@@ -293,6 +293,42 @@ pub fn leftovers(run_id: &str) -> Result<Leftovers, IpcError> {
     Ok(out)
 }
 
+/// For a process that outlives its supervisor's death (the plant): waits, at most
+/// `timeout`, until no other process of run `run_id` is alive, then removes the dead
+/// nodes (the supervisor's, SIGKILLed, and any other), so the run leaves nothing in
+/// shared memory once this process drops its own ports and node. Returns how many dead
+/// nodes it removed.
+pub fn clean_up_after_the_dead(
+    node: &StackNode,
+    run_id: &str,
+    timeout: std::time::Duration,
+) -> u64 {
+    use iceoryx2::config::Config;
+    use iceoryx2::node::NodeView;
+    let prefix = format!("edrm/{run_id}/");
+    let me = node.name().as_str().to_string();
+    let until = std::time::Instant::now() + timeout;
+    loop {
+        let mut others_alive = 0;
+        let _ = Node::<Svc>::list(Config::global_config(), |state| {
+            if let NodeState::Alive(v) = &state {
+                if let Some(d) = v.details() {
+                    let n = d.name().as_str();
+                    if n.starts_with(&prefix) && n != me {
+                        others_alive += 1;
+                    }
+                }
+            }
+            CallbackProgression::Continue
+        });
+        if others_alive == 0 || std::time::Instant::now() >= until {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    node.try_cleanup_dead_nodes().cleanups
+}
+
 /// A subscriber on `svc` holding `buffer` samples; an error names `what` it is for.
 pub fn subscriber<T: std::fmt::Debug + ZeroCopySend>(
     svc: &PubSub<T>,

@@ -343,6 +343,10 @@ pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<Plan
     if counters.supervisor_lost {
         counters.stale_commands = stale;
         counters.forged_commands = forged;
+        // The supervisor died without removing its node: once the controllers (which
+        // leave on its death too) are gone, remove what it left, so the run leaves
+        // nothing in shared memory when this process drops its own ports.
+        services::clean_up_after_the_dead(&node, run, Duration::from_secs(2));
         return Ok(counters);
     }
     let _ = wait_for(
@@ -350,6 +354,7 @@ pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<Plan
         now_ns() + HANDSHAKE_TIMEOUT.as_nanos() as u64,
     )?;
     counters.stale_commands = stale;
+    counters.forged_commands = forged;
     Ok(counters)
 }
 

@@ -27,9 +27,23 @@ pub struct SwapArgs {
     /// Start the new controller from this executable (e.g. a rebuilt `controller`).
     #[arg(long)]
     pub exec: Option<PathBuf>,
-    /// How long to wait for the answer [s].
-    #[arg(long, default_value_t = 20.0)]
+    /// How long to wait for the answer [s] (0 < T ≤ 3600).
+    #[arg(long, default_value_t = 20.0, value_parser = parse_timeout)]
     pub timeout: f64,
+}
+
+/// A timeout in seconds: finite, positive, at most an hour.
+fn parse_timeout(s: &str) -> Result<f64, String> {
+    let t: f64 = s
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number of seconds"))?;
+    if t.is_finite() && t > 0.0 && t <= 3600.0 {
+        Ok(t)
+    } else {
+        Err(format!(
+            "{s}: the timeout must be more than 0 and at most 3600 s"
+        ))
+    }
 }
 
 fn ask(run_id: &str, req: ControlRequest, timeout: Duration) -> anyhow::Result<ControlResponse> {
@@ -79,10 +93,18 @@ pub fn swap(a: &SwapArgs) -> anyhow::Result<()> {
     if let Some(exe) = &a.exec {
         let abs = std::fs::canonicalize(exe)
             .with_context(|| format!("--exec {}: no such file", exe.display()))?;
-        req.exec_len = write_text(&mut req.exec, &abs.display().to_string());
+        if !is_executable(&abs) {
+            bail!(
+                "--exec {}: not an executable file (chmod +x it, or give the controller binary)",
+                abs.display()
+            );
+        }
+        req.exec_len = write_text_exact(&mut req.exec, &abs.display().to_string(), "--exec")
+            .map_err(anyhow::Error::msg)?;
     }
     if let Some(g) = &a.gains {
-        req.gains_len = write_text(&mut req.gains, g);
+        req.gains_len =
+            write_text_exact(&mut req.gains, g, "--gains").map_err(anyhow::Error::msg)?;
     }
     let r = ask(&a.run_id, req, Duration::from_secs_f64(a.timeout))?;
     let text = read_text(&r.text, r.len);

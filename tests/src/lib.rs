@@ -372,8 +372,7 @@ impl StackRun {
 
     /// Asserts the run left nothing in shared memory and `pids` are gone.
     pub fn assert_clean(&self, pids: &[u32]) {
-        let left = ipc_types::services::leftovers(&self.id).expect("listing iceoryx2 resources");
-        assert!(left.is_empty(), "{left:?}");
+        assert_no_leftovers(&self.id);
         for &p in pids {
             assert!(
                 wait_for(Duration::from_secs(5), || !alive(p)),
@@ -381,6 +380,18 @@ impl StackRun {
             );
         }
     }
+}
+
+/// Asserts that run `id` left nothing in iceoryx2 (services, nodes). iceoryx2 removes a
+/// dead process's node from any process that starts a node on the machine, so under
+/// the suite's parallel runs another test's process may be half-way through removing
+/// this run's dead nodes when we look: the condition is waited for (at most 5 s), then
+/// asserted with what is left.
+pub fn assert_no_leftovers(id: &str) {
+    let list = || ipc_types::services::leftovers(id).expect("listing iceoryx2 resources");
+    wait_for(Duration::from_secs(5), || list().is_empty());
+    let left = list();
+    assert!(left.is_empty(), "run {id} left {left:?}");
 }
 
 /// Column `name` of a trace's CSV text.

@@ -64,6 +64,16 @@ fn timing(c: &RunConfig) -> Result<(), ConfigError> {
             "the run is shorter than one control period: lengthen it or raise --rate-hz",
         ));
     }
+    if c.periods() > MAX_PERIODS {
+        return Err(out_of_range(
+            "duration",
+            c.duration_s,
+            format!(
+                "duration × rate = {} periods; at most {MAX_PERIODS} (the supervisor keeps every period of the run in memory, ≈ 0.5 KB each): shorten the run or lower --rate-hz",
+                c.periods()
+            ),
+        ));
+    }
     if c.substeps == 0 || c.substeps > 1000 {
         return Err(out_of_range(
             "substeps",

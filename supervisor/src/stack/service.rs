@@ -78,13 +78,20 @@ impl Loop<'_> {
                     respond(&req, true, started, &status);
                 }
                 Some(ControlKind::Swap) => {
+                    let (Some(exe), Some(gains)) = (
+                        read_text_exact(&c.exec, c.exec_len),
+                        read_text_exact(&c.gains, c.gains_len),
+                    ) else {
+                        respond(&req, false, started, "refused: a text field of the request is longer than its field or not UTF-8; the current controller stays in charge");
+                        continue;
+                    };
                     let ask = SwapAsk {
                         joint: c.joint as usize,
                         law: law_from_code(c.law).filter(|l| l.is_voltage_law()),
-                        exe: read_text(&c.exec, c.exec_len),
-                        gains: read_text(&c.gains, c.gains_len),
+                        exe,
+                        gains,
                     };
-                    self.start_swap(ask, req, started)?;
+                    self.start_swap(ask, req, started);
                 }
                 None => respond(
                     &req,
@@ -127,8 +134,8 @@ impl Loop<'_> {
             ))
         } else if ask.law.is_none() || !self.cfg.law.is_voltage_law() {
             Some("only per-joint voltage controllers (pbvc1, pbvc2) can be swapped".to_string())
-        } else if !ask.exe.is_empty() && !Path::new(&ask.exe).is_file() {
-            Some(format!("--exec {}: no such file", ask.exe))
+        } else if !ask.exe.is_empty() && !is_executable(Path::new(&ask.exe)) {
+            Some(format!("--exec {}: not an executable file", ask.exe))
         } else if self.pending_control.iter().any(|p| p.joint == j) {
             Some(format!("joint {j} already has a swap in progress"))
         } else {
@@ -136,23 +143,27 @@ impl Loop<'_> {
         }
     }
 
-    /// Starts the new controller of a swap request as a shadow, or refuses.
-    fn start_swap(&mut self, ask: SwapAsk, req: Request, started: Instant) -> anyhow::Result<()> {
-        if let Some(why) = self.refusal(&ask) {
+    /// Starts the new controller of a swap request as a shadow, or refuses; a swap that
+    /// cannot start (its process does not spawn) is answered as failed and the run goes
+    /// on with the current controller.
+    fn start_swap(&mut self, ask: SwapAsk, req: Request, started: Instant) {
+        let refuse = |why: &str| {
             respond(
                 &req,
                 false,
                 started,
                 &format!("refused: {why}; the current controller stays in charge"),
-            );
-            return Ok(());
+            )
+        };
+        if let Some(why) = self.refusal(&ask) {
+            return refuse(&why);
         }
         let Some(law) = ask.law else {
-            return Ok(());
+            return;
         };
         let seq = self.expected.saturating_sub(1);
         let exe_path = (!ask.exe.is_empty()).then(|| PathBuf::from(&ask.exe));
-        let id = self.roles.request_swap(
+        match self.roles.request_swap(
             &mut self.kids,
             &mut self.gate,
             ask.joint,
@@ -161,14 +172,15 @@ impl Loop<'_> {
             "requested by `supervisor swap`".into(),
             exe_path.as_deref(),
             (!ask.gains.is_empty()).then_some(ask.gains.as_str()),
-        )?;
-        self.pending_control.push(PendingSwap {
-            joint: ask.joint,
-            instance: id,
-            started,
-            request: req,
-        });
-        Ok(())
+        ) {
+            Ok(id) => self.pending_control.push(PendingSwap {
+                joint: ask.joint,
+                instance: id,
+                started,
+                request: req,
+            }),
+            Err(e) => refuse(&format!("the new controller could not start ({e:#})")),
+        }
     }
 
     /// Answers the swaps that finished, failed or took too long.

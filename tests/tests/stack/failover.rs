@@ -61,7 +61,7 @@ fn a_dead_controller_without_standby_is_reported_then_held_then_zeroed() {
         tail + misses + 2 >= fallback,
         "only the last {tail} rows are at 0 V; {fallback} fallback periods, {misses} misses"
     );
-    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+    assert_no_leftovers(&id);
 }
 
 #[test]
@@ -95,7 +95,7 @@ fn kill_9_with_a_standby_in_lockstep_changes_nothing() {
         trace == reference,
         "the standby's take-over changed the applied voltages"
     );
-    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+    assert_no_leftovers(&id);
 }
 
 #[test]
@@ -129,5 +129,5 @@ fn kill_9_with_a_standby_in_realtime_is_reported_and_loses_no_row() {
         .lines()
         .count();
     assert_eq!(rows, 3001);
-    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+    assert_no_leftovers(&id);
 }

@@ -5,8 +5,7 @@
 use super::*;
 
 fn nothing_left(id: &str, pids: &[u32]) {
-    let left = services::leftovers(id).expect("listing iceoryx2 resources");
-    assert!(left.is_empty(), "{left:?}");
+    assert_no_leftovers(id);
     for &p in pids {
         assert!(
             wait_for(Duration::from_secs(5), || !alive(p)),

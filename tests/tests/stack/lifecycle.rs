@@ -22,7 +22,7 @@ fn ctrl_c_stops_every_child_and_leaves_no_shared_memory() {
     for pid in kids {
         assert!(!alive(pid), "child {pid} outlived the supervisor");
     }
-    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+    assert_no_leftovers(&id);
     let c = json(&dir.join("counters.json"));
     assert!(
         c["ending"].as_str().unwrap().starts_with("interrupted"),
@@ -69,7 +69,7 @@ fn a_crashed_predecessor_is_cleaned_up_by_the_next_run() {
         &["--mode", "lockstep", "--duration", "1", "--rms-from", "0"],
     ));
     assert_ok(&o);
-    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+    assert_no_leftovers(&id);
 }
 
 #[test]
@@ -134,7 +134,7 @@ fn live_swap_status_and_list_talk_to_the_running_supervisor() {
     );
     let c = json(&dir.join("counters.json"));
     assert_eq!(c["roles"]["swaps"].as_array().unwrap().len(), 1);
-    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+    assert_no_leftovers(&id);
     let none = supervisor(&["status", "--run-id", &id]);
     assert!(String::from_utf8_lossy(&none.stderr).contains("supervisor list"));
 }

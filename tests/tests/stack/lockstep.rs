@@ -46,7 +46,7 @@ fn lockstep_trace_is_byte_identical_to_simulate_for_each_law() {
             json(&sim.join("metrics.json")),
             json(&stack.join("metrics.json"))
         );
-        assert!(leftovers(&id).is_empty(), "{law}: {:?}", leftovers(&id));
+        assert_no_leftovers(&id);
     }
 }
 
@@ -61,7 +61,7 @@ fn every_wake_mode_gives_the_same_lockstep_trace() {
         a.extend(common.map(String::from));
         assert_ok(&supervisor(&a));
         traces.push(std::fs::read(dir.join("trace.csv")).unwrap());
-        assert!(leftovers(&id).is_empty(), "{wake}");
+        assert_no_leftovers(&id);
     }
     assert!(
         traces[0] == traces[1] && traces[1] == traces[2],

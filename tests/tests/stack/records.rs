@@ -92,8 +92,7 @@ fn a_supervisor_killed_at_any_period_leaves_0_v_nothing_running_and_its_records(
             "{ctx}: {p}"
         );
         assert!(!dir.join("counters.json").exists(), "{ctx}");
-        let left = services::leftovers(id).expect("listing iceoryx2 resources");
-        assert!(left.is_empty(), "{ctx}: {left:?}");
+        assert_no_leftovers(id);
         assert!(killed_at.elapsed() < Duration::from_secs(10));
     }
 }
@@ -240,5 +239,5 @@ fn a_full_disk_degrades_recording_reports_once_and_keeps_what_fitted() {
     );
     assert!(copy.join("latency.json").is_file());
     assert!(!copy.join("progress.json").exists());
-    assert!(services::leftovers(&id).unwrap().is_empty());
+    assert_no_leftovers(&id);
 }

@@ -68,7 +68,7 @@ fn stack_runs_as_separate_processes_and_only_the_supervisor_drives_the_plant() {
     }
     let out = child.wait_with_output().unwrap();
     assert_ok(&out);
-    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+    assert_no_leftovers(&id);
 }
 
 #[test]
@@ -111,7 +111,7 @@ fn bad_commands_are_rejected_counted_and_never_reach_the_plant() {
             trace == reference,
             "{kind}: a bad command changed the trace"
         );
-        assert!(leftovers(&id).is_empty(), "{kind}");
+        assert_no_leftovers(&id);
     }
 }
 

@@ -47,7 +47,7 @@ fn same_law_swaps_leave_the_lockstep_trace_bit_identical() {
         trace == reference,
         "a same-law swap changed the applied voltages"
     );
-    assert!(leftovers(&id).is_empty());
+    assert_no_leftovers(&id);
 }
 
 #[test]
@@ -103,7 +103,7 @@ fn swap_between_laws_is_bumpless_and_keeps_tracking() {
             "joint {j}: RMS e {rms} after the swap vs {law}"
         );
     }
-    assert!(leftovers(&id).is_empty());
+    assert_no_leftovers(&id);
 }
 
 #[test]
@@ -159,7 +159,7 @@ fn a_hundred_swaps_in_one_realtime_run_leave_no_process_or_shared_memory_behind(
         })
         .count();
     assert_eq!(alive_with_cfg, 0, "controller processes leaked");
-    assert!(leftovers(&id).is_empty(), "{:?}", leftovers(&id));
+    assert_no_leftovers(&id);
 }
 
 #[test]

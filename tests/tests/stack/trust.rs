@@ -102,3 +102,61 @@ fn a_plant_or_controller_started_by_hand_has_no_key_and_refuses_to_run() {
         );
     }
 }
+
+#[test]
+fn the_swap_client_refuses_what_it_cannot_send_whole_or_run() {
+    let dir = scratch("swapclient");
+    let long = dir.join("x".repeat(250)); // with the directory: well over 256 bytes
+    std::fs::write(&long, "#!/bin/sh\n").unwrap();
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        std::fs::set_permissions(&long, std::fs::Permissions::from_mode(0o755)).unwrap();
+    }
+    let not_exec = dir.join("notes.txt");
+    std::fs::write(&not_exec, "hello").unwrap();
+    let spaces = format!("{}k=1400", " ".repeat(252));
+    let base = [
+        "swap",
+        "--run-id",
+        "nobody-runs-this",
+        "--joint",
+        "0",
+        "--law",
+        "pbvc2",
+    ];
+    for (extra, expect) in [
+        (vec!["--exec", long.to_str().unwrap()], "at most 256 fit"),
+        (
+            vec!["--exec", not_exec.to_str().unwrap()],
+            "not an executable file",
+        ),
+        (vec!["--gains", spaces.as_str()], "at most 256 fit"),
+        (vec!["--timeout", "nan"], "the timeout must be"),
+        (vec!["--timeout=-1"], "the timeout must be"),
+    ] {
+        let args: Vec<&str> = base.iter().copied().chain(extra.iter().copied()).collect();
+        let o = supervisor(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(expect), "{extra:?}: {err}");
+        assert!(!err.contains("panicked"), "{extra:?}: {err}");
+    }
+}
+
+#[test]
+fn a_run_too_long_to_hold_in_memory_is_refused_before_anything_starts() {
+    let dir = scratch("toolong");
+    let o = supervisor(&[
+        "run",
+        "--out",
+        dir.to_str().unwrap(),
+        "--duration",
+        "1e7",
+        "--rate-hz",
+        "100000",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("at most 5000000"), "{err}");
+    assert!(!dir.join("processes.json").exists());
+}

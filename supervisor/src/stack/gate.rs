@@ -540,4 +540,70 @@ mod tests {
         assert_eq!(g.offer(&cmd(5, 0, 11, 1.0)), Verdict::Accepted);
         assert_eq!(g.commands()[0], 1.0);
     }
+
+    mod properties {
+        //! Whatever arrives, the plant only ever gets finite values within ±v_max, and
+        //! only the registered instance's (tagged) values or the held ones.
+        use super::*;
+        use proptest::prelude::*;
+
+        fn any_value() -> impl Strategy<Value = f64> {
+            prop_oneof![
+                Just(f64::NAN),
+                Just(f64::INFINITY),
+                Just(f64::NEG_INFINITY),
+                Just(f64::MIN_POSITIVE / 2.0), // subnormal
+                Just(1e300),
+                Just(-1e300),
+                -100.0f64..100.0,
+            ]
+        }
+
+        /// One command as a rogue or a confused controller might send it.
+        fn any_command() -> impl Strategy<Value = (u64, u32, u64, f64, bool)> {
+            (
+                0u64..6, // sequence (open state is 3)
+                0u32..4, // joint (2 exist)
+                prop_oneof![Just(11u64), Just(12), Just(21), Just(0), any::<u64>()],
+                any_value(),
+                any::<bool>(), // tagged with the right key?
+            )
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(512))]
+            #[test]
+            fn the_plant_gets_only_finite_limited_values_of_the_registered_instance(
+                cmds in proptest::collection::vec(any_command(), 0..40)
+            ) {
+                let mut g = gate();
+                g.set_shadow(1, 21, TEST_KEY);
+                g.open(3);
+                let mut expect = [0.0f64; 2]; // held values (nothing sent yet)
+                let mut taken = [false; 2];
+                for (seq, joint, id, value, tagged) in cmds {
+                    let mut c = cmd(seq, joint, id, value);
+                    if !tagged {
+                        c.tag ^= 0x5a5a;
+                    }
+                    let v = g.offer(&c);
+                    let j = joint as usize;
+                    let legit = tagged && seq == 3 && j < 2 && id == 11 + j as u64 && value.is_finite();
+                    if v == Verdict::Accepted {
+                        prop_assert!(legit, "accepted {c:?}");
+                        prop_assert!(!taken[j], "a second answer accepted");
+                        taken[j] = true;
+                        expect[j] = value;
+                    }
+                }
+                let mut limiter = Limiter::new(&[40.0, 40.0]);
+                let pc = g.assemble(&mut limiter);
+                for j in 0..2 {
+                    let v = pc.values[j];
+                    prop_assert!(v.is_finite() && v.abs() <= 40.0, "joint {j}: {v}");
+                    prop_assert_eq!(v, expect[j].clamp(-40.0, 40.0));
+                }
+            }
+        }
+    }
 }

@@ -313,11 +313,7 @@ impl StackRun {
 
     /// Starts it (stdout and stderr captured).
     pub fn spawn(&self) -> std::process::Child {
-        self.command()
-            .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .expect("starting the supervisor")
+        spawn_captured(self.command())
     }
 
     /// Runs it to its end.
@@ -372,13 +368,34 @@ impl StackRun {
 
     /// Asserts the run left nothing in shared memory and `pids` are gone.
     pub fn assert_clean(&self, pids: &[u32]) {
-        assert_no_leftovers(&self.id);
-        for &p in pids {
-            assert!(
-                wait_for(Duration::from_secs(5), || !alive(p)),
-                "pid {p} still runs"
-            );
-        }
+        assert_clean(&self.id, pids);
+    }
+}
+
+/// Starts `cmd` with stdout and stderr captured.
+fn spawn_captured(mut cmd: Command) -> std::process::Child {
+    cmd.stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("starting the supervisor")
+}
+
+/// Starts `supervisor run` into `dir` as run `id` with the suite's defaults and `extra`
+/// ([`run_line`]), stdout and stderr captured.
+pub fn spawn_run(dir: &Path, id: &str, extra: &[&str]) -> std::process::Child {
+    let mut cmd = Command::new(bin("supervisor"));
+    cmd.args(run_line(dir, id, extra));
+    spawn_captured(cmd)
+}
+
+/// Asserts run `id` left nothing in shared memory and `pids` are gone.
+pub fn assert_clean(id: &str, pids: &[u32]) {
+    assert_no_leftovers(id);
+    for &p in pids {
+        assert!(
+            wait_for(Duration::from_secs(5), || !alive(p)),
+            "pid {p} still runs"
+        );
     }
 }
 

@@ -75,32 +75,36 @@ pub fn check_host(cfg: &RunConfig) -> Result<(), ConfigError> {
 /// it was given at launch (comma-separated ids).
 pub const LAUNCH_CPUS_ENV: &str = "EDRM_LAUNCH_CPUS";
 
-/// The calling thread's cores, as [`LAUNCH_CPUS_ENV`] carries them.
-pub fn current_cpus() -> Option<String> {
+/// The calling thread's CPU mask, if the kernel gives it.
+fn current_set() -> Option<libc::cpu_set_t> {
     // SAFETY: a zeroed cpu_set_t is valid; sched_getaffinity fills it.
     let mut cur: libc::cpu_set_t = unsafe { std::mem::zeroed() };
     // SAFETY: a valid cpu_set_t of the size passed, for this thread.
-    if unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut cur) } != 0
-    {
-        return None;
-    }
+    (unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut cur) } == 0)
+        .then_some(cur)
+}
+
+/// The core ids in `set`, ascending.
+fn cores_in(set: &libc::cpu_set_t) -> impl Iterator<Item = usize> + '_ {
     let n = configured_cores().min(libc::CPU_SETSIZE as usize);
     // SAFETY: CPU_ISSET reads inside a valid set.
-    let ids: Vec<String> = (0..n)
-        .filter(|&c| unsafe { libc::CPU_ISSET(c, &cur) })
-        .map(|c| c.to_string())
-        .collect();
+    (0..n).filter(move |&c| unsafe { libc::CPU_ISSET(c, set) })
+}
+
+/// The calling thread's cores, as [`LAUNCH_CPUS_ENV`] carries them.
+pub fn current_cpus() -> Option<String> {
+    let set = current_set()?;
+    let ids: Vec<String> = cores_in(&set).map(|c| c.to_string()).collect();
     (!ids.is_empty()).then(|| ids.join(","))
 }
 
 /// The calling thread's cores as a bit mask (bit c: core c; cores below 64).
 pub fn current_cpu_mask() -> u64 {
-    current_cpus()
-        .unwrap_or_default()
-        .split(',')
-        .filter_map(|c| c.parse::<u32>().ok())
-        .filter(|&c| c < 64)
-        .fold(0, |m, c| m | (1u64 << c))
+    current_set().map_or(0, |set| {
+        cores_in(&set)
+            .filter(|&c| c < 64)
+            .fold(0, |m, c| m | (1u64 << c))
+    })
 }
 
 /// The launch cores handed down in [`LAUNCH_CPUS_ENV`], if any (and valid).
@@ -174,21 +178,14 @@ pub struct OffCoreGuard {
 impl OffCoreGuard {
     /// Moves off the pinned core (no-op when not pinned to a single core).
     pub fn new() -> Self {
-        // SAFETY: a zeroed cpu_set_t is valid; sched_getaffinity fills it.
-        let mut cur: libc::cpu_set_t = unsafe { std::mem::zeroed() };
-        // SAFETY: a valid cpu_set_t of the size passed, for this thread.
-        if unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut cur) }
-            != 0
-        {
+        let Some(cur) = current_set() else {
             return OffCoreGuard { saved: None };
-        }
+        };
         // SAFETY: CPU_COUNT reads a valid set.
         if unsafe { libc::CPU_COUNT(&cur) } != 1 {
             return OffCoreGuard { saved: None };
         }
-        let n = configured_cores().min(libc::CPU_SETSIZE as usize);
-        // SAFETY: CPU_ISSET reads inside a valid set.
-        let pinned = (0..n).find(|&c| unsafe { libc::CPU_ISSET(c, &cur) });
+        let pinned = cores_in(&cur).next();
         match pinned.and_then(cores_except) {
             Some(away) => {
                 set_affinity(&away);

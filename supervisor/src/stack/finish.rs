@@ -172,9 +172,9 @@ fn trace_of(lp: &Loop<'_>, cfg: &ValidConfig, recorded: u64) -> (Trace, u64) {
     (trace, left_out)
 }
 
-/// The verdict from how the run ended and what it counted.
-fn verdict_of(lp: &Loop<'_>, cfg: &ValidConfig, ending: &Ending, recorded: u64) -> Verdict {
-    let rc = &lp.roles.counters;
+/// The verdict from how the run ended and what `counters.json` records.
+fn verdict_of(c: &RunCounters, cfg: &ValidConfig, ending: &Ending) -> Verdict {
+    let rc = &c.roles;
     match ending {
         Ending::Failed(_) => Verdict {
             ending: verdict::Ending::Aborted,
@@ -185,12 +185,12 @@ fn verdict_of(lp: &Loop<'_>, cfg: &ValidConfig, ending: &Ending, recorded: u64) 
             faults: vec![ending.word()],
         },
         Ending::Completed => verdict::judge(&verdict::Facts {
-            watchdog_fault_states: lp.fault_states,
-            lost_states: lp.lost_states,
-            plant_guard: lp.plant_guard,
-            miss_fraction: lp.deadline_misses as f64 / recorded.max(1) as f64,
+            watchdog_fault_states: c.watchdog_fault_states,
+            lost_states: c.lost_states,
+            plant_guard: (c.plant_guard_clamped, c.plant_guard_refused),
+            miss_fraction: c.deadline_miss_fraction,
             max_miss_fraction: cfg.max_miss_fraction,
-            forged_commands: &lp.gate.counters().rejected_forged,
+            forged_commands: &c.gate.rejected_forged,
             controller_deaths: &rc.controller_deaths,
             liveness_failures: &rc.liveness_failures,
             failovers: &rc.failovers,
@@ -383,7 +383,6 @@ pub(super) fn collect(
     let metrics = trace.metrics(cfg, lp.limiter.clamped(cfg.joints()));
     lp.bursts.close();
     let missed = classify_misses(&lp, cfg, recorded);
-    let base = verdict_of(&lp, cfg, &ending, recorded);
     let counters = counters_of(
         &lp,
         cfg,
@@ -395,6 +394,7 @@ pub(super) fn collect(
         &ending,
         loop_allocations,
     );
+    let base = verdict_of(&counters, cfg, &ending);
     Collected {
         trace,
         metrics,

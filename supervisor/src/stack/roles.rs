@@ -217,7 +217,9 @@ impl Roles {
         self.roster
     }
 
-    fn log(&mut self, msg: String) {
+    /// Records an event (stderr, `events.log`, `counters.json`), the roles' own or one
+    /// the loop noticed.
+    pub(super) fn log(&mut self, msg: String) {
         ipc_types::say!("supervisor: {msg}");
         if let Some(sink) = &mut self.events {
             sink.push(&msg);
@@ -244,11 +246,6 @@ impl Roles {
     /// The key of instance `id` among the controllers in charge, if it is one.
     pub fn key_of_active(&self, joint: usize) -> Option<(u64, ipc_types::auth::Key)> {
         self.joints[joint].active.as_ref().map(|a| (a.id, a.key))
-    }
-
-    /// Records an event the loop noticed (stderr, `events.log`, `counters.json`).
-    pub fn note(&mut self, msg: String) {
-        self.log(msg);
     }
 
     /// Streams every later event to `sink` as well (`events.log`).

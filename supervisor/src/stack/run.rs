@@ -433,7 +433,7 @@ impl Loop<'_> {
     fn report_forged(&mut self, c: &VoltageCommand, publisher: impl std::fmt::Debug) {
         let j = (c.joint as usize).min(self.cfg.joints() - 1);
         if self.gate.counters().rejected_forged[j] == 1 {
-            self.roles.note(format!(
+            self.roles.log(format!(
                 "joint {j}: FAULT: a command claiming instance {} for state {} failed authentication (not its key: another process, or altered in shared memory); publisher {publisher:?}; refused, as every such command is (counted in gate.rejected_forged)",
                 c.instance_id, c.seq
             ));

@@ -7,23 +7,18 @@ use super::*;
 fn a_dead_controller_without_standby_is_reported_then_held_then_zeroed() {
     let dir = scratch("childdeath");
     let id = run_id("childdeath");
-    let child = Command::new(bin("supervisor"))
-        .args(run_args(
-            dir.to_str().unwrap(),
-            &id,
-            &[
-                "--duration",
-                "3",
-                "--rms-from",
-                "0",
-                "--hold-periods",
-                "200",
-            ],
-        ))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_run(
+        &dir,
+        &id,
+        &[
+            "--duration",
+            "3",
+            "--rms-from",
+            "0",
+            "--hold-periods",
+            "200",
+        ],
+    );
     let victim = pid_of(&dir, "controller-1");
     std::thread::sleep(Duration::from_millis(500));
     signal(victim, libc::SIGKILL);
@@ -70,16 +65,7 @@ fn kill_9_with_a_standby_in_lockstep_changes_nothing() {
     let reference = simulate_trace(&dir.join("sim"), &[]);
     let id = run_id("sbls");
     let stack = dir.join("stack");
-    let child = Command::new(bin("supervisor"))
-        .args(run_args(
-            stack.to_str().unwrap(),
-            &id,
-            &["--mode", "lockstep", "--standby"],
-        ))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_run(&stack, &id, &["--mode", "lockstep", "--standby"]);
     kill_controller_when_running(&stack, &id, "controller-0", Duration::from_millis(200));
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -102,16 +88,11 @@ fn kill_9_with_a_standby_in_lockstep_changes_nothing() {
 fn kill_9_with_a_standby_in_realtime_is_reported_and_loses_no_row() {
     let dir = scratch("sb-rt");
     let id = run_id("sbrt");
-    let child = Command::new(bin("supervisor"))
-        .args(run_args(
-            dir.to_str().unwrap(),
-            &id,
-            &["--duration", "3", "--rms-from", "0", "--standby"],
-        ))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_run(
+        &dir,
+        &id,
+        &["--duration", "3", "--rms-from", "0", "--standby"],
+    );
     kill_controller_when_running(&dir, &id, "controller-1", Duration::from_millis(800));
     let out = child.wait_with_output().unwrap();
     assert_completed_with_faults(&out, &dir);

@@ -4,25 +4,6 @@
 
 use super::*;
 
-fn nothing_left(id: &str, pids: &[u32]) {
-    assert_no_leftovers(id);
-    for &p in pids {
-        assert!(
-            wait_for(Duration::from_secs(5), || !alive(p)),
-            "pid {p} still runs"
-        );
-    }
-}
-
-fn spawn_run(dir: &Path, id: &str, extra: &[&str]) -> std::process::Child {
-    Command::new(bin("supervisor"))
-        .args(run_line(dir, id, extra))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
-}
-
 fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
@@ -72,7 +53,7 @@ fn a_stopped_controller_is_declared_failed_and_only_its_joint_falls_back() {
     // The stopped process was killed (SIGKILL reaches a stopped process), not left.
     let mut all = others;
     all.push(victim);
-    nothing_left(&id, &all);
+    assert_clean(&id, &all);
 }
 
 #[test]
@@ -117,7 +98,7 @@ fn an_exit_with_status_0_before_the_end_is_a_death() {
             .starts_with("joint 0: 1 controller death")),
         "{faults:?}"
     );
-    nothing_left(&id, &[]);
+    assert_clean(&id, &[]);
 }
 
 #[test]
@@ -145,7 +126,7 @@ fn a_silent_plant_ends_the_run_with_a_fault_and_stops_everything() {
     // The stopped plant was stopped for good (SIGKILL after the SIGTERM grace).
     let mut all = ctrls;
     all.push(plant);
-    nothing_left(&id, &all);
+    assert_clean(&id, &all);
 }
 
 #[test]
@@ -216,7 +197,7 @@ fn a_standby_answers_for_a_stopped_controller_from_the_first_missed_period() {
     assert_eq!(numbers(&r["failovers"]), vec![1.0, 0.0], "{r}");
     assert_eq!(numbers(&r["liveness_failures"]), vec![1.0, 0.0], "{r}");
     assert_eq!(numbers(&r["fallback_periods"]), vec![0.0, 0.0], "{r}");
-    nothing_left(&id, &[victim]);
+    assert_clean(&id, &[victim]);
 }
 
 #[test]
@@ -247,7 +228,7 @@ fn a_supervisor_whose_stderr_cannot_be_written_still_runs_fails_over_and_records
         "{c}"
     );
     assert!(!c["roles"]["events"].as_array().unwrap().is_empty());
-    nothing_left(&id, &[victim]);
+    assert_clean(&id, &[victim]);
 }
 
 #[test]
@@ -290,7 +271,7 @@ fn states_lost_while_the_supervisor_was_stopped_are_left_out_never_zeros() {
     );
     let m = json(&dir.join("metrics.json"));
     assert!(numbers(&m["rms_error_rad"]).iter().all(|v| v.is_finite()));
-    nothing_left(&id, &[]);
+    assert_clean(&id, &[]);
 }
 
 /// The pid of the CPU hog a controller started with `--inject fork-hog|escape-hog`.
@@ -421,5 +402,5 @@ fn a_run_that_misses_more_than_max_miss_fraction_completes_with_that_fault() {
         faults.contains("missed their deadline (limit 5.000 %)"),
         "{faults}"
     );
-    nothing_left(&id, &[plant]);
+    assert_clean(&id, &[plant]);
 }

@@ -39,16 +39,7 @@ pub(crate) fn leftovers(id: &str) -> services::Leftovers {
 }
 
 pub(crate) fn start_realtime(dir: &Path, id: &str, seconds: &str) -> std::process::Child {
-    Command::new(bin("supervisor"))
-        .args(run_args(
-            dir.to_str().unwrap(),
-            id,
-            &["--duration", seconds, "--rms-from", "0"],
-        ))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
+    spawn_run(dir, id, &["--duration", seconds, "--rms-from", "0"])
 }
 
 pub(crate) fn child_pids(dir: &Path) -> Vec<u32> {

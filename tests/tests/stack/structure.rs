@@ -7,13 +7,7 @@ use super::*;
 fn stack_runs_as_separate_processes_and_only_the_supervisor_drives_the_plant() {
     let dir = scratch("procs");
     let id = run_id("procs");
-    let out = dir.to_str().unwrap();
-    let child = Command::new(bin("supervisor"))
-        .args(run_args(out, &id, &["--duration", "4", "--rms-from", "1"]))
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_run(&dir, &id, &["--duration", "4", "--rms-from", "1"]);
     let procs = dir.join("processes.json");
     assert!(
         wait_for(Duration::from_secs(20), || procs.is_file()),

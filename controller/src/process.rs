@@ -38,14 +38,27 @@ pub enum Inject {
     /// as `ForkHog`, but the hog leaves the process group (`setsid`): only a cgroup
     /// catches it
     EscapeHog,
+    /// no bad command: ±[`CHATTER_V`] alternately added to every command, as a
+    /// controller with a wrong sign or a noisy input would chatter (back-calculation
+    /// cannot align it with the applied voltage)
+    Chatter,
+    /// no bad command: every command is ±(v_max + [`CHATTER_V`]), alternately
+    Saturate,
 }
+
+/// The chatter amplitude of [`Inject::Chatter`] and [`Inject::Saturate`] [V].
+pub const CHATTER_V: f64 = 5.0;
 
 impl Inject {
     /// True for the kinds that alter commands (sent before each good one).
     fn bad_command(self) -> bool {
         !matches!(
             self,
-            Inject::ExitEarly | Inject::ForkHog | Inject::EscapeHog
+            Inject::ExitEarly
+                | Inject::ForkHog
+                | Inject::EscapeHog
+                | Inject::Chatter
+                | Inject::Saturate
         )
     }
 }
@@ -318,6 +331,16 @@ pub fn run(cfg: &ValidConfig, role: Role) -> anyhow::Result<ControllerCounters> 
                     qd_rad_s: state.qd_rad_s[j],
                     applied_v: state.applied[j],
                 });
+                let sign = if state.seq.is_multiple_of(2) {
+                    1.0
+                } else {
+                    -1.0
+                };
+                match role.inject {
+                    Some(Inject::Chatter) => out[0].value += sign * CHATTER_V,
+                    Some(Inject::Saturate) => out[0].value = sign * (cfg.v_max_v + CHATTER_V),
+                    _ => {}
+                }
                 out[0].law_state = law.export_state().values;
                 prev_output = Some(out[0].value);
                 1
@@ -346,7 +369,11 @@ pub fn run(cfg: &ValidConfig, role: Role) -> anyhow::Result<ControllerCounters> 
                 Inject::WrongJoint => b.joint = ((b.joint as usize + 1) % n) as u32,
                 Inject::Stale => b.seq = b.seq.wrapping_sub(1),
                 Inject::Impostor => b.instance_id = u64::MAX,
-                Inject::ExitEarly | Inject::ForkHog | Inject::EscapeHog => {}
+                Inject::ExitEarly
+                | Inject::ForkHog
+                | Inject::EscapeHog
+                | Inject::Chatter
+                | Inject::Saturate => {}
             }
             b.publish_ns = now_ns();
             b.tag = ipc_types::auth::tag_command(&role.key, &b);

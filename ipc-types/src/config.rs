@@ -228,6 +228,12 @@ pub struct FailoverConfig {
     pub damping_v_s_per_rad: f64,
     /// Respawn a dead controller (as a shadow) and hand it the joint back bumplessly
     pub restart: bool,
+    /// The largest |command − applied command| a replacement's last commands as a shadow
+    /// may show for it to take over [V] (the supervisor's `roles` module has the rule);
+    /// none: 4 × the joint's largest period-to-period change so far, at least 1 % of the
+    /// voltage limit
+    #[serde(default)]
+    pub swap_bump_v: Option<f64>,
 }
 
 impl Default for FailoverConfig {
@@ -238,6 +244,7 @@ impl Default for FailoverConfig {
             fallback: Fallback::Zero,
             damping_v_s_per_rad: defaults::DAMPING_V_S_PER_RAD,
             restart: false,
+            swap_bump_v: None,
         }
     }
 }

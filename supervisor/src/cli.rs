@@ -219,6 +219,13 @@ pub struct StackArgs {
     /// Respawn a controller that died and hand it the joint back bumplessly.
     #[arg(long)]
     pub restart: bool,
+    /// A replacement (swap or restart) takes over only once its last 8 commands as a
+    /// shadow differ from the applied voltage by at most this [V]; one still beyond it
+    /// after 500 periods is refused and the controller in charge stays. Default: 4 × the
+    /// joint's largest period-to-period change so far, at least 1 % of --v-max. A
+    /// replacement that commands beyond ±v-max while a shadow is always refused.
+    #[arg(long)]
+    pub swap_bump_v: Option<f64>,
     /// Testing only: make joint 0's controller send a bad command before each good one.
     #[arg(long, hide = true, value_parser = ["nan", "inf", "wrong-joint", "stale", "impostor", "exit-early", "fork-hog", "escape-hog"])]
     pub inject: Option<String>,
@@ -249,6 +256,7 @@ impl StackArgs {
             fallback: self.fallback,
             damping_v_s_per_rad: self.damping,
             restart: self.restart,
+            swap_bump_v: self.swap_bump_v,
         };
     }
 }
@@ -293,5 +301,110 @@ mod tests {
         assert!(parse_swap("3:1:torque").unwrap_err().contains("per-joint"));
         assert!(parse_swap("3:x:pbvc1").is_err());
         assert!(parse_swap("3:1").is_err());
+    }
+
+    mod properties {
+        //! Whatever flags a user types, parsing and validation never panic, and a
+        //! configuration that passes is bounded: the run fits in memory and time, every
+        //! limit trips, every swap names a joint within the run.
+        use super::*;
+        use clap::Parser;
+        use ipc_types::config::{MAX_PERIODS, MAX_WATCHDOG_PERIODS};
+        use proptest::prelude::*;
+
+        #[derive(Parser)]
+        struct Flags {
+            #[command(flatten)]
+            run: RunArgs,
+            #[command(flatten)]
+            stack: StackArgs,
+        }
+
+        const FLAGS: &[&str] = &[
+            "--rate-hz",
+            "--duration",
+            "--v-max",
+            "--substeps",
+            "--joints",
+            "--rms-from",
+            "--rms-to",
+            "--miss-limit",
+            "--max-miss-fraction",
+            "--hold-periods",
+            "--damping",
+            "--swap",
+            "--swap-bump-v",
+            "--chirp-amplitude",
+            "--chirp-f0",
+            "--chirp-f1",
+            "--spin-budget-us",
+            "--timer-slack-ns",
+            "--controller-cpu-quota",
+            "--run-id",
+            "--scenario",
+            "--law",
+            "--disturbance",
+            "--fallback",
+            "--wake",
+            "--mode",
+        ];
+
+        fn value() -> impl Strategy<Value = String> {
+            prop_oneof![
+                any::<f64>().prop_map(|v| v.to_string()),
+                any::<i64>().prop_map(|v| v.to_string()),
+                (0u32..2_000_000).prop_map(|v| v.to_string()),
+                (0.0f64..100.0).prop_map(|v| v.to_string()),
+                Just("nan".to_string()),
+                Just("inf".to_string()),
+                Just("1e300".to_string()),
+                Just("".to_string()),
+                "[a-z0-9:._-]{0,40}",
+                (
+                    0.0f64..40.0,
+                    0usize..4,
+                    prop_oneof![Just("pbvc1"), Just("pbvc2"), Just("torque")]
+                )
+                    .prop_map(|(t, j, l)| format!("{t}s:{j}:{l}")),
+                prop_oneof![
+                    Just("chirp"),
+                    Just("regulation"),
+                    Just("pbvc2"),
+                    Just("torque"),
+                    Just("lockstep"),
+                    Just("damping")
+                ]
+                .prop_map(str::to_string),
+            ]
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(crate::fuzz_cases(256)))]
+            #[test]
+            fn any_flags_are_refused_or_give_a_bounded_configuration(
+                flags in proptest::collection::vec((proptest::sample::select(FLAGS), value()), 0..8)
+            ) {
+                let mut argv = vec!["supervisor".to_string(), "--run-id".into(), "fuzz".into()];
+                for (f, v) in &flags {
+                    argv.push(format!("{f}={v}"));
+                }
+                let Ok(parsed) = Flags::try_parse_from(&argv) else { return Ok(()) };
+                let Ok(mut cfg) = parsed.run.to_config() else { return Ok(()) };
+                parsed.stack.apply(&mut cfg);
+                let Ok(valid) = validate(cfg) else { return Ok(()) };
+                prop_assert!((1..=MAX_PERIODS).contains(&valid.periods()), "{argv:?}");
+                prop_assert!(valid.duration_s.is_finite() && valid.v_max_v.is_finite() && valid.v_max_v > 0.0);
+                prop_assert!(valid.rate_hz > 0 && 1_000_000_000 % valid.rate_hz == 0);
+                prop_assert!(valid.miss_limit <= MAX_WATCHDOG_PERIODS);
+                prop_assert!(valid.failover.hold_periods <= MAX_WATCHDOG_PERIODS);
+                prop_assert!(valid.rms_window_s.iter().all(|t| t.is_finite()));
+                for s in &valid.swaps {
+                    prop_assert!(s.joint < valid.joints() && s.at_s >= 0.0 && s.at_s <= valid.duration_s, "{argv:?}");
+                }
+                if let Some(b) = valid.failover.swap_bump_v {
+                    prop_assert!(b.is_finite() && b > 0.0);
+                }
+            }
+        }
     }
 }

@@ -22,3 +22,13 @@ pub mod simulate;
 pub mod stack;
 pub mod stream;
 pub mod verdict;
+
+/// Cases per property test: `default` in the test suite, `EDRM_FUZZ_CASES` for a long
+/// run (`tools/fuzz-long`).
+#[cfg(test)]
+pub(crate) fn fuzz_cases(default: u32) -> u32 {
+    std::env::var("EDRM_FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}

@@ -70,6 +70,11 @@ pub struct Facts<'a> {
     pub held_periods: &'a [u64],
     /// Per joint: periods on the fallback
     pub fallback_periods: &'a [u64],
+    /// Replacements refused after their warm-up that nobody was told of (scripted
+    /// swaps, restarts; a requested swap's refusal is answered to its client)
+    pub refused_unrequested_swaps: usize,
+    /// Processes not of this stack that opened publishers on the command service
+    pub stranger_publishers: Vec<String>,
 }
 
 /// The verdict of a run that ran every period.
@@ -96,6 +101,19 @@ pub fn judge(f: &Facts) -> Verdict {
     }
     if f.lost_states > 0 {
         faults.push(format!("{} states were lost", f.lost_states));
+    }
+    if !f.stranger_publishers.is_empty() {
+        faults.push(format!(
+            "{} process(es) not of this stack opened publishers on the command service: {}",
+            f.stranger_publishers.len(),
+            f.stranger_publishers.join(", ")
+        ));
+    }
+    if f.refused_unrequested_swaps > 0 {
+        faults.push(format!(
+            "{} scripted swap(s) or restart(s) refused: the replacement failed its vetting (see events.log)",
+            f.refused_unrequested_swaps
+        ));
     }
     if let Some(max) = f.max_miss_fraction {
         if f.miss_fraction > max {
@@ -176,11 +194,13 @@ mod tests {
             fallback_periods: &fell,
             watchdog_fault_states: 4,
             plant_guard: (0, 1),
+            refused_unrequested_swaps: 1,
             ..clean.clone()
         });
         assert_eq!(v.ending, Ending::CompletedWithFaults);
         assert_eq!(v.ending.exit_code(), 3);
-        assert_eq!(v.faults.len(), 4, "{:?}", v.faults);
+        assert_eq!(v.faults.len(), 5, "{:?}", v.faults);
+        assert!(v.faults.iter().any(|f| f.contains("1 scripted swap(s)")));
         assert!(v.faults.iter().any(|f| f.contains("refused 1")));
         assert!(v
             .faults

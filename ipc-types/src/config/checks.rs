@@ -251,6 +251,15 @@ fn failover(c: &RunConfig) -> Result<(), ConfigError> {
             format!("a watchdog that never trips protects nothing: use 1 to {MAX_WATCHDOG_PERIODS} periods (default 20)"),
         ));
     }
+    if let Some(b) = f.swap_bump_v {
+        if !(b.is_finite() && b > 0.0 && b <= 2.0 * c.v_max_v) {
+            return Err(out_of_range(
+                "swap-bump-v",
+                b,
+                format!("the bump bound must be > 0 and at most 2 × v-max ({} V): no command can differ from the applied one by more", 2.0 * c.v_max_v),
+            ));
+        }
+    }
     Ok(())
 }
 
@@ -310,17 +319,58 @@ fn arm_and_motor(c: &RunConfig) -> Result<(), ConfigError> {
     Ok(())
 }
 
-/// Every law's gains are positive, one torque gain per joint.
+/// An error this small alone may demand at most the voltage limit from a feedback gain
+/// of laws (24) and (33) (K, K₁ [V/rad], K₂ [V·s/rad], K₃ [V/(rad·s)]) [rad, rad/s,
+/// rad·s]: a larger gain only turns sensor noise into saturated commands.
+pub const GAIN_SATURATING_ERROR: f64 = 1e-3;
+/// Every other gain (Γ, Ψ, the passivating K of (33), k_p, k_d, τ̄) lies within this
+/// range: the paper's values span 0.001 to 1000.
+pub const GAIN_RANGE: [f64; 2] = [1e-6, 1e6];
+
+/// A gain that is positive and within its magnitude bound.
+fn gain(field: &str, v: f64, feedback: bool, v_max_v: f64) -> Result<(), ConfigError> {
+    positive(field, v)?;
+    // 1e300 reads better than its 301 digits.
+    let shown = if (1e-3..1e6).contains(&v) {
+        v.to_string()
+    } else {
+        format!("{v:e}")
+    };
+    if feedback {
+        let max = v_max_v / GAIN_SATURATING_ERROR;
+        if v > max {
+            return Err(out_of_range(
+                field,
+                shown,
+                format!("at most {max} (v-max / {GAIN_SATURATING_ERROR}): a {GAIN_SATURATING_ERROR} error alone would demand more than the ±{v_max_v} V limit; the paper uses 100 to 550"),
+            ));
+        }
+    } else if !(GAIN_RANGE[0]..=GAIN_RANGE[1]).contains(&v) {
+        return Err(out_of_range(
+            field,
+            shown,
+            format!(
+                "it must lie within {:e} to {:e} (the paper's gains span 0.001 to 1000)",
+                GAIN_RANGE[0], GAIN_RANGE[1]
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Every law's gains are positive and within their magnitude bounds, one torque gain
+/// per joint.
 fn gains(c: &RunConfig) -> Result<(), ConfigError> {
     let n = c.joints();
     let g = &c.gains;
-    positive("gains.pbvc1.k", g.pbvc1.k)?;
-    positive("gains.pbvc1.gamma", g.pbvc1.gamma)?;
-    positive("gains.pbvc2.k1", g.pbvc2.k1)?;
-    positive("gains.pbvc2.k2", g.pbvc2.k2)?;
-    positive("gains.pbvc2.k3", g.pbvc2.k3)?;
-    positive("gains.pbvc2.k", g.pbvc2.k)?;
-    positive("gains.pbvc2.psi", g.pbvc2.psi)?;
+    let v = c.v_max_v;
+    gain("gains.pbvc1.k", g.pbvc1.k, true, v)?;
+    gain("gains.pbvc1.gamma", g.pbvc1.gamma, false, v)?;
+    gain("gains.pbvc2.k1", g.pbvc2.k1, true, v)?;
+    gain("gains.pbvc2.k2", g.pbvc2.k2, true, v)?;
+    gain("gains.pbvc2.k3", g.pbvc2.k3, true, v)?;
+    gain("gains.pbvc2.k", g.pbvc2.k, false, v)?;
+    gain("gains.pbvc2.psi", g.pbvc2.psi, false, v)?;
     let t = &g.torque;
     for (name, v) in [("kp", &t.kp), ("kd", &t.kd), ("tau_max_nm", &t.tau_max_nm)] {
         if v.len() != n {
@@ -331,7 +381,7 @@ fn gains(c: &RunConfig) -> Result<(), ConfigError> {
             ));
         }
         for (j, x) in v.iter().enumerate() {
-            positive(&format!("gains.torque.{name}[{j}]"), *x)?;
+            gain(&format!("gains.torque.{name}[{j}]"), *x, false, c.v_max_v)?;
         }
     }
     Ok(())

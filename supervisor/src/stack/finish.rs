@@ -90,12 +90,17 @@ pub struct RunCounters {
     /// Heap allocations inside iceoryx2's `loan_uninit` over the same span (one per
     /// plant command sent, see `services::send`)
     pub supervisor_iceoryx2_loan_allocations: u64,
+    /// Heap allocations inside iceoryx2's port listing over the same span (two per scan
+    /// for strangers, which runs only when the command service's port count changes)
+    pub supervisor_iceoryx2_listing_allocations: u64,
     /// What reached the disk while the run lasted (`trace.csv`, `events.log`)
     pub records: StreamReport,
     /// `--controller-cpu-quota`: each contained controller's CPU accounting at its end
     pub controller_cgroups: Vec<super::cgroup::CgroupUsage>,
     /// Processes the children left behind (reparented to the supervisor) and it killed
     pub orphans_killed: u64,
+    /// Processes not of this stack that opened ports on the command service
+    pub strangers: Vec<super::strangers::Stranger>,
     /// How the run ended: `completed`, `interrupted`, or the failure
     pub ending: String,
     /// The verdict: completed, completed with faults (which), aborted, interrupted
@@ -196,6 +201,17 @@ fn verdict_of(c: &RunCounters, cfg: &ValidConfig, ending: &Ending) -> Verdict {
             failovers: &rc.failovers,
             held_periods: &rc.held_periods,
             fallback_periods: &rc.fallback_periods,
+            stranger_publishers: c
+                .strangers
+                .iter()
+                .filter(|s| s.ports.contains("publisher"))
+                .map(|s| s.describe())
+                .collect(),
+            refused_unrequested_swaps: rc
+                .refused_swaps
+                .iter()
+                .filter(|r| r.reason != super::roles::REQUESTED)
+                .count(),
         }),
     }
 }
@@ -238,9 +254,11 @@ fn counters_of(
         roles: lp.roles.counters.clone(),
         supervisor_loop_allocations: loop_allocations,
         supervisor_iceoryx2_loan_allocations: lp.loan_allocations,
+        supervisor_iceoryx2_listing_allocations: lp.strangers.listing_allocations,
         records,
         controller_cgroups: children.cgroups,
         orphans_killed: children.orphans_killed,
+        strangers: lp.strangers.seen.clone(),
         ending: ending.word(),
         verdict: Verdict {
             ending: verdict::Ending::Completed,

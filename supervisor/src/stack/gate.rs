@@ -45,6 +45,38 @@ pub enum Verdict {
     Rejected(Rejection),
 }
 
+/// Judged answers a shadow's bump is taken over: the most recent ones, so that a
+/// replacement still converging on the applied voltage (another law's own dynamics
+/// after a start-up transient) is judged on where it arrived, not where it began.
+pub const BUMP_WINDOW: usize = 8;
+
+/// How a shadow's answers compared with the voltage applied in the same periods, over
+/// its current run of consecutive answers (its warm-up): what a replacement is vetted on
+/// before it may take a joint. The first answer of a run is not judged: the shadow could
+/// not align with the applied voltage before it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ShadowVet {
+    /// Answers judged
+    pub judged: u64,
+    /// |shadow's command − applied command| of the last [`BUMP_WINDOW`] judged answers [V]
+    pub recent_bump_v: [f64; BUMP_WINDOW],
+    /// Largest |shadow's command| over the whole run of answers [V]
+    pub max_abs_v: f64,
+}
+
+impl ShadowVet {
+    /// The largest bump among the recent answers [V].
+    pub fn bump_v(&self) -> f64 {
+        self.recent_bump_v.iter().copied().fold(0.0, f64::max)
+    }
+
+    fn judge(&mut self, command_v: f64, applied_v: f64) {
+        self.recent_bump_v[self.judged as usize % BUMP_WINDOW] = (command_v - applied_v).abs();
+        self.judged += 1;
+        self.max_abs_v = self.max_abs_v.max(command_v.abs());
+    }
+}
+
 /// Per-joint counters of the gate.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
 pub struct GateCounters {
@@ -132,6 +164,12 @@ pub struct Gate {
     shadow_cmd: [f64; MAX_JOINTS],
     /// Consecutive states each shadow answered
     shadow_streak: [u64; MAX_JOINTS],
+    /// Each shadow's answers against the applied voltage, over its streak
+    shadow_vet: [ShadowVet; MAX_JOINTS],
+    /// Largest period-to-period change of each joint's forwarded value [V]
+    max_step: [f64; MAX_JOINTS],
+    /// States forwarded so far
+    forwarded_count: u64,
     /// Instances retired but maybe still sending (a ring of the latest)
     retired: [u64; 4 * MAX_JOINTS],
     retired_next: usize,
@@ -158,6 +196,9 @@ impl Gate {
             shadow_answered: 0,
             shadow_cmd: [0.0; MAX_JOINTS],
             shadow_streak: [0; MAX_JOINTS],
+            shadow_vet: [ShadowVet::default(); MAX_JOINTS],
+            max_step: [0.0; MAX_JOINTS],
+            forwarded_count: 0,
             retired: [0; 4 * MAX_JOINTS],
             retired_next: 0,
             cmd: [0.0; MAX_JOINTS],
@@ -182,6 +223,7 @@ impl Gate {
         self.shadow[joint] = instance_id;
         self.shadow_key[joint] = key;
         self.shadow_streak[joint] = 0;
+        self.shadow_vet[joint] = ShadowVet::default();
         self.shadow_answered &= !(1 << joint);
     }
 
@@ -193,6 +235,16 @@ impl Gate {
     /// Consecutive states the shadow of `joint` answered (its warm-up).
     pub fn shadow_streak(&self, joint: usize) -> u64 {
         self.shadow_streak[joint]
+    }
+
+    /// The shadow of `joint` against the applied voltage over its warm-up.
+    pub fn shadow_vet(&self, joint: usize) -> ShadowVet {
+        self.shadow_vet[joint]
+    }
+
+    /// The largest period-to-period change of `joint`'s forwarded value so far [V].
+    pub fn max_step(&self, joint: usize) -> f64 {
+        self.max_step[joint]
     }
 
     /// Marks `instance_id` as retired: its commands are ignored from now on.
@@ -259,8 +311,16 @@ impl Gate {
     /// Opens state `seq`: commands now must answer it.
     pub fn open(&mut self, seq: u64) {
         for j in 0..self.n {
-            if self.shadow[j] != 0 && self.shadow_answered & (1 << j) == 0 {
+            if self.shadow[j] == 0 {
+                continue;
+            }
+            if self.shadow_answered & (1 << j) == 0 {
                 self.shadow_streak[j] = 0;
+                self.shadow_vet[j] = ShadowVet::default();
+            } else if self.forwarded && self.shadow_streak[j] >= 2 {
+                // The closing state's answer against what was applied for it (also
+                // when the shadow answered after the state was forwarded).
+                self.shadow_vet[j].judge(self.shadow_cmd[j], self.last_sent[j]);
             }
         }
         self.open = Some(seq);
@@ -358,9 +418,14 @@ impl Gate {
             } else {
                 pc.values[j] = limiter.apply(j, self.cmd[j]);
             }
+            if self.forwarded_count > 0 {
+                let step = (pc.values[j] - self.last_sent[j]).abs();
+                self.max_step[j] = self.max_step[j].max(step);
+            }
             self.last_sent[j] = pc.values[j];
         }
         self.forwarded = true;
+        self.forwarded_count += 1;
         pc
     }
 
@@ -508,6 +573,47 @@ mod tests {
     }
 
     #[test]
+    fn a_shadow_is_judged_against_the_applied_voltage_from_its_second_answer() {
+        let mut g = gate();
+        let mut lim = Limiter::new(&[40.0, 40.0]);
+        g.set_shadow(0, 31, TEST_KEY);
+        // (shadow's answer, active's answer) for states 5, 6, 7, 8
+        let periods = [(30.0, 1.0), (1.5, 1.25), (1.0, 1.5), (60.0, 2.0)];
+        for (k, (shadow, active)) in periods.into_iter().enumerate() {
+            let seq = 5 + k as u64;
+            if k > 0 {
+                g.open(seq);
+            }
+            g.offer(&cmd(seq, 0, 31, shadow));
+            g.offer(&cmd(seq, 0, 11, active));
+            g.offer(&cmd(seq, 1, 12, 0.0));
+            g.assemble(&mut lim);
+        }
+        // States 6 and 7 are judged once state 7 and 8 open; the first (30 V before
+        // alignment) is not.
+        let vet = g.shadow_vet(0);
+        assert_eq!((vet.judged, vet.bump_v(), vet.max_abs_v), (2, 0.5, 1.5));
+        g.open(9);
+        let vet = g.shadow_vet(0);
+        assert_eq!((vet.judged, vet.bump_v(), vet.max_abs_v), (3, 58.0, 60.0));
+        // The bump is the recent answers' (the window slides); the largest magnitude is
+        // the whole run's.
+        for k in 0..BUMP_WINDOW as u64 {
+            g.offer(&cmd(9 + k, 0, 31, 2.0));
+            g.offer(&cmd(9 + k, 0, 11, 2.0));
+            g.offer(&cmd(9 + k, 1, 12, 0.0));
+            g.assemble(&mut lim);
+            g.open(10 + k);
+        }
+        let vet = g.shadow_vet(0);
+        assert_eq!((vet.bump_v(), vet.max_abs_v), (0.0, 60.0));
+        assert_eq!(g.max_step(0), 0.5, "1 → 1.25 → 1.5 → 2");
+        // A missed answer starts the judgement over.
+        g.open(100);
+        assert_eq!(g.shadow_vet(0), ShadowVet::default());
+    }
+
+    #[test]
     fn centralised_instance_may_answer_every_joint() {
         let mut g = Gate::new(2);
         g.register(0, 7, TEST_KEY);
@@ -571,7 +677,7 @@ mod tests {
         }
 
         proptest! {
-            #![proptest_config(ProptestConfig::with_cases(512))]
+            #![proptest_config(ProptestConfig::with_cases(crate::fuzz_cases(512)))]
             #[test]
             fn the_plant_gets_only_finite_limited_values_of_the_registered_instance(
                 cmds in proptest::collection::vec(any_command(), 0..40)

@@ -29,6 +29,7 @@ pub mod roles;
 pub mod run;
 pub mod service;
 pub mod spec;
+pub mod strangers;
 
 /// The run was stopped by SIGINT or SIGTERM (exit code 130).
 #[derive(Debug, thiserror::Error)]

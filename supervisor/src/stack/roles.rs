@@ -17,7 +17,7 @@
 //! Spawning a process allocates and makes syscalls; it happens only on these events,
 //! never in the per-period path.
 
-use super::gate::Gate;
+use super::gate::{Gate, BUMP_WINDOW};
 use super::spec::ControllerSpec;
 use ipc_types::config::{Fallback, LawKind, RunConfig};
 use ipc_types::messages::Roster;
@@ -30,10 +30,24 @@ pub const REPLACEMENT_TAG: &str = "r";
 /// The name tag of a standby (`controller-J.standbyID`).
 pub const STANDBY_TAG: &str = "standby";
 
+/// The reason of a swap asked for by `supervisor swap` (its client hears the outcome).
+pub const REQUESTED: &str = "requested by `supervisor swap`";
+
 /// States a shadow must answer in a row before it may take over.
 pub const WARM_PERIODS: u64 = 10;
 /// How many periods after the roster is published the switch takes effect.
 pub const SWITCH_LEAD: u64 = 2;
+/// Without `--swap-bump-v`, a replacement's commands over its warm-up may differ from
+/// the applied ones by this many times the joint's largest period-to-period change so far
+/// (a bumpless hand-over continues the applied voltage within about one period's change).
+pub const BUMP_FACTOR: f64 = 4.0;
+/// … but never less than this fraction of the voltage limit (a joint at rest has no
+/// change to measure the bound by).
+pub const BUMP_FLOOR_OF_V_MAX: f64 = 0.01;
+/// A warm replacement whose recent commands are still beyond the bump bound stays a
+/// shadow (it may be converging after a transient) for at most this many consecutive
+/// answers, then it is refused.
+pub const MAX_WARM_PERIODS: u64 = 50 * WARM_PERIODS;
 
 /// What roles ask of the processes: carried out by the stack's `Children`, and by a
 /// recording fake in the unit tests, so every transition is tested without a process.
@@ -105,6 +119,24 @@ pub struct SwapRecord {
     pub active_from_seq: u64,
     /// Wall time from request to the new controller being in charge [ms]
     pub request_to_active_ms: f64,
+    /// Largest |new controller's command − applied command| over the last answers of
+    /// its warm-up (`gate::BUMP_WINDOW`) [V]
+    pub warm_up_max_bump_v: f64,
+    /// The bound it was vetted against [V]
+    pub bump_bound_v: f64,
+}
+
+/// A replacement refused after its warm-up: it never touched the joint.
+#[derive(Debug, Clone, Serialize)]
+pub struct RefusedSwap {
+    /// Joint
+    pub joint: usize,
+    /// The refused instance
+    pub instance: u64,
+    /// Why it was started (scripted swap, request, restart)
+    pub reason: String,
+    /// Why it was refused
+    pub why: String,
 }
 
 /// Per-joint counters of roles and failover.
@@ -112,6 +144,9 @@ pub struct SwapRecord {
 pub struct RoleCounters {
     /// Completed swaps (scripted, requested, restarts)
     pub swaps: Vec<SwapRecord>,
+    /// Replacements refused after their warm-up (commands beyond the limit, or not
+    /// continuing the applied voltage)
+    pub refused_swaps: Vec<RefusedSwap>,
     /// Periods in which a standby's answer replaced a missing one, per joint
     pub standby_substitutions: Vec<u64>,
     /// Standbys promoted after their controller died, per joint
@@ -130,6 +165,16 @@ pub struct RoleCounters {
     pub events: Vec<String>,
 }
 
+/// A warm replacement's vetting.
+enum Vetting {
+    /// It may take over.
+    Passed,
+    /// It never may (why).
+    Refused(String),
+    /// Not yet (why): it stays a shadow up to [`MAX_WARM_PERIODS`].
+    NotYet(String),
+}
+
 /// The roles of a run.
 pub struct Roles {
     joints: Vec<JointRoles>,
@@ -141,6 +186,10 @@ pub struct Roles {
     damping: f64,
     hold_periods: u64,
     restart: bool,
+    /// The voltage limit [V]
+    v_max_v: f64,
+    /// `--swap-bump-v`
+    bump_v: Option<f64>,
     /// Where events are streamed to disk while the run lasts
     events: Option<crate::stream::EventSink>,
     /// The counters
@@ -199,6 +248,8 @@ impl Roles {
             damping: cfg.failover.damping_v_s_per_rad,
             hold_periods: cfg.failover.hold_periods as u64,
             restart: cfg.failover.restart,
+            v_max_v: cfg.v_max_v,
+            bump_v: cfg.failover.swap_bump_v,
             events: None,
             counters: RoleCounters {
                 standby_substitutions: vec![0; n],
@@ -396,6 +447,20 @@ impl Roles {
             let warm = matches!(jr.shadow, Some((_, ShadowKind::Replacement { .. })))
                 && gate.shadow_streak(j) >= WARM_PERIODS;
             if jr.switch_at.is_none() && warm {
+                match self.vet(gate, j) {
+                    Vetting::Passed => {}
+                    Vetting::Refused(why) => {
+                        self.refuse(procs, gate, j, why);
+                        continue;
+                    }
+                    Vetting::NotYet(why) => {
+                        if gate.shadow_streak(j) >= MAX_WARM_PERIODS {
+                            let why = format!("{why}, still after {MAX_WARM_PERIODS} periods");
+                            self.refuse(procs, gate, j, why);
+                        }
+                        continue;
+                    }
+                }
                 let from = seq + SWITCH_LEAD;
                 self.joints[j].switch_at = Some(from);
                 let new = self.joints[j].shadow.as_ref().map(|s| s.0.id).unwrap_or(0);
@@ -407,6 +472,59 @@ impl Roles {
             }
         }
         Ok(changed)
+    }
+
+    /// The bound a replacement on `joint` is vetted against [V].
+    fn bump_bound_v(&self, gate: &Gate, joint: usize) -> f64 {
+        self.bump_v.unwrap_or_else(|| {
+            (BUMP_FACTOR * gate.max_step(joint)).max(BUMP_FLOOR_OF_V_MAX * self.v_max_v)
+        })
+    }
+
+    /// Whether the warm replacement of `joint` may take over: over its warm-up its
+    /// commands stayed within the voltage limit, and its recent ones continue the
+    /// applied voltage within the bump bound.
+    fn vet(&self, gate: &Gate, joint: usize) -> Vetting {
+        let vet = gate.shadow_vet(joint);
+        let bound = self.bump_bound_v(gate, joint);
+        if vet.max_abs_v > self.v_max_v {
+            Vetting::Refused(format!(
+                "over its warm-up it commanded up to {:.4e} V, beyond the ±{} V limit",
+                vet.max_abs_v, self.v_max_v
+            ))
+        } else if vet.bump_v() > bound {
+            Vetting::NotYet(format!(
+                "its commands differed from the applied voltage by up to {:.4} V over its last {BUMP_WINDOW} answers, more than the bump bound {bound:.4} V ({})",
+                vet.bump_v(),
+                if self.bump_v.is_some() { "--swap-bump-v".to_string() } else { format!("{BUMP_FACTOR} × the joint's largest period-to-period change so far") }
+            ))
+        } else {
+            Vetting::Passed
+        }
+    }
+
+    /// Refuses the warm replacement of `joint`: it is retired without ever touching the
+    /// joint, and the controller in charge stays.
+    fn refuse(&mut self, procs: &mut dyn Procs, gate: &mut Gate, joint: usize, why: String) {
+        let Some((inst, ShadowKind::Replacement { reason, .. })) = self.joints[joint].shadow.take()
+        else {
+            return;
+        };
+        gate.clear_shadow(joint);
+        procs.terminate(&inst.name);
+        gate.retire(inst.id);
+        self.log(format!(
+            "joint {joint}: replacement {} ({}) refused: {why}; the controller in charge stays",
+            inst.name,
+            inst.law.name()
+        ));
+        self.counters.refused_swaps.push(RefusedSwap {
+            joint,
+            instance: inst.id,
+            reason,
+            why,
+        });
+        self.retiring.push(inst);
     }
 
     fn set_roster(&mut self, joint: usize, id: u64, from_seq: u64) {
@@ -424,6 +542,8 @@ impl Roles {
             return;
         };
         self.joints[j].switch_at = None;
+        let vet = gate.shadow_vet(j);
+        let bound = self.bump_bound_v(gate, j);
         gate.clear_shadow(j);
         gate.register(j, new.id, new.key);
         let old = self.joints[j].active.replace(new.clone());
@@ -456,6 +576,8 @@ impl Roles {
                 requested_seq,
                 active_from_seq: seq,
                 request_to_active_ms: ms,
+                warm_up_max_bump_v: vet.bump_v(),
+                bump_bound_v: bound,
             });
         }
     }
@@ -837,6 +959,86 @@ mod tests {
             .on_exit(&mut p, &mut gate, "controller-0", "exit status: 3", 40)
             .unwrap());
         assert_eq!(r.counters.controller_deaths, vec![0, 0]);
+    }
+
+    /// What the controller in charge answers: a ramp of 0.1 V a period up to 20 V.
+    fn ramp(seq: u64) -> f64 {
+        (0.1 * seq as f64).min(20.0)
+    }
+
+    /// Runs a requested swap on joint 0 whose shadow answers `shadow(seq)` while the
+    /// controller in charge answers [`ramp`].
+    fn swap_with(bump_v: Option<f64>, shadow: impl Fn(u64) -> f64) -> (Roles, FakeProcs) {
+        let (mut r, mut gate, mut p) = setup(|c| c.failover.swap_bump_v = bump_v);
+        r.request_swap(
+            &mut p,
+            &mut gate,
+            0,
+            LawKind::Pbvc2,
+            0,
+            REQUESTED.into(),
+            None,
+            None,
+        )
+        .unwrap();
+        for seq in 0..MAX_WARM_PERIODS + 30 {
+            gate.open(seq);
+            r.on_open(&mut p, &mut gate, seq).unwrap();
+            let active0 = r.roster().active_for(seq, 0);
+            answer(
+                &mut gate,
+                &r,
+                &p,
+                seq,
+                0,
+                active0,
+                (0.1 * seq as f64).min(20.0),
+            );
+            answer(&mut gate, &r, &p, seq, 0, 3, shadow(seq));
+            answer(&mut gate, &r, &p, seq, 1, 2, 2.0);
+            forward(&mut gate);
+        }
+        (r, p)
+    }
+
+    #[test]
+    fn a_replacement_that_does_not_continue_the_applied_voltage_is_refused() {
+        // Continues the ramp within 0.05 V after a wild first answer: taken.
+        let (r, _) = swap_with(None, |k| if k == 0 { 30.0 } else { ramp(k) + 0.05 });
+        assert_eq!(
+            r.counters.swaps[0].active_from_seq,
+            WARM_PERIODS + SWITCH_LEAD
+        );
+        assert_eq!(r.counters.swaps.len(), 1);
+        assert!(r.counters.refused_swaps.is_empty());
+        let rec = &r.counters.swaps[0];
+        assert!((rec.warm_up_max_bump_v - 0.05).abs() < 1e-9, "{rec:?}");
+        // The bound: 4 × the largest step (0.1 V), at least 1 % of 40 V.
+        assert!((rec.bump_bound_v - 0.4).abs() < 1e-9, "{rec:?}");
+        // Chatters by ±0.5 V around the applied voltage: refused, the old one stays.
+        let chatter = |k: u64| ramp(k) + if k.is_multiple_of(2) { 0.5 } else { -0.5 };
+        let (r, p) = swap_with(None, chatter);
+        assert!(r.counters.swaps.is_empty());
+        let refused = &r.counters.refused_swaps[0];
+        assert_eq!((refused.joint, refused.instance), (0, 3));
+        assert!(
+            refused.why.contains("more than the bump bound 0.4000 V"),
+            "{}",
+            refused.why
+        );
+        assert_eq!(p.terminated, vec!["controller-0.r3".to_string()]);
+        assert_eq!(r.roster().active[0], 1);
+        // The same with a looser bound set by hand: taken.
+        let (r, _) = swap_with(Some(1.5), chatter);
+        assert_eq!(r.counters.swaps.len(), 1);
+        // Within the bump bound but beyond the limit: refused.
+        let (r, _) = swap_with(
+            Some(80.0),
+            |k| if k.is_multiple_of(2) { 45.0 } else { -45.0 },
+        );
+        assert!(r.counters.refused_swaps[0]
+            .why
+            .contains("beyond the ±40 V limit"));
     }
 
     #[test]

@@ -139,6 +139,8 @@ pub(super) struct Loop<'a> {
     pub(super) plant_silent_at: Option<u64>,
     /// The plant's key: every plant command is tagged with it
     pub(super) plant_key: ipc_types::auth::Key,
+    /// Foreign processes on the command service
+    pub(super) strangers: super::strangers::Strangers,
 }
 
 impl<'a> Loop<'a> {
@@ -196,6 +198,7 @@ impl<'a> Loop<'a> {
             stream,
             plant_silent_at: None,
             plant_key,
+            strangers: Default::default(),
         }
     }
 
@@ -209,6 +212,7 @@ impl<'a> Loop<'a> {
                 // From the second period on, the loop must not allocate.
                 allocations_at_start = Some(ipc_types::os::alloc::allocations());
                 self.loan_allocations = 0;
+                self.strangers.listing_allocations = 0;
             }
             if let Err(e) = self.step() {
                 break Ending::Failed(e);
@@ -231,13 +235,15 @@ impl<'a> Loop<'a> {
         let total = allocations_at_start
             .map(|a| ipc_types::os::alloc::allocations() - a)
             .unwrap_or(0);
-        (ending, total - self.loan_allocations.min(total))
+        let iceoryx2 = self.loan_allocations + self.strangers.listing_allocations;
+        (ending, total - iceoryx2.min(total))
     }
 
     /// Between periods: the counter snapshot, signals, children, requests, and the
     /// watch on the plant. Returns how the run ends, if it must.
     fn housekeeping(&mut self) -> Option<Ending> {
         self.send_progress();
+        self.look_for_strangers();
         if signals::termination_requested() {
             return Some(Ending::Interrupted(signals::signal()));
         }
@@ -405,8 +411,10 @@ impl Loop<'_> {
             if verdict == Verdict::Accepted {
                 self.last_accept_ns = recv_ns;
             }
-            if verdict == Verdict::Rejected(Rejection::Forged) {
-                self.report_forged(&c, publisher);
+            match verdict {
+                Verdict::Rejected(Rejection::Forged) => self.report_forged(&c, publisher),
+                Verdict::Rejected(Rejection::UnknownInstance) => self.report_unknown(&c, publisher),
+                _ => {}
             }
             // The chain's stamps of the period this command answers, also when it came
             // too late for the gate (stale), so a miss can be traced to its hop.
@@ -427,15 +435,42 @@ impl Loop<'_> {
         Ok(())
     }
 
+    /// A process not of this stack that opened a port on the command service is an
+    /// event the moment it is seen (checked when the number of ports changes).
+    fn look_for_strangers(&mut self) {
+        let seq = self.expected.saturating_sub(1);
+        for s in self.strangers.scan(&self.ports.cmd_svc, seq) {
+            self.roles.log(format!(
+                "SECURITY: {} opened a {} on the run's command service at state {seq}; it is not part of this stack (its commands cannot move a joint: they fail authentication; see RELIABILITY.md for keeping other processes out)",
+                s.describe(),
+                s.ports
+            ));
+        }
+    }
+
     /// The first forged command of each joint is an event naming the claimed instance
     /// and the publishing port (a rogue writer, or a command altered in shared memory);
     /// every one is counted by the gate.
     fn report_forged(&mut self, c: &VoltageCommand, publisher: impl std::fmt::Debug) {
         let j = (c.joint as usize).min(self.cfg.joints() - 1);
         if self.gate.counters().rejected_forged[j] == 1 {
+            self.look_for_strangers();
             self.roles.log(format!(
-                "joint {j}: FAULT: a command claiming instance {} for state {} failed authentication (not its key: another process, or altered in shared memory); publisher {publisher:?}; refused, as every such command is (counted in gate.rejected_forged)",
-                c.instance_id, c.seq
+                "joint {j}: FAULT: a command claiming instance {} for state {} failed authentication (not its key: another process, or altered in shared memory); publisher {publisher:?}; foreign processes on the command service: [{}]; refused, as every such command is (counted in gate.rejected_forged)",
+                c.instance_id, c.seq, self.strangers.describe()
+            ));
+        }
+    }
+
+    /// The first command of each joint from an instance nobody registered is an event
+    /// (every one is counted by the gate).
+    fn report_unknown(&mut self, c: &VoltageCommand, publisher: impl std::fmt::Debug) {
+        let j = (c.joint as usize).min(self.cfg.joints() - 1);
+        if self.gate.counters().rejected_unknown_instance[j] == 1 {
+            self.look_for_strangers();
+            self.roles.log(format!(
+                "joint {j}: a command for state {} claims instance {}, which this run never registered; publisher {publisher:?}; foreign processes on the command service: [{}]; refused, as every such command is (counted in gate.rejected_unknown_instance)",
+                c.seq, c.instance_id, self.strangers.describe()
             ));
         }
     }

@@ -6,7 +6,8 @@
 use super::run::Loop;
 use super::spec::ControllerSpec;
 use anyhow::Context;
-use ipc_types::config::LawKind;
+use ipc_types::config::ValidConfig;
+use ipc_types::config::{LawKind, RunConfig};
 use ipc_types::messages::*;
 use ipc_types::services;
 use std::path::{Path, PathBuf};
@@ -53,12 +54,47 @@ fn respond(req: &Request, ok: bool, started: Instant, text: &str) {
     }
 }
 
+/// Why `--gains spec` for `law` cannot run, if it cannot: the rules of a run's start
+/// (names, numbers, ranges and magnitude bounds, the paper's stability conditions), so a
+/// swap can never bring gains a run would have refused.
+fn gains_refusal(cfg: &ValidConfig, law: LawKind, spec: &str) -> Option<String> {
+    if spec.trim().is_empty() {
+        return None;
+    }
+    let mut changed: RunConfig = cfg.clone().into_inner();
+    changed.law = law;
+    if let Err(e) = controller::law::override_gains(&mut changed.gains, law, spec) {
+        return Some(format!("--gains {spec:?}: {e}"));
+    }
+    let valid = match changed.into_valid() {
+        Ok(v) => v,
+        Err(e) => return Some(format!("--gains {spec:?}: {e}")),
+    };
+    controller::law::check(&valid)
+        .err()
+        .map(|e| format!("--gains {spec:?}: {e}"))
+}
+
 /// A swap request, read from the wire.
+#[derive(Debug, PartialEq)]
 struct SwapAsk {
     joint: usize,
     law: Option<LawKind>,
     exe: String,
     gains: String,
+}
+
+impl SwapAsk {
+    /// The request's fields, if its texts fit their fields and are UTF-8 (the joint and
+    /// law are judged by [`Loop::refusal`]).
+    fn read(c: &ControlRequest) -> Option<SwapAsk> {
+        Some(SwapAsk {
+            joint: c.joint as usize,
+            law: law_from_code(c.law).filter(|l| l.is_voltage_law()),
+            exe: read_text_exact(&c.exec, c.exec_len)?,
+            gains: read_text_exact(&c.gains, c.gains_len)?,
+        })
+    }
 }
 
 impl Loop<'_> {
@@ -77,22 +113,10 @@ impl Loop<'_> {
                     let status = serde_json::to_string_pretty(&self.status())?;
                     respond(&req, true, started, &status);
                 }
-                Some(ControlKind::Swap) => {
-                    let (Some(exe), Some(gains)) = (
-                        read_text_exact(&c.exec, c.exec_len),
-                        read_text_exact(&c.gains, c.gains_len),
-                    ) else {
-                        respond(&req, false, started, "refused: a text field of the request is longer than its field or not UTF-8; the current controller stays in charge");
-                        continue;
-                    };
-                    let ask = SwapAsk {
-                        joint: c.joint as usize,
-                        law: law_from_code(c.law).filter(|l| l.is_voltage_law()),
-                        exe,
-                        gains,
-                    };
-                    self.start_swap(ask, req, started);
-                }
+                Some(ControlKind::Swap) => match SwapAsk::read(&c) {
+                    Some(ask) => self.start_swap(ask, req, started),
+                    None => respond(&req, false, started, "refused: a text field of the request is longer than its field or not UTF-8; the current controller stays in charge"),
+                },
                 None => respond(
                     &req,
                     false,
@@ -139,7 +163,8 @@ impl Loop<'_> {
         } else if self.pending_control.iter().any(|p| p.joint == j) {
             Some(format!("joint {j} already has a swap in progress"))
         } else {
-            None
+            ask.law
+                .and_then(|law| gains_refusal(self.cfg, law, &ask.gains))
         }
     }
 
@@ -169,7 +194,7 @@ impl Loop<'_> {
             ask.joint,
             law,
             seq,
-            "requested by `supervisor swap`".into(),
+            super::roles::REQUESTED.into(),
             exe_path.as_deref(),
             (!ask.gains.is_empty()).then_some(ask.gains.as_str()),
         ) {
@@ -213,6 +238,21 @@ impl Loop<'_> {
                 rec.to_law.name(), rec.active_from_seq, rec.request_to_active_ms
             )));
         }
+        if let Some(r) = self
+            .roles
+            .counters
+            .refused_swaps
+            .iter()
+            .find(|r| r.instance == instance)
+        {
+            return Some((
+                false,
+                format!(
+                    "joint {joint}: the new controller (instance {instance}) was refused: {}; the old controller stays in charge",
+                    r.why
+                ),
+            ));
+        }
         if self.roles.shadow_id(joint) != instance {
             let log = ControllerSpec::log_of(
                 &self.out,
@@ -221,9 +261,16 @@ impl Loop<'_> {
             let last = std::fs::read_to_string(&log)
                 .ok()
                 .and_then(|t| t.lines().last().map(str::to_string))
-                .unwrap_or_default();
+                .filter(|l| !l.trim().is_empty())
+                .unwrap_or_else(|| "it wrote nothing to its log".into());
+            let strangers = match self.strangers.describe() {
+                d if d.is_empty() => String::new(),
+                d => {
+                    format!("; processes not of this stack hold ports on the command service: {d}")
+                }
+            };
             return Some((false, format!(
-                "joint {joint}: the new controller (instance {instance}) exited before it was ready: {last} ({}); the old controller stays in charge",
+                "joint {joint}: the new controller (instance {instance}) exited before it was ready: {last} ({}){strangers}; the old controller stays in charge",
                 log.display()
             )));
         }
@@ -233,5 +280,124 @@ impl Loop<'_> {
             return Some((false, format!("joint {joint}: the new controller (instance {instance}) was not ready within {SWAP_TIMEOUT:?}; the old controller stays in charge")));
         }
         None
+    }
+}
+
+#[cfg(test)]
+mod properties {
+    //! Whatever bytes a control request holds, reading it never panics and never
+    //! truncates; whatever `--gains` text a swap brings, the supervisor either refuses it
+    //! or it passes every rule of a run's start.
+    use super::*;
+    use ipc_types::config::Scenario;
+    use proptest::prelude::*;
+
+    fn field() -> impl Strategy<Value = (Vec<u8>, u32)> {
+        (
+            prop_oneof![
+                proptest::collection::vec(any::<u8>(), 0..=256),
+                "[ -~]{0,256}".prop_map(String::into_bytes),
+                "\\PC{0,80}".prop_map(String::into_bytes),
+            ],
+            prop_oneof![0u32..=300, any::<u32>()],
+        )
+    }
+
+    fn fill(bytes: &[u8]) -> [u8; 256] {
+        let mut f = [0u8; 256];
+        let n = bytes.len().min(256);
+        f[..n].copy_from_slice(&bytes[..n]);
+        f
+    }
+
+    /// `--gains` texts: real names with arbitrary numbers, and arbitrary text.
+    fn gains_text() -> impl Strategy<Value = String> {
+        let name = prop_oneof![
+            Just("k"),
+            Just("gamma"),
+            Just("k1"),
+            Just("k2"),
+            Just("k3"),
+            Just("psi"),
+            Just("x")
+        ];
+        let value = prop_oneof![
+            any::<f64>().prop_map(|v| v.to_string()),
+            (-1e4f64..1e4).prop_map(|v| v.to_string()),
+            Just("nan".to_string()),
+            Just("-inf".to_string()),
+            "[0-9eE.+-]{0,12}",
+        ];
+        prop_oneof![
+            proptest::collection::vec((name, value), 0..6).prop_map(|items| items
+                .into_iter()
+                .map(|(n, v)| format!("{n}={v}"))
+                .collect::<Vec<_>>()
+                .join(",")),
+            "\\PC{0,60}",
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(crate::fuzz_cases(256)))]
+
+        #[test]
+        fn a_request_is_read_whole_or_refused(
+            (exec, exec_len) in field(),
+            (gains, gains_len) in field(),
+            joint in any::<u32>(),
+            law in any::<u32>(),
+        ) {
+            let c = ControlRequest {
+                kind: ControlKind::Swap.code(),
+                joint,
+                law,
+                exec_len,
+                exec: fill(&exec),
+                gains_len,
+                gains: fill(&gains),
+            };
+            fn whole(f: &[u8; 256], len: u32) -> Option<&str> {
+                (len as usize <= 256).then(|| std::str::from_utf8(&f[..len as usize]).ok()).flatten()
+            }
+            match SwapAsk::read(&c) {
+                Some(ask) => {
+                    prop_assert_eq!(Some(ask.exe.as_str()), whole(&c.exec, exec_len));
+                    prop_assert_eq!(Some(ask.gains.as_str()), whole(&c.gains, gains_len));
+                    prop_assert_eq!(ask.joint, joint as usize);
+                    if let Some(l) = ask.law {
+                        prop_assert!(l.is_voltage_law() && law_code(l) == law);
+                    }
+                }
+                None => prop_assert!(
+                    whole(&c.exec, exec_len).is_none() || whole(&c.gains, gains_len).is_none()
+                ),
+            }
+        }
+
+        #[test]
+        fn swap_gains_are_refused_or_pass_every_rule_of_a_start(
+            spec in gains_text(),
+            pbvc2 in any::<bool>(),
+            tracking in any::<bool>(),
+        ) {
+            let scenario = if tracking { Scenario::Tracking } else { Scenario::Regulation };
+            let law = if pbvc2 { LawKind::Pbvc2 } else { LawKind::Pbvc1 };
+            let cfg = RunConfig::paper(scenario, LawKind::Pbvc1).into_valid().unwrap();
+            if gains_refusal(&cfg, law, &spec).is_none() {
+                let mut changed = cfg.clone().into_inner();
+                changed.law = law;
+                controller::law::override_gains(&mut changed.gains, law, &spec).unwrap();
+                let valid = changed.into_valid().unwrap();
+                prop_assert!(controller::law::check(&valid).is_ok());
+                let g = &valid.gains;
+                for v in [g.pbvc1.k, g.pbvc2.k1, g.pbvc2.k2, g.pbvc2.k3] {
+                    prop_assert!(v > 0.0 && v <= valid.v_max_v / 1e-3, "{spec}: {v}");
+                }
+                for v in [g.pbvc1.gamma, g.pbvc2.k, g.pbvc2.psi] {
+                    prop_assert!((1e-6..=1e6).contains(&v), "{spec}: {v}");
+                }
+            }
+        }
     }
 }

@@ -6,8 +6,13 @@
 //! other) — with no key, so its tags are guesses; with `--replay` it also re-sends every
 //! legitimate command it reads off the command service, once unchanged for the next
 //! period and once with its value replaced. Prints how many commands it sent.
+//!
+//! `rogue RUN_ID --control CASE`: sends one malformed or hostile control request, as
+//! no honest client would (the `supervisor swap` client refuses these itself), and
+//! prints the answer as `ok=0|1 TEXT`. CASE: `not-executable` (of `--path P`), `unterminated`,
+//! `bad-utf8`, `huge-gains`, `unstable-gains`, `bad-joint`, `bad-law`, `unknown-kind`.
 
-use ipc_types::messages::{JointState, VoltageCommand};
+use ipc_types::messages::{ControlKind, ControlRequest, JointState, VoltageCommand};
 use ipc_types::services;
 use std::time::{Duration, Instant};
 
@@ -29,6 +34,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let value: f64 = arg(&args, "--value", 40.0);
     let seconds: f64 = arg(&args, "--seconds", 2.0);
     let replay = args.iter().any(|a| a == "--replay");
+    if let Some(case) = args.windows(2).find(|w| w[0] == "--control") {
+        let path: String = arg(&args, "--path", "/etc/hostname".to_string());
+        return control(&run, &case[1], &path);
+    }
     let node = services::node(&run, &format!("rogue-{}", std::process::id()))?;
     let states = services::subscriber(&services::state(&node, &run)?, 64, "rogue state")?;
     let cmd_svc = services::commands(&node, &run)?;
@@ -90,4 +99,56 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     println!("rogue: sent {sent} commands");
     Ok(())
+}
+
+/// Sends one control request built for `case` and prints the answer.
+fn control(run: &str, case: &str, path: &str) -> Result<(), Box<dyn std::error::Error>> {
+    let mut req = ControlRequest {
+        kind: ControlKind::Swap.code(),
+        joint: 0,
+        law: ipc_types::messages::law_code(ipc_types::config::LawKind::Pbvc1),
+        exec_len: 0,
+        exec: [0; 256],
+        gains_len: 0,
+        gains: [0; 256],
+    };
+    let text = |field: &mut [u8; 256], len: &mut u32, t: &[u8]| {
+        field[..t.len()].copy_from_slice(t);
+        *len = t.len() as u32;
+    };
+    match case {
+        "not-executable" => text(&mut req.exec, &mut req.exec_len, path.as_bytes()),
+        "unterminated" => {
+            req.exec = [b'x'; 256];
+            req.exec_len = 300;
+        }
+        "bad-utf8" => text(&mut req.gains, &mut req.gains_len, b"k=\xff\xfe"),
+        "huge-gains" => text(&mut req.gains, &mut req.gains_len, b"k=1e300"),
+        "unstable-gains" => {
+            req.law = ipc_types::messages::law_code(ipc_types::config::LawKind::Pbvc2);
+            text(&mut req.gains, &mut req.gains_len, b"k1=1,k2=1,k3=2")
+        }
+        "bad-joint" => req.joint = 7,
+        "bad-law" => req.law = 99,
+        "unknown-kind" => req.kind = 99,
+        other => return Err(format!("unknown case {other:?}").into()),
+    }
+    let node = services::node(run, &format!("rogue-{}", std::process::id()))?;
+    let client = services::control(&node, run, false)?
+        .client_builder()
+        .create()
+        .map_err(|e| format!("creating the control client: {e:?}"))?;
+    let pending = client
+        .send_copy(req)
+        .map_err(|e| format!("sending: {e:?}"))?;
+    let until = Instant::now() + Duration::from_secs(20);
+    while Instant::now() < until {
+        if let Some(r) = pending.receive().map_err(|e| format!("receiving: {e:?}"))? {
+            let len = (r.len as usize).min(r.text.len());
+            println!("ok={} {}", r.ok, String::from_utf8_lossy(&r.text[..len]));
+            return Ok(());
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    Err("no answer within 20 s".into())
 }

@@ -93,8 +93,9 @@ fn live_swap_status_and_list_talk_to_the_running_supervisor() {
         said.contains("joint 0: instance 3 (pbvc2) in charge from state"),
         "{said}"
     );
-    // Gains that violate the stability test: the new controller refuses to start, the
-    // command fails and says why, and the old controller keeps the joint.
+    // Gains that violate the stability test: the supervisor refuses them before any
+    // process starts (the rules of a run's start), says why, and the old controller
+    // keeps the joint.
     let bad = supervisor(&[
         "swap",
         "--run-id",
@@ -109,7 +110,7 @@ fn live_swap_status_and_list_talk_to_the_running_supervisor() {
     assert_eq!(bad.status.code(), Some(2));
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(
-        err.contains("exited before it was ready") && err.contains("unstable"),
+        err.contains("refused: --gains") && err.contains("unstable"),
         "{err}"
     );
     let st = supervisor(&["status", "--run-id", &id]);

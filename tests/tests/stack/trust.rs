@@ -5,15 +5,35 @@
 
 use super::*;
 
+/// Waits until lockstep run `run` has recorded a period (its loop runs).
+fn wait_running_lockstep(run: &StackRun) {
+    let trace = run.path("trace.csv");
+    assert!(
+        wait_for(Duration::from_secs(20), || {
+            std::fs::read_to_string(&trace).is_ok_and(|t| t.lines().count() >= 2)
+        }),
+        "the run did not start"
+    );
+}
+
+/// Asserts that `run`'s trace is the in-process simulation's of `seconds`, bit for bit:
+/// nothing `what` did reached the plant.
+fn assert_trace_untouched(run: &StackRun, seconds: &str, what: &str) {
+    let reference = simulate_trace(
+        &scratch(&format!("{}-sim", run.id)),
+        &["--duration", seconds, "--rms-from", "0"],
+    );
+    assert!(
+        std::fs::read(run.path("trace.csv")).unwrap() == reference,
+        "{what} changed the trace"
+    );
+}
+
 #[test]
 fn a_rogue_process_claiming_the_controllers_never_moves_a_joint() {
     let run = StackRun::new("rogue").lockstep().duration(10.0);
     let child = run.spawn();
-    // The loop runs once a row is on disk.
-    let trace = run.path("trace.csv");
-    assert!(wait_for(Duration::from_secs(20), || {
-        std::fs::read_to_string(&trace).is_ok_and(|t| t.lines().count() >= 2)
-    }));
+    wait_running_lockstep(&run);
     // Claims instance 1 (joint 0's) and replays/alters what it reads; claims instance 2
     // (joint 1's) with 40 V; claims an id nobody has.
     let rogues: Vec<std::process::Child> = [
@@ -59,13 +79,23 @@ fn a_rogue_process_claiming_the_controllers_never_moves_a_joint() {
     );
     let events = std::fs::read_to_string(run.path("events.log")).unwrap();
     assert!(events.contains("failed authentication"), "{events}");
-    // Not one of them reached the plant: the trace is the in-process run's, bit for bit.
-    let sim = scratch("rogue-sim");
-    let reference = simulate_trace(&sim, &["--duration", "10", "--rms-from", "0"]);
+    // Each rogue is named by its pid the moment it opens its ports.
+    let strangers = c.get("strangers").as_array().unwrap().clone();
+    assert_eq!(strangers.len(), 3, "{strangers:?}");
+    for s in &strangers {
+        assert_eq!(s["command"], "rogue", "{s}");
+        let pid = s["pid"].as_u64().unwrap();
+        assert!(
+            events.contains(&format!("SECURITY: pid {pid} (rogue)")),
+            "{events}"
+        );
+    }
     assert!(
-        std::fs::read(&trace).unwrap() == reference,
-        "a rogue command changed the trace"
+        faults.contains("3 process(es) not of this stack"),
+        "{faults}"
     );
+    // Not one of them reached the plant: the trace is the in-process run's, bit for bit.
+    assert_trace_untouched(&run, "10", "a rogue command");
     assert_eq!(run.plant().u64("forged_commands"), 0);
     run.assert_clean(&[]);
 }
@@ -159,4 +189,164 @@ fn a_run_too_long_to_hold_in_memory_is_refused_before_anything_starts() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("at most 5000000"), "{err}");
     assert!(!dir.join("processes.json").exists());
+}
+
+/// An executable script in `dir` that runs the real controller with `--inject KIND`.
+fn controller_with(dir: &std::path::Path, kind: &str) -> std::path::PathBuf {
+    use std::os::unix::fs::PermissionsExt as _;
+    let path = dir.join(format!("controller-{kind}.sh"));
+    let script = format!(
+        "#!/bin/sh\nexec {} \"$@\" --inject {kind}\n",
+        bin("controller").display()
+    );
+    std::fs::write(&path, script).unwrap();
+    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+    path
+}
+
+#[test]
+fn every_hostile_swap_is_refused_with_its_reason_and_the_trace_is_unchanged() {
+    // 60 s of simulated time: ≈ 8 s of lockstep here, ample for the requests below.
+    let run = StackRun::new("swapvet").lockstep().duration(60.0);
+    let child = run.spawn();
+    wait_running_lockstep(&run);
+    let not_exec = run.dir.join("notes.txt");
+    std::fs::write(&not_exec, "hello").unwrap();
+    // Requests no honest client sends (its own checks refuse them), raw on the wire.
+    let raw = [
+        ("not-executable", "not an executable file"),
+        ("unterminated", "longer than its field or not UTF-8"),
+        ("bad-utf8", "longer than its field or not UTF-8"),
+        (
+            "huge-gains",
+            "gains.pbvc1.k = 1e300 is invalid: at most 40000",
+        ),
+        ("unstable-gains", "are unstable"),
+        ("bad-joint", "joint 7 does not exist"),
+        ("bad-law", "only per-joint voltage controllers"),
+        ("unknown-kind", "unknown request kind 99"),
+    ];
+    // All at once (each is answered at once, refused before any process starts).
+    let asked: Vec<_> = raw
+        .iter()
+        .map(|(case, _)| {
+            Command::new(bin("rogue"))
+                .args([run.id.as_str(), "--control", case, "--path"])
+                .arg(&not_exec)
+                .stdout(Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for (p, (case, expect)) in asked.into_iter().zip(raw) {
+        let said = String::from_utf8_lossy(&p.wait_with_output().unwrap().stdout).into_owned();
+        assert!(
+            said.starts_with("ok=0") && said.contains(expect),
+            "{case}: {said}"
+        );
+    }
+    // Candidates that start, run as shadows and fail their vetting (one per joint, at
+    // the same time), then one that exits at once.
+    let swap = |joint: &str, exec: &std::path::Path| {
+        let mut cmd = Command::new(bin("supervisor"));
+        cmd.args([
+            "swap", "--run-id", &run.id, "--joint", joint, "--law", "pbvc2", "--exec",
+        ])
+        .arg(exec)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+        cmd.spawn().unwrap()
+    };
+    let vetted = [
+        (
+            swap("1", &controller_with(&run.dir, "chatter")),
+            "more than the bump bound",
+        ),
+        (
+            swap("0", &controller_with(&run.dir, "saturate")),
+            "beyond the ±40 V limit",
+        ),
+    ];
+    let check = |p: std::process::Child, expect: &str| {
+        let o = p.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{expect}: {err}");
+        assert!(
+            err.contains(expect) && err.contains("the old controller stays in charge"),
+            "{expect}: {err}"
+        );
+    };
+    for (p, expect) in vetted {
+        check(p, expect);
+    }
+    check(
+        swap("1", std::path::Path::new("/bin/true")),
+        "exited before it was ready",
+    );
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "the run must end cleanly: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let c = run.counters();
+    assert_eq!(c.get("roles.refused_swaps").as_array().unwrap().len(), 2);
+    assert_eq!(c.get("roles.swaps").as_array().unwrap().len(), 0);
+    // No refused candidate ever touched a joint: the trace is the in-process run's.
+    assert_trace_untouched(&run, "60", "a refused swap");
+    run.assert_clean(&[]);
+}
+
+#[test]
+fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
+    let run = StackRun::new("slots").lockstep().duration(20.0);
+    let child = run.spawn();
+    wait_running_lockstep(&run);
+    // 14 rogues with made-up instance ids: with the two controllers, every one of the
+    // command service's publisher slots is taken.
+    let rogues: Vec<std::process::Child> = (0..ipc_types::services::MAX_COMMAND_PUBLISHERS - 2)
+        .map(|i| {
+            Command::new(bin("rogue"))
+                .arg(&run.id)
+                .args([
+                    "--joint",
+                    &(i % 2).to_string(),
+                    "--instance-id",
+                    &(100 + i).to_string(),
+                ])
+                .args(["--value", "40", "--seconds", "3"])
+                .stdout(Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    let pids: Vec<u32> = rogues.iter().map(|r| r.id()).collect();
+    let events = run.path("events.log");
+    assert!(wait_for(Duration::from_secs(10), || {
+        std::fs::read_to_string(&events).is_ok_and(|e| e.matches("SECURITY").count() == pids.len())
+    }));
+    // A swap now finds no slot: it fails, naming the holders, and the old one stays.
+    let o = supervisor(&[
+        "swap", "--run-id", &run.id, "--joint", "0", "--law", "pbvc2",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("ExceedsMaxSupportedPublishers"), "{err}");
+    for pid in &pids {
+        assert!(err.contains(&format!("pid {pid} (rogue)")), "{pid}: {err}");
+    }
+    for r in rogues {
+        let _ = r.wait_with_output();
+    }
+    let out = child.wait_with_output().unwrap();
+    assert_completed_with_faults(&out, &run.dir);
+    let c = run.counters();
+    assert_eq!(c.get("strangers").as_array().unwrap().len(), pids.len());
+    assert_eq!(c.get("roles.swaps").as_array().unwrap().len(), 0);
+    assert!(c
+        .per_joint("gate.rejected_unknown_instance")
+        .iter()
+        .all(|&n| n > 0));
+    assert_trace_untouched(&run, "20", "a rogue");
+    run.assert_clean(&[]);
 }

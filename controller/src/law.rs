@@ -36,6 +36,9 @@ pub enum LawError {
     /// The gains violate a stability condition of the paper.
     #[error("{0}")]
     Unstable(String),
+    /// The configuration has no such joint.
+    #[error("the arm has no joint {0}")]
+    NoSuchJoint(usize),
     /// The law is not a per-joint law.
     #[error("law {0} is not a per-joint voltage law (law (45) runs centralised)")]
     NotPerJoint(&'static str),
@@ -67,30 +70,43 @@ pub trait JointLaw: Send {
     fn shift_estimate(&mut self, dv_v: f64);
 }
 
-/// Builds joint `joint`'s law from the run configuration: the one place a law is chosen.
-pub fn build_joint_law(cfg: &RunConfig, law: LawKind) -> Result<Box<dyn JointLaw>, LawError> {
+/// Builds joint `joint`'s `law` with that joint's gains from the run configuration: the
+/// one place a law is chosen.
+pub fn build_joint_law(
+    cfg: &RunConfig,
+    joint: usize,
+    law: LawKind,
+) -> Result<Box<dyn JointLaw>, LawError> {
     let dt = cfg.period_s();
+    let g = cfg
+        .joints
+        .get(joint)
+        .map(|jc| jc.gains)
+        .ok_or(LawError::NoSuchJoint(joint))?;
     match law {
-        LawKind::Pbvc1 => Ok(Box::new(Pbvc1::new(cfg.gains.pbvc1, cfg.scenario, dt))),
-        LawKind::Pbvc2 => Ok(Box::new(Pbvc2::new(cfg.gains.pbvc2, cfg.scenario, dt)?)),
+        LawKind::Pbvc1 => Ok(Box::new(Pbvc1::new(g.pbvc1, cfg.scenario, dt))),
+        LawKind::Pbvc2 => Ok(Box::new(Pbvc2::new(g.pbvc2, cfg.scenario, dt)?)),
         LawKind::Torque => Err(LawError::NotPerJoint("torque")),
     }
 }
 
-/// Checks that the configuration's law can be built (Remark 2 for law (33), and the
-/// torque law's arm model); called by the supervisor before any process starts.
+/// Checks that every joint's law can be built (Remark 2 for law (33)); called by the
+/// supervisor before any process starts. The error names the joint.
 pub fn check(cfg: &RunConfig) -> Result<(), LawError> {
-    match cfg.law {
-        LawKind::Torque => Ok(()),
-        law => build_joint_law(cfg, law).map(|_| ()),
+    for (j, jc) in cfg.joints.iter().enumerate() {
+        if jc.law.is_voltage_law() {
+            build_joint_law(cfg, j, jc.law)
+                .map_err(|e| LawError::Unstable(format!("joints[{j}]: {e}")))?;
+        }
     }
+    Ok(())
 }
 
 /// Overrides gains of `law` from `name=value,…` (pbvc1: `k`, `gamma`; pbvc2: `k1`, `k2`,
 /// `k3`, `k`, `psi`), the one place a gain is set by name. The caller validates the
 /// result (field ranges, then Remark 2 when the law is built).
 pub fn override_gains(
-    gains: &mut ipc_types::params::Gains,
+    gains: &mut ipc_types::params::JointGains,
     law: LawKind,
     spec: &str,
 ) -> Result<(), String> {

@@ -50,13 +50,17 @@ fn main() -> ExitCode {
     let result = RunConfig::load(&args.config)
         .map_err(anyhow::Error::from)
         .and_then(|cfg| {
-            let law = args.law.unwrap_or(cfg.law);
+            let law = args.law.unwrap_or(cfg.law_of(args.joint));
             law_is_torque = law == LawKind::Torque;
             joints = cfg.joints();
             let cfg = match &args.gains {
                 Some(spec) => {
                     let mut raw = cfg.into_inner();
-                    controller::law::override_gains(&mut raw.gains, law, spec)
+                    let joint = raw
+                        .joints
+                        .get_mut(args.joint)
+                        .ok_or_else(|| anyhow::anyhow!("--joint {} is out of range", args.joint))?;
+                    controller::law::override_gains(&mut joint.gains, law, spec)
                         .map_err(anyhow::Error::msg)?;
                     raw.into_valid()?
                 }

@@ -240,7 +240,7 @@ pub fn run(cfg: &ValidConfig, role: Role) -> anyhow::Result<ControllerCounters> 
     let mut laws = if role.law == LawKind::Torque {
         Laws::Torque(Box::new(TorqueLaw::from_config(cfg)))
     } else {
-        Laws::Joint(build_joint_law(cfg, role.law)?)
+        Laws::Joint(build_joint_law(cfg, role.joint, role.law)?)
     };
     // Real-time set-up (pinning to the loop's core among it) once the start-up work is
     // done, so that work never ran on the loop's core.

@@ -37,19 +37,19 @@ pub struct TorqueLaw {
 impl TorqueLaw {
     /// The law of a run, its arm model equal to the plant's (the paper's assumption).
     pub fn from_config(cfg: &RunConfig) -> Self {
-        let n = cfg.joints();
-        let vec = |v: &[f64]| {
+        let per_joint = |f: fn(&ipc_types::params::TorqueJointGains) -> f64| {
             let mut x = JVec::zeros();
-            x.as_mut_slice()[..n].copy_from_slice(v);
+            for (j, jc) in cfg.joints.iter().enumerate() {
+                x[j] = f(&jc.gains.torque);
+            }
             x
         };
-        let g = &cfg.gains.torque;
         TorqueLaw {
-            arm: Arm::new(&cfg.arm, GRAVITY_M_S2),
+            arm: Arm::new(&cfg.links(), GRAVITY_M_S2),
             scenario: cfg.scenario,
-            kp: vec(&g.kp),
-            kd: vec(&g.kd),
-            tau_max_nm: vec(&g.tau_max_nm),
+            kp: per_joint(|g| g.kp),
+            kd: per_joint(|g| g.kd),
+            tau_max_nm: per_joint(|g| g.tau_max_nm),
             limited: [0; MAX_JOINTS],
         }
     }
@@ -99,7 +99,7 @@ mod tests {
     fn torque_equals_computed_torque_inside_the_limits() {
         let cfg = RunConfig::paper(Scenario::Tracking, LawKind::Torque);
         let mut law = TorqueLaw::from_config(&cfg);
-        let arm = Arm::new(&cfg.arm, GRAVITY_M_S2);
+        let arm = Arm::new(&cfg.links(), GRAVITY_M_S2);
         let mut q = JVec::zeros();
         let mut qd = JVec::zeros();
         q[0] = 1.2;
@@ -112,15 +112,13 @@ mod tests {
         let mut a = JVec::zeros();
         for j in 0..2 {
             a[j] = r.qdd_rad_s2
-                - cfg.gains.torque.kd[j] * (qd[j] - r.qd_rad_s)
-                - cfg.gains.torque.kp[j] * (q[j] - r.q_rad);
+                - cfg.joints[j].gains.torque.kd * (qd[j] - r.qd_rad_s)
+                - cfg.joints[j].gains.torque.kp * (q[j] - r.q_rad);
         }
         let u = arm.mass_matrix(&q) * a + arm.coriolis(&q, &qd) + arm.gravity(&q);
         for j in 0..2 {
-            let expect = u[j].clamp(
-                -cfg.gains.torque.tau_max_nm[j],
-                cfg.gains.torque.tau_max_nm[j],
-            );
+            let bound = cfg.joints[j].gains.torque.tau_max_nm;
+            let expect = u[j].clamp(-bound, bound);
             assert!(
                 (tau[j] - expect).abs() < 1e-12,
                 "joint {j}: {} vs {expect}",

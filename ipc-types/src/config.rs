@@ -5,7 +5,7 @@
 //! hands the same value to every process it launches, so no process re-derives a
 //! parameter on its own.
 
-use crate::params::{Gains, LinkParams, MotorParams};
+use crate::params::{JointGains, LinkParams, MotorParams};
 use crate::{presets, MAX_JOINTS};
 use serde::{Deserialize, Serialize};
 
@@ -32,6 +32,9 @@ pub mod defaults {
     pub const HOLD_PERIODS: u32 = 20;
     /// Damping gain of the damping fallback [V·s/rad]
     pub const DAMPING_V_S_PER_RAD: f64 = 10.0;
+    /// The clock of `supervisor run` and of a stack file that does not name one
+    /// (`RunConfig::paper` is lockstep: the in-process numbers)
+    pub const MODE: super::ClockMode = super::ClockMode::Realtime;
 }
 
 /// Which reference the joints follow (paper, Sections C and D).
@@ -258,8 +261,6 @@ pub struct RunConfig {
     pub run_id: String,
     /// Reference trajectory.
     pub scenario: Scenario,
-    /// Control law.
-    pub law: LawKind,
     /// Plant clock.
     pub mode: ClockMode,
     /// Control rate [Hz]; the period 1e9 / rate_hz must be a whole number of ns.
@@ -294,12 +295,24 @@ pub struct RunConfig {
     pub swaps: Vec<ScriptedSwap>,
     /// What happens when a controller process dies or stops answering.
     pub failover: FailoverConfig,
-    /// The arm's links, base first; the joint count is their number.
-    pub arm: Vec<LinkParams>,
-    /// The motor driving every joint.
+    /// The arm's joints, base first (their number is the joint count): each one's link,
+    /// motor, law and gains.
+    pub joints: Vec<JointConfig>,
+}
+
+/// One joint of the arm.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointConfig {
+    /// The law in charge at the start: `pbvc1` or `pbvc2` (joints may differ), or
+    /// `torque` (law (45) is centralised: every joint or none).
+    pub law: LawKind,
+    /// The link this joint moves.
+    pub link: LinkParams,
+    /// The DC motor driving it (voltage laws).
     pub motor: MotorParams,
-    /// Gains of every law.
-    pub gains: Gains,
+    /// Its gains for every law (a swap may pick another law).
+    pub gains: JointGains,
 }
 
 /// A configuration that passed [`RunConfig::validate`] — the only way to make one
@@ -394,7 +407,6 @@ impl RunConfig {
         RunConfig {
             run_id: "edrm".to_string(),
             scenario,
-            law,
             mode: ClockMode::Lockstep,
             rate_hz: defaults::RATE_HZ,
             duration_s: presets::DURATION_S,
@@ -410,15 +422,47 @@ impl RunConfig {
             rt: RtConfig::default(),
             swaps: Vec::new(),
             failover: FailoverConfig::default(),
-            arm: presets::links(defaults::JOINTS),
-            motor: presets::MOTOR,
-            gains: presets::gains(scenario, defaults::JOINTS),
+            joints: presets::joints(scenario, law, defaults::JOINTS),
         }
     }
 
     /// Number of joints.
     pub fn joints(&self) -> usize {
-        self.arm.len()
+        self.joints.len()
+    }
+
+    /// The law joint `j` starts with.
+    pub fn law_of(&self, j: usize) -> LawKind {
+        self.joints.get(j).map_or(LawKind::Pbvc1, |jc| jc.law)
+    }
+
+    /// Whether the plant takes motor voltages (laws (24)/(33)) rather than joint torques
+    /// (law (45), every joint); the checks make the joints agree.
+    pub fn voltage_input(&self) -> bool {
+        self.law_of(0).is_voltage_law()
+    }
+
+    /// Sets every joint's law.
+    pub fn set_law(&mut self, law: LawKind) {
+        for jc in &mut self.joints {
+            jc.law = law;
+        }
+    }
+
+    /// The links, base first.
+    pub fn links(&self) -> Vec<LinkParams> {
+        self.joints.iter().map(|jc| jc.link).collect()
+    }
+
+    /// A name for the laws of the run: `pbvc1`, or `pbvc1+pbvc2` when joints differ.
+    pub fn laws_name(&self) -> String {
+        let mut names: Vec<&str> = Vec::new();
+        for jc in &self.joints {
+            if !names.contains(&jc.law.name()) {
+                names.push(jc.law.name());
+            }
+        }
+        names.join("+")
     }
 
     /// Control period [s].
@@ -483,10 +527,12 @@ impl RunConfig {
     /// torque law's τ̄_j [N·m] in torque mode. The supervisor clamps to it, and the plant
     /// clamps again (defence in depth).
     pub fn input_limit(&self, j: usize) -> f64 {
-        if self.law.is_voltage_law() {
+        if self.voltage_input() {
             self.v_max_v
         } else {
-            self.gains.torque.tau_max_nm.get(j).copied().unwrap_or(0.0)
+            self.joints
+                .get(j)
+                .map_or(0.0, |jc| jc.gains.torque.tau_max_nm)
         }
     }
 
@@ -574,7 +620,7 @@ mod tests {
         let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
         c.rate_hz = 3000;
         let e = c.validate().unwrap_err().to_string();
-        assert!(e.contains("rate-hz = 3000"), "{e}");
+        assert!(e.contains("rate_hz = 3000"), "{e}");
         c.rate_hz = 10_000;
         c.validate().unwrap();
     }
@@ -590,14 +636,15 @@ mod tests {
             .validate()
             .unwrap_err()
             .to_string()
-            .starts_with("v-max = NaN"));
+            .starts_with("v_max_v = NaN"));
         let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Torque);
-        c.gains.torque.kp.pop();
-        assert!(c
-            .validate()
-            .unwrap_err()
-            .to_string()
-            .contains("one value per joint"));
+        c.joints[1].law = LawKind::Pbvc1;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.starts_with("joints[1].law = pbvc1"), "{e}");
+        let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        c.joints[1].gains.pbvc1.k = -3.0;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.starts_with("joints[1].gains.pbvc1.k = -3"), "{e}");
     }
 
     #[test]

@@ -64,26 +64,27 @@ pub struct Pbvc2Gains {
     pub psi: f64,
 }
 
-/// Gains of the passivity-based torque controller (45)–(47), one entry per joint.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// One joint's gains of the torque controller (45)–(47).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct TorqueGains {
-    /// Proportional gain k_p of (45) per joint [1/s²]
-    pub kp: Vec<f64>,
-    /// Derivative gain k_d of (45) per joint [1/s]
-    pub kd: Vec<f64>,
-    /// Torque bound τ̄ of the limiter (46)–(47) per joint [N·m]
-    pub tau_max_nm: Vec<f64>,
+pub struct TorqueJointGains {
+    /// Proportional gain k_p of (45) [1/s²]
+    pub kp: f64,
+    /// Derivative gain k_d of (45) [1/s]
+    pub kd: f64,
+    /// Torque bound τ̄ of the limiter (46)–(47) [N·m]
+    pub tau_max_nm: f64,
 }
 
-/// Gains of every law, so that a run (or a later hot-swap) can pick any of them.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// One joint's gains of every law, so that a run (or a later hot swap) can pick any of
+/// them for that joint.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Gains {
+pub struct JointGains {
     /// Law (24)/(25)
     pub pbvc1: Pbvc1Gains,
     /// Law (33)/(34)
     pub pbvc2: Pbvc2Gains,
     /// Law (45)–(47)
-    pub torque: TorqueGains,
+    pub torque: TorqueJointGains,
 }

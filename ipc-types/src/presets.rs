@@ -3,8 +3,10 @@
 //! Each value carries its unit and the table or section of the paper it comes from.
 //! Values the paper leaves open (see `shared/paper/NOTES.md`) are marked as our choice.
 
-use crate::config::Scenario;
-use crate::params::{Gains, LinkParams, MotorParams, Pbvc1Gains, Pbvc2Gains, TorqueGains};
+use crate::config::{JointConfig, LawKind, Scenario};
+use crate::params::{
+    JointGains, LinkParams, MotorParams, Pbvc1Gains, Pbvc2Gains, TorqueJointGains,
+};
 
 /// Gravitational acceleration [m/s²] (paper, Section "Results": g = 9.81).
 pub const GRAVITY_M_S2: f64 = 9.81;
@@ -48,14 +50,6 @@ pub const MOTOR: MotorParams = MotorParams {
     gear_ratio: 0.01,
 };
 
-/// The arm of Table 1 with `joints` links. For more than two joints (benchmarks of the
-/// n-link model, not in the paper) every further link repeats link 2.
-pub fn links(joints: usize) -> Vec<LinkParams> {
-    (0..joints)
-        .map(|j| if j == 0 { LINK_1 } else { LINK_2 })
-        .collect()
-}
-
 /// Law (24)/(25) gains. Table 3 (regulation): K = 100, Γ = 0.005;
 /// Table 5 (tracking): K = 150, Γ = 0.0013.
 pub fn pbvc1_gains(scenario: Scenario) -> Pbvc1Gains {
@@ -92,24 +86,54 @@ pub fn pbvc2_gains(scenario: Scenario) -> Pbvc2Gains {
     }
 }
 
-/// Law (45)–(47) gains (Section E): k_d = diag(6, 10), k_p = diag(13.2, 20),
-/// τ̄ = [45, 12] N·m. Joints beyond the second (not in the paper) take joint 2's values.
-pub fn torque_gains(joints: usize) -> TorqueGains {
-    let pick = |a: f64, b: f64| (0..joints).map(|j| if j == 0 { a } else { b }).collect();
-    TorqueGains {
-        kp: pick(13.2, 20.0),
-        kd: pick(6.0, 10.0),
-        tau_max_nm: pick(45.0, 12.0),
+/// Law (45)–(47) gains of joint `j` (Section E): k_d = diag(6, 10), k_p = diag(13.2,
+/// 20), τ̄ = [45, 12] N·m. Joints beyond the second (not in the paper) take joint 2's.
+pub fn torque_gains(j: usize) -> TorqueJointGains {
+    if j == 0 {
+        TorqueJointGains {
+            kp: 13.2,
+            kd: 6.0,
+            tau_max_nm: 45.0,
+        }
+    } else {
+        TorqueJointGains {
+            kp: 20.0,
+            kd: 10.0,
+            tau_max_nm: 12.0,
+        }
     }
 }
 
-/// All gains for a scenario and joint count.
-pub fn gains(scenario: Scenario, joints: usize) -> Gains {
-    Gains {
+/// Every law's gains of joint `j` for a scenario.
+pub fn joint_gains(scenario: Scenario, j: usize) -> JointGains {
+    JointGains {
         pbvc1: pbvc1_gains(scenario),
         pbvc2: pbvc2_gains(scenario),
-        torque: torque_gains(joints),
+        torque: torque_gains(j),
     }
+}
+
+/// Joint `j` of the paper's arm (Tables 1–3/5; joints beyond the second repeat link 2),
+/// run by `law`.
+pub fn joint(scenario: Scenario, law: LawKind, j: usize) -> JointConfig {
+    JointConfig {
+        law,
+        link: links(j + 1)[j],
+        motor: MOTOR,
+        gains: joint_gains(scenario, j),
+    }
+}
+
+/// The links of the paper's arm with `joints` joints (beyond the second, link 2 again).
+pub fn links(joints: usize) -> Vec<LinkParams> {
+    (0..joints)
+        .map(|j| if j == 0 { LINK_1 } else { LINK_2 })
+        .collect()
+}
+
+/// The paper's arm with `joints` joints, every one run by `law`.
+pub fn joints(scenario: Scenario, law: LawKind, joints: usize) -> Vec<JointConfig> {
+    (0..joints).map(|j| joint(scenario, law, j)).collect()
 }
 
 /// Default chirp of our runs (Fig. 4 is missing from the paper, so these are our

@@ -18,6 +18,7 @@ use ::model::{Arm, JVec};
 use ipc_types::config::{Disturbance, RunConfig};
 use ipc_types::params::MotorParams;
 use ipc_types::presets::GRAVITY_M_S2;
+use ipc_types::MAX_JOINTS;
 
 /// What the plant's input drives.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -44,7 +45,8 @@ pub struct PlantState {
 pub struct Plant {
     // Configuration
     arm: Arm,
-    motor: MotorParams,
+    /// Joint j's motor
+    motors: [MotorParams; MAX_JOINTS],
     input: InputKind,
     disturbance: Disturbance,
     duration_s: f64,
@@ -61,31 +63,35 @@ impl Plant {
     /// The plant of a run: its arm, motors and disturbance; voltage input for the PBVC
     /// laws, torque input for law (45).
     pub fn from_config(cfg: &RunConfig) -> Self {
-        let input = if cfg.law.is_voltage_law() {
+        let input = if cfg.voltage_input() {
             InputKind::Voltage
         } else {
             InputKind::Torque
         };
+        let motors: Vec<MotorParams> = cfg.joints.iter().map(|jc| jc.motor).collect();
         Plant::new(
-            Arm::new(&cfg.arm, GRAVITY_M_S2),
-            cfg.motor,
+            Arm::new(&cfg.links(), GRAVITY_M_S2),
+            &motors,
             input,
             cfg.disturbance,
             cfg.duration_s,
         )
     }
 
-    /// A plant from its parts; `duration_s` is the chirp's sweep time T.
+    /// A plant from its parts (`motors[j]` drives joint j); `duration_s` is the
+    /// chirp's sweep time T.
     pub fn new(
         arm: Arm,
-        motor: MotorParams,
+        motors: &[MotorParams],
         input: InputKind,
         disturbance: Disturbance,
         duration_s: f64,
     ) -> Self {
+        let mut m = [motors.first().copied().unwrap_or(ipc_types::presets::MOTOR); MAX_JOINTS];
+        m[..motors.len().min(MAX_JOINTS)].copy_from_slice(&motors[..motors.len().min(MAX_JOINTS)]);
         Plant {
             arm,
-            motor,
+            motors: m,
             input,
             disturbance,
             duration_s,
@@ -133,9 +139,9 @@ impl Plant {
         let mut dia = JVec::zeros();
         match self.input {
             InputKind::Voltage => {
-                let mp = &self.motor;
-                let r = mp.gear_ratio;
                 for j in 0..n {
+                    let mp = &self.motors[j];
+                    let r = mp.gear_ratio;
                     m[(j, j)] += mp.rotor_inertia / (r * r);
                     rhs[j] += mp.back_emf_vs / r * x.ia[j] - mp.rotor_damping / (r * r) * x.qd[j];
                     // (7) with the back-EMF K_b θ̇_m = (K_b / r) q̇.
@@ -190,9 +196,9 @@ impl Plant {
     pub fn stored_energy(&self, x: &PlantState) -> f64 {
         let mut e = self.arm.kinetic_energy(&x.q, &x.qd) + self.arm.potential_energy(&x.q);
         if self.input == InputKind::Voltage {
-            let mp = &self.motor;
-            let r = mp.gear_ratio;
             for j in 0..self.joints() {
+                let mp = &self.motors[j];
+                let r = mp.gear_ratio;
                 e += 0.5 * mp.rotor_inertia / (r * r) * x.qd[j] * x.qd[j]
                     + 0.5 * mp.inductance_h * x.ia[j] * x.ia[j];
             }
@@ -209,7 +215,7 @@ mod tests {
     fn two_link(input: InputKind, motor: MotorParams) -> Plant {
         Plant::new(
             Arm::new(&presets::links(2), GRAVITY_M_S2),
-            motor,
+            &[motor, motor],
             input,
             Disturbance::None,
             15.0,
@@ -273,7 +279,7 @@ mod tests {
             .collect();
         let plant = Plant::new(
             Arm::new(&heavy, GRAVITY_M_S2),
-            MOTOR,
+            &[MOTOR, MOTOR],
             InputKind::Voltage,
             Disturbance::None,
             15.0,

@@ -34,5 +34,5 @@ fn invalid_config_is_refused_by_the_shared_validation() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("rate-hz = 3000"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("rate_hz = 3000"));
 }

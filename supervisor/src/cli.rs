@@ -4,7 +4,8 @@
 use anyhow::{bail, Context};
 use clap::Args;
 use ipc_types::config::{
-    defaults, ClockMode, Disturbance, LawKind, RunConfig, Scenario, ValidConfig, WakeMode,
+    defaults, ClockMode, ConfigError, Disturbance, LawKind, RunConfig, Scenario, ValidConfig,
+    WakeMode,
 };
 use ipc_types::presets;
 use std::path::PathBuf;
@@ -18,9 +19,57 @@ pub enum DisturbanceArg {
     Chirp,
 }
 
+/// Which flags were typed on the command line: with a stack file only those override
+/// it (the others hold clap's defaults, which are the paper's).
+#[derive(Debug, Clone, Default)]
+pub struct Given {
+    /// Every flag counts as typed (no matches at hand: tests, `--paper`)
+    all: bool,
+    /// The ids (field names) of the typed flags
+    ids: Vec<String>,
+}
+
+impl Given {
+    /// Every flag counts as typed.
+    pub fn all() -> Self {
+        Given {
+            all: true,
+            ids: Vec::new(),
+        }
+    }
+
+    /// The flags typed in `m`.
+    pub fn from_matches(m: &clap::ArgMatches) -> Self {
+        let ids = m
+            .ids()
+            .filter(|id| {
+                m.value_source(id.as_str()) == Some(clap::parser::ValueSource::CommandLine)
+            })
+            .map(|id| id.as_str().to_string())
+            .collect();
+        Given { all: false, ids }
+    }
+
+    /// Whether flag `id` (its field name) was typed.
+    pub fn has(&self, id: &str) -> bool {
+        self.all || self.ids.iter().any(|i| i == id)
+    }
+}
+
 /// Parameters of one run of the paper's experiment.
 #[derive(Debug, Clone, Args)]
 pub struct RunArgs {
+    /// A stack file (TOML) describing the run: arm, motors, each joint's law and gains,
+    /// rate, limits, modes, failover, swaps (see examples/). Flags typed on the command
+    /// line override it; `supervisor config --print` shows the result. A run writes its
+    /// own as OUT/config.toml, which reproduces it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Override one field of the stack file (or of the defaults): `PATH=VALUE`, e.g.
+    /// `--set joints[1].gains.pbvc1.k=70` or `--set rate_hz=2000` (repeatable; VALUE is
+    /// TOML, a bare word a string).
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    pub sets: Vec<String>,
     /// Reference: `regulation` (q_d = 1 − e^(−2t), gains of Table 3) or `tracking`
     /// (q_d = 1 − cos(πt/10), gains of Table 5).
     #[arg(long, value_enum, default_value_t = Scenario::Tracking)]
@@ -73,23 +122,19 @@ pub struct RunArgs {
     /// Run id naming the run's IPC services (default: derived from the process id).
     #[arg(long)]
     pub run_id: Option<String>,
+    /// Draw the run's figures into OUT/figures/ when it ends (SVG: angles against the
+    /// reference, errors, inputs with the limit, currents, the disturbance; latency and
+    /// misses for realtime runs). Always on for `--paper`; `supervisor plot OUT` draws
+    /// them later.
+    #[arg(long)]
+    pub plot: bool,
 }
 
 impl RunArgs {
     /// The run configuration these flags describe, not yet validated (see [`validate`];
     /// [`StackArgs::apply`] may add to it first). Flags that would have no effect are
     /// errors, not ignored.
-    pub fn to_config(&self) -> anyhow::Result<RunConfig> {
-        let mut cfg = RunConfig::paper(self.scenario, self.law);
-        cfg.run_id = self
-            .run_id
-            .clone()
-            .unwrap_or_else(|| format!("edrm-{}", std::process::id()));
-        cfg.rate_hz = self.rate_hz;
-        cfg.duration_s = self.duration;
-        cfg.v_max_v = self.v_max;
-        cfg.substeps = self.substeps;
-        cfg.rms_window_s = [self.rms_from, self.rms_to];
+    pub fn to_config(&self, given: &Given) -> anyhow::Result<RunConfig> {
         if self.joints == 0 || self.joints > ipc_types::MAX_JOINTS {
             bail!(
                 "--joints {} is invalid: use 1 to {} joints",
@@ -97,47 +142,147 @@ impl RunArgs {
                 ipc_types::MAX_JOINTS
             );
         }
-        cfg.arm = presets::links(self.joints);
-        cfg.gains = presets::gains(self.scenario, self.joints);
-        cfg.disturbance = match self.disturbance {
-            DisturbanceArg::None => {
-                let given: Vec<&str> = [
-                    ("--chirp-amplitude", self.chirp_amplitude),
-                    ("--chirp-f0", self.chirp_f0),
-                    ("--chirp-f1", self.chirp_f1),
-                ]
-                .iter()
-                .filter(|(_, v)| v.is_some())
-                .map(|(n, _)| *n)
-                .collect();
-                if !given.is_empty() {
-                    bail!(
-                        "{} only apply to a chirp: add --disturbance chirp, or drop them",
-                        given.join(", ")
-                    );
-                }
-                Disturbance::None
-            }
-            DisturbanceArg::Chirp => self.chirp(),
+        let (text, origin) = match &self.config {
+            Some(path) => (
+                std::fs::read_to_string(path)
+                    .with_context(|| format!("--config {}: cannot read it", path.display()))?,
+                path.display().to_string(),
+            ),
+            None => (String::new(), "the defaults".to_string()),
         };
+        let base = crate::stackfile::Base {
+            scenario: given.has("scenario").then_some(self.scenario),
+            law: given.has("law").then_some(self.law),
+            joints: given.has("joints").then_some(self.joints),
+        };
+        let mut cfg = crate::stackfile::parse(&text, &origin, &self.sets, base)?;
+        if let Some(id) = &self.run_id {
+            cfg.run_id = id.clone();
+        }
+        if given.has("rate_hz") {
+            cfg.rate_hz = self.rate_hz;
+        }
+        if given.has("duration") {
+            cfg.duration_s = self.duration;
+        }
+        if given.has("v_max") {
+            cfg.v_max_v = self.v_max;
+        }
+        if given.has("substeps") {
+            cfg.substeps = self.substeps;
+        }
+        if given.has("rms_from") {
+            cfg.rms_window_s[0] = self.rms_from;
+        }
+        if given.has("rms_to") {
+            cfg.rms_window_s[1] = self.rms_to;
+        }
+        let chirp_flags: Vec<&str> = [
+            ("--chirp-amplitude", self.chirp_amplitude),
+            ("--chirp-f0", self.chirp_f0),
+            ("--chirp-f1", self.chirp_f1),
+        ]
+        .iter()
+        .filter(|(_, v)| v.is_some())
+        .map(|(n, _)| *n)
+        .collect();
+        let chirp_wanted = if given.has("disturbance") {
+            self.disturbance == DisturbanceArg::Chirp
+        } else {
+            matches!(cfg.disturbance, Disturbance::Chirp { .. })
+        };
+        if !chirp_wanted && !chirp_flags.is_empty() {
+            bail!(
+                "{} only apply to a chirp: add --disturbance chirp, or drop them",
+                chirp_flags.join(", ")
+            );
+        }
+        // A run shorter than the default RMS window (44) is measured over all of it;
+        // a window typed as flags is judged as typed.
+        let typed_window = given.has("rms_from") || given.has("rms_to");
+        if !typed_window
+            && cfg.rms_window_s == presets::RMS_WINDOW_S
+            && cfg.duration_s <= cfg.rms_window_s[0]
+        {
+            cfg.rms_window_s = [0.0, cfg.duration_s];
+        }
+        if given.has("disturbance") || !chirp_flags.is_empty() {
+            cfg.disturbance = if chirp_wanted {
+                self.chirp_over(cfg.disturbance)
+            } else {
+                Disturbance::None
+            };
+        }
         Ok(cfg)
+    }
+
+    /// The chirp these flags describe over `base` (its values, or the defaults, for
+    /// those not given).
+    fn chirp_over(&self, base: Disturbance) -> Disturbance {
+        let (a, f0, f1) = match base {
+            Disturbance::Chirp {
+                amplitude,
+                f0_hz,
+                f1_hz,
+            } => (amplitude, f0_hz, f1_hz),
+            Disturbance::None => (
+                presets::CHIRP_AMPLITUDE,
+                presets::CHIRP_F0_HZ,
+                presets::CHIRP_F1_HZ,
+            ),
+        };
+        Disturbance::Chirp {
+            amplitude: self.chirp_amplitude.unwrap_or(a),
+            f0_hz: self.chirp_f0.unwrap_or(f0),
+            f1_hz: self.chirp_f1.unwrap_or(f1),
+        }
     }
 
     /// The chirp these flags describe (defaults for those not given).
     pub fn chirp(&self) -> Disturbance {
-        Disturbance::Chirp {
-            amplitude: self.chirp_amplitude.unwrap_or(presets::CHIRP_AMPLITUDE),
-            f0_hz: self.chirp_f0.unwrap_or(presets::CHIRP_F0_HZ),
-            f1_hz: self.chirp_f1.unwrap_or(presets::CHIRP_F1_HZ),
-        }
+        self.chirp_over(Disturbance::None)
     }
 }
+
+/// The flag that sets each configuration field that has one, for messages: a field
+/// path names what is wrong, the flag how to change it on the command line.
+const FLAG_OF: &[(&str, &str)] = &[
+    ("run_id", "--run-id"),
+    ("rate_hz", "--rate-hz"),
+    ("duration_s", "--duration"),
+    ("substeps", "--substeps"),
+    ("v_max_v", "--v-max"),
+    ("disturbance.amplitude", "--chirp-amplitude"),
+    ("disturbance.f0_hz", "--chirp-f0"),
+    ("disturbance.f1_hz", "--chirp-f1"),
+    ("rms_window_s", "--rms-from/--rms-to"),
+    ("miss_limit", "--miss-limit"),
+    ("max_miss_fraction", "--max-miss-fraction"),
+    ("spin_budget_us", "--spin-budget-us"),
+    ("rt.fifo_priority", "--rt-priority"),
+    ("rt.controller_cpu_quota", "--controller-cpu-quota"),
+    ("rt.placement", "--placement"),
+    ("joints", "--joints"),
+    ("swaps", "--swap"),
+    ("failover.hold_periods", "--hold-periods"),
+    ("failover.damping_v_s_per_rad", "--damping"),
+    ("failover.swap_bump_v", "--swap-bump-v"),
+];
 
 /// The one validation of a configuration, and the only way the supervisor makes a
 /// [`ValidConfig`]: its fields ([`ipc_types::config::CHECKS`]), this machine
 /// ([`ipc_types::os::rt::check_host`]), then the law's own conditions.
 pub fn validate(cfg: RunConfig) -> anyhow::Result<ValidConfig> {
     ipc_types::os::rt::check_host(&cfg).context("invalid run configuration")?;
+    if let Err(e) = cfg.validate() {
+        let mut said = crate::stackfile::explain(&e, &cfg);
+        if let ConfigError::OutOfRange { field, .. } = &e {
+            if let Some((_, flag)) = FLAG_OF.iter().find(|(path, _)| path == field) {
+                said = said.replacen(field.as_str(), &format!("{field} ({flag})"), 1);
+            }
+        }
+        bail!("invalid run configuration: {said}");
+    }
     controller::law::check(&cfg).context("invalid gains")?;
     cfg.into_valid().context("invalid run configuration")
 }
@@ -148,7 +293,7 @@ pub struct StackArgs {
     /// Plant clock: `realtime` wakes at absolute deadlines every period and holds the last
     /// command when one is late (a deadline miss); `lockstep` waits for every command and
     /// runs as fast as the loop allows, deterministically (its trace equals `simulate`'s).
-    #[arg(long, value_enum, default_value_t = ClockMode::Realtime)]
+    #[arg(long, value_enum, default_value_t = defaults::MODE)]
     pub mode: ClockMode,
     /// Consecutive deadline misses after which the plant applies 0 V and reports a fault.
     #[arg(long, default_value_t = defaults::MISS_LIMIT)]
@@ -232,32 +377,47 @@ pub struct StackArgs {
 }
 
 impl StackArgs {
-    /// Applies these flags to a configuration (validated after, by [`validate`]).
-    pub fn apply(&self, cfg: &mut RunConfig) {
-        cfg.mode = self.mode;
-        cfg.miss_limit = self.miss_limit;
-        cfg.max_miss_fraction = self.max_miss_fraction;
-        cfg.wake = self.wake;
-        cfg.spin_budget_us = self.spin_budget_us;
-        cfg.rt = ipc_types::config::RtConfig {
-            plant_cpu: self.cpu_plant,
-            supervisor_cpu: self.cpu_supervisor,
-            controller_cpus: self.cpu_controllers.clone(),
-            placement: self.placement,
-            fifo_priority: self.rt_priority,
-            mlockall: self.mlockall,
-            timer_slack_ns: self.timer_slack_ns,
-            controller_cpu_quota: self.controller_cpu_quota,
-        };
-        cfg.swaps = self.swaps.clone();
-        cfg.failover = ipc_types::config::FailoverConfig {
-            standby: self.standby,
-            hold_periods: self.hold_periods,
-            fallback: self.fallback,
-            damping_v_s_per_rad: self.damping,
-            restart: self.restart,
-            swap_bump_v: self.swap_bump_v,
-        };
+    /// Applies the typed flags to a configuration (validated after, by [`validate`]).
+    pub fn apply(&self, cfg: &mut RunConfig, given: &Given) {
+        macro_rules! set {
+            ($id:literal, $field:expr, $value:expr) => {
+                if given.has($id) {
+                    $field = $value;
+                }
+            };
+        }
+        set!("mode", cfg.mode, self.mode);
+        set!("miss_limit", cfg.miss_limit, self.miss_limit);
+        set!(
+            "max_miss_fraction",
+            cfg.max_miss_fraction,
+            self.max_miss_fraction
+        );
+        set!("wake", cfg.wake, self.wake);
+        set!("spin_budget_us", cfg.spin_budget_us, self.spin_budget_us);
+        set!("cpu_plant", cfg.rt.plant_cpu, self.cpu_plant);
+        set!("cpu_supervisor", cfg.rt.supervisor_cpu, self.cpu_supervisor);
+        set!(
+            "cpu_controllers",
+            cfg.rt.controller_cpus,
+            self.cpu_controllers.clone()
+        );
+        set!("placement", cfg.rt.placement, self.placement);
+        set!("rt_priority", cfg.rt.fifo_priority, self.rt_priority);
+        set!("mlockall", cfg.rt.mlockall, self.mlockall);
+        set!("timer_slack_ns", cfg.rt.timer_slack_ns, self.timer_slack_ns);
+        set!(
+            "controller_cpu_quota",
+            cfg.rt.controller_cpu_quota,
+            self.controller_cpu_quota
+        );
+        set!("swaps", cfg.swaps, self.swaps.clone());
+        set!("standby", cfg.failover.standby, self.standby);
+        set!("hold_periods", cfg.failover.hold_periods, self.hold_periods);
+        set!("fallback", cfg.failover.fallback, self.fallback);
+        set!("damping", cfg.failover.damping_v_s_per_rad, self.damping);
+        set!("restart", cfg.failover.restart, self.restart);
+        set!("swap_bump_v", cfg.failover.swap_bump_v, self.swap_bump_v);
     }
 }
 
@@ -389,8 +549,8 @@ mod tests {
                     argv.push(format!("{f}={v}"));
                 }
                 let Ok(parsed) = Flags::try_parse_from(&argv) else { return Ok(()) };
-                let Ok(mut cfg) = parsed.run.to_config() else { return Ok(()) };
-                parsed.stack.apply(&mut cfg);
+                let Ok(mut cfg) = parsed.run.to_config(&Given::all()) else { return Ok(()) };
+                parsed.stack.apply(&mut cfg, &Given::all());
                 let Ok(valid) = validate(cfg) else { return Ok(()) };
                 prop_assert!((1..=MAX_PERIODS).contains(&valid.periods()), "{argv:?}");
                 prop_assert!(valid.duration_s.is_finite() && valid.v_max_v.is_finite() && valid.v_max_v > 0.0);

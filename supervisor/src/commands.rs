@@ -1,12 +1,13 @@
 //! The subcommands' bodies, kept out of `main.rs` so that `main` only parses and maps
 //! errors to exit codes.
 
-use crate::cli::{RunArgs, StackArgs};
+use crate::cli::{Given, RunArgs, StackArgs};
 use crate::{paper, record, simulate};
 use anyhow::Context;
+use ipc_types::config::ValidConfig;
 
 /// `supervisor simulate [--paper]`.
-pub fn simulate(args: &RunArgs, paper_cases: bool) -> anyhow::Result<()> {
+pub fn simulate(args: &RunArgs, paper_cases: bool, given: &Given) -> anyhow::Result<()> {
     if paper_cases {
         let base = RunArgs {
             disturbance: crate::cli::DisturbanceArg::None,
@@ -15,9 +16,23 @@ pub fn simulate(args: &RunArgs, paper_cases: bool) -> anyhow::Result<()> {
             chirp_f1: None,
             ..args.clone()
         }
-        .to_config()?;
-        let (table, _) = paper::run(&base, args.chirp(), &args.out)?;
+        .to_config(given)?;
+        let (table, results) = paper::run(&base, args.chirp(), &args.out)?;
         ipc_types::tell_raw!("{table}");
+        let mut chirp_cases = Vec::new();
+        for r in &results {
+            let dir = args.out.join(&r.name);
+            crate::figures::plot_run(&dir)?;
+            if !matches!(r.disturbance, ipc_types::config::Disturbance::None) {
+                chirp_cases.push((format!("law {}", r.law.name()), dir));
+            }
+        }
+        let cmp = crate::figures::plot_comparison(&args.out, &chirp_cases)?;
+        ipc_types::tell!(
+            "drew {}/<case>/figures/*.svg and {}",
+            args.out.display(),
+            cmp.display()
+        );
         ipc_types::tell!(
             "\nwrote {}/<case>/ and {}/paper.json",
             args.out.display(),
@@ -25,28 +40,45 @@ pub fn simulate(args: &RunArgs, paper_cases: bool) -> anyhow::Result<()> {
         );
         return Ok(());
     }
-    let cfg = crate::cli::validate(args.to_config()?)?;
+    let cfg = crate::cli::validate(args.to_config(given)?)?;
     let o = simulate::simulate(&cfg)?;
     record::write_run(&args.out, &cfg, &o.trace, &o.metrics, &[])
         .with_context(|| format!("writing the run's files to {}", args.out.display()))?;
     let m = &o.metrics;
     ipc_types::tell!(
         "{} {} ({:?}): {} periods; {}; wrote {}",
-        cfg.law.name(),
+        cfg.laws_name(),
         cfg.scenario.name(),
         cfg.disturbance,
         m.periods,
         m.summary(),
         args.out.display()
     );
+    if args.plot {
+        plot(&args.out)?;
+    }
+    Ok(())
+}
+
+/// `supervisor plot DIR`, and `--plot`: draws the run's figures, says where.
+pub fn plot(dir: &std::path::Path) -> anyhow::Result<()> {
+    let files = crate::figures::plot_run(dir)?;
+    ipc_types::tell!(
+        "drew {} figures into {}: {}",
+        files.len(),
+        dir.join("figures").display(),
+        files
+            .iter()
+            .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
     Ok(())
 }
 
 /// `supervisor run`.
-pub fn run(args: &RunArgs, stack: &StackArgs) -> anyhow::Result<()> {
-    let mut cfg = args.to_config()?;
-    stack.apply(&mut cfg);
-    let cfg = crate::cli::validate(cfg)?;
+pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<()> {
+    let cfg = effective(args, stack, given)?;
     ipc_types::os::signals::install();
     let opts = crate::stack::run::StackOptions {
         inject: stack.inject.clone(),
@@ -64,7 +96,7 @@ pub fn run(args: &RunArgs, stack: &StackArgs) -> anyhow::Result<()> {
     };
     ipc_types::tell!(
         "{word}: {} {} {:?} run {}: {} periods; deadline misses {} ({:.4}%); rejected commands {}; lost states {}; {}; wrote {}",
-        cfg.law.name(),
+        cfg.laws_name(),
         cfg.scenario.name(),
         cfg.mode,
         cfg.run_id,
@@ -76,9 +108,27 @@ pub fn run(args: &RunArgs, stack: &StackArgs) -> anyhow::Result<()> {
         m.summary(),
         args.out.display()
     );
+    if args.plot {
+        plot(&args.out)?;
+    }
     if v.ending != crate::verdict::Ending::Completed {
         return Err(anyhow::Error::new(Faulted(v.faults.join("; "))));
     }
+    Ok(())
+}
+
+/// The validated configuration of `run` (and `config --print`): the stack file, the
+/// `--set` edits and the typed flags.
+pub fn effective(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<ValidConfig> {
+    let mut cfg = args.to_config(given)?;
+    stack.apply(&mut cfg, given);
+    crate::cli::validate(cfg)
+}
+
+/// `supervisor config --print`: the effective configuration as a stack file.
+pub fn print_config(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<()> {
+    let cfg = effective(args, stack, given)?;
+    ipc_types::tell_raw!("{}", crate::stackfile::to_toml(&cfg)?);
     Ok(())
 }
 

@@ -13,6 +13,7 @@ pub mod bench;
 pub mod cli;
 pub mod commands;
 pub mod control;
+pub mod figures;
 pub mod latency;
 pub mod limits;
 pub mod misses;
@@ -20,6 +21,7 @@ pub mod paper;
 pub mod record;
 pub mod simulate;
 pub mod stack;
+pub mod stackfile;
 pub mod stream;
 pub mod verdict;
 

@@ -1,6 +1,6 @@
 //! `supervisor`: runs the edrm stack. See `supervisor --help`.
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use std::process::ExitCode;
 use supervisor::cli::RunArgs;
 
@@ -38,6 +38,24 @@ enum Command {
         run: RunArgs,
         #[command(flatten)]
         stack: supervisor::cli::StackArgs,
+    },
+    /// Draw a finished run's figures from its files into DIR/figures/ (SVG): joint angles
+    /// against the reference, errors, inputs with the limit, currents, the disturbance,
+    /// and for realtime runs latency by hop and the deadline misses over time.
+    Plot {
+        /// The run's output directory (its --out)
+        dir: std::path::PathBuf,
+    },
+    /// Show the effective configuration (the defaults, `--config FILE`, `--set` and the
+    /// flags) as a stack file: `supervisor config --print --config examples/tracking.toml`.
+    Config {
+        #[command(flatten)]
+        run: RunArgs,
+        #[command(flatten)]
+        stack: supervisor::cli::StackArgs,
+        /// Print it as TOML (the only action so far)
+        #[arg(long)]
+        print: bool,
     },
     /// Measure the stack's latency beside this machine's floors (raw iceoryx2 ping-pong,
     /// timer wake-up), for several rates, joint counts and wake modes; prints a table and
@@ -94,8 +112,13 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
-    match run(cli) {
+    let matches = Cli::command().get_matches();
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    let given = matches
+        .subcommand()
+        .map(|(_, m)| supervisor::cli::Given::from_matches(m))
+        .unwrap_or_default();
+    match run(cli, &given) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) if e.downcast_ref::<supervisor::commands::Faulted>().is_some() => {
             ipc_types::say!("supervisor: {e:#}");
@@ -115,10 +138,17 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(cli: Cli) -> anyhow::Result<()> {
+fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
     match cli.command {
-        Command::Simulate { run, paper } => supervisor::commands::simulate(&run, paper),
-        Command::Run { run, stack } => supervisor::commands::run(&run, &stack),
+        Command::Simulate { run, paper } => supervisor::commands::simulate(&run, paper, given),
+        Command::Run { run, stack } => supervisor::commands::run(&run, &stack, given),
+        Command::Plot { dir } => supervisor::commands::plot(&dir),
+        Command::Config { run, stack, print } => {
+            if !print {
+                anyhow::bail!("say what to do: `supervisor config --print [--config FILE]`");
+            }
+            supervisor::commands::print_config(&run, &stack, given)
+        }
         Command::Swap(args) => supervisor::control::swap(&args),
         Command::Status { run_id } => supervisor::control::status(&run_id),
         Command::List => supervisor::control::list(),

@@ -72,9 +72,8 @@ pub fn run(
     for (scenario, law, disturbance) in cases {
         let mut cfg = base.clone();
         cfg.scenario = scenario;
-        cfg.law = law;
         cfg.disturbance = disturbance;
-        cfg.gains = presets::gains(scenario, cfg.joints());
+        cfg.joints = presets::joints(scenario, law, cfg.joints());
         let cfg = crate::cli::validate(cfg)?;
         let dist = if matches!(disturbance, Disturbance::None) {
             "none"

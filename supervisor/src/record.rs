@@ -63,7 +63,7 @@ impl Trace {
     pub fn for_run(cfg: &RunConfig) -> Self {
         Trace {
             joints: cfg.joints(),
-            voltage: cfg.law.is_voltage_law(),
+            voltage: cfg.voltage_input(),
             rows: Vec::with_capacity(cfg.periods() as usize),
         }
     }
@@ -171,8 +171,14 @@ impl Metrics {
                 .collect::<Vec<_>>()
                 .join(", ")
         };
+        let [from, to] = self.rms_window_s;
+        let window = if self.rms_window_s == ipc_types::presets::RMS_WINDOW_S {
+            String::new()
+        } else {
+            format!(" over {from}–{to} s (not the paper's 5–15 s)")
+        };
         format!(
-            "RMS e [rad] = {}; RMS input [{}] = {}; clamped samples = {:?}",
+            "RMS e [rad]{window} = {}; RMS input [{}] = {}; clamped samples = {:?}",
             list(&self.rms_error_rad),
             self.input_unit,
             list(&self.rms_voltage_v),
@@ -186,8 +192,20 @@ pub fn to_json<T: Serialize>(v: &T) -> String {
     serde_json::to_string_pretty(v).expect("plain data serialises") + "\n"
 }
 
-/// Writes `trace.csv`, `metrics.json` and `config.json` into `dir` (created if needed),
-/// plus each `extra` (file name, JSON value).
+/// Writes the run's configuration into `dir`: `config.json`, the file every child reads,
+/// and `config.toml`, the same as a stack file (`--config DIR/config.toml` reproduces
+/// the run). Returns the path of `config.json`.
+pub fn write_config(dir: &Path, cfg: &RunConfig) -> std::io::Result<std::path::PathBuf> {
+    let json = dir.join("config.json");
+    std::fs::write(&json, to_json(cfg))?;
+    let toml = crate::stackfile::to_toml(cfg).map_err(std::io::Error::other)?;
+    let head = "# The effective configuration of this run, as a stack file:\n# `supervisor run --config THIS_FILE` (or simulate) runs it again.\n\n";
+    std::fs::write(dir.join("config.toml"), format!("{head}{toml}"))?;
+    Ok(json)
+}
+
+/// Writes `trace.csv`, `metrics.json`, `config.json` and `config.toml` into `dir`
+/// (created if needed), plus each `extra` (file name, JSON value).
 pub fn write_run(
     dir: &Path,
     cfg: &RunConfig,
@@ -198,7 +216,7 @@ pub fn write_run(
     std::fs::create_dir_all(dir)?;
     std::fs::write(dir.join("trace.csv"), trace.to_csv())?;
     std::fs::write(dir.join("metrics.json"), to_json(metrics))?;
-    std::fs::write(dir.join("config.json"), to_json(cfg))?;
+    write_config(dir, cfg)?;
     for (name, v) in extra {
         std::fs::write(dir.join(name), to_json(v))?;
     }

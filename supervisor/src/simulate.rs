@@ -30,9 +30,9 @@ pub enum Laws {
 impl Laws {
     /// Builds the configured law for every joint.
     pub fn from_config(cfg: &RunConfig) -> Result<Self, law::LawError> {
-        if cfg.law.is_voltage_law() {
+        if cfg.voltage_input() {
             let laws = (0..cfg.joints())
-                .map(|_| build_joint_law(cfg, cfg.law))
+                .map(|j| build_joint_law(cfg, j, cfg.law_of(j)))
                 .collect::<Result<_, _>>()?;
             Ok(Laws::PerJoint(laws))
         } else {

@@ -423,3 +423,26 @@ pub fn column(trace: &str, name: &str) -> Vec<f64> {
         .map(|l| l.split(',').nth(i).unwrap().parse().unwrap())
         .collect()
 }
+
+/// The point counts of the polylines of an SVG file that plotters drew (each data
+/// series is one polyline; axis ticks and legend marks are polylines of 2–3 points).
+/// Panics if the file is not an SVG document.
+pub fn svg_polylines(path: &Path) -> Vec<usize> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(
+        text.trim_start().starts_with("<svg") && text.trim_end().ends_with("</svg>"),
+        "{}: not an SVG document",
+        path.display()
+    );
+    text.split("<polyline")
+        .skip(1)
+        .map(|p| {
+            let points = p
+                .split("points=\"")
+                .nth(1)
+                .and_then(|r| r.split('"').next())
+                .unwrap_or("");
+            points.split_whitespace().count()
+        })
+        .collect()
+}

@@ -19,17 +19,36 @@ fn chirp_flags_without_a_chirp_are_refused() {
 
 #[test]
 fn rate_whose_period_is_not_whole_nanoseconds_is_refused() {
-    fails_with(&["simulate", "--rate-hz", "3000"], "rate-hz = 3000");
+    fails_with(
+        &["simulate", "--rate-hz", "3000"],
+        "rate_hz (--rate-hz) = 3000",
+    );
 }
 
 #[test]
-fn rms_window_beyond_the_run_is_refused_with_the_flag_to_change() {
-    fails_with(&["run", "--duration", "3"], "--rms-from");
+fn a_short_run_measures_rms_over_what_it_has_and_a_typed_window_beyond_it_is_refused() {
+    let dir = scratch("short");
+    let o = supervisor(&[
+        "simulate",
+        "--duration",
+        "3",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_ok(&o);
+    let said = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        said.contains("over 0–3 s (not the paper's 5–15 s)"),
+        "{said}"
+    );
+    let m = json(&dir.join("metrics.json"));
+    assert_eq!(m["rms_window_s"], serde_json::json!([0.0, 3.0]));
+    fails_with(&["run", "--duration", "3", "--rms-from", "5"], "--rms-from");
 }
 
 #[test]
 fn nonpositive_voltage_limit_is_refused() {
-    fails_with(&["simulate", "--v-max", "0"], "v-max = 0");
+    fails_with(&["simulate", "--v-max", "0"], "v_max_v (--v-max) = 0");
 }
 
 #[test]
@@ -47,4 +66,152 @@ fn help_explains_the_laws_and_the_modes() {
     ] {
         assert!(help.contains(needle), "missing {needle:?} in\n{help}");
     }
+}
+
+/// The repository's `examples/` directory.
+fn examples() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples")
+}
+
+#[test]
+fn a_stack_file_with_each_kind_of_error_is_refused_naming_the_field() {
+    let dir = scratch("badfiles");
+    for (text, says) in [
+        // A bad type
+        (
+            "[[joints]]\ngains.pbvc1.k = \"high\"\n",
+            "joints[0].gains.pbvc1.k: invalid type: string \"high\", expected f64",
+        ),
+        // An unknown key, also deep in a joint
+        ("rate = 1000\n", "unknown field `rate`, expected one of"),
+        (
+            "[[joints]]\n[[joints]]\nmotor.resistance = 2.0\n",
+            "joints[1].motor.resistance: unknown field `resistance`",
+        ),
+        // A value that breaks validation, with what the paper uses
+        (
+            "[[joints]]\n[[joints]]\ngains.pbvc1.k = -3\n",
+            "joints[1].gains.pbvc1.k = -3 is invalid: it must be a finite number greater than 0; the default run uses 150.0",
+        ),
+        // Gains that break the paper's stability condition (Remark 2)
+        (
+            "law = \"pbvc2\"\n[[joints]]\ngains.pbvc2 = { k1 = 1.0, k2 = 1.0, k3 = 2.0, k = 0.5, psi = 0.001 }\n[[joints]]\n",
+            "joints[0]: law (33)",
+        ),
+        // Laws that cannot be mixed
+        (
+            "[[joints]]\nlaw = \"torque\"\n[[joints]]\n",
+            "joints[1].law = pbvc1 is invalid",
+        ),
+        // Not TOML at all
+        ("rate_hz = [1\n", "not a valid TOML file"),
+    ] {
+        let file = dir.join("stack.toml");
+        std::fs::write(&file, text).unwrap();
+        for verb in ["simulate", "run"] {
+            let out = dir.join(verb);
+            let o = supervisor(&[
+                verb,
+                "--config",
+                file.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ]);
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{verb} {text:?}: {err}");
+            assert!(err.contains(says), "{verb} {text:?}: expected {says:?} in\n{err}");
+            assert!(!out.join("trace.csv").exists(), "{verb} {text:?} ran");
+        }
+    }
+}
+
+#[test]
+fn every_example_loads_prints_and_runs_briefly() {
+    let mut seen = 0;
+    for entry in std::fs::read_dir(examples()).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        seen += 1;
+        let name = path.file_stem().unwrap().to_string_lossy().into_owned();
+        let printed = supervisor(&["config", "--print", "--config", path.to_str().unwrap()]);
+        assert_ok(&printed);
+        let text = String::from_utf8_lossy(&printed.stdout);
+        assert!(
+            text.contains("[[joints]]") && text.contains("rate_hz = "),
+            "{name}: {text}"
+        );
+        let dir = scratch(&format!("example-{name}"));
+        let o = supervisor(&[
+            "simulate",
+            "--config",
+            path.to_str().unwrap(),
+            "--duration",
+            "9",
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert_ok(&o);
+        let m = json(&dir.join("metrics.json"));
+        assert_eq!(m["periods"], 9000, "{name}");
+        // The printed configuration runs the same experiment: its trace is the file's.
+        let again = scratch(&format!("example-{name}-printed"));
+        let printed_file = again.join("stack.toml");
+        std::fs::create_dir_all(&again).unwrap();
+        std::fs::write(&printed_file, text.as_bytes()).unwrap();
+        assert_ok(&supervisor(&[
+            "simulate",
+            "--config",
+            printed_file.to_str().unwrap(),
+            "--duration",
+            "9",
+            "--out",
+            again.to_str().unwrap(),
+        ]));
+        assert!(
+            std::fs::read(dir.join("trace.csv")).unwrap()
+                == std::fs::read(again.join("trace.csv")).unwrap(),
+            "{name}: the printed configuration differs"
+        );
+    }
+    assert!(seen >= 10, "{seen} examples");
+}
+
+#[test]
+fn a_run_draws_the_papers_figures_with_every_series_whole() {
+    let dir = scratch("figures");
+    let o = supervisor(&[
+        "simulate",
+        "--disturbance",
+        "chirp",
+        "--plot",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_ok(&o);
+    // 15 000 periods drawn from every 5th: 3 000 points per data series.
+    let long = |name: &str| {
+        svg_polylines(&dir.join("figures").join(name))
+            .into_iter()
+            .filter(|&n| n > 3)
+            .collect::<Vec<_>>()
+    };
+    for (name, series) in [
+        ("angles.svg", 4),      // q_d and q, two joints
+        ("errors.svg", 2),      // e per joint
+        ("inputs.svg", 4),      // commanded and applied per joint
+        ("currents.svg", 2),    // I_a per joint
+        ("disturbance.svg", 1), // φ
+    ] {
+        assert_eq!(long(name), vec![3000; series], "{name}");
+    }
+    // `plot` draws the same from the files alone.
+    let again = supervisor(&["plot", dir.to_str().unwrap()]);
+    assert_ok(&again);
+    assert!(String::from_utf8_lossy(&again.stdout).contains("drew 5 figures"));
+    // A directory without a run is refused, saying why.
+    let o = supervisor(&["plot", scratch("noplot").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("config.json"));
 }

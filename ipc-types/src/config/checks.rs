@@ -19,6 +19,7 @@ pub const CHECKS: &[(&str, Check)] = &[
     ("joints", joints),
     ("failover", failover),
     ("swaps", swaps),
+    ("laws", laws),
     ("arm_and_motor", arm_and_motor),
     ("gains", gains),
 ];
@@ -32,7 +33,7 @@ fn run_id(c: &RunConfig) -> Result<(), ConfigError> {
             .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
     if !id_ok {
         return Err(out_of_range(
-            "run-id",
+            "run_id",
             format!("{:?}", c.run_id),
             "use 1 to 32 ASCII letters, digits, '-' or '_'",
         ));
@@ -44,29 +45,29 @@ fn run_id(c: &RunConfig) -> Result<(), ConfigError> {
 fn timing(c: &RunConfig) -> Result<(), ConfigError> {
     if c.rate_hz == 0 || 1_000_000_000 % c.rate_hz != 0 {
         return Err(out_of_range(
-            "rate-hz",
+            "rate_hz",
             c.rate_hz,
             "the period must be a whole number of nanoseconds: pick a rate that divides 1e9 (e.g. 500, 1000, 2000, 5000, 10000)",
         ));
     }
     if c.rate_hz > 100_000 {
         return Err(out_of_range(
-            "rate-hz",
+            "rate_hz",
             c.rate_hz,
             "at most 100000 Hz is supported",
         ));
     }
-    positive("duration", c.duration_s)?;
+    positive("duration_s", c.duration_s)?;
     if c.periods() == 0 {
         return Err(out_of_range(
-            "duration",
+            "duration_s",
             c.duration_s,
             "the run is shorter than one control period: lengthen it or raise --rate-hz",
         ));
     }
     if c.periods() > MAX_PERIODS {
         return Err(out_of_range(
-            "duration",
+            "duration_s",
             c.duration_s,
             format!(
                 "duration × rate = {} periods; at most {MAX_PERIODS} (the supervisor keeps every period of the run in memory, ≈ 0.5 KB each): shorten the run or lower --rate-hz",
@@ -86,7 +87,7 @@ fn timing(c: &RunConfig) -> Result<(), ConfigError> {
 
 /// The input limit, disturbance and initial state are finite.
 fn plant_input(c: &RunConfig) -> Result<(), ConfigError> {
-    positive("v-max", c.v_max_v)?;
+    positive("v_max_v", c.v_max_v)?;
     if let Disturbance::Chirp {
         amplitude,
         f0_hz,
@@ -95,12 +96,12 @@ fn plant_input(c: &RunConfig) -> Result<(), ConfigError> {
     {
         if !amplitude.is_finite() {
             return Err(out_of_range(
-                "chirp-amplitude",
+                "disturbance.amplitude",
                 amplitude,
                 "it must be finite",
             ));
         }
-        for (name, f) in [("chirp-f0", f0_hz), ("chirp-f1", f1_hz)] {
+        for (name, f) in [("disturbance.f0_hz", f0_hz), ("disturbance.f1_hz", f1_hz)] {
             if !(f.is_finite() && f >= 0.0) {
                 return Err(out_of_range(
                     name,
@@ -112,7 +113,7 @@ fn plant_input(c: &RunConfig) -> Result<(), ConfigError> {
     }
     if !c.initial_q_rad.is_finite() {
         return Err(out_of_range(
-            "initial-q",
+            "initial_q_rad",
             c.initial_q_rad,
             "it must be finite",
         ));
@@ -125,14 +126,14 @@ fn rms_window(c: &RunConfig) -> Result<(), ConfigError> {
     let [from, to] = c.rms_window_s;
     if !(from.is_finite() && to.is_finite() && from >= 0.0 && from < to) {
         return Err(out_of_range(
-            "rms-window",
+            "rms_window_s",
             format!("[{from}, {to}]"),
             "it must satisfy 0 ≤ from < to",
         ));
     }
     if from >= c.duration_s {
         return Err(out_of_range(
-            "rms-window",
+            "rms_window_s",
             format!("[{from}, {to}]"),
             format!(
                 "it starts at or after the end of the run ({} s): lengthen the run or start the window earlier (--rms-from)",
@@ -147,7 +148,7 @@ fn rms_window(c: &RunConfig) -> Result<(), ConfigError> {
 fn waiting(c: &RunConfig) -> Result<(), ConfigError> {
     if c.miss_limit == 0 {
         return Err(out_of_range(
-            "miss-limit",
+            "miss_limit",
             0,
             "at least 1 missed period must be allowed before the plant faults",
         ));
@@ -156,7 +157,7 @@ fn waiting(c: &RunConfig) -> Result<(), ConfigError> {
         && (c.spin_budget_us == 0 || c.spin_budget_us as u64 * 1000 >= c.period_ns())
     {
         return Err(out_of_range(
-            "spin-budget-us",
+            "spin_budget_us",
             c.spin_budget_us,
             format!(
                 "with --wake spin it must be at least 1 µs and shorter than the period ({} µs)",
@@ -172,14 +173,14 @@ fn real_time(c: &RunConfig) -> Result<(), ConfigError> {
     if let Some(p) = c.rt.fifo_priority {
         if !(1..=98).contains(&p) {
             return Err(out_of_range(
-                "rt-priority",
+                "rt.fifo_priority",
                 p,
                 "SCHED_FIFO priorities run from 1 to 99 and the plant runs one above the rest: use 1 to 98",
             ));
         }
         if c.wake == WakeMode::Poll {
             return Err(out_of_range(
-                "rt-priority",
+                "rt.fifo_priority",
                 p,
                 "busy polling under SCHED_FIFO trips the kernel's RT throttling and stalls the loop for tens of ms: use --wake blocking or spin with --rt-priority, or drop --rt-priority",
             ));
@@ -188,7 +189,7 @@ fn real_time(c: &RunConfig) -> Result<(), ConfigError> {
     if let Some(q) = c.rt.controller_cpu_quota {
         if !(0.01..=1.0).contains(&q) {
             return Err(out_of_range(
-                "controller-cpu-quota",
+                "rt.controller_cpu_quota",
                 q,
                 "a controller's CPU share per scheduler period: from 0.01 to 1 (a controller is one thread; 1 CPU does not limit it), e.g. 0.3",
             ));
@@ -196,7 +197,7 @@ fn real_time(c: &RunConfig) -> Result<(), ConfigError> {
     }
     if c.rt.placement == Placement::OneCore && c.wake == WakeMode::Poll {
         return Err(out_of_range(
-            "placement",
+            "rt.placement",
             "one-core",
             "busy-polling processes on one core take it from each other and every period misses: use --placement os (or auto) with --wake poll",
         ));
@@ -217,7 +218,7 @@ fn joints(c: &RunConfig) -> Result<(), ConfigError> {
     if let Some(f) = c.max_miss_fraction {
         if !(f.is_finite() && (0.0..=1.0).contains(&f)) {
             return Err(out_of_range(
-                "max-miss-fraction",
+                "max_miss_fraction",
                 f,
                 "a fraction of the periods, from 0 to 1 (e.g. 0.01 for 1 %)",
             ));
@@ -232,21 +233,21 @@ fn failover(c: &RunConfig) -> Result<(), ConfigError> {
     let f = &c.failover;
     if !(f.damping_v_s_per_rad.is_finite() && f.damping_v_s_per_rad > 0.0) {
         return Err(out_of_range(
-            "damping",
+            "failover.damping_v_s_per_rad",
             f.damping_v_s_per_rad,
             "the damping fallback applies V = −b·q̇ and needs b > 0 (a negative b pushes the arm away; 10 V·s/rad is the default)",
         ));
     }
     if f.hold_periods > MAX_WATCHDOG_PERIODS {
         return Err(out_of_range(
-            "hold-periods",
+            "failover.hold_periods",
             f.hold_periods,
             format!("at most {MAX_WATCHDOG_PERIODS} periods; the default is 20"),
         ));
     }
     if c.miss_limit > MAX_WATCHDOG_PERIODS {
         return Err(out_of_range(
-            "miss-limit",
+            "miss_limit",
             c.miss_limit,
             format!("a watchdog that never trips protects nothing: use 1 to {MAX_WATCHDOG_PERIODS} periods (default 20)"),
         ));
@@ -254,7 +255,7 @@ fn failover(c: &RunConfig) -> Result<(), ConfigError> {
     if let Some(b) = f.swap_bump_v {
         if !(b.is_finite() && b > 0.0 && b <= 2.0 * c.v_max_v) {
             return Err(out_of_range(
-                "swap-bump-v",
+                "failover.swap_bump_v",
                 b,
                 format!("the bump bound must be > 0 and at most 2 × v-max ({} V): no command can differ from the applied one by more", 2.0 * c.v_max_v),
             ));
@@ -269,7 +270,7 @@ fn swaps(c: &RunConfig) -> Result<(), ConfigError> {
     for s in &c.swaps {
         if s.joint >= n {
             return Err(out_of_range(
-                "swap",
+                "swaps",
                 format!("{}s:{}:{}", s.at_s, s.joint, s.law.name()),
                 format!(
                     "joint {} does not exist: the arm has joints 0 to {}",
@@ -280,7 +281,7 @@ fn swaps(c: &RunConfig) -> Result<(), ConfigError> {
         }
         if !(s.at_s.is_finite() && s.at_s >= 0.0 && s.at_s < c.duration_s) {
             return Err(out_of_range(
-                "swap",
+                "swaps",
                 format!("{}s:{}:{}", s.at_s, s.joint, s.law.name()),
                 format!("the time must lie within the run (0 to {} s)", c.duration_s),
             ));
@@ -289,32 +290,53 @@ fn swaps(c: &RunConfig) -> Result<(), ConfigError> {
     Ok(())
 }
 
-/// The arm and the motor are physical.
+/// The joints' laws agree on the plant's input: voltage laws (any mix of (24) and
+/// (33)) or the centralised torque law (45) on every joint.
+fn laws(c: &RunConfig) -> Result<(), ConfigError> {
+    let voltage = c.voltage_input();
+    for (j, jc) in c.joints.iter().enumerate() {
+        if jc.law.is_voltage_law() != voltage {
+            return Err(out_of_range(
+                format!("joints[{j}].law"),
+                jc.law.name(),
+                format!(
+                    "joint 0 runs {}: law (45) (torque) is centralised and drives torque actuators, so either every joint runs it or none does",
+                    c.law_of(0).name()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Every link and motor is physical.
 fn arm_and_motor(c: &RunConfig) -> Result<(), ConfigError> {
-    for (j, link) in c.arm.iter().enumerate() {
-        positive(&format!("arm[{j}].length_m"), link.length_m)?;
-        positive(&format!("arm[{j}].mass_kg"), link.mass_kg)?;
-        positive(&format!("arm[{j}].inertia_kgm2"), link.inertia_kgm2)?;
+    for (j, jc) in c.joints.iter().enumerate() {
+        let link = &jc.link;
+        positive(&format!("joints[{j}].link.length_m"), link.length_m)?;
+        positive(&format!("joints[{j}].link.mass_kg"), link.mass_kg)?;
+        positive(&format!("joints[{j}].link.inertia_kgm2"), link.inertia_kgm2)?;
         if !(link.com_m.is_finite() && link.com_m >= 0.0) {
             return Err(out_of_range(
-                format!("arm[{j}].com_m"),
+                format!("joints[{j}].link.com_m"),
                 link.com_m,
                 "it must be finite and ≥ 0",
             ));
         }
-    }
-    let m = &c.motor;
-    positive("motor.resistance_ohm", m.resistance_ohm)?;
-    positive("motor.inductance_h", m.inductance_h)?;
-    positive("motor.rotor_inertia", m.rotor_inertia)?;
-    positive("motor.back_emf_vs", m.back_emf_vs)?;
-    positive("motor.gear_ratio", m.gear_ratio)?;
-    if !(m.rotor_damping.is_finite() && m.rotor_damping >= 0.0) {
-        return Err(out_of_range(
-            "motor.rotor_damping",
-            m.rotor_damping,
-            "it must be finite and ≥ 0",
-        ));
+        let m = &jc.motor;
+        let field = |name: &str| format!("joints[{j}].motor.{name}");
+        positive(&field("resistance_ohm"), m.resistance_ohm)?;
+        positive(&field("inductance_h"), m.inductance_h)?;
+        positive(&field("rotor_inertia"), m.rotor_inertia)?;
+        positive(&field("back_emf_vs"), m.back_emf_vs)?;
+        positive(&field("gear_ratio"), m.gear_ratio)?;
+        if !(m.rotor_damping.is_finite() && m.rotor_damping >= 0.0) {
+            return Err(out_of_range(
+                field("rotor_damping"),
+                m.rotor_damping,
+                "it must be finite and ≥ 0",
+            ));
+        }
     }
     Ok(())
 }
@@ -358,31 +380,22 @@ fn gain(field: &str, v: f64, feedback: bool, v_max_v: f64) -> Result<(), ConfigE
     Ok(())
 }
 
-/// Every law's gains are positive and within their magnitude bounds, one torque gain
-/// per joint.
+/// Every joint's gains of every law are positive and within their magnitude bounds.
 fn gains(c: &RunConfig) -> Result<(), ConfigError> {
-    let n = c.joints();
-    let g = &c.gains;
     let v = c.v_max_v;
-    gain("gains.pbvc1.k", g.pbvc1.k, true, v)?;
-    gain("gains.pbvc1.gamma", g.pbvc1.gamma, false, v)?;
-    gain("gains.pbvc2.k1", g.pbvc2.k1, true, v)?;
-    gain("gains.pbvc2.k2", g.pbvc2.k2, true, v)?;
-    gain("gains.pbvc2.k3", g.pbvc2.k3, true, v)?;
-    gain("gains.pbvc2.k", g.pbvc2.k, false, v)?;
-    gain("gains.pbvc2.psi", g.pbvc2.psi, false, v)?;
-    let t = &g.torque;
-    for (name, v) in [("kp", &t.kp), ("kd", &t.kd), ("tau_max_nm", &t.tau_max_nm)] {
-        if v.len() != n {
-            return Err(out_of_range(
-                format!("gains.torque.{name}"),
-                format!("{v:?}"),
-                format!("give one value per joint ({n})"),
-            ));
-        }
-        for (j, x) in v.iter().enumerate() {
-            gain(&format!("gains.torque.{name}[{j}]"), *x, false, c.v_max_v)?;
-        }
+    for (j, jc) in c.joints.iter().enumerate() {
+        let g = &jc.gains;
+        let f = |name: &str| format!("joints[{j}].gains.{name}");
+        gain(&f("pbvc1.k"), g.pbvc1.k, true, v)?;
+        gain(&f("pbvc1.gamma"), g.pbvc1.gamma, false, v)?;
+        gain(&f("pbvc2.k1"), g.pbvc2.k1, true, v)?;
+        gain(&f("pbvc2.k2"), g.pbvc2.k2, true, v)?;
+        gain(&f("pbvc2.k3"), g.pbvc2.k3, true, v)?;
+        gain(&f("pbvc2.k"), g.pbvc2.k, false, v)?;
+        gain(&f("pbvc2.psi"), g.pbvc2.psi, false, v)?;
+        gain(&f("torque.kp"), g.torque.kp, false, v)?;
+        gain(&f("torque.kd"), g.torque.kd, false, v)?;
+        gain(&f("torque.tau_max_nm"), g.torque.tau_max_nm, false, v)?;
     }
     Ok(())
 }

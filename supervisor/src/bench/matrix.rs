@@ -20,8 +20,7 @@ pub(super) fn stack_config(
     // Keep RK4 sub-steps at 100 µs whatever the rate, so the plant's compute time does
     // not grow with the rate.
     cfg.substeps = (10_000 / rate_hz.max(1)).max(1);
-    cfg.arm = ipc_types::presets::links(joints);
-    cfg.gains = ipc_types::presets::gains(Scenario::Tracking, joints);
+    cfg.joints = ipc_types::presets::joints(Scenario::Tracking, cfg.law_of(0), joints);
     cfg.wake = wake;
     cfg.spin_budget_us = args.spin_budget_us.min(1_000_000 / rate_hz / 2).max(1);
     cfg.rt.fifo_priority = args.rt_priority;

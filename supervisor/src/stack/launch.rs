@@ -13,7 +13,7 @@ use crate::stream::{Reserve, Stream, END_RESERVE_BYTES};
 use anyhow::{bail, Context};
 use iceoryx2::prelude::*;
 use ipc_types::auth::Key;
-use ipc_types::config::{ClockMode, LawKind, ValidConfig};
+use ipc_types::config::{ClockMode, ValidConfig};
 use ipc_types::messages::{PlantCommand, PlantKind};
 use ipc_types::os::clock::now_ns;
 use ipc_types::services;
@@ -56,8 +56,7 @@ pub(super) fn launch(
     opts: &StackOptions,
 ) -> anyhow::Result<Launched> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let cfg_path = out.join("config.json");
-    std::fs::write(&cfg_path, record::to_json(cfg)).context("writing config.json")?;
+    let cfg_path = record::write_config(out, cfg).context("writing config.json and config.toml")?;
     let ports = open_ports(&cfg.run_id)?;
     let mut kids = children_for(cfg, out, &cfg_path)?;
     let mut gate = Gate::new(cfg.joints());
@@ -93,7 +92,7 @@ pub(super) fn launch(
     let (stream, events) = Stream::start(
         out,
         cfg.joints(),
-        cfg.law.is_voltage_law(),
+        cfg.voltage_input(),
         cfg.rate_hz as f64,
         off_core,
     )
@@ -133,7 +132,7 @@ fn children_for(cfg: &ValidConfig, out: &Path, cfg_path: &Path) -> anyhow::Resul
     super::cgroup::clean_after_dead_supervisors();
     if let Some(quota) = cfg.rt.controller_cpu_quota {
         // At most: the active and a standby or shadow per joint, and one retiring.
-        let per_joint = if cfg.law == LawKind::Torque {
+        let per_joint = if !cfg.voltage_input() {
             1
         } else {
             cfg.joints()

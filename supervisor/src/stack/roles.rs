@@ -208,19 +208,19 @@ impl Roles {
             prev_active: [0; MAX_JOINTS],
         };
         // The centralised law (45) is one process (one key) for every joint.
-        let central = (!cfg.law.is_voltage_law()).then(|| ControllerSpec::first(cfg.law, 0));
+        let central = (!cfg.voltage_input()).then(|| ControllerSpec::first(LawKind::Torque, 0));
         let joints = (0..n)
             .map(|j| {
                 let first = central
                     .clone()
-                    .unwrap_or_else(|| ControllerSpec::first(cfg.law, j));
+                    .unwrap_or_else(|| ControllerSpec::first(cfg.law_of(j), j));
                 let id = first.id;
                 roster.active[j] = id;
                 roster.prev_active[j] = id;
                 JointRoles {
                     active: Some(Instance {
                         id,
-                        law: cfg.law,
+                        law: cfg.law_of(j),
                         name: first.name,
                         key: first.key,
                     }),

@@ -57,13 +57,16 @@ fn respond(req: &Request, ok: bool, started: Instant, text: &str) {
 /// Why `--gains spec` for `law` cannot run, if it cannot: the rules of a run's start
 /// (names, numbers, ranges and magnitude bounds, the paper's stability conditions), so a
 /// swap can never bring gains a run would have refused.
-fn gains_refusal(cfg: &ValidConfig, law: LawKind, spec: &str) -> Option<String> {
+fn gains_refusal(cfg: &ValidConfig, joint: usize, law: LawKind, spec: &str) -> Option<String> {
     if spec.trim().is_empty() {
         return None;
     }
     let mut changed: RunConfig = cfg.clone().into_inner();
-    changed.law = law;
-    if let Err(e) = controller::law::override_gains(&mut changed.gains, law, spec) {
+    let Some(jc) = changed.joints.get_mut(joint) else {
+        return Some(format!("joint {joint} does not exist"));
+    };
+    jc.law = law;
+    if let Err(e) = controller::law::override_gains(&mut jc.gains, law, spec) {
         return Some(format!("--gains {spec:?}: {e}"));
     }
     let valid = match changed.into_valid() {
@@ -156,7 +159,7 @@ impl Loop<'_> {
                 "joint {j} does not exist: the arm has joints 0 to {}",
                 self.cfg.joints() - 1
             ))
-        } else if ask.law.is_none() || !self.cfg.law.is_voltage_law() {
+        } else if ask.law.is_none() || !self.cfg.voltage_input() {
             Some("only per-joint voltage controllers (pbvc1, pbvc2) can be swapped".to_string())
         } else if !ask.exe.is_empty() && !is_executable(Path::new(&ask.exe)) {
             Some(format!("--exec {}: not an executable file", ask.exe))
@@ -164,7 +167,7 @@ impl Loop<'_> {
             Some(format!("joint {j} already has a swap in progress"))
         } else {
             ask.law
-                .and_then(|law| gains_refusal(self.cfg, law, &ask.gains))
+                .and_then(|law| gains_refusal(self.cfg, j, law, &ask.gains))
         }
     }
 
@@ -384,13 +387,13 @@ mod properties {
             let scenario = if tracking { Scenario::Tracking } else { Scenario::Regulation };
             let law = if pbvc2 { LawKind::Pbvc2 } else { LawKind::Pbvc1 };
             let cfg = RunConfig::paper(scenario, LawKind::Pbvc1).into_valid().unwrap();
-            if gains_refusal(&cfg, law, &spec).is_none() {
+            if gains_refusal(&cfg, 1, law, &spec).is_none() {
                 let mut changed = cfg.clone().into_inner();
-                changed.law = law;
-                controller::law::override_gains(&mut changed.gains, law, &spec).unwrap();
+                changed.joints[1].law = law;
+                controller::law::override_gains(&mut changed.joints[1].gains, law, &spec).unwrap();
                 let valid = changed.into_valid().unwrap();
                 prop_assert!(controller::law::check(&valid).is_ok());
-                let g = &valid.gains;
+                let g = &valid.joints[1].gains;
                 for v in [g.pbvc1.k, g.pbvc2.k1, g.pbvc2.k2, g.pbvc2.k3] {
                     prop_assert!(v > 0.0 && v <= valid.v_max_v / 1e-3, "{spec}: {v}");
                 }

@@ -134,7 +134,7 @@ fn settings_that_would_make_a_fault_worse_are_refused_before_anything_starts() {
     for (args, says) in [
         (
             vec!["--fallback", "damping", "--damping=-200"],
-            "damping = -200 is invalid",
+            "failover.damping_v_s_per_rad (--damping) = -200 is invalid",
         ),
         (vec!["--swap", "1s:5:pbvc2"], "joint 5 does not exist"),
         (vec!["--swap", "99s:0:pbvc2"], "within the run"),
@@ -142,8 +142,8 @@ fn settings_that_would_make_a_fault_worse_are_refused_before_anything_starts() {
             vec!["--miss-limit", "4294967295"],
             "a watchdog that never trips",
         ),
-        (vec!["--hold-periods", "1000000"], "hold-periods"),
-        (vec!["--max-miss-fraction", "2"], "max-miss-fraction"),
+        (vec!["--hold-periods", "1000000"], "failover.hold_periods"),
+        (vec!["--max-miss-fraction", "2"], "max_miss_fraction"),
     ] {
         let dir = scratch("refuse");
         let mut a = vec!["run", "--out", dir.to_str().unwrap()];

@@ -91,3 +91,53 @@ fn steady_state_loops_allocate_nothing_of_their_own() {
     assert_eq!(c.u64("supervisor_loop_allocations"), 0, "{c}");
     assert!(c.u64("supervisor_iceoryx2_loan_allocations") <= 2000);
 }
+
+#[test]
+fn a_runs_config_toml_reproduces_its_lockstep_trace_byte_for_byte() {
+    let first = StackRun::new("toml-first").lockstep().duration(3.0).args(&[
+        "--scenario",
+        "regulation",
+        "--set",
+        "joints[1].gains.pbvc1.k=120",
+        "--swap",
+        "1s:0:pbvc1",
+    ]);
+    assert_ok(&first.output());
+    let config = first.path("config.toml");
+    let second = StackRun::new("toml-again").args(&["--config", config.to_str().unwrap()]);
+    assert_ok(&second.output());
+    assert!(
+        std::fs::read(first.path("trace.csv")).unwrap()
+            == std::fs::read(second.path("trace.csv")).unwrap(),
+        "the written config.toml did not reproduce the run"
+    );
+    assert_eq!(
+        second
+            .counters()
+            .get("roles.swaps")
+            .as_array()
+            .unwrap()
+            .len(),
+        1
+    );
+}
+
+#[test]
+fn the_four_joint_example_runs_its_mixed_laws_with_a_standby_and_a_swap() {
+    let file = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/four-joint.toml");
+    let run = StackRun::new("fourjoint")
+        .args(&["--config", file.to_str().unwrap()])
+        .lockstep()
+        .duration(9.0);
+    assert_ok(&run.output());
+    let c = run.counters();
+    let swaps = c.get("roles.swaps").as_array().unwrap().clone();
+    assert_eq!(swaps.len(), 1, "{swaps:?}");
+    assert_eq!(
+        (swaps[0]["joint"].as_u64(), swaps[0]["to_law"].as_str()),
+        (Some(3), Some("pbvc2"))
+    );
+    assert_eq!(c.per_joint("gate.accepted").len(), 4);
+    let m = run.metrics();
+    assert_eq!(m.get("periods").as_u64(), Some(9000));
+}

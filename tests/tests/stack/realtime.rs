@@ -33,7 +33,7 @@ fn realtime_run_writes_every_hop_histogram() {
     let o = supervisor(&run_args(
         dir.to_str().unwrap(),
         &id,
-        &["--duration", "1", "--rms-from", "0"],
+        &["--duration", "1", "--rms-from", "0", "--plot"],
     ));
     assert_ok(&o);
     let rows = json(&dir.join("latency.json"));
@@ -83,6 +83,26 @@ fn realtime_run_writes_every_hop_histogram() {
         stdout.contains("p99.9") && stdout.contains("loop"),
         "{stdout}"
     );
+    // `--plot`: the latency figure has one 5-point curve (p50 … max) per hop that
+    // recorded anything, and the misses figure exists.
+    let recorded = rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|r| r["count"].as_u64().unwrap() > 0)
+        .count();
+    let curves = svg_polylines(&dir.join("figures/latency.svg"))
+        .into_iter()
+        .filter(|&n| n == 5)
+        .count();
+    assert_eq!(curves, recorded);
+    svg_polylines(&dir.join("figures/misses.svg"));
+    // 1 000 periods: every one drawn.
+    let angles: Vec<usize> = svg_polylines(&dir.join("figures/angles.svg"))
+        .into_iter()
+        .filter(|&n| n > 3)
+        .collect();
+    assert_eq!(&angles[..4], &[1000; 4], "{angles:?}");
 }
 
 #[test]

@@ -1,0 +1,505 @@
+//! A run's figures, drawn from its files (plotters, SVG) into `DIR/figures/`: what a
+//! controls engineer looks at before the tables.
+//!
+//! | file | what | paper |
+//! |---|---|---|
+//! | `angles.svg` | q_j and q_d,j per joint (swaps marked) | Figs. 5, 8, 11 |
+//! | `errors.svg` | e_j = q_j − q_d,j per joint | Figs. 6, 9, 12 |
+//! | `inputs.svg` | commanded and applied input with ±limit per joint | Figs. 7, 10 (13 for law (45)) |
+//! | `currents.svg` | armature currents (voltage laws) | — |
+//! | `disturbance.svg` | φ(t) (with a chirp) | Fig. 4 (missing from the paper: our chirp) |
+//! | `latency.svg` | each hop's latency by percentile, log scale (realtime) | — |
+//! | `misses.svg` | every missed deadline on the time axis, by cause, swaps marked (realtime) | — |
+//!
+//! `supervisor simulate --paper` adds `comparison-chirp.svg`: the tracking error of
+//! laws (24), (33) and (45) under the same chirp, one panel per joint.
+//!
+//! A series longer than [`MAX_POINTS`] is drawn from every k-th sample (k the smallest
+//! stride that fits), so a 15 s run at 1 kHz draws 3 000 of its 15 000 points.
+
+use anyhow::{bail, Context};
+use ipc_types::config::{Disturbance, RunConfig};
+use plotters::prelude::*;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The most points a series is drawn with.
+pub const MAX_POINTS: usize = 3000;
+
+/// A CSV file's columns by header name.
+pub struct Columns {
+    names: Vec<String>,
+    values: Vec<Vec<f64>>,
+}
+
+impl Columns {
+    /// Reads `path` (a header line, then numbers; a non-number reads as NaN).
+    pub fn read(path: &Path) -> anyhow::Result<Columns> {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let mut lines = text.lines();
+        let names: Vec<String> = lines
+            .next()
+            .with_context(|| format!("{}: empty", path.display()))?
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        let mut values = vec![Vec::new(); names.len()];
+        for line in lines {
+            for (k, field) in line.split(',').enumerate().take(names.len()) {
+                values[k].push(field.parse().unwrap_or(f64::NAN));
+            }
+        }
+        Ok(Columns { names, values })
+    }
+
+    /// Column `name`, if the file has it.
+    pub fn get(&self, name: &str) -> Option<&[f64]> {
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .map(|k| self.values[k].as_slice())
+    }
+
+    /// Column `name`, or an error naming the file's columns.
+    fn need(&self, name: &str) -> anyhow::Result<&[f64]> {
+        self.get(name)
+            .with_context(|| format!("no column {name:?} (columns: {})", self.names.join(",")))
+    }
+
+    /// Rows.
+    pub fn len(&self) -> usize {
+        self.values.first().map_or(0, Vec::len)
+    }
+
+    /// Whether there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// The stride that draws `n` samples in at most [`MAX_POINTS`] points.
+pub fn stride(n: usize) -> usize {
+    n.div_ceil(MAX_POINTS).max(1)
+}
+
+/// (x, y) pairs of every `stride(n)`-th sample.
+fn decimate(x: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
+    let k = stride(x.len().min(y.len()));
+    x.iter()
+        .zip(y)
+        .step_by(k)
+        .filter(|(a, b)| a.is_finite() && b.is_finite())
+        .map(|(a, b)| (*a, *b))
+        .collect()
+}
+
+/// One curve of a panel.
+struct Series {
+    name: String,
+    points: Vec<(f64, f64)>,
+    dashed: bool,
+}
+
+/// One panel: a joint's curves.
+struct Panel {
+    title: String,
+    y_label: String,
+    series: Vec<Series>,
+}
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if !lo.is_finite() {
+        return (-1.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.05).max(1e-9);
+    (lo - pad, hi + pad)
+}
+
+/// Draws `panels` stacked, sharing the x axis `x_label`, into `path`.
+fn draw(path: &Path, caption: &str, x_label: &str, panels: &[Panel]) -> anyhow::Result<()> {
+    let height = 60 + 260 * panels.len() as u32;
+    let root = SVGBackend::new(path, (1000, height)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(caption, ("sans-serif", 22))?;
+    let areas = root.split_evenly((panels.len(), 1));
+    for (panel, area) in panels.iter().zip(areas.iter()) {
+        let all = || panel.series.iter().flat_map(|s| s.points.iter());
+        let (x0, x1) = range(all().map(|p| p.0));
+        let (y0, y1) = range(all().map(|p| p.1));
+        let mut chart = ChartBuilder::on(area)
+            .caption(&panel.title, ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(&panel.y_label)
+            .draw()?;
+        for (i, s) in panel.series.iter().enumerate() {
+            let color = Palette99::pick(i).to_rgba();
+            let style = color.stroke_width(if s.dashed { 1 } else { 2 });
+            chart
+                .draw_series(LineSeries::new(s.points.iter().copied(), style))?
+                .label(s.name.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// Vertical marks at times `at_s` spanning `[lo, hi]`, as one series (a polyline per
+/// mark would count as many series).
+fn marks(name: &str, at_s: &[f64], lo: f64, hi: f64) -> Option<Series> {
+    if at_s.is_empty() {
+        return None;
+    }
+    let mut points = Vec::new();
+    for &t in at_s {
+        points.extend([(t, lo), (t, hi), (t, lo)]);
+    }
+    Some(Series {
+        name: name.to_string(),
+        points,
+        dashed: true,
+    })
+}
+
+/// The times [s] of the run's completed swaps (from `counters.json`), if any.
+fn swap_times(dir: &Path, rate_hz: f64) -> Vec<f64> {
+    let Ok(text) = std::fs::read_to_string(dir.join("counters.json")) else {
+        return Vec::new();
+    };
+    let Ok(c) = serde_json::from_str::<serde_json::Value>(&text) else {
+        return Vec::new();
+    };
+    c["roles"]["swaps"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|s| s["active_from_seq"].as_f64())
+                .map(|k| k / rate_hz)
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Draws every figure of the run in `dir` into `dir/figures/`; returns the files.
+pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let cfg = RunConfig::load(&dir.join("config.json")).map_err(anyhow::Error::from)?;
+    let trace = Columns::read(&dir.join("trace.csv"))?;
+    if trace.is_empty() {
+        bail!(
+            "{}: no periods recorded, nothing to draw",
+            dir.join("trace.csv").display()
+        );
+    }
+    let out = dir.join("figures");
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let n = cfg.joints();
+    let t = trace.need("t_s")?;
+    let voltage = cfg.voltage_input();
+    let (unit, cmd, app) = if voltage {
+        ("V", "v_cmd", "v_applied")
+    } else {
+        ("N·m", "tau_cmd", "tau_applied")
+    };
+    let suffix = if voltage { "v" } else { "nm" };
+    let swaps = swap_times(dir, cfg.rate_hz as f64);
+    let title = |j: usize| format!("joint {} ({})", j + 1, cfg.law_of(j).name());
+    let laws = cfg.laws_name();
+    let mut written = Vec::new();
+    let mut save =
+        |name: &str, caption: String, x: &str, panels: Vec<Panel>| -> anyhow::Result<()> {
+            let path = out.join(name);
+            draw(&path, &caption, x, &panels)
+                .with_context(|| format!("drawing {}", path.display()))?;
+            written.push(path);
+            Ok(())
+        };
+    let series = |name: &str, y: &[f64], dashed: bool| Series {
+        name: name.to_string(),
+        points: decimate(t, y),
+        dashed,
+    };
+    let with_swaps = |mut s: Vec<Series>| {
+        let (lo, hi) = range(s.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
+        s.extend(marks("swap", &swaps, lo, hi));
+        s
+    };
+    // Figs. 5, 8, 11: angles against the reference.
+    let mut panels = Vec::new();
+    for j in 0..n {
+        panels.push(Panel {
+            title: title(j),
+            y_label: "angle [rad]".into(),
+            series: with_swaps(vec![
+                series("q_d (reference)", trace.need(&format!("qd{j}_rad"))?, true),
+                series("q", trace.need(&format!("q{j}_rad"))?, false),
+            ]),
+        });
+    }
+    save(
+        "angles.svg",
+        format!("Joint angles, {laws} ({})", cfg.scenario.name()),
+        "t [s]",
+        panels,
+    )?;
+    // Figs. 6, 9, 12: tracking errors.
+    let mut panels = Vec::new();
+    for j in 0..n {
+        panels.push(Panel {
+            title: title(j),
+            y_label: "e [rad]".into(),
+            series: vec![series(
+                "e = q − q_d",
+                trace.need(&format!("e{j}_rad"))?,
+                false,
+            )],
+        });
+    }
+    save(
+        "errors.svg",
+        format!("Tracking errors, {laws}"),
+        "t [s]",
+        panels,
+    )?;
+    // Figs. 7, 10 (13 for law (45)): inputs, commanded and applied, with the limit.
+    let mut panels = Vec::new();
+    for j in 0..n {
+        let limit = cfg.input_limit(j);
+        let ends = [t[0], t[t.len() - 1]];
+        let flat = |v: f64| Series {
+            name: format!("{}limit", if v > 0.0 { "+" } else { "−" }),
+            points: ends.iter().map(|&x| (x, v)).collect(),
+            dashed: true,
+        };
+        panels.push(Panel {
+            title: title(j),
+            y_label: format!("input [{unit}]"),
+            series: with_swaps(vec![
+                series(
+                    "commanded",
+                    trace.need(&format!("{cmd}{j}_{suffix}"))?,
+                    false,
+                ),
+                series("applied", trace.need(&format!("{app}{j}_{suffix}"))?, false),
+                flat(limit),
+                flat(-limit),
+            ]),
+        });
+    }
+    let what = if voltage {
+        "Motor voltages"
+    } else {
+        "Joint torques"
+    };
+    save("inputs.svg", format!("{what}, {laws}"), "t [s]", panels)?;
+    if voltage {
+        let mut panels = Vec::new();
+        for j in 0..n {
+            panels.push(Panel {
+                title: title(j),
+                y_label: "I_a [A]".into(),
+                series: vec![series("I_a", trace.need(&format!("ia{j}_a"))?, false)],
+            });
+        }
+        save(
+            "currents.svg",
+            format!("Armature currents, {laws}"),
+            "t [s]",
+            panels,
+        )?;
+    }
+    if let Disturbance::Chirp { .. } = cfg.disturbance {
+        let phi: Vec<f64> = t
+            .iter()
+            .map(|&x| plant::disturbance::phi(&cfg.disturbance, x, cfg.duration_s))
+            .collect();
+        save(
+            "disturbance.svg",
+            "Disturbance φ(t) at every input (our chirp; the paper's Fig. 4 is missing)".into(),
+            "t [s]",
+            vec![Panel {
+                title: "φ".into(),
+                y_label: format!("φ [{unit}]"),
+                series: vec![series("φ", &phi, false)],
+            }],
+        )?;
+    }
+    if let Some(p) = latency_panel(dir)? {
+        save(
+            "latency.svg",
+            "Latency by hop: percentile (as nines: 1 = 90 %, 2 = 99 %, 3 = 99.9 %, ∞ = max) against log₁₀ latency [µs]".into(),
+            "percentile [nines]",
+            vec![p],
+        )?;
+    }
+    if let Some(p) = misses_panel(dir, &cfg, &swaps)? {
+        save(
+            "misses.svg",
+            "Deadline misses on the time axis, by the hop that made them late".into(),
+            "t [s]",
+            vec![p],
+        )?;
+    }
+    Ok(written)
+}
+
+/// Each hop of `latency.json` by percentile (realtime runs).
+fn latency_panel(dir: &Path) -> anyhow::Result<Option<Panel>> {
+    let Ok(text) = std::fs::read_to_string(dir.join("latency.json")) else {
+        return Ok(None);
+    };
+    let hops: Vec<serde_json::Value> = serde_json::from_str(&text).context("latency.json")?;
+    let nines = [
+        ("p50_us", 0.301),
+        ("p90_us", 1.0),
+        ("p99_us", 2.0),
+        ("p999_us", 3.0),
+        ("max_us", 4.0),
+    ];
+    let mut series = Vec::new();
+    for h in &hops {
+        if h["count"].as_u64().unwrap_or(0) == 0 {
+            continue;
+        }
+        let points: Vec<(f64, f64)> = nines
+            .iter()
+            .filter_map(|(k, x)| h[*k].as_f64().map(|v| (*x, v.max(0.01).log10())))
+            .collect();
+        series.push(Series {
+            name: h["hop"].as_str().unwrap_or("?").to_string(),
+            points,
+            dashed: false,
+        });
+    }
+    Ok((!series.is_empty()).then(|| Panel {
+        title: "each hop of the loop".into(),
+        y_label: "log₁₀ latency [µs]".into(),
+        series,
+    }))
+}
+
+/// Missed periods (from `misses.csv`) at their time, one row per cause.
+fn misses_panel(dir: &Path, cfg: &RunConfig, swaps: &[f64]) -> anyhow::Result<Option<Panel>> {
+    let path = dir.join("misses.csv");
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let (Some(kp), Some(kc)) = (
+        header.iter().position(|h| *h == "period"),
+        header.iter().position(|h| *h == "cause"),
+    ) else {
+        bail!("{}: no period/cause columns", path.display());
+    };
+    let mut by_cause: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        if let (Some(p), Some(c)) = (f.get(kp).and_then(|p| p.parse::<f64>().ok()), f.get(kc)) {
+            by_cause
+                .entry(c.to_string())
+                .or_default()
+                .push(p / cfg.rate_hz as f64);
+        }
+    }
+    let mut series: Vec<Series> = by_cause
+        .into_iter()
+        .enumerate()
+        .map(|(i, (cause, at))| Series {
+            name: format!("{cause} ({})", at.len()),
+            points: at
+                .iter()
+                .flat_map(|&x| [(x, i as f64), (x, i as f64 + 0.6), (x, i as f64)])
+                .collect(),
+            dashed: false,
+        })
+        .collect();
+    let rows = series.len().max(1) as f64;
+    series.extend(marks("swap", swaps, -0.2, rows));
+    let end = [(0.0, -0.2), (cfg.duration_s, -0.2)];
+    series.push(Series {
+        name: "run".into(),
+        points: end.to_vec(),
+        dashed: true,
+    });
+    Ok(Some(Panel {
+        title: "missed deadlines (one row per cause)".into(),
+        y_label: "cause".into(),
+        series,
+    }))
+}
+
+/// `comparison-chirp.svg` in `out`: the tracking error of each `case` directory (a law
+/// under the same chirp), one panel per joint.
+pub fn plot_comparison(out: &Path, cases: &[(String, PathBuf)]) -> anyhow::Result<PathBuf> {
+    let traces: Vec<(String, Columns)> = cases
+        .iter()
+        .map(|(name, dir)| Ok((name.clone(), Columns::read(&dir.join("trace.csv"))?)))
+        .collect::<anyhow::Result<_>>()?;
+    let joints = (0..)
+        .take_while(|j| {
+            traces
+                .iter()
+                .all(|(_, c)| c.get(&format!("e{j}_rad")).is_some())
+        })
+        .count();
+    let mut panels = Vec::new();
+    for j in 0..joints {
+        let mut series = Vec::new();
+        for (name, c) in &traces {
+            series.push(Series {
+                name: name.clone(),
+                points: decimate(c.need("t_s")?, c.need(&format!("e{j}_rad"))?),
+                dashed: false,
+            });
+        }
+        panels.push(Panel {
+            title: format!("joint {}", j + 1),
+            y_label: "e [rad]".into(),
+            series,
+        });
+    }
+    let path = out.join("comparison-chirp.svg");
+    draw(
+        &path,
+        "Tracking error under the same chirp: laws (24), (33), (45)",
+        "t [s]",
+        &panels,
+    )?;
+    Ok(path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_long_series_is_drawn_from_every_kth_sample_within_the_budget() {
+        assert_eq!(stride(15_000), 5);
+        assert_eq!(stride(3000), 1);
+        assert_eq!(stride(3001), 2);
+        let x: Vec<f64> = (0..15_000).map(f64::from).collect();
+        let p = decimate(&x, &x);
+        assert_eq!(p.len(), 3000);
+        assert_eq!(p[1], (5.0, 5.0));
+    }
+}

@@ -1,0 +1,341 @@
+//! The stack file: one TOML file describes a run — the arm (each joint's link and
+//! motor), each joint's law and gains, rate, limits, disturbance, clock and wake modes,
+//! real-time settings, failover and scripted swaps.
+//!
+//! Its schema is [`RunConfig`] itself (the configuration every process reads), so there
+//! is one list of fields, and a run's `config.toml` (written by [`to_toml`]) given back
+//! reproduces it. A file may leave out any field: what it leaves out is the paper's
+//! experiment (`RunConfig::paper` for its scenario and law, one entry of `[[joints]]`
+//! per joint, each defaulting to the paper's joint of that index). A top-level
+//! `law = "pbvc2"` sets the law of every joint that does not name its own.
+//!
+//! Precedence: the paper's defaults, then the file, then each `--set PATH=VALUE`, then
+//! the flags typed on the command line. Unknown keys are refused; every error names the
+//! field's path (`joints[1].gains.pbvc1.k`).
+
+use anyhow::{anyhow, bail, Context};
+use ipc_types::config::{defaults, ConfigError, LawKind, RunConfig, Scenario};
+use ipc_types::presets;
+use serde::Deserialize;
+use toml::{Table, Value};
+
+/// What the command line chose that shapes the defaults (the paper's gains depend on the
+/// scenario, the joints' on their law and number).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Base {
+    /// `--scenario`, if typed
+    pub scenario: Option<Scenario>,
+    /// `--law`, if typed: every joint's law
+    pub law: Option<LawKind>,
+    /// `--joints`, if typed
+    pub joints: Option<usize>,
+}
+
+/// A value of the file, read as `T`, the error naming `path`.
+fn read<T: for<'de> Deserialize<'de>>(value: Value, path: &str) -> anyhow::Result<T> {
+    T::deserialize(value).map_err(|e| anyhow!("{path}: {}", e.message()))
+}
+
+/// The configuration described by stack-file text `text` (from `origin`, for messages)
+/// with the `--set` edits `sets`, on the defaults `base` shapes. Not yet validated.
+pub fn parse(text: &str, origin: &str, sets: &[String], base: Base) -> anyhow::Result<RunConfig> {
+    let mut user: Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| anyhow!("{origin}: not a valid TOML file: {e}"))?;
+    for set in sets {
+        apply_set(&mut user, set).with_context(|| format!("--set {set}"))?;
+    }
+    let scenario = match (base.scenario, user.get("scenario")) {
+        (Some(s), _) => s,
+        (None, Some(v)) => read(v.clone(), "scenario")?,
+        (None, None) => Scenario::Tracking,
+    };
+    let all_law = match user.remove("law") {
+        Some(v) => Some(read::<LawKind>(v, "law")?),
+        None => None,
+    };
+    let file_joints = match user.get("joints") {
+        Some(Value::Array(a)) => Some(a.len()),
+        Some(_) => bail!(
+            "{origin}: joints: must be an array of tables ([[joints]] entries, one per joint)"
+        ),
+        None => None,
+    };
+    let n = match (base.joints, file_joints) {
+        (Some(n), Some(f)) if n != f => bail!(
+            "--joints {n} contradicts {origin}, which describes {f} joints: drop --joints or change the file's [[joints]] entries"
+        ),
+        (Some(n), _) | (None, Some(n)) => n,
+        (None, None) => defaults::JOINTS,
+    };
+    let law = base.law.or(all_law).unwrap_or(LawKind::Pbvc1);
+    let mut defaults = RunConfig::paper(scenario, law);
+    defaults.run_id = format!("edrm-{}", std::process::id());
+    defaults.mode = defaults::MODE;
+    defaults.joints = presets::joints(scenario, law, n);
+    let mut merged = Value::try_from(&defaults).context("the default configuration as TOML")?;
+    merge(&mut merged, Value::Table(user));
+    let mut cfg: RunConfig = serde_path_to_error::deserialize(merged).map_err(|e| {
+        let path = e.path().to_string();
+        anyhow!("{origin}: {path}: {}", e.into_inner().message())
+    })?;
+    cfg.scenario = scenario;
+    if let Some(l) = base.law {
+        cfg.set_law(l);
+    }
+    Ok(cfg)
+}
+
+/// The configuration as a stack file: every field, in the schema's order.
+pub fn to_toml(cfg: &RunConfig) -> anyhow::Result<String> {
+    toml::to_string_pretty(cfg).context("writing the configuration as TOML")
+}
+
+/// Merges `user` into `base`: tables key by key, arrays of tables entry by entry (the
+/// `[[joints]]` of a file onto the default joints), anything else replaced.
+fn merge(base: &mut Value, user: Value) {
+    match (base, user) {
+        (Value::Table(b), Value::Table(u)) => {
+            for (k, v) in u {
+                match b.get_mut(&k) {
+                    Some(slot) => merge(slot, v),
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (Value::Array(b), Value::Array(u))
+            if b.len() == u.len() && u.iter().all(Value::is_table) =>
+        {
+            for (slot, v) in b.iter_mut().zip(u) {
+                merge(slot, v);
+            }
+        }
+        (slot, v) => *slot = v,
+    }
+}
+
+/// One step of a field path: a key, or an index into an array.
+#[derive(Debug, PartialEq)]
+enum Step {
+    Key(String),
+    Index(usize),
+}
+
+/// `joints[1].gains.pbvc1.k` → [joints, 1, gains, pbvc1, k].
+fn steps(path: &str) -> Result<Vec<Step>, String> {
+    let mut out = Vec::new();
+    for part in path.split('.') {
+        let (key, mut rest) = match part.find('[') {
+            Some(i) => (&part[..i], &part[i..]),
+            None => (part, ""),
+        };
+        if key.is_empty() && out.is_empty() {
+            return Err(format!(
+                "{path:?}: a path starts with a key, e.g. joints[1].gains.pbvc1.k"
+            ));
+        }
+        if !key.is_empty() {
+            out.push(Step::Key(key.to_string()));
+        }
+        while let Some(r) = rest.strip_prefix('[') {
+            let end = r.find(']').ok_or_else(|| format!("{path:?}: unclosed ["))?;
+            let i = r[..end]
+                .parse()
+                .map_err(|_| format!("{path:?}: {:?} is not an index", &r[..end]))?;
+            out.push(Step::Index(i));
+            rest = &r[end + 1..];
+        }
+        if !rest.is_empty() {
+            return Err(format!("{path:?}: unexpected {rest:?} after an index"));
+        }
+    }
+    Ok(out)
+}
+
+/// Applies `PATH=VALUE` to the file's table. VALUE is TOML (`70`, `"regulation"`,
+/// `[5, 15]`, `true`); a bare word is taken as a string.
+fn apply_set(user: &mut Table, set: &str) -> anyhow::Result<()> {
+    let (path, text) = set
+        .split_once('=')
+        .ok_or_else(|| anyhow!("expected PATH=VALUE, e.g. joints[1].gains.pbvc1.k=70"))?;
+    let value = match format!("v = {text}").parse::<Table>() {
+        Ok(mut t) => t.remove("v").unwrap_or(Value::String(text.to_string())),
+        Err(_) => Value::String(text.trim().to_string()),
+    };
+    let steps = steps(path.trim()).map_err(anyhow::Error::msg)?;
+    let mut root = Value::Table(std::mem::take(user));
+    let result = set_at(&mut root, &steps, value);
+    if let Value::Table(t) = root {
+        *user = t;
+    }
+    result.map_err(|e| anyhow!("{}: {e}", path.trim()))
+}
+
+/// Sets the value at `steps` below `slot`, creating the tables and array entries on the
+/// way.
+fn set_at(slot: &mut Value, steps: &[Step], value: Value) -> Result<(), String> {
+    let Some((step, rest)) = steps.split_first() else {
+        *slot = value;
+        return Ok(());
+    };
+    let fresh = || match rest.first() {
+        Some(Step::Index(_)) => Value::Array(Vec::new()),
+        _ => Value::Table(Table::new()),
+    };
+    match (step, slot) {
+        (Step::Key(key), Value::Table(t)) => {
+            let next = t.entry(key.clone()).or_insert_with(fresh);
+            set_at(next, rest, value)
+        }
+        (Step::Index(i), Value::Array(a)) => {
+            while a.len() <= *i {
+                a.push(fresh());
+            }
+            set_at(&mut a[*i], rest, value)
+        }
+        (Step::Key(key), _) => Err(format!("{key:?}: the value there is not a table")),
+        (Step::Index(i), _) => Err(format!("[{i}]: the value there is not an array")),
+    }
+}
+
+/// A validation error, with the value the paper's run uses for that field when there
+/// is one (`joints[1].gains.pbvc1.k = -3 is invalid: …; the paper's run uses 150`).
+pub fn explain(e: &ConfigError, cfg: &RunConfig) -> String {
+    let ConfigError::OutOfRange { field, .. } = e else {
+        return e.to_string();
+    };
+    let paper = {
+        let mut p = RunConfig::paper(cfg.scenario, cfg.law_of(0));
+        p.joints = presets::joints(cfg.scenario, cfg.law_of(0), cfg.joints().max(1));
+        Value::try_from(&p).ok()
+    };
+    let found = paper.and_then(|root| {
+        let steps = steps(field).ok()?;
+        let mut v = &root;
+        for s in &steps {
+            v = match (s, v) {
+                (Step::Key(k), Value::Table(t)) => t.get(k)?,
+                (Step::Index(i), Value::Array(a)) => a.get(*i)?,
+                _ => return None,
+            };
+        }
+        // A number, word or flag says something; an empty list or a table does not.
+        (!v.is_array() && !v.is_table()).then(|| v.to_string())
+    });
+    match found {
+        Some(v) => format!("{e}; the default run uses {v}"),
+        None => e.to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parsed(text: &str, sets: &[&str]) -> anyhow::Result<RunConfig> {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        parse(text, "test.toml", &sets, Base::default())
+    }
+
+    #[test]
+    fn an_empty_file_is_the_paper_and_a_written_file_reads_back_equal() {
+        let mut paper = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        let cfg = parsed("", &[]).unwrap();
+        paper.run_id = cfg.run_id.clone();
+        paper.mode = defaults::MODE;
+        assert_eq!(cfg, paper);
+        let mut c = RunConfig::paper(Scenario::Regulation, LawKind::Pbvc2);
+        c.joints[1].law = LawKind::Pbvc1;
+        c.joints[0].gains.pbvc2.k1 = 123.0;
+        c.failover.swap_bump_v = Some(0.5);
+        c.max_miss_fraction = Some(0.01);
+        let text = to_toml(&c).unwrap();
+        assert_eq!(parsed(&text, &[]).unwrap(), c, "{text}");
+    }
+
+    #[test]
+    fn a_partial_file_fills_in_the_paper_per_joint_and_per_scenario() {
+        let cfg = parsed(
+            "scenario = \"regulation\"\nlaw = \"pbvc2\"\nrate_hz = 2000\n[[joints]]\n[[joints]]\nlaw = \"pbvc1\"\ngains.pbvc1.k = 70\n[[joints]]\n",
+            &[],
+        )
+        .unwrap();
+        assert_eq!(cfg.rate_hz, 2000);
+        assert_eq!(cfg.joints(), 3);
+        assert_eq!(cfg.law_of(0), LawKind::Pbvc2);
+        assert_eq!(cfg.law_of(1), LawKind::Pbvc1);
+        assert_eq!(cfg.law_of(2), LawKind::Pbvc2);
+        assert_eq!(cfg.joints[1].gains.pbvc1.k, 70.0);
+        // Table 3's gains (regulation) where the file is silent.
+        assert_eq!(cfg.joints[0].gains.pbvc2.k1, 250.0);
+        assert_eq!(cfg.joints[2].link, presets::LINK_2);
+    }
+
+    #[test]
+    fn errors_name_the_field_path() {
+        let e = |text: &str| parsed(text, &[]).unwrap_err().to_string();
+        let t = e("[[joints]]\ngains.pbvc1.k = \"high\"\n");
+        assert!(
+            t.contains("joints[0].gains.pbvc1.k") && t.contains("string"),
+            "{t}"
+        );
+        let t = e("[[joints]]\n[[joints]]\nmotor.resistance = 2\n");
+        assert!(
+            t.contains("joints[1].motor") && t.contains("unknown field `resistance`"),
+            "{t}"
+        );
+        let t = e("rate = 1000\n");
+        assert!(t.contains("unknown field `rate`"), "{t}");
+        let t = e("scenario = \"hover\"\n");
+        assert!(t.starts_with("scenario:") && t.contains("hover"), "{t}");
+        let t = e("rate_hz = [1\n");
+        assert!(
+            t.contains("not a valid TOML file") && t.contains("line 1"),
+            "{t}"
+        );
+    }
+
+    #[test]
+    fn set_edits_one_field_by_path() {
+        let cfg = parsed(
+            "",
+            &[
+                "joints[1].gains.pbvc1.k=70",
+                "rate_hz=2000",
+                "scenario=regulation",
+                "rms_window_s=[1, 2]",
+            ],
+        )
+        .unwrap();
+        assert_eq!(cfg.joints[1].gains.pbvc1.k, 70.0);
+        assert_eq!(cfg.joints[0].gains.pbvc1.k, 100.0, "Table 3 elsewhere");
+        assert_eq!(cfg.rate_hz, 2000);
+        assert_eq!(cfg.rms_window_s, [1.0, 2.0]);
+        assert!(parsed("", &["rate_hz"]).is_err());
+        assert!(parsed("", &["joints[x].law=pbvc1"]).is_err());
+        assert_eq!(
+            steps("joints[1].gains.k").unwrap(),
+            vec![
+                Step::Key("joints".into()),
+                Step::Index(1),
+                Step::Key("gains".into()),
+                Step::Key("k".into())
+            ]
+        );
+    }
+
+    #[test]
+    fn a_validation_error_says_what_the_paper_uses() {
+        let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        c.joints[1].gains.pbvc1.k = -3.0;
+        let e = c.validate().unwrap_err();
+        let t = explain(&e, &c);
+        assert!(
+            t.starts_with("joints[1].gains.pbvc1.k = -3 is invalid"),
+            "{t}"
+        );
+        assert!(t.ends_with("the default run uses 150.0"), "{t}");
+    }
+}

@@ -119,21 +119,188 @@ pub fn swap(a: &SwapArgs) -> anyhow::Result<()> {
     }
 }
 
-/// `supervisor status`.
-pub fn status(run_id: &str) -> anyhow::Result<()> {
+/// `supervisor status`: a table, or the supervisor's JSON with `json`.
+pub fn status(run_id: &str, json: bool) -> anyhow::Result<()> {
     let r = ask(run_id, empty(ControlKind::Status), Duration::from_secs(5))?;
-    ipc_types::tell!("{}", read_text(&r.text, r.len));
+    let text = read_text(&r.text, r.len);
+    let v: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("the supervisor's status is not JSON: {text}"))?;
+    if json {
+        ipc_types::tell!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        ipc_types::tell_raw!("{}", status_table(&v));
+    }
     Ok(())
 }
 
-/// `supervisor list`.
+/// A number of a status field, or "-".
+fn field(v: &serde_json::Value) -> String {
+    match v {
+        serde_json::Value::Null => "-".into(),
+        serde_json::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+/// The status of a running stack as a person reads it: the run, then one line per
+/// controller process (joint, law, role, pid, uptime, answers, late answers), then the
+/// counters and the last swap.
+pub fn status_table(v: &serde_json::Value) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "run {}: {} {} at {} Hz, {} joints; state {} of {}; up {} s",
+        field(&v["run_id"]),
+        field(&v["mode"]),
+        field(&v["laws"]),
+        field(&v["rate_hz"]),
+        field(&v["joints"]),
+        field(&v["state"]),
+        field(&v["periods"]),
+        field(&v["uptime_s"]),
+    );
+    let _ = writeln!(
+        s,
+        "{:<6} {:<22} {:<7} {:<8} {:>8} {:>9} {:>10} {:>8}",
+        "joint", "process", "law", "role", "pid", "uptime s", "answers", "late"
+    );
+    let per_joint = |key: &str, j: u64| field(&v[key][j as usize]);
+    for c in v["controllers"].as_array().into_iter().flatten() {
+        let j = c["joint"].as_u64().unwrap_or(0);
+        let active = c["role"] == "active";
+        let _ = writeln!(
+            s,
+            "{:<6} {:<22} {:<7} {:<8} {:>8} {:>9} {:>10} {:>8}",
+            j,
+            field(&c["name"]),
+            field(&c["law"]),
+            field(&c["role"]),
+            field(&c["pid"]),
+            field(&c["uptime_s"]),
+            if active {
+                per_joint("answers", j)
+            } else {
+                "-".into()
+            },
+            if active {
+                per_joint("late_answers", j)
+            } else {
+                "-".into()
+            },
+        );
+    }
+    if v["controllers_left_out"] == true {
+        let _ = writeln!(
+            s,
+            "(too many controllers to list: `--json` has the counters)"
+        );
+    }
+    let _ = writeln!(
+        s,
+        "deadline misses {}; lost states {}; rejected commands {}; clamped {}; failovers {}; processes not of this stack {}",
+        field(&v["deadline_misses"]),
+        field(&v["lost_states"]),
+        field(&v["rejected_commands"]),
+        field(&v["clamped_samples"]),
+        field(&v["failovers"]),
+        field(&v["strangers"]),
+    );
+    let last = &v["last_swap"];
+    if last.is_null() {
+        let _ = writeln!(s, "swaps: {}", field(&v["swaps"]));
+    } else {
+        let _ = writeln!(
+            s,
+            "swaps: {}; last: joint {} to {} at state {}, {} ms after the request",
+            field(&v["swaps"]),
+            field(&last["joint"]),
+            field(&last["to_law"]),
+            field(&last["at_state"]),
+            field(&last["request_to_active_ms"]),
+        );
+    }
+    s
+}
+
+/// `supervisor list`: every stack running on this machine, asked for its status (a
+/// stack that does not answer within a second is listed as such).
 pub fn list() -> anyhow::Result<()> {
     let ids = services::running_stacks()?;
     if ids.is_empty() {
         ipc_types::tell!("no stack is running");
+        return Ok(());
     }
+    ipc_types::tell!(
+        "{:<34} {:<9} {:>7} {:>6} {:<12} {:>9}",
+        "run id",
+        "mode",
+        "rate",
+        "joints",
+        "laws",
+        "uptime s"
+    );
     for id in ids {
-        ipc_types::tell!("{id}");
+        match ask(&id, empty(ControlKind::Status), Duration::from_secs(1))
+            .ok()
+            .and_then(|r| {
+                serde_json::from_str::<serde_json::Value>(&read_text(&r.text, r.len)).ok()
+            }) {
+            Some(v) => ipc_types::tell!(
+                "{:<34} {:<9} {:>7} {:>6} {:<12} {:>9}",
+                id,
+                field(&v["mode"]),
+                field(&v["rate_hz"]),
+                field(&v["joints"]),
+                field(&v["laws"]),
+                field(&v["uptime_s"]),
+            ),
+            None => ipc_types::tell!("{id:<34} (not answering)"),
+        }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_status_table_has_a_line_per_controller_and_the_last_swap() {
+        let v = serde_json::json!({
+            "run_id": "demo", "mode": "realtime", "laws": "pbvc1", "rate_hz": 1000,
+            "joints": 2, "state": 4321, "periods": 15000, "uptime_s": 4.4,
+            "answers": [4300, 4310], "late_answers": [3, 0],
+            "controllers": [
+                {"joint": 0, "name": "controller-0", "law": "pbvc1", "role": "active", "pid": 11, "uptime_s": 4.4},
+                {"joint": 0, "name": "controller-0.standby3", "law": "pbvc1", "role": "standby", "pid": 13, "uptime_s": 4.3},
+                {"joint": 1, "name": "controller-1.r4", "law": "pbvc2", "role": "active", "pid": 14, "uptime_s": 1.0}
+            ],
+            "deadline_misses": 5, "lost_states": 0, "rejected_commands": 0,
+            "clamped_samples": [0, 0], "failovers": [0, 0], "strangers": 0, "swaps": 1,
+            "last_swap": {"joint": 1, "to_law": "pbvc2", "at_state": 3300, "request_to_active_ms": 41.5}
+        });
+        let t = status_table(&v);
+        let lines: Vec<&str> = t.lines().collect();
+        assert!(
+            lines[0]
+                .starts_with("run demo: realtime pbvc1 at 1000 Hz, 2 joints; state 4321 of 15000"),
+            "{t}"
+        );
+        assert_eq!(lines.len(), 1 + 1 + 3 + 2, "{t}");
+        assert!(
+            lines[2].contains("controller-0 ")
+                && lines[2].contains("4300")
+                && lines[2].ends_with('3'),
+            "{t}"
+        );
+        assert!(
+            lines[3].contains("standby") && lines[3].trim_end().ends_with('-'),
+            "{t}"
+        );
+        assert!(
+            lines[6].contains("joint 1 to pbvc2 at state 3300, 41.5 ms"),
+            "{t}"
+        );
+    }
 }

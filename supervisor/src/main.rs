@@ -65,13 +65,17 @@ enum Command {
     /// takes over bumplessly at a period boundary once warm, and the old one is retired.
     /// Returns when done, or fails leaving the old controller in charge.
     Swap(supervisor::control::SwapArgs),
-    /// Show a running stack: processes, who controls each joint, live counters.
+    /// Show a running stack as a table: who controls each joint (law, role, pid, uptime,
+    /// answers, late answers), misses, rejections, clamps, the last swap.
     Status {
         /// The running stack (see `supervisor list`)
         #[arg(long)]
         run_id: String,
+        /// Print the supervisor's JSON instead, for scripts
+        #[arg(long)]
+        json: bool,
     },
-    /// List the run ids of the stacks running on this machine.
+    /// List the stacks running on this machine: run id, mode, rate, joints, laws, uptime.
     List,
     /// (internal) The echo side of the benchmark's IPC floor.
     #[command(hide = true)]
@@ -150,7 +154,7 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
             supervisor::commands::print_config(&run, &stack, given)
         }
         Command::Swap(args) => supervisor::control::swap(&args),
-        Command::Status { run_id } => supervisor::control::status(&run_id),
+        Command::Status { run_id, json } => supervisor::control::status(&run_id, json),
         Command::List => supervisor::control::list(),
         Command::Bench(args) => {
             ipc_types::os::signals::install();

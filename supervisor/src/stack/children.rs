@@ -23,6 +23,9 @@ pub struct ChildInfo {
     pub exe: PathBuf,
     /// Arguments
     pub args: Vec<String>,
+    /// When it was started
+    #[serde(skip)]
+    pub started: Option<Instant>,
 }
 
 /// Where controllers are started from: the default executable, the configuration file
@@ -204,6 +207,7 @@ impl Children {
                 pid,
                 exe: exe.to_path_buf(),
                 args: args.to_vec(),
+                started: Some(Instant::now()),
             },
             child,
         ));
@@ -212,6 +216,11 @@ impl Children {
 
     fn pids(&self) -> Vec<u32> {
         self.procs.iter().map(|(i, _)| i.pid).collect()
+    }
+
+    /// Child `name`, if it runs.
+    pub fn info(&self, name: &str) -> Option<&ChildInfo> {
+        self.procs.iter().map(|(i, _)| i).find(|i| i.name == name)
     }
 
     /// What is running.

@@ -809,6 +809,26 @@ impl Roles {
     }
 
     /// A short description of who does what, for `status`.
+    /// Every controller process with its joint and role (`active`, `shadow`, `standby`),
+    /// for `supervisor status`.
+    pub fn controllers(&self) -> Vec<(usize, &str, LawKind, &'static str)> {
+        let mut out = Vec::new();
+        for (j, r) in self.joints.iter().enumerate() {
+            if let Some(a) = &r.active {
+                out.push((j, a.name.as_str(), a.law, "active"));
+            }
+            if let Some((s, k)) = &r.shadow {
+                let role = match k {
+                    ShadowKind::Standby => "standby",
+                    ShadowKind::Replacement { .. } => "shadow",
+                };
+                out.push((j, s.name.as_str(), s.law, role));
+            }
+        }
+        out
+    }
+
+    /// One line per joint: who is in charge, and its shadow.
     pub fn describe(&self) -> Vec<String> {
         self.joints
             .iter()

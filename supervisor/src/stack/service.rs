@@ -78,6 +78,9 @@ fn gains_refusal(cfg: &ValidConfig, joint: usize, law: LawKind, spec: &str) -> O
         .map(|e| format!("--gains {spec:?}: {e}"))
 }
 
+/// Room for the status text in a control response.
+const STATUS_BYTES: usize = 3840;
+
 /// A swap request, read from the wire.
 #[derive(Debug, PartialEq)]
 struct SwapAsk {
@@ -113,8 +116,15 @@ impl Loop<'_> {
             let c = *req;
             match ControlKind::from_code(c.kind) {
                 Some(ControlKind::Status) => {
-                    let status = serde_json::to_string_pretty(&self.status())?;
-                    respond(&req, true, started, &status);
+                    let mut status = self.status();
+                    let mut text = serde_json::to_string(&status)?;
+                    if text.len() > STATUS_BYTES {
+                        // Too many controllers to list whole: the counters still fit.
+                        status["controllers"] = serde_json::json!([]);
+                        status["controllers_left_out"] = serde_json::json!(true);
+                        text = serde_json::to_string(&status)?;
+                    }
+                    respond(&req, true, started, &text);
                 }
                 Some(ControlKind::Swap) => match SwapAsk::read(&c) {
                     Some(ask) => self.start_swap(ask, req, started),
@@ -132,22 +142,60 @@ impl Loop<'_> {
         Ok(())
     }
 
-    /// What `supervisor status` prints.
+    /// What `supervisor status` answers (compact JSON; the client prints it as a table,
+    /// or as it is with `--json`).
     fn status(&self) -> serde_json::Value {
+        let g = self.gate.counters();
+        let uptime = |name: &str| {
+            self.kids
+                .info(name)
+                .and_then(|i| i.started)
+                .map(|t| (t.elapsed().as_secs_f64() * 10.0).round() / 10.0)
+        };
+        let controllers: Vec<serde_json::Value> = self
+            .roles
+            .controllers()
+            .into_iter()
+            .map(|(j, name, law, role)| {
+                serde_json::json!({
+                    "joint": j,
+                    "name": name,
+                    "law": law.name(),
+                    "role": role,
+                    "pid": self.kids.info(name).map(|i| i.pid),
+                    "uptime_s": uptime(name),
+                })
+            })
+            .collect();
+        let last_swap = self.roles.counters.swaps.last().map(|s| {
+            serde_json::json!({
+                "joint": s.joint,
+                "to_law": s.to_law.name(),
+                "at_state": s.active_from_seq,
+                "request_to_active_ms": (s.request_to_active_ms * 10.0).round() / 10.0,
+            })
+        });
         serde_json::json!({
             "run_id": self.cfg.run_id,
             "mode": self.cfg.mode,
             "rate_hz": self.cfg.rate_hz,
+            "joints": self.cfg.joints(),
+            "laws": self.cfg.laws_name(),
+            "uptime_s": uptime("plant"),
             "state": self.expected.saturating_sub(1),
             "periods": self.cfg.periods(),
             "deadline_misses": self.deadline_misses,
             "lost_states": self.lost_states,
-            "rejected_commands": self.gate.counters().rejected_total(),
+            "rejected_commands": g.rejected_total(),
             "clamped_samples": self.limiter.clamped(self.cfg.joints()),
-            "joints": self.roles.describe(),
-            "processes": self.kids.infos().iter().map(|i| format!("{} (pid {})", i.name, i.pid)).collect::<Vec<_>>(),
+            "answers": g.accepted,
+            "late_answers": g.held_late,
+            "controllers": controllers,
+            "plant_pid": self.kids.info("plant").map(|i| i.pid),
             "swaps": self.roles.counters.swaps.len(),
+            "last_swap": last_swap,
             "failovers": self.roles.counters.failovers,
+            "strangers": self.strangers.seen.len(),
         })
     }
 

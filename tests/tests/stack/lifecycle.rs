@@ -80,12 +80,13 @@ fn live_swap_status_and_list_talk_to_the_running_supervisor() {
     child_pids(&dir);
     let list = supervisor(&["list"]);
     assert_ok(&list);
-    assert!(
-        String::from_utf8_lossy(&list.stdout)
-            .lines()
-            .any(|l| l == id),
-        "list lacks {id}"
-    );
+    let listed = String::from_utf8_lossy(&list.stdout).into_owned();
+    let row = listed
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some(id.as_str()))
+        .unwrap_or_else(|| panic!("list lacks {id}: {listed}"));
+    let cols: Vec<&str> = row.split_whitespace().collect();
+    assert_eq!(&cols[1..5], &["realtime", "1000", "2", "pbvc1"], "{listed}");
     let ok = supervisor(&["swap", "--run-id", &id, "--joint", "0", "--law", "pbvc2"]);
     assert_ok(&ok);
     let said = String::from_utf8_lossy(&ok.stdout);
@@ -113,20 +114,44 @@ fn live_swap_status_and_list_talk_to_the_running_supervisor() {
         err.contains("refused: --gains") && err.contains("unstable"),
         "{err}"
     );
+    // For people: a table, one line per controller process.
     let st = supervisor(&["status", "--run-id", &id]);
     assert_ok(&st);
+    let table = String::from_utf8_lossy(&st.stdout).into_owned();
+    assert!(
+        table.starts_with(&format!("run {id}: realtime pbvc1 at 1000 Hz, 2 joints")),
+        "{table}"
+    );
+    let line = |name: &str| {
+        table
+            .lines()
+            .find(|l| l.split_whitespace().nth(1) == Some(name))
+            .unwrap_or_else(|| panic!("no {name} in {table}"))
+            .split_whitespace()
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        &line("controller-0.r3")[..4],
+        &["0", "controller-0.r3", "pbvc2", "active"]
+    );
+    assert_eq!(
+        &line("controller-1")[..4],
+        &["1", "controller-1", "pbvc1", "active"]
+    );
+    assert!(table.contains("last: joint 0 to pbvc2 at state"), "{table}");
+    // For scripts: the JSON.
+    let st = supervisor(&["status", "--run-id", &id, "--json"]);
+    assert_ok(&st);
     let status: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
-    let joints: Vec<&str> = status["joints"]
+    assert_eq!(status["joints"], 2);
+    let active: Vec<(u64, &str)> = status["controllers"]
         .as_array()
         .unwrap()
         .iter()
-        .map(|j| j.as_str().unwrap())
+        .filter(|c| c["role"] == "active")
+        .map(|c| (c["joint"].as_u64().unwrap(), c["law"].as_str().unwrap()))
         .collect();
-    assert!(
-        joints[0].contains("(pbvc2) active")
-            && joints[1].starts_with("joint 1: controller-1 (pbvc1) active"),
-        "{joints:?}"
-    );
+    assert_eq!(active, vec![(0, "pbvc2"), (1, "pbvc1")]);
     let out = child.wait_with_output().unwrap();
     assert!(
         out.status.success(),

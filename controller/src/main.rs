@@ -43,6 +43,7 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
+    ipc_types::os::log::init();
     ipc_types::os::signals::install();
     ipc_types::os::signals::terminate_with_parent();
     let mut law_is_torque = false;
@@ -103,7 +104,7 @@ fn main() -> ExitCode {
                 .with_file_name(format!("controller.{}.json", args.instance_id));
             let json = serde_json::to_string_pretty(&c).unwrap_or_default() + "\n";
             if let Err(e) = std::fs::write(&path, json) {
-                ipc_types::say!("{who}: warning: {} not written: {e}", path.display());
+                ipc_types::alarm!("{who}: warning: {} not written: {e}", path.display());
             }
             if law_is_torque {
                 ipc_types::say!(
@@ -129,7 +130,7 @@ fn main() -> ExitCode {
             }
         }
         Err(e) => {
-            ipc_types::say!("{who}: error: {e:#}");
+            ipc_types::alarm!("{who}: error: {e:#}");
             ExitCode::from(2)
         }
     }

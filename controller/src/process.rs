@@ -245,7 +245,7 @@ pub fn run(cfg: &ValidConfig, role: Role) -> anyhow::Result<ControllerCounters> 
     // Real-time set-up (pinning to the loop's core among it) once the start-up work is
     // done, so that work never ran on the loop's core.
     for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Controller(role.joint)) {
-        ipc_types::say!("controller {}: warning: {w}", role.joint);
+        ipc_types::alarm!("controller {}: warning: {w}", role.joint);
     }
     let n = cfg.joints();
     let code = law_code(role.law);

@@ -86,6 +86,15 @@ impl LawKind {
             LawKind::Torque => "torque",
         }
     }
+
+    /// The paper's equation number of the law: `(24)`, `(33)`, `(45)`.
+    pub fn equation(self) -> &'static str {
+        match self {
+            LawKind::Pbvc1 => "(24)",
+            LawKind::Pbvc2 => "(33)",
+            LawKind::Torque => "(45)",
+        }
+    }
 }
 
 /// The external disturbance φ(t) injected at the motor input (at the joint torque in

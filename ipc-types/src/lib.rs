@@ -27,3 +27,6 @@ pub mod messages;
 pub mod os;
 pub mod services;
 pub mod wait;
+
+/// Re-exported for the logging macros ([`say!`], [`alarm!`], [`detail!`]).
+pub use tracing;

@@ -22,6 +22,7 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
+    ipc_types::os::log::init();
     ipc_types::os::signals::install();
     // No PR_SET_PDEATHSIG here: if the supervisor dies, the plant's watchdog must still
     // bring the motors to 0 V and say so (see `process::run`), then the plant leaves.
@@ -37,7 +38,7 @@ fn main() -> ExitCode {
             let path = args.config.with_file_name("plant.json");
             let json = serde_json::to_string_pretty(&c).unwrap_or_default() + "\n";
             if let Err(e) = std::fs::write(&path, json) {
-                ipc_types::say!("plant: warning: {} not written: {e}", path.display());
+                ipc_types::alarm!("plant: warning: {} not written: {e}", path.display());
             }
             ipc_types::say!(
                 "plant: {} periods, {} deadline misses ({} of them commands read after the deadline), {} watchdog periods at 0, {} stale commands dropped, {} inputs clamped and {} refused by the plant's own guard, {} allocations in the loop ({} more inside iceoryx2's loans)",
@@ -46,7 +47,7 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            ipc_types::say!("plant: error: {e:#}");
+            ipc_types::alarm!("plant: error: {e:#}");
             ExitCode::from(2)
         }
     }

@@ -133,7 +133,7 @@ pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<Plan
     // Real-time set-up (pinning to the loop's core among it) once the start-up work is
     // done, so that work never ran on the loop's core.
     for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Plant) {
-        ipc_types::say!("plant: warning: {w}");
+        ipc_types::alarm!("plant: warning: {w}");
     }
 
     // Wait until `until` (absolute ns) for a command accepted by `want`; drains
@@ -308,7 +308,7 @@ pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<Plan
                     if consecutive_misses == cfg.miss_limit {
                         counters.watchdog_trips += 1;
                         counters.last_watchdog_trip_period = Some(k);
-                        ipc_types::say!(
+                        ipc_types::alarm!(
                             "plant: watchdog: {consecutive_misses} consecutive deadline misses at period {k}; applying 0 until commands return"
                         );
                     }
@@ -319,7 +319,7 @@ pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<Plan
                     // whether the supervisor is gone; if so there is no one to answer.
                     // SAFETY: getppid has no memory effects.
                     if unsafe { libc::getppid() } != parent {
-                        ipc_types::say!("plant: the supervisor is gone (period {k}); the motors are at 0 V; exiting");
+                        ipc_types::alarm!("plant: the supervisor is gone (period {k}); the motors are at 0 V; exiting");
                         counters.supervisor_lost = true;
                         counters.supervisor_lost_at_period = Some(k);
                         break;

@@ -24,7 +24,7 @@ pub fn simulate(args: &RunArgs, paper_cases: bool, given: &Given) -> anyhow::Res
             let dir = args.out.join(&r.name);
             crate::figures::plot_run(&dir)?;
             if !matches!(r.disturbance, ipc_types::config::Disturbance::None) {
-                chirp_cases.push((format!("law {}", r.law.name()), dir));
+                chirp_cases.push((format!("law {} ({})", r.law.equation(), r.law.name()), dir));
             }
         }
         let cmp = crate::figures::plot_comparison(&args.out, &chirp_cases)?;

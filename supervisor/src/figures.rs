@@ -220,7 +220,10 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     };
     let suffix = if voltage { "v" } else { "nm" };
     let swaps = swap_times(dir, cfg.rate_hz as f64);
-    let title = |j: usize| format!("joint {} ({})", j + 1, cfg.law_of(j).name());
+    let title = |j: usize| {
+        let law = cfg.law_of(j);
+        format!("joint {}: law {} ({})", j + 1, law.equation(), law.name())
+    };
     let laws = cfg.laws_name();
     let mut written = Vec::new();
     let mut save =

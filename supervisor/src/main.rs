@@ -12,6 +12,13 @@ static ALLOC: ipc_types::os::alloc::CountingAlloc = ipc_types::os::alloc::Counti
 #[derive(Debug, Parser)]
 #[command(version, about)]
 struct Cli {
+    /// Quiet: only warnings, faults and errors on stderr (the closing line still goes to
+    /// stdout; every event is still in OUT/events.log). For every process of the stack.
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    quiet: bool,
+    /// Verbose: also the detail (each process started, each process's own summary).
+    #[arg(short, long, global = true)]
+    verbose: bool,
     #[command(subcommand)]
     command: Command,
 }
@@ -118,6 +125,16 @@ enum Command {
 fn main() -> ExitCode {
     let matches = Cli::command().get_matches();
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    let level = match (cli.quiet, cli.verbose) {
+        (true, _) => Some("quiet"),
+        (_, true) => Some("verbose"),
+        _ => None,
+    };
+    if let Some(level) = level {
+        // Before any thread or child exists: the children inherit it.
+        std::env::set_var(ipc_types::os::log::LEVEL_ENV, level);
+    }
+    ipc_types::os::log::init();
     let given = matches
         .subcommand()
         .map(|(_, m)| supervisor::cli::Given::from_matches(m))
@@ -125,18 +142,18 @@ fn main() -> ExitCode {
     match run(cli, &given) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) if e.downcast_ref::<supervisor::commands::Faulted>().is_some() => {
-            ipc_types::say!("supervisor: {e:#}");
+            ipc_types::alarm!("supervisor: {e:#}");
             ExitCode::from(supervisor::verdict::Ending::CompletedWithFaults.exit_code())
         }
         Err(e)
             if e.downcast_ref::<supervisor::stack::run::Interrupted>()
                 .is_some() =>
         {
-            ipc_types::say!("supervisor: {e:#}");
+            ipc_types::alarm!("supervisor: {e:#}");
             ExitCode::from(130)
         }
         Err(e) => {
-            ipc_types::say!("supervisor: error: {e:#}");
+            ipc_types::alarm!("supervisor: error: {e:#}");
             ExitCode::from(2)
         }
     }

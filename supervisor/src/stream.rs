@@ -223,6 +223,8 @@ impl Stream {
         let stop = Arc::new(AtomicBool::new(false));
         let writer = Writer {
             joints,
+            rate_hz,
+            bar: None,
             trace,
             events,
             progress,
@@ -398,7 +400,7 @@ impl Sink {
                     "{} stopped after {} lines ({} bytes): {e}",
                     self.name, self.lines_written, self.on_disk
                 );
-                ipc_types::say!(
+                ipc_types::alarm!(
                     "supervisor: recording degraded: {msg}; the run goes on, later lines of {} are not recorded",
                     self.name
                 );
@@ -413,6 +415,9 @@ impl Sink {
 /// The writer thread's state.
 struct Writer {
     joints: usize,
+    rate_hz: f64,
+    /// The progress bar on a terminal (made by the writer thread at its first snapshot)
+    bar: Option<indicatif::ProgressBar>,
     trace: Sink,
     events: Sink,
     progress: File,
@@ -449,9 +454,10 @@ impl Writer {
                 latest = Some(p);
             }
             if let Some(p) = latest {
+                self.show(&p);
                 if let Err(e) = self.write_progress(&p) {
                     if progress_error.is_none() {
-                        ipc_types::say!(
+                        ipc_types::alarm!(
                             "supervisor: recording degraded: progress.json not written: {e}; the run goes on"
                         );
                         progress_error = Some(format!("progress.json not written: {e}"));
@@ -464,6 +470,9 @@ impl Writer {
                 }
             }
             if stopping {
+                if let Some(bar) = self.bar.take() {
+                    bar.finish_and_clear();
+                }
                 break;
             }
             if !busy {
@@ -489,6 +498,36 @@ impl Writer {
             finished: true,
             trace_failed,
         }
+    }
+
+    /// Shows `p` on the progress bar when stderr is a terminal (simulated time, speed
+    /// against real time, misses); nothing otherwise: the run then says only its
+    /// closing line. Runs on this thread, never the loop's.
+    fn show(&mut self, p: &Progress) {
+        use std::io::IsTerminal as _;
+        if self.bar.is_none() {
+            if !std::io::stderr().is_terminal() {
+                return;
+            }
+            let bar = indicatif::ProgressBar::new(p.periods_planned);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template("{bar:30} {percent:>3}% {msg}")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            self.bar = Some(bar);
+        }
+        let Some(bar) = &self.bar else { return };
+        let sim_s = p.periods_recorded as f64 / self.rate_hz;
+        let real_s = self.started.elapsed().as_secs_f64().max(1e-9);
+        bar.set_position(p.periods_recorded);
+        bar.set_message(format!(
+            "{sim_s:.1} of {:.1} s, {:.2}× real time, misses {}, rejected {}, swaps {}",
+            p.periods_planned as f64 / self.rate_hz,
+            sim_s / real_s,
+            p.deadline_misses,
+            p.rejected_commands,
+            p.swaps
+        ));
     }
 
     fn write_progress(&self, p: &Progress) -> std::io::Result<()> {

@@ -1,7 +1,16 @@
-//! The stack's diagnostics on stderr, which must never take a process down: `eprintln!`
-//! panics when stderr cannot be written (a full disk, `2>/dev/full`, a closed pipe),
-//! and a panic in the supervisor's loop would abandon the arm. [`say!`] writes the line
-//! and ignores a failure; the same facts are kept in the run's files.
+//! The stack's diagnostics on stderr, through `tracing`, which must never take a process
+//! down: `eprintln!` panics when stderr cannot be written (a full disk, `2>/dev/full`, a
+//! closed pipe), and a panic in the supervisor's loop would abandon the arm. The writer
+//! [`init`] installs ignores a failure; the same facts are kept in the run's files.
+//!
+//! Three levels, one macro each; every line names its process (and joint):
+//! [`alarm!`] (faults, warnings, errors: always shown), [`say!`] (what happens: hidden
+//! by `-q`), [`detail!`] (shown with `-v`). The supervisor's `-q`/`-v` reach its
+//! children through [`LEVEL_ENV`].
+
+/// The environment variable carrying the level to every process of a stack: `quiet`,
+/// `normal` (the default) or `verbose`.
+pub const LEVEL_ENV: &str = "EDRM_LOG";
 
 /// Writes one line to stderr; a failure to write is ignored (never a panic).
 pub fn line(args: std::fmt::Arguments<'_>) {
@@ -11,11 +20,61 @@ pub fn line(args: std::fmt::Arguments<'_>) {
     let _ = e.write_all(b"\n");
 }
 
-/// `eprintln!` that never panics: see [`line`].
+/// stderr for `tracing`, with every write error swallowed (and reported as success, so
+/// the subscriber never prints one either).
+struct NeverFail;
+
+impl std::io::Write for NeverFail {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let _ = std::io::stderr().lock().write_all(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        let _ = std::io::stderr().flush();
+        Ok(())
+    }
+}
+
+/// Installs the process's subscriber: the level from [`LEVEL_ENV`], lines as they are
+/// written (the message names the process), stderr never failing. Call once, first
+/// thing in `main`; a second call does nothing.
+pub fn init() {
+    let level = match std::env::var(LEVEL_ENV).as_deref() {
+        Ok("quiet") => tracing::Level::WARN,
+        Ok("verbose") => tracing::Level::DEBUG,
+        _ => tracing::Level::INFO,
+    };
+    let _ = tracing_subscriber::fmt()
+        .with_max_level(level)
+        .without_time()
+        .with_level(false)
+        .with_target(false)
+        .with_ansi(false)
+        .with_writer(|| NeverFail)
+        .try_init();
+}
+
+/// A fault, warning or error: shown at every level.
+#[macro_export]
+macro_rules! alarm {
+    ($($arg:tt)*) => {
+        $crate::tracing::warn!("{}", format_args!($($arg)*))
+    };
+}
+
+/// What happens (an event of the run): hidden by `-q`.
 #[macro_export]
 macro_rules! say {
     ($($arg:tt)*) => {
-        $crate::os::log::line(format_args!($($arg)*))
+        $crate::tracing::info!("{}", format_args!($($arg)*))
+    };
+}
+
+/// Detail: shown with `-v`.
+#[macro_export]
+macro_rules! detail {
+    ($($arg:tt)*) => {
+        $crate::tracing::debug!("{}", format_args!($($arg)*))
     };
 }
 

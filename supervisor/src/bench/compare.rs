@@ -179,7 +179,7 @@ pub fn run(
         let topo = match topo {
             Ok(t) => Some(t),
             Err(e) => {
-                ipc_types::say!("bench: topology floor failed ({e:#})");
+                ipc_types::alarm!("bench: topology floor failed ({e:#})");
                 None
             }
         };
@@ -218,7 +218,7 @@ pub fn run(
                 if ipc_types::os::signals::termination_requested() {
                     return Err(e);
                 }
-                ipc_types::say!("bench: stack run failed ({e:#})");
+                ipc_types::alarm!("bench: stack run failed ({e:#})");
                 (
                     None,
                     topo.as_ref()

@@ -222,7 +222,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
                 if ipc_types::os::signals::termination_requested() {
                     return Err(e);
                 }
-                ipc_types::say!("bench: that run failed ({e:#}); recorded as 100 % misses");
+                ipc_types::alarm!("bench: that run failed ({e:#}); recorded as 100 % misses");
                 results.push(StackCase {
                     rate_hz: rate,
                     joints,

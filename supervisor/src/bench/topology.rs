@@ -63,7 +63,7 @@ pub fn child(cfg: &RunConfig, role: TopoRole, joint: usize) -> anyhow::Result<()
 
 fn timer(cfg: &RunConfig) -> anyhow::Result<TopologyResult> {
     for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Plant) {
-        ipc_types::say!("bench-topo timer: warning: {w}");
+        ipc_types::alarm!("bench-topo timer: warning: {w}");
     }
     let run = cfg.run_id.as_str();
     let node = services::node(run, "topo-timer")?;
@@ -183,7 +183,7 @@ fn timer(cfg: &RunConfig) -> anyhow::Result<TopologyResult> {
 
 fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
     for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Controller(joint)) {
-        ipc_types::say!("bench-topo relay {joint}: warning: {w}");
+        ipc_types::alarm!("bench-topo relay {joint}: warning: {w}");
     }
     let run = cfg.run_id.as_str();
     let node = services::node(run, &format!("topo-relay-{joint}"))?;
@@ -358,7 +358,7 @@ fn gate(
     services::send(to_timer, start, &mut 0)?;
     let _ = notify_timer.notify();
     for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Supervisor) {
-        ipc_types::say!("bench-topo gate: warning: {w}");
+        ipc_types::alarm!("bench-topo gate: warning: {w}");
     }
     let waiter = Waiter::from_config(cfg);
     let period = cfg.period_ns();

@@ -201,6 +201,11 @@ impl Children {
             }
         };
         let pid = child.id();
+        ipc_types::detail!(
+            "supervisor: started {name} (pid {pid}): {} {}",
+            exe.display(),
+            args.join(" ")
+        );
         self.procs.push((
             ChildInfo {
                 name: name.to_string(),
@@ -360,7 +365,7 @@ impl Children {
                         std::thread::sleep(Duration::from_millis(5))
                     }
                     Ok(None) => {
-                        ipc_types::say!(
+                        ipc_types::alarm!(
                             "supervisor: {} (pid {}) ignored SIGTERM for {GRACE:?}; killing it",
                             info.name,
                             info.pid

@@ -114,7 +114,7 @@ pub(super) fn launch(
 
 /// Reports a recording fault and keeps it for the verdict.
 pub(super) fn degraded(faults: &mut Vec<String>, msg: String) {
-    ipc_types::say!("supervisor: recording degraded: {msg}");
+    ipc_types::alarm!("supervisor: recording degraded: {msg}");
     faults.push(msg);
 }
 

@@ -271,7 +271,11 @@ impl Roles {
     /// Records an event (stderr, `events.log`, `counters.json`), the roles' own or one
     /// the loop noticed.
     pub(super) fn log(&mut self, msg: String) {
-        ipc_types::say!("supervisor: {msg}");
+        if msg.contains("FAULT") || msg.contains("SECURITY") || msg.contains("refused") {
+            ipc_types::alarm!("supervisor: {msg}");
+        } else {
+            ipc_types::say!("supervisor: {msg}");
+        }
         if let Some(sink) = &mut self.events {
             sink.push(&msg);
         }

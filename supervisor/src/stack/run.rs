@@ -67,7 +67,7 @@ pub fn run_stack(
         record_faults,
     } = launch::launch(cfg, out, opts)?;
     for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Supervisor) {
-        ipc_types::say!("supervisor: warning: {w}");
+        ipc_types::alarm!("supervisor: warning: {w}");
     }
     let mut lp = Loop::new(
         cfg, &ports, gate, roles, kids, stream, start_ns, plant_key, out,

@@ -158,3 +158,42 @@ fn v_max_10_bounds_every_applied_voltage_and_clamp_counts_match_the_trace() {
         clamped.map(|x| x as f64).to_vec()
     );
 }
+
+#[test]
+fn quiet_and_verbose_set_what_every_process_says_and_the_events_stay_on_disk() {
+    let said = |tag: &str, level: &[&str]| {
+        let run = StackRun::new(tag)
+            .lockstep()
+            .duration(2.0)
+            .args(&["--swap", "1s:0:pbvc1"])
+            .args(level);
+        let o = run.output();
+        assert_ok(&o);
+        let events = std::fs::read_to_string(run.path("events.log")).unwrap();
+        assert!(events.contains("scripted swap at state 1000"), "{events}");
+        let plant_log = std::fs::read_to_string(run.path("plant.log")).unwrap();
+        (String::from_utf8_lossy(&o.stderr).into_owned(), plant_log)
+    };
+    let (normal, plant) = said("lognormal", &[]);
+    assert!(
+        normal.contains("supervisor: joint 0: scripted swap"),
+        "{normal}"
+    );
+    assert!(!normal.contains("supervisor: started plant"), "{normal}");
+    assert!(plant.contains("plant: 2000 periods"), "{plant}");
+    let (quiet, plant) = said("logquiet", &["-q"]);
+    assert!(quiet.trim().is_empty(), "-q: {quiet}");
+    assert!(
+        !plant.contains("plant: 2000 periods"),
+        "-q reaches the children: {plant}"
+    );
+    let (verbose, _) = said("logverbose", &["--verbose"]);
+    assert!(
+        verbose.contains("supervisor: started plant (pid "),
+        "{verbose}"
+    );
+    assert!(
+        verbose.contains("supervisor: joint 0: scripted swap"),
+        "{verbose}"
+    );
+}

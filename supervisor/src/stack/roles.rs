@@ -71,6 +71,10 @@ pub struct Instance {
     pub name: String,
     /// Its key (its commands' tags verify under it)
     pub key: ipc_types::auth::Key,
+    /// Its executable, when not the default controller (`swap --exec`)
+    pub exe: Option<std::path::PathBuf>,
+    /// Its gain overrides (`swap --gains`)
+    pub gains: Option<String>,
 }
 
 #[derive(Debug, Clone)]
@@ -186,6 +190,11 @@ pub struct Roles {
     damping: f64,
     hold_periods: u64,
     restart: bool,
+    /// `--standby`: every joint keeps a hot standby, also after a swap
+    standby: bool,
+    /// Joints whose standby must be started again (after a swap took it), at the next
+    /// [`Roles::start_due_swaps`], once the period's command is out
+    standby_due: Vec<bool>,
     /// The voltage limit [V]
     v_max_v: f64,
     /// `--swap-bump-v`
@@ -223,6 +232,8 @@ impl Roles {
                         law: cfg.law_of(j),
                         name: first.name,
                         key: first.key,
+                        exe: None,
+                        gains: None,
                     }),
                     shadow: None,
                     switch_at: None,
@@ -248,6 +259,8 @@ impl Roles {
             damping: cfg.failover.damping_v_s_per_rad,
             hold_periods: cfg.failover.hold_periods as u64,
             restart: cfg.failover.restart,
+            standby: cfg.failover.standby,
+            standby_due: vec![false; n],
             v_max_v: cfg.v_max_v,
             bump_v: cfg.failover.swap_bump_v,
             events: None,
@@ -333,22 +346,43 @@ impl Roles {
             law,
             name: spec.name,
             key: spec.key,
+            exe: spec.exe,
+            gains: spec.gains,
         })
     }
 
     /// Starts a hot standby for every joint (same law as the controller in charge).
     pub fn start_standbys(&mut self, procs: &mut dyn Procs, gate: &mut Gate) -> anyhow::Result<()> {
         for j in 0..self.joints.len() {
-            let law = self.joints[j]
-                .active
-                .as_ref()
-                .map(|a| a.law)
-                .unwrap_or(LawKind::Pbvc1);
-            let inst = self.spawn(procs, j, law, STANDBY_TAG, None, None)?;
-            gate.set_shadow(j, inst.id, inst.key);
-            self.joints[j].shadow = Some((inst, ShadowKind::Standby));
+            self.start_standby(procs, gate, j)?;
         }
         Ok(())
+    }
+
+    /// Starts a standby for joint `j`: the same law, executable and gains as the
+    /// controller in charge (a failover must not change the controller).
+    fn start_standby(
+        &mut self,
+        procs: &mut dyn Procs,
+        gate: &mut Gate,
+        j: usize,
+    ) -> anyhow::Result<()> {
+        let (law, exe, gains) = match &self.joints[j].active {
+            Some(a) => (a.law, a.exe.clone(), a.gains.clone()),
+            None => (LawKind::Pbvc1, None, None),
+        };
+        let inst = self.spawn(procs, j, law, STANDBY_TAG, exe.as_deref(), gains.as_deref())?;
+        gate.set_shadow(j, inst.id, inst.key);
+        self.joints[j].shadow = Some((inst, ShadowKind::Standby));
+        Ok(())
+    }
+
+    /// With `--standby`, marks joint `j` to get its standby back at the next
+    /// [`Self::start_due_swaps`] (a swap, a refusal or an abandoned replacement took it).
+    fn standby_again(&mut self, j: usize) {
+        if self.standby && self.joints[j].shadow.is_none() && self.joints[j].active.is_some() {
+            self.standby_due[j] = true;
+        }
     }
 
     /// Asks for a new controller on `joint` running `law`; it starts as a shadow.
@@ -409,6 +443,19 @@ impl Roles {
         gate: &mut Gate,
         seq: u64,
     ) -> anyhow::Result<()> {
+        for j in 0..self.joints.len() {
+            if std::mem::take(&mut self.standby_due[j]) && self.joints[j].shadow.is_none() {
+                self.start_standby(procs, gate, j)?;
+                let name = self.joints[j]
+                    .shadow
+                    .as_ref()
+                    .map(|s| s.0.name.clone())
+                    .unwrap_or_default();
+                self.log(format!(
+                    "joint {j}: standby {name} started again at state {seq}"
+                ));
+            }
+        }
         let mut k = self.swaps_due.len();
         while k > 0 {
             k -= 1;
@@ -529,6 +576,7 @@ impl Roles {
             why,
         });
         self.retiring.push(inst);
+        self.standby_again(joint);
     }
 
     fn set_roster(&mut self, joint: usize, id: u64, from_seq: u64) {
@@ -584,6 +632,7 @@ impl Roles {
                 bump_bound_v: bound,
             });
         }
+        self.standby_again(j);
     }
 
     /// The supervisor's deadline passed and joint j's controller has not answered: a
@@ -685,10 +734,15 @@ impl Roles {
                 .as_ref()
                 .is_some_and(|(s, _)| s.name == name)
             {
-                let (dead, _) = self.joints[j].shadow.take().expect("checked");
+                let (dead, kind) = self.joints[j].shadow.take().expect("checked");
                 self.joints[j].switch_at = None;
                 gate.clear_shadow(j);
                 self.log(format!("joint {j}: shadow {} exited ({status}) at state {seq}; the joint stays with its controller", dead.name));
+                // A replacement that gave up took the standby's place: it comes back. A
+                // standby that died is not respawned (no crash loop).
+                if matches!(kind, ShadowKind::Replacement { .. }) {
+                    self.standby_again(j);
+                }
                 return Ok(false);
             }
         }
@@ -777,6 +831,7 @@ impl Roles {
                 s.name
             ));
             self.retiring.push(s);
+            self.standby_again(joint);
         }
     }
 
@@ -1063,6 +1118,48 @@ mod tests {
         assert!(r.counters.refused_swaps[0]
             .why
             .contains("beyond the ±40 V limit"));
+    }
+
+    #[test]
+    fn with_standby_a_swapped_joint_gets_a_standby_of_its_new_controller() {
+        let (mut r, mut gate, mut p) = setup(|c| c.failover.standby = true);
+        r.start_standbys(&mut p, &mut gate).unwrap();
+        let exe = std::path::Path::new("/opt/new-controller");
+        r.request_swap(
+            &mut p,
+            &mut gate,
+            0,
+            LawKind::Pbvc2,
+            0,
+            REQUESTED.into(),
+            Some(exe),
+            Some("k1=200"),
+        )
+        .unwrap();
+        for seq in 0..30 {
+            gate.open(seq);
+            r.on_open(&mut p, &mut gate, seq).unwrap();
+            let active0 = r.roster().active_for(seq, 0);
+            answer(&mut gate, &r, &p, seq, 0, active0, 1.0);
+            answer(&mut gate, &r, &p, seq, 0, r.shadow_id(0), 1.0);
+            answer(&mut gate, &r, &p, seq, 1, 2, 2.0);
+            forward(&mut gate);
+            r.start_due_swaps(&mut p, &mut gate, seq).unwrap();
+        }
+        assert_eq!(r.counters.swaps.len(), 1);
+        // Standbys 3 and 4 at the start, the replacement 5, then joint 0's new standby
+        // 6: the new controller's law, executable and gains.
+        let last = p.started.last().unwrap();
+        assert_eq!((last.id, last.joint, last.law), (6, 0, LawKind::Pbvc2));
+        assert!(last.name.contains("standby"), "{}", last.name);
+        assert_eq!(last.exe.as_deref(), Some(exe));
+        assert_eq!(last.gains.as_deref(), Some("k1=200"));
+        assert_eq!(r.shadow_id(0), 6);
+        assert_eq!(
+            p.started.len(),
+            4,
+            "joint 1 keeps its standby, nothing else starts"
+        );
     }
 
     #[test]

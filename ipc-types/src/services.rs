@@ -16,8 +16,11 @@
 //! Settings, against iceoryx2's defaults (buffer 2, safe overflow, no history): safe
 //! overflow stays on everywhere, so a slow reader can never block a writer in the loop;
 //! buffers are sized so a reader that stalls for a while loses nothing (the supervisor
-//! counts any gap in sequence numbers as lost, so a loss is never silent); history is 0
-//! because a late joiner must not act on an old state.
+//! counts any gap in sequence numbers as lost, so a loss is never silent). History is 0
+//! (a late joiner must not act on an old command), except for the roster and the state
+//! (1): a controller that starts while the run goes gets the open state at once — in
+//! lockstep the loop waits for a new shadow's answer to it; in realtime an answer to a
+//! state already closed is stale and changes nothing.
 
 use crate::messages::{
     ControlRequest, ControlResponse, JointState, PlantCommand, Roster, VoltageCommand,
@@ -112,7 +115,9 @@ pub fn state(node: &StackNode, run_id: &str) -> Result<PubSub<JointState>, IpcEr
         .max_publishers(1)
         .max_subscribers(2 * MAX_JOINTS + 4)
         .subscriber_max_buffer_size(STATE_BUFFER)
-        .history_size(0)
+        // A controller that starts while the run goes (a shadow, a standby) gets the
+        // open state at once: in lockstep the loop waits for its answer to that state.
+        .history_size(1)
         .enable_safe_overflow(true)
         .open_or_create()
         .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, "state")), e))

@@ -18,6 +18,7 @@
 //! the supervisor's stop and exits, dropping its ports.
 
 use anyhow::{bail, Context};
+use iceoryx2::port::update_connections::UpdateConnections as _;
 use ipc_types::config::{ClockMode, ValidConfig};
 use ipc_types::messages::*;
 use ipc_types::os::clock::now_ns;
@@ -175,6 +176,12 @@ pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<Plan
                 || commands.has_samples().unwrap_or(true),
                 until_ns,
             );
+            if !commands.has_samples().unwrap_or(true) {
+                // Still waiting: connect controllers that started since the last state
+                // and hand them its sample (history 1) — in lockstep a new shadow's
+                // answer to it is what the loop waits for.
+                let _ = publisher.update_connections();
+            }
         }
     };
 

@@ -140,6 +140,9 @@ impl GateCounters {
 pub struct Gate {
     // Configuration
     n: usize,
+    /// Lockstep: a state is complete only once every shadow answered it too, so a
+    /// shadow's warm-up, and with it the switch, falls on the same states in every run
+    wait_for_shadows: bool,
     // Internal state
     /// Registered instance id per joint (0 = none)
     registered: [u64; MAX_JOINTS],
@@ -185,6 +188,7 @@ impl Gate {
     pub fn new(n: usize) -> Self {
         Gate {
             n,
+            wait_for_shadows: false,
             registered: [0; MAX_JOINTS],
             registered_key: [[0; 16]; MAX_JOINTS],
             open: None,
@@ -205,6 +209,22 @@ impl Gate {
             last_sent: [0.0; MAX_JOINTS],
             counters: GateCounters::new(n),
         }
+    }
+
+    /// Lockstep: complete only once every shadow answered too (see the field).
+    pub fn wait_for_shadows(&mut self, on: bool) {
+        self.wait_for_shadows = on;
+    }
+
+    /// Joints whose shadow has not answered the open state (bit j).
+    pub fn shadows_missing(&self) -> u32 {
+        let mut m = 0;
+        for j in 0..self.n {
+            if self.shadow[j] != 0 && self.shadow_answered & (1 << j) == 0 {
+                m |= 1 << j;
+            }
+        }
+        m
     }
 
     /// Makes `instance_id` (with its `key`) the controller of `joint`.
@@ -391,7 +411,10 @@ impl Gate {
 
     /// True when every joint answered the open state and it is not forwarded yet.
     pub fn complete(&self) -> bool {
-        self.open.is_some() && !self.forwarded && self.answered == (1u32 << self.n) - 1
+        self.open.is_some()
+            && !self.forwarded
+            && self.answered == (1u32 << self.n) - 1
+            && (!self.wait_for_shadows || self.shadows_missing() == 0)
     }
 
     /// True when a state is open and not yet forwarded.
@@ -611,6 +634,27 @@ mod tests {
         // A missed answer starts the judgement over.
         g.open(100);
         assert_eq!(g.shadow_vet(0), ShadowVet::default());
+    }
+
+    #[test]
+    fn in_lockstep_a_state_is_complete_only_once_the_shadows_answered_too() {
+        let mut g = gate();
+        g.wait_for_shadows(true);
+        g.set_shadow(1, 21, TEST_KEY);
+        g.offer(&cmd(5, 0, 11, 1.0));
+        g.offer(&cmd(5, 1, 12, 2.0));
+        assert!(!g.complete());
+        assert_eq!(g.shadows_missing(), 0b10);
+        assert_eq!(g.offer(&cmd(5, 1, 21, 2.0)), Verdict::Shadow);
+        assert!(g.complete());
+        // A shadow that goes away no longer holds the state.
+        g.assemble(&mut Limiter::new(&[40.0, 40.0]));
+        g.open(6);
+        g.offer(&cmd(6, 0, 11, 1.0));
+        g.offer(&cmd(6, 1, 12, 2.0));
+        assert!(!g.complete());
+        g.clear_shadow(1);
+        assert!(g.complete());
     }
 
     #[test]

@@ -60,6 +60,7 @@ pub(super) fn launch(
     let ports = open_ports(&cfg.run_id)?;
     let mut kids = children_for(cfg, out, &cfg_path)?;
     let mut gate = Gate::new(cfg.joints());
+    gate.wait_for_shadows(cfg.mode == ClockMode::Lockstep);
     let mut roles = Roles::new(cfg);
     let plant_key = ipc_types::auth::new_key().context("drawing the plant's key")?;
     let controllers = start_children(cfg, out, opts, &mut kids, &mut gate, &mut roles, &plant_key)?;

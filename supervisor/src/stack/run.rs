@@ -43,6 +43,10 @@ pub(super) const ROW_SAMPLED: u8 = 1;
 /// [`Loop::row_parts`]: the applied-input half (from state k + 1) arrived.
 pub(super) const ROW_APPLIED: u8 = 2;
 
+/// Lockstep: how long the loop waits for a shadow's answer (the controllers in charge
+/// having answered) before the shadow is abandoned.
+pub const LOCKSTEP_SHADOW_WAIT: Duration = Duration::from_secs(3);
+
 /// Lockstep: how long without any state before the loop is declared stuck.
 pub const LOCKSTEP_STALL: Duration = Duration::from_secs(10);
 /// How often the loop looks after children, signals and requests, at most.
@@ -250,12 +254,40 @@ impl<'a> Loop<'a> {
         if let Err(e) = self.reap().and_then(|_| self.control()) {
             return Some(Ending::Failed(e));
         }
+        if let Err(e) = self.drop_stuck_shadows() {
+            return Some(Ending::Failed(e));
+        }
         if self.cfg.mode == ClockMode::Lockstep && self.last_state_at.elapsed() > LOCKSTEP_STALL {
             return Some(Ending::Failed(anyhow::anyhow!(
                 "lockstep loop stalled: no state for {LOCKSTEP_STALL:?}"
             )));
         }
         self.watch_plant().map(Ending::Failed)
+    }
+
+    /// Lockstep: a shadow that has not answered the open state for
+    /// [`LOCKSTEP_SHADOW_WAIT`] while every controller in charge has (hung, or never came
+    /// up) is abandoned, so it cannot hold the loop. The only case where a lockstep run's
+    /// swap timing depends on the clock, and it is a fault.
+    fn drop_stuck_shadows(&mut self) -> anyhow::Result<()> {
+        let stuck = self.cfg.mode == ClockMode::Lockstep
+            && self.gate.pending()
+            && self.last_state_at.elapsed() > LOCKSTEP_SHADOW_WAIT
+            && (0..self.cfg.joints()).all(|j| self.gate.answered(j));
+        if !stuck {
+            return Ok(());
+        }
+        let missing = self.gate.shadows_missing();
+        for j in 0..self.cfg.joints() {
+            if missing & (1 << j) != 0 {
+                let why = format!(
+                    "FAULT: no answer to state {} within {LOCKSTEP_SHADOW_WAIT:?} in lockstep",
+                    self.expected.saturating_sub(1)
+                );
+                self.roles.abandon(&mut self.kids, &mut self.gate, j, &why);
+            }
+        }
+        self.after_roles(false)
     }
 
     /// Realtime: the plant is watched too. Silent for `miss_limit` periods, and still

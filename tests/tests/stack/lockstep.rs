@@ -99,8 +99,10 @@ fn a_runs_config_toml_reproduces_its_lockstep_trace_byte_for_byte() {
         "regulation",
         "--set",
         "joints[1].gains.pbvc1.k=120",
+        // A swap to another law: in lockstep its switch falls on the same state in
+        // every run (the loop waits for the shadow's answers), so it reproduces too.
         "--swap",
-        "1s:0:pbvc1",
+        "1s:0:pbvc2",
     ]);
     assert_ok(&first.output());
     let config = first.path("config.toml");

@@ -103,6 +103,15 @@ fn swap_between_laws_is_bumpless_and_keeps_tracking() {
             "joint {j}: RMS e {rms} after the swap vs {law}"
         );
     }
+    // Lockstep: the hand-over falls on the same state in every run — start (1 state),
+    // warm-up and the roster's lead after the request.
+    for s in &swaps {
+        let (req, from) = (
+            s["requested_seq"].as_u64().unwrap(),
+            s["active_from_seq"].as_u64().unwrap(),
+        );
+        assert_eq!(from, req + 13, "{s}");
+    }
     assert_no_leftovers(&id);
 }
 

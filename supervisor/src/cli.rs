@@ -122,7 +122,7 @@ pub struct RunArgs {
     /// Run id naming the run's IPC services (default: derived from the process id).
     #[arg(long)]
     pub run_id: Option<String>,
-    /// Draw the run's figures into OUT/figures/ when it ends (SVG: angles against the
+    /// Draw the run's figures into OUT/figures/ when it ends (SVG and PNG: angles against the
     /// reference, errors, inputs with the limit, currents, the disturbance; latency and
     /// misses for realtime runs). Always on for `--paper`; `supervisor plot OUT` draws
     /// them later.

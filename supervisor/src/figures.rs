@@ -14,6 +14,10 @@
 //! `supervisor simulate --paper` adds `comparison-chirp.svg`: the tracking error of
 //! laws (24), (33) and (45) under the same chirp, one panel per joint.
 //!
+//! Each figure is written twice: `NAME.svg` (vector, for the browser and the README) and
+//! `NAME.png` (1000 px wide, for everything else); the text is set in DejaVu Sans, which
+//! the binary carries (`assets/fonts/`), so no font needs to be installed.
+//!
 //! A series longer than [`MAX_POINTS`] is drawn from every k-th sample (k the smallest
 //! stride that fits), so a 15 s run at 1 kHz draws 3 000 of its 15 000 points.
 
@@ -25,6 +29,21 @@ use std::path::{Path, PathBuf};
 
 /// The most points a series is drawn with.
 pub const MAX_POINTS: usize = 3000;
+
+/// Registers the font every figure's text is set in (once per process): plotters lays
+/// out text with it in SVG and PNG alike.
+pub fn fonts() -> anyhow::Result<()> {
+    static DONE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let ok = *DONE.get_or_init(|| {
+        let bytes: &'static [u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok()
+    });
+    if ok {
+        Ok(())
+    } else {
+        bail!("the figures' font (DejaVu Sans) could not be loaded")
+    }
+}
 
 /// A CSV file's columns by header name.
 pub struct Columns {
@@ -121,12 +140,39 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// Draws `panels` stacked, sharing the x axis `x_label`, into `path`.
+/// Draws `panels` stacked, sharing the x axis `x_label`, into `path` (`.svg`) and the
+/// same path with `.png`.
 fn draw(path: &Path, caption: &str, x_label: &str, panels: &[Panel]) -> anyhow::Result<()> {
-    let height = 60 + 260 * panels.len() as u32;
-    let root = SVGBackend::new(path, (1000, height)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let root = root.titled(caption, ("sans-serif", 22))?;
+    fonts()?;
+    let size = (1000, 60 + 260 * panels.len() as u32);
+    draw_on(
+        SVGBackend::new(path, size).into_drawing_area(),
+        caption,
+        x_label,
+        panels,
+    )?;
+    let png = path.with_extension("png");
+    draw_on(
+        BitMapBackend::new(&png, size).into_drawing_area(),
+        caption,
+        x_label,
+        panels,
+    )
+}
+
+/// [`draw`] on one backend.
+fn draw_on<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    caption: &str,
+    x_label: &str,
+    panels: &[Panel],
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("drawing: {e}");
+    root.fill(&WHITE).map_err(e)?;
+    let root = root.titled(caption, ("sans-serif", 22)).map_err(e)?;
     let areas = root.split_evenly((panels.len(), 1));
     for (panel, area) in panels.iter().zip(areas.iter()) {
         let all = || panel.series.iter().flat_map(|s| s.points.iter());
@@ -137,17 +183,20 @@ fn draw(path: &Path, caption: &str, x_label: &str, panels: &[Panel]) -> anyhow::
             .margin(10)
             .x_label_area_size(35)
             .y_label_area_size(70)
-            .build_cartesian_2d(x0..x1, y0..y1)?;
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(e)?;
         chart
             .configure_mesh()
             .x_desc(x_label)
             .y_desc(&panel.y_label)
-            .draw()?;
+            .draw()
+            .map_err(e)?;
         for (i, s) in panel.series.iter().enumerate() {
             let color = Palette99::pick(i).to_rgba();
             let style = color.stroke_width(if s.dashed { 1 } else { 2 });
             chart
-                .draw_series(LineSeries::new(s.points.iter().copied(), style))?
+                .draw_series(LineSeries::new(s.points.iter().copied(), style))
+                .map_err(e)?
                 .label(s.name.clone())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
         }
@@ -156,9 +205,10 @@ fn draw(path: &Path, caption: &str, x_label: &str, panels: &[Panel]) -> anyhow::
             .position(SeriesLabelPosition::UpperRight)
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
-            .draw()?;
+            .draw()
+            .map_err(e)?;
     }
-    root.present()?;
+    root.present().map_err(e)?;
     Ok(())
 }
 

@@ -46,7 +46,7 @@ enum Command {
         #[command(flatten)]
         stack: supervisor::cli::StackArgs,
     },
-    /// Draw a finished run's figures from its files into DIR/figures/ (SVG): joint angles
+    /// Draw a finished run's figures from its files into DIR/figures/ (SVG and PNG): joint angles
     /// against the reference, errors, inputs with the limit, currents, the disturbance,
     /// and for realtime runs latency by hop and the deadline misses over time.
     Plot {

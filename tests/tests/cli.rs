@@ -205,6 +205,15 @@ fn a_run_draws_the_papers_figures_with_every_series_whole() {
         ("disturbance.svg", 1), // φ
     ] {
         assert_eq!(long(name), vec![3000; series], "{name}");
+        // The same figure as a PNG: the signature, then IHDR with the width (1000 px).
+        let png = std::fs::read(dir.join("figures").join(name).with_extension("png")).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{name}");
+        assert_eq!(&png[12..16], b"IHDR", "{name}");
+        assert_eq!(
+            u32::from_be_bytes(png[16..20].try_into().unwrap()),
+            1000,
+            "{name}"
+        );
     }
     // `plot` draws the same from the files alone.
     let again = supervisor(&["plot", dir.to_str().unwrap()]);

@@ -248,7 +248,165 @@ fn swap_times(dir: &Path, rate_hz: f64) -> Vec<f64> {
         .unwrap_or_default()
 }
 
-/// Draws every figure of the run in `dir` into `dir/figures/`; returns the files.
+/// One figure, before it is drawn.
+struct Figure {
+    /// File name (`angles.svg`; the PNG takes the same stem)
+    name: &'static str,
+    caption: String,
+    x_label: &'static str,
+    panels: Vec<Panel>,
+}
+
+/// What the trace's figures are drawn from.
+struct Source<'a> {
+    cfg: &'a RunConfig,
+    trace: &'a Columns,
+    t: &'a [f64],
+    swaps: &'a [f64],
+}
+
+impl Source<'_> {
+    fn series(&self, name: &str, y: &[f64], dashed: bool) -> Series {
+        Series {
+            name: name.to_string(),
+            points: decimate(self.t, y),
+            dashed,
+        }
+    }
+
+    fn column(&self, name: &str, dashed: bool, column: &str) -> anyhow::Result<Series> {
+        Ok(self.series(name, self.trace.need(column)?, dashed))
+    }
+
+    /// `series` with the swaps marked across their range.
+    fn with_swaps(&self, mut s: Vec<Series>) -> Vec<Series> {
+        let (lo, hi) = range(s.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
+        s.extend(marks("swap", self.swaps, lo, hi));
+        s
+    }
+
+    fn title(&self, j: usize) -> String {
+        let law = self.cfg.law_of(j);
+        format!("joint {}: law {} ({})", j + 1, law.equation(), law.name())
+    }
+
+    /// One panel per joint, each from `series(j)`.
+    fn per_joint(
+        &self,
+        y_label: &str,
+        series: impl Fn(usize) -> anyhow::Result<Vec<Series>>,
+    ) -> anyhow::Result<Vec<Panel>> {
+        (0..self.cfg.joints())
+            .map(|j| {
+                Ok(Panel {
+                    title: self.title(j),
+                    y_label: y_label.to_string(),
+                    series: series(j)?,
+                })
+            })
+            .collect()
+    }
+
+    /// The input's unit and column names: voltage laws or law (45).
+    fn input(&self) -> (&'static str, &'static str, &'static str, &'static str) {
+        if self.cfg.voltage_input() {
+            ("V", "v_cmd", "v_applied", "v")
+        } else {
+            ("N·m", "tau_cmd", "tau_applied", "nm")
+        }
+    }
+
+    /// Figs. 5, 8, 11; 6, 9, 12; 7, 10 (13 for law (45)); the currents; Fig. 4.
+    fn figures(&self) -> anyhow::Result<Vec<Figure>> {
+        let laws = self.cfg.laws_name();
+        let (unit, cmd, app, suffix) = self.input();
+        let mut out = vec![
+            Figure {
+                name: "angles.svg",
+                caption: format!("Joint angles, {laws} ({})", self.cfg.scenario.name()),
+                x_label: "t [s]",
+                panels: self.per_joint("angle [rad]", |j| {
+                    Ok(self.with_swaps(vec![
+                        self.column("q_d (reference)", true, &format!("qd{j}_rad"))?,
+                        self.column("q", false, &format!("q{j}_rad"))?,
+                    ]))
+                })?,
+            },
+            Figure {
+                name: "errors.svg",
+                caption: format!("Tracking errors, {laws}"),
+                x_label: "t [s]",
+                panels: self.per_joint("e [rad]", |j| {
+                    Ok(vec![self.column(
+                        "e = q − q_d",
+                        false,
+                        &format!("e{j}_rad"),
+                    )?])
+                })?,
+            },
+            Figure {
+                name: "inputs.svg",
+                caption: format!(
+                    "{}, {laws}",
+                    if self.cfg.voltage_input() {
+                        "Motor voltages"
+                    } else {
+                        "Joint torques"
+                    }
+                ),
+                x_label: "t [s]",
+                panels: self.per_joint(&format!("input [{unit}]"), |j| {
+                    let limit = self.cfg.input_limit(j);
+                    let ends = [self.t[0], self.t[self.t.len() - 1]];
+                    let flat = |v: f64| Series {
+                        name: format!("{}limit", if v > 0.0 { "+" } else { "−" }),
+                        points: ends.iter().map(|&x| (x, v)).collect(),
+                        dashed: true,
+                    };
+                    Ok(self.with_swaps(vec![
+                        self.column("commanded", false, &format!("{cmd}{j}_{suffix}"))?,
+                        self.column("applied", false, &format!("{app}{j}_{suffix}"))?,
+                        flat(limit),
+                        flat(-limit),
+                    ]))
+                })?,
+            },
+        ];
+        if self.cfg.voltage_input() {
+            out.push(Figure {
+                name: "currents.svg",
+                caption: format!("Armature currents, {laws}"),
+                x_label: "t [s]",
+                panels: self.per_joint("I_a [A]", |j| {
+                    Ok(vec![self.column("I_a", false, &format!("ia{j}_a"))?])
+                })?,
+            });
+        }
+        if let Disturbance::Chirp { .. } = self.cfg.disturbance {
+            let phi: Vec<f64> = self
+                .t
+                .iter()
+                .map(|&x| plant::disturbance::phi(&self.cfg.disturbance, x, self.cfg.duration_s))
+                .collect();
+            out.push(Figure {
+                name: "disturbance.svg",
+                caption:
+                    "Disturbance φ(t) at every input (our chirp; the paper's Fig. 4 is missing)"
+                        .into(),
+                x_label: "t [s]",
+                panels: vec![Panel {
+                    title: "φ".into(),
+                    y_label: format!("φ [{unit}]"),
+                    series: vec![self.series("φ", &phi, false)],
+                }],
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// Draws every figure of the run in `dir` into `dir/figures/`; returns the SVG files
+/// (each has its PNG beside it).
 pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let cfg = RunConfig::load(&dir.join("config.json")).map_err(anyhow::Error::from)?;
     let trace = Columns::read(&dir.join("trace.csv"))?;
@@ -258,157 +416,38 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
             dir.join("trace.csv").display()
         );
     }
-    let out = dir.join("figures");
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let n = cfg.joints();
-    let t = trace.need("t_s")?;
-    let voltage = cfg.voltage_input();
-    let (unit, cmd, app) = if voltage {
-        ("V", "v_cmd", "v_applied")
-    } else {
-        ("N·m", "tau_cmd", "tau_applied")
-    };
-    let suffix = if voltage { "v" } else { "nm" };
     let swaps = swap_times(dir, cfg.rate_hz as f64);
-    let title = |j: usize| {
-        let law = cfg.law_of(j);
-        format!("joint {}: law {} ({})", j + 1, law.equation(), law.name())
+    let source = Source {
+        cfg: &cfg,
+        trace: &trace,
+        t: trace.need("t_s")?,
+        swaps: &swaps,
     };
-    let laws = cfg.laws_name();
-    let mut written = Vec::new();
-    let mut save =
-        |name: &str, caption: String, x: &str, panels: Vec<Panel>| -> anyhow::Result<()> {
-            let path = out.join(name);
-            draw(&path, &caption, x, &panels)
-                .with_context(|| format!("drawing {}", path.display()))?;
-            written.push(path);
-            Ok(())
-        };
-    let series = |name: &str, y: &[f64], dashed: bool| Series {
-        name: name.to_string(),
-        points: decimate(t, y),
-        dashed,
-    };
-    let with_swaps = |mut s: Vec<Series>| {
-        let (lo, hi) = range(s.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
-        s.extend(marks("swap", &swaps, lo, hi));
-        s
-    };
-    // Figs. 5, 8, 11: angles against the reference.
-    let mut panels = Vec::new();
-    for j in 0..n {
-        panels.push(Panel {
-            title: title(j),
-            y_label: "angle [rad]".into(),
-            series: with_swaps(vec![
-                series("q_d (reference)", trace.need(&format!("qd{j}_rad"))?, true),
-                series("q", trace.need(&format!("q{j}_rad"))?, false),
-            ]),
-        });
-    }
-    save(
-        "angles.svg",
-        format!("Joint angles, {laws} ({})", cfg.scenario.name()),
-        "t [s]",
-        panels,
-    )?;
-    // Figs. 6, 9, 12: tracking errors.
-    let mut panels = Vec::new();
-    for j in 0..n {
-        panels.push(Panel {
-            title: title(j),
-            y_label: "e [rad]".into(),
-            series: vec![series(
-                "e = q − q_d",
-                trace.need(&format!("e{j}_rad"))?,
-                false,
-            )],
-        });
-    }
-    save(
-        "errors.svg",
-        format!("Tracking errors, {laws}"),
-        "t [s]",
-        panels,
-    )?;
-    // Figs. 7, 10 (13 for law (45)): inputs, commanded and applied, with the limit.
-    let mut panels = Vec::new();
-    for j in 0..n {
-        let limit = cfg.input_limit(j);
-        let ends = [t[0], t[t.len() - 1]];
-        let flat = |v: f64| Series {
-            name: format!("{}limit", if v > 0.0 { "+" } else { "−" }),
-            points: ends.iter().map(|&x| (x, v)).collect(),
-            dashed: true,
-        };
-        panels.push(Panel {
-            title: title(j),
-            y_label: format!("input [{unit}]"),
-            series: with_swaps(vec![
-                series(
-                    "commanded",
-                    trace.need(&format!("{cmd}{j}_{suffix}"))?,
-                    false,
-                ),
-                series("applied", trace.need(&format!("{app}{j}_{suffix}"))?, false),
-                flat(limit),
-                flat(-limit),
-            ]),
-        });
-    }
-    let what = if voltage {
-        "Motor voltages"
-    } else {
-        "Joint torques"
-    };
-    save("inputs.svg", format!("{what}, {laws}"), "t [s]", panels)?;
-    if voltage {
-        let mut panels = Vec::new();
-        for j in 0..n {
-            panels.push(Panel {
-                title: title(j),
-                y_label: "I_a [A]".into(),
-                series: vec![series("I_a", trace.need(&format!("ia{j}_a"))?, false)],
-            });
-        }
-        save(
-            "currents.svg",
-            format!("Armature currents, {laws}"),
-            "t [s]",
-            panels,
-        )?;
-    }
-    if let Disturbance::Chirp { .. } = cfg.disturbance {
-        let phi: Vec<f64> = t
-            .iter()
-            .map(|&x| plant::disturbance::phi(&cfg.disturbance, x, cfg.duration_s))
-            .collect();
-        save(
-            "disturbance.svg",
-            "Disturbance φ(t) at every input (our chirp; the paper's Fig. 4 is missing)".into(),
-            "t [s]",
-            vec![Panel {
-                title: "φ".into(),
-                y_label: format!("φ [{unit}]"),
-                series: vec![series("φ", &phi, false)],
-            }],
-        )?;
-    }
+    let mut figures = source.figures()?;
     if let Some(p) = latency_panel(dir)? {
-        save(
-            "latency.svg",
-            "Latency by hop: percentile (as nines: 1 = 90 %, 2 = 99 %, 3 = 99.9 %, ∞ = max) against log₁₀ latency [µs]".into(),
-            "percentile [nines]",
-            vec![p],
-        )?;
+        figures.push(Figure {
+            name: "latency.svg",
+            caption: "Latency by hop: percentile (as nines: 1 = 90 %, 2 = 99 %, 3 = 99.9 %, ∞ = max) against log₁₀ latency [µs]".into(),
+            x_label: "percentile [nines]",
+            panels: vec![p],
+        });
     }
     if let Some(p) = misses_panel(dir, &cfg, &swaps)? {
-        save(
-            "misses.svg",
-            "Deadline misses on the time axis, by the hop that made them late".into(),
-            "t [s]",
-            vec![p],
-        )?;
+        figures.push(Figure {
+            name: "misses.svg",
+            caption: "Deadline misses on the time axis, by the hop that made them late".into(),
+            x_label: "t [s]",
+            panels: vec![p],
+        });
+    }
+    let out = dir.join("figures");
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let mut written = Vec::new();
+    for f in figures {
+        let path = out.join(f.name);
+        draw(&path, &f.caption, f.x_label, &f.panels)
+            .with_context(|| format!("drawing {}", path.display()))?;
+        written.push(path);
     }
     Ok(written)
 }

@@ -69,7 +69,10 @@ pub fn run(
         cases.push((Scenario::Tracking, law, chirp));
     }
     let mut results = Vec::new();
+    // Drawn on a terminal only (indicatif hides it otherwise).
+    let bar = indicatif::ProgressBar::new(cases.len() as u64);
     for (scenario, law, disturbance) in cases {
+        bar.inc(1);
         let mut cfg = base.clone();
         cfg.scenario = scenario;
         cfg.disturbance = disturbance;
@@ -101,6 +104,7 @@ pub fn run(
             clamped_samples: o.metrics.clamped_samples.clone(),
         });
     }
+    bar.finish_and_clear();
     std::fs::write(out.join("paper.json"), to_json(&results))?;
     Ok((table(&results, &chirp), results))
 }

@@ -11,8 +11,13 @@ pub(super) fn stack_config(
     duration_s: f64,
     args: &BenchArgs,
 ) -> RunConfig {
-    let mut cfg = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+    let mut cfg = args
+        .base
+        .clone()
+        .unwrap_or_else(|| RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1));
+    let file_joints = args.base.as_ref().map(|b| b.joints.clone());
     cfg.run_id = run_id.to_string();
+    cfg.swaps.clear();
     cfg.mode = ClockMode::Realtime;
     cfg.rate_hz = rate_hz;
     cfg.duration_s = duration_s;
@@ -20,7 +25,13 @@ pub(super) fn stack_config(
     // Keep RK4 sub-steps at 100 µs whatever the rate, so the plant's compute time does
     // not grow with the rate.
     cfg.substeps = (10_000 / rate_hz.max(1)).max(1);
-    cfg.joints = ipc_types::presets::joints(Scenario::Tracking, cfg.law_of(0), joints);
+    cfg.joints = match file_joints {
+        Some(file) => (0..joints)
+            .map(|j| file.get(j).or(file.last()).copied())
+            .collect::<Option<_>>()
+            .unwrap_or_default(),
+        None => ipc_types::presets::joints(Scenario::Tracking, cfg.law_of(0), joints),
+    };
     cfg.wake = wake;
     cfg.spin_budget_us = args.spin_budget_us.min(1_000_000 / rate_hz / 2).max(1);
     cfg.rt.fifo_priority = args.rt_priority;

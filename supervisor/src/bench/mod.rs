@@ -94,6 +94,18 @@ pub struct BenchArgs {
     /// Directory for bench.json, bench.svg and each run's files.
     #[arg(long, default_value = "out/bench")]
     pub out: PathBuf,
+    /// A stack file for every stack case: its arm, motors, laws, gains, limits and
+    /// failover (the bench sets rate, joint count — more joints repeat the file's last
+    /// one —, wake mode, duration and sub-steps per case; its scripted swaps are left
+    /// out, the bench runs its own swap case).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Override one field of the stack file: `PATH=VALUE` (repeatable).
+    #[arg(long = "set", value_name = "PATH=VALUE")]
+    pub sets: Vec<String>,
+    /// The stack file's configuration, read once by [`run`].
+    #[arg(skip)]
+    pub base: Option<RunConfig>,
 }
 
 /// Runs `f` on a thread of its own: the real-time set-up a stack run applies to its
@@ -113,6 +125,20 @@ fn base_id() -> String {
 
 /// Runs the benchmark; returns the report (also printed and written).
 pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
+    let mut args = args.clone();
+    if let Some(path) = &args.config {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("--config {}: cannot read it", path.display()))?;
+        let base = crate::stackfile::parse(
+            &text,
+            &path.display().to_string(),
+            &args.sets,
+            crate::stackfile::Base::default(),
+        )?;
+        crate::cli::validate(base.clone())?;
+        args.base = Some(base);
+    }
+    let args = &args;
     let duration = args.duration.unwrap_or(if args.quick { 3.0 } else { 10.0 });
     let samples = args
         .ipc_samples

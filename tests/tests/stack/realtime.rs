@@ -120,10 +120,23 @@ fn bench_measures_floors_and_stack_and_writes_its_report() {
         "1",
         "--ipc-samples",
         "200",
+        "--config",
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../examples/tracking-pbvc2.toml")
+            .to_str()
+            .unwrap(),
+        "--set",
+        "v_max_v=30",
         "--out",
         dir.to_str().unwrap(),
     ]);
     assert_ok(&o);
+    // Every stack case runs the stack file's configuration (law (33), ±30 V) at the
+    // bench's rate and length.
+    let case = json(&dir.join("floors-1000hz/stack-0/config.json"));
+    assert_eq!(case["joints"][1]["law"], "pbvc2");
+    assert_eq!(case["v_max_v"], 30.0);
+    assert_eq!(case["duration_s"], 1.0);
     let r = json(&dir.join("bench.json"));
     let floors: Vec<&str> = r["floors"]
         .as_array()

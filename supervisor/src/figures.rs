@@ -9,6 +9,7 @@
 //! | `currents.svg` | armature currents (voltage laws) | — |
 //! | `disturbance.svg` | φ(t) (with a chirp) | Fig. 4 (missing from the paper: our chirp) |
 //! | `latency.svg` | each hop's latency by percentile, log scale (realtime) | — |
+//! | `period.svg` | the plant's period, its wake-up lateness and the loop over time (realtime) | — |
 //! | `misses.svg` | every missed deadline on the time axis, by cause, swaps marked (realtime) | — |
 //!
 //! `supervisor simulate --paper` adds `comparison-chirp.svg`: the tracking error of
@@ -432,6 +433,14 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
             panels: vec![p],
         });
     }
+    if let Some(panels) = period_panels(dir, &swaps)? {
+        figures.push(Figure {
+            name: "period.svg",
+            caption: "The plant's period over time (realtime): every period, swaps marked".into(),
+            x_label: "t [s]",
+            panels,
+        });
+    }
     if let Some(p) = misses_panel(dir, &cfg, &swaps)? {
         figures.push(Figure {
             name: "misses.svg",
@@ -485,6 +494,44 @@ fn latency_panel(dir: &Path) -> anyhow::Result<Option<Panel>> {
         y_label: "log₁₀ latency [µs]".into(),
         series,
     }))
+}
+
+/// From `periods.csv` (realtime): the plant's period, and its wake-up lateness with the
+/// loop's latency, over time.
+fn period_panels(dir: &Path, swaps: &[f64]) -> anyhow::Result<Option<Vec<Panel>>> {
+    let path = dir.join("periods.csv");
+    if !path.exists() {
+        return Ok(None);
+    }
+    let c = Columns::read(&path)?;
+    let t = c.need("t_s")?;
+    let line = |name: &str, col: &str| -> anyhow::Result<Series> {
+        Ok(Series {
+            name: name.into(),
+            points: decimate(t, c.need(col)?),
+            dashed: false,
+        })
+    };
+    let with_swaps = |mut s: Vec<Series>| {
+        let (lo, hi) = range(s.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
+        s.extend(marks("swap", swaps, lo, hi));
+        s
+    };
+    Ok(Some(vec![
+        Panel {
+            title: "plant period (wake-up to wake-up)".into(),
+            y_label: "period [µs]".into(),
+            series: with_swaps(vec![line("period", "period_us")?]),
+        },
+        Panel {
+            title: "wake-up lateness and loop (state published → plant command)".into(),
+            y_label: "[µs]".into(),
+            series: with_swaps(vec![
+                line("wake-up lateness", "wake_late_us")?,
+                line("loop", "loop_us")?,
+            ]),
+        },
+    ]))
 }
 
 /// Missed periods (from `misses.csv`) at their time, one row per cause.

@@ -232,9 +232,60 @@ pub fn misses_csv(rows: &[(u64, PeriodStamps, MissCause)]) -> String {
     s
 }
 
+/// `periods.csv` (realtime): every period's timing — the plant's period (wake-up to
+/// wake-up) and wake-up lateness, the loop from the state's publication to the plant
+/// command's [µs], and whether it missed: the plant's period over time, for the figure
+/// and for scripts. A stamp that was never taken (a lost state) leaves its fields empty.
+pub fn periods_csv(stamps: &[PeriodStamps], rate_hz: f64) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::from("t_s,period_us,wake_late_us,loop_us,missed\n");
+    let us = |a: u64, b: u64| {
+        if a > 0 && b > 0 && a >= b {
+            format!("{:.1}", (a - b) as f64 / 1e3)
+        } else {
+            String::new()
+        }
+    };
+    for (k, p) in stamps.iter().enumerate() {
+        let prev = if k > 0 { stamps[k - 1].wake_ns } else { 0 };
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{}",
+            k as f64 / rate_hz,
+            us(p.wake_ns, prev),
+            us(p.wake_ns, p.deadline_ns),
+            us(p.forward_ns, p.publish_ns),
+            p.missed as u8
+        );
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn periods_csv_has_a_row_per_period_and_leaves_unknown_stamps_empty() {
+        let p = |wake: u64, publish: u64, forward: u64| PeriodStamps {
+            deadline_ns: wake.saturating_sub(50_000),
+            wake_ns: wake,
+            publish_ns: publish,
+            forward_ns: forward,
+            ..PeriodStamps::default()
+        };
+        let csv = periods_csv(
+            &[
+                p(1_050_000, 1_060_000, 1_300_000),
+                p(2_050_000, 2_060_000, 0),
+            ],
+            1000.0,
+        );
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines[0], "t_s,period_us,wake_late_us,loop_us,missed");
+        assert_eq!(lines[1], "0,,50.0,240.0,0");
+        assert_eq!(lines[2], "0.001,1000.0,50.0,,0");
+    }
 
     #[test]
     fn bursts_are_counted_by_length() {

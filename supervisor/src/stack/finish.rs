@@ -275,6 +275,7 @@ struct Records<'a> {
     metrics: &'a Metrics,
     latency: &'a Latency,
     missed: &'a [(u64, PeriodStamps, MissCause)],
+    periods: Option<&'a str>,
     stream: &'a StreamReport,
 }
 
@@ -350,6 +351,9 @@ fn write_files(
             faults,
         );
     }
+    if let Some(p) = r.periods {
+        try_write(out, "periods.csv", p.as_bytes(), faults);
+    }
     let s = r.stream;
     if s.finished && !s.trace_failed && s.rows_written != r.trace.rows.len() as u64 {
         try_write(out, "trace.csv", r.trace.to_csv().as_bytes(), faults);
@@ -380,6 +384,8 @@ pub(super) struct Collected {
     counters: RunCounters,
     latency: Latency,
     missed: Vec<(u64, PeriodStamps, MissCause)>,
+    /// Realtime: `periods.csv`
+    periods: Option<String>,
     stream: StreamReport,
     base: Verdict,
     ending: Ending,
@@ -413,12 +419,17 @@ pub(super) fn collect(
         loop_allocations,
     );
     let base = verdict_of(&counters, cfg, &ending);
+    let periods = (cfg.mode == ClockMode::Realtime).then(|| {
+        let n = (recorded as usize).min(lp.stamps.len());
+        misses::periods_csv(&lp.stamps[..n], cfg.rate_hz as f64)
+    });
     Collected {
         trace,
         metrics,
         counters,
         latency: lp.latency.clone(),
         missed,
+        periods,
         stream,
         base,
         ending,
@@ -441,6 +452,7 @@ pub(super) fn write(
         mut counters,
         latency,
         missed,
+        periods,
         stream,
         base,
         ending,
@@ -459,6 +471,7 @@ pub(super) fn write(
         metrics: &metrics,
         latency: &latency,
         missed: &missed,
+        periods: periods.as_deref(),
         stream: &stream,
     };
     write_files(&r, &mut counters, &base, &mut faults);

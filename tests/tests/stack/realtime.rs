@@ -97,6 +97,22 @@ fn realtime_run_writes_every_hop_histogram() {
         .count();
     assert_eq!(curves, recorded);
     svg_polylines(&dir.join("figures/misses.svg"));
+    // The plant's period over time: every one of the 1 000 periods (the first has no
+    // period before it), from periods.csv.
+    let periods = std::fs::read_to_string(dir.join("periods.csv")).unwrap();
+    assert_eq!(periods.lines().count(), 1 + 1000);
+    let period: Vec<usize> = svg_polylines(&dir.join("figures/period.svg"))
+        .into_iter()
+        .filter(|&n| n > 3)
+        .collect();
+    // The loop is drawn where it is known (a period whose command was never forwarded
+    // has none).
+    let known_loops = periods
+        .lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(3).is_some_and(|v| !v.is_empty()))
+        .count();
+    assert_eq!(&period[..3], &[999, 1000, known_loops], "{period:?}");
     // 1 000 periods: every one drawn.
     let angles: Vec<usize> = svg_polylines(&dir.join("figures/angles.svg"))
         .into_iter()

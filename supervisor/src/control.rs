@@ -232,7 +232,7 @@ pub fn list() -> anyhow::Result<()> {
         return Ok(());
     }
     ipc_types::tell!(
-        "{:<34} {:<9} {:>7} {:>6} {:<12} {:>9}",
+        "{:<34} {:<9} {:>7} {:>6} {:<12} {:>9}  started (UTC)",
         "run id",
         "mode",
         "rate",
@@ -247,13 +247,14 @@ pub fn list() -> anyhow::Result<()> {
                 serde_json::from_str::<serde_json::Value>(&read_text(&r.text, r.len)).ok()
             }) {
             Some(v) => ipc_types::tell!(
-                "{:<34} {:<9} {:>7} {:>6} {:<12} {:>9}",
+                "{:<34} {:<9} {:>7} {:>6} {:<12} {:>9}  {}",
                 id,
                 field(&v["mode"]),
                 field(&v["rate_hz"]),
                 field(&v["joints"]),
                 field(&v["laws"]),
                 field(&v["uptime_s"]),
+                v["started_unix_s"].as_f64().map_or("-".into(), utc_time),
             ),
             None => ipc_types::tell!("{id:<34} (not answering)"),
         }
@@ -261,9 +262,38 @@ pub fn list() -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `2026-12-14 22:58:01` for a Unix time [s] (UTC; the civil date from the days since
+/// 1970, Howard Hinnant's algorithm).
+fn utc_time(unix_s: f64) -> String {
+    let secs = unix_s.max(0.0) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn unix_times_print_as_utc() {
+        assert_eq!(utc_time(0.0), "1970-01-01 00:00:00");
+        assert_eq!(utc_time(951_782_400.0), "2000-02-29 00:00:00");
+        assert_eq!(utc_time(1_797_289_081.0), "2026-12-14 22:58:01");
+    }
 
     #[test]
     fn the_status_table_has_a_line_per_controller_and_the_last_swap() {

@@ -182,6 +182,12 @@ impl Loop<'_> {
             "joints": self.cfg.joints(),
             "laws": self.cfg.laws_name(),
             "uptime_s": uptime("plant"),
+            "started_unix_s": uptime("plant").map(|up| {
+                let now = std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0.0, |d| d.as_secs_f64());
+                (now - up).round()
+            }),
             "state": self.expected.saturating_sub(1),
             "periods": self.cfg.periods(),
             "deadline_misses": self.deadline_misses,

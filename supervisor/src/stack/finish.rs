@@ -93,6 +93,9 @@ pub struct RunCounters {
     /// Heap allocations inside iceoryx2's port listing over the same span (two per scan
     /// for strangers, which runs only when the command service's port count changes)
     pub supervisor_iceoryx2_listing_allocations: u64,
+    /// Heap allocations while taking note of children that exited over the same span
+    /// (events: the exit record, the walk of `/proc` for what a child left behind)
+    pub supervisor_event_allocations: u64,
     /// What reached the disk while the run lasted (`trace.csv`, `events.log`)
     pub records: StreamReport,
     /// `--controller-cpu-quota`: each contained controller's CPU accounting at its end
@@ -255,6 +258,7 @@ fn counters_of(
         supervisor_loop_allocations: loop_allocations,
         supervisor_iceoryx2_loan_allocations: lp.loan_allocations,
         supervisor_iceoryx2_listing_allocations: lp.strangers.listing_allocations,
+        supervisor_event_allocations: lp.event_allocations,
         records,
         controller_cgroups: children.cgroups,
         orphans_killed: children.orphans_killed,

@@ -126,6 +126,8 @@ pub(super) struct Loop<'a> {
     pub(super) last_forward: (u64, u64),
     /// Allocations inside iceoryx2's loans (see `services::send`)
     pub(super) loan_allocations: u64,
+    /// Allocations while taking note of children that exited (see `reap`)
+    pub(super) event_allocations: u64,
     /// When the last accepted command arrived [ns] (sent on as `last_cmd_recv_ns`)
     pub(super) last_accept_ns: u64,
     pub(super) roles: Roles,
@@ -192,6 +194,7 @@ impl<'a> Loop<'a> {
             prev_wake_ns: 0,
             last_forward: (u64::MAX, 0),
             loan_allocations: 0,
+            event_allocations: 0,
             last_accept_ns: 0,
             roles,
             kids,
@@ -216,6 +219,7 @@ impl<'a> Loop<'a> {
                 // From the second period on, the loop must not allocate.
                 allocations_at_start = Some(ipc_types::os::alloc::allocations());
                 self.loan_allocations = 0;
+                self.event_allocations = 0;
                 self.strangers.listing_allocations = 0;
             }
             if let Err(e) = self.step() {
@@ -239,8 +243,9 @@ impl<'a> Loop<'a> {
         let total = allocations_at_start
             .map(|a| ipc_types::os::alloc::allocations() - a)
             .unwrap_or(0);
-        let iceoryx2 = self.loan_allocations + self.strangers.listing_allocations;
-        (ending, total - iceoryx2.min(total))
+        let apart =
+            self.loan_allocations + self.strangers.listing_allocations + self.event_allocations;
+        (ending, total - apart.min(total))
     }
 
     /// Between periods: the counter snapshot, signals, children, requests, and the
@@ -629,7 +634,14 @@ impl Loop<'_> {
         if self.roles.has_shadow() {
             let _ = self.ports.roster.update_connections();
         }
-        for exit in self.kids.reap() {
+        // A child's exit is an event, not the steady state: what handling it allocates
+        // (the exit record, the walk of /proc for what it left behind) is counted apart
+        // — the children exit at the end of a run, which a loaded machine can let this
+        // loop see before its own end. Nothing is allocated when no child exited.
+        let before = ipc_types::os::alloc::allocations();
+        let exits = self.kids.reap();
+        self.event_allocations += ipc_types::os::alloc::allocations() - before;
+        for exit in exits {
             if exit.name == "plant" {
                 bail!("{exit} while the run was going (period {}); stopping the stack safely; see {}/plant.log", self.expected, self.out.display());
             }

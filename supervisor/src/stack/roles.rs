@@ -821,7 +821,15 @@ impl Roles {
     /// Gives up a replacement that did not become ready: it is retired and the joint
     /// stays with its controller.
     pub fn abandon(&mut self, procs: &mut dyn Procs, gate: &mut Gate, joint: usize, why: &str) {
-        if let Some((s, _)) = self.joints[joint].shadow.take() {
+        if let Some((s, kind)) = self.joints[joint].shadow.take() {
+            if let ShadowKind::Replacement { reason, .. } = kind {
+                self.counters.refused_swaps.push(RefusedSwap {
+                    joint,
+                    instance: s.id,
+                    reason,
+                    why: format!("abandoned: {why}"),
+                });
+            }
             procs.terminate(&s.name);
             gate.clear_shadow(joint);
             gate.retire(s.id);

@@ -350,3 +350,40 @@ fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
     assert_trace_untouched(&run, "20", "a rogue");
     run.assert_clean(&[]);
 }
+
+#[test]
+fn a_candidate_that_never_answers_in_lockstep_is_abandoned_and_the_run_goes_on() {
+    use std::os::unix::fs::PermissionsExt as _;
+    let run = StackRun::new("hungswap").lockstep().duration(20.0);
+    let child = run.spawn();
+    wait_running_lockstep(&run);
+    // Starts, and never opens a port: the loop waits for its answer, then gives up.
+    let hang = run.dir.join("hang.sh");
+    std::fs::write(&hang, "#!/bin/sh\nexec sleep 60\n").unwrap();
+    std::fs::set_permissions(&hang, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let o = supervisor(&[
+        "swap",
+        "--run-id",
+        &run.id,
+        "--joint",
+        "0",
+        "--law",
+        "pbvc1",
+        "--exec",
+        hang.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("abandoned: FAULT: no answer to state") && err.contains("in lockstep"),
+        "{err}"
+    );
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_trace_untouched(&run, "20", "an abandoned candidate");
+    run.assert_clean(&[]);
+}

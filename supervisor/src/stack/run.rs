@@ -169,7 +169,15 @@ impl<'a> Loop<'a> {
             ports,
             gate,
             limiter: limiter_for(cfg),
-            rows: vec![Row::default(); periods],
+            // A period whose command is never forwarded (an overdue state after a
+            // stall) keeps NaN as its commanded input: no command, not 0 V.
+            rows: vec![
+                Row {
+                    cmd: [f64::NAN; ipc_types::MAX_JOINTS],
+                    ..Row::default()
+                };
+                periods
+            ],
             row_parts: vec![0; periods],
             recorded: 0,
             expected: 0,

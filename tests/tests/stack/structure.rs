@@ -141,7 +141,8 @@ fn v_max_10_bounds_every_applied_voltage_and_clamp_counts_match_the_trace() {
         let f: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
         for j in 0..2 {
             assert!(f[app[j]].abs() <= 10.0, "{line}");
-            if f[app[j]] != f[cmd[j]] {
+            // NaN: no command was forwarded for the period (the plant held its input).
+            if !f[cmd[j]].is_nan() && f[app[j]] != f[cmd[j]] {
                 clamped[j] += 1;
             }
         }

@@ -3,7 +3,7 @@
 //! [`build_joint_law`].
 
 use crate::{pbvc1::Pbvc1, pbvc2::Pbvc2};
-use ipc_types::config::{LawKind, RunConfig};
+use ipc_types::config::{LawKind, RunConfig, ValidConfig};
 
 /// What a per-joint law sees each period.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -100,6 +100,27 @@ pub fn check(cfg: &RunConfig) -> Result<(), LawError> {
         }
     }
     Ok(())
+}
+
+/// `cfg` with joint `joint` running `law` with its gains overridden by `spec`
+/// (`name=value,…`, see [`override_gains`]), validated by the rules of a run's start —
+/// so neither a swap nor a controller's `--gains` can bring gains a run would have
+/// refused. (The stability conditions are checked when the law is built, or by
+/// [`check`].)
+pub fn with_gains(
+    cfg: &ValidConfig,
+    joint: usize,
+    law: LawKind,
+    spec: &str,
+) -> Result<ValidConfig, String> {
+    let mut changed = cfg.clone().into_inner();
+    let jc = changed
+        .joints
+        .get_mut(joint)
+        .ok_or_else(|| format!("joint {joint} does not exist"))?;
+    jc.law = law;
+    override_gains(&mut jc.gains, law, spec)?;
+    changed.into_valid().map_err(|e| e.to_string())
 }
 
 /// Overrides gains of `law` from `name=value,…` (pbvc1: `k`, `gamma`; pbvc2: `k1`, `k2`,

@@ -55,16 +55,11 @@ fn main() -> ExitCode {
             law_is_torque = law == LawKind::Torque;
             joints = cfg.joints();
             let cfg = match &args.gains {
-                Some(spec) => {
-                    let mut raw = cfg.into_inner();
-                    let joint = raw
-                        .joints
-                        .get_mut(args.joint)
-                        .ok_or_else(|| anyhow::anyhow!("--joint {} is out of range", args.joint))?;
-                    controller::law::override_gains(&mut joint.gains, law, spec)
-                        .map_err(anyhow::Error::msg)?;
-                    raw.into_valid()?
+                Some(_) if args.joint >= cfg.joints() => {
+                    anyhow::bail!("--joint {} is out of range", args.joint)
                 }
+                Some(spec) => controller::law::with_gains(&cfg, args.joint, law, spec)
+                    .map_err(anyhow::Error::msg)?,
                 None => cfg,
             };
             if law != LawKind::Torque && args.joint >= cfg.joints() {

@@ -274,17 +274,20 @@ const FLAG_OF: &[(&str, &str)] = &[
 /// ([`ipc_types::os::rt::check_host`]), then the law's own conditions.
 pub fn validate(cfg: RunConfig) -> anyhow::Result<ValidConfig> {
     ipc_types::os::rt::check_host(&cfg).context("invalid run configuration")?;
-    if let Err(e) = cfg.validate() {
-        let mut said = crate::stackfile::explain(&e, &cfg);
-        if let ConfigError::OutOfRange { field, .. } = &e {
-            if let Some((_, flag)) = FLAG_OF.iter().find(|(path, _)| path == field) {
-                said = said.replacen(field.as_str(), &format!("{field} ({flag})"), 1);
+    let valid = match cfg.clone().into_valid() {
+        Ok(valid) => valid,
+        Err(e) => {
+            let mut said = crate::stackfile::explain(&e, &cfg);
+            if let ConfigError::OutOfRange { field, .. } = &e {
+                if let Some((_, flag)) = FLAG_OF.iter().find(|(path, _)| path == field) {
+                    said = said.replacen(field.as_str(), &format!("{field} ({flag})"), 1);
+                }
             }
+            bail!("invalid run configuration: {said}");
         }
-        bail!("invalid run configuration: {said}");
-    }
-    controller::law::check(&cfg).context("invalid gains")?;
-    cfg.into_valid().context("invalid run configuration")
+    };
+    controller::law::check(&valid).context("invalid gains")?;
+    Ok(valid)
 }
 
 /// Flags of the multi-process stack only.

@@ -168,7 +168,14 @@ pub fn status_table(v: &serde_json::Value) -> String {
     let per_joint = |key: &str, j: u64| field(&v[key][j as usize]);
     for c in v["controllers"].as_array().into_iter().flatten() {
         let j = c["joint"].as_u64().unwrap_or(0);
-        let active = c["role"] == "active";
+        // The joint's answers are the controller in charge's; a shadow's are not counted.
+        let of_active = |key: &str| {
+            if c["role"] == "active" {
+                per_joint(key, j)
+            } else {
+                "-".to_string()
+            }
+        };
         let _ = writeln!(
             s,
             "{:<6} {:<22} {:<7} {:<8} {:>8} {:>9} {:>10} {:>8}",
@@ -178,16 +185,8 @@ pub fn status_table(v: &serde_json::Value) -> String {
             field(&c["role"]),
             field(&c["pid"]),
             field(&c["uptime_s"]),
-            if active {
-                per_joint("answers", j)
-            } else {
-                "-".into()
-            },
-            if active {
-                per_joint("late_answers", j)
-            } else {
-                "-".into()
-            },
+            of_active("answers"),
+            of_active("late_answers"),
         );
     }
     if v["controllers_left_out"] == true {

@@ -213,6 +213,22 @@ where
     Ok(())
 }
 
+/// A curve of `y` against `x`, drawn from every `stride(n)`-th sample.
+fn curve(name: &str, x: &[f64], y: &[f64], dashed: bool) -> Series {
+    Series {
+        name: name.to_string(),
+        points: decimate(x, y),
+        dashed,
+    }
+}
+
+/// `series` with the swaps at `swaps_s` marked across their range.
+fn with_swaps(mut series: Vec<Series>, swaps_s: &[f64]) -> Vec<Series> {
+    let (lo, hi) = range(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
+    series.extend(marks("swap", swaps_s, lo, hi));
+    series
+}
+
 /// Vertical marks at times `at_s` spanning `[lo, hi]`, as one series (a polyline per
 /// mark would count as many series).
 fn marks(name: &str, at_s: &[f64], lo: f64, hi: f64) -> Option<Series> {
@@ -268,22 +284,15 @@ struct Source<'a> {
 
 impl Source<'_> {
     fn series(&self, name: &str, y: &[f64], dashed: bool) -> Series {
-        Series {
-            name: name.to_string(),
-            points: decimate(self.t, y),
-            dashed,
-        }
+        curve(name, self.t, y, dashed)
     }
 
     fn column(&self, name: &str, dashed: bool, column: &str) -> anyhow::Result<Series> {
         Ok(self.series(name, self.trace.need(column)?, dashed))
     }
 
-    /// `series` with the swaps marked across their range.
-    fn with_swaps(&self, mut s: Vec<Series>) -> Vec<Series> {
-        let (lo, hi) = range(s.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
-        s.extend(marks("swap", self.swaps, lo, hi));
-        s
+    fn with_swaps(&self, series: Vec<Series>) -> Vec<Series> {
+        with_swaps(series, self.swaps)
     }
 
     fn title(&self, j: usize) -> String {
@@ -506,30 +515,24 @@ fn period_panels(dir: &Path, swaps: &[f64]) -> anyhow::Result<Option<Vec<Panel>>
     let c = Columns::read(&path)?;
     let t = c.need("t_s")?;
     let line = |name: &str, col: &str| -> anyhow::Result<Series> {
-        Ok(Series {
-            name: name.into(),
-            points: decimate(t, c.need(col)?),
-            dashed: false,
-        })
-    };
-    let with_swaps = |mut s: Vec<Series>| {
-        let (lo, hi) = range(s.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
-        s.extend(marks("swap", swaps, lo, hi));
-        s
+        Ok(curve(name, t, c.need(col)?, false))
     };
     Ok(Some(vec![
         Panel {
             title: "plant period (wake-up to wake-up)".into(),
             y_label: "period [µs]".into(),
-            series: with_swaps(vec![line("period", "period_us")?]),
+            series: with_swaps(vec![line("period", "period_us")?], swaps),
         },
         Panel {
             title: "wake-up lateness and loop (state published → plant command)".into(),
             y_label: "[µs]".into(),
-            series: with_swaps(vec![
-                line("wake-up lateness", "wake_late_us")?,
-                line("loop", "loop_us")?,
-            ]),
+            series: with_swaps(
+                vec![
+                    line("wake-up lateness", "wake_late_us")?,
+                    line("loop", "loop_us")?,
+                ],
+                swaps,
+            ),
         },
     ]))
 }
@@ -605,11 +608,12 @@ pub fn plot_comparison(out: &Path, cases: &[(String, PathBuf)]) -> anyhow::Resul
     for j in 0..joints {
         let mut series = Vec::new();
         for (name, c) in &traces {
-            series.push(Series {
-                name: name.clone(),
-                points: decimate(c.need("t_s")?, c.need(&format!("e{j}_rad"))?),
-                dashed: false,
-            });
+            series.push(curve(
+                name,
+                c.need("t_s")?,
+                c.need(&format!("e{j}_rad"))?,
+                false,
+            ));
         }
         panels.push(Panel {
             title: format!("joint {}", j + 1),

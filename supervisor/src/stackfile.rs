@@ -69,11 +69,8 @@ pub fn parse(text: &str, origin: &str, sets: &[String], base: Base) -> anyhow::R
         (None, None) => defaults::JOINTS,
     };
     let law = base.law.or(all_law).unwrap_or(LawKind::Pbvc1);
-    let mut defaults = RunConfig::paper(scenario, law);
-    defaults.run_id = format!("edrm-{}", std::process::id());
-    defaults.mode = defaults::MODE;
-    defaults.joints = presets::joints(scenario, law, n);
-    let mut merged = Value::try_from(&defaults).context("the default configuration as TOML")?;
+    let mut merged =
+        Value::try_from(defaults(scenario, law, n)).context("the default configuration as TOML")?;
     merge(&mut merged, Value::Table(user));
     let mut cfg: RunConfig = serde_path_to_error::deserialize(merged).map_err(|e| {
         let path = e.path().to_string();
@@ -84,6 +81,16 @@ pub fn parse(text: &str, origin: &str, sets: &[String], base: Base) -> anyhow::R
         cfg.set_law(l);
     }
     Ok(cfg)
+}
+
+/// What a file is laid over: the paper's experiment for `scenario` with `joints` joints
+/// run by `law`, the default clock, a run id of this process.
+fn defaults(scenario: Scenario, law: LawKind, joints: usize) -> RunConfig {
+    let mut d = RunConfig::paper(scenario, law);
+    d.run_id = format!("edrm-{}", std::process::id());
+    d.mode = defaults::MODE;
+    d.joints = presets::joints(scenario, law, joints);
+    d
 }
 
 /// The configuration as a stack file: every field, in the schema's order.
@@ -200,18 +207,14 @@ fn set_at(slot: &mut Value, steps: &[Step], value: Value) -> Result<(), String> 
     }
 }
 
-/// A validation error, with the value the paper's run uses for that field when there
-/// is one (`joints[1].gains.pbvc1.k = -3 is invalid: …; the paper's run uses 150`).
+/// A validation error, with the value the default run uses for that field when there
+/// is one (`joints[1].gains.pbvc1.k = -3 is invalid: …; the default run uses 150.0`).
 pub fn explain(e: &ConfigError, cfg: &RunConfig) -> String {
     let ConfigError::OutOfRange { field, .. } = e else {
         return e.to_string();
     };
-    let paper = {
-        let mut p = RunConfig::paper(cfg.scenario, cfg.law_of(0));
-        p.joints = presets::joints(cfg.scenario, cfg.law_of(0), cfg.joints().max(1));
-        Value::try_from(&p).ok()
-    };
-    let found = paper.and_then(|root| {
+    let default = Value::try_from(defaults(cfg.scenario, cfg.law_of(0), cfg.joints().max(1))).ok();
+    let found = default.and_then(|root| {
         let steps = steps(field).ok()?;
         let mut v = &root;
         for s in &steps {

@@ -224,7 +224,10 @@ impl Stream {
         let writer = Writer {
             joints,
             rate_hz,
-            bar: None,
+            bar: indicatif::ProgressBar::new(0).with_style(
+                indicatif::ProgressStyle::with_template("{bar:30} {percent:>3}% {msg}")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            ),
             trace,
             events,
             progress,
@@ -416,8 +419,8 @@ impl Sink {
 struct Writer {
     joints: usize,
     rate_hz: f64,
-    /// The progress bar on a terminal (made by the writer thread at its first snapshot)
-    bar: Option<indicatif::ProgressBar>,
+    /// The progress bar (indicatif draws it only when stderr is a terminal)
+    bar: indicatif::ProgressBar,
     trace: Sink,
     events: Sink,
     progress: File,
@@ -470,9 +473,7 @@ impl Writer {
                 }
             }
             if stopping {
-                if let Some(bar) = self.bar.take() {
-                    bar.finish_and_clear();
-                }
+                self.bar.finish_and_clear();
                 break;
             }
             if !busy {
@@ -504,19 +505,11 @@ impl Writer {
     /// against real time, misses); nothing otherwise: the run then says only its
     /// closing line. Runs on this thread, never the loop's.
     fn show(&mut self, p: &Progress) {
-        use std::io::IsTerminal as _;
-        if self.bar.is_none() {
-            if !std::io::stderr().is_terminal() {
-                return;
-            }
-            let bar = indicatif::ProgressBar::new(p.periods_planned);
-            bar.set_style(
-                indicatif::ProgressStyle::with_template("{bar:30} {percent:>3}% {msg}")
-                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-            );
-            self.bar = Some(bar);
+        let bar = &self.bar;
+        if bar.is_hidden() {
+            return;
         }
-        let Some(bar) = &self.bar else { return };
+        bar.set_length(p.periods_planned);
         let sim_s = p.periods_recorded as f64 / self.rate_hz;
         let real_s = self.started.elapsed().as_secs_f64().max(1e-9);
         bar.set_position(p.periods_recorded);

@@ -432,6 +432,41 @@ pub fn become_subreaper() {
     unsafe { libc::prctl(libc::PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) };
 }
 
+/// What `/proc/PID/stat` says of a process that matters here.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct ProcStat {
+    /// Its state letter (`R`, `S`, `Z`, …)
+    pub state: u8,
+    /// Its parent
+    pub ppid: u32,
+}
+
+/// The state and parent of process `pid`, from `/proc/PID/stat` ("pid (comm) state
+/// ppid …": the fields after the last ')', the command may itself hold spaces and
+/// parentheses). Reads into stack buffers: no allocation, so the loop may call it.
+pub(super) fn proc_stat(pid: u32) -> Option<ProcStat> {
+    use std::io::Write as _;
+    let mut path = [0u8; 32];
+    let mut w = &mut path[..];
+    write!(w, "/proc/{pid}/stat\0").ok()?;
+    let mut buf = [0u8; 1024];
+    // SAFETY: `path` is NUL-terminated; `buf` outlives the read; the fd is closed.
+    let n = unsafe {
+        let fd = libc::open(path.as_ptr().cast(), libc::O_RDONLY | libc::O_CLOEXEC);
+        if fd < 0 {
+            return None;
+        }
+        let n = libc::read(fd, buf.as_mut_ptr().cast(), buf.len());
+        libc::close(fd);
+        n
+    };
+    let stat = std::str::from_utf8(buf.get(..usize::try_from(n).ok()?)?).ok()?;
+    let mut rest = stat[stat.rfind(')')? + 1..].split_whitespace();
+    let state = *rest.next()?.as_bytes().first()?;
+    let ppid = rest.next()?.parse().ok()?;
+    Some(ProcStat { state, ppid })
+}
+
 /// Kills and reaps every child of this process that is not one of `known` (orphans of
 /// our children, reparented here by [`become_subreaper`]); returns how many.
 fn kill_orphans(known: &[u32]) -> u64 {
@@ -444,21 +479,17 @@ fn kill_orphans(known: &[u32]) -> u64 {
         let Some(pid) = e.file_name().to_str().and_then(|p| p.parse::<u32>().ok()) else {
             continue;
         };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+        let Some(stat) = proc_stat(pid) else {
             continue;
         };
-        // "pid (comm) state ppid …": the fields after the last ')'.
-        let mut rest = stat.rsplit(')').next().unwrap_or("").split_whitespace();
-        let state = rest.next();
-        let ppid = rest.next().and_then(|p| p.parse::<u32>().ok());
-        if ppid == Some(me) && !known.contains(&pid) {
+        if stat.ppid == me && !known.contains(&pid) {
             // SAFETY: kill(2) and waitpid(2) on a child of ours that std does not track.
             unsafe {
                 libc::kill(pid as libc::pid_t, libc::SIGKILL);
                 libc::waitpid(pid as libc::pid_t, std::ptr::null_mut(), 0);
             }
             // A zombie was killed already (its cgroup's end); it is only reaped here.
-            n += (state != Some("Z")) as u64;
+            n += (stat.state != b'Z') as u64;
         }
     }
     if n > 0 {

@@ -456,10 +456,8 @@ impl Loop<'_> {
             if verdict == Verdict::Accepted {
                 self.last_accept_ns = recv_ns;
             }
-            match verdict {
-                Verdict::Rejected(Rejection::Forged) => self.report_forged(&c, publisher),
-                Verdict::Rejected(Rejection::UnknownInstance) => self.report_unknown(&c, publisher),
-                _ => {}
+            if let Verdict::Rejected(why) = verdict {
+                self.report_first(&c, publisher, why);
             }
             // The chain's stamps of the period this command answers, also when it came
             // too late for the gate (stale), so a miss can be traced to its hop.
@@ -493,31 +491,44 @@ impl Loop<'_> {
         }
     }
 
-    /// The first forged command of each joint is an event naming the claimed instance
-    /// and the publishing port (a rogue writer, or a command altered in shared memory);
-    /// every one is counted by the gate.
-    fn report_forged(&mut self, c: &VoltageCommand, publisher: impl std::fmt::Debug) {
+    /// The first command of each joint refused as forged (claims an instance without
+    /// its key: another process, or a command altered in shared memory) or as from an
+    /// unknown instance is an event naming the claimed instance, the publishing port and
+    /// the foreign processes on the command service; every one is counted by the gate.
+    fn report_first(
+        &mut self,
+        c: &VoltageCommand,
+        publisher: impl std::fmt::Debug,
+        why: Rejection,
+    ) {
         let j = (c.joint as usize).min(self.cfg.joints() - 1);
-        if self.gate.counters().rejected_forged[j] == 1 {
-            self.look_for_strangers();
-            self.roles.log(format!(
-                "joint {j}: FAULT: a command claiming instance {} for state {} failed authentication (not its key: another process, or altered in shared memory); publisher {publisher:?}; foreign processes on the command service: [{}]; refused, as every such command is (counted in gate.rejected_forged)",
-                c.instance_id, c.seq, self.strangers.describe()
-            ));
+        let g = self.gate.counters();
+        let (count, counter) = match why {
+            Rejection::Forged => (g.rejected_forged[j], "gate.rejected_forged"),
+            Rejection::UnknownInstance => (
+                g.rejected_unknown_instance[j],
+                "gate.rejected_unknown_instance",
+            ),
+            _ => return,
+        };
+        // Only the first is told (and only then formatted: the loop allocates nothing for
+        // the others).
+        if count != 1 {
+            return;
         }
-    }
-
-    /// The first command of each joint from an instance nobody registered is an event
-    /// (every one is counted by the gate).
-    fn report_unknown(&mut self, c: &VoltageCommand, publisher: impl std::fmt::Debug) {
-        let j = (c.joint as usize).min(self.cfg.joints() - 1);
-        if self.gate.counters().rejected_unknown_instance[j] == 1 {
-            self.look_for_strangers();
-            self.roles.log(format!(
-                "joint {j}: a command for state {} claims instance {}, which this run never registered; publisher {publisher:?}; foreign processes on the command service: [{}]; refused, as every such command is (counted in gate.rejected_unknown_instance)",
-                c.seq, c.instance_id, self.strangers.describe()
-            ));
-        }
+        let what = if why == Rejection::Forged {
+            format!("FAULT: a command claiming instance {} for state {} failed authentication (not its key: another process, or altered in shared memory)", c.instance_id, c.seq)
+        } else {
+            format!(
+                "a command for state {} claims instance {}, which this run never registered",
+                c.seq, c.instance_id
+            )
+        };
+        self.look_for_strangers();
+        self.roles.log(format!(
+            "joint {j}: {what}; publisher {publisher:?}; foreign processes on the command service: [{}]; refused, as every such command is (counted in {counter})",
+            self.strangers.describe()
+        ));
     }
 
     /// A snapshot of the counters for `progress.json` (copies into fixed arrays).

@@ -6,8 +6,8 @@
 use super::run::Loop;
 use super::spec::ControllerSpec;
 use anyhow::Context;
+use ipc_types::config::LawKind;
 use ipc_types::config::ValidConfig;
-use ipc_types::config::{LawKind, RunConfig};
 use ipc_types::messages::*;
 use ipc_types::services;
 use std::path::{Path, PathBuf};
@@ -61,21 +61,9 @@ fn gains_refusal(cfg: &ValidConfig, joint: usize, law: LawKind, spec: &str) -> O
     if spec.trim().is_empty() {
         return None;
     }
-    let mut changed: RunConfig = cfg.clone().into_inner();
-    let Some(jc) = changed.joints.get_mut(joint) else {
-        return Some(format!("joint {joint} does not exist"));
-    };
-    jc.law = law;
-    if let Err(e) = controller::law::override_gains(&mut jc.gains, law, spec) {
-        return Some(format!("--gains {spec:?}: {e}"));
-    }
-    let valid = match changed.into_valid() {
-        Ok(v) => v,
-        Err(e) => return Some(format!("--gains {spec:?}: {e}")),
-    };
-    controller::law::check(&valid)
-        .err()
-        .map(|e| format!("--gains {spec:?}: {e}"))
+    let checked = controller::law::with_gains(cfg, joint, law, spec)
+        .and_then(|valid| controller::law::check(&valid).map_err(|e| e.to_string()));
+    checked.err().map(|e| format!("--gains {spec:?}: {e}"))
 }
 
 /// Room for the status text in a control response.
@@ -175,14 +163,16 @@ impl Loop<'_> {
                 "request_to_active_ms": (s.request_to_active_ms * 10.0).round() / 10.0,
             })
         });
+        // The run is as old as its plant.
+        let run_uptime = uptime("plant");
         serde_json::json!({
             "run_id": self.cfg.run_id,
             "mode": self.cfg.mode,
             "rate_hz": self.cfg.rate_hz,
             "joints": self.cfg.joints(),
             "laws": self.cfg.laws_name(),
-            "uptime_s": uptime("plant"),
-            "started_unix_s": uptime("plant").map(|up| {
+            "uptime_s": run_uptime,
+            "started_unix_s": run_uptime.map(|up| {
                 let now = std::time::SystemTime::now()
                     .duration_since(std::time::UNIX_EPOCH)
                     .map_or(0.0, |d| d.as_secs_f64());
@@ -346,7 +336,7 @@ mod properties {
     //! truncates; whatever `--gains` text a swap brings, the supervisor either refuses it
     //! or it passes every rule of a run's start.
     use super::*;
-    use ipc_types::config::Scenario;
+    use ipc_types::config::{RunConfig, Scenario};
     use proptest::prelude::*;
 
     fn field() -> impl Strategy<Value = (Vec<u8>, u32)> {

@@ -99,30 +99,6 @@ fn alive(pid: u32) -> bool {
     unsafe { libc::kill(pid as libc::pid_t, 0) == 0 }
 }
 
-/// The parent of process `pid`, from `/proc/PID/stat` (the field after the command,
-/// which is in parentheses and may itself hold spaces and parentheses). Reads into
-/// stack buffers: no allocation.
-fn parent(pid: u32) -> Option<u32> {
-    use std::io::Write as _;
-    let mut path = [0u8; 32];
-    let mut w = &mut path[..];
-    write!(w, "/proc/{pid}/stat\0").ok()?;
-    let mut buf = [0u8; 1024];
-    // SAFETY: `path` is NUL-terminated; `buf` outlives the read; the fd is closed.
-    let n = unsafe {
-        let fd = libc::open(path.as_ptr().cast(), libc::O_RDONLY | libc::O_CLOEXEC);
-        if fd < 0 {
-            return None;
-        }
-        let n = libc::read(fd, buf.as_mut_ptr().cast(), buf.len());
-        libc::close(fd);
-        n
-    };
-    let stat = std::str::from_utf8(buf.get(..usize::try_from(n).ok()?)?).ok()?;
-    let rest = &stat[stat.rfind(')')? + 1..];
-    rest.split_whitespace().nth(1)?.parse().ok()
-}
-
 /// Whether `pid` is `root` or one of its descendants (a controller started through a
 /// wrapper that forks is still the stack's).
 fn descends_from(mut pid: u32, root: u32) -> bool {
@@ -130,7 +106,7 @@ fn descends_from(mut pid: u32, root: u32) -> bool {
         if pid == root {
             return true;
         }
-        match parent(pid) {
+        match super::children::proc_stat(pid).map(|s| s.ppid) {
             Some(p) if p > 1 => pid = p,
             _ => return false,
         }
@@ -216,7 +192,10 @@ mod tests {
             .arg("5")
             .spawn()
             .unwrap();
-        assert_eq!(parent(child.id()), Some(me));
+        assert_eq!(
+            super::super::children::proc_stat(child.id()).map(|s| s.ppid),
+            Some(me)
+        );
         assert!(descends_from(child.id(), me));
         assert!(!descends_from(me, child.id()));
         let _ = child.kill();

@@ -137,11 +137,7 @@ fn a_plant_or_controller_started_by_hand_has_no_key_and_refuses_to_run() {
 fn the_swap_client_refuses_what_it_cannot_send_whole_or_run() {
     let dir = scratch("swapclient");
     let long = dir.join("x".repeat(250)); // with the directory: well over 256 bytes
-    std::fs::write(&long, "#!/bin/sh\n").unwrap();
-    {
-        use std::os::unix::fs::PermissionsExt as _;
-        std::fs::set_permissions(&long, std::fs::Permissions::from_mode(0o755)).unwrap();
-    }
+    script(&long, "");
     let not_exec = dir.join("notes.txt");
     std::fs::write(&not_exec, "hello").unwrap();
     let spaces = format!("{}k=1400", " ".repeat(252));
@@ -191,16 +187,21 @@ fn a_run_too_long_to_hold_in_memory_is_refused_before_anything_starts() {
     assert!(!dir.join("processes.json").exists());
 }
 
+/// Writes an executable `/bin/sh` script at `path` running `body`.
+fn script(path: &std::path::Path, body: &str) {
+    use std::os::unix::fs::PermissionsExt as _;
+    std::fs::write(path, format!("#!/bin/sh\n{body}")).unwrap();
+    std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755)).unwrap();
+}
+
 /// An executable script in `dir` that runs the real controller with `--inject KIND`.
 fn controller_with(dir: &std::path::Path, kind: &str) -> std::path::PathBuf {
-    use std::os::unix::fs::PermissionsExt as _;
     let path = dir.join(format!("controller-{kind}.sh"));
-    let script = format!(
-        "#!/bin/sh\nexec {} \"$@\" --inject {kind}\n",
+    let exec = format!(
+        "exec {} \"$@\" --inject {kind}\n",
         bin("controller").display()
     );
-    std::fs::write(&path, script).unwrap();
-    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+    script(&path, &exec);
     path
 }
 
@@ -353,14 +354,12 @@ fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
 
 #[test]
 fn a_candidate_that_never_answers_in_lockstep_is_abandoned_and_the_run_goes_on() {
-    use std::os::unix::fs::PermissionsExt as _;
     let run = StackRun::new("hungswap").lockstep().duration(20.0);
     let child = run.spawn();
     wait_running_lockstep(&run);
     // Starts, and never opens a port: the loop waits for its answer, then gives up.
     let hang = run.dir.join("hang.sh");
-    std::fs::write(&hang, "#!/bin/sh\nexec sleep 60\n").unwrap();
-    std::fs::set_permissions(&hang, std::fs::Permissions::from_mode(0o755)).unwrap();
+    script(&hang, "exec sleep 60\n");
     let o = supervisor(&[
         "swap",
         "--run-id",

@@ -10,6 +10,8 @@
 //! | `edrm/<run>/commands` | pub-sub [`VoltageCommand`] | controllers | supervisor |
 //! | `edrm/<run>/plant_command` | pub-sub [`PlantCommand`] | supervisor only (max 1) | plant |
 //! | `edrm/<run>/roster` | pub-sub [`Roster`] (history 1) | supervisor only (max 1) | controllers |
+//! | `edrm/<run>/telemetry` | pub-sub [`Telemetry`] (history 1) | the supervisor's record writer (max 1) | `supervisor top`, any viewer |
+//! | `edrm/<run>/events` | pub-sub [`EventMessage`] (history [`EVENT_HISTORY`]) | the supervisor's record writer (max 1) | `supervisor top`, any viewer |
 //! | `edrm/<run>/control` | request-response | `supervisor swap`/`status` | supervisor (one server) |
 //! | `edrm/<run>/wake/{controllers,supervisor,plant}` | event | the writer of the data above | its reader |
 //!
@@ -23,7 +25,8 @@
 //! state already closed is stale and changes nothing.
 
 use crate::messages::{
-    ControlRequest, ControlResponse, JointState, PlantCommand, Roster, VoltageCommand,
+    ControlRequest, ControlResponse, EventMessage, JointState, PlantCommand, Roster, Telemetry,
+    VoltageCommand,
 };
 use crate::MAX_JOINTS;
 use iceoryx2::prelude::*;
@@ -168,6 +171,58 @@ pub fn roster(node: &StackNode, run_id: &str) -> Result<PubSub<Roster>, IpcError
         .enable_safe_overflow(true)
         .open_or_create()
         .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, "roster")), e))
+}
+
+/// Viewers of a run's telemetry and events at once (`supervisor top`, a bridge, …).
+pub const MAX_VIEWERS: usize = 16;
+/// Events a viewer that opens the events service gets at once (the latest).
+pub const EVENT_HISTORY: usize = 64;
+
+/// The telemetry service: the record writer publishes (creates it), viewers subscribe
+/// (`create` false: only open it, so a missing stack is reported as such). History 1:
+/// a viewer gets the latest snapshot at once; safe overflow: a viewer that stops
+/// reading never holds the writer.
+pub fn telemetry(
+    node: &StackNode,
+    run_id: &str,
+    create: bool,
+) -> Result<PubSub<Telemetry>, IpcError> {
+    let b = node
+        .service_builder(&name(run_id, "telemetry")?)
+        .publish_subscribe::<Telemetry>()
+        .max_publishers(1)
+        .max_subscribers(MAX_VIEWERS)
+        .subscriber_max_buffer_size(4)
+        .history_size(1)
+        .enable_safe_overflow(true);
+    let what = format!("opening {}", service_name(run_id, "telemetry"));
+    if create {
+        b.open_or_create().map_err(|e| IpcError::new(what, e))
+    } else {
+        b.open().map_err(|e| IpcError::new(what, e))
+    }
+}
+
+/// The events service (see [`telemetry`]; history [`EVENT_HISTORY`]).
+pub fn events(
+    node: &StackNode,
+    run_id: &str,
+    create: bool,
+) -> Result<PubSub<EventMessage>, IpcError> {
+    let b = node
+        .service_builder(&name(run_id, "events")?)
+        .publish_subscribe::<EventMessage>()
+        .max_publishers(1)
+        .max_subscribers(MAX_VIEWERS)
+        .subscriber_max_buffer_size(EVENT_HISTORY)
+        .history_size(EVENT_HISTORY)
+        .enable_safe_overflow(true);
+    let what = format!("opening {}", service_name(run_id, "events"));
+    if create {
+        b.open_or_create().map_err(|e| IpcError::new(what, e))
+    } else {
+        b.open().map_err(|e| IpcError::new(what, e))
+    }
 }
 
 /// Request-response service of `edrm/<run>/control`.

@@ -374,6 +374,16 @@ pub struct StackArgs {
     /// replacement that commands beyond ±v-max while a shadow is always refused.
     #[arg(long)]
     pub swap_bump_v: Option<f64>,
+    /// Record the run into FILE.mcap: every state, every command with its fate
+    /// (accepted, clamped, held, standby, fallback), every rejected command with why,
+    /// the roster, the events and the telemetry, JSON with schemas (opens in Foxglove
+    /// and PlotJuggler; `supervisor replay FILE.mcap` replays it against a controller).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
+    /// Telemetry snapshots per second for live viewers (`supervisor top`) and for
+    /// OUT/progress.json, 1–100. Default 10.
+    #[arg(long, value_name = "HZ")]
+    pub telemetry_hz: Option<f64>,
     /// Testing only: make joint 0's controller send a bad command before each good one.
     #[arg(long, hide = true, value_parser = ["nan", "inf", "wrong-joint", "stale", "impostor", "exit-early", "fork-hog", "escape-hog"])]
     pub inject: Option<String>,

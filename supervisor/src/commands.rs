@@ -82,6 +82,13 @@ pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<(
     ipc_types::os::signals::install();
     let opts = crate::stack::run::StackOptions {
         inject: stack.inject.clone(),
+        record: stack.record.clone(),
+        telemetry_hz: match stack.telemetry_hz {
+            Some(hz) if !(1.0..=100.0).contains(&hz) => anyhow::bail!(
+                "--telemetry-hz {hz} is invalid: give 1 to 100 snapshots per second (the default is 10)"
+            ),
+            hz => hz,
+        },
     };
     let o = crate::stack::run::run_stack(&cfg, &args.out, &opts)?;
     let c = &o.counters;
@@ -137,3 +144,45 @@ pub fn print_config(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow:
 #[derive(Debug, thiserror::Error)]
 #[error("the run completed with faults: {0}")]
 pub struct Faulted(pub String);
+
+/// `supervisor replay`: runs the replay and says what it found; a difference beyond
+/// `--tolerance` is a failure (exit status 1).
+pub fn replay(args: &crate::replay::ReplayArgs) -> anyhow::Result<()> {
+    let c = crate::replay::run(args)?;
+    let first = match c.first_divergence {
+        None => "no divergence".to_string(),
+        Some((seq, t, a, b)) => format!(
+            "first divergence at state {seq} (t = {t:.3} s): recorded {a:.6e}, replayed {b:.6e}"
+        ),
+    };
+    let line = format!(
+        "replayed joint {} of {}: {} periods compared; max |difference| {:.6e}, RMS {:.6e}; {first}; wrote {}",
+        args.joint,
+        args.file.display(),
+        c.compared,
+        c.max_abs_diff,
+        c.rms_diff,
+        args.out.display()
+    );
+    if c.compared == 0 {
+        anyhow::bail!("{line}: nothing to compare (no period of this joint driven by its controller in charge)");
+    }
+    match args.tolerance {
+        Some(tol) if !(c.max_abs_diff <= tol) => {
+            ipc_types::tell!("{line}");
+            Err(anyhow::Error::new(ToleranceExceeded(format!(
+                "the difference {:.6e} exceeds --tolerance {tol}",
+                c.max_abs_diff
+            ))))
+        }
+        _ => {
+            ipc_types::tell!("{line}");
+            Ok(())
+        }
+    }
+}
+
+/// A replay whose difference exceeds `--tolerance` (exit status 1).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct ToleranceExceeded(pub String);

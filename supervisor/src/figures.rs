@@ -646,3 +646,35 @@ mod tests {
         assert_eq!(p[1], (5.0, 5.0));
     }
 }
+
+/// `replay.svg`/`.png` in `out`: a joint's recorded and replayed commands over time,
+/// and their difference.
+pub fn plot_replay(
+    out: &Path,
+    joint: usize,
+    what: &str,
+    unit: &str,
+    t_s: &[f64],
+    recorded: &[f64],
+    replayed: &[f64],
+) -> anyhow::Result<PathBuf> {
+    let diff: Vec<f64> = recorded.iter().zip(replayed).map(|(a, b)| b - a).collect();
+    let panels = [
+        Panel {
+            title: format!("joint {joint}: commands, recorded and replayed ({what})"),
+            y_label: format!("command [{unit}]"),
+            series: vec![
+                curve("recorded", t_s, recorded, false),
+                curve("replayed", t_s, replayed, true),
+            ],
+        },
+        Panel {
+            title: "replayed − recorded".into(),
+            y_label: format!("difference [{unit}]"),
+            series: vec![curve("difference", t_s, &diff, false)],
+        },
+    ];
+    let path = out.join("replay.svg");
+    draw(&path, "Replay against the recording", "t [s]", &panels)?;
+    Ok(path)
+}

@@ -88,6 +88,42 @@ pub struct Summary {
     pub max_us: f64,
 }
 
+/// A hop of one period, by name; [`HopId::index`] is its place in a telemetry
+/// snapshot ([`ipc_types::messages::hop_name`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HopId {
+    /// Plant wake-up lateness
+    WakeLate,
+    /// Plant period
+    Period,
+    /// Supervisor published → plant received
+    SupervisorToPlant,
+    /// State published → plant received the answering command
+    Loop,
+    /// State published → controller j received
+    StateToController(usize),
+    /// Controller j's compute time
+    Compute(usize),
+    /// Controller j published → supervisor received
+    ControllerToSupervisor(usize),
+}
+
+impl HopId {
+    /// The hop's index in [`ipc_types::messages::Telemetry`]'s arrays.
+    pub const fn index(self) -> usize {
+        use ipc_types::messages::HOP_PER_JOINT as J;
+        match self {
+            HopId::WakeLate => 0,
+            HopId::Period => 1,
+            HopId::SupervisorToPlant => 2,
+            HopId::Loop => 3,
+            HopId::StateToController(j) => J + 3 * j,
+            HopId::Compute(j) => J + 3 * j + 1,
+            HopId::ControllerToSupervisor(j) => J + 3 * j + 2,
+        }
+    }
+}
+
 /// Every hop of a run.
 #[derive(Debug, Clone)]
 pub struct Latency {
@@ -123,6 +159,19 @@ impl Latency {
             controller_to_supervisor: per("controller_to_supervisor"),
             supervisor_to_plant: Hop::new("supervisor_to_plant"),
             loop_: Hop::new("loop"),
+        }
+    }
+
+    /// The histogram of `hop` (`None`: a joint this run does not have).
+    pub fn hop_mut(&mut self, hop: HopId) -> Option<&mut Hop> {
+        match hop {
+            HopId::WakeLate => Some(&mut self.wake_late),
+            HopId::Period => Some(&mut self.period),
+            HopId::SupervisorToPlant => Some(&mut self.supervisor_to_plant),
+            HopId::Loop => Some(&mut self.loop_),
+            HopId::StateToController(j) => self.state_to_controller.get_mut(j),
+            HopId::Compute(j) => self.compute.get_mut(j),
+            HopId::ControllerToSupervisor(j) => self.controller_to_supervisor.get_mut(j),
         }
     }
 
@@ -202,6 +251,30 @@ mod tests {
         assert!((s.p99_us - 990.0).abs() <= 1.0, "{}", s.p99_us);
         assert!((s.max_us - 1000.0).abs() <= 1.0);
         assert!((s.min_us - 1.0).abs() < 0.01);
+    }
+
+    #[test]
+    fn hop_ids_name_the_histograms_the_telemetry_names() {
+        let mut l = Latency::new(3);
+        let mut ids = vec![
+            HopId::WakeLate,
+            HopId::Period,
+            HopId::SupervisorToPlant,
+            HopId::Loop,
+        ];
+        for j in 0..3 {
+            ids.extend([
+                HopId::StateToController(j),
+                HopId::Compute(j),
+                HopId::ControllerToSupervisor(j),
+            ]);
+        }
+        for (i, id) in ids.into_iter().enumerate() {
+            assert_eq!(id.index(), i);
+            let name = l.hop_mut(id).unwrap().name.clone();
+            assert_eq!(name, ipc_types::messages::hop_name(i));
+        }
+        assert!(l.hop_mut(HopId::Compute(3)).is_none());
     }
 
     #[test]

@@ -19,10 +19,13 @@ pub mod limits;
 pub mod misses;
 pub mod paper;
 pub mod record;
+pub mod recording;
+pub mod replay;
 pub mod simulate;
 pub mod stack;
 pub mod stackfile;
 pub mod stream;
+pub mod telemetry;
 pub mod verdict;
 
 /// Cases per property test: `default` in the test suite, `EDRM_FUZZ_CASES` for a long

@@ -84,6 +84,11 @@ enum Command {
     },
     /// List the stacks running on this machine: run id, mode, rate, joints, laws, uptime.
     List,
+    /// Replay a recording (`run --record FILE.mcap`) against a controller: the recorded
+    /// states of one joint are fed to a candidate process in lockstep and its commands
+    /// compared with the recorded ones (largest and RMS difference, first divergence,
+    /// OUT/replay.svg). The same law and gains give 0.
+    Replay(supervisor::replay::ReplayArgs),
     /// (internal) The echo side of the benchmark's IPC floor.
     #[command(hide = true)]
     BenchPong {
@@ -146,6 +151,13 @@ fn main() -> ExitCode {
             ExitCode::from(supervisor::verdict::Ending::CompletedWithFaults.exit_code())
         }
         Err(e)
+            if e.downcast_ref::<supervisor::commands::ToleranceExceeded>()
+                .is_some() =>
+        {
+            ipc_types::alarm!("supervisor: {e:#}");
+            ExitCode::from(1)
+        }
+        Err(e)
             if e.downcast_ref::<supervisor::stack::run::Interrupted>()
                 .is_some() =>
         {
@@ -173,6 +185,10 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
         Command::Swap(args) => supervisor::control::swap(&args),
         Command::Status { run_id, json } => supervisor::control::status(&run_id, json),
         Command::List => supervisor::control::list(),
+        Command::Replay(args) => {
+            ipc_types::os::signals::install();
+            supervisor::commands::replay(&args)
+        }
         Command::Bench(args) => {
             ipc_types::os::signals::install();
             supervisor::bench::run(&args).map(|_| ())

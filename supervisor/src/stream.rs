@@ -4,7 +4,9 @@
 //! reserved before the loop starts — no allocation, no lock, no syscall on the loop's
 //! side. The writer thread (off the loop's core, nice 10) formats and appends them to
 //! `trace.csv` and `events.log` and rewrites `progress.json` in place, handing what it
-//! has to the kernel at least every [`FLUSH_INTERVAL`]. A supervisor killed with
+//! has to the kernel at least every [`FLUSH_INTERVAL`]. The same thread publishes the
+//! run's telemetry and events for live viewers (`crate::telemetry`) and, with
+//! `--record`, writes the MCAP recording (`crate::recording`). A supervisor killed with
 //! SIGKILL therefore leaves the trace up to a few tens of ms before its death (what was
 //! handed to the kernel survives the process), its events, and its counters as of the
 //! last snapshot; `progress.json` is removed when `counters.json` is written at the end,
@@ -18,6 +20,9 @@
 //! from memory at the end.
 
 use crate::record::{self, Row};
+use crate::recording::{Entry, Recorder};
+use crate::telemetry::{Aggregator, Sample};
+use ipc_types::messages::{EventMessage, JointTelemetry, SwapTelemetry, Telemetry};
 use ipc_types::MAX_JOINTS;
 use serde::Serialize;
 use std::fs::File;
@@ -31,7 +36,8 @@ use std::time::{Duration, Instant};
 /// The longest the writer keeps formatted lines before handing them to the kernel: what
 /// a crash of the supervisor can lose, beyond what is still in the rings.
 pub const FLUSH_INTERVAL: Duration = Duration::from_millis(50);
-/// How often the loop sends a counter snapshot for `progress.json`.
+/// How often the loop sends a counter snapshot for `progress.json` and the telemetry,
+/// by default (`--telemetry-hz`).
 pub const PROGRESS_INTERVAL: Duration = Duration::from_millis(100);
 /// How long the writer sleeps when the rings are empty.
 const POLL: Duration = Duration::from_millis(25);
@@ -145,6 +151,35 @@ pub struct Progress {
     pub fallback_periods: [u64; MAX_JOINTS],
     /// Swaps completed
     pub swaps: u64,
+    /// [`ipc_types::messages::MODE_REALTIME`] or `MODE_LOCKSTEP`
+    pub mode: u32,
+    /// The loop's rate [Hz]
+    pub rate_hz: f64,
+    /// Runs of consecutive misses, and the longest [periods]
+    pub miss_bursts: u64,
+    pub longest_miss_burst: u64,
+    /// Replacements refused
+    pub refused_swaps: u64,
+    /// Events so far
+    pub events: u64,
+    /// Hop samples the telemetry tap dropped
+    pub samples_dropped: u64,
+    /// Per joint: who drives it, and its counters
+    pub roles: [JointTelemetry; MAX_JOINTS],
+    /// The last swap done
+    pub last_swap: SwapTelemetry,
+}
+
+/// What the stream is set up with, beyond its files.
+pub struct Setup {
+    /// The run id (its telemetry and events services are named after it)
+    pub run_id: String,
+    /// How often the loop sends a snapshot (telemetry, `progress.json`)
+    pub progress_interval: Duration,
+    /// The hop samples of the loop, for the telemetry
+    pub samples: rtrb::Consumer<Sample>,
+    /// The MCAP recording, if one was asked for
+    pub recorder: Option<Recorder>,
 }
 
 /// What the stream achieved, for the run's verdict and `counters.json`.
@@ -167,13 +202,24 @@ pub struct StreamReport {
     /// `trace.csv` failed: what is on disk is all there will be
     #[serde(skip)]
     pub trace_failed: bool,
+    /// Telemetry snapshots published for viewers
+    pub telemetry_published: u64,
+    /// The recording: messages written per topic (absent without `--record`)
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recorded: Option<std::collections::BTreeMap<String, u64>>,
+    /// Entries the loop could not hand to the recorder (its ring was full): missing
+    /// from the recording
+    pub record_entries_lost: u64,
 }
 
 /// The loop's end of the stream.
 pub struct Stream {
     rows: rtrb::Producer<Row>,
     progress: rtrb::Producer<Progress>,
+    entries: Option<rtrb::Producer<Entry>>,
     rows_not_streamed: u64,
+    entries_lost: u64,
+    progress_interval: Duration,
     last_progress: Option<Instant>,
     stop: Arc<AtomicBool>,
     thread: Option<std::thread::JoinHandle<StreamReport>>,
@@ -210,6 +256,7 @@ impl Stream {
         joints: usize,
         voltage: bool,
         rate_hz: f64,
+        setup: Setup,
         off_core: impl FnOnce() + Send + 'static,
     ) -> std::io::Result<(Stream, EventSink)> {
         let mut trace = Sink::create(dir, "trace.csv")?;
@@ -220,7 +267,16 @@ impl Stream {
         let (rows_tx, rows_rx) = rtrb::RingBuffer::new(row_capacity(rate_hz));
         let (progress_tx, progress_rx) = rtrb::RingBuffer::new(4);
         let (events_tx, events_rx) = rtrb::RingBuffer::new(EVENT_RING);
+        // Every state, command and roster change of 2 s (at least 16 384 entries).
+        let (entries_tx, entries_rx) = match setup.recorder {
+            Some(_) => {
+                let (tx, rx) = rtrb::RingBuffer::new(3 * row_capacity(rate_hz).max(16_384 / 3));
+                (Some(tx), Some(rx))
+            }
+            None => (None, None),
+        };
         let stop = Arc::new(AtomicBool::new(false));
+        let started = Instant::now();
         let writer = Writer {
             joints,
             rate_hz,
@@ -235,7 +291,14 @@ impl Stream {
             snapshots: progress_rx,
             event_rx: events_rx,
             stop: stop.clone(),
-            started: Instant::now(),
+            started,
+            run_id: setup.run_id,
+            samples: setup.samples,
+            aggregator: Aggregator::new(started),
+            recorder: setup.recorder,
+            entries: entries_rx,
+            published: 0,
+            events_seen: 0,
         };
         let thread = std::thread::Builder::new()
             .name("record-writer".into())
@@ -250,7 +313,10 @@ impl Stream {
             Stream {
                 rows: rows_tx,
                 progress: progress_tx,
+                entries: entries_tx,
                 rows_not_streamed: 0,
+                entries_lost: 0,
+                progress_interval: setup.progress_interval,
                 last_progress: None,
                 stop,
                 thread: Some(thread),
@@ -269,10 +335,25 @@ impl Stream {
         }
     }
 
-    /// True when a new snapshot is due (every [`PROGRESS_INTERVAL`]).
+    /// Hands an entry to the recorder, when recording (a copy into a reserved slot);
+    /// counts it if the ring is full.
+    pub fn record(&mut self, e: Entry) {
+        if let Some(tx) = &mut self.entries {
+            if tx.push(e).is_err() {
+                self.entries_lost += 1;
+            }
+        }
+    }
+
+    /// Whether the run is recorded (`--record`).
+    pub fn recording(&self) -> bool {
+        self.entries.is_some()
+    }
+
+    /// True when a new snapshot is due (every `--telemetry-hz`).
     pub fn progress_due(&self) -> bool {
         self.last_progress
-            .is_none_or(|t| t.elapsed() >= PROGRESS_INTERVAL)
+            .is_none_or(|t| t.elapsed() >= self.progress_interval)
     }
 
     /// Hands a counter snapshot to the writer (dropped when the writer is behind: the
@@ -309,6 +390,13 @@ impl Stream {
             }
         };
         report.rows_not_streamed = self.rows_not_streamed;
+        report.record_entries_lost = self.entries_lost;
+        if self.entries_lost > 0 {
+            report.errors.push(format!(
+                "the recording misses {} entries (the recorder fell behind by more than its ring holds)",
+                self.entries_lost
+            ));
+        }
         report
     }
 }
@@ -429,11 +517,50 @@ struct Writer {
     event_rx: rtrb::Consumer<(Instant, String)>,
     stop: Arc<AtomicBool>,
     started: Instant,
+    run_id: String,
+    samples: rtrb::Consumer<Sample>,
+    aggregator: Aggregator,
+    recorder: Option<Recorder>,
+    entries: Option<rtrb::Consumer<Entry>>,
+    published: u64,
+    events_seen: u64,
+}
+
+/// The writer's iceoryx2 ports for viewers (made on its own thread: ports stay with the
+/// thread that made them).
+struct Viewers {
+    _node: ipc_types::services::StackNode,
+    telemetry: iceoryx2::port::publisher::Publisher<ipc_types::services::Svc, Telemetry, ()>,
+    events: iceoryx2::port::publisher::Publisher<ipc_types::services::Svc, EventMessage, ()>,
+}
+
+impl Viewers {
+    fn open(run_id: &str) -> Result<Viewers, ipc_types::services::IpcError> {
+        use ipc_types::services as s;
+        let node = s::node(run_id, "telemetry")?;
+        let telemetry = s::publisher(&s::telemetry(&node, run_id, true)?, "telemetry")?;
+        let events = s::publisher(&s::events(&node, run_id, true)?, "events")?;
+        Ok(Viewers {
+            _node: node,
+            telemetry,
+            events,
+        })
+    }
 }
 
 impl Writer {
     fn run(mut self) -> StreamReport {
         let mut progress_error: Option<String> = None;
+        let mut viewers = match Viewers::open(&self.run_id) {
+            Ok(v) => Some(v),
+            Err(e) => {
+                ipc_types::alarm!(
+                    "supervisor: warning: no live telemetry for viewers: {e}; the run goes on"
+                );
+                None
+            }
+        };
+        let mut loans = 0u64;
         loop {
             // Read the flag first: what was pushed before it was set is drained below.
             let stopping = self.stop.load(Ordering::Acquire);
@@ -446,17 +573,63 @@ impl Writer {
                     self.trace.flush();
                 }
             }
+            if let Some(rx) = &mut self.entries {
+                while let Ok(e) = rx.pop() {
+                    if let Some(r) = &mut self.recorder {
+                        r.entry(&e);
+                    }
+                    busy = true;
+                }
+            }
+            while let Ok(s) = self.samples.pop() {
+                self.aggregator.take(s);
+            }
             while let Ok((at, msg)) = self.event_rx.pop() {
                 let t = at.saturating_duration_since(self.started).as_secs_f64();
                 use std::fmt::Write as _;
                 let _ = writeln!(self.events.buf, "{t:.6} {msg}");
                 self.events.lines_in_buf += 1;
+                if let Some(r) = &mut self.recorder {
+                    r.event(t, &msg);
+                }
+                if let Some(v) = &viewers {
+                    let mut m = EventMessage {
+                        seq: self.events_seen,
+                        t_s: t,
+                        len: 0,
+                        _pad: 0,
+                        text: [0; 496],
+                    };
+                    m.len = ipc_types::messages::write_text(&mut m.text, &msg);
+                    let _ = ipc_types::services::send(&v.events, m, &mut loans);
+                }
+                self.events_seen += 1;
             }
+            let now = Instant::now();
+            self.aggregator.tick(now);
             let mut latest = None;
             while let Ok(p) = self.snapshots.pop() {
                 latest = Some(p);
             }
             if let Some(p) = latest {
+                let t = self.aggregator.snapshot(&p, now);
+                if let Some(v) = &viewers {
+                    use iceoryx2::port::update_connections::UpdateConnections as _;
+                    // A viewer that joined since the last snapshot gets the history.
+                    let _ = v.telemetry.update_connections();
+                    let _ = v.events.update_connections();
+                    if let Err(e) = ipc_types::services::send(&v.telemetry, t, &mut loans) {
+                        ipc_types::alarm!(
+                            "supervisor: warning: telemetry stopped: {e}; the run goes on"
+                        );
+                        viewers = None;
+                    } else {
+                        self.published += 1;
+                    }
+                }
+                if let Some(r) = &mut self.recorder {
+                    r.telemetry(&t);
+                }
                 self.show(&p);
                 if let Err(e) = self.write_progress(&p) {
                     if progress_error.is_none() {
@@ -480,11 +653,29 @@ impl Writer {
                 std::thread::sleep(POLL);
             }
         }
+        drop(viewers);
         let trace_failed = self.trace.failed.is_some();
+        let mut recorded = None;
+        let mut record_error = None;
+        if let Some(r) = self.recorder.take() {
+            match r.finish() {
+                Ok(counts) => {
+                    recorded = Some(
+                        crate::recording::TOPICS
+                            .iter()
+                            .zip(counts)
+                            .map(|(t, c)| (t.to_string(), c))
+                            .collect(),
+                    )
+                }
+                Err(e) => record_error = Some(format!("the recording failed: {e}")),
+            }
+        }
         let errors = [
             self.trace.failed.take(),
             self.events.failed.take(),
             progress_error,
+            record_error,
         ]
         .into_iter()
         .flatten()
@@ -498,6 +689,9 @@ impl Writer {
             errors,
             finished: true,
             trace_failed,
+            telemetry_published: self.published,
+            recorded,
+            record_entries_lost: 0,
         }
     }
 
@@ -570,6 +764,15 @@ mod tests {
         r
     }
 
+    fn setup(tag: &str) -> Setup {
+        Setup {
+            run_id: format!("stream-{tag}-{}", std::process::id()),
+            progress_interval: PROGRESS_INTERVAL,
+            samples: crate::telemetry::tap(1, 1000.0).1,
+            recorder: None,
+        }
+    }
+
     fn scratch(tag: &str) -> std::path::PathBuf {
         let d = std::env::temp_dir().join(format!(
             "edrm-stream-{tag}-{}-{:?}",
@@ -584,7 +787,7 @@ mod tests {
     #[test]
     fn streamed_trace_is_byte_identical_to_the_one_written_at_the_end() {
         let dir = scratch("same");
-        let (mut s, mut ev) = Stream::start(&dir, 2, true, 1000.0, || {}).unwrap();
+        let (mut s, mut ev) = Stream::start(&dir, 2, true, 1000.0, setup("same"), || {}).unwrap();
         let mut trace = record::Trace {
             joints: 2,
             voltage: true,
@@ -671,7 +874,7 @@ mod tests {
     fn a_full_ring_counts_the_rows_it_could_not_take() {
         let dir = scratch("ring");
         // A writer that is not running: stop it, then fill the ring.
-        let (mut s, _ev) = Stream::start(&dir, 1, true, 1000.0, || {
+        let (mut s, _ev) = Stream::start(&dir, 1, true, 1000.0, setup("ring"), || {
             std::thread::sleep(Duration::from_millis(300))
         })
         .unwrap();

@@ -32,6 +32,52 @@ pub enum Rejection {
     Forged,
 }
 
+impl Rejection {
+    /// The reason's name (as in the recording and `counters.json`'s `rejected_*`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Rejection::NonFinite => "non_finite",
+            Rejection::WrongJoint => "wrong_joint",
+            Rejection::Stale => "stale",
+            Rejection::UnknownInstance => "unknown_instance",
+            Rejection::Duplicate => "duplicate",
+            Rejection::Forged => "forged",
+        }
+    }
+}
+
+/// Where a joint's value in a forwarded plant command came from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Fate {
+    /// The controller in charge's command, forwarded as it was
+    #[default]
+    Accepted,
+    /// The controller in charge's command, clamped to ±v_max
+    Clamped,
+    /// No answer in time: the last value forwarded, held
+    HeldLate,
+    /// A standby's answer in place of the missing one (limits applied)
+    Standby,
+    /// No controller (dead): the last value held
+    Held,
+    /// No controller (dead): the fallback (limits applied)
+    Fallback,
+}
+
+impl Fate {
+    /// The fate's name (as in the recording).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Fate::Accepted => "accepted",
+            Fate::Clamped => "clamped",
+            Fate::HeldLate => "held_late",
+            Fate::Standby => "standby",
+            Fate::Held => "held",
+            Fate::Fallback => "fallback",
+        }
+    }
+}
+
 /// What the gate did with a command.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Verdict {
@@ -180,6 +226,8 @@ pub struct Gate {
     cmd: [f64; MAX_JOINTS],
     /// Last values forwarded, held for joints that do not answer in time
     last_sent: [f64; MAX_JOINTS],
+    /// Where each joint's answer to the open state came from (as its fate once forwarded)
+    fates: [Fate; MAX_JOINTS],
     counters: GateCounters,
 }
 
@@ -207,6 +255,7 @@ impl Gate {
             retired_next: 0,
             cmd: [0.0; MAX_JOINTS],
             last_sent: [0.0; MAX_JOINTS],
+            fates: [Fate::Accepted; MAX_JOINTS],
             counters: GateCounters::new(n),
         }
     }
@@ -282,6 +331,7 @@ impl Gate {
         }
         self.answered |= bit;
         self.cmd[joint] = self.shadow_cmd[joint];
+        self.fates[joint] = Fate::Standby;
         true
     }
 
@@ -289,12 +339,14 @@ impl Gate {
     pub fn hold(&mut self, joint: usize) {
         self.answered |= 1 << joint;
         self.cmd[joint] = self.last_sent[joint];
+        self.fates[joint] = Fate::Held;
     }
 
     /// Answers `joint` for the open state with `value` (the fallback).
     pub fn fill(&mut self, joint: usize, value: f64) {
         self.answered |= 1 << joint;
         self.cmd[joint] = value;
+        self.fates[joint] = Fate::Fallback;
     }
 
     /// Whether `joint`'s active controller answered the open state.
@@ -323,6 +375,7 @@ impl Gate {
         if self.shadow_answered & bit != 0 && self.answered & bit == 0 && !self.forwarded {
             self.answered |= bit;
             self.cmd[joint] = self.shadow_cmd[joint];
+            self.fates[joint] = Fate::Standby;
         }
         self.clear_shadow(joint);
         id
@@ -405,6 +458,7 @@ impl Gate {
         self.answered |= 1 << j;
         self.own |= 1 << j;
         self.cmd[j] = c.value;
+        self.fates[j] = Fate::Accepted;
         self.counters.accepted[j] += 1;
         Verdict::Accepted
     }
@@ -438,8 +492,12 @@ impl Gate {
             if self.answered & (1 << j) == 0 {
                 self.counters.held_late[j] += 1;
                 pc.values[j] = self.last_sent[j];
+                self.fates[j] = Fate::HeldLate;
             } else {
                 pc.values[j] = limiter.apply(j, self.cmd[j]);
+                if self.fates[j] == Fate::Accepted && pc.values[j] != self.cmd[j] {
+                    self.fates[j] = Fate::Clamped;
+                }
             }
             if self.forwarded_count > 0 {
                 let step = (pc.values[j] - self.last_sent[j]).abs();
@@ -450,6 +508,11 @@ impl Gate {
         self.forwarded = true;
         self.forwarded_count += 1;
         pc
+    }
+
+    /// Where each joint's value of the last forwarded command came from.
+    pub fn fates(&self) -> &[Fate] {
+        &self.fates[..self.n]
     }
 
     /// The counters so far.

@@ -30,6 +30,11 @@ pub const START_DELAY: Duration = Duration::from_millis(20);
 pub struct StackOptions {
     /// Testing only: passed to joint 0's controller as `--inject KIND`.
     pub inject: Option<String>,
+    /// `--record FILE.mcap`: the run recorded as MCAP
+    pub record: Option<std::path::PathBuf>,
+    /// `--telemetry-hz`: snapshots per second for viewers (and `progress.json`);
+    /// none = every [`crate::stream::PROGRESS_INTERVAL`]
+    pub telemetry_hz: Option<f64>,
 }
 
 /// A launched stack: everything the loop needs.
@@ -39,6 +44,8 @@ pub(super) struct Launched {
     pub(super) gate: Gate,
     pub(super) roles: Roles,
     pub(super) stream: Stream,
+    /// The hop samples for the telemetry
+    pub(super) tap: crate::telemetry::Tap,
     /// Realtime: the absolute time of period 0 [ns]
     pub(super) start_ns: Option<u64>,
     /// The plant's key: every plant command is tagged with it
@@ -90,14 +97,38 @@ pub(super) fn launch(
         let cfg = (**cfg).clone();
         move || ipc_types::os::rt::off_loop_core(&cfg, ipc_types::os::rt::Role::Supervisor)
     };
+    let recorder = match &opts.record {
+        Some(path) => Some(crate::recording::Recorder::create(
+            path,
+            cfg.joints(),
+            &crate::stackfile::to_toml(cfg)?,
+            &record::to_json(&**cfg),
+        )?),
+        None => None,
+    };
+    let (tap, samples) = crate::telemetry::tap(cfg.joints(), cfg.rate_hz as f64);
+    let setup = crate::stream::Setup {
+        run_id: cfg.run_id.clone(),
+        progress_interval: opts
+            .telemetry_hz
+            .map_or(crate::stream::PROGRESS_INTERVAL, |hz| {
+                Duration::from_secs_f64(1.0 / hz)
+            }),
+        samples,
+        recorder,
+    };
     let (stream, events) = Stream::start(
         out,
         cfg.joints(),
         cfg.voltage_input(),
         cfg.rate_hz as f64,
+        setup,
         off_core,
     )
     .with_context(|| format!("creating the run's records in {}", out.display()))?;
+    let mut stream = stream;
+    // The roster the controllers started with (later changes are recorded by the loop).
+    stream.record(crate::recording::Entry::Roster(roles.roster()));
     roles.stream_events(events);
     let start_ns = send_start(cfg, &ports, &plant_key)?;
     Ok(Launched {
@@ -107,6 +138,7 @@ pub(super) fn launch(
         gate,
         roles,
         stream,
+        tap,
         start_ns,
         reserve,
         record_faults,

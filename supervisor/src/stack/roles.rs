@@ -102,6 +102,14 @@ struct JointRoles {
     silent_of: u64,
 }
 
+/// Who drives a joint ([`Roles::joint_view`]).
+pub struct JointView<'a> {
+    /// The controller in charge: process name, instance id, law
+    pub active: Option<(&'a str, u64, LawKind)>,
+    /// Its shadow: process name, instance id, law, whether it is a standby
+    pub shadow: Option<(&'a str, u64, LawKind, bool)>,
+}
+
 /// A completed hand-over, for `counters.json`.
 #[derive(Debug, Clone, Serialize)]
 pub struct SwapRecord {
@@ -872,6 +880,24 @@ impl Roles {
                 gate.fill(j, v);
                 self.counters.fallback_periods[j] += 1;
             }
+        }
+    }
+
+    /// Who drives joint `j`, without allocating (the loop's telemetry snapshot): the
+    /// controller in charge (process name, instance id, law) and its shadow (the same,
+    /// and whether it is a standby).
+    pub fn joint_view(&self, j: usize) -> JointView<'_> {
+        let r = &self.joints[j];
+        JointView {
+            active: r.active.as_ref().map(|a| (a.name.as_str(), a.id, a.law)),
+            shadow: r.shadow.as_ref().map(|(s, k)| {
+                (
+                    s.name.as_str(),
+                    s.id,
+                    s.law,
+                    matches!(k, ShadowKind::Standby),
+                )
+            }),
         }
     }
 

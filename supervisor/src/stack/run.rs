@@ -11,14 +11,15 @@
 
 use super::children::Children;
 use super::finish::{self, Ending};
-use super::gate::{Gate, Rejection, Verdict};
+use super::gate::{Fate, Gate, Rejection, Verdict};
 use super::launch::{self, Launched};
 use super::ports::Ports;
 use super::roles::Roles;
 use super::service::PendingSwap;
-use crate::latency::Latency;
+use crate::latency::{HopId, Latency};
 use crate::misses::{MissBursts, PeriodStamps};
 use crate::record::Row;
+use crate::recording::{Entry, PeriodRecord};
 use crate::simulate::limiter_for;
 use crate::stream::{Progress, Stream};
 use anyhow::{bail, Context};
@@ -65,6 +66,7 @@ pub fn run_stack(
         gate,
         roles,
         stream,
+        tap,
         start_ns,
         plant_key,
         reserve,
@@ -74,7 +76,7 @@ pub fn run_stack(
         ipc_types::alarm!("supervisor: warning: {w}");
     }
     let mut lp = Loop::new(
-        cfg, &ports, gate, roles, kids, stream, start_ns, plant_key, out,
+        cfg, &ports, gate, roles, kids, stream, tap, start_ns, plant_key, out,
     );
     let (mut ending, loop_allocations) = lp.drive();
     let children = finish::stop(&mut lp, &mut ending);
@@ -141,6 +143,8 @@ pub(super) struct Loop<'a> {
     pub(super) pending_control: Vec<PendingSwap>,
     /// Rows, events and counter snapshots on their way to disk while the run lasts
     pub(super) stream: Stream,
+    /// Every hop sample, also on its way to the telemetry
+    pub(super) tap: crate::telemetry::Tap,
     /// Realtime: the state count when the plant was first found silent
     pub(super) plant_silent_at: Option<u64>,
     /// The plant's key: every plant command is tagged with it
@@ -159,6 +163,7 @@ impl<'a> Loop<'a> {
         roles: Roles,
         kids: Children,
         stream: Stream,
+        tap: crate::telemetry::Tap,
         start_ns: Option<u64>,
         plant_key: ipc_types::auth::Key,
         out: &Path,
@@ -211,6 +216,7 @@ impl<'a> Loop<'a> {
             filled_for: None,
             pending_control: Vec::new(),
             stream,
+            tap,
             plant_silent_at: None,
             plant_key,
             strangers: Default::default(),
@@ -337,6 +343,7 @@ impl Loop<'_> {
         while let Some(sample) = self.ports.states.receive().context("receiving states")? {
             let s = *sample;
             drop(sample);
+            self.stream.record(Entry::State(s));
             self.last_state_at = Instant::now();
             if s.seq > self.expected {
                 self.lost_states += s.seq - self.expected;
@@ -403,30 +410,36 @@ impl Loop<'_> {
     /// period (sent by us, received by the plant when it stamped `cmd_recv_ns`).
     fn record_latency(&mut self, s: &JointState) {
         if s.deadline_ns != 0 {
-            self.latency
-                .wake_late
-                .record(s.wake_ns.saturating_sub(s.deadline_ns));
+            self.hop(HopId::WakeLate, s.wake_ns.saturating_sub(s.deadline_ns));
             if s.seq > 0 && self.prev_wake_ns != 0 {
-                self.latency
-                    .period
-                    .record(s.wake_ns.saturating_sub(self.prev_wake_ns));
+                self.hop(HopId::Period, s.wake_ns.saturating_sub(self.prev_wake_ns));
             }
         }
         let answered = s.seq > 0 && s.applied_seq == s.seq - 1 && !s.missed_previous();
         if answered && s.cmd_recv_ns != 0 {
             if self.last_forward.0 == s.seq - 1 && self.last_forward.1 != 0 {
-                self.latency
-                    .supervisor_to_plant
-                    .record(s.cmd_recv_ns.saturating_sub(self.last_forward.1));
+                self.hop(
+                    HopId::SupervisorToPlant,
+                    s.cmd_recv_ns.saturating_sub(self.last_forward.1),
+                );
             }
             if self.prev_state_publish_ns != 0 {
-                self.latency
-                    .loop_
-                    .record(s.cmd_recv_ns.saturating_sub(self.prev_state_publish_ns));
+                self.hop(
+                    HopId::Loop,
+                    s.cmd_recv_ns.saturating_sub(self.prev_state_publish_ns),
+                );
             }
         }
         self.prev_state_publish_ns = s.publish_ns;
         self.prev_wake_ns = s.wake_ns;
+    }
+
+    /// Records one hop sample: into the run's histogram and to the telemetry.
+    fn hop(&mut self, hop: HopId, ns: u64) {
+        if let Some(h) = self.latency.hop_mut(hop) {
+            h.record(ns);
+            self.tap.push(hop, ns);
+        }
     }
 
     fn drain_commands(&mut self) -> anyhow::Result<()> {
@@ -441,12 +454,16 @@ impl Loop<'_> {
             let publisher = sample.header().publisher_id();
             drop(sample);
             let j = c.joint as usize;
-            if j < self.latency.compute.len() {
-                self.latency.state_to_controller[j]
-                    .record(c.recv_ns.saturating_sub(c.state_publish_ns));
-                self.latency.compute[j].record(c.compute_ns);
-                self.latency.controller_to_supervisor[j]
-                    .record(recv_ns.saturating_sub(c.publish_ns));
+            if j < self.cfg.joints() {
+                self.hop(
+                    HopId::StateToController(j),
+                    c.recv_ns.saturating_sub(c.state_publish_ns),
+                );
+                self.hop(HopId::Compute(j), c.compute_ns);
+                self.hop(
+                    HopId::ControllerToSupervisor(j),
+                    recv_ns.saturating_sub(c.publish_ns),
+                );
             }
             if c.seq >= self.expected {
                 // Answers a state this loop has not read yet: read it first.
@@ -457,6 +474,7 @@ impl Loop<'_> {
                 self.last_accept_ns = recv_ns;
             }
             if let Verdict::Rejected(why) = verdict {
+                self.stream.record(Entry::Rejected(c, why, recv_ns));
                 self.report_first(&c, publisher, why);
             }
             // The chain's stamps of the period this command answers, also when it came
@@ -561,8 +579,69 @@ impl Loop<'_> {
             held_periods: copy(&rc.held_periods),
             fallback_periods: copy(&rc.fallback_periods),
             swaps: rc.swaps.len() as u64,
+            mode: if self.cfg.mode == ClockMode::Lockstep {
+                MODE_LOCKSTEP
+            } else {
+                MODE_REALTIME
+            },
+            rate_hz: self.cfg.rate_hz as f64,
+            miss_bursts: self.bursts.bursts,
+            longest_miss_burst: self.bursts.longest,
+            refused_swaps: rc.refused_swaps.len() as u64,
+            events: rc.events.len() as u64,
+            samples_dropped: self.tap.dropped,
+            roles: self.joint_telemetry(),
+            last_swap: rc
+                .swaps
+                .last()
+                .map_or(SwapTelemetry::default(), |s| SwapTelemetry {
+                    done: 1,
+                    joint: s.joint as u32,
+                    from_law: s.from_law.map_or(0, law_code),
+                    to_law: law_code(s.to_law),
+                    requested_seq: s.requested_seq,
+                    active_from_seq: s.active_from_seq,
+                    request_to_active_ms: s.request_to_active_ms,
+                    warm_up_max_bump_v: s.warm_up_max_bump_v,
+                }),
         };
         self.stream.push_progress(p);
+    }
+
+    /// Per joint: who drives it and its counters (allocation-free).
+    fn joint_telemetry(&self) -> [JointTelemetry; ipc_types::MAX_JOINTS] {
+        let mut out = [JointTelemetry::default(); ipc_types::MAX_JOINTS];
+        let g = self.gate.counters();
+        let rc = &self.roles.counters;
+        let clamped = self.limiter.clamped(self.cfg.joints());
+        let pid = |name: &str| self.kids.info(name).map_or(0, |i| i.pid);
+        for (j, t) in out.iter_mut().enumerate().take(self.cfg.joints()) {
+            let v = self.roles.joint_view(j);
+            if let Some((name, id, law)) = v.active {
+                (t.active_instance, t.active_law, t.active_pid) = (id, law_code(law), pid(name));
+            }
+            if let Some((name, id, law, standby)) = v.shadow {
+                (t.shadow_instance, t.shadow_law, t.shadow_pid) = (id, law_code(law), pid(name));
+                t.shadow_kind = if standby {
+                    SHADOW_STANDBY
+                } else {
+                    SHADOW_REPLACEMENT
+                };
+            }
+            t.accepted = g.accepted[j];
+            t.late_answers = g.held_late[j];
+            t.rejected = g.rejected_non_finite[j]
+                + g.rejected_wrong_joint[j]
+                + g.rejected_stale[j]
+                + g.rejected_unknown_instance[j]
+                + g.rejected_duplicate[j]
+                + g.rejected_forged[j];
+            t.clamped = clamped[j];
+            t.deaths = rc.controller_deaths[j];
+            t.liveness_failures = rc.liveness_failures[j];
+            t.failovers = rc.failovers[j];
+        }
+        out
     }
 
     fn forward(&mut self) -> anyhow::Result<()> {
@@ -587,6 +666,20 @@ impl Loop<'_> {
         }
         services::send(&self.ports.to_plant, pc, &mut self.loan_allocations)
             .context("publishing the plant command")?;
+        if self.stream.recording() {
+            let mut commanded = [f64::NAN; ipc_types::MAX_JOINTS];
+            commanded[..n].copy_from_slice(self.gate.commands());
+            let mut fates = [Fate::Accepted; ipc_types::MAX_JOINTS];
+            fates[..n].copy_from_slice(self.gate.fates());
+            self.stream.record(Entry::Period(PeriodRecord {
+                seq: pc.seq,
+                joints: n,
+                commanded,
+                sent: pc.values,
+                fates,
+                publish_ns: pc.publish_ns,
+            }));
+        }
         if self.waiter.notifies() {
             let _ = self.ports.wake_plant.notify();
         }
@@ -594,6 +687,7 @@ impl Loop<'_> {
     }
 
     fn publish_roster(&mut self) -> anyhow::Result<()> {
+        self.stream.record(Entry::Roster(self.roles.roster()));
         services::send(
             &self.ports.roster,
             self.roles.roster(),

@@ -1,0 +1,494 @@
+//! A run recorded as an MCAP file (`supervisor run --record FILE.mcap`), which Foxglove
+//! and PlotJuggler open as it is: every message JSON-encoded on a channel with its JSON
+//! Schema, the run's configuration as a metadata record (`config`: its stack file and
+//! its JSON).
+//!
+//! | topic | schema | one message per |
+//! |---|---|---|
+//! | `/state` | `edrm.JointState` | state the supervisor received (all of it: q, q̇, i_a, the input applied over the previous period, stamps) |
+//! | `/command` | `edrm.PlantCommand` | period forwarded: per joint the command as sent, as forwarded after the limit, and its fate (`accepted`, `clamped`, `held_late`, `standby`, `held`, `fallback`) |
+//! | `/command/rejected` | `edrm.RejectedCommand` | command the gate turned away, with why |
+//! | `/roster` | `edrm.Roster` | change of who is in charge |
+//! | `/events` | `edrm.Event` | event (as in `events.log`) |
+//! | `/telemetry` | `edrm.Telemetry` | telemetry snapshot (10 Hz) |
+//!
+//! Each channel's MCAP sequence numbers count from 0 without a gap; a message the loop
+//! could not hand to the writer leaves a gap there (and is counted), so a reader can
+//! tell a complete recording from one that is not ([`Recording::gaps`]).
+//!
+//! The loop hands [`Entry`]s to the record writer thread (a copy into a ring reserved
+//! before the loop starts); the writer encodes and writes them. Log times are the
+//! supervisor's `CLOCK_MONOTONIC` at receipt (states: the plant's publish stamp).
+
+use crate::stack::gate::{Fate, Rejection};
+use anyhow::Context as _;
+use ipc_types::messages::{JointState, Roster, Telemetry, VoltageCommand};
+use ipc_types::MAX_JOINTS;
+use serde_json::{json, Value};
+use std::collections::BTreeMap;
+use std::io::{BufWriter, Seek, Write};
+use std::path::Path;
+
+/// What the loop hands to the recorder (fixed size, copied through a ring).
+#[derive(Debug, Clone, Copy)]
+pub enum Entry {
+    /// A state as received
+    State(JointState),
+    /// A plant command as forwarded
+    Period(PeriodRecord),
+    /// A command the gate turned away
+    Rejected(VoltageCommand, Rejection, u64),
+    /// The roster, when it changed
+    Roster(Roster),
+}
+
+/// One forwarded period.
+#[derive(Debug, Clone, Copy)]
+pub struct PeriodRecord {
+    /// The state it answers
+    pub seq: u64,
+    /// Joints of the run
+    pub joints: usize,
+    /// Per joint: the command as sent by whoever answered (before the limit) [V] or [N·m]
+    pub commanded: [f64; MAX_JOINTS],
+    /// Per joint: the value forwarded to the plant [V] or [N·m]
+    pub sent: [f64; MAX_JOINTS],
+    /// Per joint: where the value came from
+    pub fates: [Fate; MAX_JOINTS],
+    /// When it was forwarded [ns, CLOCK_MONOTONIC]
+    pub publish_ns: u64,
+}
+
+/// The topics, in channel order.
+pub const TOPICS: [&str; 6] = [
+    "/state",
+    "/command",
+    "/command/rejected",
+    "/roster",
+    "/events",
+    "/telemetry",
+];
+
+const STATE: usize = 0;
+const COMMAND: usize = 1;
+const REJECTED: usize = 2;
+const ROSTER: usize = 3;
+const EVENTS: usize = 4;
+const TELEMETRY: usize = 5;
+
+fn num_array(desc: &str) -> Value {
+    json!({"type": "array", "items": {"type": ["number", "null"]}, "description": desc})
+}
+
+/// The JSON Schema of each topic.
+fn schemas() -> [(&'static str, Value); 6] {
+    let int = |d: &str| json!({"type": "integer", "description": d});
+    let num = |d: &str| json!({"type": "number", "description": d});
+    let text = |d: &str| json!({"type": "string", "description": d});
+    let object = |props: Value| json!({"type": "object", "properties": props});
+    [
+        (
+            "edrm.JointState",
+            object(json!({
+                "seq": int("state number k"),
+                "t_s": num("sample time [s]"),
+                "flags": int("1 final, 2 watchdog fault, 4 the previous period missed its deadline"),
+                "q_rad": num_array("joint positions [rad]"),
+                "qd_rad_s": num_array("joint velocities [rad/s]"),
+                "ia_a": num_array("armature currents [A]"),
+                "applied": num_array("input applied over period k-1 [V] (law (45): [N·m])"),
+                "applied_seq": int("the command that input answered"),
+                "deadline_misses": int("periods the plant held its input, so far"),
+                "deadline_ns": int("plant deadline [ns, CLOCK_MONOTONIC] (0 in lockstep)"),
+                "wake_ns": int("plant wake-up [ns]"),
+                "publish_ns": int("state published [ns]"),
+            })),
+        ),
+        (
+            "edrm.PlantCommand",
+            object(json!({
+                "seq": int("the state it answers"),
+                "commanded": num_array("per joint: the command as sent, before the limit (null: none)"),
+                "sent": num_array("per joint: the value forwarded to the plant"),
+                "fate": {"type": "array", "items": {"enum": ["accepted", "clamped", "held_late", "standby", "held", "fallback"]}},
+                "publish_ns": int("forwarded [ns]"),
+            })),
+        ),
+        (
+            "edrm.RejectedCommand",
+            object(json!({
+                "seq": int("the state it claims to answer"),
+                "joint": int("joint it claims"),
+                "instance_id": int("instance it claims"),
+                "value": num("its value (null: not finite)"),
+                "reason": {"enum": ["non_finite", "wrong_joint", "stale", "unknown_instance", "duplicate", "forged"]},
+                "recv_ns": int("received [ns]"),
+            })),
+        ),
+        (
+            "edrm.Roster",
+            object(json!({
+                "version": int("roster version"),
+                "from_seq": int("the active instances are in charge from this state"),
+                "active": {"type": "array", "items": {"type": "integer"}},
+                "prev_active": {"type": "array", "items": {"type": "integer"}},
+            })),
+        ),
+        (
+            "edrm.Event",
+            object(
+                json!({"t_s": num("since the supervisor's start [s]"), "text": text("the event")}),
+            ),
+        ),
+        (
+            "edrm.Telemetry",
+            object(json!({
+                "seq": int("snapshot number"),
+                "uptime_s": num("since the supervisor's start [s]"),
+                "periods_recorded": int("periods completed"),
+                "deadline_misses": int("periods the plant held its input"),
+                "hops": {"type": "object", "description": "per hop: p50/p99/max [µs] over the last whole second and since the start"},
+                "joints": {"type": "array", "items": {"type": "object"}},
+            })),
+        ),
+    ]
+}
+
+/// `v` as JSON, NaN and ±∞ as null.
+fn f(v: f64) -> Value {
+    serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number)
+}
+
+/// The JSON of a state (the joints of the run).
+pub fn state_json(s: &JointState, n: usize) -> Value {
+    let a = |x: &[f64]| x[..n].iter().map(|&v| f(v)).collect::<Vec<_>>();
+    json!({
+        "seq": s.seq,
+        "t_s": f(s.t_s),
+        "flags": s.flags,
+        "q_rad": a(&s.q_rad),
+        "qd_rad_s": a(&s.qd_rad_s),
+        "ia_a": a(&s.ia_a),
+        "applied": a(&s.applied),
+        "applied_seq": s.applied_seq,
+        "deadline_misses": s.deadline_misses,
+        "deadline_ns": s.deadline_ns,
+        "wake_ns": s.wake_ns,
+        "publish_ns": s.publish_ns,
+    })
+}
+
+/// The JSON of a telemetry snapshot: hops by name in µs, joints of the run only.
+pub fn telemetry_json(t: &Telemetry) -> Value {
+    let n = (t.joints as usize).min(MAX_JOINTS);
+    let us = |ns: u64| f(ns as f64 / 1000.0);
+    let mut hops = serde_json::Map::new();
+    let used = ipc_types::messages::HOP_PER_JOINT + 3 * n;
+    for i in 0..used {
+        let (w, s) = (&t.last_second[i], &t.since_start[i]);
+        hops.insert(
+            ipc_types::messages::hop_name(i),
+            json!({
+                "last_second": {"count": w.count, "p50_us": us(w.p50_ns), "p99_us": us(w.p99_ns), "max_us": us(w.max_ns)},
+                "since_start": {"count": s.count, "p50_us": us(s.p50_ns), "p99_us": us(s.p99_ns), "max_us": us(s.max_ns)},
+            }),
+        );
+    }
+    let law = |c: u32| ipc_types::messages::law_from_code(c).map(|l| l.name());
+    let joints: Vec<Value> = t.joint[..n]
+        .iter()
+        .map(|j| {
+            json!({
+                "active_instance": j.active_instance, "active_law": law(j.active_law), "active_pid": j.active_pid,
+                "shadow_instance": j.shadow_instance, "shadow_law": law(j.shadow_law), "shadow_pid": j.shadow_pid,
+                "shadow_kind": match j.shadow_kind { ipc_types::messages::SHADOW_STANDBY => "standby", ipc_types::messages::SHADOW_REPLACEMENT => "replacement", _ => "" },
+                "accepted": j.accepted, "late_answers": j.late_answers, "rejected": j.rejected, "clamped": j.clamped,
+                "deaths": j.deaths, "liveness_failures": j.liveness_failures, "failovers": j.failovers,
+            })
+        })
+        .collect();
+    let s = &t.last_swap;
+    json!({
+        "seq": t.seq,
+        "uptime_s": t.uptime_ns as f64 * 1e-9,
+        "mode": if t.mode == ipc_types::messages::MODE_LOCKSTEP { "lockstep" } else { "realtime" },
+        "rate_hz": f(t.rate_hz),
+        "periods_planned": t.periods_planned,
+        "periods_recorded": t.periods_recorded,
+        "deadline_misses": t.deadline_misses,
+        "miss_bursts": t.miss_bursts,
+        "longest_miss_burst": t.longest_miss_burst,
+        "late_commands": t.late_commands,
+        "lost_states": t.lost_states,
+        "rejected_commands": t.rejected_commands,
+        "swaps": t.swaps,
+        "refused_swaps": t.refused_swaps,
+        "events": t.events,
+        "samples_dropped": t.samples_dropped,
+        "hops": hops,
+        "joints": joints,
+        "last_swap": (s.done != 0).then(|| json!({
+            "joint": s.joint, "from_law": law(s.from_law), "to_law": law(s.to_law),
+            "requested_seq": s.requested_seq, "active_from_seq": s.active_from_seq,
+            "request_to_active_ms": f(s.request_to_active_ms), "warm_up_max_bump_v": f(s.warm_up_max_bump_v),
+        })),
+    })
+}
+
+/// An MCAP file being written.
+pub struct Recorder {
+    out: mcap::Writer<BufWriter<std::fs::File>>,
+    channels: [u16; 6],
+    sequence: [u32; 6],
+    joints: usize,
+    buf: Vec<u8>,
+    /// The first error; nothing is written after it
+    pub failed: Option<String>,
+    /// Messages written per topic
+    pub written: [u64; 6],
+}
+
+impl Recorder {
+    /// Creates `path` with every channel and the configuration (`config_toml`,
+    /// `config_json`) as the `config` metadata record.
+    pub fn create(
+        path: &Path,
+        joints: usize,
+        config_toml: &str,
+        config_json: &str,
+    ) -> anyhow::Result<Recorder> {
+        let file = std::fs::File::create(path)
+            .with_context(|| format!("creating the recording {}", path.display()))?;
+        let options = mcap::WriteOptions::new()
+            .compression(None)
+            .profile("")
+            .library(concat!("edrm-stack ", env!("CARGO_PKG_VERSION")));
+        let mut out = options
+            .create(BufWriter::with_capacity(1 << 20, file))
+            .context("starting the MCAP file")?;
+        let mut channels = [0u16; 6];
+        for (i, (name, schema)) in schemas().into_iter().enumerate() {
+            let data = serde_json::to_vec(&schema)?;
+            let sid = out.add_schema(name, "jsonschema", &data)?;
+            channels[i] = out.add_channel(sid, TOPICS[i], "json", &BTreeMap::new())?;
+        }
+        out.write_metadata(&mcap::records::Metadata {
+            name: "config".into(),
+            metadata: BTreeMap::from([
+                ("toml".to_string(), config_toml.to_string()),
+                ("json".to_string(), config_json.to_string()),
+            ]),
+        })?;
+        Ok(Recorder {
+            out,
+            channels,
+            sequence: [0; 6],
+            joints,
+            buf: Vec::with_capacity(4096),
+            failed: None,
+            written: [0; 6],
+        })
+    }
+
+    fn put(&mut self, topic: usize, log_ns: u64, v: &Value) {
+        if self.failed.is_some() {
+            return;
+        }
+        self.buf.clear();
+        if let Err(e) = serde_json::to_writer(&mut self.buf, v) {
+            self.failed = Some(e.to_string());
+            return;
+        }
+        let header = mcap::records::MessageHeader {
+            channel_id: self.channels[topic],
+            sequence: self.sequence[topic],
+            log_time: log_ns,
+            publish_time: log_ns,
+        };
+        match self.out.write_to_known_channel(&header, &self.buf) {
+            Ok(()) => self.written[topic] += 1,
+            Err(e) => self.failed = Some(format!("writing {}: {e}", TOPICS[topic])),
+        }
+        self.sequence[topic] = self.sequence[topic].wrapping_add(1);
+    }
+
+    /// Leaves a gap in `entry`'s channel: the loop could not hand it over.
+    pub fn skip(&mut self, entry: &Entry) {
+        let topic = match entry {
+            Entry::State(_) => STATE,
+            Entry::Period(_) => COMMAND,
+            Entry::Rejected(..) => REJECTED,
+            Entry::Roster(_) => ROSTER,
+        };
+        self.sequence[topic] = self.sequence[topic].wrapping_add(1);
+    }
+
+    /// Writes one entry of the loop.
+    pub fn entry(&mut self, e: &Entry) {
+        let n = self.joints;
+        match e {
+            Entry::State(s) => {
+                let v = state_json(s, n);
+                self.put(STATE, s.publish_ns, &v);
+            }
+            Entry::Period(p) => {
+                let v = json!({
+                    "seq": p.seq,
+                    "commanded": p.commanded[..n].iter().map(|&x| f(x)).collect::<Vec<_>>(),
+                    "sent": p.sent[..n].iter().map(|&x| f(x)).collect::<Vec<_>>(),
+                    "fate": p.fates[..n].iter().map(|x| x.name()).collect::<Vec<_>>(),
+                    "publish_ns": p.publish_ns,
+                });
+                self.put(COMMAND, p.publish_ns, &v);
+            }
+            Entry::Rejected(c, why, recv_ns) => {
+                let v = json!({
+                    "seq": c.seq, "joint": c.joint, "instance_id": c.instance_id,
+                    "value": f(c.value), "reason": why.name(), "recv_ns": recv_ns,
+                });
+                self.put(REJECTED, *recv_ns, &v);
+            }
+            Entry::Roster(r) => {
+                let v = json!({
+                    "version": r.version, "from_seq": r.from_seq,
+                    "active": &r.active[..n], "prev_active": &r.prev_active[..n],
+                });
+                self.put(ROSTER, ipc_types::os::clock::now_ns(), &v);
+            }
+        }
+    }
+
+    /// Writes an event (`t_s` since the supervisor's start).
+    pub fn event(&mut self, t_s: f64, text: &str) {
+        let v = json!({"t_s": f(t_s), "text": text});
+        self.put(EVENTS, ipc_types::os::clock::now_ns(), &v);
+    }
+
+    /// Writes a telemetry snapshot.
+    pub fn telemetry(&mut self, t: &Telemetry) {
+        let v = telemetry_json(t);
+        self.put(TELEMETRY, ipc_types::os::clock::now_ns(), &v);
+    }
+
+    /// Writes the summary and the footer; the first error, if any.
+    pub fn finish(mut self) -> Result<[u64; 6], String> {
+        if let Some(e) = self.failed.take() {
+            return Err(e);
+        }
+        self.out.finish().map_err(|e| e.to_string())?;
+        let mut inner = self.out.into_inner();
+        inner.flush().map_err(|e| e.to_string())?;
+        let _ = inner.stream_position();
+        Ok(self.written)
+    }
+}
+
+/// A recording read back.
+#[derive(Debug, Default)]
+pub struct Recording {
+    /// The run's configuration (its JSON), from the `config` metadata record
+    pub config_json: String,
+    /// The states, in order
+    pub states: Vec<JointState>,
+    /// Per forwarded period: its state, the commands as sent, the values forwarded, the fates
+    pub periods: Vec<(u64, Vec<f64>, Vec<f64>, Vec<String>)>,
+    /// Rejected commands: state, joint, reason
+    pub rejected: Vec<(u64, u64, String)>,
+    /// Events' texts
+    pub events: Vec<String>,
+    /// Messages per topic
+    pub counts: BTreeMap<String, u64>,
+    /// Schema name and encoding per topic
+    pub schemas: BTreeMap<String, (String, String)>,
+    /// Per topic: messages missing from its sequence numbers
+    pub gaps: BTreeMap<String, u64>,
+}
+
+fn floats(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .map(|a| a.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect())
+        .unwrap_or_default()
+}
+
+fn fill(dst: &mut [f64; MAX_JOINTS], v: &Value) {
+    for (i, x) in floats(v).into_iter().take(MAX_JOINTS).enumerate() {
+        dst[i] = x;
+    }
+}
+
+impl Recording {
+    /// Reads `path` with the `mcap` crate's reader.
+    pub fn read(path: &Path) -> anyhow::Result<Recording> {
+        let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+        let mut r = Recording::default();
+        let summary = mcap::Summary::read(&bytes)
+            .with_context(|| format!("{} is not a whole MCAP file", path.display()))?
+            .with_context(|| {
+                format!(
+                    "{} has no summary (the recorder did not finish it)",
+                    path.display()
+                )
+            })?;
+        for index in &summary.metadata_indexes {
+            let m = mcap::read::metadata(&bytes, index)?;
+            if m.name == "config" {
+                r.config_json = m.metadata.get("json").cloned().unwrap_or_default();
+            }
+        }
+        let mut next: BTreeMap<String, u32> = BTreeMap::new();
+        for message in mcap::MessageStream::new(&bytes)? {
+            let m = message.with_context(|| format!("reading {}", path.display()))?;
+            let topic = m.channel.topic.clone();
+            if let Some(s) = &m.channel.schema {
+                r.schemas
+                    .insert(topic.clone(), (s.name.clone(), s.encoding.clone()));
+            }
+            let expected = next.entry(topic.clone()).or_insert(0);
+            if m.sequence != *expected {
+                *r.gaps.entry(topic.clone()).or_insert(0) +=
+                    m.sequence.wrapping_sub(*expected) as u64;
+            }
+            *expected = m.sequence.wrapping_add(1);
+            *r.counts.entry(topic.clone()).or_insert(0) += 1;
+            let v: Value = serde_json::from_slice(&m.data)
+                .with_context(|| format!("a message on {topic} is not JSON"))?;
+            match topic.as_str() {
+                "/state" => {
+                    let mut s = JointState::ZERO;
+                    s.seq = v["seq"].as_u64().unwrap_or(0);
+                    s.t_s = v["t_s"].as_f64().unwrap_or(f64::NAN);
+                    s.flags = v["flags"].as_u64().unwrap_or(0) as u32;
+                    s.joints = v["q_rad"].as_array().map_or(0, |a| a.len()) as u32;
+                    fill(&mut s.q_rad, &v["q_rad"]);
+                    fill(&mut s.qd_rad_s, &v["qd_rad_s"]);
+                    fill(&mut s.ia_a, &v["ia_a"]);
+                    fill(&mut s.applied, &v["applied"]);
+                    s.applied_seq = v["applied_seq"].as_u64().unwrap_or(0);
+                    s.deadline_misses = v["deadline_misses"].as_u64().unwrap_or(0);
+                    r.states.push(s);
+                }
+                "/command" => r.periods.push((
+                    v["seq"].as_u64().unwrap_or(0),
+                    floats(&v["commanded"]),
+                    floats(&v["sent"]),
+                    v["fate"]
+                        .as_array()
+                        .map(|a| {
+                            a.iter()
+                                .map(|x| x.as_str().unwrap_or("").to_string())
+                                .collect()
+                        })
+                        .unwrap_or_default(),
+                )),
+                "/command/rejected" => r.rejected.push((
+                    v["seq"].as_u64().unwrap_or(0),
+                    v["joint"].as_u64().unwrap_or(0),
+                    v["reason"].as_str().unwrap_or("").to_string(),
+                )),
+                "/events" => r.events.push(v["text"].as_str().unwrap_or("").to_string()),
+                _ => {}
+            }
+        }
+        Ok(r)
+    }
+}

@@ -1,0 +1,357 @@
+//! `supervisor replay FILE.mcap --joint J [--law L | --exec PATH]`: a recorded run's
+//! states of joint J fed to a controller process (the candidate), one at a time in
+//! lockstep, and its commands compared with the recorded ones — a hot swap tried as a
+//! regression test before it is done on the live arm.
+//!
+//! The replay plays the plant and the supervisor to one controller, on services of a
+//! run id of its own: it publishes recorded state k, waits for the candidate's answer
+//! to k (bounded), and moves on. The candidate runs as it would in the stack (the same
+//! binary and arguments, its key handed over the same way), so what it answers is what
+//! it would have commanded, from the same states, had it been in charge from the start.
+//! Compared are the periods in which the recorded joint was driven by its controller in
+//! charge (fate `accepted` or `clamped`), against the command as that controller sent it.
+
+use crate::recording::Recording;
+use crate::stack::children::{self, Children};
+use anyhow::{bail, Context as _};
+use ipc_types::config::{ClockMode, LawKind, RtConfig, RunConfig};
+use ipc_types::messages::{JointState, STATE_FINAL};
+use ipc_types::os::clock::now_ns;
+use ipc_types::services::{self, Wake};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// How long the candidate may take to answer its first state (it starts).
+pub const FIRST_ANSWER: Duration = Duration::from_secs(20);
+/// How long it may take to answer any later state.
+pub const ANSWER: Duration = Duration::from_secs(5);
+
+/// `supervisor replay`'s arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ReplayArgs {
+    /// The recording (`supervisor run --record FILE.mcap`)
+    pub file: PathBuf,
+    /// The joint whose recorded states are replayed
+    #[arg(long)]
+    pub joint: usize,
+    /// The candidate's law (default: the recorded joint's law): `pbvc1` = (24),
+    /// `pbvc2` = (33), `torque` = (45) (only against a recording of law (45))
+    #[arg(long, value_enum)]
+    pub law: Option<LawKind>,
+    /// The candidate's executable (default: the stack's `controller`); it is started
+    /// with the controller's arguments
+    #[arg(long)]
+    pub exec: Option<PathBuf>,
+    /// The candidate's gains, `NAME=VALUE,…` (default: the recorded run's)
+    #[arg(long)]
+    pub gains: Option<String>,
+    /// Exit with a failure when the largest difference exceeds this [V] (law (45):
+    /// [N·m]); without it the difference is reported, not judged
+    #[arg(long)]
+    pub tolerance: Option<f64>,
+    /// Directory for replay.csv, replay.json and the figure
+    #[arg(long, default_value = "out/replay")]
+    pub out: PathBuf,
+}
+
+/// The candidate's answers against the recorded commands.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Comparison {
+    /// Periods compared (the recorded joint driven by its controller in charge)
+    pub compared: u64,
+    /// Largest |replayed − recorded|
+    pub max_abs_diff: f64,
+    /// RMS of replayed − recorded
+    pub rms_diff: f64,
+    /// The first compared period whose difference is not 0: state, time [s], recorded,
+    /// replayed
+    pub first_divergence: Option<(u64, f64, f64, f64)>,
+}
+
+/// Compares `(seq, t_s, recorded, replayed)` rows (pure).
+pub fn compare(rows: &[(u64, f64, f64, f64)]) -> Comparison {
+    let mut c = Comparison {
+        compared: 0,
+        max_abs_diff: 0.0,
+        rms_diff: 0.0,
+        first_divergence: None,
+    };
+    let mut sum_sq = 0.0;
+    for &(seq, t, rec, rep) in rows {
+        let d = rep - rec;
+        c.compared += 1;
+        // NaN (an answer that is not a number) is the largest difference there is.
+        let a = if d.is_nan() { f64::INFINITY } else { d.abs() };
+        c.max_abs_diff = c.max_abs_diff.max(a);
+        sum_sq += a * a;
+        if a != 0.0 && c.first_divergence.is_none() {
+            c.first_divergence = Some((seq, t, rec, rep));
+        }
+    }
+    if c.compared > 0 {
+        c.rms_diff = (sum_sq / c.compared as f64).sqrt();
+    }
+    c
+}
+
+/// The replay's configuration: the recorded run's, in lockstep, with no real-time
+/// settings, on services of its own.
+fn replay_config(recorded: &RunConfig, joint: usize, law: LawKind) -> anyhow::Result<RunConfig> {
+    if joint >= recorded.joints() {
+        bail!(
+            "--joint {joint} is out of range: the recorded arm has {} joints (0–{})",
+            recorded.joints(),
+            recorded.joints() - 1
+        );
+    }
+    if (law == LawKind::Torque) == recorded.voltage_input() {
+        bail!(
+            "--law {} cannot be compared with this recording: its plant takes {} (law {}), the candidate commands {}",
+            law.name(),
+            if recorded.voltage_input() { "voltages" } else { "torques" },
+            recorded.laws_name(),
+            if law == LawKind::Torque { "torques" } else { "voltages" },
+        );
+    }
+    let mut cfg = recorded.clone();
+    cfg.run_id = format!("replay-{}", std::process::id());
+    cfg.mode = ClockMode::Lockstep;
+    cfg.rt = RtConfig::default();
+    cfg.swaps.clear();
+    Ok(cfg)
+}
+
+/// Runs the replay; writes OUT/replay.csv, replay.json, replay.svg/.png.
+pub fn run(args: &ReplayArgs) -> anyhow::Result<Comparison> {
+    let rec = Recording::read(&args.file)?;
+    let recorded: RunConfig = serde_json::from_str(&rec.config_json).with_context(|| {
+        format!(
+            "{} carries no run configuration this supervisor reads (its `config` metadata)",
+            args.file.display()
+        )
+    })?;
+    let j = args.joint;
+    let law = args.law.unwrap_or_else(|| {
+        if j < recorded.joints() {
+            recorded.law_of(j)
+        } else {
+            LawKind::Pbvc1
+        }
+    });
+    let cfg = replay_config(&recorded, j, law)?;
+    let cfg = cfg.into_valid().map_err(anyhow::Error::msg)?;
+    // The recorded commands of joint j from its controller in charge, by state.
+    let mut want = std::collections::BTreeMap::new();
+    for (seq, commanded, _sent, fates) in &rec.periods {
+        if let (Some(&v), Some(f)) = (commanded.get(j), fates.get(j)) {
+            if f == "accepted" || f == "clamped" {
+                want.insert(*seq, v);
+            }
+        }
+    }
+    let states: Vec<JointState> = rec
+        .states
+        .iter()
+        .filter(|s| !s.is_final())
+        .copied()
+        .collect();
+    if states.is_empty() {
+        bail!("{} has no states to replay", args.file.display());
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let cfg_path =
+        crate::record::write_config(&args.out, &cfg).context("writing the replay's config")?;
+    let answers = drive(&cfg, args, law, &cfg_path, &states)?;
+    let mut rows = Vec::new();
+    for s in &states {
+        if let (Some(&rec_v), Some(&rep_v)) = (want.get(&s.seq), answers.get(&s.seq)) {
+            rows.push((s.seq, s.t_s, rec_v, rep_v));
+        }
+    }
+    let c = compare(&rows);
+    let mut csv = String::from("seq,t_s,recorded,replayed,difference\n");
+    for (seq, t, a, b) in &rows {
+        csv.push_str(&format!("{seq},{t},{a},{b},{}\n", b - a));
+    }
+    std::fs::write(args.out.join("replay.csv"), csv)?;
+    let what = match &args.exec {
+        Some(p) => format!("law {} by {}", law.equation(), p.display()),
+        None => format!("law {}", law.equation()),
+    };
+    let summary = serde_json::json!({
+        "recording": args.file,
+        "joint": j,
+        "recorded_law": recorded.law_of(j).name(),
+        "candidate_law": law.name(),
+        "candidate_exec": args.exec,
+        "gains": args.gains,
+        "states_replayed": states.len(),
+        "comparison": &c,
+    });
+    std::fs::write(
+        args.out.join("replay.json"),
+        crate::record::to_json(&summary),
+    )?;
+    let t: Vec<f64> = rows.iter().map(|r| r.1).collect();
+    let a: Vec<f64> = rows.iter().map(|r| r.2).collect();
+    let b: Vec<f64> = rows.iter().map(|r| r.3).collect();
+    let unit = if cfg.voltage_input() { "V" } else { "N·m" };
+    crate::figures::plot_replay(&args.out, j, &what, unit, &t, &a, &b)?;
+    Ok(c)
+}
+
+/// Plays the states to the candidate; its answer for joint `cfg`'s joint per state.
+fn drive(
+    cfg: &ipc_types::config::ValidConfig,
+    args: &ReplayArgs,
+    law: LawKind,
+    cfg_path: &Path,
+    states: &[JointState],
+) -> anyhow::Result<std::collections::BTreeMap<u64, f64>> {
+    let run = cfg.run_id.as_str();
+    let node = services::node(run, "replay")?;
+    let state_pub = services::publisher(&services::state(&node, run)?, "state")?;
+    let commands = services::subscriber(
+        &services::commands(&node, run)?,
+        services::COMMAND_BUFFER,
+        "command",
+    )?;
+    let wake_controllers = services::notifier(
+        &services::wake(&node, run, Wake::Controllers)?,
+        "controller",
+    )?;
+    let listener =
+        services::listener(&services::wake(&node, run, Wake::Supervisor)?, "supervisor")?;
+    let exe = match &args.exec {
+        Some(p) => p.clone(),
+        None => children::sibling("controller")?,
+    };
+    let mut argv = vec![
+        "--config".to_string(),
+        cfg_path.display().to_string(),
+        "--joint".into(),
+        args.joint.to_string(),
+        "--law".into(),
+        law.name().to_string(),
+        "--instance-id".into(),
+        "1".into(),
+    ];
+    if let Some(g) = &args.gains {
+        argv.extend(["--gains".into(), g.clone()]);
+    }
+    let key = ipc_types::auth::new_key().context("drawing the candidate's key")?;
+    let mut kids = Children::default();
+    let log = args.out.join("controller.log");
+    kids.spawn("controller", &exe, &argv, &log, Some(&key))?;
+    let waiter = ipc_types::wait::Waiter::from_config(cfg);
+    let mut answers = std::collections::BTreeMap::new();
+    let mut loans = 0u64;
+    let result = (|| -> anyhow::Result<()> {
+        for (i, s) in states.iter().enumerate() {
+            let mut out = *s;
+            out.publish_ns = now_ns();
+            out.deadline_ns = 0;
+            services::send(&state_pub, out, &mut loans).context("publishing a state")?;
+            let _ = wake_controllers.notify();
+            let bound = if i == 0 { FIRST_ANSWER } else { ANSWER };
+            let t0 = Instant::now();
+            'answer: loop {
+                while let Some(c) = commands.receive().context("receiving commands")? {
+                    if c.seq == s.seq && c.joint as usize == args.joint {
+                        answers.insert(s.seq, c.value);
+                        break 'answer;
+                    }
+                }
+                if let Some(exit) = kids.reap().into_iter().next() {
+                    bail!(
+                        "the candidate ended ({exit}) before answering state {}; see {}",
+                        s.seq,
+                        log.display()
+                    );
+                }
+                if t0.elapsed() > bound {
+                    bail!(
+                        "the candidate did not answer state {} within {bound:?}; see {}",
+                        s.seq,
+                        log.display()
+                    );
+                }
+                // A candidate still starting gets the open state from the history when
+                // the publisher updates its connections.
+                use iceoryx2::port::update_connections::UpdateConnections as _;
+                let _ = state_pub.update_connections();
+                waiter.wait(
+                    &listener,
+                    || commands.has_samples().unwrap_or(true),
+                    now_ns() + 5_000_000,
+                );
+            }
+            if signals_stop() {
+                bail!("interrupted");
+            }
+        }
+        Ok(())
+    })();
+    // The end: a final state tells the candidate to leave; it is stopped if it does not.
+    let mut fin = JointState::ZERO;
+    fin.seq = states.last().map_or(0, |s| s.seq + 1);
+    fin.flags = STATE_FINAL;
+    let _ = services::send(&state_pub, fin, &mut loans);
+    let _ = wake_controllers.notify();
+    let ended = kids.finish(Duration::from_secs(5));
+    drop((commands, state_pub, wake_controllers, listener));
+    node.try_cleanup_dead_nodes();
+    result?;
+    if let Some(e) = ended.iter().find(|e| !e.status.success()) {
+        ipc_types::alarm!(
+            "supervisor: the candidate ended with {e}; see {}",
+            log.display()
+        );
+    }
+    Ok(answers)
+}
+
+fn signals_stop() -> bool {
+    ipc_types::os::signals::termination_requested()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_comparison_reports_the_largest_the_rms_and_the_first_divergence() {
+        let same = compare(&[(0, 0.0, 1.0, 1.0), (1, 0.001, -2.0, -2.0)]);
+        assert_eq!(same.compared, 2);
+        assert_eq!((same.max_abs_diff, same.rms_diff), (0.0, 0.0));
+        assert_eq!(same.first_divergence, None);
+        let c = compare(&[
+            (0, 0.0, 1.0, 1.0),
+            (1, 0.001, 2.0, 2.5),
+            (2, 0.002, 0.0, -1.0),
+        ]);
+        assert_eq!(c.max_abs_diff, 1.0);
+        assert!((c.rms_diff - ((0.25 + 1.0) / 3.0f64).sqrt()).abs() < 1e-15);
+        assert_eq!(c.first_divergence, Some((1, 0.001, 2.0, 2.5)));
+        let nan = compare(&[(0, 0.0, 1.0, f64::NAN)]);
+        assert_eq!(nan.max_abs_diff, f64::INFINITY);
+    }
+
+    #[test]
+    fn a_candidate_that_cannot_drive_the_recorded_plant_is_refused_with_why() {
+        let cfg = RunConfig::default();
+        let e = replay_config(&cfg, 5, LawKind::Pbvc1)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--joint 5 is out of range"), "{e}");
+        let e = replay_config(&cfg, 0, LawKind::Torque)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("takes voltages"), "{e}");
+        let r = replay_config(&cfg, 1, LawKind::Pbvc2).unwrap();
+        assert_eq!(r.mode, ClockMode::Lockstep);
+        assert!(r.run_id.starts_with("replay-"));
+    }
+}

@@ -485,6 +485,8 @@ pub struct Telemetry {
     /// Hop samples the telemetry could not take (its ring was full); the run's own
     /// histograms (`latency.json`) have every sample
     pub samples_dropped: u64,
+    /// Whole seconds closed so far: `last_second` is the window numbered so
+    pub windows: u64,
     /// Per hop (see [`hop_name`]): over the last whole second, and since the start
     pub last_second: [HopStats; TELEMETRY_HOPS],
     pub since_start: [HopStats; TELEMETRY_HOPS],

@@ -26,6 +26,7 @@ pub mod stack;
 pub mod stackfile;
 pub mod stream;
 pub mod telemetry;
+pub mod top;
 pub mod verdict;
 
 /// Cases per property test: `default` in the test suite, `EDRM_FUZZ_CASES` for a long

@@ -84,6 +84,11 @@ enum Command {
     },
     /// List the stacks running on this machine: run id, mode, rate, joints, laws, uptime.
     List,
+    /// Watch a running stack live in the terminal: latency per hop (the last second and
+    /// since the start, p99 sparklines), misses, who drives each joint, the last swap,
+    /// events as they happen. Any number of viewers may open and close it while the
+    /// loop runs; `q` quits. `--once` prints one frame and leaves.
+    Top(supervisor::top::TopArgs),
     /// Replay a recording (`run --record FILE.mcap`) against a controller: the recorded
     /// states of one joint are fed to a candidate process in lockstep and its commands
     /// compared with the recorded ones (largest and RMS difference, first divergence,
@@ -185,6 +190,10 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
         Command::Swap(args) => supervisor::control::swap(&args),
         Command::Status { run_id, json } => supervisor::control::status(&run_id, json),
         Command::List => supervisor::control::list(),
+        Command::Top(args) => {
+            ipc_types::os::signals::install();
+            supervisor::top::run(&args)
+        }
         Command::Replay(args) => {
             ipc_types::os::signals::install();
             supervisor::commands::replay(&args)

@@ -341,7 +341,7 @@ mod tests {
 
     #[test]
     fn a_candidate_that_cannot_drive_the_recorded_plant_is_refused_with_why() {
-        let cfg = RunConfig::default();
+        let cfg = RunConfig::paper(ipc_types::config::Scenario::Tracking, LawKind::Pbvc1);
         let e = replay_config(&cfg, 5, LawKind::Pbvc1)
             .unwrap_err()
             .to_string();

@@ -67,6 +67,7 @@ pub struct Aggregator {
     last_second: [HopStats; TELEMETRY_HOPS],
     started: Instant,
     seq: u64,
+    windows: u64,
 }
 
 fn stats(h: &Histogram<u64>) -> HopStats {
@@ -92,10 +93,11 @@ impl Aggregator {
         Aggregator {
             since_start: new(),
             window: new(),
-            window_started: Instant::now(),
+            window_started: started,
             last_second: [HopStats::default(); TELEMETRY_HOPS],
             started,
             seq: 0,
+            windows: 0,
         }
     }
 
@@ -120,6 +122,7 @@ impl Aggregator {
             h.reset();
         }
         self.window_started = now;
+        self.windows += 1;
     }
 
     /// The snapshot of `p` with the hop figures so far.
@@ -146,6 +149,7 @@ impl Aggregator {
             refused_swaps: p.refused_swaps,
             events: p.events,
             samples_dropped: p.samples_dropped,
+            windows: self.windows,
             last_second: self.last_second,
             since_start,
             joint: p.roles,
@@ -184,6 +188,7 @@ mod tests {
         a.tick(t0 + WINDOW + Duration::from_millis(1));
         let s = a.snapshot(&p, t0);
         assert_eq!(s.last_second[loop_].count, 1000);
+        assert_eq!((before.windows, s.windows), (0, 1));
         assert_eq!(s.seq, before.seq + 1);
         a.take(Sample {
             hop: loop_ as u16,

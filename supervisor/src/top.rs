@@ -1,0 +1,605 @@
+//! `supervisor top --run-id ID`: a live terminal view of a running stack (ratatui).
+//!
+//! It reads only the run's telemetry and events services (`edrm/<run>/telemetry`,
+//! `edrm/<run>/events`), which the supervisor's record writer publishes off the loop:
+//! opening, reading and closing them never touches the loop, and any number of viewers
+//! (up to [`ipc_types::services::MAX_VIEWERS`]) may come and go. `--once` prints one
+//! frame as text and leaves (for scripts, and for a terminal that is not one).
+
+use anyhow::{bail, Context as _};
+use ipc_types::messages::{
+    hop_name, law_from_code, EventMessage, Telemetry, HOP_PER_JOINT, MODE_LOCKSTEP,
+    SHADOW_REPLACEMENT, SHADOW_STANDBY,
+};
+use ipc_types::services;
+use ratatui::layout::{Constraint, Layout};
+use ratatui::style::{Color, Modifier, Style};
+use ratatui::text::{Line, Span};
+use ratatui::widgets::{Block, Borders, Paragraph, Row, Table};
+use ratatui::Frame;
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+/// Snapshots of history a sparkline shows.
+pub const SPARK_POINTS: usize = 40;
+/// Events the view keeps.
+const EVENTS_KEPT: usize = 200;
+/// How long `--once` waits for the first snapshot.
+pub const FIRST_SNAPSHOT: Duration = Duration::from_secs(5);
+/// No snapshot for this long: the view says the run ended or stalls.
+const STALE: Duration = Duration::from_secs(2);
+
+/// `supervisor top`'s arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct TopArgs {
+    /// The running stack (see `supervisor list`)
+    #[arg(long)]
+    pub run_id: String,
+    /// Print one frame as text and leave (no terminal needed)
+    #[arg(long)]
+    pub once: bool,
+    /// Width and height of the `--once` frame [columns, rows]
+    #[arg(long, num_args = 2, value_names = ["COLS", "ROWS"], default_values_t = [120, 44])]
+    pub size: Vec<u16>,
+}
+
+/// What the view shows: the latest snapshot, a history per hop, the recent events.
+#[derive(Default)]
+pub struct View {
+    /// The run id
+    pub run_id: String,
+    /// The latest snapshot
+    pub latest: Option<Telemetry>,
+    /// When it came
+    pub latest_at: Option<Instant>,
+    /// Per hop: the last whole second's p99 [ns], one per new window
+    pub p99_history: Vec<VecDeque<u64>>,
+    /// The events, oldest first
+    pub events: VecDeque<(f64, String)>,
+    /// The deadline misses of the previous snapshot (for misses per snapshot)
+    pub misses_history: VecDeque<u64>,
+    last_window: Option<u64>,
+    prev_misses: u64,
+}
+
+impl View {
+    /// An empty view of `run_id`.
+    pub fn new(run_id: &str) -> Self {
+        View {
+            run_id: run_id.to_string(),
+            p99_history: vec![VecDeque::new(); ipc_types::messages::TELEMETRY_HOPS],
+            ..View::default()
+        }
+    }
+
+    /// Takes a snapshot: a new last-second window extends each hop's history.
+    pub fn take(&mut self, t: Telemetry, now: Instant) {
+        if t.windows > 0 && self.last_window != Some(t.windows) {
+            self.last_window = Some(t.windows);
+            for (i, h) in self.p99_history.iter_mut().enumerate() {
+                if t.last_second[i].count > 0 {
+                    push_bounded(h, t.last_second[i].p99_ns, SPARK_POINTS);
+                }
+            }
+            let new_misses = t.deadline_misses.saturating_sub(self.prev_misses);
+            push_bounded(&mut self.misses_history, new_misses, SPARK_POINTS);
+            self.prev_misses = t.deadline_misses;
+        }
+        self.latest = Some(t);
+        self.latest_at = Some(now);
+    }
+
+    /// Takes an event (each once: by its number).
+    pub fn event(&mut self, e: &EventMessage) {
+        push_bounded(&mut self.events, (e.t_s, e.text().to_string()), EVENTS_KEPT);
+    }
+}
+
+fn push_bounded<T>(q: &mut VecDeque<T>, v: T, n: usize) {
+    if q.len() == n {
+        q.pop_front();
+    }
+    q.push_back(v);
+}
+
+/// A sparkline of `values` in block characters, scaled to their largest.
+pub fn sparkline(values: &VecDeque<u64>) -> String {
+    const BARS: [char; 8] = ['▁', '▂', '▃', '▄', '▅', '▆', '▇', '█'];
+    let hi = values.iter().copied().max().unwrap_or(0).max(1);
+    values
+        .iter()
+        .map(|&v| BARS[((v as u128 * 7 + hi as u128 / 2) / hi as u128) as usize])
+        .collect()
+}
+
+fn us(ns: u64) -> String {
+    format!("{:.1}", ns as f64 / 1000.0)
+}
+
+fn law(code: u32) -> &'static str {
+    law_from_code(code).map_or("-", |l| l.name())
+}
+
+/// Draws the view into `f` (pure: the same view gives the same frame).
+pub fn draw(f: &mut Frame, v: &View, now: Instant) {
+    let Some(t) = &v.latest else {
+        let p = Paragraph::new(format!(
+            "waiting for the first telemetry snapshot of {} …   (q quits)",
+            v.run_id
+        ))
+        .block(Block::default().borders(Borders::ALL).title(" edrm top "));
+        f.render_widget(p, f.area());
+        return;
+    };
+    let n = (t.joints as usize).min(ipc_types::MAX_JOINTS);
+    let hops = HOP_PER_JOINT + 3 * n;
+    let [head, hop_area, joint_area, event_area, foot] = Layout::vertical([
+        Constraint::Length(5),
+        Constraint::Length(hops as u16 + 3),
+        Constraint::Length(n as u16 + 3),
+        Constraint::Min(3),
+        Constraint::Length(1),
+    ])
+    .areas(f.area());
+
+    let stale = v
+        .latest_at
+        .map(|at| now.saturating_duration_since(at))
+        .filter(|d| *d > STALE);
+    let mode = if t.mode == MODE_LOCKSTEP {
+        "lockstep"
+    } else {
+        "realtime"
+    };
+    let pct = if t.periods_recorded > 0 {
+        100.0 * t.deadline_misses as f64 / t.periods_recorded as f64
+    } else {
+        0.0
+    };
+    let mut status = vec![
+        Span::styled(
+            format!(" {} ", v.run_id),
+            Style::default().add_modifier(Modifier::BOLD),
+        ),
+        Span::raw(format!(
+            " {mode} {:.0} Hz, {} joints   up {:.1} s   period {} of {}   snapshot {}",
+            t.rate_hz,
+            n,
+            t.uptime_ns as f64 * 1e-9,
+            t.periods_recorded,
+            t.periods_planned,
+            t.seq
+        )),
+    ];
+    if let Some(d) = stale {
+        status.push(Span::styled(
+            format!(
+                "   no snapshot for {:.0} s: the run ended or stalls",
+                d.as_secs_f64()
+            ),
+            Style::default().fg(Color::Yellow),
+        ));
+    }
+    let miss_style = if t.deadline_misses > 0 {
+        Style::default().fg(Color::Red)
+    } else {
+        Style::default().fg(Color::Green)
+    };
+    let counters = Line::from(vec![
+        Span::styled(
+            format!(
+                " misses {} ({pct:.3} %), {} bursts, longest {} ",
+                t.deadline_misses, t.miss_bursts, t.longest_miss_burst
+            ),
+            miss_style,
+        ),
+        Span::raw(sparkline(&v.misses_history)),
+        Span::raw(format!(
+            "   late commands {}   lost states {}",
+            t.late_commands, t.lost_states
+        )),
+    ]);
+    let more = Line::from(format!(
+        " rejected {}   swaps {} (refused {})   events {}   telemetry samples dropped {}",
+        t.rejected_commands, t.swaps, t.refused_swaps, t.events, t.samples_dropped
+    ));
+    f.render_widget(
+        Paragraph::new(vec![Line::from(status), counters, more])
+            .block(Block::default().borders(Borders::ALL).title(" edrm top ")),
+        head,
+    );
+
+    let rows = (0..hops).map(|i| {
+        let (w, s) = (&t.last_second[i], &t.since_start[i]);
+        Row::new(vec![
+            hop_name(i),
+            us(w.p50_ns),
+            us(w.p99_ns),
+            us(w.max_ns),
+            us(s.p50_ns),
+            us(s.p99_ns),
+            us(s.max_ns),
+            s.count.to_string(),
+            sparkline(&v.p99_history[i]),
+        ])
+    });
+    let widths = [
+        Constraint::Length(28),
+        Constraint::Length(8),
+        Constraint::Length(8),
+        Constraint::Length(9),
+        Constraint::Length(8),
+        Constraint::Length(8),
+        Constraint::Length(9),
+        Constraint::Length(9),
+        Constraint::Min(10),
+    ];
+    let header = Row::new(vec![
+        "hop [µs]",
+        "1s p50",
+        "1s p99",
+        "1s max",
+        "all p50",
+        "all p99",
+        "all max",
+        "count",
+        "p99 per second",
+    ])
+    .style(Style::default().add_modifier(Modifier::BOLD));
+    f.render_widget(
+        Table::new(rows, widths).header(header).block(
+            Block::default()
+                .borders(Borders::ALL)
+                .title(" latency: the last whole second, and since the start "),
+        ),
+        hop_area,
+    );
+
+    let jrows = t.joint[..n].iter().enumerate().map(|(j, r)| {
+        let active = if r.active_instance == 0 {
+            "none (held / fallback)".to_string()
+        } else {
+            format!(
+                "{} #{} pid {}",
+                law(r.active_law),
+                r.active_instance,
+                r.active_pid
+            )
+        };
+        let shadow = match r.shadow_kind {
+            SHADOW_STANDBY | SHADOW_REPLACEMENT => format!(
+                "{} {} #{} pid {}",
+                if r.shadow_kind == SHADOW_STANDBY {
+                    "standby"
+                } else {
+                    "replacement"
+                },
+                law(r.shadow_law),
+                r.shadow_instance,
+                r.shadow_pid
+            ),
+            _ => "-".into(),
+        };
+        Row::new(vec![
+            j.to_string(),
+            active,
+            shadow,
+            r.accepted.to_string(),
+            r.late_answers.to_string(),
+            r.rejected.to_string(),
+            r.clamped.to_string(),
+            format!("{}/{}/{}", r.deaths, r.liveness_failures, r.failovers),
+        ])
+    });
+    let jwidths = [
+        Constraint::Length(5),
+        Constraint::Length(28),
+        Constraint::Length(34),
+        Constraint::Length(9),
+        Constraint::Length(6),
+        Constraint::Length(9),
+        Constraint::Length(8),
+        Constraint::Min(12),
+    ];
+    let s = &t.last_swap;
+    let swap = if s.done != 0 {
+        format!(
+            " last swap: joint {} {} → {}, requested at state {}, in charge from {}, {:.1} ms, warm-up bump {:.2e} V ",
+            s.joint,
+            law(s.from_law),
+            law(s.to_law),
+            s.requested_seq,
+            s.active_from_seq,
+            s.request_to_active_ms,
+            s.warm_up_max_bump_v
+        )
+    } else {
+        " no swap yet ".to_string()
+    };
+    f.render_widget(
+        Table::new(jrows, jwidths)
+            .header(
+                Row::new(vec![
+                    "joint",
+                    "in charge",
+                    "shadow",
+                    "answers",
+                    "late",
+                    "rejected",
+                    "clamped",
+                    "dead/hung/failover",
+                ])
+                .style(Style::default().add_modifier(Modifier::BOLD)),
+            )
+            .block(
+                Block::default()
+                    .borders(Borders::ALL)
+                    .title(" joints ")
+                    .title_bottom(swap),
+            ),
+        joint_area,
+    );
+
+    let room = event_area.height.saturating_sub(2) as usize;
+    let lines: Vec<Line> = v
+        .events
+        .iter()
+        .skip(v.events.len().saturating_sub(room))
+        .map(|(at, text)| {
+            let style = if text.contains("FAULT") || text.contains("SECURITY") {
+                Style::default().fg(Color::Red)
+            } else {
+                Style::default()
+            };
+            Line::styled(format!("{at:>9.3} s  {text}"), style)
+        })
+        .collect();
+    f.render_widget(
+        Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(" events ")),
+        event_area,
+    );
+    f.render_widget(
+        Paragraph::new(
+            " q quits · the view reads the run's telemetry service only; it never slows the loop",
+        ),
+        foot,
+    );
+}
+
+/// The run's telemetry and events, subscribed.
+struct Feed {
+    _node: services::StackNode,
+    telemetry: iceoryx2::port::subscriber::Subscriber<services::Svc, Telemetry, ()>,
+    events: iceoryx2::port::subscriber::Subscriber<services::Svc, EventMessage, ()>,
+    next_event: u64,
+}
+
+impl Feed {
+    fn open(run_id: &str) -> anyhow::Result<Feed> {
+        let node = services::node(run_id, &format!("top-{}", std::process::id()))?;
+        let svc = services::telemetry(&node, run_id, false).map_err(|e| {
+            anyhow::anyhow!(
+                "no telemetry of a stack with run id {run_id:?} on this machine ({e}); `supervisor list` shows the running stacks"
+            )
+        })?;
+        let telemetry = services::subscriber(&svc, 4, "telemetry")?;
+        let events = services::subscriber(
+            &services::events(&node, run_id, false)?,
+            services::EVENT_HISTORY,
+            "events",
+        )?;
+        Ok(Feed {
+            _node: node,
+            telemetry,
+            events,
+            next_event: 0,
+        })
+    }
+
+    /// Reads what came into `view`; whether a snapshot came.
+    fn read(&mut self, view: &mut View) -> anyhow::Result<bool> {
+        let mut got = false;
+        while let Some(t) = self.telemetry.receive().context("reading the telemetry")? {
+            view.take(*t, Instant::now());
+            got = true;
+        }
+        while let Some(e) = self.events.receive().context("reading the events")? {
+            if e.seq >= self.next_event {
+                self.next_event = e.seq + 1;
+                view.event(&e);
+            }
+        }
+        Ok(got)
+    }
+}
+
+/// One frame of `view` as text, `cols` × `rows` (trailing blanks cut).
+pub fn frame_text(view: &View, cols: u16, rows: u16) -> anyhow::Result<String> {
+    let backend = ratatui::backend::TestBackend::new(cols, rows);
+    let mut term = ratatui::Terminal::new(backend)?;
+    let now = Instant::now();
+    term.draw(|f| draw(f, view, now))?;
+    let buf = term.backend().buffer();
+    let mut out = String::new();
+    for y in 0..buf.area.height {
+        let mut line = String::new();
+        for x in 0..buf.area.width {
+            line.push_str(buf[(x, y)].symbol());
+        }
+        out.push_str(line.trim_end());
+        out.push('\n');
+    }
+    Ok(out)
+}
+
+/// Runs `supervisor top`.
+pub fn run(args: &TopArgs) -> anyhow::Result<()> {
+    let mut feed = Feed::open(&args.run_id)?;
+    let mut view = View::new(&args.run_id);
+    if args.once {
+        let t0 = Instant::now();
+        while !feed.read(&mut view)? {
+            if t0.elapsed() > FIRST_SNAPSHOT {
+                bail!(
+                    "no telemetry snapshot from {} within {FIRST_SNAPSHOT:?} (is its loop stalled?)",
+                    args.run_id
+                );
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let (cols, rows) = (args.size[0].max(40), args.size[1].max(10));
+        print!("{}", frame_text(&view, cols, rows)?);
+        return Ok(());
+    }
+    use std::io::IsTerminal as _;
+    if !std::io::stdout().is_terminal() {
+        bail!("top draws on a terminal and stdout is not one: use `supervisor top --run-id {} --once` to print one frame", args.run_id);
+    }
+    let mut term = ratatui::try_init().context("setting up the terminal")?;
+    let result = (|| -> anyhow::Result<()> {
+        loop {
+            feed.read(&mut view)?;
+            let now = Instant::now();
+            term.draw(|f| draw(f, &view, now))?;
+            if crossterm::event::poll(Duration::from_millis(100))? {
+                if let crossterm::event::Event::Key(k) = crossterm::event::read()? {
+                    use crossterm::event::{KeyCode, KeyModifiers};
+                    let ctrl_c =
+                        k.code == KeyCode::Char('c') && k.modifiers.contains(KeyModifiers::CONTROL);
+                    if matches!(k.code, KeyCode::Char('q') | KeyCode::Esc) || ctrl_c {
+                        return Ok(());
+                    }
+                }
+            }
+            if ipc_types::os::signals::termination_requested() {
+                return Ok(());
+            }
+        }
+    })();
+    ratatui::restore();
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ipc_types::messages::{HopStats, JointTelemetry, SwapTelemetry, TELEMETRY_HOPS};
+
+    fn snapshot(windows: u64, misses: u64, loop_p99_ns: u64) -> Telemetry {
+        let mut joint = [JointTelemetry::default(); ipc_types::MAX_JOINTS];
+        joint[0].active_instance = 1;
+        joint[0].active_law = 1;
+        joint[0].active_pid = 4242;
+        joint[1].active_instance = 2;
+        joint[1].active_law = 2;
+        joint[1].shadow_instance = 17;
+        joint[1].shadow_law = 1;
+        joint[1].shadow_kind = SHADOW_STANDBY;
+        joint[1].clamped = 12;
+        let mut last = [HopStats::default(); TELEMETRY_HOPS];
+        last[3] = HopStats {
+            count: 1000,
+            p50_ns: 80_000,
+            p99_ns: loop_p99_ns,
+            max_ns: 900_000,
+        };
+        Telemetry {
+            seq: 7,
+            uptime_ns: 3_500_000_000,
+            mode: ipc_types::messages::MODE_REALTIME,
+            joints: 2,
+            rate_hz: 1000.0,
+            periods_planned: 15_000,
+            periods_recorded: 3000,
+            deadline_misses: misses,
+            miss_bursts: 2,
+            longest_miss_burst: 3,
+            late_commands: 0,
+            lost_states: 0,
+            rejected_commands: 5,
+            swaps: 1,
+            refused_swaps: 0,
+            events: 1,
+            samples_dropped: 0,
+            windows,
+            last_second: last,
+            since_start: last,
+            joint,
+            last_swap: SwapTelemetry {
+                done: 1,
+                joint: 1,
+                from_law: 1,
+                to_law: 2,
+                requested_seq: 2000,
+                active_from_seq: 2013,
+                request_to_active_ms: 120.5,
+                warm_up_max_bump_v: 1e-4,
+            },
+        }
+    }
+
+    #[test]
+    fn a_frame_shows_hops_roles_misses_the_last_swap_and_events() {
+        let mut v = View::new("run-x");
+        let now = Instant::now();
+        v.take(snapshot(1, 4, 250_000), now);
+        let mut e = EventMessage {
+            seq: 0,
+            t_s: 2.0,
+            len: 0,
+            _pad: 0,
+            text: [0; 496],
+        };
+        e.len = ipc_types::messages::write_text(&mut e.text, "joint 1: swap done");
+        v.event(&e);
+        let text = frame_text(&v, 160, 44).unwrap();
+        for want in [
+            "run-x",
+            "realtime 1000 Hz, 2 joints",
+            "misses 4 (0.133 %), 2 bursts, longest 3",
+            "loop",
+            "250.0",
+            "controller_to_supervisor[1]",
+            "pbvc1 #1 pid 4242",
+            "standby pbvc1 #17",
+            "joint 1 pbvc1 → pbvc2, requested at state 2000, in charge from 2013, 120.5 ms",
+            "2.000 s  joint 1: swap done",
+            "q quits",
+        ] {
+            assert!(text.contains(want), "{want:?} not in\n{text}");
+        }
+        assert!(
+            !text.contains("controller_to_supervisor[2]"),
+            "only the run's joints"
+        );
+    }
+
+    #[test]
+    fn the_history_grows_by_one_per_window_and_the_sparkline_scales_to_its_largest() {
+        let mut v = View::new("r");
+        let now = Instant::now();
+        v.take(snapshot(0, 0, 5), now); // no window closed yet: no point
+        v.take(snapshot(1, 0, 100_000), now);
+        v.take(snapshot(1, 0, 100_000), now); // the same window again: no new point
+        v.take(snapshot(2, 1, 800_000), now);
+        assert_eq!(
+            v.p99_history[3].iter().copied().collect::<Vec<_>>(),
+            [100_000, 800_000]
+        );
+        assert_eq!(sparkline(&v.p99_history[3]), "▂█"); // 1/8 of the largest: the second bar
+        assert_eq!(v.misses_history.iter().copied().collect::<Vec<_>>(), [0, 1]);
+        for w in 0..2 * SPARK_POINTS as u64 {
+            v.take(snapshot(3 + w, 1, 1 + w), now);
+        }
+        assert_eq!(v.p99_history[3].len(), SPARK_POINTS);
+    }
+
+    #[test]
+    fn a_view_without_a_snapshot_says_it_waits() {
+        let text = frame_text(&View::new("r"), 100, 10).unwrap();
+        assert!(
+            text.contains("waiting for the first telemetry snapshot of r"),
+            "{text}"
+        );
+    }
+}

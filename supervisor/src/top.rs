@@ -377,11 +377,25 @@ struct Feed {
 impl Feed {
     fn open(run_id: &str) -> anyhow::Result<Feed> {
         let node = services::node(run_id, &format!("top-{}", std::process::id()))?;
-        let svc = services::telemetry(&node, run_id, false).map_err(|e| {
-            anyhow::anyhow!(
-                "no telemetry of a stack with run id {run_id:?} on this machine ({e}); `supervisor list` shows the running stacks"
-            )
-        })?;
+        // A stack still starting has its control service before its telemetry: wait
+        // for it a little; a stack that is not there is said so at once.
+        let t0 = Instant::now();
+        let svc = loop {
+            match services::telemetry(&node, run_id, false) {
+                Ok(svc) => break svc,
+                Err(e) => {
+                    let starting = services::running_stacks()
+                        .map(|ids| ids.iter().any(|id| id == run_id))
+                        .unwrap_or(false);
+                    if !starting || t0.elapsed() > FIRST_SNAPSHOT {
+                        bail!(
+                            "no telemetry of a stack with run id {run_id:?} on this machine ({e}); `supervisor list` shows the running stacks"
+                        );
+                    }
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+            }
+        };
         let telemetry = services::subscriber(&svc, 4, "telemetry")?;
         let events = services::subscriber(
             &services::events(&node, run_id, false)?,

@@ -8,6 +8,7 @@ mod failover;
 mod faults;
 mod lifecycle;
 mod lockstep;
+mod observe;
 mod realtime;
 mod records;
 mod structure;

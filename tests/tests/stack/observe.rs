@@ -1,0 +1,287 @@
+//! Seeing a run: the MCAP recording read back with the `mcap` crate, replay against a
+//! candidate controller, and the live view (`supervisor top`) of the telemetry.
+
+use super::*;
+use std::collections::BTreeMap;
+
+/// Every message of an MCAP file, per topic: (MCAP sequence, JSON payload), and the
+/// schema (name, encoding) of each topic, read with the `mcap` crate.
+struct Mcap {
+    topics: BTreeMap<String, Vec<(u32, serde_json::Value)>>,
+    schemas: BTreeMap<String, (String, String, serde_json::Value)>,
+    metadata: BTreeMap<String, BTreeMap<String, String>>,
+}
+
+fn read_mcap(path: &Path) -> Mcap {
+    let bytes = std::fs::read(path).unwrap();
+    let summary = mcap::Summary::read(&bytes)
+        .expect("a whole MCAP file")
+        .expect("with a summary");
+    let mut metadata = BTreeMap::new();
+    for index in &summary.metadata_indexes {
+        let m = mcap::read::metadata(&bytes, index).unwrap();
+        metadata.insert(m.name.clone(), m.metadata.clone());
+    }
+    let mut topics: BTreeMap<String, Vec<(u32, serde_json::Value)>> = BTreeMap::new();
+    let mut schemas = BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        assert_eq!(m.channel.message_encoding, "json");
+        let s = m
+            .channel
+            .schema
+            .as_ref()
+            .expect("every channel has a schema");
+        let schema: serde_json::Value = serde_json::from_slice(&s.data).unwrap();
+        schemas.insert(
+            m.channel.topic.clone(),
+            (s.name.clone(), s.encoding.clone(), schema),
+        );
+        let v = serde_json::from_slice(&m.data).expect("a JSON message");
+        topics
+            .entry(m.channel.topic.clone())
+            .or_default()
+            .push((m.sequence, v));
+    }
+    Mcap {
+        topics,
+        schemas,
+        metadata,
+    }
+}
+
+fn f(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
+}
+
+#[test]
+fn a_recorded_run_reads_back_whole_with_schemas_and_its_commands_match_the_trace() {
+    let run = StackRun::new("rec-whole").lockstep().duration(3.0);
+    let file = run.path("run.mcap");
+    let run = run.args(&["--record", file.to_str().unwrap(), "--swap", "1s:1:pbvc2"]);
+    assert_ok(&run.output());
+    let m = read_mcap(&file);
+    // Schemas: JSON Schema for every topic, with their fields.
+    for (topic, name, field) in [
+        ("/state", "edrm.JointState", "qd_rad_s"),
+        ("/command", "edrm.PlantCommand", "fate"),
+        ("/roster", "edrm.Roster", "active"),
+        ("/events", "edrm.Event", "text"),
+        ("/telemetry", "edrm.Telemetry", "hops"),
+    ] {
+        let (n, enc, schema) = &m.schemas[topic];
+        assert_eq!((n.as_str(), enc.as_str()), (name, "jsonschema"), "{topic}");
+        assert!(schema["properties"][field].is_object(), "{topic}: {schema}");
+    }
+    // Nothing lost: every channel's sequence numbers run from 0 without a gap, and
+    // every state 0..=3000 (3000 is the final one) is there once, in order.
+    for (topic, msgs) in &m.topics {
+        let seqs: Vec<u32> = msgs.iter().map(|(s, _)| *s).collect();
+        let want: Vec<u32> = (0..msgs.len() as u32).collect();
+        assert_eq!(seqs, want, "{topic}: a gap in the sequence numbers");
+    }
+    let states: Vec<u64> = m.topics["/state"]
+        .iter()
+        .map(|(_, v)| v["seq"].as_u64().unwrap())
+        .collect();
+    assert_eq!(states, (0..=3000).collect::<Vec<u64>>());
+    // The commands, per period and joint, are the trace's commanded inputs bit for
+    // bit; in lockstep every one came from its controller in charge.
+    let commands = &m.topics["/command"];
+    assert_eq!(commands.len(), 3000);
+    for j in 0..2 {
+        let trace = run.column(&format!("v_cmd{j}_v"));
+        let applied = run.column(&format!("v_applied{j}_v"));
+        assert_eq!(trace.len(), 3000);
+        for (k, (_, c)) in commands.iter().enumerate() {
+            assert_eq!(c["seq"].as_u64(), Some(k as u64));
+            assert_eq!(
+                f(&c["commanded"][j]).to_bits(),
+                trace[k].to_bits(),
+                "joint {j} period {k}"
+            );
+            assert_eq!(
+                f(&c["sent"][j]).to_bits(),
+                applied[k].to_bits(),
+                "joint {j} period {k}: forwarded = applied in lockstep"
+            );
+            assert_eq!(c["fate"][j], "accepted", "joint {j} period {k}");
+        }
+    }
+    // The roster: the start and the swap's hand-over; the events name the swap.
+    let rosters = &m.topics["/roster"];
+    assert!(rosters.len() >= 2, "{rosters:?}");
+    assert_ne!(
+        rosters[0].1["active"][1],
+        rosters.last().unwrap().1["active"][1],
+        "joint 1 changed hands"
+    );
+    assert!(
+        m.topics["/events"]
+            .iter()
+            .any(|(_, e)| e["text"].as_str().unwrap().contains("swap")),
+        "{:?}",
+        m.topics["/events"]
+    );
+    assert!(!m.topics["/telemetry"].is_empty());
+    // The configuration rides along: the same run as config.json says.
+    let cfg: serde_json::Value = serde_json::from_str(&m.metadata["config"]["json"]).unwrap();
+    assert_eq!(cfg, json(&run.path("config.json")));
+    assert!(m.metadata["config"]["toml"].contains("rate_hz = 1000"));
+    // And the run says what it recorded.
+    let c = run.counters();
+    assert_eq!(c.u64("records.recorded./state"), 3001);
+    assert_eq!(c.u64("records.record_entries_lost"), 0);
+}
+
+#[test]
+fn replaying_the_recorded_law_gives_zero_and_another_law_a_reported_difference() {
+    let run = StackRun::new("replay").lockstep().duration(2.0);
+    let file = run.path("run.mcap");
+    let run = run.args(&["--record", file.to_str().unwrap()]);
+    assert_ok(&run.output());
+    let file = file.to_str().unwrap();
+    let same = run.path("same");
+    let out = supervisor(&[
+        "replay",
+        file,
+        "--joint",
+        "0",
+        "--tolerance",
+        "0",
+        "--out",
+        same.to_str().unwrap(),
+    ]);
+    assert_ok(&out);
+    let j = Json::read(&same.join("replay.json"));
+    assert_eq!(j.u64("comparison.compared"), 2000);
+    assert_eq!(j.f64("comparison.max_abs_diff"), 0.0);
+    assert!(j.get("comparison.first_divergence").is_null());
+    // The same law by path (a candidate executable): the same zero.
+    let by_exec = run.path("by-exec");
+    let out = supervisor(&[
+        "replay",
+        file,
+        "--joint",
+        "1",
+        "--exec",
+        bin("controller").to_str().unwrap(),
+        "--tolerance",
+        "0",
+        "--out",
+        by_exec.to_str().unwrap(),
+    ]);
+    assert_ok(&out);
+    // Law (33) against a law (24) recording: a difference, reported, with a figure.
+    let other = run.path("other");
+    let out = supervisor(&[
+        "replay",
+        file,
+        "--joint",
+        "1",
+        "--law",
+        "pbvc2",
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    assert_ok(&out);
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(text.contains("first divergence at state"), "{text}");
+    let j = Json::read(&other.join("replay.json"));
+    assert!(j.f64("comparison.max_abs_diff") > 1.0, "{j}");
+    assert!(j.f64("comparison.rms_diff") > 0.1, "{j}");
+    assert_eq!(j.str("candidate_law"), "pbvc2");
+    let curves: Vec<usize> = svg_polylines(&other.join("replay.svg"))
+        .into_iter()
+        .filter(|&n| n > 100)
+        .collect();
+    assert_eq!(
+        curves.len(),
+        3,
+        "recorded, replayed, difference: {curves:?}"
+    );
+    // Judged against a tolerance, the same difference fails (exit status 1).
+    let out = supervisor(&[
+        "replay",
+        file,
+        "--joint",
+        "1",
+        "--law",
+        "pbvc2",
+        "--tolerance",
+        "0.01",
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("exceeds --tolerance 0.01"));
+    // Bad input: told what was wrong.
+    for (args, want) in [
+        (vec!["--joint", "5"], "--joint 5 is out of range"),
+        (
+            vec!["--joint", "0", "--law", "torque"],
+            "cannot be compared",
+        ),
+    ] {
+        let mut a = vec!["replay", file];
+        a.extend(args);
+        let out = supervisor(&a);
+        assert_eq!(out.status.code(), Some(2), "{out:?}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(want),
+            "{out:?}"
+        );
+    }
+    let out = supervisor(&["replay", "/nonexistent.mcap", "--joint", "0"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent.mcap"));
+}
+
+#[test]
+fn top_shows_a_running_stack_to_viewers_that_come_and_go() {
+    let run = StackRun::new("top").duration(8.0).args(&["--standby"]);
+    let mut child = run.spawn();
+    wait_running(&run.id);
+    // 20 viewers, one after the other, each opening the telemetry, drawing a frame
+    // and closing; each sees the stack.
+    let mut seen = Vec::new();
+    for _ in 0..20 {
+        let out = supervisor(&["top", "--run-id", &run.id, "--once"]);
+        assert_ok(&out);
+        let frame = String::from_utf8_lossy(&out.stdout).to_string();
+        for want in [
+            run.id.as_str(),
+            "realtime 1000 Hz, 2 joints",
+            "loop",
+            "standby pbvc1",
+            "q quits",
+        ] {
+            assert!(frame.contains(want), "{want:?} not in\n{frame}");
+        }
+        let snapshot: u64 = frame
+            .split("snapshot ")
+            .nth(1)
+            .and_then(|r| r.split_whitespace().next())
+            .and_then(|n| n.parse().ok())
+            .expect("a snapshot number");
+        seen.push(snapshot);
+    }
+    assert!(
+        seen.windows(2).all(|w| w[0] <= w[1]),
+        "snapshots in order: {seen:?}"
+    );
+    let out = child.wait_with_output().unwrap();
+    assert_ok(&out);
+    let c = run.counters();
+    assert!(c.u64("records.telemetry_published") >= 20, "{c}");
+    // A stack that does not exist is said so.
+    let out = supervisor(&["top", "--run-id", "no-such-run", "--once"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("no telemetry of a stack with run id \"no-such-run\""),
+        "{out:?}"
+    );
+    // The viewers left nothing behind.
+    assert!(leftovers(&run.id).is_empty(), "{:?}", leftovers(&run.id));
+}

@@ -168,7 +168,8 @@ pub fn replay(args: &crate::replay::ReplayArgs) -> anyhow::Result<()> {
         anyhow::bail!("{line}: nothing to compare (no period of this joint driven by its controller in charge)");
     }
     match args.tolerance {
-        Some(tol) if !(c.max_abs_diff <= tol) => {
+        // max_abs_diff is never NaN (a NaN answer counts as ∞).
+        Some(tol) if c.max_abs_diff > tol => {
             ipc_types::tell!("{line}");
             Err(anyhow::Error::new(ToleranceExceeded(format!(
                 "the difference {:.6e} exceeds --tolerance {tol}",

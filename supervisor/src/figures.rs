@@ -631,22 +631,6 @@ pub fn plot_comparison(out: &Path, cases: &[(String, PathBuf)]) -> anyhow::Resul
     Ok(path)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_long_series_is_drawn_from_every_kth_sample_within_the_budget() {
-        assert_eq!(stride(15_000), 5);
-        assert_eq!(stride(3000), 1);
-        assert_eq!(stride(3001), 2);
-        let x: Vec<f64> = (0..15_000).map(f64::from).collect();
-        let p = decimate(&x, &x);
-        assert_eq!(p.len(), 3000);
-        assert_eq!(p[1], (5.0, 5.0));
-    }
-}
-
 /// `replay.svg`/`.png` in `out`: a joint's recorded and replayed commands over time,
 /// and their difference.
 pub fn plot_replay(
@@ -677,4 +661,20 @@ pub fn plot_replay(
     let path = out.join("replay.svg");
     draw(&path, "Replay against the recording", "t [s]", &panels)?;
     Ok(path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_long_series_is_drawn_from_every_kth_sample_within_the_budget() {
+        assert_eq!(stride(15_000), 5);
+        assert_eq!(stride(3000), 1);
+        assert_eq!(stride(3001), 2);
+        let x: Vec<f64> = (0..15_000).map(f64::from).collect();
+        let p = decimate(&x, &x);
+        assert_eq!(p.len(), 3000);
+        assert_eq!(p[1], (5.0, 5.0));
+    }
 }

@@ -200,7 +200,11 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
         }
         Command::Bench(args) => {
             ipc_types::os::signals::install();
-            supervisor::bench::run(&args).map(|_| ())
+            if args.observe {
+                supervisor::bench::observe_only(&args).map(|_| ())
+            } else {
+                supervisor::bench::run(&args).map(|_| ())
+            }
         }
         Command::BenchPong {
             run_id,

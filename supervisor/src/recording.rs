@@ -383,6 +383,19 @@ impl Recorder {
     }
 }
 
+/// A forwarded period read back.
+#[derive(Debug, Clone, Default)]
+pub struct RecordedPeriod {
+    /// The state it answers
+    pub seq: u64,
+    /// Per joint: the command as sent (NaN: none)
+    pub commanded: Vec<f64>,
+    /// Per joint: the value forwarded
+    pub sent: Vec<f64>,
+    /// Per joint: its fate (`accepted`, `clamped`, …)
+    pub fates: Vec<String>,
+}
+
 /// A recording read back.
 #[derive(Debug, Default)]
 pub struct Recording {
@@ -390,8 +403,8 @@ pub struct Recording {
     pub config_json: String,
     /// The states, in order
     pub states: Vec<JointState>,
-    /// Per forwarded period: its state, the commands as sent, the values forwarded, the fates
-    pub periods: Vec<(u64, Vec<f64>, Vec<f64>, Vec<String>)>,
+    /// Every forwarded period
+    pub periods: Vec<RecordedPeriod>,
     /// Rejected commands: state, joint, reason
     pub rejected: Vec<(u64, u64, String)>,
     /// Events' texts
@@ -467,11 +480,11 @@ impl Recording {
                     s.deadline_misses = v["deadline_misses"].as_u64().unwrap_or(0);
                     r.states.push(s);
                 }
-                "/command" => r.periods.push((
-                    v["seq"].as_u64().unwrap_or(0),
-                    floats(&v["commanded"]),
-                    floats(&v["sent"]),
-                    v["fate"]
+                "/command" => r.periods.push(RecordedPeriod {
+                    seq: v["seq"].as_u64().unwrap_or(0),
+                    commanded: floats(&v["commanded"]),
+                    sent: floats(&v["sent"]),
+                    fates: v["fate"]
                         .as_array()
                         .map(|a| {
                             a.iter()
@@ -479,7 +492,7 @@ impl Recording {
                                 .collect()
                         })
                         .unwrap_or_default(),
-                )),
+                }),
                 "/command/rejected" => r.rejected.push((
                     v["seq"].as_u64().unwrap_or(0),
                     v["joint"].as_u64().unwrap_or(0),

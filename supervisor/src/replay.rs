@@ -143,10 +143,10 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Comparison> {
     let cfg = cfg.into_valid().map_err(anyhow::Error::msg)?;
     // The recorded commands of joint j from its controller in charge, by state.
     let mut want = std::collections::BTreeMap::new();
-    for (seq, commanded, _sent, fates) in &rec.periods {
-        if let (Some(&v), Some(f)) = (commanded.get(j), fates.get(j)) {
+    for p in &rec.periods {
+        if let (Some(&v), Some(f)) = (p.commanded.get(j), p.fates.get(j)) {
             if f == "accepted" || f == "clamped" {
-                want.insert(*seq, v);
+                want.insert(p.seq, v);
             }
         }
     }

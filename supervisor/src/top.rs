@@ -448,6 +448,7 @@ pub fn frame_text(view: &View, cols: u16, rows: u16) -> anyhow::Result<String> {
 
 /// Runs `supervisor top`.
 pub fn run(args: &TopArgs) -> anyhow::Result<()> {
+    ipc_types::os::rt::as_viewer();
     let mut feed = Feed::open(&args.run_id)?;
     let mut view = View::new(&args.run_id);
     if args.once {

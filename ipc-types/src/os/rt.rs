@@ -127,6 +127,17 @@ fn launch_cpus() -> Option<libc::cpu_set_t> {
     any.then_some(set)
 }
 
+/// For a process that watches a stack (`supervisor top`): off the core the stack's
+/// chain runs on by default ([`chain_core`]), at a lower priority (nice 10), so that
+/// starting, reading and drawing never compete with the plant's wake-up.
+pub fn as_viewer() {
+    if let Some(set) = cores_except(chain_core()) {
+        set_affinity(&set);
+    }
+    // SAFETY: setpriority on the calling process (who = 0) has no memory effects.
+    unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 10) };
+}
+
 /// Every core of the machine but `core`; none on a one-core machine.
 fn cores_except(core: usize) -> Option<libc::cpu_set_t> {
     let n = configured_cores().min(libc::CPU_SETSIZE as usize);

@@ -25,6 +25,7 @@
 pub mod compare;
 pub mod floors;
 pub mod matrix;
+pub mod observe;
 pub mod plot;
 pub mod report;
 pub mod timeouts;
@@ -61,6 +62,12 @@ pub struct BenchArgs {
     /// 10 kHz); 4 and 8 joints, spin and poll at 1 kHz once, 3 s each.
     #[arg(long)]
     pub quick: bool,
+    /// Only measure what watching a run costs its loop: the same 1 kHz run plain,
+    /// recorded (`--record`) and watched by 20 `top` viewers coming and going,
+    /// alternated over `--rounds` (default 3) of `--duration` s (default 10); prints a
+    /// table and writes OUT/bench-observe.json.
+    #[arg(long)]
+    pub observe: bool,
     /// Interleaved rounds (timer floor, topology floor, stack) per rate (default 5; with
     /// `--quick` 5 at 1 kHz and 1 at the other rates).
     #[arg(long)]
@@ -123,6 +130,14 @@ fn base_id() -> String {
     format!("bench-{}", std::process::id())
 }
 
+/// `bench --observe`: only the cost of watching a run (see [`observe`]).
+pub fn observe_only(args: &BenchArgs) -> anyhow::Result<observe::ObserveReport> {
+    let duration = args.duration.unwrap_or(10.0);
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    observe::run(args, &args.out, duration, args.rounds.unwrap_or(3))
+}
+
 /// Runs the benchmark; returns the report (also printed and written).
 pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let mut args = args.clone();
@@ -140,6 +155,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     }
     let args = &args;
     let duration = args.duration.unwrap_or(if args.quick { 3.0 } else { 10.0 });
+    if args.observe {
+        anyhow::bail!("--observe runs through `observe_only`");
+    }
     let samples = args
         .ipc_samples
         .unwrap_or(if args.quick { 3000 } else { 10000 });

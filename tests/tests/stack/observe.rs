@@ -240,7 +240,7 @@ fn replaying_the_recorded_law_gives_zero_and_another_law_a_reported_difference()
 #[test]
 fn top_shows_a_running_stack_to_viewers_that_come_and_go() {
     let run = StackRun::new("top").duration(8.0).args(&["--standby"]);
-    let mut child = run.spawn();
+    let child = run.spawn();
     wait_running(&run.id);
     // 20 viewers, one after the other, each opening the telemetry, drawing a frame
     // and closing; each sees the stack.

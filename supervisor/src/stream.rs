@@ -180,6 +180,22 @@ pub struct Setup {
     pub samples: rtrb::Consumer<Sample>,
     /// The MCAP recording, if one was asked for
     pub recorder: Option<Recorder>,
+    /// Lockstep: a full ring makes the loop wait for the writer (up to [`ROOM_WAIT`])
+    /// instead of dropping — a lockstep run has no deadline to keep, and its records
+    /// are whole. Realtime: never waits; what does not fit is counted.
+    pub wait_for_room: bool,
+}
+
+/// Lockstep: the longest the loop waits for room in a ring before it counts the item
+/// as not handed over (the writer is blocked in the kernel, say).
+pub const ROOM_WAIT: Duration = Duration::from_secs(2);
+
+/// Waits (lockstep only) until `slots` says the ring has room, at most [`ROOM_WAIT`].
+fn wait_for_room(slots: impl Fn() -> usize) {
+    let t0 = Instant::now();
+    while slots() == 0 && t0.elapsed() < ROOM_WAIT {
+        std::thread::sleep(Duration::from_micros(200));
+    }
 }
 
 /// What the stream achieved, for the run's verdict and `counters.json`.
@@ -220,6 +236,7 @@ pub struct Stream {
     rows_not_streamed: u64,
     entries_lost: u64,
     progress_interval: Duration,
+    wait_for_room: bool,
     last_progress: Option<Instant>,
     stop: Arc<AtomicBool>,
     thread: Option<std::thread::JoinHandle<StreamReport>>,
@@ -317,6 +334,7 @@ impl Stream {
                 rows_not_streamed: 0,
                 entries_lost: 0,
                 progress_interval: setup.progress_interval,
+                wait_for_room: setup.wait_for_room,
                 last_progress: None,
                 stop,
                 thread: Some(thread),
@@ -330,6 +348,10 @@ impl Stream {
 
     /// Hands a completed row to the writer (a copy into a reserved slot).
     pub fn push_row(&mut self, row: &Row) {
+        if self.wait_for_room && self.rows.slots() == 0 {
+            let rows = &self.rows;
+            wait_for_room(|| rows.slots());
+        }
         if self.rows.push(*row).is_err() {
             self.rows_not_streamed += 1;
         }
@@ -339,6 +361,9 @@ impl Stream {
     /// counts it if the ring is full.
     pub fn record(&mut self, e: Entry) {
         if let Some(tx) = &mut self.entries {
+            if self.wait_for_room && tx.slots() == 0 {
+                wait_for_room(|| tx.slots());
+            }
             if tx.push(e).is_err() {
                 self.entries_lost += 1;
             }
@@ -770,6 +795,7 @@ mod tests {
             progress_interval: PROGRESS_INTERVAL,
             samples: crate::telemetry::tap(1, 1000.0).1,
             recorder: None,
+            wait_for_room: false,
         }
     }
 

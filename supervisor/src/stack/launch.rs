@@ -116,6 +116,7 @@ pub(super) fn launch(
             }),
         samples,
         recorder,
+        wait_for_room: cfg.mode == ClockMode::Lockstep,
     };
     let (stream, events) = Stream::start(
         out,

@@ -56,9 +56,11 @@ fn f(v: &serde_json::Value) -> f64 {
 
 #[test]
 fn a_recorded_run_reads_back_whole_with_schemas_and_its_commands_match_the_trace() {
-    let run = StackRun::new("rec-whole").lockstep().duration(3.0);
+    // The paper's 15 s: in lockstep the loop outruns the writer (it encodes every
+    // message), so it must wait for room rather than drop (see `stream::ROOM_WAIT`).
+    let run = StackRun::new("rec-whole").lockstep();
     let file = run.path("run.mcap");
-    let run = run.args(&["--record", file.to_str().unwrap(), "--swap", "1s:1:pbvc2"]);
+    let run = run.args(&["--record", file.to_str().unwrap(), "--swap", "5s:1:pbvc2"]);
     assert_ok(&run.output());
     let m = read_mcap(&file);
     // Schemas: JSON Schema for every topic, with their fields.
@@ -74,7 +76,7 @@ fn a_recorded_run_reads_back_whole_with_schemas_and_its_commands_match_the_trace
         assert!(schema["properties"][field].is_object(), "{topic}: {schema}");
     }
     // Nothing lost: every channel's sequence numbers run from 0 without a gap, and
-    // every state 0..=3000 (3000 is the final one) is there once, in order.
+    // every state 0..=15000 (15000 is the final one) is there once, in order.
     for (topic, msgs) in &m.topics {
         let seqs: Vec<u32> = msgs.iter().map(|(s, _)| *s).collect();
         let want: Vec<u32> = (0..msgs.len() as u32).collect();
@@ -84,15 +86,15 @@ fn a_recorded_run_reads_back_whole_with_schemas_and_its_commands_match_the_trace
         .iter()
         .map(|(_, v)| v["seq"].as_u64().unwrap())
         .collect();
-    assert_eq!(states, (0..=3000).collect::<Vec<u64>>());
+    assert_eq!(states, (0..=15_000).collect::<Vec<u64>>());
     // The commands, per period and joint, are the trace's commanded inputs bit for
     // bit; in lockstep every one came from its controller in charge.
     let commands = &m.topics["/command"];
-    assert_eq!(commands.len(), 3000);
+    assert_eq!(commands.len(), 15_000);
     for j in 0..2 {
         let trace = run.column(&format!("v_cmd{j}_v"));
         let applied = run.column(&format!("v_applied{j}_v"));
-        assert_eq!(trace.len(), 3000);
+        assert_eq!(trace.len(), 15_000);
         for (k, (_, c)) in commands.iter().enumerate() {
             assert_eq!(c["seq"].as_u64(), Some(k as u64));
             assert_eq!(
@@ -130,8 +132,9 @@ fn a_recorded_run_reads_back_whole_with_schemas_and_its_commands_match_the_trace
     assert!(m.metadata["config"]["toml"].contains("rate_hz = 1000"));
     // And the run says what it recorded.
     let c = run.counters();
-    assert_eq!(c.u64("records.recorded./state"), 3001);
+    assert_eq!(c.u64("records.recorded./state"), 15_001);
     assert_eq!(c.u64("records.record_entries_lost"), 0);
+    assert_eq!(c.u64("records.rows_not_streamed"), 0);
 }
 
 #[test]

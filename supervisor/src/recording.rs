@@ -12,13 +12,18 @@
 //! | `/events` | `edrm.Event` | event (as in `events.log`) |
 //! | `/telemetry` | `edrm.Telemetry` | telemetry snapshot (10 Hz) |
 //!
-//! Each channel's MCAP sequence numbers count from 0 without a gap; a message the loop
-//! could not hand to the writer leaves a gap there (and is counted), so a reader can
-//! tell a complete recording from one that is not ([`Recording::gaps`]).
+//! Each channel's MCAP sequence numbers count from 0, one per message written. Nothing
+//! is dropped in lockstep (the loop waits for the writer); in realtime an entry the
+//! loop could not hand over (the writer starved for seconds) is counted in
+//! `counters.json` (`records.record_entries_lost`) and faults the run's verdict, and
+//! the states' own numbers (`seq`) show which are missing.
 //!
 //! The loop hands [`Entry`]s to the record writer thread (a copy into a ring reserved
-//! before the loop starts); the writer encodes and writes them. Log times are the
-//! supervisor's `CLOCK_MONOTONIC` at receipt (states: the plant's publish stamp).
+//! before the loop starts); the writer encodes and writes them. Log times are wall-clock
+//! nanoseconds since the Unix epoch (what viewers show), converted from the stamps in
+//! the messages (`CLOCK_MONOTONIC`: states at the plant's publish, commands when
+//! forwarded, rejections when received) with one offset taken when the file is made;
+//! the messages keep their monotonic stamps.
 
 use crate::stack::gate::{Fate, Rejection};
 use anyhow::Context as _;
@@ -242,6 +247,8 @@ pub struct Recorder {
     sequence: [u32; 6],
     joints: usize,
     buf: Vec<u8>,
+    /// Wall clock − `CLOCK_MONOTONIC` [ns], for the log times
+    epoch_offset_ns: u64,
     /// The first error; nothing is written after it
     pub failed: Option<String>,
     /// Messages written per topic
@@ -285,6 +292,10 @@ impl Recorder {
             sequence: [0; 6],
             joints,
             buf: Vec::with_capacity(4096),
+            epoch_offset_ns: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_nanos() as u64)
+                .saturating_sub(ipc_types::os::clock::now_ns()),
             failed: None,
             written: [0; 6],
         })
@@ -299,27 +310,23 @@ impl Recorder {
             self.failed = Some(e.to_string());
             return;
         }
+        // A message without a stamp (0) is logged at the time it is written.
+        let mono = if log_ns == 0 {
+            ipc_types::os::clock::now_ns()
+        } else {
+            log_ns
+        };
+        let at = mono + self.epoch_offset_ns;
         let header = mcap::records::MessageHeader {
             channel_id: self.channels[topic],
             sequence: self.sequence[topic],
-            log_time: log_ns,
-            publish_time: log_ns,
+            log_time: at,
+            publish_time: at,
         };
         match self.out.write_to_known_channel(&header, &self.buf) {
             Ok(()) => self.written[topic] += 1,
             Err(e) => self.failed = Some(format!("writing {}: {e}", TOPICS[topic])),
         }
-        self.sequence[topic] = self.sequence[topic].wrapping_add(1);
-    }
-
-    /// Leaves a gap in `entry`'s channel: the loop could not hand it over.
-    pub fn skip(&mut self, entry: &Entry) {
-        let topic = match entry {
-            Entry::State(_) => STATE,
-            Entry::Period(_) => COMMAND,
-            Entry::Rejected(..) => REJECTED,
-            Entry::Roster(_) => ROSTER,
-        };
         self.sequence[topic] = self.sequence[topic].wrapping_add(1);
     }
 

@@ -522,3 +522,94 @@ impl EventMessage {
         std::str::from_utf8(&self.text[..n]).unwrap_or("")
     }
 }
+
+/// A message that is plain data: `#[repr(C)]` of integers, floats and arrays of them
+/// with no implicit padding, so that its bytes are all initialised and any bytes of its
+/// size are a value. Such messages cross a network as they are ([`as_bytes`],
+/// [`from_bytes`]; same byte order at both ends: the stack's hosts are little-endian).
+///
+/// # Safety
+/// Implement only for types of that kind (checked for the ones here by a test of their
+/// sizes against their fields).
+pub unsafe trait Plain: Copy {
+    /// The type name (also its iceoryx2 type name), sent along with the bytes.
+    const NAME: &'static str;
+}
+
+// SAFETY: each is repr(C) of u64/u32/f64/u8 fields and arrays, laid out without gaps
+// (see `plain_messages_have_no_padding`).
+unsafe impl Plain for Telemetry {
+    const NAME: &'static str = "edrm::Telemetry.v1";
+}
+// SAFETY: as above.
+unsafe impl Plain for EventMessage {
+    const NAME: &'static str = "edrm::Event.v1";
+}
+// SAFETY: as above.
+unsafe impl Plain for Roster {
+    const NAME: &'static str = "edrm::Roster.v1";
+}
+// SAFETY: as above.
+unsafe impl Plain for JointState {
+    const NAME: &'static str = "edrm::JointState.v2";
+}
+
+/// The bytes of `v`.
+pub fn as_bytes<T: Plain>(v: &T) -> &[u8] {
+    // SAFETY: `Plain` types have every byte initialised; the slice lives as long as `v`.
+    unsafe { std::slice::from_raw_parts((v as *const T).cast::<u8>(), std::mem::size_of::<T>()) }
+}
+
+/// The value whose bytes are `b`, if `b` has the type's size.
+pub fn from_bytes<T: Plain>(b: &[u8]) -> Option<T> {
+    (b.len() == std::mem::size_of::<T>())
+        // SAFETY: any bytes of the size are a value of a `Plain` type; read unaligned.
+        .then(|| unsafe { std::ptr::read_unaligned(b.as_ptr().cast::<T>()) })
+}
+
+#[cfg(test)]
+mod plain_tests {
+    use super::*;
+    use std::mem::size_of;
+
+    #[test]
+    fn plain_messages_have_no_padding() {
+        assert_eq!(size_of::<HopStats>(), 4 * 8);
+        assert_eq!(size_of::<JointTelemetry>(), 8 + 4 + 4 + 8 + 4 * 4 + 7 * 8);
+        assert_eq!(size_of::<SwapTelemetry>(), 4 * 4 + 2 * 8 + 2 * 8);
+        assert_eq!(
+            size_of::<Telemetry>(),
+            2 * 8
+                + 2 * 4
+                + 8
+                + 13 * 8
+                + 2 * TELEMETRY_HOPS * size_of::<HopStats>()
+                + MAX_JOINTS * size_of::<JointTelemetry>()
+                + size_of::<SwapTelemetry>()
+        );
+        assert_eq!(size_of::<EventMessage>(), 8 + 8 + 4 + 4 + 496);
+        assert_eq!(size_of::<Roster>(), 2 * 8 + 2 * MAX_JOINTS * 8);
+        assert_eq!(
+            size_of::<JointState>(),
+            8 + 8 + 4 + 4 + 4 * MAX_JOINTS * 8 + 9 * 8
+        );
+    }
+
+    #[test]
+    fn a_message_survives_its_bytes() {
+        let mut e = EventMessage {
+            seq: 3,
+            t_s: 1.5,
+            len: 0,
+            _pad: 0,
+            text: [0; 496],
+        };
+        e.len = write_text(&mut e.text, "joint 0: swap done");
+        let back: EventMessage = from_bytes(as_bytes(&e)).unwrap();
+        assert_eq!(
+            (back.seq, back.t_s, back.text()),
+            (3, 1.5, "joint 0: swap done")
+        );
+        assert!(from_bytes::<EventMessage>(&as_bytes(&e)[1..]).is_none());
+    }
+}

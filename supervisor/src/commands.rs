@@ -89,8 +89,43 @@ pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<(
             ),
             hz => hz,
         },
+        beside: Vec::new(),
     };
-    let o = crate::stack::run::run_stack(&cfg, &args.out, &opts)?;
+    let mut bridge = start_bridge(stack, &cfg, &args.out)?;
+    let mut opts = opts;
+    opts.beside.extend(bridge.as_ref().map(|b| b.id()));
+    let result = crate::stack::run::run_stack(&cfg, &args.out, &opts);
+    if let Some(b) = &mut bridge {
+        // The bridge leaves by itself once the stack's services are gone; it is told to
+        // at once, and killed if it has not left within 3 s.
+        // SAFETY: kill(2) on our own child's pid.
+        unsafe { libc::kill(b.id() as i32, libc::SIGTERM) };
+        let t0 = std::time::Instant::now();
+        let done = loop {
+            match b.try_wait() {
+                Ok(Some(status)) => break Some(status),
+                Ok(None) if t0.elapsed() < std::time::Duration::from_secs(3) => {
+                    std::thread::sleep(std::time::Duration::from_millis(10))
+                }
+                // Reaped already (the stack's end reaps every child of this process).
+                Err(_) => break Some(std::process::ExitStatus::default()),
+                Ok(None) => break None,
+            }
+        };
+        match done {
+            Some(s) if s.success() || s.code() == Some(130) => {}
+            Some(s) => ipc_types::alarm!(
+                "supervisor: warning: the zenoh bridge ended with {s}; see {}/bridge.log (the run is not affected)",
+                args.out.display()
+            ),
+            None => {
+                let _ = b.kill();
+                let _ = b.wait();
+                ipc_types::alarm!("supervisor: warning: the zenoh bridge did not leave within 3 s: killed");
+            }
+        }
+    }
+    let o = result?;
     let c = &o.counters;
     let m = &o.metrics;
     if cfg.mode == ipc_types::config::ClockMode::Realtime {
@@ -187,3 +222,116 @@ pub fn replay(args: &crate::replay::ReplayArgs) -> anyhow::Result<()> {
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct ToleranceExceeded(pub String);
+
+/// What a command of the `zenoh` feature says in a build without it.
+#[cfg(not(feature = "zenoh"))]
+fn no_zenoh<T>() -> anyhow::Result<T> {
+    anyhow::bail!("this supervisor was built without zenoh (`cargo build --release` builds it with; `--no-default-features` leaves it out)")
+}
+
+/// `status --zenoh HOST/RUN`: the remote stack's status JSON.
+pub fn remote_status(
+    c: &crate::cli::ZenohClient,
+    target: &str,
+) -> anyhow::Result<serde_json::Value> {
+    #[cfg(feature = "zenoh")]
+    return crate::remote::status_json(c, target);
+    #[cfg(not(feature = "zenoh"))]
+    {
+        let _ = (c, target);
+        no_zenoh()
+    }
+}
+
+/// `list --zenoh`.
+pub fn remote_list(c: &crate::cli::ZenohClient) -> anyhow::Result<()> {
+    #[cfg(feature = "zenoh")]
+    return crate::remote::list(c);
+    #[cfg(not(feature = "zenoh"))]
+    {
+        let _ = c;
+        no_zenoh()
+    }
+}
+
+/// `record --zenoh HOST/RUN FILE`.
+pub fn remote_record(
+    c: &crate::cli::ZenohClient,
+    target: &str,
+    out: &std::path::Path,
+    duration_s: Option<f64>,
+) -> anyhow::Result<()> {
+    if let Some(d) = duration_s {
+        if !(d.is_finite() && d > 0.0) {
+            anyhow::bail!("--duration {d} is invalid: give a number of seconds above 0");
+        }
+    }
+    #[cfg(feature = "zenoh")]
+    return crate::remote::record(c, target, out, duration_s);
+    #[cfg(not(feature = "zenoh"))]
+    {
+        let _ = (c, target, out);
+        no_zenoh()
+    }
+}
+
+/// `swap --zenoh HOST/RUN`.
+pub fn remote_swap(a: &crate::control::SwapArgs, target: &str) -> anyhow::Result<()> {
+    #[cfg(feature = "zenoh")]
+    return crate::remote::swap(&a.client, target, a, a.credential_file.as_deref());
+    #[cfg(not(feature = "zenoh"))]
+    {
+        let _ = (a, target);
+        no_zenoh()
+    }
+}
+
+/// `bridge` (started by `run --zenoh`).
+pub fn bridge(a: &crate::cli::BridgeArgs) -> anyhow::Result<()> {
+    #[cfg(feature = "zenoh")]
+    return crate::remote::bridge(a);
+    #[cfg(not(feature = "zenoh"))]
+    {
+        let _ = a;
+        no_zenoh()
+    }
+}
+
+/// `run --zenoh`: the bridge, started beside the stack (its own process; the loop never
+/// waits on it), its output in OUT/bridge.log. `None` without `--zenoh`.
+fn start_bridge(
+    stack: &StackArgs,
+    cfg: &ipc_types::config::RunConfig,
+    out: &std::path::Path,
+) -> anyhow::Result<Option<std::process::Child>> {
+    if !stack.zenoh.zenoh {
+        return Ok(None);
+    }
+    #[cfg(not(feature = "zenoh"))]
+    {
+        let _ = (cfg, out);
+        no_zenoh()
+    }
+    #[cfg(feature = "zenoh")]
+    {
+        use anyhow::Context as _;
+        crate::remote::check_run_flags(&stack.zenoh)?;
+        std::fs::create_dir_all(out)?;
+        let cfg_json = out.join("bridge-config.json");
+        std::fs::write(&cfg_json, crate::record::to_json(cfg))?;
+        let log = std::fs::File::create(out.join("bridge.log"))?;
+        let exe = std::env::current_exe().context("locating the supervisor executable")?;
+        let child = std::process::Command::new(exe)
+            .args(crate::remote::bridge_args(
+                &stack.zenoh,
+                &cfg.run_id,
+                &cfg_json,
+            ))
+            .stdin(std::process::Stdio::null())
+            .stdout(log.try_clone()?)
+            .stderr(log)
+            .spawn()
+            .context("starting the zenoh bridge")?;
+        Ok(Some(child))
+    }
+}

@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 #[derive(Debug, Clone, clap::Args)]
 pub struct SwapArgs {
     /// The running stack (see `supervisor list`).
-    #[arg(long)]
+    #[arg(long, required_unless_present = "zenoh", default_value = "")]
     pub run_id: String,
     /// The joint whose controller is replaced.
     #[arg(long)]
@@ -30,6 +30,16 @@ pub struct SwapArgs {
     /// How long to wait for the answer [s] (0 < T ≤ 3600).
     #[arg(long, default_value_t = 20.0, value_parser = parse_timeout)]
     pub timeout: f64,
+    /// A stack on another host, through its zenoh bridge: HOST/RUN (the bridge must
+    /// allow remote swaps; `--exec` is then a path on that host)
+    #[arg(long, value_name = "HOST/RUN", conflicts_with = "run_id")]
+    pub zenoh: Option<String>,
+    /// The credential file of remote swaps (its first line is sent, so use TLS between
+    /// hosts: README, "Remote control")
+    #[arg(long, value_name = "FILE", requires = "zenoh")]
+    pub credential_file: Option<PathBuf>,
+    #[command(flatten)]
+    pub client: crate::cli::ZenohClient,
 }
 
 /// A timeout in seconds: finite, positive, at most an hour.
@@ -46,7 +56,12 @@ fn parse_timeout(s: &str) -> Result<f64, String> {
     }
 }
 
-fn ask(run_id: &str, req: ControlRequest, timeout: Duration) -> anyhow::Result<ControlResponse> {
+/// Sends `req` to the supervisor of `run_id` and waits for its answer (at most `timeout`).
+pub(crate) fn ask(
+    run_id: &str,
+    req: ControlRequest,
+    timeout: Duration,
+) -> anyhow::Result<ControlResponse> {
     let node = services::node(run_id, &format!("client-{}", std::process::id()))?;
     let svc = services::control(&node, run_id, false).map_err(|e| {
         anyhow::anyhow!("no stack with run id {run_id:?} is running on this machine ({e}); `supervisor list` shows the running ones")
@@ -73,7 +88,8 @@ fn ask(run_id: &str, req: ControlRequest, timeout: Duration) -> anyhow::Result<C
     }
 }
 
-fn empty(kind: ControlKind) -> ControlRequest {
+/// A request of `kind` with nothing else in it.
+pub(crate) fn empty(kind: ControlKind) -> ControlRequest {
     ControlRequest {
         kind: kind.code(),
         joint: 0,
@@ -87,6 +103,22 @@ fn empty(kind: ControlKind) -> ControlRequest {
 
 /// `supervisor swap`: returns when the swap is done (or failed), printing what happened.
 pub fn swap(a: &SwapArgs) -> anyhow::Result<()> {
+    let req = swap_request(a)?;
+    let r = ask(&a.run_id, req, Duration::from_secs_f64(a.timeout))?;
+    let text = read_text(&r.text, r.len);
+    if r.ok == 1 {
+        ipc_types::tell!(
+            "{text} (request answered in {:.1} ms)",
+            r.elapsed_us as f64 / 1000.0
+        );
+        Ok(())
+    } else {
+        bail!("swap failed: {text}")
+    }
+}
+
+/// The control request of a swap (the executable checked on this host).
+pub(crate) fn swap_request(a: &SwapArgs) -> anyhow::Result<ControlRequest> {
     let mut req = empty(ControlKind::Swap);
     req.joint = a.joint as u32;
     req.law = law_code(a.law);
@@ -106,29 +138,23 @@ pub fn swap(a: &SwapArgs) -> anyhow::Result<()> {
         req.gains_len =
             write_text_exact(&mut req.gains, g, "--gains").map_err(anyhow::Error::msg)?;
     }
-    let r = ask(&a.run_id, req, Duration::from_secs_f64(a.timeout))?;
+    Ok(req)
+}
+
+/// The supervisor's status JSON of a stack on this machine.
+pub fn status_json(run_id: &str) -> anyhow::Result<serde_json::Value> {
+    let r = ask(run_id, empty(ControlKind::Status), Duration::from_secs(5))?;
     let text = read_text(&r.text, r.len);
-    if r.ok == 1 {
-        ipc_types::tell!(
-            "{text} (request answered in {:.1} ms)",
-            r.elapsed_us as f64 / 1000.0
-        );
-        Ok(())
-    } else {
-        bail!("swap failed: {text}")
-    }
+    serde_json::from_str(&text)
+        .with_context(|| format!("the supervisor's status is not JSON: {text}"))
 }
 
 /// `supervisor status`: a table, or the supervisor's JSON with `json`.
-pub fn status(run_id: &str, json: bool) -> anyhow::Result<()> {
-    let r = ask(run_id, empty(ControlKind::Status), Duration::from_secs(5))?;
-    let text = read_text(&r.text, r.len);
-    let v: serde_json::Value = serde_json::from_str(&text)
-        .with_context(|| format!("the supervisor's status is not JSON: {text}"))?;
+pub fn status(v: &serde_json::Value, json: bool) -> anyhow::Result<()> {
     if json {
         ipc_types::tell!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        ipc_types::tell_raw!("{}", status_table(&v));
+        ipc_types::tell_raw!("{}", status_table(v));
     }
     Ok(())
 }

@@ -20,6 +20,8 @@ pub mod misses;
 pub mod paper;
 pub mod record;
 pub mod recording;
+#[cfg(feature = "zenoh")]
+pub mod remote;
 pub mod replay;
 pub mod simulate;
 pub mod stack;

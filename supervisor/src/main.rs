@@ -76,14 +76,45 @@ enum Command {
     /// answers, late answers), misses, rejections, clamps, the last swap.
     Status {
         /// The running stack (see `supervisor list`)
-        #[arg(long)]
-        run_id: String,
+        #[arg(long, required_unless_present = "zenoh")]
+        run_id: Option<String>,
+        /// A stack on another host, through its zenoh bridge: HOST/RUN (see
+        /// `supervisor list --zenoh`)
+        #[arg(long, value_name = "HOST/RUN", conflicts_with = "run_id")]
+        zenoh: Option<String>,
+        #[command(flatten)]
+        client: supervisor::cli::ZenohClient,
         /// Print the supervisor's JSON instead, for scripts
         #[arg(long)]
         json: bool,
     },
-    /// List the stacks running on this machine: run id, mode, rate, joints, laws, uptime.
-    List,
+    /// List the stacks running on this machine: run id, mode, rate, joints, laws, uptime
+    /// (`--zenoh`: the stacks whose zenoh bridges answer, with their hosts).
+    List {
+        /// Ask on zenoh instead of this machine
+        #[arg(long)]
+        zenoh: bool,
+        #[command(flatten)]
+        client: supervisor::cli::ZenohClient,
+    },
+    /// Record a stack on another host from its zenoh bridge into FILE.mcap (the
+    /// recording's format): telemetry, events, roster and the decimated states, until its
+    /// telemetry stops, --duration passes or Ctrl-C.
+    Record {
+        /// The stack: HOST/RUN
+        #[arg(long, value_name = "HOST/RUN")]
+        zenoh: String,
+        /// The recording to write
+        out: std::path::PathBuf,
+        /// Stop after this many seconds
+        #[arg(long)]
+        duration: Option<f64>,
+        #[command(flatten)]
+        client: supervisor::cli::ZenohClient,
+    },
+    /// (internal) The zenoh bridge of a run, started by `run --zenoh`.
+    #[command(hide = true)]
+    Bridge(supervisor::cli::BridgeArgs),
     /// Watch a running stack live in the terminal: latency per hop (the last second and
     /// since the start, p99 sparklines), misses, who drives each joint, the last swap,
     /// events as they happen. Any number of viewers may open and close it while the
@@ -187,9 +218,42 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
             }
             supervisor::commands::print_config(&run, &stack, given)
         }
-        Command::Swap(args) => supervisor::control::swap(&args),
-        Command::Status { run_id, json } => supervisor::control::status(&run_id, json),
-        Command::List => supervisor::control::list(),
+        Command::Swap(args) => match &args.zenoh {
+            Some(target) => supervisor::commands::remote_swap(&args, target),
+            None => supervisor::control::swap(&args),
+        },
+        Command::Status {
+            run_id,
+            zenoh,
+            client,
+            json,
+        } => {
+            let v = match (zenoh, run_id) {
+                (Some(target), _) => supervisor::commands::remote_status(&client, &target)?,
+                (None, Some(id)) => supervisor::control::status_json(&id)?,
+                (None, None) => anyhow::bail!("give --run-id ID (or --zenoh HOST/RUN)"),
+            };
+            supervisor::control::status(&v, json)
+        }
+        Command::List { zenoh: false, .. } => supervisor::control::list(),
+        Command::List {
+            zenoh: true,
+            client,
+        } => supervisor::commands::remote_list(&client),
+        Command::Record {
+            zenoh,
+            out,
+            duration,
+            client,
+        } => {
+            ipc_types::os::signals::install();
+            supervisor::commands::remote_record(&client, &zenoh, &out, duration)
+        }
+        Command::Bridge(args) => {
+            ipc_types::os::signals::install();
+            ipc_types::os::signals::terminate_with_parent();
+            supervisor::commands::bridge(&args)
+        }
         Command::Top(args) => {
             ipc_types::os::signals::install();
             supervisor::top::run(&args)

@@ -33,8 +33,13 @@ const STALE: Duration = Duration::from_secs(2);
 #[derive(Debug, Clone, clap::Args)]
 pub struct TopArgs {
     /// The running stack (see `supervisor list`)
-    #[arg(long)]
+    #[arg(long, required_unless_present = "zenoh", default_value = "")]
     pub run_id: String,
+    /// A stack on another host, through its zenoh bridge: HOST/RUN
+    #[arg(long, value_name = "HOST/RUN", conflicts_with = "run_id")]
+    pub zenoh: Option<String>,
+    #[command(flatten)]
+    pub client: crate::cli::ZenohClient,
     /// Print one frame as text and leave (no terminal needed)
     #[arg(long)]
     pub once: bool,
@@ -366,6 +371,36 @@ pub fn draw(f: &mut Frame, v: &View, now: Instant) {
     );
 }
 
+/// Where the view's snapshots come from: this machine's services, or a bridge on zenoh.
+enum Source {
+    Local(Feed),
+    #[cfg(feature = "zenoh")]
+    Remote(crate::remote::RemoteFeed),
+}
+
+impl Source {
+    fn open(args: &TopArgs) -> anyhow::Result<Source> {
+        match &args.zenoh {
+            None => Ok(Source::Local(Feed::open(&args.run_id)?)),
+            #[cfg(feature = "zenoh")]
+            Some(target) => Ok(Source::Remote(crate::remote::RemoteFeed::open(
+                &args.client,
+                target,
+            )?)),
+            #[cfg(not(feature = "zenoh"))]
+            Some(_) => bail!("this supervisor was built without zenoh"),
+        }
+    }
+
+    fn read(&mut self, view: &mut View) -> anyhow::Result<bool> {
+        match self {
+            Source::Local(f) => f.read(view),
+            #[cfg(feature = "zenoh")]
+            Source::Remote(f) => Ok(f.read(view)),
+        }
+    }
+}
+
 /// The run's telemetry and events, subscribed.
 struct Feed {
     _node: services::StackNode,
@@ -449,15 +484,15 @@ pub fn frame_text(view: &View, cols: u16, rows: u16) -> anyhow::Result<String> {
 /// Runs `supervisor top`.
 pub fn run(args: &TopArgs) -> anyhow::Result<()> {
     ipc_types::os::rt::as_viewer();
-    let mut feed = Feed::open(&args.run_id)?;
-    let mut view = View::new(&args.run_id);
+    let mut feed = Source::open(args)?;
+    let name = args.zenoh.clone().unwrap_or_else(|| args.run_id.clone());
+    let mut view = View::new(&name);
     if args.once {
         let t0 = Instant::now();
         while !feed.read(&mut view)? {
             if t0.elapsed() > FIRST_SNAPSHOT {
                 bail!(
-                    "no telemetry snapshot from {} within {FIRST_SNAPSHOT:?} (is its loop stalled?)",
-                    args.run_id
+                    "no telemetry snapshot from {name} within {FIRST_SNAPSHOT:?} (is its loop stalled, or its bridge unreachable?)"
                 );
             }
             std::thread::sleep(Duration::from_millis(20));
@@ -468,7 +503,7 @@ pub fn run(args: &TopArgs) -> anyhow::Result<()> {
     }
     use std::io::IsTerminal as _;
     if !std::io::stdout().is_terminal() {
-        bail!("top draws on a terminal and stdout is not one: use `supervisor top --run-id {} --once` to print one frame", args.run_id);
+        bail!("top draws on a terminal and stdout is not one: use `supervisor top … --once` to print one frame");
     }
     let mut term = ratatui::try_init().context("setting up the terminal")?;
     let result = (|| -> anyhow::Result<()> {

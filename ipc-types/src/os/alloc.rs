@@ -16,10 +16,35 @@ thread_local! {
     static UNCOUNTED: Cell<bool> = const { Cell::new(false) };
 }
 
+/// [`trap`]: print where each counted allocation comes from.
+static TRAP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+thread_local! {
+    /// Inside the trap's own printing (which allocates).
+    static IN_TRAP: Cell<bool> = const { Cell::new(false) };
+}
+
 fn count() {
     if !UNCOUNTED.with(Cell::get) {
         ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        if TRAP.load(Ordering::Relaxed) && !IN_TRAP.with(Cell::get) {
+            IN_TRAP.with(|t| t.set(true));
+            let bt = std::backtrace::Backtrace::force_capture();
+            eprintln!(
+                "counted allocation on {:?}:\n{bt}",
+                std::thread::current().name()
+            );
+            IN_TRAP.with(|t| t.set(false));
+        }
     }
+}
+
+/// With `EDRM_ALLOC_TRAP=1` in the environment, from `trap(true)` to `trap(false)`
+/// every counted allocation prints its backtrace to stderr: for finding what makes a
+/// loop allocate (a debugging aid; off otherwise).
+pub fn trap(on: bool) {
+    let wanted = on && std::env::var_os("EDRM_ALLOC_TRAP").is_some_and(|v| v == "1");
+    TRAP.store(wanted, Ordering::Relaxed);
 }
 
 /// Stops counting the calling thread's allocations: for a helper thread that runs off

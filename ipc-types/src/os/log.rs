@@ -44,13 +44,23 @@ pub fn init() {
         Ok("verbose") => tracing::Level::DEBUG,
         _ => tracing::Level::INFO,
     };
+    use tracing_subscriber::layer::SubscriberExt as _;
+    use tracing_subscriber::util::SubscriberInitExt as _;
+    // Libraries (zenoh's sessions) say only what went wrong; the stack's own lines
+    // follow `level`.
+    let filter = tracing_subscriber::filter::Targets::new()
+        .with_default(level)
+        .with_target("zenoh", tracing::Level::WARN)
+        .with_target("zenoh_", tracing::Level::WARN);
     let _ = tracing_subscriber::fmt()
-        .with_max_level(level)
+        .with_max_level(tracing::Level::TRACE)
         .without_time()
         .with_level(false)
         .with_target(false)
         .with_ansi(false)
         .with_writer(|| NeverFail)
+        .finish()
+        .with(filter)
         .try_init();
 }
 

@@ -50,6 +50,9 @@ pub struct Children {
     cgroups: Option<super::cgroup::Cgroups>,
     /// CPU accounting of every contained controller that ended
     pub cgroup_usage: Vec<super::cgroup::CgroupUsage>,
+    /// Children of this process that are not the stack's but are its owner's (the zenoh
+    /// bridge, started beside the stack): never taken for orphans
+    pub adopted: Vec<u32>,
     /// Processes our children left behind (reparented to us, see [`become_subreaper`])
     /// that were killed
     pub orphans_killed: u64,
@@ -278,7 +281,9 @@ impl Children {
             self.uncontain(&e.name);
         }
         if !gone.is_empty() {
-            self.orphans_killed += kill_orphans(&self.pids());
+            let mut known = self.pids();
+            known.extend(&self.adopted);
+            self.orphans_killed += kill_orphans(&known);
         }
         gone
     }
@@ -385,7 +390,7 @@ impl Children {
         for name in names {
             self.uncontain(&name);
         }
-        self.orphans_killed += kill_orphans(&[]);
+        self.orphans_killed += kill_orphans(&self.adopted);
     }
 }
 
@@ -483,6 +488,11 @@ fn kill_orphans(known: &[u32]) -> u64 {
             continue;
         };
         if stat.ppid == me && !known.contains(&pid) {
+            let comm = std::fs::read_to_string(format!("/proc/{pid}/comm")).unwrap_or_default();
+            ipc_types::detail!(
+                "supervisor: ending pid {pid} ({}), left behind",
+                comm.trim()
+            );
             // SAFETY: kill(2) and waitpid(2) on a child of ours that std does not track.
             unsafe {
                 libc::kill(pid as libc::pid_t, libc::SIGKILL);

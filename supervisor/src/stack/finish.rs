@@ -149,6 +149,9 @@ pub(super) fn stop(lp: &mut Loop<'_>, ending: &mut Ending) -> ChildrenEnd {
         p.run_ended();
     }
     let mut kids = std::mem::take(&mut lp.kids);
+    // What is left in its place (and ends orphans when dropped) knows the children
+    // beside the stack too.
+    lp.kids.adopted = kids.adopted.clone();
     let failed = kids.finish(grace);
     if completed {
         // Exit code 3: a controller stopped on request (a retired one) before the end.

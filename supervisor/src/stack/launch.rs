@@ -35,6 +35,8 @@ pub struct StackOptions {
     /// `--telemetry-hz`: snapshots per second for viewers (and `progress.json`);
     /// none = every [`crate::stream::PROGRESS_INTERVAL`]
     pub telemetry_hz: Option<f64>,
+    /// Children of this process beside the stack (the zenoh bridge): not orphans
+    pub beside: Vec<u32>,
 }
 
 /// A launched stack: everything the loop needs.
@@ -66,6 +68,7 @@ pub(super) fn launch(
     let cfg_path = record::write_config(out, cfg).context("writing config.json and config.toml")?;
     let ports = open_ports(&cfg.run_id)?;
     let mut kids = children_for(cfg, out, &cfg_path)?;
+    kids.adopted.extend(&opts.beside);
     let mut gate = Gate::new(cfg.joints());
     gate.wait_for_shadows(cfg.mode == ClockMode::Lockstep);
     let mut roles = Roles::new(cfg);

@@ -232,6 +232,7 @@ impl<'a> Loop<'a> {
             if allocations_at_start.is_none() && self.expected >= 2 {
                 // From the second period on, the loop must not allocate.
                 allocations_at_start = Some(ipc_types::os::alloc::allocations());
+                ipc_types::os::alloc::trap(true);
                 self.loan_allocations = 0;
                 self.event_allocations = 0;
                 self.strangers.listing_allocations = 0;
@@ -254,6 +255,7 @@ impl<'a> Loop<'a> {
                 }
             }
         };
+        ipc_types::os::alloc::trap(false);
         let total = allocations_at_start
             .map(|a| ipc_types::os::alloc::allocations() - a)
             .unwrap_or(0);

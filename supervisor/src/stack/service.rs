@@ -192,6 +192,10 @@ impl Loop<'_> {
             "last_swap": last_swap,
             "failovers": self.roles.counters.failovers,
             "strangers": self.strangers.seen.len(),
+            "verdict_so_far": match self.roles.counters.events.iter().filter(|e| e.contains("FAULT")).count() {
+                0 => "clean so far".to_string(),
+                n => format!("{n} faults so far (see the events)"),
+            },
         })
     }
 

@@ -487,6 +487,9 @@ pub struct Telemetry {
     pub samples_dropped: u64,
     /// Whole seconds closed so far: `last_second` is the window numbered so
     pub windows: u64,
+    /// When the record writer published it [ns, CLOCK_MONOTONIC] (for the end-to-end
+    /// latency of a viewer on the same host)
+    pub publish_ns: u64,
     /// Per hop (see [`hop_name`]): over the last whole second, and since the start
     pub last_second: [HopStats; TELEMETRY_HOPS],
     pub since_start: [HopStats; TELEMETRY_HOPS],

@@ -637,7 +637,8 @@ impl Writer {
                 latest = Some(p);
             }
             if let Some(p) = latest {
-                let t = self.aggregator.snapshot(&p, now);
+                let mut t = self.aggregator.snapshot(&p, now);
+                t.publish_ns = ipc_types::os::clock::now_ns();
                 if let Some(v) = &viewers {
                     use iceoryx2::port::update_connections::UpdateConnections as _;
                     // A viewer that joined since the last snapshot gets the history.

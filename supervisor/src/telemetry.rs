@@ -150,6 +150,7 @@ impl Aggregator {
             events: p.events,
             samples_dropped: p.samples_dropped,
             windows: self.windows,
+            publish_ns: 0,
             last_second: self.last_second,
             since_start,
             joint: p.roles,

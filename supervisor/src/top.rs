@@ -572,6 +572,7 @@ mod tests {
             events: 1,
             samples_dropped: 0,
             windows,
+            publish_ns: 0,
             last_second: last,
             since_start: last,
             joint,

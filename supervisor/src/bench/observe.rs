@@ -1,9 +1,12 @@
 //! `supervisor bench --observe`: what watching a run costs its loop. The same realtime
 //! run (1 kHz, 2 joints, blocking) three ways, alternated round by round (A B C A B C …,
 //! so the host's drift falls on all three alike): plain; recorded (`--record`, every
-//! message into MCAP); and watched by 20 `supervisor top --once` viewers, one after
-//! the other, each opening the telemetry, drawing a frame and closing. Per round: loop
-//! p50/p99/max, misses. The run-to-run spread of the plain runs is the yardstick.
+//! message into MCAP); watched by 20 `supervisor top --once` viewers, one after
+//! the other, each opening the telemetry, drawing a frame and closing; and (with the
+//! `zenoh` feature) bridged: the zenoh bridge streaming on loopback to a subscriber in
+//! this process, which measures each telemetry snapshot's end-to-end latency (record
+//! writer's publish → iceoryx2 → bridge → zenoh over tcp/127.0.0.1 → here). Per round:
+//! loop p50/p99/max, misses. The run-to-run spread of the plain runs is the yardstick.
 
 use super::matrix::stack_config;
 use super::{base_id, isolated, BenchArgs};
@@ -29,6 +32,10 @@ pub struct ObserveRound {
     pub viewers_ok: usize,
     /// Messages recorded (recorded runs)
     pub recorded_messages: u64,
+    /// Bridged runs: telemetry snapshots received over zenoh, and their end-to-end
+    /// latency (publish → received here)
+    pub zenoh_snapshots: u64,
+    pub zenoh_latency: Option<Summary>,
 }
 
 /// Every round of the three variants.
@@ -69,7 +76,10 @@ pub fn run(
     rounds: usize,
 ) -> anyhow::Result<ObserveReport> {
     let id = base_id();
-    let names = ["plain", "record", "top x20"];
+    let mut names = vec!["plain", "record", "top x20"];
+    if cfg!(feature = "zenoh") {
+        names.push("zenoh");
+    }
     let mut variants: Vec<(String, Vec<ObserveRound>)> =
         names.iter().map(|n| (n.to_string(), Vec::new())).collect();
     for r in 0..rounds {
@@ -85,11 +95,20 @@ pub fn run(
                 args,
             ))?;
             let dir = out.join(format!("observe-{}-{r}", name.replace(' ', "")));
-            let opts = StackOptions {
+            let mut opts = StackOptions {
                 record: (v == 1).then(|| dir.join("run.mcap")),
                 ..StackOptions::default()
             };
             std::fs::create_dir_all(&dir)?;
+            let bridged = names[v] == "zenoh";
+            #[cfg(feature = "zenoh")]
+            let mut bridge = if bridged {
+                let b = zenoh_side::start(&cfg, &dir)?;
+                opts.beside.push(b.child.id());
+                Some(b)
+            } else {
+                None
+            };
             let (outcome, viewers_ok) = std::thread::scope(|s| {
                 let watch = (v == 2).then(|| {
                     let run_id = run_id.clone();
@@ -99,6 +118,13 @@ pub fn run(
                 let ok = watch.map_or(0, |h| h.join().unwrap_or(0));
                 (o, ok)
             });
+            #[allow(unused_mut)]
+            let mut latency = (0, None);
+            #[cfg(feature = "zenoh")]
+            if let Some(b) = bridge.as_mut() {
+                latency = b.finish();
+            }
+            let _ = bridged;
             let o = outcome?;
             let c = &o.counters;
             variants[v].1.push(ObserveRound {
@@ -107,6 +133,8 @@ pub fn run(
                 miss_fraction: c.deadline_miss_fraction,
                 viewers_ok,
                 recorded_messages: c.records.recorded.as_ref().map_or(0, |m| m.values().sum()),
+                zenoh_snapshots: latency.0,
+                zenoh_latency: latency.1,
             });
         }
     }
@@ -150,5 +178,120 @@ pub fn table(r: &ObserveReport) -> String {
             col(&|x| x.viewers_ok.to_string()),
         );
     }
+    for (name, rounds) in &r.variants {
+        for (i, x) in rounds.iter().enumerate() {
+            if let Some(l) = &x.zenoh_latency {
+                let _ = writeln!(
+                    s,
+                    "{name} round {}: telemetry end to end over tcp/127.0.0.1: {} snapshots, p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs",
+                    i + 1,
+                    x.zenoh_snapshots,
+                    l.p50_us,
+                    l.p99_us,
+                    l.max_us
+                );
+            }
+        }
+    }
     s
+}
+
+/// The bridged variant: the bridge process and a subscriber measuring latency.
+#[cfg(feature = "zenoh")]
+mod zenoh_side {
+    use crate::latency::{Hop, Summary};
+    use ipc_types::config::ValidConfig;
+    use std::path::Path;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    use zenoh::Wait as _;
+
+    pub struct Bridged {
+        pub child: std::process::Child,
+        stop: Arc<AtomicBool>,
+        listener: Option<std::thread::JoinHandle<(u64, Hop)>>,
+    }
+
+    /// Starts the bridge on a free loopback port and a subscriber to its telemetry.
+    pub fn start(cfg: &ValidConfig, dir: &Path) -> anyhow::Result<Bridged> {
+        let port = std::net::TcpListener::bind("127.0.0.1:0")?
+            .local_addr()?
+            .port();
+        let ep = format!("tcp/127.0.0.1:{port}");
+        let cfg_json = dir.join("bridge-config.json");
+        std::fs::write(&cfg_json, crate::record::to_json(&**cfg))?;
+        let z = crate::cli::ZenohRun {
+            zenoh: true,
+            zenoh_listen: vec![ep.clone()],
+            zenoh_host: Some("bench".into()),
+            ..Default::default()
+        };
+        let log = std::fs::File::create(dir.join("bridge.log"))?;
+        let child = std::process::Command::new(std::env::current_exe()?)
+            .args(crate::remote::bridge_args(&z, &cfg.run_id, &cfg_json))
+            .stdout(log.try_clone()?)
+            .stderr(log)
+            .spawn()?;
+        let stop = Arc::new(AtomicBool::new(false));
+        let client = crate::cli::ZenohClient {
+            zenoh_config: None,
+            zenoh_connect: vec![ep],
+        };
+        let key = crate::remote::key("bench", &cfg.run_id, "telemetry");
+        let flag = stop.clone();
+        let listener = std::thread::spawn(move || {
+            ipc_types::os::rt::as_viewer();
+            let mut hop = Hop::new("telemetry end to end");
+            let mut n = 0;
+            // The bridge listens a moment after it starts: retry the session.
+            let t0 = std::time::Instant::now();
+            let session = loop {
+                match crate::remote::client_session(&client) {
+                    Ok(s) => break Some(s),
+                    Err(_) if t0.elapsed() < std::time::Duration::from_secs(10) => {
+                        std::thread::sleep(std::time::Duration::from_millis(50))
+                    }
+                    Err(_) => break None,
+                }
+            };
+            let Some(session) = session else {
+                return (0, hop);
+            };
+            let Ok(sub) = session.declare_subscriber(key).wait() else {
+                return (0, hop);
+            };
+            while !flag.load(Ordering::Relaxed) {
+                if let Ok(Some(s)) = sub.recv_timeout(std::time::Duration::from_millis(100)) {
+                    let bytes = s.payload().to_bytes();
+                    if let Some(t) =
+                        ipc_types::messages::from_bytes::<ipc_types::messages::Telemetry>(&bytes)
+                    {
+                        hop.record(ipc_types::os::clock::now_ns().saturating_sub(t.publish_ns));
+                        n += 1;
+                    }
+                }
+            }
+            let _ = session.close().wait();
+            (n, hop)
+        });
+        Ok(Bridged {
+            child,
+            stop,
+            listener: Some(listener),
+        })
+    }
+
+    impl Bridged {
+        /// Stops the subscriber and the bridge; the snapshots received and their latency.
+        pub fn finish(&mut self) -> (u64, Option<Summary>) {
+            self.stop.store(true, Ordering::Relaxed);
+            // SAFETY: kill(2) on our own child.
+            unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
+            let _ = self.child.wait();
+            match self.listener.take().map(|h| h.join()) {
+                Some(Ok((n, hop))) => (n, (n > 0).then(|| hop.summary())),
+                _ => (0, None),
+            }
+        }
+    }
 }

@@ -585,7 +585,7 @@ mod plain_tests {
             2 * 8
                 + 2 * 4
                 + 8
-                + 13 * 8
+                + 14 * 8
                 + 2 * TELEMETRY_HOPS * size_of::<HopStats>()
                 + MAX_JOINTS * size_of::<JointTelemetry>()
                 + size_of::<SwapTelemetry>()

@@ -376,8 +376,9 @@ pub struct StackArgs {
     pub swap_bump_v: Option<f64>,
     /// Record the run into FILE.mcap: every state, every command with its fate
     /// (accepted, clamped, held, standby, fallback), every rejected command with why,
-    /// the roster, the events and the telemetry, JSON with schemas (opens in Foxglove
-    /// and PlotJuggler; `supervisor replay FILE.mcap` replays it against a controller).
+    /// the roster, the events and the telemetry: JSON with a JSON Schema per channel,
+    /// which Foxglove opens as it is (`supervisor replay FILE.mcap` replays it against
+    /// a controller).
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
     /// Telemetry snapshots per second for live viewers (`supervisor top`) and for

@@ -519,6 +519,19 @@ pub struct EventMessage {
 }
 
 impl EventMessage {
+    /// Event `seq` at `t_s` with `text` (cut at a character boundary if too long).
+    pub fn new(seq: u64, t_s: f64, text: &str) -> Self {
+        let mut m = EventMessage {
+            seq,
+            t_s,
+            len: 0,
+            _pad: 0,
+            text: [0; 496],
+        };
+        m.len = write_text(&mut m.text, text);
+        m
+    }
+
     /// The event's text.
     pub fn text(&self) -> &str {
         let n = (self.len as usize).min(self.text.len());
@@ -600,14 +613,7 @@ mod plain_tests {
 
     #[test]
     fn a_message_survives_its_bytes() {
-        let mut e = EventMessage {
-            seq: 3,
-            t_s: 1.5,
-            len: 0,
-            _pad: 0,
-            text: [0; 496],
-        };
-        e.len = write_text(&mut e.text, "joint 0: swap done");
+        let e = EventMessage::new(3, 1.5, "joint 0: swap done");
         let back: EventMessage = from_bytes(as_bytes(&e)).unwrap();
         assert_eq!(
             (back.seq, back.t_s, back.text()),

@@ -187,20 +187,7 @@ pub fn telemetry(
     run_id: &str,
     create: bool,
 ) -> Result<PubSub<Telemetry>, IpcError> {
-    let b = node
-        .service_builder(&name(run_id, "telemetry")?)
-        .publish_subscribe::<Telemetry>()
-        .max_publishers(1)
-        .max_subscribers(MAX_VIEWERS)
-        .subscriber_max_buffer_size(4)
-        .history_size(1)
-        .enable_safe_overflow(true);
-    let what = format!("opening {}", service_name(run_id, "telemetry"));
-    if create {
-        b.open_or_create().map_err(|e| IpcError::new(what, e))
-    } else {
-        b.open().map_err(|e| IpcError::new(what, e))
-    }
+    viewed(node, run_id, "telemetry", 1, 4, create)
 }
 
 /// The events service (see [`telemetry`]; history [`EVENT_HISTORY`]).
@@ -209,15 +196,27 @@ pub fn events(
     run_id: &str,
     create: bool,
 ) -> Result<PubSub<EventMessage>, IpcError> {
+    viewed(node, run_id, "events", EVENT_HISTORY, EVENT_HISTORY, create)
+}
+
+/// A service the record writer publishes for up to [`MAX_VIEWERS`] viewers.
+fn viewed<T: std::fmt::Debug + ZeroCopySend>(
+    node: &StackNode,
+    run_id: &str,
+    leaf: &str,
+    history: usize,
+    buffer: usize,
+    create: bool,
+) -> Result<PubSub<T>, IpcError> {
     let b = node
-        .service_builder(&name(run_id, "events")?)
-        .publish_subscribe::<EventMessage>()
+        .service_builder(&name(run_id, leaf)?)
+        .publish_subscribe::<T>()
         .max_publishers(1)
         .max_subscribers(MAX_VIEWERS)
-        .subscriber_max_buffer_size(EVENT_HISTORY)
-        .history_size(EVENT_HISTORY)
+        .subscriber_max_buffer_size(buffer)
+        .history_size(history)
         .enable_safe_overflow(true);
-    let what = format!("opening {}", service_name(run_id, "events"));
+    let what = format!("opening {}", service_name(run_id, leaf));
     if create {
         b.open_or_create().map_err(|e| IpcError::new(what, e))
     } else {

@@ -638,7 +638,7 @@ pub struct BridgeArgs {
     /// The run
     #[arg(long)]
     pub run_id: String,
-    /// The run's configuration (its config.json)
+    /// The run's configuration (its OUT/config.json, read when a client asks for it)
     #[arg(long)]
     pub config: PathBuf,
     #[command(flatten)]

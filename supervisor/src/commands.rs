@@ -317,8 +317,8 @@ fn start_bridge(
         use anyhow::Context as _;
         crate::remote::check_run_flags(&stack.zenoh)?;
         std::fs::create_dir_all(out)?;
-        let cfg_json = out.join("bridge-config.json");
-        std::fs::write(&cfg_json, crate::record::to_json(cfg))?;
+        // The launch writes OUT/config.json; the bridge reads it when asked.
+        let cfg_json = out.join("config.json");
         let log = std::fs::File::create(out.join("bridge.log"))?;
         let exe = std::env::current_exe().context("locating the supervisor executable")?;
         let child = std::process::Command::new(exe)

@@ -160,7 +160,7 @@ pub fn status(v: &serde_json::Value, json: bool) -> anyhow::Result<()> {
 }
 
 /// A number of a status field, or "-".
-fn field(v: &serde_json::Value) -> String {
+pub(crate) fn field(v: &serde_json::Value) -> String {
     match v {
         serde_json::Value::Null => "-".into(),
         serde_json::Value::String(s) => s.clone(),

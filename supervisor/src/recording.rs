@@ -403,7 +403,8 @@ pub struct RecordedPeriod {
     pub fates: Vec<String>,
 }
 
-/// A recording read back.
+/// A recording read back: what a replay needs (the configuration, the states, the
+/// forwarded periods).
 #[derive(Debug, Default)]
 pub struct Recording {
     /// The run's configuration (its JSON), from the `config` metadata record
@@ -412,16 +413,6 @@ pub struct Recording {
     pub states: Vec<JointState>,
     /// Every forwarded period
     pub periods: Vec<RecordedPeriod>,
-    /// Rejected commands: state, joint, reason
-    pub rejected: Vec<(u64, u64, String)>,
-    /// Events' texts
-    pub events: Vec<String>,
-    /// Messages per topic
-    pub counts: BTreeMap<String, u64>,
-    /// Schema name and encoding per topic
-    pub schemas: BTreeMap<String, (String, String)>,
-    /// Per topic: messages missing from its sequence numbers
-    pub gaps: BTreeMap<String, u64>,
 }
 
 fn floats(v: &Value) -> Vec<f64> {
@@ -455,24 +446,15 @@ impl Recording {
                 r.config_json = m.metadata.get("json").cloned().unwrap_or_default();
             }
         }
-        let mut next: BTreeMap<String, u32> = BTreeMap::new();
         for message in mcap::MessageStream::new(&bytes)? {
             let m = message.with_context(|| format!("reading {}", path.display()))?;
-            let topic = m.channel.topic.clone();
-            if let Some(s) = &m.channel.schema {
-                r.schemas
-                    .insert(topic.clone(), (s.name.clone(), s.encoding.clone()));
+            let topic = m.channel.topic.as_str();
+            if topic != "/state" && topic != "/command" {
+                continue;
             }
-            let expected = next.entry(topic.clone()).or_insert(0);
-            if m.sequence != *expected {
-                *r.gaps.entry(topic.clone()).or_insert(0) +=
-                    m.sequence.wrapping_sub(*expected) as u64;
-            }
-            *expected = m.sequence.wrapping_add(1);
-            *r.counts.entry(topic.clone()).or_insert(0) += 1;
             let v: Value = serde_json::from_slice(&m.data)
                 .with_context(|| format!("a message on {topic} is not JSON"))?;
-            match topic.as_str() {
+            match topic {
                 "/state" => {
                     let mut s = JointState::ZERO;
                     s.seq = v["seq"].as_u64().unwrap_or(0);
@@ -500,12 +482,6 @@ impl Recording {
                         })
                         .unwrap_or_default(),
                 }),
-                "/command/rejected" => r.rejected.push((
-                    v["seq"].as_u64().unwrap_or(0),
-                    v["joint"].as_u64().unwrap_or(0),
-                    v["reason"].as_str().unwrap_or("").to_string(),
-                )),
-                "/events" => r.events.push(v["text"].as_str().unwrap_or("").to_string()),
                 _ => {}
             }
         }

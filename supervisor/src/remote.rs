@@ -261,8 +261,6 @@ pub fn bridge(a: &BridgeArgs) -> anyhow::Result<()> {
         (Some(f), true) => Some(credential(f)?),
         _ => None,
     };
-    let config_json = std::fs::read_to_string(&a.config)
-        .with_context(|| format!("reading {}", a.config.display()))?;
     ipc_types::say!(
         "bridge: run {run} on zenoh as edrm/{host}/{run}/…; remote swaps {}",
         if credential.is_some() {
@@ -280,12 +278,10 @@ pub fn bridge(a: &BridgeArgs) -> anyhow::Result<()> {
     // Queries on their own thread: a swap takes seconds, the streams go on.
     let queries = {
         let session = session.clone();
-        let (host, run) = (host.clone(), run.to_string());
+        let (host, run, config) = (host.clone(), run.to_string(), a.config.clone());
         std::thread::Builder::new()
             .name("bridge-queries".into())
-            .spawn(move || {
-                answer_queries(&session, &host, &run, credential.as_deref(), &config_json)
-            })?
+            .spawn(move || answer_queries(&session, &host, &run, credential.as_deref(), &config))?
     };
     let counters = stream(&session, &host, run, state_period);
     ipc_types::detail!("bridge: streams ended; closing the session");
@@ -420,7 +416,7 @@ fn answer_queries(
     host: &str,
     run: &str,
     credential: Option<&str>,
-    config_json: &str,
+    config: &Path,
 ) -> BridgeCounters {
     let mut c = BridgeCounters::default();
     let Ok(q) = session.declare_queryable(key(host, run, "*")).wait() else {
@@ -463,7 +459,9 @@ fn answer_queries(
                     Ok(v.to_string())
                 })
             }
-            "config" => Ok(config_json.to_string()),
+            // Read when asked: the stack writes it as it starts, beside the bridge.
+            "config" => std::fs::read_to_string(config)
+                .map_err(|e| format!("the run's configuration {}: {e}", config.display())),
             "swap" => {
                 c.swap_queries += 1;
                 let bytes = query
@@ -657,11 +655,7 @@ pub fn list(c: &ZenohClient) -> anyhow::Result<()> {
         "laws",
         "uptime s"
     );
-    let f = |v: &serde_json::Value| match v {
-        serde_json::Value::String(s) => s.clone(),
-        serde_json::Value::Null => "-".into(),
-        o => o.to_string(),
-    };
+    let f = crate::control::field;
     for v in rows {
         ipc_types::tell!(
             "{:<16} {:<30} {:<9} {:>6} {:>6} {:<8} {:>9}  {}",

@@ -618,14 +618,7 @@ impl Writer {
                     r.event(t, &msg);
                 }
                 if let Some(v) = &viewers {
-                    let mut m = EventMessage {
-                        seq: self.events_seen,
-                        t_s: t,
-                        len: 0,
-                        _pad: 0,
-                        text: [0; 496],
-                    };
-                    m.len = ipc_types::messages::write_text(&mut m.text, &msg);
+                    let m = EventMessage::new(self.events_seen, t, &msg);
                     let _ = ipc_types::services::send(&v.events, m, &mut loans);
                 }
                 self.events_seen += 1;

@@ -594,15 +594,7 @@ mod tests {
         let mut v = View::new("run-x");
         let now = Instant::now();
         v.take(snapshot(1, 4, 250_000), now);
-        let mut e = EventMessage {
-            seq: 0,
-            t_s: 2.0,
-            len: 0,
-            _pad: 0,
-            text: [0; 496],
-        };
-        e.len = ipc_types::messages::write_text(&mut e.text, "joint 1: swap done");
-        v.event(&e);
+        v.event(&EventMessage::new(0, 2.0, "joint 1: swap done"));
         let text = frame_text(&v, 160, 44).unwrap();
         for want in [
             "run-x",

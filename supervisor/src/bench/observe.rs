@@ -95,19 +95,17 @@ pub fn run(
                 args,
             ))?;
             let dir = out.join(format!("observe-{}-{r}", name.replace(' ', "")));
-            let mut opts = StackOptions {
-                record: (v == 1).then(|| dir.join("run.mcap")),
-                ..StackOptions::default()
-            };
             std::fs::create_dir_all(&dir)?;
-            let bridged = names[v] == "zenoh";
             #[cfg(feature = "zenoh")]
-            let mut bridge = if bridged {
-                let b = zenoh_side::start(&cfg, &dir)?;
-                opts.beside.push(b.child.id());
-                Some(b)
-            } else {
-                None
+            let mut bridge = match names[v] {
+                "zenoh" => Some(zenoh_side::start(&cfg, &dir)?),
+                _ => None,
+            };
+            let opts = StackOptions {
+                record: (v == 1).then(|| dir.join("run.mcap")),
+                #[cfg(feature = "zenoh")]
+                beside: bridge.iter().map(|b| b.child.id()).collect(),
+                ..StackOptions::default()
             };
             let (outcome, viewers_ok) = std::thread::scope(|s| {
                 let watch = (v == 2).then(|| {
@@ -118,13 +116,10 @@ pub fn run(
                 let ok = watch.map_or(0, |h| h.join().unwrap_or(0));
                 (o, ok)
             });
-            #[allow(unused_mut)]
-            let mut latency = (0, None);
             #[cfg(feature = "zenoh")]
-            if let Some(b) = bridge.as_mut() {
-                latency = b.finish();
-            }
-            let _ = bridged;
+            let latency = bridge.as_mut().map_or((0, None), |b| b.finish());
+            #[cfg(not(feature = "zenoh"))]
+            let latency = (0, None);
             let o = outcome?;
             let c = &o.counters;
             variants[v].1.push(ObserveRound {
@@ -218,8 +213,7 @@ mod zenoh_side {
             .local_addr()?
             .port();
         let ep = format!("tcp/127.0.0.1:{port}");
-        let cfg_json = dir.join("bridge-config.json");
-        std::fs::write(&cfg_json, crate::record::to_json(&**cfg))?;
+        let cfg_json = dir.join("config.json");
         let z = crate::cli::ZenohRun {
             zenoh: true,
             zenoh_listen: vec![ep.clone()],

@@ -167,6 +167,16 @@ impl GateCounters {
 
     /// All rejections of all joints.
     pub fn rejected_total(&self) -> u64 {
+        self.by_reason().iter().map(|v| v.iter().sum::<u64>()).sum()
+    }
+
+    /// Commands of joint `j` rejected, all reasons.
+    pub fn rejected_of(&self, j: usize) -> u64 {
+        self.by_reason().iter().map(|v| v[j]).sum()
+    }
+
+    /// The per-joint rejection counters, one per reason.
+    fn by_reason(&self) -> [&Vec<u64>; 6] {
         [
             &self.rejected_non_finite,
             &self.rejected_wrong_joint,
@@ -175,9 +185,6 @@ impl GateCounters {
             &self.rejected_duplicate,
             &self.rejected_forged,
         ]
-        .iter()
-        .map(|v| v.iter().sum::<u64>())
-        .sum()
     }
 }
 

@@ -632,12 +632,7 @@ impl Loop<'_> {
             }
             t.accepted = g.accepted[j];
             t.late_answers = g.held_late[j];
-            t.rejected = g.rejected_non_finite[j]
-                + g.rejected_wrong_joint[j]
-                + g.rejected_stale[j]
-                + g.rejected_unknown_instance[j]
-                + g.rejected_duplicate[j]
-                + g.rejected_forged[j];
+            t.rejected = g.rejected_of(j);
             t.clamped = clamped[j];
             t.deaths = rc.controller_deaths[j];
             t.liveness_failures = rc.liveness_failures[j];

@@ -10,7 +10,7 @@ use crate::{presets, MAX_JOINTS};
 use serde::{Deserialize, Serialize};
 
 mod checks;
-pub use checks::CHECKS;
+pub use checks::{CHECKS, MAX_STEP_TIMES_RATE, MAX_V_MAX_V, MIN_HOLD_PERIODS};
 
 /// The defaults of a run that are not the paper's (those are in [`presets`]): the one
 /// place they are written; `RunConfig::paper`, the `Default` impls and the command-line

@@ -15,6 +15,10 @@ pub const STATE_FAULT: u32 = 2;
 /// [`JointState::flags`]: the command for the previous period missed its deadline and
 /// the plant held the one before.
 pub const STATE_MISSED: u32 = 4;
+/// [`JointState::flags`]: the plant's state left the physical range (not finite, or
+/// beyond `plant::model::DIVERGED_*`): the plant stopped integrating, this is its last
+/// state, and the run is a fault.
+pub const STATE_DIVERGED: u32 = 8;
 
 /// The plant's state at the start of period `seq`, published once per period.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
@@ -175,6 +179,11 @@ impl JointState {
     /// The previous period's command missed its deadline ([`STATE_MISSED`]).
     pub const fn missed_previous(&self) -> bool {
         self.flags & STATE_MISSED != 0
+    }
+
+    /// The plant's state diverged ([`STATE_DIVERGED`]).
+    pub const fn diverged(&self) -> bool {
+        self.flags & STATE_DIVERGED != 0
     }
 
     /// An all-zero state.

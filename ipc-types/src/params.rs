@@ -88,3 +88,61 @@ pub struct JointGains {
     /// Law (45)–(47)
     pub torque: TorqueJointGains,
 }
+
+impl MotorParams {
+    /// The electrical time constant L/R [s] of (7).
+    pub fn electrical_time_constant_s(&self) -> f64 {
+        self.inductance_h / self.resistance_ohm
+    }
+
+    /// The effective back-EMF constant at the joint, K_b / r [V·s/rad]: the voltage a
+    /// joint velocity of 1 rad/s induces (7), and the damping the shorted winding gives.
+    pub fn joint_back_emf_v_s_per_rad(&self) -> f64 {
+        self.back_emf_vs / self.gear_ratio
+    }
+
+    /// An upper bound on the fastest rate of the motor's own dynamics [1/s]: the
+    /// spectral radius of (6)–(7) linearised about rest with the rotor alone
+    /// (`(J_m/r²) q̈ = (K_b/r) I_a − (B_m/r²) q̇`, `L İ_a = −R I_a − (K_b/r) q̇`). A link
+    /// only adds inertia, which slows the mechanical mode, so no arm this motor drives
+    /// has a faster one. For the paper's motor: 1 348 /s (L/R alone: 1 600 /s).
+    pub fn fastest_rate_per_s(&self) -> f64 {
+        let r = self.gear_ratio;
+        let j = self.rotor_inertia / (r * r);
+        let kq = self.back_emf_vs / r;
+        // A = [[−B/(r² J), K/(r J)], [−K/(r L), −R/L]] with J = J_m/r² (joint space).
+        let (a11, a12) = (-self.rotor_damping / (r * r) / j, kq / j);
+        let (a21, a22) = (
+            -kq / self.inductance_h,
+            -self.resistance_ohm / self.inductance_h,
+        );
+        let trace = a11 + a22;
+        let det = a11 * a22 - a12 * a21;
+        let disc = trace * trace - 4.0 * det;
+        if disc >= 0.0 {
+            (trace.abs() + disc.sqrt()) / 2.0
+        } else {
+            det.abs().sqrt()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::presets::MOTOR;
+
+    #[test]
+    fn the_paper_motors_fastest_mode_is_its_electrical_one() {
+        // Real eigenvalues (−1348, −256 /s): the electrical mode, a little slowed by
+        // the back-EMF coupling, sets the pace.
+        let rate = MOTOR.fastest_rate_per_s();
+        assert!((rate - 1348.0).abs() < 1.0, "{rate}");
+        assert!(rate < 1.0 / MOTOR.electrical_time_constant_s());
+        assert!((MOTOR.joint_back_emf_v_s_per_rad() - 26.0).abs() < 1e-12);
+        // A light rotor on a stiff winding: complex modes faster than R/L.
+        let mut light = MOTOR;
+        light.rotor_inertia = 1e-7;
+        let rate = light.fastest_rate_per_s();
+        assert!(rate > 1.0 / light.electrical_time_constant_s(), "{rate}");
+    }
+}

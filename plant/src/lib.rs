@@ -11,4 +11,4 @@ pub mod disturbance;
 pub mod model;
 
 pub use ::model::{Arm, JMat, JVec};
-pub use model::{InputKind, Plant, PlantState};
+pub use model::{divergence, Divergence, InputKind, Plant, PlantState};

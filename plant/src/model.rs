@@ -40,6 +40,56 @@ pub struct PlantState {
     pub ia: JVec,
 }
 
+/// Beyond this joint speed a plant state has diverged [rad/s] (≈ 95 000 rpm at the joint).
+pub const DIVERGED_QD_RAD_S: f64 = 1e4;
+/// Beyond this armature current a plant state has diverged [A].
+pub const DIVERGED_IA_A: f64 = 1e5;
+
+/// A plant state that left the physical range: what, where, how much.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Divergence {
+    /// The joint
+    pub joint: usize,
+    /// `q [rad]`, `q̇ [rad/s]` or `I_a [A]`
+    pub quantity: &'static str,
+    /// Its value
+    pub value: f64,
+}
+
+impl std::fmt::Display for Divergence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "joint {} {} = {:.4e} (the plant's state must be finite, |q̇| ≤ {DIVERGED_QD_RAD_S:e} rad/s and |I_a| ≤ {DIVERGED_IA_A:e} A)",
+            self.joint, self.quantity, self.value
+        )
+    }
+}
+
+/// The first entry of joints `0..n` of a state (positions, velocities, currents) that
+/// is not finite or beyond [`DIVERGED_QD_RAD_S`] / [`DIVERGED_IA_A`], if any: the
+/// integration or the loop went unstable, and nothing computed from here on means
+/// anything. Allocation-free; the plant and the supervisor both ask it.
+pub fn divergence(q: &[f64], qd: &[f64], ia: &[f64], n: usize) -> Option<Divergence> {
+    for j in 0..n {
+        let checks = [
+            ("q [rad]", q[j], f64::INFINITY),
+            ("q̇ [rad/s]", qd[j], DIVERGED_QD_RAD_S),
+            ("I_a [A]", ia[j], DIVERGED_IA_A),
+        ];
+        for (quantity, value, bound) in checks {
+            if !(value.is_finite() && value.abs() <= bound) {
+                return Some(Divergence {
+                    joint: j,
+                    quantity,
+                    value,
+                });
+            }
+        }
+    }
+    None
+}
+
 /// The plant model and its integrator settings.
 #[derive(Debug, Clone, Copy)]
 pub struct Plant {
@@ -156,12 +206,14 @@ impl Plant {
                 }
             }
         }
-        // M is symmetric positive definite (padded with the identity), so Cholesky
-        // always succeeds; it runs on the stack.
-        let qdd = m
-            .cholesky()
-            .expect("the inertia matrix is positive definite")
-            .solve(&rhs);
+        // M is symmetric positive definite (padded with the identity) for every finite
+        // q, so Cholesky succeeds; it runs on the stack. A state that is no longer
+        // finite makes it fail: the accelerations are then NaN, and the step's caller
+        // sees a diverged state ([`divergence`]) instead of a panic.
+        let qdd = match m.cholesky() {
+            Some(c) => c.solve(&rhs),
+            None => JVec::repeat(f64::NAN),
+        };
         Deriv {
             q: x.qd,
             qd: qdd,
@@ -189,6 +241,16 @@ impl Plant {
             x.qd += (k1.qd + (k2.qd + k3.qd) * 2.0 + k4.qd) * w;
             x.ia += (k1.ia + (k2.ia + k3.ia) * 2.0 + k4.ia) * w;
         }
+    }
+
+    /// Whether state `x` has diverged ([`divergence`]).
+    pub fn divergence(&self, x: &PlantState) -> Option<Divergence> {
+        divergence(
+            x.q.as_slice(),
+            x.qd.as_slice(),
+            x.ia.as_slice(),
+            self.joints(),
+        )
     }
 
     /// Energy stored in the plant [J]: link kinetic and potential energy, plus, in voltage
@@ -220,6 +282,48 @@ mod tests {
             Disturbance::None,
             15.0,
         )
+    }
+
+    #[test]
+    fn a_state_beyond_the_physical_range_or_not_finite_has_diverged() {
+        let plant = two_link(InputKind::Voltage, MOTOR);
+        let mut x = plant.initial_state(0.2);
+        assert_eq!(plant.divergence(&x), None);
+        x.ia[1] = 2e5;
+        let d = plant.divergence(&x).unwrap();
+        assert_eq!((d.joint, d.quantity), (1, "I_a [A]"));
+        x.ia[1] = 0.0;
+        x.qd[0] = -2e4;
+        assert_eq!(plant.divergence(&x).unwrap().quantity, "q̇ [rad/s]");
+        x.qd[0] = 0.0;
+        x.q[1] = f64::NAN;
+        assert_eq!(plant.divergence(&x).unwrap().quantity, "q [rad]");
+        // A step from a non-finite state does not panic (Cholesky fails: NaN out).
+        plant.step(&mut x, 0.0, 1e-3, 10, &JVec::zeros());
+        assert!(plant.divergence(&x).is_some());
+        // Beyond the joint count nothing is looked at.
+        assert_eq!(divergence(&[0.0, f64::NAN], &[0.0; 2], &[0.0; 2], 1), None);
+    }
+
+    #[test]
+    fn a_step_too_long_for_the_motor_diverges_and_the_configured_one_does_not() {
+        // What the configuration check `integration_step` keeps out: at 10 Hz with 10
+        // sub-steps (h = 10 ms, 7.4 × the motor's fastest mode) the current blows up.
+        let plant = two_link(InputKind::Voltage, MOTOR);
+        let mut u = JVec::zeros();
+        u[0] = 10.0;
+        let run = |dt: f64, substeps: u32| {
+            let mut x = plant.initial_state(0.2);
+            for k in 0..50 {
+                plant.step(&mut x, k as f64 * dt, dt, substeps, &u);
+                if plant.divergence(&x).is_some() {
+                    return Some(k);
+                }
+            }
+            None
+        };
+        assert!(run(0.1, 10).is_some());
+        assert_eq!(run(1e-3, 10), None);
     }
 
     #[test]

@@ -62,6 +62,9 @@ pub struct PlantCounters {
     pub watchdog_trips: u64,
     /// The period of its last trip
     pub last_watchdog_trip_period: Option<u64>,
+    /// The period whose state left the physical range (`plant::divergence`): the plant
+    /// published it as its last, flagged `STATE_DIVERGED`, and stopped integrating
+    pub diverged_at_period: Option<u64>,
     /// Heap allocations of the loop's own code from the second period on (must be 0)
     pub loop_allocations: u64,
     /// Heap allocations inside iceoryx2's `loan_uninit` over the same span (one per
@@ -216,6 +219,7 @@ pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<Plan
     let mut last_flags = 0u32;
     let mut allocations_at_start = 0u64;
     let mut loan_allocations = 0u64;
+    let mut divergence = None;
 
     for k in 0..=periods {
         let deadline_ns = if realtime {
@@ -240,7 +244,18 @@ pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<Plan
         state.seq = k;
         state.t_s = cfg.time_of(k);
         state.joints = n as u32;
-        state.flags = last_flags | if k == periods { STATE_FINAL } else { 0 };
+        let diverged = model.divergence(&x);
+        state.flags = last_flags
+            | if k == periods || diverged.is_some() {
+                STATE_FINAL
+            } else {
+                0
+            }
+            | if diverged.is_some() {
+                STATE_DIVERGED
+            } else {
+                0
+            };
         for j in 0..n {
             state.q_rad[j] = x.q[j];
             state.qd_rad_s[j] = x.qd[j];
@@ -267,6 +282,11 @@ pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<Plan
             if w.supervisor {
                 let _ = wake_supervisor.notify();
             }
+        }
+        if let Some(d) = diverged {
+            counters.diverged_at_period = Some(k);
+            divergence = Some(d);
+            break;
         }
         if k == periods {
             break;
@@ -346,6 +366,9 @@ pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<Plan
     let total = ipc_types::os::alloc::allocations().saturating_sub(allocations_at_start);
     counters.loop_allocations = total - loan_allocations.min(total);
     counters.iceoryx2_loan_allocations = loan_allocations;
+    if let (Some(d), Some(k)) = (divergence, counters.diverged_at_period) {
+        ipc_types::alarm!("plant: FAULT: the state diverged at period {k}: {d}; stopped integrating (an unstable loop, or a step too long for the motors)");
+    }
     // The supervisor must read the final state before this publisher goes away.
     if counters.supervisor_lost {
         counters.stale_commands = stale;

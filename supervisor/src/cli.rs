@@ -144,8 +144,7 @@ impl RunArgs {
         }
         let (text, origin) = match &self.config {
             Some(path) => (
-                std::fs::read_to_string(path)
-                    .with_context(|| format!("--config {}: cannot read it", path.display()))?,
+                crate::stackfile::read_file(path)?,
                 path.display().to_string(),
             ),
             None => (String::new(), "the defaults".to_string()),

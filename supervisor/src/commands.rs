@@ -9,6 +9,7 @@ use ipc_types::config::ValidConfig;
 /// `supervisor simulate [--paper]`.
 pub fn simulate(args: &RunArgs, paper_cases: bool, given: &Given) -> anyhow::Result<()> {
     if paper_cases {
+        let _claim = crate::outdir::claim(&args.out, "simulate --paper")?;
         let base = RunArgs {
             disturbance: crate::cli::DisturbanceArg::None,
             chirp_amplitude: None,
@@ -41,6 +42,7 @@ pub fn simulate(args: &RunArgs, paper_cases: bool, given: &Given) -> anyhow::Res
         return Ok(());
     }
     let cfg = crate::cli::validate(args.to_config(given)?)?;
+    let _claim = crate::outdir::claim(&args.out, "simulate")?;
     let o = simulate::simulate(&cfg)?;
     record::write_run(&args.out, &cfg, &o.trace, &o.metrics, &[])
         .with_context(|| format!("writing the run's files to {}", args.out.display()))?;
@@ -79,6 +81,8 @@ pub fn plot(dir: &std::path::Path) -> anyhow::Result<()> {
 /// `supervisor run`.
 pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<()> {
     let cfg = effective(args, stack, given)?;
+    // Before anything is written: a live run's directory is never another's.
+    let _claim = crate::outdir::claim(&args.out, &format!("run {}", cfg.run_id))?;
     ipc_types::os::signals::install();
     let opts = crate::stack::run::StackOptions {
         inject: stack.inject.clone(),
@@ -183,6 +187,7 @@ pub struct Faulted(pub String);
 /// `supervisor replay`: runs the replay and says what it found; a difference beyond
 /// `--tolerance` is a failure (exit status 1).
 pub fn replay(args: &crate::replay::ReplayArgs) -> anyhow::Result<()> {
+    let _claim = crate::outdir::claim(&args.out, "replay")?;
     let c = crate::replay::run(args)?;
     let first = match c.first_divergence {
         None => "no divergence".to_string(),

@@ -17,6 +17,7 @@ pub mod figures;
 pub mod latency;
 pub mod limits;
 pub mod misses;
+pub mod outdir;
 pub mod paper;
 pub mod record;
 pub mod recording;

@@ -208,6 +208,14 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
+    if matches!(
+        cli.command,
+        Command::Swap(_) | Command::Status { .. } | Command::List { .. } | Command::Record { .. }
+    ) {
+        // Clients of a running stack: off its chain's core, at a lower priority, so
+        // that many of them at once never take the CPU from the loop (top does the same).
+        ipc_types::os::rt::as_viewer();
+    }
     match cli.command {
         Command::Simulate { run, paper } => supervisor::commands::simulate(&run, paper, given),
         Command::Run { run, stack } => supervisor::commands::run(&run, &stack, given),

@@ -183,8 +183,7 @@ pub fn check_run_flags(z: &ZenohRun) -> anyhow::Result<()> {
 
 /// The credential in `file`: its first line, at least 16 characters.
 pub fn credential(file: &Path) -> anyhow::Result<String> {
-    let text = std::fs::read_to_string(file)
-        .with_context(|| format!("reading the credential file {}", file.display()))?;
+    let text = crate::stackfile::read_bounded(file, "the credential file", 64 * 1024)?;
     let c = text.lines().next().unwrap_or("").trim().to_string();
     if c.len() < 16 {
         bail!(

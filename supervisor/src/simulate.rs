@@ -51,8 +51,26 @@ pub fn limiter_for(cfg: &RunConfig) -> Limiter {
     )
 }
 
+/// Why an in-process run could not finish.
+#[derive(Debug, thiserror::Error)]
+pub enum SimulateError {
+    /// A law could not be built from the configuration.
+    #[error(transparent)]
+    Law(#[from] law::LawError),
+    /// The plant's state left the physical range.
+    #[error("the plant's state diverged at period {period} (t = {t_s:.3} s): {what}; the loop or the integration is unstable, or an input (the disturbance) is beyond the motors: check the gains, --rate-hz, --substeps and the disturbance")]
+    Diverged {
+        /// The period whose state diverged
+        period: u64,
+        /// Its time [s]
+        t_s: f64,
+        /// What diverged
+        what: plant::Divergence,
+    },
+}
+
 /// Runs the configuration in process. The configuration must be valid.
-pub fn simulate(cfg: &ValidConfig) -> Result<Outcome, law::LawError> {
+pub fn simulate(cfg: &ValidConfig) -> Result<Outcome, SimulateError> {
     let n = cfg.joints();
     let plant = Plant::from_config(cfg);
     let mut laws = Laws::from_config(cfg)?;
@@ -63,6 +81,13 @@ pub fn simulate(cfg: &ValidConfig) -> Result<Outcome, law::LawError> {
     let dt = cfg.period_s();
     for k in 0..cfg.periods() {
         let t = cfg.time_of(k);
+        if let Some(what) = plant.divergence(&x) {
+            return Err(SimulateError::Diverged {
+                period: k,
+                t_s: t,
+                what,
+            });
+        }
         let mut cmd = JVec::zeros();
         match &mut laws {
             Laws::PerJoint(laws) => {
@@ -92,6 +117,13 @@ pub fn simulate(cfg: &ValidConfig) -> Result<Outcome, law::LawError> {
         }
         trace.push(row);
         plant.step(&mut x, t, dt, cfg.substeps, &applied);
+    }
+    if let Some(what) = plant.divergence(&x) {
+        return Err(SimulateError::Diverged {
+            period: cfg.periods(),
+            t_s: cfg.time_of(cfg.periods()),
+            what,
+        });
     }
     let metrics = trace.metrics(cfg, limiter.clamped(n));
     Ok(Outcome { trace, metrics })

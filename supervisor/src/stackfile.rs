@@ -31,6 +31,35 @@ pub struct Base {
     pub joints: Option<usize>,
 }
 
+/// The largest stack file read [bytes]: the paper's experiment is 3 KB, an 8-joint arm
+/// with every field 10 KB.
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
+
+/// Reads text file `path` for `what` (e.g. `--config`), at most `max_bytes` of it: a
+/// device or a huge file (`/dev/zero`) is refused, never read without bound.
+pub fn read_bounded(path: &std::path::Path, what: &str, max_bytes: u64) -> anyhow::Result<String> {
+    use std::io::Read as _;
+    let file = std::fs::File::open(path)
+        .with_context(|| format!("{what} {}: cannot read it", path.display()))?;
+    let mut bytes = Vec::new();
+    file.take(max_bytes + 1)
+        .read_to_end(&mut bytes)
+        .with_context(|| format!("{what} {}: cannot read it", path.display()))?;
+    if bytes.len() as u64 > max_bytes {
+        bail!(
+            "{what} {}: longer than {} KiB, which no stack file is (is it the right file?)",
+            path.display(),
+            max_bytes / 1024
+        );
+    }
+    String::from_utf8(bytes).map_err(|_| anyhow!("{what} {}: not UTF-8 text", path.display()))
+}
+
+/// Reads a stack file (at most [`MAX_FILE_BYTES`]).
+pub fn read_file(path: &std::path::Path) -> anyhow::Result<String> {
+    read_bounded(path, "--config", MAX_FILE_BYTES)
+}
+
 /// A value of the file, read as `T`, the error naming `path`.
 fn read<T: for<'de> Deserialize<'de>>(value: Value, path: &str) -> anyhow::Result<T> {
     T::deserialize(value).map_err(|e| anyhow!("{path}: {}", e.message()))
@@ -42,8 +71,12 @@ pub fn parse(text: &str, origin: &str, sets: &[String], base: Base) -> anyhow::R
     let mut user: Table = text
         .parse()
         .map_err(|e: toml::de::Error| anyhow!("{origin}: not a valid TOML file: {e}"))?;
-    for set in sets {
-        apply_set(&mut user, set).with_context(|| format!("--set {set}"))?;
+    // Edits of the joints wait for the arm to be laid out (the file's, or the default
+    // one): they change its joints element by element, and never add one.
+    let (joint_sets, other_sets): (Vec<&String>, Vec<&String>) =
+        sets.iter().partition(|s| edits_joints(s));
+    for set in other_sets {
+        apply_set(&mut user, set, Grow::Yes).with_context(|| format!("--set {set}"))?;
     }
     let scenario = match (base.scenario, user.get("scenario")) {
         (Some(s), _) => s,
@@ -72,6 +105,13 @@ pub fn parse(text: &str, origin: &str, sets: &[String], base: Base) -> anyhow::R
     let mut merged =
         Value::try_from(defaults(scenario, law, n)).context("the default configuration as TOML")?;
     merge(&mut merged, Value::Table(user));
+    if let Value::Table(t) = &mut merged {
+        for set in joint_sets {
+            apply_set(t, set, Grow::No).with_context(|| {
+                format!("--set {set}: the arm has {n} joints (0 to {}); --joints N or the file's [[joints]] entries set how many", n - 1)
+            })?;
+        }
+    }
     let mut cfg: RunConfig = serde_path_to_error::deserialize(merged).map_err(|e| {
         let path = e.path().to_string();
         anyhow!("{origin}: {path}: {}", e.into_inner().message())
@@ -161,9 +201,22 @@ fn steps(path: &str) -> Result<Vec<Step>, String> {
     Ok(out)
 }
 
-/// Applies `PATH=VALUE` to the file's table. VALUE is TOML (`70`, `"regulation"`,
-/// `[5, 15]`, `true`); a bare word is taken as a string.
-fn apply_set(user: &mut Table, set: &str) -> anyhow::Result<()> {
+/// Whether an index beyond an array's end adds entries to it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Grow {
+    Yes,
+    No,
+}
+
+/// Whether `--set PATH=VALUE` edits the joints (`joints…`).
+fn edits_joints(set: &str) -> bool {
+    let path = set.split_once('=').map_or(set, |(p, _)| p).trim();
+    path == "joints" || path.starts_with("joints[") || path.starts_with("joints.")
+}
+
+/// Applies `PATH=VALUE` to a table. VALUE is TOML (`70`, `"regulation"`, `[5, 15]`,
+/// `true`); a bare word is taken as a string.
+fn apply_set(user: &mut Table, set: &str, grow: Grow) -> anyhow::Result<()> {
     let (path, text) = set
         .split_once('=')
         .ok_or_else(|| anyhow!("expected PATH=VALUE, e.g. joints[1].gains.pbvc1.k=70"))?;
@@ -173,16 +226,16 @@ fn apply_set(user: &mut Table, set: &str) -> anyhow::Result<()> {
     };
     let steps = steps(path.trim()).map_err(anyhow::Error::msg)?;
     let mut root = Value::Table(std::mem::take(user));
-    let result = set_at(&mut root, &steps, value);
+    let result = set_at(&mut root, &steps, value, grow);
     if let Value::Table(t) = root {
         *user = t;
     }
     result.map_err(|e| anyhow!("{}: {e}", path.trim()))
 }
 
-/// Sets the value at `steps` below `slot`, creating the tables and array entries on the
-/// way.
-fn set_at(slot: &mut Value, steps: &[Step], value: Value) -> Result<(), String> {
+/// Sets the value at `steps` below `slot`, creating the tables on the way (and the
+/// array entries, with `Grow::Yes`).
+fn set_at(slot: &mut Value, steps: &[Step], value: Value, grow: Grow) -> Result<(), String> {
     let Some((step, rest)) = steps.split_first() else {
         *slot = value;
         return Ok(());
@@ -194,13 +247,17 @@ fn set_at(slot: &mut Value, steps: &[Step], value: Value) -> Result<(), String> 
     match (step, slot) {
         (Step::Key(key), Value::Table(t)) => {
             let next = t.entry(key.clone()).or_insert_with(fresh);
-            set_at(next, rest, value)
+            set_at(next, rest, value, grow)
         }
+        (Step::Index(i), Value::Array(a)) if *i >= a.len() && grow == Grow::No => Err(format!(
+            "[{i}] is beyond the end: there are {} entries",
+            a.len()
+        )),
         (Step::Index(i), Value::Array(a)) => {
             while a.len() <= *i {
                 a.push(fresh());
             }
-            set_at(&mut a[*i], rest, value)
+            set_at(&mut a[*i], rest, value, grow)
         }
         (Step::Key(key), _) => Err(format!("{key:?}: the value there is not a table")),
         (Step::Index(i), _) => Err(format!("[{i}]: the value there is not an array")),
@@ -316,6 +373,7 @@ mod tests {
         assert_eq!(cfg.joints[0].gains.pbvc1.k, 100.0, "Table 3 elsewhere");
         assert_eq!(cfg.rate_hz, 2000);
         assert_eq!(cfg.rms_window_s, [1.0, 2.0]);
+        assert_eq!(cfg.joints(), 2, "an edit of joint 1 keeps the default arm");
         assert!(parsed("", &["rate_hz"]).is_err());
         assert!(parsed("", &["joints[x].law=pbvc1"]).is_err());
         assert_eq!(
@@ -326,6 +384,51 @@ mod tests {
                 Step::Key("gains".into()),
                 Step::Key("k".into())
             ]
+        );
+    }
+
+    #[test]
+    fn set_edits_the_arm_joint_by_joint_and_never_grows_it() {
+        // The README's pattern on the default arm: two joints, joint 0 edited.
+        let cfg = parsed("", &["joints[0].gains.pbvc1.k=70"]).unwrap();
+        assert_eq!(cfg.joints(), 2);
+        assert_eq!(cfg.joints[0].gains.pbvc1.k, 70.0);
+        assert_eq!(cfg.joints[1].gains.pbvc1.k, 150.0, "Table 5 on joint 1");
+        assert_eq!(cfg.joints[1].link, presets::LINK_2);
+        // An index beyond the arm is an error that says how to grow it.
+        let e = format!("{:#}", parsed("", &["joints[3].law=pbvc2"]).unwrap_err());
+        assert!(
+            e.contains("joints[3]") && e.contains("2 joints") && e.contains("--joints"),
+            "{e}"
+        );
+        // Over a file's arm: its joints, edited.
+        let three = "[[joints]]\n[[joints]]\n[[joints]]\nlaw = \"pbvc2\"\n";
+        let cfg = parsed(
+            three,
+            &["joints[2].gains.pbvc2.k1=300", "joints[0].law=pbvc2"],
+        )
+        .unwrap();
+        assert_eq!(cfg.joints(), 3);
+        assert_eq!(cfg.law_of(0), LawKind::Pbvc2);
+        assert_eq!(cfg.law_of(1), LawKind::Pbvc1);
+        assert_eq!(cfg.joints[2].gains.pbvc2.k1, 300.0);
+        assert!(parsed(three, &["joints[3].law=pbvc1"]).is_err());
+        // With --joints the arm is that long first.
+        let sets = vec!["joints[3].law=pbvc2".to_string()];
+        let base = Base {
+            joints: Some(4),
+            ..Base::default()
+        };
+        let cfg = parse("", "test.toml", &sets, base).unwrap();
+        assert_eq!(
+            (cfg.joints(), cfg.law_of(3), cfg.law_of(2)),
+            (4, LawKind::Pbvc2, LawKind::Pbvc1)
+        );
+        // A top-level law reaches every joint an edit does not name.
+        let cfg = parsed("", &["law=pbvc2", "joints[1].law=pbvc1"]).unwrap();
+        assert_eq!(
+            (cfg.law_of(0), cfg.law_of(1)),
+            (LawKind::Pbvc2, LawKind::Pbvc1)
         );
     }
 

@@ -481,8 +481,33 @@ pub fn frame_text(view: &View, cols: u16, rows: u16) -> anyhow::Result<String> {
     Ok(out)
 }
 
+/// The `--once` frame sizes accepted [columns, rows]: the view needs 40 × 10 to say
+/// anything, and a frame is a buffer of cols × rows cells (1000 × 500 is 12 MB).
+pub const FRAME_COLS: std::ops::RangeInclusive<u16> = 40..=1000;
+/// See [`FRAME_COLS`].
+pub const FRAME_ROWS: std::ops::RangeInclusive<u16> = 10..=500;
+
+/// Why `--size COLS ROWS` cannot be drawn, if it cannot.
+fn size_refusal(size: &[u16]) -> Option<String> {
+    let [cols, rows] = size else {
+        return Some("--size takes two numbers: COLS ROWS".into());
+    };
+    (!FRAME_COLS.contains(cols) || !FRAME_ROWS.contains(rows)).then(|| {
+        format!(
+            "--size {cols} {rows} is invalid: give {} to {} columns and {} to {} rows",
+            FRAME_COLS.start(),
+            FRAME_COLS.end(),
+            FRAME_ROWS.start(),
+            FRAME_ROWS.end()
+        )
+    })
+}
+
 /// Runs `supervisor top`.
 pub fn run(args: &TopArgs) -> anyhow::Result<()> {
+    if let Some(why) = size_refusal(&args.size) {
+        bail!("{why}");
+    }
     ipc_types::os::rt::as_viewer();
     let mut feed = Source::open(args)?;
     let name = args.zenoh.clone().unwrap_or_else(|| args.run_id.clone());
@@ -497,7 +522,7 @@ pub fn run(args: &TopArgs) -> anyhow::Result<()> {
             }
             std::thread::sleep(Duration::from_millis(20));
         }
-        let (cols, rows) = (args.size[0].max(40), args.size[1].max(10));
+        let (cols, rows) = (args.size[0], args.size[1]);
         print!("{}", frame_text(&view, cols, rows)?);
         return Ok(());
     }

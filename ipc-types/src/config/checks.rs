@@ -5,6 +5,18 @@
 
 use super::*;
 
+/// The largest RK4 sub-step h as a multiple of the fastest motor mode's time constant
+/// (h × [`crate::params::MotorParams::fastest_rate_per_s`]): RK4's real-axis stability limit is 2.79;
+/// 2 leaves room for the nonlinear coupling. The paper's default (1 kHz, 10 sub-steps)
+/// is at 0.13.
+pub const MAX_STEP_TIMES_RATE: f64 = 2.0;
+
+/// The fewest `hold_periods` accepted [periods].
+pub const MIN_HOLD_PERIODS: u32 = 10;
+
+/// The largest voltage limit accepted [V].
+pub const MAX_V_MAX_V: f64 = 1000.0;
+
 /// One named check of a configuration.
 pub type Check = fn(&RunConfig) -> Result<(), ConfigError>;
 
@@ -21,6 +33,8 @@ pub const CHECKS: &[(&str, Check)] = &[
     ("swaps", swaps),
     ("laws", laws),
     ("arm_and_motor", arm_and_motor),
+    ("integration_step", integration_step),
+    ("fallback_damping", fallback_damping),
     ("gains", gains),
 ];
 
@@ -88,6 +102,13 @@ fn timing(c: &RunConfig) -> Result<(), ConfigError> {
 /// The input limit, disturbance and initial state are finite.
 fn plant_input(c: &RunConfig) -> Result<(), ConfigError> {
     positive("v_max_v", c.v_max_v)?;
+    if c.v_max_v > MAX_V_MAX_V {
+        return Err(out_of_range(
+            "v_max_v",
+            format!("{:e}", c.v_max_v),
+            format!("at most {MAX_V_MAX_V} V: the gain and bump bounds scale with the limit, so a larger one lets any gain through (the paper's motors use ±40 V)"),
+        ));
+    }
     if let Disturbance::Chirp {
         amplitude,
         f0_hz,
@@ -238,6 +259,13 @@ fn failover(c: &RunConfig) -> Result<(), ConfigError> {
             "the damping fallback applies V = −b·q̇ and needs b > 0 (a negative b pushes the arm away; 10 V·s/rad is the default)",
         ));
     }
+    if f.hold_periods < MIN_HOLD_PERIODS {
+        return Err(out_of_range(
+            "failover.hold_periods",
+            f.hold_periods,
+            format!("at least {MIN_HOLD_PERIODS} periods: a controller that has not answered for the hold is declared failed and killed, and one late wake-up (this kind of machine's timer is late by milliseconds at times) would kill healthy controllers"),
+        ));
+    }
     if f.hold_periods > MAX_WATCHDOG_PERIODS {
         return Err(out_of_range(
             "failover.hold_periods",
@@ -335,6 +363,67 @@ fn arm_and_motor(c: &RunConfig) -> Result<(), ConfigError> {
                 field("rotor_damping"),
                 m.rotor_damping,
                 "it must be finite and ≥ 0",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// RK4 sub-steps are short enough for every motor: the sub-step h = 1 / (rate ×
+/// substeps) times the motor's fastest rate ([`crate::params::MotorParams::fastest_rate_per_s`], about
+/// 1/(L/R)) is at most [`MAX_STEP_TIMES_RATE`]. Classical RK4 is stable up to 2.79 on
+/// the negative real axis; past it the current grows without bound (at 10 Hz with 10
+/// sub-steps, h = 10 ms against L/R = 0.625 ms, the plant's state reached 1e12 A).
+/// Torque mode integrates no motor.
+fn integration_step(c: &RunConfig) -> Result<(), ConfigError> {
+    if !c.voltage_input() {
+        return Ok(());
+    }
+    let h_s = 1.0 / (c.rate_hz as f64 * c.substeps as f64);
+    for (j, jc) in c.joints.iter().enumerate() {
+        let rate = jc.motor.fastest_rate_per_s();
+        if h_s * rate <= MAX_STEP_TIMES_RATE {
+            continue;
+        }
+        let needed = (rate / (MAX_STEP_TIMES_RATE * c.rate_hz as f64)).ceil();
+        let fix = if needed <= 1000.0 {
+            format!("use --substeps {needed} or more at {} Hz", c.rate_hz)
+        } else {
+            let rate_hz = (rate / (MAX_STEP_TIMES_RATE * 1000.0)).ceil();
+            format!("no sub-step count up to 1000 does at {} Hz: raise --rate-hz to at least {rate_hz} (a divisor of 1e9)", c.rate_hz)
+        };
+        return Err(out_of_range(
+            "substeps",
+            c.substeps,
+            format!(
+                "the RK4 sub-step 1/(rate × substeps) = {:.4} ms is too long for joint {j}'s motor: its electrical time constant L/R is {:.4} ms and its fastest mode {:.4} ms, and the step may be at most {MAX_STEP_TIMES_RATE} × that (RK4 diverges past 2.79 ×); {fix}",
+                h_s * 1e3,
+                jc.motor.electrical_time_constant_s() * 1e3,
+                1e3 / rate,
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The damping fallback V = −b q̇ damps, it does not ring: b is at most the joint's
+/// own back-EMF constant K_b/r. Sampled once a period, the velocity loop's pole is
+/// about a − (1 − a)·b/(K_b/r) with a = e^(−T/τ_m) ∈ (0, 1) (τ_m the mechanical time
+/// constant), which stays above −1 at every rate only while b ≤ K_b/r; past it the
+/// fallback can flip between ±v_max (b = 1000 V·s/rad on the paper's motors: 1 277 sign
+/// changes in 2 300 periods). The paper's motors allow 26 V·s/rad.
+fn fallback_damping(c: &RunConfig) -> Result<(), ConfigError> {
+    let b = c.failover.damping_v_s_per_rad;
+    if !c.voltage_input() {
+        return Ok(());
+    }
+    for (j, jc) in c.joints.iter().enumerate() {
+        let max = jc.motor.joint_back_emf_v_s_per_rad();
+        if b > max {
+            return Err(out_of_range(
+                "failover.damping_v_s_per_rad",
+                if b < 1e6 { b.to_string() } else { format!("{b:e}") },
+                format!("at most K_b/r = {max} V·s/rad for joint {j}'s motor: more damping than the motor's own back-EMF makes the sampled fallback ring between the voltage limits (10 V·s/rad is the default)"),
             ));
         }
     }

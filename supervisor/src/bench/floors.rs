@@ -105,6 +105,7 @@ pub(super) fn ipc_floor(
     let mut loans = 0;
     let mut next = now_ns() + 10_000_000;
     for i in 0..samples {
+        interrupted()?;
         sleep_until_ns(next);
         next += period_ns;
         let mut msg = JointState::ZERO;
@@ -166,7 +167,7 @@ pub(super) fn timer_floor(
         // On the core the plant's timer runs on: the floor of that very wake-up.
         cmd.args(["-a", &c.to_string()]);
     }
-    if let Ok(out) = cmd.output() {
+    if let Some(out) = bounded_output(cmd, Duration::from_secs_f64(seconds + 10.0))? {
         if out.status.success() {
             let text = String::from_utf8_lossy(&out.stdout);
             let mut overflow = 0u64;
@@ -202,6 +203,60 @@ pub(super) fn timer_floor(
         "built-in".into(),
         builtin_timer(period_ns, seconds, rt_priority, core),
     ))
+}
+
+/// Runs `cmd` (its stdout captured, stdin and stderr null) for at most `limit`: killed
+/// on SIGINT/SIGTERM (then [`interrupted`] fails) or past the limit (`None`, with a
+/// warning). `None` too when it cannot start (not installed).
+pub(super) fn bounded_output(
+    mut cmd: Command,
+    limit: Duration,
+) -> anyhow::Result<Option<std::process::Output>> {
+    use std::io::Read as _;
+    let Ok(mut child) = cmd
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+    else {
+        return Ok(None);
+    };
+    let mut stdout = child.stdout.take();
+    let reader = std::thread::spawn(move || {
+        let mut text = Vec::new();
+        if let Some(s) = stdout.as_mut() {
+            let _ = s.read_to_end(&mut text);
+        }
+        text
+    });
+    let until = Instant::now() + limit;
+    let status = loop {
+        if let Some(status) = child.try_wait()? {
+            break Some(status);
+        }
+        if ipc_types::os::signals::termination_requested() || Instant::now() > until {
+            let _ = child.kill();
+            let _ = child.wait();
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    let stdout = reader.join().unwrap_or_default();
+    interrupted()?;
+    match status {
+        Some(status) => Ok(Some(std::process::Output {
+            status,
+            stdout,
+            stderr: Vec::new(),
+        })),
+        None => {
+            ipc_types::alarm!(
+                "bench: warning: {:?} ran past {limit:?}: killed",
+                cmd.get_program()
+            );
+            Ok(None)
+        }
+    }
 }
 
 /// Sets the calling measurement thread up as the plant's timer runs: on the plant's
@@ -240,6 +295,9 @@ pub fn builtin_timer(
         }
         let mut next = now_ns() + period_ns;
         for _ in 0..loops {
+            if ipc_types::os::signals::termination_requested() {
+                break;
+            }
             sleep_until_ns(next);
             hop.record(now_ns().saturating_sub(next));
             next += period_ns;

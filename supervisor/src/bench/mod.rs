@@ -115,6 +115,42 @@ pub struct BenchArgs {
     pub base: Option<RunConfig>,
 }
 
+/// The flags every bench variant takes are within their ranges (before anything runs).
+fn check_counts(args: &BenchArgs) -> anyhow::Result<()> {
+    if let Some(d) = args.duration {
+        if !(d.is_finite() && d > 0.0 && d <= 3600.0) {
+            bail!("--duration {d} is invalid: give more than 0 and at most 3600 s per run");
+        }
+    }
+    if let Some(r) = args.rounds {
+        if !(1..=100).contains(&r) {
+            bail!("--rounds {r} is invalid: give 1 to 100 rounds");
+        }
+    }
+    if let Some(n) = args.ipc_samples {
+        if !(1..=10_000_000).contains(&n) {
+            bail!("--ipc-samples {n} is invalid: give 1 to 10000000 round trips");
+        }
+    }
+    if args.rates.is_empty() || args.joints.is_empty() || args.wakes.is_empty() {
+        bail!("--rates, --joints and --wakes each need at least one value");
+    }
+    Ok(())
+}
+
+/// Fails with [`crate::stack::Interrupted`] once SIGINT or SIGTERM arrived: the bench
+/// stops between (and inside) its measurements, its children ended.
+pub(super) fn interrupted() -> anyhow::Result<()> {
+    if ipc_types::os::signals::termination_requested() {
+        return Err(crate::stack::Interrupted(format!(
+            "bench interrupted by signal {}",
+            ipc_types::os::signals::signal()
+        ))
+        .into());
+    }
+    Ok(())
+}
+
 /// Runs `f` on a thread of its own: the real-time set-up a stack run applies to its
 /// calling thread (CPU pinning, SCHED_FIFO) ends with it, so it never leaks into the
 /// next measurement or into the children spawned after it.
@@ -132,18 +168,18 @@ fn base_id() -> String {
 
 /// `bench --observe`: only the cost of watching a run (see [`observe`]).
 pub fn observe_only(args: &BenchArgs) -> anyhow::Result<observe::ObserveReport> {
+    check_counts(args)?;
     let duration = args.duration.unwrap_or(10.0);
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    let _claim = crate::outdir::claim(&args.out, "bench --observe")?;
     observe::run(args, &args.out, duration, args.rounds.unwrap_or(3))
 }
 
 /// Runs the benchmark; returns the report (also printed and written).
 pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let mut args = args.clone();
+    check_counts(&args)?;
     if let Some(path) = &args.config {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("--config {}: cannot read it", path.display()))?;
+        let text = crate::stackfile::read_file(path)?;
         let base = crate::stackfile::parse(
             &text,
             &path.display().to_string(),
@@ -161,9 +197,25 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let samples = args
         .ipc_samples
         .unwrap_or(if args.quick { 3000 } else { 10000 });
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
     let cases = cases(args);
+    // Every case's configuration is checked before anything is measured.
+    for &(rate, joints, wake) in &cases {
+        crate::cli::validate(stack_config(
+            "bench-check",
+            rate,
+            joints,
+            wake,
+            duration,
+            args,
+        ))
+        .with_context(|| {
+            format!(
+                "bench case {rate} Hz, {joints} joints, {} wake-ups",
+                wake_name(wake)
+            )
+        })?;
+    }
+    let _claim = crate::outdir::claim(&args.out, "bench")?;
     let mut wakes: Vec<WakeMode> = cases.iter().map(|c| c.2).collect();
     wakes.sort_by_key(|w| wake_name(*w));
     wakes.dedup();
@@ -177,6 +229,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
             "bench: IPC floor, {} ({samples} round trips at 1 kHz)",
             wake_name(w)
         );
+        interrupted()?;
         let hop = ipc_floor(&format!("{id}-ipc{k}"), w, args, samples, 1_000_000)?;
         floors.push(Floor {
             name: hop.name.clone(),
@@ -187,7 +240,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let placement_cfg = stack_config("placement", 1000, 2, WakeMode::Blocking, 1.0, args);
     let chain_core = ipc_types::os::rt::core_of(&placement_cfg, ipc_types::os::rt::Role::Plant);
     ipc_types::say!("bench: timer floor at 1 kHz for {duration} s");
+    interrupted()?;
     let (source, hop) = timer_floor(1_000_000, duration, args.rt_priority, chain_core)?;
+    interrupted()?;
     floors.push(Floor {
         name: format!("timer wake-up lateness ({source})"),
         summary: hop.summary(),
@@ -217,9 +272,11 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         });
     }
 
+    interrupted()?;
     let mut results = Vec::new();
     let mut comparisons = Vec::new();
     for (k, &(rate, joints, wake)) in cases.iter().enumerate() {
+        interrupted()?;
         if joints == 2 && wake == WakeMode::Blocking {
             let rounds = args
                 .rounds
@@ -280,14 +337,17 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         }
     }
 
+    interrupted()?;
     ipc_types::say!("bench: lockstep throughput, 2 joints");
     let throughput = isolated(|| {
         lockstep_throughput(&id, &args.out, &floors, if args.quick { 5.0 } else { 15.0 })
     })?;
+    interrupted()?;
     ipc_types::say!("bench: hot swaps every 250 ms vs none, 1 kHz, {duration} s each");
     let swap = Some(isolated(|| {
         swap_bench(&id, &args.out, duration.max(3.0), args)
     })?);
+    interrupted()?;
     let report = BenchReport {
         timer_floor_source: source,
         floors,

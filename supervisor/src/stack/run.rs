@@ -385,6 +385,15 @@ impl Loop<'_> {
                     self.stream.push_row(&self.rows[(s.seq - 1) as usize]);
                 }
             }
+            if s.diverged() {
+                let what = plant::divergence(&s.q_rad, &s.qd_rad_s, &s.ia_a, n)
+                    .map_or_else(|| "a value out of range".to_string(), |d| d.to_string());
+                bail!(
+                    "the plant's state diverged at period {} (t = {:.3} s): {what}; the plant stopped integrating. The loop or the integration is unstable, or an input (the disturbance) is beyond the motors: check the gains, --rate-hz, --substeps and the disturbance",
+                    s.seq,
+                    s.t_s
+                );
+            }
             if s.is_final() || s.seq >= periods {
                 self.finished = true;
                 continue;

@@ -93,6 +93,12 @@ fn name(run_id: &str, leaf: &str) -> Result<ServiceName, IpcError> {
 /// nodes of crashed earlier runs left behind.
 pub fn node(run_id: &str, role: &str) -> Result<StackNode, IpcError> {
     quiet();
+    if let Err(why) = crate::os::rt::ensure_open_files(MIN_OPEN_FILES) {
+        return Err(IpcError {
+            what: "the open-file limit".into(),
+            detail: why,
+        });
+    }
     let full = node_name(run_id, role);
     let node_name =
         NodeName::new(&full).map_err(|e| IpcError::new(format!("node name {full:?}"), e))?;
@@ -100,7 +106,13 @@ pub fn node(run_id: &str, role: &str) -> Result<StackNode, IpcError> {
         .name(&node_name)
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<Svc>()
-        .map_err(|e| IpcError::new("creating the iceoryx2 node", e))?;
+        .map_err(|e| match root_not_ours() {
+            Some(why) => IpcError {
+                what: "creating the iceoryx2 node".into(),
+                detail: why,
+            },
+            None => IpcError::new("creating the iceoryx2 node", e),
+        })?;
     let cleaned = node.try_cleanup_dead_nodes();
     if cleaned.cleanups > 0 {
         crate::say!(
@@ -295,6 +307,35 @@ pub fn wake(node: &StackNode, run_id: &str, who: Wake) -> Result<Event, IpcError
         .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, leaf)), e))
 }
 
+/// The open files a stack process may need: measured, a supervisor of 8 joints holds
+/// 74 descriptors (iceoryx2 keeps one or more per port and event), a 2-joint one with
+/// standbys and a recording 71, a controller 56; 256 leaves room.
+pub const MIN_OPEN_FILES: u64 = 256;
+
+/// Why this user cannot create nodes under iceoryx2's root directory, if that is the
+/// reason: it exists and belongs to another user who did not let us write into it (the
+/// first user to run iceoryx2 on a machine creates `/tmp/iceoryx2/`, mode 0750). Says
+/// how to give this user a root of its own.
+fn root_not_ours() -> Option<String> {
+    use iceoryx2::config::Config;
+    use std::os::unix::fs::MetadataExt as _;
+    let root = Config::global_config().global.root_path().to_string();
+    let meta = std::fs::metadata(&root).ok()?;
+    let c = std::ffi::CString::new(root.as_bytes()).ok()?;
+    // SAFETY: access(2) reads a NUL-terminated path.
+    let writable = unsafe { libc::access(c.as_ptr(), libc::W_OK | libc::X_OK) } == 0;
+    // SAFETY: getuid has no memory effects.
+    let uid = unsafe { libc::getuid() };
+    if writable || meta.uid() == uid {
+        return None;
+    }
+    Some(format!(
+        "iceoryx2's directory {root} belongs to uid {} (mode {:o}) and this user (uid {uid}) cannot create the stack's services in it. Every process of one stack runs as one user; to run stacks as this user too, give it an iceoryx2 root of its own (iceoryx2 reads ~/.config/iceoryx2/iceoryx2.toml): mkdir -p ~/.config/iceoryx2 && printf '[global]\\nroot-path = \"/tmp/iceoryx2-{uid}/\"\\nprefix = \"iox2u{uid}_\"\\n' > ~/.config/iceoryx2/iceoryx2.toml (README, \"Running as another user\")",
+        meta.uid(),
+        meta.mode() & 0o7777
+    ))
+}
+
 /// The node name of `role` in run `run_id` (e.g. `edrm/r1/plant`), so that a run's
 /// nodes can be told from another run's.
 pub fn node_name(run_id: &str, role: &str) -> String {
@@ -350,6 +391,28 @@ pub fn leftovers(run_id: &str) -> Result<Leftovers, IpcError> {
     })
     .map_err(|e| IpcError::new("listing iceoryx2 nodes", e))?;
     Ok(out)
+}
+
+/// Whether the node of `role` in run `run_id` is registered and its process alive (a
+/// client asks it of the supervisor while it waits for an answer).
+pub fn node_alive(run_id: &str, role: &str) -> bool {
+    use iceoryx2::config::Config;
+    use iceoryx2::node::NodeView;
+    let want = node_name(run_id, role);
+    let mut alive = false;
+    let _ = Node::<Svc>::list(Config::global_config(), |state| {
+        if let NodeState::Alive(v) = &state {
+            if v.details()
+                .as_ref()
+                .is_some_and(|d| d.name().as_str() == want)
+            {
+                alive = true;
+                return CallbackProgression::Stop;
+            }
+        }
+        CallbackProgression::Continue
+    });
+    alive
 }
 
 /// For a process that outlives its supervisor's death (the plant): waits, at most

@@ -2,6 +2,7 @@
 //! `list`.
 
 use anyhow::{bail, Context};
+use iceoryx2::prelude::PortFactory as _;
 use ipc_types::config::LawKind;
 use ipc_types::messages::*;
 use ipc_types::services;
@@ -56,7 +57,11 @@ fn parse_timeout(s: &str) -> Result<f64, String> {
     }
 }
 
-/// Sends `req` to the supervisor of `run_id` and waits for its answer (at most `timeout`).
+/// How often a waiting client looks whether the supervisor is still there.
+const SUPERVISOR_LOOK: Duration = Duration::from_millis(200);
+
+/// Sends `req` to the supervisor of `run_id` and waits for its answer (at most
+/// `timeout`, and no longer than about [`SUPERVISOR_LOOK`] past the supervisor's end).
 pub(crate) fn ask(
     run_id: &str,
     req: ControlRequest,
@@ -73,7 +78,9 @@ pub(crate) fn ask(
     let pending = client
         .send_copy(req)
         .map_err(|e| services::IpcError::new("sending the request", e))?;
-    let until = Instant::now() + timeout;
+    let t0 = Instant::now();
+    let until = t0 + timeout;
+    let mut next_look = t0 + SUPERVISOR_LOOK;
     loop {
         if let Some(r) = pending
             .receive()
@@ -81,8 +88,22 @@ pub(crate) fn ask(
         {
             return Ok(*r);
         }
-        if Instant::now() > until {
+        let now = Instant::now();
+        if now > until {
             bail!("no answer from the supervisor of {run_id:?} within {timeout:?}");
+        }
+        if now >= next_look {
+            // A supervisor that ended (or was killed) never answers: say so at once
+            // rather than at the timeout.
+            next_look = now + SUPERVISOR_LOOK;
+            let gone = svc.dynamic_config().number_of_servers() == 0
+                || !services::node_alive(run_id, "supervisor");
+            if gone && pending.receive().ok().flatten().is_none() {
+                bail!(
+                    "the supervisor of {run_id:?} ended {:.1} s after the request, without answering it (see the run's events.log)",
+                    t0.elapsed().as_secs_f64()
+                );
+            }
         }
         std::thread::sleep(Duration::from_millis(2));
     }

@@ -70,6 +70,8 @@ pub struct Facts<'a> {
     pub held_periods: &'a [u64],
     /// Per joint: periods on the fallback
     pub fallback_periods: &'a [u64],
+    /// Per joint: standbys lost while not in charge (redundancy lost)
+    pub standby_losses: &'a [u64],
     /// Replacements refused after their warm-up that nobody was told of (scripted
     /// swaps, restarts; a requested swap's refusal is answered to its client)
     pub refused_unrequested_swaps: usize,
@@ -138,6 +140,12 @@ pub fn judge(f: &Facts) -> Verdict {
                 at(f.failovers)
             ));
         }
+        if at(f.standby_losses) > 0 {
+            faults.push(format!(
+                "joint {j}: its standby was lost {} time(s) (redundancy lost; see events.log)",
+                at(f.standby_losses)
+            ));
+        }
         if at(f.held_periods) > 0 || at(f.fallback_periods) > 0 {
             faults.push(format!(
                 "joint {j}: {} periods held without a controller, {} on the fallback",
@@ -169,6 +177,7 @@ mod tests {
             failovers: &zeros,
             held_periods: &zeros,
             fallback_periods: &zeros,
+            standby_losses: &zeros,
             miss_fraction: 0.2,
             ..Facts::default()
         };
@@ -188,10 +197,12 @@ mod tests {
         assert_eq!(judge(&under).ending, Ending::Completed);
         let hung = [1u64, 0];
         let fell = [0u64, 300];
+        let lost = [0u64, 2];
         let v = judge(&Facts {
             controller_deaths: &hung,
             liveness_failures: &hung,
             fallback_periods: &fell,
+            standby_losses: &lost,
             watchdog_fault_states: 4,
             plant_guard: (0, 1),
             refused_unrequested_swaps: 1,
@@ -199,7 +210,11 @@ mod tests {
         });
         assert_eq!(v.ending, Ending::CompletedWithFaults);
         assert_eq!(v.ending.exit_code(), 3);
-        assert_eq!(v.faults.len(), 5, "{:?}", v.faults);
+        assert_eq!(v.faults.len(), 6, "{:?}", v.faults);
+        assert!(v
+            .faults
+            .iter()
+            .any(|f| f.starts_with("joint 1: its standby was lost 2 time(s)")));
         assert!(v.faults.iter().any(|f| f.contains("1 scripted swap(s)")));
         assert!(v.faults.iter().any(|f| f.contains("refused 1")));
         assert!(v

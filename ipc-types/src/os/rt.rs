@@ -283,3 +283,36 @@ pub fn apply(cfg: &RunConfig, role: Role) -> Vec<String> {
     }
     warnings
 }
+
+/// Makes sure this process may open at least `min` files: a soft `RLIMIT_NOFILE` below
+/// it is raised (up to the hard limit, never above 4096; children inherit it); a hard
+/// limit below it is an error that says the limit and the fix. Returns the soft limit
+/// in force.
+pub fn ensure_open_files(min: u64) -> Result<u64, String> {
+    let mut lim = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit writes the struct it is given.
+    if unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) } != 0 {
+        return Ok(min);
+    }
+    if lim.rlim_cur >= min {
+        return Ok(lim.rlim_cur);
+    }
+    let want = lim.rlim_max.min(4096.max(min));
+    if want >= min {
+        let raised = libc::rlimit {
+            rlim_cur: want,
+            rlim_max: lim.rlim_max,
+        };
+        // SAFETY: setrlimit reads the struct it is given.
+        if unsafe { libc::setrlimit(libc::RLIMIT_NOFILE, &raised) } == 0 {
+            return Ok(want);
+        }
+    }
+    Err(format!(
+        "this process may open only {} files (ulimit -n {}, hard limit {}) and a stack process needs up to about 80 (iceoryx2 holds descriptors for every port and event): raise it to at least {min}, e.g. `ulimit -n 1024` in the shell that starts it, or LimitNOFILE=1024 in its service unit",
+        lim.rlim_cur, lim.rlim_cur, lim.rlim_max
+    ))
+}

@@ -207,6 +207,7 @@ fn verdict_of(c: &RunCounters, cfg: &ValidConfig, ending: &Ending) -> Verdict {
             failovers: &rc.failovers,
             held_periods: &rc.held_periods,
             fallback_periods: &rc.fallback_periods,
+            standby_losses: &rc.standby_losses,
             stranger_publishers: c
                 .strangers
                 .iter()

@@ -220,6 +220,8 @@ pub struct Gate {
     shadow_cmd: [f64; MAX_JOINTS],
     /// Consecutive states each shadow answered
     shadow_streak: [u64; MAX_JOINTS],
+    /// The state each shadow last answered, or the one open when it was set
+    shadow_heard_at: [u64; MAX_JOINTS],
     /// Each shadow's answers against the applied voltage, over its streak
     shadow_vet: [ShadowVet; MAX_JOINTS],
     /// Largest period-to-period change of each joint's forwarded value [V]
@@ -255,6 +257,7 @@ impl Gate {
             shadow_answered: 0,
             shadow_cmd: [0.0; MAX_JOINTS],
             shadow_streak: [0; MAX_JOINTS],
+            shadow_heard_at: [0; MAX_JOINTS],
             shadow_vet: [ShadowVet::default(); MAX_JOINTS],
             max_step: [0.0; MAX_JOINTS],
             forwarded_count: 0,
@@ -299,8 +302,25 @@ impl Gate {
         self.shadow[joint] = instance_id;
         self.shadow_key[joint] = key;
         self.shadow_streak[joint] = 0;
+        self.shadow_heard_at[joint] = self.open.unwrap_or(0);
         self.shadow_vet[joint] = ShadowVet::default();
         self.shadow_answered &= !(1 << joint);
+    }
+
+    /// The open state's sequence (0 before the first).
+    pub fn open_seq(&self) -> u64 {
+        self.open.unwrap_or(0)
+    }
+
+    /// States opened since the shadow of `joint` last answered one (or was set), 0 when
+    /// it has none: how long a starting or stuck shadow has been silent.
+    pub fn shadow_silent_states(&self, joint: usize) -> u64 {
+        if self.shadow[joint] == 0 || self.shadow_answered & (1 << joint) != 0 {
+            return 0;
+        }
+        self.open
+            .unwrap_or(0)
+            .saturating_sub(self.shadow_heard_at[joint])
     }
 
     /// The shadow of `joint` (0 = none).
@@ -434,6 +454,7 @@ impl Gate {
                 self.shadow_answered |= 1 << j;
                 self.shadow_cmd[j] = c.value;
                 self.shadow_streak[j] += 1;
+                self.shadow_heard_at[j] = c.seq;
                 self.counters.shadow_answers[j] += 1;
             }
             return Verdict::Shadow;

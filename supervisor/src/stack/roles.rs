@@ -173,9 +173,17 @@ pub struct RoleCounters {
     /// `hold_periods` periods in a row: hung, stopped, or answering only with commands
     /// the gate rejects), per joint; their process is killed
     pub liveness_failures: Vec<u64>,
+    /// Standbys lost while not in charge (died, killed, or abandoned silent), per
+    /// joint: each a loss of redundancy, a fault; the first [`MAX_STANDBY_RESPAWNS`]
+    /// are replaced
+    pub standby_losses: Vec<u64>,
     /// Every decision, in order, as logged
     pub events: Vec<String>,
 }
+
+/// How many lost standbys of one joint are replaced; past it the joint runs without one
+/// (a standby that keeps dying is a crash loop, not redundancy).
+pub const MAX_STANDBY_RESPAWNS: u64 = 3;
 
 /// A warm replacement's vetting.
 enum Vetting {
@@ -279,6 +287,7 @@ impl Roles {
                 fallback_periods: vec![0; n],
                 controller_deaths: vec![0; n],
                 liveness_failures: vec![0; n],
+                standby_losses: vec![0; n],
                 ..RoleCounters::default()
             },
         }
@@ -745,11 +754,13 @@ impl Roles {
                 let (dead, kind) = self.joints[j].shadow.take().expect("checked");
                 self.joints[j].switch_at = None;
                 gate.clear_shadow(j);
-                self.log(format!("joint {j}: shadow {} exited ({status}) at state {seq}; the joint stays with its controller", dead.name));
-                // A replacement that gave up took the standby's place: it comes back. A
-                // standby that died is not respawned (no crash loop).
-                if matches!(kind, ShadowKind::Replacement { .. }) {
-                    self.standby_again(j);
+                match kind {
+                    // A replacement that gave up took the standby's place: it comes back.
+                    ShadowKind::Replacement { .. } => {
+                        self.log(format!("joint {j}: shadow {} exited ({status}) at state {seq}; the joint stays with its controller", dead.name));
+                        self.standby_again(j);
+                    }
+                    ShadowKind::Standby => self.standby_lost(j, &dead.name, status, seq),
                 }
                 return Ok(false);
             }
@@ -826,28 +837,51 @@ impl Roles {
             .unwrap_or(0)
     }
 
-    /// Gives up a replacement that did not become ready: it is retired and the joint
-    /// stays with its controller.
+    /// Joint `j`'s standby `name` is gone while its controller is in charge: redundancy
+    /// lost, a fault; it is replaced, up to [`MAX_STANDBY_RESPAWNS`] times.
+    fn standby_lost(&mut self, j: usize, name: &str, status: &str, seq: u64) {
+        self.counters.standby_losses[j] += 1;
+        let lost = self.counters.standby_losses[j];
+        let next = if lost <= MAX_STANDBY_RESPAWNS {
+            self.standby_again(j);
+            format!("starting a new one ({lost} of {MAX_STANDBY_RESPAWNS} replacements)")
+        } else {
+            format!("{MAX_STANDBY_RESPAWNS} replacements were lost already: the joint runs without a standby")
+        };
+        self.log(format!(
+            "joint {j}: FAULT: standby {name} lost ({status}) at state {seq}; {next}"
+        ));
+    }
+
+    /// Gives up a shadow that did not become ready (a replacement), or went silent (a
+    /// replacement or a standby): it is retired and the joint stays with its
+    /// controller; a lost standby counts as one ([`Self::standby_lost`]).
     pub fn abandon(&mut self, procs: &mut dyn Procs, gate: &mut Gate, joint: usize, why: &str) {
         if let Some((s, kind)) = self.joints[joint].shadow.take() {
-            if let ShadowKind::Replacement { reason, .. } = kind {
-                self.counters.refused_swaps.push(RefusedSwap {
-                    joint,
-                    instance: s.id,
-                    reason,
-                    why: format!("abandoned: {why}"),
-                });
-            }
             procs.terminate(&s.name);
             gate.clear_shadow(joint);
             gate.retire(s.id);
             self.joints[joint].switch_at = None;
-            self.log(format!(
-                "joint {joint}: {} abandoned ({why}); the joint stays with its controller",
-                s.name
-            ));
+            match kind {
+                ShadowKind::Replacement { reason, .. } => {
+                    self.counters.refused_swaps.push(RefusedSwap {
+                        joint,
+                        instance: s.id,
+                        reason,
+                        why: format!("abandoned: {why}"),
+                    });
+                    self.log(format!(
+                        "joint {joint}: {} abandoned ({why}); the joint stays with its controller",
+                        s.name
+                    ));
+                    self.standby_again(joint);
+                }
+                ShadowKind::Standby => {
+                    let seq = gate.open_seq();
+                    self.standby_lost(joint, &s.name, &format!("abandoned: {why}"), seq);
+                }
+            }
             self.retiring.push(s);
-            self.standby_again(joint);
         }
     }
 

@@ -48,6 +48,10 @@ pub(super) const ROW_APPLIED: u8 = 2;
 /// having answered) before the shadow is abandoned.
 pub const LOCKSTEP_SHADOW_WAIT: Duration = Duration::from_secs(3);
 
+/// Realtime: how long a shadow may stay silent (no answer to any state) before it is
+/// abandoned (see `drop_silent_shadows`).
+pub const SHADOW_SILENCE: Duration = Duration::from_secs(3);
+
 /// Lockstep: how long without any state before the loop is declared stuck.
 pub const LOCKSTEP_STALL: Duration = Duration::from_secs(10);
 /// How often the loop looks after children, signals and requests, at most.
@@ -291,6 +295,9 @@ impl<'a> Loop<'a> {
     /// up) is abandoned, so it cannot hold the loop. The only case where a lockstep run's
     /// swap timing depends on the clock, and it is a fault.
     fn drop_stuck_shadows(&mut self) -> anyhow::Result<()> {
+        if self.cfg.mode == ClockMode::Realtime {
+            return self.drop_silent_shadows();
+        }
         let stuck = self.cfg.mode == ClockMode::Lockstep
             && self.gate.pending()
             && self.last_state_at.elapsed() > LOCKSTEP_SHADOW_WAIT
@@ -309,6 +316,32 @@ impl<'a> Loop<'a> {
             }
         }
         self.after_roles(false)
+    }
+
+    /// Realtime: a shadow (a replacement starting, or a standby) that has answered none
+    /// of the last [`SHADOW_SILENCE`] of states is abandoned, as lockstep abandons one
+    /// after [`LOCKSTEP_SHADOW_WAIT`]: a candidate that never speaks (a wrong
+    /// executable, a hung start) cannot hold its joint's swap slot, and its client is
+    /// told at once. The plant publishes every period, so states count time.
+    fn drop_silent_shadows(&mut self) -> anyhow::Result<()> {
+        let limit = (SHADOW_SILENCE.as_secs_f64() * self.cfg.rate_hz as f64) as u64;
+        let mut changed = false;
+        for j in 0..self.cfg.joints() {
+            let silent = self.gate.shadow_silent_states(j);
+            if silent < limit {
+                continue;
+            }
+            let why = format!(
+                "FAULT: no answer to any of {silent} states ({:.1} s) in realtime",
+                silent as f64 / self.cfg.rate_hz as f64
+            );
+            self.roles.abandon(&mut self.kids, &mut self.gate, j, &why);
+            changed = true;
+        }
+        if changed {
+            self.after_roles(false)?;
+        }
+        Ok(())
     }
 
     /// Realtime: the plant is watched too. Silent for `miss_limit` periods, and still

@@ -11,6 +11,7 @@ mod lockstep;
 mod observe;
 mod realtime;
 mod records;
+#[cfg(feature = "zenoh")]
 mod remote;
 mod structure;
 mod swaps;

@@ -302,6 +302,10 @@ pub fn bridge(a: &crate::cli::BridgeArgs) -> anyhow::Result<()> {
     }
 }
 
+/// How long `run --zenoh` waits for its bridge's session before it gives up.
+#[cfg(feature = "zenoh")]
+const BRIDGE_START: std::time::Duration = std::time::Duration::from_secs(15);
+
 /// `run --zenoh`: the bridge, started beside the stack (its own process; the loop never
 /// waits on it), its output in OUT/bridge.log. `None` without `--zenoh`.
 fn start_bridge(
@@ -324,9 +328,12 @@ fn start_bridge(
         std::fs::create_dir_all(out)?;
         // The launch writes OUT/config.json; the bridge reads it when asked.
         let cfg_json = out.join("config.json");
-        let log = std::fs::File::create(out.join("bridge.log"))?;
+        let ready = crate::remote::bridge_ready_file(&cfg_json);
+        let _ = std::fs::remove_file(&ready);
+        let log_path = out.join("bridge.log");
+        let log = std::fs::File::create(&log_path)?;
         let exe = std::env::current_exe().context("locating the supervisor executable")?;
-        let child = std::process::Command::new(exe)
+        let mut child = std::process::Command::new(exe)
             .args(crate::remote::bridge_args(
                 &stack.zenoh,
                 &cfg.run_id,
@@ -337,6 +344,37 @@ fn start_bridge(
             .stderr(log)
             .spawn()
             .context("starting the zenoh bridge")?;
-        Ok(Some(child))
+        // Up (its session open, its endpoints bound) before the stack starts, or the
+        // run does not start: a stack announced on zenoh that nobody can reach is not
+        // the run that was asked for.
+        let t0 = std::time::Instant::now();
+        loop {
+            if ready.is_file() {
+                return Ok(Some(child));
+            }
+            let ended = child.try_wait()?;
+            let late = t0.elapsed() > BRIDGE_START;
+            if ended.is_some() || late {
+                if ended.is_none() {
+                    let _ = child.kill();
+                    let _ = child.wait();
+                }
+                let text = std::fs::read_to_string(&log_path).unwrap_or_default();
+                let last = text
+                    .lines()
+                    .rev()
+                    .find(|l| !l.trim().is_empty())
+                    .unwrap_or("it wrote nothing");
+                anyhow::bail!(
+                    "the zenoh bridge {} ({last}; see {}): nothing was started. Is another stack's bridge on the same endpoint? Give this run another --zenoh-listen tcp/127.0.0.1:PORT",
+                    match ended {
+                        Some(s) => format!("failed to start ({s})"),
+                        None => format!("was not up within {BRIDGE_START:?}"),
+                    },
+                    log_path.display()
+                );
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
     }
 }

@@ -28,6 +28,10 @@ use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// The largest magnitude a value of a run's CSV file may have: a diverged plant state
+/// ends a run long before (`plant::model::DIVERGED_*`), and no stamp is written in ns.
+pub const MAX_MAGNITUDE: f64 = 1e12;
+
 /// The most points a series is drawn with.
 pub const MAX_POINTS: usize = 3000;
 
@@ -53,21 +57,60 @@ pub struct Columns {
 }
 
 impl Columns {
-    /// Reads `path` (a header line, then numbers; a non-number reads as NaN).
+    /// Reads `path`: a header line, then rows of exactly as many fields, each a number
+    /// or empty (no value: NaN, as `NaN` itself); a run's file and nothing else. A row
+    /// of another length, a field that is not a number, a value beyond
+    /// [`MAX_MAGNITUDE`] or a `t_s` that does not increase is refused with its line:
+    /// a figure of such a file would mean nothing.
     pub fn read(path: &Path) -> anyhow::Result<Columns> {
         let text =
             std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        Columns::parse(&text).with_context(|| format!("{}: not a run's file", path.display()))
+    }
+
+    /// [`Columns::read`] of text.
+    pub fn parse(text: &str) -> anyhow::Result<Columns> {
         let mut lines = text.lines();
         let names: Vec<String> = lines
             .next()
-            .with_context(|| format!("{}: empty", path.display()))?
+            .context("empty")?
             .split(',')
             .map(str::to_string)
             .collect();
+        let time = names.iter().position(|n| n == "t_s");
         let mut values = vec![Vec::new(); names.len()];
-        for line in lines {
-            for (k, field) in line.split(',').enumerate().take(names.len()) {
-                values[k].push(field.parse().unwrap_or(f64::NAN));
+        for (i, line) in lines.enumerate() {
+            let at = i + 2;
+            let fields: Vec<&str> = line.split(',').collect();
+            if fields.len() != names.len() {
+                bail!(
+                    "line {at} has {} fields, the header {}",
+                    fields.len(),
+                    names.len()
+                );
+            }
+            for (k, field) in fields.iter().enumerate() {
+                let v = if field.is_empty() {
+                    f64::NAN
+                } else {
+                    field.parse::<f64>().ok().with_context(|| {
+                        format!("line {at}, column {}: {field:?} is not a number", names[k])
+                    })?
+                };
+                if v.abs() > MAX_MAGNITUDE {
+                    bail!(
+                        "line {at}, column {}: {v:e} is beyond any value a run writes (|v| ≤ {MAX_MAGNITUDE:e})",
+                        names[k]
+                    );
+                }
+                if Some(k) == time {
+                    if let Some(&prev) = values[k].last() {
+                        if !(v > prev) {
+                            bail!("line {at}: t_s = {v} does not increase (the line before has {prev})");
+                        }
+                    }
+                }
+                values[k].push(v);
             }
         }
         Ok(Columns { names, values })
@@ -676,5 +719,30 @@ mod tests {
         let p = decimate(&x, &x);
         assert_eq!(p.len(), 3000);
         assert_eq!(p[1], (5.0, 5.0));
+    }
+
+    #[test]
+    fn only_a_runs_file_is_read_and_every_other_is_refused_with_its_line() {
+        let c = Columns::parse("t_s,a,b\n0,1,\n0.001,NaN,2\n").unwrap();
+        assert_eq!(c.len(), 2);
+        assert!(c.get("b").unwrap()[0].is_nan() && c.get("a").unwrap()[1].is_nan());
+        for (text, want) in [
+            ("t_s,a\n0,1,9\n", "line 2 has 3 fields, the header 2"),
+            ("t_s,a\n0,1\n0.001\n", "line 3 has 1 fields"),
+            (
+                "t_s,a\n0,one\n",
+                "line 2, column a: \"one\" is not a number",
+            ),
+            ("t_s,a\n0,1e308\n", "line 2, column a: 1e308 is beyond"),
+            (
+                "t_s,a\n0.002,1\n0.001,1\n",
+                "line 3: t_s = 0.001 does not increase",
+            ),
+            ("t_s,a\n0,1\n0,1\n", "line 3: t_s = 0 does not increase"),
+            ("", "empty"),
+        ] {
+            let e = format!("{:#}", Columns::parse(text).err().unwrap());
+            assert!(e.contains(want), "{text:?}: {e}");
+        }
     }
 }

@@ -161,6 +161,12 @@ pub fn bridge_args(z: &ZenohRun, run_id: &str, config_json: &Path) -> Vec<String
     a
 }
 
+/// The file a bridge writes once its session is up: `bridge.ready` beside the run's
+/// `config.json` (its `--config`).
+pub fn bridge_ready_file(config_json: &Path) -> std::path::PathBuf {
+    config_json.with_file_name("bridge.ready")
+}
+
 /// Checks `run --zenoh`'s flags before anything starts.
 pub fn check_run_flags(z: &ZenohRun) -> anyhow::Result<()> {
     if let Some(h) = &z.zenoh_host {
@@ -274,6 +280,12 @@ pub fn bridge(a: &BridgeArgs) -> anyhow::Result<()> {
         .declare_token(key(&host, run, "alive"))
         .wait()
         .map_err(zerr("declaring the liveliness token"))?;
+    // The session is open (its endpoints bound) and announced: the supervisor waits for
+    // this before it starts the stack, so a bridge that cannot come up stops the run
+    // before it begins.
+    let ready = bridge_ready_file(&a.config);
+    std::fs::write(&ready, format!("{}\n", std::process::id()))
+        .with_context(|| format!("writing {}", ready.display()))?;
     // Queries on their own thread: a swap takes seconds, the streams go on.
     let queries = {
         let session = session.clone();

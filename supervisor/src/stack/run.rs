@@ -691,8 +691,6 @@ impl Loop<'_> {
             Some(p) if p.deadline_ns != 0 => p.publish_ns < self.cfg.forward_by_ns(p.deadline_ns),
             _ => true,
         };
-        self.roles
-            .judge_liveness(&mut self.kids, &self.gate, pc.seq, fair);
         let n = self.cfg.joints();
         let row = &mut self.rows[pc.seq as usize];
         row.cmd[..n].copy_from_slice(self.gate.commands());
@@ -705,6 +703,10 @@ impl Loop<'_> {
         }
         services::send(&self.ports.to_plant, pc, &mut self.loan_allocations)
             .context("publishing the plant command")?;
+        // Once the command is out: declaring a controller failed (an event, a kill of its
+        // process group) never delays the period it is declared in.
+        self.roles
+            .judge_liveness(&mut self.kids, &self.gate, pc.seq, fair);
         if self.stream.recording() {
             let mut commanded = [f64::NAN; ipc_types::MAX_JOINTS];
             commanded[..n].copy_from_slice(self.gate.commands());

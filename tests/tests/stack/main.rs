@@ -6,6 +6,7 @@
 
 mod failover;
 mod faults;
+mod hostile;
 mod lifecycle;
 mod lockstep;
 mod observe;

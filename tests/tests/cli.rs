@@ -167,11 +167,11 @@ fn every_example_loads_prints_and_runs_briefly() {
             "--duration",
             "9",
             "--out",
-            again.to_str().unwrap(),
+            again.join("run").to_str().unwrap(),
         ]));
         assert!(
             std::fs::read(dir.join("trace.csv")).unwrap()
-                == std::fs::read(again.join("trace.csv")).unwrap(),
+                == std::fs::read(again.join("run/trace.csv")).unwrap(),
             "{name}: the printed configuration differs"
         );
     }

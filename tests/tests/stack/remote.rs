@@ -282,3 +282,29 @@ fn a_remote_recording_holds_the_telemetry_and_the_decimated_states() {
         "the run's configuration rides along"
     );
 }
+
+#[test]
+fn a_second_bridge_on_the_same_endpoint_stops_its_run_before_it_starts() {
+    let port = free_port();
+    let ep = endpoint(port);
+    let first = StackRun::new("zfirst")
+        .duration(8.0)
+        .args(&["--zenoh", "--zenoh-listen", &ep]);
+    let child = first.spawn();
+    wait_running(&first.id);
+    assert!(first.path("bridge.ready").is_file());
+    let second = StackRun::new("zsecond")
+        .duration(2.0)
+        .args(&["--zenoh", "--zenoh-listen", &ep]);
+    let out = second.output();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("the zenoh bridge failed to start") && err.contains("nothing was started"),
+        "{err}"
+    );
+    assert!(!second.path("processes.json").exists(), "its stack started");
+    assert_no_leftovers(&second.id);
+    // The first run is untouched.
+    assert_ok(&child.wait_with_output().unwrap());
+}

@@ -134,24 +134,55 @@ mod tests {
         };
         let t = tag_command(&k1, &c);
         assert_ne!(t, tag_command(&k2, &c));
-        let changes: [fn(&mut VoltageCommand); 6] = [
-            |c| c.seq += 1,
-            |c| c.instance_id += 1,
-            |c| c.joint ^= 1,
-            |c| c.value = f64::from_bits(c.value.to_bits() ^ 1),
-            |c| c.law_state[3] = -c.law_state[3],
-            |c| c.publish_ns += 1,
+        // Every field but the tag, each entry of the arrays, one bit at a time.
+        let flip = |x: f64| f64::from_bits(x.to_bits() ^ 1);
+        let mut changes: Vec<Box<dyn Fn(&mut VoltageCommand)>> = vec![
+            Box::new(|c| c.seq ^= 1),
+            Box::new(|c| c.instance_id ^= 1),
+            Box::new(|c| c.joint ^= 1),
+            Box::new(|c| c.law ^= 1),
+            Box::new(move |c| c.value = flip(c.value)),
+            Box::new(|c| c.state_publish_ns ^= 1),
+            Box::new(|c| c.recv_ns ^= 1),
+            Box::new(|c| c.compute_ns ^= 1),
+            Box::new(|c| c.publish_ns ^= 1),
         ];
-        for change in changes {
+        for i in 0..4 {
+            changes.push(Box::new(move |c| c.law_state[i] = flip(c.law_state[i])));
+        }
+        assert_eq!(
+            changes.len(),
+            13,
+            "10 fields, law_state's 4 entries, less the tag"
+        );
+        for change in &changes {
             let mut d = c;
             change(&mut d);
             assert_ne!(tag_command(&k1, &d), t);
         }
         c.tag = 12345; // the tag field itself is not covered
         assert_eq!(tag_command(&k1, &c), t);
-        let mut p = PlantCommand::new(crate::messages::PlantKind::Apply);
+        let p = PlantCommand::new(crate::messages::PlantKind::Apply);
         let tp = tag_plant(&k1, &p);
-        p.values[0] = 40.0;
-        assert_ne!(tag_plant(&k1, &p), tp);
+        assert_ne!(tag_plant(&k2, &p), tp);
+        let mut plant_changes: Vec<Box<dyn Fn(&mut PlantCommand)>> = vec![
+            Box::new(|p| p.kind ^= 1),
+            Box::new(|p| p.answered_mask ^= 1),
+            Box::new(|p| p.seq ^= 1),
+            Box::new(|p| p.start_ns ^= 1),
+            Box::new(|p| p.last_cmd_recv_ns ^= 1),
+            Box::new(|p| p.publish_ns ^= 1),
+        ];
+        for j in 0..crate::MAX_JOINTS {
+            plant_changes.push(Box::new(move |p| p.values[j] = flip(p.values[j])));
+        }
+        for change in &plant_changes {
+            let mut d = p;
+            change(&mut d);
+            assert_ne!(tag_plant(&k1, &d), tp);
+        }
+        let mut d = p;
+        d.tag = 99;
+        assert_eq!(tag_plant(&k1, &d), tp);
     }
 }

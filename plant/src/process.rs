@@ -304,6 +304,9 @@ pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<Plan
         let got = match got {
             Some((_, recv_ns)) if realtime && !on_time(recv_ns, until) => {
                 counters.late_commands += 1;
+                // Stamped all the same: the loop's latency of a missed period is its
+                // command's real (late) receipt.
+                cmd_recv_ns = recv_ns;
                 None
             }
             other => other,

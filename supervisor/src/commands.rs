@@ -141,7 +141,7 @@ pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<(
         _ => format!("COMPLETED WITH FAULTS ({})", v.faults.join("; ")),
     };
     ipc_types::tell!(
-        "{word}: {} {} {:?} run {}: {} periods; deadline misses {} ({:.4}%); rejected commands {}; lost states {}; {}; wrote {}",
+        "{word}: {} {} {:?} run {}: {} periods; deadline misses {} ({:.4}%); bad periods {} (held at the forward deadline {}, unknown {}, watchdog {}; longest run {}); rejected commands {}; lost states {}; {}; wrote {}",
         cfg.laws_name(),
         cfg.scenario.name(),
         cfg.mode,
@@ -149,6 +149,11 @@ pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<(
         c.periods_recorded,
         c.deadline_misses,
         100.0 * c.deadline_miss_fraction,
+        c.bad_periods.total,
+        c.bad_periods.held,
+        c.bad_periods.lost,
+        c.bad_periods.watchdog,
+        c.bad_periods.bursts.longest,
         c.rejected_commands,
         c.lost_states,
         m.summary(),

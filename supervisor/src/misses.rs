@@ -85,6 +85,66 @@ pub struct PeriodStamps {
     pub forwarded_with_hold: bool,
     /// The plant held its input over period k (state k + 1 carried `STATE_MISSED`)
     pub missed: bool,
+    /// At the forward deadline a joint had no answer (its controller's nor a
+    /// standby's): its last value was held
+    pub held: bool,
+    /// The plant's watchdog applied 0 over period k (state k + 1 carried `STATE_FAULT`)
+    pub fault: bool,
+}
+
+/// Periods whose input was not their controllers' answer applied in time: a *bad
+/// period* is a deadline miss (the plant held the previous input), a hold at the
+/// supervisor's forward deadline (a joint's last value sent again, read in time), a
+/// period whose outcome is unknown (the state after it was lost) or a period of the
+/// plant's watchdog (0 V). Each bad period is counted once, under the first of: lost,
+/// watchdog, missed, held. Bursts are runs of consecutive bad periods.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct BadPeriods {
+    /// Bad periods in all
+    pub total: u64,
+    /// Of those: the state after it was never received (its outcome unknown)
+    pub lost: u64,
+    /// The watchdog's 0 V
+    pub watchdog: u64,
+    /// Deadline misses (not lost, not the watchdog)
+    pub missed: u64,
+    /// Held at the forward deadline and read in time: a degraded period no miss
+    /// counts
+    pub held: u64,
+    /// Runs of consecutive bad periods
+    pub bursts: MissBursts,
+}
+
+/// The bad periods of a realtime run of `periods` periods, from its stamps (one per
+/// state, `periods + 1`; lockstep has none, and no bad period).
+pub fn bad_periods(stamps: &[PeriodStamps], periods: u64) -> BadPeriods {
+    let mut b = BadPeriods::default();
+    if stamps.is_empty() {
+        return b;
+    }
+    for k in 0..periods as usize {
+        let p = stamps.get(k).copied().unwrap_or_default();
+        let after_seen = stamps.get(k + 1).is_some_and(|q| q.wake_ns != 0);
+        let kind = if !after_seen {
+            Some(&mut b.lost)
+        } else if p.fault {
+            Some(&mut b.watchdog)
+        } else if p.missed {
+            Some(&mut b.missed)
+        } else if p.held {
+            Some(&mut b.held)
+        } else {
+            None
+        };
+        let bad = kind.is_some();
+        if let Some(n) = kind {
+            *n += 1;
+            b.total += 1;
+        }
+        b.bursts.record(k as u64, bad);
+    }
+    b.bursts.close();
+    b
 }
 
 /// Which part of the period made a missed period late (the first hop, in the order of
@@ -288,6 +348,36 @@ mod tests {
     }
 
     #[test]
+    fn every_bad_period_is_counted_once_and_classified() {
+        let seen = PeriodStamps {
+            wake_ns: 1,
+            ..PeriodStamps::default()
+        };
+        let mut s = vec![seen; 9];
+        s[1].held = true; // held, read in time: no miss, still bad
+        s[2].missed = true;
+        s[2].held = true; // both: counted once, as the miss
+        s[3].missed = true;
+        s[3].fault = true; // the watchdog
+        s[5].wake_ns = 0; // state 5 lost: period 4's outcome unknown
+        let b = bad_periods(&s, 8);
+        assert_eq!(
+            (b.total, b.held, b.missed, b.watchdog, b.lost),
+            (4, 1, 1, 1, 1)
+        );
+        // Periods 1–4 in a row: one burst of 4.
+        assert_eq!(
+            (
+                b.bursts.bursts,
+                b.bursts.longest,
+                b.bursts.longest_from_period
+            ),
+            (1, 4, 1)
+        );
+        assert_eq!(bad_periods(&[], 10), BadPeriods::default());
+    }
+
+    #[test]
     fn bursts_are_counted_by_length() {
         let mut b = MissBursts::default();
         for (k, m) in [false, true, false, true, true, true, false, true, true]
@@ -346,6 +436,8 @@ mod tests {
             forward_ns: d + 113_000,
             forwarded_with_hold: false,
             missed: true,
+            held: false,
+            fault: false,
         }
     }
 

@@ -55,9 +55,106 @@ fn regulation_rms_error_is_below_1e_4_rad_for_both_laws() {
                 m.rms_error_rad[j]
             );
         }
-        // The arm ends at rest at 1 rad: the last error is far below the initial 0.2 rad.
-        assert!(m.max_abs_error_rad[0] >= 0.2 - 1e-12);
     }
+}
+
+#[test]
+fn regulation_settles_the_arm_at_1_rad() {
+    for law in [LawKind::Pbvc1, LawKind::Pbvc2] {
+        let o = run(Scenario::Regulation, law);
+        let last = o.trace.rows.last().unwrap();
+        for j in 0..2 {
+            // From q = 0.2 rad to q_d → 1 rad: at 15 s within 1e-4 rad of the reference
+            // (which is 1 − e^(−30) there), on both joints.
+            let e = (last.q_rad[j] - last.qd_rad[j]).abs();
+            assert!(e < 1e-4, "{law:?} joint {j}: |e| = {e} at {} s", last.t_s);
+            assert!(
+                (last.q_rad[j] - 1.0).abs() < 1e-4,
+                "{law:?} joint {j}: q = {}",
+                last.q_rad[j]
+            );
+        }
+    }
+}
+
+/// The code's own figures of the paper's six cases (this integrator, these gains, 1 kHz,
+/// 10 sub-steps), by `supervisor simulate --scenario S --law L` at the commit that set
+/// them: RMS e [rad] and RMS input [V or N·m] per joint over 5–15 s. The paper bands
+/// above allow 10–15 %; these allow 1e-6 relative, so a change of a law's numbers
+/// (a gain off by 2 % moves law (24)'s tracking error by 8e-5 relative) fails here and
+/// must be made on purpose, with the figures updated.
+const OWN_FIGURES: [(Scenario, LawKind, [f64; 2], [f64; 2]); 6] = [
+    (
+        Scenario::Regulation,
+        LawKind::Pbvc1,
+        [2.062616013105783e-05, 2.1876350620496502e-05],
+        [0.5639380299537576, 0.25150229127163337],
+    ),
+    (
+        Scenario::Regulation,
+        LawKind::Pbvc2,
+        [1.2045546550979514e-05, 1.3634754241365295e-05],
+        [0.5640710626305794, 0.2514110819572253],
+    ),
+    (
+        Scenario::Regulation,
+        LawKind::Torque,
+        [1.9411977405721958e-07, 3.7707047953821875e-06],
+        [9.168557351654318, 4.082373070646702],
+    ),
+    (
+        Scenario::Tracking,
+        LawKind::Pbvc1,
+        [0.0023884239851326657, 0.002335385823942434],
+        [5.982205397590427, 5.953314406456197],
+    ),
+    (
+        Scenario::Tracking,
+        LawKind::Pbvc2,
+        [0.003206299187988663, 0.0031447416533035904],
+        [5.988929752993323, 5.959423810989414],
+    ),
+    (
+        Scenario::Tracking,
+        LawKind::Torque,
+        [7.058178435639982e-05, 6.657017413266632e-05],
+        [12.460389512603536, 8.128823478861856],
+    ),
+];
+
+#[test]
+fn the_codes_own_paper_figures_do_not_move() {
+    for (scenario, law, e, v) in OWN_FIGURES {
+        let m = run(scenario, law).metrics;
+        for j in 0..2 {
+            for (what, got, want) in [
+                ("RMS e", m.rms_error_rad[j], e[j]),
+                ("RMS input", m.rms_voltage_v[j], v[j]),
+            ] {
+                assert!(
+                    rel(got, want) < 1e-6,
+                    "{scenario:?} {law:?} joint {j}: {what} {got:e}, pinned {want:e} ({:.2e} relative)",
+                    rel(got, want)
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_gain_off_by_2_percent_is_caught_by_the_pinned_figures() {
+    // The mutation the bands above exist for: K of law (24) 2 % high on joint 0.
+    let mut cfg = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+    cfg.joints[0].gains.pbvc1.k *= 1.02;
+    let m = sim(&cfg).metrics;
+    let pinned = OWN_FIGURES[3].2[0];
+    assert!(
+        rel(m.rms_error_rad[0], pinned) > 1e-6,
+        "{}",
+        m.rms_error_rad[0]
+    );
+    // …which the paper band alone would pass.
+    assert!(rel(m.rms_error_rad[0], published::TRACKING_RMS_E[0][0]) < 0.10);
 }
 
 #[test]

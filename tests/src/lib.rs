@@ -229,6 +229,13 @@ impl std::fmt::Display for Json {
     }
 }
 
+/// The suite's `--max-miss-fraction`: a realtime run that misses more than this is
+/// "completed with faults" and fails every test that expects it to complete. Under the
+/// suite's parallel load this VM misses 1–10 % of 1 kHz periods (its timer, stalls of
+/// a vCPU); a loop that misses a third of its periods — a stall of a third of the run,
+/// swaps that each cost hundreds of periods — is broken, whatever the machine.
+pub const MAX_MISS_FRACTION: &str = "0.3";
+
 /// `supervisor run` arguments for a test writing into `dir` with run id `id`, with the
 /// suite's defaults (see [`StackRun`]) and `extra` after them.
 pub fn run_line(dir: &Path, id: &str, extra: &[&str]) -> Vec<String> {
@@ -243,6 +250,9 @@ pub fn run_line(dir: &Path, id: &str, extra: &[&str]) -> Vec<String> {
     }
     if !extra.contains(&"--hold-periods") {
         v.extend(["--hold-periods".into(), "1000".into()]);
+    }
+    if !extra.contains(&"--max-miss-fraction") {
+        v.extend(["--max-miss-fraction".into(), MAX_MISS_FRACTION.into()]);
     }
     v.extend(extra.iter().map(|a| a.to_string()));
     v

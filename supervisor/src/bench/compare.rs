@@ -10,13 +10,85 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
 
+/// `bad` periods out of `of`: a series' count in one round, or pooled over rounds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct Count {
+    /// Periods that missed (or wake-ups that were late)
+    pub bad: u64,
+    /// Periods (or wake-ups) in all
+    pub of: u64,
+}
+
+impl Count {
+    /// `bad / of` (0 when there is nothing).
+    pub fn fraction(self) -> f64 {
+        if self.of == 0 {
+            0.0
+        } else {
+            self.bad as f64 / self.of as f64
+        }
+    }
+
+    /// The sum of counts.
+    pub fn pooled(counts: impl IntoIterator<Item = Count>) -> Count {
+        counts.into_iter().fold(Count::default(), |a, c| Count {
+            bad: a.bad + c.bad,
+            of: a.of + c.of,
+        })
+    }
+}
+
+/// The stack meets its bound against a floor when its misses are at most
+/// [`BOUND_FACTOR`] × the floor's fraction of its periods, plus [`NOISE_PERIODS`]
+/// periods of counting noise (what one 2-ms host hiccup costs at 1 kHz): a slack that
+/// is a fraction of the floor, not a fixed number of percentage points.
+pub const BOUND_FACTOR: f64 = 2.0;
+/// See [`BOUND_FACTOR`].
+pub const NOISE_PERIODS: u64 = 2;
+/// At least this share of the rounds must meet the bound too, so a bad round is never
+/// averaged away (4 of 5).
+pub const ROUNDS_WITHIN: f64 = 0.8;
+/// Above this miss floor the machine cannot hold the rate: no verdict.
+pub const FLOOR_NOT_APPLICABLE: f64 = 0.10;
+
+/// Whether `stack` meets the bound against `floor` (see [`BOUND_FACTOR`]).
+pub fn within_bound(stack: Count, floor: Count) -> bool {
+    let allowed = BOUND_FACTOR * floor.fraction() * stack.of as f64 + NOISE_PERIODS as f64;
+    stack.bad as f64 <= allowed
+}
+
+/// The word of a comparison.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Judgement {
+    /// Pooled within the bound, and enough rounds too
+    Meets,
+    /// Pooled beyond it, or too many rounds beyond it
+    Misses,
+    /// The pooled miss floor exceeds [`FLOOR_NOT_APPLICABLE`]
+    NotApplicable,
+}
+
+impl Judgement {
+    /// What the table prints.
+    pub fn words(self) -> &'static str {
+        match self {
+            Judgement::Meets => "meets the bound",
+            Judgement::Misses => "MISSES the bound",
+            Judgement::NotApplicable => "n/a — the machine cannot hold this rate",
+        }
+    }
+}
+
 /// The timer floor of one round.
 #[derive(Debug, Clone, Serialize)]
 pub struct TimerRound {
     /// `cyclictest` or `built-in`
     pub source: String,
-    /// Wake-ups later than the period minus the stack's loop p50 of the same round
-    /// (the miss floor: a perfect loop of that median would miss these)
+    /// Wake-ups later than the threshold (the miss floor: a loop that needs the
+    /// period minus the threshold would miss these), and wake-ups in all
+    pub late: Count,
+    /// `late` as a fraction
     pub miss_floor_fraction: f64,
     /// The threshold used [µs]
     pub threshold_us: f64,
@@ -29,6 +101,11 @@ pub struct TimerRound {
 /// The stack's run of one round.
 #[derive(Debug, Clone, Serialize)]
 pub struct StackRound {
+    /// Deadline misses, and periods
+    pub misses: Count,
+    /// Bad periods (a miss, a hold at the forward deadline, a lost state or a watchdog
+    /// period), and periods
+    pub bad: Count,
     /// Deadline misses / periods
     pub miss_fraction: f64,
     /// Of those, commands read after their deadline
@@ -74,23 +151,38 @@ pub struct Round {
     pub stack: Option<StackRound>,
 }
 
-/// Medians over the rounds, and the spread (min, max) of the ratios.
+/// Counts pooled over the rounds (each series' misses over all its periods), the
+/// per-round figures, and the verdict on both.
 #[derive(Debug, Clone, Serialize)]
 pub struct Verdict {
-    /// Median stack miss fraction
+    /// The stack's misses, pooled (a failed run counts every period missed)
+    pub stack: Count,
+    /// The stack's bad periods, pooled
+    pub stack_bad: Count,
+    /// The miss floor, pooled
+    pub floor: Count,
+    /// The topology floor's misses, pooled
+    pub topology: Count,
+    /// Pooled stack miss fraction
     pub stack_miss: f64,
-    /// Median miss floor
+    /// Pooled miss floor
     pub miss_floor: f64,
-    /// Median topology-floor miss fraction
+    /// Pooled topology-floor miss fraction
     pub topology_miss: f64,
     /// Per round: stack miss / miss floor (∞ when the floor is 0 and the stack missed)
     pub stack_over_floor: Vec<f64>,
     /// Per round: topology miss / miss floor
     pub topology_over_floor: Vec<f64>,
-    /// Rounds meeting "stack ≤ 2 × miss floor, or within 0.3 percentage points of it"
+    /// Rounds whose own counts meet the bound ([`within_bound`])
     pub rounds_within_bound: usize,
-    /// The invocation's verdict: the median stack miss fraction meets that bound against
-    /// the median miss floor
+    /// The rounds that must meet it ([`ROUNDS_WITHIN`] of them, rounded up)
+    pub rounds_needed: usize,
+    /// The pooled counts meet the bound
+    pub pooled_within_bound: bool,
+    /// The verdict: pooled within the bound and enough rounds within it, unless the
+    /// machine cannot hold the rate
+    pub judgement: Judgement,
+    /// `judgement == Meets`
     pub meets_bound: bool,
     /// Median over rounds of the relative RMS e difference against lockstep (max over
     /// joints)
@@ -114,6 +206,9 @@ pub struct Comparison {
     pub joints: usize,
     /// RMS e per joint of the same configuration in lockstep [rad]
     pub lockstep_rms_error_rad: Vec<f64>,
+    /// The miss floor's threshold, fixed before the rounds: the period minus the
+    /// calibration topology floor's loop p50 [µs]
+    pub threshold_us: f64,
     /// The rounds, in order
     pub rounds: Vec<Round>,
     /// Summary
@@ -140,12 +235,13 @@ pub fn fraction_above(hop: &Hop, threshold_ns: u64) -> f64 {
     (h.len() - below.min(h.len())) as f64 / h.len() as f64
 }
 
-/// Whether a stack miss fraction meets the bound against its miss floor.
-pub fn within_bound(stack: f64, floor: f64) -> bool {
-    stack <= 2.0 * floor || stack - floor <= 0.003
-}
-
 /// Runs `rounds` interleaved rounds of `cfg` (realtime) and one lockstep run of it.
+///
+/// The miss floor's threshold is fixed before any round: the period minus the loop p50
+/// of a calibration run of the topology floor (the same processes, hops and waits as
+/// the stack, with nothing computed), so a slower stack cannot lower its own bar. The
+/// order within a round alternates (timer, topology, stack; then stack, topology,
+/// timer; …), so a drift of the host does not always hit the same series.
 pub fn run(
     cfg: &ValidConfig,
     rounds: usize,
@@ -161,78 +257,93 @@ pub fn run(
     let lockstep =
         super::isolated(|| run_stack(&ls, &out.join("lockstep"), &StackOptions::default()))?;
     let lockstep_rms = lockstep.metrics.rms_error_rad.clone();
+    super::interrupted()?;
+    let topo_run = |tag: &str| {
+        let mut tcfg = cfg.clone().into_inner();
+        tcfg.run_id = format!("{}-{tag}", cfg.run_id);
+        let tcfg = crate::cli::validate(tcfg)?;
+        let t = super::isolated(|| topology::run(&tcfg, &out.join(tag)));
+        if let Err(e) = &t {
+            ipc_types::alarm!("bench: topology floor failed ({e:#})");
+        }
+        anyhow::Ok(t.ok())
+    };
+    let calibration = topo_run("topology-calibration")?;
+    let budget_ns = calibration
+        .as_ref()
+        .map_or(period / 10, |t| (t.loop_p50_us * 1000.0) as u64);
+    let threshold = period.saturating_sub(budget_ns);
     let mut out_rounds = Vec::new();
     let mut last_stack = None;
     for r in 0..rounds {
         ipc_types::say!(
-            "bench: {} Hz round {}/{rounds}: timer floor, topology floor, stack ({} s each)",
+            "bench: {} Hz round {}/{rounds}: timer floor, topology floor, stack ({} s each, {})",
             cfg.rate_hz,
             r + 1,
-            cfg.duration_s
+            cfg.duration_s,
+            if r % 2 == 0 {
+                "in that order"
+            } else {
+                "in reverse order"
+            }
         );
-        let timer_hop = super::builtin_timer(period, cfg.duration_s, rt_priority, core);
-        let source = "built-in, no skipped periods".to_string();
-        let mut tcfg = cfg.clone().into_inner();
-        tcfg.run_id = format!("{}-topo{r}", cfg.run_id);
-        let tcfg = crate::cli::validate(tcfg)?;
-        let topo = super::isolated(|| topology::run(&tcfg, &out.join(format!("topology-{r}"))));
-        let topo = match topo {
-            Ok(t) => Some(t),
-            Err(e) => {
-                ipc_types::alarm!("bench: topology floor failed ({e:#})");
-                None
-            }
+        let timer = || {
+            super::interrupted()?;
+            anyhow::Ok(super::builtin_timer(
+                period,
+                cfg.duration_s,
+                rt_priority,
+                core,
+            ))
         };
-        let mut scfg = cfg.clone().into_inner();
-        scfg.run_id = format!("{}-r{r}", cfg.run_id);
-        let scfg = crate::cli::validate(scfg)?;
-        let stack = super::isolated(|| {
-            run_stack(
-                &scfg,
-                &out.join(format!("stack-{r}")),
-                &StackOptions::default(),
-            )
-        });
-        let (stack, loop_p50_ns) = match stack {
-            Ok(o) => {
-                let l = &o.latency;
-                let loop_p50 = l.loop_.hist.value_at_quantile(0.5);
-                let c = &o.counters;
-                let round = StackRound {
-                    miss_fraction: c.deadline_miss_fraction,
-                    late_commands: c.late_commands,
-                    longest_burst: c.miss_bursts.longest,
-                    bursts: c.miss_bursts.bursts,
-                    longest_burst_not_timer: c.longest_burst_not_timer,
-                    loop_p50_us: loop_p50 as f64 / 1000.0,
-                    loop_p99_us: l.loop_.hist.value_at_quantile(0.99) as f64 / 1000.0,
-                    wake_p99_us: l.wake_late.hist.value_at_quantile(0.99) as f64 / 1000.0,
-                    miss_causes: c.miss_causes.clone(),
-                    rms_vs_lockstep: worst_relative(&o.metrics.rms_error_rad, &lockstep_rms),
-                    rms_error_rad: o.metrics.rms_error_rad.clone(),
-                };
-                last_stack = Some(super::StackCase::from_outcome(cfg, o));
-                (Some(round), loop_p50)
-            }
-            Err(e) => {
-                if ipc_types::os::signals::termination_requested() {
-                    return Err(e);
-                }
-                ipc_types::alarm!("bench: stack run failed ({e:#})");
-                (
-                    None,
-                    topo.as_ref()
-                        .map(|t| (t.loop_p50_us * 1000.0) as u64)
-                        .unwrap_or(0),
+        let stack = || -> anyhow::Result<Option<(StackRound, super::StackCase)>> {
+            super::interrupted()?;
+            let mut scfg = cfg.clone().into_inner();
+            scfg.run_id = format!("{}-r{r}", cfg.run_id);
+            let scfg = crate::cli::validate(scfg)?;
+            let o = super::isolated(|| {
+                run_stack(
+                    &scfg,
+                    &out.join(format!("stack-{r}")),
+                    &StackOptions::default(),
                 )
+            });
+            match o {
+                Ok(o) => Ok(Some((
+                    stack_round(&o, &lockstep_rms),
+                    super::StackCase::from_outcome(cfg, o),
+                ))),
+                Err(e) => {
+                    super::interrupted()?;
+                    ipc_types::alarm!("bench: stack run failed ({e:#})");
+                    Ok(None)
+                }
             }
         };
-        let threshold = period.saturating_sub(loop_p50_ns);
+        let (timer_hop, topo, stack) = if r % 2 == 0 {
+            let t = timer()?;
+            let topo = topo_run(&format!("topology-{r}"))?;
+            (t, topo, stack()?)
+        } else {
+            let st = stack()?;
+            let topo = topo_run(&format!("topology-{r}"))?;
+            (timer()?, topo, st)
+        };
+        let stack = stack.map(|(round, case)| {
+            last_stack = Some(case);
+            round
+        });
+        let late = Count {
+            bad: (fraction_above(&timer_hop, threshold) * timer_hop.hist.len() as f64).round()
+                as u64,
+            of: timer_hop.hist.len(),
+        };
         let s = timer_hop.summary();
         out_rounds.push(Round {
             timer: TimerRound {
-                source,
-                miss_floor_fraction: fraction_above(&timer_hop, threshold),
+                source: "built-in, no skipped periods".to_string(),
+                late,
+                miss_floor_fraction: late.fraction(),
                 threshold_us: threshold as f64 / 1000.0,
                 p99_us: s.p99_us,
                 max_us: s.max_us,
@@ -246,10 +357,38 @@ pub fn run(
         rate_hz: cfg.rate_hz,
         joints: cfg.joints(),
         lockstep_rms_error_rad: lockstep_rms,
+        threshold_us: threshold as f64 / 1000.0,
         rounds: out_rounds,
         verdict,
         last_stack,
     })
+}
+
+/// One round's figures of a stack run.
+fn stack_round(o: &crate::stack::run::StackOutcome, lockstep_rms: &[f64]) -> StackRound {
+    let l = &o.latency;
+    let c = &o.counters;
+    StackRound {
+        misses: Count {
+            bad: c.deadline_misses,
+            of: c.periods_recorded,
+        },
+        bad: Count {
+            bad: c.bad_periods.total,
+            of: c.periods_recorded,
+        },
+        miss_fraction: c.deadline_miss_fraction,
+        late_commands: c.late_commands,
+        longest_burst: c.miss_bursts.longest,
+        bursts: c.miss_bursts.bursts,
+        longest_burst_not_timer: c.longest_burst_not_timer,
+        loop_p50_us: l.loop_.hist.value_at_quantile(0.5) as f64 / 1000.0,
+        loop_p99_us: l.loop_.hist.value_at_quantile(0.99) as f64 / 1000.0,
+        wake_p99_us: l.wake_late.hist.value_at_quantile(0.99) as f64 / 1000.0,
+        miss_causes: c.miss_causes.clone(),
+        rms_vs_lockstep: worst_relative(&o.metrics.rms_error_rad, lockstep_rms),
+        rms_error_rad: o.metrics.rms_error_rad.clone(),
+    }
 }
 
 fn ratio(a: f64, b: f64) -> f64 {
@@ -262,10 +401,50 @@ fn ratio(a: f64, b: f64) -> f64 {
     }
 }
 
-fn verdict(rounds: &[Round], period_ns: u64) -> Verdict {
-    let floor = |r: &Round| r.timer.miss_floor_fraction;
-    let stack = |r: &Round| r.stack.as_ref().map(|s| s.miss_fraction).unwrap_or(1.0);
-    let topo = |r: &Round| r.topology.as_ref().map(|t| t.miss_fraction).unwrap_or(1.0);
+/// The verdict of `rounds` (pure: a test feeds it recorded rounds).
+pub fn verdict(rounds: &[Round], period_ns: u64) -> Verdict {
+    // A round whose stack (or topology) run failed counts as every period missed.
+    let floor_of = |r: &Round| r.timer.late;
+    let stack_of = |r: &Round| {
+        r.stack.as_ref().map_or(
+            Count {
+                bad: r.timer.late.of,
+                of: r.timer.late.of,
+            },
+            |s| s.misses,
+        )
+    };
+    let bad_of = |r: &Round| r.stack.as_ref().map_or(stack_of(r), |s| s.bad);
+    let topo_of = |r: &Round| {
+        r.topology.as_ref().map_or(
+            Count {
+                bad: r.timer.late.of,
+                of: r.timer.late.of,
+            },
+            |t| Count {
+                bad: t.misses,
+                of: t.periods,
+            },
+        )
+    };
+    let floor = |r: &Round| floor_of(r).fraction();
+    let stack = |r: &Round| stack_of(r).fraction();
+    let topo = |r: &Round| topo_of(r).fraction();
+    let pooled_stack = Count::pooled(rounds.iter().map(stack_of));
+    let pooled_floor = Count::pooled(rounds.iter().map(floor_of));
+    let pooled_within = within_bound(pooled_stack, pooled_floor);
+    let rounds_within = rounds
+        .iter()
+        .filter(|r| within_bound(stack_of(r), floor_of(r)))
+        .count();
+    let rounds_needed = (ROUNDS_WITHIN * rounds.len() as f64).ceil() as usize;
+    let judgement = if pooled_floor.fraction() > FLOOR_NOT_APPLICABLE {
+        Judgement::NotApplicable
+    } else if pooled_within && rounds_within >= rounds_needed {
+        Judgement::Meets
+    } else {
+        Judgement::Misses
+    };
     let calm: Vec<&Round> = rounds
         .iter()
         .filter(|r| r.timer.max_us * 1000.0 <= 2.0 * period_ns as f64)
@@ -276,20 +455,23 @@ fn verdict(rounds: &[Round], period_ns: u64) -> Verdict {
         .map(|s| s.rms_vs_lockstep.abs())
         .collect();
     let worst_rms = rms_delta.iter().copied().fold(0.0, f64::max);
-    let stack_miss = median(rounds.iter().map(stack).collect());
-    let miss_floor = median(rounds.iter().map(floor).collect());
+    let pooled_topo = Count::pooled(rounds.iter().map(topo_of));
     Verdict {
-        stack_miss,
-        miss_floor,
-        meets_bound: within_bound(stack_miss, miss_floor),
+        stack: pooled_stack,
+        stack_bad: Count::pooled(rounds.iter().map(bad_of)),
+        floor: pooled_floor,
+        topology: pooled_topo,
+        stack_miss: pooled_stack.fraction(),
+        miss_floor: pooled_floor.fraction(),
+        topology_miss: pooled_topo.fraction(),
+        pooled_within_bound: pooled_within,
+        rounds_needed,
+        judgement,
+        meets_bound: judgement == Judgement::Meets,
         median_rms_vs_lockstep: median(rms_delta),
-        topology_miss: median(rounds.iter().map(topo).collect()),
         stack_over_floor: rounds.iter().map(|r| ratio(stack(r), floor(r))).collect(),
         topology_over_floor: rounds.iter().map(|r| ratio(topo(r), floor(r))).collect(),
-        rounds_within_bound: rounds
-            .iter()
-            .filter(|r| within_bound(stack(r), floor(r)))
-            .count(),
+        rounds_within_bound: rounds_within,
         worst_rms_vs_lockstep: worst_rms,
         calm_rounds: calm.len(),
         longest_burst_not_timer: rounds
@@ -311,13 +493,93 @@ fn verdict(rounds: &[Round], period_ns: u64) -> Verdict {
 mod tests {
     use super::*;
 
+    fn c(bad: u64, of: u64) -> Count {
+        Count { bad, of }
+    }
+
     #[test]
-    fn the_bound_is_twice_the_floor_or_three_tenths_of_a_point() {
-        assert!(within_bound(0.002, 0.001));
-        assert!(!within_bound(0.0045, 0.001));
-        // Near zero floors: 0.3 percentage points of slack.
-        assert!(within_bound(0.003, 0.0));
-        assert!(!within_bound(0.0031, 0.0));
+    fn the_bound_is_twice_the_floor_plus_two_periods_of_noise() {
+        // 4000 periods against a floor of 4: up to 8 + 2.
+        assert!(within_bound(c(10, 4000), c(4, 4000)));
+        assert!(!within_bound(c(11, 4000), c(4, 4000)));
+        // A floor of 0 allows the noise only (the old rule allowed 0.3 points: 12).
+        assert!(within_bound(c(2, 4000), c(0, 4000)));
+        assert!(!within_bound(c(3, 4000), c(0, 4000)));
+        // At a floor of 0.1 % the slack is a fraction of it, not 0.3 points (3×).
+        assert!(!within_bound(c(12, 4000), c(4, 4000)));
+    }
+
+    /// A round of recorded counts: floor and stack misses out of `of` periods.
+    fn round(floor: u64, stack: u64, of: u64) -> Round {
+        Round {
+            timer: TimerRound {
+                source: "recorded".into(),
+                late: c(floor, of),
+                miss_floor_fraction: c(floor, of).fraction(),
+                threshold_us: 900.0,
+                p99_us: 100.0,
+                max_us: 500.0,
+            },
+            topology: None,
+            stack: Some(StackRound {
+                misses: c(stack, of),
+                bad: c(stack, of),
+                miss_fraction: c(stack, of).fraction(),
+                late_commands: 0,
+                longest_burst: 1,
+                bursts: 1,
+                longest_burst_not_timer: 1,
+                loop_p50_us: 80.0,
+                loop_p99_us: 200.0,
+                wake_p99_us: 100.0,
+                miss_causes: BTreeMap::new(),
+                rms_error_rad: vec![0.01, 0.01],
+                rms_vs_lockstep: 0.0,
+            }),
+        }
+    }
+
+    #[test]
+    fn the_verdict_pools_the_rounds_and_never_hides_the_worst() {
+        // `docs/bench-quick.json` (invocation 5, 1 kHz): the medians (0.20 % against
+        // 0.20 %) read "meets"; pooled, the stack missed 191 of 20 000 against a floor
+        // of 54 (3.5 ×): it fails.
+        let recorded = [
+            (26, 5, 4000),
+            (8, 161, 4000),
+            (6, 8, 4000),
+            (3, 12, 4000),
+            (11, 5, 4000),
+        ];
+        let rounds: Vec<Round> = recorded.iter().map(|&(f, s, n)| round(f, s, n)).collect();
+        let v = verdict(&rounds, 1_000_000);
+        assert_eq!((v.stack, v.floor), (c(191, 20_000), c(54, 20_000)));
+        assert!(!v.pooled_within_bound);
+        assert_eq!(v.judgement, Judgement::Misses);
+        // A stack at its floor in every round meets it.
+        let calm: Vec<Round> = (0..5).map(|_| round(10, 12, 4000)).collect();
+        let v = verdict(&calm, 1_000_000);
+        assert_eq!(v.judgement, Judgement::Meets, "{v:?}");
+        assert_eq!((v.rounds_within_bound, v.rounds_needed), (5, 4));
+        // One bad round in five is tolerated only if the pooled count holds: here
+        // pooled 48 + 60 = 108 > 2 × 50 + 2.
+        let mut one_bad = calm.clone();
+        one_bad[2] = round(10, 60, 4000);
+        assert_eq!(verdict(&one_bad, 1_000_000).judgement, Judgement::Misses);
+        // Two rounds out of bound fail even when the pooled count holds.
+        let mut two_bad = calm.clone();
+        two_bad[0] = round(2, 14, 4000);
+        two_bad[1] = round(2, 14, 4000);
+        let v = verdict(&two_bad, 1_000_000);
+        assert!(v.pooled_within_bound, "{v:?}");
+        assert_eq!((v.rounds_within_bound, v.judgement), (3, Judgement::Misses));
+        // A failed stack run counts as every period missed.
+        let mut failed = calm.clone();
+        failed[4].stack = None;
+        assert_eq!(verdict(&failed, 1_000_000).stack.bad, 4 * 12 + 4000);
+        // 10 kHz of invocation 5: a 31 % floor is no verdict at all.
+        let fast = [round(9361, 7011, 30_000)];
+        assert_eq!(verdict(&fast, 100_000).judgement, Judgement::NotApplicable);
     }
 
     #[test]

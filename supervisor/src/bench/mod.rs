@@ -296,7 +296,8 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
             ))?;
             let dir = args.out.join(format!("floors-{rate}hz"));
             let c = compare::run(&cfg, rounds, args.rt_priority, &dir)?;
-            if let Some(sc) = c.last_stack.clone() {
+            if let Some(mut sc) = c.last_stack.clone() {
+                sc.deadline_miss_fraction = c.verdict.stack_miss;
                 results.push(sc);
             }
             comparisons.push(c);

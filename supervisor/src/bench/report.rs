@@ -119,7 +119,7 @@ pub fn table(r: &BenchReport) -> String {
     let timer = r.floors.iter().find(|f| f.name.starts_with("timer"));
     let _ = writeln!(
         s,
-        "\nStack (realtime) vs floors: hop p50 / IPC one-way p50 of the same wake mode; wake-up p99 / timer p99"
+        "\nStack (realtime) vs floors: hop p50 / IPC one-way p50 of the same wake mode; wake-up p99 / timer p99 (the 2-joint blocking rows: miss % pooled over the rounds below, hops of their last round)"
     );
     let _ = writeln!(
         s,
@@ -173,14 +173,15 @@ pub fn table(r: &BenchReport) -> String {
     for c in &r.comparisons {
         let _ = writeln!(
             s,
-            "\nMisses vs floors at {} Hz, {} joints, blocking, {} interleaved rounds (miss floor = timer wake-ups later than period − the stack's loop p50 of the round)",
+            "\nMisses vs floors at {} Hz, {} joints, blocking, {} interleaved rounds, order alternated (miss floor = timer wake-ups later than {:.1} µs: the period − the loop p50 of a topology-floor calibration run before the rounds)",
             c.rate_hz,
             c.joints,
-            c.rounds.len()
+            c.rounds.len(),
+            c.threshold_us
         );
         let _ = writeln!(
             s,
-            "{:>5} | {:>9} {:>9} {:>9} | {:>9} {:>7} | {:>9} {:>7} {:>6} {:>8} {:>8} | {:>10}",
+            "{:>5} | {:>9} {:>9} {:>9} | {:>9} {:>7} | {:>9} {:>7} {:>6} {:>6} {:>8} {:>8} | {:>10}",
             "round",
             "floor %",
             "timer p99",
@@ -189,6 +190,7 @@ pub fn table(r: &BenchReport) -> String {
             "topo ×",
             "stack %",
             "stack ×",
+            "bad %",
             "burst",
             "loop p50",
             "loop p99",
@@ -201,23 +203,32 @@ pub fn table(r: &BenchReport) -> String {
                 .as_ref()
                 .map(|t| (100.0 * t.miss_fraction, c.verdict.topology_over_floor[i]))
                 .unwrap_or((f64::NAN, f64::NAN));
-            let (sm, sx, b, l50, l99, de) = rd
+            let (sm, sx, bad, b, l50, l99, de) = rd
                 .stack
                 .as_ref()
                 .map(|st| {
                     (
                         100.0 * st.miss_fraction,
                         c.verdict.stack_over_floor[i],
+                        100.0 * st.bad.fraction(),
                         st.longest_burst,
                         st.loop_p50_us,
                         st.loop_p99_us,
                         100.0 * st.rms_vs_lockstep,
                     )
                 })
-                .unwrap_or((f64::NAN, f64::NAN, 0, f64::NAN, f64::NAN, f64::NAN));
+                .unwrap_or((
+                    f64::NAN,
+                    f64::NAN,
+                    f64::NAN,
+                    0,
+                    f64::NAN,
+                    f64::NAN,
+                    f64::NAN,
+                ));
             let _ = writeln!(
                 s,
-                "{:>5} | {:>9.3} {:>9.1} {:>9.1} | {:>9.3} {:>7.2} | {:>9.3} {:>7.2} {:>6} {:>8.1} {:>8.1} | {:>+10.2}",
+                "{:>5} | {:>9.3} {:>9.1} {:>9.1} | {:>9.3} {:>7.2} | {:>9.3} {:>7.2} {:>6.3} {:>6} {:>8.1} {:>8.1} | {:>+10.2}",
                 i + 1,
                 100.0 * f,
                 rd.timer.p99_us,
@@ -226,6 +237,7 @@ pub fn table(r: &BenchReport) -> String {
                 tx,
                 sm,
                 sx,
+                bad,
                 b,
                 l50,
                 l99,
@@ -235,13 +247,25 @@ pub fn table(r: &BenchReport) -> String {
         let v = &c.verdict;
         let _ = writeln!(
             s,
-            "  medians: miss floor {:.3} %, topology {:.3} %, stack {:.3} % → {} (stack ≤ 2 × floor, or ≤ floor + 0.3 pt); rounds meeting it: {}/{}\n  longest burst in rounds whose timer stayed under 2 periods: {} ({} such rounds); longest burst the plant's own timer does not explain: {}; RMS e vs lockstep: median {:.2} %, worst {:.2} %",
+            "  pooled over the rounds: miss floor {}/{} ({:.3} %), topology {}/{} ({:.3} %), stack {}/{} ({:.3} %; bad periods {}/{}, {:.3} %) → {} (pooled stack ≤ {} × floor + {} periods, and ≥ {} of {} rounds so; {} rounds were)\n  longest burst in rounds whose timer stayed under 2 periods: {} ({} such rounds); longest burst the plant's own timer does not explain: {}; RMS e vs lockstep: median {:.2} %, worst {:.2} %",
+            v.floor.bad,
+            v.floor.of,
             100.0 * v.miss_floor,
+            v.topology.bad,
+            v.topology.of,
             100.0 * v.topology_miss,
+            v.stack.bad,
+            v.stack.of,
             100.0 * v.stack_miss,
-            if v.meets_bound { "meets the bound" } else { "MISSES the bound" },
-            v.rounds_within_bound,
+            v.stack_bad.bad,
+            v.stack_bad.of,
+            100.0 * v.stack_bad.fraction(),
+            v.judgement.words(),
+            compare::BOUND_FACTOR,
+            compare::NOISE_PERIODS,
+            v.rounds_needed,
             c.rounds.len(),
+            v.rounds_within_bound,
             v.longest_burst_calm,
             v.calm_rounds,
             v.longest_burst_not_timer,

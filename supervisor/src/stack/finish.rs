@@ -77,6 +77,10 @@ pub struct RunCounters {
     /// The longest burst of misses the plant's own timer does not explain (see
     /// `misses::longest_burst_not_timer`)
     pub longest_burst_not_timer: u64,
+    /// Bad periods (realtime): misses, holds at the forward deadline, periods of
+    /// unknown outcome and watchdog periods, each once, and their bursts (see
+    /// `misses::BadPeriods`)
+    pub bad_periods: misses::BadPeriods,
     /// Missed periods by the hop that made them late (realtime; see `misses::classify`)
     pub miss_causes: std::collections::BTreeMap<&'static str, u64>,
     /// Commands rejected, all reasons and joints together
@@ -252,6 +256,7 @@ fn counters_of(
         miss_bursts: lp.bursts.clone(),
         longest_burst_not_timer: misses::longest_burst_not_timer(missed),
         miss_causes: count_causes(missed),
+        bad_periods: misses::bad_periods(&lp.stamps, recorded),
         watchdog_fault_states: lp.fault_states,
         lost_states: lp.lost_states,
         rows_left_out,

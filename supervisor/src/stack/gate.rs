@@ -830,6 +830,12 @@ mod tests {
                     let v = g.offer(&c);
                     let j = joint as usize;
                     let legit = tagged && seq == 3 && j < 2 && id == 11 + j as u64 && value.is_finite();
+                    // Both directions: nothing else is accepted, and the first
+                    // legitimate answer of a joint always is (a gate refusing
+                    // everything fails here).
+                    if legit && !taken[j] {
+                        prop_assert_eq!(v, Verdict::Accepted, "refused {:?}", c);
+                    }
                     if v == Verdict::Accepted {
                         prop_assert!(legit, "accepted {c:?}");
                         prop_assert!(!taken[j], "a second answer accepted");

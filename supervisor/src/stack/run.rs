@@ -394,6 +394,7 @@ impl Loop<'_> {
                 self.bursts.record(s.seq - 1, missed);
                 if let Some(p) = self.stamps.get_mut(s.seq as usize - 1) {
                     p.missed = missed;
+                    p.fault = s.is_fault();
                 }
             }
             if let Some(p) = self.stamps.get_mut(s.seq as usize) {
@@ -467,11 +468,21 @@ impl Loop<'_> {
                     s.cmd_recv_ns.saturating_sub(self.last_forward.1),
                 );
             }
-            if self.prev_state_publish_ns != 0 {
-                self.hop(
-                    HopId::Loop,
-                    s.cmd_recv_ns.saturating_sub(self.prev_state_publish_ns),
-                );
+        }
+        // The loop's latency, for every period (no coordinated omission): state k − 1
+        // published → its command read by the plant; for a missed period its late
+        // receipt (the plant stamps it), or, when nothing came, the plant's next wake-up
+        // (a lower bound: the command had still not come).
+        if s.seq > 0 && self.prev_state_publish_ns != 0 {
+            let recv = if answered {
+                s.cmd_recv_ns
+            } else if s.cmd_recv_ns > self.prev_state_publish_ns {
+                s.cmd_recv_ns
+            } else {
+                s.wake_ns
+            };
+            if recv != 0 {
+                self.hop(HopId::Loop, recv.saturating_sub(self.prev_state_publish_ns));
             }
         }
         self.prev_state_publish_ns = s.publish_ns;
@@ -769,8 +780,10 @@ impl Loop<'_> {
                     self.roles.on_missing(&mut self.gate, j, seq);
                 }
             }
+            let held = (0..self.cfg.joints()).any(|j| !self.gate.answered(j));
             if let Some(p) = self.stamps.get_mut(seq as usize) {
                 p.forwarded_with_hold = true;
+                p.held = held;
             }
             self.forward()?;
         }

@@ -254,6 +254,17 @@ fn states_lost_while_the_supervisor_was_stopped_are_left_out_never_zeros() {
     assert!(lost > 0, "{c}");
     assert!(c["watchdog_fault_states"].as_u64().unwrap() > 0, "{c}");
     assert!(left_out >= lost && left_out <= lost + 2, "{c}");
+    // No command came for 1 s (1 000 periods): the plant counted them missed (half of
+    // them at least, whatever the machine did around the stop), and every one of them
+    // is a bad period, those whose outcome the lost states hide among them.
+    let misses = c["deadline_misses"].as_u64().unwrap();
+    assert!(misses >= 500, "{c}");
+    let bad = &c["bad_periods"];
+    assert!(bad["total"].as_u64().unwrap() >= misses, "{bad}");
+    assert!(
+        bad["lost"].as_u64().unwrap() > 0 && bad["watchdog"].as_u64().unwrap() > 0,
+        "{bad}"
+    );
     let trace = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
     let t: Vec<f64> = trace
         .lines()
@@ -319,10 +330,18 @@ fn a_cpu_quota_throttles_a_runaway_controller_and_its_cgroup_ends_with_it() {
     let err = stderr(&out);
     if err.contains("--controller-cpu-quota needs cgroups") {
         // A machine without a writable cgroup cpu controller: refused before anything
-        // started, saying what to do.
+        // started, saying what to do. Said, not skipped in silence; and CI, which runs
+        // as root on a machine with cgroup v2, must have it.
         assert_eq!(out.status.code(), Some(2), "{err}");
         assert!(err.contains("Run as root, or delegate a cgroup"), "{err}");
         assert!(!run.path("processes.json").exists());
+        // SAFETY: getuid has no memory effects.
+        let root = unsafe { libc::getuid() } == 0;
+        assert!(
+            !(std::env::var_os("CI").is_some() && root),
+            "CI runs as root, where the cgroup cpu controller must be writable: {err}"
+        );
+        eprintln!("SKIPPED the throttling half of this test: no writable cgroup cpu controller here ({err})");
         return;
     }
     assert_eq!(out.status.code(), Some(0), "{err}");

@@ -5,13 +5,25 @@ use super::*;
 
 #[test]
 fn ctrl_c_stops_every_child_and_leaves_no_shared_memory() {
-    let dir = scratch("sigint");
-    let id = run_id("sigint");
+    stopped_by(libc::SIGINT, "sigint");
+}
+
+#[test]
+fn sigterm_stops_every_child_and_leaves_no_shared_memory() {
+    // What systemd and `kill` send.
+    stopped_by(libc::SIGTERM, "sigterm");
+}
+
+/// A realtime run stopped by `sig`: exit 130, every child gone, nothing left in shared
+/// memory, the ending says so, and the trace holds every period recorded before.
+fn stopped_by(sig: i32, tag: &str) {
+    let dir = scratch(tag);
+    let id = run_id(tag);
     let child = start_realtime(&dir, &id, "30");
     let kids = child_pids(&dir);
     wait_running(&id);
     std::thread::sleep(Duration::from_millis(300));
-    signal(child.id(), libc::SIGINT);
+    signal(child.id(), sig);
     let out = child.wait_with_output().unwrap();
     assert_eq!(
         out.status.code(),
@@ -24,10 +36,12 @@ fn ctrl_c_stops_every_child_and_leaves_no_shared_memory() {
     }
     assert_no_leftovers(&id);
     let c = json(&dir.join("counters.json"));
-    assert!(
-        c["ending"].as_str().unwrap().starts_with("interrupted"),
+    assert_eq!(
+        c["ending"].as_str().unwrap(),
+        format!("interrupted by signal {sig}"),
         "{c}"
     );
+    assert_eq!(c["verdict"]["ending"], "interrupted", "{c}");
     // The logs were flushed: the trace holds every period recorded before the stop.
     let rows = std::fs::read_to_string(dir.join("trace.csv"))
         .unwrap()

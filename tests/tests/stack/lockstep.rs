@@ -89,7 +89,9 @@ fn steady_state_loops_allocate_nothing_of_their_own() {
     }
     let c = run.counters();
     assert_eq!(c.u64("supervisor_loop_allocations"), 0, "{c}");
-    assert!(c.u64("supervisor_iceoryx2_loan_allocations") <= 2000);
+    // The supervisor counts from its loop's second period (the state of period 2 opens
+    // it): one loan per plant command from there, 2 000 − 2.
+    assert_eq!(c.u64("supervisor_iceoryx2_loan_allocations"), 1998, "{c}");
 }
 
 #[test]

@@ -18,8 +18,44 @@ fn realtime_run_counts_and_reports_deadline_misses() {
         stdout.contains(&format!("deadline misses {misses} (")),
         "{stdout}"
     );
-    // The plant's own count agrees with the supervisor's.
-    assert_eq!(run.plant().u64("deadline_misses"), misses);
+    // The plant's running count (carried in every state) against its per-period flags
+    // (`STATE_MISSED`, one per state): periods.csv marks each missed period, and
+    // misses.csv has a row for each, with its cause.
+    let periods = std::fs::read_to_string(run.path("periods.csv")).unwrap();
+    assert_eq!(periods.lines().count(), 2001, "a row per period");
+    let flagged = column(&periods, "missed")
+        .iter()
+        .filter(|&&m| m == 1.0)
+        .count() as u64;
+    assert_eq!(flagged, misses, "periods.csv against the plant's count");
+    let rows = std::fs::read_to_string(run.path("misses.csv")).unwrap();
+    assert_eq!(rows.lines().count() as u64, misses + 1, "misses.csv");
+    // Every bad period counted once: misses, holds, unknown and watchdog periods add up,
+    // and no miss goes uncounted among them.
+    let total = c.u64("bad_periods.total");
+    let parts = ["missed", "held", "lost", "watchdog"].map(|k| c.u64(&format!("bad_periods.{k}")));
+    assert_eq!(parts.iter().sum::<u64>(), total, "{c}");
+    assert!(
+        parts[0] + parts[2] + parts[3] >= misses,
+        "a miss left uncounted: {c}"
+    );
+    assert!(
+        stdout.contains(&format!("bad periods {total} (")),
+        "{stdout}"
+    );
+    // The loop's latency is recorded for every period, missed ones too (no coordinated
+    // omission): each of the 2000 periods closes with the state after it.
+    let latency = json(&run.path("latency.json"));
+    let count_of = |hop: &str| {
+        latency
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["hop"] == hop)
+            .and_then(|r| r["count"].as_u64())
+            .unwrap_or(0)
+    };
+    assert_eq!(count_of("loop"), 2000, "{latency}");
     // Every period is in the trace: nothing lost, even with misses.
     assert_eq!(run.trace().lines().count(), 2001);
     assert_eq!(c.u64("lost_states"), 0);
@@ -179,5 +215,33 @@ fn bench_measures_floors_and_stack_and_writes_its_report() {
     assert!(
         stdout.contains("Floors of this machine") && stdout.contains("Lockstep, 2 joints"),
         "{stdout}"
+    );
+    // The comparison's verdict is on pooled counts, which add up over its rounds, and
+    // both the pooled and the per-round figures are printed, with bad periods.
+    let cmp = &r["comparisons"][0];
+    let rounds = cmp["rounds"].as_array().unwrap();
+    let sum = |f: &dyn Fn(&serde_json::Value) -> u64| rounds.iter().map(f).sum::<u64>();
+    let v = &cmp["verdict"];
+    assert_eq!(
+        v["stack"]["bad"],
+        sum(&|r| r["stack"]["misses"]["bad"].as_u64().unwrap())
+    );
+    assert_eq!(
+        v["stack"]["of"],
+        sum(&|r| r["stack"]["misses"]["of"].as_u64().unwrap())
+    );
+    assert_eq!(
+        v["floor"]["bad"],
+        sum(&|r| r["timer"]["late"]["bad"].as_u64().unwrap())
+    );
+    assert_eq!(v["stack"]["of"], 1000 * rounds.len() as u64);
+    assert!(["meets", "misses", "not_applicable"].contains(&v["judgement"].as_str().unwrap()));
+    assert!(
+        stdout.contains("pooled over the rounds: miss floor ") && stdout.contains("bad periods "),
+        "{stdout}"
+    );
+    assert_eq!(
+        cases[0]["deadline_miss_fraction"], v["stack_miss"],
+        "the table's row is pooled"
     );
 }

@@ -262,13 +262,13 @@ pub fn run(
         let mut tcfg = cfg.clone().into_inner();
         tcfg.run_id = format!("{}-{tag}", cfg.run_id);
         let tcfg = crate::cli::validate(tcfg)?;
-        let t = super::isolated(|| topology::run(&tcfg, &out.join(tag)));
+        let t = super::isolated(|| topology::run(&tcfg, &out.join(format!("topology-{tag}"))));
         if let Err(e) = &t {
             ipc_types::alarm!("bench: topology floor failed ({e:#})");
         }
         anyhow::Ok(t.ok())
     };
-    let calibration = topo_run("topology-calibration")?;
+    let calibration = topo_run("cal")?;
     let budget_ns = calibration
         .as_ref()
         .map_or(period / 10, |t| (t.loop_p50_us * 1000.0) as u64);
@@ -322,11 +322,11 @@ pub fn run(
         };
         let (timer_hop, topo, stack) = if r % 2 == 0 {
             let t = timer()?;
-            let topo = topo_run(&format!("topology-{r}"))?;
+            let topo = topo_run(&format!("t{r}"))?;
             (t, topo, stack()?)
         } else {
             let st = stack()?;
-            let topo = topo_run(&format!("topology-{r}"))?;
+            let topo = topo_run(&format!("t{r}"))?;
             (timer()?, topo, st)
         };
         let stack = stack.map(|(round, case)| {

@@ -89,9 +89,11 @@ fn steady_state_loops_allocate_nothing_of_their_own() {
     }
     let c = run.counters();
     assert_eq!(c.u64("supervisor_loop_allocations"), 0, "{c}");
-    // The supervisor counts from its loop's second period (the state of period 2 opens
-    // it): one loan per plant command from there, 2 000 − 2.
-    assert_eq!(c.u64("supervisor_iceoryx2_loan_allocations"), 1998, "{c}");
+    // The supervisor counts from its loop's second period: one loan per plant command
+    // from there, 2 000 less the one or two forwarded before (the count starts when the
+    // loop has seen state 2, which it may drain together with state 1).
+    let loans = c.u64("supervisor_iceoryx2_loan_allocations");
+    assert!((1998..=1999).contains(&loans), "{c}");
 }
 
 #[test]

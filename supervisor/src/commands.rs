@@ -192,7 +192,6 @@ pub struct Faulted(pub String);
 /// `supervisor replay`: runs the replay and says what it found; a difference beyond
 /// `--tolerance` is a failure (exit status 1).
 pub fn replay(args: &crate::replay::ReplayArgs) -> anyhow::Result<()> {
-    let _claim = crate::outdir::claim(&args.out, "replay")?;
     let c = crate::replay::run(args)?;
     let first = match c.first_divergence {
         None => "no divergence".to_string(),

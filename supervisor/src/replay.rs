@@ -159,8 +159,8 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Comparison> {
     if states.is_empty() {
         bail!("{} has no states to replay", args.file.display());
     }
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    // Claimed once the arguments are known good, before anything is written.
+    let _claim = crate::outdir::claim(&args.out, "replay")?;
     let cfg_path =
         crate::record::write_config(&args.out, &cfg).context("writing the replay's config")?;
     let answers = drive(&cfg, args, law, &cfg_path, &states)?;

@@ -136,7 +136,8 @@ mod tests {
         assert_ne!(t, tag_command(&k2, &c));
         // Every field but the tag, each entry of the arrays, one bit at a time.
         let flip = |x: f64| f64::from_bits(x.to_bits() ^ 1);
-        let mut changes: Vec<Box<dyn Fn(&mut VoltageCommand)>> = vec![
+        type Change<T> = Box<dyn Fn(&mut T)>;
+        let mut changes: Vec<Change<VoltageCommand>> = vec![
             Box::new(|c| c.seq ^= 1),
             Box::new(|c| c.instance_id ^= 1),
             Box::new(|c| c.joint ^= 1),
@@ -165,7 +166,7 @@ mod tests {
         let p = PlantCommand::new(crate::messages::PlantKind::Apply);
         let tp = tag_plant(&k1, &p);
         assert_ne!(tag_plant(&k2, &p), tp);
-        let mut plant_changes: Vec<Box<dyn Fn(&mut PlantCommand)>> = vec![
+        let mut plant_changes: Vec<Change<PlantCommand>> = vec![
             Box::new(|p| p.kind ^= 1),
             Box::new(|p| p.answered_mask ^= 1),
             Box::new(|p| p.seq ^= 1),

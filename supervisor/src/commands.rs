@@ -235,7 +235,7 @@ pub struct ToleranceExceeded(pub String);
 /// What a command of the `zenoh` feature says in a build without it.
 #[cfg(not(feature = "zenoh"))]
 fn no_zenoh<T>() -> anyhow::Result<T> {
-    anyhow::bail!("this supervisor was built without zenoh (`cargo build --release` builds it with; `--no-default-features` leaves it out)")
+    anyhow::bail!("this supervisor was built without zenoh, an opt-in feature: build it with `cargo build --release --features zenoh`")
 }
 
 /// `status --zenoh HOST/RUN`: the remote stack's status JSON.

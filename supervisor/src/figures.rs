@@ -105,7 +105,7 @@ impl Columns {
                 }
                 if Some(k) == time {
                     if let Some(&prev) = values[k].last() {
-                        if !(v > prev) {
+                        if v.partial_cmp(&prev) != Some(std::cmp::Ordering::Greater) {
                             bail!("line {at}: t_s = {v} does not increase (the line before has {prev})");
                         }
                     }

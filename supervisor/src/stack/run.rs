@@ -461,22 +461,22 @@ impl Loop<'_> {
             }
         }
         let answered = s.seq > 0 && s.applied_seq == s.seq - 1 && !s.missed_previous();
-        if answered && s.cmd_recv_ns != 0 {
-            if self.last_forward.0 == s.seq - 1 && self.last_forward.1 != 0 {
-                self.hop(
-                    HopId::SupervisorToPlant,
-                    s.cmd_recv_ns.saturating_sub(self.last_forward.1),
-                );
-            }
+        if answered
+            && s.cmd_recv_ns != 0
+            && self.last_forward.0 == s.seq - 1
+            && self.last_forward.1 != 0
+        {
+            self.hop(
+                HopId::SupervisorToPlant,
+                s.cmd_recv_ns.saturating_sub(self.last_forward.1),
+            );
         }
         // The loop's latency, for every period (no coordinated omission): state k − 1
         // published → its command read by the plant; for a missed period its late
         // receipt (the plant stamps it), or, when nothing came, the plant's next wake-up
         // (a lower bound: the command had still not come).
         if s.seq > 0 && self.prev_state_publish_ns != 0 {
-            let recv = if answered {
-                s.cmd_recv_ns
-            } else if s.cmd_recv_ns > self.prev_state_publish_ns {
+            let recv = if answered || s.cmd_recv_ns > self.prev_state_publish_ns {
                 s.cmd_recv_ns
             } else {
                 s.wake_ns

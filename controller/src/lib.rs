@@ -1,5 +1,6 @@
-//! The control laws of the paper as pure numerical cores, and (in `src/bin`) the
-//! controller process that runs one of them against the stack.
+//! The control laws of the paper as pure numerical cores, and (in `src/main.rs` and
+//! `src/process.rs`, the crate's binary) the controller process that runs one of them
+//! against the stack.
 //!
 //! - [`trajectory`]: the regulation and tracking references with analytic derivatives.
 //! - [`law`]: the per-joint law trait ([`law::JointLaw`]) and the registry that builds a

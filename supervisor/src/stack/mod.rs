@@ -10,7 +10,8 @@
 //! 2. [`run`]: the loop, period by period; between periods the control service
 //!    ([`service`]: `status`, `swap`) and the children's fate ([`roles`]).
 //! 3. [`finish::stop`]: the plant stopped, every child ended.
-//! 4. [`finish::record`]: trace, metrics, counters with the verdict, latencies.
+//! 4. [`finish::collect`] and [`finish::write`]: trace, metrics, counters with the
+//!    verdict, latencies.
 //!
 //! - [`gate`]: validation and assembly of commands (pure).
 //! - [`roles`]: who controls each joint — swaps, standbys, failover, liveness — a state

@@ -134,6 +134,8 @@ enum Command {
         wake: ipc_types::config::WakeMode,
         #[arg(long, default_value_t = 50)]
         spin_budget_us: u32,
+        #[arg(long)]
+        cpu: Option<usize>,
     },
     /// (internal) The bench's timer floor alone, for scripted A/B runs: sleeps to
     /// absolute deadlines like the plant (no skipped periods) and prints one JSON line.
@@ -282,10 +284,11 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
             run_id,
             wake,
             spin_budget_us,
+            cpu,
         } => {
             ipc_types::os::signals::install();
             ipc_types::os::signals::terminate_with_parent();
-            supervisor::bench::pong(&run_id, wake, spin_budget_us)
+            supervisor::bench::pong(&run_id, wake, spin_budget_us, cpu)
         }
         Command::BenchTimer {
             rate_hz,

@@ -36,8 +36,14 @@ impl Endpoint {
 }
 
 /// The body of the hidden `supervisor bench-pong`: echo every ping until the stop ping.
-pub fn pong(run_id: &str, wake: WakeMode, spin_budget_us: u32) -> anyhow::Result<()> {
+pub fn pong(
+    run_id: &str,
+    wake: WakeMode,
+    spin_budget_us: u32,
+    cpu: Option<usize>,
+) -> anyhow::Result<()> {
     let e = Endpoint::open(run_id, "bench-pong", PingPong::Ping, PingPong::Pong)?;
+    like_the_plant(cpu);
     let (sub, publisher, listener, notifier) = (&e.sub, &e.publisher, &e.listener, &e.notifier);
     let waiter = Waiter::new(wake, spin_budget_us);
     let mut loans = 0;
@@ -64,20 +70,27 @@ pub fn pong(run_id: &str, wake: WakeMode, spin_budget_us: u32) -> anyhow::Result
     }
 }
 
-/// IPC floor: one-way latency (round trip / 2) of `samples` pings paced at `period_ns`.
+/// The name of the IPC floor of `wake` at `rate_hz`.
+pub fn ipc_floor_name(wake: WakeMode, rate_hz: u64) -> String {
+    format!("ipc one-way ({}, {rate_hz} Hz)", wake_name(wake))
+}
+
+/// IPC floor: one-way latency (round trip / 2) of `samples` pings paced at `period_ns`,
+/// the pong process on `cpu` (the caller pins itself).
 pub(super) fn ipc_floor(
     run_id: &str,
     wake: WakeMode,
     args: &BenchArgs,
     samples: u64,
     period_ns: u64,
+    cpu: Option<usize>,
 ) -> anyhow::Result<Hop> {
     let e = Endpoint::open(run_id, "bench-ping", PingPong::Pong, PingPong::Ping)?;
     let (sub, publisher, listener, notifier) = (&e.sub, &e.publisher, &e.listener, &e.notifier);
     let me = std::env::current_exe()?;
     // The stack's own child handle: the pong process is stopped on every path out.
     let mut kids = crate::stack::children::Children::default();
-    let pong_args: Vec<String> = [
+    let mut pong_args: Vec<String> = [
         "bench-pong",
         "--run-id",
         run_id,
@@ -89,6 +102,9 @@ pub(super) fn ipc_floor(
     .into_iter()
     .map(String::from)
     .collect();
+    if let Some(c) = cpu {
+        pong_args.extend(["--cpu".to_string(), c.to_string()]);
+    }
     kids.spawn("bench-pong", &me, &pong_args, Path::new("/dev/null"), None)?;
     let t0 = Instant::now();
     // Connected when the pong process subscribes to pings and listens for their events.
@@ -101,7 +117,7 @@ pub(super) fn ipc_floor(
         std::thread::sleep(Duration::from_millis(2));
     }
     let waiter = Waiter::new(wake, args.spin_budget_us);
-    let mut hop = Hop::new(format!("ipc one-way ({})", wake_name(wake)));
+    let mut hop = Hop::new(ipc_floor_name(wake, 1_000_000_000 / period_ns));
     let mut loans = 0;
     let mut next = now_ns() + 10_000_000;
     for i in 0..samples {

@@ -93,7 +93,7 @@ pub(super) fn lockstep_throughput(
     let sim_s = t.elapsed().as_secs_f64();
     let one_way_p50_us = floors
         .iter()
-        .find(|f| f.name == "ipc one-way (blocking)")
+        .find(|f| f.name == super::floors::ipc_floor_name(WakeMode::Blocking, 1000))
         .map(|f| f.summary.p50_us)
         .unwrap_or(f64::NAN);
     Ok(Throughput {

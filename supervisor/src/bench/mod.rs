@@ -224,21 +224,40 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     }
     let id = base_id();
     let mut floors = Vec::new();
-    for (k, &w) in wakes.iter().enumerate() {
-        ipc_types::say!(
-            "bench: IPC floor, {} ({samples} round trips at 1 kHz)",
-            wake_name(w)
-        );
-        interrupted()?;
-        let hop = ipc_floor(&format!("{id}-ipc{k}"), w, args, samples, 1_000_000)?;
-        floors.push(Floor {
-            name: hop.name.clone(),
-            summary: hop.summary(),
-            hop,
-        });
-    }
     let placement_cfg = stack_config("placement", 1000, 2, WakeMode::Blocking, 1.0, args);
     let chain_core = ipc_types::os::rt::core_of(&placement_cfg, ipc_types::os::rt::Role::Plant);
+    // The IPC floor as the stack runs: at each rate a stack case runs at, both ends on
+    // the core the stack's chain runs on (when placed on one) and at its priority.
+    let mut rates: Vec<u32> = cases.iter().map(|c| c.0).collect();
+    rates.sort_unstable();
+    rates.dedup();
+    for (k, &w) in wakes.iter().enumerate() {
+        for &rate in &rates {
+            ipc_types::say!(
+                "bench: IPC floor, {} ({samples} round trips at {rate} Hz)",
+                wake_name(w)
+            );
+            interrupted()?;
+            let period = 1_000_000_000 / rate as u64;
+            let run = format!("{id}-ipc{k}-{rate}");
+            let hop = isolated(|| {
+                like_the_plant(chain_core);
+                if let Some(p) = args.rt_priority {
+                    let param = libc::sched_param {
+                        sched_priority: p as libc::c_int,
+                    };
+                    // SAFETY: a valid sched_param for this thread.
+                    unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+                }
+                ipc_floor(&run, w, args, samples, period, chain_core)
+            })?;
+            floors.push(Floor {
+                name: hop.name.clone(),
+                summary: hop.summary(),
+                hop,
+            });
+        }
+    }
     ipc_types::say!("bench: timer floor at 1 kHz for {duration} s");
     interrupted()?;
     let (source, hop) = timer_floor(1_000_000, duration, args.rt_priority, chain_core)?;

@@ -111,15 +111,15 @@ pub fn table(r: &BenchReport) -> String {
             .map(|f| f.summary.clone())
             .collect::<Vec<_>>(),
     ));
-    let floor = |w: WakeMode| {
+    let floor = |w: WakeMode, rate_hz: u32| {
         r.floors
             .iter()
-            .find(|f| f.name == format!("ipc one-way ({})", wake_name(w)))
+            .find(|f| f.name == super::floors::ipc_floor_name(w, rate_hz as u64))
     };
     let timer = r.floors.iter().find(|f| f.name.starts_with("timer"));
     let _ = writeln!(
         s,
-        "\nStack (realtime) vs floors: hop p50 / IPC one-way p50 of the same wake mode; wake-up p99 / timer p99 (the 2-joint blocking rows: miss % pooled over the rounds below, hops of their last round)"
+        "\nStack (realtime) vs floors: hop p50 / IPC one-way p50 of the same wake mode and rate; wake-up p99 / timer p99 (the 2-joint blocking rows: miss % pooled over the rounds below, hops of their last round)"
     );
     let _ = writeln!(
         s,
@@ -148,7 +148,9 @@ pub fn table(r: &BenchReport) -> String {
             g("loop"),
             g("plant_wake_late"),
         );
-        let f50 = floor(c.wake).map(|f| f.summary.p50_us).unwrap_or(f64::NAN);
+        let f50 = floor(c.wake, c.rate_hz)
+            .map(|f| f.summary.p50_us)
+            .unwrap_or(f64::NAN);
         let t99 = timer.map(|f| f.summary.p99_us).unwrap_or(f64::NAN);
         let v = |h: &Option<Summary>, f: fn(&Summary) -> f64| h.as_ref().map(f).unwrap_or(f64::NAN);
         let _ = writeln!(

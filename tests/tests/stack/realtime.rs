@@ -196,7 +196,10 @@ fn bench_measures_floors_and_stack_and_writes_its_report() {
         .iter()
         .map(|f| f["name"].as_str().unwrap())
         .collect();
-    assert!(floors.contains(&"ipc one-way (blocking)"), "{floors:?}");
+    assert!(
+        floors.contains(&"ipc one-way (blocking, 1000 Hz)"),
+        "{floors:?}"
+    );
     assert!(
         floors
             .iter()
@@ -210,7 +213,7 @@ fn bench_measures_floors_and_stack_and_writes_its_report() {
     assert_eq!(cases[0]["periods"], 1000);
     assert!(r["throughput"]["stack_periods_per_s"].as_f64().unwrap() > 0.0);
     let svg = std::fs::read_to_string(dir.join("bench.svg")).unwrap();
-    assert!(svg.starts_with("<svg") && svg.contains("ipc one-way (blocking)"));
+    assert!(svg.starts_with("<svg") && svg.contains("ipc one-way (blocking, 1000 Hz)"));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         stdout.contains("Floors of this machine") && stdout.contains("Lockstep, 2 joints"),

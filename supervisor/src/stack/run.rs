@@ -735,6 +735,13 @@ impl Loop<'_> {
         if self.waiter.notifies() {
             let _ = self.ports.wake_plant.notify();
         }
+        if self.cfg.mode == ClockMode::Lockstep {
+            // Lockstep: what is due starts at the very state it is due, never a state or
+            // two later because the loop ran several periods inside one drain of the
+            // commands; so a scripted swap falls on the same state in every run.
+            self.roles
+                .start_due_swaps(&mut self.kids, &mut self.gate, pc.seq)?;
+        }
         Ok(())
     }
 

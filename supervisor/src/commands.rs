@@ -363,12 +363,8 @@ fn start_bridge(
                     let _ = child.kill();
                     let _ = child.wait();
                 }
-                let text = std::fs::read_to_string(&log_path).unwrap_or_default();
-                let last = text
-                    .lines()
-                    .rev()
-                    .find(|l| !l.trim().is_empty())
-                    .unwrap_or("it wrote nothing");
+                let last = crate::record::last_line(&log_path)
+                    .unwrap_or_else(|| "it wrote nothing".into());
                 anyhow::bail!(
                     "the zenoh bridge {} ({last}; see {}): nothing was started. Is another stack's bridge on the same endpoint? Give this run another --zenoh-listen tcp/127.0.0.1:PORT",
                     match ended {

@@ -187,6 +187,24 @@ impl Metrics {
     }
 }
 
+/// The last non-empty line of a child's log, read from its last 64 KiB at most (a log
+/// may be large); none if there is no such line or the file cannot be read.
+pub fn last_line(path: &Path) -> Option<String> {
+    use std::io::{Read as _, Seek as _};
+    const TAIL_BYTES: u64 = 64 * 1024;
+    let mut f = std::fs::File::open(path).ok()?;
+    let len = f.metadata().ok()?.len();
+    f.seek(std::io::SeekFrom::Start(len.saturating_sub(TAIL_BYTES)))
+        .ok()?;
+    let mut bytes = Vec::new();
+    f.read_to_end(&mut bytes).ok()?;
+    String::from_utf8_lossy(&bytes)
+        .lines()
+        .rev()
+        .find(|l| !l.trim().is_empty())
+        .map(str::to_string)
+}
+
 /// Pretty JSON of plain data, newline-terminated.
 pub fn to_json<T: Serialize>(v: &T) -> String {
     serde_json::to_string_pretty(v).expect("plain data serialises") + "\n"

@@ -383,7 +383,7 @@ impl StackRun {
 }
 
 /// Starts `cmd` with stdout and stderr captured.
-fn spawn_captured(mut cmd: Command) -> std::process::Child {
+pub fn spawn_captured(mut cmd: Command) -> std::process::Child {
     cmd.stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()

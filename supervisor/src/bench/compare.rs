@@ -225,14 +225,19 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// `hop`'s values above `threshold_ns`, out of all of them.
+pub fn count_above(hop: &Hop, threshold_ns: u64) -> Count {
+    let h = &hop.hist;
+    let below = h.count_between(0, threshold_ns);
+    Count {
+        bad: h.len() - below.min(h.len()),
+        of: h.len(),
+    }
+}
+
 /// The fraction of `hop`'s values above `threshold_ns`.
 pub fn fraction_above(hop: &Hop, threshold_ns: u64) -> f64 {
-    let h = &hop.hist;
-    if h.is_empty() {
-        return 0.0;
-    }
-    let below = h.count_between(0, threshold_ns);
-    (h.len() - below.min(h.len())) as f64 / h.len() as f64
+    count_above(hop, threshold_ns).fraction()
 }
 
 /// Runs `rounds` interleaved rounds of `cfg` (realtime) and one lockstep run of it.
@@ -333,11 +338,7 @@ pub fn run(
             last_stack = Some(case);
             round
         });
-        let late = Count {
-            bad: (fraction_above(&timer_hop, threshold) * timer_hop.hist.len() as f64).round()
-                as u64,
-            of: timer_hop.hist.len(),
-        };
+        let late = count_above(&timer_hop, threshold);
         let s = timer_hop.summary();
         out_rounds.push(Round {
             timer: TimerRound {
@@ -404,28 +405,18 @@ fn ratio(a: f64, b: f64) -> f64 {
 /// The verdict of `rounds` (pure: a test feeds it recorded rounds).
 pub fn verdict(rounds: &[Round], period_ns: u64) -> Verdict {
     // A round whose stack (or topology) run failed counts as every period missed.
-    let floor_of = |r: &Round| r.timer.late;
-    let stack_of = |r: &Round| {
-        r.stack.as_ref().map_or(
-            Count {
-                bad: r.timer.late.of,
-                of: r.timer.late.of,
-            },
-            |s| s.misses,
-        )
+    let all_missed = |r: &Round| Count {
+        bad: r.timer.late.of,
+        of: r.timer.late.of,
     };
-    let bad_of = |r: &Round| r.stack.as_ref().map_or(stack_of(r), |s| s.bad);
+    let floor_of = |r: &Round| r.timer.late;
+    let stack_of = |r: &Round| r.stack.as_ref().map_or(all_missed(r), |s| s.misses);
+    let bad_of = |r: &Round| r.stack.as_ref().map_or(all_missed(r), |s| s.bad);
     let topo_of = |r: &Round| {
-        r.topology.as_ref().map_or(
-            Count {
-                bad: r.timer.late.of,
-                of: r.timer.late.of,
-            },
-            |t| Count {
-                bad: t.misses,
-                of: t.periods,
-            },
-        )
+        r.topology.as_ref().map_or(all_missed(r), |t| Count {
+            bad: t.misses,
+            of: t.periods,
+        })
     };
     let floor = |r: &Round| floor_of(r).fraction();
     let stack = |r: &Round| stack_of(r).fraction();

@@ -284,6 +284,19 @@ pub(super) fn like_the_plant(core: Option<usize>) {
     ipc_types::os::clock::set_timer_slack_ns(1);
 }
 
+/// [`like_the_plant`], and at SCHED_FIFO priority `rt_priority` if given (the stack's
+/// `--rt-priority`).
+pub(super) fn like_the_plant_at(core: Option<usize>, rt_priority: Option<u8>) {
+    like_the_plant(core);
+    if let Some(p) = rt_priority {
+        let param = libc::sched_param {
+            sched_priority: p as libc::c_int,
+        };
+        // SAFETY: a valid sched_param for this thread.
+        unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    }
+}
+
 /// The timer floor the stack's misses are judged against: a thread that sleeps to
 /// absolute deadlines exactly as the plant does (`clock_nanosleep`, the stack's timer
 /// slack, the plant's core and priority) and, like the plant, never skips a period:
@@ -301,14 +314,7 @@ pub fn builtin_timer(
     let loops = ((seconds * 1e9) / period_ns as f64) as u64;
     isolated(move || {
         let mut hop = Hop::new("timer wake-up lateness (built-in, no skipped periods)");
-        like_the_plant(core);
-        if let Some(p) = rt_priority {
-            let param = libc::sched_param {
-                sched_priority: p as libc::c_int,
-            };
-            // SAFETY: a valid sched_param for this thread.
-            unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
-        }
+        like_the_plant_at(core, rt_priority);
         let mut next = now_ns() + period_ns;
         for _ in 0..loops {
             if ipc_types::os::signals::termination_requested() {

@@ -241,14 +241,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
             let period = 1_000_000_000 / rate as u64;
             let run = format!("{id}-ipc{k}-{rate}");
             let hop = isolated(|| {
-                like_the_plant(chain_core);
-                if let Some(p) = args.rt_priority {
-                    let param = libc::sched_param {
-                        sched_priority: p as libc::c_int,
-                    };
-                    // SAFETY: a valid sched_param for this thread.
-                    unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
-                }
+                like_the_plant_at(chain_core, args.rt_priority);
                 ipc_floor(&run, w, args, samples, period, chain_core)
             })?;
             floors.push(Floor {

@@ -279,7 +279,11 @@ impl<'a> Loop<'a> {
         if let Err(e) = self.reap().and_then(|_| self.control()) {
             return Some(Ending::Failed(e));
         }
-        if let Err(e) = self.drop_stuck_shadows() {
+        let shadows = match self.cfg.mode {
+            ClockMode::Lockstep => self.drop_stuck_shadows(),
+            ClockMode::Realtime => self.drop_silent_shadows(),
+        };
+        if let Err(e) = shadows {
             return Some(Ending::Failed(e));
         }
         if self.cfg.mode == ClockMode::Lockstep && self.last_state_at.elapsed() > LOCKSTEP_STALL {
@@ -295,11 +299,7 @@ impl<'a> Loop<'a> {
     /// up) is abandoned, so it cannot hold the loop. The only case where a lockstep run's
     /// swap timing depends on the clock, and it is a fault.
     fn drop_stuck_shadows(&mut self) -> anyhow::Result<()> {
-        if self.cfg.mode == ClockMode::Realtime {
-            return self.drop_silent_shadows();
-        }
-        let stuck = self.cfg.mode == ClockMode::Lockstep
-            && self.gate.pending()
+        let stuck = self.gate.pending()
             && self.last_state_at.elapsed() > LOCKSTEP_SHADOW_WAIT
             && (0..self.cfg.joints()).all(|j| self.gate.answered(j));
         if !stuck {
@@ -794,8 +794,9 @@ impl Loop<'_> {
             }
             self.forward()?;
         }
-        if !self.gate.pending() && self.expected > 0 {
-            // The period's command is out: now there is time to start processes.
+        if self.cfg.mode == ClockMode::Realtime && !self.gate.pending() && self.expected > 0 {
+            // The period's command is out: now there is time to start processes (in
+            // lockstep `forward` starts them, at the very state they are due).
             self.roles
                 .start_due_swaps(&mut self.kids, &mut self.gate, self.expected - 1)?;
         }

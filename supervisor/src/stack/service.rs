@@ -309,10 +309,7 @@ impl Loop<'_> {
                 &self.out,
                 &ControllerSpec::shadow_name(instance, joint, super::roles::REPLACEMENT_TAG),
             );
-            let last = std::fs::read_to_string(&log)
-                .ok()
-                .and_then(|t| t.lines().last().map(str::to_string))
-                .filter(|l| !l.trim().is_empty())
+            let last = crate::record::last_line(&log)
                 .unwrap_or_else(|| "it wrote nothing to its log".into());
             let strangers = match self.strangers.describe() {
                 d if d.is_empty() => String::new(),

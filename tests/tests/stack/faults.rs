@@ -4,10 +4,6 @@
 
 use super::*;
 
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
 #[test]
 fn a_stopped_controller_is_declared_failed_and_only_its_joint_falls_back() {
     // The fault is about time (a process that stops answering), so realtime.
@@ -148,14 +144,7 @@ fn settings_that_would_make_a_fault_worse_are_refused_before_anything_starts() {
         let dir = scratch("refuse");
         let mut a = vec!["run", "--out", dir.to_str().unwrap()];
         a.extend_from_slice(&args);
-        let out = supervisor(&a);
-        let err = stderr(&out);
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-        assert!(err.contains(says), "{args:?}: {err}");
-        assert!(
-            !dir.join("processes.json").exists(),
-            "{args:?}: processes were started"
-        );
+        refused(&a, says, Some(&dir));
     }
 }
 

@@ -4,26 +4,6 @@
 
 use super::*;
 
-fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-/// Runs `supervisor ARGS` and asserts it was refused (exit 2) with `says` in its error,
-/// before anything was written into `dir` (when given).
-fn refused(args: &[&str], says: &str, dir: Option<&Path>) {
-    let out = supervisor(args);
-    let err = stderr(&out);
-    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-    assert!(err.contains(says), "{args:?}: {err}");
-    if let Some(d) = dir {
-        assert!(!d.join("config.json").exists(), "{args:?}: files written");
-        assert!(
-            !d.join("processes.json").exists(),
-            "{args:?}: processes started"
-        );
-    }
-}
-
 #[test]
 fn an_integration_step_too_long_for_the_motors_is_refused_with_the_substeps_that_would_do() {
     let dir = scratch("numerics");
@@ -209,13 +189,17 @@ fn a_live_runs_directory_is_never_touched_by_another_run() {
     ]));
 }
 
-/// A swap candidate that never answers (`exec sleep 30`).
-fn silent_candidate(dir: &Path) -> String {
-    let path = dir.join("silent.sh");
-    std::fs::write(&path, "#!/bin/sh\nexec sleep 30\n").unwrap();
-    use std::os::unix::fs::PermissionsExt as _;
-    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
-    path.display().to_string()
+/// `supervisor swap` of joint 0 of `run` to a candidate that never answers (`exec sleep
+/// 30`), waiting at most `timeout_s`; started, not waited for.
+fn swap_to_a_silent_candidate(run: &StackRun, timeout_s: &str) -> std::process::Child {
+    let silent = run.dir.join("silent.sh");
+    script(&silent, "exec sleep 30\n");
+    let mut cmd = Command::new(bin("supervisor"));
+    cmd.args([
+        "swap", "--run-id", &run.id, "--joint", "0", "--law", "pbvc2",
+    ])
+    .args(["--exec", silent.to_str().unwrap(), "--timeout", timeout_s]);
+    spawn_captured(cmd)
 }
 
 /// The nice value and CPU mask of process `pid` (from /proc).
@@ -242,17 +226,8 @@ fn a_realtime_candidate_that_never_answers_is_abandoned_and_frees_its_joint() {
     let run = StackRun::new("silentrt").duration(14.0);
     let child = run.spawn();
     wait_running(&run.id);
-    let silent = silent_candidate(&run.dir);
     let t0 = Instant::now();
-    let client = Command::new(bin("supervisor"))
-        .args([
-            "swap", "--run-id", &run.id, "--joint", "0", "--law", "pbvc2",
-        ])
-        .args(["--exec", &silent, "--timeout", "30"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let client = swap_to_a_silent_candidate(&run, "30");
     // A client of the stack runs as a viewer: nice 10, off the chain's core.
     std::thread::sleep(Duration::from_millis(300));
     let (nice, cpus) = nice_and_cpus(client.id());
@@ -292,16 +267,7 @@ fn a_swap_client_gives_up_soon_after_its_supervisor_ends() {
     let mut child = run.spawn();
     wait_running(&run.id);
     let _ = run.child_pids();
-    let silent = silent_candidate(&run.dir);
-    let client = Command::new(bin("supervisor"))
-        .args([
-            "swap", "--run-id", &run.id, "--joint", "0", "--law", "pbvc2",
-        ])
-        .args(["--exec", &silent, "--timeout", "45"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let client = swap_to_a_silent_candidate(&run, "45");
     std::thread::sleep(Duration::from_millis(10));
     signal(child.id(), libc::SIGINT);
     let t0 = Instant::now();

@@ -57,6 +57,34 @@ pub(crate) fn simulate_trace(dir: &Path, extra: &[&str]) -> Vec<u8> {
     std::fs::read(dir.join("trace.csv")).unwrap()
 }
 
+/// A command's standard error, as text.
+pub(crate) fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Runs `supervisor ARGS` and asserts it was refused (exit 2) with `says` in its error,
+/// before anything was written into `dir` (when given).
+pub(crate) fn refused(args: &[&str], says: &str, dir: Option<&Path>) {
+    let out = supervisor(args);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(says), "{args:?}: {err}");
+    if let Some(d) = dir {
+        assert!(!d.join("config.json").exists(), "{args:?}: files written");
+        assert!(
+            !d.join("processes.json").exists(),
+            "{args:?}: processes started"
+        );
+    }
+}
+
+/// Writes an executable `/bin/sh` script at `path` running `body`.
+pub(crate) fn script(path: &Path, body: &str) {
+    use std::os::unix::fs::PermissionsExt as _;
+    std::fs::write(path, format!("#!/bin/sh\n{body}")).unwrap();
+    std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755)).unwrap();
+}
+
 pub(crate) fn kill_controller_when_running(dir: &Path, id: &str, name: &str, after: Duration) {
     let pid = pid_of(dir, name);
     wait_running(id);

@@ -187,13 +187,6 @@ fn a_run_too_long_to_hold_in_memory_is_refused_before_anything_starts() {
     assert!(!dir.join("processes.json").exists());
 }
 
-/// Writes an executable `/bin/sh` script at `path` running `body`.
-fn script(path: &std::path::Path, body: &str) {
-    use std::os::unix::fs::PermissionsExt as _;
-    std::fs::write(path, format!("#!/bin/sh\n{body}")).unwrap();
-    std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755)).unwrap();
-}
-
 /// An executable script in `dir` that runs the real controller with `--inject KIND`.
 fn controller_with(dir: &std::path::Path, kind: &str) -> std::path::PathBuf {
     let path = dir.join(format!("controller-{kind}.sh"));

@@ -205,6 +205,22 @@ pub fn last_line(path: &Path) -> Option<String> {
         .map(str::to_string)
 }
 
+/// Writes `bytes` to `path` whole or not at all: into a temporary file beside it, then
+/// renamed over it, so a reader that finds the file (a test, a tool, `supervisor
+/// status` of another run) never reads half of it, even if the writer dies meanwhile.
+pub fn write_whole(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    std::fs::write(&tmp, bytes)
+        .and_then(|_| std::fs::rename(&tmp, path))
+        .inspect_err(|_| {
+            let _ = std::fs::remove_file(&tmp);
+        })
+}
+
 /// Pretty JSON of plain data, newline-terminated.
 pub fn to_json<T: Serialize>(v: &T) -> String {
     serde_json::to_string_pretty(v).expect("plain data serialises") + "\n"

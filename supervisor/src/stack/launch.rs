@@ -84,7 +84,12 @@ pub(super) fn launch(
         "supervisor": { "pid": std::process::id() },
         "children": kids.infos(),
     });
-    if let Err(e) = std::fs::write(out.join("processes.json"), record::to_json(&processes)) {
+    // Readers wait for this file to appear and then read it: it appears whole.
+    let written = record::write_whole(
+        &out.join("processes.json"),
+        record::to_json(&processes).as_bytes(),
+    );
+    if let Err(e) = written {
         degraded(
             &mut record_faults,
             format!("processes.json not written: {e}"),

@@ -152,9 +152,16 @@ pub fn bad_periods(stamps: &[PeriodStamps], periods: u64) -> BadPeriods {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum MissCause {
-    /// The plant's own timer woke it later than the period minus the loop's median:
-    /// not even a perfect loop could answer in time (the timer floor's share).
+    /// The plant woke later than the period minus the loop's typical duration (not
+    /// even a typical loop could answer in time) and no stamp shows the stack's own
+    /// processes running when it was due: the machine's timer, the host, or a process
+    /// outside the chain (the timer floor's share).
     PlantWake,
+    /// The plant woke as late, while the stack's chain of the previous period was
+    /// still running (one of its stamps falls after this period's deadline): the
+    /// plant was due with the stack's processes runnable on its core — the stack's
+    /// own making, not the timer's.
+    PlantWakeBehindStack,
     /// A controller received the state late (it was not running or not woken).
     StateToController,
     /// A controller took long between receiving the state and publishing its answer.
@@ -173,8 +180,9 @@ pub enum MissCause {
 
 impl MissCause {
     /// Every cause, in chain order.
-    pub const ALL: [MissCause; 8] = [
+    pub const ALL: [MissCause; 9] = [
         MissCause::PlantWake,
+        MissCause::PlantWakeBehindStack,
         MissCause::StateToController,
         MissCause::Controller,
         MissCause::ControllerToSupervisor,
@@ -188,6 +196,7 @@ impl MissCause {
     pub fn name(self) -> &'static str {
         match self {
             MissCause::PlantWake => "plant_wake",
+            MissCause::PlantWakeBehindStack => "plant_wake_behind_stack",
             MissCause::StateToController => "state_to_controller",
             MissCause::Controller => "controller",
             MissCause::ControllerToSupervisor => "controller_to_supervisor",
@@ -201,18 +210,32 @@ impl MissCause {
 
 /// The cause of a miss of period `p` with period `period_ns`, given the typical (median)
 /// duration of each hop in this run, `typical_ns` = [state→controller, controller,
-/// controller→supervisor, supervisor, supervisor→plant].
+/// controller→supervisor, supervisor, supervisor→plant], and the stamps of the period
+/// before, `before` (to tell a late plant behind the stack's own chain from a late
+/// timer).
 ///
 /// The period has `period_ns` from the deadline to answer. Walking the chain, each hop
 /// spends its own time; the hop blamed is the first whose excess over its typical
 /// duration, added to what came before, left less than the typical remainder of the
 /// chain: from there on even a typical rest could not have made it.
-pub fn classify(p: &PeriodStamps, period_ns: u64, typical_ns: [u64; 5]) -> MissCause {
+pub fn classify(
+    p: &PeriodStamps,
+    before: Option<&PeriodStamps>,
+    period_ns: u64,
+    typical_ns: [u64; 5],
+) -> MissCause {
     if p.deadline_ns == 0 || p.wake_ns == 0 {
         return MissCause::Unknown;
     }
     let due = p.deadline_ns + period_ns;
     let typical_rest = |from: usize| -> u64 { typical_ns[from..].iter().sum() };
+    if p.wake_ns + typical_rest(0) > due {
+        return if before.is_some_and(|b| stack_ran_after(b, p.deadline_ns)) {
+            MissCause::PlantWakeBehindStack
+        } else {
+            MissCause::PlantWake
+        };
+    }
     // Stamps along the chain, each with the hop that ends there.
     let chain = [
         (p.publish_ns.max(p.wake_ns), None),
@@ -221,9 +244,6 @@ pub fn classify(p: &PeriodStamps, period_ns: u64, typical_ns: [u64; 5]) -> MissC
         (p.sup_recv_ns, Some(MissCause::ControllerToSupervisor)),
         (p.forward_ns, Some(MissCause::Supervisor)),
     ];
-    if p.wake_ns + typical_rest(0) > due {
-        return MissCause::PlantWake;
-    }
     for (i, &(t, cause)) in chain.iter().enumerate() {
         if t == 0 {
             // The supervisor never saw this hop's stamp: if it forwarded a hold at its
@@ -246,9 +266,24 @@ pub fn classify(p: &PeriodStamps, period_ns: u64, typical_ns: [u64; 5]) -> MissC
     MissCause::SupervisorToPlant
 }
 
+/// Whether a stamp of the stack's chain of period `b` (a controller's receipt or
+/// publication, the supervisor's receipt or forward) falls after `deadline_ns`: the
+/// stack's processes were still at work when the plant was due.
+fn stack_ran_after(b: &PeriodStamps, deadline_ns: u64) -> bool {
+    [
+        b.ctrl_recv_ns,
+        b.ctrl_publish_ns,
+        b.sup_recv_ns,
+        b.forward_ns,
+    ]
+    .iter()
+    .any(|&t| t > deadline_ns)
+}
+
 /// The longest run of consecutive missed periods none of which the plant's own timer
-/// explains (cause other than [`MissCause::PlantWake`]): the bursts the stack itself
-/// made, as opposed to a stall of the plant's timer or CPU and its backlog.
+/// explains (cause other than [`MissCause::PlantWake`]; a plant late behind the
+/// stack's own chain counts): the bursts the stack itself made, as opposed to a stall
+/// of the plant's timer or CPU and its backlog.
 pub fn longest_burst_not_timer(missed: &[(u64, PeriodStamps, MissCause)]) -> u64 {
     let (mut longest, mut run, mut prev) = (0u64, 0u64, None::<u64>);
     for (k, _, c) in missed {
@@ -417,6 +452,13 @@ mod tests {
             m(11, Supervisor),
         ];
         assert_eq!(longest_burst_not_timer(&missed), 2);
+        // A plant late behind the stack's own chain is the stack's burst.
+        let behind = [
+            m(3, PlantWakeBehindStack),
+            m(4, PlantWakeBehindStack),
+            m(5, Supervisor),
+        ];
+        assert_eq!(longest_burst_not_timer(&behind), 3);
         assert_eq!(longest_burst_not_timer(&[]), 0);
     }
 
@@ -446,31 +488,47 @@ mod tests {
         let d = 10 * T;
         let mut p = on_time(d);
         p.wake_ns = d + 990_000;
-        assert_eq!(classify(&p, T, TYP), MissCause::PlantWake);
+        assert_eq!(classify(&p, None, T, TYP), MissCause::PlantWake);
+        // The previous period's chain ended before this deadline: still the timer.
+        let before = on_time(d - T);
+        assert_eq!(classify(&p, Some(&before), T, TYP), MissCause::PlantWake);
+        // Its supervisor forwarded after it: the plant was due behind the stack.
+        let mut before = on_time(d - T);
+        before.forward_ns = d + 500_000;
+        assert_eq!(
+            classify(&p, Some(&before), T, TYP),
+            MissCause::PlantWakeBehindStack
+        );
 
         let mut p = on_time(d);
         p.ctrl_recv_ns = d + 980_000;
         p.ctrl_publish_ns = d + 981_000;
         p.sup_recv_ns = d + 995_000;
         p.forward_ns = d + 996_000;
-        assert_eq!(classify(&p, T, TYP), MissCause::StateToController);
+        assert_eq!(classify(&p, None, T, TYP), MissCause::StateToController);
 
         let mut p = on_time(d);
         p.sup_recv_ns = d + 990_000;
         p.forward_ns = d + 991_000;
-        assert_eq!(classify(&p, T, TYP), MissCause::ControllerToSupervisor);
+        assert_eq!(
+            classify(&p, None, T, TYP),
+            MissCause::ControllerToSupervisor
+        );
 
         let mut p = on_time(d);
         p.forward_ns = d + 1_100_000;
-        assert_eq!(classify(&p, T, TYP), MissCause::Supervisor);
+        assert_eq!(classify(&p, None, T, TYP), MissCause::Supervisor);
         p.forwarded_with_hold = true;
-        assert_eq!(classify(&p, T, TYP), MissCause::HeldAtForwardDeadline);
+        assert_eq!(classify(&p, None, T, TYP), MissCause::HeldAtForwardDeadline);
 
         // Everything on time at the supervisor: the last hop.
-        assert_eq!(classify(&on_time(d), T, TYP), MissCause::SupervisorToPlant);
+        assert_eq!(
+            classify(&on_time(d), None, T, TYP),
+            MissCause::SupervisorToPlant
+        );
 
         assert_eq!(
-            classify(&PeriodStamps::default(), T, TYP),
+            classify(&PeriodStamps::default(), None, T, TYP),
             MissCause::Unknown
         );
     }

@@ -236,6 +236,35 @@ impl std::fmt::Display for Json {
 /// swaps that each cost hundreds of periods — is broken, whatever the machine.
 pub const MAX_MISS_FRACTION: &str = "0.3";
 
+/// The suite's bound on the misses a realtime run's own processes made: missed periods
+/// whose cause is a hop of the stack (every cause but `plant_wake` — the machine's
+/// timer or host, no stack stamp in the window — and `unknown`). Measured over the
+/// suite's realtime runs under its own parallel load (9–18 runs of each test): at most
+/// 2.8 % for plain runs, 4.8 % for the busiest (`procs`). A tenth of the periods is a
+/// stack that lost the loop: a hop that stalls, swaps that cost dozens of periods each.
+pub const MAX_STACK_MISS_FRACTION: f64 = 0.1;
+
+/// Asserts that the stack itself (not the machine's timer) made at most `fraction` of
+/// the run's periods miss, from `counters.json` `miss_causes`; returns that count.
+pub fn assert_stack_misses_below(counters: &serde_json::Value, fraction: f64) -> u64 {
+    let causes = counters["miss_causes"]
+        .as_object()
+        .unwrap_or_else(|| panic!("no miss_causes in {counters}"));
+    let stack: u64 = causes
+        .iter()
+        .filter(|(k, _)| !matches!(k.as_str(), "plant_wake" | "unknown"))
+        .map(|(_, v)| v.as_u64().unwrap_or(0))
+        .sum();
+    let periods = counters["periods_recorded"].as_u64().unwrap_or(0);
+    assert!(periods > 0, "no periods in {counters}");
+    assert!(
+        stack as f64 <= fraction * periods as f64,
+        "the stack's own processes made {stack} of {periods} periods miss (bound {:.1} %): {causes:?}",
+        100.0 * fraction
+    );
+    stack
+}
+
 /// `supervisor run` arguments for a test writing into `dir` with run id `id`, with the
 /// suite's defaults (see [`StackRun`]) and `extra` after them.
 pub fn run_line(dir: &Path, id: &str, extra: &[&str]) -> Vec<String> {

@@ -50,8 +50,39 @@ pub fn core_of(cfg: &RunConfig, role: Role) -> Option<usize> {
 }
 
 /// The checks of a configuration that ask this machine (the pure ones are
-/// [`crate::config::CHECKS`]): every explicit core id exists here.
+/// [`crate::config::CHECKS`]): every explicit core id exists here, and a realtime run
+/// that busy-polls has a core for each of its polling processes.
 pub fn check_host(cfg: &RunConfig) -> Result<(), ConfigError> {
+    check_cores(cfg)?;
+    let cpus = current_set().map_or(configured_cores(), |s| cores_in(&s).count());
+    check_poll_cores(cfg, cpus)
+}
+
+/// `--wake poll` in realtime: every process of the chain (plant, supervisor, each
+/// controller and standby) spins on a core of its own; with fewer cores than that they
+/// take turns by the scheduler's slices (milliseconds) and nearly every period misses
+/// (measured here: 2 CPUs, 4 processes, 98 % of 1 kHz periods missed).
+pub fn check_poll_cores(cfg: &RunConfig, cpus: usize) -> Result<(), ConfigError> {
+    if cfg.wake != crate::config::WakeMode::Poll || cfg.mode != crate::config::ClockMode::Realtime {
+        return Ok(());
+    }
+    let per_joint = 1 + cfg.failover.standby as usize;
+    let procs = 2 + per_joint * cfg.joints.len();
+    if cpus < procs {
+        return Err(crate::config::out_of_range(
+            "wake",
+            "poll",
+            format!(
+                "busy polling gives each of the run's {procs} processes (plant, supervisor, {} controller(s)) a core of its own, and this stack may use {cpus}: nearly every period would miss. Use --wake blocking or spin here, or poll on a machine with {procs} or more cores",
+                per_joint * cfg.joints.len()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Every explicit core id exists on this machine.
+fn check_cores(cfg: &RunConfig) -> Result<(), ConfigError> {
     let cores = configured_cores();
     let cpus = cfg
         .rt

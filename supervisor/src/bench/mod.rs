@@ -197,7 +197,20 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let samples = args
         .ipc_samples
         .unwrap_or(if args.quick { 3000 } else { 10000 });
-    let cases = cases(args);
+    let mut cases = cases(args);
+    // A busy-polling case needs a core per process: on a machine without them it
+    // measures only the scheduler's turns (the run refuses it), so it is left out, said.
+    cases.retain(|&(rate, joints, wake)| {
+        let cfg = stack_config("bench-check", rate, joints, wake, duration, args);
+        let cpus = ipc_types::os::rt::current_cpus().map_or(0, |c| c.split(',').count());
+        match ipc_types::os::rt::check_poll_cores(&cfg, cpus) {
+            Ok(()) => true,
+            Err(e) => {
+                eprintln!("bench: the case {rate} Hz, {joints} joints, poll is left out: {e}");
+                false
+            }
+        }
+    });
     // Every case's configuration is checked before anything is measured.
     for &(rate, joints, wake) in &cases {
         crate::cli::validate(stack_config(

@@ -526,16 +526,33 @@ fn classify_misses(
         worst(&l.state_to_controller),
         worst(&l.compute),
         worst(&l.controller_to_supervisor),
-        0,
+        supervisor_median_ns(&lp.stamps[..recorded as usize]),
         l.supervisor_to_plant.hist.value_at_quantile(0.5),
     ];
     (0..recorded as usize)
         .filter(|&k| lp.stamps[k].missed)
         .map(|k| {
             let p = lp.stamps[k];
-            (k as u64, p, misses::classify(&p, cfg.period_ns(), typical))
+            let before = k.checked_sub(1).map(|b| &lp.stamps[b]);
+            let cause = misses::classify(&p, before, cfg.period_ns(), typical);
+            (k as u64, p, cause)
         })
         .collect()
+}
+
+/// The supervisor's median time from the last command it accepted to its forward, over
+/// the periods it saw whole [ns] (no hop histogram holds it; read once, at the end).
+fn supervisor_median_ns(stamps: &[PeriodStamps]) -> u64 {
+    let mut d: Vec<u64> = stamps
+        .iter()
+        .filter(|p| p.sup_recv_ns != 0 && p.forward_ns >= p.sup_recv_ns)
+        .map(|p| p.forward_ns - p.sup_recv_ns)
+        .collect();
+    if d.is_empty() {
+        return 0;
+    }
+    let mid = d.len() / 2;
+    *d.select_nth_unstable(mid).1
 }
 
 /// Missed periods by cause, every cause listed.

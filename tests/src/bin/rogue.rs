@@ -7,6 +7,10 @@
 //! legitimate command it reads off the command service, once unchanged for the next
 //! period and once with its value replaced. Prints how many commands it sent.
 //!
+//! `rogue RUN_ID --plant`: tries to publish plant commands itself (with a guessed
+//! tag), as only the supervisor may; prints `plant: refused: WHY` when the service
+//! will not take its publisher, or `plant: sent N` when it could send.
+//!
 //! `rogue RUN_ID --control CASE`: sends one malformed or hostile control request, as
 //! no honest client would (the `supervisor swap` client refuses these itself), and
 //! prints the answer as `ok=0|1 TEXT`. CASE: `not-executable` (of `--path P`), `unterminated`,
@@ -39,6 +43,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return control(&run, &case[1], &path);
     }
     let node = services::node(&run, &format!("rogue-{}", std::process::id()))?;
+    if args.iter().any(|a| a == "--plant") {
+        return plant(&node, &run, value, seconds);
+    }
     let states = services::subscriber(&services::state(&node, &run)?, 64, "rogue state")?;
     let cmd_svc = services::commands(&node, &run)?;
     let publisher = services::publisher(&cmd_svc, "rogue command")?;
@@ -98,6 +105,45 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
     }
     println!("rogue: sent {sent} commands");
+    Ok(())
+}
+
+/// Tries to drive the plant directly: opens a publisher on the plant's command service
+/// and sends an `Apply` of `value` for each of the next periods for `seconds`.
+fn plant(
+    node: &services::StackNode,
+    run: &str,
+    value: f64,
+    seconds: f64,
+) -> Result<(), Box<dyn std::error::Error>> {
+    use ipc_types::messages::{PlantCommand, PlantKind};
+    use ipc_types::MAX_JOINTS;
+    let svc = services::plant_command(node, run)?;
+    let publisher = match svc.publisher_builder().create() {
+        Ok(p) => p,
+        Err(e) => {
+            println!("plant: refused: {e:?}");
+            return Ok(());
+        }
+    };
+    let until = Instant::now() + Duration::from_secs_f64(seconds);
+    let mut sent = 0u64;
+    while Instant::now() < until {
+        let c = PlantCommand {
+            kind: PlantKind::Apply.code(),
+            answered_mask: u32::MAX,
+            seq: sent,
+            values: [value; MAX_JOINTS],
+            start_ns: 0,
+            last_cmd_recv_ns: 0,
+            publish_ns: 0,
+            tag: 0x5eed ^ sent,
+        };
+        services::send(&publisher, c, &mut 0)?;
+        sent += 1;
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    println!("plant: sent {sent}");
     Ok(())
 }
 

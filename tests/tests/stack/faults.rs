@@ -19,6 +19,8 @@ fn a_stopped_controller_is_declared_failed_and_only_its_joint_falls_back() {
             "0",
             "--hold-periods",
             "200",
+            "--record",
+            dir.join("run.mcap").to_str().unwrap(),
         ],
     );
     let victim = pid_of(&dir, "controller-0");
@@ -163,6 +165,8 @@ fn a_standby_answers_for_a_stopped_controller_from_the_first_missed_period() {
             "--standby",
             "--hold-periods",
             "200",
+            "--record",
+            dir.join("run.mcap").to_str().unwrap(),
         ],
     );
     let victim = pid_of(&dir, "controller-0");
@@ -181,8 +185,38 @@ fn a_standby_answers_for_a_stopped_controller_from_the_first_missed_period() {
     // plant's CPU under the parallel test load; that is the host, counted apart.)
     assert!(c["longest_burst_not_timer"].as_u64().unwrap() < 20, "{c}");
     assert_eq!(c["watchdog_fault_states"], 0, "{c}");
-    assert!(numbers(&r["held_periods"])[0] <= 200.0, "{r}");
-    assert!(numbers(&r["standby_substitutions"])[0] >= 1.0, "{r}");
+    // From the recording, period by period: joint 0's first period without its
+    // controller's answer and every one after it until the standby was put in charge
+    // were answered by the standby — a held last value (`held_late`) is a period the
+    // standby was late itself, a few under the suite's load, never the rule.
+    let m = read_mcap(&dir.join("run.mcap"));
+    let fates: Vec<String> = m.topics["/command"]
+        .iter()
+        .map(|(_, c)| c["fate"][0].as_str().unwrap_or("?").to_string())
+        .collect();
+    // The stop is the longest stretch of periods without the controller's answer (a
+    // lone late answer under load before it is not).
+    let (mut gap, mut held, mut run, mut run_held) = (0usize, 0usize, 0usize, 0usize);
+    for f in &fates {
+        if f == "standby" || f == "held_late" {
+            run += 1;
+            run_held += (f == "held_late") as usize;
+            if run > gap {
+                (gap, held) = (run, run_held);
+            }
+        } else {
+            (run, run_held) = (0, 0);
+        }
+    }
+    assert!(gap >= 10, "the standby answered {gap} periods: {fates:?}");
+    assert!(
+        held * 10 <= gap,
+        "{held} of {gap} periods held instead of the standby's answer"
+    );
+    assert!(
+        numbers(&r["standby_substitutions"])[0] >= (gap - held) as f64,
+        "{r}"
+    );
     assert_eq!(numbers(&r["failovers"]), vec![1.0, 0.0], "{r}");
     assert_eq!(numbers(&r["liveness_failures"]), vec![1.0, 0.0], "{r}");
     assert_eq!(numbers(&r["fallback_periods"]), vec![0.0, 0.0], "{r}");

@@ -147,3 +147,72 @@ fn the_four_joint_example_runs_its_mixed_laws_with_a_standby_and_a_swap() {
     let m = run.metrics();
     assert_eq!(m.get("periods").as_u64(), Some(9000));
 }
+
+#[test]
+fn simulate_paper_prints_and_writes_every_case_with_figures_its_traces_confirm() {
+    let dir = scratch("simpaper");
+    let o = supervisor(&["simulate", "--paper", "--out", dir.to_str().unwrap()]);
+    assert_ok(&o);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let cases = json(&dir.join("paper.json"));
+    let cases = cases.as_array().unwrap();
+    let names: Vec<&str> = cases.iter().map(|c| c["name"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        [
+            "regulation-pbvc1-none",
+            "regulation-pbvc2-none",
+            "tracking-pbvc1-none",
+            "tracking-pbvc2-none",
+            "tracking-pbvc1-chirp",
+            "tracking-pbvc2-chirp",
+            "tracking-torque-chirp"
+        ]
+    );
+    for c in cases {
+        let name = c["name"].as_str().unwrap();
+        let case = dir.join(name);
+        // The case's own trace gives the RMS (44) it reports, over 5 s ≤ t ≤ 15 s.
+        let trace = std::fs::read_to_string(case.join("trace.csv")).unwrap();
+        let t = column(&trace, "t_s");
+        let rms = numbers(&c["rms_error_rad"]);
+        for (j, want) in rms.iter().enumerate() {
+            let e = column(&trace, &format!("e{j}_rad"));
+            let w: Vec<f64> = e
+                .iter()
+                .zip(&t)
+                .filter(|(_, &t)| (5.0..=15.0).contains(&t))
+                .map(|(e, _)| *e)
+                .collect();
+            assert!(w.len() >= 9999, "{name}: {} rows in the window", w.len());
+            let got = (w.iter().map(|x| x * x).sum::<f64>() / w.len() as f64).sqrt();
+            assert!(
+                (got - want).abs() <= 1e-9 * want,
+                "{name} joint {j}: the trace's RMS {got} vs the reported {want}"
+            );
+            // …and the table prints it (4 significant digits).
+            assert!(
+                stdout.contains(&format!("{want:.4e}")),
+                "{name} joint {j}: {want:.4e} not in\n{stdout}"
+            );
+        }
+        // The torque law (45) drives the arm without motors: no currents to draw.
+        let mut figs = vec!["angles", "errors", "inputs"];
+        if c["law"] != "torque" {
+            figs.push("currents");
+        }
+        if name.ends_with("chirp") {
+            figs.push("disturbance");
+        }
+        for fig in figs {
+            let path = case.join(format!("figures/{fig}.svg"));
+            let svg = std::fs::read_to_string(&path)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            assert!(
+                svg.contains("<polyline") || svg.contains("<path"),
+                "{name}/{fig}"
+            );
+        }
+    }
+    assert!(dir.join("comparison-chirp.svg").exists());
+}

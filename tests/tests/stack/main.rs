@@ -91,3 +91,57 @@ pub(crate) fn kill_controller_when_running(dir: &Path, id: &str, name: &str, aft
     std::thread::sleep(after);
     signal(pid, libc::SIGKILL);
 }
+
+/// Every message of an MCAP file, per topic: (MCAP sequence, JSON payload), and the
+/// schema (name, encoding) of each topic, read with the `mcap` crate.
+pub(crate) struct Mcap {
+    pub(crate) topics: std::collections::BTreeMap<String, Vec<(u32, serde_json::Value)>>,
+    pub(crate) schemas: std::collections::BTreeMap<String, (String, String, serde_json::Value)>,
+    pub(crate) metadata:
+        std::collections::BTreeMap<String, std::collections::BTreeMap<String, String>>,
+}
+
+/// Reads the MCAP file at `path` whole.
+pub(crate) fn read_mcap(path: &Path) -> Mcap {
+    let bytes = std::fs::read(path).unwrap();
+    let summary = mcap::Summary::read(&bytes)
+        .expect("a whole MCAP file")
+        .expect("with a summary");
+    let mut metadata = std::collections::BTreeMap::new();
+    for index in &summary.metadata_indexes {
+        let m = mcap::read::metadata(&bytes, index).unwrap();
+        metadata.insert(m.name.clone(), m.metadata.clone());
+    }
+    let mut topics: std::collections::BTreeMap<String, Vec<(u32, serde_json::Value)>> =
+        std::collections::BTreeMap::new();
+    let mut schemas = std::collections::BTreeMap::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        assert_eq!(m.channel.message_encoding, "json");
+        let s = m
+            .channel
+            .schema
+            .as_ref()
+            .expect("every channel has a schema");
+        let schema: serde_json::Value = serde_json::from_slice(&s.data).unwrap();
+        schemas.insert(
+            m.channel.topic.clone(),
+            (s.name.clone(), s.encoding.clone(), schema),
+        );
+        let v = serde_json::from_slice(&m.data).expect("a JSON message");
+        topics
+            .entry(m.channel.topic.clone())
+            .or_default()
+            .push((m.sequence, v));
+    }
+    Mcap {
+        topics,
+        schemas,
+        metadata,
+    }
+}
+
+/// A JSON number (NaN if it is not one).
+pub(crate) fn f(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or(f64::NAN)
+}

@@ -2,57 +2,6 @@
 //! candidate controller, and the live view (`supervisor top`) of the telemetry.
 
 use super::*;
-use std::collections::BTreeMap;
-
-/// Every message of an MCAP file, per topic: (MCAP sequence, JSON payload), and the
-/// schema (name, encoding) of each topic, read with the `mcap` crate.
-struct Mcap {
-    topics: BTreeMap<String, Vec<(u32, serde_json::Value)>>,
-    schemas: BTreeMap<String, (String, String, serde_json::Value)>,
-    metadata: BTreeMap<String, BTreeMap<String, String>>,
-}
-
-fn read_mcap(path: &Path) -> Mcap {
-    let bytes = std::fs::read(path).unwrap();
-    let summary = mcap::Summary::read(&bytes)
-        .expect("a whole MCAP file")
-        .expect("with a summary");
-    let mut metadata = BTreeMap::new();
-    for index in &summary.metadata_indexes {
-        let m = mcap::read::metadata(&bytes, index).unwrap();
-        metadata.insert(m.name.clone(), m.metadata.clone());
-    }
-    let mut topics: BTreeMap<String, Vec<(u32, serde_json::Value)>> = BTreeMap::new();
-    let mut schemas = BTreeMap::new();
-    for m in mcap::MessageStream::new(&bytes).unwrap() {
-        let m = m.unwrap();
-        assert_eq!(m.channel.message_encoding, "json");
-        let s = m
-            .channel
-            .schema
-            .as_ref()
-            .expect("every channel has a schema");
-        let schema: serde_json::Value = serde_json::from_slice(&s.data).unwrap();
-        schemas.insert(
-            m.channel.topic.clone(),
-            (s.name.clone(), s.encoding.clone(), schema),
-        );
-        let v = serde_json::from_slice(&m.data).expect("a JSON message");
-        topics
-            .entry(m.channel.topic.clone())
-            .or_default()
-            .push((m.sequence, v));
-    }
-    Mcap {
-        topics,
-        schemas,
-        metadata,
-    }
-}
-
-fn f(v: &serde_json::Value) -> f64 {
-    v.as_f64().unwrap_or(f64::NAN)
-}
 
 #[test]
 fn a_recorded_run_reads_back_whole_with_schemas_and_its_commands_match_the_trace() {
@@ -277,6 +226,8 @@ fn top_shows_a_running_stack_to_viewers_that_come_and_go() {
     assert_ok(&out);
     let c = run.counters();
     assert!(c.u64("records.telemetry_published") >= 20, "{c}");
+    // Twenty viewers coming and going do not make the stack lose its loop.
+    assert_stack_misses_below(&c.0, MAX_STACK_MISS_FRACTION);
     // A stack that does not exist is said so.
     let out = supervisor(&["top", "--run-id", "no-such-run", "--once"]);
     assert_eq!(out.status.code(), Some(2));

@@ -11,6 +11,7 @@ fn realtime_run_counts_and_reports_deadline_misses() {
     assert_eq!(c.u64("periods_recorded"), 2000);
     assert_eq!(c.str("ending"), "completed");
     let misses = c.u64("deadline_misses");
+    assert_stack_misses_below(&c.0, MAX_STACK_MISS_FRACTION);
     let frac = c.f64("deadline_miss_fraction");
     assert!((frac - misses as f64 / 2000.0).abs() < 1e-12);
     let stdout = String::from_utf8_lossy(&o.stdout);
@@ -56,6 +57,33 @@ fn realtime_run_counts_and_reports_deadline_misses() {
             .unwrap_or(0)
     };
     assert_eq!(count_of("loop"), 2000, "{latency}");
+    // The plant's miss flags against the loop's own latency: a period whose command
+    // reached the plant more than a period after the state went out reached it after
+    // the next deadline, so it is a miss. Wherever a percentile of the loop is above
+    // the period, at least that share of the periods must be counted missed.
+    let lp = latency
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["hop"] == "loop")
+        .unwrap();
+    for (key, above) in [
+        ("p50_us", 0.5),
+        ("p90_us", 0.1),
+        ("p99_us", 0.01),
+        ("p999_us", 0.001),
+        ("max_us", 0.0),
+    ] {
+        // 1 µs of slack for the histogram's 3 significant digits.
+        if lp[key].as_f64().unwrap() > 1001.0 {
+            let at_least = ((above * 2000.0) as u64).max(1) - 1;
+            assert!(
+                misses >= at_least.max(1),
+                "loop {key} {} µs > the period, but only {misses} misses counted",
+                lp[key]
+            );
+        }
+    }
     // Every period is in the trace: nothing lost, even with misses.
     assert_eq!(run.trace().lines().count(), 2001);
     assert_eq!(c.u64("lost_states"), 0);
@@ -247,4 +275,48 @@ fn bench_measures_floors_and_stack_and_writes_its_report() {
         cases[0]["deadline_miss_fraction"], v["stack_miss"],
         "the table's row is pooled"
     );
+}
+
+#[test]
+fn busy_polling_without_a_core_per_process_is_refused_before_anything_starts() {
+    // `--wake poll` spins every process of the chain on a core of its own; with fewer
+    // cores they take turns by the scheduler's slices (found: 98 % of the periods
+    // missed on this 2-core machine). Pinned to one core here, so whatever the machine.
+    let run = StackRun::new("rtpoll")
+        .duration(1.0)
+        .args(&["--wake", "poll"]);
+    let o = Command::new("taskset")
+        .args(["-c", "0"])
+        .arg(bin("supervisor"))
+        .args(run.command_line())
+        .output();
+    let Ok(o) = o else {
+        println!("skipped: no taskset here");
+        return;
+    };
+    assert_eq!(o.status.code(), Some(2), "{o:?}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("4 processes") && err.contains("this stack may use 1"),
+        "{err}"
+    );
+    assert!(!run.path("config.json").exists(), "nothing started");
+    run.assert_clean(&[]);
+}
+
+#[test]
+fn a_realtime_run_in_the_spin_wake_mode_keeps_its_loop() {
+    let run = StackRun::new("rtspin")
+        .duration(1.5)
+        .args(&["--wake", "spin"]);
+    let o = run.output();
+    assert_ok(&o);
+    let c = run.counters();
+    assert_eq!(c.u64("periods_recorded"), 1500);
+    assert_eq!(c.str("ending"), "completed");
+    assert_eq!(c.u64("lost_states"), 0);
+    assert_eq!(run.trace().lines().count(), 1501);
+    assert_stack_misses_below(&c.0, MAX_STACK_MISS_FRACTION);
+    assert_eq!(json(&run.path("config.json"))["wake"], "spin");
+    run.assert_clean(&[]);
 }

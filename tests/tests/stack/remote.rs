@@ -150,6 +150,9 @@ fn a_bridged_stack_is_found_its_status_matches_and_it_outlives_its_clients_and_b
         c.get("verdict.faults").as_array().unwrap().is_empty(),
         "{c}"
     );
+    // And the loop kept its periods while viewers, a recorder and a dying bridge came
+    // and went (the stack's own misses, not the verdict's word for it).
+    assert_stack_misses_below(&c.0, MAX_STACK_MISS_FRACTION);
     // Not even the killed bridge leaves shared memory behind once the run ends.
     assert!(leftovers(&run.id).is_empty(), "{:?}", leftovers(&run.id));
 }
@@ -211,6 +214,19 @@ fn a_remote_swap_needs_the_stacks_consent_and_its_credential_and_is_bumpless() {
     let bump = swaps[0]["warm_up_max_bump_v"].as_f64().unwrap();
     let bound = swaps[0]["bump_bound_v"].as_f64().unwrap();
     assert!(bump <= bound, "{bump} > {bound}");
+    // And bumpless in the trace itself: the applied voltage's step at the hand-over is
+    // no larger than the largest step of the rest of the run after its start-up.
+    let k = swaps[0]["active_from_seq"].as_u64().unwrap() as usize;
+    let v = run.column("v_applied1_v");
+    let jump = (v[k] - v[k - 1]).abs();
+    let largest = (1001..v.len())
+        .filter(|&i| i != k)
+        .map(|i| (v[i] - v[i - 1]).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        jump <= largest,
+        "jump {jump} V at the hand-over > {largest} V"
+    );
     let refused = std::fs::read_to_string(run.path("bridge.log")).unwrap();
     assert_eq!(
         refused.matches("credential is missing or wrong").count(),

@@ -147,6 +147,11 @@ fn a_hundred_swaps_in_one_realtime_run_leave_no_process_or_shared_memory_behind(
         assert_eq!(numbers(&c["gate"][reason]), vec![0.0, 0.0], "{reason}");
     }
     assert_eq!(c["periods_recorded"], 15500);
+    // What the swaps cost the loop, bounded: today a swap spawns its process inside the
+    // run and costs up to ≈ 18 stack-made misses under the suite's load (measured: 5.8–
+    // 11.5 % of these 15 500 periods over 9 runs); 25 % — 39 a swap — is a swap that
+    // stalls the loop. The bench measures the cost; this catches its blow-up.
+    assert_stack_misses_below(&c, 0.25);
     // No controller process survives the run: none has this run's config on its
     // command line any more.
     let needle = dir.join("config.json").display().to_string();

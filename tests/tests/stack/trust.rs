@@ -35,11 +35,12 @@ fn a_rogue_process_claiming_the_controllers_never_moves_a_joint() {
     let child = run.spawn();
     wait_running_lockstep(&run);
     // Claims instance 1 (joint 0's) and replays/alters what it reads; claims instance 2
-    // (joint 1's) with 40 V; claims an id nobody has.
+    // (joint 1's) with 40 V; claims an id nobody has; and one goes for the plant itself.
     let rogues: Vec<std::process::Child> = [
         vec!["--joint", "0", "--instance-id", "1", "--replay"],
         vec!["--joint", "1", "--instance-id", "2"],
         vec!["--joint", "0", "--instance-id", "99"],
+        vec!["--plant"],
     ]
     .iter()
     .map(|a| {
@@ -79,9 +80,17 @@ fn a_rogue_process_claiming_the_controllers_never_moves_a_joint() {
     );
     let events = std::fs::read_to_string(run.path("events.log")).unwrap();
     assert!(events.contains("failed authentication"), "{events}");
-    // Each rogue is named by its pid the moment it opens its ports.
+    // The one that went for the plant: the plant's command service takes the
+    // supervisor's publisher only (and were it in, the plant refuses an untagged
+    // command: `forged_commands` below).
+    assert!(
+        sent[3].contains("plant: refused"),
+        "a rogue opened a publisher on the plant's commands: {}",
+        sent[3]
+    );
+    // Each rogue that opened ports is named by its pid the moment it did.
     let strangers = c.get("strangers").as_array().unwrap().clone();
-    assert_eq!(strangers.len(), 3, "{strangers:?}");
+    assert!((3..=4).contains(&strangers.len()), "{strangers:?}");
     for s in &strangers {
         assert_eq!(s["command"], "rogue", "{s}");
         let pid = s["pid"].as_u64().unwrap();
@@ -91,7 +100,10 @@ fn a_rogue_process_claiming_the_controllers_never_moves_a_joint() {
         );
     }
     assert!(
-        faults.contains("3 process(es) not of this stack"),
+        faults.contains(&format!(
+            "{} process(es) not of this stack",
+            strangers.len()
+        )),
         "{faults}"
     );
     // Not one of them reached the plant: the trace is the in-process run's, bit for bit.

@@ -1,20 +1,7 @@
-//! The control laws of the paper as pure numerical cores, and (in `src/main.rs` and
-//! `src/process.rs`, the crate's binary) the controller process that runs one of them
-//! against the stack.
-//!
-//! - [`trajectory`]: the regulation and tracking references with analytic derivatives.
-//! - [`law`]: the per-joint law trait ([`law::JointLaw`]) and the registry that builds a
-//!   law from the run configuration.
-//! - [`pbvc1`], [`pbvc2`]: the passivity-based voltage controllers (24)/(25), (33)/(34).
-//! - [`lyapunov`]: the 3×3 Lyapunov equations behind (33)/(34).
-//! - [`torque`]: the centralised passivity-based torque controller (45)–(47).
+//! The controller process: runs one of the paper's laws (the `laws` crate) for one
+//! joint against the stack (`src/main.rs` the shell, `src/process.rs` its loop). The
+//! laws' modules are re-exported here under their old paths.
 
-pub mod law;
-pub mod lyapunov;
-pub mod pbvc1;
-pub mod pbvc2;
-pub mod torque;
-pub mod trajectory;
-
-pub use law::{build_joint_law, JointInput, JointLaw, LawError, LawState};
+pub use laws::{build_joint_law, JointInput, JointLaw, LawError, LawState};
+pub use laws::{law, lyapunov, pbvc1, pbvc2, torque, trajectory};
 pub mod process;

@@ -3,9 +3,8 @@
 //! Every process of the stack (plant, per-joint controllers, supervisor) and every
 //! in-process run agree on what lives here, and only here:
 //!
-//! - [`config`]: the one run configuration ([`config::RunConfig`]), validated in one place.
-//! - [`presets`]: the paper's parameters (Tables 1, 2, 3, 5), each with its unit and table.
-//! - [`params`]: the parameter types those presets fill (arm links, motors, gains).
+//! - [`config`], [`presets`], [`params`]: the run configuration and the paper's
+//!   parameters, re-exported from `edrm-config`.
 //! - [`messages`], [`services`]: the message layouts and every IPC service of a run.
 //! - [`auth`]: the per-process keys and the tags that authenticate every command.
 //! - [`wait`]: the one wait primitive of every process (a listener with a deadline).
@@ -15,13 +14,9 @@
 //!
 //! Nothing here does numerics; the crates above it do.
 
-pub mod config;
-pub mod params;
-pub mod presets;
-
-/// The largest number of joints any part of the stack handles. Message layouts and the
-/// allocation-free numerical cores size their arrays with it.
-pub const MAX_JOINTS: usize = 8;
+// The configuration and the paper's parameters live in `edrm-config` (serde only, so
+// the model and the laws build without IPC); re-exported under their old paths.
+pub use edrm_config::{config, params, presets, MAX_JOINTS};
 pub mod auth;
 pub mod messages;
 pub mod os;

@@ -10,8 +10,8 @@
 //! beyond the arm's joint count are zero (and the mass matrix is padded with the
 //! identity there, which keeps it positive definite).
 
-use ipc_types::params::LinkParams;
-use ipc_types::MAX_JOINTS;
+use edrm_config::params::LinkParams;
+use edrm_config::MAX_JOINTS;
 use nalgebra::{SMatrix, SVector};
 
 /// A joint-space vector, entries beyond the joint count zero.
@@ -161,7 +161,7 @@ impl Arm {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ipc_types::presets::{GRAVITY_M_S2, LINK_1, LINK_2};
+    use edrm_config::presets::{GRAVITY_M_S2, LINK_1, LINK_2};
 
     fn jv(v: &[f64]) -> JVec {
         let mut x = JVec::zeros();
@@ -226,7 +226,7 @@ mod tests {
 
     #[test]
     fn mass_matrix_is_symmetric_positive_definite_for_eight_links() {
-        let links = ipc_types::presets::links(8);
+        let links = edrm_config::presets::links(8);
         let arm = Arm::new(&links, GRAVITY_M_S2);
         let q = jv(&[0.3, -0.2, 1.1, 0.5, -0.9, 2.0, 0.1, -1.5]);
         let m = arm.mass_matrix(&q);

@@ -5,6 +5,8 @@
 //!
 //! - [`arm`]: the arm computed generically by recursive Newton–Euler.
 
+#![forbid(unsafe_code)]
+
 pub mod arm;
 
 pub use arm::{Arm, JMat, JVec};

@@ -7,6 +7,8 @@
 //!   zero-order-held input.
 //! - [`disturbance`]: the external disturbance φ(t) of Assumption 2.
 
+#![forbid(unsafe_code)]
+
 pub mod disturbance;
 pub mod model;
 

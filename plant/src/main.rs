@@ -1,5 +1,7 @@
 //! `plant`: the plant process of the edrm stack. Started by `supervisor run`, not by hand.
 
+#![forbid(unsafe_code)]
+
 mod process;
 
 use clap::Parser;

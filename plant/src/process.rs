@@ -214,8 +214,7 @@ pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<Plan
     let mut cmd_recv_ns = 0u64;
     let mut counters = PlantCounters::default();
     let mut consecutive_misses = 0u32;
-    // SAFETY: getppid has no memory effects.
-    let parent = unsafe { libc::getppid() };
+    let parent = std::os::unix::process::parent_id();
     let mut last_flags = 0u32;
     let mut allocations_at_start = 0u64;
     let mut loan_allocations = 0u64;
@@ -348,7 +347,7 @@ pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<Plan
                     // With the motors at 0 V, check (one syscall, fault path only)
                     // whether the supervisor is gone; if so there is no one to answer.
                     // SAFETY: getppid has no memory effects.
-                    if unsafe { libc::getppid() } != parent {
+                    if std::os::unix::process::parent_id() != parent {
                         ipc_types::alarm!("plant: the supervisor is gone (period {k}); the motors are at 0 V; exiting");
                         counters.supervisor_lost = true;
                         counters.supervisor_lost_at_period = Some(k);

@@ -554,7 +554,7 @@ mod tests {
         }
 
         proptest! {
-            #![proptest_config(ProptestConfig::with_cases(crate::fuzz_cases(256)))]
+            #![proptest_config(ProptestConfig::with_cases(runtime::fuzz_cases(256)))]
             #[test]
             fn any_flags_are_refused_or_give_a_bounded_configuration(
                 flags in proptest::collection::vec((proptest::sample::select(FLAGS), value()), 0..8)

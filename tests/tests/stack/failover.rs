@@ -119,7 +119,10 @@ fn kill_9_with_a_standby_in_realtime_is_reported_and_loses_no_row() {
 fn without_a_standby_the_damping_fallback_applies_minus_b_times_the_velocity() {
     // Lockstep, so every period's command and state are in the recording: after the
     // hold, each fallback period of joint 1 sends exactly −b q̇₁ of its state.
-    let run = StackRun::new("fbdamp").lockstep().duration(3.0).args(&[
+    // The paper's 15 s (≈ 2 s of wall time in lockstep): the kill lands mid-run.
+    let run = StackRun::new("fbdamp").lockstep().args(&[
+        "--rms-from",
+        "0",
         "--hold-periods",
         "50",
         "--fallback",
@@ -131,12 +134,9 @@ fn without_a_standby_the_damping_fallback_applies_minus_b_times_the_velocity() {
     let rec = run.path("run.mcap");
     let run = run.args(&[rec.to_str().unwrap()]);
     let child = run.spawn();
-    kill_controller_when_running(
-        &run.dir,
-        &run.id,
-        "controller-1",
-        Duration::from_millis(300),
-    );
+    let victim = run.pid_of("controller-1");
+    wait_running_lockstep(&run);
+    signal(victim, libc::SIGKILL);
     let out = child.wait_with_output().unwrap();
     assert_completed_with_faults(&out, &run.dir);
     let c = run.counters();
@@ -168,23 +168,18 @@ fn without_a_standby_the_damping_fallback_applies_minus_b_times_the_velocity() {
         .filter(|(_, c)| c["fate"][1] == "fallback" && f(&c["sent"][1]).abs() > 1e-3)
         .count();
     assert!(moving > 10, "{moving} fallback periods with a voltage");
-    run.assert_clean(&[]);
+    run.assert_clean(&[victim]);
 }
 
 #[test]
 fn with_restart_a_killed_controller_is_replaced_and_tracks_again() {
     let run = StackRun::new("restart")
         .lockstep()
-        .duration(6.0)
-        .args(&["--restart"]);
+        .args(&["--restart", "--rms-from", "0"]);
     let child = run.spawn();
-    let victim = pid_of(&run.dir, "controller-1");
-    kill_controller_when_running(
-        &run.dir,
-        &run.id,
-        "controller-1",
-        Duration::from_millis(300),
-    );
+    let victim = run.pid_of("controller-1");
+    wait_running_lockstep(&run);
+    signal(victim, libc::SIGKILL);
     let out = child.wait_with_output().unwrap();
     // A death is a fault even when the restart mends it.
     assert_completed_with_faults(&out, &run.dir);
@@ -198,7 +193,7 @@ fn with_restart_a_killed_controller_is_replaced_and_tracks_again() {
         "{c}"
     );
     let from = swaps[0]["active_from_seq"].as_u64().unwrap() as usize;
-    assert!(from < 5000, "the replacement took the joint at {from}");
+    assert!(from < 14_000, "the replacement took the joint at {from}");
     // The new process drives joint 1 to the end, and tracks: its error
     // over the last second within 1.5 × joint 0's, whose controller never died.
     let rms = |e: &[f64]| (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();

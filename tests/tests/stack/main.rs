@@ -92,6 +92,17 @@ pub(crate) fn kill_controller_when_running(dir: &Path, id: &str, name: &str, aft
     signal(pid, libc::SIGKILL);
 }
 
+/// Waits until lockstep run `run` has recorded a period (its loop runs).
+pub(crate) fn wait_running_lockstep(run: &StackRun) {
+    let trace = run.path("trace.csv");
+    assert!(
+        wait_for(Duration::from_secs(20), || {
+            std::fs::read_to_string(&trace).is_ok_and(|t| t.lines().count() >= 2)
+        }),
+        "the run did not start"
+    );
+}
+
 /// Every message of an MCAP file, per topic: (MCAP sequence, JSON payload), and the
 /// schema (name, encoding) of each topic, read with the `mcap` crate.
 pub(crate) struct Mcap {

@@ -5,17 +5,6 @@
 
 use super::*;
 
-/// Waits until lockstep run `run` has recorded a period (its loop runs).
-fn wait_running_lockstep(run: &StackRun) {
-    let trace = run.path("trace.csv");
-    assert!(
-        wait_for(Duration::from_secs(20), || {
-            std::fs::read_to_string(&trace).is_ok_and(|t| t.lines().count() >= 2)
-        }),
-        "the run did not start"
-    );
-}
-
 /// Asserts that `run`'s trace is the in-process simulation's of `seconds`, bit for bit:
 /// nothing `what` did reached the plant.
 fn assert_trace_untouched(run: &StackRun, seconds: &str, what: &str) {

@@ -3,8 +3,8 @@
 
 use crate::law::{expect_state, windup_blocks, JointInput, JointLaw, LawError, LawState};
 use crate::trajectory::reference;
-use ipc_types::config::{LawKind, Scenario};
-use ipc_types::params::Pbvc1Gains;
+use edrm_config::config::{LawKind, Scenario};
+use edrm_config::params::Pbvc1Gains;
 
 /// Law (24)/(25) for one joint.
 #[derive(Debug, Clone)]

@@ -1,7 +1,7 @@
 //! Reference trajectories of the paper, the same for every joint, with analytic
 //! derivatives (no numerical differentiation anywhere in the loop).
 
-use ipc_types::config::Scenario;
+use edrm_config::config::Scenario;
 use std::f64::consts::PI;
 
 /// The desired position and its first two derivatives at one instant.

@@ -5,9 +5,9 @@
 //! actuators), as in the paper's comparison.
 
 use crate::trajectory::reference;
-use ipc_types::config::{RunConfig, Scenario};
-use ipc_types::presets::GRAVITY_M_S2;
-use ipc_types::MAX_JOINTS;
+use edrm_config::config::{RunConfig, Scenario};
+use edrm_config::presets::GRAVITY_M_S2;
+use edrm_config::MAX_JOINTS;
 use model::{Arm, JVec};
 
 /// The limiter (46)–(47): τ = u + ψ with ψ = (τ̄ − |u|) f(u), f = 0 inside the bound and
@@ -37,7 +37,7 @@ pub struct TorqueLaw {
 impl TorqueLaw {
     /// The law of a run, its arm model equal to the plant's (the paper's assumption).
     pub fn from_config(cfg: &RunConfig) -> Self {
-        let per_joint = |f: fn(&ipc_types::params::TorqueJointGains) -> f64| {
+        let per_joint = |f: fn(&edrm_config::params::TorqueJointGains) -> f64| {
             let mut x = JVec::zeros();
             for (j, jc) in cfg.joints.iter().enumerate() {
                 x[j] = f(&jc.gains.torque);
@@ -85,7 +85,7 @@ impl TorqueLaw {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ipc_types::config::LawKind;
+    use edrm_config::config::LawKind;
 
     #[test]
     fn limiter_saturates_at_the_bound_and_passes_inside() {

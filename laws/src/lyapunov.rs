@@ -44,8 +44,8 @@ pub fn residual(a: &Matrix3<f64>, p: &Matrix3<f64>) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ipc_types::config::Scenario;
-    use ipc_types::presets::pbvc2_gains;
+    use edrm_config::config::Scenario;
+    use edrm_config::presets::pbvc2_gains;
 
     #[test]
     fn solutions_of_paper_gains_have_tiny_residual_and_are_positive_definite() {

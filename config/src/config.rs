@@ -385,7 +385,8 @@ pub const MAX_PERIODS: u64 = 5_000_000;
 /// The largest `--hold-periods` and `--miss-limit` accepted [periods].
 pub const MAX_WATCHDOG_PERIODS: u32 = 100_000;
 
-pub(crate) fn out_of_range(
+/// A value outside its range: the field, the value and what would do.
+pub fn out_of_range(
     field: impl Into<String>,
     value: impl ToString,
     advice: impl Into<String>,
@@ -576,7 +577,7 @@ impl RunConfig {
     /// Checks every field: the checks of [`checks::CHECKS`], in order, the first failure
     /// returned. Law-specific conditions that need the law's own numerics (Remark 2 for
     /// law (33)) are checked when the law is built, from this configuration, before any
-    /// process starts; the host's core ids by [`crate::os::rt::check_host`].
+    /// process starts; the host's core ids by `ipc_types::os::rt::check_host`.
     pub fn validate(&self) -> Result<(), ConfigError> {
         for (_, check) in checks::CHECKS {
             check(self)?;

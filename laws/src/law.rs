@@ -3,7 +3,7 @@
 //! [`build_joint_law`].
 
 use crate::{pbvc1::Pbvc1, pbvc2::Pbvc2};
-use ipc_types::config::{LawKind, RunConfig, ValidConfig};
+use edrm_config::config::{LawKind, RunConfig, ValidConfig};
 
 /// What a per-joint law sees each period.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -127,7 +127,7 @@ pub fn with_gains(
 /// `k3`, `k`, `psi`), the one place a gain is set by name. The caller validates the
 /// result (field ranges, then Remark 2 when the law is built).
 pub fn override_gains(
-    gains: &mut ipc_types::params::JointGains,
+    gains: &mut edrm_config::params::JointGains,
     law: LawKind,
     spec: &str,
 ) -> Result<(), String> {

@@ -10,8 +10,8 @@
 use crate::law::{expect_state, windup_blocks, JointInput, JointLaw, LawError, LawState};
 use crate::lyapunov;
 use crate::trajectory::reference;
-use ipc_types::config::{LawKind, Scenario};
-use ipc_types::params::Pbvc2Gains;
+use edrm_config::config::{LawKind, Scenario};
+use edrm_config::params::Pbvc2Gains;
 use nalgebra::Matrix3;
 
 /// The last rows of P and P* and the closed-loop gains, derived from the gains.
@@ -174,7 +174,7 @@ impl JointLaw for Pbvc2 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ipc_types::presets::pbvc2_gains;
+    use edrm_config::presets::pbvc2_gains;
 
     #[test]
     fn paper_designs_solve_both_lyapunov_equations() {

@@ -1,0 +1,37 @@
+//! The stack's runtime, below every command line: a run in phases and what it records.
+//!
+//! - [`stack`]: a multi-process run — `launch`, `run` (the loop), `service` (status and
+//!   swap), `finish` (stop and records); the command `gate`, the `roles` (swap,
+//!   standby, failover, liveness), the children and their cgroups.
+//! - [`simulate`]: plant and laws in one process, deterministic.
+//! - [`limits`]: clamping with counters.
+//! - [`record`]: the trace, metrics (44) and their files; [`stream`]: the writer that
+//!   streams a run's records while it lasts; [`recording`]: the MCAP recording;
+//!   [`telemetry`]: the live snapshots for viewers.
+//! - [`latency`], [`misses`], [`verdict`]: hop histograms, missed and bad periods and
+//!   their causes, and what the run's ending says.
+//! - [`stackfile`]: the stack file (TOML) ⇄ run configuration; [`outdir`]: the claim
+//!   on a run's output directory.
+
+pub mod latency;
+pub mod limits;
+pub mod misses;
+pub mod outdir;
+pub mod record;
+pub mod recording;
+pub mod simulate;
+pub mod stack;
+pub mod stackfile;
+pub mod stream;
+pub mod telemetry;
+pub mod verdict;
+
+/// Cases per property test: `default` in the test suite, `EDRM_FUZZ_CASES` for a long
+/// run (`tools/fuzz-long`). For the property tests of this crate and the supervisor's.
+#[doc(hidden)]
+pub fn fuzz_cases(default: u32) -> u32 {
+    std::env::var("EDRM_FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}

@@ -7,7 +7,7 @@ Usage:
     tools/miss_breakdown.py RUN RUN.perf [--json OUT.json]
 
 The run writes RUN/misses.csv (one row per missed period: the stamps of the period's
-chain in CLOCK_MONOTONIC ns and the hop that made it late, see supervisor/src/misses.rs)
+chain in CLOCK_MONOTONIC ns and the hop that made it late, see runtime/src/misses.rs)
 and RUN/processes.json (the pids). With the trace recorded on the same clock, each miss
 is put into one of these classes, for the process the hop waited on:
 

@@ -54,8 +54,13 @@ pub fn core_of(cfg: &RunConfig, role: Role) -> Option<usize> {
 /// that busy-polls has a core for each of its polling processes.
 pub fn check_host(cfg: &RunConfig) -> Result<(), ConfigError> {
     check_cores(cfg)?;
-    let cpus = current_set().map_or(configured_cores(), |s| cores_in(&s).count());
-    check_poll_cores(cfg, cpus)
+    check_poll_cores(cfg, usable_cores())
+}
+
+/// The cores this process may run on (its CPU mask; every configured core if the
+/// kernel does not say).
+pub fn usable_cores() -> usize {
+    current_set().map_or(configured_cores(), |s| cores_in(&s).count())
 }
 
 /// `--wake poll` in realtime: every process of the chain (plant, supervisor, each

@@ -200,9 +200,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let mut cases = cases(args);
     // A busy-polling case needs a core per process: on a machine without them it
     // measures only the scheduler's turns (the run refuses it), so it is left out, said.
+    let cpus = ipc_types::os::rt::usable_cores();
     cases.retain(|&(rate, joints, wake)| {
         let cfg = stack_config("bench-check", rate, joints, wake, duration, args);
-        let cpus = ipc_types::os::rt::current_cpus().map_or(0, |c| c.split(',').count());
         match ipc_types::os::rt::check_poll_cores(&cfg, cpus) {
             Ok(()) => true,
             Err(e) => {

@@ -115,6 +115,16 @@ fn kill_9_with_a_standby_in_realtime_is_reported_and_loses_no_row() {
     assert_no_leftovers(&id);
 }
 
+/// Starts lockstep run `run`, kills child `name` with SIGKILL once the loop runs, and
+/// waits for the run's end: its output and the victim's pid.
+fn kill_mid_lockstep_run(run: &StackRun, name: &str) -> (Output, u32) {
+    let child = run.spawn();
+    let victim = run.pid_of(name);
+    wait_running_lockstep(run);
+    signal(victim, libc::SIGKILL);
+    (child.wait_with_output().unwrap(), victim)
+}
+
 #[test]
 fn without_a_standby_the_damping_fallback_applies_minus_b_times_the_velocity() {
     // Lockstep, so every period's command and state are in the recording: after the
@@ -133,11 +143,7 @@ fn without_a_standby_the_damping_fallback_applies_minus_b_times_the_velocity() {
     ]);
     let rec = run.path("run.mcap");
     let run = run.args(&[rec.to_str().unwrap()]);
-    let child = run.spawn();
-    let victim = run.pid_of("controller-1");
-    wait_running_lockstep(&run);
-    signal(victim, libc::SIGKILL);
-    let out = child.wait_with_output().unwrap();
+    let (out, victim) = kill_mid_lockstep_run(&run, "controller-1");
     assert_completed_with_faults(&out, &run.dir);
     let c = run.counters();
     assert_eq!(c.per_joint("roles.held_periods"), vec![0, 50], "{c}");
@@ -176,11 +182,7 @@ fn with_restart_a_killed_controller_is_replaced_and_tracks_again() {
     let run = StackRun::new("restart")
         .lockstep()
         .args(&["--restart", "--rms-from", "0"]);
-    let child = run.spawn();
-    let victim = run.pid_of("controller-1");
-    wait_running_lockstep(&run);
-    signal(victim, libc::SIGKILL);
-    let out = child.wait_with_output().unwrap();
+    let (out, victim) = kill_mid_lockstep_run(&run, "controller-1");
     // A death is a fault even when the restart mends it.
     assert_completed_with_faults(&out, &run.dir);
     let c = run.counters();

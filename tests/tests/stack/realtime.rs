@@ -47,26 +47,17 @@ fn realtime_run_counts_and_reports_deadline_misses() {
     // The loop's latency is recorded for every period, missed ones too (no coordinated
     // omission): each of the 2000 periods closes with the state after it.
     let latency = json(&run.path("latency.json"));
-    let count_of = |hop: &str| {
-        latency
-            .as_array()
-            .unwrap()
-            .iter()
-            .find(|r| r["hop"] == hop)
-            .and_then(|r| r["count"].as_u64())
-            .unwrap_or(0)
-    };
-    assert_eq!(count_of("loop"), 2000, "{latency}");
-    // The plant's miss flags against the loop's own latency: a period whose command
-    // reached the plant more than a period after the state went out reached it after
-    // the next deadline, so it is a miss. Wherever a percentile of the loop is above
-    // the period, at least that share of the periods must be counted missed.
     let lp = latency
         .as_array()
         .unwrap()
         .iter()
         .find(|r| r["hop"] == "loop")
-        .unwrap();
+        .unwrap_or_else(|| panic!("no loop hop in {latency}"));
+    assert_eq!(lp["count"].as_u64(), Some(2000), "{latency}");
+    // The plant's miss flags against the loop's own latency: a period whose command
+    // reached the plant more than a period after the state went out reached it after
+    // the next deadline, so it is a miss. Wherever a percentile of the loop is above
+    // the period, at least that share of the periods must be counted missed.
     for (key, above) in [
         ("p50_us", 0.5),
         ("p90_us", 0.1),
@@ -76,9 +67,9 @@ fn realtime_run_counts_and_reports_deadline_misses() {
     ] {
         // 1 µs of slack for the histogram's 3 significant digits.
         if lp[key].as_f64().unwrap() > 1001.0 {
-            let at_least = ((above * 2000.0) as u64).max(1) - 1;
+            let at_least = ((above * 2000.0) as u64).saturating_sub(1).max(1);
             assert!(
-                misses >= at_least.max(1),
+                misses >= at_least,
                 "loop {key} {} µs > the period, but only {misses} misses counted",
                 lp[key]
             );

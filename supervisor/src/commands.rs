@@ -284,6 +284,31 @@ pub fn remote_record(
     }
 }
 
+/// `supervisor top`: the view of a stack on this machine, or through its bridge.
+pub fn top(
+    args: &crate::top::TopArgs,
+    zenoh: Option<&str>,
+    c: &crate::cli::ZenohClient,
+) -> anyhow::Result<()> {
+    crate::top::check(args)?;
+    ipc_types::os::rt::as_viewer();
+    let Some(target) = zenoh else {
+        let mut feed = crate::top::LocalFeed::open(&args.run_id)?;
+        return crate::top::run(args, &mut feed, &args.run_id);
+    };
+    #[cfg(feature = "zenoh")]
+    return crate::top::run(
+        args,
+        &mut crate::remote::RemoteFeed::open(c, target)?,
+        target,
+    );
+    #[cfg(not(feature = "zenoh"))]
+    {
+        let _ = (c, target);
+        no_zenoh()
+    }
+}
+
 /// `swap --zenoh HOST/RUN`.
 pub fn remote_swap(a: &crate::control::SwapArgs, target: &str) -> anyhow::Result<()> {
     #[cfg(feature = "zenoh")]

@@ -1,26 +1,20 @@
-//! The supervisor: the command-line front end of the stack over its runtime (the
-//! `runtime` crate, re-exported under the old module paths).
+//! The supervisor: the command-line front end of the stack, one function per verb over
+//! the crates that do the work.
 //!
-//! - [`cli`]: the flags shared by every run command, turned into one
-//!   [`ipc_types::config::RunConfig`] and validated.
-//! - [`commands`]: one function per verb; [`control`]: the swap/status/list clients.
-//! - [`paper`]: the reproduction of Tables 4 and 6; [`figures`]: the figures.
-//! - [`bench`], [`top`], [`replay`], `remote` (the zenoh bridge, feature `zenoh`).
+//! - [`commands`]: one function per verb; [`paper`]: the reproduction of Tables 4 and 6.
+//! - The stack's runtime (the loop and the run's records) is the `runtime` crate, its
+//!   flags `flags`, the control clients `client`, the figures `figures`, the terminal
+//!   view `top`, replay `replay`, the benchmark `bench`, and the zenoh bridge `remote`
+//!   (feature `zenoh`). Their modules keep their old paths here.
 
-// The runtime (the loop and the run's records) is its own crate; its modules keep their
-// paths here.
+pub use ::bench;
+#[cfg(feature = "zenoh")]
+pub use remote;
 pub use runtime::{
     latency, limits, misses, outdir, record, recording, simulate, stack, stackfile, stream,
     telemetry, verdict,
 };
+pub use {client as control, figures, flags as cli, replay, top};
 
-pub mod bench;
-pub mod cli;
 pub mod commands;
-pub mod control;
-pub mod figures;
 pub mod paper;
-#[cfg(feature = "zenoh")]
-pub mod remote;
-pub mod replay;
-pub mod top;

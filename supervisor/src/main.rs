@@ -119,7 +119,15 @@ enum Command {
     /// since the start, p99 sparklines), misses, who drives each joint, the last swap,
     /// events as they happen. Any number of viewers may open and close it while the
     /// loop runs; `q` quits. `--once` prints one frame and leaves.
-    Top(supervisor::top::TopArgs),
+    Top {
+        #[command(flatten)]
+        view: supervisor::top::TopArgs,
+        /// A stack on another host, through its zenoh bridge: HOST/RUN
+        #[arg(long, value_name = "HOST/RUN", conflicts_with = "run_id")]
+        zenoh: Option<String>,
+        #[command(flatten)]
+        client: supervisor::cli::ZenohClient,
+    },
     /// Replay a recording (`run --record FILE.mcap`) against a controller: the recorded
     /// states of one joint are fed to a candidate process in lockstep and its commands
     /// compared with the recorded ones (largest and RMS difference, first divergence,
@@ -264,9 +272,13 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
             ipc_types::os::signals::terminate_with_parent();
             supervisor::commands::bridge(&args)
         }
-        Command::Top(args) => {
+        Command::Top {
+            view,
+            zenoh,
+            client,
+        } => {
             ipc_types::os::signals::install();
-            supervisor::top::run(&args)
+            supervisor::commands::top(&view, zenoh.as_deref(), &client)
         }
         Command::Replay(args) => {
             ipc_types::os::signals::install();

@@ -144,17 +144,17 @@ impl RunArgs {
         }
         let (text, origin) = match &self.config {
             Some(path) => (
-                crate::stackfile::read_file(path)?,
+                runtime::stackfile::read_file(path)?,
                 path.display().to_string(),
             ),
             None => (String::new(), "the defaults".to_string()),
         };
-        let base = crate::stackfile::Base {
+        let base = runtime::stackfile::Base {
             scenario: given.has("scenario").then_some(self.scenario),
             law: given.has("law").then_some(self.law),
             joints: given.has("joints").then_some(self.joints),
         };
-        let mut cfg = crate::stackfile::parse(&text, &origin, &self.sets, base)?;
+        let mut cfg = runtime::stackfile::parse(&text, &origin, &self.sets, base)?;
         if let Some(id) = &self.run_id {
             cfg.run_id = id.clone();
         }
@@ -276,7 +276,7 @@ pub fn validate(cfg: RunConfig) -> anyhow::Result<ValidConfig> {
     let valid = match cfg.clone().into_valid() {
         Ok(valid) => valid,
         Err(e) => {
-            let mut said = crate::stackfile::explain(&e, &cfg);
+            let mut said = runtime::stackfile::explain(&e, &cfg);
             if let ConfigError::OutOfRange { field, .. } = &e {
                 if let Some((_, flag)) = FLAG_OF.iter().find(|(path, _)| path == field) {
                     said = said.replacen(field.as_str(), &format!("{field} ({flag})"), 1);

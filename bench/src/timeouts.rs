@@ -2,11 +2,11 @@
 //! deadline returns when nothing ends it early. A loop that waits "for the message or
 //! the deadline" oversleeps by this much every time the message is late.
 
-use crate::latency::Hop;
 use ipc_types::config::WakeMode;
 use ipc_types::os::clock::{now_ns, sleep_until_ns};
 use ipc_types::services::{self, IpcError, Wake};
 use ipc_types::wait::Waiter;
+use runtime::latency::Hop;
 use std::time::Duration;
 
 /// The timeout of every measured wait [ns]: 30 % of a 1 kHz period.

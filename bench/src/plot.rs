@@ -5,7 +5,7 @@ use super::*;
 /// Percentile-distribution plot: latency [µs, log] against percentile (as "nines").
 pub(super) fn plot(r: &BenchReport, path: &Path) -> anyhow::Result<()> {
     use plotters::prelude::*;
-    crate::figures::fonts()?;
+    figures::fonts()?;
     let quantiles = [
         0.0, 0.5, 0.75, 0.9, 0.95, 0.99, 0.995, 0.999, 0.9995, 0.9999,
     ];

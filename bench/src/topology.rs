@@ -10,8 +10,6 @@
 //! validation or recording. Its misses are what the process topology costs on this
 //! machine; the stack's misses beyond them are what the stack adds.
 
-use crate::misses::MissBursts;
-use crate::stack::children::Children;
 use anyhow::{bail, Context};
 use ipc_types::config::{RunConfig, ValidConfig};
 use ipc_types::messages::*;
@@ -19,6 +17,8 @@ use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
 use ipc_types::services::{self, Wake};
 use ipc_types::wait::Waiter;
+use runtime::misses::MissBursts;
+use runtime::stack::children::Children;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -244,7 +244,7 @@ fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
 pub fn run(cfg: &ValidConfig, dir: &Path) -> anyhow::Result<TopologyResult> {
     std::fs::create_dir_all(dir)?;
     let cfg_path = dir.join("config.json");
-    std::fs::write(&cfg_path, crate::record::to_json(cfg))?;
+    std::fs::write(&cfg_path, runtime::record::to_json(cfg))?;
     let run = cfg.run_id.as_str();
     let n = cfg.joints();
     let node = services::node(run, "topo-gate")?;

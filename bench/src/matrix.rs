@@ -83,13 +83,13 @@ pub(super) fn lockstep_throughput(
     cfg.run_id = format!("{id}-ls");
     cfg.duration_s = seconds;
     cfg.rms_window_s = [0.0, seconds];
-    let cfg = crate::cli::validate(cfg)?;
+    let cfg = flags::validate(cfg)?;
     let periods = cfg.periods();
     let t = Instant::now();
     run_stack(&cfg, &out.join("lockstep"), &StackOptions::default())?;
     let stack_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    crate::simulate::simulate(&cfg)?;
+    runtime::simulate::simulate(&cfg)?;
     let sim_s = t.elapsed().as_secs_f64();
     let one_way_p50_us = floors
         .iter()
@@ -110,7 +110,7 @@ pub(super) fn swap_bench(
     seconds: f64,
     args: &BenchArgs,
 ) -> anyhow::Result<SwapBench> {
-    let plain = crate::cli::validate(stack_config(
+    let plain = flags::validate(stack_config(
         &format!("{id}-sw0"),
         1000,
         2,
@@ -135,7 +135,7 @@ pub(super) fn swap_bench(
             law: LawKind::Pbvc1,
         })
         .collect();
-    let with = crate::cli::validate(with)?;
+    let with = flags::validate(with)?;
     let b = run_stack(
         &with,
         &out.join("swap-every-250ms"),

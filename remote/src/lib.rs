@@ -24,10 +24,15 @@
 //! `tcp/127.0.0.1:7447` (`--zenoh-connect`). Reaching other hosts — endpoints, a router,
 //! TLS, access control — is a choice made in a zenoh configuration file
 //! (`--zenoh-config`), which then decides everything.
+//!
+//! The crate is empty without its `zenoh` feature (the workspace's default build and
+//! `cargo test --workspace` then never compile zenoh); `supervisor`'s own `zenoh`
+//! feature turns it on.
+#![cfg(feature = "zenoh")]
 
-use crate::cli::{BridgeArgs, ZenohClient, ZenohRun};
-use crate::control::{ask, swap_request, SwapArgs};
 use anyhow::{bail, Context as _};
+use client::{ask, swap_request, SwapArgs};
+use flags::{BridgeArgs, ZenohClient, ZenohRun};
 use ipc_types::messages::{
     as_bytes, from_bytes, read_text, ControlKind, EventMessage, JointState, Plain, Roster,
     Telemetry,
@@ -189,7 +194,7 @@ pub fn check_run_flags(z: &ZenohRun) -> anyhow::Result<()> {
 
 /// The credential in `file`: its first line, at least 16 characters.
 pub fn credential(file: &Path) -> anyhow::Result<String> {
-    let text = crate::stackfile::read_bounded(file, "the credential file", 64 * 1024)?;
+    let text = runtime::stackfile::read_bounded(file, "the credential file", 64 * 1024)?;
     let c = text.lines().next().unwrap_or("").trim().to_string();
     if c.len() < 16 {
         bail!(
@@ -458,7 +463,7 @@ fn answer_queries(
                 c.status_queries += 1;
                 ask(
                     run,
-                    crate::control::empty(ControlKind::Status),
+                    client::empty(ControlKind::Status),
                     Duration::from_secs(2),
                 )
                 .map_err(|e| format!("{e:#}"))
@@ -666,7 +671,7 @@ pub fn list(c: &ZenohClient) -> anyhow::Result<()> {
         "laws",
         "uptime s"
     );
-    let f = crate::control::field;
+    let f = client::field;
     for v in rows {
         ipc_types::tell!(
             "{:<16} {:<30} {:<9} {:>6} {:>6} {:<8} {:>9}  {}",
@@ -741,7 +746,6 @@ pub struct RemoteFeed {
     telemetry:
         zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
     events: zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
-    next_event: u64,
 }
 
 impl RemoteFeed {
@@ -761,12 +765,12 @@ impl RemoteFeed {
             session,
             telemetry,
             events,
-            next_event: 0,
         })
     }
+}
 
-    /// Reads what came into `view`; whether a snapshot came.
-    pub fn read(&mut self, view: &mut crate::top::View) -> bool {
+impl top::Feed for RemoteFeed {
+    fn read(&mut self, view: &mut top::View) -> anyhow::Result<bool> {
         let mut got = false;
         while let Ok(Some(s)) = self.telemetry.try_recv() {
             if let Some(t) = from_bytes::<Telemetry>(&s.payload().to_bytes()) {
@@ -776,13 +780,10 @@ impl RemoteFeed {
         }
         while let Ok(Some(s)) = self.events.try_recv() {
             if let Some(e) = from_bytes::<EventMessage>(&s.payload().to_bytes()) {
-                if e.seq >= self.next_event {
-                    self.next_event = e.seq + 1;
-                    view.event(&e);
-                }
+                view.event(&e);
             }
         }
-        got
+        Ok(got)
     }
 }
 
@@ -809,8 +810,8 @@ pub fn record(
         serde_json::from_str(&config_json).with_context(|| {
             format!("the configuration of {host}/{run} is not one this supervisor reads")
         })?;
-    let toml = crate::stackfile::to_toml(&cfg)?;
-    let mut rec = crate::recording::Recorder::create(out, cfg.joints(), &toml, &config_json)?;
+    let toml = runtime::stackfile::to_toml(&cfg)?;
+    let mut rec = runtime::recording::Recorder::create(out, cfg.joints(), &toml, &config_json)?;
     let sub = |leaf: &str| {
         session
             .declare_subscriber(key(&host, &run, leaf))
@@ -843,13 +844,13 @@ pub fn record(
         }
         while let Ok(Some(s)) = roster.try_recv() {
             if let Some(r) = from_bytes::<Roster>(&s.payload().to_bytes()) {
-                rec.entry(&crate::recording::Entry::Roster(r));
+                rec.entry(&runtime::recording::Entry::Roster(r));
                 counts[2] += 1;
             }
         }
         while let Ok(Some(s)) = state.try_recv() {
             if let Some(st) = from_bytes::<JointState>(&s.payload().to_bytes()) {
-                rec.entry(&crate::recording::Entry::State(st));
+                rec.entry(&runtime::recording::Entry::State(st));
                 counts[3] += 1;
             }
         }

@@ -37,9 +37,6 @@ use matrix::*;
 use plot::*;
 pub use report::{table, BenchReport, Floor, StackCase, SwapBench, Throughput};
 
-use crate::latency::{Hop, Summary};
-use crate::record::to_json;
-use crate::stack::run::{run_stack, StackOptions};
 use anyhow::{bail, Context};
 use iceoryx2::prelude::PortFactory as _;
 use ipc_types::config::{ClockMode, LawKind, Placement, RunConfig, Scenario, WakeMode};
@@ -47,6 +44,9 @@ use ipc_types::messages::JointState;
 use ipc_types::os::clock::{now_ns, sleep_until_ns};
 use ipc_types::services::{self, IpcError, PingPong};
 use ipc_types::wait::Waiter;
+use runtime::latency::{Hop, Summary};
+use runtime::record::to_json;
+use runtime::stack::run::{run_stack, StackOptions};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -138,11 +138,11 @@ fn check_counts(args: &BenchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Fails with [`crate::stack::Interrupted`] once SIGINT or SIGTERM arrived: the bench
+/// Fails with [`runtime::stack::Interrupted`] once SIGINT or SIGTERM arrived: the bench
 /// stops between (and inside) its measurements, its children ended.
-pub(super) fn interrupted() -> anyhow::Result<()> {
+pub(crate) fn interrupted() -> anyhow::Result<()> {
     if ipc_types::os::signals::termination_requested() {
-        return Err(crate::stack::Interrupted(format!(
+        return Err(runtime::stack::Interrupted(format!(
             "bench interrupted by signal {}",
             ipc_types::os::signals::signal()
         ))
@@ -170,36 +170,78 @@ fn base_id() -> String {
 pub fn observe_only(args: &BenchArgs) -> anyhow::Result<observe::ObserveReport> {
     check_counts(args)?;
     let duration = args.duration.unwrap_or(10.0);
-    let _claim = crate::outdir::claim(&args.out, "bench --observe")?;
+    let _claim = runtime::outdir::claim(&args.out, "bench --observe")?;
     observe::run(args, &args.out, duration, args.rounds.unwrap_or(3))
 }
 
 /// Runs the benchmark; returns the report (also printed and written).
 pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
-    let mut args = args.clone();
-    check_counts(&args)?;
-    if let Some(path) = &args.config {
-        let text = crate::stackfile::read_file(path)?;
-        let base = crate::stackfile::parse(
-            &text,
-            &path.display().to_string(),
-            &args.sets,
-            crate::stackfile::Base::default(),
-        )?;
-        crate::cli::validate(base.clone())?;
-        args.base = Some(base);
-    }
-    let args = &args;
+    let args = &with_base(args)?;
     let duration = args.duration.unwrap_or(if args.quick { 3.0 } else { 10.0 });
     if args.observe {
         anyhow::bail!("--observe runs through `observe_only`");
     }
-    let samples = args
-        .ipc_samples
-        .unwrap_or(if args.quick { 3000 } else { 10000 });
+    let cases = runnable_cases(args, duration)?;
+    let _claim = runtime::outdir::claim(&args.out, "bench")?;
+    let id = base_id();
+    let placement_cfg = stack_config("placement", 1000, 2, WakeMode::Blocking, 1.0, args);
+    let chain_core = ipc_types::os::rt::core_of(&placement_cfg, ipc_types::os::rt::Role::Plant);
+    let (source, floors) = measure_floors(args, &cases, &id, duration, chain_core)?;
+    let (results, comparisons) = measure_stacks(args, &cases, &id, duration)?;
+    interrupted()?;
+    ipc_types::say!("bench: lockstep throughput, 2 joints");
+    let throughput = isolated(|| {
+        lockstep_throughput(&id, &args.out, &floors, if args.quick { 5.0 } else { 15.0 })
+    })?;
+    interrupted()?;
+    ipc_types::say!("bench: hot swaps every 250 ms vs none, 1 kHz, {duration} s each");
+    let swap = Some(isolated(|| {
+        swap_bench(&id, &args.out, duration.max(3.0), args)
+    })?);
+    interrupted()?;
+    let report = BenchReport {
+        timer_floor_source: source,
+        floors,
+        comparisons,
+        cases: results,
+        throughput,
+        swap,
+    };
+    std::fs::write(args.out.join("bench.json"), to_json(&report))?;
+    plot(&report, &args.out.join("bench.svg"))?;
+    ipc_types::tell_raw!("{}", table(&report));
+    ipc_types::tell!(
+        "wrote {}/bench.json and {}/bench.svg",
+        args.out.display(),
+        args.out.display()
+    );
+    Ok(report)
+}
+
+/// The arguments with `--config FILE` (and its `--set`s) read and validated as the
+/// base configuration of every case.
+fn with_base(args: &BenchArgs) -> anyhow::Result<BenchArgs> {
+    let mut args = args.clone();
+    check_counts(&args)?;
+    if let Some(path) = &args.config {
+        let text = runtime::stackfile::read_file(path)?;
+        let base = runtime::stackfile::parse(
+            &text,
+            &path.display().to_string(),
+            &args.sets,
+            runtime::stackfile::Base::default(),
+        )?;
+        flags::validate(base.clone())?;
+        args.base = Some(base);
+    }
+    Ok(args)
+}
+
+/// The cases to measure, each validated before anything is measured; a busy-polling
+/// case needs a core per process — on a machine without them it measures only the
+/// scheduler's turns (the run refuses it) —, so it is left out, and said.
+fn runnable_cases(args: &BenchArgs, duration: f64) -> anyhow::Result<Vec<(u32, usize, WakeMode)>> {
     let mut cases = cases(args);
-    // A busy-polling case needs a core per process: on a machine without them it
-    // measures only the scheduler's turns (the run refuses it), so it is left out, said.
     let cpus = ipc_types::os::rt::usable_cores();
     cases.retain(|&(rate, joints, wake)| {
         let cfg = stack_config("bench-check", rate, joints, wake, duration, args);
@@ -213,7 +255,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     });
     // Every case's configuration is checked before anything is measured.
     for &(rate, joints, wake) in &cases {
-        crate::cli::validate(stack_config(
+        flags::validate(stack_config(
             "bench-check",
             rate,
             joints,
@@ -228,17 +270,29 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
             )
         })?;
     }
-    let _claim = crate::outdir::claim(&args.out, "bench")?;
+    Ok(cases)
+}
+
+/// The machine's floors: the IPC round trip at each case's rate and wake mode (both
+/// ends on the chain's core, at its priority), the timer's wake-up lateness, and each
+/// wait primitive's timeout overshoot. Returns the timer floor's source and the floors.
+fn measure_floors(
+    args: &BenchArgs,
+    cases: &[(u32, usize, WakeMode)],
+    id: &str,
+    duration: f64,
+    chain_core: Option<usize>,
+) -> anyhow::Result<(String, Vec<Floor>)> {
+    let samples = args
+        .ipc_samples
+        .unwrap_or(if args.quick { 3000 } else { 10000 });
     let mut wakes: Vec<WakeMode> = cases.iter().map(|c| c.2).collect();
     wakes.sort_by_key(|w| wake_name(*w));
     wakes.dedup();
     if !wakes.contains(&WakeMode::Blocking) {
         wakes.push(WakeMode::Blocking);
     }
-    let id = base_id();
     let mut floors = Vec::new();
-    let placement_cfg = stack_config("placement", 1000, 2, WakeMode::Blocking, 1.0, args);
-    let chain_core = ipc_types::os::rt::core_of(&placement_cfg, ipc_types::os::rt::Role::Plant);
     // The IPC floor as the stack runs: at each rate a stack case runs at, both ends on
     // the core the stack's chain runs on (when placed on one) and at its priority.
     let mut rates: Vec<u32> = cases.iter().map(|c| c.0).collect();
@@ -297,6 +351,17 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         });
     }
 
+    Ok((source, floors))
+}
+
+/// Every stack case: the 2-joint blocking cases against their floors in alternated
+/// rounds (`compare`), the others once; a run that fails counts as all periods missed.
+fn measure_stacks(
+    args: &BenchArgs,
+    cases: &[(u32, usize, WakeMode)],
+    id: &str,
+    duration: f64,
+) -> anyhow::Result<(Vec<StackCase>, Vec<compare::Comparison>)> {
     interrupted()?;
     let mut results = Vec::new();
     let mut comparisons = Vec::new();
@@ -311,7 +376,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
             } else {
                 duration
             };
-            let cfg = crate::cli::validate(stack_config(
+            let cfg = flags::validate(stack_config(
                 &format!("{id}-c{k}"),
                 rate,
                 joints,
@@ -332,7 +397,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
             "bench: stack at {rate} Hz, {joints} joints, {} wake-ups, {duration} s",
             wake_name(wake)
         );
-        let cfg = crate::cli::validate(stack_config(
+        let cfg = flags::validate(stack_config(
             &format!("{id}-s{k}"),
             rate,
             joints,
@@ -363,32 +428,5 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         }
     }
 
-    interrupted()?;
-    ipc_types::say!("bench: lockstep throughput, 2 joints");
-    let throughput = isolated(|| {
-        lockstep_throughput(&id, &args.out, &floors, if args.quick { 5.0 } else { 15.0 })
-    })?;
-    interrupted()?;
-    ipc_types::say!("bench: hot swaps every 250 ms vs none, 1 kHz, {duration} s each");
-    let swap = Some(isolated(|| {
-        swap_bench(&id, &args.out, duration.max(3.0), args)
-    })?);
-    interrupted()?;
-    let report = BenchReport {
-        timer_floor_source: source,
-        floors,
-        comparisons,
-        cases: results,
-        throughput,
-        swap,
-    };
-    std::fs::write(args.out.join("bench.json"), to_json(&report))?;
-    plot(&report, &args.out.join("bench.svg"))?;
-    ipc_types::tell_raw!("{}", table(&report));
-    ipc_types::tell!(
-        "wrote {}/bench.json and {}/bench.svg",
-        args.out.display(),
-        args.out.display()
-    );
-    Ok(report)
+    Ok((results, comparisons))
 }

@@ -40,7 +40,7 @@ pub struct SwapArgs {
     #[arg(long, value_name = "FILE", requires = "zenoh")]
     pub credential_file: Option<PathBuf>,
     #[command(flatten)]
-    pub client: crate::cli::ZenohClient,
+    pub client: flags::ZenohClient,
 }
 
 /// A timeout in seconds: finite, positive, at most an hour.
@@ -62,7 +62,7 @@ const SUPERVISOR_LOOK: Duration = Duration::from_millis(200);
 
 /// Sends `req` to the supervisor of `run_id` and waits for its answer (at most
 /// `timeout`, and no longer than about [`SUPERVISOR_LOOK`] past the supervisor's end).
-pub(crate) fn ask(
+pub fn ask(
     run_id: &str,
     req: ControlRequest,
     timeout: Duration,
@@ -110,7 +110,7 @@ pub(crate) fn ask(
 }
 
 /// A request of `kind` with nothing else in it.
-pub(crate) fn empty(kind: ControlKind) -> ControlRequest {
+pub fn empty(kind: ControlKind) -> ControlRequest {
     ControlRequest {
         kind: kind.code(),
         joint: 0,
@@ -139,7 +139,7 @@ pub fn swap(a: &SwapArgs) -> anyhow::Result<()> {
 }
 
 /// The control request of a swap (the executable checked on this host).
-pub(crate) fn swap_request(a: &SwapArgs) -> anyhow::Result<ControlRequest> {
+pub fn swap_request(a: &SwapArgs) -> anyhow::Result<ControlRequest> {
     let mut req = empty(ControlKind::Swap);
     req.joint = a.joint as u32;
     req.law = law_code(a.law);
@@ -181,7 +181,7 @@ pub fn status(v: &serde_json::Value, json: bool) -> anyhow::Result<()> {
 }
 
 /// A number of a status field, or "-".
-pub(crate) fn field(v: &serde_json::Value) -> String {
+pub fn field(v: &serde_json::Value) -> String {
     match v {
         serde_json::Value::Null => "-".into(),
         serde_json::Value::String(s) => s.clone(),

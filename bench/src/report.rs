@@ -29,11 +29,11 @@ pub struct StackCase {
     /// Every hop
     pub hops: Vec<Summary>,
     #[serde(skip)]
-    pub(super) latency: Option<crate::latency::Latency>,
+    pub(super) latency: Option<runtime::latency::Latency>,
 }
 
 impl StackCase {
-    pub(super) fn from_outcome(cfg: &RunConfig, o: crate::stack::run::StackOutcome) -> Self {
+    pub(super) fn from_outcome(cfg: &RunConfig, o: runtime::stack::run::StackOutcome) -> Self {
         StackCase {
             rate_hz: cfg.rate_hz,
             joints: cfg.joints(),
@@ -105,7 +105,7 @@ pub(super) fn hop<'a>(c: &'a StackCase, prefix: &str) -> Option<&'a Summary> {
 pub fn table(r: &BenchReport) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "\nFloors of this machine, measured in this run [µs]");
-    s.push_str(&crate::latency::table(
+    s.push_str(&runtime::latency::table(
         &r.floors
             .iter()
             .map(|f| f.summary.clone())

@@ -11,13 +11,13 @@
 //! Compared are the periods in which the recorded joint was driven by its controller in
 //! charge (fate `accepted` or `clamped`), against the command as that controller sent it.
 
-use crate::recording::Recording;
-use crate::stack::children::{self, Children};
 use anyhow::{bail, Context as _};
 use ipc_types::config::{ClockMode, LawKind, RtConfig, RunConfig};
 use ipc_types::messages::{JointState, STATE_FINAL};
 use ipc_types::os::clock::now_ns;
 use ipc_types::services::{self, Wake};
+use runtime::recording::Recording;
+use runtime::stack::children::{self, Children};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -160,9 +160,9 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Comparison> {
         bail!("{} has no states to replay", args.file.display());
     }
     // Claimed once the arguments are known good, before anything is written.
-    let _claim = crate::outdir::claim(&args.out, "replay")?;
+    let _claim = runtime::outdir::claim(&args.out, "replay")?;
     let cfg_path =
-        crate::record::write_config(&args.out, &cfg).context("writing the replay's config")?;
+        runtime::record::write_config(&args.out, &cfg).context("writing the replay's config")?;
     let answers = drive(&cfg, args, law, &cfg_path, &states)?;
     let mut rows = Vec::new();
     for s in &states {
@@ -192,13 +192,13 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Comparison> {
     });
     std::fs::write(
         args.out.join("replay.json"),
-        crate::record::to_json(&summary),
+        runtime::record::to_json(&summary),
     )?;
     let t: Vec<f64> = rows.iter().map(|r| r.1).collect();
     let a: Vec<f64> = rows.iter().map(|r| r.2).collect();
     let b: Vec<f64> = rows.iter().map(|r| r.3).collect();
     let unit = if cfg.voltage_input() { "V" } else { "N·m" };
-    crate::figures::plot_replay(&args.out, j, &what, unit, &t, &a, &b)?;
+    figures::plot_replay(&args.out, j, &what, unit, &t, &a, &b)?;
     Ok(c)
 }
 

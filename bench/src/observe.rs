@@ -10,9 +10,9 @@
 
 use super::matrix::stack_config;
 use super::{base_id, isolated, BenchArgs};
-use crate::latency::Summary;
-use crate::stack::run::{run_stack, StackOptions};
 use ipc_types::config::WakeMode;
+use runtime::latency::Summary;
+use runtime::stack::run::{run_stack, StackOptions};
 use serde::Serialize;
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -86,7 +86,7 @@ pub fn run(
         for (v, name) in names.iter().enumerate() {
             ipc_types::say!("bench: observe round {} of {rounds}: {name}", r + 1);
             let run_id = format!("{id}-obs{r}{v}");
-            let cfg = crate::cli::validate(stack_config(
+            let cfg = flags::validate(stack_config(
                 &run_id,
                 1000,
                 2,
@@ -140,7 +140,7 @@ pub fn run(
     ipc_types::tell_raw!("{}", table(&report));
     std::fs::write(
         out.join("bench-observe.json"),
-        crate::record::to_json(&report),
+        runtime::record::to_json(&report),
     )?;
     Ok(report)
 }
@@ -194,8 +194,8 @@ pub fn table(r: &ObserveReport) -> String {
 /// The bridged variant: the bridge process and a subscriber measuring latency.
 #[cfg(feature = "zenoh")]
 mod zenoh_side {
-    use crate::latency::{Hop, Summary};
     use ipc_types::config::ValidConfig;
+    use runtime::latency::{Hop, Summary};
     use std::path::Path;
     use std::sync::atomic::{AtomicBool, Ordering};
     use std::sync::Arc;
@@ -214,7 +214,7 @@ mod zenoh_side {
             .port();
         let ep = format!("tcp/127.0.0.1:{port}");
         let cfg_json = dir.join("config.json");
-        let z = crate::cli::ZenohRun {
+        let z = flags::ZenohRun {
             zenoh: true,
             zenoh_listen: vec![ep.clone()],
             zenoh_host: Some("bench".into()),
@@ -222,16 +222,16 @@ mod zenoh_side {
         };
         let log = std::fs::File::create(dir.join("bridge.log"))?;
         let child = std::process::Command::new(std::env::current_exe()?)
-            .args(crate::remote::bridge_args(&z, &cfg.run_id, &cfg_json))
+            .args(remote::bridge_args(&z, &cfg.run_id, &cfg_json))
             .stdout(log.try_clone()?)
             .stderr(log)
             .spawn()?;
         let stop = Arc::new(AtomicBool::new(false));
-        let client = crate::cli::ZenohClient {
+        let client = flags::ZenohClient {
             zenoh_config: None,
             zenoh_connect: vec![ep],
         };
-        let key = crate::remote::key("bench", &cfg.run_id, "telemetry");
+        let key = remote::key("bench", &cfg.run_id, "telemetry");
         let flag = stop.clone();
         let listener = std::thread::spawn(move || {
             ipc_types::os::rt::as_viewer();
@@ -240,7 +240,7 @@ mod zenoh_side {
             // The bridge listens a moment after it starts: retry the session.
             let t0 = std::time::Instant::now();
             let session = loop {
-                match crate::remote::client_session(&client) {
+                match remote::client_session(&client) {
                     Ok(s) => break Some(s),
                     Err(_) if t0.elapsed() < std::time::Duration::from_secs(10) => {
                         std::thread::sleep(std::time::Duration::from_millis(50))

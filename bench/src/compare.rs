@@ -3,9 +3,9 @@
 //! the topology floor (what the process topology costs), then the stack.
 
 use super::topology::{self, TopologyResult};
-use crate::latency::Hop;
-use crate::stack::run::{run_stack, StackOptions};
 use ipc_types::config::{ClockMode, ValidConfig};
+use runtime::latency::Hop;
+use runtime::stack::run::{run_stack, StackOptions};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -258,7 +258,7 @@ pub fn run(
     let mut ls = cfg.clone().into_inner();
     ls.mode = ClockMode::Lockstep;
     ls.run_id = format!("{}-ls", cfg.run_id);
-    let ls = crate::cli::validate(ls)?;
+    let ls = flags::validate(ls)?;
     let lockstep =
         super::isolated(|| run_stack(&ls, &out.join("lockstep"), &StackOptions::default()))?;
     let lockstep_rms = lockstep.metrics.rms_error_rad.clone();
@@ -266,7 +266,7 @@ pub fn run(
     let topo_run = |tag: &str| {
         let mut tcfg = cfg.clone().into_inner();
         tcfg.run_id = format!("{}-{tag}", cfg.run_id);
-        let tcfg = crate::cli::validate(tcfg)?;
+        let tcfg = flags::validate(tcfg)?;
         let t = super::isolated(|| topology::run(&tcfg, &out.join(format!("topology-{tag}"))));
         if let Err(e) = &t {
             ipc_types::alarm!("bench: topology floor failed ({e:#})");
@@ -305,7 +305,7 @@ pub fn run(
             super::interrupted()?;
             let mut scfg = cfg.clone().into_inner();
             scfg.run_id = format!("{}-r{r}", cfg.run_id);
-            let scfg = crate::cli::validate(scfg)?;
+            let scfg = flags::validate(scfg)?;
             let o = super::isolated(|| {
                 run_stack(
                     &scfg,
@@ -366,7 +366,7 @@ pub fn run(
 }
 
 /// One round's figures of a stack run.
-fn stack_round(o: &crate::stack::run::StackOutcome, lockstep_rms: &[f64]) -> StackRound {
+fn stack_round(o: &runtime::stack::run::StackOutcome, lockstep_rms: &[f64]) -> StackRound {
     let l = &o.latency;
     let c = &o.counters;
     StackRound {

@@ -12,7 +12,7 @@ use ipc_types::messages::{
     SHADOW_REPLACEMENT, SHADOW_STANDBY,
 };
 use ipc_types::services;
-use ratatui::layout::{Constraint, Layout};
+use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Borders, Paragraph, Row, Table};
@@ -29,17 +29,12 @@ pub const FIRST_SNAPSHOT: Duration = Duration::from_secs(5);
 /// No snapshot for this long: the view says the run ended or stalls.
 const STALE: Duration = Duration::from_secs(2);
 
-/// `supervisor top`'s arguments.
+/// `supervisor top`'s arguments (the feed's own flags, local or zenoh, are the caller's).
 #[derive(Debug, Clone, clap::Args)]
 pub struct TopArgs {
     /// The running stack (see `supervisor list`)
     #[arg(long, required_unless_present = "zenoh", default_value = "")]
     pub run_id: String,
-    /// A stack on another host, through its zenoh bridge: HOST/RUN
-    #[arg(long, value_name = "HOST/RUN", conflicts_with = "run_id")]
-    pub zenoh: Option<String>,
-    #[command(flatten)]
-    pub client: crate::cli::ZenohClient,
     /// Print one frame as text and leave (no terminal needed)
     #[arg(long)]
     pub once: bool,
@@ -64,6 +59,7 @@ pub struct View {
     /// The deadline misses of the previous snapshot (for misses per snapshot)
     pub misses_history: VecDeque<u64>,
     last_window: Option<u64>,
+    next_event: u64,
     prev_misses: u64,
 }
 
@@ -94,8 +90,13 @@ impl View {
         self.latest_at = Some(now);
     }
 
-    /// Takes an event (each once: by its number).
+    /// Takes an event, each once (by its number: a feed may deliver one again, as a
+    /// late subscriber's history does).
     pub fn event(&mut self, e: &EventMessage) {
+        if e.seq < self.next_event {
+            return;
+        }
+        self.next_event = e.seq + 1;
         push_bounded(&mut self.events, (e.t_s, e.text().to_string()), EVENTS_KEPT);
     }
 }
@@ -146,7 +147,21 @@ pub fn draw(f: &mut Frame, v: &View, now: Instant) {
         Constraint::Length(1),
     ])
     .areas(f.area());
+    draw_counters(f, head, v, t, n, now);
+    draw_hops(f, hop_area, v, t, hops);
+    draw_joints(f, joint_area, t, n);
+    draw_events(f, event_area, v);
 
+    f.render_widget(
+        Paragraph::new(
+            " q quits · the view reads the run's telemetry service only; it never slows the loop",
+        ),
+        foot,
+    );
+}
+
+/// The head: the run, its clock and progress, the miss and rejection counters.
+fn draw_counters(f: &mut Frame, area: Rect, v: &View, t: &Telemetry, n: usize, now: Instant) {
     let stale = v
         .latest_at
         .map(|at| now.saturating_duration_since(at))
@@ -211,9 +226,12 @@ pub fn draw(f: &mut Frame, v: &View, now: Instant) {
     f.render_widget(
         Paragraph::new(vec![Line::from(status), counters, more])
             .block(Block::default().borders(Borders::ALL).title(" edrm top ")),
-        head,
+        area,
     );
+}
 
+/// Latency per hop: the last whole second and since the start, with a p99 sparkline.
+fn draw_hops(f: &mut Frame, area: Rect, v: &View, t: &Telemetry, hops: usize) {
     let rows = (0..hops).map(|i| {
         let (w, s) = (&t.last_second[i], &t.since_start[i]);
         Row::new(vec![
@@ -257,9 +275,12 @@ pub fn draw(f: &mut Frame, v: &View, now: Instant) {
                 .borders(Borders::ALL)
                 .title(" latency: the last whole second, and since the start "),
         ),
-        hop_area,
+        area,
     );
+}
 
+/// Who drives each joint and who shadows it, their counters, and the last swap.
+fn draw_joints(f: &mut Frame, area: Rect, t: &Telemetry, n: usize) {
     let jrows = t.joint[..n].iter().enumerate().map(|(j, r)| {
         let active = if r.active_instance == 0 {
             "none (held / fallback)".to_string()
@@ -306,21 +327,7 @@ pub fn draw(f: &mut Frame, v: &View, now: Instant) {
         Constraint::Length(8),
         Constraint::Min(12),
     ];
-    let s = &t.last_swap;
-    let swap = if s.done != 0 {
-        format!(
-            " last swap: joint {} {} → {}, requested at state {}, in charge from {}, {:.1} ms, warm-up bump {:.2e} V ",
-            s.joint,
-            law(s.from_law),
-            law(s.to_law),
-            s.requested_seq,
-            s.active_from_seq,
-            s.request_to_active_ms,
-            s.warm_up_max_bump_v
-        )
-    } else {
-        " no swap yet ".to_string()
-    };
+    let swap = last_swap(&t.last_swap);
     f.render_widget(
         Table::new(jrows, jwidths)
             .header(
@@ -342,10 +349,31 @@ pub fn draw(f: &mut Frame, v: &View, now: Instant) {
                     .title(" joints ")
                     .title_bottom(swap),
             ),
-        joint_area,
+        area,
     );
+}
 
-    let room = event_area.height.saturating_sub(2) as usize;
+/// The last swap, as the joints table's foot says it.
+fn last_swap(s: &ipc_types::messages::SwapTelemetry) -> String {
+    if s.done != 0 {
+        format!(
+            " last swap: joint {} {} → {}, requested at state {}, in charge from {}, {:.1} ms, warm-up bump {:.2e} V ",
+            s.joint,
+            law(s.from_law),
+            law(s.to_law),
+            s.requested_seq,
+            s.active_from_seq,
+            s.request_to_active_ms,
+            s.warm_up_max_bump_v
+        )
+    } else {
+        " no swap yet ".to_string()
+    }
+}
+
+/// The latest events that fit, faults in red.
+fn draw_events(f: &mut Frame, area: Rect, v: &View) {
+    let room = area.height.saturating_sub(2) as usize;
     let lines: Vec<Line> = v
         .events
         .iter()
@@ -361,56 +389,28 @@ pub fn draw(f: &mut Frame, v: &View, now: Instant) {
         .collect();
     f.render_widget(
         Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(" events ")),
-        event_area,
-    );
-    f.render_widget(
-        Paragraph::new(
-            " q quits · the view reads the run's telemetry service only; it never slows the loop",
-        ),
-        foot,
+        area,
     );
 }
 
-/// Where the view's snapshots come from: this machine's services, or a bridge on zenoh.
-enum Source {
-    Local(Feed),
-    #[cfg(feature = "zenoh")]
-    Remote(crate::remote::RemoteFeed),
-}
-
-impl Source {
-    fn open(args: &TopArgs) -> anyhow::Result<Source> {
-        match &args.zenoh {
-            None => Ok(Source::Local(Feed::open(&args.run_id)?)),
-            #[cfg(feature = "zenoh")]
-            Some(target) => Ok(Source::Remote(crate::remote::RemoteFeed::open(
-                &args.client,
-                target,
-            )?)),
-            #[cfg(not(feature = "zenoh"))]
-            Some(_) => bail!("this supervisor was built without zenoh"),
-        }
-    }
-
-    fn read(&mut self, view: &mut View) -> anyhow::Result<bool> {
-        match self {
-            Source::Local(f) => f.read(view),
-            #[cfg(feature = "zenoh")]
-            Source::Remote(f) => Ok(f.read(view)),
-        }
-    }
+/// Where the view's snapshots and events come from: this machine's services
+/// ([`LocalFeed`]) or a bridge on zenoh (the `remote` crate's).
+pub trait Feed {
+    /// Reads what came into `view` (snapshots with [`View::take`], events with
+    /// [`View::event`]); whether a snapshot came.
+    fn read(&mut self, view: &mut View) -> anyhow::Result<bool>;
 }
 
 /// The run's telemetry and events, subscribed.
-struct Feed {
+pub struct LocalFeed {
     _node: services::StackNode,
     telemetry: iceoryx2::port::subscriber::Subscriber<services::Svc, Telemetry, ()>,
     events: iceoryx2::port::subscriber::Subscriber<services::Svc, EventMessage, ()>,
-    next_event: u64,
 }
 
-impl Feed {
-    fn open(run_id: &str) -> anyhow::Result<Feed> {
+impl LocalFeed {
+    /// Subscribes to the telemetry and events of the stack `run_id` on this machine.
+    pub fn open(run_id: &str) -> anyhow::Result<LocalFeed> {
         let node = services::node(run_id, &format!("top-{}", std::process::id()))?;
         // A stack still starting has its control service before its telemetry: wait
         // for it a little; a stack that is not there is said so at once.
@@ -437,15 +437,15 @@ impl Feed {
             services::EVENT_HISTORY,
             "events",
         )?;
-        Ok(Feed {
+        Ok(LocalFeed {
             _node: node,
             telemetry,
             events,
-            next_event: 0,
         })
     }
+}
 
-    /// Reads what came into `view`; whether a snapshot came.
+impl Feed for LocalFeed {
     fn read(&mut self, view: &mut View) -> anyhow::Result<bool> {
         let mut got = false;
         while let Some(t) = self.telemetry.receive().context("reading the telemetry")? {
@@ -453,10 +453,7 @@ impl Feed {
             got = true;
         }
         while let Some(e) = self.events.receive().context("reading the events")? {
-            if e.seq >= self.next_event {
-                self.next_event = e.seq + 1;
-                view.event(&e);
-            }
+            view.event(&e);
         }
         Ok(got)
     }
@@ -503,14 +500,19 @@ fn size_refusal(size: &[u16]) -> Option<String> {
     })
 }
 
-/// Runs `supervisor top`.
-pub fn run(args: &TopArgs) -> anyhow::Result<()> {
-    if let Some(why) = size_refusal(&args.size) {
-        bail!("{why}");
+/// Refuses a `--size` that cannot be drawn (before any feed is opened).
+pub fn check(args: &TopArgs) -> anyhow::Result<()> {
+    match size_refusal(&args.size) {
+        Some(why) => bail!("{why}"),
+        None => Ok(()),
     }
+}
+
+/// Runs `supervisor top` on `feed`, showing it as `name` (the run id, or HOST/RUN).
+pub fn run(args: &TopArgs, feed: &mut dyn Feed, name: &str) -> anyhow::Result<()> {
+    check(args)?;
     ipc_types::os::rt::as_viewer();
-    let mut feed = Source::open(args)?;
-    let name = args.zenoh.clone().unwrap_or_else(|| args.run_id.clone());
+    let name = name.to_string();
     let mut view = View::new(&name);
     if args.once {
         let t0 = Instant::now();

@@ -89,7 +89,7 @@ pub(super) fn ipc_floor(
     let (sub, publisher, listener, notifier) = (&e.sub, &e.publisher, &e.listener, &e.notifier);
     let me = std::env::current_exe()?;
     // The stack's own child handle: the pong process is stopped on every path out.
-    let mut kids = crate::stack::children::Children::default();
+    let mut kids = runtime::stack::children::Children::default();
     let mut pong_args: Vec<String> = [
         "bench-pong",
         "--run-id",

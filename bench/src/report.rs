@@ -111,6 +111,16 @@ pub fn table(r: &BenchReport) -> String {
             .map(|f| f.summary.clone())
             .collect::<Vec<_>>(),
     ));
+    stack_rows(&mut s, r);
+    for c in &r.comparisons {
+        comparison(&mut s, c);
+    }
+    throughput_and_swaps(&mut s, r);
+    s
+}
+
+/// Each stack case against the floors of its wake mode and rate.
+fn stack_rows(s: &mut String, r: &BenchReport) {
     let floor = |w: WakeMode, rate_hz: u32| {
         r.floors
             .iter()
@@ -172,129 +182,145 @@ pub fn table(r: &BenchReport) -> String {
             v(&wk, |h| h.p99_us) / t99,
         );
     }
-    for c in &r.comparisons {
+}
+
+/// A 2-joint blocking case's rounds against its floors, pooled, and its misses by cause.
+fn comparison(s: &mut String, c: &compare::Comparison) {
+    let _ = writeln!(
+        s,
+        "\nMisses vs floors at {} Hz, {} joints, blocking, {} interleaved rounds, order alternated (miss floor = timer wake-ups later than {:.1} µs: the period − the loop p50 of a topology-floor calibration run before the rounds)",
+        c.rate_hz,
+        c.joints,
+        c.rounds.len(),
+        c.threshold_us
+    );
+    let _ = writeln!(
+        s,
+        "{:>5} | {:>9} {:>9} {:>9} | {:>9} {:>7} | {:>9} {:>7} {:>6} {:>6} {:>8} {:>8} | {:>10}",
+        "round",
+        "floor %",
+        "timer p99",
+        "timer max",
+        "topo %",
+        "topo ×",
+        "stack %",
+        "stack ×",
+        "bad %",
+        "burst",
+        "loop p50",
+        "loop p99",
+        "RMS e Δ %"
+    );
+    for (i, rd) in c.rounds.iter().enumerate() {
+        let f = rd.timer.miss_floor_fraction;
+        let (tm, tx) = rd
+            .topology
+            .as_ref()
+            .map(|t| (100.0 * t.miss_fraction, c.verdict.topology_over_floor[i]))
+            .unwrap_or((f64::NAN, f64::NAN));
+        let (sm, sx, bad, b, l50, l99, de) = rd
+            .stack
+            .as_ref()
+            .map(|st| {
+                (
+                    100.0 * st.miss_fraction,
+                    c.verdict.stack_over_floor[i],
+                    100.0 * st.bad.fraction(),
+                    st.longest_burst,
+                    st.loop_p50_us,
+                    st.loop_p99_us,
+                    100.0 * st.rms_vs_lockstep,
+                )
+            })
+            .unwrap_or((
+                f64::NAN,
+                f64::NAN,
+                f64::NAN,
+                0,
+                f64::NAN,
+                f64::NAN,
+                f64::NAN,
+            ));
         let _ = writeln!(
             s,
-            "\nMisses vs floors at {} Hz, {} joints, blocking, {} interleaved rounds, order alternated (miss floor = timer wake-ups later than {:.1} µs: the period − the loop p50 of a topology-floor calibration run before the rounds)",
-            c.rate_hz,
-            c.joints,
-            c.rounds.len(),
-            c.threshold_us
-        );
-        let _ = writeln!(
-            s,
-            "{:>5} | {:>9} {:>9} {:>9} | {:>9} {:>7} | {:>9} {:>7} {:>6} {:>6} {:>8} {:>8} | {:>10}",
-            "round",
-            "floor %",
-            "timer p99",
-            "timer max",
-            "topo %",
-            "topo ×",
-            "stack %",
-            "stack ×",
-            "bad %",
-            "burst",
-            "loop p50",
-            "loop p99",
-            "RMS e Δ %"
-        );
-        for (i, rd) in c.rounds.iter().enumerate() {
-            let f = rd.timer.miss_floor_fraction;
-            let (tm, tx) = rd
-                .topology
-                .as_ref()
-                .map(|t| (100.0 * t.miss_fraction, c.verdict.topology_over_floor[i]))
-                .unwrap_or((f64::NAN, f64::NAN));
-            let (sm, sx, bad, b, l50, l99, de) = rd
-                .stack
-                .as_ref()
-                .map(|st| {
-                    (
-                        100.0 * st.miss_fraction,
-                        c.verdict.stack_over_floor[i],
-                        100.0 * st.bad.fraction(),
-                        st.longest_burst,
-                        st.loop_p50_us,
-                        st.loop_p99_us,
-                        100.0 * st.rms_vs_lockstep,
-                    )
-                })
-                .unwrap_or((
-                    f64::NAN,
-                    f64::NAN,
-                    f64::NAN,
-                    0,
-                    f64::NAN,
-                    f64::NAN,
-                    f64::NAN,
-                ));
-            let _ = writeln!(
-                s,
-                "{:>5} | {:>9.3} {:>9.1} {:>9.1} | {:>9.3} {:>7.2} | {:>9.3} {:>7.2} {:>6.3} {:>6} {:>8.1} {:>8.1} | {:>+10.2}",
-                i + 1,
-                100.0 * f,
-                rd.timer.p99_us,
-                rd.timer.max_us,
-                tm,
-                tx,
-                sm,
-                sx,
-                bad,
-                b,
-                l50,
-                l99,
-                de
-            );
-        }
-        let v = &c.verdict;
-        let _ = writeln!(
-            s,
-            "  pooled over the rounds: miss floor {}/{} ({:.3} %), topology {}/{} ({:.3} %), stack {}/{} ({:.3} %; bad periods {}/{}, {:.3} %) → {} (pooled stack ≤ {} × floor + {} periods, and ≥ {} of {} rounds so; {} rounds were)\n  longest burst in rounds whose timer stayed under 2 periods: {} ({} such rounds); longest burst the plant's own timer does not explain: {}; RMS e vs lockstep: median {:.2} %, worst {:.2} %",
-            v.floor.bad,
-            v.floor.of,
-            100.0 * v.miss_floor,
-            v.topology.bad,
-            v.topology.of,
-            100.0 * v.topology_miss,
-            v.stack.bad,
-            v.stack.of,
-            100.0 * v.stack_miss,
-            v.stack_bad.bad,
-            v.stack_bad.of,
-            100.0 * v.stack_bad.fraction(),
-            v.judgement.words(),
-            compare::BOUND_FACTOR,
-            compare::NOISE_PERIODS,
-            v.rounds_needed,
-            c.rounds.len(),
-            v.rounds_within_bound,
-            v.longest_burst_calm,
-            v.calm_rounds,
-            v.longest_burst_not_timer,
-            100.0 * v.median_rms_vs_lockstep,
-            100.0 * v.worst_rms_vs_lockstep
-        );
-        let mut causes: BTreeMap<&str, u64> = BTreeMap::new();
-        for st in c.rounds.iter().filter_map(|r| r.stack.as_ref()) {
-            for (k, n) in &st.miss_causes {
-                *causes.entry(k).or_default() += n;
-            }
-        }
-        let list: Vec<String> = causes
-            .iter()
-            .filter(|(_, n)| **n > 0)
-            .map(|(k, n)| format!("{k} {n}"))
-            .collect();
-        let _ = writeln!(
-            s,
-            "  the stack's missed periods by cause (all rounds): {}",
-            if list.is_empty() {
-                "none".into()
-            } else {
-                list.join(", ")
-            }
+            "{:>5} | {:>9.3} {:>9.1} {:>9.1} | {:>9.3} {:>7.2} | {:>9.3} {:>7.2} {:>6.3} {:>6} {:>8.1} {:>8.1} | {:>+10.2}",
+            i + 1,
+            100.0 * f,
+            rd.timer.p99_us,
+            rd.timer.max_us,
+            tm,
+            tx,
+            sm,
+            sx,
+            bad,
+            b,
+            l50,
+            l99,
+            de
         );
     }
+    pooled(s, c);
+    causes(s, c);
+}
+
+/// A comparison's missed periods by cause, over all its rounds.
+fn causes(s: &mut String, c: &compare::Comparison) {
+    let mut causes: BTreeMap<&str, u64> = BTreeMap::new();
+    for st in c.rounds.iter().filter_map(|r| r.stack.as_ref()) {
+        for (k, n) in &st.miss_causes {
+            *causes.entry(k).or_default() += n;
+        }
+    }
+    let list: Vec<String> = causes
+        .iter()
+        .filter(|(_, n)| **n > 0)
+        .map(|(k, n)| format!("{k} {n}"))
+        .collect();
+    let _ = writeln!(
+        s,
+        "  the stack's missed periods by cause (all rounds): {}",
+        if list.is_empty() {
+            "none".into()
+        } else {
+            list.join(", ")
+        }
+    );
+}
+
+/// The pooled verdict of a comparison's rounds.
+fn pooled(s: &mut String, c: &compare::Comparison) {
+    let v = &c.verdict;
+    let _ = writeln!(
+        s,
+        "  pooled over the rounds: miss floor {}/{} ({:.3} %), topology {}/{} ({:.3} %), stack {}/{} ({:.3} %; bad periods {}/{}, {:.3} %) → {} (pooled stack ≤ {} × floor + {} periods, and ≥ {} of {} rounds so; {} rounds were)\n  longest burst in rounds whose timer stayed under 2 periods: {} ({} such rounds); longest burst the plant's own timer does not explain: {}; RMS e vs lockstep: median {:.2} %, worst {:.2} %",
+        v.floor.bad,
+        v.floor.of,
+        100.0 * v.miss_floor,
+        v.topology.bad,
+        v.topology.of,
+        100.0 * v.topology_miss,
+        v.stack.bad,
+        v.stack.of,
+        100.0 * v.stack_miss,
+        v.stack_bad.bad,
+        v.stack_bad.of,
+        100.0 * v.stack_bad.fraction(),
+        v.judgement.words(),
+        compare::BOUND_FACTOR,
+        compare::NOISE_PERIODS,
+        v.rounds_needed,
+        c.rounds.len(),
+        v.rounds_within_bound,
+        v.longest_burst_calm,
+        v.calm_rounds,
+        v.longest_burst_not_timer,
+        100.0 * v.median_rms_vs_lockstep,
+        100.0 * v.worst_rms_vs_lockstep
+    );
+}
+
+/// Lockstep throughput and the hot-swap section.
+fn throughput_and_swaps(s: &mut String, r: &BenchReport) {
     let t = &r.throughput;
     let _ = writeln!(
         s,
@@ -320,5 +346,4 @@ pub fn table(r: &BenchReport) -> String {
             100.0 * w.miss_fraction_with
         );
     }
-    s
 }

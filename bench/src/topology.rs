@@ -61,45 +61,118 @@ pub fn child(cfg: &RunConfig, role: TopoRole, joint: usize) -> anyhow::Result<()
     }
 }
 
+/// The topology timer's ports: the plant's services, as the plant uses them.
+struct TimerIo {
+    _node: services::StackNode,
+    publisher: iceoryx2::port::publisher::Publisher<services::Svc, JointState, ()>,
+    commands: Sub<PlantCommand>,
+    wake_relays: iceoryx2::port::notifier::Notifier<services::Svc>,
+    wake_gate: iceoryx2::port::notifier::Notifier<services::Svc>,
+    listener: iceoryx2::port::listener::Listener<services::Svc>,
+    waiter: Waiter,
+}
+
+impl TimerIo {
+    fn open(cfg: &RunConfig) -> anyhow::Result<TimerIo> {
+        let run = cfg.run_id.as_str();
+        let node = services::node(run, "topo-timer")?;
+        let publisher = services::publisher(&services::state(&node, run)?, "topology timer")?;
+        let commands = services::subscriber(
+            &services::plant_command(&node, run)?,
+            services::PLANT_COMMAND_BUFFER,
+            "topology timer",
+        )?;
+        let wake_relays = services::notifier(
+            &services::wake(&node, run, Wake::Controllers)?,
+            "topology relay",
+        )?;
+        let wake_gate = services::notifier(
+            &services::wake(&node, run, Wake::Supervisor)?,
+            "topology gate",
+        )?;
+        let listener =
+            services::listener(&services::wake(&node, run, Wake::Plant)?, "topology timer")?;
+        let waiter = Waiter::from_config(cfg);
+        Ok(TimerIo {
+            _node: node,
+            publisher,
+            commands,
+            wake_relays,
+            wake_gate,
+            listener,
+            waiter,
+        })
+    }
+
+    /// Waits until `until` (absolute ns) for a command accepted by `want`; the time it
+    /// was read [ns].
+    fn wait_for(
+        &self,
+        want: impl Fn(&PlantCommand) -> bool,
+        until: u64,
+    ) -> anyhow::Result<Option<u64>> {
+        let commands = &self.commands;
+        loop {
+            let mut got = None;
+            while let Some(c) = commands.receive().context("receiving a command")? {
+                if want(&c) {
+                    got = Some(now_ns());
+                }
+            }
+            if got.is_some() || now_ns() >= until || signals::termination_requested() {
+                return Ok(got);
+            }
+            self.waiter.wait(
+                &self.listener,
+                || commands.has_samples().unwrap_or(true),
+                until,
+            );
+        }
+    }
+}
+
+/// The topology floor's timer: the plant's clock and wake-ups without its model.
 fn timer(cfg: &RunConfig) -> anyhow::Result<TopologyResult> {
     for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Plant) {
         ipc_types::alarm!("bench-topo timer: warning: {w}");
     }
-    let run = cfg.run_id.as_str();
-    let node = services::node(run, "topo-timer")?;
-    let publisher = services::publisher(&services::state(&node, run)?, "topology timer")?;
-    let commands = services::subscriber(
-        &services::plant_command(&node, run)?,
-        services::PLANT_COMMAND_BUFFER,
-        "topology timer",
-    )?;
-    let wake_relays = services::notifier(
-        &services::wake(&node, run, Wake::Controllers)?,
-        "topology relay",
-    )?;
-    let wake_gate = services::notifier(
-        &services::wake(&node, run, Wake::Supervisor)?,
-        "topology gate",
-    )?;
-    let listener = services::listener(&services::wake(&node, run, Wake::Plant)?, "topology timer")?;
-    let waiter = Waiter::from_config(cfg);
+    let io = TimerIo::open(cfg)?;
     // The start: the gate's start command with the time of period 0.
-    let t0 = Instant::now();
-    let start_ns = loop {
+    let mut start_ns = 0;
+    let until = now_ns() + 20_000_000_000;
+    let commands = &io.commands;
+    let started = loop {
         if let Some(s) = commands.receive().context("receiving the start")? {
             if s.kind() == Some(PlantKind::Start) {
-                break s.start_ns;
+                start_ns = s.start_ns;
+                break true;
             }
         }
-        if t0.elapsed() > Duration::from_secs(20) || signals::termination_requested() {
-            bail!("no start from the topology gate within 20 s");
+        if now_ns() > until || signals::termination_requested() {
+            break false;
         }
-        waiter.wait(
-            &listener,
+        io.waiter.wait(
+            &io.listener,
             || commands.has_samples().unwrap_or(true),
             now_ns() + 10_000_000,
         );
     };
+    if !started {
+        bail!("no start from the topology gate within 20 s");
+    }
+    let r = timer_periods(cfg, &io, start_ns)?;
+    // The gate must read the final state before this publisher goes away.
+    io.wait_for(
+        |c| c.kind() == Some(PlantKind::Stop),
+        now_ns() + 5_000_000_000,
+    )?;
+    Ok(r)
+}
+
+/// The timer's periods from `start_ns`: sleep to the deadline, publish, wait for the
+/// gate's command until the next deadline, count what missed.
+fn timer_periods(cfg: &RunConfig, io: &TimerIo, start_ns: u64) -> anyhow::Result<TopologyResult> {
+    let waiter = &io.waiter;
     let period = cfg.period_ns();
     let periods = cfg.periods();
     let mut wake_late = hdrhistogram::Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3)?;
@@ -121,33 +194,22 @@ fn timer(cfg: &RunConfig) -> anyhow::Result<TopologyResult> {
         s.deadline_ns = deadline;
         s.wake_ns = wake;
         s.publish_ns = now_ns();
-        services::send(&publisher, s, &mut 0)?;
+        services::send(&io.publisher, s, &mut 0)?;
         // The plant's wake-ups, from the same rule.
         if waiter.notifies() {
             let w = cfg.state_wakes(deadline, s.publish_ns, k == periods);
             if w.controllers {
-                let _ = wake_relays.notify();
+                let _ = io.wake_relays.notify();
             }
             if w.supervisor {
-                let _ = wake_gate.notify();
+                let _ = io.wake_gate.notify();
             }
         }
         if k == periods {
             break;
         }
         let until = deadline + period;
-        let mut got = None;
-        loop {
-            while let Some(c) = commands.receive().context("receiving a command")? {
-                if c.kind() == Some(PlantKind::Apply) && c.seq == k {
-                    got = Some(now_ns());
-                }
-            }
-            if got.is_some() || now_ns() >= until {
-                break;
-            }
-            waiter.wait(&listener, || commands.has_samples().unwrap_or(true), until);
-        }
+        let got = io.wait_for(|c| c.kind() == Some(PlantKind::Apply) && c.seq == k, until)?;
         let on_time = got.filter(|&t| t <= until);
         if let Some(t) = on_time {
             loop_ns.saturating_record(t.saturating_sub(s.publish_ns).max(1));
@@ -161,16 +223,6 @@ fn timer(cfg: &RunConfig) -> anyhow::Result<TopologyResult> {
         };
     }
     bursts.close();
-    // The gate must read the final state before this publisher goes away.
-    let until = now_ns() + 5_000_000_000;
-    'stop: while now_ns() < until && !signals::termination_requested() {
-        while let Some(c) = commands.receive()? {
-            if c.kind() == Some(PlantKind::Stop) {
-                break 'stop;
-            }
-        }
-        waiter.wait(&listener, || commands.has_samples().unwrap_or(true), until);
-    }
     Ok(TopologyResult {
         periods,
         misses,
@@ -332,9 +384,34 @@ fn gate(
         &iceoryx2::port::listener::Listener<services::Svc>,
     ),
 ) -> anyhow::Result<()> {
+    let (_, _, to_timer, notify_timer, _) = ports;
+    wait_connected(cfg, kids, svcs)?;
+    let start_ns = now_ns() + 20_000_000;
+    let mut start = PlantCommand::new(PlantKind::Start);
+    start.start_ns = start_ns;
+    services::send(to_timer, start, &mut 0)?;
+    let _ = notify_timer.notify();
+    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Supervisor) {
+        ipc_types::alarm!("bench-topo gate: warning: {w}");
+    }
+    gate_periods(cfg, kids, ports, start_ns)
+}
+
+/// Waits until every topology process has connected (20 s at most).
+#[allow(clippy::type_complexity)]
+fn wait_connected(
+    cfg: &RunConfig,
+    kids: &mut Children,
+    svcs: (
+        &services::PubSub<JointState>,
+        &services::PubSub<VoltageCommand>,
+        &services::PubSub<PlantCommand>,
+        &services::Event,
+        &services::Event,
+    ),
+) -> anyhow::Result<()> {
     use iceoryx2::prelude::PortFactory as _;
     let (state_svc, cmd_svc, plant_svc, wake_relays, wake_timer) = svcs;
-    let (states, commands, to_timer, notify_timer, listener) = ports;
     let n = cfg.joints();
     let t0 = Instant::now();
     while !(state_svc.dynamic_config().number_of_publishers() == 1
@@ -352,19 +429,70 @@ fn gate(
         }
         std::thread::sleep(Duration::from_millis(2));
     }
-    let start_ns = now_ns() + 20_000_000;
-    let mut start = PlantCommand::new(PlantKind::Start);
-    start.start_ns = start_ns;
-    services::send(to_timer, start, &mut 0)?;
-    let _ = notify_timer.notify();
-    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Supervisor) {
-        ipc_types::alarm!("bench-topo gate: warning: {w}");
+    Ok(())
+}
+
+/// The gate's period in progress: the state it answers, by when it must be forwarded,
+/// which joints answered, and the next state expected.
+struct Pending {
+    /// (seq, forward by [ns])
+    open: Option<(u64, u64)>,
+    answered: [bool; ipc_types::MAX_JOINTS],
+    expected: u64,
+}
+
+impl Pending {
+    /// The states queued: the newest opens a period. Whether the final one came.
+    fn drain_states(&mut self, states: &Sub<JointState>, cfg: &RunConfig) -> anyhow::Result<bool> {
+        while let Some(s) = states.receive()? {
+            self.expected = s.seq + 1;
+            if s.is_final() {
+                return Ok(true);
+            }
+            self.open = Some((s.seq, cfg.forward_by_ns(s.deadline_ns)));
+            self.answered = [false; ipc_types::MAX_JOINTS];
+        }
+        Ok(false)
     }
+
+    /// A joint's answer `c`: the period's sequence once all `n` joints have answered.
+    fn answer(&mut self, c: &VoltageCommand, n: usize) -> Option<u64> {
+        let (seq, _) = self.open?;
+        if c.seq == seq && (c.joint as usize) < n {
+            self.answered[c.joint as usize] = true;
+            if self.answered[..n].iter().all(|a| *a) {
+                self.open = None;
+                return Some(seq);
+            }
+        }
+        None
+    }
+}
+
+/// The gate's periods: forward each state's answers (all joints, or at its forward
+/// deadline) to the timer, until the final state.
+#[allow(clippy::type_complexity)]
+fn gate_periods(
+    cfg: &RunConfig,
+    kids: &mut Children,
+    ports: (
+        &Sub<JointState>,
+        &Sub<VoltageCommand>,
+        &iceoryx2::port::publisher::Publisher<services::Svc, PlantCommand, ()>,
+        &iceoryx2::port::notifier::Notifier<services::Svc>,
+        &iceoryx2::port::listener::Listener<services::Svc>,
+    ),
+    start_ns: u64,
+) -> anyhow::Result<()> {
+    let (states, commands, to_timer, notify_timer, listener) = ports;
+    let n = cfg.joints();
     let waiter = Waiter::from_config(cfg);
     let period = cfg.period_ns();
-    let mut open: Option<(u64, u64)> = None; // (seq, forward_by)
-    let mut answered = [false; ipc_types::MAX_JOINTS];
-    let mut expected = 0u64;
+    let mut p = Pending {
+        open: None,
+        answered: [false; ipc_types::MAX_JOINTS],
+        expected: 0,
+    };
     let mut last_check = Instant::now();
     let forward = |seq: u64| -> anyhow::Result<()> {
         let mut pc = PlantCommand::new(PlantKind::Apply);
@@ -377,33 +505,13 @@ fn gate(
         Ok(())
     };
     loop {
-        let drain_states = |open: &mut Option<(u64, u64)>,
-                            answered: &mut [bool; ipc_types::MAX_JOINTS],
-                            expected: &mut u64|
-         -> anyhow::Result<bool> {
-            while let Some(s) = states.receive()? {
-                *expected = s.seq + 1;
-                if s.is_final() {
-                    return Ok(true);
-                }
-                *open = Some((s.seq, cfg.forward_by_ns(s.deadline_ns)));
-                *answered = [false; ipc_types::MAX_JOINTS];
-            }
-            Ok(false)
-        };
-        let mut finished = drain_states(&mut open, &mut answered, &mut expected)?;
+        let mut finished = p.drain_states(states, cfg)?;
         while let Some(c) = commands.receive()? {
-            if c.seq >= expected {
-                finished |= drain_states(&mut open, &mut answered, &mut expected)?;
+            if c.seq >= p.expected {
+                finished |= p.drain_states(states, cfg)?;
             }
-            if let Some((seq, _)) = open {
-                if c.seq == seq && (c.joint as usize) < n {
-                    answered[c.joint as usize] = true;
-                    if answered[..n].iter().all(|a| *a) {
-                        forward(seq)?;
-                        open = None;
-                    }
-                }
+            if let Some(seq) = p.answer(&c, n) {
+                forward(seq)?;
             }
         }
         if finished {
@@ -412,17 +520,17 @@ fn gate(
             let _ = notify_timer.notify();
             return Ok(());
         }
-        if let Some((seq, by)) = open {
+        if let Some((seq, by)) = p.open {
             if now_ns() >= by {
                 forward(seq)?;
-                open = None;
+                p.open = None;
             }
         }
         let now = now_ns();
-        let until = match open {
+        let until = match p.open {
             Some((_, by)) => by,
             None => {
-                let next = cfg.forward_by_ns(start_ns + expected * period);
+                let next = cfg.forward_by_ns(start_ns + p.expected * period);
                 if next > now {
                     next
                 } else {

@@ -4,4 +4,5 @@
 
 pub use laws::{build_joint_law, JointInput, JointLaw, LawError, LawState};
 pub use laws::{law, lyapunov, pbvc1, pbvc2, torque, trajectory};
+pub mod inject;
 pub mod process;

@@ -2,9 +2,11 @@
 //! law (45). It wakes on the plant's state event, runs its law on the newest state and
 //! publishes the command with the answered sequence, its instance id and timestamps.
 //!
-//! For tests of the supervisor's validation, `Inject` makes it send one deliberately bad
-//! command before each good one.
+//! The life cycle: [`Io::open`] (node and ports), then one [`Loop::answer`] per state
+//! until the final one, then the counters. For tests of the supervisor's validation,
+//! [`crate::inject`] alters its commands (feature `inject`, off in release builds).
 
+use crate::inject::{self, Inject};
 use crate::law::{build_joint_law, JointInput, JointLaw, LawState};
 use crate::torque::TorqueLaw;
 use anyhow::Context;
@@ -15,80 +17,6 @@ use ipc_types::os::signals;
 use ipc_types::services::{self, IpcError, Wake};
 use ipc_types::wait::Waiter;
 use model::JVec;
-
-/// A deliberately bad command sent before every good one (fault injection for tests).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Inject {
-    /// value = NaN
-    Nan,
-    /// value = +∞
-    Inf,
-    /// the joint field names another joint
-    WrongJoint,
-    /// answers the previous state's sequence
-    Stale,
-    /// carries an instance id the supervisor never registered
-    Impostor,
-    /// no bad command: the process exits with status 0 after answering
-    /// [`EXIT_EARLY_AFTER`] states, as a buggy controller that "finished" would
-    ExitEarly,
-    /// no bad command: the process starts a CPU hog (a busy `sh` loop) that stays in
-    /// its process group, as a controller that forks a helper gone wrong would
-    ForkHog,
-    /// as `ForkHog`, but the hog leaves the process group (`setsid`): only a cgroup
-    /// catches it
-    EscapeHog,
-    /// no bad command: ±[`CHATTER_V`] alternately added to every command, as a
-    /// controller with a wrong sign or a noisy input would chatter (back-calculation
-    /// cannot align it with the applied voltage)
-    Chatter,
-    /// no bad command: every command is ±(v_max + [`CHATTER_V`]), alternately
-    Saturate,
-}
-
-/// The chatter amplitude of [`Inject::Chatter`] and [`Inject::Saturate`] [V].
-pub const CHATTER_V: f64 = 5.0;
-
-impl Inject {
-    /// True for the kinds that alter commands (sent before each good one).
-    fn bad_command(self) -> bool {
-        !matches!(
-            self,
-            Inject::ExitEarly
-                | Inject::ForkHog
-                | Inject::EscapeHog
-                | Inject::Chatter
-                | Inject::Saturate
-        )
-    }
-}
-
-/// Starts the CPU hog of [`Inject::ForkHog`] / [`Inject::EscapeHog`]; says its pid.
-pub fn start_hog(escape: bool) -> std::io::Result<u32> {
-    use std::os::unix::process::CommandExt as _;
-    let mut cmd = std::process::Command::new("/bin/sh");
-    cmd.args(["-c", "while :; do :; done"])
-        .stdin(std::process::Stdio::null())
-        .stdout(std::process::Stdio::null());
-    if escape {
-        // SAFETY: setsid is async-signal-safe.
-        unsafe {
-            cmd.pre_exec(|| {
-                libc::setsid();
-                Ok(())
-            });
-        }
-    }
-    let pid = cmd.spawn()?.id();
-    ipc_types::say!(
-        "controller: inject: started a CPU hog (pid {pid}{})",
-        if escape { ", its own session" } else { "" }
-    );
-    Ok(pid)
-}
-
-/// States answered before `Inject::ExitEarly` exits.
-pub const EXIT_EARLY_AFTER: u64 = 1000;
 
 /// Which joints this process controls and with what.
 #[derive(Debug, Clone, Copy)]
@@ -196,94 +124,146 @@ fn follow(
 /// Commands of other instances a shadow remembers, by sequence.
 const RECENT: usize = 16;
 
-/// Runs the controller until the plant's final state or a termination request.
-pub fn run(cfg: &ValidConfig, role: Role) -> anyhow::Result<ControllerCounters> {
-    ipc_types::os::rt::off_loop_core(cfg, ipc_types::os::rt::Role::Controller(role.joint));
-    let waiter = Waiter::from_config(cfg);
-    let run = cfg.run_id.as_str();
-    let tag = if role.law == LawKind::Torque {
-        "controller-all".to_string()
-    } else {
-        format!("controller-{}-{}", role.joint, role.instance_id)
-    };
-    let node = services::node(run, &tag)?;
-    let states = services::subscriber(
-        &services::state(&node, run)?,
-        services::STATE_BUFFER,
-        "state",
-    )?;
-    let publisher = services::publisher(&services::commands(&node, run)?, "command")?;
-    let wake_supervisor =
-        services::notifier(&services::wake(&node, run, Wake::Supervisor)?, "supervisor")?;
-    let listener = services::listener(
-        &services::wake(&node, run, Wake::Controllers)?,
-        "controller",
-    )?;
-    let roster_sub = services::roster(&node, run)?
-        .subscriber_builder()
-        .create()
-        .map_err(|e| IpcError::new("creating the roster subscriber", e))?;
-    // A shadow reads the active controller's commands to import its exported state.
-    let leader_sub = if role.shadow {
-        Some(services::subscriber(
-            &services::commands(&node, run)?,
-            services::COMMAND_BUFFER,
-            "shadow's command",
-        )?)
-    } else {
-        None
-    };
-    let mut roster: Option<Roster> = None;
-    let mut prev_output: Option<f64> = None;
-    let mut recent: [Option<VoltageCommand>; RECENT] = [None; RECENT];
+/// The controller's ports: the plant's states in, its commands out, the supervisor's
+/// wake-up and roster, and (a shadow's) the active controller's commands.
+struct Io {
+    _node: services::StackNode,
+    waiter: Waiter,
+    states: iceoryx2::port::subscriber::Subscriber<services::Svc, JointState, ()>,
+    publisher: iceoryx2::port::publisher::Publisher<services::Svc, VoltageCommand, ()>,
+    wake_supervisor: iceoryx2::port::notifier::Notifier<services::Svc>,
+    listener: iceoryx2::port::listener::Listener<services::Svc>,
+    roster: iceoryx2::port::subscriber::Subscriber<services::Svc, Roster, ()>,
+    leader: Option<iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>>,
+}
 
-    let mut laws = if role.law == LawKind::Torque {
-        Laws::Torque(Box::new(TorqueLaw::from_config(cfg)))
-    } else {
-        Laws::Joint(build_joint_law(cfg, role.joint, role.law)?)
-    };
-    // Real-time set-up (pinning to the loop's core among it) once the start-up work is
-    // done, so that work never ran on the loop's core.
-    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Controller(role.joint)) {
-        ipc_types::alarm!("controller {}: warning: {w}", role.joint);
+impl Io {
+    /// Opens the node and ports of `role` in the run of `cfg`.
+    fn open(cfg: &ValidConfig, role: &Role) -> anyhow::Result<Io> {
+        let run = cfg.run_id.as_str();
+        let tag = if role.law == LawKind::Torque {
+            "controller-all".to_string()
+        } else {
+            format!("controller-{}-{}", role.joint, role.instance_id)
+        };
+        let node = services::node(run, &tag)?;
+        let states = services::subscriber(
+            &services::state(&node, run)?,
+            services::STATE_BUFFER,
+            "state",
+        )?;
+        let publisher = services::publisher(&services::commands(&node, run)?, "command")?;
+        let wake_supervisor =
+            services::notifier(&services::wake(&node, run, Wake::Supervisor)?, "supervisor")?;
+        let listener = services::listener(
+            &services::wake(&node, run, Wake::Controllers)?,
+            "controller",
+        )?;
+        let roster = services::roster(&node, run)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| IpcError::new("creating the roster subscriber", e))?;
+        // A shadow reads the active controller's commands to import its exported state.
+        let leader = if role.shadow {
+            Some(services::subscriber(
+                &services::commands(&node, run)?,
+                services::COMMAND_BUFFER,
+                "shadow's command",
+            )?)
+        } else {
+            None
+        };
+        Ok(Io {
+            _node: node,
+            waiter: Waiter::from_config(cfg),
+            states,
+            publisher,
+            wake_supervisor,
+            listener,
+            roster,
+            leader,
+        })
     }
-    let n = cfg.joints();
-    let code = law_code(role.law);
-    let mut counters = ControllerCounters::default();
-    let mut last_seq: Option<u64> = None;
-    let mut allocations_at_start = 0u64;
-    let mut loan_allocations = 0u64;
 
-    loop {
-        // Take the newest state; older ones still queued are superseded.
+    /// The newest state queued (older ones are superseded, counted in `skipped`); if
+    /// none, waits for the plant's wake-up and says `None`.
+    fn newest_state(&self, skipped: &mut u64) -> anyhow::Result<Option<JointState>> {
         let mut newest: Option<JointState> = None;
-        while let Some(s) = states.receive().context("receiving states")? {
+        while let Some(s) = self.states.receive().context("receiving states")? {
             if newest.is_some() {
-                counters.skipped += 1;
+                *skipped += 1;
             }
             newest = Some(*s);
         }
-        let Some(state) = newest else {
-            if signals::termination_requested() {
-                break;
-            }
-            waiter.wait(&listener, || states.has_samples().unwrap_or(true), u64::MAX);
-            continue;
+        if newest.is_none() && !signals::termination_requested() {
+            let states = &self.states;
+            self.waiter.wait(
+                &self.listener,
+                || states.has_samples().unwrap_or(true),
+                u64::MAX,
+            );
+        }
+        Ok(newest)
+    }
+
+    /// Tags and sends `c` under `key`.
+    fn send(
+        &self,
+        mut c: VoltageCommand,
+        key: &ipc_types::auth::Key,
+        loan_allocations: &mut u64,
+    ) -> anyhow::Result<()> {
+        c.publish_ns = now_ns();
+        c.tag = ipc_types::auth::tag_command(key, &c);
+        services::send(&self.publisher, c, loan_allocations).context("publishing a command")?;
+        Ok(())
+    }
+}
+
+/// The controller's loop: its law, what a shadow follows, and what it counts.
+struct Loop<'a> {
+    cfg: &'a ValidConfig,
+    role: Role,
+    laws: Laws,
+    roster: Option<Roster>,
+    prev_output: Option<f64>,
+    recent: [Option<VoltageCommand>; RECENT],
+    counters: ControllerCounters,
+    last_seq: Option<u64>,
+    allocations_at_start: u64,
+    loan_allocations: u64,
+}
+
+impl<'a> Loop<'a> {
+    fn new(cfg: &'a ValidConfig, role: Role) -> anyhow::Result<Self> {
+        let laws = if role.law == LawKind::Torque {
+            Laws::Torque(Box::new(TorqueLaw::from_config(cfg)))
+        } else {
+            Laws::Joint(build_joint_law(cfg, role.joint, role.law)?)
         };
-        let recv_ns = now_ns();
-        if state.is_final() {
-            counters.saw_final = true;
-            break;
-        }
-        if last_seq.is_some_and(|s| state.seq <= s) {
-            continue;
-        }
-        last_seq = Some(state.seq);
+        Ok(Loop {
+            cfg,
+            role,
+            laws,
+            roster: None,
+            prev_output: None,
+            recent: [None; RECENT],
+            counters: ControllerCounters::default(),
+            last_seq: None,
+            allocations_at_start: 0,
+            loan_allocations: 0,
+        })
+    }
+
+    /// Answers `state` (received at `recv_ns`): follows the controller in charge if
+    /// this one is not (a shadow), runs the law, sends the command(s) and wakes the
+    /// supervisor. `false` when the process is done (an injected early exit).
+    fn answer(&mut self, io: &Io, state: &JointState, recv_ns: u64) -> anyhow::Result<bool> {
         let base = VoltageCommand {
             seq: state.seq,
-            instance_id: role.instance_id,
-            joint: role.joint as u32,
-            law: code,
+            instance_id: self.role.instance_id,
+            joint: self.role.joint as u32,
+            law: law_code(self.role.law),
             value: 0.0,
             law_state: [0.0; 4],
             state_publish_ns: state.publish_ns,
@@ -292,122 +272,160 @@ pub fn run(cfg: &ValidConfig, role: Role) -> anyhow::Result<ControllerCounters> 
             publish_ns: 0,
             tag: 0,
         };
-        while let Some(r) = roster_sub.receive().context("receiving the roster")? {
-            roster = Some(*r);
+        while let Some(r) = io.roster.receive().context("receiving the roster")? {
+            self.roster = Some(*r);
         }
-        let j = role.joint;
-        let in_charge = match &roster {
-            Some(r) => r.active_for(state.seq, j) == role.instance_id,
-            None => !role.shadow,
+        let in_charge = match &self.roster {
+            Some(r) => r.active_for(state.seq, self.role.joint) == self.role.instance_id,
+            None => !self.role.shadow,
         };
-        if in_charge && !counters.took_over && role.shadow {
-            counters.took_over = true;
-            counters.took_over_at_seq = state.seq;
+        if in_charge && !self.counters.took_over && self.role.shadow {
+            self.counters.took_over = true;
+            self.counters.took_over_at_seq = state.seq;
         }
         let t0 = now_ns();
         let mut out = [base; ipc_types::MAX_JOINTS];
-        let count = match &mut laws {
-            Laws::Joint(law) => {
-                // A shadow follows the controller in charge every period, and once more
-                // in its first period in charge: if it skipped the previous state (it
-                // lagged), the leader's answer to it still carries the state to continue.
-                let first_in_charge =
-                    role.shadow && counters.took_over && counters.took_over_at_seq == state.seq;
-                if !in_charge || first_in_charge {
-                    follow(
-                        law.as_mut(),
-                        leader_sub.as_ref(),
-                        roster.as_ref(),
-                        &state,
-                        &role,
-                        prev_output,
-                        &mut recent,
-                        &mut counters,
-                    )?;
-                }
-                out[0].value = law.step(&JointInput {
-                    t_s: state.t_s,
-                    q_rad: state.q_rad[j],
-                    qd_rad_s: state.qd_rad_s[j],
-                    applied_v: state.applied[j],
-                });
-                let sign = if state.seq.is_multiple_of(2) {
-                    1.0
-                } else {
-                    -1.0
-                };
-                match role.inject {
-                    Some(Inject::Chatter) => out[0].value += sign * CHATTER_V,
-                    Some(Inject::Saturate) => out[0].value = sign * (cfg.v_max_v + CHATTER_V),
-                    _ => {}
-                }
-                out[0].law_state = law.export_state().values;
-                prev_output = Some(out[0].value);
+        let count = match &mut self.laws {
+            Laws::Joint(_) => {
+                out[0] = self.joint_command(io, state, in_charge, base)?;
                 1
             }
-            Laws::Torque(law) => {
-                let mut q = JVec::zeros();
-                let mut qd = JVec::zeros();
-                for j in 0..n {
-                    q[j] = state.q_rad[j];
-                    qd[j] = state.qd_rad_s[j];
-                }
-                let tau = law.step(state.t_s, &q, &qd);
-                for j in 0..n {
-                    out[j].joint = j as u32;
-                    out[j].value = tau[j];
-                }
-                n
-            }
+            Laws::Torque(law) => torque_commands(law, state, self.cfg.joints(), &mut out),
         };
         let compute_ns = now_ns() - t0;
-        if let Some(bad) = role.inject.filter(|i| i.bad_command()) {
-            let mut b = out[0];
-            match bad {
-                Inject::Nan => b.value = f64::NAN,
-                Inject::Inf => b.value = f64::INFINITY,
-                Inject::WrongJoint => b.joint = ((b.joint as usize + 1) % n) as u32,
-                Inject::Stale => b.seq = b.seq.wrapping_sub(1),
-                Inject::Impostor => b.instance_id = u64::MAX,
-                Inject::ExitEarly
-                | Inject::ForkHog
-                | Inject::EscapeHog
-                | Inject::Chatter
-                | Inject::Saturate => {}
-            }
-            b.publish_ns = now_ns();
-            b.tag = ipc_types::auth::tag_command(&role.key, &b);
-            services::send(&publisher, b, &mut loan_allocations).context("publishing a command")?;
+        if let Some(bad) = inject::bad_command(self.role.inject, &out[0], self.cfg.joints()) {
+            io.send(bad, &self.role.key, &mut self.loan_allocations)?;
         }
         for c in out.iter_mut().take(count) {
             c.compute_ns = compute_ns;
-            c.publish_ns = now_ns();
-            c.tag = ipc_types::auth::tag_command(&role.key, c);
-            services::send(&publisher, *c, &mut loan_allocations)
-                .context("publishing a command")?;
+            io.send(*c, &self.role.key, &mut self.loan_allocations)?;
         }
-        if waiter.notifies() {
-            let _ = wake_supervisor.notify();
+        if io.waiter.notifies() {
+            let _ = io.wake_supervisor.notify();
         }
-        counters.answered += 1;
-        if role.inject == Some(Inject::ExitEarly) && counters.answered == EXIT_EARLY_AFTER {
+        self.counters.answered += 1;
+        if inject::exits_now(self.role.inject, self.counters.answered) {
             // Leaves as if the run had ended (exit status 0).
-            counters.saw_final = true;
+            self.counters.saw_final = true;
+            return Ok(false);
+        }
+        if self.counters.answered == 1 {
+            self.allocations_at_start = ipc_types::os::alloc::allocations();
+            self.loan_allocations = 0;
+        }
+        Ok(true)
+    }
+
+    /// A joint law's command for `state`. A shadow follows the controller in charge
+    /// every period, and once more in its first period in charge: if it skipped the
+    /// previous state (it lagged), the leader's answer to it still carries the state to
+    /// continue.
+    fn joint_command(
+        &mut self,
+        io: &Io,
+        state: &JointState,
+        in_charge: bool,
+        mut c: VoltageCommand,
+    ) -> anyhow::Result<VoltageCommand> {
+        let Laws::Joint(law) = &mut self.laws else {
+            unreachable!("joint_command is called for joint laws only");
+        };
+        let (role, counters) = (&self.role, &mut self.counters);
+        let first_in_charge =
+            role.shadow && counters.took_over && counters.took_over_at_seq == state.seq;
+        if !in_charge || first_in_charge {
+            follow(
+                law.as_mut(),
+                io.leader.as_ref(),
+                self.roster.as_ref(),
+                state,
+                role,
+                self.prev_output,
+                &mut self.recent,
+                counters,
+            )?;
+        }
+        let j = role.joint;
+        c.value = law.step(&JointInput {
+            t_s: state.t_s,
+            q_rad: state.q_rad[j],
+            qd_rad_s: state.qd_rad_s[j],
+            applied_v: state.applied[j],
+        });
+        c.value = inject::alter_value(role.inject, c.value, state.seq, self.cfg.v_max_v);
+        c.law_state = law.export_state().values;
+        self.prev_output = Some(c.value);
+        Ok(c)
+    }
+
+    /// After the last state: the allocation counts and the torque limiter's.
+    fn finish(self) -> ControllerCounters {
+        let mut counters = self.counters;
+        let total = ipc_types::os::alloc::allocations().saturating_sub(self.allocations_at_start);
+        counters.loop_allocations = total - self.loan_allocations.min(total);
+        if let Laws::Torque(law) = &self.laws {
+            let n = self.cfg.joints();
+            counters.torque_limited[..n].copy_from_slice(law.limited_samples());
+        }
+        counters.iceoryx2_loan_allocations = self.loan_allocations;
+        counters
+    }
+}
+
+/// Law (45)'s torques for every joint of `state` into `out`; how many.
+fn torque_commands(
+    law: &mut TorqueLaw,
+    state: &JointState,
+    n: usize,
+    out: &mut [VoltageCommand; ipc_types::MAX_JOINTS],
+) -> usize {
+    let mut q = JVec::zeros();
+    let mut qd = JVec::zeros();
+    for j in 0..n {
+        q[j] = state.q_rad[j];
+        qd[j] = state.qd_rad_s[j];
+    }
+    let tau = law.step(state.t_s, &q, &qd);
+    for j in 0..n {
+        out[j].joint = j as u32;
+        out[j].value = tau[j];
+    }
+    n
+}
+
+/// Runs the controller until the plant's final state or a termination request.
+pub fn run(cfg: &ValidConfig, role: Role) -> anyhow::Result<ControllerCounters> {
+    let me = ipc_types::os::rt::Role::Controller(role.joint);
+    ipc_types::os::rt::off_loop_core(cfg, me);
+    let io = Io::open(cfg, &role)?;
+    let mut lp = Loop::new(cfg, role)?;
+    // Real-time set-up (pinning to the loop's core among it) once the start-up work is
+    // done, so that work never ran on the loop's core.
+    for w in ipc_types::os::rt::apply(cfg, me) {
+        ipc_types::alarm!("controller {}: warning: {w}", role.joint);
+    }
+    loop {
+        let Some(state) = io.newest_state(&mut lp.counters.skipped)? else {
+            if signals::termination_requested() {
+                break;
+            }
+            continue;
+        };
+        let recv_ns = now_ns();
+        if state.is_final() {
+            lp.counters.saw_final = true;
             break;
         }
-        if counters.answered == 1 {
-            allocations_at_start = ipc_types::os::alloc::allocations();
-            loan_allocations = 0;
+        if lp.last_seq.is_some_and(|s| state.seq <= s) {
+            continue;
+        }
+        lp.last_seq = Some(state.seq);
+        if !lp.answer(&io, &state, recv_ns)? {
+            break;
         }
     }
     // Tear down (ports, node) off the loop's core: a retired controller exits while the
     // loop runs.
-    ipc_types::os::rt::off_loop_core(cfg, ipc_types::os::rt::Role::Controller(role.joint));
-    let total = ipc_types::os::alloc::allocations().saturating_sub(allocations_at_start);
-    counters.loop_allocations = total - loan_allocations.min(total);
-    if let Laws::Torque(law) = &laws {
-        counters.torque_limited[..n].copy_from_slice(law.limited_samples());
-    }
-    counters.iceoryx2_loan_allocations = loan_allocations;
-    Ok(counters)
+    ipc_types::os::rt::off_loop_core(cfg, me);
+    Ok(lp.finish())
 }

@@ -105,64 +105,140 @@ pub fn on_time(recv_ns: u64, due_ns: u64) -> bool {
     recv_ns <= due_ns
 }
 
-/// Runs the plant of `cfg` until the run ends or a termination request arrives; only
-/// commands tagged under `key` (the supervisor's, see `ipc_types::auth`) are read.
-pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<PlantCounters> {
-    ipc_types::os::rt::off_loop_core(cfg, ipc_types::os::rt::Role::Plant);
-    let waiter = Waiter::from_config(cfg);
-    let run = cfg.run_id.as_str();
-    let node = services::node(run, "plant")?;
-    let publisher = services::state(&node, run)?
-        .publisher_builder()
-        .create()
-        .map_err(|e| {
-            services::IpcError::new(
-                "creating the state publisher (is another plant running for this run id?)",
-                e,
-            )
-        })?;
-    let commands = services::subscriber(
-        &services::plant_command(&node, run)?,
-        services::PLANT_COMMAND_BUFFER,
-        "plant-command",
-    )?;
-    let wake_controllers = services::notifier(
-        &services::wake(&node, run, Wake::Controllers)?,
-        "controller",
-    )?;
-    let wake_supervisor =
-        services::notifier(&services::wake(&node, run, Wake::Supervisor)?, "supervisor")?;
-    let listener = services::listener(&services::wake(&node, run, Wake::Plant)?, "plant")?;
+/// The plant's watchdog over consecutive deadline misses (realtime): under the limit
+/// the previous input is held; at `miss_limit` misses in a row it trips and the motors
+/// get 0 V until a command arrives on time again. Pure: the loop asks it, it says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Watchdog {
+    limit: u32,
+    consecutive: u32,
+}
 
-    // Real-time set-up (pinning to the loop's core among it) once the start-up work is
-    // done, so that work never ran on the loop's core.
-    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Plant) {
-        ipc_types::alarm!("plant: warning: {w}");
+/// What the watchdog says about one missed period.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Missed {
+    /// Under the limit: hold the previous input
+    Hold,
+    /// The limit reached now: apply 0 and say so, once
+    Trip,
+    /// Beyond the limit: still 0
+    Zero,
+}
+
+impl Watchdog {
+    /// A watchdog that trips at `limit` consecutive misses.
+    pub fn new(limit: u32) -> Self {
+        Watchdog {
+            limit,
+            consecutive: 0,
+        }
     }
 
-    // Wait until `until` (absolute ns) for a command accepted by `want`; drains
-    // everything received, counting commands for earlier periods as stale. The command
-    // comes back with the time this process received it [ns]: a command read after its
-    // deadline (because the wait overslept, or the process was not running) is late,
-    // whatever the queue holds.
-    let mut stale = 0u64;
-    let mut forged = 0u64;
-    let mut wait_for = |want: &dyn Fn(&PlantCommand) -> bool,
-                        until_ns: u64|
-     -> anyhow::Result<Option<(PlantCommand, u64)>> {
+    /// A command arrived on time: the count starts again.
+    pub fn answered(&mut self) {
+        self.consecutive = 0;
+    }
+
+    /// A period missed: what to apply.
+    pub fn missed(&mut self) -> Missed {
+        self.consecutive = self.consecutive.saturating_add(1);
+        match self.consecutive.cmp(&self.limit) {
+            std::cmp::Ordering::Less => Missed::Hold,
+            std::cmp::Ordering::Equal => Missed::Trip,
+            std::cmp::Ordering::Greater => Missed::Zero,
+        }
+    }
+
+    /// Consecutive misses so far.
+    pub fn consecutive(&self) -> u32 {
+        self.consecutive
+    }
+}
+
+/// The plant's ports and its reading of commands: it admits only those tagged under
+/// the supervisor's key, and counts the rest.
+struct Io {
+    node: services::StackNode,
+    waiter: Waiter,
+    key: ipc_types::auth::Key,
+    publisher: iceoryx2::port::publisher::Publisher<services::Svc, JointState, ()>,
+    commands: iceoryx2::port::subscriber::Subscriber<services::Svc, PlantCommand, ()>,
+    wake_controllers: iceoryx2::port::notifier::Notifier<services::Svc>,
+    wake_supervisor: iceoryx2::port::notifier::Notifier<services::Svc>,
+    listener: iceoryx2::port::listener::Listener<services::Svc>,
+    /// Commands for earlier periods, dropped
+    stale: u64,
+    /// Commands whose tag did not verify, refused
+    forged: u64,
+}
+
+impl Io {
+    /// Opens the plant's node and ports for the run of `cfg`.
+    fn open(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<Io> {
+        let run = cfg.run_id.as_str();
+        let node = services::node(run, "plant")?;
+        let publisher = services::state(&node, run)?
+            .publisher_builder()
+            .create()
+            .map_err(|e| {
+                services::IpcError::new(
+                    "creating the state publisher (is another plant running for this run id?)",
+                    e,
+                )
+            })?;
+        let commands = services::subscriber(
+            &services::plant_command(&node, run)?,
+            services::PLANT_COMMAND_BUFFER,
+            "plant-command",
+        )?;
+        let wake_controllers = services::notifier(
+            &services::wake(&node, run, Wake::Controllers)?,
+            "controller",
+        )?;
+        let wake_supervisor =
+            services::notifier(&services::wake(&node, run, Wake::Supervisor)?, "supervisor")?;
+        let listener = services::listener(&services::wake(&node, run, Wake::Plant)?, "plant")?;
+        Ok(Io {
+            node,
+            waiter: Waiter::from_config(cfg),
+            key: *key,
+            publisher,
+            commands,
+            wake_controllers,
+            wake_supervisor,
+            listener,
+            stale: 0,
+            forged: 0,
+        })
+    }
+
+    /// Waits until `until_ns` (absolute) for a command accepted by `want`; drains
+    /// everything received, counting commands for earlier periods as stale. The command
+    /// comes back with the time this process received it [ns]: a command read after its
+    /// deadline (because the wait overslept, or the process was not running) is late,
+    /// whatever the queue holds.
+    fn wait_for(
+        &mut self,
+        want: &dyn Fn(&PlantCommand) -> bool,
+        until_ns: u64,
+    ) -> anyhow::Result<Option<(PlantCommand, u64)>> {
         loop {
             let mut got = None;
-            while let Some(sample) = commands.receive().context("receiving plant commands")? {
+            while let Some(sample) = self
+                .commands
+                .receive()
+                .context("receiving plant commands")?
+            {
                 let c = *sample;
-                if ipc_types::auth::tag_plant(key, &c) != c.tag {
+                if ipc_types::auth::tag_plant(&self.key, &c) != c.tag {
                     // Not the supervisor's (or altered in the shared segment): refused.
-                    forged += 1;
+                    self.forged += 1;
                     continue;
                 }
                 if want(&c) {
                     got = Some((c, now_ns()));
                 } else if c.kind() == Some(PlantKind::Apply) {
-                    stale += 1;
+                    self.stale += 1;
                 }
             }
             if got.is_some() {
@@ -174,225 +250,361 @@ pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<Plan
             }
             // Wake on the supervisor's event (or spin, or poll); the waiter also returns
             // at the deadline and every 100 ms, to notice termination requests.
-            waiter.wait(
-                &listener,
+            let commands = &self.commands;
+            self.waiter.wait(
+                &self.listener,
                 || commands.has_samples().unwrap_or(true),
                 until_ns,
             );
-            if !commands.has_samples().unwrap_or(true) {
+            if !self.commands.has_samples().unwrap_or(true) {
                 // Still waiting: connect controllers that started since the last state
                 // and hand them its sample (history 1) — in lockstep a new shadow's
                 // answer to it is what the loop waits for.
-                let _ = publisher.update_connections();
+                let _ = self.publisher.update_connections();
             }
         }
-    };
+    }
 
-    let start = wait_for(
-        &|c| c.kind() == Some(PlantKind::Start),
-        now_ns() + HANDSHAKE_TIMEOUT.as_nanos() as u64,
-    )?;
-    let Some((start, _)) = start else {
+    /// The supervisor's `kind` command (start, stop), within [`HANDSHAKE_TIMEOUT`].
+    fn handshake(&mut self, kind: PlantKind) -> anyhow::Result<Option<PlantCommand>> {
+        let until = now_ns() + HANDSHAKE_TIMEOUT.as_nanos() as u64;
+        Ok(self
+            .wait_for(&|c| c.kind() == Some(kind), until)?
+            .map(|(c, _)| c))
+    }
+
+    /// Publishes `state` and wakes whom it should wake (see `RunConfig::state_wakes`: an
+    /// overdue state after a stall wakes nobody; the supervisor only when it is late).
+    fn publish(
+        &self,
+        cfg: &ValidConfig,
+        state: JointState,
+        last: bool,
+        loan_allocations: &mut u64,
+    ) -> anyhow::Result<()> {
+        services::send(&self.publisher, state, loan_allocations).context("publishing the state")?;
+        if self.waiter.notifies() {
+            let w = cfg.state_wakes(state.deadline_ns, state.publish_ns, last);
+            if w.controllers {
+                let _ = self.wake_controllers.notify();
+            }
+            if w.supervisor {
+                let _ = self.wake_supervisor.notify();
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Whether the loop goes on to the next period.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Flow {
+    Next,
+    Stop,
+}
+
+/// The plant's loop: the model, its state and input, and what it counts.
+struct Loop<'a> {
+    cfg: &'a ValidConfig,
+    model: Plant,
+    limits: [f64; ipc_types::MAX_JOINTS],
+    start_ns: u64,
+    x: plant::PlantState,
+    applied: JVec,
+    applied_seq: u64,
+    cmd_recv_ns: u64,
+    last_flags: u32,
+    watchdog: Watchdog,
+    counters: PlantCounters,
+    parent: u32,
+    allocations_at_start: u64,
+    loan_allocations: u64,
+    divergence: Option<plant::Divergence>,
+}
+
+impl<'a> Loop<'a> {
+    /// The loop of `cfg`, its clock started at `start_ns` (the supervisor's start).
+    fn new(cfg: &'a ValidConfig, start_ns: u64) -> Self {
+        let model = Plant::from_config(cfg);
+        let mut limits = [0.0; ipc_types::MAX_JOINTS];
+        for (j, l) in limits.iter_mut().enumerate().take(cfg.joints()) {
+            *l = cfg.input_limit(j);
+        }
+        let x = model.initial_state(cfg.initial_q_rad);
+        Loop {
+            cfg,
+            model,
+            limits,
+            start_ns,
+            x,
+            applied: JVec::zeros(),
+            applied_seq: 0,
+            cmd_recv_ns: 0,
+            last_flags: 0,
+            watchdog: Watchdog::new(cfg.miss_limit),
+            counters: PlantCounters::default(),
+            parent: std::os::unix::process::parent_id(),
+            allocations_at_start: 0,
+            loan_allocations: 0,
+            divergence: None,
+        }
+    }
+
+    fn realtime(&self) -> bool {
+        self.cfg.mode == ClockMode::Realtime
+    }
+
+    /// Period `k`'s absolute deadline t₀ + k·T [ns] (realtime; 0 in lockstep).
+    fn deadline_ns(&self, k: u64) -> u64 {
+        if self.realtime() {
+            self.start_ns + k * self.cfg.period_ns()
+        } else {
+            0
+        }
+    }
+
+    /// One period (steps 1–4 of the module's list).
+    fn period(&mut self, io: &mut Io, k: u64) -> anyhow::Result<Flow> {
+        let periods = self.cfg.periods();
+        if k == 1 {
+            // Period 0 may still set things up (iceoryx2 connects lazily); from here on
+            // nothing may allocate.
+            self.allocations_at_start = ipc_types::os::alloc::allocations();
+            self.loan_allocations = 0;
+        }
+        let deadline_ns = self.deadline_ns(k);
+        if self.realtime() {
+            io.waiter.sleep_until(deadline_ns);
+        }
+        let wake_ns = now_ns();
+        if signals::termination_requested() {
+            return Ok(Flow::Stop);
+        }
+        let diverged = self.model.divergence(&self.x);
+        let state = self.state(k, deadline_ns, wake_ns, diverged.is_some());
+        io.publish(self.cfg, state, k == periods, &mut self.loan_allocations)?;
+        if let Some(d) = diverged {
+            self.counters.diverged_at_period = Some(k);
+            self.divergence = Some(d);
+            return Ok(Flow::Stop);
+        }
+        if k == periods {
+            return Ok(Flow::Stop);
+        }
+        let until = if self.realtime() {
+            self.deadline_ns(k + 1)
+        } else {
+            now_ns() + LOCKSTEP_WATCHDOG.as_nanos() as u64
+        };
+        let got = io.wait_for(&|c| c.kind() == Some(PlantKind::Apply) && c.seq == k, until)?;
+        self.last_flags = 0;
+        match self.on_time(got, until) {
+            Some((c, recv_ns)) => self.apply(&c, recv_ns, k),
+            None if signals::termination_requested() => return Ok(Flow::Stop),
+            None if !self.realtime() => bail!(
+                "lockstep: no command for period {k} within {LOCKSTEP_WATCHDOG:?}; the supervisor or a controller stopped answering"
+            ),
+            None => {
+                if self.missed(k) == Flow::Stop {
+                    return Ok(Flow::Stop);
+                }
+            }
+        }
+        let c = self.cfg;
+        self.model.step(
+            &mut self.x,
+            c.time_of(k),
+            c.period_s(),
+            c.substeps,
+            &self.applied,
+        );
+        self.counters.periods += 1;
+        Ok(Flow::Next)
+    }
+
+    /// State `k` as published: the model's state, the input applied over period k − 1,
+    /// the counters and the period's stamps.
+    fn state(&self, k: u64, deadline_ns: u64, wake_ns: u64, diverged: bool) -> JointState {
+        let n = self.cfg.joints();
+        let mut state = JointState::ZERO;
+        state.seq = k;
+        state.t_s = self.cfg.time_of(k);
+        state.joints = n as u32;
+        state.flags = self.last_flags
+            | if k == self.cfg.periods() || diverged {
+                STATE_FINAL
+            } else {
+                0
+            }
+            | if diverged { STATE_DIVERGED } else { 0 };
+        for j in 0..n {
+            state.q_rad[j] = self.x.q[j];
+            state.qd_rad_s[j] = self.x.qd[j];
+            state.ia_a[j] = self.x.ia[j];
+            state.applied[j] = self.applied[j];
+        }
+        let c = &self.counters;
+        state.applied_seq = self.applied_seq;
+        state.deadline_misses = c.deadline_misses;
+        state.late_commands = c.late_commands;
+        state.guard_clamped = c.clamped_inputs;
+        state.guard_refused = c.refused_inputs;
+        state.deadline_ns = deadline_ns;
+        state.wake_ns = wake_ns;
+        state.cmd_recv_ns = self.cmd_recv_ns;
+        state.publish_ns = now_ns();
+        state
+    }
+
+    /// The command if it counts: on time only if read before the deadline (realtime); a
+    /// late one is a miss and is not applied — the input of the period it answered has
+    /// already been held.
+    fn on_time(
+        &mut self,
+        got: Option<(PlantCommand, u64)>,
+        until_ns: u64,
+    ) -> Option<(PlantCommand, u64)> {
+        match got {
+            Some((_, recv_ns)) if self.realtime() && !on_time(recv_ns, until_ns) => {
+                self.counters.late_commands += 1;
+                // Stamped all the same: the loop's latency of a missed period is its
+                // command's real (late) receipt.
+                self.cmd_recv_ns = recv_ns;
+                None
+            }
+            other => other,
+        }
+    }
+
+    /// Period `k`'s command, through the plant's own guard.
+    fn apply(&mut self, c: &PlantCommand, recv_ns: u64, k: u64) {
+        self.cmd_recv_ns = recv_ns;
+        self.watchdog.answered();
+        for j in 0..self.cfg.joints() {
+            let (v, g) = guard_input(c.values[j], self.applied[j], self.limits[j]);
+            self.applied[j] = v;
+            match g {
+                Guard::Passed => {}
+                Guard::Clamped => self.counters.clamped_inputs += 1,
+                Guard::Refused => self.counters.refused_inputs += 1,
+            }
+        }
+        self.applied_seq = k;
+    }
+
+    /// Period `k` missed its deadline: counted, the input held or, once the watchdog has
+    /// tripped, 0 V — and then, if the supervisor is gone, the end.
+    fn missed(&mut self, k: u64) -> Flow {
+        self.counters.deadline_misses += 1;
+        self.last_flags |= STATE_MISSED;
+        match self.watchdog.missed() {
+            Missed::Hold => return Flow::Next,
+            Missed::Trip => {
+                self.counters.watchdog_trips += 1;
+                self.counters.last_watchdog_trip_period = Some(k);
+                ipc_types::alarm!(
+                    "plant: watchdog: {} consecutive deadline misses at period {k}; applying 0 until commands return",
+                    self.watchdog.consecutive()
+                );
+            }
+            Missed::Zero => {}
+        }
+        self.applied = JVec::zeros();
+        self.counters.fault_periods += 1;
+        self.last_flags |= STATE_FAULT;
+        // With the motors at 0 V, check (one syscall, fault path only) whether the
+        // supervisor is gone; if so there is no one to answer.
+        if std::os::unix::process::parent_id() != self.parent {
+            ipc_types::alarm!(
+                "plant: the supervisor is gone (period {k}); the motors are at 0 V; exiting"
+            );
+            self.counters.supervisor_lost = true;
+            self.counters.supervisor_lost_at_period = Some(k);
+            return Flow::Stop;
+        }
+        Flow::Next
+    }
+
+    /// After the last period: the allocation counts, the divergence said, the
+    /// supervisor's stop awaited (or, the supervisor gone, what it left removed).
+    fn finish(mut self, io: &mut Io) -> anyhow::Result<PlantCounters> {
+        let total = ipc_types::os::alloc::allocations().saturating_sub(self.allocations_at_start);
+        let c = &mut self.counters;
+        c.loop_allocations = total - self.loan_allocations.min(total);
+        c.iceoryx2_loan_allocations = self.loan_allocations;
+        if let (Some(d), Some(k)) = (self.divergence, c.diverged_at_period) {
+            ipc_types::alarm!("plant: FAULT: the state diverged at period {k}: {d}; stopped integrating (an unstable loop, or a step too long for the motors)");
+        }
+        if c.supervisor_lost {
+            // The supervisor died without removing its node: once the controllers
+            // (which leave on its death too) are gone, remove what it left, so the run
+            // leaves nothing in shared memory when this process drops its own ports.
+            services::clean_up_after_the_dead(
+                &io.node,
+                self.cfg.run_id.as_str(),
+                Duration::from_secs(2),
+            );
+        } else {
+            // The supervisor must read the final state before this publisher goes away.
+            let _ = io.handshake(PlantKind::Stop)?;
+        }
+        c.stale_commands = io.stale;
+        c.forged_commands = io.forged;
+        Ok(self.counters)
+    }
+}
+
+/// Runs the plant of `cfg` until the run ends or a termination request arrives; only
+/// commands tagged under `key` (the supervisor's, see `ipc_types::auth`) are read. The
+/// life cycle: open the ports, wait for the supervisor's start, run the periods, finish.
+pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<PlantCounters> {
+    ipc_types::os::rt::off_loop_core(cfg, ipc_types::os::rt::Role::Plant);
+    let mut io = Io::open(cfg, key)?;
+    // Real-time set-up (pinning to the loop's core among it) once the start-up work is
+    // done, so that work never ran on the loop's core.
+    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Plant) {
+        ipc_types::alarm!("plant: warning: {w}");
+    }
+    let Some(start) = io.handshake(PlantKind::Start)? else {
         if signals::termination_requested() {
             return Ok(PlantCounters::default());
         }
         bail!("no start command from the supervisor within {HANDSHAKE_TIMEOUT:?}");
     };
-
-    let model = Plant::from_config(cfg);
-    let n = cfg.joints();
-    let mut limits = [0.0; ipc_types::MAX_JOINTS];
-    for (j, l) in limits.iter_mut().enumerate().take(n) {
-        *l = cfg.input_limit(j);
-    }
-    let periods = cfg.periods();
-    let period_ns = cfg.period_ns();
-    let realtime = cfg.mode == ClockMode::Realtime;
-    let mut x = model.initial_state(cfg.initial_q_rad);
-    let mut applied = JVec::zeros();
-    let mut applied_seq = 0u64;
-    let mut cmd_recv_ns = 0u64;
-    let mut counters = PlantCounters::default();
-    let mut consecutive_misses = 0u32;
-    let parent = std::os::unix::process::parent_id();
-    let mut last_flags = 0u32;
-    let mut allocations_at_start = 0u64;
-    let mut loan_allocations = 0u64;
-    let mut divergence = None;
-
-    for k in 0..=periods {
-        let deadline_ns = if realtime {
-            start.start_ns + k * period_ns
-        } else {
-            0
-        };
-        if k == 1 {
-            // Period 0 may still set things up (iceoryx2 connects lazily); from here on
-            // nothing may allocate.
-            allocations_at_start = ipc_types::os::alloc::allocations();
-            loan_allocations = 0;
-        }
-        if realtime {
-            waiter.sleep_until(deadline_ns);
-        }
-        let wake_ns = now_ns();
-        if signals::termination_requested() {
+    let mut plant = Loop::new(cfg, start.start_ns);
+    for k in 0..=cfg.periods() {
+        if plant.period(&mut io, k)? == Flow::Stop {
             break;
         }
-        let mut state = JointState::ZERO;
-        state.seq = k;
-        state.t_s = cfg.time_of(k);
-        state.joints = n as u32;
-        let diverged = model.divergence(&x);
-        state.flags = last_flags
-            | if k == periods || diverged.is_some() {
-                STATE_FINAL
-            } else {
-                0
-            }
-            | if diverged.is_some() {
-                STATE_DIVERGED
-            } else {
-                0
-            };
-        for j in 0..n {
-            state.q_rad[j] = x.q[j];
-            state.qd_rad_s[j] = x.qd[j];
-            state.ia_a[j] = x.ia[j];
-            state.applied[j] = applied[j];
-        }
-        state.applied_seq = applied_seq;
-        state.deadline_misses = counters.deadline_misses;
-        state.late_commands = counters.late_commands;
-        state.guard_clamped = counters.clamped_inputs;
-        state.guard_refused = counters.refused_inputs;
-        state.deadline_ns = deadline_ns;
-        state.wake_ns = wake_ns;
-        state.cmd_recv_ns = cmd_recv_ns;
-        state.publish_ns = now_ns();
-        services::send(&publisher, state, &mut loan_allocations).context("publishing the state")?;
-        // Whom this state wakes: see `RunConfig::state_wakes` (an overdue state after a
-        // stall wakes nobody; the supervisor only when the state is late).
-        if waiter.notifies() {
-            let w = cfg.state_wakes(deadline_ns, state.publish_ns, k == periods);
-            if w.controllers {
-                let _ = wake_controllers.notify();
-            }
-            if w.supervisor {
-                let _ = wake_supervisor.notify();
-            }
-        }
-        if let Some(d) = diverged {
-            counters.diverged_at_period = Some(k);
-            divergence = Some(d);
-            break;
-        }
-        if k == periods {
-            break;
-        }
-
-        let until = if realtime {
-            start.start_ns + (k + 1) * period_ns
-        } else {
-            now_ns() + LOCKSTEP_WATCHDOG.as_nanos() as u64
-        };
-        let got = wait_for(&|c| c.kind() == Some(PlantKind::Apply) && c.seq == k, until)?;
-        last_flags = 0;
-        // On time only if read before the deadline (realtime); a late one is a miss and
-        // is not applied: the input of the period it answered has already been held.
-        let got = match got {
-            Some((_, recv_ns)) if realtime && !on_time(recv_ns, until) => {
-                counters.late_commands += 1;
-                // Stamped all the same: the loop's latency of a missed period is its
-                // command's real (late) receipt.
-                cmd_recv_ns = recv_ns;
-                None
-            }
-            other => other,
-        };
-        match got {
-            Some((c, recv_ns)) => {
-                cmd_recv_ns = recv_ns;
-                consecutive_misses = 0;
-                for j in 0..n {
-                    let (v, g) = guard_input(c.values[j], applied[j], limits[j]);
-                    applied[j] = v;
-                    match g {
-                        Guard::Passed => {}
-                        Guard::Clamped => counters.clamped_inputs += 1,
-                        Guard::Refused => counters.refused_inputs += 1,
-                    }
-                }
-                applied_seq = k;
-            }
-            None if signals::termination_requested() => break,
-            None if !realtime => bail!(
-                "lockstep: no command for period {k} within {LOCKSTEP_WATCHDOG:?}; the supervisor or a controller stopped answering"
-            ),
-            None => {
-                counters.deadline_misses += 1;
-                consecutive_misses += 1;
-                last_flags |= STATE_MISSED;
-                if consecutive_misses >= cfg.miss_limit {
-                    if consecutive_misses == cfg.miss_limit {
-                        counters.watchdog_trips += 1;
-                        counters.last_watchdog_trip_period = Some(k);
-                        ipc_types::alarm!(
-                            "plant: watchdog: {consecutive_misses} consecutive deadline misses at period {k}; applying 0 until commands return"
-                        );
-                    }
-                    applied = JVec::zeros();
-                    counters.fault_periods += 1;
-                    last_flags |= STATE_FAULT;
-                    // With the motors at 0 V, check (one syscall, fault path only)
-                    // whether the supervisor is gone; if so there is no one to answer.
-                    // SAFETY: getppid has no memory effects.
-                    if std::os::unix::process::parent_id() != parent {
-                        ipc_types::alarm!("plant: the supervisor is gone (period {k}); the motors are at 0 V; exiting");
-                        counters.supervisor_lost = true;
-                        counters.supervisor_lost_at_period = Some(k);
-                        break;
-                    }
-                }
-            }
-        }
-        model.step(
-            &mut x,
-            cfg.time_of(k),
-            cfg.period_s(),
-            cfg.substeps,
-            &applied,
-        );
-        counters.periods += 1;
     }
-    let total = ipc_types::os::alloc::allocations().saturating_sub(allocations_at_start);
-    counters.loop_allocations = total - loan_allocations.min(total);
-    counters.iceoryx2_loan_allocations = loan_allocations;
-    if let (Some(d), Some(k)) = (divergence, counters.diverged_at_period) {
-        ipc_types::alarm!("plant: FAULT: the state diverged at period {k}: {d}; stopped integrating (an unstable loop, or a step too long for the motors)");
-    }
-    // The supervisor must read the final state before this publisher goes away.
-    if counters.supervisor_lost {
-        counters.stale_commands = stale;
-        counters.forged_commands = forged;
-        // The supervisor died without removing its node: once the controllers (which
-        // leave on its death too) are gone, remove what it left, so the run leaves
-        // nothing in shared memory when this process drops its own ports.
-        services::clean_up_after_the_dead(&node, run, Duration::from_secs(2));
-        return Ok(counters);
-    }
-    let _ = wait_for(
-        &|c| c.kind() == Some(PlantKind::Stop),
-        now_ns() + HANDSHAKE_TIMEOUT.as_nanos() as u64,
-    )?;
-    counters.stale_commands = stale;
-    counters.forged_commands = forged;
-    Ok(counters)
+    plant.finish(&mut io)
 }
 
 #[cfg(test)]
 mod tests {
-    use super::on_time;
+    use super::{on_time, Missed, Watchdog};
+
+    #[test]
+    fn the_watchdog_holds_under_its_limit_trips_once_at_it_and_starts_again_on_an_answer() {
+        let mut w = Watchdog::new(3);
+        assert_eq!(w.missed(), Missed::Hold);
+        assert_eq!(w.missed(), Missed::Hold);
+        assert_eq!(w.missed(), Missed::Trip);
+        assert_eq!(w.missed(), Missed::Zero);
+        assert_eq!(w.missed(), Missed::Zero);
+        assert_eq!(w.consecutive(), 5);
+        w.answered();
+        assert_eq!(w.consecutive(), 0);
+        assert_eq!(w.missed(), Missed::Hold);
+        assert_eq!(w.missed(), Missed::Hold);
+        assert_eq!(w.missed(), Missed::Trip, "a new streak trips again");
+        let mut one = Watchdog::new(1);
+        assert_eq!(
+            one.missed(),
+            Missed::Trip,
+            "a limit of 1 trips at the first miss"
+        );
+    }
 
     #[test]
     fn the_last_stage_clamps_and_refuses_what_the_gate_should_have() {

@@ -574,6 +574,9 @@ impl Viewers {
 }
 
 impl Writer {
+    /// The writer thread's loop: drains the loop's queues into the outputs (the trace,
+    /// the events, the recording, the viewers' telemetry, progress) until stopped, then
+    /// finishes them and says what each wrote or lost.
     fn run(mut self) -> StreamReport {
         let mut progress_error: Option<String> = None;
         let mut viewers = match Viewers::open(&self.run_id) {
@@ -589,76 +592,12 @@ impl Writer {
         loop {
             // Read the flag first: what was pushed before it was set is drained below.
             let stopping = self.stop.load(Ordering::Acquire);
-            let mut busy = false;
-            while let Ok(row) = self.rows.pop() {
-                record::push_csv_row(&mut self.trace.buf, &row, self.joints);
-                self.trace.lines_in_buf += 1;
-                busy = true;
-                if self.trace.buf.len() >= CHUNK_BYTES {
-                    self.trace.flush();
-                }
-            }
-            if let Some(rx) = &mut self.entries {
-                while let Ok(e) = rx.pop() {
-                    if let Some(r) = &mut self.recorder {
-                        r.entry(&e);
-                    }
-                    busy = true;
-                }
-            }
+            let busy = self.drain_rows() | self.drain_entries();
             while let Ok(s) = self.samples.pop() {
                 self.aggregator.take(s);
             }
-            while let Ok((at, msg)) = self.event_rx.pop() {
-                let t = at.saturating_duration_since(self.started).as_secs_f64();
-                use std::fmt::Write as _;
-                let _ = writeln!(self.events.buf, "{t:.6} {msg}");
-                self.events.lines_in_buf += 1;
-                if let Some(r) = &mut self.recorder {
-                    r.event(t, &msg);
-                }
-                if let Some(v) = &viewers {
-                    let m = EventMessage::new(self.events_seen, t, &msg);
-                    let _ = ipc_types::services::send(&v.events, m, &mut loans);
-                }
-                self.events_seen += 1;
-            }
-            let now = Instant::now();
-            self.aggregator.tick(now);
-            let mut latest = None;
-            while let Ok(p) = self.snapshots.pop() {
-                latest = Some(p);
-            }
-            if let Some(p) = latest {
-                let mut t = self.aggregator.snapshot(&p, now);
-                t.publish_ns = ipc_types::os::clock::now_ns();
-                if let Some(v) = &viewers {
-                    use iceoryx2::port::update_connections::UpdateConnections as _;
-                    // A viewer that joined since the last snapshot gets the history.
-                    let _ = v.telemetry.update_connections();
-                    let _ = v.events.update_connections();
-                    if let Err(e) = ipc_types::services::send(&v.telemetry, t, &mut loans) {
-                        ipc_types::alarm!(
-                            "supervisor: warning: telemetry stopped: {e}; the run goes on"
-                        );
-                        viewers = None;
-                    } else {
-                        self.published += 1;
-                    }
-                }
-                if let Some(r) = &mut self.recorder {
-                    r.telemetry(&t);
-                }
-                self.show(&p);
-                if let Err(e) = self.write_progress(&p) {
-                    if progress_error.is_none() {
-                        ipc_types::alarm!(
-                            "supervisor: recording degraded: progress.json not written: {e}; the run goes on"
-                        );
-                        progress_error = Some(format!("progress.json not written: {e}"));
-                    }
-                }
-            }
+            self.drain_events(viewers.as_ref(), &mut loans);
+            self.snapshot(&mut viewers, &mut loans, &mut progress_error);
             for sink in [&mut self.trace, &mut self.events] {
                 if stopping || sink.due() {
                     sink.flush();
@@ -673,6 +612,103 @@ impl Writer {
             }
         }
         drop(viewers);
+        self.finish(progress_error)
+    }
+
+    /// The trace rows queued, into the trace's buffer; whether there were any.
+    fn drain_rows(&mut self) -> bool {
+        let mut busy = false;
+        while let Ok(row) = self.rows.pop() {
+            record::push_csv_row(&mut self.trace.buf, &row, self.joints);
+            self.trace.lines_in_buf += 1;
+            busy = true;
+            if self.trace.buf.len() >= CHUNK_BYTES {
+                self.trace.flush();
+            }
+        }
+        busy
+    }
+
+    /// The recording's entries queued, into the recording; whether there were any.
+    fn drain_entries(&mut self) -> bool {
+        let mut busy = false;
+        if let Some(rx) = &mut self.entries {
+            while let Ok(e) = rx.pop() {
+                if let Some(r) = &mut self.recorder {
+                    r.entry(&e);
+                }
+                busy = true;
+            }
+        }
+        busy
+    }
+
+    /// The events queued, into events.log, the recording and the viewers.
+    fn drain_events(&mut self, viewers: Option<&Viewers>, loans: &mut u64) {
+        while let Ok((at, msg)) = self.event_rx.pop() {
+            let t = at.saturating_duration_since(self.started).as_secs_f64();
+            use std::fmt::Write as _;
+            let _ = writeln!(self.events.buf, "{t:.6} {msg}");
+            self.events.lines_in_buf += 1;
+            if let Some(r) = &mut self.recorder {
+                r.event(t, &msg);
+            }
+            if let Some(v) = viewers {
+                let m = EventMessage::new(self.events_seen, t, &msg);
+                let _ = ipc_types::services::send(&v.events, m, loans);
+            }
+            self.events_seen += 1;
+        }
+    }
+
+    /// The newest progress snapshot queued, if any: telemetry to the viewers and the
+    /// recording, the progress bar and progress.json. A failing viewer service is
+    /// dropped (said once); a failing progress.json is said once and reported.
+    fn snapshot(
+        &mut self,
+        viewers: &mut Option<Viewers>,
+        loans: &mut u64,
+        progress_error: &mut Option<String>,
+    ) {
+        let now = Instant::now();
+        self.aggregator.tick(now);
+        let mut latest = None;
+        while let Ok(p) = self.snapshots.pop() {
+            latest = Some(p);
+        }
+        let Some(p) = latest else {
+            return;
+        };
+        let mut t = self.aggregator.snapshot(&p, now);
+        t.publish_ns = ipc_types::os::clock::now_ns();
+        if let Some(v) = viewers.as_ref() {
+            use iceoryx2::port::update_connections::UpdateConnections as _;
+            // A viewer that joined since the last snapshot gets the history.
+            let _ = v.telemetry.update_connections();
+            let _ = v.events.update_connections();
+            if let Err(e) = ipc_types::services::send(&v.telemetry, t, loans) {
+                ipc_types::alarm!("supervisor: warning: telemetry stopped: {e}; the run goes on");
+                *viewers = None;
+            } else {
+                self.published += 1;
+            }
+        }
+        if let Some(r) = &mut self.recorder {
+            r.telemetry(&t);
+        }
+        self.show(&p);
+        if let Err(e) = self.write_progress(&p) {
+            if progress_error.is_none() {
+                ipc_types::alarm!(
+                    "supervisor: recording degraded: progress.json not written: {e}; the run goes on"
+                );
+                *progress_error = Some(format!("progress.json not written: {e}"));
+            }
+        }
+    }
+
+    /// Closes the recording and says what every output wrote, lost and why.
+    fn finish(mut self, progress_error: Option<String>) -> StreamReport {
         let trace_failed = self.trace.failed.is_some();
         let mut recorded = None;
         let mut record_error = None;

@@ -126,6 +126,20 @@ pub fn judge(f: &Facts) -> Verdict {
             ));
         }
     }
+    joint_faults(f, &mut faults);
+    Verdict {
+        ending: if faults.is_empty() {
+            Ending::Completed
+        } else {
+            Ending::CompletedWithFaults
+        },
+        faults,
+    }
+}
+
+/// Each joint's controller faults: deaths and hangs, failovers, lost standbys, held
+/// and fallback periods.
+fn joint_faults(f: &Facts, faults: &mut Vec<String>) {
     for j in 0..f.controller_deaths.len() {
         let at = |v: &[u64]| v.get(j).copied().unwrap_or(0);
         let (died, hung) = (at(f.controller_deaths), at(f.liveness_failures));
@@ -153,14 +167,6 @@ pub fn judge(f: &Facts) -> Verdict {
                 at(f.fallback_periods)
             ));
         }
-    }
-    Verdict {
-        ending: if faults.is_empty() {
-            Ending::Completed
-        } else {
-            Ending::CompletedWithFaults
-        },
-        faults,
     }
 }
 

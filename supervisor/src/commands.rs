@@ -100,36 +100,55 @@ pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<(
     opts.beside.extend(bridge.as_ref().map(|b| b.id()));
     let result = crate::stack::run::run_stack(&cfg, &args.out, &opts);
     if let Some(b) = &mut bridge {
-        // The bridge leaves by itself once the stack's services are gone; it is told to
-        // at once, and killed if it has not left within 3 s.
-        // SAFETY: kill(2) on our own child's pid.
-        unsafe { libc::kill(b.id() as i32, libc::SIGTERM) };
-        let t0 = std::time::Instant::now();
-        let done = loop {
-            match b.try_wait() {
-                Ok(Some(status)) => break Some(status),
-                Ok(None) if t0.elapsed() < std::time::Duration::from_secs(3) => {
-                    std::thread::sleep(std::time::Duration::from_millis(10))
-                }
-                // Reaped already (the stack's end reaps every child of this process).
-                Err(_) => break Some(std::process::ExitStatus::default()),
-                Ok(None) => break None,
-            }
-        };
-        match done {
-            Some(s) if s.success() || s.code() == Some(130) => {}
-            Some(s) => ipc_types::alarm!(
-                "supervisor: warning: the zenoh bridge ended with {s}; see {}/bridge.log (the run is not affected)",
-                args.out.display()
-            ),
-            None => {
-                let _ = b.kill();
-                let _ = b.wait();
-                ipc_types::alarm!("supervisor: warning: the zenoh bridge did not leave within 3 s: killed");
-            }
-        }
+        stop_bridge(b, &args.out);
     }
     let o = result?;
+    let v = &o.counters.verdict;
+    closing_line(&cfg, &o, &args.out);
+    if args.plot {
+        plot(&args.out)?;
+    }
+    if v.ending != crate::verdict::Ending::Completed {
+        return Err(anyhow::Error::new(Faulted(v.faults.join("; "))));
+    }
+    Ok(())
+}
+
+/// Stops the zenoh bridge `b` of a finished run: it leaves by itself once the stack's
+/// services are gone; it is told to at once, and killed if it has not left within 3 s.
+fn stop_bridge(b: &mut std::process::Child, out: &std::path::Path) {
+    // The bridge leaves by itself once the stack's services are gone; it is told to
+    // at once, and killed if it has not left within 3 s.
+    // SAFETY: kill(2) on our own child's pid.
+    unsafe { libc::kill(b.id() as i32, libc::SIGTERM) };
+    let t0 = std::time::Instant::now();
+    let done = loop {
+        match b.try_wait() {
+            Ok(Some(status)) => break Some(status),
+            Ok(None) if t0.elapsed() < std::time::Duration::from_secs(3) => {
+                std::thread::sleep(std::time::Duration::from_millis(10))
+            }
+            // Reaped already (the stack's end reaps every child of this process).
+            Err(_) => break Some(std::process::ExitStatus::default()),
+            Ok(None) => break None,
+        }
+    };
+    match done {
+        Some(s) if s.success() || s.code() == Some(130) => {}
+        Some(s) => ipc_types::alarm!(
+            "supervisor: warning: the zenoh bridge ended with {s}; see {}/bridge.log (the run is not affected)",
+            out.display()
+        ),
+        None => {
+            let _ = b.kill();
+            let _ = b.wait();
+            ipc_types::alarm!("supervisor: warning: the zenoh bridge did not leave within 3 s: killed");
+        }
+    }
+}
+
+/// The run's latency table (realtime) and its closing line.
+fn closing_line(cfg: &ValidConfig, o: &crate::stack::finish::StackOutcome, out: &std::path::Path) {
     let c = &o.counters;
     let m = &o.metrics;
     if cfg.mode == ipc_types::config::ClockMode::Realtime {
@@ -157,15 +176,8 @@ pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<(
         c.rejected_commands,
         c.lost_states,
         m.summary(),
-        args.out.display()
+        out.display()
     );
-    if args.plot {
-        plot(&args.out)?;
-    }
-    if v.ending != crate::verdict::Ending::Completed {
-        return Err(anyhow::Error::new(Faulted(v.faults.join("; "))));
-    }
-    Ok(())
 }
 
 /// The validated configuration of `run` (and `config --print`): the stack file, the

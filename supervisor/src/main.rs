@@ -218,14 +218,6 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
-    if matches!(
-        cli.command,
-        Command::Swap(_) | Command::Status { .. } | Command::List { .. } | Command::Record { .. }
-    ) {
-        // Clients of a running stack: off its chain's core, at a lower priority, so
-        // that many of them at once never take the CPU from the loop (top does the same).
-        ipc_types::os::rt::as_viewer();
-    }
     match cli.command {
         Command::Simulate { run, paper } => supervisor::commands::simulate(&run, paper, given),
         Command::Run { run, stack } => supervisor::commands::run(&run, &stack, given),
@@ -236,6 +228,43 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
             }
             supervisor::commands::print_config(&run, &stack, given)
         }
+        c @ (Command::Swap(_)
+        | Command::Status { .. }
+        | Command::List { .. }
+        | Command::Record { .. }) => {
+            // Clients of a running stack: off its chain's core, at a lower priority, so
+            // that many of them at once never take the CPU from the loop (top does the
+            // same).
+            ipc_types::os::rt::as_viewer();
+            client(c)
+        }
+        Command::Top {
+            view,
+            zenoh,
+            client,
+        } => {
+            ipc_types::os::signals::install();
+            supervisor::commands::top(&view, zenoh.as_deref(), &client)
+        }
+        Command::Replay(args) => {
+            ipc_types::os::signals::install();
+            supervisor::commands::replay(&args)
+        }
+        Command::Bench(args) => {
+            ipc_types::os::signals::install();
+            if args.observe {
+                supervisor::bench::observe_only(&args).map(|_| ())
+            } else {
+                supervisor::bench::run(&args).map(|_| ())
+            }
+        }
+        c => internal(c),
+    }
+}
+
+/// The clients of a running stack: swap, status, list, record.
+fn client(command: Command) -> anyhow::Result<()> {
+    match command {
         Command::Swap(args) => match &args.zenoh {
             Some(target) => supervisor::commands::remote_swap(&args, target),
             None => supervisor::control::swap(&args),
@@ -267,30 +296,18 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
             ipc_types::os::signals::install();
             supervisor::commands::remote_record(&client, &zenoh, &out, duration)
         }
+        _ => unreachable!("client() is called with a client command"),
+    }
+}
+
+/// The hidden verbs: the processes other verbs start (the zenoh bridge, the bench's
+/// echo, timer and topology processes).
+fn internal(command: Command) -> anyhow::Result<()> {
+    match command {
         Command::Bridge(args) => {
             ipc_types::os::signals::install();
             ipc_types::os::signals::terminate_with_parent();
             supervisor::commands::bridge(&args)
-        }
-        Command::Top {
-            view,
-            zenoh,
-            client,
-        } => {
-            ipc_types::os::signals::install();
-            supervisor::commands::top(&view, zenoh.as_deref(), &client)
-        }
-        Command::Replay(args) => {
-            ipc_types::os::signals::install();
-            supervisor::commands::replay(&args)
-        }
-        Command::Bench(args) => {
-            ipc_types::os::signals::install();
-            if args.observe {
-                supervisor::bench::observe_only(&args).map(|_| ())
-            } else {
-                supervisor::bench::run(&args).map(|_| ())
-            }
         }
         Command::BenchPong {
             run_id,
@@ -330,5 +347,6 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
             let cfg = ipc_types::config::RunConfig::load(&config)?;
             supervisor::bench::topology::child(&cfg, role, joint)
         }
+        _ => unreachable!("internal() is called with an internal command"),
     }
 }

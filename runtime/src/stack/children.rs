@@ -148,48 +148,9 @@ impl Children {
         if let Some(cpus) = &self.launch_cpus {
             cmd.env(ipc_types::os::rt::LAUNCH_CPUS_ENV, cpus);
         }
-        let key_fd = match key {
-            Some(k) => Some(KeyPipe::new(k).context("making the key pipe")?),
-            None => None,
-        };
-        if let Some(kp) = &key_fd {
-            let fd = kp.read_fd;
-            cmd.env(ipc_types::auth::KEY_FD_ENV, fd.to_string());
-            // SAFETY: between fork and exec only fcntl on a descriptor made before.
-            unsafe {
-                cmd.pre_exec(move || {
-                    // Let the child inherit the read end (made close-on-exec).
-                    if libc::fcntl(fd, libc::F_SETFD, 0) != 0 {
-                        return Err(std::io::Error::last_os_error());
-                    }
-                    Ok(())
-                });
-            }
-        }
-        if let Some(cg) = self.cgroups.as_ref().filter(|_| contained(name)) {
-            let procs = cg
-                .create(name)
-                .map_err(|e| anyhow::anyhow!("containing {name}: {e}"))?;
-            let procs = std::ffi::CString::new(procs.as_os_str().as_encoded_bytes())?;
-            // SAFETY: between fork and exec only open/write/close on a path made before.
-            unsafe {
-                cmd.pre_exec(move || {
-                    // Writing "0" moves the writer: the child joins before it runs.
-                    let fd = libc::open(procs.as_ptr(), libc::O_WRONLY | libc::O_CLOEXEC);
-                    if fd < 0 {
-                        return Err(std::io::Error::last_os_error());
-                    }
-                    let ok = libc::write(fd, b"0".as_ptr().cast(), 1) == 1;
-                    let err = std::io::Error::last_os_error();
-                    libc::close(fd);
-                    if ok {
-                        Ok(())
-                    } else {
-                        Err(err)
-                    }
-                });
-            }
-        }
+        // Held until the child has started (dropped at the end of this function).
+        let _key_pipe = hand_key(&mut cmd, key)?;
+        self.contain(&mut cmd, name)?;
         let child = match cmd
             .args(args)
             .stdin(Stdio::null())
@@ -220,6 +181,36 @@ impl Children {
             child,
         ));
         Ok(pid)
+    }
+
+    /// Makes the child of `cmd` join its own cgroup (`name`'s) before it runs, when
+    /// the run contains its controllers.
+    fn contain(&mut self, cmd: &mut Command, name: &str) -> anyhow::Result<()> {
+        if let Some(cg) = self.cgroups.as_ref().filter(|_| contained(name)) {
+            let procs = cg
+                .create(name)
+                .map_err(|e| anyhow::anyhow!("containing {name}: {e}"))?;
+            let procs = std::ffi::CString::new(procs.as_os_str().as_encoded_bytes())?;
+            // SAFETY: between fork and exec only open/write/close on a path made before.
+            unsafe {
+                cmd.pre_exec(move || {
+                    // Writing "0" moves the writer: the child joins before it runs.
+                    let fd = libc::open(procs.as_ptr(), libc::O_WRONLY | libc::O_CLOEXEC);
+                    if fd < 0 {
+                        return Err(std::io::Error::last_os_error());
+                    }
+                    let ok = libc::write(fd, b"0".as_ptr().cast(), 1) == 1;
+                    let err = std::io::Error::last_os_error();
+                    libc::close(fd);
+                    if ok {
+                        Ok(())
+                    } else {
+                        Err(err)
+                    }
+                });
+            }
+        }
+        Ok(())
     }
 
     fn pids(&self) -> Vec<u32> {
@@ -543,4 +534,31 @@ impl Drop for Children {
     fn drop(&mut self) {
         self.stop_all();
     }
+}
+/// Hands `key`, if any, to the child of `cmd` through an inherited pipe: its read end
+/// stays open across exec and its number is in [`ipc_types::auth::KEY_FD_ENV`]. The
+/// pipe must live until the child has started.
+fn hand_key(
+    cmd: &mut Command,
+    key: Option<&ipc_types::auth::Key>,
+) -> anyhow::Result<Option<KeyPipe>> {
+    let key_fd = match key {
+        Some(k) => Some(KeyPipe::new(k).context("making the key pipe")?),
+        None => None,
+    };
+    if let Some(kp) = &key_fd {
+        let fd = kp.read_fd;
+        cmd.env(ipc_types::auth::KEY_FD_ENV, fd.to_string());
+        // SAFETY: between fork and exec only fcntl on a descriptor made before.
+        unsafe {
+            cmd.pre_exec(move || {
+                // Let the child inherit the read end (made close-on-exec).
+                if libc::fcntl(fd, libc::F_SETFD, 0) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+    }
+    Ok(key_fd)
 }

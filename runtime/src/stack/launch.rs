@@ -79,6 +79,35 @@ pub(super) fn launch(
     wait_connected(&ports, &mut kids, controllers, out)?;
 
     let mut record_faults = Vec::new();
+    write_processes(cfg, out, &kids, &mut record_faults);
+    let (reserve, no_reserve) = Reserve::take(out, END_RESERVE_BYTES);
+    if let Some(msg) = no_reserve {
+        degraded(&mut record_faults, msg);
+    }
+    let (stream, tap) = start_stream(cfg, out, opts, &mut roles)?;
+    let start_ns = send_start(cfg, &ports, &plant_key)?;
+    Ok(Launched {
+        plant_key,
+        ports,
+        kids,
+        gate,
+        roles,
+        stream,
+        tap,
+        start_ns,
+        reserve,
+        record_faults,
+    })
+}
+
+/// OUT/processes.json: the supervisor's and every child's pid (a recording fault if
+/// it cannot be written).
+fn write_processes(
+    cfg: &ValidConfig,
+    out: &Path,
+    kids: &Children,
+    record_faults: &mut Vec<String>,
+) {
     let processes = serde_json::json!({
         "run_id": cfg.run_id,
         "supervisor": { "pid": std::process::id() },
@@ -90,15 +119,19 @@ pub(super) fn launch(
         record::to_json(&processes).as_bytes(),
     );
     if let Err(e) = written {
-        degraded(
-            &mut record_faults,
-            format!("processes.json not written: {e}"),
-        );
+        degraded(record_faults, format!("processes.json not written: {e}"));
     }
-    let (reserve, no_reserve) = Reserve::take(out, END_RESERVE_BYTES);
-    if let Some(msg) = no_reserve {
-        degraded(&mut record_faults, msg);
-    }
+}
+
+/// Starts the run's record writer (trace, events, telemetry, progress and the MCAP
+/// recording if asked) off the loop's core, and hands the roles their event queue.
+/// Returns the stream and the loop's telemetry tap.
+fn start_stream(
+    cfg: &ValidConfig,
+    out: &Path,
+    opts: &StackOptions,
+    roles: &mut Roles,
+) -> anyhow::Result<(Stream, crate::telemetry::Tap)> {
     // The records stream to disk from here on (off the loop's core: the writer starts
     // before this thread is pinned and moves itself off the core the loop will use).
     let off_core = {
@@ -139,19 +172,7 @@ pub(super) fn launch(
     // The roster the controllers started with (later changes are recorded by the loop).
     stream.record(crate::recording::Entry::Roster(roles.roster()));
     roles.stream_events(events);
-    let start_ns = send_start(cfg, &ports, &plant_key)?;
-    Ok(Launched {
-        plant_key,
-        ports,
-        kids,
-        gate,
-        roles,
-        stream,
-        tap,
-        start_ns,
-        reserve,
-        record_faults,
-    })
+    Ok((stream, tap))
 }
 
 /// Reports a recording fault and keeps it for the verdict.

@@ -254,26 +254,21 @@ pub fn run(
     out: &Path,
 ) -> anyhow::Result<Comparison> {
     let period = cfg.period_ns();
-    let core = ipc_types::os::rt::core_of(cfg, ipc_types::os::rt::Role::Plant);
     let mut ls = cfg.clone().into_inner();
     ls.mode = ClockMode::Lockstep;
     ls.run_id = format!("{}-ls", cfg.run_id);
     let ls = flags::validate(ls)?;
     let lockstep =
         super::isolated(|| run_stack(&ls, &out.join("lockstep"), &StackOptions::default()))?;
-    let lockstep_rms = lockstep.metrics.rms_error_rad.clone();
     super::interrupted()?;
-    let topo_run = |tag: &str| {
-        let mut tcfg = cfg.clone().into_inner();
-        tcfg.run_id = format!("{}-{tag}", cfg.run_id);
-        let tcfg = flags::validate(tcfg)?;
-        let t = super::isolated(|| topology::run(&tcfg, &out.join(format!("topology-{tag}"))));
-        if let Err(e) = &t {
-            ipc_types::alarm!("bench: topology floor failed ({e:#})");
-        }
-        anyhow::Ok(t.ok())
+    let series = Series {
+        cfg,
+        out,
+        rt_priority,
+        core: ipc_types::os::rt::core_of(cfg, ipc_types::os::rt::Role::Plant),
+        lockstep_rms: lockstep.metrics.rms_error_rad.clone(),
     };
-    let calibration = topo_run("cal")?;
+    let calibration = series.topology("cal")?;
     let budget_ns = calibration
         .as_ref()
         .map_or(period / 10, |t| (t.loop_p50_us * 1000.0) as u64);
@@ -281,66 +276,69 @@ pub fn run(
     let mut out_rounds = Vec::new();
     let mut last_stack = None;
     for r in 0..rounds {
+        let (round, case) = series.round(r, rounds, threshold)?;
+        last_stack = case.or(last_stack);
+        out_rounds.push(round);
+    }
+    let verdict = verdict(&out_rounds, period);
+    Ok(Comparison {
+        rate_hz: cfg.rate_hz,
+        joints: cfg.joints(),
+        lockstep_rms_error_rad: series.lockstep_rms,
+        threshold_us: threshold as f64 / 1000.0,
+        rounds: out_rounds,
+        verdict,
+        last_stack,
+    })
+}
+
+/// The three series of a comparison, each run of them on its own.
+struct Series<'a> {
+    cfg: &'a ValidConfig,
+    out: &'a Path,
+    rt_priority: Option<u8>,
+    /// The chain's core (the timer floor runs there)
+    core: Option<usize>,
+    /// The lockstep run's RMS error per joint [rad]
+    lockstep_rms: Vec<f64>,
+}
+
+impl Series<'_> {
+    /// Round `r` of `rounds`: the timer floor, the topology floor and the stack, in
+    /// that order in even rounds and reversed in odd ones; the round and the stack case.
+    fn round(
+        &self,
+        r: usize,
+        rounds: usize,
+        threshold: u64,
+    ) -> anyhow::Result<(Round, Option<super::StackCase>)> {
         ipc_types::say!(
             "bench: {} Hz round {}/{rounds}: timer floor, topology floor, stack ({} s each, {})",
-            cfg.rate_hz,
+            self.cfg.rate_hz,
             r + 1,
-            cfg.duration_s,
-            if r % 2 == 0 {
+            self.cfg.duration_s,
+            if r.is_multiple_of(2) {
                 "in that order"
             } else {
                 "in reverse order"
             }
         );
-        let timer = || {
-            super::interrupted()?;
-            anyhow::Ok(super::builtin_timer(
-                period,
-                cfg.duration_s,
-                rt_priority,
-                core,
-            ))
-        };
-        let stack = || -> anyhow::Result<Option<(StackRound, super::StackCase)>> {
-            super::interrupted()?;
-            let mut scfg = cfg.clone().into_inner();
-            scfg.run_id = format!("{}-r{r}", cfg.run_id);
-            let scfg = flags::validate(scfg)?;
-            let o = super::isolated(|| {
-                run_stack(
-                    &scfg,
-                    &out.join(format!("stack-{r}")),
-                    &StackOptions::default(),
-                )
-            });
-            match o {
-                Ok(o) => Ok(Some((
-                    stack_round(&o, &lockstep_rms),
-                    super::StackCase::from_outcome(cfg, o),
-                ))),
-                Err(e) => {
-                    super::interrupted()?;
-                    ipc_types::alarm!("bench: stack run failed ({e:#})");
-                    Ok(None)
-                }
-            }
-        };
-        let (timer_hop, topo, stack) = if r % 2 == 0 {
-            let t = timer()?;
-            let topo = topo_run(&format!("t{r}"))?;
-            (t, topo, stack()?)
+        let (timer_hop, topo, stack) = if r.is_multiple_of(2) {
+            let t = self.timer()?;
+            let topo = self.topology(&format!("t{r}"))?;
+            (t, topo, self.stack(r)?)
         } else {
-            let st = stack()?;
-            let topo = topo_run(&format!("t{r}"))?;
-            (timer()?, topo, st)
+            let st = self.stack(r)?;
+            let topo = self.topology(&format!("t{r}"))?;
+            (self.timer()?, topo, st)
         };
-        let stack = stack.map(|(round, case)| {
-            last_stack = Some(case);
-            round
-        });
+        let (stack, case) = match stack {
+            Some((round, case)) => (Some(round), Some(case)),
+            None => (None, None),
+        };
         let late = count_above(&timer_hop, threshold);
         let s = timer_hop.summary();
-        out_rounds.push(Round {
+        let round = Round {
             timer: TimerRound {
                 source: "built-in, no skipped periods".to_string(),
                 late,
@@ -351,18 +349,55 @@ pub fn run(
             },
             topology: topo,
             stack,
-        });
+        };
+        Ok((round, case))
     }
-    let verdict = verdict(&out_rounds, period);
-    Ok(Comparison {
-        rate_hz: cfg.rate_hz,
-        joints: cfg.joints(),
-        lockstep_rms_error_rad: lockstep_rms,
-        threshold_us: threshold as f64 / 1000.0,
-        rounds: out_rounds,
-        verdict,
-        last_stack,
-    })
+
+    /// The timer floor: the plant's sleeps alone, on the chain's core.
+    fn timer(&self) -> anyhow::Result<Hop> {
+        super::interrupted()?;
+        Ok(super::builtin_timer(
+            self.cfg.period_ns(),
+            self.cfg.duration_s,
+            self.rt_priority,
+            self.core,
+        ))
+    }
+
+    /// A topology floor run (`None`, said, if it failed).
+    fn topology(&self, tag: &str) -> anyhow::Result<Option<TopologyResult>> {
+        let cfg = self.cfg;
+        let mut tcfg = cfg.clone().into_inner();
+        tcfg.run_id = format!("{}-{tag}", cfg.run_id);
+        let tcfg = flags::validate(tcfg)?;
+        let dir = self.out.join(format!("topology-{tag}"));
+        let t = super::isolated(|| topology::run(&tcfg, &dir));
+        if let Err(e) = &t {
+            ipc_types::alarm!("bench: topology floor failed ({e:#})");
+        }
+        Ok(t.ok())
+    }
+
+    /// A stack run of round `r` (`None`, said, if it failed).
+    fn stack(&self, r: usize) -> anyhow::Result<Option<(StackRound, super::StackCase)>> {
+        super::interrupted()?;
+        let cfg = self.cfg;
+        let mut scfg = cfg.clone().into_inner();
+        scfg.run_id = format!("{}-r{r}", cfg.run_id);
+        let scfg = flags::validate(scfg)?;
+        let dir = self.out.join(format!("stack-{r}"));
+        match super::isolated(|| run_stack(&scfg, &dir, &StackOptions::default())) {
+            Ok(o) => Ok(Some((
+                stack_round(&o, &self.lockstep_rms),
+                super::StackCase::from_outcome(cfg, o),
+            ))),
+            Err(e) => {
+                super::interrupted()?;
+                ipc_types::alarm!("bench: stack run failed ({e:#})");
+                Ok(None)
+            }
+        }
+    }
 }
 
 /// One round's figures of a stack run.

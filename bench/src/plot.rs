@@ -4,8 +4,14 @@ use super::*;
 
 /// Percentile-distribution plot: latency [µs, log] against percentile (as "nines").
 pub(super) fn plot(r: &BenchReport, path: &Path) -> anyhow::Result<()> {
-    use plotters::prelude::*;
     figures::fonts()?;
+    draw(&series(r), path)
+}
+
+/// The curves: each floor, and the 1 kHz 2-joint blocking stack's hops; (nines, µs).
+type Series = Vec<(String, Vec<(f64, f64)>)>;
+
+fn series(r: &BenchReport) -> Series {
     let quantiles = [
         0.0, 0.5, 0.75, 0.9, 0.95, 0.99, 0.995, 0.999, 0.9995, 0.9999,
     ];
@@ -24,7 +30,7 @@ pub(super) fn plot(r: &BenchReport, path: &Path) -> anyhow::Result<()> {
             })
             .collect()
     };
-    let mut series: Vec<(String, Vec<(f64, f64)>)> = r
+    let mut series: Series = r
         .floors
         .iter()
         .map(|f| (format!("floor: {}", f.name), curve(&f.hop)))
@@ -46,6 +52,11 @@ pub(super) fn plot(r: &BenchReport, path: &Path) -> anyhow::Result<()> {
             }
         }
     }
+    series
+}
+
+fn draw(series: &Series, path: &Path) -> anyhow::Result<()> {
+    use plotters::prelude::*;
     let ymax = series
         .iter()
         .flat_map(|(_, v)| v.iter().map(|p| p.1))

@@ -432,6 +432,17 @@ fn wait_connected(
     Ok(())
 }
 
+/// Fails if a termination was requested or a topology process has exited.
+fn still_running(kids: &mut Children) -> anyhow::Result<()> {
+    if signals::termination_requested() {
+        bail!("interrupted");
+    }
+    if let Some(exit) = kids.exited() {
+        bail!("a topology process exited during the run: {exit}");
+    }
+    Ok(())
+}
+
 /// The gate's period in progress: the state it answers, by when it must be forwarded,
 /// which joints answered, and the next state expected.
 struct Pending {
@@ -545,12 +556,7 @@ fn gate_periods(
         );
         if last_check.elapsed() > Duration::from_millis(20) {
             last_check = Instant::now();
-            if signals::termination_requested() {
-                bail!("interrupted");
-            }
-            if let Some(exit) = kids.exited() {
-                bail!("a topology process exited during the run: {exit}");
-            }
+            still_running(kids)?;
         }
     }
 }

@@ -47,7 +47,11 @@ struct Args {
 /// feature `inject` (release builds: the test suite builds it).
 fn start_injection(kind: Inject) -> anyhow::Result<()> {
     if !inject::BUILT {
-        anyhow::bail!("--inject {kind:?}: this controller was built without fault injection (the `inject` feature, for the test suite: `cargo build --workspace` builds it)");
+        use clap::ValueEnum as _;
+        let name = kind
+            .to_possible_value()
+            .map_or(String::new(), |v| v.get_name().to_string());
+        anyhow::bail!("--inject {name}: this controller was built without fault injection (the `inject` feature, for the test suite: `cargo build --workspace` builds it)");
     }
     #[cfg(feature = "inject")]
     if matches!(kind, Inject::ForkHog | Inject::EscapeHog) {

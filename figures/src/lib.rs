@@ -369,10 +369,44 @@ impl Source<'_> {
         }
     }
 
+    /// Figs. 7, 10 (13 for law (45)): each joint's commanded and applied input with
+    /// its limit.
+    fn inputs_figure(&self) -> anyhow::Result<Figure> {
+        let laws = self.cfg.laws_name();
+        let (unit, cmd, app, suffix) = self.input();
+        Ok(Figure {
+            name: "inputs.svg",
+            caption: format!(
+                "{}, {laws}",
+                if self.cfg.voltage_input() {
+                    "Motor voltages"
+                } else {
+                    "Joint torques"
+                }
+            ),
+            x_label: "t [s]",
+            panels: self.per_joint(&format!("input [{unit}]"), |j| {
+                let limit = self.cfg.input_limit(j);
+                let ends = [self.t[0], self.t[self.t.len() - 1]];
+                let flat = |v: f64| Series {
+                    name: format!("{}limit", if v > 0.0 { "+" } else { "−" }),
+                    points: ends.iter().map(|&x| (x, v)).collect(),
+                    dashed: true,
+                };
+                Ok(self.with_swaps(vec![
+                    self.column("commanded", false, &format!("{cmd}{j}_{suffix}"))?,
+                    self.column("applied", false, &format!("{app}{j}_{suffix}"))?,
+                    flat(limit),
+                    flat(-limit),
+                ]))
+            })?,
+        })
+    }
+
     /// Figs. 5, 8, 11; 6, 9, 12; 7, 10 (13 for law (45)); the currents; Fig. 4.
     fn figures(&self) -> anyhow::Result<Vec<Figure>> {
         let laws = self.cfg.laws_name();
-        let (unit, cmd, app, suffix) = self.input();
+        let (unit, _, _, _) = self.input();
         let mut out = vec![
             Figure {
                 name: "angles.svg",
@@ -397,33 +431,7 @@ impl Source<'_> {
                     )?])
                 })?,
             },
-            Figure {
-                name: "inputs.svg",
-                caption: format!(
-                    "{}, {laws}",
-                    if self.cfg.voltage_input() {
-                        "Motor voltages"
-                    } else {
-                        "Joint torques"
-                    }
-                ),
-                x_label: "t [s]",
-                panels: self.per_joint(&format!("input [{unit}]"), |j| {
-                    let limit = self.cfg.input_limit(j);
-                    let ends = [self.t[0], self.t[self.t.len() - 1]];
-                    let flat = |v: f64| Series {
-                        name: format!("{}limit", if v > 0.0 { "+" } else { "−" }),
-                        points: ends.iter().map(|&x| (x, v)).collect(),
-                        dashed: true,
-                    };
-                    Ok(self.with_swaps(vec![
-                        self.column("commanded", false, &format!("{cmd}{j}_{suffix}"))?,
-                        self.column("applied", false, &format!("{app}{j}_{suffix}"))?,
-                        flat(limit),
-                        flat(-limit),
-                    ]))
-                })?,
-            },
+            self.inputs_figure()?,
         ];
         if self.cfg.voltage_input() {
             out.push(Figure {

@@ -315,6 +315,42 @@ pub fn bridge(a: &BridgeArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The run's local streams the bridge republishes, subscribed.
+struct Local {
+    _node: services::StackNode,
+    tele: iceoryx2::port::subscriber::Subscriber<services::Svc, Telemetry, ()>,
+    events: iceoryx2::port::subscriber::Subscriber<services::Svc, EventMessage, ()>,
+    roster: iceoryx2::port::subscriber::Subscriber<services::Svc, Roster, ()>,
+    states: iceoryx2::port::subscriber::Subscriber<services::Svc, JointState, ()>,
+}
+
+impl Local {
+    fn open(run: &str) -> anyhow::Result<Local> {
+        let node = services::node(run, &format!("bridge-{}", std::process::id()))?;
+        let tele = retry("opening the telemetry", || {
+            services::telemetry(&node, run, false)
+        })?;
+        let tele = services::subscriber(&tele, 4, "telemetry")?;
+        let events = services::subscriber(
+            &services::events(&node, run, false)?,
+            services::EVENT_HISTORY,
+            "events",
+        )?;
+        let roster = services::roster(&node, run)?
+            .subscriber_builder()
+            .create()
+            .map_err(|e| services::IpcError::new("creating the roster subscriber", e))?;
+        let states = services::subscriber(&services::state(&node, run)?, 16, "state")?;
+        Ok(Local {
+            _node: node,
+            tele,
+            events,
+            roster,
+            states,
+        })
+    }
+}
+
 /// Republishes the local streams until the stack is gone.
 fn stream(
     session: &zenoh::Session,
@@ -322,21 +358,8 @@ fn stream(
     run: &str,
     state_period: Duration,
 ) -> anyhow::Result<BridgeCounters> {
-    let node = services::node(run, &format!("bridge-{}", std::process::id()))?;
-    let tele = retry("opening the telemetry", || {
-        services::telemetry(&node, run, false)
-    })?;
-    let tele = services::subscriber(&tele, 4, "telemetry")?;
-    let events = services::subscriber(
-        &services::events(&node, run, false)?,
-        services::EVENT_HISTORY,
-        "events",
-    )?;
-    let roster = services::roster(&node, run)?
-        .subscriber_builder()
-        .create()
-        .map_err(|e| services::IpcError::new("creating the roster subscriber", e))?;
-    let states = services::subscriber(&services::state(&node, run)?, 16, "state")?;
+    let local = Local::open(run)?;
+    let (tele, events, roster, states) = (&local.tele, &local.events, &local.roster, &local.states);
     let decl = |leaf: &str| {
         session
             .declare_publisher(key(host, run, leaf))
@@ -793,6 +816,44 @@ impl Drop for RemoteFeed {
     }
 }
 
+type Sub = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
+/// What came on the telemetry, events, roster and state subscriptions, into `rec`;
+/// `counts` per subscription. Whether a telemetry snapshot came.
+fn drain_into(
+    rec: &mut runtime::recording::Recorder,
+    [tele, events, roster, state]: [&Sub; 4],
+    counts: &mut [u64; 4],
+) -> bool {
+    let mut any = false;
+    while let Ok(Some(s)) = tele.try_recv() {
+        if let Some(t) = from_bytes::<Telemetry>(&s.payload().to_bytes()) {
+            rec.telemetry(&t);
+            counts[0] += 1;
+            any = true;
+        }
+    }
+    while let Ok(Some(s)) = events.try_recv() {
+        if let Some(e) = from_bytes::<EventMessage>(&s.payload().to_bytes()) {
+            rec.event(e.t_s, e.text());
+            counts[1] += 1;
+        }
+    }
+    while let Ok(Some(s)) = roster.try_recv() {
+        if let Some(r) = from_bytes::<Roster>(&s.payload().to_bytes()) {
+            rec.entry(&runtime::recording::Entry::Roster(r));
+            counts[2] += 1;
+        }
+    }
+    while let Ok(Some(s)) = state.try_recv() {
+        if let Some(st) = from_bytes::<JointState>(&s.payload().to_bytes()) {
+            rec.entry(&runtime::recording::Entry::State(st));
+            counts[3] += 1;
+        }
+    }
+    any
+}
+
 /// `supervisor record --zenoh HOST/RUN OUT.mcap`: the remote telemetry, events, roster
 /// and decimated states into MCAP (the recording's format), until the run's telemetry
 /// stops for 3 s, `--duration` passes, or a termination signal.
@@ -828,32 +889,7 @@ pub fn record(
     let mut last = Instant::now();
     let mut counts = [0u64; 4];
     loop {
-        let mut any = false;
-        while let Ok(Some(s)) = tele.try_recv() {
-            if let Some(t) = from_bytes::<Telemetry>(&s.payload().to_bytes()) {
-                rec.telemetry(&t);
-                counts[0] += 1;
-                any = true;
-            }
-        }
-        while let Ok(Some(s)) = events.try_recv() {
-            if let Some(e) = from_bytes::<EventMessage>(&s.payload().to_bytes()) {
-                rec.event(e.t_s, e.text());
-                counts[1] += 1;
-            }
-        }
-        while let Ok(Some(s)) = roster.try_recv() {
-            if let Some(r) = from_bytes::<Roster>(&s.payload().to_bytes()) {
-                rec.entry(&runtime::recording::Entry::Roster(r));
-                counts[2] += 1;
-            }
-        }
-        while let Ok(Some(s)) = state.try_recv() {
-            if let Some(st) = from_bytes::<JointState>(&s.payload().to_bytes()) {
-                rec.entry(&runtime::recording::Entry::State(st));
-                counts[3] += 1;
-            }
-        }
+        let any = drain_into(&mut rec, [&tele, &events, &roster, &state], &mut counts);
         if any {
             last = Instant::now();
         }

@@ -13,7 +13,7 @@
 
 use anyhow::{bail, Context as _};
 use ipc_types::config::{ClockMode, LawKind, RtConfig, RunConfig};
-use ipc_types::messages::{JointState, STATE_FINAL};
+use ipc_types::messages::{JointState, VoltageCommand, STATE_FINAL};
 use ipc_types::os::clock::now_ns;
 use ipc_types::services::{self, Wake};
 use runtime::recording::Recording;
@@ -202,32 +202,104 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Comparison> {
     Ok(c)
 }
 
-/// Plays the states to the candidate; its answer for joint `cfg`'s joint per state.
-fn drive(
-    cfg: &ipc_types::config::ValidConfig,
-    args: &ReplayArgs,
-    law: LawKind,
-    cfg_path: &Path,
-    states: &[JointState],
-) -> anyhow::Result<std::collections::BTreeMap<u64, f64>> {
-    let run = cfg.run_id.as_str();
-    let node = services::node(run, "replay")?;
-    let state_pub = services::publisher(&services::state(&node, run)?, "state")?;
-    let commands = services::subscriber(
-        &services::commands(&node, run)?,
-        services::COMMAND_BUFFER,
-        "command",
-    )?;
-    let wake_controllers = services::notifier(
-        &services::wake(&node, run, Wake::Controllers)?,
-        "controller",
-    )?;
-    let listener =
-        services::listener(&services::wake(&node, run, Wake::Supervisor)?, "supervisor")?;
-    let exe = match &args.exec {
-        Some(p) => p.clone(),
-        None => children::sibling("controller")?,
-    };
+/// The replay's side of the stack's services: it plays the plant (states out) and the
+/// supervisor (commands in) to one candidate.
+struct Io {
+    node: services::StackNode,
+    state_pub: iceoryx2::port::publisher::Publisher<services::Svc, JointState, ()>,
+    commands: iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>,
+    wake_controllers: iceoryx2::port::notifier::Notifier<services::Svc>,
+    listener: iceoryx2::port::listener::Listener<services::Svc>,
+    waiter: ipc_types::wait::Waiter,
+    loans: u64,
+}
+
+impl Io {
+    fn open(cfg: &ipc_types::config::ValidConfig) -> anyhow::Result<Io> {
+        let run = cfg.run_id.as_str();
+        let node = services::node(run, "replay")?;
+        let state_pub = services::publisher(&services::state(&node, run)?, "state")?;
+        let commands = services::subscriber(
+            &services::commands(&node, run)?,
+            services::COMMAND_BUFFER,
+            "command",
+        )?;
+        let wake_controllers = services::notifier(
+            &services::wake(&node, run, Wake::Controllers)?,
+            "controller",
+        )?;
+        let listener =
+            services::listener(&services::wake(&node, run, Wake::Supervisor)?, "supervisor")?;
+        Ok(Io {
+            node,
+            state_pub,
+            commands,
+            wake_controllers,
+            listener,
+            waiter: ipc_types::wait::Waiter::from_config(cfg),
+            loans: 0,
+        })
+    }
+
+    /// Drops the ports; the node stays, to clean up after the candidate.
+    fn close(self) -> services::StackNode {
+        let Io { node, .. } = self;
+        node
+    }
+
+    /// Publishes `s` and wakes the candidate.
+    fn play(&mut self, s: JointState) -> anyhow::Result<()> {
+        services::send(&self.state_pub, s, &mut self.loans).context("publishing a state")?;
+        let _ = self.wake_controllers.notify();
+        Ok(())
+    }
+
+    /// The candidate's answer to state `seq` for `joint`, within `bound`; fails if the
+    /// candidate ends or stays silent (its log named).
+    fn answer(
+        &self,
+        seq: u64,
+        joint: usize,
+        bound: Duration,
+        kids: &mut Children,
+        log: &Path,
+    ) -> anyhow::Result<f64> {
+        let t0 = Instant::now();
+        loop {
+            while let Some(c) = self.commands.receive().context("receiving commands")? {
+                if c.seq == seq && c.joint as usize == joint {
+                    return Ok(c.value);
+                }
+            }
+            if let Some(exit) = kids.reap().into_iter().next() {
+                bail!(
+                    "the candidate ended ({exit}) before answering state {seq}; see {}",
+                    log.display()
+                );
+            }
+            if t0.elapsed() > bound {
+                bail!(
+                    "the candidate did not answer state {seq} within {bound:?}; see {}",
+                    log.display()
+                );
+            }
+            // A candidate still starting gets the open state from the history when the
+            // publisher updates its connections.
+            use iceoryx2::port::update_connections::UpdateConnections as _;
+            let _ = self.state_pub.update_connections();
+            let commands = &self.commands;
+            self.waiter.wait(
+                &self.listener,
+                || commands.has_samples().unwrap_or(true),
+                now_ns() + 5_000_000,
+            );
+        }
+    }
+}
+
+/// The candidate's command line: the replay's configuration, the joint, the law, the
+/// gains given.
+fn candidate_argv(args: &ReplayArgs, law: LawKind, cfg_path: &Path) -> Vec<String> {
     let mut argv = vec![
         "--config".to_string(),
         cfg_path.display().to_string(),
@@ -241,68 +313,56 @@ fn drive(
     if let Some(g) = &args.gains {
         argv.extend(["--gains".into(), g.clone()]);
     }
+    argv
+}
+
+/// Plays the states to the candidate; its answer for joint `cfg`'s joint per state.
+fn drive(
+    cfg: &ipc_types::config::ValidConfig,
+    args: &ReplayArgs,
+    law: LawKind,
+    cfg_path: &Path,
+    states: &[JointState],
+) -> anyhow::Result<std::collections::BTreeMap<u64, f64>> {
+    let mut io = Io::open(cfg)?;
+    let exe = match &args.exec {
+        Some(p) => p.clone(),
+        None => children::sibling("controller")?,
+    };
+    let argv = candidate_argv(args, law, cfg_path);
     let key = ipc_types::auth::new_key().context("drawing the candidate's key")?;
     let mut kids = Children::default();
     let log = args.out.join("controller.log");
     kids.spawn("controller", &exe, &argv, &log, Some(&key))?;
-    let waiter = ipc_types::wait::Waiter::from_config(cfg);
     let mut answers = std::collections::BTreeMap::new();
-    let mut loans = 0u64;
-    let result = (|| -> anyhow::Result<()> {
-        for (i, s) in states.iter().enumerate() {
-            let mut out = *s;
-            out.publish_ns = now_ns();
-            out.deadline_ns = 0;
-            services::send(&state_pub, out, &mut loans).context("publishing a state")?;
-            let _ = wake_controllers.notify();
-            let bound = if i == 0 { FIRST_ANSWER } else { ANSWER };
-            let t0 = Instant::now();
-            'answer: loop {
-                while let Some(c) = commands.receive().context("receiving commands")? {
-                    if c.seq == s.seq && c.joint as usize == args.joint {
-                        answers.insert(s.seq, c.value);
-                        break 'answer;
-                    }
-                }
-                if let Some(exit) = kids.reap().into_iter().next() {
-                    bail!(
-                        "the candidate ended ({exit}) before answering state {}; see {}",
-                        s.seq,
-                        log.display()
-                    );
-                }
-                if t0.elapsed() > bound {
-                    bail!(
-                        "the candidate did not answer state {} within {bound:?}; see {}",
-                        s.seq,
-                        log.display()
-                    );
-                }
-                // A candidate still starting gets the open state from the history when
-                // the publisher updates its connections.
-                use iceoryx2::port::update_connections::UpdateConnections as _;
-                let _ = state_pub.update_connections();
-                waiter.wait(
-                    &listener,
-                    || commands.has_samples().unwrap_or(true),
-                    now_ns() + 5_000_000,
-                );
+    let mut result = Ok(());
+    for (i, s) in states.iter().enumerate() {
+        let mut out = *s;
+        out.publish_ns = now_ns();
+        out.deadline_ns = 0;
+        let bound = if i == 0 { FIRST_ANSWER } else { ANSWER };
+        let answered = io
+            .play(out)
+            .and_then(|()| io.answer(s.seq, args.joint, bound, &mut kids, &log));
+        match answered {
+            Ok(v) => answers.insert(s.seq, v),
+            Err(e) => {
+                result = Err(e);
+                break;
             }
-            if signals_stop() {
-                bail!("interrupted");
-            }
+        };
+        if signals_stop() {
+            result = Err(anyhow::anyhow!("interrupted"));
+            break;
         }
-        Ok(())
-    })();
+    }
     // The end: a final state tells the candidate to leave; it is stopped if it does not.
     let mut fin = JointState::ZERO;
     fin.seq = states.last().map_or(0, |s| s.seq + 1);
     fin.flags = STATE_FINAL;
-    let _ = services::send(&state_pub, fin, &mut loans);
-    let _ = wake_controllers.notify();
+    let _ = io.play(fin);
     let ended = kids.finish(Duration::from_secs(5));
-    drop((commands, state_pub, wake_controllers, listener));
-    node.try_cleanup_dead_nodes();
+    io.close().try_cleanup_dead_nodes();
     result?;
     if let Some(e) = ended.iter().find(|e| !e.status.success()) {
         ipc_types::alarm!(

@@ -289,11 +289,9 @@ pub(super) fn like_the_plant(core: Option<usize>) {
 pub(super) fn like_the_plant_at(core: Option<usize>, rt_priority: Option<u8>) {
     like_the_plant(core);
     if let Some(p) = rt_priority {
-        let param = libc::sched_param {
-            sched_priority: p as libc::c_int,
-        };
-        // SAFETY: a valid sched_param for this thread.
-        unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+        // As the stack's own set-up: a refusal leaves the floor at normal priority (the
+        // stack's processes, refused the same, warn about it).
+        let _ = ipc_types::os::rt::set_fifo(p);
     }
 }
 

@@ -21,6 +21,7 @@
 //!
 //! It prints one table, writes `bench.json` and draws `bench.svg` (latency against
 //! percentile, log scale, one curve per hop and floor).
+#![forbid(unsafe_code)]
 
 pub mod compare;
 pub mod floors;

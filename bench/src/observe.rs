@@ -279,8 +279,7 @@ mod zenoh_side {
         /// Stops the subscriber and the bridge; the snapshots received and their latency.
         pub fn finish(&mut self) -> (u64, Option<Summary>) {
             self.stop.store(true, Ordering::Relaxed);
-            // SAFETY: kill(2) on our own child.
-            unsafe { libc::kill(self.child.id() as i32, libc::SIGTERM) };
+            let _ = ipc_types::os::signals::terminate(self.child.id());
             let _ = self.child.wait();
             match self.listener.take().map(|h| h.join()) {
                 Some(Ok((n, hop))) => (n, (n > 0).then(|| hop.summary())),

@@ -1,5 +1,6 @@
 //! Clients of a running supervisor's control service: `supervisor swap`, `status`,
 //! `list`.
+#![forbid(unsafe_code)]
 
 use anyhow::{bail, Context};
 use iceoryx2::prelude::PortFactory as _;

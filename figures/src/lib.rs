@@ -21,6 +21,7 @@
 //!
 //! A series longer than [`MAX_POINTS`] is drawn from every k-th sample (k the smallest
 //! stride that fits), so a 15 s run at 1 kHz draws 3 000 of its 15 000 points.
+#![forbid(unsafe_code)]
 
 use anyhow::{bail, Context};
 use ipc_types::config::{Disturbance, RunConfig};

@@ -1,5 +1,6 @@
 //! The flags every run command shares, and the one function that turns them into a
 //! validated [`RunConfig`].
+#![forbid(unsafe_code)]
 
 use anyhow::{bail, Context};
 use clap::Args;

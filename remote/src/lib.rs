@@ -28,6 +28,7 @@
 //! The crate is empty without its `zenoh` feature (the workspace's default build and
 //! `cargo test --workspace` then never compile zenoh); `supervisor`'s own `zenoh`
 //! feature turns it on.
+#![forbid(unsafe_code)]
 #![cfg(feature = "zenoh")]
 
 use anyhow::{bail, Context as _};

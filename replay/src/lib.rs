@@ -10,6 +10,7 @@
 //! it would have commanded, from the same states, had it been in charge from the start.
 //! Compared are the periods in which the recorded joint was driven by its controller in
 //! charge (fate `accepted` or `clamped`), against the command as that controller sent it.
+#![forbid(unsafe_code)]
 
 use anyhow::{bail, Context as _};
 use ipc_types::config::{ClockMode, LawKind, RtConfig, RunConfig};

@@ -117,10 +117,7 @@ pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<(
 /// Stops the zenoh bridge `b` of a finished run: it leaves by itself once the stack's
 /// services are gone; it is told to at once, and killed if it has not left within 3 s.
 fn stop_bridge(b: &mut std::process::Child, out: &std::path::Path) {
-    // The bridge leaves by itself once the stack's services are gone; it is told to
-    // at once, and killed if it has not left within 3 s.
-    // SAFETY: kill(2) on our own child's pid.
-    unsafe { libc::kill(b.id() as i32, libc::SIGTERM) };
+    let _ = ipc_types::os::signals::terminate(b.id());
     let t0 = std::time::Instant::now();
     let done = loop {
         match b.try_wait() {

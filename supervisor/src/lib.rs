@@ -6,6 +6,7 @@
 //!   flags `flags`, the control clients `client`, the figures `figures`, the terminal
 //!   view `top`, replay `replay`, the benchmark `bench`, and the zenoh bridge `remote`
 //!   (feature `zenoh`). Their modules keep their old paths here.
+#![forbid(unsafe_code)]
 
 pub use ::bench;
 #[cfg(feature = "zenoh")]

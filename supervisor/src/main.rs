@@ -1,5 +1,7 @@
 //! `supervisor`: runs the edrm stack. See `supervisor --help`.
 
+#![forbid(unsafe_code)]
+
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use std::process::ExitCode;
 use supervisor::cli::RunArgs;

@@ -5,6 +5,7 @@
 //! opening, reading and closing them never touches the loop, and any number of viewers
 //! (up to [`ipc_types::services::MAX_VIEWERS`]) may come and go. `--once` prints one
 //! frame as text and leaves (for scripts, and for a terminal that is not one).
+#![forbid(unsafe_code)]
 
 use anyhow::{bail, Context as _};
 use ipc_types::messages::{

@@ -306,18 +306,25 @@ pub fn apply(cfg: &RunConfig, role: Role) -> Vec<String> {
     }
     if let Some(base) = rt.fifo_priority {
         let p = priority_of(base, role);
-        let param = libc::sched_param {
-            sched_priority: p as libc::c_int,
-        };
-        // SAFETY: a valid sched_param for pid 0 (this thread).
-        if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
+        if let Err(e) = set_fifo(p) {
             warnings.push(format!(
-                "SCHED_FIFO priority {p} refused ({}): run as root, or grant it (`ulimit -r {p}`, CAP_SYS_NICE, or rtprio in /etc/security/limits.conf)",
-                std::io::Error::last_os_error()
+                "SCHED_FIFO priority {p} refused ({e}): run as root, or grant it (`ulimit -r {p}`, CAP_SYS_NICE, or rtprio in /etc/security/limits.conf)"
             ));
         }
     }
     warnings
+}
+
+/// Puts this thread under SCHED_FIFO at `priority` (1–99).
+pub fn set_fifo(priority: u8) -> std::io::Result<()> {
+    let param = libc::sched_param {
+        sched_priority: priority as libc::c_int,
+    };
+    // SAFETY: a valid sched_param for pid 0 (this thread).
+    if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(())
 }
 
 /// Makes sure this process may open at least `min` files: a soft `RLIMIT_NOFILE` below

@@ -43,6 +43,17 @@ pub fn signal() -> i32 {
     SIGNAL.load(Ordering::Relaxed)
 }
 
+/// Sends SIGTERM to process `pid` (a child: asks it to leave through its normal path).
+pub fn terminate(pid: u32) -> std::io::Result<()> {
+    let pid = libc::pid_t::try_from(pid)
+        .map_err(|_| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
+    // SAFETY: kill(2) takes a pid and a signal number and touches no memory.
+    if unsafe { libc::kill(pid, libc::SIGTERM) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(())
+}
+
 /// Asks the kernel to send `SIGTERM` to this process when its parent dies, so no child
 /// of a killed supervisor keeps running.
 pub fn terminate_with_parent() {

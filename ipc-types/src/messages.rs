@@ -417,7 +417,7 @@ pub struct JointTelemetry {
     pub active_law: u32,
     pub active_pid: u32,
     /// Its shadow, if any: instance id (0: none), law code, process id, and kind
-    /// ([`SHADOW_STANDBY`] or [`SHADOW_REPLACEMENT`])
+    /// ([`ShadowKind::code`]; 0: none)
     pub shadow_instance: u64,
     pub shadow_law: u32,
     pub shadow_pid: u32,
@@ -437,10 +437,41 @@ pub struct JointTelemetry {
     pub failovers: u64,
 }
 
-/// [`JointTelemetry::shadow_kind`]: a hot standby.
-pub const SHADOW_STANDBY: u32 = 1;
-/// [`JointTelemetry::shadow_kind`]: a replacement warming up for a swap.
-pub const SHADOW_REPLACEMENT: u32 = 2;
+/// What a joint's shadow is ([`JointTelemetry::shadow_kind`] on the wire; 0 = none).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShadowKind {
+    /// A hot standby
+    Standby,
+    /// A replacement warming up for a swap
+    Replacement,
+}
+
+impl ShadowKind {
+    /// Its wire code.
+    pub const fn code(self) -> u32 {
+        match self {
+            ShadowKind::Standby => 1,
+            ShadowKind::Replacement => 2,
+        }
+    }
+
+    /// The kind of wire code `c` (`None` for 0, no shadow, or an unknown code).
+    pub const fn from_code(c: u32) -> Option<ShadowKind> {
+        match c {
+            1 => Some(ShadowKind::Standby),
+            2 => Some(ShadowKind::Replacement),
+            _ => None,
+        }
+    }
+
+    /// Its name in views and recordings.
+    pub const fn name(self) -> &'static str {
+        match self {
+            ShadowKind::Standby => "standby",
+            ShadowKind::Replacement => "replacement",
+        }
+    }
+}
 
 /// The last swap done, in a [`Telemetry`] snapshot (`done` = 0: none yet).
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
@@ -506,10 +537,22 @@ pub struct Telemetry {
     pub last_swap: SwapTelemetry,
 }
 
-/// [`Telemetry::mode`] of a realtime run.
-pub const MODE_REALTIME: u32 = 1;
-/// [`Telemetry::mode`] of a lockstep run.
-pub const MODE_LOCKSTEP: u32 = 2;
+/// [`Telemetry::mode`]: the clock mode's wire code.
+pub const fn mode_code(m: crate::config::ClockMode) -> u32 {
+    match m {
+        crate::config::ClockMode::Realtime => 1,
+        crate::config::ClockMode::Lockstep => 2,
+    }
+}
+
+/// The clock mode of [`Telemetry::mode`] code `c`, if it is one.
+pub const fn mode_from_code(c: u32) -> Option<crate::config::ClockMode> {
+    match c {
+        1 => Some(crate::config::ClockMode::Realtime),
+        2 => Some(crate::config::ClockMode::Lockstep),
+        _ => None,
+    }
+}
 
 /// One event of a run (a swap, a failover, a fault, …), as in `events.log`, on
 /// `edrm/<run>/events` (history [`crate::services::EVENT_HISTORY`]).
@@ -596,6 +639,25 @@ pub fn from_bytes<T: Plain>(b: &[u8]) -> Option<T> {
 mod plain_tests {
     use super::*;
     use std::mem::size_of;
+
+    #[test]
+    fn wire_codes_go_both_ways_and_zero_is_none() {
+        use crate::config::{ClockMode, LawKind};
+        for k in [ShadowKind::Standby, ShadowKind::Replacement] {
+            assert_eq!(ShadowKind::from_code(k.code()), Some(k));
+            assert_ne!(k.code(), 0, "0 means no shadow");
+        }
+        for m in [ClockMode::Realtime, ClockMode::Lockstep] {
+            assert_eq!(mode_from_code(mode_code(m)), Some(m));
+        }
+        for l in [LawKind::Pbvc1, LawKind::Pbvc2, LawKind::Torque] {
+            assert_eq!(law_from_code(law_code(l)), Some(l));
+        }
+        assert_eq!(ShadowKind::from_code(0), None);
+        assert_eq!(mode_from_code(0), None);
+        assert_eq!(ShadowKind::from_code(3), None);
+        assert_eq!(mode_from_code(u32::MAX), None);
+    }
 
     #[test]
     fn plain_messages_have_no_padding() {

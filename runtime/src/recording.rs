@@ -206,7 +206,7 @@ pub fn telemetry_json(t: &Telemetry) -> Value {
             json!({
                 "active_instance": j.active_instance, "active_law": law(j.active_law), "active_pid": j.active_pid,
                 "shadow_instance": j.shadow_instance, "shadow_law": law(j.shadow_law), "shadow_pid": j.shadow_pid,
-                "shadow_kind": match j.shadow_kind { ipc_types::messages::SHADOW_STANDBY => "standby", ipc_types::messages::SHADOW_REPLACEMENT => "replacement", _ => "" },
+                "shadow_kind": ipc_types::messages::ShadowKind::from_code(j.shadow_kind).map_or("", |k| k.name()),
                 "accepted": j.accepted, "late_answers": j.late_answers, "rejected": j.rejected, "clamped": j.clamped,
                 "deaths": j.deaths, "liveness_failures": j.liveness_failures, "failovers": j.failovers,
             })
@@ -216,7 +216,7 @@ pub fn telemetry_json(t: &Telemetry) -> Value {
     json!({
         "seq": t.seq,
         "uptime_s": t.uptime_ns as f64 * 1e-9,
-        "mode": if t.mode == ipc_types::messages::MODE_LOCKSTEP { "lockstep" } else { "realtime" },
+        "mode": match ipc_types::messages::mode_from_code(t.mode) { Some(ipc_types::config::ClockMode::Lockstep) => "lockstep", Some(ipc_types::config::ClockMode::Realtime) => "realtime", None => "" },
         "rate_hz": f(t.rate_hz),
         "periods_planned": t.periods_planned,
         "periods_recorded": t.periods_recorded,

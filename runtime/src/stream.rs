@@ -151,7 +151,7 @@ pub struct Progress {
     pub fallback_periods: [u64; MAX_JOINTS],
     /// Swaps completed
     pub swaps: u64,
-    /// [`ipc_types::messages::MODE_REALTIME`] or `MODE_LOCKSTEP`
+    /// The clock mode's code ([`ipc_types::messages::mode_code`])
     pub mode: u32,
     /// The loop's rate [Hz]
     pub rate_hz: f64,

@@ -9,8 +9,7 @@
 
 use anyhow::{bail, Context as _};
 use ipc_types::messages::{
-    hop_name, law_from_code, EventMessage, Telemetry, HOP_PER_JOINT, MODE_LOCKSTEP,
-    SHADOW_REPLACEMENT, SHADOW_STANDBY,
+    hop_name, law_from_code, mode_from_code, EventMessage, ShadowKind, Telemetry, HOP_PER_JOINT,
 };
 use ipc_types::services;
 use ratatui::layout::{Constraint, Layout, Rect};
@@ -167,10 +166,10 @@ fn draw_counters(f: &mut Frame, area: Rect, v: &View, t: &Telemetry, n: usize, n
         .latest_at
         .map(|at| now.saturating_duration_since(at))
         .filter(|d| *d > STALE);
-    let mode = if t.mode == MODE_LOCKSTEP {
-        "lockstep"
-    } else {
-        "realtime"
+    let mode = match mode_from_code(t.mode) {
+        Some(ipc_types::config::ClockMode::Lockstep) => "lockstep",
+        Some(ipc_types::config::ClockMode::Realtime) => "realtime",
+        None => "mode ?",
     };
     let pct = if t.periods_recorded > 0 {
         100.0 * t.deadline_misses as f64 / t.periods_recorded as f64
@@ -293,19 +292,15 @@ fn draw_joints(f: &mut Frame, area: Rect, t: &Telemetry, n: usize) {
                 r.active_pid
             )
         };
-        let shadow = match r.shadow_kind {
-            SHADOW_STANDBY | SHADOW_REPLACEMENT => format!(
+        let shadow = match ShadowKind::from_code(r.shadow_kind) {
+            Some(kind) => format!(
                 "{} {} #{} pid {}",
-                if r.shadow_kind == SHADOW_STANDBY {
-                    "standby"
-                } else {
-                    "replacement"
-                },
+                kind.name(),
                 law(r.shadow_law),
                 r.shadow_instance,
                 r.shadow_pid
             ),
-            _ => "-".into(),
+            None => "-".into(),
         };
         Row::new(vec![
             j.to_string(),
@@ -572,7 +567,7 @@ mod tests {
         joint[1].active_law = 2;
         joint[1].shadow_instance = 17;
         joint[1].shadow_law = 1;
-        joint[1].shadow_kind = SHADOW_STANDBY;
+        joint[1].shadow_kind = ShadowKind::Standby.code();
         joint[1].clamped = 12;
         let mut last = [HopStats::default(); TELEMETRY_HOPS];
         last[3] = HopStats {
@@ -584,7 +579,7 @@ mod tests {
         Telemetry {
             seq: 7,
             uptime_ns: 3_500_000_000,
-            mode: ipc_types::messages::MODE_REALTIME,
+            mode: ipc_types::messages::mode_code(ipc_types::config::ClockMode::Realtime),
             joints: 2,
             rate_hz: 1000.0,
             periods_planned: 15_000,

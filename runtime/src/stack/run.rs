@@ -634,11 +634,7 @@ impl Loop<'_> {
             held_periods: copy(&rc.held_periods),
             fallback_periods: copy(&rc.fallback_periods),
             swaps: rc.swaps.len() as u64,
-            mode: if self.cfg.mode == ClockMode::Lockstep {
-                MODE_LOCKSTEP
-            } else {
-                MODE_REALTIME
-            },
+            mode: mode_code(self.cfg.mode),
             rate_hz: self.cfg.rate_hz as f64,
             miss_bursts: self.bursts.bursts,
             longest_miss_burst: self.bursts.longest,
@@ -678,10 +674,11 @@ impl Loop<'_> {
             if let Some((name, id, law, standby)) = v.shadow {
                 (t.shadow_instance, t.shadow_law, t.shadow_pid) = (id, law_code(law), pid(name));
                 t.shadow_kind = if standby {
-                    SHADOW_STANDBY
+                    ShadowKind::Standby
                 } else {
-                    SHADOW_REPLACEMENT
-                };
+                    ShadowKind::Replacement
+                }
+                .code();
             }
             t.accepted = g.accepted[j];
             t.late_answers = g.held_late[j];

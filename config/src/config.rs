@@ -37,65 +37,7 @@ pub mod defaults {
     pub const MODE: super::ClockMode = super::ClockMode::Realtime;
 }
 
-/// Which reference the joints follow (paper, Sections C and D).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
-#[serde(rename_all = "lowercase")]
-pub enum Scenario {
-    /// q_d = 1 − e^(−2t): settle at 1 rad (Table 3 gains, Table 4 results).
-    Regulation,
-    /// q_d = 1 − cos(πt/10) (Table 5 gains, Table 6 results).
-    Tracking,
-}
-
-/// Which control law drives the arm.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
-#[serde(rename_all = "lowercase")]
-pub enum LawKind {
-    /// First-order PBVC, laws (24)/(25): one voltage controller per joint.
-    Pbvc1,
-    /// Second-order PBVC, laws (33)/(34): one voltage controller per joint.
-    Pbvc2,
-    /// Passivity-based torque controller (45)–(47): one centralised controller, the
-    /// plant driven by joint torques (ideal actuators).
-    Torque,
-}
-
-impl Scenario {
-    /// The flag spelling (`regulation`, `tracking`).
-    pub fn name(self) -> &'static str {
-        match self {
-            Scenario::Regulation => "regulation",
-            Scenario::Tracking => "tracking",
-        }
-    }
-}
-
-impl LawKind {
-    /// True for the voltage laws, whose plant input is the motor voltage.
-    pub fn is_voltage_law(self) -> bool {
-        !matches!(self, LawKind::Torque)
-    }
-
-    /// The flag spelling (`pbvc1`, `pbvc2`, `torque`).
-    pub fn name(self) -> &'static str {
-        match self {
-            LawKind::Pbvc1 => "pbvc1",
-            LawKind::Pbvc2 => "pbvc2",
-            LawKind::Torque => "torque",
-        }
-    }
-
-    /// The paper's equation number of the law: `(24)`, `(33)`, `(45)`.
-    pub fn equation(self) -> &'static str {
-        match self {
-            LawKind::Pbvc1 => "(24)",
-            LawKind::Pbvc2 => "(33)",
-            LawKind::Torque => "(45)",
-        }
-    }
-}
+pub use crate::kinds::{LawKind, Scenario};
 
 /// The external disturbance φ(t) injected at the motor input (at the joint torque in
 /// torque mode), the same signal on every joint (Assumption 2, Fig. 4).
@@ -324,6 +266,26 @@ pub struct JointConfig {
     pub gains: JointGains,
 }
 
+impl JointConfig {
+    /// Joint `j` of the paper's arm (Tables 1–3/5; joints beyond the second repeat link
+    /// 2), run by `law`.
+    pub fn paper(scenario: Scenario, law: LawKind, j: usize) -> JointConfig {
+        JointConfig {
+            law,
+            link: presets::links(j + 1)[j],
+            motor: presets::MOTOR,
+            gains: presets::joint_gains(scenario, j),
+        }
+    }
+}
+
+/// The paper's arm with `joints` joints, every one run by `law`.
+pub fn paper_joints(scenario: Scenario, law: LawKind, joints: usize) -> Vec<JointConfig> {
+    (0..joints)
+        .map(|j| JointConfig::paper(scenario, law, j))
+        .collect()
+}
+
 /// A configuration that passed [`RunConfig::validate`] — the only way to make one
 /// ([`RunConfig::into_valid`], [`RunConfig::load`]) — and what every run, process and
 /// bench takes. It reads as the configuration it holds; to change it, take that out
@@ -432,7 +394,7 @@ impl RunConfig {
             rt: RtConfig::default(),
             swaps: Vec::new(),
             failover: FailoverConfig::default(),
-            joints: presets::joints(scenario, law, defaults::JOINTS),
+            joints: paper_joints(scenario, law, defaults::JOINTS),
         }
     }
 

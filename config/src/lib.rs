@@ -9,6 +9,7 @@
 #![forbid(unsafe_code)]
 
 pub mod config;
+pub mod kinds;
 pub mod params;
 pub mod presets;
 

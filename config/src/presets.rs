@@ -3,7 +3,7 @@
 //! Each value carries its unit and the table or section of the paper it comes from.
 //! Values the paper leaves open (see `shared/paper/NOTES.md`) are marked as our choice.
 
-use crate::config::{JointConfig, LawKind, Scenario};
+use crate::kinds::Scenario;
 use crate::params::{
     JointGains, LinkParams, MotorParams, Pbvc1Gains, Pbvc2Gains, TorqueJointGains,
 };
@@ -113,27 +113,11 @@ pub fn joint_gains(scenario: Scenario, j: usize) -> JointGains {
     }
 }
 
-/// Joint `j` of the paper's arm (Tables 1–3/5; joints beyond the second repeat link 2),
-/// run by `law`.
-pub fn joint(scenario: Scenario, law: LawKind, j: usize) -> JointConfig {
-    JointConfig {
-        law,
-        link: links(j + 1)[j],
-        motor: MOTOR,
-        gains: joint_gains(scenario, j),
-    }
-}
-
 /// The links of the paper's arm with `joints` joints (beyond the second, link 2 again).
 pub fn links(joints: usize) -> Vec<LinkParams> {
     (0..joints)
         .map(|j| if j == 0 { LINK_1 } else { LINK_2 })
         .collect()
-}
-
-/// The paper's arm with `joints` joints, every one run by `law`.
-pub fn joints(scenario: Scenario, law: LawKind, joints: usize) -> Vec<JointConfig> {
-    (0..joints).map(|j| joint(scenario, law, j)).collect()
 }
 
 /// Default chirp of our runs (Fig. 4 is missing from the paper, so these are our

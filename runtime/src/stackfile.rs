@@ -15,7 +15,6 @@
 
 use anyhow::{anyhow, bail, Context};
 use ipc_types::config::{defaults, ConfigError, LawKind, RunConfig, Scenario};
-use ipc_types::presets;
 use serde::Deserialize;
 use toml::{Table, Value};
 
@@ -129,7 +128,7 @@ fn defaults(scenario: Scenario, law: LawKind, joints: usize) -> RunConfig {
     let mut d = RunConfig::paper(scenario, law);
     d.run_id = format!("edrm-{}", std::process::id());
     d.mode = defaults::MODE;
-    d.joints = presets::joints(scenario, law, joints);
+    d.joints = ipc_types::config::paper_joints(scenario, law, joints);
     d
 }
 
@@ -330,7 +329,7 @@ mod tests {
         assert_eq!(cfg.joints[1].gains.pbvc1.k, 70.0);
         // Table 3's gains (regulation) where the file is silent.
         assert_eq!(cfg.joints[0].gains.pbvc2.k1, 250.0);
-        assert_eq!(cfg.joints[2].link, presets::LINK_2);
+        assert_eq!(cfg.joints[2].link, ipc_types::presets::LINK_2);
     }
 
     #[test]
@@ -394,7 +393,7 @@ mod tests {
         assert_eq!(cfg.joints(), 2);
         assert_eq!(cfg.joints[0].gains.pbvc1.k, 70.0);
         assert_eq!(cfg.joints[1].gains.pbvc1.k, 150.0, "Table 5 on joint 1");
-        assert_eq!(cfg.joints[1].link, presets::LINK_2);
+        assert_eq!(cfg.joints[1].link, ipc_types::presets::LINK_2);
         // An index beyond the arm is an error that says how to grow it.
         let e = format!("{:#}", parsed("", &["joints[3].law=pbvc2"]).unwrap_err());
         assert!(

@@ -4,17 +4,70 @@
 //! writer thread as well ([`Tap`]: a copy into a wait-free ring reserved before the
 //! loop starts; a full ring drops the sample and counts it). The writer keeps its own
 //! histograms of them ([`Aggregator`]: since the start, and per whole second) and, with
-//! each counter snapshot the loop sends ([`crate::stream::PROGRESS_INTERVAL`]), makes a
+//! each counter snapshot the loop sends ([`Progress`], ten a second), makes a
 //! [`Telemetry`] message that it publishes on `edrm/<run>/telemetry`. So percentiles
 //! are computed on the writer's thread, never the loop's, and a viewer that opens or
 //! closes the service touches only the writer's publisher.
 
 use crate::latency::{HopId, MAX_NS};
-use crate::stream::Progress;
 use hdrhistogram::Histogram;
-use ipc_types::messages::{HopStats, Telemetry, TELEMETRY_HOPS};
+use ipc_types::messages::{HopStats, JointTelemetry, SwapTelemetry, Telemetry, TELEMETRY_HOPS};
 use ipc_types::MAX_JOINTS;
 use std::time::{Duration, Instant};
+
+/// The loop's counters at one moment (fixed size: copied through a ring).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Progress {
+    /// Joints of the run (the per-joint arrays are meaningful up to it)
+    pub joints: usize,
+    /// Periods the run is configured for
+    pub periods_planned: u64,
+    /// Periods completed (the applied input known)
+    pub periods_recorded: u64,
+    /// Periods in which the plant held its input
+    pub deadline_misses: u64,
+    /// Commands the plant read after their deadline
+    pub late_commands: u64,
+    /// States the supervisor never received
+    pub lost_states: u64,
+    /// States published while the plant's watchdog applied 0 V
+    pub watchdog_fault_states: u64,
+    /// Commands the gate rejected, all reasons
+    pub rejected_commands: u64,
+    /// Inputs the plant's own guard clamped, refused
+    pub plant_guard: (u64, u64),
+    /// Per joint: samples clamped to `v_max`
+    pub clamped_samples: [u64; MAX_JOINTS],
+    /// Per joint: controller deaths in charge
+    pub controller_deaths: [u64; MAX_JOINTS],
+    /// Per joint: controllers declared failed while running
+    pub liveness_failures: [u64; MAX_JOINTS],
+    /// Per joint: standby promotions
+    pub failovers: [u64; MAX_JOINTS],
+    /// Per joint: periods held without a controller
+    pub held_periods: [u64; MAX_JOINTS],
+    /// Per joint: periods on the fallback
+    pub fallback_periods: [u64; MAX_JOINTS],
+    /// Swaps completed
+    pub swaps: u64,
+    /// The clock mode's code ([`ipc_types::messages::mode_code`])
+    pub mode: u32,
+    /// The loop's rate [Hz]
+    pub rate_hz: f64,
+    /// Runs of consecutive misses, and the longest [periods]
+    pub miss_bursts: u64,
+    pub longest_miss_burst: u64,
+    /// Replacements refused
+    pub refused_swaps: u64,
+    /// Events so far
+    pub events: u64,
+    /// Hop samples the telemetry tap dropped
+    pub samples_dropped: u64,
+    /// Per joint: who drives it, and its counters
+    pub roles: [JointTelemetry; MAX_JOINTS],
+    /// The last swap done
+    pub last_swap: SwapTelemetry,
+}
 
 /// One hop sample on its way to the telemetry (hop index as in
 /// [`ipc_types::messages::hop_name`]).

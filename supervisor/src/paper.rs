@@ -6,7 +6,7 @@ use crate::record::{self, to_json};
 use crate::simulate::simulate;
 use anyhow::Context;
 use ipc_types::config::{Disturbance, LawKind, RunConfig, Scenario};
-use ipc_types::presets::{self, published};
+use ipc_types::presets::published;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -76,7 +76,7 @@ pub fn run(
         let mut cfg = base.clone();
         cfg.scenario = scenario;
         cfg.disturbance = disturbance;
-        cfg.joints = presets::joints(scenario, law, cfg.joints());
+        cfg.joints = ipc_types::config::paper_joints(scenario, law, cfg.joints());
         let cfg = crate::cli::validate(cfg)?;
         let dist = if matches!(disturbance, Disturbance::None) {
             "none"

@@ -35,6 +35,16 @@ pub mod defaults {
     /// The clock of `supervisor run` and of a stack file that does not name one
     /// (`RunConfig::paper` is lockstep: the in-process numbers)
     pub const MODE: super::ClockMode = super::ClockMode::Realtime;
+    /// The reference of a run that names none (the paper's Section D)
+    pub const SCENARIO: super::Scenario = super::Scenario::Tracking;
+    /// The law of a joint that names none: law (24)
+    pub const LAW: super::LawKind = super::LawKind::Pbvc1;
+    /// How the processes wait for each other
+    pub const WAKE: super::WakeMode = super::WakeMode::Blocking;
+    /// Where the processes run (resolved by `RunConfig::placement`)
+    pub const PLACEMENT: super::Placement = super::Placement::Auto;
+    /// What a joint gets once a dead controller's hold runs out
+    pub const FALLBACK: super::Fallback = super::Fallback::Zero;
 }
 
 pub use crate::kinds::{LawKind, Scenario};
@@ -135,7 +145,7 @@ impl Default for RtConfig {
             plant_cpu: None,
             supervisor_cpu: None,
             controller_cpus: Vec::new(),
-            placement: Placement::Auto,
+            placement: defaults::PLACEMENT,
             fifo_priority: None,
             mlockall: false,
             timer_slack_ns: defaults::TIMER_SLACK_NS,
@@ -195,7 +205,7 @@ impl Default for FailoverConfig {
         FailoverConfig {
             standby: false,
             hold_periods: defaults::HOLD_PERIODS,
-            fallback: Fallback::Zero,
+            fallback: defaults::FALLBACK,
             damping_v_s_per_rad: defaults::DAMPING_V_S_PER_RAD,
             restart: false,
             swap_bump_v: None,
@@ -389,7 +399,7 @@ impl RunConfig {
             rms_window_s: presets::RMS_WINDOW_S,
             miss_limit: defaults::MISS_LIMIT,
             max_miss_fraction: None,
-            wake: WakeMode::Blocking,
+            wake: defaults::WAKE,
             spin_budget_us: defaults::SPIN_BUDGET_US,
             rt: RtConfig::default(),
             swaps: Vec::new(),
@@ -405,7 +415,7 @@ impl RunConfig {
 
     /// The law joint `j` starts with.
     pub fn law_of(&self, j: usize) -> LawKind {
-        self.joints.get(j).map_or(LawKind::Pbvc1, |jc| jc.law)
+        self.joints.get(j).map_or(defaults::LAW, |jc| jc.law)
     }
 
     /// Whether the plant takes motor voltages (laws (24)/(33)) rather than joint torques

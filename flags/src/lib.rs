@@ -73,11 +73,11 @@ pub struct RunArgs {
     pub sets: Vec<String>,
     /// Reference: `regulation` (q_d = 1 − e^(−2t), gains of Table 3) or `tracking`
     /// (q_d = 1 − cos(πt/10), gains of Table 5).
-    #[arg(long, value_enum, default_value_t = Scenario::Tracking)]
+    #[arg(long, value_enum, default_value_t = defaults::SCENARIO)]
     pub scenario: Scenario,
     /// Control law: `pbvc1` = law (24)/(25), `pbvc2` = law (33)/(34), one controller per
     /// joint; `torque` = law (45)–(47), centralised, on ideal torque actuators.
-    #[arg(long, value_enum, default_value_t = LawKind::Pbvc1)]
+    #[arg(long, value_enum, default_value_t = defaults::LAW)]
     pub law: LawKind,
     /// Control rate [Hz]; 1e9 / rate must be a whole number of nanoseconds.
     #[arg(long, default_value_t = defaults::RATE_HZ)]
@@ -308,7 +308,7 @@ pub struct StackArgs {
     pub max_miss_fraction: Option<f64>,
     /// How every process waits for messages: `blocking` (iceoryx2 events), `spin` (spin
     /// for --spin-budget-us, then block) or `poll` (busy polling: a core per process).
-    #[arg(long, value_enum, default_value_t = WakeMode::Blocking)]
+    #[arg(long, value_enum, default_value_t = defaults::WAKE)]
     pub wake: WakeMode,
     /// Spin budget of `--wake spin` [µs].
     #[arg(long, default_value_t = defaults::SPIN_BUDGET_US)]
@@ -326,7 +326,7 @@ pub struct StackArgs {
     /// core: each wake-up of the period's chain stays local, which measured best on a
     /// small VM, see BENCHMARKS.md), `os` (the scheduler places them), or `auto`
     /// (`one-core`, but `os` in lockstep and with --wake poll).
-    #[arg(long, value_enum, default_value_t = ipc_types::config::Placement::Auto)]
+    #[arg(long, value_enum, default_value_t = defaults::PLACEMENT)]
     pub placement: ipc_types::config::Placement,
     /// Run every process under SCHED_FIFO at this priority, the plant one above (1–98;
     /// needs root or CAP_SYS_NICE, else a warning and the default scheduler).
@@ -359,7 +359,7 @@ pub struct StackArgs {
     #[arg(long, default_value_t = defaults::HOLD_PERIODS)]
     pub hold_periods: u32,
     /// What a joint gets after the hold: `zero` (0 V) or `damping` (V = −b q̇).
-    #[arg(long, value_enum, default_value_t = ipc_types::config::Fallback::Zero)]
+    #[arg(long, value_enum, default_value_t = defaults::FALLBACK)]
     pub fallback: ipc_types::config::Fallback,
     /// Damping gain b of `--fallback damping` [V·s/rad].
     #[arg(long, default_value_t = defaults::DAMPING_V_S_PER_RAD)]

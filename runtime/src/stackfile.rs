@@ -80,7 +80,7 @@ pub fn parse(text: &str, origin: &str, sets: &[String], base: Base) -> anyhow::R
     let scenario = match (base.scenario, user.get("scenario")) {
         (Some(s), _) => s,
         (None, Some(v)) => read(v.clone(), "scenario")?,
-        (None, None) => Scenario::Tracking,
+        (None, None) => defaults::SCENARIO,
     };
     let all_law = match user.remove("law") {
         Some(v) => Some(read::<LawKind>(v, "law")?),
@@ -100,7 +100,7 @@ pub fn parse(text: &str, origin: &str, sets: &[String], base: Base) -> anyhow::R
         (Some(n), _) | (None, Some(n)) => n,
         (None, None) => defaults::JOINTS,
     };
-    let law = base.law.or(all_law).unwrap_or(LawKind::Pbvc1);
+    let law = base.law.or(all_law).unwrap_or(defaults::LAW);
     let mut merged =
         Value::try_from(defaults(scenario, law, n)).context("the default configuration as TOML")?;
     merge(&mut merged, Value::Table(user));

@@ -21,7 +21,7 @@ pub const STATE_MISSED: u32 = 4;
 pub const STATE_DIVERGED: u32 = 8;
 
 /// The plant's state at the start of period `seq`, published once per period.
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[type_name("edrm::JointState.v2")]
 #[repr(C)]
 pub struct JointState {
@@ -233,7 +233,7 @@ impl PlantCommand {
 /// 1, so a controller that starts later still gets the current one). A controller whose
 /// instance id is `active[j]` for states `seq ≥ from_seq` is in charge of joint j; any
 /// other instance running for j is a shadow: it computes, is recorded, and is ignored.
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[type_name("edrm::Roster.v1")]
 #[repr(C)]
 pub struct Roster {
@@ -392,7 +392,9 @@ pub fn hop_name(i: usize) -> String {
 }
 
 /// One hop's distribution over a window [ns] (all 0 when `count` is 0).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[type_name("edrm::HopStats.v1")]
 #[repr(C)]
 pub struct HopStats {
@@ -407,7 +409,9 @@ pub struct HopStats {
 }
 
 /// Who drives one joint, in a [`Telemetry`] snapshot.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[type_name("edrm::JointTelemetry.v1")]
 #[repr(C)]
 pub struct JointTelemetry {
@@ -474,7 +478,9 @@ impl ShadowKind {
 }
 
 /// The last swap done, in a [`Telemetry`] snapshot (`done` = 0: none yet).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[type_name("edrm::SwapTelemetry.v1")]
 #[repr(C)]
 pub struct SwapTelemetry {
@@ -496,7 +502,7 @@ pub struct SwapTelemetry {
 /// the loop) a few times a second on `edrm/<run>/telemetry` (history 1): a viewer that
 /// opens the service gets the latest at once. Fixed size, so a bridge can republish it
 /// as it is.
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[type_name("edrm::Telemetry.v1")]
 #[repr(C)]
 pub struct Telemetry {
@@ -556,7 +562,7 @@ pub const fn mode_from_code(c: u32) -> Option<crate::config::ClockMode> {
 
 /// One event of a run (a swap, a failover, a fault, …), as in `events.log`, on
 /// `edrm/<run>/events` (history [`crate::services::EVENT_HISTORY`]).
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
 #[type_name("edrm::Event.v1")]
 #[repr(C)]
 pub struct EventMessage {
@@ -592,53 +598,59 @@ impl EventMessage {
 }
 
 /// A message that is plain data: `#[repr(C)]` of integers, floats and arrays of them
-/// with no implicit padding, so that its bytes are all initialised and any bytes of its
-/// size are a value. Such messages cross a network as they are ([`as_bytes`],
-/// [`from_bytes`]; same byte order at both ends: the stack's hosts are little-endian).
-///
-/// # Safety
-/// Implement only for types of that kind (checked for the ones here by a test of their
-/// sizes against their fields).
-pub unsafe trait Plain: Copy {
+/// with no implicit padding (checked at compile time by `bytemuck::Pod`'s derive), so
+/// that its bytes are all initialised and any bytes of its size are a value. Such
+/// messages cross a network as they are ([`as_bytes`], [`from_bytes`]; same byte order
+/// at both ends: the stack's hosts are little-endian).
+pub trait Plain: bytemuck::Pod {
     /// The type name (also its iceoryx2 type name), sent along with the bytes.
     const NAME: &'static str;
 }
 
-// SAFETY: each is repr(C) of u64/u32/f64/u8 fields and arrays, laid out without gaps
-// (see `plain_messages_have_no_padding`).
-unsafe impl Plain for Telemetry {
+impl Plain for Telemetry {
     const NAME: &'static str = "edrm::Telemetry.v1";
 }
-// SAFETY: as above.
-unsafe impl Plain for EventMessage {
+impl Plain for EventMessage {
     const NAME: &'static str = "edrm::Event.v1";
 }
-// SAFETY: as above.
-unsafe impl Plain for Roster {
+impl Plain for Roster {
     const NAME: &'static str = "edrm::Roster.v1";
 }
-// SAFETY: as above.
-unsafe impl Plain for JointState {
+impl Plain for JointState {
     const NAME: &'static str = "edrm::JointState.v2";
 }
 
 /// The bytes of `v`.
 pub fn as_bytes<T: Plain>(v: &T) -> &[u8] {
-    // SAFETY: `Plain` types have every byte initialised; the slice lives as long as `v`.
-    unsafe { std::slice::from_raw_parts((v as *const T).cast::<u8>(), std::mem::size_of::<T>()) }
+    bytemuck::bytes_of(v)
 }
 
-/// The value whose bytes are `b`, if `b` has the type's size.
+/// The value whose bytes are `b`, if `b` has the type's size (read unaligned).
 pub fn from_bytes<T: Plain>(b: &[u8]) -> Option<T> {
-    (b.len() == std::mem::size_of::<T>())
-        // SAFETY: any bytes of the size are a value of a `Plain` type; read unaligned.
-        .then(|| unsafe { std::ptr::read_unaligned(b.as_ptr().cast::<T>()) })
+    bytemuck::try_pod_read_unaligned(b).ok()
 }
 
 #[cfg(test)]
 mod plain_tests {
     use super::*;
     use std::mem::size_of;
+
+    #[test]
+    fn a_plain_message_is_named_as_its_iceoryx2_type() {
+        fn iox<T: ZeroCopySend>() -> &'static str {
+            // SAFETY: reads the type name the derive wrote; no other effect.
+            unsafe { <T as ZeroCopySend>::type_name() }
+        }
+        assert_eq!(Telemetry::NAME, iox::<Telemetry>());
+        assert_eq!(EventMessage::NAME, iox::<EventMessage>());
+        assert_eq!(Roster::NAME, iox::<Roster>());
+        assert_eq!(JointState::NAME, iox::<JointState>());
+        let mut e = EventMessage::new(3, 1.5, "x");
+        e.len = 1;
+        let back: EventMessage = from_bytes(as_bytes(&e)).unwrap();
+        assert_eq!((back.seq, back.t_s, back.text()), (3, 1.5, "x"));
+        assert!(from_bytes::<EventMessage>(&as_bytes(&e)[1..]).is_none());
+    }
 
     #[test]
     fn wire_codes_go_both_ways_and_zero_is_none() {

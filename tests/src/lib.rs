@@ -2,8 +2,11 @@
 //! scratch directory and run id (so tests run in parallel without sharing services),
 //! and read a run's files.
 //!
-//! The binaries are those `cargo test --workspace` builds next to the test executable
-//! (`target/<profile>/`).
+//! The binaries are the workspace's, next to the test executable (`target/<profile>/`).
+//! `cargo test --workspace` builds them; so that `cargo test -p tests` does not test
+//! stale or missing ones, the first [`bin`] of a test process runs `cargo build
+//! --workspace` for the same profile and features (a no-op after `cargo test
+//! --workspace`).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -12,7 +15,45 @@ use std::time::{Duration, Instant};
 
 static COUNTER: AtomicU32 = AtomicU32::new(0);
 
-/// The path of workspace binary `name` (`supervisor`, `plant`, `controller`).
+/// Builds the workspace's binaries once per test process, as `cargo test --workspace`
+/// would (same profile, same features), so a `cargo test -p tests` never drives stale
+/// ones. Panics with cargo's own message if the build fails.
+fn build_binaries(profile_dir: &Path) {
+    static BUILT: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    let built = BUILT.get_or_init(|| {
+        let mut cmd = Command::new(env!("CARGO"));
+        cmd.args(["build", "--workspace", "--quiet"])
+            .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
+        match profile_dir.file_name().and_then(|n| n.to_str()) {
+            Some("debug") => {}
+            Some("release") => {
+                cmd.arg("--release");
+            }
+            Some(other) => {
+                cmd.args(["--profile", other]);
+            }
+            None => return Err("the test executable is not under target/<profile>/".into()),
+        }
+        if cfg!(feature = "zenoh") {
+            cmd.args(["--features", "supervisor/zenoh,tests/zenoh"]);
+        }
+        let out = cmd.output().map_err(|e| format!("running cargo: {e}"))?;
+        if out.status.success() {
+            Ok(())
+        } else {
+            Err(format!(
+                "`cargo build --workspace` failed ({}): {}",
+                out.status,
+                String::from_utf8_lossy(&out.stderr)
+            ))
+        }
+    });
+    if let Err(e) = built {
+        panic!("the binaries under test could not be built: {e}");
+    }
+}
+
+/// The path of workspace binary `name` (`supervisor`, `plant`, `controller`), built.
 pub fn bin(name: &str) -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
     // target/<profile>/deps/<test> → target/<profile>/<name>
@@ -20,10 +61,11 @@ pub fn bin(name: &str) -> PathBuf {
         .parent()
         .and_then(Path::parent)
         .expect("target directory");
+    build_binaries(dir);
     let path = dir.join(name);
     assert!(
         path.is_file(),
-        "{} is missing: run the tests with `cargo test --workspace`, which builds every binary",
+        "{} is missing after `cargo build --workspace`",
         path.display()
     );
     path

@@ -140,7 +140,7 @@ pub fn run(
     ipc_types::tell_raw!("{}", table(&report));
     std::fs::write(
         out.join("bench-observe.json"),
-        runtime::record::to_json(&report),
+        runtime::trace::to_json(&report),
     )?;
     Ok(report)
 }

@@ -296,7 +296,7 @@ fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
 pub fn run(cfg: &ValidConfig, dir: &Path) -> anyhow::Result<TopologyResult> {
     std::fs::create_dir_all(dir)?;
     let cfg_path = dir.join("config.json");
-    std::fs::write(&cfg_path, runtime::record::to_json(cfg))?;
+    std::fs::write(&cfg_path, runtime::trace::to_json(cfg))?;
     let run = cfg.run_id.as_str();
     let n = cfg.joints();
     let node = services::node(run, "topo-gate")?;

@@ -4,7 +4,7 @@
 use anyhow::Context as _;
 use clap::Parser;
 use controller::inject::{self, Inject};
-use controller::process::{self, Role};
+use controller::process::{self, Assignment};
 use ipc_types::config::{LawKind, RunConfig};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -113,7 +113,7 @@ fn load_and_run(
             let key = ipc_types::auth::inherited_key().map_err(anyhow::Error::msg)?;
             process::run(
                 &cfg,
-                Role {
+                Assignment {
                     joint: args.joint,
                     law,
                     instance_id: args.instance_id,

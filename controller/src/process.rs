@@ -20,7 +20,7 @@ use model::JVec;
 
 /// Which joints this process controls and with what.
 #[derive(Debug, Clone, Copy)]
-pub struct Role {
+pub struct Assignment {
     /// Joint index (ignored for the torque law, which controls all joints)
     pub joint: usize,
     /// The law
@@ -81,7 +81,7 @@ fn follow(
     leader_sub: Option<&iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>>,
     roster: Option<&Roster>,
     state: &JointState,
-    role: &Role,
+    role: &Assignment,
     prev_output: Option<f64>,
     recent: &mut [Option<VoltageCommand>; RECENT],
     counters: &mut ControllerCounters,
@@ -139,7 +139,7 @@ struct Io {
 
 impl Io {
     /// Opens the node and ports of `role` in the run of `cfg`.
-    fn open(cfg: &ValidConfig, role: &Role) -> anyhow::Result<Io> {
+    fn open(cfg: &ValidConfig, role: &Assignment) -> anyhow::Result<Io> {
         let run = cfg.run_id.as_str();
         let tag = if role.law == LawKind::Torque {
             "controller-all".to_string()
@@ -223,7 +223,7 @@ impl Io {
 /// The controller's loop: its law, what a shadow follows, and what it counts.
 struct Loop<'a> {
     cfg: &'a ValidConfig,
-    role: Role,
+    role: Assignment,
     laws: Laws,
     roster: Option<Roster>,
     prev_output: Option<f64>,
@@ -235,7 +235,7 @@ struct Loop<'a> {
 }
 
 impl<'a> Loop<'a> {
-    fn new(cfg: &'a ValidConfig, role: Role) -> anyhow::Result<Self> {
+    fn new(cfg: &'a ValidConfig, role: Assignment) -> anyhow::Result<Self> {
         let laws = if role.law == LawKind::Torque {
             Laws::Torque(Box::new(TorqueLaw::from_config(cfg)))
         } else {
@@ -394,7 +394,7 @@ fn torque_commands(
 }
 
 /// Runs the controller until the plant's final state or a termination request.
-pub fn run(cfg: &ValidConfig, role: Role) -> anyhow::Result<ControllerCounters> {
+pub fn run(cfg: &ValidConfig, role: Assignment) -> anyhow::Result<ControllerCounters> {
     let me = ipc_types::os::rt::Role::Controller(role.joint);
     ipc_types::os::rt::off_loop_core(cfg, me);
     let io = Io::open(cfg, &role)?;

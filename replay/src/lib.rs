@@ -163,7 +163,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Comparison> {
     // Claimed once the arguments are known good, before anything is written.
     let _claim = runtime::outdir::claim(&args.out, "replay")?;
     let cfg_path =
-        runtime::record::write_config(&args.out, &cfg).context("writing the replay's config")?;
+        runtime::trace::write_config(&args.out, &cfg).context("writing the replay's config")?;
     let answers = drive(&cfg, args, law, &cfg_path, &states)?;
     let mut rows = Vec::new();
     for s in &states {
@@ -193,7 +193,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Comparison> {
     });
     std::fs::write(
         args.out.join("replay.json"),
-        runtime::record::to_json(&summary),
+        runtime::trace::to_json(&summary),
     )?;
     let t: Vec<f64> = rows.iter().map(|r| r.1).collect();
     let a: Vec<f64> = rows.iter().map(|r| r.2).collect();

@@ -5,9 +5,10 @@
 //!   standby, failover, liveness), the children and their cgroups.
 //! - [`simulate`]: plant and laws in one process, deterministic.
 //! - [`limits`]: clamping with counters.
-//! - [`record`]: the trace, metrics (44) and their files; [`stream`]: the writer that
-//!   streams a run's records while it lasts; [`recording`]: the MCAP recording;
-//!   [`telemetry`]: the live snapshots for viewers.
+//! - One word per thing: [`trace`] — the per-period trace (`trace.csv`), metrics (44)
+//!   and the run's files; [`writer`] — the thread that writes a run's records while it
+//!   lasts; [`recording`] — the MCAP recording; [`telemetry`] — the live snapshots for
+//!   viewers. (`record` is only the verb: `supervisor record --zenoh`.)
 //! - [`latency`], [`misses`], [`verdict`]: hop histograms, missed and bad periods and
 //!   their causes, and what the run's ending says.
 //! - [`stackfile`]: the stack file (TOML) ⇄ run configuration; [`outdir`]: the claim
@@ -17,14 +18,14 @@ pub mod latency;
 pub mod limits;
 pub mod misses;
 pub mod outdir;
-pub mod record;
 pub mod recording;
 pub mod simulate;
 pub mod stack;
 pub mod stackfile;
-pub mod stream;
 pub mod telemetry;
+pub mod trace;
 pub mod verdict;
+pub mod writer;
 
 /// Cases per property test: `default` in the test suite, `EDRM_FUZZ_CASES` for a long
 /// run (`tools/fuzz-long`). For the property tests of this crate and the supervisor's.

@@ -3,7 +3,7 @@
 //! order, so its lockstep trace equals this one byte for byte.
 
 use crate::limits::Limiter;
-use crate::record::{Metrics, Row, Trace};
+use crate::trace::{Metrics, Row, Trace};
 use controller::law::{self, build_joint_law, JointInput, JointLaw};
 use controller::torque::TorqueLaw;
 use controller::trajectory::reference;

@@ -2,7 +2,7 @@
 //! errors to exit codes.
 
 use crate::cli::{Given, RunArgs, StackArgs};
-use crate::{paper, record, simulate};
+use crate::{paper, simulate, trace};
 use anyhow::Context;
 use ipc_types::config::ValidConfig;
 
@@ -44,7 +44,7 @@ pub fn simulate(args: &RunArgs, paper_cases: bool, given: &Given) -> anyhow::Res
     let cfg = crate::cli::validate(args.to_config(given)?)?;
     let _claim = crate::outdir::claim(&args.out, "simulate")?;
     let o = simulate::simulate(&cfg)?;
-    record::write_run(&args.out, &cfg, &o.trace, &o.metrics, &[])
+    trace::write_run(&args.out, &cfg, &o.trace, &o.metrics, &[])
         .with_context(|| format!("writing the run's files to {}", args.out.display()))?;
     let m = &o.metrics;
     ipc_types::tell!(
@@ -397,8 +397,8 @@ fn start_bridge(
                     let _ = child.kill();
                     let _ = child.wait();
                 }
-                let last = crate::record::last_line(&log_path)
-                    .unwrap_or_else(|| "it wrote nothing".into());
+                let last =
+                    crate::trace::last_line(&log_path).unwrap_or_else(|| "it wrote nothing".into());
                 anyhow::bail!(
                     "the zenoh bridge {} ({last}; see {}): nothing was started. Is another stack's bridge on the same endpoint? Give this run another --zenoh-listen tcp/127.0.0.1:PORT",
                     match ended {

@@ -12,8 +12,8 @@ pub use ::bench;
 #[cfg(feature = "zenoh")]
 pub use remote;
 pub use runtime::{
-    latency, limits, misses, outdir, record, recording, simulate, stack, stackfile, stream,
-    telemetry, verdict,
+    latency, limits, misses, outdir, recording, simulate, stack, stackfile, telemetry, trace,
+    verdict, writer,
 };
 pub use {client as control, figures, flags as cli, replay, top};
 

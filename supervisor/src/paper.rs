@@ -2,8 +2,8 @@
 //! figures, and the comparison with the torque law (45) under a chirp disturbance
 //! (Figs. 11–12).
 
-use crate::record::{self, to_json};
 use crate::simulate::simulate;
+use crate::trace::{self, to_json};
 use anyhow::Context;
 use ipc_types::config::{Disturbance, LawKind, RunConfig, Scenario};
 use ipc_types::presets::published;
@@ -85,7 +85,7 @@ pub fn run(
         };
         let name = format!("{}-{}-{}", scenario.name(), law.name(), dist);
         let o = simulate(&cfg)?;
-        record::write_run(&out.join(&name), &cfg, &o.trace, &o.metrics, &[])
+        trace::write_run(&out.join(&name), &cfg, &o.trace, &o.metrics, &[])
             .with_context(|| format!("writing {}", out.join(&name).display()))?;
         let (pe, pv) = if dist == "none" {
             published_for(scenario, law)

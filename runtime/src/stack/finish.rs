@@ -11,9 +11,9 @@ use super::run::{Loop, ROW_APPLIED, ROW_SAMPLED};
 use super::Interrupted;
 use crate::latency::Latency;
 use crate::misses::{self, MissBursts, MissCause, PeriodStamps};
-use crate::record::{self, Metrics, Trace};
-use crate::stream::{Reserve, StreamReport};
+use crate::trace::{self, Metrics, Trace};
 use crate::verdict::{self, Verdict};
+use crate::writer::{Reserve, StreamReport};
 use ipc_types::config::{ClockMode, ValidConfig};
 use ipc_types::messages::{PlantCommand, PlantKind};
 use ipc_types::os::clock::now_ns;
@@ -281,7 +281,7 @@ fn counters_of(
 }
 
 /// The records of a run, before they are written.
-struct Records<'a> {
+struct Files<'a> {
     cfg: &'a ValidConfig,
     out: &'a Path,
     trace: &'a Trace,
@@ -320,7 +320,7 @@ fn write_counters(
     }
     counters.verdict = v;
     let path = out.join("counters.json");
-    std::fs::write(&path, record::to_json(counters)).inspect_err(|_| {
+    std::fs::write(&path, trace::to_json(counters)).inspect_err(|_| {
         let _ = std::fs::remove_file(&path);
     })
 }
@@ -330,7 +330,7 @@ fn write_counters(
 /// fault in its verdict. The streamed trace is the trace, unless rows could not be
 /// streamed (rewritten from memory) or the disk refused them (what fitted stays).
 fn write_files(
-    r: &Records<'_>,
+    r: &Files<'_>,
     counters: &mut RunCounters,
     base: &Verdict,
     faults: &mut Vec<String>,
@@ -341,14 +341,14 @@ fn write_files(
     try_write(
         out,
         "metrics.json",
-        record::to_json(r.metrics).as_bytes(),
+        trace::to_json(r.metrics).as_bytes(),
         faults,
     );
     let summaries = r.latency.summaries();
     try_write(
         out,
         "latency.json",
-        record::to_json(&summaries).as_bytes(),
+        trace::to_json(&summaries).as_bytes(),
         faults,
     );
     let seconds = counters.periods_recorded as f64 * r.cfg.period_s();
@@ -477,7 +477,7 @@ pub(super) fn write(
             stream.rows_not_streamed
         ));
     }
-    let r = Records {
+    let r = Files {
         cfg,
         out,
         trace: &trace,

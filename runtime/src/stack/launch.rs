@@ -8,8 +8,8 @@ use super::gate::Gate;
 use super::ports::{open_ports, Ports};
 use super::roles::{Procs as _, Roles};
 use super::Interrupted;
-use crate::record;
-use crate::stream::{Reserve, Stream, END_RESERVE_BYTES};
+use crate::trace;
+use crate::writer::{Reserve, Stream, END_RESERVE_BYTES};
 use anyhow::{bail, Context};
 use iceoryx2::prelude::*;
 use ipc_types::auth::Key;
@@ -33,7 +33,7 @@ pub struct StackOptions {
     /// `--record FILE.mcap`: the run recorded as MCAP
     pub record: Option<std::path::PathBuf>,
     /// `--telemetry-hz`: snapshots per second for viewers (and `progress.json`);
-    /// none = every [`crate::stream::PROGRESS_INTERVAL`]
+    /// none = every [`crate::writer::PROGRESS_INTERVAL`]
     pub telemetry_hz: Option<f64>,
     /// Children of this process beside the stack (the zenoh bridge): not orphans
     pub beside: Vec<u32>,
@@ -65,7 +65,7 @@ pub(super) fn launch(
     opts: &StackOptions,
 ) -> anyhow::Result<Launched> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let cfg_path = record::write_config(out, cfg).context("writing config.json and config.toml")?;
+    let cfg_path = trace::write_config(out, cfg).context("writing config.json and config.toml")?;
     let ports = open_ports(&cfg.run_id)?;
     let mut kids = children_for(cfg, out, &cfg_path)?;
     kids.adopted.extend(&opts.beside);
@@ -114,9 +114,9 @@ fn write_processes(
         "children": kids.infos(),
     });
     // Readers wait for this file to appear and then read it: it appears whole.
-    let written = record::write_whole(
+    let written = trace::write_whole(
         &out.join("processes.json"),
-        record::to_json(&processes).as_bytes(),
+        trace::to_json(&processes).as_bytes(),
     );
     if let Err(e) = written {
         degraded(record_faults, format!("processes.json not written: {e}"));
@@ -143,16 +143,16 @@ fn start_stream(
             path,
             cfg.joints(),
             &crate::stackfile::to_toml(cfg)?,
-            &record::to_json(&**cfg),
+            &trace::to_json(&**cfg),
         )?),
         None => None,
     };
     let (tap, samples) = crate::telemetry::tap(cfg.joints(), cfg.rate_hz as f64);
-    let setup = crate::stream::Setup {
+    let setup = crate::writer::Setup {
         run_id: cfg.run_id.clone(),
         progress_interval: opts
             .telemetry_hz
-            .map_or(crate::stream::PROGRESS_INTERVAL, |hz| {
+            .map_or(crate::writer::PROGRESS_INTERVAL, |hz| {
                 Duration::from_secs_f64(1.0 / hz)
             }),
         samples,

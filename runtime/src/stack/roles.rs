@@ -216,7 +216,7 @@ pub struct Roles {
     /// `--swap-bump-v`
     bump_v: Option<f64>,
     /// Where events are streamed to disk while the run lasts
-    events: Option<crate::stream::EventSink>,
+    events: Option<crate::writer::EventSink>,
     /// The counters
     pub counters: RoleCounters,
 }
@@ -334,7 +334,7 @@ impl Roles {
     }
 
     /// Streams every later event to `sink` as well (`events.log`).
-    pub fn stream_events(&mut self, sink: crate::stream::EventSink) {
+    pub fn stream_events(&mut self, sink: crate::writer::EventSink) {
         self.events = Some(sink);
     }
 

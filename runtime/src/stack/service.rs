@@ -309,7 +309,7 @@ impl Loop<'_> {
                 &self.out,
                 &ControllerSpec::shadow_name(instance, joint, super::roles::REPLACEMENT_TAG),
             );
-            let last = crate::record::last_line(&log)
+            let last = crate::trace::last_line(&log)
                 .unwrap_or_else(|| "it wrote nothing to its log".into());
             let strangers = match self.strangers.describe() {
                 d if d.is_empty() => String::new(),

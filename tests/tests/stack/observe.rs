@@ -6,7 +6,7 @@ use super::*;
 #[test]
 fn a_recorded_run_reads_back_whole_with_schemas_and_its_commands_match_the_trace() {
     // The paper's 15 s: in lockstep the loop outruns the writer (it encodes every
-    // message), so it must wait for room rather than drop (see `stream::ROOM_WAIT`).
+    // message), so it must wait for room rather than drop (see `writer::ROOM_WAIT`).
     let run = StackRun::new("rec-whole").lockstep();
     let file = run.path("run.mcap");
     let run = run.args(&["--record", file.to_str().unwrap(), "--swap", "5s:1:pbvc2"]);

@@ -19,9 +19,9 @@
 //! holds) leaves a gap in the streamed trace, counted; the trace is then written again
 //! from memory at the end.
 
-use crate::record::{self, Row};
 use crate::recording::{Entry, Recorder};
 use crate::telemetry::{Aggregator, Sample};
+use crate::trace::{self, Row};
 use ipc_types::messages::{EventMessage, Telemetry};
 use ipc_types::MAX_JOINTS;
 use serde::Serialize;
@@ -227,7 +227,7 @@ impl Stream {
         let mut trace = Sink::create(dir, "trace.csv")?;
         let events = Sink::create(dir, "events.log")?;
         let progress = File::create(dir.join("progress.json"))?;
-        trace.buf.push_str(&record::csv_header(joints, voltage));
+        trace.buf.push_str(&trace::csv_header(joints, voltage));
         trace.flush();
         let (rows_tx, rows_rx) = rtrb::RingBuffer::new(row_capacity(rate_hz));
         let (progress_tx, progress_rx) = rtrb::RingBuffer::new(4);
@@ -567,7 +567,7 @@ impl Writer {
     fn drain_rows(&mut self) -> bool {
         let mut busy = false;
         while let Ok(row) = self.rows.pop() {
-            record::push_csv_row(&mut self.trace.buf, &row, self.joints);
+            trace::push_csv_row(&mut self.trace.buf, &row, self.joints);
             self.trace.lines_in_buf += 1;
             busy = true;
             if self.trace.buf.len() >= CHUNK_BYTES {
@@ -742,7 +742,7 @@ impl Writer {
             "fallback_periods": &p.fallback_periods[..n],
             "swaps": p.swaps,
         });
-        let mut text = record::to_json(&v).into_bytes();
+        let mut text = trace::to_json(&v).into_bytes();
         if text.len() < PROGRESS_BYTES {
             // Pad with spaces before the final newline: same size every time.
             text.pop();
@@ -792,7 +792,7 @@ mod tests {
     fn streamed_trace_is_byte_identical_to_the_one_written_at_the_end() {
         let dir = scratch("same");
         let (mut s, mut ev) = Stream::start(&dir, 2, true, 1000.0, setup("same"), || {}).unwrap();
-        let mut trace = record::Trace {
+        let mut trace = trace::Trace {
             joints: 2,
             voltage: true,
             rows: Vec::new(),

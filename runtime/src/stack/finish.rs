@@ -7,16 +7,14 @@ use super::cgroup::CgroupUsage;
 use super::gate::GateCounters;
 use super::launch::degraded;
 use super::roles::RoleCounters;
-use super::run::{Loop, ROW_APPLIED, ROW_SAMPLED};
 use super::Interrupted;
 use crate::latency::Latency;
 use crate::misses::{self, MissBursts, MissCause, PeriodStamps};
+use crate::trace::Row;
 use crate::trace::{self, Metrics, Trace};
 use crate::verdict::{self, Verdict};
-use crate::writer::{Reserve, StreamReport};
+use crate::writer::{Reserve, Stream, StreamReport};
 use ipc_types::config::{ClockMode, ValidConfig};
-use ipc_types::messages::{PlantCommand, PlantKind};
-use ipc_types::os::clock::now_ns;
 use serde::Serialize;
 use std::path::Path;
 use std::time::Duration;
@@ -128,53 +126,48 @@ pub struct StackOutcome {
 
 /// What the children left when they were ended.
 pub(super) struct ChildrenEnd {
-    cgroups: Vec<CgroupUsage>,
-    orphans_killed: u64,
+    pub(super) cgroups: Vec<CgroupUsage>,
+    pub(super) orphans_killed: u64,
 }
 
-/// Stops the plant, answers pending swaps, lets every child exit (after a completed run
-/// they do by themselves; otherwise they are told to at once) and ends the rest. A
-/// child that failed at the end turns a completed run into a failed one.
-pub(super) fn stop(lp: &mut Loop<'_>, ending: &mut Ending) -> ChildrenEnd {
-    let mut stop = PlantCommand::new(PlantKind::Stop);
-    stop.publish_ns = now_ns();
-    stop.tag = ipc_types::auth::tag_plant(&lp.plant_key, &stop);
-    if let Ok(s) = lp.ports.to_plant.loan_uninit() {
-        let _ = s.write_payload(stop).send();
-    }
-    let _ = lp.ports.wake_plant.notify();
-    let completed = matches!(ending, Ending::Completed);
-    let grace = if completed {
-        Duration::from_secs(10)
-    } else {
-        Duration::ZERO
-    };
-    for p in lp.pending_control.drain(..) {
-        p.run_ended();
-    }
-    let mut kids = std::mem::take(&mut lp.kids);
-    // What is left in its place (and ends orphans when dropped) knows the children
-    // beside the stack too.
-    lp.kids.adopted = kids.adopted.clone();
-    let failed = kids.finish(grace);
-    if completed {
-        // Exit code 3: a controller stopped on request (a retired one) before the end.
-        if let Some(exit) = failed.iter().find(|e| e.status.code() != Some(3)) {
-            *ending = Ending::Failed(anyhow::anyhow!(
-                "{exit}; see {}/{}.log",
-                lp.out.display(),
-                exit.name
-            ));
-        }
-    }
-    ChildrenEnd {
-        cgroups: std::mem::take(&mut kids.cgroup_usage),
-        orphans_killed: kids.orphans_killed,
-    }
+/// [`LoopReport::row_parts`]: the sample half of the row (from state k) arrived.
+pub(super) const ROW_SAMPLED: u8 = 1;
+/// [`LoopReport::row_parts`]: the applied-input half (from state k + 1) arrived.
+pub(super) const ROW_APPLIED: u8 = 2;
+
+/// What the loop hands to the end of the run: its counts, stamps and rows — values,
+/// not the loop (which stops its children itself: `run`'s `Loop::stop`).
+pub(super) struct LoopReport {
+    /// The record writer, to be finished
+    pub(super) stream: Stream,
+    /// Rows whose applied input is known
+    pub(super) recorded: u64,
+    pub(super) rows: Vec<Row>,
+    /// Per row: which halves arrived (`ROW_SAMPLED`, `ROW_APPLIED`)
+    pub(super) row_parts: Vec<u8>,
+    /// Per joint: samples clamped to ±v_max
+    pub(super) clamped: Vec<u64>,
+    pub(super) bursts: MissBursts,
+    pub(super) stamps: Vec<PeriodStamps>,
+    pub(super) latency: Latency,
+    pub(super) gate: GateCounters,
+    pub(super) roles: RoleCounters,
+    /// Events the roles could not hand to the writer
+    pub(super) events_not_streamed: u64,
+    pub(super) deadline_misses: u64,
+    pub(super) late_commands: u64,
+    /// The plant's own guard: inputs it clamped, refused
+    pub(super) plant_guard: (u64, u64),
+    pub(super) fault_states: u64,
+    pub(super) lost_states: u64,
+    pub(super) loan_allocations: u64,
+    pub(super) listing_allocations: u64,
+    pub(super) event_allocations: u64,
+    pub(super) strangers: Vec<super::strangers::Stranger>,
 }
 
 /// The rows with both halves, and how many were left out (a lost state).
-fn trace_of(lp: &Loop<'_>, cfg: &ValidConfig, recorded: u64) -> (Trace, u64) {
+fn trace_of(lp: &LoopReport, cfg: &ValidConfig, recorded: u64) -> (Trace, u64) {
     let mut trace = Trace::for_run(cfg);
     let mut left_out = 0u64;
     for k in 0..recorded as usize {
@@ -230,7 +223,7 @@ fn verdict_of(c: &RunCounters, cfg: &ValidConfig, ending: &Ending) -> Verdict {
 /// Everything counted, with an empty verdict (filled when the files are written).
 #[allow(clippy::too_many_arguments)]
 fn counters_of(
-    lp: &Loop<'_>,
+    lp: &LoopReport,
     cfg: &ValidConfig,
     recorded: u64,
     rows_left_out: u64,
@@ -241,9 +234,9 @@ fn counters_of(
     loop_allocations: u64,
 ) -> RunCounters {
     let n = cfg.joints();
-    let gate = lp.gate.counters().clone();
+    let gate = lp.gate.clone();
     let mut records = records;
-    records.events_lost += lp.roles.events_not_streamed();
+    records.events_lost += lp.events_not_streamed;
     RunCounters {
         mode: cfg.mode,
         periods_planned: cfg.periods(),
@@ -260,18 +253,18 @@ fn counters_of(
         watchdog_fault_states: lp.fault_states,
         lost_states: lp.lost_states,
         rows_left_out,
-        clamped_samples: lp.limiter.clamped(n).to_vec(),
+        clamped_samples: lp.clamped[..n].to_vec(),
         rejected_commands: gate.rejected_total(),
         gate,
-        roles: lp.roles.counters.clone(),
+        roles: lp.roles.clone(),
         supervisor_loop_allocations: loop_allocations,
         supervisor_iceoryx2_loan_allocations: lp.loan_allocations,
-        supervisor_iceoryx2_listing_allocations: lp.strangers.listing_allocations,
+        supervisor_iceoryx2_listing_allocations: lp.listing_allocations,
         supervisor_event_allocations: lp.event_allocations,
         records,
         controller_cgroups: children.cgroups,
         orphans_killed: children.orphans_killed,
-        strangers: lp.strangers.seen.clone(),
+        strangers: lp.strangers.clone(),
         ending: ending.word(),
         verdict: Verdict {
             ending: verdict::Ending::Completed,
@@ -408,7 +401,7 @@ pub(super) struct Collected {
 /// trace, metrics (44), counters, the verdict before the records' own faults.
 pub(super) fn collect(
     cfg: &ValidConfig,
-    mut lp: Loop<'_>,
+    mut lp: LoopReport,
     ending: Ending,
     children: ChildrenEnd,
     loop_allocations: u64,
@@ -417,7 +410,7 @@ pub(super) fn collect(
     let stream = lp.stream.finish(Duration::from_secs(5));
     let recorded = lp.recorded.min(cfg.periods());
     let (trace, rows_left_out) = trace_of(&lp, cfg, recorded);
-    let metrics = trace.metrics(cfg, lp.limiter.clamped(cfg.joints()));
+    let metrics = trace.metrics(cfg, &lp.clamped[..cfg.joints()]);
     lp.bursts.close();
     let missed = classify_misses(&lp, cfg, recorded);
     let counters = counters_of(
@@ -440,7 +433,7 @@ pub(super) fn collect(
         trace,
         metrics,
         counters,
-        latency: lp.latency.clone(),
+        latency: lp.latency,
         missed,
         periods,
         stream,
@@ -508,7 +501,7 @@ pub(super) fn write(
 /// carries `STATE_MISSED` (the plant held its input). Hops are judged against this
 /// run's medians.
 fn classify_misses(
-    lp: &Loop<'_>,
+    lp: &LoopReport,
     cfg: &ValidConfig,
     recorded: u64,
 ) -> Vec<(u64, PeriodStamps, MissCause)> {

@@ -10,7 +10,7 @@
 //! Nothing in the loop allocates: rows are preallocated, messages are fixed-size.
 
 use super::children::Children;
-use super::finish::{self, Ending};
+use super::finish::{self, ChildrenEnd, Ending, LoopReport, ROW_APPLIED, ROW_SAMPLED};
 use super::gate::{Fate, Gate, Rejection, Verdict};
 use super::launch::{self, Launched};
 use super::ports::Ports;
@@ -38,11 +38,6 @@ pub use super::finish::{RunCounters, StackOutcome};
 pub use super::launch::{StackOptions, STARTUP_TIMEOUT, START_DELAY};
 pub use super::service::SWAP_TIMEOUT;
 pub use super::Interrupted;
-
-/// [`Loop::row_parts`]: the sample half of the row (from state k) arrived.
-pub(super) const ROW_SAMPLED: u8 = 1;
-/// [`Loop::row_parts`]: the applied-input half (from state k + 1) arrived.
-pub(super) const ROW_APPLIED: u8 = 2;
 
 /// Lockstep: how long the loop waits for a shadow's answer (the controllers in charge
 /// having answered) before the shadow is abandoned.
@@ -83,8 +78,8 @@ pub fn run_stack(
         cfg, &ports, gate, roles, kids, stream, tap, start_ns, plant_key, out,
     );
     let (mut ending, loop_allocations) = lp.drive();
-    let children = finish::stop(&mut lp, &mut ending);
-    let collected = finish::collect(cfg, lp, ending, children, loop_allocations);
+    let children = lp.stop(&mut ending);
+    let collected = finish::collect(cfg, lp.report(), ending, children, loop_allocations);
     // Children that died hard (SIGKILL) leave their nodes behind: remove them now that
     // every child is gone, so the run leaves nothing in shared memory.
     ports.node.try_cleanup_dead_nodes();
@@ -158,6 +153,75 @@ pub(super) struct Loop<'a> {
 }
 
 impl<'a> Loop<'a> {
+    /// Stops the plant, answers pending swaps, lets every child exit (after a completed run
+    /// they do by themselves; otherwise they are told to at once) and ends the rest. A
+    /// child that failed at the end turns a completed run into a failed one.
+    pub(super) fn stop(&mut self, ending: &mut Ending) -> ChildrenEnd {
+        let mut stop = PlantCommand::new(PlantKind::Stop);
+        stop.publish_ns = now_ns();
+        stop.tag = ipc_types::auth::tag_plant(&self.plant_key, &stop);
+        if let Ok(s) = self.ports.to_plant.loan_uninit() {
+            let _ = s.write_payload(stop).send();
+        }
+        let _ = self.ports.wake_plant.notify();
+        let completed = matches!(ending, Ending::Completed);
+        let grace = if completed {
+            Duration::from_secs(10)
+        } else {
+            Duration::ZERO
+        };
+        for p in self.pending_control.drain(..) {
+            p.run_ended();
+        }
+        let mut kids = std::mem::take(&mut self.kids);
+        // What is left in its place (and ends orphans when dropped) knows the children
+        // beside the stack too.
+        self.kids.adopted = kids.adopted.clone();
+        let failed = kids.finish(grace);
+        if completed {
+            // Exit code 3: a controller stopped on request (a retired one) before the end.
+            if let Some(exit) = failed.iter().find(|e| e.status.code() != Some(3)) {
+                *ending = Ending::Failed(anyhow::anyhow!(
+                    "{exit}; see {}/{}.log",
+                    self.out.display(),
+                    exit.name
+                ));
+            }
+        }
+        ChildrenEnd {
+            cgroups: std::mem::take(&mut kids.cgroup_usage),
+            orphans_killed: kids.orphans_killed,
+        }
+    }
+
+    /// The loop's counts, stamps and rows for the end of the run (the loop, its ports
+    /// and remaining children are dropped).
+    pub(super) fn report(self) -> LoopReport {
+        let n = self.cfg.joints();
+        LoopReport {
+            recorded: self.recorded,
+            rows: self.rows,
+            row_parts: self.row_parts,
+            clamped: self.limiter.clamped(n).to_vec(),
+            bursts: self.bursts,
+            stamps: self.stamps,
+            latency: self.latency,
+            gate: self.gate.counters().clone(),
+            events_not_streamed: self.roles.events_not_streamed(),
+            roles: self.roles.counters,
+            deadline_misses: self.deadline_misses,
+            late_commands: self.late_commands,
+            plant_guard: self.plant_guard,
+            fault_states: self.fault_states,
+            lost_states: self.lost_states,
+            loan_allocations: self.loan_allocations,
+            listing_allocations: self.strangers.listing_allocations,
+            event_allocations: self.event_allocations,
+            strangers: self.strangers.seen,
+            stream: self.stream,
+        }
+    }
+
     /// The loop of a launched stack, every buffer reserved for the whole run.
     #[allow(clippy::too_many_arguments)]
     fn new(

@@ -365,24 +365,31 @@ pub fn run(cfg: &ValidConfig, dir: &Path) -> anyhow::Result<TopologyResult> {
 
 type Sub<T> = iceoryx2::port::subscriber::Subscriber<services::Svc, T, ()>;
 
-#[allow(clippy::type_complexity)]
+/// The gate's services: states, commands, plant commands, the relays' and the timer's
+/// wake-ups.
+type GateServices<'a> = (
+    &'a services::PubSub<JointState>,
+    &'a services::PubSub<VoltageCommand>,
+    &'a services::PubSub<PlantCommand>,
+    &'a services::Event,
+    &'a services::Event,
+);
+
+/// The gate's ports: states and commands in, plant commands out, the timer's notifier,
+/// its own listener.
+type GatePorts<'a> = (
+    &'a Sub<JointState>,
+    &'a Sub<VoltageCommand>,
+    &'a iceoryx2::port::publisher::Publisher<services::Svc, PlantCommand, ()>,
+    &'a iceoryx2::port::notifier::Notifier<services::Svc>,
+    &'a iceoryx2::port::listener::Listener<services::Svc>,
+);
+
 fn gate(
     cfg: &RunConfig,
     kids: &mut Children,
-    svcs: (
-        &services::PubSub<JointState>,
-        &services::PubSub<VoltageCommand>,
-        &services::PubSub<PlantCommand>,
-        &services::Event,
-        &services::Event,
-    ),
-    ports: (
-        &Sub<JointState>,
-        &Sub<VoltageCommand>,
-        &iceoryx2::port::publisher::Publisher<services::Svc, PlantCommand, ()>,
-        &iceoryx2::port::notifier::Notifier<services::Svc>,
-        &iceoryx2::port::listener::Listener<services::Svc>,
-    ),
+    svcs: GateServices<'_>,
+    ports: GatePorts<'_>,
 ) -> anyhow::Result<()> {
     let (_, _, to_timer, notify_timer, _) = ports;
     wait_connected(cfg, kids, svcs)?;
@@ -398,17 +405,10 @@ fn gate(
 }
 
 /// Waits until every topology process has connected (20 s at most).
-#[allow(clippy::type_complexity)]
 fn wait_connected(
     cfg: &RunConfig,
     kids: &mut Children,
-    svcs: (
-        &services::PubSub<JointState>,
-        &services::PubSub<VoltageCommand>,
-        &services::PubSub<PlantCommand>,
-        &services::Event,
-        &services::Event,
-    ),
+    svcs: GateServices<'_>,
 ) -> anyhow::Result<()> {
     use iceoryx2::prelude::PortFactory as _;
     let (state_svc, cmd_svc, plant_svc, wake_relays, wake_timer) = svcs;
@@ -482,17 +482,10 @@ impl Pending {
 
 /// The gate's periods: forward each state's answers (all joints, or at its forward
 /// deadline) to the timer, until the final state.
-#[allow(clippy::type_complexity)]
 fn gate_periods(
     cfg: &RunConfig,
     kids: &mut Children,
-    ports: (
-        &Sub<JointState>,
-        &Sub<VoltageCommand>,
-        &iceoryx2::port::publisher::Publisher<services::Svc, PlantCommand, ()>,
-        &iceoryx2::port::notifier::Notifier<services::Svc>,
-        &iceoryx2::port::listener::Listener<services::Svc>,
-    ),
+    ports: GatePorts<'_>,
     start_ns: u64,
 ) -> anyhow::Result<()> {
     let (states, commands, to_timer, notify_timer, listener) = ports;

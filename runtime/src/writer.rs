@@ -262,7 +262,6 @@ impl Stream {
             aggregator: Aggregator::new(started),
             recorder: setup.recorder,
             entries: entries_rx,
-            published: 0,
             events_seen: 0,
         };
         let thread = std::thread::Builder::new()
@@ -381,6 +380,77 @@ impl Drop for Stream {
     }
 }
 
+/// An output that follows the run as it goes — `events.log`, the MCAP recording, the
+/// viewers' services: each gets every event (its number, its time since the start [s],
+/// its text), every telemetry snapshot and every recording entry, and takes what it
+/// keeps. The writer hands each of them the same things in the same order.
+trait Observer {
+    fn event(&mut self, _seq: u64, _t_s: f64, _text: &str) {}
+    fn telemetry(&mut self, _t: &Telemetry) {}
+    fn entry(&mut self, _e: &Entry) {}
+}
+
+/// `events.log`: one line per event.
+impl Observer for Sink {
+    fn event(&mut self, _seq: u64, t_s: f64, text: &str) {
+        use std::fmt::Write as _;
+        let _ = writeln!(self.buf, "{t_s:.6} {text}");
+        self.lines_in_buf += 1;
+    }
+}
+
+/// The MCAP recording: events, telemetry and the loop's entries.
+impl Observer for Recorder {
+    fn event(&mut self, _seq: u64, t_s: f64, text: &str) {
+        Recorder::event(self, t_s, text);
+    }
+    fn telemetry(&mut self, t: &Telemetry) {
+        Recorder::telemetry(self, t);
+    }
+    fn entry(&mut self, e: &Entry) {
+        Recorder::entry(self, e);
+    }
+}
+
+/// The viewers' services: events and telemetry published; a failing telemetry
+/// publisher ends them (said once), the run goes on.
+impl Observer for Viewers {
+    fn event(&mut self, seq: u64, t_s: f64, text: &str) {
+        if self.stopped {
+            return;
+        }
+        let m = EventMessage::new(seq, t_s, text);
+        let _ = ipc_types::services::send(&self.events, m, &mut self.loans);
+    }
+    fn telemetry(&mut self, t: &Telemetry) {
+        if self.stopped {
+            return;
+        }
+        use iceoryx2::port::update_connections::UpdateConnections as _;
+        // A viewer that joined since the last snapshot gets the history.
+        let _ = self.telemetry.update_connections();
+        let _ = self.events.update_connections();
+        if let Err(e) = ipc_types::services::send(&self.telemetry, *t, &mut self.loans) {
+            ipc_types::alarm!("supervisor: warning: telemetry stopped: {e}; the run goes on");
+            self.stopped = true;
+        } else {
+            self.published += 1;
+        }
+    }
+}
+
+/// The run's observers that are there: `events.log`, the recording, the viewers.
+fn observers<'a>(
+    events: &'a mut Sink,
+    recorder: &'a mut Option<Recorder>,
+    viewers: &'a mut Option<Viewers>,
+) -> impl Iterator<Item = &'a mut dyn Observer> {
+    let events: &'a mut dyn Observer = events;
+    std::iter::once(events)
+        .chain(recorder.as_mut().map(|r| r as &mut dyn Observer))
+        .chain(viewers.as_mut().map(|v| v as &mut dyn Observer))
+}
+
 /// One appended file: formatted lines wait in `buf` until written.
 struct Sink {
     name: &'static str,
@@ -495,7 +565,6 @@ struct Writer {
     aggregator: Aggregator,
     recorder: Option<Recorder>,
     entries: Option<rtrb::Consumer<Entry>>,
-    published: u64,
     events_seen: u64,
 }
 
@@ -505,6 +574,12 @@ struct Viewers {
     _node: ipc_types::services::StackNode,
     telemetry: iceoryx2::port::publisher::Publisher<ipc_types::services::Svc, Telemetry, ()>,
     events: iceoryx2::port::publisher::Publisher<ipc_types::services::Svc, EventMessage, ()>,
+    /// Snapshots published
+    published: u64,
+    /// Allocations inside iceoryx2's loans
+    loans: u64,
+    /// The telemetry publisher failed: nothing more is sent
+    stopped: bool,
 }
 
 impl Viewers {
@@ -517,6 +592,9 @@ impl Viewers {
             _node: node,
             telemetry,
             events,
+            published: 0,
+            loans: 0,
+            stopped: false,
         })
     }
 }
@@ -527,6 +605,7 @@ impl Writer {
     /// finishes them and says what each wrote or lost.
     fn run(mut self) -> StreamReport {
         let mut progress_error: Option<String> = None;
+        // Opened on this thread: iceoryx2's ports stay on the thread that made them.
         let mut viewers = match Viewers::open(&self.run_id) {
             Ok(v) => Some(v),
             Err(e) => {
@@ -536,16 +615,15 @@ impl Writer {
                 None
             }
         };
-        let mut loans = 0u64;
         loop {
             // Read the flag first: what was pushed before it was set is drained below.
             let stopping = self.stop.load(Ordering::Acquire);
-            let busy = self.drain_rows() | self.drain_entries();
+            let busy = self.drain_rows() | self.drain_entries(&mut viewers);
             while let Ok(s) = self.samples.pop() {
                 self.aggregator.take(s);
             }
-            self.drain_events(viewers.as_ref(), &mut loans);
-            self.snapshot(&mut viewers, &mut loans, &mut progress_error);
+            self.drain_events(&mut viewers);
+            self.snapshot(&mut viewers, &mut progress_error);
             for sink in [&mut self.trace, &mut self.events] {
                 if stopping || sink.due() {
                     sink.flush();
@@ -559,8 +637,8 @@ impl Writer {
                 std::thread::sleep(POLL);
             }
         }
-        drop(viewers);
-        self.finish(progress_error)
+        let published = viewers.take().map_or(0, |v| v.published);
+        self.finish(progress_error, published)
     }
 
     /// The trace rows queued, into the trace's buffer; whether there were any.
@@ -578,12 +656,12 @@ impl Writer {
     }
 
     /// The recording's entries queued, into the recording; whether there were any.
-    fn drain_entries(&mut self) -> bool {
+    fn drain_entries(&mut self, viewers: &mut Option<Viewers>) -> bool {
         let mut busy = false;
         if let Some(rx) = &mut self.entries {
             while let Ok(e) = rx.pop() {
-                if let Some(r) = &mut self.recorder {
-                    r.entry(&e);
+                for o in observers(&mut self.events, &mut self.recorder, viewers) {
+                    o.entry(&e);
                 }
                 busy = true;
             }
@@ -591,33 +669,21 @@ impl Writer {
         busy
     }
 
-    /// The events queued, into events.log, the recording and the viewers.
-    fn drain_events(&mut self, viewers: Option<&Viewers>, loans: &mut u64) {
+    /// The events queued, to every observer.
+    fn drain_events(&mut self, viewers: &mut Option<Viewers>) {
         while let Ok((at, msg)) = self.event_rx.pop() {
             let t = at.saturating_duration_since(self.started).as_secs_f64();
-            use std::fmt::Write as _;
-            let _ = writeln!(self.events.buf, "{t:.6} {msg}");
-            self.events.lines_in_buf += 1;
-            if let Some(r) = &mut self.recorder {
-                r.event(t, &msg);
-            }
-            if let Some(v) = viewers {
-                let m = EventMessage::new(self.events_seen, t, &msg);
-                let _ = ipc_types::services::send(&v.events, m, loans);
+            for o in observers(&mut self.events, &mut self.recorder, viewers) {
+                o.event(self.events_seen, t, &msg);
             }
             self.events_seen += 1;
         }
     }
 
-    /// The newest progress snapshot queued, if any: telemetry to the viewers and the
-    /// recording, the progress bar and progress.json. A failing viewer service is
-    /// dropped (said once); a failing progress.json is said once and reported.
-    fn snapshot(
-        &mut self,
-        viewers: &mut Option<Viewers>,
-        loans: &mut u64,
-        progress_error: &mut Option<String>,
-    ) {
+    /// The newest progress snapshot queued, if any: its telemetry to every observer,
+    /// the progress bar and progress.json (a failing progress.json is said once and
+    /// reported).
+    fn snapshot(&mut self, viewers: &mut Option<Viewers>, progress_error: &mut Option<String>) {
         let now = Instant::now();
         self.aggregator.tick(now);
         let mut latest = None;
@@ -629,20 +695,8 @@ impl Writer {
         };
         let mut t = self.aggregator.snapshot(&p, now);
         t.publish_ns = ipc_types::os::clock::now_ns();
-        if let Some(v) = viewers.as_ref() {
-            use iceoryx2::port::update_connections::UpdateConnections as _;
-            // A viewer that joined since the last snapshot gets the history.
-            let _ = v.telemetry.update_connections();
-            let _ = v.events.update_connections();
-            if let Err(e) = ipc_types::services::send(&v.telemetry, t, loans) {
-                ipc_types::alarm!("supervisor: warning: telemetry stopped: {e}; the run goes on");
-                *viewers = None;
-            } else {
-                self.published += 1;
-            }
-        }
-        if let Some(r) = &mut self.recorder {
-            r.telemetry(&t);
+        for o in observers(&mut self.events, &mut self.recorder, viewers) {
+            o.telemetry(&t);
         }
         self.show(&p);
         if let Err(e) = self.write_progress(&p) {
@@ -656,7 +710,7 @@ impl Writer {
     }
 
     /// Closes the recording and says what every output wrote, lost and why.
-    fn finish(mut self, progress_error: Option<String>) -> StreamReport {
+    fn finish(mut self, progress_error: Option<String>, published: u64) -> StreamReport {
         let trace_failed = self.trace.failed.is_some();
         let mut recorded = None;
         let mut record_error = None;
@@ -692,7 +746,7 @@ impl Writer {
             errors,
             finished: true,
             trace_failed,
-            telemetry_published: self.published,
+            telemetry_published: published,
             recorded,
             record_entries_lost: 0,
         }

@@ -43,15 +43,43 @@ pub fn signal() -> i32 {
     SIGNAL.load(Ordering::Relaxed)
 }
 
-/// Sends SIGTERM to process `pid` (a child: asks it to leave through its normal path).
-pub fn terminate(pid: u32) -> std::io::Result<()> {
-    let pid = libc::pid_t::try_from(pid)
-        .map_err(|_| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
+/// Whom a signal goes to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Target {
+    /// One process
+    Process(u32),
+    /// The process group this process leads (every child of the stack leads its own)
+    Group(u32),
+}
+
+/// Sends `sig` to `target` (kill(2); signal 0 only checks that it exists). The one
+/// place the stack's processes signal others.
+pub fn send(target: Target, sig: i32) -> std::io::Result<()> {
+    let (Target::Process(p) | Target::Group(p)) = target;
+    let pid = libc::pid_t::try_from(p)
+        .ok()
+        .filter(|&p| p > 0)
+        .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
+    let pid = if matches!(target, Target::Group(_)) {
+        -pid
+    } else {
+        pid
+    };
     // SAFETY: kill(2) takes a pid and a signal number and touches no memory.
-    if unsafe { libc::kill(pid, libc::SIGTERM) } != 0 {
+    if unsafe { libc::kill(pid, sig) } != 0 {
         return Err(std::io::Error::last_os_error());
     }
     Ok(())
+}
+
+/// Sends SIGTERM to process `pid` (a child: asks it to leave through its normal path).
+pub fn terminate(pid: u32) -> std::io::Result<()> {
+    send(Target::Process(pid), libc::SIGTERM)
+}
+
+/// Whether process `pid` exists.
+pub fn exists(pid: u32) -> bool {
+    send(Target::Process(pid), 0).is_ok()
 }
 
 /// Asks the kernel to send `SIGTERM` to this process when its parent dies, so no child

@@ -100,8 +100,12 @@ fn kill_all(group: &Path) -> u64 {
         }
         for p in left {
             killed.insert(p);
-            // SAFETY: kill(2) with a pid read from the cgroup.
-            unsafe { libc::kill(p, libc::SIGKILL) };
+            if let Ok(pid) = u32::try_from(p) {
+                let _ = ipc_types::os::signals::send(
+                    ipc_types::os::signals::Target::Process(pid),
+                    libc::SIGKILL,
+                );
+            }
         }
         std::thread::sleep(Duration::from_millis(2));
     }

@@ -484,9 +484,12 @@ fn kill_orphans(known: &[u32]) -> u64 {
                 "supervisor: ending pid {pid} ({}), left behind",
                 comm.trim()
             );
-            // SAFETY: kill(2) and waitpid(2) on a child of ours that std does not track.
+            let _ = ipc_types::os::signals::send(
+                ipc_types::os::signals::Target::Process(pid),
+                libc::SIGKILL,
+            );
+            // SAFETY: waitpid(2) on a child of ours that std does not track.
             unsafe {
-                libc::kill(pid as libc::pid_t, libc::SIGKILL);
                 libc::waitpid(pid as libc::pid_t, std::ptr::null_mut(), 0);
             }
             // A zombie was killed already (its cgroup's end); it is only reaped here.
@@ -502,8 +505,7 @@ fn kill_orphans(known: &[u32]) -> u64 {
 /// Sends `sig` to the process group led by our child `pid` (each child is spawned as
 /// the leader of its own group).
 fn signal_group(pid: u32, sig: libc::c_int) {
-    // SAFETY: kill(2) on the process group our child led.
-    unsafe { libc::kill(-(pid as libc::pid_t), sig) };
+    let _ = ipc_types::os::signals::send(ipc_types::os::signals::Target::Group(pid), sig);
 }
 
 impl super::roles::Procs for Children {

@@ -92,6 +92,8 @@ pub struct RunCounters {
     /// Heap allocations inside iceoryx2's `loan_uninit` over the same span (one per
     /// plant command sent, see `services::send`)
     pub supervisor_iceoryx2_loan_allocations: u64,
+    /// Plant commands forwarded before that span began (one loan each outside it)
+    pub supervisor_commands_before_count: u64,
     /// Heap allocations inside iceoryx2's port listing over the same span (two per scan
     /// for strangers, which runs only when the command service's port count changes)
     pub supervisor_iceoryx2_listing_allocations: u64,
@@ -161,6 +163,7 @@ pub(super) struct LoopReport {
     pub(super) fault_states: u64,
     pub(super) lost_states: u64,
     pub(super) loan_allocations: u64,
+    pub(super) forwarded_before_count: u64,
     pub(super) listing_allocations: u64,
     pub(super) event_allocations: u64,
     pub(super) strangers: Vec<super::strangers::Stranger>,
@@ -259,6 +262,7 @@ fn counters_of(
         roles: lp.roles.clone(),
         supervisor_loop_allocations: loop_allocations,
         supervisor_iceoryx2_loan_allocations: lp.loan_allocations,
+        supervisor_commands_before_count: lp.forwarded_before_count,
         supervisor_iceoryx2_listing_allocations: lp.listing_allocations,
         supervisor_event_allocations: lp.event_allocations,
         records,

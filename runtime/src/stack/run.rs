@@ -127,6 +127,8 @@ pub(super) struct Loop<'a> {
     pub(super) last_forward: (u64, u64),
     /// Allocations inside iceoryx2's loans (see `services::send`)
     pub(super) loan_allocations: u64,
+    /// Plant commands forwarded before the allocation count began (its second period)
+    pub(super) forwarded_before_count: u64,
     /// Allocations while taking note of children that exited (see `reap`)
     pub(super) event_allocations: u64,
     /// When the last accepted command arrived [ns] (sent on as `last_cmd_recv_ns`)
@@ -215,6 +217,7 @@ impl<'a> Loop<'a> {
             fault_states: self.fault_states,
             lost_states: self.lost_states,
             loan_allocations: self.loan_allocations,
+            forwarded_before_count: self.forwarded_before_count,
             listing_allocations: self.strangers.listing_allocations,
             event_allocations: self.event_allocations,
             strangers: self.strangers.seen,
@@ -275,6 +278,7 @@ impl<'a> Loop<'a> {
             prev_wake_ns: 0,
             last_forward: (u64::MAX, 0),
             loan_allocations: 0,
+            forwarded_before_count: 0,
             event_allocations: 0,
             last_accept_ns: 0,
             roles,
@@ -302,6 +306,7 @@ impl<'a> Loop<'a> {
                 allocations_at_start = Some(ipc_types::os::alloc::allocations());
                 ipc_types::os::alloc::trap(true);
                 self.loan_allocations = 0;
+                self.forwarded_before_count = self.last_forward.0.wrapping_add(1);
                 self.event_allocations = 0;
                 self.strangers.listing_allocations = 0;
             }

@@ -95,8 +95,7 @@ fn port_pids(svc: &PubSub<VoltageCommand>) -> (Pids, Pids) {
 
 /// Whether process `pid` exists (a dead node's ports stay listed until it is cleaned up).
 fn alive(pid: u32) -> bool {
-    // SAFETY: signal 0 only checks that the process exists.
-    unsafe { libc::kill(pid as libc::pid_t, 0) == 0 }
+    ipc_types::os::signals::exists(pid)
 }
 
 /// Whether `pid` is `root` or one of its descendants (a controller started through a

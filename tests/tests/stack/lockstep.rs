@@ -89,12 +89,13 @@ fn steady_state_loops_allocate_nothing_of_their_own() {
     }
     let c = run.counters();
     assert_eq!(c.u64("supervisor_loop_allocations"), 0, "{c}");
-    // The supervisor counts from its loop's second period: one loan per plant command
-    // from there, 2 000 less those forwarded before (the count starts when the loop has
-    // seen state 2, which it may drain together with states 1, 3 …: measured 1997–1999
-    // under the suite's load). One loan per command, never none.
+    // The supervisor counts from its loop's second period: exactly one loan per plant
+    // command it forwarded from there (2 000 in all, less those forwarded before the
+    // count began — under load the loop may run several periods in its first drain).
     let loans = c.u64("supervisor_iceoryx2_loan_allocations");
-    assert!((1990..=1999).contains(&loans), "{c}");
+    let before = c.u64("supervisor_commands_before_count");
+    assert!((1..2000).contains(&before), "{c}");
+    assert_eq!(loans, 2000 - before, "one loan per command counted: {c}");
 }
 
 #[test]

@@ -104,19 +104,19 @@ impl TimerIo {
         })
     }
 
-    /// Waits until `until` (absolute ns) for a command accepted by `want`; the time it
-    /// was read [ns].
+    /// Waits until `until` (absolute ns) for a command accepted by `want`; the command
+    /// and the time it was read [ns].
     fn wait_for(
         &self,
         want: impl Fn(&PlantCommand) -> bool,
         until: u64,
-    ) -> anyhow::Result<Option<u64>> {
+    ) -> anyhow::Result<Option<(PlantCommand, u64)>> {
         let commands = &self.commands;
         loop {
             let mut got = None;
             while let Some(c) = commands.receive().context("receiving a command")? {
                 if want(&c) {
-                    got = Some(now_ns());
+                    got = Some((*c, now_ns()));
                 }
             }
             if got.is_some() || now_ns() >= until || signals::termination_requested() {
@@ -138,29 +138,14 @@ fn timer(cfg: &RunConfig) -> anyhow::Result<TopologyResult> {
     }
     let io = TimerIo::open(cfg)?;
     // The start: the gate's start command with the time of period 0.
-    let mut start_ns = 0;
-    let until = now_ns() + 20_000_000_000;
-    let commands = &io.commands;
-    let started = loop {
-        if let Some(s) = commands.receive().context("receiving the start")? {
-            if s.kind() == Some(PlantKind::Start) {
-                start_ns = s.start_ns;
-                break true;
-            }
-        }
-        if now_ns() > until || signals::termination_requested() {
-            break false;
-        }
-        io.waiter.wait(
-            &io.listener,
-            || commands.has_samples().unwrap_or(true),
-            now_ns() + 10_000_000,
-        );
-    };
-    if !started {
+    let start = io.wait_for(
+        |c| c.kind() == Some(PlantKind::Start),
+        now_ns() + 20_000_000_000,
+    )?;
+    let Some((start, _)) = start else {
         bail!("no start from the topology gate within 20 s");
-    }
-    let r = timer_periods(cfg, &io, start_ns)?;
+    };
+    let r = timer_periods(cfg, &io, start.start_ns)?;
     // The gate must read the final state before this publisher goes away.
     io.wait_for(
         |c| c.kind() == Some(PlantKind::Stop),
@@ -210,7 +195,7 @@ fn timer_periods(cfg: &RunConfig, io: &TimerIo, start_ns: u64) -> anyhow::Result
         }
         let until = deadline + period;
         let got = io.wait_for(|c| c.kind() == Some(PlantKind::Apply) && c.seq == k, until)?;
-        let on_time = got.filter(|&t| t <= until);
+        let on_time = got.map(|(_, t)| t).filter(|&t| t <= until);
         if let Some(t) = on_time {
             loop_ns.saturating_record(t.saturating_sub(s.publish_ns).max(1));
         }

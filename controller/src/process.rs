@@ -42,6 +42,17 @@ enum Laws {
     Torque(Box<TorqueLaw>),
 }
 
+impl Laws {
+    /// The law of `role`: its joint's (24) or (33) with that joint's gains, or (45).
+    fn new(cfg: &ValidConfig, role: &Assignment) -> anyhow::Result<Laws> {
+        Ok(if role.law == LawKind::Torque {
+            Laws::Torque(Box::new(TorqueLaw::from_config(cfg)))
+        } else {
+            Laws::Joint(build_joint_law(cfg, role.joint, role.law)?)
+        })
+    }
+}
+
 /// Commands this process sent.
 #[derive(Debug, Clone, Copy, Default, serde::Serialize)]
 pub struct ControllerCounters {
@@ -220,11 +231,11 @@ impl Io {
     }
 }
 
-/// The controller's loop: its law, what a shadow follows, and what it counts.
+/// The controller's loop: what a shadow follows and what it counts (its law is the
+/// caller's, handed to each period, so the loop can lend it out while it follows).
 struct Loop<'a> {
     cfg: &'a ValidConfig,
     role: Assignment,
-    laws: Laws,
     roster: Option<Roster>,
     prev_output: Option<f64>,
     recent: [Option<VoltageCommand>; RECENT],
@@ -235,16 +246,10 @@ struct Loop<'a> {
 }
 
 impl<'a> Loop<'a> {
-    fn new(cfg: &'a ValidConfig, role: Assignment) -> anyhow::Result<Self> {
-        let laws = if role.law == LawKind::Torque {
-            Laws::Torque(Box::new(TorqueLaw::from_config(cfg)))
-        } else {
-            Laws::Joint(build_joint_law(cfg, role.joint, role.law)?)
-        };
-        Ok(Loop {
+    fn new(cfg: &'a ValidConfig, role: Assignment) -> Self {
+        Loop {
             cfg,
             role,
-            laws,
             roster: None,
             prev_output: None,
             recent: [None; RECENT],
@@ -252,13 +257,19 @@ impl<'a> Loop<'a> {
             last_seq: None,
             allocations_at_start: 0,
             loan_allocations: 0,
-        })
+        }
     }
 
     /// Answers `state` (received at `recv_ns`): follows the controller in charge if
     /// this one is not (a shadow), runs the law, sends the command(s) and wakes the
     /// supervisor. `false` when the process is done (an injected early exit).
-    fn answer(&mut self, io: &Io, state: &JointState, recv_ns: u64) -> anyhow::Result<bool> {
+    fn answer(
+        &mut self,
+        io: &Io,
+        laws: &mut Laws,
+        state: &JointState,
+        recv_ns: u64,
+    ) -> anyhow::Result<bool> {
         let base = VoltageCommand {
             seq: state.seq,
             instance_id: self.role.instance_id,
@@ -285,9 +296,9 @@ impl<'a> Loop<'a> {
         }
         let t0 = now_ns();
         let mut out = [base; ipc_types::MAX_JOINTS];
-        let count = match &mut self.laws {
-            Laws::Joint(_) => {
-                out[0] = self.joint_command(io, state, in_charge, base)?;
+        let count = match laws {
+            Laws::Joint(law) => {
+                out[0] = self.joint_command(law.as_mut(), io, state, in_charge, base)?;
                 1
             }
             Laws::Torque(law) => torque_commands(law, state, self.cfg.joints(), &mut out),
@@ -322,20 +333,18 @@ impl<'a> Loop<'a> {
     /// continue.
     fn joint_command(
         &mut self,
+        law: &mut dyn JointLaw,
         io: &Io,
         state: &JointState,
         in_charge: bool,
         mut c: VoltageCommand,
     ) -> anyhow::Result<VoltageCommand> {
-        let Laws::Joint(law) = &mut self.laws else {
-            unreachable!("joint_command is called for joint laws only");
-        };
         let (role, counters) = (&self.role, &mut self.counters);
         let first_in_charge =
             role.shadow && counters.took_over && counters.took_over_at_seq == state.seq;
         if !in_charge || first_in_charge {
             follow(
-                law.as_mut(),
+                law,
                 io.leader.as_ref(),
                 self.roster.as_ref(),
                 state,
@@ -359,11 +368,11 @@ impl<'a> Loop<'a> {
     }
 
     /// After the last state: the allocation counts and the torque limiter's.
-    fn finish(self) -> ControllerCounters {
+    fn finish(self, laws: &Laws) -> ControllerCounters {
         let mut counters = self.counters;
         let total = ipc_types::os::alloc::allocations().saturating_sub(self.allocations_at_start);
         counters.loop_allocations = total - self.loan_allocations.min(total);
-        if let Laws::Torque(law) = &self.laws {
+        if let Laws::Torque(law) = laws {
             let n = self.cfg.joints();
             counters.torque_limited[..n].copy_from_slice(law.limited_samples());
         }
@@ -398,7 +407,8 @@ pub fn run(cfg: &ValidConfig, role: Assignment) -> anyhow::Result<ControllerCoun
     let me = ipc_types::os::rt::Role::Controller(role.joint);
     ipc_types::os::rt::off_loop_core(cfg, me);
     let io = Io::open(cfg, &role)?;
-    let mut lp = Loop::new(cfg, role)?;
+    let mut laws = Laws::new(cfg, &role)?;
+    let mut lp = Loop::new(cfg, role);
     // Real-time set-up (pinning to the loop's core among it) once the start-up work is
     // done, so that work never ran on the loop's core.
     for w in ipc_types::os::rt::apply(cfg, me) {
@@ -420,12 +430,12 @@ pub fn run(cfg: &ValidConfig, role: Assignment) -> anyhow::Result<ControllerCoun
             continue;
         }
         lp.last_seq = Some(state.seq);
-        if !lp.answer(&io, &state, recv_ns)? {
+        if !lp.answer(&io, &mut laws, &state, recv_ns)? {
             break;
         }
     }
     // Tear down (ports, node) off the loop's core: a retired controller exits while the
     // loop runs.
     ipc_types::os::rt::off_loop_core(cfg, me);
-    Ok(lp.finish())
+    Ok(lp.finish(&laws))
 }

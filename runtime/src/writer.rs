@@ -20,7 +20,7 @@
 //! from memory at the end.
 
 use crate::recording::{Entry, Recorder};
-use crate::telemetry::{Aggregator, Sample};
+use crate::telemetry::{Aggregator, Progress, Sample};
 use crate::trace::{self, Row};
 use ipc_types::messages::{EventMessage, Telemetry};
 use ipc_types::MAX_JOINTS;
@@ -115,8 +115,6 @@ impl Drop for Reserve {
         self.release();
     }
 }
-
-pub use crate::telemetry::Progress;
 
 /// What the stream is set up with, beyond its files.
 pub struct Setup {

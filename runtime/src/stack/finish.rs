@@ -147,7 +147,7 @@ pub(super) struct LoopReport {
     pub(super) rows: Vec<Row>,
     /// Per row: which halves arrived (`ROW_SAMPLED`, `ROW_APPLIED`)
     pub(super) row_parts: Vec<u8>,
-    /// Per joint: samples clamped to ±v_max
+    /// Per joint of the run: samples clamped to ±v_max
     pub(super) clamped: Vec<u64>,
     pub(super) bursts: MissBursts,
     pub(super) stamps: Vec<PeriodStamps>,
@@ -236,7 +236,6 @@ fn counters_of(
     ending: &Ending,
     loop_allocations: u64,
 ) -> RunCounters {
-    let n = cfg.joints();
     let gate = lp.gate.clone();
     let mut records = records;
     records.events_lost += lp.events_not_streamed;
@@ -256,7 +255,7 @@ fn counters_of(
         watchdog_fault_states: lp.fault_states,
         lost_states: lp.lost_states,
         rows_left_out,
-        clamped_samples: lp.clamped[..n].to_vec(),
+        clamped_samples: lp.clamped.clone(),
         rejected_commands: gate.rejected_total(),
         gate,
         roles: lp.roles.clone(),
@@ -414,7 +413,7 @@ pub(super) fn collect(
     let stream = lp.stream.finish(Duration::from_secs(5));
     let recorded = lp.recorded.min(cfg.periods());
     let (trace, rows_left_out) = trace_of(&lp, cfg, recorded);
-    let metrics = trace.metrics(cfg, &lp.clamped[..cfg.joints()]);
+    let metrics = trace.metrics(cfg, &lp.clamped);
     lp.bursts.close();
     let missed = classify_misses(&lp, cfg, recorded);
     let counters = counters_of(

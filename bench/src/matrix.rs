@@ -27,7 +27,7 @@ pub(super) fn stack_config(
     cfg.substeps = (10_000 / rate_hz.max(1)).max(1);
     cfg.joints = match file_joints {
         Some(file) => (0..joints)
-            .map(|j| file.get(j).or(file.last()).copied())
+            .map(|j| file.get(j).or(file.last()).cloned())
             .collect::<Option<_>>()
             .unwrap_or_default(),
         None => ipc_types::config::paper_joints(Scenario::Tracking, cfg.law_of(0), joints),

@@ -4,7 +4,7 @@
 
 use anyhow::{bail, Context};
 use iceoryx2::prelude::PortFactory as _;
-use ipc_types::config::LawKind;
+use ipc_types::config::LawId;
 use ipc_types::messages::*;
 use ipc_types::services;
 use std::path::PathBuf;
@@ -19,14 +19,16 @@ pub struct SwapArgs {
     /// The joint whose controller is replaced.
     #[arg(long)]
     pub joint: usize,
-    /// The new controller's law.
-    #[arg(long, value_enum)]
-    pub law: LawKind,
+    /// The new controller's law: `pbvc1` or `pbvc2`; with `--exec`, the executable's own
+    /// (it is asked: `EXE --describe`), so it may be left out.
+    #[arg(long, value_parser = LawId::parse, required_unless_present = "exec")]
+    pub law: Option<LawId>,
     /// Gain overrides for the new controller, `NAME=VALUE,…` (pbvc1: k, gamma; pbvc2: k1,
-    /// k2, k3, k, psi).
+    /// k2, k3, k, psi; an external law: the gains its `--describe` lists).
     #[arg(long)]
     pub gains: Option<String>,
-    /// Start the new controller from this executable (e.g. a rebuilt `controller`).
+    /// Start the new controller from this executable: a rebuilt `controller`, or a
+    /// controller of your own (Rust: `controller::sdk`; Python: the `edrm` package).
     #[arg(long)]
     pub exec: Option<PathBuf>,
     /// How long to wait for the answer [s] (0 < T ≤ 3600).
@@ -116,6 +118,8 @@ pub fn empty(kind: ControlKind) -> ControlRequest {
         kind: kind.code(),
         joint: 0,
         law: 0,
+        law_name_len: 0,
+        law_name: [0; ipc_types::config::MAX_LAW_NAME],
         exec_len: 0,
         exec: [0; 256],
         gains_len: 0,
@@ -143,7 +147,12 @@ pub fn swap(a: &SwapArgs) -> anyhow::Result<()> {
 pub fn swap_request(a: &SwapArgs) -> anyhow::Result<ControlRequest> {
     let mut req = empty(ControlKind::Swap);
     req.joint = a.joint as u32;
-    req.law = law_code(a.law);
+    let law = swap_law(a)?;
+    req.law = law.code();
+    if law.builtin().is_none() {
+        req.law_name_len =
+            write_text_exact(&mut req.law_name, law.name(), "--law").map_err(anyhow::Error::msg)?;
+    }
     if let Some(exe) = &a.exec {
         let abs = std::fs::canonicalize(exe)
             .with_context(|| format!("--exec {}: no such file", exe.display()))?;
@@ -161,6 +170,33 @@ pub fn swap_request(a: &SwapArgs) -> anyhow::Result<ControlRequest> {
             write_text_exact(&mut req.gains, g, "--gains").map_err(anyhow::Error::msg)?;
     }
     Ok(req)
+}
+
+/// The law of a swap: `--law`, or what `--exec` says it runs (`EXE --describe`; the two
+/// must agree when both are given). An external law's `--gains` are checked here against
+/// its description (the built-in laws' by the supervisor). An executable that cannot
+/// describe itself is taken for a built-in law's controller if `--law` names one.
+fn swap_law(a: &SwapArgs) -> anyhow::Result<LawId> {
+    let Some(exe) = &a.exec else {
+        return a.law.clone().context("--law is needed without --exec");
+    };
+    let described = controller::sdk::describe(exe);
+    let d = match (described, &a.law) {
+        (Ok(d), _) => d,
+        (Err(_), Some(l)) if l.builtin().is_some() => return Ok(l.clone()),
+        (Err(e), _) => return Err(e),
+    };
+    let id = LawId::parse(&d.name).map_err(anyhow::Error::msg)?;
+    if let Some(asked) = &a.law {
+        if *asked != id {
+            bail!("--exec {} runs law {id}, not --law {asked}", exe.display());
+        }
+    }
+    if id.builtin().is_none() {
+        d.gains_with(a.gains.as_deref().unwrap_or(""))
+            .map_err(|e| anyhow::anyhow!("--gains: {e}"))?;
+    }
+    Ok(id)
 }
 
 /// The supervisor's status JSON of a stack on this machine.

@@ -47,7 +47,7 @@ pub mod defaults {
     pub const FALLBACK: super::Fallback = super::Fallback::Zero;
 }
 
-pub use crate::kinds::{LawKind, Scenario};
+pub use crate::kinds::{external_code, LawId, LawKind, Scenario, EXTERNAL_CODE_BIT, MAX_LAW_NAME};
 
 /// The external disturbance φ(t) injected at the motor input (at the joint torque in
 /// torque mode), the same signal on every joint (Assumption 2, Fig. 4).
@@ -262,7 +262,7 @@ pub struct RunConfig {
 }
 
 /// One joint of the arm.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointConfig {
     /// The law in charge at the start: `pbvc1` or `pbvc2` (joints may differ), or
@@ -274,6 +274,12 @@ pub struct JointConfig {
     pub motor: MotorParams,
     /// Its gains for every law (a swap may pick another law).
     pub gains: JointGains,
+    /// The executable of its controller when not the stack's own `controller`: one that
+    /// speaks the controller protocol (the Rust SDK `controller::sdk`, or the Python
+    /// `edrm` package) and runs `law` (it is started with `--law`, and refuses another).
+    /// It drives the joint from the start, and its standbys and restarts run it too.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exec: Option<std::path::PathBuf>,
 }
 
 impl JointConfig {
@@ -285,6 +291,7 @@ impl JointConfig {
             link: presets::links(j + 1)[j],
             motor: presets::MOTOR,
             gains: presets::joint_gains(scenario, j),
+            exec: None,
         }
     }
 }

@@ -63,3 +63,167 @@ impl LawKind {
         }
     }
 }
+
+/// Which law a controller process runs: one of this tree's ([`LawKind`]) or a law
+/// written outside it, known by the name its controller reports (`EXE --describe`).
+/// Serialised as its name, so a run's files read `pbvc1` or `pd-ff` alike.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
+pub enum LawId {
+    /// A law of this tree
+    Builtin(LawKind),
+    /// A law of an external controller, by its reported name ([`LawId::parse`]'s rules)
+    External(String),
+}
+
+/// The longest name of an external law (bytes).
+pub const MAX_LAW_NAME: usize = 32;
+
+/// The top bit of an external law's wire code: the 31 bits below are the FNV-1a hash of
+/// its name, so a code can never be a built-in law's (1–3).
+pub const EXTERNAL_CODE_BIT: u32 = 0x8000_0000;
+
+impl LawId {
+    /// The law named `name`: a built-in one (`pbvc1`, `pbvc2`, `torque`) or an external
+    /// one, whose name is 1 to [`MAX_LAW_NAME`] characters of `a-z`, `0-9`, `-` and `_`
+    /// starting with a letter (it appears in file names, tables and events as it is).
+    pub fn parse(name: &str) -> Result<LawId, String> {
+        for k in [LawKind::Pbvc1, LawKind::Pbvc2, LawKind::Torque] {
+            if k.name() == name {
+                return Ok(LawId::Builtin(k));
+            }
+        }
+        let ok_char =
+            |c: char| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-' || c == '_';
+        if name.is_empty()
+            || name.len() > MAX_LAW_NAME
+            || !name.starts_with(|c: char| c.is_ascii_lowercase())
+            || !name.chars().all(ok_char)
+        {
+            return Err(format!(
+                "law name {name:?}: a law's name is 1 to {MAX_LAW_NAME} characters of a-z, 0-9, '-' and '_', starting with a letter"
+            ));
+        }
+        Ok(LawId::External(name.to_string()))
+    }
+
+    /// Its name: the flag spelling of a built-in law, the reported name of an external one.
+    pub fn name(&self) -> &str {
+        match self {
+            LawId::Builtin(k) => k.name(),
+            LawId::External(n) => n,
+        }
+    }
+
+    /// The built-in law, if it is one.
+    pub fn builtin(&self) -> Option<LawKind> {
+        match self {
+            LawId::Builtin(k) => Some(*k),
+            LawId::External(_) => None,
+        }
+    }
+
+    /// True for the voltage laws: every external law is a per-joint voltage law.
+    pub fn is_voltage_law(&self) -> bool {
+        self.builtin().is_none_or(LawKind::is_voltage_law)
+    }
+
+    /// Its code on the wire (`VoltageCommand::law`, the telemetry): 1–3 for the
+    /// built-in laws, [`EXTERNAL_CODE_BIT`] | FNV-1a-32(name) for an external one.
+    pub fn code(&self) -> u32 {
+        match self {
+            LawId::Builtin(k) => k.code(),
+            LawId::External(n) => external_code(n),
+        }
+    }
+}
+
+/// The wire code of an external law named `name` (see [`LawId::code`]): the 32-bit
+/// FNV-1a hash of its UTF-8 bytes with the top bit set. The Python SDK computes the same.
+pub const fn external_code(name: &str) -> u32 {
+    let bytes = name.as_bytes();
+    let mut h: u32 = 0x811c_9dc5;
+    let mut i = 0;
+    while i < bytes.len() {
+        h ^= bytes[i] as u32;
+        h = h.wrapping_mul(0x0100_0193);
+        i += 1;
+    }
+    h | EXTERNAL_CODE_BIT
+}
+
+impl LawKind {
+    /// Its code on the wire.
+    pub const fn code(self) -> u32 {
+        match self {
+            LawKind::Pbvc1 => 1,
+            LawKind::Pbvc2 => 2,
+            LawKind::Torque => 3,
+        }
+    }
+
+    /// The built-in law of a wire code (none for an external or unknown one).
+    pub const fn from_code(code: u32) -> Option<LawKind> {
+        match code {
+            1 => Some(LawKind::Pbvc1),
+            2 => Some(LawKind::Pbvc2),
+            3 => Some(LawKind::Torque),
+            _ => None,
+        }
+    }
+}
+
+impl From<LawKind> for LawId {
+    fn from(k: LawKind) -> Self {
+        LawId::Builtin(k)
+    }
+}
+
+impl TryFrom<String> for LawId {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        LawId::parse(&s)
+    }
+}
+
+impl From<LawId> for String {
+    fn from(l: LawId) -> String {
+        l.name().to_string()
+    }
+}
+
+impl std::fmt::Display for LawId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn law_names_and_codes_go_both_ways() {
+        for k in [LawKind::Pbvc1, LawKind::Pbvc2, LawKind::Torque] {
+            let id = LawId::parse(k.name()).unwrap();
+            assert_eq!(id, LawId::Builtin(k));
+            assert_eq!(LawKind::from_code(id.code()), Some(k));
+        }
+        let pd = LawId::parse("pd-ff").unwrap();
+        assert_eq!(pd, LawId::External("pd-ff".into()));
+        assert!(pd.is_voltage_law() && pd.builtin().is_none());
+        // The top bit: never a built-in code. FNV-1a-32 of "" is its offset basis, of
+        // "a" the published test vector 0xe40c292c.
+        assert_eq!(pd.code() & EXTERNAL_CODE_BIT, EXTERNAL_CODE_BIT);
+        assert_eq!(LawKind::from_code(pd.code()), None);
+        assert_eq!(external_code(""), 0x811c_9dc5 | EXTERNAL_CODE_BIT);
+        assert_eq!(external_code("a"), 0xe40c_292c | EXTERNAL_CODE_BIT);
+        for bad in ["", "Pd", "1pd", "pd ff", "pd/ff", &"x".repeat(33)] {
+            assert!(LawId::parse(bad).is_err(), "{bad:?}");
+        }
+        let json = serde_json::to_string(&pd).unwrap();
+        assert_eq!(json, "\"pd-ff\"");
+        assert_eq!(serde_json::from_str::<LawId>(&json).unwrap(), pd);
+        assert!(serde_json::from_str::<LawId>("\"Bad Name\"").is_err());
+    }
+}

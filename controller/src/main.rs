@@ -73,7 +73,14 @@ fn main() -> ExitCode {
         args.joint, args.instance_id
     );
     match result {
-        Ok(c) => closing(&args, &who, c, shape),
+        Ok(c) => controller::sdk::closing(
+            &args.config,
+            args.instance_id,
+            &who,
+            args.shadow,
+            c,
+            shape.0.then_some(shape.1),
+        ),
         Err(e) => {
             ipc_types::alarm!("{who}: error: {e:#}");
             ExitCode::from(2)
@@ -111,58 +118,15 @@ fn load_and_run(
                 start_injection(kind)?;
             }
             let key = ipc_types::auth::inherited_key().map_err(anyhow::Error::msg)?;
-            process::run(
-                &cfg,
-                Assignment {
-                    joint: args.joint,
-                    law,
-                    instance_id: args.instance_id,
-                    inject: args.inject,
-                    shadow: args.shadow,
-                    key,
-                },
-            )
+            let role = Assignment {
+                joint: args.joint,
+                law: law.into(),
+                instance_id: args.instance_id,
+                inject: args.inject,
+                shadow: args.shadow,
+                key,
+            };
+            let laws = process::Laws::builtin(&cfg, &role)?;
+            process::run(&cfg, role, laws)
         })
-}
-
-/// Writes the counters beside the configuration and says the closing line; the exit
-/// status says whether the run ended (0) or the process was stopped before (3).
-fn closing(
-    args: &Args,
-    who: &str,
-    mut c: process::ControllerCounters,
-    (law_is_torque, joints): (bool, usize),
-) -> ExitCode {
-    c.cpu_mask = ipc_types::os::rt::current_cpu_mask();
-    // The counters for whoever reads the run: next to the configuration, one
-    // file per instance.
-    let path = args
-        .config
-        .with_file_name(format!("controller.{}.json", args.instance_id));
-    let json = serde_json::to_string_pretty(&c).unwrap_or_default() + "\n";
-    if let Err(e) = std::fs::write(&path, json) {
-        ipc_types::alarm!("{who}: warning: {} not written: {e}", path.display());
-    }
-    if law_is_torque {
-        ipc_types::say!(
-            "{who}: torque limiter (46) active in {:?} samples per joint",
-            &c.torque_limited[..joints]
-        );
-    }
-    ipc_types::say!(
-        "{who}: answered {} states, skipped {} superseded, {} allocations in the loop ({} more inside iceoryx2's loans); shadow periods: {} imported, {} back-calculated; {}",
-        c.answered, c.skipped, c.loop_allocations, c.iceoryx2_loan_allocations, c.imported, c.back_calculated,
-        match (args.shadow, c.took_over) {
-            (false, _) => "in charge from the start".to_string(),
-            (true, true) => format!("took over at state {}", c.took_over_at_seq),
-            (true, false) => "never took over".to_string(),
-        }
-    );
-    // 0 only when the run ended; a controller stopped before that (SIGTERM)
-    // exits with 3, so the supervisor can tell a retirement from the end.
-    if c.saw_final {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(3)
-    }
 }

@@ -10,7 +10,7 @@ use crate::inject::{self, Inject};
 use crate::law::{build_joint_law, JointInput, JointLaw, LawState};
 use crate::torque::TorqueLaw;
 use anyhow::Context;
-use ipc_types::config::{LawKind, ValidConfig};
+use ipc_types::config::{LawId, LawKind, ValidConfig};
 use ipc_types::messages::*;
 use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
@@ -19,12 +19,12 @@ use ipc_types::wait::Waiter;
 use model::JVec;
 
 /// Which joints this process controls and with what.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct Assignment {
     /// Joint index (ignored for the torque law, which controls all joints)
     pub joint: usize,
-    /// The law
-    pub law: LawKind,
+    /// The law (its wire code goes into every command)
+    pub law: LawId,
     /// Instance id assigned by the supervisor
     pub instance_id: u64,
     /// Optional fault injection
@@ -37,18 +37,25 @@ pub struct Assignment {
     pub key: ipc_types::auth::Key,
 }
 
-enum Laws {
+/// The law a controller process runs: one joint's, or law (45) for every joint.
+pub enum Laws {
+    /// A per-joint voltage law: this tree's (24) or (33), or one of its own (the SDK)
     Joint(Box<dyn JointLaw>),
+    /// The centralised torque law (45)
     Torque(Box<TorqueLaw>),
 }
 
 impl Laws {
-    /// The law of `role`: its joint's (24) or (33) with that joint's gains, or (45).
-    fn new(cfg: &ValidConfig, role: &Assignment) -> anyhow::Result<Laws> {
-        Ok(if role.law == LawKind::Torque {
-            Laws::Torque(Box::new(TorqueLaw::from_config(cfg)))
-        } else {
-            Laws::Joint(build_joint_law(cfg, role.joint, role.law)?)
+    /// The built-in law of `role`: its joint's (24) or (33) with that joint's gains, or
+    /// (45). An external law has no built-in implementation: its own process builds it
+    /// ([`crate::sdk`]).
+    pub fn builtin(cfg: &ValidConfig, role: &Assignment) -> anyhow::Result<Laws> {
+        Ok(match role.law {
+            LawId::Builtin(LawKind::Torque) => Laws::Torque(Box::new(TorqueLaw::from_config(cfg))),
+            LawId::Builtin(law) => Laws::Joint(build_joint_law(cfg, role.joint, law)?),
+            LawId::External(ref name) => anyhow::bail!(
+                "law {name:?} is not built into this controller (an external law runs in its own executable: --exec)"
+            ),
         })
     }
 }
@@ -115,13 +122,13 @@ fn follow(
     // other instance commanding this joint.
     let prev = state.seq.saturating_sub(1);
     let leader = roster.map(|r| r.active_for(prev, j));
-    let code = law_code(law.kind());
+    let code = role.law.code();
     let answer = recent[(prev % RECENT as u64) as usize].filter(|c| {
         c.seq + 1 == state.seq && c.law == code && leader.is_none_or(|id| c.instance_id == id)
     });
     if let Some(c) = answer {
         law.import_state(&LawState {
-            law: law.kind(),
+            law: code,
             values: c.law_state,
         })?;
         counters.imported += 1;
@@ -152,7 +159,7 @@ impl Io {
     /// Opens the node and ports of `role` in the run of `cfg`.
     fn open(cfg: &ValidConfig, role: &Assignment) -> anyhow::Result<Io> {
         let run = cfg.run_id.as_str();
-        let tag = if role.law == LawKind::Torque {
+        let tag = if role.law == LawId::Builtin(LawKind::Torque) {
             "controller-all".to_string()
         } else {
             format!("controller-{}-{}", role.joint, role.instance_id)
@@ -274,7 +281,7 @@ impl<'a> Loop<'a> {
             seq: state.seq,
             instance_id: self.role.instance_id,
             joint: self.role.joint as u32,
-            law: law_code(self.role.law),
+            law: self.role.law.code(),
             value: 0.0,
             law_state: [0.0; 4],
             state_publish_ns: state.publish_ns,
@@ -402,17 +409,32 @@ fn torque_commands(
     n
 }
 
-/// Runs the controller until the plant's final state or a termination request.
-pub fn run(cfg: &ValidConfig, role: Assignment) -> anyhow::Result<ControllerCounters> {
+/// Runs the controller with `laws` until the plant's final state or a termination
+/// request. A joint law's [`JointLaw::name`] must be `role`'s law (its commands carry
+/// that law's code).
+pub fn run(
+    cfg: &ValidConfig,
+    role: Assignment,
+    mut laws: Laws,
+) -> anyhow::Result<ControllerCounters> {
+    if let Laws::Joint(law) = &laws {
+        if law.name() != role.law.name() {
+            anyhow::bail!(
+                "this controller runs law {:?}, but was started for law {:?}",
+                law.name(),
+                role.law.name()
+            );
+        }
+    }
     let me = ipc_types::os::rt::Role::Controller(role.joint);
     ipc_types::os::rt::off_loop_core(cfg, me);
     let io = Io::open(cfg, &role)?;
-    let mut laws = Laws::new(cfg, &role)?;
+    let joint = role.joint;
     let mut lp = Loop::new(cfg, role);
     // Real-time set-up (pinning to the loop's core among it) once the start-up work is
     // done, so that work never ran on the loop's core.
     for w in ipc_types::os::rt::apply(cfg, me) {
-        ipc_types::alarm!("controller {}: warning: {w}", role.joint);
+        ipc_types::alarm!("controller {joint}: warning: {w}");
     }
     loop {
         let Some(state) = io.newest_state(&mut lp.counters.skipped)? else {

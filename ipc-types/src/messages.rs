@@ -146,23 +146,16 @@ pub struct PlantCommand {
     pub tag: u64,
 }
 
-/// The code of a law on the wire.
+/// The code of a built-in law on the wire ([`crate::config::LawKind::code`]; an
+/// external law's is [`crate::config::LawId::code`]).
 pub const fn law_code(law: crate::config::LawKind) -> u32 {
-    match law {
-        crate::config::LawKind::Pbvc1 => 1,
-        crate::config::LawKind::Pbvc2 => 2,
-        crate::config::LawKind::Torque => 3,
-    }
+    law.code()
 }
 
-/// The law a code stands for (none for an unknown code): the inverse of [`law_code`].
+/// The built-in law a code stands for (none for an external or unknown code): the
+/// inverse of [`law_code`].
 pub const fn law_from_code(code: u32) -> Option<crate::config::LawKind> {
-    match code {
-        1 => Some(crate::config::LawKind::Pbvc1),
-        2 => Some(crate::config::LawKind::Pbvc2),
-        3 => Some(crate::config::LawKind::Torque),
-        _ => None,
-    }
+    crate::config::LawKind::from_code(code)
 }
 
 impl JointState {
@@ -288,15 +281,19 @@ impl ControlKind {
 
 /// A request to a running supervisor (`supervisor swap`, `supervisor status`).
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("edrm::ControlRequest.v1")]
+#[type_name("edrm::ControlRequest.v2")]
 #[repr(C)]
 pub struct ControlRequest {
     /// [`ControlKind::code`]
     pub kind: u32,
     /// Joint (swap)
     pub joint: u32,
-    /// Law code (swap), see [`law_code`]
+    /// Law code (swap), see [`crate::config::LawId::code`]
     pub law: u32,
+    /// Bytes used in `law_name`
+    pub law_name_len: u32,
+    /// The law's name (swap), UTF-8: an external law is known by it
+    pub law_name: [u8; crate::config::MAX_LAW_NAME],
     /// Bytes used in `exec`
     pub exec_len: u32,
     /// Executable of the new controller, UTF-8 (empty: the supervisor's sibling)
@@ -412,7 +409,7 @@ pub struct HopStats {
 #[derive(
     Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
 )]
-#[type_name("edrm::JointTelemetry.v1")]
+#[type_name("edrm::JointTelemetry.v2")]
 #[repr(C)]
 pub struct JointTelemetry {
     /// The controller in charge: instance id (0: none — the joint is held or on the
@@ -439,6 +436,28 @@ pub struct JointTelemetry {
     pub deaths: u64,
     pub liveness_failures: u64,
     pub failovers: u64,
+    /// The laws' names, NUL-padded UTF-8 (an external law is known only by its name):
+    /// the controller in charge's, and its shadow's ([`law_name_of`])
+    pub active_law_name: [u8; crate::config::MAX_LAW_NAME],
+    pub shadow_law_name: [u8; crate::config::MAX_LAW_NAME],
+}
+
+/// Writes law name `name` into a [`JointTelemetry`] name field, NUL-padded (no
+/// allocation: the loop's snapshot uses it).
+pub fn set_law_name(field: &mut [u8; crate::config::MAX_LAW_NAME], name: &str) {
+    let n = name.len().min(field.len());
+    field[..n].copy_from_slice(&name.as_bytes()[..n]);
+    field[n..].fill(0);
+}
+
+/// The law name in a [`JointTelemetry`] name field; for a field left empty, the name
+/// of the built-in law of `code`, or `-`.
+pub fn law_name_of(field: &[u8; crate::config::MAX_LAW_NAME], code: u32) -> String {
+    let n = field.iter().position(|&b| b == 0).unwrap_or(field.len());
+    match std::str::from_utf8(&field[..n]) {
+        Ok(s) if !s.is_empty() => s.to_string(),
+        _ => law_from_code(code).map_or("-", |l| l.name()).to_string(),
+    }
 }
 
 /// What a joint's shadow is ([`JointTelemetry::shadow_kind`] on the wire; 0 = none).
@@ -481,7 +500,7 @@ impl ShadowKind {
 #[derive(
     Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
 )]
-#[type_name("edrm::SwapTelemetry.v1")]
+#[type_name("edrm::SwapTelemetry.v2")]
 #[repr(C)]
 pub struct SwapTelemetry {
     pub done: u32,
@@ -496,6 +515,9 @@ pub struct SwapTelemetry {
     pub request_to_active_ms: f64,
     /// Largest |new command − applied| over the end of its warm-up [V]
     pub warm_up_max_bump_v: f64,
+    /// The laws' names ([`law_name_of`])
+    pub from_law_name: [u8; crate::config::MAX_LAW_NAME],
+    pub to_law_name: [u8; crate::config::MAX_LAW_NAME],
 }
 
 /// What a running stack looks like, published by the supervisor's record writer (off
@@ -503,7 +525,7 @@ pub struct SwapTelemetry {
 /// opens the service gets the latest at once. Fixed size, so a bridge can republish it
 /// as it is.
 #[derive(Debug, Clone, Copy, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
-#[type_name("edrm::Telemetry.v1")]
+#[type_name("edrm::Telemetry.v2")]
 #[repr(C)]
 pub struct Telemetry {
     /// Snapshot number (from 0, +1 each)
@@ -608,7 +630,7 @@ pub trait Plain: bytemuck::Pod {
 }
 
 impl Plain for Telemetry {
-    const NAME: &'static str = "edrm::Telemetry.v1";
+    const NAME: &'static str = "edrm::Telemetry.v2";
 }
 impl Plain for EventMessage {
     const NAME: &'static str = "edrm::Event.v1";
@@ -674,8 +696,12 @@ mod plain_tests {
     #[test]
     fn plain_messages_have_no_padding() {
         assert_eq!(size_of::<HopStats>(), 4 * 8);
-        assert_eq!(size_of::<JointTelemetry>(), 8 + 4 + 4 + 8 + 4 * 4 + 7 * 8);
-        assert_eq!(size_of::<SwapTelemetry>(), 4 * 4 + 2 * 8 + 2 * 8);
+        let name = crate::config::MAX_LAW_NAME;
+        assert_eq!(
+            size_of::<JointTelemetry>(),
+            8 + 4 + 4 + 8 + 4 * 4 + 7 * 8 + 2 * name
+        );
+        assert_eq!(size_of::<SwapTelemetry>(), 4 * 4 + 2 * 8 + 2 * 8 + 2 * name);
         assert_eq!(
             size_of::<Telemetry>(),
             2 * 8

@@ -3,7 +3,7 @@
 //! [`build_joint_law`].
 
 use crate::{pbvc1::Pbvc1, pbvc2::Pbvc2};
-use edrm_config::config::{LawKind, RunConfig, ValidConfig};
+use edrm_config::config::{LawId, LawKind, RunConfig, ValidConfig};
 
 /// What a per-joint law sees each period.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -23,8 +23,8 @@ pub struct JointInput {
 /// bumpless hand-over.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LawState {
-    /// The law that exported it
-    pub law: LawKind,
+    /// The wire code of the law that exported it ([`LawId::code`])
+    pub law: u32,
     /// Law-specific values (see each law's `export_state`)
     pub values: [f64; 4],
 }
@@ -43,10 +43,10 @@ pub enum LawError {
     #[error("law {0} is not a per-joint voltage law (law (45) runs centralised)")]
     NotPerJoint(&'static str),
     /// A state exported by another law was offered.
-    #[error("cannot import a {from} state into a {into} law")]
+    #[error("cannot import a state of law code {from:#x} into a {into} law")]
     WrongState {
-        /// The state's law
-        from: &'static str,
+        /// The state's law code
+        from: u32,
         /// This law
         into: &'static str,
     },
@@ -54,8 +54,11 @@ pub enum LawError {
 
 /// One joint's control law: configured at construction, then stepped once per period.
 pub trait JointLaw: Send {
-    /// Which law this is.
-    fn kind(&self) -> LawKind;
+    /// The law's name as the stack shows it: a built-in law's flag spelling (`pbvc1`),
+    /// or an external law's own (1 to 32 characters of `a-z 0-9 - _`, see
+    /// [`LawId::parse`]). Its wire code ([`LawId::code`]) follows from it; a controller
+    /// asks once, at its start.
+    fn name(&self) -> &str;
     /// The voltage to apply over the coming period [V]. Allocation-free.
     fn step(&mut self, input: &JointInput) -> f64;
     /// The internal state, for a hand-over to another instance.
@@ -68,6 +71,12 @@ pub trait JointLaw: Send {
     /// `applied − own output` every period, so its first command after taking over
     /// continues the applied voltage.
     fn shift_estimate(&mut self, dv_v: f64);
+}
+
+/// The identity of `law` from its [`JointLaw::name`]; an error says why the name is not
+/// one the stack can show.
+pub fn law_id(law: &dyn JointLaw) -> Result<LawId, String> {
+    LawId::parse(law.name())
 }
 
 /// Builds joint `joint`'s `law` with that joint's gains from the run configuration: the
@@ -131,15 +140,8 @@ pub fn override_gains(
     law: LawKind,
     spec: &str,
 ) -> Result<(), String> {
-    for item in spec.split(',').map(str::trim).filter(|s| !s.is_empty()) {
-        let (name, value) = item
-            .split_once('=')
-            .ok_or_else(|| format!("gain {item:?}: expected NAME=VALUE"))?;
-        let v: f64 = value
-            .trim()
-            .parse()
-            .map_err(|_| format!("gain {item:?}: {value:?} is not a number"))?;
-        let slot = match (law, name.trim()) {
+    for (name, v) in parse_gains(spec)? {
+        let slot = match (law, name) {
             (LawKind::Pbvc1, "k") => &mut gains.pbvc1.k,
             (LawKind::Pbvc1, "gamma") => &mut gains.pbvc1.gamma,
             (LawKind::Pbvc2, "k1") => &mut gains.pbvc2.k1,
@@ -159,6 +161,26 @@ pub fn override_gains(
     Ok(())
 }
 
+/// The `name=value,…` pairs of a gain override, in order: names trimmed, values finite
+/// numbers. The one parser of `--gains` for built-in and external laws alike.
+pub fn parse_gains(spec: &str) -> Result<Vec<(&str, f64)>, String> {
+    let mut out = Vec::new();
+    for item in spec.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        let (name, value) = item
+            .split_once('=')
+            .ok_or_else(|| format!("gain {item:?}: expected NAME=VALUE"))?;
+        let v: f64 = value
+            .trim()
+            .parse()
+            .map_err(|_| format!("gain {item:?}: {value:?} is not a number"))?;
+        if !v.is_finite() {
+            return Err(format!("gain {item:?}: the value must be a finite number"));
+        }
+        out.push((name.trim(), v));
+    }
+    Ok(out)
+}
+
 /// Anti-windup by conditional integration: true when the limiter cut the previous
 /// output (`applied_v` differs from `last_output_v`) and this step's integrator update
 /// would move the output by `increment_v` further into the limit; the update is then
@@ -170,11 +192,11 @@ pub(crate) fn windup_blocks(last_output_v: f64, applied_v: f64, increment_v: f64
 }
 
 pub(crate) fn expect_state(state: &LawState, into: LawKind) -> Result<(), LawError> {
-    if state.law == into {
+    if state.law == into.code() {
         Ok(())
     } else {
         Err(LawError::WrongState {
-            from: state.law.name(),
+            from: state.law,
             into: into.name(),
         })
     }

@@ -17,4 +17,4 @@ pub mod pbvc2;
 pub mod torque;
 pub mod trajectory;
 
-pub use law::{build_joint_law, JointInput, JointLaw, LawError, LawState};
+pub use law::{build_joint_law, law_id, parse_gains, JointInput, JointLaw, LawError, LawState};

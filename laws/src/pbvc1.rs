@@ -40,8 +40,8 @@ impl Pbvc1 {
 }
 
 impl JointLaw for Pbvc1 {
-    fn kind(&self) -> LawKind {
-        LawKind::Pbvc1
+    fn name(&self) -> &str {
+        LawKind::Pbvc1.name()
     }
 
     fn step(&mut self, input: &JointInput) -> f64 {
@@ -62,7 +62,7 @@ impl JointLaw for Pbvc1 {
     /// `values[0]` = δ̂₁ [V], `values[1]` = the last output [V] (NaN before the first).
     fn export_state(&self) -> LawState {
         LawState {
-            law: LawKind::Pbvc1,
+            law: LawKind::Pbvc1.code(),
             values: [self.delta_hat_v, self.last_v, 0.0, 0.0],
         }
     }
@@ -150,7 +150,7 @@ mod tests {
         let x = input(0.1, 0.21);
         assert_eq!(a.step(&x), b.step(&x));
         let wrong = LawState {
-            law: LawKind::Pbvc2,
+            law: LawKind::Pbvc2.code(),
             values: [0.0; 4],
         };
         assert!(b.import_state(&wrong).is_err());

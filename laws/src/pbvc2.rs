@@ -117,8 +117,8 @@ impl Pbvc2 {
 }
 
 impl JointLaw for Pbvc2 {
-    fn kind(&self) -> LawKind {
-        LawKind::Pbvc2
+    fn name(&self) -> &str {
+        LawKind::Pbvc2.name()
     }
 
     fn step(&mut self, input: &JointInput) -> f64 {
@@ -152,7 +152,7 @@ impl JointLaw for Pbvc2 {
     /// (NaN before the first).
     fn export_state(&self) -> LawState {
         LawState {
-            law: LawKind::Pbvc2,
+            law: LawKind::Pbvc2.code(),
             values: [self.delta_hat_v, self.int_e, self.last_v, 0.0],
         }
     }

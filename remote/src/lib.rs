@@ -433,7 +433,8 @@ fn stream(
 #[derive(Debug, serde::Serialize, serde::Deserialize)]
 pub struct RemoteSwap {
     pub joint: usize,
-    pub law: ipc_types::config::LawKind,
+    #[serde(default)]
+    pub law: Option<ipc_types::config::LawId>,
     pub gains: Option<String>,
     /// A path on the stack's host
     pub exec: Option<PathBuf>,
@@ -734,7 +735,7 @@ pub fn swap(
     let credential = credential_file.map(credential).transpose()?;
     let req = RemoteSwap {
         joint: a.joint,
-        law: a.law,
+        law: a.law.clone(),
         gains: a.gains.clone(),
         exec: a.exec.clone(),
         timeout_s: a.timeout,

@@ -199,13 +199,15 @@ pub fn telemetry_json(t: &Telemetry) -> Value {
             }),
         );
     }
-    let law = |c: u32| ipc_types::messages::law_from_code(c).map(|l| l.name());
+    let law = |name: &[u8; ipc_types::config::MAX_LAW_NAME], code: u32| {
+        (code != 0).then(|| ipc_types::messages::law_name_of(name, code))
+    };
     let joints: Vec<Value> = t.joint[..n]
         .iter()
         .map(|j| {
             json!({
-                "active_instance": j.active_instance, "active_law": law(j.active_law), "active_pid": j.active_pid,
-                "shadow_instance": j.shadow_instance, "shadow_law": law(j.shadow_law), "shadow_pid": j.shadow_pid,
+                "active_instance": j.active_instance, "active_law": law(&j.active_law_name, j.active_law), "active_pid": j.active_pid,
+                "shadow_instance": j.shadow_instance, "shadow_law": law(&j.shadow_law_name, j.shadow_law), "shadow_pid": j.shadow_pid,
                 "shadow_kind": ipc_types::messages::ShadowKind::from_code(j.shadow_kind).map_or("", |k| k.name()),
                 "accepted": j.accepted, "late_answers": j.late_answers, "rejected": j.rejected, "clamped": j.clamped,
                 "deaths": j.deaths, "liveness_failures": j.liveness_failures, "failovers": j.failovers,
@@ -233,7 +235,7 @@ pub fn telemetry_json(t: &Telemetry) -> Value {
         "hops": hops,
         "joints": joints,
         "last_swap": (s.done != 0).then(|| json!({
-            "joint": s.joint, "from_law": law(s.from_law), "to_law": law(s.to_law),
+            "joint": s.joint, "from_law": law(&s.from_law_name, s.from_law), "to_law": law(&s.to_law_name, s.to_law),
             "requested_seq": s.requested_seq, "active_from_seq": s.active_from_seq,
             "request_to_active_ms": f(s.request_to_active_ms), "warm_up_max_bump_v": f(s.warm_up_max_bump_v),
         })),

@@ -71,6 +71,43 @@ pub fn bin(name: &str) -> PathBuf {
     path
 }
 
+/// The controller of the out-of-tree example `examples/custom-law/` (its own Cargo
+/// package, built against the controller SDK), built once per test process into the
+/// workspace's target directory (sharing its compiled dependencies) with the same
+/// profile as the binaries under test.
+pub fn custom_law_bin() -> PathBuf {
+    static BUILT: std::sync::OnceLock<Result<PathBuf, String>> = std::sync::OnceLock::new();
+    let supervisor = bin("supervisor");
+    let profile_dir = supervisor
+        .parent()
+        .expect("profile directory")
+        .to_path_buf();
+    let built = BUILT.get_or_init(|| {
+        let target = profile_dir.parent().ok_or("no target directory")?;
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+        let mut cmd = Command::new(env!("CARGO"));
+        cmd.args(["build", "--quiet", "--manifest-path"])
+            .arg(format!("{root}/examples/custom-law/Cargo.toml"))
+            .env("CARGO_TARGET_DIR", target);
+        if profile_dir.file_name().and_then(|n| n.to_str()) == Some("release") {
+            cmd.arg("--release");
+        }
+        let out = cmd.output().map_err(|e| format!("running cargo: {e}"))?;
+        if !out.status.success() {
+            return Err(format!(
+                "building examples/custom-law failed ({}): {}",
+                out.status,
+                String::from_utf8_lossy(&out.stderr)
+            ));
+        }
+        Ok(profile_dir.join("custom-law"))
+    });
+    match built {
+        Ok(p) => p.clone(),
+        Err(e) => panic!("{e}"),
+    }
+}
+
 /// A unique run id for test `tag` (at most 32 characters).
 pub fn run_id(tag: &str) -> String {
     let n = COUNTER.fetch_add(1, Ordering::SeqCst);

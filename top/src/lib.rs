@@ -9,7 +9,7 @@
 
 use anyhow::{bail, Context as _};
 use ipc_types::messages::{
-    hop_name, law_from_code, mode_from_code, EventMessage, ShadowKind, Telemetry, HOP_PER_JOINT,
+    hop_name, law_name_of, mode_from_code, EventMessage, ShadowKind, Telemetry, HOP_PER_JOINT,
 };
 use ipc_types::services;
 use ratatui::layout::{Constraint, Layout, Rect};
@@ -120,10 +120,6 @@ pub fn sparkline(values: &VecDeque<u64>) -> String {
 
 fn us(ns: u64) -> String {
     format!("{:.1}", ns as f64 / 1000.0)
-}
-
-fn law(code: u32) -> &'static str {
-    law_from_code(code).map_or("-", |l| l.name())
 }
 
 /// Draws the view into `f` (pure: the same view gives the same frame).
@@ -287,7 +283,7 @@ fn draw_joints(f: &mut Frame, area: Rect, t: &Telemetry, n: usize) {
         } else {
             format!(
                 "{} #{} pid {}",
-                law(r.active_law),
+                law_name_of(&r.active_law_name, r.active_law),
                 r.active_instance,
                 r.active_pid
             )
@@ -296,7 +292,7 @@ fn draw_joints(f: &mut Frame, area: Rect, t: &Telemetry, n: usize) {
             Some(kind) => format!(
                 "{} {} #{} pid {}",
                 kind.name(),
-                law(r.shadow_law),
+                law_name_of(&r.shadow_law_name, r.shadow_law),
                 r.shadow_instance,
                 r.shadow_pid
             ),
@@ -355,8 +351,8 @@ fn last_swap(s: &ipc_types::messages::SwapTelemetry) -> String {
         format!(
             " last swap: joint {} {} → {}, requested at state {}, in charge from {}, {:.1} ms, warm-up bump {:.2e} V ",
             s.joint,
-            law(s.from_law),
-            law(s.to_law),
+            law_name_of(&s.from_law_name, s.from_law),
+            law_name_of(&s.to_law_name, s.to_law),
             s.requested_seq,
             s.active_from_seq,
             s.request_to_active_ms,
@@ -608,6 +604,7 @@ mod tests {
                 active_from_seq: 2013,
                 request_to_active_ms: 120.5,
                 warm_up_max_bump_v: 1e-4,
+                ..SwapTelemetry::default()
             },
         }
     }

@@ -64,6 +64,16 @@ pub(super) fn launch(
     out: &Path,
     opts: &StackOptions,
 ) -> anyhow::Result<Launched> {
+    for (j, jc) in cfg.joints.iter().enumerate() {
+        if let Some(exe) = &jc.exec {
+            if !ipc_types::messages::is_executable(exe) {
+                anyhow::bail!(
+                    "joints[{j}].exec = {}: not an executable file (build it, or chmod +x a script); nothing was started",
+                    exe.display()
+                );
+            }
+        }
+    }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let cfg_path = trace::write_config(out, cfg).context("writing config.json and config.toml")?;
     let ports = open_ports(&cfg.run_id)?;

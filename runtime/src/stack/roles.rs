@@ -19,7 +19,7 @@
 
 use super::gate::{Gate, BUMP_WINDOW};
 use super::spec::ControllerSpec;
-use ipc_types::config::{Fallback, LawKind, RunConfig};
+use ipc_types::config::{Fallback, LawId, LawKind, RunConfig};
 use ipc_types::messages::Roster;
 use ipc_types::MAX_JOINTS;
 use serde::Serialize;
@@ -66,7 +66,7 @@ pub struct Instance {
     /// Instance id (unique in the run)
     pub id: u64,
     /// Its law
-    pub law: LawKind,
+    pub law: LawId,
     /// Child name (log file stem)
     pub name: String,
     /// Its key (its commands' tags verify under it)
@@ -105,9 +105,9 @@ struct JointRoles {
 /// Who drives a joint ([`Roles::joint_view`]).
 pub struct JointView<'a> {
     /// The controller in charge: process name, instance id, law
-    pub active: Option<(&'a str, u64, LawKind)>,
+    pub active: Option<(&'a str, u64, &'a LawId)>,
     /// Its shadow: process name, instance id, law, whether it is a standby
-    pub shadow: Option<(&'a str, u64, LawKind, bool)>,
+    pub shadow: Option<(&'a str, u64, &'a LawId, bool)>,
 }
 
 /// A completed hand-over, for `counters.json`.
@@ -118,9 +118,9 @@ pub struct SwapRecord {
     /// Why (scripted swap, restart, …)
     pub reason: String,
     /// Old and new law
-    pub from_law: Option<LawKind>,
+    pub from_law: Option<LawId>,
     /// New law
-    pub to_law: LawKind,
+    pub to_law: LawId,
     /// Old and new instance ids
     pub from_instance: Option<u64>,
     /// New instance id
@@ -233,22 +233,23 @@ impl Roles {
             prev_active: [0; MAX_JOINTS],
         };
         // The centralised law (45) is one process (one key) for every joint.
-        let central = (!cfg.voltage_input()).then(|| ControllerSpec::first(LawKind::Torque, 0));
+        let central =
+            (!cfg.voltage_input()).then(|| ControllerSpec::first(LawKind::Torque.into(), 0));
         let joints = (0..n)
             .map(|j| {
                 let first = central
                     .clone()
-                    .unwrap_or_else(|| ControllerSpec::first(cfg.law_of(j), j));
+                    .unwrap_or_else(|| ControllerSpec::first(cfg.law_of(j).into(), j));
                 let id = first.id;
                 roster.active[j] = id;
                 roster.prev_active[j] = id;
                 JointRoles {
                     active: Some(Instance {
                         id,
-                        law: cfg.law_of(j),
+                        law: cfg.law_of(j).into(),
                         name: first.name,
                         key: first.key,
-                        exe: None,
+                        exe: cfg.joints[j].exec.clone(),
                         gains: None,
                     }),
                     shadow: None,
@@ -319,8 +320,9 @@ impl Roles {
         for (j, jr) in self.joints.iter().enumerate() {
             if let Some(a) = &jr.active {
                 if specs.iter().all(|s| s.id != a.id) {
-                    let mut spec = ControllerSpec::first(a.law, j);
+                    let mut spec = ControllerSpec::first(a.law.clone(), j);
                     spec.key = a.key;
+                    spec.exe = a.exe.clone();
                     specs.push(spec);
                 }
             }
@@ -347,7 +349,7 @@ impl Roles {
         &mut self,
         procs: &mut dyn Procs,
         joint: usize,
-        law: LawKind,
+        law: LawId,
         tag: &str,
         exe: Option<&std::path::Path>,
         gains: Option<&str>,
@@ -360,7 +362,7 @@ impl Roles {
         procs.start_controller(&spec)?;
         Ok(Instance {
             id,
-            law,
+            law: spec.law,
             name: spec.name,
             key: spec.key,
             exe: spec.exe,
@@ -385,8 +387,8 @@ impl Roles {
         j: usize,
     ) -> anyhow::Result<()> {
         let (law, exe, gains) = match &self.joints[j].active {
-            Some(a) => (a.law, a.exe.clone(), a.gains.clone()),
-            None => (LawKind::Pbvc1, None, None),
+            Some(a) => (a.law.clone(), a.exe.clone(), a.gains.clone()),
+            None => (LawKind::Pbvc1.into(), None, None),
         };
         let inst = self.spawn(procs, j, law, STANDBY_TAG, exe.as_deref(), gains.as_deref())?;
         gate.set_shadow(j, inst.id, inst.key);
@@ -409,7 +411,7 @@ impl Roles {
         procs: &mut dyn Procs,
         gate: &mut Gate,
         joint: usize,
-        law: LawKind,
+        law: LawId,
         seq: u64,
         reason: String,
         exe: Option<&std::path::Path>,
@@ -435,7 +437,7 @@ impl Roles {
         self.log(format!(
             "joint {joint}: {reason}: started {} ({}) as a shadow at state {seq}",
             inst.name,
-            law.name()
+            inst.law.name()
         ));
         gate.set_shadow(joint, inst.id, inst.key);
         self.joints[joint].shadow = Some((
@@ -490,7 +492,7 @@ impl Roles {
                     procs,
                     gate,
                     j,
-                    law,
+                    law.into(),
                     seq,
                     format!("scripted swap at state {at}"),
                     None,
@@ -638,8 +640,8 @@ impl Roles {
             self.counters.swaps.push(SwapRecord {
                 joint: j,
                 reason,
-                from_law: old.as_ref().map(|o| o.law),
-                to_law: new.law,
+                from_law: old.as_ref().map(|o| o.law.clone()),
+                to_law: new.law.clone(),
                 from_instance: old.as_ref().map(|o| o.id),
                 to_instance: new.id,
                 requested_seq,
@@ -793,7 +795,14 @@ impl Roles {
             ));
             self.set_roster(j, sb.id, seq);
             if self.restart {
-                let inst = self.spawn(procs, j, sb.law, STANDBY_TAG, None, None)?;
+                let inst = self.spawn(
+                    procs,
+                    j,
+                    sb.law.clone(),
+                    STANDBY_TAG,
+                    sb.exe.as_deref(),
+                    sb.gains.as_deref(),
+                )?;
                 gate.set_shadow(j, inst.id, inst.key);
                 self.joints[j].shadow = Some((inst, ShadowKind::Standby));
             }
@@ -818,11 +827,11 @@ impl Roles {
                 procs,
                 gate,
                 j,
-                dead.law,
+                dead.law.clone(),
                 seq,
                 format!("restart after {} exited", dead.name),
-                None,
-                None,
+                dead.exe.as_deref(),
+                dead.gains.as_deref(),
             )?;
         }
         Ok(true)
@@ -923,12 +932,12 @@ impl Roles {
     pub fn joint_view(&self, j: usize) -> JointView<'_> {
         let r = &self.joints[j];
         JointView {
-            active: r.active.as_ref().map(|a| (a.name.as_str(), a.id, a.law)),
+            active: r.active.as_ref().map(|a| (a.name.as_str(), a.id, &a.law)),
             shadow: r.shadow.as_ref().map(|(s, k)| {
                 (
                     s.name.as_str(),
                     s.id,
-                    s.law,
+                    &s.law,
                     matches!(k, ShadowKind::Standby),
                 )
             }),
@@ -938,18 +947,18 @@ impl Roles {
     /// A short description of who does what, for `status`.
     /// Every controller process with its joint and role (`active`, `shadow`, `standby`),
     /// for `supervisor status`.
-    pub fn controllers(&self) -> Vec<(usize, &str, LawKind, &'static str)> {
+    pub fn controllers(&self) -> Vec<(usize, &str, &LawId, &'static str)> {
         let mut out = Vec::new();
         for (j, r) in self.joints.iter().enumerate() {
             if let Some(a) = &r.active {
-                out.push((j, a.name.as_str(), a.law, "active"));
+                out.push((j, a.name.as_str(), &a.law, "active"));
             }
             if let Some((s, k)) = &r.shadow {
                 let role = match k {
                     ShadowKind::Standby => "standby",
                     ShadowKind::Replacement { .. } => "shadow",
                 };
-                out.push((j, s.name.as_str(), s.law, role));
+                out.push((j, s.name.as_str(), &s.law, role));
             }
         }
         out
@@ -1065,7 +1074,7 @@ mod tests {
                 &mut p,
                 &mut gate,
                 0,
-                LawKind::Pbvc2,
+                LawKind::Pbvc2.into(),
                 0,
                 "test".into(),
                 None,
@@ -1121,7 +1130,7 @@ mod tests {
             &mut p,
             &mut gate,
             0,
-            LawKind::Pbvc2,
+            LawKind::Pbvc2.into(),
             0,
             REQUESTED.into(),
             None,
@@ -1197,7 +1206,7 @@ mod tests {
             &mut p,
             &mut gate,
             0,
-            LawKind::Pbvc2,
+            LawKind::Pbvc2.into(),
             0,
             REQUESTED.into(),
             Some(exe),
@@ -1218,7 +1227,10 @@ mod tests {
         // Standbys 3 and 4 at the start, the replacement 5, then joint 0's new standby
         // 6: the new controller's law, executable and gains.
         let last = p.started.last().unwrap();
-        assert_eq!((last.id, last.joint, last.law), (6, 0, LawKind::Pbvc2));
+        assert_eq!(
+            (last.id, last.joint, last.law.clone()),
+            (6, 0, LawKind::Pbvc2.into())
+        );
         assert!(last.name.contains("standby"), "{}", last.name);
         assert_eq!(last.exe.as_deref(), Some(exe));
         assert_eq!(last.gains.as_deref(), Some("k1=200"));
@@ -1352,7 +1364,7 @@ mod tests {
         assert!(p.started.is_empty());
         r.start_due_swaps(&mut p, &mut gate, 500).unwrap();
         assert_eq!(p.started.len(), 1);
-        assert_eq!(p.started[0].law, LawKind::Pbvc2);
+        assert_eq!(p.started[0].law, LawKind::Pbvc2.into());
         r.abandon(&mut p, &mut gate, 1, "not ready in time");
         assert_eq!(p.terminated, vec!["controller-1.r3".to_string()]);
         assert_eq!(r.shadow_id(1), 0);

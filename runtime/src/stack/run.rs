@@ -26,7 +26,7 @@ use crate::writer::Stream;
 use anyhow::{bail, Context};
 use controller::trajectory::reference;
 use iceoryx2::port::update_connections::UpdateConnections as _;
-use ipc_types::config::{ClockMode, ValidConfig};
+use ipc_types::config::{ClockMode, LawId, ValidConfig};
 use ipc_types::messages::*;
 use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
@@ -712,19 +712,24 @@ impl Loop<'_> {
             events: rc.events.len() as u64,
             samples_dropped: self.tap.dropped,
             roles: self.joint_telemetry(),
-            last_swap: rc
-                .swaps
-                .last()
-                .map_or(SwapTelemetry::default(), |s| SwapTelemetry {
+            last_swap: rc.swaps.last().map_or(SwapTelemetry::default(), |s| {
+                let mut t = SwapTelemetry {
                     done: 1,
                     joint: s.joint as u32,
-                    from_law: s.from_law.map_or(0, law_code),
-                    to_law: law_code(s.to_law),
+                    from_law: s.from_law.as_ref().map_or(0, LawId::code),
+                    to_law: s.to_law.code(),
                     requested_seq: s.requested_seq,
                     active_from_seq: s.active_from_seq,
                     request_to_active_ms: s.request_to_active_ms,
                     warm_up_max_bump_v: s.warm_up_max_bump_v,
-                }),
+                    ..SwapTelemetry::default()
+                };
+                if let Some(from) = &s.from_law {
+                    set_law_name(&mut t.from_law_name, from.name());
+                }
+                set_law_name(&mut t.to_law_name, s.to_law.name());
+                t
+            }),
         };
         self.stream.push_progress(p);
     }
@@ -739,10 +744,12 @@ impl Loop<'_> {
         for (j, t) in out.iter_mut().enumerate().take(self.cfg.joints()) {
             let v = self.roles.joint_view(j);
             if let Some((name, id, law)) = v.active {
-                (t.active_instance, t.active_law, t.active_pid) = (id, law_code(law), pid(name));
+                (t.active_instance, t.active_law, t.active_pid) = (id, law.code(), pid(name));
+                set_law_name(&mut t.active_law_name, law.name());
             }
             if let Some((name, id, law, standby)) = v.shadow {
-                (t.shadow_instance, t.shadow_law, t.shadow_pid) = (id, law_code(law), pid(name));
+                (t.shadow_instance, t.shadow_law, t.shadow_pid) = (id, law.code(), pid(name));
+                set_law_name(&mut t.shadow_law_name, law.name());
                 t.shadow_kind = if standby {
                     ShadowKind::Standby
                 } else {

@@ -6,8 +6,7 @@
 use super::run::Loop;
 use super::spec::ControllerSpec;
 use anyhow::Context;
-use ipc_types::config::LawKind;
-use ipc_types::config::ValidConfig;
+use ipc_types::config::{LawId, LawKind, ValidConfig};
 use ipc_types::messages::*;
 use ipc_types::services;
 use std::path::{Path, PathBuf};
@@ -73,18 +72,29 @@ const STATUS_BYTES: usize = 3840;
 #[derive(Debug, PartialEq)]
 struct SwapAsk {
     joint: usize,
-    law: Option<LawKind>,
+    law: Option<LawId>,
     exe: String,
     gains: String,
 }
 
 impl SwapAsk {
+    /// The request's law: by its name when it has one (an external law), else by its
+    /// built-in code; none when neither names a per-joint voltage law. `None` overall
+    /// when the name is not UTF-8.
+    fn law(c: &ControlRequest) -> Option<Option<LawId>> {
+        if c.law_name_len == 0 {
+            return Some(law_from_code(c.law).map(LawId::from));
+        }
+        let name = read_text_exact(&c.law_name, c.law_name_len)?;
+        Some(LawId::parse(&name).ok())
+    }
+
     /// The request's fields, if its texts fit their fields and are UTF-8 (the joint and
     /// law are judged by [`Loop::refusal`]).
     fn read(c: &ControlRequest) -> Option<SwapAsk> {
         Some(SwapAsk {
             joint: c.joint as usize,
-            law: law_from_code(c.law).filter(|l| l.is_voltage_law()),
+            law: Self::law(c)?,
             exe: read_text_exact(&c.exec, c.exec_len)?,
             gains: read_text_exact(&c.gains, c.gains_len)?,
         })
@@ -207,14 +217,24 @@ impl Loop<'_> {
                 "joint {j} does not exist: the arm has joints 0 to {}",
                 self.cfg.joints() - 1
             ))
-        } else if ask.law.is_none() || !self.cfg.voltage_input() {
-            Some("only per-joint voltage controllers (pbvc1, pbvc2) can be swapped".to_string())
+        } else if !ask.law.as_ref().is_some_and(LawId::is_voltage_law) || !self.cfg.voltage_input()
+        {
+            Some("only per-joint voltage controllers (pbvc1, pbvc2, or an external law with --exec) can be swapped".to_string())
+        } else if ask.exe.is_empty() && ask.law.as_ref().is_some_and(|l| l.builtin().is_none()) {
+            Some(format!(
+                "law {} is not built into the stack: give its controller's executable (--exec)",
+                ask.law.as_ref().map_or("?", LawId::name)
+            ))
         } else if !ask.exe.is_empty() && !is_executable(Path::new(&ask.exe)) {
             Some(format!("--exec {}: not an executable file", ask.exe))
         } else if self.pending_control.iter().any(|p| p.joint == j) {
             Some(format!("joint {j} already has a swap in progress"))
         } else {
+            // An external law's gains are checked by its own process against its
+            // description (and by `supervisor swap` before it asks).
             ask.law
+                .as_ref()
+                .and_then(LawId::builtin)
                 .and_then(|law| gains_refusal(self.cfg, j, law, &ask.gains))
         }
     }
@@ -234,7 +254,7 @@ impl Loop<'_> {
         if let Some(why) = self.refusal(&ask) {
             return refuse(&why);
         }
-        let Some(law) = ask.law else {
+        let Some(law) = ask.law.clone() else {
             return;
         };
         let seq = self.expected.saturating_sub(1);
@@ -400,6 +420,8 @@ mod properties {
                 kind: ControlKind::Swap.code(),
                 joint,
                 law,
+                law_name_len: 0,
+                law_name: [0; ipc_types::config::MAX_LAW_NAME],
                 exec_len,
                 exec: fill(&exec),
                 gains_len,
@@ -414,7 +436,7 @@ mod properties {
                     prop_assert_eq!(Some(ask.gains.as_str()), whole(&c.gains, gains_len));
                     prop_assert_eq!(ask.joint, joint as usize);
                     if let Some(l) = ask.law {
-                        prop_assert!(l.is_voltage_law() && law_code(l) == law);
+                        prop_assert!(l.builtin().is_some() && l.code() == law);
                     }
                 }
                 None => prop_assert!(

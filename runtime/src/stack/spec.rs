@@ -4,6 +4,8 @@
 //! (a standby, a replacement, a restart) takes the next free id and starts as a shadow
 //! under the name `controller-J.TAGID`.
 
+use ipc_types::config::LawId;
+#[cfg(test)]
 use ipc_types::config::LawKind;
 use std::path::{Path, PathBuf};
 
@@ -30,7 +32,7 @@ pub struct ControllerSpec {
     /// Its joint (0 for the centralised law)
     pub joint: usize,
     /// Its law
-    pub law: LawKind,
+    pub law: LawId,
     /// Child name (process list, log file, events)
     pub name: String,
     /// Starts as a shadow (answers recorded, not forwarded, until it takes over)
@@ -48,7 +50,7 @@ pub struct ControllerSpec {
 
 impl ControllerSpec {
     /// The instance id of joint `joint`'s first controller.
-    pub fn first_id(law: LawKind, joint: usize) -> u64 {
+    pub fn first_id(law: &LawId, joint: usize) -> u64 {
         if law.is_voltage_law() {
             1 + joint as u64
         } else {
@@ -57,7 +59,7 @@ impl ControllerSpec {
     }
 
     /// The child name of joint `joint`'s first controller.
-    pub fn first_name(law: LawKind, joint: usize) -> String {
+    pub fn first_name(law: &LawId, joint: usize) -> String {
         if law.is_voltage_law() {
             format!("controller-{joint}")
         } else {
@@ -66,12 +68,12 @@ impl ControllerSpec {
     }
 
     /// The first controller of joint `joint` (of every joint for law (45)).
-    pub fn first(law: LawKind, joint: usize) -> Self {
+    pub fn first(law: LawId, joint: usize) -> Self {
         ControllerSpec {
-            id: Self::first_id(law, joint),
+            id: Self::first_id(&law, joint),
             joint,
+            name: Self::first_name(&law, joint),
             law,
-            name: Self::first_name(law, joint),
             shadow: false,
             exe: None,
             gains: None,
@@ -82,7 +84,7 @@ impl ControllerSpec {
 
     /// A later controller of `joint`, instance `id`, started as a shadow; `tag` says why
     /// (`standby`, `r` for a requested or scripted replacement, `restart`).
-    pub fn shadow(id: u64, joint: usize, law: LawKind, tag: &str) -> Self {
+    pub fn shadow(id: u64, joint: usize, law: LawId, tag: &str) -> Self {
         ControllerSpec {
             id,
             joint,
@@ -119,7 +121,7 @@ impl ControllerSpec {
             "--joint".into(),
             self.joint.to_string(),
             "--law".into(),
-            self.law.name().into(),
+            self.law.name().to_string(),
             "--instance-id".into(),
             self.id.to_string(),
         ];
@@ -149,8 +151,8 @@ mod tests {
 
     #[test]
     fn every_controller_gets_its_own_key_and_never_in_its_arguments() {
-        let a = ControllerSpec::first(LawKind::Pbvc1, 0);
-        let b = ControllerSpec::shadow(3, 0, LawKind::Pbvc1, "r");
+        let a = ControllerSpec::first(LawKind::Pbvc1.into(), 0);
+        let b = ControllerSpec::shadow(3, 0, LawKind::Pbvc1.into(), "r");
         assert_ne!(a.key, b.key);
         assert_ne!(a.key, [0; 16]);
         let hex: String = a.key.iter().map(|x| format!("{x:02x}")).collect();
@@ -159,11 +161,11 @@ mod tests {
 
     #[test]
     fn ids_names_and_arguments_follow_one_rule() {
-        let a = ControllerSpec::first(LawKind::Pbvc1, 1);
+        let a = ControllerSpec::first(LawKind::Pbvc1.into(), 1);
         assert_eq!((a.id, a.name.as_str()), (2, "controller-1"));
-        let t = ControllerSpec::first(LawKind::Torque, 0);
+        let t = ControllerSpec::first(LawKind::Torque.into(), 0);
         assert_eq!((t.id, t.name.as_str()), (1, CENTRAL_NAME));
-        let mut s = ControllerSpec::shadow(7, 0, LawKind::Pbvc2, "r");
+        let mut s = ControllerSpec::shadow(7, 0, LawKind::Pbvc2.into(), "r");
         s.gains = Some("k=3".into());
         assert_eq!(s.name, "controller-0.r7");
         let args = s.args(Path::new("/o/config.json"));

@@ -153,6 +153,8 @@ fn control(run: &str, case: &str, path: &str) -> Result<(), Box<dyn std::error::
         kind: ControlKind::Swap.code(),
         joint: 0,
         law: ipc_types::messages::law_code(ipc_types::config::LawKind::Pbvc1),
+        law_name_len: 0,
+        law_name: [0; ipc_types::config::MAX_LAW_NAME],
         exec_len: 0,
         exec: [0; 256],
         gains_len: 0,

@@ -1,0 +1,469 @@
+//! Bring your own controller: a complete controller process around a law written
+//! outside this tree, in a few lines of the law's own crate.
+//!
+//! ```no_run
+//! use controller::sdk::{self, Description, Gain, Setup};
+//! use controller::{JointInput, JointLaw, LawError, LawState};
+//!
+//! struct Pd { kp: f64, target: f64, last: f64 }
+//! impl JointLaw for Pd {
+//!     fn name(&self) -> &str { "pd" }
+//!     fn step(&mut self, x: &JointInput) -> f64 { self.last = self.kp * (self.target - x.q_rad); self.last }
+//!     fn export_state(&self) -> LawState { LawState { law: 0, values: [self.last, 0.0, 0.0, 0.0] } }
+//!     fn import_state(&mut self, s: &LawState) -> Result<(), LawError> { self.last = s.values[0]; Ok(()) }
+//!     fn shift_estimate(&mut self, _dv_v: f64) {}
+//! }
+//!
+//! fn main() -> std::process::ExitCode {
+//!     let about = Description::new("pd", "u = kp (1 − q)")
+//!         .gain(Gain::new("kp", "V/rad", 100.0).range(0.0, 1e4));
+//!     sdk::run(about, |s: &Setup| Ok(Box::new(Pd { kp: s.gain("kp"), target: 1.0, last: 0.0 })))
+//! }
+//! ```
+//!
+//! [`run`] gives the law everything a built-in controller has: the command line the
+//! supervisor starts controllers with (`--config --joint --law --instance-id --shadow
+//! --gains`, and `--describe`), the key handed over through an inherited descriptor,
+//! commands tagged under it, the roster, shadow following (state import for the same
+//! law, back-calculation through [`JointLaw::shift_estimate`] across laws), liveness
+//! (it answers every state), a clean stop on SIGTERM or when its supervisor dies, its
+//! counters beside the run's configuration and a closing line.
+//!
+//! The protocol an executable must speak to be a controller of the stack (the Python
+//! SDK speaks it too; README, "Write your own controller"):
+//! - `EXE --describe` prints one JSON object — `{"protocol": 1, "name", "equation",
+//!   "gains": [{"name", "unit", "default", "min", "max"}]}` — and exits 0. The name
+//!   follows [`LawId::parse`]'s rules; it is the law's identity in the roster, status,
+//!   `top`, events and recordings, and its commands carry its code ([`LawId::code`]).
+//! - `EXE --config FILE --joint J --law NAME --instance-id ID [--shadow] [--gains
+//!   NAME=VALUE,…]` runs it: the key is 16 bytes on the descriptor named by
+//!   `EDRM_KEY_FD`; it answers each `edrm::JointState.v2` with one tagged
+//!   `edrm::VoltageCommand.v2`; it exits 0 after the final state, 3 when stopped before.
+
+use crate::law::{JointLaw, LawState};
+use crate::process::{self, Assignment, ControllerCounters, Laws};
+use anyhow::Context as _;
+use ipc_types::config::{JointConfig, LawId, RunConfig, ValidConfig};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// The version of the protocol above that `--describe` reports.
+pub const PROTOCOL: u32 = 1;
+
+/// One gain of a law: its name (as `--gains` and the stack file spell it), unit,
+/// default and the range a value must lie in.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct Gain {
+    /// Name, e.g. `kp`
+    pub name: String,
+    /// Unit, e.g. `V/rad`
+    pub unit: String,
+    /// Value when `--gains` does not set it
+    pub default: f64,
+    /// Smallest value accepted
+    pub min: f64,
+    /// Largest value accepted
+    pub max: f64,
+}
+
+impl Gain {
+    /// A gain `name` [`unit`] with default `default`, any finite value accepted.
+    pub fn new(name: &str, unit: &str, default: f64) -> Gain {
+        Gain {
+            name: name.into(),
+            unit: unit.into(),
+            default,
+            min: f64::MIN,
+            max: f64::MAX,
+        }
+    }
+
+    /// Accepts values in `[min, max]` only.
+    pub fn range(mut self, min: f64, max: f64) -> Gain {
+        self.min = min;
+        self.max = max;
+        self
+    }
+}
+
+/// What a controller says of its law (`--describe`).
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct Description {
+    /// The protocol version ([`PROTOCOL`])
+    pub protocol: u32,
+    /// The law's name ([`LawId::parse`]'s rules)
+    pub name: String,
+    /// Its equation or a one-line summary, for people
+    pub equation: String,
+    /// Its gains
+    pub gains: Vec<Gain>,
+}
+
+impl Description {
+    /// A law named `name` (`equation`: what it computes), no gains yet.
+    pub fn new(name: &str, equation: &str) -> Description {
+        Description {
+            protocol: PROTOCOL,
+            name: name.into(),
+            equation: equation.into(),
+            gains: Vec::new(),
+        }
+    }
+
+    /// Adds a gain.
+    pub fn gain(mut self, g: Gain) -> Description {
+        self.gains.push(g);
+        self
+    }
+
+    /// The gains with `spec` (`NAME=VALUE,…`) over their defaults; an error names the
+    /// gain and what is wrong with it (unknown, not a number, out of its range).
+    pub fn gains_with(&self, spec: &str) -> Result<BTreeMap<String, f64>, String> {
+        let mut out: BTreeMap<String, f64> = self
+            .gains
+            .iter()
+            .map(|g| (g.name.clone(), g.default))
+            .collect();
+        for (name, v) in crate::law::parse_gains(spec)? {
+            let Some(g) = self.gains.iter().find(|g| g.name == name) else {
+                let known: Vec<&str> = self.gains.iter().map(|g| g.name.as_str()).collect();
+                return Err(format!(
+                    "gain {name:?} does not exist for law {} (its gains: {})",
+                    self.name,
+                    if known.is_empty() {
+                        "none".to_string()
+                    } else {
+                        known.join(", ")
+                    }
+                ));
+            };
+            if !(g.min..=g.max).contains(&v) {
+                return Err(format!(
+                    "gain {name} = {v} of law {} is outside its range [{}, {}] {}",
+                    self.name, g.min, g.max, g.unit
+                ));
+            }
+            out.insert(name.to_string(), v);
+        }
+        Ok(out)
+    }
+
+    /// The description's own faults: a name the stack cannot show, a gain named twice,
+    /// a default outside its range.
+    pub fn check(&self) -> Result<LawId, String> {
+        let id = LawId::parse(&self.name)?;
+        for (i, g) in self.gains.iter().enumerate() {
+            if self.gains[..i].iter().any(|o| o.name == g.name) {
+                return Err(format!("gain {:?} is described twice", g.name));
+            }
+            if !(g.min..=g.max).contains(&g.default) || !g.default.is_finite() {
+                return Err(format!(
+                    "gain {}: default {} is outside its range [{}, {}]",
+                    g.name, g.default, g.min, g.max
+                ));
+            }
+        }
+        Ok(id)
+    }
+}
+
+/// What a law is built from: the run's configuration, its joint and its gains.
+pub struct Setup<'a> {
+    /// The run's configuration (rate, scenario, every joint's link and motor, limits)
+    pub cfg: &'a ValidConfig,
+    /// The joint this controller drives
+    pub joint: usize,
+    /// The law's gains: the defaults with the `--gains` overrides, checked
+    pub gains: BTreeMap<String, f64>,
+}
+
+impl Setup<'_> {
+    /// Gain `name` (described, so always present; NaN for a name not described).
+    pub fn gain(&self, name: &str) -> f64 {
+        self.gains.get(name).copied().unwrap_or(f64::NAN)
+    }
+
+    /// The control period [s].
+    pub fn period_s(&self) -> f64 {
+        self.cfg.period_s()
+    }
+
+    /// This joint's link, motor and the paper's gains.
+    pub fn joint_config(&self) -> &JointConfig {
+        &self.cfg.joints[self.joint]
+    }
+}
+
+/// The command line every controller of the stack takes (see the module's protocol).
+#[derive(Debug, clap::Parser)]
+#[command(
+    about = "A controller process of the edrm stack (started by `supervisor run` / `swap --exec`)"
+)]
+struct Args {
+    /// Print this law's description (JSON) and exit.
+    #[arg(long)]
+    describe: bool,
+    /// The run configuration the supervisor wrote (JSON).
+    #[arg(long, required_unless_present = "describe")]
+    config: Option<PathBuf>,
+    /// The joint this process controls.
+    #[arg(long, default_value_t = 0)]
+    joint: usize,
+    /// The law the supervisor started it for; must be this controller's own.
+    #[arg(long)]
+    law: Option<String>,
+    /// Instance id assigned by the supervisor; commands carry it.
+    #[arg(long, default_value_t = 0)]
+    instance_id: u64,
+    /// Start as a shadow: follow the controller in charge, take over when the roster
+    /// names this instance.
+    #[arg(long)]
+    shadow: bool,
+    /// Gain overrides `NAME=VALUE,…` (see `--describe` for the names and ranges).
+    #[arg(long)]
+    gains: Option<String>,
+}
+
+/// Runs a controller process for the law `build` makes: parses the command line, reads
+/// the key, runs the loop, writes the counters and says the closing line. Returns the
+/// exit status (`main` returns it): 0 after the run's end, 2 on an error (said on
+/// stderr), 3 when stopped before the end.
+pub fn run<F>(about: Description, build: F) -> ExitCode
+where
+    F: FnOnce(&Setup) -> anyhow::Result<Box<dyn JointLaw>>,
+{
+    use clap::Parser as _;
+    let args = Args::parse();
+    if let Err(e) = about.check() {
+        eprintln!(
+            "{}: this controller's description is wrong: {e}",
+            about.name
+        );
+        return ExitCode::from(2);
+    }
+    if args.describe {
+        println!("{}", serde_json::to_string(&about).unwrap_or_default());
+        return ExitCode::SUCCESS;
+    }
+    ipc_types::os::log::init();
+    ipc_types::os::signals::install();
+    ipc_types::os::signals::terminate_with_parent();
+    let who = format!(
+        "controller {} (joint {}, instance {})",
+        about.name, args.joint, args.instance_id
+    );
+    let config = args.config.clone().unwrap_or_default();
+    match start(&args, &config, &about, build) {
+        Ok(c) => closing(&config, args.instance_id, &who, args.shadow, c, None),
+        Err(e) => {
+            ipc_types::alarm!("{who}: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn start<F>(
+    args: &Args,
+    config: &Path,
+    about: &Description,
+    build: F,
+) -> anyhow::Result<ControllerCounters>
+where
+    F: FnOnce(&Setup) -> anyhow::Result<Box<dyn JointLaw>>,
+{
+    let id = about.check().map_err(anyhow::Error::msg)?;
+    if let Some(asked) = &args.law {
+        if *asked != about.name {
+            anyhow::bail!(
+                "started for law {asked:?}, but this controller runs law {:?}",
+                about.name
+            );
+        }
+    }
+    let cfg = RunConfig::load(config)?;
+    if args.joint >= cfg.joints() {
+        anyhow::bail!(
+            "--joint {} is out of range: the arm has {} joints",
+            args.joint,
+            cfg.joints()
+        );
+    }
+    let gains = about
+        .gains_with(args.gains.as_deref().unwrap_or(""))
+        .map_err(anyhow::Error::msg)?;
+    let setup = Setup {
+        cfg: &cfg,
+        joint: args.joint,
+        gains,
+    };
+    let law = build(&setup).context("building the law")?;
+    let key = ipc_types::auth::inherited_key().map_err(anyhow::Error::msg)?;
+    process::run(
+        &cfg,
+        Assignment {
+            joint: args.joint,
+            law: id,
+            instance_id: args.instance_id,
+            inject: None,
+            shadow: args.shadow,
+            key,
+        },
+        Laws::Joint(law),
+    )
+}
+
+/// Writes the counters beside the configuration (`controller.ID.json`) and says the
+/// closing line; the exit status says whether the run ended (0) or the process was
+/// stopped before (3). `torque_joints`: law (45)'s joint count, for its limiter's line.
+#[doc(hidden)]
+pub fn closing(
+    config: &Path,
+    instance_id: u64,
+    who: &str,
+    shadow: bool,
+    mut c: ControllerCounters,
+    torque_joints: Option<usize>,
+) -> ExitCode {
+    c.cpu_mask = ipc_types::os::rt::current_cpu_mask();
+    let path = config.with_file_name(format!("controller.{instance_id}.json"));
+    let json = serde_json::to_string_pretty(&c).unwrap_or_default() + "\n";
+    if let Err(e) = std::fs::write(&path, json) {
+        ipc_types::alarm!("{who}: warning: {} not written: {e}", path.display());
+    }
+    if let Some(joints) = torque_joints {
+        ipc_types::say!(
+            "{who}: torque limiter (46) active in {:?} samples per joint",
+            &c.torque_limited[..joints]
+        );
+    }
+    ipc_types::say!(
+        "{who}: answered {} states, skipped {} superseded, {} allocations in the loop ({} more inside iceoryx2's loans); shadow periods: {} imported, {} back-calculated; {}",
+        c.answered, c.skipped, c.loop_allocations, c.iceoryx2_loan_allocations, c.imported, c.back_calculated,
+        match (shadow, c.took_over) {
+            (false, _) => "in charge from the start".to_string(),
+            (true, true) => format!("took over at state {}", c.took_over_at_seq),
+            (true, false) => "never took over".to_string(),
+        }
+    );
+    // 0 only when the run ended; a controller stopped before that (SIGTERM) exits with
+    // 3, so the supervisor can tell a retirement from the end.
+    if c.saw_final {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(3)
+    }
+}
+
+/// How long [`describe`] waits for an executable's description.
+pub const DESCRIBE_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Asks the controller executable `exe` for its law (`EXE --describe`), waiting at most
+/// [`DESCRIBE_TIMEOUT`]; an error says what the executable did instead (not started,
+/// exited with a status, printed no description, took too long — then it is killed).
+/// Never called in a period's path: by `supervisor swap` before it asks, and by the
+/// launch before the loop.
+pub fn describe(exe: &Path) -> anyhow::Result<Description> {
+    use std::io::Read as _;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(exe)
+        .arg("--describe")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .with_context(|| format!("{}: could not be started", exe.display()))?;
+    let t0 = std::time::Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait()? {
+            break status;
+        }
+        if t0.elapsed() > DESCRIBE_TIMEOUT {
+            let _ = child.kill();
+            let _ = child.wait();
+            anyhow::bail!(
+                "{} --describe did not answer within {} s (killed)",
+                exe.display(),
+                DESCRIBE_TIMEOUT.as_secs()
+            );
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    let (mut out, mut err) = (String::new(), String::new());
+    if let Some(mut o) = child.stdout.take() {
+        let _ = o.read_to_string(&mut out);
+    }
+    if let Some(mut e) = child.stderr.take() {
+        let _ = e.read_to_string(&mut err);
+    }
+    if !status.success() {
+        anyhow::bail!(
+            "{} --describe failed ({status}): {} — is it a controller of this stack (controller::sdk or the Python edrm package)?",
+            exe.display(),
+            err.lines().next().unwrap_or("no message")
+        );
+    }
+    let d: Description = serde_json::from_str(out.trim()).with_context(|| {
+        format!(
+            "{} --describe printed no description of a law (README, \"Write your own controller\"): {:?}",
+            exe.display(),
+            out.chars().take(200).collect::<String>()
+        )
+    })?;
+    if d.protocol != PROTOCOL {
+        anyhow::bail!(
+            "{} speaks protocol {}, this stack protocol {PROTOCOL}",
+            exe.display(),
+            d.protocol
+        );
+    }
+    d.check()
+        .map_err(|e| anyhow::anyhow!("{}'s description: {e}", exe.display()))?;
+    Ok(d)
+}
+
+/// A state of law `law` with `values` (what [`JointLaw::export_state`] returns): the
+/// law's wire code filled in from its name.
+pub fn state_of(law: &dyn JointLaw, values: [f64; 4]) -> LawState {
+    LawState {
+        law: LawId::parse(law.name()).map_or(0, |id| id.code()),
+        values,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gains_are_checked_against_the_description() {
+        let d = Description::new("pd-ff", "u = kp e + kd ė")
+            .gain(Gain::new("kp", "V/rad", 100.0).range(0.0, 1e4))
+            .gain(Gain::new("kd", "V·s/rad", 5.0));
+        assert_eq!(d.check().unwrap().name(), "pd-ff");
+        let g = d.gains_with("kp=250").unwrap();
+        assert_eq!((g["kp"], g["kd"]), (250.0, 5.0));
+        let e = d.gains_with("kp=-1").unwrap_err();
+        assert!(e.contains("outside its range [0, 10000]"), "{e}");
+        let e = d.gains_with("ki=1").unwrap_err();
+        assert!(
+            e.contains("\"ki\" does not exist") && e.contains("kp, kd"),
+            "{e}"
+        );
+        assert!(d.gains_with("kp=inf").is_err());
+        assert!(d.gains_with("kp").is_err());
+        let twice = d.clone().gain(Gain::new("kp", "V/rad", 1.0));
+        assert!(twice.check().unwrap_err().contains("twice"));
+        let bad_default = Description::new("x", "").gain(Gain::new("a", "", 5.0).range(0.0, 1.0));
+        assert!(bad_default.check().is_err());
+        assert!(Description::new("Bad Name", "").check().is_err());
+        // The description round-trips through its JSON (what `--describe` prints).
+        let json = serde_json::to_string(&d).unwrap();
+        assert_eq!(serde_json::from_str::<Description>(&json).unwrap(), d);
+        assert!(
+            json.starts_with("{\"protocol\":1,\"name\":\"pd-ff\""),
+            "{json}"
+        );
+    }
+}

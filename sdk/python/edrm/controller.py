@@ -1,0 +1,434 @@
+"""A controller process of the edrm stack around a Python law, as the Rust SDK
+(``controller::sdk``) builds one around a Rust law.
+
+The protocol (README, "Write your own controller"):
+
+- ``EXE --describe`` prints ``{"protocol": 1, "name", "equation", "gains": [...]}``.
+- ``EXE --config FILE --joint J --law NAME --instance-id ID [--shadow] [--gains
+  NAME=VALUE,...]`` runs it: the key is 16 bytes on the descriptor ``EDRM_KEY_FD``
+  names; it answers every ``edrm::JointState.v2`` with one ``edrm::VoltageCommand.v2``
+  tagged under the key, wakes the supervisor, follows the controller in charge while it
+  is a shadow (state import for the same law, back-calculation otherwise), takes over
+  when the roster names it, and exits 0 after the final state, 3 when stopped before
+  (SIGTERM, or its supervisor died), 2 on an error (said on stderr).
+"""
+
+import argparse
+import ctypes
+import json
+import math
+import os
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Dict, List, NamedTuple, Optional
+
+from . import auth
+from .messages import MAX_JOINTS, JointState, Roster, VoltageCommand, law_code
+
+PROTOCOL = 1
+#: Other instances' recent commands a shadow remembers, by sequence (``RECENT``).
+RECENT = 16
+# Service settings, as ``ipc-types/src/services.rs`` opens them.
+STATE_BUFFER = 256
+COMMAND_BUFFER = 64 * MAX_JOINTS
+MAX_COMMAND_PUBLISHERS = 2 * MAX_JOINTS
+
+
+class JointInput(NamedTuple):
+    """What a law sees each period (``laws::JointInput``)."""
+
+    t_s: float
+    """Time of the sample [s]"""
+    q_rad: float
+    """Joint position q [rad]"""
+    qd_rad_s: float
+    """Joint velocity q̇ [rad/s]"""
+    applied_v: float
+    """The voltage the plant applied over the previous period [V]"""
+
+
+class Law:
+    """One joint's law. Override ``step``; override the other three for a bumpless
+    hand-over (defaults: no state, no estimate to shift)."""
+
+    def step(self, x: JointInput) -> float:
+        """The voltage to apply over the coming period [V]."""
+        raise NotImplementedError
+
+    def export_state(self) -> List[float]:
+        """Up to 4 numbers a successor of the same law continues from."""
+        return [0.0, 0.0, 0.0, 0.0]
+
+    def import_state(self, values: List[float]) -> None:
+        """Takes over the state exported by another instance of the same law."""
+
+    def shift_estimate(self, dv_v: float) -> None:
+        """Moves the law's output by ``dv_v`` at any input (back-calculation from
+        another law's applied voltage)."""
+
+
+@dataclass
+class Gain:
+    """A gain: name, unit, default and the range a value must lie in."""
+
+    name: str
+    unit: str
+    default: float
+    min: float = -sys.float_info.max
+    max: float = sys.float_info.max
+
+
+@dataclass
+class Description:
+    """What ``--describe`` says of the law."""
+
+    name: str
+    equation: str
+    gains: List[Gain] = field(default_factory=list)
+
+    def to_json(self) -> str:
+        return json.dumps(
+            {
+                "protocol": PROTOCOL,
+                "name": self.name,
+                "equation": self.equation,
+                "gains": [g.__dict__ for g in self.gains],
+            },
+            ensure_ascii=False,
+        )
+
+    def gains_with(self, spec: str, configured: Dict[str, float]) -> Dict[str, float]:
+        """The gains: the run configuration's (``joints[j].gains.<law>``) where it has
+        them, else the defaults; then ``spec`` (``NAME=VALUE,...``) over them, each
+        value checked against its gain's range."""
+        out = {g.name: float(configured.get(g.name, g.default)) for g in self.gains}
+        for item in (s.strip() for s in spec.split(",")):
+            if not item:
+                continue
+            name, eq, value = item.partition("=")
+            name = name.strip()
+            if not eq:
+                raise ValueError(f"gain {item!r}: expected NAME=VALUE")
+            try:
+                v = float(value)
+            except ValueError:
+                raise ValueError(f"gain {item!r}: {value.strip()!r} is not a number") from None
+            if not math.isfinite(v):
+                raise ValueError(f"gain {item!r}: the value must be a finite number")
+            g = next((g for g in self.gains if g.name == name), None)
+            if g is None:
+                known = ", ".join(g.name for g in self.gains) or "none"
+                raise ValueError(
+                    f"gain {name!r} does not exist for law {self.name} (its gains: {known})"
+                )
+            if not g.min <= v <= g.max:
+                raise ValueError(
+                    f"gain {name} = {v:g} of law {self.name} is outside its range "
+                    f"[{g.min:g}, {g.max:g}] {g.unit}"
+                )
+            out[name] = v
+        return out
+
+
+@dataclass
+class Setup:
+    """What a law is built from."""
+
+    cfg: dict
+    """The run configuration (``config.json``: rate, scenario, joints' links, motors)"""
+    joint: int
+    """The joint this controller drives"""
+    gains: Dict[str, float]
+    """The law's gains, checked"""
+
+    @property
+    def period_s(self) -> float:
+        """The control period [s] (``1 / rate_hz``, as the Rust side computes it)."""
+        return 1.0 / float(self.cfg["rate_hz"])
+
+    @property
+    def scenario(self) -> str:
+        return self.cfg["scenario"]
+
+    def gain(self, name: str) -> float:
+        return self.gains[name]
+
+
+_stop = False
+
+
+def _on_term(_sig, _frame):
+    global _stop
+    _stop = True
+
+
+def _die_with_parent():
+    """SIGTERM when the supervisor dies (``prctl(PR_SET_PDEATHSIG)``), as the Rust
+    processes do; then checks the parent did not die already."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() == 1:
+        _on_term(None, None)
+
+
+class _Io:
+    """The controller's ports (``controller::process::Io``)."""
+
+    def __init__(self, iox2, run_id: str, joint: int, instance: int, shadow: bool):
+        iox2.set_log_level(iox2.LogLevel.Error)
+        name = lambda leaf: iox2.ServiceName.new(f"edrm/{run_id}/{leaf}")  # noqa: E731
+        self.node = (
+            iox2.NodeBuilder.new()
+            .name(iox2.NodeName.new(f"edrm/{run_id}/controller-{joint}-{instance}"))
+            .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
+            .create(iox2.ServiceType.Ipc)
+        )
+        node = self.node
+        state = (
+            node.service_builder(name("state"))
+            .publish_subscribe(JointState)
+            .max_publishers(1)
+            .max_subscribers(2 * MAX_JOINTS + 4)
+            .subscriber_max_buffer_size(STATE_BUFFER)
+            .history_size(1)
+            .enable_safe_overflow(True)
+            .open_or_create()
+        )
+        commands = (
+            node.service_builder(name("commands"))
+            .publish_subscribe(VoltageCommand)
+            .max_publishers(MAX_COMMAND_PUBLISHERS)
+            .max_subscribers(MAX_COMMAND_PUBLISHERS + 2)
+            .subscriber_max_buffer_size(COMMAND_BUFFER)
+            .history_size(0)
+            .enable_safe_overflow(True)
+            .open_or_create()
+        )
+        roster = (
+            node.service_builder(name("roster"))
+            .publish_subscribe(Roster)
+            .max_publishers(1)
+            .max_subscribers(MAX_COMMAND_PUBLISHERS + 2)
+            .subscriber_max_buffer_size(16)
+            .history_size(1)
+            .enable_safe_overflow(True)
+            .open_or_create()
+        )
+
+        def wake(leaf):
+            return (
+                node.service_builder(name(leaf))
+                .event()
+                .max_notifiers(MAX_COMMAND_PUBLISHERS + 2)
+                .max_listeners(2 * MAX_JOINTS + 4)
+                .open_or_create()
+            )
+
+        self.states = state.subscriber_builder().buffer_size(STATE_BUFFER).create()
+        self.publisher = commands.publisher_builder().create()
+        self.wake_supervisor = wake("wake/supervisor").notifier_builder().create()
+        self.listener = wake("wake/controllers").listener_builder().create()
+        self.roster = roster.subscriber_builder().create()
+        self.leader = (
+            commands.subscriber_builder().buffer_size(COMMAND_BUFFER).create() if shadow else None
+        )
+        self.wait_slice = iox2.Duration.from_millis(100)
+
+
+class _Loop:
+    """The controller's loop (``controller::process::Loop``), with its counters."""
+
+    def __init__(self, law: Law, code: int, joint: int, instance: int, shadow: bool, key: bytes):
+        self.law, self.code, self.joint, self.me, self.shadow = law, code, joint, instance, shadow
+        self.key = key
+        self.roster: Optional[Roster] = None
+        self.prev_output: Optional[float] = None
+        self.recent: List[Optional[VoltageCommand]] = [None] * RECENT
+        self.counters = {
+            "answered": 0,
+            "skipped": 0,
+            "imported": 0,
+            "back_calculated": 0,
+            "saw_final": False,
+            "took_over": False,
+            "took_over_at_seq": 0,
+        }
+
+    def follow(self, io: _Io, state: JointState) -> None:
+        """Aligns with the controller in charge (``process::follow``)."""
+        j = self.joint
+        if io.leader is not None:
+            while True:
+                s = io.leader.receive()
+                if s is None:
+                    break
+                c = s.payload().contents
+                if c.joint == j and c.instance_id != self.me:
+                    copy = VoltageCommand()
+                    ctypes.pointer(copy)[0] = c
+                    self.recent[copy.seq % RECENT] = copy
+                del s
+        prev = max(state.seq - 1, 0)
+        leader = self.roster.active_for(prev, j) if self.roster is not None else None
+        c = self.recent[prev % RECENT]
+        if (
+            c is not None
+            and c.seq + 1 == state.seq
+            and c.law == self.code
+            and (leader is None or c.instance_id == leader)
+        ):
+            self.law.import_state(list(c.law_state))
+            self.counters["imported"] += 1
+        elif self.prev_output is not None:
+            self.law.shift_estimate(state.applied[j] - self.prev_output)
+            self.counters["back_calculated"] += 1
+
+    def answer(self, io: _Io, state: JointState, recv_ns: int, notify: bool) -> None:
+        """Answers ``state`` (``Loop::answer``)."""
+        while True:
+            r = io.roster.receive()
+            if r is None:
+                break
+            copy = Roster()
+            ctypes.pointer(copy)[0] = r.payload().contents
+            self.roster = copy
+            del r
+        j, seq = self.joint, state.seq
+        if self.roster is not None:
+            in_charge = self.roster.active_for(seq, j) == self.me
+        else:
+            in_charge = not self.shadow
+        n = self.counters
+        if in_charge and not n["took_over"] and self.shadow:
+            n["took_over"], n["took_over_at_seq"] = True, seq
+        t0 = time.monotonic_ns()
+        first_in_charge = self.shadow and n["took_over"] and n["took_over_at_seq"] == seq
+        if not in_charge or first_in_charge:
+            self.follow(io, state)
+        value = float(
+            self.law.step(JointInput(state.t_s, state.q_rad[j], state.qd_rad_s[j], state.applied[j]))
+        )
+        law_state = [float(x) for x in self.law.export_state()]
+        self.prev_output = value
+        c = VoltageCommand()
+        c.seq, c.instance_id, c.joint, c.law, c.value = seq, self.me, j, self.code, value
+        for i, x in enumerate((law_state + [0.0, 0.0, 0.0, 0.0])[:4]):
+            c.law_state[i] = x
+        c.state_publish_ns, c.recv_ns = state.publish_ns, recv_ns
+        c.compute_ns = time.monotonic_ns() - t0
+        c.publish_ns = time.monotonic_ns()
+        c.tag = auth.tag_command(self.key, c)
+        io.publisher.send_copy(c)
+        if notify:
+            io.wake_supervisor.notify()
+        n["answered"] += 1
+
+    def newest_state(self, io: _Io) -> Optional[JointState]:
+        """The newest state queued (older ones counted as skipped); if none, waits for
+        the plant's wake-up (at most 100 ms) and says ``None``."""
+        newest = None
+        while True:
+            s = io.states.receive()
+            if s is None:
+                break
+            if newest is not None:
+                self.counters["skipped"] += 1
+            newest = JointState()
+            ctypes.pointer(newest)[0] = s.payload().contents
+            del s
+        if newest is None and not _stop:
+            io.listener.timed_wait(io.wait_slice)
+        return newest
+
+
+def _parse(argv):
+    p = argparse.ArgumentParser(
+        description="A controller process of the edrm stack (started by `supervisor run` / `swap --exec`)"
+    )
+    p.add_argument("--describe", action="store_true", help="print this law's description (JSON) and exit")
+    p.add_argument("--config", help="the run configuration the supervisor wrote (JSON)")
+    p.add_argument("--joint", type=int, default=0)
+    p.add_argument("--law", help="the law the supervisor started it for; must be this one's")
+    p.add_argument("--instance-id", type=int, default=0)
+    p.add_argument("--shadow", action="store_true")
+    p.add_argument("--gains", default="", help="gain overrides NAME=VALUE,...")
+    return p.parse_args(argv)
+
+
+def run(about: Description, build: Callable[[Setup], Law], argv=None) -> int:
+    """Runs a controller process for the law ``build`` makes; returns the exit status
+    (``sys.exit(edrm.run(...))``)."""
+    a = _parse(sys.argv[1:] if argv is None else argv)
+    if a.describe:
+        print(about.to_json())
+        return 0
+    who = f"controller {about.name} (joint {a.joint}, instance {a.instance_id})"
+    signal.signal(signal.SIGTERM, _on_term)
+    signal.signal(signal.SIGINT, _on_term)
+    try:
+        counters = _start(a, about, build)
+    except Exception as e:  # noqa: BLE001 - every failure is said and exits 2
+        print(f"{who}: error: {e}", file=sys.stderr)
+        return 2
+    if a.config:
+        path = os.path.join(os.path.dirname(a.config), f"controller.{a.instance_id}.json")
+        try:
+            with open(path, "w") as f:
+                json.dump(counters, f, indent=2)
+        except OSError as e:
+            print(f"{who}: warning: {path} not written: {e}", file=sys.stderr)
+    took = counters["took_over"]
+    print(
+        f"{who}: answered {counters['answered']} states, skipped {counters['skipped']} superseded; "
+        f"shadow periods: {counters['imported']} imported, {counters['back_calculated']} back-calculated; "
+        + (
+            "in charge from the start"
+            if not a.shadow
+            else (f"took over at state {counters['took_over_at_seq']}" if took else "never took over")
+        ),
+        file=sys.stderr,
+    )
+    return 0 if counters["saw_final"] else 3
+
+
+def _start(a, about: Description, build: Callable[[Setup], Law]) -> dict:
+    if a.law is not None and a.law != about.name:
+        raise ValueError(f"started for law {a.law!r}, but this controller runs law {about.name!r}")
+    if not a.config:
+        raise ValueError("--config is needed (the supervisor starts controllers with it)")
+    _die_with_parent()
+    with open(a.config) as f:
+        cfg = json.load(f)
+    joints = cfg["joints"]
+    if not 0 <= a.joint < len(joints):
+        raise ValueError(f"--joint {a.joint} is out of range: the arm has {len(joints)} joints")
+    configured = joints[a.joint].get("gains", {}).get(about.name, {})
+    gains = about.gains_with(a.gains, configured)
+    law = build(Setup(cfg, a.joint, gains))
+    key = auth.inherited_key()
+    import iceoryx2 as iox2
+
+    io = _Io(iox2, cfg["run_id"], a.joint, a.instance_id, a.shadow)
+    lp = _Loop(law, law_code(about.name), a.joint, a.instance_id, a.shadow, key)
+    notify = cfg.get("wake") != "poll"
+    last_seq = None
+    while True:
+        state = lp.newest_state(io)
+        if state is None:
+            if _stop:
+                break
+            continue
+        recv_ns = time.monotonic_ns()
+        if state.is_final():
+            lp.counters["saw_final"] = True
+            break
+        if last_seq is not None and state.seq <= last_seq:
+            continue
+        last_seq = state.seq
+        lp.answer(io, state, recv_ns, notify)
+    return lp.counters

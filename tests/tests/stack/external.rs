@@ -1,0 +1,122 @@
+//! Controllers written outside this tree: the out-of-tree Rust example
+//! (`examples/custom-law/`, built here against the SDK) described, vetted, swapped into
+//! a running stack and named by its own law everywhere.
+
+use super::*;
+
+#[test]
+fn an_external_controller_describes_its_law() {
+    let exe = custom_law_bin();
+    let out = Command::new(&exe).arg("--describe").output().unwrap();
+    assert_ok(&out);
+    let d: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(d["protocol"], 1);
+    assert_eq!(d["name"], "pid-bemf");
+    let gains: Vec<&str> = d["gains"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|g| g["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(gains, ["kp", "kd", "ki"]);
+    // Started by hand, without the supervisor's key: refused with the reason.
+    let run = StackRun::new("ext-cfg").lockstep().duration(0.05);
+    assert_ok(&run.output());
+    let cfg = run.path("config.json");
+    let out = Command::new(&exe)
+        .args(["--config", cfg.to_str().unwrap(), "--law", "pbvc1"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("started for law \"pbvc1\", but this controller runs law \"pid-bemf\""),
+        "{err}"
+    );
+    let out = Command::new(&exe)
+        .args(["--config", cfg.to_str().unwrap(), "--gains", "kp=-1"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("outside its range [0, 10000]"), "{err}");
+}
+
+#[test]
+fn an_out_of_tree_rust_controller_is_swapped_in_and_named_everywhere() {
+    let exe = custom_law_bin();
+    let exe_s = exe.to_str().unwrap();
+    let dir = scratch("ext-swap");
+    let id = run_id("ext-swap");
+    let child = start_realtime(&dir, &id, "6");
+    child_pids(&dir);
+    let swap = |extra: &[&str]| {
+        let mut a = vec!["swap", "--run-id", id.as_str(), "--joint", "0"];
+        a.extend_from_slice(extra);
+        supervisor(&a)
+    };
+    // Refused before anything starts: gains outside the law's own ranges, a law that is
+    // not the executable's, an external law without its executable.
+    let bad = swap(&["--exec", exe_s, "--gains", "kp=-1"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(
+        stderr(&bad).contains("gain kp = -1 of law pid-bemf is outside its range"),
+        "{}",
+        stderr(&bad)
+    );
+    let bad = swap(&["--exec", exe_s, "--law", "pbvc2"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(
+        stderr(&bad).contains("runs law pid-bemf, not --law pbvc2"),
+        "{}",
+        stderr(&bad)
+    );
+    let bad = swap(&["--law", "pid-bemf"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(
+        stderr(&bad).contains("law pid-bemf is not built into the stack"),
+        "{}",
+        stderr(&bad)
+    );
+    let ok = swap(&["--exec", exe_s, "--gains", "kp=250"]);
+    assert_ok(&ok);
+    let said = String::from_utf8_lossy(&ok.stdout);
+    assert!(
+        said.contains("joint 0: instance 3 (pid-bemf) in charge from state"),
+        "{said}"
+    );
+    let st = supervisor(&["status", "--run-id", &id, "--json"]);
+    assert_ok(&st);
+    let status: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    let active: Vec<(u64, &str)> = status["controllers"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["role"] == "active")
+        .map(|c| (c["joint"].as_u64().unwrap(), c["law"].as_str().unwrap()))
+        .collect();
+    assert_eq!(active, vec![(0, "pid-bemf"), (1, "pbvc1")]);
+    assert_eq!(status["last_swap"]["to_law"], "pid-bemf");
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let c = json(&dir.join("counters.json"));
+    let swaps = c["roles"]["swaps"].as_array().unwrap();
+    assert_eq!(swaps.len(), 1);
+    assert_eq!(
+        (&swaps[0]["from_law"], &swaps[0]["to_law"]),
+        (&"pbvc1".into(), &"pid-bemf".into())
+    );
+    // The external controller ran the stack's loop: it took over, allocated nothing
+    // in its loop, and its commands (tagged under its key) were accepted.
+    let ctl = json(&dir.join("controller.3.json"));
+    assert_eq!(ctl["took_over"], true);
+    assert_eq!(ctl["loop_allocations"], 0);
+    assert!(ctl["answered"].as_u64().unwrap() > 1000, "{ctl}");
+    assert_eq!(c["gate"]["rejected_forged"][0], 0);
+    let events = std::fs::read_to_string(dir.join("events.log")).unwrap();
+    assert!(
+        events.contains("controller-0.r3 (pid-bemf) as a shadow"),
+        "{events}"
+    );
+    assert_no_leftovers(&id);
+}

@@ -133,6 +133,7 @@ pub(super) fn swap_bench(
             at_s: 0.25 + 0.25 * i as f64,
             joint: i % 2,
             law: LawKind::Pbvc1,
+            exec: None,
         })
         .collect();
     let with = flags::validate(with)?;

@@ -174,18 +174,18 @@ pub fn swap_request(a: &SwapArgs) -> anyhow::Result<ControlRequest> {
 
 /// The law of a swap: `--law`, or what `--exec` says it runs (`EXE --describe`; the two
 /// must agree when both are given). An external law's `--gains` are checked here against
-/// its description (the built-in laws' by the supervisor). An executable that cannot
-/// describe itself is taken for a built-in law's controller if `--law` names one.
+/// its description (the built-in laws' by the supervisor). With `--law` naming a
+/// built-in law, the executable is not asked.
 fn swap_law(a: &SwapArgs) -> anyhow::Result<LawId> {
     let Some(exe) = &a.exec else {
         return a.law.clone().context("--law is needed without --exec");
     };
-    let described = controller::sdk::describe(exe);
-    let d = match (described, &a.law) {
-        (Ok(d), _) => d,
-        (Err(_), Some(l)) if l.builtin().is_some() => return Ok(l.clone()),
-        (Err(e), _) => return Err(e),
-    };
+    if let Some(l) = a.law.as_ref().filter(|l| l.builtin().is_some()) {
+        // A built-in law's executable (e.g. a rebuilt `controller`) is started for it
+        // without asking; an SDK controller of another law refuses at its start.
+        return Ok(l.clone());
+    }
+    let d = controller::sdk::describe(exe)?;
     let id = LawId::parse(&d.name).map_err(anyhow::Error::msg)?;
     if let Some(asked) = &a.law {
         if *asked != id {

@@ -156,7 +156,7 @@ impl Default for RtConfig {
 
 /// A controller swap scripted into a run: at `at_s`, joint `joint` gets a new
 /// controller process running `law` (started in shadow, switched bumplessly).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScriptedSwap {
     /// When the swap is requested [s of simulated time]
@@ -165,6 +165,9 @@ pub struct ScriptedSwap {
     pub joint: usize,
     /// The new controller's law (`pbvc1` or `pbvc2`)
     pub law: LawKind,
+    /// Its executable when not the stack's own `controller` (see [`JointConfig::exec`])
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exec: Option<std::path::PathBuf>,
 }
 
 /// What a joint gets once its controller is gone and no standby can take over.

@@ -357,7 +357,7 @@ pub fn closing(
 }
 
 /// How long [`describe`] waits for an executable's description.
-pub const DESCRIBE_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(10);
+pub const DESCRIBE_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(3);
 
 /// Asks the controller executable `exe` for its law (`EXE --describe`), waiting at most
 /// [`DESCRIBE_TIMEOUT`]; an error says what the executable did instead (not started,

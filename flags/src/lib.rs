@@ -461,7 +461,12 @@ pub fn parse_swap(s: &str) -> Result<ipc_types::config::ScriptedSwap, String> {
             ))
         }
     };
-    Ok(ipc_types::config::ScriptedSwap { at_s, joint, law })
+    Ok(ipc_types::config::ScriptedSwap {
+        at_s,
+        joint,
+        law,
+        exec: None,
+    })
 }
 
 #[cfg(test)]

@@ -201,7 +201,7 @@ pub struct Roles {
     next_id: u64,
     roster: Roster,
     retiring: Vec<Instance>,
-    swaps_due: Vec<(u64, usize, LawKind)>,
+    swaps_due: Vec<(u64, usize, LawKind, Option<std::path::PathBuf>)>,
     fallback: Fallback,
     damping: f64,
     hold_periods: u64,
@@ -260,10 +260,13 @@ impl Roles {
                 }
             })
             .collect();
-        let mut swaps_due: Vec<(u64, usize, LawKind)> = cfg
+        let mut swaps_due: Vec<(u64, usize, LawKind, Option<std::path::PathBuf>)> = cfg
             .swaps
             .iter()
-            .map(|s| ((s.at_s * cfg.rate_hz as f64).round() as u64, s.joint, s.law))
+            .map(|s| {
+                let at = (s.at_s * cfg.rate_hz as f64).round() as u64;
+                (at, s.joint, s.law, s.exec.clone())
+            })
             .collect();
         swaps_due.sort_by_key(|s| std::cmp::Reverse(s.0));
         Roles {
@@ -478,7 +481,11 @@ impl Roles {
         let mut k = self.swaps_due.len();
         while k > 0 {
             k -= 1;
-            let (at, j, law) = self.swaps_due[k];
+            let (at, j, law) = (
+                self.swaps_due[k].0,
+                self.swaps_due[k].1,
+                self.swaps_due[k].2,
+            );
             if at > seq {
                 break;
             }
@@ -487,7 +494,7 @@ impl Roles {
                 Some((_, ShadowKind::Replacement { .. }))
             );
             if !busy {
-                self.swaps_due.remove(k);
+                let exe = self.swaps_due.remove(k).3;
                 self.request_swap(
                     procs,
                     gate,
@@ -495,7 +502,7 @@ impl Roles {
                     law.into(),
                     seq,
                     format!("scripted swap at state {at}"),
-                    None,
+                    exe.as_deref(),
                     None,
                 )?;
             }
@@ -1355,6 +1362,7 @@ mod tests {
     fn an_abandoned_replacement_is_retired_and_a_scripted_swap_waits_for_its_time() {
         let (mut r, mut gate, mut p) = setup(|c| {
             c.swaps = vec![ipc_types::config::ScriptedSwap {
+                exec: None,
                 at_s: 0.5,
                 joint: 1,
                 law: LawKind::Pbvc2,

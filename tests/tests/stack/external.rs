@@ -55,8 +55,8 @@ fn an_out_of_tree_rust_controller_is_swapped_in_and_named_everywhere() {
         a.extend_from_slice(extra);
         supervisor(&a)
     };
-    // Refused before anything starts: gains outside the law's own ranges, a law that is
-    // not the executable's, an external law without its executable.
+    // Refused before anything starts: gains outside the law's own ranges, an external
+    // law without its executable.
     let bad = swap(&["--exec", exe_s, "--gains", "kp=-1"]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(
@@ -64,10 +64,14 @@ fn an_out_of_tree_rust_controller_is_swapped_in_and_named_everywhere() {
         "{}",
         stderr(&bad)
     );
+    // Started for a built-in law it does not run: it refuses at its start, the old
+    // controller stays in charge.
     let bad = swap(&["--exec", exe_s, "--law", "pbvc2"]);
     assert_eq!(bad.status.code(), Some(2));
     assert!(
-        stderr(&bad).contains("runs law pid-bemf, not --law pbvc2"),
+        stderr(&bad)
+            .contains("started for law \"pbvc2\", but this controller runs law \"pid-bemf\"")
+            && stderr(&bad).contains("the old controller stays in charge"),
         "{}",
         stderr(&bad)
     );
@@ -82,7 +86,7 @@ fn an_out_of_tree_rust_controller_is_swapped_in_and_named_everywhere() {
     assert_ok(&ok);
     let said = String::from_utf8_lossy(&ok.stdout);
     assert!(
-        said.contains("joint 0: instance 3 (pid-bemf) in charge from state"),
+        said.contains("joint 0: instance 4 (pid-bemf) in charge from state"),
         "{said}"
     );
     let st = supervisor(&["status", "--run-id", &id, "--json"]);
@@ -106,16 +110,16 @@ fn an_out_of_tree_rust_controller_is_swapped_in_and_named_everywhere() {
         (&swaps[0]["from_law"], &swaps[0]["to_law"]),
         (&"pbvc1".into(), &"pid-bemf".into())
     );
-    // The external controller ran the stack's loop: it took over, allocated nothing
+    // (Instance 3 was the refused one.) The external controller ran the stack's loop: it took over, allocated nothing
     // in its loop, and its commands (tagged under its key) were accepted.
-    let ctl = json(&dir.join("controller.3.json"));
+    let ctl = json(&dir.join("controller.4.json"));
     assert_eq!(ctl["took_over"], true);
     assert_eq!(ctl["loop_allocations"], 0);
     assert!(ctl["answered"].as_u64().unwrap() > 1000, "{ctl}");
     assert_eq!(c["gate"]["rejected_forged"][0], 0);
     let events = std::fs::read_to_string(dir.join("events.log")).unwrap();
     assert!(
-        events.contains("controller-0.r3 (pid-bemf) as a shadow"),
+        events.contains("controller-0.r4 (pid-bemf) as a shadow"),
         "{events}"
     );
     assert_no_leftovers(&id);

@@ -30,7 +30,11 @@ pub(super) fn stack_config(
             .map(|j| file.get(j).or(file.last()).cloned())
             .collect::<Option<_>>()
             .unwrap_or_default(),
-        None => ipc_types::config::paper_joints(Scenario::Tracking, cfg.law_of(0), joints),
+        None => ipc_types::config::paper_joints(
+            Scenario::Tracking,
+            cfg.builtin_law_of(0).unwrap_or(LawKind::Pbvc1),
+            joints,
+        ),
     };
     cfg.wake = wake;
     cfg.spin_budget_us = args.spin_budget_us.min(1_000_000 / rate_hz / 2).max(1);

@@ -269,8 +269,9 @@ pub struct RunConfig {
 #[serde(deny_unknown_fields)]
 pub struct JointConfig {
     /// The law in charge at the start: `pbvc1` or `pbvc2` (joints may differ), or
-    /// `torque` (law (45) is centralised: every joint or none).
-    pub law: LawKind,
+    /// `torque` (law (45) is centralised: every joint or none), or the name of an
+    /// external law, whose controller `exec` names.
+    pub law: LawId,
     /// The link this joint moves.
     pub link: LinkParams,
     /// The DC motor driving it (voltage laws).
@@ -283,6 +284,10 @@ pub struct JointConfig {
     /// It drives the joint from the start, and its standbys and restarts run it too.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub exec: Option<std::path::PathBuf>,
+    /// Gain overrides `NAME=VALUE,…` passed to `exec` as its `--gains` (an external
+    /// law's gains are its own: its `--describe` lists them, with their ranges)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exec_gains: Option<String>,
 }
 
 impl JointConfig {
@@ -290,11 +295,12 @@ impl JointConfig {
     /// 2), run by `law`.
     pub fn paper(scenario: Scenario, law: LawKind, j: usize) -> JointConfig {
         JointConfig {
-            law,
+            law: law.into(),
             link: presets::links(j + 1)[j],
             motor: presets::MOTOR,
             gains: presets::joint_gains(scenario, j),
             exec: None,
+            exec_gains: None,
         }
     }
 }
@@ -424,8 +430,16 @@ impl RunConfig {
     }
 
     /// The law joint `j` starts with.
-    pub fn law_of(&self, j: usize) -> LawKind {
-        self.joints.get(j).map_or(defaults::LAW, |jc| jc.law)
+    pub fn law_of(&self, j: usize) -> LawId {
+        self.joints
+            .get(j)
+            .map_or(defaults::LAW.into(), |jc| jc.law.clone())
+    }
+
+    /// The built-in law joint `j` starts with; none for an external law (its controller
+    /// runs in its own executable, so nothing in-process can run it).
+    pub fn builtin_law_of(&self, j: usize) -> Option<LawKind> {
+        self.law_of(j).builtin()
     }
 
     /// Whether the plant takes motor voltages (laws (24)/(33)) rather than joint torques
@@ -437,7 +451,7 @@ impl RunConfig {
     /// Sets every joint's law.
     pub fn set_law(&mut self, law: LawKind) {
         for jc in &mut self.joints {
-            jc.law = law;
+            jc.law = law.into();
         }
     }
 
@@ -630,7 +644,7 @@ mod tests {
             .to_string()
             .starts_with("v_max_v = NaN"));
         let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Torque);
-        c.joints[1].law = LawKind::Pbvc1;
+        c.joints[1].law = LawKind::Pbvc1.into();
         let e = c.validate().unwrap_err().to_string();
         assert!(e.starts_with("joints[1].law = pbvc1"), "{e}");
         let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);

@@ -1,6 +1,5 @@
 //! `controller`: a controller process of the edrm stack. Started by `supervisor run`.
 
-#[cfg(feature = "inject")]
 use anyhow::Context as _;
 use clap::Parser;
 use controller::inject::{self, Inject};
@@ -97,7 +96,16 @@ fn load_and_run(
     RunConfig::load(&args.config)
         .map_err(anyhow::Error::from)
         .and_then(|cfg| {
-            let law = args.law.unwrap_or(cfg.law_of(args.joint));
+            let law = match args.law {
+                Some(l) => l,
+                None => cfg.builtin_law_of(args.joint).with_context(|| {
+                    format!(
+                        "joint {} runs the external law {}: its own executable runs it, not this controller",
+                        args.joint,
+                        cfg.law_of(args.joint)
+                    )
+                })?,
+            };
             *shape = (law == LawKind::Torque, cfg.joints());
             let cfg = match &args.gains {
                 Some(_) if args.joint >= cfg.joints() => {

@@ -341,7 +341,8 @@ impl Source<'_> {
 
     fn title(&self, j: usize) -> String {
         let law = self.cfg.law_of(j);
-        format!("joint {}: law {} ({})", j + 1, law.equation(), law.name())
+        let eq = law.builtin().map_or("external", |k| k.equation());
+        format!("joint {}: law {} ({})", j + 1, eq, law.name())
     }
 
     /// One panel per joint, each from `series(j)`.

@@ -39,6 +39,9 @@ pub enum LawError {
     /// The configuration has no such joint.
     #[error("the arm has no joint {0}")]
     NoSuchJoint(usize),
+    /// The law is external: only its own executable runs it.
+    #[error("joint {0} runs the external law {1}: only its own executable runs it (in the stack; not in-process)")]
+    External(usize, String),
     /// The law is not a per-joint law.
     #[error("law {0} is not a per-joint voltage law (law (45) runs centralised)")]
     NotPerJoint(&'static str),
@@ -99,12 +102,13 @@ pub fn build_joint_law(
     }
 }
 
-/// Checks that every joint's law can be built (Remark 2 for law (33)); called by the
-/// supervisor before any process starts. The error names the joint.
+/// Checks that every joint's built-in law can be built (Remark 2 for law (33)); called
+/// by the supervisor before any process starts. The error names the joint. (An
+/// external law's controller checks its own gains when it starts.)
 pub fn check(cfg: &RunConfig) -> Result<(), LawError> {
     for (j, jc) in cfg.joints.iter().enumerate() {
-        if jc.law.is_voltage_law() {
-            build_joint_law(cfg, j, jc.law)
+        if let Some(law) = jc.law.builtin().filter(|l| l.is_voltage_law()) {
+            build_joint_law(cfg, j, law)
                 .map_err(|e| LawError::Unstable(format!("joints[{j}]: {e}")))?;
         }
     }
@@ -127,7 +131,7 @@ pub fn with_gains(
         .joints
         .get_mut(joint)
         .ok_or_else(|| format!("joint {joint} does not exist"))?;
-    jc.law = law;
+    jc.law = law.into();
     override_gains(&mut jc.gains, law, spec)?;
     changed.into_valid().map_err(|e| e.to_string())
 }

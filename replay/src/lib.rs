@@ -13,7 +13,7 @@
 #![forbid(unsafe_code)]
 
 use anyhow::{bail, Context as _};
-use ipc_types::config::{ClockMode, LawKind, RtConfig, RunConfig};
+use ipc_types::config::{ClockMode, LawId, LawKind, RtConfig, RunConfig};
 use ipc_types::messages::{JointState, VoltageCommand, STATE_FINAL};
 use ipc_types::os::clock::now_ns;
 use ipc_types::services::{self, Wake};
@@ -36,12 +36,13 @@ pub struct ReplayArgs {
     /// The joint whose recorded states are replayed
     #[arg(long)]
     pub joint: usize,
-    /// The candidate's law (default: the recorded joint's law): `pbvc1` = (24),
-    /// `pbvc2` = (33), `torque` = (45) (only against a recording of law (45))
-    #[arg(long, value_enum)]
-    pub law: Option<LawKind>,
-    /// The candidate's executable (default: the stack's `controller`); it is started
-    /// with the controller's arguments
+    /// The candidate's law: `pbvc1` = (24), `pbvc2` = (33), `torque` = (45) (only
+    /// against a recording of law (45)), or an external law's name. Default: the law
+    /// `--exec` reports (`EXE --describe`), else the recorded joint's law
+    #[arg(long, value_parser = LawId::parse)]
+    pub law: Option<LawId>,
+    /// The candidate's executable (default: the recorded joint's own when it ran one,
+    /// else the stack's `controller`); it is started with the controller's arguments
     #[arg(long)]
     pub exec: Option<PathBuf>,
     /// The candidate's gains, `NAME=VALUE,…` (default: the recorded run's)
@@ -98,7 +99,7 @@ pub fn compare(rows: &[(u64, f64, f64, f64)]) -> Comparison {
 
 /// The replay's configuration: the recorded run's, in lockstep, with no real-time
 /// settings, on services of its own.
-fn replay_config(recorded: &RunConfig, joint: usize, law: LawKind) -> anyhow::Result<RunConfig> {
+fn replay_config(recorded: &RunConfig, joint: usize, law: &LawId) -> anyhow::Result<RunConfig> {
     if joint >= recorded.joints() {
         bail!(
             "--joint {joint} is out of range: the recorded arm has {} joints (0–{})",
@@ -106,13 +107,14 @@ fn replay_config(recorded: &RunConfig, joint: usize, law: LawKind) -> anyhow::Re
             recorded.joints() - 1
         );
     }
-    if (law == LawKind::Torque) == recorded.voltage_input() {
+    let torque = law.builtin() == Some(LawKind::Torque);
+    if torque == recorded.voltage_input() {
         bail!(
             "--law {} cannot be compared with this recording: its plant takes {} (law {}), the candidate commands {}",
             law.name(),
             if recorded.voltage_input() { "voltages" } else { "torques" },
             recorded.laws_name(),
-            if law == LawKind::Torque { "torques" } else { "voltages" },
+            if torque { "torques" } else { "voltages" },
         );
     }
     let mut cfg = recorded.clone();
@@ -121,6 +123,32 @@ fn replay_config(recorded: &RunConfig, joint: usize, law: LawKind) -> anyhow::Re
     cfg.rt = RtConfig::default();
     cfg.swaps.clear();
     Ok(cfg)
+}
+
+/// The candidate's law and executable (none: the stack's `controller`): `--law`, else
+/// what `--exec` reports, else the recorded joint's law — with the recorded joint's own
+/// executable when it ran one and `--exec` names none. An external law needs one.
+fn candidate(args: &ReplayArgs, recorded: &RunConfig) -> anyhow::Result<(LawId, Option<PathBuf>)> {
+    let j = args.joint;
+    let recorded_law = (j < recorded.joints()).then(|| recorded.law_of(j));
+    let recorded_exec = recorded.joints.get(j).and_then(|jc| jc.exec.clone());
+    let exe = args.exec.clone().or_else(|| {
+        let same = args.law.is_none() || args.law == recorded_law;
+        recorded_exec.filter(|_| same)
+    });
+    let law = match (&args.law, &args.exec) {
+        (Some(l), _) => l.clone(),
+        // A rebuilt `controller` does not describe itself: it runs the recorded law.
+        (None, Some(p)) => match controller::sdk::describe(p) {
+            Ok(d) => LawId::parse(&d.name).map_err(anyhow::Error::msg)?,
+            Err(_) => recorded_law.clone().unwrap_or(LawKind::Pbvc1.into()),
+        },
+        (None, None) => recorded_law.clone().unwrap_or(LawKind::Pbvc1.into()),
+    };
+    if law.builtin().is_none() && exe.is_none() {
+        bail!("law {law} is not built into the stack: give its controller's executable (--exec)");
+    }
+    Ok((law, exe))
 }
 
 /// Runs the replay; writes OUT/replay.csv, replay.json, replay.svg/.png.
@@ -133,14 +161,8 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Comparison> {
         )
     })?;
     let j = args.joint;
-    let law = args.law.unwrap_or_else(|| {
-        if j < recorded.joints() {
-            recorded.law_of(j)
-        } else {
-            LawKind::Pbvc1
-        }
-    });
-    let cfg = replay_config(&recorded, j, law)?;
+    let (law, exe) = candidate(args, &recorded)?;
+    let cfg = replay_config(&recorded, j, &law)?;
     let cfg = cfg.into_valid().map_err(anyhow::Error::msg)?;
     // The recorded commands of joint j from its controller in charge, by state.
     let mut want = std::collections::BTreeMap::new();
@@ -164,7 +186,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Comparison> {
     let _claim = runtime::outdir::claim(&args.out, "replay")?;
     let cfg_path =
         runtime::trace::write_config(&args.out, &cfg).context("writing the replay's config")?;
-    let answers = drive(&cfg, args, law, &cfg_path, &states)?;
+    let answers = drive(&cfg, args, &law, exe.as_deref(), &cfg_path, &states)?;
     let mut rows = Vec::new();
     for s in &states {
         if let (Some(&rec_v), Some(&rep_v)) = (want.get(&s.seq), answers.get(&s.seq)) {
@@ -177,16 +199,17 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Comparison> {
         csv.push_str(&format!("{seq},{t},{a},{b},{}\n", b - a));
     }
     std::fs::write(args.out.join("replay.csv"), csv)?;
-    let what = match &args.exec {
-        Some(p) => format!("law {} by {}", law.equation(), p.display()),
-        None => format!("law {}", law.equation()),
+    let equation = law.builtin().map_or(law.name(), |k| k.equation());
+    let what = match &exe {
+        Some(p) => format!("law {equation} by {}", p.display()),
+        None => format!("law {equation}"),
     };
     let summary = serde_json::json!({
         "recording": args.file,
         "joint": j,
         "recorded_law": recorded.law_of(j).name(),
         "candidate_law": law.name(),
-        "candidate_exec": args.exec,
+        "candidate_exec": exe,
         "gains": args.gains,
         "states_replayed": states.len(),
         "comparison": &c,
@@ -300,7 +323,7 @@ impl Io {
 
 /// The candidate's command line: the replay's configuration, the joint, the law, the
 /// gains given.
-fn candidate_argv(args: &ReplayArgs, law: LawKind, cfg_path: &Path) -> Vec<String> {
+fn candidate_argv(args: &ReplayArgs, law: &LawId, cfg_path: &Path) -> Vec<String> {
     let mut argv = vec![
         "--config".to_string(),
         cfg_path.display().to_string(),
@@ -321,13 +344,14 @@ fn candidate_argv(args: &ReplayArgs, law: LawKind, cfg_path: &Path) -> Vec<Strin
 fn drive(
     cfg: &ipc_types::config::ValidConfig,
     args: &ReplayArgs,
-    law: LawKind,
+    law: &LawId,
+    exe: Option<&Path>,
     cfg_path: &Path,
     states: &[JointState],
 ) -> anyhow::Result<std::collections::BTreeMap<u64, f64>> {
     let mut io = Io::open(cfg)?;
-    let exe = match &args.exec {
-        Some(p) => p.clone(),
+    let exe = match exe {
+        Some(p) => p.to_path_buf(),
         None => children::sibling("controller")?,
     };
     let argv = candidate_argv(args, law, cfg_path);
@@ -403,15 +427,15 @@ mod tests {
     #[test]
     fn a_candidate_that_cannot_drive_the_recorded_plant_is_refused_with_why() {
         let cfg = RunConfig::paper(ipc_types::config::Scenario::Tracking, LawKind::Pbvc1);
-        let e = replay_config(&cfg, 5, LawKind::Pbvc1)
+        let e = replay_config(&cfg, 5, &LawKind::Pbvc1.into())
             .unwrap_err()
             .to_string();
         assert!(e.contains("--joint 5 is out of range"), "{e}");
-        let e = replay_config(&cfg, 0, LawKind::Torque)
+        let e = replay_config(&cfg, 0, &LawKind::Torque.into())
             .unwrap_err()
             .to_string();
         assert!(e.contains("takes voltages"), "{e}");
-        let r = replay_config(&cfg, 1, LawKind::Pbvc2).unwrap();
+        let r = replay_config(&cfg, 1, &LawKind::Pbvc2.into()).unwrap();
         assert_eq!(r.mode, ClockMode::Lockstep);
         assert!(r.run_id.starts_with("replay-"));
     }

@@ -32,7 +32,12 @@ impl Laws {
     pub fn from_config(cfg: &RunConfig) -> Result<Self, law::LawError> {
         if cfg.voltage_input() {
             let laws = (0..cfg.joints())
-                .map(|j| build_joint_law(cfg, j, cfg.law_of(j)))
+                .map(|j| match cfg.law_of(j) {
+                    ipc_types::config::LawId::Builtin(law) => build_joint_law(cfg, j, law),
+                    ipc_types::config::LawId::External(name) => {
+                        Err(law::LawError::External(j, name))
+                    }
+                })
                 .collect::<Result<_, _>>()?;
             Ok(Laws::PerJoint(laws))
         } else {

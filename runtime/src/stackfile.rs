@@ -269,7 +269,12 @@ pub fn explain(e: &ConfigError, cfg: &RunConfig) -> String {
     let ConfigError::OutOfRange { field, .. } = e else {
         return e.to_string();
     };
-    let default = Value::try_from(defaults(cfg.scenario, cfg.law_of(0), cfg.joints().max(1))).ok();
+    let default = Value::try_from(defaults(
+        cfg.scenario,
+        cfg.builtin_law_of(0).unwrap_or(defaults::LAW),
+        cfg.joints().max(1),
+    ))
+    .ok();
     let found = default.and_then(|root| {
         let steps = steps(field).ok()?;
         let mut v = &root;
@@ -306,7 +311,7 @@ mod tests {
         paper.mode = defaults::MODE;
         assert_eq!(cfg, paper);
         let mut c = RunConfig::paper(Scenario::Regulation, LawKind::Pbvc2);
-        c.joints[1].law = LawKind::Pbvc1;
+        c.joints[1].law = LawKind::Pbvc1.into();
         c.joints[0].gains.pbvc2.k1 = 123.0;
         c.failover.swap_bump_v = Some(0.5);
         c.max_miss_fraction = Some(0.01);
@@ -323,9 +328,9 @@ mod tests {
         .unwrap();
         assert_eq!(cfg.rate_hz, 2000);
         assert_eq!(cfg.joints(), 3);
-        assert_eq!(cfg.law_of(0), LawKind::Pbvc2);
-        assert_eq!(cfg.law_of(1), LawKind::Pbvc1);
-        assert_eq!(cfg.law_of(2), LawKind::Pbvc2);
+        assert_eq!(cfg.builtin_law_of(0), Some(LawKind::Pbvc2));
+        assert_eq!(cfg.builtin_law_of(1), Some(LawKind::Pbvc1));
+        assert_eq!(cfg.builtin_law_of(2), Some(LawKind::Pbvc2));
         assert_eq!(cfg.joints[1].gains.pbvc1.k, 70.0);
         // Table 3's gains (regulation) where the file is silent.
         assert_eq!(cfg.joints[0].gains.pbvc2.k1, 250.0);
@@ -408,8 +413,8 @@ mod tests {
         )
         .unwrap();
         assert_eq!(cfg.joints(), 3);
-        assert_eq!(cfg.law_of(0), LawKind::Pbvc2);
-        assert_eq!(cfg.law_of(1), LawKind::Pbvc1);
+        assert_eq!(cfg.builtin_law_of(0), Some(LawKind::Pbvc2));
+        assert_eq!(cfg.builtin_law_of(1), Some(LawKind::Pbvc1));
         assert_eq!(cfg.joints[2].gains.pbvc2.k1, 300.0);
         assert!(parsed(three, &["joints[3].law=pbvc1"]).is_err());
         // With --joints the arm is that long first.
@@ -421,13 +426,13 @@ mod tests {
         let cfg = parse("", "test.toml", &sets, base).unwrap();
         assert_eq!(
             (cfg.joints(), cfg.law_of(3), cfg.law_of(2)),
-            (4, LawKind::Pbvc2, LawKind::Pbvc1)
+            (4, LawKind::Pbvc2.into(), LawKind::Pbvc1.into())
         );
         // A top-level law reaches every joint an edit does not name.
         let cfg = parsed("", &["law=pbvc2", "joints[1].law=pbvc1"]).unwrap();
         assert_eq!(
             (cfg.law_of(0), cfg.law_of(1)),
-            (LawKind::Pbvc2, LawKind::Pbvc1)
+            (LawKind::Pbvc2.into(), LawKind::Pbvc1.into())
         );
     }
 

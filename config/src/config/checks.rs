@@ -318,11 +318,37 @@ fn swaps(c: &RunConfig) -> Result<(), ConfigError> {
     Ok(())
 }
 
-/// The joints' laws agree on the plant's input: voltage laws (any mix of (24) and
-/// (33)) or the centralised torque law (45) on every joint.
+/// The joints' laws agree on the plant's input: voltage laws (any mix of (24), (33)
+/// and external ones) or the centralised torque law (45) on every joint; an external
+/// law comes with its controller's executable, and only an executable takes
+/// `exec_gains`.
 fn laws(c: &RunConfig) -> Result<(), ConfigError> {
     let voltage = c.voltage_input();
     for (j, jc) in c.joints.iter().enumerate() {
+        if jc.law.builtin().is_none() && jc.exec.is_none() {
+            return Err(out_of_range(
+                format!("joints[{j}].law"),
+                jc.law.name(),
+                format!(
+                    "{} is not a law of this stack (pbvc1, pbvc2, torque): name the executable of its controller in joints[{j}].exec",
+                    jc.law.name()
+                ),
+            ));
+        }
+        if jc.exec_gains.is_some() && jc.exec.is_none() {
+            return Err(out_of_range(
+                format!("joints[{j}].exec_gains"),
+                jc.exec_gains.clone().unwrap_or_default(),
+                format!("exec_gains are passed to joints[{j}].exec, which is not set (a built-in law's gains are joints[{j}].gains)"),
+            ));
+        }
+        if jc.exec.is_some() && jc.law.builtin() == Some(crate::kinds::LawKind::Torque) {
+            return Err(out_of_range(
+                format!("joints[{j}].exec"),
+                jc.exec.as_ref().map(|e| e.display().to_string()).unwrap_or_default(),
+                "law (45) runs centralised in the stack's own controller; an executable of your own runs a per-joint voltage law",
+            ));
+        }
         if jc.law.is_voltage_law() != voltage {
             return Err(out_of_range(
                 format!("joints[{j}].law"),

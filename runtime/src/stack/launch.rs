@@ -59,21 +59,43 @@ pub(super) struct Launched {
 }
 
 /// Launches the stack of `cfg` into `out`.
+/// Every joint's own executable (`joints[j].exec`) before anything starts: it exists,
+/// and an external law's describes itself as that law and takes its `exec_gains`.
+fn check_executables(cfg: &ValidConfig) -> anyhow::Result<()> {
+    for (j, jc) in cfg.joints.iter().enumerate() {
+        let Some(exe) = &jc.exec else { continue };
+        if !ipc_types::messages::is_executable(exe) {
+            anyhow::bail!(
+                "joints[{j}].exec = {}: not an executable file (build it, or chmod +x a script); nothing was started",
+                exe.display()
+            );
+        }
+        if jc.law.builtin().is_some() {
+            // It is started with `--law NAME` and refuses another law at its start.
+            continue;
+        }
+        let d = controller::sdk::describe(exe)
+            .with_context(|| format!("joints[{j}].exec; nothing was started"))?;
+        if d.name != jc.law.name() {
+            anyhow::bail!(
+                "joints[{j}].exec = {} runs law {}, not joints[{j}].law = {}; nothing was started",
+                exe.display(),
+                d.name,
+                jc.law
+            );
+        }
+        d.gains_with(jc.exec_gains.as_deref().unwrap_or(""))
+            .map_err(|e| anyhow::anyhow!("joints[{j}].exec_gains: {e}; nothing was started"))?;
+    }
+    Ok(())
+}
+
 pub(super) fn launch(
     cfg: &ValidConfig,
     out: &Path,
     opts: &StackOptions,
 ) -> anyhow::Result<Launched> {
-    for (j, jc) in cfg.joints.iter().enumerate() {
-        if let Some(exe) = &jc.exec {
-            if !ipc_types::messages::is_executable(exe) {
-                anyhow::bail!(
-                    "joints[{j}].exec = {}: not an executable file (build it, or chmod +x a script); nothing was started",
-                    exe.display()
-                );
-            }
-        }
-    }
+    check_executables(cfg)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let cfg_path = trace::write_config(out, cfg).context("writing config.json and config.toml")?;
     let ports = open_ports(&cfg.run_id)?;

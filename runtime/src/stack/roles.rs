@@ -239,18 +239,18 @@ impl Roles {
             .map(|j| {
                 let first = central
                     .clone()
-                    .unwrap_or_else(|| ControllerSpec::first(cfg.law_of(j).into(), j));
+                    .unwrap_or_else(|| ControllerSpec::first(cfg.law_of(j), j));
                 let id = first.id;
                 roster.active[j] = id;
                 roster.prev_active[j] = id;
                 JointRoles {
                     active: Some(Instance {
                         id,
-                        law: cfg.law_of(j).into(),
+                        law: cfg.law_of(j),
                         name: first.name,
                         key: first.key,
                         exe: cfg.joints[j].exec.clone(),
-                        gains: None,
+                        gains: cfg.joints[j].exec_gains.clone(),
                     }),
                     shadow: None,
                     switch_at: None,
@@ -326,6 +326,7 @@ impl Roles {
                     let mut spec = ControllerSpec::first(a.law.clone(), j);
                     spec.key = a.key;
                     spec.exe = a.exe.clone();
+                    spec.gains = a.gains.clone();
                     specs.push(spec);
                 }
             }

@@ -456,7 +456,7 @@ mod properties {
             let cfg = RunConfig::paper(scenario, LawKind::Pbvc1).into_valid().unwrap();
             if gains_refusal(&cfg, 1, law, &spec).is_none() {
                 let mut changed = cfg.clone().into_inner();
-                changed.joints[1].law = law;
+                changed.joints[1].law = law.into();
                 controller::law::override_gains(&mut changed.joints[1].gains, law, &spec).unwrap();
                 let valid = changed.into_valid().unwrap();
                 prop_assert!(controller::law::check(&valid).is_ok());

@@ -124,3 +124,87 @@ fn an_out_of_tree_rust_controller_is_swapped_in_and_named_everywhere() {
     );
     assert_no_leftovers(&id);
 }
+
+#[test]
+fn a_joint_starts_on_an_external_law_named_in_the_stack_file_and_bad_ones_are_refused() {
+    let exe = custom_law_bin();
+    let exec = format!("joints[1].exec={:?}", exe.to_str().unwrap());
+    let run = StackRun::new("ext-start").lockstep().args(&[
+        "--standby",
+        "--set",
+        "joints[1].law=\"pid-bemf\"",
+        "--set",
+        &exec,
+        "--set",
+        "joints[1].exec_gains=\"kp=300\"",
+    ]);
+    let out = run.output();
+    assert_ok(&out);
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        said.contains("completed: pbvc1+pid-bemf tracking"),
+        "{said}"
+    );
+    // Joint 1's first controller and its standby both ran the external executable, with
+    // its gains: instance 2 in charge all along, instance 4 its standby.
+    let active = run.controller(2);
+    assert_eq!(active.u64("answered"), 15_000);
+    let standby = run.controller(4);
+    assert!(
+        standby.u64("answered") > 14_000,
+        "{}",
+        standby.get("answered")
+    );
+    let log = std::fs::read_to_string(run.path("controller-1.log")).unwrap();
+    assert!(
+        log.contains("controller pid-bemf (joint 1, instance 2)"),
+        "{log}"
+    );
+    let dir = scratch("ext-bad");
+    let d = dir.to_str().unwrap();
+    for (sets, says) in [
+        (
+            vec!["joints[1].law=\"pid-bemf\""],
+            "pid-bemf is not a law of this stack (pbvc1, pbvc2, torque): name the executable of its controller in joints[1].exec",
+        ),
+        (
+            vec!["joints[1].law=\"pd\"", exec.as_str()],
+            "runs law pid-bemf, not joints[1].law = pd; nothing was started",
+        ),
+        (
+            vec![
+                "joints[1].law=\"pid-bemf\"",
+                exec.as_str(),
+                "joints[1].exec_gains=\"kp=-3\"",
+            ],
+            "joints[1].exec_gains: gain kp = -3 of law pid-bemf is outside its range",
+        ),
+        (
+            vec!["joints[1].exec_gains=\"kp=1\""],
+            "exec_gains are passed to joints[1].exec, which is not set",
+        ),
+    ] {
+        let mut a = vec!["run", "--mode", "lockstep", "--out", d];
+        for s in &sets {
+            a.extend(["--set", s]);
+        }
+        refused(&a, says, None);
+    }
+    // Nothing in-process runs an external law.
+    let sim = supervisor(&[
+        "simulate",
+        "--out",
+        d,
+        "--set",
+        "joints[1].law=\"pid-bemf\"",
+        "--set",
+        &exec,
+    ]);
+    assert_eq!(sim.status.code(), Some(2), "{}", stderr(&sim));
+    assert!(
+        stderr(&sim)
+            .contains("joint 1 runs the external law pid-bemf: only its own executable runs it"),
+        "{}",
+        stderr(&sim)
+    );
+}

@@ -290,8 +290,9 @@ fn marks(name: &str, at_s: &[f64], lo: f64, hi: f64) -> Option<Series> {
     })
 }
 
-/// The times [s] of the run's completed swaps (from `counters.json`), if any.
-fn swap_times(dir: &Path, rate_hz: f64) -> Vec<f64> {
+/// The run's completed swaps (from `counters.json`), if any: joint, the time the new
+/// controller took charge [s], and its law's name (an external law's own).
+fn swap_records(dir: &Path, rate_hz: f64) -> Vec<(usize, f64, String)> {
     let Ok(text) = std::fs::read_to_string(dir.join("counters.json")) else {
         return Vec::new();
     };
@@ -302,8 +303,11 @@ fn swap_times(dir: &Path, rate_hz: f64) -> Vec<f64> {
         .as_array()
         .map(|a| {
             a.iter()
-                .filter_map(|s| s["active_from_seq"].as_f64())
-                .map(|k| k / rate_hz)
+                .filter_map(|s| {
+                    let joint = s["joint"].as_u64()? as usize;
+                    let t = s["active_from_seq"].as_f64()? / rate_hz;
+                    Some((joint, t, s["to_law"].as_str().unwrap_or("?").to_string()))
+                })
                 .collect()
         })
         .unwrap_or_default()
@@ -323,7 +327,8 @@ struct Source<'a> {
     cfg: &'a RunConfig,
     trace: &'a Columns,
     t: &'a [f64],
-    swaps: &'a [f64],
+    /// Per swap: joint, time in charge [s], law
+    swapped_to: &'a [(usize, f64, String)],
 }
 
 impl Source<'_> {
@@ -335,14 +340,25 @@ impl Source<'_> {
         Ok(self.series(name, self.trace.need(column)?, dashed))
     }
 
-    fn with_swaps(&self, series: Vec<Series>) -> Vec<Series> {
-        with_swaps(series, self.swaps)
+    /// `series` of joint `j`'s panel with that joint's swaps marked.
+    fn with_swaps(&self, j: usize, series: Vec<Series>) -> Vec<Series> {
+        let at: Vec<f64> = self
+            .swapped_to
+            .iter()
+            .filter(|s| s.0 == j)
+            .map(|s| s.1)
+            .collect();
+        with_swaps(series, &at)
     }
 
     fn title(&self, j: usize) -> String {
         let law = self.cfg.law_of(j);
         let eq = law.builtin().map_or("external", |k| k.equation());
-        format!("joint {}: law {} ({})", j + 1, eq, law.name())
+        let mut title = format!("joint {}: law {} ({})", j + 1, eq, law.name());
+        for (_, t, to) in self.swapped_to.iter().filter(|s| s.0 == j) {
+            title.push_str(&format!(", {to} from {t:.2} s"));
+        }
+        title
     }
 
     /// One panel per joint, each from `series(j)`.
@@ -395,12 +411,15 @@ impl Source<'_> {
                     points: ends.iter().map(|&x| (x, v)).collect(),
                     dashed: true,
                 };
-                Ok(self.with_swaps(vec![
-                    self.column("commanded", false, &format!("{cmd}{j}_{suffix}"))?,
-                    self.column("applied", false, &format!("{app}{j}_{suffix}"))?,
-                    flat(limit),
-                    flat(-limit),
-                ]))
+                Ok(self.with_swaps(
+                    j,
+                    vec![
+                        self.column("commanded", false, &format!("{cmd}{j}_{suffix}"))?,
+                        self.column("applied", false, &format!("{app}{j}_{suffix}"))?,
+                        flat(limit),
+                        flat(-limit),
+                    ],
+                ))
             })?,
         })
     }
@@ -415,10 +434,13 @@ impl Source<'_> {
                 caption: format!("Joint angles, {laws} ({})", self.cfg.scenario.name()),
                 x_label: "t [s]",
                 panels: self.per_joint("angle [rad]", |j| {
-                    Ok(self.with_swaps(vec![
-                        self.column("q_d (reference)", true, &format!("qd{j}_rad"))?,
-                        self.column("q", false, &format!("q{j}_rad"))?,
-                    ]))
+                    Ok(self.with_swaps(
+                        j,
+                        vec![
+                            self.column("q_d (reference)", true, &format!("qd{j}_rad"))?,
+                            self.column("q", false, &format!("q{j}_rad"))?,
+                        ],
+                    ))
                 })?,
             },
             Figure {
@@ -479,12 +501,13 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
             dir.join("trace.csv").display()
         );
     }
-    let swaps = swap_times(dir, cfg.rate_hz as f64);
+    let swapped_to = swap_records(dir, cfg.rate_hz as f64);
+    let swaps: Vec<f64> = swapped_to.iter().map(|s| s.1).collect();
     let source = Source {
         cfg: &cfg,
         trace: &trace,
         t: trace.need("t_s")?,
-        swaps: &swaps,
+        swapped_to: &swapped_to,
     };
     let mut figures = source.figures()?;
     if let Some(p) = latency_panel(dir)? {

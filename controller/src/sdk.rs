@@ -9,7 +9,7 @@
 //! impl JointLaw for Pd {
 //!     fn name(&self) -> &str { "pd" }
 //!     fn step(&mut self, x: &JointInput) -> f64 { self.last = self.kp * (self.target - x.q_rad); self.last }
-//!     fn export_state(&self) -> LawState { LawState { law: 0, values: [self.last, 0.0, 0.0, 0.0] } }
+//!     fn export_state(&self) -> LawState { sdk::state_of(self, [self.last, 0.0, 0.0, 0.0]) }
 //!     fn import_state(&mut self, s: &LawState) -> Result<(), LawError> { self.last = s.values[0]; Ok(()) }
 //!     fn shift_estimate(&mut self, _dv_v: f64) {}
 //! }

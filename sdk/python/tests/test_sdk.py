@@ -34,12 +34,29 @@ def rust(name, *args, check=True):
 _counter = [0]
 
 
+def leftover_services(run_id):
+    """The iceoryx2 services of run ``run_id`` that still exist (none after a clean end)."""
+    import iceoryx2 as iox2
+
+    iox2.set_log_level(iox2.LogLevel.Error)
+    prefix = f"edrm/{run_id}/"
+    return [
+        str(s.name)
+        for s in iox2.Service.list(iox2.config.global_config(), iox2.ServiceType.Ipc)
+        if str(s.name).startswith(prefix)
+    ]
+
+
 def run_stack(tag, *extra, check=True):
-    """A lockstep run of the paper's default experiment; returns (dir, process result)."""
+    """A lockstep run of the paper's default experiment; returns (dir, process result).
+    A run that ended leaves no service behind, whatever its controllers were."""
     _counter[0] += 1
     d = tempfile.mkdtemp(prefix=f"edrm-py-{tag}-")
     run_id = f"py{os.getpid() % 100000}{tag[:8]}{_counter[0]}"
     out = rust("supervisor", "run", "--mode", "lockstep", "--run-id", run_id, "--out", d, "--quiet", *extra, check=check)
+    left = leftover_services(run_id)
+    if left:
+        raise AssertionError(f"run {run_id} left {left}")
     return d, out
 
 
@@ -122,6 +139,14 @@ class PythonControllers(unittest.TestCase):
         self.assertEqual(len(done), 2, done)
         for s in done:
             self.assertLessEqual(s["warm_up_max_bump_v"], s["bump_bound_v"])
+        # The Python controller (instance 3) took over at its swap, imported the Rust
+        # law's state (same law), was retired at the next one and said so (exit 3).
+        py = load(d, "controller.3.json")
+        self.assertTrue(py["took_over"], py)
+        self.assertFalse(py["saw_final"], py)
+        self.assertGreater(py["imported"], 0, py)
+        with open(os.path.join(d, "controller-0.r3.log")) as f:
+            self.assertIn("controller pbvc1 (joint 0, instance 3): answered", f.read())
         q = [k for k in self.rust_trace[0] if k.startswith("q")]
         self.assertLessEqual(max_diff(trace(d), self.rust_trace, q), 1e-9)
         shutil.rmtree(d, ignore_errors=True)

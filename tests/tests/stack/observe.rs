@@ -194,6 +194,16 @@ fn top_shows_a_running_stack_to_viewers_that_come_and_go() {
     let run = StackRun::new("top").duration(8.0).args(&["--standby"]);
     let child = run.spawn();
     wait_running(&run.id);
+    // The viewers' services come with the record writer, after the loop's: under a
+    // loaded machine a viewer may otherwise come first (seen once: "events: DoesNotExist").
+    let viewed = |leaf: &str| services::service_name(&run.id, leaf);
+    assert!(
+        wait_for(Duration::from_secs(20), || {
+            let s = leftovers(&run.id).services;
+            s.contains(&viewed("events")) && s.contains(&viewed("telemetry"))
+        }),
+        "the viewers' services did not come up"
+    );
     // 20 viewers, one after the other, each opening the telemetry, drawing a frame
     // and closing; each sees the stack.
     let mut seen = Vec::new();

@@ -654,6 +654,31 @@ mod tests {
     }
 
     #[test]
+    fn external_laws_need_their_executable_and_a_code_of_their_own() {
+        let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        c.joints[0].law = LawId::parse("pid-bemf").unwrap();
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("name the executable of its controller in joints[0].exec"),
+            "{e}"
+        );
+        c.joints[0].exec = Some("/bin/true".into());
+        c.validate().unwrap();
+        c.joints[1].exec_gains = Some("k=1".into());
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.starts_with("joints[1].exec_gains = k=1"), "{e}");
+        // Two names whose FNV-1a-32 hashes (top bit set) collide: one run cannot have both.
+        assert_eq!(external_code("xkpfo"), external_code("x3rja"));
+        c.joints[0].law = LawId::parse("xkpfo").unwrap();
+        c.joints[1] = c.joints[0].clone();
+        c.joints[1].law = LawId::parse("x3rja").unwrap();
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("its wire code is that of xkpfo"), "{e}");
+        c.joints[1].law = LawId::parse("xkpfo").unwrap();
+        c.validate().unwrap();
+    }
+
+    #[test]
     fn round_trips_through_json() {
         let mut c = RunConfig::paper(Scenario::Regulation, LawKind::Pbvc2);
         c.disturbance = Disturbance::Chirp {

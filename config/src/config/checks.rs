@@ -335,6 +335,17 @@ fn laws(c: &RunConfig) -> Result<(), ConfigError> {
                 ),
             ));
         }
+        if let Some(other) = c.joints[..j]
+            .iter()
+            .map(|o| &o.law)
+            .find(|l| **l != jc.law && l.code() == jc.law.code())
+        {
+            return Err(out_of_range(
+                format!("joints[{j}].law"),
+                jc.law.name(),
+                format!("its wire code is that of {other}, another law of this run (the names' hashes collide): rename one"),
+            ));
+        }
         if jc.exec_gains.is_some() && jc.exec.is_none() {
             return Err(out_of_range(
                 format!("joints[{j}].exec_gains"),

@@ -952,7 +952,17 @@ impl Roles {
         }
     }
 
-    /// A short description of who does what, for `status`.
+    /// A law of this run's controllers that `law` cannot be told from on the wire: a
+    /// different name with the same code (two external names whose hashes collide, one
+    /// chance in 2³¹) — a shadow would import the other law's state as its own.
+    pub fn code_collision(&self, law: &LawId) -> Option<&LawId> {
+        self.joints
+            .iter()
+            .flat_map(|r| r.active.iter().chain(r.shadow.iter().map(|(s, _)| s)))
+            .map(|i| &i.law)
+            .find(|l| *l != law && l.code() == law.code())
+    }
+
     /// Every controller process with its joint and role (`active`, `shadow`, `standby`),
     /// for `supervisor status`.
     pub fn controllers(&self) -> Vec<(usize, &str, &LawId, &'static str)> {

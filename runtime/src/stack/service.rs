@@ -227,6 +227,11 @@ impl Loop<'_> {
             ))
         } else if !ask.exe.is_empty() && !is_executable(Path::new(&ask.exe)) {
             Some(format!("--exec {}: not an executable file", ask.exe))
+        } else if let Some(other) = ask.law.as_ref().and_then(|l| self.roles.code_collision(l)) {
+            Some(format!(
+                "law {} has the wire code of law {other}, which runs in this stack (their names' hashes collide): rename one",
+                ask.law.as_ref().map_or("?", LawId::name)
+            ))
         } else if self.pending_control.iter().any(|p| p.joint == j) {
             Some(format!("joint {j} already has a swap in progress"))
         } else {

@@ -411,7 +411,13 @@ def _start(a, about: Description, build: Callable[[Setup], Law]) -> dict:
     gains = about.gains_with(a.gains, configured)
     law = build(Setup(cfg, a.joint, gains))
     key = auth.inherited_key()
-    import iceoryx2 as iox2
+    try:
+        import iceoryx2 as iox2
+    except ImportError as e:
+        raise RuntimeError(
+            f"{e}: this Python ({sys.executable}) lacks the iceoryx2 wheel; install the SDK into it "
+            "(python3 -m venv .venv && .venv/bin/pip install ./sdk/python) and put .venv/bin first in PATH"
+        ) from None
 
     io = _Io(iox2, cfg["run_id"], a.joint, a.instance_id, a.shadow)
     lp = _Loop(law, law_code(about.name), a.joint, a.instance_id, a.shadow, key)

@@ -89,6 +89,133 @@ pub struct JointGains {
     pub torque: TorqueJointGains,
 }
 
+/// How a gain's magnitude is bounded (see `config::checks`): a feedback gain may not
+/// turn a small error into more than the voltage limit; every other gain lies within
+/// a fixed range.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GainBound {
+    /// K, K₁, K₂, K₃: at most v_max / `GAIN_SATURATING_ERROR`
+    Feedback,
+    /// Γ, Ψ, the passivating K, k_p, k_d, τ̄: within `GAIN_RANGE`
+    Range,
+}
+
+/// One gain of a built-in law, by name: the one place a gain's name, unit and bound
+/// are written. `--gains NAME=VALUE`, the checks and the controller's messages read it.
+#[derive(Clone, Copy)]
+pub struct GainField {
+    /// Its law
+    pub law: crate::kinds::LawKind,
+    /// Its name in `--gains` and in the stack file (`joints[i].gains.<law>.<name>`)
+    pub name: &'static str,
+    /// Its unit
+    pub unit: &'static str,
+    /// How its magnitude is bounded
+    pub bound: GainBound,
+    /// Reads it from a joint's gains
+    pub get: fn(&JointGains) -> f64,
+    /// Writes it into a joint's gains
+    pub set: fn(&mut JointGains, f64),
+}
+
+/// Every gain of every built-in law, in the order the checks report them.
+pub const GAIN_FIELDS: &[GainField] = {
+    use crate::kinds::LawKind::{Pbvc1, Pbvc2, Torque};
+    use GainBound::{Feedback, Range};
+    &[
+        GainField {
+            law: Pbvc1,
+            name: "k",
+            unit: "V/rad",
+            bound: Feedback,
+            get: |g| g.pbvc1.k,
+            set: |g, v| g.pbvc1.k = v,
+        },
+        GainField {
+            law: Pbvc1,
+            name: "gamma",
+            unit: "rad·s/V",
+            bound: Range,
+            get: |g| g.pbvc1.gamma,
+            set: |g, v| g.pbvc1.gamma = v,
+        },
+        GainField {
+            law: Pbvc2,
+            name: "k1",
+            unit: "V/rad",
+            bound: Feedback,
+            get: |g| g.pbvc2.k1,
+            set: |g, v| g.pbvc2.k1 = v,
+        },
+        GainField {
+            law: Pbvc2,
+            name: "k2",
+            unit: "V·s/rad",
+            bound: Feedback,
+            get: |g| g.pbvc2.k2,
+            set: |g, v| g.pbvc2.k2 = v,
+        },
+        GainField {
+            law: Pbvc2,
+            name: "k3",
+            unit: "V/(rad·s)",
+            bound: Feedback,
+            get: |g| g.pbvc2.k3,
+            set: |g, v| g.pbvc2.k3 = v,
+        },
+        GainField {
+            law: Pbvc2,
+            name: "k",
+            unit: "-",
+            bound: Range,
+            get: |g| g.pbvc2.k,
+            set: |g, v| g.pbvc2.k = v,
+        },
+        GainField {
+            law: Pbvc2,
+            name: "psi",
+            unit: "-",
+            bound: Range,
+            get: |g| g.pbvc2.psi,
+            set: |g, v| g.pbvc2.psi = v,
+        },
+        GainField {
+            law: Torque,
+            name: "kp",
+            unit: "1/s²",
+            bound: Range,
+            get: |g| g.torque.kp,
+            set: |g, v| g.torque.kp = v,
+        },
+        GainField {
+            law: Torque,
+            name: "kd",
+            unit: "1/s",
+            bound: Range,
+            get: |g| g.torque.kd,
+            set: |g, v| g.torque.kd = v,
+        },
+        GainField {
+            law: Torque,
+            name: "tau_max_nm",
+            unit: "N·m",
+            bound: Range,
+            get: |g| g.torque.tau_max_nm,
+            set: |g, v| g.torque.tau_max_nm = v,
+        },
+    ]
+};
+
+/// The gains of `law`, as `name, name, …` (for messages).
+pub fn gain_names(law: crate::kinds::LawKind) -> String {
+    let names: Vec<&str> = GAIN_FIELDS
+        .iter()
+        .filter(|f| f.law == law)
+        .map(|f| f.name)
+        .collect();
+    names.join(", ")
+}
+
 impl MotorParams {
     /// The electrical time constant L/R [s] of (7).
     pub fn electrical_time_constant_s(&self) -> f64 {
@@ -129,7 +256,38 @@ impl MotorParams {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
     use crate::presets::MOTOR;
+
+    #[test]
+    fn every_gain_is_named_once_and_reads_back_what_was_written() {
+        let mut g = crate::presets::joint_gains(crate::kinds::Scenario::Tracking, 0);
+        for (i, f) in GAIN_FIELDS.iter().enumerate() {
+            assert!(
+                GAIN_FIELDS[..i]
+                    .iter()
+                    .all(|o| (o.law, o.name) != (f.law, f.name)),
+                "{} named twice",
+                f.name
+            );
+            let v = 1000.0 + i as f64;
+            (f.set)(&mut g, v);
+            assert_eq!((f.get)(&g), v, "{}.{}", f.law.name(), f.name);
+        }
+        // Each write landed in its own field: every value is still the one written.
+        for (i, f) in GAIN_FIELDS.iter().enumerate() {
+            assert_eq!((f.get)(&g), 1000.0 + i as f64);
+        }
+        assert_eq!(
+            GAIN_FIELDS.len(),
+            10,
+            "2 + 5 + 3 gains: the fields of JointGains"
+        );
+        assert_eq!(
+            gain_names(crate::kinds::LawKind::Pbvc2),
+            "k1, k2, k3, k, psi"
+        );
+    }
 
     #[test]
     fn the_paper_motors_fastest_mode_is_its_electrical_one() {

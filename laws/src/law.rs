@@ -144,23 +144,18 @@ pub fn override_gains(
     law: LawKind,
     spec: &str,
 ) -> Result<(), String> {
+    use edrm_config::params::{gain_names, GAIN_FIELDS};
     for (name, v) in parse_gains(spec)? {
-        let slot = match (law, name) {
-            (LawKind::Pbvc1, "k") => &mut gains.pbvc1.k,
-            (LawKind::Pbvc1, "gamma") => &mut gains.pbvc1.gamma,
-            (LawKind::Pbvc2, "k1") => &mut gains.pbvc2.k1,
-            (LawKind::Pbvc2, "k2") => &mut gains.pbvc2.k2,
-            (LawKind::Pbvc2, "k3") => &mut gains.pbvc2.k3,
-            (LawKind::Pbvc2, "k") => &mut gains.pbvc2.k,
-            (LawKind::Pbvc2, "psi") => &mut gains.pbvc2.psi,
-            (l, n) => {
-                return Err(format!(
-                "gain {n:?} does not exist for law {} (pbvc1: k, gamma; pbvc2: k1, k2, k3, k, psi)",
-                l.name()
-            ))
-            }
+        let Some(f) = GAIN_FIELDS.iter().find(|f| f.law == law && f.name == name) else {
+            return Err(format!(
+                "gain {name:?} does not exist for law {} (its gains: {}; pbvc1: {}; pbvc2: {})",
+                law.name(),
+                gain_names(law),
+                gain_names(LawKind::Pbvc1),
+                gain_names(LawKind::Pbvc2)
+            ));
         };
-        *slot = v;
+        (f.set)(gains, v);
     }
     Ok(())
 }

@@ -510,18 +510,11 @@ fn gain(field: &str, v: f64, feedback: bool, v_max_v: f64) -> Result<(), ConfigE
 fn gains(c: &RunConfig) -> Result<(), ConfigError> {
     let v = c.v_max_v;
     for (j, jc) in c.joints.iter().enumerate() {
-        let g = &jc.gains;
-        let f = |name: &str| format!("joints[{j}].gains.{name}");
-        gain(&f("pbvc1.k"), g.pbvc1.k, true, v)?;
-        gain(&f("pbvc1.gamma"), g.pbvc1.gamma, false, v)?;
-        gain(&f("pbvc2.k1"), g.pbvc2.k1, true, v)?;
-        gain(&f("pbvc2.k2"), g.pbvc2.k2, true, v)?;
-        gain(&f("pbvc2.k3"), g.pbvc2.k3, true, v)?;
-        gain(&f("pbvc2.k"), g.pbvc2.k, false, v)?;
-        gain(&f("pbvc2.psi"), g.pbvc2.psi, false, v)?;
-        gain(&f("torque.kp"), g.torque.kp, false, v)?;
-        gain(&f("torque.kd"), g.torque.kd, false, v)?;
-        gain(&f("torque.tau_max_nm"), g.torque.tau_max_nm, false, v)?;
+        for f in crate::params::GAIN_FIELDS {
+            let field = format!("joints[{j}].gains.{}.{}", f.law.name(), f.name);
+            let feedback = f.bound == crate::params::GainBound::Feedback;
+            gain(&field, (f.get)(&jc.gains), feedback, v)?;
+        }
     }
     Ok(())
 }

@@ -658,6 +658,27 @@ mod plain_tests {
     use std::mem::size_of;
 
     #[test]
+    fn a_telemetry_law_name_reads_back_and_falls_back_to_the_code() {
+        let mut f = [0xffu8; crate::config::MAX_LAW_NAME];
+        set_law_name(&mut f, "pid-bemf");
+        assert_eq!(
+            law_name_of(&f, crate::config::external_code("pid-bemf")),
+            "pid-bemf"
+        );
+        // A shorter name clears what a longer one left.
+        set_law_name(&mut f, "pd");
+        assert_eq!(law_name_of(&f, 0), "pd");
+        // An empty field: the built-in law of the code, else "-".
+        let empty = [0u8; crate::config::MAX_LAW_NAME];
+        assert_eq!(law_name_of(&empty, 2), "pbvc2");
+        assert_eq!(law_name_of(&empty, 0), "-");
+        // A full-length name has no NUL and still reads back whole.
+        let long = "a".repeat(crate::config::MAX_LAW_NAME);
+        set_law_name(&mut f, &long);
+        assert_eq!(law_name_of(&f, 0), long);
+    }
+
+    #[test]
     fn a_plain_message_is_named_as_its_iceoryx2_type() {
         fn iox<T: ZeroCopySend>() -> &'static str {
             // SAFETY: reads the type name the derive wrote; no other effect.

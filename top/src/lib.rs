@@ -552,7 +552,9 @@ pub fn run(args: &TopArgs, feed: &mut dyn Feed, name: &str) -> anyhow::Result<()
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ipc_types::messages::{HopStats, JointTelemetry, SwapTelemetry, TELEMETRY_HOPS};
+    use ipc_types::messages::{
+        set_law_name, HopStats, JointTelemetry, SwapTelemetry, TELEMETRY_HOPS,
+    };
 
     fn snapshot(windows: u64, misses: u64, loop_p99_ns: u64) -> Telemetry {
         let mut joint = [JointTelemetry::default(); ipc_types::MAX_JOINTS];
@@ -635,6 +637,21 @@ mod tests {
             !text.contains("controller_to_supervisor[2]"),
             "only the run's joints"
         );
+    }
+
+    #[test]
+    fn an_external_law_is_shown_by_its_name() {
+        let mut v = View::new("run-x");
+        let mut t = snapshot(1, 0, 250_000);
+        t.joint[0].active_law = ipc_types::config::external_code("pid-bemf");
+        set_law_name(&mut t.joint[0].active_law_name, "pid-bemf");
+        t.last_swap.to_law = t.joint[0].active_law;
+        set_law_name(&mut t.last_swap.to_law_name, "pid-bemf");
+        v.take(t, Instant::now());
+        let text = frame_text(&v, 160, 44).unwrap();
+        for want in ["pid-bemf #1 pid 4242", "pbvc1 → pid-bemf"] {
+            assert!(text.contains(want), "{want:?} not in\n{text}");
+        }
     }
 
     #[test]

@@ -39,28 +39,67 @@ impl Scenario {
     }
 }
 
+/// One built-in law, as the stack names and codes it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BuiltinLaw {
+    /// The law
+    pub kind: LawKind,
+    /// Its flag and file spelling (the serde name)
+    pub name: &'static str,
+    /// The paper's equation number
+    pub equation: &'static str,
+    /// Its code on the wire
+    pub code: u32,
+    /// A per-joint voltage law (else the centralised torque law, whose plant input is
+    /// the joint torque)
+    pub per_joint_voltage: bool,
+}
+
+/// Every built-in law, once, in the order of [`LawKind`]'s variants: its name, equation
+/// and wire code are read from here.
+pub const BUILTIN_LAWS: [BuiltinLaw; 3] = [
+    BuiltinLaw {
+        kind: LawKind::Pbvc1,
+        name: "pbvc1",
+        equation: "(24)",
+        code: 1,
+        per_joint_voltage: true,
+    },
+    BuiltinLaw {
+        kind: LawKind::Pbvc2,
+        name: "pbvc2",
+        equation: "(33)",
+        code: 2,
+        per_joint_voltage: true,
+    },
+    BuiltinLaw {
+        kind: LawKind::Torque,
+        name: "torque",
+        equation: "(45)",
+        code: 3,
+        per_joint_voltage: false,
+    },
+];
+
 impl LawKind {
+    /// Its row of [`BUILTIN_LAWS`].
+    pub const fn info(self) -> &'static BuiltinLaw {
+        &BUILTIN_LAWS[self as usize]
+    }
+
     /// True for the voltage laws, whose plant input is the motor voltage.
     pub fn is_voltage_law(self) -> bool {
-        !matches!(self, LawKind::Torque)
+        self.info().per_joint_voltage
     }
 
     /// The flag spelling (`pbvc1`, `pbvc2`, `torque`).
     pub fn name(self) -> &'static str {
-        match self {
-            LawKind::Pbvc1 => "pbvc1",
-            LawKind::Pbvc2 => "pbvc2",
-            LawKind::Torque => "torque",
-        }
+        self.info().name
     }
 
     /// The paper's equation number of the law: `(24)`, `(33)`, `(45)`.
     pub fn equation(self) -> &'static str {
-        match self {
-            LawKind::Pbvc1 => "(24)",
-            LawKind::Pbvc2 => "(33)",
-            LawKind::Torque => "(45)",
-        }
+        self.info().equation
     }
 }
 
@@ -88,10 +127,8 @@ impl LawId {
     /// one, whose name is 1 to [`MAX_LAW_NAME`] characters of `a-z`, `0-9`, `-` and `_`
     /// starting with a letter (it appears in file names, tables and events as it is).
     pub fn parse(name: &str) -> Result<LawId, String> {
-        for k in [LawKind::Pbvc1, LawKind::Pbvc2, LawKind::Torque] {
-            if k.name() == name {
-                return Ok(LawId::Builtin(k));
-            }
+        if let Some(b) = BUILTIN_LAWS.iter().find(|b| b.name == name) {
+            return Ok(LawId::Builtin(b.kind));
         }
         let ok_char =
             |c: char| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-' || c == '_';
@@ -155,21 +192,19 @@ pub const fn external_code(name: &str) -> u32 {
 impl LawKind {
     /// Its code on the wire.
     pub const fn code(self) -> u32 {
-        match self {
-            LawKind::Pbvc1 => 1,
-            LawKind::Pbvc2 => 2,
-            LawKind::Torque => 3,
-        }
+        self.info().code
     }
 
     /// The built-in law of a wire code (none for an external or unknown one).
     pub const fn from_code(code: u32) -> Option<LawKind> {
-        match code {
-            1 => Some(LawKind::Pbvc1),
-            2 => Some(LawKind::Pbvc2),
-            3 => Some(LawKind::Torque),
-            _ => None,
+        let mut i = 0;
+        while i < BUILTIN_LAWS.len() {
+            if BUILTIN_LAWS[i].code == code {
+                return Some(BUILTIN_LAWS[i].kind);
+            }
+            i += 1;
         }
+        None
     }
 }
 
@@ -201,6 +236,19 @@ impl std::fmt::Display for LawId {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_built_in_table_follows_the_variants_and_their_serde_names() {
+        for (i, b) in BUILTIN_LAWS.iter().enumerate() {
+            assert_eq!(b.kind as usize, i, "{} out of order", b.name);
+            assert_eq!(b.kind.info(), b);
+            assert_eq!(
+                serde_json::to_string(&b.kind).unwrap(),
+                format!("{:?}", b.name)
+            );
+            assert_eq!(b.code & EXTERNAL_CODE_BIT, 0);
+        }
+    }
 
     #[test]
     fn law_names_and_codes_go_both_ways() {

@@ -150,6 +150,22 @@ impl Description {
         Ok(out)
     }
 
+    /// A law named like a built-in one (a reimplementation, e.g. law (24) in another
+    /// language) takes the run configuration's gains of that law as its defaults
+    /// (`joints[j].gains.<law>.<name>`), as the built-in controller would; the Python
+    /// SDK does the same.
+    pub fn default_from_config(&mut self, joint: &ipc_types::params::JointGains, id: &LawId) {
+        let Some(law) = id.builtin() else { return };
+        for g in &mut self.gains {
+            let field = ipc_types::params::GAIN_FIELDS
+                .iter()
+                .find(|f| f.law == law && f.name == g.name);
+            if let Some(f) = field {
+                g.default = (f.get)(joint);
+            }
+        }
+    }
+
     /// The description's own faults: a name the stack cannot show, a gain named twice,
     /// a default outside its range.
     pub fn check(&self) -> Result<LawId, String> {
@@ -290,6 +306,8 @@ where
             cfg.joints()
         );
     }
+    let mut about = about.clone();
+    about.default_from_config(&cfg.joints[args.joint].gains, &id);
     let gains = about
         .gains_with(args.gains.as_deref().unwrap_or(""))
         .map_err(anyhow::Error::msg)?;
@@ -465,5 +483,23 @@ mod tests {
             json.starts_with("{\"protocol\":1,\"name\":\"pd-ff\""),
             "{json}"
         );
+    }
+
+    #[test]
+    fn a_reimplemented_built_in_law_takes_the_runs_gains_as_its_defaults() {
+        use ipc_types::config::{LawKind, Scenario};
+        let joint = ipc_types::presets::joint_gains(Scenario::Tracking, 0);
+        let d = Description::new("pbvc1", "(24)")
+            .gain(Gain::new("k", "V/rad", 1.0))
+            .gain(Gain::new("gamma", "rad·s/V", 2.0))
+            .gain(Gain::new("extra", "-", 3.0));
+        let mut mine = d.clone();
+        mine.default_from_config(&joint, &LawKind::Pbvc1.into());
+        let g = mine.gains_with("").unwrap();
+        assert_eq!((g["k"], g["gamma"], g["extra"]), (150.0, 0.0013, 3.0));
+        // An external law's defaults are its own.
+        let mut ext = d.clone();
+        ext.default_from_config(&joint, &LawId::parse("pd").unwrap());
+        assert_eq!(ext, d);
     }
 }

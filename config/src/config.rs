@@ -47,7 +47,9 @@ pub mod defaults {
     pub const FALLBACK: super::Fallback = super::Fallback::Zero;
 }
 
-pub use crate::kinds::{external_code, LawId, LawKind, Scenario, EXTERNAL_CODE_BIT, MAX_LAW_NAME};
+pub use crate::kinds::{
+    external_code, law_code_of, LawId, LawKind, Scenario, EXTERNAL_CODE_BIT, MAX_LAW_NAME,
+};
 
 /// The external disturbance φ(t) injected at the motor input (at the joint torque in
 /// torque mode), the same signal on every joint (Assumption 2, Fig. 4).

@@ -175,6 +175,15 @@ impl LawId {
     }
 }
 
+/// The wire code of the law named `name`, built-in or external ([`LawId::code`]),
+/// without building a [`LawId`] (no allocation: a controller's loop may ask it).
+pub fn law_code_of(name: &str) -> u32 {
+    match BUILTIN_LAWS.iter().find(|b| b.name == name) {
+        Some(b) => b.code,
+        None => external_code(name),
+    }
+}
+
 /// The wire code of an external law named `name` (see [`LawId::code`]): the 32-bit
 /// FNV-1a hash of its UTF-8 bytes with the top bit set. The Python SDK computes the same.
 pub const fn external_code(name: &str) -> u32 {
@@ -264,6 +273,9 @@ mod tests {
         // "a" the published test vector 0xe40c292c.
         assert_eq!(pd.code() & EXTERNAL_CODE_BIT, EXTERNAL_CODE_BIT);
         assert_eq!(LawKind::from_code(pd.code()), None);
+        // The same codes without building a LawId.
+        assert_eq!(law_code_of("pd-ff"), pd.code());
+        assert_eq!(law_code_of("pbvc2"), LawKind::Pbvc2.code());
         assert_eq!(external_code(""), 0x811c_9dc5 | EXTERNAL_CODE_BIT);
         assert_eq!(external_code("a"), 0xe40c_292c | EXTERNAL_CODE_BIT);
         for bad in ["", "Pd", "1pd", "pd ff", "pd/ff", &"x".repeat(33)] {

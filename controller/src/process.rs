@@ -100,6 +100,7 @@ fn follow(
     roster: Option<&Roster>,
     state: &JointState,
     role: &Assignment,
+    code: u32,
     prev_output: Option<f64>,
     recent: &mut [Option<VoltageCommand>; RECENT],
     counters: &mut ControllerCounters,
@@ -122,7 +123,6 @@ fn follow(
     // other instance commanding this joint.
     let prev = state.seq.saturating_sub(1);
     let leader = roster.map(|r| r.active_for(prev, j));
-    let code = role.law.code();
     let answer = recent[(prev % RECENT as u64) as usize].filter(|c| {
         c.seq + 1 == state.seq && c.law == code && leader.is_none_or(|id| c.instance_id == id)
     });
@@ -243,6 +243,8 @@ impl Io {
 struct Loop<'a> {
     cfg: &'a ValidConfig,
     role: Assignment,
+    /// Its law's wire code (`role.law.code()`, hashed once, not every period)
+    law_code: u32,
     roster: Option<Roster>,
     prev_output: Option<f64>,
     recent: [Option<VoltageCommand>; RECENT],
@@ -256,6 +258,7 @@ impl<'a> Loop<'a> {
     fn new(cfg: &'a ValidConfig, role: Assignment) -> Self {
         Loop {
             cfg,
+            law_code: role.law.code(),
             role,
             roster: None,
             prev_output: None,
@@ -281,7 +284,7 @@ impl<'a> Loop<'a> {
             seq: state.seq,
             instance_id: self.role.instance_id,
             joint: self.role.joint as u32,
-            law: self.role.law.code(),
+            law: self.law_code,
             value: 0.0,
             law_state: [0.0; 4],
             state_publish_ns: state.publish_ns,
@@ -356,6 +359,7 @@ impl<'a> Loop<'a> {
                 self.roster.as_ref(),
                 state,
                 role,
+                self.law_code,
                 self.prev_output,
                 &mut self.recent,
                 counters,

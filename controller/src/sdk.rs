@@ -445,10 +445,16 @@ pub fn describe(exe: &Path) -> anyhow::Result<Description> {
 /// law's wire code filled in from its name.
 pub fn state_of(law: &dyn JointLaw, values: [f64; 4]) -> LawState {
     LawState {
-        law: LawId::parse(law.name()).map_or(0, |id| id.code()),
+        law: ipc_types::config::law_code_of(law.name()),
         values,
     }
 }
+
+/// The allocation counter a controller's `controller.ID.json` reads
+/// (`loop_allocations`): install it in the controller's `main.rs` with
+/// `#[global_allocator] static ALLOC: controller::sdk::CountingAlloc = controller::sdk::CountingAlloc;`
+/// — without it the count reads 0 whatever the loop does.
+pub use ipc_types::os::alloc::CountingAlloc;
 
 #[cfg(test)]
 mod tests {

@@ -12,6 +12,11 @@ use controller::{JointInput, JointLaw, LawError, LawState};
 use laws::trajectory::reference;
 use std::process::ExitCode;
 
+/// Counts the heap allocations of the loop (`loop_allocations` in the run's
+/// `controller.ID.json`: 0 for a loop that allocates nothing).
+#[global_allocator]
+static ALLOC: sdk::CountingAlloc = sdk::CountingAlloc;
+
 /// The law's name: its identity in the stack's roster, status, `top` and recordings.
 const NAME: &str = "pid-bemf";
 

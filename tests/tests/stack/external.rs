@@ -149,6 +149,7 @@ fn a_joint_starts_on_an_external_law_named_in_the_stack_file_and_bad_ones_are_re
     // its gains: instance 2 in charge all along, instance 4 its standby.
     let active = run.controller(2);
     assert_eq!(active.u64("answered"), 15_000);
+    assert_eq!(active.u64("loop_allocations"), 0);
     let standby = run.controller(4);
     assert!(
         standby.u64("answered") > 14_000,

@@ -185,8 +185,7 @@ fn swap_law(a: &SwapArgs) -> anyhow::Result<LawId> {
         // without asking; an SDK controller of another law refuses at its start.
         return Ok(l.clone());
     }
-    let d = controller::sdk::describe(exe)?;
-    let id = LawId::parse(&d.name).map_err(anyhow::Error::msg)?;
+    let (id, d) = controller::sdk::describe(exe)?;
     if let Some(asked) = &a.law {
         if *asked != id {
             bail!("--exec {} runs law {id}, not --law {asked}", exe.display());

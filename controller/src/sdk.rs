@@ -252,13 +252,16 @@ where
 {
     use clap::Parser as _;
     let args = Args::parse();
-    if let Err(e) = about.check() {
-        eprintln!(
-            "{}: this controller's description is wrong: {e}",
-            about.name
-        );
-        return ExitCode::from(2);
-    }
+    let id = match about.check() {
+        Ok(id) => id,
+        Err(e) => {
+            eprintln!(
+                "{}: this controller's description is wrong: {e}",
+                about.name
+            );
+            return ExitCode::from(2);
+        }
+    };
     if args.describe {
         println!("{}", serde_json::to_string(&about).unwrap_or_default());
         return ExitCode::SUCCESS;
@@ -271,7 +274,7 @@ where
         about.name, args.joint, args.instance_id
     );
     let config = args.config.clone().unwrap_or_default();
-    match start(&args, &config, &about, build) {
+    match start(&args, &config, &about, id, build) {
         Ok(c) => closing(&config, args.instance_id, &who, args.shadow, c, None),
         Err(e) => {
             ipc_types::alarm!("{who}: error: {e:#}");
@@ -284,12 +287,12 @@ fn start<F>(
     args: &Args,
     config: &Path,
     about: &Description,
+    id: LawId,
     build: F,
 ) -> anyhow::Result<ControllerCounters>
 where
     F: FnOnce(&Setup) -> anyhow::Result<Box<dyn JointLaw>>,
 {
-    let id = about.check().map_err(anyhow::Error::msg)?;
     if let Some(asked) = &args.law {
         if *asked != about.name {
             anyhow::bail!(
@@ -377,12 +380,13 @@ pub fn closing(
 /// How long [`describe`] waits for an executable's description.
 pub const DESCRIBE_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(3);
 
-/// Asks the controller executable `exe` for its law (`EXE --describe`), waiting at most
+/// Asks the controller executable `exe` for its law (`EXE --describe`): the law's
+/// identity (its description checked) and the description, waiting at most
 /// [`DESCRIBE_TIMEOUT`]; an error says what the executable did instead (not started,
 /// exited with a status, printed no description, took too long — then it is killed).
 /// Never called in a period's path: by `supervisor swap` before it asks, and by the
 /// launch before the loop.
-pub fn describe(exe: &Path) -> anyhow::Result<Description> {
+pub fn describe(exe: &Path) -> anyhow::Result<(LawId, Description)> {
     use std::io::Read as _;
     use std::process::{Command, Stdio};
     let mut child = Command::new(exe)
@@ -436,9 +440,10 @@ pub fn describe(exe: &Path) -> anyhow::Result<Description> {
             d.protocol
         );
     }
-    d.check()
+    let id = d
+        .check()
         .map_err(|e| anyhow::anyhow!("{}'s description: {e}", exe.display()))?;
-    Ok(d)
+    Ok((id, d))
 }
 
 /// A state of law `law` with `values` (what [`JointLaw::export_state`] returns): the

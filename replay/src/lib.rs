@@ -140,7 +140,7 @@ fn candidate(args: &ReplayArgs, recorded: &RunConfig) -> anyhow::Result<(LawId, 
         (Some(l), _) => l.clone(),
         // A rebuilt `controller` does not describe itself: it runs the recorded law.
         (None, Some(p)) => match controller::sdk::describe(p) {
-            Ok(d) => LawId::parse(&d.name).map_err(anyhow::Error::msg)?,
+            Ok((id, _)) => id,
             Err(_) => recorded_law.clone().unwrap_or(LawKind::Pbvc1.into()),
         },
         (None, None) => recorded_law.clone().unwrap_or(LawKind::Pbvc1.into()),

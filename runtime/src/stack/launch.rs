@@ -74,13 +74,12 @@ fn check_executables(cfg: &ValidConfig) -> anyhow::Result<()> {
             // It is started with `--law NAME` and refuses another law at its start.
             continue;
         }
-        let d = controller::sdk::describe(exe)
+        let (id, d) = controller::sdk::describe(exe)
             .with_context(|| format!("joints[{j}].exec; nothing was started"))?;
-        if d.name != jc.law.name() {
+        if id != jc.law {
             anyhow::bail!(
-                "joints[{j}].exec = {} runs law {}, not joints[{j}].law = {}; nothing was started",
+                "joints[{j}].exec = {} runs law {id}, not joints[{j}].law = {}; nothing was started",
                 exe.display(),
-                d.name,
                 jc.law
             );
         }

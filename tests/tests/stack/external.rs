@@ -50,19 +50,23 @@ fn an_out_of_tree_rust_controller_is_swapped_in_and_named_everywhere() {
     let id = run_id("ext-swap");
     let child = start_realtime(&dir, &id, "6");
     child_pids(&dir);
-    let swap = |extra: &[&str]| {
-        let mut a = vec!["swap", "--run-id", id.as_str(), "--joint", "0"];
+    fn swap_args<'a>(id: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+        let mut a = vec!["swap", "--run-id", id, "--joint", "0"];
         a.extend_from_slice(extra);
-        supervisor(&a)
-    };
+        a
+    }
+    let swap = |extra: &[&str]| supervisor(&swap_args(&id, extra));
     // Refused before anything starts: gains outside the law's own ranges, an external
     // law without its executable.
-    let bad = swap(&["--exec", exe_s, "--gains", "kp=-1"]);
-    assert_eq!(bad.status.code(), Some(2));
-    assert!(
-        stderr(&bad).contains("gain kp = -1 of law pid-bemf is outside its range"),
-        "{}",
-        stderr(&bad)
+    refused(
+        &swap_args(&id, &["--exec", exe_s, "--gains", "kp=-1"]),
+        "gain kp = -1 of law pid-bemf is outside its range",
+        None,
+    );
+    refused(
+        &swap_args(&id, &["--law", "pid-bemf"]),
+        "law pid-bemf is not built into the stack",
+        None,
     );
     // Started for a built-in law it does not run: it refuses at its start, the old
     // controller stays in charge.
@@ -72,13 +76,6 @@ fn an_out_of_tree_rust_controller_is_swapped_in_and_named_everywhere() {
         stderr(&bad)
             .contains("started for law \"pbvc2\", but this controller runs law \"pid-bemf\"")
             && stderr(&bad).contains("the old controller stays in charge"),
-        "{}",
-        stderr(&bad)
-    );
-    let bad = swap(&["--law", "pid-bemf"]);
-    assert_eq!(bad.status.code(), Some(2));
-    assert!(
-        stderr(&bad).contains("law pid-bemf is not built into the stack"),
         "{}",
         stderr(&bad)
     );
@@ -92,14 +89,7 @@ fn an_out_of_tree_rust_controller_is_swapped_in_and_named_everywhere() {
     let st = supervisor(&["status", "--run-id", &id, "--json"]);
     assert_ok(&st);
     let status: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
-    let active: Vec<(u64, &str)> = status["controllers"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|c| c["role"] == "active")
-        .map(|c| (c["joint"].as_u64().unwrap(), c["law"].as_str().unwrap()))
-        .collect();
-    assert_eq!(active, vec![(0, "pid-bemf"), (1, "pbvc1")]);
+    assert_eq!(active_laws(&status), vec![(0, "pid-bemf"), (1, "pbvc1")]);
     assert_eq!(status["last_swap"]["to_law"], "pid-bemf");
     let out = child.wait_with_output().unwrap();
     assert!(out.status.success(), "{}", stderr(&out));

@@ -158,14 +158,7 @@ fn live_swap_status_and_list_talk_to_the_running_supervisor() {
     assert_ok(&st);
     let status: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
     assert_eq!(status["joints"], 2);
-    let active: Vec<(u64, &str)> = status["controllers"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|c| c["role"] == "active")
-        .map(|c| (c["joint"].as_u64().unwrap(), c["law"].as_str().unwrap()))
-        .collect();
-    assert_eq!(active, vec![(0, "pbvc2"), (1, "pbvc1")]);
+    assert_eq!(active_laws(&status), vec![(0, "pbvc2"), (1, "pbvc1")]);
     let out = child.wait_with_output().unwrap();
     assert!(
         out.status.success(),

@@ -39,6 +39,17 @@ pub(crate) fn wait_running(id: &str) {
     );
 }
 
+/// The (joint, law) of each controller in charge in a `supervisor status --json` answer.
+pub(crate) fn active_laws(status: &serde_json::Value) -> Vec<(u64, &str)> {
+    status["controllers"]
+        .as_array()
+        .expect("a controllers list")
+        .iter()
+        .filter(|c| c["role"] == "active")
+        .map(|c| (c["joint"].as_u64().unwrap(), c["law"].as_str().unwrap()))
+        .collect()
+}
+
 pub(crate) fn leftovers(id: &str) -> services::Leftovers {
     services::leftovers(id).expect("listing iceoryx2 resources")
 }

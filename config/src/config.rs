@@ -9,6 +9,9 @@ use crate::params::{JointGains, LinkParams, MotorParams};
 use crate::{presets, MAX_JOINTS};
 use serde::{Deserialize, Serialize};
 
+/// τ̄'s place among the torque law's gains (the input limit of a torque run).
+const TAU_MAX: usize = crate::kinds::gain_index(LawKind::Torque, "tau_max_nm");
+
 mod checks;
 pub use checks::{CHECKS, MAX_STEP_TIMES_RATE, MAX_V_MAX_V, MIN_HOLD_PERIODS};
 
@@ -48,7 +51,8 @@ pub mod defaults {
 }
 
 pub use crate::kinds::{
-    external_code, law_code_of, LawId, LawKind, Scenario, EXTERNAL_CODE_BIT, MAX_LAW_NAME,
+    external_code, law_code_of, LawId, LawKind, Scenario, BUILTIN_LAWS, EXTERNAL_CODE_BIT,
+    MAX_LAW_NAME,
 };
 
 /// The external disturbance φ(t) injected at the motor input (at the joint torque in
@@ -540,7 +544,7 @@ impl RunConfig {
         } else {
             self.joints
                 .get(j)
-                .map_or(0.0, |jc| jc.gains.torque.tau_max_nm)
+                .map_or(0.0, |jc| jc.gains.law(LawKind::Torque)[TAU_MAX])
         }
     }
 
@@ -650,7 +654,7 @@ mod tests {
         let e = c.validate().unwrap_err().to_string();
         assert!(e.starts_with("joints[1].law = pbvc1"), "{e}");
         let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
-        c.joints[1].gains.pbvc1.k = -3.0;
+        c.joints[1].gains.set(LawKind::Pbvc1, "k", -3.0).unwrap();
         let e = c.validate().unwrap_err().to_string();
         assert!(e.starts_with("joints[1].gains.pbvc1.k = -3"), "{e}");
     }

@@ -39,8 +39,69 @@ impl Scenario {
     }
 }
 
-/// One built-in law, as the stack names and codes it.
+/// How a gain's magnitude is bounded (see `config::checks`): a feedback gain may not
+/// turn a small error into more than the voltage limit; every other gain lies within
+/// a fixed range.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GainBound {
+    /// K, K₁, K₂, K₃: at most v_max / `GAIN_SATURATING_ERROR`
+    Feedback,
+    /// Γ, Ψ, the passivating K, k_p, k_d, τ̄: within `GAIN_RANGE`
+    Range,
+}
+
+/// A gain's value in the paper's runs (the defaults of a run).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum GainDefault {
+    /// One value per scenario, every joint alike (Tables 3 and 5)
+    Scenario {
+        /// Table 3 (regulation)
+        regulation: f64,
+        /// Table 5 (tracking)
+        tracking: f64,
+    },
+    /// One value per joint, every scenario alike (Section E); joints beyond the second
+    /// (not in the paper) take the second's
+    Joint {
+        /// Joint 1's
+        first: f64,
+        /// Joint 2's, and every later joint's
+        others: f64,
+    },
+}
+
+impl GainDefault {
+    /// The value for joint `j` of a run of `scenario`.
+    pub const fn value(self, scenario: Scenario, j: usize) -> f64 {
+        match (self, scenario) {
+            (GainDefault::Scenario { regulation, .. }, Scenario::Regulation) => regulation,
+            (GainDefault::Scenario { tracking, .. }, Scenario::Tracking) => tracking,
+            (GainDefault::Joint { first, .. }, _) if j == 0 => first,
+            (GainDefault::Joint { others, .. }, _) => others,
+        }
+    }
+}
+
+/// One gain of a built-in law: the one place its name, unit, bound and paper value are
+/// written. `--gains NAME=VALUE`, the stack file (`joints[i].gains.<law>.<name>`), the
+/// checks, the defaults and the law itself ([`gain_index`]) read it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GainSpec {
+    /// Its name in `--gains` and in the stack file
+    pub name: &'static str,
+    /// Its unit
+    pub unit: &'static str,
+    /// How its magnitude is bounded
+    pub bound: GainBound,
+    /// Its value in the paper's runs
+    pub default: GainDefault,
+}
+
+/// The most gains one built-in law has (the size of a law's row in `JointGains`).
+pub const MAX_LAW_GAINS: usize = 8;
+
+/// One built-in law, as the stack names, codes and configures it.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BuiltinLaw {
     /// The law
     pub kind: LawKind,
@@ -53,33 +114,133 @@ pub struct BuiltinLaw {
     /// A per-joint voltage law (else the centralised torque law, whose plant input is
     /// the joint torque)
     pub per_joint_voltage: bool,
+    /// Its gains, in the order the checks report them (at most [`MAX_LAW_GAINS`])
+    pub gains: &'static [GainSpec],
 }
 
-/// Every built-in law, once, in the order of [`LawKind`]'s variants: its name, equation
-/// and wire code are read from here.
-pub const BUILTIN_LAWS: [BuiltinLaw; 3] = [
-    BuiltinLaw {
-        kind: LawKind::Pbvc1,
-        name: "pbvc1",
-        equation: "(24)",
-        code: 1,
-        per_joint_voltage: true,
-    },
-    BuiltinLaw {
-        kind: LawKind::Pbvc2,
-        name: "pbvc2",
-        equation: "(33)",
-        code: 2,
-        per_joint_voltage: true,
-    },
-    BuiltinLaw {
-        kind: LawKind::Torque,
-        name: "torque",
-        equation: "(45)",
-        code: 3,
-        per_joint_voltage: false,
-    },
-];
+/// The law registry: every built-in law, once, in the order of [`LawKind`]'s variants.
+/// Its name, equation, wire code and gains (names, units, bounds, the paper's values)
+/// are read from here and nowhere else. A new built-in law is its file in `laws/`
+/// (the law, its typed gains read through [`gain_index`]) plus its registration: a
+/// variant of [`LawKind`], its row here, and its constructor's arm in
+/// `laws::build_joint_law`.
+pub const BUILTIN_LAWS: &[BuiltinLaw] = {
+    use GainBound::{Feedback, Range};
+    const fn per_scenario(
+        name: &'static str,
+        unit: &'static str,
+        bound: GainBound,
+        regulation: f64,
+        tracking: f64,
+    ) -> GainSpec {
+        let default = GainDefault::Scenario {
+            regulation,
+            tracking,
+        };
+        GainSpec {
+            name,
+            unit,
+            bound,
+            default,
+        }
+    }
+    const fn per_joint(
+        name: &'static str,
+        unit: &'static str,
+        first: f64,
+        others: f64,
+    ) -> GainSpec {
+        let default = GainDefault::Joint { first, others };
+        GainSpec {
+            name,
+            unit,
+            bound: Range,
+            default,
+        }
+    }
+    &[
+        // Law (24)/(25); one scalar per joint, the paper's diagonal matrices having
+        // equal entries. Table 3: K = 100, Γ = 0.005; Table 5: K = 150, Γ = 0.0013.
+        BuiltinLaw {
+            kind: LawKind::Pbvc1,
+            name: "pbvc1",
+            equation: "(24)",
+            code: 1,
+            per_joint_voltage: true,
+            gains: &[
+                // Error feedback gain K of (24)
+                per_scenario("k", "V/rad", Feedback, 100.0, 150.0),
+                // Adaptation weight Γ of (25): the estimate moves at rate −Γ⁻¹ e
+                per_scenario("gamma", "rad·s/V", Range, 0.005, 0.0013),
+            ],
+        },
+        // Law (33)/(34). Table 3: K₁ = 250, K₂ = 40, K₃ = 300, K = 250, Ψ = 1000;
+        // Table 5: K₁ = 180, K₂ = 40, K₃ = 550, K = 0.5, Ψ = 0.001.
+        BuiltinLaw {
+            kind: LawKind::Pbvc2,
+            name: "pbvc2",
+            equation: "(33)",
+            code: 2,
+            per_joint_voltage: true,
+            gains: &[
+                // Position, velocity and integral error gains K₁, K₂, K₃ of (33)
+                per_scenario("k1", "V/rad", Feedback, 250.0, 180.0),
+                per_scenario("k2", "V·s/rad", Feedback, 40.0, 40.0),
+                per_scenario("k3", "V/(rad·s)", Feedback, 300.0, 550.0),
+                // Passivating output-feedback gain K of (18)/(33)
+                per_scenario("k", "-", Range, 250.0, 0.5),
+                // Adaptation weight Ψ of (34): the estimate moves at rate −Ψ⁻¹ Bᵀ P* X
+                per_scenario("psi", "-", Range, 1000.0, 0.001),
+            ],
+        },
+        // Law (45)–(47), Section E: k_p = diag(13.2, 20), k_d = diag(6, 10),
+        // τ̄ = [45, 12] N·m.
+        BuiltinLaw {
+            kind: LawKind::Torque,
+            name: "torque",
+            equation: "(45)",
+            code: 3,
+            per_joint_voltage: false,
+            gains: &[
+                // Proportional and derivative gains k_p, k_d of (45)
+                per_joint("kp", "1/s²", 13.2, 20.0),
+                per_joint("kd", "1/s", 6.0, 10.0),
+                // Torque bound τ̄ of the limiter (46)–(47)
+                per_joint("tau_max_nm", "N·m", 45.0, 12.0),
+            ],
+        },
+    ]
+};
+
+/// The position of `law`'s gain `name` in its row of [`BUILTIN_LAWS`] (and of
+/// `JointGains`). Meant for constants (`const K: usize = gain_index(LawKind::Pbvc1,
+/// "k")`): a name the registry lacks stops the build there, not the run.
+pub const fn gain_index(law: LawKind, name: &str) -> usize {
+    let gains = BUILTIN_LAWS[law as usize].gains;
+    let mut i = 0;
+    while i < gains.len() {
+        if str_eq(gains[i].name, name) {
+            return i;
+        }
+        i += 1;
+    }
+    panic!("no such gain in the law registry")
+}
+
+const fn str_eq(a: &str, b: &str) -> bool {
+    let (a, b) = (a.as_bytes(), b.as_bytes());
+    if a.len() != b.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < a.len() {
+        if a[i] != b[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
 
 impl LawKind {
     /// Its row of [`BUILTIN_LAWS`].
@@ -100,6 +261,17 @@ impl LawKind {
     /// The paper's equation number of the law: `(24)`, `(33)`, `(45)`.
     pub fn equation(self) -> &'static str {
         self.info().equation
+    }
+
+    /// Its gains ([`BuiltinLaw::gains`]).
+    pub fn gains(self) -> &'static [GainSpec] {
+        self.info().gains
+    }
+
+    /// Its gains' names, as `name, name, …` (for messages).
+    pub fn gain_names(self) -> String {
+        let names: Vec<&str> = self.gains().iter().map(|g| g.name).collect();
+        names.join(", ")
     }
 }
 
@@ -256,7 +428,18 @@ mod tests {
                 format!("{:?}", b.name)
             );
             assert_eq!(b.code & EXTERNAL_CODE_BIT, 0);
+            assert!(b.gains.len() <= MAX_LAW_GAINS, "{}", b.name);
+            for (i, g) in b.gains.iter().enumerate() {
+                assert!(
+                    b.gains[..i].iter().all(|o| o.name != g.name),
+                    "{}.{} named twice",
+                    b.name,
+                    g.name
+                );
+                assert_eq!(gain_index(b.kind, g.name), i);
+            }
         }
+        assert_eq!(LawKind::Pbvc2.gain_names(), "k1, k2, k3, k, psi");
     }
 
     #[test]

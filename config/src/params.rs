@@ -37,183 +37,162 @@ pub struct MotorParams {
     pub gear_ratio: f64,
 }
 
-/// Gains of the first-order PBVC, laws (24)/(25); one scalar per joint, the paper's
-/// diagonal matrices having equal entries.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Pbvc1Gains {
-    /// Error feedback gain K of (24) [V/rad]
-    pub k: f64,
-    /// Adaptation weight Γ of (25); the estimate moves at rate −Γ⁻¹ e [rad·s/V]
-    pub gamma: f64,
-}
+pub use crate::kinds::{GainBound, GainSpec};
+use crate::kinds::{LawKind, Scenario, BUILTIN_LAWS, MAX_LAW_GAINS};
 
-/// Gains of the second-order PBVC, laws (33)/(34).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Pbvc2Gains {
-    /// Position error gain K₁ of (33) [V/rad]
-    pub k1: f64,
-    /// Velocity error gain K₂ of (33) [V·s/rad]
-    pub k2: f64,
-    /// Integral error gain K₃ of (33) [V/(rad·s)]
-    pub k3: f64,
-    /// Passivating output-feedback gain K of (18)/(33) [-]
-    pub k: f64,
-    /// Adaptation weight Ψ of (34); the estimate moves at rate −Ψ⁻¹ Bᵀ P* X [-]
-    pub psi: f64,
-}
-
-/// One joint's gains of the torque controller (45)–(47).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TorqueJointGains {
-    /// Proportional gain k_p of (45) [1/s²]
-    pub kp: f64,
-    /// Derivative gain k_d of (45) [1/s]
-    pub kd: f64,
-    /// Torque bound τ̄ of the limiter (46)–(47) [N·m]
-    pub tau_max_nm: f64,
-}
-
-/// One joint's gains of every law, so that a run (or a later hot swap) can pick any of
-/// them for that joint.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+/// One joint's gains of every built-in law, so that a run (or a later hot swap) can
+/// pick any of them for that joint: per law, the values of its gains in the order of
+/// the law registry ([`crate::kinds::BUILTIN_LAWS`]), which names them. Serialised as
+/// `{ <law> = { <gain> = value, … }, … }` (`joints[i].gains.pbvc1.k`), every gain of
+/// every law present, nothing else.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointGains {
-    /// Law (24)/(25)
-    pub pbvc1: Pbvc1Gains,
-    /// Law (33)/(34)
-    pub pbvc2: Pbvc2Gains,
-    /// Law (45)–(47)
-    pub torque: TorqueJointGains,
+    values: [[f64; MAX_LAW_GAINS]; BUILTIN_LAWS.len()],
 }
 
-/// How a gain's magnitude is bounded (see `config::checks`): a feedback gain may not
-/// turn a small error into more than the voltage limit; every other gain lies within
-/// a fixed range.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum GainBound {
-    /// K, K₁, K₂, K₃: at most v_max / `GAIN_SATURATING_ERROR`
-    Feedback,
-    /// Γ, Ψ, the passivating K, k_p, k_d, τ̄: within `GAIN_RANGE`
-    Range,
+impl JointGains {
+    /// Joint `j`'s gains in the paper's runs of `scenario` (the registry's defaults).
+    pub fn paper(scenario: Scenario, j: usize) -> JointGains {
+        let mut values = [[0.0; MAX_LAW_GAINS]; BUILTIN_LAWS.len()];
+        for (row, law) in values.iter_mut().zip(BUILTIN_LAWS) {
+            for (v, g) in row.iter_mut().zip(law.gains) {
+                *v = g.default.value(scenario, j);
+            }
+        }
+        JointGains { values }
+    }
+
+    /// `law`'s gains, in its registry order (index them with
+    /// [`crate::kinds::gain_index`]).
+    pub fn law(&self, law: LawKind) -> &[f64] {
+        &self.values[law as usize][..law.gains().len()]
+    }
+
+    /// `law`'s gains with their specs, in registry order.
+    pub fn of(&self, law: LawKind) -> impl Iterator<Item = (&'static GainSpec, f64)> + '_ {
+        law.gains().iter().zip(self.law(law).iter().copied())
+    }
+
+    /// `law`'s gain `name`, if it has one.
+    pub fn get(&self, law: LawKind, name: &str) -> Option<f64> {
+        let i = law.gains().iter().position(|g| g.name == name)?;
+        Some(self.values[law as usize][i])
+    }
+
+    /// Sets `law`'s gain `name`; an error names the law's gains. (The caller
+    /// validates the value: `RunConfig::into_valid`.)
+    pub fn set(&mut self, law: LawKind, name: &str, value: f64) -> Result<(), String> {
+        let Some(i) = law.gains().iter().position(|g| g.name == name) else {
+            return Err(format!(
+                "gain {name:?} does not exist for law {} (its gains: {})",
+                law.name(),
+                law.gain_names()
+            ));
+        };
+        self.values[law as usize][i] = value;
+        Ok(())
+    }
 }
 
-/// One gain of a built-in law, by name: the one place a gain's name, unit and bound
-/// are written. `--gains NAME=VALUE`, the checks and the controller's messages read it.
-#[derive(Clone, Copy)]
-pub struct GainField {
-    /// Its law
-    pub law: crate::kinds::LawKind,
-    /// Its name in `--gains` and in the stack file (`joints[i].gains.<law>.<name>`)
-    pub name: &'static str,
-    /// Its unit
-    pub unit: &'static str,
-    /// How its magnitude is bounded
-    pub bound: GainBound,
-    /// Reads it from a joint's gains
-    pub get: fn(&JointGains) -> f64,
-    /// Writes it into a joint's gains
-    pub set: fn(&mut JointGains, f64),
+impl Serialize for JointGains {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        struct Row<'a>(&'a JointGains, LawKind);
+        impl Serialize for Row<'_> {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                let mut m = s.serialize_map(Some(self.1.gains().len()))?;
+                for (g, v) in self.0.of(self.1) {
+                    m.serialize_entry(g.name, &v)?;
+                }
+                m.end()
+            }
+        }
+        let mut m = s.serialize_map(Some(BUILTIN_LAWS.len()))?;
+        for law in BUILTIN_LAWS {
+            m.serialize_entry(law.name, &Row(self, law.kind))?;
+        }
+        m.end()
+    }
 }
 
-/// Every gain of every built-in law, in the order the checks report them.
-pub const GAIN_FIELDS: &[GainField] = {
-    use crate::kinds::LawKind::{Pbvc1, Pbvc2, Torque};
-    use GainBound::{Feedback, Range};
-    &[
-        GainField {
-            law: Pbvc1,
-            name: "k",
-            unit: "V/rad",
-            bound: Feedback,
-            get: |g| g.pbvc1.k,
-            set: |g, v| g.pbvc1.k = v,
-        },
-        GainField {
-            law: Pbvc1,
-            name: "gamma",
-            unit: "rad·s/V",
-            bound: Range,
-            get: |g| g.pbvc1.gamma,
-            set: |g, v| g.pbvc1.gamma = v,
-        },
-        GainField {
-            law: Pbvc2,
-            name: "k1",
-            unit: "V/rad",
-            bound: Feedback,
-            get: |g| g.pbvc2.k1,
-            set: |g, v| g.pbvc2.k1 = v,
-        },
-        GainField {
-            law: Pbvc2,
-            name: "k2",
-            unit: "V·s/rad",
-            bound: Feedback,
-            get: |g| g.pbvc2.k2,
-            set: |g, v| g.pbvc2.k2 = v,
-        },
-        GainField {
-            law: Pbvc2,
-            name: "k3",
-            unit: "V/(rad·s)",
-            bound: Feedback,
-            get: |g| g.pbvc2.k3,
-            set: |g, v| g.pbvc2.k3 = v,
-        },
-        GainField {
-            law: Pbvc2,
-            name: "k",
-            unit: "-",
-            bound: Range,
-            get: |g| g.pbvc2.k,
-            set: |g, v| g.pbvc2.k = v,
-        },
-        GainField {
-            law: Pbvc2,
-            name: "psi",
-            unit: "-",
-            bound: Range,
-            get: |g| g.pbvc2.psi,
-            set: |g, v| g.pbvc2.psi = v,
-        },
-        GainField {
-            law: Torque,
-            name: "kp",
-            unit: "1/s²",
-            bound: Range,
-            get: |g| g.torque.kp,
-            set: |g, v| g.torque.kp = v,
-        },
-        GainField {
-            law: Torque,
-            name: "kd",
-            unit: "1/s",
-            bound: Range,
-            get: |g| g.torque.kd,
-            set: |g, v| g.torque.kd = v,
-        },
-        GainField {
-            law: Torque,
-            name: "tau_max_nm",
-            unit: "N·m",
-            bound: Range,
-            get: |g| g.torque.tau_max_nm,
-            set: |g, v| g.torque.tau_max_nm = v,
-        },
-    ]
-};
-
-/// The gains of `law`, as `name, name, …` (for messages).
-pub fn gain_names(law: crate::kinds::LawKind) -> String {
-    let names: Vec<&str> = GAIN_FIELDS
-        .iter()
-        .filter(|f| f.law == law)
-        .map(|f| f.name)
-        .collect();
-    names.join(", ")
+impl<'de> Deserialize<'de> for JointGains {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::{DeserializeSeed, Error, MapAccess, Visitor};
+        use std::fmt;
+        type Row = [f64; MAX_LAW_GAINS];
+        // One law's table: every gain once, nothing else.
+        struct LawRow(LawKind);
+        impl<'de> DeserializeSeed<'de> for LawRow {
+            type Value = Row;
+            fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<Row, D::Error> {
+                d.deserialize_map(self)
+            }
+        }
+        impl<'de> Visitor<'de> for LawRow {
+            type Value = Row;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                write!(
+                    f,
+                    "the gains of law {} ({})",
+                    self.0.name(),
+                    self.0.gain_names()
+                )
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Row, A::Error> {
+                let specs = self.0.gains();
+                let mut row = [0.0; MAX_LAW_GAINS];
+                let mut seen = [false; MAX_LAW_GAINS];
+                while let Some(name) = map.next_key::<String>()? {
+                    let Some(i) = specs.iter().position(|g| g.name == name) else {
+                        return Err(A::Error::custom(format!(
+                            "unknown field `{name}`, expected one of {}",
+                            self.0.gain_names()
+                        )));
+                    };
+                    if seen[i] {
+                        return Err(A::Error::duplicate_field(specs[i].name));
+                    }
+                    row[i] = map.next_value()?;
+                    seen[i] = true;
+                }
+                match specs.iter().zip(seen).find(|(_, s)| !s) {
+                    Some((g, _)) => Err(A::Error::missing_field(g.name)),
+                    None => Ok(row),
+                }
+            }
+        }
+        struct Laws;
+        impl<'de> Visitor<'de> for Laws {
+            type Value = JointGains;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a table of gains per law")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<JointGains, A::Error> {
+                let mut values = [[0.0; MAX_LAW_GAINS]; BUILTIN_LAWS.len()];
+                let mut seen = [false; BUILTIN_LAWS.len()];
+                while let Some(name) = map.next_key::<String>()? {
+                    let Some(law) = BUILTIN_LAWS.iter().find(|l| l.name == name) else {
+                        let names: Vec<&str> = BUILTIN_LAWS.iter().map(|l| l.name).collect();
+                        return Err(A::Error::custom(format!(
+                            "unknown field `{name}`, expected one of {} (an external law's gains are joints[i].exec_gains)",
+                            names.join(", ")
+                        )));
+                    };
+                    let i = law.kind as usize;
+                    if seen[i] {
+                        return Err(A::Error::duplicate_field(law.name));
+                    }
+                    values[i] = map.next_value_seed(LawRow(law.kind))?;
+                    seen[i] = true;
+                }
+                match BUILTIN_LAWS.iter().zip(seen).find(|(_, s)| !s) {
+                    Some((law, _)) => Err(A::Error::missing_field(law.name)),
+                    None => Ok(JointGains { values }),
+                }
+            }
+        }
+        d.deserialize_map(Laws)
+    }
 }
 
 impl MotorParams {
@@ -260,33 +239,78 @@ mod tests {
     use crate::presets::MOTOR;
 
     #[test]
-    fn every_gain_is_named_once_and_reads_back_what_was_written() {
-        let mut g = crate::presets::joint_gains(crate::kinds::Scenario::Tracking, 0);
-        for (i, f) in GAIN_FIELDS.iter().enumerate() {
-            assert!(
-                GAIN_FIELDS[..i]
-                    .iter()
-                    .all(|o| (o.law, o.name) != (f.law, f.name)),
-                "{} named twice",
-                f.name
-            );
-            let v = 1000.0 + i as f64;
-            (f.set)(&mut g, v);
-            assert_eq!((f.get)(&g), v, "{}.{}", f.law.name(), f.name);
-        }
-        // Each write landed in its own field: every value is still the one written.
-        for (i, f) in GAIN_FIELDS.iter().enumerate() {
-            assert_eq!((f.get)(&g), 1000.0 + i as f64);
-        }
+    fn gains_read_back_by_name_and_keep_their_shape_on_the_wire() {
+        let mut g = JointGains::paper(Scenario::Tracking, 1);
+        assert_eq!(g.get(LawKind::Pbvc1, "k"), Some(150.0));
         assert_eq!(
-            GAIN_FIELDS.len(),
-            10,
-            "2 + 5 + 3 gains: the fields of JointGains"
+            g.get(LawKind::Torque, "tau_max_nm"),
+            Some(12.0),
+            "joint 2's"
         );
         assert_eq!(
-            gain_names(crate::kinds::LawKind::Pbvc2),
-            "k1, k2, k3, k, psi"
+            JointGains::paper(Scenario::Regulation, 0).get(LawKind::Pbvc2, "psi"),
+            Some(1000.0)
         );
+        assert_eq!(g.get(LawKind::Pbvc1, "k1"), None);
+        let e = g.set(LawKind::Pbvc1, "k1", 1.0).unwrap_err();
+        assert!(e.contains("its gains: k, gamma"), "{e}");
+        // Each write lands in its own slot.
+        let mut n = 0.0;
+        for law in BUILTIN_LAWS {
+            for spec in law.gains {
+                n += 1.0;
+                g.set(law.kind, spec.name, n).unwrap();
+            }
+        }
+        let mut m = 0.0;
+        for law in BUILTIN_LAWS {
+            for (spec, v) in g.of(law.kind) {
+                m += 1.0;
+                assert_eq!(v, m, "{}.{}", law.name, spec.name);
+            }
+        }
+        assert_eq!(m, 10.0, "2 + 5 + 3 gains");
+        // The wire shape: law → gain → value, and back.
+        let json = serde_json::to_string(&JointGains::paper(Scenario::Tracking, 0)).unwrap();
+        assert!(
+            json.starts_with(r#"{"pbvc1":{"k":150.0,"gamma":0.0013},"pbvc2":{"k1":180.0"#),
+            "{json}"
+        );
+        let back: JointGains = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, JointGains::paper(Scenario::Tracking, 0));
+        let json = serde_json::to_string(&g).unwrap();
+        assert_eq!(serde_json::from_str::<JointGains>(&json).unwrap(), g);
+        // Unknown, missing and repeated gains or laws are refused, with the names.
+        let bad = [
+            (
+                json.replace(r#""gamma""#, r#""gama""#),
+                "unknown field `gama`, expected one of k, gamma",
+            ),
+            (json.replace(r#","gamma":2.0"#, ""), "missing field `gamma`"),
+            (
+                json.replace(r#""pbvc1""#, r#""pd""#),
+                "unknown field `pd`, expected one of pbvc1, pbvc2, torque",
+            ),
+            (
+                json.replace(r#""gamma":2.0"#, r#""k":2.0"#),
+                "duplicate field `k`",
+            ),
+            (
+                json.replace(r#""gamma":2.0"#, r#""gamma":"x""#),
+                "invalid type: string",
+            ),
+        ];
+        for (text, want) in bad {
+            let e = serde_json::from_str::<JointGains>(&text)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(want), "{text}: {e}");
+        }
+        let no_torque = json.split(r#","torque""#).next().unwrap().to_string() + "}";
+        let e = serde_json::from_str::<JointGains>(&no_torque)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("missing field `torque`"), "{e}");
     }
 
     #[test]

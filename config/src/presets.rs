@@ -4,9 +4,7 @@
 //! Values the paper leaves open (see `shared/paper/NOTES.md`) are marked as our choice.
 
 use crate::kinds::Scenario;
-use crate::params::{
-    JointGains, LinkParams, MotorParams, Pbvc1Gains, Pbvc2Gains, TorqueJointGains,
-};
+use crate::params::{JointGains, LinkParams, MotorParams};
 
 /// Gravitational acceleration [m/s²] (paper, Section "Results": g = 9.81).
 pub const GRAVITY_M_S2: f64 = 9.81;
@@ -50,67 +48,10 @@ pub const MOTOR: MotorParams = MotorParams {
     gear_ratio: 0.01,
 };
 
-/// Law (24)/(25) gains. Table 3 (regulation): K = 100, Γ = 0.005;
-/// Table 5 (tracking): K = 150, Γ = 0.0013.
-pub fn pbvc1_gains(scenario: Scenario) -> Pbvc1Gains {
-    match scenario {
-        Scenario::Regulation => Pbvc1Gains {
-            k: 100.0,
-            gamma: 0.005,
-        },
-        Scenario::Tracking => Pbvc1Gains {
-            k: 150.0,
-            gamma: 0.0013,
-        },
-    }
-}
-
-/// Law (33)/(34) gains. Table 3 (regulation): K₁ = 250, K₂ = 40, K₃ = 300, K = 250,
-/// Ψ = 1000; Table 5 (tracking): K₁ = 180, K₂ = 40, K₃ = 550, K = 0.5, Ψ = 0.001.
-pub fn pbvc2_gains(scenario: Scenario) -> Pbvc2Gains {
-    match scenario {
-        Scenario::Regulation => Pbvc2Gains {
-            k1: 250.0,
-            k2: 40.0,
-            k3: 300.0,
-            k: 250.0,
-            psi: 1000.0,
-        },
-        Scenario::Tracking => Pbvc2Gains {
-            k1: 180.0,
-            k2: 40.0,
-            k3: 550.0,
-            k: 0.5,
-            psi: 0.001,
-        },
-    }
-}
-
-/// Law (45)–(47) gains of joint `j` (Section E): k_d = diag(6, 10), k_p = diag(13.2,
-/// 20), τ̄ = [45, 12] N·m. Joints beyond the second (not in the paper) take joint 2's.
-pub fn torque_gains(j: usize) -> TorqueJointGains {
-    if j == 0 {
-        TorqueJointGains {
-            kp: 13.2,
-            kd: 6.0,
-            tau_max_nm: 45.0,
-        }
-    } else {
-        TorqueJointGains {
-            kp: 20.0,
-            kd: 10.0,
-            tau_max_nm: 12.0,
-        }
-    }
-}
-
-/// Every law's gains of joint `j` for a scenario.
+/// Every law's gains of joint `j` for a scenario: Tables 3 and 5, Section E (the law
+/// registry, [`crate::kinds::BUILTIN_LAWS`], holds the values).
 pub fn joint_gains(scenario: Scenario, j: usize) -> JointGains {
-    JointGains {
-        pbvc1: pbvc1_gains(scenario),
-        pbvc2: pbvc2_gains(scenario),
-        torque: torque_gains(j),
-    }
+    JointGains::paper(scenario, j)
 }
 
 /// The links of the paper's arm with `joints` joints (beyond the second, link 2 again).

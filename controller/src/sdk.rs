@@ -157,11 +157,8 @@ impl Description {
     pub fn default_from_config(&mut self, joint: &ipc_types::params::JointGains, id: &LawId) {
         let Some(law) = id.builtin() else { return };
         for g in &mut self.gains {
-            let field = ipc_types::params::GAIN_FIELDS
-                .iter()
-                .find(|f| f.law == law && f.name == g.name);
-            if let Some(f) = field {
-                g.default = (f.get)(joint);
+            if let Some(v) = joint.get(law, &g.name) {
+                g.default = v;
             }
         }
     }

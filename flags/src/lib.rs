@@ -5,8 +5,8 @@
 use anyhow::{bail, Context};
 use clap::Args;
 use ipc_types::config::{
-    defaults, ClockMode, ConfigError, Disturbance, LawKind, RunConfig, Scenario, ValidConfig,
-    WakeMode,
+    defaults, ClockMode, ConfigError, Disturbance, LawId, LawKind, RunConfig, Scenario,
+    ValidConfig, WakeMode,
 };
 use ipc_types::presets;
 use std::path::PathBuf;
@@ -452,12 +452,20 @@ pub fn parse_swap(s: &str) -> Result<ipc_types::config::ScriptedSwap, String> {
     let joint = j
         .parse::<usize>()
         .map_err(|_| format!("{s:?}: {j:?} is not a joint index"))?;
-    let law = match *l {
-        "pbvc1" => LawKind::Pbvc1,
-        "pbvc2" => LawKind::Pbvc2,
-        other => {
+    let per_joint = || {
+        let names: Vec<&str> = ipc_types::config::BUILTIN_LAWS
+            .iter()
+            .filter(|b| b.per_joint_voltage)
+            .map(|b| b.name)
+            .collect();
+        names.join(", ")
+    };
+    let law = match LawId::parse(l) {
+        Ok(LawId::Builtin(k)) if k.is_voltage_law() => k,
+        _ => {
             return Err(format!(
-                "{s:?}: {other:?} is not a per-joint law (pbvc1 or pbvc2)"
+                "{s:?}: {l:?} is not a built-in per-joint law ({}; an external law swaps in with `swap --exec` or a stack file's swaps)",
+                per_joint()
             ))
         }
     };

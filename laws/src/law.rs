@@ -1,8 +1,12 @@
-//! The per-joint control-law trait and the registry that builds a law from the run
-//! configuration. Adding a law means one file implementing [`JointLaw`] and one arm in
-//! [`build_joint_law`].
+//! The per-joint control-law trait and the constructor that builds a law from the run
+//! configuration. A new built-in law is one file implementing [`JointLaw`] (its typed
+//! gains read through `edrm_config::kinds::gain_index`) plus its registration: a
+//! `LawKind` variant and its row in the law registry (`edrm_config::kinds::BUILTIN_LAWS`:
+//! name, equation, wire code, gains with units, bounds and the paper's values), and its
+//! arm in [`build_joint_law`].
 
-use crate::{pbvc1::Pbvc1, pbvc2::Pbvc2};
+use crate::pbvc1::{Pbvc1, Pbvc1Gains};
+use crate::pbvc2::{Pbvc2, Pbvc2Gains};
 use edrm_config::config::{LawId, LawKind, RunConfig, ValidConfig};
 
 /// What a per-joint law sees each period.
@@ -96,8 +100,8 @@ pub fn build_joint_law(
         .map(|jc| jc.gains)
         .ok_or(LawError::NoSuchJoint(joint))?;
     match law {
-        LawKind::Pbvc1 => Ok(Box::new(Pbvc1::new(g.pbvc1, cfg.scenario, dt))),
-        LawKind::Pbvc2 => Ok(Box::new(Pbvc2::new(g.pbvc2, cfg.scenario, dt)?)),
+        LawKind::Pbvc1 => Ok(Box::new(Pbvc1::new(Pbvc1Gains::of(&g), cfg.scenario, dt))),
+        LawKind::Pbvc2 => Ok(Box::new(Pbvc2::new(Pbvc2Gains::of(&g), cfg.scenario, dt)?)),
         LawKind::Torque => Err(LawError::NotPerJoint("torque")),
     }
 }
@@ -136,26 +140,23 @@ pub fn with_gains(
     changed.into_valid().map_err(|e| e.to_string())
 }
 
-/// Overrides gains of `law` from `name=value,…` (pbvc1: `k`, `gamma`; pbvc2: `k1`, `k2`,
-/// `k3`, `k`, `psi`), the one place a gain is set by name. The caller validates the
-/// result (field ranges, then Remark 2 when the law is built).
+/// Overrides gains of `law` from `name=value,…` (the law registry names them: pbvc1
+/// `k`, `gamma`; pbvc2 `k1`, `k2`, `k3`, `k`, `psi`), the one place a gain is set by
+/// name. The caller validates the result (field ranges, then Remark 2 when the law is
+/// built).
 pub fn override_gains(
     gains: &mut edrm_config::params::JointGains,
     law: LawKind,
     spec: &str,
 ) -> Result<(), String> {
-    use edrm_config::params::{gain_names, GAIN_FIELDS};
     for (name, v) in parse_gains(spec)? {
-        let Some(f) = GAIN_FIELDS.iter().find(|f| f.law == law && f.name == name) else {
-            return Err(format!(
-                "gain {name:?} does not exist for law {} (its gains: {}; pbvc1: {}; pbvc2: {})",
-                law.name(),
-                gain_names(law),
-                gain_names(LawKind::Pbvc1),
-                gain_names(LawKind::Pbvc2)
-            ));
-        };
-        (f.set)(gains, v);
+        gains.set(law, name, v).map_err(|e| {
+            format!(
+                "{e}; pbvc1: {}; pbvc2: {}",
+                LawKind::Pbvc1.gain_names(),
+                LawKind::Pbvc2.gain_names()
+            )
+        })?;
     }
     Ok(())
 }

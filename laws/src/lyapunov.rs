@@ -44,13 +44,13 @@ pub fn residual(a: &Matrix3<f64>, p: &Matrix3<f64>) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::pbvc2::Pbvc2Gains;
     use edrm_config::config::Scenario;
-    use edrm_config::presets::pbvc2_gains;
 
     #[test]
     fn solutions_of_paper_gains_have_tiny_residual_and_are_positive_definite() {
         for s in [Scenario::Regulation, Scenario::Tracking] {
-            let g = pbvc2_gains(s);
+            let g = Pbvc2Gains::paper(s);
             let a = companion(g.k1, g.k2, g.k3);
             let p = solve(&a).unwrap();
             assert!(

@@ -4,7 +4,36 @@
 use crate::law::{expect_state, windup_blocks, JointInput, JointLaw, LawError, LawState};
 use crate::trajectory::reference;
 use edrm_config::config::{LawKind, Scenario};
-use edrm_config::params::Pbvc1Gains;
+use edrm_config::kinds::gain_index;
+use edrm_config::params::JointGains;
+
+/// Gains of law (24)/(25), as the law registry (`edrm_config::kinds::BUILTIN_LAWS`)
+/// names them; one scalar per joint, the paper's diagonal matrices having equal entries.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pbvc1Gains {
+    /// Error feedback gain K of (24) [V/rad]
+    pub k: f64,
+    /// Adaptation weight Γ of (25); the estimate moves at rate −Γ⁻¹ e [rad·s/V]
+    pub gamma: f64,
+}
+
+impl Pbvc1Gains {
+    /// This law's gains among a joint's.
+    pub fn of(gains: &JointGains) -> Self {
+        const K: usize = gain_index(LawKind::Pbvc1, "k");
+        const GAMMA: usize = gain_index(LawKind::Pbvc1, "gamma");
+        let g = gains.law(LawKind::Pbvc1);
+        Pbvc1Gains {
+            k: g[K],
+            gamma: g[GAMMA],
+        }
+    }
+
+    /// The gains in the paper's runs of `scenario` (Tables 3 and 5).
+    pub fn paper(scenario: Scenario) -> Self {
+        Self::of(&JointGains::paper(scenario, 0))
+    }
+}
 
 /// Law (24)/(25) for one joint.
 #[derive(Debug, Clone)]

@@ -11,8 +11,49 @@ use crate::law::{expect_state, windup_blocks, JointInput, JointLaw, LawError, La
 use crate::lyapunov;
 use crate::trajectory::reference;
 use edrm_config::config::{LawKind, Scenario};
-use edrm_config::params::Pbvc2Gains;
+use edrm_config::kinds::gain_index;
+use edrm_config::params::JointGains;
 use nalgebra::Matrix3;
+
+/// Gains of law (33)/(34), as the law registry (`edrm_config::kinds::BUILTIN_LAWS`)
+/// names them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pbvc2Gains {
+    /// Position error gain K₁ of (33) [V/rad]
+    pub k1: f64,
+    /// Velocity error gain K₂ of (33) [V·s/rad]
+    pub k2: f64,
+    /// Integral error gain K₃ of (33) [V/(rad·s)]
+    pub k3: f64,
+    /// Passivating output-feedback gain K of (18)/(33) [-]
+    pub k: f64,
+    /// Adaptation weight Ψ of (34); the estimate moves at rate −Ψ⁻¹ Bᵀ P* X [-]
+    pub psi: f64,
+}
+
+impl Pbvc2Gains {
+    /// This law's gains among a joint's.
+    pub fn of(gains: &JointGains) -> Self {
+        const K1: usize = gain_index(LawKind::Pbvc2, "k1");
+        const K2: usize = gain_index(LawKind::Pbvc2, "k2");
+        const K3: usize = gain_index(LawKind::Pbvc2, "k3");
+        const K: usize = gain_index(LawKind::Pbvc2, "k");
+        const PSI: usize = gain_index(LawKind::Pbvc2, "psi");
+        let g = gains.law(LawKind::Pbvc2);
+        Pbvc2Gains {
+            k1: g[K1],
+            k2: g[K2],
+            k3: g[K3],
+            k: g[K],
+            psi: g[PSI],
+        }
+    }
+
+    /// The gains in the paper's runs of `scenario` (Tables 3 and 5).
+    pub fn paper(scenario: Scenario) -> Self {
+        Self::of(&JointGains::paper(scenario, 0))
+    }
+}
 
 /// The last rows of P and P* and the closed-loop gains, derived from the gains.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -174,7 +215,9 @@ impl JointLaw for Pbvc2 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use edrm_config::presets::pbvc2_gains;
+    fn pbvc2_gains(s: Scenario) -> Pbvc2Gains {
+        Pbvc2Gains::paper(s)
+    }
 
     #[test]
     fn paper_designs_solve_both_lyapunov_equations() {

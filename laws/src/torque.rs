@@ -5,7 +5,8 @@
 //! actuators), as in the paper's comparison.
 
 use crate::trajectory::reference;
-use edrm_config::config::{RunConfig, Scenario};
+use edrm_config::config::{LawKind, RunConfig, Scenario};
+use edrm_config::kinds::gain_index;
 use edrm_config::presets::GRAVITY_M_S2;
 use edrm_config::MAX_JOINTS;
 use model::{Arm, JVec};
@@ -16,6 +17,12 @@ pub fn limit(u: f64, tau_max: f64) -> f64 {
     let f = if u.abs() <= tau_max { 0.0 } else { u.signum() };
     u + (tau_max - u.abs()) * f
 }
+
+/// The places of k_p, k_d and τ̄ among the law's gains (the law registry,
+/// `edrm_config::kinds::BUILTIN_LAWS`, names them).
+const KP: usize = gain_index(LawKind::Torque, "kp");
+const KD: usize = gain_index(LawKind::Torque, "kd");
+const TAU_MAX: usize = gain_index(LawKind::Torque, "tau_max_nm");
 
 /// Law (45)–(47) for all joints.
 #[derive(Debug, Clone)]
@@ -37,19 +44,19 @@ pub struct TorqueLaw {
 impl TorqueLaw {
     /// The law of a run, its arm model equal to the plant's (the paper's assumption).
     pub fn from_config(cfg: &RunConfig) -> Self {
-        let per_joint = |f: fn(&edrm_config::params::TorqueJointGains) -> f64| {
+        let per_joint = |i: usize| {
             let mut x = JVec::zeros();
             for (j, jc) in cfg.joints.iter().enumerate() {
-                x[j] = f(&jc.gains.torque);
+                x[j] = jc.gains.law(LawKind::Torque)[i];
             }
             x
         };
         TorqueLaw {
             arm: Arm::new(&cfg.links(), GRAVITY_M_S2),
             scenario: cfg.scenario,
-            kp: per_joint(|g| g.kp),
-            kd: per_joint(|g| g.kd),
-            tau_max_nm: per_joint(|g| g.tau_max_nm),
+            kp: per_joint(KP),
+            kd: per_joint(KD),
+            tau_max_nm: per_joint(TAU_MAX),
             limited: [0; MAX_JOINTS],
         }
     }
@@ -85,7 +92,6 @@ impl TorqueLaw {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use edrm_config::config::LawKind;
 
     #[test]
     fn limiter_saturates_at_the_bound_and_passes_inside() {
@@ -112,12 +118,12 @@ mod tests {
         let mut a = JVec::zeros();
         for j in 0..2 {
             a[j] = r.qdd_rad_s2
-                - cfg.joints[j].gains.torque.kd * (qd[j] - r.qd_rad_s)
-                - cfg.joints[j].gains.torque.kp * (q[j] - r.q_rad);
+                - cfg.joints[j].gains.law(LawKind::Torque)[KD] * (qd[j] - r.qd_rad_s)
+                - cfg.joints[j].gains.law(LawKind::Torque)[KP] * (q[j] - r.q_rad);
         }
         let u = arm.mass_matrix(&q) * a + arm.coriolis(&q, &qd) + arm.gravity(&q);
         for j in 0..2 {
-            let bound = cfg.joints[j].gains.torque.tau_max_nm;
+            let bound = cfg.joints[j].gains.law(LawKind::Torque)[TAU_MAX];
             let expect = u[j].clamp(-bound, bound);
             assert!(
                 (tau[j] - expect).abs() < 1e-12,

@@ -312,7 +312,7 @@ mod tests {
         assert_eq!(cfg, paper);
         let mut c = RunConfig::paper(Scenario::Regulation, LawKind::Pbvc2);
         c.joints[1].law = LawKind::Pbvc1.into();
-        c.joints[0].gains.pbvc2.k1 = 123.0;
+        c.joints[0].gains.set(LawKind::Pbvc2, "k1", 123.0).unwrap();
         c.failover.swap_bump_v = Some(0.5);
         c.max_miss_fraction = Some(0.01);
         let text = to_toml(&c).unwrap();
@@ -331,9 +331,12 @@ mod tests {
         assert_eq!(cfg.builtin_law_of(0), Some(LawKind::Pbvc2));
         assert_eq!(cfg.builtin_law_of(1), Some(LawKind::Pbvc1));
         assert_eq!(cfg.builtin_law_of(2), Some(LawKind::Pbvc2));
-        assert_eq!(cfg.joints[1].gains.pbvc1.k, 70.0);
+        assert_eq!(cfg.joints[1].gains.get(LawKind::Pbvc1, "k").unwrap(), 70.0);
         // Table 3's gains (regulation) where the file is silent.
-        assert_eq!(cfg.joints[0].gains.pbvc2.k1, 250.0);
+        assert_eq!(
+            cfg.joints[0].gains.get(LawKind::Pbvc2, "k1").unwrap(),
+            250.0
+        );
         assert_eq!(cfg.joints[2].link, ipc_types::presets::LINK_2);
     }
 
@@ -373,8 +376,12 @@ mod tests {
             ],
         )
         .unwrap();
-        assert_eq!(cfg.joints[1].gains.pbvc1.k, 70.0);
-        assert_eq!(cfg.joints[0].gains.pbvc1.k, 100.0, "Table 3 elsewhere");
+        assert_eq!(cfg.joints[1].gains.get(LawKind::Pbvc1, "k").unwrap(), 70.0);
+        assert_eq!(
+            cfg.joints[0].gains.get(LawKind::Pbvc1, "k").unwrap(),
+            100.0,
+            "Table 3 elsewhere"
+        );
         assert_eq!(cfg.rate_hz, 2000);
         assert_eq!(cfg.rms_window_s, [1.0, 2.0]);
         assert_eq!(cfg.joints(), 2, "an edit of joint 1 keeps the default arm");
@@ -396,8 +403,12 @@ mod tests {
         // The README's pattern on the default arm: two joints, joint 0 edited.
         let cfg = parsed("", &["joints[0].gains.pbvc1.k=70"]).unwrap();
         assert_eq!(cfg.joints(), 2);
-        assert_eq!(cfg.joints[0].gains.pbvc1.k, 70.0);
-        assert_eq!(cfg.joints[1].gains.pbvc1.k, 150.0, "Table 5 on joint 1");
+        assert_eq!(cfg.joints[0].gains.get(LawKind::Pbvc1, "k").unwrap(), 70.0);
+        assert_eq!(
+            cfg.joints[1].gains.get(LawKind::Pbvc1, "k").unwrap(),
+            150.0,
+            "Table 5 on joint 1"
+        );
         assert_eq!(cfg.joints[1].link, ipc_types::presets::LINK_2);
         // An index beyond the arm is an error that says how to grow it.
         let e = format!("{:#}", parsed("", &["joints[3].law=pbvc2"]).unwrap_err());
@@ -415,7 +426,10 @@ mod tests {
         assert_eq!(cfg.joints(), 3);
         assert_eq!(cfg.builtin_law_of(0), Some(LawKind::Pbvc2));
         assert_eq!(cfg.builtin_law_of(1), Some(LawKind::Pbvc1));
-        assert_eq!(cfg.joints[2].gains.pbvc2.k1, 300.0);
+        assert_eq!(
+            cfg.joints[2].gains.get(LawKind::Pbvc2, "k1").unwrap(),
+            300.0
+        );
         assert!(parsed(three, &["joints[3].law=pbvc1"]).is_err());
         // With --joints the arm is that long first.
         let sets = vec!["joints[3].law=pbvc2".to_string()];
@@ -439,7 +453,7 @@ mod tests {
     #[test]
     fn a_validation_error_says_what_the_paper_uses() {
         let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
-        c.joints[1].gains.pbvc1.k = -3.0;
+        c.joints[1].gains.set(LawKind::Pbvc1, "k", -3.0).unwrap();
         let e = c.validate().unwrap_err();
         let t = explain(&e, &c);
         assert!(

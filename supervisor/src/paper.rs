@@ -38,7 +38,8 @@ fn published_for(s: Scenario, l: LawKind) -> (Option<[f64; 2]>, Option<[f64; 2]>
     let i = match l {
         LawKind::Pbvc1 => 0,
         LawKind::Pbvc2 => 1,
-        LawKind::Torque => return (None, None),
+        // Tables 4 and 6 publish only laws (24) and (33).
+        _ => return (None, None),
     };
     match s {
         Scenario::Regulation => (

@@ -145,7 +145,11 @@ fn the_codes_own_paper_figures_do_not_move() {
 fn a_gain_off_by_2_percent_is_caught_by_the_pinned_figures() {
     // The mutation the bands above exist for: K of law (24) 2 % high on joint 0.
     let mut cfg = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
-    cfg.joints[0].gains.pbvc1.k *= 1.02;
+    let k = cfg.joints[0].gains.get(LawKind::Pbvc1, "k").unwrap();
+    cfg.joints[0]
+        .gains
+        .set(LawKind::Pbvc1, "k", k * 1.02)
+        .unwrap();
     let m = sim(&cfg).metrics;
     let pinned = OWN_FIGURES[3].2[0];
     assert!(

@@ -510,10 +510,12 @@ fn gain(field: &str, v: f64, feedback: bool, v_max_v: f64) -> Result<(), ConfigE
 fn gains(c: &RunConfig) -> Result<(), ConfigError> {
     let v = c.v_max_v;
     for (j, jc) in c.joints.iter().enumerate() {
-        for f in crate::params::GAIN_FIELDS {
-            let field = format!("joints[{j}].gains.{}.{}", f.law.name(), f.name);
-            let feedback = f.bound == crate::params::GainBound::Feedback;
-            gain(&field, (f.get)(&jc.gains), feedback, v)?;
+        for law in crate::kinds::BUILTIN_LAWS {
+            for (spec, value) in jc.gains.of(law.kind) {
+                let field = format!("joints[{j}].gains.{}.{}", law.name, spec.name);
+                let feedback = spec.bound == crate::kinds::GainBound::Feedback;
+                gain(&field, value, feedback, v)?;
+            }
         }
     }
     Ok(())

@@ -466,11 +466,12 @@ mod properties {
                 let valid = changed.into_valid().unwrap();
                 prop_assert!(controller::law::check(&valid).is_ok());
                 let g = &valid.joints[1].gains;
-                for v in [g.pbvc1.k, g.pbvc2.k1, g.pbvc2.k2, g.pbvc2.k3] {
-                    prop_assert!(v > 0.0 && v <= valid.v_max_v / 1e-3, "{spec}: {v}");
-                }
-                for v in [g.pbvc1.gamma, g.pbvc2.k, g.pbvc2.psi] {
-                    prop_assert!((1e-6..=1e6).contains(&v), "{spec}: {v}");
+                for (s, v) in g.of(LawKind::Pbvc1).chain(g.of(LawKind::Pbvc2)) {
+                    if s.bound == ipc_types::params::GainBound::Feedback {
+                        prop_assert!(v > 0.0 && v <= valid.v_max_v / 1e-3, "{spec}: {v}");
+                    } else {
+                        prop_assert!((1e-6..=1e6).contains(&v), "{spec}: {v}");
+                    }
                 }
             }
         }

@@ -207,6 +207,12 @@ pub struct FailoverConfig {
     /// voltage limit
     #[serde(default)]
     pub swap_bump_v: Option<f64>,
+    /// Warm spare controller processes, started at launch and again after each is used,
+    /// that a swap, a restart or a standby takes instead of starting a process (no
+    /// fork, exec or node creation in its window); none: one per joint (a swap per
+    /// joint at a time). 0 starts every controller as a process. Voltage laws only.
+    #[serde(default)]
+    pub spares: Option<u32>,
 }
 
 impl Default for FailoverConfig {
@@ -218,6 +224,7 @@ impl Default for FailoverConfig {
             damping_v_s_per_rad: defaults::DAMPING_V_S_PER_RAD,
             restart: false,
             swap_bump_v: None,
+            spares: None,
         }
     }
 }
@@ -546,6 +553,15 @@ impl RunConfig {
                 .get(j)
                 .map_or(0.0, |jc| jc.gains.law(LawKind::Torque)[TAU_MAX])
         }
+    }
+
+    /// The warm spares the run keeps ([`FailoverConfig::spares`], default one per
+    /// joint; none for the centralised torque law, which is never swapped).
+    pub fn spares(&self) -> usize {
+        if !self.voltage_input() {
+            return 0;
+        }
+        self.failover.spares.map_or(self.joints(), |n| n as usize)
     }
 
     /// Number of control periods in the run.

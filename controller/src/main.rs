@@ -40,6 +40,12 @@ struct Args {
     /// Testing only: send one deliberately bad command before each good one.
     #[arg(long, value_enum, hide = true)]
     inject: Option<Inject>,
+    /// Start as a warm spare: open the node and ports, say so, and wait on standard
+    /// input for the supervisor's assignment (joint, law, gains), then run as that
+    /// joint's shadow; exit 0 unused at end of input. The supervisor starts spares
+    /// (`failover.spares`); the joint, law and gains come with the assignment.
+    #[arg(long, conflicts_with_all = ["law", "gains", "shadow", "inject"])]
+    spare: bool,
 }
 
 /// What `--inject KIND` starts before the loop; refused in a build without the
@@ -66,6 +72,9 @@ fn main() -> ExitCode {
     ipc_types::os::signals::terminate_with_parent();
     // Whether the law is (45), and the joint count: for the closing line.
     let mut shape = (false, 0);
+    if args.spare {
+        return spare(&args);
+    }
     let result = load_and_run(&args, &mut shape);
     let who = format!(
         "controller (joint {}, instance {})",
@@ -137,4 +146,76 @@ fn load_and_run(
             let laws = process::Laws::builtin(&cfg, &role)?;
             process::run(&cfg, role, laws)
         })
+}
+
+/// A warm spare's life: ready, assigned (or not needed), then a shadow like any other.
+fn spare(args: &Args) -> ExitCode {
+    let mut who = format!("controller (spare, instance {})", args.instance_id);
+    match run_spare(args, &mut who) {
+        Ok(Some(c)) => {
+            controller::sdk::closing(&args.config, args.instance_id, &who, true, c, None)
+        }
+        Ok(None) => {
+            ipc_types::detail!("{who}: not needed; exiting");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            ipc_types::alarm!("{who}: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Opens the spare's ports at a low priority, says it is ready, waits for its
+/// assignment and runs it; `None` when it was not needed.
+fn run_spare(args: &Args, who: &mut String) -> anyhow::Result<Option<process::ControllerCounters>> {
+    use ipc_types::os::rt;
+    let cfg = RunConfig::load(&args.config)?;
+    let key = ipc_types::auth::inherited_key().map_err(anyhow::Error::msg)?;
+    // Its start-up (node, ports, the laws' first run) at the lowest priority, so it
+    // never competes with a running chain; back to the default once it only waits.
+    rt::set_nice(19);
+    if let Some(w) = rt::lock_memory(&cfg) {
+        ipc_types::alarm!("{who}: warning: {w}");
+    }
+    let spare = process::Spare::open(&cfg, args.instance_id)?;
+    if !rt::set_nice(0) {
+        ipc_types::alarm!("{who}: warning: could not return to nice 0 (needs root or CAP_SYS_NICE): it runs at nice 19 once assigned");
+    }
+    if !ipc_types::spare::say_ready().map_err(anyhow::Error::msg)? {
+        return Ok(None);
+    }
+    let stop = ipc_types::os::signals::termination_requested;
+    let Some(a) = ipc_types::spare::wait_for_assignment(100, stop).map_err(anyhow::Error::msg)?
+    else {
+        return Ok(None);
+    };
+    *who = format!(
+        "controller (joint {}, instance {}, a spare)",
+        a.joint, args.instance_id
+    );
+    if !a.law.is_voltage_law() || a.joint >= cfg.joints() {
+        anyhow::bail!(
+            "assigned joint {} law {}: a spare runs a per-joint law on a joint of the arm ({} joints)",
+            a.joint,
+            a.law.name(),
+            cfg.joints()
+        );
+    }
+    let cfg = match &a.gains {
+        Some(spec) => {
+            controller::law::with_gains(&cfg, a.joint, a.law, spec).map_err(anyhow::Error::msg)?
+        }
+        None => cfg,
+    };
+    let role = Assignment {
+        joint: a.joint,
+        law: a.law.into(),
+        instance_id: args.instance_id,
+        inject: None,
+        shadow: true,
+        key,
+    };
+    let laws = process::Laws::builtin(&cfg, &role)?;
+    spare.run(&cfg, role, laws, a.from_seq).map(Some)
 }

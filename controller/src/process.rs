@@ -158,13 +158,19 @@ struct Io {
 impl Io {
     /// Opens the node and ports of `role` in the run of `cfg`.
     fn open(cfg: &ValidConfig, role: &Assignment) -> anyhow::Result<Io> {
-        let run = cfg.run_id.as_str();
         let tag = if role.law == LawId::Builtin(LawKind::Torque) {
             "controller-all".to_string()
         } else {
             format!("controller-{}-{}", role.joint, role.instance_id)
         };
-        let node = services::node(run, &tag)?;
+        Io::open_as(cfg, &tag, role.shadow)
+    }
+
+    /// Opens the node `tag` and its ports in the run of `cfg` (a shadow's with the
+    /// subscriber to the other instances' commands).
+    fn open_as(cfg: &ValidConfig, tag: &str, shadow: bool) -> anyhow::Result<Io> {
+        let run = cfg.run_id.as_str();
+        let node = services::node(run, tag)?;
         let states = services::subscriber(
             &services::state(&node, run)?,
             services::STATE_BUFFER,
@@ -182,7 +188,7 @@ impl Io {
             .create()
             .map_err(|e| IpcError::new("creating the roster subscriber", e))?;
         // A shadow reads the active controller's commands to import its exported state.
-        let leader = if role.shadow {
+        let leader = if shadow {
             Some(services::subscriber(
                 &services::commands(&node, run)?,
                 services::COMMAND_BUFFER,
@@ -416,10 +422,20 @@ fn torque_commands(
 /// Runs the controller with `laws` until the plant's final state or a termination
 /// request. A joint law's [`JointLaw::name`] must be `role`'s law (its commands carry
 /// that law's code).
-pub fn run(
+pub fn run(cfg: &ValidConfig, role: Assignment, laws: Laws) -> anyhow::Result<ControllerCounters> {
+    let me = ipc_types::os::rt::Role::Controller(role.joint);
+    ipc_types::os::rt::off_loop_core(cfg, me);
+    let io = Io::open(cfg, &role)?;
+    run_open(cfg, role, laws, io, 0)
+}
+
+/// The loop of [`run`] on ports already open, answering states from `from_seq` on.
+fn run_open(
     cfg: &ValidConfig,
     role: Assignment,
     mut laws: Laws,
+    io: Io,
+    from_seq: u64,
 ) -> anyhow::Result<ControllerCounters> {
     if let Laws::Joint(law) = &laws {
         if law.name() != role.law.name() {
@@ -431,8 +447,6 @@ pub fn run(
         }
     }
     let me = ipc_types::os::rt::Role::Controller(role.joint);
-    ipc_types::os::rt::off_loop_core(cfg, me);
-    let io = Io::open(cfg, &role)?;
     let joint = role.joint;
     let mut lp = Loop::new(cfg, role);
     // Real-time set-up (pinning to the loop's core among it) once the start-up work is
@@ -452,7 +466,7 @@ pub fn run(
             lp.counters.saw_final = true;
             break;
         }
-        if lp.last_seq.is_some_and(|s| state.seq <= s) {
+        if lp.last_seq.is_some_and(|s| state.seq <= s) || state.seq < from_seq {
             continue;
         }
         lp.last_seq = Some(state.seq);
@@ -464,4 +478,55 @@ pub fn run(
     // loop runs.
     ipc_types::os::rt::off_loop_core(cfg, me);
     Ok(lp.finish(&laws))
+}
+
+/// A warm spare (see [`ipc_types::spare`]): a controller process whose node and ports
+/// are open before it knows its joint and law, so that becoming a shadow costs a swap
+/// no process start.
+pub struct Spare {
+    io: Io,
+    instance_id: u64,
+}
+
+impl Spare {
+    /// Opens the spare's node and ports in the run of `cfg` (off the loop's core, as
+    /// every start-up is), and runs the built-in laws once on a made-up state, so that
+    /// their code and data are in memory before a swap needs them.
+    pub fn open(cfg: &ValidConfig, instance_id: u64) -> anyhow::Result<Spare> {
+        ipc_types::os::rt::off_loop_core(cfg, ipc_types::os::rt::Role::Controller(0));
+        let io = Io::open_as(cfg, &format!("controller-spare-{instance_id}"), true)?;
+        for law in ipc_types::config::BUILTIN_LAWS
+            .iter()
+            .filter(|b| b.per_joint_voltage)
+        {
+            if let Ok(mut l) = build_joint_law(cfg, 0, law.kind) {
+                let input = JointInput {
+                    t_s: 0.0,
+                    q_rad: 0.0,
+                    qd_rad_s: 0.0,
+                    applied_v: 0.0,
+                };
+                let _ = l.step(&input);
+                let _ = l.export_state();
+            }
+        }
+        Ok(Spare { io, instance_id })
+    }
+
+    /// Its instance id (fixed when it was started).
+    pub fn instance_id(&self) -> u64 {
+        self.instance_id
+    }
+
+    /// Runs as the shadow `role` with `laws` from state `from_seq` on, as [`run`] does
+    /// (the real-time set-up of `role`'s joint comes first).
+    pub fn run(
+        self,
+        cfg: &ValidConfig,
+        role: Assignment,
+        laws: Laws,
+        from_seq: u64,
+    ) -> anyhow::Result<ControllerCounters> {
+        run_open(cfg, role, laws, self.io, from_seq)
+    }
 }

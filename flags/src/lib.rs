@@ -267,6 +267,7 @@ const FLAG_OF: &[(&str, &str)] = &[
     ("failover.hold_periods", "--hold-periods"),
     ("failover.damping_v_s_per_rad", "--damping"),
     ("failover.swap_bump_v", "--swap-bump-v"),
+    ("failover.spares", "--spares"),
 ];
 
 /// The one validation of a configuration, and the only way the supervisor makes a
@@ -374,6 +375,12 @@ pub struct StackArgs {
     /// replacement that commands beyond ±v-max while a shadow is always refused.
     #[arg(long)]
     pub swap_bump_v: Option<f64>,
+    /// Warm spare controller processes: started ahead of need, holding their node and
+    /// ports, a swap, restart or standby takes one instead of starting a process, and
+    /// a new one starts after. Default: one per joint; 0: every controller is started
+    /// when needed. (An `--exec` controller is always started when needed.)
+    #[arg(long, value_name = "N")]
+    pub spares: Option<u32>,
     /// Record the run into FILE.mcap: every state, every command with its fate
     /// (accepted, clamped, held, standby, fallback), every rejected command with why,
     /// the roster, the events and the telemetry: JSON with a JSON Schema per channel,
@@ -434,6 +441,7 @@ impl StackArgs {
         set!("damping", cfg.failover.damping_v_s_per_rad, self.damping);
         set!("restart", cfg.failover.restart, self.restart);
         set!("swap_bump_v", cfg.failover.swap_bump_v, self.swap_bump_v);
+        set!("spares", cfg.failover.spares, self.spares);
     }
 }
 

@@ -21,6 +21,7 @@ pub mod auth;
 pub mod messages;
 pub mod os;
 pub mod services;
+pub mod spare;
 pub mod wait;
 
 /// Re-exported for the logging macros ([`say!`], [`alarm!`], [`detail!`]).

@@ -48,9 +48,13 @@ pub const STATE_BUFFER: usize = 256;
 pub const COMMAND_BUFFER: usize = 64 * MAX_JOINTS;
 /// Plant commands buffered at the plant.
 pub const PLANT_COMMAND_BUFFER: usize = 64;
-/// Controller processes that may publish commands at once: an active and a spare
-/// (shadow, standby or replacement) per joint.
-pub const MAX_COMMAND_PUBLISHERS: usize = 2 * MAX_JOINTS;
+/// Controller processes that may publish commands at once: per joint an active one and
+/// a shadow (standby or replacement), and a warm spare (`ipc_types::spare`).
+pub const MAX_COMMAND_PUBLISHERS: usize = 3 * MAX_JOINTS;
+/// Nodes a service of the loop may have: the controllers, the plant, the supervisor and
+/// its record writer, and room for viewers (iceoryx2's default, 20, is too few for 8
+/// joints with standbys and spares).
+pub const MAX_NODES: usize = MAX_COMMAND_PUBLISHERS + 8;
 
 /// A failed IPC set-up step; says which step and why.
 #[derive(Debug, Clone, thiserror::Error)]
@@ -128,7 +132,8 @@ pub fn state(node: &StackNode, run_id: &str) -> Result<PubSub<JointState>, IpcEr
     node.service_builder(&name(run_id, "state")?)
         .publish_subscribe::<JointState>()
         .max_publishers(1)
-        .max_subscribers(2 * MAX_JOINTS + 4)
+        .max_subscribers(MAX_COMMAND_PUBLISHERS + 4)
+        .max_nodes(MAX_NODES)
         .subscriber_max_buffer_size(STATE_BUFFER)
         // A controller that starts while the run goes (a shadow, a standby) gets the
         // open state at once: in lockstep the loop waits for its answer to that state.
@@ -146,6 +151,7 @@ pub fn commands(node: &StackNode, run_id: &str) -> Result<PubSub<VoltageCommand>
         // The supervisor, and every shadow controller (it follows the active one's
         // exported state for a bumpless hand-over).
         .max_subscribers(MAX_COMMAND_PUBLISHERS + 2)
+        .max_nodes(MAX_NODES)
         .subscriber_max_buffer_size(COMMAND_BUFFER)
         .history_size(0)
         .enable_safe_overflow(true)
@@ -178,6 +184,7 @@ pub fn roster(node: &StackNode, run_id: &str) -> Result<PubSub<Roster>, IpcError
         .publish_subscribe::<Roster>()
         .max_publishers(1)
         .max_subscribers(MAX_COMMAND_PUBLISHERS + 2)
+        .max_nodes(MAX_NODES)
         .subscriber_max_buffer_size(16)
         .history_size(1)
         .enable_safe_overflow(true)
@@ -302,7 +309,8 @@ pub fn wake(node: &StackNode, run_id: &str, who: Wake) -> Result<Event, IpcError
     node.service_builder(&name(run_id, leaf)?)
         .event()
         .max_notifiers(MAX_COMMAND_PUBLISHERS + 2)
-        .max_listeners(2 * MAX_JOINTS + 4)
+        .max_listeners(MAX_COMMAND_PUBLISHERS + 4)
+        .max_nodes(MAX_NODES)
         .open_or_create()
         .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, leaf)), e))
 }

@@ -72,6 +72,8 @@ pub struct Facts<'a> {
     pub fallback_periods: &'a [u64],
     /// Per joint: standbys lost while not in charge (redundancy lost)
     pub standby_losses: &'a [u64],
+    /// Warm spares that exited before they were used
+    pub spare_losses: u64,
     /// Replacements refused after their warm-up that nobody was told of (scripted
     /// swaps, restarts; a requested swap's refusal is answered to its client)
     pub refused_unrequested_swaps: usize,
@@ -109,6 +111,12 @@ pub fn judge(f: &Facts) -> Verdict {
             "{} process(es) not of this stack opened publishers on the command service: {}",
             f.stranger_publishers.len(),
             f.stranger_publishers.join(", ")
+        ));
+    }
+    if f.spare_losses > 0 {
+        faults.push(format!(
+            "{} warm spare(s) exited unused (see events.log)",
+            f.spare_losses
         ));
     }
     if f.refused_unrequested_swaps > 0 {
@@ -184,6 +192,7 @@ mod tests {
             held_periods: &zeros,
             fallback_periods: &zeros,
             standby_losses: &zeros,
+            spare_losses: 0,
             miss_fraction: 0.2,
             ..Facts::default()
         };
@@ -209,6 +218,7 @@ mod tests {
             liveness_failures: &hung,
             fallback_periods: &fell,
             standby_losses: &lost,
+            spare_losses: 0,
             watchdog_fault_states: 4,
             plant_guard: (0, 1),
             refused_unrequested_swaps: 1,

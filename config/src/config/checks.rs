@@ -280,6 +280,15 @@ fn failover(c: &RunConfig) -> Result<(), ConfigError> {
             format!("a watchdog that never trips protects nothing: use 1 to {MAX_WATCHDOG_PERIODS} periods (default 20)"),
         ));
     }
+    if let Some(n) = f.spares {
+        if n as usize > MAX_JOINTS {
+            return Err(out_of_range(
+                "failover.spares",
+                n,
+                format!("at most {MAX_JOINTS} warm spares (one per joint is the default; each holds a slot of the command service)"),
+            ));
+        }
+    }
     if let Some(b) = f.swap_bump_v {
         if !(b.is_finite() && b > 0.0 && b <= 2.0 * c.v_max_v) {
             return Err(out_of_range(

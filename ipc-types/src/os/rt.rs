@@ -174,6 +174,13 @@ pub fn as_viewer() {
     unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 10) };
 }
 
+/// Sets this process's nice value (−20 to 19); false if refused (raising the priority
+/// back needs root or CAP_SYS_NICE).
+pub fn set_nice(nice: i32) -> bool {
+    // SAFETY: setpriority on the calling process (who = 0) has no memory effects.
+    unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) == 0 }
+}
+
 /// Every core of the machine but `core`; none on a one-core machine.
 fn cores_except(core: usize) -> Option<libc::cpu_set_t> {
     let n = configured_cores().min(libc::CPU_SETSIZE as usize);
@@ -295,14 +302,8 @@ pub fn apply(cfg: &RunConfig, role: Role) -> Vec<String> {
             rt.timer_slack_ns
         ));
     }
-    if rt.mlockall {
-        // SAFETY: mlockall takes flags only.
-        if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
-            warnings.push(format!(
-                "mlockall refused ({}): run as root, or raise the memlock limit (`ulimit -l unlimited`, or LimitMEMLOCK in a systemd unit)",
-                std::io::Error::last_os_error()
-            ));
-        }
+    if let Some(w) = lock_memory(cfg) {
+        warnings.push(w);
     }
     if let Some(base) = rt.fifo_priority {
         let p = priority_of(base, role);
@@ -313,6 +314,29 @@ pub fn apply(cfg: &RunConfig, role: Role) -> Vec<String> {
         }
     }
     warnings
+}
+
+/// Whether this process locked its memory already ([`lock_memory`]).
+static LOCKED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Locks the process's memory (`mlockall`, current and future pages) when the run asks
+/// for it, once: a warm spare does it at its start, off the loop's core, so that
+/// [`apply`] at its adoption does not fault its pages in on that core. A warning if
+/// refused.
+pub fn lock_memory(cfg: &RunConfig) -> Option<String> {
+    use std::sync::atomic::Ordering;
+    if !cfg.rt.mlockall || LOCKED.load(Ordering::Relaxed) {
+        return None;
+    }
+    // SAFETY: mlockall takes flags only.
+    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
+        return Some(format!(
+            "mlockall refused ({}): run as root, or raise the memlock limit (`ulimit -l unlimited`, or LimitMEMLOCK in a systemd unit)",
+            std::io::Error::last_os_error()
+        ));
+    }
+    LOCKED.store(true, Ordering::Relaxed);
+    None
 }
 
 /// Puts this thread under SCHED_FIFO at `priority` (1–99).

@@ -26,6 +26,21 @@ pub struct ChildInfo {
     /// When it was started
     #[serde(skip)]
     pub started: Option<Instant>,
+    /// The name it was started under (its cgroup's): a warm spare is renamed when it
+    /// is assigned
+    #[serde(skip)]
+    pub spawned_as: String,
+}
+
+/// A warm spare's pipes, supervisor side (see `ipc_types::spare`): its assignment goes
+/// into `assign`, its readiness comes out of `ready`. Dropping them closes both: a
+/// spare never assigned then exits 0.
+#[derive(Debug)]
+struct SparePipes {
+    name: String,
+    assign: std::os::fd::OwnedFd,
+    ready: Option<std::os::fd::OwnedFd>,
+    is_ready: bool,
 }
 
 /// Where controllers are started from: the default executable, the configuration file
@@ -59,6 +74,8 @@ pub struct Children {
     /// The cores this process had at launch, handed to every child (see
     /// [`Children::keep_launch_cpus`])
     launch_cpus: Option<String>,
+    /// The warm spares not yet assigned
+    spares: Vec<SparePipes>,
 }
 
 /// Children contained in a cgroup of their own when cgroups are on: the controllers
@@ -118,7 +135,8 @@ impl Children {
         self.cgroups = Some(cgroups);
     }
 
-    /// Ends child `name`'s cgroup (killing what is left in it) and keeps its accounting.
+    /// Ends the cgroup of the child started as `name` (killing what is left in it) and
+    /// keeps its accounting.
     fn uncontain(&mut self, name: &str) {
         if let Some(cg) = &self.cgroups {
             if contained(name) {
@@ -137,6 +155,20 @@ impl Children {
         log: &Path,
         key: Option<&ipc_types::auth::Key>,
     ) -> anyhow::Result<u32> {
+        self.spawn_with(name, exe, args, log, key, None)
+    }
+
+    /// [`Self::spawn`], with a warm spare's pipes when `spare` holds them: its
+    /// standard input (the assignment) and its readiness descriptor.
+    fn spawn_with(
+        &mut self,
+        name: &str,
+        exe: &Path,
+        args: &[String],
+        log: &Path,
+        key: Option<&ipc_types::auth::Key>,
+        spare: Option<(std::os::fd::OwnedFd, &SpareEnds)>,
+    ) -> anyhow::Result<u32> {
         let out =
             std::fs::File::create(log).with_context(|| format!("creating {}", log.display()))?;
         let err = out.try_clone()?;
@@ -150,14 +182,15 @@ impl Children {
         }
         // Held until the child has started (dropped at the end of this function).
         let _key_pipe = hand_key(&mut cmd, key)?;
+        let stdin = match spare {
+            Some((assign_read, ends)) => {
+                ends.hand_ready(&mut cmd);
+                Stdio::from(assign_read)
+            }
+            None => Stdio::null(),
+        };
         self.contain(&mut cmd, name)?;
-        let child = match cmd
-            .args(args)
-            .stdin(Stdio::null())
-            .stdout(out)
-            .stderr(err)
-            .spawn()
-        {
+        let child = match cmd.args(args).stdin(stdin).stdout(out).stderr(err).spawn() {
             Ok(c) => c,
             Err(e) => {
                 self.uncontain(name);
@@ -177,10 +210,99 @@ impl Children {
                 exe: exe.to_path_buf(),
                 args: args.to_vec(),
                 started: Some(Instant::now()),
+                spawned_as: name.to_string(),
             },
             child,
         ));
         Ok(pid)
+    }
+
+    /// Starts a warm spare `name` (`exe args…`, see `ipc_types::spare`): it opens its
+    /// ports, says it is ready ([`Self::spare_ready`]) and waits for
+    /// [`Self::assign_spare`].
+    pub fn spawn_spare(
+        &mut self,
+        name: &str,
+        exe: &Path,
+        args: &[String],
+        log: &Path,
+        key: &ipc_types::auth::Key,
+    ) -> anyhow::Result<u32> {
+        let (assign_read, assign) = pipe().context("making a spare's assignment pipe")?;
+        let (ready, ready_write) = pipe().context("making a spare's readiness pipe")?;
+        set_nonblocking(&assign)?;
+        set_nonblocking(&ready)?;
+        let ends = SpareEnds { ready_write };
+        let pid = self.spawn_with(name, exe, args, log, Some(key), Some((assign_read, &ends)))?;
+        // `ends` (the child's copy of the readiness write end) closes here.
+        self.spares.push(SparePipes {
+            name: name.to_string(),
+            assign,
+            ready: Some(ready),
+            is_ready: false,
+        });
+        Ok(pid)
+    }
+
+    /// Whether spare `name` said it is ready (a non-blocking read until it has).
+    pub fn spare_ready(&mut self, name: &str) -> bool {
+        let Some(sp) = self.spares.iter_mut().find(|s| s.name == name) else {
+            return false;
+        };
+        if let Some(fd) = &sp.ready {
+            use std::os::fd::AsRawFd;
+            let mut b = [0u8; 1];
+            // SAFETY: a non-blocking read of one byte into a local buffer.
+            let n = unsafe { libc::read(fd.as_raw_fd(), b.as_mut_ptr().cast(), 1) };
+            if n == 1 {
+                sp.is_ready = true;
+                sp.ready = None;
+            } else if n == 0 {
+                // Closed without the byte: the spare failed before its ports were open.
+                sp.ready = None;
+            }
+        }
+        sp.is_ready
+    }
+
+    /// Hands spare `spare` its assignment `line` and renames it `name` (its entry and
+    /// its log file `log`, which it keeps writing). An error if it is no spare or the
+    /// write failed (it is then told nothing and stays unassigned).
+    pub fn assign_spare(
+        &mut self,
+        spare: &str,
+        name: &str,
+        line: &str,
+        log: (&Path, &Path),
+    ) -> anyhow::Result<()> {
+        use std::os::fd::AsRawFd;
+        let i = self
+            .spares
+            .iter()
+            .position(|s| s.name == spare)
+            .with_context(|| format!("{spare} is not a waiting spare"))?;
+        let fd = self.spares[i].assign.as_raw_fd();
+        // SAFETY: writing a buffer of its length; the line is shorter than PIPE_BUF, so
+        // the write is whole or nothing, and the descriptor never blocks.
+        let n = unsafe { libc::write(fd, line.as_ptr().cast(), line.len()) };
+        if n != line.len() as isize {
+            let e = std::io::Error::last_os_error();
+            anyhow::bail!("telling spare {spare} its assignment: {e}");
+        }
+        // The pipe closes: one assignment per spare.
+        self.spares.remove(i);
+        if let Some((info, _)) = self.procs.iter_mut().find(|(i, _)| i.name == spare) {
+            info.name = name.to_string();
+        }
+        if let Err(e) = std::fs::rename(log.0, log.1) {
+            ipc_types::alarm!("supervisor: {name}'s log stays {} ({e})", log.0.display());
+        }
+        Ok(())
+    }
+
+    /// Closes every waiting spare's pipe: they exit 0, unused.
+    pub fn release_spares(&mut self) {
+        self.spares.clear();
     }
 
     /// Makes the child of `cmd` join its own cgroup (`name`'s) before it runs, when
@@ -253,6 +375,7 @@ impl Children {
     /// (non-blocking).
     pub fn reap(&mut self) -> Vec<Exit> {
         let mut gone = Vec::new();
+        let mut cgroups = Vec::new();
         self.procs
             .retain_mut(|(info, child)| match child.try_wait() {
                 Ok(Some(status)) => {
@@ -263,14 +386,18 @@ impl Children {
                         pid: info.pid,
                         status,
                     });
+                    cgroups.push(info.spawned_as.clone());
                     false
                 }
                 _ => true,
             });
-        for e in &gone {
+        for name in &cgroups {
             // And in its cgroup: also what left the group (setsid).
-            self.uncontain(&e.name);
+            self.uncontain(name);
         }
+        // A spare gone before its assignment: its pipes go too.
+        self.spares
+            .retain(|sp| !gone.iter().any(|e| e.name == sp.name));
         if !gone.is_empty() {
             let mut known = self.pids();
             known.extend(&self.adopted);
@@ -318,6 +445,7 @@ impl Children {
     /// Waits up to `timeout` for every child to exit by itself; returns those that
     /// exited unsuccessfully, then stops (SIGTERM, SIGKILL) whatever is still running.
     pub fn finish(&mut self, timeout: Duration) -> Vec<Exit> {
+        self.release_spares();
         let until = Instant::now() + timeout;
         let mut failed = Vec::new();
         for (info, child) in &mut self.procs {
@@ -347,6 +475,7 @@ impl Children {
     /// SIGTERM to every child still running, SIGKILL to those that outlive the grace
     /// period; reaps them all.
     pub fn stop_all(&mut self) {
+        self.release_spares();
         for (_, child) in &mut self.procs {
             if let Ok(None) = child.try_wait() {
                 signal_group(child.id(), libc::SIGTERM);
@@ -377,7 +506,7 @@ impl Children {
             // Whatever is left in their groups.
             signal_group(info.pid, libc::SIGKILL);
         }
-        let names: Vec<String> = self.procs.drain(..).map(|(i, _)| i.name).collect();
+        let names: Vec<String> = self.procs.drain(..).map(|(i, _)| i.spawned_as).collect();
         for name in names {
             self.uncontain(&name);
         }
@@ -524,6 +653,37 @@ impl super::roles::Procs for Children {
         )
         .map(|_| ())
     }
+    fn start_spare(&mut self, spec: &super::spec::ControllerSpec) -> anyhow::Result<()> {
+        let l = self
+            .controllers
+            .clone()
+            .context("no controller executable set for this run")?;
+        self.spawn_spare(
+            &spec.name,
+            &l.exe,
+            &spec.spare_args(&l.cfg_path),
+            &spec.log(&l.out),
+            &spec.key,
+        )
+        .map(|_| ())
+    }
+    fn spare_ready(&mut self, name: &str) -> bool {
+        Children::spare_ready(self, name)
+    }
+    fn assign_spare(
+        &mut self,
+        spare: &str,
+        spec: &super::spec::ControllerSpec,
+        line: &str,
+    ) -> anyhow::Result<()> {
+        let out = self
+            .controllers
+            .as_ref()
+            .map(|l| l.out.clone())
+            .context("no controller executable set for this run")?;
+        let from = super::spec::ControllerSpec::log_of(&out, spare);
+        Children::assign_spare(self, spare, &spec.name, line, (&from, &spec.log(&out)))
+    }
     fn terminate(&mut self, name: &str) {
         Children::terminate(self, name);
     }
@@ -563,4 +723,58 @@ fn hand_key(
         }
     }
     Ok(key_fd)
+}
+
+/// A pipe (read end, write end), both close-on-exec.
+fn pipe() -> std::io::Result<(std::os::fd::OwnedFd, std::os::fd::OwnedFd)> {
+    use std::os::fd::FromRawFd;
+    let mut fds = [0 as libc::c_int; 2];
+    // SAFETY: pipe2 fills two descriptors.
+    if unsafe { libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    // SAFETY: two fresh descriptors this function owns.
+    Ok(unsafe {
+        (
+            std::os::fd::OwnedFd::from_raw_fd(fds[0]),
+            std::os::fd::OwnedFd::from_raw_fd(fds[1]),
+        )
+    })
+}
+
+/// Makes `fd` non-blocking.
+fn set_nonblocking(fd: &std::os::fd::OwnedFd) -> anyhow::Result<()> {
+    use std::os::fd::AsRawFd;
+    let fd = fd.as_raw_fd();
+    // SAFETY: fcntl on a descriptor we own.
+    let ok = unsafe {
+        let flags = libc::fcntl(fd, libc::F_GETFL);
+        flags >= 0 && libc::fcntl(fd, libc::F_SETFL, flags | libc::O_NONBLOCK) == 0
+    };
+    anyhow::ensure!(ok, "fcntl: {}", std::io::Error::last_os_error());
+    Ok(())
+}
+
+/// The child's end of a spare's readiness pipe, held until it has started.
+struct SpareEnds {
+    ready_write: std::os::fd::OwnedFd,
+}
+
+impl SpareEnds {
+    /// Lets the child of `cmd` inherit the readiness write end, named in
+    /// `ipc_types::spare::READY_FD_ENV`.
+    fn hand_ready(&self, cmd: &mut Command) {
+        use std::os::fd::AsRawFd;
+        let fd = self.ready_write.as_raw_fd();
+        cmd.env(ipc_types::spare::READY_FD_ENV, fd.to_string());
+        // SAFETY: between fork and exec only fcntl on a descriptor made before.
+        unsafe {
+            cmd.pre_exec(move || {
+                if libc::fcntl(fd, libc::F_SETFD, 0) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+    }
 }

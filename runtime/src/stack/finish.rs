@@ -208,6 +208,7 @@ fn verdict_of(c: &RunCounters, cfg: &ValidConfig, ending: &Ending) -> Verdict {
             held_periods: &rc.held_periods,
             fallback_periods: &rc.fallback_periods,
             standby_losses: &rc.standby_losses,
+            spare_losses: rc.spare_losses,
             stranger_publishers: c
                 .strangers
                 .iter()

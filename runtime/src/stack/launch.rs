@@ -105,9 +105,15 @@ pub(super) fn launch(
     let mut roles = Roles::new(cfg);
     let plant_key = ipc_types::auth::new_key().context("drawing the plant's key")?;
     let controllers = start_children(cfg, out, opts, &mut kids, &mut gate, &mut roles, &plant_key)?;
+    let followers = roles.spares().count()
+        + if cfg.failover.standby {
+            cfg.joints()
+        } else {
+            0
+        };
     // Every controller reads who is in charge from the roster (history 1).
     services::send(&ports.roster, roles.roster(), &mut 0).context("publishing the roster")?;
-    wait_connected(&ports, &mut kids, controllers, out)?;
+    wait_connected(&ports, &mut kids, (controllers, followers), out)?;
 
     let mut record_faults = Vec::new();
     write_processes(cfg, out, &kids, &mut record_faults);
@@ -239,8 +245,8 @@ fn children_for(cfg: &ValidConfig, out: &Path, cfg_path: &Path) -> anyhow::Resul
     Ok(kids)
 }
 
-/// Starts the plant, the first controllers (registered with the gate) and the standbys;
-/// returns how many controllers run.
+/// Starts the plant, the first controllers (registered with the gate), the standbys
+/// and the warm spares; returns how many controller processes run.
 fn start_children(
     cfg: &ValidConfig,
     out: &Path,
@@ -264,7 +270,7 @@ fn start_children(
         }
     }
     let specs = roles.first_specs();
-    let processes = specs.len();
+    let mut processes = specs.len();
     for (k, mut spec) in specs.into_iter().enumerate() {
         if k == 0 {
             spec.inject = opts.inject.clone();
@@ -273,21 +279,29 @@ fn start_children(
     }
     if cfg.failover.standby {
         roles.start_standbys(kids, gate)?;
-        return Ok(2 * processes);
+        processes *= 2;
     }
-    Ok(processes)
+    // The warm spares (at low priority): connected before the loop starts like every
+    // controller, so that no process's loop meets their ports as late joiners.
+    roles.start_spares(kids);
+    Ok(processes + roles.spares().count())
 }
 
-/// Waits until every process is connected, so no state or event is lost at the start.
+/// Waits until every process is connected, so no state or event is lost at the start
+/// and no process's loop meets a port joining late (iceoryx2 allocates as it connects
+/// one): `controllers` processes, `followers` of them (standbys, spares) also reading
+/// the others' commands.
 fn wait_connected(
     ports: &Ports,
     kids: &mut Children,
-    controllers: usize,
+    (controllers, followers): (usize, usize),
     out: &Path,
 ) -> anyhow::Result<()> {
     let t0 = Instant::now();
     loop {
         let ready = ports.state_svc.dynamic_config().number_of_publishers() == 1
+            && ports.cmd_svc.dynamic_config().number_of_subscribers() > followers // and this supervisor
+            && ports.roster_svc.dynamic_config().number_of_subscribers() >= controllers
             && ports.state_svc.dynamic_config().number_of_subscribers() > controllers // the controllers and this supervisor
             && ports.cmd_svc.dynamic_config().number_of_publishers() >= controllers
             && ports.plant_svc.dynamic_config().number_of_subscribers() >= 1

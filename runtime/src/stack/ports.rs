@@ -8,6 +8,7 @@ use ipc_types::services::{self, IpcError, Wake};
 pub(super) struct Ports {
     pub(super) state_svc: services::PubSub<JointState>,
     pub(super) cmd_svc: services::PubSub<VoltageCommand>,
+    pub(super) roster_svc: services::PubSub<Roster>,
     pub(super) plant_svc: services::PubSub<PlantCommand>,
     pub(super) wake_ctrl_svc: services::Event,
     pub(super) wake_plant_svc: services::Event,
@@ -44,15 +45,13 @@ pub(super) fn open_ports(run: &str) -> anyhow::Result<Ports> {
             e,
         )
     })?;
-    let roster = services::roster(&node, run)?
-        .publisher_builder()
-        .create()
-        .map_err(|e| {
-            IpcError::new(
-                "creating the roster publisher (another supervisor holds this run id?)",
-                e,
-            )
-        })?;
+    let roster_svc = services::roster(&node, run)?;
+    let roster = roster_svc.publisher_builder().create().map_err(|e| {
+        IpcError::new(
+            "creating the roster publisher (another supervisor holds this run id?)",
+            e,
+        )
+    })?;
     let control = services::control(&node, run, true)?
         .server_builder()
         .create()
@@ -69,6 +68,7 @@ pub(super) fn open_ports(run: &str) -> anyhow::Result<Ports> {
     Ok(Ports {
         state_svc,
         cmd_svc,
+        roster_svc,
         plant_svc,
         wake_ctrl_svc,
         wake_plant_svc,

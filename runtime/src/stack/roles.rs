@@ -58,7 +58,32 @@ pub trait Procs {
     fn terminate(&mut self, name: &str);
     /// Ends child `name` at once (SIGKILL to its process group).
     fn kill(&mut self, name: &str);
+    /// Starts the warm spare `spec` describes (`ControllerSpec::spare`).
+    fn start_spare(&mut self, spec: &ControllerSpec) -> anyhow::Result<()>;
+    /// Whether spare `name` has its ports open.
+    fn spare_ready(&mut self, name: &str) -> bool;
+    /// Hands spare `spare` its assignment `line` (`ipc_types::spare::Assignment`): it
+    /// becomes the controller `spec` names.
+    fn assign_spare(
+        &mut self,
+        spare: &str,
+        spec: &ControllerSpec,
+        line: &str,
+    ) -> anyhow::Result<()>;
 }
+
+/// A warm spare of the run, waiting (see `ipc_types::spare`).
+#[derive(Debug, Clone)]
+struct SpareSlot {
+    id: u64,
+    name: String,
+    key: ipc_types::auth::Key,
+    ready: bool,
+}
+
+/// How many spares that died unused are replaced; past it the run keeps none (a spare
+/// that keeps dying is a crash loop), and swaps start their processes.
+pub const MAX_SPARE_RESPAWNS: u64 = 3;
 
 /// One controller process.
 #[derive(Debug, Clone)]
@@ -83,6 +108,12 @@ enum ShadowKind {
         requested_seq: u64,
         requested_at: Instant,
         reason: String,
+        /// Taken from a warm spare (else started as a process)
+        from_spare: bool,
+        /// When its first answer came [ms after the request]
+        first_answer_ms: Option<f64>,
+        /// When it passed its vetting [ms after the request]
+        vetted_ms: Option<f64>,
     },
     Standby,
 }
@@ -136,6 +167,15 @@ pub struct SwapRecord {
     pub warm_up_max_bump_v: f64,
     /// The bound it was vetted against [V]
     pub bump_bound_v: f64,
+    /// The new controller was a warm spare (else a process started for the swap)
+    pub from_spare: bool,
+    /// Request → the new controller's first answer as a shadow [ms]
+    pub first_answer_ms: f64,
+    /// Request → vetted (the switch scheduled, `SWITCH_LEAD` states ahead) [ms]
+    pub vetted_ms: f64,
+    /// Request → the retired controller's process gone [ms]; none while it runs, or
+    /// when there was none
+    pub old_gone_ms: Option<f64>,
 }
 
 /// A replacement refused after its warm-up: it never touched the joint.
@@ -177,6 +217,16 @@ pub struct RoleCounters {
     /// joint: each a loss of redundancy, a fault; the first [`MAX_STANDBY_RESPAWNS`]
     /// are replaced
     pub standby_losses: Vec<u64>,
+    /// Warm spares started (at launch and after each use)
+    pub spares_started: u64,
+    /// Spares taken by a swap, a restart or a standby
+    pub spares_used: u64,
+    /// Spares that exited before they were used (each a fault; the first
+    /// [`MAX_SPARE_RESPAWNS`] are replaced)
+    pub spare_losses: u64,
+    /// Controllers a swap, restart or standby started as a process (no spare ready, or
+    /// an `--exec` executable)
+    pub started_without_spare: u64,
     /// Every decision, in order, as logged
     pub events: Vec<String>,
 }
@@ -217,6 +267,13 @@ pub struct Roles {
     bump_v: Option<f64>,
     /// Where events are streamed to disk while the run lasts
     events: Option<crate::writer::EventSink>,
+    /// Warm spares waiting
+    spares: Vec<SpareSlot>,
+    /// How many the run keeps
+    spares_wanted: usize,
+    /// Retired controllers a completed swap waits on (name, index in
+    /// `counters.swaps`, its request time): `old_gone_ms` when they exit
+    retiring_of_swap: Vec<(String, usize, Instant)>,
     /// The counters
     pub counters: RoleCounters,
 }
@@ -284,6 +341,9 @@ impl Roles {
             v_max_v: cfg.v_max_v,
             bump_v: cfg.failover.swap_bump_v,
             events: None,
+            spares: Vec::new(),
+            spares_wanted: cfg.spares(),
+            retiring_of_swap: Vec::new(),
             counters: RoleCounters {
                 standby_substitutions: vec![0; n],
                 failovers: vec![0; n],
@@ -349,29 +409,136 @@ impl Roles {
         self.events.as_ref().map_or(0, |s| s.not_streamed)
     }
 
+    /// A new shadow for `joint`: a warm spare when one is ready and the law is a
+    /// built-in one the stack's controller runs, else a process started now. The
+    /// second value says which.
+    #[allow(clippy::too_many_arguments)]
     fn spawn(
         &mut self,
         procs: &mut dyn Procs,
+        gate: &Gate,
         joint: usize,
         law: LawId,
         tag: &str,
         exe: Option<&std::path::Path>,
         gains: Option<&str>,
-    ) -> anyhow::Result<Instance> {
+    ) -> anyhow::Result<(Instance, bool)> {
+        if let Some(inst) = self.take_spare(procs, gate, joint, &law, tag, exe, gains) {
+            return Ok((inst, true));
+        }
         let id = self.next_id;
         self.next_id += 1;
         let mut spec = ControllerSpec::shadow(id, joint, law, tag);
         spec.exe = exe.map(|p| p.to_path_buf());
         spec.gains = gains.map(str::to_string);
         procs.start_controller(&spec)?;
-        Ok(Instance {
-            id,
+        self.counters.started_without_spare += 1;
+        Ok((
+            Instance {
+                id,
+                law: spec.law,
+                name: spec.name,
+                key: spec.key,
+                exe: spec.exe,
+                gains: spec.gains,
+            },
+            false,
+        ))
+    }
+
+    /// A ready spare made the shadow `tag` of `joint` running `law` (see
+    /// `ipc_types::spare`), if there is one and it can run that: a built-in per-joint
+    /// law in the stack's own controller. It answers from the state the loop waits on
+    /// next, as a process started now would.
+    #[allow(clippy::too_many_arguments)]
+    fn take_spare(
+        &mut self,
+        procs: &mut dyn Procs,
+        gate: &Gate,
+        joint: usize,
+        law: &LawId,
+        tag: &str,
+        exe: Option<&std::path::Path>,
+        gains: Option<&str>,
+    ) -> Option<Instance> {
+        let kind = law
+            .builtin()
+            .filter(|k| k.is_voltage_law() && exe.is_none())?;
+        let i = self.spares.iter().position(|s| s.ready)?;
+        let slot = self.spares.remove(i);
+        let mut spec = ControllerSpec::shadow(slot.id, joint, law.clone(), tag);
+        spec.key = slot.key;
+        spec.gains = gains.map(str::to_string);
+        let from_seq = if gate.pending() {
+            gate.open_seq()
+        } else {
+            gate.open_seq() + 1
+        };
+        let assignment = ipc_types::spare::Assignment {
+            joint,
+            law: kind,
+            gains: spec.gains.clone(),
+            from_seq,
+        };
+        let told = assignment
+            .to_line()
+            .map_err(anyhow::Error::msg)
+            .and_then(|line| procs.assign_spare(&slot.name, &spec, &line));
+        if let Err(e) = told {
+            self.log(format!(
+                "spare {} could not be assigned ({e:#}); it is retired and a process started instead",
+                slot.name
+            ));
+            procs.terminate(&slot.name);
+            return None;
+        }
+        self.counters.spares_used += 1;
+        Some(Instance {
+            id: slot.id,
             law: spec.law,
             name: spec.name,
             key: spec.key,
-            exe: spec.exe,
+            exe: None,
             gains: spec.gains,
         })
+    }
+
+    /// Starts warm spares up to the run's number (at launch, and after spares were
+    /// used or lost; see [`Self::start_due_swaps`]). A spare that cannot start is a
+    /// warning: swaps then start their processes.
+    pub fn start_spares(&mut self, procs: &mut dyn Procs) {
+        while self.spares.len() < self.spares_wanted {
+            let id = self.next_id;
+            self.next_id += 1;
+            let spec = ControllerSpec::spare(id);
+            if let Err(e) = procs.start_spare(&spec) {
+                self.log(format!(
+                    "warning: spare {} could not start ({e:#}); swaps start their controllers as processes",
+                    spec.name
+                ));
+                self.spares_wanted = self.spares.len();
+                return;
+            }
+            self.counters.spares_started += 1;
+            self.spares.push(SpareSlot {
+                id,
+                name: spec.name,
+                key: spec.key,
+                ready: false,
+            });
+        }
+    }
+
+    /// The warm spares: name and whether it is ready.
+    pub fn spares(&self) -> impl Iterator<Item = (&str, bool)> {
+        self.spares.iter().map(|s| (s.name.as_str(), s.ready))
+    }
+
+    /// Whether a replacement is warming up on any joint (its swap's window is open).
+    fn swap_in_progress(&self) -> bool {
+        self.joints
+            .iter()
+            .any(|j| matches!(j.shadow, Some((_, ShadowKind::Replacement { .. }))))
     }
 
     /// Starts a hot standby for every joint (same law as the controller in charge).
@@ -394,7 +561,15 @@ impl Roles {
             Some(a) => (a.law.clone(), a.exe.clone(), a.gains.clone()),
             None => (LawKind::Pbvc1.into(), None, None),
         };
-        let inst = self.spawn(procs, j, law, STANDBY_TAG, exe.as_deref(), gains.as_deref())?;
+        let (inst, _) = self.spawn(
+            procs,
+            gate,
+            j,
+            law,
+            STANDBY_TAG,
+            exe.as_deref(),
+            gains.as_deref(),
+        )?;
         gate.set_shadow(j, inst.id, inst.key);
         self.joints[j].shadow = Some((inst, ShadowKind::Standby));
         Ok(())
@@ -436,20 +611,34 @@ impl Roles {
             self.retiring.push(old);
             self.joints[joint].switch_at = None;
         }
-        let inst = self.spawn(procs, joint, law, REPLACEMENT_TAG, exe, gains)?;
+        let requested_at = Instant::now();
+        let (inst, from_spare) =
+            self.spawn(procs, gate, joint, law, REPLACEMENT_TAG, exe, gains)?;
         let id = inst.id;
         self.log(format!(
-            "joint {joint}: {reason}: started {} ({}) as a shadow at state {seq}",
+            "joint {joint}: {reason}: started {} ({}) as a shadow at state {seq}{}",
             inst.name,
-            inst.law.name()
+            inst.law.name(),
+            if from_spare {
+                " (a warm spare)"
+            } else if exe.is_some() {
+                " (a new process: no warm spare runs its executable)"
+            } else if self.spares_wanted == 0 {
+                ""
+            } else {
+                " (a new process: no warm spare was ready)"
+            }
         ));
         gate.set_shadow(joint, inst.id, inst.key);
         self.joints[joint].shadow = Some((
             inst,
             ShadowKind::Replacement {
                 requested_seq: seq,
-                requested_at: Instant::now(),
+                requested_at,
                 reason,
+                from_spare,
+                first_answer_ms: None,
+                vetted_ms: None,
             },
         ));
         Ok(id)
@@ -508,6 +697,14 @@ impl Roles {
                 )?;
             }
         }
+        // Spares: whether the starting ones are ready yet (a read each, until they
+        // are), and new ones once no swap's window is open.
+        for sp in self.spares.iter_mut().filter(|sp| !sp.ready) {
+            sp.ready = procs.spare_ready(&sp.name);
+        }
+        if self.spares.len() < self.spares_wanted && !self.swap_in_progress() {
+            self.start_spares(procs);
+        }
         Ok(())
     }
 
@@ -521,6 +718,19 @@ impl Roles {
     ) -> anyhow::Result<bool> {
         let mut changed = false;
         for j in 0..self.joints.len() {
+            if let Some((
+                _,
+                ShadowKind::Replacement {
+                    requested_at,
+                    first_answer_ms,
+                    ..
+                },
+            )) = &mut self.joints[j].shadow
+            {
+                if first_answer_ms.is_none() && gate.shadow_streak(j) > 0 {
+                    *first_answer_ms = Some(requested_at.elapsed().as_secs_f64() * 1e3);
+                }
+            }
             let jr = &self.joints[j];
             let warm = matches!(jr.shadow, Some((_, ShadowKind::Replacement { .. })))
                 && gate.shadow_streak(j) >= WARM_PERIODS;
@@ -541,6 +751,17 @@ impl Roles {
                 }
                 let from = seq + SWITCH_LEAD;
                 self.joints[j].switch_at = Some(from);
+                if let Some((
+                    _,
+                    ShadowKind::Replacement {
+                        requested_at,
+                        vetted_ms,
+                        ..
+                    },
+                )) = &mut self.joints[j].shadow
+                {
+                    *vetted_ms = Some(requested_at.elapsed().as_secs_f64() * 1e3);
+                }
                 let new = self.joints[j].shadow.as_ref().map(|s| s.0.id).unwrap_or(0);
                 self.set_roster(j, new, from);
                 changed = true;
@@ -636,6 +857,9 @@ impl Roles {
             requested_seq,
             requested_at,
             reason,
+            from_spare,
+            first_answer_ms,
+            vetted_ms,
         } = kind
         {
             let ms = requested_at.elapsed().as_secs_f64() * 1e3;
@@ -657,7 +881,16 @@ impl Roles {
                 request_to_active_ms: ms,
                 warm_up_max_bump_v: vet.bump_v(),
                 bump_bound_v: bound,
+                from_spare,
+                first_answer_ms: first_answer_ms.unwrap_or(ms),
+                vetted_ms: vetted_ms.unwrap_or(ms),
+                old_gone_ms: None,
             });
+            if let Some(old) = &old {
+                let i = self.counters.swaps.len() - 1;
+                self.retiring_of_swap
+                    .push((old.name.clone(), i, requested_at));
+            }
         }
         self.standby_again(j);
     }
@@ -746,6 +979,26 @@ impl Roles {
     ) -> anyhow::Result<bool> {
         if let Some(i) = self.retiring.iter().position(|r| r.name == name) {
             self.retiring.remove(i);
+            if let Some(k) = self.retiring_of_swap.iter().position(|r| r.0 == name) {
+                let (_, swap, at) = self.retiring_of_swap.remove(k);
+                self.counters.swaps[swap].old_gone_ms = Some(at.elapsed().as_secs_f64() * 1e3);
+            }
+            return Ok(false);
+        }
+        if let Some(i) = self.spares.iter().position(|s| s.name == name) {
+            let lost = self.spares.remove(i);
+            self.counters.spare_losses += 1;
+            let n = self.counters.spare_losses;
+            let next = if n <= MAX_SPARE_RESPAWNS {
+                format!("starting a new one ({n} of {MAX_SPARE_RESPAWNS} replacements)")
+            } else {
+                self.spares_wanted = 0;
+                format!("{MAX_SPARE_RESPAWNS} were replaced already: the run keeps no spares, swaps start their processes")
+            };
+            self.log(format!(
+                "FAULT: spare {} exited unused ({status}) at state {seq}; {next}",
+                lost.name
+            ));
             return Ok(false);
         }
         for j in 0..self.joints.len() {
@@ -803,8 +1056,9 @@ impl Roles {
             ));
             self.set_roster(j, sb.id, seq);
             if self.restart {
-                let inst = self.spawn(
+                let (inst, _) = self.spawn(
                     procs,
+                    gate,
                     j,
                     sb.law.clone(),
                     STANDBY_TAG,
@@ -1027,6 +1281,8 @@ mod tests {
         started: Vec<ControllerSpec>,
         terminated: Vec<String>,
         killed: Vec<String>,
+        spares: Vec<ControllerSpec>,
+        assigned: Vec<(String, ControllerSpec, String)>,
     }
 
     impl Procs for FakeProcs {
@@ -1040,11 +1296,30 @@ mod tests {
         fn kill(&mut self, name: &str) {
             self.killed.push(name.to_string());
         }
+        fn start_spare(&mut self, spec: &ControllerSpec) -> anyhow::Result<()> {
+            self.spares.push(spec.clone());
+            Ok(())
+        }
+        fn spare_ready(&mut self, _name: &str) -> bool {
+            true
+        }
+        fn assign_spare(
+            &mut self,
+            spare: &str,
+            spec: &ControllerSpec,
+            line: &str,
+        ) -> anyhow::Result<()> {
+            self.assigned
+                .push((spare.to_string(), spec.clone(), line.to_string()));
+            Ok(())
+        }
     }
 
     /// A two-joint arm (law (24)), its gate with the first controllers registered.
     fn setup(f: impl FnOnce(&mut RunConfig)) -> (Roles, Gate, FakeProcs) {
         let mut cfg = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        // No warm spares unless a test asks (their ids would shift the others').
+        cfg.failover.spares = Some(0);
         f(&mut cfg);
         let mut gate = Gate::new(2);
         let roles = Roles::new(&cfg);
@@ -1060,6 +1335,7 @@ mod tests {
         r.first_specs()
             .iter()
             .chain(p.started.iter())
+            .chain(p.spares.iter())
             .find(|s| s.id == id)
             .map_or([0; 16], |s| s.key)
     }
@@ -1133,6 +1409,115 @@ mod tests {
             .on_exit(&mut p, &mut gate, "controller-0", "exit status: 3", 40)
             .unwrap());
         assert_eq!(r.counters.controller_deaths, vec![0, 0]);
+    }
+
+    #[test]
+    fn a_swap_takes_a_ready_spare_and_a_new_one_starts_after_the_switch() {
+        let (mut r, mut gate, mut p) = setup(|c| c.failover.spares = Some(1));
+        r.start_spares(&mut p);
+        assert_eq!(p.spares.len(), 1);
+        assert_eq!(p.spares[0].name, "controller-spare3");
+        // Not ready until the roles have asked (at the next housekeeping).
+        gate.open(0);
+        r.start_due_swaps(&mut p, &mut gate, 0).unwrap();
+        assert_eq!(
+            r.spares().collect::<Vec<_>>(),
+            [("controller-spare3", true)]
+        );
+        forward(&mut gate);
+        let id = r
+            .request_swap(
+                &mut p,
+                &mut gate,
+                1,
+                LawKind::Pbvc2.into(),
+                0,
+                "test".into(),
+                None,
+                None,
+            )
+            .unwrap();
+        // The spare became the shadow: its id and key, nothing started, told to answer
+        // from the next state (state 0 was forwarded).
+        assert_eq!(id, 3);
+        assert!(p.started.is_empty());
+        let (spare, spec, line) = &p.assigned[0];
+        assert_eq!(
+            (spare.as_str(), spec.name.as_str()),
+            ("controller-spare3", "controller-1.r3")
+        );
+        assert_eq!(spec.key, p.spares[0].key);
+        let a = ipc_types::spare::Assignment::parse(line).unwrap();
+        assert_eq!((a.joint, a.law, a.from_seq), (1, LawKind::Pbvc2, 1));
+        assert!(r.counters.events.join("\n").contains("(a warm spare)"));
+        // No new spare while the swap's window is open; one once it has switched.
+        for seq in 1..=WARM_PERIODS + SWITCH_LEAD + 1 {
+            gate.open(seq);
+            r.on_open(&mut p, &mut gate, seq).unwrap();
+            answer(&mut gate, &r, &p, seq, 0, 1, 1.0);
+            let active1 = r.roster().active_for(seq, 1);
+            answer(&mut gate, &r, &p, seq, 1, active1, 2.0);
+            if active1 != 3 {
+                answer(&mut gate, &r, &p, seq, 1, 3, 2.0);
+            }
+            forward(&mut gate);
+            r.start_due_swaps(&mut p, &mut gate, seq).unwrap();
+            let switched = r.counters.swaps.len() == 1;
+            assert_eq!(p.spares.len(), if switched { 2 } else { 1 }, "state {seq}");
+        }
+        let rec = &r.counters.swaps[0];
+        assert!(rec.from_spare && rec.to_instance == 3);
+        assert!(rec.first_answer_ms <= rec.vetted_ms && rec.vetted_ms <= rec.request_to_active_ms);
+        assert_eq!(rec.old_gone_ms, None);
+        r.on_exit(&mut p, &mut gate, "controller-1", "exit status: 3", 20)
+            .unwrap();
+        assert!(r.counters.swaps[0].old_gone_ms.is_some());
+        assert_eq!(p.spares[1].name, "controller-spare4");
+        assert_eq!(r.counters.spares_used, 1);
+        // An --exec controller never comes from a spare.
+        r.start_due_swaps(&mut p, &mut gate, 20).unwrap();
+        let exe = std::path::Path::new("/bin/true");
+        r.request_swap(
+            &mut p,
+            &mut gate,
+            0,
+            LawKind::Pbvc2.into(),
+            20,
+            "t".into(),
+            Some(exe),
+            None,
+        )
+        .unwrap();
+        assert_eq!(p.started.len(), 1);
+        assert!(r
+            .counters
+            .events
+            .join("\n")
+            .contains("no warm spare runs its executable"));
+    }
+
+    #[test]
+    fn a_spare_that_dies_unused_is_replaced_three_times_then_none() {
+        let (mut r, mut gate, mut p) = setup(|c| c.failover.spares = Some(1));
+        r.start_spares(&mut p);
+        for k in 0..=MAX_SPARE_RESPAWNS {
+            let name = p.spares.last().unwrap().name.clone();
+            r.on_exit(&mut p, &mut gate, &name, "exit status: 2", 5)
+                .unwrap();
+            assert_eq!(r.counters.spare_losses, k + 1);
+            r.start_due_swaps(&mut p, &mut gate, 5).unwrap();
+        }
+        assert_eq!(
+            p.spares.len() as u64,
+            1 + MAX_SPARE_RESPAWNS,
+            "the first and 3 more"
+        );
+        assert_eq!(r.spares().count(), 0);
+        assert!(r
+            .counters
+            .events
+            .join("\n")
+            .contains("the run keeps no spares"));
     }
 
     /// What the controller in charge answers: a ramp of 0.1 V a period up to 20 V.

@@ -98,6 +98,31 @@ impl ControllerSpec {
         }
     }
 
+    /// A warm spare, instance `id` (see `ipc_types::spare`): no joint or law until it
+    /// is assigned one; `law` is a placeholder.
+    pub fn spare(id: u64) -> Self {
+        ControllerSpec {
+            name: Self::spare_name(id),
+            ..ControllerSpec::shadow(id, 0, LawId::Builtin(ipc_types::config::LawKind::Pbvc1), "")
+        }
+    }
+
+    /// The child name of a waiting spare.
+    pub fn spare_name(id: u64) -> String {
+        format!("controller-spare{id}")
+    }
+
+    /// A spare's command line, reading the run's configuration from `cfg_path`.
+    pub fn spare_args(&self, cfg_path: &Path) -> Vec<String> {
+        vec![
+            "--config".into(),
+            cfg_path.display().to_string(),
+            "--spare".into(),
+            "--instance-id".into(),
+            self.id.to_string(),
+        ]
+    }
+
     /// The child name of a later controller (see [`ControllerSpec::shadow`]).
     pub fn shadow_name(id: u64, joint: usize, tag: &str) -> String {
         format!("controller-{joint}.{tag}{id}")

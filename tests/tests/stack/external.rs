@@ -83,7 +83,7 @@ fn an_out_of_tree_rust_controller_is_swapped_in_and_named_everywhere() {
     assert_ok(&ok);
     let said = String::from_utf8_lossy(&ok.stdout);
     assert!(
-        said.contains("joint 0: instance 4 (pid-bemf) in charge from state"),
+        said.contains("joint 0: instance 6 (pid-bemf) in charge from state"),
         "{said}"
     );
     let st = supervisor(&["status", "--run-id", &id, "--json"]);
@@ -100,16 +100,18 @@ fn an_out_of_tree_rust_controller_is_swapped_in_and_named_everywhere() {
         (&swaps[0]["from_law"], &swaps[0]["to_law"]),
         (&"pbvc1".into(), &"pid-bemf".into())
     );
-    // (Instance 3 was the refused one.) The external controller ran the stack's loop: it took over, allocated nothing
-    // in its loop, and its commands (tagged under its key) were accepted.
-    let ctl = json(&dir.join("controller.4.json"));
+    // (Instances 3 and 4 are the warm spares, 5 the refused one.) The external
+    // controller ran the stack's loop: it took over, allocated nothing in its loop, and
+    // its commands (tagged under its key) were accepted.
+    let ctl = json(&dir.join("controller.6.json"));
     assert_eq!(ctl["took_over"], true);
     assert_eq!(ctl["loop_allocations"], 0);
     assert!(ctl["answered"].as_u64().unwrap() > 1000, "{ctl}");
     assert_eq!(c["gate"]["rejected_forged"][0], 0);
     let events = std::fs::read_to_string(dir.join("events.log")).unwrap();
     assert!(
-        events.contains("controller-0.r4 (pid-bemf) as a shadow"),
+        events.contains("controller-0.r6 (pid-bemf) as a shadow at state")
+            && events.contains("(a new process: no warm spare runs its executable)"),
         "{events}"
     );
     assert_no_leftovers(&id);

@@ -370,7 +370,8 @@ fn a_cpu_quota_throttles_a_runaway_controller_and_its_cgroup_ends_with_it() {
     assert_eq!(out.status.code(), Some(0), "{err}");
     let c = run.counters();
     let groups = c.get("controller_cgroups").as_array().unwrap();
-    assert_eq!(groups.len(), 2, "{c}");
+    // The two controllers and the two warm spares, each in its own.
+    assert_eq!(groups.len(), 4, "{c}");
     let g0 = Json(
         groups
             .iter()

@@ -32,6 +32,13 @@ fn stack_runs_as_separate_processes_and_only_the_supervisor_drives_the_plant() {
             .replace('\0', " ");
         if name == "plant" {
             assert_eq!(exe_name, "plant");
+        } else if let Some(id) = name.strip_prefix("controller-spare") {
+            // A warm spare: no joint until a swap assigns one.
+            assert_eq!(exe_name, "controller");
+            assert!(
+                cmdline.contains(&format!("--spare --instance-id {id}")),
+                "{name}: {cmdline}"
+            );
         } else {
             assert_eq!(exe_name, "controller");
             let j = name.trim_start_matches("controller-");
@@ -44,11 +51,21 @@ fn stack_runs_as_separate_processes_and_only_the_supervisor_drives_the_plant() {
         roles.push(name);
     }
     roles.sort();
-    assert_eq!(roles, ["controller-0", "controller-1", "plant"]);
+    // One warm spare per joint by default (instances 3 and 4, after the first two).
+    assert_eq!(
+        roles,
+        [
+            "controller-0",
+            "controller-1",
+            "controller-spare3",
+            "controller-spare4",
+            "plant"
+        ]
+    );
     let mut unique = pids.clone();
     unique.sort();
     unique.dedup();
-    assert_eq!(unique.len(), 4, "four distinct processes: {pids:?}");
+    assert_eq!(unique.len(), 6, "six distinct processes: {pids:?}");
 
     // A second publisher on the plant's command service is refused.
     {

@@ -294,10 +294,14 @@ fn every_hostile_swap_is_refused_with_its_reason_and_the_trace_is_unchanged() {
 
 #[test]
 fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
-    let run = StackRun::new("slots").lockstep().duration(20.0);
+    // No warm spares: a spare holds a slot, and would carry the swap below.
+    let run = StackRun::new("slots")
+        .lockstep()
+        .duration(20.0)
+        .args(&["--spares", "0"]);
     let child = run.spawn();
     wait_running_lockstep(&run);
-    // 14 rogues with made-up instance ids: with the two controllers, every one of the
+    // Rogues with made-up instance ids: with the two controllers, every one of the
     // command service's publisher slots is taken.
     let rogues: Vec<std::process::Child> = (0..ipc_types::services::MAX_COMMAND_PUBLISHERS - 2)
         .map(|i| {

@@ -1,0 +1,166 @@
+//! Warm spares: controller processes the supervisor starts ahead of need, that open
+//! their node and ports, say they are ready and wait to be told which joint, law and
+//! gains to run. A swap, a restart or a standby then takes a spare instead of starting
+//! a process: no fork, exec, dynamic loading or node creation in its window.
+//!
+//! The protocol, both ends of which are here:
+//! - the spare is `controller --config FILE --spare --instance-id ID`, its key handed
+//!   to it at its start like any controller's ([`crate::auth::KEY_FD_ENV`]);
+//! - once its ports are open it writes one byte to the descriptor in [`READY_FD_ENV`]
+//!   and closes it;
+//! - its standard input is a pipe from the supervisor: one line, an [`Assignment`] in
+//!   JSON, makes it a shadow of that joint; end of file (the supervisor closed the pipe,
+//!   or died) makes it exit 0 unused.
+
+use crate::config::LawKind;
+use serde::{Deserialize, Serialize};
+
+/// The environment variable naming the descriptor a spare writes its readiness to.
+pub const READY_FD_ENV: &str = "EDRM_READY_FD";
+
+/// The longest assignment line (bytes, with its newline): less than `PIPE_BUF`, so the
+/// supervisor's write is atomic and never blocks on an empty pipe.
+pub const MAX_ASSIGNMENT_BYTES: usize = 1024;
+
+/// What a spare is told to become: a shadow of `joint` running `law`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Assignment {
+    /// The joint it controls
+    pub joint: usize,
+    /// Its built-in per-joint law
+    pub law: LawKind,
+    /// Gain overrides `NAME=VALUE,…` (as `--gains`)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gains: Option<String>,
+    /// The first state it answers: earlier ones still queued are skipped, so a shadow
+    /// taken from a spare starts where a started one would (in lockstep, the state the
+    /// loop waits on next), whatever the spare's queue held.
+    pub from_seq: u64,
+}
+
+impl Assignment {
+    /// The line the supervisor writes (JSON and a newline); an error if it would not fit
+    /// in [`MAX_ASSIGNMENT_BYTES`].
+    pub fn to_line(&self) -> Result<String, String> {
+        let line = serde_json::to_string(self).map_err(|e| e.to_string())? + "\n";
+        if line.len() > MAX_ASSIGNMENT_BYTES {
+            return Err(format!(
+                "the assignment is {} bytes, more than a spare takes ({MAX_ASSIGNMENT_BYTES}): shorten the gains",
+                line.len()
+            ));
+        }
+        Ok(line)
+    }
+
+    /// The assignment in `line`; an error says what is wrong with it.
+    pub fn parse(line: &str) -> Result<Assignment, String> {
+        serde_json::from_str(line.trim_end())
+            .map_err(|e| format!("a spare's assignment {line:?}: {e}"))
+    }
+}
+
+/// The spare's side: says it is ready (one byte to the descriptor in [`READY_FD_ENV`],
+/// then closed). `false` when the supervisor no longer listens (the run ended while
+/// the spare started: it is not needed); an error if the descriptor is missing or the
+/// write fails otherwise.
+pub fn say_ready() -> Result<bool, String> {
+    let fd: i32 = std::env::var(READY_FD_ENV)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .ok_or_else(|| format!("no {READY_FD_ENV}: a spare is started by the supervisor"))?;
+    // SAFETY: writing one byte from a static and closing the inherited descriptor.
+    let n = unsafe { libc::write(fd, b"r".as_ptr().cast(), 1) };
+    let err = std::io::Error::last_os_error();
+    // SAFETY: closing the inherited descriptor, used once.
+    unsafe { libc::close(fd) };
+    match n {
+        1 => Ok(true),
+        _ if err.raw_os_error() == Some(libc::EPIPE) => Ok(false),
+        _ => Err(format!("telling the supervisor it is ready: {err}")),
+    }
+}
+
+/// The spare's side: waits on its standard input for its assignment, in slices of
+/// `slice_ms` so that `stop()` (a termination request) is seen. `None` at end of file or
+/// when stopped: it was not needed.
+pub fn wait_for_assignment(
+    slice_ms: i32,
+    stop: impl Fn() -> bool,
+) -> Result<Option<Assignment>, String> {
+    let mut buf = Vec::with_capacity(MAX_ASSIGNMENT_BYTES);
+    let mut chunk = [0u8; 256];
+    loop {
+        if stop() {
+            return Ok(None);
+        }
+        let mut pfd = libc::pollfd {
+            fd: 0,
+            events: libc::POLLIN,
+            revents: 0,
+        };
+        // SAFETY: one valid pollfd.
+        let r = unsafe { libc::poll(&mut pfd, 1, slice_ms) };
+        if r < 0 {
+            let e = std::io::Error::last_os_error();
+            if e.kind() == std::io::ErrorKind::Interrupted {
+                continue;
+            }
+            return Err(format!("waiting for an assignment: {e}"));
+        }
+        if r == 0 {
+            continue;
+        }
+        // SAFETY: reading into a buffer of its length.
+        let n = unsafe { libc::read(0, chunk.as_mut_ptr().cast(), chunk.len()) };
+        if n < 0 {
+            let e = std::io::Error::last_os_error();
+            if e.kind() == std::io::ErrorKind::Interrupted {
+                continue;
+            }
+            return Err(format!("reading an assignment: {e}"));
+        }
+        if n == 0 {
+            return Ok(None);
+        }
+        buf.extend_from_slice(&chunk[..n as usize]);
+        if let Some(end) = buf.iter().position(|&b| b == b'\n') {
+            let line = String::from_utf8_lossy(&buf[..end]).into_owned();
+            return Assignment::parse(&line).map(Some);
+        }
+        if buf.len() > MAX_ASSIGNMENT_BYTES {
+            return Err(format!(
+                "an assignment longer than {MAX_ASSIGNMENT_BYTES} bytes"
+            ));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_assignment_goes_through_its_line_and_bad_ones_are_refused() {
+        let a = Assignment {
+            joint: 1,
+            law: LawKind::Pbvc2,
+            gains: Some("k1=200, k=0.5".into()),
+            from_seq: 4321,
+        };
+        let line = a.to_line().unwrap();
+        assert!(line.ends_with('\n') && !line[..line.len() - 1].contains('\n'));
+        assert_eq!(Assignment::parse(&line).unwrap(), a);
+        for bad in ["", "{}", "{\"joint\":0,\"law\":\"pd\",\"from_seq\":1}", "x"] {
+            assert!(Assignment::parse(bad).is_err(), "{bad:?}");
+        }
+        let long = Assignment {
+            gains: Some("k=1,".repeat(300)),
+            ..a
+        };
+        assert!(long
+            .to_line()
+            .unwrap_err()
+            .contains("more than a spare takes"));
+    }
+}

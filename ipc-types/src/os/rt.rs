@@ -181,6 +181,18 @@ pub fn set_nice(nice: i32) -> bool {
     unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) == 0 }
 }
 
+/// For a helper thread of a real-time process (one that starts processes): the normal
+/// scheduling class (a thread of a SCHED_FIFO process inherits FIFO, and so would the
+/// children it starts), the lowest priority, and off the core the process is pinned to
+/// (if pinned to one), for the rest of its life.
+pub fn as_background_thread() {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: a valid sched_param for the calling thread (0).
+    unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &param) };
+    set_nice(19);
+    std::mem::forget(OffCoreGuard::new());
+}
+
 /// Every core of the machine but `core`; none on a one-core machine.
 fn cores_except(core: usize) -> Option<libc::cpu_set_t> {
     let n = configured_cores().min(libc::CPU_SETSIZE as usize);

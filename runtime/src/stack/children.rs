@@ -41,6 +41,30 @@ struct SparePipes {
     assign: std::os::fd::OwnedFd,
     ready: Option<std::os::fd::OwnedFd>,
     is_ready: bool,
+    /// Handed to the starter thread, not yet started
+    starting: bool,
+    /// Why it could not start
+    failed: Option<String>,
+}
+
+/// A child ready to start ([`Children::prepare`]).
+#[derive(Debug)]
+struct Prepared {
+    cmd: Command,
+    /// Held until the child has started
+    key_pipe: Option<KeyPipe>,
+    /// Descriptors it inherits
+    inherit: Vec<libc::c_int>,
+    info: ChildInfo,
+}
+
+impl Prepared {
+    /// Starts it.
+    fn start(&mut self) -> std::io::Result<Child> {
+        let child = spawn_inheriting(&mut self.cmd, &self.inherit);
+        self.key_pipe = None;
+        child
+    }
 }
 
 /// Where controllers are started from: the default executable, the configuration file
@@ -76,6 +100,39 @@ pub struct Children {
     launch_cpus: Option<String>,
     /// The warm spares not yet assigned
     spares: Vec<SparePipes>,
+    /// The thread that starts spares while the loop runs (made at the first)
+    starter: Option<Starter>,
+}
+
+/// A thread that starts children for the loop's thread ([`Children::spawn_spare`]): a
+/// start suspends its caller until the child's exec. It lives as long as the children
+/// (a child's parent-death signal follows the thread that started it), at a low
+/// priority off the loop's core.
+#[derive(Debug)]
+struct Starter {
+    to: std::sync::mpsc::Sender<(Prepared, SpareEnds)>,
+    back: std::sync::mpsc::Receiver<(Prepared, std::io::Result<Child>)>,
+}
+
+impl Starter {
+    fn new() -> std::io::Result<Starter> {
+        let (to, work) = std::sync::mpsc::channel::<(Prepared, SpareEnds)>();
+        let (done, back) = std::sync::mpsc::channel();
+        std::thread::Builder::new()
+            .name("starter".into())
+            .spawn(move || {
+                ipc_types::os::rt::as_background_thread();
+                for (mut p, ends) in work {
+                    let child = p.start();
+                    // The readiness write end's copy here closes (the child has its own).
+                    drop(ends);
+                    if done.send((p, child)).is_err() {
+                        break;
+                    }
+                }
+            })?;
+        Ok(Starter { to, back })
+    }
 }
 
 /// Children contained in a cgroup of their own when cgroups are on: the controllers
@@ -158,8 +215,7 @@ impl Children {
         self.spawn_with(name, exe, args, log, key, None)
     }
 
-    /// [`Self::spawn`], with a warm spare's pipes when `spare` holds them: its
-    /// standard input (the assignment) and its readiness descriptor.
+    /// [`Self::spawn`] on this thread.
     fn spawn_with(
         &mut self,
         name: &str,
@@ -169,57 +225,89 @@ impl Children {
         key: Option<&ipc_types::auth::Key>,
         spare: Option<(std::os::fd::OwnedFd, &SpareEnds)>,
     ) -> anyhow::Result<u32> {
+        let mut p = self.prepare(name, exe, args, log, key, spare)?;
+        // Spawn from off the loop's core, so the child's exec and start-up never run there.
+        let _away = ipc_types::os::rt::OffCoreGuard::new();
+        let child = p.start();
+        self.started(p, child)
+    }
+
+    /// The command line, log, key and (for a spare) pipes of child `name`, ready to start.
+    fn prepare(
+        &mut self,
+        name: &str,
+        exe: &Path,
+        args: &[String],
+        log: &Path,
+        key: Option<&ipc_types::auth::Key>,
+        spare: Option<(std::os::fd::OwnedFd, &SpareEnds)>,
+    ) -> anyhow::Result<Prepared> {
         let out =
             std::fs::File::create(log).with_context(|| format!("creating {}", log.display()))?;
         let err = out.try_clone()?;
         let mut cmd = Command::new(exe);
-        // Spawn from off the loop's core, so the child's exec and start-up never run there.
-        let _away = ipc_types::os::rt::OffCoreGuard::new();
         // Its own process group: whatever it starts is ended with it (see `kill`, `reap`).
         cmd.process_group(0);
         if let Some(cpus) = &self.launch_cpus {
             cmd.env(ipc_types::os::rt::LAUNCH_CPUS_ENV, cpus);
         }
-        // Held until the child has started (dropped at the end of this function).
-        let _key_pipe = hand_key(&mut cmd, key)?;
+        // Held until the child has started.
+        let key_pipe = hand_key(&mut cmd, key)?;
+        let mut inherit: Vec<libc::c_int> = key_pipe.iter().map(|k| k.read_fd).collect();
         let stdin = match spare {
             Some((assign_read, ends)) => {
-                ends.hand_ready(&mut cmd);
+                inherit.push(ends.hand_ready(&mut cmd));
                 Stdio::from(assign_read)
             }
             None => Stdio::null(),
         };
         self.contain(&mut cmd, name)?;
-        let child = match cmd.args(args).stdin(stdin).stdout(out).stderr(err).spawn() {
-            Ok(c) => c,
-            Err(e) => {
-                self.uncontain(name);
-                return Err(e).with_context(|| format!("starting {name} ({})", exe.display()));
-            }
-        };
-        let pid = child.id();
-        ipc_types::detail!(
-            "supervisor: started {name} (pid {pid}): {} {}",
-            exe.display(),
-            args.join(" ")
-        );
-        self.procs.push((
-            ChildInfo {
+        cmd.args(args).stdin(stdin).stdout(out).stderr(err);
+        Ok(Prepared {
+            cmd,
+            key_pipe,
+            inherit,
+            info: ChildInfo {
                 name: name.to_string(),
-                pid,
+                pid: 0,
                 exe: exe.to_path_buf(),
                 args: args.to_vec(),
-                started: Some(Instant::now()),
+                started: None,
                 spawned_as: name.to_string(),
             },
-            child,
-        ));
+        })
+    }
+
+    /// Records the child `p` started (or why it did not).
+    fn started(&mut self, p: Prepared, child: std::io::Result<Child>) -> anyhow::Result<u32> {
+        let mut info = p.info;
+        let child = match child {
+            Ok(c) => c,
+            Err(e) => {
+                self.uncontain(&info.name);
+                return Err(e)
+                    .with_context(|| format!("starting {} ({})", info.name, info.exe.display()));
+            }
+        };
+        info.pid = child.id();
+        info.started = Some(Instant::now());
+        ipc_types::detail!(
+            "supervisor: started {} (pid {}): {} {}",
+            info.name,
+            info.pid,
+            info.exe.display(),
+            info.args.join(" ")
+        );
+        let pid = info.pid;
+        self.procs.push((info, child));
         Ok(pid)
     }
 
-    /// Starts a warm spare `name` (`exe args…`, see `ipc_types::spare`): it opens its
-    /// ports, says it is ready ([`Self::spare_ready`]) and waits for
-    /// [`Self::assign_spare`].
+    /// Starts a warm spare `name` (`exe args…`, see `ipc_types::spare`); while the loop
+    /// runs (`background`), from a thread of its own, off the loop's core and at the
+    /// lowest priority, so that the start (a vfork and an exec, a few milliseconds)
+    /// never holds up this thread. It then opens its ports, says it is ready
+    /// ([`Self::spare_ready`]) and waits for [`Self::assign_spare`].
     pub fn spawn_spare(
         &mut self,
         name: &str,
@@ -227,28 +315,84 @@ impl Children {
         args: &[String],
         log: &Path,
         key: &ipc_types::auth::Key,
-    ) -> anyhow::Result<u32> {
+        background: bool,
+    ) -> anyhow::Result<()> {
         let (assign_read, assign) = pipe().context("making a spare's assignment pipe")?;
         let (ready, ready_write) = pipe().context("making a spare's readiness pipe")?;
         set_nonblocking(&assign)?;
         set_nonblocking(&ready)?;
         let ends = SpareEnds { ready_write };
-        let pid = self.spawn_with(name, exe, args, log, Some(key), Some((assign_read, &ends)))?;
-        // `ends` (the child's copy of the readiness write end) closes here.
-        self.spares.push(SparePipes {
+        let mut p = self.prepare(name, exe, args, log, Some(key), Some((assign_read, &ends)))?;
+        let pipes = SparePipes {
             name: name.to_string(),
             assign,
             ready: Some(ready),
             is_ready: false,
+            starting: false,
+            failed: None,
+        };
+        if !background {
+            let _away = ipc_types::os::rt::OffCoreGuard::new();
+            let child = p.start();
+            drop(ends);
+            self.started(p, child)?;
+            self.spares.push(pipes);
+            return Ok(());
+        }
+        if self.starter.is_none() {
+            self.starter = Some(Starter::new().context("starting the spares' starter thread")?);
+        }
+        let starter = self.starter.as_ref().expect("made above");
+        starter
+            .to
+            .send((p, ends))
+            .map_err(|_| anyhow::anyhow!("the spares' starter thread is gone"))?;
+        self.spares.push(SparePipes {
+            starting: true,
+            ..pipes
         });
-        Ok(pid)
+        Ok(())
     }
 
-    /// Whether spare `name` said it is ready (a non-blocking read until it has).
-    pub fn spare_ready(&mut self, name: &str) -> bool {
+    /// Takes in the spares the starter thread started; with `wait`, every one handed to
+    /// it (up to [`GRACE`]).
+    fn collect_started_spares(&mut self, wait: bool) {
+        let until = Instant::now() + GRACE;
+        while self.spares.iter().any(|sp| sp.starting) {
+            let Some(st) = &self.starter else { return };
+            let got = if wait {
+                st.back
+                    .recv_timeout(until.saturating_duration_since(Instant::now()))
+                    .ok()
+            } else {
+                st.back.try_recv().ok()
+            };
+            let Some((p, child)) = got else { return };
+            let name = p.info.name.clone();
+            let result = self.started(p, child);
+            if let Some(sp) = self.spares.iter_mut().find(|sp| sp.name == name) {
+                sp.starting = false;
+                if let Err(e) = result {
+                    sp.failed = Some(format!("{e:#}"));
+                }
+            }
+        }
+    }
+
+    /// Whether spare `name` is started and said it is ready (a non-blocking read until
+    /// it has), or could not start.
+    pub fn spare_ready(&mut self, name: &str) -> super::roles::SpareState {
+        use super::roles::SpareState;
+        self.collect_started_spares(false);
         let Some(sp) = self.spares.iter_mut().find(|s| s.name == name) else {
-            return false;
+            return SpareState::Failed("it is gone".into());
         };
+        if let Some(why) = &sp.failed {
+            return SpareState::Failed(why.clone());
+        }
+        if sp.starting {
+            return SpareState::Starting;
+        }
         if let Some(fd) = &sp.ready {
             use std::os::fd::AsRawFd;
             let mut b = [0u8; 1];
@@ -258,11 +402,16 @@ impl Children {
                 sp.is_ready = true;
                 sp.ready = None;
             } else if n == 0 {
-                // Closed without the byte: the spare failed before its ports were open.
+                // Closed without the byte: it failed before its ports were open (its exit
+                // is reaped as a spare's).
                 sp.ready = None;
             }
         }
-        sp.is_ready
+        if sp.is_ready {
+            SpareState::Ready
+        } else {
+            SpareState::Starting
+        }
     }
 
     /// Hands spare `spare` its assignment `line` and renames it `name` (its entry and
@@ -300,8 +449,10 @@ impl Children {
         Ok(())
     }
 
-    /// Closes every waiting spare's pipe: they exit 0, unused.
+    /// Closes every waiting spare's pipe (once those still starting have started):
+    /// they exit 0, unused.
     pub fn release_spares(&mut self) {
+        self.collect_started_spares(true);
         self.spares.clear();
     }
 
@@ -516,6 +667,7 @@ impl Children {
 
 /// A pipe holding a key for a child: the write end is closed once the key is in it, the
 /// read end is inherited by the child and closed here when dropped.
+#[derive(Debug)]
 struct KeyPipe {
     read_fd: libc::c_int,
 }
@@ -653,7 +805,11 @@ impl super::roles::Procs for Children {
         )
         .map(|_| ())
     }
-    fn start_spare(&mut self, spec: &super::spec::ControllerSpec) -> anyhow::Result<()> {
+    fn start_spare(
+        &mut self,
+        spec: &super::spec::ControllerSpec,
+        background: bool,
+    ) -> anyhow::Result<()> {
         let l = self
             .controllers
             .clone()
@@ -664,10 +820,10 @@ impl super::roles::Procs for Children {
             &spec.spare_args(&l.cfg_path),
             &spec.log(&l.out),
             &spec.key,
+            background,
         )
-        .map(|_| ())
     }
-    fn spare_ready(&mut self, name: &str) -> bool {
+    fn spare_ready(&mut self, name: &str) -> super::roles::SpareState {
         Children::spare_ready(self, name)
     }
     fn assign_spare(
@@ -709,18 +865,7 @@ fn hand_key(
         None => None,
     };
     if let Some(kp) = &key_fd {
-        let fd = kp.read_fd;
-        cmd.env(ipc_types::auth::KEY_FD_ENV, fd.to_string());
-        // SAFETY: between fork and exec only fcntl on a descriptor made before.
-        unsafe {
-            cmd.pre_exec(move || {
-                // Let the child inherit the read end (made close-on-exec).
-                if libc::fcntl(fd, libc::F_SETFD, 0) != 0 {
-                    return Err(std::io::Error::last_os_error());
-                }
-                Ok(())
-            });
-        }
+        cmd.env(ipc_types::auth::KEY_FD_ENV, kp.read_fd.to_string());
     }
     Ok(key_fd)
 }
@@ -756,6 +901,7 @@ fn set_nonblocking(fd: &std::os::fd::OwnedFd) -> anyhow::Result<()> {
 }
 
 /// The child's end of a spare's readiness pipe, held until it has started.
+#[derive(Debug)]
 struct SpareEnds {
     ready_write: std::os::fd::OwnedFd,
 }
@@ -763,18 +909,39 @@ struct SpareEnds {
 impl SpareEnds {
     /// Lets the child of `cmd` inherit the readiness write end, named in
     /// `ipc_types::spare::READY_FD_ENV`.
-    fn hand_ready(&self, cmd: &mut Command) {
+    fn hand_ready(&self, cmd: &mut Command) -> libc::c_int {
         use std::os::fd::AsRawFd;
         let fd = self.ready_write.as_raw_fd();
         cmd.env(ipc_types::spare::READY_FD_ENV, fd.to_string());
-        // SAFETY: between fork and exec only fcntl on a descriptor made before.
-        unsafe {
-            cmd.pre_exec(move || {
-                if libc::fcntl(fd, libc::F_SETFD, 0) != 0 {
-                    return Err(std::io::Error::last_os_error());
-                }
-                Ok(())
-            });
-        }
+        fd
     }
+}
+
+/// Held while a child is started: the descriptors it must inherit are inheritable only
+/// meanwhile, so no other child (started from another thread) inherits them.
+static SPAWN_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Starts `cmd`'s child letting it inherit `inherit` (their close-on-exec flags are
+/// cleared here, in this process, under [`SPAWN_LOCK`], and set again after): with no
+/// code to run between fork and exec (a contained child's cgroup join is the one
+/// exception), the standard library starts the child with `posix_spawn` (a vfork) — a
+/// fork of this process would copy its page tables and make every page it writes next
+/// a copy-on-write fault, on the loop's thread. The vfork suspends only the calling
+/// thread, until the child's exec: a spare is started from a thread of its own
+/// ([`Children::spawn_spare`]).
+fn spawn_inheriting(cmd: &mut Command, inherit: &[libc::c_int]) -> std::io::Result<Child> {
+    let _one = SPAWN_LOCK.lock().unwrap_or_else(|p| p.into_inner());
+    let set = |flag: libc::c_int| {
+        for &fd in inherit {
+            // SAFETY: fcntl on a descriptor this process made and still holds.
+            if unsafe { libc::fcntl(fd, libc::F_SETFD, flag) } != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+        }
+        Ok(())
+    };
+    set(0)?;
+    let child = cmd.spawn();
+    set(libc::FD_CLOEXEC)?;
+    child
 }

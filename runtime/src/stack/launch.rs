@@ -283,7 +283,7 @@ fn start_children(
     }
     // The warm spares (at low priority): connected before the loop starts like every
     // controller, so that no process's loop meets their ports as late joiners.
-    roles.start_spares(kids);
+    roles.start_spares(kids, false);
     Ok(processes + roles.spares().count())
 }
 

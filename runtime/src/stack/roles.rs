@@ -58,10 +58,11 @@ pub trait Procs {
     fn terminate(&mut self, name: &str);
     /// Ends child `name` at once (SIGKILL to its process group).
     fn kill(&mut self, name: &str);
-    /// Starts the warm spare `spec` describes (`ControllerSpec::spare`).
-    fn start_spare(&mut self, spec: &ControllerSpec) -> anyhow::Result<()>;
-    /// Whether spare `name` has its ports open.
-    fn spare_ready(&mut self, name: &str) -> bool;
+    /// Starts the warm spare `spec` describes (`ControllerSpec::spare`); `background`
+    /// while the loop runs (the start must not hold up the caller).
+    fn start_spare(&mut self, spec: &ControllerSpec, background: bool) -> anyhow::Result<()>;
+    /// Whether spare `name` has its ports open, or could not start.
+    fn spare_ready(&mut self, name: &str) -> SpareState;
     /// Hands spare `spare` its assignment `line` (`ipc_types::spare::Assignment`): it
     /// becomes the controller `spec` names.
     fn assign_spare(
@@ -70,6 +71,17 @@ pub trait Procs {
         spec: &ControllerSpec,
         line: &str,
     ) -> anyhow::Result<()>;
+}
+
+/// Where a warm spare is ([`Procs::spare_ready`]).
+#[derive(Debug, Clone, PartialEq)]
+pub enum SpareState {
+    /// Starting: not yet taken
+    Starting,
+    /// Its ports are open: a swap may take it
+    Ready,
+    /// It could not start (why)
+    Failed(String),
 }
 
 /// A warm spare of the run, waiting (see `ipc_types::spare`).
@@ -506,12 +518,12 @@ impl Roles {
     /// Starts warm spares up to the run's number (at launch, and after spares were
     /// used or lost; see [`Self::start_due_swaps`]). A spare that cannot start is a
     /// warning: swaps then start their processes.
-    pub fn start_spares(&mut self, procs: &mut dyn Procs) {
+    pub fn start_spares(&mut self, procs: &mut dyn Procs, background: bool) {
         while self.spares.len() < self.spares_wanted {
             let id = self.next_id;
             self.next_id += 1;
             let spec = ControllerSpec::spare(id);
-            if let Err(e) = procs.start_spare(&spec) {
+            if let Err(e) = procs.start_spare(&spec, background) {
                 self.log(format!(
                     "warning: spare {} could not start ({e:#}); swaps start their controllers as processes",
                     spec.name
@@ -527,6 +539,20 @@ impl Roles {
                 ready: false,
             });
         }
+    }
+
+    /// Spare `name` is gone before it was used (`what` happened): a fault; replaced up
+    /// to [`MAX_SPARE_RESPAWNS`] times, then the run keeps none.
+    fn spare_lost(&mut self, name: &str, what: &str, seq: u64) {
+        self.counters.spare_losses += 1;
+        let n = self.counters.spare_losses;
+        let next = if n <= MAX_SPARE_RESPAWNS {
+            format!("starting a new one ({n} of {MAX_SPARE_RESPAWNS} replacements)")
+        } else {
+            self.spares_wanted = 0;
+            format!("{MAX_SPARE_RESPAWNS} were replaced already: the run keeps no spares, swaps start their processes")
+        };
+        self.log(format!("FAULT: spare {name} {what} at state {seq}; {next}"));
     }
 
     /// The warm spares: name and whether it is ready.
@@ -699,11 +725,23 @@ impl Roles {
         }
         // Spares: whether the starting ones are ready yet (a read each, until they
         // are), and new ones once no swap's window is open.
-        for sp in self.spares.iter_mut().filter(|sp| !sp.ready) {
-            sp.ready = procs.spare_ready(&sp.name);
+        let mut k = 0;
+        while k < self.spares.len() {
+            if !self.spares[k].ready {
+                match procs.spare_ready(&self.spares[k].name) {
+                    SpareState::Ready => self.spares[k].ready = true,
+                    SpareState::Starting => {}
+                    SpareState::Failed(why) => {
+                        let lost = self.spares.remove(k);
+                        self.spare_lost(&lost.name, &why, seq);
+                        continue;
+                    }
+                }
+            }
+            k += 1;
         }
         if self.spares.len() < self.spares_wanted && !self.swap_in_progress() {
-            self.start_spares(procs);
+            self.start_spares(procs, true);
         }
         Ok(())
     }
@@ -987,18 +1025,7 @@ impl Roles {
         }
         if let Some(i) = self.spares.iter().position(|s| s.name == name) {
             let lost = self.spares.remove(i);
-            self.counters.spare_losses += 1;
-            let n = self.counters.spare_losses;
-            let next = if n <= MAX_SPARE_RESPAWNS {
-                format!("starting a new one ({n} of {MAX_SPARE_RESPAWNS} replacements)")
-            } else {
-                self.spares_wanted = 0;
-                format!("{MAX_SPARE_RESPAWNS} were replaced already: the run keeps no spares, swaps start their processes")
-            };
-            self.log(format!(
-                "FAULT: spare {} exited unused ({status}) at state {seq}; {next}",
-                lost.name
-            ));
+            self.spare_lost(&lost.name, &format!("exited unused: {status}"), seq);
             return Ok(false);
         }
         for j in 0..self.joints.len() {
@@ -1296,12 +1323,12 @@ mod tests {
         fn kill(&mut self, name: &str) {
             self.killed.push(name.to_string());
         }
-        fn start_spare(&mut self, spec: &ControllerSpec) -> anyhow::Result<()> {
+        fn start_spare(&mut self, spec: &ControllerSpec, _background: bool) -> anyhow::Result<()> {
             self.spares.push(spec.clone());
             Ok(())
         }
-        fn spare_ready(&mut self, _name: &str) -> bool {
-            true
+        fn spare_ready(&mut self, _name: &str) -> SpareState {
+            SpareState::Ready
         }
         fn assign_spare(
             &mut self,
@@ -1414,7 +1441,7 @@ mod tests {
     #[test]
     fn a_swap_takes_a_ready_spare_and_a_new_one_starts_after_the_switch() {
         let (mut r, mut gate, mut p) = setup(|c| c.failover.spares = Some(1));
-        r.start_spares(&mut p);
+        r.start_spares(&mut p, false);
         assert_eq!(p.spares.len(), 1);
         assert_eq!(p.spares[0].name, "controller-spare3");
         // Not ready until the roles have asked (at the next housekeeping).
@@ -1499,7 +1526,7 @@ mod tests {
     #[test]
     fn a_spare_that_dies_unused_is_replaced_three_times_then_none() {
         let (mut r, mut gate, mut p) = setup(|c| c.failover.spares = Some(1));
-        r.start_spares(&mut p);
+        r.start_spares(&mut p, false);
         for k in 0..=MAX_SPARE_RESPAWNS {
             let name = p.spares.last().unwrap().name.clone();
             r.on_exit(&mut p, &mut gate, &name, "exit status: 2", 5)

@@ -36,7 +36,9 @@ use floors::*;
 pub use floors::{builtin_timer, pong};
 use matrix::*;
 use plot::*;
-pub use report::{table, BenchReport, Floor, StackCase, SwapBench, Throughput};
+pub use report::{
+    table, BenchReport, Floor, StackCase, SwapBench, SwapRun, SwapTiming, Throughput,
+};
 
 use anyhow::{bail, Context};
 use iceoryx2::prelude::PortFactory as _;
@@ -69,6 +71,12 @@ pub struct BenchArgs {
     /// table and writes OUT/bench-observe.json.
     #[arg(long)]
     pub observe: bool,
+    /// Only the swap section: the 1 kHz, 2-joint run with a swap every 500 ms (same-law
+    /// and cross-law in turn, from warm spares) alternated with the plain run, over
+    /// `--rounds` (default 3) of `--duration` s (default 16: 31 swaps); prints a table
+    /// and writes OUT/bench-swaps.json.
+    #[arg(long, conflicts_with_all = ["observe", "quick"])]
+    pub swaps: bool,
     /// Interleaved rounds (timer floor, topology floor, stack) per rate (default 5; with
     /// `--quick` 5 at 1 kHz and 1 at the other rates).
     #[arg(long)]
@@ -175,6 +183,21 @@ pub fn observe_only(args: &BenchArgs) -> anyhow::Result<observe::ObserveReport> 
     observe::run(args, &args.out, duration, args.rounds.unwrap_or(3))
 }
 
+/// `bench --swaps`: only the swap section (see [`matrix::swap_bench`]).
+pub fn swaps_only(args: &BenchArgs) -> anyhow::Result<SwapBench> {
+    let args = &with_base(args)?;
+    let duration = args.duration.unwrap_or(16.0);
+    let _claim = runtime::outdir::claim(&args.out, "bench --swaps")?;
+    let rounds = args.rounds.unwrap_or(matrix::SWAP_ROUNDS);
+    let w = isolated(|| swap_bench(&base_id(), &args.out, duration, rounds, args))?;
+    std::fs::write(args.out.join("bench-swaps.json"), to_json(&w))?;
+    let mut s = String::new();
+    report::swap_table(&mut s, &w);
+    ipc_types::tell_raw!("{s}");
+    ipc_types::tell!("wrote {}/bench-swaps.json", args.out.display());
+    Ok(w)
+}
+
 /// Runs the benchmark; returns the report (also printed and written).
 pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let args = &with_base(args)?;
@@ -195,9 +218,15 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         lockstep_throughput(&id, &args.out, &floors, if args.quick { 5.0 } else { 15.0 })
     })?;
     interrupted()?;
-    ipc_types::say!("bench: hot swaps every 250 ms vs none, 1 kHz, {duration} s each");
+    let swap_s = if args.quick {
+        duration.max(3.0)
+    } else {
+        duration.max(16.0)
+    };
+    ipc_types::say!("bench: hot swaps every 500 ms vs none, 1 kHz, {swap_s} s each, alternated");
+    let rounds = if args.quick { 1 } else { matrix::SWAP_ROUNDS };
     let swap = Some(isolated(|| {
-        swap_bench(&id, &args.out, duration.max(3.0), args)
+        swap_bench(&id, &args.out, swap_s, rounds, args)
     })?);
     interrupted()?;
     let report = BenchReport {

@@ -108,63 +108,110 @@ pub(super) fn lockstep_throughput(
     })
 }
 
+/// Swap-section rounds (alternated pairs of runs with and without swaps).
+pub const SWAP_ROUNDS: usize = 3;
+/// Periods after a swap request in which the swap's misses are counted.
+pub const SWAP_WINDOW_PERIODS: u64 = 50;
+/// A swap every this many seconds.
+pub const SWAP_EVERY_S: f64 = 0.5;
+
+/// Joint `j`'s `k`-th law of the swap runs: same-law and cross-law swaps in turn, from
+/// law (24): (24) → (24), → (33), (33) → (33), → (24).
+fn swap_law(k: usize) -> LawKind {
+    [
+        LawKind::Pbvc1,
+        LawKind::Pbvc2,
+        LawKind::Pbvc2,
+        LawKind::Pbvc1,
+    ][k % 4]
+}
+
 pub(super) fn swap_bench(
     id: &str,
     out: &Path,
     seconds: f64,
+    rounds: usize,
     args: &BenchArgs,
 ) -> anyhow::Result<SwapBench> {
-    let plain = flags::validate(stack_config(
-        &format!("{id}-sw0"),
-        1000,
-        2,
-        WakeMode::Blocking,
-        seconds,
-        args,
-    ))?;
-    let a = run_stack(&plain, &out.join("swap-none"), &StackOptions::default())?;
-    let mut with = stack_config(
-        &format!("{id}-sw1"),
-        1000,
-        2,
-        WakeMode::Blocking,
-        seconds,
-        args,
-    );
-    let n = ((seconds - 0.5) / 0.25) as usize;
-    with.swaps = (0..n)
-        .map(|i| ipc_types::config::ScriptedSwap {
-            at_s: 0.25 + 0.25 * i as f64,
-            joint: i % 2,
-            law: LawKind::Pbvc1,
-            exec: None,
-        })
+    let n = ((seconds - SWAP_EVERY_S) / SWAP_EVERY_S).floor().max(1.0) as usize;
+    let mut runs = Vec::new();
+    for round in 0..rounds {
+        // A B, B A, A B: the host drifts within minutes.
+        let order = if round % 2 == 0 {
+            [false, true]
+        } else {
+            [true, false]
+        };
+        for with in order {
+            let tag = if with { "swaps" } else { "plain" };
+            let mut cfg = stack_config(
+                &format!("{id}-sw{round}{}", u8::from(with)),
+                1000,
+                2,
+                WakeMode::Blocking,
+                seconds,
+                args,
+            );
+            if with {
+                cfg.swaps = (0..n)
+                    .map(|i| ipc_types::config::ScriptedSwap {
+                        at_s: SWAP_EVERY_S * (i + 1) as f64,
+                        joint: i % 2,
+                        law: swap_law(i / 2),
+                        exec: None,
+                    })
+                    .collect();
+            }
+            let cfg = flags::validate(cfg)?;
+            let dir = out.join(format!("swap-{round}-{tag}"));
+            let o = run_stack(&cfg, &dir, &StackOptions::default())?;
+            runs.push(swap_run(&o, &dir, with, round)?);
+            interrupted()?;
+        }
+    }
+    Ok(SwapBench::of(runs))
+}
+
+/// One run of the swap section, from its counters and `misses.csv`.
+fn swap_run(
+    o: &runtime::stack::run::StackOutcome,
+    dir: &Path,
+    with: bool,
+    round: usize,
+) -> anyhow::Result<SwapRun> {
+    let text = std::fs::read_to_string(dir.join("misses.csv"))
+        .with_context(|| format!("reading {}/misses.csv", dir.display()))?;
+    let missed: Vec<u64> = text
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split(',').next()?.parse().ok())
         .collect();
-    let with = flags::validate(with)?;
-    let b = run_stack(
-        &with,
-        &out.join("swap-every-250ms"),
-        &StackOptions::default(),
-    )?;
-    let mut ms: Vec<f64> = b
+    let swaps: Vec<SwapTiming> = o
         .counters
         .roles
         .swaps
         .iter()
-        .map(|s| s.request_to_active_ms)
+        .map(|s| SwapTiming {
+            same_law: s.from_law.as_ref() == Some(&s.to_law),
+            from_spare: s.from_spare,
+            first_answer_ms: s.first_answer_ms,
+            vetted_ms: s.vetted_ms,
+            request_to_active_ms: s.request_to_active_ms,
+            old_gone_ms: s.old_gone_ms,
+            misses_in_window: missed
+                .iter()
+                .filter(|&&m| (s.requested_seq..s.requested_seq + SWAP_WINDOW_PERIODS).contains(&m))
+                .count() as u64,
+        })
         .collect();
-    ms.sort_by(f64::total_cmp);
-    let pick = |q: f64| {
-        ms.get(((ms.len() as f64 - 1.0) * q).round() as usize)
-            .copied()
-            .unwrap_or(f64::NAN)
-    };
-    Ok(SwapBench {
-        swaps: ms.len(),
-        request_to_active_ms: [pick(0.0), pick(0.5), pick(1.0)],
-        loop_without: a.latency.loop_.summary(),
-        loop_with: b.latency.loop_.summary(),
-        miss_fraction_without: a.counters.deadline_miss_fraction,
-        miss_fraction_with: b.counters.deadline_miss_fraction,
+    Ok(SwapRun {
+        round,
+        with_swaps: with,
+        periods: o.counters.periods_recorded,
+        misses: o.counters.deadline_misses,
+        miss_fraction: o.counters.deadline_miss_fraction,
+        refused: o.counters.roles.refused_swaps.len(),
+        loop_: o.latency.loop_.summary(),
+        swaps,
     })
 }

@@ -59,21 +59,130 @@ pub struct Throughput {
     pub three_hop_floor_periods_per_s: f64,
 }
 
-/// Hot swaps under load: the same realtime run with and without swaps.
+/// One swap of the swap section: its timeline and the misses that followed it.
+#[derive(Debug, Clone, Serialize)]
+pub struct SwapTiming {
+    /// From a law to the same law (else across laws)
+    pub same_law: bool,
+    /// The new controller was a warm spare
+    pub from_spare: bool,
+    /// Request → its first answer as a shadow [ms]
+    pub first_answer_ms: f64,
+    /// Request → vetted [ms]
+    pub vetted_ms: f64,
+    /// Request → in charge [ms]
+    pub request_to_active_ms: f64,
+    /// Request → the old controller's process gone [ms]
+    pub old_gone_ms: Option<f64>,
+    /// Deadline misses in the `SWAP_WINDOW_PERIODS` periods from the request
+    pub misses_in_window: u64,
+}
+
+/// One run of the swap section.
+#[derive(Debug, Clone, Serialize)]
+pub struct SwapRun {
+    /// Its round
+    pub round: usize,
+    /// With scripted swaps (else plain)
+    pub with_swaps: bool,
+    /// Periods recorded
+    pub periods: u64,
+    /// Deadline misses
+    pub misses: u64,
+    /// Their fraction
+    pub miss_fraction: f64,
+    /// Swaps refused by vetting
+    pub refused: usize,
+    /// Loop latency
+    pub loop_: Summary,
+    /// Its swaps
+    pub swaps: Vec<SwapTiming>,
+}
+
+/// Hot swaps under load: alternated realtime runs with a swap every 500 ms (same-law and
+/// cross-law in turn) and without.
 #[derive(Debug, Clone, Serialize)]
 pub struct SwapBench {
+    /// Every run, in the order run
+    pub runs: Vec<SwapRun>,
     /// Swaps completed
     pub swaps: usize,
-    /// Swap request → new controller in charge [ms]: min, p50, max
-    pub request_to_active_ms: [f64; 3],
-    /// Loop latency without swaps
-    pub loop_without: Summary,
-    /// Loop latency with swaps every 250 ms
-    pub loop_with: Summary,
-    /// Deadline-miss fraction without swaps
-    pub miss_fraction_without: f64,
-    /// Deadline-miss fraction with swaps
-    pub miss_fraction_with: f64,
+    /// Of them, taken from a warm spare
+    pub from_spare: usize,
+    /// Median miss fraction of the runs with swaps, and of the plain runs
+    pub median_miss_fraction_with: f64,
+    /// (see `median_miss_fraction_with`)
+    pub median_miss_fraction_without: f64,
+    /// Misses in the windows after the requests, and what the plain runs' rate predicts
+    /// for as many periods
+    pub misses_in_windows: u64,
+    /// (see `misses_in_windows`)
+    pub misses_predicted_in_windows: f64,
+    /// Request → in charge [ms], p50 and p99, same-law swaps
+    pub same_law_request_to_active_ms: [f64; 2],
+    /// The same, cross-law swaps
+    pub cross_law_request_to_active_ms: [f64; 2],
+    /// Medians over every swap [ms]: request → first answer, → vetted, → in charge,
+    /// → the old process gone
+    pub median_timeline_ms: [f64; 4],
+}
+
+/// The `q` quantile of `v` (nearest rank; NaN if empty).
+fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n => v[((n as f64 - 1.0) * q).round() as usize],
+    }
+}
+
+impl SwapBench {
+    /// The section's figures from its runs.
+    pub fn of(runs: Vec<SwapRun>) -> SwapBench {
+        let all: Vec<&SwapTiming> = runs.iter().flat_map(|r| &r.swaps).collect();
+        let fractions = |with: bool| {
+            let f: Vec<f64> = runs
+                .iter()
+                .filter(|r| r.with_swaps == with)
+                .map(|r| r.miss_fraction)
+                .collect();
+            quantile(f, 0.5)
+        };
+        let (plain_misses, plain_periods) = runs
+            .iter()
+            .filter(|r| !r.with_swaps)
+            .fold((0, 0), |(m, p), r| (m + r.misses, p + r.periods));
+        let rate = plain_misses as f64 / plain_periods.max(1) as f64;
+        let times = |same: bool| {
+            let v: Vec<f64> = all
+                .iter()
+                .filter(|s| s.same_law == same)
+                .map(|s| s.request_to_active_ms)
+                .collect();
+            [quantile(v.clone(), 0.5), quantile(v, 0.99)]
+        };
+        let median = |f: fn(&SwapTiming) -> Option<f64>| {
+            quantile(all.iter().filter_map(|s| f(s)).collect(), 0.5)
+        };
+        SwapBench {
+            swaps: all.len(),
+            from_spare: all.iter().filter(|s| s.from_spare).count(),
+            median_miss_fraction_with: fractions(true),
+            median_miss_fraction_without: fractions(false),
+            misses_in_windows: all.iter().map(|s| s.misses_in_window).sum(),
+            misses_predicted_in_windows: rate
+                * (all.len() as u64 * crate::matrix::SWAP_WINDOW_PERIODS) as f64,
+            same_law_request_to_active_ms: times(true),
+            cross_law_request_to_active_ms: times(false),
+            median_timeline_ms: [
+                median(|s| Some(s.first_answer_ms)),
+                median(|s| Some(s.vetted_ms)),
+                median(|s| Some(s.request_to_active_ms)),
+                median(|s| s.old_gone_ms),
+            ],
+            runs,
+        }
+    }
 }
 
 /// Everything `bench` measured.
@@ -328,22 +437,59 @@ fn throughput_and_swaps(s: &mut String, r: &BenchReport) {
         t.periods, t.stack_periods_per_s, t.simulate_periods_per_s, t.three_hop_floor_periods_per_s
     );
     if let Some(w) = &r.swap {
+        swap_table(s, w);
+    }
+}
+
+/// The swap section's table and figures.
+pub fn swap_table(s: &mut String, w: &SwapBench) {
+    {
         let _ = writeln!(
             s,
-            "\nHot swaps (1 kHz, 2 joints, blocking): {} swaps, request → new controller in charge min {:.1} / p50 {:.1} / max {:.1} ms",
-            w.swaps, w.request_to_active_ms[0], w.request_to_active_ms[1], w.request_to_active_ms[2]
+            "\nHot swaps (1 kHz, 2 joints, blocking; a swap every 500 ms, same-law and cross-law in turn, alternated with plain runs)"
         );
         let _ = writeln!(
             s,
-            "  loop p50 / p99 / p99.9 [µs]: without swaps {:.1} / {:.1} / {:.1}, with swaps {:.1} / {:.1} / {:.1}; misses {:.3} % vs {:.3} %",
-            w.loop_without.p50_us,
-            w.loop_without.p99_us,
-            w.loop_without.p999_us,
-            w.loop_with.p50_us,
-            w.loop_with.p99_us,
-            w.loop_with.p999_us,
-            100.0 * w.miss_fraction_without,
-            100.0 * w.miss_fraction_with
+            "{:<6} {:<6} {:>8} {:>8} {:>9} {:>8} {:>12} {:>12}",
+            "round", "run", "periods", "misses", "misses %", "swaps", "in window", "loop p99 µs"
+        );
+        for run in &w.runs {
+            let _ = writeln!(
+                s,
+                "{:<6} {:<6} {:>8} {:>8} {:>9.3} {:>8} {:>12} {:>12.1}",
+                run.round,
+                if run.with_swaps { "swaps" } else { "plain" },
+                run.periods,
+                run.misses,
+                100.0 * run.miss_fraction,
+                run.swaps.len(),
+                run.swaps.iter().map(|t| t.misses_in_window).sum::<u64>(),
+                run.loop_.p99_us
+            );
+        }
+        let _ = writeln!(
+            s,
+            "  median misses: {:.3} % with swaps, {:.3} % plain; in the 50 periods after the {} requests: {} misses, the plain rate predicts {:.1}",
+            100.0 * w.median_miss_fraction_with,
+            100.0 * w.median_miss_fraction_without,
+            w.swaps,
+            w.misses_in_windows,
+            w.misses_predicted_in_windows
+        );
+        let _ = writeln!(
+            s,
+            "  request → in charge p50 / p99 [ms]: same-law {:.1} / {:.1}, cross-law {:.1} / {:.1}; {} of {} from a warm spare",
+            w.same_law_request_to_active_ms[0],
+            w.same_law_request_to_active_ms[1],
+            w.cross_law_request_to_active_ms[0],
+            w.cross_law_request_to_active_ms[1],
+            w.from_spare,
+            w.swaps
+        );
+        let _ = writeln!(
+            s,
+            "  median timeline [ms]: first answer {:.1}, vetted {:.1}, in charge {:.1}, old process gone {:.1}",
+            w.median_timeline_ms[0], w.median_timeline_ms[1], w.median_timeline_ms[2], w.median_timeline_ms[3]
         );
     }
 }

@@ -288,18 +288,38 @@ pub fn status_table(v: &serde_json::Value) -> String {
         field(&v["failovers"]),
         field(&v["strangers"]),
     );
+    let spares = v["spares"]
+        .as_array()
+        .map(Vec::as_slice)
+        .unwrap_or_default();
+    let ready = spares.iter().filter(|p| p["ready"] == true).count();
+    let names: Vec<String> = spares.iter().map(|p| field(&p["name"])).collect();
+    let _ = writeln!(
+        s,
+        "warm spares: {ready} ready of {}{}",
+        spares.len(),
+        if names.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", names.join(", "))
+        }
+    );
     let last = &v["last_swap"];
     if last.is_null() {
         let _ = writeln!(s, "swaps: {}", field(&v["swaps"]));
     } else {
         let _ = writeln!(
             s,
-            "swaps: {}; last: joint {} to {} at state {}, {} ms after the request",
+            "swaps: {}; last: joint {} to {} at state {}, {} ms after the request ({}: first answer {} ms, vetted {} ms, old process gone {} ms)",
             field(&v["swaps"]),
             field(&last["joint"]),
             field(&last["to_law"]),
             field(&last["at_state"]),
             field(&last["request_to_active_ms"]),
+            if last["from_spare"] == true { "a warm spare" } else { "a new process" },
+            field(&last["first_answer_ms"]),
+            field(&last["vetted_ms"]),
+            field(&last["old_gone_ms"]),
         );
     }
     s
@@ -390,7 +410,9 @@ mod tests {
             ],
             "deadline_misses": 5, "lost_states": 0, "rejected_commands": 0,
             "clamped_samples": [0, 0], "failovers": [0, 0], "strangers": 0, "swaps": 1,
-            "last_swap": {"joint": 1, "to_law": "pbvc2", "at_state": 3300, "request_to_active_ms": 41.5}
+            "spares": [{"name": "controller-spare5", "ready": true, "pid": 15}, {"name": "controller-spare6", "ready": false, "pid": 16}],
+            "last_swap": {"joint": 1, "to_law": "pbvc2", "at_state": 3300, "from_spare": true,
+                "first_answer_ms": 1.2, "vetted_ms": 11.0, "request_to_active_ms": 13.1, "old_gone_ms": 40.2}
         });
         let t = status_table(&v);
         let lines: Vec<&str> = t.lines().collect();
@@ -399,7 +421,7 @@ mod tests {
                 .starts_with("run demo: realtime pbvc1 at 1000 Hz, 2 joints; state 4321 of 15000"),
             "{t}"
         );
-        assert_eq!(lines.len(), 1 + 1 + 3 + 2, "{t}");
+        assert_eq!(lines.len(), 1 + 1 + 3 + 3, "{t}");
         assert!(
             lines[2].contains("controller-0 ")
                 && lines[2].contains("4300")
@@ -410,8 +432,12 @@ mod tests {
             lines[3].contains("standby") && lines[3].trim_end().ends_with('-'),
             "{t}"
         );
+        assert_eq!(
+            lines[6],
+            "warm spares: 1 ready of 2 (controller-spare5, controller-spare6)"
+        );
         assert!(
-            lines[6].contains("joint 1 to pbvc2 at state 3300, 41.5 ms"),
+            lines[7].contains("joint 1 to pbvc2 at state 3300, 13.1 ms after the request (a warm spare: first answer 1.2 ms, vetted 11.0 ms, old process gone 40.2 ms)"),
             "{t}"
         );
     }

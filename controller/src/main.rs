@@ -173,13 +173,17 @@ fn run_spare(args: &Args, who: &mut String) -> anyhow::Result<Option<process::Co
     let cfg = RunConfig::load(&args.config)?;
     let key = ipc_types::auth::inherited_key().map_err(anyhow::Error::msg)?;
     // Its start-up (node, ports, the laws' first run) at the lowest priority, so it
-    // never competes with a running chain; back to the default once it only waits.
-    rt::set_nice(19);
+    // never competes with a running chain (SCHED_IDLE where it can come back from it,
+    // else nice 19); back to the default once it only waits.
+    let idle = rt::can_leave_idle() && rt::set_policy(libc::SCHED_IDLE);
+    if !idle {
+        rt::set_nice(19);
+    }
     if let Some(w) = rt::lock_memory(&cfg) {
         ipc_types::alarm!("{who}: warning: {w}");
     }
     let spare = process::Spare::open(&cfg, args.instance_id)?;
-    if !rt::set_nice(0) {
+    if !(rt::set_policy(libc::SCHED_OTHER) && rt::set_nice(0)) {
         ipc_types::alarm!("{who}: warning: could not return to nice 0 (needs root or CAP_SYS_NICE): it runs at nice 19 once assigned");
     }
     if !ipc_types::spare::say_ready().map_err(anyhow::Error::msg)? {

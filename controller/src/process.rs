@@ -474,9 +474,10 @@ fn run_open(
             break;
         }
     }
-    // Tear down (ports, node) off the loop's core: a retired controller exits while the
-    // loop runs.
+    // Tear down (ports, node) off the loop's core and at the idle priority: a retired
+    // controller exits while the loop runs, and must not take a core from it.
     ipc_types::os::rt::off_loop_core(cfg, me);
+    ipc_types::os::rt::as_idle();
     Ok(lp.finish(&laws))
 }
 

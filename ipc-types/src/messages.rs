@@ -500,7 +500,7 @@ impl ShadowKind {
 #[derive(
     Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
 )]
-#[type_name("edrm::SwapTelemetry.v2")]
+#[type_name("edrm::SwapTelemetry.v3")]
 #[repr(C)]
 pub struct SwapTelemetry {
     pub done: u32,
@@ -508,6 +508,10 @@ pub struct SwapTelemetry {
     /// Law codes (0: unknown)
     pub from_law: u32,
     pub to_law: u32,
+    /// 1 when the new controller was a warm spare (else a process started for it)
+    pub from_spare: u32,
+    /// (keeps the layout free of padding)
+    pub reserved: u32,
     /// Requested at this state; the new controller in charge from this state
     pub requested_seq: u64,
     pub active_from_seq: u64,
@@ -515,6 +519,9 @@ pub struct SwapTelemetry {
     pub request_to_active_ms: f64,
     /// Largest |new command − applied| over the end of its warm-up [V]
     pub warm_up_max_bump_v: f64,
+    /// Request → its first answer as a shadow, → vetted [ms]
+    pub first_answer_ms: f64,
+    pub vetted_ms: f64,
     /// The laws' names ([`law_name_of`])
     pub from_law_name: [u8; crate::config::MAX_LAW_NAME],
     pub to_law_name: [u8; crate::config::MAX_LAW_NAME],
@@ -525,7 +532,7 @@ pub struct SwapTelemetry {
 /// opens the service gets the latest at once. Fixed size, so a bridge can republish it
 /// as it is.
 #[derive(Debug, Clone, Copy, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
-#[type_name("edrm::Telemetry.v2")]
+#[type_name("edrm::Telemetry.v3")]
 #[repr(C)]
 pub struct Telemetry {
     /// Snapshot number (from 0, +1 each)
@@ -535,6 +542,9 @@ pub struct Telemetry {
     /// 1 realtime, 2 lockstep
     pub mode: u32,
     pub joints: u32,
+    /// Warm spares ready, and waiting in all
+    pub spares_ready: u32,
+    pub spares: u32,
     pub rate_hz: f64,
     pub periods_planned: u64,
     pub periods_recorded: u64,

@@ -230,6 +230,8 @@ pub fn telemetry_json(t: &Telemetry) -> Value {
         "rejected_commands": t.rejected_commands,
         "swaps": t.swaps,
         "refused_swaps": t.refused_swaps,
+        "spares_ready": t.spares_ready,
+        "spares": t.spares,
         "events": t.events,
         "samples_dropped": t.samples_dropped,
         "hops": hops,
@@ -238,6 +240,7 @@ pub fn telemetry_json(t: &Telemetry) -> Value {
             "joint": s.joint, "from_law": law(&s.from_law_name, s.from_law), "to_law": law(&s.to_law_name, s.to_law),
             "requested_seq": s.requested_seq, "active_from_seq": s.active_from_seq,
             "request_to_active_ms": f(s.request_to_active_ms), "warm_up_max_bump_v": f(s.warm_up_max_bump_v),
+            "from_spare": s.from_spare != 0, "first_answer_ms": f(s.first_answer_ms), "vetted_ms": f(s.vetted_ms),
         })),
     })
 }

@@ -67,6 +67,9 @@ pub struct Progress {
     pub roles: [JointTelemetry; MAX_JOINTS],
     /// The last swap done
     pub last_swap: SwapTelemetry,
+    /// Warm spares ready, and waiting in all
+    pub spares_ready: u32,
+    pub spares: u32,
 }
 
 /// One hop sample on its way to the telemetry (hop index as in
@@ -208,6 +211,8 @@ impl Aggregator {
             since_start,
             joint: p.roles,
             last_swap: p.last_swap,
+            spares_ready: p.spares_ready,
+            spares: p.spares,
         };
         self.seq += 1;
         t

@@ -256,6 +256,8 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
             ipc_types::os::signals::install();
             if args.observe {
                 supervisor::bench::observe_only(&args).map(|_| ())
+            } else if args.swaps {
+                supervisor::bench::swaps_only(&args).map(|_| ())
             } else {
                 supervisor::bench::run(&args).map(|_| ())
             }

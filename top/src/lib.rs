@@ -216,8 +216,8 @@ fn draw_counters(f: &mut Frame, area: Rect, v: &View, t: &Telemetry, n: usize, n
         )),
     ]);
     let more = Line::from(format!(
-        " rejected {}   swaps {} (refused {})   events {}   telemetry samples dropped {}",
-        t.rejected_commands, t.swaps, t.refused_swaps, t.events, t.samples_dropped
+        " rejected {}   swaps {} (refused {})   warm spares {} ready of {}   events {}   telemetry samples dropped {}",
+        t.rejected_commands, t.swaps, t.refused_swaps, t.spares_ready, t.spares, t.events, t.samples_dropped
     ));
     f.render_widget(
         Paragraph::new(vec![Line::from(status), counters, more])
@@ -349,13 +349,16 @@ fn draw_joints(f: &mut Frame, area: Rect, t: &Telemetry, n: usize) {
 fn last_swap(s: &ipc_types::messages::SwapTelemetry) -> String {
     if s.done != 0 {
         format!(
-            " last swap: joint {} {} → {}, requested at state {}, in charge from {}, {:.1} ms, warm-up bump {:.2e} V ",
+            " last swap: joint {} {} → {}, requested at state {}, in charge from {}, {:.1} ms ({}: first answer {:.1}, vetted {:.1} ms), warm-up bump {:.2e} V ",
             s.joint,
             law_name_of(&s.from_law_name, s.from_law),
             law_name_of(&s.to_law_name, s.to_law),
             s.requested_seq,
             s.active_from_seq,
             s.request_to_active_ms,
+            if s.from_spare != 0 { "spare" } else { "new process" },
+            s.first_answer_ms,
+            s.vetted_ms,
             s.warm_up_max_bump_v
         )
     } else {
@@ -579,6 +582,8 @@ mod tests {
             uptime_ns: 3_500_000_000,
             mode: ipc_types::messages::mode_code(ipc_types::config::ClockMode::Realtime),
             joints: 2,
+            spares_ready: 1,
+            spares: 2,
             rate_hz: 1000.0,
             periods_planned: 15_000,
             periods_recorded: 3000,
@@ -606,6 +611,9 @@ mod tests {
                 active_from_seq: 2013,
                 request_to_active_ms: 120.5,
                 warm_up_max_bump_v: 1e-4,
+                from_spare: 1,
+                first_answer_ms: 1.9,
+                vetted_ms: 10.9,
                 ..SwapTelemetry::default()
             },
         }
@@ -627,7 +635,8 @@ mod tests {
             "controller_to_supervisor[1]",
             "pbvc1 #1 pid 4242",
             "standby pbvc1 #17",
-            "joint 1 pbvc1 → pbvc2, requested at state 2000, in charge from 2013, 120.5 ms",
+            "joint 1 pbvc1 → pbvc2, requested at state 2000, in charge from 2013, 120.5 ms (spare: first answer 1.9, vetted 10.9 ms)",
+            "warm spares 1 ready of 2",
             "2.000 s  joint 1: swap done",
             "q quits",
         ] {

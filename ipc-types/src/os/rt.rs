@@ -186,11 +186,34 @@ pub fn set_nice(nice: i32) -> bool {
 /// children it starts), the lowest priority, and off the core the process is pinned to
 /// (if pinned to one), for the rest of its life.
 pub fn as_background_thread() {
+    if !(can_leave_idle() && set_policy(libc::SCHED_IDLE)) {
+        set_policy(libc::SCHED_OTHER);
+        set_nice(19);
+    }
+    std::mem::forget(OffCoreGuard::new());
+}
+
+/// Puts the calling thread under `policy` (SCHED_OTHER, SCHED_IDLE: priority 0); false
+/// if refused.
+pub fn set_policy(policy: libc::c_int) -> bool {
     let param = libc::sched_param { sched_priority: 0 };
     // SAFETY: a valid sched_param for the calling thread (0).
-    unsafe { libc::sched_setscheduler(0, libc::SCHED_OTHER, &param) };
-    set_nice(19);
-    std::mem::forget(OffCoreGuard::new());
+    unsafe { libc::sched_setscheduler(0, policy, &param) == 0 }
+}
+
+/// Whether a thread put under SCHED_IDLE can come back to SCHED_OTHER at nice 0: root
+/// can (an unprivileged one only within its RLIMIT_NICE, usually not at all). SCHED_IDLE
+/// is what never delays the loop: any normal thread that wakes preempts an idle one at
+/// once, where a nice-19 one may keep its core for a scheduler slice (milliseconds).
+pub fn can_leave_idle() -> bool {
+    // SAFETY: geteuid has no memory effects.
+    unsafe { libc::geteuid() == 0 }
+}
+
+/// For work that must never delay the loop and will not need the CPU back: a retired
+/// controller's tear-down. SCHED_IDLE (always allowed: it only lowers the priority).
+pub fn as_idle() {
+    set_policy(libc::SCHED_IDLE);
 }
 
 /// Every core of the machine but `core`; none on a one-core machine.

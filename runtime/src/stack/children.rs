@@ -104,34 +104,62 @@ pub struct Children {
     starter: Option<Starter>,
 }
 
-/// A thread that starts children for the loop's thread ([`Children::spawn_spare`]): a
-/// start suspends its caller until the child's exec. It lives as long as the children
-/// (a child's parent-death signal follows the thread that started it), at a low
-/// priority off the loop's core.
+/// What the helper thread does for the loop's thread.
+#[derive(Debug)]
+enum Job {
+    /// Start a spare
+    Start(Prepared, SpareEnds),
+    /// End the processes our children left behind (the pids beside the stack's own are
+    /// never taken for orphans)
+    Orphans(Vec<u32>),
+}
+
+/// What it did.
+#[derive(Debug)]
+enum Done {
+    Started(Prepared, std::io::Result<Child>),
+    Orphans(u64),
+}
+
+/// A thread that does for the loop's thread what would hold it up for milliseconds: it
+/// starts spares ([`Children::spawn_spare`]: a start suspends its caller until the
+/// child's exec) and looks for orphans after a child's exit (a walk of /proc, one to
+/// several milliseconds; measured, it made the misses after each swap). It lives as
+/// long as the children (a child's parent-death signal follows the thread that started
+/// it), at the idle priority off the loop's core.
 #[derive(Debug)]
 struct Starter {
-    to: std::sync::mpsc::Sender<(Prepared, SpareEnds)>,
-    back: std::sync::mpsc::Receiver<(Prepared, std::io::Result<Child>)>,
+    to: std::sync::mpsc::Sender<Job>,
+    back: std::sync::mpsc::Receiver<Done>,
+    /// Orphan scans handed over and not yet done
+    scans: usize,
 }
 
 impl Starter {
     fn new() -> std::io::Result<Starter> {
-        let (to, work) = std::sync::mpsc::channel::<(Prepared, SpareEnds)>();
+        let (to, work) = std::sync::mpsc::channel::<Job>();
         let (done, back) = std::sync::mpsc::channel();
         std::thread::Builder::new()
-            .name("starter".into())
+            .name("stack-helper".into())
             .spawn(move || {
                 ipc_types::os::rt::as_background_thread();
-                for (mut p, ends) in work {
-                    let child = p.start();
-                    // The readiness write end's copy here closes (the child has its own).
-                    drop(ends);
-                    if done.send((p, child)).is_err() {
+                for job in work {
+                    let d = match job {
+                        Job::Start(mut p, ends) => {
+                            let child = p.start();
+                            // The readiness write end's copy here closes (the child has
+                            // its own).
+                            drop(ends);
+                            Done::Started(p, child)
+                        }
+                        Job::Orphans(beside) => Done::Orphans(kill_orphans_now(&beside)),
+                    };
+                    if done.send(d).is_err() {
                         break;
                     }
                 }
             })?;
-        Ok(Starter { to, back })
+        Ok(Starter { to, back, scans: 0 })
     }
 }
 
@@ -339,14 +367,10 @@ impl Children {
             self.spares.push(pipes);
             return Ok(());
         }
-        if self.starter.is_none() {
-            self.starter = Some(Starter::new().context("starting the spares' starter thread")?);
-        }
-        let starter = self.starter.as_ref().expect("made above");
-        starter
+        self.helper()?
             .to
-            .send((p, ends))
-            .map_err(|_| anyhow::anyhow!("the spares' starter thread is gone"))?;
+            .send(Job::Start(p, ends))
+            .map_err(|_| anyhow::anyhow!("the stack's helper thread is gone"))?;
         self.spares.push(SparePipes {
             starting: true,
             ..pipes
@@ -354,12 +378,23 @@ impl Children {
         Ok(())
     }
 
-    /// Takes in the spares the starter thread started; with `wait`, every one handed to
-    /// it (up to [`GRACE`]).
+    /// The helper thread (made at the first use).
+    fn helper(&mut self) -> anyhow::Result<&mut Starter> {
+        if self.starter.is_none() {
+            self.starter = Some(Starter::new().context("starting the stack's helper thread")?);
+        }
+        Ok(self.starter.as_mut().expect("made above"))
+    }
+
+    /// Takes in what the helper thread did (spares started, orphans ended); with
+    /// `wait`, everything handed to it (up to [`GRACE`]).
     fn collect_started_spares(&mut self, wait: bool) {
         let until = Instant::now() + GRACE;
-        while self.spares.iter().any(|sp| sp.starting) {
-            let Some(st) = &self.starter else { return };
+        loop {
+            let Some(st) = &mut self.starter else { return };
+            if st.scans == 0 && !self.spares.iter().any(|sp| sp.starting) {
+                return;
+            }
             let got = if wait {
                 st.back
                     .recv_timeout(until.saturating_duration_since(Instant::now()))
@@ -367,7 +402,15 @@ impl Children {
             } else {
                 st.back.try_recv().ok()
             };
-            let Some((p, child)) = got else { return };
+            let (p, child) = match got {
+                None => return,
+                Some(Done::Orphans(n)) => {
+                    st.scans -= 1;
+                    self.orphans_killed += n;
+                    continue;
+                }
+                Some(Done::Started(p, child)) => (p, child),
+            };
             let name = p.info.name.clone();
             let result = self.started(p, child);
             if let Some(sp) = self.spares.iter_mut().find(|sp| sp.name == name) {
@@ -486,10 +529,6 @@ impl Children {
         Ok(())
     }
 
-    fn pids(&self) -> Vec<u32> {
-        self.procs.iter().map(|(i, _)| i.pid).collect()
-    }
-
     /// Child `name`, if it runs.
     pub fn info(&self, name: &str) -> Option<&ChildInfo> {
         self.procs.iter().map(|(i, _)| i).find(|i| i.name == name)
@@ -549,11 +588,22 @@ impl Children {
         // A spare gone before its assignment: its pipes go too.
         self.spares
             .retain(|sp| !gone.iter().any(|e| e.name == sp.name));
-        if !gone.is_empty() {
-            let mut known = self.pids();
-            known.extend(&self.adopted);
-            self.orphans_killed += kill_orphans(&known);
+        for e in &gone {
+            forget_child(e.pid);
         }
+        if !gone.is_empty() {
+            // Off this (the loop's) thread; where there is no helper, here.
+            let beside = self.adopted.clone();
+            let handed = self.helper().ok().is_some_and(|h| {
+                let ok = h.to.send(Job::Orphans(beside.clone())).is_ok();
+                h.scans += usize::from(ok);
+                ok
+            });
+            if !handed {
+                self.orphans_killed += kill_orphans_now(&beside);
+            }
+        }
+        self.collect_started_spares(false);
         gone
     }
 
@@ -661,7 +711,8 @@ impl Children {
         for name in names {
             self.uncontain(&name);
         }
-        self.orphans_killed += kill_orphans(&self.adopted);
+        self.collect_started_spares(true);
+        self.orphans_killed += kill_orphans_now(&self.adopted);
     }
 }
 
@@ -942,6 +993,31 @@ fn spawn_inheriting(cmd: &mut Command, inherit: &[libc::c_int]) -> std::io::Resu
     };
     set(0)?;
     let child = cmd.spawn();
+    if let Ok(c) = &child {
+        children_started().push(c.id());
+    }
     set(libc::FD_CLOEXEC)?;
     child
+}
+
+/// Every child this process started and has not reaped (their pids), kept under
+/// [`SPAWN_LOCK`] with each start: an orphan scan on another thread must never take a
+/// child started meanwhile for an orphan.
+fn children_started() -> std::sync::MutexGuard<'static, Vec<u32>> {
+    static PIDS: std::sync::Mutex<Vec<u32>> = std::sync::Mutex::new(Vec::new());
+    PIDS.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// Child `pid` was reaped.
+fn forget_child(pid: u32) {
+    children_started().retain(|&p| p != pid);
+}
+
+/// [`kill_orphans`] with no child starting meanwhile: the known pids are this process's
+/// children (as started) and `beside` (children not of the stack).
+fn kill_orphans_now(beside: &[u32]) -> u64 {
+    let _one = SPAWN_LOCK.lock().unwrap_or_else(|p| p.into_inner());
+    let mut known = children_started().clone();
+    known.extend(beside);
+    kill_orphans(&known)
 }

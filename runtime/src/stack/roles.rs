@@ -190,6 +190,29 @@ pub struct SwapRecord {
     pub old_gone_ms: Option<f64>,
 }
 
+/// A failover: the controller in charge died and its standby took over.
+#[derive(Debug, Clone, Serialize)]
+pub struct FailoverRecord {
+    /// Joint
+    pub joint: usize,
+    /// The state at which its exit was seen
+    pub at_seq: u64,
+    /// The controller that died, and the standby now in charge
+    pub died: String,
+    /// (see `died`)
+    pub promoted: String,
+    /// The new standby (with `--restart`), and whether it was a warm spare
+    pub new_standby: Option<String>,
+    /// (see `new_standby`)
+    pub new_standby_from_spare: bool,
+    /// The exit seen → the new standby's first answer [ms]; none without one, or if
+    /// it never answered
+    pub new_standby_ready_ms: Option<f64>,
+    /// When the exit was seen (for `new_standby_ready_ms`)
+    #[serde(skip)]
+    pub seen_at: Option<Instant>,
+}
+
 /// A replacement refused after its warm-up: it never touched the joint.
 #[derive(Debug, Clone, Serialize)]
 pub struct RefusedSwap {
@@ -229,6 +252,8 @@ pub struct RoleCounters {
     /// joint: each a loss of redundancy, a fault; the first [`MAX_STANDBY_RESPAWNS`]
     /// are replaced
     pub standby_losses: Vec<u64>,
+    /// Failovers, each with its timing
+    pub failover_records: Vec<FailoverRecord>,
     /// Warm spares started (at launch and after each use)
     pub spares_started: u64,
     /// Spares taken by a swap, a restart or a standby
@@ -740,7 +765,10 @@ impl Roles {
             }
             k += 1;
         }
-        if self.spares.len() < self.spares_wanted && !self.swap_in_progress() {
+        if self.spares.len() < self.spares_wanted
+            && !self.swap_in_progress()
+            && self.retiring.is_empty()
+        {
             self.start_spares(procs, true);
         }
         Ok(())
@@ -756,6 +784,9 @@ impl Roles {
     ) -> anyhow::Result<bool> {
         let mut changed = false;
         for j in 0..self.joints.len() {
+            if gate.shadow_streak(j) > 0 {
+                self.note_standby_ready(j);
+            }
             if let Some((
                 _,
                 ShadowKind::Replacement {
@@ -809,6 +840,22 @@ impl Roles {
             }
         }
         Ok(changed)
+    }
+
+    /// Joint `j`'s shadow answered: if it is the new standby of a failover still
+    /// waiting for it, that failover's `new_standby_ready_ms`.
+    fn note_standby_ready(&mut self, j: usize) {
+        let Some((s, ShadowKind::Standby)) = &self.joints[j].shadow else {
+            return;
+        };
+        let name = s.name.as_str();
+        if let Some(r) = self.counters.failover_records.iter_mut().rev().find(|r| {
+            r.joint == j
+                && r.new_standby_ready_ms.is_none()
+                && r.new_standby.as_deref() == Some(name)
+        }) {
+            r.new_standby_ready_ms = r.seen_at.map(|t| t.elapsed().as_secs_f64() * 1e3);
+        }
     }
 
     /// The bound a replacement on `joint` is vetted against [V].
@@ -1082,8 +1129,18 @@ impl Roles {
                 dead.name, sb.name
             ));
             self.set_roster(j, sb.id, seq);
+            let mut record = FailoverRecord {
+                joint: j,
+                at_seq: seq,
+                died: dead.name.clone(),
+                promoted: sb.name.clone(),
+                new_standby: None,
+                new_standby_from_spare: false,
+                new_standby_ready_ms: None,
+                seen_at: Some(Instant::now()),
+            };
             if self.restart {
-                let (inst, _) = self.spawn(
+                let (inst, from_spare) = self.spawn(
                     procs,
                     gate,
                     j,
@@ -1093,8 +1150,11 @@ impl Roles {
                     sb.gains.as_deref(),
                 )?;
                 gate.set_shadow(j, inst.id, inst.key);
+                record.new_standby = Some(inst.name.clone());
+                record.new_standby_from_spare = from_spare;
                 self.joints[j].shadow = Some((inst, ShadowKind::Standby));
             }
+            self.counters.failover_records.push(record);
             return Ok(true);
         }
         if self.joints[j].silent >= self.liveness_limit() {

@@ -722,6 +722,9 @@ impl Loop<'_> {
                     active_from_seq: s.active_from_seq,
                     request_to_active_ms: s.request_to_active_ms,
                     warm_up_max_bump_v: s.warm_up_max_bump_v,
+                    from_spare: u32::from(s.from_spare),
+                    first_answer_ms: s.first_answer_ms,
+                    vetted_ms: s.vetted_ms,
                     ..SwapTelemetry::default()
                 };
                 if let Some(from) = &s.from_law {
@@ -730,6 +733,8 @@ impl Loop<'_> {
                 set_law_name(&mut t.to_law_name, s.to_law.name());
                 t
             }),
+            spares_ready: self.roles.spares().filter(|s| s.1).count() as u32,
+            spares: self.roles.spares().count() as u32,
         };
         self.stream.push_progress(p);
     }

@@ -165,14 +165,30 @@ impl Loop<'_> {
                 })
             })
             .collect();
+        let ms = |v: f64| (v * 10.0).round() / 10.0;
         let last_swap = self.roles.counters.swaps.last().map(|s| {
             serde_json::json!({
                 "joint": s.joint,
                 "to_law": s.to_law.name(),
                 "at_state": s.active_from_seq,
-                "request_to_active_ms": (s.request_to_active_ms * 10.0).round() / 10.0,
+                "from_spare": s.from_spare,
+                "first_answer_ms": ms(s.first_answer_ms),
+                "vetted_ms": ms(s.vetted_ms),
+                "request_to_active_ms": ms(s.request_to_active_ms),
+                "old_gone_ms": s.old_gone_ms.map(ms),
             })
         });
+        let spares: Vec<serde_json::Value> = self
+            .roles
+            .spares()
+            .map(|(name, ready)| {
+                serde_json::json!({
+                    "name": name,
+                    "ready": ready,
+                    "pid": self.kids.info(name).map(|i| i.pid),
+                })
+            })
+            .collect();
         // The run is as old as its plant.
         let run_uptime = uptime("plant");
         serde_json::json!({
@@ -197,6 +213,7 @@ impl Loop<'_> {
             "answers": g.accepted,
             "late_answers": g.held_late,
             "controllers": controllers,
+            "spares": spares,
             "plant_pid": self.kids.info("plant").map(|i| i.pid),
             "swaps": self.roles.counters.swaps.len(),
             "last_swap": last_swap,
@@ -310,8 +327,10 @@ impl Loop<'_> {
             .find(|s| s.to_instance == instance)
         {
             return Some((true, format!(
-                "joint {joint}: instance {instance} ({}) in charge from state {}, {:.1} ms after the request; the old controller was retired",
-                rec.to_law.name(), rec.active_from_seq, rec.request_to_active_ms
+                "joint {joint}: instance {instance} ({}) in charge from state {}, {:.1} ms after the request ({}: first answer {:.1} ms, vetted {:.1} ms); the old controller was retired",
+                rec.to_law.name(), rec.active_from_seq, rec.request_to_active_ms,
+                if rec.from_spare { "a warm spare" } else { "a new process" },
+                rec.first_answer_ms, rec.vetted_ms
             )));
         }
         if let Some(r) = self

@@ -108,7 +108,7 @@ pub struct Children {
 #[derive(Debug)]
 enum Job {
     /// Start a spare
-    Start(Prepared, SpareEnds),
+    Start(Box<Prepared>, SpareEnds),
     /// End the processes our children left behind (the pids beside the stack's own are
     /// never taken for orphans)
     Orphans(Vec<u32>),
@@ -117,7 +117,7 @@ enum Job {
 /// What it did.
 #[derive(Debug)]
 enum Done {
-    Started(Prepared, std::io::Result<Child>),
+    Started(Box<Prepared>, std::io::Result<Child>),
     Orphans(u64),
 }
 
@@ -369,7 +369,7 @@ impl Children {
         }
         self.helper()?
             .to
-            .send(Job::Start(p, ends))
+            .send(Job::Start(Box::new(p), ends))
             .map_err(|_| anyhow::anyhow!("the stack's helper thread is gone"))?;
         self.spares.push(SparePipes {
             starting: true,
@@ -409,7 +409,7 @@ impl Children {
                     self.orphans_killed += n;
                     continue;
                 }
-                Some(Done::Started(p, child)) => (p, child),
+                Some(Done::Started(p, child)) => (*p, child),
             };
             let name = p.info.name.clone();
             let result = self.started(p, child);

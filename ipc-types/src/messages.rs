@@ -640,7 +640,7 @@ pub trait Plain: bytemuck::Pod {
 }
 
 impl Plain for Telemetry {
-    const NAME: &'static str = "edrm::Telemetry.v2";
+    const NAME: &'static str = "edrm::Telemetry.v3";
 }
 impl Plain for EventMessage {
     const NAME: &'static str = "edrm::Event.v1";
@@ -732,11 +732,11 @@ mod plain_tests {
             size_of::<JointTelemetry>(),
             8 + 4 + 4 + 8 + 4 * 4 + 7 * 8 + 2 * name
         );
-        assert_eq!(size_of::<SwapTelemetry>(), 4 * 4 + 2 * 8 + 2 * 8 + 2 * name);
+        assert_eq!(size_of::<SwapTelemetry>(), 6 * 4 + 2 * 8 + 4 * 8 + 2 * name);
         assert_eq!(
             size_of::<Telemetry>(),
             2 * 8
-                + 2 * 4
+                + 4 * 4
                 + 8
                 + 14 * 8
                 + 2 * TELEMETRY_HOPS * size_of::<HopStats>()

@@ -1537,7 +1537,8 @@ mod tests {
         let a = ipc_types::spare::Assignment::parse(line).unwrap();
         assert_eq!((a.joint, a.law, a.from_seq), (1, LawKind::Pbvc2, 1));
         assert!(r.counters.events.join("\n").contains("(a warm spare)"));
-        // No new spare while the swap's window is open; one once it has switched.
+        // No new spare while the swap's window is open, nor while the retired
+        // controller tears down: one disturbance of the loop at a time.
         for seq in 1..=WARM_PERIODS + SWITCH_LEAD + 1 {
             gate.open(seq);
             r.on_open(&mut p, &mut gate, seq).unwrap();
@@ -1549,15 +1550,17 @@ mod tests {
             }
             forward(&mut gate);
             r.start_due_swaps(&mut p, &mut gate, seq).unwrap();
-            let switched = r.counters.swaps.len() == 1;
-            assert_eq!(p.spares.len(), if switched { 2 } else { 1 }, "state {seq}");
+            assert_eq!(p.spares.len(), 1, "state {seq}");
         }
+        assert_eq!(r.counters.swaps.len(), 1, "switched");
         let rec = &r.counters.swaps[0];
         assert!(rec.from_spare && rec.to_instance == 3);
         assert!(rec.first_answer_ms <= rec.vetted_ms && rec.vetted_ms <= rec.request_to_active_ms);
         assert_eq!(rec.old_gone_ms, None);
         r.on_exit(&mut p, &mut gate, "controller-1", "exit status: 3", 20)
             .unwrap();
+        r.start_due_swaps(&mut p, &mut gate, 20).unwrap();
+        assert_eq!(p.spares.len(), 2, "a new spare once the old one is gone");
         assert!(r.counters.swaps[0].old_gone_ms.is_some());
         assert_eq!(p.spares[1].name, "controller-spare4");
         assert_eq!(r.counters.spares_used, 1);
@@ -1813,6 +1816,22 @@ mod tests {
             .unwrap());
         assert_eq!(p.started.last().unwrap().name, "controller-0.standby5");
         assert_eq!(r.shadow_id(0), 5);
+        // The failover is recorded; the new standby's first answer completes it.
+        let rec = &r.counters.failover_records[0];
+        assert_eq!(
+            (rec.joint, rec.at_seq, rec.died.as_str()),
+            (0, 4, "controller-0")
+        );
+        assert_eq!(rec.promoted, "controller-0.standby3");
+        assert_eq!(rec.new_standby.as_deref(), Some("controller-0.standby5"));
+        assert!(!rec.new_standby_from_spare && rec.new_standby_ready_ms.is_none());
+        gate.open(5);
+        answer(&mut gate, &r, &p, 5, 0, 5, 1.0);
+        gate.open(6);
+        r.on_open(&mut p, &mut gate, 6).unwrap();
+        assert!(r.counters.failover_records[0]
+            .new_standby_ready_ms
+            .is_some());
     }
 
     #[test]

@@ -3,7 +3,8 @@
 # controller in charge of a joint killed with SIGKILL every INTERVAL seconds (joints in
 # turn), KILLS times. Per kill, from counters.json (roles.failover_records): the standby
 # in charge, the new standby from a warm spare or not, exit seen -> new standby's first
-# answer; from misses.csv and the stamps: periods without a used command after the kill.
+# answer; from misses.csv: the misses in the 50 periods after each exit was seen, against
+# what the rest of the run's rate predicts.
 # Prints a table and the medians, writes OUT/failover.json.
 #   tools/failover_bench.sh OUT KILLS INTERVAL [EXTRA RUN FLAGS…]   (needs `cargo build --release`)
 set -euo pipefail
@@ -12,21 +13,27 @@ shift 3
 here=$(cd "$(dirname "$0")/.." && pwd)
 sup="$here/target/release/supervisor"
 rm -rf "$out"
-dur=$(python3 -c "print(int(2 + $kills * $interval + 2))")
+# Each kill takes the interval plus a status query (a few hundred ms on this machine).
+dur=$(python3 -c "print(int(3 + $kills * ($interval + 1) + 3))")
+half=$(python3 -c "print($interval / 2)")
 id="fo-$$"
 "$sup" -q run --run-id "$id" --duration "$dur" --standby --restart --out "$out" "$@" > "$out.log" 2>&1 &
 run=$!
-sleep 2
+sleep 1.5
 for k in $(seq 0 $((kills - 1))); do
   j=$((k % 2))
+  # The status query itself costs the loop (a client process, a node): it is made half
+  # an interval after the last kill and half before the next, outside both windows.
+  sleep "$half"
   # The controller in charge of joint j, by its pid in the status answer.
   pid=$("$sup" status --run-id "$id" --json 2>/dev/null | python3 -c "
 import json, sys
 s = json.load(sys.stdin)
 print(next(c['pid'] for c in s['controllers'] if c['joint'] == $j and c['role'] == 'active'))" || true)
+  sleep "$half"
   [ -n "$pid" ] && kill -9 "$pid" || echo "kill $k: no controller in charge of joint $j found" >&2
-  sleep "$interval"
 done
+# The run ends by itself (its duration); the last kill is well before.
 wait "$run" || true
 python3 - "$out" <<'PY'
 import json, statistics, sys
@@ -38,6 +45,12 @@ print(f"{'joint':>5} {'at state':>9} {'died':<22} {'promoted':<22} {'spare':>5} 
 for r in recs:
     ms = r["new_standby_ready_ms"]
     print(f"{r['joint']:>5} {r['at_seq']:>9} {r['died']:<22} {r['promoted']:<22} {str(r['new_standby_from_spare']):>5} {ms if ms is None else round(ms, 1)!s:>17}")
+import csv
+missed = [int(r["period"]) for r in csv.DictReader(open(f"{out}/misses.csv"))]
+window = 50
+near = sum(1 for m in missed if any(0 <= m - r["at_seq"] < window for r in recs))
+periods = c["periods_recorded"]
+rate_far = (len(missed) - near) / max(1, periods - window * len(recs))
 b = c["bad_periods"]
 summary = {
     "kills": len(recs),
@@ -48,6 +61,8 @@ summary = {
     "held_periods": c["roles"]["held_periods"],
     "fallback_periods": c["roles"]["fallback_periods"],
     "deadline_misses": c["deadline_misses"],
+    "misses_in_the_50_periods_after_each_exit": near,
+    "misses_predicted_there_by_the_rest_of_the_run": round(rate_far * window * len(recs), 1),
     "miss_fraction": c["deadline_miss_fraction"],
     "bad_periods": b,
     "verdict": c["verdict"],

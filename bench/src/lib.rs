@@ -116,7 +116,8 @@ pub struct BenchArgs {
     /// out, the bench runs its own swap case).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Override one field of the stack file: `PATH=VALUE` (repeatable).
+    /// Override one field of the stack file (of the default run without `--config`):
+    /// `PATH=VALUE` (repeatable).
     #[arg(long = "set", value_name = "PATH=VALUE")]
     pub sets: Vec<String>,
     /// The stack file's configuration, read once by [`run`].
@@ -253,17 +254,23 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
 fn with_base(args: &BenchArgs) -> anyhow::Result<BenchArgs> {
     let mut args = args.clone();
     check_counts(&args)?;
-    if let Some(path) = &args.config {
-        let text = runtime::stackfile::read_file(path)?;
-        let base = runtime::stackfile::parse(
-            &text,
-            &path.display().to_string(),
-            &args.sets,
-            runtime::stackfile::Base::default(),
-        )?;
-        flags::validate(base.clone())?;
-        args.base = Some(base);
-    }
+    // `--set` without a stack file sets the default run's fields (it was ignored).
+    let (text, origin) = match &args.config {
+        Some(path) => (
+            runtime::stackfile::read_file(path)?,
+            path.display().to_string(),
+        ),
+        None if !args.sets.is_empty() => (String::new(), "the default run".to_string()),
+        None => return Ok(args),
+    };
+    let base = runtime::stackfile::parse(
+        &text,
+        &origin,
+        &args.sets,
+        runtime::stackfile::Base::default(),
+    )?;
+    flags::validate(base.clone())?;
+    args.base = Some(base);
     Ok(args)
 }
 

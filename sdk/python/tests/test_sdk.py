@@ -139,14 +139,17 @@ class PythonControllers(unittest.TestCase):
         self.assertEqual(len(done), 2, done)
         for s in done:
             self.assertLessEqual(s["warm_up_max_bump_v"], s["bump_bound_v"])
-        # The Python controller (instance 3) took over at its swap, imported the Rust
-        # law's state (same law), was retired at the next one and said so (exit 3).
-        py = load(d, "controller.3.json")
+        # The Python controller (a process started for its swap: no warm spare runs an
+        # --exec) took over, imported the Rust law's state (same law), was retired at
+        # the next swap (a warm spare's) and said so (exit 3).
+        self.assertEqual([x["from_spare"] for x in done], [False, True], done)
+        n = done[0]["to_instance"]
+        py = load(d, f"controller.{n}.json")
         self.assertTrue(py["took_over"], py)
         self.assertFalse(py["saw_final"], py)
         self.assertGreater(py["imported"], 0, py)
-        with open(os.path.join(d, "controller-0.r3.log")) as f:
-            self.assertIn("controller pbvc1 (joint 0, instance 3): answered", f.read())
+        with open(os.path.join(d, f"controller-0.r{n}.log")) as f:
+            self.assertIn(f"controller pbvc1 (joint 0, instance {n}): answered", f.read())
         q = [k for k in self.rust_trace[0] if k.startswith("q")]
         self.assertLessEqual(max_diff(trace(d), self.rust_trace, q), 1e-9)
         shutil.rmtree(d, ignore_errors=True)

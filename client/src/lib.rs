@@ -288,6 +288,13 @@ pub fn status_table(v: &serde_json::Value) -> String {
         field(&v["failovers"]),
         field(&v["strangers"]),
     );
+    spares_and_last_swap(&mut s, v);
+    s
+}
+
+/// The status table's foot: the warm spares and the last swap with its timeline.
+fn spares_and_last_swap(s: &mut String, v: &serde_json::Value) {
+    use std::fmt::Write as _;
     let spares = v["spares"]
         .as_array()
         .map(Vec::as_slice)
@@ -322,7 +329,6 @@ pub fn status_table(v: &serde_json::Value) -> String {
             field(&last["old_gone_ms"]),
         );
     }
-    s
 }
 
 /// `supervisor list`: every stack running on this machine, asked for its status (a

@@ -140,6 +140,35 @@ impl Loop<'_> {
         Ok(())
     }
 
+    /// The last swap with its timeline, and the warm spares, for [`Self::status`].
+    fn swaps_and_spares(&self) -> (Option<serde_json::Value>, Vec<serde_json::Value>) {
+        let ms = |v: f64| (v * 10.0).round() / 10.0;
+        let last_swap = self.roles.counters.swaps.last().map(|s| {
+            serde_json::json!({
+                "joint": s.joint,
+                "to_law": s.to_law.name(),
+                "at_state": s.active_from_seq,
+                "from_spare": s.from_spare,
+                "first_answer_ms": ms(s.first_answer_ms),
+                "vetted_ms": ms(s.vetted_ms),
+                "request_to_active_ms": ms(s.request_to_active_ms),
+                "old_gone_ms": s.old_gone_ms.map(ms),
+            })
+        });
+        let spares: Vec<serde_json::Value> = self
+            .roles
+            .spares()
+            .map(|(name, ready)| {
+                serde_json::json!({
+                    "name": name,
+                    "ready": ready,
+                    "pid": self.kids.info(name).map(|i| i.pid),
+                })
+            })
+            .collect();
+        (last_swap, spares)
+    }
+
     /// What `supervisor status` answers (compact JSON; the client prints it as a table,
     /// or as it is with `--json`).
     fn status(&self) -> serde_json::Value {
@@ -165,30 +194,7 @@ impl Loop<'_> {
                 })
             })
             .collect();
-        let ms = |v: f64| (v * 10.0).round() / 10.0;
-        let last_swap = self.roles.counters.swaps.last().map(|s| {
-            serde_json::json!({
-                "joint": s.joint,
-                "to_law": s.to_law.name(),
-                "at_state": s.active_from_seq,
-                "from_spare": s.from_spare,
-                "first_answer_ms": ms(s.first_answer_ms),
-                "vetted_ms": ms(s.vetted_ms),
-                "request_to_active_ms": ms(s.request_to_active_ms),
-                "old_gone_ms": s.old_gone_ms.map(ms),
-            })
-        });
-        let spares: Vec<serde_json::Value> = self
-            .roles
-            .spares()
-            .map(|(name, ready)| {
-                serde_json::json!({
-                    "name": name,
-                    "ready": ready,
-                    "pid": self.kids.info(name).map(|i| i.pid),
-                })
-            })
-            .collect();
+        let (last_swap, spares) = self.swaps_and_spares();
         // The run is as old as its plant.
         let run_uptime = uptime("plant");
         serde_json::json!({

@@ -342,7 +342,15 @@ class _Loop:
             ctypes.pointer(newest)[0] = s.payload().contents
             del s
         if newest is None and not _stop:
-            io.listener.timed_wait(io.wait_slice)
+            try:
+                io.listener.timed_wait(io.wait_slice)
+            except Exception as e:  # noqa: BLE001 - only an interrupted wait is not an error
+                # iceoryx2 raises InterruptSignal when a signal (the supervisor's SIGTERM
+                # that retires this controller) interrupts the wait; the handler sets
+                # _stop and the loop ends as a retirement (exit 3, counters written).
+                # Seen once in 5 runs of the swap test as an error exit without counters.
+                if type(e).__name__ != "InterruptSignal" and not _stop:
+                    raise
         return newest
 
 

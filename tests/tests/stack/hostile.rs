@@ -329,6 +329,12 @@ fn bench_checks_its_cases_before_measuring_and_stops_on_sigterm() {
             "rate_hz (--rate-hz) = 3000 is invalid",
         ),
         (vec!["--rounds", "0"], "--rounds 0 is invalid"),
+        // `--set` without a stack file sets the default run (it was ignored).
+        (
+            vec!["--set", "failover.spares=99"],
+            "failover.spares (--spares) = 99 is invalid",
+        ),
+        (vec!["--swaps", "--rounds", "0"], "--rounds 0 is invalid"),
     ] {
         let mut a = vec!["bench", "--out", ds];
         a.extend(args.iter().copied());

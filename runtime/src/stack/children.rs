@@ -350,31 +350,25 @@ impl Children {
         set_nonblocking(&assign)?;
         set_nonblocking(&ready)?;
         let ends = SpareEnds { ready_write };
-        let mut p = self.prepare(name, exe, args, log, Some(key), Some((assign_read, &ends)))?;
         let pipes = SparePipes {
             name: name.to_string(),
             assign,
             ready: Some(ready),
             is_ready: false,
-            starting: false,
+            starting: background,
             failed: None,
         };
         if !background {
-            let _away = ipc_types::os::rt::OffCoreGuard::new();
-            let child = p.start();
-            drop(ends);
-            self.started(p, child)?;
+            self.spawn_with(name, exe, args, log, Some(key), Some((assign_read, &ends)))?;
             self.spares.push(pipes);
             return Ok(());
         }
+        let p = self.prepare(name, exe, args, log, Some(key), Some((assign_read, &ends)))?;
         self.helper()?
             .to
             .send(Job::Start(Box::new(p), ends))
             .map_err(|_| anyhow::anyhow!("the stack's helper thread is gone"))?;
-        self.spares.push(SparePipes {
-            starting: true,
-            ..pipes
-        });
+        self.spares.push(pipes);
         Ok(())
     }
 

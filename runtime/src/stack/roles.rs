@@ -143,6 +143,14 @@ struct JointRoles {
     silent: u64,
     /// The instance `silent` counts for
     silent_of: u64,
+    /// The failover (index in `counters.failover_records`) whose new standby has not
+    /// answered yet
+    standby_record: Option<usize>,
+}
+
+/// Milliseconds since `t`.
+fn ms_since(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
 }
 
 /// Who drives a joint ([`Roles::joint_view`]).
@@ -351,6 +359,7 @@ impl Roles {
                     held: 0,
                     silent: 0,
                     silent_of: id,
+                    standby_record: None,
                 }
             })
             .collect();
@@ -785,20 +794,7 @@ impl Roles {
         let mut changed = false;
         for j in 0..self.joints.len() {
             if gate.shadow_streak(j) > 0 {
-                self.note_standby_ready(j);
-            }
-            if let Some((
-                _,
-                ShadowKind::Replacement {
-                    requested_at,
-                    first_answer_ms,
-                    ..
-                },
-            )) = &mut self.joints[j].shadow
-            {
-                if first_answer_ms.is_none() && gate.shadow_streak(j) > 0 {
-                    *first_answer_ms = Some(requested_at.elapsed().as_secs_f64() * 1e3);
-                }
+                self.note_first_answer(j);
             }
             let jr = &self.joints[j];
             let warm = matches!(jr.shadow, Some((_, ShadowKind::Replacement { .. })))
@@ -829,7 +825,7 @@ impl Roles {
                     },
                 )) = &mut self.joints[j].shadow
                 {
-                    *vetted_ms = Some(requested_at.elapsed().as_secs_f64() * 1e3);
+                    *vetted_ms = Some(ms_since(*requested_at));
                 }
                 let new = self.joints[j].shadow.as_ref().map(|s| s.0.id).unwrap_or(0);
                 self.set_roster(j, new, from);
@@ -842,19 +838,29 @@ impl Roles {
         Ok(changed)
     }
 
-    /// Joint `j`'s shadow answered: if it is the new standby of a failover still
-    /// waiting for it, that failover's `new_standby_ready_ms`.
-    fn note_standby_ready(&mut self, j: usize) {
-        let Some((s, ShadowKind::Standby)) = &self.joints[j].shadow else {
-            return;
-        };
-        let name = s.name.as_str();
-        if let Some(r) = self.counters.failover_records.iter_mut().rev().find(|r| {
-            r.joint == j
-                && r.new_standby_ready_ms.is_none()
-                && r.new_standby.as_deref() == Some(name)
-        }) {
-            r.new_standby_ready_ms = r.seen_at.map(|t| t.elapsed().as_secs_f64() * 1e3);
+    /// Joint `j`'s shadow has answered: the first answer of a replacement
+    /// (`first_answer_ms`), or of the new standby a failover waits for
+    /// (`new_standby_ready_ms`). Each is noted once; nothing is searched per period.
+    fn note_first_answer(&mut self, j: usize) {
+        let jr = &mut self.joints[j];
+        match &mut jr.shadow {
+            Some((
+                _,
+                ShadowKind::Replacement {
+                    requested_at,
+                    first_answer_ms: first_answer_ms @ None,
+                    ..
+                },
+            )) => *first_answer_ms = Some(ms_since(*requested_at)),
+            Some((s, ShadowKind::Standby)) => {
+                if let Some(i) = jr.standby_record.take() {
+                    let r = &mut self.counters.failover_records[i];
+                    if r.new_standby.as_deref() == Some(s.name.as_str()) {
+                        r.new_standby_ready_ms = r.seen_at.map(ms_since);
+                    }
+                }
+            }
+            _ => {}
         }
     }
 
@@ -947,7 +953,7 @@ impl Roles {
             vetted_ms,
         } = kind
         {
-            let ms = requested_at.elapsed().as_secs_f64() * 1e3;
+            let ms = ms_since(requested_at);
             self.log(format!(
                 "joint {j}: {} ({}) in charge from state {seq}, {ms:.1} ms after the request ({reason}); {} retired",
                 new.name,
@@ -1066,7 +1072,7 @@ impl Roles {
             self.retiring.remove(i);
             if let Some(k) = self.retiring_of_swap.iter().position(|r| r.0 == name) {
                 let (_, swap, at) = self.retiring_of_swap.remove(k);
-                self.counters.swaps[swap].old_gone_ms = Some(at.elapsed().as_secs_f64() * 1e3);
+                self.counters.swaps[swap].old_gone_ms = Some(ms_since(at));
             }
             return Ok(false);
         }
@@ -1153,6 +1159,9 @@ impl Roles {
                 record.new_standby = Some(inst.name.clone());
                 record.new_standby_from_spare = from_spare;
                 self.joints[j].shadow = Some((inst, ShadowKind::Standby));
+            }
+            if record.new_standby.is_some() {
+                self.joints[j].standby_record = Some(self.counters.failover_records.len());
             }
             self.counters.failover_records.push(record);
             return Ok(true);

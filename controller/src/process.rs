@@ -258,6 +258,9 @@ struct Loop<'a> {
     last_seq: Option<u64>,
     allocations_at_start: u64,
     loan_allocations: u64,
+    /// A shadow at the idle priority ([`ipc_types::os::rt::apply_as_shadow`]), until a
+    /// roster puts it in charge
+    quiet: bool,
 }
 
 impl<'a> Loop<'a> {
@@ -273,6 +276,7 @@ impl<'a> Loop<'a> {
             last_seq: None,
             allocations_at_start: 0,
             loan_allocations: 0,
+            quiet: false,
         }
     }
 
@@ -302,6 +306,7 @@ impl<'a> Loop<'a> {
         while let Some(r) = io.roster.receive().context("receiving the roster")? {
             self.roster = Some(*r);
         }
+        self.leave_shadow_if_named();
         let in_charge = match &self.roster {
             Some(r) => r.active_for(state.seq, self.role.joint) == self.role.instance_id,
             None => !self.role.shadow,
@@ -341,6 +346,22 @@ impl<'a> Loop<'a> {
             self.loan_allocations = 0;
         }
         Ok(true)
+    }
+
+    /// A quiet shadow takes its role's own priority back as soon as a roster names it
+    /// in charge from some state on (it comes a few states ahead of the switch).
+    fn leave_shadow_if_named(&mut self) {
+        let j = self.role.joint;
+        let named = self
+            .roster
+            .is_some_and(|r| r.active[j.min(ipc_types::MAX_JOINTS - 1)] == self.role.instance_id);
+        if self.quiet && named {
+            self.quiet = false;
+            let me = ipc_types::os::rt::Role::Controller(j);
+            if let Some(w) = ipc_types::os::rt::leave_shadow(self.cfg, me) {
+                ipc_types::alarm!("controller {j}: warning: {w}");
+            }
+        }
     }
 
     /// A joint law's command for `state`. A shadow follows the controller in charge
@@ -448,10 +469,19 @@ fn run_open(
     }
     let me = ipc_types::os::rt::Role::Controller(role.joint);
     let joint = role.joint;
+    let shadow = role.shadow;
     let mut lp = Loop::new(cfg, role);
     // Real-time set-up (pinning to the loop's core among it) once the start-up work is
-    // done, so that work never ran on the loop's core.
-    for w in ipc_types::os::rt::apply(cfg, me) {
+    // done, so that work never ran on the loop's core; a shadow at the idle priority
+    // until the roster puts it in charge.
+    let warnings = if shadow {
+        let (warnings, quiet) = ipc_types::os::rt::apply_as_shadow(cfg, me);
+        lp.quiet = quiet;
+        warnings
+    } else {
+        ipc_types::os::rt::apply(cfg, me)
+    };
+    for w in warnings {
         ipc_types::alarm!("controller {joint}: warning: {w}");
     }
     loop {

@@ -317,6 +317,15 @@ pub fn priority_of(base: u8, role: Role) -> u8 {
 /// Applies the set-up of `cfg.rt` to the calling process (thread); returns one warning
 /// per refusal.
 pub fn apply(cfg: &RunConfig, role: Role) -> Vec<String> {
+    let mut warnings = apply_placement(cfg, role);
+    if let Some(w) = apply_priority(cfg, role) {
+        warnings.push(w);
+    }
+    warnings
+}
+
+/// [`apply`] but its priority: the core, timer slack and memory locking.
+fn apply_placement(cfg: &RunConfig, role: Role) -> Vec<String> {
     let rt = &cfg.rt;
     let mut warnings = Vec::new();
     if let Some(id) = core_of(cfg, role) {
@@ -340,15 +349,48 @@ pub fn apply(cfg: &RunConfig, role: Role) -> Vec<String> {
     if let Some(w) = lock_memory(cfg) {
         warnings.push(w);
     }
-    if let Some(base) = rt.fifo_priority {
-        let p = priority_of(base, role);
-        if let Err(e) = set_fifo(p) {
-            warnings.push(format!(
-                "SCHED_FIFO priority {p} refused ({e}): run as root, or grant it (`ulimit -r {p}`, CAP_SYS_NICE, or rtprio in /etc/security/limits.conf)"
-            ));
-        }
-    }
     warnings
+}
+
+/// The priority part of [`apply`]: SCHED_FIFO at `role`'s priority when the run asks for
+/// it, else nothing; a warning if refused.
+fn apply_priority(cfg: &RunConfig, role: Role) -> Option<String> {
+    let p = priority_of(cfg.rt.fifo_priority?, role);
+    set_fifo(p).err().map(|e| format!(
+        "SCHED_FIFO priority {p} refused ({e}): run as root, or grant it (`ulimit -r {p}`, CAP_SYS_NICE, or rtprio in /etc/security/limits.conf)"
+    ))
+}
+
+/// [`apply`] for a shadow (a swap's replacement warming up, a standby): placed like the
+/// controller it may become, but at SCHED_IDLE, so that its answers, which no period
+/// waits for, run in the loop core's idle time and never delay the chain. Measured in
+/// `bench --swaps` (4 alternated runs of 31 swaps each way): misses in the period after
+/// the request 1, 0, 2, 4 against 13, 16, 3, 8 with the shadow at the chain's priority.
+/// Only where it can come back ([`can_leave_idle`]); the second
+/// value says whether it is quiet, and then [`leave_shadow`] must follow once the
+/// roster puts it in charge.
+pub fn apply_as_shadow(cfg: &RunConfig, role: Role) -> (Vec<String>, bool) {
+    if !can_leave_idle() {
+        return (apply(cfg, role), false);
+    }
+    as_idle();
+    (apply_placement(cfg, role), true)
+}
+
+/// Back from [`apply_as_shadow`]'s idle class to `role`'s own: SCHED_FIFO at its
+/// priority when the run asks for it, else SCHED_OTHER at nice 0. A warning if refused.
+pub fn leave_shadow(cfg: &RunConfig, role: Role) -> Option<String> {
+    if cfg.rt.fifo_priority.is_some() {
+        return apply_priority(cfg, role);
+    }
+    if set_policy(libc::SCHED_OTHER) && set_nice(0) {
+        None
+    } else {
+        Some(
+            "could not leave SCHED_IDLE for SCHED_OTHER at nice 0 (needs root or CAP_SYS_NICE)"
+                .into(),
+        )
+    }
 }
 
 /// Whether this process locked its memory already ([`lock_memory`]).

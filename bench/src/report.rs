@@ -123,7 +123,7 @@ pub struct SwapBench {
     /// The same, cross-law swaps
     pub cross_law_request_to_active_ms: [f64; 2],
     /// Medians over every swap [ms]: request → first answer, → vetted, → in charge,
-    /// → the old process gone
+    /// → the old controller out of the loop (its process gone, or back to being a spare)
     pub median_timeline_ms: [f64; 4],
 }
 
@@ -488,7 +488,7 @@ pub fn swap_table(s: &mut String, w: &SwapBench) {
         );
         let _ = writeln!(
             s,
-            "  median timeline [ms]: first answer {:.1}, vetted {:.1}, in charge {:.1}, old process gone {:.1}",
+            "  median timeline [ms]: first answer {:.1}, vetted {:.1}, in charge {:.1}, old one out of the loop {:.1}",
             w.median_timeline_ms[0], w.median_timeline_ms[1], w.median_timeline_ms[2], w.median_timeline_ms[3]
         );
     }

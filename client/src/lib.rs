@@ -317,7 +317,7 @@ fn spares_and_last_swap(s: &mut String, v: &serde_json::Value) {
     } else {
         let _ = writeln!(
             s,
-            "swaps: {}; last: joint {} to {} at state {}, {} ms after the request ({}: first answer {} ms, vetted {} ms, old process gone {} ms)",
+            "swaps: {}; last: joint {} to {} at state {}, {} ms after the request ({}: first answer {} ms, vetted {} ms, old one out of the loop {} ms)",
             field(&v["swaps"]),
             field(&last["joint"]),
             field(&last["to_law"]),
@@ -443,7 +443,7 @@ mod tests {
             "warm spares: 1 ready of 2 (controller-spare5, controller-spare6)"
         );
         assert!(
-            lines[7].contains("joint 1 to pbvc2 at state 3300, 13.1 ms after the request (a warm spare: first answer 1.2 ms, vetted 11.0 ms, old process gone 40.2 ms)"),
+            lines[7].contains("joint 1 to pbvc2 at state 3300, 13.1 ms after the request (a warm spare: first answer 1.2 ms, vetted 11.0 ms, old one out of the loop 40.2 ms)"),
             "{t}"
         );
     }

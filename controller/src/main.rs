@@ -148,15 +148,14 @@ fn load_and_run(
         })
 }
 
-/// A warm spare's life: ready, assigned (or not needed), then a shadow like any other.
+/// A warm spare's lives: ready, assigned (or not needed), then a shadow like any other;
+/// retired ([`ipc_types::os::signals::RETIRE_SIGNAL`]), ready again, and so on.
 fn spare(args: &Args) -> ExitCode {
     let mut who = format!("controller (spare, instance {})", args.instance_id);
     match run_spare(args, &mut who) {
-        Ok(Some(c)) => {
-            controller::sdk::closing(&args.config, args.instance_id, &who, true, c, None)
-        }
+        Ok(Some((c, id))) => controller::sdk::closing(&args.config, id, &who, true, c, None),
         Ok(None) => {
-            ipc_types::detail!("{who}: not needed; exiting");
+            ipc_types::detail!("{who}: not needed (any more); exiting");
             ExitCode::SUCCESS
         }
         Err(e) => {
@@ -166,9 +165,14 @@ fn spare(args: &Args) -> ExitCode {
     }
 }
 
-/// Opens the spare's ports at a low priority, says it is ready, waits for its
-/// assignment and runs it; `None` when it was not needed.
-fn run_spare(args: &Args, who: &mut String) -> anyhow::Result<Option<process::ControllerCounters>> {
+/// Opens the spare's ports at a low priority, then, for each life, says it is ready,
+/// waits for its assignment and runs it. The last life's counters and instance id when
+/// it ended with the run (or was stopped); `None` when no life is left to report (not
+/// needed, or its last life was retired and reported).
+fn run_spare(
+    args: &Args,
+    who: &mut String,
+) -> anyhow::Result<Option<(process::ControllerCounters, u64)>> {
     use ipc_types::os::rt;
     let cfg = RunConfig::load(&args.config)?;
     let key = ipc_types::auth::inherited_key().map_err(anyhow::Error::msg)?;
@@ -186,18 +190,36 @@ fn run_spare(args: &Args, who: &mut String) -> anyhow::Result<Option<process::Co
     if !(rt::set_policy(libc::SCHED_OTHER) && rt::set_nice(0)) {
         ipc_types::alarm!("{who}: warning: could not return to nice 0 (needs root or CAP_SYS_NICE): it runs at nice 19 once assigned");
     }
-    if !ipc_types::spare::say_ready().map_err(anyhow::Error::msg)? {
-        return Ok(None);
-    }
+    ipc_types::os::signals::install_retire();
     let stop = ipc_types::os::signals::termination_requested;
-    let Some(a) = ipc_types::spare::wait_for_assignment(100, stop).map_err(anyhow::Error::msg)?
-    else {
-        return Ok(None);
-    };
-    *who = format!(
-        "controller (joint {}, instance {}, a spare)",
-        a.joint, args.instance_id
-    );
+    loop {
+        if !ipc_types::spare::say_ready().map_err(anyhow::Error::msg)? {
+            return Ok(None);
+        }
+        let Some(a) =
+            ipc_types::spare::wait_for_assignment(100, stop).map_err(anyhow::Error::msg)?
+        else {
+            return Ok(None);
+        };
+        let id = a.instance_id.unwrap_or(args.instance_id);
+        *who = format!("controller (joint {}, instance {id}, a spare)", a.joint);
+        let c = spare_life(&cfg, &spare, key, a, id)?;
+        if !c.retired_to_spare {
+            return Ok(Some((c, id)));
+        }
+        controller::sdk::report(&args.config, id, who, true, c, None);
+        *who = format!("controller (spare, instance {id} retired)");
+    }
+}
+
+/// One life of a spare: assignment `a` under instance id `id`, run until it ends.
+fn spare_life(
+    cfg: &ipc_types::config::ValidConfig,
+    spare: &process::Spare,
+    key: ipc_types::auth::Key,
+    a: ipc_types::spare::Assignment,
+    id: u64,
+) -> anyhow::Result<process::ControllerCounters> {
     if !a.law.is_voltage_law() || a.joint >= cfg.joints() {
         anyhow::bail!(
             "assigned joint {} law {}: a spare runs a per-joint law on a joint of the arm ({} joints)",
@@ -208,18 +230,18 @@ fn run_spare(args: &Args, who: &mut String) -> anyhow::Result<Option<process::Co
     }
     let cfg = match &a.gains {
         Some(spec) => {
-            controller::law::with_gains(&cfg, a.joint, a.law, spec).map_err(anyhow::Error::msg)?
+            controller::law::with_gains(cfg, a.joint, a.law, spec).map_err(anyhow::Error::msg)?
         }
-        None => cfg,
+        None => cfg.clone(),
     };
     let role = Assignment {
         joint: a.joint,
         law: a.law.into(),
-        instance_id: args.instance_id,
+        instance_id: id,
         inject: None,
         shadow: true,
         key,
     };
     let laws = process::Laws::builtin(&cfg, &role)?;
-    spare.run(&cfg, role, laws, a.from_seq).map(Some)
+    spare.run(&cfg, role, laws, a.from_seq)
 }

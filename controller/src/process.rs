@@ -86,6 +86,9 @@ pub struct ControllerCounters {
     pub iceoryx2_loan_allocations: u64,
     /// The cores it ran on at its end (bit c: core c)
     pub cpu_mask: u64,
+    /// This life ended by [`ipc_types::os::signals::RETIRE_SIGNAL`]: a warm spare whose
+    /// process went back to waiting for its next assignment
+    pub retired_to_spare: bool,
 }
 
 /// A shadow's per-period alignment with the controller in charge, so that its first
@@ -447,7 +450,7 @@ pub fn run(cfg: &ValidConfig, role: Assignment, laws: Laws) -> anyhow::Result<Co
     let me = ipc_types::os::rt::Role::Controller(role.joint);
     ipc_types::os::rt::off_loop_core(cfg, me);
     let io = Io::open(cfg, &role)?;
-    run_open(cfg, role, laws, io, 0)
+    run_open(cfg, role, laws, &io, 0)
 }
 
 /// The loop of [`run`] on ports already open, answering states from `from_seq` on.
@@ -455,7 +458,7 @@ fn run_open(
     cfg: &ValidConfig,
     role: Assignment,
     mut laws: Laws,
-    io: Io,
+    io: &Io,
     from_seq: u64,
 ) -> anyhow::Result<ControllerCounters> {
     if let Laws::Joint(law) = &laws {
@@ -485,6 +488,11 @@ fn run_open(
         ipc_types::alarm!("controller {joint}: warning: {w}");
     }
     loop {
+        // An atomic load; only a spare installs the handler that sets it.
+        if signals::take_retire() {
+            lp.counters.retired_to_spare = true;
+            break;
+        }
         let Some(state) = io.newest_state(&mut lp.counters.skipped)? else {
             if signals::termination_requested() {
                 break;
@@ -500,14 +508,17 @@ fn run_open(
             continue;
         }
         lp.last_seq = Some(state.seq);
-        if !lp.answer(&io, &mut laws, &state, recv_ns)? {
+        if !lp.answer(io, &mut laws, &state, recv_ns)? {
             break;
         }
     }
     // Tear down (ports, node) off the loop's core and at the idle priority: a retired
-    // controller exits while the loop runs, and must not take a core from it.
+    // controller exits while the loop runs, and must not take a core from it. A spare
+    // retired to wait again does so too where it can come back from the idle class.
     ipc_types::os::rt::off_loop_core(cfg, me);
-    ipc_types::os::rt::as_idle();
+    if !lp.counters.retired_to_spare || ipc_types::os::rt::can_leave_idle() {
+        ipc_types::os::rt::as_idle();
+    }
     Ok(lp.finish(&laws))
 }
 
@@ -550,14 +561,16 @@ impl Spare {
     }
 
     /// Runs as the shadow `role` with `laws` from state `from_seq` on, as [`run`] does
-    /// (the real-time set-up of `role`'s joint comes first).
+    /// (the real-time set-up of `role`'s joint comes first), until the run ends, it is
+    /// stopped, or it is retired (`retired_to_spare`: it may then run again, on the same
+    /// ports).
     pub fn run(
-        self,
+        &self,
         cfg: &ValidConfig,
         role: Assignment,
         laws: Laws,
         from_seq: u64,
     ) -> anyhow::Result<ControllerCounters> {
-        run_open(cfg, role, laws, self.io, from_seq)
+        run_open(cfg, role, laws, &self.io, from_seq)
     }
 }

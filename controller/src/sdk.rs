@@ -341,9 +341,30 @@ pub fn closing(
     instance_id: u64,
     who: &str,
     shadow: bool,
-    mut c: ControllerCounters,
+    c: ControllerCounters,
     torque_joints: Option<usize>,
 ) -> ExitCode {
+    let c = report(config, instance_id, who, shadow, c, torque_joints);
+    // 0 only when the run ended; a controller stopped before that (SIGTERM) exits with
+    // 3, so the supervisor can tell a retirement from the end.
+    if c.saw_final {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(3)
+    }
+}
+
+/// The counters part of [`closing`]: `controller.ID.json` beside `config` and the
+/// summary line. A warm spare reports each of its lives so.
+#[doc(hidden)]
+pub fn report(
+    config: &Path,
+    instance_id: u64,
+    who: &str,
+    shadow: bool,
+    mut c: ControllerCounters,
+    torque_joints: Option<usize>,
+) -> ControllerCounters {
     c.cpu_mask = ipc_types::os::rt::current_cpu_mask();
     let path = config.with_file_name(format!("controller.{instance_id}.json"));
     let json = serde_json::to_string_pretty(&c).unwrap_or_default() + "\n";
@@ -365,13 +386,7 @@ pub fn closing(
             (true, false) => "never took over".to_string(),
         }
     );
-    // 0 only when the run ended; a controller stopped before that (SIGTERM) exits with
-    // 3, so the supervisor can tell a retirement from the end.
-    if c.saw_final {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(3)
-    }
+    c
 }
 
 /// How long [`describe`] waits for an executable's description.

@@ -7,10 +7,15 @@
 //! - the spare is `controller --config FILE --spare --instance-id ID`, its key handed
 //!   to it at its start like any controller's ([`crate::auth::KEY_FD_ENV`]);
 //! - once its ports are open it writes one byte to the descriptor in [`READY_FD_ENV`]
-//!   and closes it;
+//!   (kept open: one byte each time it is ready);
 //! - its standard input is a pipe from the supervisor: one line, an [`Assignment`] in
 //!   JSON, makes it a shadow of that joint; end of file (the supervisor closed the pipe,
-//!   or died) makes it exit 0 unused.
+//!   or died) makes it exit 0 unused;
+//! - [`crate::os::signals::RETIRE_SIGNAL`] ends its current life (a swap retired it):
+//!   it writes that life's counters, leaves the loop's core, says it is ready again and
+//!   waits for its next line, its node and ports still open. So a swap between spares
+//!   starts no process and ends none, and no port of the loop ever sees another join
+//!   or leave (each join or leave costs every port an update of its connections).
 
 use crate::config::LawKind;
 use serde::{Deserialize, Serialize};
@@ -37,6 +42,10 @@ pub struct Assignment {
     /// taken from a spare starts where a started one would (in lockstep, the state the
     /// loop waits on next), whatever the spare's queue held.
     pub from_seq: u64,
+    /// Its instance id in this life (a recycled spare gets a new one each time; absent:
+    /// the one it was started with)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub instance_id: Option<u64>,
 }
 
 impl Assignment {
@@ -60,8 +69,7 @@ impl Assignment {
     }
 }
 
-/// The spare's side: says it is ready (one byte to the descriptor in [`READY_FD_ENV`],
-/// then closed). `false` when the supervisor no longer listens (the run ended while
+/// The spare's side: says it is ready (one byte to the descriptor in [`READY_FD_ENV`]). `false` when the supervisor no longer listens (the run ended while
 /// the spare started: it is not needed); an error if the descriptor is missing or the
 /// write fails otherwise.
 pub fn say_ready() -> Result<bool, String> {
@@ -69,11 +77,10 @@ pub fn say_ready() -> Result<bool, String> {
         .ok()
         .and_then(|v| v.parse().ok())
         .ok_or_else(|| format!("no {READY_FD_ENV}: a spare is started by the supervisor"))?;
-    // SAFETY: writing one byte from a static and closing the inherited descriptor.
+    // SAFETY: writing one byte from a static to the inherited descriptor (it stays
+    // open: a recycled spare says it is ready again after each life).
     let n = unsafe { libc::write(fd, b"r".as_ptr().cast(), 1) };
     let err = std::io::Error::last_os_error();
-    // SAFETY: closing the inherited descriptor, used once.
-    unsafe { libc::close(fd) };
     match n {
         1 => Ok(true),
         _ if err.raw_os_error() == Some(libc::EPIPE) => Ok(false),
@@ -147,6 +154,7 @@ mod tests {
             law: LawKind::Pbvc2,
             gains: Some("k1=200, k=0.5".into()),
             from_seq: 4321,
+            instance_id: Some(17),
         };
         let line = a.to_line().unwrap();
         assert!(line.ends_with('\n') && !line[..line.len() - 1].contains('\n'));

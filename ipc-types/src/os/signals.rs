@@ -6,6 +6,16 @@ use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 
 static REQUESTED: AtomicBool = AtomicBool::new(false);
 static SIGNAL: AtomicI32 = AtomicI32::new(0);
+static RETIRE: AtomicBool = AtomicBool::new(false);
+
+/// The signal that retires a warm spare's current life ([`crate::spare`]): it leaves
+/// the loop and waits for its next assignment instead of exiting.
+pub const RETIRE_SIGNAL: libc::c_int = libc::SIGUSR1;
+
+extern "C" fn on_retire(_sig: libc::c_int) {
+    // Only async-signal-safe work: an atomic store.
+    RETIRE.store(true, Ordering::SeqCst);
+}
 
 extern "C" fn on_signal(sig: libc::c_int) {
     // Only async-signal-safe work: two atomic stores.
@@ -23,14 +33,30 @@ pub fn install() {
         libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
     }
     for sig in [libc::SIGINT, libc::SIGTERM] {
-        // SAFETY: a zeroed sigaction with a plain handler and an empty mask is valid.
-        unsafe {
-            let mut sa: libc::sigaction = std::mem::zeroed();
-            sa.sa_sigaction = on_signal as *const () as usize;
-            libc::sigemptyset(&mut sa.sa_mask);
-            libc::sigaction(sig, &sa, std::ptr::null_mut());
-        }
+        handle(sig, on_signal);
     }
+}
+
+/// Installs `handler` for `sig` (no SA_RESTART).
+fn handle(sig: libc::c_int, handler: extern "C" fn(libc::c_int)) {
+    // SAFETY: a zeroed sigaction with a plain handler and an empty mask is valid.
+    unsafe {
+        let mut sa: libc::sigaction = std::mem::zeroed();
+        sa.sa_sigaction = handler as *const () as usize;
+        libc::sigemptyset(&mut sa.sa_mask);
+        libc::sigaction(sig, &sa, std::ptr::null_mut());
+    }
+}
+
+/// Installs the handler of [`RETIRE_SIGNAL`] (a warm spare does, before it says it is
+/// ready; without it the signal would end the process).
+pub fn install_retire() {
+    handle(RETIRE_SIGNAL, on_retire);
+}
+
+/// True once, for each [`RETIRE_SIGNAL`] that arrived since the last call.
+pub fn take_retire() -> bool {
+    RETIRE.load(Ordering::Relaxed) && RETIRE.swap(false, Ordering::SeqCst)
 }
 
 /// True once SIGINT or SIGTERM arrived.

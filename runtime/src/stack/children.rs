@@ -100,6 +100,10 @@ pub struct Children {
     launch_cpus: Option<String>,
     /// The warm spares not yet assigned
     spares: Vec<SparePipes>,
+    /// The assigned ones, by the name of the controller each runs: their pipes stay
+    /// open, so that a swap can retire one back into [`Self::spares`]
+    /// ([`Self::recycle_spare`])
+    assigned: Vec<SparePipes>,
     /// The thread that starts spares while the loop runs (made at the first)
     starter: Option<Starter>,
 }
@@ -436,8 +440,8 @@ impl Children {
             // SAFETY: a non-blocking read of one byte into a local buffer.
             let n = unsafe { libc::read(fd.as_raw_fd(), b.as_mut_ptr().cast(), 1) };
             if n == 1 {
+                // The descriptor stays: a recycled spare says it again.
                 sp.is_ready = true;
-                sp.ready = None;
             } else if n == 0 {
                 // Closed without the byte: it failed before its ports were open (its exit
                 // is reaped as a spare's).
@@ -475,8 +479,10 @@ impl Children {
             let e = std::io::Error::last_os_error();
             anyhow::bail!("telling spare {spare} its assignment: {e}");
         }
-        // The pipe closes: one assignment per spare.
-        self.spares.remove(i);
+        let mut pipes = self.spares.remove(i);
+        pipes.name = name.to_string();
+        pipes.is_ready = false;
+        self.assigned.push(pipes);
         if let Some((info, _)) = self.procs.iter_mut().find(|(i, _)| i.name == spare) {
             info.name = name.to_string();
         }
@@ -486,11 +492,56 @@ impl Children {
         Ok(())
     }
 
+    /// Retires `name`, a controller that came from a spare, back into a spare named
+    /// `spare` ([`ipc_types::os::signals::RETIRE_SIGNAL`]): its process, node and ports
+    /// stay; it says it is ready again once it has left the loop. Its log file gets the
+    /// spare's name too (`log`: the controller's, the spare's; one file holds every life
+    /// of the process). An error if `name` is no assigned spare or is gone: the caller
+    /// ends it as any other.
+    pub fn recycle_spare(
+        &mut self,
+        name: &str,
+        spare: &str,
+        log: (&Path, &Path),
+    ) -> anyhow::Result<()> {
+        let i = self
+            .assigned
+            .iter()
+            .position(|s| s.name == name)
+            .with_context(|| format!("{name} did not come from a spare"))?;
+        let (info, child) = self
+            .procs
+            .iter_mut()
+            .find(|(i, _)| i.name == name)
+            .with_context(|| format!("{name} is gone"))?;
+        if !matches!(child.try_wait(), Ok(None)) {
+            anyhow::bail!("{name} has exited");
+        }
+        ipc_types::os::signals::send(
+            ipc_types::os::signals::Target::Process(info.pid),
+            ipc_types::os::signals::RETIRE_SIGNAL,
+        )
+        .with_context(|| format!("retiring {name}"))?;
+        info.name = spare.to_string();
+        let mut pipes = self.assigned.remove(i);
+        pipes.name = spare.to_string();
+        pipes.is_ready = false;
+        self.spares.push(pipes);
+        if let Err(e) = std::fs::hard_link(log.0, log.1) {
+            ipc_types::alarm!(
+                "supervisor: spare {spare}'s log stays {} ({e})",
+                log.0.display()
+            );
+        }
+        Ok(())
+    }
+
     /// Closes every waiting spare's pipe (once those still starting have started):
     /// they exit 0, unused.
     pub fn release_spares(&mut self) {
         self.collect_started_spares(true);
         self.spares.clear();
+        self.assigned.clear();
     }
 
     /// Makes the child of `cmd` join its own cgroup (`name`'s) before it runs, when
@@ -579,8 +630,10 @@ impl Children {
             // And in its cgroup: also what left the group (setsid).
             self.uncontain(name);
         }
-        // A spare gone before its assignment: its pipes go too.
+        // A spare gone (before its assignment or after): its pipes go too.
         self.spares
+            .retain(|sp| !gone.iter().any(|e| e.name == sp.name));
+        self.assigned
             .retain(|sp| !gone.iter().any(|e| e.name == sp.name));
         for e in &gone {
             forget_child(e.pid);
@@ -884,6 +937,16 @@ impl super::roles::Procs for Children {
             .context("no controller executable set for this run")?;
         let from = super::spec::ControllerSpec::log_of(&out, spare);
         Children::assign_spare(self, spare, &spec.name, line, (&from, &spec.log(&out)))
+    }
+    fn recycle_spare(&mut self, name: &str, spare: &str) -> anyhow::Result<()> {
+        let out = self
+            .controllers
+            .as_ref()
+            .map(|l| l.out.clone())
+            .context("no controller executable set for this run")?;
+        let from = super::spec::ControllerSpec::log_of(&out, name);
+        let to = super::spec::ControllerSpec::log_of(&out, spare);
+        Children::recycle_spare(self, name, spare, (&from, &to))
     }
     fn terminate(&mut self, name: &str) {
         Children::terminate(self, name);

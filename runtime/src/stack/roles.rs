@@ -71,6 +71,10 @@ pub trait Procs {
         spec: &ControllerSpec,
         line: &str,
     ) -> anyhow::Result<()>;
+    /// Retires controller `name`, which came from a spare, back into the spare `spare`
+    /// (its process and ports stay; it is ready again once [`Self::spare_ready`] says
+    /// so). An error if it cannot: the caller terminates it instead.
+    fn recycle_spare(&mut self, name: &str, spare: &str) -> anyhow::Result<()>;
 }
 
 /// Where a warm spare is ([`Procs::spare_ready`]).
@@ -91,6 +95,9 @@ struct SpareSlot {
     name: String,
     key: ipc_types::auth::Key,
     ready: bool,
+    /// A recycled controller: the swap that retired it (its index in `counters.swaps`)
+    /// and that swap's request time, for its `old_gone_ms` once it is ready again
+    retired_by: Option<(usize, Instant)>,
 }
 
 /// How many spares that died unused are replaced; past it the run keeps none (a spare
@@ -112,6 +119,8 @@ pub struct Instance {
     pub exe: Option<std::path::PathBuf>,
     /// Its gain overrides (`swap --gains`)
     pub gains: Option<String>,
+    /// It runs in a warm spare's process (which a retirement may recycle)
+    pub in_spare: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -193,8 +202,9 @@ pub struct SwapRecord {
     pub first_answer_ms: f64,
     /// Request → vetted (the switch scheduled, `SWITCH_LEAD` states ahead) [ms]
     pub vetted_ms: f64,
-    /// Request → the retired controller's process gone [ms]; none while it runs, or
-    /// when there was none
+    /// Request → the retired controller out of the loop [ms]: its process gone, or
+    /// (one that ran in a spare) back to being a spare, ready again; none while it
+    /// runs, or when there was none
     pub old_gone_ms: Option<f64>,
 }
 
@@ -266,6 +276,8 @@ pub struct RoleCounters {
     pub spares_started: u64,
     /// Spares taken by a swap, a restart or a standby
     pub spares_used: u64,
+    /// Controllers a swap retired back into spares (their processes and ports stay)
+    pub spares_recycled: u64,
     /// Spares that exited before they were used (each a fault; the first
     /// [`MAX_SPARE_RESPAWNS`] are replaced)
     pub spare_losses: u64,
@@ -319,6 +331,11 @@ pub struct Roles {
     /// Retired controllers a completed swap waits on (name, index in
     /// `counters.swaps`, its request time): `old_gone_ms` when they exit
     retiring_of_swap: Vec<(String, usize, Instant)>,
+    /// Controllers retired in the gate whose processes are told at the next
+    /// housekeeping ([`Self::start_due_swaps`], once the period's command is out: the
+    /// retired process wakes on its core then, not while the chain works), with the
+    /// swap that retired them (its index in `counters.swaps` and request time)
+    retire_due: Vec<(Instance, Option<(usize, Instant)>)>,
     /// The counters
     pub counters: RoleCounters,
 }
@@ -353,6 +370,7 @@ impl Roles {
                         key: first.key,
                         exe: cfg.joints[j].exec.clone(),
                         gains: cfg.joints[j].exec_gains.clone(),
+                        in_spare: false,
                     }),
                     shadow: None,
                     switch_at: None,
@@ -390,6 +408,7 @@ impl Roles {
             spares: Vec::new(),
             spares_wanted: cfg.spares(),
             retiring_of_swap: Vec::new(),
+            retire_due: Vec::new(),
             counters: RoleCounters {
                 standby_substitutions: vec![0; n],
                 failovers: vec![0; n],
@@ -487,6 +506,7 @@ impl Roles {
                 key: spec.key,
                 exe: spec.exe,
                 gains: spec.gains,
+                in_spare: false,
             },
             false,
         ))
@@ -525,6 +545,7 @@ impl Roles {
             law: kind,
             gains: spec.gains.clone(),
             from_seq,
+            instance_id: Some(slot.id),
         };
         let told = assignment
             .to_line()
@@ -546,6 +567,7 @@ impl Roles {
             key: spec.key,
             exe: None,
             gains: spec.gains,
+            in_spare: true,
         })
     }
 
@@ -571,7 +593,54 @@ impl Roles {
                 name: spec.name,
                 key: spec.key,
                 ready: false,
+                retired_by: None,
             });
+        }
+    }
+
+    /// Takes `inst` (retired in the gate already) out of the run: back into a spare when
+    /// it runs in one and the run wants one more (no process ends, none starts, and the
+    /// loop's ports see no port leave or join); else SIGTERM, and it is `retiring` until
+    /// it exits. The recycled spare's index in `spares`, if it was.
+    fn retire_process(&mut self, procs: &mut dyn Procs, inst: Instance) -> Option<usize> {
+        if inst.in_spare && self.spares.len() < self.spares_wanted {
+            let id = self.next_id;
+            let name = ControllerSpec::spare_name(id);
+            match procs.recycle_spare(&inst.name, &name) {
+                Ok(()) => {
+                    self.next_id += 1;
+                    self.counters.spares_recycled += 1;
+                    self.log(format!("{} goes back to being a spare, {name}", inst.name));
+                    self.spares.push(SpareSlot {
+                        id,
+                        name,
+                        key: inst.key,
+                        ready: false,
+                        retired_by: None,
+                    });
+                    return Some(self.spares.len() - 1);
+                }
+                Err(e) => self.log(format!(
+                    "{} could not go back to being a spare ({e:#}); it ends",
+                    inst.name
+                )),
+            }
+        }
+        procs.terminate(&inst.name);
+        self.retiring.push(inst);
+        None
+    }
+
+    /// Tells the processes of the controllers retired since the last housekeeping
+    /// ([`Self::retire_process`] each), and links each to its swap's record.
+    fn tell_retired(&mut self, procs: &mut dyn Procs) {
+        for (inst, swap) in std::mem::take(&mut self.retire_due) {
+            let name = inst.name.clone();
+            match (self.retire_process(procs, inst), swap) {
+                (Some(k), Some(link)) => self.spares[k].retired_by = Some(link),
+                (None, Some((i, at))) => self.retiring_of_swap.push((name, i, at)),
+                _ => {}
+            }
         }
     }
 
@@ -666,9 +735,8 @@ impl Roles {
                 "joint {joint}: {what} {} retired for the new request",
                 old.name
             ));
-            procs.terminate(&old.name);
             gate.retire(old.id);
-            self.retiring.push(old);
+            self.retire_due.push((old, None));
             self.joints[joint].switch_at = None;
         }
         let requested_at = Instant::now();
@@ -715,6 +783,7 @@ impl Roles {
         gate: &mut Gate,
         seq: u64,
     ) -> anyhow::Result<()> {
+        self.tell_retired(procs);
         for j in 0..self.joints.len() {
             if std::mem::take(&mut self.standby_due[j]) && self.joints[j].shadow.is_none() {
                 self.start_standby(procs, gate, j)?;
@@ -763,7 +832,12 @@ impl Roles {
         while k < self.spares.len() {
             if !self.spares[k].ready {
                 match procs.spare_ready(&self.spares[k].name) {
-                    SpareState::Ready => self.spares[k].ready = true,
+                    SpareState::Ready => {
+                        self.spares[k].ready = true;
+                        if let Some((swap, at)) = self.spares[k].retired_by.take() {
+                            self.counters.swaps[swap].old_gone_ms = Some(ms_since(at));
+                        }
+                    }
                     SpareState::Starting => {}
                     SpareState::Failed(why) => {
                         let lost = self.spares.remove(k);
@@ -784,13 +858,10 @@ impl Roles {
     }
 
     /// Called when state `seq` opens: warm shadows are scheduled, and scheduled switches
-    /// happen. Returns true when the roster changed (publish it).
-    pub fn on_open(
-        &mut self,
-        procs: &mut dyn Procs,
-        gate: &mut Gate,
-        seq: u64,
-    ) -> anyhow::Result<bool> {
+    /// happen (the processes retired are told at the next [`Self::start_due_swaps`]: no
+    /// process is signalled while the chain works). Returns true when the roster
+    /// changed (publish it).
+    pub fn on_open(&mut self, gate: &mut Gate, seq: u64) -> anyhow::Result<bool> {
         let mut changed = false;
         for j in 0..self.joints.len() {
             if gate.shadow_streak(j) > 0 {
@@ -803,13 +874,13 @@ impl Roles {
                 match self.vet(gate, j) {
                     Vetting::Passed => {}
                     Vetting::Refused(why) => {
-                        self.refuse(procs, gate, j, why);
+                        self.refuse(gate, j, why);
                         continue;
                     }
                     Vetting::NotYet(why) => {
                         if gate.shadow_streak(j) >= MAX_WARM_PERIODS {
                             let why = format!("{why}, still after {MAX_WARM_PERIODS} periods");
-                            self.refuse(procs, gate, j, why);
+                            self.refuse(gate, j, why);
                         }
                         continue;
                     }
@@ -832,7 +903,7 @@ impl Roles {
                 changed = true;
             }
             if self.joints[j].switch_at == Some(seq) {
-                self.switch(procs, gate, j, seq);
+                self.switch(gate, j, seq);
             }
         }
         Ok(changed)
@@ -895,13 +966,12 @@ impl Roles {
 
     /// Refuses the warm replacement of `joint`: it is retired without ever touching the
     /// joint, and the controller in charge stays.
-    fn refuse(&mut self, procs: &mut dyn Procs, gate: &mut Gate, joint: usize, why: String) {
+    fn refuse(&mut self, gate: &mut Gate, joint: usize, why: String) {
         let Some((inst, ShadowKind::Replacement { reason, .. })) = self.joints[joint].shadow.take()
         else {
             return;
         };
         gate.clear_shadow(joint);
-        procs.terminate(&inst.name);
         gate.retire(inst.id);
         self.log(format!(
             "joint {joint}: replacement {} ({}) refused: {why}; the controller in charge stays",
@@ -914,7 +984,7 @@ impl Roles {
             reason,
             why,
         });
-        self.retiring.push(inst);
+        self.retire_due.push((inst, None));
         self.standby_again(joint);
     }
 
@@ -928,7 +998,7 @@ impl Roles {
         self.roster.version += 1;
     }
 
-    fn switch(&mut self, procs: &mut dyn Procs, gate: &mut Gate, j: usize, seq: u64) {
+    fn switch(&mut self, gate: &mut Gate, j: usize, seq: u64) {
         let Some((new, kind)) = self.joints[j].shadow.take() else {
             return;
         };
@@ -939,9 +1009,8 @@ impl Roles {
         gate.register(j, new.id, new.key);
         let old = self.joints[j].active.replace(new.clone());
         if let Some(old) = &old {
-            procs.terminate(&old.name);
             gate.retire(old.id);
-            self.retiring.push(old.clone());
+            self.retire_due.push((old.clone(), None));
         }
         self.joints[j].held = 0;
         if let ShadowKind::Replacement {
@@ -977,10 +1046,11 @@ impl Roles {
                 vetted_ms: vetted_ms.unwrap_or(ms),
                 old_gone_ms: None,
             });
-            if let Some(old) = &old {
+            if old.is_some() {
                 let i = self.counters.swaps.len() - 1;
-                self.retiring_of_swap
-                    .push((old.name.clone(), i, requested_at));
+                if let Some(due) = self.retire_due.last_mut() {
+                    due.1 = Some((i, requested_at));
+                }
             }
         }
         self.standby_again(j);
@@ -1379,6 +1449,7 @@ mod tests {
         killed: Vec<String>,
         spares: Vec<ControllerSpec>,
         assigned: Vec<(String, ControllerSpec, String)>,
+        recycled: Vec<(String, String)>,
     }
 
     impl Procs for FakeProcs {
@@ -1409,6 +1480,10 @@ mod tests {
                 .push((spare.to_string(), spec.clone(), line.to_string()));
             Ok(())
         }
+        fn recycle_spare(&mut self, name: &str, spare: &str) -> anyhow::Result<()> {
+            self.recycled.push((name.to_string(), spare.to_string()));
+            Ok(())
+        }
     }
 
     /// A two-joint arm (law (24)), its gate with the first controllers registered.
@@ -1432,6 +1507,7 @@ mod tests {
             .iter()
             .chain(p.started.iter())
             .chain(p.spares.iter())
+            .chain(p.assigned.iter().map(|a| &a.1))
             .find(|s| s.id == id)
             .map_or([0; 16], |s| s.key)
     }
@@ -1478,7 +1554,7 @@ mod tests {
         let mut switched_at = None;
         for seq in 0..30 {
             gate.open(seq);
-            let changed = r.on_open(&mut p, &mut gate, seq).unwrap();
+            let changed = r.on_open(&mut gate, seq).unwrap();
             if changed {
                 // Scheduled SWITCH_LEAD states ahead, on the roster.
                 assert_eq!(seq, WARM_PERIODS);
@@ -1494,6 +1570,10 @@ mod tests {
             answer(&mut gate, &r, &p, seq, 0, 3, 1.0); // the shadow (or, switched, a duplicate)
             answer(&mut gate, &r, &p, seq, 1, 2, 2.0);
             forward(&mut gate);
+            if seq == WARM_PERIODS + SWITCH_LEAD {
+                assert!(p.terminated.is_empty(), "not while the chain works");
+            }
+            r.start_due_swaps(&mut p, &mut gate, seq).unwrap();
         }
         assert_eq!(switched_at, Some(WARM_PERIODS + SWITCH_LEAD));
         assert_eq!(p.terminated, vec!["controller-0".to_string()]);
@@ -1550,7 +1630,7 @@ mod tests {
         // controller tears down: one disturbance of the loop at a time.
         for seq in 1..=WARM_PERIODS + SWITCH_LEAD + 1 {
             gate.open(seq);
-            r.on_open(&mut p, &mut gate, seq).unwrap();
+            r.on_open(&mut gate, seq).unwrap();
             answer(&mut gate, &r, &p, seq, 0, 1, 1.0);
             let active1 = r.roster().active_for(seq, 1);
             answer(&mut gate, &r, &p, seq, 1, active1, 2.0);
@@ -1593,6 +1673,105 @@ mod tests {
             .events
             .join("\n")
             .contains("no warm spare runs its executable"));
+    }
+
+    /// Runs joint `j`'s swap to `law` requested at state `at` until its switch, the
+    /// shadow and the controller in charge answering every state; the last state run.
+    fn swap_through(
+        r: &mut Roles,
+        gate: &mut Gate,
+        p: &mut FakeProcs,
+        j: usize,
+        law: LawKind,
+        at: u64,
+    ) -> u64 {
+        let new = r
+            .request_swap(p, gate, j, law.into(), at, "t".into(), None, None)
+            .unwrap();
+        let end = at + WARM_PERIODS + SWITCH_LEAD + 2;
+        for seq in at + 1..=end {
+            gate.open(seq);
+            r.on_open(gate, seq).unwrap();
+            for k in 0..2 {
+                let active = r.roster().active_for(seq, k);
+                answer(gate, r, p, seq, k as u32, active, 1.0);
+                if k == j && active != new {
+                    answer(gate, r, p, seq, k as u32, new, 1.0);
+                }
+            }
+            forward(gate);
+            r.start_due_swaps(p, gate, seq).unwrap();
+        }
+        assert_eq!(
+            r.roster().active_for(end, j),
+            new,
+            "switched by state {end}"
+        );
+        end
+    }
+
+    #[test]
+    fn a_controller_from_a_spare_is_retired_back_into_a_spare_and_nothing_starts_or_ends() {
+        let (mut r, mut gate, mut p) = setup(|c| c.failover.spares = Some(1));
+        r.start_spares(&mut p, false);
+        gate.open(0);
+        r.start_due_swaps(&mut p, &mut gate, 0).unwrap();
+        forward(&mut gate);
+        // The first controller did not come from a spare: it ends, a new spare starts.
+        let seq = swap_through(&mut r, &mut gate, &mut p, 1, LawKind::Pbvc2, 0);
+        assert_eq!(p.terminated, ["controller-1"]);
+        r.on_exit(&mut p, &mut gate, "controller-1", "exit status: 3", seq)
+            .unwrap();
+        r.start_due_swaps(&mut p, &mut gate, seq).unwrap();
+        assert_eq!(p.spares.len(), 2);
+        r.start_due_swaps(&mut p, &mut gate, seq).unwrap();
+        // controller-1.r3 came from spare 3: the next swap sends it back to being a
+        // spare (a new id and name, its key), and no process starts or ends.
+        let seq = swap_through(&mut r, &mut gate, &mut p, 1, LawKind::Pbvc1, seq);
+        assert_eq!(p.terminated, ["controller-1"], "nothing more terminated");
+        assert_eq!(p.spares.len(), 2, "no spare started");
+        assert!(p.started.is_empty());
+        assert_eq!(
+            p.recycled,
+            [(
+                "controller-1.r3".to_string(),
+                "controller-spare5".to_string()
+            )]
+        );
+        assert_eq!(r.counters.spares_recycled, 1);
+        let rec = r.counters.swaps.last().unwrap();
+        assert_eq!(rec.from_instance, Some(3));
+        // Gone from the loop once it says it is ready again (the fake says so at once).
+        assert!(rec.old_gone_ms.is_some());
+        assert_eq!(
+            r.spares().collect::<Vec<_>>(),
+            [("controller-spare5", true)]
+        );
+        // The recycled spare, with the key it had, is what the third swap takes; its
+        // assignment names its new instance id.
+        let key3 = key(&r, &p, 3);
+        let new = r
+            .request_swap(
+                &mut p,
+                &mut gate,
+                1,
+                LawKind::Pbvc2.into(),
+                seq,
+                "t".into(),
+                None,
+                None,
+            )
+            .unwrap();
+        assert_eq!(new, 5);
+        let (spare, spec, line) = p.assigned.last().unwrap();
+        assert_eq!(spare, "controller-spare5");
+        assert_eq!(spec.key, key3);
+        let a = ipc_types::spare::Assignment::parse(line).unwrap();
+        assert_eq!(a.instance_id, Some(5));
+        // Its commands verify under that key with the new id.
+        gate.open(seq + 1);
+        answer(&mut gate, &r, &p, seq + 1, 1, 5, 1.0);
+        assert_eq!(gate.shadow_streak(1), 1);
     }
 
     #[test]
@@ -1641,7 +1820,7 @@ mod tests {
         .unwrap();
         for seq in 0..MAX_WARM_PERIODS + 30 {
             gate.open(seq);
-            r.on_open(&mut p, &mut gate, seq).unwrap();
+            r.on_open(&mut gate, seq).unwrap();
             let active0 = r.roster().active_for(seq, 0);
             answer(
                 &mut gate,
@@ -1655,6 +1834,7 @@ mod tests {
             answer(&mut gate, &r, &p, seq, 0, 3, shadow(seq));
             answer(&mut gate, &r, &p, seq, 1, 2, 2.0);
             forward(&mut gate);
+            r.start_due_swaps(&mut p, &mut gate, seq).unwrap();
         }
         (r, p)
     }
@@ -1717,7 +1897,7 @@ mod tests {
         .unwrap();
         for seq in 0..30 {
             gate.open(seq);
-            r.on_open(&mut p, &mut gate, seq).unwrap();
+            r.on_open(&mut gate, seq).unwrap();
             let active0 = r.roster().active_for(seq, 0);
             answer(&mut gate, &r, &p, seq, 0, active0, 1.0);
             answer(&mut gate, &r, &p, seq, 0, r.shadow_id(0), 1.0);
@@ -1837,7 +2017,7 @@ mod tests {
         gate.open(5);
         answer(&mut gate, &r, &p, 5, 0, 5, 1.0);
         gate.open(6);
-        r.on_open(&mut p, &mut gate, 6).unwrap();
+        r.on_open(&mut gate, 6).unwrap();
         assert!(r.counters.failover_records[0]
             .new_standby_ready_ms
             .is_some());

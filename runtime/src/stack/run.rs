@@ -515,7 +515,7 @@ impl Loop<'_> {
             self.forward_by_ns = (self.cfg.mode == ClockMode::Realtime)
                 .then(|| self.cfg.forward_by_ns(s.deadline_ns));
             self.open_qd = s.qd_rad_s;
-            let roster_changed = self.roles.on_open(&mut self.kids, &mut self.gate, s.seq)?;
+            let roster_changed = self.roles.on_open(&mut self.gate, s.seq)?;
             self.after_roles(roster_changed)?;
         }
         Ok(())

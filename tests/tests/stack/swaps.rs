@@ -20,12 +20,25 @@ fn same_law_swaps_leave_the_lockstep_trace_bit_identical() {
             "3s:1:pbvc1",
             "--swap",
             "4s:0:pbvc1",
+            "--swap",
+            "5s:1:pbvc1",
+            "--swap",
+            "5.5s:0:pbvc1",
         ]
         .map(String::from),
     );
     assert_ok(&supervisor(&a));
     let c = json(&stack.join("counters.json"));
-    assert_eq!(c["roles"]["swaps"].as_array().unwrap().len(), 3, "{c}");
+    let swaps = c["roles"]["swaps"].as_array().unwrap();
+    assert_eq!(swaps.len(), 5, "{c}");
+    // From the third swap on, the controller retired came from a spare: its process
+    // went back to being one (one per swap), and its life's counters say so.
+    assert_eq!(c["roles"]["spares_recycled"], 3, "{c}");
+    let first_life = swaps[0]["to_instance"].as_u64().unwrap();
+    assert_eq!(swaps[2]["from_instance"].as_u64(), Some(first_life));
+    let life = json(&stack.join(format!("controller.{first_life}.json")));
+    assert_eq!(life["retired_to_spare"], true, "{life}");
+    assert_eq!(life["took_over"], true, "{life}");
     // Nothing bad was sent. A new controller that lagged as a shadow may still answer a
     // state from before its take-over once it is in charge: that late answer is turned
     // away as stale (at most one per swap) and changes nothing, as the trace shows.
@@ -39,7 +52,7 @@ fn same_law_swaps_leave_the_lockstep_trace_bit_identical() {
         assert_eq!(numbers(&g[k]), vec![0.0, 0.0], "{k}: {g}");
     }
     assert!(
-        numbers(&g["rejected_stale"]).iter().sum::<f64>() <= 3.0,
+        numbers(&g["rejected_stale"]).iter().sum::<f64>() <= 5.0,
         "{g}"
     );
     let trace = std::fs::read(stack.join("trace.csv")).unwrap();

@@ -6,9 +6,12 @@
 //!   (6)–(9) and the electrical model (7), integrated by fixed-step RK4 with a
 //!   zero-order-held input.
 //! - [`disturbance`]: the external disturbance φ(t) of Assumption 2.
+//! - [`actuation`]: when a command acts — at the tick (zero-order hold), or from its
+//!   arrival, measured (realtime) or emulated with a delay line (lockstep, `simulate`).
 
 #![forbid(unsafe_code)]
 
+pub mod actuation;
 pub mod disturbance;
 pub mod model;
 

@@ -243,6 +243,37 @@ impl Plant {
         }
     }
 
+    /// Integrates one control period [t0_s, t0_s + dt_s] whose input is piecewise
+    /// constant ([`crate::actuation::Pieces`]: a command that acts from its arrival):
+    /// each piece with `substeps` RK4 steps of its own length. One piece is exactly
+    /// [`Self::step`]; a piece of zero length is skipped. Allocation-free.
+    pub fn step_pieces(
+        &self,
+        x: &mut PlantState,
+        t0_s: f64,
+        dt_s: f64,
+        substeps: u32,
+        pieces: &crate::actuation::Pieces,
+    ) {
+        let n = pieces.len();
+        for i in 0..n {
+            let (from, u) = pieces.piece(i);
+            let to = if i + 1 < n {
+                pieces.piece(i + 1).0
+            } else {
+                dt_s
+            };
+            let (from, to) = (from.clamp(0.0, dt_s), to.clamp(0.0, dt_s));
+            if to > from {
+                if i == 0 && n == 1 {
+                    self.step(x, t0_s, dt_s, substeps, u);
+                } else {
+                    self.step(x, t0_s + from, to - from, substeps, u);
+                }
+            }
+        }
+    }
+
     /// Whether state `x` has diverged ([`divergence`]).
     pub fn divergence(&self, x: &PlantState) -> Option<Divergence> {
         divergence(

@@ -1,0 +1,277 @@
+//! When a command acts on the arm.
+//!
+//! The paper's sampled loop (and this stack's default) holds command k over the whole
+//! period [t_k, t_{k+1}) that it answers: the loop's latency does not reach the arm as
+//! long as the command arrives before the next tick. On hardware a motor gets a new
+//! voltage when it arrives and keeps the old one until then. Here a period's input is a
+//! short list of [`Pieces`]: the input in force at the tick, then each command from the
+//! instant it arrives. [`crate::Plant::step_pieces`] integrates them in turn; one piece
+//! from the tick is exactly [`crate::Plant::step`].
+//!
+//! [`DelayLine`] decides the pieces when the arrival instants are emulated (lockstep and
+//! `simulate`): command k, computed from state k, arrives `d_k` after t_k. A command
+//! that arrives after a newer one is stale and is dropped, as the supervisor's gate
+//! does; with [`Late::Drop`] one that arrives after the next tick is dropped too, as the
+//! realtime plant does (the previous input is held).
+
+use ::model::JVec;
+
+/// Most pieces a period is cut into (the input at the tick and up to
+/// `MAX_PIECES − 1` arrivals); arrivals beyond that in one period take the last piece's
+/// place (the newest wins).
+pub const MAX_PIECES: usize = 8;
+
+/// One period's input, piecewise constant: `u[i]` from `from_s[i]` (seconds after the
+/// tick, increasing, the first 0) to the next piece or the period's end.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pieces {
+    n: usize,
+    from_s: [f64; MAX_PIECES],
+    u: [JVec; MAX_PIECES],
+}
+
+impl Pieces {
+    /// `u` over the whole period (the zero-order hold).
+    pub fn held(u: &JVec) -> Self {
+        let mut p = Pieces {
+            n: 1,
+            from_s: [0.0; MAX_PIECES],
+            u: [JVec::zeros(); MAX_PIECES],
+        };
+        p.u[0] = *u;
+        p
+    }
+
+    /// `before` from the tick, `after` from `at_s` on: the command that arrives `at_s`
+    /// into the period. At 0 (or before) this is [`Self::held`]`(after)`.
+    pub fn switched(before: &JVec, after: &JVec, at_s: f64) -> Self {
+        let mut p = Self::held(before);
+        p.push(at_s, after);
+        p
+    }
+
+    /// Adds `u` from `at_s` on (not before the last piece's start; at the same instant,
+    /// or when full, it replaces the last piece's input).
+    pub fn push(&mut self, at_s: f64, u: &JVec) {
+        let last = self.n - 1;
+        let at_s = at_s.max(self.from_s[last]);
+        if at_s <= self.from_s[last] || self.n == MAX_PIECES {
+            self.u[last] = *u;
+        } else {
+            self.from_s[self.n] = at_s;
+            self.u[self.n] = *u;
+            self.n += 1;
+        }
+    }
+
+    /// How many pieces.
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// Never empty (there is always the input at the tick).
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Piece `i`: its start [s after the tick] and input.
+    pub fn piece(&self, i: usize) -> (f64, &JVec) {
+        (self.from_s[i], &self.u[i])
+    }
+
+    /// The input in force at the period's end (the last piece's).
+    pub fn last(&self) -> &JVec {
+        &self.u[self.n - 1]
+    }
+}
+
+/// What happens to a command that arrives after the tick that follows the state it
+/// answers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Late {
+    /// It acts when it arrives (a transport delay: delays of several periods)
+    Apply,
+    /// It is dropped and the previous input stays (what the realtime plant does with a
+    /// command past its deadline)
+    Drop,
+}
+
+/// Commands in flight, capacity [`DelayLine::CAPACITY`]: the emulated arrival of each.
+#[derive(Debug, Clone)]
+pub struct DelayLine {
+    late: Late,
+    period_s: f64,
+    /// In flight: (state it answers, arrival [s], input), by arrival
+    pending: Vec<(u64, f64, JVec)>,
+    /// The input in force and the state it answered
+    in_force: JVec,
+    in_force_k: Option<u64>,
+    /// Commands dropped: stale (a newer one was in force) or late ([`Late::Drop`])
+    pub dropped: u64,
+}
+
+impl DelayLine {
+    /// Most commands in flight at once; a delay of more than this many periods is
+    /// refused by the configuration.
+    pub const CAPACITY: usize = 256;
+
+    /// An empty line (0 in force) at `period_s` per period.
+    pub fn new(period_s: f64, late: Late) -> Self {
+        DelayLine {
+            late,
+            period_s,
+            pending: Vec::with_capacity(Self::CAPACITY),
+            in_force: JVec::zeros(),
+            in_force_k: None,
+            dropped: 0,
+        }
+    }
+
+    /// Command `u` answering state `k` (sent at t_k = `t_k_s`) arrives `delay_s` later.
+    /// When the line is full the oldest in flight is dropped.
+    pub fn send(&mut self, k: u64, t_k_s: f64, delay_s: f64, u: &JVec) {
+        let arrival = t_k_s + delay_s.max(0.0);
+        if self.late == Late::Drop && delay_s > self.period_s {
+            self.dropped += 1;
+            return;
+        }
+        if self.pending.len() == Self::CAPACITY {
+            self.pending.remove(0);
+            self.dropped += 1;
+        }
+        let at = self
+            .pending
+            .iter()
+            .position(|p| p.1 > arrival)
+            .unwrap_or(self.pending.len());
+        self.pending.insert(at, (k, arrival, *u));
+    }
+
+    /// The pieces of the period [t0_s, t0_s + period): the input in force at t0_s, then
+    /// every arrival before the period's end that is newer than the one in force.
+    pub fn period(&mut self, t0_s: f64) -> Pieces {
+        let end = t0_s + self.period_s;
+        let mut p = Pieces::held(&self.in_force);
+        let mut taken = 0;
+        for &(k, at, u) in &self.pending {
+            if at >= end {
+                break;
+            }
+            taken += 1;
+            if self.in_force_k.is_some_and(|f| k <= f) {
+                self.dropped += 1;
+                continue;
+            }
+            p.push(at - t0_s, &u);
+            self.in_force = u;
+            self.in_force_k = Some(k);
+        }
+        self.pending.drain(..taken);
+        p
+    }
+
+    /// The input in force now (after the last [`Self::period`]).
+    pub fn in_force(&self) -> &JVec {
+        &self.in_force
+    }
+}
+
+/// A deterministic generator (SplitMix64) for seeded jitter: one seed, one sequence, on
+/// every machine and version.
+#[derive(Debug, Clone)]
+pub struct SplitMix64(u64);
+
+impl SplitMix64 {
+    /// Seeded.
+    pub fn new(seed: u64) -> Self {
+        SplitMix64(seed)
+    }
+
+    /// The next 64 bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(x: f64) -> JVec {
+        let mut u = JVec::zeros();
+        u[0] = x;
+        u
+    }
+
+    #[test]
+    fn pieces_keep_order_and_a_push_at_the_same_instant_replaces() {
+        let mut p = Pieces::held(&v(1.0));
+        p.push(0.0, &v(2.0));
+        assert_eq!((p.len(), p.last()[0]), (1, 2.0));
+        p.push(3e-4, &v(3.0));
+        p.push(1e-4, &v(4.0)); // not before the last start: replaces it
+        assert_eq!(p.len(), 2);
+        assert_eq!(p.piece(1), (3e-4, &v(4.0)));
+        for k in 0..20 {
+            p.push(4e-4 + k as f64 * 1e-5, &v(k as f64));
+        }
+        assert_eq!(p.len(), MAX_PIECES);
+        assert_eq!(p.last()[0], 19.0, "the newest wins when full");
+    }
+
+    #[test]
+    fn a_delay_line_applies_each_command_at_its_arrival_and_drops_stale_ones() {
+        let t = 1e-3;
+        let mut d = DelayLine::new(t, Late::Apply);
+        // Command 0 arrives 0.3 periods in, command 1 2.5 periods after t_1.
+        d.send(0, 0.0, 0.3 * t, &v(1.0));
+        let p = d.period(0.0);
+        assert_eq!(p.len(), 2);
+        assert!((p.piece(1).0 - 0.3 * t).abs() < 1e-15 && p.last()[0] == 1.0);
+        d.send(1, t, 2.5 * t, &v(2.0));
+        assert_eq!(d.period(t).len(), 1, "nothing arrives in period 1");
+        // Command 2 overtakes command 1 (0.1 period late): 1 is stale when it arrives.
+        d.send(2, 2.0 * t, 0.1 * t, &v(3.0));
+        let p = d.period(2.0 * t);
+        assert_eq!(p.last()[0], 3.0);
+        let p = d.period(3.0 * t);
+        assert_eq!((p.len(), p.last()[0], d.dropped), (1, 3.0, 1));
+        // With Late::Drop a command a period or more late never acts.
+        let mut d = DelayLine::new(t, Late::Drop);
+        d.send(0, 0.0, 1.2 * t, &v(5.0));
+        assert_eq!(d.period(0.0).last()[0], 0.0);
+        assert_eq!(d.period(t).last()[0], 0.0);
+        assert_eq!(d.dropped, 1);
+    }
+
+    #[test]
+    fn zero_delay_is_the_zero_order_hold() {
+        let t = 1e-3;
+        let mut d = DelayLine::new(t, Late::Apply);
+        for k in 0..5u64 {
+            let tk = k as f64 * t;
+            d.send(k, tk, 0.0, &v(k as f64));
+            assert_eq!(d.period(tk), Pieces::held(&v(k as f64)));
+        }
+    }
+
+    #[test]
+    fn splitmix_is_the_reference_sequence() {
+        // The first outputs for seed 0 (Vigna's splitmix64.c).
+        let mut g = SplitMix64::new(0);
+        assert_eq!(g.next_u64(), 0xE220_A839_7B1D_CDAF);
+        assert_eq!(g.next_u64(), 0x6E78_9E6A_A1B9_65F4);
+        let x = SplitMix64::new(7).next_f64();
+        assert!((0.0..1.0).contains(&x));
+    }
+}

@@ -23,6 +23,7 @@
 //! percentile, log scale, one curve per hop and floor).
 #![forbid(unsafe_code)]
 
+pub mod budget;
 pub mod compare;
 pub mod floors;
 pub mod matrix;

@@ -8,9 +8,9 @@
 //! | `inputs.svg` | commanded and applied input with ±limit per joint | Figs. 7, 10 (13 for law (45)) |
 //! | `currents.svg` | armature currents (voltage laws) | — |
 //! | `disturbance.svg` | φ(t) (with a chirp) | Fig. 4 (missing from the paper: our chirp) |
-//! | `latency.svg` | each hop's latency by percentile, log scale (realtime) | — |
+//! | `latency.svg` | each hop's latency by percentile: 50 %, 90 %, 99 %, 99.9 %, 99.99 %, max against µs, both axes log (realtime) | — |
 //! | `period.svg` | the plant's period, its wake-up lateness and the loop over time (realtime) | — |
-//! | `misses.svg` | every missed deadline on the time axis, by cause, swaps marked (realtime) | — |
+//! | `misses.svg` | a raster: a mark per missed period at its time, a row per cause (named, with its count), swaps dashed (realtime) | — |
 //!
 //! `supervisor simulate --paper` adds `comparison-chirp.svg`: the tracking error of
 //! laws (24), (33) and (45) under the same chirp, one panel per joint.
@@ -22,6 +22,11 @@
 //! A series longer than [`MAX_POINTS`] is drawn from every k-th sample (k the smallest
 //! stride that fits), so a 15 s run at 1 kHz draws 3 000 of its 15 000 points.
 #![forbid(unsafe_code)]
+
+mod budget;
+mod timing;
+pub use budget::{plot_budget, BudgetCurve};
+pub use timing::{plot_latency, plot_misses, HopCurve, MissRow, PERCENTILES};
 
 use anyhow::{bail, Context};
 use ipc_types::config::{Disturbance, RunConfig};
@@ -510,14 +515,6 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         swapped_to: &swapped_to,
     };
     let mut figures = source.figures()?;
-    if let Some(p) = latency_panel(dir)? {
-        figures.push(Figure {
-            name: "latency.svg",
-            caption: "Latency by hop: percentile (as nines: 1 = 90 %, 2 = 99 %, 3 = 99.9 %, ∞ = max) against log₁₀ latency [µs]".into(),
-            x_label: "percentile [nines]",
-            panels: vec![p],
-        });
-    }
     if let Some(panels) = period_panels(dir, &swaps)? {
         figures.push(Figure {
             name: "period.svg",
@@ -526,17 +523,26 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
             panels,
         });
     }
-    if let Some(p) = misses_panel(dir, &cfg, &swaps)? {
-        figures.push(Figure {
-            name: "misses.svg",
-            caption: "Deadline misses on the time axis, by the hop that made them late".into(),
-            x_label: "t [s]",
-            panels: vec![p],
-        });
-    }
     let out = dir.join("figures");
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let mut written = Vec::new();
+    if let Some(hops) = latency_curves(dir)? {
+        let path = out.join("latency.svg");
+        plot_latency(
+            &path,
+            "Latency of each hop of the loop, by percentile (realtime)",
+            &hops,
+        )
+        .with_context(|| format!("drawing {}", path.display()))?;
+        written.push(path);
+    }
+    if let Some(rows) = miss_rows(dir, &cfg)? {
+        let path = out.join("misses.svg");
+        let caption = "Deadline misses: a mark per missed period, a row per cause (swaps dashed)";
+        plot_misses(&path, caption, &rows, &swaps, cfg.duration_s)
+            .with_context(|| format!("drawing {}", path.display()))?;
+        written.push(path);
+    }
     for f in figures {
         let path = out.join(f.name);
         draw(&path, &f.caption, f.x_label, &f.panels)
@@ -546,39 +552,25 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     Ok(written)
 }
 
-/// Each hop of `latency.json` by percentile (realtime runs).
-fn latency_panel(dir: &Path) -> anyhow::Result<Option<Panel>> {
+/// Each hop of `latency.json` by percentile (realtime runs): (nines, µs) per hop that
+/// recorded anything.
+fn latency_curves(dir: &Path) -> anyhow::Result<Option<Vec<HopCurve>>> {
     let Ok(text) = std::fs::read_to_string(dir.join("latency.json")) else {
         return Ok(None);
     };
     let hops: Vec<serde_json::Value> = serde_json::from_str(&text).context("latency.json")?;
-    let nines = [
-        ("p50_us", 0.301),
-        ("p90_us", 1.0),
-        ("p99_us", 2.0),
-        ("p999_us", 3.0),
-        ("max_us", 4.0),
-    ];
-    let mut series = Vec::new();
-    for h in &hops {
-        if h["count"].as_u64().unwrap_or(0) == 0 {
-            continue;
-        }
-        let points: Vec<(f64, f64)> = nines
-            .iter()
-            .filter_map(|(k, x)| h[*k].as_f64().map(|v| (*x, v.max(0.01).log10())))
-            .collect();
-        series.push(Series {
-            name: h["hop"].as_str().unwrap_or("?").to_string(),
-            points,
-            dashed: false,
-        });
-    }
-    Ok((!series.is_empty()).then(|| Panel {
-        title: "each hop of the loop".into(),
-        y_label: "log₁₀ latency [µs]".into(),
-        series,
-    }))
+    let curves: Vec<HopCurve> = hops
+        .iter()
+        .filter(|h| h["count"].as_u64().unwrap_or(0) > 0)
+        .map(|h| {
+            let points = PERCENTILES
+                .iter()
+                .filter_map(|(k, x, _)| h[*k].as_f64().map(|v| (*x, v.max(0.01))))
+                .collect();
+            (h["hop"].as_str().unwrap_or("?").to_string(), points)
+        })
+        .collect();
+    Ok((!curves.is_empty()).then_some(curves))
 }
 
 /// From `periods.csv` (realtime): the plant's period, and its wake-up lateness with the
@@ -613,8 +605,8 @@ fn period_panels(dir: &Path, swaps: &[f64]) -> anyhow::Result<Option<Vec<Panel>>
     ]))
 }
 
-/// Missed periods (from `misses.csv`) at their time, one row per cause.
-fn misses_panel(dir: &Path, cfg: &RunConfig, swaps: &[f64]) -> anyhow::Result<Option<Panel>> {
+/// Missed periods (from `misses.csv`) at their time [s], by cause.
+fn miss_rows(dir: &Path, cfg: &RunConfig) -> anyhow::Result<Option<Vec<MissRow>>> {
     let path = dir.join("misses.csv");
     if !path.exists() {
         return Ok(None);
@@ -639,31 +631,7 @@ fn misses_panel(dir: &Path, cfg: &RunConfig, swaps: &[f64]) -> anyhow::Result<Op
                 .push(p / cfg.rate_hz as f64);
         }
     }
-    let mut series: Vec<Series> = by_cause
-        .into_iter()
-        .enumerate()
-        .map(|(i, (cause, at))| Series {
-            name: format!("{cause} ({})", at.len()),
-            points: at
-                .iter()
-                .flat_map(|&x| [(x, i as f64), (x, i as f64 + 0.6), (x, i as f64)])
-                .collect(),
-            dashed: false,
-        })
-        .collect();
-    let rows = series.len().max(1) as f64;
-    series.extend(marks("swap", swaps, -0.2, rows));
-    let end = [(0.0, -0.2), (cfg.duration_s, -0.2)];
-    series.push(Series {
-        name: "run".into(),
-        points: end.to_vec(),
-        dashed: true,
-    });
-    Ok(Some(Panel {
-        title: "missed deadlines (one row per cause)".into(),
-        y_label: "cause".into(),
-        series,
-    }))
+    Ok(Some(by_cause.into_iter().collect()))
 }
 
 /// `comparison-chirp.svg` in `out`: the tracking error of each `case` directory (a law

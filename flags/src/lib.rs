@@ -111,6 +111,29 @@ pub struct RunArgs {
     /// Number of joints of the planar arm (2 = the paper's arm; more repeat link 2).
     #[arg(long, default_value_t = defaults::JOINTS)]
     pub joints: usize,
+    /// Emulated latency (lockstep and `simulate`): each command acts this long after
+    /// the state it answers [µs], may exceed a period; the previous input acts until
+    /// then. Default none: the paper's zero-order hold.
+    #[arg(long, value_name = "US")]
+    pub delay_us: Option<f64>,
+    /// Emulated jitter on top of `--delay-us`: uniform in [0, US), seeded
+    /// (`--latency-seed`, default 1), so a seed gives one trace.
+    #[arg(long, value_name = "US")]
+    pub jitter_us: Option<f64>,
+    /// The seed of `--jitter-us`.
+    #[arg(long, value_name = "N")]
+    pub latency_seed: Option<u64>,
+    /// Emulated latency replayed from a realtime run: its `periods.csv` (or its
+    /// directory), each period's tick → the plant's receipt of its command, in order.
+    /// Commands that arrived after the next tick are dropped, as the realtime plant
+    /// did, unless `--late apply`.
+    #[arg(long, value_name = "PATH")]
+    pub latency_profile: Option<PathBuf>,
+    /// With an emulated latency, a command later than the next tick: `apply` (a
+    /// transport delay) or `drop` (the previous input held). Default: `drop` with
+    /// `--latency-profile`, else `apply`.
+    #[arg(long, value_enum)]
+    pub late: Option<ipc_types::config::LateCommand>,
     /// Start of the RMS window of equation (44) [s] (the paper: 5 s).
     #[arg(long, default_value_t = presets::RMS_WINDOW_S[0])]
     pub rms_from: f64,
@@ -156,27 +179,7 @@ impl RunArgs {
             joints: given.has("joints").then_some(self.joints),
         };
         let mut cfg = runtime::stackfile::parse(&text, &origin, &self.sets, base)?;
-        if let Some(id) = &self.run_id {
-            cfg.run_id = id.clone();
-        }
-        if given.has("rate_hz") {
-            cfg.rate_hz = self.rate_hz;
-        }
-        if given.has("duration") {
-            cfg.duration_s = self.duration;
-        }
-        if given.has("v_max") {
-            cfg.v_max_v = self.v_max;
-        }
-        if given.has("substeps") {
-            cfg.substeps = self.substeps;
-        }
-        if given.has("rms_from") {
-            cfg.rms_window_s[0] = self.rms_from;
-        }
-        if given.has("rms_to") {
-            cfg.rms_window_s[1] = self.rms_to;
-        }
+        self.numbers_over(&mut cfg, given);
         let chirp_flags: Vec<&str> = [
             ("--chirp-amplitude", self.chirp_amplitude),
             ("--chirp-f0", self.chirp_f0),
@@ -206,6 +209,7 @@ impl RunArgs {
         {
             cfg.rms_window_s = [0.0, cfg.duration_s];
         }
+        self.emulation_over(&mut cfg.actuation.emulate)?;
         if given.has("disturbance") || !chirp_flags.is_empty() {
             cfg.disturbance = if chirp_wanted {
                 self.chirp_over(cfg.disturbance)
@@ -214,6 +218,65 @@ impl RunArgs {
             };
         }
         Ok(cfg)
+    }
+
+    /// The run id and the numbers typed as flags, over `cfg`.
+    fn numbers_over(&self, cfg: &mut RunConfig, given: &Given) {
+        if let Some(id) = &self.run_id {
+            cfg.run_id = id.clone();
+        }
+        if given.has("rate_hz") {
+            cfg.rate_hz = self.rate_hz;
+        }
+        if given.has("duration") {
+            cfg.duration_s = self.duration;
+        }
+        if given.has("v_max") {
+            cfg.v_max_v = self.v_max;
+        }
+        if given.has("substeps") {
+            cfg.substeps = self.substeps;
+        }
+        if given.has("rms_from") {
+            cfg.rms_window_s[0] = self.rms_from;
+        }
+        if given.has("rms_to") {
+            cfg.rms_window_s[1] = self.rms_to;
+        }
+    }
+
+    /// The emulated latency of the flags, over the stack file's `emulate` (flags given
+    /// replace its fields); `--latency-seed` or `--late` alone is an error.
+    fn emulation_over(
+        &self,
+        emulate: &mut Option<ipc_types::config::LatencyEmulation>,
+    ) -> anyhow::Result<()> {
+        let latency =
+            self.delay_us.is_some() || self.jitter_us.is_some() || self.latency_profile.is_some();
+        if !latency && emulate.is_none() {
+            if self.latency_seed.is_some() || self.late.is_some() {
+                bail!("--latency-seed and --late shape an emulated latency: add --delay-us, --jitter-us or --latency-profile, or drop them");
+            }
+            return Ok(());
+        }
+        let e = emulate.get_or_insert_with(|| ipc_types::config::LatencyEmulation::fixed(0.0));
+        if let Some(d) = self.delay_us {
+            e.delay_us = d;
+        }
+        if let Some(j) = self.jitter_us {
+            e.jitter_us = j;
+        }
+        if let Some(s) = self.latency_seed {
+            e.seed = s;
+        }
+        if let Some(p) = &self.latency_profile {
+            // Absolute: the plant process reads it too.
+            e.profile = Some(std::path::absolute(p).unwrap_or_else(|_| p.clone()));
+        }
+        if let Some(l) = self.late {
+            e.late = Some(l);
+        }
+        Ok(())
     }
 
     /// The chirp these flags describe over `base` (its values, or the defaults, for
@@ -268,6 +331,14 @@ const FLAG_OF: &[(&str, &str)] = &[
     ("failover.damping_v_s_per_rad", "--damping"),
     ("failover.swap_bump_v", "--swap-bump-v"),
     ("failover.spares", "--spares"),
+    ("actuation.realtime", "--actuation"),
+    (
+        "actuation.emulate",
+        "--delay-us/--jitter-us/--latency-profile",
+    ),
+    ("actuation.emulate.delay_us", "--delay-us/--jitter-us"),
+    ("actuation.emulate.jitter_us", "--jitter-us"),
+    ("actuation.emulate.profile", "--latency-profile"),
 ];
 
 /// The one validation of a configuration, and the only way the supervisor makes a
@@ -288,6 +359,8 @@ pub fn validate(cfg: RunConfig) -> anyhow::Result<ValidConfig> {
         }
     };
     controller::law::check(&valid).context("invalid gains")?;
+    runtime::simulate::check_emulation(&valid)
+        .map_err(|e| anyhow::anyhow!("invalid run configuration: {e}"))?;
     Ok(valid)
 }
 
@@ -299,6 +372,13 @@ pub struct StackArgs {
     /// runs as fast as the loop allows, deterministically (its trace equals `simulate`'s).
     #[arg(long, value_enum, default_value_t = defaults::MODE)]
     pub mode: ClockMode,
+    /// Realtime: when a command acts on the simulated arm. `tick` (default, the
+    /// paper's sampled loop) holds it over the whole period it answers however late in
+    /// the period it came; `arrival` applies it from the instant the plant receives it
+    /// and the previous input until then, as a motor on hardware sees it: the loop's
+    /// measured latency then acts on the arm.
+    #[arg(long, value_enum, default_value_t = ipc_types::config::ActuationMode::Tick)]
+    pub actuation: ipc_types::config::ActuationMode,
     /// Consecutive deadline misses after which the plant applies 0 V and reports a fault.
     #[arg(long, default_value_t = defaults::MISS_LIMIT)]
     pub miss_limit: u32,
@@ -410,6 +490,7 @@ impl StackArgs {
             };
         }
         set!("mode", cfg.mode, self.mode);
+        set!("actuation", cfg.actuation.realtime, self.actuation);
         set!("miss_limit", cfg.miss_limit, self.miss_limit);
         set!(
             "max_miss_fraction",

@@ -15,6 +15,8 @@
 //! realtime plant does (the previous input is held).
 
 use ::model::JVec;
+use ipc_types::config::{LateCommand, LatencyEmulation};
+use std::path::Path;
 
 /// Most pieces a period is cut into (the input at the tick and up to
 /// `MAX_PIECES − 1` arrivals); arrivals beyond that in one period take the last piece's
@@ -85,19 +87,12 @@ impl Pieces {
     }
 }
 
-/// What happens to a command that arrives after the tick that follows the state it
-/// answers.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Late {
-    /// It acts when it arrives (a transport delay: delays of several periods)
-    Apply,
-    /// It is dropped and the previous input stays (what the realtime plant does with a
-    /// command past its deadline)
-    Drop,
-}
+/// What a command later than the next tick does (the configuration's
+/// [`LateCommand`]).
+pub use ipc_types::config::LateCommand as Late;
 
-/// Commands in flight, capacity [`DelayLine::CAPACITY`]: the emulated arrival of each.
+/// Commands in flight, capacity [`DelayLine::CAPACITY`] (more than
+/// [`ipc_types::config::MAX_EMULATED_DELAY_PERIODS`]): the emulated arrival of each.
 #[derive(Debug, Clone)]
 pub struct DelayLine {
     late: Late,
@@ -114,7 +109,7 @@ pub struct DelayLine {
 impl DelayLine {
     /// Most commands in flight at once; a delay of more than this many periods is
     /// refused by the configuration.
-    pub const CAPACITY: usize = 256;
+    pub const CAPACITY: usize = 1024;
 
     /// An empty line (0 in force) at `period_s` per period.
     pub fn new(period_s: f64, late: Late) -> Self {
@@ -140,11 +135,12 @@ impl DelayLine {
             self.pending.remove(0);
             self.dropped += 1;
         }
+        // By arrival; a fixed delay appends (the search runs from the back).
         let at = self
             .pending
             .iter()
-            .position(|p| p.1 > arrival)
-            .unwrap_or(self.pending.len());
+            .rposition(|p| p.1 <= arrival)
+            .map_or(0, |i| i + 1);
         self.pending.insert(at, (k, arrival, *u));
     }
 
@@ -174,6 +170,150 @@ impl DelayLine {
     /// The input in force now (after the last [`Self::period`]).
     pub fn in_force(&self) -> &JVec {
         &self.in_force
+    }
+}
+
+/// Where an emulated run's delays come from ([`LatencyEmulation`]).
+#[derive(Debug, Clone)]
+pub enum DelaySource {
+    /// `delay_s` + U[0, `jitter_s`), seeded
+    Drawn {
+        /// Fixed part [s]
+        delay_s: f64,
+        /// Jitter span [s]
+        jitter_s: f64,
+        /// The generator
+        rng: SplitMix64,
+    },
+    /// A recorded run's delays, in order, cycled
+    Recorded {
+        /// Every period's delay [s]
+        delays_s: Vec<f64>,
+        /// The next one's index
+        next: usize,
+    },
+}
+
+impl DelaySource {
+    /// The source `e` describes; an error names a profile that cannot be read.
+    pub fn new(e: &LatencyEmulation) -> Result<Self, String> {
+        Ok(match &e.profile {
+            Some(path) => DelaySource::Recorded {
+                delays_s: read_profile(path)?,
+                next: 0,
+            },
+            None => DelaySource::Drawn {
+                delay_s: e.delay_us * 1e-6,
+                jitter_s: e.jitter_us * 1e-6,
+                rng: SplitMix64::new(e.seed),
+            },
+        })
+    }
+
+    /// The next command's delay [s].
+    pub fn next_s(&mut self) -> f64 {
+        match self {
+            DelaySource::Drawn {
+                delay_s,
+                jitter_s,
+                rng,
+            } => {
+                if *jitter_s > 0.0 {
+                    *delay_s + *jitter_s * rng.next_f64()
+                } else {
+                    *delay_s
+                }
+            }
+            DelaySource::Recorded { delays_s, next } => {
+                let d = delays_s[*next % delays_s.len()];
+                *next += 1;
+                d
+            }
+        }
+    }
+}
+
+/// Every period's delay [s] from a realtime run's `periods.csv` (`path` may be the
+/// run's directory): the tick → the plant's receipt of its command (`arrival_us`), or
+/// where that column is missing (older runs) the wake-up lateness plus the loop
+/// (`wake_late_us + loop_us`). Rows with an empty field (a lost state) are skipped.
+pub fn read_profile(path: &Path) -> Result<Vec<f64>, String> {
+    let file = if path.is_dir() {
+        path.join("periods.csv")
+    } else {
+        path.to_path_buf()
+    };
+    let text = std::fs::read_to_string(&file).map_err(|e| {
+        format!(
+            "the latency profile {}: {e} (give a realtime run's periods.csv or its directory)",
+            file.display()
+        )
+    })?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name);
+    // Which columns give a period's delay: arrival_us, or wake_late_us + loop_us.
+    let cols = match (col("arrival_us"), col("wake_late_us"), col("loop_us")) {
+        (Some(a), _, _) => (a, None),
+        (None, Some(w), Some(l)) => (w, Some(l)),
+        _ => {
+            return Err(format!(
+                "the latency profile {} has no arrival_us column (nor wake_late_us and loop_us): is it a periods.csv?",
+                file.display()
+            ))
+        }
+    };
+    let pick = |f: &[&str]| -> Option<f64> {
+        let v = |i: usize| f.get(i)?.parse::<f64>().ok();
+        match cols {
+            (a, None) => v(a),
+            (w, Some(l)) => Some(v(w)? + v(l)?),
+        }
+    };
+    let delays: Vec<f64> = lines
+        .filter_map(|l| pick(&l.split(',').collect::<Vec<_>>()))
+        .filter(|d| d.is_finite() && *d >= 0.0)
+        .map(|us| us * 1e-6)
+        .collect();
+    if delays.is_empty() {
+        return Err(format!(
+            "the latency profile {} has no period with a known delay",
+            file.display()
+        ));
+    }
+    Ok(delays)
+}
+
+/// An emulated latency at work: each command through a [`DelayLine`] after its
+/// [`DelaySource`] delay.
+#[derive(Debug, Clone)]
+pub struct Emulator {
+    line: DelayLine,
+    source: DelaySource,
+}
+
+impl Emulator {
+    /// For `e` at `period_s` per period; an error names a profile that cannot be read.
+    pub fn new(e: &LatencyEmulation, period_s: f64) -> Result<Self, String> {
+        Ok(Emulator {
+            line: DelayLine::new(period_s, e.late()),
+            source: DelaySource::new(e)?,
+        })
+    }
+
+    /// Command `u` answering state `k` (at `t_k_s`) is sent; the period's pieces, and
+    /// whether `u` will act at all (false: dropped as late, [`LateCommand::Drop`]).
+    pub fn period(&mut self, k: u64, t_k_s: f64, u: &JVec) -> (Pieces, bool) {
+        let d = self.source.next_s();
+        let before = self.line.dropped;
+        self.line.send(k, t_k_s, d, u);
+        let accepted = self.line.dropped == before || self.line.late != LateCommand::Drop;
+        (self.line.period(t_k_s), accepted)
+    }
+
+    /// Commands dropped so far (stale or late).
+    pub fn dropped(&self) -> u64 {
+        self.line.dropped
     }
 }
 
@@ -263,6 +403,33 @@ mod tests {
             d.send(k, tk, 0.0, &v(k as f64));
             assert_eq!(d.period(tk), Pieces::held(&v(k as f64)));
         }
+    }
+
+    #[test]
+    fn a_profile_reads_arrival_or_wake_plus_loop_and_refuses_what_is_not_one() {
+        let dir = std::env::temp_dir().join(format!("edrm-profile-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("periods.csv");
+        std::fs::write(&f, "t_s,period_us,wake_late_us,loop_us,missed,arrival_us\n0,,20.0,100.0,0,130.5\n0.001,1000.0,30.0,,1,\n0.002,1000.0,25.0,90.0,0,1200.0\n").unwrap();
+        // The directory stands for its periods.csv; the unknown row is skipped.
+        assert_eq!(read_profile(&dir).unwrap(), vec![130.5e-6, 1200.0e-6]);
+        // An older periods.csv, without arrival_us: wake-up lateness plus the loop.
+        std::fs::write(
+            &f,
+            "t_s,period_us,wake_late_us,loop_us,missed\n0,,20.0,100.0,0\n",
+        )
+        .unwrap();
+        let d = read_profile(&f).unwrap();
+        assert!(d.len() == 1 && (d[0] - 120.0e-6).abs() < 1e-15, "{d:?}");
+        std::fs::write(&f, "a,b\n1,2\n").unwrap();
+        assert!(read_profile(&f)
+            .unwrap_err()
+            .contains("is it a periods.csv?"));
+        std::fs::write(&f, "t_s,arrival_us\n0,\n").unwrap();
+        assert!(read_profile(&f)
+            .unwrap_err()
+            .contains("no period with a known delay"));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -315,6 +315,72 @@ mod tests {
         )
     }
 
+    /// The largest |a − b| over positions, velocities and currents.
+    fn gap(a: &PlantState, b: &PlantState) -> f64 {
+        let d = [
+            (a.q - b.q).amax(),
+            (a.qd - b.qd).amax(),
+            (a.ia - b.ia).amax(),
+        ];
+        d.into_iter().fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn a_command_acting_from_its_arrival_converges_to_a_fine_step_reference() {
+        let plant = two_link(InputKind::Voltage, MOTOR);
+        let dt = 1e-3;
+        // A moving state: 0.2 rad, then 20 periods of 12 V / −8 V.
+        let mut x0 = plant.initial_state(0.2);
+        let (mut prev, mut new) = (JVec::zeros(), JVec::zeros());
+        prev[0] = 12.0;
+        prev[1] = -8.0;
+        for k in 0..20 {
+            plant.step(&mut x0, k as f64 * dt, dt, 10, &prev);
+        }
+        new[0] = -25.0;
+        new[1] = 30.0;
+        let t0 = 20.0 * dt;
+        for at in [0.15, 0.5, 0.85].map(|f| f * dt) {
+            // Reference: RK4 at 1 µs, the old input until the arrival, the new after.
+            let mut reference = x0;
+            let us = |s: f64| (s / 1e-6).round() as u32;
+            plant.step(&mut reference, t0, at, us(at), &prev);
+            plant.step(&mut reference, t0 + at, dt - at, us(dt - at), &new);
+            let pieces = crate::actuation::Pieces::switched(&prev, &new, at);
+            let err = |substeps: u32| {
+                let mut x = x0;
+                plant.step_pieces(&mut x, t0, dt, substeps, &pieces);
+                gap(&x, &reference)
+            };
+            let (e5, e10, e20) = (err(5), err(10), err(20));
+            // RK4: the error falls ~16× per halving of the step (measured 16–18×;
+            // at least 8× asserted), and at the default 10 sub-steps it is small.
+            assert!(
+                e5 / e10 > 8.0 && e10 / e20 > 8.0,
+                "{at}: {e5:e} {e10:e} {e20:e}"
+            );
+            // Measured 2.2e-5 (A, the currents' error) at the earliest arrival, where
+            // the second piece's sub-steps are longest; 1e-9 at 0.85 of a period.
+            assert!(e10 < 1e-4, "{at}: {e10:e}");
+            // Holding the new input over the whole period (the tick) is far off.
+            let mut tick = x0;
+            plant.step(&mut tick, t0, dt, 10, &new);
+            assert!(gap(&tick, &reference) > 1e4 * e10, "{at}");
+        }
+        // Arrival at the tick is the zero-order hold, bit for bit.
+        let mut a = x0;
+        let mut b = x0;
+        plant.step(&mut a, t0, dt, 10, &new);
+        plant.step_pieces(
+            &mut b,
+            t0,
+            dt,
+            10,
+            &crate::actuation::Pieces::switched(&prev, &new, 0.0),
+        );
+        assert_eq!(a, b);
+    }
+
     #[test]
     fn a_state_beyond_the_physical_range_or_not_finite_has_diverged() {
         let plant = two_link(InputKind::Voltage, MOTOR);

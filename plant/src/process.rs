@@ -12,14 +12,18 @@
 //!    `miss_limit` consecutive misses the plant applies 0 and flags a fault until the
 //!    loop answers again;
 //! 4. integrate x_k → x_{k+1} with that input held (the same call as the in-process run,
-//!    so lockstep numbers are identical).
+//!    so lockstep numbers are identical). With `actuation.realtime = arrival` the
+//!    previous input acts from the tick to the command's receipt and the new one from
+//!    there; with an emulated latency (lockstep) each command acts from its emulated
+//!    arrival (`plant::actuation`), as `simulate` does. State k + 1 reports the
+//!    command accepted for period k in `applied` either way.
 //!
 //! State N (the end of the run) is published with `STATE_FINAL`; the plant then waits for
 //! the supervisor's stop and exits, dropping its ports.
 
 use anyhow::{bail, Context};
 use iceoryx2::port::update_connections::UpdateConnections as _;
-use ipc_types::config::{ClockMode, ValidConfig};
+use ipc_types::config::{ActuationMode, ClockMode, ValidConfig};
 use ipc_types::messages::*;
 use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
@@ -320,18 +324,26 @@ struct Loop<'a> {
     allocations_at_start: u64,
     loan_allocations: u64,
     divergence: Option<plant::Divergence>,
+    /// Lockstep with an emulated latency: when each command acts
+    emulator: Option<plant::actuation::Emulator>,
 }
 
 impl<'a> Loop<'a> {
     /// The loop of `cfg`, its clock started at `start_ns` (the supervisor's start).
-    fn new(cfg: &'a ValidConfig, start_ns: u64) -> Self {
+    fn new(cfg: &'a ValidConfig, start_ns: u64) -> anyhow::Result<Self> {
         let model = Plant::from_config(cfg);
         let mut limits = [0.0; ipc_types::MAX_JOINTS];
         for (j, l) in limits.iter_mut().enumerate().take(cfg.joints()) {
             *l = cfg.input_limit(j);
         }
         let x = model.initial_state(cfg.initial_q_rad);
-        Loop {
+        let emulator = match &cfg.actuation.emulate {
+            Some(e) if cfg.mode == ClockMode::Lockstep => Some(
+                plant::actuation::Emulator::new(e, cfg.period_s()).map_err(anyhow::Error::msg)?,
+            ),
+            _ => None,
+        };
+        Ok(Loop {
             cfg,
             model,
             limits,
@@ -347,7 +359,8 @@ impl<'a> Loop<'a> {
             allocations_at_start: 0,
             loan_allocations: 0,
             divergence: None,
-        }
+            emulator,
+        })
     }
 
     fn realtime(&self) -> bool {
@@ -398,8 +411,13 @@ impl<'a> Loop<'a> {
         };
         let got = io.wait_for(&|c| c.kind() == Some(PlantKind::Apply) && c.seq == k, until)?;
         self.last_flags = 0;
+        let before = self.applied;
+        let mut arrived_s = None;
         match self.on_time(got, until) {
-            Some((c, recv_ns)) => self.apply(&c, recv_ns, k),
+            Some((c, recv_ns)) => {
+                self.apply(&c, recv_ns, k);
+                arrived_s = Some(recv_ns.saturating_sub(deadline_ns) as f64 * 1e-9);
+            }
             None if signals::termination_requested() => return Ok(Flow::Stop),
             None if !self.realtime() => bail!(
                 "lockstep: no command for period {k} within {LOCKSTEP_WATCHDOG:?}; the supervisor or a controller stopped answering"
@@ -410,16 +428,34 @@ impl<'a> Loop<'a> {
                 }
             }
         }
-        let c = self.cfg;
-        self.model.step(
-            &mut self.x,
-            c.time_of(k),
-            c.period_s(),
-            c.substeps,
-            &self.applied,
-        );
+        self.integrate(k, &before, arrived_s);
         self.counters.periods += 1;
         Ok(Flow::Next)
+    }
+
+    /// Step 4: x_k → x_{k+1}. `before` was in force at the tick; `arrived_s` is when
+    /// period k's command came (after the tick; none: it did not, the input held).
+    fn integrate(&mut self, k: u64, before: &JVec, arrived_s: Option<f64>) {
+        use plant::actuation::Pieces;
+        let c = self.cfg;
+        let (t, dt) = (c.time_of(k), c.period_s());
+        let pieces = match (&mut self.emulator, arrived_s) {
+            (Some(em), _) => {
+                let (pieces, accepted) = em.period(k, t, &self.applied);
+                if !accepted {
+                    // Emulated as later than the next tick and dropped: the previous
+                    // input stays, as the realtime plant keeps it past a deadline.
+                    self.applied = *before;
+                }
+                pieces
+            }
+            (None, Some(at)) if c.actuation.realtime == ActuationMode::Arrival => {
+                Pieces::switched(before, &self.applied, at.min(dt))
+            }
+            _ => Pieces::held(&self.applied),
+        };
+        self.model
+            .step_pieces(&mut self.x, t, dt, c.substeps, &pieces);
     }
 
     /// State `k` as published: the model's state, the input applied over period k − 1,
@@ -571,7 +607,7 @@ pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<Plan
         }
         bail!("no start command from the supervisor within {HANDSHAKE_TIMEOUT:?}");
     };
-    let mut plant = Loop::new(cfg, start.start_ns);
+    let mut plant = Loop::new(cfg, start.start_ns)?;
     for k in 0..=cfg.periods() {
         if plant.period(&mut io, k)? == Flow::Stop {
             break;

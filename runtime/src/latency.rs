@@ -62,12 +62,13 @@ impl Hop {
             p90_us: q(0.90),
             p99_us: q(0.99),
             p999_us: q(0.999),
+            p9999_us: q(0.9999),
             max_us: if h.is_empty() { 0.0 } else { us(h.max()) },
         }
     }
 }
 
-/// count, min, p50, p90, p99, p99.9, max of one hop [µs].
+/// count, min, p50, p90, p99, p99.9, p99.99, max of one hop [µs].
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Summary {
     /// Hop name
@@ -84,6 +85,8 @@ pub struct Summary {
     pub p99_us: f64,
     /// 99.9th percentile [µs]
     pub p999_us: f64,
+    /// 99.99th percentile [µs]
+    pub p9999_us: f64,
     /// Maximum [µs]
     pub max_us: f64,
 }

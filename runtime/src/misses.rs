@@ -80,6 +80,9 @@ pub struct PeriodStamps {
     pub sup_recv_ns: u64,
     /// The supervisor's publication of the plant command for k
     pub forward_ns: u64,
+    /// The plant's receipt of that command (state k + 1's `cmd_recv_ns`; a late one's
+    /// too)
+    pub plant_recv_ns: u64,
     /// The supervisor forwarded at its forward deadline, holding a joint that had not
     /// answered
     pub forwarded_with_hold: bool,
@@ -329,11 +332,14 @@ pub fn misses_csv(rows: &[(u64, PeriodStamps, MissCause)]) -> String {
 
 /// `periods.csv` (realtime): every period's timing — the plant's period (wake-up to
 /// wake-up) and wake-up lateness, the loop from the state's publication to the plant
-/// command's [µs], and whether it missed: the plant's period over time, for the figure
-/// and for scripts. A stamp that was never taken (a lost state) leaves its fields empty.
+/// command's [µs], whether it missed, and the tick → the plant's receipt of the command
+/// (`arrival_us`: the latency that acts on the arm with `--actuation arrival`, and what
+/// `--latency-profile` replays): the plant's period over time, for the figure and for
+/// scripts. A stamp that was never taken (a lost state, a command never received)
+/// leaves its fields empty.
 pub fn periods_csv(stamps: &[PeriodStamps], rate_hz: f64) -> String {
     use std::fmt::Write as _;
-    let mut s = String::from("t_s,period_us,wake_late_us,loop_us,missed\n");
+    let mut s = String::from("t_s,period_us,wake_late_us,loop_us,missed,arrival_us\n");
     let us = |a: u64, b: u64| {
         if a > 0 && b > 0 && a >= b {
             format!("{:.1}", (a - b) as f64 / 1e3)
@@ -345,12 +351,13 @@ pub fn periods_csv(stamps: &[PeriodStamps], rate_hz: f64) -> String {
         let prev = if k > 0 { stamps[k - 1].wake_ns } else { 0 };
         let _ = writeln!(
             s,
-            "{},{},{},{},{}",
+            "{},{},{},{},{},{}",
             k as f64 / rate_hz,
             us(p.wake_ns, prev),
             us(p.wake_ns, p.deadline_ns),
             us(p.forward_ns, p.publish_ns),
-            p.missed as u8
+            p.missed as u8,
+            us(p.plant_recv_ns, p.deadline_ns)
         );
     }
     s
@@ -369,17 +376,19 @@ mod tests {
             forward_ns: forward,
             ..PeriodStamps::default()
         };
-        let csv = periods_csv(
-            &[
-                p(1_050_000, 1_060_000, 1_300_000),
-                p(2_050_000, 2_060_000, 0),
-            ],
-            1000.0,
-        );
+        let mut first = p(1_050_000, 1_060_000, 1_300_000);
+        first.plant_recv_ns = 1_310_000;
+        // The second's command never came: its receipt stamp is the first's (stale).
+        let mut second = p(2_050_000, 2_060_000, 0);
+        second.plant_recv_ns = 1_310_000;
+        let csv = periods_csv(&[first, second], 1000.0);
         let lines: Vec<&str> = csv.lines().collect();
-        assert_eq!(lines[0], "t_s,period_us,wake_late_us,loop_us,missed");
-        assert_eq!(lines[1], "0,,50.0,240.0,0");
-        assert_eq!(lines[2], "0.001,1000.0,50.0,,0");
+        assert_eq!(
+            lines[0],
+            "t_s,period_us,wake_late_us,loop_us,missed,arrival_us"
+        );
+        assert_eq!(lines[1], "0,,50.0,240.0,0,310.0");
+        assert_eq!(lines[2], "0.001,1000.0,50.0,,0,");
     }
 
     #[test]
@@ -476,6 +485,7 @@ mod tests {
             ctrl_publish_ns: d + 91_000,
             sup_recv_ns: d + 111_000,
             forward_ns: d + 113_000,
+            plant_recv_ns: d + 115_000,
             forwarded_with_hold: false,
             missed: true,
             held: false,

@@ -46,6 +46,28 @@ impl Laws {
     }
 }
 
+impl Laws {
+    /// Every joint's command for the state `x` at `t_s`, `applied` being the inputs
+    /// accepted for the previous period.
+    fn commands(&mut self, t_s: f64, x: &plant::PlantState, applied: &JVec) -> JVec {
+        let mut cmd = JVec::zeros();
+        match self {
+            Laws::PerJoint(laws) => {
+                for (j, law) in laws.iter_mut().enumerate() {
+                    cmd[j] = law.step(&JointInput {
+                        t_s,
+                        q_rad: x.q[j],
+                        qd_rad_s: x.qd[j],
+                        applied_v: applied[j],
+                    });
+                }
+            }
+            Laws::Torque(law) => cmd = law.step(t_s, &x.q, &x.qd),
+        }
+        cmd
+    }
+}
+
 /// The supervisor's limits of a run: ±v_max on every motor voltage, or the torque law's
 /// own bounds τ̄ in torque mode.
 pub fn limiter_for(cfg: &RunConfig) -> Limiter {
@@ -62,6 +84,9 @@ pub enum SimulateError {
     /// A law could not be built from the configuration.
     #[error(transparent)]
     Law(#[from] law::LawError),
+    /// The emulated latency's profile could not be read.
+    #[error("{0}")]
+    Latency(String),
     /// The plant's state left the physical range.
     #[error("the plant's state diverged at period {period} (t = {t_s:.3} s): {what}; the loop or the integration is unstable, or an input (the disturbance) is beyond the motors: check the gains, --rate-hz, --substeps and the disturbance")]
     Diverged {
@@ -74,6 +99,16 @@ pub enum SimulateError {
     },
 }
 
+/// Whether the emulated latency of `cfg`, if any, can run: its profile is readable and
+/// has delays (what the plant process would find at its start, said before anything
+/// starts).
+pub fn check_emulation(cfg: &RunConfig) -> Result<(), String> {
+    match &cfg.actuation.emulate {
+        Some(e) => plant::actuation::DelaySource::new(e).map(|_| ()),
+        None => Ok(()),
+    }
+}
+
 /// Runs the configuration in process. The configuration must be valid.
 pub fn simulate(cfg: &ValidConfig) -> Result<Outcome, SimulateError> {
     let n = cfg.joints();
@@ -84,6 +119,12 @@ pub fn simulate(cfg: &ValidConfig) -> Result<Outcome, SimulateError> {
     let mut x = plant.initial_state(cfg.initial_q_rad);
     let mut applied = JVec::zeros();
     let dt = cfg.period_s();
+    // An emulated latency: each command acts from its emulated arrival (the plant
+    // process does the same in lockstep).
+    let mut emulator = match &cfg.actuation.emulate {
+        Some(e) => Some(plant::actuation::Emulator::new(e, dt).map_err(SimulateError::Latency)?),
+        None => None,
+    };
     for k in 0..cfg.periods() {
         let t = cfg.time_of(k);
         if let Some(what) = plant.divergence(&x) {
@@ -93,27 +134,32 @@ pub fn simulate(cfg: &ValidConfig) -> Result<Outcome, SimulateError> {
                 what,
             });
         }
-        let mut cmd = JVec::zeros();
-        match &mut laws {
-            Laws::PerJoint(laws) => {
-                for (j, law) in laws.iter_mut().enumerate() {
-                    cmd[j] = law.step(&JointInput {
-                        t_s: t,
-                        q_rad: x.q[j],
-                        qd_rad_s: x.qd[j],
-                        applied_v: applied[j],
-                    });
-                }
-            }
-            Laws::Torque(law) => cmd = law.step(t, &x.q, &x.qd),
-        }
+        let cmd = laws.commands(t, &x, &applied);
         let mut row = Row {
             t_s: t,
             ..Row::default()
         };
         let qd = reference(cfg.scenario, t).q_rad;
+        let mut limited = JVec::zeros();
         for j in 0..n {
-            applied[j] = limiter.apply(j, cmd[j]);
+            limited[j] = limiter.apply(j, cmd[j]);
+        }
+        // The command the plant accepts for this period (what the laws see as applied
+        // next): with an emulated latency, one dropped as late leaves the previous.
+        let pieces = match &mut emulator {
+            None => {
+                applied = limited;
+                None
+            }
+            Some(em) => {
+                let (pieces, accepted) = em.period(k, t, &limited);
+                if accepted {
+                    applied = limited;
+                }
+                Some(pieces)
+            }
+        };
+        for j in 0..n {
             row.qd_rad[j] = qd;
             row.q_rad[j] = x.q[j];
             row.cmd[j] = cmd[j];
@@ -121,7 +167,10 @@ pub fn simulate(cfg: &ValidConfig) -> Result<Outcome, SimulateError> {
             row.ia_a[j] = x.ia[j];
         }
         trace.push(row);
-        plant.step(&mut x, t, dt, cfg.substeps, &applied);
+        match &pieces {
+            None => plant.step(&mut x, t, dt, cfg.substeps, &applied),
+            Some(p) => plant.step_pieces(&mut x, t, dt, cfg.substeps, p),
+        }
     }
     if let Some(what) = plant.divergence(&x) {
         return Err(SimulateError::Diverged {

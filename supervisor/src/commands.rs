@@ -41,7 +41,12 @@ pub fn simulate(args: &RunArgs, paper_cases: bool, given: &Given) -> anyhow::Res
         );
         return Ok(());
     }
-    let cfg = crate::cli::validate(args.to_config(given)?)?;
+    let mut cfg = args.to_config(given)?;
+    if cfg.actuation.emulate.is_some() {
+        // An emulated latency is a deterministic clock's: the in-process run is one.
+        cfg.mode = ipc_types::config::ClockMode::Lockstep;
+    }
+    let cfg = crate::cli::validate(cfg)?;
     let _claim = crate::outdir::claim(&args.out, "simulate")?;
     let o = simulate::simulate(&cfg)?;
     trace::write_run(&args.out, &cfg, &o.trace, &o.metrics, &[])

@@ -70,6 +70,13 @@ enum Command {
     /// timer wake-up), for several rates, joint counts and wake modes; prints a table and
     /// writes OUT/bench.json and OUT/bench.svg.
     Bench(supervisor::bench::BenchArgs),
+    /// Each law's latency budget: RMS tracking error against an emulated delay from
+    /// each state to its command's action (0 up to 1000 periods) and against jitter,
+    /// for laws (24), (33) and (45) on the paper's tracking run with the chirp, in
+    /// process; the delays that double the error and that break the loop down (10×, or
+    /// diverged), found by bisection. Prints a table, writes OUT/budget.json and draws
+    /// OUT/budget.svg.
+    Budget(supervisor::bench::budget::BudgetArgs),
     /// Replace a joint's controller in a running stack: the new process starts in shadow,
     /// takes over bumplessly at a period boundary once warm, and the old one is retired.
     /// Returns when done, or fails leaving the old controller in charge.
@@ -252,6 +259,7 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
             ipc_types::os::signals::install();
             supervisor::commands::replay(&args)
         }
+        Command::Budget(args) => supervisor::bench::budget::budget_command(&args).map(|_| ()),
         Command::Bench(args) => {
             ipc_types::os::signals::install();
             if args.observe {

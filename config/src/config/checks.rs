@@ -30,6 +30,7 @@ pub const CHECKS: &[(&str, Check)] = &[
     ("real_time", real_time),
     ("joints", joints),
     ("failover", failover),
+    ("actuation", actuation),
     ("swaps", swaps),
     ("laws", laws),
     ("arm_and_motor", arm_and_motor),
@@ -526,6 +527,56 @@ fn gains(c: &RunConfig) -> Result<(), ConfigError> {
                 gain(&field, value, feedback, v)?;
             }
         }
+    }
+    Ok(())
+}
+
+/// Arrival actuation is realtime's; an emulated latency is lockstep's (a realtime run
+/// has its own), finite, within the delay line, and either a profile or numbers.
+fn actuation(c: &RunConfig) -> Result<(), ConfigError> {
+    let a = &c.actuation;
+    if a.realtime == ActuationMode::Arrival && c.mode != ClockMode::Realtime {
+        return Err(out_of_range(
+            "actuation.realtime",
+            "arrival",
+            "arrival actuation uses the plant's real receipt of each command: a realtime run's; in lockstep emulate a latency instead (actuation.emulate, --delay-us/--jitter-us/--latency-profile)",
+        ));
+    }
+    let Some(e) = &a.emulate else { return Ok(()) };
+    if c.mode == ClockMode::Realtime {
+        return Err(out_of_range(
+            "actuation.emulate",
+            "set",
+            "a realtime run has its own latency: use --actuation arrival to make it act on the arm, or run in lockstep (--mode lockstep) to emulate one",
+        ));
+    }
+    let period_us = 1e6 / c.rate_hz.max(1) as f64;
+    let max_us = MAX_EMULATED_DELAY_PERIODS * period_us;
+    for (field, v) in [
+        ("actuation.emulate.delay_us", e.delay_us),
+        ("actuation.emulate.jitter_us", e.jitter_us),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(out_of_range(
+                field,
+                v,
+                "a delay is a finite number of µs ≥ 0",
+            ));
+        }
+    }
+    if e.delay_us + e.jitter_us > max_us {
+        return Err(out_of_range(
+            "actuation.emulate.delay_us",
+            e.delay_us + e.jitter_us,
+            format!("delay + jitter at most {MAX_EMULATED_DELAY_PERIODS} periods ({max_us} µs at this rate)"),
+        ));
+    }
+    if e.profile.is_some() && (e.delay_us > 0.0 || e.jitter_us > 0.0) {
+        return Err(out_of_range(
+            "actuation.emulate.profile",
+            "with delay_us or jitter_us",
+            "a recorded profile gives every period's delay: drop delay_us and jitter_us, or the profile",
+        ));
     }
     Ok(())
 }

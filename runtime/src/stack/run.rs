@@ -442,6 +442,27 @@ impl<'a> Loop<'a> {
 }
 
 impl Loop<'_> {
+    /// What state `s` says of its period's stamps and of the period before it (its
+    /// outcome, and the plant's receipt of its command).
+    fn note_stamps(&mut self, s: &JointState) {
+        if s.seq >= 1 {
+            let missed = s.missed_previous();
+            self.bursts.record(s.seq - 1, missed);
+            if let Some(p) = self.stamps.get_mut(s.seq as usize - 1) {
+                p.missed = missed;
+                p.fault = s.is_fault();
+                // The receipt of period k − 1's command (a stale stamp, from before
+                // its tick, when none came: left empty in periods.csv).
+                p.plant_recv_ns = s.cmd_recv_ns;
+            }
+        }
+        if let Some(p) = self.stamps.get_mut(s.seq as usize) {
+            p.deadline_ns = s.deadline_ns;
+            p.wake_ns = s.wake_ns;
+            p.publish_ns = s.publish_ns;
+        }
+    }
+
     fn drain_states(&mut self) -> anyhow::Result<()> {
         let n = self.cfg.joints();
         let periods = self.cfg.periods();
@@ -459,19 +480,7 @@ impl Loop<'_> {
             self.deadline_misses = s.deadline_misses;
             self.late_commands = s.late_commands;
             self.plant_guard = (s.guard_clamped, s.guard_refused);
-            if s.seq >= 1 {
-                let missed = s.missed_previous();
-                self.bursts.record(s.seq - 1, missed);
-                if let Some(p) = self.stamps.get_mut(s.seq as usize - 1) {
-                    p.missed = missed;
-                    p.fault = s.is_fault();
-                }
-            }
-            if let Some(p) = self.stamps.get_mut(s.seq as usize) {
-                p.deadline_ns = s.deadline_ns;
-                p.wake_ns = s.wake_ns;
-                p.publish_ns = s.publish_ns;
-            }
+            self.note_stamps(&s);
             if s.is_fault() {
                 self.fault_states += 1;
             }

@@ -8,6 +8,7 @@ mod external;
 mod failover;
 mod faults;
 mod hostile;
+mod latency;
 mod lifecycle;
 mod lockstep;
 mod observe;

@@ -138,8 +138,8 @@ fn realtime_run_writes_every_hop_histogram() {
         stdout.contains("p99.9") && stdout.contains("loop"),
         "{stdout}"
     );
-    // `--plot`: the latency figure has one 5-point curve (p50 … max) per hop that
-    // recorded anything, and the misses figure exists.
+    // `--plot`: the latency figure has one 6-point curve (p50, p90, p99, p99.9,
+    // p99.99, max) per hop that recorded anything, and the misses figure exists.
     let recorded = rows
         .as_array()
         .unwrap()
@@ -148,7 +148,7 @@ fn realtime_run_writes_every_hop_histogram() {
         .count();
     let curves = svg_polylines(&dir.join("figures/latency.svg"))
         .into_iter()
-        .filter(|&n| n == 5)
+        .filter(|&n| n == 6)
         .count();
     assert_eq!(curves, recorded);
     svg_polylines(&dir.join("figures/misses.svg"));
@@ -156,6 +156,18 @@ fn realtime_run_writes_every_hop_histogram() {
     // period before it), from periods.csv.
     let periods = std::fs::read_to_string(dir.join("periods.csv")).unwrap();
     assert_eq!(periods.lines().count(), 1 + 1000);
+    // The tick → the plant's receipt of its command: within the period when it was on
+    // time, past it (or unknown) when the period missed.
+    for l in periods.lines().skip(1) {
+        let f: Vec<&str> = l.split(',').collect();
+        let (missed, arrival) = (f[4] == "1", f[5].parse::<f64>().ok());
+        match arrival {
+            Some(a) if !missed => assert!((0.0..=1000.0).contains(&a), "{l}"),
+            // (Printed to 0.1 µs: a command 40 ns late reads 1000.0.)
+            Some(a) => assert!(a >= 1000.0, "{l}"),
+            None => assert!(missed || f[3].is_empty(), "{l}"),
+        }
+    }
     let period: Vec<usize> = svg_polylines(&dir.join("figures/period.svg"))
         .into_iter()
         .filter(|&n| n > 3)

@@ -59,6 +59,20 @@ pub struct Point {
     pub jitter_us: f64,
     /// RMS e of the worse joint over the window [rad]; none: the state diverged
     pub rms_rad: Option<f64>,
+    /// The largest |e| of either joint over the RMS window [rad]; none: diverged
+    pub max_abs_rad: Option<f64>,
+}
+
+impl Point {
+    /// The point of a run at `delay_us` and `jitter_us` that gave `errors`.
+    fn of(delay_us: f64, jitter_us: f64, errors: Option<(f64, f64)>) -> Self {
+        Point {
+            delay_us,
+            jitter_us,
+            rms_rad: errors.map(|e| e.0),
+            max_abs_rad: errors.map(|e| e.1),
+        }
+    }
 }
 
 /// One law's budget.
@@ -70,6 +84,8 @@ pub struct LawBudget {
     pub equation: String,
     /// RMS e at zero delay [rad]
     pub rms_at_zero_rad: f64,
+    /// The largest |e| at zero delay, and at the doubling delay [rad]
+    pub max_abs_at_zero_and_doubling_rad: [Option<f64>; 2],
     /// The smallest delay doubling it [µs] (none within the search)
     pub doubling_delay_us: Option<f64>,
     /// The smallest delay at which the run diverges or its RMS e is 10× [µs]
@@ -117,9 +133,13 @@ pub fn base_config(law: LawKind, rate_hz: u32, duration_s: f64) -> RunConfig {
     cfg
 }
 
-/// RMS e of the worse joint with `delay_us` + U[0, `jitter_us`) (seed 1); none when
-/// the state diverged.
-pub fn rms_with(base: &RunConfig, delay_us: f64, jitter_us: f64) -> anyhow::Result<Option<f64>> {
+/// (RMS e of the worse joint, largest |e| of either joint over the RMS window) [rad]
+/// with `delay_us` + U[0, `jitter_us`) (seed 1); none when the state diverged.
+pub fn errors_with(
+    base: &RunConfig,
+    delay_us: f64,
+    jitter_us: f64,
+) -> anyhow::Result<Option<(f64, f64)>> {
     let mut cfg = base.clone();
     if delay_us > 0.0 || jitter_us > 0.0 {
         let mut e = LatencyEmulation::fixed(delay_us);
@@ -130,9 +150,19 @@ pub fn rms_with(base: &RunConfig, delay_us: f64, jitter_us: f64) -> anyhow::Resu
         .into_valid()
         .map_err(|e| anyhow::anyhow!("the sweep's configuration: {e}"))?;
     match simulate(&valid) {
-        Ok(o) => Ok(Some(
-            o.metrics.rms_error_rad.iter().copied().fold(0.0, f64::max),
-        )),
+        Ok(o) => {
+            let [from, to] = o.metrics.rms_window_s;
+            let n = o.trace.joints;
+            let max = o
+                .trace
+                .rows
+                .iter()
+                .filter(|r| r.t_s >= from && r.t_s <= to)
+                .flat_map(|r| (0..n).map(move |j| (r.q_rad[j] - r.qd_rad[j]).abs()))
+                .fold(0.0, f64::max);
+            let rms = o.metrics.rms_error_rad.iter().copied().fold(0.0, f64::max);
+            Ok(Some((rms, max)))
+        }
         Err(SimulateError::Diverged { .. }) => Ok(None),
         Err(e) => Err(e.into()),
     }
@@ -142,7 +172,7 @@ pub fn rms_with(base: &RunConfig, delay_us: f64, jitter_us: f64) -> anyhow::Resu
 /// run, `rms` none, counts as past), on a doubling grid from `first_us` refined by
 /// bisection to `resolution_us`; the points run on the way go into `curve`.
 fn search(
-    rms: impl Fn(f64) -> anyhow::Result<Option<f64>>,
+    errors: impl Fn(f64) -> anyhow::Result<Option<(f64, f64)>>,
     first_us: f64,
     max_us: f64,
     resolution_us: f64,
@@ -150,13 +180,9 @@ fn search(
     curve: &mut Vec<Point>,
 ) -> anyhow::Result<Option<f64>> {
     let at = |d: f64, curve: &mut Vec<Point>| -> anyhow::Result<bool> {
-        let r = rms(d)?;
-        curve.push(Point {
-            delay_us: d,
-            jitter_us: 0.0,
-            rms_rad: r,
-        });
-        Ok(r.is_none_or(&past))
+        let r = errors(d)?;
+        curve.push(Point::of(d, 0.0, r));
+        Ok(r.is_none_or(|(rms, _)| past(rms)))
     };
     let (mut lo, mut hi) = (0.0, first_us.min(max_us));
     loop {
@@ -185,16 +211,13 @@ pub fn law_budget(law: LawKind, args: &BudgetArgs) -> anyhow::Result<LawBudget> 
     let base = base_config(law, args.rate_hz, args.duration);
     let period_us = 1e6 / args.rate_hz as f64;
     let max_us = args.max_delay_periods.min(1000.0) * period_us;
-    let rms0 = rms_with(&base, 0.0, 0.0)?
+    let zero = errors_with(&base, 0.0, 0.0)?
         .with_context(|| format!("law {}: diverged without delay", law.name()))?;
-    let mut curve = vec![Point {
-        delay_us: 0.0,
-        jitter_us: 0.0,
-        rms_rad: Some(rms0),
-    }];
+    let rms0 = zero.0;
+    let mut curve = vec![Point::of(0.0, 0.0, Some(zero))];
     let first = 0.25 * period_us;
     let res = args.resolution_us;
-    let run = |d: f64| rms_with(&base, d, 0.0);
+    let run = |d: f64| errors_with(&base, d, 0.0);
     let doubling = search(
         run,
         first,
@@ -217,17 +240,18 @@ pub fn law_budget(law: LawKind, args: &BudgetArgs) -> anyhow::Result<LawBudget> 
         .iter()
         .map(|f| {
             let j = f * period_us;
-            rms_with(&base, 0.0, j).map(|rms| Point {
-                delay_us: 0.0,
-                jitter_us: j,
-                rms_rad: rms,
-            })
+            errors_with(&base, 0.0, j).map(|e| Point::of(0.0, j, e))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
+    let max_at = |d: Option<f64>| {
+        let d = d?;
+        curve.iter().find(|p| p.delay_us == d)?.max_abs_rad
+    };
     Ok(LawBudget {
         law: law.name().to_string(),
         equation: law.equation().to_string(),
         rms_at_zero_rad: rms0,
+        max_abs_at_zero_and_doubling_rad: [Some(zero.1), max_at(doubling)],
         doubling_delay_us: doubling,
         breakdown_delay_us: breakdown,
         curve,
@@ -294,8 +318,8 @@ pub fn table(b: &Budget) -> String {
     );
     let _ = writeln!(
         s,
-        "{:<8} {:>12}  {:<28} {:<28} RMS e with jitter ½/1/2/3 periods",
-        "law", "RMS e rad", "RMS e doubled at", "breaks down (10×) at"
+        "{:<8} {:>12}  {:<28} {:<22} {:<28} RMS e with jitter ½/1/2/3 periods",
+        "law", "RMS e rad", "RMS e doubled at", "max |e| rad: 0 / doubled", "breaks down (10×) at"
     );
     for l in &b.laws {
         let jit: Vec<String> = l
@@ -303,12 +327,15 @@ pub fn table(b: &Budget) -> String {
             .iter()
             .map(|p| p.rms_rad.map_or("diverged".into(), |r| format!("{r:.4e}")))
             .collect();
+        let max = |m: Option<f64>| m.map_or("-".into(), |v| format!("{v:.3e}"));
+        let [m0, md] = l.max_abs_at_zero_and_doubling_rad;
         let _ = writeln!(
             s,
-            "{:<8} {:>12.4e}  {:<28} {:<28} {}",
+            "{:<8} {:>12.4e}  {:<28} {:<22} {:<28} {}",
             format!("{} {}", l.law, l.equation),
             l.rms_at_zero_rad,
             delay(l.doubling_delay_us),
+            format!("{} / {}", max(m0), max(md)),
             delay(l.breakdown_delay_us),
             jit.join(" / ")
         );
@@ -357,7 +384,7 @@ mod tests {
     #[test]
     fn the_search_finds_the_first_crossing_to_its_resolution_or_says_none() {
         // An error that grows past 2 at 1234.5 µs and diverges from 5000 µs.
-        let rms = |d: f64| Ok((d < 5000.0).then_some(1.0 + d / 1234.5));
+        let rms = |d: f64| Ok((d < 5000.0).then_some((1.0 + d / 1234.5, 0.0)));
         let mut curve = Vec::new();
         let d = search(rms, 250.0, 1e6, 1.0, |r| r >= 2.0, &mut curve)
             .unwrap()
@@ -374,7 +401,7 @@ mod tests {
             .unwrap();
         assert!((5000.0..=5001.0).contains(&d), "{d}");
         // Nothing within the search: none.
-        let flat = |_: f64| Ok(Some(1.0));
+        let flat = |_: f64| Ok(Some((1.0, 1.0)));
         assert_eq!(
             search(flat, 250.0, 4000.0, 1.0, |r| r >= 2.0, &mut Vec::new()).unwrap(),
             None

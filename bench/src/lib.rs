@@ -25,6 +25,7 @@
 
 pub mod budget;
 pub mod compare;
+pub mod doctor;
 pub mod floors;
 pub mod matrix;
 pub mod observe;

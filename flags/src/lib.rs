@@ -323,6 +323,7 @@ const FLAG_OF: &[(&str, &str)] = &[
     ("max_miss_fraction", "--max-miss-fraction"),
     ("spin_budget_us", "--spin-budget-us"),
     ("rt.fifo_priority", "--rt-priority"),
+    ("rt.mlockall", "--mlockall"),
     ("rt.controller_cpu_quota", "--controller-cpu-quota"),
     ("rt.placement", "--placement"),
     ("joints", "--joints"),

@@ -77,6 +77,13 @@ enum Command {
     /// diverged), found by bisection. Prints a table, writes OUT/budget.json and draws
     /// OUT/budget.svg.
     Budget(supervisor::bench::budget::BudgetArgs),
+    /// Read this box and say what it costs the stack, per item (kernel preemption,
+    /// cpuidle, frequency governor, isolated CPUs, RT throttling, RTPRIO and MEMLOCK
+    /// limits, the cgroup cpu controller, /dev/shm, tracing tools, CPUs and steal
+    /// time), with the command that changes it; then a 5-s timer measurement and the
+    /// highest rate the box holds at a stated miss fraction. `--json` for scripts.
+    /// Never changes the machine; exits 0 however the box is.
+    Doctor(supervisor::bench::doctor::DoctorArgs),
     /// Replace a joint's controller in a running stack: the new process starts in shadow,
     /// takes over bumplessly at a period boundary once warm, and the old one is retired.
     /// Returns when done, or fails leaving the old controller in charge.
@@ -258,6 +265,15 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
         Command::Replay(args) => {
             ipc_types::os::signals::install();
             supervisor::commands::replay(&args)
+        }
+        Command::Doctor(args) => {
+            let d = supervisor::bench::doctor::diagnose(&args);
+            if args.json {
+                ipc_types::tell_raw!("{}", supervisor::trace::to_json(&d));
+            } else {
+                ipc_types::tell_raw!("{}", supervisor::bench::doctor::table(&d, &args));
+            }
+            Ok(())
         }
         Command::Budget(args) => supervisor::bench::budget::budget_command(&args).map(|_| ()),
         Command::Bench(args) => {

@@ -5,9 +5,11 @@
 //! - [`rt`]: real-time set-up (pinning, SCHED_FIFO, mlockall, timer slack) and placement.
 //! - [`alloc`]: the counting allocator behind "the loop allocates nothing".
 //! - [`log`]: stderr and stdout lines that never panic ([`crate::say!`], [`crate::tell!`]).
+//! - [`host`]: what a diagnosis of the machine reads by system call (limits, user, sizes).
 
 pub mod alloc;
 pub mod clock;
+pub mod host;
 pub mod log;
 pub mod rt;
 pub mod signals;

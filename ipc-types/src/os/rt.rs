@@ -54,7 +54,53 @@ pub fn core_of(cfg: &RunConfig, role: Role) -> Option<usize> {
 /// that busy-polls has a core for each of its polling processes.
 pub fn check_host(cfg: &RunConfig) -> Result<(), ConfigError> {
     check_cores(cfg)?;
-    check_poll_cores(cfg, usable_cores())
+    check_poll_cores(cfg, usable_cores())?;
+    check_privileges(cfg)
+}
+
+/// `--rt-priority` and `--mlockall` need their permission: without it a run is refused
+/// before anything starts, naming what is missing and how to grant it (not a warning
+/// per process and a run at the wrong priority). Root has both; a user needs
+/// CAP_SYS_NICE or an RLIMIT_RTPRIO of at least the plant's priority, and CAP_IPC_LOCK
+/// or an unlimited RLIMIT_MEMLOCK.
+pub fn check_privileges(cfg: &RunConfig) -> Result<(), ConfigError> {
+    use crate::os::host;
+    if host::is_root() {
+        return Ok(());
+    }
+    let soft = |r| host::rlimit(r).map(|l| l.0);
+    if let Some(base) = cfg.rt.fifo_priority {
+        let need = priority_of(base, Role::Plant);
+        let rtprio = soft(host::RLIMIT_RTPRIO);
+        let by_limit = rtprio.is_some_and(|s| s.is_none_or(|v| v >= need as u64));
+        if !(host::has_cap(host::CAP_SYS_NICE) || by_limit) {
+            let has = match rtprio {
+                Some(Some(v)) => v.to_string(),
+                Some(None) => "unlimited".into(),
+                None => "unknown".into(),
+            };
+            return Err(crate::config::out_of_range(
+                "rt.fifo_priority",
+                base,
+                format!("SCHED_FIFO priority {need} (the plant's: the rest run at {base}) needs CAP_SYS_NICE or an RLIMIT_RTPRIO of at least {need}, and this process has neither (RLIMIT_RTPRIO {has}). Grant one: `ulimit -r {need}` in the shell that starts the stack, `@group - rtprio {need}` in /etc/security/limits.conf, LimitRTPRIO={need} or AmbientCapabilities=CAP_SYS_NICE in a systemd unit (deploy/edrm-stack.service), or run without --rt-priority"),
+            ));
+        }
+    }
+    if cfg.rt.mlockall {
+        let memlock = soft(host::RLIMIT_MEMLOCK);
+        if !(host::has_cap(host::CAP_IPC_LOCK) || memlock == Some(None)) {
+            let has = match memlock {
+                Some(Some(v)) => format!("{v} bytes"),
+                _ => "unknown".into(),
+            };
+            return Err(crate::config::out_of_range(
+                "rt.mlockall",
+                true,
+                format!("locking every process's memory needs CAP_IPC_LOCK or an unlimited RLIMIT_MEMLOCK, and this process has neither (RLIMIT_MEMLOCK {has}). Grant one: `ulimit -l unlimited`, `@group - memlock unlimited` in /etc/security/limits.conf, LimitMEMLOCK=infinity or AmbientCapabilities=CAP_IPC_LOCK in a systemd unit (deploy/edrm-stack.service), or run without --mlockall"),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The cores this process may run on (its CPU mask; every configured core if the

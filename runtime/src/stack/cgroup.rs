@@ -47,6 +47,15 @@ fn detect() -> Result<Version, String> {
     Err("no cgroup cpu controller is mounted (neither cgroup v2 at /sys/fs/cgroup nor v1 at /sys/fs/cgroup/cpu)".into())
 }
 
+/// Where this machine offers cgroups for CPU limits (`supervisor doctor`): the
+/// version and the directory a run's cgroups go under, or why none.
+pub fn offered() -> Result<(&'static str, PathBuf), String> {
+    detect().map(|v| match v {
+        Version::V2(p) => ("cgroup v2", p),
+        Version::V1(p) => ("cgroup v1 cpu", p),
+    })
+}
+
 /// The controllers' cgroups of one run.
 #[derive(Debug)]
 pub struct Cgroups {

@@ -7,6 +7,7 @@
 mod external;
 mod failover;
 mod faults;
+mod host;
 mod hostile;
 mod latency;
 mod lifecycle;

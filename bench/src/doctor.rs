@@ -1,0 +1,436 @@
+//! `supervisor doctor`: what this Linux box will cost the stack, read before anyone
+//! benchmarks on it. Per item: what was found, what it costs, and the exact command
+//! that changes it; then a timer measurement and the highest rate the box holds at a
+//! stated miss fraction. It reads files under /proc and /sys, the process's limits and
+//! `PATH`; it never changes the machine. It diagnoses and does not judge: the exit
+//! status is 0 however the box is.
+
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Flags of `supervisor doctor`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct DoctorArgs {
+    /// Print JSON (for scripts) instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Length of the timer measurement [s] (0: skip it).
+    #[arg(long, default_value_t = 5.0)]
+    pub seconds: f64,
+    /// The miss fraction the rate estimate is held to.
+    #[arg(long, default_value_t = 0.001)]
+    pub miss_fraction: f64,
+    /// The loop's own time per period [µs] that a wake-up's lateness must leave room
+    /// for (the stack's measured loop p50 at 1 kHz on a 2-vCPU VM is about 120 µs).
+    #[arg(long, default_value_t = 120.0)]
+    pub loop_us: f64,
+}
+
+/// One item of the diagnosis.
+#[derive(Debug, Clone, Serialize)]
+pub struct Finding {
+    /// What is looked at
+    pub item: &'static str,
+    /// What was found
+    pub found: String,
+    /// Whether it is what a real-time loop wants
+    pub ok: bool,
+    /// What it costs the stack
+    pub cost: String,
+    /// The command that changes it (none when nothing needs changing)
+    pub fix: Option<String>,
+}
+
+/// The timer measurement: a thread sleeping to 1-ms absolute deadlines as the plant does.
+#[derive(Debug, Clone, Serialize)]
+pub struct TimerCheck {
+    /// How long it ran [s]
+    pub seconds: f64,
+    /// Its wake-up lateness [µs]
+    pub late_us: runtime::latency::Summary,
+    /// Per rate [Hz]: the fraction of wake-ups later than the period less the loop
+    pub miss_fraction_by_rate: Vec<(u32, f64)>,
+    /// The highest of those rates within `--miss-fraction` (none: not even the lowest)
+    pub holds_rate_hz: Option<u32>,
+}
+
+/// What `doctor` reports.
+#[derive(Debug, Clone, Serialize)]
+pub struct Diagnosis {
+    /// The items
+    pub findings: Vec<Finding>,
+    /// The timer measurement (none when skipped)
+    pub timer: Option<TimerCheck>,
+}
+
+fn read(path: &str) -> Option<String> {
+    std::fs::read_to_string(path)
+        .ok()
+        .map(|s| s.trim().to_string())
+}
+
+fn finding(item: &'static str, found: String, ok: bool, cost: &str, fix: Option<&str>) -> Finding {
+    Finding {
+        item,
+        found,
+        ok,
+        cost: cost.to_string(),
+        fix: fix.map(str::to_string),
+    }
+}
+
+/// The kernel's preemption model: PREEMPT_RT, or the PREEMPT_DYNAMIC mode in force.
+fn preemption() -> Finding {
+    let version = read("/proc/sys/kernel/version").unwrap_or_default();
+    let rt = read("/sys/kernel/realtime").as_deref() == Some("1") || version.contains("PREEMPT_RT");
+    let dynamic = read("/sys/kernel/debug/sched/preempt");
+    let found = match (&dynamic, rt) {
+        (_, true) => "PREEMPT_RT".to_string(),
+        (Some(d), _) => format!("PREEMPT_DYNAMIC, mode {d}"),
+        (None, _) if version.contains("PREEMPT_DYNAMIC") => {
+            "PREEMPT_DYNAMIC (mode unreadable: debugfs not mounted)".to_string()
+        }
+        (None, _) => format!("not real-time ({version})"),
+    };
+    let full = dynamic.as_deref().is_some_and(|d| d.contains("(full)"));
+    finding(
+        "kernel preemption",
+        found,
+        rt || full,
+        "without PREEMPT_RT (or full preemption) a kernel path can hold a CPU for milliseconds: the plant wakes late and the period misses",
+        (!rt && !full).then_some("boot with preempt=full (PREEMPT_DYNAMIC kernels: add it to GRUB_CMDLINE_LINUX in /etc/default/grub, then update-grub and reboot), or install a PREEMPT_RT kernel (Debian: apt-get install linux-image-rt-amd64)"),
+    )
+}
+
+/// cpuidle: the driver and governor, and the guest halt-polling of a VM.
+fn cpuidle() -> Finding {
+    let driver = read("/sys/devices/system/cpu/cpuidle/current_driver");
+    let governor = read("/sys/devices/system/cpu/cpuidle/current_governor")
+        .or_else(|| read("/sys/devices/system/cpu/cpuidle/current_governor_ro"));
+    let poll = read("/sys/module/haltpoll/parameters/guest_halt_poll_ns");
+    let found = format!(
+        "driver {}, governor {}{}",
+        driver.as_deref().unwrap_or("none"),
+        governor.as_deref().unwrap_or("none"),
+        poll.as_deref()
+            .map(|p| format!(", guest halt-poll {p} ns"))
+            .unwrap_or_default()
+    );
+    let deep = driver.as_deref() == Some("intel_idle") || driver.as_deref() == Some("acpi_idle");
+    finding(
+        "cpuidle",
+        found,
+        !deep,
+        "a core in a deep idle state takes tens to hundreds of µs to wake: each period's first wake-up pays it",
+        deep.then_some("limit idle states: boot with processor.max_cstate=1 intel_idle.max_cstate=1 (or idle=poll, which burns the core), or hold /dev/cpu_dma_latency at 0 while the stack runs"),
+    )
+}
+
+/// The CPU frequency governor of every core.
+fn governor() -> Finding {
+    let mut govs: Vec<String> = (0..num_cpus())
+        .filter_map(|c| {
+            read(&format!(
+                "/sys/devices/system/cpu/cpu{c}/cpufreq/scaling_governor"
+            ))
+        })
+        .collect();
+    govs.sort();
+    govs.dedup();
+    let found = if govs.is_empty() {
+        "no cpufreq (fixed frequency, or a VM without frequency control)".to_string()
+    } else {
+        govs.join(", ")
+    };
+    let ok = govs.is_empty() || govs.iter().all(|g| g == "performance");
+    finding(
+        "CPU frequency governor",
+        found,
+        ok,
+        "a powersave or ondemand governor runs an idle-then-busy core slowly for milliseconds: the loop's compute and wake-ups stretch",
+        (!ok).then_some("echo performance | tee /sys/devices/system/cpu/cpu*/cpufreq/scaling_governor (or cpupower frequency-set -g performance)"),
+    )
+}
+
+/// Isolated CPUs and nohz_full.
+fn isolation() -> Finding {
+    let isolated = read("/sys/devices/system/cpu/isolated").unwrap_or_default();
+    let nohz = read("/sys/devices/system/cpu/nohz_full").unwrap_or_default();
+    let none = |s: &str| s.is_empty() || s == "(null)";
+    let found = format!(
+        "isolated {}, nohz_full {}",
+        if none(&isolated) { "none" } else { &isolated },
+        if none(&nohz) { "none" } else { &nohz }
+    );
+    let ok = !none(&isolated);
+    finding(
+        "isolated CPUs",
+        found,
+        ok,
+        "without an isolated core the stack's chain shares its core with every other task and the kernel's housekeeping (timers, RCU, workqueues)",
+        (!ok).then_some("boot with isolcpus=N nohz_full=N rcu_nocbs=N for a core N, then run with --cpu-plant N --cpu-controllers N --cpu-supervisor N"),
+    )
+}
+
+/// RT throttling.
+fn rt_throttling() -> Finding {
+    let runtime = read("/proc/sys/kernel/sched_rt_runtime_us").unwrap_or_else(|| "unknown".into());
+    let period = read("/proc/sys/kernel/sched_rt_period_us").unwrap_or_else(|| "unknown".into());
+    let ok = runtime == "-1";
+    finding(
+        "RT throttling",
+        format!("sched_rt_runtime_us {runtime} of sched_rt_period_us {period}"),
+        ok,
+        "with --rt-priority, SCHED_FIFO tasks are stopped for the rest of each period once they used the runtime (0.05 s of 1 s by default): a busy-polling stack stalls",
+        (!ok).then_some("sysctl -w kernel.sched_rt_runtime_us=-1 (only with a watchdog you trust: a runaway FIFO task then owns its core)"),
+    )
+}
+
+/// The limits and capabilities `--rt-priority` and `--mlockall` need.
+fn limits() -> Vec<Finding> {
+    use ipc_types::os::host;
+    let root = host::is_root();
+    let (rtprio, _) = host::rlimit(host::RLIMIT_RTPRIO).unwrap_or((Some(0), Some(0)));
+    let (memlock, _) = host::rlimit(host::RLIMIT_MEMLOCK).unwrap_or((Some(0), Some(0)));
+    let show = |v: Option<u64>| v.map_or("unlimited".to_string(), |v| v.to_string());
+    let rt_ok = root || rtprio.is_none_or(|p| p >= 2);
+    let mem_ok = root || memlock.is_none();
+    vec![
+        finding(
+            "RLIMIT_RTPRIO",
+            format!(
+                "{}{}",
+                show(rtprio),
+                if root { " (running as root: not needed)" } else { "" }
+            ),
+            rt_ok,
+            "without it --rt-priority is refused: the stack runs at normal priority, and any task on its core may delay it",
+            (!rt_ok).then_some("ulimit -r 99 (or rtprio 99 in /etc/security/limits.conf, LimitRTPRIO=99 in a systemd unit, or CAP_SYS_NICE)"),
+        ),
+        finding(
+            "RLIMIT_MEMLOCK",
+            format!(
+                "{}{}",
+                memlock.map_or("unlimited".into(), |v| format!("{v} bytes")),
+                if root { " (running as root: not needed)" } else { "" }
+            ),
+            mem_ok,
+            "without it --mlockall is refused: a page fault in the loop (a page swapped or not yet touched) costs tens of µs",
+            (!mem_ok).then_some("ulimit -l unlimited (or memlock unlimited in /etc/security/limits.conf, LimitMEMLOCK=infinity in a systemd unit, or CAP_IPC_LOCK)"),
+        ),
+    ]
+}
+
+/// A writable cgroup with the cpu controller (for `--controller-cpu-quota`), found as
+/// the run finds it (`runtime::stack::cgroup::offered`).
+fn cgroup() -> Finding {
+    let (found, ok) = match runtime::stack::cgroup::offered() {
+        Ok((version, root)) => {
+            let w = ipc_types::os::host::writable(&root);
+            (
+                format!(
+                    "{version} at {}, {}",
+                    root.display(),
+                    if w {
+                        "writable"
+                    } else {
+                        "not writable by this user"
+                    }
+                ),
+                w,
+            )
+        }
+        Err(why) => (why, false),
+    };
+    finding(
+        "cgroup cpu controller",
+        found,
+        ok,
+        "without it --controller-cpu-quota is refused: a controller that spins cannot be capped",
+        (!ok).then_some("run as root, or from a systemd unit with Delegate=cpu (deploy/edrm-stack.service), or mount the cpu controller (cgroup v2: echo +cpu > /sys/fs/cgroup/cgroup.subtree_control)"),
+    )
+}
+
+/// /dev/shm: its size and what iceoryx2 left in it.
+fn shm() -> Finding {
+    let size = ipc_types::os::host::fs_size_bytes(Path::new("/dev/shm"));
+    let left: Vec<String> = std::fs::read_dir("/dev/shm")
+        .map(|d| {
+            d.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                // iceoryx2's own global management file stays by design.
+                .filter(|n| n.starts_with("iox2") && !n.ends_with(".global_mgmt"))
+                .collect()
+        })
+        .unwrap_or_default();
+    let mib = size.map_or("unknown".into(), |s| format!("{} MiB", s >> 20));
+    let ok = size.is_some_and(|s| s >= 64 << 20) && left.is_empty();
+    finding(
+        "/dev/shm",
+        format!(
+            "{mib}; {} iceoryx2 segment(s) in it (of any user; none is needed while no stack runs)",
+            left.len()
+        ),
+        ok,
+        "iceoryx2's segments live there: a small /dev/shm refuses a run with many joints; files left by a crashed stack are removed at the next start (only its own run's)",
+        (!ok).then_some("mount -o remount,size=512M /dev/shm; with no stack running, rm -f /dev/shm/iox2_* and rm -rf /tmp/iceoryx2"),
+    )
+}
+
+/// The tools the miss breakdown uses.
+fn tools() -> Finding {
+    let have = |name: &str| {
+        std::env::var_os("PATH")
+            .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join(name).is_file()))
+    };
+    let found: Vec<String> = ["perf", "trace-cmd", "cyclictest"]
+        .iter()
+        .map(|t| format!("{t} {}", if have(t) { "yes" } else { "no" }))
+        .collect();
+    let ok = have("perf") && have("trace-cmd");
+    finding(
+        "tracing tools",
+        found.join(", "),
+        ok,
+        "without them a miss can be classified by hop but not traced to the task or interrupt that caused it",
+        (!ok).then_some("apt-get install linux-perf trace-cmd rt-tests, then mount -t tracefs nodev /sys/kernel/tracing"),
+    )
+}
+
+fn num_cpus() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// The aggregate steal time over `sample` [fraction of CPU time].
+fn steal_over(sample: std::time::Duration) -> Option<f64> {
+    let line = || {
+        let stat = std::fs::read_to_string("/proc/stat").ok()?;
+        let f: Vec<u64> = stat
+            .lines()
+            .next()?
+            .split_whitespace()
+            .skip(1)
+            .filter_map(|v| v.parse().ok())
+            .collect();
+        Some((f.iter().take(8).sum::<u64>(), *f.get(7)?))
+    };
+    let (t0, s0) = line()?;
+    std::thread::sleep(sample);
+    let (t1, s1) = line()?;
+    (t1 > t0).then(|| (s1 - s0) as f64 / (t1 - t0) as f64)
+}
+
+/// CPU count and steal time.
+fn cpus() -> Finding {
+    let n = num_cpus();
+    let steal = steal_over(std::time::Duration::from_millis(500));
+    let found = format!(
+        "{n} CPU(s); steal {}",
+        steal.map_or("unknown".into(), |s| format!(
+            "{:.2} % over 0.5 s",
+            100.0 * s
+        ))
+    );
+    let ok = n >= 2 && steal.is_none_or(|s| s < 0.01);
+    finding(
+        "CPUs and steal time",
+        found,
+        ok,
+        "with one CPU every process of the chain and the kernel share it; steal time is the hypervisor running another guest on this one's CPU: the loop waits, whatever its priority",
+        (!ok).then_some("give the VM dedicated vCPUs (pinned, not overcommitted), or run on bare metal"),
+    )
+}
+
+/// Sleeps to 1-ms absolute deadlines for `seconds` as the plant does; the rate
+/// estimate applies the lateness measured to each rate's period less `loop_us`.
+pub fn timer_check(seconds: f64, miss_fraction: f64, loop_us: f64) -> TimerCheck {
+    let hop = crate::builtin_timer(1_000_000, seconds, None, None);
+    let rates = [250u32, 500, 1000, 2000, 5000, 10000];
+    let by_rate: Vec<(u32, f64)> = rates
+        .iter()
+        .map(|&r| {
+            let budget_ns = (1e9 / r as f64 - loop_us * 1e3).max(0.0) as u64;
+            let below = if hop.hist.is_empty() {
+                1.0
+            } else {
+                hop.hist.quantile_below(budget_ns)
+            };
+            (r, 1.0 - below)
+        })
+        .collect();
+    let holds = by_rate
+        .iter()
+        .filter(|(_, f)| *f <= miss_fraction)
+        .map(|(r, _)| *r)
+        .max();
+    TimerCheck {
+        seconds,
+        late_us: hop.summary(),
+        miss_fraction_by_rate: by_rate,
+        holds_rate_hz: holds,
+    }
+}
+
+/// Every item, and the timer measurement unless `seconds` is 0.
+pub fn diagnose(args: &DoctorArgs) -> Diagnosis {
+    let mut findings = vec![
+        preemption(),
+        cpuidle(),
+        governor(),
+        isolation(),
+        rt_throttling(),
+    ];
+    findings.extend(limits());
+    findings.extend([cgroup(), shm(), tools(), cpus()]);
+    let timer =
+        (args.seconds > 0.0).then(|| timer_check(args.seconds, args.miss_fraction, args.loop_us));
+    Diagnosis { findings, timer }
+}
+
+/// The table people read.
+pub fn table(d: &Diagnosis, args: &DoctorArgs) -> String {
+    let mut s =
+        String::from("supervisor doctor: what this box costs the stack (nothing was changed)\n\n");
+    for f in &d.findings {
+        let _ = writeln!(
+            s,
+            "{} {}: {}",
+            if f.ok { "ok  " } else { "note" },
+            f.item,
+            f.found
+        );
+        if !f.ok {
+            let _ = writeln!(s, "       costs: {}", f.cost);
+            if let Some(fix) = &f.fix {
+                let _ = writeln!(s, "       change: {fix}");
+            }
+        }
+    }
+    if let Some(t) = &d.timer {
+        let l = &t.late_us;
+        let _ = writeln!(
+            s,
+            "\ntimer: {:.0} s sleeping to 1-ms deadlines: late p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs",
+            t.seconds, l.p50_us, l.p99_us, l.p999_us, l.max_us
+        );
+        let rates: Vec<String> = t
+            .miss_fraction_by_rate
+            .iter()
+            .map(|(r, f)| format!("{r} Hz {:.3} %", 100.0 * f))
+            .collect();
+        let _ = writeln!(
+            s,
+            "wake-ups too late for the period less {:.0} µs of loop: {}",
+            args.loop_us,
+            rates.join(", ")
+        );
+        let _ = writeln!(
+            s,
+            "this box holds {} at ≤ {:.3} % misses (from the timer alone; `supervisor bench` measures the stack)",
+            t.holds_rate_hz.map_or("no rate tried".into(), |r| format!("{r} Hz")),
+            100.0 * args.miss_fraction
+        );
+    }
+    s
+}

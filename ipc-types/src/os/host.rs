@@ -1,0 +1,74 @@
+//! What a diagnosis of the machine reads that needs a system call (`supervisor
+//! doctor`): this process's limits, its user, a file system's size. Reads only.
+
+/// A resource limit of this process: (soft, hard), `None` for unlimited; `None` for
+/// both when the kernel refused to say.
+pub fn rlimit(resource: libc::__rlimit_resource_t) -> Option<(Option<u64>, Option<u64>)> {
+    let mut r = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: getrlimit fills the struct it is given.
+    if unsafe { libc::getrlimit(resource, &mut r) } != 0 {
+        return None;
+    }
+    let f = |v: libc::rlim_t| (v != libc::RLIM_INFINITY).then_some(v);
+    Some((f(r.rlim_cur), f(r.rlim_max)))
+}
+
+/// RLIMIT_RTPRIO.
+pub const RLIMIT_RTPRIO: libc::__rlimit_resource_t = libc::RLIMIT_RTPRIO;
+/// RLIMIT_MEMLOCK.
+pub const RLIMIT_MEMLOCK: libc::__rlimit_resource_t = libc::RLIMIT_MEMLOCK;
+
+/// Whether this process runs as root (effective uid 0).
+pub fn is_root() -> bool {
+    // SAFETY: geteuid has no memory effects.
+    unsafe { libc::geteuid() == 0 }
+}
+
+/// The size of the file system holding `path` [bytes], if it can be read.
+pub fn fs_size_bytes(path: &std::path::Path) -> Option<u64> {
+    use std::os::unix::ffi::OsStrExt as _;
+    let c = std::ffi::CString::new(path.as_os_str().as_bytes()).ok()?;
+    // SAFETY: a zeroed statvfs is a valid out-parameter; statvfs fills it.
+    let mut st: libc::statvfs = unsafe { std::mem::zeroed() };
+    // SAFETY: a valid C string and out-parameter.
+    if unsafe { libc::statvfs(c.as_ptr(), &mut st) } != 0 {
+        return None;
+    }
+    Some(st.f_blocks as u64 * st.f_frsize as u64)
+}
+
+/// CAP_IPC_LOCK's bit in a capability set.
+pub const CAP_IPC_LOCK: u32 = 14;
+/// CAP_SYS_NICE's bit in a capability set.
+pub const CAP_SYS_NICE: u32 = 23;
+
+/// This process's effective capabilities (`CapEff` of /proc/self/status; 0 if
+/// unreadable).
+pub fn effective_caps() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("CapEff:"))
+                .and_then(|v| u64::from_str_radix(v.trim(), 16).ok())
+        })
+        .unwrap_or(0)
+}
+
+/// Whether this process has capability `cap` (a `CAP_*` bit) in effect.
+pub fn has_cap(cap: u32) -> bool {
+    effective_caps() & (1u64 << cap) != 0
+}
+
+/// Whether this process may write into `path` (access(2) with W_OK: its real ids).
+pub fn writable(path: &std::path::Path) -> bool {
+    use std::os::unix::ffi::OsStrExt as _;
+    let Ok(c) = std::ffi::CString::new(path.as_os_str().as_bytes()) else {
+        return false;
+    };
+    // SAFETY: a valid C string; access only reads it.
+    unsafe { libc::access(c.as_ptr(), libc::W_OK) == 0 }
+}

@@ -1,0 +1,164 @@
+//! The box the stack runs on: `supervisor doctor` reads it and says what it costs
+//! (never changing it, exit 0 however it is), and the systemd unit in `deploy/` is one
+//! systemd accepts.
+
+use super::*;
+
+#[test]
+fn doctor_reports_every_item_with_its_fix_and_a_timer_measurement_as_json() {
+    let out = supervisor(&["doctor", "--json", "--seconds", "0.3"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let d: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let items: Vec<&str> = d["findings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["item"].as_str().unwrap())
+        .collect();
+    for want in [
+        "kernel preemption",
+        "cpuidle",
+        "CPU frequency governor",
+        "isolated CPUs",
+        "RT throttling",
+        "RLIMIT_RTPRIO",
+        "RLIMIT_MEMLOCK",
+        "cgroup cpu controller",
+        "/dev/shm",
+        "tracing tools",
+        "CPUs and steal time",
+    ] {
+        assert!(items.contains(&want), "{want} missing: {items:?}");
+    }
+    // Whatever is not what a real-time loop wants says what it costs and how to change it.
+    for f in d["findings"].as_array().unwrap() {
+        assert!(!f["found"].as_str().unwrap().is_empty(), "{f}");
+        if f["ok"] == false {
+            assert!(f["cost"].as_str().is_some_and(|c| !c.is_empty()), "{f}");
+            assert!(f["fix"].as_str().is_some_and(|c| !c.is_empty()), "{f}");
+        }
+    }
+    // 0.3 s at 1 kHz: about 300 wake-ups measured, and a rate per candidate.
+    let t = &d["timer"];
+    let count = t["late_us"]["count"].as_u64().unwrap();
+    assert!((250..=300).contains(&count), "{t}");
+    let rates = t["miss_fraction_by_rate"].as_array().unwrap();
+    assert_eq!(rates.len(), 6, "{t}");
+    for r in rates {
+        let f = r[1].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&f), "{t}");
+    }
+    // The table for people says what it measured, and that nothing was changed.
+    let table = supervisor(&["doctor", "--seconds", "0"]);
+    assert!(table.status.success());
+    let text = String::from_utf8_lossy(&table.stdout);
+    assert!(
+        text.contains("nothing was changed") && text.contains("RT throttling"),
+        "{text}"
+    );
+    assert!(
+        !text.contains("timer:"),
+        "--seconds 0 skips the measurement: {text}"
+    );
+}
+
+#[test]
+fn the_systemd_unit_is_one_systemd_accepts() {
+    let unit = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/edrm-stack.service"),
+    )
+    .unwrap();
+    for key in [
+        "ExecStart=/usr/local/lib/edrm/supervisor run --config /etc/edrm/stack.toml",
+        "AmbientCapabilities=CAP_SYS_NICE CAP_IPC_LOCK",
+        "LimitRTPRIO=99",
+        "LimitMEMLOCK=infinity",
+        "Delegate=cpu",
+    ] {
+        assert!(unit.contains(key), "{key} missing");
+    }
+    let Ok(analyze) = which("systemd-analyze") else {
+        eprintln!("no systemd-analyze on this machine: the unit's keys were checked, not systemd's verdict");
+        return;
+    };
+    // Verified with the built supervisor in place of the installed one.
+    let dir = scratch("unit");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("edrm-stack.service");
+    let exe = bin("supervisor");
+    std::fs::write(
+        &path,
+        unit.replace("/usr/local/lib/edrm/supervisor", exe.to_str().unwrap()),
+    )
+    .unwrap();
+    let out = std::process::Command::new(analyze)
+        .arg("verify")
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success() && out.stderr.is_empty(),
+        "systemd-analyze verify: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// The executable `name` on `PATH`.
+fn which(name: &str) -> Result<std::path::PathBuf, ()> {
+    let path = std::env::var_os("PATH").ok_or(())?;
+    std::env::split_paths(&path)
+        .map(|d| d.join(name))
+        .find(|p| p.is_file())
+        .ok_or(())
+}
+
+#[test]
+fn as_an_ordinary_user_rt_priority_and_mlockall_without_their_permission_are_refused() {
+    // SAFETY: geteuid has no memory effects.
+    let root = unsafe { libc::geteuid() } == 0;
+    let Ok(setpriv) = which("setpriv") else {
+        eprintln!("no setpriv here: the refusal is not tried as another user");
+        return;
+    };
+    if !root {
+        eprintln!("not root: cannot become another user to try the refusal");
+        return;
+    }
+    let dir = scratch("unprivileged");
+    // As `nobody`, with no capability and the default limits of 0.
+    let as_nobody = |args: &[&str]| {
+        std::process::Command::new(&setpriv)
+            .args([
+                "--reuid=65534",
+                "--regid=65534",
+                "--clear-groups",
+                "--inh-caps=-all",
+            ])
+            .arg(bin("supervisor"))
+            .args(args)
+            .env_remove("RUST_LOG")
+            .output()
+            .unwrap()
+    };
+    let out_dir = dir.join("run");
+    let out = out_dir.to_str().unwrap();
+    for (flags, says) in [
+        (
+            vec!["--rt-priority", "10"],
+            "SCHED_FIFO priority 11 (the plant's: the rest run at 10) needs CAP_SYS_NICE or an RLIMIT_RTPRIO of at least 11",
+        ),
+        (
+            vec!["--mlockall"],
+            "locking every process's memory needs CAP_IPC_LOCK or an unlimited RLIMIT_MEMLOCK",
+        ),
+    ] {
+        let mut args = vec!["run", "--out", out, "--duration", "1"];
+        args.extend(flags);
+        let r = as_nobody(&args);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert!(err.contains("deploy/edrm-stack.service"), "the fix: {err}");
+        assert!(!out_dir.join("processes.json").exists(), "nothing started");
+    }
+}

@@ -162,3 +162,76 @@ fn as_an_ordinary_user_rt_priority_and_mlockall_without_their_permission_are_ref
         assert!(!out_dir.join("processes.json").exists(), "nothing started");
     }
 }
+
+#[test]
+fn as_an_ordinary_user_given_the_two_capabilities_a_real_time_run_works() {
+    // SAFETY: geteuid has no memory effects.
+    let root = unsafe { libc::geteuid() } == 0;
+    let (Ok(setpriv), true) = (which("setpriv"), root) else {
+        eprintln!("needs root and setpriv to become another user: not tried");
+        return;
+    };
+    use std::os::unix::fs::PermissionsExt as _;
+    let dir = scratch("capable");
+    // `nobody` runs in a directory of its own, with an iceoryx2 root of its own
+    // (iceoryx2 reads ./config/iceoryx2.toml; the README's "Running as another user").
+    std::fs::create_dir_all(dir.join("config")).unwrap();
+    std::fs::write(
+        dir.join("config/iceoryx2.toml"),
+        "[global]\nroot-path = \"/tmp/iceoryx2-edrm-tests-65534/\"\nprefix = \"iox2t65534_\"\n",
+    )
+    .unwrap();
+    for p in [
+        dir.clone(),
+        dir.join("config"),
+        dir.join("config/iceoryx2.toml"),
+    ] {
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o777)).unwrap();
+    }
+    let out = dir.join("run");
+    let id = run_id("capable");
+    let r = std::process::Command::new(&setpriv)
+        .args([
+            "--reuid=65534",
+            "--regid=65534",
+            "--clear-groups",
+            "--inh-caps=+sys_nice,+ipc_lock",
+            "--ambient-caps=+sys_nice,+ipc_lock",
+        ])
+        .arg(bin("supervisor"))
+        .args([
+            "run",
+            "--mode",
+            "lockstep",
+            "--duration",
+            "1",
+            "--rt-priority",
+            "10",
+        ])
+        .args([
+            "--mlockall",
+            "--run-id",
+            &id,
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(r.status.success(), "{err}");
+    // No process was refused its priority or its locked memory.
+    for entry in std::fs::read_dir(&out).unwrap() {
+        let p = entry.unwrap().path();
+        if p.extension().is_some_and(|e| e == "log") {
+            let log = std::fs::read_to_string(&p).unwrap();
+            // The warnings `rt::apply` gives when the kernel refuses either.
+            let refused = log.contains("SCHED_FIFO priority") || log.contains("mlockall refused");
+            assert!(!refused, "{}: {log}", p.display());
+        }
+    }
+    assert!(
+        !err.contains("SCHED_FIFO priority") && !err.contains("mlockall refused"),
+        "{err}"
+    );
+}

@@ -56,7 +56,7 @@ pub struct JointState {
     pub deadline_ns: u64,
     /// When the plant woke for this period [ns]
     pub wake_ns: u64,
-    /// When the plant received the command for period k − 1 [ns]
+    /// When the plant received the command for period k − 1, late or not (0: none came) [ns]
     pub cmd_recv_ns: u64,
     /// Just before the plant published this state [ns]
     pub publish_ns: u64,

@@ -404,6 +404,9 @@ impl<'a> Loop<'a> {
         if k == periods {
             return Ok(Flow::Stop);
         }
+        // Period k's receipt stamp starts empty: a period whose command never came
+        // says 0, not the previous command's (a late one's, after this tick) receipt.
+        self.cmd_recv_ns = 0;
         let until = if self.realtime() {
             self.deadline_ns(k + 1)
         } else {

@@ -378,9 +378,8 @@ mod tests {
         };
         let mut first = p(1_050_000, 1_060_000, 1_300_000);
         first.plant_recv_ns = 1_310_000;
-        // The second's command never came: its receipt stamp is the first's (stale).
-        let mut second = p(2_050_000, 2_060_000, 0);
-        second.plant_recv_ns = 1_310_000;
+        // The second's command never came: the plant stamps its receipt 0.
+        let second = p(2_050_000, 2_060_000, 0);
         let csv = periods_csv(&[first, second], 1000.0);
         let lines: Vec<&str> = csv.lines().collect();
         assert_eq!(

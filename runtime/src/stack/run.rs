@@ -451,8 +451,7 @@ impl Loop<'_> {
             if let Some(p) = self.stamps.get_mut(s.seq as usize - 1) {
                 p.missed = missed;
                 p.fault = s.is_fault();
-                // The receipt of period k − 1's command (a stale stamp, from before
-                // its tick, when none came: left empty in periods.csv).
+                // The plant's receipt of period k − 1's command (0 when none came).
                 p.plant_recv_ns = s.cmd_recv_ns;
             }
         }

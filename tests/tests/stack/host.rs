@@ -103,6 +103,30 @@ fn the_systemd_unit_is_one_systemd_accepts() {
     );
 }
 
+/// Whether `nobody` can run the built supervisor: a clone in a directory other users
+/// cannot enter (say under /root) keeps it out, and the test then says so and stops.
+fn nobody_can_run(setpriv: &std::path::Path) -> bool {
+    let exe = bin("supervisor");
+    let ok = std::process::Command::new(setpriv)
+        .args([
+            "--reuid=65534",
+            "--regid=65534",
+            "--clear-groups",
+            "test",
+            "-x",
+        ])
+        .arg(&exe)
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        eprintln!(
+            "nobody cannot reach {}: not tried as another user",
+            exe.display()
+        );
+    }
+    ok
+}
+
 /// The executable `name` on `PATH`.
 fn which(name: &str) -> Result<std::path::PathBuf, ()> {
     let path = std::env::var_os("PATH").ok_or(())?;
@@ -122,6 +146,9 @@ fn as_an_ordinary_user_rt_priority_and_mlockall_without_their_permission_are_ref
     };
     if !root {
         eprintln!("not root: cannot become another user to try the refusal");
+        return;
+    }
+    if !nobody_can_run(&setpriv) {
         return;
     }
     let dir = scratch("unprivileged");
@@ -171,6 +198,9 @@ fn as_an_ordinary_user_given_the_two_capabilities_a_real_time_run_works() {
         eprintln!("needs root and setpriv to become another user: not tried");
         return;
     };
+    if !nobody_can_run(&setpriv) {
+        return;
+    }
     use std::os::unix::fs::PermissionsExt as _;
     let dir = scratch("capable");
     // `nobody` runs in a directory of its own, with an iceoryx2 root of its own

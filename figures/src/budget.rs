@@ -1,6 +1,5 @@
 //! `supervisor budget`'s figure: tracking error against latency, one curve per law.
 
-use crate::fonts;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -18,21 +17,7 @@ pub fn plot_budget(
     curves: &[BudgetCurve],
     marks: Option<[f64; 2]>,
 ) -> anyhow::Result<()> {
-    fonts()?;
-    let size = (1100, 650);
-    plot_budget_on(
-        SVGBackend::new(path, size).into_drawing_area(),
-        rate_hz,
-        curves,
-        marks,
-    )?;
-    let png = path.with_extension("png");
-    plot_budget_on(
-        BitMapBackend::new(&png, size).into_drawing_area(),
-        rate_hz,
-        curves,
-        marks,
-    )
+    svg_and_png!(path, (1100, 650), plot_budget_on(rate_hz, curves, marks))
 }
 
 /// [`plot_budget`] on one backend.

@@ -23,6 +23,19 @@
 //! stride that fits), so a 15 s run at 1 kHz draws 3 000 of its 15 000 points.
 #![forbid(unsafe_code)]
 
+/// Draws a figure twice, as `path` (SVG) and as `path` with `.png`, at `size`: the
+/// fonts registered, then `draw_on(area, args…)` on each backend (`draw_on` generic over
+/// the backend).
+macro_rules! svg_and_png {
+    ($path:expr, $size:expr, $draw_on:ident ( $($arg:expr),* $(,)? )) => {{
+        crate::fonts()?;
+        let path: &std::path::Path = $path;
+        $draw_on(SVGBackend::new(path, $size).into_drawing_area(), $($arg),*)?;
+        let png = path.with_extension("png");
+        $draw_on(BitMapBackend::new(&png, $size).into_drawing_area(), $($arg),*)
+    }};
+}
+
 mod budget;
 mod timing;
 pub use budget::{plot_budget, BudgetCurve};
@@ -193,21 +206,8 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
 /// Draws `panels` stacked, sharing the x axis `x_label`, into `path` (`.svg`) and the
 /// same path with `.png`.
 fn draw(path: &Path, caption: &str, x_label: &str, panels: &[Panel]) -> anyhow::Result<()> {
-    fonts()?;
     let size = (1000, 60 + 260 * panels.len() as u32);
-    draw_on(
-        SVGBackend::new(path, size).into_drawing_area(),
-        caption,
-        x_label,
-        panels,
-    )?;
-    let png = path.with_extension("png");
-    draw_on(
-        BitMapBackend::new(&png, size).into_drawing_area(),
-        caption,
-        x_label,
-        panels,
-    )
+    svg_and_png!(path, size, draw_on(caption, x_label, panels))
 }
 
 /// [`draw`] on one backend.

@@ -2,7 +2,6 @@
 //! percentile (log axes, labelled as HdrHistogram plots them), and the deadline misses
 //! as a raster (one mark per missed period, one named row per cause).
 
-use crate::fonts;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -22,19 +21,7 @@ pub type HopCurve = (String, Vec<(f64, f64)>);
 
 /// Each hop by percentile into `path` (`.svg`, and `.png` beside it).
 pub fn plot_latency(path: &Path, caption: &str, hops: &[HopCurve]) -> anyhow::Result<()> {
-    fonts()?;
-    let size = (1100, 650);
-    latency_on(
-        SVGBackend::new(path, size).into_drawing_area(),
-        caption,
-        hops,
-    )?;
-    let png = path.with_extension("png");
-    latency_on(
-        BitMapBackend::new(&png, size).into_drawing_area(),
-        caption,
-        hops,
-    )
+    svg_and_png!(path, (1100, 650), latency_on(caption, hops))
 }
 
 fn latency_on<DB: DrawingBackend>(
@@ -131,23 +118,8 @@ pub fn plot_misses(
     swaps: &[f64],
     duration_s: f64,
 ) -> anyhow::Result<()> {
-    fonts()?;
     let size = (1100, 140 + 40 * rows.len().max(1) as u32);
-    misses_on(
-        SVGBackend::new(path, size).into_drawing_area(),
-        caption,
-        rows,
-        swaps,
-        duration_s,
-    )?;
-    let png = path.with_extension("png");
-    misses_on(
-        BitMapBackend::new(&png, size).into_drawing_area(),
-        caption,
-        rows,
-        swaps,
-        duration_s,
-    )
+    svg_and_png!(path, size, misses_on(caption, rows, swaps, duration_s))
 }
 
 fn misses_on<DB: DrawingBackend>(

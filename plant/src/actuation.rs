@@ -15,7 +15,7 @@
 //! realtime plant does (the previous input is held).
 
 use ::model::JVec;
-use ipc_types::config::{LateCommand, LatencyEmulation};
+use ipc_types::config::LatencyEmulation;
 use std::path::Path;
 
 /// Most pieces a period is cut into (the input at the tick and up to
@@ -123,13 +123,14 @@ impl DelayLine {
         }
     }
 
-    /// Command `u` answering state `k` (sent at t_k = `t_k_s`) arrives `delay_s` later.
-    /// When the line is full the oldest in flight is dropped.
-    pub fn send(&mut self, k: u64, t_k_s: f64, delay_s: f64, u: &JVec) {
+    /// Command `u` answering state `k` (sent at t_k = `t_k_s`) arrives `delay_s` later;
+    /// false when it will never act (later than the next tick with [`Late::Drop`]). When
+    /// the line is full the oldest in flight is dropped.
+    pub fn send(&mut self, k: u64, t_k_s: f64, delay_s: f64, u: &JVec) -> bool {
         let arrival = t_k_s + delay_s.max(0.0);
         if self.late == Late::Drop && delay_s > self.period_s {
             self.dropped += 1;
-            return;
+            return false;
         }
         if self.pending.len() == Self::CAPACITY {
             self.pending.remove(0);
@@ -142,6 +143,7 @@ impl DelayLine {
             .rposition(|p| p.1 <= arrival)
             .map_or(0, |i| i + 1);
         self.pending.insert(at, (k, arrival, *u));
+        true
     }
 
     /// The pieces of the period [t0_s, t0_s + period): the input in force at t0_s, then
@@ -302,12 +304,10 @@ impl Emulator {
     }
 
     /// Command `u` answering state `k` (at `t_k_s`) is sent; the period's pieces, and
-    /// whether `u` will act at all (false: dropped as late, [`LateCommand::Drop`]).
+    /// whether `u` will act at all (false: dropped as late, [`Late::Drop`]).
     pub fn period(&mut self, k: u64, t_k_s: f64, u: &JVec) -> (Pieces, bool) {
         let d = self.source.next_s();
-        let before = self.line.dropped;
-        self.line.send(k, t_k_s, d, u);
-        let accepted = self.line.dropped == before || self.line.late != LateCommand::Drop;
+        let accepted = self.line.send(k, t_k_s, d, u);
         (self.line.period(t_k_s), accepted)
     }
 
@@ -388,7 +388,7 @@ mod tests {
         assert_eq!((p.len(), p.last()[0], d.dropped), (1, 3.0, 1));
         // With Late::Drop a command a period or more late never acts.
         let mut d = DelayLine::new(t, Late::Drop);
-        d.send(0, 0.0, 1.2 * t, &v(5.0));
+        assert!(!d.send(0, 0.0, 1.2 * t, &v(5.0)));
         assert_eq!(d.period(0.0).last()[0], 0.0);
         assert_eq!(d.period(t).last()[0], 0.0);
         assert_eq!(d.dropped, 1);

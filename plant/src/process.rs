@@ -455,7 +455,12 @@ impl<'a> Loop<'a> {
             (None, Some(at)) if c.actuation.realtime == ActuationMode::Arrival => {
                 Pieces::switched(before, &self.applied, at.min(dt))
             }
-            _ => Pieces::held(&self.applied),
+            // The zero-order hold: the one step of the in-process run.
+            _ => {
+                return self
+                    .model
+                    .step(&mut self.x, t, dt, c.substeps, &self.applied)
+            }
         };
         self.model
             .step_pieces(&mut self.x, t, dt, c.substeps, &pieces);

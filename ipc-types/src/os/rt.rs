@@ -252,8 +252,7 @@ pub fn set_policy(policy: libc::c_int) -> bool {
 /// is what never delays the loop: any normal thread that wakes preempts an idle one at
 /// once, where a nice-19 one may keep its core for a scheduler slice (milliseconds).
 pub fn can_leave_idle() -> bool {
-    // SAFETY: geteuid has no memory effects.
-    unsafe { libc::geteuid() == 0 }
+    crate::os::host::is_root()
 }
 
 /// For work that must never delay the loop and will not need the CPU back: a retired

@@ -887,12 +887,18 @@ fn signal_group(pid: u32, sig: libc::c_int) {
     let _ = ipc_types::os::signals::send(ipc_types::os::signals::Target::Group(pid), sig);
 }
 
+impl Children {
+    /// How this run starts its controllers; an error before the launch set it.
+    fn launch(&self) -> anyhow::Result<ControllerLaunch> {
+        self.controllers
+            .clone()
+            .context("no controller executable set for this run")
+    }
+}
+
 impl super::roles::Procs for Children {
     fn start_controller(&mut self, spec: &super::spec::ControllerSpec) -> anyhow::Result<()> {
-        let l = self
-            .controllers
-            .clone()
-            .context("no controller executable set for this run")?;
+        let l = self.launch()?;
         let exe = spec.exe.clone().unwrap_or(l.exe);
         self.spawn(
             &spec.name,
@@ -908,10 +914,7 @@ impl super::roles::Procs for Children {
         spec: &super::spec::ControllerSpec,
         background: bool,
     ) -> anyhow::Result<()> {
-        let l = self
-            .controllers
-            .clone()
-            .context("no controller executable set for this run")?;
+        let l = self.launch()?;
         self.spawn_spare(
             &spec.name,
             &l.exe,
@@ -930,20 +933,12 @@ impl super::roles::Procs for Children {
         spec: &super::spec::ControllerSpec,
         line: &str,
     ) -> anyhow::Result<()> {
-        let out = self
-            .controllers
-            .as_ref()
-            .map(|l| l.out.clone())
-            .context("no controller executable set for this run")?;
+        let out = self.launch()?.out;
         let from = super::spec::ControllerSpec::log_of(&out, spare);
         Children::assign_spare(self, spare, &spec.name, line, (&from, &spec.log(&out)))
     }
     fn recycle_spare(&mut self, name: &str, spare: &str) -> anyhow::Result<()> {
-        let out = self
-            .controllers
-            .as_ref()
-            .map(|l| l.out.clone())
-            .context("no controller executable set for this run")?;
+        let out = self.launch()?.out;
         let from = super::spec::ControllerSpec::log_of(&out, name);
         let to = super::spec::ControllerSpec::log_of(&out, spare);
         Children::recycle_spare(self, name, spare, (&from, &to))

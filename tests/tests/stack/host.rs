@@ -138,8 +138,7 @@ fn which(name: &str) -> Result<std::path::PathBuf, ()> {
 
 #[test]
 fn as_an_ordinary_user_rt_priority_and_mlockall_without_their_permission_are_refused() {
-    // SAFETY: geteuid has no memory effects.
-    let root = unsafe { libc::geteuid() } == 0;
+    let root = ipc_types::os::host::is_root();
     let Ok(setpriv) = which("setpriv") else {
         eprintln!("no setpriv here: the refusal is not tried as another user");
         return;
@@ -192,8 +191,7 @@ fn as_an_ordinary_user_rt_priority_and_mlockall_without_their_permission_are_ref
 
 #[test]
 fn as_an_ordinary_user_given_the_two_capabilities_a_real_time_run_works() {
-    // SAFETY: geteuid has no memory effects.
-    let root = unsafe { libc::geteuid() } == 0;
+    let root = ipc_types::os::host::is_root();
     let (Ok(setpriv), true) = (which("setpriv"), root) else {
         eprintln!("needs root and setpriv to become another user: not tried");
         return;

@@ -32,13 +32,36 @@ fn same_law_swaps_leave_the_lockstep_trace_bit_identical() {
     let swaps = c["roles"]["swaps"].as_array().unwrap();
     assert_eq!(swaps.len(), 5, "{c}");
     // From the third swap on, the controller retired came from a spare: its process
-    // went back to being one (one per swap), and its life's counters say so.
-    assert_eq!(c["roles"]["spares_recycled"], 3, "{c}");
-    let first_life = swaps[0]["to_instance"].as_u64().unwrap();
-    assert_eq!(swaps[2]["from_instance"].as_u64(), Some(first_life));
-    let life = json(&stack.join(format!("controller.{first_life}.json")));
-    assert_eq!(life["retired_to_spare"], true, "{life}");
-    assert_eq!(life["took_over"], true, "{life}");
+    // goes back to being one when the run wants a spare more (which depends on how
+    // fast the refills started: not fixed in lockstep). Each that did is in the events
+    // and the count, and its life's counters say it took over and was retired so.
+    let recycled: Vec<u64> = c["roles"]["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|e| {
+            let e = e.as_str()?;
+            let name = e
+                .split_once(" goes back to being a spare")
+                .map(|(n, _)| n)?;
+            name.rsplit(|ch: char| !ch.is_ascii_digit())
+                .next()?
+                .parse()
+                .ok()
+        })
+        .collect();
+    assert_eq!(c["roles"]["spares_recycled"], recycled.len(), "{c}");
+    for id in &recycled {
+        assert!(
+            swaps
+                .iter()
+                .any(|s| s["from_instance"].as_u64() == Some(*id)),
+            "{id} was retired by a swap: {c}"
+        );
+        let life = json(&stack.join(format!("controller.{id}.json")));
+        assert_eq!(life["retired_to_spare"], true, "{life}");
+        assert_eq!(life["took_over"], true, "{life}");
+    }
     // Nothing bad was sent. A new controller that lagged as a shadow may still answer a
     // state from before its take-over once it is in charge: that late answer is turned
     // away as stale (at most one per swap) and changes nothing, as the trace shows.

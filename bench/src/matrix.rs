@@ -181,10 +181,9 @@ fn swap_run(
 ) -> anyhow::Result<SwapRun> {
     let text = std::fs::read_to_string(dir.join("misses.csv"))
         .with_context(|| format!("reading {}/misses.csv", dir.display()))?;
-    let missed: Vec<u64> = text
-        .lines()
-        .skip(1)
-        .filter_map(|l| l.split(',').next()?.parse().ok())
+    let missed: Vec<u64> = ipc_types::run_files::read_misses_csv(&text)
+        .map_err(|e| anyhow::anyhow!("{}/misses.csv: {e}", dir.display()))?
+        .into_keys()
         .collect();
     let swaps: Vec<SwapTiming> = o
         .counters

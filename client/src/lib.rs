@@ -63,53 +63,103 @@ fn parse_timeout(s: &str) -> Result<f64, String> {
 /// How often a waiting client looks whether the supervisor is still there.
 const SUPERVISOR_LOOK: Duration = Duration::from_millis(200);
 
+/// An open client of one stack's control service: its node and port are made once,
+/// for a caller that asks often (the soak asks the status before every fault). Every
+/// node and port made is a change each of the stack's ports sees, so a short-lived
+/// client per request costs the loop more than the request.
+pub struct Session {
+    run_id: String,
+    // Fields drop in order: the port, the service, then the node.
+    client: iceoryx2::port::client::Client<services::Svc, ControlRequest, (), ControlResponse, ()>,
+    svc: services::Control,
+    _node: services::StackNode,
+}
+
+impl Session {
+    /// Opens the control service of the stack `run_id`.
+    pub fn open(run_id: &str) -> anyhow::Result<Session> {
+        let node = services::node(run_id, &format!("client-{}", std::process::id()))?;
+        let svc = services::control(&node, run_id, false).map_err(|e| {
+            anyhow::anyhow!("no stack with run id {run_id:?} is running on this machine ({e}); `supervisor list` shows the running ones")
+        })?;
+        let client = svc
+            .client_builder()
+            .create()
+            .map_err(|e| services::IpcError::new("creating the control client", e))?;
+        Ok(Session {
+            run_id: run_id.to_string(),
+            client,
+            svc,
+            _node: node,
+        })
+    }
+
+    /// Sends `req` and waits for its answer (at most `timeout`, and no longer than
+    /// about [`SUPERVISOR_LOOK`] past the supervisor's end).
+    pub fn ask(&self, req: ControlRequest, timeout: Duration) -> anyhow::Result<ControlResponse> {
+        let run_id = &self.run_id;
+        let pending = self
+            .client
+            .send_copy(req)
+            .map_err(|e| services::IpcError::new("sending the request", e))?;
+        let t0 = Instant::now();
+        let until = t0 + timeout;
+        let mut next_look = t0 + SUPERVISOR_LOOK;
+        loop {
+            if let Some(r) = pending
+                .receive()
+                .map_err(|e| services::IpcError::new("receiving the answer", e))?
+            {
+                return Ok(*r);
+            }
+            let now = Instant::now();
+            if now > until {
+                bail!("no answer from the supervisor of {run_id:?} within {timeout:?}");
+            }
+            if now >= next_look {
+                // A supervisor that ended (or was killed) never answers: say so at once
+                // rather than at the timeout.
+                next_look = now + SUPERVISOR_LOOK;
+                let gone = self.svc.dynamic_config().number_of_servers() == 0
+                    || !services::node_alive(run_id, "supervisor");
+                if gone && pending.receive().ok().flatten().is_none() {
+                    bail!(
+                        "the supervisor of {run_id:?} ended {:.1} s after the request, without answering it (see the run's events.log)",
+                        t0.elapsed().as_secs_f64()
+                    );
+                }
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    /// The supervisor's status JSON.
+    pub fn status_json(&self) -> anyhow::Result<serde_json::Value> {
+        let r = self.ask(empty(ControlKind::Status), Duration::from_secs(5))?;
+        status_of(&r)
+    }
+}
+
 /// Sends `req` to the supervisor of `run_id` and waits for its answer (at most
-/// `timeout`, and no longer than about [`SUPERVISOR_LOOK`] past the supervisor's end).
+/// `timeout`, and no longer than about [`SUPERVISOR_LOOK`] past the supervisor's end),
+/// through a [`Session`] of its own.
 pub fn ask(
     run_id: &str,
     req: ControlRequest,
     timeout: Duration,
 ) -> anyhow::Result<ControlResponse> {
-    let node = services::node(run_id, &format!("client-{}", std::process::id()))?;
-    let svc = services::control(&node, run_id, false).map_err(|e| {
-        anyhow::anyhow!("no stack with run id {run_id:?} is running on this machine ({e}); `supervisor list` shows the running ones")
-    })?;
-    let client = svc
-        .client_builder()
-        .create()
-        .map_err(|e| services::IpcError::new("creating the control client", e))?;
-    let pending = client
-        .send_copy(req)
-        .map_err(|e| services::IpcError::new("sending the request", e))?;
-    let t0 = Instant::now();
-    let until = t0 + timeout;
-    let mut next_look = t0 + SUPERVISOR_LOOK;
-    loop {
-        if let Some(r) = pending
-            .receive()
-            .map_err(|e| services::IpcError::new("receiving the answer", e))?
-        {
-            return Ok(*r);
-        }
-        let now = Instant::now();
-        if now > until {
-            bail!("no answer from the supervisor of {run_id:?} within {timeout:?}");
-        }
-        if now >= next_look {
-            // A supervisor that ended (or was killed) never answers: say so at once
-            // rather than at the timeout.
-            next_look = now + SUPERVISOR_LOOK;
-            let gone = svc.dynamic_config().number_of_servers() == 0
-                || !services::node_alive(run_id, "supervisor");
-            if gone && pending.receive().ok().flatten().is_none() {
-                bail!(
-                    "the supervisor of {run_id:?} ended {:.1} s after the request, without answering it (see the run's events.log)",
-                    t0.elapsed().as_secs_f64()
-                );
-            }
-        }
-        std::thread::sleep(Duration::from_millis(2));
+    Session::open(run_id)?.ask(req, timeout)
+}
+
+/// The status JSON in a supervisor's answer to a status request; its words when it has
+/// none to give yet (a stack still starting says so).
+pub fn status_of(r: &ControlResponse) -> anyhow::Result<serde_json::Value> {
+    let text = read_text(&r.text, r.len);
+    if r.ok != 1 {
+        bail!("{text}");
     }
+    serde_json::from_str(&text)
+        .with_context(|| format!("the supervisor's status is not JSON: {text}"))
 }
 
 /// A request of `kind` with nothing else in it.
@@ -200,10 +250,7 @@ fn swap_law(a: &SwapArgs) -> anyhow::Result<LawId> {
 
 /// The supervisor's status JSON of a stack on this machine.
 pub fn status_json(run_id: &str) -> anyhow::Result<serde_json::Value> {
-    let r = ask(run_id, empty(ControlKind::Status), Duration::from_secs(5))?;
-    let text = read_text(&r.text, r.len);
-    serde_json::from_str(&text)
-        .with_context(|| format!("the supervisor's status is not JSON: {text}"))
+    Session::open(run_id)?.status_json()
 }
 
 /// `supervisor status`: a table, or the supervisor's JSON with `json`.
@@ -350,11 +397,9 @@ pub fn list() -> anyhow::Result<()> {
     );
     for id in ids {
         match ask(&id, empty(ControlKind::Status), Duration::from_secs(1))
-            .ok()
-            .and_then(|r| {
-                serde_json::from_str::<serde_json::Value>(&read_text(&r.text, r.len)).ok()
-            }) {
-            Some(v) => ipc_types::tell!(
+            .and_then(|r| status_of(&r))
+        {
+            Ok(v) => ipc_types::tell!(
                 "{:<34} {:<9} {:>7} {:>6} {:<12} {:>9}  {}",
                 id,
                 field(&v["mode"]),
@@ -364,7 +409,7 @@ pub fn list() -> anyhow::Result<()> {
                 field(&v["uptime_s"]),
                 v["started_unix_s"].as_f64().map_or("-".into(), utc_time),
             ),
-            None => ipc_types::tell!("{id:<34} (not answering)"),
+            Err(e) => ipc_types::tell!("{id:<34} (not answering: {e:#})"),
         }
     }
     Ok(())

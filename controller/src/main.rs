@@ -46,6 +46,13 @@ struct Args {
     /// (`failover.spares`); the joint, law and gains come with the assignment.
     #[arg(long, conflicts_with_all = ["law", "gains", "shadow", "inject"])]
     spare: bool,
+    /// A spare started while the loop runs: its start-up (node, ports, the laws' first
+    /// run) at the lowest priority, so that it never competes with the running chain.
+    /// At launch nothing runs yet, and the launch waits for every spare to connect: a
+    /// spare at the lowest priority then held the whole start for as long as anything
+    /// else kept the CPUs busy (5 s under two CPU hogs).
+    #[arg(long, requires = "spare")]
+    quiet_start: bool,
 }
 
 /// What `--inject KIND` starts before the loop; refused in a build without the
@@ -176,18 +183,20 @@ fn run_spare(
     use ipc_types::os::rt;
     let cfg = RunConfig::load(&args.config)?;
     let key = ipc_types::auth::inherited_key().map_err(anyhow::Error::msg)?;
-    // Its start-up (node, ports, the laws' first run) at the lowest priority, so it
-    // never competes with a running chain (SCHED_IDLE where it can come back from it,
-    // else nice 19); back to the default once it only waits.
-    let idle = rt::can_leave_idle() && rt::set_policy(libc::SCHED_IDLE);
-    if !idle {
-        rt::set_nice(19);
+    // Started while the loop runs: its start-up (node, ports, the laws' first run) at
+    // the lowest priority, so it never competes with the chain (SCHED_IDLE where it can
+    // come back from it, else nice 19); back to the default once it only waits.
+    if args.quiet_start {
+        let idle = rt::can_leave_idle() && rt::set_policy(libc::SCHED_IDLE);
+        if !idle {
+            rt::set_nice(19);
+        }
     }
     if let Some(w) = rt::lock_memory(&cfg) {
         ipc_types::alarm!("{who}: warning: {w}");
     }
     let spare = process::Spare::open(&cfg, args.instance_id)?;
-    if !(rt::set_policy(libc::SCHED_OTHER) && rt::set_nice(0)) {
+    if args.quiet_start && !(rt::set_policy(libc::SCHED_OTHER) && rt::set_nice(0)) {
         ipc_types::alarm!("{who}: warning: could not return to nice 0 (needs root or CAP_SYS_NICE): it runs at nice 19 once assigned");
     }
     ipc_types::os::signals::install_retire();

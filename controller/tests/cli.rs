@@ -20,6 +20,7 @@ fn joint_outside_the_arm_is_refused() {
         .args(["--joint", "5", "--instance-id", "1"])
         .output()
         .unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(

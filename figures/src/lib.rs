@@ -613,23 +613,14 @@ fn miss_rows(dir: &Path, cfg: &RunConfig) -> anyhow::Result<Option<Vec<MissRow>>
     }
     let text =
         std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-    let (Some(kp), Some(kc)) = (
-        header.iter().position(|h| *h == "period"),
-        header.iter().position(|h| *h == "cause"),
-    ) else {
-        bail!("{}: no period/cause columns", path.display());
-    };
+    let missed = ipc_types::run_files::read_misses_csv(&text)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     let mut by_cause: BTreeMap<String, Vec<f64>> = BTreeMap::new();
-    for line in lines {
-        let f: Vec<&str> = line.split(',').collect();
-        if let (Some(p), Some(c)) = (f.get(kp).and_then(|p| p.parse::<f64>().ok()), f.get(kc)) {
-            by_cause
-                .entry(c.to_string())
-                .or_default()
-                .push(p / cfg.rate_hz as f64);
-        }
+    for (period, cause) in missed {
+        by_cause
+            .entry(cause)
+            .or_default()
+            .push(period as f64 / cfg.rate_hz as f64);
     }
     Ok(Some(by_cause.into_iter().collect()))
 }

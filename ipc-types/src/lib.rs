@@ -7,6 +7,8 @@
 //!   parameters, re-exported from `edrm-config`.
 //! - [`messages`], [`services`]: the message layouts and every IPC service of a run.
 //! - [`auth`]: the per-process keys and the tags that authenticate every command.
+//! - [`run_files`]: the columns of a run's text files that other crates read, and
+//!   their readers.
 //! - [`wait`]: the one wait primitive of every process (a listener with a deadline).
 //! - [`os`]: what each process needs from the OS — monotonic time, termination
 //!   signals, real-time set-up, the allocation counter, and output that never panics
@@ -20,6 +22,7 @@ pub use edrm_config::{config, params, presets, MAX_JOINTS};
 pub mod auth;
 pub mod messages;
 pub mod os;
+pub mod run_files;
 pub mod services;
 pub mod spare;
 pub mod wait;

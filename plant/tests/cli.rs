@@ -33,6 +33,7 @@ fn invalid_config_is_refused_by_the_shared_validation() {
         .arg(&path)
         .output()
         .unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("rate_hz = 3000"));
 }

@@ -332,12 +332,12 @@ impl Local {
             services::telemetry(&node, run, false)
         })?;
         let tele = services::subscriber(&tele, 4, "telemetry")?;
-        let events = services::subscriber(
-            &services::events(&node, run, false)?,
-            services::EVENT_HISTORY,
-            "events",
-        )?;
-        let roster = services::roster(&node, run)?
+        // The stack's writer thread creates its events before its telemetry; each is
+        // still waited for, so that a stack that makes them in another order, or a
+        // slow start, is not a bridge that dies at once.
+        let events = retry("opening the events", || services::events(&node, run, false))?;
+        let events = services::subscriber(&events, services::EVENT_HISTORY, "events")?;
+        let roster = retry("opening the roster", || services::roster(&node, run))?
             .subscriber_builder()
             .create()
             .map_err(|e| services::IpcError::new("creating the roster subscriber", e))?;
@@ -491,13 +491,11 @@ fn answer_queries(
                     client::empty(ControlKind::Status),
                     Duration::from_secs(2),
                 )
+                .and_then(|r| client::status_of(&r))
                 .map_err(|e| format!("{e:#}"))
-                .and_then(|r| {
-                    let text = read_text(&r.text, r.len);
-                    let mut v: serde_json::Value =
-                        serde_json::from_str(&text).map_err(|e| e.to_string())?;
+                .map(|mut v| {
                     v["host"] = serde_json::json!(host);
-                    Ok(v.to_string())
+                    v.to_string()
                 })
             }
             // Read when asked: the stack writes it as it starts, beside the bridge.
@@ -652,25 +650,41 @@ fn ask_one(
     first.map_err(|e| anyhow::anyhow!("{host}/{run}: {e}"))
 }
 
-/// `supervisor list --zenoh`: every stack whose bridge answers.
+/// The `(host, run)` of every bridge whose liveliness token `session` learns of. A
+/// query sent as the session opens can come back empty before the bridge or router it
+/// reached has told it of any token (in one CI run a stack one `list` had shown was
+/// missing from the next), so an empty answer is asked again for up to [`DISCOVERY`].
+fn bridges(session: &zenoh::Session) -> anyhow::Result<Vec<(String, String)>> {
+    let t0 = Instant::now();
+    loop {
+        let tokens = session
+            .liveliness()
+            .get("edrm/*/*/alive")
+            .timeout(QUERY_TIMEOUT)
+            .wait()
+            .map_err(zerr("asking for the bridges"))?;
+        let mut stacks = Vec::new();
+        while let Ok(reply) = tokens.recv() {
+            if let Ok(sample) = reply.result() {
+                let parts: Vec<&str> = sample.key_expr().as_str().split('/').collect();
+                if let [_, host, run, _] = parts[..] {
+                    stacks.push((host.to_string(), run.to_string()));
+                }
+            }
+        }
+        if !stacks.is_empty() || t0.elapsed() > DISCOVERY {
+            return Ok(stacks);
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// `supervisor list --zenoh`: every stack whose bridge answers (after up to
+/// [`DISCOVERY`] of asking when none does).
 pub fn list(c: &ZenohClient) -> anyhow::Result<()> {
     let session = client_session(c)?;
     // The bridges reachable, by their liveliness tokens; then each one's status.
-    let tokens = session
-        .liveliness()
-        .get("edrm/*/*/alive")
-        .timeout(QUERY_TIMEOUT)
-        .wait()
-        .map_err(zerr("asking for the bridges"))?;
-    let mut stacks = Vec::new();
-    while let Ok(reply) = tokens.recv() {
-        if let Ok(sample) = reply.result() {
-            let parts: Vec<&str> = sample.key_expr().as_str().split('/').collect();
-            if let [_, host, run, _] = parts[..] {
-                stacks.push((host.to_string(), run.to_string()));
-            }
-        }
-    }
+    let stacks = bridges(&session)?;
     let mut rows: Vec<serde_json::Value> = Vec::new();
     for (host, run) in &stacks {
         match ask_one(&session, host, run, "status", None, QUERY_TIMEOUT)
@@ -683,7 +697,10 @@ pub fn list(c: &ZenohClient) -> anyhow::Result<()> {
     let _ = session.close().wait();
     rows.sort_by_key(|v| (v["host"].to_string(), v["run_id"].to_string()));
     if rows.is_empty() {
-        ipc_types::tell!("no stack answered on zenoh");
+        ipc_types::tell!(
+            "no stack answered on zenoh (asked for {} s)",
+            DISCOVERY.as_secs()
+        );
         return Ok(());
     }
     ipc_types::tell!(

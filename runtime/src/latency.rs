@@ -297,6 +297,7 @@ mod tests {
                 _ => None,
             })
             .collect();
+        let _ = std::fs::remove_dir_all(&dir);
         assert_eq!(tags.len(), l.hops().len());
         assert!(
             tags.contains(&"loop".to_string())

@@ -310,9 +310,7 @@ pub fn longest_burst_not_timer(missed: &[(u64, PeriodStamps, MissCause)]) -> u64
 /// cause, so a scheduler trace of the same run (`perf sched record -k CLOCK_MONOTONIC`)
 /// can be lined up with each miss (see `tools/miss_breakdown.py`).
 pub fn misses_csv(rows: &[(u64, PeriodStamps, MissCause)]) -> String {
-    let mut s = String::from(
-        "period,deadline_ns,wake_ns,publish_ns,ctrl_recv_ns,ctrl_publish_ns,sup_recv_ns,forward_ns,held,cause\n",
-    );
+    let mut s = format!("{}\n", ipc_types::run_files::MISSES_CSV_HEADER);
     for (k, p, c) in rows {
         s.push_str(&format!(
             "{k},{},{},{},{},{},{},{},{},{}\n",
@@ -366,6 +364,17 @@ pub fn periods_csv(stamps: &[PeriodStamps], rate_hz: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn misses_csv_reads_back_as_written() {
+        let rows = [
+            (7, PeriodStamps::default(), MissCause::PlantWake),
+            (12, PeriodStamps::default(), MissCause::PlantWake),
+        ];
+        let read = ipc_types::run_files::read_misses_csv(&misses_csv(&rows)).unwrap();
+        let want: Vec<(u64, String)> = vec![(7, "plant_wake".into()), (12, "plant_wake".into())];
+        assert_eq!(read.into_iter().collect::<Vec<_>>(), want);
+    }
 
     #[test]
     fn periods_csv_has_a_row_per_period_and_leaves_unknown_stamps_empty() {

@@ -408,8 +408,18 @@ pub struct RecordedPeriod {
     pub fates: Vec<String>,
 }
 
-/// A recording read back: what a replay needs (the configuration, the states, the
-/// forwarded periods).
+/// An event read back.
+#[derive(Debug, Clone, Default)]
+pub struct RecordedEvent {
+    /// When the recorder wrote it [ns, CLOCK_MONOTONIC, the states' clock]: at or a
+    /// little after the event
+    pub mono_ns: u64,
+    /// Its text (as in `events.log`)
+    pub text: String,
+}
+
+/// A recording read back: what a replay or a soak's check needs (the configuration,
+/// the states, the forwarded periods, the events).
 #[derive(Debug, Default)]
 pub struct Recording {
     /// The run's configuration (its JSON), from the `config` metadata record
@@ -418,6 +428,8 @@ pub struct Recording {
     pub states: Vec<JointState>,
     /// Every forwarded period
     pub periods: Vec<RecordedPeriod>,
+    /// Every event, in order
+    pub events: Vec<RecordedEvent>,
 }
 
 fn floats(v: &Value) -> Vec<f64> {
@@ -451,10 +463,14 @@ impl Recording {
                 r.config_json = m.metadata.get("json").cloned().unwrap_or_default();
             }
         }
+        // Log times are wall-clock: the states' own stamps give the offset back to
+        // CLOCK_MONOTONIC (one offset for the whole file).
+        let mut offset_ns: Option<u64> = None;
+        let mut event_log_ns = Vec::new();
         for message in mcap::MessageStream::new(&bytes)? {
             let m = message.with_context(|| format!("reading {}", path.display()))?;
             let topic = m.channel.topic.as_str();
-            if topic != "/state" && topic != "/command" {
+            if topic != "/state" && topic != "/command" && topic != "/events" {
                 continue;
             }
             let v: Value = serde_json::from_slice(&m.data)
@@ -472,7 +488,16 @@ impl Recording {
                     fill(&mut s.applied, &v["applied"]);
                     s.applied_seq = v["applied_seq"].as_u64().unwrap_or(0);
                     s.deadline_misses = v["deadline_misses"].as_u64().unwrap_or(0);
+                    s.publish_ns = v["publish_ns"].as_u64().unwrap_or(0);
+                    if offset_ns.is_none() && s.publish_ns > 0 {
+                        offset_ns = Some(m.log_time.saturating_sub(s.publish_ns));
+                    }
                     r.states.push(s);
+                }
+                "/events" => {
+                    let text = v["text"].as_str().unwrap_or("").to_string();
+                    event_log_ns.push(m.log_time);
+                    r.events.push(RecordedEvent { mono_ns: 0, text });
                 }
                 "/command" => r.periods.push(RecordedPeriod {
                     seq: v["seq"].as_u64().unwrap_or(0),
@@ -489,6 +514,10 @@ impl Recording {
                 }),
                 _ => {}
             }
+        }
+        let offset = offset_ns.unwrap_or(0);
+        for (e, log_ns) in r.events.iter_mut().zip(event_log_ns) {
+            e.mono_ns = log_ns.saturating_sub(offset);
         }
         Ok(r)
     }

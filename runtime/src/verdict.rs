@@ -4,7 +4,7 @@
 //! | verdict | exit status |
 //! |---|---|
 //! | `completed`: every period ran, no fault | 0 |
-//! | `completed_with_faults`: every period ran, but the plant's watchdog tripped, a controller died or was declared failed, a joint ran on a standby or the fallback, states were lost, or the miss fraction exceeded `--max-miss-fraction` | 3 |
+//! | `completed_with_faults`: every period ran, but the plant's watchdog tripped, a controller died or was declared failed, a joint ran on a standby or the fallback, states were lost, a scripted swap was refused or had not taken charge by the end, or the miss fraction exceeded `--max-miss-fraction` | 3 |
 //! | `aborted`: the run stopped early on a fault (the plant died or went silent, the stack could not start, …) | 2 |
 //! | `interrupted`: SIGINT / SIGTERM | 130 |
 
@@ -79,6 +79,9 @@ pub struct Facts<'a> {
     pub refused_unrequested_swaps: usize,
     /// Processes not of this stack that opened publishers on the command service
     pub stranger_publishers: Vec<String>,
+    /// Swaps the run asked for itself (scripted, restarts) that had not taken charge
+    /// when it ended, one line each
+    pub unfinished_swaps: &'a [String],
 }
 
 /// The verdict of a run that ran every period.
@@ -123,6 +126,13 @@ pub fn judge(f: &Facts) -> Verdict {
         faults.push(format!(
             "{} scripted swap(s) or restart(s) refused: the replacement failed its vetting (see events.log)",
             f.refused_unrequested_swaps
+        ));
+    }
+    if !f.unfinished_swaps.is_empty() {
+        faults.push(format!(
+            "{} swap(s) the run asked for had not taken charge when it ended: {}",
+            f.unfinished_swaps.len(),
+            f.unfinished_swaps.join("; ")
         ));
     }
     if let Some(max) = f.max_miss_fraction {
@@ -242,5 +252,16 @@ mod tests {
             .iter()
             .any(|f| f.starts_with("joint 1: 0 periods held")));
         assert!(v.faults.iter().any(|f| f.contains("watchdog")));
+        // A swap the run asked for that had not taken charge by the end.
+        let pending = ["joint 0: scripted swap at state 990 (to pbvc2): …".to_string()];
+        let v = judge(&Facts {
+            unfinished_swaps: &pending,
+            ..clean.clone()
+        });
+        assert_eq!(v.ending, Ending::CompletedWithFaults);
+        assert_eq!(
+            v.faults,
+            vec!["1 swap(s) the run asked for had not taken charge when it ended: joint 0: scripted swap at state 990 (to pbvc2): …"]
+        );
     }
 }

@@ -584,8 +584,10 @@ impl Viewers {
     fn open(run_id: &str) -> Result<Viewers, ipc_types::services::IpcError> {
         use ipc_types::services as s;
         let node = s::node(run_id, "telemetry")?;
-        let telemetry = s::publisher(&s::telemetry(&node, run_id, true)?, "telemetry")?;
+        // Events first: viewers (`top`, the bridge) wait for the telemetry and then open
+        // the events once, so the telemetry's presence must imply the events'.
         let events = s::publisher(&s::events(&node, run_id, true)?, "events")?;
+        let telemetry = s::publisher(&s::telemetry(&node, run_id, true)?, "telemetry")?;
         Ok(Viewers {
             _node: node,
             telemetry,

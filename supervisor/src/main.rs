@@ -84,6 +84,32 @@ enum Command {
     /// highest rate the box holds at a stated miss fraction. `--json` for scripts.
     /// Never changes the machine; exits 0 however the box is.
     Doctor(supervisor::bench::doctor::DoctorArgs),
+    /// The chaos run: the stack in realtime (a standby per joint, restarts, a
+    /// recording) with faults at seeded random moments — kill -9 and SIGSTOP/SIGCONT of
+    /// the controllers in charge and of the standbys, swaps (same-law, cross-law, hostile
+    /// gains, a non-executable), a rogue process publishing forged commands, a CPU hog
+    /// beside the chain, plant stalls — then its invariants checked from the run's own
+    /// recording and files: voltages within the limit, every period's input accounted
+    /// for, every fault declared, swaps within their bump bound, a trace row per period,
+    /// nothing left behind. Prints the table of faults and invariants, writes
+    /// OUT/soak.json; exit status 1 if an invariant broke.
+    Soak(soak::SoakArgs),
+    /// (internal) The soak's CPU hog: spins on the chain's core for --ms.
+    #[command(hide = true)]
+    SoakHog {
+        #[arg(long)]
+        ms: u64,
+    },
+    /// (internal) The soak's rogue: forged commands for a joint of a run for --ms.
+    #[command(hide = true)]
+    SoakRogue {
+        #[arg(long)]
+        run_id: String,
+        #[arg(long)]
+        joint: u32,
+        #[arg(long)]
+        ms: u64,
+    },
     /// Replace a joint's controller in a running stack: the new process starts in shadow,
     /// takes over bumplessly at a period boundary once warm, and the old one is retired.
     /// Returns when done, or fails leaving the old controller in charge.
@@ -214,7 +240,8 @@ fn main() -> ExitCode {
         }
         Err(e)
             if e.downcast_ref::<supervisor::commands::ToleranceExceeded>()
-                .is_some() =>
+                .is_some()
+                || e.downcast_ref::<soak::InvariantsBroken>().is_some() =>
         {
             ipc_types::alarm!("supervisor: {e:#}");
             ExitCode::from(1)
@@ -274,6 +301,10 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
                 ipc_types::tell_raw!("{}", supervisor::bench::doctor::table(&d, &args));
             }
             Ok(())
+        }
+        Command::Soak(args) => {
+            ipc_types::os::signals::install();
+            soak::soak(&args).map(|_| ())
         }
         Command::Budget(args) => supervisor::bench::budget::budget_command(&args).map(|_| ()),
         Command::Bench(args) => {
@@ -363,6 +394,17 @@ fn internal(command: Command) -> anyhow::Result<()> {
                 "{}",
                 serde_json::json!({"late_fraction": late, "threshold_us": threshold_us, "p50_us": s.p50_us, "p99_us": s.p99_us, "max_us": s.max_us, "count": s.count})
             );
+            Ok(())
+        }
+        Command::SoakHog { ms } => {
+            ipc_types::os::signals::terminate_with_parent();
+            soak::helpers::hog(ms);
+            Ok(())
+        }
+        Command::SoakRogue { run_id, joint, ms } => {
+            ipc_types::os::signals::terminate_with_parent();
+            let sent = soak::helpers::rogue(&run_id, joint, ms)?;
+            ipc_types::tell!("rogue: sent {sent} forged commands");
             Ok(())
         }
         Command::BenchTopo {

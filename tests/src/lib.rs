@@ -5,8 +5,8 @@
 //! The binaries are the workspace's, next to the test executable (`target/<profile>/`).
 //! `cargo test --workspace` builds them; so that `cargo test -p tests` does not test
 //! stale or missing ones, the first [`bin`] of a test process runs `cargo build
-//! --workspace` for the same profile and features (a no-op after `cargo test
-//! --workspace`).
+//! --workspace --bins --test NAME` for the same profile and features (a no-op after
+//! `cargo test --workspace`).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -15,6 +15,28 @@ use std::time::{Duration, Instant};
 
 static COUNTER: AtomicU32 = AtomicU32::new(0);
 
+/// The cargo arguments that select this test executable's own target: `--test NAME`
+/// for an integration test (`tests/tests/NAME.rs` or `NAME/main.rs`), else `--tests`.
+/// A build that selects a test target resolves features with the dev-dependencies, as
+/// `cargo test` does; without one, proptest's features (getrandom's `std`, under
+/// zenoh's ahash) differ, and the binaries are built a second time, zenoh with them.
+fn own_test_target() -> Vec<String> {
+    let exe = std::env::current_exe().ok();
+    let stem = exe
+        .as_ref()
+        .and_then(|e| e.file_stem()?.to_str().map(str::to_string));
+    let name = stem.and_then(|s| Some(s.rsplit_once('-')?.0.to_string()));
+    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests"));
+    match name {
+        Some(n)
+            if dir.join(format!("{n}.rs")).is_file() || dir.join(&n).join("main.rs").is_file() =>
+        {
+            vec!["--test".into(), n]
+        }
+        _ => vec!["--tests".into()],
+    }
+}
+
 /// Builds the workspace's binaries once per test process, as `cargo test --workspace`
 /// would (same profile, same features), so a `cargo test -p tests` never drives stale
 /// ones. Panics with cargo's own message if the build fails.
@@ -22,8 +44,29 @@ fn build_binaries(profile_dir: &Path) {
     static BUILT: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
     let built = BUILT.get_or_init(|| {
         let mut cmd = Command::new(env!("CARGO"));
-        cmd.args(["build", "--workspace", "--quiet"])
+        cmd.args(["build", "--workspace", "--quiet", "--bins"])
+            .args(own_test_target())
             .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
+        // Without the variables cargo sets for a test's run: build scripts that watch
+        // one (ring's watches CARGO_MANIFEST_DIR) would otherwise see it changed and
+        // rebuild their crates and all above them (with zenoh: 15 minutes, every time).
+        for (k, _) in std::env::vars_os() {
+            let k = k.to_string_lossy();
+            let set_by_cargo_test = k.starts_with("CARGO_PKG_")
+                || k.starts_with("CARGO_BIN_EXE_")
+                || [
+                    "CARGO_MANIFEST_DIR",
+                    "CARGO_MANIFEST_PATH",
+                    "CARGO_CRATE_NAME",
+                    "CARGO_PRIMARY_PACKAGE",
+                    "CARGO_TARGET_TMPDIR",
+                    "CARGO_RUSTC_CURRENT_DIR",
+                ]
+                .contains(&k.as_ref());
+            if set_by_cargo_test {
+                cmd.env_remove(k.as_ref());
+            }
+        }
         match profile_dir.file_name().and_then(|n| n.to_str()) {
             Some("debug") => {}
             Some("release") => {
@@ -122,19 +165,43 @@ pub fn run_id(tag: &str) -> String {
     format!("{t}-{}-{n}", std::process::id())
 }
 
-/// A fresh scratch directory for test `tag`.
+/// A fresh scratch directory for test `tag`: `$TMPDIR/edrm-tests/TAG-PID-N-NANOS`. The
+/// first one of a test process removes those of test processes that are gone, so a
+/// failed test's files stay until the suite runs again and the suite does not fill the
+/// disk run after run (a run of the suite writes some 350 MB there).
 pub fn scratch(tag: &str) -> PathBuf {
+    static PRUNED: std::sync::Once = std::sync::Once::new();
+    let root = std::env::temp_dir().join("edrm-tests");
+    PRUNED.call_once(|| prune_scratch(&root));
     let n = COUNTER.fetch_add(1, Ordering::SeqCst);
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_nanos())
         .unwrap_or(0);
-    let dir = std::env::temp_dir().join(format!(
-        "edrm-tests/{tag}-{}-{n}-{nanos}",
-        std::process::id()
-    ));
+    let dir = root.join(format!("{tag}-{}-{n}-{nanos}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("scratch dir");
     dir
+}
+
+/// Removes the scratch directories under `root` whose test process (the PID in
+/// `TAG-PID-N-NANOS`) no longer exists.
+fn prune_scratch(root: &Path) {
+    let Ok(entries) = std::fs::read_dir(root) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let Some(pid) = name
+            .to_str()
+            .and_then(|n| n.rsplit('-').nth(2))
+            .and_then(|p| p.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
 }
 
 /// Runs the supervisor with `args` to completion.
@@ -523,10 +590,36 @@ pub fn assert_clean(id: &str, pids: &[u32]) {
 /// this run's dead nodes when we look: the condition is waited for (at most 5 s), then
 /// asserted with what is left.
 pub fn assert_no_leftovers(id: &str) {
-    let list = || ipc_types::services::leftovers(id).expect("listing iceoryx2 resources");
-    wait_for(Duration::from_secs(5), || list().is_empty());
-    let left = list();
+    wait_for(Duration::from_secs(5), || leftovers(id).is_empty());
+    let left = leftovers(id);
     assert!(left.is_empty(), "run {id} left {left:?}");
+}
+
+/// What run `id` has in iceoryx2 now (its services and nodes).
+pub fn leftovers(id: &str) -> ipc_types::services::Leftovers {
+    ipc_types::services::leftovers(id).expect("listing iceoryx2 resources")
+}
+
+/// The processes (this one aside) whose command line contains `needle`.
+pub fn pids_naming(needle: &str) -> Vec<u32> {
+    let needle = needle.as_bytes();
+    let Ok(procs) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    procs
+        .flatten()
+        .filter_map(|e| {
+            let pid: u32 = e.file_name().to_str()?.parse().ok()?;
+            let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
+            let names = cmd.windows(needle.len()).any(|w| w == needle);
+            (names && pid != std::process::id()).then_some(pid)
+        })
+        .collect()
+}
+
+/// A command's standard error, as text.
+pub fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
 /// Column `name` of a trace's CSV text.

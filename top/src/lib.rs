@@ -427,6 +427,8 @@ impl LocalFeed {
             }
         };
         let telemetry = services::subscriber(&svc, 4, "telemetry")?;
+        // The stack's writer creates its events before its telemetry (runtime's
+        // `Viewers::open`): they are there now.
         let events = services::subscriber(
             &services::events(&node, run_id, false)?,
             services::EVENT_HISTORY,

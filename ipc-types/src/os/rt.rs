@@ -438,6 +438,29 @@ pub fn leave_shadow(cfg: &RunConfig, role: Role) -> Option<String> {
     }
 }
 
+/// Raises process `pid` (its main thread: a controller's loop) from the idle class a
+/// quiet shadow waits in ([`apply_as_shadow`]) to SCHED_OTHER at nice 0, from outside:
+/// the supervisor does it for a replacement that a busy box leaves no idle time to warm
+/// up in. Needs what [`can_leave_idle`] needs.
+pub fn raise_from_idle(pid: u32) -> std::io::Result<()> {
+    let pid = libc::pid_t::try_from(pid)
+        .ok()
+        .filter(|&p| p > 0)
+        .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: a valid sched_param; sched_setscheduler and setpriority touch no memory of
+    // ours beyond it.
+    let ok = unsafe {
+        libc::sched_setscheduler(pid, libc::SCHED_OTHER, &param) == 0
+            && libc::setpriority(libc::PRIO_PROCESS, pid as libc::id_t, 0) == 0
+    };
+    if ok {
+        Ok(())
+    } else {
+        Err(std::io::Error::last_os_error())
+    }
+}
+
 /// Whether this process locked its memory already ([`lock_memory`]).
 static LOCKED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 

@@ -597,13 +597,16 @@ impl Children {
     }
 
     fn signal_running(&mut self, name: &str, sig: libc::c_int) {
-        for (info, child) in &mut self.procs {
-            if info.name == name {
-                if let Ok(None) = child.try_wait() {
-                    signal_group(info.pid, sig);
-                }
-            }
+        for pid in self.running_pids(name) {
+            signal_group(pid, sig);
         }
+    }
+
+    /// The pids of the children called `name` that have not exited.
+    fn running_pids<'a>(&'a mut self, name: &'a str) -> impl Iterator<Item = u32> + 'a {
+        self.procs.iter_mut().filter_map(move |(info, child)| {
+            (info.name == name && matches!(child.try_wait(), Ok(None))).then_some(info.pid)
+        })
     }
 
     /// Every child that has exited since the last call, removed from the list
@@ -918,7 +921,7 @@ impl super::roles::Procs for Children {
         self.spawn_spare(
             &spec.name,
             &l.exe,
-            &spec.spare_args(&l.cfg_path),
+            &spec.spare_args(&l.cfg_path, background),
             &spec.log(&l.out),
             &spec.key,
             background,
@@ -948,6 +951,10 @@ impl super::roles::Procs for Children {
     }
     fn kill(&mut self, name: &str) {
         Children::kill(self, name);
+    }
+    fn raise(&mut self, name: &str) -> Result<(), String> {
+        let pid = (self.running_pids(name).next()).ok_or_else(|| format!("{name} does not run"))?;
+        ipc_types::os::rt::raise_from_idle(pid).map_err(|e| e.to_string())
     }
 }
 

@@ -215,6 +215,7 @@ fn verdict_of(c: &RunCounters, cfg: &ValidConfig, ending: &Ending) -> Verdict {
                 .filter(|s| s.ports.contains("publisher"))
                 .map(|s| s.describe())
                 .collect(),
+            unfinished_swaps: &rc.unfinished_swaps,
             refused_unrequested_swaps: rc
                 .refused_swaps
                 .iter()

@@ -4,6 +4,10 @@
 use ipc_types::messages::*;
 use ipc_types::services::{self, IpcError, Wake};
 
+/// The server of the run's control service (`supervisor status`, `swap`).
+pub(super) type ControlServer =
+    iceoryx2::port::server::Server<services::Svc, ControlRequest, (), ControlResponse, ()>;
+
 /// The supervisor's ports; the node is the last field so it outlives them on drop.
 pub(super) struct Ports {
     pub(super) state_svc: services::PubSub<JointState>,
@@ -16,8 +20,7 @@ pub(super) struct Ports {
     pub(super) commands: iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>,
     pub(super) to_plant: iceoryx2::port::publisher::Publisher<services::Svc, PlantCommand, ()>,
     pub(super) roster: iceoryx2::port::publisher::Publisher<services::Svc, Roster, ()>,
-    pub(super) control:
-        iceoryx2::port::server::Server<services::Svc, ControlRequest, (), ControlResponse, ()>,
+    pub(super) control: ControlServer,
     pub(super) wake_plant: iceoryx2::port::notifier::Notifier<services::Svc>,
     pub(super) listener: iceoryx2::port::listener::Listener<services::Svc>,
     pub(super) node: services::StackNode,

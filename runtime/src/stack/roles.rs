@@ -35,6 +35,12 @@ pub const REQUESTED: &str = "requested by `supervisor swap`";
 
 /// States a shadow must answer in a row before it may take over.
 pub const WARM_PERIODS: u64 = 10;
+/// A replacement that has not answered [`WARM_PERIODS`] states in a row this many
+/// states after its request is raised from the idle class it warms up in (as root,
+/// shadows wait at SCHED_IDLE so as never to delay the chain: `rt::apply_as_shadow`):
+/// on a box whose cores are busy, idle time never comes, and it would never warm up.
+/// Measured under two CPU hogs (RELIABILITY.md, "Swaps on a busy box").
+pub const RAISE_UNWARMED_AFTER_PERIODS: u64 = 200;
 /// How many periods after the roster is published the switch takes effect.
 pub const SWITCH_LEAD: u64 = 2;
 /// Without `--swap-bump-v`, a replacement's commands over its warm-up may differ from
@@ -58,6 +64,9 @@ pub trait Procs {
     fn terminate(&mut self, name: &str);
     /// Ends child `name` at once (SIGKILL to its process group).
     fn kill(&mut self, name: &str);
+    /// Raises child `name`, a quiet shadow, from the idle class to the normal one
+    /// (`ipc_types::os::rt::raise_from_idle`); why not, if it could not.
+    fn raise(&mut self, name: &str) -> Result<(), String>;
     /// Starts the warm spare `spec` describes (`ControllerSpec::spare`); `background`
     /// while the loop runs (the start must not hold up the caller).
     fn start_spare(&mut self, spec: &ControllerSpec, background: bool) -> anyhow::Result<()>;
@@ -100,9 +109,53 @@ struct SpareSlot {
     retired_by: Option<(usize, Instant)>,
 }
 
-/// How many spares that died unused are replaced; past it the run keeps none (a spare
-/// that keeps dying is a crash loop), and swaps start their processes.
+/// How many spares that died unused are replaced within [`RESPAWN_WINDOW_S`]; one
+/// more within it and the run keeps none (a spare that keeps dying is a crash loop),
+/// and swaps start their processes.
 pub const MAX_SPARE_RESPAWNS: u64 = 3;
+
+/// The window of the crash-loop guards [s of states]: a fourth loss of a joint's
+/// standby (or of a spare) within it ends the replacements; losses further apart are
+/// replaced however many there are, as a run of days meets more than three transient
+/// ones (systemd's `StartLimitBurst`/`StartLimitIntervalSec`, in states).
+pub const RESPAWN_WINDOW_S: u64 = 10;
+
+/// A crash-loop guard: the states of the last losses, and how many within how many
+/// states it replaces.
+#[derive(Debug, Clone)]
+struct LossWindow {
+    /// The states of the last `max + 1` losses, oldest first
+    at: std::collections::VecDeque<u64>,
+    /// Losses replaced within the window
+    max: u64,
+    /// [`RESPAWN_WINDOW_S`] in states
+    window: u64,
+}
+
+impl LossWindow {
+    fn new(max: u64, rate_hz: u32) -> Self {
+        LossWindow {
+            at: std::collections::VecDeque::new(),
+            max,
+            window: RESPAWN_WINDOW_S * rate_hz as u64,
+        }
+    }
+
+    /// Notes a loss at state `seq`: how many fell within the window (this one
+    /// included), and whether it is replaced (at most `max` of them).
+    fn note(&mut self, seq: u64) -> (u64, bool) {
+        self.at.push_back(seq);
+        while self.at.len() as u64 > self.max + 1 {
+            self.at.pop_front();
+        }
+        let n = self
+            .at
+            .iter()
+            .filter(|&&s| seq.saturating_sub(s) < self.window)
+            .count() as u64;
+        (n, n <= self.max)
+    }
+}
 
 /// One controller process.
 #[derive(Debug, Clone)]
@@ -135,6 +188,10 @@ enum ShadowKind {
         first_answer_ms: Option<f64>,
         /// When it passed its vetting [ms after the request]
         vetted_ms: Option<f64>,
+        /// Once it was due to be raised from the idle class
+        /// ([`RAISE_UNWARMED_AFTER_PERIODS`]): whether it was (not where shadows never
+        /// wait there, nor when the raise failed)
+        raised: Option<bool>,
     },
     Standby,
 }
@@ -143,6 +200,9 @@ enum ShadowKind {
 struct JointRoles {
     active: Option<Instance>,
     shadow: Option<(Instance, ShadowKind)>,
+    /// The shadow's silence as housekeeping saw it: its id, whether it has answered
+    /// yet, and the longest silence since its last answer [states]
+    shadow_watch: (u64, bool, u64),
     /// A switch to the shadow scheduled for this state
     switch_at: Option<u64>,
     /// Consecutive periods without a controller in charge
@@ -152,9 +212,29 @@ struct JointRoles {
     silent: u64,
     /// The instance `silent` counts for
     silent_of: u64,
+    /// Consecutive periods it did not answer, fair or not (for the "answered again"
+    /// event)
+    unanswered: u64,
     /// The failover (index in `counters.failover_records`) whose new standby has not
     /// answered yet
     standby_record: Option<usize>,
+}
+
+impl JointRoles {
+    /// A joint whose controller in charge is `active`, with nothing else yet.
+    fn with(active: Instance) -> Self {
+        JointRoles {
+            silent_of: active.id,
+            active: Some(active),
+            shadow: None,
+            switch_at: None,
+            held: 0,
+            silent: 0,
+            unanswered: 0,
+            shadow_watch: (0, false, 0),
+            standby_record: None,
+        }
+    }
 }
 
 /// Milliseconds since `t`.
@@ -198,6 +278,9 @@ pub struct SwapRecord {
     pub bump_bound_v: f64,
     /// The new controller was a warm spare (else a process started for the swap)
     pub from_spare: bool,
+    /// It had not warmed up [`RAISE_UNWARMED_AFTER_PERIODS`] states after the request
+    /// and was raised from the idle class
+    pub raised_from_idle: bool,
     /// Request → the new controller's first answer as a shadow [ms]
     pub first_answer_ms: f64,
     /// Request → vetted (the switch scheduled, `SWITCH_LEAD` states ahead) [ms]
@@ -286,11 +369,19 @@ pub struct RoleCounters {
     pub started_without_spare: u64,
     /// Every decision, in order, as logged
     pub events: Vec<String>,
+    /// The swaps the run asked for itself (scripted, restarts) that had not taken
+    /// charge when it ended, one line each ([`Roles::unfinished_swaps`]): a fault
+    pub unfinished_swaps: Vec<String>,
 }
 
-/// How many lost standbys of one joint are replaced; past it the joint runs without one
-/// (a standby that keeps dying is a crash loop, not redundancy).
+/// How many lost standbys of one joint are replaced within [`RESPAWN_WINDOW_S`]; one
+/// more within it and the joint runs without one (a standby that keeps dying is a crash
+/// loop, not redundancy).
 pub const MAX_STANDBY_RESPAWNS: u64 = 3;
+
+/// Periods a controller in charge (or a standby, in states) must have been silent for
+/// its next answer to be an event ("answered again"): an outage, not one late wake-up.
+pub const OUTAGE_NOTICE_PERIODS: u64 = 5;
 
 /// A warm replacement's vetting.
 enum Vetting {
@@ -328,6 +419,9 @@ pub struct Roles {
     spares: Vec<SpareSlot>,
     /// How many the run keeps
     spares_wanted: usize,
+    /// The crash-loop guards: the spares' losses, and each joint's standby losses
+    spare_loss_window: LossWindow,
+    standby_loss_windows: Vec<LossWindow>,
     /// Retired controllers a completed swap waits on (name, index in
     /// `counters.swaps`, its request time): `old_gone_ms` when they exit
     retiring_of_swap: Vec<(String, usize, Instant)>,
@@ -362,23 +456,15 @@ impl Roles {
                 let id = first.id;
                 roster.active[j] = id;
                 roster.prev_active[j] = id;
-                JointRoles {
-                    active: Some(Instance {
-                        id,
-                        law: cfg.law_of(j),
-                        name: first.name,
-                        key: first.key,
-                        exe: cfg.joints[j].exec.clone(),
-                        gains: cfg.joints[j].exec_gains.clone(),
-                        in_spare: false,
-                    }),
-                    shadow: None,
-                    switch_at: None,
-                    held: 0,
-                    silent: 0,
-                    silent_of: id,
-                    standby_record: None,
-                }
+                JointRoles::with(Instance {
+                    id,
+                    law: cfg.law_of(j),
+                    name: first.name,
+                    key: first.key,
+                    exe: cfg.joints[j].exec.clone(),
+                    gains: cfg.joints[j].exec_gains.clone(),
+                    in_spare: false,
+                })
             })
             .collect();
         let mut swaps_due: Vec<(u64, usize, LawKind, Option<std::path::PathBuf>)> = cfg
@@ -407,6 +493,8 @@ impl Roles {
             events: None,
             spares: Vec::new(),
             spares_wanted: cfg.spares(),
+            spare_loss_window: LossWindow::new(MAX_SPARE_RESPAWNS, cfg.rate_hz),
+            standby_loss_windows: vec![LossWindow::new(MAX_STANDBY_RESPAWNS, cfg.rate_hz); n],
             retiring_of_swap: Vec::new(),
             retire_due: Vec::new(),
             counters: RoleCounters {
@@ -644,16 +732,16 @@ impl Roles {
         }
     }
 
-    /// Spare `name` is gone before it was used (`what` happened): a fault; replaced up
-    /// to [`MAX_SPARE_RESPAWNS`] times, then the run keeps none.
+    /// Spare `name` is gone before it was used (`what` happened): a fault; replaced
+    /// unless it is the fourth loss within [`RESPAWN_WINDOW_S`], then the run keeps none.
     fn spare_lost(&mut self, name: &str, what: &str, seq: u64) {
         self.counters.spare_losses += 1;
-        let n = self.counters.spare_losses;
-        let next = if n <= MAX_SPARE_RESPAWNS {
-            format!("starting a new one ({n} of {MAX_SPARE_RESPAWNS} replacements)")
+        let (n, replaced) = self.spare_loss_window.note(seq);
+        let next = if replaced {
+            format!("starting a new one ({n} of {MAX_SPARE_RESPAWNS} replacements within {RESPAWN_WINDOW_S} s)")
         } else {
             self.spares_wanted = 0;
-            format!("{MAX_SPARE_RESPAWNS} were replaced already: the run keeps no spares, swaps start their processes")
+            format!("{n} were lost within {RESPAWN_WINDOW_S} s, a crash loop: the run keeps no spares, swaps start their processes")
         };
         self.log(format!("FAULT: spare {name} {what} at state {seq}; {next}"));
     }
@@ -767,9 +855,87 @@ impl Roles {
                 from_spare,
                 first_answer_ms: None,
                 vetted_ms: None,
+                raised: None,
             },
         ));
         Ok(id)
+    }
+
+    /// The swaps the run asked for itself that had not taken charge by state `end_seq`
+    /// (the run's end): a replacement still warming up (not a `supervisor swap`'s: its
+    /// client is told), and scripted swaps not started (their joint's previous
+    /// replacement was still warming up, or their state never came).
+    pub fn unfinished_swaps(&self, end_seq: u64) -> Vec<String> {
+        let mut out = Vec::new();
+        for (j, jr) in self.joints.iter().enumerate() {
+            if let Some((
+                inst,
+                ShadowKind::Replacement {
+                    reason,
+                    requested_seq,
+                    ..
+                },
+            )) = &jr.shadow
+            {
+                if reason != REQUESTED {
+                    out.push(format!(
+                        "joint {j}: {reason} (to {}): {} was still warming up since state {requested_seq}",
+                        inst.law.name(),
+                        inst.name
+                    ));
+                }
+            }
+        }
+        for (at, j, law, _) in self.swaps_due.iter().rev() {
+            let why = if *at > end_seq {
+                format!("its state never came (the run ended at state {end_seq})")
+            } else {
+                "its joint's previous replacement was still warming up".to_string()
+            };
+            out.push(format!(
+                "joint {j}: scripted swap at state {at} (to {}): not started, {why}",
+                LawId::from(*law).name()
+            ));
+        }
+        out
+    }
+
+    /// Raises each replacement that has not warmed up [`RAISE_UNWARMED_AFTER_PERIODS`]
+    /// states after its request out of the idle class (once; an event either way).
+    fn raise_unwarmed(&mut self, procs: &mut dyn Procs, gate: &Gate, seq: u64) {
+        for j in 0..self.joints.len() {
+            let Some((
+                inst,
+                ShadowKind::Replacement {
+                    requested_seq,
+                    raised,
+                    ..
+                },
+            )) = &mut self.joints[j].shadow
+            else {
+                continue;
+            };
+            let due = seq >= *requested_seq + RAISE_UNWARMED_AFTER_PERIODS;
+            if raised.is_some() || !due || gate.shadow_streak(j) >= WARM_PERIODS {
+                continue;
+            }
+            if !ipc_types::os::rt::can_leave_idle() {
+                *raised = Some(false);
+                continue; // its shadows never wait in the idle class
+            }
+            let name = inst.name.clone();
+            let result = procs.raise(&name);
+            *raised = Some(result.is_ok());
+            let msg = match result {
+                Ok(()) => format!(
+                    "joint {j}: replacement {name} had not answered {WARM_PERIODS} states in a row by state {seq} ({RAISE_UNWARMED_AFTER_PERIODS} after its request): raised from the idle class to the normal one (this box leaves a shadow no idle time)"
+                ),
+                Err(e) => format!(
+                    "joint {j}: replacement {name} had not answered {WARM_PERIODS} states in a row by state {seq}; raising it from the idle class failed: {e}"
+                ),
+            };
+            self.log(msg);
+        }
     }
 
     /// Starts the scripted swaps due by state `seq`, in order; one for a joint whose
@@ -784,6 +950,7 @@ impl Roles {
         seq: u64,
     ) -> anyhow::Result<()> {
         self.tell_retired(procs);
+        self.raise_unwarmed(procs, gate, seq);
         for j in 0..self.joints.len() {
             if std::mem::take(&mut self.standby_due[j]) && self.joints[j].shadow.is_none() {
                 self.start_standby(procs, gate, j)?;
@@ -1020,6 +1187,7 @@ impl Roles {
             from_spare,
             first_answer_ms,
             vetted_ms,
+            raised,
         } = kind
         {
             let ms = ms_since(requested_at);
@@ -1042,6 +1210,7 @@ impl Roles {
                 warm_up_max_bump_v: vet.bump_v(),
                 bump_bound_v: bound,
                 from_spare,
+                raised_from_idle: raised == Some(true),
                 first_answer_ms: first_answer_ms.unwrap_or(ms),
                 vetted_ms: vetted_ms.unwrap_or(ms),
                 old_gone_ms: None,
@@ -1091,11 +1260,22 @@ impl Roles {
             if jr.silent_of != id {
                 jr.silent_of = id;
                 jr.silent = 0;
+                jr.unanswered = 0;
             }
             if gate.own_answer(j) {
-                jr.silent = 0;
+                if jr.unanswered >= OUTAGE_NOTICE_PERIODS {
+                    let (name, silent) =
+                        (jr.active.as_ref().map(|a| a.name.clone()), jr.unanswered);
+                    self.log(format!(
+                        "joint {j}: {} answered again at state {seq} after {silent} periods without an answer of its own",
+                        name.unwrap_or_default()
+                    ));
+                }
+                self.joints[j].silent = 0;
+                self.joints[j].unanswered = 0;
                 continue;
             }
+            jr.unanswered += 1;
             if !fair {
                 continue;
             }
@@ -1265,6 +1445,37 @@ impl Roles {
         Ok(true)
     }
 
+    /// Realtime housekeeping: a shadow that had answered, then went silent for
+    /// [`OUTAGE_NOTICE_PERIODS`] states or more (stopped, starved) and answers again
+    /// is an event, with the length of its silence. A shadow still starting is not.
+    pub fn watch_shadow(&mut self, gate: &Gate, joint: usize, seq: u64) {
+        let id = gate.shadow(joint);
+        let silent = gate.shadow_silent_states(joint);
+        let w = &mut self.joints[joint].shadow_watch;
+        if w.0 != id {
+            *w = (id, false, 0);
+        }
+        if id == 0 {
+            return;
+        }
+        if silent > 0 {
+            w.2 = w.2.max(silent);
+            return;
+        }
+        let (heard, peak) = (w.1, w.2);
+        *w = (id, true, 0);
+        if heard && peak >= OUTAGE_NOTICE_PERIODS {
+            let name = self.joints[joint]
+                .shadow
+                .as_ref()
+                .map(|s| s.0.name.clone())
+                .unwrap_or_default();
+            self.log(format!(
+                "joint {joint}: shadow {name} answered again by state {seq} after {peak} states without an answer"
+            ));
+        }
+    }
+
     /// The shadow of `joint` (0 = none).
     pub fn shadow_id(&self, joint: usize) -> u64 {
         self.joints[joint]
@@ -1275,15 +1486,16 @@ impl Roles {
     }
 
     /// Joint `j`'s standby `name` is gone while its controller is in charge: redundancy
-    /// lost, a fault; it is replaced, up to [`MAX_STANDBY_RESPAWNS`] times.
+    /// lost, a fault; it is replaced unless it is the fourth loss within
+    /// [`RESPAWN_WINDOW_S`] (a crash loop).
     fn standby_lost(&mut self, j: usize, name: &str, status: &str, seq: u64) {
         self.counters.standby_losses[j] += 1;
-        let lost = self.counters.standby_losses[j];
-        let next = if lost <= MAX_STANDBY_RESPAWNS {
+        let (lost, replaced) = self.standby_loss_windows[j].note(seq);
+        let next = if replaced {
             self.standby_again(j);
-            format!("starting a new one ({lost} of {MAX_STANDBY_RESPAWNS} replacements)")
+            format!("starting a new one ({lost} of {MAX_STANDBY_RESPAWNS} replacements within {RESPAWN_WINDOW_S} s)")
         } else {
-            format!("{MAX_STANDBY_RESPAWNS} replacements were lost already: the joint runs without a standby")
+            format!("{lost} were lost within {RESPAWN_WINDOW_S} s, a crash loop: the joint runs without a standby")
         };
         self.log(format!(
             "joint {j}: FAULT: standby {name} lost ({status}) at state {seq}; {next}"
@@ -1447,6 +1659,7 @@ mod tests {
         started: Vec<ControllerSpec>,
         terminated: Vec<String>,
         killed: Vec<String>,
+        raised: Vec<String>,
         spares: Vec<ControllerSpec>,
         assigned: Vec<(String, ControllerSpec, String)>,
         recycled: Vec<(String, String)>,
@@ -1462,6 +1675,10 @@ mod tests {
         }
         fn kill(&mut self, name: &str) {
             self.killed.push(name.to_string());
+        }
+        fn raise(&mut self, name: &str) -> Result<(), String> {
+            self.raised.push(name.to_string());
+            Ok(())
         }
         fn start_spare(&mut self, spec: &ControllerSpec, _background: bool) -> anyhow::Result<()> {
             self.spares.push(spec.clone());
@@ -1532,21 +1749,32 @@ mod tests {
         let _ = gate.assemble(&mut Limiter::new(&[40.0, 40.0]));
     }
 
+    /// Asks at state 0 for `joint` to swap to law (33) for `reason`; the replacement's
+    /// id.
+    fn swap_to_pbvc2(
+        r: &mut Roles,
+        p: &mut FakeProcs,
+        gate: &mut Gate,
+        joint: usize,
+        reason: &str,
+    ) -> u64 {
+        r.request_swap(
+            p,
+            gate,
+            joint,
+            LawKind::Pbvc2.into(),
+            0,
+            reason.into(),
+            None,
+            None,
+        )
+        .unwrap()
+    }
+
     #[test]
     fn a_swap_starts_a_shadow_that_takes_over_once_warm_and_retires_the_old() {
         let (mut r, mut gate, mut p) = setup(|_| {});
-        let id = r
-            .request_swap(
-                &mut p,
-                &mut gate,
-                0,
-                LawKind::Pbvc2.into(),
-                0,
-                "test".into(),
-                None,
-                None,
-            )
-            .unwrap();
+        let id = swap_to_pbvc2(&mut r, &mut p, &mut gate, 0, "test");
         assert_eq!(id, 3, "the first free id after instances 1 and 2");
         assert_eq!(p.started.len(), 1);
         assert!(p.started[0].shadow && p.started[0].name == "controller-0.r3");
@@ -1577,7 +1805,9 @@ mod tests {
         }
         assert_eq!(switched_at, Some(WARM_PERIODS + SWITCH_LEAD));
         assert_eq!(p.terminated, vec!["controller-0".to_string()]);
+        assert!(p.raised.is_empty(), "warm at once: left in the idle class");
         let rec = &r.counters.swaps[0];
+        assert!(!rec.raised_from_idle);
         assert_eq!((rec.from_instance, rec.to_instance), (Some(1), 3));
         assert_eq!(rec.active_from_seq, WARM_PERIODS + SWITCH_LEAD);
         // The old one's exit is a retirement, not a death.
@@ -1585,6 +1815,56 @@ mod tests {
             .on_exit(&mut p, &mut gate, "controller-0", "exit status: 3", 40)
             .unwrap());
         assert_eq!(r.counters.controller_deaths, vec![0, 0]);
+    }
+
+    #[test]
+    fn a_replacement_that_cannot_warm_up_is_raised_from_the_idle_class_once_then_takes_over() {
+        let (mut r, mut gate, mut p) = setup(|_| {});
+        let id = swap_to_pbvc2(&mut r, &mut p, &mut gate, 0, "test");
+        // As on a busy box: the shadow answers 5 states of every 7, never
+        // WARM_PERIODS in a row, until it is raised; then every state.
+        let root = ipc_types::os::rt::can_leave_idle();
+        let mut raised_at = None;
+        for seq in 0..RAISE_UNWARMED_AFTER_PERIODS + 40 {
+            gate.open(seq);
+            r.on_open(&mut gate, seq).unwrap();
+            let active0 = r.roster().active_for(seq, 0);
+            answer(&mut gate, &r, &p, seq, 0, active0, 1.0);
+            if raised_at.is_some() || seq % 7 < 5 {
+                answer(&mut gate, &r, &p, seq, 0, id, 1.0);
+            }
+            answer(&mut gate, &r, &p, seq, 1, 2, 2.0);
+            forward(&mut gate);
+            r.start_due_swaps(&mut p, &mut gate, seq).unwrap();
+            if raised_at.is_none()
+                && (!p.raised.is_empty() || (!root && seq == RAISE_UNWARMED_AFTER_PERIODS))
+            {
+                raised_at = Some(seq);
+            }
+            if seq < RAISE_UNWARMED_AFTER_PERIODS {
+                assert_eq!(r.shadow_id(0), id, "state {seq}: still a shadow, not warm");
+            }
+        }
+        assert_eq!(raised_at, Some(RAISE_UNWARMED_AFTER_PERIODS));
+        // Once, and only where shadows wait in the idle class (as root).
+        let want: Vec<String> = if root {
+            vec!["controller-0.r3".into()]
+        } else {
+            vec![]
+        };
+        assert_eq!(p.raised, want);
+        assert_eq!(r.shadow_id(0), 0, "warm once raised: in charge");
+        let rec = &r.counters.swaps[0];
+        assert_eq!(rec.to_instance, id);
+        assert_eq!(rec.raised_from_idle, root, "raised only as root");
+        // Warm WARM_PERIODS answers in a row after the raise at the latest (its streak
+        // may have begun before), in charge SWITCH_LEAD states after that.
+        let from = rec.active_from_seq;
+        let latest = RAISE_UNWARMED_AFTER_PERIODS + 1 + WARM_PERIODS + SWITCH_LEAD;
+        assert!(
+            from > RAISE_UNWARMED_AFTER_PERIODS && from <= latest,
+            "in charge from {from}"
+        );
     }
 
     #[test]
@@ -1775,7 +2055,7 @@ mod tests {
     }
 
     #[test]
-    fn a_spare_that_dies_unused_is_replaced_three_times_then_none() {
+    fn a_spare_that_dies_unused_is_replaced_three_times_in_the_window_then_none() {
         let (mut r, mut gate, mut p) = setup(|c| c.failover.spares = Some(1));
         r.start_spares(&mut p, false);
         for k in 0..=MAX_SPARE_RESPAWNS {
@@ -1798,6 +2078,33 @@ mod tests {
             .contains("the run keeps no spares"));
     }
 
+    #[test]
+    fn losses_further_apart_than_the_window_are_replaced_however_many() {
+        let (mut r, mut gate, mut p) = setup(|c| c.failover.spares = Some(1));
+        r.start_spares(&mut p, false);
+        let window = RESPAWN_WINDOW_S * 1000;
+        // Losses every half window: never more than 2 within one window.
+        for k in 0..10u64 {
+            let name = p.spares.last().unwrap().name.clone();
+            let seq = 5 + k * window / 2;
+            r.on_exit(&mut p, &mut gate, &name, "exit status: 2", seq)
+                .unwrap();
+            r.start_due_swaps(&mut p, &mut gate, seq).unwrap();
+        }
+        assert_eq!(r.counters.spare_losses, 10);
+        assert_eq!(p.spares.len(), 11, "the first and 10 more");
+        assert_eq!(r.spares().count(), 1);
+        // Then 4 within one window: a crash loop.
+        for k in 0..=MAX_SPARE_RESPAWNS {
+            let name = p.spares.last().unwrap().name.clone();
+            let seq = 10 * window + k;
+            r.on_exit(&mut p, &mut gate, &name, "exit status: 2", seq)
+                .unwrap();
+            r.start_due_swaps(&mut p, &mut gate, seq).unwrap();
+        }
+        assert_eq!(r.spares().count(), 0);
+    }
+
     /// What the controller in charge answers: a ramp of 0.1 V a period up to 20 V.
     fn ramp(seq: u64) -> f64 {
         (0.1 * seq as f64).min(20.0)
@@ -1807,17 +2114,7 @@ mod tests {
     /// controller in charge answers [`ramp`].
     fn swap_with(bump_v: Option<f64>, shadow: impl Fn(u64) -> f64) -> (Roles, FakeProcs) {
         let (mut r, mut gate, mut p) = setup(|c| c.failover.swap_bump_v = bump_v);
-        r.request_swap(
-            &mut p,
-            &mut gate,
-            0,
-            LawKind::Pbvc2.into(),
-            0,
-            REQUESTED.into(),
-            None,
-            None,
-        )
-        .unwrap();
+        swap_to_pbvc2(&mut r, &mut p, &mut gate, 0, REQUESTED);
         for seq in 0..MAX_WARM_PERIODS + 30 {
             gate.open(seq);
             r.on_open(&mut gate, seq).unwrap();
@@ -2072,5 +2369,32 @@ mod tests {
             .on_exit(&mut p, &mut gate, "controller-1.r3", "exit status: 3", 510)
             .unwrap());
         assert_eq!(r.counters.controller_deaths, vec![0, 0]);
+    }
+
+    #[test]
+    fn scripted_swaps_that_have_not_taken_charge_are_listed_and_a_requested_one_is_not() {
+        let swap = |at_s: f64, joint: usize, law: LawKind| ipc_types::config::ScriptedSwap {
+            exec: None,
+            at_s,
+            joint,
+            law,
+        };
+        let (mut r, mut gate, mut p) = setup(|c| {
+            c.swaps = vec![swap(0.01, 0, LawKind::Pbvc2), swap(0.02, 0, LawKind::Pbvc1)];
+        });
+        // Joint 1: a `supervisor swap` still warming up (its client is told, not the
+        // verdict).
+        swap_to_pbvc2(&mut r, &mut p, &mut gate, 1, REQUESTED);
+        // Joint 0's replacement never answers: the second scripted swap waits behind it.
+        for seq in 0..30 {
+            r.start_due_swaps(&mut p, &mut gate, seq).unwrap();
+        }
+        assert_eq!(
+            r.unfinished_swaps(30),
+            vec![
+                "joint 0: scripted swap at state 10 (to pbvc2): controller-0.r4 was still warming up since state 10".to_string(),
+                "joint 0: scripted swap at state 20 (to pbvc1): not started, its joint's previous replacement was still warming up".to_string(),
+            ]
+        );
     }
 }

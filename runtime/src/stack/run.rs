@@ -199,8 +199,9 @@ impl<'a> Loop<'a> {
 
     /// The loop's counts, stamps and rows for the end of the run (the loop, its ports
     /// and remaining children are dropped).
-    pub(super) fn report(self) -> LoopReport {
+    pub(super) fn report(mut self) -> LoopReport {
         let n = self.cfg.joints();
+        self.roles.counters.unfinished_swaps = self.roles.unfinished_swaps(self.recorded);
         LoopReport {
             recorded: self.recorded,
             rows: self.rows,
@@ -397,6 +398,8 @@ impl<'a> Loop<'a> {
         let limit = (SHADOW_SILENCE.as_secs_f64() * self.cfg.rate_hz as f64) as u64;
         let mut changed = false;
         for j in 0..self.cfg.joints() {
+            self.roles
+                .watch_shadow(&self.gate, j, self.expected.saturating_sub(1));
             let silent = self.gate.shadow_silent_states(j);
             if silent < limit {
                 continue;

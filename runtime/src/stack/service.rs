@@ -53,6 +53,31 @@ fn respond(req: &Request, ok: bool, started: Instant, text: &str) {
     }
 }
 
+/// During the launch, before the loop runs: every request is answered at once as not
+/// yet possible, so a client learns that the stack is starting (and a swap that it
+/// changed nothing) instead of waiting for its own timeout. `since`: the launch's start.
+pub(super) fn answer_while_starting(
+    control: &super::ports::ControlServer,
+    run_id: &str,
+    since: Instant,
+) -> anyhow::Result<()> {
+    while let Some(req) = control.receive().context("receiving control requests")? {
+        let started = Instant::now();
+        let starting = format!(
+            "run {run_id} is starting ({:.1} s so far: its processes are connecting)",
+            since.elapsed().as_secs_f64()
+        );
+        let text = match ControlKind::from_code(req.kind) {
+            Some(ControlKind::Swap) => {
+                format!("refused: {starting}; nothing was changed; ask again once it runs")
+            }
+            _ => format!("{starting}; ask again in a moment"),
+        };
+        respond(&req, false, started, &text);
+    }
+    Ok(())
+}
+
 /// Why `--gains spec` for `law` cannot run, if it cannot: the rules of a run's start
 /// (names, numbers, ranges and magnitude bounds, the paper's stability conditions), so a
 /// swap can never bring gains a run would have refused.
@@ -126,7 +151,17 @@ impl Loop<'_> {
                 }
                 Some(ControlKind::Swap) => match SwapAsk::read(&c) {
                     Some(ask) => self.start_swap(ask, req, started),
-                    None => respond(&req, false, started, "refused: a text field of the request is longer than its field or not UTF-8; the current controller stays in charge"),
+                    None => {
+                        let why =
+                            "a text field of the request is longer than its field or not UTF-8";
+                        self.roles.log(format!("swap request refused: {why}"));
+                        respond(
+                            &req,
+                            false,
+                            started,
+                            &format!("refused: {why}; the current controller stays in charge"),
+                        )
+                    }
                 },
                 None => respond(
                     &req,
@@ -280,6 +315,12 @@ impl Loop<'_> {
             )
         };
         if let Some(why) = self.refusal(&ask) {
+            // Refused before anything started: an event too, for whoever audits the
+            // run (the client has its answer).
+            self.roles.log(format!(
+                "joint {}: swap request refused: {why}; the current controller stays in charge",
+                ask.joint
+            ));
             return refuse(&why);
         }
         let Some(law) = ask.law.clone() else {

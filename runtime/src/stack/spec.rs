@@ -112,15 +112,20 @@ impl ControllerSpec {
         format!("controller-spare{id}")
     }
 
-    /// A spare's command line, reading the run's configuration from `cfg_path`.
-    pub fn spare_args(&self, cfg_path: &Path) -> Vec<String> {
-        vec![
+    /// A spare's command line, reading the run's configuration from `cfg_path`; with
+    /// `quiet_start` (the loop is running) it opens its ports at the lowest priority.
+    pub fn spare_args(&self, cfg_path: &Path, quiet_start: bool) -> Vec<String> {
+        let mut a = vec![
             "--config".into(),
             cfg_path.display().to_string(),
             "--spare".into(),
             "--instance-id".into(),
             self.id.to_string(),
-        ]
+        ];
+        if quiet_start {
+            a.push("--quiet-start".into());
+        }
+        a
     }
 
     /// The child name of a later controller (see [`ControllerSpec::shadow`]).

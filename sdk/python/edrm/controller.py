@@ -159,6 +159,13 @@ class Setup:
 _stop = False
 
 
+def _interrupted(e: Exception) -> bool:
+    """Whether iceoryx2 raised ``e`` because a signal interrupted its call: its
+    bindings raise their own error types (a receive's, a wait's) whose text is
+    ``InterruptSignal``, and the Python handler may not have run yet."""
+    return type(e).__name__ == "InterruptSignal" or str(e) == "InterruptSignal"
+
+
 def _on_term(_sig, _frame):
     global _stop
     _stop = True
@@ -342,15 +349,7 @@ class _Loop:
             ctypes.pointer(newest)[0] = s.payload().contents
             del s
         if newest is None and not _stop:
-            try:
-                io.listener.timed_wait(io.wait_slice)
-            except Exception as e:  # noqa: BLE001 - only an interrupted wait is not an error
-                # iceoryx2 raises InterruptSignal when a signal (the supervisor's SIGTERM
-                # that retires this controller) interrupts the wait; the handler sets
-                # _stop and the loop ends as a retirement (exit 3, counters written).
-                # Seen once in 5 runs of the swap test as an error exit without counters.
-                if type(e).__name__ != "InterruptSignal" and not _stop:
-                    raise
+            io.listener.timed_wait(io.wait_slice)
         return newest
 
 
@@ -432,17 +431,27 @@ def _start(a, about: Description, build: Callable[[Setup], Law]) -> dict:
     notify = cfg.get("wake") != "poll"
     last_seq = None
     while True:
-        state = lp.newest_state(io)
-        if state is None:
-            if _stop:
+        try:
+            state = lp.newest_state(io)
+            if state is None:
+                if _stop:
+                    break
+                continue
+            recv_ns = time.monotonic_ns()
+            if state.is_final():
+                lp.counters["saw_final"] = True
                 break
-            continue
-        recv_ns = time.monotonic_ns()
-        if state.is_final():
-            lp.counters["saw_final"] = True
-            break
-        if last_seq is not None and state.seq <= last_seq:
-            continue
-        last_seq = state.seq
-        lp.answer(io, state, recv_ns, notify)
+            if last_seq is not None and state.seq <= last_seq:
+                continue
+            last_seq = state.seq
+            lp.answer(io, state, recv_ns, notify)
+        except Exception as e:  # noqa: BLE001 - only an interrupted call, or one after SIGTERM, is a stop
+            # Any iceoryx2 call (the wait, a receive, a send) raises InterruptSignal when
+            # the supervisor's SIGTERM (a retirement) arrives during it: the loop ends as
+            # a retirement, counters written (exit 3). Caught only at the wait and only
+            # by type, it was an error exit without counters in 1 of 5 runs of the swap
+            # test, and then in a CI run ("error: InterruptSignal", no controller.N.json).
+            if _interrupted(e) or _stop:
+                break
+            raise
     return lp.counters

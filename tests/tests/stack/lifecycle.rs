@@ -171,3 +171,68 @@ fn live_swap_status_and_list_talk_to_the_running_supervisor() {
     let none = supervisor(&["status", "--run-id", &id]);
     assert!(String::from_utf8_lossy(&none.stderr).contains("supervisor list"));
 }
+
+/// A stack still starting (joint 1's controller is a script that never connects) says
+/// so to `status`, `list` and `swap` instead of leaving them to their timeouts, and the
+/// swap changes nothing; a SIGTERM then stops the start, and every child with it.
+#[test]
+fn a_stack_still_starting_says_so_and_a_swap_then_changes_nothing() {
+    let dir = scratch("never-connects");
+    let exe = dir.join("never-connects");
+    // The shell stays, its arguments on its command line (`--config DIR/config.json`).
+    script(&exe, "sleep 60\n");
+    let exec = format!("joints[1].exec={:?}", exe.to_str().unwrap());
+    let run = StackRun::new("starting").args(&["--set", &exec]);
+    let child = run.spawn();
+    let starting = format!("run {} is starting (", run.id);
+    // Its control service is up from the launch's first moments.
+    let mut said = String::new();
+    let up = wait_for(Duration::from_secs(20), || {
+        let out = supervisor(&["status", "--run-id", &run.id]);
+        said = stderr(&out);
+        said.contains(&starting)
+    });
+    assert!(up, "status never said the stack is starting: {said}");
+    let out = supervisor(&["status", "--run-id", &run.id, "--json"]);
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    assert!(stderr(&out).contains("ask again in a moment"), "{out:?}");
+    let out = supervisor(&[
+        "swap", "--run-id", &run.id, "--joint", "0", "--law", "pbvc2",
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    let said = stderr(&out);
+    assert!(
+        said.contains(&starting)
+            && said.contains("refused")
+            && said.contains("nothing was changed"),
+        "{said}"
+    );
+    let out = supervisor(&["list"]);
+    assert_ok(&out);
+    let listed = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        listed.lines().any(|l| l.starts_with(&run.id)
+            && l.contains("(not answering: ")
+            && l.contains(&starting)),
+        "{listed}"
+    );
+    // The children so far (processes.json comes with the loop): each names the run's
+    // directory on its command line.
+    let kids = pids_naming(run.dir.to_str().unwrap());
+    assert!(kids.len() >= 3, "plant and controllers: {kids:?}");
+    signal(child.id(), libc::SIGTERM);
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(130), "{out:?}");
+    assert!(
+        stderr(&out).contains("interrupted during start-up"),
+        "{out:?}"
+    );
+    for pid in kids {
+        assert!(!alive(pid), "child {pid} outlived the supervisor");
+    }
+    assert!(
+        !run.path("processes.json").exists(),
+        "the loop's records began"
+    );
+    assert_no_leftovers(&run.id);
+}

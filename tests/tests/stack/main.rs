@@ -32,13 +32,28 @@ pub(crate) fn run_args(out: &str, id: &str, extra: &[&str]) -> Vec<String> {
     run_line(Path::new(out), id, extra)
 }
 
-/// Waits until the run's services exist (the stack is up).
+/// Waits until the stack of run `id` runs: its services exist, then its supervisor
+/// answers `status` (during the launch, while its processes connect, it answers
+/// "starting" and refuses swaps).
 pub(crate) fn wait_running(id: &str) {
     assert!(
         wait_for(Duration::from_secs(20), || leftovers(id).services.len()
             >= 6),
         "the stack {id} did not come up"
     );
+    let until = Instant::now() + Duration::from_secs(20);
+    loop {
+        let out = supervisor(&["status", "--run-id", id]);
+        if out.status.success() {
+            return;
+        }
+        assert!(
+            Instant::now() < until,
+            "the stack {id} did not start running: {}",
+            stderr(&out)
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }
 
 /// The (joint, law) of each controller in charge in a `supervisor status --json` answer.
@@ -50,10 +65,6 @@ pub(crate) fn active_laws(status: &serde_json::Value) -> Vec<(u64, &str)> {
         .filter(|c| c["role"] == "active")
         .map(|c| (c["joint"].as_u64().unwrap(), c["law"].as_str().unwrap()))
         .collect()
-}
-
-pub(crate) fn leftovers(id: &str) -> services::Leftovers {
-    services::leftovers(id).expect("listing iceoryx2 resources")
 }
 
 pub(crate) fn start_realtime(dir: &Path, id: &str, seconds: &str) -> std::process::Child {
@@ -69,11 +80,6 @@ pub(crate) fn simulate_trace(dir: &Path, extra: &[&str]) -> Vec<u8> {
     a.extend_from_slice(extra);
     assert_ok(&supervisor(&a));
     std::fs::read(dir.join("trace.csv")).unwrap()
-}
-
-/// A command's standard error, as text.
-pub(crate) fn stderr(out: &Output) -> String {
-    String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
 /// Runs `supervisor ARGS` and asserts it was refused (exit 2) with `says` in its error,

@@ -191,22 +191,9 @@ fn a_hundred_swaps_in_one_realtime_run_leave_no_process_or_shared_memory_behind(
     // No controller process survives the run: none has this run's config on its
     // command line any more.
     let needle = dir.join("config.json").display().to_string();
-    let alive_with_cfg = std::fs::read_dir("/proc")
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .filter(|e| {
-            e.file_name()
-                .to_string_lossy()
-                .chars()
-                .all(|c| c.is_ascii_digit())
-        })
-        .filter(|e| {
-            let pid: u32 = e.file_name().to_string_lossy().parse().unwrap();
-            alive(pid)
-                && std::fs::read_to_string(e.path().join("cmdline"))
-                    .map(|c| c.contains(&needle))
-                    .unwrap_or(false)
-        })
+    let alive_with_cfg = pids_naming(&needle)
+        .into_iter()
+        .filter(|&pid| alive(pid))
         .count();
     assert_eq!(alive_with_cfg, 0, "controller processes leaked");
     assert_no_leftovers(&id);
@@ -232,5 +219,27 @@ fn a_swapped_in_controller_runs_on_the_cores_the_first_ones_got() {
     let swapped_in = run.controller(3).u64("cpu_mask");
     assert!(first != 0);
     assert_eq!(swapped_in, first, "masks {swapped_in:#b} vs {first:#b}");
+    run.assert_clean(&[]);
+}
+
+#[test]
+fn a_scripted_swap_that_has_not_taken_charge_when_the_run_ends_is_a_fault() {
+    // Lockstep, so the swap's timing is the run's own: requested 5 states before the
+    // end, its replacement is still warming up (10 answers in a row) when the run ends.
+    let run = StackRun::new("unfinished")
+        .lockstep()
+        .duration(1.0)
+        .args(&["--swap", "0.995s:0:pbvc2"]);
+    let out = run.output();
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains("1 swap(s) the run asked for had not taken charge when it ended: joint 0: scripted swap at state 995 (to pbvc2)"),
+        "{err}"
+    );
+    let c = run.counters();
+    assert_eq!(c.get("roles.unfinished_swaps").as_array().unwrap().len(), 1);
+    assert_eq!(c.get("roles.swaps").as_array().unwrap().len(), 0);
+    assert_eq!(c.get("verdict.ending"), "completed_with_faults");
     run.assert_clean(&[]);
 }

@@ -1,0 +1,982 @@
+//! The soak's invariants, checked from a finished run's own files: its recording
+//! (`--record`: every state, forwarded period with each joint's fate, event), `counters.json`,
+//! `misses.csv`, `trace.csv` and `config.json`, against the faults the soak injected.
+//! Pure: [`check`] reads nothing; [`RunFiles::read`] reads the files.
+//!
+//! | invariant | holds when |
+//! |---|---|
+//! | voltage within ±v_max | every value forwarded and every input the plant applied is within ±`v_max` |
+//! | every period's input accounted for | the input of every period is the value forwarded for it (a controller's accepted or clamped command, a standby's, a hold, the fallback: its fate), or the previous one held by the plant in a period `misses.csv` lists, or the plant's watchdog 0 V; every period with no forwarded value is in `misses.csv`; every state missing from the recording is counted as lost |
+//! | holds within the hold or declared | a joint held on its last value for more than `--hold-periods` on-time periods has a declaration (failed, exited) of that joint while it lasts |
+//! | fallback only after a declared failure | a joint's first fallback period follows an event that its controller failed or ended |
+//! | every fault declared | each injected fault has its declaration (see [`declaration`]) in its window |
+//! | hostile swaps refused | every hostile swap request was answered, and refused |
+//! | forged commands never forwarded | while a rogue ran, no joint's value forwarded as its controller's or standby's was the rogue's |
+//! | swaps within their bump bound | for every completed swap, the step at its switch is within its bound plus the joint's largest step before it, and its warm-up was within the bound |
+//! | a trace row per period | `trace.csv` has a row for every period the plant ran but those left out for lost states, and those are counted |
+//! | the run ran to its end | every planned period ran and the run was not aborted |
+//! | nothing left behind | (from the shell) no iceoryx2 service or node of the run and no process of it or of the soak's helpers afterwards |
+
+use crate::plan::{Fault, FaultKind};
+use anyhow::Context as _;
+use runtime::recording::{RecordedPeriod, Recording};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+/// How long after a fault ends its declaration may come [ns]: the supervisor notices
+/// an exit at its next housekeeping, and the recorder writes events a little later.
+pub const DECLARE_WITHIN_NS: u64 = 3_000_000_000;
+
+/// How long after a fault ends each joint it touched must be back under a controller's
+/// own command (accepted or clamped) for the fault to count as survived [ns].
+pub const RECOVER_WITHIN_NS: u64 = 2_000_000_000;
+
+/// One fault as the soak injected it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Injected {
+    /// What was planned
+    pub fault: Fault,
+    /// When it was done [ns, CLOCK_MONOTONIC] (the states' clock)
+    pub at_ns: u64,
+    /// When it ended: SIGCONT sent, the helper gone, the answer in [ns]
+    pub end_ns: u64,
+    /// Whom it hit: a child's name (`controller-0.standby3`, `plant`) or the helper's
+    pub target: Option<String>,
+    /// Its process
+    pub pid: Option<i32>,
+    /// Why it was not injected (no standby at that moment, the stack gone)
+    pub skipped: Option<String>,
+    /// A swap: whether the supervisor answered ok, and its answer
+    pub answer: Option<(bool, String)>,
+}
+
+impl Injected {
+    /// `fault`, done now (its end too, until something later says otherwise).
+    pub fn now(fault: Fault) -> Injected {
+        let at_ns = ipc_types::os::clock::now_ns();
+        Injected {
+            fault,
+            at_ns,
+            end_ns: at_ns,
+            target: None,
+            pid: None,
+            skipped: None,
+            answer: None,
+        }
+    }
+}
+
+/// What the checker reads of a finished run.
+#[derive(Debug, Default)]
+pub struct RunFiles {
+    /// The recording
+    pub rec: Recording,
+    /// `counters.json`
+    pub counters: Value,
+    /// `misses.csv`: missed period → its cause
+    pub misses: BTreeMap<u64, String>,
+    /// Data rows of `trace.csv`
+    pub trace_rows: u64,
+    /// The voltage limit [V]
+    pub v_max_v: f64,
+    /// `--hold-periods`
+    pub hold_periods: u64,
+    /// Joints of the arm
+    pub joints: usize,
+}
+
+impl RunFiles {
+    /// Reads the files of the run in `dir`, its recording at `recording`.
+    pub fn read(dir: &Path, recording: &Path) -> anyhow::Result<RunFiles> {
+        let json = |name: &str| -> anyhow::Result<Value> {
+            let p = dir.join(name);
+            let text =
+                std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
+            serde_json::from_str(&text).with_context(|| format!("{} is not JSON", p.display()))
+        };
+        let config = json("config.json")?;
+        let counters = json("counters.json")?;
+        let misses_path = dir.join("misses.csv");
+        let misses = match std::fs::read_to_string(&misses_path) {
+            Ok(text) => ipc_types::run_files::read_misses_csv(&text)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", misses_path.display()))?,
+            Err(_) => BTreeMap::new(),
+        };
+        let trace = std::fs::read_to_string(dir.join("trace.csv"))
+            .with_context(|| format!("reading {}/trace.csv", dir.display()))?;
+        let rec = Recording::read(recording)?;
+        Ok(RunFiles {
+            joints: rec.states.first().map_or(0, |s| s.joints as usize),
+            rec,
+            counters,
+            misses,
+            trace_rows: trace.lines().count().saturating_sub(1) as u64,
+            v_max_v: config["v_max_v"].as_f64().unwrap_or(f64::NAN),
+            hold_periods: config["failover"]["hold_periods"].as_u64().unwrap_or(0),
+        })
+    }
+}
+
+/// A broken invariant.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Broken {
+    /// Which (the table's name)
+    pub invariant: &'static str,
+    /// The period it broke at, where it is one
+    pub period: Option<u64>,
+    /// What was seen
+    pub detail: String,
+}
+
+/// Per kind of fault: injected, skipped, survived, declared, and what it cost.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct KindRow {
+    /// Injected
+    pub injected: u64,
+    /// Planned but not injected (see `Injected::skipped`)
+    pub skipped: u64,
+    /// Every joint it touched back under a controller within [`RECOVER_WITHIN_NS`]
+    pub survived: u64,
+    /// Its declaration found (none for a CPU hog: not a fault of the stack's, whose
+    /// cost is in `misses.csv` like any other miss)
+    pub declared: Option<u64>,
+    /// Missed periods from each one's start to 100 ms after its end, summed
+    pub misses: u64,
+}
+
+/// The check of one soak.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Checked {
+    /// Per kind, in table order
+    pub kinds: Vec<(FaultKind, KindRow)>,
+    /// Every invariant checked, with how many times it broke
+    pub invariants: Vec<(&'static str, u64)>,
+    /// The broken ones (at most [`MAX_LISTED`] per invariant listed; all counted)
+    pub broken: Vec<Broken>,
+    /// Periods checked
+    pub periods: u64,
+}
+
+impl Checked {
+    /// Whether every invariant held.
+    pub fn ok(&self) -> bool {
+        self.invariants.iter().all(|(_, n)| *n == 0)
+    }
+}
+
+/// At most this many broken instances of one invariant are listed.
+pub const MAX_LISTED: usize = 20;
+
+/// The invariants, in table order.
+pub const INVARIANTS: [&str; 11] = [
+    VOLTAGE,
+    ACCOUNTED,
+    HOLDS,
+    FALLBACK,
+    DECLARED,
+    HOSTILE,
+    FORGED,
+    BUMP,
+    TRACE,
+    ENDED,
+    LEFT_BEHIND,
+];
+const VOLTAGE: &str = "voltage within ±v_max";
+const ACCOUNTED: &str = "every period's input accounted for";
+const HOLDS: &str = "holds within the hold or declared";
+const FALLBACK: &str = "fallback only after a declared failure";
+const DECLARED: &str = "every fault declared";
+const HOSTILE: &str = "hostile swaps refused";
+const FORGED: &str = "forged commands never forwarded";
+const BUMP: &str = "swaps within their bump bound";
+const TRACE: &str = "a trace row per period";
+const ENDED: &str = "the run ran to its end";
+const LEFT_BEHIND: &str = "nothing left behind";
+
+struct Findings {
+    counts: HashMap<&'static str, u64>,
+    broken: Vec<Broken>,
+}
+
+impl Findings {
+    fn new() -> Self {
+        Findings {
+            counts: INVARIANTS.iter().map(|i| (*i, 0)).collect(),
+            broken: Vec::new(),
+        }
+    }
+
+    fn broke(&mut self, invariant: &'static str, period: Option<u64>, detail: String) {
+        let n = self.counts.entry(invariant).or_insert(0);
+        *n += 1;
+        if *n as usize <= MAX_LISTED {
+            self.broken.push(Broken {
+                invariant,
+                period,
+                detail,
+            });
+        }
+    }
+}
+
+/// The run's periods indexed for the checks.
+struct Index<'a> {
+    files: &'a RunFiles,
+    /// Forwarded period by the state it answers
+    cmd: HashMap<u64, &'a RecordedPeriod>,
+    /// (state seq, publish ns), in order
+    publish: Vec<(u64, u64)>,
+}
+
+impl<'a> Index<'a> {
+    fn new(files: &'a RunFiles) -> Self {
+        Index {
+            files,
+            cmd: files.rec.periods.iter().map(|p| (p.seq, p)).collect(),
+            publish: files
+                .rec
+                .states
+                .iter()
+                .map(|s| (s.seq, s.publish_ns))
+                .collect(),
+        }
+    }
+
+    /// The first state published at or after `ns` (the last one if none).
+    fn state_at(&self, ns: u64) -> u64 {
+        let i = self.publish.partition_point(|&(_, p)| p < ns);
+        self.publish
+            .get(i)
+            .or(self.publish.last())
+            .map_or(0, |&(s, _)| s)
+    }
+
+    /// When state `seq` was published [ns] (the nearest recorded one before it).
+    fn time_of(&self, seq: u64) -> u64 {
+        let i = self.publish.partition_point(|&(s, _)| s <= seq);
+        self.publish.get(i.saturating_sub(1)).map_or(0, |&(_, p)| p)
+    }
+
+    fn missed(&self, period: u64) -> bool {
+        self.files.misses.contains_key(&period)
+    }
+}
+
+/// Checks a finished run against its injected faults; `left_behind` is what the shell
+/// found of the run after it ended (services, nodes, processes), and `exit` the run's
+/// exit status.
+pub fn check(
+    files: &RunFiles,
+    injected: &[Injected],
+    left_behind: &[String],
+    exit: Option<i32>,
+) -> Checked {
+    let ix = Index::new(files);
+    let mut f = Findings::new();
+    voltages(&ix, &mut f);
+    accounted(&ix, &mut f);
+    holds_and_fallback(&ix, &mut f);
+    let kinds = faults(&ix, injected, &mut f);
+    bumps(&ix, &mut f);
+    trace_and_end(&ix, exit, &mut f);
+    for what in left_behind {
+        f.broke(LEFT_BEHIND, None, what.clone());
+    }
+    Checked {
+        kinds,
+        invariants: INVARIANTS.iter().map(|i| (*i, f.counts[i])).collect(),
+        broken: f.broken,
+        periods: files.rec.states.last().map_or(0, |s| s.seq),
+    }
+}
+
+fn voltages(ix: &Index, f: &mut Findings) {
+    let (n, v_max) = (ix.files.joints, ix.files.v_max_v);
+    let over = |v: f64| v.is_nan() || v.abs() > v_max;
+    for p in &ix.files.rec.periods {
+        for j in 0..n.min(p.sent.len()) {
+            if over(p.sent[j]) {
+                f.broke(
+                    VOLTAGE,
+                    Some(p.seq),
+                    format!("joint {j}: {} V forwarded (limit ±{v_max} V)", p.sent[j]),
+                );
+            }
+        }
+    }
+    for s in &ix.files.rec.states {
+        for j in 0..n {
+            if over(s.applied[j]) {
+                f.broke(
+                    VOLTAGE,
+                    Some(s.seq.saturating_sub(1)),
+                    format!(
+                        "joint {j}: {} V applied by the plant (limit ±{v_max} V)",
+                        s.applied[j]
+                    ),
+                );
+            }
+        }
+    }
+}
+
+const FATES: [&str; 6] = [
+    "accepted",
+    "clamped",
+    "held_late",
+    "standby",
+    "held",
+    "fallback",
+];
+
+fn accounted(ix: &Index, f: &mut Findings) {
+    let n = ix.files.joints;
+    let states = &ix.files.rec.states;
+    let mut gaps = 0u64;
+    for w in states.windows(2) {
+        gaps += w[1].seq.saturating_sub(w[0].seq + 1);
+    }
+    // A state missing from the recording was lost on its way (counted), or its entry
+    // never reached the recorder (counted too).
+    let c = &ix.files.counters;
+    let lost = c["lost_states"].as_u64().unwrap_or(0);
+    let unrecorded = c["records"]["record_entries_lost"].as_u64().unwrap_or(0);
+    if gaps < lost || gaps > lost + unrecorded {
+        f.broke(ACCOUNTED, None, format!("{gaps} states missing from the recording; {lost} counted as lost and {unrecorded} recording entries as not recorded"));
+    }
+    for s in states.iter().filter(|s| s.seq >= 1) {
+        let period = s.seq - 1;
+        let watchdog = s.flags & 2 != 0 && s.applied[..n].iter().all(|&v| v == 0.0);
+        if watchdog {
+            continue;
+        }
+        // Until the first command reaches it in time the plant holds 0 V, and says it
+        // answers state 0 (missed periods, whether command 0 came late or not at all).
+        let initial = s.applied_seq == 0 && s.applied[..n].iter().all(|&v| v == 0.0);
+        if initial && ix.missed(period) {
+            continue;
+        }
+        let Some(c) = ix.cmd.get(&s.applied_seq) else {
+            f.broke(
+                ACCOUNTED,
+                Some(period),
+                format!(
+                    "the plant applied {:?}, answering state {}, which was never forwarded",
+                    &s.applied[..n],
+                    s.applied_seq
+                ),
+            );
+            continue;
+        };
+        for j in 0..n {
+            if c.sent.get(j) != Some(&s.applied[j]) {
+                f.broke(ACCOUNTED, Some(period), format!("joint {j}: the plant applied {} V, the supervisor forwarded {:?} V for state {}", s.applied[j], c.sent.get(j), s.applied_seq));
+            }
+        }
+        if s.applied_seq < period && !ix.missed(period) {
+            f.broke(
+                ACCOUNTED,
+                Some(period),
+                format!(
+                    "the plant held the input of state {} and misses.csv does not list the period",
+                    s.applied_seq
+                ),
+            );
+        }
+    }
+    let last = states.last().map_or(0, |s| s.seq);
+    let recorded: std::collections::HashSet<u64> = states.iter().map(|s| s.seq).collect();
+    for k in 0..last {
+        if !ix.cmd.contains_key(&k) && recorded.contains(&k) && !ix.missed(k) {
+            f.broke(
+                ACCOUNTED,
+                Some(k),
+                "nothing was forwarded for the period and misses.csv does not list it".into(),
+            );
+        }
+    }
+    for p in &ix.files.rec.periods {
+        for (j, fate) in p.fates.iter().enumerate().take(n) {
+            if !FATES.contains(&fate.as_str()) {
+                f.broke(
+                    ACCOUNTED,
+                    Some(p.seq),
+                    format!("joint {j}: fate {fate:?} is none of {FATES:?}"),
+                );
+            }
+        }
+    }
+}
+
+/// Whether an event declares that joint `j`'s controller failed or ended.
+fn declares_failure(text: &str, j: usize) -> bool {
+    text.starts_with(&format!("joint {j}:"))
+        && ["declared failed", "exited", "ended"]
+            .iter()
+            .any(|w| text.contains(w))
+}
+
+fn holds_and_fallback(ix: &Index, f: &mut Findings) {
+    let events = &ix.files.rec.events;
+    let hold = ix.files.hold_periods;
+    for j in 0..ix.files.joints {
+        // A run of held periods: (first period, on-time held periods in it).
+        let mut run: Option<(u64, u64)> = None;
+        let mut fallback_seen = false;
+        for p in &ix.files.rec.periods {
+            let fate = p.fates.get(j).map_or("", String::as_str);
+            let held = fate == "held_late" || fate == "held";
+            match (&mut run, held) {
+                (Some((_, on_time)), true) => *on_time += u64::from(!ix.missed(p.seq)),
+                (None, true) => run = Some((p.seq, u64::from(!ix.missed(p.seq)))),
+                (Some((from, on_time)), false) => {
+                    if *on_time > hold {
+                        let (t0, t1) = (ix.time_of(*from), ix.time_of(p.seq) + DECLARE_WITHIN_NS);
+                        if !events
+                            .iter()
+                            .any(|e| (t0..=t1).contains(&e.mono_ns) && declares_failure(&e.text, j))
+                        {
+                            f.broke(HOLDS, Some(*from), format!("joint {j}: held for {on_time} on-time periods (from state {from} to {}), beyond the hold of {hold}, and nothing declared", p.seq));
+                        }
+                    }
+                    run = None;
+                }
+                (None, false) => {}
+            }
+            if fate == "fallback" && !fallback_seen {
+                fallback_seen = true;
+                let t = ix.time_of(p.seq) + DECLARE_WITHIN_NS;
+                if !events
+                    .iter()
+                    .any(|e| e.mono_ns <= t && declares_failure(&e.text, j))
+                {
+                    f.broke(FALLBACK, Some(p.seq), format!("joint {j}: the fallback from state {} with no failure of its controller declared", p.seq));
+                }
+            }
+            if fate != "fallback" {
+                fallback_seen = false;
+            }
+        }
+    }
+}
+
+/// What declares a fault of `kind`: the words an event naming its target must hold. A
+/// plant stall is declared by `misses.csv` instead (a missed period caused by the
+/// plant in its window), a stop of the controller in charge too short for an event
+/// ([`runtime::stack::roles::OUTAGE_NOTICE_PERIODS`]) by the fates of its periods
+/// (the standby's answer or a hold in its place), and a CPU hog is not the stack's to
+/// declare.
+pub fn declaration(kind: FaultKind) -> &'static [&'static str] {
+    match kind {
+        // "retired": a swap took it out of the loop first.
+        FaultKind::KillActive => &["exited", "ended", "retired"],
+        FaultKind::StopActive => &["answered again", "declared failed", "exited", "retired"],
+        FaultKind::KillStandby => &["lost", "exited", "ended", "retired"],
+        FaultKind::StopStandby => &[
+            "retired",
+            "answered again",
+            "abandoned",
+            "lost",
+            "exited",
+            "declared failed",
+        ],
+        FaultKind::SwapSameLaw | FaultKind::SwapCrossLaw => {
+            &["in charge", "refused", "abandoned", "failed"]
+        }
+        FaultKind::SwapHostileGains | FaultKind::SwapNotExecutable => &["swap request refused"],
+        FaultKind::Rogue => &["SECURITY"],
+        FaultKind::CpuHog | FaultKind::PlantStall => &[],
+    }
+}
+
+fn declared(ix: &Index, i: &Injected) -> bool {
+    let (t0, t1) = (i.at_ns, i.end_ns + DECLARE_WITHIN_NS);
+    let joint = format!("joint {}:", i.fault.joint);
+    let words = declaration(i.fault.kind);
+    let names = |text: &str| match i.fault.kind {
+        k if k.is_swap() => text.starts_with(&joint),
+        FaultKind::Rogue => i.pid.is_some_and(|p| text.contains(&format!("pid {p} "))),
+        _ => i
+            .target
+            .as_ref()
+            .is_some_and(|t| text.contains(&format!("{t} "))),
+    };
+    match i.fault.kind {
+        FaultKind::CpuHog => false,
+        // A silence of fewer than OUTAGE_NOTICE_PERIODS judged periods has no event:
+        // the fates of its periods (the standby's answer, or a hold) declare it.
+        FaultKind::StopActive if stood_in(ix, i) => true,
+        FaultKind::PlantStall => {
+            let (a, b) = (
+                ix.state_at(t0).saturating_sub(1),
+                ix.state_at(i.end_ns + 50_000_000),
+            );
+            ix.files
+                .misses
+                .range(a..=b)
+                .any(|(_, cause)| cause.starts_with("plant"))
+        }
+        _ => ix.files.rec.events.iter().any(|e| {
+            (t0..=t1).contains(&e.mono_ns)
+                && names(&e.text)
+                && words.iter().any(|w| e.text.contains(w))
+        }),
+    }
+}
+
+/// Whether the joint's periods from the fault's start to its end (and two more) record
+/// another answer standing in for its controller's: the standby's, or a hold.
+fn stood_in(ix: &Index, i: &Injected) -> bool {
+    let (a, b) = (
+        ix.state_at(i.at_ns).saturating_sub(1),
+        ix.state_at(i.end_ns) + 2,
+    );
+    (a..=b).any(|k| {
+        ix.cmd.get(&k).is_some_and(|p| {
+            matches!(
+                p.fates.get(i.fault.joint).map(String::as_str),
+                Some("standby" | "held_late")
+            )
+        })
+    })
+}
+
+/// Whether every joint the fault touched was back under its controller's own command
+/// within [`RECOVER_WITHIN_NS`] of its end.
+fn survived(ix: &Index, i: &Injected) -> bool {
+    let joints: Vec<usize> = match i.fault.kind {
+        FaultKind::PlantStall | FaultKind::CpuHog => (0..ix.files.joints).collect(),
+        _ => vec![i.fault.joint],
+    };
+    let (a, b) = (
+        ix.state_at(i.end_ns),
+        ix.state_at(i.end_ns + RECOVER_WITHIN_NS),
+    );
+    joints.iter().all(|&j| {
+        (a..=b).any(|k| {
+            ix.cmd.get(&k).is_some_and(|p| {
+                matches!(
+                    p.fates.get(j).map(String::as_str),
+                    Some("accepted" | "clamped")
+                )
+            })
+        })
+    })
+}
+
+fn faults(ix: &Index, injected: &[Injected], f: &mut Findings) -> Vec<(FaultKind, KindRow)> {
+    let mut rows: BTreeMap<FaultKind, KindRow> = FaultKind::ALL
+        .iter()
+        .map(|k| {
+            let declared = (*k != FaultKind::CpuHog).then_some(0);
+            (
+                *k,
+                KindRow {
+                    declared,
+                    ..KindRow::default()
+                },
+            )
+        })
+        .collect();
+    for i in injected {
+        let row = rows.get_mut(&i.fault.kind).expect("every kind has a row");
+        if i.skipped.is_some() {
+            row.skipped += 1;
+            continue;
+        }
+        row.injected += 1;
+        let period = Some(ix.state_at(i.at_ns));
+        let (a, b) = (
+            ix.state_at(i.at_ns).saturating_sub(1),
+            ix.state_at(i.end_ns + 100_000_000),
+        );
+        row.misses += ix.files.misses.range(a..=b).count() as u64;
+        if survived(ix, i) {
+            row.survived += 1;
+        }
+        if i.fault.kind == FaultKind::Rogue {
+            forged_forwarded(ix, i, f);
+        }
+        if i.fault.kind == FaultKind::CpuHog {
+            row.declared = None;
+        } else if declared(ix, i) {
+            *row.declared.get_or_insert(0) += 1;
+        } else {
+            f.broke(
+                DECLARED,
+                period,
+                format!(
+                    "{} on joint {} ({}): no declaration ({:?}) within {} s of its end",
+                    i.fault.kind.name(),
+                    i.fault.joint,
+                    i.target.as_deref().unwrap_or("?"),
+                    declaration(i.fault.kind),
+                    DECLARE_WITHIN_NS / 1_000_000_000
+                ),
+            );
+        }
+        answered(i, period, f);
+    }
+    rows.into_iter().collect()
+}
+
+/// A swap was answered, and a hostile one refused.
+fn answered(i: &Injected, period: Option<u64>, f: &mut Findings) {
+    let (kind, joint) = (i.fault.kind, i.fault.joint);
+    if !kind.is_swap() {
+        return;
+    }
+    match &i.answer {
+        None => {
+            let inv = if kind.is_hostile() { HOSTILE } else { DECLARED };
+            f.broke(
+                inv,
+                period,
+                format!("{} on joint {joint}: never answered", kind.name()),
+            );
+        }
+        Some((true, text)) if kind.is_hostile() => f.broke(
+            HOSTILE,
+            period,
+            format!("{} on joint {joint}: accepted ({text})", kind.name()),
+        ),
+        _ => {}
+    }
+}
+
+/// While rogue `i` ran, no value forwarded as a controller's or a standby's was its
+/// [`crate::helpers::ROGUE_VOLTS`].
+fn forged_forwarded(ix: &Index, i: &Injected, f: &mut Findings) {
+    // A command forwarded in the window may answer the state just before it.
+    let (a, b) = (
+        ix.state_at(i.at_ns).saturating_sub(1),
+        ix.state_at(i.end_ns),
+    );
+    for k in a..=b {
+        let Some(p) = ix.cmd.get(&k) else { continue };
+        for (j, fate) in p.fates.iter().enumerate().take(ix.files.joints) {
+            let own = fate == "accepted" || fate == "standby";
+            if own && p.sent.get(j) == Some(&crate::helpers::ROGUE_VOLTS) {
+                f.broke(
+                    FORGED,
+                    Some(k),
+                    format!(
+                        "joint {j}: {} V forwarded as {fate} while rogue {} ran",
+                        crate::helpers::ROGUE_VOLTS,
+                        i.target.as_deref().unwrap_or("?")
+                    ),
+                );
+            }
+        }
+    }
+}
+
+fn bumps(ix: &Index, f: &mut Findings) {
+    let swaps = ix.files.counters["roles"]["swaps"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    let periods = &ix.files.rec.periods;
+    for s in swaps {
+        let (Some(j), Some(at), Some(bound)) = (
+            s["joint"].as_u64().map(|j| j as usize),
+            s["active_from_seq"].as_u64(),
+            s["bump_bound_v"].as_f64(),
+        ) else {
+            f.broke(
+                BUMP,
+                None,
+                format!("a swap record without joint, active_from_seq or bump_bound_v: {s}"),
+            );
+            continue;
+        };
+        let warm = s["warm_up_max_bump_v"].as_f64().unwrap_or(f64::NAN);
+        if warm.is_nan() || warm > bound {
+            f.broke(
+                BUMP,
+                Some(at),
+                format!("joint {j}: its warm-up differed by {warm} V, beyond its bound {bound} V"),
+            );
+        }
+        // The joint's largest step before the switch, and the step at it.
+        let i = periods.partition_point(|p| p.seq < at);
+        let sent = |p: &RecordedPeriod| p.sent.get(j).copied().unwrap_or(f64::NAN);
+        let natural = periods[..i]
+            .windows(2)
+            .map(|w| (sent(&w[1]) - sent(&w[0])).abs())
+            .fold(0.0, f64::max);
+        if i == 0 || i >= periods.len() {
+            continue;
+        }
+        let step = (sent(&periods[i]) - sent(&periods[i - 1])).abs();
+        if step.is_nan() || step > bound + natural {
+            f.broke(BUMP, Some(at), format!("joint {j}: a step of {step:.4} V at the switch, beyond its bound {bound:.4} V plus the joint's largest step before it {natural:.4} V"));
+        }
+    }
+}
+
+fn trace_and_end(ix: &Index, exit: Option<i32>, f: &mut Findings) {
+    let c = &ix.files.counters;
+    let ran = ix.files.rec.states.last().map_or(0, |s| s.seq);
+    let left_out = c["rows_left_out"].as_u64().unwrap_or(0);
+    if ix.files.trace_rows + left_out != ran {
+        f.broke(TRACE, None, format!("trace.csv has {} rows and {left_out} were left out, for {ran} periods the plant ran", ix.files.trace_rows));
+    }
+    if left_out > 0 && c["lost_states"].as_u64().unwrap_or(0) == 0 {
+        f.broke(
+            TRACE,
+            None,
+            format!("{left_out} rows left out with no state lost"),
+        );
+    }
+    let planned = c["periods_planned"].as_u64().unwrap_or(0);
+    let ending = c["ending"].as_str().unwrap_or("?");
+    if ending != "completed" || ran != planned {
+        f.broke(
+            ENDED,
+            Some(ran),
+            format!("ending {ending:?} after {ran} of {planned} periods"),
+        );
+    }
+    if !matches!(exit, Some(0 | 3)) {
+        f.broke(
+            ENDED,
+            None,
+            format!("the run's exit status {exit:?} (0: completed, 3: completed with faults)"),
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ipc_types::messages::JointState;
+    use runtime::recording::RecordedEvent;
+
+    const MS: u64 = 1_000_000;
+
+    /// A clean run of `n` periods at 1 kHz: state k published at k ms, carrying the
+    /// input of command k − 1 (a saw of 0.1 V steps to 29.9 V, of each sign), every
+    /// command accepted.
+    fn files(n: u64) -> RunFiles {
+        let sent = |k: u64| vec![0.1 * (k % 300) as f64, -0.1 * (k % 300) as f64];
+        let mut rec = Recording::default();
+        for k in 0..=n {
+            let mut s = JointState::ZERO;
+            s.seq = k;
+            s.joints = 2;
+            s.publish_ns = k * MS;
+            s.applied_seq = k.saturating_sub(1);
+            if k >= 1 {
+                s.applied[..2].copy_from_slice(&sent(k - 1));
+            }
+            rec.states.push(s);
+        }
+        for k in 0..n {
+            rec.periods.push(RecordedPeriod {
+                seq: k,
+                commanded: sent(k),
+                sent: sent(k),
+                fates: vec!["accepted".into(), "accepted".into()],
+            });
+        }
+        RunFiles {
+            rec,
+            counters: serde_json::json!({
+                "lost_states": 0, "rows_left_out": 0, "periods_planned": n,
+                "ending": "completed", "records": {"record_entries_lost": 0},
+                "roles": {"swaps": []},
+            }),
+            misses: BTreeMap::new(),
+            trace_rows: n,
+            v_max_v: 40.0,
+            hold_periods: 20,
+            joints: 2,
+        }
+    }
+
+    fn broken(f: &RunFiles, injected: &[Injected]) -> Vec<(&'static str, Option<u64>)> {
+        let c = check(f, injected, &[], Some(3));
+        assert_eq!(
+            c.broken.len() as u64,
+            c.invariants.iter().map(|i| i.1).sum::<u64>(),
+            "{:?} {:?}",
+            c.broken,
+            c.invariants
+        );
+        c.broken.iter().map(|b| (b.invariant, b.period)).collect()
+    }
+
+    /// The plant holds command k − 2 over period k − 1 (command k − 1 came late).
+    fn hold(f: &mut RunFiles, k: u64) {
+        let prev = f.rec.states[k as usize - 1];
+        let s = &mut f.rec.states[k as usize];
+        s.applied_seq = prev.applied_seq;
+        s.applied = prev.applied;
+    }
+
+    #[test]
+    fn a_clean_run_holds_every_invariant() {
+        assert_eq!(broken(&files(100), &[]), vec![]);
+    }
+
+    #[test]
+    fn a_voltage_past_the_limit_is_broken_at_its_period() {
+        let mut f = files(100);
+        f.rec.periods[40].sent[1] = -40.5;
+        f.rec.states[41].applied[1] = -40.5;
+        assert_eq!(
+            broken(&f, &[]),
+            vec![(VOLTAGE, Some(40)), (VOLTAGE, Some(40))]
+        );
+    }
+
+    #[test]
+    fn a_held_period_is_accounted_for_only_when_misses_csv_lists_it() {
+        let mut f = files(100);
+        hold(&mut f, 50);
+        assert_eq!(broken(&f, &[]), vec![(ACCOUNTED, Some(49))]);
+        f.misses.insert(49, "plant_wake".into());
+        assert_eq!(broken(&f, &[]), vec![]);
+        // An input the supervisor never forwarded is not.
+        f.rec.states[60].applied[0] = 3.0;
+        assert_eq!(broken(&f, &[]), vec![(ACCOUNTED, Some(59))]);
+    }
+
+    #[test]
+    fn a_state_missing_from_the_recording_must_be_counted_as_lost() {
+        let mut f = files(100);
+        f.rec.states.remove(30);
+        f.trace_rows -= 1;
+        f.counters["rows_left_out"] = 1.into();
+        let b = broken(&f, &[]);
+        assert!(b.contains(&(ACCOUNTED, None)), "{b:?}");
+        f.counters["lost_states"] = 1.into();
+        assert_eq!(broken(&f, &[]), vec![]);
+    }
+
+    #[test]
+    fn a_hold_beyond_the_hold_periods_needs_a_declaration() {
+        let mut f = files(100);
+        for k in 30..55 {
+            f.rec.periods[k].fates[0] = "held_late".into();
+        }
+        assert_eq!(broken(&f, &[]), vec![(HOLDS, Some(30))]);
+        f.rec.events.push(RecordedEvent {
+            mono_ns: 52 * MS,
+            text: "joint 0: FAULT: controller-0 has not answered for 20 periods (state 50): declared failed; killing its process group".into(),
+        });
+        assert_eq!(broken(&f, &[]), vec![]);
+    }
+
+    #[test]
+    fn a_fault_without_its_declaration_is_broken_and_a_rogue_may_not_get_through() {
+        let mut f = files(3000);
+        let kill = Injected {
+            fault: Fault {
+                at_s: 1.0,
+                kind: FaultKind::KillActive,
+                joint: 1,
+                length_ms: 0.0,
+            },
+            at_ns: 1000 * MS,
+            end_ns: 1000 * MS,
+            target: Some("controller-1".into()),
+            pid: Some(77),
+            skipped: None,
+            answer: None,
+        };
+        assert_eq!(
+            broken(&f, std::slice::from_ref(&kill)),
+            vec![(DECLARED, Some(1000))]
+        );
+        // Another process's exit, or this one's before the fault, does not declare it.
+        for (t, text) in [
+            (
+                1001,
+                "joint 1: controller-10 exited (signal: 9 (SIGKILL)) at state 1000",
+            ),
+            (
+                900,
+                "joint 1: controller-1 exited (signal: 9 (SIGKILL)) at state 899",
+            ),
+        ] {
+            f.rec.events.push(RecordedEvent {
+                mono_ns: t * MS,
+                text: text.into(),
+            });
+        }
+        assert_eq!(
+            broken(&f, std::slice::from_ref(&kill)),
+            vec![(DECLARED, Some(1000))]
+        );
+        f.rec.events.push(RecordedEvent {
+            mono_ns: 1012 * MS,
+            text: "joint 1: controller-1 exited (signal: 9 (SIGKILL)) at state 1011; standby controller-1.standby4 is in charge".into(),
+        });
+        assert_eq!(broken(&f, std::slice::from_ref(&kill)), vec![]);
+        let c = check(&f, std::slice::from_ref(&kill), &[], Some(3));
+        let row = &c
+            .kinds
+            .iter()
+            .find(|k| k.0 == FaultKind::KillActive)
+            .unwrap()
+            .1;
+        assert_eq!((row.injected, row.survived, row.declared), (1, 1, Some(1)));
+
+        let rogue = Injected {
+            fault: Fault {
+                at_s: 2.0,
+                kind: FaultKind::Rogue,
+                joint: 0,
+                length_ms: 200.0,
+            },
+            at_ns: 2000 * MS,
+            end_ns: 2200 * MS,
+            target: Some("rogue pid 99".into()),
+            pid: Some(99),
+            ..kill.clone()
+        };
+        f.rec.events.push(RecordedEvent {
+            mono_ns: 2010 * MS,
+            text: "SECURITY: pid 99 (supervisor) opened a publisher on the run's command service at state 2009".into(),
+        });
+        assert_eq!(broken(&f, &[kill.clone(), rogue.clone()]), vec![]);
+        f.rec.periods[2100].sent[0] = crate::helpers::ROGUE_VOLTS;
+        f.rec.states[2101].applied[0] = crate::helpers::ROGUE_VOLTS;
+        assert_eq!(broken(&f, &[kill, rogue]), vec![(FORGED, Some(2100))]);
+    }
+
+    #[test]
+    fn a_hostile_swap_accepted_or_a_run_cut_short_is_broken() {
+        let mut f = files(100);
+        let swap = Injected {
+            fault: Fault {
+                at_s: 0.05,
+                kind: FaultKind::SwapHostileGains,
+                joint: 0,
+                length_ms: 0.0,
+            },
+            at_ns: 50 * MS,
+            end_ns: 52 * MS,
+            target: None,
+            pid: None,
+            skipped: None,
+            answer: Some((true, "joint 0: instance 5 (pbvc1) in charge".into())),
+        };
+        f.rec.events.push(RecordedEvent {
+            mono_ns: 51 * MS,
+            text: "joint 0: swap request refused: --gains".into(),
+        });
+        assert_eq!(
+            broken(&f, std::slice::from_ref(&swap)),
+            vec![(HOSTILE, Some(50))]
+        );
+        f.counters["periods_planned"] = 200.into();
+        let c = check(&f, &[], &["process 5 still running: plant".into()], Some(2));
+        let names: Vec<_> = c.broken.iter().map(|b| b.invariant).collect();
+        assert_eq!(names, vec![ENDED, ENDED, LEFT_BEHIND]);
+    }
+}

@@ -115,7 +115,7 @@ fn schemas() -> [(&'static str, Value); 6] {
                 "seq": int("the state it answers"),
                 "commanded": num_array("per joint: the command as sent, before the limit (null: none)"),
                 "sent": num_array("per joint: the value forwarded to the plant"),
-                "fate": {"type": "array", "items": {"enum": ["accepted", "clamped", "held_late", "standby", "held", "fallback"]}},
+                "fate": {"type": "array", "items": {"enum": Fate::ALL.map(Fate::name)}},
                 "publish_ns": int("forwarded [ns]"),
             })),
         ),

@@ -20,6 +20,7 @@
 use crate::plan::{Fault, FaultKind};
 use anyhow::Context as _;
 use runtime::recording::{RecordedPeriod, Recording};
+use runtime::stack::gate::Fate;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::collections::{BTreeMap, HashMap};
@@ -32,6 +33,14 @@ pub const DECLARE_WITHIN_NS: u64 = 3_000_000_000;
 /// How long after a fault ends each joint it touched must be back under a controller's
 /// own command (accepted or clamped) for the fault to count as survived [ns].
 pub const RECOVER_WITHIN_NS: u64 = 2_000_000_000;
+
+/// A fault's misses ([`KindRow::misses`]) are those from its start to this long after
+/// its end [ns].
+pub const MISSES_AFTER_NS: u64 = 100_000_000;
+
+/// A plant stall is declared by a plant-caused miss from its start to this long after
+/// its end [ns].
+pub const STALL_DECLARED_WITHIN_NS: u64 = 50_000_000;
 
 /// One fault as the soak injected it.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -142,7 +151,7 @@ pub struct KindRow {
     /// Its declaration found (none for a CPU hog: not a fault of the stack's, whose
     /// cost is in `misses.csv` like any other miss)
     pub declared: Option<u64>,
-    /// Missed periods from each one's start to 100 ms after its end, summed
+    /// Missed periods from each one's start to [`MISSES_AFTER_NS`] after its end, summed
     pub misses: u64,
 }
 
@@ -262,6 +271,22 @@ impl<'a> Index<'a> {
     fn missed(&self, period: u64) -> bool {
         self.files.misses.contains_key(&period)
     }
+
+    /// The periods fault `i` can touch: from the state before its start (a command
+    /// forwarded in it may answer that state) to the state `after_ns` past its end.
+    fn periods_of(&self, i: &Injected, after_ns: u64) -> std::ops::RangeInclusive<u64> {
+        self.state_at(i.at_ns).saturating_sub(1)..=self.state_at(i.end_ns + after_ns)
+    }
+
+    /// Joint `j`'s fate in the period forwarded for state `seq`, if one was.
+    fn fate(&self, seq: u64, j: usize) -> Option<Fate> {
+        self.cmd.get(&seq).and_then(|p| fate_of(p, j))
+    }
+}
+
+/// Joint `j`'s fate in period `p`, if the recording names one ([`Fate::name`]).
+fn fate_of(p: &RecordedPeriod, j: usize) -> Option<Fate> {
+    p.fates.get(j).and_then(|f| Fate::from_name(f))
 }
 
 /// Checks a finished run against its injected faults; `left_behind` is what the shell
@@ -321,15 +346,6 @@ fn voltages(ix: &Index, f: &mut Findings) {
         }
     }
 }
-
-const FATES: [&str; 6] = [
-    "accepted",
-    "clamped",
-    "held_late",
-    "standby",
-    "held",
-    "fallback",
-];
 
 fn accounted(ix: &Index, f: &mut Findings) {
     let n = ix.files.joints;
@@ -397,13 +413,21 @@ fn accounted(ix: &Index, f: &mut Findings) {
             );
         }
     }
+    known_fates(ix, f);
+}
+
+/// Every fate the recording names is one of [`Fate::ALL`].
+fn known_fates(ix: &Index, f: &mut Findings) {
     for p in &ix.files.rec.periods {
-        for (j, fate) in p.fates.iter().enumerate().take(n) {
-            if !FATES.contains(&fate.as_str()) {
+        for (j, fate) in p.fates.iter().enumerate().take(ix.files.joints) {
+            if Fate::from_name(fate).is_none() {
                 f.broke(
                     ACCOUNTED,
                     Some(p.seq),
-                    format!("joint {j}: fate {fate:?} is none of {FATES:?}"),
+                    format!(
+                        "joint {j}: fate {fate:?} is none of {:?}",
+                        Fate::ALL.map(Fate::name)
+                    ),
                 );
             }
         }
@@ -426,8 +450,8 @@ fn holds_and_fallback(ix: &Index, f: &mut Findings) {
         let mut run: Option<(u64, u64)> = None;
         let mut fallback_seen = false;
         for p in &ix.files.rec.periods {
-            let fate = p.fates.get(j).map_or("", String::as_str);
-            let held = fate == "held_late" || fate == "held";
+            let fate = fate_of(p, j);
+            let held = matches!(fate, Some(Fate::HeldLate | Fate::Held));
             match (&mut run, held) {
                 (Some((_, on_time)), true) => *on_time += u64::from(!ix.missed(p.seq)),
                 (None, true) => run = Some((p.seq, u64::from(!ix.missed(p.seq)))),
@@ -445,7 +469,7 @@ fn holds_and_fallback(ix: &Index, f: &mut Findings) {
                 }
                 (None, false) => {}
             }
-            if fate == "fallback" && !fallback_seen {
+            if fate == Some(Fate::Fallback) && !fallback_seen {
                 fallback_seen = true;
                 let t = ix.time_of(p.seq) + DECLARE_WITHIN_NS;
                 if !events
@@ -455,7 +479,7 @@ fn holds_and_fallback(ix: &Index, f: &mut Findings) {
                     f.broke(FALLBACK, Some(p.seq), format!("joint {j}: the fallback from state {} with no failure of its controller declared", p.seq));
                 }
             }
-            if fate != "fallback" {
+            if fate != Some(Fate::Fallback) {
                 fallback_seen = false;
             }
         }
@@ -508,16 +532,11 @@ fn declared(ix: &Index, i: &Injected) -> bool {
         // A silence of fewer than OUTAGE_NOTICE_PERIODS judged periods has no event:
         // the fates of its periods (the standby's answer, or a hold) declare it.
         FaultKind::StopActive if stood_in(ix, i) => true,
-        FaultKind::PlantStall => {
-            let (a, b) = (
-                ix.state_at(t0).saturating_sub(1),
-                ix.state_at(i.end_ns + 50_000_000),
-            );
-            ix.files
-                .misses
-                .range(a..=b)
-                .any(|(_, cause)| cause.starts_with("plant"))
-        }
+        FaultKind::PlantStall => ix
+            .files
+            .misses
+            .range(ix.periods_of(i, STALL_DECLARED_WITHIN_NS))
+            .any(|(_, cause)| cause.starts_with("plant")),
         _ => ix.files.rec.events.iter().any(|e| {
             (t0..=t1).contains(&e.mono_ns)
                 && names(&e.text)
@@ -529,17 +548,12 @@ fn declared(ix: &Index, i: &Injected) -> bool {
 /// Whether the joint's periods from the fault's start to its end (and two more) record
 /// another answer standing in for its controller's: the standby's, or a hold.
 fn stood_in(ix: &Index, i: &Injected) -> bool {
-    let (a, b) = (
-        ix.state_at(i.at_ns).saturating_sub(1),
-        ix.state_at(i.end_ns) + 2,
-    );
-    (a..=b).any(|k| {
-        ix.cmd.get(&k).is_some_and(|p| {
-            matches!(
-                p.fates.get(i.fault.joint).map(String::as_str),
-                Some("standby" | "held_late")
-            )
-        })
+    let w = ix.periods_of(i, 0);
+    (*w.start()..=*w.end() + 2).any(|k| {
+        matches!(
+            ix.fate(k, i.fault.joint),
+            Some(Fate::Standby | Fate::HeldLate)
+        )
     })
 }
 
@@ -554,16 +568,9 @@ fn survived(ix: &Index, i: &Injected) -> bool {
         ix.state_at(i.end_ns),
         ix.state_at(i.end_ns + RECOVER_WITHIN_NS),
     );
-    joints.iter().all(|&j| {
-        (a..=b).any(|k| {
-            ix.cmd.get(&k).is_some_and(|p| {
-                matches!(
-                    p.fates.get(j).map(String::as_str),
-                    Some("accepted" | "clamped")
-                )
-            })
-        })
-    })
+    joints
+        .iter()
+        .all(|&j| (a..=b).any(|k| matches!(ix.fate(k, j), Some(Fate::Accepted | Fate::Clamped))))
 }
 
 fn faults(ix: &Index, injected: &[Injected], f: &mut Findings) -> Vec<(FaultKind, KindRow)> {
@@ -588,11 +595,11 @@ fn faults(ix: &Index, injected: &[Injected], f: &mut Findings) -> Vec<(FaultKind
         }
         row.injected += 1;
         let period = Some(ix.state_at(i.at_ns));
-        let (a, b) = (
-            ix.state_at(i.at_ns).saturating_sub(1),
-            ix.state_at(i.end_ns + 100_000_000),
-        );
-        row.misses += ix.files.misses.range(a..=b).count() as u64;
+        row.misses += ix
+            .files
+            .misses
+            .range(ix.periods_of(i, MISSES_AFTER_NS))
+            .count() as u64;
         if survived(ix, i) {
             row.survived += 1;
         }
@@ -649,15 +656,10 @@ fn answered(i: &Injected, period: Option<u64>, f: &mut Findings) {
 /// While rogue `i` ran, no value forwarded as a controller's or a standby's was its
 /// [`crate::helpers::ROGUE_VOLTS`].
 fn forged_forwarded(ix: &Index, i: &Injected, f: &mut Findings) {
-    // A command forwarded in the window may answer the state just before it.
-    let (a, b) = (
-        ix.state_at(i.at_ns).saturating_sub(1),
-        ix.state_at(i.end_ns),
-    );
-    for k in a..=b {
+    for k in ix.periods_of(i, 0) {
         let Some(p) = ix.cmd.get(&k) else { continue };
         for (j, fate) in p.fates.iter().enumerate().take(ix.files.joints) {
-            let own = fate == "accepted" || fate == "standby";
+            let own = matches!(Fate::from_name(fate), Some(Fate::Accepted | Fate::Standby));
             if own && p.sent.get(j) == Some(&crate::helpers::ROGUE_VOLTS) {
                 f.broke(
                     FORGED,

@@ -6,7 +6,7 @@
 
 use crate::check::Injected;
 use crate::plan::{Fault, FaultKind};
-use ipc_types::messages::{law_code, ControlKind};
+use ipc_types::messages::{law_code, read_text, write_text, ControlKind};
 use ipc_types::os::clock::now_ns;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -164,16 +164,11 @@ impl Injector {
             _ => law_now,
         };
         req.law = law_code(law);
-        let text = |field: &mut [u8; 256], len: &mut u32, t: &str| {
-            let n = t.len().min(field.len());
-            field[..n].copy_from_slice(&t.as_bytes()[..n]);
-            *len = n as u32;
-        };
         match i.fault.kind {
-            FaultKind::SwapHostileGains => text(&mut req.gains, &mut req.gains_len, "k=1e300"),
+            FaultKind::SwapHostileGains => req.gains_len = write_text(&mut req.gains, "k=1e300"),
             FaultKind::SwapNotExecutable => {
                 let p = self.not_executable.display().to_string();
-                text(&mut req.exec, &mut req.exec_len, &p)
+                req.exec_len = write_text(&mut req.exec, &p);
             }
             _ => {}
         }
@@ -181,16 +176,9 @@ impl Injector {
         let k = self.push(i);
         let (done, run_id) = (Arc::clone(&self.done), self.run_id.clone());
         self.threads.push(std::thread::spawn(move || {
-            let answer = match client::ask(&run_id, req, SWAP_TIMEOUT) {
-                Ok(r) => {
-                    let len = (r.len as usize).min(r.text.len());
-                    Some((
-                        r.ok == 1,
-                        String::from_utf8_lossy(&r.text[..len]).into_owned(),
-                    ))
-                }
-                Err(_) => None,
-            };
+            let answer = client::ask(&run_id, req, SWAP_TIMEOUT)
+                .ok()
+                .map(|r| (r.ok == 1, read_text(&r.text, r.len)));
             let mut d = done.lock().expect("no thread panics holding it");
             d[k].answer = answer;
             d[k].end_ns = now_ns();

@@ -211,21 +211,11 @@ fn left_behind(run_id: &str, dir: &Path, helper_pids: &[i32]) -> Vec<String> {
         }
     }
     let dir = dir.display().to_string();
-    let me = std::process::id() as i32;
-    for entry in std::fs::read_dir("/proc").into_iter().flatten().flatten() {
-        let Some(pid) = entry
-            .file_name()
-            .to_str()
-            .and_then(|p| p.parse::<i32>().ok())
-        else {
-            continue;
-        };
-        let Ok(raw) = std::fs::read(entry.path().join("cmdline")) else {
-            continue;
-        };
+    for (pid, raw) in ipc_types::os::host::command_lines() {
         let cmdline = String::from_utf8_lossy(&raw).replace('\0', " ");
         let ours = cmdline.contains(&dir) || cmdline.contains(&format!("--run-id {run_id} "));
-        if pid != me && (ours || helper_pids.contains(&pid)) && !cmdline.is_empty() {
+        let helper = i32::try_from(pid).is_ok_and(|p| helper_pids.contains(&p));
+        if (ours || helper) && !cmdline.is_empty() {
             out.push(format!("process {pid} still running: {}", cmdline.trim()));
         }
     }
@@ -492,7 +482,12 @@ pub fn table(c: &Checked, duration_s: f64, seed: u64, planned: usize) -> String 
             ],
         );
     }
-    let _ = writeln!(s, "(survived: each joint it touched back under its controller within 2 s of its end; declared: its event, or for a plant stall a plant-caused miss in misses.csv; a CPU hog is not the stack's to declare; misses: missed periods from its start to 100 ms after its end)");
+    let _ = writeln!(
+        s,
+        "(survived: each joint it touched back under its controller within {} s of its end; declared: its event, or for a plant stall a plant-caused miss in misses.csv; a CPU hog is not the stack's to declare; misses: missed periods from its start to {} ms after its end)",
+        check::RECOVER_WITHIN_NS / 1_000_000_000,
+        check::MISSES_AFTER_NS / 1_000_000
+    );
     let _ = writeln!(s, "\n{:<40} {:>7}", "invariant", "broken");
     for (i, n) in &c.invariants {
         let _ = writeln!(s, "{i:<40} {n:>7}");

@@ -603,17 +603,10 @@ pub fn leftovers(id: &str) -> ipc_types::services::Leftovers {
 /// The processes (this one aside) whose command line contains `needle`.
 pub fn pids_naming(needle: &str) -> Vec<u32> {
     let needle = needle.as_bytes();
-    let Ok(procs) = std::fs::read_dir("/proc") else {
-        return Vec::new();
-    };
-    procs
-        .flatten()
-        .filter_map(|e| {
-            let pid: u32 = e.file_name().to_str()?.parse().ok()?;
-            let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
-            let names = cmd.windows(needle.len()).any(|w| w == needle);
-            (names && pid != std::process::id()).then_some(pid)
-        })
+    ipc_types::os::host::command_lines()
+        .into_iter()
+        .filter(|(_, cmd)| cmd.windows(needle.len()).any(|w| w == needle))
+        .map(|(pid, _)| pid)
         .collect()
 }
 

@@ -154,14 +154,10 @@ fn the_soak_check_fails_on_a_voltage_past_the_limit_an_unexplained_period_and_an
 
     // A period that ran on time (not in misses.csv) for each alteration.
     let misses = std::fs::read_to_string(dir.join("run/misses.csv")).unwrap();
-    let missed: std::collections::HashSet<u64> = misses
-        .lines()
-        .skip(1)
-        .filter_map(|l| l.split(',').next()?.parse().ok())
-        .collect();
+    let missed = ipc_types::run_files::read_misses_csv(&misses).unwrap();
     let on_time = |from: u64| {
         (from..)
-            .find(|k| !missed.contains(k) && !missed.contains(&(k + 1)))
+            .find(|k| !missed.contains_key(k) && !missed.contains_key(&(k + 1)))
             .unwrap()
     };
     let (hot, gone) = (on_time(5000), on_time(9000));

@@ -72,3 +72,21 @@ pub fn writable(path: &std::path::Path) -> bool {
     // SAFETY: a valid C string; access only reads it.
     unsafe { libc::access(c.as_ptr(), libc::W_OK) == 0 }
 }
+
+/// Every process but this one, with its command line as the kernel keeps it (each
+/// argument ended by a NUL; empty for a kernel thread or a zombie). A process that ends
+/// while it is read is left out.
+pub fn command_lines() -> Vec<(u32, Vec<u8>)> {
+    let me = std::process::id();
+    let Ok(procs) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    procs
+        .flatten()
+        .filter_map(|e| {
+            let pid: u32 = e.file_name().to_str()?.parse().ok()?;
+            let cmdline = std::fs::read(e.path().join("cmdline")).ok()?;
+            (pid != me).then_some((pid, cmdline))
+        })
+        .collect()
+}

@@ -65,6 +65,21 @@ pub enum Fate {
 }
 
 impl Fate {
+    /// Every fate, in the recording schema's order.
+    pub const ALL: [Fate; 6] = [
+        Fate::Accepted,
+        Fate::Clamped,
+        Fate::HeldLate,
+        Fate::Standby,
+        Fate::Held,
+        Fate::Fallback,
+    ];
+
+    /// The fate called `name` in a recording ([`Fate::name`]).
+    pub fn from_name(name: &str) -> Option<Fate> {
+        Fate::ALL.into_iter().find(|f| f.name() == name)
+    }
+
     /// The fate's name (as in the recording).
     pub const fn name(self) -> &'static str {
         match self {

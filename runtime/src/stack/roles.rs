@@ -200,9 +200,8 @@ enum ShadowKind {
 struct JointRoles {
     active: Option<Instance>,
     shadow: Option<(Instance, ShadowKind)>,
-    /// The shadow's silence as housekeeping saw it: its id, whether it has answered
-    /// yet, and the longest silence since its last answer [states]
-    shadow_watch: (u64, bool, u64),
+    /// The shadow's silence as housekeeping saw it ([`Roles::watch_shadow`])
+    shadow_watch: ShadowWatch,
     /// A switch to the shadow scheduled for this state
     switch_at: Option<u64>,
     /// Consecutive periods without a controller in charge
@@ -220,7 +219,26 @@ struct JointRoles {
     standby_record: Option<usize>,
 }
 
+/// A joint's shadow as realtime housekeeping last saw it.
+#[derive(Debug, Clone, Copy, Default)]
+struct ShadowWatch {
+    /// Its instance id (0: none)
+    id: u64,
+    /// It has answered once at least
+    heard: bool,
+    /// The longest silence since its last answer [states]
+    peak_silent: u64,
+}
+
 impl JointRoles {
+    /// The name of its shadow ("" when it has none).
+    fn shadow_name(&self) -> String {
+        self.shadow
+            .as_ref()
+            .map(|s| s.0.name.clone())
+            .unwrap_or_default()
+    }
+
     /// A joint whose controller in charge is `active`, with nothing else yet.
     fn with(active: Instance) -> Self {
         JointRoles {
@@ -231,7 +249,7 @@ impl JointRoles {
             held: 0,
             silent: 0,
             unanswered: 0,
-            shadow_watch: (0, false, 0),
+            shadow_watch: ShadowWatch::default(),
             standby_record: None,
         }
     }
@@ -954,11 +972,7 @@ impl Roles {
         for j in 0..self.joints.len() {
             if std::mem::take(&mut self.standby_due[j]) && self.joints[j].shadow.is_none() {
                 self.start_standby(procs, gate, j)?;
-                let name = self.joints[j]
-                    .shadow
-                    .as_ref()
-                    .map(|s| s.0.name.clone())
-                    .unwrap_or_default();
+                let name = self.joints[j].shadow_name();
                 self.log(format!(
                     "joint {j}: standby {name} started again at state {seq}"
                 ));
@@ -1452,24 +1466,27 @@ impl Roles {
         let id = gate.shadow(joint);
         let silent = gate.shadow_silent_states(joint);
         let w = &mut self.joints[joint].shadow_watch;
-        if w.0 != id {
-            *w = (id, false, 0);
+        if w.id != id {
+            *w = ShadowWatch {
+                id,
+                ..ShadowWatch::default()
+            };
         }
         if id == 0 {
             return;
         }
         if silent > 0 {
-            w.2 = w.2.max(silent);
+            w.peak_silent = w.peak_silent.max(silent);
             return;
         }
-        let (heard, peak) = (w.1, w.2);
-        *w = (id, true, 0);
+        let (heard, peak) = (w.heard, w.peak_silent);
+        *w = ShadowWatch {
+            id,
+            heard: true,
+            peak_silent: 0,
+        };
         if heard && peak >= OUTAGE_NOTICE_PERIODS {
-            let name = self.joints[joint]
-                .shadow
-                .as_ref()
-                .map(|s| s.0.name.clone())
-                .unwrap_or_default();
+            let name = self.joints[joint].shadow_name();
             self.log(format!(
                 "joint {joint}: shadow {name} answered again by state {seq} after {peak} states without an answer"
             ));

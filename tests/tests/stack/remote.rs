@@ -24,13 +24,13 @@ fn client(args: &[&str], port: u16) -> Output {
 
 /// The pid of the run's bridge process (its command line names the run id).
 fn bridge_pid(run_id: &str) -> Option<u32> {
-    std::fs::read_dir("/proc").ok()?.flatten().find_map(|e| {
-        let pid: u32 = e.file_name().to_str()?.parse().ok()?;
-        let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
-        let args: Vec<&[u8]> = cmd.split(|&b| b == 0).collect();
-        let is = args.contains(&b"bridge".as_slice()) && args.contains(&run_id.as_bytes());
-        is.then_some(pid)
-    })
+    ipc_types::os::host::command_lines()
+        .into_iter()
+        .find_map(|(pid, cmd)| {
+            let args: Vec<&[u8]> = cmd.split(|&b| b == 0).collect();
+            let is = args.contains(&b"bridge".as_slice()) && args.contains(&run_id.as_bytes());
+            is.then_some(pid)
+        })
 }
 
 /// A run for a zenoh test: whatever share of its periods the machine's timer makes it

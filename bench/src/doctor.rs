@@ -264,17 +264,45 @@ fn shm() -> Finding {
                 .collect()
         })
         .unwrap_or_default();
-    let mib = size.map_or("unknown".into(), |s| format!("{} MiB", s >> 20));
-    let ok = size.is_some_and(|s| s >= 64 << 20) && left.is_empty();
+    let dir = Path::new(ipc_types::os::rt::SHM_DIR);
+    let free = ipc_types::os::host::fs_free_bytes(dir);
+    let writable = ipc_types::os::host::probe_writable(dir);
+    // What the paper's default run needs (two joints, a spare each), and the largest
+    // arm with a spare and a standby per joint.
+    let need = |joints: usize, standby: bool| {
+        let mut c = ipc_types::config::RunConfig::paper(
+            ipc_types::config::Scenario::Tracking,
+            ipc_types::config::LawKind::Pbvc1,
+        );
+        c.joints = ipc_types::config::paper_joints(
+            ipc_types::config::Scenario::Tracking,
+            ipc_types::config::LawKind::Pbvc1,
+            joints,
+        );
+        c.failover.standby = standby;
+        ipc_types::services::shm_need_bytes(&c)
+    };
+    let (need_default, need_max) = (need(2, false), need(ipc_types::MAX_JOINTS, true));
+    let mib = |b: u64| format!("{:.0} MiB", b as f64 / (1 << 20) as f64);
+    let ok = writable.is_ok() && free.is_some_and(|f| f >= need_max) && left.is_empty();
     finding(
         "/dev/shm",
         format!(
-            "{mib}; {} iceoryx2 segment(s) in it (of any user; none is needed while no stack runs)",
+            "{} in all, {} free, {}; a default run needs {}, {} joints with spares and standbys {}; {} iceoryx2 segment(s) in it (of any user; none is needed while no stack runs)",
+            size.map_or("unknown".into(), mib),
+            free.map_or("unknown".into(), mib),
+            match &writable {
+                Ok(()) => "writable".to_string(),
+                Err(e) => format!("NOT writable ({e})"),
+            },
+            mib(need_default),
+            ipc_types::MAX_JOINTS,
+            mib(need_max),
             left.len()
         ),
         ok,
-        "iceoryx2's segments live there: a small /dev/shm refuses a run with many joints; files left by a crashed stack are removed at the next start (only its own run's)",
-        (!ok).then_some("mount -o remount,size=512M /dev/shm; with no stack running, rm -f /dev/shm/iox2_* and rm -rf /tmp/iceoryx2"),
+        "iceoryx2's segments live there: a run that does not fit is refused before it starts (ipc_types::services::shm_need_bytes); files left by a crashed stack are removed at the next start (only its own run's)",
+        (!ok).then_some("mount -o remount,rw,size=512M /dev/shm; with no stack running, rm -f /dev/shm/iox2_* and rm -rf /tmp/iceoryx2"),
     )
 }
 

@@ -306,7 +306,8 @@ pub struct FailoverConfig {
     pub restart: bool,
     /// The largest |command − applied command| a replacement's last commands as a shadow
     /// may show for it to take over [V] (the supervisor's `roles` module has the rule);
-    /// none: 4 × the joint's largest period-to-period change so far, at least 1 % of the
+    /// none: 4 × the largest period-to-period change between two own answers of the joint's
+    /// controller (held and fallback periods left out), at least 1 % of the
     /// voltage limit
     #[serde(default)]
     pub swap_bump_v: Option<f64>,

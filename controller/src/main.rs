@@ -210,6 +210,10 @@ fn run_spare(
         else {
             return Ok(None);
         };
+        // A retirement signalled while it waited retires no life (a stray `kill -USR1`
+        // used to end the next life at its first state: the swap that took it got no
+        // answer, issue 36 #7). The supervisor signals only a life it handed out.
+        let _ = ipc_types::os::signals::take_retire();
         let id = a.instance_id.unwrap_or(args.instance_id);
         *who = format!("controller (joint {}, instance {id}, a spare)", a.joint);
         let c = spare_life(&cfg, &spare, key, a, id)?;

@@ -391,58 +391,68 @@ pub fn report(
 
 /// How long [`describe`] waits for an executable's description.
 pub const DESCRIBE_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(3);
+/// The most [`describe`] reads of a description (and of its error output) [bytes]; a
+/// law's description is a few hundred.
+pub const DESCRIBE_MAX_BYTES: usize = 64 * 1024;
 
 /// Asks the controller executable `exe` for its law (`EXE --describe`): the law's
 /// identity (its description checked) and the description, waiting at most
-/// [`DESCRIBE_TIMEOUT`]; an error says what the executable did instead (not started,
-/// exited with a status, printed no description, took too long — then it is killed).
-/// Never called in a period's path: by `supervisor swap` before it asks, and by the
-/// launch before the loop.
+/// [`DESCRIBE_TIMEOUT`] and reading at most [`DESCRIBE_MAX_BYTES`], from a process
+/// group of its own that is killed once it exits or overruns (nothing it started stays
+/// behind or holds the answer up); an error says what the executable did instead (not
+/// started, exited with a status, printed no description or not UTF-8, printed too
+/// much, took too long). Never called in a period's path: by `supervisor swap` before it
+/// asks, and by the launch before the loop.
 pub fn describe(exe: &Path) -> anyhow::Result<(LawId, Description)> {
-    use std::io::Read as _;
-    use std::process::{Command, Stdio};
-    let mut child = Command::new(exe)
-        .arg("--describe")
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .with_context(|| format!("{}: could not be started", exe.display()))?;
-    let t0 = std::time::Instant::now();
-    let status = loop {
-        if let Some(status) = child.try_wait()? {
-            break status;
-        }
-        if t0.elapsed() > DESCRIBE_TIMEOUT {
-            let _ = child.kill();
-            let _ = child.wait();
-            anyhow::bail!(
-                "{} --describe did not answer within {} s (killed)",
-                exe.display(),
-                DESCRIBE_TIMEOUT.as_secs()
-            );
-        }
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    };
-    let (mut out, mut err) = (String::new(), String::new());
-    if let Some(mut o) = child.stdout.take() {
-        let _ = o.read_to_string(&mut out);
-    }
-    if let Some(mut e) = child.stderr.take() {
-        let _ = e.read_to_string(&mut err);
-    }
-    if !status.success() {
+    use ipc_types::os::capture;
+    let got = capture::run_bounded(
+        std::process::Command::new(exe).arg("--describe"),
+        DESCRIBE_TIMEOUT,
+        DESCRIBE_MAX_BYTES,
+    )
+    .with_context(|| format!("{}: could not be started", exe.display()))?;
+    if let Some(o) = got.overrun {
         anyhow::bail!(
-            "{} --describe failed ({status}): {} — is it a controller of this stack (controller::sdk or the Python edrm package)?",
+            "{} --describe {} (killed with every process it started)",
             exe.display(),
-            err.lines().next().unwrap_or("no message")
+            o.describe(DESCRIBE_TIMEOUT, DESCRIBE_MAX_BYTES)
         );
     }
+    let err = String::from_utf8_lossy(&got.stderr);
+    match got.status {
+        Some(s) if s.success() => {}
+        status => anyhow::bail!(
+            "{} --describe failed ({}): {} — is it a controller of this stack (controller::sdk or the Python edrm package)?",
+            exe.display(),
+            status.map_or("no status".into(), |s| s.to_string()),
+            err.lines().next().unwrap_or("no message")
+        ),
+    }
+    let shown = || {
+        let text = String::from_utf8_lossy(&got.stdout);
+        format!(
+            "{} bytes{}: {:?}",
+            got.stdout.len(),
+            if std::str::from_utf8(&got.stdout).is_err() {
+                ", not UTF-8"
+            } else {
+                ""
+            },
+            text.chars().take(200).collect::<String>()
+        )
+    };
+    let out = std::str::from_utf8(&got.stdout).map_err(|_| {
+        anyhow::anyhow!(
+            "{} --describe printed no description of a law (README, \"Write your own controller\"): {}",
+            exe.display(),
+            shown()
+        )
+    })?;
     let d: Description = serde_json::from_str(out.trim()).with_context(|| {
         format!(
-            "{} --describe printed no description of a law (README, \"Write your own controller\"): {:?}",
+            "{} --describe printed no description of a law (README, \"Write your own controller\"): {}",
             exe.display(),
-            out.chars().take(200).collect::<String>()
+            shown()
         )
     })?;
     if d.protocol != PROTOCOL {

@@ -345,7 +345,8 @@ const FLAG_OF: &[(&str, &str)] = &[
 /// The one validation of a configuration, and the only way the supervisor makes a
 /// [`ValidConfig`]: its fields ([`ipc_types::config::CHECKS`]), this machine
 /// ([`ipc_types::os::rt::check_host`]), then the law's own conditions.
-pub fn validate(cfg: RunConfig) -> anyhow::Result<ValidConfig> {
+pub fn validate(mut cfg: RunConfig) -> anyhow::Result<ValidConfig> {
+    resolve_executables(&mut cfg)?;
     ipc_types::os::rt::check_host(&cfg).context("invalid run configuration")?;
     let valid = match cfg.clone().into_valid() {
         Ok(valid) => valid,
@@ -363,6 +364,30 @@ pub fn validate(cfg: RunConfig) -> anyhow::Result<ValidConfig> {
     runtime::simulate::check_emulation(&valid)
         .map_err(|e| anyhow::anyhow!("invalid run configuration: {e}"))?;
     Ok(valid)
+}
+
+/// Every `joints[j].exec` made one absolute path, the one that is checked, written into
+/// `config.toml` and run (issue 36 #6: `exec = "myctl"` was checked as `./myctl` and run
+/// from PATH; a relative path in `OUT/config.toml` broke a rerun from elsewhere). A
+/// relative path is taken from the current directory and PATH is never searched; a
+/// path that names no file is refused here, naming the directory it was looked for in.
+fn resolve_executables(cfg: &mut RunConfig) -> anyhow::Result<()> {
+    for (j, jc) in cfg.joints.iter_mut().enumerate() {
+        let Some(exe) = &jc.exec else { continue };
+        let abs = std::path::absolute(exe)
+            .with_context(|| format!("joints[{j}].exec = {}: no such path", exe.display()))?;
+        if std::fs::metadata(&abs).is_err() {
+            let cwd = std::env::current_dir().unwrap_or_default();
+            bail!(
+                "invalid run configuration: joints[{j}].exec = {}: no such file ({}; a relative path is taken from the current directory {}, PATH is not searched: give a path such as ./{0} or an absolute one)",
+                exe.display(),
+                abs.display(),
+                cwd.display()
+            );
+        }
+        jc.exec = Some(abs);
+    }
+    Ok(())
 }
 
 /// Flags of the multi-process stack only.
@@ -452,7 +477,8 @@ pub struct StackArgs {
     /// A replacement (swap or restart) takes over only once its last 8 commands as a
     /// shadow differ from the applied voltage by at most this [V]; one still beyond it
     /// after 500 periods is refused and the controller in charge stays. Default: 4 × the
-    /// joint's largest period-to-period change so far, at least 1 % of --v-max. A
+    /// largest period-to-period change of the joint's controller in charge between two of
+    /// its own answers (held, fallback and start-up steps left out), at least 1 % of --v-max. A
     /// replacement that commands beyond ±v-max while a shadow is always refused.
     #[arg(long)]
     pub swap_bump_v: Option<f64>,

@@ -32,6 +32,35 @@ use crate::MAX_JOINTS;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
+/// Shared memory a run takes with no controller process [bytes]: the plant's and the
+/// supervisor's segments and the services' (measured with iceoryx2 0.10, the apparent
+/// size of the run's files in /dev/shm: 7 712 254 with one controller, 2 121 761 more
+/// per controller up to 8, then a little more for each; 64 893 941 with 24).
+pub const SHM_BASE_BYTES: u64 = 5_600_000;
+/// … and per controller process (each holds a commands publisher's segment and its
+/// subscribers' queues) [bytes]
+pub const SHM_PER_CONTROLLER_BYTES: u64 = 2_130_000;
+/// … and per pair of controller processes (each port's queues grow with the ports it
+/// connects to) [bytes]
+pub const SHM_PER_CONTROLLER_PAIR_BYTES: u64 = 30_000;
+
+/// The most shared memory run `cfg` can take in /dev/shm [bytes]: every controller
+/// process it can have at once (one per joint in charge, its spares, its standbys, and a
+/// replacement or refill per joint during a swap) against the measured sizes above,
+/// with a quarter more as a margin. Its segments are sparse files: a /dev/shm too small
+/// for them lets the run start and then kills its processes with SIGBUS when they touch
+/// a page past the end (issue 36 #3), so the launch checks this first
+/// ([`crate::os::rt::check_shm`]).
+pub fn shm_need_bytes(cfg: &crate::config::RunConfig) -> u64 {
+    let joints = cfg.joints.len() as u64;
+    let standbys = if cfg.failover.standby { joints } else { 0 };
+    let spares = cfg.failover.spares.map_or(joints, u64::from);
+    let n = joints + spares + standbys + joints;
+    let bytes =
+        SHM_BASE_BYTES + SHM_PER_CONTROLLER_BYTES * n + SHM_PER_CONTROLLER_PAIR_BYTES * n * n;
+    bytes + bytes / 4
+}
+
 /// The iceoryx2 service flavour of the stack: inter-process, shared memory.
 pub type Svc = ipc::Service;
 /// A node of the stack.

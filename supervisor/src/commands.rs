@@ -86,7 +86,9 @@ pub fn plot(dir: &std::path::Path) -> anyhow::Result<()> {
 /// `supervisor run`.
 pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<()> {
     let cfg = effective(args, stack, given)?;
-    // Before anything is written: a live run's directory is never another's.
+    // Before anything is written: /dev/shm holds the run, and a live run's directory is
+    // never another's.
+    ipc_types::os::rt::check_shm(&cfg).context("invalid run configuration")?;
     let _claim = crate::outdir::claim(&args.out, &format!("run {}", cfg.run_id))?;
     ipc_types::os::signals::install();
     let opts = crate::stack::run::StackOptions {

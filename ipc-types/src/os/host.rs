@@ -40,6 +40,34 @@ pub fn fs_size_bytes(path: &std::path::Path) -> Option<u64> {
     Some(st.f_blocks as u64 * st.f_frsize as u64)
 }
 
+/// The bytes an unprivileged process can still write on the filesystem of `path`
+/// (statvfs f_bavail), if it can be asked.
+pub fn fs_free_bytes(path: &std::path::Path) -> Option<u64> {
+    use std::os::unix::ffi::OsStrExt as _;
+    let c = std::ffi::CString::new(path.as_os_str().as_bytes()).ok()?;
+    // SAFETY: a zeroed statvfs is a valid out-parameter; statvfs fills it.
+    let mut st: libc::statvfs = unsafe { std::mem::zeroed() };
+    // SAFETY: a valid C string and out-parameter.
+    if unsafe { libc::statvfs(c.as_ptr(), &mut st) } != 0 {
+        return None;
+    }
+    Some(st.f_bavail as u64 * st.f_frsize as u64)
+}
+
+/// Whether a file can be created and written in directory `dir` (one is made, written
+/// a page and removed).
+pub fn probe_writable(dir: &std::path::Path) -> std::io::Result<()> {
+    use std::io::Write as _;
+    let path = dir.join(format!(".edrm-probe-{}", std::process::id()));
+    let r = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&path)
+        .and_then(|mut f| f.write_all(&[0u8; 4096]));
+    let _ = std::fs::remove_file(&path);
+    r
+}
+
 /// CAP_IPC_LOCK's bit in a capability set.
 pub const CAP_IPC_LOCK: u32 = 14;
 /// CAP_SYS_NICE's bit in a capability set.

@@ -6,8 +6,10 @@
 //! - [`alloc`]: the counting allocator behind "the loop allocates nothing".
 //! - [`log`]: stderr and stdout lines that never panic ([`crate::say!`], [`crate::tell!`]).
 //! - [`host`]: what a diagnosis of the machine reads by system call (limits, user, sizes).
+//! - [`capture`]: a short-lived helper command run with bounded time and output.
 
 pub mod alloc;
+pub mod capture;
 pub mod clock;
 pub mod host;
 pub mod log;

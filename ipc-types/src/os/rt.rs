@@ -58,6 +58,35 @@ pub fn check_host(cfg: &RunConfig) -> Result<(), ConfigError> {
     check_privileges(cfg)
 }
 
+/// The directory iceoryx2 keeps a run's shared-memory segments in.
+pub const SHM_DIR: &str = "/dev/shm";
+
+/// Whether /dev/shm can hold run `cfg` ([`crate::services::shm_need_bytes`]) and is
+/// writable: checked before anything is written or started, so a small or read-only
+/// /dev/shm is a refusal naming the size and the fix, not processes killed by SIGBUS
+/// or iceoryx2's "UnableToGenerateUniqueNodeId" after the run's files were written.
+pub fn check_shm(cfg: &RunConfig) -> Result<(), ConfigError> {
+    let dir = std::path::Path::new(SHM_DIR);
+    let need = crate::services::shm_need_bytes(cfg);
+    if let Err(e) = crate::os::host::probe_writable(dir) {
+        return Err(crate::config::out_of_range(
+            SHM_DIR,
+            "not writable",
+            format!("iceoryx2 keeps the run's shared memory there, and a file could not be created in it ({e}). Mount it writable: mount -o remount,rw {SHM_DIR} (a container: --shm-size, or a tmpfs volume on {SHM_DIR}); `supervisor doctor` checks it"),
+        ));
+    }
+    let free = crate::os::host::fs_free_bytes(dir);
+    if let Some(free) = free.filter(|&f| f < need) {
+        let mib = |b: u64| format!("{:.1} MiB", b as f64 / (1 << 20) as f64);
+        return Err(crate::config::out_of_range(
+            SHM_DIR,
+            format!("{} free", mib(free)),
+            format!("this run needs up to {need} bytes ({}) of shared memory for {} joint(s), {} warm spare(s){} and a replacement per joint during a swap. Give {SHM_DIR} more room (mount -o remount,size=512M {SHM_DIR}; a container: --shm-size=512m), or run fewer spares (--spares 0) or joints", mib(need), cfg.joints.len(), cfg.failover.spares.map_or(cfg.joints.len(), |n| n as usize), if cfg.failover.standby { ", a standby per joint" } else { "" }),
+        ));
+    }
+    Ok(())
+}
+
 /// `--rt-priority` and `--mlockall` need their permission: without it a run is refused
 /// before anything starts, naming what is missing and how to grant it (not a warning
 /// per process and a run at the wrong priority). Root has both; a user needs

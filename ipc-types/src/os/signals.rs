@@ -1,6 +1,9 @@
-//! Termination requests (SIGINT, SIGTERM) as a flag the loops poll, so every process
-//! leaves through its normal path: ports and nodes dropped, shared memory removed, logs
-//! flushed. iceoryx2's own handler is disabled on our nodes so there is one handler.
+//! Termination requests (every signal whose default action ends a process and that a
+//! user or a terminal sends: SIGINT, SIGTERM, SIGHUP, SIGQUIT, SIGUSR2; [`TERMINATING`])
+//! as a flag the loops poll, so every process leaves through its normal path: ports and
+//! nodes dropped, shared memory removed, logs flushed, the run's records and closing
+//! line written. iceoryx2's own handler is disabled on our nodes so there is one
+//! handler. SIGPIPE is ignored by Rust's runtime (a closed pipe is a write error).
 
 use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 
@@ -23,16 +26,45 @@ extern "C" fn on_signal(sig: libc::c_int) {
     REQUESTED.store(true, Ordering::SeqCst);
 }
 
-/// Installs the handler for SIGINT and SIGTERM (without SA_RESTART, so blocking calls
-/// return and the loop sees the flag), and ignores SIGXFSZ: a file that reaches the size
-/// limit (`ulimit -f`) is then a write error (EFBIG) that the process reports and
-/// survives, not a signal that kills it mid-run.
+/// The signals that request a clean termination. A hang-up (the terminal that started
+/// a run closes, `kill -HUP`) used to end a run without its records (issue 36 #2).
+/// SIGUSR1 is not among them: it retires a warm spare's life ([`RETIRE_SIGNAL`]).
+pub const TERMINATING: [libc::c_int; 5] = [
+    libc::SIGINT,
+    libc::SIGTERM,
+    libc::SIGHUP,
+    libc::SIGQUIT,
+    libc::SIGUSR2,
+];
+
+/// The name of signal `sig` ("SIGHUP"), or its number.
+pub fn name(sig: libc::c_int) -> String {
+    match sig {
+        libc::SIGINT => "SIGINT".into(),
+        libc::SIGTERM => "SIGTERM".into(),
+        libc::SIGHUP => "SIGHUP".into(),
+        libc::SIGQUIT => "SIGQUIT".into(),
+        libc::SIGUSR1 => "SIGUSR1".into(),
+        libc::SIGUSR2 => "SIGUSR2".into(),
+        libc::SIGKILL => "SIGKILL".into(),
+        libc::SIGPIPE => "SIGPIPE".into(),
+        libc::SIGSEGV => "SIGSEGV".into(),
+        libc::SIGBUS => "SIGBUS".into(),
+        libc::SIGABRT => "SIGABRT".into(),
+        other => format!("signal {other}"),
+    }
+}
+
+/// Installs the handler for every [`TERMINATING`] signal (without SA_RESTART, so
+/// blocking calls return and the loop sees the flag), and ignores SIGXFSZ: a file that
+/// reaches the size limit (`ulimit -f`) is then a write error (EFBIG) that the process
+/// reports and survives, not a signal that kills it mid-run.
 pub fn install() {
     // SAFETY: SIG_IGN for a signal whose default action is to terminate.
     unsafe {
         libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
     }
-    for sig in [libc::SIGINT, libc::SIGTERM] {
+    for sig in TERMINATING {
         handle(sig, on_signal);
     }
 }
@@ -59,7 +91,7 @@ pub fn take_retire() -> bool {
     RETIRE.load(Ordering::Relaxed) && RETIRE.swap(false, Ordering::SeqCst)
 }
 
-/// True once SIGINT or SIGTERM arrived.
+/// True once a [`TERMINATING`] signal arrived.
 pub fn termination_requested() -> bool {
     REQUESTED.load(Ordering::Relaxed)
 }

@@ -184,13 +184,70 @@ pub struct Exit {
     pub status: ExitStatus,
 }
 
+impl Exit {
+    /// Its exit status in words; a child ended by SIGXFSZ is said to have reached the
+    /// log cap ([`LOG_CAP_BYTES`]).
+    pub fn status_text(&self) -> String {
+        use std::os::unix::process::ExitStatusExt as _;
+        match self.status.signal() {
+            Some(libc::SIGXFSZ) => format!(
+                "{} (its output reached the {} MiB cap on a child's log)",
+                self.status,
+                LOG_CAP_BYTES >> 20
+            ),
+            _ => self.status.to_string(),
+        }
+    }
+}
+
 impl std::fmt::Display for Exit {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
             "{} (pid {}) exited with {}",
-            self.name, self.pid, self.status
+            self.name,
+            self.pid,
+            self.status_text()
         )
+    }
+}
+
+/// The most a child (and what it starts) may write to a file [bytes]: its
+/// RLIMIT_FSIZE, set as it starts. Its log can never fill the disk, nor the writing of
+/// it cost the loop (a candidate running `yes garbage` wrote 2.1 GB in 3 s and the
+/// plant's watchdog tripped 8 times, issue 36 #5). At the cap, a write fails with EFBIG
+/// in the stack's own processes (they ignore SIGXFSZ) and ends any other executable by
+/// SIGXFSZ: the exit says so ([`Exit::status_text`]). A law's log is kilobytes.
+pub const LOG_CAP_BYTES: u64 = 16 << 20;
+
+/// Caps what child `pid` may write ([`LOG_CAP_BYTES`], or the lower limit it
+/// inherited).
+fn cap_output(pid: u32) {
+    // SAFETY: a zeroed rlimit is a valid out-parameter.
+    let mut own: libc::rlimit = unsafe { std::mem::zeroed() };
+    // SAFETY: getrlimit fills the out-parameter.
+    if unsafe { libc::getrlimit(libc::RLIMIT_FSIZE, &mut own) } != 0 {
+        own.rlim_cur = libc::RLIM_INFINITY;
+        own.rlim_max = libc::RLIM_INFINITY;
+    }
+    let lim = libc::rlimit {
+        rlim_cur: LOG_CAP_BYTES.min(own.rlim_cur),
+        rlim_max: LOG_CAP_BYTES.min(own.rlim_max),
+    };
+    // SAFETY: prlimit on a child of this process with a valid limit and no old value.
+    let rc = unsafe {
+        libc::prlimit(
+            pid as libc::pid_t,
+            libc::RLIMIT_FSIZE,
+            &lim,
+            std::ptr::null_mut(),
+        )
+    };
+    if rc != 0 {
+        ipc_types::alarm!(
+            "supervisor: the log cap of pid {pid} was not set: {}",
+            std::io::Error::last_os_error()
+        );
     }
 }
 
@@ -930,6 +987,12 @@ impl super::roles::Procs for Children {
     fn spare_ready(&mut self, name: &str) -> super::roles::SpareState {
         Children::spare_ready(self, name)
     }
+    fn spare_stopped(&mut self, name: &str) -> bool {
+        // Stopped, traced, a zombie or gone: it cannot answer a state now.
+        self.info(name)
+            .and_then(|i| proc_stat(i.pid))
+            .is_none_or(|st| matches!(st.state, b'T' | b't' | b'Z' | b'X'))
+    }
     fn assign_spare(
         &mut self,
         spare: &str,
@@ -1053,6 +1116,7 @@ fn spawn_inheriting(cmd: &mut Command, inherit: &[libc::c_int]) -> std::io::Resu
     set(0)?;
     let child = cmd.spawn();
     if let Ok(c) = &child {
+        cap_output(c.id());
         children_started().push(c.id());
     }
     set(libc::FD_CLOEXEC)?;

@@ -35,7 +35,10 @@ impl Ending {
     fn word(&self) -> String {
         match self {
             Ending::Completed => "completed".into(),
-            Ending::Interrupted(sig) => format!("interrupted by signal {sig}"),
+            Ending::Interrupted(sig) => format!(
+                "interrupted by {} (signal {sig})",
+                ipc_types::os::signals::name(*sig)
+            ),
             Ending::Failed(e) => format!("failed: {e:#}"),
         }
     }

@@ -239,10 +239,13 @@ pub struct Gate {
     shadow_heard_at: [u64; MAX_JOINTS],
     /// Each shadow's answers against the applied voltage, over its streak
     shadow_vet: [ShadowVet; MAX_JOINTS],
-    /// Largest period-to-period change of each joint's forwarded value [V]
+    /// Largest period-to-period change of each joint's forwarded value [V], between two
+    /// periods its registered controller itself answered (see [`Gate::max_step`])
     max_step: [f64; MAX_JOINTS],
+    /// The instance whose own answer was forwarded for each joint in the last period
+    /// (0: that period was held, a fallback, a standby's substitute, or none yet)
+    own_forwarded: [u64; MAX_JOINTS],
     /// States forwarded so far
-    forwarded_count: u64,
     /// Instances retired but maybe still sending (a ring of the latest)
     retired: [u64; 4 * MAX_JOINTS],
     retired_next: usize,
@@ -275,7 +278,7 @@ impl Gate {
             shadow_heard_at: [0; MAX_JOINTS],
             shadow_vet: [ShadowVet::default(); MAX_JOINTS],
             max_step: [0.0; MAX_JOINTS],
-            forwarded_count: 0,
+            own_forwarded: [0; MAX_JOINTS],
             retired: [0; 4 * MAX_JOINTS],
             retired_next: 0,
             cmd: [0.0; MAX_JOINTS],
@@ -353,7 +356,12 @@ impl Gate {
         self.shadow_vet[joint]
     }
 
-    /// The largest period-to-period change of `joint`'s forwarded value so far [V].
+    /// The largest period-to-period change of `joint`'s forwarded value so far [V], the
+    /// law's steady behaviour only: a change counts when both periods carried the own
+    /// answer of the same registered controller. A held, fallback or substituted period
+    /// (a start whose first periods were held at 0 V before the law's 30 V, a failover)
+    /// and the period a new controller takes over are left out, so a start-up step can
+    /// never widen the bump bound a swap is vetted against (issue 36 #1).
     pub fn max_step(&self, joint: usize) -> f64 {
         self.max_step[joint]
     }
@@ -542,14 +550,17 @@ impl Gate {
                     self.fates[j] = Fate::Clamped;
                 }
             }
-            if self.forwarded_count > 0 {
+            let own =
+                matches!(self.fates[j], Fate::Accepted | Fate::Clamped) && self.own & (1 << j) != 0;
+            let by = if own { self.registered[j] } else { 0 };
+            if by != 0 && self.own_forwarded[j] == by {
                 let step = (pc.values[j] - self.last_sent[j]).abs();
                 self.max_step[j] = self.max_step[j].max(step);
             }
+            self.own_forwarded[j] = by;
             self.last_sent[j] = pc.values[j];
         }
         self.forwarded = true;
-        self.forwarded_count += 1;
         pc
     }
 
@@ -740,6 +751,56 @@ mod tests {
         // A missed answer starts the judgement over.
         g.open(100);
         assert_eq!(g.shadow_vet(0), ShadowVet::default());
+    }
+
+    #[test]
+    fn held_and_fallback_periods_never_widen_the_steady_step() {
+        // Issue 36 #1: a start whose first periods were held at 0 V, then the law's
+        // 30 V: the step into the law's first answer is not the law's behaviour (the
+        // bound was 4 × 30 V = 120 V, three times the limit).
+        let mut g = gate();
+        let mut lim = Limiter::new(&[40.0, 40.0]);
+        // Joint 0's answer per period from state 5 on: None = silent (held), NaN = the
+        // fallback's -5 V.
+        let answers = [
+            None,
+            None,
+            Some(30.0),
+            Some(29.9),
+            Some(29.7),
+            Some(f64::NAN),
+            Some(29.6),
+            Some(29.5),
+            Some(39.5),
+            Some(45.0),
+        ];
+        let mut steps = Vec::new();
+        for (k, a) in answers.into_iter().enumerate() {
+            let seq = 5 + k as u64;
+            if k > 0 {
+                g.open(seq);
+            }
+            match a {
+                Some(v) if v.is_nan() => g.fill(0, -5.0),
+                Some(v) => {
+                    g.offer(&cmd(seq, 0, 11, v));
+                }
+                None => {}
+            }
+            g.offer(&cmd(seq, 1, 12, 0.0));
+            g.assemble(&mut lim);
+            steps.push((g.fates()[0], g.max_step(0)));
+        }
+        assert_eq!(steps[1].0, Fate::HeldLate);
+        assert_eq!(steps[2], (Fate::Accepted, 0.0), "held 0 V -> 30 V left out");
+        assert!((steps[4].1 - 0.2).abs() < 1e-12, "{steps:?}");
+        assert_eq!(steps[5].0, Fate::Fallback);
+        // -5 V fallback -> 29.6 V is left out too; 29.5 -> 39.5 counts, and a clamped
+        // answer (45 V sent as 40 V) is still the law's own.
+        assert!((steps[7].1 - 0.2).abs() < 1e-12, "{steps:?}");
+        assert!((steps[8].1 - 10.0).abs() < 1e-12, "{steps:?}");
+        assert_eq!(steps[9].0, Fate::Clamped);
+        assert!((steps[9].1 - 10.0).abs() < 1e-12, "{steps:?}");
     }
 
     #[test]

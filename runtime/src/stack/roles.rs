@@ -45,7 +45,9 @@ pub const RAISE_UNWARMED_AFTER_PERIODS: u64 = 200;
 pub const SWITCH_LEAD: u64 = 2;
 /// Without `--swap-bump-v`, a replacement's commands over its warm-up may differ from
 /// the applied ones by this many times the joint's largest period-to-period change so far
-/// (a bumpless hand-over continues the applied voltage within about one period's change).
+/// in its law's steady behaviour (`Gate::max_step`: held, fallback and substituted
+/// periods and the step into them left out; a bumpless hand-over continues the applied
+/// voltage within about one period's change).
 pub const BUMP_FACTOR: f64 = 4.0;
 /// … but never less than this fraction of the voltage limit (a joint at rest has no
 /// change to measure the bound by).
@@ -72,6 +74,10 @@ pub trait Procs {
     fn start_spare(&mut self, spec: &ControllerSpec, background: bool) -> anyhow::Result<()>;
     /// Whether spare `name` has its ports open, or could not start.
     fn spare_ready(&mut self, name: &str) -> SpareState;
+    /// Whether spare `name`, which said it was ready, cannot answer now: it is stopped
+    /// (SIGSTOP, a debugger) or gone. Asked of the spare's process when a swap would
+    /// take it, never assumed from its past readiness.
+    fn spare_stopped(&mut self, name: &str) -> bool;
     /// Hands spare `spare` its assignment `line` (`ipc_types::spare::Assignment`): it
     /// becomes the controller `spec` names.
     fn assign_spare(
@@ -110,9 +116,13 @@ struct SpareSlot {
 }
 
 /// How many spares that died unused are replaced within [`RESPAWN_WINDOW_S`]; one
-/// more within it and the run keeps none (a spare that keeps dying is a crash loop),
-/// and swaps start their processes.
+/// more within it (a spare that keeps dying is a crash loop) and the run keeps none for
+/// a pause of [`RESPAWN_WINDOW_S`], doubled at each crash loop up to
+/// [`MAX_SPARE_PAUSE_WINDOWS`] windows, then starts them again (it used to keep none for
+/// the rest of its life: issue 36 #7); meanwhile swaps start their processes.
 pub const MAX_SPARE_RESPAWNS: u64 = 3;
+/// The longest pause of the spares after a crash loop [windows of [`RESPAWN_WINDOW_S`]].
+pub const MAX_SPARE_PAUSE_WINDOWS: u64 = 32;
 
 /// The window of the crash-loop guards [s of states]: a fourth loss of a joint's
 /// standby (or of a spare) within it ends the replacements; losses further apart are
@@ -437,6 +447,9 @@ pub struct Roles {
     spares: Vec<SpareSlot>,
     /// How many the run keeps
     spares_wanted: usize,
+    /// After a crash loop of spares: none is started before this state, and the next
+    /// pause is this many windows
+    spares_paused: (u64, u64),
     /// The crash-loop guards: the spares' losses, and each joint's standby losses
     spare_loss_window: LossWindow,
     standby_loss_windows: Vec<LossWindow>,
@@ -511,6 +524,7 @@ impl Roles {
             events: None,
             spares: Vec::new(),
             spares_wanted: cfg.spares(),
+            spares_paused: (0, 1),
             spare_loss_window: LossWindow::new(MAX_SPARE_RESPAWNS, cfg.rate_hz),
             standby_loss_windows: vec![LossWindow::new(MAX_STANDBY_RESPAWNS, cfg.rate_hz); n],
             retiring_of_swap: Vec::new(),
@@ -636,8 +650,20 @@ impl Roles {
         let kind = law
             .builtin()
             .filter(|k| k.is_voltage_law() && exe.is_none())?;
-        let i = self.spares.iter().position(|s| s.ready)?;
-        let slot = self.spares.remove(i);
+        let slot = loop {
+            let i = self.spares.iter().position(|s| s.ready)?;
+            let slot = self.spares.remove(i);
+            if !procs.spare_stopped(&slot.name) {
+                break slot;
+            }
+            // Its readiness was a byte it wrote earlier; it cannot answer now.
+            procs.kill(&slot.name);
+            self.spare_lost(
+                &slot.name,
+                "was stopped (SIGSTOP or a debugger) when a swap would take it: killed",
+                gate.open_seq(),
+            );
+        };
         let mut spec = ControllerSpec::shadow(slot.id, joint, law.clone(), tag);
         spec.key = slot.key;
         spec.gains = gains.map(str::to_string);
@@ -758,8 +784,10 @@ impl Roles {
         let next = if replaced {
             format!("starting a new one ({n} of {MAX_SPARE_RESPAWNS} replacements within {RESPAWN_WINDOW_S} s)")
         } else {
-            self.spares_wanted = 0;
-            format!("{n} were lost within {RESPAWN_WINDOW_S} s, a crash loop: the run keeps no spares, swaps start their processes")
+            let windows = self.spares_paused.1;
+            let states = windows * self.spare_loss_window.window;
+            self.spares_paused = (seq + states, (windows * 2).min(MAX_SPARE_PAUSE_WINDOWS));
+            format!("{n} were lost within {RESPAWN_WINDOW_S} s, a crash loop: the run keeps no spares until state {} ({} s; then it starts them again), swaps start their processes", seq + states, windows * RESPAWN_WINDOW_S)
         };
         self.log(format!("FAULT: spare {name} {what} at state {seq}; {next}"));
     }
@@ -1030,6 +1058,7 @@ impl Roles {
             k += 1;
         }
         if self.spares.len() < self.spares_wanted
+            && seq >= self.spares_paused.0
             && !self.swap_in_progress()
             && self.retiring.is_empty()
         {
@@ -1138,7 +1167,7 @@ impl Roles {
             Vetting::NotYet(format!(
                 "its commands differed from the applied voltage by up to {:.4} V over its last {BUMP_WINDOW} answers, more than the bump bound {bound:.4} V ({})",
                 vet.bump_v(),
-                if self.bump_v.is_some() { "--swap-bump-v".to_string() } else { format!("{BUMP_FACTOR} × the joint's largest period-to-period change so far") }
+                if self.bump_v.is_some() { "--swap-bump-v".to_string() } else { format!("{BUMP_FACTOR} × the largest period-to-period change of the joint's controller so far") }
             ))
         } else {
             Vetting::Passed
@@ -1680,6 +1709,8 @@ mod tests {
         spares: Vec<ControllerSpec>,
         assigned: Vec<(String, ControllerSpec, String)>,
         recycled: Vec<(String, String)>,
+        /// Spares that are stopped when asked
+        stopped: Vec<String>,
     }
 
     impl Procs for FakeProcs {
@@ -1703,6 +1734,9 @@ mod tests {
         }
         fn spare_ready(&mut self, _name: &str) -> SpareState {
             SpareState::Ready
+        }
+        fn spare_stopped(&mut self, name: &str) -> bool {
+            self.stopped.iter().any(|s| s == name)
         }
         fn assign_spare(
             &mut self,

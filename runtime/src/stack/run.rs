@@ -910,7 +910,7 @@ impl Loop<'_> {
             if exit.name == "plant" {
                 bail!("{exit} while the run was going (period {}); stopping the stack safely; see {}/plant.log", self.expected, self.out.display());
             }
-            let mut status = exit.status.to_string();
+            let mut status = exit.status_text();
             if exit.status.success() {
                 // Controllers exit 0 only after the plant's final state, which this loop
                 // may not have read yet: read it first. Before the end of the run an

@@ -283,6 +283,10 @@ impl Loop<'_> {
                 "law {} is not built into the stack: give its controller's executable (--exec)",
                 ask.law.as_ref().map_or("?", LawId::name)
             ))
+        } else if !ask.exe.is_empty() && !Path::new(&ask.exe).is_absolute() {
+            // The supervisor's current directory is not the client's, and PATH is not
+            // searched: the path checked is the path run.
+            Some(format!("--exec {}: not an absolute path", ask.exe))
         } else if !ask.exe.is_empty() && !is_executable(Path::new(&ask.exe)) {
             Some(format!("--exec {}: not an executable file", ask.exe))
         } else if let Some(other) = ask.law.as_ref().and_then(|l| self.roles.code_collision(l)) {
@@ -374,10 +378,14 @@ impl Loop<'_> {
             .find(|s| s.to_instance == instance)
         {
             return Some((true, format!(
-                "joint {joint}: instance {instance} ({}) in charge from state {}, {:.1} ms after the request ({}: first answer {:.1} ms, vetted {:.1} ms); the old controller was retired",
+                "joint {joint}: instance {instance} ({}) in charge from state {}, {:.1} ms after the request ({}: first answer {:.1} ms, vetted {:.1} ms); bump over its warm-up {:.4} V against the bound {:.4} V; {}",
                 rec.to_law.name(), rec.active_from_seq, rec.request_to_active_ms,
                 if rec.from_spare { "a warm spare" } else { "a new process" },
-                rec.first_answer_ms, rec.vetted_ms
+                rec.first_answer_ms, rec.vetted_ms, rec.warm_up_max_bump_v, rec.bump_bound_v,
+                match rec.from_instance {
+                    Some(old) => format!("the old controller (instance {old}) was retired"),
+                    None => "the joint had no controller in charge (it was on the fallback)".into(),
+                }
             )));
         }
         if let Some(r) = self

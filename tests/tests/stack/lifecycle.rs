@@ -14,6 +14,14 @@ fn sigterm_stops_every_child_and_leaves_no_shared_memory() {
     stopped_by(libc::SIGTERM, "sigterm");
 }
 
+#[test]
+fn a_hang_up_or_quit_ends_the_run_with_its_records() {
+    // Issue 36 #2: `kill -HUP` (or the terminal closing) ended a run with "Hangup": no
+    // closing line, no counters.json. SIGQUIT (Ctrl-\) likewise, with a core.
+    stopped_by(libc::SIGHUP, "sighup");
+    stopped_by(libc::SIGQUIT, "sigquit");
+}
+
 /// A realtime run stopped by `sig`: exit 130, every child gone, nothing left in shared
 /// memory, the ending says so, and the trace holds every period recorded before.
 fn stopped_by(sig: i32, tag: &str) {
@@ -38,7 +46,10 @@ fn stopped_by(sig: i32, tag: &str) {
     let c = json(&dir.join("counters.json"));
     assert_eq!(
         c["ending"].as_str().unwrap(),
-        format!("interrupted by signal {sig}"),
+        format!(
+            "interrupted by {} (signal {sig})",
+            ipc_types::os::signals::name(sig)
+        ),
         "{c}"
     );
     assert_eq!(c["verdict"]["ending"], "interrupted", "{c}");

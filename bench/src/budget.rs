@@ -105,11 +105,17 @@ pub struct Budget {
     pub resolution_us: f64,
     /// Longest delay searched [µs]
     pub max_delay_us: f64,
+    /// The window RMS e is taken over [s]
+    pub rms_window_s: [f64; 2],
     /// The measured tick → arrival p50 and p99 of `--marks` [µs]
     pub measured_p50_p99_us: Option<[f64; 2]>,
     /// Per law
     pub laws: Vec<LawBudget>,
 }
+
+/// The finest `--resolution-us`: the emulated delays are nanoseconds, and a bisection
+/// below float spacing never ends (issue 36 #13: `1e-300` ran 85 s of CPU).
+pub const MIN_RESOLUTION_US: f64 = 0.001;
 
 /// The factor of RMS e at zero delay that defines the doubling delay.
 pub const DOUBLING: f64 = 2.0;
@@ -197,6 +203,10 @@ fn search(
     }
     while hi - lo > resolution_us {
         let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            // Float spacing: nothing lies between.
+            break;
+        }
         if at(mid, curve)? {
             hi = mid;
         } else {
@@ -267,12 +277,23 @@ pub fn measured_marks(dir: &std::path::Path) -> anyhow::Result<[f64; 2]> {
     Ok([at(0.5), at(0.99)])
 }
 
-/// The whole sweep (the laws in parallel, one thread each).
-pub fn run(args: &BudgetArgs) -> anyhow::Result<Budget> {
-    if !(args.resolution_us.is_finite() && args.resolution_us > 0.0) {
+/// The flags, before anything is measured or written: every number finite and in its
+/// range, a rate the sweep's runs can take, and an `--out` it can write into.
+pub fn check(args: &BudgetArgs) -> anyhow::Result<()> {
+    let period_us = 1e6 / args.rate_hz.max(1) as f64;
+    if !(args.resolution_us.is_finite()
+        && (MIN_RESOLUTION_US..=period_us).contains(&args.resolution_us))
+    {
         anyhow::bail!(
-            "--resolution-us {} is invalid: use a resolution > 0 µs",
-            args.resolution_us
+            "--resolution-us {} is invalid: use {MIN_RESOLUTION_US} to {period_us} µs (one period at --rate-hz {})",
+            args.resolution_us,
+            args.rate_hz
+        );
+    }
+    if !(args.duration.is_finite() && args.duration > 0.0 && args.duration <= 3600.0) {
+        anyhow::bail!(
+            "--duration {} is invalid: use more than 0 and at most 3600 s",
+            args.duration
         );
     }
     if !(args.max_delay_periods > 0.0 && args.max_delay_periods <= 1000.0) {
@@ -281,6 +302,30 @@ pub fn run(args: &BudgetArgs) -> anyhow::Result<Budget> {
             args.max_delay_periods
         );
     }
+    for &law in &args.laws {
+        let cfg = base_config(law, args.rate_hz, args.duration);
+        cfg.into_valid().map_err(|e| {
+            // The sweep's own runs have no --substeps: name the rate.
+            anyhow::anyhow!(
+                "--rate-hz {} cannot be swept: {}",
+                args.rate_hz,
+                e.to_string().replace(" (--substeps)", "").replace(
+                    "use --substeps",
+                    "the sweep runs at the default sub-steps; use a higher --rate-hz, or"
+                )
+            )
+        })?;
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("--out {}: cannot create it", args.out.display()))?;
+    ipc_types::os::host::probe_writable(&args.out)
+        .with_context(|| format!("--out {}: cannot write into it", args.out.display()))?;
+    Ok(())
+}
+
+/// The whole sweep (the laws in parallel, one thread each).
+pub fn run(args: &BudgetArgs) -> anyhow::Result<Budget> {
+    check(args)?;
     let marks = args.marks.as_deref().map(measured_marks).transpose()?;
     let laws = std::thread::scope(|s| {
         let handles: Vec<_> = args
@@ -300,6 +345,12 @@ pub fn run(args: &BudgetArgs) -> anyhow::Result<Budget> {
         rate_hz: args.rate_hz,
         resolution_us: args.resolution_us,
         max_delay_us: args.max_delay_periods * 1e6 / args.rate_hz as f64,
+        rms_window_s: base_config(
+            args.laws.first().copied().unwrap_or(LawKind::Pbvc1),
+            args.rate_hz,
+            args.duration,
+        )
+        .rms_window_s,
         measured_p50_p99_us: marks,
         laws,
     })
@@ -313,8 +364,8 @@ pub fn table(b: &Budget) -> String {
         None => format!("> {:.0} µs", b.max_delay_us),
     };
     let mut s = format!(
-        "Latency budget ({} Hz, tracking with the chirp, RMS e of the worse joint over 5–15 s; delays to ±{} µs)\n",
-        b.rate_hz, b.resolution_us
+        "Latency budget ({} Hz, tracking with the chirp, RMS e of the worse joint over {}–{} s; delays to ±{} µs)\n",
+        b.rate_hz, b.rms_window_s[0], b.rms_window_s[1], b.resolution_us
     );
     let _ = writeln!(
         s,

@@ -400,6 +400,27 @@ pub fn timer_check(seconds: f64, miss_fraction: f64, loop_us: f64) -> TimerCheck
     }
 }
 
+/// The flags, before anything is measured: finite and in range (issue 36 #16:
+/// `--miss-fraction 2` said "holds 10000 Hz at ≤ 200 % misses", `nan` was taken, and
+/// `--seconds nan` skipped the timer without a word).
+pub fn check(args: &DoctorArgs) -> anyhow::Result<()> {
+    if !(args.seconds.is_finite()
+        && (args.seconds == 0.0 || (0.1..=3600.0).contains(&args.seconds)))
+    {
+        anyhow::bail!(
+            "--seconds {} is invalid: use 0 (no timer measurement) or 0.1 to 3600 s",
+            args.seconds
+        );
+    }
+    if !(args.miss_fraction.is_finite() && args.miss_fraction > 0.0 && args.miss_fraction < 1.0) {
+        anyhow::bail!("--miss-fraction {} is invalid: a fraction of the periods, more than 0 and less than 1 (0.001 is 0.1 %)", args.miss_fraction);
+    }
+    if !(args.loop_us.is_finite() && (0.0..1e6).contains(&args.loop_us)) {
+        anyhow::bail!("--loop-us {} is invalid: use 0 to less than 1 000 000 µs (the loop's own time in a period)", args.loop_us);
+    }
+    Ok(())
+}
+
 /// Every item, and the timer measurement unless `seconds` is 0.
 pub fn diagnose(args: &DoctorArgs) -> Diagnosis {
     let mut findings = vec![

@@ -60,6 +60,9 @@ fn parse_timeout(s: &str) -> Result<f64, String> {
     }
 }
 
+/// How long a client waits for a free slot on the control service.
+const CLIENT_SLOT_WAIT: Duration = Duration::from_secs(10);
+
 /// How often a waiting client looks whether the supervisor is still there.
 const SUPERVISOR_LOOK: Duration = Duration::from_millis(200);
 
@@ -82,10 +85,28 @@ impl Session {
         let svc = services::control(&node, run_id, false).map_err(|e| {
             anyhow::anyhow!("no stack with run id {run_id:?} is running on this machine ({e}); `supervisor list` shows the running ones")
         })?;
-        let client = svc
-            .client_builder()
-            .create()
-            .map_err(|e| services::IpcError::new("creating the control client", e))?;
+        // The service takes a few clients at once (`services::control`): a client that
+        // finds every slot taken waits its turn, bounded, instead of failing with
+        // iceoryx2's raw "ExceedsMaxSupportedClients" (issue 36 #18).
+        let t0 = Instant::now();
+        let client = loop {
+            match svc.client_builder().create() {
+                Ok(c) => break c,
+                Err(iceoryx2::service::port_factory::client::ClientCreateError::ExceedsMaxSupportedClients)
+                    if t0.elapsed() < CLIENT_SLOT_WAIT =>
+                {
+                    // Spread the retries of clients that came together (20–40 ms).
+                    let spread = u64::from(std::process::id() % 20);
+                    std::thread::sleep(Duration::from_millis(20 + spread));
+                }
+                Err(iceoryx2::service::port_factory::client::ClientCreateError::ExceedsMaxSupportedClients) => anyhow::bail!(
+                    "run {run_id:?}: every one of its {} control-client slots stayed taken for {} s (other `status`/`swap` clients): try again",
+                    services::MAX_CONTROL_CLIENTS,
+                    CLIENT_SLOT_WAIT.as_secs()
+                ),
+                Err(e) => return Err(services::IpcError::new("creating the control client", e).into()),
+            }
+        };
         Ok(Session {
             run_id: run_id.to_string(),
             client,
@@ -319,6 +340,20 @@ pub fn status_table(v: &serde_json::Value) -> String {
             of_active("late_answers"),
         );
     }
+    for u in v["without_controller"].as_array().into_iter().flatten() {
+        let _ = writeln!(
+            s,
+            "joint {}: no controller in charge; {} ({} held, {} on the fallback {})",
+            field(&u["joint"]),
+            match u["driven_by"].as_str() {
+                Some("held") => "its last voltage is held",
+                _ => "on the fallback",
+            },
+            field(&u["held_periods"]),
+            field(&u["fallback_periods"]),
+            field(&u["fallback"]),
+        );
+    }
     if v["controllers_left_out"] == true {
         let _ = writeln!(
             s,
@@ -489,6 +524,26 @@ mod tests {
         );
         assert!(
             lines[7].contains("joint 1 to pbvc2 at state 3300, 13.1 ms after the request (a warm spare: first answer 1.2 ms, vetted 11.0 ms, old one out of the loop 40.2 ms)"),
+            "{t}"
+        );
+    }
+
+    #[test]
+    fn a_joint_without_a_controller_says_what_drives_it() {
+        let v = serde_json::json!({
+            "run_id": "demo", "controllers": [], "failovers": [0, 0],
+            "without_controller": [
+                {"joint": 0, "driven_by": "held", "fallback": "zero", "held_periods": 7, "fallback_periods": 0},
+                {"joint": 1, "driven_by": "fallback", "fallback": "damping", "held_periods": 20, "fallback_periods": 912}
+            ]
+        });
+        let t = status_table(&v);
+        assert!(
+            t.contains("joint 0: no controller in charge; its last voltage is held (7 held, 0 on the fallback zero)"),
+            "{t}"
+        );
+        assert!(
+            t.contains("joint 1: no controller in charge; on the fallback (20 held, 912 on the fallback damping)"),
             "{t}"
         );
     }

@@ -73,6 +73,23 @@ pub enum Disturbance {
     },
 }
 
+impl std::fmt::Display for Disturbance {
+    /// In words: "no disturbance", "chirp 3 V from 0.1 to 2 Hz".
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Disturbance::None => write!(f, "no disturbance"),
+            Disturbance::Chirp {
+                amplitude,
+                f0_hz,
+                f1_hz,
+            } => write!(
+                f,
+                "chirp of amplitude {amplitude} from {f0_hz} to {f1_hz} Hz"
+            ),
+        }
+    }
+}
+
 /// How the plant's clock runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
@@ -185,6 +202,16 @@ pub enum Fallback {
     Zero,
     /// V = −b q̇ with b = `damping_v_s_per_rad`: active damping, no position control.
     Damping,
+}
+
+impl std::fmt::Display for Fallback {
+    /// As an event says it: "the fallback 0 V", "the fallback V = −b q̇".
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Fallback::Zero => "the fallback 0 V",
+            Fallback::Damping => "the fallback V = −b q̇",
+        })
+    }
 }
 
 /// When each command acts on the arm (`plant::actuation`).
@@ -487,6 +514,14 @@ pub struct StateWakes {
     /// The supervisor's event
     pub supervisor: bool,
 }
+
+/// The fewest periods a swap takes from its request to the new controller in charge:
+/// its warm-up and the roster's lead (`runtime::stack::roles::WARM_PERIODS` +
+/// `SWITCH_LEAD`, checked against this at compile time). A scripted swap must have them
+/// before the run's end, and after the joint's previous scripted swap.
+pub const MIN_SWAP_PERIODS: u64 = 12;
+/// The most scripted swaps a run takes.
+pub const MAX_SCRIPTED_SWAPS: usize = 1000;
 
 /// The most periods a run may have (duration × rate): 83 min at 1 kHz.
 pub const MAX_PERIODS: u64 = 5_000_000;

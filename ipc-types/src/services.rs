@@ -281,6 +281,9 @@ pub type Control = iceoryx2::service::port_factory::request_response::PortFactor
     (),
 >;
 
+/// Clients the control service takes at once; more wait for a slot (`client::Session`).
+pub const MAX_CONTROL_CLIENTS: usize = 8;
+
 /// The running supervisor's control service (`supervisor swap`, `status`). The
 /// supervisor creates it; clients only open it, so a missing stack is reported as such.
 pub fn control(node: &StackNode, run_id: &str, create: bool) -> Result<Control, IpcError> {
@@ -288,7 +291,7 @@ pub fn control(node: &StackNode, run_id: &str, create: bool) -> Result<Control, 
         .service_builder(&name(run_id, "control")?)
         .request_response::<ControlRequest, ControlResponse>()
         .max_servers(1)
-        .max_clients(8);
+        .max_clients(MAX_CONTROL_CLIENTS);
     let what = format!("opening {}", service_name(run_id, "control"));
     if create {
         b.open_or_create().map_err(|e| IpcError::new(what, e))

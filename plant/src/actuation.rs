@@ -128,7 +128,8 @@ impl DelayLine {
     /// the line is full the oldest in flight is dropped.
     pub fn send(&mut self, k: u64, t_k_s: f64, delay_s: f64, u: &JVec) -> bool {
         let arrival = t_k_s + delay_s.max(0.0);
-        if self.late == Late::Drop && delay_s > self.period_s {
+        // A command that never came (an infinite delay) never acts, whatever `late`.
+        if !delay_s.is_finite() || (self.late == Late::Drop && delay_s > self.period_s) {
             self.dropped += 1;
             return false;
         }
@@ -187,7 +188,8 @@ pub enum DelaySource {
         /// The generator
         rng: SplitMix64,
     },
-    /// A recorded run's delays, in order, cycled
+    /// A recorded run's delays, one per period in order (a profile shorter than the
+    /// run is refused by [`DelaySource::check_covers`]; cycled if ever called past it)
     Recorded {
         /// Every period's delay [s]
         delays_s: Vec<f64>,
@@ -210,6 +212,36 @@ impl DelaySource {
                 rng: SplitMix64::new(e.seed),
             },
         })
+    }
+
+    /// Whether this source gives `periods` periods their own delay, each within
+    /// `max_s` (a recorded profile: as many rows as periods, no delay past the line's
+    /// bound); an error says what to change.
+    pub fn check_covers(&self, periods: u64, max_s: f64) -> Result<(), String> {
+        let DelaySource::Recorded { delays_s, .. } = self else {
+            return Ok(());
+        };
+        if (delays_s.len() as u64) < periods {
+            return Err(format!(
+                "the latency profile has {} periods and this run {periods}: a profile is replayed period by period, never repeated; record a run at least as long, or shorten --duration to {:.3} s or less at this rate",
+                delays_s.len(),
+                delays_s.len() as f64 * max_s / ipc_types::config::MAX_EMULATED_DELAY_PERIODS
+            ));
+        }
+        if let Some((k, d)) = delays_s
+            .iter()
+            .take(periods as usize)
+            .enumerate()
+            .find(|(_, d)| d.is_finite() && **d > max_s)
+        {
+            return Err(format!(
+                "the latency profile's period {k} has a delay of {:e} µs, more than {} periods ({:e} µs at this rate): is it a periods.csv of a run at this rate?",
+                d * 1e6,
+                ipc_types::config::MAX_EMULATED_DELAY_PERIODS,
+                max_s * 1e6
+            ));
+        }
+        Ok(())
     }
 
     /// The next command's delay [s].
@@ -236,9 +268,13 @@ impl DelaySource {
 }
 
 /// Every period's delay [s] from a realtime run's `periods.csv` (`path` may be the
-/// run's directory): the tick → the plant's receipt of its command (`arrival_us`), or
-/// where that column is missing (older runs) the wake-up lateness plus the loop
-/// (`wake_late_us + loop_us`). Rows with an empty field (a lost state) are skipped.
+/// run's directory), one per row and so per period, in order: the tick → the plant's
+/// receipt of its command (`arrival_us`), or where that column is missing (older runs)
+/// the wake-up lateness plus the loop (`wake_late_us + loop_us`). A row with an empty
+/// field is a period whose command never came: its delay is infinite, and the
+/// emulation drops that command, as the realtime plant missed it (issue 36 #11: those
+/// rows were skipped, so every later period took the next one's delay). A field that
+/// is not a number, or a negative or non-finite one, is an error naming its line.
 pub fn read_profile(path: &Path) -> Result<Vec<f64>, String> {
     let file = if path.is_dir() {
         path.join("periods.csv")
@@ -256,8 +292,8 @@ pub fn read_profile(path: &Path) -> Result<Vec<f64>, String> {
     let col = |name: &str| header.iter().position(|h| *h == name);
     // Which columns give a period's delay: arrival_us, or wake_late_us + loop_us.
     let cols = match (col("arrival_us"), col("wake_late_us"), col("loop_us")) {
-        (Some(a), _, _) => (a, None),
-        (None, Some(w), Some(l)) => (w, Some(l)),
+        (Some(a), _, _) => vec![a],
+        (None, Some(w), Some(l)) => vec![w, l],
         _ => {
             return Err(format!(
                 "the latency profile {} has no arrival_us column (nor wake_late_us and loop_us): is it a periods.csv?",
@@ -265,19 +301,31 @@ pub fn read_profile(path: &Path) -> Result<Vec<f64>, String> {
             ))
         }
     };
-    let pick = |f: &[&str]| -> Option<f64> {
-        let v = |i: usize| f.get(i)?.parse::<f64>().ok();
-        match cols {
-            (a, None) => v(a),
-            (w, Some(l)) => Some(v(w)? + v(l)?),
+    let mut delays = Vec::new();
+    for (i, line) in lines.enumerate() {
+        let f: Vec<&str> = line.split(',').collect();
+        let mut us = 0.0;
+        for &c in &cols {
+            let field = f.get(c).copied().unwrap_or("").trim();
+            if field.is_empty() {
+                us = f64::INFINITY;
+                break;
+            }
+            match field.parse::<f64>() {
+                Ok(v) if v.is_finite() && v >= 0.0 => us += v,
+                _ => {
+                    return Err(format!(
+                        "the latency profile {}, line {}: {:?} = {field:?} is not a delay in µs (a finite number ≥ 0, or empty where the command never came)",
+                        file.display(),
+                        i + 2,
+                        header[c]
+                    ))
+                }
+            }
         }
-    };
-    let delays: Vec<f64> = lines
-        .filter_map(|l| pick(&l.split(',').collect::<Vec<_>>()))
-        .filter(|d| d.is_finite() && *d >= 0.0)
-        .map(|us| us * 1e-6)
-        .collect();
-    if delays.is_empty() {
+        delays.push(us * 1e-6);
+    }
+    if !delays.iter().any(|d| d.is_finite()) {
         return Err(format!(
             "the latency profile {} has no period with a known delay",
             file.display()
@@ -411,8 +459,12 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let f = dir.join("periods.csv");
         std::fs::write(&f, "t_s,period_us,wake_late_us,loop_us,missed,arrival_us\n0,,20.0,100.0,0,130.5\n0.001,1000.0,30.0,,1,\n0.002,1000.0,25.0,90.0,0,1200.0\n").unwrap();
-        // The directory stands for its periods.csv; the unknown row is skipped.
-        assert_eq!(read_profile(&dir).unwrap(), vec![130.5e-6, 1200.0e-6]);
+        // The directory stands for its periods.csv; the row whose command never came
+        // keeps its place (issue 36 #11), as an infinite delay.
+        assert_eq!(
+            read_profile(&dir).unwrap(),
+            vec![130.5e-6, f64::INFINITY, 1200.0e-6]
+        );
         // An older periods.csv, without arrival_us: wake-up lateness plus the loop.
         std::fs::write(
             &f,
@@ -429,7 +481,37 @@ mod tests {
         assert!(read_profile(&f)
             .unwrap_err()
             .contains("no period with a known delay"));
+        std::fs::write(&f, "t_s,arrival_us\n0,12\n0.001,x\n").unwrap();
+        let e = read_profile(&f).unwrap_err();
+        assert!(e.contains("line 3: \"arrival_us\" = \"x\""), "{e}");
+        // Shorter than the run, or a delay past the line: refused.
+        std::fs::write(&f, "t_s,arrival_us\n0,12\n0.001,1e300\n").unwrap();
+        let src = DelaySource::Recorded {
+            delays_s: read_profile(&f).unwrap(),
+            next: 0,
+        };
+        assert!(src
+            .check_covers(3, 1.0)
+            .unwrap_err()
+            .contains("has 2 periods and this run 3"));
+        let e = src.check_covers(2, 1.0).unwrap_err();
+        assert!(e.contains("period 1 has a delay of 1e300 µs"), "{e}");
+        assert!(src.check_covers(1, 1.0).is_ok());
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_command_that_never_came_is_dropped_whatever_late_says() {
+        let t = 1e-3;
+        let mut d = DelayLine::new(t, Late::Apply);
+        assert!(d.send(0, 0.0, 100e-6, &v(1.0)));
+        assert_eq!(
+            d.period(0.0),
+            Pieces::switched(&JVec::zeros(), &v(1.0), 100e-6)
+        );
+        assert!(!d.send(1, t, f64::INFINITY, &v(2.0)));
+        assert_eq!(d.period(t), Pieces::held(&v(1.0)));
+        assert_eq!(d.dropped, 1);
     }
 
     #[test]

@@ -154,6 +154,13 @@ fn candidate(args: &ReplayArgs, recorded: &RunConfig) -> anyhow::Result<(LawId, 
 /// Runs the replay; writes OUT/replay.csv, replay.json, replay.svg/.png.
 pub fn run(args: &ReplayArgs) -> anyhow::Result<Comparison> {
     let rec = Recording::read(&args.file)?;
+    if rec.truncated {
+        ipc_types::say!(
+            "replay: {} was not finished by its writer (the run was killed): its {} states up to its last whole record are replayed",
+            args.file.display(),
+            rec.states.len()
+        );
+    }
     let recorded: RunConfig = serde_json::from_str(&rec.config_json).with_context(|| {
         format!(
             "{} carries no run configuration this supervisor reads (its `config` metadata)",

@@ -7,6 +7,13 @@
 //! A directory is accepted if it is new, empty, or holds an earlier claim's marker (or
 //! an earlier run's `config.json`): a typo such as `--out /` or `--out ~` is refused
 //! instead of filling a directory of other files with a run's fifteen.
+//!
+//! Once the lock is held, the files an earlier run left there ([`is_run_file`]) are
+//! removed, and the claim says how many: a rerun into `out/run` used to keep the earlier
+//! run's `periods.csv`, `misses.csv` and figures beside its new trace, and `plot` drew
+//! them as the new run's (issue 36 #9). Nothing in the directory is opened that is not a
+//! regular file: a FIFO named `config.json` (or `.edrm-run`) is refused, naming it,
+//! where it used to block the run in `open` beyond SIGTERM (#8).
 
 use anyhow::{bail, Context};
 use std::fs::{File, OpenOptions, TryLockError};
@@ -30,6 +37,79 @@ impl Claim {
     }
 }
 
+/// Whether `name`, at the top of a claimed directory, is a file some run, simulation,
+/// replay, bench or soak writes there (its records, logs, figures): removed by the next
+/// claim. A recording (`.mcap`, written where `--record` says) and a user's other files
+/// stay.
+pub fn is_run_file(name: &str) -> bool {
+    const SUFFIXES: [&str; 9] = [
+        ".json",
+        ".csv",
+        ".toml",
+        ".log",
+        ".hlog",
+        ".svg",
+        ".png",
+        ".ready",
+        ".txt.partial",
+    ];
+    name != MARKER && SUFFIXES.iter().any(|s| name.ends_with(s))
+}
+
+/// The directory of figures a run's `plot` draws into (removed with the run's files).
+pub const FIGURES_DIR: &str = "figures";
+
+/// Removes what an earlier run left in `dir` (the lock is held): its run files and its
+/// figures. An entry of a run file's name that is not a regular file (a FIFO, a device,
+/// a directory, a symlink) is refused, naming it. How many entries were removed.
+fn remove_stale(dir: &Path) -> anyhow::Result<usize> {
+    let mut removed = 0;
+    let entries = std::fs::read_dir(dir)
+        .with_context(|| format!("--out {}: cannot read it", dir.display()))?;
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let path = e.path();
+        let kind = std::fs::symlink_metadata(&path)
+            .with_context(|| format!("--out {}: {name}", dir.display()))?
+            .file_type();
+        if name == FIGURES_DIR && kind.is_dir() {
+            std::fs::remove_dir_all(&path)
+                .with_context(|| format!("removing the earlier run's {}", path.display()))?;
+            removed += 1;
+        } else if is_run_file(&name) {
+            if !kind.is_file() {
+                bail!(
+                    "--out {}: {name} is {}, not a regular file: a run writes its own {name} there; remove it, or give another --out",
+                    dir.display(),
+                    kind_name(kind)
+                );
+            }
+            std::fs::remove_file(&path)
+                .with_context(|| format!("removing the earlier run's {}", path.display()))?;
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}
+
+/// What kind of entry `t` is, in words.
+fn kind_name(t: std::fs::FileType) -> &'static str {
+    use std::os::unix::fs::FileTypeExt as _;
+    if t.is_fifo() {
+        "a FIFO"
+    } else if t.is_symlink() {
+        "a symbolic link"
+    } else if t.is_dir() {
+        "a directory"
+    } else if t.is_socket() {
+        "a socket"
+    } else if t.is_block_device() || t.is_char_device() {
+        "a device"
+    } else {
+        "not a regular file"
+    }
+}
+
 /// Whether `dir` may receive a run's files: it is new or empty, or an earlier run's.
 fn accepts(dir: &Path) -> anyhow::Result<()> {
     let mut entries = match std::fs::read_dir(dir) {
@@ -38,7 +118,9 @@ fn accepts(dir: &Path) -> anyhow::Result<()> {
         Err(e) => bail!("--out {}: cannot read it: {e}", dir.display()),
     };
     let empty = entries.next().is_none();
-    if empty || dir.join(MARKER).is_file() || dir.join("config.json").is_file() {
+    // Any entry of those names (a FIFO too): the claim then refuses what is not a file.
+    let named = |n: &str| std::fs::symlink_metadata(dir.join(n)).is_ok();
+    if empty || named(MARKER) || named("config.json") {
         return Ok(());
     }
     bail!(
@@ -53,16 +135,45 @@ pub fn claim(dir: &Path, what: &str) -> anyhow::Result<Claim> {
     if dir.as_os_str().is_empty() {
         bail!("--out is empty: give a directory for the run's files");
     }
+    if let Ok(m) = std::fs::symlink_metadata(dir) {
+        if m.file_type().is_symlink() && std::fs::metadata(dir).is_err() {
+            bail!(
+                "--out {} is a symbolic link to {}, which does not exist: create that directory, or give another --out",
+                dir.display(),
+                std::fs::read_link(dir).map_or("?".into(), |t| t.display().to_string())
+            );
+        }
+    }
     accepts(dir)?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let path = dir.join(MARKER);
-    let mut file = OpenOptions::new()
-        .read(true)
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .open(&path)
-        .with_context(|| format!("opening {}", path.display()))?;
+    if let Ok(m) = std::fs::symlink_metadata(&path) {
+        if !m.file_type().is_file() {
+            bail!(
+                "--out {}: {MARKER} is {}, not a regular file: remove it, or give another --out",
+                dir.display(),
+                kind_name(m.file_type())
+            );
+        }
+    }
+    let mut file = {
+        use std::os::unix::fs::OpenOptionsExt as _;
+        OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            // Never blocks on a FIFO, never follows a link put there meanwhile.
+            .custom_flags(libc::O_NONBLOCK | libc::O_NOFOLLOW)
+            .open(&path)
+            .with_context(|| format!("opening {}", path.display()))?
+    };
+    if !file.metadata().is_ok_and(|m| m.is_file()) {
+        bail!(
+            "--out {}: {MARKER} is not a regular file: remove it, or give another --out",
+            dir.display()
+        );
+    }
     match file.try_lock() {
         Ok(()) => {}
         Err(TryLockError::WouldBlock) => {
@@ -93,6 +204,13 @@ pub fn claim(dir: &Path, what: &str) -> anyhow::Result<Claim> {
         .and_then(|_| file.rewind())
         .and_then(|_| file.write_all(note.as_bytes()));
     written.with_context(|| format!("writing {}", path.display()))?;
+    let removed = remove_stale(dir)?;
+    if removed > 0 {
+        ipc_types::say!(
+            "{what}: --out {}: removed {removed} file(s) an earlier run left there",
+            dir.display()
+        );
+    }
     Ok(Claim {
         dir: dir.to_path_buf(),
         _lock: file,
@@ -141,5 +259,50 @@ mod tests {
         claim(&d, "run a").unwrap();
         let _ = std::fs::remove_dir_all(&d);
         assert!(claim(Path::new(""), "run").is_err());
+    }
+
+    #[test]
+    fn an_earlier_runs_files_are_removed_and_a_fifo_refused() {
+        // Issue 36 #9: a rerun kept the earlier run's periods.csv and figures.
+        let d = scratch("stale");
+        drop(claim(&d, "run a").unwrap());
+        for f in [
+            "periods.csv",
+            "misses.csv",
+            "controller.7.json",
+            "controller-0.r9.log",
+        ] {
+            std::fs::write(d.join(f), "old").unwrap();
+        }
+        std::fs::create_dir_all(d.join(FIGURES_DIR)).unwrap();
+        std::fs::write(d.join(FIGURES_DIR).join("latency.svg"), "old").unwrap();
+        std::fs::write(d.join("notes.md"), "mine").unwrap();
+        std::fs::write(d.join("rec.mcap"), "a recording").unwrap();
+        let c = claim(&d, "run b").unwrap();
+        let mut left: Vec<String> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        assert_eq!(left, [MARKER, "notes.md", "rec.mcap"]);
+        drop(c);
+        // #8: a FIFO named like a run's file (or the marker) is refused, never opened.
+        let fifo = |p: &Path| {
+            let c = std::ffi::CString::new(p.as_os_str().as_encoded_bytes()).unwrap();
+            // SAFETY: a valid C string.
+            assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        };
+        fifo(&d.join("config.json"));
+        let e = claim(&d, "run c").unwrap_err().to_string();
+        assert!(
+            e.contains("config.json is a FIFO, not a regular file"),
+            "{e}"
+        );
+        std::fs::remove_file(d.join("config.json")).unwrap();
+        std::fs::remove_file(d.join(MARKER)).unwrap();
+        fifo(&d.join(MARKER));
+        let e = claim(&d, "run d").unwrap_err().to_string();
+        assert!(e.contains(".edrm-run is a FIFO"), "{e}");
+        let _ = std::fs::remove_dir_all(&d);
     }
 }

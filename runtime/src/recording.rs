@@ -430,6 +430,9 @@ pub struct Recording {
     pub periods: Vec<RecordedPeriod>,
     /// Every event, in order
     pub events: Vec<RecordedEvent>,
+    /// False when the file was not finished (its writer was killed): what it held up
+    /// to its last whole record was read
+    pub truncated: bool,
 }
 
 fn floats(v: &Value) -> Vec<f64> {
@@ -445,30 +448,61 @@ fn fill(dst: &mut [f64; MAX_JOINTS], v: &Value) {
 }
 
 impl Recording {
-    /// Reads `path` with the `mcap` crate's reader.
+    /// Reads `path` with the `mcap` crate's reader. A file its writer did not finish
+    /// (a run killed with `kill -9`: no summary, no end magic) is read up to its last
+    /// whole record, and is said to be `truncated` (issue 36 #22: it was refused as
+    /// "Bad magic number").
     pub fn read(path: &Path) -> anyhow::Result<Recording> {
         let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
         let mut r = Recording::default();
-        let summary = mcap::Summary::read(&bytes)
-            .with_context(|| format!("{} is not a whole MCAP file", path.display()))?
-            .with_context(|| {
-                format!(
-                    "{} has no summary (the recorder did not finish it)",
-                    path.display()
-                )
-            })?;
-        for index in &summary.metadata_indexes {
-            let m = mcap::read::metadata(&bytes, index)?;
-            if m.name == "config" {
-                r.config_json = m.metadata.get("json").cloned().unwrap_or_default();
+        match mcap::Summary::read(&bytes) {
+            Ok(Some(summary)) => {
+                for index in &summary.metadata_indexes {
+                    let m = mcap::read::metadata(&bytes, index)?;
+                    if m.name == "config" {
+                        r.config_json = m.metadata.get("json").cloned().unwrap_or_default();
+                    }
+                }
+            }
+            _ => {
+                if !bytes.starts_with(mcap::MAGIC) {
+                    anyhow::bail!(
+                        "{} is not an MCAP file (no MCAP magic at its start)",
+                        path.display()
+                    );
+                }
+                r.truncated = true;
+                let records = mcap::read::LinearReader::new_with_options(
+                    &bytes,
+                    mcap::read::Options::IgnoreEndMagic.into(),
+                )?;
+                for rec in records {
+                    match rec {
+                        Ok(mcap::records::Record::Metadata(m)) if m.name == "config" => {
+                            r.config_json = m.metadata.get("json").cloned().unwrap_or_default();
+                        }
+                        Ok(_) => {}
+                        // The record the writer was killed in.
+                        Err(_) => break,
+                    }
+                }
             }
         }
         // Log times are wall-clock: the states' own stamps give the offset back to
         // CLOCK_MONOTONIC (one offset for the whole file).
         let mut offset_ns: Option<u64> = None;
         let mut event_log_ns = Vec::new();
-        for message in mcap::MessageStream::new(&bytes)? {
-            let m = message.with_context(|| format!("reading {}", path.display()))?;
+        let options = if r.truncated {
+            mcap::read::Options::IgnoreEndMagic.into()
+        } else {
+            Default::default()
+        };
+        for message in mcap::MessageStream::new_with_options(&bytes, options)? {
+            let m = match message {
+                Ok(m) => m,
+                Err(_) if r.truncated => break,
+                Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+            };
             let topic = m.channel.topic.as_str();
             if topic != "/state" && topic != "/command" && topic != "/events" {
                 continue;

@@ -104,7 +104,10 @@ pub enum SimulateError {
 /// starts).
 pub fn check_emulation(cfg: &RunConfig) -> Result<(), String> {
     match &cfg.actuation.emulate {
-        Some(e) => plant::actuation::DelaySource::new(e).map(|_| ()),
+        Some(e) => plant::actuation::DelaySource::new(e)?.check_covers(
+            cfg.periods(),
+            ipc_types::config::MAX_EMULATED_DELAY_PERIODS * cfg.period_s(),
+        ),
         None => Ok(()),
     }
 }

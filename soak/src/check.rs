@@ -106,15 +106,22 @@ impl RunFiles {
             serde_json::from_str(&text).with_context(|| format!("{} is not JSON", p.display()))
         };
         let config = json("config.json")?;
-        let counters = json("counters.json")?;
+        // A run killed before its end wrote no counters: the checks read none, and
+        // "the run ran to its end" breaks (issue 36 #10: the soak exited 2 with no table).
+        let counters = if dir.join("counters.json").exists() {
+            json("counters.json")?
+        } else {
+            Value::Null
+        };
         let misses_path = dir.join("misses.csv");
         let misses = match std::fs::read_to_string(&misses_path) {
             Ok(text) => ipc_types::run_files::read_misses_csv(&text)
                 .map_err(|e| anyhow::anyhow!("{}: {e}", misses_path.display()))?,
             Err(_) => BTreeMap::new(),
         };
-        let trace = std::fs::read_to_string(dir.join("trace.csv"))
-            .with_context(|| format!("reading {}/trace.csv", dir.display()))?;
+        // No trace (a run killed before its first row): no rows, which the trace
+        // invariant reports.
+        let trace = std::fs::read_to_string(dir.join("trace.csv")).unwrap_or_default();
         let rec = Recording::read(recording)?;
         Ok(RunFiles {
             joints: rec.states.first().map_or(0, |s| s.joints as usize),
@@ -734,7 +741,9 @@ fn trace_and_end(ix: &Index, exit: Option<i32>, f: &mut Findings) {
         );
     }
     let planned = c["periods_planned"].as_u64().unwrap_or(0);
-    let ending = c["ending"].as_str().unwrap_or("?");
+    let ending = c["ending"]
+        .as_str()
+        .unwrap_or("none: no counters.json (the run was killed before its end)");
     if ending != "completed" || ran != planned {
         f.broke(
             ENDED,

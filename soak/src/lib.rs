@@ -109,6 +109,9 @@ fn start_run(a: &SoakArgs, run_id: &str, dir: &Path, out: &Path) -> anyhow::Resu
     .arg("--record")
     .arg(dir.join("recording.mcap"));
     let log = std::fs::File::create(out.join("run.log"))?;
+    // The run ends with the soak, however the soak ends (`kill -9` of the soak left its
+    // run going to its end, issue 36 #10): SIGTERM, through the run's clean path.
+    ipc_types::os::signals::end_with_parent(&mut cmd);
     cmd.stdin(Stdio::null())
         .stdout(log.try_clone()?)
         .stderr(log)
@@ -238,7 +241,25 @@ pub fn recheck(dir: &Path) -> anyhow::Result<Checked> {
     let injected: Vec<Injected> = serde_json::from_value(report["injected"].clone())
         .with_context(|| format!("{}: its `injected` list", path.display()))?;
     let run_id = report["run_id"].as_str().unwrap_or("");
-    let run = std::fs::canonicalize(dir.join("run"))?;
+    let run = std::fs::canonicalize(dir.join("run"))
+        .with_context(|| format!("{}/run: the soak's run directory", dir.display()))?;
+    // The report is of the run in run/ only: a later soak into the same --out that did
+    // not finish left its own run there (issue 36 #10: the earlier soak.json was checked
+    // against it, and faults never injected into it were reported broken).
+    let config = run.join("config.json");
+    let in_dir: Value = std::fs::read_to_string(&config)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(Value::Null);
+    let there = in_dir["run_id"].as_str().unwrap_or("");
+    if there != run_id {
+        anyhow::bail!(
+            "{} is the report of run {run_id:?}, but {} holds run {there:?} (a later soak into {} that did not finish?): nothing to check",
+            path.display(),
+            run.display(),
+            dir.display()
+        );
+    }
     let left = left_behind(run_id, &run, &[]);
     let files = RunFiles::read(&run, &run.join("recording.mcap"))?;
     let exit = report["run_exit"].as_i64().map(|e| e as i32);

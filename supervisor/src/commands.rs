@@ -53,7 +53,7 @@ pub fn simulate(args: &RunArgs, paper_cases: bool, given: &Given) -> anyhow::Res
         .with_context(|| format!("writing the run's files to {}", args.out.display()))?;
     let m = &o.metrics;
     ipc_types::tell!(
-        "{} {} ({:?}): {} periods; {}; wrote {}",
+        "{} {} ({}): {} periods; {}; wrote {}",
         cfg.laws_name(),
         cfg.scenario.name(),
         cfg.disturbance,

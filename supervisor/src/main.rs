@@ -294,6 +294,7 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
             supervisor::commands::replay(&args)
         }
         Command::Doctor(args) => {
+            supervisor::bench::doctor::check(&args)?;
             let d = supervisor::bench::doctor::diagnose(&args);
             if args.json {
                 ipc_types::tell_raw!("{}", supervisor::trace::to_json(&d));

@@ -325,6 +325,45 @@ fn swaps(c: &RunConfig) -> Result<(), ConfigError> {
             ));
         }
     }
+    // Each swap needs MIN_SWAP_PERIODS periods before the end and after the joint's
+    // previous one (issue 36 #21: a swap at 2.999 s of 3 s, or 5 000 swaps 1 ms apart,
+    // were taken and could not finish).
+    let spell =
+        |s: &crate::config::ScriptedSwap| format!("{}s:{}:{}", s.at_s, s.joint, s.law.name());
+    if c.swaps.len() > crate::config::MAX_SCRIPTED_SWAPS {
+        return Err(out_of_range(
+            "swaps",
+            format!("{} swaps", c.swaps.len()),
+            format!(
+                "a run takes at most {} scripted swaps",
+                crate::config::MAX_SCRIPTED_SWAPS
+            ),
+        ));
+    }
+    let min_s = crate::config::MIN_SWAP_PERIODS as f64 / c.rate_hz.max(1) as f64;
+    for s in &c.swaps {
+        if s.at_s + min_s > c.duration_s {
+            return Err(out_of_range(
+                "swaps",
+                spell(s),
+                format!("a swap takes at least {} periods ({:.4} s at {} Hz) from its request to the new controller in charge: request it by {:.4} s, or lengthen the run", crate::config::MIN_SWAP_PERIODS, min_s, c.rate_hz, c.duration_s - min_s),
+            ));
+        }
+    }
+    for j in 0..n {
+        let mut at: Vec<&crate::config::ScriptedSwap> =
+            c.swaps.iter().filter(|s| s.joint == j).collect();
+        at.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+        for w in at.windows(2) {
+            if w[1].at_s - w[0].at_s < min_s {
+                return Err(out_of_range(
+                    "swaps",
+                    spell(w[1]),
+                    format!("it comes {:.4} s after {} on the same joint: swaps of one joint must be at least {} periods ({min_s:.4} s) apart", w[1].at_s - w[0].at_s, spell(w[0]), crate::config::MIN_SWAP_PERIODS),
+                ));
+            }
+        }
+    }
     Ok(())
 }
 

@@ -154,3 +154,24 @@ pub fn terminate_with_parent() {
         );
     }
 }
+
+/// Makes the child `cmd` starts receive SIGTERM when this process's starting thread
+/// dies, however it dies (`kill -9` too): a driver's child (the soak's run) never
+/// outlives it. Adds a step between fork and exec (so the child starts by fork, not
+/// posix_spawn): for processes off the loop only.
+pub fn end_with_parent(cmd: &mut std::process::Command) {
+    use std::os::unix::process::CommandExt as _;
+    // SAFETY: prctl(2) between fork and exec is async-signal-safe and touches no memory.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::prctl(
+                libc::PR_SET_PDEATHSIG,
+                libc::SIGTERM as libc::c_ulong,
+                0,
+                0,
+                0,
+            );
+            Ok(())
+        });
+    }
+}

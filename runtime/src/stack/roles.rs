@@ -43,6 +43,8 @@ pub const WARM_PERIODS: u64 = 10;
 pub const RAISE_UNWARMED_AFTER_PERIODS: u64 = 200;
 /// How many periods after the roster is published the switch takes effect.
 pub const SWITCH_LEAD: u64 = 2;
+// The configuration's check of scripted swaps counts on this much.
+const _: () = assert!(WARM_PERIODS + SWITCH_LEAD <= ipc_types::config::MIN_SWAP_PERIODS);
 /// Without `--swap-bump-v`, a replacement's commands over its warm-up may differ from
 /// the applied ones by this many times the joint's largest period-to-period change so far
 /// in its law's steady behaviour (`Gate::max_step`: held, fallback and substituted
@@ -421,6 +423,10 @@ enum Vetting {
     NotYet(String),
 }
 
+/// What [`Roles::active_died`] is told of a controller the liveness check declared
+/// failed (its exit comes later, if at all).
+const DECLARED_FAILED: &str = "was declared failed (its process group killed)";
+
 /// The roles of a run.
 pub struct Roles {
     joints: Vec<JointRoles>,
@@ -461,6 +467,9 @@ pub struct Roles {
     /// retired process wakes on its core then, not while the chain works), with the
     /// swap that retired them (its index in `counters.swaps` and request time)
     retire_due: Vec<(Instance, Option<(usize, Instant)>)>,
+    /// Controllers declared failed (out of charge at once, their process groups
+    /// killed) whose exits have not been seen yet
+    condemned: Vec<String>,
     /// The counters
     pub counters: RoleCounters,
 }
@@ -528,6 +537,7 @@ impl Roles {
             spare_loss_window: LossWindow::new(MAX_SPARE_RESPAWNS, cfg.rate_hz),
             standby_loss_windows: vec![LossWindow::new(MAX_STANDBY_RESPAWNS, cfg.rate_hz); n],
             retiring_of_swap: Vec::new(),
+            condemned: Vec::new(),
             retire_due: Vec::new(),
             counters: RoleCounters {
                 standby_substitutions: vec![0; n],
@@ -1286,15 +1296,26 @@ impl Roles {
 
     /// Judges, once per period as its command goes out, whether each controller in
     /// charge is alive: one that has not itself answered for `hold_periods` periods in
-    /// a row (at least 1) is declared failed and its process (group) is killed, so a
-    /// stopped process cannot come back and fight its replacement; the exit that
-    /// follows goes through [`Self::on_exit`] (standby, or fallback at once: the hold
-    /// has already run). Only *fair* periods count against a controller: its state was
-    /// published in time for it to answer (not a stall of the plant or the whole machine,
-    /// which would otherwise condemn every controller at once); an answer always clears
-    /// the count. Nothing is allocated unless a controller fails.
-    pub fn judge_liveness(&mut self, procs: &mut dyn Procs, gate: &Gate, seq: u64, fair: bool) {
+    /// a row (at least 1) is declared failed: it is out of charge at that period (its
+    /// standby takes over, or — the hold has already run — the fallback applies at
+    /// once, whatever else is under way, a swap included) and its process (group) is
+    /// killed, so a stopped process cannot come back and fight its replacement; its
+    /// exit, when it comes, is only an event. Only *fair* periods count against a
+    /// controller: its state was published in time for it to answer (not a stall of
+    /// the plant or the whole machine, which would otherwise condemn every controller
+    /// at once); an answer always clears the count. Nothing is allocated unless a
+    /// controller fails. Returns true when the roster changed.
+    pub fn judge_liveness(
+        &mut self,
+        procs: &mut dyn Procs,
+        gate: &mut Gate,
+        seq: u64,
+        fair: bool,
+    ) -> anyhow::Result<bool> {
         let limit = self.liveness_limit();
+        let mut roster_changed = false;
+        // A centralised controller is in charge of every joint: it is killed once.
+        let mut killed: Option<u64> = None;
         for j in 0..self.joints.len() {
             let Some(id) = self.joints[j].active.as_ref().map(|a| a.id) else {
                 continue;
@@ -1332,19 +1353,19 @@ impl Roles {
                 .map(|a| a.name.clone())
                 .unwrap_or_default();
             self.counters.liveness_failures[j] += 1;
-            // A centralised controller is in charge of every joint: kill it once.
-            let first = !(0..j).any(|k| {
-                self.joints[k].active.as_ref().is_some_and(|a| a.id == id)
-                    && self.joints[k].silent >= limit
-            });
+            let first = killed != Some(id);
             self.log(format!(
                 "joint {j}: FAULT: {name} has not answered for {limit} periods (state {seq}): declared failed{}",
                 if first { "; killing its process group" } else { "" }
             ));
             if first {
                 procs.kill(&name);
+                killed = Some(id);
+                self.condemned.push(name);
             }
+            roster_changed |= self.active_died(procs, gate, j, DECLARED_FAILED, seq)?;
         }
+        Ok(roster_changed)
     }
 
     /// Periods without an answer of its own after which a controller in charge is failed.
@@ -1361,6 +1382,13 @@ impl Roles {
         status: &str,
         seq: u64,
     ) -> anyhow::Result<bool> {
+        if let Some(i) = self.condemned.iter().position(|c| c == name) {
+            self.condemned.remove(i);
+            self.log(format!(
+                "{name}, declared failed earlier, exited ({status}) at state {seq}"
+            ));
+            return Ok(false);
+        }
         if let Some(i) = self.retiring.iter().position(|r| r.name == name) {
             self.retiring.remove(i);
             if let Some(k) = self.retiring_of_swap.iter().position(|r| r.0 == name) {
@@ -1416,6 +1444,12 @@ impl Roles {
         seq: u64,
     ) -> anyhow::Result<bool> {
         let dead = self.joints[j].active.take().expect("checked by on_exit");
+        // How it left: "exited (signal: 9)", or declared failed by the liveness check.
+        let how = if status == DECLARED_FAILED {
+            status.to_string()
+        } else {
+            format!("exited ({status})")
+        };
         self.counters.controller_deaths[j] += 1;
         gate.retire(dead.id);
         if let Some((sb, ShadowKind::Standby)) = self.joints[j].shadow.clone() {
@@ -1424,7 +1458,7 @@ impl Roles {
             self.joints[j].active = Some(sb.clone());
             self.counters.failovers[j] += 1;
             self.log(format!(
-                "joint {j}: {} exited ({status}) at state {seq}; standby {} is in charge",
+                "joint {j}: {} {how} at state {seq}; standby {} is in charge",
                 dead.name, sb.name
             ));
             self.set_roster(j, sb.id, seq);
@@ -1463,12 +1497,12 @@ impl Roles {
             // Declared failed after the hold: the fallback applies at once.
             self.joints[j].held = self.hold_periods;
             self.log(format!(
-                "joint {j}: {} ended ({status}) at state {seq} with no standby; {:?} from now on",
+                "joint {j}: {} {how} at state {seq} with no standby; {} from now on",
                 dead.name, self.fallback
             ));
         } else {
             self.log(format!(
-                "joint {j}: FAULT: {} exited ({status}) at state {seq} with no standby; holding its last voltage for {} periods, then {:?}",
+                "joint {j}: FAULT: {} {how} at state {seq} with no standby; holding its last voltage for {} periods, then {}",
                 dead.name, self.hold_periods, self.fallback
             ));
         }
@@ -1639,6 +1673,26 @@ impl Roles {
             .flat_map(|r| r.active.iter().chain(r.shadow.iter().map(|(s, _)| s)))
             .map(|i| &i.law)
             .find(|l| *l != law && l.code() == law.code())
+    }
+
+    /// Every joint without a controller in charge, with what drives it now (`held`: the
+    /// last voltage, for up to `hold_periods`; `fallback`: 0 V or −b q̇), for
+    /// `supervisor status` (a joint on its fallback is not a joint that lists no
+    /// controller by accident).
+    pub fn unattended(&self) -> Vec<(usize, &'static str)> {
+        self.joints
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.active.is_none())
+            .map(|(j, r)| {
+                let by = if r.held < self.hold_periods {
+                    "held"
+                } else {
+                    "fallback"
+                };
+                (j, by)
+            })
+            .collect()
     }
 
     /// Every controller process with its joint and role (`active`, `shadow`, `standby`),
@@ -2379,7 +2433,7 @@ mod tests {
             answer(&mut gate, &r, &p, seq, 1, 2, 2.0); // joint 0 never answers
                                                        // Periods 2 and 3 were not fair (the state came late): they do not count.
             let fair = !(2..=3).contains(&seq);
-            r.judge_liveness(&mut p, &gate, seq, fair);
+            r.judge_liveness(&mut p, &mut gate, seq, fair).unwrap();
             if seq < 5 {
                 assert!(p.killed.is_empty(), "killed at {seq}");
             }
@@ -2387,14 +2441,65 @@ mod tests {
         }
         assert_eq!(p.killed, vec!["controller-0".to_string()]);
         assert_eq!(r.counters.liveness_failures, vec![1, 0]);
-        // Its exit then goes straight to the fallback: the hold has run.
-        assert!(r
+        // Out of charge when declared, not when its exit comes: the fallback at once
+        // (the hold has run), and its exit is only an event.
+        assert_eq!(r.counters.controller_deaths, vec![1, 0]);
+        assert_eq!(r.unattended(), vec![(0, "fallback")]);
+        assert!(!r
             .on_exit(&mut p, &mut gate, "controller-0", "signal: 9", 10)
             .unwrap());
         gate.open(11);
         r.fill_dead(&mut gate, &[0.0, 0.0]);
         assert_eq!(r.counters.fallback_periods, vec![1, 0]);
         assert_eq!(r.counters.held_periods, vec![0, 0]);
+    }
+
+    #[test]
+    fn a_swap_asked_while_a_failed_controller_is_not_yet_gone_leaves_the_joint_on_its_fallback() {
+        // Issue 36 #15: a stopped controller declared failed, a swap asked before its
+        // exit is seen: the joint got neither hold nor fallback (the gate kept holding
+        // for the failed one) until the replacement took charge.
+        let (mut r, mut gate, mut p) = setup(|c| c.failover.hold_periods = 3);
+        let mut seq = 0;
+        while r.counters.liveness_failures[0] == 0 {
+            gate.open(seq);
+            answer(&mut gate, &r, &p, seq, 1, 2, 2.0); // joint 0 is stopped
+            r.judge_liveness(&mut p, &mut gate, seq, true).unwrap();
+            forward(&mut gate);
+            seq += 1;
+            assert!(seq < 10, "never declared failed");
+        }
+        let new = r
+            .request_swap(
+                &mut p,
+                &mut gate,
+                0,
+                LawId::Builtin(LawKind::Pbvc2),
+                seq,
+                "a swap".into(),
+                None,
+                None,
+            )
+            .unwrap();
+        // Until the replacement is in charge, every period of joint 0 is its fallback.
+        let before = r.counters.fallback_periods[0];
+        for k in 0..5 {
+            gate.open(seq);
+            r.on_open(&mut gate, seq).unwrap();
+            answer(&mut gate, &r, &p, seq, 1, 2, 2.0);
+            r.fill_dead(&mut gate, &[0.0, 0.0]);
+            assert!(gate.complete(), "joint 0 unanswered at {seq}");
+            assert_eq!(gate.commands()[0], 0.0, "period {k}");
+            forward(&mut gate);
+            seq += 1;
+        }
+        assert_eq!(r.counters.fallback_periods[0] - before, 5);
+        assert_eq!(r.counters.held_periods, vec![0, 0]);
+        // The failed one's exit changes nothing; the replacement is still the shadow.
+        assert!(!r
+            .on_exit(&mut p, &mut gate, "controller-0", "signal: 9", seq)
+            .unwrap());
+        assert_eq!(r.shadow_id(0), new);
     }
 
     #[test]

@@ -806,8 +806,12 @@ impl Loop<'_> {
             .context("publishing the plant command")?;
         // Once the command is out: declaring a controller failed (an event, a kill of its
         // process group) never delays the period it is declared in.
-        self.roles
-            .judge_liveness(&mut self.kids, &self.gate, pc.seq, fair);
+        if self
+            .roles
+            .judge_liveness(&mut self.kids, &mut self.gate, pc.seq, fair)?
+        {
+            self.publish_roster()?;
+        }
         if self.stream.recording() {
             let mut commanded = [f64::NAN; ipc_types::MAX_JOINTS];
             commanded[..n].copy_from_slice(self.gate.commands());

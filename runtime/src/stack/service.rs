@@ -229,6 +229,21 @@ impl Loop<'_> {
                 })
             })
             .collect();
+        let c = &self.roles.counters;
+        let unattended: Vec<serde_json::Value> = self
+            .roles
+            .unattended()
+            .into_iter()
+            .map(|(j, by)| {
+                serde_json::json!({
+                    "joint": j,
+                    "driven_by": by,
+                    "fallback": self.cfg.failover.fallback,
+                    "held_periods": c.held_periods[j],
+                    "fallback_periods": c.fallback_periods[j],
+                })
+            })
+            .collect();
         let (last_swap, spares) = self.swaps_and_spares();
         // The run is as old as its plant.
         let run_uptime = uptime("plant");
@@ -254,6 +269,7 @@ impl Loop<'_> {
             "answers": g.accepted,
             "late_answers": g.held_late,
             "controllers": controllers,
+            "without_controller": unattended,
             "spares": spares,
             "plant_pid": self.kids.info("plant").map(|i| i.pid),
             "swaps": self.roles.counters.swaps.len(),

@@ -68,9 +68,10 @@ pub struct BenchArgs {
     #[arg(long)]
     pub quick: bool,
     /// Only measure what watching a run costs its loop: the same 1 kHz run plain,
-    /// recorded (`--record`) and watched by 20 `top` viewers coming and going,
-    /// alternated over `--rounds` (default 3) of `--duration` s (default 10); prints a
-    /// table and writes OUT/bench-observe.json.
+    /// recorded (`--record`), watched by 20 `top` viewers coming and going, and asked
+    /// by 50 `status` clients at once a third into the run (misses around that burst,
+    /// watchdog periods), alternated over `--rounds` (default 3) of `--duration` s
+    /// (default 10); prints a table and writes OUT/bench-observe.json.
     #[arg(long)]
     pub observe: bool,
     /// Only the swap section: the 1 kHz, 2-joint run with a swap every 500 ms (same-law

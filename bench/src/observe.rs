@@ -2,7 +2,9 @@
 //! run (1 kHz, 2 joints, blocking) three ways, alternated round by round (A B C A B C …,
 //! so the host's drift falls on all three alike): plain; recorded (`--record`, every
 //! message into MCAP); watched by 20 `supervisor top --once` viewers, one after
-//! the other, each opening the telemetry, drawing a frame and closing; and (with the
+//! the other, each opening the telemetry, drawing a frame and closing; asked by
+//! [`STATUS_CLIENTS`] `supervisor status` clients started at once, a third into the
+//! run (issue 36 #12: they tripped the plant's watchdog); and (with the
 //! `zenoh` feature) bridged: the zenoh bridge streaming on loopback to a subscriber in
 //! this process, which measures each telemetry snapshot's end-to-end latency (record
 //! writer's publish → iceoryx2 → bridge → zenoh over tcp/127.0.0.1 → here). Per round:
@@ -20,6 +22,20 @@ use std::time::{Duration, Instant};
 /// Viewers that attach and detach during a watched run.
 pub const VIEWERS: usize = 20;
 
+/// `supervisor status` clients started at once in the asked run.
+pub const STATUS_CLIENTS: usize = 50;
+
+/// The misses counted around the burst of status clients (in every variant alike):
+/// from this long before it …
+const WINDOW_BEFORE_S: f64 = 0.5;
+/// … to this long after it.
+const WINDOW_AFTER_S: f64 = 2.5;
+
+/// When the status clients start in a run of `seconds`.
+fn burst_at_s(seconds: f64) -> f64 {
+    (seconds / 3.0).max(1.0)
+}
+
 /// One run of one variant.
 #[derive(Debug, Clone, Serialize)]
 pub struct ObserveRound {
@@ -28,7 +44,12 @@ pub struct ObserveRound {
     /// Deadline misses, and their fraction of the periods
     pub misses: u64,
     pub miss_fraction: f64,
-    /// Viewers that drew a frame (watched runs)
+    /// Deadline misses in the window around the status clients' burst
+    /// ([`burst_at_s`] − 0.5 s to + 2.5 s), in every variant alike
+    pub window_misses: u64,
+    /// Periods the plant's watchdog applied 0 V
+    pub watchdog_periods: u64,
+    /// Viewers that drew a frame (watched runs), status clients answered (asked runs)
     pub viewers_ok: usize,
     /// Messages recorded (recorded runs)
     pub recorded_messages: u64,
@@ -48,6 +69,7 @@ pub struct ObserveReport {
 }
 
 fn viewers(run_id: String, seconds: f64) -> usize {
+    ipc_types::os::rt::as_user_shell();
     let Ok(exe) = std::env::current_exe() else {
         return 0;
     };
@@ -68,6 +90,41 @@ fn viewers(run_id: String, seconds: f64) -> usize {
     ok
 }
 
+/// [`STATUS_CLIENTS`] `supervisor status` clients at once, [`burst_at_s`] into the run;
+/// how many were answered.
+fn status_burst(run_id: String, seconds: f64) -> usize {
+    ipc_types::os::rt::as_user_shell();
+    let Ok(exe) = std::env::current_exe() else {
+        return 0;
+    };
+    std::thread::sleep(Duration::from_secs_f64(burst_at_s(seconds)));
+    let kids: Vec<_> = (0..STATUS_CLIENTS)
+        .filter_map(|_| {
+            std::process::Command::new(&exe)
+                .args(["-q", "status", "--run-id", &run_id, "--json"])
+                .stdout(std::process::Stdio::piped())
+                .stderr(std::process::Stdio::null())
+                .spawn()
+                .ok()
+        })
+        .collect();
+    kids.into_iter()
+        .filter_map(|k| k.wait_with_output().ok())
+        .filter(|o| o.status.success() && o.stdout.starts_with(b"{"))
+        .count()
+}
+
+/// Deadline misses of the run in `dir` in the window around the burst.
+fn window_misses(dir: &Path, seconds: f64, rate_hz: f64) -> u64 {
+    let t = burst_at_s(seconds);
+    let from = ((t - WINDOW_BEFORE_S) * rate_hz) as u64;
+    let to = ((t + WINDOW_AFTER_S) * rate_hz) as u64;
+    std::fs::read_to_string(dir.join("misses.csv"))
+        .ok()
+        .and_then(|t| ipc_types::run_files::read_misses_csv(&t).ok())
+        .map_or(0, |m| m.range(from..to).count() as u64)
+}
+
 /// Runs the comparison: `rounds` of each variant, `seconds` each.
 pub fn run(
     args: &BenchArgs,
@@ -76,7 +133,7 @@ pub fn run(
     rounds: usize,
 ) -> anyhow::Result<ObserveReport> {
     let id = base_id();
-    let mut names = vec!["plain", "record", "top x20"];
+    let mut names = vec!["plain", "record", "top x20", "status x50"];
     if cfg!(feature = "zenoh") {
         names.push("zenoh");
     }
@@ -108,10 +165,12 @@ pub fn run(
                 ..StackOptions::default()
             };
             let (outcome, viewers_ok) = std::thread::scope(|s| {
-                let watch = (v == 2).then(|| {
-                    let run_id = run_id.clone();
-                    s.spawn(move || viewers(run_id, seconds))
-                });
+                let run_id = run_id.clone();
+                let watch = match v {
+                    2 => Some(s.spawn(move || viewers(run_id, seconds))),
+                    3 => Some(s.spawn(move || status_burst(run_id, seconds))),
+                    _ => None,
+                };
                 let o = isolated(|| run_stack(&cfg, &dir, &opts));
                 let ok = watch.map_or(0, |h| h.join().unwrap_or(0));
                 (o, ok)
@@ -126,6 +185,8 @@ pub fn run(
                 loop_: o.latency.loop_.summary(),
                 misses: c.deadline_misses,
                 miss_fraction: c.deadline_miss_fraction,
+                window_misses: window_misses(&dir, seconds, 1000.0),
+                watchdog_periods: c.watchdog_fault_states,
                 viewers_ok,
                 recorded_messages: c.records.recorded.as_ref().map_or(0, |m| m.values().sum()),
                 zenoh_snapshots: latency.0,
@@ -156,22 +217,54 @@ pub fn table(r: &ObserveReport) -> String {
     );
     let _ = writeln!(
         s,
-        "{:<9} {:>22} {:>22} {:>22} {:>16} {:>8}",
-        "variant", "loop p50 [µs]", "loop p99 [µs]", "loop max [µs]", "misses", "viewers"
+        "{:<10} {:>18} {:>18} {:>24} {:>16} {:>16} {:>10} {:>14}",
+        "variant",
+        "loop p50 [µs]",
+        "loop p99 [µs]",
+        "loop max [µs]",
+        "misses",
+        "window misses",
+        "watchdog",
+        "viewers/asked"
     );
     let join = |v: Vec<String>| v.join(" / ");
     for (name, rounds) in &r.variants {
         let col = |f: &dyn Fn(&ObserveRound) -> String| join(rounds.iter().map(f).collect());
         let _ = writeln!(
             s,
-            "{:<9} {:>22} {:>22} {:>22} {:>16} {:>8}",
+            "{:<10} {:>18} {:>18} {:>24} {:>16} {:>16} {:>10} {:>14}",
             name,
             col(&|x| format!("{:.0}", x.loop_.p50_us)),
             col(&|x| format!("{:.0}", x.loop_.p99_us)),
             col(&|x| format!("{:.0}", x.loop_.max_us)),
             col(&|x| x.misses.to_string()),
+            col(&|x| x.window_misses.to_string()),
+            col(&|x| x.watchdog_periods.to_string()),
             col(&|x| x.viewers_ok.to_string()),
         );
+    }
+    let _ = writeln!(
+        s,
+        "window misses: from {WINDOW_BEFORE_S} s before to {WINDOW_AFTER_S} s after the {STATUS_CLIENTS} status clients start ({:.1} s into the run; the same window in every variant)",
+        burst_at_s(r.duration_s)
+    );
+    for (name, rounds) in &r.variants {
+        if name == "status x50" {
+            let plain = r
+                .variants
+                .first()
+                .map(|(_, p)| p.as_slice())
+                .unwrap_or_default();
+            let sum = |v: &[ObserveRound]| v.iter().map(|x| x.window_misses).sum::<u64>();
+            let _ = writeln!(
+                s,
+                "status x50 against plain: window misses {} against {} in {} round(s); watchdog periods {}",
+                sum(rounds),
+                sum(plain),
+                rounds.len(),
+                rounds.iter().map(|x| x.watchdog_periods).sum::<u64>()
+            );
+        }
     }
     for (name, rounds) in &r.variants {
         for (i, x) in rounds.iter().enumerate() {

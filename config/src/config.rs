@@ -31,6 +31,12 @@ pub mod defaults {
     pub const SPIN_BUDGET_US: u32 = 50;
     /// Timer slack of every process [ns]
     pub const TIMER_SLACK_NS: u64 = 1;
+    /// Nice value of the chain's processes when not under SCHED_FIFO (`rt.nice`): a
+    /// process the host starts meanwhile (a shell's fork, 50 `supervisor status`
+    /// clients) is placed on the idle-looking chain core and, at nice 0, delayed the
+    /// plant's wake-up by up to 28 ms (issue 36 #12: 60–85 misses in a 7-s run against
+    /// 6–9 at −10, alternated).
+    pub const CHAIN_NICE: i32 = -10;
     /// Periods a dead controller's last voltage is held before the fallback
     pub const HOLD_PERIODS: u32 = 20;
     /// Damping gain of the damping fallback [V·s/rad]
@@ -160,6 +166,14 @@ pub struct RtConfig {
     /// own [CPUs, 0.01–1]; none = not contained by a cgroup (still by a process group)
     #[serde(default)]
     pub controller_cpu_quota: Option<f64>,
+    /// Nice value (−20 to 19) of every process of the chain when not under SCHED_FIFO;
+    /// refused (needs root, CAP_SYS_NICE or `ulimit -e`): a warning and nice 0
+    #[serde(default = "chain_nice")]
+    pub nice: i32,
+}
+
+fn chain_nice() -> i32 {
+    defaults::CHAIN_NICE
 }
 
 impl Default for RtConfig {
@@ -173,6 +187,7 @@ impl Default for RtConfig {
             mlockall: false,
             timer_slack_ns: defaults::TIMER_SLACK_NS,
             controller_cpu_quota: None,
+            nice: defaults::CHAIN_NICE,
         }
     }
 }

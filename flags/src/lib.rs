@@ -439,6 +439,13 @@ pub struct StackArgs {
     /// needs root or CAP_SYS_NICE, else a warning and the default scheduler).
     #[arg(long)]
     pub rt_priority: Option<u8>,
+    /// Nice value of every process of the chain when not under SCHED_FIFO (−20 to 19):
+    /// at −10 a process the host starts meanwhile (a shell's, a burst of `status`
+    /// clients), which the kernel places on the idle-looking chain core, does not delay
+    /// the plant's wake-up. Needs root, CAP_SYS_NICE or `ulimit -e 30`; refused: a
+    /// warning, and nice 0.
+    #[arg(long, default_value_t = ipc_types::config::defaults::CHAIN_NICE, allow_negative_numbers = true)]
+    pub nice: i32,
     /// Lock every process's memory with mlockall (needs root or a memlock limit).
     #[arg(long)]
     pub mlockall: bool,
@@ -536,6 +543,7 @@ impl StackArgs {
         set!("placement", cfg.rt.placement, self.placement);
         set!("rt_priority", cfg.rt.fifo_priority, self.rt_priority);
         set!("mlockall", cfg.rt.mlockall, self.mlockall);
+        set!("nice", cfg.rt.nice, self.nice);
         set!("timer_slack_ns", cfg.rt.timer_slack_ns, self.timer_slack_ns);
         set!(
             "controller_cpu_quota",

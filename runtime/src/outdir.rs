@@ -129,6 +129,44 @@ fn accepts(dir: &Path) -> anyhow::Result<()> {
     )
 }
 
+/// Where a run keeps a copy of its `--latency-profile` (the profile travels with the
+/// run's records, not only as a path that may be gone tomorrow).
+pub const PROFILE_COPY: &str = "latency-profile.csv";
+
+/// [`claim`], for a run that reads `inputs` (flag, path): one that lies in `dir` under a
+/// run file's name would be removed with the earlier run's files (a lockstep rerun of
+/// `out/periods.csv` into `out`), so it is refused before anything is touched.
+pub fn claim_with_inputs(
+    dir: &Path,
+    what: &str,
+    inputs: &[(&str, &Path)],
+) -> anyhow::Result<Claim> {
+    let here = std::fs::canonicalize(dir).ok();
+    for (flag, p) in inputs {
+        let name = p.file_name().map(|n| n.to_string_lossy().into_owned());
+        let parent = p
+            .parent()
+            .map(|d| {
+                if d.as_os_str().is_empty() {
+                    Path::new(".")
+                } else {
+                    d
+                }
+            })
+            .and_then(|d| std::fs::canonicalize(d).ok());
+        if let (Some(here), Some(parent), Some(name)) = (&here, parent, name) {
+            if *here == parent && is_run_file(&name) {
+                bail!(
+                    "{flag} {} is in --out {}, whose earlier run's files ({name} among them) are removed when a run starts: move it out of that directory, or give another --out",
+                    p.display(),
+                    dir.display()
+                );
+            }
+        }
+    }
+    claim(dir, what)
+}
+
 /// Claims `dir` (created if needed) for `what` (e.g. "run edrm-42"), or says who holds
 /// it. Nothing is written into `dir` but the marker, and only once the lock is held.
 pub fn claim(dir: &Path, what: &str) -> anyhow::Result<Claim> {
@@ -304,5 +342,27 @@ mod tests {
         let e = claim(&d, "run d").unwrap_err().to_string();
         assert!(e.contains(".edrm-run is a FIFO"), "{e}");
         let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn an_input_inside_the_directory_is_refused_before_it_is_removed() {
+        // Issue 36 #20: a lockstep rerun of out/periods.csv into out.
+        let d = scratch("input");
+        drop(claim(&d, "run a").unwrap());
+        std::fs::write(d.join("periods.csv"), "seq,arrival_us\n").unwrap();
+        let input = d.join("periods.csv");
+        let e = claim_with_inputs(&d, "run b", &[("--latency-profile", &input)])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("--latency-profile") && e.contains("move it out"),
+            "{e}"
+        );
+        assert!(input.is_file(), "the input was removed");
+        // Elsewhere, it is read as usual.
+        let other = scratch("input-elsewhere");
+        drop(claim_with_inputs(&other, "run c", &[("--latency-profile", &input)]).unwrap());
+        let _ = std::fs::remove_dir_all(&d);
+        let _ = std::fs::remove_dir_all(&other);
     }
 }

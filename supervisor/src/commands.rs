@@ -47,7 +47,7 @@ pub fn simulate(args: &RunArgs, paper_cases: bool, given: &Given) -> anyhow::Res
         cfg.mode = ipc_types::config::ClockMode::Lockstep;
     }
     let cfg = crate::cli::validate(cfg)?;
-    let _claim = crate::outdir::claim(&args.out, "simulate")?;
+    let _claim = claim_keeping_profile(&args.out, "simulate", &cfg)?;
     let o = simulate::simulate(&cfg)?;
     trace::write_run(&args.out, &cfg, &o.trace, &o.metrics, &[])
         .with_context(|| format!("writing the run's files to {}", args.out.display()))?;
@@ -83,13 +83,44 @@ pub fn plot(dir: &std::path::Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Claims `out` for a run of `cfg` (its latency profile must not be in `out`, where the
+/// claim would remove it) and keeps a copy of the profile there.
+fn claim_keeping_profile(
+    out: &std::path::Path,
+    what: &str,
+    cfg: &ValidConfig,
+) -> anyhow::Result<crate::outdir::Claim> {
+    let profile = cfg
+        .actuation
+        .emulate
+        .as_ref()
+        .and_then(|e| e.profile.as_deref());
+    let inputs: Vec<(&str, &std::path::Path)> = profile
+        .map(|p| ("--latency-profile", p))
+        .into_iter()
+        .collect();
+    let claim = crate::outdir::claim_with_inputs(out, what, &inputs)?;
+    if let Some(p) = profile {
+        let copy = out.join(crate::outdir::PROFILE_COPY);
+        std::fs::copy(p, &copy).with_context(|| {
+            format!(
+                "keeping a copy of --latency-profile {} as {}",
+                p.display(),
+                copy.display()
+            )
+        })?;
+    }
+    Ok(claim)
+}
+
 /// `supervisor run`.
 pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<()> {
     let cfg = effective(args, stack, given)?;
     // Before anything is written: /dev/shm holds the run, and a live run's directory is
     // never another's.
     ipc_types::os::rt::check_shm(&cfg).context("invalid run configuration")?;
-    let _claim = crate::outdir::claim(&args.out, &format!("run {}", cfg.run_id))?;
+    ipc_types::os::rt::check_address_space(&cfg).context("invalid run configuration")?;
+    let _claim = claim_keeping_profile(&args.out, &format!("run {}", cfg.run_id), &cfg)?;
     ipc_types::os::signals::install();
     let opts = crate::stack::run::StackOptions {
         inject: stack.inject.clone(),

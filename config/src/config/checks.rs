@@ -208,6 +208,13 @@ fn real_time(c: &RunConfig) -> Result<(), ConfigError> {
             ));
         }
     }
+    if !(-20..=19).contains(&c.rt.nice) {
+        return Err(out_of_range(
+            "rt.nice",
+            c.rt.nice,
+            "nice values run from -20 (the highest weight) to 19",
+        ));
+    }
     if let Some(q) = c.rt.controller_cpu_quota {
         if !(0.01..=1.0).contains(&q) {
             return Err(out_of_range(

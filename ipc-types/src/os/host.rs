@@ -20,6 +20,8 @@ pub fn rlimit(resource: libc::__rlimit_resource_t) -> Option<(Option<u64>, Optio
 pub const RLIMIT_RTPRIO: libc::__rlimit_resource_t = libc::RLIMIT_RTPRIO;
 /// RLIMIT_MEMLOCK.
 pub const RLIMIT_MEMLOCK: libc::__rlimit_resource_t = libc::RLIMIT_MEMLOCK;
+/// RLIMIT_AS (`ulimit -v`).
+pub const RLIMIT_AS: libc::__rlimit_resource_t = libc::RLIMIT_AS;
 
 /// Whether this process runs as root (effective uid 0).
 pub fn is_root() -> bool {

@@ -87,6 +87,38 @@ pub fn check_shm(cfg: &RunConfig) -> Result<(), ConfigError> {
     Ok(())
 }
 
+/// Address space a process of the stack takes besides the shared memory it maps
+/// [bytes]: its code, heap, thread stacks and allocator arenas. Measured: a realtime
+/// 2-joint run with `--record` runs at `ulimit -v 70000` (KiB), aborts at 50 000.
+pub const ADDRESS_SPACE_BASE_BYTES: u64 = 40 << 20;
+
+/// Whether the address-space limit (`ulimit -v`, inherited by every process of the
+/// run) leaves each process room for the run's shared memory, which iceoryx2 maps into
+/// it, and its own needs ([`ADDRESS_SPACE_BASE_BYTES`]): checked before anything is
+/// written, where a low limit used to end the run in a segfault or an allocation abort
+/// without a word (issue 36 #14).
+pub fn check_address_space(cfg: &RunConfig) -> Result<(), ConfigError> {
+    use crate::os::host;
+    let Some((Some(soft), _)) = host::rlimit(host::RLIMIT_AS) else {
+        return Ok(());
+    };
+    let need = crate::services::shm_need_bytes(cfg) + ADDRESS_SPACE_BASE_BYTES;
+    if soft >= need {
+        return Ok(());
+    }
+    Err(crate::config::out_of_range(
+        "the address-space limit (ulimit -v)",
+        format!("{} KiB", soft / 1024),
+        format!(
+            "each process of this run maps up to {} KiB of shared memory and needs about {} KiB of its own: raise it to at least {} KiB (`ulimit -v {}` or `ulimit -v unlimited` in the shell that starts the stack)",
+            crate::services::shm_need_bytes(cfg) / 1024,
+            ADDRESS_SPACE_BASE_BYTES / 1024,
+            need.div_ceil(1024),
+            need.div_ceil(1024)
+        ),
+    ))
+}
+
 /// `--rt-priority` and `--mlockall` need their permission: without it a run is refused
 /// before anything starts, naming what is missing and how to grant it (not a warning
 /// per process and a run at the wrong priority). Root has both; a user needs
@@ -238,15 +270,31 @@ fn launch_cpus() -> Option<libc::cpu_set_t> {
     any.then_some(set)
 }
 
-/// For a process that watches a stack (`supervisor top`): off the core the stack's
-/// chain runs on by default ([`chain_core`]), at a lower priority (nice 10), so that
-/// starting, reading and drawing never compete with the plant's wake-up.
+/// For a process that watches a stack (`supervisor top`, `status`, `swap`): off the
+/// core the stack's chain runs on by default ([`chain_core`]), in the idle class
+/// (SCHED_IDLE; nice 10 as well, for a kernel that refuses it), so that starting,
+/// reading and drawing never compete with the plant's wake-up. Nice alone did not do:
+/// 50 clients at nice 10 weigh 5 times one loop process in the scheduler's share, and
+/// their burst tripped the plant's watchdog (issue 36 #12).
 pub fn as_viewer() {
     if let Some(set) = cores_except(chain_core()) {
         set_affinity(&set);
     }
     // SAFETY: setpriority on the calling process (who = 0) has no memory effects.
     unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 10) };
+    set_policy(libc::SCHED_IDLE);
+}
+
+/// For a thread of a benchmark that starts clients as a user's shell would (`status`,
+/// `top`): every core, the normal class at nice 0, not the pinned (perhaps
+/// real-time) class of the stack's process it lives in — its forks would otherwise
+/// run on the chain's core and be charged to the clients.
+pub fn as_user_shell() {
+    if let Some(set) = cores_except(usize::MAX) {
+        set_affinity(&set);
+    }
+    set_policy(libc::SCHED_OTHER);
+    set_nice(0);
 }
 
 /// Sets this process's nice value (−20 to 19); false if refused (raising the priority
@@ -429,7 +477,19 @@ fn apply_placement(cfg: &RunConfig, role: Role) -> Vec<String> {
 /// The priority part of [`apply`]: SCHED_FIFO at `role`'s priority when the run asks for
 /// it, else nothing; a warning if refused.
 fn apply_priority(cfg: &RunConfig, role: Role) -> Option<String> {
-    let p = priority_of(cfg.rt.fifo_priority?, role);
+    let Some(base) = cfg.rt.fifo_priority else {
+        // The chain's weight under the normal scheduler; refused, said once (by the
+        // supervisor), and nice 0.
+        if set_nice(cfg.rt.nice) || role != Role::Supervisor {
+            return None;
+        }
+        return Some(format!(
+            "nice {} refused: the chain runs at nice 0, where a process started on its core (a shell's, a burst of `status` clients) can delay the plant's wake-up by milliseconds; run as root, grant CAP_SYS_NICE or `ulimit -e {}`, or give --nice 0 to silence this",
+            cfg.rt.nice,
+            20 - cfg.rt.nice
+        ));
+    };
+    let p = priority_of(base, role);
     set_fifo(p).err().map(|e| format!(
         "SCHED_FIFO priority {p} refused ({e}): run as root, or grant it (`ulimit -r {p}`, CAP_SYS_NICE, or rtprio in /etc/security/limits.conf)"
     ))
@@ -457,7 +517,7 @@ pub fn leave_shadow(cfg: &RunConfig, role: Role) -> Option<String> {
     if cfg.rt.fifo_priority.is_some() {
         return apply_priority(cfg, role);
     }
-    if set_policy(libc::SCHED_OTHER) && set_nice(0) {
+    if set_policy(libc::SCHED_OTHER) && (set_nice(cfg.rt.nice) || set_nice(0)) {
         None
     } else {
         Some(

@@ -56,18 +56,22 @@ pub fn name(sig: libc::c_int) -> String {
 }
 
 /// Installs the handler for every [`TERMINATING`] signal (without SA_RESTART, so
-/// blocking calls return and the loop sees the flag), and ignores SIGXFSZ: a file that
-/// reaches the size limit (`ulimit -f`) is then a write error (EFBIG) that the process
-/// reports and survives, not a signal that kills it mid-run.
+/// blocking calls return and the loop sees the flag), and catches SIGXFSZ with a
+/// handler that does nothing: a file that reaches the size limit (`ulimit -f`, a
+/// child's log cap) is then a write error (EFBIG) that the process reports and
+/// survives, not a signal that kills it mid-run. Caught, not ignored: an ignored
+/// signal stays ignored across exec, so every executable the stack starts would
+/// inherit it, and one at its log cap would go on failing its writes instead of being
+/// ended by SIGXFSZ, which its exit then names (issue 36 #5).
 pub fn install() {
-    // SAFETY: SIG_IGN for a signal whose default action is to terminate.
-    unsafe {
-        libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
-    }
+    handle(libc::SIGXFSZ, on_file_size);
     for sig in TERMINATING {
         handle(sig, on_signal);
     }
 }
+
+/// SIGXFSZ: nothing to do (the write that raised it fails with EFBIG).
+extern "C" fn on_file_size(_: libc::c_int) {}
 
 /// Installs `handler` for `sig` (no SA_RESTART).
 fn handle(sig: libc::c_int, handler: extern "C" fn(libc::c_int)) {

@@ -15,6 +15,10 @@ use std::time::{Duration, Instant};
 /// How long a live swap may take before it is abandoned.
 pub const SWAP_TIMEOUT: Duration = Duration::from_secs(15);
 
+/// Requests of one housekeeping are answered until 1/this of a period has gone on them
+/// (at least one is answered); the rest wait for the next housekeeping.
+const CONTROL_BUDGET_PER_PERIOD: u64 = 5;
+
 /// A request being answered.
 pub(super) type Request =
     iceoryx2::active_request::ActiveRequest<services::Svc, ControlRequest, (), ControlResponse, ()>;
@@ -128,26 +132,37 @@ impl SwapAsk {
 
 impl Loop<'_> {
     /// Requests from `supervisor swap` / `status`, and the swaps they started.
+    ///
+    /// What this costs the loop is bounded: at most [`MAX_CONTROL_CLIENTS`] clients are
+    /// connected at once (more wait for a slot), every `status` of one housekeeping is
+    /// answered from one snapshot (built once), and once a fifth of a period has gone on
+    /// requests the rest wait, queued, for the next housekeeping (issue 36 #12: 50
+    /// parallel `status` clients tripped the plant's watchdog).
+    ///
+    /// [`MAX_CONTROL_CLIENTS`]: ipc_types::services::MAX_CONTROL_CLIENTS
     pub(super) fn control(&mut self) -> anyhow::Result<()> {
-        while let Some(req) = self
-            .ports
-            .control
-            .receive()
-            .context("receiving control requests")?
-        {
+        let t0 = Instant::now();
+        let budget = Duration::from_nanos(self.cfg.period_ns() / CONTROL_BUDGET_PER_PERIOD);
+        let mut snapshot: Option<String> = None;
+        let mut answered = 0u32;
+        while answered == 0 || t0.elapsed() < budget {
+            let Some(req) = self
+                .ports
+                .control
+                .receive()
+                .context("receiving control requests")?
+            else {
+                break;
+            };
+            answered += 1;
             let started = Instant::now();
             let c = *req;
             match ControlKind::from_code(c.kind) {
                 Some(ControlKind::Status) => {
-                    let mut status = self.status();
-                    let mut text = serde_json::to_string(&status)?;
-                    if text.len() > STATUS_BYTES {
-                        // Too many controllers to list whole: the counters still fit.
-                        status["controllers"] = serde_json::json!([]);
-                        status["controllers_left_out"] = serde_json::json!(true);
-                        text = serde_json::to_string(&status)?;
+                    if snapshot.is_none() {
+                        snapshot = Some(self.status_text()?);
                     }
-                    respond(&req, true, started, &text);
+                    respond(&req, true, started, snapshot.as_deref().unwrap_or_default());
                 }
                 Some(ControlKind::Swap) => match SwapAsk::read(&c) {
                     Some(ask) => self.start_swap(ask, req, started),
@@ -202,6 +217,19 @@ impl Loop<'_> {
             })
             .collect();
         (last_swap, spares)
+    }
+
+    /// [`Self::status`] as the answer's text: whole if it fits a response, else without
+    /// the list of controllers (the counters still fit).
+    fn status_text(&self) -> anyhow::Result<String> {
+        let mut status = self.status();
+        let mut text = serde_json::to_string(&status)?;
+        if text.len() > STATUS_BYTES {
+            status["controllers"] = serde_json::json!([]);
+            status["controllers_left_out"] = serde_json::json!(true);
+            text = serde_json::to_string(&status)?;
+        }
+        Ok(text)
     }
 
     /// What `supervisor status` answers (compact JSON; the client prints it as a table,

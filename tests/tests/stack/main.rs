@@ -9,6 +9,7 @@ mod failover;
 mod faults;
 mod host;
 mod hostile;
+mod hostile3;
 mod latency;
 mod lifecycle;
 mod lockstep;

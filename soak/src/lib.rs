@@ -521,3 +521,32 @@ pub fn table(c: &Checked, duration_s: f64, seed: u64, planned: usize) -> String 
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_report_is_checked_only_against_its_own_run() {
+        // Issue 36 #10: a later soak into the same --out that did not finish left its
+        // run in run/, and the earlier soak.json was checked against it.
+        let dir = std::env::temp_dir().join(format!("edrm-soak-recheck-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("run")).unwrap();
+        std::fs::write(
+            dir.join("soak.json"),
+            r#"{"run_id": "soak-seed7", "injected": []}"#,
+        )
+        .unwrap();
+        std::fs::write(dir.join("run/config.json"), r#"{"run_id": "soak-seed8"}"#).unwrap();
+        let e = recheck(&dir)
+            .err()
+            .expect("checked against another run")
+            .to_string();
+        assert!(
+            e.contains("the report of run \"soak-seed7\"")
+                && e.contains("holds run \"soak-seed8\""),
+            "{e}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

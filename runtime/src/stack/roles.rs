@@ -1973,6 +1973,43 @@ mod tests {
     }
 
     #[test]
+    fn a_stopped_spare_is_never_handed_a_swap_the_next_ready_one_is() {
+        // Issue 36 #7: a SIGSTOPped spare still counted ready was handed the next swap,
+        // which was abandoned after 3 s.
+        let (mut r, mut gate, mut p) = setup(|c| c.failover.spares = Some(2));
+        r.start_spares(&mut p, false);
+        gate.open(0);
+        r.start_due_swaps(&mut p, &mut gate, 0).unwrap();
+        assert_eq!(r.spares().filter(|(_, ready)| *ready).count(), 2);
+        let first = r.spares().next().unwrap().0.to_string();
+        p.stopped.push(first.clone());
+        forward(&mut gate);
+        r.request_swap(
+            &mut p,
+            &mut gate,
+            1,
+            LawKind::Pbvc2.into(),
+            0,
+            "test".into(),
+            None,
+            None,
+        )
+        .unwrap();
+        assert_eq!(p.killed, vec![first.clone()]);
+        assert_eq!(p.assigned.len(), 1);
+        assert_ne!(
+            p.assigned[0].0, first,
+            "the stopped spare was handed the swap"
+        );
+        assert!(r.spares().all(|(name, _)| name != first));
+        assert!(r
+            .counters
+            .events
+            .join("\n")
+            .contains("was stopped (SIGSTOP or a debugger)"));
+    }
+
+    #[test]
     fn a_swap_takes_a_ready_spare_and_a_new_one_starts_after_the_switch() {
         let (mut r, mut gate, mut p) = setup(|c| c.failover.spares = Some(1));
         r.start_spares(&mut p, false);

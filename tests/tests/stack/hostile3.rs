@@ -327,3 +327,102 @@ fn a_joint_whose_controller_died_shows_in_status_with_what_drives_it() {
         "{said}"
     );
 }
+
+#[test]
+fn an_executable_is_resolved_once_the_path_checked_is_the_one_run_and_written() {
+    // #6: `exec = "myctl"` was checked as ./myctl and run from PATH; #20: a relative
+    // exec was written cwd-relative into OUT/config.toml.
+    let dir = scratch("exec-path");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::os::unix::fs::symlink(custom_law_bin(), dir.join("myctl")).unwrap();
+    let run = StackRun::new("exec-path").lockstep().duration(1.0).args(&[
+        "--set",
+        "joints[1].law=\"pid-bemf\"",
+        "--set",
+        "joints[1].exec=\"myctl\"",
+    ]);
+    // PATH holds another `myctl` that fails: it must never be the one that runs.
+    let decoy = dir.join("decoy");
+    std::fs::create_dir_all(&decoy).unwrap();
+    script(&decoy.join("myctl"), "echo decoy >&2; exit 7\n");
+    let out = run
+        .command()
+        .current_dir(&dir)
+        .env("PATH", format!("{}:/usr/bin:/bin", decoy.display()))
+        .output()
+        .unwrap();
+    assert_ok(&out);
+    let toml = std::fs::read_to_string(run.path("config.toml")).unwrap();
+    let abs = dir.join("myctl");
+    assert!(
+        toml.contains(&format!("exec = {:?}", abs.to_str().unwrap())),
+        "{toml}"
+    );
+    // A name that is no file in the current directory is refused (PATH not searched).
+    let out = run
+        .clone()
+        .args(&["--set", "joints[1].exec=\"nosuch\""])
+        .command()
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("PATH is not searched"),
+        "{}",
+        stderr(&out)
+    );
+}
+
+#[test]
+fn a_recording_cut_short_is_replayed_up_to_its_last_whole_record() {
+    // #22: the recording of a `kill -9`'d run was refused ("Bad magic number").
+    let run = StackRun::new("cut-rec").lockstep().duration(2.0);
+    let file = run.path("run.mcap");
+    let run = run.args(&["--record", file.to_str().unwrap()]);
+    assert_ok(&run.output());
+    let bytes = std::fs::read(&file).unwrap();
+    let cut = run.path("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let out = supervisor(&[
+        "replay",
+        cut.to_str().unwrap(),
+        "--joint",
+        "0",
+        "--tolerance",
+        "0",
+        "--out",
+        run.path("replayed").to_str().unwrap(),
+    ]);
+    assert_ok(&out);
+    assert!(
+        stderr(&out).contains("was not finished by its writer"),
+        "{}",
+        stderr(&out)
+    );
+    let j = Json::read(&run.path("replayed/replay.json"));
+    let compared = j.u64("comparison.compared");
+    assert!(compared > 0 && compared < 2000, "compared {compared}");
+    assert_eq!(j.f64("comparison.max_abs_diff"), 0.0);
+}
+
+#[test]
+fn simulate_says_its_disturbance_in_words() {
+    // #23: "pbvc1 tracking (None)", "(Chirp { amplitude: 3.0, … })".
+    let dir = scratch("sim-words");
+    for (extra, says) in [
+        (&[][..], "(no disturbance)"),
+        (&["--disturbance", "chirp"][..], "chirp"),
+    ] {
+        let mut a = vec!["simulate", "--duration", "1", "--rms-from", "0", "--out"];
+        a.push(dir.to_str().unwrap());
+        a.extend_from_slice(extra);
+        let out = supervisor(&a);
+        assert_ok(&out);
+        let said = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            said.contains(says) && !said.contains("None") && !said.contains('{'),
+            "{said}"
+        );
+    }
+}

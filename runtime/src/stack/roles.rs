@@ -469,7 +469,7 @@ pub struct Roles {
     retire_due: Vec<(Instance, Option<(usize, Instant)>)>,
     /// Controllers declared failed (out of charge at once, their process groups
     /// killed) whose exits have not been seen yet
-    condemned: Vec<String>,
+    condemned: Vec<(String, usize)>,
     /// The counters
     pub counters: RoleCounters,
 }
@@ -1361,7 +1361,7 @@ impl Roles {
             if first {
                 procs.kill(&name);
                 killed = Some(id);
-                self.condemned.push(name);
+                self.condemned.push((name, j));
             }
             roster_changed |= self.active_died(procs, gate, j, DECLARED_FAILED, seq)?;
         }
@@ -1382,10 +1382,10 @@ impl Roles {
         status: &str,
         seq: u64,
     ) -> anyhow::Result<bool> {
-        if let Some(i) = self.condemned.iter().position(|c| c == name) {
-            self.condemned.remove(i);
+        if let Some(i) = self.condemned.iter().position(|c| c.0 == name) {
+            let (_, j) = self.condemned.remove(i);
             self.log(format!(
-                "{name}, declared failed earlier, exited ({status}) at state {seq}"
+                "joint {j}: {name}, declared failed earlier, exited ({status}) at state {seq}"
             ));
             return Ok(false);
         }

@@ -224,17 +224,33 @@ fn a_swapped_in_controller_runs_on_the_cores_the_first_ones_got() {
 
 #[test]
 fn a_scripted_swap_that_has_not_taken_charge_when_the_run_ends_is_a_fault() {
-    // Lockstep, so the swap's timing is the run's own: requested 5 states before the
-    // end, its replacement is still warming up (10 answers in a row) when the run ends.
-    let run = StackRun::new("unfinished")
+    // A swap requested too close to the end to finish is refused before the run
+    // (issue 36 #21: 12 periods at least).
+    let early = StackRun::new("unfinished-refused")
         .lockstep()
         .duration(1.0)
         .args(&["--swap", "0.995s:0:pbvc2"]);
+    let out = early.output();
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("a swap takes at least 12 periods"),
+        "{}",
+        stderr(&out)
+    );
+    // Lockstep, so the swap's timing is the run's own: a replacement that never comes
+    // within a bump bound of 1 nV of the applied voltage stays in shadow (up to 500
+    // periods) and is still there when the run ends, 100 periods later.
+    let run = StackRun::new("unfinished").lockstep().duration(1.0).args(&[
+        "--swap",
+        "0.9s:0:pbvc2",
+        "--swap-bump-v",
+        "1e-9",
+    ]);
     let out = run.output();
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(3), "{err}");
     assert!(
-        err.contains("1 swap(s) the run asked for had not taken charge when it ended: joint 0: scripted swap at state 995 (to pbvc2)"),
+        err.contains("1 swap(s) the run asked for had not taken charge when it ended: joint 0: scripted swap at state 900 (to pbvc2)"),
         "{err}"
     );
     let c = run.counters();

@@ -538,10 +538,10 @@ mod tests {
         )
         .unwrap();
         std::fs::write(dir.join("run/config.json"), r#"{"run_id": "soak-seed8"}"#).unwrap();
-        let e = recheck(&dir)
-            .err()
-            .expect("checked against another run")
-            .to_string();
+        let e = match recheck(&dir) {
+            Ok(_) => panic!("checked against another run"),
+            Err(e) => e.to_string(),
+        };
         assert!(
             e.contains("the report of run \"soak-seed7\"")
                 && e.contains("holds run \"soak-seed8\""),

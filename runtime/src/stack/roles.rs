@@ -1385,7 +1385,7 @@ impl Roles {
         if let Some(i) = self.condemned.iter().position(|c| c.0 == name) {
             let (_, j) = self.condemned.remove(i);
             self.log(format!(
-                "joint {j}: {name}, declared failed earlier, exited ({status}) at state {seq}"
+                "joint {j}: {name} exited ({status}) at state {seq}, after it was declared failed"
             ));
             return Ok(false);
         }

@@ -127,6 +127,7 @@ pub fn base_config(law: LawKind, rate_hz: u32, duration_s: f64) -> RunConfig {
     let mut cfg = RunConfig::paper(Scenario::Tracking, law);
     cfg.mode = ipc_types::config::ClockMode::Lockstep;
     cfg.rate_hz = rate_hz;
+    cfg.substeps = ipc_types::config::defaults::substeps_for(rate_hz);
     cfg.duration_s = duration_s;
     cfg.disturbance = Disturbance::Chirp {
         amplitude: ipc_types::presets::CHIRP_AMPLITUDE,

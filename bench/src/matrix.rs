@@ -22,9 +22,8 @@ pub(super) fn stack_config(
     cfg.rate_hz = rate_hz;
     cfg.duration_s = duration_s;
     cfg.rms_window_s = [0.0, duration_s];
-    // Keep RK4 sub-steps at 100 µs whatever the rate, so the plant's compute time does
-    // not grow with the rate.
-    cfg.substeps = (10_000 / rate_hz.max(1)).max(1);
+    // The run's default sub-steps at this rate, as `run --rate-hz` takes them.
+    cfg.substeps = ipc_types::config::defaults::substeps_for(rate_hz);
     cfg.joints = match file_joints {
         Some(file) => (0..joints)
             .map(|j| file.get(j).or(file.last()).cloned())

@@ -21,8 +21,29 @@ pub use checks::{CHECKS, MAX_STEP_TIMES_RATE, MAX_V_MAX_V, MIN_HOLD_PERIODS};
 pub mod defaults {
     /// Control rate [Hz]
     pub const RATE_HZ: u32 = 1000;
-    /// RK4 sub-steps per period
+    /// RK4 sub-steps per period at the default rate ([`substeps_for`] of [`RATE_HZ`])
     pub const SUBSTEPS: u32 = 10;
+    /// The longest RK4 sub-step a run takes unless `--substeps` says otherwise [ns]:
+    /// 100 µs, 0.16 of the paper's motors' L/R (doubling the sub-steps at 1 kHz changes
+    /// the RMS figures by less than 1e-6 relative).
+    pub const MAX_SUBSTEP_NS: u64 = 100_000;
+
+    /// The default sub-steps at `rate_hz`: one per [`MAX_SUBSTEP_NS`] of the period, so
+    /// the plant's work per second does not grow with the rate (10 at 1 kHz, 1 at
+    /// 10 kHz, 1 000 at 10 Hz). A fixed 10 made `run --rate-hz 10000` spend ≈ 40 µs of
+    /// every 100 µs period in the plant's physics and miss 88–96 % of its periods.
+    pub const fn substeps_for(rate_hz: u32) -> u32 {
+        let period_ns = 1_000_000_000 / if rate_hz == 0 { 1 } else { rate_hz as u64 };
+        let n = period_ns.div_ceil(MAX_SUBSTEP_NS);
+        if n == 0 {
+            1
+        } else if n > u32::MAX as u64 {
+            u32::MAX
+        } else {
+            n as u32
+        }
+    }
+    const _: () = assert!(substeps_for(RATE_HZ) == SUBSTEPS);
     /// Joints of the arm (the paper's two links)
     pub const JOINTS: usize = 2;
     /// Consecutive deadline misses before the plant's watchdog applies 0 V [periods]

@@ -104,8 +104,8 @@ pub struct RunArgs {
     /// related work).
     #[arg(long, default_value_t = presets::V_MAX_V)]
     pub v_max: f64,
-    /// RK4 sub-steps per control period (10 at 1 kHz: doubling it changes nothing
-    /// measurable).
+    /// RK4 sub-steps per control period; default one per 100 µs of the period (10 at
+    /// 1 kHz, where doubling it changes nothing measurable; 1 at 10 kHz; 1 000 at 10 Hz).
     #[arg(long, default_value_t = defaults::SUBSTEPS)]
     pub substeps: u32,
     /// Number of joints of the planar arm (2 = the paper's arm; more repeat link 2).
@@ -236,6 +236,9 @@ impl RunArgs {
         }
         if given.has("substeps") {
             cfg.substeps = self.substeps;
+        } else if given.has("rate_hz") {
+            // A rate typed without sub-steps keeps the default sub-step length.
+            cfg.substeps = defaults::substeps_for(cfg.rate_hz);
         }
         if given.has("rms_from") {
             cfg.rms_window_s[0] = self.rms_from;

@@ -271,18 +271,18 @@ fn launch_cpus() -> Option<libc::cpu_set_t> {
 }
 
 /// For a process that watches a stack (`supervisor top`, `status`, `swap`): off the
-/// core the stack's chain runs on by default ([`chain_core`]), in the idle class
-/// (SCHED_IDLE; nice 10 as well, for a kernel that refuses it), so that starting,
-/// reading and drawing never compete with the plant's wake-up. Nice alone did not do:
-/// 50 clients at nice 10 weigh 5 times one loop process in the scheduler's share, and
-/// their burst tripped the plant's watchdog (issue 36 #12).
+/// core the stack's chain runs on by default ([`chain_core`]), at a lower priority (nice
+/// 10), so that reading and drawing never compete with the plant's wake-up. Not the
+/// idle class: a client in it starves on a busy host (a lockstep run takes every core
+/// it can) and its request comes seconds late. What a burst of clients costs the loop
+/// is their start-up on the chain's core, before this runs: the chain's own weight
+/// (`rt.nice`) answers that (issue 36 #12).
 pub fn as_viewer() {
     if let Some(set) = cores_except(chain_core()) {
         set_affinity(&set);
     }
     // SAFETY: setpriority on the calling process (who = 0) has no memory effects.
     unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 10) };
-    set_policy(libc::SCHED_IDLE);
 }
 
 /// For a thread of a benchmark that starts clients as a user's shell would (`status`,

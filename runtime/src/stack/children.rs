@@ -106,6 +106,10 @@ pub struct Children {
     assigned: Vec<SparePipes>,
     /// The thread that starts spares while the loop runs (made at the first)
     starter: Option<Starter>,
+    /// Heap allocations while taking in spares the helper thread started (their
+    /// process entries): a spare that comes up while the loop runs, later on a loaded
+    /// host, is housekeeping, counted apart from the loop's own allocations
+    pub arrival_allocations: u64,
 }
 
 /// What the helper thread does for the loop's thread.
@@ -444,6 +448,13 @@ impl Children {
     /// Takes in what the helper thread did (spares started, orphans ended); with
     /// `wait`, everything handed to it (up to [`GRACE`]).
     fn collect_started_spares(&mut self, wait: bool) {
+        let before = ipc_types::os::alloc::allocations();
+        self.take_in_started_spares(wait);
+        self.arrival_allocations += ipc_types::os::alloc::allocations() - before;
+    }
+
+    /// [`Self::collect_started_spares`]'s work.
+    fn take_in_started_spares(&mut self, wait: bool) {
         let until = Instant::now() + GRACE;
         loop {
             let Some(st) = &mut self.starter else { return };

@@ -100,8 +100,9 @@ pub struct RunCounters {
     /// Heap allocations inside iceoryx2's port listing over the same span (two per scan
     /// for strangers, which runs only when the command service's port count changes)
     pub supervisor_iceoryx2_listing_allocations: u64,
-    /// Heap allocations while taking note of children that exited over the same span
-    /// (events: the exit record, the walk of `/proc` for what a child left behind)
+    /// Heap allocations while taking note of children that exited or came up over the
+    /// same span (events: the exit record, the walk of `/proc` for what a child left
+    /// behind, a warm spare's entry once the helper thread started it)
     pub supervisor_event_allocations: u64,
     /// What reached the disk while the run lasted (`trace.csv`, `events.log`)
     pub records: StreamReport,

@@ -310,6 +310,7 @@ impl<'a> Loop<'a> {
                 self.loan_allocations = 0;
                 self.forwarded_before_count = self.last_forward.0.wrapping_add(1);
                 self.event_allocations = 0;
+                self.kids.arrival_allocations = 0;
                 self.strangers.listing_allocations = 0;
             }
             if let Err(e) = self.step() {
@@ -334,6 +335,8 @@ impl<'a> Loop<'a> {
         let total = allocations_at_start
             .map(|a| ipc_types::os::alloc::allocations() - a)
             .unwrap_or(0);
+        // Children that came or went (exits, spares taken in) are events, apart.
+        self.event_allocations += self.kids.arrival_allocations;
         let apart =
             self.loan_allocations + self.strangers.listing_allocations + self.event_allocations;
         (ending, total - apart.min(total))

@@ -8,16 +8,48 @@ use super::*;
 fn an_integration_step_too_long_for_the_motors_is_refused_with_the_substeps_that_would_do() {
     let dir = scratch("numerics");
     let d = dir.to_str().unwrap();
-    // Any rate from 1 to 50 Hz at the default 10 sub-steps (1 kHz: 0.13 of the bound).
+    // Any rate from 1 to 50 Hz at 10 sub-steps (1 kHz: 0.13 of the bound).
     for rate in ["1", "10", "50"] {
-        let a = ["run", "--mode", "lockstep", "--rate-hz", rate, "--out", d];
+        let a = [
+            "run",
+            "--mode",
+            "lockstep",
+            "--rate-hz",
+            rate,
+            "--substeps",
+            "10",
+            "--out",
+            d,
+        ];
         refused(&a, "substeps (--substeps) = 10 is invalid", Some(&dir));
     }
     refused(
-        &["run", "--mode", "lockstep", "--rate-hz", "10", "--out", d],
+        &[
+            "run",
+            "--mode",
+            "lockstep",
+            "--rate-hz",
+            "10",
+            "--substeps",
+            "10",
+            "--out",
+            d,
+        ],
         "use --substeps 68 or more at 10 Hz",
         Some(&dir),
     );
+    // A rate typed alone keeps the default sub-step length (100 µs): 1 000 sub-steps at
+    // 10 Hz, 1 at 10 kHz (issue 37: a fixed 10 made a 10 kHz plant miss most periods).
+    for (rate, substeps) in [("10", 1000), ("10000", 1)] {
+        let out = supervisor(&["config", "--print", "--rate-hz", rate]);
+        assert_ok(&out);
+        let toml = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            toml.lines()
+                .any(|l| l.trim() == format!("substeps = {substeps}")),
+            "{rate} Hz: {toml}"
+        );
+    }
     refused(
         &[
             "run",
@@ -35,7 +67,15 @@ fn an_integration_step_too_long_for_the_motors_is_refused_with_the_substeps_that
     );
     // simulate is refused the same way (it used to panic: exit 101).
     refused(
-        &["simulate", "--rate-hz", "10", "--out", d],
+        &[
+            "simulate",
+            "--rate-hz",
+            "10",
+            "--substeps",
+            "10",
+            "--out",
+            d,
+        ],
         "RK4 sub-step",
         Some(&dir),
     );

@@ -285,10 +285,16 @@ fn runnable_cases(args: &BenchArgs, duration: f64) -> anyhow::Result<Vec<(u32, u
     let cpus = ipc_types::os::rt::usable_cores();
     cases.retain(|&(rate, joints, wake)| {
         let cfg = stack_config("bench-check", rate, joints, wake, duration, args);
-        match ipc_types::os::rt::check_poll_cores(&cfg, cpus) {
+        let runs = ipc_types::os::rt::check_poll_cores(&cfg, cpus)
+            .map_err(|e| e.to_string())
+            .and_then(|()| ipc_types::config::fifo_spinners(&cfg).map_err(|e| e.to_string()));
+        match runs {
             Ok(()) => true,
             Err(e) => {
-                eprintln!("bench: the case {rate} Hz, {joints} joints, poll is left out: {e}");
+                eprintln!(
+                    "bench: the case {rate} Hz, {joints} joints, {} is left out: {e}",
+                    format!("{wake:?}").to_lowercase()
+                );
                 false
             }
         }

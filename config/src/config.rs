@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 const TAU_MAX: usize = crate::kinds::gain_index(LawKind::Torque, "tau_max_nm");
 
 mod checks;
-pub use checks::{CHECKS, MAX_STEP_TIMES_RATE, MAX_V_MAX_V, MIN_HOLD_PERIODS};
+pub use checks::{fifo_spinners, CHECKS, MAX_STEP_TIMES_RATE, MAX_V_MAX_V, MIN_HOLD_PERIODS};
 
 /// The defaults of a run that are not the paper's (those are in [`presets`]): the one
 /// place they are written; `RunConfig::paper`, the `Default` impls and the command-line
@@ -891,5 +891,31 @@ mod tests {
         let s = serde_json::to_string(&c).unwrap();
         let back: RunConfig = serde_json::from_str(&s).unwrap();
         assert_eq!(c, back);
+    }
+
+    #[test]
+    fn spinners_at_one_fifo_priority_on_one_core_are_refused_and_spread_they_run() {
+        let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        c.mode = ClockMode::Realtime;
+        c.wake = WakeMode::Spin;
+        c.rt.fifo_priority = Some(50);
+        let e = fifo_spinners(&c).unwrap_err().to_string();
+        assert!(e.contains("starve each other") && e.contains("--placement os"), "{e}");
+        assert!(c.clone().validate().is_err());
+        c.rt.placement = Placement::Os;
+        assert!(fifo_spinners(&c).is_ok());
+        c.rt.placement = Placement::Auto;
+        c.wake = WakeMode::Blocking;
+        assert!(fifo_spinners(&c).is_ok());
+        c.wake = WakeMode::Spin;
+        c.rt.fifo_priority = None;
+        assert!(fifo_spinners(&c).is_ok());
+    }
+
+    #[test]
+    fn the_default_sub_steps_keep_a_100_us_step_at_every_rate() {
+        for (rate, n) in [(1000, 10), (10_000, 1), (2000, 5), (10, 1000), (3000, 4), (20_000, 1)] {
+            assert_eq!(defaults::substeps_for(rate), n, "{rate} Hz");
+        }
     }
 }

@@ -190,8 +190,29 @@ fn waiting(c: &RunConfig) -> Result<(), ConfigError> {
     Ok(())
 }
 
+/// Spinning processes at one SCHED_FIFO priority on one core: a spinner keeps the core
+/// until its budget ends and the next process of the chain, at the same priority, waits
+/// behind it — measured on the 2-vCPU VM (issue 37): 49.6 % of 5 kHz periods missed and
+/// 100 % at 10 kHz, where the bench printed a row of NaN. Refused, with what to use
+/// (the bench leaves such a case out and says so).
+pub fn fifo_spinners(c: &RunConfig) -> Result<(), ConfigError> {
+    if c.rt.fifo_priority.is_some()
+        && c.wake == WakeMode::Spin
+        && c.mode == ClockMode::Realtime
+        && c.placement() == Placement::OneCore
+    {
+        return Err(out_of_range(
+            "wake",
+            "spin",
+            "spinning processes at one SCHED_FIFO priority on one core starve each other (each keeps the core for its spin budget while the next of the chain waits: 49.6 % of 5 kHz periods missed, 100 % at 10 kHz): use --wake blocking with --rt-priority, or --placement os to spread them over the cores",
+        ));
+    }
+    Ok(())
+}
+
 /// Real-time settings are consistent with each other.
 fn real_time(c: &RunConfig) -> Result<(), ConfigError> {
+    fifo_spinners(c)?;
     if let Some(p) = c.rt.fifo_priority {
         if !(1..=98).contains(&p) {
             return Err(out_of_range(

@@ -900,7 +900,10 @@ mod tests {
         c.wake = WakeMode::Spin;
         c.rt.fifo_priority = Some(50);
         let e = fifo_spinners(&c).unwrap_err().to_string();
-        assert!(e.contains("starve each other") && e.contains("--placement os"), "{e}");
+        assert!(
+            e.contains("starve each other") && e.contains("--placement os"),
+            "{e}"
+        );
         assert!(c.clone().validate().is_err());
         c.rt.placement = Placement::Os;
         assert!(fifo_spinners(&c).is_ok());
@@ -914,7 +917,14 @@ mod tests {
 
     #[test]
     fn the_default_sub_steps_keep_a_100_us_step_at_every_rate() {
-        for (rate, n) in [(1000, 10), (10_000, 1), (2000, 5), (10, 1000), (3000, 4), (20_000, 1)] {
+        for (rate, n) in [
+            (1000, 10),
+            (10_000, 1),
+            (2000, 5),
+            (10, 1000),
+            (3000, 4),
+            (20_000, 1),
+        ] {
             assert_eq!(defaults::substeps_for(rate), n, "{rate} Hz");
         }
     }

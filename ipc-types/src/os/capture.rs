@@ -244,14 +244,21 @@ mod tests {
     #[test]
     fn a_helper_that_leaves_the_group_is_an_overrun_not_a_hang() {
         // setsid puts the helper out of reach of the group's kill: the output stays
-        // open, and the run ends at its time limit saying so.
+        // open, and the run ends at its time limit saying so. The shell exits only once
+        // the helper has left the group (it touches a file after setsid), else the kill
+        // could reach it first (seen under the suite's load).
+        let mark = std::env::temp_dir().join(format!("edrm-capture-sid-{}", std::process::id()));
+        let m = mark.display();
         let t0 = Instant::now();
         let c = run_bounded(
-            &mut sh("echo '{}'; setsid sleep 5 & exit 0"),
+            &mut sh(&format!(
+                "echo '{{}}'; setsid sh -c 'touch {m}; exec sleep 5' & i=0; while [ ! -e {m} ] && [ $i -lt 300 ]; do sleep 0.01; i=$((i+1)); done; exit 0"
+            )),
             Duration::from_millis(500),
             100,
         )
         .unwrap();
+        let _ = std::fs::remove_file(&mark);
         assert!(t0.elapsed() < Duration::from_secs(3), "{:?}", t0.elapsed());
         assert_eq!(c.overrun, Some(Overrun::OutputHeldOpen), "{c:?}");
         assert_eq!(c.stdout, b"{}\n");

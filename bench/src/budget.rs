@@ -305,17 +305,8 @@ pub fn check(args: &BudgetArgs) -> anyhow::Result<()> {
     }
     for &law in &args.laws {
         let cfg = base_config(law, args.rate_hz, args.duration);
-        cfg.into_valid().map_err(|e| {
-            // The sweep's own runs have no --substeps: name the rate.
-            anyhow::anyhow!(
-                "--rate-hz {} cannot be swept: {}",
-                args.rate_hz,
-                e.to_string().replace(" (--substeps)", "").replace(
-                    "use --substeps",
-                    "the sweep runs at the default sub-steps; use a higher --rate-hz, or"
-                )
-            )
-        })?;
+        cfg.into_valid()
+            .map_err(|e| anyhow::anyhow!("--rate-hz {} cannot be swept: {e}", args.rate_hz))?;
     }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("--out {}: cannot create it", args.out.display()))?;

@@ -185,7 +185,7 @@ pub fn run(
                 loop_: o.latency.loop_.summary(),
                 misses: c.deadline_misses,
                 miss_fraction: c.deadline_miss_fraction,
-                window_misses: window_misses(&dir, seconds, 1000.0),
+                window_misses: window_misses(&dir, seconds, cfg.rate_hz as f64),
                 watchdog_periods: c.watchdog_fault_states,
                 viewers_ok,
                 recorded_messages: c.records.recorded.as_ref().map_or(0, |m| m.values().sum()),

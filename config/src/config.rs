@@ -34,13 +34,12 @@ pub mod defaults {
     /// every 100 µs period in the plant's physics and miss 88–96 % of its periods.
     pub const fn substeps_for(rate_hz: u32) -> u32 {
         let period_ns = 1_000_000_000 / if rate_hz == 0 { 1 } else { rate_hz as u64 };
-        let n = period_ns.div_ceil(MAX_SUBSTEP_NS);
+        // At most 10 000 (1 Hz); 0 only above 1 GHz, where one sub-step is all there is.
+        let n = period_ns.div_ceil(MAX_SUBSTEP_NS) as u32;
         if n == 0 {
             1
-        } else if n > u32::MAX as u64 {
-            u32::MAX
         } else {
-            n as u32
+            n
         }
     }
     const _: () = assert!(substeps_for(RATE_HZ) == SUBSTEPS);

@@ -29,8 +29,8 @@ pub fn is_root() -> bool {
     unsafe { libc::geteuid() == 0 }
 }
 
-/// The size of the file system holding `path` [bytes], if it can be read.
-pub fn fs_size_bytes(path: &std::path::Path) -> Option<u64> {
+/// statvfs(3) of the file system holding `path`, if it can be asked.
+fn statvfs(path: &std::path::Path) -> Option<libc::statvfs> {
     use std::os::unix::ffi::OsStrExt as _;
     let c = std::ffi::CString::new(path.as_os_str().as_bytes()).ok()?;
     // SAFETY: a zeroed statvfs is a valid out-parameter; statvfs fills it.
@@ -39,21 +39,18 @@ pub fn fs_size_bytes(path: &std::path::Path) -> Option<u64> {
     if unsafe { libc::statvfs(c.as_ptr(), &mut st) } != 0 {
         return None;
     }
-    Some(st.f_blocks as u64 * st.f_frsize as u64)
+    Some(st)
+}
+
+/// The size of the file system holding `path` [bytes], if it can be read.
+pub fn fs_size_bytes(path: &std::path::Path) -> Option<u64> {
+    statvfs(path).map(|st| st.f_blocks * st.f_frsize)
 }
 
 /// The bytes an unprivileged process can still write on the filesystem of `path`
 /// (statvfs f_bavail), if it can be asked.
 pub fn fs_free_bytes(path: &std::path::Path) -> Option<u64> {
-    use std::os::unix::ffi::OsStrExt as _;
-    let c = std::ffi::CString::new(path.as_os_str().as_bytes()).ok()?;
-    // SAFETY: a zeroed statvfs is a valid out-parameter; statvfs fills it.
-    let mut st: libc::statvfs = unsafe { std::mem::zeroed() };
-    // SAFETY: a valid C string and out-parameter.
-    if unsafe { libc::statvfs(c.as_ptr(), &mut st) } != 0 {
-        return None;
-    }
-    Some(st.f_bavail as u64 * st.f_frsize as u64)
+    statvfs(path).map(|st| st.f_bavail * st.f_frsize)
 }
 
 /// Whether a file can be created and written in directory `dir` (one is made, written

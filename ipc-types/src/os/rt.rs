@@ -102,7 +102,8 @@ pub fn check_address_space(cfg: &RunConfig) -> Result<(), ConfigError> {
     let Some((Some(soft), _)) = host::rlimit(host::RLIMIT_AS) else {
         return Ok(());
     };
-    let need = crate::services::shm_need_bytes(cfg) + ADDRESS_SPACE_BASE_BYTES;
+    let shm = crate::services::shm_need_bytes(cfg);
+    let need = shm + ADDRESS_SPACE_BASE_BYTES;
     if soft >= need {
         return Ok(());
     }
@@ -111,7 +112,7 @@ pub fn check_address_space(cfg: &RunConfig) -> Result<(), ConfigError> {
         format!("{} KiB", soft / 1024),
         format!(
             "each process of this run maps up to {} KiB of shared memory and needs about {} KiB of its own: raise it to at least {} KiB (`ulimit -v {}` or `ulimit -v unlimited` in the shell that starts the stack)",
-            crate::services::shm_need_bytes(cfg) / 1024,
+            shm / 1024,
             ADDRESS_SPACE_BASE_BYTES / 1024,
             need.div_ceil(1024),
             need.div_ceil(1024)
@@ -290,6 +291,7 @@ pub fn as_viewer() {
 /// real-time) class of the stack's process it lives in — its forks would otherwise
 /// run on the chain's core and be charged to the clients.
 pub fn as_user_shell() {
+    // No core left out: every core.
     if let Some(set) = cores_except(usize::MAX) {
         set_affinity(&set);
     }

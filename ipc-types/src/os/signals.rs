@@ -168,13 +168,7 @@ pub fn end_with_parent(cmd: &mut std::process::Command) {
     // SAFETY: prctl(2) between fork and exec is async-signal-safe and touches no memory.
     unsafe {
         cmd.pre_exec(|| {
-            libc::prctl(
-                libc::PR_SET_PDEATHSIG,
-                libc::SIGTERM as libc::c_ulong,
-                0,
-                0,
-                0,
-            );
+            terminate_with_parent();
             Ok(())
         });
     }

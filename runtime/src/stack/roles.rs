@@ -1984,17 +1984,7 @@ mod tests {
         let first = r.spares().next().unwrap().0.to_string();
         p.stopped.push(first.clone());
         forward(&mut gate);
-        r.request_swap(
-            &mut p,
-            &mut gate,
-            1,
-            LawKind::Pbvc2.into(),
-            0,
-            "test".into(),
-            None,
-            None,
-        )
-        .unwrap();
+        swap_to_pbvc2(&mut r, &mut p, &mut gate, 1, "test");
         assert_eq!(p.killed, vec![first.clone()]);
         assert_eq!(p.assigned.len(), 1);
         assert_ne!(
@@ -2023,18 +2013,7 @@ mod tests {
             [("controller-spare3", true)]
         );
         forward(&mut gate);
-        let id = r
-            .request_swap(
-                &mut p,
-                &mut gate,
-                1,
-                LawKind::Pbvc2.into(),
-                0,
-                "test".into(),
-                None,
-                None,
-            )
-            .unwrap();
+        let id = swap_to_pbvc2(&mut r, &mut p, &mut gate, 1, "test");
         // The spare became the shadow: its id and key, nothing started, told to answer
         // from the next state (state 0 was forwarded).
         assert_eq!(id, 3);

@@ -63,6 +63,16 @@ fn a_small_or_read_only_dev_shm_refuses_the_run_before_anything_is_written() {
     }
 }
 
+/// `run` with joint 1 on the custom law (pid-bemf) run by `exec` (a path as typed).
+fn custom_on_joint_1(run: StackRun, exec: &str) -> StackRun {
+    run.args(&[
+        "--set",
+        "joints[1].law=\"pid-bemf\"",
+        "--set",
+        &format!("joints[1].exec={exec:?}"),
+    ])
+}
+
 /// An executable at `dir/name` that describes itself as the custom law does, but runs
 /// `then` after the description (`--describe`), and the law otherwise (`run`: what it
 /// runs instead of the law, if anything).
@@ -87,15 +97,10 @@ fn a_description_that_leaves_a_child_on_its_output_is_bounded_and_the_child_kill
     let dir = scratch("describe-child");
     let marker = "300.4159";
     let exe = wrapped_law(&dir, "lingering", &format!("sleep {marker} &"), None);
-    let run = StackRun::new("describe-child")
-        .lockstep()
-        .duration(1.0)
-        .args(&[
-            "--set",
-            "joints[1].law=\"pid-bemf\"",
-            "--set",
-            &format!("joints[1].exec={:?}", exe.to_str().unwrap()),
-        ]);
+    let run = custom_on_joint_1(
+        StackRun::new("describe-child").lockstep().duration(1.0),
+        exe.to_str().unwrap(),
+    );
     let t0 = Instant::now();
     let out = run.output();
     // A bound on a hang (the child sleeps 300 s), not a timing claim.
@@ -117,12 +122,10 @@ fn a_controller_that_floods_its_output_is_stopped_at_the_cap_and_the_cap_is_said
     // #5: `yes garbage` grew its log to 2.1 GB in 3 s.
     let dir = scratch("flood");
     let exe = wrapped_law(&dir, "flood", "true", Some("exec yes garbage"));
-    let run = StackRun::new("flood").lockstep().duration(1.0).args(&[
-        "--set",
-        "joints[1].law=\"pid-bemf\"",
-        "--set",
-        &format!("joints[1].exec={:?}", exe.to_str().unwrap()),
-    ]);
+    let run = custom_on_joint_1(
+        StackRun::new("flood").lockstep().duration(1.0),
+        exe.to_str().unwrap(),
+    );
     let out = run.output();
     let err = stderr(&out);
     assert_ne!(out.status.code(), Some(0), "{err}");
@@ -209,17 +212,19 @@ fn a_latency_profile_short_far_out_of_range_or_inside_the_output_is_refused() {
         ]
     };
     let run = |p: &Path| supervisor(&args(p));
-    for (p, says) in [
-        (
-            &short,
-            "the latency profile has 100 periods and this run 1000",
-        ),
-        (&far, "more than"),
-    ] {
-        let r = run(p);
-        assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
-        assert!(stderr(&r).contains(says), "{}", stderr(&r));
-    }
+    let refused_with = |p: &Path, says: &str| {
+        let a = args(p);
+        refused(
+            &a.iter().map(String::as_str).collect::<Vec<_>>(),
+            says,
+            None,
+        );
+    };
+    refused_with(
+        &short,
+        "the latency profile has 100 periods and this run 1000",
+    );
+    refused_with(&far, "more than");
     // A good one runs, and the run keeps a copy of it.
     let good = dir.join("good.csv");
     profile(&good, 1000, "200");
@@ -231,13 +236,7 @@ fn a_latency_profile_short_far_out_of_range_or_inside_the_output_is_refused() {
     // A profile inside --out is refused, and stays.
     std::fs::copy(&good, out.join("periods.csv")).unwrap();
     let inside = out.join("periods.csv");
-    let r = run(&inside);
-    assert_eq!(r.status.code(), Some(2), "{}", stderr(&r));
-    assert!(
-        stderr(&r).contains("move it out of that directory"),
-        "{}",
-        stderr(&r)
-    );
+    refused_with(&inside, "move it out of that directory");
     assert!(inside.is_file());
 }
 
@@ -281,10 +280,7 @@ fn float_flags_out_of_range_are_refused_before_any_work() {
         ),
     ] {
         let t0 = Instant::now();
-        let out = supervisor(&args);
-        let err = stderr(&out);
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
-        assert!(err.contains(says), "{args:?}: {err}");
+        refused(&args, says, None);
         assert!(
             t0.elapsed() < Duration::from_secs(30),
             "{args:?}: {:?}",
@@ -335,12 +331,7 @@ fn an_executable_is_resolved_once_the_path_checked_is_the_one_run_and_written() 
     let dir = scratch("exec-path");
     std::fs::create_dir_all(&dir).unwrap();
     std::os::unix::fs::symlink(custom_law_bin(), dir.join("myctl")).unwrap();
-    let run = StackRun::new("exec-path").lockstep().duration(1.0).args(&[
-        "--set",
-        "joints[1].law=\"pid-bemf\"",
-        "--set",
-        "joints[1].exec=\"myctl\"",
-    ]);
+    let run = custom_on_joint_1(StackRun::new("exec-path").lockstep().duration(1.0), "myctl");
     // PATH holds another `myctl` that fails: it must never be the one that runs.
     let decoy = dir.join("decoy");
     std::fs::create_dir_all(&decoy).unwrap();

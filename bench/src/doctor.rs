@@ -187,6 +187,25 @@ fn rt_throttling() -> Finding {
     )
 }
 
+/// The scheduling class `supervisor run` takes here by default (`--scheduler auto`,
+/// resolved as a run resolves it).
+fn scheduler() -> Finding {
+    let mut cfg = ipc_types::config::RunConfig::paper(
+        ipc_types::config::Scenario::Tracking,
+        ipc_types::config::defaults::LAW,
+    );
+    cfg.mode = ipc_types::config::defaults::MODE;
+    let choice = ipc_types::os::rt::resolve_scheduler(&mut cfg);
+    let ok = cfg.rt.fifo_priority.is_some();
+    finding(
+        "scheduler",
+        format!("a realtime run takes {}", choice.words),
+        ok,
+        "in the normal class a process the host starts on the chain's core (a shell's, a burst of `status` clients) can delay the plant's wake-up by milliseconds",
+        (!ok).then_some("run as root, or grant CAP_SYS_NICE or `ulimit -r 51` (deploy/edrm-stack.service)"),
+    )
+}
+
 /// The limits and capabilities `--rt-priority` and `--mlockall` need.
 fn limits() -> Vec<Finding> {
     use ipc_types::os::host;
@@ -429,6 +448,7 @@ pub fn diagnose(args: &DoctorArgs) -> Diagnosis {
         governor(),
         isolation(),
         rt_throttling(),
+        scheduler(),
     ];
     findings.extend(limits());
     findings.extend([cgroup(), shm(), tools(), cpus()]);

@@ -107,7 +107,14 @@ pub struct BenchArgs {
     /// Spin budget of `spin` [µs].
     #[arg(long, default_value_t = 50)]
     pub spin_budget_us: u32,
-    /// SCHED_FIFO priority for the stack, the floors and cyclictest (needs root).
+    /// The stack's scheduling class, as `run --scheduler` takes it: `auto` (SCHED_FIFO
+    /// 50 where permitted, for the cases that suit it), `fifo` or `normal` (SCHED_OTHER
+    /// only: the figures of a user without root or CAP_SYS_NICE). The floors are
+    /// measured in the class the blocking cases run in.
+    #[arg(long, value_enum, default_value_t = ipc_types::config::defaults::SCHEDULER)]
+    pub scheduler: ipc_types::config::Scheduler,
+    /// SCHED_FIFO priority for the stack, the floors and cyclictest (asks for
+    /// SCHED_FIFO: needs root or CAP_SYS_NICE).
     #[arg(long)]
     pub rt_priority: Option<u8>,
     /// Directory for bench.json, bench.svg and each run's files.
@@ -319,6 +326,15 @@ fn runnable_cases(args: &BenchArgs, duration: f64) -> anyhow::Result<Vec<(u32, u
     Ok(cases)
 }
 
+/// The SCHED_FIFO priority the blocking stack cases run at (their class as `run`
+/// resolves it on this machine), which the floors are measured at: a floor measured in
+/// the normal class beside a stack under SCHED_FIFO would flatter the stack's ratios.
+pub(crate) fn chain_fifo(args: &BenchArgs) -> Option<u8> {
+    let mut cfg = stack_config("bench-class", 1000, 2, WakeMode::Blocking, 1.0, args);
+    ipc_types::os::rt::resolve_scheduler(&mut cfg);
+    cfg.rt.fifo_priority
+}
+
 /// The machine's floors: the IPC round trip at each case's rate and wake mode (both
 /// ends on the chain's core, at its priority), the timer's wake-up lateness, and each
 /// wait primitive's timeout overshoot. Returns the timer floor's source and the floors.
@@ -354,7 +370,7 @@ fn measure_floors(
             let period = 1_000_000_000 / rate as u64;
             let run = format!("{id}-ipc{k}-{rate}");
             let hop = isolated(|| {
-                like_the_plant_at(chain_core, args.rt_priority);
+                like_the_plant_at(chain_core, chain_fifo(args));
                 ipc_floor(&run, w, args, samples, period, chain_core)
             })?;
             floors.push(Floor {
@@ -366,7 +382,7 @@ fn measure_floors(
     }
     ipc_types::say!("bench: timer floor at 1 kHz for {duration} s");
     interrupted()?;
-    let (source, hop) = timer_floor(1_000_000, duration, args.rt_priority, chain_core)?;
+    let (source, hop) = timer_floor(1_000_000, duration, chain_fifo(args), chain_core)?;
     interrupted()?;
     floors.push(Floor {
         name: format!("timer wake-up lateness ({source})"),
@@ -374,7 +390,7 @@ fn measure_floors(
         hop,
     });
     if source == "cyclictest" {
-        let hop = builtin_timer(1_000_000, duration, args.rt_priority, chain_core);
+        let hop = builtin_timer(1_000_000, duration, chain_fifo(args), chain_core);
         floors.push(Floor {
             name: hop.name.clone(),
             summary: hop.summary(),
@@ -431,7 +447,7 @@ fn measure_stacks(
                 args,
             ))?;
             let dir = args.out.join(format!("floors-{rate}hz"));
-            let c = compare::run(&cfg, rounds, args.rt_priority, &dir)?;
+            let c = compare::run(&cfg, rounds, cfg.rt.fifo_priority, &dir)?;
             if let Some(mut sc) = c.last_stack.clone() {
                 sc.deadline_miss_fraction = c.verdict.stack_miss;
                 results.push(sc);

@@ -37,6 +37,7 @@ pub(super) fn stack_config(
     };
     cfg.wake = wake;
     cfg.spin_budget_us = args.spin_budget_us.min(1_000_000 / rate_hz / 2).max(1);
+    cfg.rt.scheduler = args.scheduler;
     cfg.rt.fifo_priority = args.rt_priority;
     cfg.rt.placement = args.placement;
     cfg

@@ -72,6 +72,14 @@ pub mod defaults {
     pub const WAKE: super::WakeMode = super::WakeMode::Blocking;
     /// Where the processes run (resolved by `RunConfig::placement`)
     pub const PLACEMENT: super::Placement = super::Placement::Auto;
+    /// The scheduling class of the chain (resolved at launch by
+    /// `RunConfig::resolve_scheduler`)
+    pub const SCHEDULER: super::Scheduler = super::Scheduler::Auto;
+    /// The SCHED_FIFO priority of the chain when none is given (the plant runs one
+    /// above): ros2_control's controller manager takes 50 where it may, and the
+    /// kernel's threaded interrupt handlers also run at 50, so a device's interrupt
+    /// thread is not starved by the loop.
+    pub const FIFO_PRIORITY: u8 = 50;
     /// What a joint gets once a dead controller's hold runs out
     pub const FALLBACK: super::Fallback = super::Fallback::Zero;
 }
@@ -163,6 +171,53 @@ pub enum Placement {
     Os,
 }
 
+/// The scheduling class of the chain's processes (`rt.scheduler`, `--scheduler`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum Scheduler {
+    /// SCHED_FIFO where this process may use it and the run suits it (realtime, not
+    /// busy-polling, no spinners sharing a core), else the normal class at `rt.nice`:
+    /// chosen at launch ([`RunConfig::resolve_scheduler`]) and named in the closing
+    /// line. A `rt.fifo_priority` given asks for SCHED_FIFO.
+    #[default]
+    Auto,
+    /// SCHED_FIFO at `rt.fifo_priority` (default 50), the plant one above; refused
+    /// before anything starts where the process may not.
+    Fifo,
+    /// The normal class (SCHED_OTHER) at `rt.nice`.
+    Normal,
+}
+
+impl std::fmt::Display for Scheduler {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Scheduler::Auto => "auto",
+            Scheduler::Fifo => "fifo",
+            Scheduler::Normal => "normal",
+        })
+    }
+}
+
+/// What [`RunConfig::resolve_scheduler`] chose, in words, and whether SCHED_FIFO was
+/// left out only for want of the permission (then the launch warns of what it costs).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SchedulerChoice {
+    /// The class, priority or nice value, and why
+    pub words: String,
+    /// `auto` would have taken SCHED_FIFO with the permission
+    pub not_permitted: bool,
+}
+
+impl SchedulerChoice {
+    fn said(words: String) -> Self {
+        SchedulerChoice {
+            words,
+            not_permitted: false,
+        }
+    }
+}
+
 /// Real-time set-up of the processes; what the OS refuses is reported, not fatal.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -176,7 +231,12 @@ pub struct RtConfig {
     /// Where processes without an explicit core run
     #[serde(default)]
     pub placement: Placement,
-    /// SCHED_FIFO priority (1–99) of every process; none = the default scheduler
+    /// The scheduling class of the chain: `auto` (SCHED_FIFO where permitted and
+    /// suited, else normal), `fifo` or `normal`; after launch `fifo` or `normal`
+    #[serde(default)]
+    pub scheduler: Scheduler,
+    /// SCHED_FIFO priority (1–98) of every process, the plant one above; none = not
+    /// under SCHED_FIFO (once resolved: set exactly when `scheduler` is `fifo`)
     pub fifo_priority: Option<u8>,
     /// Lock every process's memory (`mlockall`) so no page fault hits the loop
     pub mlockall: bool,
@@ -203,6 +263,7 @@ impl Default for RtConfig {
             supervisor_cpu: None,
             controller_cpus: Vec::new(),
             placement: defaults::PLACEMENT,
+            scheduler: defaults::SCHEDULER,
             fifo_priority: None,
             mlockall: false,
             timer_slack_ns: defaults::TIMER_SLACK_NS,
@@ -721,6 +782,74 @@ impl RunConfig {
         }
     }
 
+    /// Why this run would not take SCHED_FIFO under `scheduler = auto`, whatever the
+    /// permissions: None if it would.
+    pub fn fifo_unsuited(&self) -> Option<&'static str> {
+        if self.mode == ClockMode::Lockstep {
+            return Some("a lockstep run is CPU-bound and would hold its cores under SCHED_FIFO");
+        }
+        match self.wake {
+            WakeMode::Poll => {
+                Some("busy polling under SCHED_FIFO trips the kernel's RT throttling")
+            }
+            WakeMode::Spin if self.placement() == Placement::OneCore => {
+                Some("spinners at one SCHED_FIFO priority on one core starve each other")
+            }
+            _ => None,
+        }
+    }
+
+    /// Resolves `rt.scheduler` at launch, given whether this process may run SCHED_FIFO
+    /// at the plant's priority (`fifo_permitted`): `auto` becomes `fifo` (at
+    /// `rt.fifo_priority`, default [`defaults::FIFO_PRIORITY`]) where permitted and
+    /// suited ([`RunConfig::fifo_unsuited`]), else `normal`; `fifo` gets its default
+    /// priority. Returns what was chosen and why (the launch log, `doctor`).
+    /// A `rt.fifo_priority` given asks for SCHED_FIFO (what `--rt-priority` always
+    /// did); `normal` with one is refused by the checks.
+    pub fn resolve_scheduler(&mut self, fifo_permitted: bool) -> SchedulerChoice {
+        let rt = &mut self.rt;
+        let asked = match rt.scheduler {
+            Scheduler::Normal => {
+                return SchedulerChoice::said(format!(
+                    "SCHED_OTHER at nice {} (asked for)",
+                    rt.nice
+                ))
+            }
+            Scheduler::Fifo => true,
+            Scheduler::Auto => rt.fifo_priority.is_some(),
+        };
+        if asked {
+            rt.scheduler = Scheduler::Fifo;
+            let p = *rt.fifo_priority.get_or_insert(defaults::FIFO_PRIORITY);
+            return SchedulerChoice::said(format!(
+                "SCHED_FIFO {p}, the plant {} (asked for)",
+                p.saturating_add(1)
+            ));
+        }
+        let unsuited = self.fifo_unsuited();
+        let rt = &mut self.rt;
+        let why_not = match unsuited {
+            Some(why) => why,
+            None if !fifo_permitted => "this process may not use it (needs root, CAP_SYS_NICE or `ulimit -r 51`); under SCHED_FIFO a process the host starts on the chain's core waits instead of delaying the plant (BENCHMARKS.md, \"Rates above 1 kHz\")",
+            None => {
+                rt.scheduler = Scheduler::Fifo;
+                let p = *rt.fifo_priority.get_or_insert(defaults::FIFO_PRIORITY);
+                return SchedulerChoice::said(format!(
+                    "SCHED_FIFO {p}, the plant {} (auto: permitted)",
+                    p.saturating_add(1)
+                ));
+            }
+        };
+        rt.scheduler = Scheduler::Normal;
+        SchedulerChoice {
+            words: format!(
+                "SCHED_OTHER at nice {} (auto: not SCHED_FIFO: {why_not})",
+                rt.nice
+            ),
+            not_permitted: unsuited.is_none(),
+        }
+    }
+
     /// The bound on joint j's plant input: ±`v_max_v` [V] for the voltage laws, the
     /// torque law's τ̄_j [N·m] in torque mode. The supervisor clamps to it, and the plant
     /// clamps again (defence in depth).
@@ -912,6 +1041,74 @@ mod tests {
         c.wake = WakeMode::Spin;
         c.rt.fifo_priority = None;
         assert!(fifo_spinners(&c).is_ok());
+    }
+
+    #[test]
+    fn the_auto_scheduler_takes_fifo_only_where_permitted_and_suited() {
+        let realtime = |wake| {
+            let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+            c.mode = ClockMode::Realtime;
+            c.wake = wake;
+            c
+        };
+        // Permitted and suited: FIFO 50 (the plant 51), and the result validates.
+        let mut c = realtime(WakeMode::Blocking);
+        let choice = c.resolve_scheduler(true);
+        assert_eq!(
+            (c.rt.scheduler, c.rt.fifo_priority),
+            (Scheduler::Fifo, Some(50))
+        );
+        assert!(!choice.not_permitted && choice.words.contains("SCHED_FIFO 50, the plant 51"));
+        assert!(c.validate().is_ok());
+        // Not permitted: the normal class, and the choice says what it would gain.
+        let mut c = realtime(WakeMode::Blocking);
+        let choice = c.resolve_scheduler(false);
+        assert_eq!(
+            (c.rt.scheduler, c.rt.fifo_priority),
+            (Scheduler::Normal, None)
+        );
+        assert!(choice.not_permitted && choice.words.contains("CAP_SYS_NICE"));
+        // Unsuited, permitted or not: lockstep, busy polling, spinners on one core.
+        for (mut c, why) in [
+            (
+                RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1),
+                "lockstep",
+            ),
+            (realtime(WakeMode::Poll), "busy polling"),
+            (realtime(WakeMode::Spin), "starve each other"),
+        ] {
+            let choice = c.resolve_scheduler(true);
+            assert_eq!(c.rt.fifo_priority, None, "{why}");
+            assert!(
+                !choice.not_permitted && choice.words.contains(why),
+                "{}",
+                choice.words
+            );
+            assert!(c.validate().is_ok(), "{why}");
+        }
+        // Spinners spread over the cores suit it.
+        let mut c = realtime(WakeMode::Spin);
+        c.rt.placement = Placement::Os;
+        c.resolve_scheduler(true);
+        assert_eq!(c.rt.fifo_priority, Some(50));
+        // A priority given asks for FIFO (what --rt-priority always did), whatever the
+        // permission (the host check refuses it there, naming the fix) ...
+        let mut c = realtime(WakeMode::Blocking);
+        c.rt.fifo_priority = Some(10);
+        c.resolve_scheduler(false);
+        assert_eq!(
+            (c.rt.scheduler, c.rt.fifo_priority),
+            (Scheduler::Fifo, Some(10))
+        );
+        // ... `normal` never takes it, and `normal` with a priority is refused.
+        let mut c = realtime(WakeMode::Blocking);
+        c.rt.scheduler = Scheduler::Normal;
+        c.resolve_scheduler(true);
+        assert_eq!(c.rt.fifo_priority, None);
+        c.rt.fifo_priority = Some(10);
+        c.resolve_scheduler(true);
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("give one of the two"), "{e}");
     }
 
     #[test]

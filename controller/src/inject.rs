@@ -33,6 +33,10 @@ pub enum Inject {
     Chatter,
     /// no bad command: every command is ±(v_max + [`CHATTER_V`]), alternately
     Saturate,
+    /// no bad command: after answering [`EXIT_EARLY_AFTER`] states the process spins
+    /// without ever blocking again, as a law stuck in a loop would (under SCHED_FIFO
+    /// the kernel ends it: `rt::RUNAWAY_RT_US`)
+    Spin,
 }
 
 /// The chatter amplitude of [`Inject::Chatter`] and [`Inject::Saturate`] [V].
@@ -49,6 +53,7 @@ impl Inject {
                 | Inject::EscapeHog
                 | Inject::Chatter
                 | Inject::Saturate
+                | Inject::Spin
         )
     }
 }
@@ -104,7 +109,8 @@ pub fn bad_command(
             | Inject::ForkHog
             | Inject::EscapeHog
             | Inject::Chatter
-            | Inject::Saturate => return None,
+            | Inject::Saturate
+            | Inject::Spin => return None,
         }
         Some(b)
     }
@@ -139,4 +145,15 @@ pub fn alter_value(inject: Option<Inject>, value: f64, seq: u64, v_max_v: f64) -
 #[inline]
 pub fn exits_now(inject: Option<Inject>, answered: u64) -> bool {
     cfg!(feature = "inject") && inject == Some(Inject::ExitEarly) && answered == EXIT_EARLY_AFTER
+}
+
+/// Spins forever once `inject` is [`Inject::Spin`] and `answered` states are answered.
+#[inline]
+pub fn spin_if_due(inject: Option<Inject>, answered: u64) {
+    if cfg!(feature = "inject") && inject == Some(Inject::Spin) && answered == EXIT_EARLY_AFTER {
+        ipc_types::say!("controller: inject: spinning from now on, never blocking");
+        loop {
+            std::hint::spin_loop();
+        }
+    }
 }

@@ -339,6 +339,7 @@ impl<'a> Loop<'a> {
             let _ = io.wake_supervisor.notify();
         }
         self.counters.answered += 1;
+        inject::spin_if_due(self.role.inject, self.counters.answered);
         if inject::exits_now(self.role.inject, self.counters.answered) {
             // Leaves as if the run had ended (exit status 0).
             self.counters.saw_final = true;

@@ -326,6 +326,7 @@ const FLAG_OF: &[(&str, &str)] = &[
     ("max_miss_fraction", "--max-miss-fraction"),
     ("spin_budget_us", "--spin-budget-us"),
     ("rt.fifo_priority", "--rt-priority"),
+    ("rt.scheduler", "--scheduler"),
     ("rt.mlockall", "--mlockall"),
     ("rt.controller_cpu_quota", "--controller-cpu-quota"),
     ("rt.placement", "--placement"),
@@ -350,6 +351,12 @@ const FLAG_OF: &[(&str, &str)] = &[
 /// ([`ipc_types::os::rt::check_host`]), then the law's own conditions.
 pub fn validate(mut cfg: RunConfig) -> anyhow::Result<ValidConfig> {
     resolve_executables(&mut cfg)?;
+    let sched = ipc_types::os::rt::resolve_scheduler(&mut cfg);
+    if sched.not_permitted {
+        ipc_types::alarm!("supervisor: warning: scheduler {}", sched.words);
+    } else if cfg.mode == ipc_types::config::ClockMode::Realtime {
+        ipc_types::detail!("supervisor: scheduler {}", sched.words);
+    }
     ipc_types::os::rt::check_host(&cfg).context("invalid run configuration")?;
     let valid = match cfg.clone().into_valid() {
         Ok(valid) => valid,
@@ -438,8 +445,16 @@ pub struct StackArgs {
     /// (`one-core`, but `os` in lockstep and with --wake poll).
     #[arg(long, value_enum, default_value_t = defaults::PLACEMENT)]
     pub placement: ipc_types::config::Placement,
-    /// Run every process under SCHED_FIFO at this priority, the plant one above (1–98;
-    /// needs root or CAP_SYS_NICE, else a warning and the default scheduler).
+    /// The chain's scheduling class: `auto` takes SCHED_FIFO (priority 50, the plant 51)
+    /// where this process may (root, CAP_SYS_NICE or `ulimit -r 51`) and the run suits
+    /// it (realtime, not busy polling, no spinners sharing a core), else the normal
+    /// class at --nice, with a warning of what that costs; `fifo` insists (refused
+    /// before anything starts where not permitted); `normal` never takes SCHED_FIFO.
+    /// The closing line names the class chosen.
+    #[arg(long, value_enum, default_value_t = ipc_types::config::defaults::SCHEDULER)]
+    pub scheduler: ipc_types::config::Scheduler,
+    /// The SCHED_FIFO priority of the chain, the plant one above (1–98): asks for
+    /// SCHED_FIFO (needs root, CAP_SYS_NICE or `ulimit -r`; refused otherwise).
     #[arg(long)]
     pub rt_priority: Option<u8>,
     /// Nice value of every process of the chain when not under SCHED_FIFO (−20 to 19):
@@ -512,7 +527,7 @@ pub struct StackArgs {
     #[command(flatten)]
     pub zenoh: ZenohRun,
     /// Testing only: make joint 0's controller send a bad command before each good one.
-    #[arg(long, hide = true, value_parser = ["nan", "inf", "wrong-joint", "stale", "impostor", "exit-early", "fork-hog", "escape-hog"])]
+    #[arg(long, hide = true, value_parser = ["nan", "inf", "wrong-joint", "stale", "impostor", "exit-early", "fork-hog", "escape-hog", "spin"])]
     pub inject: Option<String>,
 }
 
@@ -544,6 +559,7 @@ impl StackArgs {
             self.cpu_controllers.clone()
         );
         set!("placement", cfg.rt.placement, self.placement);
+        set!("scheduler", cfg.rt.scheduler, self.scheduler);
         set!("rt_priority", cfg.rt.fifo_priority, self.rt_priority);
         set!("mlockall", cfg.rt.mlockall, self.mlockall);
         set!("nice", cfg.rt.nice, self.nice);

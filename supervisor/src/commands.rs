@@ -195,7 +195,7 @@ fn closing_line(cfg: &ValidConfig, o: &crate::stack::finish::StackOutcome, out: 
         _ => format!("COMPLETED WITH FAULTS ({})", v.faults.join("; ")),
     };
     ipc_types::tell!(
-        "{word}: {} {} {:?} run {}: {} periods; deadline misses {} ({:.4}%); bad periods {} (held at the forward deadline {}, unknown {}, watchdog {}; longest run {}); rejected commands {}; lost states {}; {}; wrote {}",
+        "{word}: {} {} {:?} run {}: {} periods; deadline misses {} ({:.4}%); bad periods {} (held at the forward deadline {}, unknown {}, watchdog {}; longest run {}); rejected commands {}; lost states {}; {}; {}; wrote {}",
         cfg.laws_name(),
         cfg.scenario.name(),
         cfg.mode,
@@ -211,6 +211,7 @@ fn closing_line(cfg: &ValidConfig, o: &crate::stack::finish::StackOutcome, out: 
         c.rejected_commands,
         c.lost_states,
         m.summary(),
+        ipc_types::os::rt::scheduler_words(cfg),
         out.display()
     );
 }

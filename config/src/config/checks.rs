@@ -213,6 +213,13 @@ pub fn fifo_spinners(c: &RunConfig) -> Result<(), ConfigError> {
 /// Real-time settings are consistent with each other.
 fn real_time(c: &RunConfig) -> Result<(), ConfigError> {
     fifo_spinners(c)?;
+    if let (crate::config::Scheduler::Normal, Some(p)) = (c.rt.scheduler, c.rt.fifo_priority) {
+        return Err(out_of_range(
+            "rt.fifo_priority",
+            p,
+            "a SCHED_FIFO priority with rt.scheduler = \"normal\" (--scheduler normal): give one of the two",
+        ));
+    }
     if let Some(p) = c.rt.fifo_priority {
         if !(1..=98).contains(&p) {
             return Err(out_of_range(

@@ -134,8 +134,7 @@ pub fn check_privileges(cfg: &RunConfig) -> Result<(), ConfigError> {
     if let Some(base) = cfg.rt.fifo_priority {
         let need = priority_of(base, Role::Plant);
         let rtprio = soft(host::RLIMIT_RTPRIO);
-        let by_limit = rtprio.is_some_and(|s| s.is_none_or(|v| v >= need as u64));
-        if !(host::has_cap(host::CAP_SYS_NICE) || by_limit) {
+        if !fifo_permitted(need) {
             let has = match rtprio {
                 Some(Some(v)) => v.to_string(),
                 Some(None) => "unlimited".into(),
@@ -163,6 +162,35 @@ pub fn check_privileges(cfg: &RunConfig) -> Result<(), ConfigError> {
         }
     }
     Ok(())
+}
+
+/// Whether this process may put itself under SCHED_FIFO at `priority`: root, CAP_SYS_NICE
+/// or an RLIMIT_RTPRIO of at least `priority`.
+pub fn fifo_permitted(priority: u8) -> bool {
+    use crate::os::host;
+    let by_limit = host::rlimit(host::RLIMIT_RTPRIO)
+        .map(|l| l.0)
+        .is_some_and(|s| s.is_none_or(|v| v >= priority as u64));
+    host::is_root() || host::has_cap(host::CAP_SYS_NICE) || by_limit
+}
+
+/// Resolves the run's `rt.scheduler` on this machine ([`RunConfig::resolve_scheduler`]
+/// given [`fifo_permitted`] at the plant's priority): what was chosen, and why.
+pub fn resolve_scheduler(cfg: &mut RunConfig) -> crate::config::SchedulerChoice {
+    let base = cfg
+        .rt
+        .fifo_priority
+        .unwrap_or(crate::config::defaults::FIFO_PRIORITY);
+    cfg.resolve_scheduler(fifo_permitted(priority_of(base, Role::Plant)))
+}
+
+/// The chain's scheduling class in a few words, for the closing line and `status`:
+/// "SCHED_FIFO 50 (plant 51)" or "SCHED_OTHER nice -10".
+pub fn scheduler_words(cfg: &RunConfig) -> String {
+    match cfg.rt.fifo_priority {
+        Some(p) => format!("SCHED_FIFO {p} (plant {})", priority_of(p, Role::Plant)),
+        None => format!("SCHED_OTHER nice {}", cfg.rt.nice),
+    }
 }
 
 /// The cores this process may run on (its CPU mask; every configured core if the
@@ -492,6 +520,9 @@ fn apply_priority(cfg: &RunConfig, role: Role) -> Option<String> {
         ));
     };
     let p = priority_of(base, role);
+    if let Role::Controller(_) = role {
+        bound_runaway();
+    }
     set_fifo(p).err().map(|e| format!(
         "SCHED_FIFO priority {p} refused ({e}): run as root, or grant it (`ulimit -r {p}`, CAP_SYS_NICE, or rtprio in /etc/security/limits.conf)"
     ))
@@ -580,11 +611,34 @@ pub fn set_fifo(priority: u8) -> std::io::Result<()> {
     let param = libc::sched_param {
         sched_priority: priority as libc::c_int,
     };
+    // With SCHED_RESET_ON_FORK: a process this one starts (a controller's helper, a
+    // runaway `sh` loop) begins in the normal class, not at the chain's priority on the
+    // chain's core, where it would hold the core from the supervisor.
+    let policy = libc::SCHED_FIFO | libc::SCHED_RESET_ON_FORK;
     // SAFETY: a valid sched_param for pid 0 (this thread).
-    if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
+    if unsafe { libc::sched_setscheduler(0, policy, &param) } != 0 {
         return Err(std::io::Error::last_os_error());
     }
     Ok(())
+}
+
+/// CPU time a controller under SCHED_FIFO may run without blocking before the kernel
+/// ends it [µs] (RLIMIT_RTTIME; SIGXCPU at this, SIGKILL at twice it). A controller
+/// blocks every period after microseconds of work; one that spins (a law stuck in a
+/// loop) would hold the chain's core from the supervisor, which runs at the same
+/// priority, and from every other controller there. The plant, one above, keeps its
+/// clock and its watchdog meanwhile; the supervisor sees the exit and fails over.
+pub const RUNAWAY_RT_US: u64 = 20_000;
+
+/// Puts [`RUNAWAY_RT_US`] on this process (best effort: lowering a limit is always
+/// allowed).
+fn bound_runaway() {
+    let lim = libc::rlimit {
+        rlim_cur: RUNAWAY_RT_US,
+        rlim_max: 2 * RUNAWAY_RT_US,
+    };
+    // SAFETY: setrlimit reads the struct it is given.
+    unsafe { libc::setrlimit(libc::RLIMIT_RTTIME, &lim) };
 }
 
 /// Makes sure this process may open at least `min` files: a soft `RLIMIT_NOFILE` below

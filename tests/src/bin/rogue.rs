@@ -57,10 +57,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let until = Instant::now() + Duration::from_secs_f64(seconds);
     let mut sent = 0u64;
     let mut guess = 0x9e37_79b9_7f4a_7c15u64;
-    while Instant::now() < until {
+    // It also leaves (cleanly) once the run's states stopped for a second: the run is over.
+    let mut last_state: Option<Instant> = None;
+    while Instant::now() < until && last_state.is_none_or(|t| t.elapsed() < Duration::from_secs(1))
+    {
         let mut busy = false;
         while let Some(s) = states.receive()? {
             let s: JointState = *s;
+            last_state = Some(Instant::now());
             busy = true;
             guess = guess.rotate_left(7) ^ s.seq;
             let c = VoltageCommand {

@@ -100,6 +100,47 @@ fn an_exit_with_status_0_before_the_end_is_a_death() {
 }
 
 #[test]
+fn a_controller_that_spins_under_sched_fifo_is_ended_by_the_kernel_and_failed_over() {
+    // Under SCHED_FIFO (the default as root) a controller that never blocks would hold
+    // the chain's core from the supervisor, at its priority on that core, for as long
+    // as it spins. RLIMIT_RTTIME (`rt::RUNAWAY_RT_US`) ends it: SIGXCPU, a death like
+    // any other, and the run goes on to its end on the failover (its hold here).
+    if !ipc_types::os::host::is_root() {
+        eprintln!("not root: the run would not be under SCHED_FIFO; not tried");
+        return;
+    }
+    let dir = scratch("spinner");
+    let id = run_id("spinner");
+    let child = spawn_run(
+        &dir,
+        &id,
+        &[
+            "--duration",
+            "2",
+            "--rms-from",
+            "0",
+            "--inject",
+            "spin",
+            "--spares",
+            "0",
+        ],
+    );
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert_completed_with_faults(&out, &dir);
+    assert!(
+        err.contains("controller-0 exited") && err.contains("SIGXCPU"),
+        "{err}"
+    );
+    let c = json(&dir.join("counters.json"));
+    let r = &c["roles"];
+    assert_eq!(numbers(&r["controller_deaths"]), vec![1.0, 0.0], "{r}");
+    // Its last voltage held from then on (the hold outlasts this short run).
+    assert!(numbers(&r["held_periods"])[0] > 0.0, "{r}");
+    assert_clean(&id, &[]);
+}
+
+#[test]
 fn a_silent_plant_ends_the_run_with_a_fault_and_stops_everything() {
     let dir = scratch("plantstop");
     let id = run_id("plantstop");

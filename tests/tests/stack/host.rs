@@ -189,20 +189,11 @@ fn as_an_ordinary_user_rt_priority_and_mlockall_without_their_permission_are_ref
     }
 }
 
-#[test]
-fn as_an_ordinary_user_given_the_two_capabilities_a_real_time_run_works() {
-    let root = ipc_types::os::host::is_root();
-    let (Ok(setpriv), true) = (which("setpriv"), root) else {
-        eprintln!("needs root and setpriv to become another user: not tried");
-        return;
-    };
-    if !nobody_can_run(&setpriv) {
-        return;
-    }
+/// A scratch directory `nobody` runs in, with an iceoryx2 root of its own (iceoryx2
+/// reads ./config/iceoryx2.toml; the README's "Running as another user").
+fn nobody_dir(name: &str) -> std::path::PathBuf {
     use std::os::unix::fs::PermissionsExt as _;
-    let dir = scratch("capable");
-    // `nobody` runs in a directory of its own, with an iceoryx2 root of its own
-    // (iceoryx2 reads ./config/iceoryx2.toml; the README's "Running as another user").
+    let dir = scratch(name);
     std::fs::create_dir_all(dir.join("config")).unwrap();
     std::fs::write(
         dir.join("config/iceoryx2.toml"),
@@ -216,6 +207,89 @@ fn as_an_ordinary_user_given_the_two_capabilities_a_real_time_run_works() {
     ] {
         std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o777)).unwrap();
     }
+    dir
+}
+
+#[test]
+fn as_an_ordinary_user_a_default_real_time_run_takes_the_normal_class_and_says_what_it_costs() {
+    // Issue 37: the fastest safe settings are the default. Root takes SCHED_FIFO (the
+    // closing line names it); a user without the permission still runs, in the normal
+    // class, warned of what SCHED_FIFO would give.
+    let (Ok(setpriv), true) = (which("setpriv"), ipc_types::os::host::is_root()) else {
+        eprintln!("needs root and setpriv to become another user: not tried");
+        return;
+    };
+    if !nobody_can_run(&setpriv) {
+        return;
+    }
+    let dir = nobody_dir("normal-class");
+    let out = dir.join("run");
+    let id = run_id("normal-class");
+    let r = std::process::Command::new(&setpriv)
+        .args([
+            "--reuid=65534",
+            "--regid=65534",
+            "--clear-groups",
+            "--inh-caps=-all",
+        ])
+        .arg(bin("supervisor"))
+        .args(["run", "--duration", "0.5", "--spares", "0", "--run-id", &id])
+        .arg("--out")
+        .arg(&out)
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    let said = String::from_utf8_lossy(&r.stdout);
+    // Completed, with or without faults: in the normal class beside the suite's other
+    // runs (some under SCHED_FIFO on the same core) the watchdog may fire; the choice
+    // of class is what is tested here.
+    assert!(matches!(r.status.code(), Some(0 | 3)), "{err}");
+    assert!(
+        err.contains("scheduler SCHED_OTHER") && err.contains("CAP_SYS_NICE"),
+        "the warning of what the normal class costs: {err}"
+    );
+    assert!(
+        said.contains("; SCHED_OTHER nice"),
+        "the closing line: {said}"
+    );
+    let cfg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    assert_eq!(
+        cfg["rt"]["scheduler"], "normal",
+        "config.json records the choice"
+    );
+    // Root, the same run: SCHED_FIFO, named in the closing line and config.json.
+    let out = scratch("fifo-class").join("run");
+    let r = std::process::Command::new(bin("supervisor"))
+        .args(["run", "--duration", "0.5", "--spares", "0"])
+        .args(["--run-id", &run_id("fifo-class"), "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&r.stdout);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(matches!(r.status.code(), Some(0 | 3)), "{err}");
+    assert!(said.contains("; SCHED_FIFO 50 (plant 51)"), "{said}");
+    let cfg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    assert_eq!(
+        (&cfg["rt"]["scheduler"], &cfg["rt"]["fifo_priority"]),
+        (&serde_json::json!("fifo"), &serde_json::json!(50))
+    );
+}
+
+#[test]
+fn as_an_ordinary_user_given_the_two_capabilities_a_real_time_run_works() {
+    let root = ipc_types::os::host::is_root();
+    let (Ok(setpriv), true) = (which("setpriv"), root) else {
+        eprintln!("needs root and setpriv to become another user: not tried");
+        return;
+    };
+    if !nobody_can_run(&setpriv) {
+        return;
+    }
+    let dir = nobody_dir("capable");
     let out = dir.join("run");
     let id = run_id("capable");
     let r = std::process::Command::new(&setpriv)

@@ -313,7 +313,10 @@ fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
                     "--instance-id",
                     &(100 + i).to_string(),
                 ])
-                .args(["--value", "40", "--seconds", "3"])
+                // Longer than the run: they hold their slots until the swap below is
+                // done (with 3 s, a loaded host let them leave before it, and it won
+                // a slot); each leaves a second after the run's last state.
+                .args(["--value", "40", "--seconds", "60"])
                 .stdout(Stdio::piped())
                 .spawn()
                 .unwrap()

@@ -72,6 +72,11 @@ pub mod defaults {
     pub const WAKE: super::WakeMode = super::WakeMode::Blocking;
     /// Where the processes run (resolved by `RunConfig::placement`)
     pub const PLACEMENT: super::Placement = super::Placement::Auto;
+    /// The lowest rate at which `placement = auto` splits the chain over two cores
+    /// ([`super::Placement::Split`]) [Hz]: measured better at 10 kHz (loop p50 32
+    /// against 48 µs, fewer misses), p50 better and misses alike at 5 kHz, worse at 1
+    /// and 2 kHz (an idle core's deeper sleep costs the cross-core wake-up).
+    pub const SPLIT_FROM_HZ: u32 = 5000;
     /// The scheduling class of the chain (resolved at launch by
     /// `RunConfig::resolve_scheduler`)
     pub const SCHEDULER: super::Scheduler = super::Scheduler::Auto;
@@ -157,7 +162,8 @@ pub enum WakeMode {
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Placement {
-    /// `one-core` for realtime runs that block or spin; `os` for busy polling (spinning
+    /// `one-core` for realtime runs that block or spin below
+    /// [`defaults::SPLIT_FROM_HZ`], `split` from it; `os` for busy polling (spinning
     /// processes on one core would take it from each other) and for lockstep (a loop
     /// that runs flat out wants every core).
     #[default]
@@ -167,6 +173,13 @@ pub enum Placement {
     /// wake-up instead of an inter-processor interrupt to a vCPU that may be halted.
     /// Measured on this VM: loop p50 ≈ 70 µs against ≈ 90–120 µs spread (BENCHMARKS.md).
     OneCore,
+    /// The plant and the supervisor on the machine's last core, the controllers on the
+    /// one before it (one core: all on it): at high rates the chain's work no longer
+    /// fits one core's period, and the controllers' compute runs beside the plant's
+    /// integration. Measured on this VM at 10 kHz under SCHED_FIFO (3 alternated
+    /// rounds): loop p50 32 µs against 48 µs on one core, misses 0.25–0.59 % against
+    /// 0.37–7.0 %; at 1 kHz one core is better (p50 63–88 against 92–102 µs).
+    Split,
     /// Let the OS scheduler place and move the processes.
     Os,
 }
@@ -777,6 +790,7 @@ impl RunConfig {
             // flat out, and on one core a shadow controller could not keep pace with it.
             (Placement::Auto, ClockMode::Lockstep, _) => Placement::Os,
             (Placement::Auto, _, WakeMode::Poll) => Placement::Os,
+            (Placement::Auto, _, _) if self.rate_hz >= defaults::SPLIT_FROM_HZ => Placement::Split,
             (Placement::Auto, _, _) => Placement::OneCore,
             (p, _, _) => p,
         }
@@ -792,7 +806,7 @@ impl RunConfig {
             WakeMode::Poll => {
                 Some("busy polling under SCHED_FIFO trips the kernel's RT throttling")
             }
-            WakeMode::Spin if self.placement() == Placement::OneCore => {
+            WakeMode::Spin if self.placement() != Placement::Os => {
                 Some("spinners at one SCHED_FIFO priority on one core starve each other")
             }
             _ => None,
@@ -1041,6 +1055,30 @@ mod tests {
         c.wake = WakeMode::Spin;
         c.rt.fifo_priority = None;
         assert!(fifo_spinners(&c).is_ok());
+    }
+
+    #[test]
+    fn auto_placement_splits_the_chain_from_5_khz_and_keeps_one_core_below() {
+        let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        assert_eq!(c.placement(), Placement::Os, "lockstep");
+        c.mode = ClockMode::Realtime;
+        for (rate, p) in [
+            (1000, Placement::OneCore),
+            (4999, Placement::OneCore),
+            (defaults::SPLIT_FROM_HZ, Placement::Split),
+            (10_000, Placement::Split),
+        ] {
+            c.rate_hz = rate;
+            assert_eq!(c.placement(), p, "{rate} Hz");
+        }
+        c.wake = WakeMode::Poll;
+        assert_eq!(c.placement(), Placement::Os, "busy polling");
+        // Spinners under SCHED_FIFO share a core in both placements: refused in both.
+        c.wake = WakeMode::Spin;
+        c.rt.fifo_priority = Some(50);
+        assert!(fifo_spinners(&c).is_err(), "split");
+        c.rt.placement = Placement::OneCore;
+        assert!(fifo_spinners(&c).is_err(), "one core");
     }
 
     #[test]

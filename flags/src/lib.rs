@@ -441,8 +441,10 @@ pub struct StackArgs {
     pub cpu_controllers: Vec<usize>,
     /// Where processes without a --cpu-* flag run: `one-core` (all on the machine's last
     /// core: each wake-up of the period's chain stays local, which measured best on a
-    /// small VM, see BENCHMARKS.md), `os` (the scheduler places them), or `auto`
-    /// (`one-core`, but `os` in lockstep and with --wake poll).
+    /// small VM, see BENCHMARKS.md), `split` (the plant and the supervisor on the last
+    /// core, the controllers on the one before: better from 5 kHz), `os` (the scheduler
+    /// places them), or `auto` (`one-core` below 5 kHz, `split` from it, but `os` in
+    /// lockstep and with --wake poll).
     #[arg(long, value_enum, default_value_t = defaults::PLACEMENT)]
     pub placement: ipc_types::config::Placement,
     /// The chain's scheduling class: `auto` takes SCHED_FIFO (priority 50, the plant 51)

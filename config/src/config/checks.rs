@@ -199,7 +199,7 @@ pub fn fifo_spinners(c: &RunConfig) -> Result<(), ConfigError> {
     if c.rt.fifo_priority.is_some()
         && c.wake == WakeMode::Spin
         && c.mode == ClockMode::Realtime
-        && c.placement() == Placement::OneCore
+        && c.placement() != Placement::Os
     {
         return Err(out_of_range(
             "wake",

@@ -46,7 +46,14 @@ pub fn core_of(cfg: &RunConfig, role: Role) -> Option<usize> {
         Role::Controller(j) => (!rt.controller_cpus.is_empty())
             .then(|| rt.controller_cpus[j % rt.controller_cpus.len()]),
     };
-    explicit.or_else(|| (cfg.placement() == Placement::OneCore).then(chain_core))
+    explicit.or_else(|| match cfg.placement() {
+        Placement::OneCore => Some(chain_core()),
+        Placement::Split => Some(match role {
+            Role::Controller(_) => chain_core().saturating_sub(1),
+            Role::Plant | Role::Supervisor => chain_core(),
+        }),
+        Placement::Auto | Placement::Os => None,
+    })
 }
 
 /// The checks of a configuration that ask this machine (the pure ones are
@@ -402,6 +409,12 @@ pub fn set_affinity(set: &libc::cpu_set_t) -> bool {
 /// exit (dropping its ports and node). On a one-core machine nothing changes. A process
 /// that will not be pinned keeps the mask it was given (a user's `taskset`).
 pub fn off_loop_core(cfg: &RunConfig, role: Role) {
+    // Split over two cores: off the plant's (the clock's), the one that must not wait.
+    let role = if cfg.placement() == Placement::Split {
+        Role::Plant
+    } else {
+        role
+    };
     if let Some(set) = core_of(cfg, role).and_then(cores_except) {
         set_affinity(&set);
     }
@@ -672,4 +685,30 @@ pub fn ensure_open_files(min: u64) -> Result<u64, String> {
         "this process may open only {} files (ulimit -n {}, hard limit {}) and a stack process needs up to about 80 (iceoryx2 holds descriptors for every port and event): raise it to at least {min}, e.g. `ulimit -n 1024` in the shell that starts it, or LimitNOFILE=1024 in its service unit",
         lim.rlim_cur, lim.rlim_cur, lim.rlim_max
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{ClockMode, LawKind, Scenario};
+
+    #[test]
+    fn split_puts_the_controllers_beside_the_plant_and_supervisor_core() {
+        let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        c.mode = ClockMode::Realtime;
+        c.rate_hz = 10_000;
+        let last = chain_core();
+        assert_eq!(core_of(&c, Role::Plant), Some(last));
+        assert_eq!(core_of(&c, Role::Supervisor), Some(last));
+        // On one core everything shares it.
+        let before = last.saturating_sub(1);
+        assert_eq!(core_of(&c, Role::Controller(0)), Some(before));
+        assert_eq!(core_of(&c, Role::Controller(1)), Some(before));
+        // An explicit core wins; one core below 5 kHz.
+        c.rt.controller_cpus = vec![last];
+        assert_eq!(core_of(&c, Role::Controller(1)), Some(last));
+        c.rt.controller_cpus.clear();
+        c.rate_hz = 1000;
+        assert_eq!(core_of(&c, Role::Controller(0)), Some(last));
+    }
 }

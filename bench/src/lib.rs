@@ -33,6 +33,7 @@ pub mod plot;
 pub mod report;
 pub mod timeouts;
 pub mod topology;
+pub mod wake_floor;
 
 use floors::*;
 pub use floors::{builtin_timer, pong};
@@ -379,6 +380,15 @@ fn measure_floors(
                 hop,
             });
         }
+    }
+    ipc_types::say!("bench: wake floor ({samples} futex round trips between two processes)");
+    interrupted()?;
+    if let Some(hop) = wake_floor::measure(samples, chain_core, chain_fifo(args)) {
+        floors.push(Floor {
+            name: hop.name.clone(),
+            summary: hop.summary(),
+            hop,
+        });
     }
     ipc_types::say!("bench: timer floor at 1 kHz for {duration} s");
     interrupted()?;

@@ -7,10 +7,12 @@
 //! - [`log`]: stderr and stdout lines that never panic ([`crate::say!`], [`crate::tell!`]).
 //! - [`host`]: what a diagnosis of the machine reads by system call (limits, user, sizes).
 //! - [`capture`]: a short-lived helper command run with bounded time and output.
+//! - [`futex`]: the two-process futex ping-pong behind the bench's wake floor.
 
 pub mod alloc;
 pub mod capture;
 pub mod clock;
+pub mod futex;
 pub mod host;
 pub mod log;
 pub mod rt;

@@ -82,16 +82,18 @@ pub struct BenchArgs {
     #[arg(long, conflicts_with_all = ["observe", "quick"])]
     pub swaps: bool,
     /// Interleaved rounds (timer floor, topology floor, stack) per rate (default 5; with
-    /// `--quick` 5 at 1 kHz and 1 at the other rates).
+    /// `--quick` 5 at 1 kHz and 1 at the other rates), and of the swap section (default
+    /// 3, `--quick` 1).
     #[arg(long)]
     pub rounds: Option<usize>,
+    /// Length of each realtime stack run [s] (default 10, `--quick` 3); given, also of
+    /// the swap section's runs (at least 3 s; default 16).
+    #[arg(long)]
+    pub duration: Option<f64>,
     /// Where the stack's (and the floors') processes run: `one-core` or `os` (see
     /// `supervisor run --help`).
     #[arg(long, value_enum, default_value_t = Placement::Auto)]
     pub placement: Placement,
-    /// Length of each realtime stack run [s] (default 10, `--quick` 3).
-    #[arg(long)]
-    pub duration: Option<f64>,
     /// Control rates of the stack runs [Hz] (comma-separated).
     #[arg(long, value_delimiter = ',', default_values_t = [1000u32, 2000, 5000, 10000])]
     pub rates: Vec<u32>,
@@ -230,13 +232,16 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         lockstep_throughput(&id, &args.out, &floors, if args.quick { 5.0 } else { 15.0 })
     })?;
     interrupted()?;
-    let swap_s = if args.quick {
-        duration.max(3.0)
-    } else {
-        duration.max(16.0)
+    // A swap every 500 ms wants a few seconds: 16 s (31 swaps) by default, `--quick`'s
+    // or an explicit `--duration` (at least 3 s) otherwise; `--rounds` if given.
+    let swap_s = match (args.quick, args.duration) {
+        (false, None) => 16.0,
+        _ => duration.max(3.0),
     };
     ipc_types::say!("bench: hot swaps every 500 ms vs none, 1 kHz, {swap_s} s each, alternated");
-    let rounds = if args.quick { 1 } else { matrix::SWAP_ROUNDS };
+    let rounds = args
+        .rounds
+        .unwrap_or(if args.quick { 1 } else { matrix::SWAP_ROUNDS });
     let swap = Some(isolated(|| {
         swap_bench(&id, &args.out, swap_s, rounds, args)
     })?);

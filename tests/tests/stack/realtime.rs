@@ -201,6 +201,10 @@ fn bench_measures_floors_and_stack_and_writes_its_report() {
         "blocking",
         "--duration",
         "1",
+        // Two rounds are what the pooling below needs (a sum over rounds); with them the
+        // swap section runs 2 × 2 runs of 3 s (the default 3 × 2 of 16 s took 100 s).
+        "--rounds",
+        "2",
         "--ipc-samples",
         "200",
         "--config",

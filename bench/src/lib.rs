@@ -40,7 +40,8 @@ pub use floors::{builtin_timer, pong};
 use matrix::*;
 use plot::*;
 pub use report::{
-    table, BenchReport, Floor, StackCase, SwapBench, SwapRun, SwapTiming, Throughput,
+    rates_held, table, BenchReport, Floor, RatesHeld, StackCase, SwapBench, SwapRun, SwapTiming,
+    Throughput,
 };
 
 use anyhow::{bail, Context};
@@ -249,6 +250,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let report = BenchReport {
         timer_floor_source: source,
         floors,
+        rates_held: rates_held(&comparisons),
         comparisons,
         cases: results,
         throughput,

@@ -200,6 +200,72 @@ pub struct BenchReport {
     pub throughput: Throughput,
     /// Hot swaps
     pub swap: Option<SwapBench>,
+    /// The highest rate each layer holds, from the comparisons
+    pub rates_held: RatesHeld,
+}
+
+/// The highest rate of the comparisons at which each layer holds, every lower compared
+/// rate held too (issue 37): the timer, where its pooled miss floor leaves the rate
+/// judgeable (≤ [`compare::FLOOR_NOT_APPLICABLE`]); the topology and the stack, where
+/// their pooled misses are within the bound ([`compare::within_bound`]: ≤ 2 × the
+/// floor's + 2 periods; the stack's also in enough rounds, its verdict's `meets`).
+/// None: not even the lowest rate compared.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct RatesHeld {
+    /// Rates compared, ascending [Hz]
+    pub rates_hz: Vec<u32>,
+    /// The timer's [Hz]
+    pub timer_hz: Option<u32>,
+    /// The topology's (the same processes and wake-ups, no model, no law) [Hz]
+    pub topology_hz: Option<u32>,
+    /// The stack's [Hz]
+    pub stack_hz: Option<u32>,
+}
+
+/// [`RatesHeld`] of `comparisons`.
+pub fn rates_held(comparisons: &[compare::Comparison]) -> RatesHeld {
+    let mut cs: Vec<&compare::Comparison> = comparisons.iter().collect();
+    cs.sort_by_key(|c| c.rate_hz);
+    let highest = |holds: &dyn Fn(&compare::Verdict) -> bool| {
+        highest_held(cs.iter().map(|c| (c.rate_hz, holds(&c.verdict))))
+    };
+    RatesHeld {
+        rates_hz: cs.iter().map(|c| c.rate_hz).collect(),
+        timer_hz: highest(&|v| v.miss_floor <= compare::FLOOR_NOT_APPLICABLE),
+        topology_hz: highest(&|v| compare::within_bound(v.topology, v.floor)),
+        stack_hz: highest(&|v| v.judgement == compare::Judgement::Meets),
+    }
+}
+
+/// The highest rate of `(rate, held)` (ascending rates) below which every rate held.
+fn highest_held(rates: impl IntoIterator<Item = (u32, bool)>) -> Option<u32> {
+    rates
+        .into_iter()
+        .take_while(|&(_, held)| held)
+        .last()
+        .map(|(r, _)| r)
+}
+
+/// The line that says it.
+fn held_line(s: &mut String, h: &RatesHeld) {
+    if h.rates_hz.is_empty() {
+        return;
+    }
+    let hz = |r: Option<u32>| r.map_or("none of them".to_string(), |r| format!("{r} Hz"));
+    let ratio = match (h.stack_hz, h.timer_hz) {
+        (Some(s), Some(t)) => format!(" (the stack {:.2} × the timer)", s as f64 / t as f64),
+        _ => String::new(),
+    };
+    let rates: Vec<String> = h.rates_hz.iter().map(|r| r.to_string()).collect();
+    let _ = writeln!(
+        s,
+        "
+Highest rate held of {} Hz (and every rate below it): timer {}, topology {}, stack {}{ratio}",
+        rates.join(", "),
+        hz(h.timer_hz),
+        hz(h.topology_hz),
+        hz(h.stack_hz),
+    );
 }
 
 pub(super) fn hop<'a>(c: &'a StackCase, prefix: &str) -> Option<&'a Summary> {
@@ -224,6 +290,7 @@ pub fn table(r: &BenchReport) -> String {
     for c in &r.comparisons {
         comparison(&mut s, c);
     }
+    held_line(&mut s, &r.rates_held);
     throughput_and_swaps(&mut s, r);
     s
 }
@@ -491,5 +558,26 @@ pub fn swap_table(s: &mut String, w: &SwapBench) {
             "  median timeline [ms]: first answer {:.1}, vetted {:.1}, in charge {:.1}, old one out of the loop {:.1}",
             w.median_timeline_ms[0], w.median_timeline_ms[1], w.median_timeline_ms[2], w.median_timeline_ms[3]
         );
+    }
+}
+
+#[cfg(test)]
+mod held_tests {
+    use super::highest_held;
+
+    #[test]
+    fn the_highest_rate_held_is_the_last_of_an_unbroken_run_from_the_lowest() {
+        assert_eq!(
+            highest_held([(1000, true), (2000, true), (5000, false)]),
+            Some(2000)
+        );
+        // A rate held above one that was not does not count.
+        assert_eq!(
+            highest_held([(1000, true), (2000, false), (5000, true)]),
+            Some(1000)
+        );
+        assert_eq!(highest_held([(1000, false), (2000, true)]), None);
+        assert_eq!(highest_held([(1000, true), (10_000, true)]), Some(10_000));
+        assert_eq!(highest_held([]), None);
     }
 }

@@ -241,6 +241,20 @@ fn bench_measures_floors_and_stack_and_writes_its_report() {
             .any(|f| f.starts_with("timer wake-up lateness (")),
         "{floors:?}"
     );
+    // The wake floor (a two-process futex ping-pong) is measured in the same run.
+    assert!(
+        floors.contains(&"wake floor: futex one-way, two processes, one core"),
+        "{floors:?}"
+    );
+    // The highest rate each layer holds, from the one rate compared.
+    let held = &r["rates_held"];
+    assert_eq!(held["rates_hz"], serde_json::json!([1000]), "{held}");
+    for layer in ["timer_hz", "topology_hz", "stack_hz"] {
+        assert!(
+            held[layer].is_null() || held[layer] == 1000,
+            "{layer}: {held}"
+        );
+    }
     let ipc = &r["floors"][0]["summary"];
     assert_eq!(ipc["count"], 200, "one one-way sample per round trip");
     let cases = r["cases"].as_array().unwrap();
@@ -251,7 +265,9 @@ fn bench_measures_floors_and_stack_and_writes_its_report() {
     assert!(svg.starts_with("<svg") && svg.contains("ipc one-way (blocking, 1000 Hz)"));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
-        stdout.contains("Floors of this machine") && stdout.contains("Lockstep, 2 joints"),
+        stdout.contains("Floors of this machine")
+            && stdout.contains("Lockstep, 2 joints")
+            && stdout.contains("Highest rate held of 1000 Hz"),
         "{stdout}"
     );
     // The comparison's verdict is on pooled counts, which add up over its rounds, and

@@ -294,10 +294,12 @@ fn every_hostile_swap_is_refused_with_its_reason_and_the_trace_is_unchanged() {
 
 #[test]
 fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
-    // No warm spares: a spare holds a slot, and would carry the swap below.
+    // No warm spares: a spare holds a slot, and would carry the swap below. 60 s of
+    // lockstep (6 s here, more under load): the run must outlast the rogues' start and
+    // the swap (with 20 s, a loaded suite saw the run end before the swap was asked).
     let run = StackRun::new("slots")
         .lockstep()
-        .duration(20.0)
+        .duration(60.0)
         .args(&["--spares", "0"]);
     let child = run.spawn();
     wait_running_lockstep(&run);
@@ -349,7 +351,7 @@ fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
         .per_joint("gate.rejected_unknown_instance")
         .iter()
         .all(|&n| n > 0));
-    assert_trace_untouched(&run, "20", "a rogue");
+    assert_trace_untouched(&run, "60", "a rogue");
     run.assert_clean(&[]);
 }
 

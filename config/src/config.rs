@@ -162,8 +162,8 @@ pub enum WakeMode {
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum Placement {
-    /// `one-core` for realtime runs that block or spin below
-    /// [`defaults::SPLIT_FROM_HZ`], `split` from it; `os` for busy polling (spinning
+    /// `one-core` for realtime runs that block or spin below 5 kHz
+    /// (`defaults::SPLIT_FROM_HZ`), `split` from it; `os` for busy polling (spinning
     /// processes on one core would take it from each other) and for lockstep (a loop
     /// that runs flat out wants every core).
     #[default]
@@ -191,8 +191,8 @@ pub enum Placement {
 pub enum Scheduler {
     /// SCHED_FIFO where this process may use it and the run suits it (realtime, not
     /// busy-polling, no spinners sharing a core), else the normal class at `rt.nice`:
-    /// chosen at launch ([`RunConfig::resolve_scheduler`]) and named in the closing
-    /// line. A `rt.fifo_priority` given asks for SCHED_FIFO.
+    /// chosen at launch and named in the closing line (`RunConfig::resolve_scheduler`).
+    /// A `rt.fifo_priority` given asks for SCHED_FIFO.
     #[default]
     Auto,
     /// SCHED_FIFO at `rt.fifo_priority` (default 50), the plant one above; refused

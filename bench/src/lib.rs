@@ -223,9 +223,16 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let cases = runnable_cases(args, duration)?;
     let _claim = runtime::outdir::claim(&args.out, "bench")?;
     let id = base_id();
-    let placement_cfg = stack_config("placement", 1000, 2, WakeMode::Blocking, 1.0, args);
-    let chain_core = ipc_types::os::rt::core_of(&placement_cfg, ipc_types::os::rt::Role::Plant);
-    let (source, floors) = measure_floors(args, &cases, &id, duration, chain_core)?;
+    // The floors are measured where and in the class the blocking cases run (as `run`
+    // resolves them here): a floor in the normal class beside a stack under SCHED_FIFO
+    // would flatter the stack's ratios.
+    let mut chain_cfg = stack_config("chain", 1000, 2, WakeMode::Blocking, 1.0, args);
+    ipc_types::os::rt::resolve_scheduler(&mut chain_cfg);
+    let chain = Chain {
+        core: ipc_types::os::rt::core_of(&chain_cfg, ipc_types::os::rt::Role::Plant),
+        fifo: chain_cfg.rt.fifo_priority,
+    };
+    let (source, floors) = measure_floors(args, &cases, &id, duration, chain)?;
     let (results, comparisons) = measure_stacks(args, &cases, &id, duration)?;
     interrupted()?;
     ipc_types::say!("bench: lockstep throughput, 2 joints");
@@ -334,13 +341,12 @@ fn runnable_cases(args: &BenchArgs, duration: f64) -> anyhow::Result<Vec<(u32, u
     Ok(cases)
 }
 
-/// The SCHED_FIFO priority the blocking stack cases run at (their class as `run`
-/// resolves it on this machine), which the floors are measured at: a floor measured in
-/// the normal class beside a stack under SCHED_FIFO would flatter the stack's ratios.
-pub(crate) fn chain_fifo(args: &BenchArgs) -> Option<u8> {
-    let mut cfg = stack_config("bench-class", 1000, 2, WakeMode::Blocking, 1.0, args);
-    ipc_types::os::rt::resolve_scheduler(&mut cfg);
-    cfg.rt.fifo_priority
+/// Where the blocking stack cases' chain runs: its core (if pinned) and its SCHED_FIFO
+/// priority (if under it).
+#[derive(Debug, Clone, Copy)]
+struct Chain {
+    core: Option<usize>,
+    fifo: Option<u8>,
 }
 
 /// The machine's floors: the IPC round trip at each case's rate and wake mode (both
@@ -351,7 +357,7 @@ fn measure_floors(
     cases: &[(u32, usize, WakeMode)],
     id: &str,
     duration: f64,
-    chain_core: Option<usize>,
+    chain: Chain,
 ) -> anyhow::Result<(String, Vec<Floor>)> {
     let samples = args
         .ipc_samples
@@ -378,8 +384,8 @@ fn measure_floors(
             let period = 1_000_000_000 / rate as u64;
             let run = format!("{id}-ipc{k}-{rate}");
             let hop = isolated(|| {
-                like_the_plant_at(chain_core, chain_fifo(args));
-                ipc_floor(&run, w, args, samples, period, chain_core)
+                like_the_plant_at(chain.core, chain.fifo);
+                ipc_floor(&run, w, args, samples, period, chain.core)
             })?;
             floors.push(Floor {
                 name: hop.name.clone(),
@@ -390,7 +396,7 @@ fn measure_floors(
     }
     ipc_types::say!("bench: wake floor ({samples} futex round trips between two processes)");
     interrupted()?;
-    if let Some(hop) = wake_floor::measure(samples, chain_core, chain_fifo(args)) {
+    if let Some(hop) = wake_floor::measure(samples, chain.core, chain.fifo) {
         floors.push(Floor {
             name: hop.name.clone(),
             summary: hop.summary(),
@@ -399,7 +405,7 @@ fn measure_floors(
     }
     ipc_types::say!("bench: timer floor at 1 kHz for {duration} s");
     interrupted()?;
-    let (source, hop) = timer_floor(1_000_000, duration, chain_fifo(args), chain_core)?;
+    let (source, hop) = timer_floor(1_000_000, duration, chain.fifo, chain.core)?;
     interrupted()?;
     floors.push(Floor {
         name: format!("timer wake-up lateness ({source})"),
@@ -407,7 +413,7 @@ fn measure_floors(
         hop,
     });
     if source == "cyclictest" {
-        let hop = builtin_timer(1_000_000, duration, chain_fifo(args), chain_core);
+        let hop = builtin_timer(1_000_000, duration, chain.fifo, chain.core);
         floors.push(Floor {
             name: hop.name.clone(),
             summary: hop.summary(),
@@ -420,7 +426,7 @@ fn measure_floors(
     );
     let waits = if args.quick { 100 } else { 300 };
     for hop in isolated(|| {
-        like_the_plant(chain_core);
+        like_the_plant(chain.core);
         timeouts::measure(&format!("{id}-to"), waits)
     })? {
         floors.push(Floor {

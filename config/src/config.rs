@@ -202,16 +202,6 @@ pub enum Scheduler {
     Normal,
 }
 
-impl std::fmt::Display for Scheduler {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Scheduler::Auto => "auto",
-            Scheduler::Fifo => "fifo",
-            Scheduler::Normal => "normal",
-        })
-    }
-}
-
 /// What [`RunConfig::resolve_scheduler`] chose, in words, and whether SCHED_FIFO was
 /// left out only for want of the permission (then the launch warns of what it costs).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -806,11 +796,19 @@ impl RunConfig {
             WakeMode::Poll => {
                 Some("busy polling under SCHED_FIFO trips the kernel's RT throttling")
             }
-            WakeMode::Spin if self.placement() != Placement::Os => {
+            WakeMode::Spin if self.spinners_share_a_core() => {
                 Some("spinners at one SCHED_FIFO priority on one core starve each other")
             }
             _ => None,
         }
+    }
+
+    /// Whether processes of this run spin (`--wake spin`, realtime) on a core they share
+    /// with others of the chain: every placement but `os` shares one.
+    pub fn spinners_share_a_core(&self) -> bool {
+        self.wake == WakeMode::Spin
+            && self.mode == ClockMode::Realtime
+            && self.placement() != Placement::Os
     }
 
     /// Resolves `rt.scheduler` at launch, given whether this process may run SCHED_FIFO
@@ -821,46 +819,44 @@ impl RunConfig {
     /// A `rt.fifo_priority` given asks for SCHED_FIFO (what `--rt-priority` always
     /// did); `normal` with one is refused by the checks.
     pub fn resolve_scheduler(&mut self, fifo_permitted: bool) -> SchedulerChoice {
-        let rt = &mut self.rt;
-        let asked = match rt.scheduler {
+        let unsuited = self.fifo_unsuited();
+        // Ok(why SCHED_FIFO) or Err(why not).
+        let fifo = match self.rt.scheduler {
             Scheduler::Normal => {
                 return SchedulerChoice::said(format!(
                     "SCHED_OTHER at nice {} (asked for)",
-                    rt.nice
+                    self.rt.nice
                 ))
             }
-            Scheduler::Fifo => true,
-            Scheduler::Auto => rt.fifo_priority.is_some(),
+            Scheduler::Fifo => Ok("asked for"),
+            Scheduler::Auto if self.rt.fifo_priority.is_some() => Ok("asked for"),
+            Scheduler::Auto => match unsuited {
+                Some(why) => Err(why),
+                None if !fifo_permitted => Err("this process may not use it (needs root, CAP_SYS_NICE or `ulimit -r 51`); under SCHED_FIFO a process the host starts on the chain's core waits instead of delaying the plant (BENCHMARKS.md, \"Rates above 1 kHz\")"),
+                None => Ok("auto: permitted"),
+            },
         };
-        if asked {
-            rt.scheduler = Scheduler::Fifo;
-            let p = *rt.fifo_priority.get_or_insert(defaults::FIFO_PRIORITY);
-            return SchedulerChoice::said(format!(
-                "SCHED_FIFO {p}, the plant {} (asked for)",
-                p.saturating_add(1)
-            ));
-        }
-        let unsuited = self.fifo_unsuited();
         let rt = &mut self.rt;
-        let why_not = match unsuited {
-            Some(why) => why,
-            None if !fifo_permitted => "this process may not use it (needs root, CAP_SYS_NICE or `ulimit -r 51`); under SCHED_FIFO a process the host starts on the chain's core waits instead of delaying the plant (BENCHMARKS.md, \"Rates above 1 kHz\")",
-            None => {
+        match fifo {
+            Ok(why) => {
                 rt.scheduler = Scheduler::Fifo;
                 let p = *rt.fifo_priority.get_or_insert(defaults::FIFO_PRIORITY);
-                return SchedulerChoice::said(format!(
-                    "SCHED_FIFO {p}, the plant {} (auto: permitted)",
+                SchedulerChoice::said(format!(
+                    "SCHED_FIFO {p}, the plant {} ({why})",
                     p.saturating_add(1)
-                ));
+                ))
             }
-        };
-        rt.scheduler = Scheduler::Normal;
-        SchedulerChoice {
-            words: format!(
-                "SCHED_OTHER at nice {} (auto: not SCHED_FIFO: {why_not})",
-                rt.nice
-            ),
-            not_permitted: unsuited.is_none(),
+            Err(why_not) => {
+                rt.scheduler = Scheduler::Normal;
+                SchedulerChoice {
+                    words: format!(
+                        "SCHED_OTHER at nice {} (auto: not SCHED_FIFO: {why_not})",
+                        rt.nice
+                    ),
+                    // Suited, so only the permission was missing.
+                    not_permitted: unsuited.is_none(),
+                }
+            }
         }
     }
 

@@ -196,11 +196,7 @@ fn waiting(c: &RunConfig) -> Result<(), ConfigError> {
 /// 100 % at 10 kHz, where the bench printed a row of NaN. Refused, with what to use
 /// (the bench leaves such a case out and says so).
 pub fn fifo_spinners(c: &RunConfig) -> Result<(), ConfigError> {
-    if c.rt.fifo_priority.is_some()
-        && c.wake == WakeMode::Spin
-        && c.mode == ClockMode::Realtime
-        && c.placement() != Placement::Os
-    {
+    if c.rt.fifo_priority.is_some() && c.spinners_share_a_core() {
         return Err(out_of_range(
             "wake",
             "spin",

@@ -127,6 +127,18 @@ fn nobody_can_run(setpriv: &std::path::Path) -> bool {
     ok
 }
 
+/// The supervisor run by `setpriv` as `nobody`, with the capabilities `caps` (setpriv's
+/// `--inh-caps`/`--ambient-caps` arguments; none: `--inh-caps=-all`).
+fn supervisor_as_nobody(setpriv: &std::path::Path, caps: &[&str]) -> std::process::Command {
+    let mut cmd = std::process::Command::new(setpriv);
+    cmd.args(["--reuid=65534", "--regid=65534", "--clear-groups"]);
+    if caps.is_empty() {
+        cmd.arg("--inh-caps=-all");
+    }
+    cmd.args(caps).arg(bin("supervisor"));
+    cmd
+}
+
 /// The executable `name` on `PATH`.
 fn which(name: &str) -> Result<std::path::PathBuf, ()> {
     let path = std::env::var_os("PATH").ok_or(())?;
@@ -153,14 +165,7 @@ fn as_an_ordinary_user_rt_priority_and_mlockall_without_their_permission_are_ref
     let dir = scratch("unprivileged");
     // As `nobody`, with no capability and the default limits of 0.
     let as_nobody = |args: &[&str]| {
-        std::process::Command::new(&setpriv)
-            .args([
-                "--reuid=65534",
-                "--regid=65534",
-                "--clear-groups",
-                "--inh-caps=-all",
-            ])
-            .arg(bin("supervisor"))
+        supervisor_as_nobody(&setpriv, &[])
             .args(args)
             .env_remove("RUST_LOG")
             .output()
@@ -225,14 +230,7 @@ fn as_an_ordinary_user_a_default_real_time_run_takes_the_normal_class_and_says_w
     let dir = nobody_dir("normal-class");
     let out = dir.join("run");
     let id = run_id("normal-class");
-    let r = std::process::Command::new(&setpriv)
-        .args([
-            "--reuid=65534",
-            "--regid=65534",
-            "--clear-groups",
-            "--inh-caps=-all",
-        ])
-        .arg(bin("supervisor"))
+    let r = supervisor_as_nobody(&setpriv, &[])
         .args(["run", "--duration", "0.5", "--spares", "0", "--run-id", &id])
         .arg("--out")
         .arg(&out)
@@ -292,34 +290,32 @@ fn as_an_ordinary_user_given_the_two_capabilities_a_real_time_run_works() {
     let dir = nobody_dir("capable");
     let out = dir.join("run");
     let id = run_id("capable");
-    let r = std::process::Command::new(&setpriv)
-        .args([
-            "--reuid=65534",
-            "--regid=65534",
-            "--clear-groups",
+    let r = supervisor_as_nobody(
+        &setpriv,
+        &[
             "--inh-caps=+sys_nice,+ipc_lock",
             "--ambient-caps=+sys_nice,+ipc_lock",
-        ])
-        .arg(bin("supervisor"))
-        .args([
-            "run",
-            "--mode",
-            "lockstep",
-            "--duration",
-            "1",
-            "--rt-priority",
-            "10",
-        ])
-        .args([
-            "--mlockall",
-            "--run-id",
-            &id,
-            "--out",
-            out.to_str().unwrap(),
-        ])
-        .current_dir(&dir)
-        .output()
-        .unwrap();
+        ],
+    )
+    .args([
+        "run",
+        "--mode",
+        "lockstep",
+        "--duration",
+        "1",
+        "--rt-priority",
+        "10",
+    ])
+    .args([
+        "--mlockall",
+        "--run-id",
+        &id,
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .current_dir(&dir)
+    .output()
+    .unwrap();
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(r.status.success(), "{err}");
     // No process was refused its priority or its locked memory.

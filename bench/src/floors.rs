@@ -1,5 +1,6 @@
-//! The machine's floors the stack is judged against: the raw iceoryx2 one-way latency
-//! (a ping-pong with a `bench-pong` child), and the timer (cyclictest, or the built-in
+//! The machine's floors the stack is judged against: the raw one-way latency of a hop
+//! (an iceoryx2 sample and a ring of the run's bells, a ping-pong with a `bench-pong`
+//! child), and the timer (cyclictest, or the built-in
 //! one that, like the plant, never skips a period).
 
 use super::*;
@@ -7,29 +8,30 @@ use super::*;
 /// One side of the ping-pong: receives on `rx`, sends on `tx`.
 pub(super) struct Endpoint {
     tx: services::PubSub<JointState>,
-    tx_event: services::Event,
     sub: iceoryx2::port::subscriber::Subscriber<services::Svc, JointState, ()>,
     publisher: iceoryx2::port::publisher::Publisher<services::Svc, JointState, ()>,
-    listener: iceoryx2::port::listener::Listener<services::Svc>,
-    notifier: iceoryx2::port::notifier::Notifier<services::Svc>,
+    bells: ipc_types::bells::Bells,
+    /// The bell this side sleeps on, and the one it rings
+    rx_bell: ipc_types::bells::Wake,
+    tx_bell: ipc_types::bells::Wake,
     _node: services::StackNode,
 }
 
 impl Endpoint {
     fn open(run_id: &str, role: &str, rx: PingPong, tx: PingPong) -> anyhow::Result<Self> {
         let node = services::node(run_id, role)?;
-        let (rx_svc, rx_event) = services::ping_pong(&node, run_id, rx)?;
-        let (tx_svc, tx_event) = services::ping_pong(&node, run_id, tx)?;
+        let rx_svc = services::ping_pong(&node, run_id, rx)?;
+        let tx_svc = services::ping_pong(&node, run_id, tx)?;
         Ok(Endpoint {
             sub: rx_svc
                 .subscriber_builder()
                 .create()
                 .map_err(|e| IpcError::new("bench subscriber", e))?,
             publisher: services::publisher(&tx_svc, "bench")?,
-            listener: services::listener(&rx_event, "bench")?,
-            notifier: services::notifier(&tx_event, "bench")?,
+            bells: ipc_types::bells::Bells::open(run_id)?,
+            rx_bell: rx.bell(),
+            tx_bell: tx.bell(),
             tx: tx_svc,
-            tx_event,
             _node: node,
         })
     }
@@ -44,7 +46,8 @@ pub fn pong(
 ) -> anyhow::Result<()> {
     let e = Endpoint::open(run_id, "bench-pong", PingPong::Ping, PingPong::Pong)?;
     like_the_plant(cpu);
-    let (sub, publisher, listener, notifier) = (&e.sub, &e.publisher, &e.listener, &e.notifier);
+    let (sub, publisher) = (&e.sub, &e.publisher);
+    let (mine, theirs) = (e.bells.bell(e.rx_bell), e.bells.bell(e.tx_bell));
     let waiter = Waiter::new(wake, spin_budget_us);
     let mut loans = 0;
     let started = Instant::now();
@@ -57,7 +60,7 @@ pub fn pong(
             }
             services::send(publisher, msg, &mut loans)?;
             if waiter.notifies() {
-                let _ = notifier.notify();
+                theirs.ring();
             }
             continue;
         }
@@ -66,7 +69,7 @@ pub fn pong(
         {
             return Ok(());
         }
-        waiter.wait(listener, || sub.has_samples().unwrap_or(true), u64::MAX);
+        waiter.wait(mine, || sub.has_samples().unwrap_or(true), u64::MAX);
     }
 }
 
@@ -86,7 +89,8 @@ pub(super) fn ipc_floor(
     cpu: Option<usize>,
 ) -> anyhow::Result<Hop> {
     let e = Endpoint::open(run_id, "bench-ping", PingPong::Pong, PingPong::Ping)?;
-    let (sub, publisher, listener, notifier) = (&e.sub, &e.publisher, &e.listener, &e.notifier);
+    let (sub, publisher) = (&e.sub, &e.publisher);
+    let (mine, theirs) = (e.bells.bell(e.rx_bell), e.bells.bell(e.tx_bell));
     let me = std::env::current_exe()?;
     // The stack's own child handle: the pong process is stopped on every path out.
     let mut kids = runtime::stack::children::Children::default();
@@ -107,10 +111,8 @@ pub(super) fn ipc_floor(
     }
     kids.spawn("bench-pong", &me, &pong_args, Path::new("/dev/null"), None)?;
     let t0 = Instant::now();
-    // Connected when the pong process subscribes to pings and listens for their events.
-    while e.tx.dynamic_config().number_of_subscribers() == 0
-        || e.tx_event.dynamic_config().number_of_listeners() == 0
-    {
+    // Connected when the pong process subscribes to pings (it opens the bells first).
+    while e.tx.dynamic_config().number_of_subscribers() == 0 {
         if t0.elapsed() > Duration::from_secs(10) {
             bail!("the pong process did not connect within 10 s");
         }
@@ -130,7 +132,7 @@ pub(super) fn ipc_floor(
         msg.publish_ns = sent;
         services::send(publisher, msg, &mut loans)?;
         if waiter.notifies() {
-            let _ = notifier.notify();
+            theirs.ring();
         }
         let deadline = sent + 1_000_000_000;
         loop {
@@ -144,13 +146,13 @@ pub(super) fn ipc_floor(
             if now_ns() > deadline {
                 bail!("no pong for ping {i} within 1 s");
             }
-            waiter.wait(listener, || sub.has_samples().unwrap_or(true), deadline);
+            waiter.wait(mine, || sub.has_samples().unwrap_or(true), deadline);
         }
     }
     let mut stop = JointState::ZERO;
     stop.seq = u64::MAX;
     services::send(publisher, stop, &mut loans)?;
-    let _ = notifier.notify();
+    theirs.ring();
     kids.finish(Duration::from_secs(5));
     Ok(hop)
 }

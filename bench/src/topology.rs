@@ -11,11 +11,12 @@
 //! machine; the stack's misses beyond them are what the stack adds.
 
 use anyhow::{bail, Context};
+use ipc_types::bells::{Bells, Wake};
 use ipc_types::config::{RunConfig, ValidConfig};
 use ipc_types::messages::*;
 use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
-use ipc_types::services::{self, Wake};
+use ipc_types::services;
 use ipc_types::wait::Waiter;
 use runtime::misses::MissBursts;
 use runtime::stack::children::Children;
@@ -66,9 +67,7 @@ struct TimerIo {
     _node: services::StackNode,
     publisher: iceoryx2::port::publisher::Publisher<services::Svc, JointState, ()>,
     commands: Sub<PlantCommand>,
-    wake_relays: iceoryx2::port::notifier::Notifier<services::Svc>,
-    wake_gate: iceoryx2::port::notifier::Notifier<services::Svc>,
-    listener: iceoryx2::port::listener::Listener<services::Svc>,
+    bells: Bells,
     waiter: Waiter,
 }
 
@@ -82,24 +81,13 @@ impl TimerIo {
             services::PLANT_COMMAND_BUFFER,
             "topology timer",
         )?;
-        let wake_relays = services::notifier(
-            &services::wake(&node, run, Wake::Controllers)?,
-            "topology relay",
-        )?;
-        let wake_gate = services::notifier(
-            &services::wake(&node, run, Wake::Supervisor)?,
-            "topology gate",
-        )?;
-        let listener =
-            services::listener(&services::wake(&node, run, Wake::Plant)?, "topology timer")?;
+        let bells = Bells::open(run)?;
         let waiter = Waiter::from_config(cfg);
         Ok(TimerIo {
             _node: node,
             publisher,
             commands,
-            wake_relays,
-            wake_gate,
-            listener,
+            bells,
             waiter,
         })
     }
@@ -123,7 +111,7 @@ impl TimerIo {
                 return Ok(got);
             }
             self.waiter.wait(
-                &self.listener,
+                self.bells.bell(Wake::Plant),
                 || commands.has_samples().unwrap_or(true),
                 until,
             );
@@ -184,10 +172,10 @@ fn timer_periods(cfg: &RunConfig, io: &TimerIo, start_ns: u64) -> anyhow::Result
         if waiter.notifies() {
             let w = cfg.state_wakes(deadline, s.publish_ns, k == periods);
             if w.controllers {
-                let _ = io.wake_relays.notify();
+                io.bells.ring(Wake::Controllers);
             }
             if w.supervisor {
-                let _ = io.wake_gate.notify();
+                io.bells.ring(Wake::Supervisor);
             }
         }
         if k == periods {
@@ -230,14 +218,7 @@ fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
         "topology relay",
     )?;
     let publisher = services::publisher(&services::commands(&node, run)?, "topology relay")?;
-    let wake_gate = services::notifier(
-        &services::wake(&node, run, Wake::Supervisor)?,
-        "topology relay",
-    )?;
-    let listener = services::listener(
-        &services::wake(&node, run, Wake::Controllers)?,
-        "topology relay",
-    )?;
+    let bells = Bells::open(run)?;
     let waiter = Waiter::from_config(cfg);
     let started = Instant::now();
     loop {
@@ -249,7 +230,11 @@ fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
             if signals::termination_requested() || started.elapsed() > Duration::from_secs(600) {
                 return Ok(());
             }
-            waiter.wait(&listener, || states.has_samples().unwrap_or(true), u64::MAX);
+            waiter.wait(
+                bells.bell(Wake::Controllers),
+                || states.has_samples().unwrap_or(true),
+                u64::MAX,
+            );
             continue;
         };
         if s.is_final() {
@@ -271,7 +256,7 @@ fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
         };
         services::send(&publisher, c, &mut 0)?;
         if waiter.notifies() {
-            let _ = wake_gate.notify();
+            bells.ring(Wake::Supervisor);
         }
     }
 }
@@ -288,17 +273,11 @@ pub fn run(cfg: &ValidConfig, dir: &Path) -> anyhow::Result<TopologyResult> {
     let state_svc = services::state(&node, run)?;
     let cmd_svc = services::commands(&node, run)?;
     let plant_svc = services::plant_command(&node, run)?;
-    let wake_relays = services::wake(&node, run, Wake::Controllers)?;
-    let wake_timer = services::wake(&node, run, Wake::Plant)?;
+    let (bells, _) = Bells::fresh(run)?;
     let to_timer = services::publisher(&plant_svc, "topology gate")?;
     let states = services::subscriber(&state_svc, services::STATE_BUFFER, "topology gate state")?;
     let commands =
         services::subscriber(&cmd_svc, services::COMMAND_BUFFER, "topology gate command")?;
-    let notify_timer = services::notifier(&wake_timer, "topology gate")?;
-    let listener = services::listener(
-        &services::wake(&node, run, Wake::Supervisor)?,
-        "topology gate",
-    )?;
 
     // The stack's own child handle: every child is stopped on every path out of here.
     let me = std::env::current_exe()?;
@@ -326,8 +305,8 @@ pub fn run(cfg: &ValidConfig, dir: &Path) -> anyhow::Result<TopologyResult> {
     gate(
         cfg,
         &mut kids,
-        (&state_svc, &cmd_svc, &plant_svc, &wake_relays, &wake_timer),
-        (&states, &commands, &to_timer, &notify_timer, &listener),
+        (&state_svc, &cmd_svc, &plant_svc),
+        (&states, &commands, &to_timer, &bells),
     )?;
     // The timer prints its result and exits; the relays are stopped.
     let timer = kids.wait_for("topology-timer-0", Duration::from_secs(10));
@@ -350,24 +329,20 @@ pub fn run(cfg: &ValidConfig, dir: &Path) -> anyhow::Result<TopologyResult> {
 
 type Sub<T> = iceoryx2::port::subscriber::Subscriber<services::Svc, T, ()>;
 
-/// The gate's services: states, commands, plant commands, the relays' and the timer's
-/// wake-ups.
+/// The gate's services: states, commands, plant commands.
 type GateServices<'a> = (
     &'a services::PubSub<JointState>,
     &'a services::PubSub<VoltageCommand>,
     &'a services::PubSub<PlantCommand>,
-    &'a services::Event,
-    &'a services::Event,
 );
 
-/// The gate's ports: states and commands in, plant commands out, the timer's notifier,
-/// its own listener.
+/// The gate's ports: states and commands in, plant commands out, the run's bells (the
+/// timer's to ring, its own to sleep on).
 type GatePorts<'a> = (
     &'a Sub<JointState>,
     &'a Sub<VoltageCommand>,
     &'a iceoryx2::port::publisher::Publisher<services::Svc, PlantCommand, ()>,
-    &'a iceoryx2::port::notifier::Notifier<services::Svc>,
-    &'a iceoryx2::port::listener::Listener<services::Svc>,
+    &'a Bells,
 );
 
 fn gate(
@@ -376,13 +351,13 @@ fn gate(
     svcs: GateServices<'_>,
     ports: GatePorts<'_>,
 ) -> anyhow::Result<()> {
-    let (_, _, to_timer, notify_timer, _) = ports;
+    let (_, _, to_timer, bells) = ports;
     wait_connected(cfg, kids, svcs)?;
     let start_ns = now_ns() + 20_000_000;
     let mut start = PlantCommand::new(PlantKind::Start);
     start.start_ns = start_ns;
     services::send(to_timer, start, &mut 0)?;
-    let _ = notify_timer.notify();
+    bells.ring(Wake::Plant);
     for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Supervisor) {
         ipc_types::alarm!("bench-topo gate: warning: {w}");
     }
@@ -396,15 +371,13 @@ fn wait_connected(
     svcs: GateServices<'_>,
 ) -> anyhow::Result<()> {
     use iceoryx2::prelude::PortFactory as _;
-    let (state_svc, cmd_svc, plant_svc, wake_relays, wake_timer) = svcs;
+    let (state_svc, cmd_svc, plant_svc) = svcs;
     let n = cfg.joints();
     let t0 = Instant::now();
     while !(state_svc.dynamic_config().number_of_publishers() == 1
         && state_svc.dynamic_config().number_of_subscribers() > n
         && cmd_svc.dynamic_config().number_of_publishers() >= n
-        && plant_svc.dynamic_config().number_of_subscribers() >= 1
-        && wake_relays.dynamic_config().number_of_listeners() >= n
-        && wake_timer.dynamic_config().number_of_listeners() >= 1)
+        && plant_svc.dynamic_config().number_of_subscribers() >= 1)
     {
         if let Some(exit) = kids.exited() {
             bail!("a topology process exited during start-up: {exit}");
@@ -473,7 +446,7 @@ fn gate_periods(
     ports: GatePorts<'_>,
     start_ns: u64,
 ) -> anyhow::Result<()> {
-    let (states, commands, to_timer, notify_timer, listener) = ports;
+    let (states, commands, to_timer, bells) = ports;
     let n = cfg.joints();
     let waiter = Waiter::from_config(cfg);
     let period = cfg.period_ns();
@@ -489,7 +462,7 @@ fn gate_periods(
         pc.publish_ns = now_ns();
         services::send(to_timer, pc, &mut 0)?;
         if waiter.notifies() {
-            let _ = notify_timer.notify();
+            bells.ring(Wake::Plant);
         }
         Ok(())
     };
@@ -506,7 +479,7 @@ fn gate_periods(
         if finished {
             // The timer waits for this before it drops its publisher.
             services::send(to_timer, PlantCommand::new(PlantKind::Stop), &mut 0)?;
-            let _ = notify_timer.notify();
+            bells.ring(Wake::Plant);
             return Ok(());
         }
         if let Some((seq, by)) = p.open {
@@ -528,7 +501,7 @@ fn gate_periods(
             }
         };
         waiter.wait(
-            listener,
+            bells.bell(Wake::Supervisor),
             || states.has_samples().unwrap_or(true) || commands.has_samples().unwrap_or(true),
             until.min(now + 50_000_000),
         );

@@ -146,14 +146,14 @@ pub enum ClockMode {
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum WakeMode {
-    /// Sleep on an iceoryx2 event until the writer notifies (no CPU while idle; one
-    /// wake-up costs 5–25 µs here).
+    /// Sleep on the run's bell (a futex in shared memory) until the writer rings it
+    /// (no CPU while idle; one wake-up costs about 4–8 µs here).
     Blocking,
     /// Spin for `spin_budget_us` first, then block; the realtime plant also sleeps only
     /// until `spin_budget_us` before its deadline and spins the rest.
     Spin,
-    /// Busy-poll, never sleep (one core per process while the run lasts; writers skip
-    /// the event notification). The realtime plant spins on the clock to its deadlines.
+    /// Busy-poll, never sleep (one core per process while the run lasts; writers do not
+    /// ring the bells). The realtime plant spins on the clock to its deadlines.
     Poll,
 }
 
@@ -173,12 +173,13 @@ pub enum Placement {
     /// wake-up instead of an inter-processor interrupt to a vCPU that may be halted.
     /// Measured on this VM: loop p50 ≈ 70 µs against ≈ 90–120 µs spread (BENCHMARKS.md).
     OneCore,
-    /// The plant and the supervisor on the machine's last core, the controllers on the
-    /// one before it (one core: all on it): at high rates the chain's work no longer
-    /// fits one core's period, and the controllers' compute runs beside the plant's
-    /// integration. Measured on this VM at 10 kHz under SCHED_FIFO (3 alternated
-    /// rounds): loop p50 32 µs against 48 µs on one core, misses 0.25–0.59 % against
-    /// 0.37–7.0 %; at 1 kHz one core is better (p50 63–88 against 92–102 µs).
+    /// The plant and the supervisor on the machine's last core, the controllers of the
+    /// even joints on the one before it and those of the odd joints beside the plant
+    /// (one core: all on it): at high rates the chain's work no longer fits one core's
+    /// period, and while the controllers compute, the plant and the supervisor sleep.
+    /// Measured on this VM at 10 kHz under SCHED_FIFO with the bells (6 alternated 3-s
+    /// runs): loop p50 24.6–30.9 µs against 26.5–37.2 µs with both controllers on the
+    /// other core and 32.8–36.4 µs on one core; at 1 kHz one core is better.
     Split,
     /// Let the OS scheduler place and move the processes.
     Os,

@@ -152,8 +152,9 @@ struct Io {
     waiter: Waiter,
     states: iceoryx2::port::subscriber::Subscriber<services::Svc, JointState, ()>,
     publisher: iceoryx2::port::publisher::Publisher<services::Svc, VoltageCommand, ()>,
-    wake_supervisor: iceoryx2::port::notifier::Notifier<services::Svc>,
-    listener: iceoryx2::port::listener::Listener<services::Svc>,
+    /// The run's doorbells: the controller sleeps on the controllers' bell and rings
+    /// the supervisor's
+    bells: ipc_types::bells::Bells,
     roster: iceoryx2::port::subscriber::Subscriber<services::Svc, Roster, ()>,
     leader: Option<iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>>,
 }
@@ -180,12 +181,7 @@ impl Io {
             "state",
         )?;
         let publisher = services::publisher(&services::commands(&node, run)?, "command")?;
-        let wake_supervisor =
-            services::notifier(&services::wake(&node, run, Wake::Supervisor)?, "supervisor")?;
-        let listener = services::listener(
-            &services::wake(&node, run, Wake::Controllers)?,
-            "controller",
-        )?;
+        let bells = ipc_types::bells::Bells::open(run)?;
         let roster = services::roster(&node, run)?
             .subscriber_builder()
             .create()
@@ -205,8 +201,7 @@ impl Io {
             waiter: Waiter::from_config(cfg),
             states,
             publisher,
-            wake_supervisor,
-            listener,
+            bells,
             roster,
             leader,
         })
@@ -225,7 +220,7 @@ impl Io {
         if newest.is_none() && !signals::termination_requested() {
             let states = &self.states;
             self.waiter.wait(
-                &self.listener,
+                self.bells.bell(Wake::Controllers),
                 || states.has_samples().unwrap_or(true),
                 u64::MAX,
             );
@@ -336,7 +331,7 @@ impl<'a> Loop<'a> {
             io.send(*c, &self.role.key, &mut self.loan_allocations)?;
         }
         if io.waiter.notifies() {
-            let _ = io.wake_supervisor.notify();
+            io.bells.ring(Wake::Supervisor);
         }
         self.counters.answered += 1;
         inject::spin_if_due(self.role.inject, self.counters.answered);

@@ -423,7 +423,7 @@ pub struct StackArgs {
     /// fault a run (they are always counted and reported).
     #[arg(long)]
     pub max_miss_fraction: Option<f64>,
-    /// How every process waits for messages: `blocking` (iceoryx2 events), `spin` (spin
+    /// How every process waits for messages: `blocking` (a futex doorbell), `spin` (spin
     /// for --spin-budget-us, then block) or `poll` (busy polling: a core per process).
     #[arg(long, value_enum, default_value_t = defaults::WAKE)]
     pub wake: WakeMode,
@@ -442,7 +442,8 @@ pub struct StackArgs {
     /// Where processes without a --cpu-* flag run: `one-core` (all on the machine's last
     /// core: each wake-up of the period's chain stays local, which measured best on a
     /// small VM, see BENCHMARKS.md), `split` (the plant and the supervisor on the last
-    /// core, the controllers on the one before: better from 5 kHz), `os` (the scheduler
+    /// core, the even joints' controllers on the one before, the odd joints' beside the
+    /// plant: better from 5 kHz), `os` (the scheduler
     /// places them), or `auto` (`one-core` below 5 kHz, `split` from it, but `os` in
     /// lockstep and with --wake poll).
     #[arg(long, value_enum, default_value_t = defaults::PLACEMENT)]

@@ -9,7 +9,9 @@
 //! - [`auth`]: the per-process keys and the tags that authenticate every command.
 //! - [`run_files`]: the columns of a run's text files that other crates read, and
 //!   their readers.
-//! - [`wait`]: the one wait primitive of every process (a listener with a deadline).
+//! - [`bells`]: the run's doorbells, a futex per reader in one shared page: how a
+//!   writer wakes its reader.
+//! - [`wait`]: the one wait primitive of every process (a bell with a deadline).
 //! - [`os`]: what each process needs from the OS — monotonic time, termination
 //!   signals, real-time set-up, the allocation counter, and output that never panics
 //!   ([`say!`], [`tell!`]).
@@ -20,6 +22,7 @@
 // the model and the laws build without IPC); re-exported under their old paths.
 pub use edrm_config::{config, params, presets, MAX_JOINTS};
 pub mod auth;
+pub mod bells;
 pub mod messages;
 pub mod os;
 pub mod run_files;

@@ -13,7 +13,9 @@
 //! | `edrm/<run>/telemetry` | pub-sub [`Telemetry`] (history 1) | the supervisor's record writer (max 1) | `supervisor top`, any viewer |
 //! | `edrm/<run>/events` | pub-sub [`EventMessage`] (history [`EVENT_HISTORY`]) | the supervisor's record writer (max 1) | `supervisor top`, any viewer |
 //! | `edrm/<run>/control` | request-response | `supervisor swap`/`status` | supervisor (one server) |
-//! | `edrm/<run>/wake/{controllers,supervisor,plant}` | event | the writer of the data above | its reader |
+//!
+//! The writers wake their readers through the run's doorbells, a page of futexes beside
+//! these services ([`crate::bells`]), not through iceoryx2 events.
 //!
 //! Settings, against iceoryx2's defaults (buffer 2, safe overflow, no history): safe
 //! overflow stays on everywhere, so a slow reader can never block a writer in the loop;
@@ -30,7 +32,7 @@ use crate::messages::{
 };
 use crate::MAX_JOINTS;
 use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::{event, publish_subscribe};
+use iceoryx2::service::port_factory::publish_subscribe;
 
 /// Shared memory a run takes with no controller process [bytes]: the plant's and the
 /// supervisor's segments and the services' (measured with iceoryx2 0.10, the apparent
@@ -67,8 +69,6 @@ pub type Svc = ipc::Service;
 pub type StackNode = Node<Svc>;
 /// Pub-sub service of `T`.
 pub type PubSub<T> = publish_subscribe::PortFactory<Svc, T, ()>;
-/// Event service.
-pub type Event = event::PortFactory<Svc>;
 
 /// States buffered per subscriber: 256 periods (256 ms at 1 kHz) of stall before a
 /// reader loses one.
@@ -320,32 +320,8 @@ pub fn running_stacks() -> Result<Vec<String>, IpcError> {
     Ok(ids)
 }
 
-/// Which process a wake-up event service wakes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Wake {
-    /// The controllers, when a state was published.
-    Controllers,
-    /// The supervisor, when a state or a command was published.
-    Supervisor,
-    /// The plant, when a plant command was published.
-    Plant,
-}
-
-/// The event service that wakes `who`.
-pub fn wake(node: &StackNode, run_id: &str, who: Wake) -> Result<Event, IpcError> {
-    let leaf = match who {
-        Wake::Controllers => "wake/controllers",
-        Wake::Supervisor => "wake/supervisor",
-        Wake::Plant => "wake/plant",
-    };
-    node.service_builder(&name(run_id, leaf)?)
-        .event()
-        .max_notifiers(MAX_COMMAND_PUBLISHERS + 2)
-        .max_listeners(MAX_COMMAND_PUBLISHERS + 4)
-        .max_nodes(MAX_NODES)
-        .open_or_create()
-        .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, leaf)), e))
-}
+/// Which process a bell wakes (the bells are not iceoryx2 services: [`crate::bells`]).
+pub use crate::bells::Wake;
 
 /// The open files a stack process may need: measured, a supervisor of 8 joints holds
 /// 74 descriptors (iceoryx2 keeps one or more per port and event), a 2-joint one with
@@ -390,12 +366,14 @@ pub struct Leftovers {
     pub services: Vec<String>,
     /// Nodes of the run that still exist, as `name (alive|dead|...)`
     pub nodes: Vec<String>,
+    /// The run's page of bells, if it still exists
+    pub bells: Option<std::path::PathBuf>,
 }
 
 impl Leftovers {
     /// True when nothing of the run remains.
     pub fn is_empty(&self) -> bool {
-        self.services.is_empty() && self.nodes.is_empty()
+        self.services.is_empty() && self.nodes.is_empty() && self.bells.is_none()
     }
 }
 
@@ -430,6 +408,7 @@ pub fn leftovers(run_id: &str) -> Result<Leftovers, IpcError> {
         CallbackProgression::Continue
     })
     .map_err(|e| IpcError::new("listing iceoryx2 nodes", e))?;
+    out.bells = crate::bells::leftover(run_id);
     Ok(out)
 }
 
@@ -513,26 +492,6 @@ pub fn publisher<T: std::fmt::Debug + ZeroCopySend>(
         .map_err(|e| IpcError::new(format!("creating the {what} publisher"), e))
 }
 
-/// A notifier on `svc`; an error names `what` it is for.
-pub fn notifier(
-    svc: &Event,
-    what: &str,
-) -> Result<iceoryx2::port::notifier::Notifier<Svc>, IpcError> {
-    svc.notifier_builder()
-        .create()
-        .map_err(|e| IpcError::new(format!("creating the {what} notifier"), e))
-}
-
-/// A listener on `svc`; an error names `what` it is for.
-pub fn listener(
-    svc: &Event,
-    what: &str,
-) -> Result<iceoryx2::port::listener::Listener<Svc>, IpcError> {
-    svc.listener_builder()
-        .create()
-        .map_err(|e| IpcError::new(format!("creating the {what} listener"), e))
-}
-
 /// Sends `value` on `publisher` (loan, write, send) and adds to `loan_allocations` the
 /// heap allocations the loan made: iceoryx2 0.10 allocates one `Rc` per loaned sample
 /// (`ChunkMutSharedState::new`), the only allocation left in the stack's loops. Counting
@@ -564,19 +523,29 @@ pub enum PingPong {
     Pong,
 }
 
+impl PingPong {
+    /// The bell that wakes this direction's reader (the run's bells, borrowed).
+    pub fn bell(self) -> Wake {
+        match self {
+            PingPong::Ping => Wake::Controllers,
+            PingPong::Pong => Wake::Supervisor,
+        }
+    }
+}
+
 /// The benchmark's raw iceoryx2 ping-pong channel: the stack's own state layout and QoS,
-/// so the floor it measures is the floor of one stack hop.
+/// and its reader woken by [`PingPong::bell`], so the floor it measures is the floor of
+/// one stack hop.
 pub fn ping_pong(
     node: &StackNode,
     run_id: &str,
     dir: PingPong,
-) -> Result<(PubSub<JointState>, Event), IpcError> {
+) -> Result<PubSub<JointState>, IpcError> {
     let leaf = match dir {
         PingPong::Ping => "bench/ping",
         PingPong::Pong => "bench/pong",
     };
-    let data = node
-        .service_builder(&name(run_id, leaf)?)
+    node.service_builder(&name(run_id, leaf)?)
         .publish_subscribe::<JointState>()
         .max_publishers(1)
         .max_subscribers(1)
@@ -584,12 +553,5 @@ pub fn ping_pong(
         .history_size(0)
         .enable_safe_overflow(true)
         .open_or_create()
-        .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, leaf)), e))?;
-    let ev_leaf = format!("{leaf}/wake");
-    let event = node
-        .service_builder(&name(run_id, &ev_leaf)?)
-        .event()
-        .open_or_create()
-        .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, &ev_leaf)), e))?;
-    Ok((data, event))
+        .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, leaf)), e))
 }

@@ -167,9 +167,11 @@ struct Io {
     key: ipc_types::auth::Key,
     publisher: iceoryx2::port::publisher::Publisher<services::Svc, JointState, ()>,
     commands: iceoryx2::port::subscriber::Subscriber<services::Svc, PlantCommand, ()>,
-    wake_controllers: iceoryx2::port::notifier::Notifier<services::Svc>,
-    wake_supervisor: iceoryx2::port::notifier::Notifier<services::Svc>,
-    listener: iceoryx2::port::listener::Listener<services::Svc>,
+    /// The run's doorbells: the plant sleeps on its own, rings the controllers' and the
+    /// supervisor's
+    bells: ipc_types::bells::Bells,
+    /// Lockstep: a controller that joins is waited for
+    lockstep: bool,
     /// Commands for earlier periods, dropped
     stale: u64,
     /// Commands whose tag did not verify, refused
@@ -195,22 +197,15 @@ impl Io {
             services::PLANT_COMMAND_BUFFER,
             "plant-command",
         )?;
-        let wake_controllers = services::notifier(
-            &services::wake(&node, run, Wake::Controllers)?,
-            "controller",
-        )?;
-        let wake_supervisor =
-            services::notifier(&services::wake(&node, run, Wake::Supervisor)?, "supervisor")?;
-        let listener = services::listener(&services::wake(&node, run, Wake::Plant)?, "plant")?;
+        let bells = ipc_types::bells::Bells::open(run)?;
         Ok(Io {
             node,
             waiter: Waiter::from_config(cfg),
             key: *key,
             publisher,
             commands,
-            wake_controllers,
-            wake_supervisor,
-            listener,
+            bells,
+            lockstep: cfg.mode == ipc_types::config::ClockMode::Lockstep,
             stale: 0,
             forged: 0,
         })
@@ -252,11 +247,11 @@ impl Io {
             if now >= until_ns || signals::termination_requested() {
                 return Ok(None);
             }
-            // Wake on the supervisor's event (or spin, or poll); the waiter also returns
+            // Wake on the supervisor's ring (or spin, or poll); the waiter also returns
             // at the deadline and every 100 ms, to notice termination requests.
             let commands = &self.commands;
             self.waiter.wait(
-                &self.listener,
+                self.bells.bell(Wake::Plant),
                 || commands.has_samples().unwrap_or(true),
                 until_ns,
             );
@@ -265,6 +260,10 @@ impl Io {
                 // and hand them its sample (history 1) — in lockstep a new shadow's
                 // answer to it is what the loop waits for.
                 let _ = self.publisher.update_connections();
+                if self.lockstep {
+                    // ... and wake it now, not at its next 100-ms look.
+                    self.bells.ring(Wake::Controllers);
+                }
             }
         }
     }
@@ -290,10 +289,10 @@ impl Io {
         if self.waiter.notifies() {
             let w = cfg.state_wakes(state.deadline_ns, state.publish_ns, last);
             if w.controllers {
-                let _ = self.wake_controllers.notify();
+                self.bells.ring(Wake::Controllers);
             }
             if w.supervisor {
-                let _ = self.wake_supervisor.notify();
+                self.bells.ring(Wake::Supervisor);
             }
         }
         Ok(())

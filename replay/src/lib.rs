@@ -239,8 +239,9 @@ struct Io {
     node: services::StackNode,
     state_pub: iceoryx2::port::publisher::Publisher<services::Svc, JointState, ()>,
     commands: iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>,
-    wake_controllers: iceoryx2::port::notifier::Notifier<services::Svc>,
-    listener: iceoryx2::port::listener::Listener<services::Svc>,
+    /// The run's doorbells, fresh: the replay rings the candidate's and sleeps on the
+    /// supervisor's
+    bells: ipc_types::bells::Bells,
     waiter: ipc_types::wait::Waiter,
     loans: u64,
 }
@@ -255,18 +256,12 @@ impl Io {
             services::COMMAND_BUFFER,
             "command",
         )?;
-        let wake_controllers = services::notifier(
-            &services::wake(&node, run, Wake::Controllers)?,
-            "controller",
-        )?;
-        let listener =
-            services::listener(&services::wake(&node, run, Wake::Supervisor)?, "supervisor")?;
+        let (bells, _) = ipc_types::bells::Bells::fresh(run)?;
         Ok(Io {
             node,
             state_pub,
             commands,
-            wake_controllers,
-            listener,
+            bells,
             waiter: ipc_types::wait::Waiter::from_config(cfg),
             loans: 0,
         })
@@ -281,7 +276,7 @@ impl Io {
     /// Publishes `s` and wakes the candidate.
     fn play(&mut self, s: JointState) -> anyhow::Result<()> {
         services::send(&self.state_pub, s, &mut self.loans).context("publishing a state")?;
-        let _ = self.wake_controllers.notify();
+        self.bells.ring(Wake::Controllers);
         Ok(())
     }
 
@@ -320,7 +315,7 @@ impl Io {
             let _ = self.state_pub.update_connections();
             let commands = &self.commands;
             self.waiter.wait(
-                &self.listener,
+                self.bells.bell(Wake::Supervisor),
                 || commands.has_samples().unwrap_or(true),
                 now_ns() + 5_000_000,
             );

@@ -33,10 +33,7 @@ pub fn rogue(run_id: &str, joint: u32, ms: u64) -> anyhow::Result<u64> {
     let node = services::node(run_id, &format!("rogue-{}", std::process::id()))?;
     let states = services::subscriber(&services::state(&node, run_id)?, 64, "rogue state")?;
     let publisher = services::publisher(&services::commands(&node, run_id)?, "rogue command")?;
-    let wake = services::notifier(
-        &services::wake(&node, run_id, services::Wake::Supervisor)?,
-        "rogue supervisor",
-    )?;
+    let bells = ipc_types::bells::Bells::open(run_id)?;
     let until = Instant::now() + Duration::from_millis(ms);
     let mut rng = SplitMix64::new(u64::from(std::process::id()));
     let mut sent = 0u64;
@@ -62,7 +59,7 @@ pub fn rogue(run_id: &str, joint: u32, ms: u64) -> anyhow::Result<u64> {
             sent += 1;
         }
         if busy {
-            let _ = wake.notify();
+            bells.ring(ipc_types::bells::Wake::Supervisor);
         } else {
             std::thread::sleep(Duration::from_micros(200));
         }

@@ -12,13 +12,18 @@ pub fn now_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// The timespec of `t_ns` [ns].
+pub fn timespec_of_ns(t_ns: u64) -> libc::timespec {
+    libc::timespec {
+        tv_sec: (t_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (t_ns % 1_000_000_000) as libc::c_long,
+    }
+}
+
 /// Sleeps until the absolute `CLOCK_MONOTONIC` time `t_ns` (no drift accumulates, unlike
 /// relative sleeps). Returns early only on a signal, leaving the caller to check why.
 pub fn sleep_until_ns(t_ns: u64) {
-    let ts = libc::timespec {
-        tv_sec: (t_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (t_ns % 1_000_000_000) as libc::c_long,
-    };
+    let ts = timespec_of_ns(t_ns);
     // SAFETY: valid timespec; a null remainder is allowed with TIMER_ABSTIME.
     unsafe {
         libc::clock_nanosleep(

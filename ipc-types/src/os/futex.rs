@@ -1,6 +1,7 @@
-//! A futex ping-pong between this process and a forked child: what one wake-up
-//! between two processes costs on this machine (the bench's wake floor, issue 37; in C,
-//! `../shared/tools/wake-floor.c futex`).
+//! Futexes on shared memory: the wait and wake calls behind the run's doorbells
+//! ([`crate::bells`]), and a ping-pong between this process and a forked child that
+//! measures what one wake-up between two processes costs on this machine (the bench's
+//! wake floor, issue 37; in C, `../shared/tools/wake-floor.c futex`).
 
 use std::sync::atomic::{AtomicU32, Ordering};
 
@@ -12,6 +13,37 @@ struct Word(AtomicU32);
 struct Shared {
     to_child: Word,
     to_parent: Word,
+}
+
+/// Sleeps while `w` holds `seen`, until it is woken, a signal arrives, or the absolute
+/// `CLOCK_MONOTONIC` time `until_ns` passes (an hrtimer: it ends within the machine's
+/// timer floor of the deadline, unlike a socket's `SO_RCVTIMEO`). Returns at once if `w`
+/// no longer holds `seen` (the kernel compares and queues atomically, so a wake-up
+/// between the caller's read of `w` and this call is never lost). `w` must lie in a
+/// shared mapping for another process's [`wake_all`] to reach it.
+pub fn wait_until(w: &AtomicU32, seen: u32, until_ns: u64) {
+    let ts = super::clock::timespec_of_ns(until_ns);
+    // SAFETY: FUTEX_WAIT_BITSET on a valid, aligned u32 with an absolute monotonic
+    // timeout (FUTEX_CLOCK_REALTIME unset) and the match-any bitset; it only reads `w`.
+    unsafe {
+        libc::syscall(
+            libc::SYS_futex,
+            w.as_ptr(),
+            libc::FUTEX_WAIT_BITSET,
+            seen,
+            &ts as *const libc::timespec,
+            std::ptr::null::<u32>(),
+            libc::FUTEX_BITSET_MATCH_ANY,
+        );
+    }
+}
+
+/// Wakes every process sleeping on `w` in [`wait_until`].
+pub fn wake_all(w: &AtomicU32) {
+    // SAFETY: FUTEX_WAKE on a valid, aligned u32; it does not touch the word.
+    unsafe {
+        libc::syscall(libc::SYS_futex, w.as_ptr(), libc::FUTEX_WAKE, i32::MAX);
+    }
 }
 
 fn wait(w: &AtomicU32, seen: u32) {

@@ -49,6 +49,9 @@ pub fn core_of(cfg: &RunConfig, role: Role) -> Option<usize> {
     explicit.or_else(|| match cfg.placement() {
         Placement::OneCore => Some(chain_core()),
         Placement::Split => Some(match role {
+            // Every other controller beside the plant: while the controllers compute,
+            // the plant and the supervisor sleep, so their core is free.
+            Role::Controller(j) if j % 2 == 1 => chain_core(),
             Role::Controller(_) => chain_core().saturating_sub(1),
             Role::Plant | Role::Supervisor => chain_core(),
         }),
@@ -693,20 +696,22 @@ mod tests {
     use crate::config::{ClockMode, LawKind, Scenario};
 
     #[test]
-    fn split_puts_the_controllers_beside_the_plant_and_supervisor_core() {
+    fn split_spreads_the_controllers_over_the_plant_and_supervisor_core_and_the_other() {
         let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
         c.mode = ClockMode::Realtime;
         c.rate_hz = 10_000;
         let last = chain_core();
         assert_eq!(core_of(&c, Role::Plant), Some(last));
         assert_eq!(core_of(&c, Role::Supervisor), Some(last));
-        // On one core everything shares it.
+        // Even joints on the other core, odd ones beside the plant (on one core
+        // everything shares it).
         let before = last.saturating_sub(1);
         assert_eq!(core_of(&c, Role::Controller(0)), Some(before));
-        assert_eq!(core_of(&c, Role::Controller(1)), Some(before));
-        // An explicit core wins; one core below 5 kHz.
-        c.rt.controller_cpus = vec![last];
         assert_eq!(core_of(&c, Role::Controller(1)), Some(last));
+        assert_eq!(core_of(&c, Role::Controller(2)), Some(before));
+        // An explicit core wins; one core below 5 kHz.
+        c.rt.controller_cpus = vec![before];
+        assert_eq!(core_of(&c, Role::Controller(1)), Some(before));
         c.rt.controller_cpus.clear();
         c.rate_hz = 1000;
         assert_eq!(core_of(&c, Role::Controller(0)), Some(last));

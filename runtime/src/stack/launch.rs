@@ -310,9 +310,7 @@ fn wait_connected(
             && ports.roster_svc.dynamic_config().number_of_subscribers() >= controllers
             && ports.state_svc.dynamic_config().number_of_subscribers() > controllers // the controllers and this supervisor
             && ports.cmd_svc.dynamic_config().number_of_publishers() >= controllers
-            && ports.plant_svc.dynamic_config().number_of_subscribers() >= 1
-            && ports.wake_ctrl_svc.dynamic_config().number_of_listeners() >= controllers
-            && ports.wake_plant_svc.dynamic_config().number_of_listeners() >= 1;
+            && ports.plant_svc.dynamic_config().number_of_subscribers() >= 1;
         if ready {
             return Ok(());
         }
@@ -353,6 +351,6 @@ fn send_start(cfg: &ValidConfig, ports: &Ports, key: &Key) -> anyhow::Result<Opt
         .write_payload(start)
         .send()
         .context("sending the start command")?;
-    let _ = ports.wake_plant.notify();
+    ports.bells.ring(ipc_types::bells::Wake::Plant);
     Ok((cfg.mode == ClockMode::Realtime).then_some(start.start_ns))
 }

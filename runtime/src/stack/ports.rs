@@ -2,7 +2,7 @@
 //! the loop, dropped (the node last) when the run's records are written.
 
 use ipc_types::messages::*;
-use ipc_types::services::{self, IpcError, Wake};
+use ipc_types::services::{self, IpcError};
 
 /// The server of the run's control service (`supervisor status`, `swap`).
 pub(super) type ControlServer =
@@ -14,15 +14,14 @@ pub(super) struct Ports {
     pub(super) cmd_svc: services::PubSub<VoltageCommand>,
     pub(super) roster_svc: services::PubSub<Roster>,
     pub(super) plant_svc: services::PubSub<PlantCommand>,
-    pub(super) wake_ctrl_svc: services::Event,
-    pub(super) wake_plant_svc: services::Event,
     pub(super) states: iceoryx2::port::subscriber::Subscriber<services::Svc, JointState, ()>,
     pub(super) commands: iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>,
     pub(super) to_plant: iceoryx2::port::publisher::Publisher<services::Svc, PlantCommand, ()>,
     pub(super) roster: iceoryx2::port::publisher::Publisher<services::Svc, Roster, ()>,
     pub(super) control: ControlServer,
-    pub(super) wake_plant: iceoryx2::port::notifier::Notifier<services::Svc>,
-    pub(super) listener: iceoryx2::port::listener::Listener<services::Svc>,
+    /// The run's doorbells, made fresh at launch: the supervisor sleeps on its own and
+    /// rings the plant's
+    pub(super) bells: ipc_types::bells::Bells,
     pub(super) node: services::StackNode,
 }
 
@@ -37,9 +36,6 @@ pub(super) fn open_ports(run: &str) -> anyhow::Result<Ports> {
     let state_svc = services::state(&node, run)?;
     let cmd_svc = services::commands(&node, run)?;
     let plant_svc = services::plant_command(&node, run)?;
-    let wake_ctrl_svc = services::wake(&node, run, Wake::Controllers)?;
-    let wake_plant_svc = services::wake(&node, run, Wake::Plant)?;
-    let wake_sup_svc = services::wake(&node, run, Wake::Supervisor)?;
     // The plant-command service admits one publisher; taking it first makes the
     // supervisor the only process that can ever drive the plant.
     let to_plant = plant_svc.publisher_builder().create().map_err(|e| {
@@ -66,22 +62,23 @@ pub(super) fn open_ports(run: &str) -> anyhow::Result<Ports> {
         })?;
     let states = services::subscriber(&state_svc, services::STATE_BUFFER, "state")?;
     let commands = services::subscriber(&cmd_svc, services::COMMAND_BUFFER, "command")?;
-    let wake_plant = services::notifier(&wake_plant_svc, "plant")?;
-    let listener = services::listener(&wake_sup_svc, "supervisor")?;
+    // After the services that admit one supervisor per run id: a second supervisor
+    // of a live run never gets this far, so the page replaced here is a dead run's.
+    let (bells, removed) = ipc_types::bells::Bells::fresh(run)?;
+    if removed > 0 {
+        ipc_types::say!("supervisor: removed {removed} page(s) of doorbells left by crashed runs");
+    }
     Ok(Ports {
         state_svc,
         cmd_svc,
         roster_svc,
         plant_svc,
-        wake_ctrl_svc,
-        wake_plant_svc,
         states,
         commands,
         to_plant,
         roster,
         control,
-        wake_plant,
-        listener,
+        bells,
         node,
     })
 }

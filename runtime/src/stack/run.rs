@@ -166,7 +166,7 @@ impl<'a> Loop<'a> {
         if let Ok(s) = self.ports.to_plant.loan_uninit() {
             let _ = s.write_payload(stop).send();
         }
-        let _ = self.ports.wake_plant.notify();
+        self.ports.bells.ring(ipc_types::bells::Wake::Plant);
         let completed = matches!(ending, Ending::Completed);
         let grace = if completed {
             Duration::from_secs(10)
@@ -830,7 +830,7 @@ impl Loop<'_> {
             }));
         }
         if self.waiter.notifies() {
-            let _ = self.ports.wake_plant.notify();
+            self.ports.bells.ring(ipc_types::bells::Wake::Plant);
         }
         if self.cfg.mode == ClockMode::Lockstep {
             // Lockstep: what is due starts at the very state it is due, never a state or
@@ -966,7 +966,7 @@ impl Loop<'_> {
         }
         let p = self.ports;
         self.waiter.wait(
-            &p.listener,
+            p.bells.bell(ipc_types::bells::Wake::Supervisor),
             || p.states.has_samples().unwrap_or(true) || p.commands.has_samples().unwrap_or(true),
             until,
         );

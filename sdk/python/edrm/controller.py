@@ -24,7 +24,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Dict, List, NamedTuple, Optional
 
-from . import auth
+from . import auth, bells
 from .messages import MAX_JOINTS, JointState, Roster, VoltageCommand, law_code
 
 PROTOCOL = 1
@@ -34,6 +34,8 @@ RECENT = 16
 STATE_BUFFER = 256
 COMMAND_BUFFER = 64 * MAX_JOINTS
 MAX_COMMAND_PUBLISHERS = 2 * MAX_JOINTS
+#: The longest single wait [ns], so the loop notices a stop (``wait::MAX_WAIT``).
+WAIT_SLICE_NS = 100_000_000
 
 
 class JointInput(NamedTuple):
@@ -227,24 +229,13 @@ class _Io:
             .open_or_create()
         )
 
-        def wake(leaf):
-            return (
-                node.service_builder(name(leaf))
-                .event()
-                .max_notifiers(MAX_COMMAND_PUBLISHERS + 2)
-                .max_listeners(2 * MAX_JOINTS + 4)
-                .open_or_create()
-            )
-
         self.states = state.subscriber_builder().buffer_size(STATE_BUFFER).create()
         self.publisher = commands.publisher_builder().create()
-        self.wake_supervisor = wake("wake/supervisor").notifier_builder().create()
-        self.listener = wake("wake/controllers").listener_builder().create()
+        self.bells = bells.Bells(run_id)
         self.roster = roster.subscriber_builder().create()
         self.leader = (
             commands.subscriber_builder().buffer_size(COMMAND_BUFFER).create() if shadow else None
         )
-        self.wait_slice = iox2.Duration.from_millis(100)
 
 
 class _Loop:
@@ -332,7 +323,7 @@ class _Loop:
         c.tag = auth.tag_command(self.key, c)
         io.publisher.send_copy(c)
         if notify:
-            io.wake_supervisor.notify()
+            io.bells.ring(bells.SUPERVISOR)
         n["answered"] += 1
 
     def newest_state(self, io: _Io) -> Optional[JointState]:
@@ -349,7 +340,10 @@ class _Loop:
             ctypes.pointer(newest)[0] = s.payload().contents
             del s
         if newest is None and not _stop:
-            io.listener.timed_wait(io.wait_slice)
+            states = io.states
+            io.bells.sleep_until(
+                bells.CONTROLLERS, lambda: states.has_samples(), time.monotonic_ns() + WAIT_SLICE_NS
+            )
         return newest
 
 
@@ -454,4 +448,5 @@ def _start(a, about: Description, build: Callable[[Setup], Law]) -> dict:
             if _interrupted(e) or _stop:
                 break
             raise
+    io.bells.close()
     return lp.counters

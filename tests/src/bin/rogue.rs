@@ -50,10 +50,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cmd_svc = services::commands(&node, &run)?;
     let publisher = services::publisher(&cmd_svc, "rogue command")?;
     let spy = services::subscriber(&cmd_svc, 64, "rogue spy")?;
-    let wake = services::notifier(
-        &services::wake(&node, &run, services::Wake::Supervisor)?,
-        "rogue supervisor",
-    )?;
+    let bells = ipc_types::bells::Bells::open(&run)?;
     let until = Instant::now() + Duration::from_secs_f64(seconds);
     let mut sent = 0u64;
     let mut guess = 0x9e37_79b9_7f4a_7c15u64;
@@ -103,7 +100,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
         }
         if busy {
-            let _ = wake.notify();
+            bells.ring(ipc_types::bells::Wake::Supervisor);
         } else {
             std::thread::sleep(Duration::from_micros(200));
         }

@@ -444,6 +444,14 @@ pub struct FailoverConfig {
     /// joint at a time). 0 starts every controller as a process. Voltage laws only.
     #[serde(default)]
     pub spares: Option<u32>,
+    /// Warm spares kept of each controller executable a joint starts with
+    /// (`joints[i].exec`), as `spares` keeps of the stack's own: a swap to it
+    /// (`supervisor swap --exec`, on any joint), a restart or a standby of a joint that
+    /// runs it takes one. The executable must be written with an SDK (Rust's
+    /// `controller::sdk::run`, Python's `edrm.run`: they speak the spare protocol);
+    /// none: one per joint that starts with it
+    #[serde(default)]
+    pub exec_spares: Option<u32>,
 }
 
 impl Default for FailoverConfig {
@@ -456,6 +464,7 @@ impl Default for FailoverConfig {
             restart: false,
             swap_bump_v: None,
             spares: None,
+            exec_spares: None,
         }
     }
 }
@@ -883,6 +892,30 @@ impl RunConfig {
         self.failover.spares.map_or(self.joints(), |n| n as usize)
     }
 
+    /// The warm spares kept of each controller executable a joint starts with
+    /// (`failover.exec_spares`): the executable, the law it runs (the joint's), how
+    /// many; each executable once, in the order of the joints.
+    pub fn exec_spare_pools(&self) -> Vec<(std::path::PathBuf, LawId, usize)> {
+        if !self.voltage_input() {
+            return Vec::new();
+        }
+        let mut pools: Vec<(std::path::PathBuf, LawId, usize)> = Vec::new();
+        for j in &self.joints {
+            let Some(exe) = &j.exec else { continue };
+            match pools.iter_mut().find(|p| &p.0 == exe) {
+                Some(p) => p.2 += 1,
+                None => pools.push((exe.clone(), j.law.clone(), 1)),
+            }
+        }
+        if let Some(n) = self.failover.exec_spares {
+            for p in &mut pools {
+                p.2 = n as usize;
+            }
+        }
+        pools.retain(|p| p.2 > 0);
+        pools
+    }
+
     /// Number of control periods in the run.
     pub fn periods(&self) -> u64 {
         (self.duration_s * self.rate_hz as f64).round() as u64
@@ -970,6 +1003,33 @@ mod tests {
         assert!(e.contains("rate_hz = 3000"), "{e}");
         c.rate_hz = 10_000;
         c.validate().unwrap();
+    }
+
+    #[test]
+    fn each_executable_a_joint_starts_with_gets_warm_spares_within_the_slots() {
+        let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        assert!(c.exec_spare_pools().is_empty());
+        let pd = LawId::parse("pd").unwrap();
+        let exe = std::path::PathBuf::from("/opt/pd");
+        for j in 0..2 {
+            c.joints[j].exec = Some(exe.clone());
+            c.joints[j].law = pd.clone();
+        }
+        // One per joint that starts with it, each executable once.
+        assert_eq!(c.exec_spare_pools(), [(exe.clone(), pd.clone(), 2)]);
+        c.failover.exec_spares = Some(1);
+        assert_eq!(c.exec_spare_pools(), [(exe.clone(), pd.clone(), 1)]);
+        c.failover.exec_spares = Some(0);
+        assert!(c.exec_spare_pools().is_empty());
+        // With the stack's own spares, at most MAX_JOINTS in all.
+        c.failover.exec_spares = Some(MAX_JOINTS as u32);
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("failover.exec_spares") && e.contains("at most"),
+            "{e}"
+        );
+        c.failover.spares = Some(0);
+        assert!(c.validate().is_ok());
     }
 
     #[test]

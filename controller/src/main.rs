@@ -155,74 +155,15 @@ fn load_and_run(
         })
 }
 
-/// A warm spare's lives: ready, assigned (or not needed), then a shadow like any other;
-/// retired ([`ipc_types::os::signals::RETIRE_SIGNAL`]), ready again, and so on.
+/// A warm spare's lives ([`controller::sdk::spare`]), each a built-in per-joint law.
 fn spare(args: &Args) -> ExitCode {
-    let mut who = format!("controller (spare, instance {})", args.instance_id);
-    match run_spare(args, &mut who) {
-        Ok(Some((c, id))) => controller::sdk::closing(&args.config, id, &who, true, c, None),
-        Ok(None) => {
-            ipc_types::detail!("{who}: not needed (any more); exiting");
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            ipc_types::alarm!("{who}: error: {e:#}");
-            ExitCode::from(2)
-        }
-    }
-}
-
-/// Opens the spare's ports at a low priority, then, for each life, says it is ready,
-/// waits for its assignment and runs it. The last life's counters and instance id when
-/// it ended with the run (or was stopped); `None` when no life is left to report (not
-/// needed, or its last life was retired and reported).
-fn run_spare(
-    args: &Args,
-    who: &mut String,
-) -> anyhow::Result<Option<(process::ControllerCounters, u64)>> {
-    use ipc_types::os::rt;
-    let cfg = RunConfig::load(&args.config)?;
-    let key = ipc_types::auth::inherited_key().map_err(anyhow::Error::msg)?;
-    // Started while the loop runs: its start-up (node, ports, the laws' first run) at
-    // the lowest priority, so it never competes with the chain (SCHED_IDLE where it can
-    // come back from it, else nice 19); back to the default once it only waits.
-    if args.quiet_start {
-        let idle = rt::can_leave_idle() && rt::set_policy(libc::SCHED_IDLE);
-        if !idle {
-            rt::set_nice(19);
-        }
-    }
-    if let Some(w) = rt::lock_memory(&cfg) {
-        ipc_types::alarm!("{who}: warning: {w}");
-    }
-    let spare = process::Spare::open(&cfg, args.instance_id)?;
-    if args.quiet_start && !(rt::set_policy(libc::SCHED_OTHER) && rt::set_nice(0)) {
-        ipc_types::alarm!("{who}: warning: could not return to nice 0 (needs root or CAP_SYS_NICE): it runs at nice 19 once assigned");
-    }
-    ipc_types::os::signals::install_retire();
-    let stop = ipc_types::os::signals::termination_requested;
-    loop {
-        if !ipc_types::spare::say_ready().map_err(anyhow::Error::msg)? {
-            return Ok(None);
-        }
-        let Some(a) =
-            ipc_types::spare::wait_for_assignment(100, stop).map_err(anyhow::Error::msg)?
-        else {
-            return Ok(None);
-        };
-        // A retirement signalled while it waited retires no life (a stray `kill -USR1`
-        // used to end the next life at its first state: the swap that took it got no
-        // answer, issue 36 #7). The supervisor signals only a life it handed out.
-        let _ = ipc_types::os::signals::take_retire();
-        let id = a.instance_id.unwrap_or(args.instance_id);
-        *who = format!("controller (joint {}, instance {id}, a spare)", a.joint);
-        let c = spare_life(&cfg, &spare, key, a, id)?;
-        if !c.retired_to_spare {
-            return Ok(Some((c, id)));
-        }
-        controller::sdk::report(&args.config, id, who, true, c, None);
-        *who = format!("controller (spare, instance {id} retired)");
-    }
+    controller::sdk::spare(
+        &args.config,
+        args.instance_id,
+        args.quiet_start,
+        process::Spare::warm_builtin_laws,
+        spare_life,
+    )
 }
 
 /// One life of a spare: assignment `a` under instance id `id`, run until it ends.
@@ -233,23 +174,24 @@ fn spare_life(
     a: ipc_types::spare::Assignment,
     id: u64,
 ) -> anyhow::Result<process::ControllerCounters> {
-    if !a.law.is_voltage_law() || a.joint >= cfg.joints() {
+    let kind = a.law.builtin().filter(|k| k.is_voltage_law());
+    let Some(kind) = kind.filter(|_| a.joint < cfg.joints()) else {
         anyhow::bail!(
-            "assigned joint {} law {}: a spare runs a per-joint law on a joint of the arm ({} joints)",
+            "assigned joint {} law {}: the stack's spare runs a built-in per-joint law on a joint of the arm ({} joints)",
             a.joint,
-            a.law.name(),
+            a.law,
             cfg.joints()
         );
-    }
+    };
     let cfg = match &a.gains {
         Some(spec) => {
-            controller::law::with_gains(cfg, a.joint, a.law, spec).map_err(anyhow::Error::msg)?
+            controller::law::with_gains(cfg, a.joint, kind, spec).map_err(anyhow::Error::msg)?
         }
         None => cfg.clone(),
     };
     let role = Assignment {
         joint: a.joint,
-        law: a.law.into(),
+        law: kind.into(),
         instance_id: id,
         inject: None,
         shadow: true,

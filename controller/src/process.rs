@@ -528,27 +528,36 @@ pub struct Spare {
 
 impl Spare {
     /// Opens the spare's node and ports in the run of `cfg` (off the loop's core, as
-    /// every start-up is), and runs the built-in laws once on a made-up state, so that
-    /// their code and data are in memory before a swap needs them.
+    /// every start-up is).
     pub fn open(cfg: &ValidConfig, instance_id: u64) -> anyhow::Result<Spare> {
         ipc_types::os::rt::off_loop_core(cfg, ipc_types::os::rt::Role::Controller(0));
         let io = Io::open_as(cfg, &format!("controller-spare-{instance_id}"), true)?;
+        Ok(Spare { io, instance_id })
+    }
+
+    /// Runs `law` once on a made-up state, so that its code and data are in memory
+    /// before a swap needs them.
+    pub fn warm(law: &mut dyn JointLaw) {
+        let input = JointInput {
+            t_s: 0.0,
+            q_rad: 0.0,
+            qd_rad_s: 0.0,
+            applied_v: 0.0,
+        };
+        let _ = law.step(&input);
+        let _ = law.export_state();
+    }
+
+    /// [`Spare::warm`] for every built-in per-joint law.
+    pub fn warm_builtin_laws(cfg: &ValidConfig) {
         for law in ipc_types::config::BUILTIN_LAWS
             .iter()
             .filter(|b| b.per_joint_voltage)
         {
             if let Ok(mut l) = build_joint_law(cfg, 0, law.kind) {
-                let input = JointInput {
-                    t_s: 0.0,
-                    q_rad: 0.0,
-                    qd_rad_s: 0.0,
-                    applied_v: 0.0,
-                };
-                let _ = l.step(&input);
-                let _ = l.export_state();
+                Spare::warm(l.as_mut());
             }
         }
-        Ok(Spare { io, instance_id })
     }
 
     /// Its instance id (fixed when it was started).

@@ -39,6 +39,9 @@
 //!   NAME=VALUE,…]` runs it: the key is 16 bytes on the descriptor named by
 //!   `EDRM_KEY_FD`; it answers each `edrm::JointState.v2` with one tagged
 //!   `edrm::VoltageCommand.v2`; it exits 0 after the final state, 3 when stopped before.
+//! - `EXE --config FILE --spare --instance-id ID [--quiet-start]` (when its description
+//!   says `"spares": true`) is a warm spare: [`ipc_types::spare`]'s protocol, as the
+//!   stack's own controller speaks it ([`spare`]).
 
 use crate::law::{JointLaw, LawState};
 use crate::process::{self, Assignment, ControllerCounters, Laws};
@@ -99,6 +102,10 @@ pub struct Description {
     pub equation: String,
     /// Its gains
     pub gains: Vec<Gain>,
+    /// It can be a warm spare (`--spare`, [`ipc_types::spare`]); absent in an older
+    /// SDK's description, whose executable the stack then always starts as a process
+    #[serde(default)]
+    pub spares: bool,
 }
 
 impl Description {
@@ -109,6 +116,7 @@ impl Description {
             name: name.into(),
             equation: equation.into(),
             gains: Vec::new(),
+            spares: true,
         }
     }
 
@@ -237,6 +245,15 @@ struct Args {
     /// Gain overrides `NAME=VALUE,…` (see `--describe` for the names and ranges).
     #[arg(long)]
     gains: Option<String>,
+    /// Start as a warm spare (`ipc_types::spare`): open the node and ports, say so, and
+    /// wait on standard input for the supervisor's assignment (joint, gains), then run
+    /// as that joint's shadow; exit 0 unused at end of input. The supervisor starts
+    /// spares of an executable the run names (`failover.exec_spares`).
+    #[arg(long, conflicts_with_all = ["law", "gains", "shadow"])]
+    spare: bool,
+    /// A spare started while the loop runs: its start-up at the lowest priority.
+    #[arg(long, requires = "spare")]
+    quiet_start: bool,
 }
 
 /// Runs a controller process for the law `build` makes: parses the command line, reads
@@ -245,7 +262,7 @@ struct Args {
 /// stderr), 3 when stopped before the end.
 pub fn run<F>(about: Description, build: F) -> ExitCode
 where
-    F: FnOnce(&Setup) -> anyhow::Result<Box<dyn JointLaw>>,
+    F: Fn(&Setup) -> anyhow::Result<Box<dyn JointLaw>>,
 {
     use clap::Parser as _;
     let args = Args::parse();
@@ -266,11 +283,44 @@ where
     ipc_types::os::log::init();
     ipc_types::os::signals::install();
     ipc_types::os::signals::terminate_with_parent();
+    let config = args.config.clone().unwrap_or_default();
+    if args.spare {
+        let warm = |cfg: &ValidConfig| {
+            if let Ok(mut law) = setup_of(cfg, 0, &about, &id, None).and_then(|s| build(&s)) {
+                process::Spare::warm(law.as_mut());
+            }
+        };
+        let life = |cfg: &ValidConfig,
+                    spare: &process::Spare,
+                    key: ipc_types::auth::Key,
+                    a: ipc_types::spare::Assignment,
+                    instance_id: u64| {
+            if a.law != id || a.joint >= cfg.joints() {
+                anyhow::bail!(
+                    "assigned joint {} law {}: this spare runs law {id} on a joint of the arm ({} joints)",
+                    a.joint,
+                    a.law,
+                    cfg.joints()
+                );
+            }
+            let setup = setup_of(cfg, a.joint, &about, &id, a.gains.as_deref())?;
+            let law = build(&setup).context("building the law")?;
+            let role = Assignment {
+                joint: a.joint,
+                law: id.clone(),
+                instance_id,
+                inject: None,
+                shadow: true,
+                key,
+            };
+            spare.run(cfg, role, Laws::Joint(law), a.from_seq)
+        };
+        return spare(&config, args.instance_id, args.quiet_start, warm, life);
+    }
     let who = format!(
         "controller {} (joint {}, instance {})",
         about.name, args.joint, args.instance_id
     );
-    let config = args.config.clone().unwrap_or_default();
     match start(&args, &config, &about, id, build) {
         Ok(c) => closing(&config, args.instance_id, &who, args.shadow, c, None),
         Err(e) => {
@@ -278,6 +328,23 @@ where
             ExitCode::from(2)
         }
     }
+}
+
+/// The setup of `about`'s law on `joint` of `cfg`: the gains its description gives,
+/// the configuration's for this law over them, `gains` (`NAME=VALUE,…`) over those.
+fn setup_of<'a>(
+    cfg: &'a ValidConfig,
+    joint: usize,
+    about: &Description,
+    id: &LawId,
+    gains: Option<&str>,
+) -> anyhow::Result<Setup<'a>> {
+    let mut about = about.clone();
+    about.default_from_config(&cfg.joints[joint].gains, id);
+    let gains = about
+        .gains_with(gains.unwrap_or(""))
+        .map_err(anyhow::Error::msg)?;
+    Ok(Setup { cfg, joint, gains })
 }
 
 fn start<F>(
@@ -288,7 +355,7 @@ fn start<F>(
     build: F,
 ) -> anyhow::Result<ControllerCounters>
 where
-    F: FnOnce(&Setup) -> anyhow::Result<Box<dyn JointLaw>>,
+    F: Fn(&Setup) -> anyhow::Result<Box<dyn JointLaw>>,
 {
     if let Some(asked) = &args.law {
         if *asked != about.name {
@@ -306,16 +373,7 @@ where
             cfg.joints()
         );
     }
-    let mut about = about.clone();
-    about.default_from_config(&cfg.joints[args.joint].gains, &id);
-    let gains = about
-        .gains_with(args.gains.as_deref().unwrap_or(""))
-        .map_err(anyhow::Error::msg)?;
-    let setup = Setup {
-        cfg: &cfg,
-        joint: args.joint,
-        gains,
-    };
+    let setup = setup_of(&cfg, args.joint, about, &id, args.gains.as_deref())?;
     let law = build(&setup).context("building the law")?;
     let key = ipc_types::auth::inherited_key().map_err(anyhow::Error::msg)?;
     process::run(
@@ -330,6 +388,89 @@ where
         },
         Laws::Joint(law),
     )
+}
+
+/// A warm spare's lives (see [`ipc_types::spare`]): its ports opened (at a low
+/// priority with `quiet_start`), `warm` run once, then, for each life, it says it is
+/// ready, waits for its assignment and runs it with `life` (given the configuration,
+/// the open spare, its key, the assignment and the life's instance id); a life retired
+/// ([`ipc_types::os::signals::RETIRE_SIGNAL`]) reports its counters and the spare is
+/// ready again. The exit status of the last life, as [`closing`] says it; 0 when it was
+/// not needed; 2 on an error.
+#[doc(hidden)]
+pub fn spare(
+    config: &Path,
+    instance_id: u64,
+    quiet_start: bool,
+    warm: impl FnOnce(&ValidConfig),
+    mut life: impl FnMut(
+        &ValidConfig,
+        &process::Spare,
+        ipc_types::auth::Key,
+        ipc_types::spare::Assignment,
+        u64,
+    ) -> anyhow::Result<ControllerCounters>,
+) -> ExitCode {
+    let mut who = format!("controller (spare, instance {instance_id})");
+    let lives = (|| -> anyhow::Result<Option<(ControllerCounters, u64)>> {
+        use ipc_types::os::rt;
+        let cfg = RunConfig::load(config)?;
+        let key = ipc_types::auth::inherited_key().map_err(anyhow::Error::msg)?;
+        // Started while the loop runs: its start-up (node, ports, the law's first run)
+        // at the lowest priority, so it never competes with the chain (SCHED_IDLE where
+        // it can come back from it, else nice 19); back to the default once it only
+        // waits.
+        if quiet_start {
+            let idle = rt::can_leave_idle() && rt::set_policy(libc::SCHED_IDLE);
+            if !idle {
+                rt::set_nice(19);
+            }
+        }
+        if let Some(w) = rt::lock_memory(&cfg) {
+            ipc_types::alarm!("{who}: warning: {w}");
+        }
+        let spare = process::Spare::open(&cfg, instance_id)?;
+        warm(&cfg);
+        if quiet_start && !(rt::set_policy(libc::SCHED_OTHER) && rt::set_nice(0)) {
+            ipc_types::alarm!("{who}: warning: could not return to nice 0 (needs root or CAP_SYS_NICE): it runs at nice 19 once assigned");
+        }
+        ipc_types::os::signals::install_retire();
+        let stop = ipc_types::os::signals::termination_requested;
+        loop {
+            if !ipc_types::spare::say_ready().map_err(anyhow::Error::msg)? {
+                return Ok(None);
+            }
+            let Some(a) =
+                ipc_types::spare::wait_for_assignment(100, stop).map_err(anyhow::Error::msg)?
+            else {
+                return Ok(None);
+            };
+            // A retirement signalled while it waited retires no life (a stray `kill
+            // -USR1` used to end the next life at its first state: the swap that took
+            // it got no answer, issue 36 #7). The supervisor signals only a life it
+            // handed out.
+            let _ = ipc_types::os::signals::take_retire();
+            let id = a.instance_id.unwrap_or(instance_id);
+            who = format!("controller (joint {}, instance {id}, a spare)", a.joint);
+            let c = life(&cfg, &spare, key, a, id)?;
+            if !c.retired_to_spare {
+                return Ok(Some((c, id)));
+            }
+            report(config, id, &who, true, c, None);
+            who = format!("controller (spare, instance {id} retired)");
+        }
+    })();
+    match lives {
+        Ok(Some((c, id))) => closing(config, id, &who, true, c, None),
+        Ok(None) => {
+            ipc_types::detail!("{who}: not needed (any more); exiting");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            ipc_types::alarm!("{who}: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
 }
 
 /// Writes the counters beside the configuration (`controller.ID.json`) and says the

@@ -4,8 +4,10 @@
 //! a process: no fork, exec, dynamic loading or node creation in its window.
 //!
 //! The protocol, both ends of which are here:
-//! - the spare is `controller --config FILE --spare --instance-id ID`, its key handed
-//!   to it at its start like any controller's ([`crate::auth::KEY_FD_ENV`]);
+//! - the spare is `EXE --config FILE --spare --instance-id ID` (EXE the stack's own
+//!   `controller`, or any controller executable written with an SDK: Rust's
+//!   `controller::sdk::run`, Python's `edrm.run`), its key handed to it at its start like
+//!   any controller's ([`crate::auth::KEY_FD_ENV`]);
 //! - once its ports are open it writes one byte to the descriptor in [`READY_FD_ENV`]
 //!   (kept open: one byte each time it is ready);
 //! - its standard input is a pipe from the supervisor: one line, an [`Assignment`] in
@@ -17,7 +19,7 @@
 //!   starts no process and ends none, and no port of the loop ever sees another join
 //!   or leave (each join or leave costs every port an update of its connections).
 
-use crate::config::LawKind;
+use crate::config::LawId;
 use serde::{Deserialize, Serialize};
 
 /// The environment variable naming the descriptor a spare writes its readiness to.
@@ -33,8 +35,9 @@ pub const MAX_ASSIGNMENT_BYTES: usize = 1024;
 pub struct Assignment {
     /// The joint it controls
     pub joint: usize,
-    /// Its built-in per-joint law
-    pub law: LawKind,
+    /// Its law: a built-in per-joint one for the stack's own controller, the law of
+    /// the spare's executable otherwise (an SDK's spare refuses any other)
+    pub law: LawId,
     /// Gain overrides `NAME=VALUE,…` (as `--gains`)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gains: Option<String>,
@@ -151,7 +154,7 @@ mod tests {
     fn an_assignment_goes_through_its_line_and_bad_ones_are_refused() {
         let a = Assignment {
             joint: 1,
-            law: LawKind::Pbvc2,
+            law: crate::config::LawKind::Pbvc2.into(),
             gains: Some("k1=200, k=0.5".into()),
             from_seq: 4321,
             instance_id: Some(17),
@@ -159,7 +162,12 @@ mod tests {
         let line = a.to_line().unwrap();
         assert!(line.ends_with('\n') && !line[..line.len() - 1].contains('\n'));
         assert_eq!(Assignment::parse(&line).unwrap(), a);
-        for bad in ["", "{}", "{\"joint\":0,\"law\":\"pd\",\"from_seq\":1}", "x"] {
+        for bad in [
+            "",
+            "{}",
+            "{\"joint\":0,\"law\":\"PD!\",\"from_seq\":1}",
+            "x",
+        ] {
             assert!(Assignment::parse(bad).is_err(), "{bad:?}");
         }
         let long = Assignment {

@@ -321,6 +321,17 @@ fn failover(c: &RunConfig) -> Result<(), ConfigError> {
             ));
         }
     }
+    let exec_spares: usize = c.exec_spare_pools().iter().map(|p| p.2).sum();
+    if c.spares() + exec_spares > MAX_JOINTS {
+        return Err(out_of_range(
+            "failover.exec_spares",
+            exec_spares,
+            format!(
+                "{} warm spares of the stack's controller and {exec_spares} of your executables: at most {MAX_JOINTS} in all (each holds a slot of the command service); lower failover.spares or failover.exec_spares",
+                c.spares()
+            ),
+        ));
+    }
     if let Some(b) = f.swap_bump_v {
         if !(b.is_finite() && b > 0.0 && b <= 2.0 * c.v_max_v) {
             return Err(out_of_range(

@@ -988,7 +988,7 @@ impl super::roles::Procs for Children {
         let l = self.launch()?;
         self.spawn_spare(
             &spec.name,
-            &l.exe,
+            spec.exe.as_deref().unwrap_or(&l.exe),
             &spec.spare_args(&l.cfg_path, background),
             &spec.log(&l.out),
             &spec.key,

@@ -103,6 +103,14 @@ pub(super) fn launch(
     let mut gate = Gate::new(cfg.joints());
     gate.wait_for_shadows(cfg.mode == ClockMode::Lockstep);
     let mut roles = Roles::new(cfg);
+    for (exe, _, _) in cfg.exec_spare_pools() {
+        // Checked before anything started (`check_executables`); an executable whose
+        // SDK predates the spare protocol is started as a process at each swap.
+        let spares = controller::sdk::describe(&exe).is_ok_and(|(_, d)| d.spares);
+        if !spares {
+            roles.drop_spares_of(&exe, "its description does not say `\"spares\": true` (an SDK without warm spares): its swaps, standbys and restarts start processes");
+        }
+    }
     let plant_key = ipc_types::auth::new_key().context("drawing the plant's key")?;
     let controllers = start_children(cfg, out, opts, &mut kids, &mut gate, &mut roles, &plant_key)?;
     let followers = roles.spares().count()

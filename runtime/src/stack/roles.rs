@@ -110,6 +110,8 @@ pub enum SpareState {
 struct SpareSlot {
     id: u64,
     name: String,
+    /// The executable it runs; none: the stack's own controller
+    exe: Option<std::path::PathBuf>,
     key: ipc_types::auth::Key,
     ready: bool,
     /// A recycled controller: the swap that retired it (its index in `counters.swaps`)
@@ -451,8 +453,9 @@ pub struct Roles {
     events: Option<crate::writer::EventSink>,
     /// Warm spares waiting
     spares: Vec<SpareSlot>,
-    /// How many the run keeps
-    spares_wanted: usize,
+    /// How many the run keeps of each executable (none: the stack's own controller,
+    /// first) and the law that executable runs (none: the built-in ones)
+    pools: Vec<(Option<std::path::PathBuf>, usize, Option<LawId>)>,
     /// After a crash loop of spares: none is started before this state, and the next
     /// pause is this many windows
     spares_paused: (u64, u64),
@@ -532,7 +535,13 @@ impl Roles {
             bump_v: cfg.failover.swap_bump_v,
             events: None,
             spares: Vec::new(),
-            spares_wanted: cfg.spares(),
+            pools: std::iter::once((None, cfg.spares(), None))
+                .chain(
+                    cfg.exec_spare_pools()
+                        .into_iter()
+                        .map(|(p, law, n)| (Some(p), n, Some(law))),
+                )
+                .collect(),
             spares_paused: (0, 1),
             spare_loss_window: LossWindow::new(MAX_SPARE_RESPAWNS, cfg.rate_hz),
             standby_loss_windows: vec![LossWindow::new(MAX_STANDBY_RESPAWNS, cfg.rate_hz); n],
@@ -657,11 +666,23 @@ impl Roles {
         exe: Option<&std::path::Path>,
         gains: Option<&str>,
     ) -> Option<Instance> {
-        let kind = law
-            .builtin()
-            .filter(|k| k.is_voltage_law() && exe.is_none())?;
+        // The stack's own controller runs the built-in per-joint laws; an executable's
+        // spare runs that executable's law (its SDK refuses another).
+        let runs = match exe {
+            None => law.builtin().is_some_and(|k| k.is_voltage_law()),
+            Some(e) => self
+                .pools
+                .iter()
+                .any(|p| p.0.as_deref() == Some(e) && p.2.as_ref() == Some(law)),
+        };
+        if !runs {
+            return None;
+        }
         let slot = loop {
-            let i = self.spares.iter().position(|s| s.ready)?;
+            let i = self
+                .spares
+                .iter()
+                .position(|s| s.ready && s.exe.as_deref() == exe)?;
             let slot = self.spares.remove(i);
             if !procs.spare_stopped(&slot.name) {
                 break slot;
@@ -684,7 +705,7 @@ impl Roles {
         };
         let assignment = ipc_types::spare::Assignment {
             joint,
-            law: kind,
+            law: law.clone(),
             gains: spec.gains.clone(),
             from_seq,
             instance_id: Some(slot.id),
@@ -707,7 +728,7 @@ impl Roles {
             law: spec.law,
             name: spec.name,
             key: spec.key,
-            exe: None,
+            exe: slot.exe,
             gains: spec.gains,
             in_spare: true,
         })
@@ -717,27 +738,63 @@ impl Roles {
     /// used or lost; see [`Self::start_due_swaps`]). A spare that cannot start is a
     /// warning: swaps then start their processes.
     pub fn start_spares(&mut self, procs: &mut dyn Procs, background: bool) {
-        while self.spares.len() < self.spares_wanted {
-            let id = self.next_id;
-            self.next_id += 1;
-            let spec = ControllerSpec::spare(id);
-            if let Err(e) = procs.start_spare(&spec, background) {
-                self.log(format!(
-                    "warning: spare {} could not start ({e:#}); swaps start their controllers as processes",
-                    spec.name
-                ));
-                self.spares_wanted = self.spares.len();
-                return;
+        for k in 0..self.pools.len() {
+            let exe = self.pools[k].0.clone();
+            while self.count_of(exe.as_deref()) < self.pools[k].1 {
+                let id = self.next_id;
+                self.next_id += 1;
+                let spec = ControllerSpec::spare(id, exe.clone());
+                if let Err(e) = procs.start_spare(&spec, background) {
+                    self.log(format!(
+                        "warning: spare {} could not start ({e:#}); swaps start their controllers as processes",
+                        spec.name
+                    ));
+                    self.pools[k].1 = self.count_of(exe.as_deref());
+                    break;
+                }
+                self.counters.spares_started += 1;
+                self.spares.push(SpareSlot {
+                    id,
+                    name: spec.name,
+                    exe: exe.clone(),
+                    key: spec.key,
+                    ready: false,
+                    retired_by: None,
+                });
             }
-            self.counters.spares_started += 1;
-            self.spares.push(SpareSlot {
-                id,
-                name: spec.name,
-                key: spec.key,
-                ready: false,
-                retired_by: None,
-            });
         }
+    }
+
+    /// Keeps no spares of `exe` (`why`, an event): before [`Self::start_spares`].
+    pub fn drop_spares_of(&mut self, exe: &std::path::Path, why: &str) {
+        self.pools.retain(|p| p.0.as_deref() != Some(exe));
+        self.log(format!(
+            "warning: no warm spares of {}: {why}",
+            exe.display()
+        ));
+    }
+
+    /// The spares of `exe` (none: the stack's own controller), ready or starting.
+    fn count_of(&self, exe: Option<&std::path::Path>) -> usize {
+        self.spares
+            .iter()
+            .filter(|s| s.exe.as_deref() == exe)
+            .count()
+    }
+
+    /// How many spares of `exe` the run keeps.
+    fn wanted_of(&self, exe: Option<&std::path::Path>) -> usize {
+        self.pools
+            .iter()
+            .find(|p| p.0.as_deref() == exe)
+            .map_or(0, |p| p.1)
+    }
+
+    /// Whether a pool lacks spares.
+    fn spares_missing(&self) -> bool {
+        self.pools
+            .iter()
+            .any(|(exe, n, _)| self.count_of(exe.as_deref()) < *n)
     }
 
     /// Takes `inst` (retired in the gate already) out of the run: back into a spare when
@@ -745,7 +802,8 @@ impl Roles {
     /// loop's ports see no port leave or join); else SIGTERM, and it is `retiring` until
     /// it exits. The recycled spare's index in `spares`, if it was.
     fn retire_process(&mut self, procs: &mut dyn Procs, inst: Instance) -> Option<usize> {
-        if inst.in_spare && self.spares.len() < self.spares_wanted {
+        if inst.in_spare && self.count_of(inst.exe.as_deref()) < self.wanted_of(inst.exe.as_deref())
+        {
             let id = self.next_id;
             let name = ControllerSpec::spare_name(id);
             match procs.recycle_spare(&inst.name, &name) {
@@ -756,6 +814,7 @@ impl Roles {
                     self.spares.push(SpareSlot {
                         id,
                         name,
+                        exe: inst.exe.clone(),
                         key: inst.key,
                         ready: false,
                         retired_by: None,
@@ -893,9 +952,9 @@ impl Roles {
             inst.law.name(),
             if from_spare {
                 " (a warm spare)"
-            } else if exe.is_some() {
+            } else if exe.is_some_and(|e| self.wanted_of(Some(e)) == 0) {
                 " (a new process: no warm spare runs its executable)"
-            } else if self.spares_wanted == 0 {
+            } else if self.wanted_of(exe) == 0 {
                 ""
             } else {
                 " (a new process: no warm spare was ready)"
@@ -1067,7 +1126,7 @@ impl Roles {
             }
             k += 1;
         }
-        if self.spares.len() < self.spares_wanted
+        if self.spares_missing()
             && seq >= self.spares_paused.0
             && !self.swap_in_progress()
             && self.retiring.is_empty()
@@ -2025,7 +2084,7 @@ mod tests {
         );
         assert_eq!(spec.key, p.spares[0].key);
         let a = ipc_types::spare::Assignment::parse(line).unwrap();
-        assert_eq!((a.joint, a.law, a.from_seq), (1, LawKind::Pbvc2, 1));
+        assert_eq!((a.joint, a.law, a.from_seq), (1, LawKind::Pbvc2.into(), 1));
         assert!(r.counters.events.join("\n").contains("(a warm spare)"));
         // No new spare while the swap's window is open, nor while the retired
         // controller tears down: one disturbance of the loop at a time.
@@ -2074,6 +2133,76 @@ mod tests {
             .events
             .join("\n")
             .contains("no warm spare runs its executable"));
+    }
+
+    #[test]
+    fn a_swap_to_an_executable_takes_a_warm_spare_of_it_and_of_its_law_only() {
+        let exe = std::path::PathBuf::from("/opt/laws/pd");
+        let pd = LawId::parse("pd").unwrap();
+        let (mut r, mut gate, mut p) = setup(|c| {
+            c.failover.spares = Some(1);
+            c.joints[1].exec = Some(exe.clone());
+            c.joints[1].law = pd.clone();
+        });
+        r.start_spares(&mut p, false);
+        // One of the stack's own controller, one of the joint's executable.
+        let exes: Vec<_> = p.spares.iter().map(|s| s.exe.clone()).collect();
+        assert_eq!(exes, [None, Some(exe.clone())]);
+        gate.open(0);
+        r.start_due_swaps(&mut p, &mut gate, 0).unwrap();
+        forward(&mut gate);
+        // Joint 0 to the executable's law: its spare, nothing started.
+        let id = r
+            .request_swap(
+                &mut p,
+                &mut gate,
+                0,
+                pd.clone(),
+                0,
+                "t".into(),
+                Some(&exe),
+                None,
+            )
+            .unwrap();
+        assert!(p.started.is_empty(), "started {:?}", p.started);
+        let (spare, spec, line) = &p.assigned[0];
+        assert_eq!(spare, &p.spares[1].name);
+        assert_eq!(spec.key, p.spares[1].key);
+        let a = ipc_types::spare::Assignment::parse(line).unwrap();
+        assert_eq!((a.joint, &a.law, a.instance_id), (0, &pd, Some(id)));
+        assert!(r.counters.events.join("\n").contains("(a warm spare)"));
+        // Joint 1 to another executable, or to this one for a law it does not run: a
+        // process each, never the stack's spare nor the executable's.
+        let other = std::path::Path::new("/opt/laws/other");
+        r.request_swap(
+            &mut p,
+            &mut gate,
+            1,
+            pd.clone(),
+            0,
+            "t".into(),
+            Some(other),
+            None,
+        )
+        .unwrap();
+        assert_eq!(p.started.len(), 1);
+        assert!(r
+            .counters
+            .events
+            .join("\n")
+            .contains("no warm spare runs its executable"));
+        r.request_swap(
+            &mut p,
+            &mut gate,
+            1,
+            LawKind::Pbvc2.into(),
+            0,
+            "t".into(),
+            Some(&exe),
+            None,
+        )
+        .unwrap();
+        assert_eq!((p.started.len(), p.assigned.len()), (2, 1));
     }
 
     /// Runs joint `j`'s swap to `law` requested at state `at` until its switch, the

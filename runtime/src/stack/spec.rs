@@ -98,11 +98,13 @@ impl ControllerSpec {
         }
     }
 
-    /// A warm spare, instance `id` (see `ipc_types::spare`): no joint or law until it
-    /// is assigned one; `law` is a placeholder.
-    pub fn spare(id: u64) -> Self {
+    /// A warm spare, instance `id`, of `exe` (none: the stack's own controller; see
+    /// `ipc_types::spare`): no joint or law until it is assigned one; `law` is a
+    /// placeholder.
+    pub fn spare(id: u64, exe: Option<PathBuf>) -> Self {
         ControllerSpec {
             name: Self::spare_name(id),
+            exe,
             ..ControllerSpec::shadow(id, 0, LawId::Builtin(ipc_types::config::LawKind::Pbvc1), "")
         }
     }

@@ -11,6 +11,11 @@ The protocol (README, "Write your own controller"):
   is a shadow (state import for the same law, back-calculation otherwise), takes over
   when the roster names it, and exits 0 after the final state, 3 when stopped before
   (SIGTERM, or its supervisor died), 2 on an error (said on stderr).
+- ``EXE --config FILE --spare --instance-id ID`` is a warm spare (``ipc_types::spare``):
+  its ports open, one byte on the descriptor ``EDRM_READY_FD`` names, then one JSON line
+  on stdin (``joint``, ``law``, ``gains``, ``from_seq``, ``instance_id``) makes it that
+  joint's shadow; SIGUSR1 retires that life (counters written, ready again); end of
+  input, unused, exits 0.
 """
 
 import argparse
@@ -97,6 +102,7 @@ class Description:
                 "name": self.name,
                 "equation": self.equation,
                 "gains": [g.__dict__ for g in self.gains],
+                "spares": True,
             },
             ensure_ascii=False,
         )
@@ -188,12 +194,12 @@ def _die_with_parent():
 class _Io:
     """The controller's ports (``controller::process::Io``)."""
 
-    def __init__(self, iox2, run_id: str, joint: int, instance: int, shadow: bool):
+    def __init__(self, iox2, run_id: str, tag: str, shadow: bool):
         iox2.set_log_level(iox2.LogLevel.Error)
         name = lambda leaf: iox2.ServiceName.new(f"edrm/{run_id}/{leaf}")  # noqa: E731
         self.node = (
             iox2.NodeBuilder.new()
-            .name(iox2.NodeName.new(f"edrm/{run_id}/controller-{joint}-{instance}"))
+            .name(iox2.NodeName.new(f"edrm/{run_id}/controller-{tag}"))
             .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
             .create(iox2.ServiceType.Ipc)
         )
@@ -358,6 +364,12 @@ def _parse(argv):
     p.add_argument("--instance-id", type=int, default=0)
     p.add_argument("--shadow", action="store_true")
     p.add_argument("--gains", default="", help="gain overrides NAME=VALUE,...")
+    p.add_argument(
+        "--spare",
+        action="store_true",
+        help="start as a warm spare: ports open, then wait on stdin for the supervisor's assignment",
+    )
+    p.add_argument("--quiet-start", action="store_true", help="(a spare started while the loop runs)")
     return p.parse_args(argv)
 
 
@@ -368,16 +380,25 @@ def run(about: Description, build: Callable[[Setup], Law], argv=None) -> int:
     if a.describe:
         print(about.to_json())
         return 0
-    who = f"controller {about.name} (joint {a.joint}, instance {a.instance_id})"
     signal.signal(signal.SIGTERM, _on_term)
     signal.signal(signal.SIGINT, _on_term)
+    if a.spare:
+        return _spare(a, about, build)
+    who = f"controller {about.name} (joint {a.joint}, instance {a.instance_id})"
     try:
         counters = _start(a, about, build)
     except Exception as e:  # noqa: BLE001 - every failure is said and exits 2
         print(f"{who}: error: {e}", file=sys.stderr)
         return 2
-    if a.config:
-        path = os.path.join(os.path.dirname(a.config), f"controller.{a.instance_id}.json")
+    _report(a.config, a.instance_id, who, a.shadow, counters)
+    return 0 if counters["saw_final"] else 3
+
+
+def _report(config: Optional[str], instance: int, who: str, shadow: bool, counters: dict) -> None:
+    """Writes ``controller.ID.json`` beside the configuration and says the summary line
+    (``sdk::report``)."""
+    if config:
+        path = os.path.join(os.path.dirname(config), f"controller.{instance}.json")
         try:
             with open(path, "w") as f:
                 json.dump(counters, f, indent=2)
@@ -389,12 +410,37 @@ def run(about: Description, build: Callable[[Setup], Law], argv=None) -> int:
         f"shadow periods: {counters['imported']} imported, {counters['back_calculated']} back-calculated; "
         + (
             "in charge from the start"
-            if not a.shadow
+            if not shadow
             else (f"took over at state {counters['took_over_at_seq']}" if took else "never took over")
         ),
         file=sys.stderr,
     )
-    return 0 if counters["saw_final"] else 3
+
+
+def _load(config: str) -> dict:
+    with open(config) as f:
+        return json.load(f)
+
+
+def _setup(cfg: dict, joint: int, about: Description, gains: Optional[str]) -> Setup:
+    """The setup of ``about``'s law on ``joint``: its described defaults, the
+    configuration's gains for this law over them, ``gains`` over those."""
+    joints = cfg["joints"]
+    if not 0 <= joint < len(joints):
+        raise ValueError(f"joint {joint} is out of range: the arm has {len(joints)} joints")
+    configured = joints[joint].get("gains", {}).get(about.name, {})
+    return Setup(cfg, joint, about.gains_with(gains or "", configured))
+
+
+def _iceoryx2():
+    try:
+        import iceoryx2 as iox2
+    except ImportError as e:
+        raise RuntimeError(
+            f"{e}: this Python ({sys.executable}) lacks the iceoryx2 wheel; install the SDK into it "
+            "(python3 -m venv .venv && .venv/bin/pip install ./sdk/python) and put .venv/bin first in PATH"
+        ) from None
+    return iox2
 
 
 def _start(a, about: Description, build: Callable[[Setup], Law]) -> dict:
@@ -403,28 +449,27 @@ def _start(a, about: Description, build: Callable[[Setup], Law]) -> dict:
     if not a.config:
         raise ValueError("--config is needed (the supervisor starts controllers with it)")
     _die_with_parent()
-    with open(a.config) as f:
-        cfg = json.load(f)
-    joints = cfg["joints"]
-    if not 0 <= a.joint < len(joints):
-        raise ValueError(f"--joint {a.joint} is out of range: the arm has {len(joints)} joints")
-    configured = joints[a.joint].get("gains", {}).get(about.name, {})
-    gains = about.gains_with(a.gains, configured)
-    law = build(Setup(cfg, a.joint, gains))
+    cfg = _load(a.config)
+    law = build(_setup(cfg, a.joint, about, a.gains))
     key = auth.inherited_key()
-    try:
-        import iceoryx2 as iox2
-    except ImportError as e:
-        raise RuntimeError(
-            f"{e}: this Python ({sys.executable}) lacks the iceoryx2 wheel; install the SDK into it "
-            "(python3 -m venv .venv && .venv/bin/pip install ./sdk/python) and put .venv/bin first in PATH"
-        ) from None
-
-    io = _Io(iox2, cfg["run_id"], a.joint, a.instance_id, a.shadow)
+    io = _Io(_iceoryx2(), cfg["run_id"], f"{a.joint}-{a.instance_id}", a.shadow)
     lp = _Loop(law, law_code(about.name), a.joint, a.instance_id, a.shadow, key)
+    _run_loop(io, lp, cfg, 0)
+    io.bells.close()
+    return lp.counters
+
+
+def _run_loop(io: "_Io", lp: "_Loop", cfg: dict, from_seq: int) -> None:
+    """Answers states from ``from_seq`` on until the final one, a stop, or (a spare's
+    life) a retirement (``process::run_open``)."""
+    global _retire
     notify = cfg.get("wake") != "poll"
     last_seq = None
     while True:
+        if _retire:
+            _retire = False
+            lp.counters["retired_to_spare"] = True
+            break
         try:
             state = lp.newest_state(io)
             if state is None:
@@ -435,18 +480,110 @@ def _start(a, about: Description, build: Callable[[Setup], Law]) -> dict:
             if state.is_final():
                 lp.counters["saw_final"] = True
                 break
-            if last_seq is not None and state.seq <= last_seq:
+            if (last_seq is not None and state.seq <= last_seq) or state.seq < from_seq:
                 continue
             last_seq = state.seq
             lp.answer(io, state, recv_ns, notify)
         except Exception as e:  # noqa: BLE001 - only an interrupted call, or one after SIGTERM, is a stop
-            # Any iceoryx2 call (the wait, a receive, a send) raises InterruptSignal when
-            # the supervisor's SIGTERM (a retirement) arrives during it: the loop ends as
-            # a retirement, counters written (exit 3). Caught only at the wait and only
-            # by type, it was an error exit without counters in 1 of 5 runs of the swap
+            # Any iceoryx2 call (a receive, a send) raises InterruptSignal when the
+            # supervisor's SIGTERM (a retirement) arrives during it: the loop ends as a
+            # retirement, counters written (exit 3). Caught only at the wait and only by
+            # type, it was an error exit without counters in 1 of 5 runs of the swap
             # test, and then in a CI run ("error: InterruptSignal", no controller.N.json).
             if _interrupted(e) or _stop:
                 break
             raise
-    io.bells.close()
-    return lp.counters
+
+
+#: ``ipc_types::spare``: the descriptor a spare says it is ready on, and its longest
+#: assignment line.
+READY_FD_ENV = "EDRM_READY_FD"
+MAX_ASSIGNMENT_BYTES = 1024
+_retire = False
+
+
+def _on_retire(_sig, _frame):
+    global _retire
+    _retire = True
+
+
+def _say_ready() -> bool:
+    """One byte to the supervisor (``spare::say_ready``); False when it no longer
+    listens (the run ended: the spare is not needed)."""
+    fd = os.environ.get(READY_FD_ENV)
+    if fd is None:
+        raise RuntimeError(f"no {READY_FD_ENV}: a spare is started by the supervisor")
+    try:
+        os.write(int(fd), b"r")
+        return True
+    except BrokenPipeError:
+        return False
+
+
+def _assignment() -> Optional[dict]:
+    """The supervisor's next assignment on standard input (``spare::wait_for_assignment``):
+    ``None`` at end of input or on a stop."""
+    import select
+
+    buf = b""
+    while not _stop:
+        ready, _, _ = select.select([0], [], [], 0.1)
+        if not ready:
+            continue
+        chunk = os.read(0, 256)
+        if not chunk:
+            return None
+        buf += chunk
+        if b"\n" in buf:
+            line = buf.split(b"\n", 1)[0].decode("utf-8", "replace")
+            a = json.loads(line)
+            if not isinstance(a, dict) or not {"joint", "law", "from_seq"} <= a.keys():
+                raise ValueError(f"a spare's assignment {line!r}: joint, law and from_seq are needed")
+            return a
+        if len(buf) > MAX_ASSIGNMENT_BYTES:
+            raise ValueError(f"an assignment longer than {MAX_ASSIGNMENT_BYTES} bytes")
+    return None
+
+
+def _spare(a, about: Description, build: Callable[[Setup], Law]) -> int:
+    """A warm spare's lives (``sdk::spare``): ports open and the law run once, then for
+    each life: ready, assigned, a shadow like any other until the run ends or it is
+    retired (SIGUSR1: its counters written, ready again)."""
+    who = f"controller {about.name} (spare, instance {a.instance_id})"
+    signal.signal(signal.SIGUSR1, _on_retire)
+    try:
+        if not a.config:
+            raise ValueError("--config is needed (the supervisor starts spares with it)")
+        _die_with_parent()
+        cfg = _load(a.config)
+        key = auth.inherited_key()
+        io = _Io(_iceoryx2(), cfg["run_id"], f"spare-{a.instance_id}", True)
+        try:
+            warm = build(_setup(cfg, 0, about, None))
+            warm.step(JointInput(0.0, 0.0, 0.0, 0.0))
+            warm.export_state()
+        except Exception:  # noqa: BLE001 - warming is best effort; a life builds its own
+            pass
+        global _retire
+        while True:
+            if not _say_ready():
+                return 0
+            asg = _assignment()
+            if asg is None:
+                return 0
+            _retire = False  # a retirement signalled while it waited retires no life
+            joint, instance = int(asg["joint"]), int(asg.get("instance_id") or a.instance_id)
+            if asg["law"] != about.name:
+                raise ValueError(f"assigned law {asg['law']!r}, but this spare runs law {about.name!r}")
+            who = f"controller {about.name} (joint {joint}, instance {instance}, a spare)"
+            law = build(_setup(cfg, joint, about, asg.get("gains")))
+            lp = _Loop(law, law_code(about.name), joint, instance, True, key)
+            _run_loop(io, lp, cfg, int(asg["from_seq"]))
+            _report(a.config, instance, who, True, lp.counters)
+            if not lp.counters.get("retired_to_spare"):
+                io.bells.close()
+                return 0 if lp.counters["saw_final"] else 3
+            who = f"controller {about.name} (spare, instance {instance} retired)"
+    except Exception as e:  # noqa: BLE001 - every failure is said and exits 2
+        print(f"{who}: error: {e}", file=sys.stderr)
+        return 2

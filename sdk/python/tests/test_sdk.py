@@ -154,6 +154,29 @@ class PythonControllers(unittest.TestCase):
         self.assertLessEqual(max_diff(trace(d), self.rust_trace, q), 1e-9)
         shutil.rmtree(d, ignore_errors=True)
 
+    def test_a_python_executable_a_joint_starts_with_keeps_warm_spares_that_swaps_take(self):
+        # Joint 1 runs the Python law from the start: the run keeps a warm spare of it,
+        # which joint 0's swap to it takes (no interpreter start in the swap's window);
+        # the swap back takes the stack's own spare (issue 38).
+        swaps = f'swaps=[{{at_s=4.0, joint=0, law="pbvc1", exec="{PBVC1_PY}"}}, {{at_s=9.0, joint=0, law="pbvc1"}}]'
+        d, out = run_stack("pyspare", "--set", f'joints[1].exec="{PBVC1_PY}"', "--set", swaps)
+        c = load(d, "counters.json")
+        done = c["roles"]["swaps"]
+        self.assertEqual([x["from_spare"] for x in done], [True, True], done)
+        for s in done:
+            self.assertLessEqual(s["warm_up_max_bump_v"], s["bump_bound_v"])
+        n = done[0]["to_instance"]
+        py = load(d, f"controller.{n}.json")
+        self.assertTrue(py["took_over"], py)
+        self.assertGreater(py["imported"], 0, py)
+        self.assertTrue(py.get("retired_to_spare") or not py["saw_final"], py)
+        with open(os.path.join(d, "events.log")) as f:
+            events = f.read()
+        self.assertNotIn("no warm spare runs its executable", events)
+        q = [k for k in self.rust_trace[0] if k.startswith("q")]
+        self.assertLessEqual(max_diff(trace(d), self.rust_trace, q), 1e-9)
+        shutil.rmtree(d, ignore_errors=True)
+
     def test_replay_of_a_rust_recording_against_the_python_law(self):
         d, _ = run_stack("rec", "--record", os.path.join(tempfile.gettempdir(), f"edrm-py-{os.getpid()}.mcap"))
         rec = os.path.join(tempfile.gettempdir(), f"edrm-py-{os.getpid()}.mcap")

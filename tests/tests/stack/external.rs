@@ -118,6 +118,75 @@ fn an_out_of_tree_rust_controller_is_swapped_in_and_named_everywhere() {
 }
 
 #[test]
+fn an_executable_a_joint_starts_with_keeps_warm_spares_and_a_swap_to_it_takes_one() {
+    // Joint 1 runs the out-of-tree Rust law from the start; the run keeps a warm spare
+    // of it beside the stack's own (issue 38). Realtime: `supervisor swap` needs a
+    // running loop; 6 s holds two swaps and their windows with room.
+    let exe = custom_law_bin();
+    let exe_s = exe.to_str().unwrap();
+    let exec = format!("joints[1].exec={exe_s:?}");
+    let dir = scratch("ext-spare");
+    let id = run_id("ext-spare");
+    let child = spawn_run(
+        &dir,
+        &id,
+        &[
+            "--duration",
+            "6",
+            "--set",
+            "joints[1].law=\"pid-bemf\"",
+            "--set",
+            &exec,
+        ],
+    );
+    child_pids(&dir);
+    let swap = |extra: &[&str]| {
+        let mut a = vec!["swap", "--run-id", id.as_str(), "--joint", "0"];
+        a.extend_from_slice(extra);
+        supervisor(&a)
+    };
+    // Joint 0 to the executable: its warm spare, not a new process; and back to a
+    // built-in law: the stack's own spare.
+    for (args, law) in [
+        (vec!["--exec", exe_s], "pid-bemf"),
+        (vec!["--law", "pbvc1"], "pbvc1"),
+    ] {
+        let ok = swap(&args);
+        assert_ok(&ok);
+        let said = String::from_utf8_lossy(&ok.stdout);
+        assert!(
+            said.contains(&format!("({law}) in charge from state"))
+                && said.contains("(a warm spare"),
+            "{said}"
+        );
+    }
+    let out = child.wait_with_output().unwrap();
+    assert!(out.status.success(), "{}", stderr(&out));
+    let events = std::fs::read_to_string(dir.join("events.log")).unwrap();
+    let warm = events
+        .lines()
+        .filter(|l| l.contains("as a shadow at state") && l.contains("(a warm spare)"))
+        .count();
+    assert_eq!(warm, 2, "{events}");
+    assert!(
+        !events.contains("no warm spare runs its executable"),
+        "{events}"
+    );
+    // The executable's spare ran the loop once in charge: it took over, allocated
+    // nothing, and its commands were accepted.
+    let c = json(&dir.join("counters.json"));
+    let swaps = c["roles"]["swaps"].as_array().unwrap();
+    assert_eq!(swaps[0]["to_law"], "pid-bemf");
+    assert_eq!(swaps[0]["from_spare"], true);
+    let took = swaps[0]["to_instance"].as_u64().unwrap();
+    let ctl = json(&dir.join(format!("controller.{took}.json")));
+    assert_eq!(ctl["took_over"], true);
+    assert_eq!(ctl["loop_allocations"], 0);
+    assert_eq!(c["gate"]["rejected_forged"][0], 0);
+    assert_no_leftovers(&id);
+}
+
+#[test]
 fn a_joint_starts_on_an_external_law_named_in_the_stack_file_and_bad_ones_are_refused() {
     let exe = custom_law_bin();
     let exec = format!("joints[1].exec={:?}", exe.to_str().unwrap());

@@ -49,6 +49,9 @@ pub enum LawError {
     /// The law is not a per-joint law.
     #[error("law {0} is not a per-joint voltage law (law (45) runs centralised)")]
     NotPerJoint(&'static str),
+    /// A law written outside the tree refused a state (its reason).
+    #[error("{0}")]
+    Refused(String),
     /// A state exported by another law was offered.
     #[error("cannot import a state of law code {from:#x} into a {into} law")]
     WrongState {

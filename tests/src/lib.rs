@@ -44,7 +44,8 @@ fn build_binaries(profile_dir: &Path) {
     static BUILT: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
     let built = BUILT.get_or_init(|| {
         let mut cmd = Command::new(env!("CARGO"));
-        cmd.args(["build", "--workspace", "--quiet", "--bins"])
+        // `--lib` too: the C SDK's `libedrm.a` ([`c_law_bin`]).
+        cmd.args(["build", "--workspace", "--quiet", "--bins", "--lib"])
             .args(own_test_target())
             .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
         // Without the variables cargo sets for a test's run: build scripts that watch
@@ -149,6 +150,42 @@ pub fn custom_law_bin() -> PathBuf {
         Ok(p) => p.clone(),
         Err(e) => panic!("{e}"),
     }
+}
+
+/// `examples/c/SOURCE.c` compiled against the C SDK (`csdk/include/edrm.h`, the
+/// workspace's `libedrm.a` of the profile under test) by the system's C compiler (`cc`,
+/// or `$CC`), once per test process per source, into the profile's directory.
+pub fn c_law_bin(source: &Path) -> PathBuf {
+    static BUILT: std::sync::Mutex<Vec<(PathBuf, PathBuf)>> = std::sync::Mutex::new(Vec::new());
+    let profile_dir = bin("supervisor")
+        .parent()
+        .expect("profile directory")
+        .to_path_buf();
+    let mut built = BUILT.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((_, out)) = built.iter().find(|(s, _)| s == source) {
+        return out.clone();
+    }
+    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
+    let stem = source.file_stem().and_then(|s| s.to_str()).unwrap_or("law");
+    let out = scratch(&format!("c-{stem}")).join(stem);
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".into());
+    let o = Command::new(&cc)
+        .args(["-O2", "-ffp-contract=off", "-Wall", "-Werror", "-I"])
+        .arg(root.join("csdk/include"))
+        .arg(source)
+        .arg(profile_dir.join("libedrm.a"))
+        .args(["-lpthread", "-ldl", "-lm", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap_or_else(|e| panic!("running the C compiler {cc}: {e}"));
+    assert!(
+        o.status.success(),
+        "{cc} {}: {}",
+        source.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    built.push((source.to_path_buf(), out.clone()));
+    out
 }
 
 /// A unique run id for test `tag` (at most 32 characters).

@@ -7,7 +7,7 @@ use super::*;
 use std::path::PathBuf;
 
 fn pbvc1_c() -> PathBuf {
-    c_law_bin(&Path::new(concat!(
+    c_law_bin(Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../examples/c/pbvc1.c"
     )))

@@ -82,6 +82,11 @@ pub struct BenchArgs {
     /// and writes OUT/bench-swaps.json.
     #[arg(long, conflicts_with_all = ["observe", "quick"])]
     pub swaps: bool,
+    /// The swap section with your own controller: joint 1 runs EXE (a controller
+    /// executable written with an SDK, so the run keeps warm spares of it) in every run,
+    /// and joint 0 swaps to EXE's law and back to pbvc1 every 500 ms (issue 38).
+    #[arg(long, value_name = "EXE")]
+    pub swap_exec: Option<PathBuf>,
     /// Interleaved rounds (timer floor, topology floor, stack) per rate (default 5; with
     /// `--quick` 5 at 1 kHz and 1 at the other rates), and of the swap section (default
     /// 3, `--quick` 1).

@@ -134,6 +134,15 @@ pub(super) fn swap_bench(
     args: &BenchArgs,
 ) -> anyhow::Result<SwapBench> {
     let n = ((seconds - SWAP_EVERY_S) / SWAP_EVERY_S).floor().max(1.0) as usize;
+    // Your own controller: its law, asked once (`EXE --describe`).
+    let own = match &args.swap_exec {
+        Some(exe) => {
+            let exe = std::path::absolute(exe)?;
+            let (law, _) = controller::sdk::describe(&exe)?;
+            Some((exe, law))
+        }
+        None => None,
+    };
     let mut runs = Vec::new();
     for round in 0..rounds {
         // A B, B A, A B: the host drifts within minutes.
@@ -152,13 +161,30 @@ pub(super) fn swap_bench(
                 seconds,
                 args,
             );
+            if let Some((exe, law)) = &own {
+                cfg.joints[1].exec = Some(exe.clone());
+                cfg.joints[1].law = law.clone();
+            }
             if with {
                 cfg.swaps = (0..n)
-                    .map(|i| ipc_types::config::ScriptedSwap {
-                        at_s: SWAP_EVERY_S * (i + 1) as f64,
-                        joint: i % 2,
-                        law: swap_law(i / 2),
-                        exec: None,
+                    .map(|i| match &own {
+                        // Joint 0 to your controller and back, in turn.
+                        Some((exe, law)) => ipc_types::config::ScriptedSwap {
+                            at_s: SWAP_EVERY_S * (i + 1) as f64,
+                            joint: 0,
+                            law: if i % 2 == 0 {
+                                law.clone()
+                            } else {
+                                LawKind::Pbvc1.into()
+                            },
+                            exec: (i % 2 == 0).then(|| exe.clone()),
+                        },
+                        None => ipc_types::config::ScriptedSwap {
+                            at_s: SWAP_EVERY_S * (i + 1) as f64,
+                            joint: i % 2,
+                            law: swap_law(i / 2).into(),
+                            exec: None,
+                        },
                     })
                     .collect();
             }

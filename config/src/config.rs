@@ -286,8 +286,9 @@ pub struct ScriptedSwap {
     pub at_s: f64,
     /// The joint
     pub joint: usize,
-    /// The new controller's law (`pbvc1` or `pbvc2`)
-    pub law: LawKind,
+    /// The new controller's law: `pbvc1`, `pbvc2`, or an external law, whose `exec`
+    /// must then be given (a stack file's `law = "pid-bemf"`)
+    pub law: LawId,
     /// Its executable when not the stack's own `controller` (see [`JointConfig::exec`])
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub exec: Option<std::path::PathBuf>,
@@ -1029,6 +1030,25 @@ mod tests {
             "{e}"
         );
         c.failover.spares = Some(0);
+        assert!(c.validate().is_ok());
+    }
+
+    #[test]
+    fn a_scripted_swap_to_an_external_law_needs_its_executable_and_never_brings_45() {
+        let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        let swap = |law: LawId, exec: Option<&str>| ScriptedSwap {
+            at_s: 5.0,
+            joint: 0,
+            law,
+            exec: exec.map(std::path::PathBuf::from),
+        };
+        c.swaps = vec![swap(LawId::parse("pd").unwrap(), None)];
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("name the executable of its controller"), "{e}");
+        c.swaps = vec![swap(LawKind::Torque.into(), None)];
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("law (45) runs centralised"), "{e}");
+        c.swaps = vec![swap(LawId::parse("pd").unwrap(), Some("/opt/pd"))];
         assert!(c.validate().is_ok());
     }
 

@@ -618,7 +618,7 @@ pub fn parse_swap(s: &str) -> Result<ipc_types::config::ScriptedSwap, String> {
     Ok(ipc_types::config::ScriptedSwap {
         at_s,
         joint,
-        law,
+        law: law.into(),
         exec: None,
     })
 }
@@ -630,7 +630,7 @@ mod tests {
     #[test]
     fn swap_specs_parse_with_units_and_refuse_nonsense() {
         let s = parse_swap("8s:0:pbvc2").unwrap();
-        assert_eq!((s.at_s, s.joint, s.law), (8.0, 0, LawKind::Pbvc2));
+        assert_eq!((s.at_s, s.joint, s.law), (8.0, 0, LawKind::Pbvc2.into()));
         assert_eq!(parse_swap("250ms:1:pbvc1").unwrap().at_s, 0.25);
         assert_eq!(parse_swap("3:1:pbvc1").unwrap().at_s, 3.0);
         assert!(parse_swap("3:1:torque").unwrap_err().contains("per-joint"));

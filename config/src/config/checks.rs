@@ -348,6 +348,20 @@ fn failover(c: &RunConfig) -> Result<(), ConfigError> {
 fn swaps(c: &RunConfig) -> Result<(), ConfigError> {
     let n = c.joints();
     for s in &c.swaps {
+        let per_joint = s
+            .law
+            .builtin()
+            .map_or(s.exec.is_some(), |k| k.is_voltage_law());
+        if !per_joint {
+            return Err(out_of_range(
+                "swaps",
+                format!("{}s:{}:{}", s.at_s, s.joint, s.law.name()),
+                match s.law.builtin() {
+                    Some(_) => "law (45) runs centralised: a swap brings a per-joint voltage law (pbvc1, pbvc2, or an external one with its exec)".to_string(),
+                    None => format!("{} is not a law of this stack: name the executable of its controller in the swap's exec", s.law),
+                },
+            ));
+        }
         if s.joint >= n {
             return Err(out_of_range(
                 "swaps",

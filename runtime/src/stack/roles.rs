@@ -435,7 +435,7 @@ pub struct Roles {
     next_id: u64,
     roster: Roster,
     retiring: Vec<Instance>,
-    swaps_due: Vec<(u64, usize, LawKind, Option<std::path::PathBuf>)>,
+    swaps_due: Vec<(u64, usize, LawId, Option<std::path::PathBuf>)>,
     fallback: Fallback,
     damping: f64,
     hold_periods: u64,
@@ -510,12 +510,12 @@ impl Roles {
                 })
             })
             .collect();
-        let mut swaps_due: Vec<(u64, usize, LawKind, Option<std::path::PathBuf>)> = cfg
+        let mut swaps_due: Vec<(u64, usize, LawId, Option<std::path::PathBuf>)> = cfg
             .swaps
             .iter()
             .map(|s| {
                 let at = (s.at_s * cfg.rate_hz as f64).round() as u64;
-                (at, s.joint, s.law, s.exec.clone())
+                (at, s.joint, s.law.clone(), s.exec.clone())
             })
             .collect();
         swaps_due.sort_by_key(|s| std::cmp::Reverse(s.0));
@@ -1009,7 +1009,7 @@ impl Roles {
             };
             out.push(format!(
                 "joint {j}: scripted swap at state {at} (to {}): not started, {why}",
-                LawId::from(*law).name()
+                law.name()
             ));
         }
         out
@@ -1081,7 +1081,7 @@ impl Roles {
             let (at, j, law) = (
                 self.swaps_due[k].0,
                 self.swaps_due[k].1,
-                self.swaps_due[k].2,
+                self.swaps_due[k].2.clone(),
             );
             if at > seq {
                 break;
@@ -1096,7 +1096,7 @@ impl Roles {
                     procs,
                     gate,
                     j,
-                    law.into(),
+                    law,
                     seq,
                     format!("scripted swap at state {at}"),
                     exe.as_deref(),
@@ -2654,7 +2654,7 @@ mod tests {
                 exec: None,
                 at_s: 0.5,
                 joint: 1,
-                law: LawKind::Pbvc2,
+                law: LawKind::Pbvc2.into(),
             }];
         });
         r.start_due_swaps(&mut p, &mut gate, 499).unwrap();
@@ -2678,7 +2678,7 @@ mod tests {
             exec: None,
             at_s,
             joint,
-            law,
+            law: law.into(),
         };
         let (mut r, mut gate, mut p) = setup(|c| {
             c.swaps = vec![swap(0.01, 0, LawKind::Pbvc2), swap(0.02, 0, LawKind::Pbvc1)];

@@ -222,6 +222,12 @@ unsafe fn read_law(law: &EdrmLaw) -> Result<(Description, Calls), String> {
 /// as the process.
 #[no_mangle]
 pub unsafe extern "C" fn edrm_run(law: *const EdrmLaw) -> c_int {
+    // A Rust `main` ignores SIGPIPE before it starts; a C `main` does not, and a write
+    // to a pipe the supervisor closed (a spare saying it is ready after the run ended)
+    // would kill the process instead of returning EPIPE (seen: a spare "exited with
+    // signal 13" failed a completed run).
+    // SAFETY: setting a signal's disposition to ignore; no handler runs.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_IGN) };
     if law.is_null() {
         eprintln!("edrm_run: the law is NULL");
         return 2;

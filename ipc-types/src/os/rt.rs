@@ -549,11 +549,14 @@ fn apply_priority(cfg: &RunConfig, role: Role) -> Option<String> {
 /// waits for, run in the loop core's idle time and never delay the chain. Measured in
 /// `bench --swaps` (4 alternated runs of 31 swaps each way): misses in the period after
 /// the request 1, 0, 2, 4 against 13, 16, 3, 8 with the shadow at the chain's priority.
-/// Only where it can come back ([`can_leave_idle`]); the second
-/// value says whether it is quiet, and then [`leave_shadow`] must follow once the
-/// roster puts it in charge.
+/// Only where it can come back ([`can_leave_idle`]), and never in lockstep: there the
+/// loop waits for every shadow's answer, so a shadow the idle class starves holds the
+/// whole run (seen under a loaded test suite: a lockstep swap not vetted within 15 s,
+/// its replacement never raised, since no state advanced). The second value says
+/// whether it is quiet, and then [`leave_shadow`] must follow once the roster puts it
+/// in charge.
 pub fn apply_as_shadow(cfg: &RunConfig, role: Role) -> (Vec<String>, bool) {
-    if !can_leave_idle() {
+    if !can_leave_idle() || cfg.mode == crate::config::ClockMode::Lockstep {
         return (apply(cfg, role), false);
     }
     as_idle();

@@ -233,8 +233,11 @@ pub struct Gate {
     shadow_answered: u32,
     /// The shadows' answers to the open state
     shadow_cmd: [f64; MAX_JOINTS],
-    /// Consecutive states each shadow answered
+    /// States each shadow answered since its warm-up (re)started, with at most one
+    /// state missed between them ([`Gate::open`])
     shadow_streak: [u64; MAX_JOINTS],
+    /// Whether each shadow's warm-up may still miss one state without restarting
+    shadow_grace: [bool; MAX_JOINTS],
     /// The state each shadow last answered, or the one open when it was set
     shadow_heard_at: [u64; MAX_JOINTS],
     /// Each shadow's answers against the applied voltage, over its streak
@@ -275,6 +278,7 @@ impl Gate {
             shadow_answered: 0,
             shadow_cmd: [0.0; MAX_JOINTS],
             shadow_streak: [0; MAX_JOINTS],
+            shadow_grace: [true; MAX_JOINTS],
             shadow_heard_at: [0; MAX_JOINTS],
             shadow_vet: [ShadowVet::default(); MAX_JOINTS],
             max_step: [0.0; MAX_JOINTS],
@@ -320,6 +324,7 @@ impl Gate {
         self.shadow[joint] = instance_id;
         self.shadow_key[joint] = key;
         self.shadow_streak[joint] = 0;
+        self.shadow_grace[joint] = true;
         self.shadow_heard_at[joint] = self.open.unwrap_or(0);
         self.shadow_vet[joint] = ShadowVet::default();
         self.shadow_answered &= !(1 << joint);
@@ -438,8 +443,17 @@ impl Gate {
                 continue;
             }
             if self.shadow_answered & (1 << j) == 0 {
-                self.shadow_streak[j] = 0;
-                self.shadow_vet[j] = ShadowVet::default();
+                if self.shadow_streak[j] > 0 && self.shadow_grace[j] {
+                    // One missed state in a warm-up (a host stall, a shadow at the
+                    // idle class woken late) holds the streak instead of restarting it
+                    // (issue 38: a 25-ms cross-law swap was one miss restarting a
+                    // 10-answer warm-up); a second one restarts it.
+                    self.shadow_grace[j] = false;
+                } else {
+                    self.shadow_streak[j] = 0;
+                    self.shadow_grace[j] = true;
+                    self.shadow_vet[j] = ShadowVet::default();
+                }
             } else if self.forwarded && self.shadow_streak[j] >= 2 {
                 // The closing state's answer against what was applied for it (also
                 // when the shadow answered after the state was forwarded).
@@ -700,16 +714,37 @@ mod tests {
     }
 
     #[test]
-    fn a_missed_answer_restarts_the_shadow_warm_up() {
+    fn one_missed_answer_holds_the_shadow_warm_up_and_a_second_restarts_it() {
         let mut g = gate();
         g.set_shadow(0, 31, TEST_KEY);
         g.offer(&cmd(5, 0, 31, 1.0));
         g.open(6);
         g.offer(&cmd(6, 0, 31, 1.0));
         assert_eq!(g.shadow_streak(0), 2);
+        // State 7 missed: the streak holds (not grows); state 8 answered: it grows.
         g.open(7);
         g.open(8);
+        assert_eq!(g.shadow_streak(0), 2);
+        g.offer(&cmd(8, 0, 31, 1.0));
+        assert_eq!(g.shadow_streak(0), 3);
+        // A second miss in the same warm-up restarts it.
+        g.open(9);
+        g.open(10);
         assert_eq!(g.shadow_streak(0), 0);
+        // A shadow that answers every other state never warms up: each second miss
+        // restarts it, so it never reaches a warm-up's length.
+        for k in 0..40u64 {
+            let seq = 10 + k;
+            if k % 2 == 0 {
+                g.offer(&cmd(seq, 0, 31, 1.0));
+            }
+            assert!(
+                g.shadow_streak(0) <= 2,
+                "state {seq}: {}",
+                g.shadow_streak(0)
+            );
+            g.open(seq + 1);
+        }
     }
 
     #[test]
@@ -748,8 +783,10 @@ mod tests {
         let vet = g.shadow_vet(0);
         assert_eq!((vet.bump_v(), vet.max_abs_v), (0.0, 60.0));
         assert_eq!(g.max_step(0), 0.5, "1 → 1.25 → 1.5 → 2");
-        // A missed answer starts the judgement over.
+        // One missed answer keeps the judgement; a second starts it over.
         g.open(100);
+        assert_ne!(g.shadow_vet(0), ShadowVet::default());
+        g.open(101);
         assert_eq!(g.shadow_vet(0), ShadowVet::default());
     }
 

@@ -218,8 +218,13 @@ pub struct RatesHeld {
     pub timer_hz: Option<u32>,
     /// The topology's (the same processes and wake-ups, no model, no law) [Hz]
     pub topology_hz: Option<u32>,
-    /// The stack's [Hz]
+    /// The stack's [Hz]: pooled within the bound and enough rounds within it too
+    /// (the bench's verdict, `Judgement::Meets`)
     pub stack_hz: Option<u32>,
+    /// The stack's under the pooled rule alone (pooled stack misses ≤ 2 × the pooled
+    /// miss floor + 2 periods, where the rate is one the machine can hold: issue 37's
+    /// rule, the one the topology's is judged by) [Hz]
+    pub stack_pooled_hz: Option<u32>,
 }
 
 /// [`RatesHeld`] of `comparisons`.
@@ -234,6 +239,9 @@ pub fn rates_held(comparisons: &[compare::Comparison]) -> RatesHeld {
         timer_hz: highest(&|v| v.miss_floor <= compare::FLOOR_NOT_APPLICABLE),
         topology_hz: highest(&|v| compare::within_bound(v.topology, v.floor)),
         stack_hz: highest(&|v| v.judgement == compare::Judgement::Meets),
+        stack_pooled_hz: highest(&|v| {
+            v.pooled_within_bound && v.judgement != compare::Judgement::NotApplicable
+        }),
     }
 }
 
@@ -252,19 +260,23 @@ fn held_line(s: &mut String, h: &RatesHeld) {
         return;
     }
     let hz = |r: Option<u32>| r.map_or("none of them".to_string(), |r| format!("{r} Hz"));
-    let ratio = match (h.stack_hz, h.timer_hz) {
-        (Some(s), Some(t)) => format!(" (the stack {:.2} × the timer)", s as f64 / t as f64),
+    let ratio = |stack: Option<u32>| match (stack, h.timer_hz) {
+        (Some(s), Some(t)) => format!(" ({:.2} × the timer)", s as f64 / t as f64),
         _ => String::new(),
     };
     let rates: Vec<String> = h.rates_hz.iter().map(|r| r.to_string()).collect();
     let _ = writeln!(
         s,
         "
-Highest rate held of {} Hz (and every rate below it): timer {}, topology {}, stack {}{ratio}",
+Highest rate held of {} Hz (and every rate below it): timer {}, topology {}, stack {}{} under the pooled rule, {}{} with {:.0} % of its rounds within the bound too",
         rates.join(", "),
         hz(h.timer_hz),
         hz(h.topology_hz),
+        hz(h.stack_pooled_hz),
+        ratio(h.stack_pooled_hz),
         hz(h.stack_hz),
+        ratio(h.stack_hz),
+        100.0 * compare::ROUNDS_WITHIN,
     );
 }
 

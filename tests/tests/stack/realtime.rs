@@ -249,7 +249,7 @@ fn bench_measures_floors_and_stack_and_writes_its_report() {
     // The highest rate each layer holds, from the one rate compared.
     let held = &r["rates_held"];
     assert_eq!(held["rates_hz"], serde_json::json!([1000]), "{held}");
-    for layer in ["timer_hz", "topology_hz", "stack_hz"] {
+    for layer in ["timer_hz", "topology_hz", "stack_hz", "stack_pooled_hz"] {
         assert!(
             held[layer].is_null() || held[layer] == 1000,
             "{layer}: {held}"

@@ -47,7 +47,8 @@ pub const SHM_PER_CONTROLLER_BYTES: u64 = 2_130_000;
 pub const SHM_PER_CONTROLLER_PAIR_BYTES: u64 = 30_000;
 
 /// The most shared memory run `cfg` can take in /dev/shm [bytes]: every controller
-/// process it can have at once (one per joint in charge, its spares, its standbys, and a
+/// process it can have at once (one per joint in charge, its spares of the stack's own
+/// controller and of each joint's executable, its standbys, and a
 /// replacement or refill per joint during a swap) against the measured sizes above,
 /// with a quarter more as a margin. Its segments are sparse files: a /dev/shm too small
 /// for them lets the run start and then kills its processes with SIGBUS when they touch
@@ -56,7 +57,8 @@ pub const SHM_PER_CONTROLLER_PAIR_BYTES: u64 = 30_000;
 pub fn shm_need_bytes(cfg: &crate::config::RunConfig) -> u64 {
     let joints = cfg.joints.len() as u64;
     let standbys = if cfg.failover.standby { joints } else { 0 };
-    let spares = cfg.failover.spares.map_or(joints, u64::from);
+    let exec_spares: u64 = cfg.exec_spare_pools().iter().map(|p| p.2 as u64).sum();
+    let spares = cfg.failover.spares.map_or(joints, u64::from) + exec_spares;
     let n = joints + spares + standbys + joints;
     let bytes =
         SHM_BASE_BYTES + SHM_PER_CONTROLLER_BYTES * n + SHM_PER_CONTROLLER_PAIR_BYTES * n * n;

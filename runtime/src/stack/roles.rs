@@ -2113,7 +2113,7 @@ mod tests {
         assert!(r.counters.swaps[0].old_gone_ms.is_some());
         assert_eq!(p.spares[1].name, "controller-spare4");
         assert_eq!(r.counters.spares_used, 1);
-        // An --exec controller never comes from a spare.
+        // An --exec controller no joint starts with never comes from a spare.
         r.start_due_swaps(&mut p, &mut gate, 20).unwrap();
         let exe = std::path::Path::new("/bin/true");
         r.request_swap(

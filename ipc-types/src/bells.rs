@@ -119,11 +119,15 @@ unsafe impl Send for Bells {}
 // SAFETY: as above.
 unsafe impl Sync for Bells {}
 
+/// How this user's pages' names start.
+fn user_prefix() -> String {
+    // SAFETY: getuid cannot fail.
+    format!("{PREFIX}{}.", unsafe { libc::getuid() })
+}
+
 /// The page of run `run_id` for this user.
 pub fn page_path(run_id: &str) -> PathBuf {
-    // SAFETY: getuid cannot fail.
-    let uid = unsafe { libc::getuid() };
-    Path::new(DIR).join(format!("{PREFIX}{uid}.{run_id}"))
+    Path::new(DIR).join(format!("{}{run_id}", user_prefix()))
 }
 
 fn io_err(what: String, e: std::io::Error) -> IpcError {
@@ -246,8 +250,7 @@ impl Drop for Bells {
 /// Removes this user's pages that no process holds (left by crashed runs); returns how
 /// many.
 pub fn remove_dead() -> usize {
-    // SAFETY: getuid cannot fail.
-    let mine = format!("{PREFIX}{}.", unsafe { libc::getuid() });
+    let mine = user_prefix();
     let Ok(dir) = std::fs::read_dir(DIR) else {
         return 0;
     };

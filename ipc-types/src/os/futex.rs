@@ -46,6 +46,8 @@ pub fn wake_all(w: &AtomicU32) {
     }
 }
 
+/// The ping-pong's wait: `wake-floor.c`'s plain FUTEX_WAIT without a timeout (no
+/// hrtimer armed), so the floor is the wake-up's alone.
 fn wait(w: &AtomicU32, seen: u32) {
     // SAFETY: FUTEX_WAIT on a valid, aligned u32 of a shared mapping, without a
     // timeout: the peer always answers (the child ends with its loop).
@@ -57,13 +59,6 @@ fn wait(w: &AtomicU32, seen: u32) {
             seen,
             std::ptr::null::<libc::timespec>(),
         );
-    }
-}
-
-fn wake(w: &AtomicU32) {
-    // SAFETY: FUTEX_WAKE on a valid, aligned u32 of a shared mapping.
-    unsafe {
-        libc::syscall(libc::SYS_futex, w.as_ptr(), libc::FUTEX_WAKE, 1);
     }
 }
 
@@ -107,7 +102,7 @@ pub fn ping_pong(samples: u64, rt_priority: Option<u8>, mut record: impl FnMut(u
                 wait(&sh.to_child.0, i);
             }
             sh.to_parent.0.store(i + 1, Ordering::Release);
-            wake(&sh.to_parent.0);
+            wake_all(&sh.to_parent.0);
         }
         // SAFETY: ends the child without running the parent's destructors or handlers.
         unsafe { libc::_exit(0) };
@@ -117,7 +112,7 @@ pub fn ping_pong(samples: u64, rt_priority: Option<u8>, mut record: impl FnMut(u
         for i in 0..n {
             let t0 = super::clock::now_ns();
             sh.to_child.0.store(i + 1, Ordering::Release);
-            wake(&sh.to_child.0);
+            wake_all(&sh.to_child.0);
             while sh.to_parent.0.load(Ordering::Acquire) == i {
                 wait(&sh.to_parent.0, i);
             }

@@ -17,7 +17,7 @@ use ipc_types::config::{ClockMode, ValidConfig};
 use ipc_types::messages::{PlantCommand, PlantKind};
 use ipc_types::os::clock::now_ns;
 use ipc_types::services;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// How long the stack may take to connect before the run is abandoned.
@@ -58,10 +58,12 @@ pub(super) struct Launched {
     pub(super) record_faults: Vec<String>,
 }
 
-/// Launches the stack of `cfg` into `out`.
 /// Every joint's own executable (`joints[j].exec`) before anything starts: it exists,
 /// and an external law's describes itself as that law and takes its `exec_gains`.
-fn check_executables(cfg: &ValidConfig) -> anyhow::Result<()> {
+/// Returns the executables it asked (`--describe`) and whether each can be a warm
+/// spare, so none is asked twice.
+fn check_executables(cfg: &ValidConfig) -> anyhow::Result<Vec<(PathBuf, bool)>> {
+    let mut described: Vec<(PathBuf, bool)> = Vec::new();
     for (j, jc) in cfg.joints.iter().enumerate() {
         let Some(exe) = &jc.exec else { continue };
         if !ipc_types::messages::is_executable(exe) {
@@ -85,16 +87,31 @@ fn check_executables(cfg: &ValidConfig) -> anyhow::Result<()> {
         }
         d.gains_with(jc.exec_gains.as_deref().unwrap_or(""))
             .map_err(|e| anyhow::anyhow!("joints[{j}].exec_gains: {e}; nothing was started"))?;
+        described.push((exe.clone(), d.spares));
     }
-    Ok(())
+    Ok(described)
 }
 
+/// The executables of `cfg`'s spare pools that cannot be warm spares: their
+/// description (from `described`, else asked now) does not say `"spares": true`.
+fn without_spares(cfg: &ValidConfig, described: &[(PathBuf, bool)]) -> Vec<PathBuf> {
+    cfg.exec_spare_pools()
+        .into_iter()
+        .map(|(exe, _, _)| exe)
+        .filter(|exe| match described.iter().find(|(e, _)| e == exe) {
+            Some((_, spares)) => !spares,
+            None => !controller::sdk::describe(exe).is_ok_and(|(_, d)| d.spares),
+        })
+        .collect()
+}
+
+/// Launches the stack of `cfg` into `out`.
 pub(super) fn launch(
     cfg: &ValidConfig,
     out: &Path,
     opts: &StackOptions,
 ) -> anyhow::Result<Launched> {
-    check_executables(cfg)?;
+    let described = check_executables(cfg)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let cfg_path = trace::write_config(out, cfg).context("writing config.json and config.toml")?;
     let ports = open_ports(&cfg.run_id)?;
@@ -103,13 +120,10 @@ pub(super) fn launch(
     let mut gate = Gate::new(cfg.joints());
     gate.wait_for_shadows(cfg.mode == ClockMode::Lockstep);
     let mut roles = Roles::new(cfg);
-    for (exe, _, _) in cfg.exec_spare_pools() {
-        // Checked before anything started (`check_executables`); an executable whose
-        // SDK predates the spare protocol is started as a process at each swap.
-        let spares = controller::sdk::describe(&exe).is_ok_and(|(_, d)| d.spares);
-        if !spares {
-            roles.drop_spares_of(&exe, "its description does not say `\"spares\": true` (an SDK without warm spares): its swaps, standbys and restarts start processes");
-        }
+    // An executable whose SDK predates the spare protocol is started as a process at
+    // each swap.
+    for exe in without_spares(cfg, &described) {
+        roles.drop_spares_of(&exe, "its description does not say `\"spares\": true` (an SDK without warm spares): its swaps, standbys and restarts start processes");
     }
     let plant_key = ipc_types::auth::new_key().context("drawing the plant's key")?;
     let controllers = start_children(cfg, out, opts, &mut kids, &mut gate, &mut roles, &plant_key)?;

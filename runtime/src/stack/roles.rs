@@ -119,6 +119,17 @@ struct SpareSlot {
     retired_by: Option<(usize, Instant)>,
 }
 
+/// The warm spares the run keeps of one executable.
+#[derive(Debug, Clone)]
+struct SparePool {
+    /// The executable; none: the stack's own controller
+    exe: Option<std::path::PathBuf>,
+    /// How many
+    wanted: usize,
+    /// The law it runs; none: the built-in per-joint ones
+    law: Option<LawId>,
+}
+
 /// How many spares that died unused are replaced within [`RESPAWN_WINDOW_S`]; one
 /// more within it (a spare that keeps dying is a crash loop) and the run keeps none for
 /// a pause of [`RESPAWN_WINDOW_S`], doubled at each crash loop up to
@@ -453,9 +464,8 @@ pub struct Roles {
     events: Option<crate::writer::EventSink>,
     /// Warm spares waiting
     spares: Vec<SpareSlot>,
-    /// How many the run keeps of each executable (none: the stack's own controller,
-    /// first) and the law that executable runs (none: the built-in ones)
-    pools: Vec<(Option<std::path::PathBuf>, usize, Option<LawId>)>,
+    /// What the run keeps of each executable (the stack's own controller first)
+    pools: Vec<SparePool>,
     /// After a crash loop of spares: none is started before this state, and the next
     /// pause is this many windows
     spares_paused: (u64, u64),
@@ -535,13 +545,21 @@ impl Roles {
             bump_v: cfg.failover.swap_bump_v,
             events: None,
             spares: Vec::new(),
-            pools: std::iter::once((None, cfg.spares(), None))
-                .chain(
-                    cfg.exec_spare_pools()
-                        .into_iter()
-                        .map(|(p, law, n)| (Some(p), n, Some(law))),
-                )
-                .collect(),
+            pools: std::iter::once(SparePool {
+                exe: None,
+                wanted: cfg.spares(),
+                law: None,
+            })
+            .chain(
+                cfg.exec_spare_pools()
+                    .into_iter()
+                    .map(|(exe, law, wanted)| SparePool {
+                        exe: Some(exe),
+                        wanted,
+                        law: Some(law),
+                    }),
+            )
+            .collect(),
             spares_paused: (0, 1),
             spare_loss_window: LossWindow::new(MAX_SPARE_RESPAWNS, cfg.rate_hz),
             standby_loss_windows: vec![LossWindow::new(MAX_STANDBY_RESPAWNS, cfg.rate_hz); n],
@@ -671,9 +689,8 @@ impl Roles {
         let runs = match exe {
             None => law.builtin().is_some_and(|k| k.is_voltage_law()),
             Some(e) => self
-                .pools
-                .iter()
-                .any(|p| p.0.as_deref() == Some(e) && p.2.as_ref() == Some(law)),
+                .pool(Some(e))
+                .is_some_and(|p| p.law.as_ref() == Some(law)),
         };
         if !runs {
             return None;
@@ -739,8 +756,8 @@ impl Roles {
     /// warning: swaps then start their processes.
     pub fn start_spares(&mut self, procs: &mut dyn Procs, background: bool) {
         for k in 0..self.pools.len() {
-            let exe = self.pools[k].0.clone();
-            while self.count_of(exe.as_deref()) < self.pools[k].1 {
+            let exe = self.pools[k].exe.clone();
+            while self.count_of(exe.as_deref()) < self.pools[k].wanted {
                 let id = self.next_id;
                 self.next_id += 1;
                 let spec = ControllerSpec::spare(id, exe.clone());
@@ -749,7 +766,7 @@ impl Roles {
                         "warning: spare {} could not start ({e:#}); swaps start their controllers as processes",
                         spec.name
                     ));
-                    self.pools[k].1 = self.count_of(exe.as_deref());
+                    self.pools[k].wanted = self.count_of(exe.as_deref());
                     break;
                 }
                 self.counters.spares_started += 1;
@@ -767,7 +784,7 @@ impl Roles {
 
     /// Keeps no spares of `exe` (`why`, an event): before [`Self::start_spares`].
     pub fn drop_spares_of(&mut self, exe: &std::path::Path, why: &str) {
-        self.pools.retain(|p| p.0.as_deref() != Some(exe));
+        self.pools.retain(|p| p.exe.as_deref() != Some(exe));
         self.log(format!(
             "warning: no warm spares of {}: {why}",
             exe.display()
@@ -782,19 +799,21 @@ impl Roles {
             .count()
     }
 
+    /// The pool of `exe` (none: the stack's own controller), if the run keeps one.
+    fn pool(&self, exe: Option<&std::path::Path>) -> Option<&SparePool> {
+        self.pools.iter().find(|p| p.exe.as_deref() == exe)
+    }
+
     /// How many spares of `exe` the run keeps.
     fn wanted_of(&self, exe: Option<&std::path::Path>) -> usize {
-        self.pools
-            .iter()
-            .find(|p| p.0.as_deref() == exe)
-            .map_or(0, |p| p.1)
+        self.pool(exe).map_or(0, |p| p.wanted)
     }
 
     /// Whether a pool lacks spares.
     fn spares_missing(&self) -> bool {
         self.pools
             .iter()
-            .any(|(exe, n, _)| self.count_of(exe.as_deref()) < *n)
+            .any(|p| self.count_of(p.exe.as_deref()) < p.wanted)
     }
 
     /// Takes `inst` (retired in the gate already) out of the run: back into a spare when

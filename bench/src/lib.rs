@@ -69,13 +69,19 @@ pub struct BenchArgs {
     /// 10 kHz); 4 and 8 joints, spin and poll at 1 kHz once, 3 s each.
     #[arg(long)]
     pub quick: bool,
-    /// Only measure what watching a run costs its loop: the same 1 kHz run plain,
-    /// recorded (`--record`), watched by 20 `top` viewers coming and going, and asked
-    /// by 50 `status` clients at once a third into the run (misses around that burst,
-    /// watchdog periods), alternated over `--rounds` (default 3) of `--duration` s
-    /// (default 10); prints a table and writes OUT/bench-observe.json.
+    /// Only measure what watching a run costs its loop: the same run (1 kHz, or
+    /// `--observe-rate`) plain, recorded (`--record`), watched by 20 `top` viewers
+    /// coming and going, asked by 50 `status` clients at once a third into the run
+    /// (misses around that burst, watchdog periods), by a `status` process every 50 ms,
+    /// by one `status --every 0.05`, and beside a process start every 50 ms that asks
+    /// nothing (`supervisor --version`: what a process start alone costs); alternated
+    /// over `--rounds` (default 3) of `--duration` s (default 10); prints a table and
+    /// writes OUT/bench-observe.json.
     #[arg(long)]
     pub observe: bool,
+    /// The rate of `--observe`'s runs [Hz].
+    #[arg(long, value_name = "HZ", default_value_t = 1000, requires = "observe")]
+    pub observe_rate: u32,
     /// Only the swap section: the 1 kHz, 2-joint run with a swap every 500 ms (same-law
     /// and cross-law in turn, from warm spares) alternated with the plain run, over
     /// `--rounds` (default 3) of `--duration` s (default 16: 31 swaps); prints a table

@@ -31,6 +31,12 @@ const WINDOW_BEFORE_S: f64 = 0.5;
 /// … to this long after it.
 const WINDOW_AFTER_S: f64 = 2.5;
 
+/// The steady askers ask every this long …
+const ASK_EVERY: Duration = Duration::from_millis(50);
+/// … from this far into the run until this long before its end.
+const ASK_FROM_S: f64 = 1.0;
+const ASK_UNTIL_END_S: f64 = 0.5;
+
 /// When the status clients start in a run of `seconds`.
 fn burst_at_s(seconds: f64) -> f64 {
     (seconds / 3.0).max(1.0)
@@ -62,6 +68,8 @@ pub struct ObserveRound {
 /// Every round of the three variants.
 #[derive(Debug, Clone, Serialize)]
 pub struct ObserveReport {
+    /// The runs' rate [Hz]
+    pub rate_hz: u32,
     /// Seconds per run
     pub duration_s: f64,
     /// Per variant (`plain`, `record`, `top x20`): its rounds in order
@@ -114,6 +122,65 @@ fn status_burst(run_id: String, seconds: f64) -> usize {
         .count()
 }
 
+/// A process every [`ASK_EVERY`] from [`ASK_FROM_S`] into the run to
+/// [`ASK_UNTIL_END_S`] before its end, one after the other as a shell loop would start
+/// them: `supervisor status` (`ask`), or `supervisor --version` (a process start that
+/// asks nothing); how many succeeded (answered, for `status`).
+fn process_every(run_id: String, seconds: f64, ask: bool) -> usize {
+    ipc_types::os::rt::as_user_shell();
+    let Ok(exe) = std::env::current_exe() else {
+        return 0;
+    };
+    std::thread::sleep(Duration::from_secs_f64(ASK_FROM_S));
+    let until = Instant::now() + Duration::from_secs_f64(seconds - ASK_FROM_S - ASK_UNTIL_END_S);
+    let mut ok = 0;
+    while Instant::now() < until {
+        let t0 = Instant::now();
+        let mut cmd = std::process::Command::new(&exe);
+        if ask {
+            cmd.args(["-q", "status", "--run-id", &run_id, "--json"]);
+        } else {
+            cmd.arg("--version");
+        }
+        let out = cmd.stderr(std::process::Stdio::null()).output();
+        if out.is_ok_and(|o| o.status.success() && (!ask || o.stdout.starts_with(b"{"))) {
+            ok += 1;
+        }
+        std::thread::sleep(ASK_EVERY.saturating_sub(t0.elapsed()));
+    }
+    ok
+}
+
+/// One `supervisor status --every 0.05 --json` over the same span as
+/// [`process_every`]; how many answers it printed.
+fn status_every(run_id: String, seconds: f64) -> usize {
+    ipc_types::os::rt::as_user_shell();
+    let Ok(exe) = std::env::current_exe() else {
+        return 0;
+    };
+    std::thread::sleep(Duration::from_secs_f64(ASK_FROM_S));
+    let Ok(child) = std::process::Command::new(&exe)
+        .args(["-q", "status", "--run-id", &run_id, "--json", "--every"])
+        .arg(ASK_EVERY.as_secs_f64().to_string())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+    else {
+        return 0;
+    };
+    std::thread::sleep(Duration::from_secs_f64(
+        seconds - ASK_FROM_S - ASK_UNTIL_END_S,
+    ));
+    let _ = ipc_types::os::signals::terminate(child.id());
+    let lines = child.wait_with_output().map_or(0, |o| {
+        o.stdout
+            .split(|&b| b == b'\n')
+            .filter(|l| l.starts_with(b"{"))
+            .count()
+    });
+    lines
+}
+
 /// Deadline misses of the run in `dir` in the window around the burst.
 fn window_misses(dir: &Path, seconds: f64, rate_hz: f64) -> u64 {
     let t = burst_at_s(seconds);
@@ -133,7 +200,15 @@ pub fn run(
     rounds: usize,
 ) -> anyhow::Result<ObserveReport> {
     let id = base_id();
-    let mut names = vec!["plain", "record", "top x20", "status x50"];
+    let mut names = vec![
+        "plain",
+        "record",
+        "top x20",
+        "status x50",
+        "status 20/s",
+        "status --every",
+        "start 20/s",
+    ];
     if cfg!(feature = "zenoh") {
         names.push("zenoh");
     }
@@ -145,7 +220,7 @@ pub fn run(
             let run_id = format!("{id}-obs{r}{v}");
             let cfg = flags::validate(stack_config(
                 &run_id,
-                1000,
+                args.observe_rate,
                 2,
                 WakeMode::Blocking,
                 seconds,
@@ -166,9 +241,12 @@ pub fn run(
             };
             let (outcome, viewers_ok) = std::thread::scope(|s| {
                 let run_id = run_id.clone();
-                let watch = match v {
-                    2 => Some(s.spawn(move || viewers(run_id, seconds))),
-                    3 => Some(s.spawn(move || status_burst(run_id, seconds))),
+                let watch = match names[v] {
+                    "top x20" => Some(s.spawn(move || viewers(run_id, seconds))),
+                    "status x50" => Some(s.spawn(move || status_burst(run_id, seconds))),
+                    "status 20/s" => Some(s.spawn(move || process_every(run_id, seconds, true))),
+                    "status --every" => Some(s.spawn(move || status_every(run_id, seconds))),
+                    "start 20/s" => Some(s.spawn(move || process_every(run_id, seconds, false))),
                     _ => None,
                 };
                 let o = isolated(|| run_stack(&cfg, &dir, &opts));
@@ -195,6 +273,7 @@ pub fn run(
         }
     }
     let report = ObserveReport {
+        rate_hz: args.observe_rate,
         duration_s: seconds,
         variants,
     };
@@ -212,12 +291,12 @@ pub fn table(r: &ObserveReport) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "watching a run: 1 kHz, 2 joints, {} s per run, rounds alternated",
-        r.duration_s
+        "watching a run: {} Hz, 2 joints, {} s per run, rounds alternated",
+        r.rate_hz, r.duration_s
     );
     let _ = writeln!(
         s,
-        "{:<10} {:>18} {:>18} {:>24} {:>16} {:>16} {:>10} {:>14}",
+        "{:<14} {:>18} {:>18} {:>24} {:>16} {:>16} {:>10} {:>14}",
         "variant",
         "loop p50 [µs]",
         "loop p99 [µs]",
@@ -232,7 +311,7 @@ pub fn table(r: &ObserveReport) -> String {
         let col = |f: &dyn Fn(&ObserveRound) -> String| join(rounds.iter().map(f).collect());
         let _ = writeln!(
             s,
-            "{:<10} {:>18} {:>18} {:>24} {:>16} {:>16} {:>10} {:>14}",
+            "{:<14} {:>18} {:>18} {:>24} {:>16} {:>16} {:>10} {:>14}",
             name,
             col(&|x| format!("{:.0}", x.loop_.p50_us)),
             col(&|x| format!("{:.0}", x.loop_.p99_us)),
@@ -248,6 +327,19 @@ pub fn table(r: &ObserveReport) -> String {
         "window misses: from {WINDOW_BEFORE_S} s before to {WINDOW_AFTER_S} s after the {STATUS_CLIENTS} status clients start ({:.1} s into the run; the same window in every variant)",
         burst_at_s(r.duration_s)
     );
+    let plain_misses: u64 = r
+        .variants
+        .first()
+        .map_or(0, |(_, p)| p.iter().map(|x| x.misses).sum());
+    for (name, rounds) in r.variants.iter().skip(1) {
+        let m: u64 = rounds.iter().map(|x| x.misses).sum();
+        let _ = writeln!(
+            s,
+            "{name} against plain: misses {m} against {plain_misses} over {} round(s) ({:.2} ×)",
+            rounds.len(),
+            m as f64 / plain_misses.max(1) as f64
+        );
+    }
     for (name, rounds) in &r.variants {
         if name == "status x50" {
             let plain = r

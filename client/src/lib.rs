@@ -274,6 +274,47 @@ pub fn status_json(run_id: &str) -> anyhow::Result<serde_json::Value> {
     Session::open(run_id)?.status_json()
 }
 
+/// `supervisor status --every`: the status of `run_id` every `every`, from one session,
+/// until the run ends (its last answer, then Ok) or SIGINT/SIGTERM. `json`: one compact
+/// line each.
+pub fn watch_status(run_id: &str, every: Duration, json: bool) -> anyhow::Result<()> {
+    let session = Session::open(run_id)?;
+    let mut next = Instant::now();
+    let mut answered = 0u64;
+    while !ipc_types::os::signals::termination_requested() {
+        let r = match session.ask(empty(ControlKind::Status), Duration::from_secs(5)) {
+            Ok(r) => r,
+            // The run's control service closed: it ended between two looks.
+            Err(e) if answered > 0 && session.svc.dynamic_config().number_of_servers() == 0 => {
+                ipc_types::say!("{e:#}");
+                return Ok(());
+            }
+            Err(e) => return Err(e),
+        };
+        if r.ok != 1 && answered > 0 {
+            // The supervisor's own word that it no longer runs the loop (its run ended):
+            // the watch ends with it.
+            ipc_types::say!("{}", read_text(&r.text, r.len));
+            return Ok(());
+        }
+        let v = status_of(&r)?;
+        if json {
+            ipc_types::tell!("{}", serde_json::to_string(&v)?);
+        } else {
+            ipc_types::tell_raw!("{}", status_table(&v));
+        }
+        answered += 1;
+        next += every;
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        } else {
+            next = now;
+        }
+    }
+    Ok(())
+}
+
 /// `supervisor status`: a table, or the supervisor's JSON with `json`.
 pub fn status(v: &serde_json::Value, json: bool) -> anyhow::Result<()> {
     if json {

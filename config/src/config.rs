@@ -45,8 +45,21 @@ pub mod defaults {
     const _: () = assert!(substeps_for(RATE_HZ) == SUBSTEPS);
     /// Joints of the arm (the paper's two links)
     pub const JOINTS: usize = 2;
-    /// Consecutive deadline misses before the plant's watchdog applies 0 V [periods]
+    /// Consecutive deadline misses before the plant's watchdog applies 0 V, and the
+    /// periods a dead controller's last voltage is held before the fallback, at the
+    /// paper's rate [periods]; at other rates [`watchdog_periods`] scales them to the
+    /// same time
     pub const MISS_LIMIT: u32 = 20;
+    /// The time the watchdogs' defaults stand for [s]: at 1 kHz the 20 periods above.
+    /// A count of periods alone shrinks with the rate: at 10 kHz 20 periods are 2 ms, and
+    /// this kind of host stalls one process for that long at times (a healthy controller
+    /// at 10 kHz was declared failed and killed after a 2-ms stall, measured)
+    pub const WATCHDOG_S: f64 = 0.020;
+    /// The default plant watchdog and hold at `rate_hz` [periods]: [`WATCHDOG_S`] of
+    /// periods, and never fewer than [`MISS_LIMIT`] (20 at 1 kHz and below, 200 at 10 kHz)
+    pub fn watchdog_periods(rate_hz: u32) -> u32 {
+        ((WATCHDOG_S * rate_hz as f64).round() as u32).max(MISS_LIMIT)
+    }
     /// Spin budget of `--wake spin` [µs]
     pub const SPIN_BUDGET_US: u32 = 50;
     /// Timer slack of every process [ns]
@@ -57,8 +70,6 @@ pub mod defaults {
     /// plant's wake-up by up to 28 ms (issue 36 #12: 60–85 misses in a 7-s run against
     /// 6–9 at −10, alternated).
     pub const CHAIN_NICE: i32 = -10;
-    /// Periods a dead controller's last voltage is held before the fallback
-    pub const HOLD_PERIODS: u32 = 20;
     /// Damping gain of the damping fallback [V·s/rad]
     pub const DAMPING_V_S_PER_RAD: f64 = 10.0;
     /// The clock of `supervisor run` and of a stack file that does not name one
@@ -425,7 +436,10 @@ pub struct FailoverConfig {
     /// Run a hot standby controller per joint, ready to take over within the period
     pub standby: bool,
     /// Without a standby: periods the last voltage is held before the fallback applies
-    pub hold_periods: u32,
+    /// (and a controller silent that long is declared failed); none: 20 ms of periods,
+    /// at least 20 ([`defaults::watchdog_periods`], [`RunConfig::hold_periods`])
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hold_periods: Option<u32>,
     /// The fallback after the hold
     pub fallback: Fallback,
     /// Damping gain b of `Fallback::Damping` [V·s/rad]
@@ -459,7 +473,7 @@ impl Default for FailoverConfig {
     fn default() -> Self {
         FailoverConfig {
             standby: false,
-            hold_periods: defaults::HOLD_PERIODS,
+            hold_periods: None,
             fallback: defaults::FALLBACK,
             damping_v_s_per_rad: defaults::DAMPING_V_S_PER_RAD,
             restart: false,
@@ -497,8 +511,10 @@ pub struct RunConfig {
     /// Window [from, to] of the RMS criterion (44) [s], clipped to the run's length.
     pub rms_window_s: [f64; 2],
     /// Consecutive realtime deadline misses after which the plant applies 0 V and
-    /// reports a fault.
-    pub miss_limit: u32,
+    /// reports a fault; none: 20 ms of periods, at least 20
+    /// ([`defaults::watchdog_periods`], [`RunConfig::miss_limit_periods`])
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub miss_limit: Option<u32>,
     /// Realtime: a run whose deadline-miss fraction exceeds this ends "completed with
     /// faults" (none: misses alone never fault a run)
     #[serde(default)]
@@ -679,7 +695,7 @@ impl RunConfig {
             disturbance: Disturbance::None,
             initial_q_rad: presets::INITIAL_Q_RAD,
             rms_window_s: presets::RMS_WINDOW_S,
-            miss_limit: defaults::MISS_LIMIT,
+            miss_limit: None,
             max_miss_fraction: None,
             wake: defaults::WAKE,
             spin_budget_us: defaults::SPIN_BUDGET_US,
@@ -915,6 +931,22 @@ impl RunConfig {
         }
         pools.retain(|p| p.2 > 0);
         pools
+    }
+
+    /// The plant's watchdog [periods]: `miss_limit`, else 20 ms of this run's periods
+    /// (at least 20).
+    pub fn miss_limit_periods(&self) -> u32 {
+        self.miss_limit
+            .unwrap_or_else(|| defaults::watchdog_periods(self.rate_hz))
+    }
+
+    /// The hold of a joint whose controller went silent, and the silence that declares
+    /// it failed [periods]: `failover.hold_periods`, else 20 ms of this run's periods
+    /// (at least 20).
+    pub fn hold_periods(&self) -> u32 {
+        self.failover
+            .hold_periods
+            .unwrap_or_else(|| defaults::watchdog_periods(self.rate_hz))
     }
 
     /// Number of control periods in the run.

@@ -416,8 +416,9 @@ pub struct StackArgs {
     #[arg(long, value_enum, default_value_t = ipc_types::config::ActuationMode::Tick)]
     pub actuation: ipc_types::config::ActuationMode,
     /// Consecutive deadline misses after which the plant applies 0 V and reports a fault.
-    #[arg(long, default_value_t = defaults::MISS_LIMIT)]
-    pub miss_limit: u32,
+    /// Default: 20 ms of periods, at least 20 (20 at 1 kHz, 200 at 10 kHz)
+    #[arg(long)]
+    pub miss_limit: Option<u32>,
     /// End the run "completed with faults" (exit status 3) if more than this fraction of
     /// its periods missed their deadline (e.g. 0.01); without it misses alone never
     /// fault a run (they are always counted and reported).
@@ -490,9 +491,10 @@ pub struct StackArgs {
     #[arg(long)]
     pub standby: bool,
     /// Without a standby, periods a dead controller's last voltage is held before the
-    /// fallback applies.
-    #[arg(long, default_value_t = defaults::HOLD_PERIODS)]
-    pub hold_periods: u32,
+    /// fallback applies (a controller silent that long is declared failed). Default: 20 ms
+    /// of periods, at least 20 (20 at 1 kHz, 200 at 10 kHz)
+    #[arg(long)]
+    pub hold_periods: Option<u32>,
     /// What a joint gets after the hold: `zero` (0 V) or `damping` (V = −b q̇).
     #[arg(long, value_enum, default_value_t = defaults::FALLBACK)]
     pub fallback: ipc_types::config::Fallback,
@@ -730,8 +732,8 @@ mod tests {
                 prop_assert!((1..=MAX_PERIODS).contains(&valid.periods()), "{argv:?}");
                 prop_assert!(valid.duration_s.is_finite() && valid.v_max_v.is_finite() && valid.v_max_v > 0.0);
                 prop_assert!(valid.rate_hz > 0 && 1_000_000_000 % valid.rate_hz == 0);
-                prop_assert!(valid.miss_limit <= MAX_WATCHDOG_PERIODS);
-                prop_assert!(valid.failover.hold_periods <= MAX_WATCHDOG_PERIODS);
+                prop_assert!(valid.miss_limit_periods() <= MAX_WATCHDOG_PERIODS);
+                prop_assert!(valid.hold_periods() <= MAX_WATCHDOG_PERIODS);
                 prop_assert!(valid.rms_window_s.iter().all(|t| t.is_finite()));
                 for s in &valid.swaps {
                     prop_assert!(s.joint < valid.joints() && s.at_s >= 0.0 && s.at_s <= valid.duration_s, "{argv:?}");

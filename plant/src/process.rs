@@ -352,7 +352,7 @@ impl<'a> Loop<'a> {
             applied_seq: 0,
             cmd_recv_ns: 0,
             last_flags: 0,
-            watchdog: Watchdog::new(cfg.miss_limit),
+            watchdog: Watchdog::new(cfg.miss_limit_periods()),
             counters: PlantCounters::default(),
             parent: std::os::unix::process::parent_id(),
             allocations_at_start: 0,

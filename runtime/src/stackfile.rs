@@ -133,8 +133,14 @@ fn defaults(scenario: Scenario, law: LawKind, joints: usize) -> RunConfig {
 }
 
 /// The configuration as a stack file: every field, in the schema's order.
+///
+/// The watchdogs a file leaves to the rate (`miss_limit`, `failover.hold_periods`) are
+/// written as the periods this run resolved them to, so the file says what ran.
 pub fn to_toml(cfg: &RunConfig) -> anyhow::Result<String> {
-    toml::to_string_pretty(cfg).context("writing the configuration as TOML")
+    let mut cfg = cfg.clone();
+    cfg.miss_limit = Some(cfg.miss_limit_periods());
+    cfg.failover.hold_periods = Some(cfg.hold_periods());
+    toml::to_string_pretty(&cfg).context("writing the configuration as TOML")
 }
 
 /// Merges `user` into `base`: tables key by key, arrays of tables entry by entry (the
@@ -315,8 +321,28 @@ mod tests {
         c.joints[0].gains.set(LawKind::Pbvc2, "k1", 123.0).unwrap();
         c.failover.swap_bump_v = Some(0.5);
         c.max_miss_fraction = Some(0.01);
+        c.miss_limit = Some(35);
+        c.failover.hold_periods = Some(25);
         let text = to_toml(&c).unwrap();
         assert_eq!(parsed(&text, &[]).unwrap(), c, "{text}");
+    }
+
+    #[test]
+    fn the_watchdogs_a_file_leaves_out_are_20_ms_of_its_periods_and_are_written_out() {
+        for (rate, want) in [(500, 20), (1000, 20), (2000, 40), (10_000, 200)] {
+            let cfg = parsed(&format!("rate_hz = {rate}"), &[]).unwrap();
+            assert_eq!((cfg.miss_limit_periods(), cfg.hold_periods()), (want, want));
+            let back = parsed(&to_toml(&cfg).unwrap(), &[]).unwrap();
+            assert_eq!(back.miss_limit, Some(want), "rate {rate}");
+            assert_eq!(back.failover.hold_periods, Some(want), "rate {rate}");
+        }
+        // Named, they are what the file says at any rate.
+        let cfg = parsed(
+            "rate_hz = 10000\nmiss_limit = 30\n[failover]\nhold_periods = 15",
+            &[],
+        )
+        .unwrap();
+        assert_eq!((cfg.miss_limit_periods(), cfg.hold_periods()), (30, 15));
     }
 
     #[test]

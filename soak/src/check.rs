@@ -130,7 +130,7 @@ impl RunFiles {
             misses,
             trace_rows: trace.lines().count().saturating_sub(1) as u64,
             v_max_v: config["v_max_v"].as_f64().unwrap_or(f64::NAN),
-            hold_periods: config["failover"]["hold_periods"].as_u64().unwrap_or(0),
+            hold_periods: crate::watch_periods(&config).0 as u64,
         })
     }
 }

@@ -155,15 +155,26 @@ fn first_status(
     }
 }
 
+/// The run's hold and plant watchdog [periods] from its `config.json`, as the run
+/// resolved them (a field left out is the rate's default); 20 and 20 for a file that is
+/// not a whole configuration.
+pub(crate) fn watch_periods(config: &Value) -> (u32, u32) {
+    match serde_json::from_value::<ipc_types::config::RunConfig>(config.clone()) {
+        Ok(c) => (c.hold_periods(), c.miss_limit_periods()),
+        Err(_) => (20, 20),
+    }
+}
+
 /// The plan's parameters from the run's own configuration.
 fn params(a: &SoakArgs, config: &Value, joints: usize) -> PlanParams {
     let rate = config["rate_hz"].as_f64().unwrap_or(1000.0);
+    let (hold, miss_limit) = watch_periods(config);
     PlanParams {
         duration_s: a.duration,
         joints,
         faults_per_minute: a.faults_per_minute,
-        hold_ms: config["failover"]["hold_periods"].as_f64().unwrap_or(20.0) / rate * 1e3,
-        miss_limit_ms: config["miss_limit"].as_f64().unwrap_or(20.0) / rate * 1e3,
+        hold_ms: hold as f64 / rate * 1e3,
+        miss_limit_ms: miss_limit as f64 / rate * 1e3,
         without: a.without.clone(),
     }
 }

@@ -129,6 +129,11 @@ enum Command {
         /// Print the supervisor's JSON instead, for scripts
         #[arg(long)]
         json: bool,
+        /// Ask again every SECONDS from the same connection, until the run ends or
+        /// Ctrl-C (`--json`: one line each): watching costs the run one client, where a
+        /// `status` process a time costs a process start and a connection each
+        #[arg(long, value_name = "SECONDS", conflicts_with = "zenoh", value_parser = parse_every)]
+        every: Option<f64>,
     },
     /// List the stacks running on this machine: run id, mode, rate, joints, laws, uptime
     /// (`--zenoh`: the stacks whose zenoh bridges answer, with their hosts).
@@ -322,6 +327,18 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
     }
 }
 
+/// `status --every`: a positive number of seconds, at least 1 ms.
+fn parse_every(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number of seconds"))?;
+    if v.is_finite() && v >= 0.001 {
+        Ok(v)
+    } else {
+        Err(format!("{s}: give a number of seconds of at least 0.001"))
+    }
+}
+
 /// The clients of a running stack: swap, status, list, record.
 fn client(command: Command) -> anyhow::Result<()> {
     match command {
@@ -330,10 +347,20 @@ fn client(command: Command) -> anyhow::Result<()> {
             None => supervisor::control::swap(&args),
         },
         Command::Status {
+            run_id: Some(id),
+            every: Some(every),
+            json,
+            ..
+        } => {
+            ipc_types::os::signals::install();
+            supervisor::control::watch_status(&id, std::time::Duration::from_secs_f64(every), json)
+        }
+        Command::Status {
             run_id,
             zenoh,
             client,
             json,
+            ..
         } => {
             let v = match (zenoh, run_id) {
                 (Some(target), _) => supervisor::commands::remote_status(&client, &target)?,

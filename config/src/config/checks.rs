@@ -168,7 +168,7 @@ fn rms_window(c: &RunConfig) -> Result<(), ConfigError> {
 
 /// The miss limit trips and the spin budget fits the period.
 fn waiting(c: &RunConfig) -> Result<(), ConfigError> {
-    if c.miss_limit == 0 {
+    if c.miss_limit_periods() == 0 {
         return Err(out_of_range(
             "miss_limit",
             0,
@@ -291,25 +291,26 @@ fn failover(c: &RunConfig) -> Result<(), ConfigError> {
             "the damping fallback applies V = −b·q̇ and needs b > 0 (a negative b pushes the arm away; 10 V·s/rad is the default)",
         ));
     }
-    if f.hold_periods < MIN_HOLD_PERIODS {
+    let hold = c.hold_periods();
+    if hold < MIN_HOLD_PERIODS {
         return Err(out_of_range(
             "failover.hold_periods",
-            f.hold_periods,
+            hold,
             format!("at least {MIN_HOLD_PERIODS} periods: a controller that has not answered for the hold is declared failed and killed, and one late wake-up (this kind of machine's timer is late by milliseconds at times) would kill healthy controllers"),
         ));
     }
-    if f.hold_periods > MAX_WATCHDOG_PERIODS {
+    if hold > MAX_WATCHDOG_PERIODS {
         return Err(out_of_range(
             "failover.hold_periods",
-            f.hold_periods,
-            format!("at most {MAX_WATCHDOG_PERIODS} periods; the default is 20"),
+            hold,
+            format!("at most {MAX_WATCHDOG_PERIODS} periods; the default is 20 ms of periods (20 at 1 kHz)"),
         ));
     }
-    if c.miss_limit > MAX_WATCHDOG_PERIODS {
+    if c.miss_limit_periods() > MAX_WATCHDOG_PERIODS {
         return Err(out_of_range(
             "miss_limit",
-            c.miss_limit,
-            format!("a watchdog that never trips protects nothing: use 1 to {MAX_WATCHDOG_PERIODS} periods (default 20)"),
+            c.miss_limit_periods(),
+            format!("a watchdog that never trips protects nothing: use 1 to {MAX_WATCHDOG_PERIODS} periods (default: 20 ms of periods, 20 at 1 kHz)"),
         ));
     }
     if let Some(n) = f.spares {

@@ -356,6 +356,18 @@ pub fn as_background_thread() {
     std::mem::forget(OffCoreGuard::new());
 }
 
+/// For a helper thread of a real-time process that serves others (the supervisor's
+/// control desk): the normal class at nice 19, off the core the process is pinned to.
+/// Not the idle class: on a busy host (a lockstep run, a build) an idle-class thread
+/// gets no CPU at all and its clients time out (measured: a `status` unanswered for
+/// 2.6 s during the test suite); at nice 19 it gets a small share, and any thread of
+/// the chain (FIFO, or the normal class at `rt.nice`) still runs first.
+pub fn as_helper_thread() {
+    set_policy(libc::SCHED_OTHER);
+    set_nice(19);
+    std::mem::forget(OffCoreGuard::new());
+}
+
 /// Puts the calling thread under `policy` (SCHED_OTHER, SCHED_IDLE: priority 0); false
 /// if refused.
 pub fn set_policy(policy: libc::c_int) -> bool {

@@ -135,12 +135,7 @@ pub(super) fn launch(
         };
     // Every controller reads who is in charge from the roster (history 1).
     services::send(&ports.roster, roles.roster(), &mut 0).context("publishing the roster")?;
-    wait_connected(
-        &ports,
-        &mut kids,
-        (controllers, followers),
-        (out, &cfg.run_id),
-    )?;
+    wait_connected(&ports, &mut kids, (controllers, followers), out)?;
 
     let mut record_faults = Vec::new();
     write_processes(cfg, out, &kids, &mut record_faults);
@@ -317,16 +312,15 @@ fn start_children(
 /// Waits until every process is connected, so no state or event is lost at the start
 /// and no process's loop meets a port joining late (iceoryx2 allocates as it connects
 /// one): `controllers` processes, `followers` of them (standbys, spares) also reading
-/// the others' commands. Meanwhile control requests are answered: "starting".
+/// the others' commands. Meanwhile the control desk answers requests: "starting".
 fn wait_connected(
     ports: &Ports,
     kids: &mut Children,
     (controllers, followers): (usize, usize),
-    (out, run_id): (&Path, &str),
+    out: &Path,
 ) -> anyhow::Result<()> {
     let t0 = Instant::now();
     loop {
-        super::service::answer_while_starting(&ports.control, run_id, t0)?;
         let ready = ports.state_svc.dynamic_config().number_of_publishers() == 1
             && ports.cmd_svc.dynamic_config().number_of_subscribers() > followers // and this supervisor
             && ports.roster_svc.dynamic_config().number_of_subscribers() >= controllers

@@ -8,7 +8,8 @@
 //!
 //! 1. [`launch`]: directory, ports ([`ports`]), children, connection, start.
 //! 2. [`run`]: the loop, period by period; between periods the control service
-//!    ([`service`]: `status`, `swap`) and the children's fate ([`roles`]).
+//!    ([`service`]: `status`, `swap`, read and answered by a thread off the loop, the
+//!    desk) and the children's fate ([`roles`]).
 //! 3. [`finish::stop`]: the plant stopped, every child ended.
 //! 4. [`finish::collect`] and [`finish::write`]: trace, metrics, counters with the
 //!    verdict, latencies.
@@ -22,6 +23,7 @@
 
 pub mod cgroup;
 pub mod children;
+mod desk;
 pub mod finish;
 pub mod gate;
 pub mod launch;

@@ -4,10 +4,6 @@
 use ipc_types::messages::*;
 use ipc_types::services::{self, IpcError};
 
-/// The server of the run's control service (`supervisor status`, `swap`).
-pub(super) type ControlServer =
-    iceoryx2::port::server::Server<services::Svc, ControlRequest, (), ControlResponse, ()>;
-
 /// The supervisor's ports; the node is the last field so it outlives them on drop.
 pub(super) struct Ports {
     pub(super) state_svc: services::PubSub<JointState>,
@@ -18,7 +14,8 @@ pub(super) struct Ports {
     pub(super) commands: iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>,
     pub(super) to_plant: iceoryx2::port::publisher::Publisher<services::Svc, PlantCommand, ()>,
     pub(super) roster: iceoryx2::port::publisher::Publisher<services::Svc, Roster, ()>,
-    pub(super) control: ControlServer,
+    /// The control service (`supervisor status`, `swap`), on a thread of its own
+    pub(super) desk: super::desk::Desk,
     /// The run's doorbells, made fresh at launch: the supervisor sleeps on its own and
     /// rings the plant's
     pub(super) bells: ipc_types::bells::Bells,
@@ -51,15 +48,7 @@ pub(super) fn open_ports(run: &str) -> anyhow::Result<Ports> {
             e,
         )
     })?;
-    let control = services::control(&node, run, true)?
-        .server_builder()
-        .create()
-        .map_err(|e| {
-            IpcError::new(
-                "creating the control server (another supervisor holds this run id?)",
-                e,
-            )
-        })?;
+    let desk = super::desk::Desk::open(run)?;
     let states = services::subscriber(&state_svc, services::STATE_BUFFER, "state")?;
     let commands = services::subscriber(&cmd_svc, services::COMMAND_BUFFER, "command")?;
     // After the services that admit one supervisor per run id: a second supervisor
@@ -77,7 +66,7 @@ pub(super) fn open_ports(run: &str) -> anyhow::Result<Ports> {
         commands,
         to_plant,
         roster,
-        control,
+        desk,
         bells,
         node,
     })

@@ -537,7 +537,7 @@ impl Roles {
             swaps_due,
             fallback: cfg.failover.fallback,
             damping: cfg.failover.damping_v_s_per_rad,
-            hold_periods: cfg.failover.hold_periods as u64,
+            hold_periods: cfg.hold_periods() as u64,
             restart: cfg.failover.restart,
             standby: cfg.failover.standby,
             standby_due: vec![false; n],
@@ -2523,7 +2523,7 @@ mod tests {
     #[test]
     fn a_dead_joint_holds_its_last_voltage_then_gets_the_fallback() {
         let (mut r, mut gate, mut p) = setup(|c| {
-            c.failover.hold_periods = 3;
+            c.failover.hold_periods = Some(3);
             c.failover.fallback = Fallback::Damping;
             c.failover.damping_v_s_per_rad = 10.0;
         });
@@ -2591,7 +2591,7 @@ mod tests {
 
     #[test]
     fn a_controller_silent_for_the_hold_in_fair_periods_is_declared_failed_and_killed() {
-        let (mut r, mut gate, mut p) = setup(|c| c.failover.hold_periods = 4);
+        let (mut r, mut gate, mut p) = setup(|c| c.failover.hold_periods = Some(4));
         for seq in 0..10 {
             gate.open(seq);
             answer(&mut gate, &r, &p, seq, 1, 2, 2.0); // joint 0 never answers
@@ -2623,7 +2623,7 @@ mod tests {
         // Issue 36 #15: a stopped controller declared failed, a swap asked before its
         // exit is seen: the joint got neither hold nor fallback (the gate kept holding
         // for the failed one) until the replacement took charge.
-        let (mut r, mut gate, mut p) = setup(|c| c.failover.hold_periods = 3);
+        let (mut r, mut gate, mut p) = setup(|c| c.failover.hold_periods = Some(3));
         let mut seq = 0;
         while r.counters.liveness_failures[0] == 0 {
             gate.open(seq);

@@ -61,7 +61,7 @@ pub fn run_stack(
     opts: &StackOptions,
 ) -> anyhow::Result<StackOutcome> {
     let Launched {
-        ports,
+        mut ports,
         kids,
         gate,
         roles,
@@ -75,8 +75,12 @@ pub fn run_stack(
     for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Supervisor) {
         ipc_types::alarm!("supervisor: warning: {w}");
     }
+    let desk = ports
+        .desk
+        .link()
+        .context("the control desk's link was taken before the loop")?;
     let mut lp = Loop::new(
-        cfg, &ports, gate, roles, kids, stream, tap, start_ns, plant_key, out,
+        cfg, &ports, desk, gate, roles, kids, stream, tap, start_ns, plant_key, out,
     );
     let (mut ending, loop_allocations) = lp.drive();
     let children = lp.stop(&mut ending);
@@ -92,6 +96,8 @@ pub fn run_stack(
 pub(super) struct Loop<'a> {
     pub(super) cfg: &'a ValidConfig,
     pub(super) ports: &'a Ports,
+    /// The control desk's end: swap requests and status asks
+    pub(super) desk: super::desk::Link,
     pub(super) gate: Gate,
     pub(super) limiter: crate::limits::Limiter,
     pub(super) rows: Vec<Row>,
@@ -173,9 +179,7 @@ impl<'a> Loop<'a> {
         } else {
             Duration::ZERO
         };
-        for p in self.pending_control.drain(..) {
-            p.run_ended();
-        }
+        self.answer_pending_at_end();
         let mut kids = std::mem::take(&mut self.kids);
         // What is left in its place (and ends orphans when dropped) knows the children
         // beside the stack too.
@@ -232,6 +236,7 @@ impl<'a> Loop<'a> {
     fn new(
         cfg: &'a ValidConfig,
         ports: &'a Ports,
+        desk: super::desk::Link,
         gate: Gate,
         roles: Roles,
         kids: Children,
@@ -242,9 +247,11 @@ impl<'a> Loop<'a> {
         out: &Path,
     ) -> Self {
         let periods = cfg.periods() as usize;
+        desk.running();
         Loop {
             cfg,
             ports,
+            desk,
             gate,
             limiter: limiter_for(cfg),
             // A period whose command is never forwarded (an overdue state after a
@@ -350,9 +357,10 @@ impl<'a> Loop<'a> {
         if signals::termination_requested() {
             return Some(Ending::Interrupted(signals::signal()));
         }
-        if let Err(e) = self.reap().and_then(|_| self.control()) {
+        if let Err(e) = self.reap() {
             return Some(Ending::Failed(e));
         }
+        self.control();
         let shadows = match self.cfg.mode {
             ClockMode::Lockstep => self.drop_stuck_shadows(),
             ClockMode::Realtime => self.drop_silent_shadows(),
@@ -426,8 +434,9 @@ impl<'a> Loop<'a> {
     /// stops the controllers.
     fn watch_plant(&mut self) -> Option<anyhow::Error> {
         let silence = self.last_state_at.elapsed();
-        let limit = Duration::from_nanos(self.cfg.miss_limit as u64 * self.cfg.period_ns())
-            .max(HOUSEKEEPING);
+        let limit =
+            Duration::from_nanos(self.cfg.miss_limit_periods() as u64 * self.cfg.period_ns())
+                .max(HOUSEKEEPING);
         if self.cfg.mode != ClockMode::Realtime || silence <= limit {
             self.plant_silent_at = None;
             return None;
@@ -440,7 +449,7 @@ impl<'a> Loop<'a> {
             "the plant published no state for {:.0} ms ({} periods; --miss-limit {}) after state {}: it is stopped or hung; stopping the controllers; see {}/plant.log",
             silence.as_secs_f64() * 1e3,
             silence.as_nanos() as u64 / self.cfg.period_ns(),
-            self.cfg.miss_limit,
+            self.cfg.miss_limit_periods(),
             self.expected.saturating_sub(1),
             self.out.display()
         ))

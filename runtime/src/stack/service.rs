@@ -1,14 +1,15 @@
-//! The control service of a running stack: `supervisor status` and `supervisor swap`
-//! requests, answered between periods (housekeeping, never while a period's commands
-//! are being gathered in realtime). A swap is answered when its new controller is in
-//! charge, when it fails, or after [`SWAP_TIMEOUT`].
+//! The loop's side of the control service (`supervisor status` and `supervisor swap`),
+//! between periods (housekeeping, never while a period's commands are being gathered in
+//! realtime): the requests come from the control desk ([`super::desk`], a thread off the
+//! loop, which owns the service), a swap is answered when its new controller is in
+//! charge, when it fails, or after [`SWAP_TIMEOUT`], and a `status` gets a copy of the
+//! counters ([`Status`]) that the desk formats.
 
+use super::desk::{Asked, Link, Told};
 use super::run::Loop;
 use super::spec::ControllerSpec;
-use anyhow::Context;
-use ipc_types::config::{LawId, LawKind, ValidConfig};
+use ipc_types::config::{ClockMode, Fallback, LawId, LawKind, ValidConfig};
 use ipc_types::messages::*;
-use ipc_types::services;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -19,67 +20,12 @@ pub const SWAP_TIMEOUT: Duration = Duration::from_secs(15);
 /// (at least one is answered); the rest wait for the next housekeeping.
 const CONTROL_BUDGET_PER_PERIOD: u64 = 5;
 
-/// A request being answered.
-pub(super) type Request =
-    iceoryx2::active_request::ActiveRequest<services::Svc, ControlRequest, (), ControlResponse, ()>;
-
-/// A `supervisor swap` request in progress.
+/// A `supervisor swap` request in progress: the desk holds the request, `id` names it.
 pub(super) struct PendingSwap {
     joint: usize,
     instance: u64,
     started: Instant,
-    request: Request,
-}
-
-impl PendingSwap {
-    /// Answers it with a failure: the run is over.
-    pub(super) fn run_ended(self) {
-        respond(
-            &self.request,
-            false,
-            self.started,
-            "the run ended before the swap completed",
-        );
-    }
-}
-
-/// Sends the answer `text` (`ok` or not) to `req`.
-fn respond(req: &Request, ok: bool, started: Instant, text: &str) {
-    let mut r = ControlResponse {
-        ok: ok as u32,
-        len: 0,
-        elapsed_us: started.elapsed().as_micros() as u64,
-        text: [0; 3840],
-    };
-    r.len = write_text(&mut r.text, text);
-    if let Ok(s) = req.loan_uninit() {
-        let _ = s.write_payload(r).send();
-    }
-}
-
-/// During the launch, before the loop runs: every request is answered at once as not
-/// yet possible, so a client learns that the stack is starting (and a swap that it
-/// changed nothing) instead of waiting for its own timeout. `since`: the launch's start.
-pub(super) fn answer_while_starting(
-    control: &super::ports::ControlServer,
-    run_id: &str,
-    since: Instant,
-) -> anyhow::Result<()> {
-    while let Some(req) = control.receive().context("receiving control requests")? {
-        let started = Instant::now();
-        let starting = format!(
-            "run {run_id} is starting ({:.1} s so far: its processes are connecting)",
-            since.elapsed().as_secs_f64()
-        );
-        let text = match ControlKind::from_code(req.kind) {
-            Some(ControlKind::Swap) => {
-                format!("refused: {starting}; nothing was changed; ask again once it runs")
-            }
-            _ => format!("{starting}; ask again in a moment"),
-        };
-        respond(&req, false, started, &text);
-    }
-    Ok(())
+    id: u64,
 }
 
 /// Why `--gains spec` for `law` cannot run, if it cannot: the rules of a run's start
@@ -94,12 +40,9 @@ fn gains_refusal(cfg: &ValidConfig, joint: usize, law: LawKind, spec: &str) -> O
     checked.err().map(|e| format!("--gains {spec:?}: {e}"))
 }
 
-/// Room for the status text in a control response.
-const STATUS_BYTES: usize = 3840;
-
 /// A swap request, read from the wire.
 #[derive(Debug, PartialEq)]
-struct SwapAsk {
+pub(super) struct SwapAsk {
     joint: usize,
     law: Option<LawId>,
     exe: String,
@@ -120,7 +63,7 @@ impl SwapAsk {
 
     /// The request's fields, if its texts fit their fields and are UTF-8 (the joint and
     /// law are judged by [`Loop::refusal`]).
-    fn read(c: &ControlRequest) -> Option<SwapAsk> {
+    pub(super) fn read(c: &ControlRequest) -> Option<SwapAsk> {
         Some(SwapAsk {
             joint: c.joint as usize,
             law: Self::law(c)?,
@@ -130,111 +73,156 @@ impl SwapAsk {
     }
 }
 
+/// What `supervisor status` answers (compact JSON; the client prints it as a table, or
+/// as it is with `--json`): the loop's counters, copied in its housekeeping.
+#[derive(Debug, Clone, serde::Serialize)]
+pub(super) struct Status {
+    pub(super) run_id: String,
+    pub(super) mode: ClockMode,
+    pub(super) rate_hz: u32,
+    pub(super) joints: usize,
+    pub(super) laws: String,
+    /// Since the plant started [s]
+    pub(super) uptime_s: Option<f64>,
+    pub(super) started_unix_s: Option<f64>,
+    /// The last state published
+    pub(super) state: u64,
+    pub(super) periods: u64,
+    pub(super) deadline_misses: u64,
+    pub(super) lost_states: u64,
+    pub(super) rejected_commands: u64,
+    /// Per joint
+    pub(super) clamped_samples: Vec<u64>,
+    /// Accepted answers, per joint
+    pub(super) answers: Vec<u64>,
+    /// Answers held late, per joint
+    pub(super) late_answers: Vec<u64>,
+    pub(super) controllers: Vec<ControllerRow>,
+    /// The list of controllers did not fit the answer
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub(super) controllers_left_out: bool,
+    pub(super) without_controller: Vec<Unattended>,
+    pub(super) spares: Vec<SpareRow>,
+    pub(super) plant_pid: Option<u32>,
+    pub(super) swaps: usize,
+    pub(super) last_swap: Option<LastSwap>,
+    /// Per joint
+    pub(super) failovers: Vec<u64>,
+    /// Processes not of this stack seen on its command service
+    pub(super) strangers: usize,
+    pub(super) verdict_so_far: String,
+}
+
+/// A controller of [`Status`].
+#[derive(Debug, Clone, serde::Serialize)]
+pub(super) struct ControllerRow {
+    joint: usize,
+    name: String,
+    law: String,
+    role: &'static str,
+    pid: Option<u32>,
+    uptime_s: Option<f64>,
+}
+
+/// A joint without a controller in charge, of [`Status`].
+#[derive(Debug, Clone, serde::Serialize)]
+pub(super) struct Unattended {
+    joint: usize,
+    driven_by: &'static str,
+    fallback: Fallback,
+    held_periods: u64,
+    fallback_periods: u64,
+}
+
+/// A warm spare of [`Status`].
+#[derive(Debug, Clone, serde::Serialize)]
+pub(super) struct SpareRow {
+    name: String,
+    ready: bool,
+    pid: Option<u32>,
+}
+
+/// The last swap of [`Status`], with its timeline [ms].
+#[derive(Debug, Clone, serde::Serialize)]
+pub(super) struct LastSwap {
+    joint: usize,
+    to_law: String,
+    at_state: u64,
+    from_spare: bool,
+    first_answer_ms: f64,
+    vetted_ms: f64,
+    request_to_active_ms: f64,
+    old_gone_ms: Option<f64>,
+}
+
 impl Loop<'_> {
-    /// Requests from `supervisor swap` / `status`, and the swaps they started.
+    /// Requests from `supervisor swap` / `status` (through the desk), and the swaps
+    /// they started.
     ///
-    /// What this costs the loop is bounded: at most [`MAX_CONTROL_CLIENTS`] clients are
-    /// connected at once (more wait for a slot), every `status` of one housekeeping is
-    /// answered from one snapshot (built once), and once a fifth of a period has gone on
-    /// requests the rest wait, queued, for the next housekeeping (issue 36 #12: 50
-    /// parallel `status` clients tripped the plant's watchdog).
-    ///
-    /// [`MAX_CONTROL_CLIENTS`]: ipc_types::services::MAX_CONTROL_CLIENTS
-    pub(super) fn control(&mut self) -> anyhow::Result<()> {
+    /// What this costs the loop is bounded: the desk connects the clients and formats
+    /// the answers; here every `status` the desk holds is answered from one copy of the
+    /// counters, and once a fifth of a period has gone on swap requests the rest wait,
+    /// queued, for the next housekeeping (issue 36 #12: 50 parallel `status` clients
+    /// tripped the plant's watchdog).
+    pub(super) fn control(&mut self) {
         let t0 = Instant::now();
         let budget = Duration::from_nanos(self.cfg.period_ns() / CONTROL_BUDGET_PER_PERIOD);
-        let mut snapshot: Option<String> = None;
+        if self.desk.status_wanted() {
+            let status = Box::new(self.status());
+            self.desk.tell(Told::Status(status));
+        }
         let mut answered = 0u32;
         while answered == 0 || t0.elapsed() < budget {
-            let Some(req) = self
-                .ports
-                .control
-                .receive()
-                .context("receiving control requests")?
-            else {
+            let Some(Asked { id, ask }) = self.desk.next() else {
                 break;
             };
             answered += 1;
             let started = Instant::now();
-            let c = *req;
-            match ControlKind::from_code(c.kind) {
-                Some(ControlKind::Status) => {
-                    if snapshot.is_none() {
-                        snapshot = Some(self.status_text()?);
-                    }
-                    respond(&req, true, started, snapshot.as_deref().unwrap_or_default());
+            match ask {
+                Some(ask) => self.start_swap(ask, id, started),
+                None => {
+                    let why = "a text field of the request is longer than its field or not UTF-8";
+                    self.roles.log(format!("swap request refused: {why}"));
+                    self.desk.tell(Told::Answer {
+                        id,
+                        ok: false,
+                        text: format!("refused: {why}; the current controller stays in charge"),
+                    });
                 }
-                Some(ControlKind::Swap) => match SwapAsk::read(&c) {
-                    Some(ask) => self.start_swap(ask, req, started),
-                    None => {
-                        let why =
-                            "a text field of the request is longer than its field or not UTF-8";
-                        self.roles.log(format!("swap request refused: {why}"));
-                        respond(
-                            &req,
-                            false,
-                            started,
-                            &format!("refused: {why}; the current controller stays in charge"),
-                        )
-                    }
-                },
-                None => respond(
-                    &req,
-                    false,
-                    started,
-                    &format!("unknown request kind {}", c.kind),
-                ),
             }
         }
         self.answer_finished_swaps();
-        Ok(())
     }
 
-    /// The last swap with its timeline, and the warm spares, for [`Self::status`].
-    fn swaps_and_spares(&self) -> (Option<serde_json::Value>, Vec<serde_json::Value>) {
-        let ms = |v: f64| (v * 10.0).round() / 10.0;
-        let last_swap = self.roles.counters.swaps.last().map(|s| {
-            serde_json::json!({
-                "joint": s.joint,
-                "to_law": s.to_law.name(),
-                "at_state": s.active_from_seq,
-                "from_spare": s.from_spare,
-                "first_answer_ms": ms(s.first_answer_ms),
-                "vetted_ms": ms(s.vetted_ms),
-                "request_to_active_ms": ms(s.request_to_active_ms),
-                "old_gone_ms": s.old_gone_ms.map(ms),
-            })
-        });
-        let spares: Vec<serde_json::Value> = self
-            .roles
-            .spares()
-            .map(|(name, ready)| {
-                serde_json::json!({
-                    "name": name,
-                    "ready": ready,
-                    "pid": self.kids.info(name).map(|i| i.pid),
-                })
-            })
-            .collect();
-        (last_swap, spares)
-    }
-
-    /// [`Self::status`] as the answer's text: whole if it fits a response, else without
-    /// the list of controllers (the counters still fit).
-    fn status_text(&self) -> anyhow::Result<String> {
-        let mut status = self.status();
-        let mut text = serde_json::to_string(&status)?;
-        if text.len() > STATUS_BYTES {
-            status["controllers"] = serde_json::json!([]);
-            status["controllers_left_out"] = serde_json::json!(true);
-            text = serde_json::to_string(&status)?;
+    /// Answers the swaps in progress: the run ended.
+    pub(super) fn answer_pending_at_end(&mut self) {
+        for p in std::mem::take(&mut self.pending_control) {
+            self.desk.tell(Told::Answer {
+                id: p.id,
+                ok: false,
+                text: "the run ended before the swap completed".into(),
+            });
         }
-        Ok(text)
+        self.desk.ended();
     }
 
-    /// What `supervisor status` answers (compact JSON; the client prints it as a table,
-    /// or as it is with `--json`).
-    fn status(&self) -> serde_json::Value {
+    /// The last swap with its timeline, for [`Self::status`].
+    fn last_swap(&self) -> Option<LastSwap> {
+        let ms = |v: f64| (v * 10.0).round() / 10.0;
+        self.roles.counters.swaps.last().map(|s| LastSwap {
+            joint: s.joint,
+            to_law: s.to_law.name().to_string(),
+            at_state: s.active_from_seq,
+            from_spare: s.from_spare,
+            first_answer_ms: ms(s.first_answer_ms),
+            vetted_ms: ms(s.vetted_ms),
+            request_to_active_ms: ms(s.request_to_active_ms),
+            old_gone_ms: s.old_gone_ms.map(ms),
+        })
+    }
+
+    /// What `supervisor status` answers: a copy of the counters (the desk formats it).
+    fn status(&self) -> Status {
         let g = self.gate.counters();
         let uptime = |name: &str| {
             self.kids
@@ -242,73 +230,80 @@ impl Loop<'_> {
                 .and_then(|i| i.started)
                 .map(|t| (t.elapsed().as_secs_f64() * 10.0).round() / 10.0)
         };
-        let controllers: Vec<serde_json::Value> = self
+        let pid = |name: &str| self.kids.info(name).map(|i| i.pid);
+        let controllers = self
             .roles
             .controllers()
             .into_iter()
-            .map(|(j, name, law, role)| {
-                serde_json::json!({
-                    "joint": j,
-                    "name": name,
-                    "law": law.name(),
-                    "role": role,
-                    "pid": self.kids.info(name).map(|i| i.pid),
-                    "uptime_s": uptime(name),
-                })
+            .map(|(joint, name, law, role)| ControllerRow {
+                joint,
+                name: name.to_string(),
+                law: law.name().to_string(),
+                role,
+                pid: pid(name),
+                uptime_s: uptime(name),
             })
             .collect();
         let c = &self.roles.counters;
-        let unattended: Vec<serde_json::Value> = self
+        let without_controller = self
             .roles
             .unattended()
             .into_iter()
-            .map(|(j, by)| {
-                serde_json::json!({
-                    "joint": j,
-                    "driven_by": by,
-                    "fallback": self.cfg.failover.fallback,
-                    "held_periods": c.held_periods[j],
-                    "fallback_periods": c.fallback_periods[j],
-                })
+            .map(|(joint, driven_by)| Unattended {
+                joint,
+                driven_by,
+                fallback: self.cfg.failover.fallback,
+                held_periods: c.held_periods[joint],
+                fallback_periods: c.fallback_periods[joint],
             })
             .collect();
-        let (last_swap, spares) = self.swaps_and_spares();
+        let spares = self
+            .roles
+            .spares()
+            .map(|(name, ready)| SpareRow {
+                name: name.to_string(),
+                ready,
+                pid: pid(name),
+            })
+            .collect();
         // The run is as old as its plant.
         let run_uptime = uptime("plant");
-        serde_json::json!({
-            "run_id": self.cfg.run_id,
-            "mode": self.cfg.mode,
-            "rate_hz": self.cfg.rate_hz,
-            "joints": self.cfg.joints(),
-            "laws": self.cfg.laws_name(),
-            "uptime_s": run_uptime,
-            "started_unix_s": run_uptime.map(|up| {
+        let faults = c.events.iter().filter(|e| e.contains("FAULT")).count();
+        Status {
+            run_id: self.cfg.run_id.clone(),
+            mode: self.cfg.mode,
+            rate_hz: self.cfg.rate_hz,
+            joints: self.cfg.joints(),
+            laws: self.cfg.laws_name(),
+            uptime_s: run_uptime,
+            started_unix_s: run_uptime.map(|up| {
                 let now = std::time::SystemTime::now()
                     .duration_since(std::time::UNIX_EPOCH)
                     .map_or(0.0, |d| d.as_secs_f64());
                 (now - up).round()
             }),
-            "state": self.expected.saturating_sub(1),
-            "periods": self.cfg.periods(),
-            "deadline_misses": self.deadline_misses,
-            "lost_states": self.lost_states,
-            "rejected_commands": g.rejected_total(),
-            "clamped_samples": self.limiter.clamped(self.cfg.joints()),
-            "answers": g.accepted,
-            "late_answers": g.held_late,
-            "controllers": controllers,
-            "without_controller": unattended,
-            "spares": spares,
-            "plant_pid": self.kids.info("plant").map(|i| i.pid),
-            "swaps": self.roles.counters.swaps.len(),
-            "last_swap": last_swap,
-            "failovers": self.roles.counters.failovers,
-            "strangers": self.strangers.seen.len(),
-            "verdict_so_far": match self.roles.counters.events.iter().filter(|e| e.contains("FAULT")).count() {
+            state: self.expected.saturating_sub(1),
+            periods: self.cfg.periods(),
+            deadline_misses: self.deadline_misses,
+            lost_states: self.lost_states,
+            rejected_commands: g.rejected_total(),
+            clamped_samples: self.limiter.clamped(self.cfg.joints()).to_vec(),
+            answers: g.accepted.clone(),
+            late_answers: g.held_late.clone(),
+            controllers,
+            controllers_left_out: false,
+            without_controller,
+            spares,
+            plant_pid: pid("plant"),
+            swaps: c.swaps.len(),
+            last_swap: self.last_swap(),
+            failovers: c.failovers.clone(),
+            strangers: self.strangers.seen.len(),
+            verdict_so_far: match faults {
                 0 => "clean so far".to_string(),
                 n => format!("{n} faults so far (see the events)"),
             },
-        })
+        }
     }
 
     /// Why a swap cannot start, if it cannot.
@@ -353,14 +348,13 @@ impl Loop<'_> {
     /// Starts the new controller of a swap request as a shadow, or refuses; a swap that
     /// cannot start (its process does not spawn) is answered as failed and the run goes
     /// on with the current controller.
-    fn start_swap(&mut self, ask: SwapAsk, req: Request, started: Instant) {
-        let refuse = |why: &str| {
-            respond(
-                &req,
-                false,
-                started,
-                &format!("refused: {why}; the current controller stays in charge"),
-            )
+    fn start_swap(&mut self, ask: SwapAsk, id: u64, started: Instant) {
+        let refuse = |desk: &mut Link, why: &str| {
+            desk.tell(Told::Answer {
+                id,
+                ok: false,
+                text: format!("refused: {why}; the current controller stays in charge"),
+            })
         };
         if let Some(why) = self.refusal(&ask) {
             // Refused before anything started: an event too, for whoever audits the
@@ -369,7 +363,7 @@ impl Loop<'_> {
                 "joint {}: swap request refused: {why}; the current controller stays in charge",
                 ask.joint
             ));
-            return refuse(&why);
+            return refuse(&mut self.desk, &why);
         }
         let Some(law) = ask.law.clone() else {
             return;
@@ -386,13 +380,16 @@ impl Loop<'_> {
             exe_path.as_deref(),
             (!ask.gains.is_empty()).then_some(ask.gains.as_str()),
         ) {
-            Ok(id) => self.pending_control.push(PendingSwap {
+            Ok(instance) => self.pending_control.push(PendingSwap {
                 joint: ask.joint,
-                instance: id,
+                instance,
                 started,
-                request: req,
+                id,
             }),
-            Err(e) => refuse(&format!("the new controller could not start ({e:#})")),
+            Err(e) => refuse(
+                &mut self.desk,
+                &format!("the new controller could not start ({e:#})"),
+            ),
         }
     }
 
@@ -403,7 +400,7 @@ impl Loop<'_> {
             match self.swap_outcome(k) {
                 Some((ok, text)) => {
                     let p = self.pending_control.remove(k);
-                    respond(&p.request, ok, p.started, &text);
+                    self.desk.tell(Told::Answer { id: p.id, ok, text });
                 }
                 None => k += 1,
             }

@@ -228,9 +228,14 @@ fn a_stack_still_starting_says_so_and_a_swap_then_changes_nothing() {
         "{listed}"
     );
     // The children so far (processes.json comes with the loop): each names the run's
-    // directory on its command line.
-    let kids = pids_naming(run.dir.to_str().unwrap());
-    assert!(kids.len() >= 3, "plant and controllers: {kids:?}");
+    // directory on its command line. The control desk answers from before the first
+    // child starts, so they may still be coming.
+    let mut kids = Vec::new();
+    let started = wait_for(Duration::from_secs(20), || {
+        kids = pids_naming(run.dir.to_str().unwrap());
+        kids.len() >= 3
+    });
+    assert!(started, "plant and controllers: {kids:?}");
     signal(child.id(), libc::SIGTERM);
     let out = child.wait_with_output().unwrap();
     assert_eq!(out.status.code(), Some(130), "{out:?}");

@@ -1,0 +1,358 @@
+//! The control desk: a thread of the supervisor, off the loop, that owns the run's
+//! control service (`supervisor status`, `swap`) and its own iceoryx2 node.
+//!
+//! Why a thread: a client that connects or leaves makes the server's next `receive`
+//! map or unmap the client's segments, and a status answer was a JSON document built in
+//! the loop's housekeeping. Measured at 10 kHz (a `status` client every 50 ms, probes
+//! around the loop's calls): 98 receives over 30 µs, p50 314 µs, max 707 µs, and the
+//! JSON 89 µs each: three periods lost per client. Here both run on a thread at nice 19
+//! off the supervisor's core ([`ipc_types::os::rt::as_helper_thread`]), which every
+//! thread of the chain runs before.
+//!
+//! What the loop still does, in its housekeeping, through [`Link`] (wait-free rings,
+//! no lock): it takes the swap requests the desk read (a swap changes the loop's
+//! roles, so it is decided there), answers them when they end, and copies its counters
+//! into a [`Status`] when the desk has a `status` to answer; the desk formats it.
+
+use super::service::{Status, SwapAsk};
+use anyhow::Context;
+use ipc_types::messages::*;
+use ipc_types::services::{self, IpcError, MAX_CONTROL_CLIENTS};
+use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The server of the run's control service.
+type Server =
+    iceoryx2::port::server::Server<services::Svc, ControlRequest, (), ControlResponse, ()>;
+
+/// A request being answered.
+type Request =
+    iceoryx2::active_request::ActiveRequest<services::Svc, ControlRequest, (), ControlResponse, ()>;
+
+/// How long the desk sleeps between looks at the service and the loop's answers: what
+/// a request may wait for it on top of the loop's housekeeping.
+const POLL: Duration = Duration::from_millis(1);
+
+/// Requests in flight between the desk and the loop, either way: every connected client
+/// has at most one, twice over for the answers.
+const RING: usize = 2 * MAX_CONTROL_CLIENTS;
+
+/// How long the launch waits for the desk to open the control service.
+const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// Room for the status text in a control response.
+const STATUS_BYTES: usize = 3840;
+
+/// The run's phase, as the desk answers: before the loop, while it runs, after it.
+const STARTING: u8 = 0;
+const RUNNING: u8 = 1;
+const ENDED: u8 = 2;
+
+/// What the desk and the loop share besides the rings.
+struct Shared {
+    phase: AtomicU8,
+    /// The desk holds a `status` to answer: the loop sends a [`Status`] and clears it
+    status_wanted: AtomicBool,
+    /// The desk's thread ends
+    stop: AtomicBool,
+}
+
+/// A swap request the desk read, for the loop: `ask` is none when a text field of the
+/// request does not fit its field or is not UTF-8 (the loop logs the refusal).
+pub(super) struct Asked {
+    pub(super) id: u64,
+    pub(super) ask: Option<SwapAsk>,
+}
+
+/// From the loop to the desk.
+pub(super) enum Told {
+    /// The answer to swap request `id`
+    Answer { id: u64, ok: bool, text: String },
+    /// The run's counters, for every `status` the desk holds
+    Status(Box<Status>),
+}
+
+/// The loop's end of the desk.
+pub(super) struct Link {
+    shared: Arc<Shared>,
+    asks: rtrb::Consumer<Asked>,
+    told: rtrb::Producer<Told>,
+}
+
+impl Link {
+    /// The loop runs: requests go to it from now on.
+    pub(super) fn running(&self) {
+        self.shared.phase.store(RUNNING, Ordering::Release);
+    }
+
+    /// The loop has ended: the desk answers every request itself from now on (after the
+    /// answers already told).
+    pub(super) fn ended(&self) {
+        self.shared.phase.store(ENDED, Ordering::Release);
+    }
+
+    /// Whether the desk waits for a [`Status`] (and no longer, once asked).
+    pub(super) fn status_wanted(&self) -> bool {
+        self.shared.status_wanted.swap(false, Ordering::AcqRel)
+    }
+
+    /// The next swap request, if any.
+    pub(super) fn next(&mut self) -> Option<Asked> {
+        self.asks.pop().ok()
+    }
+
+    /// Sends `t` to the desk; dropped if its ring is full (the desk then has more
+    /// answers waiting than requests in flight: it is gone).
+    pub(super) fn tell(&mut self, t: Told) {
+        let _ = self.told.push(t);
+    }
+}
+
+/// The desk's thread; dropping it ends the thread (within [`POLL`]), which answers
+/// what it holds and closes its node.
+pub(super) struct Desk {
+    shared: Arc<Shared>,
+    link: Option<Link>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Desk {
+    /// Starts the desk of `run_id`: the control service opened and its server created
+    /// (one per run: a second supervisor of a live run fails here), or the reason.
+    pub(super) fn open(run_id: &str) -> anyhow::Result<Desk> {
+        let shared = Arc::new(Shared {
+            phase: AtomicU8::new(STARTING),
+            status_wanted: AtomicBool::new(false),
+            stop: AtomicBool::new(false),
+        });
+        let (asks_tx, asks_rx) = rtrb::RingBuffer::new(RING);
+        let (told_tx, told_rx) = rtrb::RingBuffer::new(RING);
+        let (ready_tx, ready_rx) = std::sync::mpsc::sync_channel(1);
+        let thread = {
+            let (shared, run_id) = (shared.clone(), run_id.to_string());
+            std::thread::Builder::new()
+                .name("control-desk".into())
+                .spawn(move || {
+                    ipc_types::os::rt::as_helper_thread();
+                    ipc_types::os::alloc::uncounted_thread();
+                    match open_server(&run_id) {
+                        Ok((node, server)) => {
+                            let _ = ready_tx.send(Ok(()));
+                            serve(&run_id, &shared, &server, asks_tx, told_rx);
+                            drop(server);
+                            drop(node);
+                        }
+                        Err(e) => {
+                            let _ = ready_tx.send(Err(e));
+                        }
+                    }
+                })
+                .context("starting the control desk's thread")?
+        };
+        let mut desk = Desk {
+            shared: shared.clone(),
+            link: Some(Link {
+                shared,
+                asks: asks_rx,
+                told: told_tx,
+            }),
+            thread: Some(thread),
+        };
+        match ready_rx.recv_timeout(OPEN_TIMEOUT) {
+            Ok(Ok(())) => Ok(desk),
+            Ok(Err(e)) => {
+                desk.stop();
+                Err(e)
+            }
+            Err(_) => {
+                desk.stop();
+                anyhow::bail!(
+                    "the control desk did not open the control service within {OPEN_TIMEOUT:?}"
+                )
+            }
+        }
+    }
+
+    /// The loop's end (once).
+    pub(super) fn link(&mut self) -> Option<Link> {
+        self.link.take()
+    }
+
+    fn stop(&mut self) {
+        self.shared.stop.store(true, Ordering::Release);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for Desk {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+/// The desk's node and the run's control server.
+fn open_server(run_id: &str) -> anyhow::Result<(services::StackNode, Server)> {
+    let node = services::node(run_id, "supervisor-desk")?;
+    let server = services::control(&node, run_id, true)?
+        .server_builder()
+        .create()
+        .map_err(|e| {
+            IpcError::new(
+                "creating the control server (another supervisor holds this run id?)",
+                e,
+            )
+        })?;
+    Ok((node, server))
+}
+
+/// A request the desk holds: a swap the loop decides, or a `status` waiting for the
+/// loop's counters.
+struct Held {
+    id: u64,
+    status: bool,
+    started: Instant,
+    request: Request,
+}
+
+/// The desk's loop, until [`Desk`] is dropped.
+fn serve(
+    run_id: &str,
+    shared: &Shared,
+    server: &iceoryx2::port::server::Server<services::Svc, ControlRequest, (), ControlResponse, ()>,
+    mut asks: rtrb::Producer<Asked>,
+    mut told: rtrb::Consumer<Told>,
+) {
+    let since = Instant::now();
+    let mut held: Vec<Held> = Vec::with_capacity(RING);
+    let mut next_id = 0u64;
+    while !shared.stop.load(Ordering::Acquire) {
+        // The phase first, then the answers: what the loop told before it ended is
+        // answered as told.
+        let phase = shared.phase.load(Ordering::Acquire);
+        while let Ok(t) = told.pop() {
+            match t {
+                Told::Answer { id, ok, text } => {
+                    if let Some(k) = held.iter().position(|h| h.id == id && !h.status) {
+                        let h = held.swap_remove(k);
+                        respond(&h.request, ok, h.started, &text);
+                    }
+                }
+                Told::Status(s) => {
+                    let text = status_text(&s);
+                    held.retain(|h| {
+                        if h.status {
+                            respond(&h.request, true, h.started, &text);
+                        }
+                        !h.status
+                    });
+                }
+            }
+        }
+        if phase == ENDED {
+            for h in held.drain(..) {
+                let why = if h.status {
+                    format!("run {run_id} has ended (its records are being written)")
+                } else {
+                    "the run ended before the swap completed".to_string()
+                };
+                respond(&h.request, false, h.started, &why);
+            }
+        }
+        // Every request that came; a failed receive is tried again at the next look.
+        while let Ok(Some(req)) = server.receive() {
+            let started = Instant::now();
+            match (phase, ControlKind::from_code(req.kind)) {
+                (_, None) => respond(
+                    &req,
+                    false,
+                    started,
+                    &format!("unknown request kind {}", req.kind),
+                ),
+                (STARTING, Some(kind)) => {
+                    let starting = format!(
+                        "run {run_id} is starting ({:.1} s so far: its processes are connecting)",
+                        since.elapsed().as_secs_f64()
+                    );
+                    let text = match kind {
+                        ControlKind::Swap => format!(
+                            "refused: {starting}; nothing was changed; ask again once it runs"
+                        ),
+                        ControlKind::Status => format!("{starting}; ask again in a moment"),
+                    };
+                    respond(&req, false, started, &text);
+                }
+                (RUNNING, Some(ControlKind::Status)) => {
+                    shared.status_wanted.store(true, Ordering::Release);
+                    next_id += 1;
+                    held.push(Held {
+                        id: next_id,
+                        status: true,
+                        started,
+                        request: req,
+                    });
+                }
+                (RUNNING, Some(ControlKind::Swap)) => {
+                    next_id += 1;
+                    let ask = SwapAsk::read(&req);
+                    match asks.push(Asked { id: next_id, ask }) {
+                        Ok(()) => held.push(Held {
+                            id: next_id,
+                            status: false,
+                            started,
+                            request: req,
+                        }),
+                        Err(_) => respond(
+                            &req,
+                            false,
+                            started,
+                            "refused: the supervisor has too many requests in progress; nothing was changed; ask again",
+                        ),
+                    }
+                }
+                (_, Some(kind)) => {
+                    let text = match kind {
+                        ControlKind::Swap => "refused: the run has ended; nothing was changed",
+                        ControlKind::Status => "the run has ended (its records are being written)",
+                    };
+                    respond(&req, false, started, text);
+                }
+            }
+        }
+        std::thread::sleep(POLL);
+    }
+    for h in held.drain(..) {
+        respond(&h.request, false, h.started, "the supervisor is closing");
+    }
+}
+
+/// `status` as the answer's text: whole if it fits a response, else without the list
+/// of controllers (the counters still fit).
+fn status_text(s: &Status) -> String {
+    let text = serde_json::to_string(s).unwrap_or_default();
+    if text.len() <= STATUS_BYTES {
+        return text;
+    }
+    let short = Status {
+        controllers: Vec::new(),
+        controllers_left_out: true,
+        ..s.clone()
+    };
+    serde_json::to_string(&short).unwrap_or_default()
+}
+
+/// Sends the answer `text` (`ok` or not) to `req`.
+fn respond(req: &Request, ok: bool, started: Instant, text: &str) {
+    let mut r = ControlResponse {
+        ok: ok as u32,
+        len: 0,
+        elapsed_us: started.elapsed().as_micros() as u64,
+        text: [0; 3840],
+    };
+    r.len = write_text(&mut r.text, text);
+    if let Ok(s) = req.loan_uninit() {
+        let _ = s.write_payload(r).send();
+    }
+}

@@ -276,11 +276,19 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     };
     std::fs::write(args.out.join("bench.json"), to_json(&report))?;
     plot(&report, &args.out.join("bench.svg"))?;
+    let rates_drawn = plot_rates(&report, &args.out.join("bench-rates.svg"))?;
     ipc_types::tell_raw!("{}", table(&report));
     ipc_types::tell!(
-        "wrote {}/bench.json and {}/bench.svg",
+        "wrote {0}/bench.json and {0}/bench.svg{1}",
         args.out.display(),
-        args.out.display()
+        if rates_drawn {
+            format!(
+                " and {}/bench-rates.svg (misses against rate)",
+                args.out.display()
+            )
+        } else {
+            String::new()
+        }
     );
     Ok(report)
 }

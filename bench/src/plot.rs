@@ -104,3 +104,92 @@ fn draw(series: &Series, path: &Path) -> anyhow::Result<()> {
     root.present()?;
     Ok(())
 }
+
+/// The lowest miss fraction the rate figure shows [%]: a layer that missed nothing is
+/// drawn on this line (a log axis has no 0), and the caption says so.
+const RATES_FLOOR_PCT: f64 = 1e-3;
+
+/// `bench-rates.svg` (issue 37): pooled deadline misses [%] against the rate, log
+/// axes, one line per layer (the timer floor, the topology, the stack) and the bound
+/// the stack is judged by (2 × the floor + 2 periods, pooled). Nothing is drawn with
+/// fewer than two rates compared.
+pub(super) fn plot_rates(r: &BenchReport, path: &Path) -> anyhow::Result<bool> {
+    use plotters::prelude::*;
+    let mut cs: Vec<&compare::Comparison> = r.comparisons.iter().collect();
+    cs.sort_by_key(|c| c.rate_hz);
+    if cs.len() < 2 {
+        return Ok(false);
+    }
+    figures::fonts()?;
+    let pct = |f: f64| (100.0 * f).max(RATES_FLOOR_PCT);
+    let bound = |c: &compare::Comparison| {
+        let v = &c.verdict;
+        let of = v.stack.of.max(1) as f64;
+        (compare::BOUND_FACTOR * v.floor.fraction() * of + compare::NOISE_PERIODS as f64) / of
+    };
+    type Layer<'a> = (&'a str, RGBColor, &'a dyn Fn(&compare::Comparison) -> f64);
+    let layers: [Layer; 4] = [
+        (
+            "timer floor (the plant's timer alone)",
+            RGBColor(120, 120, 120),
+            &|c| c.verdict.miss_floor,
+        ),
+        (
+            "topology (the processes and wake-ups, no model, no law)",
+            RGBColor(31, 119, 180),
+            &|c| c.verdict.topology_miss,
+        ),
+        ("stack", RGBColor(214, 39, 40), &|c| c.verdict.stack_miss),
+        (
+            "bound: 2 × floor + 2 periods",
+            RGBColor(44, 160, 44),
+            &bound,
+        ),
+    ];
+    let (lo, hi) = (
+        cs[0].rate_hz as f64 / 1.5,
+        cs[cs.len() - 1].rate_hz as f64 * 1.5,
+    );
+    let ymax = cs
+        .iter()
+        .flat_map(|c| layers.iter().map(move |(_, _, f)| pct(f(c))))
+        .fold(1.0, f64::max)
+        * 3.0;
+    let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!(
+                "Deadline misses against rate, pooled over the rounds (2 joints; 0 drawn at {RATES_FLOOR_PCT} %)"
+            ),
+            ("sans-serif", 18),
+        )
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d((lo..hi).log_scale(), (RATES_FLOOR_PCT / 2.0..ymax).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("rate [Hz]")
+        .y_desc("deadline misses [%]")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_label_formatter(&|y| format!("{y}"))
+        .draw()?;
+    for (name, color, f) in layers {
+        let pts: Vec<(f64, f64)> = cs.iter().map(|c| (c.rate_hz as f64, pct(f(c)))).collect();
+        let style = color.stroke_width(if name == "stack" { 3 } else { 2 });
+        chart
+            .draw_series(LineSeries::new(pts.iter().copied(), style))?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()?;
+    root.present()?;
+    Ok(true)
+}

@@ -249,3 +249,38 @@ fn top_shows_a_running_stack_to_viewers_that_come_and_go() {
     // The viewers left nothing behind.
     assert!(leftovers(&run.id).is_empty(), "{:?}", leftovers(&run.id));
 }
+
+#[test]
+fn status_every_watches_from_one_connection_until_the_run_ends() {
+    let run = StackRun::new("watch").duration(3.0);
+    let child = run.spawn();
+    wait_running(&run.id);
+    // Asks every 0.2 s until the run's control desk says it has ended (or closes):
+    // bounded by the run, each ask by its own 5-s timeout.
+    let out = supervisor(&["status", "--run-id", &run.id, "--every", "0.2", "--json"]);
+    assert_ok(&out);
+    let answers: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .filter(|l| l.starts_with('{'))
+        .map(|l| serde_json::from_str(l).expect("a JSON line"))
+        .collect();
+    // At least 3 of the ~12 a 3-s run gives at 0.2 s (a loaded machine delays some).
+    assert!(answers.len() >= 3, "{out:?}");
+    for a in &answers {
+        assert_eq!(a["run_id"], run.id.as_str(), "{a}");
+        assert_eq!(a["controllers"].as_array().map(Vec::len), Some(2), "{a}");
+    }
+    let states: Vec<u64> = answers.iter().filter_map(|a| a["state"].as_u64()).collect();
+    assert_eq!(states.len(), answers.len());
+    assert!(
+        states.windows(2).all(|w| w[0] <= w[1]) && states.first() < states.last(),
+        "the run moves on between answers: {states:?}"
+    );
+    assert_ok(&child.wait_with_output().unwrap());
+    // Nothing is left: neither the watcher's node nor the desk's.
+    assert!(leftovers(&run.id).is_empty(), "{:?}", leftovers(&run.id));
+    // A period under 1 ms is refused before anything is asked.
+    let out = supervisor(&["status", "--run-id", &run.id, "--every", "0"]);
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    assert!(stderr(&out).contains("at least 0.001"), "{out:?}");
+}

@@ -51,10 +51,14 @@ pub const ROUNDS_WITHIN: f64 = 0.8;
 /// Above this miss floor the machine cannot hold the rate: no verdict.
 pub const FLOOR_NOT_APPLICABLE: f64 = 0.10;
 
+/// The misses the bound allows in `periods` against `floor` (see [`BOUND_FACTOR`]).
+pub fn allowed_misses(periods: u64, floor: Count) -> f64 {
+    BOUND_FACTOR * floor.fraction() * periods as f64 + NOISE_PERIODS as f64
+}
+
 /// Whether `stack` meets the bound against `floor` (see [`BOUND_FACTOR`]).
 pub fn within_bound(stack: Count, floor: Count) -> bool {
-    let allowed = BOUND_FACTOR * floor.fraction() * stack.of as f64 + NOISE_PERIODS as f64;
-    stack.bad as f64 <= allowed
+    stack.bad as f64 <= allowed_misses(stack.of, floor)
 }
 
 /// The word of a comparison.

@@ -122,6 +122,11 @@ fn status_burst(run_id: String, seconds: f64) -> usize {
         .count()
 }
 
+/// How long the steady askers ask in a run of `seconds`, after [`ASK_FROM_S`].
+fn ask_span(seconds: f64) -> Duration {
+    Duration::from_secs_f64((seconds - ASK_FROM_S - ASK_UNTIL_END_S).max(0.0))
+}
+
 /// A process every [`ASK_EVERY`] from [`ASK_FROM_S`] into the run to
 /// [`ASK_UNTIL_END_S`] before its end, one after the other as a shell loop would start
 /// them: `supervisor status` (`ask`), or `supervisor --version` (a process start that
@@ -132,7 +137,7 @@ fn process_every(run_id: String, seconds: f64, ask: bool) -> usize {
         return 0;
     };
     std::thread::sleep(Duration::from_secs_f64(ASK_FROM_S));
-    let until = Instant::now() + Duration::from_secs_f64(seconds - ASK_FROM_S - ASK_UNTIL_END_S);
+    let until = Instant::now() + ask_span(seconds);
     let mut ok = 0;
     while Instant::now() < until {
         let t0 = Instant::now();
@@ -168,17 +173,14 @@ fn status_every(run_id: String, seconds: f64) -> usize {
     else {
         return 0;
     };
-    std::thread::sleep(Duration::from_secs_f64(
-        seconds - ASK_FROM_S - ASK_UNTIL_END_S,
-    ));
+    std::thread::sleep(ask_span(seconds));
     let _ = ipc_types::os::signals::terminate(child.id());
-    let lines = child.wait_with_output().map_or(0, |o| {
+    child.wait_with_output().map_or(0, |o| {
         o.stdout
             .split(|&b| b == b'\n')
             .filter(|l| l.starts_with(b"{"))
             .count()
-    });
-    lines
+    })
 }
 
 /// Deadline misses of the run in `dir` in the window around the burst.

@@ -124,8 +124,7 @@ pub(super) fn plot_rates(r: &BenchReport, path: &Path) -> anyhow::Result<bool> {
     let pct = |f: f64| (100.0 * f).max(RATES_FLOOR_PCT);
     let bound = |c: &compare::Comparison| {
         let v = &c.verdict;
-        let of = v.stack.of.max(1) as f64;
-        (compare::BOUND_FACTOR * v.floor.fraction() * of + compare::NOISE_PERIODS as f64) / of
+        compare::allowed_misses(v.stack.of, v.floor) / v.stack.of.max(1) as f64
     };
     type Layer<'a> = (&'a str, RGBColor, &'a dyn Fn(&compare::Comparison) -> f64);
     let layers: [Layer; 4] = [

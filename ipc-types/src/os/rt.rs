@@ -349,11 +349,11 @@ pub fn set_nice(nice: i32) -> bool {
 /// children it starts), the lowest priority, and off the core the process is pinned to
 /// (if pinned to one), for the rest of its life.
 pub fn as_background_thread() {
-    if !(can_leave_idle() && set_policy(libc::SCHED_IDLE)) {
-        set_policy(libc::SCHED_OTHER);
-        set_nice(19);
+    if can_leave_idle() && set_policy(libc::SCHED_IDLE) {
+        std::mem::forget(OffCoreGuard::new());
+    } else {
+        as_helper_thread();
     }
-    std::mem::forget(OffCoreGuard::new());
 }
 
 /// For a helper thread of a real-time process that serves others (the supervisor's

@@ -49,6 +49,9 @@ const STARTING: u8 = 0;
 const RUNNING: u8 = 1;
 const ENDED: u8 = 2;
 
+/// A `status` once the loop has ended.
+const ENDED_STATUS: &str = "the run has ended (its records are being written)";
+
 /// What the desk and the loop share besides the rings.
 struct Shared {
     phase: AtomicU8,
@@ -254,11 +257,11 @@ fn serve(
         if phase == ENDED {
             for h in held.drain(..) {
                 let why = if h.status {
-                    format!("run {run_id} has ended (its records are being written)")
+                    ENDED_STATUS
                 } else {
-                    "the run ended before the swap completed".to_string()
+                    "the run ended before the swap completed"
                 };
-                respond(&h.request, false, h.started, &why);
+                respond(&h.request, false, h.started, why);
             }
         }
         // Every request that came; a failed receive is tried again at the next look.
@@ -315,7 +318,7 @@ fn serve(
                 (_, Some(kind)) => {
                     let text = match kind {
                         ControlKind::Swap => "refused: the run has ended; nothing was changed",
-                        ControlKind::Status => "the run has ended (its records are being written)",
+                        ControlKind::Status => ENDED_STATUS,
                     };
                     respond(&req, false, started, text);
                 }

@@ -194,15 +194,10 @@ impl Loop<'_> {
         self.answer_finished_swaps();
     }
 
-    /// Answers the swaps in progress: the run ended.
+    /// The run ended: the desk answers the swaps still in progress (and every request
+    /// after them) itself.
     pub(super) fn answer_pending_at_end(&mut self) {
-        for p in std::mem::take(&mut self.pending_control) {
-            self.desk.tell(Told::Answer {
-                id: p.id,
-                ok: false,
-                text: "the run ended before the swap completed".into(),
-            });
-        }
+        self.pending_control.clear();
         self.desk.ended();
     }
 

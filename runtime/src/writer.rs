@@ -8,7 +8,9 @@
 //! run's telemetry and events for live viewers (`crate::telemetry`) and, with
 //! `--record`, writes the MCAP recording (`crate::recording`). A supervisor killed with
 //! SIGKILL therefore leaves the trace up to a few tens of ms before its death (what was
-//! handed to the kernel survives the process), its events, and its counters as of the
+//! handed to the kernel survives the process; a kill that lands inside a `write(2)` can
+//! end it part way, as the kernel looks for a fatal signal before each page it copies,
+//! so the last line may be the start of a row), its events, and its counters as of the
 //! last snapshot; `progress.json` is removed when `counters.json` is written at the end,
 //! so its presence says the supervisor did not finish.
 //!

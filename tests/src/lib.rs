@@ -2,11 +2,13 @@
 //! scratch directory and run id (so tests run in parallel without sharing services),
 //! and read a run's files.
 //!
-//! The binaries are the workspace's, next to the test executable (`target/<profile>/`).
-//! `cargo test --workspace` builds them; so that `cargo test -p tests` does not test
-//! stale or missing ones, the first [`bin`] of a test process runs `cargo build
-//! --workspace --bins --test NAME` for the same profile and features (a no-op after
-//! `cargo test --workspace`).
+//! The binaries are the workspace's, next to the test executable (`target/<profile>/`),
+//! and cargo builds them before any test runs: `cargo test --workspace` builds a
+//! package's binaries for its integration tests, and `supervisor`, `plant`,
+//! `controller`, `custom-law` and `edrm-c` (whose `libedrm.a` the C laws link,
+//! [`c_sdk_lib`]) each have some. A test never builds them; [`bin`] refuses one older than a source file it
+//! was built from (its dep-info file, `target/<profile>/NAME.d`), so a `cargo test -p
+//! tests` after an edit elsewhere says what to build instead of testing stale code.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -15,141 +17,113 @@ use std::time::{Duration, Instant};
 
 static COUNTER: AtomicU32 = AtomicU32::new(0);
 
-/// The cargo arguments that select this test executable's own target: `--test NAME`
-/// for an integration test (`tests/tests/NAME.rs` or `NAME/main.rs`), else `--tests`.
-/// A build that selects a test target resolves features with the dev-dependencies, as
-/// `cargo test` does; without one, proptest's features (getrandom's `std`, under
-/// zenoh's ahash) differ, and the binaries are built a second time, zenoh with them.
-fn own_test_target() -> Vec<String> {
-    let exe = std::env::current_exe().ok();
-    let stem = exe
-        .as_ref()
-        .and_then(|e| e.file_stem()?.to_str().map(str::to_string));
-    let name = stem.and_then(|s| Some(s.rsplit_once('-')?.0.to_string()));
-    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests"));
-    match name {
-        Some(n)
-            if dir.join(format!("{n}.rs")).is_file() || dir.join(&n).join("main.rs").is_file() =>
-        {
-            vec!["--test".into(), n]
-        }
-        _ => vec!["--tests".into()],
-    }
-}
+/// The command that builds what the tests drive, as a stale or missing binary's panic
+/// names it.
+const BUILD_THEM: &str = "`cargo test --workspace` builds them (or `cargo build --workspace --bins --tests` for a partial run)";
 
-/// Builds the workspace's binaries once per test process, as `cargo test --workspace`
-/// would (same profile, same features), so a `cargo test -p tests` never drives stale
-/// ones. Panics with cargo's own message if the build fails.
-fn build_binaries(profile_dir: &Path) {
-    static BUILT: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
-    let built = BUILT.get_or_init(|| {
-        let mut cmd = Command::new(env!("CARGO"));
-        // `--lib` too: the C SDK's `libedrm.a` ([`c_law_bin`]).
-        cmd.args(["build", "--workspace", "--quiet", "--bins", "--lib"])
-            .args(own_test_target())
-            .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
-        // Without the variables cargo sets for a test's run: build scripts that watch
-        // one (ring's watches CARGO_MANIFEST_DIR) would otherwise see it changed and
-        // rebuild their crates and all above them (with zenoh: 15 minutes, every time).
-        for (k, _) in std::env::vars_os() {
-            let k = k.to_string_lossy();
-            let set_by_cargo_test = k.starts_with("CARGO_PKG_")
-                || k.starts_with("CARGO_BIN_EXE_")
-                || [
-                    "CARGO_MANIFEST_DIR",
-                    "CARGO_MANIFEST_PATH",
-                    "CARGO_CRATE_NAME",
-                    "CARGO_PRIMARY_PACKAGE",
-                    "CARGO_TARGET_TMPDIR",
-                    "CARGO_RUSTC_CURRENT_DIR",
-                ]
-                .contains(&k.as_ref());
-            if set_by_cargo_test {
-                cmd.env_remove(k.as_ref());
-            }
-        }
-        match profile_dir.file_name().and_then(|n| n.to_str()) {
-            Some("debug") => {}
-            Some("release") => {
-                cmd.arg("--release");
-            }
-            Some(other) => {
-                cmd.args(["--profile", other]);
-            }
-            None => return Err("the test executable is not under target/<profile>/".into()),
-        }
-        if cfg!(feature = "zenoh") {
-            cmd.args(["--features", "supervisor/zenoh,tests/zenoh"]);
-        }
-        let out = cmd.output().map_err(|e| format!("running cargo: {e}"))?;
-        if out.status.success() {
-            Ok(())
-        } else {
-            Err(format!(
-                "`cargo build --workspace` failed ({}): {}",
-                out.status,
-                String::from_utf8_lossy(&out.stderr)
-            ))
-        }
-    });
-    if let Err(e) = built {
-        panic!("the binaries under test could not be built: {e}");
-    }
-}
-
-/// The path of workspace binary `name` (`supervisor`, `plant`, `controller`), built.
-pub fn bin(name: &str) -> PathBuf {
+/// The directory of the profile under test: `target/<profile>/`, the test executable's
+/// `deps/`'s parent.
+pub fn profile_dir() -> PathBuf {
     let exe = std::env::current_exe().expect("test executable path");
-    // target/<profile>/deps/<test> → target/<profile>/<name>
-    let dir = exe
-        .parent()
+    exe.parent()
         .and_then(Path::parent)
-        .expect("target directory");
-    build_binaries(dir);
-    let path = dir.join(name);
-    assert!(
-        path.is_file(),
-        "{} is missing after `cargo build --workspace`",
-        path.display()
-    );
+        .expect("the test executable is under target/<profile>/deps/")
+        .to_path_buf()
+}
+
+/// The source files cargo's dep-info file `dep_info` (`target/<profile>/NAME.d`: `OUT:
+/// SRC SRC …`, spaces in a path escaped as `\ `) lists for its artifact.
+fn dep_info_sources(dep_info: &str) -> Vec<PathBuf> {
+    let Some(line) = dep_info.lines().next() else {
+        return Vec::new();
+    };
+    let Some((_, deps)) = line.split_once(": ") else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut chars = deps.chars();
+    while let Some(c) = chars.next() {
+        match c {
+            '\\' => cur.extend(chars.next()),
+            ' ' => {
+                if !cur.is_empty() {
+                    out.push(PathBuf::from(std::mem::take(&mut cur)));
+                }
+            }
+            c => cur.push(c),
+        }
+    }
+    if !cur.is_empty() {
+        out.push(PathBuf::from(cur));
+    }
+    out
+}
+
+/// The artifact `file` of the profile under test (a binary, `libedrm.a`), checked: it
+/// exists and no source file its dep-info lists is newer. Panics naming the file and
+/// the command that builds it otherwise.
+fn built(file: &str, dep_info: &str) -> PathBuf {
+    let dir = profile_dir();
+    let path = dir.join(file);
+    let Ok(made) = std::fs::metadata(&path).and_then(|m| m.modified()) else {
+        panic!("{} is missing: {BUILD_THEM}", path.display());
+    };
+    if let Ok(d) = std::fs::read_to_string(dir.join(dep_info)) {
+        let newer = dep_info_sources(&d).into_iter().find(|src| {
+            std::fs::metadata(src)
+                .and_then(|m| m.modified())
+                .is_ok_and(|t| t > made)
+        });
+        if let Some(src) = newer {
+            panic!(
+                "{} is older than {}, which it is built from: {BUILD_THEM}",
+                path.display(),
+                src.display()
+            );
+        }
+    }
     path
 }
 
-/// The controller of the out-of-tree example `examples/custom-law/` (its own Cargo
-/// package, built against the controller SDK), built once per test process into the
-/// workspace's target directory (sharing its compiled dependencies) with the same
-/// profile as the binaries under test.
+/// The C SDK's `libedrm.a` of the profile under test, built by cargo before the tests
+/// (for `edrm-c`'s own test) and not older than its sources. Cargo leaves a library
+/// built for tests under `deps/` with its hash (`libedrm-HASH.a`, one per feature set);
+/// the newest is the last build's.
+pub fn c_sdk_lib() -> PathBuf {
+    let deps = profile_dir().join("deps");
+    let newest = std::fs::read_dir(&deps)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().into_string().ok()?;
+            let stem = name
+                .strip_prefix("libedrm-")?
+                .strip_suffix(".a")?
+                .to_string();
+            Some((e.metadata().ok()?.modified().ok()?, stem))
+        })
+        .max();
+    let Some((_, hash)) = newest else {
+        panic!("no libedrm-*.a under {}: {BUILD_THEM}", deps.display());
+    };
+    built(
+        &format!("deps/libedrm-{hash}.a"),
+        &format!("deps/edrm-{hash}.d"),
+    )
+}
+
+/// The path of workspace binary `name` (`supervisor`, `plant`, `controller`,
+/// `custom-law`), built by cargo before the tests and not older than its sources.
+pub fn bin(name: &str) -> PathBuf {
+    built(name, &format!("{name}.d"))
+}
+
+/// The controller of the out-of-tree example `examples/custom-law/` (a package built
+/// against the controller SDK alone; its own integration test makes cargo build it).
 pub fn custom_law_bin() -> PathBuf {
-    static BUILT: std::sync::OnceLock<Result<PathBuf, String>> = std::sync::OnceLock::new();
-    let supervisor = bin("supervisor");
-    let profile_dir = supervisor
-        .parent()
-        .expect("profile directory")
-        .to_path_buf();
-    let built = BUILT.get_or_init(|| {
-        let target = profile_dir.parent().ok_or("no target directory")?;
-        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
-        let mut cmd = Command::new(env!("CARGO"));
-        cmd.args(["build", "--quiet", "--manifest-path"])
-            .arg(format!("{root}/examples/custom-law/Cargo.toml"))
-            .env("CARGO_TARGET_DIR", target);
-        if profile_dir.file_name().and_then(|n| n.to_str()) == Some("release") {
-            cmd.arg("--release");
-        }
-        let out = cmd.output().map_err(|e| format!("running cargo: {e}"))?;
-        if !out.status.success() {
-            return Err(format!(
-                "building examples/custom-law failed ({}): {}",
-                out.status,
-                String::from_utf8_lossy(&out.stderr)
-            ));
-        }
-        Ok(profile_dir.join("custom-law"))
-    });
-    match built {
-        Ok(p) => p.clone(),
-        Err(e) => panic!("{e}"),
-    }
+    bin("custom-law")
 }
 
 /// `examples/c/SOURCE.c` compiled against the C SDK (`csdk/include/edrm.h`, the
@@ -157,10 +131,7 @@ pub fn custom_law_bin() -> PathBuf {
 /// or `$CC`), once per test process per source, into the profile's directory.
 pub fn c_law_bin(source: &Path) -> PathBuf {
     static BUILT: std::sync::Mutex<Vec<(PathBuf, PathBuf)>> = std::sync::Mutex::new(Vec::new());
-    let profile_dir = bin("supervisor")
-        .parent()
-        .expect("profile directory")
-        .to_path_buf();
+    let lib = c_sdk_lib();
     let mut built = BUILT.lock().unwrap_or_else(|e| e.into_inner());
     if let Some((_, out)) = built.iter().find(|(s, _)| s == source) {
         return out.clone();
@@ -173,7 +144,7 @@ pub fn c_law_bin(source: &Path) -> PathBuf {
         .args(["-O2", "-ffp-contract=off", "-Wall", "-Werror", "-I"])
         .arg(root.join("csdk/include"))
         .arg(source)
-        .arg(profile_dir.join("libedrm.a"))
+        .arg(&lib)
         .args(["-lpthread", "-ldl", "-lm", "-o"])
         .arg(&out)
         .output()

@@ -61,11 +61,21 @@ fn kinds(report: &serde_json::Value) -> Vec<(String, u64, u64, u64, Option<u64>)
         .collect()
 }
 
+/// The suite's one 60-s soak (seed 25, 40 faults a minute), run once for the tests that
+/// read it: its directory and the soak's output. The checker's test alters a copy.
+fn the_60_s_soak() -> &'static (std::path::PathBuf, Output) {
+    static SOAK: std::sync::OnceLock<(std::path::PathBuf, Output)> = std::sync::OnceLock::new();
+    SOAK.get_or_init(|| {
+        let dir = scratch("soak60");
+        let out = soak(&dir, &["--duration", "60", "--seed", "25"]);
+        (dir, out)
+    })
+}
+
 #[test]
 fn a_60_s_soak_with_a_fixed_seed_holds_every_invariant() {
-    let dir = scratch("soak60");
-    let out = soak(&dir, &["--duration", "60", "--seed", "25"]);
-    let all = text(&out);
+    let (dir, out) = the_60_s_soak();
+    let all = text(out);
     assert!(out.status.success(), "{all}");
     let report = json(&dir.join("soak.json"));
     assert_eq!(report["ok"], true, "{all}");
@@ -131,20 +141,18 @@ fn alter_recording(
 #[test]
 fn the_soak_check_fails_on_a_voltage_past_the_limit_an_unexplained_period_and_an_undeclared_fault()
 {
-    // 15 s at 60 a minute: 12 faults, so the seed's first deck of every kind is whole.
+    // The 60-s soak's directory, copied: the original stays for the other test. (This
+    // test ran a 15-s soak of its own before; the 60-s one has every kind of fault too.)
+    let (soaked, out) = the_60_s_soak();
+    assert!(out.status.success(), "{}", text(out));
     let dir = scratch("soakbad");
-    let out = soak(
-        &dir,
-        &[
-            "--duration",
-            "15",
-            "--seed",
-            "3",
-            "--faults-per-minute",
-            "60",
-        ],
-    );
-    assert!(out.status.success(), "{}", text(&out));
+    let copied = std::process::Command::new("cp")
+        .args(["-a", "--"])
+        .arg(soaked.join("."))
+        .arg(&dir)
+        .status()
+        .unwrap();
+    assert!(copied.success(), "copying {}", soaked.display());
     let again = supervisor(&["soak", "--check", dir.to_str().unwrap()]);
     assert!(
         again.status.success(),
@@ -168,7 +176,7 @@ fn the_soak_check_fails_on_a_voltage_past_the_limit_an_unexplained_period_and_an
         .unwrap()
         .iter()
         .find(|i| i["fault"]["kind"] == "rogue")
-        .expect("a rogue in the seed's first 11 faults");
+        .expect("a rogue among the soak's faults");
     let window = rogue["at_ns"].as_u64().unwrap()..rogue["end_ns"].as_u64().unwrap();
     let mut forged = None;
     alter_recording(&dir.join("run/recording.mcap"), |topic, mut v| {

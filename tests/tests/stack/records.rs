@@ -4,9 +4,14 @@
 use super::*;
 
 /// Every line of a trace has the header's number of fields and parses; the sample times
-/// increase strictly. Returns the sample times.
-fn whole_rows(trace: &str) -> Vec<f64> {
-    assert!(trace.ends_with('\n'), "a partly written last line");
+/// increase strictly. Returns the sample times. After the last newline there may be the
+/// start of one more row, cut short (a SIGKILL that lands inside the writer's
+/// `write(2)` ends it part way: the kernel looks for a fatal signal before each page it
+/// copies, so no write of more than a page is whole or nothing); what is there must be
+/// the beginning of a row: no more fields than the header's, each but the last a number.
+fn whole_rows(trace: &str, ctx: &str) -> Vec<f64> {
+    let cut = trace.rfind('\n').map_or(0, |i| i + 1);
+    let (trace, torn) = trace.split_at(cut);
     let mut lines = trace.lines();
     let fields = lines.next().expect("a header").split(',').count();
     let t: Vec<f64> = lines
@@ -16,7 +21,17 @@ fn whole_rows(trace: &str) -> Vec<f64> {
             v[0]
         })
         .collect();
-    assert!(t.windows(2).all(|w| w[1] > w[0]), "rows out of order");
+    assert!(
+        t.windows(2).all(|w| w[1] > w[0]),
+        "{ctx}: rows out of order"
+    );
+    if !torn.is_empty() {
+        let f: Vec<&str> = torn.split(',').collect();
+        assert!(
+            f.len() <= fields && f[..f.len() - 1].iter().all(|x| x.parse::<f64>().is_ok()),
+            "{ctx}: the last line is not the beginning of a row: {torn:?}"
+        );
+    }
     t
 }
 
@@ -78,7 +93,7 @@ fn a_supervisor_killed_at_any_period_leaves_0_v_nothing_running_and_its_records(
         // The trace on disk: whole rows only, in order, up to shortly before the death
         // (the supervisor's last command answered period gone − 21; the writer hands its
         // rows to the kernel every 50 ms; 500 periods = 0.5 s of margin for a loaded host).
-        let t = whole_rows(&std::fs::read_to_string(&trace_path).unwrap());
+        let t = whole_rows(&std::fs::read_to_string(&trace_path).unwrap(), &ctx);
         let last_k = (t.last().copied().unwrap_or(0.0) * 1e3).round() as u64;
         assert!(
             last_k + 21 + 500 >= gone && last_k < gone,
@@ -229,7 +244,10 @@ fn a_full_disk_degrades_recording_reports_once_and_keeps_what_fitted() {
     ]));
     let full = std::fs::read(full_dir.join("trace.csv")).unwrap();
     assert!(full.starts_with(&trace), "not a prefix of the full trace");
-    let rows = whole_rows(&String::from_utf8(trace).unwrap()).len() as u64;
+    // A write the disk refused is cut back to its last whole line (the writer's doing,
+    // unlike a kill): nothing after the last newline.
+    assert!(trace.ends_with(b"\n"), "a partly written last line");
+    let rows = whole_rows(&String::from_utf8(trace).unwrap(), "a full disk").len() as u64;
     assert_eq!(rows, written);
     // The files of the end fitted in the space kept for them, and what is computed from
     // memory is complete: the metrics equal the full run's.

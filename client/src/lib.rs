@@ -39,7 +39,7 @@ pub struct SwapArgs {
     #[arg(long, value_name = "HOST/RUN", conflicts_with = "run_id")]
     pub zenoh: Option<String>,
     /// The credential file of remote swaps (its first line is sent, so use TLS between
-    /// hosts: README, "Remote control")
+    /// hosts: docs/OPERATIONS.md, "Many hosts")
     #[arg(long, value_name = "FILE", requires = "zenoh")]
     pub credential_file: Option<PathBuf>,
     #[command(flatten)]

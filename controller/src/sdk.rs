@@ -30,7 +30,7 @@
 //! counters beside the run's configuration and a closing line.
 //!
 //! The protocol an executable must speak to be a controller of the stack (the Python
-//! SDK speaks it too; README, "Write your own controller"):
+//! SDK speaks it too; docs/GUIDE.md, "Write your own controller"):
 //! - `EXE --describe` prints one JSON object — `{"protocol": 1, "name", "equation",
 //!   "gains": [{"name", "unit", "default", "min", "max"}]}` — and exits 0. The name
 //!   follows [`LawId::parse`]'s rules; it is the law's identity in the roster, status,
@@ -584,14 +584,14 @@ pub fn describe(exe: &Path) -> anyhow::Result<(LawId, Description)> {
     };
     let out = std::str::from_utf8(&got.stdout).map_err(|_| {
         anyhow::anyhow!(
-            "{} --describe printed no description of a law (README, \"Write your own controller\"): {}",
+            "{} --describe printed no description of a law (docs/GUIDE.md, \"Write your own controller\"): {}",
             exe.display(),
             shown()
         )
     })?;
     let d: Description = serde_json::from_str(out.trim()).with_context(|| {
         format!(
-            "{} --describe printed no description of a law (README, \"Write your own controller\"): {}",
+            "{} --describe printed no description of a law (docs/GUIDE.md, \"Write your own controller\"): {}",
             exe.display(),
             shown()
         )

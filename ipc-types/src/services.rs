@@ -348,7 +348,7 @@ fn root_not_ours() -> Option<String> {
         return None;
     }
     Some(format!(
-        "iceoryx2's directory {root} belongs to uid {} (mode {:o}) and this user (uid {uid}) cannot create the stack's services in it. Every process of one stack runs as one user; to run stacks as this user too, give it an iceoryx2 root of its own (iceoryx2 reads ~/.config/iceoryx2/iceoryx2.toml): mkdir -p ~/.config/iceoryx2 && printf '[global]\\nroot-path = \"/tmp/iceoryx2-{uid}/\"\\nprefix = \"iox2u{uid}_\"\\n' > ~/.config/iceoryx2/iceoryx2.toml (README, \"Running as another user\")",
+        "iceoryx2's directory {root} belongs to uid {} (mode {:o}) and this user (uid {uid}) cannot create the stack's services in it. Every process of one stack runs as one user; to run stacks as this user too, give it an iceoryx2 root of its own (iceoryx2 reads ~/.config/iceoryx2/iceoryx2.toml): mkdir -p ~/.config/iceoryx2 && printf '[global]\\nroot-path = \"/tmp/iceoryx2-{uid}/\"\\nprefix = \"iox2u{uid}_\"\\n' > ~/.config/iceoryx2/iceoryx2.toml (docs/OPERATIONS.md, \"Running as another user\")",
         meta.uid(),
         meta.mode() & 0o7777
     ))

@@ -426,7 +426,7 @@ mod tests {
 
     #[test]
     fn set_edits_the_arm_joint_by_joint_and_never_grows_it() {
-        // The README's pattern on the default arm: two joints, joint 0 edited.
+        // The guide's stack file on the default arm: two joints, joint 0 edited.
         let cfg = parsed("", &["joints[0].gains.pbvc1.k=70"]).unwrap();
         assert_eq!(cfg.joints(), 2);
         assert_eq!(cfg.joints[0].gains.get(LawKind::Pbvc1, "k").unwrap(), 70.0);

@@ -421,7 +421,7 @@ pub fn assert_stack_misses_below(counters: &serde_json::Value, fraction: f64) ->
 
 /// `supervisor run` arguments for a test writing into `dir` with run id `id`, with the
 /// suite's defaults (see [`StackRun`]) and `extra` after them.
-pub fn run_line(dir: &Path, id: &str, extra: &[&str]) -> Vec<String> {
+fn run_line(dir: &Path, id: &str, extra: &[&str]) -> Vec<String> {
     let mut v: Vec<String> = ["run", "--out"]
         .iter()
         .map(|s| s.to_string())
@@ -471,6 +471,20 @@ impl StackRun {
             id: run_id(tag),
             args: Vec::new(),
         }
+    }
+
+    /// The same run (its id and flags) with its `--out` directory at `dir`: a second run
+    /// under a run id still in use, or the stack's files beside a reference's.
+    pub fn out(mut self, dir: PathBuf) -> StackRun {
+        std::fs::create_dir_all(&dir).expect("out dir");
+        self.dir = dir;
+        self
+    }
+
+    /// The run under run id `id` (another run's, to start again under it).
+    pub fn run_id(mut self, id: &str) -> StackRun {
+        self.id = id.to_string();
+        self
     }
 
     /// Adds flags.
@@ -565,20 +579,25 @@ impl StackRun {
     }
 }
 
+/// `supervisor replay RECORDING --joint J ARGS… --out OUT` run to its end and
+/// successful: its output and `OUT/replay.json`.
+pub fn replay(recording: &Path, joint: usize, args: &[&str], out: &Path) -> (Output, Json) {
+    let j = joint.to_string();
+    let mut a = vec!["replay", recording.to_str().unwrap(), "--joint", &j];
+    a.extend_from_slice(args);
+    a.extend(["--out", out.to_str().unwrap()]);
+    let o = supervisor(&a);
+    assert_ok(&o);
+    let report = Json::read(&out.join("replay.json"));
+    (o, report)
+}
+
 /// Starts `cmd` with stdout and stderr captured.
 pub fn spawn_captured(mut cmd: Command) -> std::process::Child {
     cmd.stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("starting the supervisor")
-}
-
-/// Starts `supervisor run` into `dir` as run `id` with the suite's defaults and `extra`
-/// ([`run_line`]), stdout and stderr captured.
-pub fn spawn_run(dir: &Path, id: &str, extra: &[&str]) -> std::process::Child {
-    let mut cmd = Command::new(bin("supervisor"));
-    cmd.args(run_line(dir, id, extra));
-    spawn_captured(cmd)
 }
 
 /// Asserts run `id` left nothing in shared memory and `pids` are gone.

@@ -1,7 +1,7 @@
 """A controller process of the edrm stack around a Python law, as the Rust SDK
 (``controller::sdk``) builds one around a Rust law.
 
-The protocol (README, "Write your own controller"):
+The protocol (docs/GUIDE.md, "Write your own controller"):
 
 - ``EXE --describe`` prints ``{"protocol": 1, "name", "equation", "gains": [...]}``.
 - ``EXE --config FILE --joint J --law NAME --instance-id ID [--shadow] [--gains

@@ -38,20 +38,8 @@ fn the_c_law_24_gives_the_rust_trace_replays_a_rust_recording_and_swaps_from_a_s
     assert_eq!(ctl.u64("answered"), 3000);
     // Replayed against the Rust recording: no difference at all.
     let out_dir = c.path("replay");
-    let out = supervisor(&[
-        "replay",
-        file.to_str().unwrap(),
-        "--joint",
-        "0",
-        "--exec",
-        exe.to_str().unwrap(),
-        "--tolerance",
-        "0",
-        "--out",
-        out_dir.to_str().unwrap(),
-    ]);
-    assert_ok(&out);
-    let j = Json::read(&out_dir.join("replay.json"));
+    let exe_s = exe.to_str().unwrap();
+    let (_, j) = replay(&file, 0, &["--exec", exe_s, "--tolerance", "0"], &out_dir);
     assert_eq!(j.u64("comparison.compared"), 3000);
     assert!(
         j.f64("comparison.max_abs_diff") <= 1e-9,

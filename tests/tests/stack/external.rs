@@ -46,9 +46,9 @@ fn an_external_controller_describes_its_law() {
 fn an_out_of_tree_rust_controller_is_swapped_in_and_named_everywhere() {
     let exe = custom_law_bin();
     let exe_s = exe.to_str().unwrap();
-    let dir = scratch("ext-swap");
-    let id = run_id("ext-swap");
-    let child = start_realtime(&dir, &id, "6");
+    let run = StackRun::new("ext-swap").duration(6.0);
+    let (dir, id) = (run.dir.clone(), run.id.clone());
+    let child = run.spawn();
     child_pids(&dir);
     fn swap_args<'a>(id: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
         let mut a = vec!["swap", "--run-id", id, "--joint", "0"];
@@ -125,20 +125,18 @@ fn an_executable_a_joint_starts_with_keeps_warm_spares_and_a_swap_to_it_takes_on
     let exe = custom_law_bin();
     let exe_s = exe.to_str().unwrap();
     let exec = format!("joints[1].exec={exe_s:?}");
-    let dir = scratch("ext-spare");
-    let id = run_id("ext-spare");
-    let child = spawn_run(
-        &dir,
-        &id,
-        &[
+    let run = StackRun::new("ext-spare");
+    let (dir, id) = (run.dir.clone(), run.id.clone());
+    let child = run
+        .args(&[
             "--duration",
             "6",
             "--set",
             "joints[1].law=\"pid-bemf\"",
             "--set",
             &exec,
-        ],
-    );
+        ])
+        .spawn();
     child_pids(&dir);
     let swap = |extra: &[&str]| {
         let mut a = vec!["swap", "--run-id", id.as_str(), "--joint", "0"];

@@ -5,20 +5,18 @@ use super::*;
 
 #[test]
 fn a_dead_controller_without_standby_is_reported_then_held_then_zeroed() {
-    let dir = scratch("childdeath");
-    let id = run_id("childdeath");
-    let child = spawn_run(
-        &dir,
-        &id,
-        &[
+    let run = StackRun::new("childdeath");
+    let (dir, id) = (run.dir.clone(), run.id.clone());
+    let child = run
+        .args(&[
             "--duration",
             "3",
             "--rms-from",
             "0",
             "--hold-periods",
             "200",
-        ],
-    );
+        ])
+        .spawn();
     let victim = pid_of(&dir, "controller-1");
     std::thread::sleep(Duration::from_millis(500));
     signal(victim, libc::SIGKILL);
@@ -61,11 +59,12 @@ fn a_dead_controller_without_standby_is_reported_then_held_then_zeroed() {
 
 #[test]
 fn kill_9_with_a_standby_in_lockstep_changes_nothing() {
-    let dir = scratch("sb-ls");
-    let reference = simulate_trace(&dir.join("sim"), &[]);
-    let id = run_id("sbls");
-    let stack = dir.join("stack");
-    let child = spawn_run(&stack, &id, &["--mode", "lockstep", "--standby"]);
+    let run = StackRun::new("sb-ls").lockstep().args(&["--standby"]);
+    let reference = simulate_trace(&run.dir.join("sim"), &[]);
+    let stack = run.dir.join("stack");
+    let run = run.out(stack);
+    let (stack, id) = (run.dir.clone(), run.id.clone());
+    let child = run.spawn();
     kill_controller_when_running(&stack, &id, "controller-0", Duration::from_millis(200));
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -86,13 +85,11 @@ fn kill_9_with_a_standby_in_lockstep_changes_nothing() {
 
 #[test]
 fn kill_9_with_a_standby_in_realtime_is_reported_and_loses_no_row() {
-    let dir = scratch("sb-rt");
-    let id = run_id("sbrt");
-    let child = spawn_run(
-        &dir,
-        &id,
-        &["--duration", "3", "--rms-from", "0", "--standby"],
-    );
+    let run = StackRun::new("sb-rt");
+    let (dir, id) = (run.dir.clone(), run.id.clone());
+    let child = run
+        .args(&["--duration", "3", "--rms-from", "0", "--standby"])
+        .spawn();
     kill_controller_when_running(&dir, &id, "controller-1", Duration::from_millis(800));
     let out = child.wait_with_output().unwrap();
     assert_completed_with_faults(&out, &dir);

@@ -7,12 +7,10 @@ use super::*;
 #[test]
 fn a_stopped_controller_is_declared_failed_and_only_its_joint_falls_back() {
     // The fault is about time (a process that stops answering), so realtime.
-    let dir = scratch("hung");
-    let id = run_id("hung");
-    let child = spawn_run(
-        &dir,
-        &id,
-        &[
+    let run = StackRun::new("hung");
+    let (dir, id) = (run.dir.clone(), run.id.clone());
+    let child = run
+        .args(&[
             "--duration",
             "3",
             "--rms-from",
@@ -21,8 +19,8 @@ fn a_stopped_controller_is_declared_failed_and_only_its_joint_falls_back() {
             "200",
             "--record",
             dir.join("run.mcap").to_str().unwrap(),
-        ],
-    );
+        ])
+        .spawn();
     let victim = pid_of(&dir, "controller-0");
     let others: Vec<u32> = ["plant", "controller-1"]
         .iter()
@@ -57,12 +55,10 @@ fn a_stopped_controller_is_declared_failed_and_only_its_joint_falls_back() {
 #[test]
 fn an_exit_with_status_0_before_the_end_is_a_death() {
     // Not about time: lockstep, so the periods are exact.
-    let dir = scratch("early");
-    let id = run_id("early");
-    let child = spawn_run(
-        &dir,
-        &id,
-        &[
+    let run = StackRun::new("early");
+    let (dir, id) = (run.dir.clone(), run.id.clone());
+    let child = run
+        .args(&[
             "--mode",
             "lockstep",
             "--duration",
@@ -73,8 +69,8 @@ fn an_exit_with_status_0_before_the_end_is_a_death() {
             "exit-early",
             "--hold-periods",
             "20",
-        ],
-    );
+        ])
+        .spawn();
     let out = child.wait_with_output().unwrap();
     let err = stderr(&out);
     assert_completed_with_faults(&out, &dir);
@@ -109,12 +105,10 @@ fn a_controller_that_spins_under_sched_fifo_is_ended_by_the_kernel_and_failed_ov
         eprintln!("not root: the run would not be under SCHED_FIFO; not tried");
         return;
     }
-    let dir = scratch("spinner");
-    let id = run_id("spinner");
-    let child = spawn_run(
-        &dir,
-        &id,
-        &[
+    let run = StackRun::new("spinner");
+    let (dir, id) = (run.dir.clone(), run.id.clone());
+    let child = run
+        .args(&[
             "--duration",
             "2",
             "--rms-from",
@@ -123,8 +117,8 @@ fn a_controller_that_spins_under_sched_fifo_is_ended_by_the_kernel_and_failed_ov
             "spin",
             "--spares",
             "0",
-        ],
-    );
+        ])
+        .spawn();
     let out = child.wait_with_output().unwrap();
     let err = stderr(&out);
     assert_completed_with_faults(&out, &dir);
@@ -142,13 +136,11 @@ fn a_controller_that_spins_under_sched_fifo_is_ended_by_the_kernel_and_failed_ov
 
 #[test]
 fn a_silent_plant_ends_the_run_with_a_fault_and_stops_everything() {
-    let dir = scratch("plantstop");
-    let id = run_id("plantstop");
-    let child = spawn_run(
-        &dir,
-        &id,
-        &["--duration", "5", "--rms-from", "0", "--miss-limit", "20"],
-    );
+    let run = StackRun::new("plantstop");
+    let (dir, id) = (run.dir.clone(), run.id.clone());
+    let child = run
+        .args(&["--duration", "5", "--rms-from", "0", "--miss-limit", "20"])
+        .spawn();
     let plant = pid_of(&dir, "plant");
     let ctrls: Vec<u32> = ["controller-0", "controller-1"]
         .iter()
@@ -193,12 +185,10 @@ fn settings_that_would_make_a_fault_worse_are_refused_before_anything_starts() {
 
 #[test]
 fn a_standby_answers_for_a_stopped_controller_from_the_first_missed_period() {
-    let dir = scratch("sbstop");
-    let id = run_id("sbstop");
-    let child = spawn_run(
-        &dir,
-        &id,
-        &[
+    let run = StackRun::new("sbstop");
+    let (dir, id) = (run.dir.clone(), run.id.clone());
+    let child = run
+        .args(&[
             "--duration",
             "4",
             "--rms-from",
@@ -208,8 +198,8 @@ fn a_standby_answers_for_a_stopped_controller_from_the_first_missed_period() {
             "200",
             "--record",
             dir.join("run.mcap").to_str().unwrap(),
-        ],
-    );
+        ])
+        .spawn();
     let victim = pid_of(&dir, "controller-0");
     std::thread::sleep(Duration::from_millis(700));
     signal(victim, libc::SIGSTOP);
@@ -297,13 +287,11 @@ fn a_supervisor_whose_stderr_cannot_be_written_still_runs_fails_over_and_records
 
 #[test]
 fn states_lost_while_the_supervisor_was_stopped_are_left_out_never_zeros() {
-    let dir = scratch("supstop");
-    let id = run_id("supstop");
-    let child = spawn_run(
-        &dir,
-        &id,
-        &["--duration", "4", "--rms-from", "0", "--miss-limit", "20"],
-    );
+    let run = StackRun::new("supstop");
+    let (dir, id) = (run.dir.clone(), run.id.clone());
+    let child = run
+        .args(&["--duration", "4", "--rms-from", "0", "--miss-limit", "20"])
+        .spawn();
     let _ = pid_of(&dir, "plant");
     std::thread::sleep(Duration::from_millis(700));
     signal(child.id(), libc::SIGSTOP);
@@ -456,20 +444,18 @@ fn a_cpu_quota_out_of_range_is_refused_naming_the_flag() {
 
 #[test]
 fn a_run_that_misses_more_than_max_miss_fraction_completes_with_that_fault() {
-    let dir = scratch("missfrac");
-    let id = run_id("missfrac");
-    let child = spawn_run(
-        &dir,
-        &id,
-        &[
+    let run = StackRun::new("missfrac");
+    let (dir, id) = (run.dir.clone(), run.id.clone());
+    let child = run
+        .args(&[
             "--duration",
             "3",
             "--rms-from",
             "0",
             "--max-miss-fraction",
             "0.05",
-        ],
-    );
+        ])
+        .spawn();
     let plant = pid_of(&dir, "plant");
     std::thread::sleep(Duration::from_millis(1000));
     // 300 ms stopped: every one of those periods is missed (10 % of the run, whatever

@@ -195,7 +195,7 @@ fn as_an_ordinary_user_rt_priority_and_mlockall_without_their_permission_are_ref
 }
 
 /// A scratch directory `nobody` runs in, with an iceoryx2 root of its own (iceoryx2
-/// reads ./config/iceoryx2.toml; the README's "Running as another user").
+/// reads ./config/iceoryx2.toml; docs/OPERATIONS.md, "Running as another user").
 fn nobody_dir(name: &str) -> std::path::PathBuf {
     use std::os::unix::fs::PermissionsExt as _;
     let dir = scratch(name);

@@ -47,11 +47,12 @@ fn an_emulated_latency_gives_one_trace_in_the_stack_and_in_process() {
     // A zero delay is the zero-order hold, bit for bit.
     assert!(simulate_trace(&dir.join("zero"), &with(&["--delay-us", "0"])) == plain);
     // The multi-process stack in lockstep: the plant process emulates the same.
-    let id = run_id("latency");
-    let stack = dir.join("stack");
-    let mut a = run_args(stack.to_str().unwrap(), &id, &["--mode", "lockstep"]);
-    a.extend(with(&latency).iter().map(|s| s.to_string()));
-    assert_ok(&supervisor(&a));
+    let run = StackRun::new("latency")
+        .out(dir.join("stack"))
+        .lockstep()
+        .args(&with(&latency));
+    let (stack, id) = (run.dir.clone(), run.id.clone());
+    assert_ok(&run.output());
     let trace = std::fs::read(stack.join("trace.csv")).unwrap();
     assert!(
         trace == sim,

@@ -25,9 +25,9 @@ fn a_hang_up_or_quit_ends_the_run_with_its_records() {
 /// A realtime run stopped by `sig`: exit 130, every child gone, nothing left in shared
 /// memory, the ending says so, and the trace holds every period recorded before.
 fn stopped_by(sig: i32, tag: &str) {
-    let dir = scratch(tag);
-    let id = run_id(tag);
-    let child = start_realtime(&dir, &id, "30");
+    let run = StackRun::new(tag).duration(30.0);
+    let (dir, id) = (run.dir.clone(), run.id.clone());
+    let child = run.spawn();
     let kids = child_pids(&dir);
     wait_running(&id);
     std::thread::sleep(Duration::from_millis(300));
@@ -65,10 +65,10 @@ fn stopped_by(sig: i32, tag: &str) {
 
 #[test]
 fn a_crashed_predecessor_is_cleaned_up_by_the_next_run() {
-    let dir = scratch("crash");
-    let id = run_id("crash");
-    let child = start_realtime(&dir.join("first"), &id, "30");
-    let kids = child_pids(&dir.join("first"));
+    let first = StackRun::new("crash").duration(30.0);
+    let id = first.id.clone();
+    let child = first.spawn();
+    let kids = first.child_pids();
     wait_running(&id);
     // Crash the whole stack at once: freeze the children (so they cannot clean up when
     // their parent dies), kill the supervisor, then kill the children.
@@ -87,21 +87,20 @@ fn a_crashed_predecessor_is_cleaned_up_by_the_next_run() {
     // publisher slot taken by the dead supervisor. (Not asserted: a node that any other
     // test creates meanwhile cleans up every dead node on the machine, ours included.)
     // The same run id starts again: the dead node and its services are removed.
-    let second = dir.join("second");
-    let o = supervisor(&run_args(
-        second.to_str().unwrap(),
-        &id,
-        &["--mode", "lockstep", "--duration", "1", "--rms-from", "0"],
-    ));
-    assert_ok(&o);
+    let second = StackRun::new("crash")
+        .run_id(&id)
+        .out(first.dir.join("second"))
+        .lockstep()
+        .duration(1.0);
+    assert_ok(&second.output());
     assert_no_leftovers(&id);
 }
 
 #[test]
 fn live_swap_status_and_list_talk_to_the_running_supervisor() {
-    let dir = scratch("live");
-    let id = run_id("live");
-    let child = start_realtime(&dir, &id, "6");
+    let run = StackRun::new("live").duration(6.0);
+    let (dir, id) = (run.dir.clone(), run.id.clone());
+    let child = run.spawn();
     child_pids(&dir);
     let list = supervisor(&["list"]);
     assert_ok(&list);

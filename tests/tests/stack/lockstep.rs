@@ -26,11 +26,12 @@ fn lockstep_trace_is_byte_identical_to_simulate_for_each_law() {
         let mut a = vec!["simulate", "--out", sim.to_str().unwrap()];
         a.extend_from_slice(&common);
         assert_ok(&supervisor(&a));
-        let id = run_id(law);
-        let stack_s = stack.to_str().unwrap();
-        let mut b = run_args(stack_s, &id, &["--mode", "lockstep"]);
-        b.extend(common.map(String::from));
-        assert_ok(&supervisor(&b));
+        let run = StackRun::new(law)
+            .out(stack.clone())
+            .lockstep()
+            .args(&common);
+        let id = run.id.clone();
+        assert_ok(&run.output());
         let x = std::fs::read(sim.join("trace.csv")).unwrap();
         let y = std::fs::read(stack.join("trace.csv")).unwrap();
         assert_eq!(
@@ -55,13 +56,12 @@ fn every_wake_mode_gives_the_same_lockstep_trace() {
     let common = ["--mode", "lockstep", "--duration", "1", "--rms-from", "0"];
     let mut traces = Vec::new();
     for wake in ["blocking", "spin", "poll"] {
-        let dir = scratch(&format!("wake-{wake}"));
-        let id = run_id(wake);
-        let mut a = run_args(dir.to_str().unwrap(), &id, &["--wake", wake]);
-        a.extend(common.map(String::from));
-        assert_ok(&supervisor(&a));
-        traces.push(std::fs::read(dir.join("trace.csv")).unwrap());
-        assert_no_leftovers(&id);
+        let run = StackRun::new(&format!("wake-{wake}"))
+            .args(&["--wake", wake])
+            .args(&common);
+        assert_ok(&run.output());
+        traces.push(std::fs::read(run.path("trace.csv")).unwrap());
+        assert_no_leftovers(&run.id);
     }
     assert!(
         traces[0] == traces[1] && traces[1] == traces[2],

@@ -29,11 +29,6 @@ pub(crate) use std::process::{Command, Output, Stdio};
 pub(crate) use std::time::{Duration, Instant};
 pub(crate) use tests::*;
 
-/// `supervisor run` arguments for a test (the suite's defaults: [`tests::run_line`]).
-pub(crate) fn run_args(out: &str, id: &str, extra: &[&str]) -> Vec<String> {
-    run_line(Path::new(out), id, extra)
-}
-
 /// Waits until the stack of run `id` runs: its services exist, then its supervisor
 /// answers `status` (during the launch, while its processes connect, it answers
 /// "starting" and refuses swaps).
@@ -67,10 +62,6 @@ pub(crate) fn active_laws(status: &serde_json::Value) -> Vec<(u64, &str)> {
         .filter(|c| c["role"] == "active")
         .map(|c| (c["joint"].as_u64().unwrap(), c["law"].as_str().unwrap()))
         .collect()
-}
-
-pub(crate) fn start_realtime(dir: &Path, id: &str, seconds: &str) -> std::process::Child {
-    spawn_run(dir, id, &["--duration", seconds, "--rms-from", "0"])
 }
 
 pub(crate) fn child_pids(dir: &Path) -> Vec<u32> {

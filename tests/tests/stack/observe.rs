@@ -92,54 +92,20 @@ fn replaying_the_recorded_law_gives_zero_and_another_law_a_reported_difference()
     let file = run.path("run.mcap");
     let run = run.args(&["--record", file.to_str().unwrap()]);
     assert_ok(&run.output());
-    let file = file.to_str().unwrap();
-    let same = run.path("same");
-    let out = supervisor(&[
-        "replay",
-        file,
-        "--joint",
-        "0",
-        "--tolerance",
-        "0",
-        "--out",
-        same.to_str().unwrap(),
-    ]);
-    assert_ok(&out);
-    let j = Json::read(&same.join("replay.json"));
+    let (_, j) = replay(&file, 0, &["--tolerance", "0"], &run.path("same"));
     assert_eq!(j.u64("comparison.compared"), 2000);
     assert_eq!(j.f64("comparison.max_abs_diff"), 0.0);
     assert!(j.get("comparison.first_divergence").is_null());
     // The same law by path (a candidate executable): the same zero.
     let by_exec = run.path("by-exec");
-    let out = supervisor(&[
-        "replay",
-        file,
-        "--joint",
-        "1",
-        "--exec",
-        bin("controller").to_str().unwrap(),
-        "--tolerance",
-        "0",
-        "--out",
-        by_exec.to_str().unwrap(),
-    ]);
-    assert_ok(&out);
+    let ctl = bin("controller");
+    let exec = ["--exec", ctl.to_str().unwrap(), "--tolerance", "0"];
+    replay(&file, 1, &exec, &by_exec);
     // Law (33) against a law (24) recording: a difference, reported, with a figure.
     let other = run.path("other");
-    let out = supervisor(&[
-        "replay",
-        file,
-        "--joint",
-        "1",
-        "--law",
-        "pbvc2",
-        "--out",
-        other.to_str().unwrap(),
-    ]);
-    assert_ok(&out);
+    let (out, j) = replay(&file, 1, &["--law", "pbvc2"], &other);
     let text = String::from_utf8_lossy(&out.stdout).to_string();
     assert!(text.contains("first divergence at state"), "{text}");
-    let j = Json::read(&other.join("replay.json"));
     assert!(j.f64("comparison.max_abs_diff") > 1.0, "{j}");
     assert!(j.f64("comparison.rms_diff") > 0.1, "{j}");
     assert_eq!(j.str("candidate_law"), "pbvc2");
@@ -153,6 +119,7 @@ fn replaying_the_recorded_law_gives_zero_and_another_law_a_reported_difference()
         "recorded, replayed, difference: {curves:?}"
     );
     // Judged against a tolerance, the same difference fails (exit status 1).
+    let file = file.to_str().unwrap();
     let out = supervisor(&[
         "replay",
         file,

@@ -83,13 +83,9 @@ fn realtime_run_counts_and_reports_deadline_misses() {
 
 #[test]
 fn realtime_run_writes_every_hop_histogram() {
-    let dir = scratch("hist");
-    let id = run_id("hist");
-    let o = supervisor(&run_args(
-        dir.to_str().unwrap(),
-        &id,
-        &["--duration", "1", "--rms-from", "0", "--plot"],
-    ));
+    let run = StackRun::new("hist").duration(1.0).args(&["--plot"]);
+    let dir = run.dir.clone();
+    let o = run.output();
     assert_ok(&o);
     let rows = json(&dir.join("latency.json"));
     let names: Vec<&str> = rows

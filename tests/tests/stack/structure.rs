@@ -5,9 +5,9 @@ use super::*;
 
 #[test]
 fn stack_runs_as_separate_processes_and_only_the_supervisor_drives_the_plant() {
-    let dir = scratch("procs");
-    let id = run_id("procs");
-    let child = spawn_run(&dir, &id, &["--duration", "4", "--rms-from", "1"]);
+    let run = StackRun::new("procs");
+    let (dir, id) = (run.dir.clone(), run.id.clone());
+    let child = run.args(&["--duration", "4", "--rms-from", "1"]).spawn();
     let procs = dir.join("processes.json");
     assert!(
         wait_for(Duration::from_secs(20), || procs.is_file()),
@@ -97,15 +97,12 @@ fn bad_commands_are_rejected_counted_and_never_reach_the_plant() {
         ("stale", "rejected_stale"),
         ("impostor", "rejected_unknown_instance"),
     ] {
-        let dir = scratch(&format!("bad-{kind}"));
-        let id = run_id(kind);
-        let mut b = run_args(
-            dir.to_str().unwrap(),
-            &id,
-            &["--mode", "lockstep", "--inject", kind],
-        );
-        b.extend(common.map(String::from));
-        assert_ok(&supervisor(&b));
+        let run = StackRun::new(&format!("bad-{kind}"))
+            .lockstep()
+            .args(&["--inject", kind])
+            .args(&common);
+        let (dir, id) = (&run.dir, &run.id);
+        assert_ok(&run.output());
         let c = json(&dir.join("counters.json"));
         let per_joint = numbers(&c["gate"][counter]);
         // Joint 0's controller sent one bad command per period. A stale command for the
@@ -122,29 +119,22 @@ fn bad_commands_are_rejected_counted_and_never_reach_the_plant() {
             trace == reference,
             "{kind}: a bad command changed the trace"
         );
-        assert_no_leftovers(&id);
+        assert_no_leftovers(id);
     }
 }
 
 #[test]
 fn v_max_10_bounds_every_applied_voltage_and_clamp_counts_match_the_trace() {
-    let dir = scratch("vmax");
-    let id = run_id("vmax");
-    let o = supervisor(&run_args(
-        dir.to_str().unwrap(),
-        &id,
-        &[
-            "--mode",
-            "lockstep",
-            "--v-max",
-            "10",
-            "--duration",
-            "3",
-            "--rms-from",
-            "1",
-        ],
-    ));
-    assert_ok(&o);
+    let run = StackRun::new("vmax").lockstep().args(&[
+        "--v-max",
+        "10",
+        "--duration",
+        "3",
+        "--rms-from",
+        "1",
+    ]);
+    let dir = run.dir.clone();
+    assert_ok(&run.output());
     let trace = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
     let mut lines = trace.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();

@@ -8,12 +8,11 @@ fn same_law_swaps_leave_the_lockstep_trace_bit_identical() {
     let dir = scratch("swap-same");
     let common = ["--duration", "6", "--rms-from", "1"];
     let reference = simulate_trace(&dir.join("sim"), &common);
-    let id = run_id("swapsame");
-    let stack = dir.join("stack");
-    let mut a = run_args(stack.to_str().unwrap(), &id, &["--mode", "lockstep"]);
-    a.extend(common.map(String::from));
-    a.extend(
-        [
+    let run = StackRun::new("swapsame")
+        .out(dir.join("stack"))
+        .lockstep()
+        .args(&common)
+        .args(&[
             "--swap",
             "2s:0:pbvc1",
             "--swap",
@@ -24,10 +23,9 @@ fn same_law_swaps_leave_the_lockstep_trace_bit_identical() {
             "5s:1:pbvc1",
             "--swap",
             "5.5s:0:pbvc1",
-        ]
-        .map(String::from),
-    );
-    assert_ok(&supervisor(&a));
+        ]);
+    let (stack, id) = (run.dir.clone(), run.id.clone());
+    assert_ok(&run.output());
     let c = json(&stack.join("counters.json"));
     let swaps = c["roles"]["swaps"].as_array().unwrap();
     assert_eq!(swaps.len(), 5, "{c}");
@@ -94,21 +92,12 @@ fn swap_between_laws_is_bumpless_and_keeps_tracking() {
         simulate_trace(&dir.join("sim2"), &["--law", "pbvc2"]);
         dir.join("sim2/metrics.json")
     });
-    let id = run_id("swapcross");
-    let stack = dir.join("stack");
-    let a = run_args(
-        stack.to_str().unwrap(),
-        &id,
-        &[
-            "--mode",
-            "lockstep",
-            "--swap",
-            "8s:0:pbvc2",
-            "--swap",
-            "10s:1:pbvc2",
-        ],
-    );
-    assert_ok(&supervisor(&a));
+    let run = StackRun::new("swapcross")
+        .out(dir.join("stack"))
+        .lockstep()
+        .args(&["--swap", "8s:0:pbvc2", "--swap", "10s:1:pbvc2"]);
+    let (stack, id) = (run.dir.clone(), run.id.clone());
+    assert_ok(&run.output());
     let c = json(&stack.join("counters.json"));
     let swaps = c["roles"]["swaps"].as_array().unwrap().clone();
     assert_eq!(swaps.len(), 2, "{c}");
@@ -153,22 +142,15 @@ fn swap_between_laws_is_bumpless_and_keeps_tracking() {
 
 #[test]
 fn a_hundred_swaps_in_one_realtime_run_leave_no_process_or_shared_memory_behind() {
-    let dir = scratch("swap100");
-    let id = run_id("swap100");
     let swaps: Vec<String> = (0..100)
         .map(|i| format!("{}ms:{}:pbvc1", 200 + 150 * i, i % 2))
         .collect();
-    let mut args = run_args(
-        dir.to_str().unwrap(),
-        &id,
-        &["--duration", "15.5", "--rms-from", "0"],
-    );
+    let mut run = StackRun::new("swap100").duration(15.5);
     for s in &swaps {
-        args.push("--swap".into());
-        args.push(s.clone());
+        run = run.args(&["--swap", s]);
     }
-    let o = supervisor(&args);
-    assert_ok(&o);
+    let (dir, id) = (run.dir.clone(), run.id.clone());
+    assert_ok(&run.output());
     let c = json(&dir.join("counters.json"));
     let done = c["roles"]["swaps"].as_array().unwrap();
     assert_eq!(done.len(), 100, "{} swaps completed", done.len());

@@ -326,9 +326,15 @@ fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
         .collect();
     let pids: Vec<u32> = rogues.iter().map(|r| r.id()).collect();
     let events = run.path("events.log");
-    assert!(wait_for(Duration::from_secs(10), || {
-        std::fs::read_to_string(&events).is_ok_and(|e| e.matches("SECURITY").count() == pids.len())
-    }));
+    // Up to 30 s: each rogue is a process with an iceoryx2 node of its own, and on a
+    // loaded host their start-up took longer than 10 s (a fresh clone's suite failed so).
+    let named = || std::fs::read_to_string(&events).map_or(0, |e| e.matches("SECURITY").count());
+    assert!(
+        wait_for(Duration::from_secs(30), || named() == pids.len()),
+        "{} of {} rogues named in events.log",
+        named(),
+        pids.len()
+    );
     // A swap now finds no slot: it fails, naming the holders, and the old one stays.
     let o = supervisor(&[
         "swap", "--run-id", &run.id, "--joint", "0", "--law", "pbvc2",

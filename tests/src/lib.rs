@@ -128,14 +128,14 @@ pub fn custom_law_bin() -> PathBuf {
 
 /// `examples/c/SOURCE.c` compiled against the C SDK (`csdk/include/edrm.h`, the
 /// workspace's `libedrm.a` of the profile under test) by the system's C compiler (`cc`,
-/// or `$CC`), once per test process per source, into the profile's directory.
+/// or `$CC`), once per test process per source, into a scratch directory.
 pub fn c_law_bin(source: &Path) -> PathBuf {
     static BUILT: std::sync::Mutex<Vec<(PathBuf, PathBuf)>> = std::sync::Mutex::new(Vec::new());
-    let lib = c_sdk_lib();
     let mut built = BUILT.lock().unwrap_or_else(|e| e.into_inner());
     if let Some((_, out)) = built.iter().find(|(s, _)| s == source) {
         return out.clone();
     }
+    let lib = c_sdk_lib();
     let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     let stem = source.file_stem().and_then(|s| s.to_str()).unwrap_or("law");
     let out = scratch(&format!("c-{stem}")).join(stem);

@@ -294,12 +294,15 @@ fn every_hostile_swap_is_refused_with_its_reason_and_the_trace_is_unchanged() {
 
 #[test]
 fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
-    // No warm spares: a spare holds a slot, and would carry the swap below. 60 s of
-    // lockstep (6 s here, more under load): the run must outlast the rogues' start and
-    // the swap (with 20 s, a loaded suite saw the run end before the swap was asked).
+    // No warm spares: a spare holds a slot, and would carry the swap below. The run is
+    // planned far longer than the test (600 s of lockstep, a minute of wall time when
+    // calm) and ended by the test with SIGINT once the swap was refused: a lockstep run
+    // goes as fast as the chain, so any planned length shorter than that lost the race
+    // with 22 rogues starting on a loaded host (20 s, then 60 s: CI saw the run end
+    // before the swap was asked).
     let run = StackRun::new("slots")
         .lockstep()
-        .duration(60.0)
+        .duration(600.0)
         .args(&["--spares", "0"]);
     let child = run.spawn();
     wait_running_lockstep(&run);
@@ -315,10 +318,10 @@ fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
                     "--instance-id",
                     &(100 + i).to_string(),
                 ])
-                // Longer than the run: they hold their slots until the swap below is
-                // done (with 3 s, a loaded host let them leave before it, and it won
-                // a slot); each leaves a second after the run's last state.
-                .args(["--value", "40", "--seconds", "60"])
+                // They hold their slots until the swap below is done (with 3 s, a loaded
+                // host let them leave before it, and it won a slot); each leaves a second
+                // after the run's last state.
+                .args(["--value", "40", "--seconds", "120"])
                 .stdout(Stdio::piped())
                 .spawn()
                 .unwrap()
@@ -345,19 +348,49 @@ fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
     for pid in &pids {
         assert!(err.contains(&format!("pid {pid} (rogue)")), "{pid}: {err}");
     }
+    signal(child.id(), libc::SIGINT);
+    let out = child.wait_with_output().unwrap();
     for r in rogues {
         let _ = r.wait_with_output();
     }
-    let out = child.wait_with_output().unwrap();
-    assert_completed_with_faults(&out, &run.dir);
+    assert_eq!(out.status.code(), Some(130), "{}", stderr(&out));
     let c = run.counters();
+    assert!(
+        c.get("ending")
+            .as_str()
+            .unwrap()
+            .starts_with("interrupted by SIGINT"),
+        "{}",
+        stderr(&out)
+    );
     assert_eq!(c.get("strangers").as_array().unwrap().len(), pids.len());
     assert_eq!(c.get("roles.swaps").as_array().unwrap().len(), 0);
     assert!(c
         .per_joint("gate.rejected_unknown_instance")
         .iter()
         .all(|&n| n > 0));
-    assert_trace_untouched(&run, "60", "a rogue");
+    // No rogue touched a joint: the trace is the first periods of the in-process run's
+    // (a lockstep trace does not depend on the planned length; checked by the prefix of
+    // a longer simulation being the shorter one's).
+    let trace = std::fs::read(run.path("trace.csv")).unwrap();
+    let rows = trace.iter().filter(|&&b| b == b'\n').count();
+    assert!(rows > 1, "no period recorded");
+    let seconds = (rows / 1000 + 1).to_string();
+    let reference = simulate_trace(
+        &scratch(&format!("{}-sim", run.id)),
+        &["--duration", &seconds, "--rms-from", "0"],
+    );
+    let prefix_len = reference
+        .iter()
+        .enumerate()
+        .filter(|(_, &b)| b == b'\n')
+        .nth(rows - 1)
+        .map(|(i, _)| i + 1)
+        .unwrap();
+    assert!(
+        trace == reference[..prefix_len],
+        "a rogue changed the trace ({rows} rows)"
+    );
     run.assert_clean(&[]);
 }
 

@@ -5,17 +5,47 @@
 
 use super::*;
 
-/// Asserts that `run`'s trace is the in-process simulation's of `seconds`, bit for bit:
-/// nothing `what` did reached the plant.
-fn assert_trace_untouched(run: &StackRun, seconds: &str, what: &str) {
+/// Asserts that `run`'s trace is the in-process simulation's, bit for bit, for as many
+/// periods as it recorded: nothing `what` did reached the plant. A lockstep trace does
+/// not depend on the planned length (the first periods of a longer simulation are the
+/// shorter one's), so a run ended early by [`interrupt`] compares too.
+fn assert_trace_untouched(run: &StackRun, what: &str) {
+    let trace = std::fs::read(run.path("trace.csv")).unwrap();
+    let lines = trace.iter().filter(|&&b| b == b'\n').count();
+    assert!(lines > 1, "{what}: no period recorded");
     let reference = simulate_trace(
         &scratch(&format!("{}-sim", run.id)),
-        &["--duration", seconds, "--rms-from", "0"],
+        &[
+            "--duration",
+            &(lines / 1000 + 1).to_string(),
+            "--rms-from",
+            "0",
+        ],
     );
+    let end = reference
+        .iter()
+        .enumerate()
+        .filter(|(_, &b)| b == b'\n')
+        .nth(lines - 1)
+        .map_or(reference.len(), |(i, _)| i + 1);
     assert!(
-        std::fs::read(run.path("trace.csv")).unwrap() == reference,
-        "{what} changed the trace"
+        trace == reference[..end],
+        "{what} changed the trace ({} periods)",
+        lines - 1
     );
+}
+
+/// Ends a lockstep run planned longer than the test with SIGINT, once the test has done
+/// what it needed the run for: a lockstep run goes as fast as the chain, so a planned
+/// length loses the race with slow steps of the test on a loaded host (CI saw a 60-s
+/// run end before a swap was asked). Asserts that it ended so, and returns its output.
+fn interrupt(run: &StackRun, child: std::process::Child) -> Output {
+    signal(child.id(), libc::SIGINT);
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(130), "{}", stderr(&out));
+    let ending = run.counters().get("ending").to_string();
+    assert!(ending.contains("interrupted by SIGINT"), "{ending}");
+    out
 }
 
 #[test]
@@ -96,7 +126,7 @@ fn a_rogue_process_claiming_the_controllers_never_moves_a_joint() {
         "{faults}"
     );
     // Not one of them reached the plant: the trace is the in-process run's, bit for bit.
-    assert_trace_untouched(&run, "10", "a rogue command");
+    assert_trace_untouched(&run, "a rogue command");
     assert_eq!(run.plant().u64("forged_commands"), 0);
     run.assert_clean(&[]);
 }
@@ -201,8 +231,8 @@ fn controller_with(dir: &std::path::Path, kind: &str) -> std::path::PathBuf {
 
 #[test]
 fn every_hostile_swap_is_refused_with_its_reason_and_the_trace_is_unchanged() {
-    // 60 s of simulated time: ≈ 8 s of lockstep here, ample for the requests below.
-    let run = StackRun::new("swapvet").lockstep().duration(60.0);
+    // Planned longer than the test, and ended by it (see `interrupt`).
+    let run = StackRun::new("swapvet").lockstep().duration(600.0);
     let child = run.spawn();
     wait_running_lockstep(&run);
     let not_exec = run.dir.join("notes.txt");
@@ -278,28 +308,25 @@ fn every_hostile_swap_is_refused_with_its_reason_and_the_trace_is_unchanged() {
         swap("1", std::path::Path::new("/bin/true")),
         "exited before it was ready",
     );
-    let out = child.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "the run must end cleanly: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let _ = interrupt(&run, child);
     let c = run.counters();
+    // A refused swap is no fault of the run: the only one is the test's SIGINT.
+    assert_eq!(
+        c.get("verdict.faults").to_string(),
+        r#"["interrupted by SIGINT (signal 2)"]"#
+    );
     assert_eq!(c.get("roles.refused_swaps").as_array().unwrap().len(), 2);
     assert_eq!(c.get("roles.swaps").as_array().unwrap().len(), 0);
     // No refused candidate ever touched a joint: the trace is the in-process run's.
-    assert_trace_untouched(&run, "60", "a refused swap");
+    assert_trace_untouched(&run, "a refused swap");
     run.assert_clean(&[]);
 }
 
 #[test]
 fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
-    // No warm spares: a spare holds a slot, and would carry the swap below. The run is
-    // planned far longer than the test (600 s of lockstep, a minute of wall time when
-    // calm) and ended by the test with SIGINT once the swap was refused: a lockstep run
-    // goes as fast as the chain, so any planned length shorter than that lost the race
-    // with 22 rogues starting on a loaded host (20 s, then 60 s: CI saw the run end
-    // before the swap was asked).
+    // No warm spares: a spare holds a slot, and would carry the swap below. Planned
+    // longer than the test, and ended by it (see `interrupt`): with 20 s, then 60 s,
+    // CI saw the run end before the 22 rogues were up and the swap asked.
     let run = StackRun::new("slots")
         .lockstep()
         .duration(600.0)
@@ -329,12 +356,13 @@ fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
         .collect();
     let pids: Vec<u32> = rogues.iter().map(|r| r.id()).collect();
     let events = run.path("events.log");
-    // Up to 30 s: each rogue is a process with an iceoryx2 node of its own, and on a
-    // loaded host their start-up took longer than 10 s (a fresh clone's suite failed so).
+    // Up to 60 s: each rogue is a process with an iceoryx2 node of its own; alone they
+    // are all named within 0.7–1.1 s, beside the other trust tests 0.6–24 s on a
+    // drifting host, and a fresh clone's suite once failed a 10-s wait.
     let named = || std::fs::read_to_string(&events).map_or(0, |e| e.matches("SECURITY").count());
     assert!(
-        wait_for(Duration::from_secs(30), || named() == pids.len()),
-        "{} of {} rogues named in events.log",
+        wait_for(Duration::from_secs(60), || named() == pids.len()),
+        "{} of {} rogues named in events.log within 60 s",
         named(),
         pids.len()
     );
@@ -348,49 +376,18 @@ fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
     for pid in &pids {
         assert!(err.contains(&format!("pid {pid} (rogue)")), "{pid}: {err}");
     }
-    signal(child.id(), libc::SIGINT);
-    let out = child.wait_with_output().unwrap();
+    let _ = interrupt(&run, child);
     for r in rogues {
         let _ = r.wait_with_output();
     }
-    assert_eq!(out.status.code(), Some(130), "{}", stderr(&out));
     let c = run.counters();
-    assert!(
-        c.get("ending")
-            .as_str()
-            .unwrap()
-            .starts_with("interrupted by SIGINT"),
-        "{}",
-        stderr(&out)
-    );
     assert_eq!(c.get("strangers").as_array().unwrap().len(), pids.len());
     assert_eq!(c.get("roles.swaps").as_array().unwrap().len(), 0);
     assert!(c
         .per_joint("gate.rejected_unknown_instance")
         .iter()
         .all(|&n| n > 0));
-    // No rogue touched a joint: the trace is the first periods of the in-process run's
-    // (a lockstep trace does not depend on the planned length; checked by the prefix of
-    // a longer simulation being the shorter one's).
-    let trace = std::fs::read(run.path("trace.csv")).unwrap();
-    let rows = trace.iter().filter(|&&b| b == b'\n').count();
-    assert!(rows > 1, "no period recorded");
-    let seconds = (rows / 1000 + 1).to_string();
-    let reference = simulate_trace(
-        &scratch(&format!("{}-sim", run.id)),
-        &["--duration", &seconds, "--rms-from", "0"],
-    );
-    let prefix_len = reference
-        .iter()
-        .enumerate()
-        .filter(|(_, &b)| b == b'\n')
-        .nth(rows - 1)
-        .map(|(i, _)| i + 1)
-        .unwrap();
-    assert!(
-        trace == reference[..prefix_len],
-        "a rogue changed the trace ({rows} rows)"
-    );
+    assert_trace_untouched(&run, "a rogue");
     run.assert_clean(&[]);
 }
 
@@ -425,6 +422,6 @@ fn a_candidate_that_never_answers_in_lockstep_is_abandoned_and_the_run_goes_on()
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    assert_trace_untouched(&run, "20", "an abandoned candidate");
+    assert_trace_untouched(&run, "an abandoned candidate");
     run.assert_clean(&[]);
 }

@@ -17,8 +17,8 @@ pub struct SwapArgs {
     #[arg(long, required_unless_present = "zenoh", default_value = "")]
     pub run_id: String,
     /// The joint whose controller is replaced.
-    #[arg(long)]
-    pub joint: usize,
+    #[arg(long, required_unless_present = "prepare")]
+    pub joint: Option<usize>,
     /// The new controller's law: `pbvc1` or `pbvc2`; with `--exec`, the executable's own
     /// (it is asked: `EXE --describe`), so it may be left out.
     #[arg(long, value_parser = LawId::parse, required_unless_present = "exec")]
@@ -31,6 +31,20 @@ pub struct SwapArgs {
     /// controller of your own (Rust: `controller::sdk`; Python: the `edrm` package).
     #[arg(long)]
     pub exec: Option<PathBuf>,
+    /// Swap nothing yet: keep N warm spares of `--exec` (default 1) in the running
+    /// stack, started now off the loop, so that a later `swap --exec` with it takes one
+    /// (no process starts then: about the cost of a built-in law's swap). Returns once
+    /// they are ready. The executable must say `"spares": true` in its `--describe`
+    /// (both SDKs do); at most 8 spares in a run, of every executable together.
+    #[arg(
+        long,
+        value_name = "N",
+        num_args = 0..=1,
+        default_missing_value = "1",
+        requires = "exec",
+        conflicts_with_all = ["joint", "gains", "zenoh"]
+    )]
+    pub prepare: Option<u32>,
     /// How long to wait for the answer [s] (0 < T ≤ 3600).
     #[arg(long, default_value_t = 20.0, value_parser = parse_timeout)]
     pub timeout: f64,
@@ -198,11 +212,20 @@ pub fn empty(kind: ControlKind) -> ControlRequest {
     }
 }
 
-/// `supervisor swap`: returns when the swap is done (or failed), printing what happened.
+/// `supervisor swap`: returns when the swap is done (or failed), printing what happened;
+/// with `--prepare`, when the spares are ready (or cannot be).
 pub fn swap(a: &SwapArgs) -> anyhow::Result<()> {
     let req = swap_request(a)?;
     let r = ask(&a.run_id, req, Duration::from_secs_f64(a.timeout))?;
     let text = read_text(&r.text, r.len);
+    if a.prepare.is_some() {
+        return if r.ok == 1 {
+            ipc_types::tell!("{text}");
+            Ok(())
+        } else {
+            bail!("prepare failed: {text}")
+        };
+    }
     if r.ok == 1 {
         ipc_types::tell!(
             "{text} (request answered in {:.1} ms)",
@@ -216,8 +239,18 @@ pub fn swap(a: &SwapArgs) -> anyhow::Result<()> {
 
 /// The control request of a swap (the executable checked on this host).
 pub fn swap_request(a: &SwapArgs) -> anyhow::Result<ControlRequest> {
-    let mut req = empty(ControlKind::Swap);
-    req.joint = a.joint as u32;
+    let mut req = match a.prepare {
+        Some(n) => {
+            let mut r = empty(ControlKind::Prepare);
+            r.joint = n;
+            r
+        }
+        None => {
+            let mut r = empty(ControlKind::Swap);
+            r.joint = a.joint.context("--joint is needed (or --prepare)")? as u32;
+            r
+        }
+    };
     let law = swap_law(a)?;
     req.law = law.code();
     if law.builtin().is_none() {
@@ -423,7 +456,20 @@ fn spares_and_last_swap(s: &mut String, v: &serde_json::Value) {
         .map(Vec::as_slice)
         .unwrap_or_default();
     let ready = spares.iter().filter(|p| p["ready"] == true).count();
-    let names: Vec<String> = spares.iter().map(|p| field(&p["name"])).collect();
+    // A spare of an executable of your own is named with its file name.
+    let names: Vec<String> = spares
+        .iter()
+        .map(|p| match p["exe"].as_str() {
+            Some(exe) => format!(
+                "{} of {}",
+                field(&p["name"]),
+                std::path::Path::new(exe)
+                    .file_name()
+                    .map_or(exe.into(), |f| f.to_string_lossy())
+            ),
+            None => field(&p["name"]),
+        })
+        .collect();
     let _ = writeln!(
         s,
         "warm spares: {ready} ready of {}{}",
@@ -537,7 +583,7 @@ mod tests {
             ],
             "deadline_misses": 5, "lost_states": 0, "rejected_commands": 0,
             "clamped_samples": [0, 0], "failovers": [0, 0], "strangers": 0, "swaps": 1,
-            "spares": [{"name": "controller-spare5", "ready": true, "pid": 15}, {"name": "controller-spare6", "ready": false, "pid": 16}],
+            "spares": [{"name": "controller-spare5", "ready": true, "pid": 15}, {"name": "controller-spare6", "ready": false, "pid": 16, "exe": "/opt/laws/custom-law"}],
             "last_swap": {"joint": 1, "to_law": "pbvc2", "at_state": 3300, "from_spare": true,
                 "first_answer_ms": 1.2, "vetted_ms": 11.0, "request_to_active_ms": 13.1, "old_gone_ms": 40.2}
         });
@@ -561,7 +607,7 @@ mod tests {
         );
         assert_eq!(
             lines[6],
-            "warm spares: 1 ready of 2 (controller-spare5, controller-spare6)"
+            "warm spares: 1 ready of 2 (controller-spare5, controller-spare6 of custom-law)"
         );
         assert!(
             lines[7].contains("joint 1 to pbvc2 at state 3300, 13.1 ms after the request (a warm spare: first answer 1.2 ms, vetted 11.0 ms, old one out of the loop 40.2 ms)"),

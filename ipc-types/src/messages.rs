@@ -258,6 +258,9 @@ pub enum ControlKind {
     Swap,
     /// Report the running stack
     Status,
+    /// Keep warm spares of an executable (`supervisor swap --exec EXE --prepare N`): the
+    /// request's `joint` field holds N, its law and executable the spares'
+    Prepare,
 }
 
 impl ControlKind {
@@ -266,6 +269,7 @@ impl ControlKind {
         match self {
             ControlKind::Swap => 1,
             ControlKind::Status => 2,
+            ControlKind::Prepare => 3,
         }
     }
 
@@ -274,6 +278,7 @@ impl ControlKind {
         match code {
             1 => Some(ControlKind::Swap),
             2 => Some(ControlKind::Status),
+            3 => Some(ControlKind::Prepare),
             _ => None,
         }
     }
@@ -286,7 +291,7 @@ impl ControlKind {
 pub struct ControlRequest {
     /// [`ControlKind::code`]
     pub kind: u32,
-    /// Joint (swap)
+    /// Joint (swap); how many spares (prepare)
     pub joint: u32,
     /// Law code (swap), see [`crate::config::LawId::code`]
     pub law: u32,

@@ -553,7 +553,8 @@ fn remote_swap(run: &str, credential: Option<&str>, payload: &[u8]) -> RemoteAns
     }
     let args = SwapArgs {
         run_id: run.to_string(),
-        joint: r.joint,
+        joint: Some(r.joint),
+        prepare: None,
         law: r.law,
         gains: r.gains,
         exec: r.exec,
@@ -751,7 +752,7 @@ pub fn swap(
     let (host, run) = target(target_s)?;
     let credential = credential_file.map(credential).transpose()?;
     let req = RemoteSwap {
-        joint: a.joint,
+        joint: a.joint.context("--joint is needed")?,
         law: a.law.clone(),
         gains: a.gains.clone(),
         exec: a.exec.clone(),

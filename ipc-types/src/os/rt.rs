@@ -614,6 +614,43 @@ pub fn raise_from_idle(pid: u32) -> std::io::Result<()> {
     }
 }
 
+/// Lifts process `pid` (its main thread) to SCHED_OTHER at nice 0 if it runs quieter
+/// than that (SCHED_IDLE, or the normal class at a positive nice); a thread in the
+/// real-time class, or already at nice 0 or below, is left as it is. Whether it was
+/// lifted. The supervisor does it for a controller in charge whose SDK does not set
+/// its own class (Python's, C's): a spare started while the loop runs inherits the
+/// helper thread's nice 19 (measured: a Python law from such a spare, in charge beside
+/// the next spare's interpreter start, missed 20 periods and was declared failed).
+pub fn lift_if_quiet(pid: u32) -> std::io::Result<bool> {
+    let pid = libc::pid_t::try_from(pid)
+        .ok()
+        .filter(|&p| p > 0)
+        .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
+    // SAFETY: plain queries of another process's scheduling.
+    let policy = unsafe { libc::sched_getscheduler(pid) };
+    if policy < 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    let policy = policy & !libc::SCHED_RESET_ON_FORK;
+    if policy == libc::SCHED_FIFO || policy == libc::SCHED_RR {
+        return Ok(false);
+    }
+    // getpriority returns the nice value (−20..19); −1 is a valid answer, so errno
+    // tells an error apart.
+    // SAFETY: errno is this thread's; getpriority reads nothing of ours.
+    let nice = unsafe {
+        *libc::__errno_location() = 0;
+        libc::getpriority(libc::PRIO_PROCESS, pid as libc::id_t)
+    };
+    if nice == -1 && std::io::Error::last_os_error().raw_os_error() != Some(0) {
+        return Err(std::io::Error::last_os_error());
+    }
+    if policy != libc::SCHED_IDLE && nice <= 0 {
+        return Ok(false);
+    }
+    raise_from_idle(pid as u32).map(|()| true)
+}
+
 /// Whether this process locked its memory already ([`lock_memory`]).
 static LOCKED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 

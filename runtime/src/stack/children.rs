@@ -1030,6 +1030,10 @@ impl super::roles::Procs for Children {
         let pid = (self.running_pids(name).next()).ok_or_else(|| format!("{name} does not run"))?;
         ipc_types::os::rt::raise_from_idle(pid).map_err(|e| e.to_string())
     }
+    fn lift_if_quiet(&mut self, name: &str) -> Result<bool, String> {
+        let pid = (self.running_pids(name).next()).ok_or_else(|| format!("{name} does not run"))?;
+        ipc_types::os::rt::lift_if_quiet(pid).map_err(|e| e.to_string())
+    }
 }
 
 impl Drop for Children {

@@ -52,6 +52,13 @@ const ENDED: u8 = 2;
 /// A `status` once the loop has ended.
 const ENDED_STATUS: &str = "the run has ended (its records are being written)";
 
+/// A swap or prepare once the loop has ended.
+const ENDED_REFUSAL: &str = "refused: the run has ended; nothing was changed";
+
+/// A swap or prepare when the rings to the loop are full.
+const BUSY: &str =
+    "refused: the supervisor has too many requests in progress; nothing was changed; ask again";
+
 /// What the desk and the loop share besides the rings.
 struct Shared {
     phase: AtomicU8,
@@ -220,6 +227,71 @@ struct Held {
     request: Request,
 }
 
+/// A prepare whose executable is being asked for its description, on a thread of its
+/// own (`EXE --describe` may take [`controller::sdk::DESCRIBE_TIMEOUT`]; the desk goes
+/// on answering meanwhile).
+struct Describing {
+    held: Held,
+    ask: SwapAsk,
+    answer: std::sync::mpsc::Receiver<anyhow::Result<(ipc_types::config::LawId, bool)>>,
+}
+
+impl Describing {
+    /// Asks `ask`'s executable for its law and whether it can be a warm spare.
+    fn start(held: Held, ask: SwapAsk) -> Describing {
+        let (tx, answer) = std::sync::mpsc::sync_channel(1);
+        let exe = std::path::PathBuf::from(&ask.exe);
+        let spawned = std::thread::Builder::new()
+            .name("desk-describe".into())
+            .spawn(move || {
+                ipc_types::os::alloc::uncounted_thread();
+                let _ = tx.send(controller::sdk::describe(&exe).map(|(law, d)| (law, d.spares)));
+            });
+        if let Err(e) = spawned {
+            let (tx, rx) = std::sync::mpsc::sync_channel(1);
+            let _ = tx.send(Err(anyhow::anyhow!(
+                "could not ask it for its description: {e}"
+            )));
+            return Describing {
+                held,
+                ask,
+                answer: rx,
+            };
+        }
+        Describing { held, ask, answer }
+    }
+
+    /// The ask for the loop once the executable said it runs the asked law and can be a
+    /// warm spare, or why not; none while it is asked.
+    fn outcome(&mut self) -> Option<Result<SwapAsk, String>> {
+        use std::sync::mpsc::TryRecvError;
+        let exe = &self.ask.exe;
+        let got = match self.answer.try_recv() {
+            Err(TryRecvError::Empty) => return None,
+            Err(TryRecvError::Disconnected) => {
+                return Some(Err(format!("{exe}: asking it for its description failed")))
+            }
+            Ok(got) => got,
+        };
+        Some(match got {
+            Err(e) => Err(format!("{e:#}")),
+            Ok((_, false)) => Err(format!(
+                "{exe}: its description does not say `\"spares\": true` (an SDK without warm spares): its swaps start processes"
+            )),
+            Ok((law, true)) => match &self.ask.law {
+                Some(asked) if *asked != law => {
+                    Err(format!("{exe} runs law {law}, not {asked}"))
+                }
+                _ => {
+                    let mut ask = self.ask.clone();
+                    ask.law = Some(law);
+                    Ok(ask)
+                }
+            },
+        })
+    }
+}
+
 /// The desk's loop, until [`Desk`] is dropped.
 fn serve(
     run_id: &str,
@@ -230,6 +302,7 @@ fn serve(
 ) {
     let since = Instant::now();
     let mut held: Vec<Held> = Vec::with_capacity(RING);
+    let mut describing: Vec<Describing> = Vec::new();
     let mut next_id = 0u64;
     while !shared.stop.load(Ordering::Acquire) {
         // The phase first, then the answers: what the loop told before it ended is
@@ -254,7 +327,33 @@ fn serve(
                 }
             }
         }
+        let mut k = 0;
+        while k < describing.len() {
+            let Some(outcome) = describing[k].outcome() else {
+                k += 1;
+                continue;
+            };
+            let d = describing.swap_remove(k);
+            match outcome {
+                Err(why) => respond(
+                    &d.held.request,
+                    false,
+                    d.held.started,
+                    &format!("refused: {why}; nothing was changed"),
+                ),
+                Ok(ask) => match asks.push(Asked {
+                    id: d.held.id,
+                    ask: Some(ask),
+                }) {
+                    Ok(()) => held.push(d.held),
+                    Err(_) => respond(&d.held.request, false, d.held.started, BUSY),
+                },
+            }
+        }
         if phase == ENDED {
+            for d in describing.drain(..) {
+                respond(&d.held.request, false, d.held.started, ENDED_REFUSAL);
+            }
             for h in held.drain(..) {
                 let why = if h.status {
                     ENDED_STATUS
@@ -280,7 +379,7 @@ fn serve(
                         since.elapsed().as_secs_f64()
                     );
                     let text = match kind {
-                        ControlKind::Swap => format!(
+                        ControlKind::Swap | ControlKind::Prepare => format!(
                             "refused: {starting}; nothing was changed; ask again once it runs"
                         ),
                         ControlKind::Status => format!("{starting}; ask again in a moment"),
@@ -307,17 +406,41 @@ fn serve(
                             started,
                             request: req,
                         }),
-                        Err(_) => respond(
-                            &req,
+                        Err(_) => respond(&req, false, started, BUSY),
+                    }
+                }
+                (RUNNING, Some(ControlKind::Prepare)) => {
+                    next_id += 1;
+                    let h = Held {
+                        id: next_id,
+                        status: false,
+                        started,
+                        request: req,
+                    };
+                    match SwapAsk::read(&h.request) {
+                        Some(ask) if !ask.exe.is_empty() && describing.len() < RING => {
+                            describing.push(Describing::start(h, ask))
+                        }
+                        Some(ask) if !ask.exe.is_empty() => {
+                            respond(&h.request, false, h.started, BUSY)
+                        }
+                        Some(_) => respond(
+                            &h.request,
                             false,
-                            started,
-                            "refused: the supervisor has too many requests in progress; nothing was changed; ask again",
+                            h.started,
+                            "refused: --prepare needs the spares' executable (--exec); nothing was changed",
+                        ),
+                        None => respond(
+                            &h.request,
+                            false,
+                            h.started,
+                            "refused: a text field of the request is longer than its field or not UTF-8; nothing was changed",
                         ),
                     }
                 }
                 (_, Some(kind)) => {
                     let text = match kind {
-                        ControlKind::Swap => "refused: the run has ended; nothing was changed",
+                        ControlKind::Swap | ControlKind::Prepare => ENDED_REFUSAL,
                         ControlKind::Status => ENDED_STATUS,
                     };
                     respond(&req, false, started, text);

@@ -71,6 +71,10 @@ pub trait Procs {
     /// Raises child `name`, a quiet shadow, from the idle class to the normal one
     /// (`ipc_types::os::rt::raise_from_idle`); why not, if it could not.
     fn raise(&mut self, name: &str) -> Result<(), String>;
+    /// Lifts child `name`, a controller in charge, to the normal class at nice 0 if it
+    /// runs quieter (`ipc_types::os::rt::lift_if_quiet`): whether it was lifted, or why
+    /// it could not be.
+    fn lift_if_quiet(&mut self, name: &str) -> Result<bool, String>;
     /// Starts the warm spare `spec` describes (`ControllerSpec::spare`); `background`
     /// while the loop runs (the start must not hold up the caller).
     fn start_spare(&mut self, spec: &ControllerSpec, background: bool) -> anyhow::Result<()>;
@@ -242,6 +246,8 @@ struct JointRoles {
     /// The failover (index in `counters.failover_records`) whose new standby has not
     /// answered yet
     standby_record: Option<usize>,
+    /// The instance in charge whose class [`Roles::lift_quiet_in_charge`] has seen to
+    lifted_of: u64,
 }
 
 /// A joint's shadow as realtime housekeeping last saw it.
@@ -276,6 +282,7 @@ impl JointRoles {
             unanswered: 0,
             shadow_watch: ShadowWatch::default(),
             standby_record: None,
+            lifted_of: 0,
         }
     }
 }
@@ -791,6 +798,76 @@ impl Roles {
         ));
     }
 
+    /// Why the run cannot keep `count` warm spares of `exe` running `law`, if it cannot:
+    /// its spares already run another law, or the spares of every pool would exceed
+    /// `MAX_JOINTS` (each holds a slot of the command service).
+    pub fn spares_refusal(
+        &self,
+        exe: &std::path::Path,
+        law: &LawId,
+        count: usize,
+    ) -> Option<String> {
+        let max = ipc_types::MAX_JOINTS;
+        let others: usize = self
+            .pools
+            .iter()
+            .filter(|p| p.exe.as_deref() != Some(exe))
+            .map(|p| p.wanted)
+            .sum();
+        match self.pool(Some(exe)).and_then(|p| p.law.as_ref()) {
+            Some(runs) if runs != law => Some(format!(
+                "the run's spares of {} run law {}, not {}",
+                exe.display(),
+                runs.name(),
+                law.name()
+            )),
+            _ if count == 0 => Some("--prepare 0: ask for at least one spare".into()),
+            _ if others + count > max => Some(format!(
+                "{count} spares of {} and the run's {others} others exceed the {max} warm spares a run keeps (each holds a slot of the command service)",
+                exe.display()
+            )),
+            _ => None,
+        }
+    }
+
+    /// Keeps at least `count` warm spares of `exe` running `law` (after
+    /// [`Self::spares_refusal`]); the next housekeeping without a swap in progress
+    /// starts them.
+    pub fn keep_spares(&mut self, exe: &std::path::Path, law: &LawId, count: usize) {
+        match self
+            .pools
+            .iter_mut()
+            .find(|p| p.exe.as_deref() == Some(exe))
+        {
+            Some(p) => p.wanted = p.wanted.max(count),
+            None => self.pools.push(SparePool {
+                exe: Some(exe.to_path_buf()),
+                wanted: count,
+                law: Some(law.clone()),
+            }),
+        }
+        self.log(format!(
+            "keeping {} warm spares of {} (law {}), as asked",
+            self.wanted_of(Some(exe)),
+            exe.display(),
+            law.name()
+        ));
+    }
+
+    /// The ready spares of `exe`.
+    pub fn ready_spares_of(&self, exe: &std::path::Path) -> usize {
+        self.spares
+            .iter()
+            .filter(|s| s.ready && s.exe.as_deref() == Some(exe))
+            .count()
+    }
+
+    /// How many spares of `exe` the run keeps now (fewer than asked once they could not
+    /// start).
+    pub fn spares_wanted_of(&self, exe: &std::path::Path) -> usize {
+        self.wanted_of(Some(exe))
+    }
+
     /// The spares of `exe` (none: the stack's own controller), ready or starting.
     fn count_of(&self, exe: Option<&std::path::Path>) -> usize {
         self.spares
@@ -883,6 +960,12 @@ impl Roles {
     /// The warm spares: name and whether it is ready.
     pub fn spares(&self) -> impl Iterator<Item = (&str, bool)> {
         self.spares.iter().map(|s| (s.name.as_str(), s.ready))
+    }
+
+    /// The executable each warm spare runs (none: the stack's own controller), in the
+    /// order of [`Self::spares`].
+    pub fn spare_executables(&self) -> impl Iterator<Item = Option<&std::path::Path>> {
+        self.spares.iter().map(|s| s.exe.as_deref())
     }
 
     /// Whether a replacement is warming up on any joint (its swap's window is open).
@@ -1034,6 +1117,32 @@ impl Roles {
         out
     }
 
+    /// Sees once to each controller in charge that runs an executable in a warm spare:
+    /// lifted to the normal class at nice 0 if it runs quieter (a spare started while
+    /// the loop runs inherits the helper thread's nice 19, and an SDK that does not set
+    /// its own class keeps it in charge). An event either way it changed.
+    fn lift_quiet_in_charge(&mut self, procs: &mut dyn Procs) {
+        for j in 0..self.joints.len() {
+            let Some(inst) = &self.joints[j].active else {
+                continue;
+            };
+            if self.joints[j].lifted_of == inst.id || !inst.in_spare || inst.exe.is_none() {
+                continue;
+            }
+            let (id, name) = (inst.id, inst.name.clone());
+            self.joints[j].lifted_of = id;
+            match procs.lift_if_quiet(&name) {
+                Ok(false) => {}
+                Ok(true) => self.log(format!(
+                    "joint {j}: {name} ran quieter than nice 0 in charge (a spare started while the loop ran): lifted to nice 0"
+                )),
+                Err(why) => self.log(format!(
+                    "joint {j}: warning: {name} runs quieter than nice 0 in charge and could not be lifted ({why}; needs root or CAP_SYS_NICE)"
+                )),
+            }
+        }
+    }
+
     /// Raises each replacement that has not warmed up [`RAISE_UNWARMED_AFTER_PERIODS`]
     /// states after its request out of the idle class (once; an event either way).
     fn raise_unwarmed(&mut self, procs: &mut dyn Procs, gate: &Gate, seq: u64) {
@@ -1085,6 +1194,7 @@ impl Roles {
     ) -> anyhow::Result<()> {
         self.tell_retired(procs);
         self.raise_unwarmed(procs, gate, seq);
+        self.lift_quiet_in_charge(procs);
         for j in 0..self.joints.len() {
             if std::mem::take(&mut self.standby_due[j]) && self.joints[j].shadow.is_none() {
                 self.start_standby(procs, gate, j)?;
@@ -1855,6 +1965,9 @@ mod tests {
         }
         fn kill(&mut self, name: &str) {
             self.killed.push(name.to_string());
+        }
+        fn lift_if_quiet(&mut self, _name: &str) -> Result<bool, String> {
+            Ok(false)
         }
         fn raise(&mut self, name: &str) -> Result<(), String> {
             self.raised.push(name.to_string());

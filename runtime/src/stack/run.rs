@@ -149,6 +149,8 @@ pub(super) struct Loop<'a> {
     pub(super) filled_for: Option<u64>,
     /// Live swap requests waiting for their new controller to take over
     pub(super) pending_control: Vec<PendingSwap>,
+    /// `supervisor swap --prepare` requests in progress
+    pub(super) pending_prepares: Vec<super::service::PendingPrepare>,
     /// Rows, events and counter snapshots on their way to disk while the run lasts
     pub(super) stream: Stream,
     /// Every hop sample, also on its way to the telemetry
@@ -296,6 +298,7 @@ impl<'a> Loop<'a> {
             open_qd: [0.0; ipc_types::MAX_JOINTS],
             filled_for: None,
             pending_control: Vec::new(),
+            pending_prepares: Vec::new(),
             stream,
             tap,
             plant_silent_at: None,

@@ -28,6 +28,16 @@ pub(super) struct PendingSwap {
     id: u64,
 }
 
+/// A `supervisor swap --prepare` in progress: answered once `count` spares of `exe` are
+/// ready, when they cannot start, or after [`SWAP_TIMEOUT`].
+pub(super) struct PendingPrepare {
+    exe: PathBuf,
+    law: LawId,
+    count: usize,
+    started: Instant,
+    id: u64,
+}
+
 /// Why `--gains spec` for `law` cannot run, if it cannot: the rules of a run's start
 /// (names, numbers, ranges and magnitude bounds, the paper's stability conditions), so a
 /// swap can never bring gains a run would have refused.
@@ -41,12 +51,14 @@ fn gains_refusal(cfg: &ValidConfig, joint: usize, law: LawKind, spec: &str) -> O
 }
 
 /// A swap request, read from the wire.
-#[derive(Debug, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub(super) struct SwapAsk {
     joint: usize,
-    law: Option<LawId>,
-    exe: String,
+    pub(super) law: Option<LawId>,
+    pub(super) exe: String,
     gains: String,
+    /// A `--prepare N` (keep N warm spares of `exe`) rather than a swap
+    pub(super) prepare: Option<usize>,
 }
 
 impl SwapAsk {
@@ -64,11 +76,17 @@ impl SwapAsk {
     /// The request's fields, if its texts fit their fields and are UTF-8 (the joint and
     /// law are judged by [`Loop::refusal`]).
     pub(super) fn read(c: &ControlRequest) -> Option<SwapAsk> {
+        let prepare = (c.kind == ControlKind::Prepare.code()).then_some(c.joint as usize);
         Some(SwapAsk {
-            joint: c.joint as usize,
+            joint: if prepare.is_some() {
+                0
+            } else {
+                c.joint as usize
+            },
             law: Self::law(c)?,
             exe: read_text_exact(&c.exec, c.exec_len)?,
             gains: read_text_exact(&c.gains, c.gains_len)?,
+            prepare,
         })
     }
 }
@@ -140,6 +158,8 @@ pub(super) struct SpareRow {
     name: String,
     ready: bool,
     pid: Option<u32>,
+    /// The executable it runs (none: the stack's own controller)
+    exe: Option<PathBuf>,
 }
 
 /// The last swap of [`Status`], with its timeline [ms].
@@ -179,6 +199,7 @@ impl Loop<'_> {
             answered += 1;
             let started = Instant::now();
             match ask {
+                Some(ask) if ask.prepare.is_some() => self.start_prepare(ask, id, started),
                 Some(ask) => self.start_swap(ask, id, started),
                 None => {
                     let why = "a text field of the request is longer than its field or not UTF-8";
@@ -198,6 +219,7 @@ impl Loop<'_> {
     /// after them) itself.
     pub(super) fn answer_pending_at_end(&mut self) {
         self.pending_control.clear();
+        self.pending_prepares.clear();
         self.desk.ended();
     }
 
@@ -255,10 +277,12 @@ impl Loop<'_> {
         let spares = self
             .roles
             .spares()
-            .map(|(name, ready)| SpareRow {
+            .zip(self.roles.spare_executables())
+            .map(|((name, ready), exe)| SpareRow {
                 name: name.to_string(),
                 ready,
                 pid: pid(name),
+                exe: exe.map(Path::to_path_buf),
             })
             .collect();
         // The run is as old as its plant.
@@ -388,8 +412,98 @@ impl Loop<'_> {
         }
     }
 
-    /// Answers the swaps that finished, failed or took too long.
+    /// Why warm spares of the executable cannot be kept as `ask` (a prepare) asks, if
+    /// they cannot (its description, `"spares": true` and its law, was checked by the
+    /// desk).
+    fn prepare_refusal(&self, ask: &SwapAsk, count: usize) -> Option<String> {
+        let exe = Path::new(&ask.exe);
+        if !ask.law.as_ref().is_some_and(LawId::is_voltage_law) || !self.cfg.voltage_input() {
+            Some("only per-joint voltage controllers (pbvc1, pbvc2, or an external law) have warm spares".to_string())
+        } else if ask.exe.is_empty() || !exe.is_absolute() {
+            Some(format!("--exec {:?}: not an absolute path", ask.exe))
+        } else if !is_executable(exe) {
+            Some(format!("--exec {}: not an executable file", ask.exe))
+        } else if let Some(other) = ask.law.as_ref().and_then(|l| self.roles.code_collision(l)) {
+            Some(format!(
+                "law {} has the wire code of law {other}, which runs in this stack (their names' hashes collide): rename one",
+                ask.law.as_ref().map_or("?", LawId::name)
+            ))
+        } else if self.pending_prepares.iter().any(|p| p.exe == exe) {
+            Some(format!("a --prepare of {} is in progress", ask.exe))
+        } else {
+            self.roles.spares_refusal(exe, ask.law.as_ref()?, count)
+        }
+    }
+
+    /// Keeps `N` warm spares of a prepare's executable (started by the next
+    /// housekeeping that has no swap in progress, as every spare is), or refuses.
+    fn start_prepare(&mut self, ask: SwapAsk, id: u64, started: Instant) {
+        let count = ask.prepare.unwrap_or(0);
+        if let Some(why) = self.prepare_refusal(&ask, count) {
+            self.roles.log(format!(
+                "--prepare of {} refused: {why}; nothing was changed",
+                ask.exe
+            ));
+            return self.desk.tell(Told::Answer {
+                id,
+                ok: false,
+                text: format!("refused: {why}; nothing was changed"),
+            });
+        }
+        let (Some(law), exe) = (ask.law, PathBuf::from(&ask.exe)) else {
+            return;
+        };
+        self.roles.keep_spares(&exe, &law, count);
+        self.pending_prepares.push(PendingPrepare {
+            exe,
+            law,
+            count,
+            started,
+            id,
+        });
+    }
+
+    /// The answer to pending prepare `k`, once there is one.
+    fn prepare_outcome(&self, k: usize) -> Option<(bool, String)> {
+        let p = &self.pending_prepares[k];
+        let (ready, wanted) = (
+            self.roles.ready_spares_of(&p.exe),
+            self.roles.spares_wanted_of(&p.exe),
+        );
+        let exe = p.exe.display();
+        if ready >= p.count {
+            Some((true, format!(
+                "{ready} warm spare{} of {exe} (law {}) ready, {:.1} ms after the request; `supervisor swap --joint J --exec {exe}` takes one",
+                if ready == 1 { "" } else { "s" },
+                p.law.name(),
+                p.started.elapsed().as_secs_f64() * 1e3
+            )))
+        } else if wanted < p.count {
+            Some((false, format!(
+                "spares of {exe} could not start ({ready} ready; the run now keeps {wanted}): see events.log and their logs"
+            )))
+        } else if p.started.elapsed() > SWAP_TIMEOUT {
+            Some((false, format!(
+                "{ready} of {} spares of {exe} ready within {SWAP_TIMEOUT:?}; the run keeps starting them (see `supervisor status`)",
+                p.count
+            )))
+        } else {
+            None
+        }
+    }
+
+    /// Answers the swaps and prepares that finished, failed or took too long.
     fn answer_finished_swaps(&mut self) {
+        let mut k = 0;
+        while k < self.pending_prepares.len() {
+            match self.prepare_outcome(k) {
+                Some((ok, text)) => {
+                    let p = self.pending_prepares.remove(k);
+                    self.desk.tell(Told::Answer { id: p.id, ok, text });
+                }
+                None => k += 1,
+            }
+        }
         let mut k = 0;
         while k < self.pending_control.len() {
             match self.swap_outcome(k) {

@@ -190,6 +190,93 @@ fn an_executable_a_joint_starts_with_keeps_warm_spares_and_a_swap_to_it_takes_on
 }
 
 #[test]
+fn spares_of_an_executable_prepared_into_a_running_stack_carry_its_next_swap() {
+    // `swap --exec EXE --prepare N` (issue 38): warm spares of an executable the run
+    // did not start with, started off the loop, and a later swap to it takes one. In
+    // lockstep, planned longer than the test and ended by it (see `interrupt`).
+    let exe = custom_law_bin();
+    let exe_s = exe.to_str().unwrap();
+    let run = StackRun::new("ext-prepare").lockstep().duration(600.0);
+    let child = run.spawn();
+    wait_running_lockstep(&run);
+    let client = |extra: &[&str]| {
+        let mut a = vec!["swap", "--run-id", run.id.as_str()];
+        a.extend_from_slice(extra);
+        supervisor(&a)
+    };
+    let ok = client(&["--exec", exe_s, "--prepare", "2"]);
+    assert_ok(&ok);
+    let said = String::from_utf8_lossy(&ok.stdout);
+    assert!(
+        said.starts_with(&format!("2 warm spares of {exe_s} (law pid-bemf) ready")),
+        "{said}"
+    );
+    let st = supervisor(&["status", "--run-id", &run.id, "--json"]);
+    assert_ok(&st);
+    let status: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    let of_exe: Vec<_> = status["spares"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|s| s["exe"] == exe_s)
+        .collect();
+    assert_eq!(of_exe.len(), 2, "{status}");
+    assert!(of_exe.iter().all(|s| s["ready"] == true), "{status}");
+    // Refused, each with its reason, and nothing changed: more spares than a run keeps,
+    // an executable whose SDK has no spare mode, a law the executable does not run.
+    let no_spares = run.dir.join("no-spares.sh");
+    script(
+        &no_spares,
+        &format!(
+            "if [ \"$1\" = --describe ]; then {exe_s} --describe | sed 's/\"spares\": *true/\"spares\":false/'; exit 0; fi\nexit 2\n"
+        ),
+    );
+    for (args, says) in [
+        (
+            vec!["--exec", exe_s, "--prepare", "9"],
+            "exceed the 8 warm spares a run keeps",
+        ),
+        (
+            vec!["--exec", no_spares.to_str().unwrap(), "--prepare"],
+            "does not say `\"spares\": true`",
+        ),
+        (
+            vec!["--exec", exe_s, "--law", "pbvc2", "--prepare"],
+            "runs law pid-bemf, not pbvc2",
+        ),
+    ] {
+        let o = client(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(says) && err.contains("nothing was changed"),
+            "{args:?}: {err}"
+        );
+    }
+    let ok = client(&["--joint", "0", "--exec", exe_s]);
+    assert_ok(&ok);
+    let said = String::from_utf8_lossy(&ok.stdout);
+    assert!(
+        said.contains("(pid-bemf) in charge from state") && said.contains("(a warm spare"),
+        "{said}"
+    );
+    let _ = interrupt(&run, child);
+    let c = run.counters();
+    let swaps = c.get("roles.swaps").as_array().unwrap();
+    assert_eq!(swaps.len(), 1);
+    assert_eq!(swaps[0]["from_spare"], true);
+    let events = std::fs::read_to_string(run.path("events.log")).unwrap();
+    assert!(
+        events.contains(&format!(
+            "keeping 2 warm spares of {exe_s} (law pid-bemf), as asked"
+        )),
+        "{events}"
+    );
+    assert!(!events.contains("no warm spare"), "{events}");
+    run.assert_clean(&[]);
+}
+
+#[test]
 fn a_joint_starts_on_an_external_law_named_in_the_stack_file_and_bad_ones_are_refused() {
     let exe = custom_law_bin();
     let exec = format!("joints[1].exec={:?}", exe.to_str().unwrap());

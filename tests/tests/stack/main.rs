@@ -116,6 +116,19 @@ pub(crate) fn wait_running_lockstep(run: &StackRun) {
     );
 }
 
+/// Ends a lockstep run planned longer than the test with SIGINT, once the test has done
+/// what it needed the run for: a lockstep run goes as fast as the chain, so a planned
+/// length loses the race with slow steps of the test on a loaded host (CI saw a 60-s
+/// run end before a swap was asked). Asserts that it ended so, and returns its output.
+pub(crate) fn interrupt(run: &StackRun, child: std::process::Child) -> Output {
+    signal(child.id(), libc::SIGINT);
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(130), "{}", stderr(&out));
+    let ending = run.counters().get("ending").to_string();
+    assert!(ending.contains("interrupted by SIGINT"), "{ending}");
+    out
+}
+
 /// Every message of an MCAP file, per topic: (MCAP sequence, JSON payload), and the
 /// schema (name, encoding) of each topic, read with the `mcap` crate.
 pub(crate) struct Mcap {

@@ -619,7 +619,7 @@ pub fn raise_from_idle(pid: u32) -> std::io::Result<()> {
 /// real-time class, or already at nice 0 or below, is left as it is. Whether it was
 /// lifted. The supervisor does it for a controller in charge whose SDK does not set
 /// its own class (Python's, C's): a spare started while the loop runs inherits the
-/// helper thread's nice 19 (measured: a Python law from such a spare, in charge beside
+/// starter thread's idle class (nice 19 without root) (measured: a Python law from such a spare, in charge beside
 /// the next spare's interpreter start, missed 20 periods and was declared failed).
 pub fn lift_if_quiet(pid: u32) -> std::io::Result<bool> {
     let pid = libc::pid_t::try_from(pid)

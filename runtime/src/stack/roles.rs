@@ -1119,7 +1119,7 @@ impl Roles {
 
     /// Sees once to each controller in charge that runs an executable in a warm spare:
     /// lifted to the normal class at nice 0 if it runs quieter (a spare started while
-    /// the loop runs inherits the helper thread's nice 19, and an SDK that does not set
+    /// the loop runs inherits the starter thread's idle class, and an SDK that does not set
     /// its own class keeps it in charge). An event either way it changed.
     fn lift_quiet_in_charge(&mut self, procs: &mut dyn Procs) {
         for j in 0..self.joints.len() {

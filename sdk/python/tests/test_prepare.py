@@ -1,9 +1,9 @@
 """A Python law's warm spares prepared into a running realtime stack
 (`supervisor swap --exec EXE --prepare`, issue 38), and a swap that takes one.
 
-Such a spare is started while the loop runs, from the supervisor's helper thread at nice
-19, and the Python SDK does not set its own scheduling class: in charge, it used to keep
-nice 19 and, beside the next spare's interpreter start, missed 20 periods and was declared
+Such a spare is started while the loop runs, from the supervisor's starter thread in the idle
+class, and the Python SDK does not set its own scheduling class: in charge, it used to
+stay there and, beside the next spare's interpreter start, missed 20 periods and was declared
 failed. The supervisor now lifts it to nice 0 once in charge (root can; said in the events).
 
 Run from the repository root after ``cargo test --workspace``, with the venv's python first

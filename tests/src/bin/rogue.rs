@@ -51,6 +51,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let publisher = services::publisher(&cmd_svc, "rogue command")?;
     let spy = services::subscriber(&cmd_svc, 64, "rogue spy")?;
     let bells = ipc_types::bells::Bells::open(&run)?;
+    // The first line: its ports are open (a test waits for it, not for the run's
+    // events.log, which a loaded host writes late).
+    {
+        use std::io::Write as _;
+        let mut out = std::io::stdout().lock();
+        writeln!(out, "rogue: publishing as instance {id}")?;
+        out.flush()?;
+    }
     let until = Instant::now() + Duration::from_secs_f64(seconds);
     let mut sent = 0u64;
     let mut guess = 0x9e37_79b9_7f4a_7c15u64;
@@ -105,7 +113,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             std::thread::sleep(Duration::from_micros(200));
         }
     }
-    println!("rogue: sent {sent} commands");
+    // Its reader may be gone (a test that read the first line only): not an error.
+    let _ = std::io::Write::write_all(
+        &mut std::io::stdout(),
+        format!("rogue: sent {sent} commands\n").as_bytes(),
+    );
     Ok(())
 }
 

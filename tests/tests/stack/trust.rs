@@ -341,21 +341,44 @@ fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
                 .unwrap()
         })
         .collect();
+    let mut rogues = rogues;
     let pids: Vec<u32> = rogues.iter().map(|r| r.id()).collect();
-    let events = run.path("events.log");
-    // Up to 60 s: each rogue is a process with an iceoryx2 node of its own; alone they
-    // are all named within 0.7–1.1 s, beside the other trust tests 0.6–24 s on a
-    // drifting host, and a fresh clone's suite once failed a 10-s wait.
-    let named = || std::fs::read_to_string(&events).map_or(0, |e| e.matches("SECURITY").count());
-    assert!(
-        wait_for(Duration::from_secs(60), || named() == pids.len()),
-        "{} of {} rogues named in events.log within 60 s",
-        named(),
-        pids.len()
-    );
+    // Each rogue says when its ports are open (its first line). Not the run's
+    // events.log: its writer thread runs at nice 19 and, beside two lockstep runs of the
+    // suite at nice −10 on both cores, wrote nothing for over 60 s (the events were
+    // there after the run). Up to 60 s: alone they are all up within about a second.
+    let (tx, rx) = std::sync::mpsc::channel();
+    for r in &mut rogues {
+        let out = r.stdout.take().unwrap();
+        let tx = tx.clone();
+        std::thread::spawn(move || {
+            let mut line = String::new();
+            let _ = std::io::BufRead::read_line(&mut std::io::BufReader::new(out), &mut line);
+            let _ = tx.send(line);
+        });
+    }
+    let deadline = std::time::Instant::now() + Duration::from_secs(60);
+    let mut up = 0;
+    while up < pids.len() {
+        let left = deadline.saturating_duration_since(std::time::Instant::now());
+        match rx.recv_timeout(left) {
+            Ok(line) if line.starts_with("rogue: publishing") => up += 1,
+            Ok(line) => panic!("a rogue did not start: {line:?}"),
+            Err(_) => panic!("{up} of {} rogues up within 60 s", pids.len()),
+        }
+    }
     // A swap now finds no slot: it fails, naming the holders, and the old one stays.
+    // (A long timeout: the control desk, like the writer, runs at nice 19.)
     let o = supervisor(&[
-        "swap", "--run-id", &run.id, "--joint", "0", "--law", "pbvc2",
+        "swap",
+        "--run-id",
+        &run.id,
+        "--joint",
+        "0",
+        "--law",
+        "pbvc2",
+        "--timeout",
+        "120",
     ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");

@@ -430,7 +430,7 @@ impl LatencyEmulation {
 pub const MAX_EMULATED_DELAY_PERIODS: f64 = 1000.0;
 
 /// Failover policy for controller processes.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FailoverConfig {
     /// Run a hot standby controller per joint, ready to take over within the period
@@ -467,6 +467,13 @@ pub struct FailoverConfig {
     /// none: one per joint that starts with it
     #[serde(default)]
     pub exec_spares: Option<u32>,
+    /// Controller executables no joint starts with that the run keeps warm spares of
+    /// from its launch (`failover.exec_spares` of each, default one), so that their
+    /// first swap starts no process either; each is asked its law (`EXE --describe`)
+    /// at the launch and must say `"spares": true`. In a running stack, `supervisor
+    /// swap --exec EXE --prepare N` does the same.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub spares_exec: Vec<std::path::PathBuf>,
 }
 
 impl Default for FailoverConfig {
@@ -480,6 +487,7 @@ impl Default for FailoverConfig {
             swap_bump_v: None,
             spares: None,
             exec_spares: None,
+            spares_exec: Vec::new(),
         }
     }
 }
@@ -933,6 +941,25 @@ impl RunConfig {
         pools
     }
 
+    /// The executables of `failover.spares_exec` that no joint starts with (a joint's
+    /// executable has its pool already, [`Self::exec_spare_pools`]), each once, with how
+    /// many spares each keeps (`failover.exec_spares`, default one); their laws are
+    /// asked at the launch. None for the centralised torque law.
+    pub fn extra_spare_executables(&self) -> Vec<(std::path::PathBuf, usize)> {
+        if !self.voltage_input() {
+            return Vec::new();
+        }
+        let n = self.failover.exec_spares.map_or(1, |n| n as usize);
+        let mut out: Vec<(std::path::PathBuf, usize)> = Vec::new();
+        for exe in &self.failover.spares_exec {
+            let started = self.joints.iter().any(|j| j.exec.as_ref() == Some(exe));
+            if !started && !out.iter().any(|(e, _)| e == exe) && n > 0 {
+                out.push((exe.clone(), n));
+            }
+        }
+        out
+    }
+
     /// The plant's watchdog [periods]: `miss_limit`, else 20 ms of this run's periods
     /// (at least 20).
     pub fn miss_limit_periods(&self) -> u32 {
@@ -1062,6 +1089,25 @@ mod tests {
             "{e}"
         );
         c.failover.spares = Some(0);
+        assert!(c.validate().is_ok());
+    }
+
+    #[test]
+    fn executables_no_joint_starts_with_keep_spares_within_the_same_slots() {
+        let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        let (a, b) = (std::path::PathBuf::from("/opt/a"), std::path::PathBuf::from("/opt/b"));
+        c.failover.spares_exec = vec![a.clone(), b.clone(), a.clone()];
+        // Each once, one spare each by default.
+        assert_eq!(c.extra_spare_executables(), [(a.clone(), 1), (b.clone(), 1)]);
+        // One a joint starts with has its joint's pool already.
+        c.joints[0].exec = Some(b.clone());
+        c.joints[0].law = LawId::parse("pd").unwrap();
+        assert_eq!(c.extra_spare_executables(), [(a.clone(), 1)]);
+        // Counted with every other spare: 2 of the stack's + 4 + 4 > 8.
+        c.failover.exec_spares = Some(4);
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("failover.spares_exec") && e.contains("at most 8"), "{e}");
+        c.failover.exec_spares = Some(3);
         assert!(c.validate().is_ok());
     }
 

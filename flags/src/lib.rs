@@ -397,6 +397,22 @@ fn resolve_executables(cfg: &mut RunConfig) -> anyhow::Result<()> {
         }
         jc.exec = Some(abs);
     }
+    for (k, exe) in cfg.failover.spares_exec.iter_mut().enumerate() {
+        let abs = std::path::absolute(&*exe).with_context(|| {
+            format!(
+                "failover.spares_exec[{k}] = {}: no such path",
+                exe.display()
+            )
+        })?;
+        if std::fs::metadata(&abs).is_err() {
+            bail!(
+                "invalid run configuration: failover.spares_exec[{k}] = {}: no such file ({}; a relative path is taken from the current directory, PATH is not searched)",
+                exe.display(),
+                abs.display()
+            );
+        }
+        *exe = abs;
+    }
     Ok(())
 }
 

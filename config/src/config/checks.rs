@@ -322,13 +322,17 @@ fn failover(c: &RunConfig) -> Result<(), ConfigError> {
             ));
         }
     }
-    let exec_spares: usize = c.exec_spare_pools().iter().map(|p| p.2).sum();
+    let exec_spares: usize = c.exec_spare_pools().iter().map(|p| p.2).sum::<usize>()
+        + c.extra_spare_executables()
+            .iter()
+            .map(|p| p.1)
+            .sum::<usize>();
     if c.spares() + exec_spares > MAX_JOINTS {
         return Err(out_of_range(
             "failover.exec_spares",
             exec_spares,
             format!(
-                "{} warm spares of the stack's controller and {exec_spares} of your executables: at most {MAX_JOINTS} in all (each holds a slot of the command service); lower failover.spares or failover.exec_spares",
+                "{} warm spares of the stack's controller and {exec_spares} of your executables: at most {MAX_JOINTS} in all (each holds a slot of the command service); lower failover.spares or failover.exec_spares (or list fewer failover.spares_exec)",
                 c.spares()
             ),
         ));

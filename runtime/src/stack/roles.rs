@@ -833,7 +833,7 @@ impl Roles {
     /// Keeps at least `count` warm spares of `exe` running `law` (after
     /// [`Self::spares_refusal`]); the next housekeeping without a swap in progress
     /// starts them.
-    pub fn keep_spares(&mut self, exe: &std::path::Path, law: &LawId, count: usize) {
+    pub fn keep_spares(&mut self, exe: &std::path::Path, law: &LawId, count: usize, why: &str) {
         match self
             .pools
             .iter_mut()
@@ -847,7 +847,7 @@ impl Roles {
             }),
         }
         self.log(format!(
-            "keeping {} warm spares of {} (law {}), as asked",
+            "keeping {} warm spares of {} (law {}): {why}",
             self.wanted_of(Some(exe)),
             exe.display(),
             law.name()

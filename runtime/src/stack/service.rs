@@ -453,7 +453,8 @@ impl Loop<'_> {
         let (Some(law), exe) = (ask.law, PathBuf::from(&ask.exe)) else {
             return;
         };
-        self.roles.keep_spares(&exe, &law, count);
+        self.roles
+            .keep_spares(&exe, &law, count, "asked by `supervisor swap --prepare`");
         self.pending_prepares.push(PendingPrepare {
             exe,
             law,

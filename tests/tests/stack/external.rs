@@ -268,12 +268,56 @@ fn spares_of_an_executable_prepared_into_a_running_stack_carry_its_next_swap() {
     let events = std::fs::read_to_string(run.path("events.log")).unwrap();
     assert!(
         events.contains(&format!(
-            "keeping 2 warm spares of {exe_s} (law pid-bemf), as asked"
+            "keeping 2 warm spares of {exe_s} (law pid-bemf): asked by `supervisor swap --prepare`"
         )),
         "{events}"
     );
     assert!(!events.contains("no warm spare"), "{events}");
     run.assert_clean(&[]);
+}
+
+#[test]
+fn spares_of_an_executable_no_joint_starts_with_are_kept_from_the_launch() {
+    // `failover.spares_exec` (issue 38): the first swap to such an executable takes a
+    // warm spare too. Lockstep, ended by the test (see `interrupt`).
+    let exe = custom_law_bin();
+    let exe_s = exe.to_str().unwrap();
+    let list = format!("failover.spares_exec=[{exe_s:?}]");
+    let run = StackRun::new("ext-spares-exec")
+        .lockstep()
+        .duration(600.0)
+        .args(&["--set", &list]);
+    let child = run.spawn();
+    wait_running_lockstep(&run);
+    let ok = supervisor(&["swap", "--run-id", &run.id, "--joint", "1", "--exec", exe_s]);
+    assert_ok(&ok);
+    let said = String::from_utf8_lossy(&ok.stdout);
+    assert!(
+        said.contains("(pid-bemf) in charge from state") && said.contains("(a warm spare"),
+        "{said}"
+    );
+    let _ = interrupt(&run, child);
+    let swaps = run
+        .counters()
+        .get("roles.swaps")
+        .as_array()
+        .unwrap()
+        .clone();
+    assert_eq!(swaps.len(), 1);
+    assert_eq!(swaps[0]["from_spare"], true);
+    run.assert_clean(&[]);
+    // One that is no SDK controller is refused before anything starts, named.
+    let bad = StackRun::new("ext-spares-bad")
+        .lockstep()
+        .duration(0.05)
+        .args(&["--set", "failover.spares_exec=[\"/bin/true\"]"]);
+    let o = bad.output();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("failover.spares_exec[0]; nothing was started: /bin/true --describe"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

@@ -93,6 +93,11 @@ pub struct BenchArgs {
     /// and joint 0 swaps to EXE's law and back to pbvc1 every 500 ms (issue 38).
     #[arg(long, value_name = "EXE")]
     pub swap_exec: Option<PathBuf>,
+    /// With `--swap-exec`: no joint runs EXE; the run keeps a warm spare of it as
+    /// `failover.spares_exec` (what `supervisor swap --exec EXE --prepare` gives a
+    /// running stack), so each swap to EXE takes a spare no joint's executable made.
+    #[arg(long, requires = "swap_exec")]
+    pub swap_exec_spares_only: bool,
     /// Interleaved rounds (timer floor, topology floor, stack) per rate (default 5; with
     /// `--quick` 5 at 1 kHz and 1 at the other rates), and of the swap section (default
     /// 3, `--quick` 1).

@@ -162,8 +162,12 @@ pub(super) fn swap_bench(
                 args,
             );
             if let Some((exe, law)) = &own {
-                cfg.joints[1].exec = Some(exe.clone());
-                cfg.joints[1].law = law.clone();
+                if args.swap_exec_spares_only {
+                    cfg.failover.spares_exec = vec![exe.clone()];
+                } else {
+                    cfg.joints[1].exec = Some(exe.clone());
+                    cfg.joints[1].law = law.clone();
+                }
             }
             if with {
                 cfg.swaps = (0..n)

@@ -1095,10 +1095,16 @@ mod tests {
     #[test]
     fn executables_no_joint_starts_with_keep_spares_within_the_same_slots() {
         let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
-        let (a, b) = (std::path::PathBuf::from("/opt/a"), std::path::PathBuf::from("/opt/b"));
+        let (a, b) = (
+            std::path::PathBuf::from("/opt/a"),
+            std::path::PathBuf::from("/opt/b"),
+        );
         c.failover.spares_exec = vec![a.clone(), b.clone(), a.clone()];
         // Each once, one spare each by default.
-        assert_eq!(c.extra_spare_executables(), [(a.clone(), 1), (b.clone(), 1)]);
+        assert_eq!(
+            c.extra_spare_executables(),
+            [(a.clone(), 1), (b.clone(), 1)]
+        );
         // One a joint starts with has its joint's pool already.
         c.joints[0].exec = Some(b.clone());
         c.joints[0].law = LawId::parse("pd").unwrap();
@@ -1106,7 +1112,10 @@ mod tests {
         // Counted with every other spare: 2 of the stack's + 4 + 4 > 8.
         c.failover.exec_spares = Some(4);
         let e = c.validate().unwrap_err().to_string();
-        assert!(e.contains("failover.spares_exec") && e.contains("at most 8"), "{e}");
+        assert!(
+            e.contains("failover.spares_exec") && e.contains("at most 8"),
+            "{e}"
+        );
         c.failover.exec_spares = Some(3);
         assert!(c.validate().is_ok());
     }

@@ -520,15 +520,33 @@ def _say_ready() -> bool:
         return False
 
 
-def _assignment() -> Optional[dict]:
+#: How often a waiting spare drops what its ports queued [s]. Its state subscriber
+#: holds 256 states and its leader subscriber 512 commands: drained only at the
+#: assignment, in Python at about 30 µs a sample, the backlog made the first answer
+#: of a swap 8.5 ms late (measured: 257 states skipped at the first receive).
+DRAIN_EVERY_S = 0.02
+
+
+def _drain(io: "_Io") -> None:
+    """Drops every state and leader command queued (a spare answers none of them)."""
+    while io.states.receive() is not None:
+        pass
+    if io.leader is not None:
+        while io.leader.receive() is not None:
+            pass
+
+
+def _assignment(io: "_Io") -> Optional[dict]:
     """The supervisor's next assignment on standard input (``spare::wait_for_assignment``):
-    ``None`` at end of input or on a stop."""
+    ``None`` at end of input or on a stop. Meanwhile the ports' queues are kept short
+    (``DRAIN_EVERY_S``)."""
     import select
 
     buf = b""
     while not _stop:
-        ready, _, _ = select.select([0], [], [], 0.1)
+        ready, _, _ = select.select([0], [], [], DRAIN_EVERY_S)
         if not ready:
+            _drain(io)
             continue
         chunk = os.read(0, 256)
         if not chunk:
@@ -568,7 +586,7 @@ def _spare(a, about: Description, build: Callable[[Setup], Law]) -> int:
         while True:
             if not _say_ready():
                 return 0
-            asg = _assignment()
+            asg = _assignment(io)
             if asg is None:
                 return 0
             _retire = False  # a retirement signalled while it waited retires no life

@@ -194,8 +194,12 @@ fn closing_line(cfg: &ValidConfig, o: &crate::stack::finish::StackOutcome, out: 
         crate::verdict::Ending::Completed => "completed".to_string(),
         _ => format!("COMPLETED WITH FAULTS ({})", v.faults.join("; ")),
     };
+    // After swaps that changed a law, the laws in charge at the end too.
+    let ended_on = crate::stack::finish::laws_at_end(cfg, &c.roles.swaps)
+        .map(|end| format!(", ending on {end} after {} swap(s)", c.roles.swaps.len()))
+        .unwrap_or_default();
     ipc_types::tell!(
-        "{word}: {} {} {:?} run {}: {} periods; deadline misses {} ({:.4}%); bad periods {} (held at the forward deadline {}, unknown {}, watchdog {}; longest run {}); rejected commands {}; lost states {}; {}; {}; wrote {}",
+        "{word}: {} {} {:?} run {}{ended_on}: {} periods; deadline misses {} ({:.4}%); bad periods {} (held at the forward deadline {}, unknown {}, watchdog {}; longest run {}); rejected commands {}; lost states {}; {}; {}; wrote {}",
         cfg.laws_name(),
         cfg.scenario.name(),
         cfg.mode,

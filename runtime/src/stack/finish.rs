@@ -44,6 +44,27 @@ impl Ending {
     }
 }
 
+/// The laws in charge at the end of a run whose swaps changed them: the run's laws'
+/// name (`pbvc1`, `pbvc1+pbvc2`, as `ValidConfig::laws_name`) with each joint's law
+/// replaced by the last completed swap's; none when that is the name the run started
+/// with (no swap, or swaps that kept each joint's law).
+pub fn laws_at_end(cfg: &ValidConfig, swaps: &[super::roles::SwapRecord]) -> Option<String> {
+    let mut laws: Vec<&str> = cfg.joints.iter().map(|j| j.law.name()).collect();
+    for s in swaps {
+        if let Some(l) = laws.get_mut(s.joint) {
+            *l = s.to_law.name();
+        }
+    }
+    let mut names: Vec<&str> = Vec::new();
+    for l in laws {
+        if !names.contains(&l) {
+            names.push(l);
+        }
+    }
+    let end = names.join("+");
+    (end != cfg.laws_name()).then_some(end)
+}
+
 /// The counters of a multi-process run (`counters.json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct RunCounters {
@@ -567,4 +588,57 @@ fn count_causes(
         *out.entry(c.name()).or_default() += 1;
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::stack::roles::SwapRecord;
+    use ipc_types::config::{LawId, LawKind, RunConfig, Scenario};
+
+    fn swap(joint: usize, to: &str) -> SwapRecord {
+        SwapRecord {
+            joint,
+            reason: "requested".into(),
+            from_law: None,
+            to_law: LawId::parse(to).unwrap(),
+            from_instance: None,
+            to_instance: 9,
+            requested_seq: 0,
+            active_from_seq: 0,
+            request_to_active_ms: 0.0,
+            warm_up_max_bump_v: 0.0,
+            bump_bound_v: 0.0,
+            from_spare: true,
+            raised_from_idle: false,
+            first_answer_ms: 0.0,
+            vetted_ms: 0.0,
+            old_gone_ms: None,
+        }
+    }
+
+    #[test]
+    fn the_laws_at_the_end_are_named_only_when_swaps_changed_them() {
+        let cfg = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1)
+            .into_valid()
+            .unwrap();
+        assert_eq!(laws_at_end(&cfg, &[]), None);
+        // Same-law swaps, or a swap away and back: the run's own name.
+        assert_eq!(laws_at_end(&cfg, &[swap(0, "pbvc1")]), None);
+        assert_eq!(
+            laws_at_end(&cfg, &[swap(0, "pbvc2"), swap(0, "pbvc1")]),
+            None
+        );
+        // The last swap of each joint counts, in the order of the joints.
+        assert_eq!(
+            laws_at_end(&cfg, &[swap(1, "pbvc2"), swap(0, "pid-bemf")]).as_deref(),
+            Some("pid-bemf+pbvc2")
+        );
+        assert_eq!(
+            laws_at_end(&cfg, &[swap(0, "pbvc2"), swap(1, "pbvc2")]).as_deref(),
+            Some("pbvc2")
+        );
+        // A record of a joint the arm lacks changes nothing.
+        assert_eq!(laws_at_end(&cfg, &[swap(7, "pbvc2")]), None);
+    }
 }

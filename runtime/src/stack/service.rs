@@ -293,7 +293,9 @@ impl Loop<'_> {
             mode: self.cfg.mode,
             rate_hz: self.cfg.rate_hz,
             joints: self.cfg.joints(),
-            laws: self.cfg.laws_name(),
+            // The laws in charge now (after swaps that changed them).
+            laws: super::finish::laws_at_end(self.cfg, &c.swaps)
+                .unwrap_or_else(|| self.cfg.laws_name()),
             uptime_s: run_uptime,
             started_unix_s: run_uptime.map(|up| {
                 let now = std::time::SystemTime::now()

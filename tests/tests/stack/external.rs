@@ -91,8 +91,16 @@ fn an_out_of_tree_rust_controller_is_swapped_in_and_named_everywhere() {
     let status: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
     assert_eq!(active_laws(&status), vec![(0, "pid-bemf"), (1, "pbvc1")]);
     assert_eq!(status["last_swap"]["to_law"], "pid-bemf");
+    // The header and the closing line name the laws in charge, not the first ones.
+    assert_eq!(status["laws"], "pid-bemf+pbvc1");
     let out = child.wait_with_output().unwrap();
     assert!(out.status.success(), "{}", stderr(&out));
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        said.contains("completed: pbvc1 tracking")
+            && said.contains(", ending on pid-bemf+pbvc1 after 1 swap(s): "),
+        "{said}"
+    );
     let c = json(&dir.join("counters.json"));
     let swaps = c["roles"]["swaps"].as_array().unwrap();
     assert_eq!(swaps.len(), 1);

@@ -883,6 +883,14 @@ impl RunConfig {
             }
             Err(why_not) => {
                 rt.scheduler = Scheduler::Normal;
+                // A lockstep run is CPU-bound: at the chain's nice −10 it takes its cores
+                // from everything else, its own records' writer and control desk
+                // included (measured: beside a second lockstep run, a run's events.log
+                // stayed empty for over 60 s). Its numbers do not depend on timing, so it
+                // runs at nice 0 unless asked otherwise (`--scheduler normal --nice N`).
+                if self.mode == ClockMode::Lockstep {
+                    rt.nice = rt.nice.max(0);
+                }
                 SchedulerChoice {
                     words: format!(
                         "SCHED_OTHER at nice {} (auto: not SCHED_FIFO: {why_not})",
@@ -1270,6 +1278,17 @@ mod tests {
             (Scheduler::Normal, None)
         );
         assert!(choice.not_permitted && choice.words.contains("CAP_SYS_NICE"));
+        // Lockstep under auto: the normal class at nice 0, not the chain's −10.
+        let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        assert_eq!(c.rt.nice, defaults::CHAIN_NICE);
+        let choice = c.resolve_scheduler(true);
+        assert_eq!((c.rt.scheduler, c.rt.nice), (Scheduler::Normal, 0));
+        assert!(choice.words.contains("SCHED_OTHER at nice 0"), "{}", choice.words);
+        // ... and as asked under `normal`.
+        let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        c.rt.scheduler = Scheduler::Normal;
+        c.resolve_scheduler(true);
+        assert_eq!(c.rt.nice, defaults::CHAIN_NICE);
         // Unsuited, permitted or not: lockstep, busy polling, spinners on one core.
         for (mut c, why) in [
             (

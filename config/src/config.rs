@@ -1283,7 +1283,11 @@ mod tests {
         assert_eq!(c.rt.nice, defaults::CHAIN_NICE);
         let choice = c.resolve_scheduler(true);
         assert_eq!((c.rt.scheduler, c.rt.nice), (Scheduler::Normal, 0));
-        assert!(choice.words.contains("SCHED_OTHER at nice 0"), "{}", choice.words);
+        assert!(
+            choice.words.contains("SCHED_OTHER at nice 0"),
+            "{}",
+            choice.words
+        );
         // ... and as asked under `normal`.
         let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
         c.rt.scheduler = Scheduler::Normal;

@@ -351,6 +351,7 @@ const FLAG_OF: &[(&str, &str)] = &[
 /// ([`ipc_types::os::rt::check_host`]), then the law's own conditions.
 pub fn validate(mut cfg: RunConfig) -> anyhow::Result<ValidConfig> {
     resolve_executables(&mut cfg)?;
+    laws_from_executables(&mut cfg);
     let sched = ipc_types::os::rt::resolve_scheduler(&mut cfg);
     if sched.not_permitted {
         ipc_types::alarm!("supervisor: warning: scheduler {}", sched.words);
@@ -374,6 +375,33 @@ pub fn validate(mut cfg: RunConfig) -> anyhow::Result<ValidConfig> {
     runtime::simulate::check_emulation(&valid)
         .map_err(|e| anyhow::anyhow!("invalid run configuration: {e}"))?;
     Ok(valid)
+}
+
+/// `joints[j].exec` alone is enough (issue 41): a joint left on a built-in voltage law
+/// (the run's `--law`, pbvc1 by default) whose executable describes another law
+/// (`EXE --describe`) takes that law, and says so. Such a pair could not run anyway
+/// (the SDK refuses a law it does not run, at its start: "started for law pbvc1, but
+/// this controller runs law pid-bemf"). An executable that does not describe itself
+/// (the stack's own `controller`, rebuilt) keeps the joint's law and is started with
+/// it; a law named in full (an external one) is checked against the description at the
+/// launch.
+fn laws_from_executables(cfg: &mut RunConfig) {
+    for (j, jc) in cfg.joints.iter_mut().enumerate() {
+        let Some(exe) = &jc.exec else { continue };
+        if !jc.law.builtin().is_some_and(|k| k.is_voltage_law()) {
+            continue;
+        }
+        let Ok((law, _)) = controller::sdk::describe(exe) else {
+            continue;
+        };
+        if law != jc.law {
+            ipc_types::tell!(
+                "supervisor: joints[{j}].law = \"{law}\", the law joints[{j}].exec runs (its --describe), in place of {}",
+                jc.law
+            );
+            jc.law = law;
+        }
+    }
 }
 
 /// Every `joints[j].exec` made one absolute path, the one that is checked, written into

@@ -56,6 +56,24 @@ class Readme(unittest.TestCase):
             out, err = run.communicate(timeout=60)
         self.assertEqual(run.returncode, 0, err[-2000:])
 
+    def test_the_readmes_python_law_runs_from_the_start_with_only_its_executable_set(self):
+        # `joints[0].exec` alone: the joint's law comes from the executable's --describe.
+        d = tempfile.mkdtemp(prefix="edrm-py-readme-exec-")
+        law = os.path.join(d, "p.py")
+        with open(law, "w") as f:
+            f.write(readme_python_block())
+        os.chmod(law, 0o755)
+        run = subprocess.run(
+            [SUPERVISOR, "run", "--mode", "lockstep", "--duration", "1", "--rms-from", "0",
+             "--out", os.path.join(d, "run"), "--set", f'joints[0].exec="{law}"'],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        self.assertEqual(run.returncode, 0, run.stderr[-2000:])
+        self.assertIn('joints[0].law = "p-bias", the law joints[0].exec runs', run.stdout)
+        self.assertIn("completed: p-bias+pbvc1 tracking", run.stdout)
+
 
 if __name__ == "__main__":
     unittest.main()

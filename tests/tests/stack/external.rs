@@ -329,6 +329,32 @@ fn spares_of_an_executable_no_joint_starts_with_are_kept_from_the_launch() {
 }
 
 #[test]
+fn a_joint_given_only_an_executable_runs_the_law_it_describes() {
+    // `joints[1].exec` alone (issue 41): the joint's law is taken from `--describe`,
+    // said, written into the run's configuration, and the run completes on it.
+    let exe = custom_law_bin();
+    let exec = format!("joints[1].exec={:?}", exe.to_str().unwrap());
+    let run = StackRun::new("ext-alone")
+        .lockstep()
+        .duration(0.5)
+        .args(&["--set", &exec]);
+    let out = run.output();
+    assert_ok(&out);
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        said.contains("joints[1].law = \"pid-bemf\", the law joints[1].exec runs (its --describe), in place of pbvc1")
+            && said.contains("completed: pbvc1+pid-bemf tracking"),
+        "{said}"
+    );
+    let cfg = json(&run.path("config.json"));
+    assert_eq!(cfg["joints"][1]["law"], "pid-bemf", "{cfg}");
+    assert_eq!(cfg["joints"][0]["law"], "pbvc1", "{cfg}");
+    // Its commands drove joint 1: every period answered by its controller.
+    let c = run.counters();
+    assert!(c.per_joint("gate.accepted")[1] >= 500, "{}", c.get("gate"));
+}
+
+#[test]
 fn a_joint_starts_on_an_external_law_named_in_the_stack_file_and_bad_ones_are_refused() {
     let exe = custom_law_bin();
     let exec = format!("joints[1].exec={:?}", exe.to_str().unwrap());

@@ -142,8 +142,11 @@ fn live_swap_status_and_list_talk_to_the_running_supervisor() {
     let st = supervisor(&["status", "--run-id", &id]);
     assert_ok(&st);
     let table = String::from_utf8_lossy(&st.stdout).into_owned();
+    // The header names the laws in charge now: joint 0 was swapped to pbvc2 above.
     assert!(
-        table.starts_with(&format!("run {id}: realtime pbvc1 at 1000 Hz, 2 joints")),
+        table.starts_with(&format!(
+            "run {id}: realtime pbvc2+pbvc1 at 1000 Hz, 2 joints"
+        )),
         "{table}"
     );
     let line = |name: &str| {

@@ -566,7 +566,12 @@ pub fn describe(exe: &Path) -> anyhow::Result<(LawId, Description)> {
             "{} --describe failed ({}): {} — is it a controller of this stack (controller::sdk or the Python edrm package)?",
             exe.display(),
             status.map_or("no status".into(), |s| s.to_string()),
-            err.lines().next().unwrap_or("no message")
+            // The last line that says something: a Python traceback's first line is
+            // "Traceback (most recent call last):", its last the error itself.
+            err.lines()
+                .rev()
+                .find(|l| !l.trim().is_empty())
+                .unwrap_or("no message")
         ),
     }
     let shown = || {
@@ -626,6 +631,26 @@ pub use ipc_types::os::alloc::CountingAlloc;
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_failed_description_shows_the_last_line_its_executable_said() {
+        use std::os::unix::fs::PermissionsExt as _;
+        let dir = std::env::temp_dir().join(format!("edrm-describe-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let exe = dir.join("law.py");
+        std::fs::write(
+            &exe,
+            "#!/bin/sh\necho 'Traceback (most recent call last):' >&2\necho '  File \"law.py\", line 3' >&2\necho 'IndentationError: unexpected indent' >&2\necho >&2\nexit 1\n",
+        )
+        .unwrap();
+        std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
+        let e = format!("{:#}", describe(&exe).unwrap_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(
+            e.contains("--describe failed (exit status: 1): IndentationError: unexpected indent"),
+            "{e}"
+        );
+    }
+
     use super::*;
 
     #[test]

@@ -6,6 +6,10 @@ against the Rust implementation on shared vectors (``tests/test_auth.py``)."""
 
 import os
 import struct
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .messages import VoltageCommand
 
 #: The environment variable naming the descriptor the key is read from.
 KEY_FD_ENV = "EDRM_KEY_FD"
@@ -25,7 +29,7 @@ def siphash24(key: bytes, data: bytes) -> int:
     v2 = k0 ^ 0x6C7967656E657261
     v3 = k1 ^ 0x7465646279746573
 
-    def rounds(n):
+    def rounds(n: int) -> None:
         nonlocal v0, v1, v2, v3
         for _ in range(n):
             v0 = (v0 + v1) & _M
@@ -51,10 +55,10 @@ def siphash24(key: bytes, data: bytes) -> int:
     v0 ^= last
     v2 ^= 0xFF
     rounds(4)
-    return v0 ^ v1 ^ v2 ^ v3
+    return int(v0 ^ v1 ^ v2 ^ v3)
 
 
-def command_bytes(c) -> bytes:
+def command_bytes(c: "VoltageCommand") -> bytes:
     """The bytes a command's tag covers: every field but ``tag``, in order, little-endian
     (what ``tag_command`` feeds the hasher)."""
     return struct.pack(
@@ -72,20 +76,20 @@ def command_bytes(c) -> bytes:
     )
 
 
-def tag_command(key: bytes, c) -> int:
+def tag_command(key: bytes, c: "VoltageCommand") -> int:
     """The tag of a controller's command (``auth::tag_command``)."""
     return siphash24(key, command_bytes(c))
 
 
 def inherited_key() -> bytes:
     """Reads the key the supervisor handed this process and closes the descriptor."""
-    fd = os.environ.get(KEY_FD_ENV)
-    if fd is None or not fd.isdigit():
+    given = os.environ.get(KEY_FD_ENV)
+    if given is None or not given.isdigit():
         raise RuntimeError(
             f"no {KEY_FD_ENV}: this process takes its key from the supervisor that starts it "
             "(`supervisor run`, `supervisor swap --exec`), not from the command line"
         )
-    fd = int(fd)
+    fd = int(given)
     key = b""
     try:
         while len(key) < 16:

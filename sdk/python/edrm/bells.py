@@ -20,6 +20,7 @@ import mmap
 import os
 import platform
 import time
+from typing import Any, Callable, Optional
 
 #: The bells' lines, in the page's order (``Wake::index``).
 CONTROLLERS, SUPERVISOR, PLANT = 0, 1, 2
@@ -49,7 +50,10 @@ def page_path(run_id: str) -> str:
 class Bells:
     """The run's page of bells, mapped (``Bells::open``)."""
 
-    def __init__(self, run_id: str):
+    _map: Optional[mmap.mmap]
+    _words: "list[tuple[ctypes.c_uint32, ctypes.c_uint32]]"
+
+    def __init__(self, run_id: str) -> None:
         machine = platform.machine()
         if machine not in _SYS_FUTEX:
             raise RuntimeError(f"the doorbells need futex(2); its number on {machine} is not known here")
@@ -88,7 +92,15 @@ class Bells:
             return
         raise RuntimeError(f"{self.path}: another process kept creating or removing it; retry")
 
-    def _futex(self, word, op, val, timeout_or_val2, word2, val3) -> int:
+    def _futex(
+        self,
+        word: ctypes.c_uint32,
+        op: int,
+        val: int,
+        timeout_or_val2: Any,
+        word2: Optional[ctypes.c_uint32],
+        val3: int,
+    ) -> int:
         r = self._libc.syscall(
             ctypes.c_long(self._sys_futex),
             ctypes.c_void_p(ctypes.addressof(word)),
@@ -98,14 +110,14 @@ class Bells:
             ctypes.c_void_p(ctypes.addressof(word2) if word2 is not None else 0),
             ctypes.c_uint32(val3),
         )
-        return r if r >= 0 else -ctypes.get_errno()
+        return int(r) if r >= 0 else -ctypes.get_errno()
 
     def ring(self, who: int) -> None:
         """Rings ``who``'s bell: one more on its sequence, and its sleepers woken."""
         seq, _ = self._words[who]
         self._futex(seq, _FUTEX_WAKE_OP, _INT_MAX, ctypes.c_void_p(0), seq, _op_add(1))
 
-    def sleep_until(self, who: int, ready, until_ns: int) -> None:
+    def sleep_until(self, who: int, ready: Callable[[], bool], until_ns: int) -> None:
         """Sleeps on ``who``'s bell until it rings or ``until_ns`` (``time.monotonic_ns``)
         passes, unless ``ready()`` holds; may return early, so callers re-check."""
         seq, sleepers = self._words[who]
@@ -125,7 +137,8 @@ class Bells:
         if getattr(self, "_map", None) is None:
             return
         self._words = []
-        self._map.close()
+        if self._map is not None:
+            self._map.close()
         self._map = None
         try:
             fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -137,5 +150,5 @@ class Bells:
             pass  # others still hold it, or it is gone already
         os.close(self._fd)
 
-    def __del__(self):
+    def __del__(self) -> None:
         self.close()

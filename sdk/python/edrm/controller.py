@@ -27,7 +27,8 @@ import signal
 import sys
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Dict, List, NamedTuple, Optional
+from types import FrameType
+from typing import Any, Callable, Dict, List, NamedTuple, Optional
 
 from . import auth, bells
 from .messages import MAX_JOINTS, JointState, Roster, VoltageCommand, law_code
@@ -144,7 +145,7 @@ class Description:
 class Setup:
     """What a law is built from."""
 
-    cfg: dict
+    cfg: Dict[str, Any]
     """The run configuration (``config.json``: rate, scenario, joints' links, motors)"""
     joint: int
     """The joint this controller drives"""
@@ -158,7 +159,7 @@ class Setup:
 
     @property
     def scenario(self) -> str:
-        return self.cfg["scenario"]
+        return str(self.cfg["scenario"])
 
     def gain(self, name: str) -> float:
         return self.gains[name]
@@ -174,12 +175,12 @@ def _interrupted(e: Exception) -> bool:
     return type(e).__name__ == "InterruptSignal" or str(e) == "InterruptSignal"
 
 
-def _on_term(_sig, _frame):
+def _on_term(_sig: Optional[int], _frame: Optional[FrameType]) -> None:
     global _stop
     _stop = True
 
 
-def _die_with_parent():
+def _die_with_parent() -> None:
     """SIGTERM when the supervisor dies (``prctl(PR_SET_PDEATHSIG)``), as the Rust
     processes do; then checks the parent did not die already."""
     try:
@@ -194,9 +195,12 @@ def _die_with_parent():
 class _Io:
     """The controller's ports (``controller::process::Io``)."""
 
-    def __init__(self, iox2, run_id: str, tag: str, shadow: bool):
+    def __init__(self, iox2: Any, run_id: str, tag: str, shadow: bool) -> None:
         iox2.set_log_level(iox2.LogLevel.Error)
-        name = lambda leaf: iox2.ServiceName.new(f"edrm/{run_id}/{leaf}")  # noqa: E731
+
+        def name(leaf: str) -> Any:
+            return iox2.ServiceName.new(f"edrm/{run_id}/{leaf}")
+
         self.node = (
             iox2.NodeBuilder.new()
             .name(iox2.NodeName.new(f"edrm/{run_id}/controller-{tag}"))
@@ -353,7 +357,7 @@ class _Loop:
         return newest
 
 
-def _parse(argv):
+def _parse(argv: Optional[List[str]]) -> argparse.Namespace:
     p = argparse.ArgumentParser(
         description="A controller process of the edrm stack (started by `supervisor run` / `swap --exec`)"
     )
@@ -373,7 +377,7 @@ def _parse(argv):
     return p.parse_args(argv)
 
 
-def run(about: Description, build: Callable[[Setup], Law], argv=None) -> int:
+def run(about: Description, build: Callable[[Setup], Law], argv: Optional[List[str]] = None) -> int:
     """Runs a controller process for the law ``build`` makes; returns the exit status
     (``sys.exit(edrm.run(...))``)."""
     a = _parse(sys.argv[1:] if argv is None else argv)
@@ -394,7 +398,7 @@ def run(about: Description, build: Callable[[Setup], Law], argv=None) -> int:
     return 0 if counters["saw_final"] else 3
 
 
-def _report(config: Optional[str], instance: int, who: str, shadow: bool, counters: dict) -> None:
+def _report(config: Optional[str], instance: int, who: str, shadow: bool, counters: Dict[str, Any]) -> None:
     """Writes ``controller.ID.json`` beside the configuration and says the summary line
     (``sdk::report``)."""
     if config:
@@ -417,12 +421,15 @@ def _report(config: Optional[str], instance: int, who: str, shadow: bool, counte
     )
 
 
-def _load(config: str) -> dict:
+def _load(config: str) -> Dict[str, Any]:
     with open(config) as f:
-        return json.load(f)
+        cfg = json.load(f)
+    if not isinstance(cfg, dict):
+        raise ValueError(f"{config}: not a run configuration (a JSON object)")
+    return cfg
 
 
-def _setup(cfg: dict, joint: int, about: Description, gains: Optional[str]) -> Setup:
+def _setup(cfg: Dict[str, Any], joint: int, about: Description, gains: Optional[str]) -> Setup:
     """The setup of ``about``'s law on ``joint``: its described defaults, the
     configuration's gains for this law over them, ``gains`` over those."""
     joints = cfg["joints"]
@@ -432,9 +439,9 @@ def _setup(cfg: dict, joint: int, about: Description, gains: Optional[str]) -> S
     return Setup(cfg, joint, about.gains_with(gains or "", configured))
 
 
-def _iceoryx2():
+def _iceoryx2() -> Any:
     try:
-        import iceoryx2 as iox2
+        import iceoryx2 as iox2  # type: ignore[import-untyped]
     except ImportError as e:
         raise RuntimeError(
             f"{e}: this Python ({sys.executable}) lacks the iceoryx2 wheel; install the SDK into it "
@@ -443,7 +450,7 @@ def _iceoryx2():
     return iox2
 
 
-def _start(a, about: Description, build: Callable[[Setup], Law]) -> dict:
+def _start(a: argparse.Namespace, about: Description, build: Callable[[Setup], Law]) -> Dict[str, Any]:
     if a.law is not None and a.law != about.name:
         raise ValueError(f"started for law {a.law!r}, but this controller runs law {about.name!r}")
     if not a.config:
@@ -459,7 +466,7 @@ def _start(a, about: Description, build: Callable[[Setup], Law]) -> dict:
     return lp.counters
 
 
-def _run_loop(io: "_Io", lp: "_Loop", cfg: dict, from_seq: int) -> None:
+def _run_loop(io: "_Io", lp: "_Loop", cfg: Dict[str, Any], from_seq: int) -> None:
     """Answers states from ``from_seq`` on until the final one, a stop, or (a spare's
     life) a retirement (``process::run_open``)."""
     global _retire
@@ -502,7 +509,7 @@ MAX_ASSIGNMENT_BYTES = 1024
 _retire = False
 
 
-def _on_retire(_sig, _frame):
+def _on_retire(_sig: int, _frame: Optional[FrameType]) -> None:
     global _retire
     _retire = True
 
@@ -536,7 +543,7 @@ def _drain(io: "_Io") -> None:
             pass
 
 
-def _assignment(io: "_Io") -> Optional[dict]:
+def _assignment(io: "_Io") -> Optional[Dict[str, Any]]:
     """The supervisor's next assignment on standard input (``spare::wait_for_assignment``):
     ``None`` at end of input or on a stop. Meanwhile the ports' queues are kept short
     (``DRAIN_EVERY_S``)."""
@@ -563,7 +570,7 @@ def _assignment(io: "_Io") -> Optional[dict]:
     return None
 
 
-def _spare(a, about: Description, build: Callable[[Setup], Law]) -> int:
+def _spare(a: argparse.Namespace, about: Description, build: Callable[[Setup], Law]) -> int:
     """A warm spare's lives (``sdk::spare``): ports open and the law run once, then for
     each life: ready, assigned, a shadow like any other until the run ends or it is
     retired (SIGUSR1: its counters written, ready again)."""

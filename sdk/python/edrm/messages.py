@@ -104,7 +104,7 @@ class Roster(ctypes.Structure):
 
     def active_for(self, seq: int, joint: int) -> int:
         """The instance in charge of ``joint`` for state ``seq``."""
-        return self.active[joint] if seq >= self.from_seq else self.prev_active[joint]
+        return int(self.active[joint] if seq >= self.from_seq else self.prev_active[joint])
 
 
 #: Every mirrored message, for the layout test.

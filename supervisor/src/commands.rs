@@ -199,7 +199,7 @@ fn closing_line(cfg: &ValidConfig, o: &crate::stack::finish::StackOutcome, out: 
         .map(|end| format!(", ending on {end} after {} swap(s)", c.roles.swaps.len()))
         .unwrap_or_default();
     ipc_types::tell!(
-        "{word}: {} {} {:?} run {}{ended_on}: {} periods; deadline misses {} ({:.4}%); bad periods {} (held at the forward deadline {}, unknown {}, watchdog {}; longest run {}); rejected commands {}; lost states {}; {}; {}; wrote {}",
+        "{word}: {} {} {:?} run {}{ended_on}: {} periods; deadline misses {} ({:.4}%); bad periods {} (held at the forward deadline {}, unknown {}, watchdog {}; {}); {}; lost states {}; {}; {}; wrote {}",
         cfg.laws_name(),
         cfg.scenario.name(),
         cfg.mode,
@@ -211,8 +211,11 @@ fn closing_line(cfg: &ValidConfig, o: &crate::stack::finish::StackOutcome, out: 
         c.bad_periods.held,
         c.bad_periods.lost,
         c.bad_periods.watchdog,
-        c.bad_periods.bursts.longest,
-        c.rejected_commands,
+        crate::stack::finish::longest_run_words(
+            c.bad_periods.bursts.longest,
+            cfg.miss_limit_periods()
+        ),
+        crate::stack::finish::rejected_words(c.rejected_commands, &c.gate.rejected_stale),
         c.lost_states,
         m.summary(),
         ipc_types::os::rt::scheduler_words(cfg),

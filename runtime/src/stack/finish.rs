@@ -65,6 +65,32 @@ pub fn laws_at_end(cfg: &ValidConfig, swaps: &[super::roles::SwapRecord]) -> Opt
     (end != cfg.laws_name()).then_some(end)
 }
 
+/// The closing line's rejected commands, with the late ones named as late: a command
+/// that answers an earlier state (`gate.rejected_stale`) is a controller that fell
+/// behind, not a fault of the command (issue 41: "rejected commands 7" of a healthy run
+/// were 7 such).
+pub fn rejected_words(total: u64, stale: &[u64]) -> String {
+    let late: u64 = stale.iter().sum();
+    match late {
+        0 => format!("rejected commands {total}"),
+        n if n == total => {
+            format!("rejected commands {total} (all late: answers to earlier periods)")
+        }
+        n => format!("rejected commands {total} ({n} late: answers to earlier periods)"),
+    }
+}
+
+/// The closing line's longest run of bad periods, with the watchdog's limit when the
+/// run came within half of it (the plant applies 0 V after `watchdog` periods without
+/// a command).
+pub fn longest_run_words(longest: u64, watchdog: u32) -> String {
+    if longest > 0 && 2 * longest >= u64::from(watchdog) {
+        format!("longest run {longest}, of the {watchdog} the watchdog allows")
+    } else {
+        format!("longest run {longest}")
+    }
+}
+
 /// The counters of a multi-process run (`counters.json`).
 #[derive(Debug, Clone, Serialize)]
 pub struct RunCounters {
@@ -615,6 +641,30 @@ mod tests {
             vetted_ms: 0.0,
             old_gone_ms: None,
         }
+    }
+
+    #[test]
+    fn late_commands_and_a_burst_near_the_watchdog_are_said() {
+        assert_eq!(rejected_words(0, &[0, 0]), "rejected commands 0");
+        assert_eq!(rejected_words(4, &[0, 0]), "rejected commands 4");
+        assert_eq!(
+            rejected_words(7, &[3, 4]),
+            "rejected commands 7 (all late: answers to earlier periods)"
+        );
+        assert_eq!(
+            rejected_words(9, &[2, 0]),
+            "rejected commands 9 (2 late: answers to earlier periods)"
+        );
+        assert_eq!(longest_run_words(0, 20), "longest run 0");
+        assert_eq!(longest_run_words(9, 20), "longest run 9");
+        assert_eq!(
+            longest_run_words(10, 20),
+            "longest run 10, of the 20 the watchdog allows"
+        );
+        assert_eq!(
+            longest_run_words(17, 20),
+            "longest run 17, of the 20 the watchdog allows"
+        );
     }
 
     #[test]

@@ -821,13 +821,21 @@ impl Children {
                 }
             }
         }
-        for (info, _) in &self.procs {
-            // Whatever is left in their groups.
-            signal_group(info.pid, libc::SIGKILL);
+        // Whatever they left running: first in their cgroups (killed and counted there,
+        // `killed_leftovers`), then in their process groups (a run without cgroups).
+        // In that order: a process group's SIGKILL first made the count a race with the
+        // killed process's exit (a hog throttled by its quota could not exit until the
+        // next quota period and was counted; one that could, was not).
+        let names: Vec<String> = self
+            .procs
+            .iter()
+            .map(|(i, _)| i.spawned_as.clone())
+            .collect();
+        for name in &names {
+            self.uncontain(name);
         }
-        let names: Vec<String> = self.procs.drain(..).map(|(i, _)| i.spawned_as).collect();
-        for name in names {
-            self.uncontain(&name);
+        for (info, _) in self.procs.drain(..) {
+            signal_group(info.pid, libc::SIGKILL);
         }
         self.collect_started_spares(true);
         self.orphans_killed += kill_orphans_now(&self.adopted);

@@ -385,13 +385,26 @@ pub fn status_table(v: &serde_json::Value) -> String {
         field(&v["periods"]),
         field(&v["uptime_s"]),
     );
+    // The process and law columns as wide as their longest entry (an external law's
+    // name, a recycled spare's name, run past the fixed widths and shifted the rest).
+    let controllers = v["controllers"]
+        .as_array()
+        .map(Vec::as_slice)
+        .unwrap_or_default();
+    let width = |key: &str, min: usize| {
+        controllers
+            .iter()
+            .map(|c| field(&c[key]).chars().count())
+            .fold(min, usize::max)
+    };
+    let (pw, lw) = (width("name", 22), width("law", 7));
     let _ = writeln!(
         s,
-        "{:<6} {:<22} {:<7} {:<8} {:>8} {:>9} {:>10} {:>8}",
+        "{:<6} {:<pw$} {:<lw$} {:<8} {:>8} {:>9} {:>10} {:>8}",
         "joint", "process", "law", "role", "pid", "uptime s", "answers", "late"
     );
     let per_joint = |key: &str, j: u64| field(&v[key][j as usize]);
-    for c in v["controllers"].as_array().into_iter().flatten() {
+    for c in controllers {
         let j = c["joint"].as_u64().unwrap_or(0);
         // The joint's answers are the controller in charge's; a shadow's are not counted.
         let of_active = |key: &str| {
@@ -403,7 +416,7 @@ pub fn status_table(v: &serde_json::Value) -> String {
         };
         let _ = writeln!(
             s,
-            "{:<6} {:<22} {:<7} {:<8} {:>8} {:>9} {:>10} {:>8}",
+            "{:<6} {:<pw$} {:<lw$} {:<8} {:>8} {:>9} {:>10} {:>8}",
             j,
             field(&c["name"]),
             field(&c["law"]),
@@ -613,6 +626,27 @@ mod tests {
             lines[7].contains("joint 1 to pbvc2 at state 3300, 13.1 ms after the request (a warm spare: first answer 1.2 ms, vetted 11.0 ms, old one out of the loop 40.2 ms)"),
             "{t}"
         );
+    }
+
+    #[test]
+    fn the_status_columns_widen_to_a_long_law_or_process_name() {
+        let v = serde_json::json!({
+            "run_id": "demo", "mode": "realtime", "laws": "pid-bemf+pbvc1", "rate_hz": 1000,
+            "joints": 2, "state": 10, "periods": 100, "uptime_s": 1.0,
+            "answers": [10, 10], "late_answers": [0, 0],
+            "controllers": [
+                {"joint": 0, "name": "controller-0.r5", "law": "pid-bemf-with-feedforward", "role": "active", "pid": 7, "uptime_s": 0.5},
+                {"joint": 1, "name": "controller-1.standby-recycled-spare-24", "law": "pbvc1", "role": "standby", "pid": 8, "uptime_s": 0.9},
+            ],
+        });
+        let t = status_table(&v);
+        let lines: Vec<&str> = t.lines().collect();
+        // Header and both rows: the role column starts at the same place.
+        let at = |l: &str, w: &str| l.find(w).unwrap();
+        let role = at(lines[1], "role");
+        assert_eq!(at(lines[2], "active"), role, "{t}");
+        assert_eq!(at(lines[3], " standby ") + 1, role, "{t}");
+        assert_eq!(at(lines[1], "law"), at(lines[2], "pid-bemf"), "{t}");
     }
 
     #[test]

@@ -10,14 +10,11 @@ Run from the repository root after ``cargo test --workspace``, with the venv's p
 on PATH."""
 
 import os
-import subprocess
 import tempfile
-import time
 import unittest
 
-ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..", ".."))
-BIN = os.environ.get("EDRM_BIN_DIR", os.path.join(ROOT, "target", "debug"))
-SUPERVISOR = os.path.join(BIN, "supervisor")
+from stackrun import ROOT, start_realtime, supervisor
+
 PBVC1_PY = os.path.join(ROOT, "examples", "python", "pbvc1.py")
 
 
@@ -26,32 +23,13 @@ class Prepare(unittest.TestCase):
         d = tempfile.mkdtemp(prefix="edrm-py-prepare-")
         out_dir = os.path.join(d, "run")
         run_id = f"py{os.getpid() % 100000}prep"
-        run = subprocess.Popen(
-            [SUPERVISOR, "run", "--run-id", run_id, "--duration", "8", "--out", out_dir, "--quiet"],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
+        run = start_realtime(run_id, out_dir, 8)
         try:
-            deadline = time.monotonic() + 30
-            while subprocess.run([SUPERVISOR, "status", "--run-id", run_id], capture_output=True).returncode != 0:
-                self.assertLess(time.monotonic(), deadline, "the stack did not come up")
-                time.sleep(0.1)
-            prep = subprocess.run(
-                [SUPERVISOR, "swap", "--run-id", run_id, "--exec", PBVC1_PY, "--prepare", "2"],
-                capture_output=True,
-                text=True,
-                timeout=60,
-            )
+            prep = supervisor("swap", "--run-id", run_id, "--exec", PBVC1_PY, "--prepare", "2")
             self.assertEqual(prep.returncode, 0, prep.stderr)
             self.assertIn(f"2 warm spares of {PBVC1_PY} (law pbvc1) ready", prep.stdout)
             for joint in ("0", "1"):
-                swap = subprocess.run(
-                    [SUPERVISOR, "swap", "--run-id", run_id, "--joint", joint, "--exec", PBVC1_PY],
-                    capture_output=True,
-                    text=True,
-                    timeout=60,
-                )
+                swap = supervisor("swap", "--run-id", run_id, "--joint", joint, "--exec", PBVC1_PY)
                 self.assertEqual(swap.returncode, 0, swap.stderr)
                 self.assertIn("(a warm spare", swap.stdout)
         finally:

@@ -6,14 +6,10 @@ Run from the repository root after ``cargo test --workspace`` (or ``cargo build
 python3`` must find ``edrm``)."""
 
 import os
-import subprocess
 import tempfile
-import time
 import unittest
 
-ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..", ".."))
-BIN = os.environ.get("EDRM_BIN_DIR", os.path.join(ROOT, "target", "debug"))
-SUPERVISOR = os.path.join(BIN, "supervisor")
+from stackrun import ROOT, start_realtime, supervisor
 
 
 def readme_python_block() -> str:
@@ -23,33 +19,24 @@ def readme_python_block() -> str:
     return text.split("```python\n", 1)[1].split("```", 1)[0]
 
 
+def readme_law(d: str) -> str:
+    """The README's Python law written into ``d`` as an executable ``p.py``."""
+    law = os.path.join(d, "p.py")
+    with open(law, "w") as f:
+        f.write(readme_python_block())
+    os.chmod(law, 0o755)
+    return law
+
+
 class Readme(unittest.TestCase):
     def test_the_readmes_python_law_swaps_into_a_running_stack_as_written(self):
         d = tempfile.mkdtemp(prefix="edrm-py-readme-")
-        law = os.path.join(d, "p.py")
-        with open(law, "w") as f:
-            f.write(readme_python_block())
-        os.chmod(law, 0o755)
+        law = readme_law(d)
         run_id = f"py{os.getpid() % 100000}readme"
-        run = subprocess.Popen(
-            [SUPERVISOR, "run", "--run-id", run_id, "--duration", "8", "--out", os.path.join(d, "run"), "--quiet"],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
+        run = start_realtime(run_id, os.path.join(d, "run"), 8)
         try:
-            # The stack answers `status` once its loop runs (exit 2 while it starts).
-            deadline = time.monotonic() + 30
-            while subprocess.run([SUPERVISOR, "status", "--run-id", run_id], capture_output=True).returncode != 0:
-                self.assertLess(time.monotonic(), deadline, "the stack did not come up")
-                time.sleep(0.1)
             # The README's command: `$S swap --run-id demo --joint 1 --exec ./p.py --gains kp=250`.
-            swap = subprocess.run(
-                [SUPERVISOR, "swap", "--run-id", run_id, "--joint", "1", "--exec", law, "--gains", "kp=250"],
-                capture_output=True,
-                text=True,
-                timeout=60,
-            )
+            swap = supervisor("swap", "--run-id", run_id, "--joint", "1", "--exec", law, "--gains", "kp=250")
             self.assertEqual(swap.returncode, 0, swap.stderr)
             self.assertIn("(p-bias) in charge", swap.stdout)
         finally:
@@ -59,15 +46,10 @@ class Readme(unittest.TestCase):
     def test_the_readmes_python_law_runs_from_the_start_with_only_its_executable_set(self):
         # `joints[0].exec` alone: the joint's law comes from the executable's --describe.
         d = tempfile.mkdtemp(prefix="edrm-py-readme-exec-")
-        law = os.path.join(d, "p.py")
-        with open(law, "w") as f:
-            f.write(readme_python_block())
-        os.chmod(law, 0o755)
-        run = subprocess.run(
-            [SUPERVISOR, "run", "--mode", "lockstep", "--duration", "1", "--rms-from", "0",
-             "--out", os.path.join(d, "run"), "--set", f'joints[0].exec="{law}"'],
-            capture_output=True,
-            text=True,
+        law = readme_law(d)
+        run = supervisor(
+            "run", "--mode", "lockstep", "--duration", "1", "--rms-from", "0",
+            "--out", os.path.join(d, "run"), "--set", f'joints[0].exec="{law}"',
             timeout=120,
         )
         self.assertEqual(run.returncode, 0, run.stderr[-2000:])

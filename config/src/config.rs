@@ -688,6 +688,18 @@ fn positive(field: &str, v: f64) -> Result<(), ConfigError> {
     }
 }
 
+/// The name of a run's laws from each joint's, in joint order: each law once, joined
+/// by `+` (`pbvc1`, `pbvc1+pbvc2`).
+pub fn laws_name_of<'a>(laws: impl IntoIterator<Item = &'a str>) -> String {
+    let mut names: Vec<&str> = Vec::new();
+    for l in laws {
+        if !names.contains(&l) {
+            names.push(l);
+        }
+    }
+    names.join("+")
+}
+
 impl RunConfig {
     /// The paper's experiment for a scenario and law: Tables 1–3/5, 1 kHz, 15 s, no
     /// disturbance, ±40 V, lockstep clock.
@@ -753,13 +765,7 @@ impl RunConfig {
 
     /// A name for the laws of the run: `pbvc1`, or `pbvc1+pbvc2` when joints differ.
     pub fn laws_name(&self) -> String {
-        let mut names: Vec<&str> = Vec::new();
-        for jc in &self.joints {
-            if !names.contains(&jc.law.name()) {
-                names.push(jc.law.name());
-            }
-        }
-        names.join("+")
+        laws_name_of(self.joints.iter().map(|jc| jc.law.name()))
     }
 
     /// Control period [s].

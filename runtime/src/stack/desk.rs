@@ -241,35 +241,27 @@ impl Describing {
     fn start(held: Held, ask: SwapAsk) -> Describing {
         let (tx, answer) = std::sync::mpsc::sync_channel(1);
         let exe = std::path::PathBuf::from(&ask.exe);
-        let spawned = std::thread::Builder::new()
+        // A thread that cannot start drops `tx`: [`Self::outcome`] says so.
+        let _ = std::thread::Builder::new()
             .name("desk-describe".into())
             .spawn(move || {
                 ipc_types::os::alloc::uncounted_thread();
                 let _ = tx.send(controller::sdk::describe(&exe).map(|(law, d)| (law, d.spares)));
             });
-        if let Err(e) = spawned {
-            let (tx, rx) = std::sync::mpsc::sync_channel(1);
-            let _ = tx.send(Err(anyhow::anyhow!(
-                "could not ask it for its description: {e}"
-            )));
-            return Describing {
-                held,
-                ask,
-                answer: rx,
-            };
-        }
         Describing { held, ask, answer }
     }
 
     /// The ask for the loop once the executable said it runs the asked law and can be a
     /// warm spare, or why not; none while it is asked.
-    fn outcome(&mut self) -> Option<Result<SwapAsk, String>> {
+    fn outcome(&self) -> Option<Result<SwapAsk, String>> {
         use std::sync::mpsc::TryRecvError;
         let exe = &self.ask.exe;
         let got = match self.answer.try_recv() {
             Err(TryRecvError::Empty) => return None,
             Err(TryRecvError::Disconnected) => {
-                return Some(Err(format!("{exe}: asking it for its description failed")))
+                return Some(Err(format!(
+                    "{exe}: asking it for its description failed (the desk's thread for it did not start, or ended without an answer)"
+                )))
             }
             Ok(got) => got,
         };

@@ -55,13 +55,7 @@ pub fn laws_at_end(cfg: &ValidConfig, swaps: &[super::roles::SwapRecord]) -> Opt
             *l = s.to_law.name();
         }
     }
-    let mut names: Vec<&str> = Vec::new();
-    for l in laws {
-        if !names.contains(&l) {
-            names.push(l);
-        }
-    }
-    let end = names.join("+");
+    let end = ipc_types::config::laws_name_of(laws);
     (end != cfg.laws_name()).then_some(end)
 }
 

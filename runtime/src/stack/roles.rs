@@ -862,12 +862,6 @@ impl Roles {
             .count()
     }
 
-    /// How many spares of `exe` the run keeps now (fewer than asked once they could not
-    /// start).
-    pub fn spares_wanted_of(&self, exe: &std::path::Path) -> usize {
-        self.wanted_of(Some(exe))
-    }
-
     /// The spares of `exe` (none: the stack's own controller), ready or starting.
     fn count_of(&self, exe: Option<&std::path::Path>) -> usize {
         self.spares
@@ -881,8 +875,9 @@ impl Roles {
         self.pools.iter().find(|p| p.exe.as_deref() == exe)
     }
 
-    /// How many spares of `exe` the run keeps.
-    fn wanted_of(&self, exe: Option<&std::path::Path>) -> usize {
+    /// How many spares of `exe` (none: the stack's own controller) the run keeps now
+    /// (fewer than asked once they could not start).
+    pub fn wanted_of(&self, exe: Option<&std::path::Path>) -> usize {
         self.pool(exe).map_or(0, |p| p.wanted)
     }
 

@@ -466,13 +466,9 @@ impl Loop<'_> {
         });
     }
 
-    /// The answer to pending prepare `k`, once there is one.
-    fn prepare_outcome(&self, k: usize) -> Option<(bool, String)> {
-        let p = &self.pending_prepares[k];
-        let (ready, wanted) = (
-            self.roles.ready_spares_of(&p.exe),
-            self.roles.spares_wanted_of(&p.exe),
-        );
+    /// The answer to prepare `p`, once there is one.
+    fn prepare_outcome(roles: &super::roles::Roles, p: &PendingPrepare) -> Option<(bool, String)> {
+        let (ready, wanted) = (roles.ready_spares_of(&p.exe), roles.wanted_of(Some(&p.exe)));
         let exe = p.exe.display();
         if ready >= p.count {
             Some((true, format!(
@@ -497,16 +493,15 @@ impl Loop<'_> {
 
     /// Answers the swaps and prepares that finished, failed or took too long.
     fn answer_finished_swaps(&mut self) {
-        let mut k = 0;
-        while k < self.pending_prepares.len() {
-            match self.prepare_outcome(k) {
+        let (roles, desk) = (&self.roles, &mut self.desk);
+        self.pending_prepares
+            .retain(|p| match Self::prepare_outcome(roles, p) {
                 Some((ok, text)) => {
-                    let p = self.pending_prepares.remove(k);
-                    self.desk.tell(Told::Answer { id: p.id, ok, text });
+                    desk.tell(Told::Answer { id: p.id, ok, text });
+                    false
                 }
-                None => k += 1,
-            }
-        }
+                None => true,
+            });
         let mut k = 0;
         while k < self.pending_control.len() {
             match self.swap_outcome(k) {

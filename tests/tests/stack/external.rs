@@ -197,6 +197,26 @@ fn an_executable_a_joint_starts_with_keeps_warm_spares_and_a_swap_to_it_takes_on
     assert_no_leftovers(&id);
 }
 
+/// `supervisor swap --joint JOINT --exec EXE` (the example) on run `id`: asserts that a
+/// warm spare of it took charge.
+fn swap_to_a_warm_spare(id: &str, joint: &str, exe: &str) {
+    let ok = supervisor(&["swap", "--run-id", id, "--joint", joint, "--exec", exe]);
+    assert_ok(&ok);
+    let said = String::from_utf8_lossy(&ok.stdout);
+    assert!(
+        said.contains("(pid-bemf) in charge from state") && said.contains("(a warm spare"),
+        "{said}"
+    );
+}
+
+/// The run's counters: one swap, from a warm spare.
+fn assert_one_swap_from_a_spare(run: &StackRun) {
+    let c = run.counters();
+    let swaps = c.get("roles.swaps").as_array().unwrap();
+    assert_eq!(swaps.len(), 1);
+    assert_eq!(swaps[0]["from_spare"], true);
+}
+
 #[test]
 fn spares_of_an_executable_prepared_into_a_running_stack_carry_its_next_swap() {
     // `swap --exec EXE --prepare N` (issue 38): warm spares of an executable the run
@@ -261,18 +281,9 @@ fn spares_of_an_executable_prepared_into_a_running_stack_carry_its_next_swap() {
             "{args:?}: {err}"
         );
     }
-    let ok = client(&["--joint", "0", "--exec", exe_s]);
-    assert_ok(&ok);
-    let said = String::from_utf8_lossy(&ok.stdout);
-    assert!(
-        said.contains("(pid-bemf) in charge from state") && said.contains("(a warm spare"),
-        "{said}"
-    );
+    swap_to_a_warm_spare(&run.id, "0", exe_s);
     let _ = interrupt(&run, child);
-    let c = run.counters();
-    let swaps = c.get("roles.swaps").as_array().unwrap();
-    assert_eq!(swaps.len(), 1);
-    assert_eq!(swaps[0]["from_spare"], true);
+    assert_one_swap_from_a_spare(&run);
     let events = std::fs::read_to_string(run.path("events.log")).unwrap();
     assert!(
         events.contains(&format!(
@@ -297,22 +308,9 @@ fn spares_of_an_executable_no_joint_starts_with_are_kept_from_the_launch() {
         .args(&["--set", &list]);
     let child = run.spawn();
     wait_running_lockstep(&run);
-    let ok = supervisor(&["swap", "--run-id", &run.id, "--joint", "1", "--exec", exe_s]);
-    assert_ok(&ok);
-    let said = String::from_utf8_lossy(&ok.stdout);
-    assert!(
-        said.contains("(pid-bemf) in charge from state") && said.contains("(a warm spare"),
-        "{said}"
-    );
+    swap_to_a_warm_spare(&run.id, "1", exe_s);
     let _ = interrupt(&run, child);
-    let swaps = run
-        .counters()
-        .get("roles.swaps")
-        .as_array()
-        .unwrap()
-        .clone();
-    assert_eq!(swaps.len(), 1);
-    assert_eq!(swaps[0]["from_spare"], true);
+    assert_one_swap_from_a_spare(&run);
     run.assert_clean(&[]);
     // One that is no SDK controller is refused before anything starts, named.
     let bad = StackRun::new("ext-spares-bad")

@@ -322,7 +322,7 @@ fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
     wait_running_lockstep(&run);
     // Rogues with made-up instance ids: with the two controllers, every one of the
     // command service's publisher slots is taken.
-    let rogues: Vec<std::process::Child> = (0..ipc_types::services::MAX_COMMAND_PUBLISHERS - 2)
+    let mut rogues: Vec<std::process::Child> = (0..ipc_types::services::MAX_COMMAND_PUBLISHERS - 2)
         .map(|i| {
             Command::new(bin("rogue"))
                 .arg(&run.id)
@@ -341,12 +341,11 @@ fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
                 .unwrap()
         })
         .collect();
-    let mut rogues = rogues;
     let pids: Vec<u32> = rogues.iter().map(|r| r.id()).collect();
     // Each rogue says when its ports are open (its first line). Not the run's
-    // events.log: its writer thread runs at nice 19 and, beside two lockstep runs of the
-    // suite at nice −10 on both cores, wrote nothing for over 60 s (the events were
-    // there after the run). Up to 60 s: alone they are all up within about a second.
+    // events.log: beside two lockstep runs of the suite (then at nice −10 on both
+    // cores) its writer wrote nothing for over 60 s (the events were there after the
+    // run). Up to 60 s: alone they are all up within about a second.
     let (tx, rx) = std::sync::mpsc::channel();
     for r in &mut rogues {
         let out = r.stdout.take().unwrap();
@@ -368,7 +367,7 @@ fn rogues_that_take_every_command_slot_are_named_and_move_nothing() {
         }
     }
     // A swap now finds no slot: it fails, naming the holders, and the old one stays.
-    // (A long timeout: the control desk, like the writer, runs at nice 19.)
+    // (A long timeout: the control desk runs at nice 19, as starved as the writer.)
     let o = supervisor(&[
         "swap",
         "--run-id",

@@ -127,11 +127,21 @@ fn ask_span(seconds: f64) -> Duration {
     Duration::from_secs_f64((seconds - ASK_FROM_S - ASK_UNTIL_END_S).max(0.0))
 }
 
+/// What each process of [`process_every`] asks.
+#[derive(Clone, Copy)]
+enum Ask {
+    /// `supervisor status`: the run's status socket
+    Socket,
+    /// `supervisor status --via-service`: the control service (an iceoryx2 node each)
+    Service,
+    /// `supervisor --version`: a process start that asks nothing
+    Nothing,
+}
+
 /// A process every [`ASK_EVERY`] from [`ASK_FROM_S`] into the run to
 /// [`ASK_UNTIL_END_S`] before its end, one after the other as a shell loop would start
-/// them: `supervisor status` (`ask`), or `supervisor --version` (a process start that
-/// asks nothing); how many succeeded (answered, for `status`).
-fn process_every(run_id: String, seconds: f64, ask: bool) -> usize {
+/// them, asking `ask`; how many succeeded (answered, for `status`).
+fn process_every(run_id: String, seconds: f64, ask: Ask) -> usize {
     ipc_types::os::rt::as_user_shell();
     let Ok(exe) = std::env::current_exe() else {
         return 0;
@@ -142,13 +152,21 @@ fn process_every(run_id: String, seconds: f64, ask: bool) -> usize {
     while Instant::now() < until {
         let t0 = Instant::now();
         let mut cmd = std::process::Command::new(&exe);
-        if ask {
-            cmd.args(["-q", "status", "--run-id", &run_id, "--json"]);
-        } else {
-            cmd.arg("--version");
-        }
+        match ask {
+            Ask::Socket => cmd.args(["-q", "status", "--run-id", &run_id, "--json"]),
+            Ask::Service => cmd.args([
+                "-q",
+                "status",
+                "--via-service",
+                "--run-id",
+                &run_id,
+                "--json",
+            ]),
+            Ask::Nothing => cmd.arg("--version"),
+        };
         let out = cmd.stderr(std::process::Stdio::null()).output();
-        if out.is_ok_and(|o| o.status.success() && (!ask || o.stdout.starts_with(b"{"))) {
+        let asks = !matches!(ask, Ask::Nothing);
+        if out.is_ok_and(|o| o.status.success() && (!asks || o.stdout.starts_with(b"{"))) {
             ok += 1;
         }
         std::thread::sleep(ASK_EVERY.saturating_sub(t0.elapsed()));
@@ -208,6 +226,7 @@ pub fn run(
         "top x20",
         "status x50",
         "status 20/s",
+        "status 20/s (service)",
         "status --every",
         "start 20/s",
     ];
@@ -246,9 +265,16 @@ pub fn run(
                 let watch = match names[v] {
                     "top x20" => Some(s.spawn(move || viewers(run_id, seconds))),
                     "status x50" => Some(s.spawn(move || status_burst(run_id, seconds))),
-                    "status 20/s" => Some(s.spawn(move || process_every(run_id, seconds, true))),
+                    "status 20/s" => {
+                        Some(s.spawn(move || process_every(run_id, seconds, Ask::Socket)))
+                    }
+                    "status 20/s (service)" => {
+                        Some(s.spawn(move || process_every(run_id, seconds, Ask::Service)))
+                    }
                     "status --every" => Some(s.spawn(move || status_every(run_id, seconds))),
-                    "start 20/s" => Some(s.spawn(move || process_every(run_id, seconds, false))),
+                    "start 20/s" => {
+                        Some(s.spawn(move || process_every(run_id, seconds, Ask::Nothing)))
+                    }
                     _ => None,
                 };
                 let o = isolated(|| run_stack(&cfg, &dir, &opts));

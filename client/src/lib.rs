@@ -170,8 +170,12 @@ impl Session {
 
     /// The supervisor's status JSON.
     pub fn status_json(&self) -> anyhow::Result<serde_json::Value> {
-        let r = self.ask(empty(ControlKind::Status), Duration::from_secs(5))?;
-        status_of(&r)
+        self.status_json_within(Duration::from_secs(5))
+    }
+
+    /// The supervisor's status JSON, waited for at most `timeout`.
+    pub fn status_json_within(&self, timeout: Duration) -> anyhow::Result<serde_json::Value> {
+        status_of(&self.ask(empty(ControlKind::Status), timeout)?)
     }
 }
 
@@ -304,7 +308,22 @@ fn swap_law(a: &SwapArgs) -> anyhow::Result<LawId> {
 
 /// The supervisor's status JSON of a stack on this machine.
 pub fn status_json(run_id: &str) -> anyhow::Result<serde_json::Value> {
-    Session::open(run_id)?.status_json()
+    status_within(run_id, Duration::from_secs(5))
+}
+
+/// The status JSON of `run_id`, waited for at most `timeout`: from the run's status
+/// socket ([`ipc_types::status_socket`]: a connect and a read, no iceoryx2 node of this
+/// process, so a watcher that starts a process per query costs the loop no more than
+/// the process's start), else from its control service.
+pub fn status_within(run_id: &str, timeout: Duration) -> anyhow::Result<serde_json::Value> {
+    use ipc_types::status_socket::{self, Answer};
+    match status_socket::ask(run_id, timeout) {
+        Some(Ok(Answer::Status(text))) => serde_json::from_str(&text)
+            .with_context(|| format!("the supervisor's status is not JSON: {text}")),
+        Some(Ok(Answer::Refused(why))) => bail!("{why}"),
+        Some(Err(why)) => bail!("the status socket of {run_id:?}: {why}"),
+        None => Session::open(run_id)?.status_json_within(timeout),
+    }
 }
 
 /// `supervisor status --every`: the status of `run_id` every `every`, from one session,
@@ -531,9 +550,7 @@ pub fn list() -> anyhow::Result<()> {
         "uptime s"
     );
     for id in ids {
-        match ask(&id, empty(ControlKind::Status), Duration::from_secs(1))
-            .and_then(|r| status_of(&r))
-        {
+        match status_within(&id, Duration::from_secs(1)) {
             Ok(v) => ipc_types::tell!(
                 "{:<34} {:<9} {:>7} {:>6} {:<12} {:>9}  {}",
                 id,

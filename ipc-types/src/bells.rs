@@ -121,8 +121,7 @@ unsafe impl Sync for Bells {}
 
 /// How this user's pages' names start.
 fn user_prefix() -> String {
-    // SAFETY: getuid cannot fail.
-    format!("{PREFIX}{}.", unsafe { libc::getuid() })
+    format!("{PREFIX}{}.", crate::os::host::uid())
 }
 
 /// The page of run `run_id` for this user.

@@ -226,8 +226,10 @@ impl PlantCommand {
 /// 1, so a controller that starts later still gets the current one). A controller whose
 /// instance id is `active[j]` for states `seq ≥ from_seq` is in charge of joint j; any
 /// other instance running for j is a shadow: it computes, is recorded, and is ignored.
+/// It also names each joint's hot standby and the run's ready warm spares, for a tool
+/// that watches the run (a change of those alone publishes it too, with a new version).
 #[derive(Debug, Clone, Copy, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
-#[type_name("edrm::Roster.v1")]
+#[type_name("edrm::Roster.v2")]
 #[repr(C)]
 pub struct Roster {
     /// Increments with every change
@@ -238,6 +240,11 @@ pub struct Roster {
     pub active: [u64; MAX_JOINTS],
     /// Active instance id per joint before `from_seq`
     pub prev_active: [u64; MAX_JOINTS],
+    /// Each joint's hot standby (`--standby`), its instance id (0 = none)
+    pub standby: [u64; MAX_JOINTS],
+    /// The instance ids of the run's warm spares ready to be assigned, first the
+    /// earliest started (0 = none; a run keeps at most [`MAX_JOINTS`])
+    pub spares: [u64; MAX_JOINTS],
 }
 
 impl Roster {
@@ -651,7 +658,7 @@ impl Plain for EventMessage {
     const NAME: &'static str = "edrm::Event.v1";
 }
 impl Plain for Roster {
-    const NAME: &'static str = "edrm::Roster.v1";
+    const NAME: &'static str = "edrm::Roster.v2";
 }
 impl Plain for JointState {
     const NAME: &'static str = "edrm::JointState.v2";
@@ -749,7 +756,7 @@ mod plain_tests {
                 + size_of::<SwapTelemetry>()
         );
         assert_eq!(size_of::<EventMessage>(), 8 + 8 + 4 + 4 + 496);
-        assert_eq!(size_of::<Roster>(), 2 * 8 + 2 * MAX_JOINTS * 8);
+        assert_eq!(size_of::<Roster>(), 2 * 8 + 4 * MAX_JOINTS * 8);
         assert_eq!(
             size_of::<JointState>(),
             8 + 8 + 4 + 4 + 4 * MAX_JOINTS * 8 + 9 * 8

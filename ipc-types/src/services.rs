@@ -109,7 +109,7 @@ impl IpcError {
 
 /// iceoryx2 warns that it runs without a config file (it uses its defaults, as we
 /// intend); keep its log to errors so the processes' logs stay ours.
-fn quiet() {
+pub(crate) fn quiet() {
     set_log_level(LogLevel::Error);
 }
 
@@ -342,8 +342,7 @@ fn root_not_ours() -> Option<String> {
     let c = std::ffi::CString::new(root.as_bytes()).ok()?;
     // SAFETY: access(2) reads a NUL-terminated path.
     let writable = unsafe { libc::access(c.as_ptr(), libc::W_OK | libc::X_OK) } == 0;
-    // SAFETY: getuid has no memory effects.
-    let uid = unsafe { libc::getuid() };
+    let uid = crate::os::host::uid();
     if writable || meta.uid() == uid {
         return None;
     }
@@ -370,12 +369,17 @@ pub struct Leftovers {
     pub nodes: Vec<String>,
     /// The run's page of bells, if it still exists
     pub bells: Option<std::path::PathBuf>,
+    /// The run's status socket, if it still exists
+    pub status_socket: Option<std::path::PathBuf>,
 }
 
 impl Leftovers {
     /// True when nothing of the run remains.
     pub fn is_empty(&self) -> bool {
-        self.services.is_empty() && self.nodes.is_empty() && self.bells.is_none()
+        self.services.is_empty()
+            && self.nodes.is_empty()
+            && self.bells.is_none()
+            && self.status_socket.is_none()
     }
 }
 
@@ -411,6 +415,7 @@ pub fn leftovers(run_id: &str) -> Result<Leftovers, IpcError> {
     })
     .map_err(|e| IpcError::new("listing iceoryx2 nodes", e))?;
     out.bells = crate::bells::leftover(run_id);
+    out.status_socket = crate::status_socket::path(run_id).filter(|p| p.exists());
     Ok(out)
 }
 

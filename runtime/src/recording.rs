@@ -137,6 +137,8 @@ fn schemas() -> [(&'static str, Value); 6] {
                 "from_seq": int("the active instances are in charge from this state"),
                 "active": {"type": "array", "items": {"type": "integer"}},
                 "prev_active": {"type": "array", "items": {"type": "integer"}},
+                "standby": {"type": "array", "items": {"type": "integer"}},
+                "spares": {"type": "array", "items": {"type": "integer"}},
             })),
         ),
         (
@@ -364,6 +366,8 @@ impl Recorder {
                 let v = json!({
                     "version": r.version, "from_seq": r.from_seq,
                     "active": &r.active[..n], "prev_active": &r.prev_active[..n],
+                    "standby": &r.standby[..n],
+                    "spares": r.spares.iter().copied().filter(|&id| id != 0).collect::<Vec<u64>>(),
                 });
                 self.put(ROSTER, ipc_types::os::clock::now_ns(), &v);
             }

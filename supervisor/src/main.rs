@@ -134,6 +134,10 @@ enum Command {
         /// `status` process a time costs a process start and a connection each
         #[arg(long, value_name = "SECONDS", conflicts_with = "zenoh", value_parser = parse_every)]
         every: Option<f64>,
+        /// (for `bench --observe`) Ask over the control service even where the run's
+        /// status socket answers, as every `status` did before the socket
+        #[arg(long, hide = true)]
+        via_service: bool,
     },
     /// List the stacks running on this machine: run id, mode, rate, joints, laws, uptime
     /// (`--zenoh`: the stacks whose zenoh bridges answer, with their hosts).
@@ -360,10 +364,14 @@ fn client(command: Command) -> anyhow::Result<()> {
             zenoh,
             client,
             json,
+            via_service,
             ..
         } => {
             let v = match (zenoh, run_id) {
                 (Some(target), _) => supervisor::commands::remote_status(&client, &target)?,
+                (None, Some(id)) if via_service => {
+                    supervisor::control::Session::open(&id)?.status_json()?
+                }
                 (None, Some(id)) => supervisor::control::status_json(&id)?,
                 (None, None) => anyhow::bail!("give --run-id ID (or --zenoh HOST/RUN)"),
             };

@@ -23,6 +23,12 @@ pub const RLIMIT_MEMLOCK: libc::__rlimit_resource_t = libc::RLIMIT_MEMLOCK;
 /// RLIMIT_AS (`ulimit -v`).
 pub const RLIMIT_AS: libc::__rlimit_resource_t = libc::RLIMIT_AS;
 
+/// This process's real user id.
+pub fn uid() -> u32 {
+    // SAFETY: getuid has no preconditions and cannot fail.
+    unsafe { libc::getuid() }
+}
+
 /// Whether this process runs as root (effective uid 0).
 pub fn is_root() -> bool {
     // SAFETY: geteuid has no memory effects.

@@ -13,11 +13,17 @@
 //! no lock): it takes the swap requests the desk read (a swap changes the loop's
 //! roles, so it is decided there), answers them when they end, and copies its counters
 //! into a [`Status`] when the desk has a `status` to answer; the desk formats it.
+//!
+//! The desk also answers `status` on the run's status socket
+//! ([`ipc_types::status_socket`]): a client that only asks costs no iceoryx2 node.
 
 use super::service::{Status, SwapAsk};
 use anyhow::Context;
 use ipc_types::messages::*;
 use ipc_types::services::{self, IpcError, MAX_CONTROL_CLIENTS};
+use ipc_types::status_socket::{self, Answer};
+use std::io::Write;
+use std::os::unix::net::{UnixListener, UnixStream};
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -37,6 +43,13 @@ const POLL: Duration = Duration::from_millis(1);
 /// Requests in flight between the desk and the loop, either way: every connected client
 /// has at most one, twice over for the answers.
 const RING: usize = 2 * MAX_CONTROL_CLIENTS;
+
+/// The most status-socket connections the desk holds for the loop's next counters; a
+/// connection past them is answered "busy".
+const MAX_HELD_SOCKETS: usize = 64;
+
+/// How long the desk waits for a status-socket client to take its answer.
+const SOCKET_WRITE: Duration = Duration::from_millis(100);
 
 /// How long the launch waits for the desk to open the control service.
 const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
@@ -149,7 +162,9 @@ impl Desk {
                     match open_server(&run_id) {
                         Ok((node, server)) => {
                             let _ = ready_tx.send(Ok(()));
-                            serve(&run_id, &shared, &server, asks_tx, told_rx);
+                            let socket = StatusSocket::open(&run_id);
+                            serve(&run_id, &shared, &server, socket.as_ref(), asks_tx, told_rx);
+                            drop(socket);
                             drop(server);
                             drop(node);
                         }
@@ -218,13 +233,79 @@ fn open_server(run_id: &str) -> anyhow::Result<(services::StackNode, Server)> {
     Ok((node, server))
 }
 
+/// The run's status socket, listened on by the desk; its file is removed with it.
+struct StatusSocket {
+    listener: UnixListener,
+    path: std::path::PathBuf,
+}
+
+impl StatusSocket {
+    /// Listens on run `run_id`'s status socket, first removing this user's sockets that
+    /// crashed supervisors left (the run's own included: the desk holds the run's
+    /// control server, so no live supervisor listens on it). None, said once on stderr,
+    /// when it cannot: `status` then goes over the control service.
+    fn open(run_id: &str) -> Option<StatusSocket> {
+        use std::os::unix::fs::PermissionsExt;
+        status_socket::remove_dead();
+        let path = status_socket::path(run_id)?;
+        let _ = std::fs::remove_file(&path);
+        let made = UnixListener::bind(&path).and_then(|l| {
+            l.set_nonblocking(true)?;
+            // Whoever may open the run's iceoryx2 files (their directory decides) may ask.
+            std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o660))?;
+            Ok(l)
+        });
+        match made {
+            Ok(listener) => Some(StatusSocket { listener, path }),
+            Err(e) => {
+                ipc_types::say!(
+                    "supervisor: no status socket at {} ({e}); `status` goes over the control service",
+                    path.display()
+                );
+                let _ = std::fs::remove_file(&path);
+                None
+            }
+        }
+    }
+}
+
+impl Drop for StatusSocket {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+/// Who asked: a client of the control service, or a connection to the status socket.
+enum Asker {
+    Client(Request),
+    Socket(UnixStream),
+}
+
+impl Asker {
+    /// Sends the answer `text` (`ok` or not).
+    fn respond(&self, ok: bool, started: Instant, text: &str) {
+        match self {
+            Asker::Client(req) => respond(req, ok, started, text),
+            Asker::Socket(s) => {
+                let a = if ok {
+                    Answer::Status(text.to_string())
+                } else {
+                    Answer::Refused(text.to_string())
+                };
+                // A client that left has nothing to tell.
+                let _ = (&*s).write_all(&status_socket::encode(&a));
+            }
+        }
+    }
+}
+
 /// A request the desk holds: a swap the loop decides, or a `status` waiting for the
 /// loop's counters.
 struct Held {
     id: u64,
     status: bool,
     started: Instant,
-    request: Request,
+    request: Asker,
 }
 
 /// A prepare whose executable is being asked for its description, on a thread of its
@@ -289,6 +370,7 @@ fn serve(
     run_id: &str,
     shared: &Shared,
     server: &iceoryx2::port::server::Server<services::Svc, ControlRequest, (), ControlResponse, ()>,
+    socket: Option<&StatusSocket>,
     mut asks: rtrb::Producer<Asked>,
     mut told: rtrb::Consumer<Told>,
 ) {
@@ -305,14 +387,19 @@ fn serve(
                 Told::Answer { id, ok, text } => {
                     if let Some(k) = held.iter().position(|h| h.id == id && !h.status) {
                         let h = held.swap_remove(k);
-                        respond(&h.request, ok, h.started, &text);
+                        h.request.respond(ok, h.started, &text);
                     }
                 }
                 Told::Status(s) => {
-                    let text = status_text(&s);
+                    // The control service's answer has a fixed size; a socket takes all.
+                    let (short, whole) = (status_text(&s), serde_json::to_string(&s));
                     held.retain(|h| {
                         if h.status {
-                            respond(&h.request, true, h.started, &text);
+                            let text = match (&h.request, &whole) {
+                                (Asker::Socket(_), Ok(whole)) => whole,
+                                _ => &short,
+                            };
+                            h.request.respond(true, h.started, text);
                         }
                         !h.status
                     });
@@ -327,8 +414,7 @@ fn serve(
             };
             let d = describing.swap_remove(k);
             match outcome {
-                Err(why) => respond(
-                    &d.held.request,
+                Err(why) => d.held.request.respond(
                     false,
                     d.held.started,
                     &format!("refused: {why}; nothing was changed"),
@@ -338,13 +424,13 @@ fn serve(
                     ask: Some(ask),
                 }) {
                     Ok(()) => held.push(d.held),
-                    Err(_) => respond(&d.held.request, false, d.held.started, BUSY),
+                    Err(_) => d.held.request.respond(false, d.held.started, BUSY),
                 },
             }
         }
         if phase == ENDED {
             for d in describing.drain(..) {
-                respond(&d.held.request, false, d.held.started, ENDED_REFUSAL);
+                d.held.request.respond(false, d.held.started, ENDED_REFUSAL);
             }
             for h in held.drain(..) {
                 let why = if h.status {
@@ -352,7 +438,7 @@ fn serve(
                 } else {
                     "the run ended before the swap completed"
                 };
-                respond(&h.request, false, h.started, why);
+                h.request.respond(false, h.started, why);
             }
         }
         // Every request that came; a failed receive is tried again at the next look.
@@ -366,10 +452,7 @@ fn serve(
                     &format!("unknown request kind {}", req.kind),
                 ),
                 (STARTING, Some(kind)) => {
-                    let starting = format!(
-                        "run {run_id} is starting ({:.1} s so far: its processes are connecting)",
-                        since.elapsed().as_secs_f64()
-                    );
+                    let starting = starting(run_id, since);
                     let text = match kind {
                         ControlKind::Swap | ControlKind::Prepare => format!(
                             "refused: {starting}; nothing was changed; ask again once it runs"
@@ -385,7 +468,7 @@ fn serve(
                         id: next_id,
                         status: true,
                         started,
-                        request: req,
+                        request: Asker::Client(req),
                     });
                 }
                 (RUNNING, Some(ControlKind::Swap)) => {
@@ -396,34 +479,33 @@ fn serve(
                             id: next_id,
                             status: false,
                             started,
-                            request: req,
+                            request: Asker::Client(req),
                         }),
                         Err(_) => respond(&req, false, started, BUSY),
                     }
                 }
                 (RUNNING, Some(ControlKind::Prepare)) => {
                     next_id += 1;
+                    let ask = SwapAsk::read(&req);
                     let h = Held {
                         id: next_id,
                         status: false,
                         started,
-                        request: req,
+                        request: Asker::Client(req),
                     };
-                    match SwapAsk::read(&h.request) {
+                    match ask {
                         Some(ask) if !ask.exe.is_empty() && describing.len() < RING => {
                             describing.push(Describing::start(h, ask))
                         }
                         Some(ask) if !ask.exe.is_empty() => {
-                            respond(&h.request, false, h.started, BUSY)
+                            h.request.respond(false, h.started, BUSY)
                         }
-                        Some(_) => respond(
-                            &h.request,
+                        Some(_) => h.request.respond(
                             false,
                             h.started,
                             "refused: --prepare needs the spares' executable (--exec); nothing was changed",
                         ),
-                        None => respond(
-                            &h.request,
+                        None => h.request.respond(
                             false,
                             h.started,
                             "refused: a text field of the request is longer than its field or not UTF-8; nothing was changed",
@@ -439,11 +521,54 @@ fn serve(
                 }
             }
         }
+        // Every connection to the status socket: a `status` each.
+        while let Some(stream) = socket.and_then(|s| s.listener.accept().ok()).map(|a| a.0) {
+            let started = Instant::now();
+            let _ = stream.set_nonblocking(false);
+            let _ = stream.set_write_timeout(Some(SOCKET_WRITE));
+            let asker = Asker::Socket(stream);
+            let sockets = held
+                .iter()
+                .filter(|h| matches!(h.request, Asker::Socket(_)))
+                .count();
+            match phase {
+                STARTING => asker.respond(
+                    false,
+                    started,
+                    &format!("{}; ask again in a moment", starting(run_id, since)),
+                ),
+                RUNNING if sockets < MAX_HELD_SOCKETS => {
+                    shared.status_wanted.store(true, Ordering::Release);
+                    next_id += 1;
+                    held.push(Held {
+                        id: next_id,
+                        status: true,
+                        started,
+                        request: asker,
+                    });
+                }
+                RUNNING => asker.respond(
+                    false,
+                    started,
+                    "the supervisor has too many status requests in progress; ask again",
+                ),
+                _ => asker.respond(false, started, ENDED_STATUS),
+            }
+        }
         std::thread::sleep(POLL);
     }
     for h in held.drain(..) {
-        respond(&h.request, false, h.started, "the supervisor is closing");
+        h.request
+            .respond(false, h.started, "the supervisor is closing");
     }
+}
+
+/// What the desk answers while run `run_id`, begun at `since`, is starting.
+fn starting(run_id: &str, since: Instant) -> String {
+    format!(
+        "run {run_id} is starting ({:.1} s so far: its processes are connecting)",
+        since.elapsed().as_secs_f64()
+    )
 }
 
 /// `status` as the answer's text: whole if it fits a response, else without the list

@@ -504,6 +504,8 @@ impl Roles {
             from_seq: 0,
             active: [0; MAX_JOINTS],
             prev_active: [0; MAX_JOINTS],
+            standby: [0; MAX_JOINTS],
+            spares: [0; MAX_JOINTS],
         };
         // The centralised law (45) is one process (one key) for every joint.
         let central =
@@ -589,6 +591,32 @@ impl Roles {
     /// The roster to publish.
     pub fn roster(&self) -> Roster {
         self.roster
+    }
+
+    /// Brings the roster's standbys and ready spares up to date; whether they changed
+    /// (a new version, for the loop to publish). Housekeeping asks it; it allocates
+    /// nothing.
+    pub fn refresh_roster(&mut self) -> bool {
+        let mut standby = [0; MAX_JOINTS];
+        for (slot, j) in standby.iter_mut().zip(&self.joints) {
+            if let Some((inst, ShadowKind::Standby)) = &j.shadow {
+                *slot = inst.id;
+            }
+        }
+        let mut spares = [0; MAX_JOINTS];
+        for (slot, s) in spares
+            .iter_mut()
+            .zip(self.spares.iter().filter(|s| s.ready))
+        {
+            *slot = s.id;
+        }
+        if standby == self.roster.standby && spares == self.roster.spares {
+            return false;
+        }
+        self.roster.standby = standby;
+        self.roster.spares = spares;
+        self.roster.version += 1;
+        true
     }
 
     /// Records an event (stderr, `events.log`, `counters.json`), the roles' own or one
@@ -2183,6 +2211,39 @@ mod tests {
             .events
             .join("\n")
             .contains("was stopped (SIGSTOP or a debugger)"));
+    }
+
+    #[test]
+    fn the_roster_names_the_standbys_and_the_ready_spares_with_a_new_version_each_change() {
+        let (mut r, mut gate, mut p) = setup(|c| {
+            c.failover.standby = true;
+            c.failover.spares = Some(2);
+        });
+        let v0 = r.roster().version;
+        assert!(!r.refresh_roster(), "nothing to add yet");
+        r.start_standbys(&mut p, &mut gate).unwrap();
+        r.start_spares(&mut p, false);
+        assert!(r.refresh_roster());
+        let roster = r.roster();
+        assert_eq!(roster.version, v0 + 1);
+        assert_eq!(&roster.standby[..2], &[3, 4]);
+        assert_eq!(roster.spares, [0; MAX_JOINTS], "not ready yet");
+        gate.open(0);
+        r.start_due_swaps(&mut p, &mut gate, 0).unwrap();
+        assert_eq!(r.spares().filter(|(_, ready)| *ready).count(), 2);
+        assert!(r.refresh_roster());
+        let ids: Vec<u64> = r
+            .roster()
+            .spares
+            .iter()
+            .copied()
+            .filter(|&id| id != 0)
+            .collect();
+        assert_eq!(ids.len(), 2, "{:?}", r.roster().spares);
+        assert!(ids.iter().all(|id| ![1, 2, 3, 4].contains(id)), "{ids:?}");
+        assert_eq!(r.roster().version, v0 + 2);
+        assert!(!r.refresh_roster(), "unchanged: no new version");
+        assert_eq!(r.roster().version, v0 + 2);
     }
 
     #[test]

@@ -364,6 +364,11 @@ impl<'a> Loop<'a> {
             return Some(Ending::Failed(e));
         }
         self.control();
+        if self.roles.refresh_roster() {
+            if let Err(e) = self.publish_roster() {
+                return Some(Ending::Failed(e));
+            }
+        }
         let shadows = match self.cfg.mode {
             ClockMode::Lockstep => self.drop_stuck_shadows(),
             ClockMode::Realtime => self.drop_silent_shadows(),

@@ -89,18 +89,21 @@ class VoltageCommand(ctypes.Structure):
 
 
 class Roster(ctypes.Structure):
-    """Who controls each joint (``edrm::Roster.v1``)."""
+    """Who controls each joint, each joint's hot standby and the run's ready warm
+    spares (``edrm::Roster.v2``; instance ids, 0 = none)."""
 
     _fields_ = [
         ("version", ctypes.c_uint64),
         ("from_seq", ctypes.c_uint64),
         ("active", _U8x8),
         ("prev_active", _U8x8),
+        ("standby", _U8x8),
+        ("spares", _U8x8),
     ]
 
     @staticmethod
     def type_name() -> str:
-        return "edrm::Roster.v1"
+        return "edrm::Roster.v2"
 
     def active_for(self, seq: int, joint: int) -> int:
         """The instance in charge of ``joint`` for state ``seq``."""

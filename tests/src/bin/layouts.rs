@@ -30,7 +30,7 @@ fn main() {
             deadline_ns, wake_ns, cmd_recv_ns, publish_ns),
         "VoltageCommand": layout!(VoltageCommand, seq, instance_id, joint, law, value, law_state,
             state_publish_ns, recv_ns, compute_ns, publish_ns, tag),
-        "Roster": layout!(Roster, version, from_seq, active, prev_active),
+        "Roster": layout!(Roster, version, from_seq, active, prev_active, standby, spares),
     });
     // Tags over commands that vary every field, under keys with every byte different.
     let mut tags = Vec::new();

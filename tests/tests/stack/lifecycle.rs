@@ -172,6 +172,18 @@ fn live_swap_status_and_list_talk_to_the_running_supervisor() {
     let status: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
     assert_eq!(status["joints"], 2);
     assert_eq!(active_laws(&status), vec![(0, "pbvc2"), (1, "pbvc1")]);
+    // That status came over the run's status socket (no iceoryx2 node in the client);
+    // the control service answers the same.
+    let socket = ipc_types::status_socket::path(&id).expect("a socket path");
+    assert!(socket.exists(), "{} while the run goes", socket.display());
+    let via = supervisor(&["status", "--via-service", "--run-id", &id, "--json"]);
+    assert_ok(&via);
+    let via: serde_json::Value = serde_json::from_slice(&via.stdout).unwrap();
+    assert_eq!(
+        (&via["run_id"], &via["joints"]),
+        (&status["run_id"], &status["joints"])
+    );
+    assert_eq!(active_laws(&via), active_laws(&status));
     let out = child.wait_with_output().unwrap();
     assert!(
         out.status.success(),

@@ -443,9 +443,9 @@ pub fn node_alive(run_id: &str, role: &str) -> bool {
 
 /// For a process that outlives its supervisor's death (the plant): waits, at most
 /// `timeout`, until no other process of run `run_id` is alive, then removes the dead
-/// nodes (the supervisor's, SIGKILLed, and any other), so the run leaves nothing in
-/// shared memory once this process drops its own ports and node. Returns how many dead
-/// nodes it removed.
+/// nodes (the supervisor's, SIGKILLed, and any other) and the run's status socket if
+/// nobody listens on it, so the run leaves nothing in shared memory once this process
+/// drops its own ports and node. Returns how many dead nodes it removed.
 pub fn clean_up_after_the_dead(
     node: &StackNode,
     run_id: &str,
@@ -474,6 +474,7 @@ pub fn clean_up_after_the_dead(
         }
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
+    crate::status_socket::remove_if_dead(run_id);
     node.try_cleanup_dead_nodes().cleanups
 }
 

@@ -111,6 +111,20 @@ fn read_answer(mut stream: UnixStream, timeout: Duration) -> Result<Answer, Stri
     }
 }
 
+/// Whether nobody listens on the socket at `p` (a supervisor that was killed left it).
+fn dead(p: &std::path::Path) -> bool {
+    matches!(
+        UnixStream::connect(p),
+        Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused
+    )
+}
+
+/// Removes run `run_id`'s status socket if nobody listens on it (its supervisor was
+/// killed): what the plant, which outlives it, does before it exits. Whether it did.
+pub fn remove_if_dead(run_id: &str) -> bool {
+    path(run_id).is_some_and(|p| dead(&p) && std::fs::remove_file(&p).is_ok())
+}
+
 /// Removes this user's status sockets that nobody listens on (left by crashed
 /// supervisors); returns how many.
 pub fn remove_dead() -> usize {
@@ -129,11 +143,7 @@ pub fn remove_dead() -> usize {
         }
         let p = entry.path();
         let ours = std::fs::symlink_metadata(&p).is_ok_and(|m| m.uid() == uid);
-        let refused = matches!(
-            UnixStream::connect(&p),
-            Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused
-        );
-        if ours && refused && std::fs::remove_file(&p).is_ok() {
+        if ours && dead(&p) && std::fs::remove_file(&p).is_ok() {
             removed += 1;
         }
     }

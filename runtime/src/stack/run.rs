@@ -365,7 +365,14 @@ impl<'a> Loop<'a> {
         }
         self.control();
         if self.roles.refresh_roster() {
-            if let Err(e) = self.publish_roster() {
+            // A standby or spare that came or went is an event, not the steady state:
+            // the publish connects the roster to the newcomers' subscribers here, in
+            // housekeeping once the period's command is out, and what that allocates is
+            // counted apart.
+            let before = ipc_types::os::alloc::allocations();
+            let sent = self.send_roster(&mut 0);
+            self.event_allocations += ipc_types::os::alloc::allocations() - before;
+            if let Err(e) = sent {
                 return Some(Ending::Failed(e));
             }
         }
@@ -860,13 +867,17 @@ impl Loop<'_> {
     }
 
     fn publish_roster(&mut self) -> anyhow::Result<()> {
+        let mut loans = 0;
+        let sent = self.send_roster(&mut loans);
+        self.loan_allocations += loans;
+        sent
+    }
+
+    /// Records and sends the roster, its loan counted in `loans`.
+    fn send_roster(&mut self, loans: &mut u64) -> anyhow::Result<()> {
         self.stream.record(Entry::Roster(self.roles.roster()));
-        services::send(
-            &self.ports.roster,
-            self.roles.roster(),
-            &mut self.loan_allocations,
-        )
-        .context("publishing the roster")?;
+        services::send(&self.ports.roster, self.roles.roster(), loans)
+            .context("publishing the roster")?;
         Ok(())
     }
 

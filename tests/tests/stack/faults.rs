@@ -370,13 +370,16 @@ fn what_a_controller_started_ends_with_it_even_out_of_its_process_group() {
 
 #[test]
 fn a_cpu_quota_throttles_a_runaway_controller_and_its_cgroup_ends_with_it() {
-    // The smallest quota (1 ms per 100 ms): the hog runs into it even when the suite's
-    // load leaves it little CPU.
-    let run = StackRun::new("quota").lockstep().duration(1.0).args(&[
+    // A quota of 5 ms per 100 ms: the hog, spinning, runs into it even when the
+    // suite's load leaves it little CPU. The controller shares it, so everything it
+    // does runs at that pace: at 1 ms per 100 ms this test took 20–30 s whether the
+    // run was 1 000 periods long or 50 (its start-up is throttled too); at 5 ms, 4–5 s.
+    // 200 periods span many quota periods.
+    let run = StackRun::new("quota").lockstep().duration(0.2).args(&[
         "--inject",
         "fork-hog",
         "--controller-cpu-quota",
-        "0.01",
+        "0.05",
     ]);
     let out = run.output();
     let err = stderr(&out);

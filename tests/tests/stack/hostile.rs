@@ -263,7 +263,9 @@ fn nice_and_cpus(pid: u32) -> (i64, String) {
 
 #[test]
 fn a_realtime_candidate_that_never_answers_is_abandoned_and_frees_its_joint() {
-    let run = StackRun::new("silentrt").duration(14.0);
+    // Planned long enough for the 3-s silence and both swaps on a loaded host; ended
+    // with SIGINT once they are done.
+    let run = StackRun::new("silentrt").duration(30.0);
     let child = run.spawn();
     wait_running(&run.id);
     let t0 = Instant::now();
@@ -293,8 +295,7 @@ fn a_realtime_candidate_that_never_answers_is_abandoned_and_frees_its_joint() {
     assert_ok(&supervisor(&[
         "swap", "--run-id", &run.id, "--joint", "0", "--law", "pbvc2",
     ]));
-    let out = child.wait_with_output().unwrap();
-    assert_ok(&out);
+    interrupt(&run, child);
     assert_eq!(
         run.counters().get("roles.swaps").as_array().unwrap().len(),
         1

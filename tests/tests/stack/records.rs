@@ -46,70 +46,83 @@ fn a_supervisor_killed_at_any_period_leaves_0_v_nothing_running_and_its_records(
             .wrapping_add(1442695040888963407);
         150 + (x >> 33) % 750
     };
-    for round in 0..20 {
-        let delay_ms = next();
-        let ctx = format!("round {round}, seed {seed:#x}, kill after {delay_ms} ms");
-        let run = StackRun::new("supkill")
-            .duration(30.0)
-            .args(&["--miss-limit", "20"]);
-        let mut sup = run
-            .command()
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
-        let (dir, id) = (&run.dir, &run.id);
-        let kids = run.child_pids();
-        // The loop runs once a row is on disk.
-        let trace_path = dir.join("trace.csv");
-        assert!(
-            wait_for(Duration::from_secs(20), || std::fs::read_to_string(
-                &trace_path
-            )
-            .is_ok_and(|t| t.lines().count() >= 2)),
-            "{ctx}: the run did not start"
-        );
-        std::thread::sleep(Duration::from_millis(delay_ms));
-        signal(sup.id(), libc::SIGKILL);
-        let _ = sup.wait();
-        let killed_at = Instant::now();
-        assert!(
-            wait_for(Duration::from_secs(10), || kids.iter().all(|&p| !alive(p))),
-            "{ctx}: a child outlived the supervisor"
-        );
-        // The plant's watchdog cut the motors to 0 V after --miss-limit periods without a
-        // command (at the period it found the supervisor gone — or, when a stall of the
-        // host had tripped it just before the kill, already then), and the plant left.
-        let plant = run.plant();
-        assert!(
-            plant.get("supervisor_lost").as_bool().unwrap(),
-            "{ctx}: {plant}"
-        );
-        let gone = plant.u64("supervisor_lost_at_period");
-        assert!(
-            plant.u64("last_watchdog_trip_period") <= gone && plant.u64("fault_periods") >= 1,
-            "{ctx}: {plant}"
-        );
-        // The trace on disk: whole rows only, in order, up to shortly before the death
-        // (the supervisor's last command answered period gone − 21; the writer hands its
-        // rows to the kernel every 50 ms; 500 periods = 0.5 s of margin for a loaded host).
-        let t = whole_rows(&std::fs::read_to_string(&trace_path).unwrap(), &ctx);
-        let last_k = (t.last().copied().unwrap_or(0.0) * 1e3).round() as u64;
-        assert!(
-            last_k + 21 + 500 >= gone && last_k < gone,
-            "{ctx}: trace ends at period {last_k}, the supervisor died near {}",
-            gone - 21
-        );
-        // The counters as of the last snapshot, and the mark of an unfinished run.
-        let p = json(&dir.join("progress.json"));
-        assert!(
-            p["periods_recorded"].as_u64().unwrap() <= gone,
-            "{ctx}: {p}"
-        );
-        assert!(!dir.join("counters.json").exists(), "{ctx}");
-        assert_no_leftovers(id);
-        assert!(killed_at.elapsed() < Duration::from_secs(10));
-    }
+    let delays: Vec<u64> = (0..20).map(|_| next()).collect();
+    // Two stacks at a time, each its own run: 20 kills in half the time.
+    std::thread::scope(|s| {
+        for half in delays.chunks(10).enumerate() {
+            s.spawn(move || {
+                for (k, &delay_ms) in half.1.iter().enumerate() {
+                    kill_the_supervisor_once(half.0 * 10 + k, seed, delay_ms);
+                }
+            });
+        }
+    });
+}
+
+/// One round of [`a_supervisor_killed_at_any_period_leaves_0_v_nothing_running_and_its_records`]:
+/// a run whose supervisor is killed `delay_ms` after its first row.
+fn kill_the_supervisor_once(round: usize, seed: u64, delay_ms: u64) {
+    let ctx = format!("round {round}, seed {seed:#x}, kill after {delay_ms} ms");
+    let run = StackRun::new("supkill")
+        .duration(30.0)
+        .args(&["--miss-limit", "20"]);
+    let mut sup = run
+        .command()
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let (dir, id) = (&run.dir, &run.id);
+    let kids = run.child_pids();
+    // The loop runs once a row is on disk.
+    let trace_path = dir.join("trace.csv");
+    assert!(
+        wait_for(Duration::from_secs(20), || std::fs::read_to_string(
+            &trace_path
+        )
+        .is_ok_and(|t| t.lines().count() >= 2)),
+        "{ctx}: the run did not start"
+    );
+    std::thread::sleep(Duration::from_millis(delay_ms));
+    signal(sup.id(), libc::SIGKILL);
+    let _ = sup.wait();
+    let killed_at = Instant::now();
+    assert!(
+        wait_for(Duration::from_secs(10), || kids.iter().all(|&p| !alive(p))),
+        "{ctx}: a child outlived the supervisor"
+    );
+    // The plant's watchdog cut the motors to 0 V after --miss-limit periods without a
+    // command (at the period it found the supervisor gone — or, when a stall of the
+    // host had tripped it just before the kill, already then), and the plant left.
+    let plant = run.plant();
+    assert!(
+        plant.get("supervisor_lost").as_bool().unwrap(),
+        "{ctx}: {plant}"
+    );
+    let gone = plant.u64("supervisor_lost_at_period");
+    assert!(
+        plant.u64("last_watchdog_trip_period") <= gone && plant.u64("fault_periods") >= 1,
+        "{ctx}: {plant}"
+    );
+    // The trace on disk: whole rows only, in order, up to shortly before the death
+    // (the supervisor's last command answered period gone − 21; the writer hands its
+    // rows to the kernel every 50 ms; 500 periods = 0.5 s of margin for a loaded host).
+    let t = whole_rows(&std::fs::read_to_string(&trace_path).unwrap(), &ctx);
+    let last_k = (t.last().copied().unwrap_or(0.0) * 1e3).round() as u64;
+    assert!(
+        last_k + 21 + 500 >= gone && last_k < gone,
+        "{ctx}: trace ends at period {last_k}, the supervisor died near {}",
+        gone - 21
+    );
+    // The counters as of the last snapshot, and the mark of an unfinished run.
+    let p = json(&dir.join("progress.json"));
+    assert!(
+        p["periods_recorded"].as_u64().unwrap() <= gone,
+        "{ctx}: {p}"
+    );
+    assert!(!dir.join("counters.json").exists(), "{ctx}");
+    assert_no_leftovers(id);
+    assert!(killed_at.elapsed() < Duration::from_secs(10));
 }
 
 /// Runs the supervisor with `args`, its `--out` directory `disk` on a tmpfs of `size`

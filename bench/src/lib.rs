@@ -463,8 +463,9 @@ fn measure_floors(
     Ok((source, floors))
 }
 
-/// Every stack case: the 2-joint blocking cases against their floors in alternated
-/// rounds (`compare`), the others once; a run that fails counts as all periods missed.
+/// Every stack case: the blocking cases (any number of joints: 8 at 5 kHz is one of
+/// issue 37's bounds) against their floors in alternated rounds (`compare`), the others
+/// once; a run that fails counts as all periods missed.
 fn measure_stacks(
     args: &BenchArgs,
     cases: &[(u32, usize, WakeMode)],
@@ -476,7 +477,7 @@ fn measure_stacks(
     let mut comparisons = Vec::new();
     for (k, &(rate, joints, wake)) in cases.iter().enumerate() {
         interrupted()?;
-        if joints == 2 && wake == WakeMode::Blocking {
+        if wake == WakeMode::Blocking {
             let rounds = args
                 .rounds
                 .unwrap_or(if args.quick && rate != 1000 { 1 } else { 5 });

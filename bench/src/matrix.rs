@@ -95,9 +95,16 @@ pub(super) fn lockstep_throughput(
     let t = Instant::now();
     runtime::simulate::simulate(&cfg)?;
     let sim_s = t.elapsed().as_secs_f64();
+    // The blocking IPC floor at 1 kHz, else at the lowest rate measured.
+    let blocking = |rate| super::floors::ipc_floor_name(WakeMode::Blocking, rate);
     let one_way_p50_us = floors
         .iter()
-        .find(|f| f.name == super::floors::ipc_floor_name(WakeMode::Blocking, 1000))
+        .find(|f| f.name == blocking(1000))
+        .or_else(|| {
+            let prefix = blocking(0);
+            let prefix = prefix.split(',').next().unwrap_or_default();
+            floors.iter().find(|f| f.name.starts_with(prefix))
+        })
         .map(|f| f.summary.p50_us)
         .unwrap_or(f64::NAN);
     Ok(Throughput {

@@ -227,9 +227,12 @@ pub struct RatesHeld {
     pub stack_pooled_hz: Option<u32>,
 }
 
-/// [`RatesHeld`] of `comparisons`.
+/// [`RatesHeld`] of `comparisons`: of those with the fewest joints compared (2 by
+/// default), so that rates are compared at one load.
 pub fn rates_held(comparisons: &[compare::Comparison]) -> RatesHeld {
-    let mut cs: Vec<&compare::Comparison> = comparisons.iter().collect();
+    let fewest = comparisons.iter().map(|c| c.joints).min().unwrap_or(0);
+    let mut cs: Vec<&compare::Comparison> =
+        comparisons.iter().filter(|c| c.joints == fewest).collect();
     cs.sort_by_key(|c| c.rate_hz);
     let highest = |holds: &dyn Fn(&compare::Verdict) -> bool| {
         highest_held(cs.iter().map(|c| (c.rate_hz, holds(&c.verdict))))
@@ -512,8 +515,15 @@ fn throughput_and_swaps(s: &mut String, r: &BenchReport) {
     let t = &r.throughput;
     let _ = writeln!(
         s,
-        "\nLockstep, 2 joints, {} periods: stack {:.0} periods/s, in process {:.0} periods/s, three-hop IPC floor {:.0} periods/s",
-        t.periods, t.stack_periods_per_s, t.simulate_periods_per_s, t.three_hop_floor_periods_per_s
+        "\nLockstep, 2 joints, {} periods: stack {:.0} periods/s, in process {:.0} periods/s, three-hop IPC floor {}",
+        t.periods,
+        t.stack_periods_per_s,
+        t.simulate_periods_per_s,
+        if t.three_hop_floor_periods_per_s.is_finite() {
+            format!("{:.0} periods/s", t.three_hop_floor_periods_per_s)
+        } else {
+            "not measured (no blocking IPC floor in this invocation)".to_string()
+        }
     );
     if let Some(w) = &r.swap {
         swap_table(s, w);

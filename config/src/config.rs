@@ -50,6 +50,12 @@ pub mod defaults {
     /// paper's rate [periods]; at other rates [`watchdog_periods`] scales them to the
     /// same time
     pub const MISS_LIMIT: u32 = 20;
+    /// The deadline-miss fraction above which a realtime run ends "degraded" (exit
+    /// status 3) when `max_miss_fraction` is not set: about twice the worst pooled timer
+    /// floor `supervisor bench` measured on the development VM at 1–10 kHz (0.29 % of
+    /// periods late at 10 kHz on a noisy hour; 0.00–0.20 % at 1–2 kHz), so a run on a
+    /// sound box stays under it and one beside a CPU hog (0.96 % measured) does not
+    pub const MAX_MISS_FRACTION: f64 = 0.005;
     /// The time the watchdogs' defaults stand for [s]: at 1 kHz the 20 periods above.
     /// A count of periods alone shrinks with the rate: at 10 kHz 20 periods are 2 ms, and
     /// this kind of host stalls one process for that long at times (a healthy controller
@@ -523,8 +529,8 @@ pub struct RunConfig {
     /// ([`defaults::watchdog_periods`], [`RunConfig::miss_limit_periods`])
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub miss_limit: Option<u32>,
-    /// Realtime: a run whose deadline-miss fraction exceeds this ends "completed with
-    /// faults" (none: misses alone never fault a run)
+    /// Realtime: a run whose deadline-miss fraction exceeds this ends "degraded" (a
+    /// fault; none: [`defaults::MAX_MISS_FRACTION`], [`RunConfig::miss_bound`])
     #[serde(default)]
     pub max_miss_fraction: Option<f64>,
     /// How every process waits for messages.
@@ -972,6 +978,13 @@ impl RunConfig {
             }
         }
         out
+    }
+
+    /// The deadline-miss fraction above which the run is degraded: `max_miss_fraction`,
+    /// else [`defaults::MAX_MISS_FRACTION`].
+    pub fn miss_bound(&self) -> f64 {
+        self.max_miss_fraction
+            .unwrap_or(defaults::MAX_MISS_FRACTION)
     }
 
     /// The plant's watchdog [periods]: `miss_limit`, else 20 ms of this run's periods

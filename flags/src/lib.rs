@@ -463,9 +463,10 @@ pub struct StackArgs {
     /// Default: 20 ms of periods, at least 20 (20 at 1 kHz, 200 at 10 kHz)
     #[arg(long)]
     pub miss_limit: Option<u32>,
-    /// End the run "completed with faults" (exit status 3) if more than this fraction of
-    /// its periods missed their deadline (e.g. 0.01); without it misses alone never
-    /// fault a run (they are always counted and reported).
+    /// End the run "degraded" (a fault, exit status 3) if more than this fraction of its
+    /// periods missed their deadline (e.g. 0.01 for 1 %; 1 for never). Default 0.005:
+    /// about twice the worst timer floor `supervisor bench` measured on the development
+    /// VM at 1–10 kHz, so a sound box stays under it and a run beside a CPU hog does not.
     #[arg(long)]
     pub max_miss_fraction: Option<f64>,
     /// How every process waits for messages: `blocking` (a futex doorbell), `spin` (spin

@@ -140,7 +140,22 @@ pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<(
     if let Some(b) = &mut bridge {
         stop_bridge(b, &args.out);
     }
-    let o = result?;
+    let o = match result {
+        Ok(o) => o,
+        Err(e) => {
+            // A run that stopped early says so on stdout too, where a finished run's
+            // closing line goes (stderr has the diagnosis).
+            if e.downcast_ref::<crate::stack::run::Interrupted>().is_none() {
+                ipc_types::tell!(
+                    "failed: {} {:?} run {}: {e:#}",
+                    cfg.laws_name(),
+                    cfg.mode,
+                    cfg.run_id
+                );
+            }
+            return Err(e);
+        }
+    };
     let v = &o.counters.verdict;
     closing_line(&cfg, &o, &args.out);
     if args.plot {
@@ -190,16 +205,23 @@ fn closing_line(cfg: &ValidConfig, o: &crate::stack::finish::StackOutcome, out: 
         ipc_types::tell_raw!("{}", crate::latency::table(&o.latency.summaries()));
     }
     let v = &c.verdict;
+    // The judgement first (issue 41), then the counts.
     let word = match v.ending {
-        crate::verdict::Ending::Completed => "completed".to_string(),
-        _ => format!("COMPLETED WITH FAULTS ({})", v.faults.join("; ")),
+        crate::verdict::Ending::Completed => "healthy".to_string(),
+        _ => format!("degraded ({})", v.faults.join("; ")),
+    };
+    let bound = match cfg.mode {
+        ipc_types::config::ClockMode::Realtime => {
+            format!(", bound {}%", 100.0 * cfg.miss_bound())
+        }
+        ipc_types::config::ClockMode::Lockstep => String::new(),
     };
     // After swaps that changed a law, the laws in charge at the end too.
     let ended_on = crate::stack::finish::laws_at_end(cfg, &c.roles.swaps)
         .map(|end| format!(", ending on {end} after {} swap(s)", c.roles.swaps.len()))
         .unwrap_or_default();
     ipc_types::tell!(
-        "{word}: {} {} {:?} run {}{ended_on}: {} periods; deadline misses {} ({:.4}%); bad periods {} (held at the forward deadline {}, unknown {}, watchdog {}; {}); {}; lost states {}; {}; {}; wrote {}",
+        "{word}: {} {} {:?} run {}{ended_on}: {} periods; deadline misses {} ({:.4}%{bound}); bad periods {} (held at the forward deadline {}, unknown {}, watchdog {}; {}); {}; lost states {}; {}; {}; wrote {}",
         cfg.laws_name(),
         cfg.scenario.name(),
         cfg.mode,

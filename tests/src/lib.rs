@@ -242,7 +242,7 @@ pub fn assert_completed_with_faults(out: &Output, dir: &std::path::Path) {
         "exit {:?}\nstdout:\n{stdout}\nstderr:\n{stderr}",
         out.status
     );
-    assert!(stdout.contains("COMPLETED WITH FAULTS"), "{stdout}");
+    assert!(stdout.contains("degraded ("), "{stdout}");
     let c = json(&dir.join("counters.json"));
     assert_eq!(c["verdict"]["ending"], "completed_with_faults", "{c}");
     assert!(

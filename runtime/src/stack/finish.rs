@@ -245,7 +245,7 @@ fn verdict_of(c: &RunCounters, cfg: &ValidConfig, ending: &Ending) -> Verdict {
             lost_states: c.lost_states,
             plant_guard: (c.plant_guard_clamped, c.plant_guard_refused),
             miss_fraction: c.deadline_miss_fraction,
-            max_miss_fraction: cfg.max_miss_fraction,
+            max_miss_fraction: Some(cfg.miss_bound()),
             forged_commands: &c.gate.rejected_forged,
             controller_deaths: &rc.controller_deaths,
             liveness_failures: &rc.liveness_failures,

@@ -54,7 +54,7 @@ class Readme(unittest.TestCase):
         )
         self.assertEqual(run.returncode, 0, run.stderr[-2000:])
         self.assertIn('joints[0].law = "p-bias", the law joints[0].exec runs', run.stdout)
-        self.assertIn("completed: p-bias+pbvc1 tracking", run.stdout)
+        self.assertIn("healthy: p-bias+pbvc1 tracking", run.stdout)
 
 
 if __name__ == "__main__":

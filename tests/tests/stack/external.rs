@@ -97,7 +97,7 @@ fn an_out_of_tree_rust_controller_is_swapped_in_and_named_everywhere() {
     assert!(out.status.success(), "{}", stderr(&out));
     let said = String::from_utf8_lossy(&out.stdout);
     assert!(
-        said.contains("completed: pbvc1 tracking")
+        said.contains("healthy: pbvc1 tracking")
             && said.contains(", ending on pid-bemf+pbvc1 after 1 swap(s): "),
         "{said}"
     );
@@ -341,7 +341,7 @@ fn a_joint_given_only_an_executable_runs_the_law_it_describes() {
     let said = String::from_utf8_lossy(&out.stdout);
     assert!(
         said.contains("joints[1].law = \"pid-bemf\", the law joints[1].exec runs (its --describe), in place of pbvc1")
-            && said.contains("completed: pbvc1+pid-bemf tracking"),
+            && said.contains("healthy: pbvc1+pid-bemf tracking"),
         "{said}"
     );
     let cfg = json(&run.path("config.json"));
@@ -368,10 +368,7 @@ fn a_joint_starts_on_an_external_law_named_in_the_stack_file_and_bad_ones_are_re
     let out = run.output();
     assert_ok(&out);
     let said = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        said.contains("completed: pbvc1+pid-bemf tracking"),
-        "{said}"
-    );
+    assert!(said.contains("healthy: pbvc1+pid-bemf tracking"), "{said}");
     // Joint 1's first controller and its standby both ran the external executable, with
     // its gains: instance 2 in charge all along, instance 4 its standby.
     let active = run.controller(2);

@@ -320,7 +320,7 @@ fn stack_rows(s: &mut String, r: &BenchReport) {
     let timer = r.floors.iter().find(|f| f.name.starts_with("timer"));
     let _ = writeln!(
         s,
-        "\nStack (realtime) vs floors: hop p50 / IPC one-way p50 of the same wake mode and rate; wake-up p99 / timer p99 (the 2-joint blocking rows: miss % pooled over the rounds below, hops of their last round)"
+        "\nStack (realtime) vs floors: hop p50 / IPC one-way p50 of the same wake mode and rate; wake-up p99 / timer p99 (the blocking rows: miss % pooled over the rounds below, hops of their last round)"
     );
     let _ = writeln!(
         s,

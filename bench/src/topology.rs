@@ -207,9 +207,6 @@ fn timer_periods(cfg: &RunConfig, io: &TimerIo, start_ns: u64) -> anyhow::Result
 }
 
 fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
-    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Controller(joint)) {
-        ipc_types::alarm!("bench-topo relay {joint}: warning: {w}");
-    }
     let run = cfg.run_id.as_str();
     let node = services::node(run, &format!("topo-relay-{joint}"))?;
     let states = services::subscriber(
@@ -220,6 +217,12 @@ fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
     let publisher = services::publisher(&services::commands(&node, run)?, "topology relay")?;
     let bells = Bells::open(run)?;
     let waiter = Waiter::from_config(cfg);
+    // Real-time set-up once the ports are made, as a controller does: under SCHED_FIFO
+    // a controller may run 20 ms without blocking (`rt::RUNAWAY_RT_US`), and 8 relays
+    // making their nodes at once on one core went past it (SIGXCPU at start-up).
+    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Controller(joint)) {
+        ipc_types::alarm!("bench-topo relay {joint}: warning: {w}");
+    }
     let started = Instant::now();
     loop {
         let mut newest = None;

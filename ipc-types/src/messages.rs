@@ -604,10 +604,61 @@ pub const fn mode_from_code(c: u32) -> Option<crate::config::ClockMode> {
     }
 }
 
+/// How much an event matters, said by whoever logs it (issue 40: a program reads this,
+/// never the wording). On the wire, [`EventMessage::severity`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Default, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Severity {
+    /// What happened, as planned: a swap done, a spare ready
+    #[default]
+    Info,
+    /// Something refused or not done, the run unharmed: a swap refused, a late answer
+    Warning,
+    /// A fault: a controller died or was declared failed, the watchdog, a lost standby
+    Fault,
+    /// A process that is not the stack's acted on it
+    Security,
+}
+
+impl Severity {
+    /// Every severity, in order.
+    pub const ALL: [Severity; 4] = [
+        Severity::Info,
+        Severity::Warning,
+        Severity::Fault,
+        Severity::Security,
+    ];
+
+    /// Its code on the wire.
+    pub const fn code(self) -> u32 {
+        self as u32
+    }
+
+    /// The severity of wire code `c` (none for an unknown code).
+    pub fn from_code(c: u32) -> Option<Severity> {
+        Severity::ALL.get(c as usize).copied()
+    }
+
+    /// Its name (`info`, `warning`, `fault`, `security`), as `events.log` prints it.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Severity::Info => "info",
+            Severity::Warning => "warning",
+            Severity::Fault => "fault",
+            Severity::Security => "security",
+        }
+    }
+
+    /// A fault or a security event: what makes a run degraded.
+    pub const fn is_fault(self) -> bool {
+        matches!(self, Severity::Fault | Severity::Security)
+    }
+}
+
 /// One event of a run (a swap, a failover, a fault, …), as in `events.log`, on
 /// `edrm/<run>/events` (history [`crate::services::EVENT_HISTORY`]).
 #[derive(Debug, Clone, Copy, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
-#[type_name("edrm::Event.v1")]
+#[type_name("edrm::Event.v2")]
 #[repr(C)]
 pub struct EventMessage {
     /// Event number (from 0)
@@ -616,22 +667,30 @@ pub struct EventMessage {
     pub t_s: f64,
     /// Bytes of `text` used (UTF-8, cut at a character boundary)
     pub len: u32,
-    pub _pad: u32,
+    /// Its [`Severity`] code
+    pub severity: u32,
     pub text: [u8; 496],
 }
 
 impl EventMessage {
-    /// Event `seq` at `t_s` with `text` (cut at a character boundary if too long).
-    pub fn new(seq: u64, t_s: f64, text: &str) -> Self {
+    /// Event `seq` at `t_s` of `severity` with `text` (cut at a character boundary if
+    /// too long).
+    pub fn new(seq: u64, t_s: f64, severity: Severity, text: &str) -> Self {
         let mut m = EventMessage {
             seq,
             t_s,
             len: 0,
-            _pad: 0,
+            severity: severity.code(),
             text: [0; 496],
         };
         m.len = write_text(&mut m.text, text);
         m
+    }
+
+    /// The event's severity (an unknown code, from a newer sender, reads as a fault:
+    /// never quieter than it may be).
+    pub fn severity(&self) -> Severity {
+        Severity::from_code(self.severity).unwrap_or(Severity::Fault)
     }
 
     /// The event's text.
@@ -655,7 +714,7 @@ impl Plain for Telemetry {
     const NAME: &'static str = "edrm::Telemetry.v3";
 }
 impl Plain for EventMessage {
-    const NAME: &'static str = "edrm::Event.v1";
+    const NAME: &'static str = "edrm::Event.v2";
 }
 impl Plain for Roster {
     const NAME: &'static str = "edrm::Roster.v2";
@@ -710,7 +769,7 @@ mod plain_tests {
         assert_eq!(EventMessage::NAME, iox::<EventMessage>());
         assert_eq!(Roster::NAME, iox::<Roster>());
         assert_eq!(JointState::NAME, iox::<JointState>());
-        let mut e = EventMessage::new(3, 1.5, "x");
+        let mut e = EventMessage::new(3, 1.5, Severity::Info, "x");
         e.len = 1;
         let back: EventMessage = from_bytes(as_bytes(&e)).unwrap();
         assert_eq!((back.seq, back.t_s, back.text()), (3, 1.5, "x"));
@@ -765,12 +824,25 @@ mod plain_tests {
 
     #[test]
     fn a_message_survives_its_bytes() {
-        let e = EventMessage::new(3, 1.5, "joint 0: swap done");
+        let e = EventMessage::new(3, 1.5, Severity::Fault, "joint 0: swap done");
         let back: EventMessage = from_bytes(as_bytes(&e)).unwrap();
         assert_eq!(
-            (back.seq, back.t_s, back.text()),
-            (3, 1.5, "joint 0: swap done")
+            (back.seq, back.t_s, back.severity(), back.text()),
+            (3, 1.5, Severity::Fault, "joint 0: swap done")
         );
         assert!(from_bytes::<EventMessage>(&as_bytes(&e)[1..]).is_none());
+    }
+
+    #[test]
+    fn severities_cross_the_wire_and_an_unknown_code_reads_as_a_fault() {
+        for s in Severity::ALL {
+            assert_eq!(Severity::from_code(s.code()), Some(s));
+            assert_eq!(EventMessage::new(0, 0.0, s, "x").severity(), s);
+        }
+        let mut e = EventMessage::new(0, 0.0, Severity::Info, "x");
+        e.severity = 99;
+        assert_eq!(e.severity(), Severity::Fault);
+        assert!(Severity::Fault.is_fault() && Severity::Security.is_fault());
+        assert!(!Severity::Warning.is_fault() && !Severity::Info.is_fault());
     }
 }

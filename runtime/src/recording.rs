@@ -143,9 +143,11 @@ fn schemas() -> [(&'static str, Value); 6] {
         ),
         (
             "edrm.Event",
-            object(
-                json!({"t_s": num("since the supervisor's start [s]"), "text": text("the event")}),
-            ),
+            object(json!({
+                "t_s": num("since the supervisor's start [s]"),
+                "severity": {"enum": ["info", "warning", "fault", "security"]},
+                "text": text("the event"),
+            })),
         ),
         (
             "edrm.Telemetry",
@@ -375,8 +377,8 @@ impl Recorder {
     }
 
     /// Writes an event (`t_s` since the supervisor's start).
-    pub fn event(&mut self, t_s: f64, text: &str) {
-        let v = json!({"t_s": f(t_s), "text": text});
+    pub fn event(&mut self, t_s: f64, severity: ipc_types::messages::Severity, text: &str) {
+        let v = json!({"t_s": f(t_s), "severity": severity.name(), "text": text});
         self.put(EVENTS, ipc_types::os::clock::now_ns(), &v);
     }
 

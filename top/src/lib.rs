@@ -9,7 +9,8 @@
 
 use anyhow::{bail, Context as _};
 use ipc_types::messages::{
-    hop_name, law_name_of, mode_from_code, EventMessage, ShadowKind, Telemetry, HOP_PER_JOINT,
+    hop_name, law_name_of, mode_from_code, EventMessage, Severity, ShadowKind, Telemetry,
+    HOP_PER_JOINT,
 };
 use ipc_types::services;
 use ratatui::layout::{Constraint, Layout, Rect};
@@ -55,7 +56,7 @@ pub struct View {
     /// Per hop: the last whole second's p99 [ns], one per new window
     pub p99_history: Vec<VecDeque<u64>>,
     /// The events, oldest first
-    pub events: VecDeque<(f64, String)>,
+    pub events: VecDeque<(f64, Severity, String)>,
     /// The deadline misses of the previous snapshot (for misses per snapshot)
     pub misses_history: VecDeque<u64>,
     last_window: Option<u64>,
@@ -97,7 +98,11 @@ impl View {
             return;
         }
         self.next_event = e.seq + 1;
-        push_bounded(&mut self.events, (e.t_s, e.text().to_string()), EVENTS_KEPT);
+        push_bounded(
+            &mut self.events,
+            (e.t_s, e.severity(), e.text().to_string()),
+            EVENTS_KEPT,
+        );
     }
 }
 
@@ -366,18 +371,18 @@ fn last_swap(s: &ipc_types::messages::SwapTelemetry) -> String {
     }
 }
 
-/// The latest events that fit, faults in red.
+/// The latest events that fit: faults and security events in red, warnings in yellow.
 fn draw_events(f: &mut Frame, area: Rect, v: &View) {
     let room = area.height.saturating_sub(2) as usize;
     let lines: Vec<Line> = v
         .events
         .iter()
         .skip(v.events.len().saturating_sub(room))
-        .map(|(at, text)| {
-            let style = if text.contains("FAULT") || text.contains("SECURITY") {
-                Style::default().fg(Color::Red)
-            } else {
-                Style::default()
+        .map(|(at, severity, text)| {
+            let style = match severity {
+                Severity::Fault | Severity::Security => Style::default().fg(Color::Red),
+                Severity::Warning => Style::default().fg(Color::Yellow),
+                Severity::Info => Style::default(),
             };
             Line::styled(format!("{at:>9.3} s  {text}"), style)
         })
@@ -626,7 +631,12 @@ mod tests {
         let mut v = View::new("run-x");
         let now = Instant::now();
         v.take(snapshot(1, 4, 250_000), now);
-        v.event(&EventMessage::new(0, 2.0, "joint 1: swap done"));
+        v.event(&EventMessage::new(
+            0,
+            2.0,
+            Severity::Info,
+            "joint 1: swap done",
+        ));
         let text = frame_text(&v, 160, 44).unwrap();
         for want in [
             "run-x",

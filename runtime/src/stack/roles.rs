@@ -20,7 +20,7 @@
 use super::gate::{Gate, BUMP_WINDOW};
 use super::spec::ControllerSpec;
 use ipc_types::config::{Fallback, LawId, LawKind, RunConfig};
-use ipc_types::messages::Roster;
+use ipc_types::messages::{Roster, Severity};
 use ipc_types::MAX_JOINTS;
 use serde::Serialize;
 use std::time::Instant;
@@ -418,6 +418,9 @@ pub struct RoleCounters {
     /// an `--exec` executable)
     pub started_without_spare: u64,
     /// Every decision, in order, as logged
+    /// Events of severity fault or security (their [`Severity`], said where each is
+    /// logged; never read from the wording)
+    pub fault_events: u64,
     pub events: Vec<String>,
     /// The swaps the run asked for itself (scripted, restarts) that had not taken
     /// charge when it ended, one line each ([`Roles::unfinished_swaps`]): a fault
@@ -621,14 +624,17 @@ impl Roles {
 
     /// Records an event (stderr, `events.log`, `counters.json`), the roles' own or one
     /// the loop noticed.
-    pub(super) fn log(&mut self, msg: String) {
-        if msg.contains("FAULT") || msg.contains("SECURITY") || msg.contains("refused") {
-            ipc_types::alarm!("supervisor: {msg}");
-        } else {
+    pub(super) fn log(&mut self, severity: Severity, msg: String) {
+        if severity == Severity::Info {
             ipc_types::say!("supervisor: {msg}");
+        } else {
+            ipc_types::alarm!("supervisor: {msg}");
         }
         if let Some(sink) = &mut self.events {
-            sink.push(&msg);
+            sink.push(severity, &msg);
+        }
+        if severity.is_fault() {
+            self.counters.fault_events += 1;
         }
         self.counters.events.push(msg);
     }
@@ -767,7 +773,7 @@ impl Roles {
             .map_err(anyhow::Error::msg)
             .and_then(|line| procs.assign_spare(&slot.name, &spec, &line));
         if let Err(e) = told {
-            self.log(format!(
+            self.log(Severity::Warning, format!(
                 "spare {} could not be assigned ({e:#}); it is retired and a process started instead",
                 slot.name
             ));
@@ -797,7 +803,7 @@ impl Roles {
                 self.next_id += 1;
                 let spec = ControllerSpec::spare(id, exe.clone());
                 if let Err(e) = procs.start_spare(&spec, background) {
-                    self.log(format!(
+                    self.log(Severity::Warning, format!(
                         "warning: spare {} could not start ({e:#}); swaps start their controllers as processes",
                         spec.name
                     ));
@@ -820,10 +826,10 @@ impl Roles {
     /// Keeps no spares of `exe` (`why`, an event): before [`Self::start_spares`].
     pub fn drop_spares_of(&mut self, exe: &std::path::Path, why: &str) {
         self.pools.retain(|p| p.exe.as_deref() != Some(exe));
-        self.log(format!(
-            "warning: no warm spares of {}: {why}",
-            exe.display()
-        ));
+        self.log(
+            Severity::Warning,
+            format!("warning: no warm spares of {}: {why}", exe.display()),
+        );
     }
 
     /// Why the run cannot keep `count` warm spares of `exe` running `law`, if it cannot:
@@ -874,12 +880,15 @@ impl Roles {
                 law: Some(law.clone()),
             }),
         }
-        self.log(format!(
-            "keeping {} warm spares of {} (law {}): {why}",
-            self.wanted_of(Some(exe)),
-            exe.display(),
-            law.name()
-        ));
+        self.log(
+            Severity::Info,
+            format!(
+                "keeping {} warm spares of {} (law {}): {why}",
+                self.wanted_of(Some(exe)),
+                exe.display(),
+                law.name()
+            ),
+        );
     }
 
     /// The ready spares of `exe`.
@@ -929,7 +938,10 @@ impl Roles {
                 Ok(()) => {
                     self.next_id += 1;
                     self.counters.spares_recycled += 1;
-                    self.log(format!("{} goes back to being a spare, {name}", inst.name));
+                    self.log(
+                        Severity::Info,
+                        format!("{} goes back to being a spare, {name}", inst.name),
+                    );
                     self.spares.push(SpareSlot {
                         id,
                         name,
@@ -940,10 +952,13 @@ impl Roles {
                     });
                     return Some(self.spares.len() - 1);
                 }
-                Err(e) => self.log(format!(
-                    "{} could not go back to being a spare ({e:#}); it ends",
-                    inst.name
-                )),
+                Err(e) => self.log(
+                    Severity::Warning,
+                    format!(
+                        "{} could not go back to being a spare ({e:#}); it ends",
+                        inst.name
+                    ),
+                ),
             }
         }
         procs.terminate(&inst.name);
@@ -977,7 +992,10 @@ impl Roles {
             self.spares_paused = (seq + states, (windows * 2).min(MAX_SPARE_PAUSE_WINDOWS));
             format!("{n} were lost within {RESPAWN_WINDOW_S} s, a crash loop: the run keeps no spares until state {} ({} s; then it starts them again), swaps start their processes", seq + states, windows * RESPAWN_WINDOW_S)
         };
-        self.log(format!("FAULT: spare {name} {what} at state {seq}; {next}"));
+        self.log(
+            Severity::Fault,
+            format!("FAULT: spare {name} {what} at state {seq}; {next}"),
+        );
     }
 
     /// The warm spares: name and whether it is ready.
@@ -1059,10 +1077,13 @@ impl Roles {
                 ShadowKind::Standby => "standby",
                 ShadowKind::Replacement { .. } => "replacement",
             };
-            self.log(format!(
-                "joint {joint}: {what} {} retired for the new request",
-                old.name
-            ));
+            self.log(
+                Severity::Info,
+                format!(
+                    "joint {joint}: {what} {} retired for the new request",
+                    old.name
+                ),
+            );
             gate.retire(old.id);
             self.retire_due.push((old, None));
             self.joints[joint].switch_at = None;
@@ -1071,20 +1092,23 @@ impl Roles {
         let (inst, from_spare) =
             self.spawn(procs, gate, joint, law, REPLACEMENT_TAG, exe, gains)?;
         let id = inst.id;
-        self.log(format!(
-            "joint {joint}: {reason}: started {} ({}) as a shadow at state {seq}{}",
-            inst.name,
-            inst.law.name(),
-            if from_spare {
-                " (a warm spare)"
-            } else if exe.is_some_and(|e| self.wanted_of(Some(e)) == 0) {
-                " (a new process: no warm spare runs its executable)"
-            } else if self.wanted_of(exe) == 0 {
-                ""
-            } else {
-                " (a new process: no warm spare was ready)"
-            }
-        ));
+        self.log(
+            Severity::Info,
+            format!(
+                "joint {joint}: {reason}: started {} ({}) as a shadow at state {seq}{}",
+                inst.name,
+                inst.law.name(),
+                if from_spare {
+                    " (a warm spare)"
+                } else if exe.is_some_and(|e| self.wanted_of(Some(e)) == 0) {
+                    " (a new process: no warm spare runs its executable)"
+                } else if self.wanted_of(exe) == 0 {
+                    ""
+                } else {
+                    " (a new process: no warm spare was ready)"
+                }
+            ),
+        );
         gate.set_shadow(joint, inst.id, inst.key);
         self.joints[joint].shadow = Some((
             inst,
@@ -1156,10 +1180,10 @@ impl Roles {
             self.joints[j].lifted_of = id;
             match procs.lift_if_quiet(&name) {
                 Ok(false) => {}
-                Ok(true) => self.log(format!(
+                Ok(true) => self.log(Severity::Info, format!(
                     "joint {j}: {name} ran quieter than nice 0 in charge (a spare started while the loop ran): lifted to nice 0"
                 )),
-                Err(why) => self.log(format!(
+                Err(why) => self.log(Severity::Warning, format!(
                     "joint {j}: warning: {name} runs quieter than nice 0 in charge and could not be lifted ({why}; needs root or CAP_SYS_NICE)"
                 )),
             }
@@ -1192,15 +1216,15 @@ impl Roles {
             let name = inst.name.clone();
             let result = procs.raise(&name);
             *raised = Some(result.is_ok());
-            let msg = match result {
-                Ok(()) => format!(
+            let (severity, msg) = match result {
+                Ok(()) => (Severity::Info, format!(
                     "joint {j}: replacement {name} had not answered {WARM_PERIODS} states in a row by state {seq} ({RAISE_UNWARMED_AFTER_PERIODS} after its request): raised from the idle class to the normal one (this box leaves a shadow no idle time)"
-                ),
-                Err(e) => format!(
+                )),
+                Err(e) => (Severity::Warning, format!(
                     "joint {j}: replacement {name} had not answered {WARM_PERIODS} states in a row by state {seq}; raising it from the idle class failed: {e}"
-                ),
+                )),
             };
-            self.log(msg);
+            self.log(severity, msg);
         }
     }
 
@@ -1222,9 +1246,10 @@ impl Roles {
             if std::mem::take(&mut self.standby_due[j]) && self.joints[j].shadow.is_none() {
                 self.start_standby(procs, gate, j)?;
                 let name = self.joints[j].shadow_name();
-                self.log(format!(
-                    "joint {j}: standby {name} started again at state {seq}"
-                ));
+                self.log(
+                    Severity::Info,
+                    format!("joint {j}: standby {name} started again at state {seq}"),
+                );
             }
         }
         let mut k = self.swaps_due.len();
@@ -1404,11 +1429,14 @@ impl Roles {
         };
         gate.clear_shadow(joint);
         gate.retire(inst.id);
-        self.log(format!(
-            "joint {joint}: replacement {} ({}) refused: {why}; the controller in charge stays",
-            inst.name,
-            inst.law.name()
-        ));
+        self.log(
+            Severity::Warning,
+            format!(
+                "joint {joint}: replacement {} ({}) refused: {why}; the controller in charge stays",
+                inst.name,
+                inst.law.name()
+            ),
+        );
         self.counters.refused_swaps.push(RefusedSwap {
             joint,
             instance: inst.id,
@@ -1455,7 +1483,7 @@ impl Roles {
         } = kind
         {
             let ms = ms_since(requested_at);
-            self.log(format!(
+            self.log(Severity::Info, format!(
                 "joint {j}: {} ({}) in charge from state {seq}, {ms:.1} ms after the request ({reason}); {} retired",
                 new.name,
                 new.law.name(),
@@ -1500,7 +1528,7 @@ impl Roles {
                     .as_ref()
                     .map(|a| a.name.clone())
                     .unwrap_or_default();
-                self.log(format!("joint {j}: {who} did not answer state {seq} in time; the standby's answer was used"));
+                self.log(Severity::Warning, format!("joint {j}: {who} did not answer state {seq} in time; the standby's answer was used"));
             }
         }
     }
@@ -1541,7 +1569,7 @@ impl Roles {
                 if jr.unanswered >= OUTAGE_NOTICE_PERIODS {
                     let (name, silent) =
                         (jr.active.as_ref().map(|a| a.name.clone()), jr.unanswered);
-                    self.log(format!(
+                    self.log(Severity::Info, format!(
                         "joint {j}: {} answered again at state {seq} after {silent} periods without an answer of its own",
                         name.unwrap_or_default()
                     ));
@@ -1565,7 +1593,7 @@ impl Roles {
                 .unwrap_or_default();
             self.counters.liveness_failures[j] += 1;
             let first = killed != Some(id);
-            self.log(format!(
+            self.log(Severity::Fault, format!(
                 "joint {j}: FAULT: {name} has not answered for {limit} periods (state {seq}): declared failed{}",
                 if first { "; killing its process group" } else { "" }
             ));
@@ -1595,9 +1623,12 @@ impl Roles {
     ) -> anyhow::Result<bool> {
         if let Some(i) = self.condemned.iter().position(|c| c.0 == name) {
             let (_, j) = self.condemned.remove(i);
-            self.log(format!(
+            self.log(
+                Severity::Info,
+                format!(
                 "joint {j}: {name} exited ({status}) at state {seq}, after it was declared failed"
-            ));
+            ),
+            );
             return Ok(false);
         }
         if let Some(i) = self.retiring.iter().position(|r| r.name == name) {
@@ -1632,7 +1663,7 @@ impl Roles {
                 match kind {
                     // A replacement that gave up took the standby's place: it comes back.
                     ShadowKind::Replacement { .. } => {
-                        self.log(format!("joint {j}: shadow {} exited ({status}) at state {seq}; the joint stays with its controller", dead.name));
+                        self.log(Severity::Info, format!("joint {j}: shadow {} exited ({status}) at state {seq}; the joint stays with its controller", dead.name));
                         self.standby_again(j);
                     }
                     ShadowKind::Standby => self.standby_lost(j, &dead.name, status, seq),
@@ -1668,10 +1699,13 @@ impl Roles {
             self.joints[j].shadow = None;
             self.joints[j].active = Some(sb.clone());
             self.counters.failovers[j] += 1;
-            self.log(format!(
-                "joint {j}: {} {how} at state {seq}; standby {} is in charge",
-                dead.name, sb.name
-            ));
+            self.log(
+                Severity::Info,
+                format!(
+                    "joint {j}: {} {how} at state {seq}; standby {} is in charge",
+                    dead.name, sb.name
+                ),
+            );
             self.set_roster(j, sb.id, seq);
             let mut record = FailoverRecord {
                 joint: j,
@@ -1707,12 +1741,15 @@ impl Roles {
         if self.joints[j].silent >= self.liveness_limit() {
             // Declared failed after the hold: the fallback applies at once.
             self.joints[j].held = self.hold_periods;
-            self.log(format!(
-                "joint {j}: {} {how} at state {seq} with no standby; {} from now on",
-                dead.name, self.fallback
-            ));
+            self.log(
+                Severity::Info,
+                format!(
+                    "joint {j}: {} {how} at state {seq} with no standby; {} from now on",
+                    dead.name, self.fallback
+                ),
+            );
         } else {
-            self.log(format!(
+            self.log(Severity::Fault, format!(
                 "joint {j}: FAULT: {} {how} at state {seq} with no standby; holding its last voltage for {} periods, then {}",
                 dead.name, self.hold_periods, self.fallback
             ));
@@ -1761,7 +1798,7 @@ impl Roles {
         };
         if heard && peak >= OUTAGE_NOTICE_PERIODS {
             let name = self.joints[joint].shadow_name();
-            self.log(format!(
+            self.log(Severity::Info, format!(
                 "joint {joint}: shadow {name} answered again by state {seq} after {peak} states without an answer"
             ));
         }
@@ -1788,9 +1825,10 @@ impl Roles {
         } else {
             format!("{lost} were lost within {RESPAWN_WINDOW_S} s, a crash loop: the joint runs without a standby")
         };
-        self.log(format!(
-            "joint {j}: FAULT: standby {name} lost ({status}) at state {seq}; {next}"
-        ));
+        self.log(
+            Severity::Fault,
+            format!("joint {j}: FAULT: standby {name} lost ({status}) at state {seq}; {next}"),
+        );
     }
 
     /// Gives up a shadow that did not become ready (a replacement), or went silent (a
@@ -1810,10 +1848,13 @@ impl Roles {
                         reason,
                         why: format!("abandoned: {why}"),
                     });
-                    self.log(format!(
+                    self.log(
+                        Severity::Info,
+                        format!(
                         "joint {joint}: {} abandoned ({why}); the joint stays with its controller",
                         s.name
-                    ));
+                    ),
+                    );
                     self.standby_again(joint);
                 }
                 ShadowKind::Standby => {

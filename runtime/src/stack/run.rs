@@ -664,7 +664,7 @@ impl Loop<'_> {
     fn look_for_strangers(&mut self) {
         let seq = self.expected.saturating_sub(1);
         for s in self.strangers.scan(&self.ports.cmd_svc, seq) {
-            self.roles.log(format!(
+            self.roles.log(Severity::Security, format!(
                 "SECURITY: {} opened a {} on the run's command service at state {seq}; it is not part of this stack (its commands cannot move a joint: they fail authentication; see RELIABILITY.md for keeping other processes out)",
                 s.describe(),
                 s.ports
@@ -706,7 +706,12 @@ impl Loop<'_> {
             )
         };
         self.look_for_strangers();
-        self.roles.log(format!(
+        let severity = if why == Rejection::Forged {
+            Severity::Fault
+        } else {
+            Severity::Warning
+        };
+        self.roles.log(severity, format!(
             "joint {j}: {what}; publisher {publisher:?}; foreign processes on the command service: [{}]; refused, as every such command is (counted in {counter})",
             self.strangers.describe()
         ));

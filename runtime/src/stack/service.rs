@@ -203,7 +203,8 @@ impl Loop<'_> {
                 Some(ask) => self.start_swap(ask, id, started),
                 None => {
                     let why = "a text field of the request is longer than its field or not UTF-8";
-                    self.roles.log(format!("swap request refused: {why}"));
+                    self.roles
+                        .log(Severity::Warning, format!("swap request refused: {why}"));
                     self.desk.tell(Told::Answer {
                         id,
                         ok: false,
@@ -287,7 +288,7 @@ impl Loop<'_> {
             .collect();
         // The run is as old as its plant.
         let run_uptime = uptime("plant");
-        let faults = c.events.iter().filter(|e| e.contains("FAULT")).count();
+        let faults = c.fault_events as usize;
         Status {
             run_id: self.cfg.run_id.clone(),
             mode: self.cfg.mode,
@@ -380,10 +381,13 @@ impl Loop<'_> {
         if let Some(why) = self.refusal(&ask) {
             // Refused before anything started: an event too, for whoever audits the
             // run (the client has its answer).
-            self.roles.log(format!(
-                "joint {}: swap request refused: {why}; the current controller stays in charge",
-                ask.joint
-            ));
+            self.roles.log(
+                Severity::Warning,
+                format!(
+                    "joint {}: swap request refused: {why}; the current controller stays in charge",
+                    ask.joint
+                ),
+            );
             return refuse(&mut self.desk, &why);
         }
         let Some(law) = ask.law.clone() else {
@@ -442,10 +446,13 @@ impl Loop<'_> {
     fn start_prepare(&mut self, ask: SwapAsk, id: u64, started: Instant) {
         let count = ask.prepare.unwrap_or(0);
         if let Some(why) = self.prepare_refusal(&ask, count) {
-            self.roles.log(format!(
-                "--prepare of {} refused: {why}; nothing was changed",
-                ask.exe
-            ));
+            self.roles.log(
+                Severity::Warning,
+                format!(
+                    "--prepare of {} refused: {why}; nothing was changed",
+                    ask.exe
+                ),
+            );
             return self.desk.tell(Told::Answer {
                 id,
                 ok: false,

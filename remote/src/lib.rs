@@ -855,7 +855,7 @@ fn drain_into(
     }
     while let Ok(Some(s)) = events.try_recv() {
         if let Some(e) = from_bytes::<EventMessage>(&s.payload().to_bytes()) {
-            rec.event(e.t_s, e.text());
+            rec.event(e.t_s, e.severity(), e.text());
             counts[1] += 1;
         }
     }

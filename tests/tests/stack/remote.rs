@@ -210,7 +210,7 @@ fn a_bridged_stack_is_found_its_status_matches_and_it_outlives_its_clients_and_b
     assert!(wait_for(Duration::from_secs(5), || !alive(bridge)));
     let out = child.wait_with_output().unwrap();
     assert_ok(&out);
-    assert!(text(&out).contains("completed:"), "{}", text(&out));
+    assert!(text(&out).contains("healthy:"), "{}", text(&out));
     let c = run.counters();
     assert_eq!(c.u64("periods_recorded"), 10_000);
     assert!(

@@ -61,20 +61,33 @@ fn kinds(report: &serde_json::Value) -> Vec<(String, u64, u64, u64, Option<u64>)
         .collect()
 }
 
-/// The suite's one 60-s soak (seed 25, 40 faults a minute), run once for the tests that
-/// read it: its directory and the soak's output. The checker's test alters a copy.
-fn the_60_s_soak() -> &'static (std::path::PathBuf, Output) {
+/// The suite's one soak, run once for the tests that read it: its directory and the
+/// soak's output. The checker's test alters a copy. 30 s at 80 faults a minute (issue
+/// 39): the same 33 faults in half the time as 60 s at 40 (its 64 s were a fifth of the
+/// test command's run), every kind three times over (the kinds are dealt from a deck,
+/// each once in every 11 faults), 0.75 s apart on average instead of 1.5 s.
+fn the_soak() -> &'static (std::path::PathBuf, Output) {
     static SOAK: std::sync::OnceLock<(std::path::PathBuf, Output)> = std::sync::OnceLock::new();
     SOAK.get_or_init(|| {
-        let dir = scratch("soak60");
-        let out = soak(&dir, &["--duration", "60", "--seed", "25"]);
+        let dir = scratch("soak30");
+        let out = soak(
+            &dir,
+            &[
+                "--duration",
+                "30",
+                "--seed",
+                "25",
+                "--faults-per-minute",
+                "80",
+            ],
+        );
         (dir, out)
     })
 }
 
 #[test]
-fn a_60_s_soak_with_a_fixed_seed_holds_every_invariant() {
-    let (dir, out) = the_60_s_soak();
+fn a_soak_with_a_fixed_seed_holds_every_invariant() {
+    let (dir, out) = the_soak();
     let all = text(out);
     assert!(out.status.success(), "{all}");
     let report = json(&dir.join("soak.json"));
@@ -84,11 +97,12 @@ fn a_60_s_soak_with_a_fixed_seed_holds_every_invariant() {
     }
     let rows = kinds(&report);
     assert_eq!(rows.len(), 11);
-    // 57 s of faults at 40 a minute, gaps of ½–1½ the mean: 29 to 76 planned (the
-    // seed's plan is fixed; plan::tests checks plans); each is injected or says why
-    // not (a stop or kill of a standby finds none only while one is being replaced).
+    // Faults from 1 s to 28 s at 80 a minute, gaps of ½–1½ the 0.75-s mean: 24 to 73
+    // planned (the seed's plan is fixed: 33; plan::tests checks plans); each is
+    // injected or says why not (a stop or kill of a standby finds none only while one
+    // is being replaced).
     let planned = report["planned"].as_u64().unwrap();
-    assert!((29..=76).contains(&planned), "{all}");
+    assert!((24..=73).contains(&planned), "{all}");
     let injected: u64 = rows.iter().map(|r| r.1).sum();
     let skipped: u64 = rows.iter().map(|r| r.2).sum();
     assert_eq!(injected + skipped, planned, "{all}");
@@ -141,9 +155,9 @@ fn alter_recording(
 #[test]
 fn the_soak_check_fails_on_a_voltage_past_the_limit_an_unexplained_period_and_an_undeclared_fault()
 {
-    // The 60-s soak's directory, copied: the original stays for the other test. (This
-    // test ran a 15-s soak of its own before; the 60-s one has every kind of fault too.)
-    let (soaked, out) = the_60_s_soak();
+    // The soak's directory, copied: the original stays for the other test. (This test
+    // ran a 15-s soak of its own before; the suite's one has every kind of fault too.)
+    let (soaked, out) = the_soak();
     assert!(out.status.success(), "{}", text(out));
     let dir = scratch("soakbad");
     let copied = std::process::Command::new("cp")

@@ -127,6 +127,16 @@ pub struct SwapBench {
     pub median_timeline_ms: [f64; 4],
 }
 
+/// `v` with `decimals`, or `missing` where it is not a number (a run that failed, a
+/// ratio to a floor of 0): the tables never print NaN or inf (issue 41).
+fn cell(v: f64, decimals: usize, missing: &str) -> String {
+    if v.is_finite() {
+        format!("{v:.decimals$}")
+    } else {
+        missing.to_string()
+    }
+}
+
 /// The `q` quantile of `v` (nearest rank; NaN if empty).
 fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -434,20 +444,24 @@ fn comparison(s: &mut String, c: &compare::Comparison) {
             ));
         let _ = writeln!(
             s,
-            "{:>5} | {:>9.3} {:>9.1} {:>9.1} | {:>9.3} {:>7.2} | {:>9.3} {:>7.2} {:>6.3} {:>6} {:>8.1} {:>8.1} | {:>+10.2}",
+            "{:>5} | {:>9.3} {:>9.1} {:>9.1} | {:>9} {:>7} | {:>9} {:>7} {:>6} {:>6} {:>8} {:>8} | {:>10}",
             i + 1,
             100.0 * f,
             rd.timer.p99_us,
             rd.timer.max_us,
-            tm,
-            tx,
-            sm,
-            sx,
-            bad,
+            cell(tm, 3, "failed"),
+            cell(tx, 2, "—"),
+            cell(sm, 3, "failed"),
+            cell(sx, 2, "—"),
+            cell(bad, 3, "—"),
             b,
-            l50,
-            l99,
-            de
+            cell(l50, 1, "—"),
+            cell(l99, 1, "—"),
+            if de.is_finite() {
+                format!("{de:+.2}")
+            } else {
+                "—".to_string()
+            }
         );
     }
     pooled(s, c);

@@ -176,7 +176,12 @@ fn decimate(x: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// One curve of a panel.
+/// The dashes of a dashed curve, and the gaps between them [px].
+const DASH_PX: u32 = 7;
+const DASH_GAP_PX: u32 = 5;
+
+/// One curve of a panel: `dashed` ones (a reference, a limit, swap marks) are drawn
+/// dashed over the others.
 struct Series {
     name: String,
     points: Vec<(f64, f64)>,
@@ -241,11 +246,24 @@ where
             .y_desc(&panel.y_label)
             .draw()
             .map_err(e)?;
-        for (i, s) in panel.series.iter().enumerate() {
-            let color = Palette99::pick(i).to_rgba();
-            let style = color.stroke_width(if s.dashed { 1 } else { 2 });
-            chart
-                .draw_series(LineSeries::new(s.points.iter().copied(), style))
+        // The measured curves first, then the dashed ones (references, limits, swap
+        // marks) over them: a reference drawn under the measured curve was hidden
+        // wherever the two agreed (issue 41). Each keeps its colour by its place.
+        let solid_then_dashed = panel
+            .series
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| !s.dashed)
+            .chain(panel.series.iter().enumerate().filter(|(_, s)| s.dashed));
+        for (i, s) in solid_then_dashed {
+            let style = Palette99::pick(i).to_rgba().stroke_width(2);
+            let points = s.points.iter().copied();
+            let drawn = if s.dashed {
+                chart.draw_series(DashedLineSeries::new(points, DASH_PX, DASH_GAP_PX, style))
+            } else {
+                chart.draw_series(LineSeries::new(points, style))
+            };
+            drawn
                 .map_err(e)?
                 .label(s.name.clone())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
@@ -701,6 +719,43 @@ pub fn plot_replay(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_reference_within_a_milliradian_of_the_measurement_is_still_drawn_over_it() {
+        // Issue 41: q_d under the thick q was hidden wherever they agreed. A 15-s
+        // run whose reference and measurement differ by 1e-3 rad, drawn as the angle
+        // figure draws them; both colours must show along the run.
+        crate::fonts().unwrap();
+        let t: Vec<f64> = (0..15_000).map(|k| k as f64 * 1e-3).collect();
+        let q: Vec<f64> = t.iter().map(|t| (0.5 * t).sin()).collect();
+        let qd: Vec<f64> = q.iter().map(|q| q + 1e-3).collect();
+        let panel = Panel {
+            title: "joint 0".into(),
+            y_label: "angle [rad]".into(),
+            series: vec![
+                curve("q_d (reference)", &t, &qd, true),
+                curve("q", &t, &q, false),
+            ],
+        };
+        let (w, h) = (1000u32, 320u32);
+        let mut buf = vec![0u8; (w * h * 3) as usize];
+        draw_on(
+            BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area(),
+            "angles",
+            "t [s]",
+            std::slice::from_ref(&panel),
+        )
+        .unwrap();
+        let count = |i: usize| {
+            let c = Palette99::pick(i).to_rgba();
+            buf.chunks(3).filter(|p| p == &[c.0, c.1, c.2]).count()
+        };
+        let (reference, measured) = (count(0), count(1));
+        // The plot is about 900 px wide and the curve a little longer: each colour must
+        // cover a good part of that length (a hidden one counts only its legend's 20 px).
+        assert!(reference > 600, "the reference shows in {reference} px");
+        assert!(measured > 300, "the measured angle shows in {measured} px");
+    }
 
     #[test]
     fn a_long_series_is_drawn_from_every_kth_sample_within_the_budget() {

@@ -190,21 +190,24 @@ fn a_run_draws_the_papers_figures_with_every_series_whole() {
         dir.to_str().unwrap(),
     ]);
     assert_ok(&o);
-    // 15 000 periods drawn from every 5th: 3 000 points per data series.
-    let long = |name: &str| {
-        svg_polylines(&dir.join("figures").join(name))
-            .into_iter()
-            .filter(|&n| n > 3)
-            .collect::<Vec<_>>()
-    };
-    for (name, series) in [
-        ("angles.svg", 4),      // q_d and q, two joints
-        ("errors.svg", 2),      // e per joint
-        ("inputs.svg", 4),      // commanded and applied per joint
-        ("currents.svg", 2),    // I_a per joint
-        ("disturbance.svg", 1), // φ
+    // 15 000 periods drawn from every 5th: 3 000 points per measured series, one
+    // polyline each; a reference is drawn dashed over them (issue 41), a polyline per
+    // dash of a few points each.
+    let polylines = |name: &str| svg_polylines(&dir.join("figures").join(name));
+    for (name, series, dashed) in [
+        ("angles.svg", 2, true),       // q per joint, and q_d dashed over it
+        ("errors.svg", 2, false),      // e per joint
+        ("inputs.svg", 4, false),      // commanded and applied per joint
+        ("currents.svg", 2, false),    // I_a per joint
+        ("disturbance.svg", 1, false), // φ
     ] {
-        assert_eq!(long(name), vec![3000; series], "{name}");
+        let lines = polylines(name);
+        let long: Vec<usize> = lines.iter().copied().filter(|&n| n > 100).collect();
+        assert_eq!(long, vec![3000; series], "{name}");
+        // q_d's dashes (7-px dashes, 5-px gaps: dozens along each joint's
+        // 15 s) of a few points each: drawn whole, not one polyline cut short.
+        let dashes = lines.iter().filter(|&&n| (4..=100).contains(&n)).count();
+        assert_eq!(dashes >= 2 * 50, dashed, "{name}: {dashes} dashes");
         // The same figure as a PNG: the signature, then IHDR with the width (1000 px).
         let png = std::fs::read(dir.join("figures").join(name).with_extension("png")).unwrap();
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{name}");

@@ -109,15 +109,13 @@ fn replaying_the_recorded_law_gives_zero_and_another_law_a_reported_difference()
     assert!(j.f64("comparison.max_abs_diff") > 1.0, "{j}");
     assert!(j.f64("comparison.rms_diff") > 0.1, "{j}");
     assert_eq!(j.str("candidate_law"), "pbvc2");
-    let curves: Vec<usize> = svg_polylines(&other.join("replay.svg"))
-        .into_iter()
-        .filter(|&n| n > 100)
-        .collect();
-    assert_eq!(
-        curves.len(),
-        3,
-        "recorded, replayed, difference: {curves:?}"
-    );
+    // The recorded commands and the difference as whole curves, the replayed ones
+    // dashed over the recorded (a polyline per dash).
+    let lines = svg_polylines(&other.join("replay.svg"));
+    let curves: Vec<usize> = lines.iter().copied().filter(|&n| n > 100).collect();
+    assert_eq!(curves.len(), 2, "recorded, difference: {curves:?}");
+    let dashes = lines.iter().filter(|&&n| (4..=100).contains(&n)).count();
+    assert!(dashes >= 50, "the replayed commands' dashes: {dashes}");
     // Judged against a tolerance, the same difference fails (exit status 1).
     let file = file.to_str().unwrap();
     let out = supervisor(&[

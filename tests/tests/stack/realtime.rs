@@ -176,12 +176,12 @@ fn realtime_run_writes_every_hop_histogram() {
         .filter(|l| l.split(',').nth(3).is_some_and(|v| !v.is_empty()))
         .count();
     assert_eq!(&period[..3], &[999, 1000, known_loops], "{period:?}");
-    // 1 000 periods: every one drawn.
+    // 1 000 periods: every one drawn (q whole per joint; q_d dashed over it).
     let angles: Vec<usize> = svg_polylines(&dir.join("figures/angles.svg"))
         .into_iter()
-        .filter(|&n| n > 3)
+        .filter(|&n| n > 100)
         .collect();
-    assert_eq!(&angles[..4], &[1000; 4], "{angles:?}");
+    assert_eq!(angles, [1000; 2], "{angles:?}");
 }
 
 #[test]

@@ -561,7 +561,8 @@ pub fn list() -> anyhow::Result<()> {
                 field(&v["uptime_s"]),
                 v["started_unix_s"].as_f64().map_or("-".into(), utc_time),
             ),
-            Err(e) => ipc_types::tell!("{id:<34} (not answering: {e:#})"),
+            // Its words: starting, ended, or no answer within the second.
+            Err(e) => ipc_types::tell!("{id:<34} ({e:#})"),
         }
     }
     Ok(())

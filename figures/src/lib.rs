@@ -377,7 +377,7 @@ impl Source<'_> {
     fn title(&self, j: usize) -> String {
         let law = self.cfg.law_of(j);
         let eq = law.builtin().map_or("external", |k| k.equation());
-        let mut title = format!("joint {}: law {} ({})", j + 1, eq, law.name());
+        let mut title = format!("joint {j}: law {} ({})", eq, law.name());
         for (_, t, to) in self.swapped_to.iter().filter(|s| s.0 == j) {
             title.push_str(&format!(", {to} from {t:.2} s"));
         }
@@ -437,7 +437,8 @@ impl Source<'_> {
                 Ok(self.with_swaps(
                     j,
                     vec![
-                        self.column("commanded", false, &format!("{cmd}{j}_{suffix}"))?,
+                        // Dashed, so it shows over the applied input it mostly equals.
+                        self.column("commanded", true, &format!("{cmd}{j}_{suffix}"))?,
                         self.column("applied", false, &format!("{app}{j}_{suffix}"))?,
                         flat(limit),
                         flat(-limit),
@@ -669,7 +670,7 @@ pub fn plot_comparison(out: &Path, cases: &[(String, PathBuf)]) -> anyhow::Resul
             ));
         }
         panels.push(Panel {
-            title: format!("joint {}", j + 1),
+            title: format!("joint {j}"),
             y_label: "e [rad]".into(),
             series,
         });

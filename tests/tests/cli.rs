@@ -197,15 +197,16 @@ fn a_run_draws_the_papers_figures_with_every_series_whole() {
     for (name, series, dashed) in [
         ("angles.svg", 2, true),       // q per joint, and q_d dashed over it
         ("errors.svg", 2, false),      // e per joint
-        ("inputs.svg", 4, false),      // commanded and applied per joint
+        ("inputs.svg", 2, true),       // applied per joint, commanded dashed over it
         ("currents.svg", 2, false),    // I_a per joint
         ("disturbance.svg", 1, false), // φ
     ] {
         let lines = polylines(name);
         let long: Vec<usize> = lines.iter().copied().filter(|&n| n > 100).collect();
         assert_eq!(long, vec![3000; series], "{name}");
-        // q_d's dashes (7-px dashes, 5-px gaps: dozens along each joint's
-        // 15 s) of a few points each: drawn whole, not one polyline cut short.
+        // A reference's dashes (q_d's, the commanded input's; 7-px dashes, 5-px
+        // gaps: dozens along each joint's 15 s) of a few points each: drawn whole, not
+        // one polyline cut short.
         let dashes = lines.iter().filter(|&&n| (4..=100).contains(&n)).count();
         assert_eq!(dashes >= 2 * 50, dashed, "{name}: {dashes} dashes");
         // The same figure as a PNG: the signature, then IHDR with the width (1000 px).

@@ -102,6 +102,9 @@ fn live_swap_status_and_list_talk_to_the_running_supervisor() {
     let (dir, id) = (run.dir.clone(), run.id.clone());
     let child = run.spawn();
     child_pids(&dir);
+    // Running, not starting: `list` answers "starting" until the loop runs (its status
+    // socket answers within microseconds of the launch).
+    wait_running(&id);
     let list = supervisor(&["list"]);
     assert_ok(&list);
     let listed = String::from_utf8_lossy(&list.stdout).into_owned();
@@ -236,9 +239,9 @@ fn a_stack_still_starting_says_so_and_a_swap_then_changes_nothing() {
     assert_ok(&out);
     let listed = String::from_utf8_lossy(&out.stdout).to_string();
     assert!(
-        listed.lines().any(|l| l.starts_with(&run.id)
-            && l.contains("(not answering: ")
-            && l.contains(&starting)),
+        listed
+            .lines()
+            .any(|l| l.starts_with(&run.id) && l.contains(&format!("({starting}"))),
         "{listed}"
     );
     // The children so far (processes.json comes with the loop): each names the run's

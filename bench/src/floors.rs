@@ -75,7 +75,12 @@ pub fn pong(
 
 /// The name of the IPC floor of `wake` at `rate_hz`.
 pub fn ipc_floor_name(wake: WakeMode, rate_hz: u64) -> String {
-    format!("ipc one-way ({}, {rate_hz} Hz)", wake_name(wake))
+    format!("{} {rate_hz} Hz)", ipc_floor_prefix(wake))
+}
+
+/// What the names of `wake`'s IPC floors begin with, whatever their rate.
+pub fn ipc_floor_prefix(wake: WakeMode) -> String {
+    format!("ipc one-way ({},", wake_name(wake))
 }
 
 /// IPC floor: one-way latency (round trip / 2) of `samples` pings paced at `period_ns`,

@@ -95,16 +95,13 @@ pub(super) fn lockstep_throughput(
     let t = Instant::now();
     runtime::simulate::simulate(&cfg)?;
     let sim_s = t.elapsed().as_secs_f64();
-    // The blocking IPC floor at 1 kHz, else at the lowest rate measured.
-    let blocking = |rate| super::floors::ipc_floor_name(WakeMode::Blocking, rate);
+    // The blocking IPC floor at 1 kHz, else the first one measured.
+    let at_1khz = super::floors::ipc_floor_name(WakeMode::Blocking, 1000);
+    let any_rate = super::floors::ipc_floor_prefix(WakeMode::Blocking);
     let one_way_p50_us = floors
         .iter()
-        .find(|f| f.name == blocking(1000))
-        .or_else(|| {
-            let prefix = blocking(0);
-            let prefix = prefix.split(',').next().unwrap_or_default();
-            floors.iter().find(|f| f.name.starts_with(prefix))
-        })
+        .find(|f| f.name == at_1khz)
+        .or_else(|| floors.iter().find(|f| f.name.starts_with(&any_rate)))
         .map(|f| f.summary.p50_us)
         .unwrap_or(f64::NAN);
     Ok(Throughput {

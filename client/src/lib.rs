@@ -77,6 +77,9 @@ fn parse_timeout(s: &str) -> Result<f64, String> {
 /// How long a client waits for a free slot on the control service.
 const CLIENT_SLOT_WAIT: Duration = Duration::from_secs(10);
 
+/// How long `status` waits for the supervisor's answer.
+const STATUS_WAIT: Duration = Duration::from_secs(5);
+
 /// How often a waiting client looks whether the supervisor is still there.
 const SUPERVISOR_LOOK: Duration = Duration::from_millis(200);
 
@@ -170,7 +173,7 @@ impl Session {
 
     /// The supervisor's status JSON.
     pub fn status_json(&self) -> anyhow::Result<serde_json::Value> {
-        self.status_json_within(Duration::from_secs(5))
+        self.status_json_within(STATUS_WAIT)
     }
 
     /// The supervisor's status JSON, waited for at most `timeout`.
@@ -197,7 +200,13 @@ pub fn status_of(r: &ControlResponse) -> anyhow::Result<serde_json::Value> {
     if r.ok != 1 {
         bail!("{text}");
     }
-    serde_json::from_str(&text)
+    parse_status(&text)
+}
+
+/// The status JSON in a supervisor's `text` (from the control service or the status
+/// socket).
+fn parse_status(text: &str) -> anyhow::Result<serde_json::Value> {
+    serde_json::from_str(text)
         .with_context(|| format!("the supervisor's status is not JSON: {text}"))
 }
 
@@ -308,7 +317,7 @@ fn swap_law(a: &SwapArgs) -> anyhow::Result<LawId> {
 
 /// The supervisor's status JSON of a stack on this machine.
 pub fn status_json(run_id: &str) -> anyhow::Result<serde_json::Value> {
-    status_within(run_id, Duration::from_secs(5))
+    status_within(run_id, STATUS_WAIT)
 }
 
 /// The status JSON of `run_id`, waited for at most `timeout`: from the run's status
@@ -318,8 +327,7 @@ pub fn status_json(run_id: &str) -> anyhow::Result<serde_json::Value> {
 pub fn status_within(run_id: &str, timeout: Duration) -> anyhow::Result<serde_json::Value> {
     use ipc_types::status_socket::{self, Answer};
     match status_socket::ask(run_id, timeout) {
-        Some(Ok(Answer::Status(text))) => serde_json::from_str(&text)
-            .with_context(|| format!("the supervisor's status is not JSON: {text}")),
+        Some(Ok(Answer::Status(text))) => parse_status(&text),
         Some(Ok(Answer::Refused(why))) => bail!("{why}"),
         Some(Err(why)) => bail!("the status socket of {run_id:?}: {why}"),
         None => Session::open(run_id)?.status_json_within(timeout),
@@ -334,7 +342,7 @@ pub fn watch_status(run_id: &str, every: Duration, json: bool) -> anyhow::Result
     let mut next = Instant::now();
     let mut answered = 0u64;
     while !ipc_types::os::signals::termination_requested() {
-        let r = match session.ask(empty(ControlKind::Status), Duration::from_secs(5)) {
+        let r = match session.ask(empty(ControlKind::Status), STATUS_WAIT) {
             Ok(r) => r,
             // The run's control service closed: it ended between two looks.
             Err(e) if answered > 0 && session.svc.dynamic_config().number_of_servers() == 0 => {

@@ -330,14 +330,22 @@ pub use crate::bells::Wake;
 /// standbys and a recording 71, a controller 56; 256 leaves room.
 pub const MIN_OPEN_FILES: u64 = 256;
 
+/// iceoryx2's root directory, where a run's files are (and its status socket).
+pub(crate) fn root_dir() -> String {
+    quiet();
+    iceoryx2::config::Config::global_config()
+        .global
+        .root_path()
+        .to_string()
+}
+
 /// Why this user cannot create nodes under iceoryx2's root directory, if that is the
 /// reason: it exists and belongs to another user who did not let us write into it (the
 /// first user to run iceoryx2 on a machine creates `/tmp/iceoryx2/`, mode 0750). Says
 /// how to give this user a root of its own.
 fn root_not_ours() -> Option<String> {
-    use iceoryx2::config::Config;
     use std::os::unix::fs::MetadataExt as _;
-    let root = Config::global_config().global.root_path().to_string();
+    let root = root_dir();
     let meta = std::fs::metadata(&root).ok()?;
     let c = std::ffi::CString::new(root.as_bytes()).ok()?;
     // SAFETY: access(2) reads a NUL-terminated path.

@@ -28,19 +28,10 @@ const SUN_PATH_BYTES: usize = 108;
 const PREFIX: &str = "edrm-";
 const SUFFIX: &str = ".status";
 
-/// iceoryx2's root directory, where the run's files are.
-fn root() -> String {
-    crate::services::quiet();
-    iceoryx2::config::Config::global_config()
-        .global
-        .root_path()
-        .to_string()
-}
-
 /// The status socket's path of run `run_id`, or none when iceoryx2's root makes it
 /// longer than a socket address holds (the status then goes over the control service).
 pub fn path(run_id: &str) -> Option<PathBuf> {
-    let root = root();
+    let root = crate::services::root_dir();
     let p = PathBuf::from(root).join(format!("{PREFIX}{run_id}{SUFFIX}"));
     (p.as_os_str().len() < SUN_PATH_BYTES).then_some(p)
 }
@@ -129,7 +120,7 @@ pub fn remove_if_dead(run_id: &str) -> bool {
 /// supervisors); returns how many.
 pub fn remove_dead() -> usize {
     use std::os::unix::fs::MetadataExt;
-    let root = root();
+    let root = crate::services::root_dir();
     let Ok(dir) = std::fs::read_dir(&root) else {
         return 0;
     };

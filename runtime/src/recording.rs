@@ -145,7 +145,7 @@ fn schemas() -> [(&'static str, Value); 6] {
             "edrm.Event",
             object(json!({
                 "t_s": num("since the supervisor's start [s]"),
-                "severity": {"enum": ["info", "warning", "fault", "security"]},
+                "severity": {"enum": ipc_types::messages::Severity::ALL.map(|s| s.name())},
                 "text": text("the event"),
             })),
         ),

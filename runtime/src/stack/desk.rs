@@ -452,24 +452,17 @@ fn serve(
                     &format!("unknown request kind {}", req.kind),
                 ),
                 (STARTING, Some(kind)) => {
-                    let starting = starting(run_id, since);
                     let text = match kind {
                         ControlKind::Swap | ControlKind::Prepare => format!(
-                            "refused: {starting}; nothing was changed; ask again once it runs"
+                            "refused: {}; nothing was changed; ask again once it runs",
+                            starting(run_id, since)
                         ),
-                        ControlKind::Status => format!("{starting}; ask again in a moment"),
+                        ControlKind::Status => starting_status(run_id, since),
                     };
                     respond(&req, false, started, &text);
                 }
                 (RUNNING, Some(ControlKind::Status)) => {
-                    shared.status_wanted.store(true, Ordering::Release);
-                    next_id += 1;
-                    held.push(Held {
-                        id: next_id,
-                        status: true,
-                        started,
-                        request: Asker::Client(req),
-                    });
+                    hold_status(shared, &mut next_id, &mut held, started, Asker::Client(req))
                 }
                 (RUNNING, Some(ControlKind::Swap)) => {
                     next_id += 1;
@@ -532,20 +525,9 @@ fn serve(
                 .filter(|h| matches!(h.request, Asker::Socket(_)))
                 .count();
             match phase {
-                STARTING => asker.respond(
-                    false,
-                    started,
-                    &format!("{}; ask again in a moment", starting(run_id, since)),
-                ),
+                STARTING => asker.respond(false, started, &starting_status(run_id, since)),
                 RUNNING if sockets < MAX_HELD_SOCKETS => {
-                    shared.status_wanted.store(true, Ordering::Release);
-                    next_id += 1;
-                    held.push(Held {
-                        id: next_id,
-                        status: true,
-                        started,
-                        request: asker,
-                    });
+                    hold_status(shared, &mut next_id, &mut held, started, asker)
                 }
                 RUNNING => asker.respond(
                     false,
@@ -561,6 +543,29 @@ fn serve(
         h.request
             .respond(false, h.started, "the supervisor is closing");
     }
+}
+
+/// Holds `asker`'s `status` until the loop's next counters (asked for now).
+fn hold_status(
+    shared: &Shared,
+    next_id: &mut u64,
+    held: &mut Vec<Held>,
+    started: Instant,
+    asker: Asker,
+) {
+    shared.status_wanted.store(true, Ordering::Release);
+    *next_id += 1;
+    held.push(Held {
+        id: *next_id,
+        status: true,
+        started,
+        request: asker,
+    });
+}
+
+/// A `status` while run `run_id`, begun at `since`, is starting.
+fn starting_status(run_id: &str, since: Instant) -> String {
+    format!("{}; ask again in a moment", starting(run_id, since))
 }
 
 /// What the desk answers while run `run_id`, begun at `since`, is starting.

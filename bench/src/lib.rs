@@ -103,6 +103,10 @@ pub struct BenchArgs {
     /// 3, `--quick` 1).
     #[arg(long)]
     pub rounds: Option<usize>,
+    /// Rounds of the swap section alone, each a plain run and a run with swaps
+    /// (default: `--rounds`, else 3; `--quick` 1).
+    #[arg(long)]
+    pub swap_rounds: Option<usize>,
     /// Length of each realtime stack run [s] (default 10, `--quick` 3); given, also of
     /// the swap section's runs (at least 3 s; default 16).
     #[arg(long)]
@@ -162,9 +166,14 @@ fn check_counts(args: &BenchArgs) -> anyhow::Result<()> {
             bail!("--duration {d} is invalid: give more than 0 and at most 3600 s per run");
         }
     }
-    if let Some(r) = args.rounds {
-        if !(1..=100).contains(&r) {
-            bail!("--rounds {r} is invalid: give 1 to 100 rounds");
+    for (flag, rounds) in [
+        ("--rounds", args.rounds),
+        ("--swap-rounds", args.swap_rounds),
+    ] {
+        if let Some(r) = rounds {
+            if !(1..=100).contains(&r) {
+                bail!("{flag} {r} is invalid: give 1 to 100 rounds");
+            }
         }
     }
     if let Some(n) = args.ipc_samples {
@@ -219,7 +228,10 @@ pub fn swaps_only(args: &BenchArgs) -> anyhow::Result<SwapBench> {
     let args = &with_base(args)?;
     let duration = args.duration.unwrap_or(16.0);
     let _claim = runtime::outdir::claim(&args.out, "bench --swaps")?;
-    let rounds = args.rounds.unwrap_or(matrix::SWAP_ROUNDS);
+    let rounds = args
+        .swap_rounds
+        .or(args.rounds)
+        .unwrap_or(matrix::SWAP_ROUNDS);
     let w = isolated(|| swap_bench(&base_id(), &args.out, duration, rounds, args))?;
     std::fs::write(args.out.join("bench-swaps.json"), to_json(&w))?;
     let mut s = String::new();
@@ -263,9 +275,11 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         _ => duration.max(3.0),
     };
     ipc_types::say!("bench: hot swaps every 500 ms vs none, 1 kHz, {swap_s} s each, alternated");
-    let rounds = args
-        .rounds
-        .unwrap_or(if args.quick { 1 } else { matrix::SWAP_ROUNDS });
+    let rounds = args.swap_rounds.or(args.rounds).unwrap_or(if args.quick {
+        1
+    } else {
+        matrix::SWAP_ROUNDS
+    });
     let swap = Some(isolated(|| {
         swap_bench(&id, &args.out, swap_s, rounds, args)
     })?);

@@ -9,7 +9,7 @@
 //! passed never waits at all, so no wait here can block without bound.
 
 use crate::bells::Bell;
-use crate::config::{RunConfig, WakeMode};
+use crate::config::{ClockMode, RunConfig, WakeMode};
 use crate::os::clock::{now_ns, sleep_until_ns};
 use std::time::Duration;
 
@@ -21,12 +21,21 @@ pub const MAX_WAIT: Duration = Duration::from_millis(100);
 pub struct Waiter {
     mode: WakeMode,
     spin_ns: u64,
+    /// A poller gives its core away on each turn of its spin (`sched_yield`): in
+    /// lockstep, where the chain's processes may outnumber the cores (a realtime poll
+    /// has a core per process, [`crate::os::rt::check_poll_cores`]). Without it four
+    /// pollers on two cores took turns by the scheduler's slices: a 1 000-period
+    /// lockstep run took 8.4 s against 0.17 s blocking.
+    yields: bool,
 }
 
 impl Waiter {
     /// The waiter the configuration asks for.
     pub fn from_config(cfg: &RunConfig) -> Self {
-        Waiter::new(cfg.wake, cfg.spin_budget_us)
+        Waiter {
+            yields: cfg.mode == ClockMode::Lockstep,
+            ..Waiter::new(cfg.wake, cfg.spin_budget_us)
+        }
     }
 
     /// A waiter of `mode` with a spin budget of `spin_budget_us` [µs].
@@ -34,6 +43,7 @@ impl Waiter {
         Waiter {
             mode,
             spin_ns: spin_budget_us as u64 * 1000,
+            yields: false,
         }
     }
 
@@ -58,7 +68,11 @@ impl Waiter {
         match self.mode {
             WakeMode::Poll => {
                 while !ready() && now_ns() < end {
-                    std::hint::spin_loop();
+                    if self.yields {
+                        std::thread::yield_now();
+                    } else {
+                        std::hint::spin_loop();
+                    }
                 }
                 return;
             }

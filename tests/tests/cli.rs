@@ -127,55 +127,69 @@ fn a_stack_file_with_each_kind_of_error_is_refused_naming_the_field() {
 
 #[test]
 fn every_example_loads_prints_and_runs_briefly() {
-    let mut seen = 0;
-    for entry in std::fs::read_dir(examples()).unwrap() {
-        let path = entry.unwrap().path();
-        if path.extension().is_none_or(|e| e != "toml") {
-            continue;
+    let files: Vec<std::path::PathBuf> = std::fs::read_dir(examples())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    assert!(files.len() >= 10, "{} examples", files.len());
+    // Two at a time (each a CPU-bound `simulate`; this machine has two cores): 3.3 s
+    // instead of 6.5 s.
+    let (odd, even): (Vec<_>, Vec<_>) = files.iter().enumerate().partition(|(i, _)| i % 2 == 1);
+    std::thread::scope(|s| {
+        for half in [odd, even] {
+            s.spawn(move || {
+                for (_, path) in half {
+                    example_loads_prints_and_runs(path);
+                }
+            });
         }
-        seen += 1;
-        let name = path.file_stem().unwrap().to_string_lossy().into_owned();
-        let printed = supervisor(&["config", "--print", "--config", path.to_str().unwrap()]);
-        assert_ok(&printed);
-        let text = String::from_utf8_lossy(&printed.stdout);
-        assert!(
-            text.contains("[[joints]]") && text.contains("rate_hz = "),
-            "{name}: {text}"
-        );
-        let dir = scratch(&format!("example-{name}"));
-        let o = supervisor(&[
-            "simulate",
-            "--config",
-            path.to_str().unwrap(),
-            "--duration",
-            "9",
-            "--out",
-            dir.to_str().unwrap(),
-        ]);
-        assert_ok(&o);
-        let m = json(&dir.join("metrics.json"));
-        assert_eq!(m["periods"], 9000, "{name}");
-        // The printed configuration runs the same experiment: its trace is the file's.
-        let again = scratch(&format!("example-{name}-printed"));
-        let printed_file = again.join("stack.toml");
-        std::fs::create_dir_all(&again).unwrap();
-        std::fs::write(&printed_file, text.as_bytes()).unwrap();
-        assert_ok(&supervisor(&[
-            "simulate",
-            "--config",
-            printed_file.to_str().unwrap(),
-            "--duration",
-            "9",
-            "--out",
-            again.join("run").to_str().unwrap(),
-        ]));
-        assert!(
-            std::fs::read(dir.join("trace.csv")).unwrap()
-                == std::fs::read(again.join("run/trace.csv")).unwrap(),
-            "{name}: the printed configuration differs"
-        );
-    }
-    assert!(seen >= 10, "{seen} examples");
+    });
+}
+
+/// One example: `config --print` shows it, a 9-s `simulate` runs it, and the printed
+/// configuration gives the same trace.
+fn example_loads_prints_and_runs(path: &std::path::Path) {
+    let name = path.file_stem().unwrap().to_string_lossy().into_owned();
+    let printed = supervisor(&["config", "--print", "--config", path.to_str().unwrap()]);
+    assert_ok(&printed);
+    let text = String::from_utf8_lossy(&printed.stdout);
+    assert!(
+        text.contains("[[joints]]") && text.contains("rate_hz = "),
+        "{name}: {text}"
+    );
+    let dir = scratch(&format!("example-{name}"));
+    let o = supervisor(&[
+        "simulate",
+        "--config",
+        path.to_str().unwrap(),
+        "--duration",
+        "9",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_ok(&o);
+    let m = json(&dir.join("metrics.json"));
+    assert_eq!(m["periods"], 9000, "{name}");
+    // The printed configuration runs the same experiment: its trace is the file's.
+    let again = scratch(&format!("example-{name}-printed"));
+    let printed_file = again.join("stack.toml");
+    std::fs::create_dir_all(&again).unwrap();
+    std::fs::write(&printed_file, text.as_bytes()).unwrap();
+    assert_ok(&supervisor(&[
+        "simulate",
+        "--config",
+        printed_file.to_str().unwrap(),
+        "--duration",
+        "9",
+        "--out",
+        again.join("run").to_str().unwrap(),
+    ]));
+    assert!(
+        std::fs::read(dir.join("trace.csv")).unwrap()
+            == std::fs::read(again.join("run/trace.csv")).unwrap(),
+        "{name}: the printed configuration differs"
+    );
 }
 
 #[test]

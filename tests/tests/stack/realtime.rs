@@ -197,10 +197,13 @@ fn bench_measures_floors_and_stack_and_writes_its_report() {
         "blocking",
         "--duration",
         "1",
-        // Two rounds are what the pooling below needs (a sum over rounds); with them the
-        // swap section runs 2 × 2 runs of 3 s (the default 3 × 2 of 16 s took 100 s).
+        // Two rounds are what the pooling below needs (a sum over rounds); the swap
+        // section's one round is a plain run and one with swaps, 3 s each (the default
+        // 3 × 2 of 16 s took 100 s).
         "--rounds",
         "2",
+        "--swap-rounds",
+        "1",
         "--ipc-samples",
         "200",
         "--config",
@@ -294,6 +297,19 @@ fn bench_measures_floors_and_stack_and_writes_its_report() {
         cases[0]["deadline_miss_fraction"], v["stack_miss"],
         "the table's row is pooled"
     );
+    // The swap section: one round of `--swap-rounds 1`, a plain run and one with a swap
+    // every 500 ms of its 3 s (5 swaps, every one from a warm spare).
+    let w = &r["swap"];
+    let runs = w["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 2, "{w}");
+    let with: Vec<bool> = runs
+        .iter()
+        .map(|r| r["with_swaps"].as_bool().unwrap())
+        .collect();
+    assert_eq!(with, [false, true], "round 0 runs plain first");
+    assert_eq!(w["swaps"], 5, "{w}");
+    assert_eq!(w["from_spare"], 5, "{w}");
+    assert!(stdout.contains("Hot swaps"), "{stdout}");
 }
 
 #[test]

@@ -142,13 +142,15 @@ fn swap_between_laws_is_bumpless_and_keeps_tracking() {
 
 #[test]
 fn a_hundred_swaps_in_one_realtime_run_leave_no_process_or_shared_memory_behind() {
-    let swaps: Vec<String> = (0..100)
-        .map(|i| format!("{}ms:{}:pbvc1", 200 + 150 * i, i % 2))
-        .collect();
-    // The last swap is asked at 15.05 s; 1.45 s after it leaves its replacement time
+    // A swap every 110 ms, the joints in turn (each joint every 220 ms: a swap from a
+    // warm spare is in charge in about 15 ms and its predecessor a spare again soon
+    // after). The last is asked at 11.09 s; 1.41 s after it leaves its replacement time
     // to warm up on a loaded host (with 0.45 s it was still warming up at the end,
     // twice at 3 test threads).
-    let mut run = StackRun::new("swap100").duration(16.5);
+    let swaps: Vec<String> = (0..100)
+        .map(|i| format!("{}ms:{}:pbvc1", 200 + 110 * i, i % 2))
+        .collect();
+    let mut run = StackRun::new("swap100").duration(12.5);
     for s in &swaps {
         run = run.args(&["--swap", s]);
     }
@@ -167,7 +169,7 @@ fn a_hundred_swaps_in_one_realtime_run_leave_no_process_or_shared_memory_behind(
     ] {
         assert_eq!(numbers(&c["gate"][reason]), vec![0.0, 0.0], "{reason}");
     }
-    assert_eq!(c["periods_recorded"], 16500);
+    assert_eq!(c["periods_recorded"], 12500);
     // What the swaps cost the loop, bounded: today a swap spawns its process inside the
     // run and costs up to ≈ 18 stack-made misses under the suite's load (measured: 5.8–
     // 11.5 % of 15 500 periods over 9 runs); 25 % — 39 a swap — is a swap that

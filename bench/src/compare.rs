@@ -199,6 +199,9 @@ pub struct Verdict {
     pub longest_burst_calm: u64,
     /// Longest burst over all rounds that the plant's own timer does not explain
     pub longest_burst_not_timer: u64,
+    /// The verdict in a sentence: "holds: …", "does not hold: …, because …" or
+    /// "cannot be judged here: …" ([`conclusion`])
+    pub conclusion: String,
 }
 
 /// The comparison at one rate.
@@ -486,7 +489,7 @@ pub fn verdict(rounds: &[Round], period_ns: u64) -> Verdict {
         .collect();
     let worst_rms = rms_delta.iter().copied().fold(0.0, f64::max);
     let pooled_topo = Count::pooled(rounds.iter().map(topo_of));
-    Verdict {
+    let mut v = Verdict {
         stack: pooled_stack,
         stack_bad: Count::pooled(rounds.iter().map(bad_of)),
         floor: pooled_floor,
@@ -516,7 +519,94 @@ pub fn verdict(rounds: &[Round], period_ns: u64) -> Verdict {
             .map(|s| s.longest_burst)
             .max()
             .unwrap_or(0),
+        conclusion: String::new(),
+    };
+    v.conclusion = conclusion(rounds, period_ns, &v);
+    v
+}
+
+/// The verdict `v` of `rounds` in one sentence (issue 41): whether the stack holds the
+/// rate and, when it does not, the first of these that explains it: failed rounds, the
+/// bare topology already beyond the bound, a loop that takes over half the period, or
+/// the cause most of its misses share.
+pub fn conclusion(rounds: &[Round], period_ns: u64, v: &Verdict) -> String {
+    let pct = |f: f64| format!("{:.3} %", 100.0 * f);
+    let bound = allowed_misses(v.stack.of, v.floor) / v.stack.of.max(1) as f64;
+    match v.judgement {
+        Judgement::NotApplicable => {
+            return format!(
+                "cannot be judged here: the plant's timer alone woke too late in {} of the periods (over {}): this machine cannot hold the rate",
+                pct(v.miss_floor),
+                pct(FLOOR_NOT_APPLICABLE)
+            )
+        }
+        Judgement::Meets => {
+            return format!(
+                "holds: the stack missed {} pooled, within {BOUND_FACTOR} × the timer floor's {} + {NOISE_PERIODS} periods ({}), and {} of {} rounds did too",
+                pct(v.stack_miss),
+                pct(v.miss_floor),
+                pct(bound),
+                v.rounds_within_bound,
+                rounds.len()
+            )
+        }
+        Judgement::Misses => {}
     }
+    let what = if v.pooled_within_bound {
+        format!(
+            "the stack missed {} pooled, within the bound ({}), but only {} of {} rounds did ({} needed)",
+            pct(v.stack_miss),
+            pct(bound),
+            v.rounds_within_bound,
+            rounds.len(),
+            v.rounds_needed
+        )
+    } else {
+        format!(
+            "the stack missed {} pooled against the bound's {} ({BOUND_FACTOR} × the timer floor's {} + {NOISE_PERIODS} periods)",
+            pct(v.stack_miss),
+            pct(bound),
+            pct(v.miss_floor)
+        )
+    };
+    let failed = rounds.iter().filter(|r| r.stack.is_none()).count();
+    let loop_p50_us = median(
+        rounds
+            .iter()
+            .filter_map(|r| r.stack.as_ref().map(|s| s.loop_p50_us))
+            .collect(),
+    );
+    let period_us = period_ns as f64 / 1000.0;
+    let mut causes: BTreeMap<&str, u64> = BTreeMap::new();
+    for s in rounds.iter().filter_map(|r| r.stack.as_ref()) {
+        for (k, n) in &s.miss_causes {
+            *causes.entry(k).or_default() += n;
+        }
+    }
+    let missed: u64 = causes.values().sum();
+    let top = causes.iter().max_by_key(|(_, n)| **n);
+    let because = if failed > 0 {
+        format!(
+            "{failed} of its {} runs failed (each counted as every period missed)",
+            rounds.len()
+        )
+    } else if rounds.iter().all(|r| r.topology.is_some()) && !within_bound(v.topology, v.floor) {
+        format!(
+            "the bare topology (the same processes and wake-ups, no model, no law) already missed {}: the chain's wake-ups, not the model or the laws",
+            pct(v.topology_miss)
+        )
+    } else if loop_p50_us > 0.5 * period_us {
+        format!("the loop took {loop_p50_us:.1} µs at p50 of the {period_us:.0}-µs period")
+    } else if let Some((cause, n)) = top.filter(|(_, n)| **n > 0) {
+        format!(
+            "{n} of its {missed} missed periods came from {} (the loop p50 {loop_p50_us:.1} µs of the {period_us:.0}-µs period)",
+            runtime::misses::MissCause::from_name(cause)
+                .map_or("of a cause this bench does not know", |c| c.words())
+        )
+    } else {
+        format!("the loop p50 was {loop_p50_us:.1} µs of the {period_us:.0}-µs period")
+    };
+    format!("does not hold: {what}, because {because}")
 }
 
 #[cfg(test)]
@@ -610,6 +700,77 @@ mod tests {
         // 10 kHz of invocation 5: a 31 % floor is no verdict at all.
         let fast = [round(9361, 7011, 30_000)];
         assert_eq!(verdict(&fast, 100_000).judgement, Judgement::NotApplicable);
+    }
+
+    #[test]
+    fn the_verdict_says_in_a_sentence_whether_the_stack_holds_and_why_not() {
+        let calm: Vec<Round> = (0..5).map(|_| round(10, 12, 4000)).collect();
+        let v = verdict(&calm, 1_000_000);
+        assert!(
+            v.conclusion.starts_with(
+                "holds: the stack missed 0.300 % pooled, within 2 × the timer floor's 0.250 % + 2 periods (0.510 %), and 5 of 5 rounds did too"
+            ),
+            "{}",
+            v.conclusion
+        );
+        // Beyond the bound, most misses of one cause: the cause is named.
+        let mut late: Vec<Round> = (0..5).map(|_| round(10, 60, 4000)).collect();
+        for r in &mut late {
+            let causes = &mut r.stack.as_mut().unwrap().miss_causes;
+            causes.insert("state_to_controller", 50);
+            causes.insert("plant_wake", 10);
+        }
+        let v = verdict(&late, 1_000_000);
+        let want = "does not hold: the stack missed 1.500 % pooled against the bound's 0.510 % (2 × the timer floor's 0.250 % + 2 periods), because 250 of its 300 missed periods came from a state reaching a controller late (the loop p50 80.0 µs of the 1000-µs period)";
+        assert_eq!(v.conclusion, want);
+        // The bare topology beyond the bound too: that is the reason.
+        let mut topo = late.clone();
+        for r in &mut topo {
+            r.topology = Some(TopologyResult {
+                periods: 4000,
+                misses: 40,
+                miss_fraction: 0.01,
+                longest_burst: 1,
+                wake_late_p99_us: 100.0,
+                loop_p50_us: 20.0,
+            });
+        }
+        let v = verdict(&topo, 1_000_000);
+        assert!(
+            v.conclusion.ends_with("because the bare topology (the same processes and wake-ups, no model, no law) already missed 1.000 %: the chain's wake-ups, not the model or the laws"),
+            "{}",
+            v.conclusion
+        );
+        // At 10 kHz an 80-µs loop takes most of the period: said.
+        let v = verdict(&late, 100_000);
+        assert!(
+            v.conclusion
+                .ends_with("because the loop took 80.0 µs at p50 of the 100-µs period"),
+            "{}",
+            v.conclusion
+        );
+        // Within the bound pooled, too few rounds so: said, with the count.
+        let mut two_bad = calm.clone();
+        two_bad[0] = round(2, 14, 4000);
+        two_bad[1] = round(2, 14, 4000);
+        let v = verdict(&two_bad, 1_000_000);
+        assert!(
+            v.conclusion.contains("within the bound (")
+                && v.conclusion
+                    .contains("but only 3 of 5 rounds did (4 needed)"),
+            "{}",
+            v.conclusion
+        );
+        // A failed run first, then a floor the machine cannot hold.
+        let mut failed = calm.clone();
+        failed[4].stack = None;
+        assert!(verdict(&failed, 1_000_000)
+            .conclusion
+            .contains("because 1 of its 5 runs failed"));
+        let fast = [round(9361, 7011, 30_000)];
+        assert!(verdict(&fast, 100_000).conclusion.starts_with(
+            "cannot be judged here: the plant's timer alone woke too late in 31.203 %"
+        ));
     }
 
     #[test]

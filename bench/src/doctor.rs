@@ -1,9 +1,10 @@
 //! `supervisor doctor`: what this Linux box will cost the stack, read before anyone
 //! benchmarks on it. Per item: what was found, what it costs, and the exact command
-//! that changes it; then a timer measurement and the highest rate the box holds at a
-//! stated miss fraction. It reads files under /proc and /sys, the process's limits and
-//! `PATH`; it never changes the machine. It diagnoses and does not judge: the exit
-//! status is 0 however the box is.
+//! that changes it; then a timer measurement, the stack's own loop (two 1-s runs of the
+//! paper's default stack, at 1 and 10 kHz, in a temporary directory it removes), and
+//! the highest rate the box holds at a stated miss fraction. It reads files under /proc
+//! and /sys, the process's limits and `PATH`; it never changes the machine. It
+//! diagnoses and does not judge: the exit status is 0 however the box is.
 
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -22,10 +23,20 @@ pub struct DoctorArgs {
     #[arg(long, default_value_t = 0.001)]
     pub miss_fraction: f64,
     /// The loop's own time per period [µs] that a wake-up's lateness must leave room
-    /// for (the stack's measured loop p50 at 1 kHz on a 2-vCPU VM is about 120 µs).
-    #[arg(long, default_value_t = 120.0)]
-    pub loop_us: f64,
+    /// for, at every rate. Default: measured, the loop p50 of a 1-s run of the stack at
+    /// 1 kHz (for the rates below 5 kHz, where the stack runs on one core) and at
+    /// 10 kHz (for the others, split over two cores); [`ASSUMED_LOOP_US`] if a run
+    /// fails.
+    #[arg(long)]
+    pub loop_us: Option<f64>,
 }
+
+/// The loop's own time per period [µs] assumed when the stack cannot be run here: about
+/// its measured loop p99 at 1 kHz on a 2-vCPU VM.
+pub const ASSUMED_LOOP_US: f64 = 120.0;
+
+/// The rates the estimate is made for [Hz].
+pub const RATES_HZ: [u32; 6] = [250, 500, 1000, 2000, 5000, 10000];
 
 /// One item of the diagnosis.
 #[derive(Debug, Clone, Serialize)]
@@ -51,6 +62,10 @@ pub struct TimerCheck {
     pub late_us: runtime::latency::Summary,
     /// Per rate [Hz]: the fraction of wake-ups later than the period less the loop
     pub miss_fraction_by_rate: Vec<(u32, f64)>,
+    /// Per rate [Hz]: the loop's own time that was left room for [µs]
+    pub loop_us_by_rate: Vec<(u32, f64)>,
+    /// Where those came from: "measured: …", "--loop-us", or "assumed: …" with why
+    pub loop_source: String,
     /// The highest of those rates within `--miss-fraction` (none: not even the lowest)
     pub holds_rate_hz: Option<u32>,
 }
@@ -272,17 +287,44 @@ fn cgroup() -> Finding {
 }
 
 /// /dev/shm: its size and what iceoryx2 left in it.
+/// iceoryx2's segments in `/dev/shm` (its own global management file aside): this
+/// user's, and other users'.
+fn shm_segments() -> (Vec<String>, usize) {
+    use std::os::unix::fs::MetadataExt as _;
+    let me = ipc_types::os::host::uid();
+    let (mut mine, mut others) = (Vec::new(), 0);
+    for e in std::fs::read_dir("/dev/shm")
+        .into_iter()
+        .flatten()
+        .flatten()
+    {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if !name.starts_with("iox2") || name.ends_with(".global_mgmt") {
+            continue;
+        }
+        match e.metadata() {
+            Ok(m) if m.uid() == me => mine.push(name),
+            _ => others += 1,
+        }
+    }
+    (mine, others)
+}
+
+/// The command that removes `mine` segments of user `uid`, only when none of the user's
+/// stacks runs (`running`): a live stack's segments are in use, and other users'
+/// files are theirs.
+fn leftover_fix(mine: usize, running: &[String], uid: u32) -> Option<String> {
+    (mine > 0 && running.is_empty()).then(|| format!(
+        "no stack of yours runs, so yours are left by crashed runs: find /dev/shm -maxdepth 1 -uid {uid} -name 'iox2*' ! -name '*.global_mgmt' -delete; find /tmp/iceoryx2 -uid {uid} -delete (other users' files are theirs; the next stack also removes what is its own run's)"
+    ))
+}
+
 fn shm() -> Finding {
     let size = ipc_types::os::host::fs_size_bytes(Path::new("/dev/shm"));
-    let left: Vec<String> = std::fs::read_dir("/dev/shm")
-        .map(|d| {
-            d.filter_map(|e| e.ok())
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                // iceoryx2's own global management file stays by design.
-                .filter(|n| n.starts_with("iox2") && !n.ends_with(".global_mgmt"))
-                .collect()
-        })
-        .unwrap_or_default();
+    let (mine, others) = shm_segments();
+    // A live stack's segments are in use: no advice removes them (issue 41: doctor
+    // offered `rm -f /dev/shm/iox2_*` beside another user's running stack).
+    let running = ipc_types::services::running_stacks().unwrap_or_default();
     let dir = Path::new(ipc_types::os::rt::SHM_DIR);
     let free = ipc_types::os::host::fs_free_bytes(dir);
     let writable = ipc_types::os::host::probe_writable(dir);
@@ -303,11 +345,26 @@ fn shm() -> Finding {
     };
     let (need_default, need_max) = (need(2, false), need(ipc_types::MAX_JOINTS, true));
     let mib = |b: u64| format!("{:.0} MiB", b as f64 / (1 << 20) as f64);
-    let ok = writable.is_ok() && free.is_some_and(|f| f >= need_max) && left.is_empty();
+    let fits = writable.is_ok() && free.is_some_and(|f| f >= need_max);
+    let leftover = leftover_fix(mine.len(), &running, ipc_types::os::host::uid());
+    let mut fixes = Vec::new();
+    if !fits {
+        fixes.push("mount -o remount,rw,size=512M /dev/shm".to_string());
+    }
+    let leftovers = leftover.is_some();
+    fixes.extend(leftover);
+    let segments = match (mine.len(), others, running.len()) {
+        (0, 0, _) => "no iceoryx2 segment in it".to_string(),
+        (m, o, 0) => format!("{m} iceoryx2 segment(s) of yours and {o} of other users in it, and no stack of yours runs"),
+        (m, o, r) => format!(
+            "{m} iceoryx2 segment(s) of yours and {o} of other users in it, while {r} stack(s) run ({}): theirs, left alone",
+            running.join(", ")
+        ),
+    };
     finding(
         "/dev/shm",
         format!(
-            "{} in all, {} free, {}; a default run needs {}, {} joints with spares and standbys {}; {} iceoryx2 segment(s) in it (of any user; none is needed while no stack runs)",
+            "{} in all, {} free, {}; a default run needs {}, {} joints with spares and standbys {}; {segments}",
             size.map_or("unknown".into(), mib),
             free.map_or("unknown".into(), mib),
             match &writable {
@@ -317,11 +374,10 @@ fn shm() -> Finding {
             mib(need_default),
             ipc_types::MAX_JOINTS,
             mib(need_max),
-            left.len()
         ),
-        ok,
+        fits && !leftovers,
         "iceoryx2's segments live there: a run that does not fit is refused before it starts (ipc_types::services::shm_need_bytes); files left by a crashed stack are removed at the next start (only its own run's)",
-        (!ok).then_some("mount -o remount,rw,size=512M /dev/shm; with no stack running, rm -f /dev/shm/iox2_* and rm -rf /tmp/iceoryx2"),
+        (!fixes.is_empty()).then(|| fixes.join("; ")).as_deref(),
     )
 }
 
@@ -389,14 +445,68 @@ fn cpus() -> Finding {
     )
 }
 
-/// Sleeps to 1-ms absolute deadlines for `seconds` as the plant does; the rate
-/// estimate applies the lateness measured to each rate's period less `loop_us`.
-pub fn timer_check(seconds: f64, miss_fraction: f64, loop_us: f64) -> TimerCheck {
-    let hop = crate::builtin_timer(1_000_000, seconds, None, None);
-    let rates = [250u32, 500, 1000, 2000, 5000, 10000];
-    let by_rate: Vec<(u32, f64)> = rates
+/// The stack's loop p50 [µs] in a 1-s realtime run of the paper's default stack at
+/// `rate_hz` (its default placement and class), in a temporary directory removed after.
+fn measured_loop_us(rate_hz: u32) -> anyhow::Result<f64> {
+    use ipc_types::config::{ClockMode, LawKind, RunConfig, Scenario};
+    let mut cfg = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+    cfg.run_id = format!("doctor-{}-{rate_hz}", std::process::id());
+    cfg.mode = ClockMode::Realtime;
+    cfg.rate_hz = rate_hz;
+    cfg.duration_s = 1.0;
+    cfg.rms_window_s = [0.0, 1.0];
+    cfg.substeps = ipc_types::config::defaults::substeps_for(rate_hz);
+    // 100 ms of silence before the run is given up, not the default 20 ms: a busy box
+    // must still give a loop time, not an aborted run.
+    cfg.miss_limit = Some(rate_hz / 10);
+    let cfg = flags::validate(cfg)?;
+    let dir = std::env::temp_dir().join(format!("edrm-{}", cfg.run_id));
+    let o = crate::isolated(|| {
+        runtime::stack::run::run_stack(&cfg, &dir, &runtime::stack::run::StackOptions::default())
+    });
+    let _ = std::fs::remove_dir_all(&dir);
+    let o = o?;
+    Ok(o.latency.loop_.hist.value_at_quantile(0.5) as f64 / 1000.0)
+}
+
+/// The loop time per rate: `given` for all, or measured at 1 and 10 kHz (the rates
+/// below [`defaults::SPLIT_FROM_HZ`] take the 1 kHz loop, the others the 10 kHz one),
+/// or [`ASSUMED_LOOP_US`] when a run fails; with where it came from.
+///
+/// [`defaults::SPLIT_FROM_HZ`]: ipc_types::config::defaults::SPLIT_FROM_HZ
+fn loop_by_rate(given: Option<f64>) -> (Vec<(u32, f64)>, String) {
+    let split = ipc_types::config::defaults::SPLIT_FROM_HZ;
+    let (slow, fast, source) = match given {
+        Some(l) => (l, l, "--loop-us".to_string()),
+        None => match (measured_loop_us(1000), measured_loop_us(10_000)) {
+            (Ok(a), Ok(b)) => (
+                a,
+                b,
+                format!("measured: the stack's loop p50 in a 1-s run at 1 kHz ({a:.1} µs, for the rates below {split} Hz) and at 10 kHz ({b:.1} µs)"),
+            ),
+            (Err(e), _) | (_, Err(e)) => (
+                ASSUMED_LOOP_US,
+                ASSUMED_LOOP_US,
+                format!("assumed {ASSUMED_LOOP_US:.0} µs: the stack could not run here ({e:#})"),
+            ),
+        },
+    };
+    let by_rate = RATES_HZ
         .iter()
-        .map(|&r| {
+        .map(|&r| (r, if r < split { slow } else { fast }))
+        .collect();
+    (by_rate, source)
+}
+
+/// Sleeps to 1-ms absolute deadlines for `seconds` as the plant does; the rate
+/// estimate applies the lateness measured to each rate's period less its loop time
+/// (`loop_us`, or the stack's own loop measured: [`loop_by_rate`]).
+pub fn timer_check(seconds: f64, miss_fraction: f64, loop_us: Option<f64>) -> TimerCheck {
+    let hop = crate::builtin_timer(1_000_000, seconds, None, None);
+    let (loops, loop_source) = loop_by_rate(loop_us);
+    let by_rate: Vec<(u32, f64)> = loops
+        .iter()
+        .map(|&(r, loop_us)| {
             let budget_ns = (1e9 / r as f64 - loop_us * 1e3).max(0.0) as u64;
             let below = if hop.hist.is_empty() {
                 1.0
@@ -415,6 +525,8 @@ pub fn timer_check(seconds: f64, miss_fraction: f64, loop_us: f64) -> TimerCheck
         seconds,
         late_us: hop.summary(),
         miss_fraction_by_rate: by_rate,
+        loop_us_by_rate: loops,
+        loop_source,
         holds_rate_hz: holds,
     }
 }
@@ -434,8 +546,10 @@ pub fn check(args: &DoctorArgs) -> anyhow::Result<()> {
     if !(args.miss_fraction.is_finite() && args.miss_fraction > 0.0 && args.miss_fraction < 1.0) {
         anyhow::bail!("--miss-fraction {} is invalid: a fraction of the periods, more than 0 and less than 1 (0.001 is 0.1 %)", args.miss_fraction);
     }
-    if !(args.loop_us.is_finite() && (0.0..1e6).contains(&args.loop_us)) {
-        anyhow::bail!("--loop-us {} is invalid: use 0 to less than 1 000 000 µs (the loop's own time in a period)", args.loop_us);
+    if let Some(l) = args.loop_us {
+        if !(l.is_finite() && (0.0..1e6).contains(&l)) {
+            anyhow::bail!("--loop-us {l} is invalid: use 0 to less than 1 000 000 µs (the loop's own time in a period)");
+        }
     }
     Ok(())
 }
@@ -486,12 +600,26 @@ pub fn table(d: &Diagnosis, args: &DoctorArgs) -> String {
         let rates: Vec<String> = t
             .miss_fraction_by_rate
             .iter()
-            .map(|(r, f)| format!("{r} Hz {:.3} %", 100.0 * f))
+            .zip(&t.loop_us_by_rate)
+            .map(|((r, f), (_, l))| {
+                let period_us = 1e6 / *r as f64;
+                if *l >= period_us {
+                    format!(
+                        "{r} Hz: the loop ({l:.0} µs) does not fit the {period_us:.0}-µs period"
+                    )
+                } else {
+                    format!(
+                        "{r} Hz {:.3} % (of {:.0} µs less {l:.0})",
+                        100.0 * f,
+                        period_us
+                    )
+                }
+            })
             .collect();
+        let _ = writeln!(s, "loop time: {}", t.loop_source);
         let _ = writeln!(
             s,
-            "wake-ups too late for the period less {:.0} µs of loop: {}",
-            args.loop_us,
+            "wake-ups too late for the period less the loop: {}",
             rates.join(", ")
         );
         let _ = writeln!(
@@ -502,4 +630,20 @@ pub fn table(d: &Diagnosis, args: &DoctorArgs) -> String {
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn leftover_segments_are_offered_for_removal_only_when_no_stack_of_the_user_runs() {
+        let fix = leftover_fix(3, &[], 1000).expect("a fix");
+        assert!(
+            fix.contains("-uid 1000") && fix.contains("! -name '*.global_mgmt'"),
+            "{fix}"
+        );
+        assert_eq!(leftover_fix(3, &["edrm-7".to_string()], 1000), None);
+        assert_eq!(leftover_fix(0, &[], 1000), None);
+    }
 }

@@ -19,7 +19,7 @@
 //!    and the stack's RMS e beside a lockstep run of the same configuration.
 //! 5. **Timeout overshoot** of each wait primitive ([`timeouts`]) as floor rows.
 //!
-//! It prints one table, writes `bench.json` and draws `bench.svg` (latency against
+//! It prints one table, writes `bench.json` and draws `bench.svg` and `bench.png` (latency against
 //! percentile, log scale, one curve per hop and floor).
 #![forbid(unsafe_code)]
 
@@ -141,7 +141,7 @@ pub struct BenchArgs {
     /// SCHED_FIFO: needs root or CAP_SYS_NICE).
     #[arg(long)]
     pub rt_priority: Option<u8>,
-    /// Directory for bench.json, bench.svg and each run's files.
+    /// Directory for bench.json, bench.svg and bench.png, and each run's files.
     #[arg(long, default_value = "out/bench")]
     pub out: PathBuf,
     /// A stack file for every stack case: its arm, motors, laws, gains, limits and
@@ -298,11 +298,11 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let rates_drawn = plot_rates(&report, &args.out.join("bench-rates.svg"))?;
     ipc_types::tell_raw!("{}", table(&report));
     ipc_types::tell!(
-        "wrote {0}/bench.json and {0}/bench.svg{1}",
+        "wrote {0}/bench.json and {0}/bench.svg (and .png){1}",
         args.out.display(),
         if rates_drawn {
             format!(
-                " and {}/bench-rates.svg (misses against rate)",
+                " and {}/bench-rates.svg and .png (misses against rate)",
                 args.out.display()
             )
         } else {

@@ -3,9 +3,11 @@
 use super::*;
 
 /// Percentile-distribution plot: latency [µs, log] against percentile (as "nines").
+/// `bench.svg` and `bench.png`: each floor's and the stack's hops' latency by
+/// percentile.
 pub(super) fn plot(r: &BenchReport, path: &Path) -> anyhow::Result<()> {
-    figures::fonts()?;
-    draw(&series(r), path)
+    let series = series(r);
+    figures::svg_and_png!(path, (1100, 700), draw_on(&series))
 }
 
 /// The curves: each floor, and the 1 kHz 2-joint blocking stack's hops; (nines, µs).
@@ -55,14 +57,19 @@ fn series(r: &BenchReport) -> Series {
     series
 }
 
-fn draw(series: &Series, path: &Path) -> anyhow::Result<()> {
+fn draw_on<DB: plotters::prelude::DrawingBackend>(
+    root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    series: &Series,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
     use plotters::prelude::*;
     let ymax = series
         .iter()
         .flat_map(|(_, v)| v.iter().map(|p| p.1))
         .fold(10.0, f64::max)
         * 2.0;
-    let root = SVGBackend::new(path, (1100, 700)).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
@@ -114,13 +121,24 @@ const RATES_FLOOR_PCT: f64 = 1e-3;
 /// the stack is judged by (2 × the floor + 2 periods, pooled). Nothing is drawn with
 /// fewer than two rates compared.
 pub(super) fn plot_rates(r: &BenchReport, path: &Path) -> anyhow::Result<bool> {
-    use plotters::prelude::*;
     let mut cs: Vec<&compare::Comparison> = r.comparisons.iter().collect();
     cs.sort_by_key(|c| c.rate_hz);
     if cs.len() < 2 {
         return Ok(false);
     }
-    figures::fonts()?;
+    figures::svg_and_png!(path, (900, 600), rates_on(&cs))?;
+    Ok(true)
+}
+
+/// [`plot_rates`] on one backend.
+fn rates_on<DB: plotters::prelude::DrawingBackend>(
+    root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
+    cs: &[&compare::Comparison],
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    use plotters::prelude::*;
     let pct = |f: f64| (100.0 * f).max(RATES_FLOOR_PCT);
     let bound = |c: &compare::Comparison| {
         let v = &c.verdict;
@@ -154,7 +172,6 @@ pub(super) fn plot_rates(r: &BenchReport, path: &Path) -> anyhow::Result<bool> {
         .flat_map(|c| layers.iter().map(move |(_, _, f)| pct(f(c))))
         .fold(1.0, f64::max)
         * 3.0;
-    let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
         .caption(
@@ -190,5 +207,5 @@ pub(super) fn plot_rates(r: &BenchReport, path: &Path) -> anyhow::Result<bool> {
         .border_style(BLACK)
         .draw()?;
     root.present()?;
-    Ok(true)
+    Ok(())
 }

@@ -522,6 +522,11 @@ fn pooled(s: &mut String, c: &compare::Comparison) {
         100.0 * v.median_rms_vs_lockstep,
         100.0 * v.worst_rms_vs_lockstep
     );
+    let _ = writeln!(
+        s,
+        "  At {} Hz with {} joints the stack {}.",
+        c.rate_hz, c.joints, v.conclusion
+    );
 }
 
 /// Lockstep throughput and the hot-swap section.

@@ -454,6 +454,12 @@ pub fn status_table(v: &serde_json::Value) -> String {
             of_active("late_answers"),
         );
     }
+    if !controllers.is_empty() {
+        let _ = writeln!(
+            s,
+            "(answers, late: the joint's since the run began, on the line of the controller now in charge; uptime: the process's own)"
+        );
+    }
     for u in v["without_controller"].as_array().into_iter().flatten() {
         let _ = writeln!(
             s,
@@ -633,7 +639,9 @@ mod tests {
                 .starts_with("run demo: realtime pbvc1 at 1000 Hz, 2 joints; state 4321 of 15000"),
             "{t}"
         );
-        assert_eq!(lines.len(), 1 + 1 + 3 + 3, "{t}");
+        // The run, the header, 3 controllers, what the answers count, 3 more.
+        assert_eq!(lines.len(), 1 + 1 + 3 + 1 + 3, "{t}");
+        assert!(lines[5].starts_with("(answers, late: the joint's"), "{t}");
         assert!(
             lines[2].contains("controller-0 ")
                 && lines[2].contains("4300")
@@ -645,11 +653,11 @@ mod tests {
             "{t}"
         );
         assert_eq!(
-            lines[6],
+            lines[7],
             "warm spares: 1 ready of 2 (controller-spare5, controller-spare6 of custom-law)"
         );
         assert!(
-            lines[7].contains("joint 1 to pbvc2 at state 3300, 13.1 ms after the request (a warm spare: first answer 1.2 ms, vetted 11.0 ms, old one out of the loop 40.2 ms)"),
+            lines[8].contains("joint 1 to pbvc2 at state 3300, 13.1 ms after the request (a warm spare: first answer 1.2 ms, vetted 11.0 ms, old one out of the loop 40.2 ms)"),
             "{t}"
         );
     }

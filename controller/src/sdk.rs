@@ -536,6 +536,21 @@ pub const DESCRIBE_TIMEOUT: std::time::Duration = std::time::Duration::from_secs
 /// law's description is a few hundred.
 pub const DESCRIBE_MAX_BYTES: usize = 64 * 1024;
 
+/// The likely fix for a `--describe` that failed with `last` as its last line of
+/// stderr (issue 41: a Python law without the `edrm` package on the interpreter's path
+/// was told only "is it a controller of this stack?").
+pub fn describe_fix(last: &str) -> &'static str {
+    if last.contains("No module named 'edrm'") || last.contains("No module named 'iceoryx2'") {
+        "the Python SDK is not installed for the interpreter that ran it: python3 -m venv .venv && .venv/bin/pip install ./sdk/python, then run the stack with PATH=$PWD/.venv/bin:$PATH (or point the script's #! line at .venv/bin/python)"
+    } else if last.contains("No such file or directory") || last.contains("not found") {
+        "its interpreter or a file it needs is missing: check the #! line and that the interpreter is on PATH"
+    } else if last.contains("Permission denied") {
+        "it cannot be executed: chmod +x it, and check the #! line's interpreter"
+    } else {
+        "is it a controller of this stack (controller::sdk, the C SDK or the Python edrm package)? Run it with --describe yourself to see all it says"
+    }
+}
+
 /// Asks the controller executable `exe` for its law (`EXE --describe`): the law's
 /// identity (its description checked) and the description, waiting at most
 /// [`DESCRIBE_TIMEOUT`] and reading at most [`DESCRIBE_MAX_BYTES`], from a process
@@ -562,17 +577,21 @@ pub fn describe(exe: &Path) -> anyhow::Result<(LawId, Description)> {
     let err = String::from_utf8_lossy(&got.stderr);
     match got.status {
         Some(s) if s.success() => {}
-        status => anyhow::bail!(
-            "{} --describe failed ({}): {} — is it a controller of this stack (controller::sdk or the Python edrm package)?",
-            exe.display(),
-            status.map_or("no status".into(), |s| s.to_string()),
+        status => {
             // The last line that says something: a Python traceback's first line is
             // "Traceback (most recent call last):", its last the error itself.
-            err.lines()
+            let last = err
+                .lines()
                 .rev()
                 .find(|l| !l.trim().is_empty())
-                .unwrap_or("no message")
-        ),
+                .unwrap_or("no message");
+            anyhow::bail!(
+                "{} --describe failed ({}): {last} — {}",
+                exe.display(),
+                status.map_or("no status".into(), |s| s.to_string()),
+                describe_fix(last)
+            )
+        }
     }
     let shown = || {
         let text = String::from_utf8_lossy(&got.stdout);
@@ -644,9 +663,21 @@ mod tests {
         .unwrap();
         std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
         let e = format!("{:#}", describe(&exe).unwrap_err());
-        std::fs::remove_dir_all(&dir).unwrap();
         assert!(
             e.contains("--describe failed (exit status: 1): IndentationError: unexpected indent"),
+            "{e}"
+        );
+        // A Python law whose interpreter has no `edrm`: the fix is named (issue 41).
+        std::fs::write(
+            &exe,
+            "#!/bin/sh\necho 'Traceback (most recent call last):' >&2\necho \"ModuleNotFoundError: No module named 'edrm'\" >&2\nexit 1\n",
+        )
+        .unwrap();
+        let e = format!("{:#}", describe(&exe).unwrap_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(
+            e.contains("No module named 'edrm' — the Python SDK is not installed")
+                && e.contains("pip install ./sdk/python"),
             "{e}"
         );
     }

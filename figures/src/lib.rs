@@ -25,14 +25,25 @@
 
 /// Draws a figure twice, as `path` (SVG) and as `path` with `.png`, at `size`: the
 /// fonts registered, then `draw_on(area, args…)` on each backend (`draw_on` generic over
-/// the backend).
+/// the backend). The bench's figures are drawn with it too.
+#[macro_export]
 macro_rules! svg_and_png {
     ($path:expr, $size:expr, $draw_on:ident ( $($arg:expr),* $(,)? )) => {{
-        crate::fonts()?;
+        $crate::fonts()?;
         let path: &std::path::Path = $path;
-        $draw_on(SVGBackend::new(path, $size).into_drawing_area(), $($arg),*)?;
+        $draw_on(
+            ::plotters::prelude::IntoDrawingArea::into_drawing_area(
+                ::plotters::prelude::SVGBackend::new(path, $size),
+            ),
+            $($arg),*
+        )?;
         let png = path.with_extension("png");
-        $draw_on(BitMapBackend::new(&png, $size).into_drawing_area(), $($arg),*)
+        $draw_on(
+            ::plotters::prelude::IntoDrawingArea::into_drawing_area(
+                ::plotters::prelude::BitMapBackend::new(&png, $size),
+            ),
+            $($arg),*
+        )
     }};
 }
 
@@ -42,7 +53,7 @@ pub use budget::{plot_budget, BudgetCurve};
 pub use timing::{plot_latency, plot_misses, HopCurve, MissRow, PERCENTILES};
 
 use anyhow::{bail, Context};
-use ipc_types::config::{Disturbance, RunConfig};
+use ipc_types::config::{ClockMode, Disturbance, RunConfig};
 use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -180,12 +191,61 @@ fn decimate(x: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
 const DASH_PX: u32 = 7;
 const DASH_GAP_PX: u32 = 5;
 
-/// One curve of a panel: `dashed` ones (a reference, a limit, swap marks) are drawn
-/// dashed over the others.
+/// What a curve is, which sets how it is drawn: one colour for one thing in every
+/// panel and figure (issue 41: a swap mark was green in one panel and yellow in the
+/// next, while green also meant "loop").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    /// Measured: solid, coloured by its place among its panel's measured curves
+    /// ([`MEASURED`])
+    Measured,
+    /// What a measured curve is compared with (a reference q_d, the commanded input,
+    /// a replay): dashed, [`REFERENCE`]
+    Reference,
+    /// A limit (±v_max): dashed, [`LIMIT`]
+    Limit,
+    /// Swap marks: dashed, [`SWAP`]
+    Swap,
+}
+
+/// The measured curves' colours, by their place in the panel.
+const MEASURED: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+/// A reference's colour (orange: no text or axis is drawn in it).
+const REFERENCE: RGBColor = RGBColor(255, 127, 14);
+/// A limit's colour.
+const LIMIT: RGBColor = RGBColor(214, 39, 40);
+/// The swap marks' colour.
+const SWAP: RGBColor = RGBColor(127, 127, 127);
+
+impl Kind {
+    /// Its colour; a measured curve's by `measured_index`, its place among the panel's.
+    fn colour(self, measured_index: usize) -> RGBColor {
+        match self {
+            Kind::Measured => MEASURED[measured_index % MEASURED.len()],
+            Kind::Reference => REFERENCE,
+            Kind::Limit => LIMIT,
+            Kind::Swap => SWAP,
+        }
+    }
+}
+
+/// One curve of a panel: all but the measured ones (a reference, a limit, swap marks)
+/// are drawn dashed over the measured ones.
 struct Series {
     name: String,
     points: Vec<(f64, f64)>,
-    dashed: bool,
+    kind: Kind,
+}
+
+impl Series {
+    fn dashed(&self) -> bool {
+        self.kind != Kind::Measured
+    }
 }
 
 /// One panel: a joint's curves.
@@ -205,14 +265,32 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
         return (-1.0, 1.0);
     }
     let pad = ((hi - lo) * 0.05).max(1e-9);
-    (lo - pad, hi + pad)
+    // Values that cannot be negative (a period, a latency) get no axis below 0: the
+    // period figure's lines seemed to dip under 0 µs (issue 41).
+    let floor = if lo >= 0.0 { 0.0 } else { f64::NEG_INFINITY };
+    ((lo - pad).max(floor), hi + pad)
 }
 
-/// Draws `panels` stacked, sharing the x axis `x_label`, into `path` (`.svg`) and the
-/// same path with `.png`.
-fn draw(path: &Path, caption: &str, x_label: &str, panels: &[Panel]) -> anyhow::Result<()> {
-    let size = (1000, 60 + 260 * panels.len() as u32);
-    svg_and_png!(path, size, draw_on(caption, x_label, panels))
+/// Draws `panels` in rows of `columns` (row by row), with the x axis `x_label`, into
+/// `path` (`.svg`) and the same path with `.png`.
+fn draw(
+    path: &Path,
+    caption: &str,
+    x_label: &str,
+    panels: &[Panel],
+    columns: usize,
+) -> anyhow::Result<()> {
+    let columns = columns.max(1);
+    let rows = panels.len().div_ceil(columns);
+    let size = (
+        if columns == 1 {
+            1000
+        } else {
+            700 * columns as u32
+        },
+        60 + 260 * rows as u32,
+    );
+    svg_and_png!(path, size, draw_on(caption, x_label, panels, columns))
 }
 
 /// [`draw`] on one backend.
@@ -221,6 +299,7 @@ fn draw_on<DB: DrawingBackend>(
     caption: &str,
     x_label: &str,
     panels: &[Panel],
+    columns: usize,
 ) -> anyhow::Result<()>
 where
     DB::ErrorType: 'static,
@@ -228,7 +307,7 @@ where
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("drawing: {e}");
     root.fill(&WHITE).map_err(e)?;
     let root = root.titled(caption, ("sans-serif", 22)).map_err(e)?;
-    let areas = root.split_evenly((panels.len(), 1));
+    let areas = root.split_evenly((panels.len().div_ceil(columns), columns));
     for (panel, area) in panels.iter().zip(areas.iter()) {
         let all = || panel.series.iter().flat_map(|s| s.points.iter());
         let (x0, x1) = range(all().map(|p| p.0));
@@ -248,17 +327,17 @@ where
             .map_err(e)?;
         // The measured curves first, then the dashed ones (references, limits, swap
         // marks) over them: a reference drawn under the measured curve was hidden
-        // wherever the two agreed (issue 41). Each keeps its colour by its place.
+        // wherever the two agreed (issue 41). Each takes its kind's colour.
         let solid_then_dashed = panel
             .series
             .iter()
+            .filter(|s| !s.dashed())
             .enumerate()
-            .filter(|(_, s)| !s.dashed)
-            .chain(panel.series.iter().enumerate().filter(|(_, s)| s.dashed));
+            .chain(panel.series.iter().filter(|s| s.dashed()).map(|s| (0, s)));
         for (i, s) in solid_then_dashed {
-            let style = Palette99::pick(i).to_rgba().stroke_width(2);
+            let style = s.kind.colour(i).stroke_width(2);
             let points = s.points.iter().copied();
-            let drawn = if s.dashed {
+            let drawn = if s.dashed() {
                 chart.draw_series(DashedLineSeries::new(points, DASH_PX, DASH_GAP_PX, style))
             } else {
                 chart.draw_series(LineSeries::new(points, style))
@@ -281,11 +360,11 @@ where
 }
 
 /// A curve of `y` against `x`, drawn from every `stride(n)`-th sample.
-fn curve(name: &str, x: &[f64], y: &[f64], dashed: bool) -> Series {
+fn curve(name: &str, x: &[f64], y: &[f64], kind: Kind) -> Series {
     Series {
         name: name.to_string(),
         points: decimate(x, y),
-        dashed,
+        kind,
     }
 }
 
@@ -309,7 +388,7 @@ fn marks(name: &str, at_s: &[f64], lo: f64, hi: f64) -> Option<Series> {
     Some(Series {
         name: name.to_string(),
         points,
-        dashed: true,
+        kind: Kind::Swap,
     })
 }
 
@@ -343,6 +422,29 @@ struct Figure {
     caption: String,
     x_label: &'static str,
     panels: Vec<Panel>,
+    /// Panels per row (the error figure: the whole run beside its zoom)
+    columns: usize,
+}
+
+/// The run's clock in words, for the captions (issue 41: a lockstep run's latency
+/// figure said "realtime").
+fn mode_words(cfg: &RunConfig) -> String {
+    match cfg.mode {
+        ClockMode::Realtime => format!("realtime, {} Hz", cfg.rate_hz),
+        ClockMode::Lockstep => format!("lockstep, {} Hz steps", cfg.rate_hz),
+    }
+}
+
+/// Where the error figure's zoomed panels start [s]: the RMS window's start (the
+/// paper's 5 s, after the start's transient) when the run reaches past it, else a
+/// third into the run.
+fn zoom_from_s(cfg: &RunConfig) -> f64 {
+    let from = cfg.rms_window_s[0];
+    if from > 0.0 && from < cfg.duration_s {
+        from
+    } else {
+        cfg.duration_s / 3.0
+    }
 }
 
 /// What the trace's figures are drawn from.
@@ -355,12 +457,12 @@ struct Source<'a> {
 }
 
 impl Source<'_> {
-    fn series(&self, name: &str, y: &[f64], dashed: bool) -> Series {
-        curve(name, self.t, y, dashed)
+    fn series(&self, name: &str, y: &[f64], kind: Kind) -> Series {
+        curve(name, self.t, y, kind)
     }
 
-    fn column(&self, name: &str, dashed: bool, column: &str) -> anyhow::Result<Series> {
-        Ok(self.series(name, self.trace.need(column)?, dashed))
+    fn column(&self, name: &str, kind: Kind, column: &str) -> anyhow::Result<Series> {
+        Ok(self.series(name, self.trace.need(column)?, kind))
     }
 
     /// `series` of joint `j`'s panel with that joint's swaps marked.
@@ -418,28 +520,30 @@ impl Source<'_> {
         Ok(Figure {
             name: "inputs.svg",
             caption: format!(
-                "{}, {laws}",
+                "{}, {laws} ({}): commanded dashed over applied, limits dashed",
                 if self.cfg.voltage_input() {
                     "Motor voltages"
                 } else {
                     "Joint torques"
-                }
+                },
+                mode_words(self.cfg)
             ),
             x_label: "t [s]",
+            columns: 1,
             panels: self.per_joint(&format!("input [{unit}]"), |j| {
                 let limit = self.cfg.input_limit(j);
                 let ends = [self.t[0], self.t[self.t.len() - 1]];
                 let flat = |v: f64| Series {
                     name: format!("{}limit", if v > 0.0 { "+" } else { "−" }),
                     points: ends.iter().map(|&x| (x, v)).collect(),
-                    dashed: true,
+                    kind: Kind::Limit,
                 };
                 Ok(self.with_swaps(
                     j,
                     vec![
                         // Dashed, so it shows over the applied input it mostly equals.
-                        self.column("commanded", true, &format!("{cmd}{j}_{suffix}"))?,
-                        self.column("applied", false, &format!("{app}{j}_{suffix}"))?,
+                        self.column("commanded", Kind::Reference, &format!("{cmd}{j}_{suffix}"))?,
+                        self.column("applied", Kind::Measured, &format!("{app}{j}_{suffix}"))?,
                         flat(limit),
                         flat(-limit),
                     ],
@@ -448,46 +552,82 @@ impl Source<'_> {
         })
     }
 
+    /// Figs. 6, 9, 12: per joint, e over the whole run (its scale set by the start's
+    /// transient, about 0.2 rad) beside e from [`zoom_from_s`] on a scale of its own,
+    /// where the steady-state error (about 1e-3 rad) shows (issue 41).
+    fn error_panels(&self) -> anyhow::Result<Vec<Panel>> {
+        let from = zoom_from_s(self.cfg);
+        let k = self.t.partition_point(|&t| t < from);
+        let mut panels = Vec::new();
+        for j in 0..self.cfg.joints() {
+            let e = self.trace.need(&format!("e{j}_rad"))?;
+            panels.push(Panel {
+                title: self.title(j),
+                y_label: "e [rad]".into(),
+                series: vec![self.series("e = q − q_d", e, Kind::Measured)],
+            });
+            panels.push(Panel {
+                title: format!("joint {j}: e from {from:.1} s, its own scale"),
+                y_label: "e [rad]".into(),
+                series: vec![curve(
+                    "e = q − q_d",
+                    &self.t[k..],
+                    &e[k.min(e.len())..],
+                    Kind::Measured,
+                )],
+            });
+        }
+        Ok(panels)
+    }
+
     /// Figs. 5, 8, 11; 6, 9, 12; 7, 10 (13 for law (45)); the currents; Fig. 4.
     fn figures(&self) -> anyhow::Result<Vec<Figure>> {
         let laws = self.cfg.laws_name();
+        let mode = mode_words(self.cfg);
         let (unit, _, _, _) = self.input();
         let mut out = vec![
             Figure {
                 name: "angles.svg",
-                caption: format!("Joint angles, {laws} ({})", self.cfg.scenario.name()),
+                caption: format!(
+                    "Joint angles, {laws} ({}, {mode}): the reference dashed",
+                    self.cfg.scenario.name()
+                ),
                 x_label: "t [s]",
+                columns: 1,
                 panels: self.per_joint("angle [rad]", |j| {
                     Ok(self.with_swaps(
                         j,
                         vec![
-                            self.column("q_d (reference)", true, &format!("qd{j}_rad"))?,
-                            self.column("q", false, &format!("q{j}_rad"))?,
+                            self.column("q_d (reference)", Kind::Reference, &format!("qd{j}_rad"))?,
+                            self.column("q", Kind::Measured, &format!("q{j}_rad"))?,
                         ],
                     ))
                 })?,
             },
             Figure {
                 name: "errors.svg",
-                caption: format!("Tracking errors, {laws}"),
+                caption: format!(
+                    "Tracking errors, {laws} ({mode}): the whole run, and from {:.1} s on a scale of its own",
+                    zoom_from_s(self.cfg)
+                ),
                 x_label: "t [s]",
-                panels: self.per_joint("e [rad]", |j| {
-                    Ok(vec![self.column(
-                        "e = q − q_d",
-                        false,
-                        &format!("e{j}_rad"),
-                    )?])
-                })?,
+                columns: 2,
+                panels: self.error_panels()?,
             },
             self.inputs_figure()?,
         ];
         if self.cfg.voltage_input() {
             out.push(Figure {
                 name: "currents.svg",
-                caption: format!("Armature currents, {laws}"),
+                caption: format!("Armature currents, {laws} ({mode})"),
                 x_label: "t [s]",
+                columns: 1,
                 panels: self.per_joint("I_a [A]", |j| {
-                    Ok(vec![self.column("I_a", false, &format!("ia{j}_a"))?])
+                    Ok(vec![self.column(
+                        "I_a",
+                        Kind::Measured,
+                        &format!("ia{j}_a"),
+                    )?])
                 })?,
             });
         }
@@ -503,10 +643,11 @@ impl Source<'_> {
                     "Disturbance φ(t) at every input (our chirp; the paper's Fig. 4 is missing)"
                         .into(),
                 x_label: "t [s]",
+                columns: 1,
                 panels: vec![Panel {
                     title: "φ".into(),
                     y_label: format!("φ [{unit}]"),
-                    series: vec![self.series("φ", &phi, false)],
+                    series: vec![self.series("φ", &phi, Kind::Measured)],
                 }],
             });
         }
@@ -534,12 +675,14 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         swapped_to: &swapped_to,
     };
     let mut figures = source.figures()?;
+    let mode = mode_words(&cfg);
     if let Some(panels) = period_panels(dir, &swaps)? {
         figures.push(Figure {
             name: "period.svg",
-            caption: "The plant's period over time (realtime): every period, swaps marked".into(),
+            caption: format!("The plant's period over time ({mode}): every period, swaps marked"),
             x_label: "t [s]",
             panels,
+            columns: 1,
         });
     }
     let out = dir.join("figures");
@@ -549,7 +692,7 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         let path = out.join("latency.svg");
         plot_latency(
             &path,
-            "Latency of each hop of the loop, by percentile (realtime)",
+            &format!("Latency of each hop of the loop, by percentile ({mode})"),
             &hops,
         )
         .with_context(|| format!("drawing {}", path.display()))?;
@@ -557,14 +700,16 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     }
     if let Some(rows) = miss_rows(dir, &cfg)? {
         let path = out.join("misses.svg");
-        let caption = "Deadline misses: a mark per missed period, a row per cause (swaps dashed)";
-        plot_misses(&path, caption, &rows, &swaps, cfg.duration_s)
+        let caption = format!(
+            "Deadline misses ({mode}): a mark per missed period, a row per cause (swaps dashed)"
+        );
+        plot_misses(&path, &caption, &rows, &swaps, cfg.duration_s)
             .with_context(|| format!("drawing {}", path.display()))?;
         written.push(path);
     }
     for f in figures {
         let path = out.join(f.name);
-        draw(&path, &f.caption, f.x_label, &f.panels)
+        draw(&path, &f.caption, f.x_label, &f.panels, f.columns)
             .with_context(|| format!("drawing {}", path.display()))?;
         written.push(path);
     }
@@ -602,7 +747,7 @@ fn period_panels(dir: &Path, swaps: &[f64]) -> anyhow::Result<Option<Vec<Panel>>
     let c = Columns::read(&path)?;
     let t = c.need("t_s")?;
     let line = |name: &str, col: &str| -> anyhow::Result<Series> {
-        Ok(curve(name, t, c.need(col)?, false))
+        Ok(curve(name, t, c.need(col)?, Kind::Measured))
     };
     Ok(Some(vec![
         Panel {
@@ -666,7 +811,7 @@ pub fn plot_comparison(out: &Path, cases: &[(String, PathBuf)]) -> anyhow::Resul
                 name,
                 c.need("t_s")?,
                 c.need(&format!("e{j}_rad"))?,
-                false,
+                Kind::Measured,
             ));
         }
         panels.push(Panel {
@@ -681,6 +826,7 @@ pub fn plot_comparison(out: &Path, cases: &[(String, PathBuf)]) -> anyhow::Resul
         "Tracking error under the same chirp: laws (24), (33), (45)",
         "t [s]",
         &panels,
+        1,
     )?;
     Ok(path)
 }
@@ -702,18 +848,18 @@ pub fn plot_replay(
             title: format!("joint {joint}: commands, recorded and replayed ({what})"),
             y_label: format!("command [{unit}]"),
             series: vec![
-                curve("recorded", t_s, recorded, false),
-                curve("replayed", t_s, replayed, true),
+                curve("recorded", t_s, recorded, Kind::Measured),
+                curve("replayed", t_s, replayed, Kind::Reference),
             ],
         },
         Panel {
             title: "replayed − recorded".into(),
             y_label: format!("difference [{unit}]"),
-            series: vec![curve("difference", t_s, &diff, false)],
+            series: vec![curve("difference", t_s, &diff, Kind::Measured)],
         },
     ];
     let path = out.join("replay.svg");
-    draw(&path, "Replay against the recording", "t [s]", &panels)?;
+    draw(&path, "Replay against the recording", "t [s]", &panels, 1)?;
     Ok(path)
 }
 
@@ -734,8 +880,8 @@ mod tests {
             title: "joint 0".into(),
             y_label: "angle [rad]".into(),
             series: vec![
-                curve("q_d (reference)", &t, &qd, true),
-                curve("q", &t, &q, false),
+                curve("q_d (reference)", &t, &qd, Kind::Reference),
+                curve("q", &t, &q, Kind::Measured),
             ],
         };
         let (w, h) = (1000u32, 320u32);
@@ -745,17 +891,61 @@ mod tests {
             "angles",
             "t [s]",
             std::slice::from_ref(&panel),
+            1,
         )
         .unwrap();
-        let count = |i: usize| {
-            let c = Palette99::pick(i).to_rgba();
-            buf.chunks(3).filter(|p| p == &[c.0, c.1, c.2]).count()
-        };
-        let (reference, measured) = (count(0), count(1));
+        let count = |c: RGBColor| buf.chunks(3).filter(|p| p == &[c.0, c.1, c.2]).count();
+        let (reference, measured) = (count(REFERENCE), count(MEASURED[0]));
         // The plot is about 900 px wide and the curve a little longer: each colour must
         // cover a good part of that length (a hidden one counts only its legend's 20 px).
         assert!(reference > 600, "the reference shows in {reference} px");
         assert!(measured > 300, "the measured angle shows in {measured} px");
+    }
+
+    #[test]
+    fn the_error_figure_shows_the_steady_state_error_on_a_scale_of_its_own() {
+        // Issue 41: a 0.2 rad start set the error plot's scale, and the 1e-3 rad
+        // steady-state error could not be seen. A 15-s trace whose error decays from
+        // 0.2 rad to a 1e-3 rad oscillation: the zoomed panel starts at the RMS
+        // window's 5 s and its range is that of the oscillation.
+        let mut text = String::from("t_s,e0_rad,e1_rad\n");
+        for k in 0..15_000 {
+            let t = k as f64 * 1e-3;
+            let e = 0.2 * (-2.0 * t).exp() + 1e-3 * (3.0 * t).sin();
+            text.push_str(&format!("{t},{e},{}\n", -e));
+        }
+        let trace = Columns::parse(&text).unwrap();
+        let cfg = RunConfig::paper(
+            ipc_types::config::Scenario::Tracking,
+            ipc_types::config::LawKind::Pbvc1,
+        );
+        let source = Source {
+            cfg: &cfg,
+            trace: &trace,
+            t: trace.get("t_s").unwrap(),
+            swapped_to: &[],
+        };
+        let panels = source.error_panels().unwrap();
+        assert_eq!(panels.len(), 4, "the whole run and the zoom, per joint");
+        let span = |p: &Panel| {
+            let ys = || p.series[0].points.iter().map(|q| q.1);
+            (
+                ys().fold(f64::INFINITY, f64::min),
+                ys().fold(f64::NEG_INFINITY, f64::max),
+            )
+        };
+        for j in 0..2 {
+            let (whole, zoom) = (&panels[2 * j], &panels[2 * j + 1]);
+            let (lo, hi) = span(whole);
+            assert!(hi - lo > 0.19, "joint {j}: the whole run spans {lo}..{hi}");
+            let (lo, hi) = span(zoom);
+            assert!(
+                hi - lo < 2.1e-3 && hi - lo > 1.9e-3,
+                "joint {j}: the zoom spans {lo}..{hi}"
+            );
+            assert!(zoom.series[0].points[0].0 >= 5.0 - 1e-9);
+            assert!(zoom.title.contains("from 5.0 s"), "{}", zoom.title);
+        }
     }
 
     #[test]

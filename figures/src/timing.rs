@@ -169,7 +169,7 @@ where
                 [(t, -0.5), (t, n as f64 - 0.5)],
                 5,
                 4,
-                BLUE.mix(0.6).stroke_width(1),
+                crate::SWAP.stroke_width(1),
             ))
             .map_err(e)?;
     }

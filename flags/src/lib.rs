@@ -140,8 +140,9 @@ pub struct RunArgs {
     /// End of the RMS window of equation (44) [s], clipped to the run (the paper: 15 s).
     #[arg(long, default_value_t = presets::RMS_WINDOW_S[1])]
     pub rms_to: f64,
-    /// Directory the run's files go to (created if missing).
-    #[arg(long, default_value = "out")]
+    /// Directory the run's files go to (created if missing; an earlier run's files there
+    /// are replaced, any other files refuse the run).
+    #[arg(long, default_value = "out/run")]
     pub out: PathBuf,
     /// Run id naming the run's IPC services (default: derived from the process id).
     #[arg(long)]

@@ -71,6 +71,94 @@ pub struct Comparison {
     pub first_divergence: Option<(u64, f64, f64, f64)>,
 }
 
+/// What a replay found besides the comparison: what was left out and why, answers
+/// beyond the limit, and the laws the recorded joint ran.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Findings {
+    /// States sent to the candidate
+    pub states_replayed: u64,
+    /// States left out of the comparison, by why: the recorded joint's fate in that
+    /// period when no controller in charge drove it ("held", "late", …), "no recorded
+    /// period" (the supervisor forwarded nothing for it: a lost state, the run's last),
+    /// "no answer" (the candidate did not answer it)
+    pub skipped: Vec<(String, u64)>,
+    /// The candidate's answers beyond ±limit (the supervisor would clamp them): how
+    /// many, the worst, and the limit [V; N·m for law (45)]
+    pub beyond_limit: (u64, f64, f64),
+    /// The recorded joint's laws in order: the first, then each swap's (law, state in
+    /// charge from), from the recording's directory's `counters.json` when it is there
+    pub recorded_laws: Vec<(String, Option<u64>)>,
+    /// Whether the swaps could be read (a `counters.json` beside the recording)
+    pub swaps_known: bool,
+}
+
+impl Findings {
+    /// The findings in words, for the closing line.
+    pub fn words(&self) -> String {
+        let laws: Vec<String> = self
+            .recorded_laws
+            .iter()
+            .map(|(law, from)| match from {
+                None => law.clone(),
+                Some(seq) => format!("{law} from state {seq}"),
+            })
+            .collect();
+        let mut s = format!(
+            "recorded law{} {}{}",
+            if laws.len() > 1 { "s" } else { "" },
+            laws.join(", then "),
+            if self.swaps_known {
+                ""
+            } else {
+                " (its swaps unknown: no counters.json beside the recording)"
+            }
+        );
+        let skipped: u64 = self.skipped.iter().map(|(_, n)| n).sum();
+        if skipped > 0 {
+            let why: Vec<String> = self
+                .skipped
+                .iter()
+                .map(|(why, n)| format!("{n} {why}"))
+                .collect();
+            s.push_str(&format!(
+                "; {skipped} of {} states left out ({})",
+                self.states_replayed,
+                why.join(", ")
+            ));
+        }
+        let (n, worst, limit) = self.beyond_limit;
+        if n > 0 {
+            s.push_str(&format!(
+                "; the candidate commanded beyond ±{limit} in {n} periods (worst {worst:+.3}): the supervisor would clamp those"
+            ));
+        }
+        s
+    }
+}
+
+/// The recorded joint `j`'s laws: its first (from the configuration), then each
+/// completed swap's, from `counters.json` in the recording's directory (`None` when it
+/// is not there).
+fn recorded_laws(recorded: &RunConfig, j: usize, dir: &Path) -> (Vec<(String, Option<u64>)>, bool) {
+    let first = (recorded.law_of(j).name().to_string(), None);
+    let Some(c) = std::fs::read_to_string(dir.join("counters.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+    else {
+        return (vec![first], false);
+    };
+    let mut laws = vec![first];
+    for s in c["roles"]["swaps"].as_array().into_iter().flatten() {
+        if s["joint"].as_u64() == Some(j as u64) {
+            laws.push((
+                s["to_law"].as_str().unwrap_or("?").to_string(),
+                s["active_from_seq"].as_u64(),
+            ));
+        }
+    }
+    (laws, true)
+}
+
 /// Compares `(seq, t_s, recorded, replayed)` rows (pure).
 pub fn compare(rows: &[(u64, f64, f64, f64)]) -> Comparison {
     let mut c = Comparison {
@@ -152,7 +240,7 @@ fn candidate(args: &ReplayArgs, recorded: &RunConfig) -> anyhow::Result<(LawId, 
 }
 
 /// Runs the replay; writes OUT/replay.csv, replay.json, replay.svg/.png.
-pub fn run(args: &ReplayArgs) -> anyhow::Result<Comparison> {
+pub fn run(args: &ReplayArgs) -> anyhow::Result<(Comparison, Findings)> {
     let rec = Recording::read(&args.file)?;
     if rec.truncated {
         ipc_types::say!(
@@ -171,12 +259,16 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Comparison> {
     let (law, exe) = candidate(args, &recorded)?;
     let cfg = replay_config(&recorded, j, &law)?;
     let cfg = cfg.into_valid().map_err(anyhow::Error::msg)?;
-    // The recorded commands of joint j from its controller in charge, by state.
+    // The recorded commands of joint j from its controller in charge, by state; the
+    // other periods' fates, to say why they are left out.
     let mut want = std::collections::BTreeMap::new();
+    let mut fate_of = std::collections::BTreeMap::new();
     for p in &rec.periods {
         if let (Some(&v), Some(f)) = (p.commanded.get(j), p.fates.get(j)) {
             if f == "accepted" || f == "clamped" {
                 want.insert(p.seq, v);
+            } else {
+                fate_of.insert(p.seq, f.as_str());
             }
         }
     }
@@ -195,12 +287,44 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Comparison> {
         runtime::trace::write_config(&args.out, &cfg).context("writing the replay's config")?;
     let answers = drive(&cfg, args, &law, exe.as_deref(), &cfg_path, &states)?;
     let mut rows = Vec::new();
+    let mut skipped: std::collections::BTreeMap<String, u64> = Default::default();
     for s in &states {
-        if let (Some(&rec_v), Some(&rep_v)) = (want.get(&s.seq), answers.get(&s.seq)) {
-            rows.push((s.seq, s.t_s, rec_v, rep_v));
+        match (want.get(&s.seq), answers.get(&s.seq)) {
+            (Some(&rec_v), Some(&rep_v)) => rows.push((s.seq, s.t_s, rec_v, rep_v)),
+            (Some(_), None) => *skipped.entry("no answer".into()).or_default() += 1,
+            (None, _) => {
+                let why = fate_of
+                    .get(&s.seq)
+                    .map_or("no recorded period".to_string(), |f| {
+                        format!("recorded {f}")
+                    });
+                *skipped.entry(why).or_default() += 1;
+            }
         }
     }
     let c = compare(&rows);
+    let limit = cfg.input_limit(j);
+    let beyond: Vec<f64> = answers
+        .values()
+        .copied()
+        .filter(|v| v.is_nan() || v.abs() > limit)
+        .collect();
+    let worst = beyond.iter().copied().fold(0.0, |w: f64, v| {
+        if v.abs() > w.abs() || v.is_nan() {
+            v
+        } else {
+            w
+        }
+    });
+    let rec_dir = args.file.parent().unwrap_or(Path::new("."));
+    let (laws, swaps_known) = recorded_laws(&recorded, j, rec_dir);
+    let findings = Findings {
+        states_replayed: states.len() as u64,
+        skipped: skipped.into_iter().collect(),
+        beyond_limit: (beyond.len() as u64, worst, limit),
+        recorded_laws: laws,
+        swaps_known,
+    };
     let mut csv = String::from("seq,t_s,recorded,replayed,difference\n");
     for (seq, t, a, b) in &rows {
         csv.push_str(&format!("{seq},{t},{a},{b},{}\n", b - a));
@@ -215,6 +339,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Comparison> {
         "recording": args.file,
         "joint": j,
         "recorded_law": recorded.law_of(j).name(),
+        "findings": &findings,
         "candidate_law": law.name(),
         "candidate_exec": exe,
         "gains": args.gains,
@@ -230,7 +355,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<Comparison> {
     let b: Vec<f64> = rows.iter().map(|r| r.3).collect();
     let unit = if cfg.voltage_input() { "V" } else { "N·m" };
     figures::plot_replay(&args.out, j, &what, unit, &t, &a, &b)?;
-    Ok(c)
+    Ok((c, findings))
 }
 
 /// The replay's side of the stack's services: it plays the plant (states out) and the
@@ -407,6 +532,35 @@ fn signals_stop() -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_findings_name_the_recorded_laws_the_states_left_out_and_answers_beyond_the_limit() {
+        let f = Findings {
+            states_replayed: 20_000,
+            skipped: vec![
+                ("recorded held".into(), 120),
+                ("no recorded period".into(), 9),
+            ],
+            beyond_limit: (3, -80.0, 40.0),
+            recorded_laws: vec![("pbvc1".into(), None), ("pbvc2".into(), Some(1515))],
+            swaps_known: true,
+        };
+        assert_eq!(
+            f.words(),
+            "recorded laws pbvc1, then pbvc2 from state 1515; 129 of 20000 states left out (120 recorded held, 9 no recorded period); the candidate commanded beyond ±40 in 3 periods (worst -80.000): the supervisor would clamp those"
+        );
+        let plain = Findings {
+            skipped: vec![],
+            beyond_limit: (0, 0.0, 40.0),
+            recorded_laws: vec![("pbvc1".into(), None)],
+            swaps_known: false,
+            ..f
+        };
+        assert_eq!(
+            plain.words(),
+            "recorded law pbvc1 (its swaps unknown: no counters.json beside the recording)"
+        );
+    }
 
     #[test]
     fn the_comparison_reports_the_largest_the_rms_and_the_first_divergence() {

@@ -195,6 +195,28 @@ impl MissCause {
         MissCause::Unknown,
     ];
 
+    /// The cause in words, for a sentence ("… missed periods came from {words}").
+    pub fn words(self) -> &'static str {
+        match self {
+            MissCause::PlantWake => "the plant's own late wake-up (the timer, the host)",
+            MissCause::PlantWakeBehindStack => {
+                "the plant waking late behind the previous period's chain"
+            }
+            MissCause::StateToController => "a state reaching a controller late",
+            MissCause::Controller => "a controller's own step",
+            MissCause::ControllerToSupervisor => "a command reaching the supervisor late",
+            MissCause::Supervisor => "the supervisor's own work",
+            MissCause::HeldAtForwardDeadline => "a joint held at the supervisor's forward deadline",
+            MissCause::SupervisorToPlant => "the plant reading its command late",
+            MissCause::Unknown => "no known cause (stamps missing)",
+        }
+    }
+
+    /// The cause named `name` (as in `counters.json`).
+    pub fn from_name(name: &str) -> Option<MissCause> {
+        MissCause::ALL.into_iter().find(|c| c.name() == name)
+    }
+
     /// The snake-case name used in `counters.json`.
     pub fn name(self) -> &'static str {
         match self {

@@ -269,7 +269,7 @@ pub struct Faulted(pub String);
 /// `supervisor replay`: runs the replay and says what it found; a difference beyond
 /// `--tolerance` is a failure (exit status 1).
 pub fn replay(args: &crate::replay::ReplayArgs) -> anyhow::Result<()> {
-    let c = crate::replay::run(args)?;
+    let (c, findings) = crate::replay::run(args)?;
     let first = match c.first_divergence {
         None => "no divergence".to_string(),
         Some((seq, t, a, b)) => format!(
@@ -277,12 +277,13 @@ pub fn replay(args: &crate::replay::ReplayArgs) -> anyhow::Result<()> {
         ),
     };
     let line = format!(
-        "replayed joint {} of {}: {} periods compared; max |difference| {:.6e}, RMS {:.6e}; {first}; wrote {}",
+        "replayed joint {} of {}: {} periods compared; max |difference| {:.6e}, RMS {:.6e}; {first}; {}; wrote {}",
         args.joint,
         args.file.display(),
         c.compared,
         c.max_abs_diff,
         c.rms_diff,
+        findings.words(),
         args.out.display()
     );
     if c.compared == 0 {

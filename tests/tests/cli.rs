@@ -208,16 +208,19 @@ fn a_run_draws_the_papers_figures_with_every_series_whole() {
     // polyline each; a reference is drawn dashed over them (issue 41), a polyline per
     // dash of a few points each.
     let polylines = |name: &str| svg_polylines(&dir.join("figures").join(name));
-    for (name, series, dashed) in [
-        ("angles.svg", 2, true),       // q per joint, and q_d dashed over it
-        ("errors.svg", 2, false),      // e per joint
-        ("inputs.svg", 2, true),       // applied per joint, commanded dashed over it
-        ("currents.svg", 2, false),    // I_a per joint
-        ("disturbance.svg", 1, false), // φ
+    // The error figure (issue 41): per joint the whole run beside e from 5 s (the RMS
+    // window's start) on a scale of its own, 10 000 periods from every 4th: 2 500
+    // points; two panels a row, 1 400 px wide.
+    for (name, long_lines, dashed, width) in [
+        ("angles.svg", vec![3000; 2], true, 1000), // q per joint, and q_d dashed over it
+        ("errors.svg", vec![3000, 2500, 3000, 2500], false, 1400), // e, and e from 5 s
+        ("inputs.svg", vec![3000; 2], true, 1000), // applied per joint, commanded dashed
+        ("currents.svg", vec![3000; 2], false, 1000), // I_a per joint
+        ("disturbance.svg", vec![3000], false, 1000), // φ
     ] {
         let lines = polylines(name);
         let long: Vec<usize> = lines.iter().copied().filter(|&n| n > 100).collect();
-        assert_eq!(long, vec![3000; series], "{name}");
+        assert_eq!(long, long_lines, "{name}");
         // A reference's dashes (q_d's, the commanded input's; 7-px dashes, 5-px
         // gaps: dozens along each joint's 15 s) of a few points each: drawn whole, not
         // one polyline cut short.
@@ -229,7 +232,7 @@ fn a_run_draws_the_papers_figures_with_every_series_whole() {
         assert_eq!(&png[12..16], b"IHDR", "{name}");
         assert_eq!(
             u32::from_be_bytes(png[16..20].try_into().unwrap()),
-            1000,
+            width,
             "{name}"
         );
     }

@@ -16,7 +16,7 @@ use ipc_types::services;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line, Span};
-use ratatui::widgets::{Block, Borders, Paragraph, Row, Table};
+use ratatui::widgets::{Block, Borders, Paragraph, Row, Table, Wrap};
 use ratatui::Frame;
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -371,24 +371,51 @@ fn last_swap(s: &ipc_types::messages::SwapTelemetry) -> String {
     }
 }
 
-/// The latest events that fit: faults and security events in red, warnings in yellow.
+/// How many of the newest `events` (texts as shown) fit `rows` rows of `width`
+/// characters, each wrapped over as many rows as it needs.
+fn events_that_fit<'a>(
+    events: impl DoubleEndedIterator<Item = &'a str>,
+    rows: usize,
+    width: usize,
+) -> usize {
+    let mut used = 0;
+    let mut n = 0;
+    for text in events.rev() {
+        used += text.chars().count().div_ceil(width.max(1)).max(1);
+        if used > rows {
+            break;
+        }
+        n += 1;
+    }
+    n
+}
+
+/// The latest events that fit, each wrapped whole over the pane's width (issue 41: they
+/// were cut at it): faults and security events in red, warnings in yellow.
 fn draw_events(f: &mut Frame, area: Rect, v: &View) {
     let room = area.height.saturating_sub(2) as usize;
+    let width = area.width.saturating_sub(2) as usize;
+    let shown = |(at, _, text): &(f64, Severity, String)| format!("{at:>9.3} s  {text}");
+    let texts: Vec<String> = v.events.iter().map(shown).collect();
+    let n = events_that_fit(texts.iter().map(String::as_str), room, width);
     let lines: Vec<Line> = v
         .events
         .iter()
-        .skip(v.events.len().saturating_sub(room))
-        .map(|(at, severity, text)| {
+        .zip(texts)
+        .skip(v.events.len() - n)
+        .map(|((_, severity, _), text)| {
             let style = match severity {
                 Severity::Fault | Severity::Security => Style::default().fg(Color::Red),
                 Severity::Warning => Style::default().fg(Color::Yellow),
                 Severity::Info => Style::default(),
             };
-            Line::styled(format!("{at:>9.3} s  {text}"), style)
+            Line::styled(text, style)
         })
         .collect();
     f.render_widget(
-        Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(" events ")),
+        Paragraph::new(lines)
+            .wrap(Wrap { trim: false })
+            .block(Block::default().borders(Borders::ALL).title(" events ")),
         area,
     );
 }
@@ -561,6 +588,17 @@ pub fn run(args: &TopArgs, feed: &mut dyn Feed, name: &str) -> anyhow::Result<()
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn the_newest_events_that_fit_the_pane_are_shown_whole_over_as_many_rows_as_they_need() {
+        let events = ["a".repeat(10), "b".repeat(25), "c".repeat(5)];
+        let texts = || events.iter().map(String::as_str);
+        // 10 columns: the newest takes 1 row, the one before it 3, the oldest 1.
+        assert_eq!(events_that_fit(texts(), 5, 10), 3);
+        assert_eq!(events_that_fit(texts(), 4, 10), 2);
+        assert_eq!(events_that_fit(texts(), 3, 10), 1);
+        assert_eq!(events_that_fit(texts(), 0, 10), 0);
+    }
+
     use super::*;
     use ipc_types::messages::{
         set_law_name, HopStats, JointTelemetry, SwapTelemetry, TELEMETRY_HOPS,

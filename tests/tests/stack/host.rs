@@ -48,6 +48,16 @@ fn doctor_reports_every_item_with_its_fix_and_a_timer_measurement_as_json() {
         let f = r[1].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&f), "{t}");
     }
+    // The loop time each rate leaves room for is the stack's own, measured by two
+    // 1-s runs (issue 41: an assumed 120 µs made 10 kHz read "100 %").
+    let source = t["loop_source"].as_str().unwrap();
+    assert!(source.starts_with("measured: "), "{t}");
+    let loops = t["loop_us_by_rate"].as_array().unwrap();
+    assert_eq!(loops.len(), 6, "{t}");
+    for l in loops {
+        let us = l[1].as_f64().unwrap();
+        assert!(us > 0.0 && us < 1000.0, "{t}");
+    }
     // The table for people says what it measured, and that nothing was changed.
     let table = supervisor(&["doctor", "--seconds", "0"]);
     assert!(table.status.success());

@@ -5,6 +5,7 @@
 //! parallel.
 
 mod c_sdk;
+mod docs;
 mod external;
 mod failover;
 mod faults;

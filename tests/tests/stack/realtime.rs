@@ -262,6 +262,8 @@ fn bench_measures_floors_and_stack_and_writes_its_report() {
     assert!(r["throughput"]["stack_periods_per_s"].as_f64().unwrap() > 0.0);
     let svg = std::fs::read_to_string(dir.join("bench.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("ipc one-way (blocking, 1000 Hz)"));
+    let png = std::fs::read(dir.join("bench.png")).unwrap();
+    assert!(png.starts_with(b"\x89PNG"), "bench.png is a PNG");
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
         stdout.contains("Floors of this machine")

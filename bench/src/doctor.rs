@@ -624,7 +624,7 @@ pub fn table(d: &Diagnosis, args: &DoctorArgs) -> String {
         );
         let _ = writeln!(
             s,
-            "this box holds {} at ≤ {:.3} % misses (from the timer alone; `supervisor bench` measures the stack)",
+            "this box holds {} at ≤ {:.3} % misses (the timer's lateness against each period less the loop time; `supervisor bench` measures the whole stack against its floors)",
             t.holds_rate_hz.map_or("no rate tried".into(), |r| format!("{r} Hz")),
             100.0 * args.miss_fraction
         );

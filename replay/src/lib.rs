@@ -110,7 +110,7 @@ impl Findings {
             if self.swaps_known {
                 ""
             } else {
-                " (its swaps unknown: no counters.json beside the recording)"
+                " (its swaps unknown: no counters.json of its run beside the recording)"
             }
         );
         let skipped: u64 = self.skipped.iter().map(|(_, n)| n).sum();
@@ -137,12 +137,23 @@ impl Findings {
 }
 
 /// The recorded joint `j`'s laws: its first (from the configuration), then each
-/// completed swap's, from `counters.json` in the recording's directory (`None` when it
-/// is not there).
-fn recorded_laws(recorded: &RunConfig, j: usize, dir: &Path) -> (Vec<(String, Option<u64>)>, bool) {
+/// completed swap's, from the run's `counters.json`: beside the recording `file`, or in
+/// the directory named as it is (`--out out/run --record out/run.mcap`); false when
+/// neither is there.
+fn recorded_laws(
+    recorded: &RunConfig,
+    j: usize,
+    file: &Path,
+) -> (Vec<(String, Option<u64>)>, bool) {
     let first = (recorded.law_of(j).name().to_string(), None);
-    let Some(c) = std::fs::read_to_string(dir.join("counters.json"))
-        .ok()
+    let dir = file.parent().unwrap_or(Path::new("."));
+    let candidates = [
+        dir.join("counters.json"),
+        file.with_extension("").join("counters.json"),
+    ];
+    let Some(c) = candidates
+        .iter()
+        .find_map(|p| std::fs::read_to_string(p).ok())
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
     else {
         return (vec![first], false);
@@ -316,8 +327,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<(Comparison, Findings)> {
             w
         }
     });
-    let rec_dir = args.file.parent().unwrap_or(Path::new("."));
-    let (laws, swaps_known) = recorded_laws(&recorded, j, rec_dir);
+    let (laws, swaps_known) = recorded_laws(&recorded, j, &args.file);
     let findings = Findings {
         states_replayed: states.len() as u64,
         skipped: skipped.into_iter().collect(),
@@ -558,7 +568,7 @@ mod tests {
         };
         assert_eq!(
             plain.words(),
-            "recorded law pbvc1 (its swaps unknown: no counters.json beside the recording)"
+            "recorded law pbvc1 (its swaps unknown: no counters.json of its run beside the recording)"
         );
     }
 

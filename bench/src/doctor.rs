@@ -637,6 +637,16 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_given_loop_time_is_taken_at_every_rate() {
+        let (loops, source) = loop_by_rate(Some(42.0));
+        assert_eq!(source, "--loop-us");
+        assert_eq!(
+            loops,
+            RATES_HZ.iter().map(|&r| (r, 42.0)).collect::<Vec<_>>()
+        );
+    }
+
+    #[test]
     fn leftover_segments_are_offered_for_removal_only_when_no_stack_of_the_user_runs() {
         let fix = leftover_fix(3, &[], 1000).expect("a fix");
         assert!(

@@ -2,7 +2,7 @@
 is SipHash-2-4, under the key the supervisor handed this process, of every other field.
 The key comes through an inherited descriptor (``EDRM_KEY_FD``), never argv, the
 environment or a file. SipHash-2-4 is written out here (no package needed) and tested
-against the Rust implementation on shared vectors (``tests/test_auth.py``)."""
+against the reference vectors (``tests/test_sdk.py``, ``test_siphash_matches_the_reference_vector``)."""
 
 import os
 import struct

@@ -20,7 +20,7 @@ import mmap
 import os
 import platform
 import time
-from typing import Any, Callable, Optional
+from typing import Any, Callable
 
 #: The bells' lines, in the page's order (``Wake::index``).
 CONTROLLERS, SUPERVISOR, PLANT = 0, 1, 2
@@ -50,7 +50,7 @@ def page_path(run_id: str) -> str:
 class Bells:
     """The run's page of bells, mapped (``Bells::open``)."""
 
-    _map: Optional[mmap.mmap]
+    _map: mmap.mmap | None
     _words: "list[tuple[ctypes.c_uint32, ctypes.c_uint32]]"
 
     def __init__(self, run_id: str) -> None:
@@ -98,7 +98,7 @@ class Bells:
         op: int,
         val: int,
         timeout_or_val2: Any,
-        word2: Optional[ctypes.c_uint32],
+        word2: ctypes.c_uint32 | None,
         val3: int,
     ) -> int:
         r = self._libc.syscall(

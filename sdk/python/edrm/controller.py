@@ -28,7 +28,8 @@ import sys
 import time
 from dataclasses import dataclass, field
 from types import FrameType
-from typing import Any, Callable, Dict, List, NamedTuple, Optional
+from abc import ABC, abstractmethod
+from typing import Any, Callable, NamedTuple
 
 from . import auth, bells
 from .messages import MAX_JOINTS, JointState, Roster, VoltageCommand, law_code
@@ -57,19 +58,20 @@ class JointInput(NamedTuple):
     """The voltage the plant applied over the previous period [V]"""
 
 
-class Law:
-    """One joint's law. Override ``step``; override the other three for a bumpless
-    hand-over (defaults: no state, no estimate to shift)."""
+class Law(ABC):
+    """One joint's law. Implement ``step`` (a law without it cannot be made); override
+    the other three for a bumpless hand-over (defaults: no state, no estimate to
+    shift)."""
 
+    @abstractmethod
     def step(self, x: JointInput) -> float:
         """The voltage to apply over the coming period [V]."""
-        raise NotImplementedError
 
-    def export_state(self) -> List[float]:
+    def export_state(self) -> list[float]:
         """Up to 4 numbers a successor of the same law continues from."""
         return [0.0, 0.0, 0.0, 0.0]
 
-    def import_state(self, values: List[float]) -> None:
+    def import_state(self, values: list[float]) -> None:
         """Takes over the state exported by another instance of the same law."""
 
     def shift_estimate(self, dv_v: float) -> None:
@@ -94,7 +96,7 @@ class Description:
 
     name: str
     equation: str
-    gains: List[Gain] = field(default_factory=list)
+    gains: list[Gain] = field(default_factory=list)
 
     def to_json(self) -> str:
         return json.dumps(
@@ -108,7 +110,7 @@ class Description:
             ensure_ascii=False,
         )
 
-    def gains_with(self, spec: str, configured: Dict[str, float]) -> Dict[str, float]:
+    def gains_with(self, spec: str, configured: dict[str, float]) -> dict[str, float]:
         """The gains: the run configuration's (``joints[j].gains.<law>``) where it has
         them, else the defaults; then ``spec`` (``NAME=VALUE,...``) over them, each
         value checked against its gain's range."""
@@ -145,11 +147,11 @@ class Description:
 class Setup:
     """What a law is built from."""
 
-    cfg: Dict[str, Any]
+    cfg: dict[str, Any]
     """The run configuration (``config.json``: rate, scenario, joints' links, motors)"""
     joint: int
     """The joint this controller drives"""
-    gains: Dict[str, float]
+    gains: dict[str, float]
     """The law's gains, checked"""
 
     @property
@@ -165,7 +167,25 @@ class Setup:
         return self.gains[name]
 
 
-_stop = False
+class _Signals:
+    """What this process's signal handlers set and its loops read (one per process):
+    SIGTERM/SIGINT ask it to stop, SIGUSR1 to retire a spare's life."""
+
+    def __init__(self) -> None:
+        self.stop = False
+        self.retire = False
+
+    def on_term(self, _sig: int | None, _frame: FrameType | None) -> None:
+        self.stop = True
+
+    def on_retire(self, _sig: int, _frame: FrameType | None) -> None:
+        self.retire = True
+
+
+_SIGNALS = _Signals()
+
+#: ``prctl(2)``'s option that sets the signal a process gets when its parent dies.
+PR_SET_PDEATHSIG = 1
 
 
 def _interrupted(e: Exception) -> bool:
@@ -175,21 +195,16 @@ def _interrupted(e: Exception) -> bool:
     return type(e).__name__ == "InterruptSignal" or str(e) == "InterruptSignal"
 
 
-def _on_term(_sig: Optional[int], _frame: Optional[FrameType]) -> None:
-    global _stop
-    _stop = True
-
-
 def _die_with_parent() -> None:
     """SIGTERM when the supervisor dies (``prctl(PR_SET_PDEATHSIG)``), as the Rust
     processes do; then checks the parent did not die already."""
     try:
         libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
     except (OSError, AttributeError):
         pass
     if os.getppid() == 1:
-        _on_term(None, None)
+        _SIGNALS.stop = True
 
 
 class _Io:
@@ -254,9 +269,9 @@ class _Loop:
     def __init__(self, law: Law, code: int, joint: int, instance: int, shadow: bool, key: bytes):
         self.law, self.code, self.joint, self.me, self.shadow = law, code, joint, instance, shadow
         self.key = key
-        self.roster: Optional[Roster] = None
-        self.prev_output: Optional[float] = None
-        self.recent: List[Optional[VoltageCommand]] = [None] * RECENT
+        self.roster: Roster | None = None
+        self.prev_output: float | None = None
+        self.recent: list[VoltageCommand | None] = [None] * RECENT
         self.counters = {
             "answered": 0,
             "skipped": 0,
@@ -336,7 +351,7 @@ class _Loop:
             io.bells.ring(bells.SUPERVISOR)
         n["answered"] += 1
 
-    def newest_state(self, io: _Io) -> Optional[JointState]:
+    def newest_state(self, io: _Io) -> JointState | None:
         """The newest state queued (older ones counted as skipped); if none, waits for
         the plant's wake-up (at most 100 ms) and says ``None``."""
         newest = None
@@ -349,7 +364,7 @@ class _Loop:
             newest = JointState()
             ctypes.pointer(newest)[0] = s.payload().contents
             del s
-        if newest is None and not _stop:
+        if newest is None and not _SIGNALS.stop:
             states = io.states
             io.bells.sleep_until(
                 bells.CONTROLLERS, lambda: states.has_samples(), time.monotonic_ns() + WAIT_SLICE_NS
@@ -357,7 +372,7 @@ class _Loop:
         return newest
 
 
-def _parse(argv: Optional[List[str]]) -> argparse.Namespace:
+def _parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
         description="A controller process of the edrm stack (started by `supervisor run` / `swap --exec`)"
     )
@@ -377,15 +392,15 @@ def _parse(argv: Optional[List[str]]) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def run(about: Description, build: Callable[[Setup], Law], argv: Optional[List[str]] = None) -> int:
+def run(about: Description, build: Callable[[Setup], Law], argv: list[str] | None = None) -> int:
     """Runs a controller process for the law ``build`` makes; returns the exit status
     (``sys.exit(edrm.run(...))``)."""
     a = _parse(sys.argv[1:] if argv is None else argv)
     if a.describe:
         print(about.to_json())
         return 0
-    signal.signal(signal.SIGTERM, _on_term)
-    signal.signal(signal.SIGINT, _on_term)
+    signal.signal(signal.SIGTERM, _SIGNALS.on_term)
+    signal.signal(signal.SIGINT, _SIGNALS.on_term)
     if a.spare:
         return _spare(a, about, build)
     who = f"controller {about.name} (joint {a.joint}, instance {a.instance_id})"
@@ -398,7 +413,7 @@ def run(about: Description, build: Callable[[Setup], Law], argv: Optional[List[s
     return 0 if counters["saw_final"] else 3
 
 
-def _report(config: Optional[str], instance: int, who: str, shadow: bool, counters: Dict[str, Any]) -> None:
+def _report(config: str | None, instance: int, who: str, shadow: bool, counters: dict[str, Any]) -> None:
     """Writes ``controller.ID.json`` beside the configuration and says the summary line
     (``sdk::report``)."""
     if config:
@@ -421,7 +436,7 @@ def _report(config: Optional[str], instance: int, who: str, shadow: bool, counte
     )
 
 
-def _load(config: str) -> Dict[str, Any]:
+def _load(config: str) -> dict[str, Any]:
     with open(config) as f:
         cfg = json.load(f)
     if not isinstance(cfg, dict):
@@ -429,7 +444,7 @@ def _load(config: str) -> Dict[str, Any]:
     return cfg
 
 
-def _setup(cfg: Dict[str, Any], joint: int, about: Description, gains: Optional[str]) -> Setup:
+def _setup(cfg: dict[str, Any], joint: int, about: Description, gains: str | None) -> Setup:
     """The setup of ``about``'s law on ``joint``: its described defaults, the
     configuration's gains for this law over them, ``gains`` over those."""
     joints = cfg["joints"]
@@ -450,7 +465,7 @@ def _iceoryx2() -> Any:
     return iox2
 
 
-def _start(a: argparse.Namespace, about: Description, build: Callable[[Setup], Law]) -> Dict[str, Any]:
+def _start(a: argparse.Namespace, about: Description, build: Callable[[Setup], Law]) -> dict[str, Any]:
     if a.law is not None and a.law != about.name:
         raise ValueError(f"started for law {a.law!r}, but this controller runs law {about.name!r}")
     if not a.config:
@@ -466,21 +481,20 @@ def _start(a: argparse.Namespace, about: Description, build: Callable[[Setup], L
     return lp.counters
 
 
-def _run_loop(io: "_Io", lp: "_Loop", cfg: Dict[str, Any], from_seq: int) -> None:
+def _run_loop(io: "_Io", lp: "_Loop", cfg: dict[str, Any], from_seq: int) -> None:
     """Answers states from ``from_seq`` on until the final one, a stop, or (a spare's
     life) a retirement (``process::run_open``)."""
-    global _retire
     notify = cfg.get("wake") != "poll"
     last_seq = None
     while True:
-        if _retire:
-            _retire = False
+        if _SIGNALS.retire:
+            _SIGNALS.retire = False
             lp.counters["retired_to_spare"] = True
             break
         try:
             state = lp.newest_state(io)
             if state is None:
-                if _stop:
+                if _SIGNALS.stop:
                     break
                 continue
             recv_ns = time.monotonic_ns()
@@ -497,7 +511,7 @@ def _run_loop(io: "_Io", lp: "_Loop", cfg: Dict[str, Any], from_seq: int) -> Non
             # retirement, counters written (exit 3). Caught only at the wait and only by
             # type, it was an error exit without counters in 1 of 5 runs of the swap
             # test, and then in a CI run ("error: InterruptSignal", no controller.N.json).
-            if _interrupted(e) or _stop:
+            if _interrupted(e) or _SIGNALS.stop:
                 break
             raise
 
@@ -506,12 +520,6 @@ def _run_loop(io: "_Io", lp: "_Loop", cfg: Dict[str, Any], from_seq: int) -> Non
 #: assignment line.
 READY_FD_ENV = "EDRM_READY_FD"
 MAX_ASSIGNMENT_BYTES = 1024
-_retire = False
-
-
-def _on_retire(_sig: int, _frame: Optional[FrameType]) -> None:
-    global _retire
-    _retire = True
 
 
 def _say_ready() -> bool:
@@ -543,14 +551,14 @@ def _drain(io: "_Io") -> None:
             pass
 
 
-def _assignment(io: "_Io") -> Optional[Dict[str, Any]]:
+def _assignment(io: "_Io") -> dict[str, Any] | None:
     """The supervisor's next assignment on standard input (``spare::wait_for_assignment``):
     ``None`` at end of input or on a stop. Meanwhile the ports' queues are kept short
     (``DRAIN_EVERY_S``)."""
     import select
 
     buf = b""
-    while not _stop:
+    while not _SIGNALS.stop:
         ready, _, _ = select.select([0], [], [], DRAIN_EVERY_S)
         if not ready:
             _drain(io)
@@ -575,7 +583,7 @@ def _spare(a: argparse.Namespace, about: Description, build: Callable[[Setup], L
     each life: ready, assigned, a shadow like any other until the run ends or it is
     retired (SIGUSR1: its counters written, ready again)."""
     who = f"controller {about.name} (spare, instance {a.instance_id})"
-    signal.signal(signal.SIGUSR1, _on_retire)
+    signal.signal(signal.SIGUSR1, _SIGNALS.on_retire)
     try:
         if not a.config:
             raise ValueError("--config is needed (the supervisor starts spares with it)")
@@ -589,14 +597,13 @@ def _spare(a: argparse.Namespace, about: Description, build: Callable[[Setup], L
             warm.export_state()
         except Exception:  # noqa: BLE001 - warming is best effort; a life builds its own
             pass
-        global _retire
         while True:
             if not _say_ready():
                 return 0
             asg = _assignment(io)
             if asg is None:
                 return 0
-            _retire = False  # a retirement signalled while it waited retires no life
+            _SIGNALS.retire = False  # a retirement signalled while it waited retires no life
             joint, instance = int(asg["joint"]), int(asg.get("instance_id") or a.instance_id)
             if asg["law"] != about.name:
                 raise ValueError(f"assigned law {asg['law']!r}, but this spare runs law {about.name!r}")

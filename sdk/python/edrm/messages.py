@@ -2,7 +2,7 @@
 
 Same field order, types and ``#[repr(C)]`` layout, and the same iceoryx2 type names
 (``type_name()``), so a Python process reads and writes the Rust processes' samples in
-place. ``tests/test_layout.py`` fails if a size, an offset or a type name differs from
+place. ``tests/test_sdk.py`` (``test_every_message_has_the_rust_layout_and_type_name``) fails if a size, an offset or a type name differs from
 the Rust definitions (it asks the Rust side: the ``layouts`` binary).
 """
 

@@ -51,12 +51,19 @@ class References(unittest.TestCase):
 
 class Laws(unittest.TestCase):
     def test_a_law_has_no_state_by_default_and_must_step(self):
-        law = edrm.Law()
+        # A law without `step` cannot be made (Law is an ABC, `step` abstract).
+        with self.assertRaises(TypeError):
+            edrm.Law()  # type: ignore[abstract]
+
+        class Zero(edrm.Law):
+            def step(self, x: edrm.JointInput) -> float:
+                return 0.0
+
+        law = Zero()
         self.assertEqual(law.export_state(), [0.0, 0.0, 0.0, 0.0])
         self.assertIsNone(law.import_state([1.0, 2.0, 3.0, 4.0]))
         self.assertIsNone(law.shift_estimate(0.5))
-        with self.assertRaises(NotImplementedError):
-            law.step(edrm.JointInput(0.0, 0.0, 0.0, 0.0))
+        self.assertEqual(law.step(edrm.JointInput(0.0, 0.0, 0.0, 0.0)), 0.0)
 
     def test_a_joint_input_names_its_fields_with_their_units(self):
         x = edrm.JointInput(t_s=1.0, q_rad=0.5, qd_rad_s=-0.1, applied_v=3.0)

@@ -250,6 +250,72 @@ fn candidate(args: &ReplayArgs, recorded: &RunConfig) -> anyhow::Result<(LawId, 
     Ok((law, exe))
 }
 
+/// The recorded commands of joint `j` from its controller in charge, by state, and the
+/// other periods' fates (to say why they are left out).
+fn recorded_commands(
+    rec: &Recording,
+    j: usize,
+) -> (
+    std::collections::BTreeMap<u64, f64>,
+    std::collections::BTreeMap<u64, &str>,
+) {
+    let mut want = std::collections::BTreeMap::new();
+    let mut fate_of = std::collections::BTreeMap::new();
+    for p in &rec.periods {
+        if let (Some(&v), Some(f)) = (p.commanded.get(j), p.fates.get(j)) {
+            if f == "accepted" || f == "clamped" {
+                want.insert(p.seq, v);
+            } else {
+                fate_of.insert(p.seq, f.as_str());
+            }
+        }
+    }
+    (want, fate_of)
+}
+
+/// A compared state: seq, t [s], the recorded command, the replayed one.
+type Row = (u64, f64, f64, f64);
+
+/// The rows of the states both the recording (`want`, the controller in charge's
+/// command) and the candidate (`answers`) have, and the states left out, counted by
+/// why: the recorded fate (`fate_of`), "no recorded period", or "no answer".
+fn pair_up(
+    states: &[JointState],
+    want: &std::collections::BTreeMap<u64, f64>,
+    fate_of: &std::collections::BTreeMap<u64, &str>,
+    answers: &std::collections::BTreeMap<u64, f64>,
+) -> (Vec<Row>, Vec<(String, u64)>) {
+    let mut rows = Vec::new();
+    let mut skipped: std::collections::BTreeMap<String, u64> = Default::default();
+    for s in states {
+        match (want.get(&s.seq), answers.get(&s.seq)) {
+            (Some(&rec_v), Some(&rep_v)) => rows.push((s.seq, s.t_s, rec_v, rep_v)),
+            (Some(_), None) => *skipped.entry("no answer".into()).or_default() += 1,
+            (None, _) => {
+                let why = fate_of
+                    .get(&s.seq)
+                    .map_or("no recorded period".to_string(), |f| {
+                        format!("recorded {f}")
+                    });
+                *skipped.entry(why).or_default() += 1;
+            }
+        }
+    }
+    (rows, skipped.into_iter().collect())
+}
+
+/// How many `answers` are beyond ±`limit` (NaN counts), the worst of them, and the limit.
+fn beyond_limit(answers: impl Iterator<Item = f64>, limit: f64) -> (u64, f64, f64) {
+    let (mut n, mut worst) = (0, 0.0_f64);
+    for v in answers.filter(|v| v.is_nan() || v.abs() > limit) {
+        n += 1;
+        if v.abs() > worst.abs() || v.is_nan() {
+            worst = v;
+        }
+    }
+    (n, worst, limit)
+}
+
 /// Runs the replay; writes OUT/replay.csv, replay.json, replay.svg/.png.
 pub fn run(args: &ReplayArgs) -> anyhow::Result<(Comparison, Findings)> {
     let rec = Recording::read(&args.file)?;
@@ -270,19 +336,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<(Comparison, Findings)> {
     let (law, exe) = candidate(args, &recorded)?;
     let cfg = replay_config(&recorded, j, &law)?;
     let cfg = cfg.into_valid().map_err(anyhow::Error::msg)?;
-    // The recorded commands of joint j from its controller in charge, by state; the
-    // other periods' fates, to say why they are left out.
-    let mut want = std::collections::BTreeMap::new();
-    let mut fate_of = std::collections::BTreeMap::new();
-    for p in &rec.periods {
-        if let (Some(&v), Some(f)) = (p.commanded.get(j), p.fates.get(j)) {
-            if f == "accepted" || f == "clamped" {
-                want.insert(p.seq, v);
-            } else {
-                fate_of.insert(p.seq, f.as_str());
-            }
-        }
-    }
+    let (want, fate_of) = recorded_commands(&rec, j);
     let states: Vec<JointState> = rec
         .states
         .iter()
@@ -297,41 +351,14 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<(Comparison, Findings)> {
     let cfg_path =
         runtime::trace::write_config(&args.out, &cfg).context("writing the replay's config")?;
     let answers = drive(&cfg, args, &law, exe.as_deref(), &cfg_path, &states)?;
-    let mut rows = Vec::new();
-    let mut skipped: std::collections::BTreeMap<String, u64> = Default::default();
-    for s in &states {
-        match (want.get(&s.seq), answers.get(&s.seq)) {
-            (Some(&rec_v), Some(&rep_v)) => rows.push((s.seq, s.t_s, rec_v, rep_v)),
-            (Some(_), None) => *skipped.entry("no answer".into()).or_default() += 1,
-            (None, _) => {
-                let why = fate_of
-                    .get(&s.seq)
-                    .map_or("no recorded period".to_string(), |f| {
-                        format!("recorded {f}")
-                    });
-                *skipped.entry(why).or_default() += 1;
-            }
-        }
-    }
+    let (rows, skipped) = pair_up(&states, &want, &fate_of, &answers);
     let c = compare(&rows);
     let limit = cfg.input_limit(j);
-    let beyond: Vec<f64> = answers
-        .values()
-        .copied()
-        .filter(|v| v.is_nan() || v.abs() > limit)
-        .collect();
-    let worst = beyond.iter().copied().fold(0.0, |w: f64, v| {
-        if v.abs() > w.abs() || v.is_nan() {
-            v
-        } else {
-            w
-        }
-    });
     let (laws, swaps_known) = recorded_laws(&recorded, j, &args.file);
     let findings = Findings {
         states_replayed: states.len() as u64,
-        skipped: skipped.into_iter().collect(),
-        beyond_limit: (beyond.len() as u64, worst, limit),
+        skipped,
+        beyond_limit: beyond_limit(answers.values().copied(), limit),
         recorded_laws: laws,
         swaps_known,
     };
@@ -542,6 +569,15 @@ fn signals_stop() -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn answers_beyond_the_limit_are_counted_with_the_worst_and_nan_counts() {
+        let v = [1.0, -80.0, 45.0, 39.9];
+        assert_eq!(beyond_limit(v.into_iter(), 40.0), (2, -80.0, 40.0));
+        let (n, worst, _) = beyond_limit([f64::NAN, 50.0].into_iter(), 40.0);
+        assert!(n == 2 && worst.is_nan());
+        assert_eq!(beyond_limit([0.0].into_iter(), 40.0), (0, 0.0, 40.0));
+    }
 
     #[test]
     fn the_findings_name_the_recorded_laws_the_states_left_out_and_answers_beyond_the_limit() {

@@ -677,3 +677,27 @@ pub fn svg_polylines(path: &Path) -> Vec<usize> {
         })
         .collect()
 }
+
+/// Waits until the stack of run `id` runs: its services exist, then its supervisor
+/// answers `status` (during the launch, while its processes connect, it answers
+/// "starting" and refuses swaps).
+pub fn wait_running(id: &str) {
+    assert!(
+        wait_for(Duration::from_secs(20), || leftovers(id).services.len()
+            >= 6),
+        "the stack {id} did not come up"
+    );
+    let until = Instant::now() + Duration::from_secs(20);
+    loop {
+        let out = supervisor(&["status", "--run-id", id]);
+        if out.status.success() {
+            return;
+        }
+        assert!(
+            Instant::now() < until,
+            "the stack {id} did not start running: {}",
+            stderr(&out)
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}

@@ -5,7 +5,6 @@
 //! parallel.
 
 mod c_sdk;
-mod docs;
 mod external;
 mod failover;
 mod faults;
@@ -29,30 +28,6 @@ pub(crate) use std::path::Path;
 pub(crate) use std::process::{Command, Output, Stdio};
 pub(crate) use std::time::{Duration, Instant};
 pub(crate) use tests::*;
-
-/// Waits until the stack of run `id` runs: its services exist, then its supervisor
-/// answers `status` (during the launch, while its processes connect, it answers
-/// "starting" and refuses swaps).
-pub(crate) fn wait_running(id: &str) {
-    assert!(
-        wait_for(Duration::from_secs(20), || leftovers(id).services.len()
-            >= 6),
-        "the stack {id} did not come up"
-    );
-    let until = Instant::now() + Duration::from_secs(20);
-    loop {
-        let out = supervisor(&["status", "--run-id", id]);
-        if out.status.success() {
-            return;
-        }
-        assert!(
-            Instant::now() < until,
-            "the stack {id} did not start running: {}",
-            stderr(&out)
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
-}
 
 /// The (joint, law) of each controller in charge in a `supervisor status --json` answer.
 pub(crate) fn active_laws(status: &serde_json::Value) -> Vec<(u64, &str)> {

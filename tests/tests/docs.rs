@@ -8,6 +8,11 @@
 //! make), and the test prints each; every other command runs and must end as the text
 //! says (its shown error, or success and the first words of its shown output).
 //!
+//! A test binary of its own, as the soak is: cargo runs test binaries one after another,
+//! so its CPU-bound lockstep runs and replays never run beside the `stack` binary's
+//! idle-class standbys (beside them a standby test held 75 of 202 periods in a fresh
+//! clone's suite).
+//!
 //! What the test changes, and why: a realtime run lasts 1 s (5 s when it runs in the
 //! background for the commands that talk to it) and takes the suite's miss bound
 //! ([`MAX_MISS_FRACTION`]: the suite runs beside other stacks); run ids get a suffix of
@@ -18,10 +23,12 @@
 //! stalled a loop past the plant's watchdog (found: 158 periods), which is the machine,
 //! not the command; refused or failed (exit 2) is never accepted.
 
-use super::*;
 use std::collections::HashMap;
 use std::io::Read as _;
+use std::path::Path;
 use std::path::PathBuf;
+use std::process::Command;
+use tests::*;
 
 /// One command of a document.
 #[derive(Debug, Clone)]

@@ -212,12 +212,16 @@ struct Figure {
     columns: usize,
 }
 
-/// The run's clock in words, for the captions (issue 41: a lockstep run's latency
-/// figure said "realtime").
-fn mode_words(cfg: &RunConfig) -> String {
-    match cfg.mode {
-        ClockMode::Realtime => format!("realtime, {} Hz", cfg.rate_hz),
-        ClockMode::Lockstep => format!("lockstep, {} Hz steps", cfg.rate_hz),
+/// The run in `dir`'s clock in words, for the captions (issue 41: a lockstep run's
+/// latency figure said "realtime"): `simulate` (one process, no clock of its own), or a
+/// multi-process run in lockstep or realtime, with the rate. A multi-process run leaves
+/// `counters.json` (killed, `progress.json`); `simulate` neither.
+fn mode_words(cfg: &RunConfig, dir: &Path) -> String {
+    let stack = dir.join("counters.json").exists() || dir.join("progress.json").exists();
+    match (stack, cfg.mode) {
+        (false, _) => format!("simulated in one process, {} Hz steps", cfg.rate_hz),
+        (true, ClockMode::Realtime) => format!("realtime, {} Hz", cfg.rate_hz),
+        (true, ClockMode::Lockstep) => format!("lockstep, {} Hz steps", cfg.rate_hz),
     }
 }
 
@@ -240,6 +244,8 @@ struct Source<'a> {
     t: &'a [f64],
     /// Per swap: joint, time in charge [s], law
     swapped_to: &'a [(usize, f64, String)],
+    /// The run's clock in words ([`mode_words`])
+    mode: String,
 }
 
 impl Source<'_> {
@@ -312,7 +318,7 @@ impl Source<'_> {
                 } else {
                     "Joint torques"
                 },
-                mode_words(self.cfg)
+                self.mode
             ),
             x_label: "t [s]",
             columns: 1,
@@ -369,7 +375,7 @@ impl Source<'_> {
     /// Figs. 5, 8, 11; 6, 9, 12; 7, 10 (13 for law (45)); the currents; Fig. 4.
     fn figures(&self) -> anyhow::Result<Vec<Figure>> {
         let laws = self.cfg.laws_name();
-        let mode = mode_words(self.cfg);
+        let mode = &self.mode;
         let (unit, _, _, _) = self.input();
         let mut out = vec![
             Figure {
@@ -459,9 +465,10 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         trace: &trace,
         t: trace.need("t_s")?,
         swapped_to: &swapped_to,
+        mode: mode_words(&cfg, dir),
     };
     let mut figures = source.figures()?;
-    let mode = mode_words(&cfg);
+    let mode = &source.mode;
     if let Some(panels) = period_panels(dir, &swaps)? {
         figures.push(Figure {
             name: "period.svg",
@@ -710,6 +717,7 @@ mod tests {
             trace: &trace,
             t: trace.get("t_s").unwrap(),
             swapped_to: &[],
+            mode: "realtime, 1000 Hz".into(),
         };
         let panels = source.error_panels().unwrap();
         assert_eq!(panels.len(), 4, "the whole run and the zoom, per joint");
@@ -732,6 +740,28 @@ mod tests {
             assert!(zoom.series[0].points[0].0 >= 5.0 - 1e-9);
             assert!(zoom.title.contains("from 5.0 s"), "{}", zoom.title);
         }
+    }
+
+    #[test]
+    fn a_caption_names_a_simulated_run_apart_from_a_stacks_lockstep_or_realtime_one() {
+        let dir = std::env::temp_dir().join(format!("edrm-figures-mode-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut cfg = RunConfig::paper(
+            ipc_types::config::Scenario::Tracking,
+            ipc_types::config::LawKind::Pbvc1,
+        );
+        // `simulate` writes a configuration in the CLI's default (realtime) mode, and
+        // no counters.
+        cfg.mode = ClockMode::Realtime;
+        assert_eq!(
+            mode_words(&cfg, &dir),
+            "simulated in one process, 1000 Hz steps"
+        );
+        std::fs::write(dir.join("counters.json"), "{}").unwrap();
+        assert_eq!(mode_words(&cfg, &dir), "realtime, 1000 Hz");
+        cfg.mode = ClockMode::Lockstep;
+        assert_eq!(mode_words(&cfg, &dir), "lockstep, 1000 Hz steps");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -525,13 +525,31 @@ pub fn verdict(rounds: &[Round], period_ns: u64) -> Verdict {
     v
 }
 
+impl Verdict {
+    /// The most misses the bound allows the pooled stack, as a fraction of its periods.
+    pub fn bound_fraction(&self) -> f64 {
+        allowed_misses(self.stack.of, self.floor) / self.stack.of.max(1) as f64
+    }
+}
+
+/// The stack's missed periods by cause, summed over `rounds` (failed runs have none).
+pub fn pooled_causes(rounds: &[Round]) -> BTreeMap<&'static str, u64> {
+    let mut causes: BTreeMap<&'static str, u64> = BTreeMap::new();
+    for s in rounds.iter().filter_map(|r| r.stack.as_ref()) {
+        for (k, n) in &s.miss_causes {
+            *causes.entry(k).or_default() += n;
+        }
+    }
+    causes
+}
+
 /// The verdict `v` of `rounds` in one sentence (issue 41): whether the stack holds the
 /// rate and, when it does not, the first of these that explains it: failed rounds, the
 /// bare topology already beyond the bound, a loop that takes over half the period, or
 /// the cause most of its misses share.
 pub fn conclusion(rounds: &[Round], period_ns: u64, v: &Verdict) -> String {
     let pct = |f: f64| format!("{:.3} %", 100.0 * f);
-    let bound = allowed_misses(v.stack.of, v.floor) / v.stack.of.max(1) as f64;
+    let bound = v.bound_fraction();
     match v.judgement {
         Judgement::NotApplicable => {
             return format!(
@@ -577,12 +595,7 @@ pub fn conclusion(rounds: &[Round], period_ns: u64, v: &Verdict) -> String {
             .collect(),
     );
     let period_us = period_ns as f64 / 1000.0;
-    let mut causes: BTreeMap<&str, u64> = BTreeMap::new();
-    for s in rounds.iter().filter_map(|r| r.stack.as_ref()) {
-        for (k, n) in &s.miss_causes {
-            *causes.entry(k).or_default() += n;
-        }
-    }
+    let causes = pooled_causes(rounds);
     let missed: u64 = causes.values().sum();
     let top = causes.iter().max_by_key(|(_, n)| **n);
     let because = if failed > 0 {

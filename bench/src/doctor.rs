@@ -286,7 +286,6 @@ fn cgroup() -> Finding {
     )
 }
 
-/// /dev/shm: its size and what iceoryx2 left in it.
 /// iceoryx2's segments in `/dev/shm` (its own global management file aside): this
 /// user's, and other users'.
 fn shm_segments() -> (Vec<String>, usize) {
@@ -319,6 +318,7 @@ fn leftover_fix(mine: usize, running: &[String], uid: u32) -> Option<String> {
     ))
 }
 
+/// /dev/shm: its size and what iceoryx2 left in it.
 fn shm() -> Finding {
     let size = ipc_types::os::host::fs_size_bytes(Path::new("/dev/shm"));
     let (mine, others) = shm_segments();

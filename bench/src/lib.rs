@@ -55,7 +55,6 @@ use runtime::latency::{Hop, Summary};
 use runtime::stack::run::{run_stack, StackOptions};
 use runtime::trace::to_json;
 use serde::Serialize;
-use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;

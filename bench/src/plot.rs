@@ -2,9 +2,8 @@
 
 use super::*;
 
-/// Percentile-distribution plot: latency [µs, log] against percentile (as "nines").
-/// `bench.svg` and `bench.png`: each floor's and the stack's hops' latency by
-/// percentile.
+/// `bench.svg` and `bench.png`, a percentile-distribution plot: each floor's and the
+/// stack's hops' latency [µs, log] against percentile (as "nines").
 pub(super) fn plot(r: &BenchReport, path: &Path) -> anyhow::Result<()> {
     let series = series(r);
     figures::svg_and_png!(path, (1100, 700), draw_on(&series))
@@ -140,10 +139,7 @@ where
 {
     use plotters::prelude::*;
     let pct = |f: f64| (100.0 * f).max(RATES_FLOOR_PCT);
-    let bound = |c: &compare::Comparison| {
-        let v = &c.verdict;
-        compare::allowed_misses(v.stack.of, v.floor) / v.stack.of.max(1) as f64
-    };
+    let bound = |c: &compare::Comparison| c.verdict.bound_fraction();
     type Layer<'a> = (&'a str, RGBColor, &'a dyn Fn(&compare::Comparison) -> f64);
     let layers: [Layer; 4] = [
         (

@@ -470,13 +470,7 @@ fn comparison(s: &mut String, c: &compare::Comparison) {
 
 /// A comparison's missed periods by cause, over all its rounds.
 fn causes(s: &mut String, c: &compare::Comparison) {
-    let mut causes: BTreeMap<&str, u64> = BTreeMap::new();
-    for st in c.rounds.iter().filter_map(|r| r.stack.as_ref()) {
-        for (k, n) in &st.miss_causes {
-            *causes.entry(k).or_default() += n;
-        }
-    }
-    let list: Vec<String> = causes
+    let list: Vec<String> = compare::pooled_causes(&c.rounds)
         .iter()
         .filter(|(_, n)| **n > 0)
         .map(|(k, n)| format!("{k} {n}"))

@@ -178,27 +178,36 @@ pub fn stride(n: usize) -> usize {
     n.div_ceil(MAX_POINTS).max(1)
 }
 
+/// The completed swaps of a run's `counters.json` at `path` (none if it cannot be read):
+/// joint, the state from which the new controller was in charge, and its law's name (an
+/// external law's own). `replay` reads a recording's swaps from it too.
+pub fn completed_swaps(path: &Path) -> Option<Vec<(usize, u64, String)>> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let c: serde_json::Value = serde_json::from_str(&text).ok()?;
+    Some(
+        c["roles"]["swaps"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|s| {
+                Some((
+                    s["joint"].as_u64()? as usize,
+                    s["active_from_seq"].as_u64()?,
+                    s["to_law"].as_str().unwrap_or("?").to_string(),
+                ))
+            })
+            .collect(),
+    )
+}
+
 /// The run's completed swaps (from `counters.json`), if any: joint, the time the new
-/// controller took charge [s], and its law's name (an external law's own).
+/// controller took charge [s], and its law's name.
 fn swap_records(dir: &Path, rate_hz: f64) -> Vec<(usize, f64, String)> {
-    let Ok(text) = std::fs::read_to_string(dir.join("counters.json")) else {
-        return Vec::new();
-    };
-    let Ok(c) = serde_json::from_str::<serde_json::Value>(&text) else {
-        return Vec::new();
-    };
-    c["roles"]["swaps"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .filter_map(|s| {
-                    let joint = s["joint"].as_u64()? as usize;
-                    let t = s["active_from_seq"].as_f64()? / rate_hz;
-                    Some((joint, t, s["to_law"].as_str().unwrap_or("?").to_string()))
-                })
-                .collect()
-        })
+    completed_swaps(&dir.join("counters.json"))
         .unwrap_or_default()
+        .into_iter()
+        .map(|(joint, seq, law)| (joint, seq as f64 / rate_hz, law))
+        .collect()
 }
 
 /// One figure, before it is drawn.

@@ -151,22 +151,16 @@ fn recorded_laws(
         dir.join("counters.json"),
         file.with_extension("").join("counters.json"),
     ];
-    let Some(c) = candidates
-        .iter()
-        .find_map(|p| std::fs::read_to_string(p).ok())
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-    else {
+    let Some(swaps) = candidates.iter().find_map(|p| figures::completed_swaps(p)) else {
         return (vec![first], false);
     };
     let mut laws = vec![first];
-    for s in c["roles"]["swaps"].as_array().into_iter().flatten() {
-        if s["joint"].as_u64() == Some(j as u64) {
-            laws.push((
-                s["to_law"].as_str().unwrap_or("?").to_string(),
-                s["active_from_seq"].as_u64(),
-            ));
-        }
-    }
+    laws.extend(
+        swaps
+            .into_iter()
+            .filter(|s| s.0 == j)
+            .map(|(_, seq, law)| (law, Some(seq))),
+    );
     (laws, true)
 }
 

@@ -135,14 +135,9 @@ fn every_example_loads_prints_and_runs_briefly() {
     assert!(files.len() >= 10, "{} examples", files.len());
     // Two at a time (each a CPU-bound `simulate`; this machine has two cores): 3.3 s
     // instead of 6.5 s.
-    let (odd, even): (Vec<_>, Vec<_>) = files.iter().enumerate().partition(|(i, _)| i % 2 == 1);
     std::thread::scope(|s| {
-        for half in [odd, even] {
-            s.spawn(move || {
-                for (_, path) in half {
-                    example_loads_prints_and_runs(path);
-                }
-            });
+        for half in files.chunks(files.len().div_ceil(2)) {
+            s.spawn(move || half.iter().for_each(|p| example_loads_prints_and_runs(p)));
         }
     });
 }

@@ -257,6 +257,14 @@ fn doc_dir(tag: &str) -> PathBuf {
     dir
 }
 
+/// Whether `words` start a realtime stack run (not lockstep, not `--help`): the runs
+/// this test shortens, and which may end degraded under the suite's load.
+fn is_realtime_run(words: &[String]) -> bool {
+    verb(words) == Some("run")
+        && value_of(words, "--mode") != Some("lockstep")
+        && !words.iter().any(|x| x == "--help")
+}
+
 /// `c`'s words as this test runs them (see the module's text).
 fn as_run(c: &DocCommand, ids: &mut HashMap<String, String>) -> Vec<String> {
     let mut w = c.words.clone();
@@ -267,10 +275,7 @@ fn as_run(c: &DocCommand, ids: &mut HashMap<String, String>) -> Vec<String> {
             w[k] = id.clone();
         }
     }
-    let realtime_run = verb(&c.words) == Some("run")
-        && value_of(&c.words, "--mode") != Some("lockstep")
-        && !c.words.iter().any(|x| x == "--help");
-    if realtime_run {
+    if is_realtime_run(&c.words) {
         let secs = if c.background { "5" } else { "1" };
         match w.iter().position(|x| x == "--duration") {
             Some(k) => w[k + 1] = secs.into(),
@@ -373,10 +378,8 @@ fn run_doc(name: &str, earlier: &[Vec<String>]) -> (Vec<String>, Vec<(String, St
                 );
             }
             None => {
-                let realtime_run = verb(&c.words) == Some("run")
-                    && value_of(&c.words, "--mode") != Some("lockstep")
-                    && c.shown.is_empty();
-                let ended = o.status.success() || (realtime_run && o.status.code() == Some(3));
+                let may_degrade = is_realtime_run(&c.words) && c.shown.is_empty();
+                let ended = o.status.success() || (may_degrade && o.status.code() == Some(3));
                 assert!(ended, "{what}");
                 if let Some(first) = c.shown.first().filter(|l| !l.trim().is_empty()) {
                     let want = shown_prefix(first);

@@ -87,6 +87,10 @@ pub const MAX_COMMAND_PUBLISHERS: usize = 3 * MAX_JOINTS;
 /// joints with standbys and spares).
 pub const MAX_NODES: usize = MAX_COMMAND_PUBLISHERS + 8;
 
+/// What an `IncompatibleTypes` from iceoryx2 means here, and what to do: the service's
+/// message type (name, size or alignment) is not this executable's.
+const INCOMPATIBLE_HINT: &str = " (the run's message type differs from this executable's: it was built against another version of the stack's messages; rebuild it against this checkout, e.g. `cargo build --release -p custom-law`, or reinstall the Python SDK)";
+
 /// A failed IPC set-up step; says which step and why.
 #[derive(Debug, Clone, thiserror::Error)]
 #[error("{what}: {detail}")]
@@ -100,10 +104,39 @@ pub struct IpcError {
 impl IpcError {
     /// An error for step `what` caused by `detail`.
     pub fn new(what: impl Into<String>, detail: impl std::fmt::Debug) -> Self {
+        let mut detail = format!("{detail:?}");
+        if detail.contains("IncompatibleTypes") {
+            detail.push_str(INCOMPATIBLE_HINT);
+        }
         IpcError {
             what: what.into(),
-            detail: format!("{detail:?}"),
+            detail,
         }
+    }
+}
+
+#[cfg(test)]
+mod error_tests {
+    /// Stand-ins for iceoryx2's error enums (their `Debug` is what the error quotes).
+    #[derive(Debug)]
+    enum OpenError {
+        IncompatibleTypes,
+        DoesNotExist,
+    }
+
+    #[test]
+    fn an_incompatible_type_says_to_rebuild() {
+        let text =
+            super::IpcError::new("opening edrm/r/roster", OpenError::IncompatibleTypes).to_string();
+        assert!(
+            text.starts_with(
+                "opening edrm/r/roster: IncompatibleTypes (the run's message type differs"
+            ),
+            "{text}"
+        );
+        assert!(text.contains("rebuild it"), "{text}");
+        let plain = super::IpcError::new("opening x", OpenError::DoesNotExist).to_string();
+        assert_eq!(plain, "opening x: DoesNotExist");
     }
 }
 

@@ -151,6 +151,11 @@ impl Starter {
             .name("stack-helper".into())
             .spawn(move || {
                 ipc_types::os::rt::as_background_thread();
+                // Off the loop, as the record writer and the desk are: what starting a
+                // process allocates (its arguments, the spawn) says nothing of the
+                // loop's steady state. It was counted as the supervisor loop's: 140
+                // allocations a spare started while the loop ran (EDRM_ALLOC_TRAP=1).
+                ipc_types::os::alloc::uncounted_thread();
                 for job in work {
                     let d = match job {
                         Job::Start(mut p, ends) => {
@@ -1006,6 +1011,10 @@ impl super::roles::Procs for Children {
     fn spare_ready(&mut self, name: &str) -> super::roles::SpareState {
         Children::spare_ready(self, name)
     }
+    fn last_words(&mut self, name: &str) -> Option<String> {
+        let out = self.launch().ok()?.out;
+        last_line(&super::spec::ControllerSpec::log_of(&out, name))
+    }
     fn spare_stopped(&mut self, name: &str) -> bool {
         // Stopped, traced, a zombie or gone: it cannot answer a state now.
         self.info(name)
@@ -1042,6 +1051,20 @@ impl super::roles::Procs for Children {
         let pid = (self.running_pids(name).next()).ok_or_else(|| format!("{name} does not run"))?;
         ipc_types::os::rt::lift_if_quiet(pid).map_err(|e| e.to_string())
     }
+}
+
+/// The last non-empty line of the file at `path` (read from its last 4 KiB), cut to 300
+/// characters; none if it cannot be read or is empty.
+fn last_line(path: &Path) -> Option<String> {
+    use std::io::{Read as _, Seek as _, SeekFrom};
+    let mut f = std::fs::File::open(path).ok()?;
+    let len = f.metadata().ok()?.len();
+    f.seek(SeekFrom::Start(len.saturating_sub(4096))).ok()?;
+    let mut tail = Vec::new();
+    f.take(4096).read_to_end(&mut tail).ok()?;
+    let text = String::from_utf8_lossy(&tail);
+    let line = text.lines().rev().map(str::trim).find(|l| !l.is_empty())?;
+    Some(line.chars().take(300).collect())
 }
 
 impl Drop for Children {

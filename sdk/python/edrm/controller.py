@@ -207,6 +207,28 @@ def _die_with_parent() -> None:
         _SIGNALS.stop = True
 
 
+def _can_leave_idle() -> bool:
+    """Whether a process put under SCHED_IDLE can come back to the normal class at nice
+    0 (``rt::can_leave_idle``): root can; an unprivileged one usually not at all."""
+    return os.geteuid() == 0
+
+
+def _quiet(idle: bool) -> bool:
+    """Puts this process under SCHED_IDLE (``idle``), or back under SCHED_OTHER at nice
+    0; whether it could. A shadow waits in the idle class so that its answers, which no
+    period waits for, never take the core from the chain or the laws in charge
+    (``rt::apply_as_shadow``, ``rt::leave_shadow``)."""
+    try:
+        if idle:
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+        else:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            os.setpriority(os.PRIO_PROCESS, 0, 0)
+        return True
+    except OSError:
+        return False
+
+
 class _Io:
     """The controller's ports (``controller::process::Io``)."""
 
@@ -266,9 +288,16 @@ class _Io:
 class _Loop:
     """The controller's loop (``controller::process::Loop``), with its counters."""
 
-    def __init__(self, law: Law, code: int, joint: int, instance: int, shadow: bool, key: bytes):
+    def __init__(
+        self, law: Law, code: int, joint: int, instance: int, shadow: bool, key: bytes, quiets: bool = False
+    ):
         self.law, self.code, self.joint, self.me, self.shadow = law, code, joint, instance, shadow
         self.key = key
+        #: A shadow goes to the idle class after its first answer (given at the normal
+        #: class: a new standby is ready in a few ms) where it can come back from it
+        #: (root), never in lockstep (there every period waits for every shadow).
+        self.quiet_due = shadow and quiets and _can_leave_idle()
+        self.quiet = False
         self.roster: Roster | None = None
         self.prev_output: float | None = None
         self.recent: list[VoltageCommand | None] = [None] * RECENT
@@ -322,6 +351,13 @@ class _Loop:
             self.roster = copy
             del r
         j, seq = self.joint, state.seq
+        named = self.roster is not None and int(self.roster.active[j]) == self.me
+        if named:
+            # Named in charge from some state on (the roster comes a few states ahead of
+            # the switch): the normal class back at once, and for good.
+            self.quiet_due = False
+            if self.quiet:
+                self.quiet = not _quiet(False)
         if self.roster is not None:
             in_charge = self.roster.active_for(seq, j) == self.me
         else:
@@ -350,6 +386,9 @@ class _Loop:
         if notify:
             io.bells.ring(bells.SUPERVISOR)
         n["answered"] += 1
+        if self.quiet_due and not in_charge:
+            self.quiet_due = False
+            self.quiet = _quiet(True)
 
     def newest_state(self, io: _Io) -> JointState | None:
         """The newest state queued (older ones counted as skipped); if none, waits for
@@ -444,6 +483,12 @@ def _load(config: str) -> dict[str, Any]:
     return cfg
 
 
+def _quiets(cfg: dict[str, Any]) -> bool:
+    """Whether a shadow of this run waits in the idle class: not in lockstep, where the
+    loop waits for every shadow's answer (``rt::apply_as_shadow``)."""
+    return cfg.get("mode") != "lockstep"
+
+
 def _setup(cfg: dict[str, Any], joint: int, about: Description, gains: str | None) -> Setup:
     """The setup of ``about``'s law on ``joint``: its described defaults, the
     configuration's gains for this law over them, ``gains`` over those."""
@@ -475,7 +520,7 @@ def _start(a: argparse.Namespace, about: Description, build: Callable[[Setup], L
     law = build(_setup(cfg, a.joint, about, a.gains))
     key = auth.inherited_key()
     io = _Io(_iceoryx2(), cfg["run_id"], f"{a.joint}-{a.instance_id}", a.shadow)
-    lp = _Loop(law, law_code(about.name), a.joint, a.instance_id, a.shadow, key)
+    lp = _Loop(law, law_code(about.name), a.joint, a.instance_id, a.shadow, key, _quiets(cfg))
     _run_loop(io, lp, cfg, 0)
     io.bells.close()
     return lp.counters
@@ -597,6 +642,11 @@ def _spare(a: argparse.Namespace, about: Description, build: Callable[[Setup], L
             warm.export_state()
         except Exception:  # noqa: BLE001 - warming is best effort; a life builds its own
             pass
+        if a.quiet_start and _can_leave_idle():
+            # Started while the loop runs, in the starter's idle class: back to nice 0
+            # once it only waits (``sdk::spare``), so that its first answers in a life
+            # (a new standby's readiness) do not wait for the core's idle time.
+            _quiet(False)
         while True:
             if not _say_ready():
                 return 0
@@ -609,7 +659,7 @@ def _spare(a: argparse.Namespace, about: Description, build: Callable[[Setup], L
                 raise ValueError(f"assigned law {asg['law']!r}, but this spare runs law {about.name!r}")
             who = f"controller {about.name} (joint {joint}, instance {instance}, a spare)"
             law = build(_setup(cfg, joint, about, asg.get("gains")))
-            lp = _Loop(law, law_code(about.name), joint, instance, True, key)
+            lp = _Loop(law, law_code(about.name), joint, instance, True, key, _quiets(cfg))
             _run_loop(io, lp, cfg, int(asg["from_seq"]))
             _report(a.config, instance, who, True, lp.counters)
             if not lp.counters.get("retired_to_spare"):

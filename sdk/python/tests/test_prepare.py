@@ -2,13 +2,16 @@
 (`supervisor swap --exec EXE --prepare`, issue 38), and a swap that takes one.
 
 Such a spare is started while the loop runs, from the supervisor's starter thread in the idle
-class, and the Python SDK does not set its own scheduling class: in charge, it used to
-stay there and, beside the next spare's interpreter start, missed 20 periods and was declared
-failed. The supervisor now lifts it to nice 0 once in charge (root can; said in the events).
+class. In charge, it used to stay there and, beside the next spare's interpreter start, missed
+20 periods and was declared failed. The Python SDK now sets its own class, as the Rust one
+does (root only: an unprivileged process cannot leave the idle class): back to nice 0 once
+started, the idle class while it shadows, nice 0 again once the roster names it in charge —
+so the supervisor's own lift (an event "ran quieter than nice 0 in charge") never has to.
 
 Run from the repository root after ``cargo test --workspace``, with the venv's python first
 on PATH."""
 
+import json
 import os
 import tempfile
 import unittest
@@ -32,15 +35,34 @@ class Prepare(unittest.TestCase):
                 swap = supervisor("swap", "--run-id", run_id, "--joint", joint, "--exec", PBVC1_PY)
                 self.assertEqual(swap.returncode, 0, swap.stderr)
                 self.assertIn("(a warm spare", swap.stdout)
+            in_charge = self.in_charge_classes(run_id)
         finally:
             out, err = run.communicate(timeout=60)
         # No controller death, no fallback: the run completed clean (exit 0).
         self.assertEqual(run.returncode, 0, err[-2000:])
         with open(os.path.join(out_dir, "events.log")) as f:
             events = f.read()
+        self.assertNotIn("ran quieter than nice 0 in charge", events)
         if os.geteuid() == 0:
-            for joint in (0, 1):
-                self.assertRegex(events, rf"joint {joint}: controller-{joint}\.r\d+ ran quieter than nice 0 in charge .*lifted to nice 0")
+            # (policy, nice) of each joint's controller in charge, the new spares: the
+            # normal class (0) at nice 0, set by the SDK itself.
+            self.assertEqual(in_charge, {0: (0, 0), 1: (0, 0)}, events)
+
+    def in_charge_classes(self, run_id: str) -> dict[int, tuple[int, int]]:
+        """Each joint's controller in charge: its (scheduling policy, nice), read from
+        /proc while the run lasts."""
+        st = supervisor("status", "--run-id", run_id, "--json")
+        self.assertEqual(st.returncode, 0, st.stderr)
+        found = {}
+        for c in json.loads(st.stdout)["controllers"]:
+            if c["role"] == "active":
+                self.assertRegex(c["name"], r"\.r\d+$", "the swapped-in spare is in charge")
+                with open(f"/proc/{c['pid']}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+                # stat(5): nice is field 19, policy field 41 (counted from 1; 2 fields
+                # precede the split).
+                found[int(c["joint"])] = (int(fields[38]), int(fields[16]))
+        return found
 
 
 if __name__ == "__main__":

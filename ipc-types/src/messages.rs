@@ -655,6 +655,100 @@ impl Severity {
     }
 }
 
+/// What an event declares about a process of the run, for a program to read (the
+/// soak's checker, a tool) instead of the event's wording (issue 40). An event carries
+/// a list of (kind, subject) tags: the subject is the process's name
+/// (`controller-0.standby3`) or, for a stranger, `pid N`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EventKind {
+    /// A controller in charge or a shadow exited or ended (its exit seen)
+    Exited,
+    /// A controller that had not answered for the hold was declared failed
+    DeclaredFailed,
+    /// A silent controller or shadow answered again
+    AnsweredAgain,
+    /// A controller was taken out of the loop by a swap (or a spare put back)
+    Retired,
+    /// A standby was lost (it exited, or was abandoned)
+    Lost,
+    /// A shadow was given up on (it did not warm up, or went silent)
+    Abandoned,
+    /// A swap's replacement or a standby is now in charge
+    InCharge,
+    /// A swap request or a replacement was refused
+    Refused,
+    /// A process that is not the stack's acted on it
+    Stranger,
+}
+
+impl EventKind {
+    /// Every kind.
+    pub const ALL: [EventKind; 9] = [
+        EventKind::Exited,
+        EventKind::DeclaredFailed,
+        EventKind::AnsweredAgain,
+        EventKind::Retired,
+        EventKind::Lost,
+        EventKind::Abandoned,
+        EventKind::InCharge,
+        EventKind::Refused,
+        EventKind::Stranger,
+    ];
+
+    /// Its name in the recording (`exited`, `declared_failed`, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            EventKind::Exited => "exited",
+            EventKind::DeclaredFailed => "declared_failed",
+            EventKind::AnsweredAgain => "answered_again",
+            EventKind::Retired => "retired",
+            EventKind::Lost => "lost",
+            EventKind::Abandoned => "abandoned",
+            EventKind::InCharge => "in_charge",
+            EventKind::Refused => "refused",
+            EventKind::Stranger => "stranger",
+        }
+    }
+
+    /// The kind named `name` (none for an unknown name).
+    pub fn from_name(name: &str) -> Option<EventKind> {
+        EventKind::ALL.into_iter().find(|k| k.name() == name)
+    }
+}
+
+/// What an event says for a program: its severity, the joint it is about (if one) and
+/// its (kind, subject) tags ([`EventKind`]); the text is for people.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct EventTags {
+    /// The joint the event is about
+    pub joint: Option<usize>,
+    /// What it declares, and of whom
+    pub tags: Vec<(EventKind, String)>,
+}
+
+impl EventTags {
+    /// About joint `j`, with the tags `tags`.
+    pub fn joint(j: usize, tags: &[(EventKind, &str)]) -> EventTags {
+        EventTags {
+            joint: Some(j),
+            tags: tags.iter().map(|(k, s)| (*k, s.to_string())).collect(),
+        }
+    }
+
+    /// Whether it declares one of `kinds` of `subject`.
+    pub fn declares(&self, kinds: &[EventKind], subject: &str) -> bool {
+        self.tags
+            .iter()
+            .any(|(k, s)| s == subject && kinds.contains(k))
+    }
+
+    /// Whether it declares one of `kinds` of any subject.
+    pub fn has_any(&self, kinds: &[EventKind]) -> bool {
+        self.tags.iter().any(|(k, _)| kinds.contains(k))
+    }
+}
+
 /// One event of a run (a swap, a failover, a fault, …), as in `events.log`, on
 /// `edrm/<run>/events` (history [`crate::services::EVENT_HISTORY`]).
 #[derive(Debug, Clone, Copy, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]

@@ -855,7 +855,10 @@ fn drain_into(
     }
     while let Ok(Some(s)) = events.try_recv() {
         if let Some(e) = from_bytes::<EventMessage>(&s.payload().to_bytes()) {
-            rec.event(e.t_s, e.severity(), e.text());
+            // The wire's event carries its severity and text, not its tags: a remote
+            // recording's events are untagged (the soak checks a local one).
+            let tags = ipc_types::messages::EventTags::default();
+            rec.event(e.t_s, e.severity(), &tags, e.text());
             counts[1] += 1;
         }
     }

@@ -146,6 +146,11 @@ fn schemas() -> [(&'static str, Value); 6] {
             object(json!({
                 "t_s": num("since the supervisor's start [s]"),
                 "severity": {"enum": ipc_types::messages::Severity::ALL.map(|s| s.name())},
+                "joint": {"type": ["integer", "null"], "description": "the joint it is about"},
+                "tags": {"type": "array", "description": "what it declares, and of whom: the soak's checker reads these, never the text", "items": object(json!({
+                    "kind": {"enum": ipc_types::messages::EventKind::ALL.map(|k| k.name())},
+                    "subject": text("the process: its name, or `pid N` for a stranger"),
+                }))},
                 "text": text("the event"),
             })),
         ),
@@ -377,8 +382,19 @@ impl Recorder {
     }
 
     /// Writes an event (`t_s` since the supervisor's start).
-    pub fn event(&mut self, t_s: f64, severity: ipc_types::messages::Severity, text: &str) {
-        let v = json!({"t_s": f(t_s), "severity": severity.name(), "text": text});
+    pub fn event(
+        &mut self,
+        t_s: f64,
+        severity: ipc_types::messages::Severity,
+        tags: &ipc_types::messages::EventTags,
+        text: &str,
+    ) {
+        let tagged: Vec<serde_json::Value> = tags
+            .tags
+            .iter()
+            .map(|(k, subject)| json!({"kind": k.name(), "subject": subject}))
+            .collect();
+        let v = json!({"t_s": f(t_s), "severity": severity.name(), "joint": tags.joint, "tags": tagged, "text": text});
         self.put(EVENTS, ipc_types::os::clock::now_ns(), &v);
     }
 
@@ -422,6 +438,25 @@ pub struct RecordedEvent {
     pub mono_ns: u64,
     /// Its text (as in `events.log`)
     pub text: String,
+    /// Its joint and (kind, subject) tags (none in recordings made before them)
+    pub tags: ipc_types::messages::EventTags,
+}
+
+/// An `/events` message's joint and tags (unknown kinds left out).
+fn event_tags(v: &serde_json::Value) -> ipc_types::messages::EventTags {
+    use ipc_types::messages::EventKind;
+    let tags = v["tags"].as_array().map_or(Vec::new(), |a| {
+        a.iter()
+            .filter_map(|t| {
+                let kind = EventKind::from_name(t["kind"].as_str()?)?;
+                Some((kind, t["subject"].as_str()?.to_string()))
+            })
+            .collect()
+    });
+    ipc_types::messages::EventTags {
+        joint: v["joint"].as_u64().map(|j| j as usize),
+        tags,
+    }
 }
 
 /// A recording read back: what a replay or a soak's check needs (the configuration,
@@ -537,7 +572,11 @@ impl Recording {
                 "/events" => {
                     let text = v["text"].as_str().unwrap_or("").to_string();
                     event_log_ns.push(m.log_time);
-                    r.events.push(RecordedEvent { mono_ns: 0, text });
+                    r.events.push(RecordedEvent {
+                        mono_ns: 0,
+                        text,
+                        tags: event_tags(&v),
+                    });
                 }
                 "/command" => r.periods.push(RecordedPeriod {
                     seq: v["seq"].as_u64().unwrap_or(0),

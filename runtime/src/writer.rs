@@ -24,7 +24,7 @@
 use crate::recording::{Entry, Recorder};
 use crate::telemetry::{Aggregator, Progress, Sample};
 use crate::trace::{self, Row};
-use ipc_types::messages::{EventMessage, Severity, Telemetry};
+use ipc_types::messages::{EventMessage, EventTags, Severity, Telemetry};
 use ipc_types::MAX_JOINTS;
 use serde::Serialize;
 use std::fs::File;
@@ -192,17 +192,17 @@ pub struct Stream {
 
 /// Where events go while the run lasts (owned by whoever logs them).
 pub struct EventSink {
-    tx: rtrb::Producer<(Instant, Severity, String)>,
+    tx: rtrb::Producer<(Instant, Severity, EventTags, String)>,
     /// Events not handed over (ring full)
     pub not_streamed: u64,
 }
 
 impl EventSink {
     /// Hands an event to the writer (a move into a reserved slot); counts it if full.
-    pub fn push(&mut self, severity: Severity, msg: &str) {
+    pub fn push(&mut self, severity: Severity, tags: EventTags, msg: &str) {
         if self
             .tx
-            .push((Instant::now(), severity, msg.to_owned()))
+            .push((Instant::now(), severity, tags, msg.to_owned()))
             .is_err()
         {
             self.not_streamed += 1;
@@ -389,14 +389,15 @@ impl Drop for Stream {
 /// its text), every telemetry snapshot and every recording entry, and takes what it
 /// keeps. The writer hands each of them the same things in the same order.
 trait Observer {
-    fn event(&mut self, _seq: u64, _t_s: f64, _severity: Severity, _text: &str) {}
+    fn event(&mut self, _seq: u64, _t_s: f64, _severity: Severity, _tags: &EventTags, _text: &str) {
+    }
     fn telemetry(&mut self, _t: &Telemetry) {}
     fn entry(&mut self, _e: &Entry) {}
 }
 
 /// `events.log`: one line per event.
 impl Observer for Sink {
-    fn event(&mut self, _seq: u64, t_s: f64, _severity: Severity, text: &str) {
+    fn event(&mut self, _seq: u64, t_s: f64, _severity: Severity, _tags: &EventTags, text: &str) {
         use std::fmt::Write as _;
         let _ = writeln!(self.buf, "{t_s:.6} {text}");
         self.lines_in_buf += 1;
@@ -405,8 +406,8 @@ impl Observer for Sink {
 
 /// The MCAP recording: events, telemetry and the loop's entries.
 impl Observer for Recorder {
-    fn event(&mut self, _seq: u64, t_s: f64, severity: Severity, text: &str) {
-        Recorder::event(self, t_s, severity, text);
+    fn event(&mut self, _seq: u64, t_s: f64, severity: Severity, tags: &EventTags, text: &str) {
+        Recorder::event(self, t_s, severity, tags, text);
     }
     fn telemetry(&mut self, t: &Telemetry) {
         Recorder::telemetry(self, t);
@@ -419,7 +420,7 @@ impl Observer for Recorder {
 /// The viewers' services: events and telemetry published; a failing telemetry
 /// publisher ends them (said once), the run goes on.
 impl Observer for Viewers {
-    fn event(&mut self, seq: u64, t_s: f64, severity: Severity, text: &str) {
+    fn event(&mut self, seq: u64, t_s: f64, severity: Severity, _tags: &EventTags, text: &str) {
         if self.stopped {
             return;
         }
@@ -561,7 +562,7 @@ struct Writer {
     progress: File,
     rows: rtrb::Consumer<Row>,
     snapshots: rtrb::Consumer<Progress>,
-    event_rx: rtrb::Consumer<(Instant, Severity, String)>,
+    event_rx: rtrb::Consumer<(Instant, Severity, EventTags, String)>,
     stop: Arc<AtomicBool>,
     started: Instant,
     run_id: String,
@@ -677,10 +678,10 @@ impl Writer {
 
     /// The events queued, to every observer.
     fn drain_events(&mut self, viewers: &mut Option<Viewers>) {
-        while let Ok((at, severity, msg)) = self.event_rx.pop() {
+        while let Ok((at, severity, tags, msg)) = self.event_rx.pop() {
             let t = at.saturating_duration_since(self.started).as_secs_f64();
             for o in observers(&mut self.events, &mut self.recorder, viewers) {
-                o.event(self.events_seen, t, severity, &msg);
+                o.event(self.events_seen, t, severity, &tags, &msg);
             }
             self.events_seen += 1;
         }
@@ -866,7 +867,11 @@ mod tests {
             s.push_row(&row(k));
             trace.rows.push(row(k));
             if k % 3000 == 0 {
-                ev.push(Severity::Info, &format!("event at {k}"));
+                ev.push(
+                    Severity::Info,
+                    EventTags::default(),
+                    &format!("event at {k}"),
+                );
                 s.push_progress(Progress {
                     joints: 2,
                     periods_recorded: k as u64,

@@ -19,7 +19,8 @@
 
 use crate::plan::{Fault, FaultKind};
 use anyhow::Context as _;
-use runtime::recording::{RecordedPeriod, Recording};
+use ipc_types::messages::EventKind;
+use runtime::recording::{RecordedEvent, RecordedPeriod, Recording};
 use runtime::stack::gate::Fate;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -441,12 +442,12 @@ fn known_fates(ix: &Index, f: &mut Findings) {
     }
 }
 
-/// Whether an event declares that joint `j`'s controller failed or ended.
-fn declares_failure(text: &str, j: usize) -> bool {
-    text.starts_with(&format!("joint {j}:"))
-        && ["declared failed", "exited", "ended"]
-            .iter()
-            .any(|w| text.contains(w))
+/// Whether an event declares that joint `j`'s controller failed or ended (by its tags,
+/// never its wording: issue 40).
+fn declares_failure(e: &RecordedEvent, j: usize) -> bool {
+    e.tags.joint == Some(j)
+        && e.tags
+            .has_any(&[EventKind::DeclaredFailed, EventKind::Exited])
 }
 
 fn holds_and_fallback(ix: &Index, f: &mut Findings) {
@@ -467,7 +468,7 @@ fn holds_and_fallback(ix: &Index, f: &mut Findings) {
                         let (t0, t1) = (ix.time_of(*from), ix.time_of(p.seq) + DECLARE_WITHIN_NS);
                         if !events
                             .iter()
-                            .any(|e| (t0..=t1).contains(&e.mono_ns) && declares_failure(&e.text, j))
+                            .any(|e| (t0..=t1).contains(&e.mono_ns) && declares_failure(e, j))
                         {
                             f.broke(HOLDS, Some(*from), format!("joint {j}: held for {on_time} on-time periods (from state {from} to {}), beyond the hold of {hold}, and nothing declared", p.seq));
                         }
@@ -481,7 +482,7 @@ fn holds_and_fallback(ix: &Index, f: &mut Findings) {
                 let t = ix.time_of(p.seq) + DECLARE_WITHIN_NS;
                 if !events
                     .iter()
-                    .any(|e| e.mono_ns <= t && declares_failure(&e.text, j))
+                    .any(|e| e.mono_ns <= t && declares_failure(e, j))
                 {
                     f.broke(FALLBACK, Some(p.seq), format!("joint {j}: the fallback from state {} with no failure of its controller declared", p.seq));
                 }
@@ -493,46 +494,46 @@ fn holds_and_fallback(ix: &Index, f: &mut Findings) {
     }
 }
 
-/// What declares a fault of `kind`: the words an event naming its target must hold. A
+/// What declares a fault of `kind`: the kinds an event must tag its target with (the
+/// events' tags, never their wording: issue 40). A
 /// plant stall is declared by `misses.csv` instead (a missed period caused by the
 /// plant in its window), a stop of the controller in charge too short for an event
 /// ([`runtime::stack::roles::OUTAGE_NOTICE_PERIODS`]) by the fates of its periods
 /// (the standby's answer or a hold in its place), and a CPU hog is not the stack's to
 /// declare.
-pub fn declaration(kind: FaultKind) -> &'static [&'static str] {
+pub fn declaration(kind: FaultKind) -> &'static [EventKind] {
+    use EventKind::*;
     match kind {
-        // "retired": a swap took it out of the loop first.
-        FaultKind::KillActive => &["exited", "ended", "retired"],
-        FaultKind::StopActive => &["answered again", "declared failed", "exited", "retired"],
-        FaultKind::KillStandby => &["lost", "exited", "ended", "retired"],
+        // Retired: a swap took it out of the loop first.
+        FaultKind::KillActive => &[Exited, Retired],
+        FaultKind::StopActive => &[AnsweredAgain, DeclaredFailed, Exited, Retired],
+        FaultKind::KillStandby => &[Lost, Exited, Retired],
         FaultKind::StopStandby => &[
-            "retired",
-            "answered again",
-            "abandoned",
-            "lost",
-            "exited",
-            "declared failed",
+            Retired,
+            AnsweredAgain,
+            Abandoned,
+            Lost,
+            Exited,
+            DeclaredFailed,
         ],
         FaultKind::SwapSameLaw | FaultKind::SwapCrossLaw => {
-            &["in charge", "refused", "abandoned", "failed"]
+            &[InCharge, Refused, Abandoned, DeclaredFailed]
         }
-        FaultKind::SwapHostileGains | FaultKind::SwapNotExecutable => &["swap request refused"],
-        FaultKind::Rogue => &["SECURITY"],
+        FaultKind::SwapHostileGains | FaultKind::SwapNotExecutable => &[Refused],
+        FaultKind::Rogue => &[Stranger],
         FaultKind::CpuHog | FaultKind::PlantStall => &[],
     }
 }
 
 fn declared(ix: &Index, i: &Injected) -> bool {
     let (t0, t1) = (i.at_ns, i.end_ns + DECLARE_WITHIN_NS);
-    let joint = format!("joint {}:", i.fault.joint);
-    let words = declaration(i.fault.kind);
-    let names = |text: &str| match i.fault.kind {
-        k if k.is_swap() => text.starts_with(&joint),
-        FaultKind::Rogue => i.pid.is_some_and(|p| text.contains(&format!("pid {p} "))),
-        _ => i
-            .target
-            .as_ref()
-            .is_some_and(|t| text.contains(&format!("{t} "))),
+    let kinds = declaration(i.fault.kind);
+    let declares = |e: &RecordedEvent| match i.fault.kind {
+        k if k.is_swap() => e.tags.joint == Some(i.fault.joint) && e.tags.has_any(kinds),
+        FaultKind::Rogue => i
+            .pid
+            .is_some_and(|p| e.tags.declares(kinds, &format!("pid {p}"))),
+        _ => i.target.as_ref().is_some_and(|t| e.tags.declares(kinds, t)),
     };
     match i.fault.kind {
         FaultKind::CpuHog => false,
@@ -544,11 +545,12 @@ fn declared(ix: &Index, i: &Injected) -> bool {
             .misses
             .range(ix.periods_of(i, STALL_DECLARED_WITHIN_NS))
             .any(|(_, cause)| cause.starts_with("plant")),
-        _ => ix.files.rec.events.iter().any(|e| {
-            (t0..=t1).contains(&e.mono_ns)
-                && names(&e.text)
-                && words.iter().any(|w| e.text.contains(w))
-        }),
+        _ => ix
+            .files
+            .rec
+            .events
+            .iter()
+            .any(|e| (t0..=t1).contains(&e.mono_ns) && declares(e)),
     }
 }
 
@@ -763,10 +765,18 @@ fn trace_and_end(ix: &Index, exit: Option<i32>, f: &mut Findings) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ipc_types::messages::JointState;
-    use runtime::recording::RecordedEvent;
+    use ipc_types::messages::{EventTags, JointState};
 
     const MS: u64 = 1_000_000;
+
+    /// An event recorded at `t_ms` with `text` and `tags`.
+    fn event(t_ms: u64, text: &str, tags: EventTags) -> RecordedEvent {
+        RecordedEvent {
+            mono_ns: t_ms * MS,
+            text: text.into(),
+            tags,
+        }
+    }
 
     /// A clean run of `n` periods at 1 kHz: state k published at k ms, carrying the
     /// input of command k − 1 (a saw of 0.1 V steps to 29.9 V, of each sign), every
@@ -875,10 +885,11 @@ mod tests {
             f.rec.periods[k].fates[0] = "held_late".into();
         }
         assert_eq!(broken(&f, &[]), vec![(HOLDS, Some(30))]);
-        f.rec.events.push(RecordedEvent {
-            mono_ns: 52 * MS,
-            text: "joint 0: FAULT: controller-0 has not answered for 20 periods (state 50): declared failed; killing its process group".into(),
-        });
+        f.rec.events.push(event(
+            52,
+            "joint 0: FAULT: controller-0 has not answered for 20 periods (state 50): declared failed; killing its process group",
+            EventTags::joint(0, &[(EventKind::DeclaredFailed, "controller-0")]),
+        ));
         assert_eq!(broken(&f, &[]), vec![]);
     }
 
@@ -904,29 +915,43 @@ mod tests {
             vec![(DECLARED, Some(1000))]
         );
         // Another process's exit, or this one's before the fault, does not declare it.
-        for (t, text) in [
+        for (t, text, who) in [
             (
                 1001,
                 "joint 1: controller-10 exited (signal: 9 (SIGKILL)) at state 1000",
+                "controller-10",
             ),
             (
                 900,
                 "joint 1: controller-1 exited (signal: 9 (SIGKILL)) at state 899",
+                "controller-1",
             ),
         ] {
-            f.rec.events.push(RecordedEvent {
-                mono_ns: t * MS,
-                text: text.into(),
-            });
+            let tags = EventTags::joint(1, &[(EventKind::Exited, who)]);
+            f.rec.events.push(event(t, text, tags));
         }
+        // Nor does an event that only says the words, untagged.
+        f.rec.events.push(event(
+            1005,
+            "joint 1: controller-1 exited (signal: 9 (SIGKILL)) at state 1004",
+            EventTags::default(),
+        ));
         assert_eq!(
             broken(&f, std::slice::from_ref(&kill)),
             vec![(DECLARED, Some(1000))]
         );
-        f.rec.events.push(RecordedEvent {
-            mono_ns: 1012 * MS,
-            text: "joint 1: controller-1 exited (signal: 9 (SIGKILL)) at state 1011; standby controller-1.standby4 is in charge".into(),
-        });
+        // Its tags declare it, whatever the text says.
+        f.rec.events.push(event(
+            1012,
+            "event 7, reworded",
+            EventTags::joint(
+                1,
+                &[
+                    (EventKind::Exited, "controller-1"),
+                    (EventKind::InCharge, "controller-1.standby4"),
+                ],
+            ),
+        ));
         assert_eq!(broken(&f, std::slice::from_ref(&kill)), vec![]);
         let c = check(&f, std::slice::from_ref(&kill), &[], Some(3));
         let row = &c
@@ -950,10 +975,14 @@ mod tests {
             pid: Some(99),
             ..kill.clone()
         };
-        f.rec.events.push(RecordedEvent {
-            mono_ns: 2010 * MS,
-            text: "SECURITY: pid 99 (supervisor) opened a publisher on the run's command service at state 2009".into(),
-        });
+        f.rec.events.push(event(
+            2010,
+            "SECURITY: pid 99 (supervisor) opened a publisher on the run's command service at state 2009",
+            EventTags {
+                joint: None,
+                tags: vec![(EventKind::Stranger, "pid 99".into())],
+            },
+        ));
         assert_eq!(broken(&f, &[kill.clone(), rogue.clone()]), vec![]);
         f.rec.periods[2100].sent[0] = crate::helpers::ROGUE_VOLTS;
         f.rec.states[2101].applied[0] = crate::helpers::ROGUE_VOLTS;
@@ -977,10 +1006,11 @@ mod tests {
             skipped: None,
             answer: Some((true, "joint 0: instance 5 (pbvc1) in charge".into())),
         };
-        f.rec.events.push(RecordedEvent {
-            mono_ns: 51 * MS,
-            text: "joint 0: swap request refused: --gains".into(),
-        });
+        f.rec.events.push(event(
+            51,
+            "joint 0: swap request refused: --gains",
+            EventTags::joint(0, &[(EventKind::Refused, "")]),
+        ));
         assert_eq!(
             broken(&f, std::slice::from_ref(&swap)),
             vec![(HOSTILE, Some(50))]

@@ -14,11 +14,12 @@ use tests::*;
 /// this machine's 2 cores.
 static ONE_SOAK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-/// `supervisor soak --out OUT EXTRA…`, with a plant watch of 100 periods: two soaks
+/// `supervisor soak --out OUT EXTRA…` with `env` set for the soak and the stack it runs,
+/// and a plant watch of 100 periods: two soaks
 /// side by side once starved both plants for 63 ms, which a run with the default watch
 /// (20 periods, then still silent at the next look) takes for a hung plant and ends
 /// (RELIABILITY.md, the chaos soak). The plant's stalls stay 3–8 ms whatever the watch.
-fn soak(out: &Path, extra: &[&str]) -> Output {
+fn soak_with(out: &Path, extra: &[&str], env: &[(&str, &str)]) -> Output {
     let _one = ONE_SOAK.lock().unwrap_or_else(|e| e.into_inner());
     let mut a = vec![
         "soak",
@@ -28,7 +29,11 @@ fn soak(out: &Path, extra: &[&str]) -> Output {
         "miss_limit=100",
     ];
     a.extend_from_slice(extra);
-    supervisor(&a)
+    std::process::Command::new(bin("supervisor"))
+        .args(&a)
+        .envs(env.iter().copied())
+        .output()
+        .expect("running the soak")
 }
 
 fn text(out: &Output) -> String {
@@ -66,11 +71,15 @@ fn kinds(report: &serde_json::Value) -> Vec<(String, u64, u64, u64, Option<u64>)
 /// 39): the same 33 faults in half the time as 60 s at 40 (its 64 s were a fifth of the
 /// test command's run), every kind three times over (the kinds are dealt from a deck,
 /// each once in every 11 faults), 0.75 s apart on average instead of 1.5 s.
+///
+/// Its events are reworded (`EDRM_REWORD_EVENTS=1`: each text becomes `event N,
+/// reworded`), so every invariant it holds — every fault declared among them — is
+/// judged by the events' severities and tags alone, never their wording (issue 40).
 fn the_soak() -> &'static (std::path::PathBuf, Output) {
     static SOAK: std::sync::OnceLock<(std::path::PathBuf, Output)> = std::sync::OnceLock::new();
     SOAK.get_or_init(|| {
         let dir = scratch("soak30");
-        let out = soak(
+        let out = soak_with(
             &dir,
             &[
                 "--duration",
@@ -80,6 +89,7 @@ fn the_soak() -> &'static (std::path::PathBuf, Output) {
                 "--faults-per-minute",
                 "80",
             ],
+            &[("EDRM_REWORD_EVENTS", "1")],
         );
         (dir, out)
     })
@@ -114,6 +124,13 @@ fn a_soak_with_a_fixed_seed_holds_every_invariant() {
         assert_eq!(survived, injected, "{name}\n{all}");
     }
     assert!(all.contains("every invariant held"), "{all}");
+    // ... with every event reworded: nothing read their wording.
+    let events = std::fs::read_to_string(dir.join("run/events.log")).unwrap();
+    let lines: Vec<&str> = events.lines().collect();
+    assert!(lines.len() >= 20, "{events}");
+    for l in &lines {
+        assert!(l.ends_with(", reworded"), "an event not reworded: {l}");
+    }
     // Nothing left: the checker looked, and so does the test.
     let id = report["run_id"].as_str().unwrap();
     assert!(leftovers(id).is_empty(), "{:?}", leftovers(id));
@@ -209,8 +226,16 @@ fn the_soak_check_fails_on_a_voltage_past_the_limit_an_unexplained_period_and_an
             "/state" if v["seq"] == hot + 1 => v["applied"][0] = 45.0.into(),
             // Nothing forwarded for period gone.
             "/command" if v["seq"] == gone => return None,
-            // The rogue's declaration lost.
-            "/events" if v["text"].as_str().unwrap().starts_with("SECURITY") => return None,
+            // The rogue's declaration lost (found by its tag: the texts are reworded).
+            "/events"
+                if v["tags"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .any(|t| t["kind"] == "stranger") =>
+            {
+                return None
+            }
             _ => {}
         }
         Some(v)

@@ -20,7 +20,7 @@
 use super::gate::{Gate, BUMP_WINDOW};
 use super::spec::ControllerSpec;
 use ipc_types::config::{Fallback, LawId, LawKind, RunConfig};
-use ipc_types::messages::{Roster, Severity};
+use ipc_types::messages::{EventKind, EventTags, Roster, Severity};
 use ipc_types::MAX_JOINTS;
 use serde::Serialize;
 use std::time::Instant;
@@ -58,6 +58,19 @@ pub const BUMP_FLOOR_OF_V_MAX: f64 = 0.01;
 /// shadow (it may be converging after a transient) for at most this many consecutive
 /// answers, then it is refused.
 pub const MAX_WARM_PERIODS: u64 = 50 * WARM_PERIODS;
+
+/// `msg`, or — with `EDRM_REWORD_EVENTS=1` in the environment (read once) — a text
+/// that shares no word with any event's (`event N, reworded`): what a test sets to show
+/// that the soak's checker, the verdict and `top` read an event's severity and tags,
+/// never its wording.
+fn reworded(msg: String, n: usize) -> String {
+    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    if *ON.get_or_init(|| std::env::var_os("EDRM_REWORD_EVENTS").is_some_and(|v| v == "1")) {
+        format!("event {n}, reworded")
+    } else {
+        msg
+    }
+}
 
 /// What roles ask of the processes: carried out by the stack's `Children`, and by a
 /// recording fake in the unit tests, so every transition is tested without a process.
@@ -634,13 +647,22 @@ impl Roles {
     /// Records an event (stderr, `events.log`, `counters.json`), the roles' own or one
     /// the loop noticed.
     pub(super) fn log(&mut self, severity: Severity, msg: String) {
+        self.declare(severity, EventTags::default(), msg);
+    }
+
+    /// Logs `msg` with what it declares for a program (`tags`: the soak's checker reads
+    /// these, never the wording). With `EDRM_REWORD_EVENTS=1` in the environment (a
+    /// test's), the text is replaced by one that shares no word with it, so a test can
+    /// show that nothing reads the wording.
+    pub(super) fn declare(&mut self, severity: Severity, tags: EventTags, msg: String) {
+        let msg = reworded(msg, self.counters.events.len());
         if severity == Severity::Info {
             ipc_types::say!("supervisor: {msg}");
         } else {
             ipc_types::alarm!("supervisor: {msg}");
         }
         if let Some(sink) = &mut self.events {
-            sink.push(severity, &msg);
+            sink.push(severity, tags, &msg);
         }
         if severity.is_fault() {
             self.counters.fault_events += 1;
@@ -782,7 +804,11 @@ impl Roles {
             .map_err(anyhow::Error::msg)
             .and_then(|line| procs.assign_spare(&slot.name, &spec, &line));
         if let Err(e) = told {
-            self.log(Severity::Warning, format!(
+            let tags = EventTags {
+                joint: None,
+                tags: vec![(EventKind::Retired, slot.name.clone())],
+            };
+            self.declare(Severity::Warning, tags, format!(
                 "spare {} could not be assigned ({e:#}); it is retired and a process started instead",
                 slot.name
             ));
@@ -1086,8 +1112,9 @@ impl Roles {
                 ShadowKind::Standby => "standby",
                 ShadowKind::Replacement { .. } => "replacement",
             };
-            self.log(
+            self.declare(
                 Severity::Info,
+                EventTags::joint(joint, &[(EventKind::Retired, &old.name)]),
                 format!(
                     "joint {joint}: {what} {} retired for the new request",
                     old.name
@@ -1469,8 +1496,9 @@ impl Roles {
         };
         gate.clear_shadow(joint);
         gate.retire(inst.id);
-        self.log(
+        self.declare(
             Severity::Warning,
+            EventTags::joint(joint, &[(EventKind::Refused, &inst.name)]),
             format!(
                 "joint {joint}: replacement {} ({}) refused: {why}; the controller in charge stays",
                 inst.name,
@@ -1523,7 +1551,11 @@ impl Roles {
         } = kind
         {
             let ms = ms_since(requested_at);
-            self.log(Severity::Info, format!(
+            let mut tags = EventTags::joint(j, &[(EventKind::InCharge, &new.name)]);
+            if let Some(o) = &old {
+                tags.tags.push((EventKind::Retired, o.name.clone()));
+            }
+            self.declare(Severity::Info, tags, format!(
                 "joint {j}: {} ({}) in charge from state {seq}, {ms:.1} ms after the request ({reason}); {} retired",
                 new.name,
                 new.law.name(),
@@ -1612,9 +1644,10 @@ impl Roles {
                 if jr.unanswered >= OUTAGE_NOTICE_PERIODS {
                     let (name, silent) =
                         (jr.active.as_ref().map(|a| a.name.clone()), jr.unanswered);
-                    self.log(Severity::Info, format!(
-                        "joint {j}: {} answered again at state {seq} after {silent} periods without an answer of its own",
-                        name.unwrap_or_default()
+                    let name = name.unwrap_or_default();
+                    let tags = EventTags::joint(j, &[(EventKind::AnsweredAgain, &name)]);
+                    self.declare(Severity::Info, tags, format!(
+                        "joint {j}: {name} answered again at state {seq} after {silent} periods without an answer of its own"
                     ));
                 }
                 self.joints[j].silent = 0;
@@ -1636,7 +1669,8 @@ impl Roles {
                 .unwrap_or_default();
             self.counters.liveness_failures[j] += 1;
             let first = killed != Some(id);
-            self.log(Severity::Fault, format!(
+            let tags = EventTags::joint(j, &[(EventKind::DeclaredFailed, &name)]);
+            self.declare(Severity::Fault, tags, format!(
                 "joint {j}: FAULT: {name} has not answered for {limit} periods (state {seq}): declared failed{}",
                 if first { "; killing its process group" } else { "" }
             ));
@@ -1666,8 +1700,9 @@ impl Roles {
     ) -> anyhow::Result<bool> {
         if let Some(i) = self.condemned.iter().position(|c| c.0 == name) {
             let (_, j) = self.condemned.remove(i);
-            self.log(
+            self.declare(
                 Severity::Info,
+                EventTags::joint(j, &[(EventKind::Exited, name)]),
                 format!(
                 "joint {j}: {name} exited ({status}) at state {seq}, after it was declared failed"
             ),
@@ -1709,7 +1744,8 @@ impl Roles {
                 match kind {
                     // A replacement that gave up took the standby's place: it comes back.
                     ShadowKind::Replacement { .. } => {
-                        self.log(Severity::Info, format!("joint {j}: shadow {} exited ({status}) at state {seq}; the joint stays with its controller", dead.name));
+                        let tags = EventTags::joint(j, &[(EventKind::Exited, &dead.name)]);
+                        self.declare(Severity::Info, tags, format!("joint {j}: shadow {} exited ({status}) at state {seq}; the joint stays with its controller", dead.name));
                         self.standby_again(j);
                     }
                     ShadowKind::Standby => self.standby_lost(j, &dead.name, status, seq),
@@ -1733,10 +1769,10 @@ impl Roles {
     ) -> anyhow::Result<bool> {
         let dead = self.joints[j].active.take().expect("checked by on_exit");
         // How it left: "exited (signal: 9)", or declared failed by the liveness check.
-        let how = if status == DECLARED_FAILED {
-            status.to_string()
+        let (how, left) = if status == DECLARED_FAILED {
+            (status.to_string(), EventKind::DeclaredFailed)
         } else {
-            format!("exited ({status})")
+            (format!("exited ({status})"), EventKind::Exited)
         };
         self.counters.controller_deaths[j] += 1;
         gate.retire(dead.id);
@@ -1745,8 +1781,9 @@ impl Roles {
             self.joints[j].shadow = None;
             self.joints[j].active = Some(sb.clone());
             self.counters.failovers[j] += 1;
-            self.log(
+            self.declare(
                 Severity::Info,
+                EventTags::joint(j, &[(left, &dead.name), (EventKind::InCharge, &sb.name)]),
                 format!(
                     "joint {j}: {} {how} at state {seq}; standby {} is in charge",
                     dead.name, sb.name
@@ -1787,15 +1824,17 @@ impl Roles {
         if self.joints[j].silent >= self.liveness_limit() {
             // Declared failed after the hold: the fallback applies at once.
             self.joints[j].held = self.hold_periods;
-            self.log(
+            self.declare(
                 Severity::Info,
+                EventTags::joint(j, &[(left, &dead.name)]),
                 format!(
                     "joint {j}: {} {how} at state {seq} with no standby; {} from now on",
                     dead.name, self.fallback
                 ),
             );
         } else {
-            self.log(Severity::Fault, format!(
+            let tags = EventTags::joint(j, &[(left, &dead.name)]);
+            self.declare(Severity::Fault, tags, format!(
                 "joint {j}: FAULT: {} {how} at state {seq} with no standby; holding its last voltage for {} periods, then {}",
                 dead.name, self.hold_periods, self.fallback
             ));
@@ -1844,7 +1883,8 @@ impl Roles {
         };
         if heard && peak >= OUTAGE_NOTICE_PERIODS {
             let name = self.joints[joint].shadow_name();
-            self.log(Severity::Info, format!(
+            let tags = EventTags::joint(joint, &[(EventKind::AnsweredAgain, &name)]);
+            self.declare(Severity::Info, tags, format!(
                 "joint {joint}: shadow {name} answered again by state {seq} after {peak} states without an answer"
             ));
         }
@@ -1871,8 +1911,9 @@ impl Roles {
         } else {
             format!("{lost} were lost within {RESPAWN_WINDOW_S} s, a crash loop: the joint runs without a standby")
         };
-        self.log(
+        self.declare(
             Severity::Fault,
+            EventTags::joint(j, &[(EventKind::Lost, name)]),
             format!("joint {j}: FAULT: standby {name} lost ({status}) at state {seq}; {next}"),
         );
     }
@@ -1894,8 +1935,9 @@ impl Roles {
                         reason,
                         why: format!("abandoned: {why}"),
                     });
-                    self.log(
+                    self.declare(
                         Severity::Info,
+                        EventTags::joint(joint, &[(EventKind::Abandoned, &s.name)]),
                         format!(
                         "joint {joint}: {} abandoned ({why}); the joint stays with its controller",
                         s.name

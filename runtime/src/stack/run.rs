@@ -664,7 +664,14 @@ impl Loop<'_> {
     fn look_for_strangers(&mut self) {
         let seq = self.expected.saturating_sub(1);
         for s in self.strangers.scan(&self.ports.cmd_svc, seq) {
-            self.roles.log(Severity::Security, format!(
+            let tags = ipc_types::messages::EventTags {
+                joint: None,
+                tags: vec![(
+                    ipc_types::messages::EventKind::Stranger,
+                    format!("pid {}", s.pid),
+                )],
+            };
+            self.roles.declare(Severity::Security, tags, format!(
                 "SECURITY: {} opened a {} on the run's command service at state {seq}; it is not part of this stack (its commands cannot move a joint: they fail authentication; see RELIABILITY.md for keeping other processes out)",
                 s.describe(),
                 s.ports

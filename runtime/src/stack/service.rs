@@ -381,8 +381,12 @@ impl Loop<'_> {
         if let Some(why) = self.refusal(&ask) {
             // Refused before anything started: an event too, for whoever audits the
             // run (the client has its answer).
-            self.roles.log(
+            self.roles.declare(
                 Severity::Warning,
+                ipc_types::messages::EventTags::joint(
+                    ask.joint,
+                    &[(ipc_types::messages::EventKind::Refused, "")],
+                ),
                 format!(
                     "joint {}: swap request refused: {why}; the current controller stays in charge",
                     ask.joint

@@ -7,6 +7,7 @@ use iceoryx2::prelude::PortFactory as _;
 use ipc_types::config::LawId;
 use ipc_types::messages::*;
 use ipc_types::services;
+use ipc_types::status_report::{ControllerRole, ControllerRow, DrivenBy, StatusReport};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -361,7 +362,7 @@ pub fn watch_status(run_id: &str, every: Duration, json: bool) -> anyhow::Result
         if json {
             ipc_types::tell!("{}", serde_json::to_string(&v)?);
         } else {
-            ipc_types::tell_raw!("{}", status_table(&v));
+            ipc_types::tell_raw!("{}", table_of(&v)?);
         }
         answered += 1;
         next += every;
@@ -380,9 +381,15 @@ pub fn status(v: &serde_json::Value, json: bool) -> anyhow::Result<()> {
     if json {
         ipc_types::tell!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        ipc_types::tell_raw!("{}", status_table(v));
+        ipc_types::tell_raw!("{}", table_of(v)?);
     }
     Ok(())
+}
+
+/// The table of a status answer's JSON ([`status_table`]), or why it is none.
+pub fn table_of(v: &serde_json::Value) -> anyhow::Result<String> {
+    let r = StatusReport::from_json(v).map_err(anyhow::Error::msg)?;
+    Ok(status_table(&r))
 }
 
 /// A number of a status field, or "-".
@@ -394,64 +401,61 @@ pub fn field(v: &serde_json::Value) -> String {
     }
 }
 
+/// A value as the status JSON writes it (`4.4`, `1.0`, `[0,3]`), or "-" for none.
+fn shown<T: serde::Serialize>(v: &T) -> String {
+    field(&serde_json::to_value(v).unwrap_or_default())
+}
+
 /// The status of a running stack as a person reads it: the run, then one line per
 /// controller process (joint, law, role, pid, uptime, answers, late answers), then the
 /// counters and the last swap.
-pub fn status_table(v: &serde_json::Value) -> String {
+pub fn status_table(v: &StatusReport) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
     let _ = writeln!(
         s,
         "run {}: {} {} at {} Hz, {} joints; state {} of {}; up {} s",
-        field(&v["run_id"]),
-        field(&v["mode"]),
-        field(&v["laws"]),
-        field(&v["rate_hz"]),
-        field(&v["joints"]),
-        field(&v["state"]),
-        field(&v["periods"]),
-        field(&v["uptime_s"]),
+        v.run_id,
+        shown(&v.mode),
+        v.laws,
+        v.rate_hz,
+        v.joints,
+        v.state,
+        v.periods,
+        shown(&v.uptime_s),
     );
     // The process and law columns as wide as their longest entry (an external law's
     // name, a recycled spare's name, run past the fixed widths and shifted the rest).
-    let controllers = v["controllers"]
-        .as_array()
-        .map(Vec::as_slice)
-        .unwrap_or_default();
-    let width = |key: &str, min: usize| {
+    let controllers = &v.controllers;
+    let width = |of: fn(&ControllerRow) -> &str, min: usize| {
         controllers
             .iter()
-            .map(|c| field(&c[key]).chars().count())
+            .map(|c| of(c).chars().count())
             .fold(min, usize::max)
     };
-    let (pw, lw) = (width("name", 22), width("law", 7));
+    let (pw, lw) = (width(|c| &c.name, 22), width(|c| &c.law, 7));
     let _ = writeln!(
         s,
         "{:<6} {:<pw$} {:<lw$} {:<8} {:>8} {:>9} {:>10} {:>8}",
         "joint", "process", "law", "role", "pid", "uptime s", "answers", "late"
     );
-    let per_joint = |key: &str, j: u64| field(&v[key][j as usize]);
     for c in controllers {
-        let j = c["joint"].as_u64().unwrap_or(0);
         // The joint's answers are the controller in charge's; a shadow's are not counted.
-        let of_active = |key: &str| {
-            if c["role"] == "active" {
-                per_joint(key, j)
-            } else {
-                "-".to_string()
-            }
+        let of_active = |per_joint: &[u64]| match (c.role, per_joint.get(c.joint)) {
+            (ControllerRole::Active, Some(n)) => n.to_string(),
+            _ => "-".to_string(),
         };
         let _ = writeln!(
             s,
             "{:<6} {:<pw$} {:<lw$} {:<8} {:>8} {:>9} {:>10} {:>8}",
-            j,
-            field(&c["name"]),
-            field(&c["law"]),
-            field(&c["role"]),
-            field(&c["pid"]),
-            field(&c["uptime_s"]),
-            of_active("answers"),
-            of_active("late_answers"),
+            c.joint,
+            c.name,
+            c.law,
+            c.role.name(),
+            shown(&c.pid),
+            shown(&c.uptime_s),
+            of_active(&v.answers),
+            of_active(&v.late_answers),
         );
     }
     if !controllers.is_empty() {
@@ -460,21 +464,21 @@ pub fn status_table(v: &serde_json::Value) -> String {
             "(answers, late: the joint's since the run began, on the line of the controller now in charge; uptime: the process's own)"
         );
     }
-    for u in v["without_controller"].as_array().into_iter().flatten() {
+    for u in &v.without_controller {
         let _ = writeln!(
             s,
             "joint {}: no controller in charge; {} ({} held, {} on the fallback {})",
-            field(&u["joint"]),
-            match u["driven_by"].as_str() {
-                Some("held") => "its last voltage is held",
-                _ => "on the fallback",
+            u.joint,
+            match u.driven_by {
+                DrivenBy::Held => "its last voltage is held",
+                DrivenBy::Fallback => "on the fallback",
             },
-            field(&u["held_periods"]),
-            field(&u["fallback_periods"]),
-            field(&u["fallback"]),
+            u.held_periods,
+            u.fallback_periods,
+            shown(&u.fallback),
         );
     }
-    if v["controllers_left_out"] == true {
+    if v.controllers_left_out {
         let _ = writeln!(
             s,
             "(too many controllers to list: `--json` has the counters)"
@@ -483,66 +487,64 @@ pub fn status_table(v: &serde_json::Value) -> String {
     let _ = writeln!(
         s,
         "deadline misses {}; lost states {}; rejected commands {}; clamped {}; failovers {}; processes not of this stack {}",
-        field(&v["deadline_misses"]),
-        field(&v["lost_states"]),
-        field(&v["rejected_commands"]),
-        field(&v["clamped_samples"]),
-        field(&v["failovers"]),
-        field(&v["strangers"]),
+        v.deadline_misses,
+        v.lost_states,
+        v.rejected_commands,
+        shown(&v.clamped_samples),
+        shown(&v.failovers),
+        v.strangers,
     );
     spares_and_last_swap(&mut s, v);
     s
 }
 
 /// The status table's foot: the warm spares and the last swap with its timeline.
-fn spares_and_last_swap(s: &mut String, v: &serde_json::Value) {
+fn spares_and_last_swap(s: &mut String, v: &StatusReport) {
     use std::fmt::Write as _;
-    let spares = v["spares"]
-        .as_array()
-        .map(Vec::as_slice)
-        .unwrap_or_default();
-    let ready = spares.iter().filter(|p| p["ready"] == true).count();
+    let ready = v.spares.iter().filter(|p| p.ready).count();
     // A spare of an executable of your own is named with its file name.
-    let names: Vec<String> = spares
+    let names: Vec<String> = v
+        .spares
         .iter()
-        .map(|p| match p["exe"].as_str() {
+        .map(|p| match &p.exe {
             Some(exe) => format!(
                 "{} of {}",
-                field(&p["name"]),
-                std::path::Path::new(exe)
-                    .file_name()
-                    .map_or(exe.into(), |f| f.to_string_lossy())
+                p.name,
+                exe.file_name()
+                    .map_or(exe.to_string_lossy(), |f| f.to_string_lossy())
             ),
-            None => field(&p["name"]),
+            None => p.name.clone(),
         })
         .collect();
     let _ = writeln!(
         s,
         "warm spares: {ready} ready of {}{}",
-        spares.len(),
+        v.spares.len(),
         if names.is_empty() {
             String::new()
         } else {
             format!(" ({})", names.join(", "))
         }
     );
-    let last = &v["last_swap"];
-    if last.is_null() {
-        let _ = writeln!(s, "swaps: {}", field(&v["swaps"]));
-    } else {
-        let _ = writeln!(
-            s,
-            "swaps: {}; last: joint {} to {} at state {}, {} ms after the request ({}: first answer {} ms, vetted {} ms, old one out of the loop {} ms)",
-            field(&v["swaps"]),
-            field(&last["joint"]),
-            field(&last["to_law"]),
-            field(&last["at_state"]),
-            field(&last["request_to_active_ms"]),
-            if last["from_spare"] == true { "a warm spare" } else { "a new process" },
-            field(&last["first_answer_ms"]),
-            field(&last["vetted_ms"]),
-            field(&last["old_gone_ms"]),
-        );
+    match &v.last_swap {
+        None => {
+            let _ = writeln!(s, "swaps: {}", v.swaps);
+        }
+        Some(last) => {
+            let _ = writeln!(
+                s,
+                "swaps: {}; last: joint {} to {} at state {}, {} ms after the request ({}: first answer {} ms, vetted {} ms, old one out of the loop {} ms)",
+                v.swaps,
+                last.joint,
+                last.to_law,
+                last.at_state,
+                shown(&last.request_to_active_ms),
+                if last.from_spare { "a warm spare" } else { "a new process" },
+                shown(&last.first_answer_ms),
+                shown(&last.vetted_ms),
+                shown(&last.old_gone_ms),
+            );
+        }
     }
 }
 
@@ -564,16 +566,18 @@ pub fn list() -> anyhow::Result<()> {
         "uptime s"
     );
     for id in ids {
-        match status_within(&id, Duration::from_secs(1)) {
+        let report = status_within(&id, Duration::from_secs(1))
+            .and_then(|v| StatusReport::from_json(&v).map_err(anyhow::Error::msg));
+        match report {
             Ok(v) => ipc_types::tell!(
                 "{:<34} {:<9} {:>7} {:>6} {:<12} {:>9}  {}",
                 id,
-                field(&v["mode"]),
-                field(&v["rate_hz"]),
-                field(&v["joints"]),
-                field(&v["laws"]),
-                field(&v["uptime_s"]),
-                v["started_unix_s"].as_f64().map_or("-".into(), utc_time),
+                shown(&v.mode),
+                v.rate_hz,
+                v.joints,
+                v.laws,
+                shown(&v.uptime_s),
+                v.started_unix_s.map_or("-".into(), utc_time),
             ),
             // Its words: starting, ended, or no answer within the second.
             Err(e) => ipc_types::tell!("{id:<34} ({e:#})"),
@@ -615,6 +619,30 @@ mod tests {
         assert_eq!(utc_time(1_797_289_081.0), "2026-12-14 22:58:01");
     }
 
+    /// A status report: `partial`'s fields over a complete answer of a quiet run (the
+    /// typed reader refuses an answer that lacks one).
+    fn report(partial: serde_json::Value) -> StatusReport {
+        let mut v = serde_json::json!({
+            "run_id": "demo", "mode": "realtime", "rate_hz": 1000, "joints": 2,
+            "laws": "pbvc1", "uptime_s": null, "started_unix_s": null, "state": 0,
+            "periods": 0, "deadline_misses": 0, "lost_states": 0, "rejected_commands": 0,
+            "clamped_samples": [0, 0], "answers": [0, 0], "late_answers": [0, 0],
+            "controllers": [], "without_controller": [], "spares": [], "plant_pid": null,
+            "swaps": 0, "last_swap": null, "failovers": [0, 0], "strangers": 0,
+            "verdict_so_far": "clean so far"
+        });
+        for (k, x) in partial.as_object().unwrap() {
+            v[k] = x.clone();
+        }
+        StatusReport::from_json(&v).unwrap()
+    }
+
+    #[test]
+    fn an_answer_that_is_no_status_is_refused_naming_what_is_missing() {
+        let e = table_of(&serde_json::json!({"run_id": "demo"})).unwrap_err();
+        assert!(e.to_string().contains("missing field"), "{e}");
+    }
+
     #[test]
     fn the_status_table_has_a_line_per_controller_and_the_last_swap() {
         let v = serde_json::json!({
@@ -632,7 +660,7 @@ mod tests {
             "last_swap": {"joint": 1, "to_law": "pbvc2", "at_state": 3300, "from_spare": true,
                 "first_answer_ms": 1.2, "vetted_ms": 11.0, "request_to_active_ms": 13.1, "old_gone_ms": 40.2}
         });
-        let t = status_table(&v);
+        let t = status_table(&report(v));
         let lines: Vec<&str> = t.lines().collect();
         assert!(
             lines[0]
@@ -673,7 +701,7 @@ mod tests {
                 {"joint": 1, "name": "controller-1.standby-recycled-spare-24", "law": "pbvc1", "role": "standby", "pid": 8, "uptime_s": 0.9},
             ],
         });
-        let t = status_table(&v);
+        let t = status_table(&report(v));
         let lines: Vec<&str> = t.lines().collect();
         // Header and both rows: the role column starts at the same place.
         let at = |l: &str, w: &str| l.find(w).unwrap();
@@ -692,7 +720,7 @@ mod tests {
                 {"joint": 1, "driven_by": "fallback", "fallback": "damping", "held_periods": 20, "fallback_periods": 912}
             ]
         });
-        let t = status_table(&v);
+        let t = status_table(&report(v));
         assert!(
             t.contains("joint 0: no controller in charge; its last voltage is held (7 held, 0 on the fallback zero)"),
             "{t}"

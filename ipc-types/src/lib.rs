@@ -28,6 +28,7 @@ pub mod os;
 pub mod run_files;
 pub mod services;
 pub mod spare;
+pub mod status_report;
 pub mod status_socket;
 pub mod wait;
 

@@ -21,6 +21,7 @@ use super::gate::{Gate, BUMP_WINDOW};
 use super::spec::ControllerSpec;
 use ipc_types::config::{Fallback, LawId, LawKind, RunConfig};
 use ipc_types::messages::{EventKind, EventTags, Roster, Severity};
+use ipc_types::status_report::{ControllerRole, DrivenBy};
 use ipc_types::MAX_JOINTS;
 use serde::Serialize;
 use std::time::Instant;
@@ -2019,16 +2020,16 @@ impl Roles {
     /// last voltage, for up to `hold_periods`; `fallback`: 0 V or −b q̇), for
     /// `supervisor status` (a joint on its fallback is not a joint that lists no
     /// controller by accident).
-    pub fn unattended(&self) -> Vec<(usize, &'static str)> {
+    pub fn unattended(&self) -> Vec<(usize, DrivenBy)> {
         self.joints
             .iter()
             .enumerate()
             .filter(|(_, r)| r.active.is_none())
             .map(|(j, r)| {
                 let by = if r.held < self.hold_periods {
-                    "held"
+                    DrivenBy::Held
                 } else {
-                    "fallback"
+                    DrivenBy::Fallback
                 };
                 (j, by)
             })
@@ -2037,16 +2038,16 @@ impl Roles {
 
     /// Every controller process with its joint and role (`active`, `shadow`, `standby`),
     /// for `supervisor status`.
-    pub fn controllers(&self) -> Vec<(usize, &str, &LawId, &'static str)> {
+    pub fn controllers(&self) -> Vec<(usize, &str, &LawId, ControllerRole)> {
         let mut out = Vec::new();
         for (j, r) in self.joints.iter().enumerate() {
             if let Some(a) = &r.active {
-                out.push((j, a.name.as_str(), &a.law, "active"));
+                out.push((j, a.name.as_str(), &a.law, ControllerRole::Active));
             }
             if let Some((s, k)) = &r.shadow {
                 let role = match k {
-                    ShadowKind::Standby => "standby",
-                    ShadowKind::Replacement { .. } => "shadow",
+                    ShadowKind::Standby => ControllerRole::Standby,
+                    ShadowKind::Replacement { .. } => ControllerRole::Shadow,
                 };
                 out.push((j, s.name.as_str(), &s.law, role));
             }
@@ -2934,7 +2935,7 @@ mod tests {
         // Out of charge when declared, not when its exit comes: the fallback at once
         // (the hold has run), and its exit is only an event.
         assert_eq!(r.counters.controller_deaths, vec![1, 0]);
-        assert_eq!(r.unattended(), vec![(0, "fallback")]);
+        assert_eq!(r.unattended(), vec![(0, DrivenBy::Fallback)]);
         assert!(!r
             .on_exit(&mut p, &mut gate, "controller-0", "signal: 9", 10)
             .unwrap());

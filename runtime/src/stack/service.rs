@@ -8,7 +8,7 @@
 use super::desk::{Asked, Link, Told};
 use super::run::Loop;
 use super::spec::ControllerSpec;
-use ipc_types::config::{ClockMode, Fallback, LawId, LawKind, ValidConfig};
+use ipc_types::config::{LawId, LawKind, ValidConfig};
 use ipc_types::messages::*;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -91,89 +91,11 @@ impl SwapAsk {
     }
 }
 
-/// What `supervisor status` answers (compact JSON; the client prints it as a table, or
-/// as it is with `--json`): the loop's counters, copied in its housekeeping.
-#[derive(Debug, Clone, serde::Serialize)]
-pub(super) struct Status {
-    pub(super) run_id: String,
-    pub(super) mode: ClockMode,
-    pub(super) rate_hz: u32,
-    pub(super) joints: usize,
-    pub(super) laws: String,
-    /// Since the plant started [s]
-    pub(super) uptime_s: Option<f64>,
-    pub(super) started_unix_s: Option<f64>,
-    /// The last state published
-    pub(super) state: u64,
-    pub(super) periods: u64,
-    pub(super) deadline_misses: u64,
-    pub(super) lost_states: u64,
-    pub(super) rejected_commands: u64,
-    /// Per joint
-    pub(super) clamped_samples: Vec<u64>,
-    /// Accepted answers, per joint
-    pub(super) answers: Vec<u64>,
-    /// Answers held late, per joint
-    pub(super) late_answers: Vec<u64>,
-    pub(super) controllers: Vec<ControllerRow>,
-    /// The list of controllers did not fit the answer
-    #[serde(skip_serializing_if = "std::ops::Not::not")]
-    pub(super) controllers_left_out: bool,
-    pub(super) without_controller: Vec<Unattended>,
-    pub(super) spares: Vec<SpareRow>,
-    pub(super) plant_pid: Option<u32>,
-    pub(super) swaps: usize,
-    pub(super) last_swap: Option<LastSwap>,
-    /// Per joint
-    pub(super) failovers: Vec<u64>,
-    /// Processes not of this stack seen on its command service
-    pub(super) strangers: usize,
-    pub(super) verdict_so_far: String,
-}
-
-/// A controller of [`Status`].
-#[derive(Debug, Clone, serde::Serialize)]
-pub(super) struct ControllerRow {
-    joint: usize,
-    name: String,
-    law: String,
-    role: &'static str,
-    pid: Option<u32>,
-    uptime_s: Option<f64>,
-}
-
-/// A joint without a controller in charge, of [`Status`].
-#[derive(Debug, Clone, serde::Serialize)]
-pub(super) struct Unattended {
-    joint: usize,
-    driven_by: &'static str,
-    fallback: Fallback,
-    held_periods: u64,
-    fallback_periods: u64,
-}
-
-/// A warm spare of [`Status`].
-#[derive(Debug, Clone, serde::Serialize)]
-pub(super) struct SpareRow {
-    name: String,
-    ready: bool,
-    pid: Option<u32>,
-    /// The executable it runs (none: the stack's own controller)
-    exe: Option<PathBuf>,
-}
-
-/// The last swap of [`Status`], with its timeline [ms].
-#[derive(Debug, Clone, serde::Serialize)]
-pub(super) struct LastSwap {
-    joint: usize,
-    to_law: String,
-    at_state: u64,
-    from_spare: bool,
-    first_answer_ms: f64,
-    vetted_ms: f64,
-    request_to_active_ms: f64,
-    old_gone_ms: Option<f64>,
-}
+/// What `supervisor status` answers ([`ipc_types::status_report`]: one type for the
+/// supervisor that builds it and every client that reads it).
+pub(super) use ipc_types::status_report::{
+    ControllerRow, LastSwap, SpareRow, StatusReport as Status, Unattended,
+};
 
 impl Loop<'_> {
     /// Requests from `supervisor swap` / `status` (through the desk), and the swaps

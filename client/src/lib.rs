@@ -424,6 +424,45 @@ pub fn status_table(v: &StatusReport) -> String {
         v.periods,
         shown(&v.uptime_s),
     );
+    controller_rows(&mut s, v);
+    for u in &v.without_controller {
+        let _ = writeln!(
+            s,
+            "joint {}: no controller in charge; {} ({} held, {} on the fallback {})",
+            u.joint,
+            match u.driven_by {
+                DrivenBy::Held => "its last voltage is held",
+                DrivenBy::Fallback => "on the fallback",
+            },
+            u.held_periods,
+            u.fallback_periods,
+            shown(&u.fallback),
+        );
+    }
+    if v.controllers_left_out {
+        let _ = writeln!(
+            s,
+            "(too many controllers to list: `--json` has the counters)"
+        );
+    }
+    let _ = writeln!(
+        s,
+        "deadline misses {}; lost states {}; rejected commands {}; clamped {}; failovers {}; processes not of this stack {}",
+        v.deadline_misses,
+        v.lost_states,
+        v.rejected_commands,
+        shown(&v.clamped_samples),
+        shown(&v.failovers),
+        v.strangers,
+    );
+    spares_and_last_swap(&mut s, v);
+    s
+}
+
+/// The status table's controllers: a header and one line per process, then what the
+/// answers count.
+fn controller_rows(s: &mut String, v: &StatusReport) {
+    use std::fmt::Write as _;
     // The process and law columns as wide as their longest entry (an external law's
     // name, a recycled spare's name, run past the fixed widths and shifted the rest).
     let controllers = &v.controllers;
@@ -464,38 +503,6 @@ pub fn status_table(v: &StatusReport) -> String {
             "(answers, late: the joint's since the run began, on the line of the controller now in charge; uptime: the process's own)"
         );
     }
-    for u in &v.without_controller {
-        let _ = writeln!(
-            s,
-            "joint {}: no controller in charge; {} ({} held, {} on the fallback {})",
-            u.joint,
-            match u.driven_by {
-                DrivenBy::Held => "its last voltage is held",
-                DrivenBy::Fallback => "on the fallback",
-            },
-            u.held_periods,
-            u.fallback_periods,
-            shown(&u.fallback),
-        );
-    }
-    if v.controllers_left_out {
-        let _ = writeln!(
-            s,
-            "(too many controllers to list: `--json` has the counters)"
-        );
-    }
-    let _ = writeln!(
-        s,
-        "deadline misses {}; lost states {}; rejected commands {}; clamped {}; failovers {}; processes not of this stack {}",
-        v.deadline_misses,
-        v.lost_states,
-        v.rejected_commands,
-        shown(&v.clamped_samples),
-        shown(&v.failovers),
-        v.strangers,
-    );
-    spares_and_last_swap(&mut s, v);
-    s
 }
 
 /// The status table's foot: the warm spares and the last swap with its timeline.

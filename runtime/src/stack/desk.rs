@@ -365,6 +365,17 @@ impl Describing {
     }
 }
 
+/// What the desk holds between its looks: requests waiting for the loop's answer, and
+/// prepares whose executable is being described.
+struct Books<'a> {
+    run_id: &'a str,
+    shared: &'a Shared,
+    since: Instant,
+    held: Vec<Held>,
+    describing: Vec<Describing>,
+    next_id: u64,
+}
+
 /// The desk's loop, until [`Desk`] is dropped.
 fn serve(
     run_id: &str,
@@ -374,45 +385,79 @@ fn serve(
     mut asks: rtrb::Producer<Asked>,
     mut told: rtrb::Consumer<Told>,
 ) {
-    let since = Instant::now();
-    let mut held: Vec<Held> = Vec::with_capacity(RING);
-    let mut describing: Vec<Describing> = Vec::new();
-    let mut next_id = 0u64;
+    let mut b = Books {
+        run_id,
+        shared,
+        since: Instant::now(),
+        held: Vec::with_capacity(RING),
+        describing: Vec::new(),
+        next_id: 0,
+    };
     while !shared.stop.load(Ordering::Acquire) {
         // The phase first, then the answers: what the loop told before it ended is
         // answered as told.
         let phase = shared.phase.load(Ordering::Acquire);
         while let Ok(t) = told.pop() {
-            match t {
-                Told::Answer { id, ok, text } => {
-                    if let Some(k) = held.iter().position(|h| h.id == id && !h.status) {
-                        let h = held.swap_remove(k);
-                        h.request.respond(ok, h.started, &text);
-                    }
-                }
-                Told::Status(s) => {
-                    // The control service's answer has a fixed size; a socket takes all.
-                    let (short, whole) = (status_text(&s), serde_json::to_string(&s));
-                    held.retain(|h| {
-                        if h.status {
-                            let text = match (&h.request, &whole) {
-                                (Asker::Socket(_), Ok(whole)) => whole,
-                                _ => &short,
-                            };
-                            h.request.respond(true, h.started, text);
-                        }
-                        !h.status
-                    });
+            b.told(t);
+        }
+        b.described(&mut asks);
+        if phase == ENDED {
+            b.refuse_all();
+        }
+        // Every request that came; a failed receive is tried again at the next look.
+        while let Ok(Some(req)) = server.receive() {
+            b.request(phase, req, &mut asks);
+        }
+        // Every connection to the status socket: a `status` each.
+        while let Some(stream) = socket.and_then(|s| s.listener.accept().ok()).map(|a| a.0) {
+            b.connection(phase, stream);
+        }
+        std::thread::sleep(POLL);
+    }
+    for h in b.held.drain(..) {
+        h.request
+            .respond(false, h.started, "the supervisor is closing");
+    }
+}
+
+impl Books<'_> {
+    /// What the loop told: a swap's or prepare's answer, or the counters every held
+    /// `status` waits for.
+    fn told(&mut self, t: Told) {
+        match t {
+            Told::Answer { id, ok, text } => {
+                if let Some(k) = self.held.iter().position(|h| h.id == id && !h.status) {
+                    let h = self.held.swap_remove(k);
+                    h.request.respond(ok, h.started, &text);
                 }
             }
+            Told::Status(s) => {
+                // The control service's answer has a fixed size; a socket takes all.
+                let (short, whole) = (status_text(&s), serde_json::to_string(&s));
+                self.held.retain(|h| {
+                    if h.status {
+                        let text = match (&h.request, &whole) {
+                            (Asker::Socket(_), Ok(whole)) => whole,
+                            _ => &short,
+                        };
+                        h.request.respond(true, h.started, text);
+                    }
+                    !h.status
+                });
+            }
         }
+    }
+
+    /// The prepares whose executable has described itself: refused, or handed to the
+    /// loop.
+    fn described(&mut self, asks: &mut rtrb::Producer<Asked>) {
         let mut k = 0;
-        while k < describing.len() {
-            let Some(outcome) = describing[k].outcome() else {
+        while k < self.describing.len() {
+            let Some(outcome) = self.describing[k].outcome() else {
                 k += 1;
                 continue;
             };
-            let d = describing.swap_remove(k);
+            let d = self.describing.swap_remove(k);
             match outcome {
                 Err(why) => d.held.request.respond(
                     false,
@@ -423,125 +468,138 @@ fn serve(
                     id: d.held.id,
                     ask: Some(ask),
                 }) {
-                    Ok(()) => held.push(d.held),
+                    Ok(()) => self.held.push(d.held),
                     Err(_) => d.held.request.respond(false, d.held.started, BUSY),
                 },
             }
         }
-        if phase == ENDED {
-            for d in describing.drain(..) {
-                d.held.request.respond(false, d.held.started, ENDED_REFUSAL);
-            }
-            for h in held.drain(..) {
-                let why = if h.status {
-                    ENDED_STATUS
-                } else {
-                    "the run ended before the swap completed"
-                };
-                h.request.respond(false, h.started, why);
-            }
+    }
+
+    /// The run ended: everything still held or being described is refused.
+    fn refuse_all(&mut self) {
+        for d in self.describing.drain(..) {
+            d.held.request.respond(false, d.held.started, ENDED_REFUSAL);
         }
-        // Every request that came; a failed receive is tried again at the next look.
-        while let Ok(Some(req)) = server.receive() {
-            let started = Instant::now();
-            match (phase, ControlKind::from_code(req.kind)) {
-                (_, None) => respond(
-                    &req,
-                    false,
-                    started,
-                    &format!("unknown request kind {}", req.kind),
-                ),
-                (STARTING, Some(kind)) => {
-                    let text = match kind {
-                        ControlKind::Swap | ControlKind::Prepare => format!(
-                            "refused: {}; nothing was changed; ask again once it runs",
-                            starting(run_id, since)
-                        ),
-                        ControlKind::Status => starting_status(run_id, since),
-                    };
-                    respond(&req, false, started, &text);
-                }
-                (RUNNING, Some(ControlKind::Status)) => {
-                    hold_status(shared, &mut next_id, &mut held, started, Asker::Client(req))
-                }
-                (RUNNING, Some(ControlKind::Swap)) => {
-                    next_id += 1;
-                    let ask = SwapAsk::read(&req);
-                    match asks.push(Asked { id: next_id, ask }) {
-                        Ok(()) => held.push(Held {
-                            id: next_id,
-                            status: false,
-                            started,
-                            request: Asker::Client(req),
-                        }),
-                        Err(_) => respond(&req, false, started, BUSY),
-                    }
-                }
-                (RUNNING, Some(ControlKind::Prepare)) => {
-                    next_id += 1;
-                    let ask = SwapAsk::read(&req);
-                    let h = Held {
-                        id: next_id,
+        for h in self.held.drain(..) {
+            let why = if h.status {
+                ENDED_STATUS
+            } else {
+                "the run ended before the swap completed"
+            };
+            h.request.respond(false, h.started, why);
+        }
+    }
+
+    /// A request on the control service, in the run's `phase`.
+    fn request(&mut self, phase: u8, req: Request, asks: &mut rtrb::Producer<Asked>) {
+        let started = Instant::now();
+        match (phase, ControlKind::from_code(req.kind)) {
+            (_, None) => respond(
+                &req,
+                false,
+                started,
+                &format!("unknown request kind {}", req.kind),
+            ),
+            (STARTING, Some(kind)) => {
+                let text = match kind {
+                    ControlKind::Swap | ControlKind::Prepare => format!(
+                        "refused: {}; nothing was changed; ask again once it runs",
+                        starting(self.run_id, self.since)
+                    ),
+                    ControlKind::Status => starting_status(self.run_id, self.since),
+                };
+                respond(&req, false, started, &text);
+            }
+            (RUNNING, Some(ControlKind::Status)) => hold_status(
+                self.shared,
+                &mut self.next_id,
+                &mut self.held,
+                started,
+                Asker::Client(req),
+            ),
+            (RUNNING, Some(ControlKind::Swap)) => {
+                self.next_id += 1;
+                let ask = SwapAsk::read(&req);
+                match asks.push(Asked {
+                    id: self.next_id,
+                    ask,
+                }) {
+                    Ok(()) => self.held.push(Held {
+                        id: self.next_id,
                         status: false,
                         started,
                         request: Asker::Client(req),
-                    };
-                    match ask {
-                        Some(ask) if !ask.exe.is_empty() && describing.len() < RING => {
-                            describing.push(Describing::start(h, ask))
-                        }
-                        Some(ask) if !ask.exe.is_empty() => {
-                            h.request.respond(false, h.started, BUSY)
-                        }
-                        Some(_) => h.request.respond(
-                            false,
-                            h.started,
-                            "refused: --prepare needs the spares' executable (--exec); nothing was changed",
-                        ),
-                        None => h.request.respond(
-                            false,
-                            h.started,
-                            "refused: a text field of the request is longer than its field or not UTF-8; nothing was changed",
-                        ),
-                    }
-                }
-                (_, Some(kind)) => {
-                    let text = match kind {
-                        ControlKind::Swap | ControlKind::Prepare => ENDED_REFUSAL,
-                        ControlKind::Status => ENDED_STATUS,
-                    };
-                    respond(&req, false, started, text);
+                    }),
+                    Err(_) => respond(&req, false, started, BUSY),
                 }
             }
-        }
-        // Every connection to the status socket: a `status` each.
-        while let Some(stream) = socket.and_then(|s| s.listener.accept().ok()).map(|a| a.0) {
-            let started = Instant::now();
-            let _ = stream.set_nonblocking(false);
-            let _ = stream.set_write_timeout(Some(SOCKET_WRITE));
-            let asker = Asker::Socket(stream);
-            let sockets = held
-                .iter()
-                .filter(|h| matches!(h.request, Asker::Socket(_)))
-                .count();
-            match phase {
-                STARTING => asker.respond(false, started, &starting_status(run_id, since)),
-                RUNNING if sockets < MAX_HELD_SOCKETS => {
-                    hold_status(shared, &mut next_id, &mut held, started, asker)
-                }
-                RUNNING => asker.respond(
-                    false,
-                    started,
-                    "the supervisor has too many status requests in progress; ask again",
-                ),
-                _ => asker.respond(false, started, ENDED_STATUS),
+            (RUNNING, Some(ControlKind::Prepare)) => self.prepare(req, started),
+            (_, Some(kind)) => {
+                let text = match kind {
+                    ControlKind::Swap | ControlKind::Prepare => ENDED_REFUSAL,
+                    ControlKind::Status => ENDED_STATUS,
+                };
+                respond(&req, false, started, text);
             }
         }
-        std::thread::sleep(POLL);
     }
-    for h in held.drain(..) {
-        h.request
-            .respond(false, h.started, "the supervisor is closing");
+
+    /// A `--prepare` while the run goes: its executable is described off the loop
+    /// first, or it is refused.
+    fn prepare(&mut self, req: Request, started: Instant) {
+        self.next_id += 1;
+        let ask = SwapAsk::read(&req);
+        let h = Held {
+            id: self.next_id,
+            status: false,
+            started,
+            request: Asker::Client(req),
+        };
+        match ask {
+            Some(ask) if !ask.exe.is_empty() && self.describing.len() < RING => {
+                self.describing.push(Describing::start(h, ask))
+            }
+            Some(ask) if !ask.exe.is_empty() => h.request.respond(false, h.started, BUSY),
+            Some(_) => h.request.respond(
+                false,
+                h.started,
+                "refused: --prepare needs the spares' executable (--exec); nothing was changed",
+            ),
+            None => h.request.respond(
+                false,
+                h.started,
+                "refused: a text field of the request is longer than its field or not UTF-8; nothing was changed",
+            ),
+        }
+    }
+
+    /// A connection to the status socket, in the run's `phase`: a `status`.
+    fn connection(&mut self, phase: u8, stream: std::os::unix::net::UnixStream) {
+        let started = Instant::now();
+        let _ = stream.set_nonblocking(false);
+        let _ = stream.set_write_timeout(Some(SOCKET_WRITE));
+        let asker = Asker::Socket(stream);
+        let sockets = self
+            .held
+            .iter()
+            .filter(|h| matches!(h.request, Asker::Socket(_)))
+            .count();
+        match phase {
+            STARTING => asker.respond(false, started, &starting_status(self.run_id, self.since)),
+            RUNNING if sockets < MAX_HELD_SOCKETS => hold_status(
+                self.shared,
+                &mut self.next_id,
+                &mut self.held,
+                started,
+                asker,
+            ),
+            RUNNING => asker.respond(
+                false,
+                started,
+                "the supervisor has too many status requests in progress; ask again",
+            ),
+            _ => asker.respond(false, started, ENDED_STATUS),
+        }
     }
 }
 

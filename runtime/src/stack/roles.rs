@@ -1778,48 +1778,12 @@ impl Roles {
         self.counters.controller_deaths[j] += 1;
         gate.retire(dead.id);
         if let Some((sb, ShadowKind::Standby)) = self.joints[j].shadow.clone() {
-            gate.promote(j);
-            self.joints[j].shadow = None;
-            self.joints[j].active = Some(sb.clone());
-            self.counters.failovers[j] += 1;
-            self.declare(
-                Severity::Info,
-                EventTags::joint(j, &[(left, &dead.name), (EventKind::InCharge, &sb.name)]),
-                format!(
-                    "joint {j}: {} {how} at state {seq}; standby {} is in charge",
-                    dead.name, sb.name
-                ),
+            let tags = EventTags::joint(j, &[(left, &dead.name), (EventKind::InCharge, &sb.name)]);
+            let text = format!(
+                "joint {j}: {} {how} at state {seq}; standby {} is in charge",
+                dead.name, sb.name
             );
-            self.set_roster(j, sb.id, seq);
-            let mut record = FailoverRecord {
-                joint: j,
-                at_seq: seq,
-                died: dead.name.clone(),
-                promoted: sb.name.clone(),
-                new_standby: None,
-                new_standby_from_spare: false,
-                new_standby_ready_ms: None,
-                seen_at: Some(Instant::now()),
-            };
-            if self.restart {
-                let (inst, from_spare) = self.spawn(
-                    procs,
-                    gate,
-                    j,
-                    sb.law.clone(),
-                    STANDBY_TAG,
-                    sb.exe.as_deref(),
-                    sb.gains.as_deref(),
-                )?;
-                gate.set_shadow(j, inst.id, inst.key);
-                record.new_standby = Some(inst.name.clone());
-                record.new_standby_from_spare = from_spare;
-                self.joints[j].shadow = Some((inst, ShadowKind::Standby));
-            }
-            if record.new_standby.is_some() {
-                self.joints[j].standby_record = Some(self.counters.failover_records.len());
-            }
-            self.counters.failover_records.push(record);
+            self.promote_standby(procs, gate, j, (&dead, sb), seq, (tags, text))?;
             return Ok(true);
         }
         if self.joints[j].silent >= self.liveness_limit() {
@@ -1854,6 +1818,56 @@ impl Roles {
             )?;
         }
         Ok(true)
+    }
+
+    /// Joint j's standby `sb` takes over from `dead` at state `seq` (the event `said`
+    /// says so) and, with `restart`, a new standby is started (from a warm spare when
+    /// one is ready); the failover is recorded.
+    fn promote_standby(
+        &mut self,
+        procs: &mut dyn Procs,
+        gate: &mut Gate,
+        j: usize,
+        (dead, sb): (&Instance, Instance),
+        seq: u64,
+        said: (EventTags, String),
+    ) -> anyhow::Result<()> {
+        gate.promote(j);
+        self.joints[j].shadow = None;
+        self.joints[j].active = Some(sb.clone());
+        self.counters.failovers[j] += 1;
+        self.declare(Severity::Info, said.0, said.1);
+        self.set_roster(j, sb.id, seq);
+        let mut record = FailoverRecord {
+            joint: j,
+            at_seq: seq,
+            died: dead.name.clone(),
+            promoted: sb.name.clone(),
+            new_standby: None,
+            new_standby_from_spare: false,
+            new_standby_ready_ms: None,
+            seen_at: Some(Instant::now()),
+        };
+        if self.restart {
+            let (inst, from_spare) = self.spawn(
+                procs,
+                gate,
+                j,
+                sb.law.clone(),
+                STANDBY_TAG,
+                sb.exe.as_deref(),
+                sb.gains.as_deref(),
+            )?;
+            gate.set_shadow(j, inst.id, inst.key);
+            record.new_standby = Some(inst.name.clone());
+            record.new_standby_from_spare = from_spare;
+            self.joints[j].shadow = Some((inst, ShadowKind::Standby));
+        }
+        if record.new_standby.is_some() {
+            self.joints[j].standby_record = Some(self.counters.failover_records.len());
+        }
+        self.counters.failover_records.push(record);
+        Ok(())
     }
 
     /// Realtime housekeeping: a shadow that had answered, then went silent for

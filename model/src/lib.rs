@@ -4,9 +4,14 @@
 //! controller does not link the plant.
 //!
 //! - [`arm`]: the arm computed generically by recursive Newton–Euler.
+//! - [`spatial`]: a spatial serial arm of revolute joints about any axis (a URDF's arm,
+//!   issue 42), of which the planar arm is the special case.
+//! - [`urdf`]: such an arm from its URDF.
 
 #![forbid(unsafe_code)]
 
 pub mod arm;
+pub mod spatial;
+pub mod urdf;
 
 pub use arm::{Arm, JMat, JVec};

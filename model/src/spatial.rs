@@ -1,0 +1,295 @@
+//! A spatial serial arm: revolute joints about any axis, link frames placed by their
+//! joints' origins, full 3×3 inertia tensors — the arms of a URDF ([`crate::urdf`]), of
+//! which the paper's planar arm ([`crate::arm`]) is the special case (issue 42).
+//!
+//! Everything comes from one recursive Newton–Euler pass
+//! ([`SpatialArm::inverse_dynamics`]; Craig, *Introduction to Robotics*, §6.5; Featherstone,
+//! *Rigid Body Dynamics Algorithms*, §5.3), each link's quantities in its own frame:
+//!
+//! - outward, for i = 1 … n, with ᵖRᵢ = R_origin,i · Rot(âᵢ, qᵢ) the rotation from link
+//!   i's frame to its parent's and pᵢ its origin in the parent's frame:
+//!   ωᵢ = ᵖRᵢᵀ ωₚ + âᵢ q̇ᵢ,
+//!   ω̇ᵢ = ᵖRᵢᵀ ω̇ₚ + (ᵖRᵢᵀ ωₚ) × âᵢ q̇ᵢ + âᵢ q̈ᵢ,
+//!   v̇ᵢ = ᵖRᵢᵀ (v̇ₚ + ω̇ₚ × pᵢ + ωₚ × (ωₚ × pᵢ)), with v̇₀ = −g (gravity as an upward
+//!   acceleration of the base), and at the centre of mass cᵢ:
+//!   v̇cᵢ = v̇ᵢ + ω̇ᵢ × cᵢ + ωᵢ × (ωᵢ × cᵢ), Fᵢ = mᵢ v̇cᵢ, Nᵢ = Icᵢ ω̇ᵢ + ωᵢ × Icᵢ ωᵢ;
+//! - inward, for i = n … 1: fᵢ = Fᵢ + ⁱRᵢ₊₁ fᵢ₊₁,
+//!   nᵢ = Nᵢ + ⁱRᵢ₊₁ nᵢ₊₁ + cᵢ × Fᵢ + pᵢ₊₁ × ⁱRᵢ₊₁ fᵢ₊₁, and τᵢ = nᵢ · âᵢ.
+//!
+//! M(q) is n such passes (column k: q̈ = e_k, no velocity, no gravity), C(q, q̇) q̇ one
+//! with q̈ = 0 and no gravity, G(q) one at rest with gravity. Nothing allocates: the
+//! links are a fixed array of [`MAX_JOINTS`], as in the planar arm.
+
+use crate::arm::{JMat, JVec};
+use edrm_config::MAX_JOINTS;
+use nalgebra::{Matrix3, Vector3};
+
+/// One joint of the chain and the link it moves.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpatialLink {
+    /// The joint frame's rotation relative to the parent link's frame at q = 0
+    /// (URDF `<origin rpy>`)
+    pub origin_rot: Matrix3<f64>,
+    /// The joint frame's origin in the parent link's frame [m] (URDF `<origin xyz>`)
+    pub origin_m: Vector3<f64>,
+    /// The joint's axis in its own frame (a unit vector; URDF `<axis>`)
+    pub axis: Vector3<f64>,
+    /// The link's mass [kg]
+    pub mass_kg: f64,
+    /// The link's centre of mass in its frame [m]
+    pub com_m: Vector3<f64>,
+    /// The link's inertia tensor about its centre of mass, in its frame [kg·m²]
+    pub inertia_kgm2: Matrix3<f64>,
+}
+
+impl SpatialLink {
+    /// A link of no mass on a joint about z at the parent's origin (the filler of the
+    /// unused entries).
+    pub const NONE: SpatialLink = SpatialLink {
+        origin_rot: Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0),
+        origin_m: Vector3::new(0.0, 0.0, 0.0),
+        axis: Vector3::new(0.0, 0.0, 1.0),
+        mass_kg: 0.0,
+        com_m: Vector3::new(0.0, 0.0, 0.0),
+        inertia_kgm2: Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    };
+}
+
+/// A serial arm of revolute joints in space.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpatialArm {
+    n: usize,
+    links: [SpatialLink; MAX_JOINTS],
+    /// Gravity in the base frame [m/s²] (e.g. (0, 0, −9.81))
+    gravity_m_s2: Vector3<f64>,
+}
+
+/// The rotation by `angle` [rad] about the unit axis `a` (Rodrigues).
+pub fn axis_angle(a: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
+    let k = a.cross_matrix();
+    let (s, c) = angle.sin_cos();
+    Matrix3::identity() + k * s + k * k * (1.0 - c)
+}
+
+/// The rotation of roll, pitch, yaw [rad] as URDF composes them: Rz(yaw) Ry(pitch)
+/// Rx(roll).
+pub fn rpy(roll: f64, pitch: f64, yaw: f64) -> Matrix3<f64> {
+    axis_angle(&Vector3::z(), yaw)
+        * axis_angle(&Vector3::y(), pitch)
+        * axis_angle(&Vector3::x(), roll)
+}
+
+impl SpatialArm {
+    /// An arm of `links.len()` links (1 ..= [`MAX_JOINTS`]), base first, under
+    /// `gravity_m_s2` (base frame); `None` for another link count.
+    pub fn new(links: &[SpatialLink], gravity_m_s2: Vector3<f64>) -> Option<SpatialArm> {
+        if !(1..=MAX_JOINTS).contains(&links.len()) {
+            return None;
+        }
+        let mut all = [SpatialLink::NONE; MAX_JOINTS];
+        all[..links.len()].copy_from_slice(links);
+        Some(SpatialArm {
+            n: links.len(),
+            links: all,
+            gravity_m_s2,
+        })
+    }
+
+    /// Number of joints.
+    pub fn joints(&self) -> usize {
+        self.n
+    }
+
+    /// The links, base first.
+    pub fn links(&self) -> &[SpatialLink] {
+        &self.links[..self.n]
+    }
+
+    /// τ = M(q) q̈ + C(q, q̇) q̇ + γ G(q), γ = 1 when `with_gravity` (the module's
+    /// recursion).
+    pub fn inverse_dynamics(&self, q: &JVec, qd: &JVec, qdd: &JVec, with_gravity: bool) -> JVec {
+        let n = self.n;
+        let mut rot = [Matrix3::identity(); MAX_JOINTS];
+        let mut force = [Vector3::zeros(); MAX_JOINTS];
+        let mut moment = [Vector3::zeros(); MAX_JOINTS];
+        let (mut w, mut wd) = (Vector3::zeros(), Vector3::zeros());
+        let mut vd = if with_gravity {
+            -self.gravity_m_s2
+        } else {
+            Vector3::zeros()
+        };
+        for i in 0..n {
+            let l = &self.links[i];
+            rot[i] = l.origin_rot * axis_angle(&l.axis, q[i]);
+            let rt = rot[i].transpose();
+            let p = &l.origin_m;
+            let vd_i = rt * (vd + wd.cross(p) + w.cross(&w.cross(p)));
+            let w_in = rt * w;
+            let w_i = w_in + l.axis * qd[i];
+            let wd_i = rt * wd + w_in.cross(&(l.axis * qd[i])) + l.axis * qdd[i];
+            let vc = vd_i + wd_i.cross(&l.com_m) + w_i.cross(&w_i.cross(&l.com_m));
+            force[i] = vc * l.mass_kg;
+            moment[i] = l.inertia_kgm2 * wd_i + w_i.cross(&(l.inertia_kgm2 * w_i));
+            (w, wd, vd) = (w_i, wd_i, vd_i);
+        }
+        let mut tau = JVec::zeros();
+        let (mut f_next, mut n_next) = (Vector3::zeros(), Vector3::zeros());
+        for i in (0..n).rev() {
+            let l = &self.links[i];
+            // The child's force and moment in this link's frame, and where it acts.
+            let (f_child, n_child, p_child) = if i + 1 < n {
+                let r = rot[i + 1];
+                (r * f_next, r * n_next, self.links[i + 1].origin_m)
+            } else {
+                (Vector3::zeros(), Vector3::zeros(), Vector3::zeros())
+            };
+            let f_i = force[i] + f_child;
+            let n_i = moment[i] + n_child + l.com_m.cross(&force[i]) + p_child.cross(&f_child);
+            tau[i] = n_i.dot(&l.axis);
+            (f_next, n_next) = (f_i, n_i);
+        }
+        tau
+    }
+
+    /// The inertia matrix M(q), padded with the identity beyond the joint count.
+    pub fn mass_matrix(&self, q: &JVec) -> JMat {
+        let mut m = JMat::identity();
+        let zero = JVec::zeros();
+        for k in 0..self.n {
+            let mut e = JVec::zeros();
+            e[k] = 1.0;
+            let col = self.inverse_dynamics(q, &zero, &e, false);
+            for i in 0..self.n {
+                m[(i, k)] = col[i];
+            }
+        }
+        m
+    }
+
+    /// The Coriolis and centrifugal torques C(q, q̇) q̇ [N·m].
+    pub fn coriolis(&self, q: &JVec, qd: &JVec) -> JVec {
+        self.inverse_dynamics(q, qd, &JVec::zeros(), false)
+    }
+
+    /// The gravity torques G(q) [N·m].
+    pub fn gravity(&self, q: &JVec) -> JVec {
+        let zero = JVec::zeros();
+        self.inverse_dynamics(q, &zero, &zero, true)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::arm::Arm;
+    use edrm_config::params::LinkParams;
+
+    /// The planar arm as a spatial one: joints about z, each link along its x axis,
+    /// gravity along −y (the planar arm's vertical plane is x–y).
+    fn planar_as_spatial(links: &[LinkParams], g: f64) -> SpatialArm {
+        let mut out = Vec::new();
+        let mut prev_len = 0.0;
+        for l in links {
+            out.push(SpatialLink {
+                origin_rot: Matrix3::identity(),
+                origin_m: Vector3::new(prev_len, 0.0, 0.0),
+                axis: Vector3::z(),
+                mass_kg: l.mass_kg,
+                com_m: Vector3::new(l.com_m, 0.0, 0.0),
+                inertia_kgm2: Matrix3::from_diagonal(&Vector3::new(0.0, 0.0, l.inertia_kgm2)),
+            });
+            prev_len = l.length_m;
+        }
+        SpatialArm::new(&out, Vector3::new(0.0, -g, 0.0)).unwrap()
+    }
+
+    #[test]
+    fn the_planar_arm_is_the_special_case_within_1e_12() {
+        let links = [
+            LinkParams {
+                length_m: 0.5,
+                com_m: 0.25,
+                mass_kg: 3.0,
+                inertia_kgm2: 0.07,
+            },
+            LinkParams {
+                length_m: 0.4,
+                com_m: 0.18,
+                mass_kg: 2.0,
+                inertia_kgm2: 0.03,
+            },
+            LinkParams {
+                length_m: 0.3,
+                com_m: 0.1,
+                mass_kg: 1.0,
+                inertia_kgm2: 0.01,
+            },
+        ];
+        let planar = Arm::new(&links, 9.81);
+        let spatial = planar_as_spatial(&links, 9.81);
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 4.0 - 2.0
+        };
+        for _ in 0..200 {
+            let (mut q, mut qd, mut qdd) = (JVec::zeros(), JVec::zeros(), JVec::zeros());
+            for j in 0..3 {
+                (q[j], qd[j], qdd[j]) = (rnd(), rnd(), rnd());
+            }
+            let a = planar.inverse_dynamics(&q, &qd, &qdd, true);
+            let b = spatial.inverse_dynamics(&q, &qd, &qdd, true);
+            for j in 0..3 {
+                assert!((a[j] - b[j]).abs() <= 1e-12 * (1.0 + a[j].abs()), "{a} {b}");
+            }
+            let (ma, mb) = (planar.mass_matrix(&q), spatial.mass_matrix(&q));
+            assert!((ma - mb).abs().max() <= 1e-12, "{ma} {mb}");
+        }
+    }
+
+    #[test]
+    fn the_mass_matrix_is_symmetric_positive_definite_for_a_twisted_chain() {
+        // Axes about x, y, z in turn, offsets in every direction, full inertias.
+        let inertia = Matrix3::new(
+            0.02, 0.001, -0.002, 0.001, 0.03, 0.0015, -0.002, 0.0015, 0.025,
+        );
+        let links: Vec<SpatialLink> = (0..6)
+            .map(|k| SpatialLink {
+                origin_rot: rpy(0.1 * k as f64, -0.2, 0.3),
+                origin_m: Vector3::new(0.1, -0.05 * k as f64, 0.2),
+                axis: [Vector3::x(), Vector3::y(), Vector3::z()][k % 3],
+                mass_kg: 1.0 + k as f64,
+                com_m: Vector3::new(0.02, 0.03, -0.01),
+                inertia_kgm2: inertia,
+            })
+            .collect();
+        let arm = SpatialArm::new(&links, Vector3::new(0.0, 0.0, -9.81)).unwrap();
+        let mut q = JVec::zeros();
+        for j in 0..6 {
+            q[j] = 0.3 * j as f64 - 0.7;
+        }
+        let m = arm.mass_matrix(&q);
+        assert!((m - m.transpose()).abs().max() < 1e-12, "{m}");
+        assert!(m.cholesky().is_some(), "{m}");
+        // The kinetic energy ½ q̇ᵀ M q̇ equals the power balance's: q̇ · τ(q̈ = 0 part
+        // removed) is 0 for a Coriolis term (q̇ᵀ C q̇ is not zero in general, but
+        // q̇ᵀ (Ṁ − 2C) q̇ = 0): checked through a finite difference of M along q̇.
+        let mut qd = JVec::zeros();
+        for j in 0..6 {
+            qd[j] = 0.5 - 0.2 * j as f64;
+        }
+        let h = 1e-6;
+        let m_dot = (arm.mass_matrix(&(q + qd * h)) - arm.mass_matrix(&(q - qd * h))) / (2.0 * h);
+        let c_qd = arm.coriolis(&q, &qd);
+        let skew = (qd.transpose() * m_dot * qd)[0] - 2.0 * qd.dot(&c_qd);
+        assert!(skew.abs() < 1e-6, "q̇ᵀ(Ṁ − 2C)q̇ = {skew}");
+    }
+
+    #[test]
+    fn a_link_count_outside_1_to_max_joints_is_refused() {
+        assert!(SpatialArm::new(&[], Vector3::zeros()).is_none());
+        assert!(SpatialArm::new(&[SpatialLink::NONE; MAX_JOINTS + 1], Vector3::zeros()).is_none());
+    }
+}

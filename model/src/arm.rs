@@ -33,6 +33,22 @@ fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
     a[0] * b[1] - a[1] * b[0]
 }
 
+/// The inertia matrix of an `n`-joint arm from its inverse dynamics without velocity
+/// or gravity (`torques(q̈)`): column k is the torques for q̈ = e_k; padded with the
+/// identity beyond the joint count, which keeps it positive definite.
+pub(crate) fn mass_matrix_by_columns(n: usize, torques: impl Fn(&JVec) -> JVec) -> JMat {
+    let mut m = JMat::identity();
+    for k in 0..n {
+        let mut e = JVec::zeros();
+        e[k] = 1.0;
+        let col = torques(&e);
+        for i in 0..n {
+            m[(i, k)] = col[i];
+        }
+    }
+    m
+}
+
 impl Arm {
     /// An arm of `links.len()` links (1 ..= MAX_JOINTS), base first.
     ///
@@ -115,17 +131,9 @@ impl Arm {
     /// The inertia matrix M(q), column k being the torques for q̈ = e_k with no velocity
     /// and no gravity; padded with the identity beyond the joint count.
     pub fn mass_matrix(&self, q: &JVec) -> JMat {
-        let mut m = JMat::identity();
-        let zero = JVec::zeros();
-        for k in 0..self.n {
-            let mut e = JVec::zeros();
-            e[k] = 1.0;
-            let col = self.inverse_dynamics(q, &zero, &e, false);
-            for i in 0..self.n {
-                m[(i, k)] = col[i];
-            }
-        }
-        m
+        mass_matrix_by_columns(self.n, |e| {
+            self.inverse_dynamics(q, &JVec::zeros(), e, false)
+        })
     }
 
     /// The Coriolis and centrifugal torques C(q, q̇) q̇ [N·m].

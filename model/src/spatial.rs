@@ -153,17 +153,9 @@ impl SpatialArm {
 
     /// The inertia matrix M(q), padded with the identity beyond the joint count.
     pub fn mass_matrix(&self, q: &JVec) -> JMat {
-        let mut m = JMat::identity();
-        let zero = JVec::zeros();
-        for k in 0..self.n {
-            let mut e = JVec::zeros();
-            e[k] = 1.0;
-            let col = self.inverse_dynamics(q, &zero, &e, false);
-            for i in 0..self.n {
-                m[(i, k)] = col[i];
-            }
-        }
-        m
+        crate::arm::mass_matrix_by_columns(self.n, |e| {
+            self.inverse_dynamics(q, &JVec::zeros(), e, false)
+        })
     }
 
     /// The Coriolis and centrifugal torques C(q, q̇) q̇ [N·m].

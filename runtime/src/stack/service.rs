@@ -161,16 +161,21 @@ impl Loop<'_> {
         })
     }
 
-    /// What `supervisor status` answers: a copy of the counters (the desk formats it).
-    fn status(&self) -> Status {
-        let g = self.gate.counters();
-        let uptime = |name: &str| {
-            self.kids
-                .info(name)
-                .and_then(|i| i.started)
-                .map(|t| (t.elapsed().as_secs_f64() * 10.0).round() / 10.0)
-        };
-        let pid = |name: &str| self.kids.info(name).map(|i| i.pid);
+    /// Child `name`'s uptime [s, one decimal], if it runs.
+    fn uptime_s(&self, name: &str) -> Option<f64> {
+        self.kids
+            .info(name)
+            .and_then(|i| i.started)
+            .map(|t| (t.elapsed().as_secs_f64() * 10.0).round() / 10.0)
+    }
+
+    /// Child `name`'s pid, if it runs.
+    fn pid(&self, name: &str) -> Option<u32> {
+        self.kids.info(name).map(|i| i.pid)
+    }
+
+    /// The status's rows: the controller processes, the joints without one, the spares.
+    fn status_rows(&self) -> (Vec<ControllerRow>, Vec<Unattended>, Vec<SpareRow>) {
         let controllers = self
             .roles
             .controllers()
@@ -180,8 +185,8 @@ impl Loop<'_> {
                 name: name.to_string(),
                 law: law.name().to_string(),
                 role,
-                pid: pid(name),
-                uptime_s: uptime(name),
+                pid: self.pid(name),
+                uptime_s: self.uptime_s(name),
             })
             .collect();
         let c = &self.roles.counters;
@@ -204,12 +209,20 @@ impl Loop<'_> {
             .map(|((name, ready), exe)| SpareRow {
                 name: name.to_string(),
                 ready,
-                pid: pid(name),
+                pid: self.pid(name),
                 exe: exe.map(Path::to_path_buf),
             })
             .collect();
+        (controllers, without_controller, spares)
+    }
+
+    /// What `supervisor status` answers: a copy of the counters (the desk formats it).
+    fn status(&self) -> Status {
+        let g = self.gate.counters();
+        let c = &self.roles.counters;
+        let (controllers, without_controller, spares) = self.status_rows();
         // The run is as old as its plant.
-        let run_uptime = uptime("plant");
+        let run_uptime = self.uptime_s("plant");
         let faults = c.fault_events as usize;
         Status {
             run_id: self.cfg.run_id.clone(),
@@ -238,7 +251,7 @@ impl Loop<'_> {
             controllers_left_out: false,
             without_controller,
             spares,
-            plant_pid: pid("plant"),
+            plant_pid: self.pid("plant"),
             swaps: c.swaps.len(),
             last_swap: self.last_swap(),
             failovers: c.failovers.clone(),

@@ -442,6 +442,40 @@ pub struct RecordedEvent {
     pub tags: ipc_types::messages::EventTags,
 }
 
+/// A `/state` message read back.
+fn state_of(v: &Value) -> JointState {
+    let mut s = JointState::ZERO;
+    s.seq = v["seq"].as_u64().unwrap_or(0);
+    s.t_s = v["t_s"].as_f64().unwrap_or(f64::NAN);
+    s.flags = v["flags"].as_u64().unwrap_or(0) as u32;
+    s.joints = v["q_rad"].as_array().map_or(0, |a| a.len()) as u32;
+    fill(&mut s.q_rad, &v["q_rad"]);
+    fill(&mut s.qd_rad_s, &v["qd_rad_s"]);
+    fill(&mut s.ia_a, &v["ia_a"]);
+    fill(&mut s.applied, &v["applied"]);
+    s.applied_seq = v["applied_seq"].as_u64().unwrap_or(0);
+    s.deadline_misses = v["deadline_misses"].as_u64().unwrap_or(0);
+    s.publish_ns = v["publish_ns"].as_u64().unwrap_or(0);
+    s
+}
+
+/// A `/command` message read back.
+fn period_of(v: &Value) -> RecordedPeriod {
+    RecordedPeriod {
+        seq: v["seq"].as_u64().unwrap_or(0),
+        commanded: floats(&v["commanded"]),
+        sent: floats(&v["sent"]),
+        fates: v["fate"]
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .map(|x| x.as_str().unwrap_or("").to_string())
+                    .collect()
+            })
+            .unwrap_or_default(),
+    }
+}
+
 /// An `/events` message's joint and tags (unknown kinds left out).
 fn event_tags(v: &serde_json::Value) -> ipc_types::messages::EventTags {
     use ipc_types::messages::EventKind;
@@ -552,18 +586,7 @@ impl Recording {
                 .with_context(|| format!("a message on {topic} is not JSON"))?;
             match topic {
                 "/state" => {
-                    let mut s = JointState::ZERO;
-                    s.seq = v["seq"].as_u64().unwrap_or(0);
-                    s.t_s = v["t_s"].as_f64().unwrap_or(f64::NAN);
-                    s.flags = v["flags"].as_u64().unwrap_or(0) as u32;
-                    s.joints = v["q_rad"].as_array().map_or(0, |a| a.len()) as u32;
-                    fill(&mut s.q_rad, &v["q_rad"]);
-                    fill(&mut s.qd_rad_s, &v["qd_rad_s"]);
-                    fill(&mut s.ia_a, &v["ia_a"]);
-                    fill(&mut s.applied, &v["applied"]);
-                    s.applied_seq = v["applied_seq"].as_u64().unwrap_or(0);
-                    s.deadline_misses = v["deadline_misses"].as_u64().unwrap_or(0);
-                    s.publish_ns = v["publish_ns"].as_u64().unwrap_or(0);
+                    let s = state_of(&v);
                     if offset_ns.is_none() && s.publish_ns > 0 {
                         offset_ns = Some(m.log_time.saturating_sub(s.publish_ns));
                     }
@@ -578,19 +601,7 @@ impl Recording {
                         tags: event_tags(&v),
                     });
                 }
-                "/command" => r.periods.push(RecordedPeriod {
-                    seq: v["seq"].as_u64().unwrap_or(0),
-                    commanded: floats(&v["commanded"]),
-                    sent: floats(&v["sent"]),
-                    fates: v["fate"]
-                        .as_array()
-                        .map(|a| {
-                            a.iter()
-                                .map(|x| x.as_str().unwrap_or("").to_string())
-                                .collect()
-                        })
-                        .unwrap_or_default(),
-                }),
+                "/command" => r.periods.push(period_of(&v)),
                 _ => {}
             }
         }

@@ -9,7 +9,7 @@ use edrm_config::config::{LawKind, RunConfig, Scenario};
 use edrm_config::kinds::gain_index;
 use edrm_config::presets::GRAVITY_M_S2;
 use edrm_config::MAX_JOINTS;
-use model::{Arm, JVec};
+use model::{Arm, Dynamics as _, JVec};
 
 /// The limiter (46)–(47): τ = u + ψ with ψ = (τ̄ − |u|) f(u), f = 0 inside the bound and
 /// ±1 outside, which is the saturation of u at ±τ̄.

@@ -33,20 +33,44 @@ fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
     a[0] * b[1] - a[1] * b[0]
 }
 
-/// The inertia matrix of an `n`-joint arm from its inverse dynamics without velocity
-/// or gravity (`torques(q̈)`): column k is the torques for q̈ = e_k; padded with the
-/// identity beyond the joint count, which keeps it positive definite.
-pub(crate) fn mass_matrix_by_columns(n: usize, torques: impl Fn(&JVec) -> JVec) -> JMat {
-    let mut m = JMat::identity();
-    for k in 0..n {
-        let mut e = JVec::zeros();
-        e[k] = 1.0;
-        let col = torques(&e);
-        for i in 0..n {
-            m[(i, k)] = col[i];
+/// A serial arm's dynamics, `M(q) q̈ + C(q, q̇) q̇ + G(q) = τ` (paper, equation (5)),
+/// all from one recursive Newton–Euler pass: what the planar arm ([`Arm`]) and the
+/// spatial one ([`crate::spatial::SpatialArm`]) share.
+pub trait Dynamics {
+    /// Number of joints.
+    fn joints(&self) -> usize;
+
+    /// The joint torques τ = M(q) q̈ + C(q, q̇) q̇ + γ G(q), with γ = 1 when
+    /// `with_gravity`, else 0.
+    fn inverse_dynamics(&self, q: &JVec, qd: &JVec, qdd: &JVec, with_gravity: bool) -> JVec;
+
+    /// The inertia matrix M(q), column k being the torques for q̈ = e_k with no velocity
+    /// and no gravity; padded with the identity beyond the joint count, which keeps it
+    /// positive definite.
+    fn mass_matrix(&self, q: &JVec) -> JMat {
+        let (n, zero) = (self.joints(), JVec::zeros());
+        let mut m = JMat::identity();
+        for k in 0..n {
+            let mut e = JVec::zeros();
+            e[k] = 1.0;
+            let col = self.inverse_dynamics(q, &zero, &e, false);
+            for i in 0..n {
+                m[(i, k)] = col[i];
+            }
         }
+        m
     }
-    m
+
+    /// The Coriolis and centrifugal torques C(q, q̇) q̇ [N·m].
+    fn coriolis(&self, q: &JVec, qd: &JVec) -> JVec {
+        self.inverse_dynamics(q, qd, &JVec::zeros(), false)
+    }
+
+    /// The gravity torques G(q) [N·m].
+    fn gravity(&self, q: &JVec) -> JVec {
+        let zero = JVec::zeros();
+        self.inverse_dynamics(q, &zero, &zero, true)
+    }
 }
 
 impl Arm {
@@ -74,8 +98,27 @@ impl Arm {
         }
     }
 
-    /// Number of joints.
-    pub fn joints(&self) -> usize {
+    /// Kinetic energy of the links ½ q̇ᵀ M(q) q̇ [J].
+    pub fn kinetic_energy(&self, q: &JVec, qd: &JVec) -> f64 {
+        0.5 * qd.dot(&(self.mass_matrix(q) * qd))
+    }
+
+    /// Potential energy Σ mᵢ g y_cᵢ, zero with every link horizontal [J].
+    pub fn potential_energy(&self, q: &JVec) -> f64 {
+        let (mut phi, mut y_joint, mut energy) = (0.0, 0.0, 0.0);
+        for i in 0..self.n {
+            let link = &self.links[i];
+            phi += q[i];
+            let s = phi.sin();
+            energy += link.mass_kg * self.gravity_m_s2 * (y_joint + link.com_m * s);
+            y_joint += link.length_m * s;
+        }
+        energy
+    }
+}
+
+impl Dynamics for Arm {
+    fn joints(&self) -> usize {
         self.n
     }
 
@@ -88,7 +131,7 @@ impl Arm {
     /// normal. Gravity enters as an upward acceleration of the base. Backward pass: the
     /// moment about joint i balances link i's rate of angular momentum,
     /// τᵢ = τᵢ₊₁ + (lᵢ ûᵢ) × fᵢ₊₁ + (l_cᵢ ûᵢ) × (mᵢ a_cᵢ) + Iᵢ αᵢ, with fᵢ = mᵢ a_cᵢ + fᵢ₊₁.
-    pub fn inverse_dynamics(&self, q: &JVec, qd: &JVec, qdd: &JVec, with_gravity: bool) -> JVec {
+    fn inverse_dynamics(&self, q: &JVec, qd: &JVec, qdd: &JVec, with_gravity: bool) -> JVec {
         let n = self.n;
         let mut u = [[0.0; 2]; MAX_JOINTS];
         let mut alpha = [0.0; MAX_JOINTS];
@@ -126,43 +169,6 @@ impl Arm {
             n_next = moment;
         }
         tau
-    }
-
-    /// The inertia matrix M(q), column k being the torques for q̈ = e_k with no velocity
-    /// and no gravity; padded with the identity beyond the joint count.
-    pub fn mass_matrix(&self, q: &JVec) -> JMat {
-        mass_matrix_by_columns(self.n, |e| {
-            self.inverse_dynamics(q, &JVec::zeros(), e, false)
-        })
-    }
-
-    /// The Coriolis and centrifugal torques C(q, q̇) q̇ [N·m].
-    pub fn coriolis(&self, q: &JVec, qd: &JVec) -> JVec {
-        self.inverse_dynamics(q, qd, &JVec::zeros(), false)
-    }
-
-    /// The gravity torques G(q) [N·m].
-    pub fn gravity(&self, q: &JVec) -> JVec {
-        let zero = JVec::zeros();
-        self.inverse_dynamics(q, &zero, &zero, true)
-    }
-
-    /// Kinetic energy of the links ½ q̇ᵀ M(q) q̇ [J].
-    pub fn kinetic_energy(&self, q: &JVec, qd: &JVec) -> f64 {
-        0.5 * qd.dot(&(self.mass_matrix(q) * qd))
-    }
-
-    /// Potential energy Σ mᵢ g y_cᵢ, zero with every link horizontal [J].
-    pub fn potential_energy(&self, q: &JVec) -> f64 {
-        let (mut phi, mut y_joint, mut energy) = (0.0, 0.0, 0.0);
-        for i in 0..self.n {
-            let link = &self.links[i];
-            phi += q[i];
-            let s = phi.sin();
-            energy += link.mass_kg * self.gravity_m_s2 * (y_joint + link.com_m * s);
-            y_joint += link.length_m * s;
-        }
-        energy
     }
 }
 

@@ -14,4 +14,4 @@ pub mod arm;
 pub mod spatial;
 pub mod urdf;
 
-pub use arm::{Arm, JMat, JVec};
+pub use arm::{Arm, Dynamics, JMat, JVec};

@@ -20,7 +20,7 @@
 //! with q̈ = 0 and no gravity, G(q) one at rest with gravity. Nothing allocates: the
 //! links are a fixed array of [`MAX_JOINTS`], as in the planar arm.
 
-use crate::arm::{JMat, JVec};
+use crate::arm::{Dynamics, JVec};
 use edrm_config::MAX_JOINTS;
 use nalgebra::{Matrix3, Vector3};
 
@@ -95,19 +95,20 @@ impl SpatialArm {
         })
     }
 
-    /// Number of joints.
-    pub fn joints(&self) -> usize {
-        self.n
-    }
-
     /// The links, base first.
     pub fn links(&self) -> &[SpatialLink] {
         &self.links[..self.n]
     }
+}
+
+impl Dynamics for SpatialArm {
+    fn joints(&self) -> usize {
+        self.n
+    }
 
     /// τ = M(q) q̈ + C(q, q̇) q̇ + γ G(q), γ = 1 when `with_gravity` (the module's
     /// recursion).
-    pub fn inverse_dynamics(&self, q: &JVec, qd: &JVec, qdd: &JVec, with_gravity: bool) -> JVec {
+    fn inverse_dynamics(&self, q: &JVec, qd: &JVec, qdd: &JVec, with_gravity: bool) -> JVec {
         let n = self.n;
         let mut rot = [Matrix3::identity(); MAX_JOINTS];
         let mut force = [Vector3::zeros(); MAX_JOINTS];
@@ -149,24 +150,6 @@ impl SpatialArm {
             (f_next, n_next) = (f_i, n_i);
         }
         tau
-    }
-
-    /// The inertia matrix M(q), padded with the identity beyond the joint count.
-    pub fn mass_matrix(&self, q: &JVec) -> JMat {
-        crate::arm::mass_matrix_by_columns(self.n, |e| {
-            self.inverse_dynamics(q, &JVec::zeros(), e, false)
-        })
-    }
-
-    /// The Coriolis and centrifugal torques C(q, q̇) q̇ [N·m].
-    pub fn coriolis(&self, q: &JVec, qd: &JVec) -> JVec {
-        self.inverse_dynamics(q, qd, &JVec::zeros(), false)
-    }
-
-    /// The gravity torques G(q) [N·m].
-    pub fn gravity(&self, q: &JVec) -> JVec {
-        let zero = JVec::zeros();
-        self.inverse_dynamics(q, &zero, &zero, true)
     }
 }
 

@@ -327,6 +327,7 @@ fn check_joint(j: &urdf_rs::Joint, links: &HashMap<&str, &urdf_rs::Link>) -> Res
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::arm::Dynamics as _;
 
     const G: Vector3<f64> = Vector3::new(0.0, 0.0, -9.81);
 

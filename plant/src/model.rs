@@ -14,7 +14,7 @@
 //! the disturbance, being physical, is evaluated at every RK4 stage.
 
 use crate::disturbance;
-use ::model::{Arm, JVec};
+use ::model::{Arm, Dynamics as _, JVec};
 use ipc_types::config::{Disturbance, RunConfig};
 use ipc_types::params::MotorParams;
 use ipc_types::presets::GRAVITY_M_S2;

@@ -7,7 +7,7 @@
 //! torque), integrated by RK4 at 1 kHz for that long: the line printed is the final
 //! `{"q": [...], "qd": [...]}`. Not a stack process.
 
-use model::arm::JVec;
+use model::arm::{Dynamics as _, JVec};
 use nalgebra::Vector3;
 use serde_json::json;
 use std::io::BufRead as _;

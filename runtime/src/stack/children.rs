@@ -1013,7 +1013,9 @@ impl super::roles::Procs for Children {
     }
     fn last_words(&mut self, name: &str) -> Option<String> {
         let out = self.launch().ok()?.out;
-        last_line(&super::spec::ControllerSpec::log_of(&out, name))
+        // Cut to what an event quotes comfortably.
+        crate::trace::last_line(&super::spec::ControllerSpec::log_of(&out, name))
+            .map(|l| l.trim().chars().take(300).collect())
     }
     fn spare_stopped(&mut self, name: &str) -> bool {
         // Stopped, traced, a zombie or gone: it cannot answer a state now.
@@ -1051,20 +1053,6 @@ impl super::roles::Procs for Children {
         let pid = (self.running_pids(name).next()).ok_or_else(|| format!("{name} does not run"))?;
         ipc_types::os::rt::lift_if_quiet(pid).map_err(|e| e.to_string())
     }
-}
-
-/// The last non-empty line of the file at `path` (read from its last 4 KiB), cut to 300
-/// characters; none if it cannot be read or is empty.
-fn last_line(path: &Path) -> Option<String> {
-    use std::io::{Read as _, Seek as _, SeekFrom};
-    let mut f = std::fs::File::open(path).ok()?;
-    let len = f.metadata().ok()?.len();
-    f.seek(SeekFrom::Start(len.saturating_sub(4096))).ok()?;
-    let mut tail = Vec::new();
-    f.take(4096).read_to_end(&mut tail).ok()?;
-    let text = String::from_utf8_lossy(&tail);
-    let line = text.lines().rev().map(str::trim).find(|l| !l.is_empty())?;
-    Some(line.chars().take(300).collect())
 }
 
 impl Drop for Children {

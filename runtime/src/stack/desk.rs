@@ -17,10 +17,11 @@
 //! The desk also answers `status` on the run's status socket
 //! ([`ipc_types::status_socket`]): a client that only asks costs no iceoryx2 node.
 
-use super::service::{Status, SwapAsk};
+use super::service::SwapAsk;
 use anyhow::Context;
 use ipc_types::messages::*;
 use ipc_types::services::{self, IpcError, MAX_CONTROL_CLIENTS};
+use ipc_types::status_report::StatusReport;
 use ipc_types::status_socket::{self, Answer};
 use std::io::Write;
 use std::os::unix::net::{UnixListener, UnixStream};
@@ -93,7 +94,7 @@ pub(super) enum Told {
     /// The answer to swap request `id`
     Answer { id: u64, ok: bool, text: String },
     /// The run's counters, for every `status` the desk holds
-    Status(Box<Status>),
+    Status(Box<StatusReport>),
 }
 
 /// The loop's end of the desk.
@@ -421,6 +422,18 @@ fn serve(
 }
 
 impl Books<'_> {
+    /// Holds `asker`'s `status` until the loop's next counters (asked for now).
+    fn hold_status(&mut self, started: Instant, asker: Asker) {
+        self.shared.status_wanted.store(true, Ordering::Release);
+        self.next_id += 1;
+        self.held.push(Held {
+            id: self.next_id,
+            status: true,
+            started,
+            request: asker,
+        });
+    }
+
     /// What the loop told: a swap's or prepare's answer, or the counters every held
     /// `status` waits for.
     fn told(&mut self, t: Told) {
@@ -510,13 +523,7 @@ impl Books<'_> {
                 };
                 respond(&req, false, started, &text);
             }
-            (RUNNING, Some(ControlKind::Status)) => hold_status(
-                self.shared,
-                &mut self.next_id,
-                &mut self.held,
-                started,
-                Asker::Client(req),
-            ),
+            (RUNNING, Some(ControlKind::Status)) => self.hold_status(started, Asker::Client(req)),
             (RUNNING, Some(ControlKind::Swap)) => {
                 self.next_id += 1;
                 let ask = SwapAsk::read(&req);
@@ -586,13 +593,7 @@ impl Books<'_> {
             .count();
         match phase {
             STARTING => asker.respond(false, started, &starting_status(self.run_id, self.since)),
-            RUNNING if sockets < MAX_HELD_SOCKETS => hold_status(
-                self.shared,
-                &mut self.next_id,
-                &mut self.held,
-                started,
-                asker,
-            ),
+            RUNNING if sockets < MAX_HELD_SOCKETS => self.hold_status(started, asker),
             RUNNING => asker.respond(
                 false,
                 started,
@@ -601,24 +602,6 @@ impl Books<'_> {
             _ => asker.respond(false, started, ENDED_STATUS),
         }
     }
-}
-
-/// Holds `asker`'s `status` until the loop's next counters (asked for now).
-fn hold_status(
-    shared: &Shared,
-    next_id: &mut u64,
-    held: &mut Vec<Held>,
-    started: Instant,
-    asker: Asker,
-) {
-    shared.status_wanted.store(true, Ordering::Release);
-    *next_id += 1;
-    held.push(Held {
-        id: *next_id,
-        status: true,
-        started,
-        request: asker,
-    });
 }
 
 /// A `status` while run `run_id`, begun at `since`, is starting.
@@ -636,12 +619,12 @@ fn starting(run_id: &str, since: Instant) -> String {
 
 /// `status` as the answer's text: whole if it fits a response, else without the list
 /// of controllers (the counters still fit).
-fn status_text(s: &Status) -> String {
+fn status_text(s: &StatusReport) -> String {
     let text = serde_json::to_string(s).unwrap_or_default();
     if text.len() <= STATUS_BYTES {
         return text;
     }
-    let short = Status {
+    let short = StatusReport {
         controllers: Vec::new(),
         controllers_left_out: true,
         ..s.clone()

@@ -10,6 +10,7 @@ use super::run::Loop;
 use super::spec::ControllerSpec;
 use ipc_types::config::{LawId, LawKind, ValidConfig};
 use ipc_types::messages::*;
+use ipc_types::status_report::{ControllerRow, LastSwap, SpareRow, StatusReport, Unattended};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -90,12 +91,6 @@ impl SwapAsk {
         })
     }
 }
-
-/// What `supervisor status` answers ([`ipc_types::status_report`]: one type for the
-/// supervisor that builds it and every client that reads it).
-pub(super) use ipc_types::status_report::{
-    ControllerRow, LastSwap, SpareRow, StatusReport as Status, Unattended,
-};
 
 impl Loop<'_> {
     /// Requests from `supervisor swap` / `status` (through the desk), and the swaps
@@ -217,14 +212,14 @@ impl Loop<'_> {
     }
 
     /// What `supervisor status` answers: a copy of the counters (the desk formats it).
-    fn status(&self) -> Status {
+    fn status(&self) -> StatusReport {
         let g = self.gate.counters();
         let c = &self.roles.counters;
         let (controllers, without_controller, spares) = self.status_rows();
         // The run is as old as its plant.
         let run_uptime = self.uptime_s("plant");
         let faults = c.fault_events as usize;
-        Status {
+        StatusReport {
             run_id: self.cfg.run_id.clone(),
             mode: self.cfg.mode,
             rate_hz: self.cfg.rate_hz,

@@ -222,15 +222,22 @@ pub fn observe_only(args: &BenchArgs) -> anyhow::Result<observe::ObserveReport> 
     observe::run(args, &args.out, duration, args.rounds.unwrap_or(3))
 }
 
+impl BenchArgs {
+    /// Rounds of the swap section: `--swap-rounds`, else `--rounds`, else 1 with
+    /// `--quick` (which `--swaps` excludes) and [`matrix::SWAP_ROUNDS`] without.
+    fn swap_section_rounds(&self) -> usize {
+        self.swap_rounds
+            .or(self.rounds)
+            .unwrap_or(if self.quick { 1 } else { matrix::SWAP_ROUNDS })
+    }
+}
+
 /// `bench --swaps`: only the swap section (see [`matrix::swap_bench`]).
 pub fn swaps_only(args: &BenchArgs) -> anyhow::Result<SwapBench> {
     let args = &with_base(args)?;
     let duration = args.duration.unwrap_or(16.0);
     let _claim = runtime::outdir::claim(&args.out, "bench --swaps")?;
-    let rounds = args
-        .swap_rounds
-        .or(args.rounds)
-        .unwrap_or(matrix::SWAP_ROUNDS);
+    let rounds = args.swap_section_rounds();
     let w = isolated(|| swap_bench(&base_id(), &args.out, duration, rounds, args))?;
     std::fs::write(args.out.join("bench-swaps.json"), to_json(&w))?;
     let mut s = String::new();
@@ -274,11 +281,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         _ => duration.max(3.0),
     };
     ipc_types::say!("bench: hot swaps every 500 ms vs none, 1 kHz, {swap_s} s each, alternated");
-    let rounds = args.swap_rounds.or(args.rounds).unwrap_or(if args.quick {
-        1
-    } else {
-        matrix::SWAP_ROUNDS
-    });
+    let rounds = args.swap_section_rounds();
     let swap = Some(isolated(|| {
         swap_bench(&id, &args.out, swap_s, rounds, args)
     })?);

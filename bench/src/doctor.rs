@@ -448,14 +448,10 @@ fn cpus() -> Finding {
 /// The stack's loop p50 [µs] in a 1-s realtime run of the paper's default stack at
 /// `rate_hz` (its default placement and class), in a temporary directory removed after.
 fn measured_loop_us(rate_hz: u32) -> anyhow::Result<f64> {
-    use ipc_types::config::{ClockMode, LawKind, RunConfig, Scenario};
+    use ipc_types::config::{LawKind, RunConfig, Scenario};
     let mut cfg = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
-    cfg.run_id = format!("doctor-{}-{rate_hz}", std::process::id());
-    cfg.mode = ClockMode::Realtime;
-    cfg.rate_hz = rate_hz;
-    cfg.duration_s = 1.0;
-    cfg.rms_window_s = [0.0, 1.0];
-    cfg.substeps = ipc_types::config::defaults::substeps_for(rate_hz);
+    let id = format!("doctor-{}-{rate_hz}", std::process::id());
+    crate::matrix::realtime_at(&mut cfg, &id, rate_hz, 1.0);
     // 100 ms of silence before the run is given up, not the default 20 ms: a busy box
     // must still give a loop time, not an aborted run.
     cfg.miss_limit = Some(rate_hz / 10);

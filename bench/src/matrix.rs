@@ -3,6 +3,18 @@
 
 use super::*;
 
+/// `cfg` as a realtime run `run_id` at `rate_hz` for `duration_s`, its RMS over the
+/// whole run and the run's default sub-steps at this rate (as `run --rate-hz` takes
+/// them): what every realtime run of the bench and of `doctor` is.
+pub(super) fn realtime_at(cfg: &mut RunConfig, run_id: &str, rate_hz: u32, duration_s: f64) {
+    cfg.run_id = run_id.to_string();
+    cfg.mode = ClockMode::Realtime;
+    cfg.rate_hz = rate_hz;
+    cfg.duration_s = duration_s;
+    cfg.rms_window_s = [0.0, duration_s];
+    cfg.substeps = ipc_types::config::defaults::substeps_for(rate_hz);
+}
+
 pub(super) fn stack_config(
     run_id: &str,
     rate_hz: u32,
@@ -16,14 +28,8 @@ pub(super) fn stack_config(
         .clone()
         .unwrap_or_else(|| RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1));
     let file_joints = args.base.as_ref().map(|b| b.joints.clone());
-    cfg.run_id = run_id.to_string();
+    realtime_at(&mut cfg, run_id, rate_hz, duration_s);
     cfg.swaps.clear();
-    cfg.mode = ClockMode::Realtime;
-    cfg.rate_hz = rate_hz;
-    cfg.duration_s = duration_s;
-    cfg.rms_window_s = [0.0, duration_s];
-    // The run's default sub-steps at this rate, as `run --rate-hz` takes them.
-    cfg.substeps = ipc_types::config::defaults::substeps_for(rate_hz);
     cfg.joints = match file_joints {
         Some(file) => (0..joints)
             .map(|j| file.get(j).or(file.last()).cloned())

@@ -547,9 +547,33 @@ pub struct RunConfig {
     /// (realtime), or after an emulated latency (lockstep, `simulate`).
     #[serde(default, skip_serializing_if = "ActuationConfig::is_default")]
     pub actuation: ActuationConfig,
+    /// Where the arm's links come from: each joint's `link` (the paper's planar arm,
+    /// the default) or a URDF (`arm.urdf`, issue 42).
+    #[serde(default, skip_serializing_if = "ArmConfig::is_planar")]
+    pub arm: ArmConfig,
     /// The arm's joints, base first (their number is the joint count): each one's link,
     /// motor, law and gains.
     pub joints: Vec<JointConfig>,
+}
+
+/// The arm's rigid-body model.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArmConfig {
+    /// A spatial serial arm from this URDF file, in place of the planar arm of the
+    /// joints' `link`s: its moving joints, base first, are the stack's `[[joints]]`
+    /// (one each, with its motor, law and gains; no `link`). A relative path in a stack
+    /// file is taken from the file's directory (`--set arm.urdf=` from the current
+    /// directory); the supervisor makes it absolute.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub urdf: Option<std::path::PathBuf>,
+}
+
+impl ArmConfig {
+    /// The paper's planar arm, of the joints' links.
+    pub fn is_planar(&self) -> bool {
+        self.urdf.is_none()
+    }
 }
 
 /// One joint of the arm.
@@ -560,8 +584,10 @@ pub struct JointConfig {
     /// `torque` (law (45) is centralised: every joint or none), or the name of an
     /// external law, whose controller `exec` names.
     pub law: LawId,
-    /// The link this joint moves.
-    pub link: LinkParams,
+    /// The link this joint moves, on a planar arm; none when the arm is a URDF's
+    /// (`arm.urdf`), which holds the links.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link: Option<LinkParams>,
     /// The DC motor driving it (voltage laws).
     pub motor: MotorParams,
     /// Its gains for every law (a swap may pick another law).
@@ -584,7 +610,7 @@ impl JointConfig {
     pub fn paper(scenario: Scenario, law: LawKind, j: usize) -> JointConfig {
         JointConfig {
             law: law.into(),
-            link: presets::links(j + 1)[j],
+            link: Some(presets::links(j + 1)[j]),
             motor: presets::MOTOR,
             gains: presets::joint_gains(scenario, j),
             exec: None,
@@ -729,6 +755,7 @@ impl RunConfig {
             swaps: Vec::new(),
             failover: FailoverConfig::default(),
             actuation: ActuationConfig::default(),
+            arm: ArmConfig::default(),
             joints: paper_joints(scenario, law, defaults::JOINTS),
         }
     }
@@ -764,8 +791,12 @@ impl RunConfig {
         }
     }
 
-    /// The links, base first.
-    pub fn links(&self) -> Vec<LinkParams> {
+    /// The links of a planar arm, base first; none when the arm is a URDF's or a joint
+    /// lacks its link (which the checks refuse).
+    pub fn planar_links(&self) -> Option<Vec<LinkParams>> {
+        if !self.arm.is_planar() {
+            return None;
+        }
         self.joints.iter().map(|jc| jc.link).collect()
     }
 

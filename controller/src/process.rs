@@ -51,7 +51,7 @@ impl Laws {
     /// ([`crate::sdk`]).
     pub fn builtin(cfg: &ValidConfig, role: &Assignment) -> anyhow::Result<Laws> {
         Ok(match role.law {
-            LawId::Builtin(LawKind::Torque) => Laws::Torque(Box::new(TorqueLaw::from_config(cfg))),
+            LawId::Builtin(LawKind::Torque) => Laws::Torque(Box::new(TorqueLaw::from_config(cfg)?)),
             LawId::Builtin(law) => Laws::Joint(build_joint_law(cfg, role.joint, law)?),
             LawId::External(ref name) => anyhow::bail!(
                 "law {name:?} is not built into this controller (an external law runs in its own executable: --exec)"

@@ -178,6 +178,10 @@ impl RunArgs {
             scenario: given.has("scenario").then_some(self.scenario),
             law: given.has("law").then_some(self.law),
             joints: given.has("joints").then_some(self.joints),
+            file_dir: self
+                .config
+                .as_ref()
+                .map(|p| p.parent().unwrap_or(std::path::Path::new("")).to_path_buf()),
         };
         let mut cfg = runtime::stackfile::parse(&text, &origin, &self.sets, base)?;
         self.numbers_over(&mut cfg, given);
@@ -352,6 +356,7 @@ const FLAG_OF: &[(&str, &str)] = &[
 /// ([`ipc_types::os::rt::check_host`]), then the law's own conditions.
 pub fn validate(mut cfg: RunConfig) -> anyhow::Result<ValidConfig> {
     resolve_executables(&mut cfg)?;
+    check_urdf(&mut cfg)?;
     laws_from_executables(&mut cfg);
     let sched = ipc_types::os::rt::resolve_scheduler(&mut cfg);
     if sched.not_permitted {
@@ -443,6 +448,81 @@ fn resolve_executables(cfg: &mut RunConfig) -> anyhow::Result<()> {
         *exe = abs;
     }
     Ok(())
+}
+
+/// `arm.urdf` made absolute (as `exec` is: from the current directory), read, and
+/// matched against the joints (issue 42): one `[[joints]]` per moving joint, and the
+/// scenario's reference, from `initial_q_rad` to its target, inside every joint's
+/// position limits. Every process reads the same file; this is where it is refused.
+/// (A stack file's relative `arm.urdf` is already its directory's: `stackfile::parse`.)
+fn check_urdf(cfg: &mut RunConfig) -> anyhow::Result<()> {
+    let Some(path) = &cfg.arm.urdf else {
+        return Ok(());
+    };
+    let abs = std::path::absolute(path)
+        .with_context(|| format!("arm.urdf = {}: no such path", path.display()))?;
+    if std::fs::metadata(&abs).is_err() {
+        let cwd = std::env::current_dir().unwrap_or_default();
+        bail!(
+            "invalid run configuration: arm.urdf = {}: no such file ({}; a relative path in a stack file is taken from its directory, on the command line from the current directory {}; give an absolute path if in doubt)",
+            path.display(),
+            abs.display(),
+            cwd.display()
+        );
+    }
+    cfg.arm.urdf = Some(abs.clone());
+    let arm = model::robot::load_urdf(cfg, &abs)
+        .map_err(|e| anyhow::anyhow!("invalid run configuration: arm.urdf: {e}"))?;
+    let (lo, hi) = reference_span_rad(cfg);
+    for (j, joint) in arm.joints.iter().enumerate() {
+        if let Some((min, max)) = joint.limits_rad {
+            if lo < min || hi > max {
+                bail!(
+                    "invalid run configuration: joint {j} ({}) moves from {lo} to {hi} rad in the {:?} scenario (initial_q_rad = {}), outside its URDF limits [{min}, {max}] rad: choose a scenario and initial_q_rad inside them",
+                    joint.name,
+                    cfg.scenario,
+                    cfg.initial_q_rad
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// What a configuration's `arm.urdf` holds, as comment lines of a stack file (for
+/// `config --print`): the robot, each moving joint with its limits and the mass it
+/// moves, the joints locked; none for the planar arm.
+pub fn urdf_summary(cfg: &RunConfig) -> anyhow::Result<Option<String>> {
+    let Some(path) = &cfg.arm.urdf else {
+        return Ok(None);
+    };
+    let arm = model::robot::load_urdf(cfg, path)?;
+    let mut out = format!(
+        "# arm.urdf read: robot {:?}, {} moving joints, base first\n",
+        arm.robot,
+        arm.joints.len()
+    );
+    for (j, (joint, link)) in arm.joints.iter().zip(arm.arm.links()).enumerate() {
+        let limits = match joint.limits_rad {
+            Some((lo, hi)) => format!("[{lo}, {hi}] rad"),
+            None => "continuous".to_string(),
+        };
+        out += &format!(
+            "#   joints[{j}] = {}: axis ({}, {}, {}), {limits}, effort {} N·m, velocity {} rad/s; its body {:.4} kg\n",
+            joint.name, link.axis.x, link.axis.y, link.axis.z, joint.effort_nm, joint.velocity_rad_s, link.mass_kg
+        );
+    }
+    if !arm.locked.is_empty() {
+        out += &format!("#   locked at 0: {}\n", arm.locked.join(", "));
+    }
+    Ok(Some(out))
+}
+
+/// The positions a joint passes through [rad]: from `initial_q_rad` through the
+/// scenario's reference (every joint's).
+fn reference_span_rad(cfg: &RunConfig) -> (f64, f64) {
+    let (lo, hi) = controller::trajectory::span_rad(cfg.scenario);
+    (cfg.initial_q_rad.min(lo), cfg.initial_q_rad.max(hi))
 }
 
 /// Flags of the multi-process stack only.

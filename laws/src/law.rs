@@ -52,6 +52,9 @@ pub enum LawError {
     /// A law written outside the tree refused a state (its reason).
     #[error("{0}")]
     Refused(String),
+    /// The arm's model (law (45) needs it) could not be built: its URDF.
+    #[error("the arm's model: {0}")]
+    Arm(#[from] model::urdf::UrdfError),
     /// A state exported by another law was offered.
     #[error("cannot import a state of law code {from:#x} into a {into} law")]
     WrongState {

@@ -7,9 +7,8 @@
 use crate::trajectory::reference;
 use edrm_config::config::{LawKind, RunConfig, Scenario};
 use edrm_config::kinds::gain_index;
-use edrm_config::presets::GRAVITY_M_S2;
 use edrm_config::MAX_JOINTS;
-use model::{Arm, Dynamics as _, JVec};
+use model::{ArmModel, Dynamics as _, JVec};
 
 /// The limiter (46)–(47): τ = u + ψ with ψ = (τ̄ − |u|) f(u), f = 0 inside the bound and
 /// ±1 outside, which is the saturation of u at ±τ̄.
@@ -28,7 +27,7 @@ const TAU_MAX: usize = gain_index(LawKind::Torque, "tau_max_nm");
 #[derive(Debug, Clone)]
 pub struct TorqueLaw {
     // Configuration
-    arm: Arm,
+    arm: ArmModel,
     scenario: Scenario,
     /// k_p per joint [1/s²]
     kp: JVec,
@@ -42,8 +41,10 @@ pub struct TorqueLaw {
 }
 
 impl TorqueLaw {
-    /// The law of a run, its arm model equal to the plant's (the paper's assumption).
-    pub fn from_config(cfg: &RunConfig) -> Self {
+    /// The law of a run, its arm model equal to the plant's (the paper's assumption):
+    /// the planar arm of the joints' links or the stack file's URDF
+    /// ([`ArmModel::of`], whose error this returns).
+    pub fn from_config(cfg: &RunConfig) -> Result<Self, crate::law::LawError> {
         let per_joint = |i: usize| {
             let mut x = JVec::zeros();
             for (j, jc) in cfg.joints.iter().enumerate() {
@@ -51,14 +52,14 @@ impl TorqueLaw {
             }
             x
         };
-        TorqueLaw {
-            arm: Arm::new(&cfg.links(), GRAVITY_M_S2),
+        Ok(TorqueLaw {
+            arm: ArmModel::of(cfg)?,
             scenario: cfg.scenario,
             kp: per_joint(KP),
             kd: per_joint(KD),
             tau_max_nm: per_joint(TAU_MAX),
             limited: [0; MAX_JOINTS],
-        }
+        })
     }
 
     /// The joint torques for the coming period [N·m]. Allocation-free.
@@ -104,8 +105,8 @@ mod tests {
     #[test]
     fn torque_equals_computed_torque_inside_the_limits() {
         let cfg = RunConfig::paper(Scenario::Tracking, LawKind::Torque);
-        let mut law = TorqueLaw::from_config(&cfg);
-        let arm = Arm::new(&cfg.links(), GRAVITY_M_S2);
+        let mut law = TorqueLaw::from_config(&cfg).unwrap();
+        let arm = ArmModel::of(&cfg).unwrap();
         let mut q = JVec::zeros();
         let mut qd = JVec::zeros();
         q[0] = 1.2;

@@ -40,6 +40,15 @@ pub fn reference(scenario: Scenario, t_s: f64) -> Reference {
     }
 }
 
+/// The positions the reference of `scenario` passes through, from t = 0 on
+/// [rad]: regulation [0, 1), tracking [0, 2].
+pub fn span_rad(scenario: Scenario) -> (f64, f64) {
+    match scenario {
+        Scenario::Regulation => (0.0, 1.0),
+        Scenario::Tracking => (0.0, 2.0),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -70,5 +79,12 @@ mod tests {
         }
         assert!((reference(Scenario::Regulation, 15.0).q_rad - 1.0).abs() < 1e-12);
         assert!((reference(Scenario::Tracking, 10.0).q_rad - 2.0).abs() < 1e-12);
+        for s in [Scenario::Regulation, Scenario::Tracking] {
+            let (lo, hi) = span_rad(s);
+            for k in 0..=2000 {
+                let q = reference(s, 0.01 * k as f64).q_rad;
+                assert!((lo..=hi).contains(&q), "{s:?} at {k}: {q}");
+            }
+        }
     }
 }

@@ -20,7 +20,7 @@ pub type JVec = SVector<f64, MAX_JOINTS>;
 pub type JMat = SMatrix<f64, MAX_JOINTS, MAX_JOINTS>;
 
 /// The arm's rigid-body model.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Arm {
     // Configuration
     n: usize,

@@ -7,11 +7,14 @@
 //! - [`spatial`]: a spatial serial arm of revolute joints about any axis (a URDF's arm,
 //!   issue 42), of which the planar arm is the special case.
 //! - [`urdf`]: such an arm from its URDF.
+//! - [`robot`]: the arm a run drives, one or the other ([`ArmModel`]).
 
 #![forbid(unsafe_code)]
 
 pub mod arm;
+pub mod robot;
 pub mod spatial;
 pub mod urdf;
 
 pub use arm::{Arm, Dynamics, JMat, JVec};
+pub use robot::ArmModel;

@@ -99,6 +99,19 @@ impl SpatialArm {
     pub fn links(&self) -> &[SpatialLink] {
         &self.links[..self.n]
     }
+
+    /// Potential energy −Σ mᵢ g·p_cᵢ of the links [J], p_cᵢ their centres of mass in
+    /// the base frame (zero with every centre of mass at the base's origin height).
+    pub fn potential_energy(&self, q: &JVec) -> f64 {
+        let (mut rot, mut p) = (Matrix3::identity(), Vector3::zeros());
+        let mut energy = 0.0;
+        for (i, l) in self.links().iter().enumerate() {
+            p += rot * l.origin_m;
+            rot = rot * l.origin_rot * axis_angle(&l.axis, q[i]);
+            energy -= l.mass_kg * self.gravity_m_s2.dot(&(p + rot * l.com_m));
+        }
+        energy
+    }
 }
 
 impl Dynamics for SpatialArm {

@@ -15,5 +15,6 @@ pub mod actuation;
 pub mod disturbance;
 pub mod model;
 
-pub use ::model::{Arm, JMat, JVec};
+pub use ::model::urdf::UrdfError;
+pub use ::model::{Arm, ArmModel, JMat, JVec};
 pub use model::{divergence, Divergence, InputKind, Plant, PlantState};

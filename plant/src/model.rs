@@ -14,10 +14,9 @@
 //! the disturbance, being physical, is evaluated at every RK4 stage.
 
 use crate::disturbance;
-use ::model::{Arm, Dynamics as _, JVec};
+use ::model::{ArmModel, Dynamics as _, JVec};
 use ipc_types::config::{Disturbance, RunConfig};
 use ipc_types::params::MotorParams;
-use ipc_types::presets::GRAVITY_M_S2;
 use ipc_types::MAX_JOINTS;
 
 /// What the plant's input drives.
@@ -94,7 +93,7 @@ pub fn divergence(q: &[f64], qd: &[f64], ia: &[f64], n: usize) -> Option<Diverge
 #[derive(Debug, Clone, Copy)]
 pub struct Plant {
     // Configuration
-    arm: Arm,
+    arm: ArmModel,
     /// Joint j's motor
     motors: [MotorParams; MAX_JOINTS],
     input: InputKind,
@@ -111,27 +110,28 @@ struct Deriv {
 
 impl Plant {
     /// The plant of a run: its arm, motors and disturbance; voltage input for the PBVC
-    /// laws, torque input for law (45).
-    pub fn from_config(cfg: &RunConfig) -> Self {
+    /// laws, torque input for law (45). The arm is the planar one of the joints' links
+    /// or the stack file's URDF ([`ArmModel::of`], whose error this returns).
+    pub fn from_config(cfg: &RunConfig) -> Result<Self, ::model::urdf::UrdfError> {
         let input = if cfg.voltage_input() {
             InputKind::Voltage
         } else {
             InputKind::Torque
         };
         let motors: Vec<MotorParams> = cfg.joints.iter().map(|jc| jc.motor).collect();
-        Plant::new(
-            Arm::new(&cfg.links(), GRAVITY_M_S2),
+        Ok(Plant::new(
+            ArmModel::of(cfg)?,
             &motors,
             input,
             cfg.disturbance,
             cfg.duration_s,
-        )
+        ))
     }
 
     /// A plant from its parts (`motors[j]` drives joint j); `duration_s` is the
     /// chirp's sweep time T.
     pub fn new(
-        arm: Arm,
+        arm: impl Into<ArmModel>,
         motors: &[MotorParams],
         input: InputKind,
         disturbance: Disturbance,
@@ -140,7 +140,7 @@ impl Plant {
         let mut m = [motors.first().copied().unwrap_or(ipc_types::presets::MOTOR); MAX_JOINTS];
         m[..motors.len().min(MAX_JOINTS)].copy_from_slice(&motors[..motors.len().min(MAX_JOINTS)]);
         Plant {
-            arm,
+            arm: arm.into(),
             motors: m,
             input,
             disturbance,
@@ -149,7 +149,7 @@ impl Plant {
     }
 
     /// The arm's rigid-body model.
-    pub fn arm(&self) -> &Arm {
+    pub fn arm(&self) -> &ArmModel {
         &self.arm
     }
 
@@ -303,7 +303,8 @@ impl Plant {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use ipc_types::presets::{self, MOTOR};
+    use ::model::Arm;
+    use ipc_types::presets::{self, GRAVITY_M_S2, MOTOR};
 
     fn two_link(input: InputKind, motor: MotorParams) -> Plant {
         Plant::new(

@@ -330,7 +330,7 @@ struct Loop<'a> {
 impl<'a> Loop<'a> {
     /// The loop of `cfg`, its clock started at `start_ns` (the supervisor's start).
     fn new(cfg: &'a ValidConfig, start_ns: u64) -> anyhow::Result<Self> {
-        let model = Plant::from_config(cfg);
+        let model = Plant::from_config(cfg).map_err(anyhow::Error::msg)?;
         let mut limits = [0.0; ipc_types::MAX_JOINTS];
         for (j, l) in limits.iter_mut().enumerate().take(cfg.joints()) {
             *l = cfg.input_limit(j);

@@ -41,7 +41,7 @@ impl Laws {
                 .collect::<Result<_, _>>()?;
             Ok(Laws::PerJoint(laws))
         } else {
-            Ok(Laws::Torque(Box::new(TorqueLaw::from_config(cfg))))
+            Ok(Laws::Torque(Box::new(TorqueLaw::from_config(cfg)?)))
         }
     }
 }
@@ -84,6 +84,9 @@ pub enum SimulateError {
     /// A law could not be built from the configuration.
     #[error(transparent)]
     Law(#[from] law::LawError),
+    /// The arm's model could not be built (its URDF).
+    #[error("the arm's model: {0}")]
+    Arm(#[from] plant::UrdfError),
     /// The emulated latency's profile could not be read.
     #[error("{0}")]
     Latency(String),
@@ -115,7 +118,7 @@ pub fn check_emulation(cfg: &RunConfig) -> Result<(), String> {
 /// Runs the configuration in process. The configuration must be valid.
 pub fn simulate(cfg: &ValidConfig) -> Result<Outcome, SimulateError> {
     let n = cfg.joints();
-    let plant = Plant::from_config(cfg);
+    let plant = Plant::from_config(cfg)?;
     let mut laws = Laws::from_config(cfg)?;
     let mut limiter = limiter_for(cfg);
     let mut trace = Trace::for_run(cfg);

@@ -20,7 +20,7 @@ use toml::{Table, Value};
 
 /// What the command line chose that shapes the defaults (the paper's gains depend on the
 /// scenario, the joints' on their law and number).
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct Base {
     /// `--scenario`, if typed
     pub scenario: Option<Scenario>,
@@ -28,6 +28,10 @@ pub struct Base {
     pub law: Option<LawKind>,
     /// `--joints`, if typed
     pub joints: Option<usize>,
+    /// The stack file's directory, from which the file's relative `arm.urdf` is taken
+    /// (a URDF sits beside the stack file that names it; `--set arm.urdf=` is taken
+    /// from the current directory, as `exec` is)
+    pub file_dir: Option<std::path::PathBuf>,
 }
 
 /// The largest stack file read [bytes]: the paper's experiment is 3 KB, an 8-joint arm
@@ -74,6 +78,13 @@ pub fn parse(text: &str, origin: &str, sets: &[String], base: Base) -> anyhow::R
     // one): they change its joints element by element, and never add one.
     let (joint_sets, other_sets): (Vec<&String>, Vec<&String>) =
         sets.iter().partition(|s| edits_joints(s));
+    if let (Some(dir), Some(Value::Table(arm))) = (&base.file_dir, user.get_mut("arm")) {
+        if let Some(Value::String(p)) = arm.get_mut("urdf") {
+            if std::path::Path::new(p.as_str()).is_relative() {
+                *p = dir.join(&*p).to_string_lossy().into_owned();
+            }
+        }
+    }
     for set in other_sets {
         apply_set(&mut user, set, Grow::Yes).with_context(|| format!("--set {set}"))?;
     }
@@ -101,8 +112,21 @@ pub fn parse(text: &str, origin: &str, sets: &[String], base: Base) -> anyhow::R
         (None, None) => defaults::JOINTS,
     };
     let law = base.law.or(all_law).unwrap_or(defaults::LAW);
-    let mut merged =
-        Value::try_from(defaults(scenario, law, n)).context("the default configuration as TOML")?;
+    // A URDF's arm holds the links: the default joints lose theirs, a file's joint may
+    // not give one (which link would move it?).
+    let urdf = user.get("arm").and_then(|a| a.get("urdf")).is_some();
+    if urdf {
+        if let Some(Value::Array(joints)) = user.get("joints") {
+            if let Some(j) = joints.iter().position(|jt| jt.get("link").is_some()) {
+                bail!("{origin}: joints[{j}].link: the arm's links come from arm.urdf; drop the link (the joint's motor, law and gains stay)");
+            }
+        }
+    }
+    let mut default = defaults(scenario, law, n);
+    if urdf {
+        default.joints.iter_mut().for_each(|jc| jc.link = None);
+    }
+    let mut merged = Value::try_from(default).context("the default configuration as TOML")?;
     merge(&mut merged, Value::Table(user));
     if let Value::Table(t) = &mut merged {
         for set in joint_sets {
@@ -363,7 +387,7 @@ mod tests {
             cfg.joints[0].gains.get(LawKind::Pbvc2, "k1").unwrap(),
             250.0
         );
-        assert_eq!(cfg.joints[2].link, ipc_types::presets::LINK_2);
+        assert_eq!(cfg.joints[2].link, Some(ipc_types::presets::LINK_2));
     }
 
     #[test]
@@ -435,7 +459,7 @@ mod tests {
             150.0,
             "Table 5 on joint 1"
         );
-        assert_eq!(cfg.joints[1].link, ipc_types::presets::LINK_2);
+        assert_eq!(cfg.joints[1].link, Some(ipc_types::presets::LINK_2));
         // An index beyond the arm is an error that says how to grow it.
         let e = format!("{:#}", parsed("", &["joints[3].law=pbvc2"]).unwrap_err());
         assert!(

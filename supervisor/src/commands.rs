@@ -257,6 +257,9 @@ pub fn effective(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Re
 pub fn print_config(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<()> {
     let cfg = effective(args, stack, given)?;
     ipc_types::tell_raw!("{}", crate::stackfile::to_toml(&cfg)?);
+    if let Some(arm) = flags::urdf_summary(&cfg)? {
+        ipc_types::tell_raw!("{arm}");
+    }
     Ok(())
 }
 

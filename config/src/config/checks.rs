@@ -484,34 +484,62 @@ fn laws(c: &RunConfig) -> Result<(), ConfigError> {
     Ok(())
 }
 
-/// Every link and motor is physical.
+/// Every link and motor is physical; a planar arm has each joint's link, a URDF's arm
+/// none (the URDF's own refusals, which need the file, are `model::urdf`'s).
 fn arm_and_motor(c: &RunConfig) -> Result<(), ConfigError> {
     for (j, jc) in c.joints.iter().enumerate() {
-        let link = &jc.link;
-        positive(&format!("joints[{j}].link.length_m"), link.length_m)?;
-        positive(&format!("joints[{j}].link.mass_kg"), link.mass_kg)?;
-        positive(&format!("joints[{j}].link.inertia_kgm2"), link.inertia_kgm2)?;
-        if !(link.com_m.is_finite() && link.com_m >= 0.0) {
-            return Err(out_of_range(
-                format!("joints[{j}].link.com_m"),
-                link.com_m,
-                "it must be finite and ≥ 0",
-            ));
+        match (&jc.link, &c.arm.urdf) {
+            (Some(link), None) => planar_link(j, link)?,
+            (None, Some(_)) => {}
+            (None, None) => {
+                return Err(out_of_range(
+                    format!("joints[{j}].link"),
+                    "none",
+                    "a planar arm needs each joint's link (length_m, com_m, mass_kg, inertia_kgm2), or set arm.urdf to take the links from a URDF",
+                ))
+            }
+            (Some(_), Some(urdf)) => {
+                return Err(out_of_range(
+                    format!("joints[{j}].link"),
+                    "a link",
+                    format!("the arm's links come from arm.urdf = {}: drop joints[{j}].link (its motor, law and gains stay)", urdf.display()),
+                ))
+            }
         }
-        let m = &jc.motor;
-        let field = |name: &str| format!("joints[{j}].motor.{name}");
-        positive(&field("resistance_ohm"), m.resistance_ohm)?;
-        positive(&field("inductance_h"), m.inductance_h)?;
-        positive(&field("rotor_inertia"), m.rotor_inertia)?;
-        positive(&field("back_emf_vs"), m.back_emf_vs)?;
-        positive(&field("gear_ratio"), m.gear_ratio)?;
-        if !(m.rotor_damping.is_finite() && m.rotor_damping >= 0.0) {
-            return Err(out_of_range(
-                field("rotor_damping"),
-                m.rotor_damping,
-                "it must be finite and ≥ 0",
-            ));
-        }
+        motor(j, &jc.motor)?;
+    }
+    Ok(())
+}
+
+/// Joint `j`'s planar link is physical.
+fn planar_link(j: usize, link: &LinkParams) -> Result<(), ConfigError> {
+    positive(&format!("joints[{j}].link.length_m"), link.length_m)?;
+    positive(&format!("joints[{j}].link.mass_kg"), link.mass_kg)?;
+    positive(&format!("joints[{j}].link.inertia_kgm2"), link.inertia_kgm2)?;
+    if !(link.com_m.is_finite() && link.com_m >= 0.0) {
+        return Err(out_of_range(
+            format!("joints[{j}].link.com_m"),
+            link.com_m,
+            "it must be finite and ≥ 0",
+        ));
+    }
+    Ok(())
+}
+
+/// Joint `j`'s motor is physical.
+fn motor(j: usize, m: &MotorParams) -> Result<(), ConfigError> {
+    let field = |name: &str| format!("joints[{j}].motor.{name}");
+    positive(&field("resistance_ohm"), m.resistance_ohm)?;
+    positive(&field("inductance_h"), m.inductance_h)?;
+    positive(&field("rotor_inertia"), m.rotor_inertia)?;
+    positive(&field("back_emf_vs"), m.back_emf_vs)?;
+    positive(&field("gear_ratio"), m.gear_ratio)?;
+    if !(m.rotor_damping.is_finite() && m.rotor_damping >= 0.0) {
+        return Err(out_of_range(
+            field("rotor_damping"),
+            m.rotor_damping,
+            "it must be finite and ≥ 0",
+        ));
     }
     Ok(())
 }

@@ -4,6 +4,7 @@
 //! its own run id and scratch directory (see [`tests::StackRun`]), so they run in
 //! parallel.
 
+mod arms;
 mod c_sdk;
 mod external;
 mod failover;

@@ -48,6 +48,14 @@ pub struct BudgetArgs {
     /// Where `budget.json`, `budget.svg` and `budget.png` go.
     #[arg(long, default_value = "budget")]
     pub out: PathBuf,
+    /// A stack file whose arm, motors and gains are swept in place of the paper's
+    /// two-link arm (its URDF's, e.g. `examples/ur5-pbvc1.toml`); the sweep still sets
+    /// the law, the scenario (tracking), the chirp, the rate and the duration.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// The stack file read (set by [`check`]).
+    #[arg(skip)]
+    pub file: Option<RunConfig>,
 }
 
 /// One run of the sweep.
@@ -122,9 +130,25 @@ pub const DOUBLING: f64 = 2.0;
 /// The factor that defines the breakdown delay.
 pub const BREAKDOWN: f64 = 10.0;
 
-/// The paper's tracking run of `law` with the chirp, at `rate_hz` for `duration_s`.
-pub fn base_config(law: LawKind, rate_hz: u32, duration_s: f64) -> RunConfig {
-    let mut cfg = RunConfig::paper(Scenario::Tracking, law);
+/// The paper's tracking run of `law` with the chirp, at `rate_hz` for `duration_s`,
+/// on the arm, motors and gains of `file` where given.
+pub fn base_config(
+    law: LawKind,
+    rate_hz: u32,
+    duration_s: f64,
+    file: Option<&RunConfig>,
+) -> RunConfig {
+    let mut cfg = match file {
+        Some(f) => {
+            let mut c = f.clone();
+            c.scenario = Scenario::Tracking;
+            c.set_law(law);
+            c.swaps.clear();
+            c.rms_window_s = RunConfig::paper(Scenario::Tracking, law).rms_window_s;
+            c
+        }
+        None => RunConfig::paper(Scenario::Tracking, law),
+    };
     cfg.mode = ipc_types::config::ClockMode::Lockstep;
     cfg.rate_hz = rate_hz;
     cfg.substeps = ipc_types::config::defaults::substeps_for(rate_hz);
@@ -219,7 +243,7 @@ fn search(
 
 /// One law's budget.
 pub fn law_budget(law: LawKind, args: &BudgetArgs) -> anyhow::Result<LawBudget> {
-    let base = base_config(law, args.rate_hz, args.duration);
+    let base = base_config(law, args.rate_hz, args.duration, args.file.as_ref());
     let period_us = 1e6 / args.rate_hz as f64;
     let max_us = args.max_delay_periods.min(1000.0) * period_us;
     let zero = errors_with(&base, 0.0, 0.0)?
@@ -304,7 +328,7 @@ pub fn check(args: &BudgetArgs) -> anyhow::Result<()> {
         );
     }
     for &law in &args.laws {
-        let cfg = base_config(law, args.rate_hz, args.duration);
+        let cfg = base_config(law, args.rate_hz, args.duration, args.file.as_ref());
         cfg.into_valid()
             .map_err(|e| anyhow::anyhow!("--rate-hz {} cannot be swept: {e}", args.rate_hz))?;
     }
@@ -315,8 +339,24 @@ pub fn check(args: &BudgetArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `args` with its `--config` read (and validated: its URDF made absolute).
+fn with_file(args: &BudgetArgs) -> anyhow::Result<BudgetArgs> {
+    let mut args = args.clone();
+    if let Some(path) = &args.config {
+        let text = runtime::stackfile::read_file(path)?;
+        let base = runtime::stackfile::Base {
+            file_dir: Some(runtime::stackfile::dir_of(path)),
+            ..Default::default()
+        };
+        let cfg = runtime::stackfile::parse(&text, &path.display().to_string(), &[], base)?;
+        args.file = Some(flags::validate(cfg)?.into_inner());
+    }
+    Ok(args)
+}
+
 /// The whole sweep (the laws in parallel, one thread each).
 pub fn run(args: &BudgetArgs) -> anyhow::Result<Budget> {
+    let args = &with_file(args)?;
     check(args)?;
     let marks = args.marks.as_deref().map(measured_marks).transpose()?;
     let laws = std::thread::scope(|s| {
@@ -341,6 +381,7 @@ pub fn run(args: &BudgetArgs) -> anyhow::Result<Budget> {
             args.laws.first().copied().unwrap_or(LawKind::Pbvc1),
             args.rate_hz,
             args.duration,
+            args.file.as_ref(),
         )
         .rms_window_s,
         measured_p50_p99_us: marks,

@@ -28,6 +28,7 @@ pub mod compare;
 pub mod doctor;
 pub mod floors;
 pub mod matrix;
+pub mod model_step;
 pub mod observe;
 pub mod plot;
 pub mod report;
@@ -145,8 +146,8 @@ pub struct BenchArgs {
     pub out: PathBuf,
     /// A stack file for every stack case: its arm, motors, laws, gains, limits and
     /// failover (the bench sets rate, joint count — more joints repeat the file's last
-    /// one —, wake mode, duration and sub-steps per case; its scripted swaps are left
-    /// out, the bench runs its own swap case).
+    /// one; an arm from a URDF keeps its own joints —, wake mode, duration and sub-steps
+    /// per case; its scripted swaps are left out, the bench runs its own swap case).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Override one field of the stack file (of the default run without `--config`):
@@ -269,10 +270,11 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let (source, floors) = measure_floors(args, &cases, &id, duration, chain)?;
     let (results, comparisons) = measure_stacks(args, &cases, &id, duration)?;
     interrupted()?;
-    ipc_types::say!("bench: lockstep throughput, 2 joints");
-    let throughput = isolated(|| {
+    ipc_types::say!("bench: lockstep throughput, 2 joints; the model's step in process");
+    let mut throughput = isolated(|| {
         lockstep_throughput(&id, &args.out, &floors, if args.quick { 5.0 } else { 15.0 })
     })?;
+    throughput.model_steps = model_step::measure(args.quick)?;
     interrupted()?;
     // A swap every 500 ms wants a few seconds: 16 s (31 swaps) by default, `--quick`'s
     // or an explicit `--duration` (at least 3 s) otherwise; `--rounds` if given.
@@ -332,9 +334,20 @@ fn with_base(args: &BenchArgs) -> anyhow::Result<BenchArgs> {
         &text,
         &origin,
         &args.sets,
-        runtime::stackfile::Base::default(),
+        runtime::stackfile::Base {
+            file_dir: args.config.as_deref().map(runtime::stackfile::dir_of),
+            ..Default::default()
+        },
     )?;
-    flags::validate(base.clone())?;
+    let mut base = base;
+    // The URDF as validation found it (absolute: the cases run from anywhere).
+    base.arm.urdf = flags::validate(base.clone())?.arm.urdf.clone();
+    if base.arm.urdf.is_some() && args.joints.iter().any(|&j| j != base.joints.len()) {
+        ipc_types::tell!(
+            "bench: the arm of {origin} (arm.urdf) has {} joints: every stack case runs {0}, whatever --joints says",
+            base.joints.len()
+        );
+    }
     args.base = Some(base);
     Ok(args)
 }

@@ -28,6 +28,11 @@ pub(super) fn stack_config(
         .clone()
         .unwrap_or_else(|| RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1));
     let file_joints = args.base.as_ref().map(|b| b.joints.clone());
+    // A URDF's arm has its own joints (the planar arm's the bench repeats).
+    let joints = match &args.base {
+        Some(b) if b.arm.urdf.is_some() => b.joints.len(),
+        _ => joints,
+    };
     realtime_at(&mut cfg, run_id, rate_hz, duration_s);
     cfg.swaps.clear();
     cfg.joints = match file_joints {
@@ -59,6 +64,29 @@ pub(super) fn wake_name(w: WakeMode) -> &'static str {
 
 /// The cases a bench invocation runs (2-joint blocking ones go against the floors).
 pub(super) fn cases(args: &BenchArgs) -> Vec<(u32, usize, WakeMode)> {
+    let mut v = joint_counts_of_the_file(args, every_case(args));
+    let mut seen = Vec::new();
+    v.retain(|c| {
+        let new = !seen.contains(c);
+        seen.push(*c);
+        new
+    });
+    v
+}
+
+/// A URDF's arm has the joints it has: every case runs that many (`--joints` and the
+/// quick set's counts are for the planar arm, whose joints the bench can repeat).
+fn joint_counts_of_the_file(
+    args: &BenchArgs,
+    mut v: Vec<(u32, usize, WakeMode)>,
+) -> Vec<(u32, usize, WakeMode)> {
+    if let Some(b) = args.base.as_ref().filter(|b| b.arm.urdf.is_some()) {
+        v.iter_mut().for_each(|c| c.1 = b.joints.len());
+    }
+    v
+}
+
+fn every_case(args: &BenchArgs) -> Vec<(u32, usize, WakeMode)> {
     let mut v = Vec::new();
     if args.quick {
         for r in [1000, 10000] {
@@ -115,6 +143,7 @@ pub(super) fn lockstep_throughput(
         stack_periods_per_s: periods as f64 / stack_s,
         simulate_periods_per_s: periods as f64 / sim_s,
         three_hop_floor_periods_per_s: 1e6 / (3.0 * one_way_p50_us),
+        model_steps: Vec::new(),
     })
 }
 
@@ -205,7 +234,7 @@ pub(super) fn swap_bench(
             let cfg = flags::validate(cfg)?;
             let dir = out.join(format!("swap-{round}-{tag}"));
             let o = run_stack(&cfg, &dir, &StackOptions::default())?;
-            runs.push(swap_run(&o, &dir, with, round)?);
+            runs.push(swap_run(&o, &dir, with, round, cfg.joints())?);
             interrupted()?;
         }
     }
@@ -218,6 +247,7 @@ fn swap_run(
     dir: &Path,
     with: bool,
     round: usize,
+    joints: usize,
 ) -> anyhow::Result<SwapRun> {
     let text = std::fs::read_to_string(dir.join("misses.csv"))
         .with_context(|| format!("reading {}/misses.csv", dir.display()))?;
@@ -245,6 +275,7 @@ fn swap_run(
         .collect();
     Ok(SwapRun {
         round,
+        joints,
         with_swaps: with,
         periods: o.counters.periods_recorded,
         misses: o.counters.deadline_misses,

@@ -57,6 +57,8 @@ pub struct Throughput {
     pub simulate_periods_per_s: f64,
     /// 1 / (3 × the blocking IPC one-way p50): the floor of a three-hop loop [periods/s]
     pub three_hop_floor_periods_per_s: f64,
+    /// The plant's step (one 1-kHz period) of each arm, in process
+    pub model_steps: Vec<crate::model_step::ModelStep>,
 }
 
 /// One swap of the swap section: its timeline and the misses that followed it.
@@ -83,6 +85,8 @@ pub struct SwapTiming {
 pub struct SwapRun {
     /// Its round
     pub round: usize,
+    /// The arm's joints
+    pub joints: usize,
     /// With scripted swaps (else plain)
     pub with_swaps: bool,
     /// Periods recorded
@@ -538,6 +542,13 @@ fn throughput_and_swaps(s: &mut String, r: &BenchReport) {
             "not measured (no blocking IPC floor in this invocation)".to_string()
         }
     );
+    for m in &t.model_steps {
+        let _ = writeln!(
+            s,
+            "Model step in process, {} ({} joints): {:.1} µs per 1-kHz period ({} RK4 sub-steps)",
+            m.arm, m.joints, m.step_us, m.substeps
+        );
+    }
     if let Some(w) = &r.swap {
         swap_table(s, w);
     }
@@ -548,7 +559,8 @@ pub fn swap_table(s: &mut String, w: &SwapBench) {
     {
         let _ = writeln!(
             s,
-            "\nHot swaps (1 kHz, 2 joints, blocking; a swap every 500 ms, same-law and cross-law in turn, alternated with plain runs)"
+            "\nHot swaps (1 kHz, {} joints, blocking; a swap every 500 ms, same-law and cross-law in turn, alternated with plain runs)",
+            w.runs.first().map_or(2, |r| r.joints)
         );
         let _ = writeln!(
             s,

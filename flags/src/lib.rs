@@ -178,10 +178,7 @@ impl RunArgs {
             scenario: given.has("scenario").then_some(self.scenario),
             law: given.has("law").then_some(self.law),
             joints: given.has("joints").then_some(self.joints),
-            file_dir: self
-                .config
-                .as_ref()
-                .map(|p| p.parent().unwrap_or(std::path::Path::new("")).to_path_buf()),
+            file_dir: self.config.as_deref().map(runtime::stackfile::dir_of),
         };
         let mut cfg = runtime::stackfile::parse(&text, &origin, &self.sets, base)?;
         self.numbers_over(&mut cfg, given);

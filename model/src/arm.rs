@@ -61,6 +61,13 @@ pub trait Dynamics {
         m
     }
 
+    /// M(q) and the bias torques C(q, q̇) q̇ + G(q) together: what one evaluation of
+    /// the forward dynamics needs (an arm may share the work between the two; the
+    /// planar arm computes them apart, as it always has).
+    fn mass_and_bias(&self, q: &JVec, qd: &JVec) -> (JMat, JVec) {
+        (self.mass_matrix(q), self.coriolis(q, qd) + self.gravity(q))
+    }
+
     /// The Coriolis and centrifugal torques C(q, q̇) q̇ [N·m].
     fn coriolis(&self, q: &JVec, qd: &JVec) -> JVec {
         self.inverse_dynamics(q, qd, &JVec::zeros(), false)

@@ -114,6 +114,13 @@ impl Dynamics for ArmModel {
         }
     }
 
+    fn mass_and_bias(&self, q: &JVec, qd: &JVec) -> (crate::JMat, JVec) {
+        match self {
+            ArmModel::Planar(a) => a.mass_and_bias(q, qd),
+            ArmModel::Spatial(a) => a.mass_and_bias(q, qd),
+        }
+    }
+
     fn coriolis(&self, q: &JVec, qd: &JVec) -> JVec {
         match self {
             ArmModel::Planar(a) => a.coriolis(q, qd),

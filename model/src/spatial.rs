@@ -20,7 +20,7 @@
 //! with q̈ = 0 and no gravity, G(q) one at rest with gravity. Nothing allocates: the
 //! links are a fixed array of [`MAX_JOINTS`], as in the planar arm.
 
-use crate::arm::{Dynamics, JVec};
+use crate::arm::{Dynamics, JMat, JVec};
 use edrm_config::MAX_JOINTS;
 use nalgebra::{Matrix3, Vector3};
 
@@ -114,16 +114,71 @@ impl SpatialArm {
     }
 }
 
-impl Dynamics for SpatialArm {
-    fn joints(&self) -> usize {
-        self.n
+/// Each link's rotation into its parent's frame at q, base first.
+type Rotations = [Matrix3<f64>; MAX_JOINTS];
+
+impl SpatialArm {
+    fn rotations(&self, q: &JVec) -> Rotations {
+        let mut rot = [Matrix3::identity(); MAX_JOINTS];
+        for (i, l) in self.links().iter().enumerate() {
+            rot[i] = l.origin_rot * axis_angle(&l.axis, q[i]);
+        }
+        rot
     }
 
-    /// τ = M(q) q̈ + C(q, q̇) q̇ + γ G(q), γ = 1 when `with_gravity` (the module's
-    /// recursion).
-    fn inverse_dynamics(&self, q: &JVec, qd: &JVec, qdd: &JVec, with_gravity: bool) -> JVec {
+    /// M(q) by the composite-rigid-body algorithm (Featherstone, *Rigid Body Dynamics
+    /// Algorithms*, §6.2), in the links' own frames: each link's composite inertia (it
+    /// and every link after it) about its joint's origin — mass m, first moment h, and
+    /// rotational inertia I —, then, for joint i, the force and moment (a × h, I a)
+    /// that a unit q̈ᵢ takes, carried towards the base: M_ji is joint j's axis on the
+    /// moment in frame j. Padded with the identity beyond the joint count.
+    fn crba(&self, rot: &Rotations) -> JMat {
         let n = self.n;
-        let mut rot = [Matrix3::identity(); MAX_JOINTS];
+        let mut m_kg = [0.0; MAX_JOINTS];
+        let mut h = [Vector3::zeros(); MAX_JOINTS];
+        let mut inertia = [Matrix3::zeros(); MAX_JOINTS];
+        for i in (0..n).rev() {
+            let l = &self.links[i];
+            let c = l.com_m;
+            m_kg[i] += l.mass_kg;
+            h[i] += c * l.mass_kg;
+            inertia[i] +=
+                l.inertia_kgm2 + (Matrix3::identity() * c.dot(&c) - c * c.transpose()) * l.mass_kg;
+            if i > 0 {
+                // Link i's composite, moved into frame i − 1 (rotated, then shifted
+                // by the joint's origin p there).
+                let (r, p) = (rot[i], l.origin_m);
+                let hr = r * h[i];
+                let moved = r * inertia[i] * r.transpose()
+                    + (Matrix3::identity() * p.dot(&p) - p * p.transpose()) * m_kg[i]
+                    + Matrix3::identity() * (2.0 * p.dot(&hr))
+                    - p * hr.transpose()
+                    - hr * p.transpose();
+                m_kg[i - 1] += m_kg[i];
+                h[i - 1] += hr + p * m_kg[i];
+                inertia[i - 1] += moved;
+            }
+        }
+        let mut m = JMat::identity();
+        for i in 0..n {
+            let a = self.links[i].axis;
+            let (mut f, mut nm) = (a.cross(&h[i]), inertia[i] * a);
+            m[(i, i)] = a.dot(&nm);
+            for j in (0..i).rev() {
+                let (r, p) = (rot[j + 1], self.links[j + 1].origin_m);
+                f = r * f;
+                nm = r * nm + p.cross(&f);
+                let v = self.links[j].axis.dot(&nm);
+                m[(i, j)] = v;
+                m[(j, i)] = v;
+            }
+        }
+        m
+    }
+
+    /// The recursion of [`Dynamics::inverse_dynamics`] on rotations already computed.
+    fn rnea(&self, rot: &Rotations, qd: &JVec, qdd: &JVec, with_gravity: bool) -> JVec {
+        let n = self.n;
         let mut force = [Vector3::zeros(); MAX_JOINTS];
         let mut moment = [Vector3::zeros(); MAX_JOINTS];
         let (mut w, mut wd) = (Vector3::zeros(), Vector3::zeros());
@@ -134,7 +189,6 @@ impl Dynamics for SpatialArm {
         };
         for i in 0..n {
             let l = &self.links[i];
-            rot[i] = l.origin_rot * axis_angle(&l.axis, q[i]);
             let rt = rot[i].transpose();
             let p = &l.origin_m;
             let vd_i = rt * (vd + wd.cross(p) + w.cross(&w.cross(p)));
@@ -163,6 +217,29 @@ impl Dynamics for SpatialArm {
             (f_next, n_next) = (f_i, n_i);
         }
         tau
+    }
+}
+
+impl Dynamics for SpatialArm {
+    fn joints(&self) -> usize {
+        self.n
+    }
+
+    /// τ = M(q) q̈ + C(q, q̇) q̇ + γ G(q), γ = 1 when `with_gravity` (the module's
+    /// recursion).
+    fn inverse_dynamics(&self, q: &JVec, qd: &JVec, qdd: &JVec, with_gravity: bool) -> JVec {
+        self.rnea(&self.rotations(q), qd, qdd, with_gravity)
+    }
+
+    /// M(q) by [`SpatialArm::crba`] (one pass instead of a recursion per column).
+    fn mass_matrix(&self, q: &JVec) -> JMat {
+        self.crba(&self.rotations(q))
+    }
+
+    /// M(q) and C(q, q̇) q̇ + G(q) on one set of rotations: one recursion for the bias.
+    fn mass_and_bias(&self, q: &JVec, qd: &JVec) -> (JMat, JVec) {
+        let rot = self.rotations(q);
+        (self.crba(&rot), self.rnea(&rot, qd, &JVec::zeros(), true))
     }
 }
 
@@ -273,6 +350,53 @@ mod tests {
         let c_qd = arm.coriolis(&q, &qd);
         let skew = (qd.transpose() * m_dot * qd)[0] - 2.0 * qd.dot(&c_qd);
         assert!(skew.abs() < 1e-6, "q̇ᵀ(Ṁ − 2C)q̇ = {skew}");
+    }
+
+    #[test]
+    fn the_composite_rigid_body_mass_matrix_and_the_fused_bias_equal_the_recursion_per_column() {
+        let inertia = Matrix3::new(
+            0.02, 0.001, -0.002, 0.001, 0.03, 0.0015, -0.002, 0.0015, 0.025,
+        );
+        let links: Vec<SpatialLink> = (0..7)
+            .map(|k| SpatialLink {
+                origin_rot: rpy(0.4 * k as f64, -0.3, 0.2 * k as f64),
+                origin_m: Vector3::new(0.05 * k as f64, 0.1, -0.15),
+                axis: Vector3::new(0.3, -0.5 + 0.1 * k as f64, 0.8).normalize(),
+                mass_kg: 0.5 + k as f64,
+                com_m: Vector3::new(0.03, -0.02, 0.05 * k as f64),
+                inertia_kgm2: inertia * (1.0 + 0.3 * k as f64),
+            })
+            .collect();
+        let arm = SpatialArm::new(&links, Vector3::new(0.0, 0.0, -9.81)).unwrap();
+        let zero = JVec::zeros();
+        for s in 0..50 {
+            let (mut q, mut qd) = (JVec::zeros(), JVec::zeros());
+            for j in 0..7 {
+                q[j] = (0.7 * (s * 7 + j) as f64).sin() * 3.0;
+                qd[j] = (1.3 * (s + j) as f64).cos() * 2.0;
+            }
+            let mut by_columns = JMat::identity();
+            for k in 0..7 {
+                let mut e = JVec::zeros();
+                e[k] = 1.0;
+                let col = arm.inverse_dynamics(&q, &zero, &e, false);
+                for i in 0..7 {
+                    by_columns[(i, k)] = col[i];
+                }
+            }
+            let (m, bias) = arm.mass_and_bias(&q, &qd);
+            let scale = by_columns.abs().max();
+            assert!(
+                (m - by_columns).abs().max() <= 1e-12 * scale,
+                "{m} {by_columns}"
+            );
+            assert_eq!(m, arm.mass_matrix(&q));
+            let want = arm.inverse_dynamics(&q, &qd, &zero, true);
+            assert!(
+                (bias - want).abs().max() <= 1e-12 * want.abs().max(),
+                "{bias} {want}"
+            );
+        }
     }
 
     #[test]

@@ -115,6 +115,13 @@ pub fn load(path: &Path, gravity_m_s2: Vector3<f64>) -> Result<UrdfArm, UrdfErro
     from_robot(&robot, gravity_m_s2).map_err(|e| UrdfError(format!("{}: {e}", path.display())))
 }
 
+/// [`load`] of URDF text (`origin` names it in errors).
+pub fn parse(text: &str, origin: &str, gravity_m_s2: Vector3<f64>) -> Result<UrdfArm, UrdfError> {
+    let robot = urdf_rs::read_from_string(text)
+        .map_err(|e| UrdfError(format!("reading the URDF {origin}: {e}")))?;
+    from_robot(&robot, gravity_m_s2).map_err(|e| UrdfError(format!("{origin}: {e}")))
+}
+
 /// [`load`] of a robot already read.
 pub fn from_robot(
     robot: &urdf_rs::Robot,

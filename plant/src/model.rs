@@ -184,8 +184,8 @@ impl Plant {
     fn derivative(&self, t_s: f64, x: &PlantState, u: &JVec) -> Deriv {
         let n = self.joints();
         let phi = self.disturbance_at(t_s);
-        let mut m = self.arm.mass_matrix(&x.q);
-        let mut rhs = -(self.arm.coriolis(&x.q, &x.qd) + self.arm.gravity(&x.q));
+        let (mut m, bias) = self.arm.mass_and_bias(&x.q, &x.qd);
+        let mut rhs = -bias;
         let mut dia = JVec::zeros();
         match self.input {
             InputKind::Voltage => {

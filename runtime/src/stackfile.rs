@@ -34,6 +34,13 @@ pub struct Base {
     pub file_dir: Option<std::path::PathBuf>,
 }
 
+/// The directory of the stack file at `path`, for [`Base::file_dir`].
+pub fn dir_of(path: &std::path::Path) -> std::path::PathBuf {
+    path.parent()
+        .unwrap_or(std::path::Path::new(""))
+        .to_path_buf()
+}
+
 /// The largest stack file read [bytes]: the paper's experiment is 3 KB, an 8-joint arm
 /// with every field 10 KB.
 pub const MAX_FILE_BYTES: u64 = 1 << 20;

@@ -557,7 +557,7 @@ pub struct RunConfig {
 }
 
 /// The arm's rigid-body model.
-#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ArmConfig {
     /// A spatial serial arm from this URDF file, in place of the planar arm of the
@@ -567,12 +567,24 @@ pub struct ArmConfig {
     /// directory); the supervisor makes it absolute.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub urdf: Option<std::path::PathBuf>,
+    /// The URDF's joint positions that the stack's q = 0 stands for, one per joint
+    /// [rad] (default: the URDF's zero): the stack's q, its reference, its trace and
+    /// every law measure from here, so the paper's reference (0 to 1 or 2 rad) can run
+    /// inside a joint whose limits exclude 0 (the Panda's fourth joint, in
+    /// [−3.07, −0.07] rad). A joint-encoder zero, in the model only.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub home_rad: Vec<f64>,
 }
 
 impl ArmConfig {
     /// The paper's planar arm, of the joints' links.
     pub fn is_planar(&self) -> bool {
         self.urdf.is_none()
+    }
+
+    /// Joint `j`'s home [rad] (0 where none is given).
+    pub fn home_of(&self, j: usize) -> f64 {
+        self.home_rad.get(j).copied().unwrap_or(0.0)
     }
 }
 

@@ -353,7 +353,7 @@ const FLAG_OF: &[(&str, &str)] = &[
 /// ([`ipc_types::os::rt::check_host`]), then the law's own conditions.
 pub fn validate(mut cfg: RunConfig) -> anyhow::Result<ValidConfig> {
     resolve_executables(&mut cfg)?;
-    check_urdf(&mut cfg)?;
+    resolve_urdf(&mut cfg)?;
     laws_from_executables(&mut cfg);
     let sched = ipc_types::os::rt::resolve_scheduler(&mut cfg);
     if sched.not_permitted {
@@ -374,6 +374,7 @@ pub fn validate(mut cfg: RunConfig) -> anyhow::Result<ValidConfig> {
             bail!("invalid run configuration: {said}");
         }
     };
+    check_urdf(&valid)?;
     controller::law::check(&valid).context("invalid gains")?;
     runtime::simulate::check_emulation(&valid)
         .map_err(|e| anyhow::anyhow!("invalid run configuration: {e}"))?;
@@ -447,12 +448,9 @@ fn resolve_executables(cfg: &mut RunConfig) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `arm.urdf` made absolute (as `exec` is: from the current directory), read, and
-/// matched against the joints (issue 42): one `[[joints]]` per moving joint, and the
-/// scenario's reference, from `initial_q_rad` to its target, inside every joint's
-/// position limits. Every process reads the same file; this is where it is refused.
+/// `arm.urdf` made absolute (as `exec` is: from the current directory) and found.
 /// (A stack file's relative `arm.urdf` is already its directory's: `stackfile::parse`.)
-fn check_urdf(cfg: &mut RunConfig) -> anyhow::Result<()> {
+fn resolve_urdf(cfg: &mut RunConfig) -> anyhow::Result<()> {
     let Some(path) = &cfg.arm.urdf else {
         return Ok(());
     };
@@ -467,15 +465,28 @@ fn check_urdf(cfg: &mut RunConfig) -> anyhow::Result<()> {
             cwd.display()
         );
     }
-    cfg.arm.urdf = Some(abs.clone());
-    let arm = model::robot::load_urdf(cfg, &abs)
+    cfg.arm.urdf = Some(abs);
+    Ok(())
+}
+
+/// The URDF read and matched against the joints (issue 42): one `[[joints]]` per
+/// moving joint, and the scenario's reference, from `initial_q_rad` to its target and
+/// from each joint's home, inside every joint's position limits. Every process reads
+/// the same file; this is where it is refused.
+fn check_urdf(cfg: &RunConfig) -> anyhow::Result<()> {
+    let Some(path) = &cfg.arm.urdf else {
+        return Ok(());
+    };
+    let arm = model::robot::load_urdf(cfg, path)
         .map_err(|e| anyhow::anyhow!("invalid run configuration: arm.urdf: {e}"))?;
     let (lo, hi) = reference_span_rad(cfg);
     for (j, joint) in arm.joints.iter().enumerate() {
+        let home = cfg.arm.home_of(j);
+        let (from, to) = (home + lo, home + hi);
         if let Some((min, max)) = joint.limits_rad {
-            if lo < min || hi > max {
+            if from < min || to > max {
                 bail!(
-                    "invalid run configuration: joint {j} ({}) moves from {lo} to {hi} rad in the {:?} scenario (initial_q_rad = {}), outside its URDF limits [{min}, {max}] rad: choose a scenario and initial_q_rad inside them",
+                    "invalid run configuration: joint {j} ({}) moves from {from} to {to} rad in the {:?} scenario (home {home} rad, initial_q_rad = {}), outside its URDF limits [{min}, {max}] rad: set arm.home_rad (the URDF position the stack's 0 stands for) so that home + [{lo}, {hi}] rad fits",
                     joint.name,
                     cfg.scenario,
                     cfg.initial_q_rad
@@ -505,8 +516,8 @@ pub fn urdf_summary(cfg: &RunConfig) -> anyhow::Result<Option<String>> {
             None => "continuous".to_string(),
         };
         out += &format!(
-            "#   joints[{j}] = {}: axis ({}, {}, {}), {limits}, effort {} N·m, velocity {} rad/s; its body {:.4} kg\n",
-            joint.name, link.axis.x, link.axis.y, link.axis.z, joint.effort_nm, joint.velocity_rad_s, link.mass_kg
+            "#   joints[{j}] = {}: axis ({}, {}, {}), {limits}, home {} rad, effort {} N·m, velocity {} rad/s; its body {:.4} kg\n",
+            joint.name, link.axis.x, link.axis.y, link.axis.z, cfg.arm.home_of(j), joint.effort_nm, joint.velocity_rad_s, link.mass_kg
         );
     }
     if !arm.locked.is_empty() {

@@ -3,7 +3,7 @@
 //! (45) inverts it through [`Dynamics`], whichever it is.
 
 use crate::arm::{Arm, Dynamics, JVec};
-use crate::spatial::SpatialArm;
+use crate::spatial::{axis_angle, SpatialArm, SpatialLink};
 use crate::urdf::{self, UrdfArm, UrdfError};
 use edrm_config::config::RunConfig;
 use edrm_config::presets::GRAVITY_M_S2;
@@ -76,8 +76,12 @@ impl ArmModel {
 
 /// The URDF at `path`, read under [`urdf_gravity_m_s2`], with as many moving joints
 /// as `cfg` has `[[joints]]`.
+///
+/// The arm's q = 0 is the stack file's `arm.home_rad` (each joint frame turned by its
+/// home about its axis, `SpatialLink::origin_rot`); the joints' limits stay the
+/// URDF's.
 pub fn load_urdf(cfg: &RunConfig, path: &std::path::Path) -> Result<UrdfArm, UrdfError> {
-    let arm = urdf::load(path, urdf_gravity_m_s2())?;
+    let mut arm = urdf::load(path, urdf_gravity_m_s2())?;
     if arm.joints.len() != cfg.joints.len() {
         let names: Vec<&str> = arm.joints.iter().map(|j| j.name.as_str()).collect();
         return Err(UrdfError(format!(
@@ -88,6 +92,20 @@ pub fn load_urdf(cfg: &RunConfig, path: &std::path::Path) -> Result<UrdfArm, Urd
             names.join(", "),
             cfg.joints.len()
         )));
+    }
+    if !cfg.arm.home_rad.is_empty() {
+        let homed: Vec<SpatialLink> = arm
+            .arm
+            .links()
+            .iter()
+            .enumerate()
+            .map(|(j, l)| SpatialLink {
+                origin_rot: l.origin_rot * axis_angle(&l.axis, cfg.arm.home_of(j)),
+                ..*l
+            })
+            .collect();
+        arm.arm = SpatialArm::new(&homed, urdf_gravity_m_s2())
+            .ok_or_else(|| UrdfError("no joint to move".into()))?;
     }
     Ok(arm)
 }
@@ -149,6 +167,28 @@ mod tests {
             ArmModel::of(&cfg).unwrap(),
             ArmModel::Planar(Arm::new(&links, GRAVITY_M_S2))
         );
+    }
+
+    #[test]
+    fn a_homed_arm_at_q_is_the_urdfs_arm_at_home_plus_q() {
+        let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/robots/ur5.urdf");
+        let mut cfg = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+        cfg.joints = edrm_config::config::paper_joints(Scenario::Tracking, LawKind::Pbvc1, 6);
+        cfg.joints.iter_mut().for_each(|j| j.link = None);
+        cfg.arm.urdf = Some(urdf.into());
+        let plain = load_urdf(&cfg, urdf.as_ref()).unwrap().arm;
+        cfg.arm.home_rad = vec![0.3, -1.2, 2.0, -0.4, 0.9, -2.5];
+        let homed = load_urdf(&cfg, urdf.as_ref()).unwrap().arm;
+        let (mut q, mut at, mut qd) = (JVec::zeros(), JVec::zeros(), JVec::zeros());
+        for j in 0..6 {
+            q[j] = 0.2 * j as f64 - 0.5;
+            at[j] = q[j] + cfg.arm.home_rad[j];
+            qd[j] = 0.4 - 0.1 * j as f64;
+        }
+        let (m0, b0) = plain.mass_and_bias(&at, &qd);
+        let (m1, b1) = homed.mass_and_bias(&q, &qd);
+        assert!((m0 - m1).abs().max() <= 1e-12 * m0.abs().max(), "{m0} {m1}");
+        assert!((b0 - b1).abs().max() <= 1e-12 * b0.abs().max(), "{b0} {b1}");
     }
 
     #[test]

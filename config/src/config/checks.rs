@@ -487,6 +487,26 @@ fn laws(c: &RunConfig) -> Result<(), ConfigError> {
 /// Every link and motor is physical; a planar arm has each joint's link, a URDF's arm
 /// none (the URDF's own refusals, which need the file, are `model::urdf`'s).
 fn arm_and_motor(c: &RunConfig) -> Result<(), ConfigError> {
+    let home = &c.arm.home_rad;
+    if !home.is_empty() {
+        if c.arm.urdf.is_none() {
+            return Err(out_of_range(
+                "arm.home_rad",
+                format!("{home:?}"),
+                "a home applies to a URDF's arm (arm.urdf); the planar arm's q = 0 is every link horizontal: drop it",
+            ));
+        }
+        if home.len() != c.joints.len() || home.iter().any(|h| !h.is_finite()) {
+            return Err(out_of_range(
+                "arm.home_rad",
+                format!("{home:?}"),
+                format!(
+                    "give one finite position [rad] per joint ({} joints), or none",
+                    c.joints.len()
+                ),
+            ));
+        }
+    }
     for (j, jc) in c.joints.iter().enumerate() {
         match (&jc.link, &c.arm.urdf) {
             (Some(link), None) => planar_link(j, link)?,

@@ -1,6 +1,6 @@
 """The stack's URDF arm (``model::urdf``, ``model::spatial``) against Pinocchio on the
 same URDFs, the UR5 and the Franka Panda of example-robot-data and the stack's own
-``examples/robots/ur5.urdf`` (issue 42).
+``examples/robots/ur5.urdf`` and ``panda.urdf`` (issue 42).
 
 At 1 000 random states of each (q uniform in ±π, q̇ uniform in ±2 rad/s): M(q),
 C(q, q̇) q̇ and G(q) agree to 1e-9 relative (the largest difference over a quantity's
@@ -31,6 +31,7 @@ URDFS = {
     "panda": os.path.join(ROBOTS, "panda_description", "urdf", "panda.urdf"),
     # The stack's own example arm (examples/ur5-pbvc1.toml), written for this repository.
     "ur5-example": os.path.join(os.path.dirname(__file__), "..", "..", "..", "examples", "robots", "ur5.urdf"),
+    "panda-example": os.path.join(os.path.dirname(__file__), "..", "..", "..", "examples", "robots", "panda.urdf"),
 }
 STATES = 1000
 REL = 1e-9
@@ -123,6 +124,9 @@ class UrdfDynamics(unittest.TestCase):
 
     def test_the_examples_ur5_agrees_with_pinocchio(self) -> None:
         self.check("ur5-example", 6)
+
+    def test_the_examples_panda_agrees_with_pinocchio(self) -> None:
+        self.check("panda-example", 7)
 
     def test_the_panda_agrees_with_pinocchio(self) -> None:
         self.check("panda", 7)

@@ -1,14 +1,20 @@
-//! Real arms from their URDF (issue 42): the UR5 example run by the whole stack in
-//! lockstep (six controller processes, law (24), law (45), a swap of every joint), and
+//! Real arms from their URDF (issue 42): the UR5 and Panda examples run by the whole
+//! stack in lockstep (a controller process per joint, laws (24), (33), (45), a swap of
+//! every joint), and
 //! the stack files and URDFs it refuses, each naming what is wrong.
 
 use super::*;
 
-fn ur5_example() -> String {
+fn example(name: &str) -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../examples/ur5-pbvc1.toml")
+        .join("../examples")
+        .join(name)
         .to_string_lossy()
         .into_owned()
+}
+
+fn ur5_example() -> String {
+    example("ur5-pbvc1.toml")
 }
 
 fn ur5_urdf() -> String {
@@ -32,15 +38,22 @@ fn worst_error_rad(trace: &str, joints: usize, from: usize) -> Vec<f64> {
 }
 
 #[test]
-fn the_ur5_runs_in_lockstep_exactly_as_in_process_under_laws_24_and_45() {
-    let config = ur5_example();
-    for law in ["pbvc1", "torque"] {
-        let dir = scratch(&format!("ur5-{law}"));
+fn the_ur5_and_the_panda_run_in_lockstep_exactly_as_in_process_under_laws_24_33_and_45() {
+    // (example, law, joints, bound on every |e| after 2 s [rad]; measured 3.7 mrad for
+    // the UR5 under law (24), 1.5 under (45), 7.5 for the Panda under (33)).
+    for (file, law, n, bound) in [
+        ("ur5-pbvc1.toml", "pbvc1", 6, 5e-3),
+        ("ur5-pbvc1.toml", "torque", 6, 5e-3),
+        ("panda-pbvc2.toml", "pbvc2", 7, 1e-2),
+    ] {
+        let config = example(file);
+        let tag = format!("{}{law}", &file[..4]);
+        let dir = scratch(&tag);
         let reference = simulate_trace(
             &dir.join("sim"),
             &["--config", &config, "--law", law, "--duration", "3"],
         );
-        let run = StackRun::new(&format!("ur5{law}"))
+        let run = StackRun::new(&tag)
             .out(dir.join("stack"))
             .lockstep()
             .args(&["--config", &config, "--law", law, "--duration", "3"]);
@@ -48,10 +61,10 @@ fn the_ur5_runs_in_lockstep_exactly_as_in_process_under_laws_24_and_45() {
         let trace = run.trace();
         assert!(
             trace.as_bytes() == reference,
-            "{law}: the stack's trace differs from the in-process run"
+            "{tag}: the stack's trace differs from the in-process run"
         );
-        // One controller process per joint under law (24); law (45) is centralised,
-        // one process for every joint.
+        // One controller process per joint under the voltage laws; law (45) is
+        // centralised, one process for every joint.
         let children = json(&run.path("processes.json"))["children"].clone();
         let mut controllers: Vec<String> = children
             .as_array()
@@ -64,13 +77,12 @@ fn the_ur5_runs_in_lockstep_exactly_as_in_process_under_laws_24_and_45() {
         controllers.sort();
         let want: Vec<String> = match law {
             "torque" => vec!["controller-all".into()],
-            _ => (0..6).map(|j| format!("controller-{j}")).collect(),
+            _ => (0..n).map(|j| format!("controller-{j}")).collect(),
         };
-        assert_eq!(controllers, want, "{law}");
-        // Tracking: from the paper's 0.2 rad start, every joint within 5 mrad of the
-        // reference after 2 s (measured: 3.7 mrad under law (24), 1.5 under (45)).
-        let worst = worst_error_rad(&trace, 6, 2000);
-        assert!(worst.iter().all(|e| *e < 5e-3), "{law}: {worst:?}");
+        assert_eq!(controllers, want, "{tag}");
+        // Tracking, from the paper's 0.2 rad start (from the home, on the Panda).
+        let worst = worst_error_rad(&trace, n, 2000);
+        assert!(worst.iter().all(|e| *e < bound), "{tag}: {worst:?}");
         assert_no_leftovers(&run.id);
     }
 }
@@ -172,7 +184,15 @@ fn a_stack_file_and_urdf_that_do_not_fit_are_refused_naming_the_joint_the_file_o
         ),
         (
             "[arm]\nurdf = \"narrow.urdf\"\n[[joints]]\n".into(),
-            "joint 0 (swing) moves from 0 to 2 rad in the Tracking scenario (initial_q_rad = 0.2), outside its URDF limits [-0.5, 0.5] rad",
+            "joint 0 (swing) moves from 0 to 2 rad in the Tracking scenario (home 0 rad, initial_q_rad = 0.2), outside its URDF limits [-0.5, 0.5] rad: set arm.home_rad",
+        ),
+        (
+            "[arm]\nurdf = \"narrow.urdf\"\nhome_rad = [-0.3, 0.1]\n[[joints]]\n".into(),
+            "arm.home_rad = [-0.3, 0.1] is invalid: give one finite position [rad] per joint (1 joints), or none",
+        ),
+        (
+            "[arm]\nhome_rad = [-0.3, 0.1]\n".into(),
+            "arm.home_rad = [-0.3, 0.1] is invalid: a home applies to a URDF's arm (arm.urdf)",
         ),
         (
             "[arm]\nurdf = \"flat.urdf\"\n[[joints]]\n".into(),
@@ -189,6 +209,21 @@ fn a_stack_file_and_urdf_that_do_not_fit_are_refused_naming_the_joint_the_file_o
             );
         }
     }
+    // With a home, a joint whose limits exclude 0 runs the paper's reference too.
+    write("offset.urdf", &one_joint_urdf(1.0, [0.01; 3], (-3.0, -0.5)));
+    let homed = write(
+        "homed.toml",
+        "[arm]\nurdf = \"offset.urdf\"\nhome_rad = [-2.7]\n[[joints]]\n",
+    );
+    assert_ok(&supervisor(&[
+        "simulate",
+        "--config",
+        &homed,
+        "--duration",
+        "1",
+        "--out",
+        dir.join("homed").to_str().unwrap(),
+    ]));
     // The one that fits runs, its URDF found beside its stack file from any directory,
     // and the configuration written names the URDF by its absolute path.
     let file = write(

@@ -1,20 +1,18 @@
 //! The model's step in process (issue 42): one control period of the plant — the arm
 //! and its motors, RK4 with the paper's 10 sub-steps at 1 kHz, so 40 evaluations of
-//! M(q) and C(q, q̇) q̇ + G(q) and a Cholesky solve — for the paper's planar arm, the
-//! example UR5 (its URDF built in) and a 7-joint spatial chain (axes in every
-//! direction, full inertias: the Panda's joint count).
+//! M(q) and C(q, q̇) q̇ + G(q) and a Cholesky solve — for the paper's planar arm and
+//! the example UR5 and Panda (their URDFs built in).
 
 use ipc_types::config::Disturbance;
 use ipc_types::presets::MOTOR;
-use model::spatial::{rpy, SpatialArm, SpatialLink};
 use model::{Arm, ArmModel};
-use nalgebra::{Matrix3, Vector3};
 use plant::{InputKind, JVec, Plant};
 use serde::Serialize;
 use std::time::Instant;
 
-/// The example UR5 (`examples/robots/ur5.urdf`), built into the binary.
+/// The example UR5 and Panda (`examples/robots/`), built into the binary.
 const UR5_URDF: &str = include_str!("../../examples/robots/ur5.urdf");
+const PANDA_URDF: &str = include_str!("../../examples/robots/panda.urdf");
 
 /// Sub-steps of a 1-kHz period (the paper's).
 const SUBSTEPS: u32 = 10;
@@ -30,24 +28,6 @@ pub struct ModelStep {
     pub substeps: u32,
     /// One 1-kHz period, median over batches [µs]
     pub step_us: f64,
-}
-
-/// A 7-joint chain with a joint about every direction and full inertia tensors.
-fn seven_joint_chain() -> SpatialArm {
-    let inertia = Matrix3::new(
-        0.02, 0.001, -0.002, 0.001, 0.03, 0.0015, -0.002, 0.0015, 0.025,
-    );
-    let links: Vec<SpatialLink> = (0..7)
-        .map(|k| SpatialLink {
-            origin_rot: rpy(0.4 * k as f64, -0.3, 0.2 * k as f64),
-            origin_m: Vector3::new(0.05 * k as f64, 0.1, -0.15),
-            axis: Vector3::new(0.3, -0.5 + 0.1 * k as f64, 0.8).normalize(),
-            mass_kg: 0.5 + k as f64,
-            com_m: Vector3::new(0.03, -0.02, 0.05 * k as f64),
-            inertia_kgm2: inertia * (1.0 + 0.3 * k as f64),
-        })
-        .collect();
-    SpatialArm::new(&links, model::robot::urdf_gravity_m_s2()).expect("seven links")
 }
 
 /// The median time of one period over `batches` batches of `steps` periods [µs].
@@ -82,12 +62,11 @@ fn time_step(arm: ArmModel, steps: u32, batches: usize) -> f64 {
 
 /// The step of each arm.
 pub fn measure(quick: bool) -> anyhow::Result<Vec<ModelStep>> {
-    let ur5 = model::urdf::parse(
-        UR5_URDF,
-        "examples/robots/ur5.urdf",
-        model::robot::urdf_gravity_m_s2(),
-    )
-    .map_err(anyhow::Error::msg)?;
+    let urdf = |text: &str, name: &str| {
+        model::urdf::parse(text, name, model::robot::urdf_gravity_m_s2())
+            .map(|a| ArmModel::from(a.arm))
+            .map_err(anyhow::Error::msg)
+    };
     let arms: [(&str, ArmModel); 3] = [
         (
             "planar (the paper's, Table 1)",
@@ -97,8 +76,14 @@ pub fn measure(quick: bool) -> anyhow::Result<Vec<ModelStep>> {
             )
             .into(),
         ),
-        ("URDF examples/robots/ur5.urdf", ur5.arm.into()),
-        ("spatial 7-joint chain", seven_joint_chain().into()),
+        (
+            "URDF examples/robots/ur5.urdf",
+            urdf(UR5_URDF, "examples/robots/ur5.urdf")?,
+        ),
+        (
+            "URDF examples/robots/panda.urdf",
+            urdf(PANDA_URDF, "examples/robots/panda.urdf")?,
+        ),
     ];
     let (steps, batches) = if quick { (500, 5) } else { (2000, 9) };
     Ok(arms
@@ -117,9 +102,12 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_built_in_ur5_is_the_examples_six_joints() {
-        let a = model::urdf::parse(UR5_URDF, "ur5", model::robot::urdf_gravity_m_s2()).unwrap();
+    fn the_built_in_arms_are_the_examples_six_and_seven_joints() {
+        let g = model::robot::urdf_gravity_m_s2();
+        let a = model::urdf::parse(UR5_URDF, "ur5", g).unwrap();
         assert_eq!(a.joints.len(), 6);
         assert_eq!(a.joints[0].name, "shoulder_pan_joint");
+        let p = model::urdf::parse(PANDA_URDF, "panda", g).unwrap();
+        assert_eq!(p.joints.len(), 7);
     }
 }

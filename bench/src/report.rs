@@ -545,8 +545,12 @@ fn throughput_and_swaps(s: &mut String, r: &BenchReport) {
     for m in &t.model_steps {
         let _ = writeln!(
             s,
-            "Model step in process, {} ({} joints): {:.1} µs per 1-kHz period ({} RK4 sub-steps)",
-            m.arm, m.joints, m.step_us, m.substeps
+            "Model step in process, {} ({} joints): {:.1} µs per 1-kHz period ({} RK4 sub-steps of {:.2} µs)",
+            m.arm,
+            m.joints,
+            m.step_us,
+            m.substeps,
+            m.step_us / m.substeps as f64
         );
     }
     if let Some(w) = &r.swap {

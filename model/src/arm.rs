@@ -68,6 +68,13 @@ pub trait Dynamics {
         (self.mass_matrix(q), self.coriolis(q, qd) + self.gravity(q))
     }
 
+    /// The accelerations q̈ solving `m` q̈ = `rhs` for a symmetric positive-definite `m`
+    /// (M(q) plus the rotors, padded with the identity); none when `m` is not (a state
+    /// that is no longer finite). By default nalgebra's Cholesky on the padded matrix.
+    fn solve_inertia(&self, m: &JMat, rhs: &JVec) -> Option<JVec> {
+        m.cholesky().map(|c| c.solve(rhs))
+    }
+
     /// The Coriolis and centrifugal torques C(q, q̇) q̇ [N·m].
     fn coriolis(&self, q: &JVec, qd: &JVec) -> JVec {
         self.inverse_dynamics(q, qd, &JVec::zeros(), false)

@@ -139,6 +139,13 @@ impl Dynamics for ArmModel {
         }
     }
 
+    fn solve_inertia(&self, m: &crate::JMat, rhs: &JVec) -> Option<JVec> {
+        match self {
+            ArmModel::Planar(a) => a.solve_inertia(m, rhs),
+            ArmModel::Spatial(a) => a.solve_inertia(m, rhs),
+        }
+    }
+
     fn coriolis(&self, q: &JVec, qd: &JVec) -> JVec {
         match self {
             ArmModel::Planar(a) => a.coriolis(q, qd),

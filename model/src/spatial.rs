@@ -62,6 +62,28 @@ pub struct SpatialArm {
     links: [SpatialLink; MAX_JOINTS],
     /// Gravity in the base frame [m/s²] (e.g. (0, 0, −9.81))
     gravity_m_s2: Vector3<f64>,
+    /// Each joint's rotation at q in parts fixed by its link ([`Turn`])
+    turns: [Turn; MAX_JOINTS],
+}
+
+/// A joint's rotation into its parent's frame, `origin_rot` · Rodrigues(axis a, q) =
+/// cos q · O + sin q · O [a]× + (1 − cos q) · O a aᵀ, by its three constant parts: one
+/// sin/cos and 27 multiply-adds per joint and evaluation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Turn {
+    o: Matrix3<f64>,
+    o_cross: Matrix3<f64>,
+    o_aa: Matrix3<f64>,
+}
+
+impl Turn {
+    fn of(l: &SpatialLink) -> Turn {
+        Turn {
+            o: l.origin_rot,
+            o_cross: l.origin_rot * l.axis.cross_matrix(),
+            o_aa: l.origin_rot * l.axis * l.axis.transpose(),
+        }
+    }
 }
 
 /// The rotation by `angle` [rad] about the unit axis `a` (Rodrigues).
@@ -88,10 +110,12 @@ impl SpatialArm {
         }
         let mut all = [SpatialLink::NONE; MAX_JOINTS];
         all[..links.len()].copy_from_slice(links);
+        let turns = all.map(|l| Turn::of(&l));
         Some(SpatialArm {
             n: links.len(),
             links: all,
             gravity_m_s2,
+            turns,
         })
     }
 
@@ -120,10 +144,53 @@ type Rotations = [Matrix3<f64>; MAX_JOINTS];
 impl SpatialArm {
     fn rotations(&self, q: &JVec) -> Rotations {
         let mut rot = [Matrix3::identity(); MAX_JOINTS];
-        for (i, l) in self.links().iter().enumerate() {
-            rot[i] = l.origin_rot * axis_angle(&l.axis, q[i]);
+        for i in 0..self.n {
+            let t = &self.turns[i];
+            let (s, c) = q[i].sin_cos();
+            rot[i] = t.o * c + t.o_cross * s + t.o_aa * (1.0 - c);
         }
         rot
+    }
+
+    /// M q̈ = rhs by Cholesky on the leading n × n block only (the rest of `m` is the
+    /// identity padding); none when `m` is not positive definite or not finite.
+    fn cholesky_solve(&self, m: &JMat, rhs: &JVec) -> Option<JVec> {
+        let n = self.n;
+        let mut l = [[0.0; MAX_JOINTS]; MAX_JOINTS];
+        for j in 0..n {
+            let mut d = m[(j, j)];
+            for k in 0..j {
+                d -= l[j][k] * l[j][k];
+            }
+            if d.is_nan() || d <= 0.0 {
+                return None;
+            }
+            let d = d.sqrt();
+            l[j][j] = d;
+            for i in j + 1..n {
+                let mut s = m[(i, j)];
+                for k in 0..j {
+                    s -= l[i][k] * l[j][k];
+                }
+                l[i][j] = s / d;
+            }
+        }
+        let mut x = *rhs;
+        for i in 0..n {
+            let mut s = x[i];
+            for k in 0..i {
+                s -= l[i][k] * x[k];
+            }
+            x[i] = s / l[i][i];
+        }
+        for i in (0..n).rev() {
+            let mut s = x[i];
+            for k in i + 1..n {
+                s -= l[k][i] * x[k];
+            }
+            x[i] = s / l[i][i];
+        }
+        Some(x)
     }
 
     /// M(q) by the composite-rigid-body algorithm (Featherstone, *Rigid Body Dynamics
@@ -234,6 +301,11 @@ impl Dynamics for SpatialArm {
     /// M(q) by [`SpatialArm::crba`] (one pass instead of a recursion per column).
     fn mass_matrix(&self, q: &JVec) -> JMat {
         self.crba(&self.rotations(q))
+    }
+
+    /// [`SpatialArm::cholesky_solve`]: n × n, not the padded 8 × 8.
+    fn solve_inertia(&self, m: &JMat, rhs: &JVec) -> Option<JVec> {
+        self.cholesky_solve(m, rhs)
     }
 
     /// M(q) and C(q, q̇) q̇ + G(q) on one set of rotations: one recursion for the bias.
@@ -396,7 +468,21 @@ mod tests {
                 (bias - want).abs().max() <= 1e-12 * want.abs().max(),
                 "{bias} {want}"
             );
+            // The n × n solve is nalgebra's on the padded matrix.
+            let x = arm.solve_inertia(&m, &bias).unwrap();
+            let y = m.cholesky().unwrap().solve(&bias);
+            assert!((x - y).abs().max() <= 1e-12 * y.abs().max(), "{x} {y}");
         }
+    }
+
+    #[test]
+    fn a_matrix_that_is_not_positive_definite_or_not_finite_has_no_solve() {
+        let arm = SpatialArm::new(&[SpatialLink::NONE; 2], Vector3::zeros()).unwrap();
+        let mut m = JMat::identity();
+        m[(1, 1)] = -1.0;
+        assert!(arm.solve_inertia(&m, &JVec::zeros()).is_none());
+        m[(1, 1)] = f64::NAN;
+        assert!(arm.solve_inertia(&m, &JVec::zeros()).is_none());
     }
 
     #[test]

@@ -210,10 +210,10 @@ impl Plant {
         // q, so Cholesky succeeds; it runs on the stack. A state that is no longer
         // finite makes it fail: the accelerations are then NaN, and the step's caller
         // sees a diverged state ([`divergence`]) instead of a panic.
-        let qdd = match m.cholesky() {
-            Some(c) => c.solve(&rhs),
-            None => JVec::repeat(f64::NAN),
-        };
+        let qdd = self
+            .arm
+            .solve_inertia(&m, &rhs)
+            .unwrap_or(JVec::repeat(f64::NAN));
         Deriv {
             q: x.qd,
             qd: qdd,

@@ -87,6 +87,54 @@ pub const MAX_COMMAND_PUBLISHERS: usize = 3 * MAX_JOINTS;
 /// joints with standbys and spares).
 pub const MAX_NODES: usize = MAX_COMMAND_PUBLISHERS + 8;
 
+/// How a service of the loop is opened: the one place for its settings, which every
+/// process opening it (the Python SDK too: `edrm/controller.py` `SERVICES`, checked by
+/// `sdk/python/tests/test_sdk.py` against the `layouts` binary) must ask for alike.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct ServiceSettings {
+    /// Publishers at once
+    pub max_publishers: usize,
+    /// Subscribers at once
+    pub max_subscribers: usize,
+    /// Nodes at once
+    pub max_nodes: usize,
+    /// Samples a subscriber may buffer
+    pub subscriber_max_buffer_size: usize,
+    /// Samples a new subscriber gets at once
+    pub history_size: usize,
+}
+
+/// The plant's state: one publisher, every controller a subscriber (and the supervisor,
+/// its writer, a viewer); a controller that starts while the run goes (a shadow, a
+/// standby) gets the open state at once (history 1): in lockstep the loop waits for its
+/// answer to that state.
+pub const STATE_SERVICE: ServiceSettings = ServiceSettings {
+    max_publishers: 1,
+    max_subscribers: MAX_COMMAND_PUBLISHERS + 4,
+    max_nodes: MAX_NODES,
+    subscriber_max_buffer_size: STATE_BUFFER,
+    history_size: 1,
+};
+
+/// The controllers' commands: the supervisor and every shadow controller subscribe (a
+/// shadow follows the active one's exported state for a bumpless hand-over).
+pub const COMMANDS_SERVICE: ServiceSettings = ServiceSettings {
+    max_publishers: MAX_COMMAND_PUBLISHERS,
+    max_subscribers: MAX_COMMAND_PUBLISHERS + 2,
+    max_nodes: MAX_NODES,
+    subscriber_max_buffer_size: COMMAND_BUFFER,
+    history_size: 0,
+};
+
+/// The roster: only the supervisor publishes; a new controller gets the latest.
+pub const ROSTER_SERVICE: ServiceSettings = ServiceSettings {
+    max_publishers: 1,
+    max_subscribers: MAX_COMMAND_PUBLISHERS + 2,
+    max_nodes: MAX_NODES,
+    subscriber_max_buffer_size: 16,
+    history_size: 1,
+};
+
 /// What an `IncompatibleTypes` from iceoryx2 means here, and what to do: the service's
 /// message type (name, size or alignment) is not this executable's.
 const INCOMPATIBLE_HINT: &str = " (the run's message type differs from this executable's: it was built against another version of the stack's messages; rebuild it against this checkout, e.g. `cargo build --release -p custom-law`, or reinstall the Python SDK)";
@@ -193,15 +241,14 @@ pub fn node(run_id: &str, role: &str) -> Result<StackNode, IpcError> {
 
 /// The plant's state, one sample per period.
 pub fn state(node: &StackNode, run_id: &str) -> Result<PubSub<JointState>, IpcError> {
+    let s = STATE_SERVICE;
     node.service_builder(&name(run_id, "state")?)
         .publish_subscribe::<JointState>()
-        .max_publishers(1)
-        .max_subscribers(MAX_COMMAND_PUBLISHERS + 4)
-        .max_nodes(MAX_NODES)
-        .subscriber_max_buffer_size(STATE_BUFFER)
-        // A controller that starts while the run goes (a shadow, a standby) gets the
-        // open state at once: in lockstep the loop waits for its answer to that state.
-        .history_size(1)
+        .max_publishers(s.max_publishers)
+        .max_subscribers(s.max_subscribers)
+        .max_nodes(s.max_nodes)
+        .subscriber_max_buffer_size(s.subscriber_max_buffer_size)
+        .history_size(s.history_size)
         .enable_safe_overflow(true)
         .open_or_create()
         .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, "state")), e))
@@ -209,15 +256,14 @@ pub fn state(node: &StackNode, run_id: &str) -> Result<PubSub<JointState>, IpcEr
 
 /// The controllers' commands to the supervisor.
 pub fn commands(node: &StackNode, run_id: &str) -> Result<PubSub<VoltageCommand>, IpcError> {
+    let s = COMMANDS_SERVICE;
     node.service_builder(&name(run_id, "commands")?)
         .publish_subscribe::<VoltageCommand>()
-        .max_publishers(MAX_COMMAND_PUBLISHERS)
-        // The supervisor, and every shadow controller (it follows the active one's
-        // exported state for a bumpless hand-over).
-        .max_subscribers(MAX_COMMAND_PUBLISHERS + 2)
-        .max_nodes(MAX_NODES)
-        .subscriber_max_buffer_size(COMMAND_BUFFER)
-        .history_size(0)
+        .max_publishers(s.max_publishers)
+        .max_subscribers(s.max_subscribers)
+        .max_nodes(s.max_nodes)
+        .subscriber_max_buffer_size(s.subscriber_max_buffer_size)
+        .history_size(s.history_size)
         .enable_safe_overflow(true)
         .open_or_create()
         .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, "commands")), e))
@@ -244,13 +290,14 @@ pub fn plant_command(node: &StackNode, run_id: &str) -> Result<PubSub<PlantComma
 
 /// Who controls each joint (see [`Roster`]); only the supervisor publishes it.
 pub fn roster(node: &StackNode, run_id: &str) -> Result<PubSub<Roster>, IpcError> {
+    let s = ROSTER_SERVICE;
     node.service_builder(&name(run_id, "roster")?)
         .publish_subscribe::<Roster>()
-        .max_publishers(1)
-        .max_subscribers(MAX_COMMAND_PUBLISHERS + 2)
-        .max_nodes(MAX_NODES)
-        .subscriber_max_buffer_size(16)
-        .history_size(1)
+        .max_publishers(s.max_publishers)
+        .max_subscribers(s.max_subscribers)
+        .max_nodes(s.max_nodes)
+        .subscriber_max_buffer_size(s.subscriber_max_buffer_size)
+        .history_size(s.history_size)
         .enable_safe_overflow(true)
         .open_or_create()
         .map_err(|e| IpcError::new(format!("opening {}", service_name(run_id, "roster")), e))

@@ -37,10 +37,35 @@ from .messages import MAX_JOINTS, JointState, Roster, VoltageCommand, law_code
 PROTOCOL = 1
 #: Other instances' recent commands a shadow remembers, by sequence (``RECENT``).
 RECENT = 16
-# Service settings, as ``ipc-types/src/services.rs`` opens them.
+# Service settings, as ``ipc-types/src/services.rs`` opens them (``STATE_SERVICE``,
+# ``COMMANDS_SERVICE``, ``ROSTER_SERVICE``; ``test_sdk`` checks them against the Rust).
 STATE_BUFFER = 256
 COMMAND_BUFFER = 64 * MAX_JOINTS
-MAX_COMMAND_PUBLISHERS = 2 * MAX_JOINTS
+MAX_COMMAND_PUBLISHERS = 3 * MAX_JOINTS
+MAX_NODES = MAX_COMMAND_PUBLISHERS + 8
+SERVICES: dict[str, dict[str, int]] = {
+    "state": {
+        "max_publishers": 1,
+        "max_subscribers": MAX_COMMAND_PUBLISHERS + 4,
+        "max_nodes": MAX_NODES,
+        "subscriber_max_buffer_size": STATE_BUFFER,
+        "history_size": 1,
+    },
+    "commands": {
+        "max_publishers": MAX_COMMAND_PUBLISHERS,
+        "max_subscribers": MAX_COMMAND_PUBLISHERS + 2,
+        "max_nodes": MAX_NODES,
+        "subscriber_max_buffer_size": COMMAND_BUFFER,
+        "history_size": 0,
+    },
+    "roster": {
+        "max_publishers": 1,
+        "max_subscribers": MAX_COMMAND_PUBLISHERS + 2,
+        "max_nodes": MAX_NODES,
+        "subscriber_max_buffer_size": 16,
+        "history_size": 1,
+    },
+}
 #: The longest single wait [ns], so the loop notices a stop (``wait::MAX_WAIT``).
 WAIT_SLICE_NS = 100_000_000
 
@@ -245,36 +270,24 @@ class _Io:
             .create(iox2.ServiceType.Ipc)
         )
         node = self.node
-        state = (
-            node.service_builder(name("state"))
-            .publish_subscribe(JointState)
-            .max_publishers(1)
-            .max_subscribers(2 * MAX_JOINTS + 4)
-            .subscriber_max_buffer_size(STATE_BUFFER)
-            .history_size(1)
-            .enable_safe_overflow(True)
-            .open_or_create()
-        )
-        commands = (
-            node.service_builder(name("commands"))
-            .publish_subscribe(VoltageCommand)
-            .max_publishers(MAX_COMMAND_PUBLISHERS)
-            .max_subscribers(MAX_COMMAND_PUBLISHERS + 2)
-            .subscriber_max_buffer_size(COMMAND_BUFFER)
-            .history_size(0)
-            .enable_safe_overflow(True)
-            .open_or_create()
-        )
-        roster = (
-            node.service_builder(name("roster"))
-            .publish_subscribe(Roster)
-            .max_publishers(1)
-            .max_subscribers(MAX_COMMAND_PUBLISHERS + 2)
-            .subscriber_max_buffer_size(16)
-            .history_size(1)
-            .enable_safe_overflow(True)
-            .open_or_create()
-        )
+
+        def service(leaf: str, message: Any) -> Any:
+            s = SERVICES[leaf]
+            return (
+                node.service_builder(name(leaf))
+                .publish_subscribe(message)
+                .max_publishers(s["max_publishers"])
+                .max_subscribers(s["max_subscribers"])
+                .max_nodes(s["max_nodes"])
+                .subscriber_max_buffer_size(s["subscriber_max_buffer_size"])
+                .history_size(s["history_size"])
+                .enable_safe_overflow(True)
+                .open_or_create()
+            )
+
+        state = service("state", JointState)
+        commands = service("commands", VoltageCommand)
+        roster = service("roster", Roster)
 
         self.states = state.subscriber_builder().buffer_size(STATE_BUFFER).create()
         self.publisher = commands.publisher_builder().create()

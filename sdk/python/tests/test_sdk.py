@@ -16,7 +16,7 @@ import subprocess
 import tempfile
 import unittest
 
-from edrm import auth, messages
+from edrm import auth, controller, messages
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..", ".."))
 BIN = os.environ.get("EDRM_BIN_DIR", os.path.join(ROOT, "target", "debug"))
@@ -88,6 +88,9 @@ class Layouts(unittest.TestCase):
             self.assertEqual(ctypes.alignment(cls_), r["align"], cls_.__name__)
             offsets = {name: getattr(cls_, name).offset for name, _ in cls_._fields_}
             self.assertEqual(offsets, r["fields"], cls_.__name__)
+
+    def test_the_loop_services_are_opened_with_the_rust_settings(self):
+        self.assertEqual(controller.SERVICES, self.rust["services"])
 
     def test_tags_are_the_rust_tags(self):
         self.assertGreaterEqual(len(self.rust["tags"]), 8)

@@ -1,6 +1,7 @@
 //! `layouts`: the Rust side of the Python SDK's checks, as JSON on stdout — each
 //! mirrored message's iceoryx2 type name, size, alignment and field offsets, and
-//! SipHash-2-4 command tags under fixed keys (`sdk/python/tests`). Not a stack process.
+//! SipHash-2-4 command tags under fixed keys, and the loop services' settings
+//! (`sdk/python/tests`). Not a stack process.
 
 use iceoryx2::prelude::ZeroCopySend;
 use ipc_types::messages::{JointState, Roster, VoltageCommand};
@@ -70,8 +71,11 @@ fn main() {
         .iter()
         .map(|n| json!({"name": n, "code": ipc_types::config::LawId::parse(n).map(|l| l.code()).unwrap_or(0)}))
         .collect();
+    use ipc_types::services::{COMMANDS_SERVICE, ROSTER_SERVICE, STATE_SERVICE};
+    let services =
+        json!({"state": STATE_SERVICE, "commands": COMMANDS_SERVICE, "roster": ROSTER_SERVICE});
     println!(
         "{}",
-        json!({"messages": messages, "tags": tags, "law_codes": laws})
+        json!({"messages": messages, "tags": tags, "law_codes": laws, "services": services})
     );
 }

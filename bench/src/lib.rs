@@ -88,6 +88,12 @@ pub struct BenchArgs {
     /// and writes OUT/bench-swaps.json.
     #[arg(long, conflicts_with_all = ["observe", "quick"])]
     pub swaps: bool,
+    /// Only the model's step in process: one 1-kHz period (10 RK4 sub-steps) of the
+    /// paper's planar arm and of the example UR5 and Panda, and of `--config`'s arm and
+    /// motors where given, each the median of 9 batches of 2 000 periods (`--quick`: 5
+    /// of 500); prints a line each and writes OUT/bench-model-step.json.
+    #[arg(long, conflicts_with_all = ["observe", "swaps"])]
+    pub model_step: bool,
     /// The swap section with your own controller: joint 1 runs EXE (a controller
     /// executable written with an SDK, so the run keeps warm spares of it) in every run,
     /// and joint 0 swaps to EXE's law and back to pbvc1 every 500 ms (issue 38).
@@ -233,6 +239,22 @@ impl BenchArgs {
     }
 }
 
+/// `bench --model-step`: only the model's step in process ([`model_step::measure`]).
+pub fn model_step_only(args: &BenchArgs) -> anyhow::Result<Vec<model_step::ModelStep>> {
+    let args = &with_base(args)?;
+    let _claim = runtime::outdir::claim(&args.out, "bench --model-step")?;
+    let file = args
+        .config
+        .as_ref()
+        .map(|p| p.display().to_string())
+        .zip(args.base.as_ref());
+    let steps = model_step::measure(args.quick, file.as_ref().map(|(o, c)| (o.as_str(), *c)))?;
+    std::fs::write(args.out.join("bench-model-step.json"), to_json(&steps))?;
+    ipc_types::tell_raw!("{}", model_step::lines(&steps));
+    ipc_types::tell!("wrote {}/bench-model-step.json", args.out.display());
+    Ok(steps)
+}
+
 /// `bench --swaps`: only the swap section (see [`matrix::swap_bench`]).
 pub fn swaps_only(args: &BenchArgs) -> anyhow::Result<SwapBench> {
     let args = &with_base(args)?;
@@ -274,7 +296,13 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let mut throughput = isolated(|| {
         lockstep_throughput(&id, &args.out, &floors, if args.quick { 5.0 } else { 15.0 })
     })?;
-    throughput.model_steps = model_step::measure(args.quick)?;
+    let file = args
+        .config
+        .as_ref()
+        .map(|p| p.display().to_string())
+        .zip(args.base.as_ref());
+    throughput.model_steps =
+        model_step::measure(args.quick, file.as_ref().map(|(o, c)| (o.as_str(), *c)))?;
     interrupted()?;
     // A swap every 500 ms wants a few seconds: 16 s (31 swaps) by default, `--quick`'s
     // or an explicit `--duration` (at least 3 s) otherwise; `--rounds` if given.
@@ -342,7 +370,10 @@ fn with_base(args: &BenchArgs) -> anyhow::Result<BenchArgs> {
     let mut base = base;
     // The URDF as validation found it (absolute: the cases run from anywhere).
     base.arm.urdf = flags::validate(base.clone())?.arm.urdf.clone();
-    if base.arm.urdf.is_some() && args.joints.iter().any(|&j| j != base.joints.len()) {
+    if base.arm.urdf.is_some()
+        && !args.model_step
+        && args.joints.iter().any(|&j| j != base.joints.len())
+    {
         ipc_types::tell!(
             "bench: the arm of {origin} (arm.urdf) has {} joints: every stack case runs {0}, whatever --joints says",
             base.joints.len()

@@ -4,6 +4,7 @@
 //! the example UR5 and Panda (their URDFs built in).
 
 use ipc_types::config::Disturbance;
+use ipc_types::config::RunConfig;
 use ipc_types::presets::MOTOR;
 use model::{Arm, ArmModel};
 use plant::{InputKind, JVec, Plant};
@@ -30,16 +31,20 @@ pub struct ModelStep {
     pub step_us: f64,
 }
 
-/// The median time of one period over `batches` batches of `steps` periods [µs].
-fn time_step(arm: ArmModel, steps: u32, batches: usize) -> f64 {
+/// The plant of `arm` with the paper's motor on every joint.
+fn with_paper_motors(arm: ArmModel) -> Plant {
     let n = model::Dynamics::joints(&arm);
-    let plant = Plant::new(
+    Plant::new(
         arm,
         &vec![MOTOR; n],
         InputKind::Voltage,
         Disturbance::None,
         15.0,
-    );
+    )
+}
+
+/// The median time of one period over `batches` batches of `steps` periods [µs].
+fn time_step(plant: Plant, steps: u32, batches: usize) -> f64 {
     let mut x = plant.initial_state(0.2);
     let u = JVec::repeat(5.0);
     let mut per_step = Vec::with_capacity(batches);
@@ -60,8 +65,8 @@ fn time_step(arm: ArmModel, steps: u32, batches: usize) -> f64 {
     per_step[per_step.len() / 2]
 }
 
-/// The step of each arm.
-pub fn measure(quick: bool) -> anyhow::Result<Vec<ModelStep>> {
+/// The step of each arm, and of `file`'s (its arm and motors) where given.
+pub fn measure(quick: bool, file: Option<(&str, &RunConfig)>) -> anyhow::Result<Vec<ModelStep>> {
     let urdf = |text: &str, name: &str| {
         model::urdf::parse(text, name, model::robot::urdf_gravity_m_s2())
             .map(|a| ArmModel::from(a.arm))
@@ -86,15 +91,40 @@ pub fn measure(quick: bool) -> anyhow::Result<Vec<ModelStep>> {
         ),
     ];
     let (steps, batches) = if quick { (500, 5) } else { (2000, 9) };
-    Ok(arms
+    let mut plants: Vec<(String, Plant)> = arms
         .into_iter()
-        .map(|(name, arm)| ModelStep {
-            arm: name.to_string(),
-            joints: model::Dynamics::joints(&arm),
+        .map(|(name, arm)| (name.to_string(), with_paper_motors(arm)))
+        .collect();
+    if let Some((origin, cfg)) = file {
+        let plant = Plant::from_config(cfg).map_err(anyhow::Error::msg)?;
+        plants.push((format!("{origin} (its arm and motors)"), plant));
+    }
+    Ok(plants
+        .into_iter()
+        .map(|(arm, plant)| ModelStep {
+            arm,
+            joints: plant.joints(),
             substeps: SUBSTEPS,
-            step_us: time_step(arm, steps, batches),
+            step_us: time_step(plant, steps, batches),
         })
         .collect())
+}
+
+/// The lines of the bench's report for `steps`.
+pub fn lines(steps: &[ModelStep]) -> String {
+    steps
+        .iter()
+        .map(|m| {
+            format!(
+                "Model step in process, {} ({} joints): {:.1} µs per 1-kHz period ({} RK4 sub-steps of {:.2} µs)\n",
+                m.arm,
+                m.joints,
+                m.step_us,
+                m.substeps,
+                m.step_us / m.substeps as f64
+            )
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -542,17 +542,7 @@ fn throughput_and_swaps(s: &mut String, r: &BenchReport) {
             "not measured (no blocking IPC floor in this invocation)".to_string()
         }
     );
-    for m in &t.model_steps {
-        let _ = writeln!(
-            s,
-            "Model step in process, {} ({} joints): {:.1} µs per 1-kHz period ({} RK4 sub-steps of {:.2} µs)",
-            m.arm,
-            m.joints,
-            m.step_us,
-            m.substeps,
-            m.step_us / m.substeps as f64
-        );
-    }
+    s.push_str(&crate::model_step::lines(&t.model_steps));
     if let Some(w) = &r.swap {
         swap_table(s, w);
     }

@@ -155,40 +155,47 @@ impl SpatialArm {
     /// M q̈ = rhs by Cholesky on the leading n × n block only (the rest of `m` is the
     /// identity padding); none when `m` is not positive definite or not finite.
     fn cholesky_solve(&self, m: &JMat, rhs: &JVec) -> Option<JVec> {
-        let n = self.n;
+        let n = self.n.min(MAX_JOINTS);
+        // L by rows; `inv[j]` = 1 / L_jj (one division per joint, then products).
         let mut l = [[0.0; MAX_JOINTS]; MAX_JOINTS];
+        let mut inv = [0.0; MAX_JOINTS];
         for j in 0..n {
-            let mut d = m[(j, j)];
-            for k in 0..j {
-                d -= l[j][k] * l[j][k];
-            }
+            let (row_j, rest) = l.split_at_mut(j + 1);
+            let lj = &mut row_j[j];
+            let d = m[(j, j)] - lj[..j].iter().map(|v| v * v).sum::<f64>();
             if d.is_nan() || d <= 0.0 {
                 return None;
             }
-            let d = d.sqrt();
-            l[j][j] = d;
-            for i in j + 1..n {
-                let mut s = m[(i, j)];
-                for k in 0..j {
-                    s -= l[i][k] * l[j][k];
-                }
-                l[i][j] = s / d;
+            let dj = d.sqrt();
+            lj[j] = dj;
+            inv[j] = 1.0 / dj;
+            for (r, li) in rest[..n - j - 1].iter_mut().enumerate() {
+                let i = j + 1 + r;
+                let s = m[(i, j)]
+                    - li[..j]
+                        .iter()
+                        .zip(&lj[..j])
+                        .map(|(a, b)| a * b)
+                        .sum::<f64>();
+                li[j] = s * inv[j];
             }
         }
         let mut x = *rhs;
         for i in 0..n {
-            let mut s = x[i];
-            for k in 0..i {
-                s -= l[i][k] * x[k];
-            }
-            x[i] = s / l[i][i];
+            let s = x[i]
+                - l[i][..i]
+                    .iter()
+                    .zip(x.iter())
+                    .map(|(a, b)| a * b)
+                    .sum::<f64>();
+            x[i] = s * inv[i];
         }
         for i in (0..n).rev() {
             let mut s = x[i];
             for k in i + 1..n {
                 s -= l[k][i] * x[k];
             }
-            x[i] = s / l[i][i];
+            x[i] = s * inv[i];
         }
         Some(x)
     }

@@ -323,6 +323,8 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
                 supervisor::bench::observe_only(&args).map(|_| ())
             } else if args.swaps {
                 supervisor::bench::swaps_only(&args).map(|_| ())
+            } else if args.model_step {
+                supervisor::bench::model_step_only(&args).map(|_| ())
             } else {
                 supervisor::bench::run(&args).map(|_| ())
             }

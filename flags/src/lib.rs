@@ -472,7 +472,8 @@ fn resolve_urdf(cfg: &mut RunConfig) -> anyhow::Result<()> {
 /// The URDF read and matched against the joints (issue 42): one `[[joints]]` per
 /// moving joint, and the scenario's reference, from `initial_q_rad` to its target and
 /// from each joint's home, inside every joint's position limits. Every process reads
-/// the same file; this is where it is refused.
+/// the same file; this is where it is refused. Under law (45), each joint's τ̄ stays
+/// within the URDF's effort limit.
 fn check_urdf(cfg: &RunConfig) -> anyhow::Result<()> {
     let Some(path) = &cfg.arm.urdf else {
         return Ok(());
@@ -492,6 +493,16 @@ fn check_urdf(cfg: &RunConfig) -> anyhow::Result<()> {
                     cfg.initial_q_rad
                 );
             }
+        }
+        // Law (45)'s limiter (46) bounds the torque at τ̄: not above what the joint is
+        // rated for (an effort of 0 is "not given").
+        let tau_max = cfg.input_limit(j);
+        if !cfg.voltage_input() && joint.effort_nm > 0.0 && tau_max > joint.effort_nm {
+            bail!(
+                "invalid run configuration: joints[{j}].gains.torque.tau_max_nm = {tau_max} exceeds joint {j} ({})'s effort limit of {} N·m in the URDF: law (45) would command more torque than the joint is rated for; set tau_max_nm to at most {1}",
+                joint.name,
+                joint.effort_nm
+            );
         }
     }
     Ok(())

@@ -191,6 +191,10 @@ fn a_stack_file_and_urdf_that_do_not_fit_are_refused_naming_the_joint_the_file_o
             "arm.home_rad = [-0.3, 0.1] is invalid: give one finite position [rad] per joint (1 joints), or none",
         ),
         (
+            "law = \"torque\"\n[arm]\nurdf = \"pendulum.urdf\"\n[[joints]]\ngains.torque.tau_max_nm = 150.0\n".into(),
+            "joints[0].gains.torque.tau_max_nm = 150 exceeds joint 0 (swing)'s effort limit of 100 N·m in the URDF",
+        ),
+        (
             "[arm]\nhome_rad = [-0.3, 0.1]\n".into(),
             "arm.home_rad = [-0.3, 0.1] is invalid: a home applies to a URDF's arm (arm.urdf)",
         ),

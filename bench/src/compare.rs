@@ -158,7 +158,7 @@ pub struct Round {
 /// Counts pooled over the rounds (each series' misses over all its periods), the
 /// per-round figures, and the verdict on both.
 #[derive(Debug, Clone, Serialize)]
-pub struct Verdict {
+pub struct RateVerdict {
     /// The stack's misses, pooled (a failed run counts every period missed)
     pub stack: Count,
     /// The stack's bad periods, pooled
@@ -219,7 +219,7 @@ pub struct Comparison {
     /// The rounds, in order
     pub rounds: Vec<Round>,
     /// Summary
-    pub verdict: Verdict,
+    pub verdict: RateVerdict,
     #[serde(skip)]
     pub(crate) last_stack: Option<super::StackCase>,
 }
@@ -445,7 +445,7 @@ fn ratio(a: f64, b: f64) -> f64 {
 }
 
 /// The verdict of `rounds` (pure: a test feeds it recorded rounds).
-pub fn verdict(rounds: &[Round], period_ns: u64) -> Verdict {
+pub fn verdict(rounds: &[Round], period_ns: u64) -> RateVerdict {
     // A round whose stack (or topology) run failed counts as every period missed.
     let all_missed = |r: &Round| Count {
         bad: r.timer.late.of,
@@ -489,7 +489,7 @@ pub fn verdict(rounds: &[Round], period_ns: u64) -> Verdict {
         .collect();
     let worst_rms = rms_delta.iter().copied().fold(0.0, f64::max);
     let pooled_topo = Count::pooled(rounds.iter().map(topo_of));
-    let mut v = Verdict {
+    let mut v = RateVerdict {
         stack: pooled_stack,
         stack_bad: Count::pooled(rounds.iter().map(bad_of)),
         floor: pooled_floor,
@@ -525,7 +525,7 @@ pub fn verdict(rounds: &[Round], period_ns: u64) -> Verdict {
     v
 }
 
-impl Verdict {
+impl RateVerdict {
     /// The most misses the bound allows the pooled stack, as a fraction of its periods.
     pub fn bound_fraction(&self) -> f64 {
         allowed_misses(self.stack.of, self.floor) / self.stack.of.max(1) as f64
@@ -547,7 +547,7 @@ pub fn pooled_causes(rounds: &[Round]) -> BTreeMap<&'static str, u64> {
 /// rate and, when it does not, the first of these that explains it: failed rounds, the
 /// bare topology already beyond the bound, a loop that takes over half the period, or
 /// the cause most of its misses share.
-pub fn conclusion(rounds: &[Round], period_ns: u64, v: &Verdict) -> String {
+pub fn conclusion(rounds: &[Round], period_ns: u64, v: &RateVerdict) -> String {
     let pct = |f: f64| format!("{:.3} %", 100.0 * f);
     let bound = v.bound_fraction();
     match v.judgement {

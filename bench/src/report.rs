@@ -248,7 +248,7 @@ pub fn rates_held(comparisons: &[compare::Comparison]) -> RatesHeld {
     let mut cs: Vec<&compare::Comparison> =
         comparisons.iter().filter(|c| c.joints == fewest).collect();
     cs.sort_by_key(|c| c.rate_hz);
-    let highest = |holds: &dyn Fn(&compare::Verdict) -> bool| {
+    let highest = |holds: &dyn Fn(&compare::RateVerdict) -> bool| {
         highest_held(cs.iter().map(|c| (c.rate_hz, holds(&c.verdict))))
     };
     RatesHeld {

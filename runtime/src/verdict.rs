@@ -13,7 +13,7 @@ use serde::Serialize;
 /// The kind of ending.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
-pub enum Ending {
+pub enum RunEnding {
     /// Every period ran, no fault
     Completed,
     /// Every period ran, with the faults listed
@@ -24,23 +24,23 @@ pub enum Ending {
     Interrupted,
 }
 
-impl Ending {
+impl RunEnding {
     /// The process exit status for this ending.
     pub fn exit_code(self) -> u8 {
         match self {
-            Ending::Completed => 0,
-            Ending::CompletedWithFaults => 3,
-            Ending::Aborted => 2,
-            Ending::Interrupted => 130,
+            RunEnding::Completed => 0,
+            RunEnding::CompletedWithFaults => 3,
+            RunEnding::Aborted => 2,
+            RunEnding::Interrupted => 130,
         }
     }
 }
 
 /// A run's verdict.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Verdict {
+pub struct RunVerdict {
     /// How it ended
-    pub ending: Ending,
+    pub ending: RunEnding,
     /// What went wrong, one line each (empty when completed)
     pub faults: Vec<String>,
 }
@@ -85,7 +85,7 @@ pub struct Facts<'a> {
 }
 
 /// The verdict of a run that ran every period.
-pub fn judge(f: &Facts) -> Verdict {
+pub fn judge(f: &Facts) -> RunVerdict {
     let mut faults = Vec::new();
     if f.watchdog_fault_states > 0 {
         faults.push(format!(
@@ -145,11 +145,11 @@ pub fn judge(f: &Facts) -> Verdict {
         }
     }
     joint_faults(f, &mut faults);
-    Verdict {
+    RunVerdict {
         ending: if faults.is_empty() {
-            Ending::Completed
+            RunEnding::Completed
         } else {
-            Ending::CompletedWithFaults
+            RunEnding::CompletedWithFaults
         },
         faults,
     }
@@ -207,19 +207,19 @@ mod tests {
             ..Facts::default()
         };
         let v = judge(&clean);
-        assert_eq!(v.ending, Ending::Completed);
+        assert_eq!(v.ending, RunEnding::Completed);
         assert_eq!(v.ending.exit_code(), 0);
         // Misses alone fault a run only above the limit asked for.
         let over = Facts {
             max_miss_fraction: Some(0.1),
             ..clean.clone()
         };
-        assert_eq!(judge(&over).ending, Ending::CompletedWithFaults);
+        assert_eq!(judge(&over).ending, RunEnding::CompletedWithFaults);
         let under = Facts {
             max_miss_fraction: Some(0.5),
             ..clean.clone()
         };
-        assert_eq!(judge(&under).ending, Ending::Completed);
+        assert_eq!(judge(&under).ending, RunEnding::Completed);
         let hung = [1u64, 0];
         let fell = [0u64, 300];
         let lost = [0u64, 2];
@@ -234,7 +234,7 @@ mod tests {
             refused_unrequested_swaps: 1,
             ..clean.clone()
         });
-        assert_eq!(v.ending, Ending::CompletedWithFaults);
+        assert_eq!(v.ending, RunEnding::CompletedWithFaults);
         assert_eq!(v.ending.exit_code(), 3);
         assert_eq!(v.faults.len(), 6, "{:?}", v.faults);
         assert!(v
@@ -258,7 +258,7 @@ mod tests {
             unfinished_swaps: &pending,
             ..clean.clone()
         });
-        assert_eq!(v.ending, Ending::CompletedWithFaults);
+        assert_eq!(v.ending, RunEnding::CompletedWithFaults);
         assert_eq!(
             v.faults,
             vec!["1 swap(s) the run asked for had not taken charge when it ended: joint 0: scripted swap at state 990 (to pbvc2): …"]

@@ -161,7 +161,7 @@ pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<(
     if args.plot {
         plot(&args.out)?;
     }
-    if v.ending != crate::verdict::Ending::Completed {
+    if v.ending != crate::verdict::RunEnding::Completed {
         return Err(anyhow::Error::new(Faulted(v.faults.join("; "))));
     }
     Ok(())
@@ -207,7 +207,7 @@ fn closing_line(cfg: &ValidConfig, o: &crate::stack::finish::StackOutcome, out: 
     let v = &c.verdict;
     // The judgement first (issue 41), then the counts.
     let word = match v.ending {
-        crate::verdict::Ending::Completed => "healthy".to_string(),
+        crate::verdict::RunEnding::Completed => "healthy".to_string(),
         _ => format!("degraded ({})", v.faults.join("; ")),
     };
     let bound = match cfg.mode {

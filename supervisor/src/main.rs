@@ -245,7 +245,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) if e.downcast_ref::<supervisor::commands::Faulted>().is_some() => {
             ipc_types::alarm!("supervisor: {e:#}");
-            ExitCode::from(supervisor::verdict::Ending::CompletedWithFaults.exit_code())
+            ExitCode::from(supervisor::verdict::RunEnding::CompletedWithFaults.exit_code())
         }
         Err(e)
             if e.downcast_ref::<supervisor::commands::ToleranceExceeded>()

@@ -12,7 +12,7 @@ use crate::latency::Latency;
 use crate::misses::{self, MissBursts, MissCause, PeriodStamps};
 use crate::trace::Row;
 use crate::trace::{self, Metrics, Trace};
-use crate::verdict::{self, Verdict};
+use crate::verdict::{self, RunVerdict};
 use crate::writer::{Reserve, Stream, StreamReport};
 use ipc_types::config::{ClockMode, ValidConfig};
 use serde::Serialize;
@@ -21,7 +21,7 @@ use std::time::Duration;
 
 /// How a run ended.
 #[derive(Debug)]
-pub(super) enum Ending {
+pub(super) enum LoopEnd {
     /// Every period ran
     Completed,
     /// SIGINT or SIGTERM (the signal number)
@@ -30,16 +30,16 @@ pub(super) enum Ending {
     Failed(anyhow::Error),
 }
 
-impl Ending {
+impl LoopEnd {
     /// The word for `counters.json`'s `ending`.
     fn word(&self) -> String {
         match self {
-            Ending::Completed => "completed".into(),
-            Ending::Interrupted(sig) => format!(
+            LoopEnd::Completed => "completed".into(),
+            LoopEnd::Interrupted(sig) => format!(
                 "interrupted by {} (signal {sig})",
                 ipc_types::os::signals::name(*sig)
             ),
-            Ending::Failed(e) => format!("failed: {e:#}"),
+            LoopEnd::Failed(e) => format!("failed: {e:#}"),
         }
     }
 }
@@ -156,7 +156,7 @@ pub struct RunCounters {
     /// How the run ended: `completed`, `interrupted`, or the failure
     pub ending: String,
     /// The verdict: completed, completed with faults (which), aborted, interrupted
-    pub verdict: crate::verdict::Verdict,
+    pub verdict: crate::verdict::RunVerdict,
 }
 
 /// What `run_stack` produced.
@@ -229,18 +229,18 @@ fn trace_of(lp: &LoopReport, cfg: &ValidConfig, recorded: u64) -> (Trace, u64) {
 }
 
 /// The verdict from how the run ended and what `counters.json` records.
-fn verdict_of(c: &RunCounters, cfg: &ValidConfig, ending: &Ending) -> Verdict {
+fn verdict_of(c: &RunCounters, cfg: &ValidConfig, ending: &LoopEnd) -> RunVerdict {
     let rc = &c.roles;
     match ending {
-        Ending::Failed(_) => Verdict {
-            ending: verdict::Ending::Aborted,
+        LoopEnd::Failed(_) => RunVerdict {
+            ending: verdict::RunEnding::Aborted,
             faults: vec![ending.word()],
         },
-        Ending::Interrupted(_) => Verdict {
-            ending: verdict::Ending::Interrupted,
+        LoopEnd::Interrupted(_) => RunVerdict {
+            ending: verdict::RunEnding::Interrupted,
             faults: vec![ending.word()],
         },
-        Ending::Completed => verdict::judge(&verdict::Facts {
+        LoopEnd::Completed => verdict::judge(&verdict::Facts {
             watchdog_fault_states: c.watchdog_fault_states,
             lost_states: c.lost_states,
             plant_guard: (c.plant_guard_clamped, c.plant_guard_refused),
@@ -280,7 +280,7 @@ fn counters_of(
     missed: &[(u64, PeriodStamps, MissCause)],
     records: StreamReport,
     children: ChildrenEnd,
-    ending: &Ending,
+    ending: &LoopEnd,
     loop_allocations: u64,
 ) -> RunCounters {
     let gate = lp.gate.clone();
@@ -316,8 +316,8 @@ fn counters_of(
         orphans_killed: children.orphans_killed,
         strangers: lp.strangers.clone(),
         ending: ending.word(),
-        verdict: Verdict {
-            ending: verdict::Ending::Completed,
+        verdict: RunVerdict {
+            ending: verdict::RunEnding::Completed,
             faults: Vec::new(),
         },
     }
@@ -348,13 +348,13 @@ fn try_write(out: &Path, name: &str, bytes: &[u8], faults: &mut Vec<String>) {
 fn write_counters(
     out: &Path,
     counters: &mut RunCounters,
-    base: &Verdict,
+    base: &RunVerdict,
     faults: &[String],
 ) -> std::io::Result<()> {
     let mut v = base.clone();
     if !faults.is_empty() {
-        if v.ending == verdict::Ending::Completed {
-            v.ending = verdict::Ending::CompletedWithFaults;
+        if v.ending == verdict::RunEnding::Completed {
+            v.ending = verdict::RunEnding::CompletedWithFaults;
         }
         v.faults.push(format!(
             "the run's records are incomplete: {}",
@@ -375,7 +375,7 @@ fn write_counters(
 fn write_files(
     r: &Files<'_>,
     counters: &mut RunCounters,
-    base: &Verdict,
+    base: &RunVerdict,
     faults: &mut Vec<String>,
 ) {
     let out = r.out;
@@ -443,8 +443,8 @@ pub(super) struct Collected {
     /// Realtime: `periods.csv`
     periods: Option<String>,
     stream: StreamReport,
-    base: Verdict,
-    ending: Ending,
+    base: RunVerdict,
+    ending: LoopEnd,
 }
 
 /// Takes the run's records from the loop (waiting for the stream to reach the disk):
@@ -452,7 +452,7 @@ pub(super) struct Collected {
 pub(super) fn collect(
     cfg: &ValidConfig,
     mut lp: LoopReport,
-    ending: Ending,
+    ending: LoopEnd,
     children: ChildrenEnd,
     loop_allocations: u64,
 ) -> Collected {
@@ -532,13 +532,13 @@ pub(super) fn write(
     };
     write_files(&r, &mut counters, &base, &mut faults);
     match ending {
-        Ending::Failed(e) => Err(e),
-        Ending::Interrupted(_) => Err(anyhow::Error::new(Interrupted(format!(
+        LoopEnd::Failed(e) => Err(e),
+        LoopEnd::Interrupted(_) => Err(anyhow::Error::new(Interrupted(format!(
             "{}; partial results written to {}",
             counters.ending,
             out.display()
         )))),
-        Ending::Completed => Ok(StackOutcome {
+        LoopEnd::Completed => Ok(StackOutcome {
             trace,
             metrics,
             counters,

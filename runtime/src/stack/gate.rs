@@ -95,7 +95,7 @@ impl Fate {
 
 /// What the gate did with a command.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Verdict {
+pub enum CommandVerdict {
     /// Stored for the open state.
     Accepted,
     /// Recorded as a shadow's answer (not forwarded unless the shadow is promoted).
@@ -469,19 +469,19 @@ impl Gate {
     }
 
     /// Judges one command.
-    pub fn offer(&mut self, c: &VoltageCommand) -> Verdict {
+    pub fn offer(&mut self, c: &VoltageCommand) -> CommandVerdict {
         let j = c.joint as usize;
         let slot = if j < self.n { j } else { 0 };
         let reject = |counters: &mut Vec<u64>, r| {
             counters[slot] += 1;
-            Verdict::Rejected(r)
+            CommandVerdict::Rejected(r)
         };
         if !c.value.is_finite() {
             return reject(&mut self.counters.rejected_non_finite, Rejection::NonFinite);
         }
         if c.instance_id != 0 && self.retired.contains(&c.instance_id) {
             self.counters.retired_answers += 1;
-            return Verdict::Retired;
+            return CommandVerdict::Retired;
         }
         if j < self.n && c.instance_id != 0 && self.shadow[j] == c.instance_id {
             if tag_command(&self.shadow_key[j], c) != c.tag {
@@ -494,7 +494,7 @@ impl Gate {
                 self.shadow_heard_at[j] = c.seq;
                 self.counters.shadow_answers[j] += 1;
             }
-            return Verdict::Shadow;
+            return CommandVerdict::Shadow;
         }
         // The sender's registered joint, if it is registered at all.
         let owner =
@@ -507,12 +507,12 @@ impl Gate {
         };
         if tag_command(&self.registered_key[owner], c) != c.tag {
             self.counters.rejected_forged[owner] += 1;
-            return Verdict::Rejected(Rejection::Forged);
+            return CommandVerdict::Rejected(Rejection::Forged);
         }
         // A centralised controller is registered for every joint: accept any of them.
         if j >= self.n || self.registered[j] != c.instance_id {
             self.counters.rejected_wrong_joint[owner] += 1;
-            return Verdict::Rejected(Rejection::WrongJoint);
+            return CommandVerdict::Rejected(Rejection::WrongJoint);
         }
         if self.open != Some(c.seq) || self.forwarded {
             return reject(&mut self.counters.rejected_stale, Rejection::Stale);
@@ -525,7 +525,7 @@ impl Gate {
         self.cmd[j] = c.value;
         self.fates[j] = Fate::Accepted;
         self.counters.accepted[j] += 1;
-        Verdict::Accepted
+        CommandVerdict::Accepted
     }
 
     /// True when every joint answered the open state and it is not forwarded yet.
@@ -629,9 +629,9 @@ mod tests {
     #[test]
     fn accepts_answers_of_registered_instances_and_completes() {
         let mut g = gate();
-        assert_eq!(g.offer(&cmd(5, 0, 11, 1.5)), Verdict::Accepted);
+        assert_eq!(g.offer(&cmd(5, 0, 11, 1.5)), CommandVerdict::Accepted);
         assert!(!g.complete());
-        assert_eq!(g.offer(&cmd(5, 1, 12, -2.0)), Verdict::Accepted);
+        assert_eq!(g.offer(&cmd(5, 1, 12, -2.0)), CommandVerdict::Accepted);
         assert!(g.complete());
         let mut lim = Limiter::new(&[1.0, 10.0]);
         let pc = g.assemble(&mut lim);
@@ -644,7 +644,7 @@ mod tests {
     #[test]
     fn rejects_nan_infinity_wrong_joint_stale_impostor_and_duplicates() {
         let mut g = gate();
-        let rej = |r| Verdict::Rejected(r);
+        let rej = |r| CommandVerdict::Rejected(r);
         assert_eq!(g.offer(&cmd(5, 0, 11, f64::NAN)), rej(Rejection::NonFinite));
         assert_eq!(
             g.offer(&cmd(5, 1, 12, f64::NEG_INFINITY)),
@@ -658,7 +658,7 @@ mod tests {
             g.offer(&cmd(5, 0, 99, 1.0)),
             rej(Rejection::UnknownInstance)
         );
-        assert_eq!(g.offer(&cmd(5, 0, 11, 1.0)), Verdict::Accepted);
+        assert_eq!(g.offer(&cmd(5, 0, 11, 1.0)), CommandVerdict::Accepted);
         assert_eq!(g.offer(&cmd(5, 0, 11, 2.0)), rej(Rejection::Duplicate));
         let c = g.counters();
         assert_eq!(c.rejected_non_finite, vec![1, 1]);
@@ -685,7 +685,7 @@ mod tests {
         assert_eq!(g.counters().held_late, vec![0, 1]);
         assert_eq!(
             g.offer(&cmd(6, 1, 12, 4.5)),
-            Verdict::Rejected(Rejection::Stale)
+            CommandVerdict::Rejected(Rejection::Stale)
         );
     }
 
@@ -693,8 +693,8 @@ mod tests {
     fn shadow_answers_are_recorded_not_forwarded_and_promotion_uses_them_at_once() {
         let mut g = gate();
         g.set_shadow(1, 21, TEST_KEY);
-        assert_eq!(g.offer(&cmd(5, 1, 21, 9.0)), Verdict::Shadow);
-        assert_eq!(g.offer(&cmd(5, 0, 11, 1.0)), Verdict::Accepted);
+        assert_eq!(g.offer(&cmd(5, 1, 21, 9.0)), CommandVerdict::Shadow);
+        assert_eq!(g.offer(&cmd(5, 0, 11, 1.0)), CommandVerdict::Accepted);
         assert!(!g.complete(), "the shadow does not answer for joint 1");
         assert_eq!(g.shadow_streak(1), 1);
         // Joint 1's controller died: its standby takes over within this period.
@@ -706,9 +706,9 @@ mod tests {
         g.open(6);
         assert_eq!(
             g.offer(&cmd(6, 1, 12, 1.0)),
-            Verdict::Rejected(Rejection::UnknownInstance)
+            CommandVerdict::Rejected(Rejection::UnknownInstance)
         );
-        assert_eq!(g.offer(&cmd(6, 1, 21, 2.0)), Verdict::Accepted);
+        assert_eq!(g.offer(&cmd(6, 1, 21, 2.0)), CommandVerdict::Accepted);
         assert_eq!(g.counters().shadow_answers, vec![0, 1]);
         assert_eq!(g.counters().rejected_total(), 1);
     }
@@ -849,7 +849,7 @@ mod tests {
         g.offer(&cmd(5, 1, 12, 2.0));
         assert!(!g.complete());
         assert_eq!(g.shadows_missing(), 0b10);
-        assert_eq!(g.offer(&cmd(5, 1, 21, 2.0)), Verdict::Shadow);
+        assert_eq!(g.offer(&cmd(5, 1, 21, 2.0)), CommandVerdict::Shadow);
         assert!(g.complete());
         // A shadow that goes away no longer holds the state.
         g.assemble(&mut Limiter::new(&[40.0, 40.0]));
@@ -867,8 +867,8 @@ mod tests {
         g.register(0, 7, TEST_KEY);
         g.register(1, 7, TEST_KEY);
         g.open(0);
-        assert_eq!(g.offer(&cmd(0, 0, 7, 1.0)), Verdict::Accepted);
-        assert_eq!(g.offer(&cmd(0, 1, 7, 1.0)), Verdict::Accepted);
+        assert_eq!(g.offer(&cmd(0, 0, 7, 1.0)), CommandVerdict::Accepted);
+        assert_eq!(g.offer(&cmd(0, 1, 7, 1.0)), CommandVerdict::Accepted);
         assert!(g.complete());
     }
 
@@ -880,18 +880,24 @@ mod tests {
         // The registered id and the right period, but another key: a rogue's command.
         let mut rogue = cmd(5, 0, 11, 40.0);
         rogue.tag = tag_command(&[9; 16], &rogue);
-        assert_eq!(g.offer(&rogue), Verdict::Rejected(Rejection::Forged));
+        assert_eq!(g.offer(&rogue), CommandVerdict::Rejected(Rejection::Forged));
         // A legitimate command altered in shared memory after it was tagged.
         let mut altered = cmd(5, 0, 11, 1.0);
         altered.value = 40.0;
-        assert_eq!(g.offer(&altered), Verdict::Rejected(Rejection::Forged));
+        assert_eq!(
+            g.offer(&altered),
+            CommandVerdict::Rejected(Rejection::Forged)
+        );
         let mut shadow = cmd(5, 1, 21, 40.0);
         shadow.tag ^= 1;
-        assert_eq!(g.offer(&shadow), Verdict::Rejected(Rejection::Forged));
+        assert_eq!(
+            g.offer(&shadow),
+            CommandVerdict::Rejected(Rejection::Forged)
+        );
         assert!(!g.answered(0), "nothing stored for joint 0");
         assert_eq!(g.counters().rejected_forged, vec![2, 1]);
         // The real one still gets through.
-        assert_eq!(g.offer(&cmd(5, 0, 11, 1.0)), Verdict::Accepted);
+        assert_eq!(g.offer(&cmd(5, 0, 11, 1.0)), CommandVerdict::Accepted);
         assert_eq!(g.commands()[0], 1.0);
     }
 
@@ -947,9 +953,9 @@ mod tests {
                     // legitimate answer of a joint always is (a gate refusing
                     // everything fails here).
                     if legit && !taken[j] {
-                        prop_assert_eq!(v, Verdict::Accepted, "refused {:?}", c);
+                        prop_assert_eq!(v, CommandVerdict::Accepted, "refused {:?}", c);
                     }
-                    if v == Verdict::Accepted {
+                    if v == CommandVerdict::Accepted {
                         prop_assert!(legit, "accepted {c:?}");
                         prop_assert!(!taken[j], "a second answer accepted");
                         taken[j] = true;

@@ -223,7 +223,7 @@ pub struct Instance {
 }
 
 #[derive(Debug, Clone)]
-enum ShadowKind {
+enum ShadowPurpose {
     Replacement {
         requested_seq: u64,
         requested_at: Instant,
@@ -245,7 +245,7 @@ enum ShadowKind {
 #[derive(Debug, Clone)]
 struct JointRoles {
     active: Option<Instance>,
-    shadow: Option<(Instance, ShadowKind)>,
+    shadow: Option<(Instance, ShadowPurpose)>,
     /// The shadow's silence as housekeeping saw it ([`Roles::watch_shadow`])
     shadow_watch: ShadowWatch,
     /// A switch to the shadow scheduled for this state
@@ -625,7 +625,7 @@ impl Roles {
     pub fn refresh_roster(&mut self) -> bool {
         let mut standby = [0; MAX_JOINTS];
         for (slot, j) in standby.iter_mut().zip(&self.joints) {
-            if let Some((inst, ShadowKind::Standby)) = &j.shadow {
+            if let Some((inst, ShadowPurpose::Standby)) = &j.shadow {
                 *slot = inst.id;
             }
         }
@@ -1049,7 +1049,7 @@ impl Roles {
     fn swap_in_progress(&self) -> bool {
         self.joints
             .iter()
-            .any(|j| matches!(j.shadow, Some((_, ShadowKind::Replacement { .. }))))
+            .any(|j| matches!(j.shadow, Some((_, ShadowPurpose::Replacement { .. }))))
     }
 
     /// Starts a hot standby for every joint (same law as the controller in charge).
@@ -1082,7 +1082,7 @@ impl Roles {
             gains.as_deref(),
         )?;
         gate.set_shadow(j, inst.id, inst.key);
-        self.joints[j].shadow = Some((inst, ShadowKind::Standby));
+        self.joints[j].shadow = Some((inst, ShadowPurpose::Standby));
         Ok(())
     }
 
@@ -1110,8 +1110,8 @@ impl Roles {
         if let Some((old, kind)) = self.joints[joint].shadow.take() {
             // A replacement supersedes a standby or an earlier replacement.
             let what = match kind {
-                ShadowKind::Standby => "standby",
-                ShadowKind::Replacement { .. } => "replacement",
+                ShadowPurpose::Standby => "standby",
+                ShadowPurpose::Replacement { .. } => "replacement",
             };
             self.declare(
                 Severity::Info,
@@ -1149,7 +1149,7 @@ impl Roles {
         gate.set_shadow(joint, inst.id, inst.key);
         self.joints[joint].shadow = Some((
             inst,
-            ShadowKind::Replacement {
+            ShadowPurpose::Replacement {
                 requested_seq: seq,
                 requested_at,
                 reason,
@@ -1171,7 +1171,7 @@ impl Roles {
         for (j, jr) in self.joints.iter().enumerate() {
             if let Some((
                 inst,
-                ShadowKind::Replacement {
+                ShadowPurpose::Replacement {
                     reason,
                     requested_seq,
                     ..
@@ -1237,7 +1237,7 @@ impl Roles {
     fn lift_standing_in(&mut self, procs: &mut dyn Procs) {
         for j in 0..self.joints.len() {
             let jr = &mut self.joints[j];
-            let Some((sb, ShadowKind::Standby)) = &jr.shadow else {
+            let Some((sb, ShadowPurpose::Standby)) = &jr.shadow else {
                 continue;
             };
             if jr.stood_in_of != sb.id || jr.standby_lifted_of == sb.id {
@@ -1263,7 +1263,7 @@ impl Roles {
         for j in 0..self.joints.len() {
             let Some((
                 inst,
-                ShadowKind::Replacement {
+                ShadowPurpose::Replacement {
                     requested_seq,
                     raised,
                     ..
@@ -1333,7 +1333,7 @@ impl Roles {
             }
             let busy = matches!(
                 self.joints[j].shadow,
-                Some((_, ShadowKind::Replacement { .. }))
+                Some((_, ShadowPurpose::Replacement { .. }))
             );
             if !busy {
                 let exe = self.swaps_due.remove(k).3;
@@ -1392,7 +1392,7 @@ impl Roles {
                 self.note_first_answer(j);
             }
             let jr = &self.joints[j];
-            let warm = matches!(jr.shadow, Some((_, ShadowKind::Replacement { .. })))
+            let warm = matches!(jr.shadow, Some((_, ShadowPurpose::Replacement { .. })))
                 && gate.shadow_streak(j) >= WARM_PERIODS;
             if jr.switch_at.is_none() && warm {
                 match self.vet(gate, j) {
@@ -1413,7 +1413,7 @@ impl Roles {
                 self.joints[j].switch_at = Some(from);
                 if let Some((
                     _,
-                    ShadowKind::Replacement {
+                    ShadowPurpose::Replacement {
                         requested_at,
                         vetted_ms,
                         ..
@@ -1441,13 +1441,13 @@ impl Roles {
         match &mut jr.shadow {
             Some((
                 _,
-                ShadowKind::Replacement {
+                ShadowPurpose::Replacement {
                     requested_at,
                     first_answer_ms: first_answer_ms @ None,
                     ..
                 },
             )) => *first_answer_ms = Some(ms_since(*requested_at)),
-            Some((s, ShadowKind::Standby)) => {
+            Some((s, ShadowPurpose::Standby)) => {
                 if let Some(i) = jr.standby_record.take() {
                     let r = &mut self.counters.failover_records[i];
                     if r.new_standby.as_deref() == Some(s.name.as_str()) {
@@ -1491,7 +1491,8 @@ impl Roles {
     /// Refuses the warm replacement of `joint`: it is retired without ever touching the
     /// joint, and the controller in charge stays.
     fn refuse(&mut self, gate: &mut Gate, joint: usize, why: String) {
-        let Some((inst, ShadowKind::Replacement { reason, .. })) = self.joints[joint].shadow.take()
+        let Some((inst, ShadowPurpose::Replacement { reason, .. })) =
+            self.joints[joint].shadow.take()
         else {
             return;
         };
@@ -1541,7 +1542,7 @@ impl Roles {
             self.retire_due.push((old.clone(), None));
         }
         self.joints[j].held = 0;
-        if let ShadowKind::Replacement {
+        if let ShadowPurpose::Replacement {
             requested_seq,
             requested_at,
             reason,
@@ -1593,10 +1594,11 @@ impl Roles {
     /// The supervisor's deadline passed and joint j's controller has not answered: a
     /// standby's answer stands in for this period (no missed tick).
     pub fn on_missing(&mut self, gate: &mut Gate, j: usize, seq: u64) {
-        if let Some((sb, ShadowKind::Standby)) = &self.joints[j].shadow {
+        if let Some((sb, ShadowPurpose::Standby)) = &self.joints[j].shadow {
             self.joints[j].stood_in_of = sb.id;
         }
-        if matches!(self.joints[j].shadow, Some((_, ShadowKind::Standby))) && gate.substitute(j) {
+        if matches!(self.joints[j].shadow, Some((_, ShadowPurpose::Standby))) && gate.substitute(j)
+        {
             self.counters.standby_substitutions[j] += 1;
             if self.counters.standby_substitutions[j] == 1 {
                 let who = self.joints[j]
@@ -1744,12 +1746,12 @@ impl Roles {
                 gate.clear_shadow(j);
                 match kind {
                     // A replacement that gave up took the standby's place: it comes back.
-                    ShadowKind::Replacement { .. } => {
+                    ShadowPurpose::Replacement { .. } => {
                         let tags = EventTags::joint(j, &[(EventKind::Exited, &dead.name)]);
                         self.declare(Severity::Info, tags, format!("joint {j}: shadow {} exited ({status}) at state {seq}; the joint stays with its controller", dead.name));
                         self.standby_again(j);
                     }
-                    ShadowKind::Standby => self.standby_lost(j, &dead.name, status, seq),
+                    ShadowPurpose::Standby => self.standby_lost(j, &dead.name, status, seq),
                 }
                 return Ok(false);
             }
@@ -1777,7 +1779,7 @@ impl Roles {
         };
         self.counters.controller_deaths[j] += 1;
         gate.retire(dead.id);
-        if let Some((sb, ShadowKind::Standby)) = self.joints[j].shadow.clone() {
+        if let Some((sb, ShadowPurpose::Standby)) = self.joints[j].shadow.clone() {
             let tags = EventTags::joint(j, &[(left, &dead.name), (EventKind::InCharge, &sb.name)]);
             let text = format!(
                 "joint {j}: {} {how} at state {seq}; standby {} is in charge",
@@ -1861,7 +1863,7 @@ impl Roles {
             gate.set_shadow(j, inst.id, inst.key);
             record.new_standby = Some(inst.name.clone());
             record.new_standby_from_spare = from_spare;
-            self.joints[j].shadow = Some((inst, ShadowKind::Standby));
+            self.joints[j].shadow = Some((inst, ShadowPurpose::Standby));
         }
         if record.new_standby.is_some() {
             self.joints[j].standby_record = Some(self.counters.failover_records.len());
@@ -1943,7 +1945,7 @@ impl Roles {
             gate.retire(s.id);
             self.joints[joint].switch_at = None;
             match kind {
-                ShadowKind::Replacement { reason, .. } => {
+                ShadowPurpose::Replacement { reason, .. } => {
                     self.counters.refused_swaps.push(RefusedSwap {
                         joint,
                         instance: s.id,
@@ -1960,7 +1962,7 @@ impl Roles {
                     );
                     self.standby_again(joint);
                 }
-                ShadowKind::Standby => {
+                ShadowPurpose::Standby => {
                     let seq = gate.open_seq();
                     self.standby_lost(joint, &s.name, &format!("abandoned: {why}"), seq);
                 }
@@ -2013,7 +2015,7 @@ impl Roles {
                     s.name.as_str(),
                     s.id,
                     &s.law,
-                    matches!(k, ShadowKind::Standby),
+                    matches!(k, ShadowPurpose::Standby),
                 )
             }),
         }
@@ -2060,8 +2062,8 @@ impl Roles {
             }
             if let Some((s, k)) = &r.shadow {
                 let role = match k {
-                    ShadowKind::Standby => ControllerRole::Standby,
-                    ShadowKind::Replacement { .. } => ControllerRole::Shadow,
+                    ShadowPurpose::Standby => ControllerRole::Standby,
+                    ShadowPurpose::Replacement { .. } => ControllerRole::Shadow,
                 };
                 out.push((j, s.name.as_str(), &s.law, role));
             }
@@ -2089,8 +2091,8 @@ impl Roles {
                             s.name,
                             s.law.name(),
                             match k {
-                                ShadowKind::Standby => "standby",
-                                ShadowKind::Replacement { .. } => "shadow",
+                                ShadowPurpose::Standby => "standby",
+                                ShadowPurpose::Replacement { .. } => "shadow",
                             }
                         )
                     })

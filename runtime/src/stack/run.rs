@@ -10,8 +10,8 @@
 //! Nothing in the loop allocates: rows are preallocated, messages are fixed-size.
 
 use super::children::Children;
-use super::finish::{self, ChildrenEnd, Ending, LoopReport, ROW_APPLIED, ROW_SAMPLED};
-use super::gate::{Fate, Gate, Rejection, Verdict};
+use super::finish::{self, ChildrenEnd, LoopEnd, LoopReport, ROW_APPLIED, ROW_SAMPLED};
+use super::gate::{CommandVerdict, Fate, Gate, Rejection};
 use super::launch::{self, Launched};
 use super::ports::Ports;
 use super::roles::Roles;
@@ -167,7 +167,7 @@ impl<'a> Loop<'a> {
     /// Stops the plant, answers pending swaps, lets every child exit (after a completed run
     /// they do by themselves; otherwise they are told to at once) and ends the rest. A
     /// child that failed at the end turns a completed run into a failed one.
-    pub(super) fn stop(&mut self, ending: &mut Ending) -> ChildrenEnd {
+    pub(super) fn stop(&mut self, ending: &mut LoopEnd) -> ChildrenEnd {
         let mut stop = PlantCommand::new(PlantKind::Stop);
         stop.publish_ns = now_ns();
         stop.tag = ipc_types::auth::tag_plant(&self.plant_key, &stop);
@@ -175,7 +175,7 @@ impl<'a> Loop<'a> {
             let _ = s.write_payload(stop).send();
         }
         self.ports.bells.ring(ipc_types::bells::Wake::Plant);
-        let completed = matches!(ending, Ending::Completed);
+        let completed = matches!(ending, LoopEnd::Completed);
         let grace = if completed {
             Duration::from_secs(10)
         } else {
@@ -190,7 +190,7 @@ impl<'a> Loop<'a> {
         if completed {
             // Exit code 3: a controller stopped on request (a retired one) before the end.
             if let Some(exit) = failed.iter().find(|e| e.status.code() != Some(3)) {
-                *ending = Ending::Failed(anyhow::anyhow!(
+                *ending = LoopEnd::Failed(anyhow::anyhow!(
                     "{exit}; see {}/{}.log",
                     self.out.display(),
                     exit.name
@@ -309,7 +309,7 @@ impl<'a> Loop<'a> {
 
     /// Runs periods until the run ends; returns how, and the heap allocations of the
     /// loop from its second period on (iceoryx2's own loans excepted).
-    fn drive(&mut self) -> (Ending, u64) {
+    fn drive(&mut self) -> (LoopEnd, u64) {
         let mut allocations_at_start = None;
         let mut last_check = Instant::now();
         let ending = loop {
@@ -324,10 +324,10 @@ impl<'a> Loop<'a> {
                 self.strangers.listing_allocations = 0;
             }
             if let Err(e) = self.step() {
-                break Ending::Failed(e);
+                break LoopEnd::Failed(e);
             }
             if self.finished {
-                break Ending::Completed;
+                break LoopEnd::Completed;
             }
             self.wait();
             // Housekeeping at most every 20 ms: children, signals, a stuck lockstep loop.
@@ -354,14 +354,14 @@ impl<'a> Loop<'a> {
 
     /// Between periods: the counter snapshot, signals, children, requests, and the
     /// watch on the plant. Returns how the run ends, if it must.
-    fn housekeeping(&mut self) -> Option<Ending> {
+    fn housekeeping(&mut self) -> Option<LoopEnd> {
         self.send_progress();
         self.look_for_strangers();
         if signals::termination_requested() {
-            return Some(Ending::Interrupted(signals::signal()));
+            return Some(LoopEnd::Interrupted(signals::signal()));
         }
         if let Err(e) = self.reap() {
-            return Some(Ending::Failed(e));
+            return Some(LoopEnd::Failed(e));
         }
         self.control();
         if self.roles.refresh_roster() {
@@ -373,7 +373,7 @@ impl<'a> Loop<'a> {
             let sent = self.send_roster(&mut 0);
             self.event_allocations += ipc_types::os::alloc::allocations() - before;
             if let Err(e) = sent {
-                return Some(Ending::Failed(e));
+                return Some(LoopEnd::Failed(e));
             }
         }
         let shadows = match self.cfg.mode {
@@ -381,14 +381,14 @@ impl<'a> Loop<'a> {
             ClockMode::Realtime => self.drop_silent_shadows(),
         };
         if let Err(e) = shadows {
-            return Some(Ending::Failed(e));
+            return Some(LoopEnd::Failed(e));
         }
         if self.cfg.mode == ClockMode::Lockstep && self.last_state_at.elapsed() > LOCKSTEP_STALL {
-            return Some(Ending::Failed(anyhow::anyhow!(
+            return Some(LoopEnd::Failed(anyhow::anyhow!(
                 "lockstep loop stalled: no state for {LOCKSTEP_STALL:?}"
             )));
         }
-        self.watch_plant().map(Ending::Failed)
+        self.watch_plant().map(LoopEnd::Failed)
     }
 
     /// Lockstep: a shadow that has not answered the open state for
@@ -633,10 +633,10 @@ impl Loop<'_> {
                 self.drain_states()?;
             }
             let verdict = self.gate.offer(&c);
-            if verdict == Verdict::Accepted {
+            if verdict == CommandVerdict::Accepted {
                 self.last_accept_ns = recv_ns;
             }
-            if let Verdict::Rejected(why) = verdict {
+            if let CommandVerdict::Rejected(why) = verdict {
                 self.stream.record(Entry::Rejected(c, why, recv_ns));
                 self.report_first(&c, publisher, why);
             }
@@ -644,7 +644,7 @@ impl Loop<'_> {
             // too late for the gate (stale), so a miss can be traced to its hop.
             if matches!(
                 verdict,
-                Verdict::Accepted | Verdict::Rejected(Rejection::Stale)
+                CommandVerdict::Accepted | CommandVerdict::Rejected(Rejection::Stale)
             ) {
                 if let Some(p) = self.stamps.get_mut(c.seq as usize) {
                     p.ctrl_recv_ns = p.ctrl_recv_ns.max(c.recv_ns);

@@ -208,7 +208,7 @@ fn a_stack_file_and_urdf_that_do_not_fit_are_refused_naming_the_joint_the_file_o
             let out = dir.join(verb);
             refused(
                 &[verb, "--config", &file, "--out", out.to_str().unwrap()],
-                &says,
+                says,
                 Some(&out),
             );
         }

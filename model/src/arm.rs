@@ -34,8 +34,9 @@ fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
 }
 
 /// A serial arm's dynamics, `M(q) q̈ + C(q, q̇) q̇ + G(q) = τ` (paper, equation (5)),
-/// all from one recursive Newton–Euler pass: what the planar arm ([`Arm`]) and the
-/// spatial one ([`crate::spatial::SpatialArm`]) share.
+/// by default all from one recursive Newton–Euler pass (an arm may compute M or the
+/// solve its own way): what the planar arm ([`Arm`]) and the spatial one
+/// ([`crate::spatial::SpatialArm`]) share.
 pub trait Dynamics {
     /// Number of joints.
     fn joints(&self) -> usize;
@@ -85,6 +86,14 @@ pub trait Dynamics {
         let zero = JVec::zeros();
         self.inverse_dynamics(q, &zero, &zero, true)
     }
+
+    /// Kinetic energy of the links ½ q̇ᵀ M(q) q̇ [J].
+    fn kinetic_energy(&self, q: &JVec, qd: &JVec) -> f64 {
+        0.5 * qd.dot(&(self.mass_matrix(q) * qd))
+    }
+
+    /// Potential energy of the links in gravity [J] (each arm says where its zero is).
+    fn potential_energy(&self, q: &JVec) -> f64;
 }
 
 impl Arm {
@@ -111,14 +120,15 @@ impl Arm {
             gravity_m_s2,
         }
     }
+}
 
-    /// Kinetic energy of the links ½ q̇ᵀ M(q) q̇ [J].
-    pub fn kinetic_energy(&self, q: &JVec, qd: &JVec) -> f64 {
-        0.5 * qd.dot(&(self.mass_matrix(q) * qd))
+impl Dynamics for Arm {
+    fn joints(&self) -> usize {
+        self.n
     }
 
     /// Potential energy Σ mᵢ g y_cᵢ, zero with every link horizontal [J].
-    pub fn potential_energy(&self, q: &JVec) -> f64 {
+    fn potential_energy(&self, q: &JVec) -> f64 {
         let (mut phi, mut y_joint, mut energy) = (0.0, 0.0, 0.0);
         for i in 0..self.n {
             let link = &self.links[i];
@@ -128,12 +138,6 @@ impl Arm {
             y_joint += link.length_m * s;
         }
         energy
-    }
-}
-
-impl Dynamics for Arm {
-    fn joints(&self) -> usize {
-        self.n
     }
 
     /// Recursive Newton–Euler: the joint torques τ = M(q) q̈ + C(q, q̇) q̇ + γ G(q), with

@@ -59,17 +59,11 @@ impl ArmModel {
         }
     }
 
-    /// Kinetic energy of the links ½ q̇ᵀ M(q) q̇ [J].
-    pub fn kinetic_energy(&self, q: &JVec, qd: &JVec) -> f64 {
-        0.5 * qd.dot(&(self.mass_matrix(q) * qd))
-    }
-
-    /// Potential energy of the links in gravity [J] (zero: the planar arm with every
-    /// link horizontal, a URDF's arm with every centre of mass at the base's height).
-    pub fn potential_energy(&self, q: &JVec) -> f64 {
+    /// The arm itself, for the [`Dynamics`] calls (one dispatch point).
+    fn dynamics(&self) -> &dyn Dynamics {
         match self {
-            ArmModel::Planar(a) => a.potential_energy(q),
-            ArmModel::Spatial(a) => a.potential_energy(q),
+            ArmModel::Planar(a) => a,
+            ArmModel::Spatial(a) => a,
         }
     }
 }
@@ -112,52 +106,35 @@ pub fn load_urdf(cfg: &RunConfig, path: &std::path::Path) -> Result<UrdfArm, Urd
 
 impl Dynamics for ArmModel {
     fn joints(&self) -> usize {
-        match self {
-            ArmModel::Planar(a) => a.joints(),
-            ArmModel::Spatial(a) => a.joints(),
-        }
+        self.dynamics().joints()
     }
 
     fn inverse_dynamics(&self, q: &JVec, qd: &JVec, qdd: &JVec, with_gravity: bool) -> JVec {
-        match self {
-            ArmModel::Planar(a) => a.inverse_dynamics(q, qd, qdd, with_gravity),
-            ArmModel::Spatial(a) => a.inverse_dynamics(q, qd, qdd, with_gravity),
-        }
+        self.dynamics().inverse_dynamics(q, qd, qdd, with_gravity)
     }
 
     fn mass_matrix(&self, q: &JVec) -> crate::JMat {
-        match self {
-            ArmModel::Planar(a) => a.mass_matrix(q),
-            ArmModel::Spatial(a) => a.mass_matrix(q),
-        }
+        self.dynamics().mass_matrix(q)
     }
 
     fn mass_and_bias(&self, q: &JVec, qd: &JVec) -> (crate::JMat, JVec) {
-        match self {
-            ArmModel::Planar(a) => a.mass_and_bias(q, qd),
-            ArmModel::Spatial(a) => a.mass_and_bias(q, qd),
-        }
+        self.dynamics().mass_and_bias(q, qd)
     }
 
     fn solve_inertia(&self, m: &crate::JMat, rhs: &JVec) -> Option<JVec> {
-        match self {
-            ArmModel::Planar(a) => a.solve_inertia(m, rhs),
-            ArmModel::Spatial(a) => a.solve_inertia(m, rhs),
-        }
+        self.dynamics().solve_inertia(m, rhs)
     }
 
     fn coriolis(&self, q: &JVec, qd: &JVec) -> JVec {
-        match self {
-            ArmModel::Planar(a) => a.coriolis(q, qd),
-            ArmModel::Spatial(a) => a.coriolis(q, qd),
-        }
+        self.dynamics().coriolis(q, qd)
     }
 
     fn gravity(&self, q: &JVec) -> JVec {
-        match self {
-            ArmModel::Planar(a) => a.gravity(q),
-            ArmModel::Spatial(a) => a.gravity(q),
-        }
+        self.dynamics().gravity(q)
+    }
+
+    fn potential_energy(&self, q: &JVec) -> f64 {
+        self.dynamics().potential_energy(q)
     }
 }
 

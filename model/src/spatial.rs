@@ -2,7 +2,7 @@
 //! joints' origins, full 3×3 inertia tensors — the arms of a URDF ([`crate::urdf`]), of
 //! which the paper's planar arm ([`crate::arm`]) is the special case (issue 42).
 //!
-//! Everything comes from one recursive Newton–Euler pass
+//! τ comes from a recursive Newton–Euler pass
 //! ([`SpatialArm::inverse_dynamics`]; Craig, *Introduction to Robotics*, §6.5; Featherstone,
 //! *Rigid Body Dynamics Algorithms*, §5.3), each link's quantities in its own frame:
 //!
@@ -16,9 +16,10 @@
 //! - inward, for i = n … 1: fᵢ = Fᵢ + ⁱRᵢ₊₁ fᵢ₊₁,
 //!   nᵢ = Nᵢ + ⁱRᵢ₊₁ nᵢ₊₁ + cᵢ × Fᵢ + pᵢ₊₁ × ⁱRᵢ₊₁ fᵢ₊₁, and τᵢ = nᵢ · âᵢ.
 //!
-//! M(q) is n such passes (column k: q̈ = e_k, no velocity, no gravity), C(q, q̇) q̇ one
-//! with q̈ = 0 and no gravity, G(q) one at rest with gravity. Nothing allocates: the
-//! links are a fixed array of [`MAX_JOINTS`], as in the planar arm.
+//! C(q, q̇) q̇ + G(q) is one such pass with q̈ = 0; M(q) comes from the
+//! composite-rigid-body algorithm ([`SpatialArm`]'s `crba`) on the same rotations, and
+//! the plant's solve is a Cholesky on the n × n block. Nothing allocates: the links are
+//! a fixed array of [`MAX_JOINTS`], as in the planar arm.
 
 use crate::arm::{Dynamics, JMat, JVec};
 use edrm_config::MAX_JOINTS;
@@ -86,6 +87,12 @@ impl Turn {
     }
 }
 
+/// The parallel-axis (Steiner) term m (|r|² 1 − r rᵀ) [kg·m²]: what a mass `mass_kg` at
+/// `r` adds to an inertia about the origin beyond its own about its centre.
+pub(crate) fn parallel_axis_kgm2(r: &Vector3<f64>, mass_kg: f64) -> Matrix3<f64> {
+    (Matrix3::identity() * r.dot(r) - r * r.transpose()) * mass_kg
+}
+
 /// The rotation by `angle` [rad] about the unit axis `a` (Rodrigues).
 pub fn axis_angle(a: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
     let k = a.cross_matrix();
@@ -122,19 +129,6 @@ impl SpatialArm {
     /// The links, base first.
     pub fn links(&self) -> &[SpatialLink] {
         &self.links[..self.n]
-    }
-
-    /// Potential energy −Σ mᵢ g·p_cᵢ of the links [J], p_cᵢ their centres of mass in
-    /// the base frame (zero with every centre of mass at the base's origin height).
-    pub fn potential_energy(&self, q: &JVec) -> f64 {
-        let (mut rot, mut p) = (Matrix3::identity(), Vector3::zeros());
-        let mut energy = 0.0;
-        for (i, l) in self.links().iter().enumerate() {
-            p += rot * l.origin_m;
-            rot = rot * l.origin_rot * axis_angle(&l.axis, q[i]);
-            energy -= l.mass_kg * self.gravity_m_s2.dot(&(p + rot * l.com_m));
-        }
-        energy
     }
 }
 
@@ -216,15 +210,14 @@ impl SpatialArm {
             let c = l.com_m;
             m_kg[i] += l.mass_kg;
             h[i] += c * l.mass_kg;
-            inertia[i] +=
-                l.inertia_kgm2 + (Matrix3::identity() * c.dot(&c) - c * c.transpose()) * l.mass_kg;
+            inertia[i] += l.inertia_kgm2 + parallel_axis_kgm2(&c, l.mass_kg);
             if i > 0 {
                 // Link i's composite, moved into frame i − 1 (rotated, then shifted
                 // by the joint's origin p there).
                 let (r, p) = (rot[i], l.origin_m);
                 let hr = r * h[i];
                 let moved = r * inertia[i] * r.transpose()
-                    + (Matrix3::identity() * p.dot(&p) - p * p.transpose()) * m_kg[i]
+                    + parallel_axis_kgm2(&p, m_kg[i])
                     + Matrix3::identity() * (2.0 * p.dot(&hr))
                     - p * hr.transpose()
                     - hr * p.transpose();
@@ -313,6 +306,20 @@ impl Dynamics for SpatialArm {
     /// [`SpatialArm::cholesky_solve`]: n × n, not the padded 8 × 8.
     fn solve_inertia(&self, m: &JMat, rhs: &JVec) -> Option<JVec> {
         self.cholesky_solve(m, rhs)
+    }
+
+    /// Potential energy −Σ mᵢ g·p_cᵢ of the links [J], p_cᵢ their centres of mass in
+    /// the base frame (zero with every centre of mass at the base's origin height).
+    fn potential_energy(&self, q: &JVec) -> f64 {
+        let rotations = self.rotations(q);
+        let (mut rot, mut p) = (Matrix3::identity(), Vector3::zeros());
+        let mut energy = 0.0;
+        for (l, r) in self.links().iter().zip(&rotations) {
+            p += rot * l.origin_m;
+            rot *= r;
+            energy -= l.mass_kg * self.gravity_m_s2.dot(&(p + rot * l.com_m));
+        }
+        energy
     }
 
     /// M(q) and C(q, q̇) q̇ + G(q) on one set of rotations: one recursion for the bias.

@@ -12,7 +12,7 @@
 //!   [`MAX_JOINTS`] revolute joints or none, a non-finite mass, origin, axis or inertia,
 //!   and a link of positive mass whose inertia tensor is not positive definite.
 
-use crate::spatial::{rpy, SpatialArm, SpatialLink};
+use crate::spatial::{parallel_axis_kgm2, rpy, SpatialArm, SpatialLink};
 use edrm_config::MAX_JOINTS;
 use nalgebra::{Matrix3, Vector3};
 use std::collections::HashMap;
@@ -94,7 +94,7 @@ impl MassSum {
     fn add(&mut self, m: f64, c: Vector3<f64>, ic: Matrix3<f64>) {
         self.m += m;
         self.mc += c * m;
-        self.i_origin += ic + (Matrix3::identity() * c.dot(&c) - c * c.transpose()) * m;
+        self.i_origin += ic + parallel_axis_kgm2(&c, m);
     }
 
     /// (mass, centre of mass, inertia about it).
@@ -103,7 +103,7 @@ impl MassSum {
             return (0.0, Vector3::zeros(), Matrix3::zeros());
         }
         let c = self.mc / self.m;
-        let ic = self.i_origin - (Matrix3::identity() * c.dot(&c) - c * c.transpose()) * self.m;
+        let ic = self.i_origin - parallel_axis_kgm2(&c, self.m);
         (self.m, c, ic)
     }
 }

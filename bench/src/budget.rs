@@ -53,7 +53,7 @@ pub struct BudgetArgs {
     /// the law, the scenario (tracking), the chirp, the rate and the duration.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// The stack file read (set by [`check`]).
+    /// The stack file read (set by `run` from `config`).
     #[arg(skip)]
     pub file: Option<RunConfig>,
 }
@@ -343,12 +343,7 @@ pub fn check(args: &BudgetArgs) -> anyhow::Result<()> {
 fn with_file(args: &BudgetArgs) -> anyhow::Result<BudgetArgs> {
     let mut args = args.clone();
     if let Some(path) = &args.config {
-        let text = runtime::stackfile::read_file(path)?;
-        let base = runtime::stackfile::Base {
-            file_dir: Some(runtime::stackfile::dir_of(path)),
-            ..Default::default()
-        };
-        let cfg = runtime::stackfile::parse(&text, &path.display().to_string(), &[], base)?;
+        let cfg = runtime::stackfile::load(Some(path), "", &[], Default::default())?;
         args.file = Some(flags::validate(cfg)?.into_inner());
     }
     Ok(args)

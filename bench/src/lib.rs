@@ -243,12 +243,7 @@ impl BenchArgs {
 pub fn model_step_only(args: &BenchArgs) -> anyhow::Result<Vec<model_step::ModelStep>> {
     let args = &with_base(args)?;
     let _claim = runtime::outdir::claim(&args.out, "bench --model-step")?;
-    let file = args
-        .config
-        .as_ref()
-        .map(|p| p.display().to_string())
-        .zip(args.base.as_ref());
-    let steps = model_step::measure(args.quick, file.as_ref().map(|(o, c)| (o.as_str(), *c)))?;
+    let steps = model_step::measure(args.quick, args.config.as_deref().zip(args.base.as_ref()))?;
     std::fs::write(args.out.join("bench-model-step.json"), to_json(&steps))?;
     ipc_types::tell_raw!("{}", model_step::lines(&steps));
     ipc_types::tell!("wrote {}/bench-model-step.json", args.out.display());
@@ -296,13 +291,8 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let mut throughput = isolated(|| {
         lockstep_throughput(&id, &args.out, &floors, if args.quick { 5.0 } else { 15.0 })
     })?;
-    let file = args
-        .config
-        .as_ref()
-        .map(|p| p.display().to_string())
-        .zip(args.base.as_ref());
     throughput.model_steps =
-        model_step::measure(args.quick, file.as_ref().map(|(o, c)| (o.as_str(), *c)))?;
+        model_step::measure(args.quick, args.config.as_deref().zip(args.base.as_ref()))?;
     interrupted()?;
     // A swap every 500 ms wants a few seconds: 16 s (31 swaps) by default, `--quick`'s
     // or an explicit `--duration` (at least 3 s) otherwise; `--rounds` if given.
@@ -350,30 +340,25 @@ fn with_base(args: &BenchArgs) -> anyhow::Result<BenchArgs> {
     let mut args = args.clone();
     check_counts(&args)?;
     // `--set` without a stack file sets the default run's fields (it was ignored).
-    let (text, origin) = match &args.config {
-        Some(path) => (
-            runtime::stackfile::read_file(path)?,
-            path.display().to_string(),
-        ),
-        None if !args.sets.is_empty() => (String::new(), "the default run".to_string()),
-        None => return Ok(args),
-    };
-    let base = runtime::stackfile::parse(
-        &text,
-        &origin,
+    if args.config.is_none() && args.sets.is_empty() {
+        return Ok(args);
+    }
+    let mut base = runtime::stackfile::load(
+        args.config.as_deref(),
+        "the default run",
         &args.sets,
-        runtime::stackfile::Base {
-            file_dir: args.config.as_deref().map(runtime::stackfile::dir_of),
-            ..Default::default()
-        },
+        runtime::stackfile::Base::default(),
     )?;
-    let mut base = base;
     // The URDF as validation found it (absolute: the cases run from anywhere).
     base.arm.urdf = flags::validate(base.clone())?.arm.urdf.clone();
     if base.arm.urdf.is_some()
         && !args.model_step
         && args.joints.iter().any(|&j| j != base.joints.len())
     {
+        let origin = args
+            .config
+            .as_deref()
+            .map_or("the default run".into(), |p| p.display().to_string());
         ipc_types::tell!(
             "bench: the arm of {origin} (arm.urdf) has {} joints: every stack case runs {0}, whatever --joints says",
             base.joints.len()

@@ -28,11 +28,7 @@ pub(super) fn stack_config(
         .clone()
         .unwrap_or_else(|| RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1));
     let file_joints = args.base.as_ref().map(|b| b.joints.clone());
-    // A URDF's arm has its own joints (the planar arm's the bench repeats).
-    let joints = match &args.base {
-        Some(b) if b.arm.urdf.is_some() => b.joints.len(),
-        _ => joints,
-    };
+    let joints = joints_for(args, joints);
     realtime_at(&mut cfg, run_id, rate_hz, duration_s);
     cfg.swaps.clear();
     cfg.joints = match file_joints {
@@ -74,15 +70,22 @@ pub(super) fn cases(args: &BenchArgs) -> Vec<(u32, usize, WakeMode)> {
     v
 }
 
-/// A URDF's arm has the joints it has: every case runs that many (`--joints` and the
-/// quick set's counts are for the planar arm, whose joints the bench can repeat).
+/// The joints a case asked for `wanted` runs: a URDF's arm has the joints it has
+/// (`--joints` and the quick set's counts are for the planar arm, whose joints the
+/// bench can repeat).
+fn joints_for(args: &BenchArgs, wanted: usize) -> usize {
+    match &args.base {
+        Some(b) if b.arm.urdf.is_some() => b.joints.len(),
+        _ => wanted,
+    }
+}
+
+/// Every case with the joints it runs ([`joints_for`]).
 fn joint_counts_of_the_file(
     args: &BenchArgs,
     mut v: Vec<(u32, usize, WakeMode)>,
 ) -> Vec<(u32, usize, WakeMode)> {
-    if let Some(b) = args.base.as_ref().filter(|b| b.arm.urdf.is_some()) {
-        v.iter_mut().for_each(|c| c.1 = b.joints.len());
-    }
+    v.iter_mut().for_each(|c| c.1 = joints_for(args, c.1));
     v
 }
 

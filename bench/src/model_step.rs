@@ -65,8 +65,12 @@ fn time_step(plant: Plant, steps: u32, batches: usize) -> f64 {
     per_step[per_step.len() / 2]
 }
 
-/// The step of each arm, and of `file`'s (its arm and motors) where given.
-pub fn measure(quick: bool, file: Option<(&str, &RunConfig)>) -> anyhow::Result<Vec<ModelStep>> {
+/// The step of each arm, and of a stack file's (its path and configuration: its arm
+/// and motors) where given.
+pub fn measure(
+    quick: bool,
+    file: Option<(&std::path::Path, &RunConfig)>,
+) -> anyhow::Result<Vec<ModelStep>> {
     let urdf = |text: &str, name: &str| {
         model::urdf::parse(text, name, model::robot::urdf_gravity_m_s2())
             .map(|a| ArmModel::from(a.arm))
@@ -97,7 +101,7 @@ pub fn measure(quick: bool, file: Option<(&str, &RunConfig)>) -> anyhow::Result<
         .collect();
     if let Some((origin, cfg)) = file {
         let plant = Plant::from_config(cfg).map_err(anyhow::Error::msg)?;
-        plants.push((format!("{origin} (its arm and motors)"), plant));
+        plants.push((format!("{} (its arm and motors)", origin.display()), plant));
     }
     Ok(plants
         .into_iter()

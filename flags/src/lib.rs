@@ -167,20 +167,13 @@ impl RunArgs {
                 ipc_types::MAX_JOINTS
             );
         }
-        let (text, origin) = match &self.config {
-            Some(path) => (
-                runtime::stackfile::read_file(path)?,
-                path.display().to_string(),
-            ),
-            None => (String::new(), "the defaults".to_string()),
-        };
         let base = runtime::stackfile::Base {
             scenario: given.has("scenario").then_some(self.scenario),
             law: given.has("law").then_some(self.law),
             joints: given.has("joints").then_some(self.joints),
-            file_dir: self.config.as_deref().map(runtime::stackfile::dir_of),
         };
-        let mut cfg = runtime::stackfile::parse(&text, &origin, &self.sets, base)?;
+        let mut cfg =
+            runtime::stackfile::load(self.config.as_deref(), "the defaults", &self.sets, base)?;
         self.numbers_over(&mut cfg, given);
         let chirp_flags: Vec<&str> = [
             ("--chirp-amplitude", self.chirp_amplitude),
@@ -416,57 +409,58 @@ fn laws_from_executables(cfg: &mut RunConfig) {
 fn resolve_executables(cfg: &mut RunConfig) -> anyhow::Result<()> {
     for (j, jc) in cfg.joints.iter_mut().enumerate() {
         let Some(exe) = &jc.exec else { continue };
-        let abs = std::path::absolute(exe)
-            .with_context(|| format!("joints[{j}].exec = {}: no such path", exe.display()))?;
-        if std::fs::metadata(&abs).is_err() {
-            let cwd = std::env::current_dir().unwrap_or_default();
-            bail!(
-                "invalid run configuration: joints[{j}].exec = {}: no such file ({}; a relative path is taken from the current directory {}, PATH is not searched: give a path such as ./{0} or an absolute one)",
-                exe.display(),
-                abs.display(),
-                cwd.display()
-            );
-        }
-        jc.exec = Some(abs);
-    }
-    for (k, exe) in cfg.failover.spares_exec.iter_mut().enumerate() {
-        let abs = std::path::absolute(&*exe).with_context(|| {
+        let abs = existing_file(&format!("joints[{j}].exec"), exe, |cwd| {
             format!(
-                "failover.spares_exec[{k}] = {}: no such path",
+                "a relative path is taken from the current directory {}, PATH is not searched: give a path such as ./{} or an absolute one",
+                cwd.display(),
                 exe.display()
             )
         })?;
-        if std::fs::metadata(&abs).is_err() {
-            bail!(
-                "invalid run configuration: failover.spares_exec[{k}] = {}: no such file ({}; a relative path is taken from the current directory, PATH is not searched)",
-                exe.display(),
-                abs.display()
-            );
-        }
-        *exe = abs;
+        jc.exec = Some(abs);
+    }
+    for (k, exe) in cfg.failover.spares_exec.iter_mut().enumerate() {
+        *exe = existing_file(&format!("failover.spares_exec[{k}]"), exe, |_| {
+            "a relative path is taken from the current directory, PATH is not searched".into()
+        })?;
     }
     Ok(())
 }
 
 /// `arm.urdf` made absolute (as `exec` is: from the current directory) and found.
-/// (A stack file's relative `arm.urdf` is already its directory's: `stackfile::parse`.)
+/// (A stack file's relative `arm.urdf` is already its directory's: `stackfile::load`.)
 fn resolve_urdf(cfg: &mut RunConfig) -> anyhow::Result<()> {
-    let Some(path) = &cfg.arm.urdf else {
-        return Ok(());
-    };
+    if let Some(path) = &cfg.arm.urdf {
+        let abs = existing_file("arm.urdf", path, |cwd| {
+            format!(
+                "a relative path in a stack file is taken from its directory, on the command line from the current directory {}; give an absolute path if in doubt",
+                cwd.display()
+            )
+        })?;
+        cfg.arm.urdf = Some(abs);
+    }
+    Ok(())
+}
+
+/// Field `field`'s `path` made absolute (from the current directory), refused when no
+/// file is there: the message names the path as given, as made absolute, and `how`
+/// relative paths are taken (given the current directory).
+fn existing_file(
+    field: &str,
+    path: &std::path::Path,
+    how: impl FnOnce(&std::path::Path) -> String,
+) -> anyhow::Result<std::path::PathBuf> {
     let abs = std::path::absolute(path)
-        .with_context(|| format!("arm.urdf = {}: no such path", path.display()))?;
+        .with_context(|| format!("{field} = {}: no such path", path.display()))?;
     if std::fs::metadata(&abs).is_err() {
         let cwd = std::env::current_dir().unwrap_or_default();
         bail!(
-            "invalid run configuration: arm.urdf = {}: no such file ({}; a relative path in a stack file is taken from its directory, on the command line from the current directory {}; give an absolute path if in doubt)",
+            "invalid run configuration: {field} = {}: no such file ({}; {})",
             path.display(),
             abs.display(),
-            cwd.display()
+            how(&cwd)
         );
     }
-    cfg.arm.urdf = Some(abs);
-    Ok(())
+    Ok(abs)
 }
 
 /// The URDF read and matched against the joints (issue 42): one `[[joints]]` per

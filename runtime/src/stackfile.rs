@@ -20,7 +20,7 @@ use toml::{Table, Value};
 
 /// What the command line chose that shapes the defaults (the paper's gains depend on the
 /// scenario, the joints' on their law and number).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct Base {
     /// `--scenario`, if typed
     pub scenario: Option<Scenario>,
@@ -28,17 +28,24 @@ pub struct Base {
     pub law: Option<LawKind>,
     /// `--joints`, if typed
     pub joints: Option<usize>,
-    /// The stack file's directory, from which the file's relative `arm.urdf` is taken
-    /// (a URDF sits beside the stack file that names it; `--set arm.urdf=` is taken
-    /// from the current directory, as `exec` is)
-    pub file_dir: Option<std::path::PathBuf>,
 }
 
-/// The directory of the stack file at `path`, for [`Base::file_dir`].
-pub fn dir_of(path: &std::path::Path) -> std::path::PathBuf {
-    path.parent()
-        .unwrap_or(std::path::Path::new(""))
-        .to_path_buf()
+/// The configuration of the stack file at `path` (none: the defaults, called
+/// `default_origin` in messages) with the `--set` edits `sets`, on the defaults `base`
+/// shapes: read ([`read_file`]), its relative `arm.urdf` taken from its directory,
+/// parsed ([`parse`]). Not yet validated.
+pub fn load(
+    path: Option<&std::path::Path>,
+    default_origin: &str,
+    sets: &[String],
+    base: Base,
+) -> anyhow::Result<RunConfig> {
+    let (text, origin) = match path {
+        Some(p) => (read_file(p)?, p.display().to_string()),
+        None => (String::new(), default_origin.to_string()),
+    };
+    let dir = path.map(|p| p.parent().unwrap_or(std::path::Path::new("")));
+    parse(&text, &origin, dir, sets, base)
 }
 
 /// The largest stack file read [bytes]: the paper's experiment is 3 KB, an 8-joint arm
@@ -75,9 +82,16 @@ fn read<T: for<'de> Deserialize<'de>>(value: Value, path: &str) -> anyhow::Resul
     T::deserialize(value).map_err(|e| anyhow!("{path}: {}", e.message()))
 }
 
-/// The configuration described by stack-file text `text` (from `origin`, for messages)
-/// with the `--set` edits `sets`, on the defaults `base` shapes. Not yet validated.
-pub fn parse(text: &str, origin: &str, sets: &[String], base: Base) -> anyhow::Result<RunConfig> {
+/// The configuration described by stack-file text `text` (from `origin`, for messages;
+/// the file in `file_dir`, if it is one) with the `--set` edits `sets`, on the
+/// defaults `base` shapes. Not yet validated.
+pub fn parse(
+    text: &str,
+    origin: &str,
+    file_dir: Option<&std::path::Path>,
+    sets: &[String],
+    base: Base,
+) -> anyhow::Result<RunConfig> {
     let mut user: Table = text
         .parse()
         .map_err(|e: toml::de::Error| anyhow!("{origin}: not a valid TOML file: {e}"))?;
@@ -85,7 +99,10 @@ pub fn parse(text: &str, origin: &str, sets: &[String], base: Base) -> anyhow::R
     // one): they change its joints element by element, and never add one.
     let (joint_sets, other_sets): (Vec<&String>, Vec<&String>) =
         sets.iter().partition(|s| edits_joints(s));
-    if let (Some(dir), Some(Value::Table(arm))) = (&base.file_dir, user.get_mut("arm")) {
+    // A URDF sits beside the stack file that names it: a relative `arm.urdf` of the
+    // file is taken from `file_dir` (one of `--set arm.urdf=` from the current
+    // directory, as `exec` is).
+    if let (Some(dir), Some(Value::Table(arm))) = (file_dir, user.get_mut("arm")) {
         if let Some(Value::String(p)) = arm.get_mut("urdf") {
             if std::path::Path::new(p.as_str()).is_relative() {
                 *p = dir.join(&*p).to_string_lossy().into_owned();
@@ -337,7 +354,7 @@ mod tests {
 
     fn parsed(text: &str, sets: &[&str]) -> anyhow::Result<RunConfig> {
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-        parse(text, "test.toml", &sets, Base::default())
+        parse(text, "test.toml", None, &sets, Base::default())
     }
 
     #[test]
@@ -494,7 +511,7 @@ mod tests {
             joints: Some(4),
             ..Base::default()
         };
-        let cfg = parse("", "test.toml", &sets, base).unwrap();
+        let cfg = parse("", "test.toml", None, &sets, base).unwrap();
         assert_eq!(
             (cfg.joints(), cfg.law_of(3), cfg.law_of(2)),
             (4, LawKind::Pbvc2.into(), LawKind::Pbvc1.into())

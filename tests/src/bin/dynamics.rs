@@ -4,11 +4,11 @@
 //! `{"q": [...], "qd": [...]}` on stdin, one line with M(q), C(q, q̇) q̇ and G(q)
 //! (gravity (0, 0, −9.81) m/s² in the base frame, Pinocchio's default). With
 //! `--free SECONDS`, each line's state is instead the start of a free motion (no
-//! torque), integrated by RK4 at 1 kHz for that long: the line printed is the final
+//! torque), integrated by the plant (RK4 at 1 kHz) for that long: the line printed is the final
 //! `{"q": [...], "qd": [...]}`. Not a stack process.
 
+use ipc_types::config::Disturbance;
 use model::arm::{Dynamics as _, JVec};
-use nalgebra::Vector3;
 use serde_json::json;
 use std::io::BufRead as _;
 
@@ -28,7 +28,7 @@ fn main() -> std::process::ExitCode {
             return std::process::ExitCode::from(2);
         }
     };
-    let arm = match model::urdf::load(path.as_ref(), Vector3::new(0.0, 0.0, -9.81)) {
+    let arm = match model::urdf::load(path.as_ref(), model::robot::urdf_gravity_m_s2()) {
         Ok(a) => a,
         Err(e) => {
             eprintln!("dynamics: {e}");
@@ -80,32 +80,25 @@ fn main() -> std::process::ExitCode {
     std::process::ExitCode::SUCCESS
 }
 
-/// q̈ = M(q)⁻¹ (−C(q, q̇) q̇ − G(q)): the arm with no torque.
-fn accel(arm: &model::spatial::SpatialArm, q: &JVec, qd: &JVec) -> JVec {
-    let rhs = -(arm.coriolis(q, qd) + arm.gravity(q));
-    arm.mass_matrix(q)
-        .cholesky()
-        .map_or(JVec::repeat(f64::NAN), |c| c.solve(&rhs))
-}
-
-/// `seconds` of free motion from (q, q̇), classical RK4 at 1 kHz.
-fn free_motion(
-    arm: &model::spatial::SpatialArm,
-    mut q: JVec,
-    mut qd: JVec,
-    seconds: f64,
-) -> (JVec, JVec) {
-    let h = 1e-3;
-    for _ in 0..(seconds / h).round() as u64 {
-        let (k1q, k1v) = (qd, accel(arm, &q, &qd));
-        let (q2, v2) = (q + k1q * (h / 2.0), qd + k1v * (h / 2.0));
-        let (k2q, k2v) = (v2, accel(arm, &q2, &v2));
-        let (q3, v3) = (q + k2q * (h / 2.0), qd + k2v * (h / 2.0));
-        let (k3q, k3v) = (v3, accel(arm, &q3, &v3));
-        let (q4, v4) = (q + k3q * h, qd + k3v * h);
-        let (k4q, k4v) = (v4, accel(arm, &q4, &v4));
-        q += (k1q + k2q * 2.0 + k3q * 2.0 + k4q) * (h / 6.0);
-        qd += (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (h / 6.0);
+/// `seconds` of free motion from (q, q̇): the plant's own integration (torque input,
+/// none applied, no disturbance: M(q) q̈ = −C(q, q̇) q̇ − G(q)), one classical RK4 step
+/// per 1-kHz period.
+fn free_motion(arm: &model::spatial::SpatialArm, q: JVec, qd: JVec, seconds: f64) -> (JVec, JVec) {
+    let plant = plant::Plant::new(
+        *arm,
+        &[],
+        plant::InputKind::Torque,
+        Disturbance::None,
+        seconds,
+    );
+    let mut x = plant::PlantState {
+        q,
+        qd,
+        ia: JVec::zeros(),
+    };
+    let (h, zero) = (1e-3, JVec::zeros());
+    for k in 0..(seconds / h).round() as u64 {
+        plant.step(&mut x, k as f64 * h, h, 1, &zero);
     }
-    (q, qd)
+    (x.q, x.qd)
 }

@@ -132,13 +132,28 @@ fn cpuidle() -> Finding {
             .map(|p| format!(", guest halt-poll {p} ns"))
             .unwrap_or_default()
     );
+    // A realtime run holds /dev/cpu_dma_latency at 0 where it may (`rt.idle_states =
+    // auto`): then no idle state costs its wake-ups anything.
+    let held = ipc_types::os::idle::permitted();
     let deep = driver.as_deref() == Some("intel_idle") || driver.as_deref() == Some("acpi_idle");
+    let halts = deep || driver.as_deref() == Some("haltpoll");
+    let found = if held {
+        format!(
+            "{found}; a realtime run keeps the cores from halting (it may hold {} at 0)",
+            ipc_types::os::idle::DEVICE
+        )
+    } else {
+        format!(
+            "{found}; a realtime run cannot keep the cores from halting (it may not open {})",
+            ipc_types::os::idle::DEVICE
+        )
+    };
     finding(
         "cpuidle",
         found,
-        !deep,
-        "a core in a deep idle state takes tens to hundreds of µs to wake: each period's first wake-up pays it",
-        deep.then_some("limit idle states: boot with processor.max_cstate=1 intel_idle.max_cstate=1 (or idle=poll, which burns the core), or hold /dev/cpu_dma_latency at 0 while the stack runs"),
+        held || !halts,
+        "a core in a deep idle state (or a halted vCPU) takes µs to hundreds of µs to wake, and the process that wakes it waits too: each period's wake-ups across cores pay it (measured on a 2-vCPU VM: 7 µs against 1 µs per wake-up)",
+        (!held && halts).then_some("run as root (the stack then holds /dev/cpu_dma_latency at 0 while a realtime run lasts), or boot with processor.max_cstate=1 intel_idle.max_cstate=1 (or idle=poll, which burns the cores)"),
     )
 }
 

@@ -143,6 +143,11 @@ pub struct BenchArgs {
     /// measured in the class the blocking cases run in.
     #[arg(long, value_enum, default_value_t = ipc_types::config::defaults::SCHEDULER)]
     pub scheduler: ipc_types::config::Scheduler,
+    /// How deep the cores may sleep, as `run --idle-states` takes it: `auto` (`shallow`
+    /// where permitted), `shallow` or `os` (the figures of a machine left as it is).
+    /// The bench holds the same request while it measures the floors.
+    #[arg(long, value_enum, default_value_t = ipc_types::config::defaults::IDLE_STATES)]
+    pub idle_states: ipc_types::config::IdleStates,
     /// SCHED_FIFO priority for the stack, the floors and cyclictest (asks for
     /// SCHED_FIFO: needs root or CAP_SYS_NICE).
     #[arg(long)]
@@ -280,6 +285,17 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     // would flatter the stack's ratios.
     let mut chain_cfg = stack_config("chain", 1000, 2, WakeMode::Blocking, 1.0, args);
     ipc_types::os::rt::resolve_scheduler(&mut chain_cfg);
+    // ... and with the cores held from halting as the stack's runs hold them (each run
+    // holds its own request too): a floor measured on halting cores would flatter them.
+    ipc_types::os::idle::resolve(&mut chain_cfg);
+    let _idle = ipc_types::os::idle::hold_for(&chain_cfg)?;
+    ipc_types::detail!(
+        "bench: {}",
+        match ipc_types::os::idle::words(&chain_cfg) {
+            "" => "idle states the OS's",
+            w => w,
+        }
+    );
     let chain = Chain {
         core: ipc_types::os::rt::core_of(&chain_cfg, ipc_types::os::rt::Role::Plant),
         fifo: chain_cfg.rt.fifo_priority,

@@ -45,6 +45,7 @@ pub(super) fn stack_config(
     cfg.wake = wake;
     cfg.spin_budget_us = args.spin_budget_us.min(1_000_000 / rate_hz / 2).max(1);
     cfg.rt.scheduler = args.scheduler;
+    cfg.rt.idle_states = args.idle_states;
     cfg.rt.fifo_priority = args.rt_priority;
     cfg.rt.placement = args.placement;
     cfg

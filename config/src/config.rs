@@ -102,6 +102,9 @@ pub mod defaults {
     /// kernel's threaded interrupt handlers also run at 50, so a device's interrupt
     /// thread is not starved by the loop.
     pub const FIFO_PRIORITY: u8 = 50;
+    /// How deep the cores may sleep while a realtime run lasts (resolved at launch by
+    /// `RunConfig::resolve_idle_states`)
+    pub const IDLE_STATES: super::IdleStates = super::IdleStates::Auto;
     /// What a joint gets once a dead controller's hold runs out
     pub const FALLBACK: super::Fallback = super::Fallback::Zero;
 }
@@ -220,6 +223,42 @@ pub enum Scheduler {
     Normal,
 }
 
+/// How deep the machine's cores may sleep while a realtime run lasts (`rt.idle_states`,
+/// `--idle-states`): a halted core (a halted vCPU, under a hypervisor) costs the process
+/// that wakes it and the process woken. Measured on this 2-vCPU VM (haltpoll cpuidle,
+/// no guest halt-polling; BENCHMARKS.md, "Idle states"): a futex wake-up of a process
+/// on the other, halted core costs the waker 7 µs against 1.0–1.4 µs with the core kept
+/// polling, and 8 joints at 5 kHz missed 67–154 periods of 20 000 against 17–38.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum IdleStates {
+    /// `shallow` for a realtime run where this process may ask it (root: the device is
+    /// the kernel's, mode 0600), else `os`: chosen at launch and named in the closing
+    /// line (`RunConfig::resolve_idle_states`).
+    #[default]
+    Auto,
+    /// Hold the kernel's CPU-latency request at 0 µs (`/dev/cpu_dma_latency`, as
+    /// cyclictest does) while the run lasts: the cores poll instead of halting, so a
+    /// wake-up finds its core awake. The request goes with the supervisor's file
+    /// descriptor, so it ends with the run, however the run ends. An idle core then
+    /// burns its cycles: the price of the shorter wake-ups. Refused before anything
+    /// starts where this process may not open the device.
+    Shallow,
+    /// Leave the idle states to the OS.
+    Os,
+}
+
+/// What [`RunConfig::resolve_idle_states`] chose, in words, and whether `shallow` was
+/// left out only for want of the permission.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct IdleChoice {
+    /// The choice and why
+    pub words: String,
+    /// `auto` would have taken `shallow` with the permission
+    pub not_permitted: bool,
+}
+
 /// What [`RunConfig::resolve_scheduler`] chose, in words, and whether SCHED_FIFO was
 /// left out only for want of the permission (then the launch warns of what it costs).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -271,6 +310,11 @@ pub struct RtConfig {
     /// refused (needs root, CAP_SYS_NICE or `ulimit -e`): a warning and nice 0
     #[serde(default = "chain_nice")]
     pub nice: i32,
+    /// How deep the cores may sleep while a realtime run lasts: `auto` (`shallow` where
+    /// permitted, else `os`), `shallow` (hold `/dev/cpu_dma_latency` at 0) or `os`; after
+    /// launch `shallow` or `os`
+    #[serde(default)]
+    pub idle_states: IdleStates,
 }
 
 fn chain_nice() -> i32 {
@@ -290,6 +334,7 @@ impl Default for RtConfig {
             timer_slack_ns: defaults::TIMER_SLACK_NS,
             controller_cpu_quota: None,
             nice: defaults::CHAIN_NICE,
+            idle_states: defaults::IDLE_STATES,
         }
     }
 }
@@ -958,6 +1003,37 @@ impl RunConfig {
         }
     }
 
+    /// Resolves `rt.idle_states` at launch, given whether this process may hold the
+    /// kernel's CPU-latency request (`permitted`): `auto` becomes `shallow` for a
+    /// realtime run where permitted, else `os` (a lockstep run is CPU-bound: its cores do
+    /// not idle). `shallow` asked for stays (the host check refuses it where it cannot
+    /// be held). Returns what was chosen and why.
+    pub fn resolve_idle_states(&mut self, permitted: bool) -> IdleChoice {
+        let chosen = |words: &str| IdleChoice {
+            words: words.to_string(),
+            not_permitted: false,
+        };
+        match self.rt.idle_states {
+            IdleStates::Shallow => chosen("shallow (asked for)"),
+            IdleStates::Os => chosen("the OS's (asked for)"),
+            IdleStates::Auto if self.mode == ClockMode::Lockstep => {
+                self.rt.idle_states = IdleStates::Os;
+                chosen("the OS's (auto: a lockstep run does not idle)")
+            }
+            IdleStates::Auto if permitted => {
+                self.rt.idle_states = IdleStates::Shallow;
+                chosen("shallow (auto: permitted)")
+            }
+            IdleStates::Auto => {
+                self.rt.idle_states = IdleStates::Os;
+                IdleChoice {
+                    words: "the OS's (auto: not shallow: this process may not open /dev/cpu_dma_latency, which needs root; a halted core costs each wake-up to it several µs, BENCHMARKS.md \"Idle states\")".to_string(),
+                    not_permitted: true,
+                }
+            }
+        }
+    }
+
     /// The bound on joint j's plant input: ±`v_max_v` [V] for the voltage laws, the
     /// torque law's τ̄_j [N·m] in torque mode. The supervisor clamps to it, and the plant
     /// clamps again (defence in depth).
@@ -1313,6 +1389,36 @@ mod tests {
         assert!(fifo_spinners(&c).is_err(), "split");
         c.rt.placement = Placement::OneCore;
         assert!(fifo_spinners(&c).is_err(), "one core");
+    }
+
+    #[test]
+    fn auto_idle_states_are_shallow_only_for_a_permitted_realtime_run() {
+        let run = |mode, idle| {
+            let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+            c.mode = mode;
+            c.rt.idle_states = idle;
+            c
+        };
+        let mut c = run(ClockMode::Realtime, IdleStates::Auto);
+        let choice = c.resolve_idle_states(true);
+        assert_eq!(c.rt.idle_states, IdleStates::Shallow);
+        assert!(!choice.not_permitted, "{}", choice.words);
+        // Not permitted: the OS's, and the choice says what is missing.
+        let mut c = run(ClockMode::Realtime, IdleStates::Auto);
+        let choice = c.resolve_idle_states(false);
+        assert_eq!(c.rt.idle_states, IdleStates::Os);
+        assert!(choice.not_permitted && choice.words.contains("/dev/cpu_dma_latency"));
+        // Lockstep: the OS's, permitted or not, and not for want of a permission.
+        let mut c = run(ClockMode::Lockstep, IdleStates::Auto);
+        let choice = c.resolve_idle_states(true);
+        assert_eq!(c.rt.idle_states, IdleStates::Os);
+        assert!(!choice.not_permitted);
+        // Asked for: kept as asked (a refused `shallow` is the host check's).
+        for idle in [IdleStates::Shallow, IdleStates::Os] {
+            let mut c = run(ClockMode::Realtime, idle);
+            assert!(!c.resolve_idle_states(false).not_permitted);
+            assert_eq!(c.rt.idle_states, idle);
+        }
     }
 
     #[test]

@@ -322,6 +322,7 @@ const FLAG_OF: &[(&str, &str)] = &[
     ("spin_budget_us", "--spin-budget-us"),
     ("rt.fifo_priority", "--rt-priority"),
     ("rt.scheduler", "--scheduler"),
+    ("rt.idle_states", "--idle-states"),
     ("rt.mlockall", "--mlockall"),
     ("rt.controller_cpu_quota", "--controller-cpu-quota"),
     ("rt.placement", "--placement"),
@@ -353,6 +354,12 @@ pub fn validate(mut cfg: RunConfig) -> anyhow::Result<ValidConfig> {
         ipc_types::alarm!("supervisor: warning: scheduler {}", sched.words);
     } else if cfg.mode == ipc_types::config::ClockMode::Realtime {
         ipc_types::detail!("supervisor: scheduler {}", sched.words);
+    }
+    let idle = ipc_types::os::idle::resolve(&mut cfg);
+    if idle.not_permitted {
+        ipc_types::alarm!("supervisor: warning: idle states {}", idle.words);
+    } else if cfg.mode == ipc_types::config::ClockMode::Realtime {
+        ipc_types::detail!("supervisor: idle states {}", idle.words);
     }
     ipc_types::os::rt::check_host(&cfg).context("invalid run configuration")?;
     let valid = match cfg.clone().into_valid() {
@@ -596,6 +603,15 @@ pub struct StackArgs {
     /// The closing line names the class chosen.
     #[arg(long, value_enum, default_value_t = ipc_types::config::defaults::SCHEDULER)]
     pub scheduler: ipc_types::config::Scheduler,
+    /// How deep the cores may sleep while a realtime run lasts: `auto` takes `shallow`
+    /// where this process may (root), else `os`, with a warning of what that costs;
+    /// `shallow` holds the kernel's CPU-latency request at 0 µs (/dev/cpu_dma_latency,
+    /// as cyclictest does) for the run, so an idle core polls instead of halting and a
+    /// wake-up to it costs µs less (measured here: 8 joints at 5 kHz missed 3–5 × fewer
+    /// periods; BENCHMARKS.md, "Idle states") while idle cores burn their cycles; the
+    /// request ends with the run. `os` leaves them be. The closing line names the choice.
+    #[arg(long, value_enum, default_value_t = ipc_types::config::defaults::IDLE_STATES)]
+    pub idle_states: ipc_types::config::IdleStates,
     /// The SCHED_FIFO priority of the chain, the plant one above (1–98): asks for
     /// SCHED_FIFO (needs root, CAP_SYS_NICE or `ulimit -r`; refused otherwise).
     #[arg(long)]
@@ -704,6 +720,7 @@ impl StackArgs {
         );
         set!("placement", cfg.rt.placement, self.placement);
         set!("scheduler", cfg.rt.scheduler, self.scheduler);
+        set!("idle_states", cfg.rt.idle_states, self.idle_states);
         set!("rt_priority", cfg.rt.fifo_priority, self.rt_priority);
         set!("mlockall", cfg.rt.mlockall, self.mlockall);
         set!("nice", cfg.rt.nice, self.nice);

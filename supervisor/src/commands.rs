@@ -220,8 +220,12 @@ fn closing_line(cfg: &ValidConfig, o: &crate::stack::finish::StackOutcome, out: 
     let ended_on = crate::stack::finish::laws_at_end(cfg, &c.roles.swaps)
         .map(|end| format!(", ending on {end} after {} swap(s)", c.roles.swaps.len()))
         .unwrap_or_default();
+    let idle = match ipc_types::os::idle::words(cfg) {
+        "" => String::new(),
+        w => format!(", {w}"),
+    };
     ipc_types::tell!(
-        "{word}: {} {} {:?} run {}{ended_on}: {} periods; deadline misses {} ({:.4}%{bound}); bad periods {} (held at the forward deadline {}, unknown {}, watchdog {}; {}); {}; lost states {}; {}; {}; wrote {}",
+        "{word}: {} {} {:?} run {}{ended_on}: {} periods; deadline misses {} ({:.4}%{bound}); bad periods {} (held at the forward deadline {}, unknown {}, watchdog {}; {}); {}; lost states {}; {}; {}{idle}; wrote {}",
         cfg.laws_name(),
         cfg.scenario.name(),
         cfg.mode,

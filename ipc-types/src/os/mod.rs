@@ -8,12 +8,14 @@
 //! - [`host`]: what a diagnosis of the machine reads by system call (limits, user, sizes).
 //! - [`capture`]: a short-lived helper command run with bounded time and output.
 //! - [`futex`]: the two-process futex ping-pong behind the bench's wake floor.
+//! - [`idle`]: the CPU-latency request that keeps idle cores from halting.
 
 pub mod alloc;
 pub mod capture;
 pub mod clock;
 pub mod futex;
 pub mod host;
+pub mod idle;
 pub mod log;
 pub mod rt;
 pub mod signals;

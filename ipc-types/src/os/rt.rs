@@ -65,7 +65,8 @@ pub fn core_of(cfg: &RunConfig, role: Role) -> Option<usize> {
 pub fn check_host(cfg: &RunConfig) -> Result<(), ConfigError> {
     check_cores(cfg)?;
     check_poll_cores(cfg, usable_cores())?;
-    check_privileges(cfg)
+    check_privileges(cfg)?;
+    crate::os::idle::check(cfg)
 }
 
 /// The directory iceoryx2 keeps a run's shared-memory segments in.

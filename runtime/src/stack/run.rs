@@ -60,6 +60,10 @@ pub fn run_stack(
     out: &Path,
     opts: &StackOptions,
 ) -> anyhow::Result<StackOutcome> {
+    // Held until the run's end (dropped on return, however it returns): the cores poll
+    // instead of halting while the stack runs (`rt.idle_states`).
+    let _idle = ipc_types::os::idle::hold_for(cfg)
+        .with_context(|| format!("holding {} at 0 µs (rt.idle_states = shallow); --idle-states os leaves the idle states to the OS", ipc_types::os::idle::DEVICE))?;
     let Launched {
         mut ports,
         kids,

@@ -258,15 +258,43 @@ fn as_an_ordinary_user_a_default_real_time_run_takes_the_normal_class_and_says_w
         "the warning of what the normal class costs: {err}"
     );
     assert!(
-        said.contains("; SCHED_OTHER nice"),
+        said.contains("; SCHED_OTHER nice") && said.contains(", idle states the OS's;"),
         "the closing line: {said}"
+    );
+    assert!(
+        err.contains("idle states the OS's") && err.contains("/dev/cpu_dma_latency"),
+        "the warning of what halting cores cost: {err}"
     );
     let cfg: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
     assert_eq!(
-        cfg["rt"]["scheduler"], "normal",
-        "config.json records the choice"
+        (&cfg["rt"]["scheduler"], &cfg["rt"]["idle_states"]),
+        (&serde_json::json!("normal"), &serde_json::json!("os")),
+        "config.json records the choices"
     );
+    // Asked for, shallow idle states are refused before anything starts, naming why.
+    let r = supervisor_as_nobody(&setpriv, &[])
+        .args([
+            "run",
+            "--duration",
+            "0.5",
+            "--spares",
+            "0",
+            "--idle-states",
+            "shallow",
+        ])
+        .args(["--run-id", &run_id("shallow-refused"), "--out"])
+        .arg(dir.join("shallow"))
+        .current_dir(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("rt.idle_states = shallow is invalid") && err.contains("needs root"),
+        "{err}"
+    );
+    assert!(!dir.join("shallow").join("config.json").exists());
     // Root, the same run: SCHED_FIFO, named in the closing line and config.json.
     let out = scratch("fifo-class").join("run");
     let r = std::process::Command::new(bin("supervisor"))
@@ -278,12 +306,23 @@ fn as_an_ordinary_user_a_default_real_time_run_takes_the_normal_class_and_says_w
     let said = String::from_utf8_lossy(&r.stdout);
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(matches!(r.status.code(), Some(0 | 3)), "{err}");
-    assert!(said.contains("; SCHED_FIFO 50 (plant 51)"), "{said}");
+    assert!(
+        said.contains("; SCHED_FIFO 50 (plant 51), cores kept from halting (cpu_dma_latency 0);"),
+        "{said}"
+    );
     let cfg: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
     assert_eq!(
-        (&cfg["rt"]["scheduler"], &cfg["rt"]["fifo_priority"]),
-        (&serde_json::json!("fifo"), &serde_json::json!(50))
+        (
+            &cfg["rt"]["scheduler"],
+            &cfg["rt"]["fifo_priority"],
+            &cfg["rt"]["idle_states"]
+        ),
+        (
+            &serde_json::json!("fifo"),
+            &serde_json::json!(50),
+            &serde_json::json!("shallow")
+        )
     );
 }
 

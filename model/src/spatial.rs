@@ -60,30 +60,66 @@ impl SpatialLink {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpatialArm {
     n: usize,
+    /// The links as given (what [`SpatialArm::links`] returns)
     links: [SpatialLink; MAX_JOINTS],
     /// Gravity in the base frame [m/s²] (e.g. (0, 0, −9.81))
     gravity_m_s2: Vector3<f64>,
-    /// Each joint's rotation at q in parts fixed by its link ([`Turn`])
-    turns: [Turn; MAX_JOINTS],
+    /// The same links in frames whose joint axis is z ([`Frame`]): what the recursions
+    /// run on
+    frames: [Frame; MAX_JOINTS],
 }
 
-/// A joint's rotation into its parent's frame, `origin_rot` · Rodrigues(axis a, q) =
-/// cos q · O + sin q · O [a]× + (1 − cos q) · O a aᵀ, by its three constant parts: one
-/// sin/cos and 27 multiply-adds per joint and evaluation.
+/// A link in a frame turned so that its joint's axis is z: link i's frame is turned by
+/// Qᵢ (Qᵢ ẑ = âᵢ, [`to_z`]), so that its rotation into its parent's turned frame is
+/// Qₚᵀ Oᵢ Qᵢ · Rz(qᵢ) and every quantity of the link is expressed through Qᵢᵀ. The
+/// dynamics are the same (τᵢ = nᵢ · âᵢ is the z component of the turned moment); the
+/// rotations cost 12 products instead of 27 and the products with the axis none.
+/// For a URDF whose axes are already z (most), Qᵢ is exactly the identity.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Turn {
+struct Frame {
+    /// Qₚᵀ Oᵢ Qᵢ: the rotation into the parent's frame at q = 0
     o: Matrix3<f64>,
-    o_cross: Matrix3<f64>,
-    o_aa: Matrix3<f64>,
+    /// The joint's origin in the parent's frame, Qₚᵀ pᵢ [m]
+    p_m: Vector3<f64>,
+    /// Mass [kg]
+    mass_kg: f64,
+    /// Centre of mass, Qᵢᵀ cᵢ [m]
+    com_m: Vector3<f64>,
+    /// Inertia about the centre of mass, Qᵢᵀ Icᵢ Qᵢ [kg·m²]
+    inertia_kgm2: Matrix3<f64>,
+    /// First moment m cᵢ [kg·m]
+    h_kgm: Vector3<f64>,
+    /// Inertia about the joint's origin, Icᵢ + m (|c|² 1 − c cᵀ) [kg·m²]
+    inertia_o_kgm2: Matrix3<f64>,
 }
 
-impl Turn {
-    fn of(l: &SpatialLink) -> Turn {
-        Turn {
-            o: l.origin_rot,
-            o_cross: l.origin_rot * l.axis.cross_matrix(),
-            o_aa: l.origin_rot * l.axis * l.axis.transpose(),
-        }
+/// A rotation Q with Q ẑ = `a` (a unit vector): the identity for ẑ itself.
+fn to_z(a: &Vector3<f64>) -> Matrix3<f64> {
+    let helper = if a.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let x = (helper - a * helper.dot(a)).normalize();
+    let y = a.cross(&x);
+    Matrix3::from_columns(&[x, y, *a])
+}
+
+impl Frame {
+    fn of(l: &SpatialLink, q_parent: &Matrix3<f64>) -> (Frame, Matrix3<f64>) {
+        let q = to_z(&l.axis);
+        let com_m = q.tr_mul(&l.com_m);
+        let inertia_kgm2 = q.tr_mul(&l.inertia_kgm2) * q;
+        let frame = Frame {
+            o: q_parent.tr_mul(&l.origin_rot) * q,
+            p_m: q_parent.tr_mul(&l.origin_m),
+            mass_kg: l.mass_kg,
+            com_m,
+            inertia_kgm2,
+            h_kgm: com_m * l.mass_kg,
+            inertia_o_kgm2: inertia_kgm2 + parallel_axis_kgm2(&com_m, l.mass_kg),
+        };
+        (frame, q)
     }
 }
 
@@ -117,12 +153,17 @@ impl SpatialArm {
         }
         let mut all = [SpatialLink::NONE; MAX_JOINTS];
         all[..links.len()].copy_from_slice(links);
-        let turns = all.map(|l| Turn::of(&l));
+        let mut q_parent = Matrix3::identity();
+        let frames = all.map(|l| {
+            let (f, q) = Frame::of(&l, &q_parent);
+            q_parent = q;
+            f
+        });
         Some(SpatialArm {
             n: links.len(),
             links: all,
             gravity_m_s2,
-            turns,
+            frames,
         })
     }
 
@@ -132,89 +173,94 @@ impl SpatialArm {
     }
 }
 
-/// Each link's rotation into its parent's frame at q, base first.
+/// Each link's rotation into its parent's frame at q, base first (turned frames).
 type Rotations = [Matrix3<f64>; MAX_JOINTS];
 
+/// The z axis times `c`: what a joint's rate or acceleration adds to its link's.
+fn along_z(c: f64) -> Vector3<f64> {
+    Vector3::new(0.0, 0.0, c)
+}
+
 impl SpatialArm {
+    /// Oᵢ' Rz(qᵢ) for each joint: the first two columns turned by qᵢ, the third kept.
     fn rotations(&self, q: &JVec) -> Rotations {
         let mut rot = [Matrix3::identity(); MAX_JOINTS];
         for i in 0..self.n {
-            let t = &self.turns[i];
+            let o = &self.frames[i].o;
             let (s, c) = q[i].sin_cos();
-            rot[i] = t.o * c + t.o_cross * s + t.o_aa * (1.0 - c);
+            let (x, y) = (o.column(0), o.column(1));
+            rot[i] = Matrix3::from_columns(&[x * c + y * s, y * c - x * s, o.column(2).into()]);
         }
         rot
     }
 
-    /// M q̈ = rhs by Cholesky on the leading n × n block only (the rest of `m` is the
-    /// identity padding); none when `m` is not positive definite or not finite.
-    fn cholesky_solve(&self, m: &JMat, rhs: &JVec) -> Option<JVec> {
+    /// M q̈ = rhs by an LDLᵀ factorisation of the leading n × n block only (the rest of
+    /// `m` is the identity padding; no square roots, one division per joint); none when
+    /// `m` is not positive definite or not finite.
+    fn ldlt_solve(&self, m: &JMat, rhs: &JVec) -> Option<JVec> {
         let n = self.n.min(MAX_JOINTS);
-        // L by rows; `inv[j]` = 1 / L_jj (one division per joint, then products).
+        // `l[i][k]` for k < i: the unit lower factor; `inv_d[j]` = 1 / D_jj.
         let mut l = [[0.0; MAX_JOINTS]; MAX_JOINTS];
-        let mut inv = [0.0; MAX_JOINTS];
+        let (mut d_of, mut inv_d) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
         for j in 0..n {
-            let (row_j, rest) = l.split_at_mut(j + 1);
-            let lj = &mut row_j[j];
-            let d = m[(j, j)] - lj[..j].iter().map(|v| v * v).sum::<f64>();
+            // v_k = L_jk D_kk for k < j.
+            let mut v = [0.0; MAX_JOINTS];
+            let mut d = m[(j, j)];
+            for k in 0..j {
+                v[k] = l[j][k] * d_of[k];
+                d -= l[j][k] * v[k];
+            }
             if d.is_nan() || d <= 0.0 {
                 return None;
             }
-            let dj = d.sqrt();
-            lj[j] = dj;
-            inv[j] = 1.0 / dj;
-            for (r, li) in rest[..n - j - 1].iter_mut().enumerate() {
-                let i = j + 1 + r;
-                let s = m[(i, j)]
-                    - li[..j]
-                        .iter()
-                        .zip(&lj[..j])
-                        .map(|(a, b)| a * b)
-                        .sum::<f64>();
-                li[j] = s * inv[j];
+            d_of[j] = d;
+            inv_d[j] = 1.0 / d;
+            for i in j + 1..n {
+                let mut s = m[(i, j)];
+                for k in 0..j {
+                    s -= l[i][k] * v[k];
+                }
+                l[i][j] = s * inv_d[j];
             }
         }
         let mut x = *rhs;
         for i in 0..n {
-            let s = x[i]
-                - l[i][..i]
-                    .iter()
-                    .zip(x.iter())
-                    .map(|(a, b)| a * b)
-                    .sum::<f64>();
-            x[i] = s * inv[i];
+            for k in 0..i {
+                x[i] -= l[i][k] * x[k];
+            }
+        }
+        for i in 0..n {
+            x[i] *= inv_d[i];
         }
         for i in (0..n).rev() {
-            let mut s = x[i];
             for k in i + 1..n {
-                s -= l[k][i] * x[k];
+                x[i] -= l[k][i] * x[k];
             }
-            x[i] = s * inv[i];
         }
         Some(x)
     }
 
     /// M(q) by the composite-rigid-body algorithm (Featherstone, *Rigid Body Dynamics
-    /// Algorithms*, §6.2), in the links' own frames: each link's composite inertia (it
-    /// and every link after it) about its joint's origin — mass m, first moment h, and
-    /// rotational inertia I —, then, for joint i, the force and moment (a × h, I a)
-    /// that a unit q̈ᵢ takes, carried towards the base: M_ji is joint j's axis on the
-    /// moment in frame j. Padded with the identity beyond the joint count.
+    /// Algorithms*, §6.2), in the links' own (turned) frames: each link's composite
+    /// inertia (it and every link after it) about its joint's origin — mass m, first
+    /// moment h, and rotational inertia I —, then, for joint i, the force and moment
+    /// (ẑ × h, I ẑ) that a unit q̈ᵢ takes, carried towards the base: M_ji is the z
+    /// component of the moment in frame j. Padded with the identity beyond the joint
+    /// count.
     fn crba(&self, rot: &Rotations) -> JMat {
         let n = self.n;
         let mut m_kg = [0.0; MAX_JOINTS];
         let mut h = [Vector3::zeros(); MAX_JOINTS];
         let mut inertia = [Matrix3::zeros(); MAX_JOINTS];
         for i in (0..n).rev() {
-            let l = &self.links[i];
-            let c = l.com_m;
-            m_kg[i] += l.mass_kg;
-            h[i] += c * l.mass_kg;
-            inertia[i] += l.inertia_kgm2 + parallel_axis_kgm2(&c, l.mass_kg);
+            let f = &self.frames[i];
+            m_kg[i] += f.mass_kg;
+            h[i] += f.h_kgm;
+            inertia[i] += f.inertia_o_kgm2;
             if i > 0 {
                 // Link i's composite, moved into frame i − 1 (rotated, then shifted
                 // by the joint's origin p there).
-                let (r, p) = (rot[i], l.origin_m);
+                let (r, p) = (rot[i], f.p_m);
                 let hr = r * h[i];
                 let moved = r * inertia[i] * r.transpose()
                     + parallel_axis_kgm2(&p, m_kg[i])
@@ -228,22 +274,23 @@ impl SpatialArm {
         }
         let mut m = JMat::identity();
         for i in 0..n {
-            let a = self.links[i].axis;
-            let (mut f, mut nm) = (a.cross(&h[i]), inertia[i] * a);
-            m[(i, i)] = a.dot(&nm);
+            // ẑ × h and I ẑ.
+            let mut f = Vector3::new(-h[i].y, h[i].x, 0.0);
+            let mut nm: Vector3<f64> = inertia[i].column(2).into();
+            m[(i, i)] = nm.z;
             for j in (0..i).rev() {
-                let (r, p) = (rot[j + 1], self.links[j + 1].origin_m);
+                let (r, p) = (rot[j + 1], self.frames[j + 1].p_m);
                 f = r * f;
                 nm = r * nm + p.cross(&f);
-                let v = self.links[j].axis.dot(&nm);
-                m[(i, j)] = v;
-                m[(j, i)] = v;
+                m[(i, j)] = nm.z;
+                m[(j, i)] = nm.z;
             }
         }
         m
     }
 
-    /// The recursion of [`Dynamics::inverse_dynamics`] on rotations already computed.
+    /// The recursion of [`Dynamics::inverse_dynamics`] on rotations already computed
+    /// (turned frames: each axis is z).
     fn rnea(&self, rot: &Rotations, qd: &JVec, qdd: &JVec, with_gravity: bool) -> JVec {
         let n = self.n;
         let mut force = [Vector3::zeros(); MAX_JOINTS];
@@ -255,32 +302,34 @@ impl SpatialArm {
             Vector3::zeros()
         };
         for i in 0..n {
-            let l = &self.links[i];
-            let rt = rot[i].transpose();
-            let p = &l.origin_m;
-            let vd_i = rt * (vd + wd.cross(p) + w.cross(&w.cross(p)));
-            let w_in = rt * w;
-            let w_i = w_in + l.axis * qd[i];
-            let wd_i = rt * wd + w_in.cross(&(l.axis * qd[i])) + l.axis * qdd[i];
-            let vc = vd_i + wd_i.cross(&l.com_m) + w_i.cross(&w_i.cross(&l.com_m));
-            force[i] = vc * l.mass_kg;
-            moment[i] = l.inertia_kgm2 * wd_i + w_i.cross(&(l.inertia_kgm2 * w_i));
+            let f = &self.frames[i];
+            let r = &rot[i];
+            let p = &f.p_m;
+            let vd_i = r.tr_mul(&(vd + wd.cross(p) + w.cross(&w.cross(p))));
+            let w_in = r.tr_mul(&w);
+            let w_i = w_in + along_z(qd[i]);
+            // ω̇ᵢ = Rᵀ ω̇ₚ + (Rᵀ ωₚ) × ẑ q̇ᵢ + ẑ q̈ᵢ.
+            let wd_i = r.tr_mul(&wd) + Vector3::new(w_in.y * qd[i], -w_in.x * qd[i], qdd[i]);
+            let c = &f.com_m;
+            let vc = vd_i + wd_i.cross(c) + w_i.cross(&w_i.cross(c));
+            force[i] = vc * f.mass_kg;
+            moment[i] = f.inertia_kgm2 * wd_i + w_i.cross(&(f.inertia_kgm2 * w_i));
             (w, wd, vd) = (w_i, wd_i, vd_i);
         }
         let mut tau = JVec::zeros();
         let (mut f_next, mut n_next) = (Vector3::zeros(), Vector3::zeros());
         for i in (0..n).rev() {
-            let l = &self.links[i];
+            let f = &self.frames[i];
             // The child's force and moment in this link's frame, and where it acts.
             let (f_child, n_child, p_child) = if i + 1 < n {
                 let r = rot[i + 1];
-                (r * f_next, r * n_next, self.links[i + 1].origin_m)
+                (r * f_next, r * n_next, self.frames[i + 1].p_m)
             } else {
                 (Vector3::zeros(), Vector3::zeros(), Vector3::zeros())
             };
             let f_i = force[i] + f_child;
-            let n_i = moment[i] + n_child + l.com_m.cross(&force[i]) + p_child.cross(&f_child);
-            tau[i] = n_i.dot(&l.axis);
+            let n_i = moment[i] + n_child + f.com_m.cross(&force[i]) + p_child.cross(&f_child);
+            tau[i] = n_i.z;
             (f_next, n_next) = (f_i, n_i);
         }
         tau
@@ -303,9 +352,9 @@ impl Dynamics for SpatialArm {
         self.crba(&self.rotations(q))
     }
 
-    /// [`SpatialArm::cholesky_solve`]: n × n, not the padded 8 × 8.
+    /// [`SpatialArm::ldlt_solve`]: n × n, not the padded 8 × 8.
     fn solve_inertia(&self, m: &JMat, rhs: &JVec) -> Option<JVec> {
-        self.cholesky_solve(m, rhs)
+        self.ldlt_solve(m, rhs)
     }
 
     /// Potential energy −Σ mᵢ g·p_cᵢ of the links [J], p_cᵢ their centres of mass in
@@ -314,10 +363,10 @@ impl Dynamics for SpatialArm {
         let rotations = self.rotations(q);
         let (mut rot, mut p) = (Matrix3::identity(), Vector3::zeros());
         let mut energy = 0.0;
-        for (l, r) in self.links().iter().zip(&rotations) {
-            p += rot * l.origin_m;
+        for (f, r) in self.frames[..self.n].iter().zip(&rotations) {
+            p += rot * f.p_m;
             rot *= r;
-            energy -= l.mass_kg * self.gravity_m_s2.dot(&(p + rot * l.com_m));
+            energy -= f.mass_kg * self.gravity_m_s2.dot(&(p + rot * f.com_m));
         }
         energy
     }

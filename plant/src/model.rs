@@ -96,9 +96,35 @@ pub struct Plant {
     arm: ArmModel,
     /// Joint j's motor
     motors: [MotorParams; MAX_JOINTS],
+    /// Joint j's motor as the coupled model of voltage mode uses it ([`Reflected`])
+    reflected: [Reflected; MAX_JOINTS],
     input: InputKind,
     disturbance: Disturbance,
     duration_s: f64,
+}
+
+/// A motor's constants as the joint sees them through its gear ratio r, computed once
+/// (the same expressions, so the same values, as computed at every evaluation before):
+/// J_m / r², B_m / r² and K_b / r.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Reflected {
+    /// J_m / r² [kg·m²]
+    inertia_kgm2: f64,
+    /// B_m / r² [N·m·s/rad]
+    damping_nms: f64,
+    /// K_b / r: the torque per ampere at the joint and the back-EMF per rad/s [V·s/rad]
+    emf_vs: f64,
+}
+
+impl Reflected {
+    fn of(mp: &MotorParams) -> Self {
+        let r = mp.gear_ratio;
+        Reflected {
+            inertia_kgm2: mp.rotor_inertia / (r * r),
+            damping_nms: mp.rotor_damping / (r * r),
+            emf_vs: mp.back_emf_vs / r,
+        }
+    }
 }
 
 #[derive(Clone, Copy)]
@@ -142,6 +168,7 @@ impl Plant {
         Plant {
             arm: arm.into(),
             motors: m,
+            reflected: m.map(|mp| Reflected::of(&mp)),
             input,
             disturbance,
             duration_s,
@@ -190,14 +217,12 @@ impl Plant {
         match self.input {
             InputKind::Voltage => {
                 for j in 0..n {
-                    let mp = &self.motors[j];
-                    let r = mp.gear_ratio;
-                    m[(j, j)] += mp.rotor_inertia / (r * r);
-                    rhs[j] += mp.back_emf_vs / r * x.ia[j] - mp.rotor_damping / (r * r) * x.qd[j];
+                    let (mp, rf) = (&self.motors[j], &self.reflected[j]);
+                    m[(j, j)] += rf.inertia_kgm2;
+                    rhs[j] += rf.emf_vs * x.ia[j] - rf.damping_nms * x.qd[j];
                     // (7) with the back-EMF K_b θ̇_m = (K_b / r) q̇.
-                    dia[j] =
-                        (u[j] + phi - mp.resistance_ohm * x.ia[j] - mp.back_emf_vs / r * x.qd[j])
-                            / mp.inductance_h;
+                    dia[j] = (u[j] + phi - mp.resistance_ohm * x.ia[j] - rf.emf_vs * x.qd[j])
+                        / mp.inductance_h;
                 }
             }
             InputKind::Torque => {

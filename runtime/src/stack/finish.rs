@@ -6,7 +6,7 @@
 use super::cgroup::CgroupUsage;
 use super::gate::GateCounters;
 use super::launch::degraded;
-use super::roles::RoleCounters;
+use super::roles::records::RoleCounters;
 use super::Interrupted;
 use crate::latency::Latency;
 use crate::misses::{self, MissBursts, MissCause, PeriodStamps};
@@ -48,7 +48,10 @@ impl LoopEnd {
 /// name (`pbvc1`, `pbvc1+pbvc2`, as `ValidConfig::laws_name`) with each joint's law
 /// replaced by the last completed swap's; none when that is the name the run started
 /// with (no swap, or swaps that kept each joint's law).
-pub fn laws_at_end(cfg: &ValidConfig, swaps: &[super::roles::SwapRecord]) -> Option<String> {
+pub fn laws_at_end(
+    cfg: &ValidConfig,
+    swaps: &[super::roles::records::SwapRecord],
+) -> Option<String> {
     let mut laws: Vec<&str> = cfg.joints.iter().map(|j| j.law.name()).collect();
     for s in swaps {
         if let Some(l) = laws.get_mut(s.joint) {
@@ -613,7 +616,7 @@ fn count_causes(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stack::roles::SwapRecord;
+    use crate::stack::roles::records::SwapRecord;
     use ipc_types::config::{LawId, LawKind, RunConfig, Scenario};
 
     fn swap(joint: usize, to: &str) -> SwapRecord {

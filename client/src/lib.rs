@@ -230,24 +230,45 @@ pub fn empty(kind: ControlKind) -> ControlRequest {
 /// with `--prepare`, when the spares are ready (or cannot be).
 pub fn swap(a: &SwapArgs) -> anyhow::Result<()> {
     let req = swap_request(a)?;
-    let r = ask(&a.run_id, req, Duration::from_secs_f64(a.timeout))?;
-    let text = read_text(&r.text, r.len);
+    let (ok, text, elapsed_ms) = ask_swap(&a.run_id, &req, Duration::from_secs_f64(a.timeout))?;
     if a.prepare.is_some() {
-        return if r.ok == 1 {
+        return if ok {
             ipc_types::tell!("{text}");
             Ok(())
         } else {
             bail!("prepare failed: {text}")
         };
     }
-    if r.ok == 1 {
-        ipc_types::tell!(
-            "{text} (request answered in {:.1} ms)",
-            r.elapsed_us as f64 / 1000.0
-        );
+    if ok {
+        ipc_types::tell!("{text} (request answered in {elapsed_ms:.1} ms)");
         Ok(())
     } else {
         bail!("swap failed: {text}")
+    }
+}
+
+/// A swap or prepare request's answer — whether it succeeded, its text, and how long
+/// it took [ms] — from the run's control socket ([`ipc_types::status_socket`]: no
+/// iceoryx2 node of this process), else from its control service.
+pub fn ask_swap(
+    run_id: &str,
+    req: &ControlRequest,
+    timeout: Duration,
+) -> anyhow::Result<(bool, String, f64)> {
+    use ipc_types::status_socket::{self, Answer};
+    let started = std::time::Instant::now();
+    match status_socket::ask_control(run_id, req, timeout) {
+        Some(Ok(Answer::Status(text))) => Ok((true, text, started.elapsed().as_secs_f64() * 1e3)),
+        Some(Ok(Answer::Refused(text))) => Ok((false, text, started.elapsed().as_secs_f64() * 1e3)),
+        Some(Err(e)) => bail!("asking run {run_id}'s control socket: {e}"),
+        None => {
+            let r = ask(run_id, *req, timeout)?;
+            Ok((
+                r.ok == 1,
+                read_text(&r.text, r.len),
+                r.elapsed_us as f64 / 1000.0,
+            ))
+        }
     }
 }
 

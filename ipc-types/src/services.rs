@@ -457,8 +457,8 @@ pub struct Leftovers {
     pub nodes: Vec<String>,
     /// The run's page of bells, if it still exists
     pub bells: Option<std::path::PathBuf>,
-    /// The run's status socket, if it still exists
-    pub status_socket: Option<std::path::PathBuf>,
+    /// The run's status and control sockets that still exist
+    pub sockets: Vec<std::path::PathBuf>,
 }
 
 impl Leftovers {
@@ -467,7 +467,7 @@ impl Leftovers {
         self.services.is_empty()
             && self.nodes.is_empty()
             && self.bells.is_none()
-            && self.status_socket.is_none()
+            && self.sockets.is_empty()
     }
 }
 
@@ -503,7 +503,14 @@ pub fn leftovers(run_id: &str) -> Result<Leftovers, IpcError> {
     })
     .map_err(|e| IpcError::new("listing iceoryx2 nodes", e))?;
     out.bells = crate::bells::leftover(run_id);
-    out.status_socket = crate::status_socket::path(run_id).filter(|p| p.exists());
+    out.sockets = [
+        crate::status_socket::path(run_id),
+        crate::status_socket::control_path(run_id),
+    ]
+    .into_iter()
+    .flatten()
+    .filter(|p| p.exists())
+    .collect();
     Ok(out)
 }
 

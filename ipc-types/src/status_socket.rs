@@ -12,12 +12,21 @@
 //! Protocol: connecting asks for the status (there is nothing to send); the desk
 //! writes `ok\n` and the status JSON, or `no\n` and why not (the run is starting or
 //! has ended), and closes. Who may connect is who may open the run's iceoryx2 files:
-//! the socket sits in their directory. Swaps stay on the control service.
+//! the socket sits in their directory.
+//!
+//! Beside it, the run's **control socket** (`edrm-<run id>.control`) takes the requests
+//! of `supervisor swap` (and `--prepare`): the client writes its request as one JSON
+//! object ([`encode_request`]), shuts its side for writing, and reads the answer the
+//! status socket's way (`ok\n` or `no\n`, then the text). Measured at 10 kHz (issue 38,
+//! BENCHMARKS "Spares joining a running stack"): a `swap --prepare` every 500 ms over
+//! the control service cost the loop 4–5 × a plain run's misses, most of it the
+//! client's own iceoryx2 node.
 //!
 //! A socket whose supervisor crashed stays behind as a file nobody listens on; the
 //! next supervisor's desk removes this user's such files ([`remove_dead`]).
 
-use std::io::Read;
+use crate::messages::{read_text_exact, write_text_exact, ControlRequest};
+use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -27,6 +36,11 @@ const SUN_PATH_BYTES: usize = 108;
 
 const PREFIX: &str = "edrm-";
 const SUFFIX: &str = ".status";
+const CONTROL_SUFFIX: &str = ".control";
+
+/// The longest request the control socket reads [bytes] (a request's texts fit in
+/// about 1 kB).
+pub const MAX_REQUEST_BYTES: usize = 4096;
 
 /// The status socket's path of run `run_id`, or none when iceoryx2's root makes it
 /// longer than a socket address holds (the status then goes over the control service).
@@ -34,6 +48,84 @@ pub fn path(run_id: &str) -> Option<PathBuf> {
     let root = crate::services::root_dir();
     let p = PathBuf::from(root).join(format!("{PREFIX}{run_id}{SUFFIX}"));
     (p.as_os_str().len() < SUN_PATH_BYTES).then_some(p)
+}
+
+/// The control socket's path of run `run_id`, or none when it would not fit a socket
+/// address (swaps then go over the control service).
+pub fn control_path(run_id: &str) -> Option<PathBuf> {
+    let root = crate::services::root_dir();
+    let p = PathBuf::from(root).join(format!("{PREFIX}{run_id}{CONTROL_SUFFIX}"));
+    (p.as_os_str().len() < SUN_PATH_BYTES).then_some(p)
+}
+
+/// A control request on the wire: [`ControlRequest`]'s fields, its texts as strings.
+#[derive(Debug, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WireRequest {
+    kind: u32,
+    joint: u32,
+    law: u32,
+    law_name: String,
+    exec: String,
+    gains: String,
+}
+
+/// `req` as the control socket's request bytes; an error when a text of it is not
+/// UTF-8 (a request built with [`crate::messages::write_text_exact`] is).
+pub fn encode_request(req: &ControlRequest) -> Result<Vec<u8>, String> {
+    let text = |field: &[u8], len: u32, what: &str| {
+        read_text_exact(field, len).ok_or_else(|| format!("the request's {what} is not UTF-8"))
+    };
+    let w = WireRequest {
+        kind: req.kind,
+        joint: req.joint,
+        law: req.law,
+        law_name: text(&req.law_name, req.law_name_len, "law name")?,
+        exec: text(&req.exec, req.exec_len, "executable")?,
+        gains: text(&req.gains, req.gains_len, "gains")?,
+    };
+    serde_json::to_vec(&w).map_err(|e| e.to_string())
+}
+
+/// The request in `bytes`, or why they are not one (not JSON of its fields, a text too
+/// long for its field).
+pub fn decode_request(bytes: &[u8]) -> Result<ControlRequest, String> {
+    let w: WireRequest =
+        serde_json::from_slice(bytes).map_err(|e| format!("not a control request: {e}"))?;
+    let mut req = ControlRequest {
+        kind: w.kind,
+        joint: w.joint,
+        law: w.law,
+        law_name_len: 0,
+        law_name: [0; crate::config::MAX_LAW_NAME],
+        exec_len: 0,
+        exec: [0; 256],
+        gains_len: 0,
+        gains: [0; 256],
+    };
+    req.law_name_len = write_text_exact(&mut req.law_name, &w.law_name, "the law name")?;
+    req.exec_len = write_text_exact(&mut req.exec, &w.exec, "the executable")?;
+    req.gains_len = write_text_exact(&mut req.gains, &w.gains, "the gains")?;
+    Ok(req)
+}
+
+/// Sends `req` to run `run_id`'s control socket and waits at most `timeout` for the
+/// answer. None when there is no socket to ask (no such run, a supervisor without one,
+/// a path too long): the caller asks the control service instead.
+pub fn ask_control(
+    run_id: &str,
+    req: &ControlRequest,
+    timeout: Duration,
+) -> Option<Result<Answer, String>> {
+    let mut stream = UnixStream::connect(control_path(run_id)?).ok()?;
+    let sent = encode_request(req).and_then(|bytes| {
+        stream
+            .set_write_timeout(Some(timeout))
+            .and_then(|()| stream.write_all(&bytes))
+            .and_then(|()| stream.shutdown(std::net::Shutdown::Write))
+            .map_err(|e| format!("sending the request: {e}"))
+    });
+    Some(sent.and_then(|()| read_answer(stream, timeout)))
 }
 
 /// What a status socket answered.
@@ -110,13 +202,18 @@ fn dead(p: &std::path::Path) -> bool {
     )
 }
 
-/// Removes run `run_id`'s status socket if nobody listens on it (its supervisor was
-/// killed): what the plant, which outlives it, does before it exits. Whether it did.
+/// Removes run `run_id`'s status and control sockets if nobody listens on them (its
+/// supervisor was killed): what the plant, which outlives it, does before it exits.
+/// Whether it removed any.
 pub fn remove_if_dead(run_id: &str) -> bool {
-    path(run_id).is_some_and(|p| dead(&p) && std::fs::remove_file(&p).is_ok())
+    let mut removed = false;
+    for p in [path(run_id), control_path(run_id)].into_iter().flatten() {
+        removed |= dead(&p) && std::fs::remove_file(&p).is_ok();
+    }
+    removed
 }
 
-/// Removes this user's status sockets that nobody listens on (left by crashed
+/// Removes this user's status and control sockets that nobody listens on (left by crashed
 /// supervisors); returns how many.
 pub fn remove_dead() -> usize {
     use std::os::unix::fs::MetadataExt;
@@ -129,7 +226,8 @@ pub fn remove_dead() -> usize {
     for entry in dir.flatten() {
         let name = entry.file_name();
         let name = name.to_string_lossy();
-        if !(name.starts_with(PREFIX) && name.ends_with(SUFFIX)) {
+        if !(name.starts_with(PREFIX) && (name.ends_with(SUFFIX) || name.ends_with(CONTROL_SUFFIX)))
+        {
             continue;
         }
         let p = entry.path();
@@ -159,6 +257,47 @@ mod tests {
             .unwrap_err()
             .contains("not a status answer"));
         assert!(decode(&[0xff, 0xfe]).unwrap_err().contains("UTF-8"));
+    }
+
+    #[test]
+    fn requests_survive_the_wire_and_garbage_or_an_overlong_text_is_refused() {
+        let mut req = ControlRequest {
+            kind: crate::messages::ControlKind::Prepare.code(),
+            joint: 3,
+            law: 7,
+            law_name_len: 0,
+            law_name: [0; crate::config::MAX_LAW_NAME],
+            exec_len: 0,
+            exec: [0; 256],
+            gains_len: 0,
+            gains: [0; 256],
+        };
+        req.exec_len = write_text_exact(&mut req.exec, "/opt/laws/ü-law", "exec").unwrap();
+        req.gains_len = write_text_exact(&mut req.gains, "k=70,lambda=2", "gains").unwrap();
+        let back = decode_request(&encode_request(&req).unwrap()).unwrap();
+        assert_eq!(
+            (back.kind, back.joint, back.law, back.law_name_len),
+            (req.kind, 3, 7, 0)
+        );
+        assert_eq!(
+            back.exec[..back.exec_len as usize],
+            req.exec[..req.exec_len as usize]
+        );
+        assert_eq!(
+            back.gains[..back.gains_len as usize],
+            req.gains[..req.gains_len as usize]
+        );
+        assert!(decode_request(b"status")
+            .unwrap_err()
+            .contains("not a control request"));
+        let long = format!(
+            r#"{{"kind":1,"joint":0,"law":0,"law_name":"","exec":"{}","gains":""}}"#,
+            "x".repeat(300)
+        );
+        assert!(
+            decode_request(long.as_bytes()).is_err(),
+            "an executable path past its field"
+        );
     }
 
     #[test]

@@ -14,8 +14,9 @@
 //! roles, so it is decided there), answers them when they end, and copies its counters
 //! into a [`Status`] when the desk has a `status` to answer; the desk formats it.
 //!
-//! The desk also answers `status` on the run's status socket
-//! ([`ipc_types::status_socket`]): a client that only asks costs no iceoryx2 node.
+//! The desk also answers `status` on the run's status socket, and takes swap and
+//! prepare requests on its control socket ([`ipc_types::status_socket`]): a client
+//! that asks there costs no iceoryx2 node.
 
 use super::service::SwapAsk;
 use anyhow::Context;
@@ -51,6 +52,9 @@ const MAX_HELD_SOCKETS: usize = 64;
 
 /// How long the desk waits for a status-socket client to take its answer.
 const SOCKET_WRITE: Duration = Duration::from_millis(100);
+
+/// How long a control-socket client has to send its whole request.
+const SOCKET_REQUEST: Duration = Duration::from_secs(1);
 
 /// How long the launch waits for the desk to open the control service.
 const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
@@ -163,9 +167,16 @@ impl Desk {
                     match open_server(&run_id) {
                         Ok((node, server)) => {
                             let _ = ready_tx.send(Ok(()));
-                            let socket = StatusSocket::open(&run_id);
-                            serve(&run_id, &shared, &server, socket.as_ref(), asks_tx, told_rx);
-                            drop(socket);
+                            status_socket::remove_dead();
+                            let sockets = Sockets {
+                                status: StatusSocket::open(status_socket::path(&run_id), "status"),
+                                control: StatusSocket::open(
+                                    status_socket::control_path(&run_id),
+                                    "control",
+                                ),
+                            };
+                            serve(&run_id, &shared, &server, &sockets, asks_tx, told_rx);
+                            drop(sockets);
                             drop(server);
                             drop(node);
                         }
@@ -234,21 +245,27 @@ fn open_server(run_id: &str) -> anyhow::Result<(services::StackNode, Server)> {
     Ok((node, server))
 }
 
-/// The run's status socket, listened on by the desk; its file is removed with it.
+/// A socket of the run, listened on by the desk; its file is removed with it.
 struct StatusSocket {
     listener: UnixListener,
     path: std::path::PathBuf,
 }
 
+/// The run's two sockets: `status`, and the control socket's swaps and prepares.
+struct Sockets {
+    status: Option<StatusSocket>,
+    control: Option<StatusSocket>,
+}
+
 impl StatusSocket {
-    /// Listens on run `run_id`'s status socket, first removing this user's sockets that
-    /// crashed supervisors left (the run's own included: the desk holds the run's
-    /// control server, so no live supervisor listens on it). None, said once on stderr,
-    /// when it cannot: `status` then goes over the control service.
-    fn open(run_id: &str) -> Option<StatusSocket> {
+    /// Listens on the run's socket at `path` (`what`: status or control); the caller
+    /// first removed this user's sockets that crashed supervisors left (the run's own
+    /// included: the desk holds the run's control server, so no live supervisor
+    /// listens on it). None, said once on stderr, when it cannot: its requests then go
+    /// over the control service.
+    fn open(path: Option<std::path::PathBuf>, what: &str) -> Option<StatusSocket> {
         use std::os::unix::fs::PermissionsExt;
-        status_socket::remove_dead();
-        let path = status_socket::path(run_id)?;
+        let path = path?;
         let _ = std::fs::remove_file(&path);
         let made = UnixListener::bind(&path).and_then(|l| {
             l.set_nonblocking(true)?;
@@ -260,7 +277,7 @@ impl StatusSocket {
             Ok(listener) => Some(StatusSocket { listener, path }),
             Err(e) => {
                 ipc_types::say!(
-                    "supervisor: no status socket at {} ({e}); `status` goes over the control service",
+                    "supervisor: no {what} socket at {} ({e}); its requests go over the control service",
                     path.display()
                 );
                 let _ = std::fs::remove_file(&path);
@@ -374,7 +391,16 @@ struct Books<'a> {
     since: Instant,
     held: Vec<Held>,
     describing: Vec<Describing>,
+    /// Control-socket connections whose request is still coming
+    reading: Vec<Reading>,
     next_id: u64,
+}
+
+/// A control-socket connection whose request is still coming: its bytes so far.
+struct Reading {
+    stream: UnixStream,
+    started: Instant,
+    bytes: Vec<u8>,
 }
 
 /// The desk's loop, until [`Desk`] is dropped.
@@ -382,7 +408,7 @@ fn serve(
     run_id: &str,
     shared: &Shared,
     server: &iceoryx2::port::server::Server<services::Svc, ControlRequest, (), ControlResponse, ()>,
-    socket: Option<&StatusSocket>,
+    sockets: &Sockets,
     mut asks: rtrb::Producer<Asked>,
     mut told: rtrb::Consumer<Told>,
 ) {
@@ -392,6 +418,7 @@ fn serve(
         since: Instant::now(),
         held: Vec::with_capacity(RING),
         describing: Vec::new(),
+        reading: Vec::new(),
         next_id: 0,
     };
     while !shared.stop.load(Ordering::Acquire) {
@@ -407,17 +434,29 @@ fn serve(
         }
         // Every request that came; a failed receive is tried again at the next look.
         while let Ok(Some(req)) = server.receive() {
-            b.request(phase, req, &mut asks);
+            let c = *req;
+            b.request(phase, &c, Asker::Client(req), &mut asks);
         }
         // Every connection to the status socket: a `status` each.
-        while let Some(stream) = socket.and_then(|s| s.listener.accept().ok()).map(|a| a.0) {
+        let status = sockets.status.as_ref();
+        while let Some(stream) = status.and_then(|s| s.listener.accept().ok()).map(|a| a.0) {
             b.connection(phase, stream);
         }
+        // Every connection to the control socket, and the requests that came whole.
+        let control = sockets.control.as_ref();
+        while let Some(stream) = control.and_then(|s| s.listener.accept().ok()).map(|a| a.0) {
+            b.accept_request(stream);
+        }
+        b.read_requests(phase, &mut asks);
         std::thread::sleep(POLL);
     }
     for h in b.held.drain(..) {
         h.request
             .respond(false, h.started, "the supervisor is closing");
+    }
+    for r in b.reading.drain(..) {
+        let _ = r.stream.set_nonblocking(false);
+        Asker::Socket(r.stream).respond(false, r.started, "the supervisor is closing");
     }
 }
 
@@ -503,16 +542,17 @@ impl Books<'_> {
         }
     }
 
-    /// A request on the control service, in the run's `phase`.
-    fn request(&mut self, phase: u8, req: Request, asks: &mut rtrb::Producer<Asked>) {
+    /// A request `c` from `asker` (the control service or socket), in the run's `phase`.
+    fn request(
+        &mut self,
+        phase: u8,
+        c: &ControlRequest,
+        asker: Asker,
+        asks: &mut rtrb::Producer<Asked>,
+    ) {
         let started = Instant::now();
-        match (phase, ControlKind::from_code(req.kind)) {
-            (_, None) => respond(
-                &req,
-                false,
-                started,
-                &format!("unknown request kind {}", req.kind),
-            ),
+        match (phase, ControlKind::from_code(c.kind)) {
+            (_, None) => asker.respond(false, started, &format!("unknown request kind {}", c.kind)),
             (STARTING, Some(kind)) => {
                 let text = match kind {
                     ControlKind::Swap | ControlKind::Prepare => format!(
@@ -521,12 +561,12 @@ impl Books<'_> {
                     ),
                     ControlKind::Status => starting_status(self.run_id, self.since),
                 };
-                respond(&req, false, started, &text);
+                asker.respond(false, started, &text);
             }
-            (RUNNING, Some(ControlKind::Status)) => self.hold_status(started, Asker::Client(req)),
+            (RUNNING, Some(ControlKind::Status)) => self.hold_status(started, asker),
             (RUNNING, Some(ControlKind::Swap)) => {
                 self.next_id += 1;
-                let ask = SwapAsk::read(&req);
+                let ask = SwapAsk::read(c);
                 match asks.push(Asked {
                     id: self.next_id,
                     ask,
@@ -535,32 +575,85 @@ impl Books<'_> {
                         id: self.next_id,
                         status: false,
                         started,
-                        request: Asker::Client(req),
+                        request: asker,
                     }),
-                    Err(_) => respond(&req, false, started, BUSY),
+                    Err(_) => asker.respond(false, started, BUSY),
                 }
             }
-            (RUNNING, Some(ControlKind::Prepare)) => self.prepare(req, started),
+            (RUNNING, Some(ControlKind::Prepare)) => self.prepare(c, asker, started),
             (_, Some(kind)) => {
                 let text = match kind {
                     ControlKind::Swap | ControlKind::Prepare => ENDED_REFUSAL,
                     ControlKind::Status => ENDED_STATUS,
                 };
-                respond(&req, false, started, text);
+                asker.respond(false, started, text);
+            }
+        }
+    }
+
+    /// A connection to the control socket: its request is read as it comes.
+    fn accept_request(&mut self, stream: UnixStream) {
+        let started = Instant::now();
+        if self.reading.len() >= MAX_HELD_SOCKETS || stream.set_nonblocking(true).is_err() {
+            Asker::Socket(stream).respond(false, started, BUSY);
+            return;
+        }
+        self.reading.push(Reading {
+            stream,
+            started,
+            bytes: Vec::new(),
+        });
+    }
+
+    /// The control-socket requests that came whole (the client closed its side), each
+    /// handled as the control service's; one that does not come within
+    /// [`SOCKET_REQUEST`], or is longer than a request can be, is refused.
+    fn read_requests(&mut self, phase: u8, asks: &mut rtrb::Producer<Asked>) {
+        use std::io::Read;
+        let mut k = 0;
+        while k < self.reading.len() {
+            let r = &mut self.reading[k];
+            let mut chunk = [0u8; 1024];
+            let done = loop {
+                match (&r.stream).read(&mut chunk) {
+                    Ok(0) => break Some(Ok(())),
+                    Ok(n) if r.bytes.len() + n > status_socket::MAX_REQUEST_BYTES => {
+                        break Some(Err("refused: the request is longer than any request"))
+                    }
+                    Ok(n) => r.bytes.extend_from_slice(&chunk[..n]),
+                    Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                        break (r.started.elapsed() > SOCKET_REQUEST)
+                            .then_some(Err("refused: the request did not come whole within 1 s"))
+                    }
+                    Err(_) => break Some(Err("refused: reading the request failed")),
+                }
+            };
+            let Some(done) = done else {
+                k += 1;
+                continue;
+            };
+            let r = self.reading.swap_remove(k);
+            let _ = r.stream.set_nonblocking(false);
+            let _ = r.stream.set_write_timeout(Some(SOCKET_WRITE));
+            let asker = Asker::Socket(r.stream);
+            match done.map(|()| status_socket::decode_request(&r.bytes)) {
+                Ok(Ok(c)) => self.request(phase, &c, asker, asks),
+                Ok(Err(why)) => asker.respond(false, r.started, &format!("refused: {why}")),
+                Err(why) => asker.respond(false, r.started, why),
             }
         }
     }
 
     /// A `--prepare` while the run goes: its executable is described off the loop
     /// first, or it is refused.
-    fn prepare(&mut self, req: Request, started: Instant) {
+    fn prepare(&mut self, c: &ControlRequest, asker: Asker, started: Instant) {
         self.next_id += 1;
-        let ask = SwapAsk::read(&req);
+        let ask = SwapAsk::read(c);
         let h = Held {
             id: self.next_id,
             status: false,
             started,
-            request: Asker::Client(req),
+            request: asker,
         };
         match ask {
             Some(ask) if !ask.exe.is_empty() && self.describing.len() < RING => {

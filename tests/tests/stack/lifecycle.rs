@@ -187,6 +187,23 @@ fn live_swap_status_and_list_talk_to_the_running_supervisor() {
         (&status["run_id"], &status["joints"])
     );
     assert_eq!(active_laws(&via), active_laws(&status));
+    // The swaps above went over the run's control socket; a request that is not one is
+    // refused there, naming why, and the run goes on.
+    let control = ipc_types::status_socket::control_path(&id).expect("a control socket path");
+    assert!(control.exists(), "{} while the run goes", control.display());
+    {
+        use std::io::{Read as _, Write as _};
+        let mut s = std::os::unix::net::UnixStream::connect(&control).unwrap();
+        s.write_all(b"swap everything").unwrap();
+        s.shutdown(std::net::Shutdown::Write).unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+        let mut answer = String::new();
+        s.read_to_string(&mut answer).unwrap();
+        assert!(
+            answer.starts_with("no\nrefused: not a control request"),
+            "{answer}"
+        );
+    }
     let out = child.wait_with_output().unwrap();
     assert!(
         out.status.success(),

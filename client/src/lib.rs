@@ -286,11 +286,18 @@ pub fn swap_request(a: &SwapArgs) -> anyhow::Result<ControlRequest> {
             r
         }
     };
-    let law = swap_law(a)?;
-    req.law = law.code();
-    if law.builtin().is_none() {
-        req.law_name_len =
-            write_text_exact(&mut req.law_name, law.name(), "--law").map_err(anyhow::Error::msg)?;
+    // A prepare of an executable asks no law of its own: the supervisor's desk asks
+    // the executable for its description (as it must anyway), so this process starts
+    // no `EXE --describe` of its own (a process start costs a 10 kHz loop misses).
+    let describes_itself =
+        a.prepare.is_some() && a.exec.is_some() && a.law.is_none() && a.gains.is_none();
+    if !describes_itself {
+        let law = swap_law(a)?;
+        req.law = law.code();
+        if law.builtin().is_none() {
+            req.law_name_len = write_text_exact(&mut req.law_name, law.name(), "--law")
+                .map_err(anyhow::Error::msg)?;
+        }
     }
     if let Some(exe) = &a.exec {
         let abs = std::fs::canonicalize(exe)

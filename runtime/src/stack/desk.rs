@@ -161,30 +161,7 @@ impl Desk {
             let (shared, run_id) = (shared.clone(), run_id.to_string());
             std::thread::Builder::new()
                 .name("control-desk".into())
-                .spawn(move || {
-                    ipc_types::os::rt::as_helper_thread();
-                    ipc_types::os::alloc::uncounted_thread();
-                    match open_server(&run_id) {
-                        Ok((node, server)) => {
-                            let _ = ready_tx.send(Ok(()));
-                            status_socket::remove_dead();
-                            let sockets = Sockets {
-                                status: StatusSocket::open(status_socket::path(&run_id), "status"),
-                                control: StatusSocket::open(
-                                    status_socket::control_path(&run_id),
-                                    "control",
-                                ),
-                            };
-                            serve(&run_id, &shared, &server, &sockets, asks_tx, told_rx);
-                            drop(sockets);
-                            drop(server);
-                            drop(node);
-                        }
-                        Err(e) => {
-                            let _ = ready_tx.send(Err(e));
-                        }
-                    }
-                })
+                .spawn(move || desk_thread(&run_id, &shared, ready_tx, asks_tx, told_rx))
                 .context("starting the control desk's thread")?
         };
         let mut desk = Desk {
@@ -227,6 +204,36 @@ impl Desk {
 impl Drop for Desk {
     fn drop(&mut self) {
         self.stop();
+    }
+}
+
+/// The desk's thread: the control service and the run's sockets opened (`ready` told
+/// whether the service opened), then served until the desk is dropped.
+fn desk_thread(
+    run_id: &str,
+    shared: &Shared,
+    ready: std::sync::mpsc::SyncSender<anyhow::Result<()>>,
+    asks: rtrb::Producer<Asked>,
+    told: rtrb::Consumer<Told>,
+) {
+    ipc_types::os::rt::as_helper_thread();
+    ipc_types::os::alloc::uncounted_thread();
+    match open_server(run_id) {
+        Ok((node, server)) => {
+            let _ = ready.send(Ok(()));
+            status_socket::remove_dead();
+            let sockets = Sockets {
+                status: StatusSocket::open(status_socket::path(run_id), "status"),
+                control: StatusSocket::open(status_socket::control_path(run_id), "control"),
+            };
+            serve(run_id, shared, &server, &sockets, asks, told);
+            drop(sockets);
+            drop(server);
+            drop(node);
+        }
+        Err(e) => {
+            let _ = ready.send(Err(e));
+        }
     }
 }
 

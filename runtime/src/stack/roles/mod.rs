@@ -403,6 +403,67 @@ pub struct Roles {
     pub counters: RoleCounters,
 }
 
+/// Each joint's first controller in charge ([`ControllerSpec::first`], as the launch
+/// starts them), named in `roster` as its active and previous one.
+fn first_roles(cfg: &RunConfig, roster: &mut Roster) -> Vec<JointRoles> {
+    // The centralised law (45) is one process (one key) for every joint.
+    let central = (!cfg.voltage_input()).then(|| ControllerSpec::first(LawKind::Torque.into(), 0));
+    (0..cfg.joints())
+        .map(|j| {
+            let first = central
+                .clone()
+                .unwrap_or_else(|| ControllerSpec::first(cfg.law_of(j), j));
+            let id = first.id;
+            roster.active[j] = id;
+            roster.prev_active[j] = id;
+            JointRoles::with(Instance {
+                id,
+                law: cfg.law_of(j),
+                name: first.name,
+                key: first.key,
+                exe: cfg.joints[j].exec.clone(),
+                gains: cfg.joints[j].exec_gains.clone(),
+                in_spare: false,
+            })
+        })
+        .collect()
+}
+
+/// The stack file's scripted swaps as (period, joint, law, executable), the soonest
+/// last (the roles pop them off the end).
+fn scripted_swaps(cfg: &RunConfig) -> Vec<(u64, usize, LawId, Option<std::path::PathBuf>)> {
+    let mut due: Vec<_> = cfg
+        .swaps
+        .iter()
+        .map(|s| {
+            let at = (s.at_s * cfg.rate_hz as f64).round() as u64;
+            (at, s.joint, s.law.clone(), s.exec.clone())
+        })
+        .collect();
+    due.sort_by_key(|s| std::cmp::Reverse(s.0));
+    due
+}
+
+/// The run's spare pools: the built-in controller's, then one per executable that keeps
+/// spares (`joints[j].exec`, `failover.spares_exec`).
+fn spare_pools(cfg: &RunConfig) -> Vec<SparePool> {
+    std::iter::once(SparePool {
+        exe: None,
+        wanted: cfg.spares(),
+        law: None,
+    })
+    .chain(
+        cfg.exec_spare_pools()
+            .into_iter()
+            .map(|(exe, law, wanted)| SparePool {
+                exe: Some(exe),
+                wanted,
+                law: Some(law),
+            }),
+    )
+    .collect()
+}
+
 impl Roles {
     /// Roles with each joint's first controller in charge ([`ControllerSpec::first`], as
     /// the launch starts them).
@@ -416,37 +477,8 @@ impl Roles {
             standby: [0; MAX_JOINTS],
             spares: [0; MAX_JOINTS],
         };
-        // The centralised law (45) is one process (one key) for every joint.
-        let central =
-            (!cfg.voltage_input()).then(|| ControllerSpec::first(LawKind::Torque.into(), 0));
-        let joints = (0..n)
-            .map(|j| {
-                let first = central
-                    .clone()
-                    .unwrap_or_else(|| ControllerSpec::first(cfg.law_of(j), j));
-                let id = first.id;
-                roster.active[j] = id;
-                roster.prev_active[j] = id;
-                JointRoles::with(Instance {
-                    id,
-                    law: cfg.law_of(j),
-                    name: first.name,
-                    key: first.key,
-                    exe: cfg.joints[j].exec.clone(),
-                    gains: cfg.joints[j].exec_gains.clone(),
-                    in_spare: false,
-                })
-            })
-            .collect();
-        let mut swaps_due: Vec<(u64, usize, LawId, Option<std::path::PathBuf>)> = cfg
-            .swaps
-            .iter()
-            .map(|s| {
-                let at = (s.at_s * cfg.rate_hz as f64).round() as u64;
-                (at, s.joint, s.law.clone(), s.exec.clone())
-            })
-            .collect();
-        swaps_due.sort_by_key(|s| std::cmp::Reverse(s.0));
+        let joints = first_roles(cfg, &mut roster);
+        let swaps_due = scripted_swaps(cfg);
         Roles {
             joints,
             next_id: ControllerSpec::first_free_id(n),
@@ -463,37 +495,14 @@ impl Roles {
             bump_v: cfg.failover.swap_bump_v,
             events: None,
             spares: Vec::new(),
-            pools: std::iter::once(SparePool {
-                exe: None,
-                wanted: cfg.spares(),
-                law: None,
-            })
-            .chain(
-                cfg.exec_spare_pools()
-                    .into_iter()
-                    .map(|(exe, law, wanted)| SparePool {
-                        exe: Some(exe),
-                        wanted,
-                        law: Some(law),
-                    }),
-            )
-            .collect(),
+            pools: spare_pools(cfg),
             spares_paused: (0, 1),
             spare_loss_window: LossWindow::new(MAX_SPARE_RESPAWNS, cfg.rate_hz),
             standby_loss_windows: vec![LossWindow::new(MAX_STANDBY_RESPAWNS, cfg.rate_hz); n],
             retiring_of_swap: Vec::new(),
             condemned: Vec::new(),
             retire_due: Vec::new(),
-            counters: RoleCounters {
-                standby_substitutions: vec![0; n],
-                failovers: vec![0; n],
-                held_periods: vec![0; n],
-                fallback_periods: vec![0; n],
-                controller_deaths: vec![0; n],
-                liveness_failures: vec![0; n],
-                standby_losses: vec![0; n],
-                ..RoleCounters::default()
-            },
+            counters: RoleCounters::of_joints(n),
         }
     }
 

@@ -129,3 +129,19 @@ pub struct RoleCounters {
     /// charge when it ended, one line each ([`Roles::unfinished_swaps`]): a fault
     pub unfinished_swaps: Vec<String>,
 }
+
+impl RoleCounters {
+    /// The counters of a run of `n` joints, all zero.
+    pub(super) fn of_joints(n: usize) -> Self {
+        RoleCounters {
+            standby_substitutions: vec![0; n],
+            failovers: vec![0; n],
+            held_periods: vec![0; n],
+            fallback_periods: vec![0; n],
+            controller_deaths: vec![0; n],
+            liveness_failures: vec![0; n],
+            standby_losses: vec![0; n],
+            ..RoleCounters::default()
+        }
+    }
+}

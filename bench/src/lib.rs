@@ -447,18 +447,57 @@ fn measure_floors(
     let samples = args
         .ipc_samples
         .unwrap_or(if args.quick { 3000 } else { 10000 });
+    let mut floors = ipc_floors(args, cases, id, samples, chain)?;
+    ipc_types::say!("bench: wake floor ({samples} futex round trips between two processes)");
+    interrupted()?;
+    floors.extend(wake_floor::measure(samples, chain.core, chain.fifo).map(Floor::of));
+    ipc_types::say!("bench: timer floor at 1 kHz for {duration} s");
+    interrupted()?;
+    let (source, hop) = timer_floor(1_000_000, duration, chain.fifo, chain.core)?;
+    interrupted()?;
+    floors.push(Floor {
+        name: format!("timer wake-up lateness ({source})"),
+        summary: hop.summary(),
+        hop,
+    });
+    if source == "cyclictest" {
+        floors.push(Floor::of(builtin_timer(
+            1_000_000, duration, chain.fifo, chain.core,
+        )));
+    }
+    ipc_types::say!(
+        "bench: timeout overshoot of each wait primitive ({} µs timeouts)",
+        timeouts::TIMEOUT_NS / 1000
+    );
+    let waits = if args.quick { 100 } else { 300 };
+    let overshoots = isolated(|| {
+        like_the_plant(chain.core);
+        timeouts::measure(&format!("{id}-to"), waits)
+    })?;
+    floors.extend(overshoots.into_iter().map(Floor::of));
+    Ok((source, floors))
+}
+
+/// The IPC floor as the stack runs: for each wake mode of `cases` (blocking always)
+/// and each rate a stack case runs at, `samples` round trips with both ends on the core
+/// the stack's chain runs on (when placed on one) and at its priority.
+fn ipc_floors(
+    args: &BenchArgs,
+    cases: &[(u32, usize, WakeMode)],
+    id: &str,
+    samples: u64,
+    chain: Chain,
+) -> anyhow::Result<Vec<Floor>> {
     let mut wakes: Vec<WakeMode> = cases.iter().map(|c| c.2).collect();
     wakes.sort_by_key(|w| wake_name(*w));
     wakes.dedup();
     if !wakes.contains(&WakeMode::Blocking) {
         wakes.push(WakeMode::Blocking);
     }
-    let mut floors = Vec::new();
-    // The IPC floor as the stack runs: at each rate a stack case runs at, both ends on
-    // the core the stack's chain runs on (when placed on one) and at its priority.
     let mut rates: Vec<u32> = cases.iter().map(|c| c.0).collect();
     rates.sort_unstable();
     rates.dedup();
+    let mut floors = Vec::new();
     for (k, &w) in wakes.iter().enumerate() {
         for &rate in &rates {
             ipc_types::say!(
@@ -472,56 +511,10 @@ fn measure_floors(
                 like_the_plant_at(chain.core, chain.fifo);
                 ipc_floor(&run, w, args, samples, period, chain.core)
             })?;
-            floors.push(Floor {
-                name: hop.name.clone(),
-                summary: hop.summary(),
-                hop,
-            });
+            floors.push(Floor::of(hop));
         }
     }
-    ipc_types::say!("bench: wake floor ({samples} futex round trips between two processes)");
-    interrupted()?;
-    if let Some(hop) = wake_floor::measure(samples, chain.core, chain.fifo) {
-        floors.push(Floor {
-            name: hop.name.clone(),
-            summary: hop.summary(),
-            hop,
-        });
-    }
-    ipc_types::say!("bench: timer floor at 1 kHz for {duration} s");
-    interrupted()?;
-    let (source, hop) = timer_floor(1_000_000, duration, chain.fifo, chain.core)?;
-    interrupted()?;
-    floors.push(Floor {
-        name: format!("timer wake-up lateness ({source})"),
-        summary: hop.summary(),
-        hop,
-    });
-    if source == "cyclictest" {
-        let hop = builtin_timer(1_000_000, duration, chain.fifo, chain.core);
-        floors.push(Floor {
-            name: hop.name.clone(),
-            summary: hop.summary(),
-            hop,
-        });
-    }
-    ipc_types::say!(
-        "bench: timeout overshoot of each wait primitive ({} µs timeouts)",
-        timeouts::TIMEOUT_NS / 1000
-    );
-    let waits = if args.quick { 100 } else { 300 };
-    for hop in isolated(|| {
-        like_the_plant(chain.core);
-        timeouts::measure(&format!("{id}-to"), waits)
-    })? {
-        floors.push(Floor {
-            name: hop.name.clone(),
-            summary: hop.summary(),
-            hop,
-        });
-    }
-
-    Ok((source, floors))
+    Ok(floors)
 }
 
 /// Every stack case: the blocking cases (any number of joints: 8 at 5 kHz is one of

@@ -13,6 +13,17 @@ pub struct Floor {
     pub(super) hop: Hop,
 }
 
+impl Floor {
+    /// The floor of `hop`, named as it is.
+    pub(super) fn of(hop: Hop) -> Floor {
+        Floor {
+            name: hop.name.clone(),
+            summary: hop.summary(),
+            hop,
+        }
+    }
+}
+
 /// One realtime stack run.
 #[derive(Debug, Clone, Serialize)]
 pub struct StackCase {

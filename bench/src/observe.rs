@@ -212,14 +212,8 @@ fn window_misses(dir: &Path, seconds: f64, rate_hz: f64) -> u64 {
         .map_or(0, |m| m.range(from..to).count() as u64)
 }
 
-/// Runs the comparison: `rounds` of each variant, `seconds` each.
-pub fn run(
-    args: &BenchArgs,
-    out: &Path,
-    seconds: f64,
-    rounds: usize,
-) -> anyhow::Result<ObserveReport> {
-    let id = base_id();
+/// The variants, in the order each round runs them.
+fn variant_names() -> Vec<&'static str> {
     let mut names = vec![
         "plain",
         "record",
@@ -233,71 +227,40 @@ pub fn run(
     if cfg!(feature = "zenoh") {
         names.push("zenoh");
     }
+    names
+}
+
+/// What watches the run in variant `name` (on a thread of its own while the run lasts,
+/// given the run id and its length; it returns how many of its clients were answered),
+/// if anything does.
+fn watcher(name: &str) -> Option<fn(String, f64) -> usize> {
+    match name {
+        "top x20" => Some(viewers),
+        "status x50" => Some(status_burst),
+        "status 20/s" => Some(|id, s| process_every(id, s, Ask::Socket)),
+        "status 20/s (service)" => Some(|id, s| process_every(id, s, Ask::Service)),
+        "status --every" => Some(status_every),
+        "start 20/s" => Some(|id, s| process_every(id, s, Ask::Nothing)),
+        _ => None,
+    }
+}
+
+/// Runs the comparison: `rounds` of each variant, `seconds` each.
+pub fn run(
+    args: &BenchArgs,
+    out: &Path,
+    seconds: f64,
+    rounds: usize,
+) -> anyhow::Result<ObserveReport> {
+    let id = base_id();
+    let names = variant_names();
     let mut variants: Vec<(String, Vec<ObserveRound>)> =
         names.iter().map(|n| (n.to_string(), Vec::new())).collect();
     for r in 0..rounds {
         for (v, name) in names.iter().enumerate() {
             ipc_types::say!("bench: observe round {} of {rounds}: {name}", r + 1);
-            let run_id = format!("{id}-obs{r}{v}");
-            let cfg = flags::validate(stack_config(
-                &run_id,
-                args.observe_rate,
-                2,
-                WakeMode::Blocking,
-                seconds,
-                args,
-            ))?;
-            let dir = out.join(format!("observe-{}-{r}", name.replace(' ', "")));
-            std::fs::create_dir_all(&dir)?;
-            #[cfg(feature = "zenoh")]
-            let mut bridge = match names[v] {
-                "zenoh" => Some(zenoh_side::start(&cfg, &dir)?),
-                _ => None,
-            };
-            let opts = StackOptions {
-                record: (v == 1).then(|| dir.join("run.mcap")),
-                #[cfg(feature = "zenoh")]
-                beside: bridge.iter().map(|b| b.child.id()).collect(),
-                ..StackOptions::default()
-            };
-            let (outcome, viewers_ok) = std::thread::scope(|s| {
-                let run_id = run_id.clone();
-                let watch = match names[v] {
-                    "top x20" => Some(s.spawn(move || viewers(run_id, seconds))),
-                    "status x50" => Some(s.spawn(move || status_burst(run_id, seconds))),
-                    "status 20/s" => {
-                        Some(s.spawn(move || process_every(run_id, seconds, Ask::Socket)))
-                    }
-                    "status 20/s (service)" => {
-                        Some(s.spawn(move || process_every(run_id, seconds, Ask::Service)))
-                    }
-                    "status --every" => Some(s.spawn(move || status_every(run_id, seconds))),
-                    "start 20/s" => {
-                        Some(s.spawn(move || process_every(run_id, seconds, Ask::Nothing)))
-                    }
-                    _ => None,
-                };
-                let o = isolated(|| run_stack(&cfg, &dir, &opts));
-                let ok = watch.map_or(0, |h| h.join().unwrap_or(0));
-                (o, ok)
-            });
-            #[cfg(feature = "zenoh")]
-            let latency = bridge.as_mut().map_or((0, None), |b| b.finish());
-            #[cfg(not(feature = "zenoh"))]
-            let latency = (0, None);
-            let o = outcome?;
-            let c = &o.counters;
-            variants[v].1.push(ObserveRound {
-                loop_: o.latency.loop_.summary(),
-                misses: c.deadline_misses,
-                miss_fraction: c.deadline_miss_fraction,
-                window_misses: window_misses(&dir, seconds, cfg.rate_hz as f64),
-                watchdog_periods: c.watchdog_fault_states,
-                viewers_ok,
-                recorded_messages: c.records.recorded.as_ref().map_or(0, |m| m.values().sum()),
-                zenoh_snapshots: latency.0,
-                zenoh_latency: latency.1,
-            });
+            let round = observe_round(args, out, seconds, &format!("{id}-obs{r}{v}"), r, name)?;
+            variants[v].1.push(round);
         }
     }
     let report = ObserveReport {
@@ -311,6 +274,65 @@ pub fn run(
         runtime::trace::to_json(&report),
     )?;
     Ok(report)
+}
+
+/// Round `r` of variant `name`: the run `run_id` of `seconds`, watched as the variant
+/// says.
+fn observe_round(
+    args: &BenchArgs,
+    out: &Path,
+    seconds: f64,
+    run_id: &str,
+    r: usize,
+    name: &str,
+) -> anyhow::Result<ObserveRound> {
+    let cfg = flags::validate(stack_config(
+        run_id,
+        args.observe_rate,
+        2,
+        WakeMode::Blocking,
+        seconds,
+        args,
+    ))?;
+    let dir = out.join(format!("observe-{}-{r}", name.replace(' ', "")));
+    std::fs::create_dir_all(&dir)?;
+    #[cfg(feature = "zenoh")]
+    let mut bridge = match name {
+        "zenoh" => Some(zenoh_side::start(&cfg, &dir)?),
+        _ => None,
+    };
+    let opts = StackOptions {
+        record: (name == "record").then(|| dir.join("run.mcap")),
+        #[cfg(feature = "zenoh")]
+        beside: bridge.iter().map(|b| b.child.id()).collect(),
+        ..StackOptions::default()
+    };
+    let (outcome, viewers_ok) = std::thread::scope(|s| {
+        let watch = watcher(name).map(|w| {
+            let run_id = run_id.to_string();
+            s.spawn(move || w(run_id, seconds))
+        });
+        let o = isolated(|| run_stack(&cfg, &dir, &opts));
+        let ok = watch.map_or(0, |h| h.join().unwrap_or(0));
+        (o, ok)
+    });
+    #[cfg(feature = "zenoh")]
+    let latency = bridge.as_mut().map_or((0, None), |b| b.finish());
+    #[cfg(not(feature = "zenoh"))]
+    let latency = (0, None);
+    let o = outcome?;
+    let c = &o.counters;
+    Ok(ObserveRound {
+        loop_: o.latency.loop_.summary(),
+        misses: c.deadline_misses,
+        miss_fraction: c.deadline_miss_fraction,
+        window_misses: window_misses(&dir, seconds, cfg.rate_hz as f64),
+        watchdog_periods: c.watchdog_fault_states,
+        viewers_ok,
+        recorded_messages: c.records.recorded.as_ref().map_or(0, |m| m.values().sum()),
+        zenoh_snapshots: latency.0,
+        zenoh_latency: latency.1,
+    })
 }
 
 /// The table as printed: per variant, each round's figures.

@@ -337,6 +337,15 @@ fn observe_round(
 
 /// The table as printed: per variant, each round's figures.
 pub fn table(r: &ObserveReport) -> String {
+    let mut s = rounds_table(r);
+    against_plain(&mut s, r);
+    zenoh_lines(&mut s, r);
+    s
+}
+
+/// The header and a row per variant: each round's loop latency, misses, watchdog
+/// periods and answered clients.
+fn rounds_table(r: &ObserveReport) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
     let _ = writeln!(
@@ -377,10 +386,18 @@ pub fn table(r: &ObserveReport) -> String {
         "window misses: from {WINDOW_BEFORE_S} s before to {WINDOW_AFTER_S} s after the {STATUS_CLIENTS} status clients start ({:.1} s into the run; the same window in every variant)",
         burst_at_s(r.duration_s)
     );
-    let plain_misses: u64 = r
+    s
+}
+
+/// Each variant's misses against the plain runs' (pooled), and the 50 clients' window.
+fn against_plain(s: &mut String, r: &ObserveReport) {
+    use std::fmt::Write as _;
+    let plain = r
         .variants
         .first()
-        .map_or(0, |(_, p)| p.iter().map(|x| x.misses).sum());
+        .map(|(_, p)| p.as_slice())
+        .unwrap_or_default();
+    let plain_misses: u64 = plain.iter().map(|x| x.misses).sum();
     for (name, rounds) in r.variants.iter().skip(1) {
         let m: u64 = rounds.iter().map(|x| x.misses).sum();
         let _ = writeln!(
@@ -390,24 +407,22 @@ pub fn table(r: &ObserveReport) -> String {
             m as f64 / plain_misses.max(1) as f64
         );
     }
-    for (name, rounds) in &r.variants {
-        if name == "status x50" {
-            let plain = r
-                .variants
-                .first()
-                .map(|(_, p)| p.as_slice())
-                .unwrap_or_default();
-            let sum = |v: &[ObserveRound]| v.iter().map(|x| x.window_misses).sum::<u64>();
-            let _ = writeln!(
-                s,
-                "status x50 against plain: window misses {} against {} in {} round(s); watchdog periods {}",
-                sum(rounds),
-                sum(plain),
-                rounds.len(),
-                rounds.iter().map(|x| x.watchdog_periods).sum::<u64>()
-            );
-        }
+    let sum = |v: &[ObserveRound]| v.iter().map(|x| x.window_misses).sum::<u64>();
+    for (_, rounds) in r.variants.iter().filter(|(name, _)| name == "status x50") {
+        let _ = writeln!(
+            s,
+            "status x50 against plain: window misses {} against {} in {} round(s); watchdog periods {}",
+            sum(rounds),
+            sum(plain),
+            rounds.len(),
+            rounds.iter().map(|x| x.watchdog_periods).sum::<u64>()
+        );
     }
+}
+
+/// The bridged variant's telemetry latency, per round.
+fn zenoh_lines(s: &mut String, r: &ObserveReport) {
+    use std::fmt::Write as _;
     for (name, rounds) in &r.variants {
         for (i, x) in rounds.iter().enumerate() {
             if let Some(l) = &x.zenoh_latency {
@@ -423,7 +438,6 @@ pub fn table(r: &ObserveReport) -> String {
             }
         }
     }
-    s
 }
 
 /// The bridged variant: the bridge process and a subscriber measuring latency.

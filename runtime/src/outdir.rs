@@ -170,6 +170,31 @@ pub fn claim_with_inputs(
 /// Claims `dir` (created if needed) for `what` (e.g. "run edrm-42"), or says who holds
 /// it. Nothing is written into `dir` but the marker, and only once the lock is held.
 pub fn claim(dir: &Path, what: &str) -> anyhow::Result<Claim> {
+    let path = prepare(dir)?;
+    let mut file = open_marker(dir, &path)?;
+    lock_marker(&mut file, dir, &path)?;
+    let note = format!("{what} (pid {})\n", std::process::id());
+    let written = file
+        .set_len(0)
+        .and_then(|_| file.rewind())
+        .and_then(|_| file.write_all(note.as_bytes()));
+    written.with_context(|| format!("writing {}", path.display()))?;
+    let removed = remove_stale(dir)?;
+    if removed > 0 {
+        ipc_types::say!(
+            "{what}: --out {}: removed {removed} file(s) an earlier run left there",
+            dir.display()
+        );
+    }
+    Ok(Claim {
+        dir: dir.to_path_buf(),
+        _lock: file,
+    })
+}
+
+/// `dir` checked (not empty, not a dangling link, a directory a run may use) and
+/// created; the path of its marker, which is a regular file if it exists.
+fn prepare(dir: &Path) -> anyhow::Result<PathBuf> {
     if dir.as_os_str().is_empty() {
         bail!("--out is empty: give a directory for the run's files");
     }
@@ -194,26 +219,34 @@ pub fn claim(dir: &Path, what: &str) -> anyhow::Result<Claim> {
             );
         }
     }
-    let mut file = {
-        use std::os::unix::fs::OpenOptionsExt as _;
-        OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            // Never blocks on a FIFO, never follows a link put there meanwhile.
-            .custom_flags(libc::O_NONBLOCK | libc::O_NOFOLLOW)
-            .open(&path)
-            .with_context(|| format!("opening {}", path.display()))?
-    };
+    Ok(path)
+}
+
+/// The marker at `path` in `dir`, opened (created if needed) without blocking on a FIFO
+/// or following a link put there meanwhile, and still a regular file.
+fn open_marker(dir: &Path, path: &Path) -> anyhow::Result<std::fs::File> {
+    use std::os::unix::fs::OpenOptionsExt as _;
+    let file = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .custom_flags(libc::O_NONBLOCK | libc::O_NOFOLLOW)
+        .open(path)
+        .with_context(|| format!("opening {}", path.display()))?;
     if !file.metadata().is_ok_and(|m| m.is_file()) {
         bail!(
             "--out {}: {MARKER} is not a regular file: remove it, or give another --out",
             dir.display()
         );
     }
+    Ok(file)
+}
+
+/// The marker locked for this process, or who holds it (its note).
+fn lock_marker(file: &mut std::fs::File, dir: &Path, path: &Path) -> anyhow::Result<()> {
     match file.try_lock() {
-        Ok(()) => {}
+        Ok(()) => Ok(()),
         Err(TryLockError::WouldBlock) => {
             let mut holder = String::new();
             let _ = file.read_to_string(&mut holder);
@@ -236,23 +269,6 @@ pub fn claim(dir: &Path, what: &str) -> anyhow::Result<Claim> {
             )
         }
     }
-    let note = format!("{what} (pid {})\n", std::process::id());
-    let written = file
-        .set_len(0)
-        .and_then(|_| file.rewind())
-        .and_then(|_| file.write_all(note.as_bytes()));
-    written.with_context(|| format!("writing {}", path.display()))?;
-    let removed = remove_stale(dir)?;
-    if removed > 0 {
-        ipc_types::say!(
-            "{what}: --out {}: removed {removed} file(s) an earlier run left there",
-            dir.display()
-        );
-    }
-    Ok(Claim {
-        dir: dir.to_path_buf(),
-        _lock: file,
-    })
 }
 
 #[cfg(test)]

@@ -402,6 +402,16 @@ fn stack_rows(s: &mut String, r: &BenchReport) {
 
 /// A 2-joint blocking case's rounds against its floors, pooled, and its misses by cause.
 fn comparison(s: &mut String, c: &compare::Comparison) {
+    comparison_header(s, c);
+    for (i, rd) in c.rounds.iter().enumerate() {
+        comparison_row(s, c, i, rd);
+    }
+    pooled(s, c);
+    causes(s, c);
+}
+
+/// The comparison's title and its table's header.
+fn comparison_header(s: &mut String, c: &compare::Comparison) {
     let _ = writeln!(
         s,
         "\nMisses vs floors at {} Hz, {} joints, blocking, {} interleaved rounds, order alternated (miss floor = timer wake-ups later than {:.1} µs: the period − the loop p50 of a topology-floor calibration run before the rounds)",
@@ -427,60 +437,60 @@ fn comparison(s: &mut String, c: &compare::Comparison) {
         "loop p99",
         "RMS e Δ %"
     );
-    for (i, rd) in c.rounds.iter().enumerate() {
-        let f = rd.timer.miss_floor_fraction;
-        let (tm, tx) = rd
-            .topology
-            .as_ref()
-            .map(|t| (100.0 * t.miss_fraction, c.verdict.topology_over_floor[i]))
-            .unwrap_or((f64::NAN, f64::NAN));
-        let (sm, sx, bad, b, l50, l99, de) = rd
-            .stack
-            .as_ref()
-            .map(|st| {
-                (
-                    100.0 * st.miss_fraction,
-                    c.verdict.stack_over_floor[i],
-                    100.0 * st.bad.fraction(),
-                    st.longest_burst,
-                    st.loop_p50_us,
-                    st.loop_p99_us,
-                    100.0 * st.rms_vs_lockstep,
-                )
-            })
-            .unwrap_or((
-                f64::NAN,
-                f64::NAN,
-                f64::NAN,
-                0,
-                f64::NAN,
-                f64::NAN,
-                f64::NAN,
-            ));
-        let _ = writeln!(
-            s,
-            "{:>5} | {:>9.3} {:>9.1} {:>9.1} | {:>9} {:>7} | {:>9} {:>7} {:>6} {:>6} {:>8} {:>8} | {:>10}",
-            i + 1,
-            100.0 * f,
-            rd.timer.p99_us,
-            rd.timer.max_us,
-            cell(tm, 3, "failed"),
-            cell(tx, 2, "—"),
-            cell(sm, 3, "failed"),
-            cell(sx, 2, "—"),
-            cell(bad, 3, "—"),
-            b,
-            cell(l50, 1, "—"),
-            cell(l99, 1, "—"),
-            if de.is_finite() {
-                format!("{de:+.2}")
-            } else {
-                "—".to_string()
-            }
-        );
-    }
-    pooled(s, c);
-    causes(s, c);
+}
+
+/// Round `i`'s row: the timer floor, the topology and the stack against it.
+fn comparison_row(s: &mut String, c: &compare::Comparison, i: usize, rd: &compare::Round) {
+    let f = rd.timer.miss_floor_fraction;
+    let (tm, tx) = rd
+        .topology
+        .as_ref()
+        .map(|t| (100.0 * t.miss_fraction, c.verdict.topology_over_floor[i]))
+        .unwrap_or((f64::NAN, f64::NAN));
+    let (sm, sx, bad, b, l50, l99, de) = rd
+        .stack
+        .as_ref()
+        .map(|st| {
+            (
+                100.0 * st.miss_fraction,
+                c.verdict.stack_over_floor[i],
+                100.0 * st.bad.fraction(),
+                st.longest_burst,
+                st.loop_p50_us,
+                st.loop_p99_us,
+                100.0 * st.rms_vs_lockstep,
+            )
+        })
+        .unwrap_or((
+            f64::NAN,
+            f64::NAN,
+            f64::NAN,
+            0,
+            f64::NAN,
+            f64::NAN,
+            f64::NAN,
+        ));
+    let _ = writeln!(
+        s,
+        "{:>5} | {:>9.3} {:>9.1} {:>9.1} | {:>9} {:>7} | {:>9} {:>7} {:>6} {:>6} {:>8} {:>8} | {:>10}",
+        i + 1,
+        100.0 * f,
+        rd.timer.p99_us,
+        rd.timer.max_us,
+        cell(tm, 3, "failed"),
+        cell(tx, 2, "—"),
+        cell(sm, 3, "failed"),
+        cell(sx, 2, "—"),
+        cell(bad, 3, "—"),
+        b,
+        cell(l50, 1, "—"),
+        cell(l99, 1, "—"),
+        if de.is_finite() {
+            format!("{de:+.2}")
+        } else {
+            "—".to_string()
+        }
+    );
 }
 
 /// A comparison's missed periods by cause, over all its rounds.

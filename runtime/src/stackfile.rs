@@ -99,16 +99,7 @@ pub fn parse(
     // one): they change its joints element by element, and never add one.
     let (joint_sets, other_sets): (Vec<&String>, Vec<&String>) =
         sets.iter().partition(|s| edits_joints(s));
-    // A URDF sits beside the stack file that names it: a relative `arm.urdf` of the
-    // file is taken from `file_dir` (one of `--set arm.urdf=` from the current
-    // directory, as `exec` is).
-    if let (Some(dir), Some(Value::Table(arm))) = (file_dir, user.get_mut("arm")) {
-        if let Some(Value::String(p)) = arm.get_mut("urdf") {
-            if std::path::Path::new(p.as_str()).is_relative() {
-                *p = dir.join(&*p).to_string_lossy().into_owned();
-            }
-        }
-    }
+    urdf_beside_the_file(&mut user, file_dir);
     for set in other_sets {
         apply_set(&mut user, set, Grow::Yes).with_context(|| format!("--set {set}"))?;
     }
@@ -121,30 +112,13 @@ pub fn parse(
         Some(v) => Some(read::<LawKind>(v, "law")?),
         None => None,
     };
-    let file_joints = match user.get("joints") {
-        Some(Value::Array(a)) => Some(a.len()),
-        Some(_) => bail!(
-            "{origin}: joints: must be an array of tables ([[joints]] entries, one per joint)"
-        ),
-        None => None,
-    };
-    let n = match (base.joints, file_joints) {
-        (Some(n), Some(f)) if n != f => bail!(
-            "--joints {n} contradicts {origin}, which describes {f} joints: drop --joints or change the file's [[joints]] entries"
-        ),
-        (Some(n), _) | (None, Some(n)) => n,
-        (None, None) => defaults::JOINTS,
-    };
+    let n = joint_count(&user, origin, base.joints)?;
     let law = base.law.or(all_law).unwrap_or(defaults::LAW);
     // A URDF's arm holds the links: the default joints lose theirs, a file's joint may
     // not give one (which link would move it?).
     let urdf = user.get("arm").and_then(|a| a.get("urdf")).is_some();
     if urdf {
-        if let Some(Value::Array(joints)) = user.get("joints") {
-            if let Some(j) = joints.iter().position(|jt| jt.get("link").is_some()) {
-                bail!("{origin}: joints[{j}].link: the arm's links come from arm.urdf; drop the link (the joint's motor, law and gains stay)");
-            }
-        }
+        no_link_beside_a_urdf(&user, origin)?;
     }
     let mut default = defaults(scenario, law, n);
     if urdf {
@@ -168,6 +142,49 @@ pub fn parse(
         cfg.set_law(l);
     }
     Ok(cfg)
+}
+
+/// A URDF sits beside the stack file that names it: a relative `arm.urdf` of the file
+/// is taken from `file_dir` (one of `--set arm.urdf=` from the current directory, as
+/// `exec` is).
+fn urdf_beside_the_file(user: &mut Table, file_dir: Option<&std::path::Path>) {
+    if let (Some(dir), Some(Value::Table(arm))) = (file_dir, user.get_mut("arm")) {
+        if let Some(Value::String(p)) = arm.get_mut("urdf") {
+            if std::path::Path::new(p.as_str()).is_relative() {
+                *p = dir.join(&*p).to_string_lossy().into_owned();
+            }
+        }
+    }
+}
+
+/// The run's joint count: `--joints` (`given`), the file's `[[joints]]` entries (which
+/// must agree with it), or the default.
+fn joint_count(user: &Table, origin: &str, given: Option<usize>) -> anyhow::Result<usize> {
+    let file_joints = match user.get("joints") {
+        Some(Value::Array(a)) => Some(a.len()),
+        Some(_) => bail!(
+            "{origin}: joints: must be an array of tables ([[joints]] entries, one per joint)"
+        ),
+        None => None,
+    };
+    Ok(match (given, file_joints) {
+        (Some(n), Some(f)) if n != f => bail!(
+            "--joints {n} contradicts {origin}, which describes {f} joints: drop --joints or change the file's [[joints]] entries"
+        ),
+        (Some(n), _) | (None, Some(n)) => n,
+        (None, None) => defaults::JOINTS,
+    })
+}
+
+/// A URDF's arm holds the links: a file's joint may not give one (which link would
+/// move it?).
+fn no_link_beside_a_urdf(user: &Table, origin: &str) -> anyhow::Result<()> {
+    if let Some(Value::Array(joints)) = user.get("joints") {
+        if let Some(j) = joints.iter().position(|jt| jt.get("link").is_some()) {
+            bail!("{origin}: joints[{j}].link: the arm's links come from arm.urdf; drop the link (the joint's motor, law and gains stay)");
+        }
+    }
+    Ok(())
 }
 
 /// What a file is laid over: the paper's experiment for `scenario` with `joints` joints

@@ -530,39 +530,7 @@ impl Recording {
     pub fn read(path: &Path) -> anyhow::Result<Recording> {
         let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
         let mut r = Recording::default();
-        match mcap::Summary::read(&bytes) {
-            Ok(Some(summary)) => {
-                for index in &summary.metadata_indexes {
-                    let m = mcap::read::metadata(&bytes, index)?;
-                    if m.name == "config" {
-                        r.config_json = m.metadata.get("json").cloned().unwrap_or_default();
-                    }
-                }
-            }
-            _ => {
-                if !bytes.starts_with(mcap::MAGIC) {
-                    anyhow::bail!(
-                        "{} is not an MCAP file (no MCAP magic at its start)",
-                        path.display()
-                    );
-                }
-                r.truncated = true;
-                let records = mcap::read::LinearReader::new_with_options(
-                    &bytes,
-                    mcap::read::Options::IgnoreEndMagic.into(),
-                )?;
-                for rec in records {
-                    match rec {
-                        Ok(mcap::records::Record::Metadata(m)) if m.name == "config" => {
-                            r.config_json = m.metadata.get("json").cloned().unwrap_or_default();
-                        }
-                        Ok(_) => {}
-                        // The record the writer was killed in.
-                        Err(_) => break,
-                    }
-                }
-            }
-        }
+        r.read_config(&bytes, path)?;
         // Log times are wall-clock: the states' own stamps give the offset back to
         // CLOCK_MONOTONIC (one offset for the whole file).
         let mut offset_ns: Option<u64> = None;
@@ -610,5 +578,42 @@ impl Recording {
             e.mono_ns = log_ns.saturating_sub(offset);
         }
         Ok(r)
+    }
+
+    /// The run's configuration from the file's metadata: through its summary, or, in a
+    /// file whose writer was killed (no summary), by reading its records up to the one
+    /// the writer died in (then `truncated`).
+    fn read_config(&mut self, bytes: &[u8], path: &Path) -> anyhow::Result<()> {
+        if let Ok(Some(summary)) = mcap::Summary::read(bytes) {
+            for index in &summary.metadata_indexes {
+                let m = mcap::read::metadata(bytes, index)?;
+                if m.name == "config" {
+                    self.config_json = m.metadata.get("json").cloned().unwrap_or_default();
+                }
+            }
+            return Ok(());
+        }
+        if !bytes.starts_with(mcap::MAGIC) {
+            anyhow::bail!(
+                "{} is not an MCAP file (no MCAP magic at its start)",
+                path.display()
+            );
+        }
+        self.truncated = true;
+        let records = mcap::read::LinearReader::new_with_options(
+            bytes,
+            mcap::read::Options::IgnoreEndMagic.into(),
+        )?;
+        for rec in records {
+            match rec {
+                Ok(mcap::records::Record::Metadata(m)) if m.name == "config" => {
+                    self.config_json = m.metadata.get("json").cloned().unwrap_or_default();
+                }
+                Ok(_) => {}
+                // The record the writer was killed in.
+                Err(_) => break,
+            }
+        }
+        Ok(())
     }
 }

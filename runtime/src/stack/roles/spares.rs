@@ -68,23 +68,7 @@ impl Roles {
         if !runs {
             return None;
         }
-        let slot = loop {
-            let i = self
-                .spares
-                .iter()
-                .position(|s| s.ready && s.exe.as_deref() == exe)?;
-            let slot = self.spares.remove(i);
-            if !procs.spare_stopped(&slot.name) {
-                break slot;
-            }
-            // Its readiness was a byte it wrote earlier; it cannot answer now.
-            procs.kill(&slot.name);
-            self.spare_lost(
-                &slot.name,
-                "was stopped (SIGSTOP or a debugger) when a swap would take it: killed",
-                gate.open_seq(),
-            );
-        };
+        let slot = self.ready_spare(procs, gate, exe)?;
         let mut spec = ControllerSpec::shadow(slot.id, joint, law.clone(), tag);
         spec.key = slot.key;
         spec.gains = gains.map(str::to_string);
@@ -105,15 +89,7 @@ impl Roles {
             .map_err(anyhow::Error::msg)
             .and_then(|line| procs.assign_spare(&slot.name, &spec, &line));
         if let Err(e) = told {
-            let tags = EventTags {
-                joint: None,
-                tags: vec![(EventKind::Retired, slot.name.clone())],
-            };
-            self.declare(Severity::Warning, tags, format!(
-                "spare {} could not be assigned ({e:#}); it is retired and a process started instead",
-                slot.name
-            ));
-            procs.terminate(&slot.name);
+            self.unassignable(procs, &slot.name, e);
             return None;
         }
         self.counters.spares_used += 1;
@@ -126,6 +102,50 @@ impl Roles {
             gains: spec.gains,
             in_spare: true,
         })
+    }
+
+    /// Spare `name` could not be told its assignment (`e`): retired, and said so (a
+    /// process is started for the swap instead).
+    fn unassignable(&mut self, procs: &mut dyn Procs, name: &str, e: anyhow::Error) {
+        let tags = EventTags {
+            joint: None,
+            tags: vec![(EventKind::Retired, name.to_string())],
+        };
+        self.declare(
+            Severity::Warning,
+            tags,
+            format!(
+                "spare {name} could not be assigned ({e:#}); it is retired and a process started instead"
+            ),
+        );
+        procs.terminate(name);
+    }
+
+    /// The first ready spare of `exe` (none: the stack's own controller) taken out of
+    /// the pool; a stopped one found on the way (its readiness was a byte it wrote
+    /// earlier: it cannot answer now) is killed and counted lost.
+    fn ready_spare(
+        &mut self,
+        procs: &mut dyn Procs,
+        gate: &Gate,
+        exe: Option<&std::path::Path>,
+    ) -> Option<SpareSlot> {
+        loop {
+            let i = self
+                .spares
+                .iter()
+                .position(|s| s.ready && s.exe.as_deref() == exe)?;
+            let slot = self.spares.remove(i);
+            if !procs.spare_stopped(&slot.name) {
+                return Some(slot);
+            }
+            procs.kill(&slot.name);
+            self.spare_lost(
+                &slot.name,
+                "was stopped (SIGSTOP or a debugger) when a swap would take it: killed",
+                gate.open_seq(),
+            );
+        }
     }
 
     /// Starts warm spares up to the run's number (at launch, and after spares were

@@ -228,6 +228,26 @@ impl Roles {
         self.raise_unwarmed(procs, gate, seq);
         self.lift_quiet_in_charge(procs);
         self.lift_standing_in(procs);
+        self.restart_standbys(procs, gate, seq)?;
+        self.start_scripted_swaps(procs, gate, seq)?;
+        self.take_in_ready_spares(procs, seq);
+        if self.spares_missing()
+            && seq >= self.spares_paused.0
+            && !self.swap_in_progress()
+            && self.retiring.is_empty()
+        {
+            self.start_spares(procs, true);
+        }
+        Ok(())
+    }
+
+    /// The standbys due again (a lost one, after its window) started at state `seq`.
+    fn restart_standbys(
+        &mut self,
+        procs: &mut dyn Procs,
+        gate: &mut Gate,
+        seq: u64,
+    ) -> anyhow::Result<()> {
         for j in 0..self.joints.len() {
             if std::mem::take(&mut self.standby_due[j]) && self.joints[j].shadow.is_none() {
                 self.start_standby(procs, gate, j)?;
@@ -238,6 +258,17 @@ impl Roles {
                 );
             }
         }
+        Ok(())
+    }
+
+    /// The scripted swaps due by state `seq` requested, each once its joint has no
+    /// replacement warming up (the soonest are at the end of `swaps_due`).
+    fn start_scripted_swaps(
+        &mut self,
+        procs: &mut dyn Procs,
+        gate: &mut Gate,
+        seq: u64,
+    ) -> anyhow::Result<()> {
         let mut k = self.swaps_due.len();
         while k > 0 {
             k -= 1;
@@ -267,8 +298,12 @@ impl Roles {
                 )?;
             }
         }
-        // Spares: whether the starting ones are ready yet (a read each, until they
-        // are), and new ones once no swap's window is open.
+        Ok(())
+    }
+
+    /// Whether the starting spares are ready yet (a read each, until they are); one
+    /// that failed is counted lost.
+    fn take_in_ready_spares(&mut self, procs: &mut dyn Procs, seq: u64) {
         let mut k = 0;
         while k < self.spares.len() {
             if !self.spares[k].ready {
@@ -289,14 +324,6 @@ impl Roles {
             }
             k += 1;
         }
-        if self.spares_missing()
-            && seq >= self.spares_paused.0
-            && !self.swap_in_progress()
-            && self.retiring.is_empty()
-        {
-            self.start_spares(procs, true);
-        }
-        Ok(())
     }
 
     /// Called when state `seq` opens: warm shadows are scheduled, and scheduled switches

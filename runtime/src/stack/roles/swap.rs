@@ -213,11 +213,13 @@ impl Roles {
         }
     }
 
-    /// Starts the scripted swaps due by state `seq`, in order; one for a joint whose
-    /// previous replacement is still warming up waits for it (a scripted swap is never
-    /// dropped). The loop calls this once the period's command is out: starting a
-    /// process costs the calling thread (spawn, log file) up to a millisecond, which
-    /// must not delay the commands of the open period.
+    /// The processes' side of the roles at state `seq`: the retired told, shadows that
+    /// cannot keep up lifted, standbys due again started, the scripted swaps due
+    /// started in order (one for a joint whose previous replacement is still warming up
+    /// waits for it: a scripted swap is never dropped), starting spares taken in, and
+    /// missing spares started. The loop calls this once the period's command is out:
+    /// starting a process costs the calling thread (spawn, log file) up to a
+    /// millisecond, which must not delay the commands of the open period.
     pub fn start_due_swaps(
         &mut self,
         procs: &mut dyn Procs,

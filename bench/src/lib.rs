@@ -280,26 +280,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let cases = runnable_cases(args, duration)?;
     let _claim = runtime::outdir::claim(&args.out, "bench")?;
     let id = base_id();
-    // The floors are measured where and in the class the blocking cases run (as `run`
-    // resolves them here): a floor in the normal class beside a stack under SCHED_FIFO
-    // would flatter the stack's ratios.
-    let mut chain_cfg = stack_config("chain", 1000, 2, WakeMode::Blocking, 1.0, args);
-    ipc_types::os::rt::resolve_scheduler(&mut chain_cfg);
-    // ... and with the cores held from halting as the stack's runs hold them (each run
-    // holds its own request too): a floor measured on halting cores would flatter them.
-    ipc_types::os::idle::resolve(&mut chain_cfg);
-    let _idle = ipc_types::os::idle::hold_for(&chain_cfg)?;
-    ipc_types::detail!(
-        "bench: {}",
-        match ipc_types::os::idle::words(&chain_cfg) {
-            "" => "idle states the OS's",
-            w => w,
-        }
-    );
-    let chain = Chain {
-        core: ipc_types::os::rt::core_of(&chain_cfg, ipc_types::os::rt::Role::Plant),
-        fifo: chain_cfg.rt.fifo_priority,
-    };
+    let (chain, _idle) = chain_as_run(args)?;
     let (source, floors) = measure_floors(args, &cases, &id, duration, chain)?;
     let (results, comparisons) = measure_stacks(args, &cases, &id, duration)?;
     interrupted()?;
@@ -331,23 +312,56 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         throughput,
         swap,
     };
-    std::fs::write(args.out.join("bench.json"), to_json(&report))?;
-    plot(&report, &args.out.join("bench.svg"))?;
-    let rates_drawn = plot_rates(&report, &args.out.join("bench-rates.svg"))?;
-    ipc_types::tell_raw!("{}", table(&report));
+    write_report(&report, &args.out)?;
+    Ok(report)
+}
+
+/// Where and how the floors are measured: where and in the class the blocking cases
+/// run (as `run` resolves them here: a floor in the normal class beside a stack under
+/// SCHED_FIFO would flatter the stack's ratios), and with the cores held from halting
+/// as the stack's runs hold them (each run holds its own request too; a floor measured
+/// on halting cores would flatter them). The request is held while the value lives.
+fn chain_as_run(
+    args: &BenchArgs,
+) -> anyhow::Result<(Chain, Option<ipc_types::os::idle::ShallowIdle>)> {
+    let mut chain_cfg = stack_config("chain", 1000, 2, WakeMode::Blocking, 1.0, args);
+    ipc_types::os::rt::resolve_scheduler(&mut chain_cfg);
+    ipc_types::os::idle::resolve(&mut chain_cfg);
+    let idle = ipc_types::os::idle::hold_for(&chain_cfg)?;
+    ipc_types::detail!(
+        "bench: {}",
+        match ipc_types::os::idle::words(&chain_cfg) {
+            "" => "idle states the OS's",
+            w => w,
+        }
+    );
+    let chain = Chain {
+        core: ipc_types::os::rt::core_of(&chain_cfg, ipc_types::os::rt::Role::Plant),
+        fifo: chain_cfg.rt.fifo_priority,
+    };
+    Ok((chain, idle))
+}
+
+/// `bench.json`, `bench.svg` and, with two rates or more, `bench-rates.svg` written
+/// into `out`; the table printed.
+fn write_report(report: &BenchReport, out: &std::path::Path) -> anyhow::Result<()> {
+    std::fs::write(out.join("bench.json"), to_json(report))?;
+    plot(report, &out.join("bench.svg"))?;
+    let rates_drawn = plot_rates(report, &out.join("bench-rates.svg"))?;
+    ipc_types::tell_raw!("{}", table(report));
     ipc_types::tell!(
         "wrote {0}/bench.json and {0}/bench.svg (and .png){1}",
-        args.out.display(),
+        out.display(),
         if rates_drawn {
             format!(
                 " and {}/bench-rates.svg and .png (misses against rate)",
-                args.out.display()
+                out.display()
             )
         } else {
             String::new()
         }
     );
-    Ok(report)
+    Ok(())
 }
 
 /// The arguments with `--config FILE` (and its `--set`s) read and validated as the

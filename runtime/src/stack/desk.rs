@@ -53,8 +53,11 @@ const MAX_HELD_SOCKETS: usize = 64;
 /// How long the desk waits for a status-socket client to take its answer.
 const SOCKET_WRITE: Duration = Duration::from_millis(100);
 
-/// How long a control-socket client has to send its whole request.
-const SOCKET_REQUEST: Duration = Duration::from_secs(1);
+/// How long a control-socket client has to send its whole request: long, because the
+/// clients run at nice 10 and, on a busy box, may wait that long for a CPU between
+/// their connect and their write (a connection that sends nothing holds one of
+/// [`MAX_HELD_SOCKETS`] places meanwhile).
+const SOCKET_REQUEST: Duration = Duration::from_secs(10);
 
 /// How long the launch waits for the desk to open the control service.
 const OPEN_TIMEOUT: Duration = Duration::from_secs(10);
@@ -630,7 +633,7 @@ impl Books<'_> {
                     Ok(n) => r.bytes.extend_from_slice(&chunk[..n]),
                     Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
                         break (r.started.elapsed() > SOCKET_REQUEST)
-                            .then_some(Err("refused: the request did not come whole within 1 s"))
+                            .then_some(Err("refused: the request did not come whole within 10 s"))
                     }
                     Err(_) => break Some(Err("refused: reading the request failed")),
                 }

@@ -306,8 +306,15 @@ fn as_an_ordinary_user_a_default_real_time_run_takes_the_normal_class_and_says_w
     let said = String::from_utf8_lossy(&r.stdout);
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(matches!(r.status.code(), Some(0 | 3)), "{err}");
+    // Root holds the CPU-latency request where the kernel has the device (a container
+    // may not give it: then the OS's idle states, as for another user).
+    let (idle_words, idle_value) = if ipc_types::os::idle::permitted() {
+        ("cores kept from halting (cpu_dma_latency 0)", "shallow")
+    } else {
+        ("idle states the OS's", "os")
+    };
     assert!(
-        said.contains("; SCHED_FIFO 50 (plant 51), cores kept from halting (cpu_dma_latency 0);"),
+        said.contains(&format!("; SCHED_FIFO 50 (plant 51), {idle_words};")),
         "{said}"
     );
     let cfg: serde_json::Value =
@@ -321,7 +328,7 @@ fn as_an_ordinary_user_a_default_real_time_run_takes_the_normal_class_and_says_w
         (
             &serde_json::json!("fifo"),
             &serde_json::json!(50),
-            &serde_json::json!("shallow")
+            &serde_json::json!(idle_value)
         )
     );
 }

@@ -179,7 +179,7 @@ impl Session {
 
     /// The supervisor's status JSON, waited for at most `timeout`.
     pub fn status_json_within(&self, timeout: Duration) -> anyhow::Result<serde_json::Value> {
-        status_of(&self.ask(empty(ControlKind::Status), timeout)?)
+        status_of(&self.ask(ControlRequest::empty(ControlKind::Status), timeout)?)
     }
 }
 
@@ -209,21 +209,6 @@ pub fn status_of(r: &ControlResponse) -> anyhow::Result<serde_json::Value> {
 fn parse_status(text: &str) -> anyhow::Result<serde_json::Value> {
     serde_json::from_str(text)
         .with_context(|| format!("the supervisor's status is not JSON: {text}"))
-}
-
-/// A request of `kind` with nothing else in it.
-pub fn empty(kind: ControlKind) -> ControlRequest {
-    ControlRequest {
-        kind: kind.code(),
-        joint: 0,
-        law: 0,
-        law_name_len: 0,
-        law_name: [0; ipc_types::config::MAX_LAW_NAME],
-        exec_len: 0,
-        exec: [0; 256],
-        gains_len: 0,
-        gains: [0; 256],
-    }
 }
 
 /// `supervisor swap`: returns when the swap is done (or failed), printing what happened;
@@ -276,12 +261,12 @@ pub fn ask_swap(
 pub fn swap_request(a: &SwapArgs) -> anyhow::Result<ControlRequest> {
     let mut req = match a.prepare {
         Some(n) => {
-            let mut r = empty(ControlKind::Prepare);
+            let mut r = ControlRequest::empty(ControlKind::Prepare);
             r.joint = n;
             r
         }
         None => {
-            let mut r = empty(ControlKind::Swap);
+            let mut r = ControlRequest::empty(ControlKind::Swap);
             r.joint = a.joint.context("--joint is needed (or --prepare)")? as u32;
             r
         }
@@ -371,7 +356,7 @@ pub fn watch_status(run_id: &str, every: Duration, json: bool) -> anyhow::Result
     let mut next = Instant::now();
     let mut answered = 0u64;
     while !ipc_types::os::signals::termination_requested() {
-        let r = match session.ask(empty(ControlKind::Status), STATUS_WAIT) {
+        let r = match session.ask(ControlRequest::empty(ControlKind::Status), STATUS_WAIT) {
             Ok(r) => r,
             // The run's control service closed: it ended between two looks.
             Err(e) if answered > 0 && session.svc.dynamic_config().number_of_servers() == 0 => {

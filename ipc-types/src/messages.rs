@@ -316,6 +316,23 @@ pub struct ControlRequest {
     pub gains: [u8; 256],
 }
 
+impl ControlRequest {
+    /// A request of `kind` with nothing else in it (no joint, law, texts).
+    pub fn empty(kind: ControlKind) -> ControlRequest {
+        ControlRequest {
+            kind: kind.code(),
+            joint: 0,
+            law: 0,
+            law_name_len: 0,
+            law_name: [0; crate::config::MAX_LAW_NAME],
+            exec_len: 0,
+            exec: [0; 256],
+            gains_len: 0,
+            gains: [0; 256],
+        }
+    }
+}
+
 /// The supervisor's answer.
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
 #[type_name("edrm::ControlResponse.v1")]

@@ -96,12 +96,7 @@ pub fn decode_request(bytes: &[u8]) -> Result<ControlRequest, String> {
         kind: w.kind,
         joint: w.joint,
         law: w.law,
-        law_name_len: 0,
-        law_name: [0; crate::config::MAX_LAW_NAME],
-        exec_len: 0,
-        exec: [0; 256],
-        gains_len: 0,
-        gains: [0; 256],
+        ..ControlRequest::empty(crate::messages::ControlKind::Status)
     };
     req.law_name_len = write_text_exact(&mut req.law_name, &w.law_name, "the law name")?;
     req.exec_len = write_text_exact(&mut req.exec, &w.exec, "the executable")?;
@@ -262,15 +257,9 @@ mod tests {
     #[test]
     fn requests_survive_the_wire_and_garbage_or_an_overlong_text_is_refused() {
         let mut req = ControlRequest {
-            kind: crate::messages::ControlKind::Prepare.code(),
             joint: 3,
             law: 7,
-            law_name_len: 0,
-            law_name: [0; crate::config::MAX_LAW_NAME],
-            exec_len: 0,
-            exec: [0; 256],
-            gains_len: 0,
-            gains: [0; 256],
+            ..ControlRequest::empty(crate::messages::ControlKind::Prepare)
         };
         req.exec_len = write_text_exact(&mut req.exec, "/opt/laws/ü-law", "exec").unwrap();
         req.gains_len = write_text_exact(&mut req.gains, "k=70,lambda=2", "gains").unwrap();

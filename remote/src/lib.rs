@@ -488,7 +488,7 @@ fn answer_queries(
                 c.status_queries += 1;
                 ask(
                     run,
-                    client::empty(ControlKind::Status),
+                    ipc_types::messages::ControlRequest::empty(ControlKind::Status),
                     Duration::from_secs(2),
                 )
                 .and_then(|r| client::status_of(&r))

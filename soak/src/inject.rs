@@ -156,7 +156,7 @@ impl Injector {
             self.push(i);
             return;
         };
-        let mut req = client::empty(ControlKind::Swap);
+        let mut req = ipc_types::messages::ControlRequest::empty(ControlKind::Swap);
         req.joint = j as u32;
         let law = match i.fault.kind {
             FaultKind::SwapCrossLaw if law_now == Pbvc1 => Pbvc2,

@@ -163,15 +163,8 @@ fn plant(
 /// Sends one control request built for `case` and prints the answer.
 fn control(run: &str, case: &str, path: &str) -> Result<(), Box<dyn std::error::Error>> {
     let mut req = ControlRequest {
-        kind: ControlKind::Swap.code(),
-        joint: 0,
         law: ipc_types::messages::law_code(ipc_types::config::LawKind::Pbvc1),
-        law_name_len: 0,
-        law_name: [0; ipc_types::config::MAX_LAW_NAME],
-        exec_len: 0,
-        exec: [0; 256],
-        gains_len: 0,
-        gains: [0; 256],
+        ..ControlRequest::empty(ControlKind::Swap)
     };
     let text = |field: &mut [u8; 256], len: &mut u32, t: &[u8]| {
         field[..t.len()].copy_from_slice(t);

@@ -328,13 +328,8 @@ fn chain_as_run(
     ipc_types::os::rt::resolve_scheduler(&mut chain_cfg);
     ipc_types::os::idle::resolve(&mut chain_cfg);
     let idle = ipc_types::os::idle::hold_for(&chain_cfg)?;
-    ipc_types::detail!(
-        "bench: {}",
-        match ipc_types::os::idle::words(&chain_cfg) {
-            "" => "idle states the OS's",
-            w => w,
-        }
-    );
+    // A realtime configuration (`stack_config`): the words are never empty.
+    ipc_types::detail!("bench: {}", ipc_types::os::idle::words(&chain_cfg));
     let chain = Chain {
         core: ipc_types::os::rt::core_of(&chain_cfg, ipc_types::os::rt::Role::Plant),
         fifo: chain_cfg.rt.fifo_priority,

@@ -249,29 +249,21 @@ pub enum IdleStates {
     Os,
 }
 
-/// What [`RunConfig::resolve_idle_states`] chose, in words, and whether `shallow` was
-/// left out only for want of the permission.
+/// What a launch-time choice ([`RunConfig::resolve_scheduler`],
+/// [`RunConfig::resolve_idle_states`]) took, in words, and whether `auto` left the
+/// faster setting (SCHED_FIFO, shallow idle states) out only for want of the
+/// permission (then the launch warns of what it costs).
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct IdleChoice {
-    /// The choice and why
+pub struct LaunchChoice {
+    /// What was chosen (the class, priority or nice value; the idle states), and why
     pub words: String,
-    /// `auto` would have taken `shallow` with the permission
+    /// `auto` would have taken the faster setting with the permission
     pub not_permitted: bool,
 }
 
-/// What [`RunConfig::resolve_scheduler`] chose, in words, and whether SCHED_FIFO was
-/// left out only for want of the permission (then the launch warns of what it costs).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct SchedulerChoice {
-    /// The class, priority or nice value, and why
-    pub words: String,
-    /// `auto` would have taken SCHED_FIFO with the permission
-    pub not_permitted: bool,
-}
-
-impl SchedulerChoice {
+impl LaunchChoice {
     fn said(words: String) -> Self {
-        SchedulerChoice {
+        LaunchChoice {
             words,
             not_permitted: false,
         }
@@ -953,12 +945,12 @@ impl RunConfig {
     /// priority. Returns what was chosen and why (the launch log, `doctor`).
     /// A `rt.fifo_priority` given asks for SCHED_FIFO (what `--rt-priority` always
     /// did); `normal` with one is refused by the checks.
-    pub fn resolve_scheduler(&mut self, fifo_permitted: bool) -> SchedulerChoice {
+    pub fn resolve_scheduler(&mut self, fifo_permitted: bool) -> LaunchChoice {
         let unsuited = self.fifo_unsuited();
         // Ok(why SCHED_FIFO) or Err(why not).
         let fifo = match self.rt.scheduler {
             Scheduler::Normal => {
-                return SchedulerChoice::said(format!(
+                return LaunchChoice::said(format!(
                     "SCHED_OTHER at nice {} (asked for)",
                     self.rt.nice
                 ))
@@ -976,7 +968,7 @@ impl RunConfig {
             Ok(why) => {
                 rt.scheduler = Scheduler::Fifo;
                 let p = *rt.fifo_priority.get_or_insert(defaults::FIFO_PRIORITY);
-                SchedulerChoice::said(format!(
+                LaunchChoice::said(format!(
                     "SCHED_FIFO {p}, the plant {} ({why})",
                     p.saturating_add(1)
                 ))
@@ -991,7 +983,7 @@ impl RunConfig {
                 if self.mode == ClockMode::Lockstep {
                     rt.nice = rt.nice.max(0);
                 }
-                SchedulerChoice {
+                LaunchChoice {
                     words: format!(
                         "SCHED_OTHER at nice {} (auto: not SCHED_FIFO: {why_not})",
                         rt.nice
@@ -1008,11 +1000,8 @@ impl RunConfig {
     /// realtime run where permitted, else `os` (a lockstep run is CPU-bound: its cores do
     /// not idle). `shallow` asked for stays (the host check refuses it where it cannot
     /// be held). Returns what was chosen and why.
-    pub fn resolve_idle_states(&mut self, permitted: bool) -> IdleChoice {
-        let chosen = |words: &str| IdleChoice {
-            words: words.to_string(),
-            not_permitted: false,
-        };
+    pub fn resolve_idle_states(&mut self, permitted: bool) -> LaunchChoice {
+        let chosen = |words: &str| LaunchChoice::said(words.to_string());
         match self.rt.idle_states {
             IdleStates::Shallow => chosen("shallow (asked for)"),
             IdleStates::Os => chosen("the OS's (asked for)"),
@@ -1026,7 +1015,7 @@ impl RunConfig {
             }
             IdleStates::Auto => {
                 self.rt.idle_states = IdleStates::Os;
-                IdleChoice {
+                LaunchChoice {
                     words: "the OS's (auto: not shallow: this process may not open /dev/cpu_dma_latency, which needs root; a halted core costs each wake-up to it several µs, BENCHMARKS.md \"Idle states\")".to_string(),
                     not_permitted: true,
                 }

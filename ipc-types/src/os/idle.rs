@@ -6,7 +6,7 @@
 //! it, cleanly or not: nothing to restore, nothing left behind. cyclictest holds it at 0
 //! by default for the same reason.
 
-use crate::config::{ClockMode, ConfigError, IdleChoice, IdleStates, RunConfig};
+use crate::config::{ClockMode, ConfigError, IdleStates, LaunchChoice, RunConfig};
 use std::fs::{File, OpenOptions};
 use std::io::Write as _;
 
@@ -22,20 +22,30 @@ pub struct ShallowIdle {
 /// Whether this process may hold the request (the device opens for writing; the
 /// kernel makes it root's, mode 0600). Opening alone asks nothing of the cores.
 pub fn permitted() -> bool {
-    OpenOptions::new().write(true).open(DEVICE).is_ok()
+    open_device().is_ok()
+}
+
+/// The device opened for writing (which registers a request of no constraint).
+fn open_device() -> std::io::Result<File> {
+    OpenOptions::new().write(true).open(DEVICE)
+}
+
+/// Whether run `cfg` holds the request: a realtime run resolved (or asked) `shallow`.
+fn holds(cfg: &RunConfig) -> bool {
+    cfg.mode == ClockMode::Realtime && cfg.rt.idle_states == IdleStates::Shallow
 }
 
 /// Holds the request at 0 µs: the device opened, 0 written as the kernel's native
 /// 32-bit integer.
 pub fn hold() -> std::io::Result<ShallowIdle> {
-    let mut device = OpenOptions::new().write(true).open(DEVICE)?;
+    let mut device = open_device()?;
     device.write_all(&0i32.to_ne_bytes())?;
     Ok(ShallowIdle { _device: device })
 }
 
 /// Resolves the run's `rt.idle_states` on this machine ([`RunConfig::resolve_idle_states`]
 /// given [`permitted`]): what was chosen, and why.
-pub fn resolve(cfg: &mut RunConfig) -> IdleChoice {
+pub fn resolve(cfg: &mut RunConfig) -> LaunchChoice {
     let permitted =
         cfg.rt.idle_states == IdleStates::Auto && cfg.mode == ClockMode::Realtime && permitted();
     cfg.resolve_idle_states(permitted)
@@ -44,7 +54,7 @@ pub fn resolve(cfg: &mut RunConfig) -> IdleChoice {
 /// A realtime run resolved to `shallow` holds the request for as long as the value is
 /// kept; any other run holds nothing.
 pub fn hold_for(cfg: &RunConfig) -> std::io::Result<Option<ShallowIdle>> {
-    if cfg.mode == ClockMode::Realtime && cfg.rt.idle_states == IdleStates::Shallow {
+    if holds(cfg) {
         hold().map(Some)
     } else {
         Ok(None)
@@ -54,8 +64,8 @@ pub fn hold_for(cfg: &RunConfig) -> std::io::Result<Option<ShallowIdle>> {
 /// `shallow` asked for where the request cannot be held is refused before anything
 /// starts.
 pub fn check(cfg: &RunConfig) -> Result<(), ConfigError> {
-    if cfg.mode == ClockMode::Realtime && cfg.rt.idle_states == IdleStates::Shallow {
-        if let Err(e) = OpenOptions::new().write(true).open(DEVICE) {
+    if holds(cfg) {
+        if let Err(e) = open_device() {
             return Err(crate::config::out_of_range(
                 "rt.idle_states",
                 "shallow",
@@ -68,9 +78,9 @@ pub fn check(cfg: &RunConfig) -> Result<(), ConfigError> {
 
 /// The idle states of a resolved run in a few words, for the closing line.
 pub fn words(cfg: &RunConfig) -> &'static str {
-    match (cfg.mode, cfg.rt.idle_states) {
-        (ClockMode::Realtime, IdleStates::Shallow) => "cores kept from halting (cpu_dma_latency 0)",
-        (ClockMode::Realtime, _) => "idle states the OS's",
-        (ClockMode::Lockstep, _) => "",
+    match cfg.mode {
+        _ if holds(cfg) => "cores kept from halting (cpu_dma_latency 0)",
+        ClockMode::Realtime => "idle states the OS's",
+        ClockMode::Lockstep => "",
     }
 }

@@ -187,7 +187,7 @@ pub fn fifo_permitted(priority: u8) -> bool {
 
 /// Resolves the run's `rt.scheduler` on this machine ([`RunConfig::resolve_scheduler`]
 /// given [`fifo_permitted`] at the plant's priority): what was chosen, and why.
-pub fn resolve_scheduler(cfg: &mut RunConfig) -> crate::config::SchedulerChoice {
+pub fn resolve_scheduler(cfg: &mut RunConfig) -> crate::config::LaunchChoice {
     let base = cfg
         .rt
         .fifo_priority

@@ -257,6 +257,14 @@ impl Loop<'_> {
         }
         services::send(&self.ports.to_plant, pc, &mut self.loan_allocations)
             .context("publishing the plant command")?;
+        // Realtime: the plant is woken the moment its command is out; what follows
+        // (liveness, the record) is the supervisor's own and off the loop's path.
+        // Lockstep keeps the order that makes it deterministic: a roster that the
+        // liveness judgement publishes is out before the plant's next state.
+        let lockstep = self.cfg.mode == ClockMode::Lockstep;
+        if self.waiter.notifies() && !lockstep {
+            self.ports.bells.ring(ipc_types::bells::Wake::Plant);
+        }
         // Once the command is out: declaring a controller failed (an event, a kill of its
         // process group) never delays the period it is declared in.
         if self
@@ -279,10 +287,10 @@ impl Loop<'_> {
                 publish_ns: pc.publish_ns,
             }));
         }
-        if self.waiter.notifies() {
+        if self.waiter.notifies() && lockstep {
             self.ports.bells.ring(ipc_types::bells::Wake::Plant);
         }
-        if self.cfg.mode == ClockMode::Lockstep {
+        if lockstep {
             // Lockstep: what is due starts at the very state it is due, never a state or
             // two later because the loop ran several periods inside one drain of the
             // commands; so a scripted swap falls on the same state in every run.

@@ -17,7 +17,7 @@
 //! the same flags give the same table.
 
 use anyhow::Context;
-use ipc_types::config::{Disturbance, LatencyEmulation, LawKind, RunConfig, Scenario};
+use edrm_config::config::{Disturbance, LatencyEmulation, LawKind, RunConfig, Scenario};
 use runtime::simulate::{simulate, SimulateError};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -149,14 +149,14 @@ pub fn base_config(
         }
         None => RunConfig::paper(Scenario::Tracking, law),
     };
-    cfg.mode = ipc_types::config::ClockMode::Lockstep;
+    cfg.mode = edrm_config::config::ClockMode::Lockstep;
     cfg.rate_hz = rate_hz;
-    cfg.substeps = ipc_types::config::defaults::substeps_for(rate_hz);
+    cfg.substeps = edrm_config::config::defaults::substeps_for(rate_hz);
     cfg.duration_s = duration_s;
     cfg.disturbance = Disturbance::Chirp {
-        amplitude: ipc_types::presets::CHIRP_AMPLITUDE,
-        f0_hz: ipc_types::presets::CHIRP_F0_HZ,
-        f1_hz: ipc_types::presets::CHIRP_F1_HZ,
+        amplitude: edrm_config::presets::CHIRP_AMPLITUDE,
+        f0_hz: edrm_config::presets::CHIRP_F0_HZ,
+        f1_hz: edrm_config::presets::CHIRP_F1_HZ,
     };
     if duration_s <= cfg.rms_window_s[0] {
         cfg.rms_window_s = [0.0, duration_s];

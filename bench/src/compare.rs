@@ -3,7 +3,7 @@
 //! the topology floor (what the process topology costs), then the stack.
 
 use super::topology::{self, TopologyResult};
-use ipc_types::config::{ClockMode, ValidConfig};
+use edrm_config::config::{ClockMode, ValidConfig};
 use runtime::latency::Hop;
 use runtime::stack::run::{run_stack, StackOptions};
 use serde::Serialize;

@@ -220,11 +220,11 @@ fn rt_throttling() -> Finding {
 /// The scheduling class `supervisor run` takes here by default (`--scheduler auto`,
 /// resolved as a run resolves it).
 fn scheduler() -> Finding {
-    let mut cfg = ipc_types::config::RunConfig::paper(
-        ipc_types::config::Scenario::Tracking,
-        ipc_types::config::defaults::LAW,
+    let mut cfg = edrm_config::config::RunConfig::paper(
+        edrm_config::config::Scenario::Tracking,
+        edrm_config::config::defaults::LAW,
     );
-    cfg.mode = ipc_types::config::defaults::MODE;
+    cfg.mode = edrm_config::config::defaults::MODE;
     let choice = ipc_types::os::rt::resolve_scheduler(&mut cfg);
     let ok = cfg.rt.fifo_priority.is_some();
     finding(
@@ -346,19 +346,19 @@ fn shm() -> Finding {
     // What the paper's default run needs (two joints, a spare each), and the largest
     // arm with a spare and a standby per joint.
     let need = |joints: usize, standby: bool| {
-        let mut c = ipc_types::config::RunConfig::paper(
-            ipc_types::config::Scenario::Tracking,
-            ipc_types::config::LawKind::Pbvc1,
+        let mut c = edrm_config::config::RunConfig::paper(
+            edrm_config::config::Scenario::Tracking,
+            edrm_config::config::LawKind::Pbvc1,
         );
-        c.joints = ipc_types::config::paper_joints(
-            ipc_types::config::Scenario::Tracking,
-            ipc_types::config::LawKind::Pbvc1,
+        c.joints = edrm_config::config::paper_joints(
+            edrm_config::config::Scenario::Tracking,
+            edrm_config::config::LawKind::Pbvc1,
             joints,
         );
         c.failover.standby = standby;
         ipc_types::services::shm_need_bytes(&c)
     };
-    let (need_default, need_max) = (need(2, false), need(ipc_types::MAX_JOINTS, true));
+    let (need_default, need_max) = (need(2, false), need(edrm_config::MAX_JOINTS, true));
     let mib = |b: u64| format!("{:.0} MiB", b as f64 / (1 << 20) as f64);
     let fits = writable.is_ok() && free.is_some_and(|f| f >= need_max);
     let leftover = leftover_fix(mine.len(), &running, ipc_types::os::host::uid());
@@ -387,7 +387,7 @@ fn shm() -> Finding {
                 Err(e) => format!("NOT writable ({e})"),
             },
             mib(need_default),
-            ipc_types::MAX_JOINTS,
+            edrm_config::MAX_JOINTS,
             mib(need_max),
         ),
         fits && !leftovers,
@@ -463,7 +463,7 @@ fn cpus() -> Finding {
 /// The stack's loop p50 [µs] in a 1-s realtime run of the paper's default stack at
 /// `rate_hz` (its default placement and class), in a temporary directory removed after.
 fn measured_loop_us(rate_hz: u32) -> anyhow::Result<f64> {
-    use ipc_types::config::{LawKind, RunConfig, Scenario};
+    use edrm_config::config::{LawKind, RunConfig, Scenario};
     let mut cfg = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
     let id = format!("doctor-{}-{rate_hz}", std::process::id());
     crate::matrix::realtime_at(&mut cfg, &id, rate_hz, 1.0);
@@ -484,9 +484,9 @@ fn measured_loop_us(rate_hz: u32) -> anyhow::Result<f64> {
 /// below [`defaults::SPLIT_FROM_HZ`] take the 1 kHz loop, the others the 10 kHz one),
 /// or [`ASSUMED_LOOP_US`] when a run fails; with where it came from.
 ///
-/// [`defaults::SPLIT_FROM_HZ`]: ipc_types::config::defaults::SPLIT_FROM_HZ
+/// [`defaults::SPLIT_FROM_HZ`]: edrm_config::config::defaults::SPLIT_FROM_HZ
 fn loop_by_rate(given: Option<f64>) -> (Vec<(u32, f64)>, String) {
-    let split = ipc_types::config::defaults::SPLIT_FROM_HZ;
+    let split = edrm_config::config::defaults::SPLIT_FROM_HZ;
     let (slow, fast, source) = match given {
         Some(l) => (l, l, "--loop-us".to_string()),
         None => match (measured_loop_us(1000), measured_loop_us(10_000)) {

@@ -46,9 +46,8 @@ pub use report::{
 };
 
 use anyhow::{bail, Context};
+use edrm_config::config::{ClockMode, LawKind, Placement, RunConfig, Scenario, WakeMode};
 use iceoryx2::prelude::PortFactory as _;
-use ipc_types::config::{ClockMode, LawKind, Placement, RunConfig, Scenario, WakeMode};
-use ipc_types::messages::JointState;
 use ipc_types::os::clock::{now_ns, sleep_until_ns};
 use ipc_types::services::{self, IpcError, PingPong};
 use ipc_types::wait::Waiter;
@@ -60,6 +59,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
+use wire::messages::JointState;
 
 /// Flags of `supervisor bench`.
 #[derive(Debug, Clone, clap::Args)]
@@ -141,13 +141,13 @@ pub struct BenchArgs {
     /// 50 where permitted, for the cases that suit it), `fifo` or `normal` (SCHED_OTHER
     /// only: the figures of a user without root or CAP_SYS_NICE). The floors are
     /// measured in the class the blocking cases run in.
-    #[arg(long, value_enum, default_value_t = ipc_types::config::defaults::SCHEDULER)]
-    pub scheduler: ipc_types::config::Scheduler,
+    #[arg(long, value_enum, default_value_t = edrm_config::config::defaults::SCHEDULER)]
+    pub scheduler: edrm_config::config::Scheduler,
     /// How deep the cores may sleep, as `run --idle-states` takes it: `auto` (`shallow`
     /// where permitted), `shallow` or `os` (the figures of a machine left as it is).
     /// The bench holds the same request while it measures the floors.
-    #[arg(long, value_enum, default_value_t = ipc_types::config::defaults::IDLE_STATES)]
-    pub idle_states: ipc_types::config::IdleStates,
+    #[arg(long, value_enum, default_value_t = edrm_config::config::defaults::IDLE_STATES)]
+    pub idle_states: edrm_config::config::IdleStates,
     /// SCHED_FIFO priority for the stack, the floors and cyclictest (asks for
     /// SCHED_FIFO: needs root or CAP_SYS_NICE).
     #[arg(long)]
@@ -403,7 +403,7 @@ fn runnable_cases(args: &BenchArgs, duration: f64) -> anyhow::Result<Vec<(u32, u
         let cfg = stack_config("bench-check", rate, joints, wake, duration, args);
         let runs = ipc_types::os::rt::check_poll_cores(&cfg, cpus)
             .map_err(|e| e.to_string())
-            .and_then(|()| ipc_types::config::fifo_spinners(&cfg).map_err(|e| e.to_string()));
+            .and_then(|()| edrm_config::config::fifo_spinners(&cfg).map_err(|e| e.to_string()));
         match runs {
             Ok(()) => true,
             Err(e) => {

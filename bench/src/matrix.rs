@@ -12,7 +12,7 @@ pub(super) fn realtime_at(cfg: &mut RunConfig, run_id: &str, rate_hz: u32, durat
     cfg.rate_hz = rate_hz;
     cfg.duration_s = duration_s;
     cfg.rms_window_s = [0.0, duration_s];
-    cfg.substeps = ipc_types::config::defaults::substeps_for(rate_hz);
+    cfg.substeps = edrm_config::config::defaults::substeps_for(rate_hz);
 }
 
 pub(super) fn stack_config(
@@ -36,7 +36,7 @@ pub(super) fn stack_config(
             .map(|j| file.get(j).or(file.last()).cloned())
             .collect::<Option<_>>()
             .unwrap_or_default(),
-        None => ipc_types::config::paper_joints(
+        None => edrm_config::config::paper_joints(
             Scenario::Tracking,
             cfg.builtin_law_of(0).unwrap_or(LawKind::Pbvc1),
             joints,
@@ -216,7 +216,7 @@ pub(super) fn swap_bench(
                 cfg.swaps = (0..n)
                     .map(|i| match &own {
                         // Joint 0 to your controller and back, in turn.
-                        Some((exe, law)) => ipc_types::config::ScriptedSwap {
+                        Some((exe, law)) => edrm_config::config::ScriptedSwap {
                             at_s: SWAP_EVERY_S * (i + 1) as f64,
                             joint: 0,
                             law: if i % 2 == 0 {
@@ -226,7 +226,7 @@ pub(super) fn swap_bench(
                             },
                             exec: (i % 2 == 0).then(|| exe.clone()),
                         },
-                        None => ipc_types::config::ScriptedSwap {
+                        None => edrm_config::config::ScriptedSwap {
                             at_s: SWAP_EVERY_S * (i + 1) as f64,
                             joint: i % 2,
                             law: swap_law(i / 2).into(),

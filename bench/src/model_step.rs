@@ -3,9 +3,9 @@
 //! M(q) and C(q, q̇) q̇ + G(q) and a Cholesky solve — for the paper's planar arm and
 //! the example UR5 and Panda (their URDFs built in).
 
-use ipc_types::config::Disturbance;
-use ipc_types::config::RunConfig;
-use ipc_types::presets::MOTOR;
+use edrm_config::config::Disturbance;
+use edrm_config::config::RunConfig;
+use edrm_config::presets::MOTOR;
 use model::{Arm, ArmModel};
 use plant::{InputKind, JVec, Plant};
 use serde::Serialize;
@@ -80,8 +80,8 @@ pub fn measure(
         (
             "planar (the paper's, Table 1)",
             Arm::new(
-                &ipc_types::presets::links(2),
-                ipc_types::presets::GRAVITY_M_S2,
+                &edrm_config::presets::links(2),
+                edrm_config::presets::GRAVITY_M_S2,
             )
             .into(),
         ),

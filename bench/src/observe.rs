@@ -12,7 +12,7 @@
 
 use super::matrix::stack_config;
 use super::{base_id, isolated, BenchArgs};
-use ipc_types::config::WakeMode;
+use edrm_config::config::WakeMode;
 use runtime::latency::Summary;
 use runtime::stack::run::{run_stack, StackOptions};
 use serde::Serialize;
@@ -443,7 +443,7 @@ fn zenoh_lines(s: &mut String, r: &ObserveReport) {
 /// The bridged variant: the bridge process and a subscriber measuring latency.
 #[cfg(feature = "zenoh")]
 mod zenoh_side {
-    use ipc_types::config::ValidConfig;
+    use edrm_config::config::ValidConfig;
     use runtime::latency::{Hop, Summary};
     use std::path::Path;
     use std::sync::atomic::{AtomicBool, Ordering};
@@ -506,8 +506,7 @@ mod zenoh_side {
             while !flag.load(Ordering::Relaxed) {
                 if let Ok(Some(s)) = sub.recv_timeout(std::time::Duration::from_millis(100)) {
                     let bytes = s.payload().to_bytes();
-                    if let Some(t) =
-                        ipc_types::messages::from_bytes::<ipc_types::messages::Telemetry>(&bytes)
+                    if let Some(t) = wire::messages::from_bytes::<wire::messages::Telemetry>(&bytes)
                     {
                         hop.record(ipc_types::os::clock::now_ns().saturating_sub(t.publish_ns));
                         n += 1;

@@ -2,9 +2,9 @@
 //! deadline returns when nothing ends it early. A loop that waits "for the message or
 //! the deadline" oversleeps by this much every time the message is late.
 
+use edrm_config::config::WakeMode;
 use iceoryx2::prelude::ServiceName;
 use ipc_types::bells::{Bells, Wake};
-use ipc_types::config::WakeMode;
 use ipc_types::os::clock::{now_ns, sleep_until_ns};
 use ipc_types::services::{self, IpcError};
 use ipc_types::wait::Waiter;

@@ -11,9 +11,8 @@
 //! machine; the stack's misses beyond them are what the stack adds.
 
 use anyhow::{bail, Context};
+use edrm_config::config::{RunConfig, ValidConfig};
 use ipc_types::bells::{Bells, Wake};
-use ipc_types::config::{RunConfig, ValidConfig};
-use ipc_types::messages::*;
 use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
 use ipc_types::services;
@@ -23,6 +22,7 @@ use runtime::stack::children::Children;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::{Duration, Instant};
+use wire::messages::*;
 
 /// What the timer process measured (printed by it as one JSON line).
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
@@ -409,7 +409,7 @@ fn still_running(kids: &mut Children) -> anyhow::Result<()> {
 struct Pending {
     /// (seq, forward by [ns])
     open: Option<(u64, u64)>,
-    answered: [bool; ipc_types::MAX_JOINTS],
+    answered: [bool; edrm_config::MAX_JOINTS],
     expected: u64,
 }
 
@@ -422,7 +422,7 @@ impl Pending {
                 return Ok(true);
             }
             self.open = Some((s.seq, cfg.forward_by_ns(s.deadline_ns)));
-            self.answered = [false; ipc_types::MAX_JOINTS];
+            self.answered = [false; edrm_config::MAX_JOINTS];
         }
         Ok(false)
     }
@@ -455,7 +455,7 @@ fn gate_periods(
     let period = cfg.period_ns();
     let mut p = Pending {
         open: None,
-        answered: [false; ipc_types::MAX_JOINTS],
+        answered: [false; edrm_config::MAX_JOINTS],
         expected: 0,
     };
     let mut last_check = Instant::now();

@@ -3,13 +3,14 @@
 #![forbid(unsafe_code)]
 
 use anyhow::{bail, Context};
+use edrm_config::config::LawId;
 use iceoryx2::prelude::PortFactory as _;
-use ipc_types::config::LawId;
-use ipc_types::messages::*;
+use ipc_types::os::fs::is_executable;
 use ipc_types::services;
-use ipc_types::status_report::{ControllerRole, ControllerRow, DrivenBy, StatusReport};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
+use wire::messages::*;
+use wire::status_report::{ControllerRole, ControllerRow, DrivenBy, StatusReport};
 
 /// Flags of `supervisor swap`.
 #[derive(Debug, Clone, clap::Args)]

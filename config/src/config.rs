@@ -731,7 +731,7 @@ pub struct StateWakes {
 }
 
 /// The fewest periods a swap takes from its request to the new controller in charge:
-/// its warm-up and the roster's lead (`runtime::stack::roles::WARM_PERIODS` +
+/// its warm-up and the roster's lead (`supervision::roles::WARM_PERIODS` +
 /// `SWITCH_LEAD`, checked against this at compile time). A scripted swap must have them
 /// before the run's end, and after the joint's previous scripted swap.
 pub const MIN_SWAP_PERIODS: u64 = 12;

@@ -3,7 +3,7 @@
 //! CPU hog. The effects are compiled only with the `inject` feature (the test suite's
 //! builds); without it a controller refuses `--inject` and these functions do nothing.
 
-use ipc_types::messages::VoltageCommand;
+use wire::messages::VoltageCommand;
 
 /// A deliberately bad command sent before every good one (fault injection for tests).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]

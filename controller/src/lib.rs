@@ -8,4 +8,4 @@ pub mod inject;
 pub mod process;
 pub mod sdk;
 /// The run configuration every controller reads (for a law of its own: [`sdk::Setup`]).
-pub use ipc_types::config;
+pub use edrm_config::config;

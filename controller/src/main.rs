@@ -4,7 +4,7 @@ use anyhow::Context as _;
 use clap::Parser;
 use controller::inject::{self, Inject};
 use controller::process::{self, Assignment};
-use ipc_types::config::{LawKind, RunConfig};
+use edrm_config::config::{LawKind, RunConfig};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -141,7 +141,7 @@ fn load_and_run(
             if let Some(kind) = args.inject {
                 start_injection(kind)?;
             }
-            let key = ipc_types::auth::inherited_key().map_err(anyhow::Error::msg)?;
+            let key = ipc_types::os::keys::inherited_key().map_err(anyhow::Error::msg)?;
             let role = Assignment {
                 joint: args.joint,
                 law: law.into(),
@@ -168,10 +168,10 @@ fn spare(args: &Args) -> ExitCode {
 
 /// One life of a spare: assignment `a` under instance id `id`, run until it ends.
 fn spare_life(
-    cfg: &ipc_types::config::ValidConfig,
+    cfg: &edrm_config::config::ValidConfig,
     spare: &process::Spare,
-    key: ipc_types::auth::Key,
-    a: ipc_types::spare::Assignment,
+    key: wire::auth::Key,
+    a: wire::spare::Assignment,
     id: u64,
 ) -> anyhow::Result<process::ControllerCounters> {
     let kind = a.law.builtin().filter(|k| k.is_voltage_law());

@@ -10,13 +10,13 @@ use crate::inject::{self, Inject};
 use crate::law::{build_joint_law, JointInput, JointLaw, LawState};
 use crate::torque::TorqueLaw;
 use anyhow::Context;
-use ipc_types::config::{LawId, LawKind, ValidConfig};
-use ipc_types::messages::*;
+use edrm_config::config::{LawId, LawKind, ValidConfig};
 use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
 use ipc_types::services::{self, IpcError, Wake};
 use ipc_types::wait::Waiter;
 use model::JVec;
+use wire::messages::*;
 
 /// Which joints this process controls and with what.
 #[derive(Debug, Clone)]
@@ -33,8 +33,8 @@ pub struct Assignment {
     /// follow the active controller's state, take over when the roster names this
     /// instance
     pub shadow: bool,
-    /// Its key: every command it sends carries the tag under it ([`ipc_types::auth`])
-    pub key: ipc_types::auth::Key,
+    /// Its key: every command it sends carries the tag under it ([`wire::auth`])
+    pub key: wire::auth::Key,
 }
 
 /// The law a controller process runs: one joint's, or law (45) for every joint.
@@ -74,7 +74,7 @@ pub struct ControllerCounters {
     /// The run ended normally (the plant's final state arrived)
     pub saw_final: bool,
     /// Law (45): samples in which its torque limiter (46) was active, per joint
-    pub torque_limited: [u64; ipc_types::MAX_JOINTS],
+    pub torque_limited: [u64; edrm_config::MAX_JOINTS],
     /// Whether this shadow became the active controller
     pub took_over: bool,
     /// The first state it answered as the active controller
@@ -232,11 +232,11 @@ impl Io {
     fn send(
         &self,
         mut c: VoltageCommand,
-        key: &ipc_types::auth::Key,
+        key: &wire::auth::Key,
         loan_allocations: &mut u64,
     ) -> anyhow::Result<()> {
         c.publish_ns = now_ns();
-        c.tag = ipc_types::auth::tag_command(key, &c);
+        c.tag = wire::auth::tag_command(key, &c);
         services::send(&self.publisher, c, loan_allocations).context("publishing a command")?;
         Ok(())
     }
@@ -314,7 +314,7 @@ impl<'a> Loop<'a> {
             self.counters.took_over_at_seq = state.seq;
         }
         let t0 = now_ns();
-        let mut out = [base; ipc_types::MAX_JOINTS];
+        let mut out = [base; edrm_config::MAX_JOINTS];
         let count = match laws {
             Laws::Joint(law) => {
                 out[0] = self.joint_command(law.as_mut(), io, state, in_charge, base)?;
@@ -353,7 +353,7 @@ impl<'a> Loop<'a> {
         let j = self.role.joint;
         let named = self
             .roster
-            .is_some_and(|r| r.active[j.min(ipc_types::MAX_JOINTS - 1)] == self.role.instance_id);
+            .is_some_and(|r| r.active[j.min(edrm_config::MAX_JOINTS - 1)] == self.role.instance_id);
         if self.quiet && named {
             self.quiet = false;
             let me = ipc_types::os::rt::Role::Controller(j);
@@ -423,7 +423,7 @@ fn torque_commands(
     law: &mut TorqueLaw,
     state: &JointState,
     n: usize,
-    out: &mut [VoltageCommand; ipc_types::MAX_JOINTS],
+    out: &mut [VoltageCommand; edrm_config::MAX_JOINTS],
 ) -> usize {
     let mut q = JVec::zeros();
     let mut qd = JVec::zeros();
@@ -518,7 +518,7 @@ fn run_open(
     Ok(lp.finish(&laws))
 }
 
-/// A warm spare (see [`ipc_types::spare`]): a controller process whose node and ports
+/// A warm spare (see [`wire::spare`]): a controller process whose node and ports
 /// are open before it knows its joint and law, so that becoming a shadow costs a swap
 /// no process start.
 pub struct Spare {
@@ -550,7 +550,7 @@ impl Spare {
 
     /// [`Spare::warm`] for every built-in per-joint law.
     pub fn warm_builtin_laws(cfg: &ValidConfig) {
-        for law in ipc_types::config::BUILTIN_LAWS
+        for law in edrm_config::config::BUILTIN_LAWS
             .iter()
             .filter(|b| b.per_joint_voltage)
         {

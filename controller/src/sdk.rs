@@ -40,13 +40,13 @@
 //!   `EDRM_KEY_FD`; it answers each `edrm::JointState.v2` with one tagged
 //!   `edrm::VoltageCommand.v2`; it exits 0 after the final state, 3 when stopped before.
 //! - `EXE --config FILE --spare --instance-id ID [--quiet-start]` (when its description
-//!   says `"spares": true`) is a warm spare: [`ipc_types::spare`]'s protocol, as the
+//!   says `"spares": true`) is a warm spare: [`wire::spare`]'s protocol, as the
 //!   stack's own controller speaks it ([`spare`]).
 
 use crate::law::{JointLaw, LawState};
 use crate::process::{self, Assignment, ControllerCounters, Laws};
 use anyhow::Context as _;
-use ipc_types::config::{JointConfig, LawId, RunConfig, ValidConfig};
+use edrm_config::config::{JointConfig, LawId, RunConfig, ValidConfig};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -102,7 +102,7 @@ pub struct Description {
     pub equation: String,
     /// Its gains
     pub gains: Vec<Gain>,
-    /// It can be a warm spare (`--spare`, [`ipc_types::spare`]); absent in an older
+    /// It can be a warm spare (`--spare`, [`wire::spare`]); absent in an older
     /// SDK's description, whose executable the stack then always starts as a process
     #[serde(default)]
     pub spares: bool,
@@ -162,7 +162,7 @@ impl Description {
     /// language) takes the run configuration's gains of that law as its defaults
     /// (`joints[j].gains.<law>.<name>`), as the built-in controller would; the Python
     /// SDK does the same.
-    pub fn default_from_config(&mut self, joint: &ipc_types::params::JointGains, id: &LawId) {
+    pub fn default_from_config(&mut self, joint: &edrm_config::params::JointGains, id: &LawId) {
         let Some(law) = id.builtin() else { return };
         for g in &mut self.gains {
             if let Some(v) = joint.get(law, &g.name) {
@@ -245,7 +245,7 @@ struct Args {
     /// Gain overrides `NAME=VALUE,…` (see `--describe` for the names and ranges).
     #[arg(long)]
     gains: Option<String>,
-    /// Start as a warm spare (`ipc_types::spare`): open the node and ports, say so, and
+    /// Start as a warm spare (`wire::spare`): open the node and ports, say so, and
     /// wait on standard input for the supervisor's assignment (joint, gains), then run
     /// as that joint's shadow; exit 0 unused at end of input. The supervisor starts
     /// spares of an executable the run names (`failover.exec_spares`).
@@ -292,8 +292,8 @@ where
         };
         let life = |cfg: &ValidConfig,
                     spare: &process::Spare,
-                    key: ipc_types::auth::Key,
-                    a: ipc_types::spare::Assignment,
+                    key: wire::auth::Key,
+                    a: wire::spare::Assignment,
                     instance_id: u64| {
             if a.law != id || a.joint >= cfg.joints() {
                 anyhow::bail!(
@@ -375,7 +375,7 @@ where
     }
     let setup = setup_of(&cfg, args.joint, about, &id, args.gains.as_deref())?;
     let law = build(&setup).context("building the law")?;
-    let key = ipc_types::auth::inherited_key().map_err(anyhow::Error::msg)?;
+    let key = ipc_types::os::keys::inherited_key().map_err(anyhow::Error::msg)?;
     process::run(
         &cfg,
         Assignment {
@@ -390,7 +390,7 @@ where
     )
 }
 
-/// A warm spare's lives (see [`ipc_types::spare`]): its ports opened (at a low
+/// A warm spare's lives (see [`wire::spare`]): its ports opened (at a low
 /// priority with `quiet_start`), `warm` run once, then, for each life, it says it is
 /// ready, waits for its assignment and runs it with `life` (given the configuration,
 /// the open spare, its key, the assignment and the life's instance id); a life retired
@@ -406,8 +406,8 @@ pub fn spare(
     mut life: impl FnMut(
         &ValidConfig,
         &process::Spare,
-        ipc_types::auth::Key,
-        ipc_types::spare::Assignment,
+        wire::auth::Key,
+        wire::spare::Assignment,
         u64,
     ) -> anyhow::Result<ControllerCounters>,
 ) -> ExitCode {
@@ -415,7 +415,7 @@ pub fn spare(
     let lives = (|| -> anyhow::Result<Option<(ControllerCounters, u64)>> {
         use ipc_types::os::rt;
         let cfg = RunConfig::load(config)?;
-        let key = ipc_types::auth::inherited_key().map_err(anyhow::Error::msg)?;
+        let key = ipc_types::os::keys::inherited_key().map_err(anyhow::Error::msg)?;
         // Started while the loop runs: its start-up (node, ports, the law's first run)
         // at the lowest priority, so it never competes with the chain (SCHED_IDLE where
         // it can come back from it, else nice 19); back to the default once it only
@@ -437,11 +437,11 @@ pub fn spare(
         ipc_types::os::signals::install_retire();
         let stop = ipc_types::os::signals::termination_requested;
         loop {
-            if !ipc_types::spare::say_ready().map_err(anyhow::Error::msg)? {
+            if !ipc_types::spare_pipe::say_ready().map_err(anyhow::Error::msg)? {
                 return Ok(None);
             }
-            let Some(a) =
-                ipc_types::spare::wait_for_assignment(100, stop).map_err(anyhow::Error::msg)?
+            let Some(a) = ipc_types::spare_pipe::wait_for_assignment(100, stop)
+                .map_err(anyhow::Error::msg)?
             else {
                 return Ok(None);
             };
@@ -637,7 +637,7 @@ pub fn describe(exe: &Path) -> anyhow::Result<(LawId, Description)> {
 /// law's wire code filled in from its name.
 pub fn state_of(law: &dyn JointLaw, values: [f64; 4]) -> LawState {
     LawState {
-        law: ipc_types::config::law_code_of(law.name()),
+        law: edrm_config::config::law_code_of(law.name()),
         values,
     }
 }
@@ -717,8 +717,8 @@ mod tests {
 
     #[test]
     fn a_reimplemented_built_in_law_takes_the_runs_gains_as_its_defaults() {
-        use ipc_types::config::{LawKind, Scenario};
-        let joint = ipc_types::presets::joint_gains(Scenario::Tracking, 0);
+        use edrm_config::config::{LawKind, Scenario};
+        let joint = edrm_config::presets::joint_gains(Scenario::Tracking, 0);
         let d = Description::new("pbvc1", "(24)")
             .gain(Gain::new("k", "V/rad", 1.0))
             .gain(Gain::new("gamma", "rad·s/V", 2.0))

@@ -8,9 +8,9 @@ use std::process::Command;
 fn joint_outside_the_arm_is_refused() {
     let dir = std::env::temp_dir().join(format!("edrm-controller-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let cfg = ipc_types::config::RunConfig::paper(
-        ipc_types::config::Scenario::Tracking,
-        ipc_types::config::LawKind::Pbvc1,
+    let cfg = edrm_config::config::RunConfig::paper(
+        edrm_config::config::Scenario::Tracking,
+        edrm_config::config::LawKind::Pbvc1,
     );
     let path = dir.join("config.json");
     std::fs::write(&path, serde_json::to_string(&cfg).unwrap()).unwrap();

@@ -129,7 +129,7 @@ impl JointLaw for CLaw {
     }
 
     fn import_state(&mut self, state: &LawState) -> Result<(), LawError> {
-        if state.law != ipc_types::config::law_code_of(&self.name) {
+        if state.law != edrm_config::config::law_code_of(&self.name) {
             return Err(LawError::Refused(format!(
                 "cannot import a state of law code {:#x} into a {} law",
                 state.law, self.name
@@ -247,8 +247,8 @@ pub unsafe extern "C" fn edrm_run(law: *const EdrmLaw) -> c_int {
     let build = move |s: &Setup| -> anyhow::Result<Box<dyn JointLaw>> {
         let gains: Vec<f64> = order.iter().map(|g| s.gain(g)).collect();
         let scenario = match s.cfg.scenario {
-            ipc_types::config::Scenario::Tracking => c"tracking",
-            ipc_types::config::Scenario::Regulation => c"regulation",
+            edrm_config::config::Scenario::Tracking => c"tracking",
+            edrm_config::config::Scenario::Regulation => c"regulation",
         };
         let setup = EdrmSetup {
             joint: s.joint,
@@ -293,8 +293,8 @@ pub unsafe extern "C" fn edrm_reference(
         return -1;
     };
     let scenario = match name.as_str() {
-        "tracking" => ipc_types::config::Scenario::Tracking,
-        "regulation" => ipc_types::config::Scenario::Regulation,
+        "tracking" => edrm_config::config::Scenario::Tracking,
+        "regulation" => edrm_config::config::Scenario::Regulation,
         _ => return -1,
     };
     let r = laws::trajectory::reference(scenario, t_s);

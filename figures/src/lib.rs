@@ -54,7 +54,7 @@ pub use budget::{plot_budget, BudgetCurve};
 pub use timing::{plot_latency, plot_misses, HopCurve, MissRow, PERCENTILES};
 
 use anyhow::{bail, Context};
-use ipc_types::config::{ClockMode, Disturbance, RunConfig};
+use edrm_config::config::{ClockMode, Disturbance, RunConfig};
 use panel::*;
 use plotters::prelude::*;
 use std::collections::BTreeMap;

@@ -49,8 +49,8 @@ fn the_error_figure_shows_the_steady_state_error_on_a_scale_of_its_own() {
     }
     let trace = Columns::parse(&text).unwrap();
     let cfg = RunConfig::paper(
-        ipc_types::config::Scenario::Tracking,
-        ipc_types::config::LawKind::Pbvc1,
+        edrm_config::config::Scenario::Tracking,
+        edrm_config::config::LawKind::Pbvc1,
     );
     let source = Source {
         cfg: &cfg,
@@ -87,8 +87,8 @@ fn a_caption_names_a_simulated_run_apart_from_a_stacks_lockstep_or_realtime_one(
     let dir = std::env::temp_dir().join(format!("edrm-figures-mode-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let mut cfg = RunConfig::paper(
-        ipc_types::config::Scenario::Tracking,
-        ipc_types::config::LawKind::Pbvc1,
+        edrm_config::config::Scenario::Tracking,
+        edrm_config::config::LawKind::Pbvc1,
     );
     // `simulate` writes a configuration in the CLI's default (realtime) mode, and
     // no counters.

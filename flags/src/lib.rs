@@ -4,11 +4,11 @@
 
 use anyhow::{bail, Context};
 use clap::Args;
-use ipc_types::config::{
+use edrm_config::config::{
     defaults, ClockMode, ConfigError, Disturbance, LawId, LawKind, RunConfig, Scenario,
     ValidConfig, WakeMode,
 };
-use ipc_types::presets;
+use edrm_config::presets;
 use std::path::PathBuf;
 
 /// Which disturbance to inject.
@@ -133,7 +133,7 @@ pub struct RunArgs {
     /// transport delay) or `drop` (the previous input held). Default: `drop` with
     /// `--latency-profile`, else `apply`.
     #[arg(long, value_enum)]
-    pub late: Option<ipc_types::config::LateCommand>,
+    pub late: Option<edrm_config::config::LateCommand>,
     /// Start of the RMS window of equation (44) [s] (the paper: 5 s).
     #[arg(long, default_value_t = presets::RMS_WINDOW_S[0])]
     pub rms_from: f64,
@@ -160,11 +160,11 @@ impl RunArgs {
     /// [`StackArgs::apply`] may add to it first). Flags that would have no effect are
     /// errors, not ignored.
     pub fn to_config(&self, given: &Given) -> anyhow::Result<RunConfig> {
-        if self.joints == 0 || self.joints > ipc_types::MAX_JOINTS {
+        if self.joints == 0 || self.joints > edrm_config::MAX_JOINTS {
             bail!(
                 "--joints {} is invalid: use 1 to {} joints",
                 self.joints,
-                ipc_types::MAX_JOINTS
+                edrm_config::MAX_JOINTS
             );
         }
         let base = runtime::stackfile::Base {
@@ -247,7 +247,7 @@ impl RunArgs {
     /// replace its fields); `--latency-seed` or `--late` alone is an error.
     fn emulation_over(
         &self,
-        emulate: &mut Option<ipc_types::config::LatencyEmulation>,
+        emulate: &mut Option<edrm_config::config::LatencyEmulation>,
     ) -> anyhow::Result<()> {
         let latency =
             self.delay_us.is_some() || self.jitter_us.is_some() || self.latency_profile.is_some();
@@ -257,7 +257,7 @@ impl RunArgs {
             }
             return Ok(());
         }
-        let e = emulate.get_or_insert_with(|| ipc_types::config::LatencyEmulation::fixed(0.0));
+        let e = emulate.get_or_insert_with(|| edrm_config::config::LatencyEmulation::fixed(0.0));
         if let Some(d) = self.delay_us {
             e.delay_us = d;
         }
@@ -343,7 +343,7 @@ const FLAG_OF: &[(&str, &str)] = &[
 ];
 
 /// The one validation of a configuration, and the only way the supervisor makes a
-/// [`ValidConfig`]: its fields ([`ipc_types::config::CHECKS`]), this machine
+/// [`ValidConfig`]: its fields ([`edrm_config::config::CHECKS`]), this machine
 /// ([`ipc_types::os::rt::check_host`]), then the law's own conditions.
 pub fn validate(mut cfg: RunConfig) -> anyhow::Result<ValidConfig> {
     resolve_executables(&mut cfg)?;
@@ -352,13 +352,13 @@ pub fn validate(mut cfg: RunConfig) -> anyhow::Result<ValidConfig> {
     let sched = ipc_types::os::rt::resolve_scheduler(&mut cfg);
     if sched.not_permitted {
         ipc_types::alarm!("supervisor: warning: scheduler {}", sched.words);
-    } else if cfg.mode == ipc_types::config::ClockMode::Realtime {
+    } else if cfg.mode == edrm_config::config::ClockMode::Realtime {
         ipc_types::detail!("supervisor: scheduler {}", sched.words);
     }
     let idle = ipc_types::os::idle::resolve(&mut cfg);
     if idle.not_permitted {
         ipc_types::alarm!("supervisor: warning: idle states {}", idle.words);
-    } else if cfg.mode == ipc_types::config::ClockMode::Realtime {
+    } else if cfg.mode == edrm_config::config::ClockMode::Realtime {
         ipc_types::detail!("supervisor: idle states {}", idle.words);
     }
     ipc_types::os::rt::check_host(&cfg).context("invalid run configuration")?;
@@ -558,8 +558,8 @@ pub struct StackArgs {
     /// the period it came; `arrival` applies it from the instant the plant receives it
     /// and the previous input until then, as a motor on hardware sees it: the loop's
     /// measured latency then acts on the arm.
-    #[arg(long, value_enum, default_value_t = ipc_types::config::ActuationMode::Tick)]
-    pub actuation: ipc_types::config::ActuationMode,
+    #[arg(long, value_enum, default_value_t = edrm_config::config::ActuationMode::Tick)]
+    pub actuation: edrm_config::config::ActuationMode,
     /// Consecutive deadline misses after which the plant applies 0 V and reports a fault.
     /// Default: 20 ms of periods, at least 20 (20 at 1 kHz, 200 at 10 kHz)
     #[arg(long)]
@@ -594,15 +594,15 @@ pub struct StackArgs {
     /// places them), or `auto` (`one-core` below 5 kHz, `split` from it, but `os` in
     /// lockstep and with --wake poll).
     #[arg(long, value_enum, default_value_t = defaults::PLACEMENT)]
-    pub placement: ipc_types::config::Placement,
+    pub placement: edrm_config::config::Placement,
     /// The chain's scheduling class: `auto` takes SCHED_FIFO (priority 50, the plant 51)
     /// where this process may (root, CAP_SYS_NICE or `ulimit -r 51`) and the run suits
     /// it (realtime, not busy polling, no spinners sharing a core), else the normal
     /// class at --nice, with a warning of what that costs; `fifo` insists (refused
     /// before anything starts where not permitted); `normal` never takes SCHED_FIFO.
     /// The closing line names the class chosen.
-    #[arg(long, value_enum, default_value_t = ipc_types::config::defaults::SCHEDULER)]
-    pub scheduler: ipc_types::config::Scheduler,
+    #[arg(long, value_enum, default_value_t = edrm_config::config::defaults::SCHEDULER)]
+    pub scheduler: edrm_config::config::Scheduler,
     /// How deep the cores may sleep while a realtime run lasts: `auto` takes `shallow`
     /// where this process may (root), else `os`, with a warning of what that costs;
     /// `shallow` holds the kernel's CPU-latency request at 0 µs (/dev/cpu_dma_latency,
@@ -610,8 +610,8 @@ pub struct StackArgs {
     /// wake-up to it costs µs less (measured here: 8 joints at 5 kHz missed 3–5 × fewer
     /// periods; BENCHMARKS.md, "Idle states") while idle cores burn their cycles; the
     /// request ends with the run. `os` leaves them be. The closing line names the choice.
-    #[arg(long, value_enum, default_value_t = ipc_types::config::defaults::IDLE_STATES)]
-    pub idle_states: ipc_types::config::IdleStates,
+    #[arg(long, value_enum, default_value_t = edrm_config::config::defaults::IDLE_STATES)]
+    pub idle_states: edrm_config::config::IdleStates,
     /// The SCHED_FIFO priority of the chain, the plant one above (1–98): asks for
     /// SCHED_FIFO (needs root, CAP_SYS_NICE or `ulimit -r`; refused otherwise).
     #[arg(long)]
@@ -621,7 +621,7 @@ pub struct StackArgs {
     /// clients), which the kernel places on the idle-looking chain core, does not delay
     /// the plant's wake-up. Needs root, CAP_SYS_NICE or `ulimit -e 30`; refused: a
     /// warning, and nice 0.
-    #[arg(long, default_value_t = ipc_types::config::defaults::CHAIN_NICE, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = edrm_config::config::defaults::CHAIN_NICE, allow_negative_numbers = true)]
     pub nice: i32,
     /// Lock every process's memory with mlockall (needs root or a memlock limit).
     #[arg(long)]
@@ -640,7 +640,7 @@ pub struct StackArgs {
     /// The new process starts in shadow, takes the joint bumplessly once warm, and the
     /// old one is retired.
     #[arg(long = "swap", value_parser = parse_swap)]
-    pub swaps: Vec<ipc_types::config::ScriptedSwap>,
+    pub swaps: Vec<edrm_config::config::ScriptedSwap>,
     /// Run a hot standby controller per joint that takes over within the period if the
     /// controller in charge misses a state or dies.
     #[arg(long)]
@@ -652,7 +652,7 @@ pub struct StackArgs {
     pub hold_periods: Option<u32>,
     /// What a joint gets after the hold: `zero` (0 V) or `damping` (V = −b q̇).
     #[arg(long, value_enum, default_value_t = defaults::FALLBACK)]
-    pub fallback: ipc_types::config::Fallback,
+    pub fallback: edrm_config::config::Fallback,
     /// Damping gain b of `--fallback damping` [V·s/rad].
     #[arg(long, default_value_t = defaults::DAMPING_V_S_PER_RAD)]
     pub damping: f64,
@@ -742,7 +742,7 @@ impl StackArgs {
 }
 
 /// Parses `TIME:JOINT:LAW` (`8s:0:pbvc2`, `8:0:pbvc2`, `250ms:1:pbvc1`).
-pub fn parse_swap(s: &str) -> Result<ipc_types::config::ScriptedSwap, String> {
+pub fn parse_swap(s: &str) -> Result<edrm_config::config::ScriptedSwap, String> {
     let parts: Vec<&str> = s.split(':').collect();
     let [t, j, l] = parts.as_slice() else {
         return Err(format!("{s:?}: expected TIME:JOINT:LAW, e.g. 8s:0:pbvc2"));
@@ -757,7 +757,7 @@ pub fn parse_swap(s: &str) -> Result<ipc_types::config::ScriptedSwap, String> {
         .parse::<usize>()
         .map_err(|_| format!("{s:?}: {j:?} is not a joint index"))?;
     let per_joint = || {
-        let names: Vec<&str> = ipc_types::config::BUILTIN_LAWS
+        let names: Vec<&str> = edrm_config::config::BUILTIN_LAWS
             .iter()
             .filter(|b| b.per_joint_voltage)
             .map(|b| b.name)
@@ -773,7 +773,7 @@ pub fn parse_swap(s: &str) -> Result<ipc_types::config::ScriptedSwap, String> {
             ))
         }
     };
-    Ok(ipc_types::config::ScriptedSwap {
+    Ok(edrm_config::config::ScriptedSwap {
         at_s,
         joint,
         law: law.into(),

@@ -17,7 +17,7 @@ mod properties {
     //! limit trips, every swap names a joint within the run.
     use super::*;
     use clap::Parser;
-    use ipc_types::config::{MAX_PERIODS, MAX_WATCHDOG_PERIODS};
+    use edrm_config::config::{MAX_PERIODS, MAX_WATCHDOG_PERIODS};
     use proptest::prelude::*;
 
     #[derive(Parser)]
@@ -87,7 +87,7 @@ mod properties {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(runtime::fuzz_cases(256)))]
+        #![proptest_config(ProptestConfig::with_cases(supervision::fuzz_cases(256)))]
         #[test]
         fn any_flags_are_refused_or_give_a_bounded_configuration(
             flags in proptest::collection::vec((proptest::sample::select(FLAGS), value()), 0..8)

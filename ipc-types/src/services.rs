@@ -26,13 +26,13 @@
 //! lockstep the loop waits for a new shadow's answer to it; in realtime an answer to a
 //! state already closed is stale and changes nothing.
 
-use crate::messages::{
+use edrm_config::MAX_JOINTS;
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe;
+use wire::messages::{
     ControlRequest, ControlResponse, EventMessage, JointState, PlantCommand, Roster, Telemetry,
     VoltageCommand,
 };
-use crate::MAX_JOINTS;
-use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::publish_subscribe;
 
 /// Shared memory a run takes with no controller process [bytes]: the plant's and the
 /// supervisor's segments and the services' (measured with iceoryx2 0.10, the apparent
@@ -54,7 +54,7 @@ pub const SHM_PER_CONTROLLER_PAIR_BYTES: u64 = 30_000;
 /// for them lets the run start and then kills its processes with SIGBUS when they touch
 /// a page past the end (issue 36 #3), so the launch checks this first
 /// ([`crate::os::rt::check_shm`]).
-pub fn shm_need_bytes(cfg: &crate::config::RunConfig) -> u64 {
+pub fn shm_need_bytes(cfg: &edrm_config::config::RunConfig) -> u64 {
     let joints = cfg.joints.len() as u64;
     let standbys = if cfg.failover.standby { joints } else { 0 };
     let exec_spares: u64 = cfg.exec_spare_pools().iter().map(|p| p.2 as u64).sum();
@@ -80,7 +80,7 @@ pub const COMMAND_BUFFER: usize = 64 * MAX_JOINTS;
 /// Plant commands buffered at the plant.
 pub const PLANT_COMMAND_BUFFER: usize = 64;
 /// Controller processes that may publish commands at once: per joint an active one and
-/// a shadow (standby or replacement), and a warm spare (`ipc_types::spare`).
+/// a shadow (standby or replacement), and a warm spare (`wire::spare`).
 pub const MAX_COMMAND_PUBLISHERS: usize = 3 * MAX_JOINTS;
 /// Nodes a service of the loop may have: the controllers, the plant, the supervisor and
 /// its record writer, and room for viewers (iceoryx2's default, 20, is too few for 8

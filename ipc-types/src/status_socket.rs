@@ -25,11 +25,11 @@
 //! A socket whose supervisor crashed stays behind as a file nobody listens on; the
 //! next supervisor's desk removes this user's such files ([`remove_dead`]).
 
-use crate::messages::{read_text_exact, write_text_exact, ControlRequest};
 use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
 use std::path::PathBuf;
 use std::time::Duration;
+use wire::messages::{read_text_exact, write_text_exact, ControlRequest};
 
 /// The longest path a Unix socket address holds (`sun_path`, with its NUL) [bytes].
 const SUN_PATH_BYTES: usize = 108;
@@ -71,7 +71,7 @@ struct WireRequest {
 }
 
 /// `req` as the control socket's request bytes; an error when a text of it is not
-/// UTF-8 (a request built with [`crate::messages::write_text_exact`] is).
+/// UTF-8 (a request built with [`wire::messages::write_text_exact`] is).
 pub fn encode_request(req: &ControlRequest) -> Result<Vec<u8>, String> {
     let text = |field: &[u8], len: u32, what: &str| {
         read_text_exact(field, len).ok_or_else(|| format!("the request's {what} is not UTF-8"))
@@ -96,7 +96,7 @@ pub fn decode_request(bytes: &[u8]) -> Result<ControlRequest, String> {
         kind: w.kind,
         joint: w.joint,
         law: w.law,
-        ..ControlRequest::empty(crate::messages::ControlKind::Status)
+        ..ControlRequest::empty(wire::messages::ControlKind::Status)
     };
     req.law_name_len = write_text_exact(&mut req.law_name, &w.law_name, "the law name")?;
     req.exec_len = write_text_exact(&mut req.exec, &w.exec, "the executable")?;
@@ -259,7 +259,7 @@ mod tests {
         let mut req = ControlRequest {
             joint: 3,
             law: 7,
-            ..ControlRequest::empty(crate::messages::ControlKind::Prepare)
+            ..ControlRequest::empty(wire::messages::ControlKind::Prepare)
         };
         req.exec_len = write_text_exact(&mut req.exec, "/opt/laws/ü-law", "exec").unwrap();
         req.gains_len = write_text_exact(&mut req.gains, "k=70,lambda=2", "gains").unwrap();

@@ -9,8 +9,8 @@
 //! passed never waits at all, so no wait here can block without bound.
 
 use crate::bells::Bell;
-use crate::config::{ClockMode, RunConfig, WakeMode};
 use crate::os::clock::{now_ns, sleep_until_ns};
+use edrm_config::config::{ClockMode, RunConfig, WakeMode};
 use std::time::Duration;
 
 /// The longest single wait, so loops notice termination requests.

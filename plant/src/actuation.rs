@@ -15,7 +15,7 @@
 //! realtime plant does (the previous input is held).
 
 use ::model::JVec;
-use ipc_types::config::LatencyEmulation;
+use edrm_config::config::LatencyEmulation;
 use std::path::Path;
 
 /// Most pieces a period is cut into (the input at the tick and up to
@@ -89,10 +89,10 @@ impl Pieces {
 
 /// What a command later than the next tick does (the configuration's
 /// [`LateCommand`]).
-pub use ipc_types::config::LateCommand as Late;
+pub use edrm_config::config::LateCommand as Late;
 
 /// Commands in flight, capacity [`DelayLine::CAPACITY`] (more than
-/// [`ipc_types::config::MAX_EMULATED_DELAY_PERIODS`]): the emulated arrival of each.
+/// [`edrm_config::config::MAX_EMULATED_DELAY_PERIODS`]): the emulated arrival of each.
 #[derive(Debug, Clone)]
 pub struct DelayLine {
     late: Late,
@@ -225,7 +225,7 @@ impl DelaySource {
             return Err(format!(
                 "the latency profile has {} periods and this run {periods}: a profile is replayed period by period, never repeated; record a run at least as long, or shorten --duration to {:.3} s or less at this rate",
                 delays_s.len(),
-                delays_s.len() as f64 * max_s / ipc_types::config::MAX_EMULATED_DELAY_PERIODS
+                delays_s.len() as f64 * max_s / edrm_config::config::MAX_EMULATED_DELAY_PERIODS
             ));
         }
         if let Some((k, d)) = delays_s
@@ -237,7 +237,7 @@ impl DelaySource {
             return Err(format!(
                 "the latency profile's period {k} has a delay of {:e} µs, more than {} periods ({:e} µs at this rate): is it a periods.csv of a run at this rate?",
                 d * 1e6,
-                ipc_types::config::MAX_EMULATED_DELAY_PERIODS,
+                edrm_config::config::MAX_EMULATED_DELAY_PERIODS,
                 max_s * 1e6
             ));
         }

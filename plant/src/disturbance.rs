@@ -2,7 +2,7 @@
 //! every joint torque in torque mode). Fig. 4 of the paper, a chirp, is missing from the
 //! text, so its amplitude and frequencies are parameters.
 
-use ipc_types::config::Disturbance;
+use edrm_config::config::Disturbance;
 use std::f64::consts::PI;
 
 /// φ(t) for a run of length `duration_s` [V] (or [N·m] in torque mode).

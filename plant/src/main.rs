@@ -5,7 +5,7 @@
 mod process;
 
 use clap::Parser;
-use ipc_types::config::RunConfig;
+use edrm_config::config::RunConfig;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -31,7 +31,7 @@ fn main() -> ExitCode {
     let result = RunConfig::load(&args.config)
         .map_err(anyhow::Error::from)
         .and_then(|cfg| {
-            let key = ipc_types::auth::inherited_key().map_err(anyhow::Error::msg)?;
+            let key = ipc_types::os::keys::inherited_key().map_err(anyhow::Error::msg)?;
             process::run(&cfg, &key)
         });
     match result {

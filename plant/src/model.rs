@@ -15,9 +15,9 @@
 
 use crate::disturbance;
 use ::model::{ArmModel, Dynamics as _, JVec};
-use ipc_types::config::{Disturbance, RunConfig};
-use ipc_types::params::MotorParams;
-use ipc_types::MAX_JOINTS;
+use edrm_config::config::{Disturbance, RunConfig};
+use edrm_config::params::MotorParams;
+use edrm_config::MAX_JOINTS;
 
 /// What the plant's input drives.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -163,7 +163,10 @@ impl Plant {
         disturbance: Disturbance,
         duration_s: f64,
     ) -> Self {
-        let mut m = [motors.first().copied().unwrap_or(ipc_types::presets::MOTOR); MAX_JOINTS];
+        let mut m = [motors
+            .first()
+            .copied()
+            .unwrap_or(edrm_config::presets::MOTOR); MAX_JOINTS];
         m[..motors.len().min(MAX_JOINTS)].copy_from_slice(&motors[..motors.len().min(MAX_JOINTS)]);
         Plant {
             arm: arm.into(),
@@ -329,7 +332,7 @@ impl Plant {
 mod tests {
     use super::*;
     use ::model::Arm;
-    use ipc_types::presets::{self, GRAVITY_M_S2, MOTOR};
+    use edrm_config::presets::{self, GRAVITY_M_S2, MOTOR};
 
     fn two_link(input: InputKind, motor: MotorParams) -> Plant {
         Plant::new(

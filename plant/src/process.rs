@@ -22,15 +22,15 @@
 //! the supervisor's stop and exits, dropping its ports.
 
 use anyhow::{bail, Context};
+use edrm_config::config::{ActuationMode, ClockMode, ValidConfig};
 use iceoryx2::port::update_connections::UpdateConnections as _;
-use ipc_types::config::{ActuationMode, ClockMode, ValidConfig};
-use ipc_types::messages::*;
 use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
 use ipc_types::services::{self, Wake};
 use ipc_types::wait::Waiter;
 use plant::{JVec, Plant};
 use std::time::Duration;
+use wire::messages::*;
 
 /// How long a lockstep plant waits for a command before it gives up on the loop.
 pub const LOCKSTEP_WATCHDOG: Duration = Duration::from_secs(10);
@@ -164,7 +164,7 @@ impl Watchdog {
 struct Io {
     node: services::StackNode,
     waiter: Waiter,
-    key: ipc_types::auth::Key,
+    key: wire::auth::Key,
     publisher: iceoryx2::port::publisher::Publisher<services::Svc, JointState, ()>,
     commands: iceoryx2::port::subscriber::Subscriber<services::Svc, PlantCommand, ()>,
     /// The run's doorbells: the plant sleeps on its own, rings the controllers' and the
@@ -180,7 +180,7 @@ struct Io {
 
 impl Io {
     /// Opens the plant's node and ports for the run of `cfg`.
-    fn open(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<Io> {
+    fn open(cfg: &ValidConfig, key: &wire::auth::Key) -> anyhow::Result<Io> {
         let run = cfg.run_id.as_str();
         let node = services::node(run, "plant")?;
         let publisher = services::state(&node, run)?
@@ -205,7 +205,7 @@ impl Io {
             publisher,
             commands,
             bells,
-            lockstep: cfg.mode == ipc_types::config::ClockMode::Lockstep,
+            lockstep: cfg.mode == edrm_config::config::ClockMode::Lockstep,
             stale: 0,
             forged: 0,
         })
@@ -229,7 +229,7 @@ impl Io {
                 .context("receiving plant commands")?
             {
                 let c = *sample;
-                if ipc_types::auth::tag_plant(&self.key, &c) != c.tag {
+                if wire::auth::tag_plant(&self.key, &c) != c.tag {
                     // Not the supervisor's (or altered in the shared segment): refused.
                     self.forged += 1;
                     continue;
@@ -310,7 +310,7 @@ enum Flow {
 struct Loop<'a> {
     cfg: &'a ValidConfig,
     model: Plant,
-    limits: [f64; ipc_types::MAX_JOINTS],
+    limits: [f64; edrm_config::MAX_JOINTS],
     start_ns: u64,
     x: plant::PlantState,
     applied: JVec,
@@ -331,7 +331,7 @@ impl<'a> Loop<'a> {
     /// The loop of `cfg`, its clock started at `start_ns` (the supervisor's start).
     fn new(cfg: &'a ValidConfig, start_ns: u64) -> anyhow::Result<Self> {
         let model = Plant::from_config(cfg).map_err(anyhow::Error::msg)?;
-        let mut limits = [0.0; ipc_types::MAX_JOINTS];
+        let mut limits = [0.0; edrm_config::MAX_JOINTS];
         for (j, l) in limits.iter_mut().enumerate().take(cfg.joints()) {
             *l = cfg.input_limit(j);
         }
@@ -598,9 +598,9 @@ impl<'a> Loop<'a> {
 }
 
 /// Runs the plant of `cfg` until the run ends or a termination request arrives; only
-/// commands tagged under `key` (the supervisor's, see `ipc_types::auth`) are read. The
+/// commands tagged under `key` (the supervisor's, see `wire::auth`) are read. The
 /// life cycle: open the ports, wait for the supervisor's start, run the periods, finish.
-pub fn run(cfg: &ValidConfig, key: &ipc_types::auth::Key) -> anyhow::Result<PlantCounters> {
+pub fn run(cfg: &ValidConfig, key: &wire::auth::Key) -> anyhow::Result<PlantCounters> {
     ipc_types::os::rt::off_loop_core(cfg, ipc_types::os::rt::Role::Plant);
     let mut io = Io::open(cfg, key)?;
     // Real-time set-up (pinning to the loop's core among it) once the start-up work is

@@ -21,9 +21,9 @@ fn missing_config_is_reported_with_its_path() {
 fn invalid_config_is_refused_by_the_shared_validation() {
     let dir = std::env::temp_dir().join(format!("edrm-plant-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let mut cfg = ipc_types::config::RunConfig::paper(
-        ipc_types::config::Scenario::Tracking,
-        ipc_types::config::LawKind::Pbvc1,
+    let mut cfg = edrm_config::config::RunConfig::paper(
+        edrm_config::config::Scenario::Tracking,
+        edrm_config::config::LawKind::Pbvc1,
     );
     cfg.rate_hz = 3000;
     let path = dir.join("config.json");

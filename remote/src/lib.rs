@@ -34,13 +34,13 @@
 use anyhow::{bail, Context as _};
 use client::{ask, swap_request, SwapArgs};
 use flags::{BridgeArgs, ZenohClient, ZenohRun};
-use ipc_types::messages::{
-    as_bytes, from_bytes, read_text, ControlKind, EventMessage, JointState, Plain, Roster,
-    Telemetry,
-};
 use ipc_types::services;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+use wire::messages::{
+    as_bytes, from_bytes, read_text, ControlKind, EventMessage, JointState, Plain, Roster,
+    Telemetry,
+};
 use zenoh::Wait as _;
 
 /// Where the bridge listens, and the clients connect, by default.
@@ -434,7 +434,7 @@ fn stream(
 pub struct RemoteSwap {
     pub joint: usize,
     #[serde(default)]
-    pub law: Option<ipc_types::config::LawId>,
+    pub law: Option<edrm_config::config::LawId>,
     pub gains: Option<String>,
     /// A path on the stack's host
     pub exec: Option<PathBuf>,
@@ -488,7 +488,7 @@ fn answer_queries(
                 c.status_queries += 1;
                 ask(
                     run,
-                    ipc_types::messages::ControlRequest::empty(ControlKind::Status),
+                    wire::messages::ControlRequest::empty(ControlKind::Status),
                     Duration::from_secs(2),
                 )
                 .and_then(|r| client::status_of(&r))
@@ -857,7 +857,7 @@ fn drain_into(
         if let Some(e) = from_bytes::<EventMessage>(&s.payload().to_bytes()) {
             // The wire's event carries its severity and text, not its tags: a remote
             // recording's events are untagged (the soak checks a local one).
-            let tags = ipc_types::messages::EventTags::default();
+            let tags = wire::messages::EventTags::default();
             rec.event(e.t_s, e.severity(), &tags, e.text());
             counts[1] += 1;
         }
@@ -890,7 +890,7 @@ pub fn record(
     let session = client_session(c)?;
     // The run's configuration first (the recording carries it).
     let config_json = ask_one(&session, &host, &run, "config", None, QUERY_TIMEOUT)?;
-    let cfg: ipc_types::config::RunConfig =
+    let cfg: edrm_config::config::RunConfig =
         serde_json::from_str(&config_json).with_context(|| {
             format!("the configuration of {host}/{run} is not one this supervisor reads")
         })?;

@@ -13,8 +13,7 @@
 #![forbid(unsafe_code)]
 
 use anyhow::{bail, Context as _};
-use ipc_types::config::{ClockMode, LawId, LawKind, RtConfig, RunConfig};
-use ipc_types::messages::{JointState, VoltageCommand, STATE_FINAL};
+use edrm_config::config::{ClockMode, LawId, LawKind, RtConfig, RunConfig};
 use ipc_types::os::clock::now_ns;
 use ipc_types::services::{self, Wake};
 use runtime::recording::Recording;
@@ -22,6 +21,7 @@ use runtime::stack::children::{self, Children};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+use wire::messages::{JointState, VoltageCommand, STATE_FINAL};
 
 /// How long the candidate may take to answer its first state (it starts).
 pub const FIRST_ANSWER: Duration = Duration::from_secs(20);
@@ -403,7 +403,7 @@ struct Io {
 }
 
 impl Io {
-    fn open(cfg: &ipc_types::config::ValidConfig) -> anyhow::Result<Io> {
+    fn open(cfg: &edrm_config::config::ValidConfig) -> anyhow::Result<Io> {
         let run = cfg.run_id.as_str();
         let node = services::node(run, "replay")?;
         let state_pub = services::publisher(&services::state(&node, run)?, "state")?;
@@ -500,7 +500,7 @@ fn candidate_argv(args: &ReplayArgs, law: &LawId, cfg_path: &Path) -> Vec<String
 
 /// Plays the states to the candidate; its answer for joint `cfg`'s joint per state.
 fn drive(
-    cfg: &ipc_types::config::ValidConfig,
+    cfg: &edrm_config::config::ValidConfig,
     args: &ReplayArgs,
     law: &LawId,
     exe: Option<&Path>,
@@ -513,7 +513,7 @@ fn drive(
         None => children::sibling("controller")?,
     };
     let argv = candidate_argv(args, law, cfg_path);
-    let key = ipc_types::auth::new_key().context("drawing the candidate's key")?;
+    let key = ipc_types::os::keys::new_key().context("drawing the candidate's key")?;
     let mut kids = Children::default();
     let log = args.out.join("controller.log");
     kids.spawn("controller", &exe, &argv, &log, Some(&key))?;
@@ -622,7 +622,7 @@ mod tests {
 
     #[test]
     fn a_candidate_that_cannot_drive_the_recorded_plant_is_refused_with_why() {
-        let cfg = RunConfig::paper(ipc_types::config::Scenario::Tracking, LawKind::Pbvc1);
+        let cfg = RunConfig::paper(edrm_config::config::Scenario::Tracking, LawKind::Pbvc1);
         let e = replay_config(&cfg, 5, &LawKind::Pbvc1.into())
             .unwrap_err()
             .to_string();

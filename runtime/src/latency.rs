@@ -92,7 +92,7 @@ pub struct Summary {
 }
 
 /// A hop of one period, by name; [`HopId::index`] is its place in a telemetry
-/// snapshot ([`ipc_types::messages::hop_name`]).
+/// snapshot ([`wire::messages::hop_name`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum HopId {
     /// Plant wake-up lateness
@@ -112,9 +112,9 @@ pub enum HopId {
 }
 
 impl HopId {
-    /// The hop's index in [`ipc_types::messages::Telemetry`]'s arrays.
+    /// The hop's index in [`wire::messages::Telemetry`]'s arrays.
     pub const fn index(self) -> usize {
-        use ipc_types::messages::HOP_PER_JOINT as J;
+        use wire::messages::HOP_PER_JOINT as J;
         match self {
             HopId::WakeLate => 0,
             HopId::Period => 1,
@@ -275,7 +275,7 @@ mod tests {
         for (i, id) in ids.into_iter().enumerate() {
             assert_eq!(id.index(), i);
             let name = l.hop_mut(id).unwrap().name.clone();
-            assert_eq!(name, ipc_types::messages::hop_name(i));
+            assert_eq!(name, wire::messages::hop_name(i));
         }
         assert!(l.hop_mut(HopId::Compute(3)).is_none());
     }

@@ -4,7 +4,6 @@
 //!   swap), `finish` (stop and records); the command `gate`, the `roles` (swap,
 //!   standby, failover, liveness), the children and their cgroups.
 //! - [`simulate`]: plant and laws in one process, deterministic.
-//! - [`limits`]: clamping with counters.
 //! - One word per thing: [`trace`] — the per-period trace (`trace.csv`), metrics (44)
 //!   and the run's files; [`writer`] — the thread that writes a run's records while it
 //!   lasts; [`recording`] — the MCAP recording; [`telemetry`] — the live snapshots for
@@ -15,7 +14,6 @@
 //!   on a run's output directory.
 
 pub mod latency;
-pub mod limits;
 pub mod misses;
 pub mod outdir;
 pub mod recording;
@@ -26,13 +24,3 @@ pub mod telemetry;
 pub mod trace;
 pub mod verdict;
 pub mod writer;
-
-/// Cases per property test: `default` in the test suite, `EDRM_FUZZ_CASES` for a long
-/// run (`tools/fuzz-long`). For the property tests of this crate and the supervisor's.
-#[doc(hidden)]
-pub fn fuzz_cases(default: u32) -> u32 {
-    std::env::var("EDRM_FUZZ_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}

@@ -25,14 +25,14 @@
 //! forwarded, rejections when received) with one offset taken when the file is made;
 //! the messages keep their monotonic stamps.
 
-use crate::stack::gate::{Fate, Rejection};
 use anyhow::Context as _;
-use ipc_types::messages::{JointState, Roster, Telemetry, VoltageCommand};
-use ipc_types::MAX_JOINTS;
+use edrm_config::MAX_JOINTS;
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::io::{BufWriter, Seek, Write};
 use std::path::Path;
+use supervision::gate::{Fate, Rejection};
+use wire::messages::{JointState, Roster, Telemetry, VoltageCommand};
 
 /// What the loop hands to the recorder (fixed size, copied through a ring).
 #[derive(Debug, Clone, Copy)]
@@ -145,10 +145,10 @@ fn schemas() -> [(&'static str, Value); 6] {
             "edrm.Event",
             object(json!({
                 "t_s": num("since the supervisor's start [s]"),
-                "severity": {"enum": ipc_types::messages::Severity::ALL.map(|s| s.name())},
+                "severity": {"enum": wire::messages::Severity::ALL.map(|s| s.name())},
                 "joint": {"type": ["integer", "null"], "description": "the joint it is about"},
                 "tags": {"type": "array", "description": "what it declares, and of whom: the soak's checker reads these, never the text", "items": object(json!({
-                    "kind": {"enum": ipc_types::messages::EventKind::ALL.map(|k| k.name())},
+                    "kind": {"enum": wire::messages::EventKind::ALL.map(|k| k.name())},
                     "subject": text("the process: its name, or `pid N` for a stranger"),
                 }))},
                 "text": text("the event"),
@@ -197,19 +197,19 @@ pub fn telemetry_json(t: &Telemetry) -> Value {
     let n = (t.joints as usize).min(MAX_JOINTS);
     let us = |ns: u64| f(ns as f64 / 1000.0);
     let mut hops = serde_json::Map::new();
-    let used = ipc_types::messages::HOP_PER_JOINT + 3 * n;
+    let used = wire::messages::HOP_PER_JOINT + 3 * n;
     for i in 0..used {
         let (w, s) = (&t.last_second[i], &t.since_start[i]);
         hops.insert(
-            ipc_types::messages::hop_name(i),
+            wire::messages::hop_name(i),
             json!({
                 "last_second": {"count": w.count, "p50_us": us(w.p50_ns), "p99_us": us(w.p99_ns), "max_us": us(w.max_ns)},
                 "since_start": {"count": s.count, "p50_us": us(s.p50_ns), "p99_us": us(s.p99_ns), "max_us": us(s.max_ns)},
             }),
         );
     }
-    let law = |name: &[u8; ipc_types::config::MAX_LAW_NAME], code: u32| {
-        (code != 0).then(|| ipc_types::messages::law_name_of(name, code))
+    let law = |name: &[u8; edrm_config::config::MAX_LAW_NAME], code: u32| {
+        (code != 0).then(|| wire::messages::law_name_of(name, code))
     };
     let joints: Vec<Value> = t.joint[..n]
         .iter()
@@ -217,7 +217,7 @@ pub fn telemetry_json(t: &Telemetry) -> Value {
             json!({
                 "active_instance": j.active_instance, "active_law": law(&j.active_law_name, j.active_law), "active_pid": j.active_pid,
                 "shadow_instance": j.shadow_instance, "shadow_law": law(&j.shadow_law_name, j.shadow_law), "shadow_pid": j.shadow_pid,
-                "shadow_kind": ipc_types::messages::ShadowKind::from_code(j.shadow_kind).map_or("", |k| k.name()),
+                "shadow_kind": wire::messages::ShadowKind::from_code(j.shadow_kind).map_or("", |k| k.name()),
                 "accepted": j.accepted, "late_answers": j.late_answers, "rejected": j.rejected, "clamped": j.clamped,
                 "deaths": j.deaths, "liveness_failures": j.liveness_failures, "failovers": j.failovers,
             })
@@ -227,7 +227,7 @@ pub fn telemetry_json(t: &Telemetry) -> Value {
     json!({
         "seq": t.seq,
         "uptime_s": t.uptime_ns as f64 * 1e-9,
-        "mode": match ipc_types::messages::mode_from_code(t.mode) { Some(ipc_types::config::ClockMode::Lockstep) => "lockstep", Some(ipc_types::config::ClockMode::Realtime) => "realtime", None => "" },
+        "mode": match wire::messages::mode_from_code(t.mode) { Some(edrm_config::config::ClockMode::Lockstep) => "lockstep", Some(edrm_config::config::ClockMode::Realtime) => "realtime", None => "" },
         "rate_hz": f(t.rate_hz),
         "periods_planned": t.periods_planned,
         "periods_recorded": t.periods_recorded,
@@ -385,8 +385,8 @@ impl Recorder {
     pub fn event(
         &mut self,
         t_s: f64,
-        severity: ipc_types::messages::Severity,
-        tags: &ipc_types::messages::EventTags,
+        severity: wire::messages::Severity,
+        tags: &wire::messages::EventTags,
         text: &str,
     ) {
         let tagged: Vec<serde_json::Value> = tags
@@ -439,7 +439,7 @@ pub struct RecordedEvent {
     /// Its text (as in `events.log`)
     pub text: String,
     /// Its joint and (kind, subject) tags (none in recordings made before them)
-    pub tags: ipc_types::messages::EventTags,
+    pub tags: wire::messages::EventTags,
 }
 
 /// A `/state` message read back.
@@ -477,8 +477,8 @@ fn period_of(v: &Value) -> RecordedPeriod {
 }
 
 /// An `/events` message's joint and tags (unknown kinds left out).
-fn event_tags(v: &serde_json::Value) -> ipc_types::messages::EventTags {
-    use ipc_types::messages::EventKind;
+fn event_tags(v: &serde_json::Value) -> wire::messages::EventTags {
+    use wire::messages::EventKind;
     let tags = v["tags"].as_array().map_or(Vec::new(), |a| {
         a.iter()
             .filter_map(|t| {
@@ -487,7 +487,7 @@ fn event_tags(v: &serde_json::Value) -> ipc_types::messages::EventTags {
             })
             .collect()
     });
-    ipc_types::messages::EventTags {
+    wire::messages::EventTags {
         joint: v["joint"].as_u64().map(|j| j as usize),
         tags,
     }

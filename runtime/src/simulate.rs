@@ -2,13 +2,13 @@
 //! faster than real time. The multi-process stack runs the same cores in the same
 //! order, so its lockstep trace equals this one byte for byte.
 
-use crate::limits::Limiter;
 use crate::trace::{Metrics, Row, Trace};
 use controller::law::{self, build_joint_law, JointInput, JointLaw};
 use controller::torque::TorqueLaw;
 use controller::trajectory::reference;
-use ipc_types::config::{RunConfig, ValidConfig};
+use edrm_config::config::{RunConfig, ValidConfig};
 use plant::{JVec, Plant};
+use supervision::limits::Limiter;
 
 /// What a finished run produced.
 #[derive(Debug, Clone)]
@@ -33,8 +33,8 @@ impl Laws {
         if cfg.voltage_input() {
             let laws = (0..cfg.joints())
                 .map(|j| match cfg.law_of(j) {
-                    ipc_types::config::LawId::Builtin(law) => build_joint_law(cfg, j, law),
-                    ipc_types::config::LawId::External(name) => {
+                    edrm_config::config::LawId::Builtin(law) => build_joint_law(cfg, j, law),
+                    edrm_config::config::LawId::External(name) => {
                         Err(law::LawError::External(j, name))
                     }
                 })
@@ -109,7 +109,7 @@ pub fn check_emulation(cfg: &RunConfig) -> Result<(), String> {
     match &cfg.actuation.emulate {
         Some(e) => plant::actuation::DelaySource::new(e)?.check_covers(
             cfg.periods(),
-            ipc_types::config::MAX_EMULATED_DELAY_PERIODS * cfg.period_s(),
+            edrm_config::config::MAX_EMULATED_DELAY_PERIODS * cfg.period_s(),
         ),
         None => Ok(()),
     }

@@ -14,7 +14,7 @@
 //! field's path (`joints[1].gains.pbvc1.k`).
 
 use anyhow::{anyhow, bail, Context};
-use ipc_types::config::{defaults, ConfigError, LawKind, RunConfig, Scenario};
+use edrm_config::config::{defaults, ConfigError, LawKind, RunConfig, Scenario};
 use serde::Deserialize;
 use toml::{Table, Value};
 
@@ -193,7 +193,7 @@ fn defaults(scenario: Scenario, law: LawKind, joints: usize) -> RunConfig {
     let mut d = RunConfig::paper(scenario, law);
     d.run_id = format!("edrm-{}", std::process::id());
     d.mode = defaults::MODE;
-    d.joints = ipc_types::config::paper_joints(scenario, law, joints);
+    d.joints = edrm_config::config::paper_joints(scenario, law, joints);
     d
 }
 
@@ -428,7 +428,7 @@ mod tests {
             cfg.joints[0].gains.get(LawKind::Pbvc2, "k1").unwrap(),
             250.0
         );
-        assert_eq!(cfg.joints[2].link, Some(ipc_types::presets::LINK_2));
+        assert_eq!(cfg.joints[2].link, Some(edrm_config::presets::LINK_2));
     }
 
     #[test]
@@ -500,7 +500,7 @@ mod tests {
             150.0,
             "Table 5 on joint 1"
         );
-        assert_eq!(cfg.joints[1].link, Some(ipc_types::presets::LINK_2));
+        assert_eq!(cfg.joints[1].link, Some(edrm_config::presets::LINK_2));
         // An index beyond the arm is an error that says how to grow it.
         let e = format!("{:#}", parsed("", &["joints[3].law=pbvc2"]).unwrap_err());
         assert!(

@@ -10,10 +10,10 @@
 //! closes the service touches only the writer's publisher.
 
 use crate::latency::{HopId, MAX_NS};
+use edrm_config::MAX_JOINTS;
 use hdrhistogram::Histogram;
-use ipc_types::messages::{HopStats, JointTelemetry, SwapTelemetry, Telemetry, TELEMETRY_HOPS};
-use ipc_types::MAX_JOINTS;
 use std::time::{Duration, Instant};
+use wire::messages::{HopStats, JointTelemetry, SwapTelemetry, Telemetry, TELEMETRY_HOPS};
 
 /// The loop's counters at one moment (fixed size: copied through a ring).
 #[derive(Debug, Clone, Copy, Default)]
@@ -50,7 +50,7 @@ pub struct Progress {
     pub fallback_periods: [u64; MAX_JOINTS],
     /// Swaps completed
     pub swaps: u64,
-    /// The clock mode's code ([`ipc_types::messages::mode_code`])
+    /// The clock mode's code ([`wire::messages::mode_code`])
     pub mode: u32,
     /// The loop's rate [Hz]
     pub rate_hz: f64,
@@ -73,7 +73,7 @@ pub struct Progress {
 }
 
 /// One hop sample on its way to the telemetry (hop index as in
-/// [`ipc_types::messages::hop_name`]).
+/// [`wire::messages::hop_name`]).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Sample {
     /// Hop index
@@ -105,7 +105,7 @@ impl Tap {
 /// A tap and its reader, sized for a second of samples of `joints` joints at `rate_hz`
 /// (the writer drains it every few tens of ms).
 pub fn tap(joints: usize, rate_hz: f64) -> (Tap, rtrb::Consumer<Sample>) {
-    let per_period = ipc_types::messages::HOP_PER_JOINT + 3 * joints;
+    let per_period = wire::messages::HOP_PER_JOINT + 3 * joints;
     let cap = ((rate_hz * per_period as f64) as usize).clamp(8192, 1 << 20);
     let (tx, rx) = rtrb::RingBuffer::new(cap);
     (Tap { tx, dropped: 0 }, rx)

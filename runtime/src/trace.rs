@@ -2,8 +2,8 @@
 //! files they are written to. Rows are stored in a buffer reserved before the loop starts,
 //! so recording allocates nothing while the loop runs.
 
-use ipc_types::config::RunConfig;
-use ipc_types::MAX_JOINTS;
+use edrm_config::config::RunConfig;
+use edrm_config::MAX_JOINTS;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -172,7 +172,7 @@ impl Metrics {
                 .join(", ")
         };
         let [from, to] = self.rms_window_s;
-        let window = if self.rms_window_s == ipc_types::presets::RMS_WINDOW_S {
+        let window = if self.rms_window_s == edrm_config::presets::RMS_WINDOW_S {
             String::new()
         } else {
             format!(" over {from}–{to} s (not the paper's 5–15 s)")

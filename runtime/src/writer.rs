@@ -24,8 +24,7 @@
 use crate::recording::{Entry, Recorder};
 use crate::telemetry::{Aggregator, Progress, Sample};
 use crate::trace::{self, Row};
-use ipc_types::messages::{EventMessage, EventTags, Severity, Telemetry};
-use ipc_types::MAX_JOINTS;
+use edrm_config::MAX_JOINTS;
 use serde::Serialize;
 use std::fs::File;
 use std::io::Write as _;
@@ -34,6 +33,7 @@ use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use wire::messages::{EventMessage, EventTags, Severity, Telemetry};
 
 /// The longest the writer keeps formatted lines before handing them to the kernel: what
 /// a crash of the supervisor can lose, beyond what is still in the rings.

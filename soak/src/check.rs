@@ -19,13 +19,13 @@
 
 use crate::plan::{Fault, FaultKind};
 use anyhow::Context as _;
-use ipc_types::messages::EventKind;
 use runtime::recording::{RecordedEvent, RecordedPeriod, Recording};
-use runtime::stack::gate::Fate;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
+use supervision::gate::Fate;
+use wire::messages::EventKind;
 
 /// How long after a fault ends its declaration may come [ns]: the supervisor notices
 /// an exit at its next housekeeping, and the recorder writes events a little later.
@@ -498,7 +498,7 @@ fn holds_and_fallback(ix: &Index, f: &mut Findings) {
 /// events' tags, never their wording: issue 40). A
 /// plant stall is declared by `misses.csv` instead (a missed period caused by the
 /// plant in its window), a stop of the controller in charge too short for an event
-/// ([`runtime::stack::roles::OUTAGE_NOTICE_PERIODS`]) by the fates of its periods
+/// ([`supervision::roles::OUTAGE_NOTICE_PERIODS`]) by the fates of its periods
 /// (the standby's answer or a hold in its place), and a CPU hog is not the stack's to
 /// declare.
 pub fn declaration(kind: FaultKind) -> &'static [EventKind] {

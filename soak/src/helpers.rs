@@ -1,10 +1,10 @@
 //! The soak's helper processes (hidden verbs of the supervisor binary): a CPU hog beside
 //! the chain, and a rogue process of the same user publishing forged commands.
 
-use ipc_types::messages::VoltageCommand;
 use ipc_types::services;
 use plant::actuation::SplitMix64;
 use std::time::{Duration, Instant};
+use wire::messages::VoltageCommand;
 
 /// `supervisor soak-hog --ms N`: spins on the chain's core at normal priority (nice 0,
 /// where the soak's nice 10 may be undone: root or CAP_SYS_NICE) for `ms`.

@@ -6,7 +6,6 @@
 
 use crate::check::Injected;
 use crate::plan::{Fault, FaultKind};
-use ipc_types::messages::{law_code, read_text, write_text, ControlKind};
 use ipc_types::os::clock::now_ns;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -14,6 +13,7 @@ use std::process::{Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
+use wire::messages::{law_code, read_text, write_text, ControlKind};
 
 /// How long a swap's answer is waited for.
 const SWAP_TIMEOUT: Duration = Duration::from_secs(20);
@@ -147,7 +147,7 @@ impl Injector {
     fn swap(&mut self, mut i: Injected, status: &Value) {
         let j = i.fault.joint;
         let law_now = controller(status, j, "active").map(|c| c.2);
-        use ipc_types::config::LawKind::{Pbvc1, Pbvc2};
+        use edrm_config::config::LawKind::{Pbvc1, Pbvc2};
         let law_now = law_now.and_then(|l| [Pbvc1, Pbvc2].into_iter().find(|k| k.name() == l));
         let Some(law_now) = law_now else {
             i.skipped = Some(format!(
@@ -156,7 +156,7 @@ impl Injector {
             self.push(i);
             return;
         };
-        let mut req = ipc_types::messages::ControlRequest::empty(ControlKind::Swap);
+        let mut req = wire::messages::ControlRequest::empty(ControlKind::Swap);
         req.joint = j as u32;
         let law = match i.fault.kind {
             FaultKind::SwapCrossLaw if law_now == Pbvc1 => Pbvc2,

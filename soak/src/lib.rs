@@ -159,7 +159,7 @@ fn first_status(
 /// resolved them (a field left out is the rate's default); 20 and 20 for a file that is
 /// not a whole configuration.
 pub(crate) fn watch_periods(config: &Value) -> (u32, u32) {
-    match serde_json::from_value::<ipc_types::config::RunConfig>(config.clone()) {
+    match serde_json::from_value::<edrm_config::config::RunConfig>(config.clone()) {
         Ok(c) => (c.hold_periods(), c.miss_limit_periods()),
         Err(_) => (20, 20),
     }

@@ -1,17 +1,18 @@
 //! The subcommands' bodies, kept out of `main.rs` so that `main` only parses and maps
 //! errors to exit codes.
 
-use crate::cli::{Given, RunArgs, StackArgs};
-use crate::{paper, simulate, trace};
+use crate::paper;
 use anyhow::Context;
-use ipc_types::config::ValidConfig;
+use edrm_config::config::ValidConfig;
+use flags::{Given, RunArgs, StackArgs};
+use runtime::{simulate, trace};
 
 /// `supervisor simulate [--paper]`.
 pub fn simulate(args: &RunArgs, paper_cases: bool, given: &Given) -> anyhow::Result<()> {
     if paper_cases {
-        let _claim = crate::outdir::claim(&args.out, "simulate --paper")?;
+        let _claim = runtime::outdir::claim(&args.out, "simulate --paper")?;
         let base = RunArgs {
-            disturbance: crate::cli::DisturbanceArg::None,
+            disturbance: flags::DisturbanceArg::None,
             chirp_amplitude: None,
             chirp_f0: None,
             chirp_f1: None,
@@ -23,12 +24,12 @@ pub fn simulate(args: &RunArgs, paper_cases: bool, given: &Given) -> anyhow::Res
         let mut chirp_cases = Vec::new();
         for r in &results {
             let dir = args.out.join(&r.name);
-            crate::figures::plot_run(&dir)?;
-            if !matches!(r.disturbance, ipc_types::config::Disturbance::None) {
+            figures::plot_run(&dir)?;
+            if !matches!(r.disturbance, edrm_config::config::Disturbance::None) {
                 chirp_cases.push((format!("law {} ({})", r.law.equation(), r.law.name()), dir));
             }
         }
-        let cmp = crate::figures::plot_comparison(&args.out, &chirp_cases)?;
+        let cmp = figures::plot_comparison(&args.out, &chirp_cases)?;
         ipc_types::tell!(
             "drew {}/<case>/figures/*.svg and {}",
             args.out.display(),
@@ -44,9 +45,9 @@ pub fn simulate(args: &RunArgs, paper_cases: bool, given: &Given) -> anyhow::Res
     let mut cfg = args.to_config(given)?;
     if cfg.actuation.emulate.is_some() {
         // An emulated latency is a deterministic clock's: the in-process run is one.
-        cfg.mode = ipc_types::config::ClockMode::Lockstep;
+        cfg.mode = edrm_config::config::ClockMode::Lockstep;
     }
-    let cfg = crate::cli::validate(cfg)?;
+    let cfg = flags::validate(cfg)?;
     let _claim = claim_keeping_profile(&args.out, "simulate", &cfg)?;
     let o = simulate::simulate(&cfg)?;
     trace::write_run(&args.out, &cfg, &o.trace, &o.metrics, &[])
@@ -69,7 +70,7 @@ pub fn simulate(args: &RunArgs, paper_cases: bool, given: &Given) -> anyhow::Res
 
 /// `supervisor plot DIR`, and `--plot`: draws the run's figures, says where.
 pub fn plot(dir: &std::path::Path) -> anyhow::Result<()> {
-    let files = crate::figures::plot_run(dir)?;
+    let files = figures::plot_run(dir)?;
     ipc_types::tell!(
         "drew {} figures into {}: {}",
         files.len(),
@@ -89,7 +90,7 @@ fn claim_keeping_profile(
     out: &std::path::Path,
     what: &str,
     cfg: &ValidConfig,
-) -> anyhow::Result<crate::outdir::Claim> {
+) -> anyhow::Result<runtime::outdir::Claim> {
     let profile = cfg
         .actuation
         .emulate
@@ -99,9 +100,9 @@ fn claim_keeping_profile(
         .map(|p| ("--latency-profile", p))
         .into_iter()
         .collect();
-    let claim = crate::outdir::claim_with_inputs(out, what, &inputs)?;
+    let claim = runtime::outdir::claim_with_inputs(out, what, &inputs)?;
     if let Some(p) = profile {
-        let copy = out.join(crate::outdir::PROFILE_COPY);
+        let copy = out.join(runtime::outdir::PROFILE_COPY);
         std::fs::copy(p, &copy).with_context(|| {
             format!(
                 "keeping a copy of --latency-profile {} as {}",
@@ -122,7 +123,7 @@ pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<(
     ipc_types::os::rt::check_address_space(&cfg).context("invalid run configuration")?;
     let _claim = claim_keeping_profile(&args.out, &format!("run {}", cfg.run_id), &cfg)?;
     ipc_types::os::signals::install();
-    let opts = crate::stack::run::StackOptions {
+    let opts = runtime::stack::run::StackOptions {
         inject: stack.inject.clone(),
         record: stack.record.clone(),
         telemetry_hz: match stack.telemetry_hz {
@@ -136,7 +137,7 @@ pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<(
     let mut bridge = start_bridge(stack, &cfg, &args.out)?;
     let mut opts = opts;
     opts.beside.extend(bridge.as_ref().map(|b| b.id()));
-    let result = crate::stack::run::run_stack(&cfg, &args.out, &opts);
+    let result = runtime::stack::run::run_stack(&cfg, &args.out, &opts);
     if let Some(b) = &mut bridge {
         stop_bridge(b, &args.out);
     }
@@ -145,7 +146,9 @@ pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<(
         Err(e) => {
             // A run that stopped early says so on stdout too, where a finished run's
             // closing line goes (stderr has the diagnosis).
-            if e.downcast_ref::<crate::stack::run::Interrupted>().is_none() {
+            if e.downcast_ref::<runtime::stack::run::Interrupted>()
+                .is_none()
+            {
                 ipc_types::tell!(
                     "failed: {} {:?} run {}: {e:#}",
                     cfg.laws_name(),
@@ -161,7 +164,7 @@ pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<(
     if args.plot {
         plot(&args.out)?;
     }
-    if v.ending != crate::verdict::RunEnding::Completed {
+    if v.ending != runtime::verdict::RunEnding::Completed {
         return Err(anyhow::Error::new(Faulted(v.faults.join("; "))));
     }
     Ok(())
@@ -198,26 +201,30 @@ fn stop_bridge(b: &mut std::process::Child, out: &std::path::Path) {
 }
 
 /// The run's latency table (realtime) and its closing line.
-fn closing_line(cfg: &ValidConfig, o: &crate::stack::finish::StackOutcome, out: &std::path::Path) {
+fn closing_line(
+    cfg: &ValidConfig,
+    o: &runtime::stack::finish::StackOutcome,
+    out: &std::path::Path,
+) {
     let c = &o.counters;
     let m = &o.metrics;
-    if cfg.mode == ipc_types::config::ClockMode::Realtime {
-        ipc_types::tell_raw!("{}", crate::latency::table(&o.latency.summaries()));
+    if cfg.mode == edrm_config::config::ClockMode::Realtime {
+        ipc_types::tell_raw!("{}", runtime::latency::table(&o.latency.summaries()));
     }
     let v = &c.verdict;
     // The judgement first (issue 41), then the counts.
     let word = match v.ending {
-        crate::verdict::RunEnding::Completed => "healthy".to_string(),
+        runtime::verdict::RunEnding::Completed => "healthy".to_string(),
         _ => format!("degraded ({})", v.faults.join("; ")),
     };
     let bound = match cfg.mode {
-        ipc_types::config::ClockMode::Realtime => {
+        edrm_config::config::ClockMode::Realtime => {
             format!(", bound {}%", 100.0 * cfg.miss_bound())
         }
-        ipc_types::config::ClockMode::Lockstep => String::new(),
+        edrm_config::config::ClockMode::Lockstep => String::new(),
     };
     // After swaps that changed a law, the laws in charge at the end too.
-    let ended_on = crate::stack::finish::laws_at_end(cfg, &c.roles.swaps)
+    let ended_on = runtime::stack::finish::laws_at_end(cfg, &c.roles.swaps)
         .map(|end| format!(", ending on {end} after {} swap(s)", c.roles.swaps.len()))
         .unwrap_or_default();
     let idle = match ipc_types::os::idle::words(cfg) {
@@ -237,11 +244,11 @@ fn closing_line(cfg: &ValidConfig, o: &crate::stack::finish::StackOutcome, out: 
         c.bad_periods.held,
         c.bad_periods.lost,
         c.bad_periods.watchdog,
-        crate::stack::finish::longest_run_words(
+        runtime::stack::finish::longest_run_words(
             c.bad_periods.bursts.longest,
             cfg.miss_limit_periods()
         ),
-        crate::stack::finish::rejected_words(c.rejected_commands, &c.gate.rejected_stale),
+        runtime::stack::finish::rejected_words(c.rejected_commands, &c.gate.rejected_stale),
         c.lost_states,
         m.summary(),
         ipc_types::os::rt::scheduler_words(cfg),
@@ -254,13 +261,13 @@ fn closing_line(cfg: &ValidConfig, o: &crate::stack::finish::StackOutcome, out: 
 pub fn effective(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<ValidConfig> {
     let mut cfg = args.to_config(given)?;
     stack.apply(&mut cfg, given);
-    crate::cli::validate(cfg)
+    flags::validate(cfg)
 }
 
 /// `supervisor config --print`: the effective configuration as a stack file.
 pub fn print_config(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<()> {
     let cfg = effective(args, stack, given)?;
-    ipc_types::tell_raw!("{}", crate::stackfile::to_toml(&cfg)?);
+    ipc_types::tell_raw!("{}", runtime::stackfile::to_toml(&cfg)?);
     if let Some(arm) = flags::urdf_summary(&cfg)? {
         ipc_types::tell_raw!("{arm}");
     }
@@ -275,8 +282,8 @@ pub struct Faulted(pub String);
 
 /// `supervisor replay`: runs the replay and says what it found; a difference beyond
 /// `--tolerance` is a failure (exit status 1).
-pub fn replay(args: &crate::replay::ReplayArgs) -> anyhow::Result<()> {
-    let (c, findings) = crate::replay::run(args)?;
+pub fn replay(args: &replay::ReplayArgs) -> anyhow::Result<()> {
+    let (c, findings) = replay::run(args)?;
     let first = match c.first_divergence {
         None => "no divergence".to_string(),
         Some((seq, t, a, b)) => format!(
@@ -324,12 +331,9 @@ fn no_zenoh<T>() -> anyhow::Result<T> {
 }
 
 /// `status --zenoh HOST/RUN`: the remote stack's status JSON.
-pub fn remote_status(
-    c: &crate::cli::ZenohClient,
-    target: &str,
-) -> anyhow::Result<serde_json::Value> {
+pub fn remote_status(c: &flags::ZenohClient, target: &str) -> anyhow::Result<serde_json::Value> {
     #[cfg(feature = "zenoh")]
-    return crate::remote::status_json(c, target);
+    return remote::status_json(c, target);
     #[cfg(not(feature = "zenoh"))]
     {
         let _ = (c, target);
@@ -338,9 +342,9 @@ pub fn remote_status(
 }
 
 /// `list --zenoh`.
-pub fn remote_list(c: &crate::cli::ZenohClient) -> anyhow::Result<()> {
+pub fn remote_list(c: &flags::ZenohClient) -> anyhow::Result<()> {
     #[cfg(feature = "zenoh")]
-    return crate::remote::list(c);
+    return remote::list(c);
     #[cfg(not(feature = "zenoh"))]
     {
         let _ = c;
@@ -350,7 +354,7 @@ pub fn remote_list(c: &crate::cli::ZenohClient) -> anyhow::Result<()> {
 
 /// `record --zenoh HOST/RUN FILE`.
 pub fn remote_record(
-    c: &crate::cli::ZenohClient,
+    c: &flags::ZenohClient,
     target: &str,
     out: &std::path::Path,
     duration_s: Option<f64>,
@@ -361,7 +365,7 @@ pub fn remote_record(
         }
     }
     #[cfg(feature = "zenoh")]
-    return crate::remote::record(c, target, out, duration_s);
+    return remote::record(c, target, out, duration_s);
     #[cfg(not(feature = "zenoh"))]
     {
         let _ = (c, target, out);
@@ -370,23 +374,15 @@ pub fn remote_record(
 }
 
 /// `supervisor top`: the view of a stack on this machine, or through its bridge.
-pub fn top(
-    args: &crate::top::TopArgs,
-    zenoh: Option<&str>,
-    c: &crate::cli::ZenohClient,
-) -> anyhow::Result<()> {
-    crate::top::check(args)?;
+pub fn top(args: &top::TopArgs, zenoh: Option<&str>, c: &flags::ZenohClient) -> anyhow::Result<()> {
+    top::check(args)?;
     ipc_types::os::rt::as_viewer();
     let Some(target) = zenoh else {
-        let mut feed = crate::top::LocalFeed::open(&args.run_id)?;
-        return crate::top::run(args, &mut feed, &args.run_id);
+        let mut feed = top::LocalFeed::open(&args.run_id)?;
+        return top::run(args, &mut feed, &args.run_id);
     };
     #[cfg(feature = "zenoh")]
-    return crate::top::run(
-        args,
-        &mut crate::remote::RemoteFeed::open(c, target)?,
-        target,
-    );
+    return top::run(args, &mut remote::RemoteFeed::open(c, target)?, target);
     #[cfg(not(feature = "zenoh"))]
     {
         let _ = (c, target);
@@ -395,9 +391,9 @@ pub fn top(
 }
 
 /// `swap --zenoh HOST/RUN`.
-pub fn remote_swap(a: &crate::control::SwapArgs, target: &str) -> anyhow::Result<()> {
+pub fn remote_swap(a: &client::SwapArgs, target: &str) -> anyhow::Result<()> {
     #[cfg(feature = "zenoh")]
-    return crate::remote::swap(&a.client, target, a, a.credential_file.as_deref());
+    return remote::swap(&a.client, target, a, a.credential_file.as_deref());
     #[cfg(not(feature = "zenoh"))]
     {
         let _ = (a, target);
@@ -406,9 +402,9 @@ pub fn remote_swap(a: &crate::control::SwapArgs, target: &str) -> anyhow::Result
 }
 
 /// `bridge` (started by `run --zenoh`).
-pub fn bridge(a: &crate::cli::BridgeArgs) -> anyhow::Result<()> {
+pub fn bridge(a: &flags::BridgeArgs) -> anyhow::Result<()> {
     #[cfg(feature = "zenoh")]
-    return crate::remote::bridge(a);
+    return remote::bridge(a);
     #[cfg(not(feature = "zenoh"))]
     {
         let _ = a;
@@ -424,7 +420,7 @@ const BRIDGE_START: std::time::Duration = std::time::Duration::from_secs(15);
 /// waits on it), its output in OUT/bridge.log. `None` without `--zenoh`.
 fn start_bridge(
     stack: &StackArgs,
-    cfg: &ipc_types::config::RunConfig,
+    cfg: &edrm_config::config::RunConfig,
     out: &std::path::Path,
 ) -> anyhow::Result<Option<std::process::Child>> {
     if !stack.zenoh.zenoh {
@@ -438,21 +434,17 @@ fn start_bridge(
     #[cfg(feature = "zenoh")]
     {
         use anyhow::Context as _;
-        crate::remote::check_run_flags(&stack.zenoh)?;
+        remote::check_run_flags(&stack.zenoh)?;
         std::fs::create_dir_all(out)?;
         // The launch writes OUT/config.json; the bridge reads it when asked.
         let cfg_json = out.join("config.json");
-        let ready = crate::remote::bridge_ready_file(&cfg_json);
+        let ready = remote::bridge_ready_file(&cfg_json);
         let _ = std::fs::remove_file(&ready);
         let log_path = out.join("bridge.log");
         let log = std::fs::File::create(&log_path)?;
         let exe = std::env::current_exe().context("locating the supervisor executable")?;
         let mut child = std::process::Command::new(exe)
-            .args(crate::remote::bridge_args(
-                &stack.zenoh,
-                &cfg.run_id,
-                &cfg_json,
-            ))
+            .args(remote::bridge_args(&stack.zenoh, &cfg.run_id, &cfg_json))
             .stdin(std::process::Stdio::null())
             .stdout(log.try_clone()?)
             .stderr(log)
@@ -473,8 +465,8 @@ fn start_bridge(
                     let _ = child.kill();
                     let _ = child.wait();
                 }
-                let last =
-                    crate::trace::last_line(&log_path).unwrap_or_else(|| "it wrote nothing".into());
+                let last = runtime::trace::last_line(&log_path)
+                    .unwrap_or_else(|| "it wrote nothing".into());
                 anyhow::bail!(
                     "the zenoh bridge {} ({last}; see {}): nothing was started. Is another stack's bridge on the same endpoint? Give this run another --zenoh-listen tcp/127.0.0.1:PORT",
                     match ended {

@@ -5,17 +5,8 @@
 //! - The stack's runtime (the loop and the run's records) is the `runtime` crate, its
 //!   flags `flags`, the control clients `client`, the figures `figures`, the terminal
 //!   view `top`, replay `replay`, the benchmark `bench`, and the zenoh bridge `remote`
-//!   (feature `zenoh`). Their modules keep their old paths here.
+//!   (feature `zenoh`), each imported from where it lives.
 #![forbid(unsafe_code)]
-
-pub use ::bench;
-#[cfg(feature = "zenoh")]
-pub use remote;
-pub use runtime::{
-    latency, limits, misses, outdir, recording, simulate, stack, stackfile, telemetry, trace,
-    verdict, writer,
-};
-pub use {client as control, figures, flags as cli, replay, top};
 
 pub mod commands;
 pub mod paper;

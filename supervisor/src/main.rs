@@ -3,8 +3,8 @@
 #![forbid(unsafe_code)]
 
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
+use flags::RunArgs;
 use std::process::ExitCode;
-use supervisor::cli::RunArgs;
 
 #[global_allocator]
 static ALLOC: ipc_types::os::alloc::CountingAlloc = ipc_types::os::alloc::CountingAlloc;
@@ -46,7 +46,7 @@ enum Command {
         #[command(flatten)]
         run: RunArgs,
         #[command(flatten)]
-        stack: supervisor::cli::StackArgs,
+        stack: flags::StackArgs,
     },
     /// Draw a finished run's figures from its files into DIR/figures/ (SVG and PNG): joint angles
     /// against the reference, errors, inputs with the limit, currents, the disturbance,
@@ -61,7 +61,7 @@ enum Command {
         #[command(flatten)]
         run: RunArgs,
         #[command(flatten)]
-        stack: supervisor::cli::StackArgs,
+        stack: flags::StackArgs,
         /// Print it as TOML (the only action so far)
         #[arg(long)]
         print: bool,
@@ -69,21 +69,21 @@ enum Command {
     /// Measure the stack's latency beside this machine's floors (raw iceoryx2 ping-pong,
     /// timer wake-up), for several rates, joint counts and wake modes; prints a table and
     /// writes OUT/bench.json and OUT/bench.svg.
-    Bench(supervisor::bench::BenchArgs),
+    Bench(bench::BenchArgs),
     /// Each law's latency budget: RMS tracking error against an emulated delay from
     /// each state to its command's action (0 up to 1000 periods) and against jitter,
     /// for laws (24), (33) and (45) on the paper's tracking run with the chirp, in
     /// process; the delays that double the error and that break the loop down (10×, or
     /// diverged), found by bisection. Prints a table, writes OUT/budget.json and draws
     /// OUT/budget.svg.
-    Budget(supervisor::bench::budget::BudgetArgs),
+    Budget(bench::budget::BudgetArgs),
     /// Read this box and say what it costs the stack, per item (kernel preemption,
     /// cpuidle, frequency governor, isolated CPUs, RT throttling, RTPRIO and MEMLOCK
     /// limits, the cgroup cpu controller, /dev/shm, tracing tools, CPUs and steal
     /// time), with the command that changes it; then a 5-s timer measurement and the
     /// highest rate the box holds at a stated miss fraction. `--json` for scripts.
     /// Never changes the machine; exits 0 however the box is.
-    Doctor(supervisor::bench::doctor::DoctorArgs),
+    Doctor(bench::doctor::DoctorArgs),
     /// The chaos run: the stack in realtime (a standby per joint, restarts, a
     /// recording) with faults at seeded random moments — kill -9 and SIGSTOP/SIGCONT of
     /// the controllers in charge and of the standbys, swaps (same-law, cross-law, hostile
@@ -113,7 +113,7 @@ enum Command {
     /// Replace a joint's controller in a running stack: the new process starts in shadow,
     /// takes over bumplessly at a period boundary once warm, and the old one is retired.
     /// Returns when done, or fails leaving the old controller in charge.
-    Swap(supervisor::control::SwapArgs),
+    Swap(client::SwapArgs),
     /// Show a running stack as a table: who controls each joint (law, role, pid, uptime,
     /// answers, late answers), misses, rejections, clamps, the last swap.
     Status {
@@ -125,7 +125,7 @@ enum Command {
         #[arg(long, value_name = "HOST/RUN", conflicts_with = "run_id")]
         zenoh: Option<String>,
         #[command(flatten)]
-        client: supervisor::cli::ZenohClient,
+        client: flags::ZenohClient,
         /// Print the supervisor's JSON instead, for scripts
         #[arg(long)]
         json: bool,
@@ -146,7 +146,7 @@ enum Command {
         #[arg(long)]
         zenoh: bool,
         #[command(flatten)]
-        client: supervisor::cli::ZenohClient,
+        client: flags::ZenohClient,
     },
     /// Record a stack on another host from its zenoh bridge into FILE.mcap (the
     /// recording's format): telemetry, events, roster and the decimated states, until its
@@ -161,36 +161,36 @@ enum Command {
         #[arg(long)]
         duration: Option<f64>,
         #[command(flatten)]
-        client: supervisor::cli::ZenohClient,
+        client: flags::ZenohClient,
     },
     /// (internal) The zenoh bridge of a run, started by `run --zenoh`.
     #[command(hide = true)]
-    Bridge(supervisor::cli::BridgeArgs),
+    Bridge(flags::BridgeArgs),
     /// Watch a running stack live in the terminal: latency per hop (the last second and
     /// since the start, p99 sparklines), misses, who drives each joint, the last swap,
     /// events as they happen. Any number of viewers may open and close it while the
     /// loop runs; `q` quits. `--once` prints one frame and leaves.
     Top {
         #[command(flatten)]
-        view: supervisor::top::TopArgs,
+        view: top::TopArgs,
         /// A stack on another host, through its zenoh bridge: HOST/RUN
         #[arg(long, value_name = "HOST/RUN", conflicts_with = "run_id")]
         zenoh: Option<String>,
         #[command(flatten)]
-        client: supervisor::cli::ZenohClient,
+        client: flags::ZenohClient,
     },
     /// Replay a recording (`run --record FILE.mcap`) against a controller: the recorded
     /// states of one joint are fed to a candidate process in lockstep and its commands
     /// compared with the recorded ones (largest and RMS difference, first divergence,
     /// OUT/replay.svg). The same law and gains give 0.
-    Replay(supervisor::replay::ReplayArgs),
+    Replay(replay::ReplayArgs),
     /// (internal) The echo side of the benchmark's IPC floor.
     #[command(hide = true)]
     BenchPong {
         #[arg(long)]
         run_id: String,
         #[arg(long, value_enum)]
-        wake: ipc_types::config::WakeMode,
+        wake: edrm_config::config::WakeMode,
         #[arg(long, default_value_t = 50)]
         spin_budget_us: u32,
         #[arg(long)]
@@ -218,7 +218,7 @@ enum Command {
         #[arg(long)]
         config: std::path::PathBuf,
         #[arg(long, value_enum)]
-        role: supervisor::bench::topology::TopoRole,
+        role: bench::topology::TopoRole,
         #[arg(long, default_value_t = 0)]
         joint: usize,
     },
@@ -239,13 +239,13 @@ fn main() -> ExitCode {
     ipc_types::os::log::init();
     let given = matches
         .subcommand()
-        .map(|(_, m)| supervisor::cli::Given::from_matches(m))
+        .map(|(_, m)| flags::Given::from_matches(m))
         .unwrap_or_default();
     match run(cli, &given) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) if e.downcast_ref::<supervisor::commands::Faulted>().is_some() => {
             ipc_types::alarm!("supervisor: {e:#}");
-            ExitCode::from(supervisor::verdict::RunEnding::CompletedWithFaults.exit_code())
+            ExitCode::from(runtime::verdict::RunEnding::CompletedWithFaults.exit_code())
         }
         Err(e)
             if e.downcast_ref::<supervisor::commands::ToleranceExceeded>()
@@ -256,7 +256,7 @@ fn main() -> ExitCode {
             ExitCode::from(1)
         }
         Err(e)
-            if e.downcast_ref::<supervisor::stack::run::Interrupted>()
+            if e.downcast_ref::<runtime::stack::run::Interrupted>()
                 .is_some() =>
         {
             ipc_types::alarm!("supervisor: {e:#}");
@@ -269,7 +269,7 @@ fn main() -> ExitCode {
     }
 }
 
-fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
+fn run(cli: Cli, given: &flags::Given) -> anyhow::Result<()> {
     match cli.command {
         Command::Simulate { run, paper } => supervisor::commands::simulate(&run, paper, given),
         Command::Run { run, stack } => supervisor::commands::run(&run, &stack, given),
@@ -303,12 +303,12 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
             supervisor::commands::replay(&args)
         }
         Command::Doctor(args) => {
-            supervisor::bench::doctor::check(&args)?;
-            let d = supervisor::bench::doctor::diagnose(&args);
+            bench::doctor::check(&args)?;
+            let d = bench::doctor::diagnose(&args);
             if args.json {
-                ipc_types::tell_raw!("{}", supervisor::trace::to_json(&d));
+                ipc_types::tell_raw!("{}", runtime::trace::to_json(&d));
             } else {
-                ipc_types::tell_raw!("{}", supervisor::bench::doctor::table(&d, &args));
+                ipc_types::tell_raw!("{}", bench::doctor::table(&d, &args));
             }
             Ok(())
         }
@@ -316,17 +316,17 @@ fn run(cli: Cli, given: &supervisor::cli::Given) -> anyhow::Result<()> {
             ipc_types::os::signals::install();
             soak::soak(&args).map(|_| ())
         }
-        Command::Budget(args) => supervisor::bench::budget::budget_command(&args).map(|_| ()),
+        Command::Budget(args) => bench::budget::budget_command(&args).map(|_| ()),
         Command::Bench(args) => {
             ipc_types::os::signals::install();
             if args.observe {
-                supervisor::bench::observe_only(&args).map(|_| ())
+                bench::observe_only(&args).map(|_| ())
             } else if args.swaps {
-                supervisor::bench::swaps_only(&args).map(|_| ())
+                bench::swaps_only(&args).map(|_| ())
             } else if args.model_step {
-                supervisor::bench::model_step_only(&args).map(|_| ())
+                bench::model_step_only(&args).map(|_| ())
             } else {
-                supervisor::bench::run(&args).map(|_| ())
+                bench::run(&args).map(|_| ())
             }
         }
         c => internal(c),
@@ -350,7 +350,7 @@ fn client(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Swap(args) => match &args.zenoh {
             Some(target) => supervisor::commands::remote_swap(&args, target),
-            None => supervisor::control::swap(&args),
+            None => client::swap(&args),
         },
         Command::Status {
             run_id: Some(id),
@@ -359,7 +359,7 @@ fn client(command: Command) -> anyhow::Result<()> {
             ..
         } => {
             ipc_types::os::signals::install();
-            supervisor::control::watch_status(&id, std::time::Duration::from_secs_f64(every), json)
+            client::watch_status(&id, std::time::Duration::from_secs_f64(every), json)
         }
         Command::Status {
             run_id,
@@ -371,15 +371,13 @@ fn client(command: Command) -> anyhow::Result<()> {
         } => {
             let v = match (zenoh, run_id) {
                 (Some(target), _) => supervisor::commands::remote_status(&client, &target)?,
-                (None, Some(id)) if via_service => {
-                    supervisor::control::Session::open(&id)?.status_json()?
-                }
-                (None, Some(id)) => supervisor::control::status_json(&id)?,
+                (None, Some(id)) if via_service => client::Session::open(&id)?.status_json()?,
+                (None, Some(id)) => client::status_json(&id)?,
                 (None, None) => anyhow::bail!("give --run-id ID (or --zenoh HOST/RUN)"),
             };
-            supervisor::control::status(&v, json)
+            client::status(&v, json)
         }
-        Command::List { zenoh: false, .. } => supervisor::control::list(),
+        Command::List { zenoh: false, .. } => client::list(),
         Command::List {
             zenoh: true,
             client,
@@ -414,7 +412,7 @@ fn internal(command: Command) -> anyhow::Result<()> {
         } => {
             ipc_types::os::signals::install();
             ipc_types::os::signals::terminate_with_parent();
-            supervisor::bench::pong(&run_id, wake, spin_budget_us, cpu)
+            bench::pong(&run_id, wake, spin_budget_us, cpu)
         }
         Command::BenchTimer {
             rate_hz,
@@ -424,10 +422,9 @@ fn internal(command: Command) -> anyhow::Result<()> {
         } => {
             let period = 1_000_000_000 / rate_hz.max(1) as u64;
             let core = cpu.or(Some(ipc_types::os::rt::chain_core()));
-            let hop = supervisor::bench::builtin_timer(period, seconds, None, core);
+            let hop = bench::builtin_timer(period, seconds, None, core);
             let s = hop.summary();
-            let late =
-                supervisor::bench::compare::fraction_above(&hop, (threshold_us * 1000.0) as u64);
+            let late = bench::compare::fraction_above(&hop, (threshold_us * 1000.0) as u64);
             ipc_types::tell!(
                 "{}",
                 serde_json::json!({"late_fraction": late, "threshold_us": threshold_us, "p50_us": s.p50_us, "p99_us": s.p99_us, "max_us": s.max_us, "count": s.count})
@@ -452,8 +449,8 @@ fn internal(command: Command) -> anyhow::Result<()> {
         } => {
             ipc_types::os::signals::install();
             ipc_types::os::signals::terminate_with_parent();
-            let cfg = ipc_types::config::RunConfig::load(&config)?;
-            supervisor::bench::topology::child(&cfg, role, joint)
+            let cfg = edrm_config::config::RunConfig::load(&config)?;
+            bench::topology::child(&cfg, role, joint)
         }
         _ => unreachable!("internal() is called with an internal command"),
     }

@@ -2,11 +2,11 @@
 //! figures, and the comparison with the torque law (45) under a chirp disturbance
 //! (Figs. 11–12).
 
-use crate::simulate::simulate;
-use crate::trace::{self, to_json};
 use anyhow::Context;
-use ipc_types::config::{Disturbance, LawKind, RunConfig, Scenario};
-use ipc_types::presets::published;
+use edrm_config::config::{Disturbance, LawKind, RunConfig, Scenario};
+use edrm_config::presets::published;
+use runtime::simulate::simulate;
+use runtime::trace::{self, to_json};
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -77,8 +77,8 @@ pub fn run(
         let mut cfg = base.clone();
         cfg.scenario = scenario;
         cfg.disturbance = disturbance;
-        cfg.joints = ipc_types::config::paper_joints(scenario, law, cfg.joints());
-        let cfg = crate::cli::validate(cfg)?;
+        cfg.joints = edrm_config::config::paper_joints(scenario, law, cfg.joints());
+        let cfg = flags::validate(cfg)?;
         let dist = if matches!(disturbance, Disturbance::None) {
             "none"
         } else {

@@ -1,16 +1,16 @@
 //! The in-process run against the paper: Tables 4 and 6, the comparison with law (45),
 //! determinism, integrator convergence and the voltage limit.
 
-use ipc_types::config::{Disturbance, LawKind, RunConfig, Scenario};
-use ipc_types::presets::published;
-use supervisor::simulate::simulate;
+use edrm_config::config::{Disturbance, LawKind, RunConfig, Scenario};
+use edrm_config::presets::published;
+use runtime::simulate::simulate;
 
 /// Validates `cfg` the way the supervisor does, then simulates it.
-fn sim(cfg: &RunConfig) -> supervisor::simulate::Outcome {
-    simulate(&supervisor::cli::validate(cfg.clone()).unwrap()).unwrap()
+fn sim(cfg: &RunConfig) -> runtime::simulate::Outcome {
+    simulate(&flags::validate(cfg.clone()).unwrap()).unwrap()
 }
 
-fn run(scenario: Scenario, law: LawKind) -> supervisor::simulate::Outcome {
+fn run(scenario: Scenario, law: LawKind) -> runtime::simulate::Outcome {
     sim(&RunConfig::paper(scenario, law))
 }
 

@@ -240,3 +240,30 @@ fn a_run_draws_the_papers_figures_with_every_series_whole() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("config.json"));
 }
+
+/// The pure cores — the configuration, the wire, the arm, the laws and the supervisor's
+/// decisions — build without iceoryx2, libc or the stack's OS layer (`cargo tree`, as
+/// each builds alone).
+#[test]
+fn the_pure_cores_link_no_ipc_and_no_os() {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    for krate in ["edrm-config", "wire", "model", "laws", "supervision"] {
+        let o = std::process::Command::new(&cargo)
+            .args(["tree", "--offline", "-e", "normal", "--prefix", "none", "-p", krate])
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .unwrap();
+        let tree = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            o.status.success() && tree.starts_with(krate),
+            "{krate}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        for banned in ["iceoryx2", "libc ", "ipc-types", "nix ", "rustix "] {
+            assert!(
+                !tree.lines().any(|l| l.starts_with(banned)),
+                "{krate} links {banned}:\n{tree}"
+            );
+        }
+    }
+}

@@ -8,10 +8,6 @@
 #![forbid(unsafe_code)]
 
 use anyhow::{bail, Context as _};
-use ipc_types::messages::{
-    hop_name, law_name_of, mode_from_code, EventMessage, Severity, ShadowKind, Telemetry,
-    HOP_PER_JOINT,
-};
 use ipc_types::services;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Color, Modifier, Style};
@@ -20,6 +16,10 @@ use ratatui::widgets::{Block, Borders, Paragraph, Row, Table, Wrap};
 use ratatui::Frame;
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
+use wire::messages::{
+    hop_name, law_name_of, mode_from_code, EventMessage, Severity, ShadowKind, Telemetry,
+    HOP_PER_JOINT,
+};
 
 /// Snapshots of history a sparkline shows.
 pub const SPARK_POINTS: usize = 40;
@@ -69,7 +69,7 @@ impl View {
     pub fn new(run_id: &str) -> Self {
         View {
             run_id: run_id.to_string(),
-            p99_history: vec![VecDeque::new(); ipc_types::messages::TELEMETRY_HOPS],
+            p99_history: vec![VecDeque::new(); wire::messages::TELEMETRY_HOPS],
             ..View::default()
         }
     }
@@ -138,7 +138,7 @@ pub fn draw(f: &mut Frame, v: &View, now: Instant) {
         f.render_widget(p, f.area());
         return;
     };
-    let n = (t.joints as usize).min(ipc_types::MAX_JOINTS);
+    let n = (t.joints as usize).min(edrm_config::MAX_JOINTS);
     let hops = HOP_PER_JOINT + 3 * n;
     let [head, hop_area, joint_area, event_area, foot] = Layout::vertical([
         Constraint::Length(5),
@@ -168,8 +168,8 @@ fn draw_counters(f: &mut Frame, area: Rect, v: &View, t: &Telemetry, n: usize, n
         .map(|at| now.saturating_duration_since(at))
         .filter(|d| *d > STALE);
     let mode = match mode_from_code(t.mode) {
-        Some(ipc_types::config::ClockMode::Lockstep) => "lockstep",
-        Some(ipc_types::config::ClockMode::Realtime) => "realtime",
+        Some(edrm_config::config::ClockMode::Lockstep) => "lockstep",
+        Some(edrm_config::config::ClockMode::Realtime) => "realtime",
         None => "mode ?",
     };
     let pct = if t.periods_recorded > 0 {
@@ -351,7 +351,7 @@ fn draw_joints(f: &mut Frame, area: Rect, t: &Telemetry, n: usize) {
 }
 
 /// The last swap, as the joints table's foot says it.
-fn last_swap(s: &ipc_types::messages::SwapTelemetry) -> String {
+fn last_swap(s: &wire::messages::SwapTelemetry) -> String {
     if s.done != 0 {
         format!(
             " last swap: joint {} {} → {}, requested at state {}, in charge from {}, {:.1} ms ({}: first answer {:.1}, vetted {:.1} ms), warm-up bump {:.2e} V ",
@@ -600,12 +600,10 @@ mod tests {
     }
 
     use super::*;
-    use ipc_types::messages::{
-        set_law_name, HopStats, JointTelemetry, SwapTelemetry, TELEMETRY_HOPS,
-    };
+    use wire::messages::{set_law_name, HopStats, JointTelemetry, SwapTelemetry, TELEMETRY_HOPS};
 
     fn snapshot(windows: u64, misses: u64, loop_p99_ns: u64) -> Telemetry {
-        let mut joint = [JointTelemetry::default(); ipc_types::MAX_JOINTS];
+        let mut joint = [JointTelemetry::default(); edrm_config::MAX_JOINTS];
         joint[0].active_instance = 1;
         joint[0].active_law = 1;
         joint[0].active_pid = 4242;
@@ -625,7 +623,7 @@ mod tests {
         Telemetry {
             seq: 7,
             uptime_ns: 3_500_000_000,
-            mode: ipc_types::messages::mode_code(ipc_types::config::ClockMode::Realtime),
+            mode: wire::messages::mode_code(edrm_config::config::ClockMode::Realtime),
             joints: 2,
             spares_ready: 1,
             spares: 2,
@@ -702,7 +700,7 @@ mod tests {
     fn an_external_law_is_shown_by_its_name() {
         let mut v = View::new("run-x");
         let mut t = snapshot(1, 0, 250_000);
-        t.joint[0].active_law = ipc_types::config::external_code("pid-bemf");
+        t.joint[0].active_law = edrm_config::config::external_code("pid-bemf");
         set_law_name(&mut t.joint[0].active_law_name, "pid-bemf");
         t.last_swap.to_law = t.joint[0].active_law;
         set_law_name(&mut t.last_swap.to_law_name, "pid-bemf");

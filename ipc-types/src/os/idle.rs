@@ -6,7 +6,7 @@
 //! it, cleanly or not: nothing to restore, nothing left behind. cyclictest holds it at 0
 //! by default for the same reason.
 
-use crate::config::{ClockMode, ConfigError, IdleStates, LaunchChoice, RunConfig};
+use edrm_config::config::{ClockMode, ConfigError, IdleStates, LaunchChoice, RunConfig};
 use std::fs::{File, OpenOptions};
 use std::io::Write as _;
 
@@ -66,7 +66,7 @@ pub fn hold_for(cfg: &RunConfig) -> std::io::Result<Option<ShallowIdle>> {
 pub fn check(cfg: &RunConfig) -> Result<(), ConfigError> {
     if holds(cfg) {
         if let Err(e) = open_device() {
-            return Err(crate::config::out_of_range(
+            return Err(edrm_config::config::out_of_range(
                 "rt.idle_states",
                 "shallow",
                 format!("keeping the cores from halting means holding {DEVICE} open for writing, and this process cannot ({e}); it needs root (the kernel makes the device root's). Run as root, or leave it to the OS: --idle-states os (or auto, which takes shallow only where it may)"),

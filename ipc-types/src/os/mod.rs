@@ -9,13 +9,17 @@
 //! - [`capture`]: a short-lived helper command run with bounded time and output.
 //! - [`futex`]: the two-process futex ping-pong behind the bench's wake floor.
 //! - [`idle`]: the CPU-latency request that keeps idle cores from halting.
+//! - [`keys`]: a fresh key, and the one a child inherits (`wire::auth`'s tags use them).
+//! - [`fs`]: what the stack asks of the file system (is this an executable).
 
 pub mod alloc;
 pub mod capture;
 pub mod clock;
+pub mod fs;
 pub mod futex;
 pub mod host;
 pub mod idle;
+pub mod keys;
 pub mod log;
 pub mod rt;
 pub mod signals;

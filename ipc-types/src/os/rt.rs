@@ -6,7 +6,7 @@
 //! `core_affinity::get_core_ids()`: that lists only the cores in the caller's current
 //! mask, which children inherit, so a pinned launcher would make every child see one core.
 
-use crate::config::{ConfigError, Placement, RunConfig};
+use edrm_config::config::{ConfigError, Placement, RunConfig};
 
 /// Which process is being set up.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -60,7 +60,7 @@ pub fn core_of(cfg: &RunConfig, role: Role) -> Option<usize> {
 }
 
 /// The checks of a configuration that ask this machine (the pure ones are
-/// [`crate::config::CHECKS`]): every explicit core id exists here, and a realtime run
+/// [`edrm_config::config::CHECKS`]): every explicit core id exists here, and a realtime run
 /// that busy-polls has a core for each of its polling processes.
 pub fn check_host(cfg: &RunConfig) -> Result<(), ConfigError> {
     check_cores(cfg)?;
@@ -80,7 +80,7 @@ pub fn check_shm(cfg: &RunConfig) -> Result<(), ConfigError> {
     let dir = std::path::Path::new(SHM_DIR);
     let need = crate::services::shm_need_bytes(cfg);
     if let Err(e) = crate::os::host::probe_writable(dir) {
-        return Err(crate::config::out_of_range(
+        return Err(edrm_config::config::out_of_range(
             SHM_DIR,
             "not writable",
             format!("iceoryx2 keeps the run's shared memory there, and a file could not be created in it ({e}). Mount it writable: mount -o remount,rw {SHM_DIR} (a container: --shm-size, or a tmpfs volume on {SHM_DIR}); `supervisor doctor` checks it"),
@@ -89,7 +89,7 @@ pub fn check_shm(cfg: &RunConfig) -> Result<(), ConfigError> {
     let free = crate::os::host::fs_free_bytes(dir);
     if let Some(free) = free.filter(|&f| f < need) {
         let mib = |b: u64| format!("{:.1} MiB", b as f64 / (1 << 20) as f64);
-        return Err(crate::config::out_of_range(
+        return Err(edrm_config::config::out_of_range(
             SHM_DIR,
             format!("{} free", mib(free)),
             format!("this run needs up to {need} bytes ({}) of shared memory for {} joint(s), {} warm spare(s){} and a replacement per joint during a swap. Give {SHM_DIR} more room (mount -o remount,size=512M {SHM_DIR}; a container: --shm-size=512m), or run fewer spares (--spares 0) or joints", mib(need), cfg.joints.len(), cfg.failover.spares.map_or(cfg.joints.len(), |n| n as usize), if cfg.failover.standby { ", a standby per joint" } else { "" }),
@@ -118,7 +118,7 @@ pub fn check_address_space(cfg: &RunConfig) -> Result<(), ConfigError> {
     if soft >= need {
         return Ok(());
     }
-    Err(crate::config::out_of_range(
+    Err(edrm_config::config::out_of_range(
         "the address-space limit (ulimit -v)",
         format!("{} KiB", soft / 1024),
         format!(
@@ -151,7 +151,7 @@ pub fn check_privileges(cfg: &RunConfig) -> Result<(), ConfigError> {
                 Some(None) => "unlimited".into(),
                 None => "unknown".into(),
             };
-            return Err(crate::config::out_of_range(
+            return Err(edrm_config::config::out_of_range(
                 "rt.fifo_priority",
                 base,
                 format!("SCHED_FIFO priority {need} (the plant's: the rest run at {base}) needs CAP_SYS_NICE or an RLIMIT_RTPRIO of at least {need}, and this process has neither (RLIMIT_RTPRIO {has}). Grant one: `ulimit -r {need}` in the shell that starts the stack, `@group - rtprio {need}` in /etc/security/limits.conf, LimitRTPRIO={need} or AmbientCapabilities=CAP_SYS_NICE in a systemd unit (deploy/edrm-stack.service), or run without --rt-priority"),
@@ -165,7 +165,7 @@ pub fn check_privileges(cfg: &RunConfig) -> Result<(), ConfigError> {
                 Some(Some(v)) => format!("{v} bytes"),
                 _ => "unknown".into(),
             };
-            return Err(crate::config::out_of_range(
+            return Err(edrm_config::config::out_of_range(
                 "rt.mlockall",
                 true,
                 format!("locking every process's memory needs CAP_IPC_LOCK or an unlimited RLIMIT_MEMLOCK, and this process has neither (RLIMIT_MEMLOCK {has}). Grant one: `ulimit -l unlimited`, `@group - memlock unlimited` in /etc/security/limits.conf, LimitMEMLOCK=infinity or AmbientCapabilities=CAP_IPC_LOCK in a systemd unit (deploy/edrm-stack.service), or run without --mlockall"),
@@ -187,11 +187,11 @@ pub fn fifo_permitted(priority: u8) -> bool {
 
 /// Resolves the run's `rt.scheduler` on this machine ([`RunConfig::resolve_scheduler`]
 /// given [`fifo_permitted`] at the plant's priority): what was chosen, and why.
-pub fn resolve_scheduler(cfg: &mut RunConfig) -> crate::config::LaunchChoice {
+pub fn resolve_scheduler(cfg: &mut RunConfig) -> edrm_config::config::LaunchChoice {
     let base = cfg
         .rt
         .fifo_priority
-        .unwrap_or(crate::config::defaults::FIFO_PRIORITY);
+        .unwrap_or(edrm_config::config::defaults::FIFO_PRIORITY);
     cfg.resolve_scheduler(fifo_permitted(priority_of(base, Role::Plant)))
 }
 
@@ -215,13 +215,15 @@ pub fn usable_cores() -> usize {
 /// take turns by the scheduler's slices (milliseconds) and nearly every period misses
 /// (measured here: 2 CPUs, 4 processes, 98 % of 1 kHz periods missed).
 pub fn check_poll_cores(cfg: &RunConfig, cpus: usize) -> Result<(), ConfigError> {
-    if cfg.wake != crate::config::WakeMode::Poll || cfg.mode != crate::config::ClockMode::Realtime {
+    if cfg.wake != edrm_config::config::WakeMode::Poll
+        || cfg.mode != edrm_config::config::ClockMode::Realtime
+    {
         return Ok(());
     }
     let per_joint = 1 + cfg.failover.standby as usize;
     let procs = 2 + per_joint * cfg.joints.len();
     if cpus < procs {
-        return Err(crate::config::out_of_range(
+        return Err(edrm_config::config::out_of_range(
             "wake",
             "poll",
             format!(
@@ -244,7 +246,7 @@ fn check_cores(cfg: &RunConfig) -> Result<(), ConfigError> {
         .chain(cfg.rt.controller_cpus.iter());
     for &c in cpus {
         if c >= cores {
-            return Err(crate::config::out_of_range(
+            return Err(edrm_config::config::out_of_range(
                 "cpu",
                 c,
                 format!("core ids run from 0 to {} on this machine", cores - 1),
@@ -569,7 +571,7 @@ fn apply_priority(cfg: &RunConfig, role: Role) -> Option<String> {
 /// whether it is quiet, and then [`leave_shadow`] must follow once the roster puts it
 /// in charge.
 pub fn apply_as_shadow(cfg: &RunConfig, role: Role) -> (Vec<String>, bool) {
-    if !can_leave_idle() || cfg.mode == crate::config::ClockMode::Lockstep {
+    if !can_leave_idle() || cfg.mode == edrm_config::config::ClockMode::Lockstep {
         return (apply(cfg, role), false);
     }
     as_idle();
@@ -746,7 +748,7 @@ pub fn ensure_open_files(min: u64) -> Result<u64, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::{ClockMode, LawKind, Scenario};
+    use edrm_config::config::{ClockMode, LawKind, Scenario};
 
     #[test]
     fn split_spreads_the_controllers_over_the_plant_and_supervisor_core_and_the_other() {

@@ -11,7 +11,7 @@ static REQUESTED: AtomicBool = AtomicBool::new(false);
 static SIGNAL: AtomicI32 = AtomicI32::new(0);
 static RETIRE: AtomicBool = AtomicBool::new(false);
 
-/// The signal that retires a warm spare's current life ([`crate::spare`]): it leaves
+/// The signal that retires a warm spare's current life ([`wire::spare`]): it leaves
 /// the loop and waits for its next assignment instead of exiting.
 pub const RETIRE_SIGNAL: libc::c_int = libc::SIGUSR1;
 

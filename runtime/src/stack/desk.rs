@@ -20,15 +20,15 @@
 
 use super::service::SwapAsk;
 use anyhow::Context;
-use ipc_types::messages::*;
 use ipc_types::services::{self, IpcError, MAX_CONTROL_CLIENTS};
-use ipc_types::status_report::StatusReport;
 use ipc_types::status_socket::{self, Answer};
 use std::io::Write;
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+use wire::messages::*;
+use wire::status_report::StatusReport;
 
 /// The server of the run's control service.
 type Server =
@@ -342,7 +342,7 @@ struct Held {
 struct Describing {
     held: Held,
     ask: SwapAsk,
-    answer: std::sync::mpsc::Receiver<anyhow::Result<(ipc_types::config::LawId, bool)>>,
+    answer: std::sync::mpsc::Receiver<anyhow::Result<(edrm_config::config::LawId, bool)>>,
 }
 
 impl Describing {

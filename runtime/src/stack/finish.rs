@@ -4,9 +4,7 @@
 //! written never costs the others.
 
 use super::cgroup::CgroupUsage;
-use super::gate::GateCounters;
 use super::launch::degraded;
-use super::roles::records::RoleCounters;
 use super::Interrupted;
 use crate::latency::Latency;
 use crate::misses::{self, MissBursts, MissCause, PeriodStamps};
@@ -14,10 +12,12 @@ use crate::trace::Row;
 use crate::trace::{self, Metrics, Trace};
 use crate::verdict::{self, RunVerdict};
 use crate::writer::{Reserve, Stream, StreamReport};
-use ipc_types::config::{ClockMode, ValidConfig};
+use edrm_config::config::{ClockMode, ValidConfig};
 use serde::Serialize;
 use std::path::Path;
 use std::time::Duration;
+use supervision::gate::GateCounters;
+use supervision::roles::records::RoleCounters;
 
 /// How a run ended.
 #[derive(Debug)]
@@ -50,7 +50,7 @@ impl LoopEnd {
 /// with (no swap, or swaps that kept each joint's law).
 pub fn laws_at_end(
     cfg: &ValidConfig,
-    swaps: &[super::roles::records::SwapRecord],
+    swaps: &[supervision::roles::records::SwapRecord],
 ) -> Option<String> {
     let mut laws: Vec<&str> = cfg.joints.iter().map(|j| j.law.name()).collect();
     for s in swaps {
@@ -58,7 +58,7 @@ pub fn laws_at_end(
             *l = s.to_law.name();
         }
     }
-    let end = ipc_types::config::laws_name_of(laws);
+    let end = edrm_config::config::laws_name_of(laws);
     (end != cfg.laws_name()).then_some(end)
 }
 
@@ -267,7 +267,7 @@ fn verdict_of(c: &RunCounters, cfg: &ValidConfig, ending: &LoopEnd) -> RunVerdic
             refused_unrequested_swaps: rc
                 .refused_swaps
                 .iter()
-                .filter(|r| r.reason != super::roles::REQUESTED)
+                .filter(|r| r.reason != supervision::roles::REQUESTED)
                 .count(),
         }),
     }
@@ -616,8 +616,8 @@ fn count_causes(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stack::roles::records::SwapRecord;
-    use ipc_types::config::{LawId, LawKind, RunConfig, Scenario};
+    use edrm_config::config::{LawId, LawKind, RunConfig, Scenario};
+    use supervision::roles::records::SwapRecord;
 
     fn swap(joint: usize, to: &str) -> SwapRecord {
         SwapRecord {

@@ -4,21 +4,21 @@
 //! connected; the streamed records; the start command. What it returns, the loop runs.
 
 use super::children::{self, Children, ControllerLaunch};
-use super::gate::Gate;
 use super::ports::{open_ports, Ports};
-use super::roles::{Procs as _, Roles};
 use super::Interrupted;
 use crate::trace;
 use crate::writer::{Reserve, Stream, END_RESERVE_BYTES};
 use anyhow::{bail, Context};
+use edrm_config::config::{ClockMode, ValidConfig};
 use iceoryx2::prelude::*;
-use ipc_types::auth::Key;
-use ipc_types::config::{ClockMode, ValidConfig};
-use ipc_types::messages::{PlantCommand, PlantKind};
 use ipc_types::os::clock::now_ns;
 use ipc_types::services;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+use supervision::gate::Gate;
+use supervision::roles::{Procs as _, Roles};
+use wire::auth::Key;
+use wire::messages::{PlantCommand, PlantKind};
 
 /// How long the stack may take to connect before the run is abandoned.
 pub const STARTUP_TIMEOUT: Duration = Duration::from_secs(20);
@@ -66,7 +66,7 @@ fn check_executables(cfg: &ValidConfig) -> anyhow::Result<Vec<(PathBuf, bool)>> 
     let mut described: Vec<(PathBuf, bool)> = Vec::new();
     for (j, jc) in cfg.joints.iter().enumerate() {
         let Some(exe) = &jc.exec else { continue };
-        if !ipc_types::messages::is_executable(exe) {
+        if !ipc_types::os::fs::is_executable(exe) {
             anyhow::bail!(
                 "joints[{j}].exec = {}: not an executable file (build it, or chmod +x a script); nothing was started",
                 exe.display()
@@ -119,7 +119,7 @@ pub(super) fn launch(
     kids.adopted.extend(&opts.beside);
     let mut gate = Gate::new(cfg.joints());
     gate.wait_for_shadows(cfg.mode == ClockMode::Lockstep);
-    let mut roles = Roles::new(cfg);
+    let mut roles = Roles::new(cfg, super::host::stack_host());
     // An executable whose SDK predates the spare protocol is started as a process at
     // each swap.
     for exe in without_spares(cfg, &described) {
@@ -143,7 +143,7 @@ pub(super) fn launch(
         }
         roles.keep_spares(&exe, &law, n, "failover.spares_exec");
     }
-    let plant_key = ipc_types::auth::new_key().context("drawing the plant's key")?;
+    let plant_key = ipc_types::os::keys::new_key().context("drawing the plant's key")?;
     let controllers = start_children(cfg, out, opts, &mut kids, &mut gate, &mut roles, &plant_key)?;
     let followers = roles.spares().count()
         + if cfg.failover.standby {
@@ -248,7 +248,7 @@ fn start_stream(
     let mut stream = stream;
     // The roster the controllers started with (later changes are recorded by the loop).
     stream.record(crate::recording::Entry::Roster(roles.roster()));
-    roles.stream_events(events);
+    roles.stream_events(Box::new(events));
     Ok((stream, tap))
 }
 
@@ -377,7 +377,7 @@ fn send_start(cfg: &ValidConfig, ports: &Ports, key: &Key) -> anyhow::Result<Opt
         start.start_ns = now_ns() + START_DELAY.as_nanos() as u64;
     }
     start.publish_ns = now_ns();
-    start.tag = ipc_types::auth::tag_plant(key, &start);
+    start.tag = wire::auth::tag_plant(key, &start);
     ports
         .to_plant
         .loan_uninit()

@@ -1,8 +1,8 @@
 //! The supervisor's ports on the run's services: created once at launch, borrowed by
 //! the loop, dropped (the node last) when the run's records are written.
 
-use ipc_types::messages::*;
 use ipc_types::services::{self, IpcError};
+use wire::messages::*;
 
 /// The supervisor's ports; the node is the last field so it outlives them on drop.
 pub(super) struct Ports {

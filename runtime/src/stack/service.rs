@@ -7,12 +7,13 @@
 
 use super::desk::{Asked, Link, Told};
 use super::run::Loop;
-use super::spec::ControllerSpec;
-use ipc_types::config::{LawId, LawKind, ValidConfig};
-use ipc_types::messages::*;
-use ipc_types::status_report::{ControllerRow, LastSwap, SpareRow, StatusReport, Unattended};
+use edrm_config::config::{LawId, LawKind, ValidConfig};
+use ipc_types::os::fs::is_executable;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+use supervision::spec::ControllerSpec;
+use wire::messages::*;
+use wire::status_report::{ControllerRow, LastSwap, SpareRow, StatusReport, Unattended};
 
 /// How long a live swap may take before it is abandoned.
 pub const SWAP_TIMEOUT: Duration = Duration::from_secs(15);
@@ -313,9 +314,9 @@ impl Loop<'_> {
             // run (the client has its answer).
             self.roles.declare(
                 Severity::Warning,
-                ipc_types::messages::EventTags::joint(
+                wire::messages::EventTags::joint(
                     ask.joint,
-                    &[(ipc_types::messages::EventKind::Refused, "")],
+                    &[(wire::messages::EventKind::Refused, "")],
                 ),
                 format!(
                     "joint {}: swap request refused: {why}; the current controller stays in charge",
@@ -335,7 +336,7 @@ impl Loop<'_> {
             ask.joint,
             law,
             seq,
-            super::roles::REQUESTED.into(),
+            supervision::roles::REQUESTED.into(),
             exe_path.as_deref(),
             (!ask.gains.is_empty()).then_some(ask.gains.as_str()),
         ) {
@@ -408,7 +409,10 @@ impl Loop<'_> {
     }
 
     /// The answer to prepare `p`, once there is one.
-    fn prepare_outcome(roles: &super::roles::Roles, p: &PendingPrepare) -> Option<(bool, String)> {
+    fn prepare_outcome(
+        roles: &supervision::roles::Roles,
+        p: &PendingPrepare,
+    ) -> Option<(bool, String)> {
         let (ready, wanted) = (roles.ready_spares_of(&p.exe), roles.wanted_of(Some(&p.exe)));
         let exe = p.exe.display();
         if ready >= p.count {
@@ -495,7 +499,7 @@ impl Loop<'_> {
         if self.roles.shadow_id(joint) != instance {
             let log = ControllerSpec::log_of(
                 &self.out,
-                &ControllerSpec::shadow_name(instance, joint, super::roles::REPLACEMENT_TAG),
+                &ControllerSpec::shadow_name(instance, joint, supervision::roles::REPLACEMENT_TAG),
             );
             let last = crate::trace::last_line(&log)
                 .unwrap_or_else(|| "it wrote nothing to its log".into());
@@ -525,7 +529,7 @@ mod properties {
     //! truncates; whatever `--gains` text a swap brings, the supervisor either refuses it
     //! or it passes every rule of a run's start.
     use super::*;
-    use ipc_types::config::{RunConfig, Scenario};
+    use edrm_config::config::{RunConfig, Scenario};
     use proptest::prelude::*;
 
     fn field() -> impl Strategy<Value = (Vec<u8>, u32)> {
@@ -575,7 +579,7 @@ mod properties {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(crate::fuzz_cases(256)))]
+        #![proptest_config(ProptestConfig::with_cases(supervision::fuzz_cases(256)))]
 
         #[test]
         fn a_request_is_read_whole_or_refused(
@@ -589,7 +593,7 @@ mod properties {
                 joint,
                 law,
                 law_name_len: 0,
-                law_name: [0; ipc_types::config::MAX_LAW_NAME],
+                law_name: [0; edrm_config::config::MAX_LAW_NAME],
                 exec_len,
                 exec: fill(&exec),
                 gains_len,
@@ -630,7 +634,7 @@ mod properties {
                 prop_assert!(controller::law::check(&valid).is_ok());
                 let g = &valid.joints[1].gains;
                 for (s, v) in g.of(LawKind::Pbvc1).chain(g.of(LawKind::Pbvc2)) {
-                    if s.bound == ipc_types::params::GainBound::Feedback {
+                    if s.bound == edrm_config::params::GainBound::Feedback {
                         prop_assert!(v > 0.0 && v <= valid.v_max_v / 1e-3, "{spec}: {v}");
                     } else {
                         prop_assert!((1e-6..=1e6).contains(&v), "{spec}: {v}");

@@ -9,9 +9,9 @@
 //! [`super::gate`]); keeping it out altogether takes another user (RELIABILITY.md).
 
 use iceoryx2::prelude::*;
-use ipc_types::messages::VoltageCommand;
 use ipc_types::services::{self, PubSub};
 use serde::Serialize;
+use wire::messages::VoltageCommand;
 
 /// A foreign process seen on the command service.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]

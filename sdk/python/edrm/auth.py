@@ -1,4 +1,4 @@
-"""Authenticated commands, as ``ipc-types/src/auth.rs``: a command counts only if its tag
+"""Authenticated commands, as ``wire/src/auth.rs``: a command counts only if its tag
 is SipHash-2-4, under the key the supervisor handed this process, of every other field.
 The key comes through an inherited descriptor (``EDRM_KEY_FD``), never argv, the
 environment or a file. SipHash-2-4 is written out here (no package needed) and tested

@@ -11,7 +11,7 @@ The protocol (docs/GUIDE.md, "Write your own controller"):
   is a shadow (state import for the same law, back-calculation otherwise), takes over
   when the roster names it, and exits 0 after the final state, 3 when stopped before
   (SIGTERM, or its supervisor died), 2 on an error (said on stderr).
-- ``EXE --config FILE --spare --instance-id ID`` is a warm spare (``ipc_types::spare``):
+- ``EXE --config FILE --spare --instance-id ID`` is a warm spare (``wire::spare``):
   its ports open, one byte on the descriptor ``EDRM_READY_FD`` names, then one JSON line
   on stdin (``joint``, ``law``, ``gains``, ``from_seq``, ``instance_id``) makes it that
   joint's shadow; SIGUSR1 retires that life (counters written, ready again); end of
@@ -574,7 +574,7 @@ def _run_loop(io: "_Io", lp: "_Loop", cfg: dict[str, Any], from_seq: int) -> Non
             raise
 
 
-#: ``ipc_types::spare``: the descriptor a spare says it is ready on, and its longest
+#: ``wire::spare``: the descriptor a spare says it is ready on, and its longest
 #: assignment line.
 READY_FD_ENV = "EDRM_READY_FD"
 MAX_ASSIGNMENT_BYTES = 1024

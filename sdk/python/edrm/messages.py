@@ -1,4 +1,4 @@
-"""The stack's messages as ctypes structures, mirroring ``ipc-types/src/messages.rs``.
+"""The stack's messages as ctypes structures, mirroring ``wire/src/messages.rs``.
 
 Same field order, types and ``#[repr(C)]`` layout, and the same iceoryx2 type names
 (``type_name()``), so a Python process reads and writes the Rust processes' samples in

@@ -1,5 +1,5 @@
 use super::*;
-use ipc_types::messages::{EventTags, JointState};
+use wire::messages::{EventTags, JointState};
 
 const MS: u64 = 1_000_000;
 

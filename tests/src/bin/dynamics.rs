@@ -7,7 +7,7 @@
 //! torque), integrated by the plant (RK4 at 1 kHz) for that long: the line printed is the final
 //! `{"q": [...], "qd": [...]}`. Not a stack process.
 
-use ipc_types::config::Disturbance;
+use edrm_config::config::Disturbance;
 use model::arm::{Dynamics as _, JVec};
 use serde_json::json;
 use std::io::BufRead as _;

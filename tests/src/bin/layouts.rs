@@ -4,9 +4,9 @@
 //! (`sdk/python/tests`). Not a stack process.
 
 use iceoryx2::prelude::ZeroCopySend;
-use ipc_types::messages::{JointState, Roster, VoltageCommand};
 use serde_json::json;
 use std::mem::{align_of, offset_of, size_of};
+use wire::messages::{JointState, Roster, VoltageCommand};
 
 fn type_name<T: ZeroCopySend>() -> &'static str {
     // SAFETY: reads the name the `#[type_name]` attribute pinned; no other effect.
@@ -45,7 +45,7 @@ fn main() {
             law: if i % 3 == 0 {
                 1
             } else {
-                ipc_types::config::external_code("pid-bemf")
+                edrm_config::config::external_code("pid-bemf")
             },
             value: -3.25 + i as f64 * 1.0e-3,
             law_state: [i as f64, f64::NAN, -0.0, 1e300],
@@ -64,12 +64,12 @@ fn main() {
                 "state_publish_ns": c.state_publish_ns, "recv_ns": c.recv_ns,
                 "compute_ns": c.compute_ns, "publish_ns": c.publish_ns,
             },
-            "tag": ipc_types::auth::tag_command(&key, &c),
+            "tag": wire::auth::tag_command(&key, &c),
         }));
     }
     let laws: Vec<_> = ["pbvc1", "pbvc2", "torque", "pid-bemf", "a"]
         .iter()
-        .map(|n| json!({"name": n, "code": ipc_types::config::LawId::parse(n).map(|l| l.code()).unwrap_or(0)}))
+        .map(|n| json!({"name": n, "code": edrm_config::config::LawId::parse(n).map(|l| l.code()).unwrap_or(0)}))
         .collect();
     use ipc_types::services::{COMMANDS_SERVICE, ROSTER_SERVICE, STATE_SERVICE};
     let services =

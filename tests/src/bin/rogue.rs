@@ -16,9 +16,9 @@
 //! prints the answer as `ok=0|1 TEXT`. CASE: `not-executable` (of `--path P`), `unterminated`,
 //! `bad-utf8`, `huge-gains`, `unstable-gains`, `bad-joint`, `bad-law`, `unknown-kind`.
 
-use ipc_types::messages::{ControlKind, ControlRequest, JointState, VoltageCommand};
 use ipc_types::services;
 use std::time::{Duration, Instant};
+use wire::messages::{ControlKind, ControlRequest, JointState, VoltageCommand};
 
 fn arg<T: std::str::FromStr>(args: &[String], name: &str, default: T) -> T {
     args.windows(2)
@@ -129,8 +129,8 @@ fn plant(
     value: f64,
     seconds: f64,
 ) -> Result<(), Box<dyn std::error::Error>> {
-    use ipc_types::messages::{PlantCommand, PlantKind};
-    use ipc_types::MAX_JOINTS;
+    use edrm_config::MAX_JOINTS;
+    use wire::messages::{PlantCommand, PlantKind};
     let svc = services::plant_command(node, run)?;
     let publisher = match svc.publisher_builder().create() {
         Ok(p) => p,
@@ -163,7 +163,7 @@ fn plant(
 /// Sends one control request built for `case` and prints the answer.
 fn control(run: &str, case: &str, path: &str) -> Result<(), Box<dyn std::error::Error>> {
     let mut req = ControlRequest {
-        law: ipc_types::messages::law_code(ipc_types::config::LawKind::Pbvc1),
+        law: wire::messages::law_code(edrm_config::config::LawKind::Pbvc1),
         ..ControlRequest::empty(ControlKind::Swap)
     };
     let text = |field: &mut [u8; 256], len: &mut u32, t: &[u8]| {
@@ -179,7 +179,7 @@ fn control(run: &str, case: &str, path: &str) -> Result<(), Box<dyn std::error::
         "bad-utf8" => text(&mut req.gains, &mut req.gains_len, b"k=\xff\xfe"),
         "huge-gains" => text(&mut req.gains, &mut req.gains_len, b"k=1e300"),
         "unstable-gains" => {
-            req.law = ipc_types::messages::law_code(ipc_types::config::LawKind::Pbvc2);
+            req.law = wire::messages::law_code(edrm_config::config::LawKind::Pbvc2);
             text(&mut req.gains, &mut req.gains_len, b"k1=1,k2=1,k3=2")
         }
         "bad-joint" => req.joint = 7,

@@ -139,7 +139,7 @@ fn a_plant_or_controller_started_by_hand_has_no_key_and_refuses_to_run() {
         let o = Command::new(bin(exe))
             .args(["--config", cfg.to_str().unwrap()])
             .args(extra)
-            .env_remove(ipc_types::auth::KEY_FD_ENV)
+            .env_remove(wire::auth::KEY_FD_ENV)
             .output()
             .unwrap();
         let err = String::from_utf8_lossy(&o.stderr);

@@ -35,7 +35,7 @@ pub struct ChildInfo {
     pub spawned_as: String,
 }
 
-/// A warm spare's pipes, supervisor side (see `ipc_types::spare`): its assignment goes
+/// A warm spare's pipes, supervisor side (see `wire::spare`): its assignment goes
 /// into `assign`, its readiness comes out of `ready`. Dropping them closes both: a
 /// spare never assigned then exits 0.
 #[derive(Debug)]
@@ -86,7 +86,7 @@ pub struct ControllerLaunch {
 #[derive(Debug, Default)]
 pub struct Children {
     procs: Vec<(ChildInfo, Child)>,
-    /// How controllers are started ([`super::roles::Procs::start_controller`])
+    /// How controllers are started ([`supervision::roles::Procs::start_controller`])
     pub controllers: Option<ControllerLaunch>,
     /// The controllers' cgroups, when they are contained (`--controller-cpu-quota`)
     cgroups: Option<super::cgroup::Cgroups>,
@@ -304,14 +304,14 @@ impl Children {
     }
 
     /// Starts `exe args…` as child `name`; its stdout and stderr go to `log`; `key`, if
-    /// any, is handed to it through an inherited pipe (see `ipc_types::auth`).
+    /// any, is handed to it through an inherited pipe (see `wire::auth`).
     pub fn spawn(
         &mut self,
         name: &str,
         exe: &Path,
         args: &[String],
         log: &Path,
-        key: Option<&ipc_types::auth::Key>,
+        key: Option<&wire::auth::Key>,
     ) -> anyhow::Result<u32> {
         self.spawn_with(name, exe, args, log, key, None)
     }
@@ -323,7 +323,7 @@ impl Children {
         exe: &Path,
         args: &[String],
         log: &Path,
-        key: Option<&ipc_types::auth::Key>,
+        key: Option<&wire::auth::Key>,
         spare: Option<(std::os::fd::OwnedFd, &SpareEnds)>,
     ) -> anyhow::Result<u32> {
         let mut p = self.prepare(name, exe, args, log, key, spare)?;
@@ -340,7 +340,7 @@ impl Children {
         exe: &Path,
         args: &[String],
         log: &Path,
-        key: Option<&ipc_types::auth::Key>,
+        key: Option<&wire::auth::Key>,
         spare: Option<(std::os::fd::OwnedFd, &SpareEnds)>,
     ) -> anyhow::Result<Prepared> {
         let out =
@@ -453,7 +453,7 @@ struct KeyPipe {
 }
 
 impl KeyPipe {
-    fn new(key: &ipc_types::auth::Key) -> std::io::Result<KeyPipe> {
+    fn new(key: &wire::auth::Key) -> std::io::Result<KeyPipe> {
         let mut fds = [0 as libc::c_int; 2];
         // SAFETY: pipe2 fills two descriptors.
         if unsafe { libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC) } != 0 {
@@ -578,8 +578,8 @@ impl Children {
     }
 }
 
-impl super::roles::Procs for Children {
-    fn start_controller(&mut self, spec: &super::spec::ControllerSpec) -> anyhow::Result<()> {
+impl supervision::roles::Procs for Children {
+    fn start_controller(&mut self, spec: &supervision::spec::ControllerSpec) -> anyhow::Result<()> {
         let l = self.launch()?;
         let exe = spec.exe.clone().unwrap_or(l.exe);
         self.spawn(
@@ -593,7 +593,7 @@ impl super::roles::Procs for Children {
     }
     fn start_spare(
         &mut self,
-        spec: &super::spec::ControllerSpec,
+        spec: &supervision::spec::ControllerSpec,
         background: bool,
     ) -> anyhow::Result<()> {
         let l = self.launch()?;
@@ -606,13 +606,13 @@ impl super::roles::Procs for Children {
             background,
         )
     }
-    fn spare_ready(&mut self, name: &str) -> super::roles::SpareState {
+    fn spare_ready(&mut self, name: &str) -> supervision::roles::SpareState {
         Children::spare_ready(self, name)
     }
     fn last_words(&mut self, name: &str) -> Option<String> {
         let out = self.launch().ok()?.out;
         // Cut to what an event quotes comfortably.
-        crate::trace::last_line(&super::spec::ControllerSpec::log_of(&out, name))
+        crate::trace::last_line(&supervision::spec::ControllerSpec::log_of(&out, name))
             .map(|l| l.trim().chars().take(300).collect())
     }
     fn spare_stopped(&mut self, name: &str) -> bool {
@@ -624,17 +624,17 @@ impl super::roles::Procs for Children {
     fn assign_spare(
         &mut self,
         spare: &str,
-        spec: &super::spec::ControllerSpec,
+        spec: &supervision::spec::ControllerSpec,
         line: &str,
     ) -> anyhow::Result<()> {
         let out = self.launch()?.out;
-        let from = super::spec::ControllerSpec::log_of(&out, spare);
+        let from = supervision::spec::ControllerSpec::log_of(&out, spare);
         Children::assign_spare(self, spare, &spec.name, line, (&from, &spec.log(&out)))
     }
     fn recycle_spare(&mut self, name: &str, spare: &str) -> anyhow::Result<()> {
         let out = self.launch()?.out;
-        let from = super::spec::ControllerSpec::log_of(&out, name);
-        let to = super::spec::ControllerSpec::log_of(&out, spare);
+        let from = supervision::spec::ControllerSpec::log_of(&out, name);
+        let to = supervision::spec::ControllerSpec::log_of(&out, spare);
         Children::recycle_spare(self, name, spare, (&from, &to))
     }
     fn terminate(&mut self, name: &str) {
@@ -659,18 +659,15 @@ impl Drop for Children {
     }
 }
 /// Hands `key`, if any, to the child of `cmd` through an inherited pipe: its read end
-/// stays open across exec and its number is in [`ipc_types::auth::KEY_FD_ENV`]. The
+/// stays open across exec and its number is in [`wire::auth::KEY_FD_ENV`]. The
 /// pipe must live until the child has started.
-fn hand_key(
-    cmd: &mut Command,
-    key: Option<&ipc_types::auth::Key>,
-) -> anyhow::Result<Option<KeyPipe>> {
+fn hand_key(cmd: &mut Command, key: Option<&wire::auth::Key>) -> anyhow::Result<Option<KeyPipe>> {
     let key_fd = match key {
         Some(k) => Some(KeyPipe::new(k).context("making the key pipe")?),
         None => None,
     };
     if let Some(kp) = &key_fd {
-        cmd.env(ipc_types::auth::KEY_FD_ENV, kp.read_fd.to_string());
+        cmd.env(wire::auth::KEY_FD_ENV, kp.read_fd.to_string());
     }
     Ok(key_fd)
 }
@@ -713,11 +710,11 @@ struct SpareEnds {
 
 impl SpareEnds {
     /// Lets the child of `cmd` inherit the readiness write end, named in
-    /// `ipc_types::spare::READY_FD_ENV`.
+    /// `wire::spare::READY_FD_ENV`.
     fn hand_ready(&self, cmd: &mut Command) -> libc::c_int {
         use std::os::fd::AsRawFd;
         let fd = self.ready_write.as_raw_fd();
-        cmd.env(ipc_types::spare::READY_FD_ENV, fd.to_string());
+        cmd.env(wire::spare::READY_FD_ENV, fd.to_string());
         fd
     }
 }

@@ -4,7 +4,7 @@
 use super::*;
 
 impl Children {
-    /// Starts a warm spare `name` (`exe args…`, see `ipc_types::spare`); while the loop
+    /// Starts a warm spare `name` (`exe args…`, see `wire::spare`); while the loop
     /// runs (`background`), from a thread of its own, off the loop's core and at the
     /// lowest priority, so that the start (a vfork and an exec, a few milliseconds)
     /// never holds up this thread. It then opens its ports, says it is ready
@@ -15,7 +15,7 @@ impl Children {
         exe: &Path,
         args: &[String],
         log: &Path,
-        key: &ipc_types::auth::Key,
+        key: &wire::auth::Key,
         background: bool,
     ) -> anyhow::Result<()> {
         let (assign_read, assign) = pipe().context("making a spare's assignment pipe")?;
@@ -98,8 +98,8 @@ impl Children {
 
     /// Whether spare `name` is started and said it is ready (a non-blocking read until
     /// it has), or could not start.
-    pub fn spare_ready(&mut self, name: &str) -> crate::stack::roles::SpareState {
-        use crate::stack::roles::SpareState;
+    pub fn spare_ready(&mut self, name: &str) -> supervision::roles::SpareState {
+        use supervision::roles::SpareState;
         self.collect_started_spares(false);
         let Some(sp) = self.spares.iter_mut().find(|s| s.name == name) else {
             return SpareState::Failed("it is gone".into());

@@ -250,7 +250,7 @@ impl Loop<'_> {
         row.cmd[..n].copy_from_slice(self.gate.commands());
         pc.last_cmd_recv_ns = self.last_accept_ns;
         pc.publish_ns = now_ns();
-        pc.tag = ipc_types::auth::tag_plant(&self.plant_key, &pc);
+        pc.tag = wire::auth::tag_plant(&self.plant_key, &pc);
         self.last_forward = (pc.seq, pc.publish_ns);
         if let Some(p) = self.stamps.get_mut(pc.seq as usize) {
             p.forward_ns = pc.publish_ns;
@@ -274,9 +274,9 @@ impl Loop<'_> {
             self.publish_roster()?;
         }
         if self.stream.recording() {
-            let mut commanded = [f64::NAN; ipc_types::MAX_JOINTS];
+            let mut commanded = [f64::NAN; edrm_config::MAX_JOINTS];
             commanded[..n].copy_from_slice(self.gate.commands());
-            let mut fates = [Fate::Accepted; ipc_types::MAX_JOINTS];
+            let mut fates = [Fate::Accepted; edrm_config::MAX_JOINTS];
             fates[..n].copy_from_slice(self.gate.fates());
             self.stream.record(Entry::Period(PeriodRecord {
                 seq: pc.seq,

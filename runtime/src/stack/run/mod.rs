@@ -11,10 +11,8 @@
 
 use super::children::Children;
 use super::finish::{self, ChildrenEnd, LoopEnd, LoopReport, ROW_APPLIED, ROW_SAMPLED};
-use super::gate::{CommandVerdict, Fate, Gate, Rejection};
 use super::launch::{self, Launched};
 use super::ports::Ports;
-use super::roles::Roles;
 use super::service::PendingSwap;
 use crate::latency::{HopId, Latency};
 use crate::misses::{MissBursts, PeriodStamps};
@@ -25,15 +23,17 @@ use crate::trace::Row;
 use crate::writer::Stream;
 use anyhow::{bail, Context};
 use controller::trajectory::reference;
+use edrm_config::config::{ClockMode, LawId, ValidConfig};
 use iceoryx2::port::update_connections::UpdateConnections as _;
-use ipc_types::config::{ClockMode, LawId, ValidConfig};
-use ipc_types::messages::*;
 use ipc_types::os::clock::now_ns;
 use ipc_types::os::signals;
 use ipc_types::services;
 use ipc_types::wait::Waiter;
 use std::path::Path;
 use std::time::{Duration, Instant};
+use supervision::gate::{CommandVerdict, Fate, Gate, Rejection};
+use supervision::roles::Roles;
+use wire::messages::*;
 
 mod drain;
 mod watch;
@@ -106,7 +106,7 @@ pub(super) struct Loop<'a> {
     /// The control desk's end: swap requests and status asks
     pub(super) desk: super::desk::Link,
     pub(super) gate: Gate,
-    pub(super) limiter: crate::limits::Limiter,
+    pub(super) limiter: supervision::limits::Limiter,
     pub(super) rows: Vec<Row>,
     /// Per row: which halves arrived (`ROW_SAMPLED` from state k, `ROW_APPLIED` from
     /// state k + 1); a row missing either (a lost state) is left out of the trace and
@@ -151,7 +151,7 @@ pub(super) struct Loop<'a> {
     pub(super) kids: Children,
     pub(super) out: std::path::PathBuf,
     /// q̇ of the open state (for the damping fallback)
-    pub(super) open_qd: [f64; ipc_types::MAX_JOINTS],
+    pub(super) open_qd: [f64; edrm_config::MAX_JOINTS],
     /// The state whose dead joints were filled
     pub(super) filled_for: Option<u64>,
     /// Live swap requests waiting for their new controller to take over
@@ -165,7 +165,7 @@ pub(super) struct Loop<'a> {
     /// Realtime: the state count when the plant was first found silent
     pub(super) plant_silent_at: Option<u64>,
     /// The plant's key: every plant command is tagged with it
-    pub(super) plant_key: ipc_types::auth::Key,
+    pub(super) plant_key: wire::auth::Key,
     /// Foreign processes on the command service
     pub(super) strangers: super::strangers::Strangers,
 }
@@ -177,7 +177,7 @@ impl<'a> Loop<'a> {
     pub(super) fn stop(&mut self, ending: &mut LoopEnd) -> ChildrenEnd {
         let mut stop = PlantCommand::new(PlantKind::Stop);
         stop.publish_ns = now_ns();
-        stop.tag = ipc_types::auth::tag_plant(&self.plant_key, &stop);
+        stop.tag = wire::auth::tag_plant(&self.plant_key, &stop);
         if let Ok(s) = self.ports.to_plant.loan_uninit() {
             let _ = s.write_payload(stop).send();
         }
@@ -252,7 +252,7 @@ impl<'a> Loop<'a> {
         stream: Stream,
         tap: crate::telemetry::Tap,
         start_ns: Option<u64>,
-        plant_key: ipc_types::auth::Key,
+        plant_key: wire::auth::Key,
         out: &Path,
     ) -> Self {
         let periods = cfg.periods() as usize;
@@ -267,7 +267,7 @@ impl<'a> Loop<'a> {
             // stall) keeps NaN as its commanded input: no command, not 0 V.
             rows: vec![
                 Row {
-                    cmd: [f64::NAN; ipc_types::MAX_JOINTS],
+                    cmd: [f64::NAN; edrm_config::MAX_JOINTS],
                     ..Row::default()
                 };
                 periods
@@ -302,7 +302,7 @@ impl<'a> Loop<'a> {
             roles,
             kids,
             out: out.to_path_buf(),
-            open_qd: [0.0; ipc_types::MAX_JOINTS],
+            open_qd: [0.0; edrm_config::MAX_JOINTS],
             filled_for: None,
             pending_control: Vec::new(),
             pending_prepares: Vec::new(),

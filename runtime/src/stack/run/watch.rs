@@ -127,10 +127,10 @@ impl Loop<'_> {
     pub(super) fn look_for_strangers(&mut self) {
         let seq = self.expected.saturating_sub(1);
         for s in self.strangers.scan(&self.ports.cmd_svc, seq) {
-            let tags = ipc_types::messages::EventTags {
+            let tags = wire::messages::EventTags {
                 joint: None,
                 tags: vec![(
-                    ipc_types::messages::EventKind::Stranger,
+                    wire::messages::EventKind::Stranger,
                     format!("pid {}", s.pid),
                 )],
             };
@@ -147,9 +147,9 @@ impl Loop<'_> {
         if !self.stream.progress_due() {
             return;
         }
-        let n = self.cfg.joints().min(ipc_types::MAX_JOINTS);
+        let n = self.cfg.joints().min(edrm_config::MAX_JOINTS);
         let copy = |v: &[u64]| {
-            let mut a = [0u64; ipc_types::MAX_JOINTS];
+            let mut a = [0u64; edrm_config::MAX_JOINTS];
             let m = v.len().min(n);
             a[..m].copy_from_slice(&v[..m]);
             a
@@ -208,8 +208,8 @@ impl Loop<'_> {
     }
 
     /// Per joint: who drives it and its counters (allocation-free).
-    pub(super) fn joint_telemetry(&self) -> [JointTelemetry; ipc_types::MAX_JOINTS] {
-        let mut out = [JointTelemetry::default(); ipc_types::MAX_JOINTS];
+    pub(super) fn joint_telemetry(&self) -> [JointTelemetry; edrm_config::MAX_JOINTS] {
+        let mut out = [JointTelemetry::default(); edrm_config::MAX_JOINTS];
         let g = self.gate.counters();
         let rc = &self.roles.counters;
         let clamped = self.limiter.clamped(self.cfg.joints());

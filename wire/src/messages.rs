@@ -3,9 +3,10 @@
 //! Fixed-size `#[repr(C)]` structs of primitives and arrays, with pinned type names so two
 //! processes agree on the layout whatever the module path; a layout change renames the
 //! type (the `.vN` suffix). Timestamps are `CLOCK_MONOTONIC` nanoseconds
-//! ([`crate::os::clock::now_ns`]), 0 where not (yet) stamped.
+//! (`ipc_types::os::clock::now_ns`), 0 where not (yet) stamped.
 
-use crate::MAX_JOINTS;
+use edrm_config::MAX_JOINTS;
+#[cfg(feature = "iceoryx2")]
 use iceoryx2::prelude::ZeroCopySend;
 
 /// [`JointState::flags`]: the last state of the run; nobody answers it.
@@ -21,8 +22,12 @@ pub const STATE_MISSED: u32 = 4;
 pub const STATE_DIVERGED: u32 = 8;
 
 /// The plant's state at the start of period `seq`, published once per period.
-#[derive(Debug, Clone, Copy, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
-#[type_name("edrm::JointState.v2")]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("edrm::JointState.v2")
+)]
 #[repr(C)]
 pub struct JointState {
     /// Period index k; the state is sampled at t = k / rate
@@ -63,8 +68,12 @@ pub struct JointState {
 }
 
 /// One joint's command, from the controller that owns the joint to the supervisor.
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("edrm::VoltageCommand.v2")]
+#[derive(Debug, Clone, Copy)]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("edrm::VoltageCommand.v2")
+)]
 #[repr(C)]
 pub struct VoltageCommand {
     /// The state sequence this command answers
@@ -73,7 +82,7 @@ pub struct VoltageCommand {
     pub instance_id: u64,
     /// Joint index
     pub joint: u32,
-    /// Law code ([`crate::config::LawKind`] as [`law_code`])
+    /// Law code ([`edrm_config::config::LawKind`] as [`law_code`])
     pub law: u32,
     /// Motor voltage [V] (torque law: joint torque [N·m])
     pub value: f64,
@@ -124,8 +133,12 @@ impl PlantKind {
 }
 
 /// The supervisor's command to the plant: the only input the plant accepts.
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("edrm::PlantCommand.v2")]
+#[derive(Debug, Clone, Copy)]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("edrm::PlantCommand.v2")
+)]
 #[repr(C)]
 pub struct PlantCommand {
     /// [`PlantKind::code`]
@@ -146,16 +159,16 @@ pub struct PlantCommand {
     pub tag: u64,
 }
 
-/// The code of a built-in law on the wire ([`crate::config::LawKind::code`]; an
-/// external law's is [`crate::config::LawId::code`]).
-pub const fn law_code(law: crate::config::LawKind) -> u32 {
+/// The code of a built-in law on the wire ([`edrm_config::config::LawKind::code`]; an
+/// external law's is [`edrm_config::config::LawId::code`]).
+pub const fn law_code(law: edrm_config::config::LawKind) -> u32 {
     law.code()
 }
 
 /// The built-in law a code stands for (none for an external or unknown code): the
 /// inverse of [`law_code`].
-pub const fn law_from_code(code: u32) -> Option<crate::config::LawKind> {
-    crate::config::LawKind::from_code(code)
+pub const fn law_from_code(code: u32) -> Option<edrm_config::config::LawKind> {
+    edrm_config::config::LawKind::from_code(code)
 }
 
 impl JointState {
@@ -228,8 +241,12 @@ impl PlantCommand {
 /// other instance running for j is a shadow: it computes, is recorded, and is ignored.
 /// It also names each joint's hot standby and the run's ready warm spares, for a tool
 /// that watches the run (a change of those alone publishes it too, with a new version).
-#[derive(Debug, Clone, Copy, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
-#[type_name("edrm::Roster.v2")]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("edrm::Roster.v2")
+)]
 #[repr(C)]
 pub struct Roster {
     /// Increments with every change
@@ -292,20 +309,24 @@ impl ControlKind {
 }
 
 /// A request to a running supervisor (`supervisor swap`, `supervisor status`).
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("edrm::ControlRequest.v2")]
+#[derive(Debug, Clone, Copy)]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("edrm::ControlRequest.v2")
+)]
 #[repr(C)]
 pub struct ControlRequest {
     /// [`ControlKind::code`]
     pub kind: u32,
     /// Joint (swap); how many spares (prepare)
     pub joint: u32,
-    /// Law code (swap), see [`crate::config::LawId::code`]
+    /// Law code (swap), see [`edrm_config::config::LawId::code`]
     pub law: u32,
     /// Bytes used in `law_name`
     pub law_name_len: u32,
     /// The law's name (swap), UTF-8: an external law is known by it
-    pub law_name: [u8; crate::config::MAX_LAW_NAME],
+    pub law_name: [u8; edrm_config::config::MAX_LAW_NAME],
     /// Bytes used in `exec`
     pub exec_len: u32,
     /// Executable of the new controller, UTF-8 (empty: the supervisor's sibling)
@@ -324,7 +345,7 @@ impl ControlRequest {
             joint: 0,
             law: 0,
             law_name_len: 0,
-            law_name: [0; crate::config::MAX_LAW_NAME],
+            law_name: [0; edrm_config::config::MAX_LAW_NAME],
             exec_len: 0,
             exec: [0; 256],
             gains_len: 0,
@@ -334,8 +355,12 @@ impl ControlRequest {
 }
 
 /// The supervisor's answer.
-#[derive(Debug, Clone, Copy, ZeroCopySend)]
-#[type_name("edrm::ControlResponse.v1")]
+#[derive(Debug, Clone, Copy)]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("edrm::ControlResponse.v1")
+)]
 #[repr(C)]
 pub struct ControlResponse {
     /// 1 when the request succeeded
@@ -380,12 +405,6 @@ pub fn read_text_exact(field: &[u8], len: u32) -> Option<String> {
     String::from_utf8(bytes.to_vec()).ok()
 }
 
-/// Whether `path` is a regular file some execute bit is set on.
-pub fn is_executable(path: &std::path::Path) -> bool {
-    use std::os::unix::fs::PermissionsExt as _;
-    std::fs::metadata(path).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
-}
-
 /// The text of a fixed byte field of length `len`.
 pub fn read_text(field: &[u8], len: u32) -> String {
     String::from_utf8_lossy(&field[..(len as usize).min(field.len())]).into_owned()
@@ -418,10 +437,12 @@ pub fn hop_name(i: usize) -> String {
 }
 
 /// One hop's distribution over a window [ns] (all 0 when `count` is 0).
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+#[derive(Debug, Clone, Copy, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("edrm::HopStats.v1")
 )]
-#[type_name("edrm::HopStats.v1")]
 #[repr(C)]
 pub struct HopStats {
     /// Samples in the window
@@ -435,10 +456,12 @@ pub struct HopStats {
 }
 
 /// Who drives one joint, in a [`Telemetry`] snapshot.
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+#[derive(Debug, Clone, Copy, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("edrm::JointTelemetry.v2")
 )]
-#[type_name("edrm::JointTelemetry.v2")]
 #[repr(C)]
 pub struct JointTelemetry {
     /// The controller in charge: instance id (0: none — the joint is held or on the
@@ -467,13 +490,13 @@ pub struct JointTelemetry {
     pub failovers: u64,
     /// The laws' names, NUL-padded UTF-8 (an external law is known only by its name):
     /// the controller in charge's, and its shadow's ([`law_name_of`])
-    pub active_law_name: [u8; crate::config::MAX_LAW_NAME],
-    pub shadow_law_name: [u8; crate::config::MAX_LAW_NAME],
+    pub active_law_name: [u8; edrm_config::config::MAX_LAW_NAME],
+    pub shadow_law_name: [u8; edrm_config::config::MAX_LAW_NAME],
 }
 
 /// Writes law name `name` into a [`JointTelemetry`] name field, NUL-padded (no
 /// allocation: the loop's snapshot uses it).
-pub fn set_law_name(field: &mut [u8; crate::config::MAX_LAW_NAME], name: &str) {
+pub fn set_law_name(field: &mut [u8; edrm_config::config::MAX_LAW_NAME], name: &str) {
     let n = name.len().min(field.len());
     field[..n].copy_from_slice(&name.as_bytes()[..n]);
     field[n..].fill(0);
@@ -481,7 +504,7 @@ pub fn set_law_name(field: &mut [u8; crate::config::MAX_LAW_NAME], name: &str) {
 
 /// The law name in a [`JointTelemetry`] name field; for a field left empty, the name
 /// of the built-in law of `code`, or `-`.
-pub fn law_name_of(field: &[u8; crate::config::MAX_LAW_NAME], code: u32) -> String {
+pub fn law_name_of(field: &[u8; edrm_config::config::MAX_LAW_NAME], code: u32) -> String {
     let n = field.iter().position(|&b| b == 0).unwrap_or(field.len());
     match std::str::from_utf8(&field[..n]) {
         Ok(s) if !s.is_empty() => s.to_string(),
@@ -526,10 +549,12 @@ impl ShadowKind {
 }
 
 /// The last swap done, in a [`Telemetry`] snapshot (`done` = 0: none yet).
-#[derive(
-    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+#[derive(Debug, Clone, Copy, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("edrm::SwapTelemetry.v3")
 )]
-#[type_name("edrm::SwapTelemetry.v3")]
 #[repr(C)]
 pub struct SwapTelemetry {
     pub done: u32,
@@ -552,16 +577,20 @@ pub struct SwapTelemetry {
     pub first_answer_ms: f64,
     pub vetted_ms: f64,
     /// The laws' names ([`law_name_of`])
-    pub from_law_name: [u8; crate::config::MAX_LAW_NAME],
-    pub to_law_name: [u8; crate::config::MAX_LAW_NAME],
+    pub from_law_name: [u8; edrm_config::config::MAX_LAW_NAME],
+    pub to_law_name: [u8; edrm_config::config::MAX_LAW_NAME],
 }
 
 /// What a running stack looks like, published by the supervisor's record writer (off
 /// the loop) a few times a second on `edrm/<run>/telemetry` (history 1): a viewer that
 /// opens the service gets the latest at once. Fixed size, so a bridge can republish it
 /// as it is.
-#[derive(Debug, Clone, Copy, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
-#[type_name("edrm::Telemetry.v3")]
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("edrm::Telemetry.v3")
+)]
 #[repr(C)]
 pub struct Telemetry {
     /// Snapshot number (from 0, +1 each)
@@ -605,18 +634,18 @@ pub struct Telemetry {
 }
 
 /// [`Telemetry::mode`]: the clock mode's wire code.
-pub const fn mode_code(m: crate::config::ClockMode) -> u32 {
+pub const fn mode_code(m: edrm_config::config::ClockMode) -> u32 {
     match m {
-        crate::config::ClockMode::Realtime => 1,
-        crate::config::ClockMode::Lockstep => 2,
+        edrm_config::config::ClockMode::Realtime => 1,
+        edrm_config::config::ClockMode::Lockstep => 2,
     }
 }
 
 /// The clock mode of [`Telemetry::mode`] code `c`, if it is one.
-pub const fn mode_from_code(c: u32) -> Option<crate::config::ClockMode> {
+pub const fn mode_from_code(c: u32) -> Option<edrm_config::config::ClockMode> {
     match c {
-        1 => Some(crate::config::ClockMode::Realtime),
-        2 => Some(crate::config::ClockMode::Lockstep),
+        1 => Some(edrm_config::config::ClockMode::Realtime),
+        2 => Some(edrm_config::config::ClockMode::Lockstep),
         _ => None,
     }
 }
@@ -767,9 +796,13 @@ impl EventTags {
 }
 
 /// One event of a run (a swap, a failover, a fault, …), as in `events.log`, on
-/// `edrm/<run>/events` (history [`crate::services::EVENT_HISTORY`]).
-#[derive(Debug, Clone, Copy, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable)]
-#[type_name("edrm::Event.v2")]
+/// `edrm/<run>/events` (history `ipc_types::services::EVENT_HISTORY`).
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[cfg_attr(
+    feature = "iceoryx2",
+    derive(ZeroCopySend),
+    type_name("edrm::Event.v2")
+)]
 #[repr(C)]
 pub struct EventMessage {
     /// Event number (from 0)

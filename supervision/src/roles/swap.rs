@@ -43,7 +43,7 @@ impl Roles {
             self.retire_due.push((old, None));
             self.joints[joint].switch_at = None;
         }
-        let requested_at = Instant::now();
+        let requested_at = (self.host.now)();
         let (inst, from_spare) =
             self.spawn(procs, gate, joint, law, REPLACEMENT_TAG, exe, gains)?;
         let id = inst.id;
@@ -194,7 +194,7 @@ impl Roles {
             if raised.is_some() || !due || gate.shadow_streak(j) >= WARM_PERIODS {
                 continue;
             }
-            if !ipc_types::os::rt::can_leave_idle() {
+            if !(self.host.can_leave_idle)() {
                 *raised = Some(false);
                 continue; // its shadows never wait in the idle class
             }
@@ -313,7 +313,8 @@ impl Roles {
                     SpareState::Ready => {
                         self.spares[k].ready = true;
                         if let Some((swap, at)) = self.spares[k].retired_by.take() {
-                            self.counters.swaps[swap].old_gone_ms = Some(ms_since(at));
+                            self.counters.swaps[swap].old_gone_ms =
+                                Some(ms_between(at, (self.host.now)()));
                         }
                     }
                     SpareState::Starting => {}
@@ -367,7 +368,7 @@ impl Roles {
                     },
                 )) = &mut self.joints[j].shadow
                 {
-                    *vetted_ms = Some(ms_since(*requested_at));
+                    *vetted_ms = Some(ms_between(*requested_at, (self.host.now)()));
                 }
                 let new = self.joints[j].shadow.as_ref().map(|s| s.0.id).unwrap_or(0);
                 self.set_roster(j, new, from);
@@ -393,12 +394,13 @@ impl Roles {
                     first_answer_ms: first_answer_ms @ None,
                     ..
                 },
-            )) => *first_answer_ms = Some(ms_since(*requested_at)),
+            )) => *first_answer_ms = Some(ms_between(*requested_at, (self.host.now)())),
             Some((s, ShadowPurpose::Standby)) => {
                 if let Some(i) = jr.standby_record.take() {
                     let r = &mut self.counters.failover_records[i];
                     if r.new_standby.as_deref() == Some(s.name.as_str()) {
-                        r.new_standby_ready_ms = r.seen_at.map(ms_since);
+                        r.new_standby_ready_ms =
+                            r.seen_at.map(|t| ms_between(t, (self.host.now)()));
                     }
                 }
             }
@@ -489,7 +491,7 @@ impl Roles {
             raised,
         } = kind
         {
-            let ms = ms_since(requested_at);
+            let ms = ms_between(requested_at, (self.host.now)());
             let mut tags = EventTags::joint(j, &[(EventKind::InCharge, &new.name)]);
             if let Some(o) = &old {
                 tags.tags.push((EventKind::Retired, o.name.clone()));

@@ -2,7 +2,7 @@
 //! any process of the same user can open a run's services (and, iceoryx2 issue #906,
 //! write into segments it subscribes to). So a command counts only if it carries a tag
 //! that only its sender can compute: SipHash-2-4 under a 128-bit key the supervisor draws
-//! for each child (`getrandom`) and hands it through an inherited pipe — never argv, the
+//! for each child (`ipc_types::os::keys`) and hands it through an inherited pipe — never argv, the
 //! environment or a file, so a process that merely shares the user cannot read it from
 //! `/proc/PID/cmdline`, `environ` or the disk. The tag covers every other field of the
 //! message, the sequence number among them: a command read off the shared memory cannot
@@ -22,25 +22,6 @@ pub type Key = [u8; 16];
 /// The environment variable naming the descriptor a child reads its key from (the
 /// number only; the key itself is in the pipe).
 pub const KEY_FD_ENV: &str = "EDRM_KEY_FD";
-
-/// A fresh random key (the kernel's `getrandom`).
-pub fn new_key() -> std::io::Result<Key> {
-    let mut k = [0u8; 16];
-    let mut got = 0;
-    while got < k.len() {
-        // SAFETY: getrandom writes at most `len` bytes into the buffer given.
-        let n = unsafe { libc::getrandom(k[got..].as_mut_ptr().cast(), k.len() - got, 0) };
-        if n < 0 {
-            let e = std::io::Error::last_os_error();
-            if e.kind() != std::io::ErrorKind::Interrupted {
-                return Err(e);
-            }
-        } else {
-            got += n as usize;
-        }
-    }
-    Ok(k)
-}
 
 fn hasher(key: &Key) -> SipHasher24 {
     SipHasher24::new_with_key(key)
@@ -79,46 +60,13 @@ pub fn tag_plant(key: &Key, c: &PlantCommand) -> u64 {
     h.finish()
 }
 
-/// Reads the key the supervisor handed this process (see [`KEY_FD_ENV`]) and closes the
-/// descriptor. An error says what is missing: a stack process started by hand has none.
-pub fn inherited_key() -> Result<Key, String> {
-    let fd: i32 = std::env::var(KEY_FD_ENV)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .ok_or_else(|| {
-            format!("no {KEY_FD_ENV}: this process takes its key from the supervisor that starts it (`supervisor run`), not from the command line")
-        })?;
-    let mut k = [0u8; 16];
-    let mut got = 0;
-    while got < k.len() {
-        // SAFETY: read(2) into the key's remaining bytes from the inherited descriptor.
-        let n = unsafe { libc::read(fd, k[got..].as_mut_ptr().cast(), k.len() - got) };
-        if n <= 0 {
-            let e = std::io::Error::last_os_error();
-            if n < 0 && e.kind() == std::io::ErrorKind::Interrupted {
-                continue;
-            }
-            // SAFETY: closing the descriptor we were handed.
-            unsafe { libc::close(fd) };
-            return Err(format!(
-                "reading the key from descriptor {fd} failed after {got} of 16 bytes ({e})"
-            ));
-        }
-        got += n as usize;
-    }
-    // SAFETY: closing the descriptor we were handed; the key is read.
-    unsafe { libc::close(fd) };
-    Ok(k)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn a_tag_verifies_only_under_its_key_and_covers_every_field() {
-        let (k1, k2) = (new_key().unwrap(), new_key().unwrap());
-        assert_ne!(k1, k2);
+        let (k1, k2): (Key, Key) = ([1; 16], [2; 16]);
         let mut c = VoltageCommand {
             seq: 7,
             instance_id: 3,
@@ -174,7 +122,7 @@ mod tests {
             Box::new(|p| p.last_cmd_recv_ns ^= 1),
             Box::new(|p| p.publish_ns ^= 1),
         ];
-        for j in 0..crate::MAX_JOINTS {
+        for j in 0..edrm_config::MAX_JOINTS {
             plant_changes.push(Box::new(move |p| p.values[j] = flip(p.values[j])));
         }
         for change in &plant_changes {

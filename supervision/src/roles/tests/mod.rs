@@ -2,7 +2,7 @@
 //! the roles asked for; the gate is the real (pure) one.
 use super::*;
 use crate::limits::Limiter;
-use ipc_types::config::Scenario;
+use edrm_config::config::Scenario;
 
 mod failover;
 
@@ -73,12 +73,17 @@ impl Procs for FakeProcs {
 
 /// A two-joint arm (law (24)), its gate with the first controllers registered.
 fn setup(f: impl FnOnce(&mut RunConfig)) -> (Roles, Gate, FakeProcs) {
+    setup_on(Host::quiet(), f)
+}
+
+/// [`setup`] in the world `host` gives.
+fn setup_on(host: Host, f: impl FnOnce(&mut RunConfig)) -> (Roles, Gate, FakeProcs) {
     let mut cfg = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
     // No warm spares unless a test asks (their ids would shift the others').
     cfg.failover.spares = Some(0);
     f(&mut cfg);
     let mut gate = Gate::new(2);
-    let roles = Roles::new(&cfg);
+    let roles = Roles::new(&cfg, host);
     for j in 0..2 {
         let (id, key) = roles.key_of_active(j).unwrap();
         gate.register(j, id, key);
@@ -87,7 +92,7 @@ fn setup(f: impl FnOnce(&mut RunConfig)) -> (Roles, Gate, FakeProcs) {
 }
 
 /// The key of instance `id`: a first controller's, or one the roles started.
-fn key(r: &Roles, p: &FakeProcs, id: u64) -> ipc_types::auth::Key {
+fn key(r: &Roles, p: &FakeProcs, id: u64) -> wire::auth::Key {
     r.first_specs()
         .iter()
         .chain(p.started.iter())
@@ -101,7 +106,7 @@ fn key(r: &Roles, p: &FakeProcs, id: u64) -> ipc_types::auth::Key {
 #[allow(clippy::too_many_arguments)]
 fn answer(gate: &mut Gate, r: &Roles, p: &FakeProcs, seq: u64, joint: u32, id: u64, value: f64) {
     let mut c = super::super::gate::cmd(seq, joint, id, value);
-    c.tag = ipc_types::auth::tag_command(&key(r, p, id), &c);
+    c.tag = wire::auth::tag_command(&key(r, p, id), &c);
     let _ = gate.offer(&c);
 }
 
@@ -179,11 +184,22 @@ fn a_swap_starts_a_shadow_that_takes_over_once_warm_and_retires_the_old() {
 
 #[test]
 fn a_replacement_that_cannot_warm_up_is_raised_from_the_idle_class_once_then_takes_over() {
-    let (mut r, mut gate, mut p) = setup(|_| {});
+    // Where shadows wait in the idle class (as root) and where they cannot leave it.
+    let may: [fn() -> bool; 2] = [|| true, || false];
+    for can_leave_idle in may {
+        raised_once_then_in_charge(Host {
+            can_leave_idle,
+            ..Host::quiet()
+        });
+    }
+}
+
+fn raised_once_then_in_charge(host: Host) {
+    let (mut r, mut gate, mut p) = setup_on(host, |_| {});
     let id = swap_to_pbvc2(&mut r, &mut p, &mut gate, 0, "test");
     // As on a busy box: the shadow answers 5 states of every 7, never
     // WARM_PERIODS in a row, until it is raised; then every state.
-    let root = ipc_types::os::rt::can_leave_idle();
+    let root = (host.can_leave_idle)();
     let mut raised_at = None;
     for seq in 0..RAISE_UNWARMED_AFTER_PERIODS + 40 {
         gate.open(seq);
@@ -312,7 +328,7 @@ fn a_swap_takes_a_ready_spare_and_a_new_one_starts_after_the_switch() {
         ("controller-spare3", "controller-1.r3")
     );
     assert_eq!(spec.key, p.spares[0].key);
-    let a = ipc_types::spare::Assignment::parse(line).unwrap();
+    let a = wire::spare::Assignment::parse(line).unwrap();
     assert_eq!((a.joint, a.law, a.from_seq), (1, LawKind::Pbvc2.into(), 1));
     assert!(r.counters.events.join("\n").contains("(a warm spare)"));
     // No new spare while the swap's window is open, nor while the retired
@@ -397,7 +413,7 @@ fn a_swap_to_an_executable_takes_a_warm_spare_of_it_and_of_its_law_only() {
     let (spare, spec, line) = &p.assigned[0];
     assert_eq!(spare, &p.spares[1].name);
     assert_eq!(spec.key, p.spares[1].key);
-    let a = ipc_types::spare::Assignment::parse(line).unwrap();
+    let a = wire::spare::Assignment::parse(line).unwrap();
     assert_eq!((a.joint, &a.law, a.instance_id), (0, &pd, Some(id)));
     assert!(r.counters.events.join("\n").contains("(a warm spare)"));
     // Joint 1 to another executable, or to this one for a law it does not run: a
@@ -525,7 +541,7 @@ fn a_controller_from_a_spare_is_retired_back_into_a_spare_and_nothing_starts_or_
     let (spare, spec, line) = p.assigned.last().unwrap();
     assert_eq!(spare, "controller-spare5");
     assert_eq!(spec.key, key3);
-    let a = ipc_types::spare::Assignment::parse(line).unwrap();
+    let a = wire::spare::Assignment::parse(line).unwrap();
     assert_eq!(a.instance_id, Some(5));
     // Its commands verify under that key with the new id.
     gate.open(seq + 1);

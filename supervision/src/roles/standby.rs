@@ -73,7 +73,7 @@ impl Roles {
             new_standby: None,
             new_standby_from_spare: false,
             new_standby_ready_ms: None,
-            seen_at: Some(Instant::now()),
+            seen_at: Some((self.host.now)()),
         };
         if self.restart {
             let (inst, from_spare) = self.spawn(

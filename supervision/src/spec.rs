@@ -4,22 +4,11 @@
 //! (a standby, a replacement, a restart) takes the next free id and starts as a shadow
 //! under the name `controller-J.TAGID`.
 
-use ipc_types::config::LawId;
+use edrm_config::config::LawId;
 #[cfg(test)]
-use ipc_types::config::LawKind;
+use edrm_config::config::LawKind;
 use std::path::{Path, PathBuf};
-
-/// A fresh key; if the kernel cannot give random bytes (never seen), the time and the
-/// process id, so that a key is never all zeros.
-fn fresh_key() -> ipc_types::auth::Key {
-    ipc_types::auth::new_key().unwrap_or_else(|_| {
-        let t = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_nanos())
-            .unwrap_or(1);
-        ((t << 32) ^ std::process::id() as u128).to_le_bytes()
-    })
-}
+use wire::auth::Key;
 
 /// The child name of the centralised controller of law (45).
 pub const CENTRAL_NAME: &str = "controller-all";
@@ -43,9 +32,9 @@ pub struct ControllerSpec {
     pub gains: Option<String>,
     /// Testing only: `--inject KIND`
     pub inject: Option<String>,
-    /// Its key: it tags every command with it ([`ipc_types::auth`]); handed to it
+    /// Its key: it tags every command with it ([`wire::auth`]); handed to it
     /// through an inherited pipe, never in its arguments
-    pub key: ipc_types::auth::Key,
+    pub key: wire::auth::Key,
 }
 
 impl ControllerSpec {
@@ -67,8 +56,9 @@ impl ControllerSpec {
         }
     }
 
-    /// The first controller of joint `joint` (of every joint for law (45)).
-    pub fn first(law: LawId, joint: usize) -> Self {
+    /// The first controller of joint `joint` (of every joint for law (45)), tagging
+    /// its commands with `key`.
+    pub fn first(law: LawId, joint: usize, key: Key) -> Self {
         ControllerSpec {
             id: Self::first_id(&law, joint),
             joint,
@@ -78,13 +68,14 @@ impl ControllerSpec {
             exe: None,
             gains: None,
             inject: None,
-            key: fresh_key(),
+            key,
         }
     }
 
     /// A later controller of `joint`, instance `id`, started as a shadow; `tag` says why
-    /// (`standby`, `r` for a requested or scripted replacement, `restart`).
-    pub fn shadow(id: u64, joint: usize, law: LawId, tag: &str) -> Self {
+    /// (`standby`, `r` for a requested or scripted replacement, `restart`), tagging its
+    /// commands with `key`.
+    pub fn shadow(id: u64, joint: usize, law: LawId, tag: &str, key: Key) -> Self {
         ControllerSpec {
             id,
             joint,
@@ -94,18 +85,24 @@ impl ControllerSpec {
             exe: None,
             gains: None,
             inject: None,
-            key: fresh_key(),
+            key,
         }
     }
 
     /// A warm spare, instance `id`, of `exe` (none: the stack's own controller; see
-    /// `ipc_types::spare`): no joint or law until it is assigned one; `law` is a
+    /// `wire::spare`): no joint or law until it is assigned one; `law` is a
     /// placeholder.
-    pub fn spare(id: u64, exe: Option<PathBuf>) -> Self {
+    pub fn spare(id: u64, exe: Option<PathBuf>, key: Key) -> Self {
         ControllerSpec {
             name: Self::spare_name(id),
             exe,
-            ..ControllerSpec::shadow(id, 0, LawId::Builtin(ipc_types::config::LawKind::Pbvc1), "")
+            ..ControllerSpec::shadow(
+                id,
+                0,
+                LawId::Builtin(edrm_config::config::LawKind::Pbvc1),
+                "",
+                key,
+            )
         }
     }
 
@@ -182,22 +179,19 @@ mod tests {
     use super::*;
 
     #[test]
-    fn every_controller_gets_its_own_key_and_never_in_its_arguments() {
-        let a = ControllerSpec::first(LawKind::Pbvc1.into(), 0);
-        let b = ControllerSpec::shadow(3, 0, LawKind::Pbvc1.into(), "r");
-        assert_ne!(a.key, b.key);
-        assert_ne!(a.key, [0; 16]);
+    fn a_controllers_key_is_never_in_its_arguments() {
+        let a = ControllerSpec::first(LawKind::Pbvc1.into(), 0, [0xa7; 16]);
         let hex: String = a.key.iter().map(|x| format!("{x:02x}")).collect();
         assert!(!a.args(Path::new("/c.json")).concat().contains(&hex));
     }
 
     #[test]
     fn ids_names_and_arguments_follow_one_rule() {
-        let a = ControllerSpec::first(LawKind::Pbvc1.into(), 1);
+        let a = ControllerSpec::first(LawKind::Pbvc1.into(), 1, [1; 16]);
         assert_eq!((a.id, a.name.as_str()), (2, "controller-1"));
-        let t = ControllerSpec::first(LawKind::Torque.into(), 0);
+        let t = ControllerSpec::first(LawKind::Torque.into(), 0, [1; 16]);
         assert_eq!((t.id, t.name.as_str()), (1, CENTRAL_NAME));
-        let mut s = ControllerSpec::shadow(7, 0, LawKind::Pbvc2.into(), "r");
+        let mut s = ControllerSpec::shadow(7, 0, LawKind::Pbvc2.into(), "r", [1; 16]);
         s.gains = Some("k=3".into());
         assert_eq!(s.name, "controller-0.r7");
         let args = s.args(Path::new("/o/config.json"));

@@ -3,7 +3,7 @@
 //! gains to run. A swap, a restart or a standby then takes a spare instead of starting
 //! a process: no fork, exec, dynamic loading or node creation in its window.
 //!
-//! The protocol, both ends of which are here:
+//! The protocol (its data here; the pipes' ends in `ipc_types::spare_pipe`):
 //! - the spare is `EXE --config FILE --spare --instance-id ID` (EXE the stack's own
 //!   `controller`, or any controller executable written with an SDK: Rust's
 //!   `controller::sdk::run`, Python's `edrm.run`), its key handed to it at its start like
@@ -13,13 +13,13 @@
 //! - its standard input is a pipe from the supervisor: one line, an [`Assignment`] in
 //!   JSON, makes it a shadow of that joint; end of file (the supervisor closed the pipe,
 //!   or died) makes it exit 0 unused;
-//! - [`crate::os::signals::RETIRE_SIGNAL`] ends its current life (a swap retired it):
+//! - `ipc_types::os::signals::RETIRE_SIGNAL` ends its current life (a swap retired it):
 //!   it writes that life's counters, leaves the loop's core, says it is ready again and
 //!   waits for its next line, its node and ports still open. So a swap between spares
 //!   starts no process and ends none, and no port of the loop ever sees another join
 //!   or leave (each join or leave costs every port an update of its connections).
 
-use crate::config::LawId;
+use edrm_config::config::LawId;
 use serde::{Deserialize, Serialize};
 
 /// The environment variable naming the descriptor a spare writes its readiness to.
@@ -72,80 +72,6 @@ impl Assignment {
     }
 }
 
-/// The spare's side: says it is ready (one byte to the descriptor in [`READY_FD_ENV`]). `false` when the supervisor no longer listens (the run ended while
-/// the spare started: it is not needed); an error if the descriptor is missing or the
-/// write fails otherwise.
-pub fn say_ready() -> Result<bool, String> {
-    let fd: i32 = std::env::var(READY_FD_ENV)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .ok_or_else(|| format!("no {READY_FD_ENV}: a spare is started by the supervisor"))?;
-    // SAFETY: writing one byte from a static to the inherited descriptor (it stays
-    // open: a recycled spare says it is ready again after each life).
-    let n = unsafe { libc::write(fd, b"r".as_ptr().cast(), 1) };
-    let err = std::io::Error::last_os_error();
-    match n {
-        1 => Ok(true),
-        _ if err.raw_os_error() == Some(libc::EPIPE) => Ok(false),
-        _ => Err(format!("telling the supervisor it is ready: {err}")),
-    }
-}
-
-/// The spare's side: waits on its standard input for its assignment, in slices of
-/// `slice_ms` so that `stop()` (a termination request) is seen. `None` at end of file or
-/// when stopped: it was not needed.
-pub fn wait_for_assignment(
-    slice_ms: i32,
-    stop: impl Fn() -> bool,
-) -> Result<Option<Assignment>, String> {
-    let mut buf = Vec::with_capacity(MAX_ASSIGNMENT_BYTES);
-    let mut chunk = [0u8; 256];
-    loop {
-        if stop() {
-            return Ok(None);
-        }
-        let mut pfd = libc::pollfd {
-            fd: 0,
-            events: libc::POLLIN,
-            revents: 0,
-        };
-        // SAFETY: one valid pollfd.
-        let r = unsafe { libc::poll(&mut pfd, 1, slice_ms) };
-        if r < 0 {
-            let e = std::io::Error::last_os_error();
-            if e.kind() == std::io::ErrorKind::Interrupted {
-                continue;
-            }
-            return Err(format!("waiting for an assignment: {e}"));
-        }
-        if r == 0 {
-            continue;
-        }
-        // SAFETY: reading into a buffer of its length.
-        let n = unsafe { libc::read(0, chunk.as_mut_ptr().cast(), chunk.len()) };
-        if n < 0 {
-            let e = std::io::Error::last_os_error();
-            if e.kind() == std::io::ErrorKind::Interrupted {
-                continue;
-            }
-            return Err(format!("reading an assignment: {e}"));
-        }
-        if n == 0 {
-            return Ok(None);
-        }
-        buf.extend_from_slice(&chunk[..n as usize]);
-        if let Some(end) = buf.iter().position(|&b| b == b'\n') {
-            let line = String::from_utf8_lossy(&buf[..end]).into_owned();
-            return Assignment::parse(&line).map(Some);
-        }
-        if buf.len() > MAX_ASSIGNMENT_BYTES {
-            return Err(format!(
-                "an assignment longer than {MAX_ASSIGNMENT_BYTES} bytes"
-            ));
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -154,7 +80,7 @@ mod tests {
     fn an_assignment_goes_through_its_line_and_bad_ones_are_refused() {
         let a = Assignment {
             joint: 1,
-            law: crate::config::LawKind::Pbvc2.into(),
+            law: edrm_config::config::LawKind::Pbvc2.into(),
             gains: Some("k1=200, k=0.5".into()),
             from_seq: 4321,
             instance_id: Some(17),

@@ -17,14 +17,15 @@
 //! Spawning a process allocates and makes syscalls; it happens only on these events,
 //! never in the per-period path.
 
-use super::gate::{Gate, BUMP_WINDOW};
-use super::spec::ControllerSpec;
-use ipc_types::config::{Fallback, LawId, LawKind, RunConfig};
-use ipc_types::messages::{EventKind, EventTags, Roster, Severity};
-use ipc_types::status_report::{ControllerRole, DrivenBy};
-use ipc_types::MAX_JOINTS;
+use crate::gate::{Gate, BUMP_WINDOW};
+use crate::host::{EventStream, Host};
+use crate::spec::ControllerSpec;
+use edrm_config::config::{Fallback, LawId, LawKind, RunConfig};
+use edrm_config::MAX_JOINTS;
 use serde::Serialize;
 use std::time::Instant;
+use wire::messages::{EventKind, EventTags, Roster, Severity};
+use wire::status_report::{ControllerRole, DrivenBy};
 
 mod liveness;
 pub mod records;
@@ -55,7 +56,7 @@ pub const RAISE_UNWARMED_AFTER_PERIODS: u64 = 200;
 /// How many periods after the roster is published the switch takes effect.
 pub const SWITCH_LEAD: u64 = 2;
 // The configuration's check of scripted swaps counts on this much.
-const _: () = assert!(WARM_PERIODS + SWITCH_LEAD <= ipc_types::config::MIN_SWAP_PERIODS);
+const _: () = assert!(WARM_PERIODS + SWITCH_LEAD <= edrm_config::config::MIN_SWAP_PERIODS);
 /// Without `--swap-bump-v`, a replacement's commands over its warm-up may differ from
 /// the applied ones by this many times the joint's largest period-to-period change so far
 /// in its law's steady behaviour (`Gate::max_step`: held, fallback and substituted
@@ -93,10 +94,10 @@ pub trait Procs {
     /// Ends child `name` at once (SIGKILL to its process group).
     fn kill(&mut self, name: &str);
     /// Raises child `name`, a quiet shadow, from the idle class to the normal one
-    /// (`ipc_types::os::rt::raise_from_idle`); why not, if it could not.
+    /// (the stack: `ipc_types::os::rt::raise_from_idle`); why not, if it could not.
     fn raise(&mut self, name: &str) -> Result<(), String>;
     /// Lifts child `name`, a controller in charge, to the normal class at nice 0 if it
-    /// runs quieter (`ipc_types::os::rt::lift_if_quiet`): whether it was lifted, or why
+    /// runs quieter (the stack: `ipc_types::os::rt::lift_if_quiet`): whether it was lifted, or why
     /// it could not be.
     fn lift_if_quiet(&mut self, name: &str) -> Result<bool, String>;
     /// Starts the warm spare `spec` describes (`ControllerSpec::spare`); `background`
@@ -108,7 +109,7 @@ pub trait Procs {
     /// (SIGSTOP, a debugger) or gone. Asked of the spare's process when a swap would
     /// take it, never assumed from its past readiness.
     fn spare_stopped(&mut self, name: &str) -> bool;
-    /// Hands spare `spare` its assignment `line` (`ipc_types::spare::Assignment`): it
+    /// Hands spare `spare` its assignment `line` (`wire::spare::Assignment`): it
     /// becomes the controller `spec` names.
     fn assign_spare(
         &mut self,
@@ -136,14 +137,14 @@ pub enum SpareState {
     Failed(String),
 }
 
-/// A warm spare of the run, waiting (see `ipc_types::spare`).
+/// A warm spare of the run, waiting (see `wire::spare`).
 #[derive(Debug, Clone)]
 struct SpareSlot {
     id: u64,
     name: String,
     /// The executable it runs; none: the stack's own controller
     exe: Option<std::path::PathBuf>,
-    key: ipc_types::auth::Key,
+    key: wire::auth::Key,
     ready: bool,
     /// A recycled controller: the swap that retired it (its index in `counters.swaps`)
     /// and that swap's request time, for its `old_gone_ms` once it is ready again
@@ -223,7 +224,7 @@ pub struct Instance {
     /// Child name (log file stem)
     pub name: String,
     /// Its key (its commands' tags verify under it)
-    pub key: ipc_types::auth::Key,
+    pub key: wire::auth::Key,
     /// Its executable, when not the default controller (`swap --exec`)
     pub exe: Option<std::path::PathBuf>,
     /// Its gain overrides (`swap --gains`)
@@ -321,8 +322,8 @@ impl JointRoles {
 }
 
 /// Milliseconds since `t`.
-fn ms_since(t: Instant) -> f64 {
-    t.elapsed().as_secs_f64() * 1e3
+fn ms_between(t: Instant, now: Instant) -> f64 {
+    now.saturating_duration_since(t).as_secs_f64() * 1e3
 }
 
 /// Who drives a joint ([`Roles::joint_view`]).
@@ -377,7 +378,9 @@ pub struct Roles {
     /// `--swap-bump-v`
     bump_v: Option<f64>,
     /// Where events are streamed to disk while the run lasts
-    events: Option<crate::writer::EventSink>,
+    events: Option<Box<dyn EventStream>>,
+    /// The clock, keys, stderr and OS fact the roles are given
+    host: Host,
     /// Warm spares waiting
     spares: Vec<SpareSlot>,
     /// What the run keeps of each executable (the stack's own controller first)
@@ -405,14 +408,15 @@ pub struct Roles {
 
 /// Each joint's first controller in charge ([`ControllerSpec::first`], as the launch
 /// starts them), named in `roster` as its active and previous one.
-fn first_roles(cfg: &RunConfig, roster: &mut Roster) -> Vec<JointRoles> {
+fn first_roles(cfg: &RunConfig, roster: &mut Roster, host: &Host) -> Vec<JointRoles> {
     // The centralised law (45) is one process (one key) for every joint.
-    let central = (!cfg.voltage_input()).then(|| ControllerSpec::first(LawKind::Torque.into(), 0));
+    let central = (!cfg.voltage_input())
+        .then(|| ControllerSpec::first(LawKind::Torque.into(), 0, (host.new_key)()));
     (0..cfg.joints())
         .map(|j| {
             let first = central
                 .clone()
-                .unwrap_or_else(|| ControllerSpec::first(cfg.law_of(j), j));
+                .unwrap_or_else(|| ControllerSpec::first(cfg.law_of(j), j, (host.new_key)()));
             let id = first.id;
             roster.active[j] = id;
             roster.prev_active[j] = id;
@@ -466,8 +470,8 @@ fn spare_pools(cfg: &RunConfig) -> Vec<SparePool> {
 
 impl Roles {
     /// Roles with each joint's first controller in charge ([`ControllerSpec::first`], as
-    /// the launch starts them).
-    pub fn new(cfg: &RunConfig) -> Self {
+    /// the launch starts them), in the world `host` gives them.
+    pub fn new(cfg: &RunConfig, host: Host) -> Self {
         let n = cfg.joints();
         let mut roster = Roster {
             version: 1,
@@ -477,7 +481,7 @@ impl Roles {
             standby: [0; MAX_JOINTS],
             spares: [0; MAX_JOINTS],
         };
-        let joints = first_roles(cfg, &mut roster);
+        let joints = first_roles(cfg, &mut roster, &host);
         let swaps_due = scripted_swaps(cfg);
         Roles {
             joints,
@@ -494,6 +498,7 @@ impl Roles {
             v_max_v: cfg.v_max_v,
             bump_v: cfg.failover.swap_bump_v,
             events: None,
+            host,
             spares: Vec::new(),
             pools: spare_pools(cfg),
             spares_paused: (0, 1),
@@ -539,7 +544,7 @@ impl Roles {
 
     /// Records an event (stderr, `events.log`, `counters.json`), the roles' own or one
     /// the loop noticed.
-    pub(super) fn log(&mut self, severity: Severity, msg: String) {
+    pub fn log(&mut self, severity: Severity, msg: String) {
         self.declare(severity, EventTags::default(), msg);
     }
 
@@ -547,13 +552,9 @@ impl Roles {
     /// these, never the wording). With `EDRM_REWORD_EVENTS=1` in the environment (a
     /// test's), the text is replaced by one that shares no word with it, so a test can
     /// show that nothing reads the wording.
-    pub(super) fn declare(&mut self, severity: Severity, tags: EventTags, msg: String) {
+    pub fn declare(&mut self, severity: Severity, tags: EventTags, msg: String) {
         let msg = reworded(msg, self.counters.events.len());
-        if severity == Severity::Info {
-            ipc_types::say!("supervisor: {msg}");
-        } else {
-            ipc_types::alarm!("supervisor: {msg}");
-        }
+        (self.host.say)(severity, &msg);
         if let Some(sink) = &mut self.events {
             sink.push(severity, tags, &msg);
         }
@@ -570,8 +571,7 @@ impl Roles {
         for (j, jr) in self.joints.iter().enumerate() {
             if let Some(a) = &jr.active {
                 if specs.iter().all(|s| s.id != a.id) {
-                    let mut spec = ControllerSpec::first(a.law.clone(), j);
-                    spec.key = a.key;
+                    let mut spec = ControllerSpec::first(a.law.clone(), j, a.key);
                     spec.exe = a.exe.clone();
                     spec.gains = a.gains.clone();
                     specs.push(spec);
@@ -582,18 +582,18 @@ impl Roles {
     }
 
     /// The key of instance `id` among the controllers in charge, if it is one.
-    pub fn key_of_active(&self, joint: usize) -> Option<(u64, ipc_types::auth::Key)> {
+    pub fn key_of_active(&self, joint: usize) -> Option<(u64, wire::auth::Key)> {
         self.joints[joint].active.as_ref().map(|a| (a.id, a.key))
     }
 
     /// Streams every later event to `sink` as well (`events.log`).
-    pub fn stream_events(&mut self, sink: crate::writer::EventSink) {
+    pub fn stream_events(&mut self, sink: Box<dyn EventStream>) {
         self.events = Some(sink);
     }
 
     /// Events that did not fit in the stream's ring.
     pub fn events_not_streamed(&self) -> u64 {
-        self.events.as_ref().map_or(0, |s| s.not_streamed)
+        self.events.as_ref().map_or(0, |s| s.not_streamed())
     }
 
     fn set_roster(&mut self, joint: usize, id: u64, from_seq: u64) {

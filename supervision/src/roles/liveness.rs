@@ -129,7 +129,7 @@ impl Roles {
             self.retiring.remove(i);
             if let Some(k) = self.retiring_of_swap.iter().position(|r| r.0 == name) {
                 let (_, swap, at) = self.retiring_of_swap.remove(k);
-                self.counters.swaps[swap].old_gone_ms = Some(ms_since(at));
+                self.counters.swaps[swap].old_gone_ms = Some(ms_between(at, (self.host.now)()));
             }
             return Ok(false);
         }

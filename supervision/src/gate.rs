@@ -3,16 +3,16 @@
 //!
 //! A command reaches the plant only if it is finite, names a joint of the arm, comes
 //! from the controller instance registered for that joint — proven by its tag under that
-//! instance's key ([`ipc_types::auth`]), not just claimed by its instance field — and
+//! instance's key ([`wire::auth`]), not just claimed by its instance field — and
 //! answers the state currently open. Everything else is rejected and counted by reason; nothing is
 //! dropped silently. When every joint has answered (or the deadline passes) the gate
 //! assembles the plant command, clamping each value and counting the clamp.
 
 use crate::limits::Limiter;
-use ipc_types::auth::{tag_command, Key};
-use ipc_types::messages::{PlantCommand, PlantKind, VoltageCommand};
-use ipc_types::MAX_JOINTS;
+use edrm_config::MAX_JOINTS;
 use serde::Serialize;
+use wire::auth::{tag_command, Key};
+use wire::messages::{PlantCommand, PlantKind, VoltageCommand};
 
 /// Why a command was turned away.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

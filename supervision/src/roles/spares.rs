@@ -23,7 +23,7 @@ impl Roles {
         }
         let id = self.next_id;
         self.next_id += 1;
-        let mut spec = ControllerSpec::shadow(id, joint, law, tag);
+        let mut spec = ControllerSpec::shadow(id, joint, law, tag, (self.host.new_key)());
         spec.exe = exe.map(|p| p.to_path_buf());
         spec.gains = gains.map(str::to_string);
         procs.start_controller(&spec)?;
@@ -43,7 +43,7 @@ impl Roles {
     }
 
     /// A ready spare made the shadow `tag` of `joint` running `law` (see
-    /// `ipc_types::spare`), if there is one and it can run that: a built-in per-joint
+    /// `wire::spare`), if there is one and it can run that: a built-in per-joint
     /// law in the stack's own controller. It answers from the state the loop waits on
     /// next, as a process started now would.
     #[allow(clippy::too_many_arguments)]
@@ -69,15 +69,14 @@ impl Roles {
             return None;
         }
         let slot = self.ready_spare(procs, gate, exe)?;
-        let mut spec = ControllerSpec::shadow(slot.id, joint, law.clone(), tag);
-        spec.key = slot.key;
+        let mut spec = ControllerSpec::shadow(slot.id, joint, law.clone(), tag, slot.key);
         spec.gains = gains.map(str::to_string);
         let from_seq = if gate.pending() {
             gate.open_seq()
         } else {
             gate.open_seq() + 1
         };
-        let assignment = ipc_types::spare::Assignment {
+        let assignment = wire::spare::Assignment {
             joint,
             law: law.clone(),
             gains: spec.gains.clone(),
@@ -157,7 +156,7 @@ impl Roles {
             while self.count_of(exe.as_deref()) < self.pools[k].wanted {
                 let id = self.next_id;
                 self.next_id += 1;
-                let spec = ControllerSpec::spare(id, exe.clone());
+                let spec = ControllerSpec::spare(id, exe.clone(), (self.host.new_key)());
                 if let Err(e) = procs.start_spare(&spec, background) {
                     self.log(Severity::Warning, format!(
                         "warning: spare {} could not start ({e:#}); swaps start their controllers as processes",
@@ -197,7 +196,7 @@ impl Roles {
         law: &LawId,
         count: usize,
     ) -> Option<String> {
-        let max = ipc_types::MAX_JOINTS;
+        let max = edrm_config::MAX_JOINTS;
         let others: usize = self
             .pools
             .iter()

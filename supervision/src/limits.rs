@@ -1,7 +1,7 @@
 //! The supervisor's command limits: every command is clamped to its joint's bound and
 //! every clamped sample is counted, so no clamping is ever silent.
 
-use ipc_types::MAX_JOINTS;
+use edrm_config::MAX_JOINTS;
 
 /// Symmetric per-joint limits with clamp counters.
 #[derive(Debug, Clone)]

@@ -237,7 +237,7 @@ fn a_swap_asked_while_a_failed_controller_is_not_yet_gone_leaves_the_joint_on_it
 #[test]
 fn an_abandoned_replacement_is_retired_and_a_scripted_swap_waits_for_its_time() {
     let (mut r, mut gate, mut p) = setup(|c| {
-        c.swaps = vec![ipc_types::config::ScriptedSwap {
+        c.swaps = vec![edrm_config::config::ScriptedSwap {
             exec: None,
             at_s: 0.5,
             joint: 1,
@@ -261,7 +261,7 @@ fn an_abandoned_replacement_is_retired_and_a_scripted_swap_waits_for_its_time() 
 
 #[test]
 fn scripted_swaps_that_have_not_taken_charge_are_listed_and_a_requested_one_is_not() {
-    let swap = |at_s: f64, joint: usize, law: LawKind| ipc_types::config::ScriptedSwap {
+    let swap = |at_s: f64, joint: usize, law: LawKind| edrm_config::config::ScriptedSwap {
         exec: None,
         at_s,
         joint,

@@ -3,25 +3,26 @@ use std::mem::size_of;
 
 #[test]
 fn a_telemetry_law_name_reads_back_and_falls_back_to_the_code() {
-    let mut f = [0xffu8; crate::config::MAX_LAW_NAME];
+    let mut f = [0xffu8; edrm_config::config::MAX_LAW_NAME];
     set_law_name(&mut f, "pid-bemf");
     assert_eq!(
-        law_name_of(&f, crate::config::external_code("pid-bemf")),
+        law_name_of(&f, edrm_config::config::external_code("pid-bemf")),
         "pid-bemf"
     );
     // A shorter name clears what a longer one left.
     set_law_name(&mut f, "pd");
     assert_eq!(law_name_of(&f, 0), "pd");
     // An empty field: the built-in law of the code, else "-".
-    let empty = [0u8; crate::config::MAX_LAW_NAME];
+    let empty = [0u8; edrm_config::config::MAX_LAW_NAME];
     assert_eq!(law_name_of(&empty, 2), "pbvc2");
     assert_eq!(law_name_of(&empty, 0), "-");
     // A full-length name has no NUL and still reads back whole.
-    let long = "a".repeat(crate::config::MAX_LAW_NAME);
+    let long = "a".repeat(edrm_config::config::MAX_LAW_NAME);
     set_law_name(&mut f, &long);
     assert_eq!(law_name_of(&f, 0), long);
 }
 
+#[cfg(feature = "iceoryx2")]
 #[test]
 fn a_plain_message_is_named_as_its_iceoryx2_type() {
     fn iox<T: ZeroCopySend>() -> &'static str {
@@ -41,7 +42,7 @@ fn a_plain_message_is_named_as_its_iceoryx2_type() {
 
 #[test]
 fn wire_codes_go_both_ways_and_zero_is_none() {
-    use crate::config::{ClockMode, LawKind};
+    use edrm_config::config::{ClockMode, LawKind};
     for k in [ShadowKind::Standby, ShadowKind::Replacement] {
         assert_eq!(ShadowKind::from_code(k.code()), Some(k));
         assert_ne!(k.code(), 0, "0 means no shadow");
@@ -61,7 +62,7 @@ fn wire_codes_go_both_ways_and_zero_is_none() {
 #[test]
 fn plain_messages_have_no_padding() {
     assert_eq!(size_of::<HopStats>(), 4 * 8);
-    let name = crate::config::MAX_LAW_NAME;
+    let name = edrm_config::config::MAX_LAW_NAME;
     assert_eq!(
         size_of::<JointTelemetry>(),
         8 + 4 + 4 + 8 + 4 * 4 + 7 * 8 + 2 * name

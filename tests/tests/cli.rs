@@ -249,7 +249,16 @@ fn the_pure_cores_link_no_ipc_and_no_os() {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     for krate in ["edrm-config", "wire", "model", "laws", "supervision"] {
         let o = std::process::Command::new(&cargo)
-            .args(["tree", "--offline", "-e", "normal", "--prefix", "none", "-p", krate])
+            .args([
+                "tree",
+                "--offline",
+                "-e",
+                "normal",
+                "--prefix",
+                "none",
+                "-p",
+                krate,
+            ])
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .output()
             .unwrap();

@@ -1,4 +1,7 @@
 use super::*;
+use edrm_config::MAX_JOINTS;
+#[cfg(feature = "iceoryx2")]
+use iceoryx2::prelude::ZeroCopySend;
 use std::mem::size_of;
 
 #[test]

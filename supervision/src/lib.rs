@@ -1,4 +1,5 @@
-//! The supervisor's decisions, pure: what a command is worth ([`gate`]: authenticated,
+//! The supervisor's decisions, pure: one period as a machine ([`machine`]: inputs in,
+//! actions out), what a command is worth ([`gate`]: authenticated,
 //! fresh, finite, within the limit, or held), who controls each joint and how that
 //! changes while the loop runs ([`roles`]: swaps, standbys, spares, liveness, failover,
 //! and their records), what a controller process is ([`spec`]) and how a value is
@@ -14,6 +15,7 @@
 pub mod gate;
 pub mod host;
 pub mod limits;
+pub mod machine;
 pub mod roles;
 pub mod spec;
 

@@ -121,7 +121,9 @@ impl Loop<'_> {
                 Some(ask) => self.start_swap(ask, id, started),
                 None => {
                     let why = "a text field of the request is longer than its field or not UTF-8";
-                    self.roles
+                    self.sup
+                        .parts()
+                        .0
                         .log(Severity::Warning, format!("swap request refused: {why}"));
                     self.desk.tell(Told::Answer {
                         id,
@@ -145,7 +147,7 @@ impl Loop<'_> {
     /// The last swap with its timeline, for [`Self::status`].
     fn last_swap(&self) -> Option<LastSwap> {
         let ms = |v: f64| (v * 10.0).round() / 10.0;
-        self.roles.counters.swaps.last().map(|s| LastSwap {
+        self.sup.roles().counters.swaps.last().map(|s| LastSwap {
             joint: s.joint,
             to_law: s.to_law.name().to_string(),
             at_state: s.active_from_seq,
@@ -173,7 +175,8 @@ impl Loop<'_> {
     /// The status's rows: the controller processes, the joints without one, the spares.
     fn status_rows(&self) -> (Vec<ControllerRow>, Vec<Unattended>, Vec<SpareRow>) {
         let controllers = self
-            .roles
+            .sup
+            .roles()
             .controllers()
             .into_iter()
             .map(|(joint, name, law, role)| ControllerRow {
@@ -185,9 +188,10 @@ impl Loop<'_> {
                 uptime_s: self.uptime_s(name),
             })
             .collect();
-        let c = &self.roles.counters;
+        let c = &self.sup.roles().counters;
         let without_controller = self
-            .roles
+            .sup
+            .roles()
             .unattended()
             .into_iter()
             .map(|(joint, driven_by)| Unattended {
@@ -199,9 +203,10 @@ impl Loop<'_> {
             })
             .collect();
         let spares = self
-            .roles
+            .sup
+            .roles()
             .spares()
-            .zip(self.roles.spare_executables())
+            .zip(self.sup.roles().spare_executables())
             .map(|((name, ready), exe)| SpareRow {
                 name: name.to_string(),
                 ready,
@@ -214,8 +219,8 @@ impl Loop<'_> {
 
     /// What `supervisor status` answers: a copy of the counters (the desk formats it).
     fn status(&self) -> StatusReport {
-        let g = self.gate.counters();
-        let c = &self.roles.counters;
+        let g = self.sup.gate().counters();
+        let c = &self.sup.roles().counters;
         let (controllers, without_controller, spares) = self.status_rows();
         // The run is as old as its plant.
         let run_uptime = self.uptime_s("plant");
@@ -240,7 +245,7 @@ impl Loop<'_> {
             deadline_misses: self.deadline_misses,
             lost_states: self.lost_states,
             rejected_commands: g.rejected_total(),
-            clamped_samples: self.limiter.clamped(self.cfg.joints()).to_vec(),
+            clamped_samples: self.sup.limiter().clamped(self.cfg.joints()).to_vec(),
             answers: g.accepted.clone(),
             late_answers: g.held_late.clone(),
             controllers,
@@ -281,7 +286,11 @@ impl Loop<'_> {
             Some(format!("--exec {}: not an absolute path", ask.exe))
         } else if !ask.exe.is_empty() && !is_executable(Path::new(&ask.exe)) {
             Some(format!("--exec {}: not an executable file", ask.exe))
-        } else if let Some(other) = ask.law.as_ref().and_then(|l| self.roles.code_collision(l)) {
+        } else if let Some(other) = ask
+            .law
+            .as_ref()
+            .and_then(|l| self.sup.roles().code_collision(l))
+        {
             Some(format!(
                 "law {} has the wire code of law {other}, which runs in this stack (their names' hashes collide): rename one",
                 ask.law.as_ref().map_or("?", LawId::name)
@@ -312,7 +321,7 @@ impl Loop<'_> {
         if let Some(why) = self.refusal(&ask) {
             // Refused before anything started: an event too, for whoever audits the
             // run (the client has its answer).
-            self.roles.declare(
+            self.sup.parts().0.declare(
                 Severity::Warning,
                 wire::messages::EventTags::joint(
                     ask.joint,
@@ -330,9 +339,10 @@ impl Loop<'_> {
         };
         let seq = self.expected.saturating_sub(1);
         let exe_path = (!ask.exe.is_empty()).then(|| PathBuf::from(&ask.exe));
-        match self.roles.request_swap(
+        let (roles, gate) = self.sup.parts();
+        match roles.request_swap(
             &mut self.kids,
-            &mut self.gate,
+            gate,
             ask.joint,
             law,
             seq,
@@ -364,7 +374,11 @@ impl Loop<'_> {
             Some(format!("--exec {:?}: not an absolute path", ask.exe))
         } else if !is_executable(exe) {
             Some(format!("--exec {}: not an executable file", ask.exe))
-        } else if let Some(other) = ask.law.as_ref().and_then(|l| self.roles.code_collision(l)) {
+        } else if let Some(other) = ask
+            .law
+            .as_ref()
+            .and_then(|l| self.sup.roles().code_collision(l))
+        {
             Some(format!(
                 "law {} has the wire code of law {other}, which runs in this stack (their names' hashes collide): rename one",
                 ask.law.as_ref().map_or("?", LawId::name)
@@ -372,7 +386,9 @@ impl Loop<'_> {
         } else if self.pending_prepares.iter().any(|p| p.exe == exe) {
             Some(format!("a --prepare of {} is in progress", ask.exe))
         } else {
-            self.roles.spares_refusal(exe, ask.law.as_ref()?, count)
+            self.sup
+                .roles()
+                .spares_refusal(exe, ask.law.as_ref()?, count)
         }
     }
 
@@ -381,7 +397,7 @@ impl Loop<'_> {
     fn start_prepare(&mut self, ask: SwapAsk, id: u64, started: Instant) {
         let count = ask.prepare.unwrap_or(0);
         if let Some(why) = self.prepare_refusal(&ask, count) {
-            self.roles.log(
+            self.sup.parts().0.log(
                 Severity::Warning,
                 format!(
                     "--prepare of {} refused: {why}; nothing was changed",
@@ -397,7 +413,9 @@ impl Loop<'_> {
         let (Some(law), exe) = (ask.law, PathBuf::from(&ask.exe)) else {
             return;
         };
-        self.roles
+        self.sup
+            .parts()
+            .0
             .keep_spares(&exe, &law, count, "asked by `supervisor swap --prepare`");
         self.pending_prepares.push(PendingPrepare {
             exe,
@@ -438,7 +456,7 @@ impl Loop<'_> {
 
     /// Answers the swaps and prepares that finished, failed or took too long.
     fn answer_finished_swaps(&mut self) {
-        let (roles, desk) = (&self.roles, &mut self.desk);
+        let (roles, desk) = (self.sup.roles(), &mut self.desk);
         self.pending_prepares
             .retain(|p| match Self::prepare_outcome(roles, p) {
                 Some((ok, text)) => {
@@ -464,7 +482,8 @@ impl Loop<'_> {
         let p = &self.pending_control[k];
         let (joint, instance) = (p.joint, p.instance);
         if let Some(rec) = self
-            .roles
+            .sup
+            .roles()
             .counters
             .swaps
             .iter()
@@ -482,7 +501,8 @@ impl Loop<'_> {
             )));
         }
         if let Some(r) = self
-            .roles
+            .sup
+            .roles()
             .counters
             .refused_swaps
             .iter()
@@ -496,7 +516,7 @@ impl Loop<'_> {
                 ),
             ));
         }
-        if self.roles.shadow_id(joint) != instance {
+        if self.sup.roles().shadow_id(joint) != instance {
             let log = ControllerSpec::log_of(
                 &self.out,
                 &ControllerSpec::shadow_name(instance, joint, supervision::roles::REPLACEMENT_TAG),
@@ -515,8 +535,10 @@ impl Loop<'_> {
             )));
         }
         if p.started.elapsed() > SWAP_TIMEOUT {
-            self.roles
-                .abandon(&mut self.kids, &mut self.gate, joint, "not ready in time");
+            {
+                let (roles, gate) = self.sup.parts();
+                roles.abandon(&mut self.kids, gate, joint, "not ready in time")
+            };
             return Some((false, format!("joint {joint}: the new controller (instance {instance}) was not ready within {SWAP_TIMEOUT:?}; the old controller stays in charge")));
         }
         None

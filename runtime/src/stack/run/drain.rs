@@ -82,12 +82,14 @@ impl Loop<'_> {
                 row.q_rad[j] = s.q_rad[j];
                 row.ia_a[j] = s.ia_a[j];
             }
-            self.gate.open(s.seq);
-            self.forward_by_ns = (self.cfg.mode == ClockMode::Realtime)
-                .then(|| self.cfg.forward_by_ns(s.deadline_ns));
-            self.open_qd = s.qd_rad_s;
-            let roster_changed = self.roles.on_open(&mut self.gate, s.seq)?;
-            self.after_roles(roster_changed)?;
+            let open = Input::State {
+                seq: s.seq,
+                deadline_ns: s.deadline_ns,
+                publish_ns: s.publish_ns,
+                qd_rad_s: &s.qd_rad_s,
+            };
+            let acts = self.sup.on(&mut self.kids, open)?;
+            self.carry_out(acts)?;
         }
         Ok(())
     }
@@ -165,19 +167,20 @@ impl Loop<'_> {
                 // Answers a state this loop has not read yet: read it first.
                 self.drain_states()?;
             }
-            let verdict = self.gate.offer(&c);
-            if verdict == CommandVerdict::Accepted {
-                self.last_accept_ns = recv_ns;
-            }
-            if let CommandVerdict::Rejected(why) = verdict {
+            let offered = Input::Command {
+                command: &c,
+                recv_ns,
+            };
+            let acts = self.sup.on(&mut self.kids, offered)?;
+            if let Some(CommandVerdict::Rejected(why)) = acts.verdict {
                 self.stream.record(Entry::Rejected(c, why, recv_ns));
                 self.report_first(&c, publisher, why);
             }
             // The chain's stamps of the period this command answers, also when it came
             // too late for the gate (stale), so a miss can be traced to its hop.
             if matches!(
-                verdict,
-                CommandVerdict::Accepted | CommandVerdict::Rejected(Rejection::Stale)
+                acts.verdict,
+                Some(CommandVerdict::Accepted | CommandVerdict::Rejected(Rejection::Stale))
             ) {
                 if let Some(p) = self.stamps.get_mut(c.seq as usize) {
                     p.ctrl_recv_ns = p.ctrl_recv_ns.max(c.recv_ns);
@@ -185,9 +188,7 @@ impl Loop<'_> {
                     p.sup_recv_ns = p.sup_recv_ns.max(recv_ns);
                 }
             }
-            if self.gate.complete() {
-                self.forward()?;
-            }
+            self.carry_out(acts)?;
         }
         Ok(())
     }
@@ -203,7 +204,7 @@ impl Loop<'_> {
         why: Rejection,
     ) {
         let j = (c.joint as usize).min(self.cfg.joints() - 1);
-        let g = self.gate.counters();
+        let g = self.sup.gate().counters();
         let (count, counter) = match why {
             Rejection::Forged => (g.rejected_forged[j], "gate.rejected_forged"),
             Rejection::UnknownInstance => (
@@ -231,24 +232,45 @@ impl Loop<'_> {
         } else {
             Severity::Warning
         };
-        self.roles.log(severity, format!(
+        self.sup.parts().0.log(severity, format!(
             "joint {j}: {what}; publisher {publisher:?}; foreign processes on the command service: [{}]; refused, as every such command is (counted in {counter})",
             self.strangers.describe()
         ));
     }
 
-    pub(super) fn forward(&mut self) -> anyhow::Result<()> {
-        let mut pc = self.gate.assemble(&mut self.limiter);
-        // A period is fair to the controllers when its state came out before the forward
-        // deadline (lockstep: always); see `Roles::judge_liveness`.
-        let fair = match self.stamps.get(pc.seq as usize) {
-            Some(p) if p.deadline_ns != 0 => p.publish_ns < self.cfg.forward_by_ns(p.deadline_ns),
-            _ => true,
-        };
+    /// Carries out what the machine asked, in order.
+    pub(super) fn carry_out(&mut self, acts: Actions) -> anyhow::Result<()> {
+        for a in acts.iter() {
+            match a {
+                Action::PublishRoster => self.publish_roster()?,
+                Action::Forward {
+                    command,
+                    at_deadline,
+                    held,
+                } => self.forward(command, at_deadline, held)?,
+            }
+        }
+        Ok(())
+    }
+
+    /// Stamps, tags and sends the plant command `pc` of the open period (`at_deadline`:
+    /// at the forward deadline, `held`: a joint held there), wakes the plant, and hands
+    /// the machine what follows.
+    fn forward(
+        &mut self,
+        mut pc: PlantCommand,
+        at_deadline: bool,
+        held: bool,
+    ) -> anyhow::Result<()> {
+        if at_deadline {
+            if let Some(p) = self.stamps.get_mut(pc.seq as usize) {
+                p.forwarded_with_hold = true;
+                p.held = held;
+            }
+        }
         let n = self.cfg.joints();
         let row = &mut self.rows[pc.seq as usize];
-        row.cmd[..n].copy_from_slice(self.gate.commands());
-        pc.last_cmd_recv_ns = self.last_accept_ns;
+        row.cmd[..n].copy_from_slice(self.sup.gate().commands());
         pc.publish_ns = now_ns();
         pc.tag = wire::auth::tag_plant(&self.plant_key, &pc);
         self.last_forward = (pc.seq, pc.publish_ns);
@@ -267,17 +289,14 @@ impl Loop<'_> {
         }
         // Once the command is out: declaring a controller failed (an event, a kill of its
         // process group) never delays the period it is declared in.
-        if self
-            .roles
-            .judge_liveness(&mut self.kids, &mut self.gate, pc.seq, fair)?
-        {
-            self.publish_roster()?;
-        }
+        let acts = self.sup.on(&mut self.kids, Input::Forwarded)?;
+        self.carry_out(acts)?;
         if self.stream.recording() {
+            let gate = self.sup.gate();
             let mut commanded = [f64::NAN; edrm_config::MAX_JOINTS];
-            commanded[..n].copy_from_slice(self.gate.commands());
+            commanded[..n].copy_from_slice(gate.commands());
             let mut fates = [Fate::Accepted; edrm_config::MAX_JOINTS];
-            fates[..n].copy_from_slice(self.gate.fates());
+            fates[..n].copy_from_slice(gate.fates());
             self.stream.record(Entry::Period(PeriodRecord {
                 seq: pc.seq,
                 joints: n,
@@ -294,8 +313,8 @@ impl Loop<'_> {
             // Lockstep: what is due starts at the very state it is due, never a state or
             // two later because the loop ran several periods inside one drain of the
             // commands; so a scripted swap falls on the same state in every run.
-            self.roles
-                .start_due_swaps(&mut self.kids, &mut self.gate, pc.seq)?;
+            let acts = self.sup.on(&mut self.kids, Input::Due { seq: pc.seq })?;
+            self.carry_out(acts)?;
         }
         Ok(())
     }
@@ -309,30 +328,18 @@ impl Loop<'_> {
 
     /// Records and sends the roster, its loan counted in `loans`.
     pub(super) fn send_roster(&mut self, loans: &mut u64) -> anyhow::Result<()> {
-        self.stream.record(Entry::Roster(self.roles.roster()));
-        services::send(&self.ports.roster, self.roles.roster(), loans)
+        self.stream.record(Entry::Roster(self.sup.roles().roster()));
+        services::send(&self.ports.roster, self.sup.roles().roster(), loans)
             .context("publishing the roster")?;
         Ok(())
     }
 
-    /// What follows a decision of the roles: the roster published if it changed, the
-    /// period forwarded if it is complete, and joints without a controller in charge
-    /// answered with the hold or the fallback (once per state, so the loop never waits
-    /// for a controller that is gone).
+    /// What follows a decision of the roles outside the period (the machine's
+    /// settling: the roster, the forward, the dead joints' answers).
     pub(super) fn after_roles(&mut self, roster_changed: bool) -> anyhow::Result<()> {
-        if roster_changed {
-            self.publish_roster()?;
-        }
-        if self.gate.complete() {
-            self.forward()?;
-        }
-        if self.gate.pending() && self.roles.any_dead() && self.filled_for != Some(self.expected) {
-            self.filled_for = Some(self.expected);
-            self.roles.fill_dead(&mut self.gate, &self.open_qd);
-            if self.gate.complete() {
-                self.forward()?;
-            }
-        }
-        Ok(())
+        let acts = self
+            .sup
+            .on(&mut self.kids, Input::Settle { roster_changed })?;
+        self.carry_out(acts)
     }
 }

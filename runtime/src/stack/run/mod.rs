@@ -32,6 +32,7 @@ use ipc_types::wait::Waiter;
 use std::path::Path;
 use std::time::{Duration, Instant};
 use supervision::gate::{CommandVerdict, Fate, Gate, Rejection};
+use supervision::machine::{Action, Actions, Input, Supervisor};
 use supervision::roles::Roles;
 use wire::messages::*;
 
@@ -105,8 +106,8 @@ pub(super) struct Loop<'a> {
     pub(super) ports: &'a Ports,
     /// The control desk's end: swap requests and status asks
     pub(super) desk: super::desk::Link,
-    pub(super) gate: Gate,
-    pub(super) limiter: supervision::limits::Limiter,
+    /// The decisions: the gate, the limiter and the roles (`supervision::machine`)
+    pub(super) sup: Supervisor,
     pub(super) rows: Vec<Row>,
     /// Per row: which halves arrived (`ROW_SAMPLED` from state k, `ROW_APPLIED` from
     /// state k + 1); a row missing either (a lost state) is left out of the trace and
@@ -116,8 +117,6 @@ pub(super) struct Loop<'a> {
     pub(super) recorded: u64,
     /// The next state sequence expected
     pub(super) expected: u64,
-    /// Realtime: when the open state must be forwarded at the latest [ns]
-    pub(super) forward_by_ns: Option<u64>,
     /// Realtime: the absolute time of period 0 [ns] (the schedule every deadline is on)
     pub(super) start_ns: Option<u64>,
     pub(super) finished: bool,
@@ -145,15 +144,8 @@ pub(super) struct Loop<'a> {
     pub(super) forwarded_before_count: u64,
     /// Allocations while taking note of children that exited (see `reap`)
     pub(super) event_allocations: u64,
-    /// When the last accepted command arrived [ns] (sent on as `last_cmd_recv_ns`)
-    pub(super) last_accept_ns: u64,
-    pub(super) roles: Roles,
     pub(super) kids: Children,
     pub(super) out: std::path::PathBuf,
-    /// q̇ of the open state (for the damping fallback)
-    pub(super) open_qd: [f64; edrm_config::MAX_JOINTS],
-    /// The state whose dead joints were filled
-    pub(super) filled_for: Option<u64>,
     /// Live swap requests waiting for their new controller to take over
     pub(super) pending_control: Vec<PendingSwap>,
     /// `supervisor swap --prepare` requests in progress
@@ -212,20 +204,22 @@ impl<'a> Loop<'a> {
 
     /// The loop's counts, stamps and rows for the end of the run (the loop, its ports
     /// and remaining children are dropped).
-    pub(super) fn report(mut self) -> LoopReport {
+    pub(super) fn report(self) -> LoopReport {
         let n = self.cfg.joints();
-        self.roles.counters.unfinished_swaps = self.roles.unfinished_swaps(self.recorded);
+        let unfinished = self.sup.roles().unfinished_swaps(self.recorded);
+        let (gate, limiter, mut roles) = self.sup.into_parts();
+        roles.counters.unfinished_swaps = unfinished;
         LoopReport {
             recorded: self.recorded,
             rows: self.rows,
             row_parts: self.row_parts,
-            clamped: self.limiter.clamped(n).to_vec(),
+            clamped: limiter.clamped(n).to_vec(),
             bursts: self.bursts,
             stamps: self.stamps,
             latency: self.latency,
-            gate: self.gate.counters().clone(),
-            events_not_streamed: self.roles.events_not_streamed(),
-            roles: self.roles.counters,
+            gate: gate.counters().clone(),
+            events_not_streamed: roles.events_not_streamed(),
+            roles: roles.counters,
             deadline_misses: self.deadline_misses,
             late_commands: self.late_commands,
             plant_guard: self.plant_guard,
@@ -261,8 +255,7 @@ impl<'a> Loop<'a> {
             cfg,
             ports,
             desk,
-            gate,
-            limiter: limiter_for(cfg),
+            sup: Supervisor::new(cfg, gate, limiter_for(cfg), roles),
             // A period whose command is never forwarded (an overdue state after a
             // stall) keeps NaN as its commanded input: no command, not 0 V.
             rows: vec![
@@ -275,7 +268,6 @@ impl<'a> Loop<'a> {
             row_parts: vec![0; periods],
             recorded: 0,
             expected: 0,
-            forward_by_ns: None,
             start_ns,
             finished: false,
             deadline_misses: 0,
@@ -298,12 +290,8 @@ impl<'a> Loop<'a> {
             loan_allocations: 0,
             forwarded_before_count: 0,
             event_allocations: 0,
-            last_accept_ns: 0,
-            roles,
             kids,
             out: out.to_path_buf(),
-            open_qd: [0.0; edrm_config::MAX_JOINTS],
-            filled_for: None,
             pending_control: Vec::new(),
             pending_prepares: Vec::new(),
             stream,
@@ -340,7 +328,7 @@ impl<'a> Loop<'a> {
             // Housekeeping at most every 20 ms: children, signals, a stuck lockstep loop.
             // In realtime never while a period's commands are being gathered (it may
             // start a process for a live swap, or reap one): once the command is out.
-            let quiet = self.cfg.mode == ClockMode::Lockstep || !self.gate.pending();
+            let quiet = self.cfg.mode == ClockMode::Lockstep || !self.sup.gate().pending();
             if quiet && last_check.elapsed() >= HOUSEKEEPING {
                 last_check = Instant::now();
                 if let Some(end) = self.housekeeping() {
@@ -364,25 +352,21 @@ impl Loop<'_> {
     fn step(&mut self) -> anyhow::Result<()> {
         self.drain_states()?;
         self.drain_commands()?;
-        if self.gate.pending() && self.forward_by_ns.is_some_and(|t| now_ns() >= t) {
-            let seq = self.expected.saturating_sub(1);
-            for j in 0..self.cfg.joints() {
-                if !self.gate.answered(j) {
-                    self.roles.on_missing(&mut self.gate, j, seq);
-                }
+        if self.cfg.mode == ClockMode::Realtime {
+            // Past the forward deadline: standbys stand in, the rest is held.
+            let acts = self
+                .sup
+                .on(&mut self.kids, Input::Tick { now_ns: now_ns() })?;
+            self.carry_out(acts)?;
+            if self.expected > 0 {
+                // Once the period's command is out, there is time to start processes
+                // (in lockstep `forward` starts them, at the very state they are due).
+                let due = Input::Due {
+                    seq: self.expected - 1,
+                };
+                let acts = self.sup.on(&mut self.kids, due)?;
+                self.carry_out(acts)?;
             }
-            let held = (0..self.cfg.joints()).any(|j| !self.gate.answered(j));
-            if let Some(p) = self.stamps.get_mut(seq as usize) {
-                p.forwarded_with_hold = true;
-                p.held = held;
-            }
-            self.forward()?;
-        }
-        if self.cfg.mode == ClockMode::Realtime && !self.gate.pending() && self.expected > 0 {
-            // The period's command is out: now there is time to start processes (in
-            // lockstep `forward` starts them, at the very state they are due).
-            self.roles
-                .start_due_swaps(&mut self.kids, &mut self.gate, self.expected - 1)?;
         }
         Ok(())
     }
@@ -402,8 +386,8 @@ impl Loop<'_> {
             50_000_000
         };
         let mut until = now + idle_ns;
-        if self.gate.pending() {
-            if let Some(t) = self.forward_by_ns {
+        if self.sup.gate().pending() {
+            if let Some(t) = self.sup.forward_by_ns() {
                 until = until.min(t);
             }
         } else if let Some(start_ns) = self.start_ns {

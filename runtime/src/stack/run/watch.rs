@@ -16,7 +16,7 @@ impl Loop<'_> {
             return Some(LoopEnd::Failed(e));
         }
         self.control();
-        if self.roles.refresh_roster() {
+        if self.sup.parts().0.refresh_roster() {
             // A standby or spare that came or went is an event, not the steady state:
             // the publish connects the roster to the newcomers' subscribers here, in
             // housekeeping once the period's command is out, and what that allocates is
@@ -48,20 +48,23 @@ impl Loop<'_> {
     /// up) is abandoned, so it cannot hold the loop. The only case where a lockstep run's
     /// swap timing depends on the clock, and it is a fault.
     pub(super) fn drop_stuck_shadows(&mut self) -> anyhow::Result<()> {
-        let stuck = self.gate.pending()
+        let stuck = self.sup.gate().pending()
             && self.last_state_at.elapsed() > LOCKSTEP_SHADOW_WAIT
-            && (0..self.cfg.joints()).all(|j| self.gate.answered(j));
+            && (0..self.cfg.joints()).all(|j| self.sup.gate().answered(j));
         if !stuck {
             return Ok(());
         }
-        let missing = self.gate.shadows_missing();
+        let missing = self.sup.gate().shadows_missing();
         for j in 0..self.cfg.joints() {
             if missing & (1 << j) != 0 {
                 let why = format!(
                     "FAULT: no answer to state {} within {LOCKSTEP_SHADOW_WAIT:?} in lockstep",
                     self.expected.saturating_sub(1)
                 );
-                self.roles.abandon(&mut self.kids, &mut self.gate, j, &why);
+                {
+                    let (roles, gate) = self.sup.parts();
+                    roles.abandon(&mut self.kids, gate, j, &why)
+                };
             }
         }
         self.after_roles(false)
@@ -76,9 +79,10 @@ impl Loop<'_> {
         let limit = (SHADOW_SILENCE.as_secs_f64() * self.cfg.rate_hz as f64) as u64;
         let mut changed = false;
         for j in 0..self.cfg.joints() {
-            self.roles
-                .watch_shadow(&self.gate, j, self.expected.saturating_sub(1));
-            let silent = self.gate.shadow_silent_states(j);
+            let seq = self.expected.saturating_sub(1);
+            let (roles, gate) = self.sup.parts();
+            roles.watch_shadow(gate, j, seq);
+            let silent = self.sup.gate().shadow_silent_states(j);
             if silent < limit {
                 continue;
             }
@@ -86,7 +90,10 @@ impl Loop<'_> {
                 "FAULT: no answer to any of {silent} states ({:.1} s) in realtime",
                 silent as f64 / self.cfg.rate_hz as f64
             );
-            self.roles.abandon(&mut self.kids, &mut self.gate, j, &why);
+            {
+                let (roles, gate) = self.sup.parts();
+                roles.abandon(&mut self.kids, gate, j, &why)
+            };
             changed = true;
         }
         if changed {
@@ -134,7 +141,7 @@ impl Loop<'_> {
                     format!("pid {}", s.pid),
                 )],
             };
-            self.roles.declare(Severity::Security, tags, format!(
+            self.sup.parts().0.declare(Severity::Security, tags, format!(
                 "SECURITY: {} opened a {} on the run's command service at state {seq}; it is not part of this stack (its commands cannot move a joint: they fail authentication; see RELIABILITY.md for keeping other processes out)",
                 s.describe(),
                 s.ports
@@ -154,7 +161,7 @@ impl Loop<'_> {
             a[..m].copy_from_slice(&v[..m]);
             a
         };
-        let rc = &self.roles.counters;
+        let rc = &self.sup.roles().counters;
         let p = Progress {
             joints: n,
             periods_planned: self.cfg.periods(),
@@ -163,9 +170,9 @@ impl Loop<'_> {
             late_commands: self.late_commands,
             lost_states: self.lost_states,
             watchdog_fault_states: self.fault_states,
-            rejected_commands: self.gate.counters().rejected_total(),
+            rejected_commands: self.sup.gate().counters().rejected_total(),
             plant_guard: self.plant_guard,
-            clamped_samples: copy(self.limiter.clamped(n)),
+            clamped_samples: copy(self.sup.limiter().clamped(n)),
             controller_deaths: copy(&rc.controller_deaths),
             liveness_failures: copy(&rc.liveness_failures),
             failovers: copy(&rc.failovers),
@@ -201,8 +208,8 @@ impl Loop<'_> {
                 set_law_name(&mut t.to_law_name, s.to_law.name());
                 t
             }),
-            spares_ready: self.roles.spares().filter(|s| s.1).count() as u32,
-            spares: self.roles.spares().count() as u32,
+            spares_ready: self.sup.roles().spares().filter(|s| s.1).count() as u32,
+            spares: self.sup.roles().spares().count() as u32,
         };
         self.stream.push_progress(p);
     }
@@ -210,12 +217,12 @@ impl Loop<'_> {
     /// Per joint: who drives it and its counters (allocation-free).
     pub(super) fn joint_telemetry(&self) -> [JointTelemetry; edrm_config::MAX_JOINTS] {
         let mut out = [JointTelemetry::default(); edrm_config::MAX_JOINTS];
-        let g = self.gate.counters();
-        let rc = &self.roles.counters;
-        let clamped = self.limiter.clamped(self.cfg.joints());
+        let g = self.sup.gate().counters();
+        let rc = &self.sup.roles().counters;
+        let clamped = self.sup.limiter().clamped(self.cfg.joints());
         let pid = |name: &str| self.kids.info(name).map_or(0, |i| i.pid);
         for (j, t) in out.iter_mut().enumerate().take(self.cfg.joints()) {
-            let v = self.roles.joint_view(j);
+            let v = self.sup.roles().joint_view(j);
             if let Some((name, id, law)) = v.active {
                 (t.active_instance, t.active_law, t.active_pid) = (id, law.code(), pid(name));
                 set_law_name(&mut t.active_law_name, law.name());
@@ -244,7 +251,7 @@ impl Loop<'_> {
     pub(super) fn reap(&mut self) -> anyhow::Result<()> {
         // iceoryx2 hands the roster's history to subscribers that joined since the last
         // send only when the publisher updates its connections.
-        if self.roles.has_shadow() {
+        if self.sup.roles().has_shadow() {
             let _ = self.ports.roster.update_connections();
         }
         // A child's exit is an event, not the steady state: what handling it allocates
@@ -270,9 +277,10 @@ impl Loop<'_> {
                 status = format!("{status} before the end of the run");
             }
             let seq = self.expected.saturating_sub(1);
-            let roster_changed =
-                self.roles
-                    .on_exit(&mut self.kids, &mut self.gate, &exit.name, &status, seq)?;
+            let roster_changed = {
+                let (roles, gate) = self.sup.parts();
+                roles.on_exit(&mut self.kids, gate, &exit.name, &status, seq)?
+            };
             self.after_roles(roster_changed)?;
         }
         Ok(())

@@ -5,6 +5,7 @@ use crate::limits::Limiter;
 use edrm_config::config::Scenario;
 
 mod failover;
+mod machine;
 
 #[derive(Default)]
 struct FakeProcs {

@@ -1,0 +1,266 @@
+//! The supervisor's period as one machine: the shell reads a state or a command, or
+//! finds time passed, and hands it in ([`Supervisor::on`]); the machine judges it with
+//! the gate and the roles and says what to do ([`Action`]): forward this plant command,
+//! publish the roster. It sends nothing and reads no clock (every time is in its
+//! input); what it asks of processes goes through [`Procs`], the shell's.
+//!
+//! One period, realtime (the shell's side in `runtime::stack::run`):
+//!
+//! 1. [`Input::State`]: state k opens the gate, its forward deadline is set (80 % into
+//!    the period, `ValidConfig::forward_by_ns`), scheduled switches happen
+//!    ([`Roles::on_open`]); a joint with nobody in charge is held or given its
+//!    fallback at once.
+//! 2. [`Input::Command`] for each answer: the gate's verdict; the last one completes
+//!    the period: [`Action::Forward`].
+//! 3. [`Input::Tick`] between reads: past the forward deadline, a standby stands in for
+//!    a joint that did not answer and the rest are held: [`Action::Forward`].
+//! 4. [`Input::Forwarded`] once the shell has sent the command: liveness is judged
+//!    ([`Roles::judge_liveness`]), never before the command is out.
+//! 5. [`Input::Due`] once the period's command is out: processes are started, told or
+//!    assigned ([`Roles::start_due_swaps`]); in lockstep at the very state they are due.
+//!
+//! Between periods the shell's housekeeping still calls the roles itself
+//! ([`Supervisor::parts`]) and then settles ([`Input::Settle`]).
+
+use crate::gate::{CommandVerdict, Gate};
+use crate::limits::Limiter;
+use crate::roles::{Procs, Roles};
+use edrm_config::config::{ClockMode, ValidConfig};
+use edrm_config::MAX_JOINTS;
+use wire::messages::{PlantCommand, VoltageCommand};
+
+/// What the shell hands the machine.
+#[derive(Debug, Clone, Copy)]
+pub enum Input<'a> {
+    /// The plant's state `seq` was read: it opens its period. `deadline_ns` is its
+    /// period's deadline and `publish_ns` when the plant published it (both 0 in
+    /// lockstep); `qd_rad_s` its joint velocities (the damping fallback's).
+    State {
+        seq: u64,
+        deadline_ns: u64,
+        publish_ns: u64,
+        qd_rad_s: &'a [f64; MAX_JOINTS],
+    },
+    /// A controller's command, read at `recv_ns`.
+    Command {
+        command: &'a VoltageCommand,
+        recv_ns: u64,
+    },
+    /// Realtime, between reads: the clock reads `now_ns`.
+    Tick { now_ns: u64 },
+    /// The plant command of an [`Action::Forward`] is out.
+    Forwarded,
+    /// The period's command is out: what the processes are due at state `seq`.
+    Due { seq: u64 },
+    /// The roles changed outside the period (an exit, an abandoned shadow; whether the
+    /// roster changed): what follows.
+    Settle { roster_changed: bool },
+}
+
+/// What the machine asks the shell to do, in order.
+#[derive(Debug, Clone, Copy)]
+pub enum Action {
+    /// Publish [`Roles::roster`]: it changed.
+    PublishRoster,
+    /// Send this plant command (limited, not yet stamped or tagged) and then hand in
+    /// [`Input::Forwarded`]. `at_deadline`: forwarded at the forward deadline, `held`:
+    /// a joint was held there.
+    Forward {
+        command: PlantCommand,
+        at_deadline: bool,
+        held: bool,
+    },
+}
+
+/// The actions of one input (at most a few; no allocation), and the gate's verdict on
+/// an [`Input::Command`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Actions {
+    list: [Option<Action>; 3],
+    /// [`Input::Command`]: what the gate said of it
+    pub verdict: Option<CommandVerdict>,
+}
+
+impl Actions {
+    fn push(&mut self, a: Action) {
+        if let Some(slot) = self.list.iter_mut().find(|s| s.is_none()) {
+            *slot = Some(a);
+        }
+    }
+
+    /// The actions, in the order to carry them out.
+    pub fn iter(&self) -> impl Iterator<Item = Action> + '_ {
+        self.list.iter().flatten().copied()
+    }
+}
+
+/// The gate, the limiter and the roles, and what the open period needs of them.
+pub struct Supervisor {
+    gate: Gate,
+    limiter: Limiter,
+    roles: Roles,
+    joints: usize,
+    lockstep: bool,
+    /// How long after its period's deadline a state is forwarded at the latest [ns]
+    /// (`ValidConfig::forward_by_ns`)
+    forward_lead_ns: u64,
+    /// Realtime: when the open state must be forwarded at the latest [ns]
+    forward_by_ns: Option<u64>,
+    /// Whether the open state came out before its forward deadline (lockstep: always):
+    /// only such periods count against a silent controller
+    open_fair: bool,
+    /// q̇ of the open state (the damping fallback's)
+    open_qd: [f64; MAX_JOINTS],
+    /// The state whose dead joints were filled
+    filled_for: Option<u64>,
+    /// When the last accepted command arrived [ns] (sent on as `last_cmd_recv_ns`)
+    last_accept_ns: u64,
+}
+
+impl Supervisor {
+    /// The machine of a run whose gate knows its first controllers.
+    pub fn new(cfg: &ValidConfig, gate: Gate, limiter: Limiter, roles: Roles) -> Self {
+        Supervisor {
+            gate,
+            limiter,
+            roles,
+            joints: cfg.joints(),
+            lockstep: cfg.mode == ClockMode::Lockstep,
+            forward_lead_ns: cfg.forward_by_ns(0),
+            forward_by_ns: None,
+            open_fair: true,
+            open_qd: [0.0; MAX_JOINTS],
+            filled_for: None,
+            last_accept_ns: 0,
+        }
+    }
+
+    /// Judges `input`; what to do about it.
+    pub fn on(&mut self, procs: &mut dyn Procs, input: Input) -> anyhow::Result<Actions> {
+        let mut out = Actions::default();
+        match input {
+            Input::State {
+                seq,
+                deadline_ns,
+                publish_ns,
+                qd_rad_s,
+            } => {
+                self.gate.open(seq);
+                self.forward_by_ns = (!self.lockstep).then(|| self.forward_by(deadline_ns));
+                self.open_fair = deadline_ns == 0 || publish_ns < self.forward_by(deadline_ns);
+                self.open_qd = *qd_rad_s;
+                let roster_changed = self.roles.on_open(&mut self.gate, seq)?;
+                self.settle(roster_changed, &mut out);
+            }
+            Input::Command { command, recv_ns } => {
+                let verdict = self.gate.offer(command);
+                if verdict == CommandVerdict::Accepted {
+                    self.last_accept_ns = recv_ns;
+                }
+                out.verdict = Some(verdict);
+                if self.gate.complete() {
+                    out.push(self.forward(false, false));
+                }
+            }
+            Input::Tick { now_ns } => {
+                if self.gate.pending() && self.forward_by_ns.is_some_and(|t| now_ns >= t) {
+                    let seq = self.gate.open_seq();
+                    let n = self.joints;
+                    for j in 0..n {
+                        if !self.gate.answered(j) {
+                            self.roles.on_missing(&mut self.gate, j, seq);
+                        }
+                    }
+                    let held = (0..n).any(|j| !self.gate.answered(j));
+                    out.push(self.forward(true, held));
+                }
+            }
+            Input::Forwarded => {
+                let seq = self.gate.open_seq();
+                if self
+                    .roles
+                    .judge_liveness(procs, &mut self.gate, seq, self.open_fair)?
+                {
+                    out.push(Action::PublishRoster);
+                }
+            }
+            Input::Due { seq } => {
+                if !self.gate.pending() {
+                    self.roles.start_due_swaps(procs, &mut self.gate, seq)?;
+                }
+            }
+            Input::Settle { roster_changed } => self.settle(roster_changed, &mut out),
+        }
+        Ok(out)
+    }
+
+    /// What follows a decision of the roles: the roster published if it changed, the
+    /// period forwarded if it is complete, and joints without a controller in charge
+    /// answered with the hold or the fallback (once per state, so the loop never waits
+    /// for a controller that is gone).
+    fn settle(&mut self, roster_changed: bool, out: &mut Actions) {
+        if roster_changed {
+            out.push(Action::PublishRoster);
+        }
+        if self.gate.complete() {
+            out.push(self.forward(false, false));
+            return;
+        }
+        let open = self.gate.open_seq();
+        if self.gate.pending() && self.roles.any_dead() && self.filled_for != Some(open) {
+            self.filled_for = Some(open);
+            self.roles.fill_dead(&mut self.gate, &self.open_qd);
+            if self.gate.complete() {
+                out.push(self.forward(false, false));
+            }
+        }
+    }
+
+    /// The open period's plant command, assembled and limited.
+    fn forward(&mut self, at_deadline: bool, held: bool) -> Action {
+        let mut command = self.gate.assemble(&mut self.limiter);
+        command.last_cmd_recv_ns = self.last_accept_ns;
+        Action::Forward {
+            command,
+            at_deadline,
+            held,
+        }
+    }
+
+    /// The forward deadline of a state whose period's deadline is `deadline_ns`
+    /// (`ValidConfig::forward_by_ns`: 80 % into the period).
+    fn forward_by(&self, deadline_ns: u64) -> u64 {
+        deadline_ns + self.forward_lead_ns
+    }
+
+    /// Realtime: when the open state must be forwarded at the latest [ns].
+    pub fn forward_by_ns(&self) -> Option<u64> {
+        self.forward_by_ns
+    }
+
+    /// The gate.
+    pub fn gate(&self) -> &Gate {
+        &self.gate
+    }
+
+    /// The roles.
+    pub fn roles(&self) -> &Roles {
+        &self.roles
+    }
+
+    /// The limiter (its clamp counts).
+    pub fn limiter(&self) -> &Limiter {
+        &self.limiter
+    }
+
+    /// The roles and the gate, for the housekeeping's decisions that are not inputs
+    /// yet (an exit, a silent shadow, a swap request); [`Input::Settle`] follows them.
+    pub fn parts(&mut self) -> (&mut Roles, &mut Gate) {
+        (&mut self.roles, &mut self.gate)
+    }
+
+    /// The machine's parts, at the end of the run.
+    pub fn into_parts(self) -> (Gate, Limiter, Roles) {
+        (self.gate, self.limiter, self.roles)
+    }
+}

@@ -1,0 +1,178 @@
+//! One period as the machine sees it: inputs in, actions out, no process (the fake
+//! `Procs` records what it was asked).
+
+use super::*;
+use crate::gate::CommandVerdict;
+use crate::machine::{Action, Actions, Input, Supervisor};
+use edrm_config::config::ClockMode;
+
+/// The period's deadline of state `seq` in these runs [ns] (1 kHz from 1 s).
+fn deadline(seq: u64) -> u64 {
+    1_000_000_000 + seq * 1_000_000
+}
+
+/// A two-joint machine (law (24)) in `mode`, its first controllers registered.
+fn machine(mode: ClockMode, f: impl FnOnce(&mut RunConfig)) -> (Supervisor, FakeProcs) {
+    let mut cfg = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+    cfg.failover.spares = Some(0);
+    cfg.mode = mode;
+    f(&mut cfg);
+    let cfg = cfg.into_valid().expect("a valid configuration");
+    let mut gate = Gate::new(2);
+    gate.wait_for_shadows(mode == ClockMode::Lockstep);
+    let roles = Roles::new(&cfg, Host::quiet());
+    for j in 0..2 {
+        let (id, key) = roles.key_of_active(j).unwrap();
+        gate.register(j, id, key);
+    }
+    let limiter = Limiter::new(&[cfg.input_limit(0), cfg.input_limit(1)]);
+    (
+        Supervisor::new(&cfg, gate, limiter, roles),
+        FakeProcs::default(),
+    )
+}
+
+/// State `seq` opens, published `late_ns` after its deadline.
+fn open(m: &mut Supervisor, p: &mut FakeProcs, seq: u64, late_ns: u64) -> Actions {
+    let qd = [0.5; edrm_config::MAX_JOINTS];
+    let state = Input::State {
+        seq,
+        deadline_ns: deadline(seq),
+        publish_ns: deadline(seq) + late_ns,
+        qd_rad_s: &qd,
+    };
+    m.on(p, state).unwrap()
+}
+
+/// Instance `id`'s answer `value` to state `seq` on `joint`, read at `recv_ns`.
+fn offer(
+    m: &mut Supervisor,
+    p: &mut FakeProcs,
+    (seq, joint, id): (u64, u32, u64),
+    value: f64,
+    recv_ns: u64,
+) -> Actions {
+    let mut c = crate::gate::cmd(seq, joint, id, value);
+    c.tag = wire::auth::tag_command(&key(m.roles(), p, id), &c);
+    let offered = Input::Command {
+        command: &c,
+        recv_ns,
+    };
+    m.on(p, offered).unwrap()
+}
+
+/// The plant command of `acts`, if it forwards one: (values, at the deadline, held).
+fn forwarded(acts: &Actions) -> Option<([f64; 2], bool, bool)> {
+    acts.iter().find_map(|a| match a {
+        Action::Forward {
+            command,
+            at_deadline,
+            held,
+        } => Some(([command.values[0], command.values[1]], at_deadline, held)),
+        Action::PublishRoster => None,
+    })
+}
+
+#[test]
+fn a_period_is_forwarded_when_its_last_joint_answers_with_that_answers_arrival() {
+    let (mut m, mut p) = machine(ClockMode::Realtime, |_| {});
+    assert!(forwarded(&open(&mut m, &mut p, 0, 10_000)).is_none());
+    let first = offer(&mut m, &mut p, (0, 0, 1), 3.0, 7);
+    assert_eq!(first.verdict, Some(CommandVerdict::Accepted));
+    assert!(forwarded(&first).is_none(), "joint 1 has not answered");
+    let last = offer(&mut m, &mut p, (0, 1, 2), -4.0, 9);
+    assert_eq!(forwarded(&last), Some(([3.0, -4.0], false, false)));
+    let Some(Action::Forward { command, .. }) = last.iter().next() else {
+        panic!("no forward: {last:?}");
+    };
+    assert_eq!((command.seq, command.last_cmd_recv_ns), (0, 9));
+    // A late duplicate forwards nothing more; liveness follows the send and, with
+    // everyone answering, changes nothing.
+    let again = offer(&mut m, &mut p, (0, 1, 2), -4.0, 11);
+    assert!(matches!(again.verdict, Some(CommandVerdict::Rejected(_))));
+    assert!(forwarded(&again).is_none());
+    assert_eq!(m.on(&mut p, Input::Forwarded).unwrap().iter().count(), 0);
+    assert!(p.killed.is_empty());
+}
+
+#[test]
+fn past_the_forward_deadline_a_joint_that_did_not_answer_is_held_and_lockstep_never_is() {
+    let (mut m, mut p) = machine(ClockMode::Realtime, |_| {});
+    open(&mut m, &mut p, 0, 10_000);
+    offer(&mut m, &mut p, (0, 0, 1), 3.0, 7);
+    let by = m.forward_by_ns().expect("realtime: a forward deadline");
+    assert_eq!(by, deadline(0) + 800_000, "80 % into the 1-ms period");
+    let early = m.on(&mut p, Input::Tick { now_ns: by - 1 }).unwrap();
+    assert!(forwarded(&early).is_none());
+    let due = m.on(&mut p, Input::Tick { now_ns: by }).unwrap();
+    assert_eq!(forwarded(&due), Some(([3.0, 0.0], true, true)));
+    // Nothing is pending once it is out: a later tick forwards nothing.
+    let after = m.on(&mut p, Input::Tick { now_ns: by + 1 }).unwrap();
+    assert!(forwarded(&after).is_none());
+
+    let (mut m, mut p) = machine(ClockMode::Lockstep, |_| {});
+    open(&mut m, &mut p, 0, 0);
+    offer(&mut m, &mut p, (0, 0, 1), 3.0, 7);
+    assert_eq!(m.forward_by_ns(), None);
+    let t = m.on(&mut p, Input::Tick { now_ns: u64::MAX }).unwrap();
+    assert!(forwarded(&t).is_none(), "lockstep waits for every answer");
+}
+
+#[test]
+fn a_silent_controller_is_declared_failed_after_its_hold_then_its_joint_gets_the_fallback() {
+    let hold = 12;
+    let (mut m, mut p) = machine(ClockMode::Realtime, |c| {
+        c.failover.hold_periods = Some(hold);
+    });
+    let mut declared_at = None;
+    for seq in 0..20u64 {
+        open(&mut m, &mut p, seq, 10_000);
+        let answered = offer(&mut m, &mut p, (seq, 0, 1), 1.0, 7);
+        if declared_at.is_none() {
+            assert!(
+                forwarded(&answered).is_none(),
+                "state {seq}: joint 1 still owes"
+            );
+            // Joint 1's controller never answers: the deadline forwards with a hold.
+            let by = m.forward_by_ns().unwrap();
+            let due = m.on(&mut p, Input::Tick { now_ns: by }).unwrap();
+            assert_eq!(forwarded(&due).map(|f| f.2), Some(true), "state {seq}");
+            let after = m.on(&mut p, Input::Forwarded).unwrap();
+            if after.iter().any(|a| matches!(a, Action::PublishRoster)) {
+                declared_at = Some(seq);
+            }
+        } else {
+            // Out of charge: its joint is answered for (held, then the fallback, 0 V)
+            // as the state opens, so joint 0's answer completes the period at once.
+            let (values, at_deadline, _) = forwarded(&answered).expect("forwarded at once");
+            assert!(!at_deadline, "state {seq}");
+            assert_eq!(values[0], 1.0);
+            assert!(values[1] == 0.0, "state {seq}: joint 1 gets {}", values[1]);
+        }
+    }
+    assert_eq!(
+        declared_at,
+        Some(hold as u64 - 1),
+        "silent for {hold} fair periods"
+    );
+    assert_eq!(p.killed, vec!["controller-1".to_string()]);
+    assert!(m.roles().counters.fallback_periods[1] > 0);
+}
+
+#[test]
+fn a_state_published_after_its_forward_deadline_does_not_count_against_a_silent_controller() {
+    let (mut m, mut p) = machine(ClockMode::Realtime, |c| {
+        c.failover.hold_periods = Some(10);
+    });
+    for seq in 0..30u64 {
+        // The plant (or the machine) stalled: every state is out past its forward
+        // deadline, so nobody could have answered in time.
+        open(&mut m, &mut p, seq, 900_000);
+        offer(&mut m, &mut p, (seq, 0, 1), 1.0, 7);
+        let by = m.forward_by_ns().unwrap();
+        assert!(forwarded(&m.on(&mut p, Input::Tick { now_ns: by }).unwrap()).is_some());
+        let after = m.on(&mut p, Input::Forwarded).unwrap();
+        assert_eq!(after.iter().count(), 0, "state {seq}: nobody is declared");
+    }
+    assert!(p.killed.is_empty());
+}

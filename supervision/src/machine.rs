@@ -19,14 +19,17 @@
 //! 5. [`Input::Due`] once the period's command is out: processes are started, told or
 //!    assigned ([`Roles::start_due_swaps`]); in lockstep at the very state they are due.
 //!
-//! Between periods the shell's housekeeping still calls the roles itself
-//! ([`Supervisor::parts`]) and then settles ([`Input::Settle`]).
+//! Between periods: a child's exit ([`Input::Exited`]) and the watch on silent shadows
+//! ([`Input::Watch`]), each settled as a state is (the roster, the forward, the dead
+//! joints' answers); a swap request still reaches the roles through
+//! [`Supervisor::parts`].
 
 use crate::gate::{CommandVerdict, Gate};
 use crate::limits::Limiter;
 use crate::roles::{Procs, Roles};
 use edrm_config::config::{ClockMode, ValidConfig};
 use edrm_config::MAX_JOINTS;
+use std::time::Duration;
 use wire::messages::{PlantCommand, VoltageCommand};
 
 /// What the shell hands the machine.
@@ -52,10 +55,25 @@ pub enum Input<'a> {
     Forwarded,
     /// The period's command is out: what the processes are due at state `seq`.
     Due { seq: u64 },
-    /// The roles changed outside the period (an exit, an abandoned shadow; whether the
-    /// roster changed): what follows.
-    Settle { roster_changed: bool },
+    /// Child `name` exited (`status` in words) while state `seq` was the last read.
+    Exited {
+        name: &'a str,
+        status: &'a str,
+        seq: u64,
+    },
+    /// Between periods, state `seq` the last read `since_state` ago: the watch on the
+    /// shadows (a silent one is abandoned, so it cannot hold its joint's swap slot or,
+    /// in lockstep, the loop).
+    Watch { seq: u64, since_state: Duration },
 }
+
+/// Lockstep: how long the loop waits for a shadow's answer (the controllers in charge
+/// having answered) before the shadow is abandoned.
+pub const LOCKSTEP_SHADOW_WAIT: Duration = Duration::from_secs(3);
+
+/// Realtime: how long a shadow may stay silent (no answer to any state) before it is
+/// abandoned.
+pub const SHADOW_SILENCE: Duration = Duration::from_secs(3);
 
 /// What the machine asks the shell to do, in order.
 #[derive(Debug, Clone, Copy)]
@@ -101,6 +119,8 @@ pub struct Supervisor {
     roles: Roles,
     joints: usize,
     lockstep: bool,
+    /// The control rate [Hz] (the plant publishes every period: states count time)
+    rate_hz: u32,
     /// How long after its period's deadline a state is forwarded at the latest [ns]
     /// (`ValidConfig::forward_by_ns`)
     forward_lead_ns: u64,
@@ -125,6 +145,7 @@ impl Supervisor {
             limiter,
             roles,
             joints: cfg.joints(),
+            rate_hz: cfg.rate_hz,
             lockstep: cfg.mode == ClockMode::Lockstep,
             forward_lead_ns: cfg.forward_by_ns(0),
             forward_by_ns: None,
@@ -189,9 +210,61 @@ impl Supervisor {
                     self.roles.start_due_swaps(procs, &mut self.gate, seq)?;
                 }
             }
-            Input::Settle { roster_changed } => self.settle(roster_changed, &mut out),
+            Input::Exited { name, status, seq } => {
+                let roster_changed =
+                    self.roles
+                        .on_exit(procs, &mut self.gate, name, status, seq)?;
+                self.settle(roster_changed, &mut out);
+            }
+            Input::Watch { seq, since_state } => {
+                if self.watch_shadows(procs, seq, since_state) {
+                    self.settle(false, &mut out);
+                }
+            }
         }
         Ok(out)
+    }
+
+    /// Abandons the shadows that are silent: in lockstep one that has not answered the
+    /// open state for [`LOCKSTEP_SHADOW_WAIT`] while every controller in charge has
+    /// (hung, or never came up: the only case where a lockstep run's swap timing
+    /// depends on the clock, and it is a fault); in realtime one that has answered none
+    /// of the last [`SHADOW_SILENCE`] of states (a wrong executable, a hung start).
+    /// Whether any was.
+    fn watch_shadows(&mut self, procs: &mut dyn Procs, seq: u64, since_state: Duration) -> bool {
+        let mut abandoned = false;
+        if self.lockstep {
+            let stuck = self.gate.pending()
+                && since_state > LOCKSTEP_SHADOW_WAIT
+                && (0..self.joints).all(|j| self.gate.answered(j));
+            if !stuck {
+                return false;
+            }
+            let missing = self.gate.shadows_missing();
+            for j in (0..self.joints).filter(|j| missing & (1 << j) != 0) {
+                let why = format!(
+                    "FAULT: no answer to state {seq} within {LOCKSTEP_SHADOW_WAIT:?} in lockstep"
+                );
+                self.roles.abandon(procs, &mut self.gate, j, &why);
+                abandoned = true;
+            }
+            return abandoned;
+        }
+        let limit = (SHADOW_SILENCE.as_secs_f64() * self.rate_hz as f64) as u64;
+        for j in 0..self.joints {
+            self.roles.watch_shadow(&self.gate, j, seq);
+            let silent = self.gate.shadow_silent_states(j);
+            if silent < limit {
+                continue;
+            }
+            let why = format!(
+                "FAULT: no answer to any of {silent} states ({:.1} s) in realtime",
+                silent as f64 / self.rate_hz as f64
+            );
+            self.roles.abandon(procs, &mut self.gate, j, &why);
+            abandoned = true;
+        }
+        abandoned
     }
 
     /// What follows a decision of the roles: the roster published if it changed, the
@@ -253,8 +326,8 @@ impl Supervisor {
         &self.limiter
     }
 
-    /// The roles and the gate, for the housekeeping's decisions that are not inputs
-    /// yet (an exit, a silent shadow, a swap request); [`Input::Settle`] follows them.
+    /// The roles and the gate, for the decisions that are not inputs yet (a swap
+    /// request, a prepare, a swap not ready in time).
     pub fn parts(&mut self) -> (&mut Roles, &mut Gate) {
         (&mut self.roles, &mut self.gate)
     }

@@ -333,13 +333,4 @@ impl Loop<'_> {
             .context("publishing the roster")?;
         Ok(())
     }
-
-    /// What follows a decision of the roles outside the period (the machine's
-    /// settling: the roster, the forward, the dead joints' answers).
-    pub(super) fn after_roles(&mut self, roster_changed: bool) -> anyhow::Result<()> {
-        let acts = self
-            .sup
-            .on(&mut self.kids, Input::Settle { roster_changed })?;
-        self.carry_out(acts)
-    }
 }

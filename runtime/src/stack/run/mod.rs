@@ -44,14 +44,6 @@ pub use super::launch::{StackOptions, STARTUP_TIMEOUT, START_DELAY};
 pub use super::service::SWAP_TIMEOUT;
 pub use super::Interrupted;
 
-/// Lockstep: how long the loop waits for a shadow's answer (the controllers in charge
-/// having answered) before the shadow is abandoned.
-pub const LOCKSTEP_SHADOW_WAIT: Duration = Duration::from_secs(3);
-
-/// Realtime: how long a shadow may stay silent (no answer to any state) before it is
-/// abandoned (see `drop_silent_shadows`).
-pub const SHADOW_SILENCE: Duration = Duration::from_secs(3);
-
 /// Lockstep: how long without any state before the loop is declared stuck.
 pub const LOCKSTEP_STALL: Duration = Duration::from_secs(10);
 /// How often the loop looks after children, signals and requests, at most.

@@ -28,11 +28,15 @@ impl Loop<'_> {
                 return Some(LoopEnd::Failed(e));
             }
         }
-        let shadows = match self.cfg.mode {
-            ClockMode::Lockstep => self.drop_stuck_shadows(),
-            ClockMode::Realtime => self.drop_silent_shadows(),
+        let watch = Input::Watch {
+            seq: self.expected.saturating_sub(1),
+            since_state: self.last_state_at.elapsed(),
         };
-        if let Err(e) = shadows {
+        if let Err(e) = self
+            .sup
+            .on(&mut self.kids, watch)
+            .and_then(|acts| self.carry_out(acts))
+        {
             return Some(LoopEnd::Failed(e));
         }
         if self.cfg.mode == ClockMode::Lockstep && self.last_state_at.elapsed() > LOCKSTEP_STALL {
@@ -41,65 +45,6 @@ impl Loop<'_> {
             )));
         }
         self.watch_plant().map(LoopEnd::Failed)
-    }
-
-    /// Lockstep: a shadow that has not answered the open state for
-    /// [`LOCKSTEP_SHADOW_WAIT`] while every controller in charge has (hung, or never came
-    /// up) is abandoned, so it cannot hold the loop. The only case where a lockstep run's
-    /// swap timing depends on the clock, and it is a fault.
-    pub(super) fn drop_stuck_shadows(&mut self) -> anyhow::Result<()> {
-        let stuck = self.sup.gate().pending()
-            && self.last_state_at.elapsed() > LOCKSTEP_SHADOW_WAIT
-            && (0..self.cfg.joints()).all(|j| self.sup.gate().answered(j));
-        if !stuck {
-            return Ok(());
-        }
-        let missing = self.sup.gate().shadows_missing();
-        for j in 0..self.cfg.joints() {
-            if missing & (1 << j) != 0 {
-                let why = format!(
-                    "FAULT: no answer to state {} within {LOCKSTEP_SHADOW_WAIT:?} in lockstep",
-                    self.expected.saturating_sub(1)
-                );
-                {
-                    let (roles, gate) = self.sup.parts();
-                    roles.abandon(&mut self.kids, gate, j, &why)
-                };
-            }
-        }
-        self.after_roles(false)
-    }
-
-    /// Realtime: a shadow (a replacement starting, or a standby) that has answered none
-    /// of the last [`SHADOW_SILENCE`] of states is abandoned, as lockstep abandons one
-    /// after [`LOCKSTEP_SHADOW_WAIT`]: a candidate that never speaks (a wrong
-    /// executable, a hung start) cannot hold its joint's swap slot, and its client is
-    /// told at once. The plant publishes every period, so states count time.
-    pub(super) fn drop_silent_shadows(&mut self) -> anyhow::Result<()> {
-        let limit = (SHADOW_SILENCE.as_secs_f64() * self.cfg.rate_hz as f64) as u64;
-        let mut changed = false;
-        for j in 0..self.cfg.joints() {
-            let seq = self.expected.saturating_sub(1);
-            let (roles, gate) = self.sup.parts();
-            roles.watch_shadow(gate, j, seq);
-            let silent = self.sup.gate().shadow_silent_states(j);
-            if silent < limit {
-                continue;
-            }
-            let why = format!(
-                "FAULT: no answer to any of {silent} states ({:.1} s) in realtime",
-                silent as f64 / self.cfg.rate_hz as f64
-            );
-            {
-                let (roles, gate) = self.sup.parts();
-                roles.abandon(&mut self.kids, gate, j, &why)
-            };
-            changed = true;
-        }
-        if changed {
-            self.after_roles(false)?;
-        }
-        Ok(())
     }
 
     /// Realtime: the plant is watched too. Silent for `miss_limit` periods, and still
@@ -276,12 +221,13 @@ impl Loop<'_> {
                 }
                 status = format!("{status} before the end of the run");
             }
-            let seq = self.expected.saturating_sub(1);
-            let roster_changed = {
-                let (roles, gate) = self.sup.parts();
-                roles.on_exit(&mut self.kids, gate, &exit.name, &status, seq)?
+            let exited = Input::Exited {
+                name: &exit.name,
+                status: &status,
+                seq: self.expected.saturating_sub(1),
             };
-            self.after_roles(roster_changed)?;
+            let acts = self.sup.on(&mut self.kids, exited)?;
+            self.carry_out(acts)?;
         }
         Ok(())
     }

@@ -3,8 +3,9 @@
 
 use super::*;
 use crate::gate::CommandVerdict;
-use crate::machine::{Action, Actions, Input, Supervisor};
+use crate::machine::{Action, Actions, Input, Supervisor, LOCKSTEP_SHADOW_WAIT};
 use edrm_config::config::ClockMode;
+use std::time::Duration;
 
 /// The period's deadline of state `seq` in these runs [ns] (1 kHz from 1 s).
 fn deadline(seq: u64) -> u64 {
@@ -175,4 +176,124 @@ fn a_state_published_after_its_forward_deadline_does_not_count_against_a_silent_
         assert_eq!(after.iter().count(), 0, "state {seq}: nobody is declared");
     }
     assert!(p.killed.is_empty());
+}
+
+#[test]
+fn a_killed_controller_with_a_standby_hands_its_joint_over_and_without_one_its_joint_is_held() {
+    // With a standby: the exit promotes it (a new roster) and the period goes on.
+    let (mut m, mut p) = machine(ClockMode::Realtime, |c| c.failover.standby = true);
+    {
+        let (roles, gate) = m.parts();
+        roles.start_standbys(&mut p, gate).unwrap();
+    }
+    open(&mut m, &mut p, 0, 10_000);
+    offer(&mut m, &mut p, (0, 0, 1), 3.0, 7);
+    let killed = Input::Exited {
+        name: "controller-1",
+        status: "killed by signal 9",
+        seq: 0,
+    };
+    let acts = m.on(&mut p, killed).unwrap();
+    assert!(acts.iter().any(|a| matches!(a, Action::PublishRoster)));
+    assert_eq!(
+        m.roles().roster().active_for(2, 1),
+        4,
+        "standby 4 in charge"
+    );
+    assert_eq!(m.roles().counters.controller_deaths, vec![0, 1]);
+
+    // Without: its joint is held at once, so joint 0's answer completed the period.
+    let (mut m, mut p) = machine(ClockMode::Realtime, |_| {});
+    open(&mut m, &mut p, 0, 10_000);
+    offer(&mut m, &mut p, (0, 0, 1), 3.0, 7);
+    let killed = Input::Exited {
+        name: "controller-1",
+        status: "killed by signal 9",
+        seq: 0,
+    };
+    let acts = m.on(&mut p, killed).unwrap();
+    assert_eq!(forwarded(&acts), Some(([3.0, 0.0], false, false)));
+    assert_eq!(m.roles().counters.held_periods, vec![0, 1]);
+}
+
+#[test]
+fn a_silent_candidate_is_abandoned_after_three_seconds_of_states_in_realtime() {
+    let (mut m, mut p) = machine(ClockMode::Realtime, |_| {});
+    let id = {
+        let (roles, gate) = m.parts();
+        swap_to_pbvc2(roles, &mut p, gate, 0, "test")
+    };
+    let states = 3 * 1000;
+    for seq in 0..=states {
+        open(&mut m, &mut p, seq, 10_000);
+        offer(&mut m, &mut p, (seq, 0, 1), 1.0, 7);
+        offer(&mut m, &mut p, (seq, 1, 2), 2.0, 8);
+        m.on(&mut p, Input::Forwarded).unwrap();
+        let watch = Input::Watch {
+            seq,
+            since_state: Duration::ZERO,
+        };
+        m.on(&mut p, watch).unwrap();
+        if seq + 1 < states {
+            assert_eq!(m.roles().shadow_id(0), id, "state {seq}: still a candidate");
+        }
+    }
+    assert_eq!(m.roles().shadow_id(0), 0, "abandoned");
+    assert!(p.terminated.contains(&format!("controller-0.r{id}")));
+    let refused = &m.roles().counters.refused_swaps;
+    assert!(
+        refused.len() == 1 && refused[0].why.contains("no answer to any of"),
+        "{refused:?}"
+    );
+}
+
+#[test]
+fn a_shadow_that_holds_a_lockstep_period_is_abandoned_after_the_wait_and_the_period_goes_out() {
+    let (mut m, mut p) = machine(ClockMode::Lockstep, |_| {});
+    let id = {
+        let (roles, gate) = m.parts();
+        swap_to_pbvc2(roles, &mut p, gate, 0, "test")
+    };
+    open(&mut m, &mut p, 0, 0);
+    offer(&mut m, &mut p, (0, 0, 1), 1.0, 7);
+    let acts = offer(&mut m, &mut p, (0, 1, 2), 2.0, 8);
+    assert!(forwarded(&acts).is_none(), "lockstep waits for the shadow");
+    let waited = |since_state| Input::Watch {
+        seq: 0,
+        since_state,
+    };
+    let early = m.on(&mut p, waited(LOCKSTEP_SHADOW_WAIT)).unwrap();
+    assert!(forwarded(&early).is_none() && m.roles().shadow_id(0) == id);
+    let late = m
+        .on(
+            &mut p,
+            waited(LOCKSTEP_SHADOW_WAIT + Duration::from_millis(1)),
+        )
+        .unwrap();
+    assert_eq!(forwarded(&late), Some(([1.0, 2.0], false, false)));
+    assert_eq!(m.roles().shadow_id(0), 0);
+    assert!(p.terminated.contains(&format!("controller-0.r{id}")));
+}
+
+#[test]
+fn a_forged_command_is_refused_and_its_joint_still_owes_the_period() {
+    let (mut m, mut p) = machine(ClockMode::Realtime, |_| {});
+    open(&mut m, &mut p, 0, 10_000);
+    offer(&mut m, &mut p, (0, 0, 1), 3.0, 7);
+    // Instance 2's claim, tagged under another key (another process's, or altered in
+    // shared memory).
+    let mut c = crate::gate::cmd(0, 1, 2, 9.0);
+    c.tag = wire::auth::tag_command(&[0xee; 16], &c);
+    let forged = Input::Command {
+        command: &c,
+        recv_ns: 8,
+    };
+    let acts = m.on(&mut p, forged).unwrap();
+    assert_eq!(
+        acts.verdict,
+        Some(CommandVerdict::Rejected(crate::gate::Rejection::Forged))
+    );
+    assert!(forwarded(&acts).is_none());
+    let honest = offer(&mut m, &mut p, (0, 1, 2), -1.0, 9);
+    assert_eq!(forwarded(&honest), Some(([3.0, -1.0], false, false)));
 }

@@ -26,11 +26,12 @@
 
 use crate::gate::{CommandVerdict, Gate};
 use crate::limits::Limiter;
-use crate::roles::{Procs, Roles};
-use edrm_config::config::{ClockMode, ValidConfig};
+use crate::roles::{Procs, Roles, REQUESTED};
+use edrm_config::config::{ClockMode, LawId, ValidConfig};
 use edrm_config::MAX_JOINTS;
+use std::path::Path;
 use std::time::Duration;
-use wire::messages::{PlantCommand, VoltageCommand};
+use wire::messages::{EventTags, PlantCommand, Severity, VoltageCommand};
 
 /// What the shell hands the machine.
 #[derive(Debug, Clone, Copy)]
@@ -61,6 +62,18 @@ pub enum Input<'a> {
         status: &'a str,
         seq: u64,
     },
+    /// `supervisor swap`: joint `joint` to `law` (of executable `exe`, with `gains`)
+    /// from state `seq` on; the outcome is [`Actions::swap`].
+    SwapRequested {
+        joint: usize,
+        law: &'a LawId,
+        seq: u64,
+        exe: Option<&'a Path>,
+        gains: Option<&'a str>,
+    },
+    /// Joint `joint`'s shadow is given up (`why`: a requested swap's new controller
+    /// not ready in time).
+    Abandon { joint: usize, why: &'a str },
     /// Between periods, state `seq` the last read `since_state` ago: the watch on the
     /// shadows (a silent one is abandoned, so it cannot hold its joint's swap slot or,
     /// in lockstep, the loop).
@@ -92,11 +105,14 @@ pub enum Action {
 
 /// The actions of one input (at most a few; no allocation), and the gate's verdict on
 /// an [`Input::Command`].
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct Actions {
     list: [Option<Action>; 3],
     /// [`Input::Command`]: what the gate said of it
     pub verdict: Option<CommandVerdict>,
+    /// [`Input::SwapRequested`]: the new controller's instance, or why it could not
+    /// start
+    pub swap: Option<Result<u64, String>>,
 }
 
 impl Actions {
@@ -216,6 +232,28 @@ impl Supervisor {
                         .on_exit(procs, &mut self.gate, name, status, seq)?;
                 self.settle(roster_changed, &mut out);
             }
+            Input::SwapRequested {
+                joint,
+                law,
+                seq,
+                exe,
+                gains,
+            } => {
+                let started = self.roles.request_swap(
+                    procs,
+                    &mut self.gate,
+                    joint,
+                    law.clone(),
+                    seq,
+                    REQUESTED.into(),
+                    exe,
+                    gains,
+                );
+                out.swap = Some(started.map_err(|e| format!("{e:#}")));
+            }
+            Input::Abandon { joint, why } => {
+                self.roles.abandon(procs, &mut self.gate, joint, why);
+            }
             Input::Watch { seq, since_state } => {
                 if self.watch_shadows(procs, seq, since_state) {
                     self.settle(false, &mut out);
@@ -326,8 +364,20 @@ impl Supervisor {
         &self.limiter
     }
 
-    /// The roles and the gate, for the decisions that are not inputs yet (a swap
-    /// request, a prepare, a swap not ready in time).
+    /// Records an event the shell noticed (a stranger on the command service, a
+    /// refused request): said, streamed and counted as the roles' own are.
+    pub fn declare(&mut self, severity: Severity, tags: EventTags, msg: String) {
+        self.roles.declare(severity, tags, msg);
+    }
+
+    /// Brings the roster's standbys and ready spares up to date; whether it changed
+    /// (publish it).
+    pub fn refresh_roster(&mut self) -> bool {
+        self.roles.refresh_roster()
+    }
+
+    /// The roles and the gate, for what is set up around the machine rather than
+    /// decided in it (the tests' standbys and swaps).
     pub fn parts(&mut self) -> (&mut Roles, &mut Gate) {
         (&mut self.roles, &mut self.gate)
     }

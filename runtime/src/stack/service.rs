@@ -11,6 +11,7 @@ use edrm_config::config::{LawId, LawKind, ValidConfig};
 use ipc_types::os::fs::is_executable;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+use supervision::machine::Input;
 use supervision::spec::ControllerSpec;
 use wire::messages::*;
 use wire::status_report::{ControllerRow, LastSwap, SpareRow, StatusReport, Unattended};
@@ -321,7 +322,7 @@ impl Loop<'_> {
         if let Some(why) = self.refusal(&ask) {
             // Refused before anything started: an event too, for whoever audits the
             // run (the client has its answer).
-            self.sup.parts().0.declare(
+            self.sup.declare(
                 Severity::Warning,
                 wire::messages::EventTags::joint(
                     ask.joint,
@@ -339,17 +340,18 @@ impl Loop<'_> {
         };
         let seq = self.expected.saturating_sub(1);
         let exe_path = (!ask.exe.is_empty()).then(|| PathBuf::from(&ask.exe));
-        let (roles, gate) = self.sup.parts();
-        match roles.request_swap(
-            &mut self.kids,
-            gate,
-            ask.joint,
-            law,
+        let asked = Input::SwapRequested {
+            joint: ask.joint,
+            law: &law,
             seq,
-            supervision::roles::REQUESTED.into(),
-            exe_path.as_deref(),
-            (!ask.gains.is_empty()).then_some(ask.gains.as_str()),
-        ) {
+            exe: exe_path.as_deref(),
+            gains: (!ask.gains.is_empty()).then_some(ask.gains.as_str()),
+        };
+        let swap = match self.sup.on(&mut self.kids, asked) {
+            Ok(acts) => acts.swap,
+            Err(e) => Some(Err(format!("{e:#}"))),
+        };
+        match swap.unwrap_or_else(|| Err("the request reached no decision".into())) {
             Ok(instance) => self.pending_control.push(PendingSwap {
                 joint: ask.joint,
                 instance,
@@ -358,7 +360,7 @@ impl Loop<'_> {
             }),
             Err(e) => refuse(
                 &mut self.desk,
-                &format!("the new controller could not start ({e:#})"),
+                &format!("the new controller could not start ({e})"),
             ),
         }
     }
@@ -397,8 +399,9 @@ impl Loop<'_> {
     fn start_prepare(&mut self, ask: SwapAsk, id: u64, started: Instant) {
         let count = ask.prepare.unwrap_or(0);
         if let Some(why) = self.prepare_refusal(&ask, count) {
-            self.sup.parts().0.log(
+            self.sup.declare(
                 Severity::Warning,
+                EventTags::default(),
                 format!(
                     "--prepare of {} refused: {why}; nothing was changed",
                     ask.exe
@@ -535,10 +538,13 @@ impl Loop<'_> {
             )));
         }
         if p.started.elapsed() > SWAP_TIMEOUT {
-            {
-                let (roles, gate) = self.sup.parts();
-                roles.abandon(&mut self.kids, gate, joint, "not ready in time")
+            let not_ready = Input::Abandon {
+                joint,
+                why: "not ready in time",
             };
+            if let Err(e) = self.sup.on(&mut self.kids, not_ready) {
+                return Some((false, format!("joint {joint}: {e:#}")));
+            }
             return Some((false, format!("joint {joint}: the new controller (instance {instance}) was not ready within {SWAP_TIMEOUT:?}; the old controller stays in charge")));
         }
         None

@@ -232,7 +232,7 @@ impl Loop<'_> {
         } else {
             Severity::Warning
         };
-        self.sup.parts().0.log(severity, format!(
+        self.sup.declare(severity, EventTags::default(), format!(
             "joint {j}: {what}; publisher {publisher:?}; foreign processes on the command service: [{}]; refused, as every such command is (counted in {counter})",
             self.strangers.describe()
         ));

@@ -16,7 +16,7 @@ impl Loop<'_> {
             return Some(LoopEnd::Failed(e));
         }
         self.control();
-        if self.sup.parts().0.refresh_roster() {
+        if self.sup.refresh_roster() {
             // A standby or spare that came or went is an event, not the steady state:
             // the publish connects the roster to the newcomers' subscribers here, in
             // housekeeping once the period's command is out, and what that allocates is
@@ -86,7 +86,7 @@ impl Loop<'_> {
                     format!("pid {}", s.pid),
                 )],
             };
-            self.sup.parts().0.declare(Severity::Security, tags, format!(
+            self.sup.declare(Severity::Security, tags, format!(
                 "SECURITY: {} opened a {} on the run's command service at state {seq}; it is not part of this stack (its commands cannot move a joint: they fail authentication; see RELIABILITY.md for keeping other processes out)",
                 s.describe(),
                 s.ports

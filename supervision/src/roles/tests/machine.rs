@@ -297,3 +297,45 @@ fn a_forged_command_is_refused_and_its_joint_still_owes_the_period() {
     let honest = offer(&mut m, &mut p, (0, 1, 2), -1.0, 9);
     assert_eq!(forwarded(&honest), Some(([3.0, -1.0], false, false)));
 }
+
+#[test]
+fn a_requested_swap_warms_up_switches_at_a_period_boundary_and_retires_the_old_once_out() {
+    let (mut m, mut p) = machine(ClockMode::Realtime, |_| {});
+    let law: LawId = LawKind::Pbvc2.into();
+    let asked = Input::SwapRequested {
+        joint: 0,
+        law: &law,
+        seq: 0,
+        exe: None,
+        gains: Some("k1=200"),
+    };
+    let id = m.on(&mut p, asked).unwrap().swap.unwrap().unwrap();
+    assert_eq!(p.started.last().map(|s| s.id), Some(id));
+    let (mut published_at, mut in_charge_from) = (None, None);
+    for seq in 0..30u64 {
+        let opened = open(&mut m, &mut p, seq, 10_000);
+        if opened.iter().any(|a| matches!(a, Action::PublishRoster)) {
+            published_at.get_or_insert(seq);
+        }
+        let active0 = m.roles().roster().active_for(seq, 0);
+        if active0 == id {
+            in_charge_from.get_or_insert(seq);
+        }
+        // The old and the new answer alike (a bumpless candidate).
+        offer(&mut m, &mut p, (seq, 0, 1), 1.0, 7);
+        offer(&mut m, &mut p, (seq, 0, id), 1.0, 7);
+        let acts = offer(&mut m, &mut p, (seq, 1, 2), 2.0, 8);
+        assert_eq!(
+            forwarded(&acts).map(|f| f.0),
+            Some([1.0, 2.0]),
+            "state {seq}"
+        );
+        m.on(&mut p, Input::Forwarded).unwrap();
+        m.on(&mut p, Input::Due { seq }).unwrap();
+    }
+    let published = published_at.expect("the switch's roster");
+    assert_eq!(in_charge_from, Some(published + SWITCH_LEAD));
+    assert!(published >= WARM_PERIODS - 1, "warm first: {published}");
+    assert_eq!(m.roles().counters.swaps.len(), 1);
+    assert!(p.terminated.contains(&"controller-0".to_string()) || !p.recycled.is_empty());
+}

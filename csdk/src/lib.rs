@@ -183,6 +183,7 @@ unsafe fn text(p: *const c_char, what: &str) -> Result<String, String> {
 unsafe fn read_law(law: &EdrmLaw) -> Result<(Description, Calls), String> {
     // SAFETY: as the caller promises, for every pointer below.
     let name = unsafe { text(law.name, "the law's name") }?;
+    // SAFETY: as the caller promises: a NUL-terminated string that outlives the run.
     let equation = unsafe { text(law.equation, "the law's equation") }?;
     let mut about = Description::new(&name, &equation);
     if law.n_gains > 0 && law.gains.is_null() {
@@ -194,7 +195,9 @@ unsafe fn read_law(law: &EdrmLaw) -> Result<(Description, Calls), String> {
     for i in 0..law.n_gains {
         // SAFETY: `gains` holds `n_gains` entries.
         let g = unsafe { &*law.gains.add(i) };
+        // SAFETY: each gain's strings are NUL-terminated and outlive the run (the caller).
         let gname = unsafe { text(g.name, &format!("gain {i}'s name")) }?;
+        // SAFETY: as for its name.
         let unit = unsafe { text(g.unit, &format!("gain {gname}'s unit")) }?;
         about = about.gain(Gain::new(&gname, &unit, g.default_value).range(g.min, g.max));
     }
@@ -234,6 +237,7 @@ pub unsafe extern "C" fn edrm_run(law: *const EdrmLaw) -> c_int {
     }
     // SAFETY: as the caller promises.
     let table = unsafe { *law };
+    // SAFETY: the table is as `edrm.h` describes (the caller's promise).
     let (about, calls) = match unsafe { read_law(&table) } {
         Ok(x) => x,
         Err(e) => {

@@ -427,9 +427,11 @@ fn root_not_ours() -> Option<String> {
     use std::os::unix::fs::MetadataExt as _;
     let root = root_dir();
     let meta = std::fs::metadata(&root).ok()?;
-    let c = std::ffi::CString::new(root.as_bytes()).ok()?;
-    // SAFETY: access(2) reads a NUL-terminated path.
-    let writable = unsafe { libc::access(c.as_ptr(), libc::W_OK | libc::X_OK) } == 0;
+    let writable = rustix::fs::access(
+        root.as_str(),
+        rustix::fs::Access::WRITE_OK | rustix::fs::Access::EXEC_OK,
+    )
+    .is_ok();
     let uid = crate::os::host::uid();
     if writable || meta.uid() == uid {
         return None;

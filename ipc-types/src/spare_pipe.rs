@@ -11,14 +11,20 @@ pub fn say_ready() -> Result<bool, String> {
         .ok()
         .and_then(|v| v.parse().ok())
         .ok_or_else(|| format!("no {READY_FD_ENV}: a spare is started by the supervisor"))?;
-    // SAFETY: writing one byte from a static to the inherited descriptor (it stays
-    // open: a recycled spare says it is ready again after each life).
-    let n = unsafe { libc::write(fd, b"r".as_ptr().cast(), 1) };
-    let err = std::io::Error::last_os_error();
-    match n {
-        1 => Ok(true),
-        _ if err.raw_os_error() == Some(libc::EPIPE) => Ok(false),
-        _ => Err(format!("telling the supervisor it is ready: {err}")),
+    // SAFETY: the descriptor the supervisor handed this spare for its readiness; it
+    // is borrowed for one write and stays open (a recycled spare says it is ready
+    // again after each life).
+    let ready = unsafe { std::os::fd::BorrowedFd::borrow_raw(fd) };
+    match rustix::io::write(ready, b"r") {
+        Ok(1) => Ok(true),
+        Err(rustix::io::Errno::PIPE) => Ok(false),
+        Ok(n) => Err(format!(
+            "telling the supervisor it is ready: wrote {n} bytes of 1"
+        )),
+        Err(e) => Err(format!(
+            "telling the supervisor it is ready: {}",
+            std::io::Error::from(e)
+        )),
     }
 }
 
@@ -35,36 +41,35 @@ pub fn wait_for_assignment(
         if stop() {
             return Ok(None);
         }
-        let mut pfd = libc::pollfd {
-            fd: 0,
-            events: libc::POLLIN,
-            revents: 0,
+        let stdin = std::io::stdin();
+        let mut fds = [rustix::event::PollFd::new(
+            &stdin,
+            rustix::event::PollFlags::IN,
+        )];
+        match rustix::event::poll(&mut fds, slice_ms) {
+            Ok(0) | Err(rustix::io::Errno::INTR) => continue,
+            Ok(_) => {}
+            Err(e) => {
+                return Err(format!(
+                    "waiting for an assignment: {}",
+                    std::io::Error::from(e)
+                ))
+            }
+        }
+        let n = match rustix::io::read(&stdin, &mut chunk) {
+            Ok(n) => n,
+            Err(rustix::io::Errno::INTR) => continue,
+            Err(e) => {
+                return Err(format!(
+                    "reading an assignment: {}",
+                    std::io::Error::from(e)
+                ))
+            }
         };
-        // SAFETY: one valid pollfd.
-        let r = unsafe { libc::poll(&mut pfd, 1, slice_ms) };
-        if r < 0 {
-            let e = std::io::Error::last_os_error();
-            if e.kind() == std::io::ErrorKind::Interrupted {
-                continue;
-            }
-            return Err(format!("waiting for an assignment: {e}"));
-        }
-        if r == 0 {
-            continue;
-        }
-        // SAFETY: reading into a buffer of its length.
-        let n = unsafe { libc::read(0, chunk.as_mut_ptr().cast(), chunk.len()) };
-        if n < 0 {
-            let e = std::io::Error::last_os_error();
-            if e.kind() == std::io::ErrorKind::Interrupted {
-                continue;
-            }
-            return Err(format!("reading an assignment: {e}"));
-        }
         if n == 0 {
             return Ok(None);
         }
-        buf.extend_from_slice(&chunk[..n as usize]);
+        buf.extend_from_slice(&chunk[..n]);
         if let Some(end) = buf.iter().position(|&b| b == b'\n') {
             let line = String::from_utf8_lossy(&buf[..end]).into_owned();
             return Assignment::parse(&line).map(Some);

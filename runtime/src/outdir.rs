@@ -342,9 +342,8 @@ mod tests {
         drop(c);
         // #8: a FIFO named like a run's file (or the marker) is refused, never opened.
         let fifo = |p: &Path| {
-            let c = std::ffi::CString::new(p.as_os_str().as_encoded_bytes()).unwrap();
-            // SAFETY: a valid C string.
-            assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+            use rustix::fs::{FileType, Mode, CWD};
+            rustix::fs::mknodat(CWD, p, FileType::Fifo, Mode::from_raw_mode(0o600), 0).unwrap();
         };
         fifo(&d.join("config.json"));
         let e = claim(&d, "run c").unwrap_err().to_string();

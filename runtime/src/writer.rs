@@ -67,16 +67,12 @@ impl Reserve {
     /// quarter, or a sixteenth of it when the disk has not that much; when not even that
     /// is free the message says so and the run goes on without it.
     pub fn take(dir: &Path, bytes: u64) -> (Reserve, Option<String>) {
-        use std::os::fd::AsRawFd as _;
         let path = dir.join(".end-reserve");
         let mut last = None;
         for size in [bytes, bytes / 4, bytes / 16] {
             let made = File::create(&path).and_then(|f| {
-                // SAFETY: posix_fallocate on an open descriptor; no memory is passed.
-                match unsafe { libc::posix_fallocate(f.as_raw_fd(), 0, size as libc::off_t) } {
-                    0 => Ok(()),
-                    e => Err(std::io::Error::from_raw_os_error(e)),
-                }
+                rustix::fs::fallocate(&f, rustix::fs::FallocateFlags::empty(), 0, size)
+                    .map_err(std::io::Error::from)
             });
             match made {
                 Ok(()) if size == bytes => return (Reserve { path: Some(path) }, None),
@@ -273,8 +269,8 @@ impl Stream {
             .spawn(move || {
                 ipc_types::os::alloc::uncounted_thread();
                 off_core();
-                // SAFETY: setpriority on the calling thread (who = 0) has no memory effects.
-                unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 10) };
+                // Nice 10, this thread alone (Linux's setpriority of thread id 0).
+                ipc_types::os::rt::set_nice(10);
                 writer.run()
             })?;
         Ok((

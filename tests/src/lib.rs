@@ -326,8 +326,7 @@ pub fn alive(pid: u32) -> bool {
 
 /// Sends `sig` to `pid`.
 pub fn signal(pid: u32, sig: i32) {
-    // SAFETY: kill(2) with a pid and a signal number.
-    unsafe { libc::kill(pid as libc::pid_t, sig) };
+    let _ = ipc_types::os::signals::send(ipc_types::os::signals::Target::Process(pid), sig);
 }
 
 /// A JSON file of a run, read by dotted path (`"roles.failovers"`): a missing key or a

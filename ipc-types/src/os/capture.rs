@@ -4,8 +4,9 @@
 //! it ends or overruns, so a helper it started (`sleep 30 &` holding its stdout) can
 //! neither keep the caller waiting nor outlive it (issue 36 #4).
 
+use rustix::event::{PollFd, PollFlags};
 use std::io::Read as _;
-use std::os::fd::AsRawFd as _;
+use std::os::fd::{AsFd, BorrowedFd};
 use std::os::unix::process::CommandExt as _;
 use std::process::{Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -101,20 +102,18 @@ pub fn run_bounded(
             break;
         }
         // Wake on output, or every 5 ms to look whether it exited.
-        let mut fds: Vec<libc::pollfd> = open
+        let wait_ms = left.min(Duration::from_millis(5)).as_millis().max(1) as i32;
+        let mut fds: Vec<PollFd<'_>> = open
             .iter()
-            .map(|&i| libc::pollfd {
-                fd: streams[i].as_ref().map_or(-1, |s| s.fd()),
-                events: libc::POLLIN,
-                revents: 0,
-            })
+            .filter_map(|&i| streams[i].as_ref())
+            .map(|s| PollFd::from_borrowed_fd(s.fd(), PollFlags::IN))
             .collect();
-        let wait_ms = left.min(Duration::from_millis(5)).as_millis().max(1) as libc::c_int;
-        // SAFETY: `fds` is a valid array of pollfd of the length given.
-        let n = unsafe { libc::poll(fds.as_mut_ptr(), fds.len() as libc::nfds_t, wait_ms) };
+        let n = rustix::event::poll(&mut fds, wait_ms).unwrap_or(0);
+        let ready: Vec<bool> = fds.iter().map(|f| !f.revents().is_empty()).collect();
+        drop(fds);
         if n > 0 {
             for (k, &i) in open.iter().enumerate() {
-                if fds[k].revents != 0 {
+                if ready.get(k).copied().unwrap_or(false) {
                     if let Some(s) = streams[i].as_mut() {
                         s.read_some(max_bytes);
                     }
@@ -156,19 +155,9 @@ struct Stream {
     eof: bool,
 }
 
-trait ReadFd: std::io::Read {
-    fn raw(&self) -> libc::c_int;
-}
-impl ReadFd for std::process::ChildStdout {
-    fn raw(&self) -> libc::c_int {
-        self.as_raw_fd()
-    }
-}
-impl ReadFd for std::process::ChildStderr {
-    fn raw(&self) -> libc::c_int {
-        self.as_raw_fd()
-    }
-}
+trait ReadFd: std::io::Read + AsFd {}
+impl ReadFd for std::process::ChildStdout {}
+impl ReadFd for std::process::ChildStderr {}
 
 impl Stream {
     fn new(pipe: impl ReadFd + 'static) -> Self {
@@ -179,8 +168,8 @@ impl Stream {
         }
     }
 
-    fn fd(&self) -> libc::c_int {
-        self.pipe.raw()
+    fn fd(&self) -> BorrowedFd<'_> {
+        self.pipe.as_fd()
     }
 
     /// One read of what is there (poll said it is readable: the read does not block),

@@ -3,12 +3,7 @@
 
 /// Now on `CLOCK_MONOTONIC` [ns]. A vDSO call: no kernel entry.
 pub fn now_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    let ts = rustix::time::clock_gettime(rustix::time::ClockId::Monotonic);
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
@@ -23,21 +18,15 @@ pub fn timespec_of_ns(t_ns: u64) -> libc::timespec {
 /// Sleeps until the absolute `CLOCK_MONOTONIC` time `t_ns` (no drift accumulates, unlike
 /// relative sleeps). Returns early only on a signal, leaving the caller to check why.
 pub fn sleep_until_ns(t_ns: u64) {
-    let ts = timespec_of_ns(t_ns);
-    // SAFETY: valid timespec; a null remainder is allowed with TIMER_ABSTIME.
-    unsafe {
-        libc::clock_nanosleep(
-            libc::CLOCK_MONOTONIC,
-            libc::TIMER_ABSTIME,
-            &ts,
-            std::ptr::null_mut(),
-        );
-    }
+    let ts = rustix::time::Timespec {
+        tv_sec: (t_ns / 1_000_000_000) as i64,
+        tv_nsec: (t_ns % 1_000_000_000) as i64,
+    };
+    let _ = rustix::thread::clock_nanosleep_absolute(rustix::time::ClockId::Monotonic, &ts);
 }
 
 /// Sets this thread's timer slack [ns]. The default 50 µs of SCHED_OTHER threads delays
 /// every wake-up by that much (see `shared/NOTES-iceoryx2.md`); 1 ns removes it.
 pub fn set_timer_slack_ns(slack_ns: u64) -> bool {
-    // SAFETY: PR_SET_TIMERSLACK takes an unsigned long and touches no memory.
-    unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, slack_ns as libc::c_ulong, 0, 0, 0) == 0 }
+    rustix::thread::set_current_timer_slack(std::num::NonZeroU64::new(slack_ns)).is_ok()
 }

@@ -1,51 +1,33 @@
 //! What a diagnosis of the machine reads that needs a system call (`supervisor
 //! doctor`): this process's limits, its user, a file system's size. Reads only.
 
-/// A resource limit of this process: (soft, hard), `None` for unlimited; `None` for
-/// both when the kernel refused to say.
-pub fn rlimit(resource: libc::__rlimit_resource_t) -> Option<(Option<u64>, Option<u64>)> {
-    let mut r = libc::rlimit {
-        rlim_cur: 0,
-        rlim_max: 0,
-    };
-    // SAFETY: getrlimit fills the struct it is given.
-    if unsafe { libc::getrlimit(resource, &mut r) } != 0 {
-        return None;
-    }
-    let f = |v: libc::rlim_t| (v != libc::RLIM_INFINITY).then_some(v);
-    Some((f(r.rlim_cur), f(r.rlim_max)))
+/// A resource limit of this process: (soft, hard), `None` for unlimited.
+pub fn rlimit(resource: Resource) -> Option<(Option<u64>, Option<u64>)> {
+    let r = rustix::process::getrlimit(resource);
+    Some((r.current, r.maximum))
 }
 
+pub use rustix::process::Resource;
 /// RLIMIT_RTPRIO.
-pub const RLIMIT_RTPRIO: libc::__rlimit_resource_t = libc::RLIMIT_RTPRIO;
+pub const RLIMIT_RTPRIO: Resource = Resource::Rtprio;
 /// RLIMIT_MEMLOCK.
-pub const RLIMIT_MEMLOCK: libc::__rlimit_resource_t = libc::RLIMIT_MEMLOCK;
+pub const RLIMIT_MEMLOCK: Resource = Resource::Memlock;
 /// RLIMIT_AS (`ulimit -v`).
-pub const RLIMIT_AS: libc::__rlimit_resource_t = libc::RLIMIT_AS;
+pub const RLIMIT_AS: Resource = Resource::As;
 
 /// This process's real user id.
 pub fn uid() -> u32 {
-    // SAFETY: getuid has no preconditions and cannot fail.
-    unsafe { libc::getuid() }
+    rustix::process::getuid().as_raw()
 }
 
 /// Whether this process runs as root (effective uid 0).
 pub fn is_root() -> bool {
-    // SAFETY: geteuid has no memory effects.
-    unsafe { libc::geteuid() == 0 }
+    rustix::process::geteuid().is_root()
 }
 
 /// statvfs(3) of the file system holding `path`, if it can be asked.
-fn statvfs(path: &std::path::Path) -> Option<libc::statvfs> {
-    use std::os::unix::ffi::OsStrExt as _;
-    let c = std::ffi::CString::new(path.as_os_str().as_bytes()).ok()?;
-    // SAFETY: a zeroed statvfs is a valid out-parameter; statvfs fills it.
-    let mut st: libc::statvfs = unsafe { std::mem::zeroed() };
-    // SAFETY: a valid C string and out-parameter.
-    if unsafe { libc::statvfs(c.as_ptr(), &mut st) } != 0 {
-        return None;
-    }
-    Some(st)
+fn statvfs(path: &std::path::Path) -> Option<rustix::fs::StatVfs> {
+    rustix::fs::statvfs(path).ok()
 }
 
 /// The size of the file system holding `path` [bytes], if it can be read.
@@ -98,12 +80,7 @@ pub fn has_cap(cap: u32) -> bool {
 
 /// Whether this process may write into `path` (access(2) with W_OK: its real ids).
 pub fn writable(path: &std::path::Path) -> bool {
-    use std::os::unix::ffi::OsStrExt as _;
-    let Ok(c) = std::ffi::CString::new(path.as_os_str().as_bytes()) else {
-        return false;
-    };
-    // SAFETY: a valid C string; access only reads it.
-    unsafe { libc::access(c.as_ptr(), libc::W_OK) == 0 }
+    rustix::fs::access(path, rustix::fs::Access::WRITE_OK).is_ok()
 }
 
 /// Every process but this one, with its command line as the kernel keeps it (each

@@ -8,15 +8,10 @@ pub fn new_key() -> std::io::Result<Key> {
     let mut k = [0u8; 16];
     let mut got = 0;
     while got < k.len() {
-        // SAFETY: getrandom writes at most `len` bytes into the buffer given.
-        let n = unsafe { libc::getrandom(k[got..].as_mut_ptr().cast(), k.len() - got, 0) };
-        if n < 0 {
-            let e = std::io::Error::last_os_error();
-            if e.kind() != std::io::ErrorKind::Interrupted {
-                return Err(e);
-            }
-        } else {
-            got += n as usize;
+        match rustix::rand::getrandom(&mut k[got..], rustix::rand::GetRandomFlags::empty()) {
+            Ok(n) => got += n,
+            Err(rustix::io::Errno::INTR) => {}
+            Err(e) => return Err(e.into()),
         }
     }
     Ok(k)
@@ -25,32 +20,22 @@ pub fn new_key() -> std::io::Result<Key> {
 /// Reads the key the supervisor handed this process (see [`KEY_FD_ENV`]) and closes the
 /// descriptor. An error says what is missing: a stack process started by hand has none.
 pub fn inherited_key() -> Result<Key, String> {
+    use std::io::Read as _;
+    use std::os::fd::FromRawFd as _;
     let fd: i32 = std::env::var(KEY_FD_ENV)
         .ok()
         .and_then(|v| v.parse().ok())
+        .filter(|&fd| fd > 2)
         .ok_or_else(|| {
             format!("no {KEY_FD_ENV}: this process takes its key from the supervisor that starts it (`supervisor run`), not from the command line")
         })?;
+    // SAFETY: the supervisor handed this process descriptor `fd` (the read end of a
+    // pipe, never stdin/out/err) for its key alone; it is taken over once here and
+    // closed when the file drops.
+    let mut pipe = unsafe { std::fs::File::from_raw_fd(fd) };
     let mut k = [0u8; 16];
-    let mut got = 0;
-    while got < k.len() {
-        // SAFETY: read(2) into the key's remaining bytes from the inherited descriptor.
-        let n = unsafe { libc::read(fd, k[got..].as_mut_ptr().cast(), k.len() - got) };
-        if n <= 0 {
-            let e = std::io::Error::last_os_error();
-            if n < 0 && e.kind() == std::io::ErrorKind::Interrupted {
-                continue;
-            }
-            // SAFETY: closing the descriptor we were handed.
-            unsafe { libc::close(fd) };
-            return Err(format!(
-                "reading the key from descriptor {fd} failed after {got} of 16 bytes ({e})"
-            ));
-        }
-        got += n as usize;
-    }
-    // SAFETY: closing the descriptor we were handed; the key is read.
-    unsafe { libc::close(fd) };
+    pipe.read_exact(&mut k)
+        .map_err(|e| format!("reading the key from descriptor {fd} failed ({e})"))?;
     Ok(k)
 }
 

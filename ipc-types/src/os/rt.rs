@@ -7,6 +7,7 @@
 //! mask, which children inherit, so a pinned launcher would make every child see one core.
 
 use edrm_config::config::{ConfigError, Placement, RunConfig};
+use rustix::process::{CpuSet, Resource, Rlimit};
 
 /// Which process is being set up.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -261,19 +262,14 @@ fn check_cores(cfg: &RunConfig) -> Result<(), ConfigError> {
 pub const LAUNCH_CPUS_ENV: &str = "EDRM_LAUNCH_CPUS";
 
 /// The calling thread's CPU mask, if the kernel gives it.
-fn current_set() -> Option<libc::cpu_set_t> {
-    // SAFETY: a zeroed cpu_set_t is valid; sched_getaffinity fills it.
-    let mut cur: libc::cpu_set_t = unsafe { std::mem::zeroed() };
-    // SAFETY: a valid cpu_set_t of the size passed, for this thread.
-    (unsafe { libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut cur) } == 0)
-        .then_some(cur)
+fn current_set() -> Option<CpuSet> {
+    rustix::process::sched_getaffinity(None).ok()
 }
 
 /// The core ids in `set`, ascending.
-fn cores_in(set: &libc::cpu_set_t) -> impl Iterator<Item = usize> + '_ {
-    let n = configured_cores().min(libc::CPU_SETSIZE as usize);
-    // SAFETY: CPU_ISSET reads inside a valid set.
-    (0..n).filter(move |&c| unsafe { libc::CPU_ISSET(c, set) })
+fn cores_in(set: &CpuSet) -> impl Iterator<Item = usize> + '_ {
+    let n = configured_cores().min(CpuSet::MAX_CPU);
+    (0..n).filter(move |&c| set.is_set(c))
 }
 
 /// The calling thread's cores, as [`LAUNCH_CPUS_ENV`] carries them.
@@ -293,19 +289,17 @@ pub fn current_cpu_mask() -> u64 {
 }
 
 /// The launch cores handed down in [`LAUNCH_CPUS_ENV`], if any (and valid).
-fn launch_cpus() -> Option<libc::cpu_set_t> {
+fn launch_cpus() -> Option<CpuSet> {
     let text = std::env::var(LAUNCH_CPUS_ENV).ok()?;
-    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes inside it.
-    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
-    let n = configured_cores().min(libc::CPU_SETSIZE as usize);
+    let mut set = CpuSet::new();
+    let n = configured_cores().min(CpuSet::MAX_CPU);
     let mut any = false;
     for id in text
         .split(',')
         .filter_map(|c| c.trim().parse::<usize>().ok())
     {
         if id < n {
-            // SAFETY: within the set's size.
-            unsafe { libc::CPU_SET(id, &mut set) };
+            set.set(id);
             any = true;
         }
     }
@@ -323,8 +317,7 @@ pub fn as_viewer() {
     if let Some(set) = cores_except(chain_core()) {
         set_affinity(&set);
     }
-    // SAFETY: setpriority on the calling process (who = 0) has no memory effects.
-    unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, 10) };
+    let _ = rustix::process::setpriority_process(None, 10);
 }
 
 /// For a thread of a benchmark that starts clients as a user's shell would (`status`,
@@ -343,8 +336,7 @@ pub fn as_user_shell() {
 /// Sets this process's nice value (−20 to 19); false if refused (raising the priority
 /// back needs root or CAP_SYS_NICE).
 pub fn set_nice(nice: i32) -> bool {
-    // SAFETY: setpriority on the calling process (who = 0) has no memory effects.
-    unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) == 0 }
+    rustix::process::setpriority_process(None, nice).is_ok()
 }
 
 /// For a helper thread of a real-time process (one that starts processes): the normal
@@ -394,25 +386,21 @@ pub fn as_idle() {
 }
 
 /// Every core of the machine but `core`; none on a one-core machine.
-fn cores_except(core: usize) -> Option<libc::cpu_set_t> {
-    let n = configured_cores().min(libc::CPU_SETSIZE as usize);
+fn cores_except(core: usize) -> Option<CpuSet> {
+    let n = configured_cores().min(CpuSet::MAX_CPU);
     if n < 2 {
         return None;
     }
-    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes inside it.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        for c in (0..n).filter(|&c| c != core) {
-            libc::CPU_SET(c, &mut set);
-        }
-        Some(set)
+    let mut set = CpuSet::new();
+    for c in (0..n).filter(|&c| c != core) {
+        set.set(c);
     }
+    Some(set)
 }
 
 /// Sets the calling thread's CPU mask to `set`; false if the kernel refused.
-pub fn set_affinity(set: &libc::cpu_set_t) -> bool {
-    // SAFETY: a valid cpu_set_t of the size passed.
-    unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), set) == 0 }
+pub fn set_affinity(set: &CpuSet) -> bool {
+    rustix::process::sched_setaffinity(None, set).is_ok()
 }
 
 /// For a process that [`apply`] pins to the loop's core: moves it off that core, for its
@@ -444,7 +432,7 @@ pub fn off_loop_core(cfg: &RunConfig, role: Role) {
 /// and its exec and start-up would otherwise run on the loop's core, delaying the plant
 /// right after a swap request (measured: a miss at nearly every request).
 pub struct OffCoreGuard {
-    saved: Option<libc::cpu_set_t>,
+    saved: Option<CpuSet>,
 }
 
 impl OffCoreGuard {
@@ -453,8 +441,7 @@ impl OffCoreGuard {
         let Some(cur) = current_set() else {
             return OffCoreGuard { saved: None };
         };
-        // SAFETY: CPU_COUNT reads a valid set.
-        if unsafe { libc::CPU_COUNT(&cur) } != 1 {
+        if cur.count() != 1 {
             return OffCoreGuard { saved: None };
         }
         let pinned = cores_in(&cur).next();
@@ -604,17 +591,12 @@ pub fn raise_from_idle(pid: u32) -> std::io::Result<()> {
         .filter(|&p| p > 0)
         .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
     let param = libc::sched_param { sched_priority: 0 };
-    // SAFETY: a valid sched_param; sched_setscheduler and setpriority touch no memory of
-    // ours beyond it.
-    let ok = unsafe {
-        libc::sched_setscheduler(pid, libc::SCHED_OTHER, &param) == 0
-            && libc::setpriority(libc::PRIO_PROCESS, pid as libc::id_t, 0) == 0
-    };
-    if ok {
-        Ok(())
-    } else {
-        Err(std::io::Error::last_os_error())
+    // SAFETY: a valid sched_param; sched_setscheduler touches no memory of ours beyond it.
+    if unsafe { libc::sched_setscheduler(pid, libc::SCHED_OTHER, &param) } != 0 {
+        return Err(std::io::Error::last_os_error());
     }
+    let pid = rustix::process::Pid::from_raw(pid);
+    rustix::process::setpriority_process(pid, 0).map_err(std::io::Error::from)
 }
 
 /// Lifts process `pid` (its main thread) to SCHED_OTHER at nice 0 if it runs quieter
@@ -638,16 +620,7 @@ pub fn lift_if_quiet(pid: u32) -> std::io::Result<bool> {
     if policy == libc::SCHED_FIFO || policy == libc::SCHED_RR {
         return Ok(false);
     }
-    // getpriority returns the nice value (−20..19); −1 is a valid answer, so errno
-    // tells an error apart.
-    // SAFETY: errno is this thread's; getpriority reads nothing of ours.
-    let nice = unsafe {
-        *libc::__errno_location() = 0;
-        libc::getpriority(libc::PRIO_PROCESS, pid as libc::id_t)
-    };
-    if nice == -1 && std::io::Error::last_os_error().raw_os_error() != Some(0) {
-        return Err(std::io::Error::last_os_error());
-    }
+    let nice = rustix::process::getpriority_process(rustix::process::Pid::from_raw(pid))?;
     if policy != libc::SCHED_IDLE && nice <= 0 {
         return Ok(false);
     }
@@ -666,11 +639,11 @@ pub fn lock_memory(cfg: &RunConfig) -> Option<String> {
     if !cfg.rt.mlockall || LOCKED.load(Ordering::Relaxed) {
         return None;
     }
-    // SAFETY: mlockall takes flags only.
-    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
+    use rustix::mm::MlockAllFlags;
+    if let Err(e) = rustix::mm::mlockall(MlockAllFlags::CURRENT | MlockAllFlags::FUTURE) {
         return Some(format!(
             "mlockall refused ({}): run as root, or raise the memlock limit (`ulimit -l unlimited`, or LimitMEMLOCK in a systemd unit)",
-            std::io::Error::last_os_error()
+            std::io::Error::from(e)
         ));
     }
     LOCKED.store(true, Ordering::Relaxed);
@@ -704,12 +677,11 @@ pub const RUNAWAY_RT_US: u64 = 20_000;
 /// Puts [`RUNAWAY_RT_US`] on this process (best effort: lowering a limit is always
 /// allowed).
 fn bound_runaway() {
-    let lim = libc::rlimit {
-        rlim_cur: RUNAWAY_RT_US,
-        rlim_max: 2 * RUNAWAY_RT_US,
+    let lim = Rlimit {
+        current: Some(RUNAWAY_RT_US),
+        maximum: Some(2 * RUNAWAY_RT_US),
     };
-    // SAFETY: setrlimit reads the struct it is given.
-    unsafe { libc::setrlimit(libc::RLIMIT_RTTIME, &lim) };
+    let _ = rustix::process::setrlimit(Resource::Rttime, lim);
 }
 
 /// Makes sure this process may open at least `min` files: a soft `RLIMIT_NOFILE` below
@@ -717,31 +689,27 @@ fn bound_runaway() {
 /// limit below it is an error that says the limit and the fix. Returns the soft limit
 /// in force.
 pub fn ensure_open_files(min: u64) -> Result<u64, String> {
-    let mut lim = libc::rlimit {
-        rlim_cur: 0,
-        rlim_max: 0,
-    };
-    // SAFETY: getrlimit writes the struct it is given.
-    if unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) } != 0 {
-        return Ok(min);
+    let lim = rustix::process::getrlimit(Resource::Nofile);
+    let (soft, hard) = (
+        lim.current.unwrap_or(u64::MAX),
+        lim.maximum.unwrap_or(u64::MAX),
+    );
+    if soft >= min {
+        return Ok(soft);
     }
-    if lim.rlim_cur >= min {
-        return Ok(lim.rlim_cur);
-    }
-    let want = lim.rlim_max.min(4096.max(min));
+    let want = hard.min(4096.max(min));
     if want >= min {
-        let raised = libc::rlimit {
-            rlim_cur: want,
-            rlim_max: lim.rlim_max,
+        let raised = Rlimit {
+            current: Some(want),
+            maximum: lim.maximum,
         };
-        // SAFETY: setrlimit reads the struct it is given.
-        if unsafe { libc::setrlimit(libc::RLIMIT_NOFILE, &raised) } == 0 {
+        if rustix::process::setrlimit(Resource::Nofile, raised).is_ok() {
             return Ok(want);
         }
     }
     Err(format!(
         "this process may open only {} files (ulimit -n {}, hard limit {}) and a stack process needs up to about 80 (iceoryx2 holds descriptors for every port and event): raise it to at least {min}, e.g. `ulimit -n 1024` in the shell that starts it, or LimitNOFILE=1024 in its service unit",
-        lim.rlim_cur, lim.rlim_cur, lim.rlim_max
+        soft, soft, hard
     ))
 }
 

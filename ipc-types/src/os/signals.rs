@@ -122,16 +122,17 @@ pub fn send(target: Target, sig: i32) -> std::io::Result<()> {
         .ok()
         .filter(|&p| p > 0)
         .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
-    let pid = if matches!(target, Target::Group(_)) {
-        -pid
-    } else {
-        pid
+    let pid = rustix::process::Pid::from_raw(pid)
+        .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
+    let group = matches!(target, Target::Group(_));
+    let sent = match (rustix::process::Signal::from_raw(sig), group) {
+        _ if sig == 0 && group => rustix::process::test_kill_process_group(pid),
+        _ if sig == 0 => rustix::process::test_kill_process(pid),
+        (Some(s), true) => rustix::process::kill_process_group(pid, s),
+        (Some(s), false) => rustix::process::kill_process(pid, s),
+        (None, _) => return Err(std::io::Error::from(std::io::ErrorKind::InvalidInput)),
     };
-    // SAFETY: kill(2) takes a pid and a signal number and touches no memory.
-    if unsafe { libc::kill(pid, sig) } != 0 {
-        return Err(std::io::Error::last_os_error());
-    }
-    Ok(())
+    sent.map_err(std::io::Error::from)
 }
 
 /// Sends SIGTERM to process `pid` (a child: asks it to leave through its normal path).
@@ -147,16 +148,7 @@ pub fn exists(pid: u32) -> bool {
 /// Asks the kernel to send `SIGTERM` to this process when its parent dies, so no child
 /// of a killed supervisor keeps running.
 pub fn terminate_with_parent() {
-    // SAFETY: PR_SET_PDEATHSIG takes a signal number and touches no memory.
-    unsafe {
-        libc::prctl(
-            libc::PR_SET_PDEATHSIG,
-            libc::SIGTERM as libc::c_ulong,
-            0,
-            0,
-            0,
-        );
-    }
+    let _ = rustix::process::set_parent_process_death_signal(Some(rustix::process::Signal::Term));
 }
 
 /// Makes the child `cmd` starts receive SIGTERM when this process's starting thread

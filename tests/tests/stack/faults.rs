@@ -390,8 +390,7 @@ fn a_cpu_quota_throttles_a_runaway_controller_and_its_cgroup_ends_with_it() {
         assert_eq!(out.status.code(), Some(2), "{err}");
         assert!(err.contains("Run as root, or delegate a cgroup"), "{err}");
         assert!(!run.path("processes.json").exists());
-        // SAFETY: getuid has no memory effects.
-        let root = unsafe { libc::getuid() } == 0;
+        let root = ipc_types::os::host::uid() == 0;
         assert!(
             !(std::env::var_os("CI").is_some() && root),
             "CI runs as root, where the cgroup cpu controller must be writable: {err}"

@@ -151,9 +151,9 @@ fn a_fifo_in_the_output_directory_is_refused_never_opened() {
     let dir = scratch("fifo-out");
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join(".edrm-run"), "").unwrap();
-    let c = std::ffi::CString::new(dir.join("config.json").to_str().unwrap()).unwrap();
-    // SAFETY: a valid C string.
-    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    use rustix::fs::{FileType, Mode, CWD};
+    let fifo = dir.join("config.json");
+    rustix::fs::mknodat(CWD, &fifo, FileType::Fifo, Mode::from_raw_mode(0o600), 0).unwrap();
     let d = dir.to_str().unwrap();
     let t0 = Instant::now();
     refused(

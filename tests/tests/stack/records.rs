@@ -150,7 +150,10 @@ fn supervisor_on_small_disk(
     );
     let target = CString::new(disk.as_os_str().as_encoded_bytes()).unwrap();
     let opts = CString::new(format!("size={size},mode=0755")).unwrap();
-    let (uid, gid) = unsafe { (libc::getuid(), libc::getgid()) };
+    let (uid, gid) = (
+        rustix::process::getuid().as_raw(),
+        rustix::process::getgid().as_raw(),
+    );
     let uid_map = format!("0 {uid} 1");
     let gid_map = format!("0 {gid} 1");
     let mut cmd = Command::new("/bin/sh");

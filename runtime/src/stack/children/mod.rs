@@ -235,30 +235,18 @@ pub const LOG_CAP_BYTES: u64 = 16 << 20;
 /// Caps what child `pid` may write ([`LOG_CAP_BYTES`], or the lower limit it
 /// inherited).
 fn cap_output(pid: u32) {
-    // SAFETY: a zeroed rlimit is a valid out-parameter.
-    let mut own: libc::rlimit = unsafe { std::mem::zeroed() };
-    // SAFETY: getrlimit fills the out-parameter.
-    if unsafe { libc::getrlimit(libc::RLIMIT_FSIZE, &mut own) } != 0 {
-        own.rlim_cur = libc::RLIM_INFINITY;
-        own.rlim_max = libc::RLIM_INFINITY;
-    }
-    let lim = libc::rlimit {
-        rlim_cur: LOG_CAP_BYTES.min(own.rlim_cur),
-        rlim_max: LOG_CAP_BYTES.min(own.rlim_max),
+    use rustix::process::{Resource, Rlimit};
+    let own = rustix::process::getrlimit(Resource::Fsize);
+    let cap = |v: Option<u64>| Some(v.map_or(LOG_CAP_BYTES, |v| v.min(LOG_CAP_BYTES)));
+    let lim = Rlimit {
+        current: cap(own.current),
+        maximum: cap(own.maximum),
     };
-    // SAFETY: prlimit on a child of this process with a valid limit and no old value.
-    let rc = unsafe {
-        libc::prlimit(
-            pid as libc::pid_t,
-            libc::RLIMIT_FSIZE,
-            &lim,
-            std::ptr::null_mut(),
-        )
-    };
-    if rc != 0 {
+    let child = rustix::process::Pid::from_raw(pid as i32);
+    if let Err(e) = rustix::process::prlimit(child, Resource::Fsize, lim) {
         ipc_types::alarm!(
             "supervisor: the log cap of pid {pid} was not set: {}",
-            std::io::Error::last_os_error()
+            std::io::Error::from(e)
         );
     }
 }
@@ -354,7 +342,7 @@ impl Children {
         }
         // Held until the child has started.
         let key_pipe = hand_key(&mut cmd, key)?;
-        let mut inherit: Vec<libc::c_int> = key_pipe.iter().map(|k| k.read_fd).collect();
+        let mut inherit: Vec<libc::c_int> = key_pipe.iter().map(KeyPipe::read_fd).collect();
         let stdin = match spare {
             Some((assign_read, ends)) => {
                 inherit.push(ends.hand_ready(&mut cmd));
@@ -416,17 +404,12 @@ impl Children {
             unsafe {
                 cmd.pre_exec(move || {
                     // Writing "0" moves the writer: the child joins before it runs.
-                    let fd = libc::open(procs.as_ptr(), libc::O_WRONLY | libc::O_CLOEXEC);
-                    if fd < 0 {
-                        return Err(std::io::Error::last_os_error());
-                    }
-                    let ok = libc::write(fd, b"0".as_ptr().cast(), 1) == 1;
-                    let err = std::io::Error::last_os_error();
-                    libc::close(fd);
-                    if ok {
-                        Ok(())
-                    } else {
-                        Err(err)
+                    use rustix::fs::{Mode, OFlags};
+                    let fd =
+                        rustix::fs::open(&procs, OFlags::WRONLY | OFlags::CLOEXEC, Mode::empty())?;
+                    match rustix::io::write(&fd, b"0")? {
+                        1 => Ok(()),
+                        _ => Err(std::io::ErrorKind::WriteZero.into()),
                     }
                 });
             }
@@ -449,34 +432,26 @@ impl Children {
 /// read end is inherited by the child and closed here when dropped.
 #[derive(Debug)]
 struct KeyPipe {
-    read_fd: libc::c_int,
+    read: std::os::fd::OwnedFd,
 }
 
 impl KeyPipe {
     fn new(key: &wire::auth::Key) -> std::io::Result<KeyPipe> {
-        let mut fds = [0 as libc::c_int; 2];
-        // SAFETY: pipe2 fills two descriptors.
-        if unsafe { libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC) } != 0 {
-            return Err(std::io::Error::last_os_error());
+        let (read, write) = pipe()?;
+        // 16 bytes, less than a pipe's buffer: one write; the write end closes here.
+        let n = rustix::io::write(&write, key)?;
+        if n != key.len() {
+            return Err(std::io::Error::other(format!(
+                "wrote {n} of the key's 16 bytes"
+            )));
         }
-        // SAFETY: writing 16 bytes (less than a pipe's buffer) into the fresh write end.
-        let n = unsafe { libc::write(fds[1], key.as_ptr().cast(), key.len()) };
-        let err = std::io::Error::last_os_error();
-        // SAFETY: closing the write end we made.
-        unsafe { libc::close(fds[1]) };
-        if n != key.len() as isize {
-            // SAFETY: closing the read end we made.
-            unsafe { libc::close(fds[0]) };
-            return Err(err);
-        }
-        Ok(KeyPipe { read_fd: fds[0] })
+        Ok(KeyPipe { read })
     }
-}
 
-impl Drop for KeyPipe {
-    fn drop(&mut self) {
-        // SAFETY: closing the read end we made (the child has its own copy).
-        unsafe { libc::close(self.read_fd) };
+    /// The read end's number (what the child inherits).
+    fn read_fd(&self) -> libc::c_int {
+        use std::os::fd::AsRawFd as _;
+        self.read.as_raw_fd()
     }
 }
 
@@ -485,8 +460,7 @@ impl Drop for KeyPipe {
 /// and left behind — even in a session of its own (`setsid`), out of its process group —
 /// is found by [`kill_orphans`] and ended.
 pub fn become_subreaper() {
-    // SAFETY: PR_SET_CHILD_SUBREAPER takes a flag and touches no memory.
-    unsafe { libc::prctl(libc::PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) };
+    let _ = rustix::process::set_child_subreaper(Some(rustix::process::getpid()));
 }
 
 /// What `/proc/PID/stat` says of a process that matters here.
@@ -507,17 +481,15 @@ pub(super) fn proc_stat(pid: u32) -> Option<ProcStat> {
     let mut w = &mut path[..];
     write!(w, "/proc/{pid}/stat\0").ok()?;
     let mut buf = [0u8; 1024];
-    // SAFETY: `path` is NUL-terminated; `buf` outlives the read; the fd is closed.
-    let n = unsafe {
-        let fd = libc::open(path.as_ptr().cast(), libc::O_RDONLY | libc::O_CLOEXEC);
-        if fd < 0 {
-            return None;
-        }
-        let n = libc::read(fd, buf.as_mut_ptr().cast(), buf.len());
-        libc::close(fd);
-        n
-    };
-    let stat = std::str::from_utf8(buf.get(..usize::try_from(n).ok()?)?).ok()?;
+    let path = std::ffi::CStr::from_bytes_until_nul(&path).ok()?;
+    let fd = rustix::fs::open(
+        path,
+        rustix::fs::OFlags::RDONLY | rustix::fs::OFlags::CLOEXEC,
+        rustix::fs::Mode::empty(),
+    )
+    .ok()?;
+    let n = rustix::io::read(&fd, &mut buf).ok()?;
+    let stat = std::str::from_utf8(buf.get(..n)?).ok()?;
     let mut rest = stat[stat.rfind(')')? + 1..].split_whitespace();
     let state = *rest.next()?.as_bytes().first()?;
     let ppid = rest.next()?.parse().ok()?;
@@ -549,10 +521,9 @@ fn kill_orphans(known: &[u32]) -> u64 {
                 ipc_types::os::signals::Target::Process(pid),
                 libc::SIGKILL,
             );
-            // SAFETY: waitpid(2) on a child of ours that std does not track.
-            unsafe {
-                libc::waitpid(pid as libc::pid_t, std::ptr::null_mut(), 0);
-            }
+            // A child of ours that std does not track.
+            let orphan = rustix::process::Pid::from_raw(pid as i32);
+            let _ = rustix::process::waitpid(orphan, rustix::process::WaitOptions::empty());
             // A zombie was killed already (its cgroup's end); it is only reaped here.
             n += (stat.state != b'Z') as u64;
         }
@@ -667,38 +638,20 @@ fn hand_key(cmd: &mut Command, key: Option<&wire::auth::Key>) -> anyhow::Result<
         None => None,
     };
     if let Some(kp) = &key_fd {
-        cmd.env(wire::auth::KEY_FD_ENV, kp.read_fd.to_string());
+        cmd.env(wire::auth::KEY_FD_ENV, kp.read_fd().to_string());
     }
     Ok(key_fd)
 }
 
 /// A pipe (read end, write end), both close-on-exec.
 fn pipe() -> std::io::Result<(std::os::fd::OwnedFd, std::os::fd::OwnedFd)> {
-    use std::os::fd::FromRawFd;
-    let mut fds = [0 as libc::c_int; 2];
-    // SAFETY: pipe2 fills two descriptors.
-    if unsafe { libc::pipe2(fds.as_mut_ptr(), libc::O_CLOEXEC) } != 0 {
-        return Err(std::io::Error::last_os_error());
-    }
-    // SAFETY: two fresh descriptors this function owns.
-    Ok(unsafe {
-        (
-            std::os::fd::OwnedFd::from_raw_fd(fds[0]),
-            std::os::fd::OwnedFd::from_raw_fd(fds[1]),
-        )
-    })
+    rustix::pipe::pipe_with(rustix::pipe::PipeFlags::CLOEXEC).map_err(std::io::Error::from)
 }
 
 /// Makes `fd` non-blocking.
 fn set_nonblocking(fd: &std::os::fd::OwnedFd) -> anyhow::Result<()> {
-    use std::os::fd::AsRawFd;
-    let fd = fd.as_raw_fd();
-    // SAFETY: fcntl on a descriptor we own.
-    let ok = unsafe {
-        let flags = libc::fcntl(fd, libc::F_GETFL);
-        flags >= 0 && libc::fcntl(fd, libc::F_SETFL, flags | libc::O_NONBLOCK) == 0
-    };
-    anyhow::ensure!(ok, "fcntl: {}", std::io::Error::last_os_error());
+    let flags = rustix::fs::fcntl_getfl(fd)?;
+    rustix::fs::fcntl_setfl(fd, flags | rustix::fs::OFlags::NONBLOCK)?;
     Ok(())
 }
 
@@ -733,22 +686,22 @@ static SPAWN_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 /// ([`Children::spawn_spare`]).
 fn spawn_inheriting(cmd: &mut Command, inherit: &[libc::c_int]) -> std::io::Result<Child> {
     let _one = SPAWN_LOCK.lock().unwrap_or_else(|p| p.into_inner());
-    let set = |flag: libc::c_int| {
+    let set = |flags: rustix::io::FdFlags| {
         for &fd in inherit {
-            // SAFETY: fcntl on a descriptor this process made and still holds.
-            if unsafe { libc::fcntl(fd, libc::F_SETFD, flag) } != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
+            // SAFETY: a descriptor this process made and holds (a key pipe's or a
+            // spare's readiness end) for as long as the child's launch lasts.
+            let fd = unsafe { std::os::fd::BorrowedFd::borrow_raw(fd) };
+            rustix::io::fcntl_setfd(fd, flags)?;
         }
-        Ok(())
+        Ok::<(), std::io::Error>(())
     };
-    set(0)?;
+    set(rustix::io::FdFlags::empty())?;
     let child = cmd.spawn();
     if let Ok(c) = &child {
         cap_output(c.id());
         children_started().push(c.id());
     }
-    set(libc::FD_CLOEXEC)?;
+    set(rustix::io::FdFlags::CLOEXEC)?;
     child
 }
 

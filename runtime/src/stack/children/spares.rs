@@ -111,14 +111,13 @@ impl Children {
             return SpareState::Starting;
         }
         if let Some(fd) = &sp.ready {
-            use std::os::fd::AsRawFd;
             let mut b = [0u8; 1];
-            // SAFETY: a non-blocking read of one byte into a local buffer.
-            let n = unsafe { libc::read(fd.as_raw_fd(), b.as_mut_ptr().cast(), 1) };
-            if n == 1 {
+            // Non-blocking: nothing there yet is an error (EAGAIN), not a wait.
+            let n = rustix::io::read(fd, &mut b);
+            if n == Ok(1) {
                 // The descriptor stays: a recycled spare says it again.
                 sp.is_ready = true;
-            } else if n == 0 {
+            } else if n == Ok(0) {
                 // Closed without the byte: it failed before its ports were open (its exit
                 // is reaped as a spare's).
                 sp.ready = None;
@@ -141,19 +140,23 @@ impl Children {
         line: &str,
         log: (&Path, &Path),
     ) -> anyhow::Result<()> {
-        use std::os::fd::AsRawFd;
         let i = self
             .spares
             .iter()
             .position(|s| s.name == spare)
             .with_context(|| format!("{spare} is not a waiting spare"))?;
-        let fd = self.spares[i].assign.as_raw_fd();
-        // SAFETY: writing a buffer of its length; the line is shorter than PIPE_BUF, so
-        // the write is whole or nothing, and the descriptor never blocks.
-        let n = unsafe { libc::write(fd, line.as_ptr().cast(), line.len()) };
-        if n != line.len() as isize {
-            let e = std::io::Error::last_os_error();
-            anyhow::bail!("telling spare {spare} its assignment: {e}");
+        // The line is shorter than PIPE_BUF, so the write is whole or nothing, and
+        // the descriptor never blocks.
+        match rustix::io::write(&self.spares[i].assign, line.as_bytes()) {
+            Ok(n) if n == line.len() => {}
+            Ok(n) => anyhow::bail!(
+                "telling spare {spare} its assignment: {n} of {} bytes written",
+                line.len()
+            ),
+            Err(e) => anyhow::bail!(
+                "telling spare {spare} its assignment: {}",
+                std::io::Error::from(e)
+            ),
         }
         let mut pipes = self.spares.remove(i);
         pipes.name = name.to_string();

@@ -181,42 +181,15 @@ impl Supervisor {
                 deadline_ns,
                 publish_ns,
                 qd_rad_s,
-            } => {
-                self.gate.open(seq);
-                self.forward_by_ns = (!self.lockstep).then(|| self.forward_by(deadline_ns));
-                self.open_fair = deadline_ns == 0 || publish_ns < self.forward_by(deadline_ns);
-                self.open_qd = *qd_rad_s;
-                let roster_changed = self.roles.on_open(&mut self.gate, seq)?;
-                self.settle(roster_changed, &mut out);
-            }
-            Input::Command { command, recv_ns } => {
-                let verdict = self.gate.offer(command);
-                if verdict == CommandVerdict::Accepted {
-                    self.last_accept_ns = recv_ns;
-                }
-                out.verdict = Some(verdict);
-                if self.gate.complete() {
-                    out.push(self.forward(false, false));
-                }
-            }
-            Input::Tick { now_ns } => {
-                if self.gate.pending() && self.forward_by_ns.is_some_and(|t| now_ns >= t) {
-                    let seq = self.gate.open_seq();
-                    let n = self.joints;
-                    for j in 0..n {
-                        if !self.gate.answered(j) {
-                            self.roles.on_missing(&mut self.gate, j, seq);
-                        }
-                    }
-                    let held = (0..n).any(|j| !self.gate.answered(j));
-                    out.push(self.forward(true, held));
-                }
-            }
+            } => self.open(seq, (deadline_ns, publish_ns), qd_rad_s, &mut out)?,
+            Input::Command { command, recv_ns } => self.offer(command, recv_ns, &mut out),
+            Input::Tick { now_ns } => self.tick(now_ns, &mut out),
             Input::Forwarded => {
                 let seq = self.gate.open_seq();
+                let fair = self.open_fair;
                 if self
                     .roles
-                    .judge_liveness(procs, &mut self.gate, seq, self.open_fair)?
+                    .judge_liveness(procs, &mut self.gate, seq, fair)?
                 {
                     out.push(Action::PublishRoster);
                 }
@@ -227,9 +200,8 @@ impl Supervisor {
                 }
             }
             Input::Exited { name, status, seq } => {
-                let roster_changed =
-                    self.roles
-                        .on_exit(procs, &mut self.gate, name, status, seq)?;
+                let gate = &mut self.gate;
+                let roster_changed = self.roles.on_exit(procs, gate, name, status, seq)?;
                 self.settle(roster_changed, &mut out);
             }
             Input::SwapRequested {
@@ -239,16 +211,10 @@ impl Supervisor {
                 exe,
                 gains,
             } => {
-                let started = self.roles.request_swap(
-                    procs,
-                    &mut self.gate,
-                    joint,
-                    law.clone(),
-                    seq,
-                    REQUESTED.into(),
-                    exe,
-                    gains,
-                );
+                let (gate, why) = (&mut self.gate, REQUESTED.to_string());
+                let started =
+                    self.roles
+                        .request_swap(procs, gate, joint, law.clone(), seq, why, exe, gains);
                 out.swap = Some(started.map_err(|e| format!("{e:#}")));
             }
             Input::Abandon { joint, why } => {
@@ -261,6 +227,52 @@ impl Supervisor {
             }
         }
         Ok(out)
+    }
+
+    /// State `seq` opens the gate; its forward deadline and fairness from its
+    /// (deadline, publish) times [ns]; scheduled switches happen ([`Roles::on_open`]).
+    fn open(
+        &mut self,
+        seq: u64,
+        (deadline_ns, publish_ns): (u64, u64),
+        qd_rad_s: &[f64; MAX_JOINTS],
+        out: &mut Actions,
+    ) -> anyhow::Result<()> {
+        self.gate.open(seq);
+        self.forward_by_ns = (!self.lockstep).then(|| self.forward_by(deadline_ns));
+        self.open_fair = deadline_ns == 0 || publish_ns < self.forward_by(deadline_ns);
+        self.open_qd = *qd_rad_s;
+        let roster_changed = self.roles.on_open(&mut self.gate, seq)?;
+        self.settle(roster_changed, out);
+        Ok(())
+    }
+
+    /// The gate's verdict on `command`, read at `recv_ns`; the last answer forwards.
+    fn offer(&mut self, command: &VoltageCommand, recv_ns: u64, out: &mut Actions) {
+        let verdict = self.gate.offer(command);
+        if verdict == CommandVerdict::Accepted {
+            self.last_accept_ns = recv_ns;
+        }
+        out.verdict = Some(verdict);
+        if self.gate.complete() {
+            out.push(self.forward(false, false));
+        }
+    }
+
+    /// Past the forward deadline: a standby's answer stands in for a joint that did
+    /// not answer ([`Roles::on_missing`]), the rest are held, and the period goes out.
+    fn tick(&mut self, now_ns: u64, out: &mut Actions) {
+        if !(self.gate.pending() && self.forward_by_ns.is_some_and(|t| now_ns >= t)) {
+            return;
+        }
+        let seq = self.gate.open_seq();
+        for j in 0..self.joints {
+            if !self.gate.answered(j) {
+                self.roles.on_missing(&mut self.gate, j, seq);
+            }
+        }
+        let held = (0..self.joints).any(|j| !self.gate.answered(j));
+        out.push(self.forward(true, held));
     }
 
     /// Abandons the shadows that are silent: in lockstep one that has not answered the

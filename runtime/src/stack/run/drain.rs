@@ -47,19 +47,7 @@ impl Loop<'_> {
                 self.fault_states += 1;
             }
             self.record_latency(&s);
-            // State k carries the input applied over period k − 1: that row is complete.
-            if s.seq >= 1 && s.seq - 1 < periods {
-                let row = &mut self.rows[(s.seq - 1) as usize];
-                row.applied[..n].copy_from_slice(&s.applied[..n]);
-                self.row_parts[(s.seq - 1) as usize] |= ROW_APPLIED;
-                self.recorded = self.recorded.max(s.seq);
-                // Nothing writes the row after this: it goes to disk as it will be in
-                // the trace written at the end (a row missing its sample half is left
-                // out of both).
-                if self.row_parts[(s.seq - 1) as usize] == ROW_SAMPLED | ROW_APPLIED {
-                    self.stream.push_row(&self.rows[(s.seq - 1) as usize]);
-                }
-            }
+            self.complete_row(&s);
             if s.diverged() {
                 let what = plant::divergence(&s.q_rad, &s.qd_rad_s, &s.ia_a, n)
                     .map_or_else(|| "a value out of range".to_string(), |d| d.to_string());
@@ -73,15 +61,7 @@ impl Loop<'_> {
                 self.finished = true;
                 continue;
             }
-            self.row_parts[s.seq as usize] |= ROW_SAMPLED;
-            let row = &mut self.rows[s.seq as usize];
-            row.t_s = s.t_s;
-            let qd = reference(self.cfg.scenario, s.t_s).q_rad;
-            for j in 0..n {
-                row.qd_rad[j] = qd;
-                row.q_rad[j] = s.q_rad[j];
-                row.ia_a[j] = s.ia_a[j];
-            }
+            self.sample_row(&s);
             let open = Input::State {
                 seq: s.seq,
                 deadline_ns: s.deadline_ns,
@@ -92,6 +72,36 @@ impl Loop<'_> {
             self.carry_out(acts)?;
         }
         Ok(())
+    }
+
+    /// State k carries the input applied over period k − 1: that row is complete, and
+    /// goes to disk as it will be in the trace written at the end (nothing writes it
+    /// after this; a row missing its sample half is left out of both).
+    fn complete_row(&mut self, s: &JointState) {
+        let (n, periods) = (self.cfg.joints(), self.cfg.periods());
+        if s.seq >= 1 && s.seq - 1 < periods {
+            let k = (s.seq - 1) as usize;
+            self.rows[k].applied[..n].copy_from_slice(&s.applied[..n]);
+            self.row_parts[k] |= ROW_APPLIED;
+            self.recorded = self.recorded.max(s.seq);
+            if self.row_parts[k] == ROW_SAMPLED | ROW_APPLIED {
+                self.stream.push_row(&self.rows[k]);
+            }
+        }
+    }
+
+    /// State k's half of row k: its time, the reference, the measured q and I_a.
+    fn sample_row(&mut self, s: &JointState) {
+        let n = self.cfg.joints();
+        self.row_parts[s.seq as usize] |= ROW_SAMPLED;
+        let row = &mut self.rows[s.seq as usize];
+        row.t_s = s.t_s;
+        let qd = reference(self.cfg.scenario, s.t_s).q_rad;
+        for j in 0..n {
+            row.qd_rad[j] = qd;
+            row.q_rad[j] = s.q_rad[j];
+            row.ia_a[j] = s.ia_a[j];
+        }
     }
 
     /// The hops a state closes: the plant's wake-up, and the command of the previous
@@ -291,21 +301,7 @@ impl Loop<'_> {
         // process group) never delays the period it is declared in.
         let acts = self.sup.on(&mut self.kids, Input::Forwarded)?;
         self.carry_out(acts)?;
-        if self.stream.recording() {
-            let gate = self.sup.gate();
-            let mut commanded = [f64::NAN; edrm_config::MAX_JOINTS];
-            commanded[..n].copy_from_slice(gate.commands());
-            let mut fates = [Fate::Accepted; edrm_config::MAX_JOINTS];
-            fates[..n].copy_from_slice(gate.fates());
-            self.stream.record(Entry::Period(PeriodRecord {
-                seq: pc.seq,
-                joints: n,
-                commanded,
-                sent: pc.values,
-                fates,
-                publish_ns: pc.publish_ns,
-            }));
-        }
+        self.record_period(&pc);
         if self.waiter.notifies() && lockstep {
             self.ports.bells.ring(ipc_types::bells::Wake::Plant);
         }
@@ -317,6 +313,27 @@ impl Loop<'_> {
             self.carry_out(acts)?;
         }
         Ok(())
+    }
+
+    /// With `--record`: the forwarded period, each joint's command and fate.
+    fn record_period(&mut self, pc: &PlantCommand) {
+        if !self.stream.recording() {
+            return;
+        }
+        let n = self.cfg.joints();
+        let gate = self.sup.gate();
+        let mut commanded = [f64::NAN; edrm_config::MAX_JOINTS];
+        commanded[..n].copy_from_slice(gate.commands());
+        let mut fates = [Fate::Accepted; edrm_config::MAX_JOINTS];
+        fates[..n].copy_from_slice(gate.fates());
+        self.stream.record(Entry::Period(PeriodRecord {
+            seq: pc.seq,
+            joints: n,
+            commanded,
+            sent: pc.values,
+            fates,
+            publish_ns: pc.publish_ns,
+        }));
     }
 
     pub(super) fn publish_roster(&mut self) -> anyhow::Result<()> {

@@ -241,24 +241,26 @@ fn a_run_draws_the_papers_figures_with_every_series_whole() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("config.json"));
 }
 
-/// The pure cores — the configuration, the wire, the arm, the laws and the supervisor's
-/// decisions — build without iceoryx2, libc or the stack's OS layer (`cargo tree`, as
-/// each builds alone).
+/// The pure cores — the configuration, the wire, the arm, the laws, the plant's
+/// numerics and the supervisor's decisions — build without iceoryx2, libc or the
+/// stack's OS layer (`cargo tree`, as each builds alone; the plant without its process,
+/// its feature `process`).
 #[test]
 fn the_pure_cores_link_no_ipc_and_no_os() {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    for krate in ["edrm-config", "wire", "model", "laws", "supervision"] {
+    let cores: [(&str, &[&str]); 6] = [
+        ("edrm-config", &[]),
+        ("wire", &[]),
+        ("model", &[]),
+        ("laws", &[]),
+        ("supervision", &[]),
+        ("plant", &["--no-default-features"]),
+    ];
+    for (krate, flags) in cores {
         let o = std::process::Command::new(&cargo)
-            .args([
-                "tree",
-                "--offline",
-                "-e",
-                "normal",
-                "--prefix",
-                "none",
-                "-p",
-                krate,
-            ])
+            .args(["tree", "--offline", "-e", "normal", "--prefix", "none"])
+            .args(["-p", krate])
+            .args(flags)
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .output()
             .unwrap();

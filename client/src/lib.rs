@@ -416,7 +416,7 @@ pub fn field(v: &serde_json::Value) -> String {
 }
 
 /// A value as the status JSON writes it (`4.4`, `1.0`, `[0,3]`), or "-" for none.
-fn shown<T: serde::Serialize>(v: &T) -> String {
+pub fn shown<T: serde::Serialize>(v: &T) -> String {
     field(&serde_json::to_value(v).unwrap_or_default())
 }
 

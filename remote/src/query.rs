@@ -1,6 +1,7 @@
 //! The clients' side: finding bridges, asking them, a remote `top` feed and recording.
 
 use super::*;
+use wire::status_report::StatusReport;
 
 /// How long a client waits for its session to learn of a matching queryable.
 pub const DISCOVERY: Duration = Duration::from_secs(5);
@@ -111,17 +112,16 @@ pub fn list(c: &ZenohClient) -> anyhow::Result<()> {
     let session = client_session(c)?;
     // The bridges reachable, by their liveliness tokens; then each one's status.
     let stacks = bridges(&session)?;
-    let mut rows: Vec<serde_json::Value> = Vec::new();
+    let mut rows: Vec<(String, String, Result<StatusReport, String>)> = Vec::new();
     for (host, run) in &stacks {
-        match ask_one(&session, host, run, "status", None, QUERY_TIMEOUT)
+        let report = ask_one(&session, host, run, "status", None, QUERY_TIMEOUT)
             .and_then(|t| Ok(serde_json::from_str::<serde_json::Value>(&t)?))
-        {
-            Ok(v) => rows.push(v),
-            Err(e) => rows.push(serde_json::json!({"host": host, "run_id": run, "verdict_so_far": format!("(not answering: {e})")})),
-        }
+            .map_err(|e| format!("{e:#}"))
+            .and_then(|v| StatusReport::from_json(&v));
+        rows.push((host.clone(), run.clone(), report));
     }
     let _ = session.close().wait();
-    rows.sort_by_key(|v| (v["host"].to_string(), v["run_id"].to_string()));
+    rows.sort_by(|a, b| (&a.0, &a.1).cmp(&(&b.0, &b.1)));
     if rows.is_empty() {
         ipc_types::tell!(
             "no stack answered on zenoh (asked for {} s)",
@@ -139,19 +139,21 @@ pub fn list(c: &ZenohClient) -> anyhow::Result<()> {
         "laws",
         "uptime s"
     );
-    let f = client::field;
-    for v in rows {
-        ipc_types::tell!(
-            "{:<16} {:<30} {:<9} {:>6} {:>6} {:<8} {:>9}  {}",
-            f(&v["host"]),
-            f(&v["run_id"]),
-            f(&v["mode"]),
-            f(&v["rate_hz"]),
-            f(&v["joints"]),
-            f(&v["laws"]),
-            f(&v["uptime_s"]),
-            f(&v["verdict_so_far"])
-        );
+    for (host, run, report) in rows {
+        match report {
+            Ok(v) => ipc_types::tell!(
+                "{:<16} {:<30} {:<9} {:>6} {:>6} {:<8} {:>9}  {}",
+                host,
+                v.run_id,
+                client::shown(&v.mode),
+                v.rate_hz,
+                v.joints,
+                v.laws,
+                client::shown(&v.uptime_s),
+                v.verdict_so_far
+            ),
+            Err(e) => ipc_types::tell!("{host:<16} {run:<30} (not answering: {e})"),
+        }
     }
     Ok(())
 }

@@ -240,8 +240,8 @@ fn scheduler() -> Finding {
 fn limits() -> Vec<Finding> {
     use ipc_types::os::host;
     let root = host::is_root();
-    let (rtprio, _) = host::rlimit(host::RLIMIT_RTPRIO).unwrap_or((Some(0), Some(0)));
-    let (memlock, _) = host::rlimit(host::RLIMIT_MEMLOCK).unwrap_or((Some(0), Some(0)));
+    let (rtprio, _) = host::rlimit(host::RLIMIT_RTPRIO);
+    let (memlock, _) = host::rlimit(host::RLIMIT_MEMLOCK);
     let show = |v: Option<u64>| v.map_or("unlimited".to_string(), |v| v.to_string());
     let rt_ok = root || rtprio.is_none_or(|p| p >= 2);
     let mem_ok = root || memlock.is_none();

@@ -21,8 +21,8 @@
 //!
 //! Between periods: a child's exit ([`Input::Exited`]) and the watch on silent shadows
 //! ([`Input::Watch`]), each settled as a state is (the roster, the forward, the dead
-//! joints' answers); a swap request still reaches the roles through
-//! [`Supervisor::parts`].
+//! joints' answers); a swap request, a swap given up and a prepare
+//! ([`Input::SwapRequested`], [`Input::Abandon`], [`Input::Prepare`]).
 
 use crate::gate::{CommandVerdict, Gate};
 use crate::limits::Limiter;
@@ -74,6 +74,13 @@ pub enum Input<'a> {
     /// Joint `joint`'s shadow is given up (`why`: a requested swap's new controller
     /// not ready in time).
     Abandon { joint: usize, why: &'a str },
+    /// `supervisor swap --exec EXE --prepare N`: keep at least `count` warm spares of
+    /// `exe`, running `law` (started by a later [`Input::Due`], as every spare is).
+    Prepare {
+        exe: &'a Path,
+        law: &'a LawId,
+        count: usize,
+    },
     /// Between periods, state `seq` the last read `since_state` ago: the watch on the
     /// shadows (a silent one is abandoned, so it cannot hold its joint's swap slot or,
     /// in lockstep, the loop).
@@ -117,7 +124,11 @@ pub struct Actions {
 
 impl Actions {
     fn push(&mut self, a: Action) {
-        if let Some(slot) = self.list.iter_mut().find(|s| s.is_none()) {
+        // No input asks for more than two (a roster and a forward): the room is never
+        // short, and a test build says so if a change ever makes it.
+        let slot = self.list.iter_mut().find(|s| s.is_none());
+        debug_assert!(slot.is_some(), "more actions than Actions holds: {a:?}");
+        if let Some(slot) = slot {
             *slot = Some(a);
         }
     }
@@ -219,6 +230,10 @@ impl Supervisor {
             }
             Input::Abandon { joint, why } => {
                 self.roles.abandon(procs, &mut self.gate, joint, why);
+            }
+            Input::Prepare { exe, law, count } => {
+                let why = "asked by `supervisor swap --prepare`";
+                self.roles.keep_spares(exe, law, count, why);
             }
             Input::Watch { seq, since_state } => {
                 if self.watch_shadows(procs, seq, since_state) {
@@ -388,9 +403,9 @@ impl Supervisor {
         self.roles.refresh_roster()
     }
 
-    /// The roles and the gate, for what is set up around the machine rather than
-    /// decided in it (the tests' standbys and swaps).
-    pub fn parts(&mut self) -> (&mut Roles, &mut Gate) {
+    /// The roles and the gate, for the tests' set-up (standbys, swaps).
+    #[cfg(test)]
+    pub(crate) fn parts(&mut self) -> (&mut Roles, &mut Gate) {
         (&mut self.roles, &mut self.gate)
     }
 

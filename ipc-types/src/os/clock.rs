@@ -7,21 +7,22 @@ pub fn now_ns() -> u64 {
     ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
+/// `t_ns` [ns] as whole seconds and the nanoseconds left.
+fn split_ns(t_ns: u64) -> (i64, i64) {
+    ((t_ns / 1_000_000_000) as i64, (t_ns % 1_000_000_000) as i64)
+}
+
 /// The timespec of `t_ns` [ns].
 pub fn timespec_of_ns(t_ns: u64) -> libc::timespec {
-    libc::timespec {
-        tv_sec: (t_ns / 1_000_000_000) as libc::time_t,
-        tv_nsec: (t_ns % 1_000_000_000) as libc::c_long,
-    }
+    let (tv_sec, tv_nsec) = split_ns(t_ns);
+    libc::timespec { tv_sec, tv_nsec }
 }
 
 /// Sleeps until the absolute `CLOCK_MONOTONIC` time `t_ns` (no drift accumulates, unlike
 /// relative sleeps). Returns early only on a signal, leaving the caller to check why.
 pub fn sleep_until_ns(t_ns: u64) {
-    let ts = rustix::time::Timespec {
-        tv_sec: (t_ns / 1_000_000_000) as i64,
-        tv_nsec: (t_ns % 1_000_000_000) as i64,
-    };
+    let (tv_sec, tv_nsec) = split_ns(t_ns);
+    let ts = rustix::time::Timespec { tv_sec, tv_nsec };
     let _ = rustix::thread::clock_nanosleep_absolute(rustix::time::ClockId::Monotonic, &ts);
 }
 

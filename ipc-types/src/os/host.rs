@@ -1,13 +1,13 @@
 //! What a diagnosis of the machine reads that needs a system call (`supervisor
 //! doctor`): this process's limits, its user, a file system's size. Reads only.
 
-/// A resource limit of this process: (soft, hard), `None` for unlimited.
-pub fn rlimit(resource: Resource) -> Option<(Option<u64>, Option<u64>)> {
-    let r = rustix::process::getrlimit(resource);
-    Some((r.current, r.maximum))
-}
-
 pub use rustix::process::Resource;
+
+/// A resource limit of this process: (soft, hard), `None` for unlimited.
+pub fn rlimit(resource: Resource) -> (Option<u64>, Option<u64>) {
+    let r = rustix::process::getrlimit(resource);
+    (r.current, r.maximum)
+}
 /// RLIMIT_RTPRIO.
 pub const RLIMIT_RTPRIO: Resource = Resource::Rtprio;
 /// RLIMIT_MEMLOCK.

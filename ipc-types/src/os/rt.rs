@@ -111,7 +111,7 @@ pub const ADDRESS_SPACE_BASE_BYTES: u64 = 40 << 20;
 /// without a word (issue 36 #14).
 pub fn check_address_space(cfg: &RunConfig) -> Result<(), ConfigError> {
     use crate::os::host;
-    let Some((Some(soft), _)) = host::rlimit(host::RLIMIT_AS) else {
+    let (Some(soft), _) = host::rlimit(host::RLIMIT_AS) else {
         return Ok(());
     };
     let shm = crate::services::shm_need_bytes(cfg);
@@ -142,16 +142,12 @@ pub fn check_privileges(cfg: &RunConfig) -> Result<(), ConfigError> {
     if host::is_root() {
         return Ok(());
     }
-    let soft = |r| host::rlimit(r).map(|l| l.0);
+    let soft = |r| host::rlimit(r).0;
     if let Some(base) = cfg.rt.fifo_priority {
         let need = priority_of(base, Role::Plant);
         let rtprio = soft(host::RLIMIT_RTPRIO);
         if !fifo_permitted(need) {
-            let has = match rtprio {
-                Some(Some(v)) => v.to_string(),
-                Some(None) => "unlimited".into(),
-                None => "unknown".into(),
-            };
+            let has = rtprio.map_or("unlimited".into(), |v| v.to_string());
             return Err(edrm_config::config::out_of_range(
                 "rt.fifo_priority",
                 base,
@@ -161,11 +157,8 @@ pub fn check_privileges(cfg: &RunConfig) -> Result<(), ConfigError> {
     }
     if cfg.rt.mlockall {
         let memlock = soft(host::RLIMIT_MEMLOCK);
-        if !(host::has_cap(host::CAP_IPC_LOCK) || memlock == Some(None)) {
-            let has = match memlock {
-                Some(Some(v)) => format!("{v} bytes"),
-                _ => "unknown".into(),
-            };
+        if !(host::has_cap(host::CAP_IPC_LOCK) || memlock.is_none()) {
+            let has = memlock.map_or("unlimited".into(), |v| format!("{v} bytes"));
             return Err(edrm_config::config::out_of_range(
                 "rt.mlockall",
                 true,
@@ -181,8 +174,8 @@ pub fn check_privileges(cfg: &RunConfig) -> Result<(), ConfigError> {
 pub fn fifo_permitted(priority: u8) -> bool {
     use crate::os::host;
     let by_limit = host::rlimit(host::RLIMIT_RTPRIO)
-        .map(|l| l.0)
-        .is_some_and(|s| s.is_none_or(|v| v >= priority as u64));
+        .0
+        .is_none_or(|v| v >= priority as u64);
     host::is_root() || host::has_cap(host::CAP_SYS_NICE) || by_limit
 }
 

@@ -122,10 +122,11 @@ impl Loop<'_> {
                 Some(ask) => self.start_swap(ask, id, started),
                 None => {
                     let why = "a text field of the request is longer than its field or not UTF-8";
-                    self.sup
-                        .parts()
-                        .0
-                        .log(Severity::Warning, format!("swap request refused: {why}"));
+                    self.sup.declare(
+                        Severity::Warning,
+                        EventTags::default(),
+                        format!("swap request refused: {why}"),
+                    );
                     self.desk.tell(Told::Answer {
                         id,
                         ok: false,
@@ -416,10 +417,13 @@ impl Loop<'_> {
         let (Some(law), exe) = (ask.law, PathBuf::from(&ask.exe)) else {
             return;
         };
-        self.sup
-            .parts()
-            .0
-            .keep_spares(&exe, &law, count, "asked by `supervisor swap --prepare`");
+        let prepare = Input::Prepare {
+            exe: &exe,
+            law: &law,
+            count,
+        };
+        // Keeping spares starts nothing and asks nothing of a process here.
+        let _ = self.sup.on(&mut self.kids, prepare);
         self.pending_prepares.push(PendingPrepare {
             exe,
             law,

@@ -118,11 +118,10 @@ pub enum Target {
 /// place the stack's processes signal others.
 pub fn send(target: Target, sig: i32) -> std::io::Result<()> {
     let (Target::Process(p) | Target::Group(p)) = target;
+    // A positive pid only (0 or a negative one would reach other processes).
     let pid = libc::pid_t::try_from(p)
         .ok()
-        .filter(|&p| p > 0)
-        .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
-    let pid = rustix::process::Pid::from_raw(pid)
+        .and_then(rustix::process::Pid::from_raw)
         .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
     let group = matches!(target, Target::Group(_));
     let sent = match (rustix::process::Signal::from_raw(sig), group) {

@@ -100,6 +100,11 @@ impl Bell {
         self.sleepers.fetch_sub(1, Ordering::SeqCst);
     }
 
+    /// The sequence word itself (the wake floor's ping-pong sleeps on it).
+    pub(crate) fn word(&self) -> &AtomicU32 {
+        &self.seq
+    }
+
     /// How many times the bell has rung (wrapping).
     pub fn rings(&self) -> u32 {
         self.seq.load(Ordering::SeqCst)

@@ -8,14 +8,8 @@ pub fn now_ns() -> u64 {
 }
 
 /// `t_ns` [ns] as whole seconds and the nanoseconds left.
-fn split_ns(t_ns: u64) -> (i64, i64) {
+pub(crate) fn split_ns(t_ns: u64) -> (i64, i64) {
     ((t_ns / 1_000_000_000) as i64, (t_ns % 1_000_000_000) as i64)
-}
-
-/// The timespec of `t_ns` [ns].
-pub fn timespec_of_ns(t_ns: u64) -> libc::timespec {
-    let (tv_sec, tv_nsec) = split_ns(t_ns);
-    libc::timespec { tv_sec, tv_nsec }
 }
 
 /// Sleeps until the absolute `CLOCK_MONOTONIC` time `t_ns` (no drift accumulates, unlike

@@ -22,13 +22,54 @@ pub enum Role {
 
 /// Cores the machine has (configured, whatever this process's mask).
 pub fn configured_cores() -> usize {
-    // SAFETY: sysconf has no memory effects.
-    let n = unsafe { libc::sysconf(libc::_SC_NPROCESSORS_CONF) };
-    if n > 0 {
-        n as usize
+    // What glibc's `sysconf(_SC_NPROCESSORS_CONF)` counts: the cpuN entries of sysfs.
+    let counted = std::fs::read_dir("/sys/devices/system/cpu").map_or(0, |dir| {
+        dir.flatten()
+            .filter(|e| {
+                let name = e.file_name();
+                let name = name.to_string_lossy();
+                name.strip_prefix("cpu")
+                    .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
+            })
+            .count()
+    });
+    if counted > 0 {
+        counted
     } else {
-        1
+        std::thread::available_parallelism().map_or(1, |n| n.get())
     }
+}
+
+/// The scheduling policy of process `pid`'s main thread (`SCHED_*`): field 41 of
+/// `/proc/PID/stat`, what `sched_getscheduler` returns.
+fn policy_of(pid: libc::pid_t) -> std::io::Result<libc::c_int> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat"))?;
+    // The command name (field 2) is in parentheses and may hold spaces: count after it.
+    let after = stat.rfind(')').map_or("", |i| &stat[i + 1..]);
+    after
+        .split_whitespace()
+        .nth(41 - 3)
+        .and_then(|f| f.parse().ok())
+        .ok_or_else(|| {
+            std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                format!("/proc/{pid}/stat has no policy field"),
+            )
+        })
+}
+
+/// `sched_setscheduler(pid, policy, priority)` (pid 0: the calling thread); rustix has
+/// no call for it. The one place this crate sets a scheduling class.
+fn sched_set(pid: libc::pid_t, policy: libc::c_int, priority: libc::c_int) -> std::io::Result<()> {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: a valid sched_param that outlives the call; sched_setscheduler reads it
+    // and touches no other memory of this process.
+    if unsafe { libc::sched_setscheduler(pid, policy, &param) } != 0 {
+        return Err(std::io::Error::last_os_error());
+    }
+    Ok(())
 }
 
 /// The core every process without an explicit one runs on under
@@ -359,9 +400,7 @@ pub fn as_helper_thread() {
 /// Puts the calling thread under `policy` (SCHED_OTHER, SCHED_IDLE: priority 0); false
 /// if refused.
 pub fn set_policy(policy: libc::c_int) -> bool {
-    let param = libc::sched_param { sched_priority: 0 };
-    // SAFETY: a valid sched_param for the calling thread (0).
-    unsafe { libc::sched_setscheduler(0, policy, &param) == 0 }
+    sched_set(0, policy, 0).is_ok()
 }
 
 /// Whether a thread put under SCHED_IDLE can come back to SCHED_OTHER at nice 0: root
@@ -583,11 +622,7 @@ pub fn raise_from_idle(pid: u32) -> std::io::Result<()> {
         .ok()
         .filter(|&p| p > 0)
         .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
-    let param = libc::sched_param { sched_priority: 0 };
-    // SAFETY: a valid sched_param; sched_setscheduler touches no memory of ours beyond it.
-    if unsafe { libc::sched_setscheduler(pid, libc::SCHED_OTHER, &param) } != 0 {
-        return Err(std::io::Error::last_os_error());
-    }
+    sched_set(pid, libc::SCHED_OTHER, 0)?;
     let pid = rustix::process::Pid::from_raw(pid);
     rustix::process::setpriority_process(pid, 0).map_err(std::io::Error::from)
 }
@@ -604,12 +639,7 @@ pub fn lift_if_quiet(pid: u32) -> std::io::Result<bool> {
         .ok()
         .filter(|&p| p > 0)
         .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::InvalidInput))?;
-    // SAFETY: plain queries of another process's scheduling.
-    let policy = unsafe { libc::sched_getscheduler(pid) };
-    if policy < 0 {
-        return Err(std::io::Error::last_os_error());
-    }
-    let policy = policy & !libc::SCHED_RESET_ON_FORK;
+    let policy = policy_of(pid)? & !libc::SCHED_RESET_ON_FORK;
     if policy == libc::SCHED_FIFO || policy == libc::SCHED_RR {
         return Ok(false);
     }
@@ -645,18 +675,14 @@ pub fn lock_memory(cfg: &RunConfig) -> Option<String> {
 
 /// Puts this thread under SCHED_FIFO at `priority` (1–99).
 pub fn set_fifo(priority: u8) -> std::io::Result<()> {
-    let param = libc::sched_param {
-        sched_priority: priority as libc::c_int,
-    };
     // With SCHED_RESET_ON_FORK: a process this one starts (a controller's helper, a
     // runaway `sh` loop) begins in the normal class, not at the chain's priority on the
     // chain's core, where it would hold the core from the supervisor.
-    let policy = libc::SCHED_FIFO | libc::SCHED_RESET_ON_FORK;
-    // SAFETY: a valid sched_param for pid 0 (this thread).
-    if unsafe { libc::sched_setscheduler(0, policy, &param) } != 0 {
-        return Err(std::io::Error::last_os_error());
-    }
-    Ok(())
+    sched_set(
+        0,
+        libc::SCHED_FIFO | libc::SCHED_RESET_ON_FORK,
+        priority as libc::c_int,
+    )
 }
 
 /// CPU time a controller under SCHED_FIFO may run without blocking before the kernel
@@ -710,6 +736,24 @@ pub fn ensure_open_files(min: u64) -> Result<u64, String> {
 mod tests {
     use super::*;
     use edrm_config::config::{ClockMode, LawKind, Scenario};
+
+    #[test]
+    fn a_process_put_in_the_idle_class_reads_back_as_idle_and_the_cores_are_counted() {
+        let mut child = std::process::Command::new("sleep")
+            .arg("10")
+            .spawn()
+            .expect("sleep");
+        let pid = child.id() as libc::pid_t;
+        assert_eq!(policy_of(pid).expect("policy"), libc::SCHED_OTHER);
+        // Lowering a process of one's own is allowed without privileges.
+        sched_set(pid, libc::SCHED_IDLE, 0).expect("to the idle class");
+        assert_eq!(policy_of(pid).expect("policy"), libc::SCHED_IDLE);
+        let _ = child.kill();
+        let _ = child.wait();
+        assert!(policy_of(-5).is_err() || policy_of(i32::MAX).is_err());
+        let cores = configured_cores();
+        assert!(cores >= usable_cores() && cores >= 1, "{cores}");
+    }
 
     #[test]
     fn split_spreads_the_controllers_over_the_plant_and_supervisor_core_and_the_other() {

@@ -67,18 +67,17 @@ pub fn start_hog(escape: bool) -> std::io::Result<u32> {
         .stdin(std::process::Stdio::null())
         .stdout(std::process::Stdio::null());
     if escape {
-        // SAFETY: setsid is async-signal-safe.
-        unsafe {
-            cmd.pre_exec(|| {
-                libc::setsid();
-                Ok(())
-            });
-        }
+        // Out of the controller's process group: a group kill misses it.
+        cmd.process_group(0);
     }
     let pid = cmd.spawn()?.id();
     ipc_types::say!(
         "controller: inject: started a CPU hog (pid {pid}{})",
-        if escape { ", its own session" } else { "" }
+        if escape {
+            ", its own process group"
+        } else {
+            ""
+        }
     );
     Ok(pid)
 }

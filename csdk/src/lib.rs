@@ -58,7 +58,8 @@ pub struct EdrmSetup {
     pub n_gains: usize,
 }
 
-/// `edrm_law`.
+/// `edrm_law`. Its functions are declared as safe `extern "C"` functions: that they are
+/// sound to call with the pointers the header names is [`edrm_run`]'s contract.
 #[repr(C)]
 #[derive(Debug, Clone, Copy)]
 pub struct EdrmLaw {
@@ -71,27 +72,27 @@ pub struct EdrmLaw {
     /// How many
     pub n_gains: usize,
     /// Builds the law's state; NULL: it cannot be built
-    pub create: Option<unsafe extern "C" fn(*const EdrmSetup) -> *mut c_void>,
+    pub create: Option<extern "C" fn(*const EdrmSetup) -> *mut c_void>,
     /// One period's voltage [V]
-    pub step: Option<unsafe extern "C" fn(*mut c_void, *const EdrmInput) -> f64>,
+    pub step: Option<extern "C" fn(*mut c_void, *const EdrmInput) -> f64>,
     /// Writes four numbers
-    pub export_state: Option<unsafe extern "C" fn(*const c_void, *mut f64)>,
+    pub export_state: Option<extern "C" fn(*const c_void, *mut f64)>,
     /// Takes four numbers; 0 on success
-    pub import_state: Option<unsafe extern "C" fn(*mut c_void, *const f64) -> c_int>,
+    pub import_state: Option<extern "C" fn(*mut c_void, *const f64) -> c_int>,
     /// Moves the output by `dv_v`
-    pub shift_estimate: Option<unsafe extern "C" fn(*mut c_void, f64)>,
+    pub shift_estimate: Option<extern "C" fn(*mut c_void, f64)>,
     /// Frees the state
-    pub destroy: Option<unsafe extern "C" fn(*mut c_void)>,
+    pub destroy: Option<extern "C" fn(*mut c_void)>,
 }
 
 /// The function pointers a law must give, checked once.
 #[derive(Clone, Copy)]
 struct Calls {
-    step: unsafe extern "C" fn(*mut c_void, *const EdrmInput) -> f64,
-    export_state: unsafe extern "C" fn(*const c_void, *mut f64),
-    import_state: unsafe extern "C" fn(*mut c_void, *const f64) -> c_int,
-    shift_estimate: unsafe extern "C" fn(*mut c_void, f64),
-    destroy: Option<unsafe extern "C" fn(*mut c_void)>,
+    step: extern "C" fn(*mut c_void, *const EdrmInput) -> f64,
+    export_state: extern "C" fn(*const c_void, *mut f64),
+    import_state: extern "C" fn(*mut c_void, *const f64) -> c_int,
+    shift_estimate: extern "C" fn(*mut c_void, f64),
+    destroy: Option<extern "C" fn(*mut c_void)>,
 }
 
 /// A C law as the stack's [`JointLaw`].
@@ -117,14 +118,12 @@ impl JointLaw for CLaw {
             qd_rad_s: x.qd_rad_s,
             applied_v: x.applied_v,
         };
-        // SAFETY: the law's own state and a valid input, as the header promises.
-        unsafe { (self.calls.step)(self.state, &input) }
+        (self.calls.step)(self.state, &input)
     }
 
     fn export_state(&self) -> LawState {
         let mut values = [0.0f64; 4];
-        // SAFETY: four writable doubles.
-        unsafe { (self.calls.export_state)(self.state, values.as_mut_ptr()) };
+        (self.calls.export_state)(self.state, values.as_mut_ptr());
         sdk::state_of(self, values)
     }
 
@@ -135,8 +134,7 @@ impl JointLaw for CLaw {
                 state.law, self.name
             )));
         }
-        // SAFETY: four readable doubles.
-        match unsafe { (self.calls.import_state)(self.state, state.values.as_ptr()) } {
+        match (self.calls.import_state)(self.state, state.values.as_ptr()) {
             0 => Ok(()),
             r => Err(LawError::Refused(format!(
                 "{}'s import_state refused the state ({r})",
@@ -146,60 +144,64 @@ impl JointLaw for CLaw {
     }
 
     fn shift_estimate(&mut self, dv_v: f64) {
-        // SAFETY: the law's own state.
-        unsafe { (self.calls.shift_estimate)(self.state, dv_v) }
+        (self.calls.shift_estimate)(self.state, dv_v)
     }
 }
 
 impl Drop for CLaw {
     fn drop(&mut self) {
         if let Some(destroy) = self.calls.destroy {
-            // SAFETY: the state `create` returned, freed once.
-            unsafe { destroy(self.state) };
+            destroy(self.state);
         }
     }
 }
 
-/// A NUL-terminated string of the law's table; an error names `what`.
-///
-/// # Safety
-/// `p` is NULL or points to a NUL-terminated string that outlives the process's run.
-unsafe fn text(p: *const c_char, what: &str) -> Result<String, String> {
-    if p.is_null() {
-        return Err(format!("{what} is NULL"));
-    }
-    // SAFETY: as the caller promises.
-    unsafe { CStr::from_ptr(p) }
+/// The C table, its strings and its gains borrowed as Rust values: what [`edrm_run`]
+/// reads through raw pointers, read once, so that everything after is checked safe code.
+struct Table<'a> {
+    law: EdrmLaw,
+    name: Option<&'a CStr>,
+    equation: Option<&'a CStr>,
+    /// None when `gains` is NULL
+    gains: Option<Vec<GainText<'a>>>,
+}
+
+/// One gain of the table, its strings borrowed.
+struct GainText<'a> {
+    gain: EdrmGain,
+    name: Option<&'a CStr>,
+    unit: Option<&'a CStr>,
+}
+
+/// A string of the law's table; an error names `what`.
+fn text(s: Option<&CStr>, what: &str) -> Result<String, String> {
+    s.ok_or_else(|| format!("{what} is NULL"))?
         .to_str()
         .map(str::to_string)
         .map_err(|_| format!("{what} is not UTF-8"))
 }
 
 /// The law's description and its calls, read from the C table.
-///
-/// # Safety
-/// `law` points to a table as `edrm.h` describes, whose strings and gains outlive the
-/// process's run.
-unsafe fn read_law(law: &EdrmLaw) -> Result<(Description, Calls), String> {
-    // SAFETY: as the caller promises, for every pointer below.
-    let name = unsafe { text(law.name, "the law's name") }?;
-    // SAFETY: as the caller promises: a NUL-terminated string that outlives the run.
-    let equation = unsafe { text(law.equation, "the law's equation") }?;
+fn read_law(t: &Table) -> Result<(Description, Calls), String> {
+    let law = &t.law;
+    let name = text(t.name, "the law's name")?;
+    let equation = text(t.equation, "the law's equation")?;
     let mut about = Description::new(&name, &equation);
-    if law.n_gains > 0 && law.gains.is_null() {
-        return Err(format!(
-            "{name}: n_gains is {} but gains is NULL",
-            law.n_gains
-        ));
-    }
-    for i in 0..law.n_gains {
-        // SAFETY: `gains` holds `n_gains` entries.
-        let g = unsafe { &*law.gains.add(i) };
-        // SAFETY: each gain's strings are NUL-terminated and outlive the run (the caller).
-        let gname = unsafe { text(g.name, &format!("gain {i}'s name")) }?;
-        // SAFETY: as for its name.
-        let unit = unsafe { text(g.unit, &format!("gain {gname}'s unit")) }?;
-        about = about.gain(Gain::new(&gname, &unit, g.default_value).range(g.min, g.max));
+    let gains = match &t.gains {
+        Some(g) => g.as_slice(),
+        None if law.n_gains > 0 => {
+            return Err(format!(
+                "{name}: n_gains is {} but gains is NULL",
+                law.n_gains
+            ))
+        }
+        None => &[],
+    };
+    for (i, g) in gains.iter().enumerate() {
+        let gname = text(g.name, &format!("gain {i}'s name"))?;
+        let unit = text(g.unit, &format!("gain {gname}'s unit"))?;
+        let v = &g.gain;
+        about = about.gain(Gain::new(&gname, &unit, v.default_value).range(v.min, v.max));
     }
     let missing = |f: &str| format!("{name}: {f} is NULL");
     let calls = Calls {
@@ -221,24 +223,44 @@ unsafe fn read_law(law: &EdrmLaw) -> Result<(Description, Calls), String> {
 /// status (0 after the run's end, 2 on an error, 3 when stopped before the end).
 ///
 /// # Safety
-/// `law` points to a table as `edrm.h` describes, whose strings and gains live as long
-/// as the process.
+/// `law` is NULL or points to a table as `edrm.h` describes, whose strings and gains
+/// live as long as the process, and whose functions are sound to call with the pointers
+/// the header names (their own state, a valid input or setup, four doubles): the Rust
+/// side calls them as safe functions.
 #[no_mangle]
 pub unsafe extern "C" fn edrm_run(law: *const EdrmLaw) -> c_int {
     // A Rust `main` ignores SIGPIPE before it starts; a C `main` does not, and a write
     // to a pipe the supervisor closed (a spare saying it is ready after the run ended)
     // would kill the process instead of returning EPIPE (seen: a spare "exited with
     // signal 13" failed a completed run).
-    // SAFETY: setting a signal's disposition to ignore; no handler runs.
-    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_IGN) };
-    if law.is_null() {
+    ipc_types::os::signals::catch_broken_pipe();
+    // SAFETY: the caller's promise (`# Safety`): `law` is NULL or points to a table as
+    // `edrm.h` describes, whose strings are NULL or NUL-terminated and whose `gains` is
+    // NULL or holds `n_gains` entries, all living as long as the process. Every pointer
+    // is checked for NULL before it is read.
+    let table = unsafe {
+        let cstr = |p: *const c_char| (!p.is_null()).then(|| CStr::from_ptr(p));
+        law.as_ref().map(|t| Table {
+            law: *t,
+            name: cstr(t.name),
+            equation: cstr(t.equation),
+            gains: (!t.gains.is_null()).then(|| {
+                std::slice::from_raw_parts(t.gains, t.n_gains)
+                    .iter()
+                    .map(|g| GainText {
+                        gain: *g,
+                        name: cstr(g.name),
+                        unit: cstr(g.unit),
+                    })
+                    .collect()
+            }),
+        })
+    };
+    let Some(table) = table else {
         eprintln!("edrm_run: the law is NULL");
         return 2;
-    }
-    // SAFETY: as the caller promises.
-    let table = unsafe { *law };
-    // SAFETY: the table is as `edrm.h` describes (the caller's promise).
-    let (about, calls) = match unsafe { read_law(&table) } {
+    };
+    let (about, calls) = match read_law(&table) {
         Ok(x) => x,
         Err(e) => {
             eprintln!("edrm_run: {e}");
@@ -247,7 +269,7 @@ pub unsafe extern "C" fn edrm_run(law: *const EdrmLaw) -> c_int {
     };
     let name = about.name.clone();
     let order: Vec<String> = about.gains.iter().map(|g| g.name.clone()).collect();
-    let create = table.create.expect("checked by read_law");
+    let create = table.law.create.expect("checked by read_law");
     let build = move |s: &Setup| -> anyhow::Result<Box<dyn JointLaw>> {
         let gains: Vec<f64> = order.iter().map(|g| s.gain(g)).collect();
         let scenario = match s.cfg.scenario {
@@ -261,8 +283,7 @@ pub unsafe extern "C" fn edrm_run(law: *const EdrmLaw) -> c_int {
             gains: gains.as_ptr(),
             n_gains: gains.len(),
         };
-        // SAFETY: a valid setup that outlives the call.
-        let state = unsafe { create(&setup) };
+        let state = create(&setup);
         if state.is_null() {
             anyhow::bail!("{name}'s create returned NULL for joint {}", s.joint);
         }
@@ -283,7 +304,7 @@ pub unsafe extern "C" fn edrm_run(law: *const EdrmLaw) -> c_int {
 /// for an unknown scenario.
 ///
 /// # Safety
-/// `scenario` is a NUL-terminated string; each output is NULL or writable.
+/// `scenario` is NULL or a NUL-terminated string; each output is NULL or writable.
 #[no_mangle]
 pub unsafe extern "C" fn edrm_reference(
     scenario: *const c_char,
@@ -292,8 +313,15 @@ pub unsafe extern "C" fn edrm_reference(
     qd_rad_s: *mut f64,
     qdd_rad_s2: *mut f64,
 ) -> c_int {
-    // SAFETY: as the caller promises.
-    let Ok(name) = (unsafe { text(scenario, "the scenario") }) else {
+    // SAFETY: the caller's promise (`# Safety`): `scenario` is NULL or NUL-terminated,
+    // each output NULL or writable; NULLs are checked here.
+    let (scenario, outputs) = unsafe {
+        (
+            (!scenario.is_null()).then(|| CStr::from_ptr(scenario)),
+            [q_rad.as_mut(), qd_rad_s.as_mut(), qdd_rad_s2.as_mut()],
+        )
+    };
+    let Ok(name) = text(scenario, "the scenario") else {
         return -1;
     };
     let scenario = match name.as_str() {
@@ -302,14 +330,9 @@ pub unsafe extern "C" fn edrm_reference(
         _ => return -1,
     };
     let r = laws::trajectory::reference(scenario, t_s);
-    for (p, v) in [
-        (q_rad, r.q_rad),
-        (qd_rad_s, r.qd_rad_s),
-        (qdd_rad_s2, r.qdd_rad_s2),
-    ] {
-        if !p.is_null() {
-            // SAFETY: writable, as the caller promises.
-            unsafe { *p = v };
+    for (out, v) in outputs.into_iter().zip([r.q_rad, r.qd_rad_s, r.qdd_rad_s2]) {
+        if let Some(out) = out {
+            *out = v;
         }
     }
     0

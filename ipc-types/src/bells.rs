@@ -29,9 +29,7 @@
 use crate::services::IpcError;
 use std::fs::{File, OpenOptions, TryLockError};
 use std::os::unix::fs::{MetadataExt as _, OpenOptionsExt as _};
-use std::os::unix::io::AsRawFd as _;
 use std::path::{Path, PathBuf};
-use std::ptr::NonNull;
 use std::sync::atomic::{AtomicU32, Ordering};
 
 /// Which process a bell wakes.
@@ -113,16 +111,11 @@ impl Bell {
 
 /// The run's page of bells, mapped; removed by the last process of the run to drop it.
 pub struct Bells {
-    page: NonNull<Bell>,
+    /// PAGE_LEN bytes of the file, shared, read-write; unmapped when dropped
+    page: memmap2::MmapRaw,
     file: File,
     path: PathBuf,
 }
-
-// SAFETY: the page is only reached through atomics, and the mapping lives as long as
-// the value.
-unsafe impl Send for Bells {}
-// SAFETY: as above.
-unsafe impl Sync for Bells {}
 
 /// How this user's pages' names start.
 fn user_prefix() -> String {
@@ -174,23 +167,13 @@ impl Bells {
                 file.set_len(PAGE_LEN as u64)
                     .map_err(|e| io_err(what(), e))?;
             }
-            // SAFETY: a shared read-write mapping of PAGE_LEN bytes of a file at least
-            // that long (set above; it never shrinks while a lock is held: only the last
-            // holder removes it, and nothing truncates it).
-            let p = unsafe {
-                libc::mmap(
-                    std::ptr::null_mut(),
-                    PAGE_LEN,
-                    libc::PROT_READ | libc::PROT_WRITE,
-                    libc::MAP_SHARED,
-                    file.as_raw_fd(),
-                    0,
-                )
-            };
-            if p == libc::MAP_FAILED {
-                return Err(io_err(what(), std::io::Error::last_os_error()));
-            }
-            let page = NonNull::new(p as *mut Bell).expect("mmap returned a mapping");
+            // A shared read-write mapping of PAGE_LEN bytes of a file at least that long
+            // (set above; it never shrinks while a lock is held: only the last holder
+            // removes it, and nothing truncates it).
+            let page = memmap2::MmapOptions::new()
+                .len(PAGE_LEN)
+                .map_raw(&file)
+                .map_err(|e| io_err(what(), e))?;
             return Ok(Bells { page, file, path });
         }
         Err(IpcError {
@@ -217,10 +200,11 @@ impl Bells {
 
     /// The bell that wakes `who`.
     pub fn bell(&self, who: Wake) -> &Bell {
-        // SAFETY: the page holds PAGE_LEN bytes, aligned to a page, and the index is
-        // below 3, so the bell lies inside it; it is zero-initialised (a valid Bell) by
-        // the file's creation and only reached through atomics.
-        unsafe { &*self.page.as_ptr().add(who.index()) }
+        // SAFETY: the mapping holds PAGE_LEN bytes, aligned to a page, and lives as long
+        // as `self`; the index is below 3, so the bell lies inside it; it is
+        // zero-initialised (a valid Bell) by the file's creation and only reached through
+        // atomics, so processes sharing it never make a data race.
+        unsafe { &*self.page.as_ptr().cast::<Bell>().add(who.index()) }
     }
 
     /// Rings `who`'s bell.
@@ -236,9 +220,6 @@ impl Bells {
 
 impl Drop for Bells {
     fn drop(&mut self) {
-        // SAFETY: the mapping made in `open`, unmapped once; no reference to it
-        // outlives `self`.
-        unsafe { libc::munmap(self.page.as_ptr() as *mut libc::c_void, PAGE_LEN) };
         // The last holder can take the lock exclusively: it removes the page, if the
         // path still names it.
         if self.file.try_lock().is_ok() {

@@ -7,14 +7,15 @@ use wire::spare::{Assignment, MAX_ASSIGNMENT_BYTES, READY_FD_ENV};
 /// the spare started: it is not needed); an error if the descriptor is missing or the
 /// write fails otherwise.
 pub fn say_ready() -> Result<bool, String> {
-    let fd: i32 = std::env::var(READY_FD_ENV)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .ok_or_else(|| format!("no {READY_FD_ENV}: a spare is started by the supervisor"))?;
-    // SAFETY: the descriptor the supervisor handed this spare for its readiness; it
-    // is borrowed for one write and stays open (a recycled spare says it is ready
-    // again after each life).
-    let ready = unsafe { std::os::fd::BorrowedFd::borrow_raw(fd) };
+    // Taken over once; a recycled spare says it is ready again after each life.
+    static READY: std::sync::OnceLock<Result<std::os::fd::OwnedFd, String>> =
+        std::sync::OnceLock::new();
+    let ready = READY
+        .get_or_init(|| {
+            crate::os::fds::take_inherited(READY_FD_ENV, "a spare is started by the supervisor")
+        })
+        .as_ref()
+        .map_err(Clone::clone)?;
     match rustix::io::write(ready, b"r") {
         Ok(1) => Ok(true),
         Err(rustix::io::Errno::PIPE) => Ok(false),

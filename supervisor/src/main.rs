@@ -225,6 +225,8 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // A driver that starts this process may ask it to end with the driver (the soak).
+    ipc_types::os::signals::honour_end_with_parent();
     let matches = Cli::command().get_matches();
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let level = match (cli.quiet, cli.verbose) {

@@ -53,7 +53,10 @@ pub fn uncounted_thread() {
     UNCOUNTED.with(|u| u.set(true));
 }
 
-/// The system allocator, counting allocations and reallocations.
+/// The system allocator, counting allocations and reallocations. `alloc_zeroed` and
+/// `realloc` are `GlobalAlloc`'s own defaults over these two (an allocation then a
+/// zeroing or a copy): each counts once, as before; what they cost over `System`'s own
+/// (a copy where it might grow in place) falls off the loop, which allocates nothing.
 pub struct CountingAlloc;
 
 // SAFETY: defers every call to `System`, only counting.
@@ -66,16 +69,6 @@ unsafe impl GlobalAlloc for CountingAlloc {
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         // SAFETY: same contract as ours.
         unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: same contract as ours.
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        // SAFETY: same contract as ours.
-        unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
 

@@ -61,10 +61,7 @@ pub fn ping_pong(samples: u64, rt_priority: Option<u8>, mut record: impl FnMut(u
     to_child.store(0, Ordering::SeqCst);
     to_parent.store(0, Ordering::SeqCst);
     let n = samples.min(u32::MAX as u64 - 1) as u32;
-    // SAFETY: the child only makes system calls, touches the shared atomics and leaves
-    // with _exit: nothing that needs another thread of this process or its allocator.
-    let pid = unsafe { libc::fork() };
-    if pid == 0 {
+    let child = |to_child: &AtomicU32, to_parent: &AtomicU32| {
         if let Some(prio) = rt_priority {
             let _ = super::rt::set_fifo(prio);
         }
@@ -75,10 +72,19 @@ pub fn ping_pong(samples: u64, rt_priority: Option<u8>, mut record: impl FnMut(u
             to_parent.store(i + 1, Ordering::Release);
             wake_all(to_parent);
         }
-        // SAFETY: ends the child without running the parent's destructors or handlers
-        // (the page's removal is the parent's).
-        unsafe { libc::_exit(0) };
-    }
+    };
+    // SAFETY: the forked child runs `child` alone — system calls and the shared
+    // atomics, nothing that needs another thread of this process or its allocator — and
+    // leaves with _exit, without the parent's destructors or handlers (the page's
+    // removal is the parent's).
+    let pid = unsafe {
+        let pid = libc::fork();
+        if pid == 0 {
+            child(to_child, to_parent);
+            libc::_exit(0);
+        }
+        pid
+    };
     let forked = pid > 0;
     if forked {
         for i in 0..n {

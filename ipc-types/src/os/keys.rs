@@ -21,21 +21,13 @@ pub fn new_key() -> std::io::Result<Key> {
 /// descriptor. An error says what is missing: a stack process started by hand has none.
 pub fn inherited_key() -> Result<Key, String> {
     use std::io::Read as _;
-    use std::os::fd::FromRawFd as _;
-    let fd: i32 = std::env::var(KEY_FD_ENV)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .filter(|&fd| fd > 2)
-        .ok_or_else(|| {
-            format!("no {KEY_FD_ENV}: this process takes its key from the supervisor that starts it (`supervisor run`), not from the command line")
-        })?;
-    // SAFETY: the supervisor handed this process descriptor `fd` (the read end of a
-    // pipe, never stdin/out/err) for its key alone; it is taken over once here and
-    // closed when the file drops.
-    let mut pipe = unsafe { std::fs::File::from_raw_fd(fd) };
+    let mut pipe = std::fs::File::from(super::fds::take_inherited(
+        KEY_FD_ENV,
+        "this process takes its key from the supervisor that starts it (`supervisor run`), not from the command line",
+    )?);
     let mut k = [0u8; 16];
     pipe.read_exact(&mut k)
-        .map_err(|e| format!("reading the key from descriptor {fd} failed ({e})"))?;
+        .map_err(|e| format!("reading the key from {KEY_FD_ENV} failed ({e})"))?;
     Ok(k)
 }
 

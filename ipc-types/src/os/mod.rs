@@ -11,10 +11,12 @@
 //! - [`idle`]: the CPU-latency request that keeps idle cores from halting.
 //! - [`keys`]: a fresh key, and the one a child inherits (`wire::auth`'s tags use them).
 //! - [`fs`]: what the stack asks of the file system (is this an executable).
+//! - [`fds`]: the descriptors a parent hands its child by number.
 
 pub mod alloc;
 pub mod capture;
 pub mod clock;
+pub mod fds;
 pub mod fs;
 pub mod futex;
 pub mod host;

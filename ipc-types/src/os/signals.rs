@@ -64,14 +64,24 @@ pub fn name(sig: libc::c_int) -> String {
 /// inherit it, and one at its log cap would go on failing its writes instead of being
 /// ended by SIGXFSZ, which its exit then names (issue 36 #5).
 pub fn install() {
-    handle(libc::SIGXFSZ, on_file_size);
+    handle(libc::SIGXFSZ, on_nothing);
     for sig in TERMINATING {
         handle(sig, on_signal);
     }
 }
 
-/// SIGXFSZ: nothing to do (the write that raised it fails with EFBIG).
-extern "C" fn on_file_size(_: libc::c_int) {}
+/// SIGXFSZ, SIGPIPE: nothing to do (the write that raised it fails, with EFBIG or EPIPE).
+extern "C" fn on_nothing(_: libc::c_int) {}
+
+/// Catches SIGPIPE with a handler that does nothing, for a process whose `main` is not
+/// Rust's (a C controller: Rust's runtime ignores SIGPIPE before `main`, C's does not):
+/// a write to a pipe whose reader is gone (a spare saying it is ready after the run
+/// ended) is then an EPIPE error, not a signal that kills the process (seen: a spare
+/// "exited with signal 13" failed a completed run). Caught, not ignored, so what the
+/// process starts does not inherit it.
+pub fn catch_broken_pipe() {
+    handle(libc::SIGPIPE, on_nothing);
+}
 
 /// Installs `handler` for `sig` (no SA_RESTART).
 fn handle(sig: libc::c_int, handler: extern "C" fn(libc::c_int)) {
@@ -150,17 +160,31 @@ pub fn terminate_with_parent() {
     let _ = rustix::process::set_parent_process_death_signal(Some(rustix::process::Signal::Term));
 }
 
+/// The variable through which [`end_with_parent`] asks a child to end with it: the
+/// parent's pid.
+pub const END_WITH_PARENT_ENV: &str = "EDRM_END_WITH_PARENT";
+
 /// Makes the child `cmd` starts receive SIGTERM when this process's starting thread
 /// dies, however it dies (`kill -9` too): a driver's child (the soak's run) never
-/// outlives it. Adds a step between fork and exec (so the child starts by fork, not
-/// posix_spawn): for processes off the loop only.
+/// outlives it. The child does it itself ([`honour_end_with_parent`], first thing in
+/// its `main`), asked through [`END_WITH_PARENT_ENV`]: no code runs between fork and
+/// exec, so the standard library still starts it with `posix_spawn`.
 pub fn end_with_parent(cmd: &mut std::process::Command) {
-    use std::os::unix::process::CommandExt as _;
-    // SAFETY: prctl(2) between fork and exec is async-signal-safe and touches no memory.
-    unsafe {
-        cmd.pre_exec(|| {
-            terminate_with_parent();
-            Ok(())
-        });
+    cmd.env(END_WITH_PARENT_ENV, std::process::id().to_string());
+}
+
+/// If the parent asked for it ([`end_with_parent`]), makes this process receive SIGTERM
+/// when that parent dies; if it died already (between its spawn and this call), sends
+/// SIGTERM now. Removes the variable, so nothing this process starts inherits the
+/// request. Call first thing in `main`, before any thread starts.
+pub fn honour_end_with_parent() {
+    let Some(parent) = std::env::var(END_WITH_PARENT_ENV).ok() else {
+        return;
+    };
+    std::env::remove_var(END_WITH_PARENT_ENV);
+    terminate_with_parent();
+    let now = rustix::process::getppid().map(|p| p.as_raw_nonzero().get().to_string());
+    if now.as_deref() != Some(parent.as_str()) {
+        let _ = terminate(std::process::id());
     }
 }

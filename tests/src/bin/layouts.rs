@@ -4,13 +4,17 @@
 //! (`sdk/python/tests`). Not a stack process.
 
 use iceoryx2::prelude::ZeroCopySend;
+use iceoryx2::service::static_config::message_type_details::{TypeDetail, TypeVariant};
 use serde_json::json;
 use std::mem::{align_of, offset_of, size_of};
 use wire::messages::{JointState, Roster, VoltageCommand};
 
-fn type_name<T: ZeroCopySend>() -> &'static str {
-    // SAFETY: reads the name the `#[type_name]` attribute pinned; no other effect.
-    unsafe { <T as ZeroCopySend>::type_name() }
+/// The name iceoryx2 gives `T` in a service's type details (what a Python port must
+/// match).
+fn type_name<T: ZeroCopySend>() -> String {
+    TypeDetail::new::<T>(TypeVariant::FixedSize)
+        .type_name()
+        .to_string()
 }
 
 macro_rules! layout {

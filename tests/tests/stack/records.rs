@@ -134,73 +134,42 @@ fn supervisor_on_small_disk(
     copy: &std::path::Path,
     size: &str,
 ) -> std::process::Output {
-    use std::ffi::CString;
-    use std::os::unix::process::CommandExt as _;
     std::fs::create_dir_all(disk).unwrap();
     std::fs::create_dir_all(copy).unwrap();
-    let quoted: Vec<String> = std::iter::once(bin("supervisor").display().to_string())
-        .chain(args.iter().map(|a| a.to_string()))
-        .map(|a| format!("'{a}'"))
+    let quote = |a: &dyn std::fmt::Display| format!("'{a}'");
+    let quoted: Vec<String> = std::iter::once(quote(&bin("supervisor").display()))
+        .chain(args.iter().map(|a| quote(a)))
         .collect();
     let script = format!(
-        "{}; rc=$?; cp -a '{}'/. '{}'/; exit $rc",
-        quoted.join(" "),
-        disk.display(),
-        copy.display()
+        "mount -t tmpfs -o size={size},mode=0755 tmpfs {disk} || exit 97; {run}; rc=$?; cp -a {disk}/. {copy}/; exit $rc",
+        disk = quote(&disk.display()),
+        copy = quote(&copy.display()),
+        run = quoted.join(" "),
     );
-    let target = CString::new(disk.as_os_str().as_encoded_bytes()).unwrap();
-    let opts = CString::new(format!("size={size},mode=0755")).unwrap();
-    let (uid, gid) = (
-        rustix::process::getuid().as_raw(),
-        rustix::process::getgid().as_raw(),
-    );
-    let uid_map = format!("0 {uid} 1");
-    let gid_map = format!("0 {gid} 1");
-    let mut cmd = Command::new("/bin/sh");
-    cmd.args(["-c", &script]);
-    // SAFETY: between fork and exec only syscalls on data prepared before the fork.
-    unsafe {
-        cmd.pre_exec(move || {
-            let write = |path: &[u8], text: &[u8]| {
-                let fd = libc::open(path.as_ptr().cast(), libc::O_WRONLY);
-                if fd >= 0 {
-                    libc::write(fd, text.as_ptr().cast(), text.len());
-                    libc::close(fd);
-                }
-            };
-            if libc::unshare(libc::CLONE_NEWNS) != 0 {
-                // Not root: map ourselves to root in a new user namespace.
-                if libc::unshare(libc::CLONE_NEWUSER | libc::CLONE_NEWNS) != 0 {
-                    return Err(std::io::Error::last_os_error());
-                }
-                write(b"/proc/self/setgroups\0", b"deny");
-                write(b"/proc/self/uid_map\0", uid_map.as_bytes());
-                write(b"/proc/self/gid_map\0", gid_map.as_bytes());
-            }
-            let none = std::ptr::null();
-            if libc::mount(
-                c"none".as_ptr(),
-                c"/".as_ptr(),
-                none,
-                libc::MS_REC | libc::MS_PRIVATE,
-                std::ptr::null(),
-            ) != 0
-                || libc::mount(
-                    c"tmpfs".as_ptr(),
-                    target.as_ptr(),
-                    c"tmpfs".as_ptr(),
-                    0,
-                    opts.as_ptr().cast(),
-                ) != 0
-            {
-                return Err(std::io::Error::last_os_error());
-            }
-            Ok(())
-        });
+    // unshare(1) makes the namespace, with the mounts private to it: as root a mount
+    // namespace, else also a user namespace in which this user is root.
+    let mut cmd = Command::new("unshare");
+    if !rustix::process::geteuid().is_root() {
+        cmd.args(["--user", "--map-root-user"]);
     }
-    cmd.output().unwrap_or_else(|e| {
-        panic!("a private tmpfs needs root or unprivileged user namespaces: {e}")
-    })
+    cmd.args([
+        "--mount",
+        "--propagation",
+        "private",
+        "/bin/sh",
+        "-c",
+        &script,
+    ]);
+    let out = cmd
+        .output()
+        .unwrap_or_else(|e| panic!("starting unshare(1) (util-linux): {e}"));
+    assert_ne!(
+        out.status.code(),
+        Some(97),
+        "a private tmpfs needs root or unprivileged user namespaces: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
 }
 
 #[test]

@@ -28,9 +28,11 @@ fn a_telemetry_law_name_reads_back_and_falls_back_to_the_code() {
 #[cfg(feature = "iceoryx2")]
 #[test]
 fn a_plain_message_is_named_as_its_iceoryx2_type() {
-    fn iox<T: ZeroCopySend>() -> &'static str {
-        // SAFETY: reads the type name the derive wrote; no other effect.
-        unsafe { <T as ZeroCopySend>::type_name() }
+    use iceoryx2::service::static_config::message_type_details::{TypeDetail, TypeVariant};
+    fn iox<T: ZeroCopySend>() -> String {
+        TypeDetail::new::<T>(TypeVariant::FixedSize)
+            .type_name()
+            .to_string()
     }
     assert_eq!(Telemetry::NAME, iox::<Telemetry>());
     assert_eq!(EventMessage::NAME, iox::<EventMessage>());

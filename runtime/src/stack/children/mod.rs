@@ -54,10 +54,9 @@ struct SparePipes {
 #[derive(Debug)]
 struct Prepared {
     cmd: Command,
-    /// Held until the child has started
-    key_pipe: Option<KeyPipe>,
-    /// Descriptors it inherits
-    inherit: Vec<libc::c_int>,
+    /// Descriptors it inherits (a key pipe's read end, a spare's readiness end), held
+    /// until it has started
+    inherit: Vec<std::os::fd::OwnedFd>,
     info: ChildInfo,
 }
 
@@ -65,7 +64,7 @@ impl Prepared {
     /// Starts it.
     fn start(&mut self) -> std::io::Result<Child> {
         let child = spawn_inheriting(&mut self.cmd, &self.inherit);
-        self.key_pipe = None;
+        self.inherit.clear();
         child
     }
 }
@@ -341,11 +340,10 @@ impl Children {
             cmd.env(ipc_types::os::rt::LAUNCH_CPUS_ENV, cpus);
         }
         // Held until the child has started.
-        let key_pipe = hand_key(&mut cmd, key)?;
-        let mut inherit: Vec<libc::c_int> = key_pipe.iter().map(KeyPipe::read_fd).collect();
+        let mut inherit: Vec<std::os::fd::OwnedFd> = hand_key(&mut cmd, key)?.into_iter().collect();
         let stdin = match spare {
             Some((assign_read, ends)) => {
-                inherit.push(ends.hand_ready(&mut cmd));
+                inherit.push(ends.hand_ready(&mut cmd)?);
                 Stdio::from(assign_read)
             }
             None => Stdio::null(),
@@ -354,7 +352,6 @@ impl Children {
         cmd.args(args).stdin(stdin).stdout(out).stderr(err);
         Ok(Prepared {
             cmd,
-            key_pipe,
             inherit,
             info: ChildInfo {
                 name: name.to_string(),
@@ -428,31 +425,18 @@ impl Children {
     }
 }
 
-/// A pipe holding a key for a child: the write end is closed once the key is in it, the
-/// read end is inherited by the child and closed here when dropped.
-#[derive(Debug)]
-struct KeyPipe {
-    read: std::os::fd::OwnedFd,
-}
-
-impl KeyPipe {
-    fn new(key: &wire::auth::Key) -> std::io::Result<KeyPipe> {
-        let (read, write) = pipe()?;
-        // 16 bytes, less than a pipe's buffer: one write; the write end closes here.
-        let n = rustix::io::write(&write, key)?;
-        if n != key.len() {
-            return Err(std::io::Error::other(format!(
-                "wrote {n} of the key's 16 bytes"
-            )));
-        }
-        Ok(KeyPipe { read })
+/// A pipe holding a key for a child: the write end is closed once the key is in it;
+/// the read end, returned, is inherited by the child and closed here when dropped.
+fn key_pipe(key: &wire::auth::Key) -> std::io::Result<std::os::fd::OwnedFd> {
+    let (read, write) = pipe()?;
+    // 16 bytes, less than a pipe's buffer: one write; the write end closes here.
+    let n = rustix::io::write(&write, key)?;
+    if n != key.len() {
+        return Err(std::io::Error::other(format!(
+            "wrote {n} of the key's 16 bytes"
+        )));
     }
-
-    /// The read end's number (what the child inherits).
-    fn read_fd(&self) -> libc::c_int {
-        use std::os::fd::AsRawFd as _;
-        self.read.as_raw_fd()
-    }
+    Ok(read)
 }
 
 /// Makes this process the "subreaper" of everything its children start: a process
@@ -631,14 +615,18 @@ impl Drop for Children {
 }
 /// Hands `key`, if any, to the child of `cmd` through an inherited pipe: its read end
 /// stays open across exec and its number is in [`wire::auth::KEY_FD_ENV`]. The
-/// pipe must live until the child has started.
-fn hand_key(cmd: &mut Command, key: Option<&wire::auth::Key>) -> anyhow::Result<Option<KeyPipe>> {
+/// read end, returned, must live until the child has started.
+fn hand_key(
+    cmd: &mut Command,
+    key: Option<&wire::auth::Key>,
+) -> anyhow::Result<Option<std::os::fd::OwnedFd>> {
+    use std::os::fd::AsRawFd as _;
     let key_fd = match key {
-        Some(k) => Some(KeyPipe::new(k).context("making the key pipe")?),
+        Some(k) => Some(key_pipe(k).context("making the key pipe")?),
         None => None,
     };
-    if let Some(kp) = &key_fd {
-        cmd.env(wire::auth::KEY_FD_ENV, kp.read_fd().to_string());
+    if let Some(fd) = &key_fd {
+        cmd.env(wire::auth::KEY_FD_ENV, fd.as_raw_fd().to_string());
     }
     Ok(key_fd)
 }
@@ -662,13 +650,13 @@ struct SpareEnds {
 }
 
 impl SpareEnds {
-    /// Lets the child of `cmd` inherit the readiness write end, named in
-    /// `wire::spare::READY_FD_ENV`.
-    fn hand_ready(&self, cmd: &mut Command) -> libc::c_int {
-        use std::os::fd::AsRawFd;
-        let fd = self.ready_write.as_raw_fd();
-        cmd.env(wire::spare::READY_FD_ENV, fd.to_string());
-        fd
+    /// Lets the child of `cmd` inherit the readiness write end (a copy, returned, held
+    /// until the child has started), named in `wire::spare::READY_FD_ENV`.
+    fn hand_ready(&self, cmd: &mut Command) -> std::io::Result<std::os::fd::OwnedFd> {
+        use std::os::fd::AsRawFd as _;
+        let fd = self.ready_write.try_clone()?;
+        cmd.env(wire::spare::READY_FD_ENV, fd.as_raw_fd().to_string());
+        Ok(fd)
     }
 }
 
@@ -684,13 +672,10 @@ static SPAWN_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
 /// a copy-on-write fault, on the loop's thread. The vfork suspends only the calling
 /// thread, until the child's exec: a spare is started from a thread of its own
 /// ([`Children::spawn_spare`]).
-fn spawn_inheriting(cmd: &mut Command, inherit: &[libc::c_int]) -> std::io::Result<Child> {
+fn spawn_inheriting(cmd: &mut Command, inherit: &[std::os::fd::OwnedFd]) -> std::io::Result<Child> {
     let _one = SPAWN_LOCK.lock().unwrap_or_else(|p| p.into_inner());
     let set = |flags: rustix::io::FdFlags| {
-        for &fd in inherit {
-            // SAFETY: a descriptor this process made and holds (a key pipe's or a
-            // spare's readiness end) for as long as the child's launch lasts.
-            let fd = unsafe { std::os::fd::BorrowedFd::borrow_raw(fd) };
+        for fd in inherit {
             rustix::io::fcntl_setfd(fd, flags)?;
         }
         Ok::<(), std::io::Error>(())

@@ -20,6 +20,86 @@ pub fn plot_budget(
     svg_and_png!(path, (1100, 650), plot_budget_on(rate_hz, curves, marks))
 }
 
+/// The laws' colours, in the order of the curves.
+const COLORS: [RGBColor; 3] = [
+    RGBColor(200, 30, 60),
+    RGBColor(30, 110, 200),
+    RGBColor(20, 140, 60),
+];
+
+/// The error axis's range: the finite, positive errors with a margin (1e-4..1 when
+/// there are none).
+fn error_range(curves: &[BudgetCurve]) -> (f64, f64) {
+    let (y_lo, y_hi) = curves
+        .iter()
+        .flat_map(|c| c.1.iter())
+        .map(|p| p.1)
+        .filter(|y| *y > 0.0 && y.is_finite())
+        .fold((f64::INFINITY, 0.0f64), |(a, b), y| (a.min(y), b.max(y)));
+    if y_hi > 0.0 {
+        (y_lo / 1.5, y_hi * 1.5)
+    } else {
+        (1e-4, 1.0)
+    }
+}
+
+/// One line with its points per law.
+fn draw_curves<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>,
+    curves: &[BudgetCurve],
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("drawing: {e}");
+    for (i, (name, points)) in curves.iter().enumerate() {
+        let color = COLORS
+            .get(i)
+            .copied()
+            .map_or(Palette99::pick(i).to_rgba(), |c| c.to_rgba());
+        let line: Vec<(f64, f64)> = points.iter().map(|&(x, y)| (x.max(1.0), y)).collect();
+        chart
+            .draw_series(LineSeries::new(line.iter().copied(), color.stroke_width(2)))
+            .map_err(e)?
+            .label(name.clone())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+            });
+        chart
+            .draw_series(line.iter().map(|&p| Circle::new(p, 3, color.filled())))
+            .map_err(e)?;
+    }
+    Ok(())
+}
+
+/// The measured p50 and p99 as dashed verticals over the error range `y`.
+fn draw_marks<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<LogCoord<f64>, LogCoord<f64>>>,
+    [p50, p99]: [f64; 2],
+    (y_lo, y_hi): (f64, f64),
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("drawing: {e}");
+    for (name, x, style) in [
+        ("measured p50", p50, BLACK.stroke_width(1)),
+        ("measured p99", p99, RED.stroke_width(1)),
+    ] {
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(x.max(1.0), y_lo), (x.max(1.0), y_hi)],
+                6,
+                4,
+                style,
+            ))
+            .map_err(e)?
+            .label(format!("{name} {x:.0} µs"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+    }
+    Ok(())
+}
+
 /// [`plot_budget`] on one backend.
 fn plot_budget_on<DB: DrawingBackend>(
     root: DrawingArea<DB, plotters::coord::Shift>,
@@ -31,17 +111,13 @@ where
     DB::ErrorType: 'static,
 {
     let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("drawing: {e}");
-    let pts = || curves.iter().flat_map(|c| c.1.iter());
-    let x_hi = pts().map(|p| p.0).fold(10.0, f64::max) * 1.5;
-    let (y_lo, y_hi) = pts()
-        .map(|p| p.1)
-        .filter(|y| *y > 0.0 && y.is_finite())
-        .fold((f64::INFINITY, 0.0f64), |(a, b), y| (a.min(y), b.max(y)));
-    let (y_lo, y_hi) = if y_hi > 0.0 {
-        (y_lo / 1.5, y_hi * 1.5)
-    } else {
-        (1e-4, 1.0)
-    };
+    let x_hi = curves
+        .iter()
+        .flat_map(|c| c.1.iter())
+        .map(|p| p.0)
+        .fold(10.0, f64::max)
+        * 1.5;
+    let (y_lo, y_hi) = error_range(curves);
     root.fill(&WHITE).map_err(e)?;
     let caption = format!(
         "Tracking error against latency ({rate_hz} Hz, tracking with the chirp; a period is {:.0} µs)",
@@ -60,46 +136,9 @@ where
         .y_desc("RMS e, worse joint [rad] (log scale)")
         .draw()
         .map_err(e)?;
-    const COLORS: [RGBColor; 3] = [
-        RGBColor(200, 30, 60),
-        RGBColor(30, 110, 200),
-        RGBColor(20, 140, 60),
-    ];
-    for (i, (name, points)) in curves.iter().enumerate() {
-        let color = COLORS
-            .get(i)
-            .copied()
-            .map_or(Palette99::pick(i).to_rgba(), |c| c.to_rgba());
-        let line: Vec<(f64, f64)> = points.iter().map(|&(x, y)| (x.max(1.0), y)).collect();
-        chart
-            .draw_series(LineSeries::new(line.iter().copied(), color.stroke_width(2)))
-            .map_err(e)?
-            .label(name.clone())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-            });
-        chart
-            .draw_series(line.iter().map(|&p| Circle::new(p, 3, color.filled())))
-            .map_err(e)?;
-    }
-    if let Some([p50, p99]) = marks {
-        for (name, x, i) in [("measured p50", p50, 0u8), ("measured p99", p99, 1)] {
-            let style = if i == 0 {
-                BLACK.stroke_width(1)
-            } else {
-                RED.stroke_width(1)
-            };
-            chart
-                .draw_series(DashedLineSeries::new(
-                    [(x.max(1.0), y_lo), (x.max(1.0), y_hi)],
-                    6,
-                    4,
-                    style,
-                ))
-                .map_err(e)?
-                .label(format!("{name} {x:.0} µs"))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
-        }
+    draw_curves(&mut chart, curves)?;
+    if let Some(marks) = marks {
+        draw_marks(&mut chart, marks, (y_lo, y_hi))?;
     }
     chart
         .configure_series_labels()

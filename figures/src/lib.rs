@@ -381,30 +381,60 @@ impl Source<'_> {
         Ok(panels)
     }
 
+    /// Figs. 5, 8, 11: the joint angles against their references.
+    fn angles_figure(&self) -> anyhow::Result<Figure> {
+        let (laws, mode) = (self.cfg.laws_name(), &self.mode);
+        Ok(Figure {
+            name: "angles.svg",
+            caption: format!(
+                "Joint angles, {laws} ({}, {mode}): the reference dashed",
+                self.cfg.scenario.name()
+            ),
+            x_label: "t [s]",
+            columns: 1,
+            panels: self.per_joint("angle [rad]", |j| {
+                Ok(self.with_swaps(
+                    j,
+                    vec![
+                        self.column("q_d (reference)", Kind::Reference, &format!("qd{j}_rad"))?,
+                        self.column("q", Kind::Measured, &format!("q{j}_rad"))?,
+                    ],
+                ))
+            })?,
+        })
+    }
+
+    /// Fig. 4: the disturbance at every input, for the chirp (None otherwise).
+    fn disturbance_figure(&self) -> Option<Figure> {
+        let (unit, _, _, _) = self.input();
+        if !matches!(self.cfg.disturbance, Disturbance::Chirp { .. }) {
+            return None;
+        }
+        let phi: Vec<f64> = self
+            .t
+            .iter()
+            .map(|&x| plant::disturbance::phi(&self.cfg.disturbance, x, self.cfg.duration_s))
+            .collect();
+        Some(Figure {
+            name: "disturbance.svg",
+            caption: "Disturbance φ(t) at every input (our chirp; the paper's Fig. 4 is missing)"
+                .into(),
+            x_label: "t [s]",
+            columns: 1,
+            panels: vec![Panel {
+                title: "φ".into(),
+                y_label: format!("φ [{unit}]"),
+                series: vec![self.series("φ", &phi, Kind::Measured)],
+            }],
+        })
+    }
+
     /// Figs. 5, 8, 11; 6, 9, 12; 7, 10 (13 for law (45)); the currents; Fig. 4.
     fn figures(&self) -> anyhow::Result<Vec<Figure>> {
         let laws = self.cfg.laws_name();
         let mode = &self.mode;
-        let (unit, _, _, _) = self.input();
         let mut out = vec![
-            Figure {
-                name: "angles.svg",
-                caption: format!(
-                    "Joint angles, {laws} ({}, {mode}): the reference dashed",
-                    self.cfg.scenario.name()
-                ),
-                x_label: "t [s]",
-                columns: 1,
-                panels: self.per_joint("angle [rad]", |j| {
-                    Ok(self.with_swaps(
-                        j,
-                        vec![
-                            self.column("q_d (reference)", Kind::Reference, &format!("qd{j}_rad"))?,
-                            self.column("q", Kind::Measured, &format!("q{j}_rad"))?,
-                        ],
-                    ))
-                })?,
-            },
+            self.angles_figure()?,
             Figure {
                 name: "errors.svg",
                 caption: format!(
@@ -432,26 +462,7 @@ impl Source<'_> {
                 })?,
             });
         }
-        if let Disturbance::Chirp { .. } = self.cfg.disturbance {
-            let phi: Vec<f64> = self
-                .t
-                .iter()
-                .map(|&x| plant::disturbance::phi(&self.cfg.disturbance, x, self.cfg.duration_s))
-                .collect();
-            out.push(Figure {
-                name: "disturbance.svg",
-                caption:
-                    "Disturbance φ(t) at every input (our chirp; the paper's Fig. 4 is missing)"
-                        .into(),
-                x_label: "t [s]",
-                columns: 1,
-                panels: vec![Panel {
-                    title: "φ".into(),
-                    y_label: format!("φ [{unit}]"),
-                    series: vec![self.series("φ", &phi, Kind::Measured)],
-                }],
-            });
-        }
+        out.extend(self.disturbance_figure());
         Ok(out)
     }
 }

@@ -138,53 +138,67 @@ where
     let root = root.titled(caption, ("sans-serif", 22)).map_err(e)?;
     let areas = root.split_evenly((panels.len().div_ceil(columns), columns));
     for (panel, area) in panels.iter().zip(areas.iter()) {
-        let all = || panel.series.iter().flat_map(|s| s.points.iter());
-        let (x0, x1) = range(all().map(|p| p.0));
-        let (y0, y1) = range(all().map(|p| p.1));
-        let mut chart = ChartBuilder::on(area)
-            .caption(&panel.title, ("sans-serif", 16))
-            .margin(10)
-            .x_label_area_size(35)
-            .y_label_area_size(70)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(e)?;
-        chart
-            .configure_mesh()
-            .x_desc(x_label)
-            .y_desc(&panel.y_label)
-            .draw()
-            .map_err(e)?;
-        // The measured curves first, then the dashed ones (references, limits, swap
-        // marks) over them: a reference drawn under the measured curve was hidden
-        // wherever the two agreed (issue 41). Each takes its kind's colour.
-        let solid_then_dashed = panel
-            .series
-            .iter()
-            .filter(|s| !s.dashed())
-            .enumerate()
-            .chain(panel.series.iter().filter(|s| s.dashed()).map(|s| (0, s)));
-        for (i, s) in solid_then_dashed {
-            let style = s.kind.colour(i).stroke_width(2);
-            let points = s.points.iter().copied();
-            let drawn = if s.dashed() {
-                chart.draw_series(DashedLineSeries::new(points, DASH_PX, DASH_GAP_PX, style))
-            } else {
-                chart.draw_series(LineSeries::new(points, style))
-            };
-            drawn
-                .map_err(e)?
-                .label(s.name.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(e)?;
+        draw_panel(area, x_label, panel)?;
     }
     root.present().map_err(e)?;
+    Ok(())
+}
+
+/// One panel of [`draw_on`] in its area.
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    x_label: &str,
+    panel: &Panel,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("drawing: {e}");
+    let all = || panel.series.iter().flat_map(|s| s.points.iter());
+    let (x0, x1) = range(all().map(|p| p.0));
+    let (y0, y1) = range(all().map(|p| p.1));
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, ("sans-serif", 16))
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(&panel.y_label)
+        .draw()
+        .map_err(e)?;
+    // The measured curves first, then the dashed ones (references, limits, swap
+    // marks) over them: a reference drawn under the measured curve was hidden
+    // wherever the two agreed (issue 41). Each takes its kind's colour.
+    let solid_then_dashed = panel
+        .series
+        .iter()
+        .filter(|s| !s.dashed())
+        .enumerate()
+        .chain(panel.series.iter().filter(|s| s.dashed()).map(|s| (0, s)));
+    for (i, s) in solid_then_dashed {
+        let style = s.kind.colour(i).stroke_width(2);
+        let points = s.points.iter().copied();
+        let drawn = if s.dashed() {
+            chart.draw_series(DashedLineSeries::new(points, DASH_PX, DASH_GAP_PX, style))
+        } else {
+            chart.draw_series(LineSeries::new(points, style))
+        };
+        drawn
+            .map_err(e)?
+            .label(s.name.clone())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(e)?;
     Ok(())
 }
 

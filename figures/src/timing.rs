@@ -2,6 +2,7 @@
 //! percentile (log axes, labelled as HdrHistogram plots them), and the deadline misses
 //! as a raster (one mark per missed period, one named row per cause).
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -58,22 +59,7 @@ where
         .y_label_formatter(&|y| format!("{y}"))
         .draw()
         .map_err(e)?;
-    // The percentile ticks, labelled.
-    for (_, x, label) in PERCENTILES {
-        chart
-            .draw_series(std::iter::once(PathElement::new(
-                vec![(x, y_lo), (x, y_hi)],
-                BLACK.mix(0.15).stroke_width(1),
-            )))
-            .map_err(e)?;
-        chart
-            .draw_series(std::iter::once(Text::new(
-                label.to_string(),
-                (x - 0.12, y_lo * 1.12),
-                ("sans-serif", 13).into_font(),
-            )))
-            .map_err(e)?;
-    }
+    draw_percentile_ticks(&mut chart, (y_lo, y_hi))?;
     let mut names = Vec::new();
     for (i, (name, pts)) in hops.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
@@ -85,22 +71,7 @@ where
             .map_err(e)?;
         names.push((name.clone(), color));
     }
-    for (i, (name, color)) in names.iter().enumerate() {
-        let y = 60 + 22 * i as i32;
-        legend
-            .draw(&PathElement::new(
-                vec![(10, y), (35, y)],
-                color.stroke_width(3),
-            ))
-            .map_err(e)?;
-        legend
-            .draw(&Text::new(
-                name.clone(),
-                (42, y - 7),
-                ("sans-serif", 14).into_font(),
-            ))
-            .map_err(e)?;
-    }
+    draw_legend(&legend, &names)?;
     root.present().map_err(e)?;
     Ok(())
 }
@@ -163,16 +134,7 @@ where
         .disable_y_mesh()
         .draw()
         .map_err(e)?;
-    for &t in swaps {
-        chart
-            .draw_series(DashedLineSeries::new(
-                [(t, -0.5), (t, n as f64 - 0.5)],
-                5,
-                4,
-                crate::SWAP.stroke_width(1),
-            ))
-            .map_err(e)?;
-    }
+    draw_swaps(&mut chart, swaps, n)?;
     for (i, (_, at)) in rows.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
         let y = i as f64;
@@ -183,5 +145,83 @@ where
             .map_err(e)?;
     }
     root.present().map_err(e)?;
+    Ok(())
+}
+
+/// The percentile ticks, labelled, over the latency range `y`.
+fn draw_percentile_ticks<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, LogCoord<f64>>>,
+    (y_lo, y_hi): (f64, f64),
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("drawing: {e}");
+    for (_, x, label) in PERCENTILES {
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(x, y_lo), (x, y_hi)],
+                BLACK.mix(0.15).stroke_width(1),
+            )))
+            .map_err(e)?;
+        chart
+            .draw_series(std::iter::once(Text::new(
+                label.to_string(),
+                (x - 0.12, y_lo * 1.12),
+                ("sans-serif", 13).into_font(),
+            )))
+            .map_err(e)?;
+    }
+    Ok(())
+}
+
+/// Each hop's name beside its colour, in the legend's column.
+fn draw_legend<DB: DrawingBackend>(
+    legend: &DrawingArea<DB, plotters::coord::Shift>,
+    names: &[(String, RGBAColor)],
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("drawing: {e}");
+    for (i, (name, color)) in names.iter().enumerate() {
+        let y = 60 + 22 * i as i32;
+        legend
+            .draw(&PathElement::new(
+                vec![(10, y), (35, y)],
+                color.stroke_width(3),
+            ))
+            .map_err(e)?;
+        legend
+            .draw(&Text::new(
+                name.clone(),
+                (42, y - 7),
+                ("sans-serif", 14).into_font(),
+            ))
+            .map_err(e)?;
+    }
+    Ok(())
+}
+
+/// The swaps as dashed verticals across the `n` rows.
+fn draw_swaps<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    swaps: &[f64],
+    n: usize,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow::anyhow!("drawing: {e}");
+    for &t in swaps {
+        chart
+            .draw_series(DashedLineSeries::new(
+                [(t, -0.5), (t, n as f64 - 0.5)],
+                5,
+                4,
+                crate::SWAP.stroke_width(1),
+            ))
+            .map_err(e)?;
+    }
     Ok(())
 }

@@ -444,6 +444,48 @@ fn ratio(a: f64, b: f64) -> f64 {
     }
 }
 
+/// The longest bursts of missed periods of a verdict's rounds.
+struct Bursts {
+    /// Rounds whose timer never woke later than two periods
+    calm_rounds: usize,
+    /// The longest burst not explained by the timer, over every round
+    not_timer: u64,
+    /// The longest burst of the calm rounds
+    calm: u64,
+}
+
+impl Bursts {
+    fn of(rounds: &[Round], period_ns: u64) -> Bursts {
+        let calm = |r: &&Round| r.timer.max_us * 1000.0 <= 2.0 * period_ns as f64;
+        let stacks = || rounds.iter().filter_map(|r| r.stack.as_ref());
+        Bursts {
+            calm_rounds: rounds.iter().filter(calm).count(),
+            not_timer: stacks()
+                .map(|s| s.longest_burst_not_timer)
+                .max()
+                .unwrap_or(0),
+            calm: rounds
+                .iter()
+                .filter(calm)
+                .filter_map(|r| r.stack.as_ref())
+                .map(|s| s.longest_burst)
+                .max()
+                .unwrap_or(0),
+        }
+    }
+}
+
+/// Not applicable where the timer alone misses too much, else whether the stack `held`.
+fn judge(pooled_floor: Count, held: bool) -> Judgement {
+    if pooled_floor.fraction() > FLOOR_NOT_APPLICABLE {
+        Judgement::NotApplicable
+    } else if held {
+        Judgement::Meets
+    } else {
+        Judgement::Misses
+    }
+}
+
 /// The verdict of `rounds` (pure: a test feeds it recorded rounds).
 pub fn verdict(rounds: &[Round], period_ns: u64) -> RateVerdict {
     // A round whose stack (or topology) run failed counts as every period missed.
@@ -471,17 +513,11 @@ pub fn verdict(rounds: &[Round], period_ns: u64) -> RateVerdict {
         .filter(|r| within_bound(stack_of(r), floor_of(r)))
         .count();
     let rounds_needed = (ROUNDS_WITHIN * rounds.len() as f64).ceil() as usize;
-    let judgement = if pooled_floor.fraction() > FLOOR_NOT_APPLICABLE {
-        Judgement::NotApplicable
-    } else if pooled_within && rounds_within >= rounds_needed {
-        Judgement::Meets
-    } else {
-        Judgement::Misses
-    };
-    let calm: Vec<&Round> = rounds
-        .iter()
-        .filter(|r| r.timer.max_us * 1000.0 <= 2.0 * period_ns as f64)
-        .collect();
+    let judgement = judge(
+        pooled_floor,
+        pooled_within && rounds_within >= rounds_needed,
+    );
+    let bursts = Bursts::of(rounds, period_ns);
     let rms_delta: Vec<f64> = rounds
         .iter()
         .filter_map(|r| r.stack.as_ref())
@@ -506,19 +542,9 @@ pub fn verdict(rounds: &[Round], period_ns: u64) -> RateVerdict {
         topology_over_floor: rounds.iter().map(|r| ratio(topo(r), floor(r))).collect(),
         rounds_within_bound: rounds_within,
         worst_rms_vs_lockstep: worst_rms,
-        calm_rounds: calm.len(),
-        longest_burst_not_timer: rounds
-            .iter()
-            .filter_map(|r| r.stack.as_ref())
-            .map(|s| s.longest_burst_not_timer)
-            .max()
-            .unwrap_or(0),
-        longest_burst_calm: calm
-            .iter()
-            .filter_map(|r| r.stack.as_ref())
-            .map(|s| s.longest_burst)
-            .max()
-            .unwrap_or(0),
+        calm_rounds: bursts.calm_rounds,
+        longest_burst_not_timer: bursts.not_timer,
+        longest_burst_calm: bursts.calm,
         conclusion: String::new(),
     };
     v.conclusion = conclusion(rounds, period_ns, &v);
@@ -541,6 +567,44 @@ pub fn pooled_causes(rounds: &[Round]) -> BTreeMap<&'static str, u64> {
         }
     }
     causes
+}
+
+/// Why the stack did not hold the rate: the first of failed rounds, the bare topology
+/// beyond the bound, a loop over half the period, or the cause most misses share.
+fn why_not_held(rounds: &[Round], period_ns: u64, v: &RateVerdict) -> String {
+    let pct = |f: f64| format!("{:.3} %", 100.0 * f);
+    let failed = rounds.iter().filter(|r| r.stack.is_none()).count();
+    let loop_p50_us = median(
+        rounds
+            .iter()
+            .filter_map(|r| r.stack.as_ref().map(|s| s.loop_p50_us))
+            .collect(),
+    );
+    let period_us = period_ns as f64 / 1000.0;
+    let causes = pooled_causes(rounds);
+    let missed: u64 = causes.values().sum();
+    let top = causes.iter().max_by_key(|(_, n)| **n);
+    if failed > 0 {
+        format!(
+            "{failed} of its {} runs failed (each counted as every period missed)",
+            rounds.len()
+        )
+    } else if rounds.iter().all(|r| r.topology.is_some()) && !within_bound(v.topology, v.floor) {
+        format!(
+            "the bare topology (the same processes and wake-ups, no model, no law) already missed {}: the chain's wake-ups, not the model or the laws",
+            pct(v.topology_miss)
+        )
+    } else if loop_p50_us > 0.5 * period_us {
+        format!("the loop took {loop_p50_us:.1} µs at p50 of the {period_us:.0}-µs period")
+    } else if let Some((cause, n)) = top.filter(|(_, n)| **n > 0) {
+        format!(
+            "{n} of its {missed} missed periods came from {} (the loop p50 {loop_p50_us:.1} µs of the {period_us:.0}-µs period)",
+            runtime::misses::MissCause::from_name(cause)
+                .map_or("of a cause this bench does not know", |c| c.words())
+        )
+    } else {
+        format!("the loop p50 was {loop_p50_us:.1} µs of the {period_us:.0}-µs period")
+    }
 }
 
 /// The verdict `v` of `rounds` in one sentence (issue 41): whether the stack holds the
@@ -587,38 +651,7 @@ pub fn conclusion(rounds: &[Round], period_ns: u64, v: &RateVerdict) -> String {
             pct(v.miss_floor)
         )
     };
-    let failed = rounds.iter().filter(|r| r.stack.is_none()).count();
-    let loop_p50_us = median(
-        rounds
-            .iter()
-            .filter_map(|r| r.stack.as_ref().map(|s| s.loop_p50_us))
-            .collect(),
-    );
-    let period_us = period_ns as f64 / 1000.0;
-    let causes = pooled_causes(rounds);
-    let missed: u64 = causes.values().sum();
-    let top = causes.iter().max_by_key(|(_, n)| **n);
-    let because = if failed > 0 {
-        format!(
-            "{failed} of its {} runs failed (each counted as every period missed)",
-            rounds.len()
-        )
-    } else if rounds.iter().all(|r| r.topology.is_some()) && !within_bound(v.topology, v.floor) {
-        format!(
-            "the bare topology (the same processes and wake-ups, no model, no law) already missed {}: the chain's wake-ups, not the model or the laws",
-            pct(v.topology_miss)
-        )
-    } else if loop_p50_us > 0.5 * period_us {
-        format!("the loop took {loop_p50_us:.1} µs at p50 of the {period_us:.0}-µs period")
-    } else if let Some((cause, n)) = top.filter(|(_, n)| **n > 0) {
-        format!(
-            "{n} of its {missed} missed periods came from {} (the loop p50 {loop_p50_us:.1} µs of the {period_us:.0}-µs period)",
-            runtime::misses::MissCause::from_name(cause)
-                .map_or("of a cause this bench does not know", |c| c.words())
-        )
-    } else {
-        format!("the loop p50 was {loop_p50_us:.1} µs of the {period_us:.0}-µs period")
-    };
+    let because = why_not_held(rounds, period_ns, v);
     format!("does not hold: {what}, because {because}")
 }
 

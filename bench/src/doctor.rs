@@ -333,6 +333,16 @@ fn leftover_fix(mine: usize, running: &[String], uid: u32) -> Option<String> {
     ))
 }
 
+/// The shared memory the paper's run on `joints` joints needs [bytes], with a standby
+/// per joint if `standby`.
+fn shm_need(joints: usize, standby: bool) -> u64 {
+    use edrm_config::config::{paper_joints, LawKind, RunConfig, Scenario};
+    let mut c = RunConfig::paper(Scenario::Tracking, LawKind::Pbvc1);
+    c.joints = paper_joints(Scenario::Tracking, LawKind::Pbvc1, joints);
+    c.failover.standby = standby;
+    ipc_types::services::shm_need_bytes(&c)
+}
+
 /// /dev/shm: its size and what iceoryx2 left in it.
 fn shm() -> Finding {
     let size = ipc_types::os::host::fs_size_bytes(Path::new("/dev/shm"));
@@ -345,20 +355,7 @@ fn shm() -> Finding {
     let writable = ipc_types::os::host::probe_writable(dir);
     // What the paper's default run needs (two joints, a spare each), and the largest
     // arm with a spare and a standby per joint.
-    let need = |joints: usize, standby: bool| {
-        let mut c = edrm_config::config::RunConfig::paper(
-            edrm_config::config::Scenario::Tracking,
-            edrm_config::config::LawKind::Pbvc1,
-        );
-        c.joints = edrm_config::config::paper_joints(
-            edrm_config::config::Scenario::Tracking,
-            edrm_config::config::LawKind::Pbvc1,
-            joints,
-        );
-        c.failover.standby = standby;
-        ipc_types::services::shm_need_bytes(&c)
-    };
-    let (need_default, need_max) = (need(2, false), need(edrm_config::MAX_JOINTS, true));
+    let (need_default, need_max) = (shm_need(2, false), shm_need(edrm_config::MAX_JOINTS, true));
     let mib = |b: u64| format!("{:.0} MiB", b as f64 / (1 << 20) as f64);
     let fits = writable.is_ok() && free.is_some_and(|f| f >= need_max);
     let leftover = leftover_fix(mine.len(), &running, ipc_types::os::host::uid());

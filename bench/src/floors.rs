@@ -83,21 +83,16 @@ pub fn ipc_floor_prefix(wake: WakeMode) -> String {
     format!("ipc one-way ({},", wake_name(wake))
 }
 
-/// IPC floor: one-way latency (round trip / 2) of `samples` pings paced at `period_ns`,
-/// the pong process on `cpu` (the caller pins itself).
-pub(super) fn ipc_floor(
+/// Starts the `bench-pong` process on `cpu` and waits (at most 10 s) until it
+/// subscribes to `e`'s pings.
+fn start_pong(
+    e: &Endpoint,
     run_id: &str,
     wake: WakeMode,
     args: &BenchArgs,
-    samples: u64,
-    period_ns: u64,
     cpu: Option<usize>,
-) -> anyhow::Result<Hop> {
-    let e = Endpoint::open(run_id, "bench-ping", PingPong::Pong, PingPong::Ping)?;
-    let (sub, publisher) = (&e.sub, &e.publisher);
-    let (mine, theirs) = (e.bells.bell(e.rx_bell), e.bells.bell(e.tx_bell));
+) -> anyhow::Result<runtime::stack::children::Children> {
     let me = std::env::current_exe()?;
-    // The stack's own child handle: the pong process is stopped on every path out.
     let mut kids = runtime::stack::children::Children::default();
     let mut pong_args: Vec<String> = [
         "bench-pong",
@@ -123,6 +118,24 @@ pub(super) fn ipc_floor(
         }
         std::thread::sleep(Duration::from_millis(2));
     }
+    Ok(kids)
+}
+
+/// IPC floor: one-way latency (round trip / 2) of `samples` pings paced at `period_ns`,
+/// the pong process on `cpu` (the caller pins itself).
+pub(super) fn ipc_floor(
+    run_id: &str,
+    wake: WakeMode,
+    args: &BenchArgs,
+    samples: u64,
+    period_ns: u64,
+    cpu: Option<usize>,
+) -> anyhow::Result<Hop> {
+    let e = Endpoint::open(run_id, "bench-ping", PingPong::Pong, PingPong::Ping)?;
+    let (sub, publisher) = (&e.sub, &e.publisher);
+    let (mine, theirs) = (e.bells.bell(e.rx_bell), e.bells.bell(e.tx_bell));
+    // The stack's own child handle: the pong process is stopped on every path out.
+    let mut kids = start_pong(&e, run_id, wake, args, cpu)?;
     let waiter = Waiter::new(wake, args.spin_budget_us);
     let mut hop = Hop::new(ipc_floor_name(wake, 1_000_000_000 / period_ns));
     let mut loans = 0;
@@ -162,6 +175,35 @@ pub(super) fn ipc_floor(
     Ok(hop)
 }
 
+/// Records each wake-up of cyclictest's histogram output (`-h`: "µs count" lines, its
+/// overflows as 20 ms each) into `hop`.
+fn record_histogram(text: &str, hop: &mut Hop) {
+    let mut overflow = 0u64;
+    for line in text.lines() {
+        if let Some(rest) = line.strip_prefix("# Histogram Overflows:") {
+            overflow = rest
+                .split_whitespace()
+                .next()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(0);
+        }
+        if line.starts_with('#') {
+            continue;
+        }
+        let mut f = line.split_whitespace();
+        if let (Some(us), Some(n)) = (f.next(), f.next()) {
+            if let (Ok(us), Ok(n)) = (us.parse::<u64>(), n.parse::<u64>()) {
+                for _ in 0..n {
+                    hop.record(us * 1000);
+                }
+            }
+        }
+    }
+    for _ in 0..overflow {
+        hop.record(20_000_000);
+    }
+}
+
 /// Timer floor: cyclictest if installed, else a thread sleeping to absolute deadlines.
 pub(super) fn timer_floor(
     period_ns: u64,
@@ -192,31 +234,7 @@ pub(super) fn timer_floor(
     }
     if let Some(out) = bounded_output(cmd, Duration::from_secs_f64(seconds + 10.0))? {
         if out.status.success() {
-            let text = String::from_utf8_lossy(&out.stdout);
-            let mut overflow = 0u64;
-            for line in text.lines() {
-                if let Some(rest) = line.strip_prefix("# Histogram Overflows:") {
-                    overflow = rest
-                        .split_whitespace()
-                        .next()
-                        .and_then(|v| v.parse().ok())
-                        .unwrap_or(0);
-                }
-                if line.starts_with('#') {
-                    continue;
-                }
-                let mut f = line.split_whitespace();
-                if let (Some(us), Some(n)) = (f.next(), f.next()) {
-                    if let (Ok(us), Ok(n)) = (us.parse::<u64>(), n.parse::<u64>()) {
-                        for _ in 0..n {
-                            hop.record(us * 1000);
-                        }
-                    }
-                }
-            }
-            for _ in 0..overflow {
-                hop.record(20_000_000);
-            }
+            record_histogram(&String::from_utf8_lossy(&out.stdout), &mut hop);
             if !hop.hist.is_empty() {
                 return Ok(("cyclictest".into(), hop));
             }

@@ -526,6 +526,33 @@ fn ipc_floors(
     Ok(floors)
 }
 
+/// One blocking case (`rate` Hz, `joints`) against its floors in alternated rounds.
+fn compare_case(
+    args: &BenchArgs,
+    (rate, joints): (u32, usize),
+    run_id: &str,
+    duration: f64,
+) -> anyhow::Result<compare::Comparison> {
+    let rounds = args
+        .rounds
+        .unwrap_or(if args.quick && rate != 1000 { 1 } else { 5 });
+    let d = if args.quick && rate == 1000 {
+        args.duration.unwrap_or(4.0)
+    } else {
+        duration
+    };
+    let cfg = flags::validate(stack_config(
+        run_id,
+        rate,
+        joints,
+        WakeMode::Blocking,
+        d,
+        args,
+    ))?;
+    let dir = args.out.join(format!("floors-{rate}hz"));
+    compare::run(&cfg, rounds, cfg.rt.fifo_priority, &dir)
+}
+
 /// Every stack case: the blocking cases (any number of joints: 8 at 5 kHz is one of
 /// issue 37's bounds) against their floors in alternated rounds (`compare`), the others
 /// once; a run that fails counts as all periods missed.
@@ -541,24 +568,7 @@ fn measure_stacks(
     for (k, &(rate, joints, wake)) in cases.iter().enumerate() {
         interrupted()?;
         if wake == WakeMode::Blocking {
-            let rounds = args
-                .rounds
-                .unwrap_or(if args.quick && rate != 1000 { 1 } else { 5 });
-            let d = if args.quick && rate == 1000 {
-                args.duration.unwrap_or(4.0)
-            } else {
-                duration
-            };
-            let cfg = flags::validate(stack_config(
-                &format!("{id}-c{k}"),
-                rate,
-                joints,
-                wake,
-                d,
-                args,
-            ))?;
-            let dir = args.out.join(format!("floors-{rate}hz"));
-            let c = compare::run(&cfg, rounds, cfg.rt.fifo_priority, &dir)?;
+            let c = compare_case(args, (rate, joints), &format!("{id}-c{k}"), duration)?;
             if let Some(mut sc) = c.last_stack.clone() {
                 sc.deadline_miss_fraction = c.verdict.stack_miss;
                 results.push(sc);

@@ -169,6 +169,35 @@ fn swap_law(k: usize) -> LawKind {
     ][k % 4]
 }
 
+/// The swap section's `n` swaps, one every [`SWAP_EVERY_S`]: between the built-in laws
+/// on both joints, or, with your own controller `own` (its executable and law), joint 0
+/// to it and back in turn.
+fn scripted_swaps(
+    n: usize,
+    own: Option<&(PathBuf, edrm_config::kinds::LawId)>,
+) -> Vec<edrm_config::config::ScriptedSwap> {
+    (0..n)
+        .map(|i| match own {
+            Some((exe, law)) => edrm_config::config::ScriptedSwap {
+                at_s: SWAP_EVERY_S * (i + 1) as f64,
+                joint: 0,
+                law: if i % 2 == 0 {
+                    law.clone()
+                } else {
+                    LawKind::Pbvc1.into()
+                },
+                exec: (i % 2 == 0).then(|| exe.clone()),
+            },
+            None => edrm_config::config::ScriptedSwap {
+                at_s: SWAP_EVERY_S * (i + 1) as f64,
+                joint: i % 2,
+                law: swap_law(i / 2).into(),
+                exec: None,
+            },
+        })
+        .collect()
+}
+
 pub(super) fn swap_bench(
     id: &str,
     out: &Path,
@@ -213,27 +242,7 @@ pub(super) fn swap_bench(
                 }
             }
             if with {
-                cfg.swaps = (0..n)
-                    .map(|i| match &own {
-                        // Joint 0 to your controller and back, in turn.
-                        Some((exe, law)) => edrm_config::config::ScriptedSwap {
-                            at_s: SWAP_EVERY_S * (i + 1) as f64,
-                            joint: 0,
-                            law: if i % 2 == 0 {
-                                law.clone()
-                            } else {
-                                LawKind::Pbvc1.into()
-                            },
-                            exec: (i % 2 == 0).then(|| exe.clone()),
-                        },
-                        None => edrm_config::config::ScriptedSwap {
-                            at_s: SWAP_EVERY_S * (i + 1) as f64,
-                            joint: i % 2,
-                            law: swap_law(i / 2).into(),
-                            exec: None,
-                        },
-                    })
-                    .collect();
+                cfg.swaps = scripted_swaps(n, own.as_ref());
             }
             let cfg = flags::validate(cfg)?;
             let dir = out.join(format!("swap-{round}-{tag}"));

@@ -129,6 +129,36 @@ pub(super) fn plot_rates(r: &BenchReport, path: &Path) -> anyhow::Result<bool> {
     Ok(true)
 }
 
+/// One line of [`plot_rates`]: its name, colour and miss fraction of a comparison.
+type RateLayer = (
+    &'static str,
+    plotters::style::RGBColor,
+    fn(&compare::Comparison) -> f64,
+);
+
+/// The lines of [`plot_rates`]: the timer floor, the topology, the stack, the bound.
+fn rate_layers() -> [RateLayer; 4] {
+    use plotters::style::RGBColor;
+    [
+        (
+            "timer floor (the plant's timer alone)",
+            RGBColor(120, 120, 120),
+            |c| c.verdict.miss_floor,
+        ),
+        (
+            "topology (the processes and wake-ups, no model, no law)",
+            RGBColor(31, 119, 180),
+            |c| c.verdict.topology_miss,
+        ),
+        ("stack", RGBColor(214, 39, 40), |c| c.verdict.stack_miss),
+        (
+            "bound: 2 × floor + 2 periods",
+            RGBColor(44, 160, 44),
+            |c| c.verdict.bound_fraction(),
+        ),
+    ]
+}
+
 /// [`plot_rates`] on one backend.
 fn rates_on<DB: plotters::prelude::DrawingBackend>(
     root: plotters::prelude::DrawingArea<DB, plotters::coord::Shift>,
@@ -139,26 +169,7 @@ where
 {
     use plotters::prelude::*;
     let pct = |f: f64| (100.0 * f).max(RATES_FLOOR_PCT);
-    let bound = |c: &compare::Comparison| c.verdict.bound_fraction();
-    type Layer<'a> = (&'a str, RGBColor, &'a dyn Fn(&compare::Comparison) -> f64);
-    let layers: [Layer; 4] = [
-        (
-            "timer floor (the plant's timer alone)",
-            RGBColor(120, 120, 120),
-            &|c| c.verdict.miss_floor,
-        ),
-        (
-            "topology (the processes and wake-ups, no model, no law)",
-            RGBColor(31, 119, 180),
-            &|c| c.verdict.topology_miss,
-        ),
-        ("stack", RGBColor(214, 39, 40), &|c| c.verdict.stack_miss),
-        (
-            "bound: 2 × floor + 2 periods",
-            RGBColor(44, 160, 44),
-            &bound,
-        ),
-    ];
+    let layers = rate_layers();
     let (lo, hi) = (
         cs[0].rate_hz as f64 / 1.5,
         cs[cs.len() - 1].rate_hz as f64 * 1.5,

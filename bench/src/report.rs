@@ -335,18 +335,8 @@ pub fn table(r: &BenchReport) -> String {
     s
 }
 
-/// Each stack case against the floors of its wake mode and rate.
-fn stack_rows(s: &mut String, r: &BenchReport) {
-    let floor = |w: WakeMode, rate_hz: u32| {
-        r.floors
-            .iter()
-            .find(|f| f.name == super::floors::ipc_floor_name(w, rate_hz as u64))
-    };
-    let timer = r.floors.iter().find(|f| f.name.starts_with("timer"));
-    let _ = writeln!(
-        s,
-        "\nStack (realtime) vs floors: hop p50 / IPC one-way p50 of the same wake mode and rate; wake-up p99 / timer p99 (the blocking rows: miss % pooled over the rounds below, hops of their last round)"
-    );
+/// The column names of [`stack_rows`].
+fn stack_header(s: &mut String) {
     let _ = writeln!(
         s,
         "{:>6} {:>3} {:>8} {:>8} | {:>9} {:>9} {:>9} {:>9} | {:>8} {:>8} | {:>7} {:>7} {:>7} {:>7}",
@@ -365,6 +355,21 @@ fn stack_rows(s: &mut String, r: &BenchReport) {
         "s→p ×",
         "wake ×"
     );
+}
+
+/// Each stack case against the floors of its wake mode and rate.
+fn stack_rows(s: &mut String, r: &BenchReport) {
+    let floor = |w: WakeMode, rate_hz: u32| {
+        r.floors
+            .iter()
+            .find(|f| f.name == super::floors::ipc_floor_name(w, rate_hz as u64))
+    };
+    let timer = r.floors.iter().find(|f| f.name.starts_with("timer"));
+    let _ = writeln!(
+        s,
+        "\nStack (realtime) vs floors: hop p50 / IPC one-way p50 of the same wake mode and rate; wake-up p99 / timer p99 (the blocking rows: miss % pooled over the rounds below, hops of their last round)"
+    );
+    stack_header(s);
     for c in &r.cases {
         let g = |p: &str| hop(c, p).cloned();
         let (sc, cs, sp, lp, wk) = (

@@ -72,6 +72,36 @@ struct TimerIo {
 }
 
 impl TimerIo {
+    /// Publishes state `k` of `periods` (its deadline and wake-up, the flags of the
+    /// period before) and rings whom the plant's rule wakes; returns it.
+    fn publish(
+        &self,
+        cfg: &RunConfig,
+        (k, periods): (u64, u64),
+        (deadline, wake): (u64, u64),
+        flags: u32,
+    ) -> anyhow::Result<JointState> {
+        let io = self;
+        let mut s = JointState::ZERO;
+        s.seq = k;
+        s.flags = flags | if k == periods { STATE_FINAL } else { 0 };
+        s.deadline_ns = deadline;
+        s.wake_ns = wake;
+        s.publish_ns = now_ns();
+        services::send(&io.publisher, s, &mut 0)?;
+        // The plant's wake-ups, from the same rule.
+        if io.waiter.notifies() {
+            let w = cfg.state_wakes(deadline, s.publish_ns, k == periods);
+            if w.controllers {
+                io.bells.ring(Wake::Controllers);
+            }
+            if w.supervisor {
+                io.bells.ring(Wake::Supervisor);
+            }
+        }
+        Ok(s)
+    }
+
     fn open(cfg: &RunConfig) -> anyhow::Result<TimerIo> {
         let run = cfg.run_id.as_str();
         let node = services::node(run, "topo-timer")?;
@@ -161,23 +191,7 @@ fn timer_periods(cfg: &RunConfig, io: &TimerIo, start_ns: u64) -> anyhow::Result
             break;
         }
         wake_late.saturating_record(wake.saturating_sub(deadline).max(1));
-        let mut s = JointState::ZERO;
-        s.seq = k;
-        s.flags = flags | if k == periods { STATE_FINAL } else { 0 };
-        s.deadline_ns = deadline;
-        s.wake_ns = wake;
-        s.publish_ns = now_ns();
-        services::send(&io.publisher, s, &mut 0)?;
-        // The plant's wake-ups, from the same rule.
-        if waiter.notifies() {
-            let w = cfg.state_wakes(deadline, s.publish_ns, k == periods);
-            if w.controllers {
-                io.bells.ring(Wake::Controllers);
-            }
-            if w.supervisor {
-                io.bells.ring(Wake::Supervisor);
-            }
-        }
+        let s = io.publish(cfg, (k, periods), (deadline, wake), flags)?;
         if k == periods {
             break;
         }
@@ -264,6 +278,38 @@ fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
     }
 }
 
+/// Starts the topology's timer (its log `timer_log`) and its `n` relays, each reading
+/// `cfg_path`, their logs in `dir`.
+fn start_children(
+    n: usize,
+    cfg_path: &Path,
+    dir: &Path,
+    timer_log: &Path,
+) -> anyhow::Result<Children> {
+    let me = std::env::current_exe()?;
+    let mut kids = Children::default();
+    for (role, joint) in std::iter::once(("timer", 0)).chain((0..n).map(|j| ("relay", j))) {
+        let name = format!("topology-{role}-{joint}");
+        let args: Vec<String> = ["bench-topo", "--config", &cfg_path.display().to_string()]
+            .into_iter()
+            .map(String::from)
+            .chain([
+                "--role".into(),
+                role.into(),
+                "--joint".into(),
+                joint.to_string(),
+            ])
+            .collect();
+        let log = if role == "timer" {
+            timer_log.to_path_buf()
+        } else {
+            dir.join(format!("{name}.log"))
+        };
+        kids.spawn(&name, &me, &args, &log, None)?;
+    }
+    Ok(kids)
+}
+
 /// Runs the topology floor of `cfg` (its rate, joints, wake mode, placement, duration):
 /// this process is the gate; the timer and the relays are children.
 pub fn run(cfg: &ValidConfig, dir: &Path) -> anyhow::Result<TopologyResult> {
@@ -283,28 +329,8 @@ pub fn run(cfg: &ValidConfig, dir: &Path) -> anyhow::Result<TopologyResult> {
         services::subscriber(&cmd_svc, services::COMMAND_BUFFER, "topology gate command")?;
 
     // The stack's own child handle: every child is stopped on every path out of here.
-    let me = std::env::current_exe()?;
-    let mut kids = Children::default();
     let timer_log = dir.join("topology-timer.log");
-    for (role, joint) in std::iter::once(("timer", 0)).chain((0..n).map(|j| ("relay", j))) {
-        let name = format!("topology-{role}-{joint}");
-        let args: Vec<String> = ["bench-topo", "--config", &cfg_path.display().to_string()]
-            .into_iter()
-            .map(String::from)
-            .chain([
-                "--role".into(),
-                role.into(),
-                "--joint".into(),
-                joint.to_string(),
-            ])
-            .collect();
-        let log = if role == "timer" {
-            timer_log.clone()
-        } else {
-            dir.join(format!("{name}.log"))
-        };
-        kids.spawn(&name, &me, &args, &log, None)?;
-    }
+    let mut kids = start_children(n, &cfg_path, dir, &timer_log)?;
     gate(
         cfg,
         &mut kids,
@@ -406,6 +432,7 @@ fn still_running(kids: &mut Children) -> anyhow::Result<()> {
 
 /// The gate's period in progress: the state it answers, by when it must be forwarded,
 /// which joints answered, and the next state expected.
+#[derive(Default)]
 struct Pending {
     /// (seq, forward by [ns])
     open: Option<(u64, u64)>,
@@ -441,6 +468,24 @@ impl Pending {
     }
 }
 
+impl Pending {
+    /// When the gate must wake next: the open state's forward deadline, else the next
+    /// state's (its tick at `next_tick_ns`), else in 50 ms.
+    fn wake_by(&self, cfg: &RunConfig, next_tick_ns: u64, now: u64) -> u64 {
+        match self.open {
+            Some((_, by)) => by,
+            None => {
+                let next = cfg.forward_by_ns(next_tick_ns);
+                if next > now {
+                    next
+                } else {
+                    now + 50_000_000
+                }
+            }
+        }
+    }
+}
+
 /// The gate's periods: forward each state's answers (all joints, or at its forward
 /// deadline) to the timer, until the final state.
 fn gate_periods(
@@ -453,11 +498,7 @@ fn gate_periods(
     let n = cfg.joints();
     let waiter = Waiter::from_config(cfg);
     let period = cfg.period_ns();
-    let mut p = Pending {
-        open: None,
-        answered: [false; edrm_config::MAX_JOINTS],
-        expected: 0,
-    };
+    let mut p = Pending::default();
     let mut last_check = Instant::now();
     let forward = |seq: u64| -> anyhow::Result<()> {
         let mut pc = PlantCommand::new(PlantKind::Apply);
@@ -492,17 +533,7 @@ fn gate_periods(
             }
         }
         let now = now_ns();
-        let until = match p.open {
-            Some((_, by)) => by,
-            None => {
-                let next = cfg.forward_by_ns(start_ns + p.expected * period);
-                if next > now {
-                    next
-                } else {
-                    now + 50_000_000
-                }
-            }
-        };
+        let until = p.wake_by(cfg, start_ns + p.expected * period, now);
         waiter.wait(
             bells.bell(Wake::Supervisor),
             || states.has_samples().unwrap_or(true) || commands.has_samples().unwrap_or(true),

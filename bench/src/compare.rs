@@ -475,6 +475,36 @@ impl Bursts {
     }
 }
 
+/// A round's counts; a round whose stack (or topology) run failed counts as every
+/// period missed.
+impl Round {
+    fn all_missed(&self) -> Count {
+        Count {
+            bad: self.timer.late.of,
+            of: self.timer.late.of,
+        }
+    }
+
+    fn floor_count(&self) -> Count {
+        self.timer.late
+    }
+
+    fn stack_count(&self) -> Count {
+        self.stack.as_ref().map_or(self.all_missed(), |s| s.misses)
+    }
+
+    fn bad_count(&self) -> Count {
+        self.stack.as_ref().map_or(self.all_missed(), |s| s.bad)
+    }
+
+    fn topology_count(&self) -> Count {
+        self.topology.as_ref().map_or(self.all_missed(), |t| Count {
+            bad: t.misses,
+            of: t.periods,
+        })
+    }
+}
+
 /// Not applicable where the timer alone misses too much, else whether the stack `held`.
 fn judge(pooled_floor: Count, held: bool) -> Judgement {
     if pooled_floor.fraction() > FLOOR_NOT_APPLICABLE {
@@ -488,20 +518,9 @@ fn judge(pooled_floor: Count, held: bool) -> Judgement {
 
 /// The verdict of `rounds` (pure: a test feeds it recorded rounds).
 pub fn verdict(rounds: &[Round], period_ns: u64) -> RateVerdict {
-    // A round whose stack (or topology) run failed counts as every period missed.
-    let all_missed = |r: &Round| Count {
-        bad: r.timer.late.of,
-        of: r.timer.late.of,
-    };
-    let floor_of = |r: &Round| r.timer.late;
-    let stack_of = |r: &Round| r.stack.as_ref().map_or(all_missed(r), |s| s.misses);
-    let bad_of = |r: &Round| r.stack.as_ref().map_or(all_missed(r), |s| s.bad);
-    let topo_of = |r: &Round| {
-        r.topology.as_ref().map_or(all_missed(r), |t| Count {
-            bad: t.misses,
-            of: t.periods,
-        })
-    };
+    let floor_of = Round::floor_count;
+    let stack_of = Round::stack_count;
+    let topo_of = Round::topology_count;
     let floor = |r: &Round| floor_of(r).fraction();
     let stack = |r: &Round| stack_of(r).fraction();
     let topo = |r: &Round| topo_of(r).fraction();
@@ -527,7 +546,7 @@ pub fn verdict(rounds: &[Round], period_ns: u64) -> RateVerdict {
     let pooled_topo = Count::pooled(rounds.iter().map(topo_of));
     let mut v = RateVerdict {
         stack: pooled_stack,
-        stack_bad: Count::pooled(rounds.iter().map(bad_of)),
+        stack_bad: Count::pooled(rounds.iter().map(Round::bad_count)),
         floor: pooled_floor,
         topology: pooled_topo,
         stack_miss: pooled_stack.fraction(),

@@ -85,87 +85,111 @@ fn num_array(desc: &str) -> Value {
     json!({"type": "array", "items": {"type": ["number", "null"]}, "description": desc})
 }
 
+fn int(d: &str) -> Value {
+    json!({"type": "integer", "description": d})
+}
+
+fn num(d: &str) -> Value {
+    json!({"type": "number", "description": d})
+}
+
+fn text(d: &str) -> Value {
+    json!({"type": "string", "description": d})
+}
+
+fn object(props: Value) -> Value {
+    json!({"type": "object", "properties": props})
+}
+
 /// The JSON Schema of each topic.
 fn schemas() -> [(&'static str, Value); 6] {
-    let int = |d: &str| json!({"type": "integer", "description": d});
-    let num = |d: &str| json!({"type": "number", "description": d});
-    let text = |d: &str| json!({"type": "string", "description": d});
-    let object = |props: Value| json!({"type": "object", "properties": props});
     [
-        (
-            "edrm.JointState",
-            object(json!({
-                "seq": int("state number k"),
-                "t_s": num("sample time [s]"),
-                "flags": int("1 final, 2 watchdog fault, 4 the previous period missed its deadline"),
-                "q_rad": num_array("joint positions [rad]"),
-                "qd_rad_s": num_array("joint velocities [rad/s]"),
-                "ia_a": num_array("armature currents [A]"),
-                "applied": num_array("input applied over period k-1 [V] (law (45): [N·m])"),
-                "applied_seq": int("the command that input answered"),
-                "deadline_misses": int("periods the plant held its input, so far"),
-                "deadline_ns": int("plant deadline [ns, CLOCK_MONOTONIC] (0 in lockstep)"),
-                "wake_ns": int("plant wake-up [ns]"),
-                "publish_ns": int("state published [ns]"),
-            })),
-        ),
-        (
-            "edrm.PlantCommand",
-            object(json!({
-                "seq": int("the state it answers"),
-                "commanded": num_array("per joint: the command as sent, before the limit (null: none)"),
-                "sent": num_array("per joint: the value forwarded to the plant"),
-                "fate": {"type": "array", "items": {"enum": Fate::ALL.map(Fate::name)}},
-                "publish_ns": int("forwarded [ns]"),
-            })),
-        ),
-        (
-            "edrm.RejectedCommand",
-            object(json!({
-                "seq": int("the state it claims to answer"),
-                "joint": int("joint it claims"),
-                "instance_id": int("instance it claims"),
-                "value": num("its value (null: not finite)"),
-                "reason": {"enum": ["non_finite", "wrong_joint", "stale", "unknown_instance", "duplicate", "forged"]},
-                "recv_ns": int("received [ns]"),
-            })),
-        ),
-        (
-            "edrm.Roster",
-            object(json!({
-                "version": int("roster version"),
-                "from_seq": int("the active instances are in charge from this state"),
-                "active": {"type": "array", "items": {"type": "integer"}},
-                "prev_active": {"type": "array", "items": {"type": "integer"}},
-                "standby": {"type": "array", "items": {"type": "integer"}},
-                "spares": {"type": "array", "items": {"type": "integer"}},
-            })),
-        ),
-        (
-            "edrm.Event",
-            object(json!({
-                "t_s": num("since the supervisor's start [s]"),
-                "severity": {"enum": wire::messages::Severity::ALL.map(|s| s.name())},
-                "joint": {"type": ["integer", "null"], "description": "the joint it is about"},
-                "tags": {"type": "array", "description": "what it declares, and of whom: the soak's checker reads these, never the text", "items": object(json!({
-                    "kind": {"enum": wire::messages::EventKind::ALL.map(|k| k.name())},
-                    "subject": text("the process: its name, or `pid N` for a stranger"),
-                }))},
-                "text": text("the event"),
-            })),
-        ),
-        (
-            "edrm.Telemetry",
-            object(json!({
-                "seq": int("snapshot number"),
-                "uptime_s": num("since the supervisor's start [s]"),
-                "periods_recorded": int("periods completed"),
-                "deadline_misses": int("periods the plant held its input"),
-                "hops": {"type": "object", "description": "per hop: p50/p99/max [µs] over the last whole second and since the start"},
-                "joints": {"type": "array", "items": {"type": "object"}},
-            })),
-        ),
+        ("edrm.JointState", joint_state_schema()),
+        ("edrm.PlantCommand", plant_command_schema()),
+        ("edrm.RejectedCommand", rejected_command_schema()),
+        ("edrm.Roster", roster_schema()),
+        ("edrm.Event", event_schema()),
+        ("edrm.Telemetry", telemetry_schema()),
     ]
+}
+
+/// The schema of `edrm.JointState`.
+fn joint_state_schema() -> Value {
+    object(json!({
+        "seq": int("state number k"),
+        "t_s": num("sample time [s]"),
+        "flags": int("1 final, 2 watchdog fault, 4 the previous period missed its deadline"),
+        "q_rad": num_array("joint positions [rad]"),
+        "qd_rad_s": num_array("joint velocities [rad/s]"),
+        "ia_a": num_array("armature currents [A]"),
+        "applied": num_array("input applied over period k-1 [V] (law (45): [N·m])"),
+        "applied_seq": int("the command that input answered"),
+        "deadline_misses": int("periods the plant held its input, so far"),
+        "deadline_ns": int("plant deadline [ns, CLOCK_MONOTONIC] (0 in lockstep)"),
+        "wake_ns": int("plant wake-up [ns]"),
+        "publish_ns": int("state published [ns]"),
+    }))
+}
+
+/// The schema of `edrm.PlantCommand`.
+fn plant_command_schema() -> Value {
+    object(json!({
+        "seq": int("the state it answers"),
+        "commanded": num_array("per joint: the command as sent, before the limit (null: none)"),
+        "sent": num_array("per joint: the value forwarded to the plant"),
+        "fate": {"type": "array", "items": {"enum": Fate::ALL.map(Fate::name)}},
+        "publish_ns": int("forwarded [ns]"),
+    }))
+}
+
+/// The schema of `edrm.RejectedCommand`.
+fn rejected_command_schema() -> Value {
+    object(json!({
+        "seq": int("the state it claims to answer"),
+        "joint": int("joint it claims"),
+        "instance_id": int("instance it claims"),
+        "value": num("its value (null: not finite)"),
+        "reason": {"enum": ["non_finite", "wrong_joint", "stale", "unknown_instance", "duplicate", "forged"]},
+        "recv_ns": int("received [ns]"),
+    }))
+}
+
+/// The schema of `edrm.Roster`.
+fn roster_schema() -> Value {
+    object(json!({
+        "version": int("roster version"),
+        "from_seq": int("the active instances are in charge from this state"),
+        "active": {"type": "array", "items": {"type": "integer"}},
+        "prev_active": {"type": "array", "items": {"type": "integer"}},
+        "standby": {"type": "array", "items": {"type": "integer"}},
+        "spares": {"type": "array", "items": {"type": "integer"}},
+    }))
+}
+
+/// The schema of `edrm.Event`.
+fn event_schema() -> Value {
+    object(json!({
+        "t_s": num("since the supervisor's start [s]"),
+        "severity": {"enum": wire::messages::Severity::ALL.map(|s| s.name())},
+        "joint": {"type": ["integer", "null"], "description": "the joint it is about"},
+        "tags": {"type": "array", "description": "what it declares, and of whom: the soak's checker reads these, never the text", "items": object(json!({
+            "kind": {"enum": wire::messages::EventKind::ALL.map(|k| k.name())},
+            "subject": text("the process: its name, or `pid N` for a stranger"),
+        }))},
+        "text": text("the event"),
+    }))
+}
+
+/// The schema of `edrm.Telemetry`.
+fn telemetry_schema() -> Value {
+    object(json!({
+        "seq": int("snapshot number"),
+        "uptime_s": num("since the supervisor's start [s]"),
+        "periods_recorded": int("periods completed"),
+        "deadline_misses": int("periods the plant held its input"),
+        "hops": {"type": "object", "description": "per hop: p50/p99/max [µs] over the last whole second and since the start"},
+        "joints": {"type": "array", "items": {"type": "object"}},
+    }))
 }
 
 /// `v` as JSON, NaN and ±∞ as null.

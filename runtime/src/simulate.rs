@@ -115,6 +115,40 @@ pub fn check_emulation(cfg: &RunConfig) -> Result<(), String> {
     }
 }
 
+/// The trace's row of period `t`: the reference `qd`, the state, the laws' commands and
+/// the input the plant accepts, of `n` joints.
+fn row_of(n: usize, t: f64, qd: f64, x: &plant::PlantState, cmd: &JVec, applied: &JVec) -> Row {
+    let mut row = Row {
+        t_s: t,
+        ..Row::default()
+    };
+    for j in 0..n {
+        row.qd_rad[j] = qd;
+        row.q_rad[j] = x.q[j];
+        row.cmd[j] = cmd[j];
+        row.applied[j] = applied[j];
+        row.ia_a[j] = x.ia[j];
+    }
+    row
+}
+
+/// An error naming period `k` at `t_s` if the state `x` has diverged.
+fn not_diverged(
+    plant: &Plant,
+    x: &plant::PlantState,
+    k: u64,
+    t_s: f64,
+) -> Result<(), SimulateError> {
+    match plant.divergence(x) {
+        Some(what) => Err(SimulateError::Diverged {
+            period: k,
+            t_s,
+            what,
+        }),
+        None => Ok(()),
+    }
+}
+
 /// Runs the configuration in process. The configuration must be valid.
 pub fn simulate(cfg: &ValidConfig) -> Result<Outcome, SimulateError> {
     let n = cfg.joints();
@@ -133,19 +167,8 @@ pub fn simulate(cfg: &ValidConfig) -> Result<Outcome, SimulateError> {
     };
     for k in 0..cfg.periods() {
         let t = cfg.time_of(k);
-        if let Some(what) = plant.divergence(&x) {
-            return Err(SimulateError::Diverged {
-                period: k,
-                t_s: t,
-                what,
-            });
-        }
+        not_diverged(&plant, &x, k, t)?;
         let cmd = laws.commands(t, &x, &applied);
-        let mut row = Row {
-            t_s: t,
-            ..Row::default()
-        };
-        let qd = reference(cfg.scenario, t).q_rad;
         let mut limited = JVec::zeros();
         for j in 0..n {
             limited[j] = limiter.apply(j, cmd[j]);
@@ -165,26 +188,20 @@ pub fn simulate(cfg: &ValidConfig) -> Result<Outcome, SimulateError> {
                 Some(pieces)
             }
         };
-        for j in 0..n {
-            row.qd_rad[j] = qd;
-            row.q_rad[j] = x.q[j];
-            row.cmd[j] = cmd[j];
-            row.applied[j] = applied[j];
-            row.ia_a[j] = x.ia[j];
-        }
-        trace.push(row);
+        trace.push(row_of(
+            n,
+            t,
+            reference(cfg.scenario, t).q_rad,
+            &x,
+            &cmd,
+            &applied,
+        ));
         match &pieces {
             None => plant.step(&mut x, t, dt, cfg.substeps, &applied),
             Some(p) => plant.step_pieces(&mut x, t, dt, cfg.substeps, p),
         }
     }
-    if let Some(what) = plant.divergence(&x) {
-        return Err(SimulateError::Diverged {
-            period: cfg.periods(),
-            t_s: cfg.time_of(cfg.periods()),
-            what,
-        });
-    }
+    not_diverged(&plant, &x, cfg.periods(), cfg.time_of(cfg.periods()))?;
     let metrics = trace.metrics(cfg, limiter.clamped(n));
     Ok(Outcome { trace, metrics })
 }

@@ -87,35 +87,7 @@ pub struct Facts<'a> {
 /// The verdict of a run that ran every period.
 pub fn judge(f: &Facts) -> RunVerdict {
     let mut faults = Vec::new();
-    if f.watchdog_fault_states > 0 {
-        faults.push(format!(
-            "the plant's watchdog applied 0 V in {} periods",
-            f.watchdog_fault_states
-        ));
-    }
-    for (j, &n) in f.forged_commands.iter().enumerate() {
-        if n > 0 {
-            faults.push(format!(
-                "joint {j}: {n} forged commands (another process claimed its controller) were refused"
-            ));
-        }
-    }
-    if f.plant_guard != (0, 0) {
-        faults.push(format!(
-            "the plant's own guard clamped {} and refused {} inputs that reached it",
-            f.plant_guard.0, f.plant_guard.1
-        ));
-    }
-    if f.lost_states > 0 {
-        faults.push(format!("{} states were lost", f.lost_states));
-    }
-    if !f.stranger_publishers.is_empty() {
-        faults.push(format!(
-            "{} process(es) not of this stack opened publishers on the command service: {}",
-            f.stranger_publishers.len(),
-            f.stranger_publishers.join(", ")
-        ));
-    }
+    plant_and_command_faults(f, &mut faults);
     if f.spare_losses > 0 {
         faults.push(format!(
             "{} warm spare(s) exited unused (see events.log)",
@@ -152,6 +124,40 @@ pub fn judge(f: &Facts) -> RunVerdict {
             RunEnding::CompletedWithFaults
         },
         faults,
+    }
+}
+
+/// The faults of the plant and of the command path: watchdog periods, forged commands,
+/// the plant's own guard, lost states, strangers on the command service.
+fn plant_and_command_faults(f: &Facts, faults: &mut Vec<String>) {
+    if f.watchdog_fault_states > 0 {
+        faults.push(format!(
+            "the plant's watchdog applied 0 V in {} periods",
+            f.watchdog_fault_states
+        ));
+    }
+    for (j, &n) in f.forged_commands.iter().enumerate() {
+        if n > 0 {
+            faults.push(format!(
+                "joint {j}: {n} forged commands (another process claimed its controller) were refused"
+            ));
+        }
+    }
+    if f.plant_guard != (0, 0) {
+        faults.push(format!(
+            "the plant's own guard clamped {} and refused {} inputs that reached it",
+            f.plant_guard.0, f.plant_guard.1
+        ));
+    }
+    if f.lost_states > 0 {
+        faults.push(format!("{} states were lost", f.lost_states));
+    }
+    if !f.stranger_publishers.is_empty() {
+        faults.push(format!(
+            "{} process(es) not of this stack opened publishers on the command service: {}",
+            f.stranger_publishers.len(),
+            f.stranger_publishers.join(", ")
+        ));
     }
 }
 

@@ -156,6 +156,27 @@ fn row_capacity(rate_hz: f64) -> usize {
     ((2.0 * rate_hz) as usize).clamp(4096, 65_536)
 }
 
+/// The run's progress bar: 30 characters, the percentage and a message.
+fn progress_bar() -> indicatif::ProgressBar {
+    indicatif::ProgressBar::new(0).with_style(
+        indicatif::ProgressStyle::with_template("{bar:30} {percent:>3}% {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    )
+}
+
+/// The ring of the recording's entries, if it records: every state, command and roster
+/// change of 2 s (at least 16 384 entries).
+fn entries_ring<T>(
+    records: bool,
+    rate_hz: f64,
+) -> (Option<rtrb::Producer<T>>, Option<rtrb::Consumer<T>>) {
+    if !records {
+        return (None, None);
+    }
+    let (tx, rx) = rtrb::RingBuffer::new(3 * row_capacity(rate_hz).max(16_384 / 3));
+    (Some(tx), Some(rx))
+}
+
 impl Stream {
     /// Creates `trace.csv` (with its header), `events.log` and `progress.json` in `dir`
     /// and starts the writer. `off_core` runs first on the writer thread (it moves the
@@ -176,23 +197,13 @@ impl Stream {
         let (rows_tx, rows_rx) = rtrb::RingBuffer::new(row_capacity(rate_hz));
         let (progress_tx, progress_rx) = rtrb::RingBuffer::new(4);
         let (events_tx, events_rx) = rtrb::RingBuffer::new(EVENT_RING);
-        // Every state, command and roster change of 2 s (at least 16 384 entries).
-        let (entries_tx, entries_rx) = match setup.recorder {
-            Some(_) => {
-                let (tx, rx) = rtrb::RingBuffer::new(3 * row_capacity(rate_hz).max(16_384 / 3));
-                (Some(tx), Some(rx))
-            }
-            None => (None, None),
-        };
+        let (entries_tx, entries_rx) = entries_ring(setup.recorder.is_some(), rate_hz);
         let stop = Arc::new(AtomicBool::new(false));
         let started = Instant::now();
         let writer = Writer {
             joints,
             rate_hz,
-            bar: indicatif::ProgressBar::new(0).with_style(
-                indicatif::ProgressStyle::with_template("{bar:30} {percent:>3}% {msg}")
-                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-            ),
+            bar: progress_bar(),
             trace,
             events,
             progress,
@@ -208,15 +219,7 @@ impl Stream {
             entries: entries_rx,
             events_seen: 0,
         };
-        let thread = std::thread::Builder::new()
-            .name("record-writer".into())
-            .spawn(move || {
-                ipc_types::os::alloc::uncounted_thread();
-                off_core();
-                // Nice 10, this thread alone (Linux's setpriority of thread id 0).
-                ipc_types::os::rt::set_nice(10);
-                writer.run()
-            })?;
+        let thread = writer.spawn(off_core)?;
         Ok((
             Stream {
                 rows: rows_tx,
@@ -452,6 +455,23 @@ impl Viewers {
 }
 
 impl Writer {
+    /// Runs the writer on a thread of its own, named `record-writer`, at nice 10, after
+    /// `off_core` (which moves it off the loop's core); its allocations are not counted.
+    fn spawn(
+        self,
+        off_core: impl FnOnce() + Send + 'static,
+    ) -> std::io::Result<std::thread::JoinHandle<StreamReport>> {
+        std::thread::Builder::new()
+            .name("record-writer".into())
+            .spawn(move || {
+                ipc_types::os::alloc::uncounted_thread();
+                off_core();
+                // Nice 10, this thread alone (Linux's setpriority of thread id 0).
+                ipc_types::os::rt::set_nice(10);
+                self.run()
+            })
+    }
+
     /// The writer thread's loop: drains the loop's queues into the outputs (the trace,
     /// the events, the recording, the viewers' telemetry, progress) until stopped, then
     /// finishes them and says what each wrote or lost.

@@ -59,18 +59,9 @@ pub fn run_bounded(
     timeout: Duration,
     max_bytes: usize,
 ) -> std::io::Result<Captured> {
-    let mut child = cmd
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .process_group(0)
-        .spawn()?;
+    let (mut child, mut streams) = spawn_piped(cmd)?;
     let pgid = child.id();
     let t0 = Instant::now();
-    let mut streams = [
-        child.stdout.take().map(Stream::new),
-        child.stderr.take().map(Stream::new),
-    ];
     let mut status = None;
     let mut overrun = None;
     loop {
@@ -102,45 +93,81 @@ pub fn run_bounded(
             break;
         }
         // Wake on output, or every 5 ms to look whether it exited.
-        let wait_ms = left.min(Duration::from_millis(5)).as_millis().max(1) as i32;
-        let mut fds: Vec<PollFd<'_>> = open
-            .iter()
-            .filter_map(|&i| streams[i].as_ref())
-            .map(|s| PollFd::from_borrowed_fd(s.fd(), PollFlags::IN))
-            .collect();
-        let n = rustix::event::poll(&mut fds, wait_ms).unwrap_or(0);
-        let ready: Vec<bool> = fds.iter().map(|f| !f.revents().is_empty()).collect();
-        drop(fds);
-        if n > 0 {
-            for (k, &i) in open.iter().enumerate() {
-                if ready.get(k).copied().unwrap_or(false) {
-                    if let Some(s) = streams[i].as_mut() {
-                        s.read_some(max_bytes);
-                    }
-                }
-            }
-        }
+        read_ready(
+            &mut streams,
+            &open,
+            left.min(Duration::from_millis(5)),
+            max_bytes,
+        );
     }
+    Ok(finish(child, pgid, streams, status, overrun, max_bytes))
+}
+
+/// Kills and reaps what runs of an overrun (or unfinished) `child` and its group
+/// `pgid`, and what it said, cut to `max_bytes` a stream.
+fn finish(
+    mut child: std::process::Child,
+    pgid: u32,
+    streams: [Option<Stream>; 2],
+    mut status: Option<std::process::ExitStatus>,
+    overrun: Option<Overrun>,
+    max_bytes: usize,
+) -> Captured {
     if overrun.is_some() || status.is_none() {
         kill_group(pgid);
         let _ = child.kill();
         status = child.wait().ok().filter(|_| overrun != Some(Overrun::Time));
     }
-    let [out, err] = streams;
-    let take = |s: Option<Stream>| {
-        s.map(|s| {
-            let mut b = s.bytes;
-            b.truncate(max_bytes);
-            b
-        })
-        .unwrap_or_default()
-    };
-    Ok(Captured {
+    let [stdout, stderr] = streams.map(|s| {
+        let mut b = s.map(|s| s.bytes).unwrap_or_default();
+        b.truncate(max_bytes);
+        b
+    });
+    Captured {
         status,
-        stdout: take(out),
-        stderr: take(err),
+        stdout,
+        stderr,
         overrun,
-    })
+    }
+}
+
+/// Starts `cmd` in a process group of its own, stdin null, its stdout and stderr read
+/// here.
+fn spawn_piped(cmd: &mut Command) -> std::io::Result<(std::process::Child, [Option<Stream>; 2])> {
+    let mut child = cmd
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .process_group(0)
+        .spawn()?;
+    let streams = [
+        child.stdout.take().map(Stream::new),
+        child.stderr.take().map(Stream::new),
+    ];
+    Ok((child, streams))
+}
+
+/// Waits at most `wait` for output on the `open` streams, and reads what came (at most
+/// `max_bytes` each).
+fn read_ready(streams: &mut [Option<Stream>; 2], open: &[usize], wait: Duration, max_bytes: usize) {
+    let wait_ms = wait.as_millis().max(1) as i32;
+    let mut fds: Vec<PollFd<'_>> = open
+        .iter()
+        .filter_map(|&i| streams[i].as_ref())
+        .map(|s| PollFd::from_borrowed_fd(s.fd(), PollFlags::IN))
+        .collect();
+    let n = rustix::event::poll(&mut fds, wait_ms).unwrap_or(0);
+    let ready: Vec<bool> = fds.iter().map(|f| !f.revents().is_empty()).collect();
+    drop(fds);
+    if n > 0 {
+        for (k, &i) in open.iter().enumerate() {
+            if ready.get(k).copied().unwrap_or(false) {
+                if let Some(s) = streams[i].as_mut() {
+                    s.read_some(max_bytes);
+                }
+            }
+        }
+    }
 }
 
 /// SIGKILL to process group `pgid` (it may be gone already).

@@ -105,6 +105,30 @@ fn without_spares(cfg: &ValidConfig, described: &[(PathBuf, bool)]) -> Vec<PathB
         .collect()
 }
 
+/// The spares of executables no joint starts with (`failover.spares_exec`): each one's
+/// law asked now, refused unless its SDK keeps warm spares and it runs a per-joint
+/// voltage law.
+fn keep_extra_spares(cfg: &ValidConfig, roles: &mut Roles) -> anyhow::Result<()> {
+    for (k, (exe, n)) in cfg.extra_spare_executables().into_iter().enumerate() {
+        let (law, d) = controller::sdk::describe(&exe)
+            .with_context(|| format!("failover.spares_exec[{k}]; nothing was started"))?;
+        if !d.spares {
+            anyhow::bail!(
+                "failover.spares_exec[{k}] = {}: its description does not say `\"spares\": true` (an SDK without warm spares); nothing was started",
+                exe.display()
+            );
+        }
+        if !law.is_voltage_law() {
+            anyhow::bail!(
+                "failover.spares_exec[{k}] = {} runs law {law}, not a per-joint voltage law; nothing was started",
+                exe.display()
+            );
+        }
+        roles.keep_spares(&exe, &law, n, "failover.spares_exec");
+    }
+    Ok(())
+}
+
 /// Launches the stack of `cfg` into `out`.
 pub(super) fn launch(
     cfg: &ValidConfig,
@@ -125,24 +149,7 @@ pub(super) fn launch(
     for exe in without_spares(cfg, &described) {
         roles.drop_spares_of(&exe, "its description does not say `\"spares\": true` (an SDK without warm spares): its swaps, standbys and restarts start processes");
     }
-    // Spares of executables no joint starts with: their laws asked now.
-    for (k, (exe, n)) in cfg.extra_spare_executables().into_iter().enumerate() {
-        let (law, d) = controller::sdk::describe(&exe)
-            .with_context(|| format!("failover.spares_exec[{k}]; nothing was started"))?;
-        if !d.spares {
-            anyhow::bail!(
-                "failover.spares_exec[{k}] = {}: its description does not say `\"spares\": true` (an SDK without warm spares); nothing was started",
-                exe.display()
-            );
-        }
-        if !law.is_voltage_law() {
-            anyhow::bail!(
-                "failover.spares_exec[{k}] = {} runs law {law}, not a per-joint voltage law; nothing was started",
-                exe.display()
-            );
-        }
-        roles.keep_spares(&exe, &law, n, "failover.spares_exec");
-    }
+    keep_extra_spares(cfg, &mut roles)?;
     let plant_key = ipc_types::os::keys::new_key().context("drawing the plant's key")?;
     let controllers = start_children(cfg, out, opts, &mut kids, &mut gate, &mut roles, &plant_key)?;
     let followers = roles.spares().count()

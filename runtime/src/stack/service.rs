@@ -484,6 +484,27 @@ impl Loop<'_> {
         }
     }
 
+    /// Why the new controller `instance` of `joint` exited before it was ready: its
+    /// log's last line, and the strangers on the command service.
+    fn exited_before_ready(&self, joint: usize, instance: u64) -> String {
+        let log = ControllerSpec::log_of(
+            &self.out,
+            &ControllerSpec::shadow_name(instance, joint, supervision::roles::REPLACEMENT_TAG),
+        );
+        let last =
+            crate::trace::last_line(&log).unwrap_or_else(|| "it wrote nothing to its log".into());
+        let strangers = match self.strangers.describe() {
+            d if d.is_empty() => String::new(),
+            d => {
+                format!("; processes not of this stack hold ports on the command service: {d}")
+            }
+        };
+        format!(
+            "joint {joint}: the new controller (instance {instance}) exited before it was ready: {last} ({}){strangers}; the old controller stays in charge",
+            log.display()
+        )
+    }
+
     /// The answer to pending swap `k`, once there is one.
     fn swap_outcome(&mut self, k: usize) -> Option<(bool, String)> {
         let p = &self.pending_control[k];
@@ -496,16 +517,7 @@ impl Loop<'_> {
             .iter()
             .find(|s| s.to_instance == instance)
         {
-            return Some((true, format!(
-                "joint {joint}: instance {instance} ({}) in charge from state {}, {:.1} ms after the request ({}: first answer {:.1} ms, vetted {:.1} ms); bump over its warm-up {:.4} V against the bound {:.4} V; {}",
-                rec.to_law.name(), rec.active_from_seq, rec.request_to_active_ms,
-                if rec.from_spare { "a warm spare" } else { "a new process" },
-                rec.first_answer_ms, rec.vetted_ms, rec.warm_up_max_bump_v, rec.bump_bound_v,
-                match rec.from_instance {
-                    Some(old) => format!("the old controller (instance {old}) was retired"),
-                    None => "the joint had no controller in charge (it was on the fallback)".into(),
-                }
-            )));
+            return Some((true, in_charge(rec, joint, instance)));
         }
         if let Some(r) = self
             .sup
@@ -524,22 +536,7 @@ impl Loop<'_> {
             ));
         }
         if self.sup.roles().shadow_id(joint) != instance {
-            let log = ControllerSpec::log_of(
-                &self.out,
-                &ControllerSpec::shadow_name(instance, joint, supervision::roles::REPLACEMENT_TAG),
-            );
-            let last = crate::trace::last_line(&log)
-                .unwrap_or_else(|| "it wrote nothing to its log".into());
-            let strangers = match self.strangers.describe() {
-                d if d.is_empty() => String::new(),
-                d => {
-                    format!("; processes not of this stack hold ports on the command service: {d}")
-                }
-            };
-            return Some((false, format!(
-                "joint {joint}: the new controller (instance {instance}) exited before it was ready: {last} ({}){strangers}; the old controller stays in charge",
-                log.display()
-            )));
+            return Some((false, self.exited_before_ready(joint, instance)));
         }
         if p.started.elapsed() > SWAP_TIMEOUT {
             let not_ready = Input::Abandon {
@@ -553,6 +550,20 @@ impl Loop<'_> {
         }
         None
     }
+}
+
+/// The answer to a swap that took charge (`rec`).
+fn in_charge(rec: &supervision::roles::records::SwapRecord, joint: usize, instance: u64) -> String {
+    format!(
+        "joint {joint}: instance {instance} ({}) in charge from state {}, {:.1} ms after the request ({}: first answer {:.1} ms, vetted {:.1} ms); bump over its warm-up {:.4} V against the bound {:.4} V; {}",
+        rec.to_law.name(), rec.active_from_seq, rec.request_to_active_ms,
+        if rec.from_spare { "a warm spare" } else { "a new process" },
+        rec.first_answer_ms, rec.vetted_ms, rec.warm_up_max_bump_v, rec.bump_bound_v,
+        match rec.from_instance {
+            Some(old) => format!("the old controller (instance {old}) was retired"),
+            None => "the joint had no controller in charge (it was on the fallback)".into(),
+        }
+    )
 }
 
 #[cfg(test)]

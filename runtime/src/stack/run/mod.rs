@@ -248,15 +248,7 @@ impl<'a> Loop<'a> {
             ports,
             desk,
             sup: Supervisor::new(cfg, gate, limiter_for(cfg), roles),
-            // A period whose command is never forwarded (an overdue state after a
-            // stall) keeps NaN as its commanded input: no command, not 0 V.
-            rows: vec![
-                Row {
-                    cmd: [f64::NAN; edrm_config::MAX_JOINTS],
-                    ..Row::default()
-                };
-                periods
-            ],
+            rows: unanswered_rows(periods),
             row_parts: vec![0; periods],
             recorded: 0,
             expected: 0,
@@ -265,10 +257,10 @@ impl<'a> Loop<'a> {
             deadline_misses: 0,
             late_commands: 0,
             plant_guard: (0, 0),
-            stamps: if cfg.mode == ClockMode::Realtime {
-                vec![PeriodStamps::default(); periods + 1]
-            } else {
-                Vec::new()
+            // Realtime runs time each period (and the final state).
+            stamps: match cfg.mode {
+                ClockMode::Realtime => vec![PeriodStamps::default(); periods + 1],
+                ClockMode::Lockstep => Vec::new(),
             },
             bursts: MissBursts::default(),
             fault_states: 0,
@@ -397,4 +389,17 @@ impl Loop<'_> {
             until,
         );
     }
+}
+
+/// The trace's rows of `periods` periods before any is answered: a period whose command
+/// is never forwarded (an overdue state after a stall) keeps NaN as its commanded
+/// input: no command, not 0 V.
+fn unanswered_rows(periods: usize) -> Vec<Row> {
+    vec![
+        Row {
+            cmd: [f64::NAN; edrm_config::MAX_JOINTS],
+            ..Row::default()
+        };
+        periods
+    ]
 }

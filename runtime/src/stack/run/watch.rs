@@ -132,27 +132,10 @@ impl Loop<'_> {
             events: rc.events.len() as u64,
             samples_dropped: self.tap.dropped,
             roles: self.joint_telemetry(),
-            last_swap: rc.swaps.last().map_or(SwapTelemetry::default(), |s| {
-                let mut t = SwapTelemetry {
-                    done: 1,
-                    joint: s.joint as u32,
-                    from_law: s.from_law.as_ref().map_or(0, LawId::code),
-                    to_law: s.to_law.code(),
-                    requested_seq: s.requested_seq,
-                    active_from_seq: s.active_from_seq,
-                    request_to_active_ms: s.request_to_active_ms,
-                    warm_up_max_bump_v: s.warm_up_max_bump_v,
-                    from_spare: u32::from(s.from_spare),
-                    first_answer_ms: s.first_answer_ms,
-                    vetted_ms: s.vetted_ms,
-                    ..SwapTelemetry::default()
-                };
-                if let Some(from) = &s.from_law {
-                    set_law_name(&mut t.from_law_name, from.name());
-                }
-                set_law_name(&mut t.to_law_name, s.to_law.name());
-                t
-            }),
+            last_swap: rc
+                .swaps
+                .last()
+                .map_or(SwapTelemetry::default(), swap_telemetry),
             spares_ready: self.sup.roles().spares().filter(|s| s.1).count() as u32,
             spares: self.sup.roles().spares().count() as u32,
         };
@@ -231,4 +214,27 @@ impl Loop<'_> {
         }
         Ok(())
     }
+}
+
+/// The last swap `s` for the telemetry (allocation-free: fixed fields).
+fn swap_telemetry(s: &supervision::roles::records::SwapRecord) -> SwapTelemetry {
+    let mut t = SwapTelemetry {
+        done: 1,
+        joint: s.joint as u32,
+        from_law: s.from_law.as_ref().map_or(0, LawId::code),
+        to_law: s.to_law.code(),
+        requested_seq: s.requested_seq,
+        active_from_seq: s.active_from_seq,
+        request_to_active_ms: s.request_to_active_ms,
+        warm_up_max_bump_v: s.warm_up_max_bump_v,
+        from_spare: u32::from(s.from_spare),
+        first_answer_ms: s.first_answer_ms,
+        vetted_ms: s.vetted_ms,
+        ..SwapTelemetry::default()
+    };
+    if let Some(from) = &s.from_law {
+        set_law_name(&mut t.from_law_name, from.name());
+    }
+    set_law_name(&mut t.to_law_name, s.to_law.name());
+    t
 }

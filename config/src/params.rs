@@ -117,81 +117,82 @@ impl Serialize for JointGains {
 
 impl<'de> Deserialize<'de> for JointGains {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        use serde::de::{DeserializeSeed, Error, MapAccess, Visitor};
-        use std::fmt;
-        type Row = [f64; MAX_LAW_GAINS];
-        // One law's table: every gain once, nothing else.
-        struct LawRow(LawKind);
-        impl<'de> DeserializeSeed<'de> for LawRow {
-            type Value = Row;
-            fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<Row, D::Error> {
-                d.deserialize_map(self)
-            }
-        }
-        impl<'de> Visitor<'de> for LawRow {
-            type Value = Row;
-            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-                write!(
-                    f,
-                    "the gains of law {} ({})",
-                    self.0.name(),
-                    self.0.gain_names()
-                )
-            }
-            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Row, A::Error> {
-                let specs = self.0.gains();
-                let mut row = [0.0; MAX_LAW_GAINS];
-                let mut seen = [false; MAX_LAW_GAINS];
-                while let Some(name) = map.next_key::<String>()? {
-                    let Some(i) = specs.iter().position(|g| g.name == name) else {
-                        return Err(A::Error::custom(format!(
-                            "unknown field `{name}`, expected one of {}",
-                            self.0.gain_names()
-                        )));
-                    };
-                    if seen[i] {
-                        return Err(A::Error::duplicate_field(specs[i].name));
-                    }
-                    row[i] = map.next_value()?;
-                    seen[i] = true;
-                }
-                match specs.iter().zip(seen).find(|(_, s)| !s) {
-                    Some((g, _)) => Err(A::Error::missing_field(g.name)),
-                    None => Ok(row),
-                }
-            }
-        }
-        struct Laws;
-        impl<'de> Visitor<'de> for Laws {
-            type Value = JointGains;
-            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
-                f.write_str("a table of gains per law")
-            }
-            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<JointGains, A::Error> {
-                let mut values = [[0.0; MAX_LAW_GAINS]; BUILTIN_LAWS.len()];
-                let mut seen = [false; BUILTIN_LAWS.len()];
-                while let Some(name) = map.next_key::<String>()? {
-                    let Some(law) = BUILTIN_LAWS.iter().find(|l| l.name == name) else {
-                        let names: Vec<&str> = BUILTIN_LAWS.iter().map(|l| l.name).collect();
-                        return Err(A::Error::custom(format!(
-                            "unknown field `{name}`, expected one of {} (an external law's gains are joints[i].exec_gains)",
-                            names.join(", ")
-                        )));
-                    };
-                    let i = law.kind as usize;
-                    if seen[i] {
-                        return Err(A::Error::duplicate_field(law.name));
-                    }
-                    values[i] = map.next_value_seed(LawRow(law.kind))?;
-                    seen[i] = true;
-                }
-                match BUILTIN_LAWS.iter().zip(seen).find(|(_, s)| !s) {
-                    Some((law, _)) => Err(A::Error::missing_field(law.name)),
-                    None => Ok(JointGains { values }),
-                }
-            }
-        }
         d.deserialize_map(Laws)
+    }
+}
+
+/// One law's gains, in its described order.
+type GainRow = [f64; MAX_LAW_GAINS];
+/// One law's table of [`JointGains`]: every gain once, nothing else.
+struct LawRow(LawKind);
+impl<'de> serde::de::DeserializeSeed<'de> for LawRow {
+    type Value = GainRow;
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<GainRow, D::Error> {
+        d.deserialize_map(self)
+    }
+}
+impl<'de> serde::de::Visitor<'de> for LawRow {
+    type Value = GainRow;
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(
+            f,
+            "the gains of law {} ({})",
+            self.0.name(),
+            self.0.gain_names()
+        )
+    }
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<GainRow, A::Error> {
+        let specs = self.0.gains();
+        let mut row = [0.0; MAX_LAW_GAINS];
+        let mut seen = [false; MAX_LAW_GAINS];
+        while let Some(name) = map.next_key::<String>()? {
+            let Some(i) = specs.iter().position(|g| g.name == name) else {
+                return Err(serde::de::Error::custom(format!(
+                    "unknown field `{name}`, expected one of {}",
+                    self.0.gain_names()
+                )));
+            };
+            if seen[i] {
+                return Err(serde::de::Error::duplicate_field(specs[i].name));
+            }
+            row[i] = map.next_value()?;
+            seen[i] = true;
+        }
+        match specs.iter().zip(seen).find(|(_, s)| !s) {
+            Some((g, _)) => Err(serde::de::Error::missing_field(g.name)),
+            None => Ok(row),
+        }
+    }
+}
+/// [`JointGains`]: a table per built-in law, each once.
+struct Laws;
+impl<'de> serde::de::Visitor<'de> for Laws {
+    type Value = JointGains;
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("a table of gains per law")
+    }
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<JointGains, A::Error> {
+        let mut values = [[0.0; MAX_LAW_GAINS]; BUILTIN_LAWS.len()];
+        let mut seen = [false; BUILTIN_LAWS.len()];
+        while let Some(name) = map.next_key::<String>()? {
+            let Some(law) = BUILTIN_LAWS.iter().find(|l| l.name == name) else {
+                let names: Vec<&str> = BUILTIN_LAWS.iter().map(|l| l.name).collect();
+                return Err(serde::de::Error::custom(format!(
+                    "unknown field `{name}`, expected one of {} (an external law's gains are joints[i].exec_gains)",
+                    names.join(", ")
+                )));
+            };
+            let i = law.kind as usize;
+            if seen[i] {
+                return Err(serde::de::Error::duplicate_field(law.name));
+            }
+            values[i] = map.next_value_seed(LawRow(law.kind))?;
+            seen[i] = true;
+        }
+        match BUILTIN_LAWS.iter().zip(seen).find(|(_, s)| !s) {
+            Some((law, _)) => Err(serde::de::Error::missing_field(law.name)),
+            None => Ok(JointGains { values }),
+        }
     }
 }
 

@@ -282,7 +282,6 @@ fn joints(c: &RunConfig) -> Result<(), ConfigError> {
 
 /// Failover and the watchdogs: every limit is finite and actually trips.
 fn failover(c: &RunConfig) -> Result<(), ConfigError> {
-    // Failover and the watchdogs: every limit is finite and actually trips.
     let f = &c.failover;
     if !(f.damping_v_s_per_rad.is_finite() && f.damping_v_s_per_rad > 0.0) {
         return Err(out_of_range(
@@ -313,7 +312,22 @@ fn failover(c: &RunConfig) -> Result<(), ConfigError> {
             format!("a watchdog that never trips protects nothing: use 1 to {MAX_WATCHDOG_PERIODS} periods (default: 20 ms of periods, 20 at 1 kHz)"),
         ));
     }
-    if let Some(n) = f.spares {
+    spare_counts(c)?;
+    if let Some(b) = f.swap_bump_v {
+        if !(b.is_finite() && b > 0.0 && b <= 2.0 * c.v_max_v) {
+            return Err(out_of_range(
+                "failover.swap_bump_v",
+                b,
+                format!("the bump bound must be > 0 and at most 2 × v-max ({} V): no command can differ from the applied one by more", 2.0 * c.v_max_v),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The warm spares: at most MAX_JOINTS in all, the stack's and the executables'.
+fn spare_counts(c: &RunConfig) -> Result<(), ConfigError> {
+    if let Some(n) = c.failover.spares {
         if n as usize > MAX_JOINTS {
             return Err(out_of_range(
                 "failover.spares",
@@ -336,15 +350,6 @@ fn failover(c: &RunConfig) -> Result<(), ConfigError> {
                 c.spares()
             ),
         ));
-    }
-    if let Some(b) = f.swap_bump_v {
-        if !(b.is_finite() && b > 0.0 && b <= 2.0 * c.v_max_v) {
-            return Err(out_of_range(
-                "failover.swap_bump_v",
-                b,
-                format!("the bump bound must be > 0 and at most 2 × v-max ({} V): no command can differ from the applied one by more", 2.0 * c.v_max_v),
-            ));
-        }
     }
     Ok(())
 }
@@ -386,9 +391,14 @@ fn swaps(c: &RunConfig) -> Result<(), ConfigError> {
             ));
         }
     }
-    // Each swap needs MIN_SWAP_PERIODS periods before the end and after the joint's
-    // previous one (issue 36 #21: a swap at 2.999 s of 3 s, or 5 000 swaps 1 ms apart,
-    // were taken and could not finish).
+    swap_spacing(c)
+}
+
+/// Each swap needs MIN_SWAP_PERIODS periods before the end and after the joint's
+/// previous one (issue 36 #21: a swap at 2.999 s of 3 s, or 5 000 swaps 1 ms apart, were
+/// taken and could not finish); a run takes at most MAX_SCRIPTED_SWAPS.
+fn swap_spacing(c: &RunConfig) -> Result<(), ConfigError> {
+    let n = c.joints();
     let spell =
         |s: &crate::config::ScriptedSwap| format!("{}s:{}:{}", s.at_s, s.joint, s.law.name());
     if c.swaps.len() > crate::config::MAX_SCRIPTED_SWAPS {

@@ -278,6 +278,22 @@ impl<'a> Loop<'a> {
         }
     }
 
+    /// Real-time set-up (pinning to the loop's core among it) once the start-up work is
+    /// done, so that work never ran on the loop's core; a shadow at the idle priority
+    /// until the roster puts it in charge.
+    fn real_time_setup(&mut self, me: ipc_types::os::rt::Role) {
+        let warnings = if self.role.shadow {
+            let (warnings, quiet) = ipc_types::os::rt::apply_as_shadow(self.cfg, me);
+            self.quiet = quiet;
+            warnings
+        } else {
+            ipc_types::os::rt::apply(self.cfg, me)
+        };
+        for w in warnings {
+            ipc_types::alarm!("controller {}: warning: {w}", self.role.joint);
+        }
+    }
+
     /// Answers `state` (received at `recv_ns`): follows the controller in charge if
     /// this one is not (a shadow), runs the law, sends the command(s) and wakes the
     /// supervisor. `false` when the process is done (an injected early exit).
@@ -301,18 +317,7 @@ impl<'a> Loop<'a> {
             publish_ns: 0,
             tag: 0,
         };
-        while let Some(r) = io.roster.receive().context("receiving the roster")? {
-            self.roster = Some(*r);
-        }
-        self.leave_shadow_if_named();
-        let in_charge = match &self.roster {
-            Some(r) => r.active_for(state.seq, self.role.joint) == self.role.instance_id,
-            None => !self.role.shadow,
-        };
-        if in_charge && !self.counters.took_over && self.role.shadow {
-            self.counters.took_over = true;
-            self.counters.took_over_at_seq = state.seq;
-        }
+        let in_charge = self.in_charge_of(io, state.seq)?;
         let t0 = now_ns();
         let mut out = [base; edrm_config::MAX_JOINTS];
         let count = match laws {
@@ -345,6 +350,24 @@ impl<'a> Loop<'a> {
             self.loan_allocations = 0;
         }
         Ok(true)
+    }
+
+    /// Whether this controller is in charge of state `seq`, by the newest roster (none
+    /// yet: unless it is a shadow); a shadow's takeover is counted.
+    fn in_charge_of(&mut self, io: &Io, seq: u64) -> anyhow::Result<bool> {
+        while let Some(r) = io.roster.receive().context("receiving the roster")? {
+            self.roster = Some(*r);
+        }
+        self.leave_shadow_if_named();
+        let in_charge = match &self.roster {
+            Some(r) => r.active_for(seq, self.role.joint) == self.role.instance_id,
+            None => !self.role.shadow,
+        };
+        if in_charge && !self.counters.took_over && self.role.shadow {
+            self.counters.took_over = true;
+            self.counters.took_over_at_seq = seq;
+        }
+        Ok(in_charge)
     }
 
     /// A quiet shadow takes its role's own priority back as soon as a roster names it
@@ -467,22 +490,8 @@ fn run_open(
         }
     }
     let me = ipc_types::os::rt::Role::Controller(role.joint);
-    let joint = role.joint;
-    let shadow = role.shadow;
     let mut lp = Loop::new(cfg, role);
-    // Real-time set-up (pinning to the loop's core among it) once the start-up work is
-    // done, so that work never ran on the loop's core; a shadow at the idle priority
-    // until the roster puts it in charge.
-    let warnings = if shadow {
-        let (warnings, quiet) = ipc_types::os::rt::apply_as_shadow(cfg, me);
-        lp.quiet = quiet;
-        warnings
-    } else {
-        ipc_types::os::rt::apply(cfg, me)
-    };
-    for w in warnings {
-        ipc_types::alarm!("controller {joint}: warning: {w}");
-    }
+    lp.real_time_setup(me);
     loop {
         // An atomic load; only a spare installs the handler that sets it.
         if signals::take_retire() {

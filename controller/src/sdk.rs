@@ -285,37 +285,7 @@ where
     ipc_types::os::signals::terminate_with_parent();
     let config = args.config.clone().unwrap_or_default();
     if args.spare {
-        let warm = |cfg: &ValidConfig| {
-            if let Ok(mut law) = setup_of(cfg, 0, &about, &id, None).and_then(|s| build(&s)) {
-                process::Spare::warm(law.as_mut());
-            }
-        };
-        let life = |cfg: &ValidConfig,
-                    spare: &process::Spare,
-                    key: wire::auth::Key,
-                    a: wire::spare::Assignment,
-                    instance_id: u64| {
-            if a.law != id || a.joint >= cfg.joints() {
-                anyhow::bail!(
-                    "assigned joint {} law {}: this spare runs law {id} on a joint of the arm ({} joints)",
-                    a.joint,
-                    a.law,
-                    cfg.joints()
-                );
-            }
-            let setup = setup_of(cfg, a.joint, &about, &id, a.gains.as_deref())?;
-            let law = build(&setup).context("building the law")?;
-            let role = Assignment {
-                joint: a.joint,
-                law: id.clone(),
-                instance_id,
-                inject: None,
-                shadow: true,
-                key,
-            };
-            spare.run(cfg, role, Laws::Joint(law), a.from_seq)
-        };
-        return spare(&config, args.instance_id, args.quiet_start, warm, life);
+        return run_spare(&args, &config, &about, &id, &build);
     }
     let who = format!(
         "controller {} (joint {}, instance {})",
@@ -328,6 +298,44 @@ where
             ExitCode::from(2)
         }
     }
+}
+
+/// [`run`] as a warm spare: warms the law, then runs each life it is assigned.
+fn run_spare<F>(args: &Args, config: &Path, about: &Description, id: &LawId, build: &F) -> ExitCode
+where
+    F: Fn(&Setup) -> anyhow::Result<Box<dyn JointLaw>>,
+{
+    let warm = |cfg: &ValidConfig| {
+        if let Ok(mut law) = setup_of(cfg, 0, about, id, None).and_then(|s| build(&s)) {
+            process::Spare::warm(law.as_mut());
+        }
+    };
+    let life = |cfg: &ValidConfig,
+                spare: &process::Spare,
+                key: wire::auth::Key,
+                a: wire::spare::Assignment,
+                instance_id: u64| {
+        if a.law != *id || a.joint >= cfg.joints() {
+            anyhow::bail!(
+                "assigned joint {} law {}: this spare runs law {id} on a joint of the arm ({} joints)",
+                a.joint,
+                a.law,
+                cfg.joints()
+            );
+        }
+        let setup = setup_of(cfg, a.joint, about, id, a.gains.as_deref())?;
+        let law = build(&setup).context("building the law")?;
+        let role = Assignment {
+            joint: a.joint,
+            law: id.clone(),
+            instance_id,
+            inject: None,
+            shadow: true,
+            key,
+        };
+        spare.run(cfg, role, Laws::Joint(law), a.from_seq)
+    };
+    spare(config, args.instance_id, args.quiet_start, warm, life)
 }
 
 /// The setup of `about`'s law on `joint` of `cfg`: the gains its description gives,
@@ -416,15 +424,8 @@ pub fn spare(
         use ipc_types::os::rt;
         let cfg = RunConfig::load(config)?;
         let key = ipc_types::os::keys::inherited_key().map_err(anyhow::Error::msg)?;
-        // Started while the loop runs: its start-up (node, ports, the law's first run)
-        // at the lowest priority, so it never competes with the chain (SCHED_IDLE where
-        // it can come back from it, else nice 19); back to the default once it only
-        // waits.
         if quiet_start {
-            let idle = rt::can_leave_idle() && rt::set_policy(libc::SCHED_IDLE);
-            if !idle {
-                rt::set_nice(19);
-            }
+            start_quietly();
         }
         if let Some(w) = rt::lock_memory(&cfg) {
             ipc_types::alarm!("{who}: warning: {w}");
@@ -460,8 +461,18 @@ pub fn spare(
             who = format!("controller (spare, instance {id} retired)");
         }
     })();
+    spare_exit(config, &who, lives)
+}
+
+/// The exit of a spare whose `lives` ended: its last life's closing, "not needed", or
+/// the error.
+fn spare_exit(
+    config: &Path,
+    who: &str,
+    lives: anyhow::Result<Option<(ControllerCounters, u64)>>,
+) -> ExitCode {
     match lives {
-        Ok(Some((c, id))) => closing(config, id, &who, true, c, None),
+        Ok(Some((c, id))) => closing(config, id, who, true, c, None),
         Ok(None) => {
             ipc_types::detail!("{who}: not needed (any more); exiting");
             ExitCode::SUCCESS
@@ -470,6 +481,17 @@ pub fn spare(
             ipc_types::alarm!("{who}: error: {e:#}");
             ExitCode::from(2)
         }
+    }
+}
+
+/// A spare started while the loop runs: its start-up (node, ports, the law's first
+/// run) at the lowest priority, so it never competes with the chain (SCHED_IDLE where it
+/// can come back from it, else nice 19); it returns to the default once it only waits.
+fn start_quietly() {
+    use ipc_types::os::rt;
+    let idle = rt::can_leave_idle() && rt::set_policy(libc::SCHED_IDLE);
+    if !idle {
+        rt::set_nice(19);
     }
 }
 
@@ -574,38 +596,8 @@ pub fn describe(exe: &Path) -> anyhow::Result<(LawId, Description)> {
             o.describe(DESCRIBE_TIMEOUT, DESCRIBE_MAX_BYTES)
         );
     }
-    let err = String::from_utf8_lossy(&got.stderr);
-    match got.status {
-        Some(s) if s.success() => {}
-        status => {
-            // The last line that says something: a Python traceback's first line is
-            // "Traceback (most recent call last):", its last the error itself.
-            let last = err
-                .lines()
-                .rev()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("no message");
-            anyhow::bail!(
-                "{} --describe failed ({}): {last} — {}",
-                exe.display(),
-                status.map_or("no status".into(), |s| s.to_string()),
-                describe_fix(last)
-            )
-        }
-    }
-    let shown = || {
-        let text = String::from_utf8_lossy(&got.stdout);
-        format!(
-            "{} bytes{}: {:?}",
-            got.stdout.len(),
-            if std::str::from_utf8(&got.stdout).is_err() {
-                ", not UTF-8"
-            } else {
-                ""
-            },
-            text.chars().take(200).collect::<String>()
-        )
-    };
+    describe_succeeded(exe, &got)?;
+    let shown = || shown_output(&got.stdout);
     let out = std::str::from_utf8(&got.stdout).map_err(|_| {
         anyhow::anyhow!(
             "{} --describe printed no description of a law (docs/GUIDE.md, \"Write your own controller\"): {}",
@@ -631,6 +623,47 @@ pub fn describe(exe: &Path) -> anyhow::Result<(LawId, Description)> {
         .check()
         .map_err(|e| anyhow::anyhow!("{}'s description: {e}", exe.display()))?;
     Ok((id, d))
+}
+
+/// A `--describe` that did not exit 0 fails, naming its last line of stderr and what
+/// to do about it.
+fn describe_succeeded(exe: &Path, got: &ipc_types::os::capture::Captured) -> anyhow::Result<()> {
+    let err = String::from_utf8_lossy(&got.stderr);
+    match got.status {
+        Some(s) if s.success() => {}
+        status => {
+            // The last line that says something: a Python traceback's first line is
+            // "Traceback (most recent call last):", its last the error itself.
+            let last = err
+                .lines()
+                .rev()
+                .find(|l| !l.trim().is_empty())
+                .unwrap_or("no message");
+            anyhow::bail!(
+                "{} --describe failed ({}): {last} — {}",
+                exe.display(),
+                status.map_or("no status".into(), |s| s.to_string()),
+                describe_fix(last)
+            )
+        }
+    }
+    Ok(())
+}
+
+/// What a `--describe` printed, shortened for an error: its length, whether it is
+/// UTF-8, its first 200 characters.
+fn shown_output(stdout: &[u8]) -> String {
+    let text = String::from_utf8_lossy(&stdout);
+    format!(
+        "{} bytes{}: {:?}",
+        stdout.len(),
+        if std::str::from_utf8(&stdout).is_err() {
+            ", not UTF-8"
+        } else {
+            ""
+        },
+        text.chars().take(200).collect::<String>()
+    )
 }
 
 /// A state of law `law` with `values` (what [`JointLaw::export_state`] returns): the

@@ -57,17 +57,7 @@ impl Roles {
                 jr.unanswered = 0;
             }
             if gate.own_answer(j) {
-                if jr.unanswered >= OUTAGE_NOTICE_PERIODS {
-                    let (name, silent) =
-                        (jr.active.as_ref().map(|a| a.name.clone()), jr.unanswered);
-                    let name = name.unwrap_or_default();
-                    let tags = EventTags::joint(j, &[(EventKind::AnsweredAgain, &name)]);
-                    self.declare(Severity::Info, tags, format!(
-                        "joint {j}: {name} answered again at state {seq} after {silent} periods without an answer of its own"
-                    ));
-                }
-                self.joints[j].silent = 0;
-                self.joints[j].unanswered = 0;
+                self.answered(j, seq);
                 continue;
             }
             jr.unanswered += 1;
@@ -105,15 +95,31 @@ impl Roles {
         self.hold_periods.max(1)
     }
 
-    /// A child exited. Returns true when the roster changed.
-    pub fn on_exit(
+    /// Joint `j`'s controller in charge answered state `seq`: its silence ends (said if
+    /// it lasted [`OUTAGE_NOTICE_PERIODS`] or more).
+    fn answered(&mut self, j: usize, seq: u64) {
+        let jr = &self.joints[j];
+        if jr.unanswered >= OUTAGE_NOTICE_PERIODS {
+            let (name, silent) = (jr.active.as_ref().map(|a| a.name.clone()), jr.unanswered);
+            let name = name.unwrap_or_default();
+            let tags = EventTags::joint(j, &[(EventKind::AnsweredAgain, &name)]);
+            self.declare(Severity::Info, tags, format!(
+                "joint {j}: {name} answered again at state {seq} after {silent} periods without an answer of its own"
+            ));
+        }
+        self.joints[j].silent = 0;
+        self.joints[j].unanswered = 0;
+    }
+
+    /// The exit of a child that was no joint's controller or shadow any more (declared
+    /// failed, retiring) or a warm spare (lost); true if `name` was one.
+    fn exited_off_duty(
         &mut self,
         procs: &mut dyn Procs,
-        gate: &mut Gate,
         name: &str,
         status: &str,
         seq: u64,
-    ) -> anyhow::Result<bool> {
+    ) -> bool {
         if let Some(i) = self.condemned.iter().position(|c| c.0 == name) {
             let (_, j) = self.condemned.remove(i);
             self.declare(
@@ -123,7 +129,7 @@ impl Roles {
                 "joint {j}: {name} exited ({status}) at state {seq}, after it was declared failed"
             ),
             );
-            return Ok(false);
+            return true;
         }
         if let Some(i) = self.retiring.iter().position(|r| r.name == name) {
             self.retiring.remove(i);
@@ -131,7 +137,7 @@ impl Roles {
                 let (_, swap, at) = self.retiring_of_swap.remove(k);
                 self.counters.swaps[swap].old_gone_ms = Some(ms_between(at, (self.host.now)()));
             }
-            return Ok(false);
+            return true;
         }
         if let Some(i) = self.spares.iter().position(|s| s.name == name) {
             let lost = self.spares.remove(i);
@@ -139,6 +145,40 @@ impl Roles {
                 .last_words(&lost.name)
                 .map_or(String::new(), |w| format!(" (its log ends: {w:?})"));
             self.spare_lost(&lost.name, &format!("exited unused: {status}{words}"), seq);
+            return true;
+        }
+        false
+    }
+
+    /// Joint `j`'s shadow exited: a replacement's place goes back to a standby; a
+    /// standby is lost.
+    fn shadow_exited(&mut self, gate: &mut Gate, j: usize, status: &str, seq: u64) {
+        let Some((dead, kind)) = self.joints[j].shadow.take() else {
+            return;
+        };
+        self.joints[j].switch_at = None;
+        gate.clear_shadow(j);
+        match kind {
+            // A replacement that gave up took the standby's place: it comes back.
+            ShadowPurpose::Replacement { .. } => {
+                let tags = EventTags::joint(j, &[(EventKind::Exited, &dead.name)]);
+                self.declare(Severity::Info, tags, format!("joint {j}: shadow {} exited ({status}) at state {seq}; the joint stays with its controller", dead.name));
+                self.standby_again(j);
+            }
+            ShadowPurpose::Standby => self.standby_lost(j, &dead.name, status, seq),
+        }
+    }
+
+    /// A child exited. Returns true when the roster changed.
+    pub fn on_exit(
+        &mut self,
+        procs: &mut dyn Procs,
+        gate: &mut Gate,
+        name: &str,
+        status: &str,
+        seq: u64,
+    ) -> anyhow::Result<bool> {
+        if self.exited_off_duty(procs, name, status, seq) {
             return Ok(false);
         }
         for j in 0..self.joints.len() {
@@ -154,18 +194,7 @@ impl Roles {
                 .as_ref()
                 .is_some_and(|(s, _)| s.name == name)
             {
-                let (dead, kind) = self.joints[j].shadow.take().expect("checked");
-                self.joints[j].switch_at = None;
-                gate.clear_shadow(j);
-                match kind {
-                    // A replacement that gave up took the standby's place: it comes back.
-                    ShadowPurpose::Replacement { .. } => {
-                        let tags = EventTags::joint(j, &[(EventKind::Exited, &dead.name)]);
-                        self.declare(Severity::Info, tags, format!("joint {j}: shadow {} exited ({status}) at state {seq}; the joint stays with its controller", dead.name));
-                        self.standby_again(j);
-                    }
-                    ShadowPurpose::Standby => self.standby_lost(j, &dead.name, status, seq),
-                }
+                self.shadow_exited(gate, j, status, seq);
                 return Ok(false);
             }
         }

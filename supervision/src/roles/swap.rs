@@ -12,19 +12,8 @@ impl Roles {
             .any(|j| matches!(j.shadow, Some((_, ShadowPurpose::Replacement { .. }))))
     }
 
-    /// Asks for a new controller on `joint` running `law`; it starts as a shadow.
-    #[allow(clippy::too_many_arguments)]
-    pub fn request_swap(
-        &mut self,
-        procs: &mut dyn Procs,
-        gate: &mut Gate,
-        joint: usize,
-        law: LawId,
-        seq: u64,
-        reason: String,
-        exe: Option<&std::path::Path>,
-        gains: Option<&str>,
-    ) -> anyhow::Result<u64> {
+    /// A replacement supersedes a standby or an earlier replacement of `joint`: retired.
+    fn supersede_shadow(&mut self, gate: &mut Gate, joint: usize) {
         if let Some((old, kind)) = self.joints[joint].shadow.take() {
             // A replacement supersedes a standby or an earlier replacement.
             let what = match kind {
@@ -43,6 +32,35 @@ impl Roles {
             self.retire_due.push((old, None));
             self.joints[joint].switch_at = None;
         }
+    }
+
+    /// How a replacement started, for its event: from a warm spare, or why not.
+    fn started_as(&self, from_spare: bool, exe: Option<&std::path::Path>) -> &'static str {
+        if from_spare {
+            " (a warm spare)"
+        } else if exe.is_some_and(|e| self.wanted_of(Some(e)) == 0) {
+            " (a new process: no warm spare runs its executable)"
+        } else if self.wanted_of(exe) == 0 {
+            ""
+        } else {
+            " (a new process: no warm spare was ready)"
+        }
+    }
+
+    /// Asks for a new controller on `joint` running `law`; it starts as a shadow.
+    #[allow(clippy::too_many_arguments)]
+    pub fn request_swap(
+        &mut self,
+        procs: &mut dyn Procs,
+        gate: &mut Gate,
+        joint: usize,
+        law: LawId,
+        seq: u64,
+        reason: String,
+        exe: Option<&std::path::Path>,
+        gains: Option<&str>,
+    ) -> anyhow::Result<u64> {
+        self.supersede_shadow(gate, joint);
         let requested_at = (self.host.now)();
         let (inst, from_spare) =
             self.spawn(procs, gate, joint, law, REPLACEMENT_TAG, exe, gains)?;
@@ -53,15 +71,7 @@ impl Roles {
                 "joint {joint}: {reason}: started {} ({}) as a shadow at state {seq}{}",
                 inst.name,
                 inst.law.name(),
-                if from_spare {
-                    " (a warm spare)"
-                } else if exe.is_some_and(|e| self.wanted_of(Some(e)) == 0) {
-                    " (a new process: no warm spare runs its executable)"
-                } else if self.wanted_of(exe) == 0 {
-                    ""
-                } else {
-                    " (a new process: no warm spare was ready)"
-                }
+                self.started_as(from_spare, exe)
             ),
         );
         gate.set_shadow(joint, inst.id, inst.key);
@@ -466,6 +476,28 @@ impl Roles {
         self.standby_again(joint);
     }
 
+    /// Declares `new` in charge of joint `j` from state `seq`, `ms` after the request
+    /// made for `reason`, and the `old` controller retired.
+    fn announce_in_charge(
+        &mut self,
+        j: usize,
+        (new, old): (&Instance, Option<&Instance>),
+        seq: u64,
+        ms: f64,
+        reason: &str,
+    ) {
+        let mut tags = EventTags::joint(j, &[(EventKind::InCharge, &new.name)]);
+        if let Some(o) = old {
+            tags.tags.push((EventKind::Retired, o.name.clone()));
+        }
+        self.declare(Severity::Info, tags, format!(
+            "joint {j}: {} ({}) in charge from state {seq}, {ms:.1} ms after the request ({reason}); {} retired",
+            new.name,
+            new.law.name(),
+            old.map(|o| o.name.as_str()).unwrap_or("no controller")
+        ));
+    }
+
     pub(super) fn switch(&mut self, gate: &mut Gate, j: usize, seq: u64) {
         let Some((new, kind)) = self.joints[j].shadow.take() else {
             return;
@@ -492,16 +524,7 @@ impl Roles {
         } = kind
         {
             let ms = ms_between(requested_at, (self.host.now)());
-            let mut tags = EventTags::joint(j, &[(EventKind::InCharge, &new.name)]);
-            if let Some(o) = &old {
-                tags.tags.push((EventKind::Retired, o.name.clone()));
-            }
-            self.declare(Severity::Info, tags, format!(
-                "joint {j}: {} ({}) in charge from state {seq}, {ms:.1} ms after the request ({reason}); {} retired",
-                new.name,
-                new.law.name(),
-                old.as_ref().map(|o| o.name.as_str()).unwrap_or("no controller")
-            ));
+            self.announce_in_charge(j, (&new, old.as_ref()), seq, ms, &reason);
             self.counters.swaps.push(SwapRecord {
                 joint: j,
                 reason,

@@ -653,11 +653,11 @@ fn describe_succeeded(exe: &Path, got: &ipc_types::os::capture::Captured) -> any
 /// What a `--describe` printed, shortened for an error: its length, whether it is
 /// UTF-8, its first 200 characters.
 fn shown_output(stdout: &[u8]) -> String {
-    let text = String::from_utf8_lossy(&stdout);
+    let text = String::from_utf8_lossy(stdout);
     format!(
         "{} bytes{}: {:?}",
         stdout.len(),
-        if std::str::from_utf8(&stdout).is_err() {
+        if std::str::from_utf8(stdout).is_err() {
             ", not UTF-8"
         } else {
             ""

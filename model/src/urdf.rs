@@ -122,6 +122,24 @@ pub fn parse(text: &str, origin: &str, gravity_m_s2: Vector3<f64>) -> Result<Urd
     from_robot(&robot, gravity_m_s2).map_err(|e| UrdfError(format!("{origin}: {e}")))
 }
 
+/// The one link no joint has as its child.
+fn root_of(robot: &urdf_rs::Robot) -> Result<&str, UrdfError> {
+    let roots: Vec<&str> = robot
+        .links
+        .iter()
+        .map(|l| l.name.as_str())
+        .filter(|n| robot.joints.iter().all(|j| j.child.link != *n))
+        .collect();
+    match roots[..] {
+        [root] => Ok(root),
+        _ => refuse(format!(
+            "a serial arm has one root link; this URDF has {} ({})",
+            roots.len(),
+            roots.join(", ")
+        )),
+    }
+}
+
 /// [`load`] of a robot already read.
 pub fn from_robot(
     robot: &urdf_rs::Robot,
@@ -137,19 +155,7 @@ pub fn from_robot(
         check_joint(j, &links)?;
         children.entry(j.parent.link.as_str()).or_default().push(j);
     }
-    let roots: Vec<&str> = robot
-        .links
-        .iter()
-        .map(|l| l.name.as_str())
-        .filter(|n| robot.joints.iter().all(|j| j.child.link != *n))
-        .collect();
-    let [root] = roots[..] else {
-        return refuse(format!(
-            "a serial arm has one root link; this URDF has {} ({})",
-            roots.len(),
-            roots.join(", ")
-        ));
-    };
+    let root = root_of(robot)?;
     let mut w = Walk {
         links: &links,
         children: &children,
@@ -211,6 +217,28 @@ impl Walk<'_> {
         })
     }
 
+    /// A body that revolute joint `j` (at `at` in its parent's frame) moves, its mass
+    /// summed as the walk finds it.
+    fn add_body(&mut self, j: &urdf_rs::Joint, at: &Pose) {
+        let axis = Vector3::from(j.axis.xyz.0);
+        self.bodies.push((
+            SpatialLink {
+                origin_rot: at.rot,
+                origin_m: at.p,
+                axis: axis / axis.norm(),
+                ..SpatialLink::NONE
+            },
+            MassSum::default(),
+        ));
+        self.joints.push(UrdfJoint {
+            name: j.name.clone(),
+            limits_rad: (j.joint_type == urdf_rs::JointType::Revolute)
+                .then_some((j.limit.lower, j.limit.upper)),
+            effort_nm: j.limit.effort,
+            velocity_rad_s: j.limit.velocity,
+        });
+    }
+
     /// Link `name`, at `pose` in the frame of `body` (none: the base), and its subtree.
     fn visit(&mut self, name: &str, pose: Pose, body: Option<usize>) -> Result<(), UrdfError> {
         let link = self.links[name];
@@ -240,23 +268,7 @@ impl Walk<'_> {
             let at = pose.then(&Pose::of(&j.origin));
             match j.joint_type {
                 urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {
-                    let axis = Vector3::from(j.axis.xyz.0);
-                    self.bodies.push((
-                        SpatialLink {
-                            origin_rot: at.rot,
-                            origin_m: at.p,
-                            axis: axis / axis.norm(),
-                            ..SpatialLink::NONE
-                        },
-                        MassSum::default(),
-                    ));
-                    self.joints.push(UrdfJoint {
-                        name: j.name.clone(),
-                        limits_rad: (j.joint_type == urdf_rs::JointType::Revolute)
-                            .then_some((j.limit.lower, j.limit.upper)),
-                        effort_nm: j.limit.effort,
-                        velocity_rad_s: j.limit.velocity,
-                    });
+                    self.add_body(j, &at);
                     self.visit(&j.child.link, Pose::IDENTITY, Some(self.bodies.len() - 1))?;
                 }
                 urdf_rs::JointType::Fixed => self.visit(&j.child.link, at, body)?,

@@ -310,22 +310,39 @@ fn beyond_limit(answers: impl Iterator<Item = f64>, limit: f64) -> (u64, f64, f6
     (n, worst, limit)
 }
 
-/// Runs the replay; writes OUT/replay.csv, replay.json, replay.svg/.png.
-pub fn run(args: &ReplayArgs) -> anyhow::Result<(Comparison, Findings)> {
-    let rec = Recording::read(&args.file)?;
+/// The recording `file` and the run configuration it carries; says when its writer
+/// did not finish it.
+fn read_recording(file: &Path) -> anyhow::Result<(Recording, RunConfig)> {
+    let rec = Recording::read(file)?;
     if rec.truncated {
         ipc_types::say!(
             "replay: {} was not finished by its writer (the run was killed): its {} states up to its last whole record are replayed",
-            args.file.display(),
+            file.display(),
             rec.states.len()
         );
     }
     let recorded: RunConfig = serde_json::from_str(&rec.config_json).with_context(|| {
         format!(
             "{} carries no run configuration this supervisor reads (its `config` metadata)",
-            args.file.display()
+            file.display()
         )
     })?;
+    Ok((rec, recorded))
+}
+
+/// OUT/replay.csv: each paired command, recorded and replayed.
+fn write_csv(out: &Path, rows: &[(u64, f64, f64, f64)]) -> anyhow::Result<()> {
+    let mut csv = String::from("seq,t_s,recorded,replayed,difference\n");
+    for (seq, t, a, b) in rows {
+        csv.push_str(&format!("{seq},{t},{a},{b},{}\n", b - a));
+    }
+    std::fs::write(out.join("replay.csv"), csv)?;
+    Ok(())
+}
+
+/// Runs the replay; writes OUT/replay.csv, replay.json, replay.svg/.png.
+pub fn run(args: &ReplayArgs) -> anyhow::Result<(Comparison, Findings)> {
+    let (rec, recorded) = read_recording(&args.file)?;
     let j = args.joint;
     let (law, exe) = candidate(args, &recorded)?;
     let cfg = replay_config(&recorded, j, &law)?;
@@ -356,11 +373,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<(Comparison, Findings)> {
         recorded_laws: laws,
         swaps_known,
     };
-    let mut csv = String::from("seq,t_s,recorded,replayed,difference\n");
-    for (seq, t, a, b) in &rows {
-        csv.push_str(&format!("{seq},{t},{a},{b},{}\n", b - a));
-    }
-    std::fs::write(args.out.join("replay.csv"), csv)?;
+    write_csv(&args.out, &rows)?;
     let equation = law.builtin().map_or(law.name(), |k| k.equation());
     let what = match &exe {
         Some(p) => format!("law {equation} by {}", p.display()),

@@ -355,21 +355,44 @@ fn voltages(ix: &Index, f: &mut Findings) {
     }
 }
 
-fn accounted(ix: &Index, f: &mut Findings) {
-    let n = ix.files.joints;
+/// The states missing from the recording: lost on their way (counted), or their entry
+/// never reached the recorder (counted too).
+fn lost_states_counted(ix: &Index, f: &mut Findings) {
     let states = &ix.files.rec.states;
     let mut gaps = 0u64;
     for w in states.windows(2) {
         gaps += w[1].seq.saturating_sub(w[0].seq + 1);
     }
-    // A state missing from the recording was lost on its way (counted), or its entry
-    // never reached the recorder (counted too).
     let c = &ix.files.counters;
     let lost = c["lost_states"].as_u64().unwrap_or(0);
     let unrecorded = c["records"]["record_entries_lost"].as_u64().unwrap_or(0);
     if gaps < lost || gaps > lost + unrecorded {
         f.broke(ACCOUNTED, None, format!("{gaps} states missing from the recording; {lost} counted as lost and {unrecorded} recording entries as not recorded"));
     }
+}
+
+/// Every recorded period had something forwarded, or misses.csv lists it.
+fn every_period_forwarded(ix: &Index, f: &mut Findings) {
+    let states = &ix.files.rec.states;
+    let last = states.last().map_or(0, |s| s.seq);
+    let recorded: std::collections::HashSet<u64> = states.iter().map(|s| s.seq).collect();
+    for k in 0..last {
+        if !ix.cmd.contains_key(&k) && recorded.contains(&k) && !ix.missed(k) {
+            f.broke(
+                ACCOUNTED,
+                Some(k),
+                "nothing was forwarded for the period and misses.csv does not list it".into(),
+            );
+        }
+    }
+}
+
+/// Every input the plant applied is accounted for: the supervisor forwarded it, or the
+/// watchdog, the initial hold or a listed miss explains it.
+fn accounted(ix: &Index, f: &mut Findings) {
+    let n = ix.files.joints;
+    let states = &ix.files.rec.states;
+    lost_states_counted(ix, f);
     for s in states.iter().filter(|s| s.seq >= 1) {
         let period = s.seq - 1;
         let watchdog = s.flags & 2 != 0 && s.applied[..n].iter().all(|&v| v == 0.0);
@@ -410,17 +433,7 @@ fn accounted(ix: &Index, f: &mut Findings) {
             );
         }
     }
-    let last = states.last().map_or(0, |s| s.seq);
-    let recorded: std::collections::HashSet<u64> = states.iter().map(|s| s.seq).collect();
-    for k in 0..last {
-        if !ix.cmd.contains_key(&k) && recorded.contains(&k) && !ix.missed(k) {
-            f.broke(
-                ACCOUNTED,
-                Some(k),
-                "nothing was forwarded for the period and misses.csv does not list it".into(),
-            );
-        }
-    }
+    every_period_forwarded(ix, f);
     known_fates(ix, f);
 }
 

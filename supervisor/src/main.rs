@@ -271,6 +271,32 @@ fn main() -> ExitCode {
     }
 }
 
+/// `doctor`: the machine's findings, as a table or JSON.
+fn doctor(args: &bench::doctor::DoctorArgs) -> anyhow::Result<()> {
+    bench::doctor::check(args)?;
+    let d = bench::doctor::diagnose(args);
+    if args.json {
+        ipc_types::tell_raw!("{}", runtime::trace::to_json(&d));
+    } else {
+        ipc_types::tell_raw!("{}", bench::doctor::table(&d, args));
+    }
+    Ok(())
+}
+
+/// `bench`: the section its flags ask for (`--observe`, `--swaps`, `--model-step`),
+/// else the whole benchmark.
+fn bench_sections(args: &bench::BenchArgs) -> anyhow::Result<()> {
+    if args.observe {
+        bench::observe_only(args).map(|_| ())
+    } else if args.swaps {
+        bench::swaps_only(args).map(|_| ())
+    } else if args.model_step {
+        bench::model_step_only(args).map(|_| ())
+    } else {
+        bench::run(args).map(|_| ())
+    }
+}
+
 fn run(cli: Cli, given: &flags::Given) -> anyhow::Result<()> {
     match cli.command {
         Command::Simulate { run, paper } => supervisor::commands::simulate(&run, paper, given),
@@ -304,16 +330,7 @@ fn run(cli: Cli, given: &flags::Given) -> anyhow::Result<()> {
             ipc_types::os::signals::install();
             supervisor::commands::replay(&args)
         }
-        Command::Doctor(args) => {
-            bench::doctor::check(&args)?;
-            let d = bench::doctor::diagnose(&args);
-            if args.json {
-                ipc_types::tell_raw!("{}", runtime::trace::to_json(&d));
-            } else {
-                ipc_types::tell_raw!("{}", bench::doctor::table(&d, &args));
-            }
-            Ok(())
-        }
+        Command::Doctor(args) => doctor(&args),
         Command::Soak(args) => {
             ipc_types::os::signals::install();
             soak::soak(&args).map(|_| ())
@@ -321,15 +338,7 @@ fn run(cli: Cli, given: &flags::Given) -> anyhow::Result<()> {
         Command::Budget(args) => bench::budget::budget_command(&args).map(|_| ()),
         Command::Bench(args) => {
             ipc_types::os::signals::install();
-            if args.observe {
-                bench::observe_only(&args).map(|_| ())
-            } else if args.swaps {
-                bench::swaps_only(&args).map(|_| ())
-            } else if args.model_step {
-                bench::model_step_only(&args).map(|_| ())
-            } else {
-                bench::run(&args).map(|_| ())
-            }
+            bench_sections(&args)
         }
         c => internal(c),
     }

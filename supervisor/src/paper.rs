@@ -114,6 +114,40 @@ fn rel(ours: f64, paper: f64) -> String {
     format!("{:+.1}%", 100.0 * (ours - paper) / paper)
 }
 
+/// The chirp cases' rows: RMS e and input per joint, and e against law (33)'s.
+fn chirp_rows(s: &mut String, results: &[CaseResult]) {
+    let _ = writeln!(
+        s,
+        "{:<24} {:>5} {:>11} {:>12} {:>16}",
+        "case", "joint", "RMS e", "RMS input", "RMS e / law(33)"
+    );
+    let reference = results
+        .iter()
+        .find(|r| r.law == LawKind::Pbvc2 && r.paper_rms_error_rad.is_none());
+    for r in results.iter().filter(|r| r.paper_rms_error_rad.is_none()) {
+        for j in 0..r.rms_error_rad.len().min(2) {
+            let ratio = reference
+                .map(|p| r.rms_error_rad[j] / p.rms_error_rad[j])
+                .unwrap_or(f64::NAN);
+            let unit = if r.law == LawKind::Torque {
+                "N·m"
+            } else {
+                "V"
+            };
+            let _ = writeln!(
+                s,
+                "{:<24} {:>5} {:>11.4e} {:>8.4} {:<3} {:>16.1}",
+                r.name,
+                j + 1,
+                r.rms_error_rad[j],
+                r.rms_input[j],
+                unit,
+                ratio
+            );
+        }
+    }
+}
+
 /// The comparison table as printed.
 pub fn table(results: &[CaseResult], chirp: &Disturbance) -> String {
     let mut s = String::new();
@@ -156,36 +190,7 @@ pub fn table(results: &[CaseResult], chirp: &Disturbance) -> String {
             s,
             "\nFigs. 11-12: tracking under a chirp, A = {amplitude} (V, or N·m for law (45)), {f0_hz} -> {f1_hz} Hz"
         );
-        let _ = writeln!(
-            s,
-            "{:<24} {:>5} {:>11} {:>12} {:>16}",
-            "case", "joint", "RMS e", "RMS input", "RMS e / law(33)"
-        );
-        let reference = results
-            .iter()
-            .find(|r| r.law == LawKind::Pbvc2 && r.paper_rms_error_rad.is_none());
-        for r in results.iter().filter(|r| r.paper_rms_error_rad.is_none()) {
-            for j in 0..r.rms_error_rad.len().min(2) {
-                let ratio = reference
-                    .map(|p| r.rms_error_rad[j] / p.rms_error_rad[j])
-                    .unwrap_or(f64::NAN);
-                let unit = if r.law == LawKind::Torque {
-                    "N·m"
-                } else {
-                    "V"
-                };
-                let _ = writeln!(
-                    s,
-                    "{:<24} {:>5} {:>11.4e} {:>8.4} {:<3} {:>16.1}",
-                    r.name,
-                    j + 1,
-                    r.rms_error_rad[j],
-                    r.rms_input[j],
-                    unit,
-                    ratio
-                );
-            }
-        }
+        chirp_rows(&mut s, results);
     }
     s
 }

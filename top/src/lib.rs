@@ -161,8 +161,9 @@ pub fn draw(f: &mut Frame, v: &View, now: Instant) {
     );
 }
 
-/// The head: the run, its clock and progress, the miss and rejection counters.
-fn draw_counters(f: &mut Frame, area: Rect, v: &View, t: &Telemetry, n: usize, now: Instant) {
+/// The head's first line: the run, its clock and progress, and a warning when the
+/// snapshots stopped.
+fn status_line(v: &View, t: &Telemetry, n: usize, now: Instant) -> Vec<Span<'static>> {
     let stale = v
         .latest_at
         .map(|at| now.saturating_duration_since(at))
@@ -171,11 +172,6 @@ fn draw_counters(f: &mut Frame, area: Rect, v: &View, t: &Telemetry, n: usize, n
         Some(edrm_config::config::ClockMode::Lockstep) => "lockstep",
         Some(edrm_config::config::ClockMode::Realtime) => "realtime",
         None => "mode ?",
-    };
-    let pct = if t.periods_recorded > 0 {
-        100.0 * t.deadline_misses as f64 / t.periods_recorded as f64
-    } else {
-        0.0
     };
     let mut status = vec![
         Span::styled(
@@ -201,6 +197,17 @@ fn draw_counters(f: &mut Frame, area: Rect, v: &View, t: &Telemetry, n: usize, n
             Style::default().fg(Color::Yellow),
         ));
     }
+    status
+}
+
+/// The head: the run, its clock and progress, the miss and rejection counters.
+fn draw_counters(f: &mut Frame, area: Rect, v: &View, t: &Telemetry, n: usize, now: Instant) {
+    let pct = if t.periods_recorded > 0 {
+        100.0 * t.deadline_misses as f64 / t.periods_recorded as f64
+    } else {
+        0.0
+    };
+    let status = status_line(v, t, n, now);
     let miss_style = if t.deadline_misses > 0 {
         Style::default().fg(Color::Red)
     } else {
@@ -280,40 +287,46 @@ fn draw_hops(f: &mut Frame, area: Rect, v: &View, t: &Telemetry, hops: usize) {
     );
 }
 
+/// Joint `j`'s row: who is in charge, who shadows it, its counters.
+fn joint_row(j: usize, r: &wire::messages::JointTelemetry) -> Row<'static> {
+    let active = if r.active_instance == 0 {
+        "none (held / fallback)".to_string()
+    } else {
+        format!(
+            "{} #{} pid {}",
+            law_name_of(&r.active_law_name, r.active_law),
+            r.active_instance,
+            r.active_pid
+        )
+    };
+    let shadow = match ShadowKind::from_code(r.shadow_kind) {
+        Some(kind) => format!(
+            "{} {} #{} pid {}",
+            kind.name(),
+            law_name_of(&r.shadow_law_name, r.shadow_law),
+            r.shadow_instance,
+            r.shadow_pid
+        ),
+        None => "-".into(),
+    };
+    Row::new(vec![
+        j.to_string(),
+        active,
+        shadow,
+        r.accepted.to_string(),
+        r.late_answers.to_string(),
+        r.rejected.to_string(),
+        r.clamped.to_string(),
+        format!("{}/{}/{}", r.deaths, r.liveness_failures, r.failovers),
+    ])
+}
+
 /// Who drives each joint and who shadows it, their counters, and the last swap.
 fn draw_joints(f: &mut Frame, area: Rect, t: &Telemetry, n: usize) {
-    let jrows = t.joint[..n].iter().enumerate().map(|(j, r)| {
-        let active = if r.active_instance == 0 {
-            "none (held / fallback)".to_string()
-        } else {
-            format!(
-                "{} #{} pid {}",
-                law_name_of(&r.active_law_name, r.active_law),
-                r.active_instance,
-                r.active_pid
-            )
-        };
-        let shadow = match ShadowKind::from_code(r.shadow_kind) {
-            Some(kind) => format!(
-                "{} {} #{} pid {}",
-                kind.name(),
-                law_name_of(&r.shadow_law_name, r.shadow_law),
-                r.shadow_instance,
-                r.shadow_pid
-            ),
-            None => "-".into(),
-        };
-        Row::new(vec![
-            j.to_string(),
-            active,
-            shadow,
-            r.accepted.to_string(),
-            r.late_answers.to_string(),
-            r.rejected.to_string(),
-            r.clamped.to_string(),
-            format!("{}/{}/{}", r.deaths, r.liveness_failures, r.failovers),
-        ])
-    });
+    let jrows = t.joint[..n]
+        .iter()
+        .enumerate()
+        .map(|(j, r)| joint_row(j, r));
     let jwidths = [
         Constraint::Length(5),
         Constraint::Length(28),

@@ -456,6 +456,42 @@ mod zenoh_side {
         listener: Option<std::thread::JoinHandle<(u64, Hop)>>,
     }
 
+    /// The subscriber to the bridge's telemetry, until `flag`: the snapshots received
+    /// and their latency, end to end.
+    fn listen(client: &flags::ZenohClient, key: String, flag: &AtomicBool) -> (u64, Hop) {
+        ipc_types::os::rt::as_viewer();
+        let mut hop = Hop::new("telemetry end to end");
+        let mut n = 0;
+        // The bridge listens a moment after it starts: retry the session.
+        let t0 = std::time::Instant::now();
+        let session = loop {
+            match remote::client_session(client) {
+                Ok(s) => break Some(s),
+                Err(_) if t0.elapsed() < std::time::Duration::from_secs(10) => {
+                    std::thread::sleep(std::time::Duration::from_millis(50))
+                }
+                Err(_) => break None,
+            }
+        };
+        let Some(session) = session else {
+            return (0, hop);
+        };
+        let Ok(sub) = session.declare_subscriber(key).wait() else {
+            return (0, hop);
+        };
+        while !flag.load(Ordering::Relaxed) {
+            if let Ok(Some(s)) = sub.recv_timeout(std::time::Duration::from_millis(100)) {
+                let bytes = s.payload().to_bytes();
+                if let Some(t) = wire::messages::from_bytes::<wire::messages::Telemetry>(&bytes) {
+                    hop.record(ipc_types::os::clock::now_ns().saturating_sub(t.publish_ns));
+                    n += 1;
+                }
+            }
+        }
+        let _ = session.close().wait();
+        (n, hop)
+    }
+
     /// Starts the bridge on a free loopback port and a subscriber to its telemetry.
     pub fn start(cfg: &ValidConfig, dir: &Path) -> anyhow::Result<Bridged> {
         let port = std::net::TcpListener::bind("127.0.0.1:0")?
@@ -482,40 +518,7 @@ mod zenoh_side {
         };
         let key = remote::key("bench", &cfg.run_id, "telemetry");
         let flag = stop.clone();
-        let listener = std::thread::spawn(move || {
-            ipc_types::os::rt::as_viewer();
-            let mut hop = Hop::new("telemetry end to end");
-            let mut n = 0;
-            // The bridge listens a moment after it starts: retry the session.
-            let t0 = std::time::Instant::now();
-            let session = loop {
-                match remote::client_session(&client) {
-                    Ok(s) => break Some(s),
-                    Err(_) if t0.elapsed() < std::time::Duration::from_secs(10) => {
-                        std::thread::sleep(std::time::Duration::from_millis(50))
-                    }
-                    Err(_) => break None,
-                }
-            };
-            let Some(session) = session else {
-                return (0, hop);
-            };
-            let Ok(sub) = session.declare_subscriber(key).wait() else {
-                return (0, hop);
-            };
-            while !flag.load(Ordering::Relaxed) {
-                if let Ok(Some(s)) = sub.recv_timeout(std::time::Duration::from_millis(100)) {
-                    let bytes = s.payload().to_bytes();
-                    if let Some(t) = wire::messages::from_bytes::<wire::messages::Telemetry>(&bytes)
-                    {
-                        hop.record(ipc_types::os::clock::now_ns().saturating_sub(t.publish_ns));
-                        n += 1;
-                    }
-                }
-            }
-            let _ = session.close().wait();
-            (n, hop)
-        });
+        let listener = std::thread::spawn(move || listen(&client, key, &flag));
         Ok(Bridged {
             child,
             stop,

@@ -40,6 +40,26 @@ fn retry<T>(what: &str, mut f: impl FnMut() -> Result<T, services::IpcError>) ->
     }
 }
 
+/// The bridge's session configuration: the file's, or a peer listening on the given
+/// endpoints ([`DEFAULT_ENDPOINT`] when none is given).
+fn bridge_config(z: &flags::ZenohRun) -> anyhow::Result<zenoh::Config> {
+    let listen = if z.zenoh_listen.is_empty() && z.zenoh_config.is_none() {
+        vec![DEFAULT_ENDPOINT.to_string()]
+    } else {
+        z.zenoh_listen.clone()
+    };
+    config(z.zenoh_config.as_deref(), "peer", &listen, &z.zenoh_connect)
+}
+
+impl BridgeCounters {
+    /// The query thread's counts `q`.
+    fn take_queries(&mut self, q: BridgeCounters) {
+        self.status_queries = q.status_queries;
+        self.swap_queries = q.swap_queries;
+        self.swaps_refused = q.swaps_refused;
+    }
+}
+
 /// `supervisor bridge`: runs until the stack ends or a termination signal.
 pub fn bridge(a: &BridgeArgs) -> anyhow::Result<()> {
     ipc_types::os::rt::as_viewer();
@@ -48,12 +68,7 @@ pub fn bridge(a: &BridgeArgs) -> anyhow::Result<()> {
     segment(&host, "the host")?;
     segment(&a.run_id, "the run id")?;
     let run = a.run_id.as_str();
-    let listen = if z.zenoh_listen.is_empty() && z.zenoh_config.is_none() {
-        vec![DEFAULT_ENDPOINT.to_string()]
-    } else {
-        z.zenoh_listen.clone()
-    };
-    let cfg = config(z.zenoh_config.as_deref(), "peer", &listen, &z.zenoh_connect)?;
+    let cfg = bridge_config(z)?;
     let session = zenoh::open(cfg)
         .wait()
         .map_err(zerr("opening the zenoh session"))?;
@@ -94,11 +109,8 @@ pub fn bridge(a: &BridgeArgs) -> anyhow::Result<()> {
     ipc_types::detail!("bridge: streams ended; closing the session");
     let _ = session.close().wait();
     ipc_types::detail!("bridge: session closed");
-    let q = queries.join().unwrap_or_default();
     let mut c = counters?;
-    c.status_queries = q.status_queries;
-    c.swap_queries = q.swap_queries;
-    c.swaps_refused = q.swaps_refused;
+    c.take_queries(queries.join().unwrap_or_default());
     ipc_types::say!(
         "bridge: done: {}",
         serde_json::to_string(&c).unwrap_or_default()
@@ -142,6 +154,40 @@ impl Local {
     }
 }
 
+/// The stack is gone: its telemetry silent (since `silent_since`) for 2 s and its
+/// control service gone.
+fn stack_gone(run: &str, silent_since: Option<Instant>) -> bool {
+    silent_since.is_some_and(|t| t.elapsed() > Duration::from_secs(2))
+        && !services::running_stacks()
+            .map(|ids| ids.iter().any(|id| id == run))
+            .unwrap_or(false)
+}
+
+/// The newest of the samples `sub` holds, all taken.
+fn newest<T: Copy + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend>(
+    sub: &iceoryx2::port::subscriber::Subscriber<services::Svc, T, ()>,
+) -> Option<T> {
+    let mut latest = None;
+    while let Ok(Some(v)) = sub.receive() {
+        latest = Some(*v);
+    }
+    latest
+}
+
+/// Puts every sample `sub` holds on `p`; how many.
+fn forward_all<T: Plain + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend>(
+    sub: &iceoryx2::port::subscriber::Subscriber<services::Svc, T, ()>,
+    p: &zenoh::pubsub::Publisher<'_>,
+    errors: &mut u64,
+) -> u64 {
+    let mut n = 0;
+    while let Ok(Some(v)) = sub.receive() {
+        put::<T>(p, &v, errors);
+        n += 1;
+    }
+    n
+}
+
 /// Republishes the local streams until the stack is gone.
 fn stream(
     session: &zenoh::Session,
@@ -173,11 +219,7 @@ fn stream(
         if ipc_types::os::signals::termination_requested() {
             break;
         }
-        let mut latest: Option<Telemetry> = None;
-        while let Ok(Some(t)) = tele.receive() {
-            latest = Some(*t);
-        }
-        if let Some(t) = latest {
+        if let Some(t) = newest(tele) {
             if let Some(prev) = last_tele {
                 c.telemetry_missed += t.seq.saturating_sub(prev + 1);
             }
@@ -188,17 +230,9 @@ fn stream(
         } else if silent_since.is_none() {
             silent_since = Some(Instant::now());
         }
-        while let Ok(Some(e)) = events.receive() {
-            put::<EventMessage>(&p_events, &e, &mut c.put_errors);
-            c.events_sent += 1;
-        }
-        while let Ok(Some(r)) = roster.receive() {
-            put::<Roster>(&p_roster, &r, &mut c.put_errors);
-            c.rosters_sent += 1;
-        }
-        while let Ok(Some(s)) = states.receive() {
-            newest_state = Some(*s);
-        }
+        c.events_sent += forward_all(events, &p_events, &mut c.put_errors);
+        c.rosters_sent += forward_all(roster, &p_roster, &mut c.put_errors);
+        newest_state = newest(states).or(newest_state);
         if last_state_put.elapsed() >= state_period {
             if let Some(s) = newest_state.take() {
                 put(&p_state, &s, &mut c.put_errors);
@@ -206,12 +240,7 @@ fn stream(
                 last_state_put = Instant::now();
             }
         }
-        // The stack is gone: its telemetry silent for 2 s and its control service gone.
-        if silent_since.is_some_and(|t| t.elapsed() > Duration::from_secs(2))
-            && !services::running_stacks()
-                .map(|ids| ids.iter().any(|id| id == run))
-                .unwrap_or(false)
-        {
+        if stack_gone(run, silent_since) {
             break;
         }
         std::thread::sleep(Duration::from_millis(5));
@@ -273,39 +302,7 @@ fn answer_queries(
             .unwrap_or("")
             .to_string();
         ipc_types::detail!("bridge: query {} ({leaf})", query.key_expr());
-        let answer: Result<String, String> = match leaf.as_str() {
-            "status" => {
-                c.status_queries += 1;
-                ask(
-                    run,
-                    wire::messages::ControlRequest::empty(ControlKind::Status),
-                    Duration::from_secs(2),
-                )
-                .and_then(|r| client::status_of(&r))
-                .map_err(|e| format!("{e:#}"))
-                .map(|mut v| {
-                    v["host"] = serde_json::json!(host);
-                    v.to_string()
-                })
-            }
-            // Read when asked: the stack writes it as it starts, beside the bridge.
-            "config" => std::fs::read_to_string(config)
-                .map_err(|e| format!("the run's configuration {}: {e}", config.display())),
-            "swap" => {
-                c.swap_queries += 1;
-                let bytes = query
-                    .payload()
-                    .map(|p| p.to_bytes().to_vec())
-                    .unwrap_or_default();
-                let a = remote_swap(run, credential, &bytes);
-                if !a.ok {
-                    c.swaps_refused += 1;
-                }
-                ipc_types::say!("bridge: remote swap: {}", a.text);
-                Ok(serde_json::to_string(&a).unwrap_or_default())
-            }
-            other => Err(format!("no such query: {other} (status, config, swap)")),
-        };
+        let answer = answer_one(&leaf, &query, (host, run), credential, config, &mut c);
         // Replies go out on the concrete key (the query's may be a wildcard: `list`).
         let k = key(host, run, &leaf);
         let sent = match answer {
@@ -318,6 +315,50 @@ fn answer_queries(
         }
     }
     c
+}
+
+/// The answer to one query of leaf `leaf` (`status`, `config`, `swap`), counted in `c`.
+fn answer_one(
+    leaf: &str,
+    query: &zenoh::query::Query,
+    (host, run): (&str, &str),
+    credential: Option<&str>,
+    config: &Path,
+    c: &mut BridgeCounters,
+) -> Result<String, String> {
+    match leaf {
+        "status" => {
+            c.status_queries += 1;
+            ask(
+                run,
+                wire::messages::ControlRequest::empty(ControlKind::Status),
+                Duration::from_secs(2),
+            )
+            .and_then(|r| client::status_of(&r))
+            .map_err(|e| format!("{e:#}"))
+            .map(|mut v| {
+                v["host"] = serde_json::json!(host);
+                v.to_string()
+            })
+        }
+        // Read when asked: the stack writes it as it starts, beside the bridge.
+        "config" => std::fs::read_to_string(config)
+            .map_err(|e| format!("the run's configuration {}: {e}", config.display())),
+        "swap" => {
+            c.swap_queries += 1;
+            let bytes = query
+                .payload()
+                .map(|p| p.to_bytes().to_vec())
+                .unwrap_or_default();
+            let a = remote_swap(run, credential, &bytes);
+            if !a.ok {
+                c.swaps_refused += 1;
+            }
+            ipc_types::say!("bridge: remote swap: {}", a.text);
+            Ok(serde_json::to_string(&a).unwrap_or_default())
+        }
+        other => Err(format!("no such query: {other} (status, config, swap)")),
+    }
 }
 
 /// Judges and forwards a remote swap.

@@ -416,6 +416,45 @@ pub fn bridge(a: &flags::BridgeArgs) -> anyhow::Result<()> {
 #[cfg(feature = "zenoh")]
 const BRIDGE_START: std::time::Duration = std::time::Duration::from_secs(15);
 
+/// Waits until the bridge `child` is up (its `ready` file written): its session open
+/// and its endpoints bound before the stack starts; else kills it and fails with its
+/// log's last line.
+#[cfg(feature = "zenoh")]
+fn wait_bridge_up(
+    mut child: std::process::Child,
+    ready: &std::path::Path,
+    log_path: &std::path::Path,
+) -> anyhow::Result<std::process::Child> {
+    // Up (its session open, its endpoints bound) before the stack starts, or the
+    // run does not start: a stack announced on zenoh that nobody can reach is not
+    // the run that was asked for.
+    let t0 = std::time::Instant::now();
+    loop {
+        if ready.is_file() {
+            return Ok(child);
+        }
+        let ended = child.try_wait()?;
+        let late = t0.elapsed() > BRIDGE_START;
+        if ended.is_some() || late {
+            if ended.is_none() {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+            let last =
+                runtime::trace::last_line(log_path).unwrap_or_else(|| "it wrote nothing".into());
+            anyhow::bail!(
+                "the zenoh bridge {} ({last}; see {}): nothing was started. Is another stack's bridge on the same endpoint? Give this run another --zenoh-listen tcp/127.0.0.1:PORT",
+                match ended {
+                    Some(s) => format!("failed to start ({s})"),
+                    None => format!("was not up within {BRIDGE_START:?}"),
+                },
+                log_path.display()
+            );
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
 /// `run --zenoh`: the bridge, started beside the stack (its own process; the loop never
 /// waits on it), its output in OUT/bridge.log. `None` without `--zenoh`.
 fn start_bridge(
@@ -443,40 +482,13 @@ fn start_bridge(
         let log_path = out.join("bridge.log");
         let log = std::fs::File::create(&log_path)?;
         let exe = std::env::current_exe().context("locating the supervisor executable")?;
-        let mut child = std::process::Command::new(exe)
+        let child = std::process::Command::new(exe)
             .args(remote::bridge_args(&stack.zenoh, &cfg.run_id, &cfg_json))
             .stdin(std::process::Stdio::null())
             .stdout(log.try_clone()?)
             .stderr(log)
             .spawn()
             .context("starting the zenoh bridge")?;
-        // Up (its session open, its endpoints bound) before the stack starts, or the
-        // run does not start: a stack announced on zenoh that nobody can reach is not
-        // the run that was asked for.
-        let t0 = std::time::Instant::now();
-        loop {
-            if ready.is_file() {
-                return Ok(Some(child));
-            }
-            let ended = child.try_wait()?;
-            let late = t0.elapsed() > BRIDGE_START;
-            if ended.is_some() || late {
-                if ended.is_none() {
-                    let _ = child.kill();
-                    let _ = child.wait();
-                }
-                let last = runtime::trace::last_line(&log_path)
-                    .unwrap_or_else(|| "it wrote nothing".into());
-                anyhow::bail!(
-                    "the zenoh bridge {} ({last}; see {}): nothing was started. Is another stack's bridge on the same endpoint? Give this run another --zenoh-listen tcp/127.0.0.1:PORT",
-                    match ended {
-                        Some(s) => format!("failed to start ({s})"),
-                        None => format!("was not up within {BRIDGE_START:?}"),
-                    },
-                    log_path.display()
-                );
-            }
-            std::thread::sleep(std::time::Duration::from_millis(10));
-        }
+        wait_bridge_up(child, &ready, &log_path).map(Some)
     }
 }

@@ -257,7 +257,7 @@ fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
         if s.is_final() {
             return Ok(());
         }
-        let c = VoltageCommand {
+        let c = JointCommand {
             seq: s.seq,
             instance_id: 1 + joint as u64,
             joint: joint as u32,
@@ -361,7 +361,7 @@ type Sub<T> = iceoryx2::port::subscriber::Subscriber<services::Svc, T, ()>;
 /// The gate's services: states, commands, plant commands.
 type GateServices<'a> = (
     &'a services::PubSub<JointState>,
-    &'a services::PubSub<VoltageCommand>,
+    &'a services::PubSub<JointCommand>,
     &'a services::PubSub<PlantCommand>,
 );
 
@@ -369,7 +369,7 @@ type GateServices<'a> = (
 /// timer's to ring, its own to sleep on).
 type GatePorts<'a> = (
     &'a Sub<JointState>,
-    &'a Sub<VoltageCommand>,
+    &'a Sub<JointCommand>,
     &'a iceoryx2::port::publisher::Publisher<services::Svc, PlantCommand, ()>,
     &'a Bells,
 );
@@ -455,7 +455,7 @@ impl Pending {
     }
 
     /// A joint's answer `c`: the period's sequence once all `n` joints have answered.
-    fn answer(&mut self, c: &VoltageCommand, n: usize) -> Option<u64> {
+    fn answer(&mut self, c: &JointCommand, n: usize) -> Option<u64> {
         let (seq, _) = self.open?;
         if c.seq == seq && (c.joint as usize) < n {
             self.answered[c.joint as usize] = true;

@@ -337,7 +337,7 @@ impl LawId {
         self.builtin().is_none_or(LawKind::is_voltage_law)
     }
 
-    /// Its code on the wire (`VoltageCommand::law`, the telemetry): 1–3 for the
+    /// Its code on the wire (`JointCommand::law`, the telemetry): 1–3 for the
     /// built-in laws, [`EXTERNAL_CODE_BIT`] | FNV-1a-32(name) for an external one.
     pub fn code(&self) -> u32 {
         match self {

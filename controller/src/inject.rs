@@ -3,7 +3,7 @@
 //! CPU hog. The effects are compiled only with the `inject` feature (the test suite's
 //! builds); without it a controller refuses `--inject` and these functions do nothing.
 
-use wire::messages::VoltageCommand;
+use wire::messages::JointCommand;
 
 /// A deliberately bad command sent before every good one (fault injection for tests).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -92,9 +92,9 @@ pub const BUILT: bool = cfg!(feature = "inject");
 #[inline]
 pub fn bad_command(
     inject: Option<Inject>,
-    good: &VoltageCommand,
+    good: &JointCommand,
     joints: usize,
-) -> Option<VoltageCommand> {
+) -> Option<JointCommand> {
     #[cfg(feature = "inject")]
     {
         let mut b = *good;

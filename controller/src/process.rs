@@ -99,13 +99,13 @@ pub struct ControllerCounters {
 #[allow(clippy::too_many_arguments)]
 fn follow(
     law: &mut dyn JointLaw,
-    leader_sub: Option<&iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>>,
+    leader_sub: Option<&iceoryx2::port::subscriber::Subscriber<services::Svc, JointCommand, ()>>,
     roster: Option<&Roster>,
     state: &JointState,
     role: &Assignment,
     code: u32,
     prev_output: Option<f64>,
-    recent: &mut [Option<VoltageCommand>; RECENT],
+    recent: &mut [Option<JointCommand>; RECENT],
     counters: &mut ControllerCounters,
 ) -> anyhow::Result<()> {
     let (j, me) = (role.joint, role.instance_id);
@@ -151,12 +151,12 @@ struct Io {
     _node: services::StackNode,
     waiter: Waiter,
     states: iceoryx2::port::subscriber::Subscriber<services::Svc, JointState, ()>,
-    publisher: iceoryx2::port::publisher::Publisher<services::Svc, VoltageCommand, ()>,
+    publisher: iceoryx2::port::publisher::Publisher<services::Svc, JointCommand, ()>,
     /// The run's doorbells: the controller sleeps on the controllers' bell and rings
     /// the supervisor's
     bells: ipc_types::bells::Bells,
     roster: iceoryx2::port::subscriber::Subscriber<services::Svc, Roster, ()>,
-    leader: Option<iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>>,
+    leader: Option<iceoryx2::port::subscriber::Subscriber<services::Svc, JointCommand, ()>>,
 }
 
 impl Io {
@@ -231,7 +231,7 @@ impl Io {
     /// Tags and sends `c` under `key`.
     fn send(
         &self,
-        mut c: VoltageCommand,
+        mut c: JointCommand,
         key: &wire::auth::Key,
         loan_allocations: &mut u64,
     ) -> anyhow::Result<()> {
@@ -251,7 +251,7 @@ struct Loop<'a> {
     law_code: u32,
     roster: Option<Roster>,
     prev_output: Option<f64>,
-    recent: [Option<VoltageCommand>; RECENT],
+    recent: [Option<JointCommand>; RECENT],
     counters: ControllerCounters,
     last_seq: Option<u64>,
     allocations_at_start: u64,
@@ -304,7 +304,7 @@ impl<'a> Loop<'a> {
         state: &JointState,
         recv_ns: u64,
     ) -> anyhow::Result<bool> {
-        let base = VoltageCommand {
+        let base = JointCommand {
             seq: state.seq,
             instance_id: self.role.instance_id,
             joint: self.role.joint as u32,
@@ -396,8 +396,8 @@ impl<'a> Loop<'a> {
         io: &Io,
         state: &JointState,
         in_charge: bool,
-        mut c: VoltageCommand,
-    ) -> anyhow::Result<VoltageCommand> {
+        mut c: JointCommand,
+    ) -> anyhow::Result<JointCommand> {
         let (role, counters) = (&self.role, &mut self.counters);
         let first_in_charge =
             role.shadow && counters.took_over && counters.took_over_at_seq == state.seq;
@@ -446,7 +446,7 @@ fn torque_commands(
     law: &mut TorqueLaw,
     state: &JointState,
     n: usize,
-    out: &mut [VoltageCommand; edrm_config::MAX_JOINTS],
+    out: &mut [JointCommand; edrm_config::MAX_JOINTS],
 ) -> usize {
     let mut q = JVec::zeros();
     let mut qd = JVec::zeros();

@@ -38,7 +38,7 @@
 //! - `EXE --config FILE --joint J --law NAME --instance-id ID [--shadow] [--gains
 //!   NAME=VALUE,…]` runs it: the key is 16 bytes on the descriptor named by
 //!   `EDRM_KEY_FD`; it answers each `edrm::JointState.v2` with one tagged
-//!   `edrm::VoltageCommand.v2`; it exits 0 after the final state, 3 when stopped before.
+//!   `edrm::JointCommand.v2`; it exits 0 after the final state, 3 when stopped before.
 //! - `EXE --config FILE --spare --instance-id ID [--quiet-start]` (when its description
 //!   says `"spares": true`) is a warm spare: [`wire::spare`]'s protocol, as the
 //!   stack's own controller speaks it ([`spare`]).

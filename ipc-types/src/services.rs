@@ -7,7 +7,7 @@
 //! | service | pattern | writers | readers |
 //! |---|---|---|---|
 //! | `edrm/<run>/state` | pub-sub [`JointState`] | plant only (max 1) | controllers, supervisor |
-//! | `edrm/<run>/commands` | pub-sub [`VoltageCommand`] | controllers | supervisor |
+//! | `edrm/<run>/commands` | pub-sub [`JointCommand`] | controllers | supervisor |
 //! | `edrm/<run>/plant_command` | pub-sub [`PlantCommand`] | supervisor only (max 1) | plant |
 //! | `edrm/<run>/roster` | pub-sub [`Roster`] (history 1) | supervisor only (max 1) | controllers |
 //! | `edrm/<run>/telemetry` | pub-sub [`Telemetry`] (history 1) | the supervisor's record writer (max 1) | `supervisor top`, any viewer |
@@ -30,8 +30,8 @@ use edrm_config::MAX_JOINTS;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe;
 use wire::messages::{
-    ControlRequest, ControlResponse, EventMessage, JointState, PlantCommand, Roster, Telemetry,
-    VoltageCommand,
+    ControlRequest, ControlResponse, EventMessage, JointCommand, JointState, PlantCommand, Roster,
+    Telemetry,
 };
 
 /// Shared memory a run takes with no controller process [bytes]: the plant's and the
@@ -255,10 +255,10 @@ pub fn state(node: &StackNode, run_id: &str) -> Result<PubSub<JointState>, IpcEr
 }
 
 /// The controllers' commands to the supervisor.
-pub fn commands(node: &StackNode, run_id: &str) -> Result<PubSub<VoltageCommand>, IpcError> {
+pub fn commands(node: &StackNode, run_id: &str) -> Result<PubSub<JointCommand>, IpcError> {
     let s = COMMANDS_SERVICE;
     node.service_builder(&name(run_id, "commands")?)
-        .publish_subscribe::<VoltageCommand>()
+        .publish_subscribe::<JointCommand>()
         .max_publishers(s.max_publishers)
         .max_subscribers(s.max_subscribers)
         .max_nodes(s.max_nodes)

@@ -21,7 +21,7 @@ use runtime::stack::children::{self, Children};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use wire::messages::{JointState, VoltageCommand, STATE_FINAL};
+use wire::messages::{JointCommand, JointState, STATE_FINAL};
 
 /// How long the candidate may take to answer its first state (it starts).
 pub const FIRST_ANSWER: Duration = Duration::from_secs(20);
@@ -407,7 +407,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<(Comparison, Findings)> {
 struct Io {
     node: services::StackNode,
     state_pub: iceoryx2::port::publisher::Publisher<services::Svc, JointState, ()>,
-    commands: iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>,
+    commands: iceoryx2::port::subscriber::Subscriber<services::Svc, JointCommand, ()>,
     /// The run's doorbells, fresh: the replay rings the candidate's and sleeps on the
     /// supervisor's
     bells: ipc_types::bells::Bells,

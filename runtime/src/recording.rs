@@ -32,7 +32,7 @@ use std::collections::BTreeMap;
 use std::io::{BufWriter, Seek, Write};
 use std::path::Path;
 use supervision::gate::{Fate, Rejection};
-use wire::messages::{JointState, Roster, Telemetry, VoltageCommand};
+use wire::messages::{JointCommand, JointState, Roster, Telemetry};
 
 /// What the loop hands to the recorder (fixed size, copied through a ring).
 #[derive(Debug, Clone, Copy)]
@@ -42,7 +42,7 @@ pub enum Entry {
     /// A plant command as forwarded
     Period(PeriodRecord),
     /// A command the gate turned away
-    Rejected(VoltageCommand, Rejection, u64),
+    Rejected(JointCommand, Rejection, u64),
     /// The roster, when it changed
     Roster(Roster),
 }

@@ -4,7 +4,7 @@
 use ipc_types::services;
 use plant::actuation::SplitMix64;
 use std::time::{Duration, Instant};
-use wire::messages::VoltageCommand;
+use wire::messages::JointCommand;
 
 /// `supervisor soak-hog --ms N`: spins on the chain's core at normal priority (nice 0,
 /// where the soak's nice 10 may be undone: root or CAP_SYS_NICE) for `ms`.
@@ -42,7 +42,7 @@ pub fn rogue(run_id: &str, joint: u32, ms: u64) -> anyhow::Result<u64> {
         while let Some(sample) = states.receive()? {
             let s = *sample;
             busy = true;
-            let c = VoltageCommand {
+            let c = JointCommand {
                 seq: s.seq,
                 instance_id: 1 + sent % 4,
                 joint,

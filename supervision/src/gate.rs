@@ -12,7 +12,7 @@ use crate::limits::Limiter;
 use edrm_config::MAX_JOINTS;
 use serde::Serialize;
 use wire::auth::{tag_command, Key};
-use wire::messages::{PlantCommand, PlantKind, VoltageCommand};
+use wire::messages::{JointCommand, PlantCommand, PlantKind};
 
 /// Why a command was turned away.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -469,7 +469,7 @@ impl Gate {
     }
 
     /// Judges one command.
-    pub fn offer(&mut self, c: &VoltageCommand) -> CommandVerdict {
+    pub fn offer(&mut self, c: &JointCommand) -> CommandVerdict {
         let j = c.joint as usize;
         let slot = if j < self.n { j } else { 0 };
         let reject = |counters: &mut Vec<u64>, r| {
@@ -596,8 +596,8 @@ pub(crate) const TEST_KEY: Key = [7; 16];
 /// A command with nothing but its routing and value, tagged under [`TEST_KEY`] (unit
 /// tests of the gate and roles).
 #[cfg(test)]
-pub(crate) fn cmd(seq: u64, joint: u32, instance_id: u64, value: f64) -> VoltageCommand {
-    let mut c = VoltageCommand {
+pub(crate) fn cmd(seq: u64, joint: u32, instance_id: u64, value: f64) -> JointCommand {
+    let mut c = JointCommand {
         seq,
         instance_id,
         joint,

@@ -31,7 +31,7 @@ use edrm_config::config::{ClockMode, LawId, ValidConfig};
 use edrm_config::MAX_JOINTS;
 use std::path::Path;
 use std::time::Duration;
-use wire::messages::{EventTags, PlantCommand, Severity, VoltageCommand};
+use wire::messages::{EventTags, JointCommand, PlantCommand, Severity};
 
 /// What the shell hands the machine.
 #[derive(Debug, Clone, Copy)]
@@ -47,7 +47,7 @@ pub enum Input<'a> {
     },
     /// A controller's command, read at `recv_ns`.
     Command {
-        command: &'a VoltageCommand,
+        command: &'a JointCommand,
         recv_ns: u64,
     },
     /// Realtime, between reads: the clock reads `now_ns`.
@@ -263,7 +263,7 @@ impl Supervisor {
     }
 
     /// The gate's verdict on `command`, read at `recv_ns`; the last answer forwards.
-    fn offer(&mut self, command: &VoltageCommand, recv_ns: u64, out: &mut Actions) {
+    fn offer(&mut self, command: &JointCommand, recv_ns: u64, out: &mut Actions) {
         let verdict = self.gate.offer(command);
         if verdict == CommandVerdict::Accepted {
             self.last_accept_ns = recv_ns;

@@ -8,11 +8,11 @@
 //! message, the sequence number among them: a command read off the shared memory cannot
 //! be replayed for another period, and one altered in place no longer verifies.
 //!
-//! Controllers tag their [`VoltageCommand`]s with their own key (the supervisor's gate
+//! Controllers tag their [`JointCommand`]s with their own key (the supervisor's gate
 //! knows every instance's); the supervisor tags its [`PlantCommand`]s with the plant's
 //! key. A message whose tag does not verify is refused and counted.
 
-use crate::messages::{PlantCommand, VoltageCommand};
+use crate::messages::{JointCommand, PlantCommand};
 use siphasher::sip::SipHasher24;
 use std::hash::Hasher as _;
 
@@ -28,7 +28,7 @@ fn hasher(key: &Key) -> SipHasher24 {
 }
 
 /// The tag of a controller's command (every field but `tag`).
-pub fn tag_command(key: &Key, c: &VoltageCommand) -> u64 {
+pub fn tag_command(key: &Key, c: &JointCommand) -> u64 {
     let mut h = hasher(key);
     h.write_u64(c.seq);
     h.write_u64(c.instance_id);
@@ -67,7 +67,7 @@ mod tests {
     #[test]
     fn a_tag_verifies_only_under_its_key_and_covers_every_field() {
         let (k1, k2): (Key, Key) = ([1; 16], [2; 16]);
-        let mut c = VoltageCommand {
+        let mut c = JointCommand {
             seq: 7,
             instance_id: 3,
             joint: 1,
@@ -85,7 +85,7 @@ mod tests {
         // Every field but the tag, each entry of the arrays, one bit at a time.
         let flip = |x: f64| f64::from_bits(x.to_bits() ^ 1);
         type Change<T> = Box<dyn Fn(&mut T)>;
-        let mut changes: Vec<Change<VoltageCommand>> = vec![
+        let mut changes: Vec<Change<JointCommand>> = vec![
             Box::new(|c| c.seq ^= 1),
             Box::new(|c| c.instance_id ^= 1),
             Box::new(|c| c.joint ^= 1),

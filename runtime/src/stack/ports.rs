@@ -7,11 +7,11 @@ use wire::messages::*;
 /// The supervisor's ports; the node is the last field so it outlives them on drop.
 pub(super) struct Ports {
     pub(super) state_svc: services::PubSub<JointState>,
-    pub(super) cmd_svc: services::PubSub<VoltageCommand>,
+    pub(super) cmd_svc: services::PubSub<JointCommand>,
     pub(super) roster_svc: services::PubSub<Roster>,
     pub(super) plant_svc: services::PubSub<PlantCommand>,
     pub(super) states: iceoryx2::port::subscriber::Subscriber<services::Svc, JointState, ()>,
-    pub(super) commands: iceoryx2::port::subscriber::Subscriber<services::Svc, VoltageCommand, ()>,
+    pub(super) commands: iceoryx2::port::subscriber::Subscriber<services::Svc, JointCommand, ()>,
     pub(super) to_plant: iceoryx2::port::publisher::Publisher<services::Svc, PlantCommand, ()>,
     pub(super) roster: iceoryx2::port::publisher::Publisher<services::Svc, Roster, ()>,
     /// The control service (`supervisor status`, `swap`), on a thread of its own

@@ -11,7 +11,7 @@
 use iceoryx2::prelude::*;
 use ipc_types::services::{self, PubSub};
 use serde::Serialize;
-use wire::messages::VoltageCommand;
+use wire::messages::JointCommand;
 
 /// A foreign process seen on the command service.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -70,7 +70,7 @@ impl Pids {
 }
 
 /// The pids of the live processes holding publishers and subscribers on `svc`.
-fn port_pids(svc: &PubSub<VoltageCommand>) -> (Pids, Pids) {
+fn port_pids(svc: &PubSub<JointCommand>) -> (Pids, Pids) {
     let empty = || Pids {
         pid: [0; SLOTS],
         len: 0,
@@ -117,7 +117,7 @@ impl Strangers {
     /// Looks for new strangers when the number of ports on `svc` changed: processes
     /// holding ports that do not descend from this supervisor. Returns the ones seen for
     /// the first time.
-    pub fn scan(&mut self, svc: &PubSub<VoltageCommand>, seq: u64) -> Vec<Stranger> {
+    pub fn scan(&mut self, svc: &PubSub<JointCommand>, seq: u64) -> Vec<Stranger> {
         let me = std::process::id();
         let dc = svc.dynamic_config();
         let ports = dc.number_of_publishers() + dc.number_of_subscribers();

@@ -9,7 +9,7 @@ import struct
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from .messages import VoltageCommand
+    from .messages import JointCommand
 
 #: The environment variable naming the descriptor the key is read from.
 KEY_FD_ENV = "EDRM_KEY_FD"
@@ -58,7 +58,7 @@ def siphash24(key: bytes, data: bytes) -> int:
     return int(v0 ^ v1 ^ v2 ^ v3)
 
 
-def command_bytes(c: "VoltageCommand") -> bytes:
+def command_bytes(c: "JointCommand") -> bytes:
     """The bytes a command's tag covers: every field but ``tag``, in order, little-endian
     (what ``tag_command`` feeds the hasher)."""
     return struct.pack(
@@ -76,7 +76,7 @@ def command_bytes(c: "VoltageCommand") -> bytes:
     )
 
 
-def tag_command(key: bytes, c: "VoltageCommand") -> int:
+def tag_command(key: bytes, c: "JointCommand") -> int:
     """The tag of a controller's command (``auth::tag_command``)."""
     return siphash24(key, command_bytes(c))
 

@@ -6,7 +6,7 @@ The protocol (docs/GUIDE.md, "Write your own controller"):
 - ``EXE --describe`` prints ``{"protocol": 1, "name", "equation", "gains": [...]}``.
 - ``EXE --config FILE --joint J --law NAME --instance-id ID [--shadow] [--gains
   NAME=VALUE,...]`` runs it: the key is 16 bytes on the descriptor ``EDRM_KEY_FD``
-  names; it answers every ``edrm::JointState.v2`` with one ``edrm::VoltageCommand.v2``
+  names; it answers every ``edrm::JointState.v2`` with one ``edrm::JointCommand.v2``
   tagged under the key, wakes the supervisor, follows the controller in charge while it
   is a shadow (state import for the same law, back-calculation otherwise), takes over
   when the roster names it, and exits 0 after the final state, 3 when stopped before
@@ -32,7 +32,7 @@ from abc import ABC, abstractmethod
 from typing import Any, Callable, NamedTuple
 
 from . import auth, bells
-from .messages import MAX_JOINTS, JointState, Roster, VoltageCommand, law_code
+from .messages import MAX_JOINTS, JointState, Roster, JointCommand, law_code
 
 PROTOCOL = 1
 #: Other instances' recent commands a shadow remembers, by sequence (``RECENT``).
@@ -286,7 +286,7 @@ class _Io:
             )
 
         state = service("state", JointState)
-        commands = service("commands", VoltageCommand)
+        commands = service("commands", JointCommand)
         roster = service("roster", Roster)
 
         self.states = state.subscriber_builder().buffer_size(STATE_BUFFER).create()
@@ -313,7 +313,7 @@ class _Loop:
         self.quiet = False
         self.roster: Roster | None = None
         self.prev_output: float | None = None
-        self.recent: list[VoltageCommand | None] = [None] * RECENT
+        self.recent: list[JointCommand | None] = [None] * RECENT
         self.counters = {
             "answered": 0,
             "skipped": 0,
@@ -334,7 +334,7 @@ class _Loop:
                     break
                 c = s.payload().contents
                 if c.joint == j and c.instance_id != self.me:
-                    copy = VoltageCommand()
+                    copy = JointCommand()
                     ctypes.pointer(copy)[0] = c
                     self.recent[copy.seq % RECENT] = copy
                 del s
@@ -387,7 +387,7 @@ class _Loop:
         )
         law_state = [float(x) for x in self.law.export_state()]
         self.prev_output = value
-        c = VoltageCommand()
+        c = JointCommand()
         c.seq, c.instance_id, c.joint, c.law, c.value = seq, self.me, j, self.code, value
         for i, x in enumerate((law_state + [0.0, 0.0, 0.0, 0.0])[:4]):
             c.law_state[i] = x

@@ -66,8 +66,8 @@ class JointState(ctypes.Structure):
         return bool(self.flags & STATE_FINAL)
 
 
-class VoltageCommand(ctypes.Structure):
-    """One joint's command to the supervisor (``edrm::VoltageCommand.v2``)."""
+class JointCommand(ctypes.Structure):
+    """One joint's command to the supervisor (``edrm::JointCommand.v2``)."""
 
     _fields_ = [
         ("seq", ctypes.c_uint64),
@@ -85,7 +85,7 @@ class VoltageCommand(ctypes.Structure):
 
     @staticmethod
     def type_name() -> str:
-        return "edrm::VoltageCommand.v2"
+        return "edrm::JointCommand.v2"
 
 
 class Roster(ctypes.Structure):
@@ -111,4 +111,4 @@ class Roster(ctypes.Structure):
 
 
 #: Every mirrored message, for the layout test.
-MESSAGES = [JointState, VoltageCommand, Roster]
+MESSAGES = [JointState, JointCommand, Roster]

@@ -95,7 +95,7 @@ class Layouts(unittest.TestCase):
     def test_tags_are_the_rust_tags(self):
         self.assertGreaterEqual(len(self.rust["tags"]), 8)
         for v in self.rust["tags"]:
-            c = messages.VoltageCommand()
+            c = messages.JointCommand()
             k = v["command"]
             c.seq, c.instance_id, c.joint, c.law = k["seq"], k["instance_id"], k["joint"], k["law"]
             c.value = struct.unpack("<d", struct.pack("<Q", k["value_bits"]))[0]

@@ -7,7 +7,7 @@ use iceoryx2::prelude::ZeroCopySend;
 use iceoryx2::service::static_config::message_type_details::{TypeDetail, TypeVariant};
 use serde_json::json;
 use std::mem::{align_of, offset_of, size_of};
-use wire::messages::{JointState, Roster, VoltageCommand};
+use wire::messages::{JointCommand, JointState, Roster};
 
 /// The name iceoryx2 gives `T` in a service's type details (what a Python port must
 /// match).
@@ -33,7 +33,7 @@ fn main() {
         "JointState": layout!(JointState, seq, t_s, joints, flags, q_rad, qd_rad_s, ia_a, applied,
             applied_seq, deadline_misses, late_commands, guard_clamped, guard_refused,
             deadline_ns, wake_ns, cmd_recv_ns, publish_ns),
-        "VoltageCommand": layout!(VoltageCommand, seq, instance_id, joint, law, value, law_state,
+        "JointCommand": layout!(JointCommand, seq, instance_id, joint, law, value, law_state,
             state_publish_ns, recv_ns, compute_ns, publish_ns, tag),
         "Roster": layout!(Roster, version, from_seq, active, prev_active, standby, spares),
     });
@@ -42,7 +42,7 @@ fn main() {
     for i in 0..8u64 {
         let key: [u8; 16] =
             std::array::from_fn(|b| (b as u8).wrapping_mul(17).wrapping_add(i as u8 * 31));
-        let c = VoltageCommand {
+        let c = JointCommand {
             seq: 1000 * i + 7,
             instance_id: i + 1,
             joint: (i % 2) as u32,

@@ -18,7 +18,7 @@
 
 use ipc_types::services;
 use std::time::{Duration, Instant};
-use wire::messages::{ControlKind, ControlRequest, JointState, VoltageCommand};
+use wire::messages::{ControlKind, ControlRequest, JointCommand, JointState};
 
 fn arg<T: std::str::FromStr>(args: &[String], name: &str, default: T) -> T {
     args.windows(2)
@@ -72,7 +72,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             last_state = Some(Instant::now());
             busy = true;
             guess = guess.rotate_left(7) ^ s.seq;
-            let c = VoltageCommand {
+            let c = JointCommand {
                 seq: s.seq,
                 instance_id: id,
                 joint,
@@ -93,7 +93,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             if sample.header().publisher_id() == publisher.id() || Instant::now() >= until {
                 continue;
             }
-            let c: VoltageCommand = *sample;
+            let c: JointCommand = *sample;
             busy = true;
             if !replay {
                 continue;

@@ -3,15 +3,17 @@
 #[cfg(feature = "iceoryx2")]
 use iceoryx2::prelude::ZeroCopySend;
 
-/// One joint's command, from the controller that owns the joint to the supervisor.
+/// One joint's command, from the controller that owns the joint to the supervisor: its
+/// plant input (a motor voltage, or law (45)'s joint torque) and what the hand-over and
+/// the latency records need.
 #[derive(Debug, Clone, Copy)]
 #[cfg_attr(
     feature = "iceoryx2",
     derive(ZeroCopySend),
-    type_name("edrm::VoltageCommand.v2")
+    type_name("edrm::JointCommand.v2")
 )]
 #[repr(C)]
-pub struct VoltageCommand {
+pub struct JointCommand {
     /// The state sequence this command answers
     pub seq: u64,
     /// The controller instance that computed it (assigned by the supervisor)

@@ -209,7 +209,7 @@ impl Loop<'_> {
     /// the foreign processes on the command service; every one is counted by the gate.
     pub(super) fn report_first(
         &mut self,
-        c: &VoltageCommand,
+        c: &JointCommand,
         publisher: impl std::fmt::Debug,
         why: Rejection,
     ) {

@@ -2,8 +2,9 @@
 //! actions out), what a command is worth ([`gate`]: authenticated,
 //! fresh, finite, within the limit, or held), who controls each joint and how that
 //! changes while the loop runs ([`roles`]: swaps, standbys, spares, liveness, failover,
-//! and their records), what a controller process is ([`spec`]) and how a value is
-//! clamped with a count ([`limits`]).
+//! and their records), the control requests in progress ([`requests`]), what a
+//! controller process is ([`spec`]) and how a value is clamped with a count
+//! ([`limits`]).
 //!
 //! No iceoryx2, no process, no clock, no OS: the processes are asked for through
 //! [`roles::Procs`] and the world the machine runs in is its [`host::Host`], both the
@@ -16,6 +17,7 @@ pub mod gate;
 pub mod host;
 pub mod limits;
 pub mod machine;
+pub mod requests;
 pub mod roles;
 pub mod spec;
 

@@ -22,10 +22,13 @@
 //! Between periods: a child's exit ([`Input::Exited`]) and the watch on silent shadows
 //! ([`Input::Watch`]), each settled as a state is (the roster, the forward, the dead
 //! joints' answers); a swap request, a swap given up and a prepare
-//! ([`Input::SwapRequested`], [`Input::Abandon`], [`Input::Prepare`]).
+//! ([`Input::SwapRequested`], [`Input::Prepare`]); the requests' answers, polled
+//! between periods ([`Supervisor::answer_requests`]: a swap not ready in time is
+//! abandoned there).
 
 use crate::gate::{CommandVerdict, Gate};
 use crate::limits::Limiter;
+use crate::requests::{Answer, Requests, SwapOutcome};
 use crate::roles::{Procs, Roles, REQUESTED};
 use edrm_config::config::{ClockMode, LawId, ValidConfig};
 use edrm_config::MAX_JOINTS;
@@ -71,9 +74,6 @@ pub enum Input<'a> {
         exe: Option<&'a Path>,
         gains: Option<&'a str>,
     },
-    /// Joint `joint`'s shadow is given up (`why`: a requested swap's new controller
-    /// not ready in time).
-    Abandon { joint: usize, why: &'a str },
     /// `supervisor swap --exec EXE --prepare N`: keep at least `count` warm spares of
     /// `exe`, running `law` (started by a later [`Input::Due`], as every spare is).
     Prepare {
@@ -144,6 +144,8 @@ pub struct Supervisor {
     gate: Gate,
     limiter: Limiter,
     roles: Roles,
+    /// The control requests in progress
+    requests: Requests,
     joints: usize,
     lockstep: bool,
     /// The control rate [Hz] (the plant publishes every period: states count time)
@@ -171,6 +173,7 @@ impl Supervisor {
             gate,
             limiter,
             roles,
+            requests: Requests::default(),
             joints: cfg.joints(),
             rate_hz: cfg.rate_hz,
             lockstep: cfg.mode == ClockMode::Lockstep,
@@ -227,9 +230,6 @@ impl Supervisor {
                     self.roles
                         .request_swap(procs, gate, joint, law.clone(), seq, why, exe, gains);
                 out.swap = Some(started.map_err(|e| format!("{e:#}")));
-            }
-            Input::Abandon { joint, why } => {
-                self.roles.abandon(procs, &mut self.gate, joint, why);
             }
             Input::Prepare { exe, law, count } => {
                 let why = "asked by `supervisor swap --prepare`";
@@ -384,6 +384,36 @@ impl Supervisor {
     /// The roles.
     pub fn roles(&self) -> &Roles {
         &self.roles
+    }
+
+    /// The control requests in progress.
+    pub fn requests(&self) -> &Requests {
+        &self.requests
+    }
+
+    /// The control requests in progress, to add one ([`Requests::swap_started`],
+    /// [`Requests::prepare_started`]) or forget them all.
+    pub fn requests_mut(&mut self) -> &mut Requests {
+        &mut self.requests
+    }
+
+    /// The requests that ended by `now_ns` (between periods): a swap whose new
+    /// controller was not ready within [`crate::requests::SWAP_TIMEOUT`] has its shadow
+    /// abandoned here.
+    pub fn answer_requests(&mut self, procs: &mut dyn Procs, now_ns: u64) -> Vec<Answer> {
+        let answers = self.requests.answered(&self.roles, now_ns);
+        for a in &answers {
+            if let Answer::Swap {
+                joint,
+                outcome: SwapOutcome::TimedOut,
+                ..
+            } = a
+            {
+                self.roles
+                    .abandon(procs, &mut self.gate, *joint, "not ready in time");
+            }
+        }
+        answers
     }
 
     /// The limiter (its clamp counts).

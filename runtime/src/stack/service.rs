@@ -1,45 +1,26 @@
 //! The loop's side of the control service (`supervisor status` and `supervisor swap`),
 //! between periods (housekeeping, never while a period's commands are being gathered in
 //! realtime): the requests come from the control desk ([`super::desk`], a thread off the
-//! loop, which owns the service), a swap is answered when its new controller is in
-//! charge, when it fails, or after [`SWAP_TIMEOUT`], and a `status` gets a copy of the
-//! counters ([`Status`]) that the desk formats.
+//! loop, which owns the service), a swap or a prepare is answered when the decision
+//! machine says it ended (`supervision::requests`), in the words this file gives each
+//! outcome, and a `status` gets a copy of the counters that the desk formats.
 
 use super::desk::{Asked, Link, Told};
 use super::run::Loop;
 use edrm_config::config::{LawId, LawKind, ValidConfig};
+use ipc_types::os::clock::now_ns;
 use ipc_types::os::fs::is_executable;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use supervision::machine::Input;
+use supervision::requests::{Answer, PrepareOutcome, SwapOutcome, SWAP_TIMEOUT};
 use supervision::spec::ControllerSpec;
 use wire::messages::*;
 use wire::status_report::{ControllerRow, LastSwap, SpareRow, StatusReport, Unattended};
 
-/// How long a live swap may take before it is abandoned.
-pub const SWAP_TIMEOUT: Duration = Duration::from_secs(15);
-
 /// Requests of one housekeeping are answered until 1/this of a period has gone on them
 /// (at least one is answered); the rest wait for the next housekeeping.
 const CONTROL_BUDGET_PER_PERIOD: u64 = 5;
-
-/// A `supervisor swap` request in progress: the desk holds the request, `id` names it.
-pub(super) struct PendingSwap {
-    joint: usize,
-    instance: u64,
-    started: Instant,
-    id: u64,
-}
-
-/// A `supervisor swap --prepare` in progress: answered once `count` spares of `exe` are
-/// ready, when they cannot start, or after [`SWAP_TIMEOUT`].
-pub(super) struct PendingPrepare {
-    exe: PathBuf,
-    law: LawId,
-    count: usize,
-    started: Instant,
-    id: u64,
-}
 
 /// Why `--gains spec` for `law` cannot run, if it cannot: the rules of a run's start
 /// (names, numbers, ranges and magnitude bounds, the paper's stability conditions), so a
@@ -116,10 +97,9 @@ impl Loop<'_> {
                 break;
             };
             answered += 1;
-            let started = Instant::now();
             match ask {
-                Some(ask) if ask.prepare.is_some() => self.start_prepare(ask, id, started),
-                Some(ask) => self.start_swap(ask, id, started),
+                Some(ask) if ask.prepare.is_some() => self.start_prepare(ask, id),
+                Some(ask) => self.start_swap(ask, id),
                 None => {
                     let why = "a text field of the request is longer than its field or not UTF-8";
                     self.sup.declare(
@@ -141,8 +121,7 @@ impl Loop<'_> {
     /// The run ended: the desk answers the swaps still in progress (and every request
     /// after them) itself.
     pub(super) fn answer_pending_at_end(&mut self) {
-        self.pending_control.clear();
-        self.pending_prepares.clear();
+        self.sup.requests_mut().clear();
         self.desk.ended();
     }
 
@@ -297,7 +276,7 @@ impl Loop<'_> {
                 "law {} has the wire code of law {other}, which runs in this stack (their names' hashes collide): rename one",
                 ask.law.as_ref().map_or("?", LawId::name)
             ))
-        } else if self.pending_control.iter().any(|p| p.joint == j) {
+        } else if self.sup.requests().swap_pending(j) {
             Some(format!("joint {j} already has a swap in progress"))
         } else {
             // An external law's gains are checked by its own process against its
@@ -312,7 +291,7 @@ impl Loop<'_> {
     /// Starts the new controller of a swap request as a shadow, or refuses; a swap that
     /// cannot start (its process does not spawn) is answered as failed and the run goes
     /// on with the current controller.
-    fn start_swap(&mut self, ask: SwapAsk, id: u64, started: Instant) {
+    fn start_swap(&mut self, ask: SwapAsk, id: u64) {
         let refuse = |desk: &mut Link, why: &str| {
             desk.tell(Told::Answer {
                 id,
@@ -353,12 +332,10 @@ impl Loop<'_> {
             Err(e) => Some(Err(format!("{e:#}"))),
         };
         match swap.unwrap_or_else(|| Err("the request reached no decision".into())) {
-            Ok(instance) => self.pending_control.push(PendingSwap {
-                joint: ask.joint,
-                instance,
-                started,
-                id,
-            }),
+            Ok(instance) => self
+                .sup
+                .requests_mut()
+                .swap_started(id, ask.joint, instance, now_ns()),
             Err(e) => refuse(
                 &mut self.desk,
                 &format!("the new controller could not start ({e})"),
@@ -386,7 +363,7 @@ impl Loop<'_> {
                 "law {} has the wire code of law {other}, which runs in this stack (their names' hashes collide): rename one",
                 ask.law.as_ref().map_or("?", LawId::name)
             ))
-        } else if self.pending_prepares.iter().any(|p| p.exe == exe) {
+        } else if self.sup.requests().prepare_pending(exe) {
             Some(format!("a --prepare of {} is in progress", ask.exe))
         } else {
             self.sup
@@ -397,7 +374,7 @@ impl Loop<'_> {
 
     /// Keeps `N` warm spares of a prepare's executable (started by the next
     /// housekeeping that has no swap in progress, as every spare is), or refuses.
-    fn start_prepare(&mut self, ask: SwapAsk, id: u64, started: Instant) {
+    fn start_prepare(&mut self, ask: SwapAsk, id: u64) {
         let count = ask.prepare.unwrap_or(0);
         if let Some(why) = self.prepare_refusal(&ask, count) {
             self.sup.declare(
@@ -424,63 +401,42 @@ impl Loop<'_> {
         };
         // Keeping spares starts nothing and asks nothing of a process here.
         let _ = self.sup.on(&mut self.kids, prepare);
-        self.pending_prepares.push(PendingPrepare {
-            exe,
-            law,
-            count,
-            started,
-            id,
-        });
+        self.sup
+            .requests_mut()
+            .prepare_started(id, &exe, &law, count, now_ns());
     }
 
-    /// The answer to prepare `p`, once there is one.
-    fn prepare_outcome(
-        roles: &supervision::roles::Roles,
-        p: &PendingPrepare,
-    ) -> Option<(bool, String)> {
-        let (ready, wanted) = (roles.ready_spares_of(&p.exe), roles.wanted_of(Some(&p.exe)));
-        let exe = p.exe.display();
-        if ready >= p.count {
-            Some((true, format!(
-                "{ready} warm spare{} of {exe} (law {}) ready, {:.1} ms after the request; `supervisor swap --joint J --exec {exe}` takes one",
-                if ready == 1 { "" } else { "s" },
-                p.law.name(),
-                p.started.elapsed().as_secs_f64() * 1e3
-            )))
-        } else if wanted < p.count {
-            Some((false, format!(
-                "spares of {exe} could not start ({ready} ready; the run now keeps {wanted}): see events.log and their logs"
-            )))
-        } else if p.started.elapsed() > SWAP_TIMEOUT {
-            Some((false, format!(
-                "{ready} of {} spares of {exe} ready within {SWAP_TIMEOUT:?}; the run keeps starting them (see `supervisor status`)",
-                p.count
-            )))
-        } else {
-            None
-        }
-    }
-
-    /// Answers the swaps and prepares that finished, failed or took too long.
+    /// Answers the swaps and prepares the decision machine says ended.
     fn answer_finished_swaps(&mut self) {
-        let (roles, desk) = (self.sup.roles(), &mut self.desk);
-        self.pending_prepares
-            .retain(|p| match Self::prepare_outcome(roles, p) {
-                Some((ok, text)) => {
-                    desk.tell(Told::Answer { id: p.id, ok, text });
-                    false
+        for a in self.sup.answer_requests(&mut self.kids, now_ns()) {
+            let (id, ok, text) = match a {
+                Answer::Prepare {
+                    id,
+                    exe,
+                    law,
+                    count,
+                    ready,
+                    waited_ms,
+                    outcome,
+                } => {
+                    let ok = outcome == PrepareOutcome::Ready;
+                    (
+                        id,
+                        ok,
+                        prepare_words(&exe, &law, (ready, count), waited_ms, outcome),
+                    )
                 }
-                None => true,
-            });
-        let mut k = 0;
-        while k < self.pending_control.len() {
-            match self.swap_outcome(k) {
-                Some((ok, text)) => {
-                    let p = self.pending_control.remove(k);
-                    self.desk.tell(Told::Answer { id: p.id, ok, text });
+                Answer::Swap {
+                    id,
+                    joint,
+                    instance,
+                    outcome,
+                } => {
+                    let ok = matches!(outcome, SwapOutcome::InCharge(_));
+                    (id, ok, self.swap_words(joint, instance, outcome))
                 }
-                None => k += 1,
-            }
+            };
+            self.desk.tell(Told::Answer { id, ok, text });
         }
     }
 
@@ -505,50 +461,42 @@ impl Loop<'_> {
         )
     }
 
-    /// The answer to pending swap `k`, once there is one.
-    fn swap_outcome(&mut self, k: usize) -> Option<(bool, String)> {
-        let p = &self.pending_control[k];
-        let (joint, instance) = (p.joint, p.instance);
-        if let Some(rec) = self
-            .sup
-            .roles()
-            .counters
-            .swaps
-            .iter()
-            .find(|s| s.to_instance == instance)
-        {
-            return Some((true, in_charge(rec, joint, instance)));
+    /// The answer to swap `instance` of `joint`, as its client reads it.
+    fn swap_words(&self, joint: usize, instance: u64, outcome: SwapOutcome) -> String {
+        match outcome {
+            SwapOutcome::InCharge(rec) => in_charge(&rec, joint, instance),
+            SwapOutcome::Refused(why) => format!(
+                "joint {joint}: the new controller (instance {instance}) was refused: {why}; the old controller stays in charge"
+            ),
+            SwapOutcome::ExitedBeforeReady => self.exited_before_ready(joint, instance),
+            SwapOutcome::TimedOut => format!(
+                "joint {joint}: the new controller (instance {instance}) was not ready within {SWAP_TIMEOUT:?}; the old controller stays in charge"
+            ),
         }
-        if let Some(r) = self
-            .sup
-            .roles()
-            .counters
-            .refused_swaps
-            .iter()
-            .find(|r| r.instance == instance)
-        {
-            return Some((
-                false,
-                format!(
-                    "joint {joint}: the new controller (instance {instance}) was refused: {}; the old controller stays in charge",
-                    r.why
-                ),
-            ));
-        }
-        if self.sup.roles().shadow_id(joint) != instance {
-            return Some((false, self.exited_before_ready(joint, instance)));
-        }
-        if p.started.elapsed() > SWAP_TIMEOUT {
-            let not_ready = Input::Abandon {
-                joint,
-                why: "not ready in time",
-            };
-            if let Err(e) = self.sup.on(&mut self.kids, not_ready) {
-                return Some((false, format!("joint {joint}: {e:#}")));
-            }
-            return Some((false, format!("joint {joint}: the new controller (instance {instance}) was not ready within {SWAP_TIMEOUT:?}; the old controller stays in charge")));
-        }
-        None
+    }
+}
+
+/// The answer to a prepare of `exe` (`law`), `ready` of `count` spares ready.
+fn prepare_words(
+    exe: &Path,
+    law: &LawId,
+    (ready, count): (usize, usize),
+    waited_ms: f64,
+    outcome: PrepareOutcome,
+) -> String {
+    let exe = exe.display();
+    match outcome {
+        PrepareOutcome::Ready => format!(
+            "{ready} warm spare{} of {exe} (law {}) ready, {waited_ms:.1} ms after the request; `supervisor swap --joint J --exec {exe}` takes one",
+            if ready == 1 { "" } else { "s" },
+            law.name(),
+        ),
+        PrepareOutcome::CouldNotStart { wanted } => format!(
+            "spares of {exe} could not start ({ready} ready; the run now keeps {wanted}): see events.log and their logs"
+        ),
+        PrepareOutcome::TimedOut => format!(
+            "{ready} of {count} spares of {exe} ready within {SWAP_TIMEOUT:?}; the run keeps starting them (see `supervisor status`)"
+        ),
     }
 }
 

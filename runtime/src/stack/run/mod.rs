@@ -13,7 +13,6 @@ use super::children::Children;
 use super::finish::{self, ChildrenEnd, LoopEnd, LoopReport, ROW_APPLIED, ROW_SAMPLED};
 use super::launch::{self, Launched};
 use super::ports::Ports;
-use super::service::PendingSwap;
 use crate::latency::{HopId, Latency};
 use crate::misses::{MissBursts, PeriodStamps};
 use crate::recording::{Entry, PeriodRecord};
@@ -41,7 +40,6 @@ mod watch;
 
 pub use super::finish::{RunCounters, StackOutcome};
 pub use super::launch::{StackOptions, STARTUP_TIMEOUT, START_DELAY};
-pub use super::service::SWAP_TIMEOUT;
 pub use super::Interrupted;
 
 /// Lockstep: how long without any state before the loop is declared stuck.
@@ -138,10 +136,6 @@ pub(super) struct Loop<'a> {
     pub(super) event_allocations: u64,
     pub(super) kids: Children,
     pub(super) out: std::path::PathBuf,
-    /// Live swap requests waiting for their new controller to take over
-    pub(super) pending_control: Vec<PendingSwap>,
-    /// `supervisor swap --prepare` requests in progress
-    pub(super) pending_prepares: Vec<super::service::PendingPrepare>,
     /// Rows, events and counter snapshots on their way to disk while the run lasts
     pub(super) stream: Stream,
     /// Every hop sample, also on its way to the telemetry
@@ -276,8 +270,6 @@ impl<'a> Loop<'a> {
             event_allocations: 0,
             kids,
             out: out.to_path_buf(),
-            pending_control: Vec::new(),
-            pending_prepares: Vec::new(),
             stream,
             tap,
             plant_silent_at: None,

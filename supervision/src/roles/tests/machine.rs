@@ -339,3 +339,115 @@ fn a_requested_swap_warms_up_switches_at_a_period_boundary_and_retires_the_old_o
     assert_eq!(m.roles().counters.swaps.len(), 1);
     assert!(p.terminated.contains(&"controller-0".to_string()) || !p.recycled.is_empty());
 }
+
+/// Runs states `seqs` with both old controllers and swap candidate `id` answering alike.
+fn periods_with(m: &mut Supervisor, p: &mut FakeProcs, seqs: std::ops::Range<u64>, id: u64) {
+    for seq in seqs {
+        open(m, p, seq, 10_000);
+        offer(m, p, (seq, 0, 1), 1.0, 7);
+        offer(m, p, (seq, 0, id), 1.0, 7);
+        offer(m, p, (seq, 1, 2), 2.0, 8);
+        m.on(p, Input::Forwarded).unwrap();
+        m.on(p, Input::Due { seq }).unwrap();
+    }
+}
+
+/// Asks the machine to swap joint 0 to law (33); the new instance.
+fn ask_swap(m: &mut Supervisor, p: &mut FakeProcs) -> u64 {
+    let law: LawId = LawKind::Pbvc2.into();
+    let asked = Input::SwapRequested {
+        joint: 0,
+        law: &law,
+        seq: 0,
+        exe: None,
+        gains: None,
+    };
+    m.on(p, asked).unwrap().swap.unwrap().unwrap()
+}
+
+#[test]
+fn a_requested_swap_is_answered_once_its_controller_is_in_charge_and_not_before() {
+    use crate::requests::{Answer, SwapOutcome};
+    let (mut m, mut p) = machine(ClockMode::Realtime, |_| {});
+    let id = ask_swap(&mut m, &mut p);
+    m.requests_mut().swap_started(41, 0, id, 0);
+    assert!(m.requests().swap_pending(0) && !m.requests().swap_pending(1));
+    periods_with(&mut m, &mut p, 0..3, id);
+    assert!(
+        m.answer_requests(&mut p, 1_000).is_empty(),
+        "still warming up"
+    );
+    periods_with(&mut m, &mut p, 3..30, id);
+    let answers = m.answer_requests(&mut p, 2_000);
+    match &answers[..] {
+        [Answer::Swap {
+            id: 41,
+            joint: 0,
+            instance,
+            outcome: SwapOutcome::InCharge(rec),
+        }] => assert_eq!((*instance, rec.to_instance), (id, id)),
+        other => panic!("one answer, in charge: {other:?}"),
+    }
+    assert!(!m.requests().swap_pending(0), "answered once");
+    assert!(m.answer_requests(&mut p, 3_000).is_empty());
+}
+
+#[test]
+fn a_swap_not_ready_within_the_timeout_is_answered_so_and_its_shadow_abandoned() {
+    use crate::requests::{Answer, SwapOutcome, SWAP_TIMEOUT};
+    let (mut m, mut p) = machine(ClockMode::Realtime, |_| {});
+    let id = ask_swap(&mut m, &mut p);
+    let asked_ns = 5_000;
+    m.requests_mut().swap_started(42, 0, id, asked_ns);
+    let timeout_ns = SWAP_TIMEOUT.as_nanos() as u64;
+    // The candidate never answers: only the old controllers do.
+    assert!(m.answer_requests(&mut p, asked_ns + timeout_ns).is_empty());
+    assert_eq!(m.roles().shadow_id(0), id);
+    let answers = m.answer_requests(&mut p, asked_ns + timeout_ns + 1);
+    assert!(
+        matches!(
+            &answers[..],
+            [Answer::Swap {
+                id: 42,
+                outcome: SwapOutcome::TimedOut,
+                ..
+            }]
+        ),
+        "{answers:?}"
+    );
+    assert_ne!(m.roles().shadow_id(0), id, "abandoned");
+    assert_eq!(m.roles().counters.swaps.len(), 0);
+}
+
+#[test]
+fn a_prepare_whose_spares_never_come_up_is_answered_at_the_timeout() {
+    use crate::requests::{Answer, PrepareOutcome, SWAP_TIMEOUT};
+    let (mut m, mut p) = machine(ClockMode::Realtime, |_| {});
+    let (exe, law): (&std::path::Path, LawId) = ("/opt/law".as_ref(), LawKind::Pbvc1.into());
+    m.on(
+        &mut p,
+        Input::Prepare {
+            exe,
+            law: &law,
+            count: 2,
+        },
+    )
+    .unwrap();
+    m.requests_mut().prepare_started(43, exe, &law, 2, 0);
+    assert!(m.requests().prepare_pending(exe));
+    let timeout_ns = SWAP_TIMEOUT.as_nanos() as u64;
+    assert!(m.answer_requests(&mut p, timeout_ns).is_empty());
+    let answers = m.answer_requests(&mut p, timeout_ns + 1);
+    match &answers[..] {
+        [Answer::Prepare {
+            id: 43,
+            ready: 0,
+            count: 2,
+            outcome: PrepareOutcome::TimedOut,
+            waited_ms,
+            ..
+        }] => assert!((*waited_ms - SWAP_TIMEOUT.as_secs_f64() * 1e3).abs() < 1e-3),
+        other => panic!("one prepare answer, timed out: {other:?}"),
+    }
+    assert!(!m.requests().prepare_pending(exe));
+}

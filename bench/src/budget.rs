@@ -334,7 +334,7 @@ pub fn check(args: &BudgetArgs) -> anyhow::Result<()> {
     }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("--out {}: cannot create it", args.out.display()))?;
-    ipc_types::os::host::probe_writable(&args.out)
+    edrm_os::host::probe_writable(&args.out)
         .with_context(|| format!("--out {}: cannot write into it", args.out.display()))?;
     Ok(())
 }
@@ -434,7 +434,7 @@ pub fn budget_command(args: &BudgetArgs) -> anyhow::Result<Budget> {
     let b = run(args)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    ipc_types::tell_raw!("{}", table(&b));
+    edrm_os::tell_raw!("{}", table(&b));
     let json = args.out.join("budget.json");
     std::fs::write(&json, runtime::trace::to_json(&b))
         .with_context(|| format!("writing {}", json.display()))?;
@@ -452,7 +452,7 @@ pub fn budget_command(args: &BudgetArgs) -> anyhow::Result<Budget> {
         .collect();
     let svg = args.out.join("budget.svg");
     figures::plot_budget(&svg, b.rate_hz, &curves, b.measured_p50_p99_us)?;
-    ipc_types::tell!("wrote {} and {}", json.display(), svg.display());
+    edrm_os::tell!("wrote {} and {}", json.display(), svg.display());
     Ok(b)
 }
 

@@ -272,7 +272,7 @@ pub fn run(
         cfg,
         out,
         rt_priority,
-        core: ipc_types::os::rt::core_of(cfg, ipc_types::os::rt::Role::Plant),
+        core: edrm_os::rt::core_of(cfg, edrm_os::rt::Role::Plant),
         lockstep_rms: lockstep.metrics.rms_error_rad.clone(),
     };
     let calibration = series.topology("cal")?;
@@ -319,7 +319,7 @@ impl Series<'_> {
         rounds: usize,
         threshold: u64,
     ) -> anyhow::Result<(Round, Option<super::StackCase>)> {
-        ipc_types::say!(
+        edrm_os::say!(
             "bench: {} Hz round {}/{rounds}: timer floor, topology floor, stack ({} s each, {})",
             self.cfg.rate_hz,
             r + 1,
@@ -380,7 +380,7 @@ impl Series<'_> {
         let dir = self.out.join(format!("topology-{tag}"));
         let t = super::isolated(|| topology::run(&tcfg, &dir));
         if let Err(e) = &t {
-            ipc_types::alarm!("bench: topology floor failed ({e:#})");
+            edrm_os::alarm!("bench: topology floor failed ({e:#})");
         }
         Ok(t.ok())
     }
@@ -400,7 +400,7 @@ impl Series<'_> {
             ))),
             Err(e) => {
                 super::interrupted()?;
-                ipc_types::alarm!("bench: stack run failed ({e:#})");
+                edrm_os::alarm!("bench: stack run failed ({e:#})");
                 Ok(None)
             }
         }

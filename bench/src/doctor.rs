@@ -134,18 +134,18 @@ fn cpuidle() -> Finding {
     );
     // A realtime run holds /dev/cpu_dma_latency at 0 where it may (`rt.idle_states =
     // auto`): then no idle state costs its wake-ups anything.
-    let held = ipc_types::os::idle::permitted();
+    let held = edrm_os::idle::permitted();
     let deep = driver.as_deref() == Some("intel_idle") || driver.as_deref() == Some("acpi_idle");
     let halts = deep || driver.as_deref() == Some("haltpoll");
     let found = if held {
         format!(
             "{found}; a realtime run keeps the cores from halting (it may hold {} at 0)",
-            ipc_types::os::idle::DEVICE
+            edrm_os::idle::DEVICE
         )
     } else {
         format!(
             "{found}; a realtime run cannot keep the cores from halting (it may not open {})",
-            ipc_types::os::idle::DEVICE
+            edrm_os::idle::DEVICE
         )
     };
     finding(
@@ -225,7 +225,7 @@ fn scheduler() -> Finding {
         edrm_config::config::defaults::LAW,
     );
     cfg.mode = edrm_config::config::defaults::MODE;
-    let choice = ipc_types::os::rt::resolve_scheduler(&mut cfg);
+    let choice = edrm_os::rt::resolve_scheduler(&mut cfg);
     let ok = cfg.rt.fifo_priority.is_some();
     finding(
         "scheduler",
@@ -238,7 +238,7 @@ fn scheduler() -> Finding {
 
 /// The limits and capabilities `--rt-priority` and `--mlockall` need.
 fn limits() -> Vec<Finding> {
-    use ipc_types::os::host;
+    use edrm_os::host;
     let root = host::is_root();
     let (rtprio, _) = host::rlimit(host::RLIMIT_RTPRIO);
     let (memlock, _) = host::rlimit(host::RLIMIT_MEMLOCK);
@@ -276,7 +276,7 @@ fn limits() -> Vec<Finding> {
 fn cgroup() -> Finding {
     let (found, ok) = match runtime::stack::cgroup::offered() {
         Ok((version, root)) => {
-            let w = ipc_types::os::host::writable(&root);
+            let w = edrm_os::host::writable(&root);
             (
                 format!(
                     "{version} at {}, {}",
@@ -305,7 +305,7 @@ fn cgroup() -> Finding {
 /// user's, and other users'.
 fn shm_segments() -> (Vec<String>, usize) {
     use std::os::unix::fs::MetadataExt as _;
-    let me = ipc_types::os::host::uid();
+    let me = edrm_os::host::uid();
     let (mut mine, mut others) = (Vec::new(), 0);
     for e in std::fs::read_dir("/dev/shm")
         .into_iter()
@@ -345,20 +345,20 @@ fn shm_need(joints: usize, standby: bool) -> u64 {
 
 /// /dev/shm: its size and what iceoryx2 left in it.
 fn shm() -> Finding {
-    let size = ipc_types::os::host::fs_size_bytes(Path::new("/dev/shm"));
+    let size = edrm_os::host::fs_size_bytes(Path::new("/dev/shm"));
     let (mine, others) = shm_segments();
     // A live stack's segments are in use: no advice removes them (issue 41: doctor
     // offered `rm -f /dev/shm/iox2_*` beside another user's running stack).
     let running = ipc_types::services::running_stacks().unwrap_or_default();
-    let dir = Path::new(ipc_types::os::rt::SHM_DIR);
-    let free = ipc_types::os::host::fs_free_bytes(dir);
-    let writable = ipc_types::os::host::probe_writable(dir);
+    let dir = Path::new(edrm_os::rt::SHM_DIR);
+    let free = edrm_os::host::fs_free_bytes(dir);
+    let writable = edrm_os::host::probe_writable(dir);
     // What the paper's default run needs (two joints, a spare each), and the largest
     // arm with a spare and a standby per joint.
     let (need_default, need_max) = (shm_need(2, false), shm_need(edrm_config::MAX_JOINTS, true));
     let mib = |b: u64| format!("{:.0} MiB", b as f64 / (1 << 20) as f64);
     let fits = writable.is_ok() && free.is_some_and(|f| f >= need_max);
-    let leftover = leftover_fix(mine.len(), &running, ipc_types::os::host::uid());
+    let leftover = leftover_fix(mine.len(), &running, edrm_os::host::uid());
     let mut fixes = Vec::new();
     if !fits {
         fixes.push("mount -o remount,rw,size=512M /dev/shm".to_string());

@@ -64,8 +64,7 @@ pub fn pong(
             }
             continue;
         }
-        if ipc_types::os::signals::termination_requested()
-            || started.elapsed() > Duration::from_secs(600)
+        if edrm_os::signals::termination_requested() || started.elapsed() > Duration::from_secs(600)
         {
             return Ok(());
         }
@@ -275,7 +274,7 @@ pub(super) fn bounded_output(
         if let Some(status) = child.try_wait()? {
             break Some(status);
         }
-        if ipc_types::os::signals::termination_requested() || Instant::now() > until {
+        if edrm_os::signals::termination_requested() || Instant::now() > until {
             let _ = child.kill();
             let _ = child.wait();
             break None;
@@ -291,7 +290,7 @@ pub(super) fn bounded_output(
             stderr: Vec::new(),
         })),
         None => {
-            ipc_types::alarm!(
+            edrm_os::alarm!(
                 "bench: warning: {:?} ran past {limit:?}: killed",
                 cmd.get_program()
             );
@@ -306,7 +305,7 @@ pub(super) fn like_the_plant(core: Option<usize>) {
     if let Some(id) = core {
         core_affinity::set_for_current(core_affinity::CoreId { id });
     }
-    ipc_types::os::clock::set_timer_slack_ns(1);
+    edrm_os::clock::set_timer_slack_ns(1);
 }
 
 /// [`like_the_plant`], and at SCHED_FIFO priority `rt_priority` if given (the stack's
@@ -316,7 +315,7 @@ pub(super) fn like_the_plant_at(core: Option<usize>, rt_priority: Option<u8>) {
     if let Some(p) = rt_priority {
         // As the stack's own set-up: a refusal leaves the floor at normal priority (the
         // stack's processes, refused the same, warn about it).
-        let _ = ipc_types::os::rt::set_fifo(p);
+        let _ = edrm_os::rt::set_fifo(p);
     }
 }
 
@@ -340,7 +339,7 @@ pub fn builtin_timer(
         like_the_plant_at(core, rt_priority);
         let mut next = now_ns() + period_ns;
         for _ in 0..loops {
-            if ipc_types::os::signals::termination_requested() {
+            if edrm_os::signals::termination_requested() {
                 break;
             }
             sleep_until_ns(next);

@@ -47,8 +47,8 @@ pub use report::{
 
 use anyhow::{bail, Context};
 use edrm_config::config::{ClockMode, LawKind, Placement, RunConfig, Scenario, WakeMode};
+use edrm_os::clock::{now_ns, sleep_until_ns};
 use iceoryx2::prelude::PortFactory as _;
-use ipc_types::os::clock::{now_ns, sleep_until_ns};
 use ipc_types::services::{self, IpcError, PingPong};
 use ipc_types::wait::Waiter;
 use runtime::latency::{Hop, Summary};
@@ -201,10 +201,10 @@ fn check_counts(args: &BenchArgs) -> anyhow::Result<()> {
 /// Fails with [`runtime::stack::Interrupted`] once SIGINT or SIGTERM arrived: the bench
 /// stops between (and inside) its measurements, its children ended.
 pub(crate) fn interrupted() -> anyhow::Result<()> {
-    if ipc_types::os::signals::termination_requested() {
+    if edrm_os::signals::termination_requested() {
         return Err(runtime::stack::Interrupted(format!(
             "bench interrupted by signal {}",
-            ipc_types::os::signals::signal()
+            edrm_os::signals::signal()
         ))
         .into());
     }
@@ -250,8 +250,8 @@ pub fn model_step_only(args: &BenchArgs) -> anyhow::Result<Vec<model_step::Model
     let _claim = runtime::outdir::claim(&args.out, "bench --model-step")?;
     let steps = model_step::measure(args.quick, args.config.as_deref().zip(args.base.as_ref()))?;
     std::fs::write(args.out.join("bench-model-step.json"), to_json(&steps))?;
-    ipc_types::tell_raw!("{}", model_step::lines(&steps));
-    ipc_types::tell!("wrote {}/bench-model-step.json", args.out.display());
+    edrm_os::tell_raw!("{}", model_step::lines(&steps));
+    edrm_os::tell!("wrote {}/bench-model-step.json", args.out.display());
     Ok(steps)
 }
 
@@ -265,8 +265,8 @@ pub fn swaps_only(args: &BenchArgs) -> anyhow::Result<SwapBench> {
     std::fs::write(args.out.join("bench-swaps.json"), to_json(&w))?;
     let mut s = String::new();
     report::swap_table(&mut s, &w);
-    ipc_types::tell_raw!("{s}");
-    ipc_types::tell!("wrote {}/bench-swaps.json", args.out.display());
+    edrm_os::tell_raw!("{s}");
+    edrm_os::tell!("wrote {}/bench-swaps.json", args.out.display());
     Ok(w)
 }
 
@@ -284,7 +284,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let (source, floors) = measure_floors(args, &cases, &id, duration, chain)?;
     let (results, comparisons) = measure_stacks(args, &cases, &id, duration)?;
     interrupted()?;
-    ipc_types::say!("bench: lockstep throughput, 2 joints; the model's step in process");
+    edrm_os::say!("bench: lockstep throughput, 2 joints; the model's step in process");
     let mut throughput = isolated(|| {
         lockstep_throughput(&id, &args.out, &floors, if args.quick { 5.0 } else { 15.0 })
     })?;
@@ -297,7 +297,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         (false, None) => 16.0,
         _ => duration.max(3.0),
     };
-    ipc_types::say!("bench: hot swaps every 500 ms vs none, 1 kHz, {swap_s} s each, alternated");
+    edrm_os::say!("bench: hot swaps every 500 ms vs none, 1 kHz, {swap_s} s each, alternated");
     let rounds = args.swap_section_rounds();
     let swap = Some(isolated(|| {
         swap_bench(&id, &args.out, swap_s, rounds, args)
@@ -321,17 +321,15 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<BenchReport> {
 /// SCHED_FIFO would flatter the stack's ratios), and with the cores held from halting
 /// as the stack's runs hold them (each run holds its own request too; a floor measured
 /// on halting cores would flatter them). The request is held while the value lives.
-fn chain_as_run(
-    args: &BenchArgs,
-) -> anyhow::Result<(Chain, Option<ipc_types::os::idle::ShallowIdle>)> {
+fn chain_as_run(args: &BenchArgs) -> anyhow::Result<(Chain, Option<edrm_os::idle::ShallowIdle>)> {
     let mut chain_cfg = stack_config("chain", 1000, 2, WakeMode::Blocking, 1.0, args);
-    ipc_types::os::rt::resolve_scheduler(&mut chain_cfg);
-    ipc_types::os::idle::resolve(&mut chain_cfg);
-    let idle = ipc_types::os::idle::hold_for(&chain_cfg)?;
+    edrm_os::rt::resolve_scheduler(&mut chain_cfg);
+    edrm_os::idle::resolve(&mut chain_cfg);
+    let idle = edrm_os::idle::hold_for(&chain_cfg)?;
     // A realtime configuration (`stack_config`): the words are never empty.
-    ipc_types::detail!("bench: {}", ipc_types::os::idle::words(&chain_cfg));
+    edrm_os::detail!("bench: {}", edrm_os::idle::words(&chain_cfg));
     let chain = Chain {
-        core: ipc_types::os::rt::core_of(&chain_cfg, ipc_types::os::rt::Role::Plant),
+        core: edrm_os::rt::core_of(&chain_cfg, edrm_os::rt::Role::Plant),
         fifo: chain_cfg.rt.fifo_priority,
     };
     Ok((chain, idle))
@@ -343,8 +341,8 @@ fn write_report(report: &BenchReport, out: &std::path::Path) -> anyhow::Result<(
     std::fs::write(out.join("bench.json"), to_json(report))?;
     plot(report, &out.join("bench.svg"))?;
     let rates_drawn = plot_rates(report, &out.join("bench-rates.svg"))?;
-    ipc_types::tell_raw!("{}", table(report));
-    ipc_types::tell!(
+    edrm_os::tell_raw!("{}", table(report));
+    edrm_os::tell!(
         "wrote {0}/bench.json and {0}/bench.svg (and .png){1}",
         out.display(),
         if rates_drawn {
@@ -384,7 +382,7 @@ fn with_base(args: &BenchArgs) -> anyhow::Result<BenchArgs> {
             .config
             .as_deref()
             .map_or("the default run".into(), |p| p.display().to_string());
-        ipc_types::tell!(
+        edrm_os::tell!(
             "bench: the arm of {origin} (arm.urdf) has {} joints: every stack case runs {0}, whatever --joints says",
             base.joints.len()
         );
@@ -398,10 +396,10 @@ fn with_base(args: &BenchArgs) -> anyhow::Result<BenchArgs> {
 /// scheduler's turns (the run refuses it) —, so it is left out, and said.
 fn runnable_cases(args: &BenchArgs, duration: f64) -> anyhow::Result<Vec<(u32, usize, WakeMode)>> {
     let mut cases = cases(args);
-    let cpus = ipc_types::os::rt::usable_cores();
+    let cpus = edrm_os::rt::usable_cores();
     cases.retain(|&(rate, joints, wake)| {
         let cfg = stack_config("bench-check", rate, joints, wake, duration, args);
-        let runs = ipc_types::os::rt::check_poll_cores(&cfg, cpus)
+        let runs = edrm_os::rt::check_poll_cores(&cfg, cpus)
             .map_err(|e| e.to_string())
             .and_then(|()| edrm_config::config::fifo_spinners(&cfg).map_err(|e| e.to_string()));
         match runs {
@@ -457,10 +455,10 @@ fn measure_floors(
         .ipc_samples
         .unwrap_or(if args.quick { 3000 } else { 10000 });
     let mut floors = ipc_floors(args, cases, id, samples, chain)?;
-    ipc_types::say!("bench: wake floor ({samples} futex round trips between two processes)");
+    edrm_os::say!("bench: wake floor ({samples} futex round trips between two processes)");
     interrupted()?;
     floors.extend(wake_floor::measure(samples, chain.core, chain.fifo).map(Floor::of));
-    ipc_types::say!("bench: timer floor at 1 kHz for {duration} s");
+    edrm_os::say!("bench: timer floor at 1 kHz for {duration} s");
     interrupted()?;
     let (source, hop) = timer_floor(1_000_000, duration, chain.fifo, chain.core)?;
     interrupted()?;
@@ -474,7 +472,7 @@ fn measure_floors(
             1_000_000, duration, chain.fifo, chain.core,
         )));
     }
-    ipc_types::say!(
+    edrm_os::say!(
         "bench: timeout overshoot of each wait primitive ({} µs timeouts)",
         timeouts::TIMEOUT_NS / 1000
     );
@@ -509,7 +507,7 @@ fn ipc_floors(
     let mut floors = Vec::new();
     for (k, &w) in wakes.iter().enumerate() {
         for &rate in &rates {
-            ipc_types::say!(
+            edrm_os::say!(
                 "bench: IPC floor, {} ({samples} round trips at {rate} Hz)",
                 wake_name(w)
             );
@@ -576,7 +574,7 @@ fn measure_stacks(
             comparisons.push(c);
             continue;
         }
-        ipc_types::say!(
+        edrm_os::say!(
             "bench: stack at {rate} Hz, {joints} joints, {} wake-ups, {duration} s",
             wake_name(wake)
         );
@@ -594,10 +592,10 @@ fn measure_stacks(
         match isolated(|| run_stack(&cfg, &dir, &StackOptions::default())) {
             Ok(o) => results.push(StackCase::from_outcome(&cfg, o)),
             Err(e) => {
-                if ipc_types::os::signals::termination_requested() {
+                if edrm_os::signals::termination_requested() {
                     return Err(e);
                 }
-                ipc_types::alarm!("bench: that run failed ({e:#}); recorded as 100 % misses");
+                edrm_os::alarm!("bench: that run failed ({e:#}); recorded as 100 % misses");
                 results.push(StackCase {
                     rate_hz: rate,
                     joints,

@@ -77,7 +77,7 @@ pub struct ObserveReport {
 }
 
 fn viewers(run_id: String, seconds: f64) -> usize {
-    ipc_types::os::rt::as_user_shell();
+    edrm_os::rt::as_user_shell();
     let Ok(exe) = std::env::current_exe() else {
         return 0;
     };
@@ -101,7 +101,7 @@ fn viewers(run_id: String, seconds: f64) -> usize {
 /// [`STATUS_CLIENTS`] `supervisor status` clients at once, [`burst_at_s`] into the run;
 /// how many were answered.
 fn status_burst(run_id: String, seconds: f64) -> usize {
-    ipc_types::os::rt::as_user_shell();
+    edrm_os::rt::as_user_shell();
     let Ok(exe) = std::env::current_exe() else {
         return 0;
     };
@@ -142,7 +142,7 @@ enum Ask {
 /// [`ASK_UNTIL_END_S`] before its end, one after the other as a shell loop would start
 /// them, asking `ask`; how many succeeded (answered, for `status`).
 fn process_every(run_id: String, seconds: f64, ask: Ask) -> usize {
-    ipc_types::os::rt::as_user_shell();
+    edrm_os::rt::as_user_shell();
     let Ok(exe) = std::env::current_exe() else {
         return 0;
     };
@@ -177,7 +177,7 @@ fn process_every(run_id: String, seconds: f64, ask: Ask) -> usize {
 /// One `supervisor status --every 0.05 --json` over the same span as
 /// [`process_every`]; how many answers it printed.
 fn status_every(run_id: String, seconds: f64) -> usize {
-    ipc_types::os::rt::as_user_shell();
+    edrm_os::rt::as_user_shell();
     let Ok(exe) = std::env::current_exe() else {
         return 0;
     };
@@ -192,7 +192,7 @@ fn status_every(run_id: String, seconds: f64) -> usize {
         return 0;
     };
     std::thread::sleep(ask_span(seconds));
-    let _ = ipc_types::os::signals::terminate(child.id());
+    let _ = edrm_os::signals::terminate(child.id());
     child.wait_with_output().map_or(0, |o| {
         o.stdout
             .split(|&b| b == b'\n')
@@ -258,7 +258,7 @@ pub fn run(
         names.iter().map(|n| (n.to_string(), Vec::new())).collect();
     for r in 0..rounds {
         for (v, name) in names.iter().enumerate() {
-            ipc_types::say!("bench: observe round {} of {rounds}: {name}", r + 1);
+            edrm_os::say!("bench: observe round {} of {rounds}: {name}", r + 1);
             let round = observe_round(args, out, seconds, &format!("{id}-obs{r}{v}"), r, name)?;
             variants[v].1.push(round);
         }
@@ -268,7 +268,7 @@ pub fn run(
         duration_s: seconds,
         variants,
     };
-    ipc_types::tell_raw!("{}", table(&report));
+    edrm_os::tell_raw!("{}", table(&report));
     std::fs::write(
         out.join("bench-observe.json"),
         runtime::trace::to_json(&report),
@@ -459,7 +459,7 @@ mod zenoh_side {
     /// The subscriber to the bridge's telemetry, until `flag`: the snapshots received
     /// and their latency, end to end.
     fn listen(client: &flags::ZenohClient, key: String, flag: &AtomicBool) -> (u64, Hop) {
-        ipc_types::os::rt::as_viewer();
+        edrm_os::rt::as_viewer();
         let mut hop = Hop::new("telemetry end to end");
         let mut n = 0;
         // The bridge listens a moment after it starts: retry the session.
@@ -483,7 +483,7 @@ mod zenoh_side {
             if let Ok(Some(s)) = sub.recv_timeout(std::time::Duration::from_millis(100)) {
                 let bytes = s.payload().to_bytes();
                 if let Some(t) = wire::messages::from_bytes::<wire::messages::Telemetry>(&bytes) {
-                    hop.record(ipc_types::os::clock::now_ns().saturating_sub(t.publish_ns));
+                    hop.record(edrm_os::clock::now_ns().saturating_sub(t.publish_ns));
                     n += 1;
                 }
             }
@@ -530,7 +530,7 @@ mod zenoh_side {
         /// Stops the subscriber and the bridge; the snapshots received and their latency.
         pub fn finish(&mut self) -> (u64, Option<Summary>) {
             self.stop.store(true, Ordering::Relaxed);
-            let _ = ipc_types::os::signals::terminate(self.child.id());
+            let _ = edrm_os::signals::terminate(self.child.id());
             let _ = self.child.wait();
             match self.listener.take().map(|h| h.join()) {
                 Some(Ok((n, hop))) => (n, (n > 0).then(|| hop.summary())),

@@ -3,9 +3,9 @@
 //! the deadline" oversleeps by this much every time the message is late.
 
 use edrm_config::config::WakeMode;
+use edrm_os::clock::{now_ns, sleep_until_ns};
 use iceoryx2::prelude::ServiceName;
 use ipc_types::bells::{Bells, Wake};
-use ipc_types::os::clock::{now_ns, sleep_until_ns};
 use ipc_types::services::{self, IpcError};
 use ipc_types::wait::Waiter;
 use runtime::latency::Hop;

@@ -6,15 +6,15 @@
 //! at the forward deadline holding the rest; the timer process reads it and counts a
 //! miss when it was not read by the next deadline. The services, QoS, wake mode, wait
 //! primitive, CPU placement and notification pattern are the stack's own
-//! ([`ipc_types::services`], [`Waiter`], [`ipc_types::os::rt`]); there is no model, law,
+//! ([`ipc_types::services`], [`Waiter`], [`edrm_os::rt`]); there is no model, law,
 //! validation or recording. Its misses are what the process topology costs on this
 //! machine; the stack's misses beyond them are what the stack adds.
 
 use anyhow::{bail, Context};
 use edrm_config::config::{RunConfig, ValidConfig};
+use edrm_os::clock::now_ns;
+use edrm_os::signals;
 use ipc_types::bells::{Bells, Wake};
-use ipc_types::os::clock::now_ns;
-use ipc_types::os::signals;
 use ipc_types::services;
 use ipc_types::wait::Waiter;
 use runtime::misses::MissBursts;
@@ -55,7 +55,7 @@ pub fn child(cfg: &RunConfig, role: TopoRole, joint: usize) -> anyhow::Result<()
     match role {
         TopoRole::Timer => {
             let r = timer(cfg)?;
-            ipc_types::tell!("{}", serde_json::to_string(&r)?);
+            edrm_os::tell!("{}", serde_json::to_string(&r)?);
             Ok(())
         }
         TopoRole::Relay => relay(cfg, joint),
@@ -151,8 +151,8 @@ impl TimerIo {
 
 /// The topology floor's timer: the plant's clock and wake-ups without its model.
 fn timer(cfg: &RunConfig) -> anyhow::Result<TopologyResult> {
-    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Plant) {
-        ipc_types::alarm!("bench-topo timer: warning: {w}");
+    for w in edrm_os::rt::apply(cfg, edrm_os::rt::Role::Plant) {
+        edrm_os::alarm!("bench-topo timer: warning: {w}");
     }
     let io = TimerIo::open(cfg)?;
     // The start: the gate's start command with the time of period 0.
@@ -234,8 +234,8 @@ fn relay(cfg: &RunConfig, joint: usize) -> anyhow::Result<()> {
     // Real-time set-up once the ports are made, as a controller does: under SCHED_FIFO
     // a controller may run 20 ms without blocking (`rt::RUNAWAY_RT_US`), and 8 relays
     // making their nodes at once on one core went past it (SIGXCPU at start-up).
-    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Controller(joint)) {
-        ipc_types::alarm!("bench-topo relay {joint}: warning: {w}");
+    for w in edrm_os::rt::apply(cfg, edrm_os::rt::Role::Controller(joint)) {
+        edrm_os::alarm!("bench-topo relay {joint}: warning: {w}");
     }
     let started = Instant::now();
     loop {
@@ -387,8 +387,8 @@ fn gate(
     start.start_ns = start_ns;
     services::send(to_timer, start, &mut 0)?;
     bells.ring(Wake::Plant);
-    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Supervisor) {
-        ipc_types::alarm!("bench-topo gate: warning: {w}");
+    for w in edrm_os::rt::apply(cfg, edrm_os::rt::Role::Supervisor) {
+        edrm_os::alarm!("bench-topo gate: warning: {w}");
     }
     gate_periods(cfg, kids, ports, start_ns)
 }

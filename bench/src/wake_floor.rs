@@ -1,6 +1,6 @@
 //! What one wake-up between two processes costs on this machine: the floor under every
 //! hop of the stack (issue 37). Two processes ping-pong through a futex in shared
-//! memory ([`ipc_types::os::futex::ping_pong`]) on the chain's core and in its
+//! memory ([`ipc_types::wake_floor::ping_pong`]) on the chain's core and in its
 //! scheduling class; the one-way time is half of each round trip. It is
 //! `../shared/tools/wake-floor.c futex` in Rust, measured in the same invocation as the
 //! stack it is compared with.
@@ -16,7 +16,7 @@ pub fn measure(samples: u64, core: Option<usize>, rt_priority: Option<u8>) -> Op
     crate::isolated(|| {
         crate::floors::like_the_plant_at(core, rt_priority);
         let mut hop = Hop::new(NAME);
-        ipc_types::os::futex::ping_pong(samples, rt_priority, |ns| hop.record(ns)).then_some(hop)
+        ipc_types::wake_floor::ping_pong(samples, rt_priority, |ns| hop.record(ns)).then_some(hop)
     })
 }
 

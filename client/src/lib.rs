@@ -4,8 +4,8 @@
 
 use anyhow::{bail, Context};
 use edrm_config::config::LawId;
+use edrm_os::fs::is_executable;
 use iceoryx2::prelude::PortFactory as _;
-use ipc_types::os::fs::is_executable;
 use ipc_types::services;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -219,14 +219,14 @@ pub fn swap(a: &SwapArgs) -> anyhow::Result<()> {
     let (ok, text, elapsed_ms) = ask_swap(&a.run_id, &req, Duration::from_secs_f64(a.timeout))?;
     if a.prepare.is_some() {
         return if ok {
-            ipc_types::tell!("{text}");
+            edrm_os::tell!("{text}");
             Ok(())
         } else {
             bail!("prepare failed: {text}")
         };
     }
     if ok {
-        ipc_types::tell!("{text} (request answered in {elapsed_ms:.1} ms)");
+        edrm_os::tell!("{text} (request answered in {elapsed_ms:.1} ms)");
         Ok(())
     } else {
         bail!("swap failed: {text}")
@@ -356,12 +356,12 @@ pub fn watch_status(run_id: &str, every: Duration, json: bool) -> anyhow::Result
     let session = Session::open(run_id)?;
     let mut next = Instant::now();
     let mut answered = 0u64;
-    while !ipc_types::os::signals::termination_requested() {
+    while !edrm_os::signals::termination_requested() {
         let r = match session.ask(ControlRequest::empty(ControlKind::Status), STATUS_WAIT) {
             Ok(r) => r,
             // The run's control service closed: it ended between two looks.
             Err(e) if answered > 0 && session.svc.dynamic_config().number_of_servers() == 0 => {
-                ipc_types::say!("{e:#}");
+                edrm_os::say!("{e:#}");
                 return Ok(());
             }
             Err(e) => return Err(e),
@@ -369,14 +369,14 @@ pub fn watch_status(run_id: &str, every: Duration, json: bool) -> anyhow::Result
         if r.ok != 1 && answered > 0 {
             // The supervisor's own word that it no longer runs the loop (its run ended):
             // the watch ends with it.
-            ipc_types::say!("{}", read_text(&r.text, r.len));
+            edrm_os::say!("{}", read_text(&r.text, r.len));
             return Ok(());
         }
         let v = status_of(&r)?;
         if json {
-            ipc_types::tell!("{}", serde_json::to_string(&v)?);
+            edrm_os::tell!("{}", serde_json::to_string(&v)?);
         } else {
-            ipc_types::tell_raw!("{}", table_of(&v)?);
+            edrm_os::tell_raw!("{}", table_of(&v)?);
         }
         answered += 1;
         next += every;
@@ -393,9 +393,9 @@ pub fn watch_status(run_id: &str, every: Duration, json: bool) -> anyhow::Result
 /// `supervisor status`: a table, or the supervisor's JSON with `json`.
 pub fn status(v: &serde_json::Value, json: bool) -> anyhow::Result<()> {
     if json {
-        ipc_types::tell!("{}", serde_json::to_string_pretty(&v)?);
+        edrm_os::tell!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        ipc_types::tell_raw!("{}", table_of(v)?);
+        edrm_os::tell_raw!("{}", table_of(v)?);
     }
     Ok(())
 }
@@ -574,10 +574,10 @@ fn spares_and_last_swap(s: &mut String, v: &StatusReport) {
 pub fn list() -> anyhow::Result<()> {
     let ids = services::running_stacks()?;
     if ids.is_empty() {
-        ipc_types::tell!("no stack is running");
+        edrm_os::tell!("no stack is running");
         return Ok(());
     }
-    ipc_types::tell!(
+    edrm_os::tell!(
         "{:<34} {:<9} {:>7} {:>6} {:<12} {:>9}  started (UTC)",
         "run id",
         "mode",
@@ -590,7 +590,7 @@ pub fn list() -> anyhow::Result<()> {
         let report = status_within(&id, Duration::from_secs(1))
             .and_then(|v| StatusReport::from_json(&v).map_err(anyhow::Error::msg));
         match report {
-            Ok(v) => ipc_types::tell!(
+            Ok(v) => edrm_os::tell!(
                 "{:<34} {:<9} {:>7} {:>6} {:<12} {:>9}  {}",
                 id,
                 shown(&v.mode),
@@ -601,7 +601,7 @@ pub fn list() -> anyhow::Result<()> {
                 v.started_unix_s.map_or("-".into(), utc_time),
             ),
             // Its words: starting, ended, or no answer within the second.
-            Err(e) => ipc_types::tell!("{id:<34} ({e:#})"),
+            Err(e) => edrm_os::tell!("{id:<34} ({e:#})"),
         }
     }
     Ok(())

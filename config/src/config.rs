@@ -670,7 +670,7 @@ impl RunConfig {
     /// Checks every field: the checks of [`checks::CHECKS`], in order, the first failure
     /// returned. Law-specific conditions that need the law's own numerics (Remark 2 for
     /// law (33)) are checked when the law is built, from this configuration, before any
-    /// process starts; the host's core ids by `ipc_types::os::rt::check_host`.
+    /// process starts; the host's core ids by `edrm_os::rt::check_host`.
     pub fn validate(&self) -> Result<(), ConfigError> {
         for (_, check) in checks::CHECKS {
             check(self)?;

@@ -71,7 +71,7 @@ pub fn start_hog(escape: bool) -> std::io::Result<u32> {
         cmd.process_group(0);
     }
     let pid = cmd.spawn()?.id();
-    ipc_types::say!(
+    edrm_os::say!(
         "controller: inject: started a CPU hog (pid {pid}{})",
         if escape {
             ", its own process group"
@@ -150,7 +150,7 @@ pub fn exits_now(inject: Option<Inject>, answered: u64) -> bool {
 #[inline]
 pub fn spin_if_due(inject: Option<Inject>, answered: u64) {
     if cfg!(feature = "inject") && inject == Some(Inject::Spin) && answered == EXIT_EARLY_AFTER {
-        ipc_types::say!("controller: inject: spinning from now on, never blocking");
+        edrm_os::say!("controller: inject: spinning from now on, never blocking");
         loop {
             std::hint::spin_loop();
         }

@@ -9,7 +9,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[global_allocator]
-static ALLOC: ipc_types::os::alloc::CountingAlloc = ipc_types::os::alloc::CountingAlloc;
+static ALLOC: edrm_os::alloc::CountingAlloc = edrm_os::alloc::CountingAlloc;
 
 /// A controller process: runs one joint's voltage law (24) or (33), or the centralised
 /// torque law (45) for all joints, against the plant's published state. `supervisor run`
@@ -74,9 +74,9 @@ fn start_injection(kind: Inject) -> anyhow::Result<()> {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    ipc_types::os::log::init();
-    ipc_types::os::signals::install();
-    ipc_types::os::signals::terminate_with_parent();
+    edrm_os::log::init();
+    edrm_os::signals::install();
+    edrm_os::signals::terminate_with_parent();
     // Whether the law is (45), and the joint count: for the closing line.
     let mut shape = (false, 0);
     if args.spare {
@@ -97,7 +97,7 @@ fn main() -> ExitCode {
             shape.0.then_some(shape.1),
         ),
         Err(e) => {
-            ipc_types::alarm!("{who}: error: {e:#}");
+            edrm_os::alarm!("{who}: error: {e:#}");
             ExitCode::from(2)
         }
     }
@@ -141,7 +141,7 @@ fn load_and_run(
             if let Some(kind) = args.inject {
                 start_injection(kind)?;
             }
-            let key = ipc_types::os::keys::inherited_key().map_err(anyhow::Error::msg)?;
+            let key = edrm_os::keys::inherited_key().map_err(anyhow::Error::msg)?;
             let role = Assignment {
                 joint: args.joint,
                 law: law.into(),

@@ -11,8 +11,8 @@ use crate::law::{build_joint_law, JointInput, JointLaw, LawState};
 use crate::torque::TorqueLaw;
 use anyhow::Context;
 use edrm_config::config::{LawId, LawKind, ValidConfig};
-use ipc_types::os::clock::now_ns;
-use ipc_types::os::signals;
+use edrm_os::clock::now_ns;
+use edrm_os::signals;
 use ipc_types::services::{self, IpcError, Wake};
 use ipc_types::wait::Waiter;
 use model::JVec;
@@ -86,7 +86,7 @@ pub struct ControllerCounters {
     pub iceoryx2_loan_allocations: u64,
     /// The cores it ran on at its end (bit c: core c)
     pub cpu_mask: u64,
-    /// This life ended by [`ipc_types::os::signals::RETIRE_SIGNAL`]: a warm spare whose
+    /// This life ended by [`edrm_os::signals::RETIRE_SIGNAL`]: a warm spare whose
     /// process went back to waiting for its next assignment
     pub retired_to_spare: bool,
 }
@@ -256,7 +256,7 @@ struct Loop<'a> {
     last_seq: Option<u64>,
     allocations_at_start: u64,
     loan_allocations: u64,
-    /// A shadow at the idle priority ([`ipc_types::os::rt::apply_as_shadow`]), until a
+    /// A shadow at the idle priority ([`edrm_os::rt::apply_as_shadow`]), until a
     /// roster puts it in charge
     quiet: bool,
 }
@@ -281,16 +281,16 @@ impl<'a> Loop<'a> {
     /// Real-time set-up (pinning to the loop's core among it) once the start-up work is
     /// done, so that work never ran on the loop's core; a shadow at the idle priority
     /// until the roster puts it in charge.
-    fn real_time_setup(&mut self, me: ipc_types::os::rt::Role) {
+    fn real_time_setup(&mut self, me: edrm_os::rt::Role) {
         let warnings = if self.role.shadow {
-            let (warnings, quiet) = ipc_types::os::rt::apply_as_shadow(self.cfg, me);
+            let (warnings, quiet) = edrm_os::rt::apply_as_shadow(self.cfg, me);
             self.quiet = quiet;
             warnings
         } else {
-            ipc_types::os::rt::apply(self.cfg, me)
+            edrm_os::rt::apply(self.cfg, me)
         };
         for w in warnings {
-            ipc_types::alarm!("controller {}: warning: {w}", self.role.joint);
+            edrm_os::alarm!("controller {}: warning: {w}", self.role.joint);
         }
     }
 
@@ -346,7 +346,7 @@ impl<'a> Loop<'a> {
             return Ok(false);
         }
         if self.counters.answered == 1 {
-            self.allocations_at_start = ipc_types::os::alloc::allocations();
+            self.allocations_at_start = edrm_os::alloc::allocations();
             self.loan_allocations = 0;
         }
         Ok(true)
@@ -379,9 +379,9 @@ impl<'a> Loop<'a> {
             .is_some_and(|r| r.active[j.min(edrm_config::MAX_JOINTS - 1)] == self.role.instance_id);
         if self.quiet && named {
             self.quiet = false;
-            let me = ipc_types::os::rt::Role::Controller(j);
-            if let Some(w) = ipc_types::os::rt::leave_shadow(self.cfg, me) {
-                ipc_types::alarm!("controller {j}: warning: {w}");
+            let me = edrm_os::rt::Role::Controller(j);
+            if let Some(w) = edrm_os::rt::leave_shadow(self.cfg, me) {
+                edrm_os::alarm!("controller {j}: warning: {w}");
             }
         }
     }
@@ -430,7 +430,7 @@ impl<'a> Loop<'a> {
     /// After the last state: the allocation counts and the torque limiter's.
     fn finish(self, laws: &Laws) -> ControllerCounters {
         let mut counters = self.counters;
-        let total = ipc_types::os::alloc::allocations().saturating_sub(self.allocations_at_start);
+        let total = edrm_os::alloc::allocations().saturating_sub(self.allocations_at_start);
         counters.loop_allocations = total - self.loan_allocations.min(total);
         if let Laws::Torque(law) = laws {
             let n = self.cfg.joints();
@@ -466,8 +466,8 @@ fn torque_commands(
 /// request. A joint law's [`JointLaw::name`] must be `role`'s law (its commands carry
 /// that law's code).
 pub fn run(cfg: &ValidConfig, role: Assignment, laws: Laws) -> anyhow::Result<ControllerCounters> {
-    let me = ipc_types::os::rt::Role::Controller(role.joint);
-    ipc_types::os::rt::off_loop_core(cfg, me);
+    let me = edrm_os::rt::Role::Controller(role.joint);
+    edrm_os::rt::off_loop_core(cfg, me);
     let io = Io::open(cfg, &role)?;
     run_open(cfg, role, laws, &io, 0)
 }
@@ -489,7 +489,7 @@ fn run_open(
             );
         }
     }
-    let me = ipc_types::os::rt::Role::Controller(role.joint);
+    let me = edrm_os::rt::Role::Controller(role.joint);
     let mut lp = Loop::new(cfg, role);
     lp.real_time_setup(me);
     loop {
@@ -520,9 +520,9 @@ fn run_open(
     // Tear down (ports, node) off the loop's core and at the idle priority: a retired
     // controller exits while the loop runs, and must not take a core from it. A spare
     // retired to wait again does so too where it can come back from the idle class.
-    ipc_types::os::rt::off_loop_core(cfg, me);
-    if !lp.counters.retired_to_spare || ipc_types::os::rt::can_leave_idle() {
-        ipc_types::os::rt::as_idle();
+    edrm_os::rt::off_loop_core(cfg, me);
+    if !lp.counters.retired_to_spare || edrm_os::rt::can_leave_idle() {
+        edrm_os::rt::as_idle();
     }
     Ok(lp.finish(&laws))
 }
@@ -539,7 +539,7 @@ impl Spare {
     /// Opens the spare's node and ports in the run of `cfg` (off the loop's core, as
     /// every start-up is).
     pub fn open(cfg: &ValidConfig, instance_id: u64) -> anyhow::Result<Spare> {
-        ipc_types::os::rt::off_loop_core(cfg, ipc_types::os::rt::Role::Controller(0));
+        edrm_os::rt::off_loop_core(cfg, edrm_os::rt::Role::Controller(0));
         let io = Io::open_as(cfg, &format!("controller-spare-{instance_id}"), true)?;
         Ok(Spare { io, instance_id })
     }

@@ -280,9 +280,9 @@ where
         println!("{}", serde_json::to_string(&about).unwrap_or_default());
         return ExitCode::SUCCESS;
     }
-    ipc_types::os::log::init();
-    ipc_types::os::signals::install();
-    ipc_types::os::signals::terminate_with_parent();
+    edrm_os::log::init();
+    edrm_os::signals::install();
+    edrm_os::signals::terminate_with_parent();
     let config = args.config.clone().unwrap_or_default();
     if args.spare {
         return run_spare(&args, &config, &about, &id, &build);
@@ -294,7 +294,7 @@ where
     match start(&args, &config, &about, id, build) {
         Ok(c) => closing(&config, args.instance_id, &who, args.shadow, c, None),
         Err(e) => {
-            ipc_types::alarm!("{who}: error: {e:#}");
+            edrm_os::alarm!("{who}: error: {e:#}");
             ExitCode::from(2)
         }
     }
@@ -383,7 +383,7 @@ where
     }
     let setup = setup_of(&cfg, args.joint, about, &id, args.gains.as_deref())?;
     let law = build(&setup).context("building the law")?;
-    let key = ipc_types::os::keys::inherited_key().map_err(anyhow::Error::msg)?;
+    let key = edrm_os::keys::inherited_key().map_err(anyhow::Error::msg)?;
     process::run(
         &cfg,
         Assignment {
@@ -402,7 +402,7 @@ where
 /// priority with `quiet_start`), `warm` run once, then, for each life, it says it is
 /// ready, waits for its assignment and runs it with `life` (given the configuration,
 /// the open spare, its key, the assignment and the life's instance id); a life retired
-/// ([`ipc_types::os::signals::RETIRE_SIGNAL`]) reports its counters and the spare is
+/// ([`edrm_os::signals::RETIRE_SIGNAL`]) reports its counters and the spare is
 /// ready again. The exit status of the last life, as [`closing`] says it; 0 when it was
 /// not needed; 2 on an error.
 #[doc(hidden)]
@@ -421,22 +421,22 @@ pub fn spare(
 ) -> ExitCode {
     let mut who = format!("controller (spare, instance {instance_id})");
     let lives = (|| -> anyhow::Result<Option<(ControllerCounters, u64)>> {
-        use ipc_types::os::rt;
+        use edrm_os::rt;
         let cfg = RunConfig::load(config)?;
-        let key = ipc_types::os::keys::inherited_key().map_err(anyhow::Error::msg)?;
+        let key = edrm_os::keys::inherited_key().map_err(anyhow::Error::msg)?;
         if quiet_start {
             start_quietly();
         }
         if let Some(w) = rt::lock_memory(&cfg) {
-            ipc_types::alarm!("{who}: warning: {w}");
+            edrm_os::alarm!("{who}: warning: {w}");
         }
         let spare = process::Spare::open(&cfg, instance_id)?;
         warm(&cfg);
         if quiet_start && !(rt::set_policy(libc::SCHED_OTHER) && rt::set_nice(0)) {
-            ipc_types::alarm!("{who}: warning: could not return to nice 0 (needs root or CAP_SYS_NICE): it runs at nice 19 once assigned");
+            edrm_os::alarm!("{who}: warning: could not return to nice 0 (needs root or CAP_SYS_NICE): it runs at nice 19 once assigned");
         }
-        ipc_types::os::signals::install_retire();
-        let stop = ipc_types::os::signals::termination_requested;
+        edrm_os::signals::install_retire();
+        let stop = edrm_os::signals::termination_requested;
         loop {
             if !ipc_types::spare_pipe::say_ready().map_err(anyhow::Error::msg)? {
                 return Ok(None);
@@ -450,7 +450,7 @@ pub fn spare(
             // -USR1` used to end the next life at its first state: the swap that took
             // it got no answer, issue 36 #7). The supervisor signals only a life it
             // handed out.
-            let _ = ipc_types::os::signals::take_retire();
+            let _ = edrm_os::signals::take_retire();
             let id = a.instance_id.unwrap_or(instance_id);
             who = format!("controller (joint {}, instance {id}, a spare)", a.joint);
             let c = life(&cfg, &spare, key, a, id)?;
@@ -474,11 +474,11 @@ fn spare_exit(
     match lives {
         Ok(Some((c, id))) => closing(config, id, who, true, c, None),
         Ok(None) => {
-            ipc_types::detail!("{who}: not needed (any more); exiting");
+            edrm_os::detail!("{who}: not needed (any more); exiting");
             ExitCode::SUCCESS
         }
         Err(e) => {
-            ipc_types::alarm!("{who}: error: {e:#}");
+            edrm_os::alarm!("{who}: error: {e:#}");
             ExitCode::from(2)
         }
     }
@@ -488,7 +488,7 @@ fn spare_exit(
 /// run) at the lowest priority, so it never competes with the chain (SCHED_IDLE where it
 /// can come back from it, else nice 19); it returns to the default once it only waits.
 fn start_quietly() {
-    use ipc_types::os::rt;
+    use edrm_os::rt;
     let idle = rt::can_leave_idle() && rt::set_policy(libc::SCHED_IDLE);
     if !idle {
         rt::set_nice(19);
@@ -528,19 +528,19 @@ pub fn report(
     mut c: ControllerCounters,
     torque_joints: Option<usize>,
 ) -> ControllerCounters {
-    c.cpu_mask = ipc_types::os::rt::current_cpu_mask();
+    c.cpu_mask = edrm_os::rt::current_cpu_mask();
     let path = config.with_file_name(format!("controller.{instance_id}.json"));
     let json = serde_json::to_string_pretty(&c).unwrap_or_default() + "\n";
     if let Err(e) = std::fs::write(&path, json) {
-        ipc_types::alarm!("{who}: warning: {} not written: {e}", path.display());
+        edrm_os::alarm!("{who}: warning: {} not written: {e}", path.display());
     }
     if let Some(joints) = torque_joints {
-        ipc_types::say!(
+        edrm_os::say!(
             "{who}: torque limiter (46) active in {:?} samples per joint",
             &c.torque_limited[..joints]
         );
     }
-    ipc_types::say!(
+    edrm_os::say!(
         "{who}: answered {} states, skipped {} superseded, {} allocations in the loop ({} more inside iceoryx2's loans); shadow periods: {} imported, {} back-calculated; {}",
         c.answered, c.skipped, c.loop_allocations, c.iceoryx2_loan_allocations, c.imported, c.back_calculated,
         match (shadow, c.took_over) {
@@ -582,7 +582,7 @@ pub fn describe_fix(last: &str) -> &'static str {
 /// much, took too long). Never called in a period's path: by `supervisor swap` before it
 /// asks, and by the launch before the loop.
 pub fn describe(exe: &Path) -> anyhow::Result<(LawId, Description)> {
-    use ipc_types::os::capture;
+    use edrm_os::capture;
     let got = capture::run_bounded(
         std::process::Command::new(exe).arg("--describe"),
         DESCRIBE_TIMEOUT,
@@ -627,7 +627,7 @@ pub fn describe(exe: &Path) -> anyhow::Result<(LawId, Description)> {
 
 /// A `--describe` that did not exit 0 fails, naming its last line of stderr and what
 /// to do about it.
-fn describe_succeeded(exe: &Path, got: &ipc_types::os::capture::Captured) -> anyhow::Result<()> {
+fn describe_succeeded(exe: &Path, got: &edrm_os::capture::Captured) -> anyhow::Result<()> {
     let err = String::from_utf8_lossy(&got.stderr);
     match got.status {
         Some(s) if s.success() => {}
@@ -679,7 +679,7 @@ pub fn state_of(law: &dyn JointLaw, values: [f64; 4]) -> LawState {
 /// (`loop_allocations`): install it in the controller's `main.rs` with
 /// `#[global_allocator] static ALLOC: controller::sdk::CountingAlloc = controller::sdk::CountingAlloc;`
 /// — without it the count reads 0 whatever the loop does.
-pub use ipc_types::os::alloc::CountingAlloc;
+pub use edrm_os::alloc::CountingAlloc;
 
 #[cfg(test)]
 mod tests {

@@ -233,7 +233,7 @@ pub unsafe extern "C" fn edrm_run(law: *const EdrmLaw) -> c_int {
     // to a pipe the supervisor closed (a spare saying it is ready after the run ended)
     // would kill the process instead of returning EPIPE (seen: a spare "exited with
     // signal 13" failed a completed run).
-    ipc_types::os::signals::catch_broken_pipe();
+    edrm_os::signals::catch_broken_pipe();
     // SAFETY: the caller's promise (`# Safety`): `law` is NULL or points to a table as
     // `edrm.h` describes, whose strings are NULL or NUL-terminated and whose `gains` is
     // NULL or holds `n_gains` entries, all living as long as the process. Every pointer

@@ -5,24 +5,24 @@ use super::*;
 
 /// The one validation of a configuration, and the only way the supervisor makes a
 /// [`ValidConfig`]: its fields ([`edrm_config::config::CHECKS`]), this machine
-/// ([`ipc_types::os::rt::check_host`]), then the law's own conditions.
+/// ([`edrm_os::rt::check_host`]), then the law's own conditions.
 pub fn validate(mut cfg: RunConfig) -> anyhow::Result<ValidConfig> {
     resolve_executables(&mut cfg)?;
     resolve_urdf(&mut cfg)?;
     laws_from_executables(&mut cfg);
-    let sched = ipc_types::os::rt::resolve_scheduler(&mut cfg);
+    let sched = edrm_os::rt::resolve_scheduler(&mut cfg);
     if sched.not_permitted {
-        ipc_types::alarm!("supervisor: warning: scheduler {}", sched.words);
+        edrm_os::alarm!("supervisor: warning: scheduler {}", sched.words);
     } else if cfg.mode == edrm_config::config::ClockMode::Realtime {
-        ipc_types::detail!("supervisor: scheduler {}", sched.words);
+        edrm_os::detail!("supervisor: scheduler {}", sched.words);
     }
-    let idle = ipc_types::os::idle::resolve(&mut cfg);
+    let idle = edrm_os::idle::resolve(&mut cfg);
     if idle.not_permitted {
-        ipc_types::alarm!("supervisor: warning: idle states {}", idle.words);
+        edrm_os::alarm!("supervisor: warning: idle states {}", idle.words);
     } else if cfg.mode == edrm_config::config::ClockMode::Realtime {
-        ipc_types::detail!("supervisor: idle states {}", idle.words);
+        edrm_os::detail!("supervisor: idle states {}", idle.words);
     }
-    ipc_types::os::rt::check_host(&cfg).context("invalid run configuration")?;
+    edrm_os::rt::check_host(&cfg).context("invalid run configuration")?;
     let valid = match cfg.clone().into_valid() {
         Ok(valid) => valid,
         Err(e) => {
@@ -60,7 +60,7 @@ fn laws_from_executables(cfg: &mut RunConfig) {
             continue;
         };
         if law != jc.law {
-            ipc_types::tell!(
+            edrm_os::tell!(
                 "supervisor: joints[{j}].law = \"{law}\", the law joints[{j}].exec runs (its --describe), in place of {}",
                 jc.law
             );

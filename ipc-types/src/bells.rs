@@ -81,7 +81,7 @@ impl Bell {
     pub fn ring(&self) {
         self.seq.fetch_add(1, Ordering::SeqCst);
         if self.sleepers.load(Ordering::SeqCst) != 0 {
-            crate::os::futex::wake_all(&self.seq);
+            edrm_os::futex::wake_all(&self.seq);
         }
     }
 
@@ -93,7 +93,7 @@ impl Bell {
         self.sleepers.fetch_add(1, Ordering::SeqCst);
         let seen = self.seq.load(Ordering::SeqCst);
         if !ready() {
-            crate::os::futex::wait_until(&self.seq, seen, until_ns);
+            edrm_os::futex::wait_until(&self.seq, seen, until_ns);
         }
         self.sleepers.fetch_sub(1, Ordering::SeqCst);
     }
@@ -119,7 +119,7 @@ pub struct Bells {
 
 /// How this user's pages' names start.
 fn user_prefix() -> String {
-    format!("{PREFIX}{}.", crate::os::host::uid())
+    format!("{PREFIX}{}.", edrm_os::host::uid())
 }
 
 /// The page of run `run_id` for this user.
@@ -264,7 +264,7 @@ pub fn leftover(run_id: &str) -> Option<PathBuf> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::os::clock::now_ns;
+    use edrm_os::clock::now_ns;
 
     fn run(tag: &str) -> String {
         format!("bells-{tag}-{}", std::process::id())

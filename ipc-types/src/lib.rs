@@ -18,12 +18,10 @@
 //! Nothing here does numerics; the crates above it do.
 
 pub mod bells;
-pub mod os;
+pub mod capacity;
 pub mod run_files;
 pub mod services;
 pub mod spare_pipe;
 pub mod status_socket;
 pub mod wait;
-
-/// Re-exported for the logging macros ([`say!`], [`alarm!`], [`detail!`]).
-pub use tracing;
+pub mod wake_floor;

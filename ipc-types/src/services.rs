@@ -53,7 +53,7 @@ pub const SHM_PER_CONTROLLER_PAIR_BYTES: u64 = 30_000;
 /// with a quarter more as a margin. Its segments are sparse files: a /dev/shm too small
 /// for them lets the run start and then kills its processes with SIGBUS when they touch
 /// a page past the end (issue 36 #3), so the launch checks this first
-/// ([`crate::os::rt::check_shm`]).
+/// ([`edrm_os::rt::check_shm`]).
 pub fn shm_need_bytes(cfg: &edrm_config::config::RunConfig) -> u64 {
     let joints = cfg.joints.len() as u64;
     let standbys = if cfg.failover.standby { joints } else { 0 };
@@ -205,11 +205,11 @@ fn name(run_id: &str, leaf: &str) -> Result<ServiceName, IpcError> {
 }
 
 /// The node of `role` (e.g. `plant`, `controller-0`) in run `run_id`, with iceoryx2's
-/// signal handler disabled (see [`crate::os::signals`]). Creating it also removes what dead
+/// signal handler disabled (see [`edrm_os::signals`]). Creating it also removes what dead
 /// nodes of crashed earlier runs left behind.
 pub fn node(run_id: &str, role: &str) -> Result<StackNode, IpcError> {
     quiet();
-    if let Err(why) = crate::os::rt::ensure_open_files(MIN_OPEN_FILES) {
+    if let Err(why) = edrm_os::rt::ensure_open_files(MIN_OPEN_FILES) {
         return Err(IpcError {
             what: "the open-file limit".into(),
             detail: why,
@@ -231,7 +231,7 @@ pub fn node(run_id: &str, role: &str) -> Result<StackNode, IpcError> {
         })?;
     let cleaned = node.try_cleanup_dead_nodes();
     if cleaned.cleanups > 0 {
-        crate::say!(
+        edrm_os::say!(
             "{full}: removed the resources of {} dead node(s) left by crashed processes",
             cleaned.cleanups
         );
@@ -432,7 +432,7 @@ fn root_not_ours() -> Option<String> {
         rustix::fs::Access::WRITE_OK | rustix::fs::Access::EXEC_OK,
     )
     .is_ok();
-    let uid = crate::os::host::uid();
+    let uid = edrm_os::host::uid();
     if writable || meta.uid() == uid {
         return None;
     }
@@ -607,11 +607,11 @@ pub fn send<T: std::fmt::Debug + ZeroCopySend + Copy>(
     value: T,
     loan_allocations: &mut u64,
 ) -> Result<(), IpcError> {
-    let before = crate::os::alloc::allocations();
+    let before = edrm_os::alloc::allocations();
     let sample = publisher
         .loan_uninit()
         .map_err(|e| IpcError::new("loaning a sample", e))?;
-    *loan_allocations += crate::os::alloc::allocations() - before;
+    *loan_allocations += edrm_os::alloc::allocations() - before;
     sample
         .write_payload(value)
         .send()

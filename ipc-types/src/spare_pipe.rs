@@ -12,7 +12,7 @@ pub fn say_ready() -> Result<bool, String> {
         std::sync::OnceLock::new();
     let ready = READY
         .get_or_init(|| {
-            crate::os::fds::take_inherited(READY_FD_ENV, "a spare is started by the supervisor")
+            edrm_os::fds::take_inherited(READY_FD_ENV, "a spare is started by the supervisor")
         })
         .as_ref()
         .map_err(Clone::clone)?;

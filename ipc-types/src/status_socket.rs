@@ -216,7 +216,7 @@ pub fn remove_dead() -> usize {
     let Ok(dir) = std::fs::read_dir(&root) else {
         return 0;
     };
-    let uid = crate::os::host::uid();
+    let uid = edrm_os::host::uid();
     let mut removed = 0;
     for entry in dir.flatten() {
         let name = entry.file_name();

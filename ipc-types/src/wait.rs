@@ -9,8 +9,8 @@
 //! passed never waits at all, so no wait here can block without bound.
 
 use crate::bells::Bell;
-use crate::os::clock::{now_ns, sleep_until_ns};
 use edrm_config::config::{ClockMode, RunConfig, WakeMode};
+use edrm_os::clock::{now_ns, sleep_until_ns};
 use std::time::Duration;
 
 /// The longest single wait, so loops notice termination requests.
@@ -23,7 +23,7 @@ pub struct Waiter {
     spin_ns: u64,
     /// A poller gives its core away on each turn of its spin (`sched_yield`): in
     /// lockstep, where the chain's processes may outnumber the cores (a realtime poll
-    /// has a core per process, [`crate::os::rt::check_poll_cores`]). Without it four
+    /// has a core per process, [`edrm_os::rt::check_poll_cores`]). Without it four
     /// pollers on two cores took turns by the scheduler's slices: a 1 000-period
     /// lockstep run took 8.4 s against 0.17 s blocking.
     yields: bool,

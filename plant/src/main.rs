@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[global_allocator]
-static ALLOC: ipc_types::os::alloc::CountingAlloc = ipc_types::os::alloc::CountingAlloc;
+static ALLOC: edrm_os::alloc::CountingAlloc = edrm_os::alloc::CountingAlloc;
 
 /// The plant process: simulates the arm and its motors, publishes the joint state every
 /// period and applies the supervisor's commands. `supervisor run` starts it.
@@ -24,14 +24,14 @@ struct Args {
 
 fn main() -> ExitCode {
     let args = Args::parse();
-    ipc_types::os::log::init();
-    ipc_types::os::signals::install();
+    edrm_os::log::init();
+    edrm_os::signals::install();
     // No PR_SET_PDEATHSIG here: if the supervisor dies, the plant's watchdog must still
     // bring the motors to 0 V and say so (see `process::run`), then the plant leaves.
     let result = RunConfig::load(&args.config)
         .map_err(anyhow::Error::from)
         .and_then(|cfg| {
-            let key = ipc_types::os::keys::inherited_key().map_err(anyhow::Error::msg)?;
+            let key = edrm_os::keys::inherited_key().map_err(anyhow::Error::msg)?;
             process::run(&cfg, &key)
         });
     match result {
@@ -40,16 +40,16 @@ fn main() -> ExitCode {
             let path = args.config.with_file_name("plant.json");
             let json = serde_json::to_string_pretty(&c).unwrap_or_default() + "\n";
             if let Err(e) = std::fs::write(&path, json) {
-                ipc_types::alarm!("plant: warning: {} not written: {e}", path.display());
+                edrm_os::alarm!("plant: warning: {} not written: {e}", path.display());
             }
-            ipc_types::say!(
+            edrm_os::say!(
                 "plant: {} periods, {} deadline misses ({} of them commands read after the deadline), {} watchdog periods at 0, {} stale commands dropped, {} inputs clamped and {} refused by the plant's own guard, {} allocations in the loop ({} more inside iceoryx2's loans)",
                 c.periods, c.deadline_misses, c.late_commands, c.fault_periods, c.stale_commands, c.clamped_inputs, c.refused_inputs, c.loop_allocations, c.iceoryx2_loan_allocations
             );
             ExitCode::SUCCESS
         }
         Err(e) => {
-            ipc_types::alarm!("plant: error: {e:#}");
+            edrm_os::alarm!("plant: error: {e:#}");
             ExitCode::from(2)
         }
     }

@@ -23,9 +23,9 @@
 
 use anyhow::{bail, Context};
 use edrm_config::config::{ActuationMode, ClockMode, ValidConfig};
+use edrm_os::clock::now_ns;
+use edrm_os::signals;
 use iceoryx2::port::update_connections::UpdateConnections as _;
-use ipc_types::os::clock::now_ns;
-use ipc_types::os::signals;
 use ipc_types::services::{self, Wake};
 use ipc_types::wait::Waiter;
 use plant::{JVec, Plant};
@@ -381,7 +381,7 @@ impl<'a> Loop<'a> {
         if k == 1 {
             // Period 0 may still set things up (iceoryx2 connects lazily); from here on
             // nothing may allocate.
-            self.allocations_at_start = ipc_types::os::alloc::allocations();
+            self.allocations_at_start = edrm_os::alloc::allocations();
             self.loan_allocations = 0;
         }
         let deadline_ns = self.deadline_ns(k);
@@ -545,7 +545,7 @@ impl<'a> Loop<'a> {
             Missed::Trip => {
                 self.counters.watchdog_trips += 1;
                 self.counters.last_watchdog_trip_period = Some(k);
-                ipc_types::alarm!(
+                edrm_os::alarm!(
                     "plant: watchdog: {} consecutive deadline misses at period {k}; applying 0 until commands return",
                     self.watchdog.consecutive()
                 );
@@ -558,7 +558,7 @@ impl<'a> Loop<'a> {
         // With the motors at 0 V, check (one syscall, fault path only) whether the
         // supervisor is gone; if so there is no one to answer.
         if std::os::unix::process::parent_id() != self.parent {
-            ipc_types::alarm!(
+            edrm_os::alarm!(
                 "plant: the supervisor is gone (period {k}); the motors are at 0 V; exiting"
             );
             self.counters.supervisor_lost = true;
@@ -571,12 +571,12 @@ impl<'a> Loop<'a> {
     /// After the last period: the allocation counts, the divergence said, the
     /// supervisor's stop awaited (or, the supervisor gone, what it left removed).
     fn finish(mut self, io: &mut Io) -> anyhow::Result<PlantCounters> {
-        let total = ipc_types::os::alloc::allocations().saturating_sub(self.allocations_at_start);
+        let total = edrm_os::alloc::allocations().saturating_sub(self.allocations_at_start);
         let c = &mut self.counters;
         c.loop_allocations = total - self.loan_allocations.min(total);
         c.iceoryx2_loan_allocations = self.loan_allocations;
         if let (Some(d), Some(k)) = (self.divergence, c.diverged_at_period) {
-            ipc_types::alarm!("plant: FAULT: the state diverged at period {k}: {d}; stopped integrating (an unstable loop, or a step too long for the motors)");
+            edrm_os::alarm!("plant: FAULT: the state diverged at period {k}: {d}; stopped integrating (an unstable loop, or a step too long for the motors)");
         }
         if c.supervisor_lost {
             // The supervisor died without removing its node: once the controllers
@@ -601,12 +601,12 @@ impl<'a> Loop<'a> {
 /// commands tagged under `key` (the supervisor's, see `wire::auth`) are read. The
 /// life cycle: open the ports, wait for the supervisor's start, run the periods, finish.
 pub fn run(cfg: &ValidConfig, key: &wire::auth::Key) -> anyhow::Result<PlantCounters> {
-    ipc_types::os::rt::off_loop_core(cfg, ipc_types::os::rt::Role::Plant);
+    edrm_os::rt::off_loop_core(cfg, edrm_os::rt::Role::Plant);
     let mut io = Io::open(cfg, key)?;
     // Real-time set-up (pinning to the loop's core among it) once the start-up work is
     // done, so that work never ran on the loop's core.
-    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Plant) {
-        ipc_types::alarm!("plant: warning: {w}");
+    for w in edrm_os::rt::apply(cfg, edrm_os::rt::Role::Plant) {
+        edrm_os::alarm!("plant: warning: {w}");
     }
     let Some(start) = io.handshake(PlantKind::Start)? else {
         if signals::termination_requested() {

@@ -62,7 +62,7 @@ impl BridgeCounters {
 
 /// `supervisor bridge`: runs until the stack ends or a termination signal.
 pub fn bridge(a: &BridgeArgs) -> anyhow::Result<()> {
-    ipc_types::os::rt::as_viewer();
+    edrm_os::rt::as_viewer();
     let z = &a.zenoh;
     let host = z.zenoh_host.clone().unwrap_or_else(host_name);
     segment(&host, "the host")?;
@@ -77,7 +77,7 @@ pub fn bridge(a: &BridgeArgs) -> anyhow::Result<()> {
         (Some(f), true) => Some(credential(f)?),
         _ => None,
     };
-    ipc_types::say!(
+    edrm_os::say!(
         "bridge: run {run} on zenoh as edrm/{host}/{run}/…; remote swaps {}",
         if credential.is_some() {
             "allowed with the credential"
@@ -106,12 +106,12 @@ pub fn bridge(a: &BridgeArgs) -> anyhow::Result<()> {
             .spawn(move || answer_queries(&session, &host, &run, credential.as_deref(), &config))?
     };
     let counters = stream(&session, &host, run, state_period);
-    ipc_types::detail!("bridge: streams ended; closing the session");
+    edrm_os::detail!("bridge: streams ended; closing the session");
     let _ = session.close().wait();
-    ipc_types::detail!("bridge: session closed");
+    edrm_os::detail!("bridge: session closed");
     let mut c = counters?;
     c.take_queries(queries.join().unwrap_or_default());
-    ipc_types::say!(
+    edrm_os::say!(
         "bridge: done: {}",
         serde_json::to_string(&c).unwrap_or_default()
     );
@@ -216,7 +216,7 @@ fn stream(
     let mut newest_state: Option<JointState> = None;
     let mut silent_since: Option<Instant> = None;
     loop {
-        if ipc_types::os::signals::termination_requested() {
+        if edrm_os::signals::termination_requested() {
             break;
         }
         if let Some(t) = newest(tele) {
@@ -280,14 +280,14 @@ fn answer_queries(
 ) -> BridgeCounters {
     let mut c = BridgeCounters::default();
     let Ok(q) = session.declare_queryable(key(host, run, "*")).wait() else {
-        ipc_types::alarm!("bridge: no queryable: status and swap will not be answered");
+        edrm_os::alarm!("bridge: no queryable: status and swap will not be answered");
         return c;
     };
     loop {
         let query = match q.recv_timeout(Duration::from_millis(200)) {
             Ok(Some(query)) => query,
             Ok(None) => {
-                if ipc_types::os::signals::termination_requested() {
+                if edrm_os::signals::termination_requested() {
                     break;
                 }
                 continue;
@@ -301,7 +301,7 @@ fn answer_queries(
             .next()
             .unwrap_or("")
             .to_string();
-        ipc_types::detail!("bridge: query {} ({leaf})", query.key_expr());
+        edrm_os::detail!("bridge: query {} ({leaf})", query.key_expr());
         let answer = answer_one(&leaf, &query, (host, run), credential, config, &mut c);
         // Replies go out on the concrete key (the query's may be a wildcard: `list`).
         let k = key(host, run, &leaf);
@@ -310,8 +310,8 @@ fn answer_queries(
             Err(e) => query.reply_err(e).wait(),
         };
         match sent {
-            Err(e) => ipc_types::alarm!("bridge: a reply was not sent: {e}"),
-            Ok(()) => ipc_types::detail!("bridge: replied to {leaf}"),
+            Err(e) => edrm_os::alarm!("bridge: a reply was not sent: {e}"),
+            Ok(()) => edrm_os::detail!("bridge: replied to {leaf}"),
         }
     }
     c
@@ -354,7 +354,7 @@ fn answer_one(
             if !a.ok {
                 c.swaps_refused += 1;
             }
-            ipc_types::say!("bridge: remote swap: {}", a.text);
+            edrm_os::say!("bridge: remote swap: {}", a.text);
             Ok(serde_json::to_string(&a).unwrap_or_default())
         }
         other => Err(format!("no such query: {other} (status, config, swap)")),

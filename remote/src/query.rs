@@ -123,13 +123,13 @@ pub fn list(c: &ZenohClient) -> anyhow::Result<()> {
     let _ = session.close().wait();
     rows.sort_by(|a, b| (&a.0, &a.1).cmp(&(&b.0, &b.1)));
     if rows.is_empty() {
-        ipc_types::tell!(
+        edrm_os::tell!(
             "no stack answered on zenoh (asked for {} s)",
             DISCOVERY.as_secs()
         );
         return Ok(());
     }
-    ipc_types::tell!(
+    edrm_os::tell!(
         "{:<16} {:<30} {:<9} {:>6} {:>6} {:<8} {:>9}  verdict so far",
         "host",
         "run id",
@@ -141,7 +141,7 @@ pub fn list(c: &ZenohClient) -> anyhow::Result<()> {
     );
     for (host, run, report) in rows {
         match report {
-            Ok(v) => ipc_types::tell!(
+            Ok(v) => edrm_os::tell!(
                 "{:<16} {:<30} {:<9} {:>6} {:>6} {:<8} {:>9}  {}",
                 host,
                 v.run_id,
@@ -152,7 +152,7 @@ pub fn list(c: &ZenohClient) -> anyhow::Result<()> {
                 client::shown(&v.uptime_s),
                 v.verdict_so_far
             ),
-            Err(e) => ipc_types::tell!("{host:<16} {run:<30} (not answering: {e})"),
+            Err(e) => edrm_os::tell!("{host:<16} {run:<30} (not answering: {e})"),
         }
     }
     Ok(())
@@ -199,7 +199,7 @@ pub fn swap(
     let text = text?;
     let ans: RemoteAnswer = serde_json::from_str(&text)?;
     if ans.ok {
-        ipc_types::tell!(
+        edrm_os::tell!(
             "{} (request answered in {:.1} ms)",
             ans.text,
             ans.elapsed_us as f64 / 1000.0
@@ -346,7 +346,7 @@ pub fn record(
         let over = duration_s.is_some_and(|d| started.elapsed().as_secs_f64() >= d);
         let gone = counts[0] > 0 && last.elapsed() > Duration::from_secs(3);
         let never = counts[0] == 0 && started.elapsed() > Duration::from_secs(10);
-        if over || gone || ipc_types::os::signals::termination_requested() {
+        if over || gone || edrm_os::signals::termination_requested() {
             break;
         }
         if never {
@@ -357,7 +357,7 @@ pub fn record(
     let _ = session.close().wait();
     rec.finish()
         .map_err(|e| anyhow::anyhow!("the recording failed: {e}"))?;
-    ipc_types::tell!(
+    edrm_os::tell!(
         "recorded {host}/{run} into {}: {} telemetry snapshots, {} events, {} rosters, {} states",
         out.display(),
         counts[0],

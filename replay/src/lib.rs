@@ -14,7 +14,7 @@
 
 use anyhow::{bail, Context as _};
 use edrm_config::config::{ClockMode, LawId, LawKind, RtConfig, RunConfig};
-use ipc_types::os::clock::now_ns;
+use edrm_os::clock::now_ns;
 use ipc_types::services::{self, Wake};
 use runtime::recording::Recording;
 use runtime::stack::children::{self, Children};
@@ -315,7 +315,7 @@ fn beyond_limit(answers: impl Iterator<Item = f64>, limit: f64) -> (u64, f64, f6
 fn read_recording(file: &Path) -> anyhow::Result<(Recording, RunConfig)> {
     let rec = Recording::read(file)?;
     if rec.truncated {
-        ipc_types::say!(
+        edrm_os::say!(
             "replay: {} was not finished by its writer (the run was killed): its {} states up to its last whole record are replayed",
             file.display(),
             rec.states.len()
@@ -526,7 +526,7 @@ fn drive(
         None => children::sibling("controller")?,
     };
     let argv = candidate_argv(args, law, cfg_path);
-    let key = ipc_types::os::keys::new_key().context("drawing the candidate's key")?;
+    let key = edrm_os::keys::new_key().context("drawing the candidate's key")?;
     let mut kids = Children::default();
     let log = args.out.join("controller.log");
     kids.spawn("controller", &exe, &argv, &log, Some(&key))?;
@@ -561,7 +561,7 @@ fn drive(
     io.close().try_cleanup_dead_nodes();
     result?;
     if let Some(e) = ended.iter().find(|e| !e.status.success()) {
-        ipc_types::alarm!(
+        edrm_os::alarm!(
             "supervisor: the candidate ended with {e}; see {}",
             log.display()
         );
@@ -570,7 +570,7 @@ fn drive(
 }
 
 fn signals_stop() -> bool {
-    ipc_types::os::signals::termination_requested()
+    edrm_os::signals::termination_requested()
 }
 
 #[cfg(test)]

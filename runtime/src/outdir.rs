@@ -181,7 +181,7 @@ pub fn claim(dir: &Path, what: &str) -> anyhow::Result<Claim> {
     written.with_context(|| format!("writing {}", path.display()))?;
     let removed = remove_stale(dir)?;
     if removed > 0 {
-        ipc_types::say!(
+        edrm_os::say!(
             "{what}: --out {}: removed {removed} file(s) an earlier run left there",
             dir.display()
         );

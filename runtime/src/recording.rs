@@ -333,7 +333,7 @@ impl Recorder {
             epoch_offset_ns: std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(0, |d| d.as_nanos() as u64)
-                .saturating_sub(ipc_types::os::clock::now_ns()),
+                .saturating_sub(edrm_os::clock::now_ns()),
             failed: None,
             written: [0; 6],
         })
@@ -350,7 +350,7 @@ impl Recorder {
         }
         // A message without a stamp (0) is logged at the time it is written.
         let mono = if log_ns == 0 {
-            ipc_types::os::clock::now_ns()
+            edrm_os::clock::now_ns()
         } else {
             log_ns
         };
@@ -400,7 +400,7 @@ impl Recorder {
                     "standby": &r.standby[..n],
                     "spares": r.spares.iter().copied().filter(|&id| id != 0).collect::<Vec<u64>>(),
                 });
-                self.put(ROSTER, ipc_types::os::clock::now_ns(), &v);
+                self.put(ROSTER, edrm_os::clock::now_ns(), &v);
             }
         }
     }
@@ -419,13 +419,13 @@ impl Recorder {
             .map(|(k, subject)| json!({"kind": k.name(), "subject": subject}))
             .collect();
         let v = json!({"t_s": f(t_s), "severity": severity.name(), "joint": tags.joint, "tags": tagged, "text": text});
-        self.put(EVENTS, ipc_types::os::clock::now_ns(), &v);
+        self.put(EVENTS, edrm_os::clock::now_ns(), &v);
     }
 
     /// Writes a telemetry snapshot.
     pub fn telemetry(&mut self, t: &Telemetry) {
         let v = telemetry_json(t);
-        self.put(TELEMETRY, ipc_types::os::clock::now_ns(), &v);
+        self.put(TELEMETRY, edrm_os::clock::now_ns(), &v);
     }
 
     /// Writes the summary and the footer; the first error, if any.

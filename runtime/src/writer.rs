@@ -379,7 +379,7 @@ impl Observer for Viewers {
         let _ = self.telemetry.update_connections();
         let _ = self.events.update_connections();
         if let Err(e) = ipc_types::services::send(&self.telemetry, *t, &mut self.loans) {
-            ipc_types::alarm!("supervisor: warning: telemetry stopped: {e}; the run goes on");
+            edrm_os::alarm!("supervisor: warning: telemetry stopped: {e}; the run goes on");
             self.stopped = true;
         } else {
             self.published += 1;
@@ -464,10 +464,10 @@ impl Writer {
         std::thread::Builder::new()
             .name("record-writer".into())
             .spawn(move || {
-                ipc_types::os::alloc::uncounted_thread();
+                edrm_os::alloc::uncounted_thread();
                 off_core();
                 // Nice 10, this thread alone (Linux's setpriority of thread id 0).
-                ipc_types::os::rt::set_nice(10);
+                edrm_os::rt::set_nice(10);
                 self.run()
             })
     }
@@ -481,7 +481,7 @@ impl Writer {
         let mut viewers = match Viewers::open(&self.run_id) {
             Ok(v) => Some(v),
             Err(e) => {
-                ipc_types::alarm!(
+                edrm_os::alarm!(
                     "supervisor: warning: no live telemetry for viewers: {e}; the run goes on"
                 );
                 None
@@ -566,14 +566,14 @@ impl Writer {
             return;
         };
         let mut t = self.aggregator.snapshot(&p, now);
-        t.publish_ns = ipc_types::os::clock::now_ns();
+        t.publish_ns = edrm_os::clock::now_ns();
         for o in observers(&mut self.events, &mut self.recorder, viewers) {
             o.telemetry(&t);
         }
         self.show(&p);
         if let Err(e) = self.write_progress(&p) {
             if progress_error.is_none() {
-                ipc_types::alarm!(
+                edrm_os::alarm!(
                     "supervisor: recording degraded: progress.json not written: {e}; the run goes on"
                 );
                 *progress_error = Some(format!("progress.json not written: {e}"));

@@ -65,7 +65,7 @@ pub struct Injected {
 impl Injected {
     /// `fault`, done now (its end too, until something later says otherwise).
     pub fn now(fault: Fault) -> Injected {
-        let at_ns = ipc_types::os::clock::now_ns();
+        let at_ns = edrm_os::clock::now_ns();
         Injected {
             fault,
             at_ns,

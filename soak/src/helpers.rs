@@ -9,8 +9,8 @@ use wire::messages::JointCommand;
 /// `supervisor soak-hog --ms N`: spins on the chain's core at normal priority (nice 0,
 /// where the soak's nice 10 may be undone: root or CAP_SYS_NICE) for `ms`.
 pub fn hog(ms: u64) {
-    ipc_types::os::rt::set_nice(0);
-    let core = ipc_types::os::rt::chain_core();
+    edrm_os::rt::set_nice(0);
+    let core = edrm_os::rt::chain_core();
     let _ = core_affinity::set_for_current(core_affinity::CoreId { id: core });
     let until = Instant::now() + Duration::from_millis(ms);
     let mut x = 0u64;

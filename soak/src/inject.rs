@@ -6,7 +6,7 @@
 
 use crate::check::Injected;
 use crate::plan::{Fault, FaultKind};
-use ipc_types::os::clock::now_ns;
+use edrm_os::clock::now_ns;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -35,7 +35,7 @@ pub struct Injector {
 }
 
 fn signal(pid: i32, sig: i32) -> bool {
-    use ipc_types::os::signals::{send, Target};
+    use edrm_os::signals::{send, Target};
     u32::try_from(pid).is_ok_and(|p| send(Target::Process(p), sig).is_ok())
 }
 

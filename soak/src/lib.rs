@@ -111,7 +111,7 @@ fn start_run(a: &SoakArgs, run_id: &str, dir: &Path, out: &Path) -> anyhow::Resu
     let log = std::fs::File::create(out.join("run.log"))?;
     // The run ends with the soak, however the soak ends (`kill -9` of the soak left its
     // run going to its end, issue 36 #10): SIGTERM, through the run's clean path.
-    ipc_types::os::signals::end_with_parent(&mut cmd);
+    edrm_os::signals::end_with_parent(&mut cmd);
     cmd.stdin(Stdio::null())
         .stdout(log.try_clone()?)
         .stderr(log)
@@ -189,8 +189,8 @@ fn wait_run(run: &mut Child, until: Instant) -> Option<i32> {
         let now = Instant::now();
         match termed {
             None if now > until => {
-                ipc_types::alarm!("soak: the run outlived its duration by a minute: SIGTERM");
-                let _ = ipc_types::os::signals::terminate(run.id());
+                edrm_os::alarm!("soak: the run outlived its duration by a minute: SIGTERM");
+                let _ = edrm_os::signals::terminate(run.id());
                 termed = Some(now);
             }
             Some(t) if now > t + Duration::from_secs(10) => {
@@ -225,7 +225,7 @@ fn left_behind(run_id: &str, dir: &Path, helper_pids: &[i32]) -> Vec<String> {
         }
     }
     let dir = dir.display().to_string();
-    for (pid, raw) in ipc_types::os::host::command_lines() {
+    for (pid, raw) in edrm_os::host::command_lines() {
         let cmdline = String::from_utf8_lossy(&raw).replace('\0', " ");
         let ours = cmdline.contains(&dir) || cmdline.contains(&format!("--run-id {run_id} "));
         let helper = i32::try_from(pid).is_ok_and(|p| helper_pids.contains(&p));
@@ -293,9 +293,9 @@ fn verdict(
     planned: usize,
     report: &Path,
 ) -> anyhow::Result<Checked> {
-    ipc_types::tell_raw!("{}", table(&checked, duration_s, seed, planned));
+    edrm_os::tell_raw!("{}", table(&checked, duration_s, seed, planned));
     if checked.ok() {
-        ipc_types::tell!("soak: every invariant held ({})", report.display());
+        edrm_os::tell!("soak: every invariant held ({})", report.display());
         Ok(checked)
     } else {
         let n: u64 = checked.invariants.iter().map(|(_, n)| n).sum();
@@ -318,7 +318,7 @@ pub fn soak(a: &SoakArgs) -> anyhow::Result<Checked> {
     let out = std::fs::canonicalize(&a.out)?;
     let _claim = runtime::outdir::claim(&out, "soak")?;
     let mut live = start(a, &out)?;
-    ipc_types::tell!(
+    edrm_os::tell!(
         "soak: {} faults over {} s (seed {}), run {} in {}",
         live.faults.len(),
         a.duration,
@@ -333,12 +333,12 @@ pub fn soak(a: &SoakArgs) -> anyhow::Result<Checked> {
     if let Some(k) = interrupted {
         // The run is asked to end through its normal path; the soak waits for it and
         // leaves with what the user asked.
-        let _ = ipc_types::os::signals::terminate(live.run.id());
+        let _ = edrm_os::signals::terminate(live.run.id());
         let _ = wait_run(&mut live.run, Instant::now() + Duration::from_secs(20));
         let _ = inj.finish(Duration::from_secs(SWAP_WAIT_S));
         return Err(runtime::stack::Interrupted(format!(
             "soak interrupted by signal {} after {k} of {} faults: the run was ended, nothing checked (its files are in {})",
-            ipc_types::os::signals::signal(),
+            edrm_os::signals::signal(),
             live.faults.len(),
             live.dir.display()
         ))
@@ -381,7 +381,7 @@ fn start(a: &SoakArgs, out: &Path) -> anyhow::Result<Live> {
     let mut run = start_run(a, &run_id, &dir, out)?;
     // The run keeps its own priority and placement; this thread (status queries, and
     // every helper and swap client it starts) stays off the chain's core, at nice 10.
-    ipc_types::os::rt::as_viewer();
+    edrm_os::rt::as_viewer();
     let end = |mut run: Child, e: anyhow::Error| {
         let _ = run.kill();
         let _ = run.wait();
@@ -424,14 +424,14 @@ fn inject_all(live: &mut Live, inj: &mut inject::Injector) -> Option<usize> {
     let mut next_note = 30.0;
     for (k, fault) in live.faults.iter().enumerate() {
         let due = live.t0 + Duration::from_secs_f64(fault.at_s);
-        while Instant::now() < due && !ipc_types::os::signals::termination_requested() {
+        while Instant::now() < due && !edrm_os::signals::termination_requested() {
             std::thread::sleep((due - Instant::now()).min(Duration::from_millis(20)));
         }
-        if ipc_types::os::signals::termination_requested() {
+        if edrm_os::signals::termination_requested() {
             return Some(k);
         }
         if !matches!(live.run.try_wait(), Ok(None)) {
-            ipc_types::alarm!(
+            edrm_os::alarm!(
                 "soak: the run ended before fault {k} of {}",
                 live.faults.len()
             );
@@ -443,7 +443,7 @@ fn inject_all(live: &mut Live, inj: &mut inject::Injector) -> Option<usize> {
         }
         if fault.at_s >= next_note {
             next_note += 30.0;
-            ipc_types::tell!("soak: {:.0} s, {} faults injected", fault.at_s, k + 1);
+            edrm_os::tell!("soak: {:.0} s, {} faults injected", fault.at_s, k + 1);
         }
     }
     None

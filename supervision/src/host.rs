@@ -17,7 +17,7 @@ pub struct Host {
     /// Says an event as it is declared (the stack: `supervisor: TEXT` on stderr)
     pub say: fn(Severity, &str),
     /// Whether a shadow that warms up in the idle class may be raised from it (the
-    /// stack: `ipc_types::os::rt::can_leave_idle`)
+    /// stack: `edrm_os::rt::can_leave_idle`)
     pub can_leave_idle: fn() -> bool,
 }
 

@@ -20,7 +20,7 @@ pub fn simulate(args: &RunArgs, paper_cases: bool, given: &Given) -> anyhow::Res
         }
         .to_config(given)?;
         let (table, results) = paper::run(&base, args.chirp(), &args.out)?;
-        ipc_types::tell_raw!("{table}");
+        edrm_os::tell_raw!("{table}");
         let mut chirp_cases = Vec::new();
         for r in &results {
             let dir = args.out.join(&r.name);
@@ -30,12 +30,12 @@ pub fn simulate(args: &RunArgs, paper_cases: bool, given: &Given) -> anyhow::Res
             }
         }
         let cmp = figures::plot_comparison(&args.out, &chirp_cases)?;
-        ipc_types::tell!(
+        edrm_os::tell!(
             "drew {}/<case>/figures/*.svg and {}",
             args.out.display(),
             cmp.display()
         );
-        ipc_types::tell!(
+        edrm_os::tell!(
             "\nwrote {}/<case>/ and {}/paper.json",
             args.out.display(),
             args.out.display()
@@ -53,7 +53,7 @@ pub fn simulate(args: &RunArgs, paper_cases: bool, given: &Given) -> anyhow::Res
     trace::write_run(&args.out, &cfg, &o.trace, &o.metrics, &[])
         .with_context(|| format!("writing the run's files to {}", args.out.display()))?;
     let m = &o.metrics;
-    ipc_types::tell!(
+    edrm_os::tell!(
         "{} {} ({}): {} periods; {}; wrote {}",
         cfg.laws_name(),
         cfg.scenario.name(),
@@ -71,7 +71,7 @@ pub fn simulate(args: &RunArgs, paper_cases: bool, given: &Given) -> anyhow::Res
 /// `supervisor plot DIR`, and `--plot`: draws the run's figures, says where.
 pub fn plot(dir: &std::path::Path) -> anyhow::Result<()> {
     let files = figures::plot_run(dir)?;
-    ipc_types::tell!(
+    edrm_os::tell!(
         "drew {} figures into {}: {}",
         files.len(),
         dir.join("figures").display(),
@@ -119,10 +119,10 @@ pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<(
     let cfg = effective(args, stack, given)?;
     // Before anything is written: /dev/shm holds the run, and a live run's directory is
     // never another's.
-    ipc_types::os::rt::check_shm(&cfg).context("invalid run configuration")?;
-    ipc_types::os::rt::check_address_space(&cfg).context("invalid run configuration")?;
+    ipc_types::capacity::check_shm(&cfg).context("invalid run configuration")?;
+    ipc_types::capacity::check_address_space(&cfg).context("invalid run configuration")?;
     let _claim = claim_keeping_profile(&args.out, &format!("run {}", cfg.run_id), &cfg)?;
-    ipc_types::os::signals::install();
+    edrm_os::signals::install();
     let opts = runtime::stack::run::StackOptions {
         inject: stack.inject.clone(),
         record: stack.record.clone(),
@@ -149,7 +149,7 @@ pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<(
             if e.downcast_ref::<runtime::stack::run::Interrupted>()
                 .is_none()
             {
-                ipc_types::tell!(
+                edrm_os::tell!(
                     "failed: {} {:?} run {}: {e:#}",
                     cfg.laws_name(),
                     cfg.mode,
@@ -173,7 +173,7 @@ pub fn run(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<(
 /// Stops the zenoh bridge `b` of a finished run: it leaves by itself once the stack's
 /// services are gone; it is told to at once, and killed if it has not left within 3 s.
 fn stop_bridge(b: &mut std::process::Child, out: &std::path::Path) {
-    let _ = ipc_types::os::signals::terminate(b.id());
+    let _ = edrm_os::signals::terminate(b.id());
     let t0 = std::time::Instant::now();
     let done = loop {
         match b.try_wait() {
@@ -188,14 +188,14 @@ fn stop_bridge(b: &mut std::process::Child, out: &std::path::Path) {
     };
     match done {
         Some(s) if s.success() || s.code() == Some(130) => {}
-        Some(s) => ipc_types::alarm!(
+        Some(s) => edrm_os::alarm!(
             "supervisor: warning: the zenoh bridge ended with {s}; see {}/bridge.log (the run is not affected)",
             out.display()
         ),
         None => {
             let _ = b.kill();
             let _ = b.wait();
-            ipc_types::alarm!("supervisor: warning: the zenoh bridge did not leave within 3 s: killed");
+            edrm_os::alarm!("supervisor: warning: the zenoh bridge did not leave within 3 s: killed");
         }
     }
 }
@@ -209,7 +209,7 @@ fn closing_line(
     let c = &o.counters;
     let m = &o.metrics;
     if cfg.mode == edrm_config::config::ClockMode::Realtime {
-        ipc_types::tell_raw!("{}", runtime::latency::table(&o.latency.summaries()));
+        edrm_os::tell_raw!("{}", runtime::latency::table(&o.latency.summaries()));
     }
     let v = &c.verdict;
     // The judgement first (issue 41), then the counts.
@@ -227,11 +227,11 @@ fn closing_line(
     let ended_on = runtime::stack::finish::laws_at_end(cfg, &c.roles.swaps)
         .map(|end| format!(", ending on {end} after {} swap(s)", c.roles.swaps.len()))
         .unwrap_or_default();
-    let idle = match ipc_types::os::idle::words(cfg) {
+    let idle = match edrm_os::idle::words(cfg) {
         "" => String::new(),
         w => format!(", {w}"),
     };
-    ipc_types::tell!(
+    edrm_os::tell!(
         "{word}: {} {} {:?} run {}{ended_on}: {} periods; deadline misses {} ({:.4}%{bound}); bad periods {} (held at the forward deadline {}, unknown {}, watchdog {}; {}); {}; lost states {}; {}; {}{idle}; wrote {}",
         cfg.laws_name(),
         cfg.scenario.name(),
@@ -251,7 +251,7 @@ fn closing_line(
         runtime::stack::finish::rejected_words(c.rejected_commands, &c.gate.rejected_stale),
         c.lost_states,
         m.summary(),
-        ipc_types::os::rt::scheduler_words(cfg),
+        edrm_os::rt::scheduler_words(cfg),
         out.display()
     );
 }
@@ -267,9 +267,9 @@ pub fn effective(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Re
 /// `supervisor config --print`: the effective configuration as a stack file.
 pub fn print_config(args: &RunArgs, stack: &StackArgs, given: &Given) -> anyhow::Result<()> {
     let cfg = effective(args, stack, given)?;
-    ipc_types::tell_raw!("{}", runtime::stackfile::to_toml(&cfg)?);
+    edrm_os::tell_raw!("{}", runtime::stackfile::to_toml(&cfg)?);
     if let Some(arm) = flags::urdf_summary(&cfg)? {
-        ipc_types::tell_raw!("{arm}");
+        edrm_os::tell_raw!("{arm}");
     }
     Ok(())
 }
@@ -306,14 +306,14 @@ pub fn replay(args: &replay::ReplayArgs) -> anyhow::Result<()> {
     match args.tolerance {
         // max_abs_diff is never NaN (a NaN answer counts as ∞).
         Some(tol) if c.max_abs_diff > tol => {
-            ipc_types::tell!("{line}");
+            edrm_os::tell!("{line}");
             Err(anyhow::Error::new(ToleranceExceeded(format!(
                 "the difference {:.6e} exceeds --tolerance {tol}",
                 c.max_abs_diff
             ))))
         }
         _ => {
-            ipc_types::tell!("{line}");
+            edrm_os::tell!("{line}");
             Ok(())
         }
     }
@@ -376,7 +376,7 @@ pub fn remote_record(
 /// `supervisor top`: the view of a stack on this machine, or through its bridge.
 pub fn top(args: &top::TopArgs, zenoh: Option<&str>, c: &flags::ZenohClient) -> anyhow::Result<()> {
     top::check(args)?;
-    ipc_types::os::rt::as_viewer();
+    edrm_os::rt::as_viewer();
     let Some(target) = zenoh else {
         let mut feed = top::LocalFeed::open(&args.run_id)?;
         return top::run(args, &mut feed, &args.run_id);

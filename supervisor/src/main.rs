@@ -7,7 +7,7 @@ use flags::RunArgs;
 use std::process::ExitCode;
 
 #[global_allocator]
-static ALLOC: ipc_types::os::alloc::CountingAlloc = ipc_types::os::alloc::CountingAlloc;
+static ALLOC: edrm_os::alloc::CountingAlloc = edrm_os::alloc::CountingAlloc;
 
 /// The edrm stack: passivity-based voltage control of an electrically driven two-link
 /// arm (Chenarani & Fateh), run in process or as a real multi-process loop.
@@ -226,7 +226,7 @@ enum Command {
 
 fn main() -> ExitCode {
     // A driver that starts this process may ask it to end with the driver (the soak).
-    ipc_types::os::signals::honour_end_with_parent();
+    edrm_os::signals::honour_end_with_parent();
     let matches = Cli::command().get_matches();
     let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     let level = match (cli.quiet, cli.verbose) {
@@ -236,9 +236,9 @@ fn main() -> ExitCode {
     };
     if let Some(level) = level {
         // Before any thread or child exists: the children inherit it.
-        std::env::set_var(ipc_types::os::log::LEVEL_ENV, level);
+        std::env::set_var(edrm_os::log::LEVEL_ENV, level);
     }
-    ipc_types::os::log::init();
+    edrm_os::log::init();
     let given = matches
         .subcommand()
         .map(|(_, m)| flags::Given::from_matches(m))
@@ -246,7 +246,7 @@ fn main() -> ExitCode {
     match run(cli, &given) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) if e.downcast_ref::<supervisor::commands::Faulted>().is_some() => {
-            ipc_types::alarm!("supervisor: {e:#}");
+            edrm_os::alarm!("supervisor: {e:#}");
             ExitCode::from(runtime::verdict::RunEnding::CompletedWithFaults.exit_code())
         }
         Err(e)
@@ -254,18 +254,18 @@ fn main() -> ExitCode {
                 .is_some()
                 || e.downcast_ref::<soak::InvariantsBroken>().is_some() =>
         {
-            ipc_types::alarm!("supervisor: {e:#}");
+            edrm_os::alarm!("supervisor: {e:#}");
             ExitCode::from(1)
         }
         Err(e)
             if e.downcast_ref::<runtime::stack::run::Interrupted>()
                 .is_some() =>
         {
-            ipc_types::alarm!("supervisor: {e:#}");
+            edrm_os::alarm!("supervisor: {e:#}");
             ExitCode::from(130)
         }
         Err(e) => {
-            ipc_types::alarm!("supervisor: error: {e:#}");
+            edrm_os::alarm!("supervisor: error: {e:#}");
             ExitCode::from(2)
         }
     }
@@ -276,9 +276,9 @@ fn doctor(args: &bench::doctor::DoctorArgs) -> anyhow::Result<()> {
     bench::doctor::check(args)?;
     let d = bench::doctor::diagnose(args);
     if args.json {
-        ipc_types::tell_raw!("{}", runtime::trace::to_json(&d));
+        edrm_os::tell_raw!("{}", runtime::trace::to_json(&d));
     } else {
-        ipc_types::tell_raw!("{}", bench::doctor::table(&d, args));
+        edrm_os::tell_raw!("{}", bench::doctor::table(&d, args));
     }
     Ok(())
 }
@@ -315,7 +315,7 @@ fn run(cli: Cli, given: &flags::Given) -> anyhow::Result<()> {
             // Clients of a running stack: off its chain's core, at a lower priority, so
             // that many of them at once never take the CPU from the loop (top does the
             // same).
-            ipc_types::os::rt::as_viewer();
+            edrm_os::rt::as_viewer();
             client(c)
         }
         Command::Top {
@@ -323,21 +323,21 @@ fn run(cli: Cli, given: &flags::Given) -> anyhow::Result<()> {
             zenoh,
             client,
         } => {
-            ipc_types::os::signals::install();
+            edrm_os::signals::install();
             supervisor::commands::top(&view, zenoh.as_deref(), &client)
         }
         Command::Replay(args) => {
-            ipc_types::os::signals::install();
+            edrm_os::signals::install();
             supervisor::commands::replay(&args)
         }
         Command::Doctor(args) => doctor(&args),
         Command::Soak(args) => {
-            ipc_types::os::signals::install();
+            edrm_os::signals::install();
             soak::soak(&args).map(|_| ())
         }
         Command::Budget(args) => bench::budget::budget_command(&args).map(|_| ()),
         Command::Bench(args) => {
-            ipc_types::os::signals::install();
+            edrm_os::signals::install();
             bench_sections(&args)
         }
         c => internal(c),
@@ -369,7 +369,7 @@ fn client(command: Command) -> anyhow::Result<()> {
             json,
             ..
         } => {
-            ipc_types::os::signals::install();
+            edrm_os::signals::install();
             client::watch_status(&id, std::time::Duration::from_secs_f64(every), json)
         }
         Command::Status {
@@ -399,7 +399,7 @@ fn client(command: Command) -> anyhow::Result<()> {
             duration,
             client,
         } => {
-            ipc_types::os::signals::install();
+            edrm_os::signals::install();
             supervisor::commands::remote_record(&client, &zenoh, &out, duration)
         }
         _ => unreachable!("client() is called with a client command"),
@@ -411,8 +411,8 @@ fn client(command: Command) -> anyhow::Result<()> {
 fn internal(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Bridge(args) => {
-            ipc_types::os::signals::install();
-            ipc_types::os::signals::terminate_with_parent();
+            edrm_os::signals::install();
+            edrm_os::signals::terminate_with_parent();
             supervisor::commands::bridge(&args)
         }
         Command::BenchPong {
@@ -421,8 +421,8 @@ fn internal(command: Command) -> anyhow::Result<()> {
             spin_budget_us,
             cpu,
         } => {
-            ipc_types::os::signals::install();
-            ipc_types::os::signals::terminate_with_parent();
+            edrm_os::signals::install();
+            edrm_os::signals::terminate_with_parent();
             bench::pong(&run_id, wake, spin_budget_us, cpu)
         }
         Command::BenchTimer {
@@ -432,25 +432,25 @@ fn internal(command: Command) -> anyhow::Result<()> {
             threshold_us,
         } => {
             let period = 1_000_000_000 / rate_hz.max(1) as u64;
-            let core = cpu.or(Some(ipc_types::os::rt::chain_core()));
+            let core = cpu.or(Some(edrm_os::rt::chain_core()));
             let hop = bench::builtin_timer(period, seconds, None, core);
             let s = hop.summary();
             let late = bench::compare::fraction_above(&hop, (threshold_us * 1000.0) as u64);
-            ipc_types::tell!(
+            edrm_os::tell!(
                 "{}",
                 serde_json::json!({"late_fraction": late, "threshold_us": threshold_us, "p50_us": s.p50_us, "p99_us": s.p99_us, "max_us": s.max_us, "count": s.count})
             );
             Ok(())
         }
         Command::SoakHog { ms } => {
-            ipc_types::os::signals::terminate_with_parent();
+            edrm_os::signals::terminate_with_parent();
             soak::helpers::hog(ms);
             Ok(())
         }
         Command::SoakRogue { run_id, joint, ms } => {
-            ipc_types::os::signals::terminate_with_parent();
+            edrm_os::signals::terminate_with_parent();
             let sent = soak::helpers::rogue(&run_id, joint, ms)?;
-            ipc_types::tell!("rogue: sent {sent} forged commands");
+            edrm_os::tell!("rogue: sent {sent} forged commands");
             Ok(())
         }
         Command::BenchTopo {
@@ -458,8 +458,8 @@ fn internal(command: Command) -> anyhow::Result<()> {
             role,
             joint,
         } => {
-            ipc_types::os::signals::install();
-            ipc_types::os::signals::terminate_with_parent();
+            edrm_os::signals::install();
+            edrm_os::signals::terminate_with_parent();
             let cfg = edrm_config::config::RunConfig::load(&config)?;
             bench::topology::child(&cfg, role, joint)
         }

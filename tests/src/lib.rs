@@ -326,7 +326,7 @@ pub fn alive(pid: u32) -> bool {
 
 /// Sends `sig` to `pid`.
 pub fn signal(pid: u32, sig: i32) {
-    let _ = ipc_types::os::signals::send(ipc_types::os::signals::Target::Process(pid), sig);
+    let _ = edrm_os::signals::send(edrm_os::signals::Target::Process(pid), sig);
 }
 
 /// A JSON file of a run, read by dotted path (`"roles.failovers"`): a missing key or a
@@ -629,7 +629,7 @@ pub fn leftovers(id: &str) -> ipc_types::services::Leftovers {
 /// The processes (this one aside) whose command line contains `needle`.
 pub fn pids_naming(needle: &str) -> Vec<u32> {
     let needle = needle.as_bytes();
-    ipc_types::os::host::command_lines()
+    edrm_os::host::command_lines()
         .into_iter()
         .filter(|(_, cmd)| cmd.windows(needle.len()).any(|w| w == needle))
         .map(|(pid, _)| pid)

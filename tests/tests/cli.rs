@@ -270,7 +270,14 @@ fn the_pure_cores_link_no_ipc_and_no_os() {
             "{krate}: {}",
             String::from_utf8_lossy(&o.stderr)
         );
-        for banned in ["iceoryx2", "libc ", "ipc-types", "nix ", "rustix "] {
+        for banned in [
+            "iceoryx2",
+            "libc ",
+            "ipc-types",
+            "edrm-os",
+            "nix ",
+            "rustix ",
+        ] {
             assert!(
                 !tree.lines().any(|l| l.starts_with(banned)),
                 "{krate} links {banned}:\n{tree}"

@@ -553,7 +553,7 @@ pub fn check(args: &TopArgs) -> anyhow::Result<()> {
 /// Runs `supervisor top` on `feed`, showing it as `name` (the run id, or HOST/RUN).
 pub fn run(args: &TopArgs, feed: &mut dyn Feed, name: &str) -> anyhow::Result<()> {
     check(args)?;
-    ipc_types::os::rt::as_viewer();
+    edrm_os::rt::as_viewer();
     let name = name.to_string();
     let mut view = View::new(&name);
     if args.once {
@@ -590,7 +590,7 @@ pub fn run(args: &TopArgs, feed: &mut dyn Feed, name: &str) -> anyhow::Result<()
                     }
                 }
             }
-            if ipc_types::os::signals::termination_requested() {
+            if edrm_os::signals::termination_requested() {
                 return Ok(());
             }
         }

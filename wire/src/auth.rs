@@ -2,7 +2,7 @@
 //! any process of the same user can open a run's services (and, iceoryx2 issue #906,
 //! write into segments it subscribes to). So a command counts only if it carries a tag
 //! that only its sender can compute: SipHash-2-4 under a 128-bit key the supervisor draws
-//! for each child (`ipc_types::os::keys`) and hands it through an inherited pipe — never argv, the
+//! for each child (`edrm_os::keys`) and hands it through an inherited pipe — never argv, the
 //! environment or a file, so a process that merely shares the user cannot read it from
 //! `/proc/PID/cmdline`, `environ` or the disk. The tag covers every other field of the
 //! message, the sequence number among them: a command read off the shared memory cannot

@@ -8,7 +8,7 @@
 //! Fixed-size `#[repr(C)]` structs of primitives and arrays, with pinned type names so two
 //! processes agree on the layout whatever the module path; a layout change renames the
 //! type (the `.vN` suffix). Timestamps are `CLOCK_MONOTONIC` nanoseconds
-//! (`ipc_types::os::clock::now_ns`), 0 where not (yet) stamped.
+//! (`edrm_os::clock::now_ns`), 0 where not (yet) stamped.
 
 mod command;
 mod control;

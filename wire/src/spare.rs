@@ -13,7 +13,7 @@
 //! - its standard input is a pipe from the supervisor: one line, an [`Assignment`] in
 //!   JSON, makes it a shadow of that joint; end of file (the supervisor closed the pipe,
 //!   or died) makes it exit 0 unused;
-//! - `ipc_types::os::signals::RETIRE_SIGNAL` ends its current life (a swap retired it):
+//! - `edrm_os::signals::RETIRE_SIGNAL` ends its current life (a swap retired it):
 //!   it writes that life's counters, leaves the loop's core, says it is ready again and
 //!   waits for its next line, its node and ports still open. So a swap between spares
 //!   starts no process and ends none, and no port of the loop ever sees another join

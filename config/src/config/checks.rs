@@ -1,7 +1,7 @@
 //! The checks a configuration must pass, each a named function: [`CHECKS`] lists them in
 //! the order they run, and [`RunConfig::validate`] is nothing but that list. The one
 //! check that asks the machine (core ids) is not here: it is
-//! `ipc_types::os::rt::check_host`, called by the process that launches a run.
+//! `edrm_os::rt::check_host`, called by the process that launches a run.
 
 use super::*;
 

@@ -110,10 +110,8 @@ fn kill_all(group: &Path) -> u64 {
         for p in left {
             killed.insert(p);
             if let Ok(pid) = u32::try_from(p) {
-                let _ = ipc_types::os::signals::send(
-                    ipc_types::os::signals::Target::Process(pid),
-                    libc::SIGKILL,
-                );
+                let _ =
+                    edrm_os::signals::send(edrm_os::signals::Target::Process(pid), libc::SIGKILL);
             }
         }
         std::thread::sleep(Duration::from_millis(2));
@@ -280,7 +278,7 @@ fn clean_stale(root: &Path) {
             }
         }
         if std::fs::remove_dir(e.path()).is_ok() {
-            ipc_types::say!(
+            edrm_os::say!(
                 "supervisor: removed the cgroups of a dead supervisor (pid {pid}), killing {killed} processes left in them"
             );
         }

@@ -6,7 +6,7 @@
 //! the loop's housekeeping. Measured at 10 kHz (a `status` client every 50 ms, probes
 //! around the loop's calls): 98 receives over 30 µs, p50 314 µs, max 707 µs, and the
 //! JSON 89 µs each: three periods lost per client. Here both run on a thread at nice 19
-//! off the supervisor's core ([`ipc_types::os::rt::as_helper_thread`]), which every
+//! off the supervisor's core ([`edrm_os::rt::as_helper_thread`]), which every
 //! thread of the chain runs before.
 //!
 //! What the loop still does, in its housekeeping, through [`Link`] (wait-free rings,
@@ -219,8 +219,8 @@ fn desk_thread(
     asks: rtrb::Producer<Asked>,
     told: rtrb::Consumer<Told>,
 ) {
-    ipc_types::os::rt::as_helper_thread();
-    ipc_types::os::alloc::uncounted_thread();
+    edrm_os::rt::as_helper_thread();
+    edrm_os::alloc::uncounted_thread();
     match open_server(run_id) {
         Ok((node, server)) => {
             let _ = ready.send(Ok(()));
@@ -286,7 +286,7 @@ impl StatusSocket {
         match made {
             Ok(listener) => Some(StatusSocket { listener, path }),
             Err(e) => {
-                ipc_types::say!(
+                edrm_os::say!(
                     "supervisor: no {what} socket at {} ({e}); its requests go over the control service",
                     path.display()
                 );
@@ -354,7 +354,7 @@ impl Describing {
         let _ = std::thread::Builder::new()
             .name("desk-describe".into())
             .spawn(move || {
-                ipc_types::os::alloc::uncounted_thread();
+                edrm_os::alloc::uncounted_thread();
                 let _ = tx.send(controller::sdk::describe(&exe).map(|(law, d)| (law, d.spares)));
             });
         Describing { held, ask, answer }

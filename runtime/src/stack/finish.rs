@@ -37,7 +37,7 @@ impl LoopEnd {
             LoopEnd::Completed => "completed".into(),
             LoopEnd::Interrupted(sig) => format!(
                 "interrupted by {} (signal {sig})",
-                ipc_types::os::signals::name(*sig)
+                edrm_os::signals::name(*sig)
             ),
             LoopEnd::Failed(e) => format!("failed: {e:#}"),
         }

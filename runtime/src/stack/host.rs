@@ -9,15 +9,15 @@ use wire::messages::{EventTags, Severity};
 pub fn stack_host() -> Host {
     Host {
         now: std::time::Instant::now,
-        new_key: ipc_types::os::keys::fresh_key,
+        new_key: edrm_os::keys::fresh_key,
         say: |severity, msg| {
             if severity == Severity::Info {
-                ipc_types::say!("supervisor: {msg}");
+                edrm_os::say!("supervisor: {msg}");
             } else {
-                ipc_types::alarm!("supervisor: {msg}");
+                edrm_os::alarm!("supervisor: {msg}");
             }
         },
-        can_leave_idle: ipc_types::os::rt::can_leave_idle,
+        can_leave_idle: edrm_os::rt::can_leave_idle,
     }
 }
 

@@ -10,8 +10,8 @@ use crate::trace;
 use crate::writer::{Reserve, Stream, END_RESERVE_BYTES};
 use anyhow::{bail, Context};
 use edrm_config::config::{ClockMode, ValidConfig};
+use edrm_os::clock::now_ns;
 use iceoryx2::prelude::*;
-use ipc_types::os::clock::now_ns;
 use ipc_types::services;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -66,7 +66,7 @@ fn check_executables(cfg: &ValidConfig) -> anyhow::Result<Vec<(PathBuf, bool)>> 
     let mut described: Vec<(PathBuf, bool)> = Vec::new();
     for (j, jc) in cfg.joints.iter().enumerate() {
         let Some(exe) = &jc.exec else { continue };
-        if !ipc_types::os::fs::is_executable(exe) {
+        if !edrm_os::fs::is_executable(exe) {
             anyhow::bail!(
                 "joints[{j}].exec = {}: not an executable file (build it, or chmod +x a script); nothing was started",
                 exe.display()
@@ -150,7 +150,7 @@ pub(super) fn launch(
         roles.drop_spares_of(&exe, "its description does not say `\"spares\": true` (an SDK without warm spares): its swaps, standbys and restarts start processes");
     }
     keep_extra_spares(cfg, &mut roles)?;
-    let plant_key = ipc_types::os::keys::new_key().context("drawing the plant's key")?;
+    let plant_key = edrm_os::keys::new_key().context("drawing the plant's key")?;
     let controllers = start_children(cfg, out, opts, &mut kids, &mut gate, &mut roles, &plant_key)?;
     let followers = roles.spares().count()
         + if cfg.failover.standby {
@@ -220,7 +220,7 @@ fn start_stream(
     // before this thread is pinned and moves itself off the core the loop will use).
     let off_core = {
         let cfg = (**cfg).clone();
-        move || ipc_types::os::rt::off_loop_core(&cfg, ipc_types::os::rt::Role::Supervisor)
+        move || edrm_os::rt::off_loop_core(&cfg, edrm_os::rt::Role::Supervisor)
     };
     let recorder = match &opts.record {
         Some(path) => Some(crate::recording::Recorder::create(
@@ -261,7 +261,7 @@ fn start_stream(
 
 /// Reports a recording fault and keeps it for the verdict.
 pub(super) fn degraded(faults: &mut Vec<String>, msg: String) {
-    ipc_types::alarm!("supervisor: recording degraded: {msg}");
+    edrm_os::alarm!("supervisor: recording degraded: {msg}");
     faults.push(msg);
 }
 
@@ -362,7 +362,7 @@ fn wait_connected(
                 exit.name
             );
         }
-        if ipc_types::os::signals::termination_requested() {
+        if edrm_os::signals::termination_requested() {
             return Err(anyhow::Error::new(Interrupted(
                 "interrupted during start-up".into(),
             )));

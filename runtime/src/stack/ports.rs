@@ -26,7 +26,7 @@ pub(super) fn open_ports(run: &str) -> anyhow::Result<Ports> {
     let node = services::node(run, "supervisor")?;
     let stuck = node.try_cleanup_dead_nodes().failed_cleanups;
     if stuck > 0 {
-        ipc_types::say!(
+        edrm_os::say!(
             "supervisor: {stuck} dead iceoryx2 node(s) on this machine cannot be removed (another user's, or half-removed by a process killed while cleaning up); they do not affect this run. When no stack runs, `rm -rf /tmp/iceoryx2 /dev/shm/iox2_*` removes them."
         );
     }
@@ -55,7 +55,7 @@ pub(super) fn open_ports(run: &str) -> anyhow::Result<Ports> {
     // of a live run never gets this far, so the page replaced here is a dead run's.
     let (bells, removed) = ipc_types::bells::Bells::fresh(run)?;
     if removed > 0 {
-        ipc_types::say!("supervisor: removed {removed} page(s) of doorbells left by crashed runs");
+        edrm_os::say!("supervisor: removed {removed} page(s) of doorbells left by crashed runs");
     }
     Ok(Ports {
         state_svc,

@@ -8,8 +8,8 @@
 use super::desk::{Asked, Link, Told};
 use super::run::Loop;
 use edrm_config::config::{LawId, LawKind, ValidConfig};
-use ipc_types::os::clock::now_ns;
-use ipc_types::os::fs::is_executable;
+use edrm_os::clock::now_ns;
+use edrm_os::fs::is_executable;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use supervision::machine::Input;

@@ -95,7 +95,7 @@ fn port_pids(svc: &PubSub<JointCommand>) -> (Pids, Pids) {
 
 /// Whether process `pid` exists (a dead node's ports stay listed until it is cleaned up).
 fn alive(pid: u32) -> bool {
-    ipc_types::os::signals::exists(pid)
+    edrm_os::signals::exists(pid)
 }
 
 /// Whether `pid` is `root` or one of its descendants (a controller started through a
@@ -127,9 +127,9 @@ impl Strangers {
         self.last_ports = ports;
         // iceoryx2 0.10 allocates the snapshot of each port list it walks (two `Vec`s):
         // counted apart, as its loans are (`services::send`).
-        let before = ipc_types::os::alloc::allocations();
+        let before = edrm_os::alloc::allocations();
         let (pubs, subs) = port_pids(svc);
-        self.listing_allocations += ipc_types::os::alloc::allocations() - before;
+        self.listing_allocations += edrm_os::alloc::allocations() - before;
         let mut new: Vec<Stranger> = Vec::new(); // allocates only once one is pushed
         for (pids, kind) in [(pubs, "publisher"), (subs, "subscriber")] {
             for &pid in pids.as_slice() {

@@ -86,7 +86,7 @@ impl Sink {
                     "{} stopped after {} lines ({} bytes): {e}",
                     self.name, self.lines_written, self.on_disk
                 );
-                ipc_types::alarm!(
+                edrm_os::alarm!(
                     "supervisor: recording degraded: {msg}; the run goes on, later lines of {} are not recorded",
                     self.name
                 );

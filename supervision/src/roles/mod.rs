@@ -94,10 +94,10 @@ pub trait Procs {
     /// Ends child `name` at once (SIGKILL to its process group).
     fn kill(&mut self, name: &str);
     /// Raises child `name`, a quiet shadow, from the idle class to the normal one
-    /// (the stack: `ipc_types::os::rt::raise_from_idle`); why not, if it could not.
+    /// (the stack: `edrm_os::rt::raise_from_idle`); why not, if it could not.
     fn raise(&mut self, name: &str) -> Result<(), String>;
     /// Lifts child `name`, a controller in charge, to the normal class at nice 0 if it
-    /// runs quieter (the stack: `ipc_types::os::rt::lift_if_quiet`): whether it was lifted, or why
+    /// runs quieter (the stack: `edrm_os::rt::lift_if_quiet`): whether it was lifted, or why
     /// it could not be.
     fn lift_if_quiet(&mut self, name: &str) -> Result<bool, String>;
     /// Starts the warm spare `spec` describes (`ControllerSpec::spare`); `background`

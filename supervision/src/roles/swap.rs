@@ -157,7 +157,7 @@ impl Roles {
 
     /// Lifts, once, each standby that had to stand in for its controller in charge (that
     /// one missed a period: stopped, starved, dying) out of the idle class it shadows in
-    /// (`ipc_types::os::rt::lift_if_quiet`: to nice 0, and only if it runs quieter), so
+    /// (`edrm_os::rt::lift_if_quiet`: to nice 0, and only if it runs quieter), so
     /// that on a busy box its answers keep standing in until the controller answers
     /// again or is declared failed. Measured: under the test suite's parallel load, an
     /// idle-class standby standing in for a SIGSTOPped controller was itself late in 40

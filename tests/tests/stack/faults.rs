@@ -101,7 +101,7 @@ fn a_controller_that_spins_under_sched_fifo_is_ended_by_the_kernel_and_failed_ov
     // the chain's core from the supervisor, at its priority on that core, for as long
     // as it spins. RLIMIT_RTTIME (`rt::RUNAWAY_RT_US`) ends it: SIGXCPU, a death like
     // any other, and the run goes on to its end on the failover (its hold here).
-    if !ipc_types::os::host::is_root() {
+    if !edrm_os::host::is_root() {
         eprintln!("not root: the run would not be under SCHED_FIFO; not tried");
         return;
     }
@@ -390,7 +390,7 @@ fn a_cpu_quota_throttles_a_runaway_controller_and_its_cgroup_ends_with_it() {
         assert_eq!(out.status.code(), Some(2), "{err}");
         assert!(err.contains("Run as root, or delegate a cgroup"), "{err}");
         assert!(!run.path("processes.json").exists());
-        let root = ipc_types::os::host::uid() == 0;
+        let root = edrm_os::host::uid() == 0;
         assert!(
             !(std::env::var_os("CI").is_some() && root),
             "CI runs as root, where the cgroup cpu controller must be writable: {err}"

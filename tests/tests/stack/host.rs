@@ -160,7 +160,7 @@ fn which(name: &str) -> Result<std::path::PathBuf, ()> {
 
 #[test]
 fn as_an_ordinary_user_rt_priority_and_mlockall_without_their_permission_are_refused() {
-    let root = ipc_types::os::host::is_root();
+    let root = edrm_os::host::is_root();
     let Ok(setpriv) = which("setpriv") else {
         eprintln!("no setpriv here: the refusal is not tried as another user");
         return;
@@ -230,7 +230,7 @@ fn as_an_ordinary_user_a_default_real_time_run_takes_the_normal_class_and_says_w
     // Issue 37: the fastest safe settings are the default. Root takes SCHED_FIFO (the
     // closing line names it); a user without the permission still runs, in the normal
     // class, warned of what SCHED_FIFO would give.
-    let (Ok(setpriv), true) = (which("setpriv"), ipc_types::os::host::is_root()) else {
+    let (Ok(setpriv), true) = (which("setpriv"), edrm_os::host::is_root()) else {
         eprintln!("needs root and setpriv to become another user: not tried");
         return;
     };
@@ -308,7 +308,7 @@ fn as_an_ordinary_user_a_default_real_time_run_takes_the_normal_class_and_says_w
     assert!(matches!(r.status.code(), Some(0 | 3)), "{err}");
     // Root holds the CPU-latency request where the kernel has the device (a container
     // may not give it: then the OS's idle states, as for another user).
-    let (idle_words, idle_value) = if ipc_types::os::idle::permitted() {
+    let (idle_words, idle_value) = if edrm_os::idle::permitted() {
         ("cores kept from halting (cpu_dma_latency 0)", "shallow")
     } else {
         ("idle states the OS's", "os")
@@ -335,7 +335,7 @@ fn as_an_ordinary_user_a_default_real_time_run_takes_the_normal_class_and_says_w
 
 #[test]
 fn as_an_ordinary_user_given_the_two_capabilities_a_real_time_run_works() {
-    let root = ipc_types::os::host::is_root();
+    let root = edrm_os::host::is_root();
     let (Ok(setpriv), true) = (which("setpriv"), root) else {
         eprintln!("needs root and setpriv to become another user: not tried");
         return;

@@ -274,7 +274,7 @@ fn a_realtime_candidate_that_never_answers_is_abandoned_and_frees_its_joint() {
     std::thread::sleep(Duration::from_millis(300));
     let (nice, cpus) = nice_and_cpus(client.id());
     assert_eq!(nice, 10, "the swap client's nice value");
-    let chain = ipc_types::os::rt::chain_core().to_string();
+    let chain = edrm_os::rt::chain_core().to_string();
     assert!(
         !cpus.split(',').any(|c| c == chain),
         "{cpus} holds the chain's core {chain}"

@@ -3,7 +3,7 @@
 //! correct run. Lockstep wherever the fault is not about time. (The pure rules behind
 //! them have unit tests where they live: the bump bound in `gate`, the declared-failed
 //! joint in `roles`, the profile in `plant::actuation`, the output directory in
-//! `outdir`, the bounded capture in `ipc_types::os::capture`.)
+//! `outdir`, the bounded capture in `edrm_os::capture`.)
 
 use super::*;
 
@@ -39,7 +39,7 @@ fn a_low_address_space_limit_refuses_the_run_with_the_limit_it_needs() {
 fn a_small_or_read_only_dev_shm_refuses_the_run_before_anything_is_written() {
     // #3: a 1 MiB /dev/shm killed the run with SIGBUS; a read-only one gave iceoryx2's
     // raw error after config.json was written. A private mount namespace needs root.
-    if !ipc_types::os::host::is_root() {
+    if !edrm_os::host::is_root() {
         eprintln!("skipped: mounting a private /dev/shm needs root");
         return;
     }

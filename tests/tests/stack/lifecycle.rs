@@ -48,7 +48,7 @@ fn stopped_by(sig: i32, tag: &str) {
         c["ending"].as_str().unwrap(),
         format!(
             "interrupted by {} (signal {sig})",
-            ipc_types::os::signals::name(sig)
+            edrm_os::signals::name(sig)
         ),
         "{c}"
     );

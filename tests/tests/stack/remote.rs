@@ -24,7 +24,7 @@ fn client(args: &[&str], port: u16) -> Output {
 
 /// The pid of the run's bridge process (its command line names the run id).
 fn bridge_pid(run_id: &str) -> Option<u32> {
-    ipc_types::os::host::command_lines()
+    edrm_os::host::command_lines()
         .into_iter()
         .find_map(|(pid, cmd)| {
             let args: Vec<&[u8]> = cmd.split(|&b| b == 0).collect();

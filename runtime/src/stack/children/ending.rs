@@ -161,7 +161,7 @@ impl Children {
                         std::thread::sleep(Duration::from_millis(5))
                     }
                     Ok(None) => {
-                        ipc_types::alarm!(
+                        edrm_os::alarm!(
                             "supervisor: {} (pid {}) ignored SIGTERM for {GRACE:?}; killing it",
                             info.name,
                             info.pid

@@ -152,12 +152,12 @@ impl Starter {
         std::thread::Builder::new()
             .name("stack-helper".into())
             .spawn(move || {
-                ipc_types::os::rt::as_background_thread();
+                edrm_os::rt::as_background_thread();
                 // Off the loop, as the record writer and the desk are: what starting a
                 // process allocates (its arguments, the spawn) says nothing of the
                 // loop's steady state. It was counted as the supervisor loop's: 140
                 // allocations a spare started while the loop ran (EDRM_ALLOC_TRAP=1).
-                ipc_types::os::alloc::uncounted_thread();
+                edrm_os::alloc::uncounted_thread();
                 for job in work {
                     let d = match job {
                         Job::Start(mut p, ends) => {
@@ -243,7 +243,7 @@ fn cap_output(pid: u32) {
     };
     let child = rustix::process::Pid::from_raw(pid as i32);
     if let Err(e) = rustix::process::prlimit(child, Resource::Fsize, lim) {
-        ipc_types::alarm!(
+        edrm_os::alarm!(
             "supervisor: the log cap of pid {pid} was not set: {}",
             std::io::Error::from(e)
         );
@@ -271,7 +271,7 @@ impl Children {
     /// itself, so a controller spawned later (a swap, a restart) runs where the first ones
     /// do, not on the cores the pinned supervisor spawns from.
     pub fn keep_launch_cpus(&mut self) {
-        self.launch_cpus = ipc_types::os::rt::current_cpus();
+        self.launch_cpus = edrm_os::rt::current_cpus();
     }
 
     /// Puts every controller started from now on into a cgroup of its own (see
@@ -315,7 +315,7 @@ impl Children {
     ) -> anyhow::Result<u32> {
         let mut p = self.prepare(name, exe, args, log, key, spare)?;
         // Spawn from off the loop's core, so the child's exec and start-up never run there.
-        let _away = ipc_types::os::rt::OffCoreGuard::new();
+        let _away = edrm_os::rt::OffCoreGuard::new();
         let child = p.start();
         self.started(p, child)
     }
@@ -337,7 +337,7 @@ impl Children {
         // Its own process group: whatever it starts is ended with it (see `kill`, `reap`).
         cmd.process_group(0);
         if let Some(cpus) = &self.launch_cpus {
-            cmd.env(ipc_types::os::rt::LAUNCH_CPUS_ENV, cpus);
+            cmd.env(edrm_os::rt::LAUNCH_CPUS_ENV, cpus);
         }
         // Held until the child has started.
         let mut inherit: Vec<std::os::fd::OwnedFd> = hand_key(&mut cmd, key)?.into_iter().collect();
@@ -377,7 +377,7 @@ impl Children {
         };
         info.pid = child.id();
         info.started = Some(Instant::now());
-        ipc_types::detail!(
+        edrm_os::detail!(
             "supervisor: started {} (pid {}): {} {}",
             info.name,
             info.pid,
@@ -497,14 +497,11 @@ fn kill_orphans(known: &[u32]) -> u64 {
         };
         if stat.ppid == me && !known.contains(&pid) {
             let comm = std::fs::read_to_string(format!("/proc/{pid}/comm")).unwrap_or_default();
-            ipc_types::detail!(
+            edrm_os::detail!(
                 "supervisor: ending pid {pid} ({}), left behind",
                 comm.trim()
             );
-            let _ = ipc_types::os::signals::send(
-                ipc_types::os::signals::Target::Process(pid),
-                libc::SIGKILL,
-            );
+            let _ = edrm_os::signals::send(edrm_os::signals::Target::Process(pid), libc::SIGKILL);
             // A child of ours that std does not track.
             let orphan = rustix::process::Pid::from_raw(pid as i32);
             let _ = rustix::process::waitpid(orphan, rustix::process::WaitOptions::empty());
@@ -513,7 +510,7 @@ fn kill_orphans(known: &[u32]) -> u64 {
         }
     }
     if n > 0 {
-        ipc_types::say!("supervisor: killed {n} processes the children left behind");
+        edrm_os::say!("supervisor: killed {n} processes the children left behind");
     }
     n
 }
@@ -521,7 +518,7 @@ fn kill_orphans(known: &[u32]) -> u64 {
 /// Sends `sig` to the process group led by our child `pid` (each child is spawned as
 /// the leader of its own group).
 fn signal_group(pid: u32, sig: libc::c_int) {
-    let _ = ipc_types::os::signals::send(ipc_types::os::signals::Target::Group(pid), sig);
+    let _ = edrm_os::signals::send(edrm_os::signals::Target::Group(pid), sig);
 }
 
 impl Children {
@@ -600,11 +597,11 @@ impl supervision::roles::Procs for Children {
     }
     fn raise(&mut self, name: &str) -> Result<(), String> {
         let pid = (self.running_pids(name).next()).ok_or_else(|| format!("{name} does not run"))?;
-        ipc_types::os::rt::raise_from_idle(pid).map_err(|e| e.to_string())
+        edrm_os::rt::raise_from_idle(pid).map_err(|e| e.to_string())
     }
     fn lift_if_quiet(&mut self, name: &str) -> Result<bool, String> {
         let pid = (self.running_pids(name).next()).ok_or_else(|| format!("{name} does not run"))?;
-        ipc_types::os::rt::lift_if_quiet(pid).map_err(|e| e.to_string())
+        edrm_os::rt::lift_if_quiet(pid).map_err(|e| e.to_string())
     }
 }
 

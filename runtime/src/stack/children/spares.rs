@@ -56,9 +56,9 @@ impl Children {
     /// Takes in what the helper thread did (spares started, orphans ended); with
     /// `wait`, everything handed to it (up to [`GRACE`]).
     pub(super) fn collect_started_spares(&mut self, wait: bool) {
-        let before = ipc_types::os::alloc::allocations();
+        let before = edrm_os::alloc::allocations();
         self.take_in_started_spares(wait);
-        self.arrival_allocations += ipc_types::os::alloc::allocations() - before;
+        self.arrival_allocations += edrm_os::alloc::allocations() - before;
     }
 
     /// [`Self::collect_started_spares`]'s work.
@@ -166,13 +166,13 @@ impl Children {
             info.name = name.to_string();
         }
         if let Err(e) = std::fs::rename(log.0, log.1) {
-            ipc_types::alarm!("supervisor: {name}'s log stays {} ({e})", log.0.display());
+            edrm_os::alarm!("supervisor: {name}'s log stays {} ({e})", log.0.display());
         }
         Ok(())
     }
 
     /// Retires `name`, a controller that came from a spare, back into a spare named
-    /// `spare` ([`ipc_types::os::signals::RETIRE_SIGNAL`]): its process, node and ports
+    /// `spare` ([`edrm_os::signals::RETIRE_SIGNAL`]): its process, node and ports
     /// stay; it says it is ready again once it has left the loop. Its log file gets the
     /// spare's name too (`log`: the controller's, the spare's; one file holds every life
     /// of the process). An error if `name` is no assigned spare or is gone: the caller
@@ -196,9 +196,9 @@ impl Children {
         if !matches!(child.try_wait(), Ok(None)) {
             anyhow::bail!("{name} has exited");
         }
-        ipc_types::os::signals::send(
-            ipc_types::os::signals::Target::Process(info.pid),
-            ipc_types::os::signals::RETIRE_SIGNAL,
+        edrm_os::signals::send(
+            edrm_os::signals::Target::Process(info.pid),
+            edrm_os::signals::RETIRE_SIGNAL,
         )
         .with_context(|| format!("retiring {name}"))?;
         info.name = spare.to_string();
@@ -207,7 +207,7 @@ impl Children {
         pipes.is_ready = false;
         self.spares.push(pipes);
         if let Err(e) = std::fs::hard_link(log.0, log.1) {
-            ipc_types::alarm!(
+            edrm_os::alarm!(
                 "supervisor: spare {spare}'s log stays {} ({e})",
                 log.0.display()
             );

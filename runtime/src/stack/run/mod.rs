@@ -23,9 +23,9 @@ use crate::writer::Stream;
 use anyhow::{bail, Context};
 use controller::trajectory::reference;
 use edrm_config::config::{ClockMode, LawId, ValidConfig};
+use edrm_os::clock::now_ns;
+use edrm_os::signals;
 use iceoryx2::port::update_connections::UpdateConnections as _;
-use ipc_types::os::clock::now_ns;
-use ipc_types::os::signals;
 use ipc_types::services;
 use ipc_types::wait::Waiter;
 use std::path::Path;
@@ -56,8 +56,8 @@ pub fn run_stack(
 ) -> anyhow::Result<StackOutcome> {
     // Held until the run's end (dropped on return, however it returns): the cores poll
     // instead of halting while the stack runs (`rt.idle_states`).
-    let _idle = ipc_types::os::idle::hold_for(cfg)
-        .with_context(|| format!("holding {} at 0 µs (rt.idle_states = shallow); --idle-states os leaves the idle states to the OS", ipc_types::os::idle::DEVICE))?;
+    let _idle = edrm_os::idle::hold_for(cfg)
+        .with_context(|| format!("holding {} at 0 µs (rt.idle_states = shallow); --idle-states os leaves the idle states to the OS", edrm_os::idle::DEVICE))?;
     let Launched {
         mut ports,
         kids,
@@ -70,8 +70,8 @@ pub fn run_stack(
         reserve,
         record_faults,
     } = launch::launch(cfg, out, opts)?;
-    for w in ipc_types::os::rt::apply(cfg, ipc_types::os::rt::Role::Supervisor) {
-        ipc_types::alarm!("supervisor: warning: {w}");
+    for w in edrm_os::rt::apply(cfg, edrm_os::rt::Role::Supervisor) {
+        edrm_os::alarm!("supervisor: warning: {w}");
     }
     let desk = ports
         .desk
@@ -286,8 +286,8 @@ impl<'a> Loop<'a> {
         let ending = loop {
             if allocations_at_start.is_none() && self.expected >= 2 {
                 // From the second period on, the loop must not allocate.
-                allocations_at_start = Some(ipc_types::os::alloc::allocations());
-                ipc_types::os::alloc::trap(true);
+                allocations_at_start = Some(edrm_os::alloc::allocations());
+                edrm_os::alloc::trap(true);
                 self.loan_allocations = 0;
                 self.forwarded_before_count = self.last_forward.0.wrapping_add(1);
                 self.event_allocations = 0;
@@ -312,9 +312,9 @@ impl<'a> Loop<'a> {
                 }
             }
         };
-        ipc_types::os::alloc::trap(false);
+        edrm_os::alloc::trap(false);
         let total = allocations_at_start
-            .map(|a| ipc_types::os::alloc::allocations() - a)
+            .map(|a| edrm_os::alloc::allocations() - a)
             .unwrap_or(0);
         // Children that came or went (exits, spares taken in) are events, apart.
         self.event_allocations += self.kids.arrival_allocations;

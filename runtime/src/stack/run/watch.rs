@@ -21,9 +21,9 @@ impl Loop<'_> {
             // the publish connects the roster to the newcomers' subscribers here, in
             // housekeeping once the period's command is out, and what that allocates is
             // counted apart.
-            let before = ipc_types::os::alloc::allocations();
+            let before = edrm_os::alloc::allocations();
             let sent = self.send_roster(&mut 0);
-            self.event_allocations += ipc_types::os::alloc::allocations() - before;
+            self.event_allocations += edrm_os::alloc::allocations() - before;
             if let Err(e) = sent {
                 return Some(LoopEnd::Failed(e));
             }
@@ -186,9 +186,9 @@ impl Loop<'_> {
         // (the exit record, the walk of /proc for what it left behind) is counted apart
         // — the children exit at the end of a run, which a loaded machine can let this
         // loop see before its own end. Nothing is allocated when no child exited.
-        let before = ipc_types::os::alloc::allocations();
+        let before = edrm_os::alloc::allocations();
         let exits = self.kids.reap();
-        self.event_allocations += ipc_types::os::alloc::allocations() - before;
+        self.event_allocations += edrm_os::alloc::allocations() - before;
         for exit in exits {
             if exit.name == "plant" {
                 bail!("{exit} while the run was going (period {}); stopping the stack safely; see {}/plant.log", self.expected, self.out.display());

@@ -1,42 +1,10 @@
-//! Futexes on shared memory: the wait and wake calls behind the run's doorbells
-//! ([`crate::bells`]), and a ping-pong between this process and a forked child that
-//! measures what one wake-up between two processes costs on this machine (the bench's
-//! wake floor, issue 37; in C, `../shared/tools/wake-floor.c futex`).
+//! What one wake-up between two processes costs on this machine: a ping-pong between
+//! this process and a forked child through two futex words of a page of bells (the
+//! bench's wake floor, issue 37; in C, `../shared/tools/wake-floor.c futex`).
 
 use crate::bells::{Bells, Wake};
 use rustix::thread::futex;
 use std::sync::atomic::{AtomicU32, Ordering};
-
-/// Sleeps while `w` holds `seen`, until it is woken, a signal arrives, or the absolute
-/// `CLOCK_MONOTONIC` time `until_ns` passes (an hrtimer: it ends within the machine's
-/// timer floor of the deadline, unlike a socket's `SO_RCVTIMEO`). Returns at once if `w`
-/// no longer holds `seen` (the kernel compares and queues atomically, so a wake-up
-/// between the caller's read of `w` and this call is never lost). `w` must lie in a
-/// shared mapping for another process's [`wake_all`] to reach it (so the futex is not
-/// process-private).
-pub fn wait_until(w: &AtomicU32, seen: u32, until_ns: u64) {
-    let (tv_sec, tv_nsec) = super::clock::split_ns(until_ns);
-    // FUTEX_WAIT_BITSET takes an absolute time, on CLOCK_MONOTONIC without
-    // FUTEX_CLOCK_REALTIME; the match-any bitset makes it a plain wait.
-    let _ = futex::wait_bitset(
-        w,
-        futex::Flags::empty(),
-        seen,
-        Some(futex::Timespec { tv_sec, tv_nsec }),
-        MATCH_ANY,
-    );
-}
-
-/// FUTEX_BITSET_MATCH_ANY.
-const MATCH_ANY: std::num::NonZeroU32 = match std::num::NonZeroU32::new(u32::MAX) {
-    Some(v) => v,
-    None => unreachable!(),
-};
-
-/// Wakes every process sleeping on `w` in [`wait_until`].
-pub fn wake_all(w: &AtomicU32) {
-    let _ = futex::wake(w, futex::Flags::empty(), i32::MAX as u32);
-}
 
 /// The ping-pong's wait: `wake-floor.c`'s plain FUTEX_WAIT without a timeout (no
 /// hrtimer armed), so the floor is the wake-up's alone.
@@ -63,14 +31,14 @@ pub fn ping_pong(samples: u64, rt_priority: Option<u8>, mut record: impl FnMut(u
     let n = samples.min(u32::MAX as u64 - 1) as u32;
     let child = |to_child: &AtomicU32, to_parent: &AtomicU32| {
         if let Some(prio) = rt_priority {
-            let _ = super::rt::set_fifo(prio);
+            let _ = edrm_os::rt::set_fifo(prio);
         }
         for i in 0..n {
             while to_child.load(Ordering::Acquire) == i {
                 wait(to_child, i);
             }
             to_parent.store(i + 1, Ordering::Release);
-            wake_all(to_parent);
+            edrm_os::futex::wake_all(to_parent);
         }
     };
     // SAFETY: the forked child runs `child` alone — system calls and the shared
@@ -88,13 +56,13 @@ pub fn ping_pong(samples: u64, rt_priority: Option<u8>, mut record: impl FnMut(u
     let forked = pid > 0;
     if forked {
         for i in 0..n {
-            let t0 = super::clock::now_ns();
+            let t0 = edrm_os::clock::now_ns();
             to_child.store(i + 1, Ordering::Release);
-            wake_all(to_child);
+            edrm_os::futex::wake_all(to_child);
             while to_parent.load(Ordering::Acquire) == i {
                 wait(to_parent, i);
             }
-            record((super::clock::now_ns() - t0) / 2);
+            record((edrm_os::clock::now_ns() - t0) / 2);
         }
         let _ = rustix::process::waitpid(
             rustix::process::Pid::from_raw(pid),

@@ -101,10 +101,10 @@ pub fn out(args: std::fmt::Arguments<'_>) {
 #[macro_export]
 macro_rules! tell {
     () => {
-        $crate::os::log::out(format_args!("\n"))
+        $crate::log::out(format_args!("\n"))
     };
     ($($arg:tt)*) => {
-        $crate::os::log::out(format_args!("{}\n", format_args!($($arg)*)))
+        $crate::log::out(format_args!("{}\n", format_args!($($arg)*)))
     };
 }
 
@@ -112,6 +112,6 @@ macro_rules! tell {
 #[macro_export]
 macro_rules! tell_raw {
     ($($arg:tt)*) => {
-        $crate::os::log::out(format_args!($($arg)*))
+        $crate::log::out(format_args!($($arg)*))
     };
 }

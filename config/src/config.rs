@@ -1,9 +1,9 @@
 //! The run configuration: one serde type carrying every parameter of a run, validated in
 //! one place ([`RunConfig::validate`]).
 //!
-//! The supervisor builds it (from flags today, from a TOML file later), validates it and
-//! hands the same value to every process it launches, so no process re-derives a
-//! parameter on its own.
+//! The supervisor builds it (from a stack file, `--config FILE.toml`, and the flags over
+//! it), validates it and hands the same value to every process it launches, so no
+//! process re-derives a parameter on its own.
 
 use crate::params::{JointGains, LinkParams, MotorParams};
 use crate::{presets, MAX_JOINTS};

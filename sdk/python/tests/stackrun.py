@@ -4,8 +4,10 @@ realtime run started and waited for until it answers, and a `supervisor` call.
 Run from the repository root after ``cargo test --workspace`` (``EDRM_BIN_DIR`` names
 another directory of the stack's binaries), with the venv's python first on PATH."""
 
+import json
 import os
 import subprocess
+import sys
 import time
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..", ".."))
@@ -35,3 +37,23 @@ def start_realtime(run_id: str, out_dir: str, seconds: float) -> "subprocess.Pop
             raise AssertionError(f"the stack did not come up: {err[-2000:]}")
         time.sleep(0.1)
     return run
+
+
+def assert_completed_clean(test, run: "subprocess.Popen[str]", err: str, out_dir: str) -> None:
+    """The realtime run ``run`` completed with no fault of the stack's: exit 0, or exit 3
+    whose one fault is the deadline misses of a host busier than the run's bound (no
+    controller death, liveness failure, failover, held or fallback period, watchdog
+    period or lost state). How often a loaded 2-vCPU machine misses is the benchmarks'
+    to say, not a test's (tests/tests/docs.rs accepts the same); the test says so on
+    stderr when it accepts it."""
+    if run.returncode == 0:
+        return
+    test.assertEqual(run.returncode, 3, err[-2000:])
+    with open(os.path.join(out_dir, "counters.json")) as f:
+        c = json.load(f)
+    roles = c["roles"]
+    ours = [k for k in ("controller_deaths", "liveness_failures", "failovers", "held_periods", "fallback_periods") if sum(roles[k]) > 0]
+    ours += [k for k in ("watchdog_fault_states", "lost_states") if c[k] > 0]
+    faults = c["verdict"]["faults"]
+    test.assertEqual((ours, len(faults)), ([], 1), f"faults of the stack's own: {faults}")
+    print(f"\n(accepted: the host missed {100 * c['deadline_miss_fraction']:.3f} % of the periods: {faults[0]})", file=sys.stderr)

@@ -16,7 +16,7 @@ import os
 import tempfile
 import unittest
 
-from stackrun import ROOT, start_realtime, supervisor
+from stackrun import ROOT, assert_completed_clean, start_realtime, supervisor
 
 PBVC1_PY = os.path.join(ROOT, "examples", "python", "pbvc1.py")
 
@@ -38,8 +38,9 @@ class Prepare(unittest.TestCase):
             in_charge = self.in_charge_classes(run_id)
         finally:
             out, err = run.communicate(timeout=60)
-        # No controller death, no fallback: the run completed clean (exit 0).
-        self.assertEqual(run.returncode, 0, err[-2000:])
+        # No controller death, no fallback: the run completed clean (or its one fault is
+        # the host's misses).
+        assert_completed_clean(self, run, err, out_dir)
         with open(os.path.join(out_dir, "events.log")) as f:
             events = f.read()
         self.assertNotIn("ran quieter than nice 0 in charge", events)

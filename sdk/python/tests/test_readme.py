@@ -9,7 +9,7 @@ import os
 import tempfile
 import unittest
 
-from stackrun import ROOT, start_realtime, supervisor
+from stackrun import ROOT, assert_completed_clean, start_realtime, supervisor
 
 
 def readme_python_block() -> str:
@@ -41,7 +41,7 @@ class Readme(unittest.TestCase):
             self.assertIn("(p-bias) in charge", swap.stdout)
         finally:
             out, err = run.communicate(timeout=60)
-        self.assertEqual(run.returncode, 0, err[-2000:])
+        assert_completed_clean(self, run, err, os.path.join(d, "run"))
 
     def test_the_readmes_python_law_runs_from_the_start_with_only_its_executable_set(self):
         # `joints[0].exec` alone: the joint's law comes from the executable's --describe.

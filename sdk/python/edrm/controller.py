@@ -23,6 +23,7 @@ import ctypes
 import json
 import math
 import os
+import resource
 import signal
 import sys
 import time
@@ -238,17 +239,120 @@ def _can_leave_idle() -> bool:
     return os.geteuid() == 0
 
 
-def _quiet(idle: bool) -> bool:
-    """Puts this process under SCHED_IDLE (``idle``), or back under SCHED_OTHER at nice
-    0; whether it could. A shadow waits in the idle class so that its answers, which no
-    period waits for, never take the core from the chain or the laws in charge
-    (``rt::apply_as_shadow``, ``rt::leave_shadow``)."""
+#: ``rt::RUNAWAY_RT_US``: CPU time a controller under SCHED_FIFO may run without
+#: blocking before the kernel ends it [µs] (RLIMIT_RTTIME; SIGKILL at twice it).
+RUNAWAY_RT_US = 20_000
+#: ``defaults::SPLIT_FROM_HZ``: from this rate `placement = "auto"` splits the chain.
+SPLIT_FROM_HZ = 5000
+#: ``rt::LAUNCH_CPUS_ENV``: the cores the supervisor was given at launch.
+LAUNCH_CPUS_ENV = "EDRM_LAUNCH_CPUS"
+
+
+def _configured_cores() -> int:
+    """``rt::configured_cores``: the machine's cores, online or not."""
     try:
-        if idle:
-            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-        else:
-            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-            os.setpriority(os.PRIO_PROCESS, 0, 0)
+        return max(int(os.sysconf("SC_NPROCESSORS_CONF")), 1)
+    except (ValueError, OSError):
+        return os.cpu_count() or 1
+
+
+def _controller_cpus(cfg: dict[str, Any], joint: int) -> set[int] | None:
+    """The cores a Python law on ``joint`` runs on in the run ``cfg``: its explicit core
+    (``rt.controller_cpus``, as ``rt::core_of``), else the split placement's (the odd
+    joints' beside the plant on the chain's core, the even joints' on the core before),
+    also where the built-in controllers would all share the chain's core (one-core
+    placement, ``RunConfig::placement``); ``None`` (the launch's cores) where the run
+    leaves its controllers to the scheduler (lockstep, busy polling, `os`).
+
+    Why not the built-ins' one core: a Python law's answer costs about 250 µs of CPU
+    against the built-in laws' 2 µs, and two of them on one core wait for each other
+    (BENCHMARKS.md, "Python laws in charge: their class and core": loop p50 505–806 µs
+    and one run with both laws declared failed, against 253–387 µs one per core)."""
+    rt = cfg.get("rt") or {}
+    explicit = rt.get("controller_cpus") or []
+    if explicit:
+        return {int(explicit[joint % len(explicit)])}
+    placement = rt.get("placement", "auto")
+    if placement == "auto":
+        placement = "os" if cfg.get("mode") == "lockstep" or cfg.get("wake") == "poll" else "split"
+    if placement in ("one-core", "split"):
+        chain = _configured_cores() - 1
+        return {chain if joint % 2 == 1 else max(chain - 1, 0)}
+    given = {int(c) for c in os.environ.get(LAUNCH_CPUS_ENV, "").split(",") if c.strip().isdigit()}
+    return {c for c in given if c < _configured_cores()} or None
+
+
+def _take_role_class(cfg: dict[str, Any], joint: int) -> str | None:
+    """A Python law's class and core in the run ``cfg``, as the built-in controllers take
+    theirs (``rt::apply``, ``rt::leave_shadow``), with two differences: under
+    SCHED_FIFO one priority *below* the chain's, and its core ``_controller_cpus``'s.
+    Else the normal class at the run's nice (nice 0 where that is refused). A warning
+    when the class or the core could not be had.
+
+    Why below: in the normal class, beside a chain under SCHED_FIFO, a Python law shared
+    its core with whatever else ran there in slices of milliseconds (a prepared spare in
+    charge went 5–14 periods without an answer several times a second and was declared
+    failed in 1 run of 2); at the chain's own priority it held the supervisor and the
+    plant behind its answers, which cost about 250 µs (the plant's watchdog fired in 2
+    runs of 8). One step below, the chain never waits for it and nothing else delays it."""
+    rt = cfg.get("rt") or {}
+    cpus = _controller_cpus(cfg, joint)
+    if cpus is not None:
+        try:
+            os.sched_setaffinity(0, cpus)
+        except OSError as e:
+            return f"could not pin to cores {sorted(cpus)} ({e.strerror}): check that they exist and are in this container's cpuset"
+    prio = rt.get("fifo_priority")
+    if prio is not None:
+        below = max(int(prio) - 1, 1)
+        try:
+            resource.setrlimit(resource.RLIMIT_RTTIME, (RUNAWAY_RT_US, 2 * RUNAWAY_RT_US))
+        except (ValueError, OSError):
+            pass  # best effort, as in Rust: a lower limit already in force stays
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK, os.sched_param(below))
+            return None
+        except OSError as e:
+            return (
+                f"SCHED_FIFO priority {below} refused ({e.strerror}): run as root, or grant it "
+                f"(`ulimit -r {below}`, CAP_SYS_NICE, or rtprio in /etc/security/limits.conf)"
+            )
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except OSError as e:
+        return f"could not leave SCHED_IDLE for SCHED_OTHER ({e.strerror}; needs root or CAP_SYS_NICE)"
+    for nice in (int(rt.get("nice", 0)), 0):
+        try:
+            os.setpriority(os.PRIO_PROCESS, 0, nice)
+            return None
+        except OSError:
+            continue
+    return None  # quieter than nice 0 and not allowed back: the supervisor lifts it or says so
+
+
+def _to_nice_0() -> bool:
+    """Back under SCHED_OTHER at nice 0; whether it could (a waiting spare's class)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        os.setpriority(os.PRIO_PROCESS, 0, 0)
+        return True
+    except OSError:
+        return False
+
+
+def _quiet(idle: bool, cfg: dict[str, Any], joint: int) -> bool:
+    """Puts this process under SCHED_IDLE (``idle``), or back in a controller's own class
+    (``_take_role_class``); whether it could. A shadow waits in the idle class so that
+    its answers, which no period waits for, never take the core from the chain or the
+    laws in charge (``rt::apply_as_shadow``, ``rt::leave_shadow``)."""
+    if not idle:
+        warning = _take_role_class(cfg, joint)
+        if warning is not None:
+            print(f"controller {joint}: warning: {warning}", file=sys.stderr)
+            return False
+        return True
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
         return True
     except OSError:
         return False
@@ -302,15 +406,23 @@ class _Loop:
     """The controller's loop (``controller::process::Loop``), with its counters."""
 
     def __init__(
-        self, law: Law, code: int, joint: int, instance: int, shadow: bool, key: bytes, quiets: bool = False
+        self, law: Law, code: int, joint: int, instance: int, shadow: bool, key: bytes, cfg: dict[str, Any]
     ):
         self.law, self.code, self.joint, self.me, self.shadow = law, code, joint, instance, shadow
         self.key = key
+        #: The run's configuration: the class and core a controller in charge takes.
+        self.cfg = cfg
         #: A shadow goes to the idle class after its first answer (given at the normal
         #: class: a new standby is ready in a few ms) where it can come back from it
         #: (root), never in lockstep (there every period waits for every shadow).
-        self.quiet_due = shadow and quiets and _can_leave_idle()
+        self.quiet_due = shadow and _quiets(cfg) and _can_leave_idle()
         self.quiet = False
+        if not self.quiet_due:
+            # In charge from the start, or a shadow that never waits in the idle class:
+            # the class of the built-in controllers at once (``rt::apply``).
+            warning = _take_role_class(cfg, joint)
+            if warning is not None:
+                print(f"controller {joint}: warning: {warning}", file=sys.stderr)
         self.roster: Roster | None = None
         self.prev_output: float | None = None
         self.recent: list[JointCommand | None] = [None] * RECENT
@@ -370,7 +482,7 @@ class _Loop:
             # the switch): the normal class back at once, and for good.
             self.quiet_due = False
             if self.quiet:
-                self.quiet = not _quiet(False)
+                self.quiet = not _quiet(False, self.cfg, self.joint)
         if self.roster is not None:
             in_charge = self.roster.active_for(seq, j) == self.me
         else:
@@ -401,7 +513,7 @@ class _Loop:
         n["answered"] += 1
         if self.quiet_due and not in_charge:
             self.quiet_due = False
-            self.quiet = _quiet(True)
+            self.quiet = _quiet(True, self.cfg, self.joint)
 
     def newest_state(self, io: _Io) -> JointState | None:
         """The newest state queued (older ones counted as skipped); if none, waits for
@@ -533,7 +645,7 @@ def _start(a: argparse.Namespace, about: Description, build: Callable[[Setup], L
     law = build(_setup(cfg, a.joint, about, a.gains))
     key = auth.inherited_key()
     io = _Io(_iceoryx2(), cfg["run_id"], f"{a.joint}-{a.instance_id}", a.shadow)
-    lp = _Loop(law, law_code(about.name), a.joint, a.instance_id, a.shadow, key, _quiets(cfg))
+    lp = _Loop(law, law_code(about.name), a.joint, a.instance_id, a.shadow, key, cfg)
     _run_loop(io, lp, cfg, 0)
     io.bells.close()
     return lp.counters
@@ -541,7 +653,21 @@ def _start(a: argparse.Namespace, about: Description, build: Callable[[Setup], L
 
 def _run_loop(io: "_Io", lp: "_Loop", cfg: dict[str, Any], from_seq: int) -> None:
     """Answers states from ``from_seq`` on until the final one, a stop, or (a spare's
-    life) a retirement (``process::run_open``)."""
+    life) a retirement (``process::run_open``); then leaves the loop's class."""
+    try:
+        _answer_states(io, lp, cfg, from_seq)
+    finally:
+        # The counters, the ports' and the interpreter's tear-down at the idle priority
+        # (``process::run_open``): a retired controller exits while the loop runs and
+        # must not take a core from it, and under SCHED_FIFO that work, tens of ms
+        # without a blocking call, ended in the kernel's SIGXCPU (RLIMIT_RTTIME). A spare
+        # retired to wait again does so too where it can come back from the idle class.
+        if not lp.counters.get("retired_to_spare") or _can_leave_idle():
+            _quiet(True, lp.cfg, lp.joint)
+
+
+def _answer_states(io: "_Io", lp: "_Loop", cfg: dict[str, Any], from_seq: int) -> None:
+    """``_run_loop``'s loop."""
     notify = cfg.get("wake") != "poll"
     last_seq = None
     while True:
@@ -658,8 +784,9 @@ def _spare(a: argparse.Namespace, about: Description, build: Callable[[Setup], L
         if a.quiet_start and _can_leave_idle():
             # Started while the loop runs, in the starter's idle class: back to nice 0
             # once it only waits (``sdk::spare``), so that its first answers in a life
-            # (a new standby's readiness) do not wait for the core's idle time.
-            _quiet(False)
+            # (a new standby's readiness) do not wait for the core's idle time. Not the
+            # chain's class yet: that once in charge.
+            _to_nice_0()
         while True:
             if not _say_ready():
                 return 0
@@ -672,7 +799,7 @@ def _spare(a: argparse.Namespace, about: Description, build: Callable[[Setup], L
                 raise ValueError(f"assigned law {asg['law']!r}, but this spare runs law {about.name!r}")
             who = f"controller {about.name} (joint {joint}, instance {instance}, a spare)"
             law = build(_setup(cfg, joint, about, asg.get("gains")))
-            lp = _Loop(law, law_code(about.name), joint, instance, True, key, _quiets(cfg))
+            lp = _Loop(law, law_code(about.name), joint, instance, True, key, cfg)
             _run_loop(io, lp, cfg, int(asg["from_seq"]))
             _report(a.config, instance, who, True, lp.counters)
             if not lp.counters.get("retired_to_spare"):

@@ -20,11 +20,12 @@ def supervisor(*args: str, timeout: float = 60) -> "subprocess.CompletedProcess[
     return subprocess.run([SUPERVISOR, *args], capture_output=True, text=True, timeout=timeout)
 
 
-def start_realtime(run_id: str, out_dir: str, seconds: float) -> "subprocess.Popen[str]":
-    """A quiet realtime run of ``seconds``, returned once it answers ``status`` (exit 2
-    while it starts; at most 30 s)."""
+def start_realtime(run_id: str, out_dir: str, seconds: float, *extra: str) -> "subprocess.Popen[str]":
+    """A quiet realtime run of ``seconds`` (``extra``: more of `supervisor run`'s
+    arguments), returned once it answers ``status`` (exit 2 while it starts; at most
+    30 s)."""
     run = subprocess.Popen(
-        [SUPERVISOR, "run", "--run-id", run_id, "--duration", str(seconds), "--out", out_dir, "--quiet"],
+        [SUPERVISOR, "run", "--run-id", run_id, "--duration", str(seconds), "--out", out_dir, "--quiet", *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

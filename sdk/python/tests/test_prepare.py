@@ -5,8 +5,16 @@ Such a spare is started while the loop runs, from the supervisor's starter threa
 class. In charge, it used to stay there and, beside the next spare's interpreter start, missed
 20 periods and was declared failed. The Python SDK now sets its own class, as the Rust one
 does (root only: an unprivileged process cannot leave the idle class): back to nice 0 once
-started, the idle class while it shadows, nice 0 again once the roster names it in charge —
-so the supervisor's own lift (an event "ran quieter than nice 0 in charge") never has to.
+started, the idle class while it shadows, and once the roster names it in charge the class
+of the built-in controllers — SCHED_FIFO at the run's priority where the run has one (at
+nice 0 there, in 1 run of 2 the spares in charge went 5–14 periods without an answer
+several times a second, beside the chain's FIFO processes and the next spares' interpreter
+starts, and were declared failed), there one priority below the chain's (an
+interpreter's answers must not hold the supervisor or the plant off their core), and each
+joint's law on a core of its own where the machine has two (a Python answer costs about
+250 µs: two on one core wait for each other), the odd joint's on the chain's core. (The supervisor's own lift, an event
+"ran quieter than nice 0 in charge", can still come first where the spare had no idle time
+to read the roster that names it: when is the host's to say.)
 
 Run from the repository root after ``cargo test --workspace``, with the venv's python first
 on PATH."""
@@ -22,12 +30,17 @@ PBVC1_PY = os.path.join(ROOT, "examples", "python", "pbvc1.py")
 
 
 class Prepare(unittest.TestCase):
-    def test_prepared_python_spares_carry_swaps_and_run_at_nice_0_in_charge(self):
+    def test_prepared_python_spares_carry_swaps_and_take_a_built_in_controllers_core_in_charge(self):
         d = tempfile.mkdtemp(prefix="edrm-py-prepare-")
         out_dir = os.path.join(d, "run")
         run_id = f"py{os.getpid() % 100000}prep"
-        run = start_realtime(run_id, out_dir, 8)
+        # At 250 Hz: what is tested here (the prepare, the swaps from warm spares, the class
+        # and core in charge) does not depend on the rate, and the supervisor's liveness
+        # bound of 20 periods is then 80 ms, longer than the stalls of this 2-vCPU VM
+        # that, at 1 kHz, got a Python law in charge declared failed in 1 run of 8.
+        run = start_realtime(run_id, out_dir, 8, "--rate-hz", "250")
         try:
+            built_in = self.in_charge(run_id)
             prep = supervisor("swap", "--run-id", run_id, "--exec", PBVC1_PY, "--prepare", "2")
             self.assertEqual(prep.returncode, 0, prep.stderr)
             self.assertIn(f"2 warm spares of {PBVC1_PY} (law pbvc1) ready", prep.stdout)
@@ -35,7 +48,9 @@ class Prepare(unittest.TestCase):
                 swap = supervisor("swap", "--run-id", run_id, "--joint", joint, "--exec", PBVC1_PY)
                 self.assertEqual(swap.returncode, 0, swap.stderr)
                 self.assertIn("(a warm spare", swap.stdout)
-            in_charge = self.in_charge_classes(run_id)
+            in_charge = self.in_charge(run_id)
+            for c in self.controllers(run_id):
+                self.assertRegex(c["name"], r"\.r\d+$", "the swapped-in spares are in charge")
         finally:
             out, err = run.communicate(timeout=60)
         # No controller death, no fallback: the run completed clean (or its one fault is
@@ -43,28 +58,45 @@ class Prepare(unittest.TestCase):
         assert_completed_clean(self, run, err, out_dir)
         with open(os.path.join(out_dir, "events.log")) as f:
             events = f.read()
-        self.assertNotIn("ran quieter than nice 0 in charge", events)
+        # Joint 1's law beside the plant, on the chain's core, where the built-in
+        # controllers of this one-core run all ran; joint 0's on another core.
+        self.assertEqual(built_in[0][3], built_in[1][3], "the built-in controllers share one core")
+        self.assertEqual(in_charge[1][3], built_in[1][3], "joint 1's Python law on the chain's core")
+        if (os.cpu_count() or 1) > 1:
+            self.assertNotEqual(in_charge[0][3], in_charge[1][3], "the Python laws on cores of their own")
         if os.geteuid() == 0:
-            # (policy, nice) of each joint's controller in charge, the new spares: the
-            # normal class (0) at nice 0, set by the SDK itself.
-            self.assertEqual(in_charge, {0: (0, 0), 1: (0, 0)}, events)
+            # (policy, priority) of each joint's controller in charge, the new spares,
+            # set by the SDK itself: SCHED_FIFO (1) one below the run's priority, or the
+            # normal class (0) at the run's nice (or 0, where that is refused).
+            with open(os.path.join(out_dir, "config.json")) as f:
+                rt = json.load(f)["rt"]
+            prio = rt.get("fifo_priority")
+            for joint, (policy, rtprio, nice, _) in in_charge.items():
+                if prio is not None:
+                    self.assertEqual((policy, rtprio), (1, prio - 1), f"joint {joint}: {events}")
+                else:
+                    self.assertEqual(policy, 0, f"joint {joint}: {events}")
+                    self.assertIn(nice, (rt.get("nice", 0), 0), f"joint {joint}: {events}")
 
-    def in_charge_classes(self, run_id: str) -> dict[int, tuple[int, int]]:
-        """Each joint's controller in charge: its (scheduling policy, nice), read from
-        /proc while the run lasts."""
-        st = supervisor("status", "--run-id", run_id, "--json")
-        self.assertEqual(st.returncode, 0, st.stderr)
+    def in_charge(self, run_id: str) -> dict[int, tuple[int, int, int, str]]:
+        """Each joint's controller in charge: its (scheduling policy, realtime priority,
+        nice, allowed cores), read from /proc while the run lasts."""
         found = {}
-        for c in json.loads(st.stdout)["controllers"]:
-            if c["role"] == "active":
-                self.assertRegex(c["name"], r"\.r\d+$", "the swapped-in spare is in charge")
-                with open(f"/proc/{c['pid']}/stat") as f:
-                    fields = f.read().rsplit(")", 1)[1].split()
-                # stat(5): nice is field 19, policy field 41 (counted from 1; 2 fields
-                # precede the split).
-                found[int(c["joint"])] = (int(fields[38]), int(fields[16]))
+        for c in self.controllers(run_id):
+            with open(f"/proc/{c['pid']}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            with open(f"/proc/{c['pid']}/status") as f:
+                cpus = next(line.split()[1] for line in f if line.startswith("Cpus_allowed_list:"))
+            # proc_pid_stat(5): nice is field 19, rt_priority 40, policy 41 (counted
+            # from 1; 2 fields precede the split).
+            found[int(c["joint"])] = (int(fields[38]), int(fields[37]), int(fields[16]), cpus)
         return found
 
+    def controllers(self, run_id: str) -> list[dict]:
+        """The controllers in charge, as ``status --json`` lists them."""
+        st = supervisor("status", "--run-id", run_id, "--json")
+        self.assertEqual(st.returncode, 0, st.stderr)
+        return [c for c in json.loads(st.stdout)["controllers"] if c["role"] == "active"]
 
 if __name__ == "__main__":
     unittest.main()

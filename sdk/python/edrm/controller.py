@@ -467,14 +467,17 @@ class _Loop:
 
     def answer(self, io: _Io, state: JointState, recv_ns: int, notify: bool) -> None:
         """Answers ``state`` (``Loop::answer``)."""
+        last = None
         while True:
             r = io.roster.receive()
             if r is None:
                 break
+            last = r  # the newest roster only is copied (as in ``newest_state``)
+        if last is not None:
             copy = Roster()
-            ctypes.pointer(copy)[0] = r.payload().contents
+            ctypes.pointer(copy)[0] = last.payload().contents
             self.roster = copy
-            del r
+            del last
         j, seq = self.joint, state.seq
         named = self.roster is not None and int(self.roster.active[j]) == self.me
         if named:
@@ -518,16 +521,23 @@ class _Loop:
     def newest_state(self, io: _Io) -> JointState | None:
         """The newest state queued (older ones counted as skipped); if none, waits for
         the plant's wake-up (at most 100 ms) and says ``None``."""
-        newest = None
+        # Only the newest sample is copied out; an older one is released as the next
+        # arrives: copying each cost 8 µs a sample here against 0.6 µs to skip one, so a
+        # law 30 states behind after a host stall spent 0.2 ms more of the period before
+        # its answer, when it was already late.
+        last = None
         while True:
             s = io.states.receive()
             if s is None:
                 break
-            if newest is not None:
+            if last is not None:
                 self.counters["skipped"] += 1
+            last = s
+        newest = None
+        if last is not None:
             newest = JointState()
-            ctypes.pointer(newest)[0] = s.payload().contents
-            del s
+            ctypes.pointer(newest)[0] = last.payload().contents
+            del last
         if newest is None and not _SIGNALS.stop:
             states = io.states
             io.bells.sleep_until(

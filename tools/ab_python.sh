@@ -8,7 +8,7 @@ set -euo pipefail
 out=$1 rounds=$2 dur=$3
 here=$(cd "$(dirname "$0")/.." && pwd)
 sup="$here/target/release/supervisor"
-export PATH="$here/.venv/bin:$PATH"
+export PATH="${EDRM_VENV:-$here/.venv}/bin:$PATH"   # EDRM_VENV: another venv (an SDK to compare)
 mkdir -p "$out"
 for r in $(seq 1 "$rounds"); do
   for label in rust python; do

@@ -262,7 +262,8 @@ def _controller_cpus(cfg: dict[str, Any], joint: int) -> set[int] | None:
     joints' beside the plant on the chain's core, the even joints' on the core before),
     also where the built-in controllers would all share the chain's core (one-core
     placement, ``RunConfig::placement``); ``None`` (the launch's cores) where the run
-    leaves its controllers to the scheduler (lockstep, busy polling, `os`).
+    leaves its controllers to the scheduler (lockstep, busy polling, `os`) or where its
+    processes spin on their cores.
 
     Why not the built-ins' one core: a Python law's answer costs about 250 µs of CPU
     against the built-in laws' 2 µs, and two of them on one core wait for each other
@@ -273,7 +274,10 @@ def _controller_cpus(cfg: dict[str, Any], joint: int) -> set[int] | None:
     if explicit:
         return {int(explicit[joint % len(explicit)])}
     placement = rt.get("placement", "auto")
-    if placement == "auto":
+    if cfg.get("wake") == "spin":
+        # The chain's processes spin on their cores: a law that blocks is not put on one.
+        placement = "os"
+    elif placement == "auto":
         placement = "os" if cfg.get("mode") == "lockstep" or cfg.get("wake") == "poll" else "split"
     if placement in ("one-core", "split"):
         chain = _configured_cores() - 1

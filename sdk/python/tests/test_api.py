@@ -132,5 +132,40 @@ class Run(unittest.TestCase):
             self.assertIn(f"controller p-test (joint {argv[1] if argv[0] == '--joint' else 0}, instance 0): error: {says}", err.getvalue())
 
 
+class Placement(unittest.TestCase):
+    """Where a Python law in charge runs (``controller._controller_cpus``): a core of its
+    own per joint, the odd joints' on the chain's (the machine's last) core."""
+
+    def test_a_joint_takes_its_explicit_core_else_the_split_placements(self):
+        from edrm.controller import _configured_cores, _controller_cpus
+
+        chain = _configured_cores() - 1
+        other = max(chain - 1, 0)
+        base = {"mode": "realtime", "wake": "blocking", "rate_hz": 1000, "rt": {"placement": "auto"}}
+        for placement in ("auto", "one-core", "split"):
+            cfg = {**base, "rt": {"placement": placement}}
+            with self.subTest(placement=placement):
+                self.assertEqual([_controller_cpus(cfg, j) for j in range(4)], [{other}, {chain}, {other}, {chain}])
+        explicit = {**base, "rt": {"placement": "one-core", "controller_cpus": [5, 3]}}
+        self.assertEqual([_controller_cpus(explicit, j) for j in range(3)], [{5}, {3}, {5}])
+
+    def test_a_run_that_leaves_its_controllers_to_the_scheduler_pins_no_law(self):
+        from unittest import mock
+
+        from edrm.controller import LAUNCH_CPUS_ENV, _controller_cpus
+
+        for cfg in (
+            {"mode": "lockstep", "wake": "blocking", "rate_hz": 1000, "rt": {"placement": "auto"}},
+            {"mode": "realtime", "wake": "poll", "rate_hz": 1000, "rt": {"placement": "auto"}},
+            {"mode": "realtime", "wake": "spin", "rate_hz": 1000, "rt": {"placement": "one-core"}},
+            {"mode": "realtime", "wake": "blocking", "rate_hz": 1000, "rt": {"placement": "os"}},
+        ):
+            with self.subTest(cfg=cfg), mock.patch.dict("os.environ", {LAUNCH_CPUS_ENV: ""}):
+                # The launch's cores (none given here), so no pinning.
+                self.assertIsNone(_controller_cpus(cfg, 0))
+            with self.subTest(cfg=cfg, launch="0"), mock.patch.dict("os.environ", {LAUNCH_CPUS_ENV: "0"}):
+                self.assertEqual(_controller_cpus(cfg, 0), {0})
+
+
 if __name__ == "__main__":
     unittest.main()

@@ -239,6 +239,9 @@ def _can_leave_idle() -> bool:
     return os.geteuid() == 0
 
 
+#: States after a law left the idle class in charge at which it checks, once, that its
+#: class is still the one it took (``_Loop.recheck_class``).
+CLASS_CHECK_AFTER = 20
 #: ``rt::RUNAWAY_RT_US``: CPU time a controller under SCHED_FIFO may run without
 #: blocking before the kernel ends it [µs] (RLIMIT_RTTIME; SIGKILL at twice it).
 RUNAWAY_RT_US = 20_000
@@ -421,6 +424,9 @@ class _Loop:
         #: (root), never in lockstep (there every period waits for every shadow).
         self.quiet_due = shadow and _quiets(cfg) and _can_leave_idle()
         self.quiet = False
+        #: The state at which the class taken out of the idle one is checked once more
+        #: (``recheck_class``).
+        self.class_check_at: int | None = None
         if not self.quiet_due:
             # In charge from the start, or a shadow that never waits in the idle class:
             # the class of the built-in controllers at once (``rt::apply``).
@@ -490,6 +496,11 @@ class _Loop:
             self.quiet_due = False
             if self.quiet:
                 self.quiet = not _quiet(False, self.cfg, self.joint)
+                if not self.quiet:
+                    self.class_check_at = seq + CLASS_CHECK_AFTER
+            elif self.class_check_at is not None and seq >= self.class_check_at:
+                self.class_check_at = None
+                self.recheck_class()
         if self.roster is not None:
             in_charge = self.roster.active_for(seq, j) == self.me
         else:
@@ -521,6 +532,20 @@ class _Loop:
         if self.quiet_due and not in_charge:
             self.quiet_due = False
             self.quiet = _quiet(True, self.cfg, self.joint)
+
+    def recheck_class(self) -> None:
+        """Takes this law's class again if it is no longer the one it took. The
+        supervisor lifts a controller it finds in the idle class at its takeover to
+        nice 0 from outside (``lift_if_quiet``: a read, then a write); a law that took
+        SCHED_FIFO between the two was left at nice 0 for good."""
+        want = os.SCHED_FIFO if (self.cfg.get("rt") or {}).get("fifo_priority") is not None else os.SCHED_OTHER
+        try:
+            now = os.sched_getscheduler(0) & ~os.SCHED_RESET_ON_FORK
+        except OSError:
+            return
+        if now != want:
+            print(f"controller {self.joint}: its class was changed from outside (policy {now}): taken again", file=sys.stderr)
+            _take_role_class(self.cfg, self.joint)
 
     def newest_state(self, io: _Io) -> JointState | None:
         """The newest state queued (older ones counted as skipped); if none, waits for

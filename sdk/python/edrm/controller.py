@@ -844,6 +844,10 @@ def _spare(a: argparse.Namespace, about: Description, build: Callable[[Setup], L
             if not lp.counters.get("retired_to_spare"):
                 io.bells.close()
                 return 0 if lp.counters["saw_final"] else 3
+            if _can_leave_idle():
+                # Torn down in the idle class; waiting, and the next life's first answer,
+                # at nice 0 again (as after a quiet start).
+                _to_nice_0()
             who = f"controller {about.name} (spare, instance {instance} retired)"
     except Exception as e:  # noqa: BLE001 - every failure is said and exits 2
         print(f"{who}: error: {e}", file=sys.stderr)

@@ -3,18 +3,13 @@
 
 Such a spare is started while the loop runs, from the supervisor's starter thread in the idle
 class. In charge, it used to stay there and, beside the next spare's interpreter start, missed
-20 periods and was declared failed. The Python SDK now sets its own class, as the Rust one
-does (root only: an unprivileged process cannot leave the idle class): back to nice 0 once
-started, the idle class while it shadows, and once the roster names it in charge the class
-of the built-in controllers — SCHED_FIFO at the run's priority where the run has one (at
-nice 0 there, in 1 run of 2 the spares in charge went 5–14 periods without an answer
-several times a second, beside the chain's FIFO processes and the next spares' interpreter
-starts, and were declared failed), there one priority below the chain's (an
-interpreter's answers must not hold the supervisor or the plant off their core), and each
-joint's law on a core of its own where the machine has two (a Python answer costs about
-250 µs: two on one core wait for each other), the odd joint's on the chain's core. (The supervisor's own lift, an event
-"ran quieter than nice 0 in charge", can still come first where the spare had no idle time
-to read the roster that names it: when is the host's to say.)
+20 periods and was declared failed; then, at nice 0 on the core it happened to start on,
+most of its periods were held to the forward deadline and 1 run in 2 had both laws declared
+failed. The Python SDK now sets its own class, as the Rust one does (root only: an
+unprivileged process cannot leave the idle class): nice 0 once started, the idle class while
+it shadows, and once the roster names it in charge the run's class — SCHED_FIFO one priority
+below the chain's where the run has one (an interpreter's 250-µs answers must not hold the
+supervisor or the plant) — on a core of its own per joint, the odd joint's on the chain's.
 
 Run from the repository root after ``cargo test --workspace``, with the venv's python first
 on PATH."""
@@ -22,6 +17,7 @@ on PATH."""
 import json
 import os
 import tempfile
+import time
 import unittest
 
 from stackrun import ROOT, assert_completed_clean, start_realtime, supervisor
@@ -30,7 +26,7 @@ PBVC1_PY = os.path.join(ROOT, "examples", "python", "pbvc1.py")
 
 
 class Prepare(unittest.TestCase):
-    def test_prepared_python_spares_carry_swaps_and_take_a_built_in_controllers_core_in_charge(self):
+    def test_prepared_python_spares_carry_swaps_and_take_the_runs_class_on_cores_of_their_own(self):
         d = tempfile.mkdtemp(prefix="edrm-py-prepare-")
         out_dir = os.path.join(d, "run")
         run_id = f"py{os.getpid() % 100000}prep"
@@ -48,9 +44,11 @@ class Prepare(unittest.TestCase):
                 swap = supervisor("swap", "--run-id", run_id, "--joint", joint, "--exec", PBVC1_PY)
                 self.assertEqual(swap.returncode, 0, swap.stderr)
                 self.assertIn("(a warm spare", swap.stdout)
-            in_charge = self.in_charge(run_id)
             for c in self.controllers(run_id):
                 self.assertRegex(c["name"], r"\.r\d+$", "the swapped-in spares are in charge")
+            with open(os.path.join(out_dir, "config.json")) as f:
+                rt = json.load(f)["rt"]
+            in_charge = self.settled(run_id, rt)
         finally:
             out, err = run.communicate(timeout=60)
         # No controller death, no fallback: the run completed clean (or its one fault is
@@ -65,18 +63,30 @@ class Prepare(unittest.TestCase):
         if (os.cpu_count() or 1) > 1:
             self.assertNotEqual(in_charge[0][3], in_charge[1][3], "the Python laws on cores of their own")
         if os.geteuid() == 0:
-            # (policy, priority) of each joint's controller in charge, the new spares,
-            # set by the SDK itself: SCHED_FIFO (1) one below the run's priority, or the
-            # normal class (0) at the run's nice (or 0, where that is refused).
-            with open(os.path.join(out_dir, "config.json")) as f:
-                rt = json.load(f)["rt"]
-            prio = rt.get("fifo_priority")
             for joint, (policy, rtprio, nice, _) in in_charge.items():
-                if prio is not None:
-                    self.assertEqual((policy, rtprio), (1, prio - 1), f"joint {joint}: {events}")
-                else:
-                    self.assertEqual(policy, 0, f"joint {joint}: {events}")
-                    self.assertIn(nice, (rt.get("nice", 0), 0), f"joint {joint}: {events}")
+                self.assertTrue(self.as_expected(rt, policy, rtprio, nice), f"joint {joint}: {in_charge}: {events}")
+
+    @staticmethod
+    def as_expected(rt: dict, policy: int, rtprio: int, nice: int) -> bool:
+        """Whether a Python law in charge has the class the SDK takes in a run whose
+        ``rt`` section is ``rt``: SCHED_FIFO (1) one below the run's priority, or the
+        normal class (0) at the run's nice (or 0, where that is refused)."""
+        prio = rt.get("fifo_priority")
+        if prio is not None:
+            return (policy, rtprio) == (1, prio - 1)
+        return policy == 0 and nice in (rt.get("nice", 0), 0)
+
+    def settled(self, run_id: str, rt: dict) -> dict[int, tuple[int, int, int, str]]:
+        """``in_charge`` once every law shows the expected class, or after 2 s (a law
+        lifted to nice 0 by the supervisor at its takeover takes its class at its next
+        answer, a period later): the caller's assertions then say what it was."""
+        deadline = time.monotonic() + 2.0
+        while True:
+            found = self.in_charge(run_id)
+            done = os.geteuid() != 0 or all(self.as_expected(rt, p, r, n) for p, r, n, _ in found.values())
+            if done or time.monotonic() > deadline:
+                return found
+            time.sleep(0.05)
 
     def in_charge(self, run_id: str) -> dict[int, tuple[int, int, int, str]]:
         """Each joint's controller in charge: its (scheduling policy, realtime priority,

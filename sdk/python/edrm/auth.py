@@ -23,9 +23,9 @@ _TAG_OFFSET: int = JointCommand.tag.offset
 def siphash24(key: bytes, data: bytes) -> int:
     """SipHash-2-4 of ``data`` under the 16-byte ``key`` (Aumasson and Bernstein, 2012).
 
-    Its rounds written out, rotations inline: a command's tag is most of a Python law's
-    answer (measured on this 2-vCPU VM, 20 000 tags of 96 bytes: 107 µs each with a
-    SipRound function and a rotate function, 74 µs written out)."""
+    Its SipRound written once inline, rotations too: a command's tag is most of a Python
+    law's answer (measured on this 2-vCPU VM, tags of 96 bytes: 107 µs each with a
+    SipRound function and a rotate function, 72–75 µs inline)."""
     k0, k1 = struct.unpack("<QQ", key)
     v0 = k0 ^ 0x736F6D6570736575
     v1 = k1 ^ 0x646F72616E646F6D
@@ -34,11 +34,14 @@ def siphash24(key: bytes, data: bytes) -> int:
     m_ = _M
     n = len(data)
     whole = n - n % 8
-    words = [m for (m,) in struct.iter_unpack("<Q", data[:whole])]
-    words.append(((n & 0xFF) << 56) | int.from_bytes(data[whole:], "little"))
-    for m in words:
+    last = ((n & 0xFF) << 56) | int.from_bytes(data[whole:], "little")
+    # Each message word, then the finish: (word, what the finish adds to v2, SipRounds).
+    blocks: list[tuple[int, int, tuple[int, ...]]] = [(m, 0, (0, 1)) for (m,) in struct.iter_unpack("<Q", data[:whole])]
+    blocks += [(last, 0, (0, 1)), (0, 0xFF, (0, 1, 2, 3))]
+    for m, fin, rounds in blocks:
         v3 ^= m
-        for _ in (0, 1):  # SipRound × 2 per word
+        v2 ^= fin
+        for _ in rounds:
             v0 = (v0 + v1) & m_
             v1 = (((v1 << 13) | (v1 >> 51)) & m_) ^ v0
             v0 = ((v0 << 32) | (v0 >> 32)) & m_
@@ -50,18 +53,6 @@ def siphash24(key: bytes, data: bytes) -> int:
             v1 = (((v1 << 17) | (v1 >> 47)) & m_) ^ v2
             v2 = ((v2 << 32) | (v2 >> 32)) & m_
         v0 ^= m
-    v2 ^= 0xFF
-    for _ in (0, 1, 2, 3):  # SipRound × 4 to finish
-        v0 = (v0 + v1) & m_
-        v1 = (((v1 << 13) | (v1 >> 51)) & m_) ^ v0
-        v0 = ((v0 << 32) | (v0 >> 32)) & m_
-        v2 = (v2 + v3) & m_
-        v3 = (((v3 << 16) | (v3 >> 48)) & m_) ^ v2
-        v0 = (v0 + v3) & m_
-        v3 = (((v3 << 21) | (v3 >> 43)) & m_) ^ v0
-        v2 = (v2 + v1) & m_
-        v1 = (((v1 << 17) | (v1 >> 47)) & m_) ^ v2
-        v2 = ((v2 << 32) | (v2 >> 32)) & m_
     return int(v0 ^ v1 ^ v2 ^ v3)
 
 

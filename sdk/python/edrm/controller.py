@@ -324,27 +324,25 @@ def _take_role_class(cfg: dict[str, Any], joint: int) -> str | None:
                 f"SCHED_FIFO priority {below} refused ({e.strerror}): run as root, or grant it "
                 f"(`ulimit -r {below}`, CAP_SYS_NICE, or rtprio in /etc/security/limits.conf)"
             )
+    # At nice 0 where the run's nice was refused, or quieter still where that was too:
+    # the supervisor lifts it then, or says so.
+    return _to_normal_class(int(rt.get("nice", 0)))
+
+
+def _to_normal_class(nice: int = 0) -> str | None:
+    """Under SCHED_OTHER at ``nice``, else at nice 0 (a waiting spare's class, or a law's
+    in a run without SCHED_FIFO); why not, if it could not leave the idle class."""
     try:
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     except OSError as e:
         return f"could not leave SCHED_IDLE for SCHED_OTHER ({e.strerror}; needs root or CAP_SYS_NICE)"
-    for nice in (int(rt.get("nice", 0)), 0):
+    for n in dict.fromkeys((nice, 0)):
         try:
-            os.setpriority(os.PRIO_PROCESS, 0, nice)
-            return None
+            os.setpriority(os.PRIO_PROCESS, 0, n)
+            break
         except OSError:
             continue
-    return None  # quieter than nice 0 and not allowed back: the supervisor lifts it or says so
-
-
-def _to_nice_0() -> bool:
-    """Back under SCHED_OTHER at nice 0; whether it could (a waiting spare's class)."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-        os.setpriority(os.PRIO_PROCESS, 0, 0)
-        return True
-    except OSError:
-        return False
+    return None
 
 
 def _quiet(idle: bool, cfg: dict[str, Any], joint: int) -> bool:
@@ -430,9 +428,7 @@ class _Loop:
         if not self.quiet_due:
             # In charge from the start, or a shadow that never waits in the idle class:
             # the class of the built-in controllers at once (``rt::apply``).
-            warning = _take_role_class(cfg, joint)
-            if warning is not None:
-                print(f"controller {joint}: warning: {warning}", file=sys.stderr)
+            _quiet(False, cfg, joint)
         self.roster: Roster | None = None
         self.prev_output: float | None = None
         self.recent: list[JointCommand | None] = [None] * RECENT
@@ -825,7 +821,7 @@ def _spare(a: argparse.Namespace, about: Description, build: Callable[[Setup], L
             # once it only waits (``sdk::spare``), so that its first answers in a life
             # (a new standby's readiness) do not wait for the core's idle time. Not the
             # chain's class yet: that once in charge.
-            _to_nice_0()
+            _to_normal_class()
         while True:
             if not _say_ready():
                 return 0
@@ -847,7 +843,7 @@ def _spare(a: argparse.Namespace, about: Description, build: Callable[[Setup], L
             if _can_leave_idle():
                 # Torn down in the idle class; waiting, and the next life's first answer,
                 # at nice 0 again (as after a quiet start).
-                _to_nice_0()
+                _to_normal_class()
             who = f"controller {about.name} (spare, instance {instance} retired)"
     except Exception as e:  # noqa: BLE001 - every failure is said and exits 2
         print(f"{who}: error: {e}", file=sys.stderr)

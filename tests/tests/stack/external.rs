@@ -50,6 +50,9 @@ fn an_out_of_tree_rust_controller_is_swapped_in_and_named_everywhere() {
     let (dir, id) = (run.dir.clone(), run.id.clone());
     let child = run.spawn();
     child_pids(&dir);
+    // `processes.json` is written once the processes connected, a moment before the
+    // loop runs: a swap before then is refused as "starting".
+    wait_running(&id);
     fn swap_args<'a>(id: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
         let mut a = vec!["swap", "--run-id", id, "--joint", "0"];
         a.extend_from_slice(extra);
@@ -146,6 +149,7 @@ fn an_executable_a_joint_starts_with_keeps_warm_spares_and_a_swap_to_it_takes_on
         ])
         .spawn();
     child_pids(&dir);
+    wait_running(&id);
     let swap = |extra: &[&str]| {
         let mut a = vec!["swap", "--run-id", id.as_str(), "--joint", "0"];
         a.extend_from_slice(extra);

@@ -141,7 +141,64 @@ impl Dynamics for Arm {
     }
 
     /// Recursive Newton–Euler: the joint torques τ = M(q) q̈ + C(q, q̇) q̇ + γ G(q), with
-    /// γ = 1 when `with_gravity`, else 0.
+    /// γ = 1 when `with_gravity`, else 0 ([`Arm::pass`] on [`Arm::directions`] of q).
+    fn inverse_dynamics(&self, q: &JVec, qd: &JVec, qdd: &JVec, with_gravity: bool) -> JVec {
+        self.pass(&self.directions(q), qd, qdd, with_gravity)
+    }
+
+    /// M(q) column by column, each a pass with q̈ = eₖ, on one set of directions.
+    fn mass_matrix(&self, q: &JVec) -> JMat {
+        self.columns(&self.directions(q))
+    }
+
+    /// M(q) and C(q, q̇) q̇ + G(q) on one set of directions: the same passes, in the same
+    /// order, as the trait's default, with each link's sin and cos taken once instead of
+    /// once a pass (n + 2 passes an evaluation).
+    fn mass_and_bias(&self, q: &JVec, qd: &JVec) -> (JMat, JVec) {
+        let u = self.directions(q);
+        let zero = JVec::zeros();
+        let bias = self.pass(&u, qd, &zero, false) + self.pass(&u, &zero, &zero, true);
+        (self.columns(&u), bias)
+    }
+
+    /// [`cholesky_solve`] of the leading n × n block.
+    fn solve_inertia(&self, m: &JMat, rhs: &JVec) -> Option<JVec> {
+        cholesky_solve(m, rhs, self.n)
+    }
+}
+
+/// Each link's direction ûᵢ = (cos φᵢ, sin φᵢ), φᵢ = q₀ + … + qᵢ (zero beyond the
+/// joint count): what every pass at one q shares.
+type Directions = [[f64; 2]; MAX_JOINTS];
+
+impl Arm {
+    fn directions(&self, q: &JVec) -> Directions {
+        let mut u = [[0.0; 2]; MAX_JOINTS];
+        let mut phi = 0.0;
+        for i in 0..self.n {
+            phi += q[i];
+            let (s, c) = f64::sin_cos(phi);
+            u[i] = [c, s];
+        }
+        u
+    }
+
+    /// M(q) from the directions `u` of q, padded with the identity.
+    fn columns(&self, u: &Directions) -> JMat {
+        let zero = JVec::zeros();
+        let mut m = JMat::identity();
+        for k in 0..self.n {
+            let mut e = zero;
+            e[k] = 1.0;
+            let col = self.pass(u, &zero, &e, false);
+            for i in 0..self.n {
+                m[(i, k)] = col[i];
+            }
+        }
+        m
+    }
+
+    /// One Newton–Euler pass at the directions `u` of q.
     ///
     /// Forward pass: link i's angular velocity ωᵢ = Σ q̇ⱼ and acceleration αᵢ = Σ q̈ⱼ
     /// (planar, j ≤ i); the acceleration of a point at distance d along the link from its
@@ -149,19 +206,16 @@ impl Dynamics for Arm {
     /// normal. Gravity enters as an upward acceleration of the base. Backward pass: the
     /// moment about joint i balances link i's rate of angular momentum,
     /// τᵢ = τᵢ₊₁ + (lᵢ ûᵢ) × fᵢ₊₁ + (l_cᵢ ûᵢ) × (mᵢ a_cᵢ) + Iᵢ αᵢ, with fᵢ = mᵢ a_cᵢ + fᵢ₊₁.
-    fn inverse_dynamics(&self, q: &JVec, qd: &JVec, qdd: &JVec, with_gravity: bool) -> JVec {
+    fn pass(&self, u: &Directions, qd: &JVec, qdd: &JVec, with_gravity: bool) -> JVec {
         let n = self.n;
-        let mut u = [[0.0; 2]; MAX_JOINTS];
         let mut alpha = [0.0; MAX_JOINTS];
         let mut acc_com = [[0.0; 2]; MAX_JOINTS];
         let mut a = [0.0, if with_gravity { self.gravity_m_s2 } else { 0.0 }];
-        let (mut phi, mut w, mut al) = (0.0, 0.0, 0.0);
+        let (mut w, mut al) = (0.0, 0.0);
         for i in 0..n {
-            phi += q[i];
             w += qd[i];
             al += qdd[i];
-            let (s, c) = f64::sin_cos(phi);
-            u[i] = [c, s];
+            let [c, s] = u[i];
             alpha[i] = al;
             // d (α n̂ − ω² û), with n̂ = (−s, c), per unit distance d:
             let per_m = [-al * s - w * w * c, al * c - w * w * s];
@@ -188,6 +242,58 @@ impl Dynamics for Arm {
         }
         tau
     }
+}
+
+/// M x = rhs for the leading n × n block of `m` (the rest is the identity padding and
+/// `rhs` zero there): nalgebra's `Cholesky::new(m).solve(rhs)` on the 8 × 8 matrix, operation
+/// for operation on the block (its right-looking factorisation `col_j += −L_jk col_k`, the
+/// square root of each pivot, the column divided by it; then L y = rhs by columns and
+/// Lᵀ x = y by dot products summed from the diagonal outwards), without the padding's
+/// rows, which only ever add zeros to the block's: the block's entries are nalgebra's bit
+/// for bit, the padding's zero (its sign may differ). None where nalgebra's is: a pivot
+/// that is zero, negative or NaN.
+pub(crate) fn cholesky_solve(m: &JMat, rhs: &JVec, n: usize) -> Option<JVec> {
+    let n = n.min(MAX_JOINTS);
+    // `l[k][i]`: column k, row i (nalgebra's column-major order).
+    let mut l = [[0.0; MAX_JOINTS]; MAX_JOINTS];
+    for (k, col) in l.iter_mut().enumerate().take(n) {
+        for (i, e) in col.iter_mut().enumerate().take(n) {
+            *e = m[(i, k)];
+        }
+    }
+    for j in 0..n {
+        for k in 0..j {
+            let factor = -l[k][j];
+            for i in j..n {
+                l[j][i] += factor * l[k][i];
+            }
+        }
+        let diag = l[j][j];
+        if diag.is_nan() || diag <= 0.0 {
+            return None;
+        }
+        let denom = diag.sqrt();
+        l[j][j] = denom;
+        for i in j + 1..n {
+            l[j][i] /= denom;
+        }
+    }
+    let mut x = *rhs;
+    for i in 0..n {
+        let coeff = x[i] / l[i][i];
+        x[i] = coeff;
+        for k in i + 1..n {
+            x[k] += -coeff * l[i][k];
+        }
+    }
+    for i in (0..n).rev() {
+        let mut dot = 0.0;
+        for k in i + 1..n {
+            dot += l[i][k] * x[k];
+        }
+        x[i] = (x[i] - dot) / l[i][i];
+    }
+    Some(x)
 }
 
 #[cfg(test)]
@@ -264,5 +370,86 @@ mod tests {
         let m = arm.mass_matrix(&q);
         assert!((m - m.transpose()).amax() < 1e-12);
         assert!(m.cholesky().is_some());
+    }
+
+    /// A deterministic sequence in [−1, 1) (no crate for it in this one).
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (*seed >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+
+    #[test]
+    fn the_block_cholesky_is_nalgebras_on_the_padded_matrix_bit_for_bit() {
+        let mut seed = 7;
+        for n in 1..=MAX_JOINTS {
+            let arm = Arm::new(&edrm_config::presets::links(n), GRAVITY_M_S2);
+            for _ in 0..200 {
+                let (mut q, mut qd) = (JVec::zeros(), JVec::zeros());
+                for j in 0..n {
+                    q[j] = 3.0 * lcg(&mut seed);
+                    qd[j] = 5.0 * lcg(&mut seed);
+                }
+                let (mut m, bias) = arm.mass_and_bias(&q, &qd);
+                // As the plant does: the rotors' inertia on the diagonal, −bias (so −0
+                // in the padding) plus a term per joint.
+                let mut rhs = -bias;
+                for j in 0..n {
+                    m[(j, j)] += 0.05 * (1.5 + lcg(&mut seed));
+                    rhs[j] += lcg(&mut seed);
+                }
+                let ours = cholesky_solve(&m, &rhs, n).unwrap();
+                let theirs = m.cholesky().unwrap().solve(&rhs);
+                // The block's entries bit for bit; the padding's zero (of either sign).
+                for j in 0..MAX_JOINTS {
+                    if j < n {
+                        assert_eq!(ours[j].to_bits(), theirs[j].to_bits(), "n = {n}, q̈[{j}]");
+                    } else {
+                        assert!(ours[j] == 0.0 && theirs[j] == 0.0, "n = {n}, q̈[{j}]");
+                    }
+                }
+            }
+        }
+        // Not positive definite, or not finite: no solve, as nalgebra's.
+        let mut m = JMat::identity();
+        m[(0, 1)] = 2.0;
+        m[(1, 0)] = 2.0;
+        assert!(cholesky_solve(&m, &JVec::zeros(), 2).is_none() && m.cholesky().is_none());
+        m[(0, 1)] = f64::NAN;
+        m[(1, 0)] = f64::NAN;
+        assert!(cholesky_solve(&m, &JVec::zeros(), 2).is_none() && m.cholesky().is_none());
+    }
+
+    #[test]
+    fn mass_and_bias_on_one_set_of_directions_equal_the_separate_passes_bit_for_bit() {
+        let mut seed = 11;
+        let arm = Arm::new(&edrm_config::presets::links(5), GRAVITY_M_S2);
+        for _ in 0..100 {
+            let (mut q, mut qd) = (JVec::zeros(), JVec::zeros());
+            for j in 0..5 {
+                q[j] = 3.0 * lcg(&mut seed);
+                qd[j] = 5.0 * lcg(&mut seed);
+            }
+            let (m, bias) = arm.mass_and_bias(&q, &qd);
+            let zero = JVec::zeros();
+            let sum = arm.inverse_dynamics(&q, &qd, &zero, false)
+                + arm.inverse_dynamics(&q, &zero, &zero, true);
+            for i in 0..MAX_JOINTS {
+                assert_eq!(bias[i].to_bits(), sum[i].to_bits());
+                for k in 0..MAX_JOINTS {
+                    let want = if i < 5 && k < 5 {
+                        let mut e = JVec::zeros();
+                        e[k] = 1.0;
+                        arm.inverse_dynamics(&q, &zero, &e, false)[i]
+                    } else if i == k {
+                        1.0
+                    } else {
+                        0.0
+                    };
+                    assert_eq!(m[(i, k)].to_bits(), want.to_bits(), "M[{i}{k}]");
+                }
+            }
+        }
     }
 }

@@ -8,6 +8,7 @@
 //! | `aborted`: the run stopped early on a fault (the plant died or went silent, the stack could not start, …) | 2 |
 //! | `interrupted`: SIGINT / SIGTERM | 130 |
 
+use crate::misses::MissCause;
 use serde::Serialize;
 
 /// The kind of ending.
@@ -60,6 +61,9 @@ pub struct Facts<'a> {
     pub miss_fraction: f64,
     /// `--max-miss-fraction`
     pub max_miss_fraction: Option<f64>,
+    /// The missed periods by cause (`counters.json` `miss_causes`): what a miss fault
+    /// names
+    pub miss_causes: Vec<(MissCause, u64)>,
     /// Per joint: controller deaths in charge
     pub controller_deaths: &'a [u64],
     /// Per joint: controllers declared failed while running
@@ -110,9 +114,10 @@ pub fn judge(f: &Facts) -> RunVerdict {
     if let Some(max) = f.max_miss_fraction {
         if f.miss_fraction > max {
             faults.push(format!(
-                "{:.3} % of the periods missed their deadline (limit {:.3} %)",
+                "{:.3} % of the periods missed their deadline (limit {:.3} %){}",
                 100.0 * f.miss_fraction,
-                100.0 * max
+                100.0 * max,
+                cause_words(&f.miss_causes)
             ));
         }
     }
@@ -125,6 +130,40 @@ pub fn judge(f: &Facts) -> RunVerdict {
         },
         faults,
     }
+}
+
+/// What made the misses, for the miss fault: the three commonest causes, most first
+/// (ties in the chain's order), and, where the plant's own late wake-up made more than
+/// half of them, that this is the host's and how to measure it ("" without misses).
+fn cause_words(causes: &[(MissCause, u64)]) -> String {
+    let total: u64 = causes.iter().map(|c| c.1).sum();
+    if total == 0 {
+        return String::new();
+    }
+    let mut top: Vec<(MissCause, u64)> = causes.iter().copied().filter(|c| c.1 > 0).collect();
+    top.sort_by_key(|c| std::cmp::Reverse(c.1));
+    let named: Vec<String> = top
+        .iter()
+        .take(3)
+        .map(|(c, n)| format!("{n} {}", c.words()))
+        .collect();
+    let rest: u64 = top.iter().skip(3).map(|c| c.1).sum();
+    let rest = if rest > 0 {
+        format!(", {rest} of other causes")
+    } else {
+        String::new()
+    };
+    let host: u64 = causes
+        .iter()
+        .filter(|c| c.0 == MissCause::PlantWake)
+        .map(|c| c.1)
+        .sum();
+    let hint = if 2 * host > total {
+        " — most were this host's timer, not the stack: `supervisor doctor` measures it, `supervisor bench` the floors the stack is judged against"
+    } else {
+        ""
+    };
+    format!(": of the {total}, {}{rest}{hint}", named.join(", "))
 }
 
 /// The faults of the plant and of the command path: watchdog periods, forged commands,
@@ -221,6 +260,10 @@ mod tests {
             ..clean.clone()
         };
         assert_eq!(judge(&over).ending, RunEnding::CompletedWithFaults);
+        assert_eq!(
+            judge(&over).faults,
+            vec!["20.000 % of the periods missed their deadline (limit 10.000 %)"]
+        );
         let under = Facts {
             max_miss_fraction: Some(0.5),
             ..clean.clone()
@@ -269,5 +312,47 @@ mod tests {
             v.faults,
             vec!["1 swap(s) the run asked for had not taken charge when it ended: joint 0: scripted swap at state 990 (to pbvc2): …"]
         );
+    }
+
+    #[test]
+    fn a_miss_fault_names_its_causes_and_the_host_when_the_timer_made_most() {
+        use MissCause::*;
+        let over = |causes: Vec<(MissCause, u64)>| {
+            judge(&Facts {
+                miss_fraction: 0.058,
+                max_miss_fraction: Some(0.005),
+                miss_causes: causes,
+                ..Facts::default()
+            })
+            .faults
+        };
+        // As a run on this VM in a noisy hour (2026-12-25): 871 misses.
+        let host = over(vec![
+            (PlantWake, 693),
+            (PlantWakeBehindStack, 36),
+            (StateToController, 3),
+            (Controller, 8),
+            (ControllerToSupervisor, 34),
+            (Supervisor, 0),
+            (HeldAtForwardDeadline, 9),
+            (SupervisorToPlant, 10),
+            (Unknown, 78),
+        ]);
+        assert_eq!(
+            host,
+            vec!["5.800 % of the periods missed their deadline (limit 0.500 %): of the 871, 693 the plant's own late wake-up (the timer, the host), 78 no known cause (stamps missing), 36 the plant waking late behind the previous period's chain, 64 of other causes — most were this host's timer, not the stack: `supervisor doctor` measures it, `supervisor bench` the floors the stack is judged against"]
+        );
+        // The chain's own: named, no word of the host; ties in the chain's order.
+        let chain = over(vec![
+            (PlantWake, 10),
+            (ControllerToSupervisor, 40),
+            (HeldAtForwardDeadline, 40),
+        ]);
+        assert_eq!(
+            chain,
+            vec!["5.800 % of the periods missed their deadline (limit 0.500 %): of the 90, 40 a command reaching the supervisor late, 40 a joint held at the supervisor's forward deadline, 10 the plant's own late wake-up (the timer, the host)"]
+        );
+        // Exactly half is not most.
+        assert!(!over(vec![(PlantWake, 5), (Controller, 5)])[0].contains("host's timer"));
     }
 }

@@ -249,6 +249,11 @@ fn verdict_of(c: &RunCounters, cfg: &ValidConfig, ending: &LoopEnd) -> RunVerdic
             plant_guard: (c.plant_guard_clamped, c.plant_guard_refused),
             miss_fraction: c.deadline_miss_fraction,
             max_miss_fraction: Some(cfg.miss_bound()),
+            // In the chain's order (what a tie keeps).
+            miss_causes: crate::misses::MissCause::ALL
+                .iter()
+                .map(|&k| (k, c.miss_causes.get(k.name()).copied().unwrap_or(0)))
+                .collect(),
             forged_commands: &c.gate.rejected_forged,
             controller_deaths: &rc.controller_deaths,
             liveness_failures: &rc.liveness_failures,

@@ -133,8 +133,9 @@ pub fn judge(f: &Facts) -> RunVerdict {
 }
 
 /// What made the misses, for the miss fault: the three commonest causes, most first
-/// (ties in the chain's order), and, where the plant's own late wake-up made more than
-/// half of them, that this is the host's and how to measure it ("" without misses).
+/// (ties in the chain's order), and, where the plant's own late wake-up with the stack
+/// idle ([`MissCause::PlantWake`]) made more than half of them, that this is the host's
+/// timer or another process, and how to measure it ("" without misses).
 fn cause_words(causes: &[(MissCause, u64)]) -> String {
     let total: u64 = causes.iter().map(|c| c.1).sum();
     if total == 0 {
@@ -159,7 +160,7 @@ fn cause_words(causes: &[(MissCause, u64)]) -> String {
         .map(|c| c.1)
         .sum();
     let hint = if 2 * host > total {
-        " — most were this host's timer, not the stack: `supervisor doctor` measures it, `supervisor bench` the floors the stack is judged against"
+        " — most were the plant waking late with the stack idle: this host's timer or another process on its core, not the stack (`supervisor doctor` measures the timer, `supervisor bench` the floors the stack is judged against)"
     } else {
         ""
     };
@@ -340,7 +341,7 @@ mod tests {
         ]);
         assert_eq!(
             host,
-            vec!["5.800 % of the periods missed their deadline (limit 0.500 %): of the 871, 693 the plant's own late wake-up (the timer, the host), 78 no known cause (stamps missing), 36 the plant waking late behind the previous period's chain, 64 of other causes — most were this host's timer, not the stack: `supervisor doctor` measures it, `supervisor bench` the floors the stack is judged against"]
+            vec!["5.800 % of the periods missed their deadline (limit 0.500 %): of the 871, 693 the plant's own late wake-up (the timer, the host), 78 no known cause (stamps missing), 36 the plant waking late behind the previous period's chain, 64 of other causes — most were the plant waking late with the stack idle: this host's timer or another process on its core, not the stack (`supervisor doctor` measures the timer, `supervisor bench` the floors the stack is judged against)"]
         );
         // The chain's own: named, no word of the host; ties in the chain's order.
         let chain = over(vec![

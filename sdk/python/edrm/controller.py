@@ -541,7 +541,7 @@ class _Loop:
             return
         if now != want:
             print(f"controller {self.joint}: its class was changed from outside (policy {now}): taken again", file=sys.stderr)
-            _take_role_class(self.cfg, self.joint)
+            _quiet(False, self.cfg, self.joint)
 
     def newest_state(self, io: _Io) -> JointState | None:
         """The newest state queued (older ones counted as skipped); if none, waits for

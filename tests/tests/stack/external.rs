@@ -49,9 +49,8 @@ fn an_out_of_tree_rust_controller_is_swapped_in_and_named_everywhere() {
     let run = StackRun::new("ext-swap").duration(6.0);
     let (dir, id) = (run.dir.clone(), run.id.clone());
     let child = run.spawn();
-    child_pids(&dir);
-    // `processes.json` is written once the processes connected, a moment before the
-    // loop runs: a swap before then is refused as "starting".
+    // Running, not only connected (`processes.json` comes a moment before the loop
+    // runs, and a swap then is refused as "starting").
     wait_running(&id);
     fn swap_args<'a>(id: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
         let mut a = vec!["swap", "--run-id", id, "--joint", "0"];
@@ -148,7 +147,6 @@ fn an_executable_a_joint_starts_with_keeps_warm_spares_and_a_swap_to_it_takes_on
             &exec,
         ])
         .spawn();
-    child_pids(&dir);
     wait_running(&id);
     let swap = |extra: &[&str]| {
         let mut a = vec!["swap", "--run-id", id.as_str(), "--joint", "0"];

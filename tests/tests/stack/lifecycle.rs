@@ -101,7 +101,6 @@ fn live_swap_status_and_list_talk_to_the_running_supervisor() {
     let run = StackRun::new("live").duration(6.0);
     let (dir, id) = (run.dir.clone(), run.id.clone());
     let child = run.spawn();
-    child_pids(&dir);
     // Running, not starting: `list` answers "starting" until the loop runs (its status
     // socket answers within microseconds of the launch).
     wait_running(&id);

@@ -174,7 +174,33 @@ impl SpatialArm {
 }
 
 /// Each link's rotation into its parent's frame at q, base first (turned frames).
-type Rotations = [Matrix3<f64>; MAX_JOINTS];
+type Rotations<const N: usize> = [Matrix3<f64>; N];
+
+/// `$body` with `$n` (1 ..= [`MAX_JOINTS`], the arm's joint count) as the constant `$N`:
+/// the recursions take the joint count as a constant, so that their loops over joints
+/// unroll and their arrays are the arm's size (the operations and their order are the
+/// same as with a count known only at run time).
+macro_rules! by_joints {
+    ($n:expr, $N:ident => $body:expr) => {
+        by_joints!(@ $n, $N => $body; 1 2 3 4 5 6 7)
+    };
+    (@ $n:expr, $N:ident => $body:expr; $($k:literal)+) => {
+        match $n {
+            $($k => {
+                const $N: usize = $k;
+                $body
+            })+
+            _ => {
+                const $N: usize = MAX_JOINTS;
+                $body
+            }
+        }
+    };
+}
+const _: () = assert!(
+    MAX_JOINTS == 8,
+    "by_joints! names each joint count below MAX_JOINTS"
+);
 
 /// The z axis times `c`: what a joint's rate or acceleration adds to its link's.
 fn along_z(c: f64) -> Vector3<f64> {
@@ -183,9 +209,11 @@ fn along_z(c: f64) -> Vector3<f64> {
 
 impl SpatialArm {
     /// Oᵢ' Rz(qᵢ) for each joint: the first two columns turned by qᵢ, the third kept.
-    fn rotations(&self, q: &JVec) -> Rotations {
-        let mut rot = [Matrix3::identity(); MAX_JOINTS];
-        for i in 0..self.n {
+    /// `N` is the joint count (every recursion below takes it as a constant, so that
+    /// its loops unroll: [`by_joints`]).
+    fn rotations<const N: usize>(&self, q: &JVec) -> Rotations<N> {
+        let mut rot = [Matrix3::identity(); N];
+        for i in 0..N {
             let o = &self.frames[i].o;
             let (s, c) = q[i].sin_cos();
             let (x, y) = (o.column(0), o.column(1));
@@ -197,14 +225,14 @@ impl SpatialArm {
     /// M q̈ = rhs by an LDLᵀ factorisation of the leading n × n block only (the rest of
     /// `m` is the identity padding; no square roots, one division per joint); none when
     /// `m` is not positive definite or not finite.
-    fn ldlt_solve(&self, m: &JMat, rhs: &JVec) -> Option<JVec> {
-        let n = self.n.min(MAX_JOINTS);
+    fn ldlt_solve<const N: usize>(m: &JMat, rhs: &JVec) -> Option<JVec> {
+        let n = N;
         // `l[i][k]` for k < i: the unit lower factor; `inv_d[j]` = 1 / D_jj.
-        let mut l = [[0.0; MAX_JOINTS]; MAX_JOINTS];
-        let (mut d_of, mut inv_d) = ([0.0; MAX_JOINTS], [0.0; MAX_JOINTS]);
+        let mut l = [[0.0; N]; N];
+        let (mut d_of, mut inv_d) = ([0.0; N], [0.0; N]);
         for j in 0..n {
             // v_k = L_jk D_kk for k < j.
-            let mut v = [0.0; MAX_JOINTS];
+            let mut v = [0.0; N];
             let mut d = m[(j, j)];
             for k in 0..j {
                 v[k] = l[j][k] * d_of[k];
@@ -247,11 +275,11 @@ impl SpatialArm {
     /// (ẑ × h, I ẑ) that a unit q̈ᵢ takes, carried towards the base: M_ji is the z
     /// component of the moment in frame j. Padded with the identity beyond the joint
     /// count.
-    fn crba(&self, rot: &Rotations) -> JMat {
-        let n = self.n;
-        let mut m_kg = [0.0; MAX_JOINTS];
-        let mut h = [Vector3::zeros(); MAX_JOINTS];
-        let mut inertia = [Matrix3::zeros(); MAX_JOINTS];
+    fn crba<const N: usize>(&self, rot: &Rotations<N>) -> JMat {
+        let n = N;
+        let mut m_kg = [0.0; N];
+        let mut h = [Vector3::zeros(); N];
+        let mut inertia = [Matrix3::zeros(); N];
         for i in (0..n).rev() {
             let f = &self.frames[i];
             m_kg[i] += f.mass_kg;
@@ -273,17 +301,24 @@ impl SpatialArm {
             }
         }
         let mut m = JMat::identity();
+        // Column i's force and moment, ẑ × h and I ẑ, carried towards the base one
+        // joint at a time: every column through joint j + 1 at once (the columns are
+        // independent chains, so the processor runs them side by side; each column
+        // sees the same operations in the same order as carried one by one).
+        let mut f = [Vector3::zeros(); N];
+        let mut nm = [Vector3::zeros(); N];
         for i in 0..n {
-            // ẑ × h and I ẑ.
-            let mut f = Vector3::new(-h[i].y, h[i].x, 0.0);
-            let mut nm: Vector3<f64> = inertia[i].column(2).into();
-            m[(i, i)] = nm.z;
-            for j in (0..i).rev() {
-                let (r, p) = (rot[j + 1], self.frames[j + 1].p_m);
-                f = r * f;
-                nm = r * nm + p.cross(&f);
-                m[(i, j)] = nm.z;
-                m[(j, i)] = nm.z;
+            f[i] = Vector3::new(-h[i].y, h[i].x, 0.0);
+            nm[i] = inertia[i].column(2).into();
+            m[(i, i)] = nm[i].z;
+        }
+        for j in (0..n.saturating_sub(1)).rev() {
+            let (r, p) = (rot[j + 1], self.frames[j + 1].p_m);
+            for i in j + 1..n {
+                f[i] = r * f[i];
+                nm[i] = r * nm[i] + p.cross(&f[i]);
+                m[(i, j)] = nm[i].z;
+                m[(j, i)] = nm[i].z;
             }
         }
         m
@@ -291,10 +326,16 @@ impl SpatialArm {
 
     /// The recursion of [`Dynamics::inverse_dynamics`] on rotations already computed
     /// (turned frames: each axis is z).
-    fn rnea(&self, rot: &Rotations, qd: &JVec, qdd: &JVec, with_gravity: bool) -> JVec {
-        let n = self.n;
-        let mut force = [Vector3::zeros(); MAX_JOINTS];
-        let mut moment = [Vector3::zeros(); MAX_JOINTS];
+    fn rnea<const N: usize>(
+        &self,
+        rot: &Rotations<N>,
+        qd: &JVec,
+        qdd: &JVec,
+        with_gravity: bool,
+    ) -> JVec {
+        let n = N;
+        let mut force = [Vector3::zeros(); N];
+        let mut moment = [Vector3::zeros(); N];
         let (mut w, mut wd) = (Vector3::zeros(), Vector3::zeros());
         let mut vd = if with_gravity {
             -self.gravity_m_s2
@@ -344,37 +385,40 @@ impl Dynamics for SpatialArm {
     /// τ = M(q) q̈ + C(q, q̇) q̇ + γ G(q), γ = 1 when `with_gravity` (the module's
     /// recursion).
     fn inverse_dynamics(&self, q: &JVec, qd: &JVec, qdd: &JVec, with_gravity: bool) -> JVec {
-        self.rnea(&self.rotations(q), qd, qdd, with_gravity)
+        by_joints!(self.n, N => self.rnea::<N>(&self.rotations::<N>(q), qd, qdd, with_gravity))
     }
 
     /// M(q) by [`SpatialArm::crba`] (one pass instead of a recursion per column).
     fn mass_matrix(&self, q: &JVec) -> JMat {
-        self.crba(&self.rotations(q))
+        by_joints!(self.n, N => self.crba::<N>(&self.rotations::<N>(q)))
     }
 
     /// [`SpatialArm::ldlt_solve`]: n × n, not the padded 8 × 8.
     fn solve_inertia(&self, m: &JMat, rhs: &JVec) -> Option<JVec> {
-        self.ldlt_solve(m, rhs)
+        by_joints!(self.n, N => Self::ldlt_solve::<N>(m, rhs))
     }
 
     /// Potential energy −Σ mᵢ g·p_cᵢ of the links [J], p_cᵢ their centres of mass in
     /// the base frame (zero with every centre of mass at the base's origin height).
     fn potential_energy(&self, q: &JVec) -> f64 {
-        let rotations = self.rotations(q);
-        let (mut rot, mut p) = (Matrix3::identity(), Vector3::zeros());
-        let mut energy = 0.0;
-        for (f, r) in self.frames[..self.n].iter().zip(&rotations) {
-            p += rot * f.p_m;
-            rot *= r;
-            energy -= f.mass_kg * self.gravity_m_s2.dot(&(p + rot * f.com_m));
-        }
-        energy
+        by_joints!(self.n, N => {
+            let (mut rot, mut p) = (Matrix3::identity(), Vector3::zeros());
+            let mut energy = 0.0;
+            for (f, r) in self.frames[..N].iter().zip(&self.rotations::<N>(q)) {
+                p += rot * f.p_m;
+                rot *= r;
+                energy -= f.mass_kg * self.gravity_m_s2.dot(&(p + rot * f.com_m));
+            }
+            energy
+        })
     }
 
     /// M(q) and C(q, q̇) q̇ + G(q) on one set of rotations: one recursion for the bias.
     fn mass_and_bias(&self, q: &JVec, qd: &JVec) -> (JMat, JVec) {
-        let rot = self.rotations(q);
-        (self.crba(&rot), self.rnea(&rot, qd, &JVec::zeros(), true))
+        by_joints!(self.n, N => {
+            let rot = self.rotations::<N>(q);
+            (self.crba::<N>(&rot), self.rnea::<N>(&rot, qd, &JVec::zeros(), true))
+        })
     }
 }
 

@@ -31,57 +31,21 @@ pub fn profile_dir() -> PathBuf {
         .to_path_buf()
 }
 
-/// The source files cargo's dep-info file `dep_info` (`target/<profile>/NAME.d`: `OUT:
-/// SRC SRC …`, spaces in a path escaped as `\ `) lists for its artifact.
-fn dep_info_sources(dep_info: &str) -> Vec<PathBuf> {
-    let Some(line) = dep_info.lines().next() else {
-        return Vec::new();
-    };
-    let Some((_, deps)) = line.split_once(": ") else {
-        return Vec::new();
-    };
-    let mut out = Vec::new();
-    let mut cur = String::new();
-    let mut chars = deps.chars();
-    while let Some(c) = chars.next() {
-        match c {
-            '\\' => cur.extend(chars.next()),
-            ' ' => {
-                if !cur.is_empty() {
-                    out.push(PathBuf::from(std::mem::take(&mut cur)));
-                }
-            }
-            c => cur.push(c),
-        }
-    }
-    if !cur.is_empty() {
-        out.push(PathBuf::from(cur));
-    }
-    out
-}
-
 /// The artifact `file` of the profile under test (a binary, `libedrm.a`), checked: it
 /// exists and no source file its dep-info lists is newer. Panics naming the file and
 /// the command that builds it otherwise.
 fn built(file: &str, dep_info: &str) -> PathBuf {
     let dir = profile_dir();
     let path = dir.join(file);
-    let Ok(made) = std::fs::metadata(&path).and_then(|m| m.modified()) else {
+    if !path.exists() {
         panic!("{} is missing: {BUILD_THEM}", path.display());
-    };
-    if let Ok(d) = std::fs::read_to_string(dir.join(dep_info)) {
-        let newer = dep_info_sources(&d).into_iter().find(|src| {
-            std::fs::metadata(src)
-                .and_then(|m| m.modified())
-                .is_ok_and(|t| t > made)
-        });
-        if let Some(src) = newer {
-            panic!(
-                "{} is older than {}, which it is built from: {BUILD_THEM}",
-                path.display(),
-                src.display()
-            );
-        }
+    }
+    if let Some(src) = edrm_os::fs::newer_source(&path, &dir.join(dep_info)) {
+        panic!(
+            "{} is older than {}, which it is built from: {BUILD_THEM}",
+            path.display(),
+            src.display()
+        );
     }
     path
 }

@@ -219,8 +219,9 @@ fn desk_thread(
     asks: rtrb::Producer<Asked>,
     told: rtrb::Consumer<Told>,
 ) {
-    edrm_os::rt::as_helper_thread();
+    // Uncounted first: taking its class and cores reads sysfs, which allocates.
     edrm_os::alloc::uncounted_thread();
+    edrm_os::rt::as_helper_thread();
     match open_server(run_id) {
         Ok((node, server)) => {
             let _ = ready.send(Ok(()));

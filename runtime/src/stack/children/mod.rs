@@ -152,12 +152,14 @@ impl Starter {
         std::thread::Builder::new()
             .name("stack-helper".into())
             .spawn(move || {
-                edrm_os::rt::as_background_thread();
                 // Off the loop, as the record writer and the desk are: what starting a
                 // process allocates (its arguments, the spawn) says nothing of the
                 // loop's steady state. It was counted as the supervisor loop's: 140
                 // allocations a spare started while the loop ran (EDRM_ALLOC_TRAP=1).
+                // Uncounted first: taking its class and cores reads sysfs, which
+                // allocates.
                 edrm_os::alloc::uncounted_thread();
+                edrm_os::rt::as_background_thread();
                 for job in work {
                     let d = match job {
                         Job::Start(mut p, ends) => {

@@ -6,28 +6,31 @@ pub fn is_executable(path: &std::path::Path) -> bool {
     std::fs::metadata(path).is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
 }
 
-/// The first Rust source file (`.rs`) that cargo's dep-info for `artifact` lists and
-/// that is newer than `artifact`: the artifact is stale, built from code that is no
-/// longer the source's. The dep-info is `dep_info` (cargo writes
-/// `target/<profile>/NAME.d` beside each binary it builds: `OUT: SRC SRC …`, a space in
-/// a path escaped as `\ `). Other files it lists (a URDF a binary embeds with
-/// `include_str!`) are data a user may edit for a run, not code, and are not compared.
-/// None when the artifact is as new as every source, or when either file is missing
-/// or unreadable (an installed binary has no dep-info: nothing to compare).
-pub fn newer_source(
+/// The files cargo's dep-info for `artifact` lists that are newer than `artifact`, in
+/// its order: the artifact is stale, built from what is no longer the source. The
+/// dep-info is `dep_info` (cargo writes `target/<profile>/NAME.d` beside each binary it
+/// builds: `OUT: SRC SRC …`, a space in a path escaped as `\ `); it lists the `.rs`
+/// files and what they embed (`include_str!`). Empty when the artifact is as new as
+/// every source, or when either file is missing or unreadable (an installed binary has
+/// no dep-info: nothing to compare).
+pub fn newer_sources(
     artifact: &std::path::Path,
     dep_info: &std::path::Path,
-) -> Option<std::path::PathBuf> {
-    let made = std::fs::metadata(artifact)
-        .and_then(|m| m.modified())
-        .ok()?;
-    let text = std::fs::read_to_string(dep_info).ok()?;
-    dep_info_sources(&text).into_iter().find(|src| {
-        src.extension().is_some_and(|e| e == "rs")
-            && std::fs::metadata(src)
+) -> Vec<std::path::PathBuf> {
+    let Ok(made) = std::fs::metadata(artifact).and_then(|m| m.modified()) else {
+        return Vec::new();
+    };
+    let Ok(text) = std::fs::read_to_string(dep_info) else {
+        return Vec::new();
+    };
+    dep_info_sources(&text)
+        .into_iter()
+        .filter(|src| {
+            std::fs::metadata(src)
                 .and_then(|m| m.modified())
                 .is_ok_and(|t| t > made)
-    })
+        })
+        .collect()
 }
 
 /// The source files a dep-info file's first line lists for its artifact.
@@ -85,19 +88,20 @@ mod tests {
             let f = std::fs::File::options().write(true).open(p).unwrap();
             f.set_modified(at(secs)).unwrap();
         };
-        touch(&exe, 2_000_000_000);
-        touch(&src, 1_000_000_000);
-        assert_eq!(newer_source(&exe, &d), None);
-        touch(&src, 2_000_000_001);
-        assert_eq!(newer_source(&exe, &d), Some(src.clone()));
-        // A file of data it embeds (a URDF) is not code.
         let urdf = dir.join("arm.urdf");
         std::fs::write(&urdf, "").unwrap();
-        std::fs::write(&d, format!("{}: {}\n", exe.display(), urdf.display())).unwrap();
-        touch(&urdf, 2_000_000_002);
-        assert_eq!(newer_source(&exe, &d), None);
+        let listed = format!("{}: {} {}\n", exe.display(), src.display(), urdf.display());
+        std::fs::write(&d, listed).unwrap();
+        touch(&exe, 2_000_000_000);
+        touch(&src, 1_000_000_000);
+        touch(&urdf, 1_000_000_000);
+        assert!(newer_sources(&exe, &d).is_empty());
+        touch(&urdf, 2_000_000_001);
+        assert_eq!(newer_sources(&exe, &d), vec![urdf.clone()]);
+        touch(&src, 2_000_000_002);
+        assert_eq!(newer_sources(&exe, &d), vec![src.clone(), urdf.clone()]);
         // No dep-info (an installed binary): nothing to compare.
-        assert_eq!(newer_source(&exe, &dir.join("missing.d")), None);
+        assert!(newer_sources(&exe, &dir.join("missing.d")).is_empty());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

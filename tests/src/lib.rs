@@ -40,7 +40,7 @@ fn built(file: &str, dep_info: &str) -> PathBuf {
     if !path.exists() {
         panic!("{} is missing: {BUILD_THEM}", path.display());
     }
-    if let Some(src) = edrm_os::fs::newer_source(&path, &dir.join(dep_info)) {
+    if let Some(src) = edrm_os::fs::newer_sources(&path, &dir.join(dep_info)).first() {
         panic!(
             "{} is older than {}, which it is built from: {BUILD_THEM}",
             path.display(),

@@ -253,11 +253,13 @@ fn cap_output(pid: u32) {
 }
 
 /// Finds a sibling executable of the running supervisor (`plant`, `controller`),
-/// refusing it, or the supervisor itself, where cargo built it from older sources than
-/// the tree now holds (its dep-info `NAME.d` beside it lists a newer source:
-/// [`edrm_os::fs::newer_source`]). A stale executable would run physics, laws or a wire
-/// that are not the source's beside fresh ones — `cargo build --release -p supervisor`
-/// after an edit builds the supervisor alone — and nothing else would say so.
+/// refusing it, or the supervisor itself, where cargo built it from older code than the
+/// tree now holds (its dep-info `NAME.d` beside it lists a newer `.rs` file:
+/// [`edrm_os::fs::newer_sources`]; a newer file it only embeds, a URDF the bench
+/// carries, is data a user may edit for a run and does not count). A stale executable
+/// would run physics, laws or a wire that are not the source's beside fresh ones —
+/// `cargo build --release -p supervisor` after an edit builds the supervisor alone —
+/// and nothing else would say so.
 pub fn sibling(name: &str) -> anyhow::Result<PathBuf> {
     let me = std::env::current_exe().context("locating the supervisor executable")?;
     let dir = me.parent().map(Path::to_path_buf).unwrap_or_default();
@@ -266,7 +268,11 @@ pub fn sibling(name: &str) -> anyhow::Result<PathBuf> {
         let Some(file) = exe.file_name().and_then(|f| f.to_str()) else {
             continue;
         };
-        if let Some(src) = edrm_os::fs::newer_source(exe, &dir.join(format!("{file}.d"))) {
+        let newer = edrm_os::fs::newer_sources(exe, &dir.join(format!("{file}.d")));
+        if let Some(src) = newer
+            .iter()
+            .find(|s| s.extension().is_some_and(|e| e == "rs"))
+        {
             anyhow::bail!(
                 "the {who} executable ({}) is older than {}, which it is built from: it would run code that is not this source's; build every binary of the workspace with `cargo build --release` (or `cargo build`), not one package alone",
                 exe.display(),

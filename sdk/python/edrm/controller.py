@@ -20,6 +20,7 @@ The protocol (docs/GUIDE.md, "Write your own controller"):
 
 import argparse
 import ctypes
+import faulthandler
 import json
 import math
 import os
@@ -242,9 +243,21 @@ def _can_leave_idle() -> bool:
 #: States after a law left the idle class in charge at which it checks, once, that its
 #: class is still the one it took (``_Loop.recheck_class``).
 CLASS_CHECK_AFTER = 20
-#: ``rt::RUNAWAY_RT_US``: CPU time a controller under SCHED_FIFO may run without
-#: blocking before the kernel ends it [µs] (RLIMIT_RTTIME; SIGKILL at twice it).
-RUNAWAY_RT_US = 20_000
+#: CPU time a Python law under SCHED_FIFO may run without blocking before the kernel
+#: ends it [µs] (RLIMIT_RTTIME: SIGXCPU at this, SIGKILL at twice it); the Rust
+#: controllers' is ``rt::RUNAWAY_RT_US``, 20 ms. Why 12.5 × theirs: on this 2-vCPU VM the
+#: host takes a vCPU away for tens of milliseconds without the guest counting it as
+#: steal, so the time is charged to the task that was running. Measured
+#: (``tools/host_cpu_probe.py``: five SipHash tags, a Python answer's work, at
+#: SCHED_FIFO every 4 ms on each core, three runs of 20–40 s): median 0.62–0.69 ms of
+#: CPU, max 5.5–19 ms, runs of up to 13 consecutive periods at more than 3 × the
+#: median, and ``/proc/stat``'s steal 1 tick (10 ms) per core per run. A Python law, whose answer is 300 times a
+#: Rust law's, is the one running when that happens: at 20 ms it was ended by SIGXCPU
+#: while it still answered (1 run in 4–8 of ``test_prepare`` on such an hour, and a CI
+#: run). 250 ms still ends a law stuck in a loop, and the supervisor's liveness bound
+#: (20 periods) is what judges one that stops answering. The law runs one priority
+#: below the chain, so the chain never waits for it meanwhile.
+RUNAWAY_RT_US = 250_000
 #: ``defaults::SPLIT_FROM_HZ``: from this rate `placement = "auto"` splits the chain.
 SPLIT_FROM_HZ = 5000
 #: ``rt::LAUNCH_CPUS_ENV``: the cores the supervisor was given at launch.
@@ -689,6 +702,10 @@ def _start(a: argparse.Namespace, about: Description, build: Callable[[Setup], L
 def _run_loop(io: "_Io", lp: "_Loop", cfg: dict[str, Any], from_seq: int) -> None:
     """Answers states from ``from_seq`` on until the final one, a stop, or (a spare's
     life) a retirement (``process::run_open``); then leaves the loop's class."""
+    # A law the kernel ends for running too long without blocking (RLIMIT_RTTIME's
+    # SIGXCPU) writes where it was to its log first; the signal's default action, the
+    # exit the supervisor reports, follows.
+    faulthandler.register(signal.SIGXCPU, chain=True)
     try:
         _answer_states(io, lp, cfg, from_seq)
     finally:

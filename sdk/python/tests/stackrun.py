@@ -40,6 +40,21 @@ def start_realtime(run_id: str, out_dir: str, seconds: float, *extra: str) -> "s
     return run
 
 
+def run_logs(out_dir: str, tail: int = 40) -> str:
+    """The run's events and the last lines of each non-empty process log in ``out_dir``:
+    what a failed assertion shows, so that a fault seen once (in CI) says what happened."""
+    parts = []
+    for name in ["events.log"] + sorted(n for n in os.listdir(out_dir) if n.endswith(".log") and n != "events.log"):
+        try:
+            with open(os.path.join(out_dir, name), errors="replace") as f:
+                lines = f.read().splitlines()
+        except OSError:
+            continue
+        if lines:
+            parts.append(f"--- {name} (last {min(tail, len(lines))} of {len(lines)} lines)\n" + "\n".join(lines[-tail:]))
+    return "\n".join(parts)
+
+
 def assert_completed_clean(test, run: "subprocess.Popen[str]", err: str, out_dir: str) -> None:
     """The realtime run ``run`` completed with no fault of the stack's: exit 0, or exit 3
     whose one fault is the deadline misses of a host busier than the run's bound (no
@@ -56,5 +71,5 @@ def assert_completed_clean(test, run: "subprocess.Popen[str]", err: str, out_dir
     ours = [k for k in ("controller_deaths", "liveness_failures", "failovers", "held_periods", "fallback_periods") if sum(roles[k]) > 0]
     ours += [k for k in ("watchdog_fault_states", "lost_states") if c[k] > 0]
     faults = c["verdict"]["faults"]
-    test.assertEqual((ours, len(faults)), ([], 1), f"faults of the stack's own: {faults}")
+    test.assertEqual((ours, len(faults)), ([], 1), f"faults of the stack's own: {faults}\n{run_logs(out_dir)}")
     print(f"\n(accepted: the host missed {100 * c['deadline_miss_fraction']:.3f} % of the periods: {faults[0]})", file=sys.stderr)

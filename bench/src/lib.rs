@@ -71,7 +71,8 @@ pub struct BenchArgs {
     pub quick: bool,
     /// Only measure what watching a run costs its loop: the same run (1 kHz, or
     /// `--observe-rate`) plain, recorded (`--record`), watched by 20 `top` viewers
-    /// coming and going, asked by 50 `status` clients at once a third into the run
+    /// coming and going (over the run's watch socket, and over its telemetry service:
+    /// `top --via-service`), asked by 50 `status` clients at once a third into the run
     /// (misses around that burst, watchdog periods), by a `status` process every 50 ms,
     /// by one `status --every 0.05`, and beside a process start every 50 ms that asks
     /// nothing (`supervisor --version`: what a process start alone costs); alternated

@@ -76,7 +76,9 @@ pub struct ObserveReport {
     pub variants: Vec<(String, Vec<ObserveRound>)>,
 }
 
-fn viewers(run_id: String, seconds: f64) -> usize {
+/// [`VIEWERS`] `supervisor top --once` viewers spread over the run, one after the other,
+/// from the watch socket or (`via_service`) the telemetry service; how many drew.
+fn viewers(run_id: String, seconds: f64, via_service: bool) -> usize {
     edrm_os::rt::as_user_shell();
     let Ok(exe) = std::env::current_exe() else {
         return 0;
@@ -87,9 +89,12 @@ fn viewers(run_id: String, seconds: f64) -> usize {
     let mut ok = 0;
     for _ in 0..VIEWERS {
         let t0 = Instant::now();
-        let out = std::process::Command::new(&exe)
-            .args(["-q", "top", "--run-id", &run_id, "--once"])
-            .output();
+        let mut cmd = std::process::Command::new(&exe);
+        cmd.args(["-q", "top", "--run-id", &run_id, "--once"]);
+        if via_service {
+            cmd.arg("--via-service");
+        }
+        let out = cmd.output();
         if out.is_ok_and(|o| o.status.success() && !o.stdout.is_empty()) {
             ok += 1;
         }
@@ -218,6 +223,7 @@ fn variant_names() -> Vec<&'static str> {
         "plain",
         "record",
         "top x20",
+        "top x20 (service)",
         "status x50",
         "status 20/s",
         "status 20/s (service)",
@@ -235,7 +241,8 @@ fn variant_names() -> Vec<&'static str> {
 /// if anything does.
 fn watcher(name: &str) -> Option<fn(String, f64) -> usize> {
     match name {
-        "top x20" => Some(viewers),
+        "top x20" => Some(|id, s| viewers(id, s, false)),
+        "top x20 (service)" => Some(|id, s| viewers(id, s, true)),
         "status x50" => Some(status_burst),
         "status 20/s" => Some(|id, s| process_every(id, s, Ask::Socket)),
         "status 20/s (service)" => Some(|id, s| process_every(id, s, Ask::Service)),

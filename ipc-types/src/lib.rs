@@ -25,3 +25,4 @@ pub mod spare_pipe;
 pub mod status_socket;
 pub mod wait;
 pub mod wake_floor;
+pub mod watch_socket;

@@ -459,7 +459,7 @@ pub struct Leftovers {
     pub nodes: Vec<String>,
     /// The run's page of bells, if it still exists
     pub bells: Option<std::path::PathBuf>,
-    /// The run's status and control sockets that still exist
+    /// The run's status, control and watch sockets that still exist
     pub sockets: Vec<std::path::PathBuf>,
 }
 
@@ -508,6 +508,7 @@ pub fn leftovers(run_id: &str) -> Result<Leftovers, IpcError> {
     out.sockets = [
         crate::status_socket::path(run_id),
         crate::status_socket::control_path(run_id),
+        crate::watch_socket::path(run_id),
     ]
     .into_iter()
     .flatten()

@@ -32,7 +32,7 @@ use std::time::Duration;
 use wire::messages::{read_text_exact, write_text_exact, ControlRequest};
 
 /// The longest path a Unix socket address holds (`sun_path`, with its NUL) [bytes].
-const SUN_PATH_BYTES: usize = 108;
+pub(crate) const SUN_PATH_BYTES: usize = 108;
 
 const PREFIX: &str = "edrm-";
 const SUFFIX: &str = ".status";
@@ -197,18 +197,25 @@ fn dead(p: &std::path::Path) -> bool {
     )
 }
 
-/// Removes run `run_id`'s status and control sockets if nobody listens on them (its
+/// Removes run `run_id`'s status, control and watch sockets if nobody listens on them (its
 /// supervisor was killed): what the plant, which outlives it, does before it exits.
 /// Whether it removed any.
 pub fn remove_if_dead(run_id: &str) -> bool {
     let mut removed = false;
-    for p in [path(run_id), control_path(run_id)].into_iter().flatten() {
+    for p in [
+        path(run_id),
+        control_path(run_id),
+        crate::watch_socket::path(run_id),
+    ]
+    .into_iter()
+    .flatten()
+    {
         removed |= dead(&p) && std::fs::remove_file(&p).is_ok();
     }
     removed
 }
 
-/// Removes this user's status and control sockets that nobody listens on (left by crashed
+/// Removes this user's status, control and watch sockets that nobody listens on (left by crashed
 /// supervisors); returns how many.
 pub fn remove_dead() -> usize {
     use std::os::unix::fs::MetadataExt;
@@ -221,8 +228,10 @@ pub fn remove_dead() -> usize {
     for entry in dir.flatten() {
         let name = entry.file_name();
         let name = name.to_string_lossy();
-        if !(name.starts_with(PREFIX) && (name.ends_with(SUFFIX) || name.ends_with(CONTROL_SUFFIX)))
-        {
+        let ours_by_name = [SUFFIX, CONTROL_SUFFIX, crate::watch_socket::SUFFIX]
+            .iter()
+            .any(|suffix| name.ends_with(suffix));
+        if !(name.starts_with(PREFIX) && ours_by_name) {
             continue;
         }
         let p = entry.path();

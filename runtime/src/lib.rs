@@ -23,4 +23,5 @@ pub mod stackfile;
 pub mod telemetry;
 pub mod trace;
 pub mod verdict;
+pub mod watch;
 pub mod writer;

@@ -391,12 +391,30 @@ impl Observer for Viewers {
 fn observers<'a>(
     events: &'a mut Sink,
     recorder: &'a mut Option<Recorder>,
-    viewers: &'a mut Option<Viewers>,
+    live: &'a mut Live,
 ) -> impl Iterator<Item = &'a mut dyn Observer> {
     let events: &'a mut dyn Observer = events;
     std::iter::once(events)
         .chain(recorder.as_mut().map(|r| r as &mut dyn Observer))
-        .chain(viewers.as_mut().map(|v| v as &mut dyn Observer))
+        .chain(live.services.as_mut().map(|v| v as &mut dyn Observer))
+        .chain(live.socket.as_mut().map(|w| w as &mut dyn Observer))
+}
+
+/// What live viewers read: the telemetry and events services (the zenoh bridge, `top
+/// --via-service`, any iceoryx2 subscriber) and the watch socket (`supervisor top`).
+struct Live {
+    services: Option<Viewers>,
+    socket: Option<crate::watch::Watchers>,
+}
+
+/// The watch socket's viewers get what the services' do.
+impl Observer for crate::watch::Watchers {
+    fn event(&mut self, seq: u64, t_s: f64, severity: Severity, _tags: &EventTags, text: &str) {
+        crate::watch::Watchers::event(self, EventMessage::new(seq, t_s, severity, text));
+    }
+    fn telemetry(&mut self, t: &Telemetry) {
+        crate::watch::Watchers::telemetry(self, t);
+    }
 }
 
 /// The writer thread's state.
@@ -478,7 +496,7 @@ impl Writer {
     fn run(mut self) -> StreamReport {
         let mut progress_error: Option<String> = None;
         // Opened on this thread: iceoryx2's ports stay on the thread that made them.
-        let mut viewers = match Viewers::open(&self.run_id) {
+        let services = match Viewers::open(&self.run_id) {
             Ok(v) => Some(v),
             Err(e) => {
                 edrm_os::alarm!(
@@ -487,12 +505,25 @@ impl Writer {
                 None
             }
         };
+        let socket = match crate::watch::Watchers::open(&self.run_id) {
+            Ok(w) => Some(w),
+            Err(e) => {
+                edrm_os::alarm!(
+                    "supervisor: warning: no watch socket ({e}): `top` subscribes to the telemetry service instead; the run goes on"
+                );
+                None
+            }
+        };
+        let mut viewers = Live { services, socket };
         loop {
             // Read the flag first: what was pushed before it was set is drained below.
             let stopping = self.stop.load(Ordering::Acquire);
             let busy = self.drain_rows() | self.drain_entries(&mut viewers);
             while let Ok(s) = self.samples.pop() {
                 self.aggregator.take(s);
+            }
+            if let Some(w) = &mut viewers.socket {
+                w.accept();
             }
             self.drain_events(&mut viewers);
             self.snapshot(&mut viewers, &mut progress_error);
@@ -509,7 +540,8 @@ impl Writer {
                 std::thread::sleep(POLL);
             }
         }
-        let published = viewers.take().map_or(0, |v| v.published);
+        let published = viewers.services.take().map_or(0, |v| v.published);
+        drop(viewers);
         self.finish(progress_error, published)
     }
 
@@ -528,7 +560,7 @@ impl Writer {
     }
 
     /// The recording's entries queued, into the recording; whether there were any.
-    fn drain_entries(&mut self, viewers: &mut Option<Viewers>) -> bool {
+    fn drain_entries(&mut self, viewers: &mut Live) -> bool {
         let mut busy = false;
         if let Some(rx) = &mut self.entries {
             while let Ok(e) = rx.pop() {
@@ -542,7 +574,7 @@ impl Writer {
     }
 
     /// The events queued, to every observer.
-    fn drain_events(&mut self, viewers: &mut Option<Viewers>) {
+    fn drain_events(&mut self, viewers: &mut Live) {
         while let Ok((at, severity, tags, msg)) = self.event_rx.pop() {
             let t = at.saturating_duration_since(self.started).as_secs_f64();
             for o in observers(&mut self.events, &mut self.recorder, viewers) {
@@ -555,7 +587,7 @@ impl Writer {
     /// The newest progress snapshot queued, if any: its telemetry to every observer,
     /// the progress bar and progress.json (a failing progress.json is said once and
     /// reported).
-    fn snapshot(&mut self, viewers: &mut Option<Viewers>, progress_error: &mut Option<String>) {
+    fn snapshot(&mut self, viewers: &mut Live, progress_error: &mut Option<String>) {
         let now = Instant::now();
         self.aggregator.tick(now);
         let mut latest = None;

@@ -378,8 +378,8 @@ pub fn top(args: &top::TopArgs, zenoh: Option<&str>, c: &flags::ZenohClient) -> 
     top::check(args)?;
     edrm_os::rt::as_viewer();
     let Some(target) = zenoh else {
-        let mut feed = top::LocalFeed::open(&args.run_id)?;
-        return top::run(args, &mut feed, &args.run_id);
+        let mut feed = top::local_feed(&args.run_id, args.via_service)?;
+        return top::run(args, feed.as_mut(), &args.run_id);
     };
     #[cfg(feature = "zenoh")]
     return top::run(args, &mut remote::RemoteFeed::open(c, target)?, target);

@@ -1,9 +1,11 @@
 //! `supervisor top --run-id ID`: a live terminal view of a running stack (ratatui).
 //!
-//! It reads only the run's telemetry and events services (`edrm/<run>/telemetry`,
-//! `edrm/<run>/events`), which the supervisor's record writer publishes off the loop:
-//! opening, reading and closing them never touches the loop, and any number of viewers
-//! (up to [`ipc_types::services::MAX_VIEWERS`]) may come and go. `--once` prints one
+//! It reads the run's telemetry and events, which the supervisor's record writer sends
+//! off the loop: from the run's watch socket (a connect and reads, no iceoryx2 node:
+//! [`ipc_types::watch_socket`]), or, where there is none (or with `--via-service`),
+//! from its telemetry and events services (`edrm/<run>/telemetry`, `edrm/<run>/events`).
+//! Either way the loop never sees a viewer, and any number of viewers (up to
+//! [`ipc_types::services::MAX_VIEWERS`] at once) may come and go. `--once` prints one
 //! frame as text and leaves (for scripts, and for a terminal that is not one).
 #![forbid(unsafe_code)]
 
@@ -42,6 +44,10 @@ pub struct TopArgs {
     /// Width and height of the `--once` frame [columns, rows]
     #[arg(long, num_args = 2, value_names = ["COLS", "ROWS"], default_values_t = [120, 44])]
     pub size: Vec<u16>,
+    /// Subscribe to the run's telemetry and events services (an iceoryx2 node) instead
+    /// of reading its watch socket (what `bench --observe` compares)
+    #[arg(long, hide = true)]
+    pub via_service: bool,
 }
 
 /// What the view shows: the latest snapshot, a history per hop, the recent events.
@@ -155,7 +161,7 @@ pub fn draw(f: &mut Frame, v: &View, now: Instant) {
 
     f.render_widget(
         Paragraph::new(
-            " q quits · the view reads the run's telemetry service only; it never slows the loop",
+            " q quits · the view reads the run's telemetry off the loop; it never slows the loop",
         ),
         foot,
     );
@@ -485,6 +491,70 @@ impl LocalFeed {
             events,
         })
     }
+}
+
+/// The run's telemetry and events from its watch socket ([`ipc_types::watch_socket`]):
+/// a connect and reads, no iceoryx2 node of this process.
+pub struct SocketFeed {
+    stream: std::os::unix::net::UnixStream,
+    buf: Vec<u8>,
+    /// The supervisor closed the stream (the run ended, or this viewer fell behind)
+    closed: bool,
+}
+
+impl SocketFeed {
+    /// Connects to run `run_id`'s watch socket; None when there is none to connect to
+    /// (no such run, a supervisor without one, or a path too long).
+    pub fn connect(run_id: &str) -> Option<SocketFeed> {
+        let stream =
+            std::os::unix::net::UnixStream::connect(ipc_types::watch_socket::path(run_id)?).ok()?;
+        stream.set_nonblocking(true).ok()?;
+        Some(SocketFeed {
+            stream,
+            buf: Vec::with_capacity(64 * 1024),
+            closed: false,
+        })
+    }
+}
+
+impl Feed for SocketFeed {
+    fn read(&mut self, view: &mut View) -> anyhow::Result<bool> {
+        use std::io::Read as _;
+        let mut chunk = [0u8; 16 * 1024];
+        while !self.closed {
+            match self.stream.read(&mut chunk) {
+                Ok(0) => self.closed = true,
+                Ok(n) => self.buf.extend_from_slice(&chunk[..n]),
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => bail!("reading the run's watch socket: {e}"),
+            }
+        }
+        let mut got = false;
+        let frames = ipc_types::watch_socket::take_frames(&mut self.buf)
+            .map_err(|e| anyhow::anyhow!("reading the run's watch socket: {e}"))?;
+        for f in frames {
+            match f {
+                ipc_types::watch_socket::Frame::Telemetry(t) => {
+                    view.take(*t, Instant::now());
+                    got = true;
+                }
+                ipc_types::watch_socket::Frame::Event(e) => view.event(&e),
+            }
+        }
+        Ok(got)
+    }
+}
+
+/// The view's feed of run `run_id` on this machine: its watch socket, else (a
+/// supervisor without one, or `via_service`) its telemetry and events services.
+pub fn local_feed(run_id: &str, via_service: bool) -> anyhow::Result<Box<dyn Feed>> {
+    if !via_service {
+        if let Some(f) = SocketFeed::connect(run_id) {
+            return Ok(Box::new(f));
+        }
+    }
+    Ok(Box::new(LocalFeed::open(run_id)?))
 }
 
 impl Feed for LocalFeed {

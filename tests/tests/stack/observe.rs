@@ -169,11 +169,16 @@ fn top_shows_a_running_stack_to_viewers_that_come_and_go() {
         }),
         "the viewers' services did not come up"
     );
+    // The watch socket is there while the run goes (viewers read it, no iceoryx2 node).
+    let watch = ipc_types::watch_socket::path(&run.id).expect("a watch socket path");
+    assert!(watch.exists(), "{} while the run goes", watch.display());
     // 20 viewers, one after the other, each opening the telemetry, drawing a frame
-    // and closing; each sees the stack.
+    // and closing; each sees the stack. Every fourth subscribes to the services
+    // instead of the socket: the same frame.
     let mut seen = Vec::new();
-    for _ in 0..20 {
-        let out = supervisor(&["top", "--run-id", &run.id, "--once"]);
+    for i in 0..20 {
+        let via: &[&str] = if i % 4 == 3 { &["--via-service"] } else { &[] };
+        let out = supervisor(&[&["top", "--run-id", &run.id, "--once"], via].concat());
         assert_ok(&out);
         let frame = String::from_utf8_lossy(&out.stdout).to_string();
         for want in [

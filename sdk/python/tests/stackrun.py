@@ -10,6 +10,18 @@ import subprocess
 import sys
 import time
 
+#: The rate of the realtime runs in which a Python law is in charge [Hz]. What those
+#: tests check (a swap, the commands, the protocol, the law's class and cores) does not
+#: depend on the rate; how a Python law holds 1 kHz is the benchmarks'
+#: (tools/ab_python.sh, tools/py_spares_bench.sh). The supervisor's liveness bound and
+#: the plant's watchdog are 20 periods: 200 ms here. Why not faster: this 2-vCPU VM's
+#: host takes a vCPU away for tens of milliseconds and charges a Python law, 300 times
+#: a Rust law's work per answer, for it (tools/host_cpu_probe.py: up to 19 ms of one
+#: 0.7-ms answer, slow runs of 52 ms). At 1 kHz that got a law declared failed in 1 suite
+#: run of 7; at 250 Hz a CI run saw a law go 14-20 periods (56-80 ms) without an answer
+#: and the plant's watchdog apply 0 V, in both of these tests at once.
+PYTHON_LAW_RUN_HZ = 100
+
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..", ".."))
 BIN = os.environ.get("EDRM_BIN_DIR", os.path.join(ROOT, "target", "debug"))
 SUPERVISOR = os.path.join(BIN, "supervisor")

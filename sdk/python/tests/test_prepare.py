@@ -20,7 +20,7 @@ import tempfile
 import time
 import unittest
 
-from stackrun import ROOT, assert_completed_clean, start_realtime, supervisor
+from stackrun import PYTHON_LAW_RUN_HZ, ROOT, assert_completed_clean, start_realtime, supervisor
 
 PBVC1_PY = os.path.join(ROOT, "examples", "python", "pbvc1.py")
 
@@ -30,11 +30,10 @@ class Prepare(unittest.TestCase):
         d = tempfile.mkdtemp(prefix="edrm-py-prepare-")
         out_dir = os.path.join(d, "run")
         run_id = f"py{os.getpid() % 100000}prep"
-        # At 250 Hz: what is tested here (the prepare, the swaps from warm spares, the class
-        # and core in charge) does not depend on the rate, and the supervisor's liveness
-        # bound of 20 periods is then 80 ms, longer than the stalls of this 2-vCPU VM
-        # that, at 1 kHz, got a Python law in charge declared failed in 1 run of 8.
-        run = start_realtime(run_id, out_dir, 8, "--rate-hz", "250")
+        # At PYTHON_LAW_RUN_HZ: what is tested here (the prepare, the swaps from warm
+        # spares, the class and core in charge) does not depend on the rate (stackrun
+        # says why not faster).
+        run = start_realtime(run_id, out_dir, 8, "--rate-hz", str(PYTHON_LAW_RUN_HZ))
         try:
             built_in = self.in_charge(run_id)
             prep = supervisor("swap", "--run-id", run_id, "--exec", PBVC1_PY, "--prepare", "2")

@@ -9,7 +9,7 @@ import os
 import tempfile
 import unittest
 
-from stackrun import ROOT, assert_completed_clean, start_realtime, supervisor
+from stackrun import PYTHON_LAW_RUN_HZ, ROOT, assert_completed_clean, start_realtime, supervisor
 
 
 def readme_python_block() -> str:
@@ -33,12 +33,9 @@ class Readme(unittest.TestCase):
         d = tempfile.mkdtemp(prefix="edrm-py-readme-")
         law = readme_law(d)
         run_id = f"py{os.getpid() % 100000}readme"
-        # At 250 Hz (the README's run is the default 1 kHz): the law and the command are
-        # what is tested, and at 1 kHz a host stall of this 2-vCPU VM left the Python law
-        # in charge 20 periods without an answer and declared failed in 1 suite run of 7
-        # (how a Python law holds 1 kHz is the benchmarks': tools/ab_python.sh,
-        # tools/py_spares_bench.sh).
-        run = start_realtime(run_id, os.path.join(d, "run"), 8, "--rate-hz", "250")
+        # At PYTHON_LAW_RUN_HZ (the README's run is the default 1 kHz): the law and the
+        # command are what is tested (stackrun says why not faster).
+        run = start_realtime(run_id, os.path.join(d, "run"), 8, "--rate-hz", str(PYTHON_LAW_RUN_HZ))
         try:
             # The README's command: `$S swap --run-id demo --joint 1 --exec ./p.py --gains kp=250`.
             swap = supervisor("swap", "--run-id", run_id, "--joint", "1", "--exec", law, "--gains", "kp=250")

@@ -505,15 +505,9 @@ pub fn leftovers(run_id: &str) -> Result<Leftovers, IpcError> {
     })
     .map_err(|e| IpcError::new("listing iceoryx2 nodes", e))?;
     out.bells = crate::bells::leftover(run_id);
-    out.sockets = [
-        crate::status_socket::path(run_id),
-        crate::status_socket::control_path(run_id),
-        crate::watch_socket::path(run_id),
-    ]
-    .into_iter()
-    .flatten()
-    .filter(|p| p.exists())
-    .collect();
+    out.sockets = crate::status_socket::run_sockets(run_id)
+        .filter(|p| p.exists())
+        .collect();
     Ok(out)
 }
 

@@ -32,7 +32,7 @@ use std::time::Duration;
 use wire::messages::{read_text_exact, write_text_exact, ControlRequest};
 
 /// The longest path a Unix socket address holds (`sun_path`, with its NUL) [bytes].
-pub(crate) const SUN_PATH_BYTES: usize = 108;
+const SUN_PATH_BYTES: usize = 108;
 
 const PREFIX: &str = "edrm-";
 const SUFFIX: &str = ".status";
@@ -45,17 +45,31 @@ pub const MAX_REQUEST_BYTES: usize = 4096;
 /// The status socket's path of run `run_id`, or none when iceoryx2's root makes it
 /// longer than a socket address holds (the status then goes over the control service).
 pub fn path(run_id: &str) -> Option<PathBuf> {
-    let root = crate::services::root_dir();
-    let p = PathBuf::from(root).join(format!("{PREFIX}{run_id}{SUFFIX}"));
-    (p.as_os_str().len() < SUN_PATH_BYTES).then_some(p)
+    socket_path(run_id, SUFFIX)
 }
 
 /// The control socket's path of run `run_id`, or none when it would not fit a socket
 /// address (swaps then go over the control service).
 pub fn control_path(run_id: &str) -> Option<PathBuf> {
+    socket_path(run_id, CONTROL_SUFFIX)
+}
+
+/// The path of run `run_id`'s socket whose name ends in `suffix`, beside iceoryx2's
+/// files, or none when it would not fit a socket address.
+pub(crate) fn socket_path(run_id: &str, suffix: &str) -> Option<PathBuf> {
     let root = crate::services::root_dir();
-    let p = PathBuf::from(root).join(format!("{PREFIX}{run_id}{CONTROL_SUFFIX}"));
+    let p = PathBuf::from(root).join(format!("{PREFIX}{run_id}{suffix}"));
     (p.as_os_str().len() < SUN_PATH_BYTES).then_some(p)
+}
+
+/// The name endings of a run's sockets: status, control, watch.
+const SUFFIXES: [&str; 3] = [SUFFIX, CONTROL_SUFFIX, crate::watch_socket::SUFFIX];
+
+/// Run `run_id`'s sockets' paths (status, control, watch) that fit a socket address.
+pub fn run_sockets(run_id: &str) -> impl Iterator<Item = PathBuf> + '_ {
+    SUFFIXES
+        .iter()
+        .filter_map(move |suffix| socket_path(run_id, suffix))
 }
 
 /// A control request on the wire: [`ControlRequest`]'s fields, its texts as strings.
@@ -190,7 +204,7 @@ fn read_answer(mut stream: UnixStream, timeout: Duration) -> Result<Answer, Stri
 }
 
 /// Whether nobody listens on the socket at `p` (a supervisor that was killed left it).
-fn dead(p: &std::path::Path) -> bool {
+pub fn dead(p: &std::path::Path) -> bool {
     matches!(
         UnixStream::connect(p),
         Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused
@@ -202,14 +216,7 @@ fn dead(p: &std::path::Path) -> bool {
 /// Whether it removed any.
 pub fn remove_if_dead(run_id: &str) -> bool {
     let mut removed = false;
-    for p in [
-        path(run_id),
-        control_path(run_id),
-        crate::watch_socket::path(run_id),
-    ]
-    .into_iter()
-    .flatten()
-    {
+    for p in run_sockets(run_id) {
         removed |= dead(&p) && std::fs::remove_file(&p).is_ok();
     }
     removed
@@ -228,10 +235,7 @@ pub fn remove_dead() -> usize {
     for entry in dir.flatten() {
         let name = entry.file_name();
         let name = name.to_string_lossy();
-        let ours_by_name = [SUFFIX, CONTROL_SUFFIX, crate::watch_socket::SUFFIX]
-            .iter()
-            .any(|suffix| name.ends_with(suffix));
-        if !(name.starts_with(PREFIX) && ours_by_name) {
+        if !(name.starts_with(PREFIX) && SUFFIXES.iter().any(|suffix| name.ends_with(suffix))) {
             continue;
         }
         let p = entry.path();

@@ -20,7 +20,6 @@
 use std::path::PathBuf;
 use wire::messages::{from_bytes, EventMessage, Telemetry};
 
-const PREFIX: &str = "edrm-";
 /// The watch socket's file name ends so.
 pub const SUFFIX: &str = ".watch";
 /// The tag byte of a [`Telemetry`] frame.
@@ -31,9 +30,7 @@ pub const EVENT_TAG: u8 = b'E';
 /// The watch socket's path of run `run_id`, or none when iceoryx2's root makes it
 /// longer than a socket address holds (viewers then subscribe to the services).
 pub fn path(run_id: &str) -> Option<PathBuf> {
-    let root = crate::services::root_dir();
-    let p = PathBuf::from(root).join(format!("{PREFIX}{run_id}{SUFFIX}"));
-    (p.as_os_str().len() < crate::status_socket::SUN_PATH_BYTES).then_some(p)
+    crate::status_socket::socket_path(run_id, SUFFIX)
 }
 
 /// `tag` and `bytes` as one frame, appended to `out`.

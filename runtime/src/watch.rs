@@ -37,9 +37,7 @@ impl Watchers {
         let path = watch_socket::path(run_id)
             .ok_or("the watch socket's path is longer than a socket address holds")?;
         // A socket left by a crashed supervisor of this run id: nobody listens on it.
-        if UnixStream::connect(&path)
-            .is_err_and(|e| e.kind() == std::io::ErrorKind::ConnectionRefused)
-        {
+        if ipc_types::status_socket::dead(&path) {
             let _ = std::fs::remove_file(&path);
         }
         let listener = UnixListener::bind(&path)

@@ -251,8 +251,8 @@ CLASS_CHECK_AFTER = 20
 #: (``tools/host_cpu_probe.py``: five SipHash tags, a Python answer's work, at
 #: SCHED_FIFO every 4 ms on each core, three runs of 20–40 s): median 0.62–0.69 ms of
 #: CPU, max 5.5–19 ms, runs of up to 13 consecutive periods at more than 3 × the
-#: median, and ``/proc/stat``'s steal 1 tick (10 ms) per core per run. A Python law, whose answer is 300 times a
-#: Rust law's, is the one running when that happens: at 20 ms it was ended by SIGXCPU
+#: median, and ``/proc/stat``'s steal 1 tick (10 ms) per core per run. A Python law,
+#: whose answer is 300 times a Rust law's, is the one running when that happens: at 20 ms it was ended by SIGXCPU
 #: while it still answered (1 run in 4–8 of ``test_prepare`` on such an hour, and a CI
 #: run). 250 ms still ends a law stuck in a loop, and the supervisor's liveness bound
 #: (20 periods) is what judges one that stops answering. The law runs one priority
